@@ -1,0 +1,60 @@
+"""The package's exception hierarchy.
+
+Bad input raises a :class:`ValueError` subclass; a linear-algebra failure (no
+stabilising Riccati solution, a singular ``HG`` for the cheap-control gain, an
+iteration that does not converge) raises a :class:`numpy.linalg.LinAlgError`
+subclass.  Every class derives from :class:`LqgltrError` as well, so
+``except lqgltr.LqgltrError`` catches anything the package raises on purpose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "LqgltrError",
+    "InputError",
+    "ShapeError",
+    "NonFiniteError",
+    "InvalidParameterError",
+    "RiccatiError",
+    "NoStabilizingSolutionError",
+    "ConvergenceError",
+    "SingularMatrixError",
+]
+
+
+class LqgltrError(Exception):
+    """Base class of every exception raised on purpose by :mod:`lqgltr`."""
+
+
+class InputError(LqgltrError, ValueError):
+    """An argument is not acceptable (base of the input errors)."""
+
+
+class ShapeError(InputError):
+    """An argument has the wrong shape, or shapes do not fit together."""
+
+
+class NonFiniteError(InputError):
+    """An argument contains NaN or infinity."""
+
+
+class InvalidParameterError(InputError):
+    """An argument is outside its domain (``Ts <= 0``, ``R`` not positive definite, ...)."""
+
+
+class RiccatiError(LqgltrError, np.linalg.LinAlgError):
+    """A Riccati equation could not be solved (base class)."""
+
+
+class NoStabilizingSolutionError(RiccatiError):
+    """The Riccati equation has no stabilising solution."""
+
+
+class ConvergenceError(RiccatiError):
+    """An iteration did not converge within its budget."""
+
+
+class SingularMatrixError(LqgltrError, np.linalg.LinAlgError):
+    """A matrix that has to be inverted is singular, e.g. ``det(HG) = 0`` in eq. (12)."""

@@ -1,0 +1,1 @@
+//! Kalman gains (to be written).

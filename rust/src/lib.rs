@@ -1,0 +1,21 @@
+//! lqgltr — adaptive LQG control with loop transfer recovery (LTR).
+//!
+//! Sign convention (SPEC §2, stated once): the control law is `u = Kc x̂` with the
+//! minus sign inside `Kc` (eq. (12): `Kc = -(HG)^-1 HF`, eq. (33):
+//! `Kc = -(1/ρ) BᵀP`); compensators are reported as `u = -K(z) y`, so that
+//! recovery reads `G·K = Φ`.
+//!
+//! The map:
+//! - [`error`]    one error enum, no pyo3 in it
+//! - [`riccati`]  DARE / CARE by structure-preserving doubling + Newton, warm start, residuals
+//! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
+//! - `py/`        the only place that knows Python (feature `python`)
+
+pub mod error;
+pub mod kalman;
+pub mod riccati;
+
+#[cfg(feature = "python")]
+mod py;
+
+pub use error::{Error, Result};

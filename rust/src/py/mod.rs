@@ -1,0 +1,16 @@
+//! The only place that knows Python: conversions, exceptions, `#[pymodule]`.
+//!
+//! Every function validates at the boundary and returns `PyResult`; core
+//! errors map to the typed exceptions defined in `lqgltr/errors.py`.
+
+use pyo3::prelude::*;
+
+mod convert;
+
+pub(crate) use convert::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,1 @@
+//! DARE / CARE solvers (to be written).
