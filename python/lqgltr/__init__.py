@@ -19,10 +19,24 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
+from .models import (
+    ARMAX,
+    DiscreteStateSpace,
+    StateSpace,
+    delta_to_shift,
+    shift_to_delta,
+    zoh,
+)
 
 __version__ = _core.__version__
 
 __all__ = [
+    "ARMAX",
+    "DiscreteStateSpace",
+    "StateSpace",
+    "delta_to_shift",
+    "shift_to_delta",
+    "zoh",
     "ConvergenceError",
     "InputError",
     "InvalidParameterError",
