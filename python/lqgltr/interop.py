@@ -237,6 +237,8 @@ def armax_to_scipy(model):
 
     Ts = model._need_Ts("to_scipy")
     num, den = model.transfer_function()
+    nz = np.flatnonzero(num)
+    num = num[nz[0]:] if nz.size else np.zeros(1)  # same B(z)/A(z); avoids BadCoefficients
     return sig.TransferFunction(num, den, dt=Ts)
 
 
