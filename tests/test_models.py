@@ -266,6 +266,31 @@ def test_zeros_high_relative_degree():
         StateSpace(np.eye(2), np.ones((2, 2)), np.ones((1, 2))).zeros()
 
 
+def test_zeros_of_stiff_discrete_system_are_scale_invariant():
+    # G(s) with poles spread over three decades, ZOH at Ts and the same system with time
+    # scaled by 1000 (ZOH at Ts/1000): the discrete transfer functions differ only by a
+    # gain, so the zeros must agree (the numerator coefficients span ~20 decades here)
+    ref = None
+    for scale in (1.0, 1e3):
+        num = 7 * np.poly(-scale * np.array([5.0, 50.0]))
+        den = np.poly(-scale * np.array([1.0, 10.0, 100.0, 1000.0, 2000.0, 3000.0]))
+        d = StateSpace.from_transfer_function(num, den).to_discrete(0.01 / scale)
+        z = d.zeros()
+        assert z.size == 5 and np.all(np.isfinite(z))
+        zd = d.to_delta().zeros() * d.Ts + 1.0
+        assert_same_roots(zd, z, atol=1e-8)
+        if ref is None:
+            ref = z
+        else:
+            assert_same_roots(z, ref, atol=1e-8)
+    # the well-conditioned zeros against scipy's ZOH numerator at a benign time scale
+    num = 7 * np.poly(-1e-3 * np.array([5.0, 50.0]))
+    den = np.poly(-1e-3 * np.array([1.0, 10.0, 100.0, 1000.0, 2000.0, 3000.0]))
+    numd, _, _ = sig.cont2discrete((num, den), 10.0, method="zoh")
+    rz = np.roots(np.trim_zeros(np.squeeze(numd), "f"))
+    assert_same_roots(ref[np.abs(ref) > 1e-3], rz[np.abs(rz) > 1e-3], atol=1e-7)
+
+
 def test_continuous_freqresp_against_scipy_and_loop():
     rng = np.random.default_rng(7)
     A, B, C, D = random_stable(rng, 4, 2, 3)
@@ -339,6 +364,9 @@ def test_continuous_approximation_and_innovation_model():
     c1, c2 = m.c
     g1, g2 = (2 + c1) / Ts, (1 + c1 + c2) / Ts**2
     np.testing.assert_allclose(c.K[:, 0], [g1 - al1, g2 - al2], rtol=1e-12)
+    cm = m.continuous_model()
+    np.testing.assert_array_equal(cm.A, c.A)
+    np.testing.assert_array_equal(cm.K, c.K)
     with pytest.raises(InvalidParameterError, match="innovation gain"):
         DiscreteStateSpace([[0.5]], [1.0], [1.0], Ts=1.0).innovation_model()
 
@@ -578,6 +606,16 @@ def test_from_polynomials():
 def test_bad_input_raises_typed_errors(call, exc, match):
     with pytest.raises(exc, match=match):
         call()
+
+
+def test_freqresp_at_a_pole_raises_singular():
+    from lqgltr import SingularMatrixError
+
+    integrator = StateSpace([[0.0]], [1.0], [1.0])
+    with pytest.raises(SingularMatrixError, match="pole"):
+        integrator.freqresp([0.0, 1.0])
+    # 0-d arrays are accepted as scalars
+    assert DiscreteStateSpace([[0.5]], [1.0], [1.0], Ts=np.array(0.5)).Ts == 0.5
 
 
 def test_error_classes_are_value_errors():

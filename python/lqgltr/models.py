@@ -33,7 +33,7 @@ from numbers import Real
 import numpy as np
 import scipy.linalg
 
-from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from .errors import InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
 
 __all__ = [
     "StateSpace",
@@ -137,7 +137,14 @@ def _gain(name, x, n, p):
     return arr
 
 
+def _scalar_item(x):
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        return x.item()
+    return x
+
+
 def _positive_scalar(name, x):
+    x = _scalar_item(x)
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
         raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
     v = float(x)
@@ -149,6 +156,7 @@ def _positive_scalar(name, x):
 
 
 def _nonneg_scalar(name, x):
+    x = _scalar_item(x)
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
         raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
     v = float(x)
@@ -198,7 +206,13 @@ def _evaluate(A, B, C, D, points):
     n = A.shape[0]
     lam = np.asarray(points, dtype=complex).reshape(-1)
     M = lam[:, None, None] * np.eye(n) - A  # (N, n, n)
-    X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (lam.size,) + B.shape))
+    try:
+        X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (lam.size,) + B.shape))
+    except np.linalg.LinAlgError:
+        raise SingularMatrixError(
+            "an evaluation point coincides with a pole (λI - A is singular); "
+            "the transfer function is infinite there"
+        ) from None
     return C @ X + D
 
 
@@ -219,6 +233,19 @@ def _transmission_zeros(A, B, C, D):
             f"transmission zeros are computed for square systems only; this one has "
             f"{p} output(s) and {m} input(s)"
         )
+    # Zeros are invariant under state similarity and input/output scaling:
+    # balance A and normalise the columns of B and rows of C, so that the
+    # pencil (and the coefficients of its determinant) are well scaled.
+    A, T = scipy.linalg.matrix_balance(A, permute=False, separate=False)
+    B = B / T[:, None] if T.ndim == 1 else np.linalg.solve(T, B)
+    C = C @ T if T.ndim == 2 else C * T[None, :]
+    cs = np.linalg.norm(B, axis=0)
+    rs = np.linalg.norm(C, axis=1)
+    cs[cs == 0.0] = 1.0
+    rs[rs == 0.0] = 1.0
+    B = B / cs
+    C = C / rs[:, None]
+    D = D / rs[:, None] / cs
     M = np.block([[A, B], [C, D]])
     N = np.zeros_like(M)
     N[:n, :n] = np.eye(n)
@@ -240,6 +267,7 @@ def _transmission_zeros(A, B, C, D):
     alpha, beta = ab[0], ab[1]
     finiteness = np.abs(beta) / (np.abs(alpha) + np.abs(beta))
     keep = np.argsort(-finiteness, kind="stable")[:deg]
+    keep = keep[np.abs(beta[keep]) > 0.0]
     z = alpha[keep] / beta[keep]
     return np.sort_complex(z)
 
@@ -1212,6 +1240,21 @@ class ARMAX:
         return DiscreteStateSpace(
             _companion(alpha), beta, np.eye(1, n), Ts=self._Ts, form="delta", K=gamma - alpha
         )
+
+    def continuous_model(self):
+        """The continuous-time model the paper's continuous design is tuned with.
+
+        Shorthand for ``self.delta_form().continuous_approximation()``: the
+        delta model's observer-canonical realisation in ``γ`` read as
+        ``(A, B, C)`` with noise gain ``K = k`` (SPEC §2; eq. (32)-(36) use
+        ``Q = CᵀC`` and ``LᵀL = k kᵀ``).
+
+        Returns
+        -------
+        StateSpace
+            ``A`` (n, n), ``B`` (n, 1), ``C = e1ᵀ`` (1, n), ``D = 0``, ``K`` (n, 1).
+        """
+        return self.delta_form().continuous_approximation()
 
     # interop -----------------------------------------------------------------
     @classmethod
