@@ -1,1 +1,841 @@
-//! DARE / CARE solvers (to be written).
+//! DARE / CARE solvers: structure-preserving doubling (SDA) + Newton refinement.
+//!
+//! Equations (argument order and meaning as `scipy.linalg.solve_discrete_are` /
+//! `solve_continuous_are`, i.e. `(a, b, q, r)`):
+//!
+//! - DARE: `AᵀXA − X − AᵀXB (R + BᵀXB)⁻¹ BᵀXA + Q = 0`
+//! - CARE: `AᵀX + XA − X B R⁻¹ Bᵀ X + Q = 0`
+//!
+//! The returned `X` is the *stabilising* solution: `ρ(A − BK) < 1` with
+//! `K = (R + BᵀXB)⁻¹BᵀXA` (DARE), `A − BR⁻¹BᵀX` Hurwitz (CARE). Stability is
+//! proved before returning (see "stability proof" below).
+//!
+//! # Method
+//!
+//! With `G = BR⁻¹Bᵀ` (Cholesky of `R`) both equations are put in the
+//! standard symplectic form `X = A₀ᵀX(I + G₀X)⁻¹A₀ + H₀`:
+//!
+//! - DARE: `A₀ = A, G₀ = G, H₀ = Q`.
+//! - CARE, Cayley transform with `γ > 0`: `A_γ = A − γI`,
+//!   `W = A_γᵀ + Q A_γ⁻¹ G`, `A₀ = I + 2γ W⁻ᵀ`, `G₀ = 2γ A_γ⁻¹ G W⁻¹`,
+//!   `H₀ = 2γ W⁻¹ Q A_γ⁻¹`. The Cayley map `λ ↦ (λ+γ)/(λ−γ)` sends the open left
+//!   half plane into the unit disk. `γ = 1.01·√(‖A‖_F² + ‖G‖_F‖Q‖_F)` exceeds `ρ(A)` (so `A_γ` is invertible), equals the
+//!   Hamiltonian eigenvalue for n = 1, and is of the size of the largest
+//!   Hamiltonian eigenvalues; doubling makes the choice uncritical (the step
+//!   count grows with the log of the spread of the eigenvalues).
+//!
+//! SDA (Chu, Fan, Lin 2005): `W = I + G_kH_k`, `A_{k+1} = A_kW⁻¹A_k`,
+//! `G_{k+1} = G_k + A_kW⁻¹G_kA_kᵀ`, `H_{k+1} = H_k + A_kᵀH_kW⁻¹A_k`; `H_k → X`
+//! quadratically, `A_k → 0`. It stops when the increment of `H` is below
+//! `1e-15‖H‖_F`; if `A_k` has not gone to 0 by then (or after 64 doublings, or on
+//! overflow) there is no stabilising solution (pencil eigenvalues on or near the
+//! unit circle / imaginary axis, or unstabilisable data).
+//!
+//! Newton refinement in correction form (Hewer for DARE, Kleinman for CARE):
+//! `X ← X + Δ` with `Δ = A_cᵀΔA_c + Res(X)` (DARE, `A_c = A − BK`) or
+//! `A_cᵀΔ + ΔA_c + Res(X) = 0` (CARE, `A_c = A − GX`). The Lyapunov equation is
+//! turned into a Stein equation by the Cayley map with shift
+//! `p = ‖A_c‖_F/√n`: `A_d = (A_c − pI)⁻¹(A_c + pI)`,
+//! `C_d = 2p (A_c − pI)⁻ᵀ Res (A_c − pI)⁻¹`. Every Stein equation
+//! `Δ = A_dᵀΔA_d + C_d` is solved by squared Smith doubling
+//! (`Δ ← Δ + A_kᵀΔA_k`, `A_k ← A_k²`), for every `n`. Kronecker solves are not
+//! used: they need `n² × n²` systems, which const generics on stable Rust cannot
+//! size, and Smith doubling doubles as the **stability proof**: if
+//! `‖A_d^{2^k}‖_F < 1` for some `k` then `ρ(A_d) < 1` (Frobenius norm bounds the
+//! spectral radius), and powers of a matrix with `ρ ≥ 1` never get below 1.
+//! Newton stops when the relative residual is ≤ 1e-14 or stops halving.
+//!
+//! Relative residual (reported):
+//! - DARE: `‖Res‖_F / (‖Q‖_F + ‖AᵀXA‖_F + ‖X‖_F + ‖AᵀXB(R+BᵀXB)⁻¹BᵀXA‖_F)`
+//! - CARE: `‖Res‖_F / (‖Q‖_F + 2‖AᵀX‖_F + ‖XGX‖_F)`
+//!
+//! (0 when the denominator is 0). A result with relative residual above 1e-8 is
+//! an error (`NotConverged`).
+//!
+//! Warm start: Newton from `X0` when `X0` is stabilising for the new data
+//! (proved by the same Smith doubling); otherwise, or if Newton fails, cold SDA.
+//!
+//! Degenerate data (e.g. `Q = 0` with unstable `A`) can make SDA converge to a
+//! non-stabilising solution (`H_k` stays 0). Then SDA is rerun on `Q + δI` to get
+//! a stabilising starting point, and Newton on the original data finishes; its
+//! closed loop must then be provably stable within 40 squarings.
+//!
+//! One generic implementation over nalgebra `Dim` serves both `DMatrix`
+//! ([`dare`], [`care`]) and allocation-free `SMatrix` ([`dare_fixed`],
+//! [`care_fixed`]).
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
+
+use crate::{Error, Result};
+
+/// Solution of a Riccati equation.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The stabilising solution `X` (symmetric, `n × n`).
+    pub x: DMatrix<f64>,
+    /// Relative residual (see module docs).
+    pub residual: f64,
+    /// SDA doublings + Newton steps taken.
+    pub iterations: usize,
+}
+
+/// Allocator bounds needed for state dimension `D` and input dimension `M`.
+pub trait RiccatiDims<D: Dim, M: Dim>:
+    Allocator<D, D> + Allocator<D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<M>
+{
+}
+impl<D: Dim, M: Dim, T> RiccatiDims<D, M> for T where
+    T: Allocator<D, D> + Allocator<D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<M>
+{
+}
+
+const SDA_MAX: usize = 64;
+const SDA_TOL: f64 = 1e-15;
+const NEWTON_TOL: f64 = 1e-14;
+const NEWTON_MAX_WARM: usize = 12;
+const NEWTON_MAX: usize = 50;
+const ACCEPT: f64 = 1e-8;
+const SMITH_MAX: usize = 64;
+const SMITH_MAX_FALLBACK: usize = 40;
+
+// ---------------------------------------------------------------- small dense LU
+
+/// LU factorisation with partial pivoting, generic over the dimension.
+struct Lu<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    lu: OMatrix<f64, D, D>,
+    piv: OVector<usize, D>,
+}
+
+impl<D: Dim> Lu<D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    /// `None` when a pivot is exactly zero or non-finite.
+    fn new(mut a: OMatrix<f64, D, D>) -> Option<Self> {
+        let (d, _) = a.shape_generic();
+        let n = d.value();
+        let mut piv = OVector::<usize, D>::from_element_generic(d, U1, 0);
+        for k in 0..n {
+            let mut p = k;
+            let mut best = a[(k, k)].abs();
+            for i in k + 1..n {
+                let v = a[(i, k)].abs();
+                if v > best {
+                    best = v;
+                    p = i;
+                }
+            }
+            if best == 0.0 || !best.is_finite() {
+                return None;
+            }
+            piv[k] = p;
+            if p != k {
+                a.swap_rows(k, p);
+            }
+            let inv = 1.0 / a[(k, k)];
+            for i in k + 1..n {
+                a[(i, k)] *= inv;
+            }
+            for j in k + 1..n {
+                let akj = a[(k, j)];
+                if akj != 0.0 {
+                    for i in k + 1..n {
+                        let l = a[(i, k)];
+                        a[(i, j)] -= l * akj;
+                    }
+                }
+            }
+        }
+        Some(Lu { lu: a, piv })
+    }
+
+    /// `B ← A⁻¹B`.
+    fn solve_mut<C: Dim>(&self, b: &mut OMatrix<f64, D, C>)
+    where
+        DefaultAllocator: Allocator<D, C>,
+    {
+        let n = self.lu.nrows();
+        let nc = b.ncols();
+        for k in 0..n {
+            let p = self.piv[k];
+            if p != k {
+                b.swap_rows(k, p);
+            }
+        }
+        for c in 0..nc {
+            // L y = b (unit lower)
+            for k in 0..n {
+                let bk = b[(k, c)];
+                if bk != 0.0 {
+                    for i in k + 1..n {
+                        b[(i, c)] -= self.lu[(i, k)] * bk;
+                    }
+                }
+            }
+            // U x = y
+            for k in (0..n).rev() {
+                let xk = b[(k, c)] / self.lu[(k, k)];
+                b[(k, c)] = xk;
+                for i in 0..k {
+                    b[(i, c)] -= self.lu[(i, k)] * xk;
+                }
+            }
+        }
+    }
+
+    /// `B ← A⁻ᵀB`.
+    fn solve_tr_mut<C: Dim>(&self, b: &mut OMatrix<f64, D, C>)
+    where
+        DefaultAllocator: Allocator<D, C>,
+    {
+        let n = self.lu.nrows();
+        let nc = b.ncols();
+        for c in 0..nc {
+            // Uᵀ y = b
+            for k in 0..n {
+                let mut s = b[(k, c)];
+                for i in 0..k {
+                    s -= self.lu[(i, k)] * b[(i, c)];
+                }
+                b[(k, c)] = s / self.lu[(k, k)];
+            }
+            // Lᵀ z = y
+            for k in (0..n).rev() {
+                let mut s = b[(k, c)];
+                for i in k + 1..n {
+                    s -= self.lu[(i, k)] * b[(i, c)];
+                }
+                b[(k, c)] = s;
+            }
+        }
+        for k in (0..n).rev() {
+            let p = self.piv[k];
+            if p != k {
+                b.swap_rows(k, p);
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------- helpers
+
+fn symmetrize<D: Dim>(m: &mut OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = m.nrows();
+    for j in 0..n {
+        for i in j + 1..n {
+            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
+fn all_finite<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> bool
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    m.iter().all(|v| v.is_finite())
+}
+
+fn check_finite<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>, name: &str) -> Result<()>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    if all_finite(m) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite(format!("{name} contains NaN or infinity")))
+    }
+}
+
+fn check_symmetric<D: Dim>(m: &OMatrix<f64, D, D>, name: &str) -> Result<()>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = m.nrows();
+    let mut asym = 0.0f64;
+    for j in 0..n {
+        for i in j + 1..n {
+            let d = m[(i, j)] - m[(j, i)];
+            asym += 2.0 * d * d;
+        }
+    }
+    if asym.sqrt() > 100.0 * f64::EPSILON * m.norm() {
+        return Err(Error::InvalidValue(format!(
+            "{name} is not symmetric (‖{name} − {name}ᵀ‖_F = {:.3e}, ‖{name}‖_F = {:.3e})",
+            asym.sqrt(),
+            m.norm()
+        )));
+    }
+    Ok(())
+}
+
+/// Squared Smith doubling for `Δ = AᵀΔA + C`. `None` if `A` is not provably
+/// Schur-stable within `max_sq` squarings (see module docs).
+fn smith<D: Dim>(
+    mut ak: OMatrix<f64, D, D>,
+    mut x: OMatrix<f64, D, D>,
+    max_sq: usize,
+) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    for _ in 0..max_sq {
+        let na = ak.norm();
+        if !na.is_finite() || na > 1e150 {
+            return None;
+        }
+        if na * na <= 0.25 * f64::EPSILON {
+            return Some(x);
+        }
+        let xa = &x * &ak;
+        x += ak.tr_mul(&xa);
+        symmetrize(&mut x);
+        ak = &ak * &ak;
+    }
+    None
+}
+
+/// Validate `Q`, `R` and form `G = BR⁻¹Bᵀ`.
+fn validate_and_g<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+) -> Result<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    check_finite(a, "A")?;
+    check_finite(b, "B")?;
+    check_finite(q, "Q")?;
+    check_finite(r, "R")?;
+    check_symmetric(q, "Q")?;
+    check_symmetric(r, "R")?;
+    let mut rs = r.clone();
+    symmetrize(&mut rs);
+    let chol = nalgebra::Cholesky::new(rs).ok_or_else(|| {
+        Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into())
+    })?;
+    let rinv_bt = chol.solve(&b.transpose());
+    let mut g = b * rinv_bt;
+    symmetrize(&mut g);
+    Ok(g)
+}
+
+// ---------------------------------------------------------------- problems
+
+/// What the Newton loop needs from DARE / CARE.
+trait Equation<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    /// Relative residual at `x`, the Stein pair `(A_d, C_d)` of the Newton
+    /// correction. `None` if a needed factorisation is singular.
+    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>;
+}
+
+struct Dare<'a, D: Dim, M: Dim>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    a: &'a OMatrix<f64, D, D>,
+    b: &'a OMatrix<f64, D, M>,
+    q: &'a OMatrix<f64, D, D>,
+    r: &'a OMatrix<f64, M, M>,
+}
+
+impl<D: Dim, M: Dim> Equation<D> for Dare<'_, D, M>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
+        let xa = x * self.a;
+        let xb = x * self.b;
+        let s = self.r + self.b.tr_mul(&xb); // R + BᵀXB
+        let bxa = xb.tr_mul(self.a); // BᵀXA
+        let mut k = bxa.clone();
+        Lu::new(s)?.solve_mut(&mut k); // K = (R + BᵀXB)⁻¹BᵀXA
+        let term = bxa.tr_mul(&k);
+        let axa = self.a.tr_mul(&xa);
+        let mut res = &axa - x - &term + self.q;
+        symmetrize(&mut res);
+        let den = self.q.norm() + axa.norm() + x.norm() + term.norm();
+        let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
+        let ac = self.a - self.b * &k;
+        Some((rel, ac, res))
+    }
+}
+
+struct Care<'a, D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    a: &'a OMatrix<f64, D, D>,
+    g: &'a OMatrix<f64, D, D>,
+    q: &'a OMatrix<f64, D, D>,
+}
+
+impl<D: Dim> Equation<D> for Care<'_, D>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
+        let (d, _) = x.shape_generic();
+        let n = d.value();
+        let xa = x * self.a;
+        let gx = self.g * x;
+        let xgx = x * &gx;
+        let mut res = xa.transpose() + &xa - &xgx + self.q;
+        symmetrize(&mut res);
+        let den = self.q.norm() + 2.0 * xa.norm() + xgx.norm();
+        let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
+        let ac = self.a - gx; // closed loop A − GX
+        let p = ac.norm() / (n as f64).sqrt();
+        if !(p > 0.0) || !p.is_finite() {
+            return None;
+        }
+        let mut m = ac.clone();
+        let mut ap = ac;
+        for i in 0..n {
+            m[(i, i)] -= p;
+            ap[(i, i)] += p;
+        }
+        let lu = Lu::new(m)?;
+        lu.solve_mut(&mut ap); // A_d = (A_c − pI)⁻¹(A_c + pI)
+        let mut t = res; // T = (A_c − pI)⁻ᵀ Res
+        lu.solve_tr_mut(&mut t);
+        let mut cd = t.transpose(); // C_d = 2p T (A_c − pI)⁻¹ = 2p ((A_c − pI)⁻ᵀ Tᵀ)ᵀ
+        lu.solve_tr_mut(&mut cd);
+        let mut cd = cd.transpose() * (2.0 * p);
+        symmetrize(&mut cd);
+        Some((rel, ap, cd))
+    }
+}
+
+enum NewtonFail {
+    /// The starting point does not stabilise the closed loop.
+    NotStabilising,
+    /// Newton did not reach an acceptable residual.
+    NotConverged(f64),
+}
+
+/// Newton refinement in correction form from `x`. Returns (X, rel, steps).
+fn newton<D: Dim, E: Equation<D>>(
+    eq: &E,
+    mut x: OMatrix<f64, D, D>,
+    max_steps: usize,
+    max_sq: usize,
+) -> std::result::Result<(OMatrix<f64, D, D>, f64, usize), NewtonFail>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut best: Option<(OMatrix<f64, D, D>, f64, usize)> = None;
+    for step in 0..=max_steps {
+        let Some((rel, ad, cd)) = eq.newton_system(&x) else { break };
+        if !rel.is_finite() {
+            break;
+        }
+        let Some(delta) = smith(ad, cd, max_sq) else {
+            if step == 0 {
+                return Err(NewtonFail::NotStabilising);
+            }
+            break;
+        };
+        // x is now proven stabilising; keep the best such iterate
+        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
+        if rel <= NEWTON_TOL || stagnating || step == max_steps {
+            let improved = best.as_ref().is_none_or(|(_, b, _)| rel < *b);
+            if improved {
+                best = Some((x, rel, step));
+            }
+            break;
+        }
+        best = Some((x.clone(), rel, step));
+        x += delta;
+        symmetrize(&mut x);
+    }
+    match best {
+        Some((x, rel, s)) if rel <= ACCEPT => Ok((x, rel, s)),
+        Some((_, rel, _)) => Err(NewtonFail::NotConverged(rel)),
+        None => Err(NewtonFail::NotStabilising),
+    }
+}
+
+/// SDA on the standard symplectic form. Returns (X, doublings).
+fn sda<D: Dim>(
+    mut ak: OMatrix<f64, D, D>,
+    mut gk: OMatrix<f64, D, D>,
+    mut hk: OMatrix<f64, D, D>,
+) -> std::result::Result<(OMatrix<f64, D, D>, usize), String>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (d, _) = ak.shape_generic();
+    let a0n = ak.norm().max(1.0);
+    for it in 1..=SDA_MAX {
+        let w = OMatrix::<f64, D, D>::identity_generic(d, d) + &gk * &hk;
+        let Some(lu) = Lu::new(w) else {
+            return Err("I + G_k H_k became singular in the doubling iteration".into());
+        };
+        let mut z1 = ak.clone();
+        lu.solve_mut(&mut z1); // W⁻¹A_k
+        let mut z2 = gk.clone();
+        lu.solve_mut(&mut z2); // W⁻¹G_k
+        let dh = ak.tr_mul(&(&hk * &z1));
+        gk += &ak * z2 * ak.transpose();
+        symmetrize(&mut gk);
+        hk += &dh;
+        symmetrize(&mut hk);
+        ak = &ak * z1;
+        let hn = hk.norm();
+        if !hn.is_finite() || !all_finite(&ak) || !all_finite(&gk) {
+            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
+        }
+        if dh.norm() <= SDA_TOL * hn {
+            if ak.norm() > 1e-6 * a0n {
+                return Err(format!(
+                    "the doubling iteration converged but A_k did not go to 0 (‖A_k‖_F = {:.3e}): \
+                     eigenvalues on or near the stability boundary",
+                    ak.norm()
+                ));
+            }
+            return Ok((hk, it));
+        }
+    }
+    Err(format!(
+        "the doubling iteration did not converge in {SDA_MAX} steps: eigenvalues on or near \
+         the unit circle / imaginary axis, or the data are not stabilisable/detectable"
+    ))
+}
+
+/// Cayley transform of the CARE data to the standard symplectic form.
+fn cayley<D: Dim>(
+    a: &OMatrix<f64, D, D>,
+    g: &OMatrix<f64, D, D>,
+    q: &OMatrix<f64, D, D>,
+) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (d, _) = a.shape_generic();
+    let n = d.value();
+    let gamma = 1.01 * (a.norm_squared() + g.norm() * q.norm()).sqrt().max(f64::MIN_POSITIVE.sqrt());
+    let mut ag = a.clone();
+    for i in 0..n {
+        ag[(i, i)] -= gamma; // A_γ = A − γI
+    }
+    let lu_a = Lu::new(ag.clone())?;
+    let mut aig = g.clone();
+    lu_a.solve_mut(&mut aig); // A_γ⁻¹G
+    let mut y = q.clone();
+    lu_a.solve_tr_mut(&mut y); // A_γ⁻ᵀQ = (QA_γ⁻¹)ᵀ
+    let w = ag.transpose() + q * &aig; // W = A_γᵀ + QA_γ⁻¹G
+    let lu_w = Lu::new(w)?;
+    let mut winv = OMatrix::<f64, D, D>::identity_generic(d, d);
+    lu_w.solve_mut(&mut winv);
+    let mut a0 = winv.transpose() * (2.0 * gamma);
+    for i in 0..n {
+        a0[(i, i)] += 1.0; // A₀ = I + 2γW⁻ᵀ
+    }
+    let mut h0 = y.transpose();
+    lu_w.solve_mut(&mut h0);
+    h0 *= 2.0 * gamma; // H₀ = 2γW⁻¹QA_γ⁻¹
+    symmetrize(&mut h0);
+    let mut g0 = aig * winv * (2.0 * gamma); // G₀ = 2γA_γ⁻¹GW⁻¹
+    symmetrize(&mut g0);
+    Some((a0, g0, h0))
+}
+
+fn delta_shift<D: Dim>(q: &OMatrix<f64, D, D>, g: &OMatrix<f64, D, D>) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (d, _) = q.shape_generic();
+    let gn = g.norm();
+    let delta = 1e-2 * q.norm() + if gn > 0.0 { 1e-4 / gn } else { 1e-4 };
+    q + OMatrix::<f64, D, D>::identity_generic(d, d) * delta
+}
+
+// ---------------------------------------------------------------- generic drivers
+
+/// Generic DARE driver (any `Dim`). Returns (X, relative residual, iterations).
+pub fn dare_generic<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let g = validate_and_g(a, b, q, r)?;
+    let mut qs = q.clone();
+    symmetrize(&mut qs);
+    let eq = Dare { a, b, q: &qs, r };
+    if let Some(x0) = x0 {
+        check_finite(x0, "X0")?;
+        let mut xs = x0.clone();
+        symmetrize(&mut xs);
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+            return Ok(sol);
+        }
+    }
+    solve_cold(&eq, a.clone(), g.clone(), qs.clone(), || Some((a.clone(), g.clone(), delta_shift(&qs, &g))))
+}
+
+fn solve_cold<D: Dim, E: Equation<D>>(
+    eq: &E,
+    a0: OMatrix<f64, D, D>,
+    g0: OMatrix<f64, D, D>,
+    h0: OMatrix<f64, D, D>,
+    shifted: impl FnOnce() -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let first = match sda(a0, g0, h0) {
+        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, SMITH_MAX) {
+            Ok((x, rel, s)) => return Ok((x, rel, its + s)),
+            Err(NewtonFail::NotConverged(rel)) => {
+                return Err(Error::NotConverged(format!(
+                    "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
+                )))
+            }
+            Err(NewtonFail::NotStabilising) => {
+                "the doubling iteration converged to a non-stabilising solution".to_string()
+            }
+        },
+        Err(msg) => msg,
+    };
+    // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
+    if let Some((a1, g1, h1)) = shifted() {
+        if let Ok((x, its)) = sda(a1, g1, h1) {
+            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, SMITH_MAX_FALLBACK) {
+                return Ok((x, rel, its + s));
+            }
+        }
+    }
+    Err(Error::NoStabilizingSolution(format!("no stabilising solution: {first}")))
+}
+
+/// Generic CARE driver (any `Dim`). Returns (X, relative residual, iterations).
+pub fn care_generic<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let g = validate_and_g(a, b, q, r)?;
+    let mut qs = q.clone();
+    symmetrize(&mut qs);
+    let eq = Care { a, g: &g, q: &qs };
+    if let Some(x0) = x0 {
+        check_finite(x0, "X0")?;
+        let mut xs = x0.clone();
+        symmetrize(&mut xs);
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+            return Ok(sol);
+        }
+    }
+    let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
+        return Err(Error::NoStabilizingSolution(
+            "the Cayley transform is singular (eigenvalues on the imaginary axis?)".into(),
+        ));
+    };
+    solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))
+}
+
+// ---------------------------------------------------------------- public API
+
+fn check_shapes(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<()> {
+    let n = a.nrows();
+    if n == 0 || a.ncols() != n {
+        return Err(Error::Shape(format!("A must be square and non-empty, got {}×{}", a.nrows(), a.ncols())));
+    }
+    if b.nrows() != n || b.ncols() == 0 {
+        return Err(Error::Shape(format!("B must be {n}×m with m ≥ 1, got {}×{}", b.nrows(), b.ncols())));
+    }
+    let m = b.ncols();
+    if q.shape() != (n, n) {
+        return Err(Error::Shape(format!("Q must be {n}×{n}, got {}×{}", q.nrows(), q.ncols())));
+    }
+    if r.shape() != (m, m) {
+        return Err(Error::Shape(format!("R must be {m}×{m}, got {}×{}", r.nrows(), r.ncols())));
+    }
+    Ok(())
+}
+
+fn check_x0(a: &DMatrix<f64>, x0: &DMatrix<f64>) -> Result<()> {
+    let n = a.nrows();
+    if x0.shape() != (n, n) {
+        return Err(Error::Shape(format!("X0 must be {n}×{n}, got {}×{}", x0.nrows(), x0.ncols())));
+    }
+    Ok(())
+}
+
+type Dm = OMatrix<f64, Dyn, Dyn>;
+
+fn wrap(r: Result<(Dm, f64, usize)>) -> Result<Solution> {
+    r.map(|(x, residual, iterations)| Solution { x, residual, iterations })
+}
+
+/// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
+pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    wrap(dare_generic(a, b, q, r, None))
+}
+
+/// [`dare`] warm-started by Newton from `x0` (cold SDA if `x0` is not stabilising).
+pub fn dare_warm(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x0: &DMatrix<f64>,
+) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    check_x0(a, x0)?;
+    wrap(dare_generic(a, b, q, r, Some(x0)))
+}
+
+/// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`.
+pub fn care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    wrap(care_generic(a, b, q, r, None))
+}
+
+/// [`care`] warm-started by Newton (Kleinman) from `x0`.
+pub fn care_warm(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x0: &DMatrix<f64>,
+) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    check_x0(a, x0)?;
+    wrap(care_generic(a, b, q, r, Some(x0)))
+}
+
+/// Allocation-free DARE for fixed sizes. Returns (X, relative residual, iterations).
+pub fn dare_fixed<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, M>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+    x0: Option<&SMatrix<f64, N, N>>,
+) -> Result<(SMatrix<f64, N, N>, f64, usize)> {
+    if N == 0 || M == 0 {
+        return Err(Error::Shape("N and M must be at least 1".into()));
+    }
+    dare_generic::<Const<N>, Const<M>>(a, b, q, r, x0)
+}
+
+/// Allocation-free CARE for fixed sizes. Returns (X, relative residual, iterations).
+pub fn care_fixed<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, M>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+    x0: Option<&SMatrix<f64, N, N>>,
+) -> Result<(SMatrix<f64, N, N>, f64, usize)> {
+    if N == 0 || M == 0 {
+        return Err(Error::Shape("N and M must be at least 1".into()));
+    }
+    care_generic::<Const<N>, Const<M>>(a, b, q, r, x0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{dmatrix, matrix};
+
+    #[test]
+    fn scalar_dare_closed_form() {
+        // a x a − x − a²x²/(r + x) + q = 0 with a=2, r=1, q=1: x² − 4x − 1 = 0 → x = 2 + √5
+        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0]).unwrap();
+        assert!((s.x[(0, 0)] - (2.0 + 5f64.sqrt())).abs() < 1e-13, "{}", s.x);
+        assert!(s.residual < 1e-14);
+    }
+
+    #[test]
+    fn scalar_care_closed_form() {
+        // 2ax − x²/r + q = 0, a=1, r=1, q=1: x = 1 + √2
+        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0]).unwrap();
+        assert!((s.x[(0, 0)] - (1.0 + 2f64.sqrt())).abs() < 1e-13, "{}", s.x);
+    }
+
+    #[test]
+    fn zero_q_unstable_a_uses_fallback() {
+        // DARE a=2, q=0: x = 3 (stabilising), SDA alone gives 0
+        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]).unwrap();
+        assert!((s.x[(0, 0)] - 3.0).abs() < 1e-12, "{}", s.x);
+        // CARE a=1, q=0: x = 2
+        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]).unwrap();
+        assert!((s.x[(0, 0)] - 2.0).abs() < 1e-12, "{}", s.x);
+    }
+
+    #[test]
+    fn no_stabilising_solution() {
+        let a = dmatrix![2.0, 0.0; 0.0, 0.5];
+        let b = dmatrix![0.0; 1.0];
+        let q = DMatrix::identity(2, 2);
+        let r = dmatrix![1.0];
+        assert!(matches!(dare(&a, &b, &q, &r), Err(Error::NoStabilizingSolution(_))));
+        let a = dmatrix![1.0, 0.0; 0.0, -1.0];
+        assert!(matches!(care(&a, &b, &q, &r), Err(Error::NoStabilizingSolution(_))));
+        // unit circle, q = 0: x = 0 is the only solution, closed loop 1
+        assert!(matches!(
+            dare(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]),
+            Err(Error::NoStabilizingSolution(_))
+        ));
+        assert!(matches!(
+            care(&dmatrix![0.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]),
+            Err(Error::NoStabilizingSolution(_))
+        ));
+    }
+
+    #[test]
+    fn bad_input() {
+        let i2 = DMatrix::<f64>::identity(2, 2);
+        let b = dmatrix![0.0; 1.0];
+        assert!(matches!(dare(&i2, &b, &i2, &dmatrix![-1.0]), Err(Error::InvalidValue(_))));
+        assert!(matches!(dare(&i2, &b, &dmatrix![1.0, 2.0; 0.0, 1.0], &dmatrix![1.0]), Err(Error::InvalidValue(_))));
+        assert!(matches!(dare(&i2, &b, &i2, &i2), Err(Error::Shape(_))));
+        assert!(matches!(care(&i2, &b, &i2, &dmatrix![f64::NAN]), Err(Error::NonFinite(_))));
+    }
+
+    #[test]
+    fn fixed_matches_dynamic_and_warm() {
+        let a = matrix![1.1, 0.3; -0.2, 0.9];
+        let b = matrix![0.0; 1.0];
+        let q = matrix![1.0, 0.0; 0.0, 0.5];
+        let r = matrix![0.1];
+        let (x, res, _) = dare_fixed(&a, &b, &q, &r, None).unwrap();
+        assert!(res < 1e-14);
+        let dx = dare(&DMatrix::from_column_slice(2, 2, a.as_slice()), &DMatrix::from_column_slice(2, 1, b.as_slice()),
+            &DMatrix::from_column_slice(2, 2, q.as_slice()), &DMatrix::from_column_slice(1, 1, r.as_slice())).unwrap();
+        assert!((DMatrix::from_column_slice(2, 2, x.as_slice()) - dx.x).norm() < 1e-13 * x.norm());
+        let a2 = a * 1.001;
+        let (xc, _, _) = dare_fixed(&a2, &b, &q, &r, None).unwrap();
+        let (xw, resw, itw) = dare_fixed(&a2, &b, &q, &r, Some(&x)).unwrap();
+        assert!((xc - xw).norm() < 1e-12 * xc.norm() && resw < 1e-13 && itw <= 3, "{itw}");
+        let (cx, cres, _) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, None).unwrap();
+        assert!(cres < 1e-14);
+        let (cw, _, it) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, Some(&cx)).unwrap();
+        assert!((cw - cx).norm() < 1e-13 * cx.norm() && it == 0);
+    }
+}
