@@ -1,1 +1,139 @@
-//! Kalman gains (to be written).
+//! Stationary Kalman gains: predictor (4), filter (8), Riccati (5), and their
+//! delta form (21)-(22).
+//!
+//! Model (SPEC §2): `x[t+1] = F x[t] + G u[t] + w[t]`, `y[t] = H x[t] + v[t]`,
+//! `E wwᵀ = Σw`, `E vvᵀ = Σv`.
+
+use nalgebra::DMatrix;
+
+use crate::riccati;
+use crate::{Error, Result};
+
+/// Stationary Kalman gains.
+#[derive(Debug, Clone)]
+pub struct KalmanGains {
+    /// Predictor gain `Kp = F P Hᵀ S⁻¹`, eq. (4).
+    pub kp: DMatrix<f64>,
+    /// Filter gain `Kf = P Hᵀ S⁻¹`, eq. (8); `Kp = F Kf`.
+    pub kf: DMatrix<f64>,
+    /// Prediction error covariance `P`, the stabilising solution of (5).
+    pub p: DMatrix<f64>,
+    /// Innovation covariance `S = H P Hᵀ + Σv`.
+    pub s: DMatrix<f64>,
+}
+
+/// Delta-form gains, eqs. (21)-(22).
+#[derive(Debug, Clone)]
+pub struct DeltaGains {
+    /// `Kpδ = Kp / Ts` (22).
+    pub kp_delta: DMatrix<f64>,
+    /// `Kfδ = Kf / Ts` (21).
+    pub kf_delta: DMatrix<f64>,
+    /// `Fδ = (F − I) / Ts`; `Kpδ = (I + Ts Fδ) Kfδ`.
+    pub f_delta: DMatrix<f64>,
+}
+
+/// Stationary Kalman gains from `P`.
+fn gains_from_p(f: &DMatrix<f64>, h: &DMatrix<f64>, sv: &DMatrix<f64>, p: DMatrix<f64>) -> Result<KalmanGains> {
+    let hp = h * &p;
+    let mut s = &hp * h.transpose() + sv; // S = HPHᵀ + Σv
+    s = (&s + s.transpose()) * 0.5;
+    // Kfᵀ = S⁻¹ H P  (S, P symmetric), eq. (8)
+    let chol = nalgebra::Cholesky::new(s.clone())
+        .ok_or_else(|| Error::Singular("innovation covariance HPHᵀ + Σv is not positive definite".into()))?;
+    let kf = chol.solve(&hp).transpose();
+    let kp = f * &kf; // eq. (4): Kp = F P Hᵀ S⁻¹ = F Kf
+    Ok(KalmanGains { kp, kf, p, s })
+}
+
+fn check(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64>) -> Result<()> {
+    let n = f.nrows();
+    if n == 0 || f.ncols() != n {
+        return Err(Error::Shape(format!("F must be square and non-empty, got {}×{}", f.nrows(), f.ncols())));
+    }
+    if h.ncols() != n || h.nrows() == 0 {
+        return Err(Error::Shape(format!("H must be p×{n} with p ≥ 1, got {}×{}", h.nrows(), h.ncols())));
+    }
+    let p = h.nrows();
+    if sw.shape() != (n, n) {
+        return Err(Error::Shape(format!("Σw must be {n}×{n}, got {}×{}", sw.nrows(), sw.ncols())));
+    }
+    if sv.shape() != (p, p) {
+        return Err(Error::Shape(format!("Σv must be {p}×{p}, got {}×{}", sv.nrows(), sv.ncols())));
+    }
+    Ok(())
+}
+
+/// Stationary Kalman predictor and filter gains.
+///
+/// Solves (5) `P = FPFᵀ + Σw − FPHᵀ(HPHᵀ + Σv)⁻¹HPFᵀ` as the dual DARE
+/// (`A = Fᵀ`, `B = Hᵀ`, `Q = Σw`, `R = Σv`), then `Kp` by (4) and `Kf` by (8).
+/// `Kf` never goes through `F⁻¹`, so singular `F` is fine.
+pub fn kalman_gains(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64>) -> Result<KalmanGains> {
+    check(f, h, sw, sv)?;
+    let sol = riccati::dare(&f.transpose(), &h.transpose(), sw, sv)?;
+    gains_from_p(f, h, sv, sol.x)
+}
+
+/// [`kalman_gains`] warm-started from a previous covariance `p0`.
+pub fn kalman_gains_warm(
+    f: &DMatrix<f64>,
+    h: &DMatrix<f64>,
+    sw: &DMatrix<f64>,
+    sv: &DMatrix<f64>,
+    p0: &DMatrix<f64>,
+) -> Result<KalmanGains> {
+    check(f, h, sw, sv)?;
+    let sol = riccati::dare_warm(&f.transpose(), &h.transpose(), sw, sv, p0)?;
+    gains_from_p(f, h, sv, sol.x)
+}
+
+/// Delta-form gains for sampling period `ts`: `Kfδ = Kf/Ts` (21), `Kpδ = Kp/Ts`
+/// (22), `Fδ = (F − I)/Ts`, so that `Kpδ = (I + Ts Fδ) Kfδ`.
+pub fn delta_gains(g: &KalmanGains, f: &DMatrix<f64>, ts: f64) -> Result<DeltaGains> {
+    if !ts.is_finite() || ts <= 0.0 {
+        return Err(Error::InvalidValue(format!("Ts must be finite and > 0, got {ts}")));
+    }
+    let n = f.nrows();
+    if f.ncols() != n || g.kf.nrows() != n {
+        return Err(Error::Shape(format!(
+            "F must be {}×{} to match the gains, got {}×{}",
+            g.kf.nrows(),
+            g.kf.nrows(),
+            f.nrows(),
+            f.ncols()
+        )));
+    }
+    Ok(DeltaGains {
+        kp_delta: &g.kp / ts,
+        kf_delta: &g.kf / ts,
+        f_delta: (f - DMatrix::identity(n, n)) / ts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::dmatrix;
+
+    #[test]
+    fn singular_f_and_delta() {
+        let f = dmatrix![0.5, 1.0; 0.0, 0.0]; // singular
+        let h = dmatrix![1.0, 0.0];
+        let sw = dmatrix![1.0, 0.2; 0.2, 0.5];
+        let sv = dmatrix![0.1];
+        let g = kalman_gains(&f, &h, &sw, &sv).unwrap();
+        // (5) holds
+        let fp = &f * &g.p;
+        let r = &fp * f.transpose() + &sw - &fp * h.transpose() * g.s.clone().try_inverse().unwrap() * &h * g.p.clone() * f.transpose() - &g.p;
+        assert!(r.norm() < 1e-13 * g.p.norm());
+        assert!((&g.kp - &f * &g.kf).norm() < 1e-14);
+        let kf = &g.p * h.transpose() * g.s.clone().try_inverse().unwrap();
+        assert!((&g.kf - kf).norm() < 1e-13);
+        let d = delta_gains(&g, &f, 0.5).unwrap();
+        let i2 = DMatrix::<f64>::identity(2, 2);
+        assert!((&d.kp_delta - (&i2 + &d.f_delta * 0.5) * &d.kf_delta).norm() < 1e-13);
+        assert!(matches!(delta_gains(&g, &f, 0.0), Err(Error::InvalidValue(_))));
+        assert!(matches!(delta_gains(&g, &f, f64::NAN), Err(Error::InvalidValue(_))));
+    }
+}
