@@ -8,6 +8,7 @@ the certainty-equivalence adaptive loop, with a Rust core.
 from __future__ import annotations
 
 from . import _core
+from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
 from .errors import (
     ConvergenceError,
     InputError,
@@ -26,11 +27,16 @@ __all__ = [
     "ConvergenceError",
     "InputError",
     "InvalidParameterError",
+    "KalmanGains",
     "LqgltrError",
     "NoStabilizingSolutionError",
     "NonFiniteError",
     "RiccatiError",
+    "RiccatiInfo",
     "ShapeError",
     "SingularMatrixError",
     "__version__",
+    "care",
+    "dare",
+    "kalman_gains",
 ]

@@ -6,11 +6,13 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod riccati;
 
 pub(crate) use convert::*;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    riccati::register(m)?;
     Ok(())
 }

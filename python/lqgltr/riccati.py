@@ -1,0 +1,388 @@
+"""Algebraic Riccati equations and stationary Kalman gains.
+
+The solvers run in the Rust core (structure-preserving doubling followed by
+Newton refinement); ``method="scipy"`` wraps :mod:`scipy.linalg` as the
+reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+import scipy.linalg
+
+from . import _core
+from .errors import (
+    InvalidParameterError,
+    NonFiniteError,
+    NoStabilizingSolutionError,
+    ShapeError,
+)
+
+__all__ = ["dare", "care", "kalman_gains", "KalmanGains", "RiccatiInfo"]
+
+
+@dataclass(frozen=True)
+class RiccatiInfo:
+    """Diagnostics of a Riccati solve.
+
+    Attributes
+    ----------
+    residual : float
+        Relative residual (defined in the Notes of :func:`dare` / :func:`care`).
+    iterations : int or None
+        Doubling steps plus Newton steps (``None`` for ``method="scipy"``).
+    method : str
+        ``"native"`` or ``"scipy"``.
+    """
+
+    residual: float
+    iterations: Optional[int]
+    method: str
+
+
+def _as_matrix(x, name, *, vector_as="column"):
+    """float64 2-D copy of ``x``; scalars become 1×1, 1-D arrays a column or row."""
+    if np.iscomplexobj(x):
+        raise InvalidParameterError(f"{name} must be real, got a complex array")
+    try:
+        arr = np.array(x, dtype=np.float64, ndmin=0)
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(f"{name} is not a real numeric array: {exc}") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if vector_as == "column":
+            arr = arr.reshape(-1, 1)
+        elif vector_as == "row":
+            arr = arr.reshape(1, -1)
+        else:
+            raise ShapeError(f"{name} must be 2-D (or a scalar), got shape {arr.shape}")
+    elif arr.ndim != 2:
+        raise ShapeError(f"{name} must be 2-D, got {arr.ndim}-D with shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} contains NaN or infinity")
+    return np.ascontiguousarray(arr)
+
+
+def _prepare(a, b, q, r, x0):
+    a = _as_matrix(a, "a", vector_as=None)
+    b = _as_matrix(b, "b", vector_as="column")
+    q = _as_matrix(q, "q", vector_as=None)
+    r = _as_matrix(r, "r", vector_as=None)
+    n = a.shape[0]
+    if a.shape != (n, n) or n == 0:
+        raise ShapeError(f"a must be square and non-empty, got shape {a.shape}")
+    if b.shape[0] != n or b.shape[1] == 0:
+        raise ShapeError(f"b must have shape ({n}, m) with m >= 1, got {b.shape}")
+    m = b.shape[1]
+    if q.shape != (n, n):
+        raise ShapeError(f"q must have shape ({n}, {n}), got {q.shape}")
+    if r.shape != (m, m):
+        raise ShapeError(f"r must have shape ({m}, {m}), got {r.shape}")
+    if x0 is not None:
+        x0 = _as_matrix(x0, "x0", vector_as=None)
+        if x0.shape != (n, n):
+            raise ShapeError(f"x0 must have shape ({n}, {n}), got {x0.shape}")
+    return a, b, q, r, x0
+
+
+def _check_sym_pd(q, r):
+    # the native core checks the same; done here too for method="scipy"
+    for name, m in (("q", q), ("r", r)):
+        if np.linalg.norm(m - m.T) > 100 * np.finfo(float).eps * np.linalg.norm(m):
+            raise InvalidParameterError(f"{name} is not symmetric")
+    try:
+        np.linalg.cholesky((r + r.T) / 2)
+    except np.linalg.LinAlgError:
+        raise InvalidParameterError("r is not positive definite") from None
+
+
+def _dare_residual(a, b, q, r, x):
+    axa = a.T @ x @ a
+    bxa = b.T @ x @ a
+    term = bxa.T @ np.linalg.solve(r + b.T @ x @ b, bxa)
+    res = axa - x - term + q
+    den = sum(np.linalg.norm(t) for t in (q, axa, x, term))
+    return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
+
+
+def _care_residual(a, b, q, r, x):
+    xa = x @ a
+    xgx = x @ b @ np.linalg.solve(r, b.T @ x)
+    res = xa.T + xa - xgx + q
+    den = np.linalg.norm(q) + 2 * np.linalg.norm(xa) + np.linalg.norm(xgx)
+    return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
+
+
+def _solve(kind, a, b, q, r, method, x0, return_info):
+    a, b, q, r, x0 = _prepare(a, b, q, r, x0)
+    if method == "native":
+        fn = _core.dare if kind == "dare" else _core.care
+        x, residual, iterations = fn(a, b, q, r, x0)
+    elif method == "scipy":
+        _check_sym_pd(q, r)
+        solver = scipy.linalg.solve_discrete_are if kind == "dare" else scipy.linalg.solve_continuous_are
+        try:
+            x = solver(a, b, q, r)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise NoStabilizingSolutionError(f"scipy: {exc}") from None
+        resid = _dare_residual if kind == "dare" else _care_residual
+        residual, iterations = resid(a, b, q, r, x), None
+    else:
+        raise InvalidParameterError(f"method must be 'native' or 'scipy', got {method!r}")
+    if return_info:
+        return x, RiccatiInfo(residual=residual, iterations=iterations, method=method)
+    return x
+
+
+def dare(a, b, q, r, method="native", *, x0=None, return_info=False):
+    r"""Solve the discrete-time algebraic Riccati equation (DARE).
+
+    .. math:: A^T X A - X - A^T X B (R + B^T X B)^{-1} B^T X A + Q = 0
+
+    Same argument order and meaning as :func:`scipy.linalg.solve_discrete_are`.
+    The Kalman equation (5) is this DARE for ``(F.T, H.T, Sw, Sv)``.
+
+    Parameters
+    ----------
+    a : (N, N) array_like
+        State matrix.
+    b : (N, M) array_like
+        Input matrix; a 1-D array of length N is taken as a single input column.
+    q : (N, N) array_like
+        Symmetric state weight (a scalar for N = 1).
+    r : (M, M) array_like
+        Symmetric positive definite input weight (a scalar for M = 1).
+    method : {"native", "scipy"}, optional
+        ``"native"`` (default): the Rust solver. ``"scipy"``: the reference
+        :func:`scipy.linalg.solve_discrete_are`.
+    x0 : (N, N) array_like, optional
+        Warm start (native only): Newton from ``x0`` if it stabilises the new
+        data, otherwise a cold solve.
+    return_info : bool, optional
+        Also return a :class:`RiccatiInfo` (relative residual, iterations).
+
+    Returns
+    -------
+    x : (N, N) ndarray
+        The stabilising solution: ``ρ(A - B K) < 1`` with
+        ``K = (R + BᵀXB)⁻¹BᵀXA``.
+    info : RiccatiInfo
+        Only if ``return_info`` is true.
+
+    Raises
+    ------
+    ShapeError
+        Shapes do not fit together.
+    NonFiniteError
+        An argument holds NaN or infinity.
+    InvalidParameterError
+        ``q`` or ``r`` is not symmetric, ``r`` is not positive definite, an
+        argument is complex, or ``method`` is unknown.
+    NoStabilizingSolutionError
+        No stabilising solution (eigenvalues of the symplectic pencil on or
+        near the unit circle, ``(A, B)`` not stabilisable).
+    ConvergenceError
+        Newton refinement stalled above relative residual 1e-8.
+
+    Notes
+    -----
+    The native method forms ``G = B R⁻¹ Bᵀ`` and runs the structure-preserving
+    doubling algorithm (SDA) [1]_ on ``X = AᵀX(I + GX)⁻¹A + Q``:
+    ``W = I + G_k H_k``, ``A_{k+1} = A_k W⁻¹ A_k``,
+    ``G_{k+1} = G_k + A_k W⁻¹ G_k A_kᵀ``, ``H_{k+1} = H_k + A_kᵀ H_k W⁻¹ A_k``,
+    ``H_k → X`` quadratically. Newton (Hewer) refinement in correction form
+    follows, each Stein equation ``Δ = A_cᵀ Δ A_c + Res(X)`` solved by squared
+    Smith doubling, which also proves ``ρ(A_c) < 1``. The reported relative
+    residual is
+
+    .. math:: \frac{\|\mathrm{Res}(X)\|_F}{\|Q\|_F + \|A^TXA\|_F + \|X\|_F +
+              \|A^TXB(R+B^TXB)^{-1}B^TXA\|_F}
+
+    References
+    ----------
+    .. [1] E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling
+       algorithm for discrete-time algebraic Riccati equations", Linear Algebra
+       Appl. 396 (2005) 55-80.
+
+    Examples
+    --------
+    >>> import numpy as np, lqgltr
+    >>> x = lqgltr.dare([[2.0]], [[1.0]], [[1.0]], [[1.0]])
+    >>> bool(np.isclose(x[0, 0], 2 + np.sqrt(5)))
+    True
+    """
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
+    return _solve("dare", a, b, q, r, method, x0, return_info)
+
+
+def care(a, b, q, r, method="native", *, x0=None, return_info=False):
+    r"""Solve the continuous-time algebraic Riccati equation (CARE).
+
+    .. math:: A^T X + X A - X B R^{-1} B^T X + Q = 0
+
+    Same argument order and meaning as :func:`scipy.linalg.solve_continuous_are`;
+    the control and filter Riccati equations (32), (35) are of this form.
+
+    Parameters
+    ----------
+    a : (N, N) array_like
+        State matrix.
+    b : (N, M) array_like
+        Input matrix; a 1-D array of length N is taken as a single input column.
+    q : (N, N) array_like
+        Symmetric state weight (a scalar for N = 1).
+    r : (M, M) array_like
+        Symmetric positive definite input weight (a scalar for M = 1).
+    method : {"native", "scipy"}, optional
+        ``"native"`` (default): the Rust solver; ``"scipy"``: the reference
+        :func:`scipy.linalg.solve_continuous_are`.
+    x0 : (N, N) array_like, optional
+        Warm start (native only): Newton (Kleinman) from ``x0`` if
+        ``A - B R⁻¹ Bᵀ x0`` is Hurwitz, otherwise a cold solve.
+    return_info : bool, optional
+        Also return a :class:`RiccatiInfo`.
+
+    Returns
+    -------
+    x : (N, N) ndarray
+        The stabilising solution: ``A - B R⁻¹ Bᵀ X`` is Hurwitz.
+    info : RiccatiInfo
+        Only if ``return_info`` is true.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, InvalidParameterError
+        As for :func:`dare`.
+    NoStabilizingSolutionError
+        No stabilising solution (Hamiltonian eigenvalues on or near the
+        imaginary axis, ``(A, B)`` not stabilisable).
+    ConvergenceError
+        Newton refinement stalled above relative residual 1e-8.
+
+    Notes
+    -----
+    The Cayley transform with ``γ = 1.01·sqrt(‖A‖_F² + ‖G‖_F‖Q‖_F)``,
+    ``A_γ = A - γI``, ``W = A_γᵀ + Q A_γ⁻¹ G``, gives the discrete form
+    ``A₀ = I + 2γW⁻ᵀ``, ``G₀ = 2γ A_γ⁻¹ G W⁻¹``, ``H₀ = 2γ W⁻¹ Q A_γ⁻¹``, solved
+    by SDA (see :func:`dare`). Newton (Kleinman) refinement follows; each
+    Lyapunov equation ``A_cᵀΔ + ΔA_c + Res(X) = 0`` is mapped by a Cayley
+    transform with shift ``p = ‖A_c‖_F/√N`` to a Stein equation and solved by
+    squared Smith doubling, which also proves that ``A_c`` is Hurwitz. Relative
+    residual:
+
+    .. math:: \frac{\|\mathrm{Res}(X)\|_F}{\|Q\|_F + 2\|A^TX\|_F + \|XGX\|_F}
+
+    Examples
+    --------
+    >>> import numpy as np, lqgltr
+    >>> x = lqgltr.care([[1.0]], [[1.0]], [[1.0]], [[1.0]])
+    >>> bool(np.isclose(x[0, 0], 1 + np.sqrt(2)))
+    True
+    """
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
+    return _solve("care", a, b, q, r, method, x0, return_info)
+
+
+@dataclass(frozen=True)
+class KalmanGains:
+    """Stationary Kalman gains (see :func:`kalman_gains`).
+
+    Attributes
+    ----------
+    Kp : (N, P) ndarray
+        Predictor gain, eq. (4).
+    Kf : (N, P) ndarray
+        Filter gain, eq. (8); ``Kp = F Kf``.
+    P : (N, N) ndarray
+        Stabilising solution of the Riccati equation (5).
+    S : (P, P) ndarray
+        Innovation covariance ``H P Hᵀ + Sv``.
+    Kp_delta, Kf_delta : (N, P) ndarray or None
+        Delta-form gains ``Kp/Ts``, ``Kf/Ts`` of (21)-(22), when ``Ts`` is given.
+    F_delta : (N, N) ndarray or None
+        ``(F - I)/Ts``; ``Kp_delta = (I + Ts F_delta) Kf_delta``.
+    Ts : float or None
+        The sampling period used for the delta form.
+    """
+
+    Kp: np.ndarray
+    Kf: np.ndarray
+    P: np.ndarray
+    S: np.ndarray
+    Kp_delta: Optional[np.ndarray] = None
+    Kf_delta: Optional[np.ndarray] = None
+    F_delta: Optional[np.ndarray] = None
+    Ts: Optional[float] = None
+
+
+def kalman_gains(F, H, Sw, Sv, Ts=None):
+    r"""Stationary Kalman predictor and filter gains.
+
+    Model: ``x[t+1] = F x[t] + G u[t] + w[t]``, ``y[t] = H x[t] + v[t]``,
+    ``E wwᵀ = Sw``, ``E vvᵀ = Sv``.
+
+    Parameters
+    ----------
+    F : (N, N) array_like
+        State matrix (may be singular).
+    H : (P, N) array_like
+        Output matrix; a 1-D array of length N is one output row.
+    Sw : (N, N) array_like
+        Process noise covariance (symmetric).
+    Sv : (P, P) array_like
+        Measurement noise covariance (symmetric positive definite; a scalar
+        for P = 1).
+    Ts : float, optional
+        Sampling period; when given, the delta-form gains are returned too.
+
+    Returns
+    -------
+    KalmanGains
+        ``.Kp``, ``.Kf``, ``.P``, ``.S`` and, with ``Ts``, ``.Kp_delta``,
+        ``.Kf_delta``, ``.F_delta``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        Bad shapes or values.
+    InvalidParameterError
+        ``Sw``/``Sv`` not symmetric, ``Sv`` not positive definite, or
+        ``Ts <= 0`` / non-finite.
+    NoStabilizingSolutionError
+        (5) has no stabilising solution (``(F, H)`` not detectable, ...).
+
+    Notes
+    -----
+    ``P`` solves (5)
+    ``P = FPFᵀ + Sw - FPHᵀ(HPHᵀ + Sv)⁻¹HPFᵀ``, computed as the dual DARE
+    ``dare(F.T, H.T, Sw, Sv)``. Then ``S = HPHᵀ + Sv``,
+    ``Kp = F P Hᵀ S⁻¹`` (4) and ``Kf = P Hᵀ S⁻¹`` (8), so ``Kp = F Kf``; ``Kf``
+    is never formed as ``F⁻¹ Kp``. Delta form (21)-(22): ``Kf_delta = Kf/Ts``,
+    ``Kp_delta = Kp/Ts``, ``F_delta = (F - I)/Ts``.
+    """
+    F = _as_matrix(F, "F", vector_as=None)
+    H = _as_matrix(H, "H", vector_as="row")
+    Sw = _as_matrix(Sw, "Sw", vector_as=None)
+    Sv = _as_matrix(Sv, "Sv", vector_as=None)
+    if Ts is not None:
+        try:
+            Ts = float(Ts)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"Ts must be a real number, got {Ts!r}") from None
+        if not math.isfinite(Ts) or Ts <= 0:
+            raise InvalidParameterError(f"Ts must be finite and > 0, got {Ts}")
+    Kp, Kf, P, S = _core.kalman_gains(F, H, Sw, Sv)
+    if Ts is None:
+        return KalmanGains(Kp=Kp, Kf=Kf, P=P, S=S)
+    n = F.shape[0]
+    return KalmanGains(
+        Kp=Kp, Kf=Kf, P=P, S=S,
+        Kp_delta=Kp / Ts, Kf_delta=Kf / Ts, F_delta=(F - np.eye(n)) / Ts, Ts=Ts,
+    )
