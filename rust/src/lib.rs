@@ -8,10 +8,12 @@
 //! The map:
 //! - [`error`]    one error enum, no pyo3 in it
 //! - [`riccati`]  DARE / CARE by structure-preserving doubling + Newton, warm start, residuals
+//! - [`estimate`]  on-line RLS / RPLR / RPEM, shift and delta (42) regressors, U-D covariance
 //! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
 //! - `py/`        the only place that knows Python (feature `python`)
 
 pub mod error;
+pub mod estimate;
 pub mod kalman;
 pub mod riccati;
 

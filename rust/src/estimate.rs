@@ -1,0 +1,840 @@
+//! On-line estimation of the ARX / ARMAX model (37): RLS, RPLR (extended least
+//! squares) and RPEM, each in the shift form and in the delta form (42).
+//!
+//! # Model and parameter order
+//!
+//! Shift form, eq. (37):
+//! `y[t] + a1 y[t-1] + … + a_na y[t-na] = b1 u[t-1] + … + b_nb u[t-nb] + e[t] + c1 e[t-1] + … + c_nc e[t-nc]`,
+//! regression `y[t] = φ[t]ᵀθ + ε[t]` with
+//! `φ[t] = [-y[t-1] … -y[t-na], u[t-1] … u[t-nb], ε̄[t-1] … ε̄[t-nc]]` and
+//! `θ = [a1 … a_na, b1 … b_nb, c1 … c_nc]`.
+//!
+//! Delta form, eq. (42) generalised to any orders: with `δ = (q-1)/Ts` and each
+//! polynomial referred to its own order,
+//! `δ^na y[t-na] + Σ_k α_k δ^(na-k) y[t-na] = Σ_k β_k δ^(nb-k) u[t-nb] + ε_δ[t] + Σ_k γ_k δ^(nc-k) ε̄_δ[t-nc]`,
+//! i.e. regressand `z[t] = δ^na y[t-na]` and
+//! `φ_δ[t] = [-δ^(na-1) y[t-na] … -y[t-na], δ^(nb-1) u[t-nb] … u[t-nb], δ^(nc-1) ε̄_δ[t-nc] … ε̄_δ[t-nc]]`,
+//! `θ_δ = [α1 … α_na, β1 … β_nb, γ1 … γ_nc]`.  Every entry uses data before `t`
+//! only. The relation to the shift parameters (see [`shift_to_delta`]):
+//! `A_δ(γ) = Ts^-na A(1+Ts γ)` with `A(q) = q^na + a1 q^(na-1) + … + a_na` (SPEC §2);
+//! `Σ β_k γ^(nb-k) = Ts^-na B(1+Ts γ)` with `B(q) = b1 q^(nb-1) + … + b_nb`;
+//! `Σ γ_k γ^(nc-k) = C̄(1+Ts γ)` with `C̄(q) = c1 q^(nc-1) + … + c_nc`, where the residual
+//! of the delta regression is `ε_δ = Ts^-na ε` (the regressand is `Ts^-na A(q⁻¹) y[t]`).
+//! For `na = nb = 2` this is exactly (42): `α1 = (2+a1)/Ts`, `α2 = (1+a1+a2)/Ts²`,
+//! `β1 = b1/Ts`, `β2 = (b1+b2)/Ts²`. For `nb = na` the β are the numerator of the delta
+//! transfer function `B_δ(γ)/A_δ(γ)`; in general the model is
+//! `y = (1+Ts γ)^(na-nb) B_δ(γ)/A_δ(γ) u`, so any `nb ≥ 1` is allowed. The monic delta
+//! noise polynomial `C_δ(γ) = Ts^-nc q^nc C(q⁻¹)` has, for `nc = na`, the coefficients
+//! `binom(nc,k) Ts^-k + Ts^-nc γ_k`.
+//!
+//! Because `φ_δ = M φ` (a fixed invertible block-triangular `M`) and
+//! `z = Ts^-na y + wᵀφ`, the delta regression is an invertible affine transform of the
+//! shift one: with `θ_δ0 = shift_to_delta(θ0)` and `P_δ0 = Ts^(2 na) J P0 Jᵀ`
+//! (`J` the Jacobian of `shift_to_delta`) the two recursions give the same estimates
+//! through the mapping, for all three methods.
+//!
+//! # Covariance update: Bierman U-D with a trace bound
+//!
+//! `P = U D Uᵀ` (`U` unit upper triangular, `D > 0` diagonal) is updated by Bierman's
+//! algorithm, so `P` is symmetric by construction and `D` stays positive (each new `D_j`
+//! is the old one times a ratio of positive numbers `α_{j-1}/α_j`). Forgetting divides
+//! `D` by `λ_eff` before the measurement update; `λ_eff = min(1, max(λ, tr P / max_trace))`,
+//! so `tr P ≤ max_trace` is never exceeded by forgetting (no covariance wind-up when the
+//! input stops exciting). Default `max_trace = 1e4 · tr P0`. Without the bound active
+//! the recursion is the textbook one,
+//! `K = Pψ/(λ + ψᵀPψ)`, `θ += K ε`, `P = (P - K ψᵀ P)/λ`.
+//!
+//! # Methods
+//!
+//! - RLS: `ψ = φ`, `nc = 0`.
+//! - RPLR: `ψ = φ` with posterior residuals `ε̄[t] = z[t] - φ[t]ᵀθ̂[t]` in the regressor.
+//! - RPEM: `ψ = φ / Ĉ(q⁻¹)` (`ψ[t] = φ[t] - ĉ1 ψ[t-1] - … - ĉ_nc ψ[t-nc]`, ĉ from θ̂[t-1],
+//!   shift coefficients also in the delta form), posterior residuals in φ as for RPLR.
+//!   After the step, if `Ĉ(z)` has a zero outside `|z| < C_STABILITY_RADIUS` the step is
+//!   halved (up to `MAX_HALVINGS` times), else the parameter step is dropped (P keeps its
+//!   update); each such event is counted in [`Estimator::n_projected`].
+//!
+//! # Non-finite data
+//!
+//! `update` with a non-finite `y` or `u_prev` returns NaN and leaves the estimator
+//! exactly as it was (θ, P, data history: the sample is dropped as if it never came);
+//! the same happens if finite but huge data make the step overflow. Each such sample
+//! is counted in [`Estimator::n_skipped`].
+
+use nalgebra::DMatrix;
+
+use crate::{Error, Result};
+
+/// Default `max_trace` is this factor times `tr P0`.
+pub const DEFAULT_MAX_TRACE_FACTOR: f64 = 1e4;
+/// RPEM keeps the zeros of `Ĉ(z)` inside this radius.
+pub const C_STABILITY_RADIUS: f64 = 0.99;
+/// RPEM halves an offending step at most this many times before dropping it.
+pub const MAX_HALVINGS: u32 = 10;
+
+/// The recursion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Recursive least squares (ARX, `nc = 0`).
+    Rls,
+    /// Recursive pseudo-linear regression / extended least squares (ARMAX).
+    Rplr,
+    /// Recursive prediction error method, gradient filtered by `1/Ĉ(q⁻¹)` (ARMAX).
+    Rpem,
+}
+
+/// The parametrisation of the regression.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Form {
+    /// Shift operator, θ = (a, b, c) of (37).
+    Shift,
+    /// Delta operator (42) with sampling period `ts`, θ = (α, β, γ).
+    Delta { ts: f64 },
+}
+
+/// An on-line estimator. Owns its past-data buffers and a preallocated workspace;
+/// [`Estimator::update`] does not allocate.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    na: usize,
+    nb: usize,
+    nc: usize,
+    d: usize,
+    method: Method,
+    form: Form,
+    inv_ts: f64,
+    lambda: f64,
+    max_trace: f64,
+    trace: f64,
+    theta: Vec<f64>,
+    theta_old: Vec<f64>,
+    /// unit upper triangular factor, column-major: `u[j*d + i] = U_ij`, `i < j`
+    u: Vec<f64>,
+    dg: Vec<f64>,
+    /// y[t-1], …, y[t-na]
+    yh: Vec<f64>,
+    /// u[t-2], …, u[t-nb-1] (u[t-1] comes with the call)
+    uh: Vec<f64>,
+    /// ε̄[t-1], …, ε̄[t-nc] (form units)
+    eh: Vec<f64>,
+    /// ψ[t-1], …, ψ[t-nc], each of length d (RPEM)
+    psih: Vec<f64>,
+    /// shift-form ĉ of the current θ (RPEM filter and stability check)
+    c_shift: Vec<f64>,
+    /// delta form: γ → c map, column-major nc × nc
+    gc: Vec<f64>,
+    phi: Vec<f64>,
+    psi: Vec<f64>,
+    f: Vec<f64>,
+    kb: Vec<f64>,
+    wk: Vec<f64>,
+    wc: Vec<f64>,
+    skipped: u64,
+    projected: u64,
+}
+
+fn push_front(buf: &mut [f64], x: f64) {
+    let n = buf.len();
+    if n > 0 {
+        buf.copy_within(0..n - 1, 1);
+        buf[0] = x;
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Descending coefficients of `P(c0 + c1 x)` for `P` given by descending coefficients.
+fn compose_affine(p: &[f64], c0: f64, c1: f64) -> Vec<f64> {
+    // Horner in ascending representation
+    let mut r: Vec<f64> = Vec::with_capacity(p.len());
+    for &coef in p {
+        let m = r.len();
+        let mut new = vec![0.0; m + 1];
+        for i in 0..m {
+            new[i] += c0 * r[i];
+            new[i + 1] += c1 * r[i];
+        }
+        new[0] += coef;
+        r = new;
+    }
+    r.reverse();
+    r
+}
+
+/// Map shift-form estimates `(a, b, c)` of (37) to the delta parameters `(α, β, γ)`
+/// of (42) (see the module docs for the general orders). `ts > 0`.
+pub fn shift_to_delta(a: &[f64], b: &[f64], c: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let s = ts.powi(-(a.len() as i32));
+    let mut am = Vec::with_capacity(a.len() + 1);
+    am.push(1.0);
+    am.extend_from_slice(a);
+    // eq. (42): A_δ(γ) = Ts^-n A(1 + Ts γ)
+    let alpha: Vec<f64> = compose_affine(&am, 1.0, ts)[1..].iter().map(|x| x * s).collect();
+    let beta: Vec<f64> = compose_affine(b, 1.0, ts).iter().map(|x| x * s).collect();
+    let gamma = compose_affine(c, 1.0, ts);
+    (alpha, beta, gamma)
+}
+
+/// Inverse of [`shift_to_delta`]: delta parameters `(α, β, γ)` to shift `(a, b, c)`.
+pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let s = ts.powi(alpha.len() as i32);
+    let it = 1.0 / ts;
+    let mut am = Vec::with_capacity(alpha.len() + 1);
+    am.push(1.0);
+    am.extend_from_slice(alpha);
+    // q = 1 + Ts γ  ⇔  γ = (q - 1)/Ts
+    let a: Vec<f64> = compose_affine(&am, -it, it)[1..].iter().map(|x| x * s).collect();
+    let b: Vec<f64> = compose_affine(beta, -it, it).iter().map(|x| x * s).collect();
+    let c = compose_affine(gamma, -it, it);
+    (a, b, c)
+}
+
+/// Is every zero of `z^n + c1 z^(n-1) + … + cn` strictly inside `|z| < r`?
+/// Schur–Cohn step-down on `c_i r^-i`; `w` is a workspace of length ≥ n. NaN → false.
+fn is_stable(c: &[f64], r: f64, w: &mut [f64]) -> bool {
+    let n = c.len();
+    let mut s = 1.0;
+    for i in 0..n {
+        s /= r;
+        w[i] = c[i] * s;
+    }
+    for m in (1..=n).rev() {
+        let k = w[m - 1];
+        if !(k.abs() < 1.0) {
+            return false;
+        }
+        let den = 1.0 - k * k;
+        let (mut lo, mut hi) = (1usize, m - 1);
+        while lo < hi {
+            let (x, y) = (w[lo - 1], w[hi - 1]);
+            w[lo - 1] = (x - k * y) / den;
+            w[hi - 1] = (y - k * x) / den;
+            lo += 1;
+            hi -= 1;
+        }
+        if lo == hi {
+            w[lo - 1] /= 1.0 + k;
+        }
+    }
+    true
+}
+
+impl Estimator {
+    /// Create an estimator. `p0` is the `d × d` initial covariance (symmetric positive
+    /// definite), `theta0` the `d` initial estimates, `d = na + nb + nc`, both in the
+    /// form's parametrisation. Errors: `InvalidValue` for zero `na`/`nb`, `nc > 0` with
+    /// RLS, `forgetting ∉ (0, 1]`, `ts ≤ 0`, `p0` not positive definite or, for RPEM,
+    /// an initial `Ĉ` with zeros outside [`C_STABILITY_RADIUS`]; `Shape` for sizes;
+    /// `NonFinite` for NaN/inf.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: Method,
+        form: Form,
+        forgetting: f64,
+        p0: &DMatrix<f64>,
+        theta0: &[f64],
+    ) -> Result<Self> {
+        if na == 0 || nb == 0 {
+            return Err(Error::InvalidValue(format!("orders na and nb must be at least 1 (got na={na}, nb={nb})")));
+        }
+        if method == Method::Rls && nc > 0 {
+            return Err(Error::InvalidValue(format!(
+                "method 'rls' estimates an ARX model: nc must be 0 (got {nc}); use 'rplr' or 'rpem' for ARMAX"
+            )));
+        }
+        if na + nb + nc > 4096 {
+            return Err(Error::InvalidValue(format!("na+nb+nc = {} is unreasonably large", na + nb + nc)));
+        }
+        if !forgetting.is_finite() {
+            return Err(Error::NonFinite(format!("forgetting factor is {forgetting}")));
+        }
+        if !(forgetting > 0.0 && forgetting <= 1.0) {
+            return Err(Error::InvalidValue(format!("forgetting factor must be in (0, 1], got {forgetting}")));
+        }
+        let inv_ts = match form {
+            Form::Shift => 1.0,
+            Form::Delta { ts } => {
+                if !ts.is_finite() {
+                    return Err(Error::NonFinite(format!("Ts is {ts}")));
+                }
+                if ts <= 0.0 {
+                    return Err(Error::InvalidValue(format!("Ts must be positive, got {ts}")));
+                }
+                1.0 / ts
+            }
+        };
+        let d = na + nb + nc;
+        if p0.nrows() != d || p0.ncols() != d {
+            return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
+        }
+        if theta0.len() != d {
+            return Err(Error::Shape(format!("theta0 must have length {d}, got {}", theta0.len())));
+        }
+        if p0.iter().any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
+        }
+        if theta0.iter().any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+        }
+        let scale = p0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for i in 0..d {
+            for j in 0..i {
+                if (p0[(i, j)] - p0[(j, i)]).abs() > 1e-10 * scale {
+                    return Err(Error::InvalidValue("P0 must be symmetric".into()));
+                }
+            }
+        }
+        // U-D factorisation P0 = U D Uᵀ (upper part of P0)
+        let mut u = vec![0.0; d * d];
+        let mut dg = vec![0.0; d];
+        for j in (0..d).rev() {
+            let mut dj = p0[(j, j)];
+            for k in j + 1..d {
+                dj -= dg[k] * u[k * d + j] * u[k * d + j];
+            }
+            if !(dj > 0.0 && dj.is_finite()) || dj <= 1e-14 * p0[(j, j)].abs() {
+                return Err(Error::InvalidValue("P0 must be positive definite".into()));
+            }
+            dg[j] = dj;
+            for i in 0..j {
+                let mut s = p0[(i, j)];
+                for k in j + 1..d {
+                    s -= dg[k] * u[k * d + i] * u[k * d + j];
+                }
+                u[j * d + i] = s / dj;
+            }
+        }
+        let trace0 = p0.trace();
+        let mut gc = vec![0.0; nc * nc];
+        if let Form::Delta { ts } = form {
+            for k in 0..nc {
+                let mut e = vec![0.0; nc];
+                e[k] = 1.0;
+                let (_, _, c) = delta_to_shift(&[], &[], &e, ts);
+                gc[k * nc..(k + 1) * nc].copy_from_slice(&c);
+            }
+        }
+        let mut est = Estimator {
+            na,
+            nb,
+            nc,
+            d,
+            method,
+            form,
+            inv_ts,
+            lambda: forgetting,
+            max_trace: DEFAULT_MAX_TRACE_FACTOR * trace0,
+            trace: trace0,
+            theta: theta0.to_vec(),
+            theta_old: theta0.to_vec(),
+            u,
+            dg,
+            yh: vec![0.0; na],
+            uh: vec![0.0; nb],
+            eh: vec![0.0; nc],
+            psih: vec![0.0; nc * d],
+            c_shift: vec![0.0; nc],
+            gc,
+            phi: vec![0.0; d],
+            psi: vec![0.0; d],
+            f: vec![0.0; d],
+            kb: vec![0.0; d],
+            wk: vec![0.0; d.max(na + 1)],
+            wc: vec![0.0; nc],
+            skipped: 0,
+            projected: 0,
+        };
+        est.refresh_c();
+        if method == Method::Rpem && !is_stable(&est.c_shift, C_STABILITY_RADIUS, &mut est.wc) {
+            return Err(Error::InvalidValue(format!(
+                "RPEM needs an initial C with zeros inside |z| < {C_STABILITY_RADIUS}"
+            )));
+        }
+        Ok(est)
+    }
+
+    /// Set the covariance bound `max_trace` (> 0) against wind-up (default `1e4 · tr P0`).
+    pub fn set_max_trace(&mut self, max_trace: f64) -> Result<()> {
+        if !(max_trace > 0.0) || !max_trace.is_finite() {
+            return Err(Error::InvalidValue(format!("max_trace must be positive and finite, got {max_trace}")));
+        }
+        self.max_trace = max_trace;
+        Ok(())
+    }
+
+    /// ĉ in shift coefficients from θ (delta: through the γ → c map).
+    fn refresh_c(&mut self) {
+        let (nc, o) = (self.nc, self.na + self.nb);
+        if nc == 0 {
+            return;
+        }
+        match self.form {
+            Form::Shift => self.c_shift.copy_from_slice(&self.theta[o..o + nc]),
+            Form::Delta { .. } => {
+                for i in 0..nc {
+                    let mut s = 0.0;
+                    for k in 0..nc {
+                        s += self.gc[k * nc + i] * self.theta[o + k];
+                    }
+                    self.c_shift[i] = s;
+                }
+            }
+        }
+    }
+
+    /// Builds φ[t] into `self.phi` and returns the regressand (`y` or `δ^na y[t-na]`).
+    #[inline]
+    fn regressor(&mut self, y: f64, u_prev: f64) -> f64 {
+        let (na, nb, nc) = (self.na, self.nb, self.nc);
+        match self.form {
+            Form::Shift => {
+                for i in 0..na {
+                    self.phi[i] = -self.yh[i];
+                }
+                self.phi[na] = u_prev;
+                self.phi[na + 1..na + nb].copy_from_slice(&self.uh[..nb - 1]);
+                self.phi[na + nb..].copy_from_slice(&self.eh);
+                y
+            }
+            Form::Delta { .. } => {
+                let it = self.inv_ts;
+                // y: difference table on y[t-na], …, y[t-1], y[t]; after round p, w[0] = δ^p y[t-na]
+                let w = &mut self.wk;
+                for i in 0..na {
+                    w[i] = self.yh[na - 1 - i];
+                }
+                w[na] = y;
+                self.phi[na - 1] = -w[0];
+                for p in 1..=na {
+                    for i in 0..=na - p {
+                        w[i] = (w[i + 1] - w[i]) * it;
+                    }
+                    if p < na {
+                        self.phi[na - p - 1] = -w[0]; // -δ^p y[t-na] multiplies α_(na-p)
+                    }
+                }
+                let z = w[0]; // δ^na y[t-na], eq. (42)
+                // u: u[t-nb], …, u[t-1]
+                for i in 0..nb - 1 {
+                    w[i] = self.uh[nb - 2 - i];
+                }
+                w[nb - 1] = u_prev;
+                self.phi[na + nb - 1] = w[0];
+                for p in 1..nb {
+                    for i in 0..nb - p {
+                        w[i] = (w[i + 1] - w[i]) * it;
+                    }
+                    self.phi[na + nb - p - 1] = w[0]; // δ^p u[t-nb] multiplies β_(nb-p)
+                }
+                // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
+                if nc > 0 {
+                    let o = na + nb;
+                    for i in 0..nc {
+                        w[i] = self.eh[nc - 1 - i];
+                    }
+                    self.phi[o + nc - 1] = w[0];
+                    for p in 1..nc {
+                        for i in 0..nc - p {
+                            w[i] = (w[i + 1] - w[i]) * it;
+                        }
+                        self.phi[o + nc - p - 1] = w[0];
+                    }
+                }
+                z
+            }
+        }
+    }
+
+    /// One sample: `y = y[t]`, `u_prev = u[t-1]`. The regressor is built from data
+    /// before `t`; returns the prediction error `ε[t] = z[t] - φ[t]ᵀθ̂[t-1]` in the form's
+    /// units (shift: `y` units; delta: `Ts^-na` times those). Non-finite data: returns NaN,
+    /// changes nothing, counts the sample in [`Self::n_skipped`]. Does not allocate.
+    pub fn update(&mut self, y: f64, u_prev: f64) -> f64 {
+        if !(y.is_finite() && u_prev.is_finite()) {
+            self.skipped += 1;
+            return f64::NAN;
+        }
+        let d = self.d;
+        let nc = self.nc;
+        let z = self.regressor(y, u_prev);
+        let eps = z - dot(&self.phi, &self.theta);
+        let rpem = self.method == Method::Rpem && nc > 0;
+        if rpem {
+            // eq. ψ = φ / Ĉ(q⁻¹)
+            self.psi.copy_from_slice(&self.phi);
+            for j in 0..nc {
+                let cj = self.c_shift[j];
+                let row = &self.psih[j * d..(j + 1) * d];
+                for (p, h) in self.psi.iter_mut().zip(row) {
+                    *p -= cj * h;
+                }
+            }
+        }
+        let h: &[f64] = if rpem { &self.psi } else { &self.phi };
+        // forgetting with the trace bound
+        let lam = if self.lambda < 1.0 {
+            (self.trace / self.max_trace).clamp(self.lambda, 1.0)
+        } else {
+            1.0
+        };
+        let inv_lam = 1.0 / lam;
+        // f = Uᵀ h, α = 1 + fᵀ D f / λ
+        let mut alpha_tot = 1.0;
+        for j in 0..d {
+            let col = &self.u[j * d..j * d + j];
+            let fj = h[j] + dot(col, &h[..j]);
+            self.f[j] = fj;
+            alpha_tot += fj * fj * self.dg[j] * inv_lam;
+        }
+        if !(eps.is_finite() && alpha_tot.is_finite()) {
+            self.skipped += 1;
+            return f64::NAN;
+        }
+        if lam < 1.0 {
+            for x in self.dg.iter_mut() {
+                *x *= inv_lam;
+            }
+        }
+        // Bierman's U-D measurement update (unit measurement noise after forgetting)
+        let mut alpha = 1.0;
+        for j in 0..d {
+            let fj = self.f[j];
+            let gj = self.dg[j] * fj;
+            let a_new = alpha + fj * gj;
+            self.dg[j] *= alpha / a_new;
+            let pj = -fj / alpha;
+            let col = &mut self.u[j * d..j * d + j];
+            for (uij, kbi) in col.iter_mut().zip(self.kb.iter_mut()) {
+                let old = *uij;
+                *uij = old + *kbi * pj;
+                *kbi += old * gj;
+            }
+            self.kb[j] = gj;
+            alpha = a_new;
+        }
+        // θ̂[t] = θ̂[t-1] + K ε, K = P ψ / (λ + ψᵀPψ)
+        let step = eps / alpha;
+        self.theta_old.copy_from_slice(&self.theta);
+        for (t, k) in self.theta.iter_mut().zip(&self.kb) {
+            *t += k * step;
+        }
+        if rpem {
+            self.refresh_c();
+            if !is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
+                // projection into the stability region: halve the step
+                self.projected += 1;
+                let mut s = step;
+                let mut ok = false;
+                for _ in 0..MAX_HALVINGS {
+                    s *= 0.5;
+                    for i in 0..d {
+                        self.theta[i] = self.theta_old[i] + self.kb[i] * s;
+                    }
+                    self.refresh_c();
+                    if is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
+                        ok = true;
+                        break;
+                    }
+                }
+                if !ok {
+                    self.theta.copy_from_slice(&self.theta_old);
+                    self.refresh_c();
+                }
+            }
+        }
+        if self.theta.iter().any(|t| !t.is_finite()) {
+            self.theta.copy_from_slice(&self.theta_old);
+            self.refresh_c();
+            self.skipped += 1;
+        }
+        // posterior residual for the ARMAX regressor
+        if nc > 0 {
+            let ebar = z - dot(&self.phi, &self.theta);
+            push_front(&mut self.eh, ebar);
+            if rpem {
+                self.psih.copy_within(0..(nc - 1) * d, d);
+                self.psih[..d].copy_from_slice(&self.psi);
+            }
+        }
+        push_front(&mut self.yh, y);
+        push_front(&mut self.uh, u_prev);
+        if self.lambda < 1.0 {
+            self.trace = self.trace_from_factors();
+        }
+        eps
+    }
+
+    fn trace_from_factors(&self) -> f64 {
+        let d = self.d;
+        let mut tr = 0.0;
+        for j in 0..d {
+            let col = &self.u[j * d..j * d + j];
+            tr += self.dg[j] * (1.0 + dot(col, col));
+        }
+        tr
+    }
+
+    /// Current estimate in the form's parametrisation, length `na + nb + nc`.
+    pub fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+
+    /// Replace the estimate (injected estimates, tests). `Shape` if the length is wrong,
+    /// `NonFinite` for NaN/inf; P and the data history are kept.
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.d {
+            return Err(Error::Shape(format!("theta must have length {}, got {}", self.d, theta.len())));
+        }
+        if theta.iter().any(|x| !x.is_finite()) {
+            return Err(Error::NonFinite("theta contains NaN or infinity".into()));
+        }
+        self.theta.copy_from_slice(theta);
+        self.refresh_c();
+        Ok(())
+    }
+
+    /// The covariance `P = U D Uᵀ` (reconstructed from the factors; allocates).
+    pub fn p(&self) -> DMatrix<f64> {
+        let d = self.d;
+        let uu = DMatrix::from_fn(d, d, |i, j| {
+            if i == j {
+                1.0
+            } else if i < j {
+                self.u[j * d + i]
+            } else {
+                0.0
+            }
+        });
+        let dd = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.dg));
+        &uu * dd * uu.transpose()
+    }
+
+    /// The diagonal factor `D` of `P = U D Uᵀ` (all entries > 0).
+    pub fn d_factor(&self) -> &[f64] {
+        &self.dg
+    }
+
+    /// `tr P` as used by the wind-up bound (kept up to date only when `λ < 1`).
+    pub fn trace_p(&self) -> f64 {
+        self.trace_from_factors()
+    }
+
+    /// `(a, b, c)` in the shift form (mapped by [`delta_to_shift`] in the delta form).
+    pub fn shift_polynomials(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (na, nb) = (self.na, self.nb);
+        let (a, b, c) = (&self.theta[..na], &self.theta[na..na + nb], &self.theta[na + nb..]);
+        match self.form {
+            Form::Shift => (a.to_vec(), b.to_vec(), c.to_vec()),
+            Form::Delta { ts } => delta_to_shift(a, b, c, ts),
+        }
+    }
+
+    /// Samples dropped because of non-finite data or an overflowing step.
+    pub fn n_skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    /// RPEM steps that had to be shrunk or dropped to keep `Ĉ` stable.
+    pub fn n_projected(&self) -> u64 {
+        self.projected
+    }
+
+    /// `(na, nb, nc)`.
+    pub fn orders(&self) -> (usize, usize, usize) {
+        (self.na, self.nb, self.nc)
+    }
+
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    pub fn form(&self) -> Form {
+        self.form
+    }
+
+    pub fn forgetting(&self) -> f64 {
+        self.lambda
+    }
+
+    pub fn max_trace(&self) -> f64 {
+        self.max_trace
+    }
+}
+
+/// Run an estimator over a record: row `t` of the result is θ̂ after sample `t`
+/// (`y[t]` regressed on data before `t`, `u[-1] = 0`). The returned matrix is `N × d`.
+#[allow(clippy::too_many_arguments)]
+pub fn estimate_record(est: &mut Estimator, y: &[f64], u: &[f64]) -> Result<DMatrix<f64>> {
+    if y.len() != u.len() {
+        return Err(Error::Shape(format!("y and u must have the same length, got {} and {}", y.len(), u.len())));
+    }
+    if y.iter().chain(u).any(|x| !x.is_finite()) {
+        return Err(Error::NonFinite("y or u contains NaN or infinity".into()));
+    }
+    let n = y.len();
+    let d = est.theta().len();
+    let mut out = DMatrix::zeros(n, d);
+    let mut up = 0.0;
+    for t in 0..n {
+        est.update(y[t], up);
+        up = u[t];
+        for (j, th) in est.theta().iter().enumerate() {
+            out[(t, j)] = *th;
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+    }
+
+    #[test]
+    fn closed_form_n2_matches_spec() {
+        let (a1, a2, b1, b2, ts) = (-1.19754, 0.44055, 0.097714, 0.06925, 0.5);
+        let (al, be, _) = shift_to_delta(&[a1, a2], &[b1, b2], &[], ts);
+        assert!((al[0] - (2.0 + a1) / ts).abs() < 1e-14);
+        assert!((al[1] - (1.0 + a1 + a2) / (ts * ts)).abs() < 1e-14);
+        assert!((be[0] - b1 / ts).abs() < 1e-14);
+        assert!((be[1] - (b1 + b2) / (ts * ts)).abs() < 1e-14);
+        let (a, b, c) = delta_to_shift(&al, &be, &[], ts);
+        assert!((a[0] - a1).abs() < 1e-14 && (a[1] - a2).abs() < 1e-14);
+        assert!((b[0] - b1).abs() < 1e-14 && (b[1] - b2).abs() < 1e-14);
+        assert!(c.is_empty());
+    }
+
+    #[test]
+    fn round_trip_general_orders() {
+        let a = [0.3, -0.2, 0.05];
+        let b = [1.0, 0.4];
+        let c = [0.5, 0.1, -0.2, 0.03];
+        let (al, be, ga) = shift_to_delta(&a, &b, &c, 0.1);
+        let (a2, b2, c2) = delta_to_shift(&al, &be, &ga, 0.1);
+        for (x, y) in a.iter().chain(&b).chain(&c).zip(a2.iter().chain(&b2).chain(&c2)) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn schur_cohn_against_roots() {
+        let mut w = [0.0; 4];
+        // (z-0.5)(z+0.9) = z² + 0.4 z - 0.45
+        assert!(is_stable(&[0.4, -0.45], 0.99, &mut w));
+        // (z-0.5)(z+0.995): outside radius 0.99
+        assert!(!is_stable(&[0.495, -0.4975], 0.99, &mut w));
+        // complex pair 0.95 e^{±i}: z² - 2·0.95 cos1 z + 0.9025
+        let c1 = -2.0 * 0.95 * 1f64.cos();
+        assert!(is_stable(&[c1, 0.9025], 0.99, &mut w));
+        assert!(!is_stable(&[c1, 0.9025], 0.9, &mut w));
+        // cubic (z-0.2)(z² + 0.81) = z³ - 0.2 z² + 0.81 z - 0.162
+        assert!(is_stable(&[-0.2, 0.81, -0.162], 0.99, &mut w));
+        assert!(!is_stable(&[-0.2, 0.81, -0.162], 0.89, &mut w));
+        assert!(!is_stable(&[f64::NAN], 0.99, &mut w));
+    }
+
+    /// Bierman U-D against the textbook P update.
+    #[test]
+    fn ud_equals_textbook_rls() {
+        let (na, nb) = (2, 2);
+        let d = 4;
+        let lam = 0.98;
+        let p0 = DMatrix::from_fn(d, d, |i, j| if i == j { 10.0 } else { 0.5 });
+        let mut est = Estimator::new(na, nb, 0, Method::Rls, Form::Shift, lam, &p0, &[0.0; 4]).unwrap();
+        let mut p = p0.clone();
+        let mut th = nalgebra::DVector::zeros(d);
+        let mut seed = 7u64;
+        let (mut y1, mut y2, mut u1, mut u2) = (0.0, 0.0, 0.0, 0.0);
+        for _ in 0..500 {
+            let u = lcg(&mut seed);
+            let y = 1.5 * y1 - 0.7 * y2 + 1.0 * u1 + 0.5 * u2 + 0.1 * lcg(&mut seed);
+            let phi = nalgebra::DVector::from_vec(vec![-y1, -y2, u1, u2]);
+            est.update(y, u1);
+            let pphi = &p * &phi;
+            let den = lam + phi.dot(&pphi);
+            let k = &pphi / den;
+            th += &k * (y - phi.dot(&th));
+            p = (&p - &k * pphi.transpose()) / lam;
+            y2 = y1;
+            y1 = y;
+            u2 = u1;
+            u1 = u;
+        }
+        let _ = u2;
+        for i in 0..d {
+            assert!((est.theta()[i] - th[i]).abs() < 1e-10);
+        }
+        assert!((est.p() - &p).amax() < 1e-10 * p.amax());
+        assert!((est.theta()[0] + 1.5).abs() < 0.05);
+    }
+
+    #[test]
+    fn nonfinite_sample_is_skipped() {
+        let p0 = DMatrix::identity(2, 2) * 100.0;
+        let mut est = Estimator::new(1, 1, 0, Method::Rls, Form::Shift, 1.0, &p0, &[0.0; 2]).unwrap();
+        est.update(1.0, 0.5);
+        let th = est.theta().to_vec();
+        let p = est.p();
+        assert!(est.update(f64::NAN, 1.0).is_nan());
+        assert!(est.update(1.0, f64::INFINITY).is_nan());
+        assert_eq!(est.theta(), &th[..]);
+        assert_eq!(est.p(), p);
+        assert_eq!(est.n_skipped(), 2);
+        // huge but finite data: must not corrupt θ
+        est.update(1e300, 1e300);
+        assert!(est.theta().iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn wind_up_bound_holds() {
+        let p0 = DMatrix::identity(4, 4);
+        let mut est = Estimator::new(2, 2, 0, Method::Rls, Form::Shift, 0.9, &p0, &[0.0; 4]).unwrap();
+        est.set_max_trace(1e3).unwrap();
+        // no excitation at all: without the bound P would grow like 0.9^-t
+        for _ in 0..10_000 {
+            est.update(0.0, 0.0);
+        }
+        let tr = est.p().trace();
+        assert!(tr <= 1e3 * (1.0 + 1e-12) && tr > 500.0, "{tr}");
+    }
+
+    #[test]
+    fn rpem_projection_keeps_c_stable() {
+        let p0 = DMatrix::identity(3, 3) * 1e4;
+        let mut est = Estimator::new(1, 1, 1, Method::Rpem, Form::Shift, 1.0, &p0, &[0.0; 3]).unwrap();
+        let mut seed = 3u64;
+        for _ in 0..200 {
+            // wild data
+            est.update(100.0 * lcg(&mut seed), lcg(&mut seed));
+            assert!(est.theta()[2].abs() < C_STABILITY_RADIUS);
+        }
+    }
+
+    #[test]
+    fn bad_arguments() {
+        let p = DMatrix::identity(4, 4);
+        let th = [0.0; 4];
+        let e = |r: Result<Estimator>| r.unwrap_err();
+        assert!(matches!(e(Estimator::new(0, 4, 0, Method::Rls, Form::Shift, 1.0, &p, &th)), Error::InvalidValue(_)));
+        assert!(matches!(e(Estimator::new(2, 2, 0, Method::Rls, Form::Shift, 1.5, &p, &th)), Error::InvalidValue(_)));
+        assert!(matches!(e(Estimator::new(2, 2, 0, Method::Rls, Form::Shift, 0.0, &p, &th)), Error::InvalidValue(_)));
+        assert!(matches!(
+            e(Estimator::new(2, 2, 0, Method::Rls, Form::Delta { ts: -1.0 }, 1.0, &p, &th)),
+            Error::InvalidValue(_)
+        ));
+        assert!(matches!(e(Estimator::new(2, 1, 0, Method::Rls, Form::Shift, 1.0, &p, &th)), Error::Shape(_)));
+        let mut q = p.clone();
+        q[(0, 0)] = -1.0;
+        assert!(matches!(e(Estimator::new(2, 2, 0, Method::Rls, Form::Shift, 1.0, &q, &th)), Error::InvalidValue(_)));
+        assert!(matches!(e(Estimator::new(2, 1, 1, Method::Rls, Form::Shift, 1.0, &p, &th)), Error::InvalidValue(_)));
+    }
+}
