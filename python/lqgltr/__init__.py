@@ -19,11 +19,13 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
+from .estimate import Estimator, delta_to_shift, estimate, shift_to_delta
 
 __version__ = _core.__version__
 
 __all__ = [
     "ConvergenceError",
+    "Estimator",
     "InputError",
     "InvalidParameterError",
     "LqgltrError",
@@ -32,5 +34,8 @@ __all__ = [
     "RiccatiError",
     "ShapeError",
     "SingularMatrixError",
+    "delta_to_shift",
+    "estimate",
+    "shift_to_delta",
     "__version__",
 ]

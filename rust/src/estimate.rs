@@ -666,26 +666,23 @@ impl Estimator {
     }
 }
 
-/// Run an estimator over a record: row `t` of the result is θ̂ after sample `t`
-/// (`y[t]` regressed on data before `t`, `u[-1] = 0`). The returned matrix is `N × d`.
-#[allow(clippy::too_many_arguments)]
-pub fn estimate_record(est: &mut Estimator, y: &[f64], u: &[f64]) -> Result<DMatrix<f64>> {
+/// Run an estimator over a record: row `t` of the result (row-major `N × d`, `d` the
+/// number of parameters) is θ̂ after sample `t`, i.e. `y[t]` regressed on data before
+/// `t`, with `u[t-1]` taken as `u_before` for `t = 0` (zero for a fresh record).
+pub fn estimate_record(est: &mut Estimator, y: &[f64], u: &[f64], u_before: f64) -> Result<Vec<f64>> {
     if y.len() != u.len() {
         return Err(Error::Shape(format!("y and u must have the same length, got {} and {}", y.len(), u.len())));
     }
-    if y.iter().chain(u).any(|x| !x.is_finite()) {
+    if y.iter().chain(u).any(|x| !x.is_finite()) || !u_before.is_finite() {
         return Err(Error::NonFinite("y or u contains NaN or infinity".into()));
     }
-    let n = y.len();
     let d = est.theta().len();
-    let mut out = DMatrix::zeros(n, d);
-    let mut up = 0.0;
-    for t in 0..n {
+    let mut out = vec![0.0; y.len() * d];
+    let mut up = u_before;
+    for (t, row) in out.chunks_exact_mut(d).enumerate() {
         est.update(y[t], up);
         up = u[t];
-        for (j, th) in est.theta().iter().enumerate() {
-            out[(t, j)] = *th;
-        }
+        row.copy_from_slice(est.theta());
     }
     Ok(out)
 }
@@ -764,6 +761,7 @@ mod tests {
             let k = &pphi / den;
             th += &k * (y - phi.dot(&th));
             p = (&p - &k * pphi.transpose()) / lam;
+            p = (&p + p.transpose()) * 0.5;
             y2 = y1;
             y1 = y;
             u2 = u1;

@@ -6,11 +6,13 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod estimate;
 
 pub(crate) use convert::*;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    estimate::register(m)?;
     Ok(())
 }

@@ -1,0 +1,217 @@
+//! Bindings for `estimate`: the streaming `Estimator` class, the batch
+//! `estimate_batch`, and the shift ↔ delta maps. Validation lives in the core
+//! (`Estimator::new`); this file only converts.
+
+use nalgebra::DMatrix;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use super::{to_dmatrix, to_py_err, to_pyarray};
+use crate::estimate::{delta_to_shift, estimate_record, shift_to_delta, Estimator, Form, Method};
+use crate::Error;
+
+fn parse(method: &str, form: &str, ts: Option<f64>) -> Result<(Method, Form), Error> {
+    let m = match method {
+        "rls" => Method::Rls,
+        "rplr" => Method::Rplr,
+        "rpem" => Method::Rpem,
+        other => return Err(Error::InvalidValue(format!("method must be 'rls', 'rplr' or 'rpem', got {other:?}"))),
+    };
+    let f = match (form, ts) {
+        ("shift", _) => Form::Shift,
+        ("delta", Some(ts)) => Form::Delta { ts },
+        ("delta", None) => return Err(Error::InvalidValue("form='delta' needs the sampling period Ts".into())),
+        (other, _) => return Err(Error::InvalidValue(format!("form must be 'shift' or 'delta', got {other:?}"))),
+    };
+    Ok((m, f))
+}
+
+fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build(
+    na: usize,
+    nb: usize,
+    nc: usize,
+    method: &str,
+    form: &str,
+    ts: Option<f64>,
+    forgetting: f64,
+    p0: &PyReadonlyArray2<'_, f64>,
+    theta0: &PyReadonlyArray1<'_, f64>,
+    max_trace: Option<f64>,
+) -> Result<Estimator, Error> {
+    let (m, f) = parse(method, form, ts)?;
+    let p: DMatrix<f64> = to_dmatrix(p0);
+    let mut est = Estimator::new(na, nb, nc, m, f, forgetting, &p, &vec1(theta0))?;
+    if let Some(mt) = max_trace {
+        est.set_max_trace(mt)?;
+    }
+    Ok(est)
+}
+
+/// Streaming estimator (see `lqgltr.Estimator` for the documented Python class).
+#[pyclass(name = "Estimator", module = "lqgltr._core", subclass)]
+pub(crate) struct PyEstimator {
+    inner: Estimator,
+}
+
+#[pymethods]
+impl PyEstimator {
+    #[new]
+    #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: &str,
+        form: &str,
+        ts: Option<f64>,
+        forgetting: f64,
+        p0: PyReadonlyArray2<'_, f64>,
+        theta0: PyReadonlyArray1<'_, f64>,
+        max_trace: Option<f64>,
+    ) -> PyResult<Self> {
+        let inner = build(na, nb, nc, method, form, ts, forgetting, &p0, &theta0, max_trace).map_err(|e| to_py_err(py, e))?;
+        Ok(PyEstimator { inner })
+    }
+
+    /// update(y, u_prev) -> float: one sample; returns the prediction error.
+    fn update(&mut self, y: f64, u_prev: f64) -> f64 {
+        self.inner.update(y, u_prev)
+    }
+
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.theta())
+    }
+
+    #[getter(P)]
+    fn p<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        to_pyarray(py, &self.inner.p())
+    }
+
+    #[getter]
+    fn d_factor<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.d_factor())
+    }
+
+    fn set_theta(&mut self, py: Python<'_>, theta: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        self.inner.set_theta(&vec1(&theta)).map_err(|e| to_py_err(py, e))
+    }
+
+    fn shift_polynomials<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let (a, b, c) = self.inner.shift_polynomials();
+        (a.into_pyarray(py), b.into_pyarray(py), c.into_pyarray(py))
+    }
+
+    #[getter]
+    fn n_skipped(&self) -> u64 {
+        self.inner.n_skipped()
+    }
+
+    #[getter]
+    fn n_projected(&self) -> u64 {
+        self.inner.n_projected()
+    }
+
+    #[getter]
+    fn max_trace(&self) -> f64 {
+        self.inner.max_trace()
+    }
+}
+
+/// Batch estimation: returns the (N, d) estimate history. The loop runs without the
+/// GIL, in chunks, checking for Ctrl-C between chunks.
+#[pyfunction]
+#[pyo3(signature = (y, u, na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
+#[allow(clippy::too_many_arguments)]
+fn estimate_batch<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    na: usize,
+    nb: usize,
+    nc: usize,
+    method: &str,
+    form: &str,
+    ts: Option<f64>,
+    forgetting: f64,
+    p0: PyReadonlyArray2<'py, f64>,
+    theta0: PyReadonlyArray1<'py, f64>,
+    max_trace: Option<f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let mut est = build(na, nb, nc, method, form, ts, forgetting, &p0, &theta0, max_trace).map_err(|e| to_py_err(py, e))?;
+    if y.len() != u.len() {
+        return Err(to_py_err(
+            py,
+            Error::Shape(format!("y and u must have the same length, got {} and {}", y.len(), u.len())),
+        ));
+    }
+    let (yv, uv) = (vec1(&y), vec1(&u));
+    let n = yv.len();
+    let d = est.theta().len();
+    let mut out: Vec<f64> = Vec::with_capacity(n * d);
+    const CHUNK: usize = 1 << 20;
+    let mut start = 0;
+    let mut up = 0.0;
+    while start < n {
+        let end = (start + CHUNK).min(n);
+        let part = py
+            .detach(|| estimate_record(&mut est, &yv[start..end], &uv[start..end], up))
+            .map_err(|e| to_py_err(py, e))?;
+        out.extend_from_slice(&part);
+        if end > 0 {
+            up = uv[end - 1];
+        }
+        start = end;
+        py.check_signals()?;
+    }
+    let arr = Array2::from_shape_vec((n, d), out).map_err(|e| to_py_err(py, Error::Shape(e.to_string())))?;
+    Ok(arr.into_pyarray(py))
+}
+
+fn vecs<'py>(
+    py: Python<'py>,
+    t: (Vec<f64>, Vec<f64>, Vec<f64>),
+) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    (t.0.into_pyarray(py), t.1.into_pyarray(py), t.2.into_pyarray(py))
+}
+
+#[pyfunction(name = "shift_to_delta")]
+fn py_shift_to_delta<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    ts: f64,
+) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    vecs(py, shift_to_delta(&vec1(&a), &vec1(&b), &vec1(&c), ts))
+}
+
+#[pyfunction(name = "delta_to_shift")]
+fn py_delta_to_shift<'py>(
+    py: Python<'py>,
+    alpha: PyReadonlyArray1<'py, f64>,
+    beta: PyReadonlyArray1<'py, f64>,
+    gamma: PyReadonlyArray1<'py, f64>,
+    ts: f64,
+) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    vecs(py, delta_to_shift(&vec1(&alpha), &vec1(&beta), &vec1(&gamma), ts))
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEstimator>()?;
+    m.add_function(wrap_pyfunction!(estimate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(py_shift_to_delta, m)?)?;
+    m.add_function(wrap_pyfunction!(py_delta_to_shift, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,428 @@
+"""Tests of lqgltr.estimate: RLS / RPLR / RPEM in shift and delta (42) form.
+
+The reference is a plain NumPy implementation of the textbook recursions written
+below (full covariance matrix, binomial-weighted delta differences, np.roots for
+the stability of C), independent of the Rust code (U-D factors, difference tables,
+Schur-Cohn test).
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import lqgltr
+from lqgltr.errors import InvalidParameterError, NonFiniteError, ShapeError
+
+A_TRUE = np.array([-1.5, 0.7])
+B_TRUE = np.array([1.0, 0.5])
+C_TRUE = np.array([0.5])
+
+
+# --------------------------------------------------------------------------- reference
+
+
+def ref_delta_to_shift_c(gamma, Ts):
+    """c from gamma: Cbar(q) = sum_k gamma_k ((q - 1)/Ts)^(nc-k), via np.poly1d."""
+    nc = len(gamma)
+    p = np.poly1d([0.0])
+    for k, g in enumerate(gamma, start=1):
+        p = p + g * np.poly1d([1.0 / Ts, -1.0 / Ts]) ** (nc - k)
+    coeffs = np.zeros(nc)
+    cc = p.coeffs[::-1]  # ascending
+    for i in range(min(nc, len(cc))):
+        coeffs[nc - 1 - i] = cc[i]
+    return coeffs
+
+
+def ref_shift_to_delta(a, b, c, Ts):
+    """Substitution q = 1 + Ts g with np.poly1d, divided by Ts^na (SPEC section 2)."""
+    na = len(a)
+    g = np.poly1d([Ts, 1.0])
+
+    def subst(coeffs_desc):
+        n = len(coeffs_desc)
+        p = np.poly1d([0.0])
+        for i, cf in enumerate(coeffs_desc):
+            p = p + cf * g ** (n - 1 - i)
+        out = np.zeros(n)
+        asc = p.coeffs[::-1]
+        for i in range(min(n, len(asc))):
+            out[n - 1 - i] = asc[i]
+        return out
+
+    alpha = subst(np.r_[1.0, a])[1:] / Ts**na
+    beta = subst(np.asarray(b, float)) / Ts**na
+    gamma = subst(np.asarray(c, float))
+    return alpha, beta, gamma
+
+
+def delta_diff(x, t0, p, Ts):
+    """delta^p x[t0] = Ts^-p sum_i binom(p, i) (-1)^(p-i) x[t0 + i]; x[<0] = 0."""
+    s = 0.0
+    for i in range(p + 1):
+        k = t0 + i
+        s += comb(p, i) * (-1) ** (p - i) * (x[k] if k >= 0 else 0.0)
+    return s / Ts**p
+
+
+def ref_estimate(y, u, na, nb, nc, method, form, Ts, lam, P0, theta0, max_trace=None):
+    """Textbook RLS / RPLR / RPEM with forgetting, the same conventions as lqgltr."""
+    N = len(y)
+    d = na + nb + nc
+    P = np.array(P0, float) * (np.eye(d) if np.ndim(P0) == 0 else 1.0)
+    th = np.array(theta0, float) if theta0 is not None else np.zeros(d)
+    if max_trace is None:
+        max_trace = 1e4 * np.trace(P)
+    ebar = np.zeros(N)
+    psis = np.zeros((N, d))
+    hist = np.zeros((N, d))
+
+    def lag(x, t, j):
+        return x[t - j] if t - j >= 0 else 0.0
+
+    def c_of(theta):
+        g = theta[na + nb :]
+        return g.copy() if form == "shift" else ref_delta_to_shift_c(g, Ts)
+
+    def stable(c):
+        return nc == 0 or np.max(np.abs(np.roots(np.r_[1.0, c]))) < 0.99
+
+    for t in range(N):
+        if form == "shift":
+            z = y[t]
+            phi = np.r_[
+                [-lag(y, t, j) for j in range(1, na + 1)],
+                [lag(u, t, j) for j in range(1, nb + 1)],
+                [lag(ebar, t, j) for j in range(1, nc + 1)],
+            ]
+        else:
+            z = delta_diff(y, t - na, na, Ts)  # eq. (42): delta^na y[t-na]
+            phi = np.r_[
+                [-delta_diff(y, t - na, na - k, Ts) for k in range(1, na + 1)],
+                [delta_diff(u, t - nb, nb - k, Ts) for k in range(1, nb + 1)],
+                [delta_diff(ebar, t - nc, nc - k, Ts) for k in range(1, nc + 1)],
+            ]
+        eps = z - phi @ th
+        if method == "rpem" and nc > 0:
+            c = c_of(th)
+            psi = phi - sum(c[j - 1] * (psis[t - j] if t - j >= 0 else 0.0) for j in range(1, nc + 1))
+        else:
+            psi = phi
+        lam_eff = min(1.0, max(lam, np.trace(P) / max_trace)) if lam < 1 else 1.0
+        Pphi = P @ psi
+        den = lam_eff + psi @ Pphi
+        K = Pphi / den
+        new = th + K * eps
+        P = (P - np.outer(K, Pphi)) / lam_eff
+        # symmetrise: without it the antisymmetric rounding error grows like lam^-t
+        P = 0.5 * (P + P.T)
+        if method == "rpem" and nc > 0 and not stable(c_of(new)):
+            step = K * eps
+            for _ in range(10):
+                step = step / 2
+                new = th + step
+                if stable(c_of(new)):
+                    break
+            else:
+                new = th
+        th = new
+        ebar[t] = z - phi @ th
+        psis[t] = psi
+        hist[t] = th
+    return hist, P
+
+
+# --------------------------------------------------------------------------- data
+
+
+def simulate(N, seed, c=(), sigma=0.1, u=None):
+    rng = np.random.default_rng(seed)
+    if u is None:
+        u = rng.standard_normal(N)
+    e = sigma * rng.standard_normal(N)
+    v = lfilter(np.r_[1.0, c], [1.0], e)
+    y = lfilter(np.r_[0.0, B_TRUE], np.r_[1.0, A_TRUE], u) + lfilter([1.0], np.r_[1.0, A_TRUE], v)
+    return y, u, e
+
+
+def regressors(y, u, e, na, nb, nc):
+    N = len(y)
+    Phi = np.zeros((N, na + nb + nc))
+    for j in range(1, na + 1):
+        Phi[j:, j - 1] = -y[:-j]
+    for j in range(1, nb + 1):
+        Phi[j:, na + j - 1] = u[:-j]
+    for j in range(1, nc + 1):
+        Phi[j:, na + nb + j - 1] = e[:-j]
+    return Phi
+
+
+def scale(h):
+    return max(1.0, np.max(np.abs(h)))
+
+
+# --------------------------------------------------------------------------- (a) reference
+
+
+CASES = [
+    ("rls", 2, 2, 0, 1.0),
+    ("rls", 3, 1, 0, 0.98),
+    ("rls", 1, 3, 0, 0.95),
+    ("rplr", 2, 2, 1, 1.0),
+    ("rplr", 2, 1, 2, 0.99),
+    ("rpem", 2, 2, 1, 1.0),
+    ("rpem", 1, 2, 2, 0.99),
+]
+
+
+@pytest.mark.parametrize("form,Ts", [("shift", None), ("delta", 0.1)])
+@pytest.mark.parametrize("method,na,nb,nc,lam", CASES)
+def test_matches_numpy_reference(method, na, nb, nc, lam, form, Ts):
+    y, u, _ = simulate(400, seed=1, c=C_TRUE)
+    rng = np.random.default_rng(5)
+    d = na + nb + nc
+    M = rng.standard_normal((d, d))
+    P0 = 10.0 * np.eye(d) + M @ M.T
+    theta0 = 0.1 * rng.standard_normal(d)
+    got = lqgltr.estimate(y, u, na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=P0, theta0=theta0)
+    ref, Pref = ref_estimate(y, u, na, nb, nc, method, form, Ts, lam, P0, theta0)
+    assert got.shape == (400, d)
+    assert np.max(np.abs(got - ref)) <= 1e-10 * scale(ref)
+    # the streaming object gives the same history and the same P
+    est = lqgltr.Estimator(na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=P0, theta0=theta0)
+    up = 0.0
+    rows = []
+    for t in range(len(y)):
+        est.update(y[t], up)
+        up = u[t]
+        rows.append(est.theta)
+    assert np.max(np.abs(np.array(rows) - ref)) <= 1e-10 * scale(ref)
+    assert np.max(np.abs(est.P - Pref)) <= 1e-9 * scale(Pref)
+
+
+def test_trace_bound_matches_reference_and_holds():
+    # weak excitation (a pure sinusoid, then nothing) and strong forgetting: the bound acts
+    N = 3000
+    u = np.sin(0.3 * np.arange(N))
+    u[1500:] = 0.0
+    y, u, _ = simulate(N, seed=2, u=u, sigma=0.01)
+    got = lqgltr.estimate(y, u, 2, 2, forgetting=0.9, P0=1.0, max_trace=50.0)
+    ref, Pref = ref_estimate(y, u, 2, 2, 0, "rls", "shift", None, 0.9, 1.0, None, max_trace=50.0)
+    assert np.max(np.abs(got - ref)) <= 1e-10 * scale(ref)
+    est = lqgltr.Estimator(2, 2, forgetting=0.9, P0=1.0, max_trace=50.0)
+    up = 0.0
+    for t in range(N):
+        est.update(y[t], up)
+        up = u[t]
+    P = est.P
+    assert np.trace(P) <= 50.0 * (1 + 1e-12)
+    assert np.trace(P) > 25.0  # the bound is active, not vacuous
+    assert np.min(np.linalg.eigvalsh(P)) > 0
+    assert np.allclose(P, Pref, rtol=1e-8, atol=1e-10)
+
+
+# --------------------------------------------------------------------------- (b) convergence
+
+
+def test_rls_converges_within_standard_errors():
+    N, sigma = 5000, 0.1
+    y, u, e = simulate(N, seed=3, sigma=sigma)
+    Phi = regressors(y, u, e, 2, 2, 0)
+    se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))  # sigma^2 (Phi^T Phi)^-1
+    true = np.r_[A_TRUE, B_TRUE]
+    for form, Ts in [("shift", None), ("delta", 0.1)]:
+        h = lqgltr.estimate(y, u, 2, 2, form=form, Ts=Ts)
+        th = h[-1]
+        if form == "delta":
+            a, b, _ = lqgltr.delta_to_shift(th[:2], th[2:], [], Ts=Ts)
+            th = np.r_[a, b]
+        assert np.all(np.abs(th - true) <= 4.5 * se), (form, (th - true) / se)
+        assert np.max(se) < 0.01  # the test is informative
+
+
+@pytest.mark.parametrize("method", ["rplr", "rpem"])
+def test_armax_converges_within_standard_errors(method):
+    N, sigma = 20000, 0.1
+    y, u, e = simulate(N, seed=4, c=C_TRUE, sigma=sigma)
+    # PEM asymptotic covariance sigma^2 (Psi^T Psi)^-1 with Psi = Phi0 / C(q^-1)
+    Phi0 = regressors(y, u, e, 2, 2, 1)
+    Psi = lfilter([1.0], np.r_[1.0, C_TRUE], Phi0, axis=0)
+    se = sigma * np.sqrt(np.diag(np.linalg.inv(Psi.T @ Psi)))
+    true = np.r_[A_TRUE, B_TRUE, C_TRUE]
+    h = lqgltr.estimate(y, u, 2, 2, 1, method=method)
+    k = 5.0 if method == "rpem" else 6.0  # RPLR is not asymptotically efficient
+    assert np.all(np.abs(h[-1] - true) <= k * se), (h[-1] - true) / se
+    assert np.max(se) < 0.02
+
+
+# --------------------------------------------------------------------------- (c) delta <-> shift
+
+
+def jacobian_s2d(na, nb, nc, Ts):
+    """The affine shift -> delta map's linear part, from the reference mapping."""
+    d = na + nb + nc
+
+    def f(th):
+        return np.r_[ref_shift_to_delta(th[:na], th[na : na + nb], th[na + nb :], Ts)]
+
+    f0 = f(np.zeros(d))
+    return np.column_stack([f(np.eye(d)[i]) - f0 for i in range(d)])
+
+
+def test_mapping_closed_form_and_reference():
+    a, b, Ts = np.array([-1.19754, 0.44055]), np.array([0.097714, 0.06925]), 0.5
+    al, be, ga = lqgltr.shift_to_delta(a, b, Ts=Ts)
+    assert np.allclose(al, [(2 + a[0]) / Ts, (1 + a[0] + a[1]) / Ts**2], rtol=1e-14)
+    assert np.allclose(be, [b[0] / Ts, (b[0] + b[1]) / Ts**2], rtol=1e-14)
+    assert ga.size == 0
+    rng = np.random.default_rng(0)
+    for na, nb, nc in [(1, 1, 0), (3, 2, 1), (2, 4, 3), (5, 5, 5)]:
+        a, b, c = rng.standard_normal(na), rng.standard_normal(nb), rng.standard_normal(nc)
+        got = lqgltr.shift_to_delta(a, b, c, Ts=0.2)
+        ref = ref_shift_to_delta(a, b, c, 0.2)
+        for g, r in zip(got, ref):
+            assert np.allclose(g, r, rtol=1e-12, atol=1e-12)
+        back = lqgltr.delta_to_shift(*got, Ts=0.2)
+        for g, r in zip(back, (a, b, c)):
+            assert np.allclose(g, r, rtol=1e-10, atol=1e-12)
+        assert np.allclose(ref_delta_to_shift_c(got[2], 0.2), c, atol=1e-12)
+
+
+def test_delta_pole_polynomial_is_substitution():
+    # A_delta(g) = Ts^-na A(1 + Ts g): its roots are (z_i - 1)/Ts for the shift roots z_i
+    a, Ts = np.array([-1.2, 0.5, -0.06]), 0.05
+    al, _, _ = lqgltr.shift_to_delta(a, [1.0], Ts=Ts)
+    zs = np.sort_complex(np.roots(np.r_[1.0, a]))
+    gs = np.sort_complex(np.roots(np.r_[1.0, al]))
+    assert np.allclose(gs, np.sort_complex((zs - 1) / Ts), rtol=1e-9)
+
+
+@pytest.mark.parametrize("method,nc", [("rls", 0), ("rplr", 1), ("rpem", 1)])
+def test_delta_equals_shift_with_consistent_prior(method, nc):
+    na, nb, Ts = 2, 2, 0.1
+    d = na + nb + nc
+    y, u, _ = simulate(2000, seed=6, c=C_TRUE)
+    rng = np.random.default_rng(1)
+    th0 = 0.1 * rng.standard_normal(d)
+    P0 = 10.0 * np.eye(d)
+    hs = lqgltr.estimate(y, u, na, nb, nc, method=method, P0=P0, theta0=th0, forgetting=0.995)
+    J = jacobian_s2d(na, nb, nc, Ts)
+    # theta_d = J theta_s + w, eps_d = Ts^-na eps  =>  P_d0 = Ts^(2 na) J P0 J^T
+    P0d = Ts ** (2 * na) * J @ P0 @ J.T
+    th0d = np.r_[ref_shift_to_delta(th0[:na], th0[na : na + nb], th0[na + nb :], Ts)]
+    hd = lqgltr.estimate(
+        y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
+    )
+    mapped = np.array([np.r_[lqgltr.delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
+    assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
+    # shift_polynomials of a delta estimator gives the same mapping
+    est = lqgltr.Estimator(na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995)
+    up = 0.0
+    for t in range(len(y)):
+        est.update(y[t], up)
+        up = u[t]
+    a, b, c = est.shift_polynomials()
+    assert np.max(np.abs(np.r_[a, b, c] - hs[-1])) <= 1e-8 * scale(hs)
+
+
+def test_delta_and_shift_agree_asymptotically_with_plain_prior():
+    N, sigma, Ts = 20000, 0.1, 0.1
+    y, u, e = simulate(N, seed=7, sigma=sigma)
+    Phi = regressors(y, u, e, 2, 2, 0)
+    se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))
+    hs = lqgltr.estimate(y, u, 2, 2)
+    hd = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=Ts)
+    a, b, _ = lqgltr.delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
+    assert np.all(np.abs(np.r_[a, b] - hs[-1]) <= 0.1 * se)
+    # early on the two priors make a visible difference
+    a, b, _ = lqgltr.delta_to_shift(hd[5, :2], hd[5, 2:], Ts=Ts)
+    assert np.max(np.abs(np.r_[a, b] - hs[5])) > 0.1 * np.max(se)
+
+
+# --------------------------------------------------------------------------- streaming details
+
+
+def test_residual_and_nonfinite_sample():
+    est = lqgltr.Estimator(1, 1, P0=100.0, theta0=[0.5, 2.0])
+    # first sample (u[-1] = 0): regressor [-y[-1], u[-1]] = 0 -> residual is y itself
+    assert est.update(3.0, 0.0) == 3.0
+    th = est.theta
+    # second sample, u[0] = 7: phi = [-y[0], u[0]] = [-3, 7], theta before = th
+    r = est.update(1.0, 7.0)
+    assert r == pytest.approx(1.0 - (th @ np.array([-3.0, 7.0])), rel=1e-14)
+    th, P = est.theta, est.P
+    assert np.isnan(est.update(float("nan"), 1.0))
+    assert np.isnan(est.update(1.0, float("inf")))
+    assert est.n_skipped == 2
+    assert np.array_equal(est.theta, th) and np.array_equal(est.P, P)
+
+
+def test_delta_residual_units():
+    Ts = 0.1
+    est = lqgltr.Estimator(2, 2, form="delta", Ts=Ts)
+    # zero estimate: residual is the regressand delta^2 y[t-2] = (y0 - 2*0 + 0)/Ts^2
+    assert est.update(2.0, 0.0) == pytest.approx(2.0 / Ts**2)
+
+
+def test_empty_record():
+    h = lqgltr.estimate(np.zeros(0), np.zeros(0), 2, 2)
+    assert h.shape == (0, 4)
+
+
+# --------------------------------------------------------------------------- (d) bad input
+
+
+@pytest.mark.parametrize(
+    "kwargs,exc",
+    [
+        (dict(u=np.zeros(9)), ShapeError),
+        (dict(y=np.r_[np.zeros(9), np.nan]), NonFiniteError),
+        (dict(u=np.r_[np.inf, np.zeros(9)]), NonFiniteError),
+        (dict(forgetting=0.0), InvalidParameterError),
+        (dict(forgetting=1.01), InvalidParameterError),
+        (dict(forgetting=-0.5), InvalidParameterError),
+        (dict(forgetting=np.nan), NonFiniteError),
+        (dict(na=0), InvalidParameterError),
+        (dict(nb=0), InvalidParameterError),
+        (dict(na=-1), InvalidParameterError),
+        (dict(na=2.5), InvalidParameterError),
+        (dict(form="delta"), InvalidParameterError),
+        (dict(form="delta", Ts=-0.1), InvalidParameterError),
+        (dict(form="delta", Ts=0.0), InvalidParameterError),
+        (dict(form="gamma", Ts=0.1), InvalidParameterError),
+        (dict(method="lms"), InvalidParameterError),
+        (dict(nc=1), InvalidParameterError),  # RLS cannot take an ARMAX order
+        (dict(P0=-1.0), InvalidParameterError),
+        (dict(P0=np.eye(3)), ShapeError),
+        (dict(P0=np.diag([1.0, 1.0, -1.0, 1.0])), InvalidParameterError),
+        (dict(P0=np.triu(np.ones((4, 4)))), InvalidParameterError),
+        (dict(theta0=np.zeros(3)), ShapeError),
+        (dict(theta0=[0, 0, np.nan, 0]), NonFiniteError),
+        (dict(method="rpem", nc=1, theta0=[0, 0, 0, 0, 1.5]), InvalidParameterError),
+        (dict(y=np.zeros((10, 1))), ShapeError),
+        (dict(max_trace=0.0), InvalidParameterError),
+    ],
+)
+def test_bad_input_raises_typed_errors(kwargs, exc):
+    args = dict(y=np.zeros(10), u=np.zeros(10), na=2, nb=2)
+    args.update(kwargs)
+    with pytest.raises(exc):
+        lqgltr.estimate(**args)
+    if "y" not in kwargs and "u" not in kwargs:
+        with pytest.raises(exc):
+            args.pop("y"), args.pop("u")
+            lqgltr.Estimator(**args)
+
+
+def test_mapping_bad_input():
+    with pytest.raises(InvalidParameterError):
+        lqgltr.shift_to_delta([0.1], [1.0], Ts=-1.0)
+    with pytest.raises(NonFiniteError):
+        lqgltr.delta_to_shift([np.nan], [1.0], Ts=0.1)
+    est = lqgltr.Estimator(1, 1)
+    with pytest.raises(ShapeError):
+        est.set_theta(np.zeros(3))
