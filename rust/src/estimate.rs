@@ -129,15 +129,27 @@ pub struct Estimator {
     kb: Vec<f64>,
     wk: Vec<f64>,
     wc: Vec<f64>,
+    /// α_j and 1/α_j of the Bierman update, 2 (d + 1)
+    wa: Vec<f64>,
+    n_since_trace: u32,
     skipped: u64,
     projected: u64,
 }
 
+/// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
+/// few entries long, where a `memmove` call costs more than the move.
+#[inline]
 fn push_front(buf: &mut [f64], x: f64) {
-    let n = buf.len();
-    if n > 0 {
-        buf.copy_within(0..n - 1, 1);
-        buf[0] = x;
+    let mut carry = x;
+    for b in buf.iter_mut() {
+        carry = std::mem::replace(b, carry);
+    }
+}
+
+#[inline]
+fn copy_small(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
     }
 }
 
@@ -346,6 +358,8 @@ impl Estimator {
             kb: vec![0.0; d],
             wk: vec![0.0; d.max(na + 1)],
             wc: vec![0.0; nc],
+            wa: vec![0.0; 2 * (d + 1)],
+            n_since_trace: 0,
             skipped: 0,
             projected: 0,
         };
@@ -397,8 +411,8 @@ impl Estimator {
                     self.phi[i] = -self.yh[i];
                 }
                 self.phi[na] = u_prev;
-                self.phi[na + 1..na + nb].copy_from_slice(&self.uh[..nb - 1]);
-                self.phi[na + nb..].copy_from_slice(&self.eh);
+                copy_small(&mut self.phi[na + 1..na + nb], &self.uh[..nb - 1]);
+                copy_small(&mut self.phi[na + nb..], &self.eh);
                 y
             }
             Form::Delta { .. } => {
@@ -500,14 +514,24 @@ impl Estimator {
                 *x *= inv_lam;
             }
         }
-        // Bierman's U-D measurement update (unit measurement noise after forgetting)
-        let mut alpha = 1.0;
+        // Bierman's U-D measurement update (unit measurement noise after forgetting).
+        // α_j = 1 + Σ_{i≤j} f_i² D_i are prefix sums; their reciprocals are computed up
+        // front so that the d divisions do not form a serial dependency chain.
+        let d1 = d + 1;
+        let (alph, rest) = self.wa.split_at_mut(d1);
+        let ralph = &mut rest[..d1];
+        alph[0] = 1.0;
+        for j in 0..d {
+            alph[j + 1] = alph[j] + self.f[j] * self.f[j] * self.dg[j];
+        }
+        for j in 0..d1 {
+            ralph[j] = 1.0 / alph[j];
+        }
         for j in 0..d {
             let fj = self.f[j];
             let gj = self.dg[j] * fj;
-            let a_new = alpha + fj * gj;
-            self.dg[j] *= alpha / a_new;
-            let pj = -fj / alpha;
+            self.dg[j] *= alph[j] * ralph[j + 1];
+            let pj = -fj * ralph[j];
             let col = &mut self.u[j * d..j * d + j];
             for (uij, kbi) in col.iter_mut().zip(self.kb.iter_mut()) {
                 let old = *uij;
@@ -515,13 +539,25 @@ impl Estimator {
                 *kbi += old * gj;
             }
             self.kb[j] = gj;
-            alpha = a_new;
+        }
+        let alpha = alph[d];
+        // tr P = tr P̄ - |P̄ψ|²/α (O(d)); recomputed from the factors every 256 samples
+        if self.lambda < 1.0 {
+            self.n_since_trace += 1;
+            if self.n_since_trace >= 256 {
+                self.n_since_trace = 0;
+                self.trace = self.trace_from_factors();
+            } else {
+                self.trace = self.trace * inv_lam - dot(&self.kb, &self.kb) * ralph[d];
+            }
         }
         // θ̂[t] = θ̂[t-1] + K ε, K = P ψ / (λ + ψᵀPψ)
         let step = eps / alpha;
-        self.theta_old.copy_from_slice(&self.theta);
-        for (t, k) in self.theta.iter_mut().zip(&self.kb) {
+        let mut finite = true;
+        for ((t, o), k) in self.theta.iter_mut().zip(self.theta_old.iter_mut()).zip(&self.kb) {
+            *o = *t;
             *t += k * step;
+            finite &= t.is_finite();
         }
         if rpem {
             self.refresh_c();
@@ -547,7 +583,7 @@ impl Estimator {
                 }
             }
         }
-        if self.theta.iter().any(|t| !t.is_finite()) {
+        if !finite || (rpem && self.theta.iter().any(|t| !t.is_finite())) {
             self.theta.copy_from_slice(&self.theta_old);
             self.refresh_c();
             self.skipped += 1;
@@ -563,9 +599,6 @@ impl Estimator {
         }
         push_front(&mut self.yh, y);
         push_front(&mut self.uh, u_prev);
-        if self.lambda < 1.0 {
-            self.trace = self.trace_from_factors();
-        }
         eps
     }
 
