@@ -3,12 +3,17 @@
 Shift (``z``), delta (``γ``) and continuous-time (``s``) formulations, Kalman
 predictor and filter, cheap-control LTR gains, on-line ARX/ARMAX estimation and
 the certainty-equivalence adaptive loop, with a Rust core.
+
+Sign convention (SPEC §2, stated once for the whole package): the control law is
+``u = Kc x̂`` with the minus sign inside ``Kc`` (eq. (12): ``Kc = -(HG)⁻¹HF``; eq. (33):
+``Kc = -(1/ρ)BᵀP``); compensators are reported in the negative-feedback convention
+``u = -K y``, so that loop transfer recovery reads ``G·K = Φ``.
 """
 
 from __future__ import annotations
 
 from . import _core
-from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
+from .adaptive import AdaptiveController, MonteCarloResult, SimulationResult, monte_carlo, simulate
 from .errors import (
     ConvergenceError,
     InputError,
@@ -20,37 +25,44 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from .models import (
-    ARMAX,
-    DiscreteStateSpace,
-    StateSpace,
-    delta_to_shift,
-    shift_to_delta,
-    zoh,
-)
+from .estimate import Estimator, estimate
+from .models import ARMAX, DiscreteStateSpace, StateSpace, delta_to_shift, shift_to_delta, zoh
+from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
 
 __version__ = _core.__version__
 
 __all__ = [
+    # models and conversions
     "ARMAX",
     "DiscreteStateSpace",
     "StateSpace",
     "delta_to_shift",
     "shift_to_delta",
     "zoh",
+    # Riccati and Kalman
+    "KalmanGains",
+    "RiccatiInfo",
+    "care",
+    "dare",
+    "kalman_gains",
+    # estimation
+    "Estimator",
+    "estimate",
+    # the adaptive loop
+    "AdaptiveController",
+    "MonteCarloResult",
+    "SimulationResult",
+    "monte_carlo",
+    "simulate",
+    # errors
     "ConvergenceError",
     "InputError",
     "InvalidParameterError",
-    "KalmanGains",
     "LqgltrError",
     "NoStabilizingSolutionError",
     "NonFiniteError",
     "RiccatiError",
-    "RiccatiInfo",
     "ShapeError",
     "SingularMatrixError",
     "__version__",
-    "care",
-    "dare",
-    "kalman_gains",
 ]

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 
 mod convert;
 mod riccati;
+mod estimate;
 
 pub(crate) use convert::*;
 
@@ -14,5 +15,6 @@ pub(crate) use convert::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     riccati::register(m)?;
+    estimate::register(m)?;
     Ok(())
 }
