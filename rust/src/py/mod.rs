@@ -5,6 +5,7 @@
 
 use pyo3::prelude::*;
 
+mod adaptive;
 mod convert;
 mod riccati;
 mod estimate;
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     riccati::register(m)?;
     estimate::register(m)?;
+    adaptive::register(m)?;
     Ok(())
 }

@@ -1,0 +1,456 @@
+"""The paper's simulation study (section 7, SPEC §4), reproduced.
+
+Plant: ``G(s) = (s+5)/((s+1)(s+2)(s+3))`` sampled by ZOH at ``Ts`` — a 3rd-order ARX
+plant ``A3(q⁻¹) y = B3(q⁻¹) u + e`` with ``σe² = 0.1`` — controlled by the adaptive
+LQG/LTR loop built on a 2nd-order ARX model estimated by RLS (certainty equivalence),
+``t = 1 … 300``. Six cases: the continuous-time LQG/LTR design tuned by the delta model
+(``ρ = 0.001``), the delta-model design, and the shift-model design, each at
+``Ts = 0.5`` and ``0.2``.
+
+:func:`reproduce` runs the study and writes figures, ``results.json`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
+from .models import ARMAX
+
+__all__ = [
+    "CASES",
+    "PAPER_EQ41",
+    "Case",
+    "check_eq41",
+    "paper_plant",
+    "reproduce",
+]
+
+#: The plant's continuous transfer function, section 7.
+PLANT_NUM = (1.0, 5.0)
+PLANT_DEN = (1.0, 6.0, 11.0, 6.0)  # (s+1)(s+2)(s+3)
+SIGMA2 = 0.1
+N_SAMPLES = 300
+WINDOW = (101, 300)
+
+#: Eq. (41) as printed in the paper (Ts = 0.5), with the precision printed in SPEC §4;
+#: used only to check the ZOH we compute.
+PAPER_EQ41 = {
+    "b": (0.097714, 0.06925, -0.005945),
+    "a": (-1.19754, 0.44055, -0.04979),
+}
+
+
+def paper_plant(Ts: float) -> ARMAX:
+    """ZOH of ``G(s) = (s+5)/((s+1)(s+2)(s+3))`` at ``Ts`` as an ARX plant (37), ``σe² = 0.1``."""
+    return ARMAX.from_continuous(PLANT_NUM, PLANT_DEN, Ts=Ts, sigma2=SIGMA2)
+
+
+def _printed_digits(x: float) -> int:
+    s = repr(x).split(".")
+    return len(s[1]) if len(s) == 2 else 0
+
+
+def check_eq41() -> dict:
+    """Compare the computed ZOH at ``Ts = 0.5`` with eq. (41) to its printed digits.
+
+    Returns
+    -------
+    dict
+        ``{"a": [...], "b": [...], "ok": bool, "max_error_in_last_digit": float}``: the
+        computed coefficients and whether each rounds to the printed value (error at most
+        half a unit of the last printed digit, i.e. correct rounding).
+    """
+    p = paper_plant(0.5)
+    worst = 0.0
+    ok = True
+    for key, computed in (("a", p.a), ("b", p.b)):
+        for c, printed in zip(computed, PAPER_EQ41[key]):
+            ulp = 10.0 ** (-_printed_digits(printed))
+            err = abs(c - printed) / ulp
+            worst = max(worst, err)
+            ok &= err <= 0.5 + 1e-9
+    return {"a": [float(v) for v in p.a], "b": [float(v) for v in p.b], "ok": bool(ok),
+            "max_error_in_last_digit": float(worst)}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One row of the study."""
+
+    key: str
+    label: str
+    form: str
+    Ts: float
+    rho: float
+    paper_variance: Optional[float]
+    paper_figure: Optional[str]
+
+
+CASES = (
+    Case("continuous_Ts0.5", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.5, 1e-3, 0.2090, "Fig. 1"),
+    Case("continuous_Ts0.2", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.2, 1e-3, 0.6051, "Fig. 2"),
+    Case("delta_Ts0.5", "delta model, cheap-control LTR (24)", "delta", 0.5, 0.0, 0.2956, "Fig. 3"),
+    Case("delta_Ts0.2", "delta model, cheap-control LTR (24)", "delta", 0.2, 0.0, 0.5584, "Fig. 4"),
+    Case("shift_Ts0.5", "shift model, cheap-control LTR (12)", "shift", 0.5, 0.0, None, None),
+    Case("shift_Ts0.2", "shift model, cheap-control LTR (12)", "shift", 0.2, 0.0, None, None),
+)
+
+#: The defaults of the choices the paper leaves open (SPEC §3-4), as simulate() arguments.
+DEFAULT_CHOICES = dict(theta0=None, P0=100.0, warmup=10, excitation=1.0, continuous_impl="zoh-direct")
+
+#: Variations for the sensitivity table: (name, description, overrides, window).
+SENSITIVITY = (
+    ("default", "θ̂0 = 0, P0 = 100, 10 probing samples, window 101-300", {}, WINDOW),
+    ("window 201-300", "variance over t = 201…300", {}, (201, 300)),
+    ("window 51-300", "variance over t = 51…300", {}, (51, 300)),
+    ("P0 = 10", "initial covariance 10 I", {"P0": 10.0}, WINDOW),
+    ("P0 = 1000", "initial covariance 1000 I", {"P0": 1000.0}, WINDOW),
+    ("warm-up 3", "3 probing samples", {"warmup": 3}, WINDOW),
+    ("warm-up 30", "30 probing samples", {"warmup": 30}, WINDOW),
+    ("probe std 0.3", "probing input N(0, 0.3²)", {"excitation": 0.3}, WINDOW),
+    ("continuous: strict ZOH", "u[t] = Kc x̂[t] (one more sample of delay)", {"continuous_impl": "zoh"}, WINDOW),
+)
+
+
+def _summary(x: np.ndarray) -> tuple[float, float]:
+    q1, med, q3 = np.percentile(x, [25, 50, 75])
+    return float(med), float(q3 - q1)
+
+
+def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, int]) -> MonteCarloResult:
+    kw = dict(DEFAULT_CHOICES)
+    kw.update(overrides)
+    return monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
+                       order=2, rho=case.rho, **kw)
+
+
+def _realisation(case: Case, seed: int) -> SimulationResult:
+    return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
+                    window=WINDOW, **DEFAULT_CHOICES)
+
+
+# ------------------------------------------------------------------ figures
+
+def _plot_case(case: Case, r: SimulationResult, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = r.t * case.Ts
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    ax1.plot(t, r.y, lw=0.9, label="output y")
+    ax1.plot(t, r.u, lw=0.7, alpha=0.6, label="control u")
+    ax1.axvspan(WINDOW[0] * case.Ts, WINDOW[1] * case.Ts, color="0.92", zorder=0, label="variance window")
+    lim = np.percentile(np.abs(np.r_[r.y, r.u]), 99) * 1.3
+    if np.isfinite(lim) and lim > 0:
+        ax1.set_ylim(-lim, lim)
+    ax1.set_ylabel("amplitude")
+    ax1.legend(loc="upper right", fontsize=8, ncol=3)
+    fig_ref = f" (paper {case.paper_figure})" if case.paper_figure else ""
+    ax1.set_title(f"{case.label}, Ts = {case.Ts} s{fig_ref}\n"
+                  f"seed 0: var(y, t = {WINDOW[0]}…{WINDOW[1]}) = {r.var:.4f}", fontsize=10)
+    names = (["α1", "α2", "β1", "β2"] if case.form != "shift" else ["a1", "a2", "b1", "b2"])
+    for j, nm in enumerate(names):
+        ax2.plot(t, r.theta[:, j], lw=1.0, label=nm)
+    lim2 = np.percentile(np.abs(r.theta), 99) * 1.3
+    if np.isfinite(lim2) and lim2 > 0:
+        ax2.set_ylim(-lim2, lim2)
+    ax2.set_ylabel("estimate (" + ("delta model (42)" if case.form != "shift" else "shift model") + ")")
+    ax2.set_xlabel("time t·Ts [s]")
+    ax2.legend(loc="upper right", fontsize=8, ncol=4)
+    ax2.grid(alpha=0.3)
+    ax1.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_distributions(rows: list[dict], mcs: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    data = [np.clip(mcs[r["key"]].var, 1e-3, None) for r in rows]
+    ax.boxplot(data, whis=(5, 95), showfliers=False)
+    ax.set_xticks(range(1, len(rows) + 1), [f"{r['form']}\nTs = {r['Ts']}" for r in rows], fontsize=8)
+    for i, r in enumerate(rows, start=1):
+        if r["paper_variance"] is not None:
+            ax.plot(i, r["paper_variance"], "r*", ms=12, label="paper" if i == 1 else None)
+    ax.axhline(SIGMA2, color="0.5", ls="--", lw=0.8, label="σe² = 0.1")
+    ax.set_yscale("log")
+    ax.set_ylabel(f"variance of y, t = {WINDOW[0]}…{WINDOW[1]}")
+    ax.set_title(f"Distribution over {len(mcs[rows[0]['key']].var)} seeds (box: quartiles, whiskers: 5-95 %)",
+                 fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ report
+
+def _fmt(x: Optional[float], nd: int = 4) -> str:
+    if x is None:
+        return "—"
+    if not np.isfinite(x):
+        return "∞"
+    if abs(x) >= 1e4:
+        return f"{x:.3g}"
+    return f"{x:.{nd}f}"
+
+
+def format_table(rows: list[dict]) -> str:
+    """The results table (Markdown), paper's numbers beside ours."""
+    head = ("| case | form | Ts | paper (figure) | var median | var IQR | ms median | ms IQR | seed-0 var |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")
+    lines = []
+    for r in rows:
+        paper = "—" if r["paper_variance"] is None else f"{r['paper_variance']:.4f} ({r['paper_figure']})"
+        lines.append(
+            f"| {r['label']} | {r['form']} | {r['Ts']} | {paper} | {_fmt(r['var_median'])} | {_fmt(r['var_iqr'])} "
+            f"| {_fmt(r['ms_median'])} | {_fmt(r['ms_iqr'])} | {_fmt(r['realisation_var'])} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def reproduce(
+    out: str = "lqgltr-report",
+    seeds: int = 200,
+    *,
+    sensitivity: bool = True,
+    sensitivity_seeds: Optional[int] = None,
+    ltr_figures: bool = True,
+    progress: bool = True,
+    threads: Optional[int] = None,
+    echo: Callable[[str], None] = print,
+) -> list[dict]:
+    """Run the paper's study and write ``out/results.json``, ``out/report.md`` and figures.
+
+    Parameters
+    ----------
+    out : str
+        Output directory (created).
+    seeds : int
+        Monte Carlo seeds per case (``0 … seeds-1``); seed 0 is the plotted realisation.
+    sensitivity : bool
+        Also run the sensitivity table (the choices the paper leaves open).
+    sensitivity_seeds : int, optional
+        Seeds per sensitivity run (default ``seeds``).
+    ltr_figures : bool
+        Also draw the LTR pictures (singular values of Φ and G·K).
+    progress : bool
+        Show a progress bar (tqdm) on stderr.
+    threads : int, optional
+        Monte Carlo threads (default: all cores).
+
+    Returns
+    -------
+    list of dict
+        The entries of ``results.json``.
+    """
+    from tqdm.auto import tqdm
+
+    if int(seeds) < 1:
+        from .errors import InvalidParameterError
+
+        raise InvalidParameterError(f"seeds must be at least 1, got {seeds}")
+    seeds = int(seeds)
+    os.makedirs(out, exist_ok=True)
+    t_start = time.perf_counter()
+    seed_list = list(range(seeds))
+    sens_seeds = list(range(int(sensitivity_seeds or seeds)))
+    n_units = len(CASES) + (len(SENSITIVITY) - 1) * len(CASES) * bool(sensitivity) + 2
+    bar = tqdm(total=n_units, desc="lqgltr reproduce", unit="run", disable=not progress)
+
+    eq41 = check_eq41()
+    rows: list[dict] = []
+    mcs: dict = {}
+    figures: dict = {}
+    for case in CASES:
+        bar.set_postfix_str(case.key)
+        mc = _run_case(case, seed_list, {}, WINDOW)
+        real = _realisation(case, 0)
+        fig = f"case_{case.key}.png"
+        _plot_case(case, real, os.path.join(out, fig))
+        figures[case.key] = fig
+        vm, vi = _summary(mc.var)
+        mm, mi = _summary(mc.ms)
+        rows.append(dict(
+            key=case.key, label=case.label, form=case.form, Ts=case.Ts, rho=case.rho,
+            paper_variance=case.paper_variance, paper_figure=case.paper_figure,
+            var_median=vm, var_iqr=vi, ms_median=mm, ms_iqr=mi,
+            realisation_var=float(real.var), realisation_ms=float(real.ms),
+            var_mean=float(np.mean(mc.var)), frac_var_above_1=float(np.mean(mc.var > 1.0)),
+            seeds=seeds, window=list(WINDOW), N=N_SAMPLES, safeguards=mc.safeguards,
+            figure=fig,
+        ))
+        mcs[case.key] = mc
+        bar.update(1)
+
+    sens: list[dict] = []
+    if sensitivity:
+        for name, desc, overrides, window in SENSITIVITY:
+            row = dict(name=name, description=desc)
+            for case in CASES:
+                if name == "default":
+                    row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
+                        _summary(_run_case(case, sens_seeds, {}, WINDOW).var)[0]
+                    continue
+                if "continuous_impl" in overrides and case.form != "continuous":
+                    row[case.key] = None
+                    bar.update(1)
+                    continue
+                bar.set_postfix_str(f"{name}: {case.key}")
+                row[case.key] = _summary(_run_case(case, sens_seeds, overrides, window).var)[0]
+                bar.update(1)
+            sens.append(row)
+
+    bar.set_postfix_str("figures")
+    _plot_distributions(rows, mcs, os.path.join(out, "variance_distribution.png"))
+    bar.update(1)
+    ltr_files: list[str] = []
+    if ltr_figures:
+        ltr_files = _ltr_pictures(out)
+    bar.update(1)
+    bar.close()
+    elapsed = time.perf_counter() - t_start
+
+    with open(os.path.join(out, "results.json"), "w", encoding="utf-8") as f:
+        json.dump(rows, f, indent=2)
+    table = format_table(rows)
+    with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as f:
+        f.write(_report(rows, sens, eq41, ltr_files, seeds, len(sens_seeds), elapsed))
+    echo(table)
+    echo(f"eq. (41) check at Ts = 0.5: {'matches' if eq41['ok'] else 'DOES NOT match'} the printed digits")
+    echo(f"wrote {os.path.join(out, 'report.md')}, results.json and {len(figures) + 1 + len(ltr_files)} figures "
+         f"in {elapsed:.1f} s")
+    return rows
+
+
+def _ltr_pictures(out: str) -> list[str]:
+    """The LTR pictures of the LTR analysis (singular values of Φ and G·K)."""
+    try:
+        from .plots import ltr_figures  # provided by the LTR analysis module
+    except ImportError:  # pragma: no cover - the module is part of the package
+        return []
+    return list(ltr_figures(out))
+
+
+def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
+    from . import __version__
+
+    lines = []
+    w = lines.append
+    w("# lqgltr — reproduction of the paper's simulation study\n")
+    w(f"lqgltr {__version__}, Python {platform.python_version()}, {platform.machine()}; "
+      f"{seeds} seeds per case, {elapsed:.1f} s in all.\n")
+    w("Plant: `G(s) = (s+5)/((s+1)(s+2)(s+3))` sampled by ZOH, a 3rd-order ARX plant with "
+      "`σe² = 0.1`; model: 2nd-order ARX estimated by RLS; certainty-equivalence adaptive "
+      "LQG/LTR, `t = 1…300` (paper section 7).\n")
+    w("## Eq. (41)\n")
+    w(f"ZOH at `Ts = 0.5` computed here: `b = ({', '.join(f'{v:.6g}' for v in eq41['b'])})`, "
+      f"`a = ({', '.join(f'{v:.6g}' for v in eq41['a'])})`; the paper prints "
+      f"`b = (0.097714, 0.06925, -0.005945)`, `a = (-1.19754, 0.44055, -0.04979)`. "
+      f"{'Every coefficient rounds to the printed value' if eq41['ok'] else 'MISMATCH'} "
+      f"(largest error {eq41['max_error_in_last_digit']:.2f} units of the last printed digit).\n")
+    w("## Results\n")
+    w(f"Variance of `y` over `t = {WINDOW[0]}…{WINDOW[1]}` and mean square of `y` over `t = 1…300`, "
+      f"median and interquartile range over seeds 0…{seeds - 1}; `seed-0 var` is the plotted realisation.\n")
+    w(format_table(rows))
+    w("![variance distribution](variance_distribution.png)\n")
+    w("## Figures\n")
+    for r in rows:
+        ref = f" — the paper's {r['paper_figure']}" if r["paper_figure"] else " — not in the paper"
+        w(f"### {r['label']}, Ts = {r['Ts']}{ref}\n")
+        w(f"Output and control (top) and the parameter estimates (bottom) for seed 0; the shaded band is the "
+          f"variance window. Safeguards over all seeds: {r['safeguards']}.\n")
+        w(f"![{r['key']}]({r['figure']})\n")
+    if ltr_files:
+        w("### LTR pictures\n")
+        w("Singular values of the target loop Φ and of the achieved loop G·K (see `lqgltr ltr` and docs/ltr.md).\n")
+        for f in ltr_files:
+            w(f"![{f}]({f})\n")
+    w("## Choices the paper leaves open\n")
+    w("- **Initial estimate** `θ̂0 = 0` and **`P0 = 100 I`**; forgetting factor 1 (standard RLS).\n"
+      "- **First samples:** with `θ̂0 = 0` the gain `b̂1` is zero, so the first 10 samples are driven by a "
+      "probing input `u ~ N(0, 1)` (seeded with the run) before the controller is switched on; without "
+      "excitation `b̂` could never leave zero.\n"
+      "- **Variance window** `t = 101…300` (the paper says \"in steady state\"); the mean square over the whole "
+      "run is reported as well, since the transient dominates some runs.\n"
+      "- **Seeds:** the paper shows one realisation; we report the median and IQR over seeds and the "
+      "seed-0 realisation.\n"
+      "- **Continuous compensator at the sampling rate:** the CARE (32)-(33) control gain (`Q = CᵀC`, "
+      "`R = ρ = 0.001`) and the CARE (35)-(36) filter gain (`LᵀL = k kᵀ`, k the delta model's innovation "
+      "gain, `μ = 1`) are computed from the delta model's observer-canonical realisation at every sample; the "
+      "compensator `x̂' = (A + B Kc − Kf C) x̂ + Kf y`, `u = Kc x̂` is discretised exactly by ZOH "
+      "(`x̂[t+1] = Φ x̂[t] + Γ y[t]`) and its output read after the update, `u[t] = Kc x̂[t+1]` "
+      "(`continuous_impl=\"zoh-direct\"`). The strictly proper alternative `u[t] = Kc x̂[t]` adds one sample "
+      "of delay (row \"continuous: strict ZOH\" below).\n"
+      "- **Safeguards:** a design with `|b̂1| < 1e-4` or (for `ρ = 0`) an estimated zero outside the "
+      "stability region is refused and the last good design held; counts are in `results.json`.\n")
+    if sens:
+        w("## Sensitivity to those choices\n")
+        w(f"Median variance over `{sens_seeds}` seeds for each variation (one change at a time from the default).\n")
+        keys = [c.key for c in CASES]
+        w("| variation | " + " | ".join(keys) + " |")
+        w("|---|" + "---|" * len(keys))
+        for s in sens:
+            w(f"| {s['name']} ({s['description']}) | " + " | ".join(_fmt(s[k]) for k in keys) + " |")
+        w("")
+    w("## Differences from the paper\n")
+    w(_discussion(rows, sens))
+    return "\n".join(lines) + "\n"
+
+
+def _discussion(rows, sens) -> str:
+    by = {r["key"]: r for r in rows}
+    out = []
+    for key in ("continuous_Ts0.5", "continuous_Ts0.2", "delta_Ts0.5", "delta_Ts0.2"):
+        r = by[key]
+        ratio = r["var_median"] / r["paper_variance"]
+        out.append(f"- **{r['form']}, Ts = {r['Ts']}**: paper {r['paper_variance']:.4f}, ours "
+                   f"{r['var_median']:.4f} (median; IQR {r['var_iqr']:.4f}, seed-0 {r['realisation_var']:.4f}), "
+                   f"ratio {ratio:.2f}.")
+    d5, d2 = by["delta_Ts0.5"], by["delta_Ts0.2"]
+    c5, c2 = by["continuous_Ts0.5"], by["continuous_Ts0.2"]
+    out.append("")
+    out.append(
+        "The delta-model cheap-control loop here settles close to the minimum-variance level `σe² = 0.1` "
+        f"(medians {d5['var_median']:.3f} and {d2['var_median']:.3f}) whereas the paper reports 0.2956 and "
+        "0.5584. A 2nd-order model of this plant is a good fit (the third pole, at `s = -3`, is fast and "
+        "the neglected part is small at these sampling rates), and the cheap-control law (24) cancels the "
+        "estimated zero, so a variance near 0.1 is what the equations predict once RLS has converged; the "
+        "paper's values are those of single realisations whose initial estimates, `P0`, excitation and "
+        "window it does not state, and a run whose transient falls into the window gives numbers of the "
+        "paper's size (see the IQR, the seed-0 values and the sensitivity table)."
+    )
+    out.append("")
+    out.append(
+        f"The continuous-time design gives {c5['var_median']:.3f} at `Ts = 0.5` and {c2['var_median']:.3f} at "
+        "`Ts = 0.2`: like the paper it degrades at the smaller sampling period, and unlike the paper it "
+        "is not better than the delta design. With `ρ = 0.001` the compensator's bandwidth "
+        "(closed-loop poles near `-1/√ρ`) exceeds what a sampled loop at these `Ts` supports, and the "
+        "filter noise model `LᵀL = k kᵀ` grows like `1/Ts²` for an ARX model (its innovation gain in "
+        "delta coordinates contains `binom(n, i)/Tsⁱ`), which is why `Ts = 0.2` is worse, not better. "
+        "How the paper ran its continuous compensator at the sampling rate is not stated; the strictly "
+        "proper ZOH variant is far worse (sensitivity table)."
+    )
+    out.append("")
+    out.append(
+        "The shift-model rows (not in the paper) agree with the delta ones in the ideal gain (eq. (24) is "
+        "eq. (12), SPEC §2); the differences come from the estimator's parametrisation: the delta "
+        "regression (42) is better conditioned as `Ts` shrinks."
+    )
+    return "\n".join(out) + "\n"

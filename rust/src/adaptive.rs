@@ -1,0 +1,862 @@
+//! The certainty-equivalence adaptive LQG/LTR loop (SPEC §3), one sample at a time.
+//!
+//! At sample `t` the [`Controller`]:
+//! 1. receives `y[t]`;
+//! 2. updates the estimator from the regressor of data before `t` ([`crate::estimate`]);
+//! 3. maps `θ̂[t]` to the innovation-form model (38)-(40) in the chosen formulation and
+//!    redesigns the gains: the closed-form cheap-control gain (12)/(24) for `ρ = 0`, or a
+//!    Riccati solve warm-started from the previous sample's solution for `ρ > 0`;
+//! 4. runs the filter and computes `u[t] = Kc x̂[t|t]`, with the safeguards below;
+//! 5. (in [`simulate`]) accumulates streaming statistics.
+//!
+//! # How the filter is run
+//!
+//! The model is the innovation form (38)-(40) with predictor gain `kp = c - a` (shift) or
+//! its delta counterpart. Every control gain used here has the form `Kc = L F`
+//! (eq. (12): `L = -(HG)⁻¹H`; LQ: `L = -(ρ + GᵀXG)⁻¹GᵀX`; eq. (24): `F = I + Ts Fδ`), so
+//! `u[t] = Kc x̂[t|t] = L (F x̂[t|t])` and `F x̂[t|t] = F x̂[t|t-1] + Kp ỹ[t]` (eqs (6), (4):
+//! `Kp = F Kf`). The loop therefore propagates `m[t] = F x̂[t|t]` and never needs `Kf`
+//! itself, which is not unique when `F` is singular:
+//! - shift:  `m = F x̂ + kp ỹ`,  `u = L m`,  `x̂[t+1|t] = m + g u`            (3), (7), (11)
+//! - delta:  `m = x̂ + Ts (Fδ x̂ + kpδ ỹ)`, `u = L m`, `x̂[t+1|t] = m + Ts gδ u`   (21)-(22)
+//!
+//! with `ỹ = y[t] - h x̂[t|t-1]`. For the continuous formulation the compensator (31)
+//! `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂` (Kc from (32)-(33), Kf from (35)-(36))
+//! is discretised exactly by ZOH over one sampling period:
+//! `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t]`.
+//!
+//! # Safeguards (SPEC §3)
+//!
+//! Each is counted in [`Safeguards`]. When a new design is refused the loop holds the
+//! last good design ("hold"); before any good design exists it applies `u = 0`.
+//! - `small_hg`: `|h g|` (`|b̂1|`, or `Ts |β̂1|` in delta/continuous form) below
+//!   `hg_min` — the cheap-control gain would blow up. Hold.
+//! - `riccati_failed`: a Riccati solve failed (no stabilising solution / no convergence).
+//!   Hold.
+//! - `nonfinite_estimate`: `θ̂` not finite. The estimator is reset to the last finite
+//!   estimate and `P0`; hold.
+//! - `unstable_zero`: the estimated zeros are outside the stability region. With
+//!   `ρ = 0` the cheap-control gain would cancel them (perfect recovery impossible), so
+//!   hold; with `ρ > 0` the LQ design stays stabilising and is used (counted only).
+//! - `saturated`: `|u| > u_max`; `u` is clipped and the clipped value is what the plant
+//!   and the estimator see.
+//! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
+//!   is reset to zero.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::estimate::{self, Estimator, Method};
+use crate::plant::Plant;
+use crate::poly;
+use crate::riccati;
+use crate::rng::Rng;
+use crate::{Error, Result};
+
+/// Which design the loop runs (SPEC §2-3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Formulation {
+    /// Shift operator `z`: shift-form ARX/ARMAX estimate, eq. (12) / DARE.
+    Shift,
+    /// Delta operator `γ`: delta-form estimate (42), eq. (24) / DARE in delta coordinates.
+    Delta,
+    /// Continuous-time LQG/LTR (31)-(36) tuned by the delta-form estimate, compensator
+    /// discretised by ZOH.
+    Continuous,
+}
+
+/// How the continuous compensator (31) runs at the sampling rate (SPEC §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContinuousImpl {
+    /// Exact ZOH discretisation, strictly proper: `u[t] = Kc x̂[t]`,
+    /// (one sample more delay than [`ContinuousImpl::ZohDirect`]),
+    /// `x̂[t+1] = Φ x̂[t] + Γ y[t]` (`y` held over the sample).
+    Zoh,
+    /// The same ZOH recursion with the output read at the end of the interval:
+    /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` — uses `y[t]` at once, like the
+    /// filter-based discrete controllers (11)/(20) do. The default.
+    ZohDirect,
+}
+
+/// Everything that defines the controller, with the documented defaults in
+/// [`Config::new`].
+#[derive(Clone, Debug)]
+pub struct Config {
+    pub form: Formulation,
+    /// Sampling period `Ts > 0`.
+    pub ts: f64,
+    /// Model order `n` (`na = nb = n`).
+    pub order: usize,
+    /// Order of the noise polynomial `C` (0: ARX).
+    pub nc: usize,
+    pub method: Method,
+    /// Control weight `ρ` (`Q = HᵀH`, `R = ρ`). `0`: cheap control (12)/(24); the
+    /// continuous formulation needs `ρ > 0`.
+    pub rho: f64,
+    /// Measurement-noise intensity `μ` of the continuous filter CARE (35).
+    pub mu: f64,
+    pub forgetting: f64,
+    /// Initial covariance `P0 = p0 I`.
+    pub p0: f64,
+    /// Initial estimate, in the estimator's parametrisation (zeros when `None`).
+    pub theta0: Option<Vec<f64>>,
+    /// `false`: keep `θ̂ = θ0` for the whole run (non-adaptive controller).
+    pub estimate: bool,
+    /// Threshold on `|h g|` in shift units (`|b̂1|`).
+    pub hg_min: f64,
+    /// Control saturation `|u| ≤ u_max`, if any.
+    pub u_max: Option<f64>,
+    /// Samples at the start during which a probing input `u ~ N(0, excitation²)` is
+    /// applied instead of the controller (so that `b̂` can move away from `θ0`).
+    pub warmup: usize,
+    pub excitation: f64,
+    /// Continuous formulation only: how the compensator runs at the sampling rate.
+    pub continuous_impl: ContinuousImpl,
+}
+
+impl Config {
+    /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
+    /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
+    /// `hg_min = 1e-4`, no saturation, `warmup = 10` samples of unit-variance probing.
+    pub fn new(form: Formulation, ts: f64, order: usize) -> Self {
+        Config {
+            form,
+            ts,
+            order,
+            nc: 0,
+            method: Method::Rls,
+            rho: if form == Formulation::Continuous { 1e-3 } else { 0.0 },
+            mu: 1.0,
+            forgetting: 1.0,
+            p0: 100.0,
+            theta0: None,
+            estimate: true,
+            hg_min: 1e-4,
+            u_max: None,
+            warmup: 10,
+            excitation: 1.0,
+            continuous_impl: ContinuousImpl::ZohDirect,
+        }
+    }
+
+    /// Number of estimated parameters.
+    pub fn n_params(&self) -> usize {
+        2 * self.order + self.nc
+    }
+
+    fn validate(&self) -> Result<()> {
+        if !(self.ts.is_finite() && self.ts > 0.0) {
+            return Err(Error::InvalidValue(format!("Ts must be positive and finite, got {}", self.ts)));
+        }
+        if self.order == 0 {
+            return Err(Error::InvalidValue("model order must be at least 1".into()));
+        }
+        if self.nc > self.order {
+            return Err(Error::InvalidValue(format!(
+                "nc = {} exceeds the model order {}",
+                self.nc, self.order
+            )));
+        }
+        if !(self.rho.is_finite() && self.rho >= 0.0) {
+            return Err(Error::InvalidValue(format!("rho must be >= 0 and finite, got {}", self.rho)));
+        }
+        if self.form == Formulation::Continuous && !(self.rho > 0.0) {
+            return Err(Error::InvalidValue(
+                "the continuous formulation solves CARE (32) with R = rho and needs rho > 0".into(),
+            ));
+        }
+        if !(self.mu.is_finite() && self.mu > 0.0) {
+            return Err(Error::InvalidValue(format!("mu must be positive and finite, got {}", self.mu)));
+        }
+        if !(self.hg_min.is_finite() && self.hg_min >= 0.0) {
+            return Err(Error::InvalidValue(format!("hg_min must be >= 0, got {}", self.hg_min)));
+        }
+        if let Some(m) = self.u_max {
+            if !(m > 0.0) || m.is_nan() {
+                return Err(Error::InvalidValue(format!("u_max must be positive, got {m}")));
+            }
+        }
+        if !(self.excitation.is_finite() && self.excitation >= 0.0) {
+            return Err(Error::InvalidValue(format!("excitation must be >= 0, got {}", self.excitation)));
+        }
+        if let Some(t0) = &self.theta0 {
+            if t0.len() != self.n_params() {
+                return Err(Error::Shape(format!(
+                    "theta0 has {} entries, the model has {} parameters (2*order + nc)",
+                    t0.len(),
+                    self.n_params()
+                )));
+            }
+            if t0.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Counts of every safeguard that acted (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Safeguards {
+    pub small_hg: u64,
+    pub riccati_failed: u64,
+    pub nonfinite_estimate: u64,
+    pub unstable_zero: u64,
+    pub saturated: u64,
+    pub nonfinite_control: u64,
+}
+
+impl Safeguards {
+    pub fn add(&mut self, o: &Safeguards) {
+        self.small_hg += o.small_hg;
+        self.riccati_failed += o.riccati_failed;
+        self.nonfinite_estimate += o.nonfinite_estimate;
+        self.unstable_zero += o.unstable_zero;
+        self.saturated += o.saturated;
+        self.nonfinite_control += o.nonfinite_control;
+    }
+}
+
+/// One design: the model in the formulation's coordinates and the gains.
+#[derive(Clone, Debug)]
+struct Design {
+    /// First column of `F` (shift) or `Fδ` (delta / continuous `A`): `-a` or `-α`.
+    fcol: DVector<f64>,
+    /// `g = b` (shift) or `gδ = β` (delta / continuous `B`).
+    g: DVector<f64>,
+    /// Predictor gain `kp = c - a` (shift) or its delta counterpart (continuous: the
+    /// innovation gain `k` that sets `LᵀL = k kᵀ`).
+    kp: DVector<f64>,
+    /// Control row `L` acting on `m = F x̂[t|t]` (shift / delta).
+    l: DVector<f64>,
+    /// Continuous compensator, ZOH: `Φ`, `Γ`, and `Kc` (33).
+    phi: DMatrix<f64>,
+    gam: DVector<f64>,
+    kc: DVector<f64>,
+    /// Continuous filter gain `Kf` (36), kept for reporting.
+    kf: DVector<f64>,
+}
+
+impl Design {
+    fn zeros(n: usize) -> Self {
+        Design {
+            fcol: DVector::zeros(n),
+            g: DVector::zeros(n),
+            kp: DVector::zeros(n),
+            l: DVector::zeros(n),
+            phi: DMatrix::zeros(n, n),
+            gam: DVector::zeros(n),
+            kc: DVector::zeros(n),
+            kf: DVector::zeros(n),
+        }
+    }
+}
+
+/// The adaptive controller: estimator + redesign + filter + control law.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    cfg: Config,
+    n: usize,
+    est: Estimator,
+    theta_fixed: Vec<f64>,
+    last_finite_theta: Vec<f64>,
+    p0: DMatrix<f64>,
+    design: Design,
+    candidate: Design,
+    have_design: bool,
+    /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
+    x: DVector<f64>,
+    m: DVector<f64>,
+    /// Warm starts for the Riccati solves.
+    x_ctrl: Option<DMatrix<f64>>,
+    x_filt: Option<DMatrix<f64>>,
+    /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
+    cdelta_arx: Vec<f64>,
+    injected: Option<Vec<f64>>,
+    u_prev: f64,
+    t: u64,
+    probe: Rng,
+    pub safeguards: Safeguards,
+}
+
+impl Controller {
+    /// A controller at rest. `probe_seed` seeds the warm-up probing input.
+    pub fn new(cfg: Config, probe_seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        let n = cfg.order;
+        let np = cfg.n_params();
+        let est_form = match cfg.form {
+            Formulation::Shift => estimate::Form::Shift,
+            Formulation::Delta | Formulation::Continuous => estimate::Form::Delta { ts: cfg.ts },
+        };
+        let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
+        if !(cfg.p0.is_finite() && cfg.p0 > 0.0) {
+            return Err(Error::InvalidValue(format!("P0 must be positive and finite, got {}", cfg.p0)));
+        }
+        let p0 = DMatrix::identity(np, np) * cfg.p0;
+        let est = Estimator::new(n, n, cfg.nc, cfg.method, est_form, cfg.forgetting, &p0, &theta0)?;
+        Ok(Controller {
+            n,
+            est,
+            theta_fixed: theta0.clone(),
+            last_finite_theta: theta0,
+            p0,
+            design: Design::zeros(n),
+            candidate: Design::zeros(n),
+            have_design: false,
+            x: DVector::zeros(n),
+            m: DVector::zeros(n),
+            x_ctrl: None,
+            x_filt: None,
+            cdelta_arx: estimate::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
+            injected: None,
+            u_prev: 0.0,
+            t: 0,
+            probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
+            safeguards: Safeguards::default(),
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// Current estimate in the estimator's parametrisation.
+    pub fn theta(&self) -> &[f64] {
+        if self.cfg.estimate {
+            self.est.theta()
+        } else {
+            &self.theta_fixed
+        }
+    }
+
+    /// Replace the current estimate (used to inject bad estimates in tests, or to
+    /// start from a known model).
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.cfg.n_params() {
+            return Err(Error::Shape(format!(
+                "theta has {} entries, expected {}",
+                theta.len(),
+                self.cfg.n_params()
+            )));
+        }
+        if self.cfg.estimate {
+            self.est.set_theta(theta)?;
+        } else {
+            self.theta_fixed.copy_from_slice(theta);
+        }
+        Ok(())
+    }
+
+    /// Fault injection: the next redesign sees `theta` instead of the estimator's θ̂
+    /// (no validation — NaN is allowed, which is the point). Used to test the safeguards.
+    pub fn inject_theta(&mut self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.cfg.n_params() {
+            return Err(Error::Shape(format!(
+                "theta has {} entries, expected {}",
+                theta.len(),
+                self.cfg.n_params()
+            )));
+        }
+        self.injected = Some(theta.to_vec());
+        Ok(())
+    }
+
+    /// `true` once a design has been accepted.
+    pub fn has_design(&self) -> bool {
+        self.have_design
+    }
+
+    /// The current control gain as a row acting on the filter state: `Kc` of (12)/(24)
+    /// or the LQ gain for shift/delta (`Kc = L F`), `Kc` of (33) for continuous.
+    pub fn control_gain(&self) -> Vec<f64> {
+        let d = &self.design;
+        match self.cfg.form {
+            Formulation::Continuous => d.kc.iter().copied().collect(),
+            Formulation::Shift | Formulation::Delta => {
+                // Kc = L F with F = shift matrix of the model (delta: I + Ts Fδ)
+                let n = self.n;
+                let f = self.model_f(d);
+                (0..n).map(|j| (0..n).map(|i| d.l[i] * f[(i, j)]).sum()).collect()
+            }
+        }
+    }
+
+    /// Predictor gain of the current design (`kp`, or `kpδ` in delta form), or the
+    /// continuous filter gain `Kf` (36).
+    pub fn filter_gain(&self) -> Vec<f64> {
+        match self.cfg.form {
+            Formulation::Continuous => self.design.kf.iter().copied().collect(),
+            _ => self.design.kp.iter().copied().collect(),
+        }
+    }
+
+    fn model_f(&self, d: &Design) -> DMatrix<f64> {
+        let n = self.n;
+        let mut f = DMatrix::zeros(n, n);
+        for i in 0..n {
+            f[(i, 0)] = d.fcol[i];
+            if i + 1 < n {
+                f[(i, i + 1)] = 1.0;
+            }
+        }
+        if self.cfg.form == Formulation::Delta {
+            f = DMatrix::identity(n, n) + f * self.cfg.ts;
+        }
+        f
+    }
+
+    /// Build the candidate design from `θ̂`; `Ok(true)` when it may replace the current one.
+    fn redesign(&mut self) -> bool {
+        let n = self.n;
+        let ts = self.cfg.ts;
+        let theta: Vec<f64> = match self.injected.take() {
+            Some(t) => t,
+            None => self.theta().to_vec(),
+        };
+        if theta.iter().any(|v| !v.is_finite()) {
+            self.safeguards.nonfinite_estimate += 1;
+            if self.cfg.estimate {
+                let good = self.last_finite_theta.clone();
+                // reset the estimator to the last finite estimate and P0
+                let est_form = match self.cfg.form {
+                    Formulation::Shift => estimate::Form::Shift,
+                    _ => estimate::Form::Delta { ts },
+                };
+                if let Ok(e) = Estimator::new(n, n, self.cfg.nc, self.cfg.method, est_form, self.cfg.forgetting, &self.p0, &good) {
+                    self.est = e;
+                }
+            } else {
+                self.theta_fixed.copy_from_slice(&self.last_finite_theta);
+            }
+            return false;
+        }
+        self.last_finite_theta.copy_from_slice(&theta);
+        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..]);
+        let cand = &mut self.candidate;
+        // innovation form (38)-(40) in the formulation's coordinates
+        match self.cfg.form {
+            Formulation::Shift => {
+                for i in 0..n {
+                    cand.fcol[i] = -a[i];
+                    cand.g[i] = b[i];
+                    cand.kp[i] = c.get(i).copied().unwrap_or(0.0) - a[i]; // k_p = c - a (38)
+                }
+            }
+            Formulation::Delta | Formulation::Continuous => {
+                // delta parameters (42): α = a, β = b slots of θ̂; the noise polynomial in
+                // delta coordinates from the estimator's c (ARX: C(q) = qⁿ).
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + … (padded to n);
+                // for ARX it is the constant binomial vector computed once in `new`.
+                let cd_arma;
+                let cdelta: &[f64] = if self.cfg.nc == 0 {
+                    &self.cdelta_arx
+                } else {
+                    let (_, _, cs) = self.est.shift_polynomials();
+                    let mut cpad = cs;
+                    cpad.resize(n, 0.0);
+                    cd_arma = estimate::shift_to_delta(&cpad, &[], &[], ts).0;
+                    &cd_arma
+                };
+                for i in 0..n {
+                    cand.fcol[i] = -a[i];
+                    cand.g[i] = b[i];
+                    cand.kp[i] = cdelta[i] - a[i];
+                }
+            }
+        }
+        // |h g| in shift units
+        let hg = match self.cfg.form {
+            Formulation::Shift => cand.g[0],
+            _ => ts * cand.g[0],
+        };
+        if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
+            self.safeguards.small_hg += 1;
+            return false;
+        }
+        // zeros of the estimated B in the formulation's stability region
+        let zeros_stable = match self.cfg.form {
+            Formulation::Shift => poly::schur_stable(cand.g.as_slice()),
+            Formulation::Delta => {
+                // B(q) from β via q = 1 + Ts γ: roots of β(γ) map to z = 1 + Ts γ
+                let (_, bs, _) = estimate::delta_to_shift(&vec![0.0; n], cand.g.as_slice(), &[], ts);
+                poly::schur_stable(&bs)
+            }
+            Formulation::Continuous => poly::hurwitz_stable(cand.g.as_slice()),
+        };
+        if !zeros_stable {
+            self.safeguards.unstable_zero += 1;
+            if self.cfg.rho == 0.0 {
+                return false;
+            }
+        }
+        match self.cfg.form {
+            Formulation::Shift | Formulation::Delta => {
+                if self.cfg.rho == 0.0 {
+                    // eq. (12) / (24): L = -(h g)⁻¹ h, g in shift units
+                    cand.l.fill(0.0);
+                    cand.l[0] = -1.0 / hg;
+                } else {
+                    // LQ gain: DARE with Q = hᵀh, R = ρ, on the shift-unit model
+                    let mut f = DMatrix::zeros(n, n);
+                    for i in 0..n {
+                        f[(i, 0)] = cand.fcol[i];
+                        if i + 1 < n {
+                            f[(i, i + 1)] = 1.0;
+                        }
+                    }
+                    let mut g = DMatrix::from_column_slice(n, 1, cand.g.as_slice());
+                    if self.cfg.form == Formulation::Delta {
+                        f = DMatrix::identity(n, n) + f * ts;
+                        g *= ts;
+                    }
+                    let mut q = DMatrix::zeros(n, n);
+                    q[(0, 0)] = 1.0;
+                    let r = DMatrix::from_element(1, 1, self.cfg.rho);
+                    let sol = match &self.x_ctrl {
+                        Some(x0) => riccati::dare_warm(&f, &g, &q, &r, x0),
+                        None => riccati::dare(&f, &g, &q, &r),
+                    };
+                    let x = match sol {
+                        Ok(s) => s.x,
+                        Err(_) => {
+                            self.safeguards.riccati_failed += 1;
+                            return false;
+                        }
+                    };
+                    // L = -(ρ + gᵀXg)⁻¹ gᵀX
+                    let xg = &x * &g;
+                    let den = self.cfg.rho + (g.transpose() * &xg)[(0, 0)];
+                    for i in 0..n {
+                        cand.l[i] = -xg[i] / den;
+                    }
+                    self.x_ctrl = Some(x);
+                }
+            }
+            Formulation::Continuous => {
+                if !self.design_continuous() {
+                    self.safeguards.riccati_failed += 1;
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// Continuous-time LQG/LTR from the delta model (SPEC §2): CARE (32)-(33) for Kc,
+    /// CARE (35)-(36) for Kf, then the ZOH of the compensator (31).
+    fn design_continuous(&mut self) -> bool {
+        let n = self.n;
+        let cand = &mut self.candidate;
+        let mut a = DMatrix::zeros(n, n);
+        for i in 0..n {
+            a[(i, 0)] = cand.fcol[i];
+            if i + 1 < n {
+                a[(i, i + 1)] = 1.0;
+            }
+        }
+        let b = DMatrix::from_column_slice(n, 1, cand.g.as_slice());
+        let mut cc = DMatrix::zeros(n, n);
+        cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
+        let r = DMatrix::from_element(1, 1, self.cfg.rho);
+        let sol_c = match &self.x_ctrl {
+            Some(x0) => riccati::care_warm(&a, &b, &cc, &r, x0),
+            None => riccati::care(&a, &b, &cc, &r),
+        };
+        let pc = match sol_c {
+            Ok(s) => s.x,
+            Err(_) => return false,
+        };
+        // filter CARE (35) is the dual: Aᵀ, Cᵀ, LᵀL = k kᵀ, μ
+        let k = DVector::from_column_slice(cand.kp.as_slice());
+        let llt = &k * k.transpose();
+        let mut ct = DMatrix::zeros(n, 1);
+        ct[(0, 0)] = 1.0;
+        let mu = DMatrix::from_element(1, 1, self.cfg.mu);
+        let at = a.transpose();
+        let sol_f = match &self.x_filt {
+            Some(x0) => riccati::care_warm(&at, &ct, &llt, &mu, x0),
+            None => riccati::care(&at, &ct, &llt, &mu),
+        };
+        let pf = match sol_f {
+            Ok(s) => s.x,
+            Err(_) => return false,
+        };
+        // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
+        for j in 0..n {
+            cand.kc[j] = -(0..n).map(|i| b[i] * pc[(i, j)]).sum::<f64>() / self.cfg.rho;
+            cand.kf[j] = pf[(j, 0)] / self.cfg.mu;
+        }
+        // compensator (31) from the recursion x̂' = A x̂ + B u + Kf (y - C x̂), u = Kc x̂
+        let mut acl = a.clone();
+        for i in 0..n {
+            for j in 0..n {
+                acl[(i, j)] += b[i] * cand.kc[j];
+            }
+            acl[(i, 0)] -= cand.kf[i];
+        }
+        // exact ZOH: expm([[Acl, Kf], [0, 0]] Ts) = [[Φ, Γ], [0, 1]]
+        let mut aug = DMatrix::zeros(n + 1, n + 1);
+        aug.view_mut((0, 0), (n, n)).copy_from(&(acl * self.cfg.ts));
+        for i in 0..n {
+            aug[(i, n)] = cand.kf[i] * self.cfg.ts;
+        }
+        let e = aug.exp();
+        if e.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        cand.phi.copy_from(&e.view((0, 0), (n, n)));
+        for i in 0..n {
+            cand.gam[i] = e[(i, n)];
+        }
+        self.x_ctrl = Some(pc);
+        self.x_filt = Some(pf);
+        true
+    }
+
+    /// One full adaptive sample: `y[t]` in, `u[t]` out (SPEC §3 steps 2-4).
+    pub fn step(&mut self, y: f64) -> f64 {
+        self.t += 1;
+        // 2. estimator update with the regressor of data before t
+        if self.cfg.estimate {
+            self.est.update(y, self.u_prev);
+        }
+        // 3. certainty-equivalence redesign
+        if self.redesign() {
+            std::mem::swap(&mut self.design, &mut self.candidate);
+            self.have_design = true;
+        }
+        // 4. filter and control law
+        let n = self.n;
+        let ts = self.cfg.ts;
+        let mut u = if !self.have_design {
+            0.0
+        } else {
+            let d = &self.design;
+            match self.cfg.form {
+                Formulation::Shift | Formulation::Delta => {
+                    let yt = y - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let x0 = self.x[0];
+                    for i in 0..n {
+                        let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
+                        let fx = d.fcol[i] * x0 + next; // (F x̂)_i, or (Fδ x̂)_i
+                        self.m[i] = if self.cfg.form == Formulation::Shift {
+                            fx + d.kp[i] * yt // m = F x̂[t|t] = F x̂[t|t-1] + Kp ỹ  (6), (4)
+                        } else {
+                            self.x[i] + ts * (fx + d.kp[i] * yt) // (21)-(22) in increments
+                        };
+                    }
+                    d.l.dot(&self.m) // u = Kc x̂[t|t] = L m  (11), (20)
+                }
+                Formulation::Continuous => {
+                    if self.cfg.continuous_impl == ContinuousImpl::ZohDirect {
+                        // x̂[t+1] = Φ x̂[t] + Γ y[t] first, then u[t] = Kc x̂[t+1]
+                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
+                        self.m.axpy(y, &d.gam, 1.0);
+                        self.x.copy_from(&self.m);
+                    }
+                    d.kc.dot(&self.x) // u = Kc x̂  (31)
+                }
+            }
+        };
+        let probing = (self.t as usize) <= self.cfg.warmup;
+        if probing {
+            u = self.cfg.excitation * self.probe.normal();
+        }
+        if !u.is_finite() {
+            self.safeguards.nonfinite_control += 1;
+            u = 0.0;
+            self.x.fill(0.0);
+        }
+        if let Some(umax) = self.cfg.u_max {
+            if u.abs() > umax {
+                self.safeguards.saturated += 1;
+                u = u.clamp(-umax, umax);
+            }
+        }
+        // state update with the applied input
+        if self.have_design {
+            let d = &self.design;
+            match self.cfg.form {
+                Formulation::Shift => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + d.g[i] * u; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
+                    }
+                }
+                Formulation::Delta => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + ts * d.g[i] * u; // (22)
+                    }
+                }
+                Formulation::Continuous => {
+                    if self.cfg.continuous_impl == ContinuousImpl::Zoh {
+                        // ZOH of (31): x̂[t+1] = Φ x̂[t] + Γ y[t]
+                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
+                        self.m.axpy(y, &d.gam, 1.0);
+                        self.x.copy_from(&self.m);
+                    }
+                }
+            }
+            if self.x.iter().any(|v| !v.is_finite()) {
+                self.safeguards.nonfinite_control += 1;
+                self.x.fill(0.0);
+            }
+        }
+        self.u_prev = u;
+        u
+    }
+}
+
+/// Streaming statistics of a run: variance of `y` over a window of samples
+/// (Welford) and mean squares over the whole run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    pub n: u64,
+    pub window_n: u64,
+    pub window_mean: f64,
+    window_m2: f64,
+    pub sum_y2: f64,
+    pub sum_u2: f64,
+}
+
+impl Stats {
+    #[inline]
+    fn push(&mut self, y: f64, u: f64, in_window: bool) {
+        self.n += 1;
+        self.sum_y2 += y * y;
+        self.sum_u2 += u * u;
+        if in_window {
+            self.window_n += 1;
+            let d = y - self.window_mean;
+            self.window_mean += d / self.window_n as f64;
+            self.window_m2 += d * (y - self.window_mean);
+        }
+    }
+    /// Variance of `y` over the window (divides by the number of samples; NaN if empty).
+    pub fn var(&self) -> f64 {
+        if self.window_n == 0 {
+            f64::NAN
+        } else {
+            self.window_m2 / self.window_n as f64
+        }
+    }
+    /// Mean square of `y` over the whole run.
+    pub fn ms(&self) -> f64 {
+        self.sum_y2 / self.n as f64
+    }
+    /// Mean square of `u` over the whole run.
+    pub fn ms_u(&self) -> f64 {
+        self.sum_u2 / self.n as f64
+    }
+}
+
+/// Where the plant's noise comes from.
+pub enum Noise<'a> {
+    /// `e[t] = σ · N(0, 1)` from [`Rng::new(seed)`](Rng::new).
+    Seeded { seed: u64, sigma: f64 },
+    /// `e[t]` given sample by sample (length `N`).
+    Given(&'a [f64]),
+}
+
+/// What to record besides the statistics.
+#[derive(Clone, Copy, Debug)]
+pub struct RecordSpec {
+    pub trajectories: bool,
+    /// Keep every `decimate`-th sample (1: all).
+    pub decimate: usize,
+}
+
+/// Output of [`simulate`].
+#[derive(Clone, Debug, Default)]
+pub struct SimResult {
+    pub stats: Stats,
+    pub safeguards: Safeguards,
+    /// Recorded samples (1-based `t` of each) and their `y`, `u`, `θ̂` (row-major).
+    pub t: Vec<u64>,
+    pub y: Vec<f64>,
+    pub u: Vec<f64>,
+    pub theta: Vec<f64>,
+    pub final_theta: Vec<f64>,
+    pub control_gain: Vec<f64>,
+    pub filter_gain: Vec<f64>,
+}
+
+/// Run the closed loop for `n_samples` samples, `t = 1..=N`; the variance window is
+/// `window = (t0, t1)`, 1-based inclusive. `check` is called every 65 536 samples and
+/// may stop the run by returning an error (Ctrl-C).
+pub fn simulate(
+    plant: &mut dyn Plant,
+    cfg: &Config,
+    n_samples: usize,
+    noise: Noise<'_>,
+    window: (usize, usize),
+    record: RecordSpec,
+    probe_seed: u64,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<SimResult> {
+    if n_samples == 0 {
+        return Err(Error::InvalidValue("N must be at least 1".into()));
+    }
+    if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
+        return Err(Error::InvalidValue(format!(
+            "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
+            window.0, window.1, n_samples
+        )));
+    }
+    if record.decimate == 0 {
+        return Err(Error::InvalidValue("decimate must be at least 1".into()));
+    }
+    let (mut rng, sigma, given) = match noise {
+        Noise::Seeded { seed, sigma } => {
+            if !(sigma.is_finite() && sigma >= 0.0) {
+                return Err(Error::InvalidValue(format!("noise standard deviation must be >= 0, got {sigma}")));
+            }
+            (Some(Rng::new(seed)), sigma, None)
+        }
+        Noise::Given(e) => {
+            if e.len() != n_samples {
+                return Err(Error::Shape(format!("noise has {} samples, N = {}", e.len(), n_samples)));
+            }
+            if e.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("noise contains NaN or infinity".into()));
+            }
+            (None, 0.0, Some(e))
+        }
+    };
+    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    let np = cfg.n_params();
+    let mut res = SimResult::default();
+    if record.trajectories {
+        let cap = n_samples / record.decimate + 1;
+        res.t.reserve(cap);
+        res.y.reserve(cap);
+        res.u.reserve(cap);
+        res.theta.reserve(cap * np);
+    }
+    for k in 0..n_samples {
+        if k & 0xFFFF == 0xFFFF {
+            check()?;
+        }
+        let e = match (&mut rng, given) {
+            (Some(r), _) => sigma * r.normal(),
+            (None, Some(g)) => g[k],
+            _ => 0.0,
+        };
+        let t = k + 1;
+        let y = plant.output(e);
+        let u = ctl.step(y);
+        plant.push_input(u);
+        res.stats.push(y, u, t >= window.0 && t <= window.1);
+        if record.trajectories && k % record.decimate == 0 {
+            res.t.push(t as u64);
+            res.y.push(y);
+            res.u.push(u);
+            res.theta.extend_from_slice(ctl.theta());
+        }
+    }
+    res.safeguards = ctl.safeguards;
+    res.final_theta = ctl.theta().to_vec();
+    res.control_gain = ctl.control_gain();
+    res.filter_gain = ctl.filter_gain();
+    Ok(res)
+}

@@ -1,0 +1,76 @@
+//! Monte Carlo over seeds, in parallel (rayon).
+//!
+//! Seed `s` drives the plant noise (`Rng::new(s)`) and the warm-up probing input, and
+//! every run starts from a fresh plant and controller, so each seed's result depends
+//! on nothing but `s`: the output is identical for any number of threads.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rayon::prelude::*;
+
+use crate::adaptive::{simulate, Config, Noise, RecordSpec, Safeguards};
+use crate::plant::PlantSpec;
+use crate::{Error, Result};
+
+/// Per-seed summary of one run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SeedResult {
+    /// Variance of `y` over the window.
+    pub var: f64,
+    /// Mean square of `y` over the whole run.
+    pub ms: f64,
+    /// Mean square of `u` over the whole run.
+    pub ms_u: f64,
+    pub safeguards: Safeguards,
+}
+
+/// Run `seeds` in parallel on `threads` threads (`None`: all cores). `cancel` is
+/// polled every 65 536 samples of every run; setting it stops the whole batch with
+/// [`Error::Interrupted`].
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+) -> Result<Vec<SeedResult>> {
+    let run = |seed: &u64| -> Result<SeedResult> {
+        let mut p = plant.clone();
+        let mut check = || {
+            if cancel.load(Ordering::Relaxed) {
+                Err(Error::Interrupted)
+            } else {
+                Ok(())
+            }
+        };
+        let r = simulate(
+            &mut p,
+            cfg,
+            n_samples,
+            Noise::Seeded { seed: *seed, sigma },
+            window,
+            RecordSpec { trajectories: false, decimate: 1 },
+            *seed,
+            &mut check,
+        )?;
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Error::Interrupted);
+        }
+        Ok(SeedResult { var: r.stats.var(), ms: r.stats.ms(), ms_u: r.stats.ms_u(), safeguards: r.safeguards })
+    };
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        if t == 0 {
+            return Err(Error::InvalidValue("threads must be at least 1".into()));
+        }
+        builder = builder.num_threads(t);
+    }
+    let pool = builder
+        .build()
+        .map_err(|e| Error::InvalidValue(format!("could not start the thread pool: {e}")))?;
+    pool.install(|| seeds.par_iter().map(run).collect())
+}

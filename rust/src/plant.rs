@@ -1,0 +1,229 @@
+//! Plants that the adaptive loop drives.
+//!
+//! Both plants take the noise sample `e[t]` from outside (a seeded [`Rng`] or a
+//! user-supplied array), so that a run can be reproduced sample for sample.
+//!
+//! [`Rng`]: crate::rng::Rng
+
+use crate::{Error, Result};
+
+/// Anything the loop can drive: one output per sample from the past inputs and
+/// the current noise sample.
+pub trait Plant: Send {
+    /// Output `y[t]`, given the noise `e[t]`; the inputs up to `u[t-1]` were pushed before.
+    fn output(&mut self, e: f64) -> f64;
+    /// Record the input `u[t]` applied after `y[t]` was measured.
+    fn push_input(&mut self, u: f64);
+}
+
+fn check_finite(name: &str, v: &[f64]) -> Result<()> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite(format!("plant coefficients {name} contain NaN or infinity")))
+    }
+}
+
+/// ARMAX plant, eq. (37): `A(q⁻¹) y[t] = B(q⁻¹) u[t] + C(q⁻¹) e[t]` with
+/// `A = 1 + a1 q⁻¹ + …`, `B = b1 q⁻¹ + …`, `C = 1 + c1 q⁻¹ + …`.
+#[derive(Clone, Debug)]
+pub struct ArmaxPlant {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+    // past values, newest first: ys[0] = y[t-1], us[0] = u[t-1], es[0] = e[t-1]
+    ys: Vec<f64>,
+    us: Vec<f64>,
+    es: Vec<f64>,
+}
+
+fn push_front(buf: &mut [f64], v: f64) {
+    if !buf.is_empty() {
+        buf.copy_within(0..buf.len() - 1, 1);
+        buf[0] = v;
+    }
+}
+
+impl ArmaxPlant {
+    /// A plant at rest (all past data zero).
+    pub fn new(a: &[f64], b: &[f64], c: &[f64]) -> Result<Self> {
+        check_finite("a", a)?;
+        check_finite("b", b)?;
+        check_finite("c", c)?;
+        if b.is_empty() {
+            return Err(Error::Shape("plant polynomial b must have at least one coefficient".into()));
+        }
+        Ok(ArmaxPlant {
+            a: a.to_vec(),
+            b: b.to_vec(),
+            c: c.to_vec(),
+            ys: vec![0.0; a.len()],
+            us: vec![0.0; b.len()],
+            es: vec![0.0; c.len()],
+        })
+    }
+}
+
+impl Plant for ArmaxPlant {
+    #[inline]
+    fn output(&mut self, e: f64) -> f64 {
+        // eq. (37) solved for y[t]
+        let mut y = e;
+        for (ai, yi) in self.a.iter().zip(&self.ys) {
+            y -= ai * yi;
+        }
+        for (bi, ui) in self.b.iter().zip(&self.us) {
+            y += bi * ui;
+        }
+        for (ci, ei) in self.c.iter().zip(&self.es) {
+            y += ci * ei;
+        }
+        push_front(&mut self.ys, y);
+        push_front(&mut self.es, e);
+        y
+    }
+
+    #[inline]
+    fn push_input(&mut self, u: f64) {
+        push_front(&mut self.us, u);
+    }
+}
+
+/// Discrete state-space plant in innovation-like form,
+/// `x[t+1] = F x[t] + G u[t] + K e[t]`, `y[t] = H x[t] + e[t]` (SISO), e.g. the
+/// ZOH discretisation of a continuous plant (done in Python with SciPy) with
+/// noise entering through `K` (`K = 0`: white measurement noise only).
+#[derive(Clone, Debug)]
+pub struct StateSpacePlant {
+    n: usize,
+    f: Vec<f64>, // row-major n×n
+    g: Vec<f64>,
+    h: Vec<f64>,
+    k: Vec<f64>,
+    x: Vec<f64>,
+    xn: Vec<f64>,
+    e_prev: f64,
+}
+
+impl StateSpacePlant {
+    /// `f` row-major `n×n`; `g`, `h`, `k` of length `n`; state starts at zero.
+    pub fn new(f: &[f64], g: &[f64], h: &[f64], k: &[f64]) -> Result<Self> {
+        let n = g.len();
+        if n == 0 || f.len() != n * n || h.len() != n || k.len() != n {
+            return Err(Error::Shape(format!(
+                "state-space plant: F must be n×n and G, H, K of length n (got F with {} entries, G {}, H {}, K {})",
+                f.len(),
+                g.len(),
+                h.len(),
+                k.len()
+            )));
+        }
+        for (name, v) in [("F", f), ("G", g), ("H", h), ("K", k)] {
+            check_finite(name, v)?;
+        }
+        Ok(StateSpacePlant {
+            n,
+            f: f.to_vec(),
+            g: g.to_vec(),
+            h: h.to_vec(),
+            k: k.to_vec(),
+            x: vec![0.0; n],
+            xn: vec![0.0; n],
+            e_prev: 0.0,
+        })
+    }
+}
+
+impl Plant for StateSpacePlant {
+    #[inline]
+    fn output(&mut self, e: f64) -> f64 {
+        self.e_prev = e;
+        self.h.iter().zip(&self.x).map(|(h, x)| h * x).sum::<f64>() + e
+    }
+
+    #[inline]
+    fn push_input(&mut self, u: f64) {
+        let n = self.n;
+        for i in 0..n {
+            let row = &self.f[i * n..(i + 1) * n];
+            let fx: f64 = row.iter().zip(&self.x).map(|(f, x)| f * x).sum();
+            self.xn[i] = fx + self.g[i] * u + self.k[i] * self.e_prev;
+        }
+        std::mem::swap(&mut self.x, &mut self.xn);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn armax_plant_matches_difference_equation() {
+        let (a, b, c) = ([-1.2, 0.4], [0.1, 0.07], [0.5]);
+        let mut p = ArmaxPlant::new(&a, &b, &c).unwrap();
+        let e: Vec<f64> = (0..50).map(|t| ((t * 7919) % 13) as f64 / 13.0 - 0.5).collect();
+        let u: Vec<f64> = (0..50).map(|t| ((t * 104729) % 11) as f64 / 11.0 - 0.5).collect();
+        let mut y = vec![0.0; 50];
+        for t in 0..50 {
+            y[t] = p.output(e[t]);
+            p.push_input(u[t]);
+        }
+        let at = |v: &Vec<f64>, i: isize| if i < 0 { 0.0 } else { v[i as usize] };
+        for t in 0..50isize {
+            let direct = -a[0] * at(&y, t - 1) - a[1] * at(&y, t - 2) + b[0] * at(&u, t - 1)
+                + b[1] * at(&u, t - 2)
+                + e[t as usize]
+                + c[0] * at(&e, t - 1);
+            assert!((direct - y[t as usize]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn state_space_plant_in_observer_form_equals_armax() {
+        // innovation form (38)-(39) of the ARMAX plant above: F = [[-a1, 1], [-a2, 0]], g = b, k = c - a
+        let (a, b, c) = ([-1.2, 0.4], [0.1, 0.07], [0.5, 0.0]);
+        let f = [-a[0], 1.0, -a[1], 0.0];
+        let k = [c[0] - a[0], c[1] - a[1]];
+        let mut ss = StateSpacePlant::new(&f, &b, &[1.0, 0.0], &k).unwrap();
+        let mut ar = ArmaxPlant::new(&a, &b, &c).unwrap();
+        for t in 0..100 {
+            let e = ((t * 31) % 17) as f64 / 17.0 - 0.5;
+            let u = ((t * 13) % 7) as f64 / 7.0 - 0.5;
+            let (y1, y2) = (ss.output(e), ar.output(e));
+            assert!((y1 - y2).abs() < 1e-12, "t={t}: {y1} vs {y2}");
+            ss.push_input(u);
+            ar.push_input(u);
+        }
+    }
+
+    #[test]
+    fn bad_plants_are_refused() {
+        assert!(matches!(ArmaxPlant::new(&[f64::NAN], &[1.0], &[]), Err(Error::NonFinite(_))));
+        assert!(matches!(ArmaxPlant::new(&[0.5], &[], &[]), Err(Error::Shape(_))));
+        assert!(matches!(StateSpacePlant::new(&[1.0], &[1.0, 2.0], &[1.0], &[0.0]), Err(Error::Shape(_))));
+    }
+}
+
+/// A plant description that can be cloned fresh for every run (Monte Carlo).
+#[derive(Clone, Debug)]
+pub enum PlantSpec {
+    Armax(ArmaxPlant),
+    StateSpace(StateSpacePlant),
+}
+
+impl Plant for PlantSpec {
+    #[inline]
+    fn output(&mut self, e: f64) -> f64 {
+        match self {
+            PlantSpec::Armax(p) => p.output(e),
+            PlantSpec::StateSpace(p) => p.output(e),
+        }
+    }
+    #[inline]
+    fn push_input(&mut self, u: f64) {
+        match self {
+            PlantSpec::Armax(p) => p.push_input(u),
+            PlantSpec::StateSpace(p) => p.push_input(u),
+        }
+    }
+}

@@ -1,0 +1,245 @@
+"""The adaptive loop (Rust engine) against an independent NumPy loop, closed-form
+bounds and its own contracts (determinism, safeguards, typed errors)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lqgltr
+from lqgltr import ARMAX
+
+import reference_loop as ref
+
+PAPER_PLANT = dict(num=[1.0, 5.0], den=[1.0, 6.0, 11.0, 6.0])
+
+
+def paper_plant(Ts=0.5):
+    return ARMAX.from_continuous(PAPER_PLANT["num"], PAPER_PLANT["den"], Ts=Ts, sigma2=0.1)
+
+
+def arx2(Ts=0.5, sigma2=0.1):
+    # a true 2nd-order minimum-phase ARX plant: poles 0.75 ± 0.37j, zero -0.5
+    return ARMAX([-1.5, 0.7], [1.0, 0.5], sigma2=sigma2, Ts=Ts)
+
+
+def _delta_theta(a, b, Ts):
+    alpha, beta, _ = lqgltr.shift_to_delta(a, b, (), Ts)
+    return list(np.r_[alpha, beta])
+
+
+# ---------------------------------------------------------------- cross-check
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous", "continuous-zoh"])
+@pytest.mark.parametrize("Ts", [0.5, 0.2])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_engine_equals_numpy_loop_sample_for_sample(form, Ts, seed):
+    impl = "zoh" if form == "continuous-zoh" else "zoh-direct"
+    form = form.split("-")[0]
+    plant = paper_plant(Ts)
+    rng = np.random.default_rng(seed)
+    N = 100 if form == "continuous" else 300  # the SciPy reference is slow for CARE
+    e = rng.normal(0.0, np.sqrt(0.1), N)
+    a0, b0 = [-1.5, 0.5], [0.1, 0.05]
+    theta0 = a0 + b0 if form == "shift" else _delta_theta(a0, b0, Ts)
+    rho = 1e-3 if form == "continuous" else 0.0
+    r = lqgltr.simulate(plant, form=form, N=N, noise=e, warmup=0, theta0=theta0, rho=rho, continuous_impl=impl)
+    y, u, th = ref.run(plant.a, plant.b, e, form, Ts, theta0=theta0, rho=rho, continuous_impl=impl)
+    if np.max(np.abs(y)) > 1e3:
+        pytest.skip("this realisation diverges; sample-for-sample comparison is meaningless")
+    scale = max(1.0, np.max(np.abs(u)))
+    np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r.theta, th, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(th))))
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_engine_equals_numpy_loop_with_lq_gain(form):
+    plant = arx2(0.5)
+    e = np.random.default_rng(7).normal(0.0, np.sqrt(0.1), 200)
+    theta0 = [-1.4, 0.6, 0.8, 0.3]
+    if form == "delta":
+        theta0 = _delta_theta(theta0[:2], theta0[2:], 0.5)
+    r = lqgltr.simulate(plant, form=form, N=200, noise=e, warmup=0, theta0=theta0, rho=0.05)
+    y, u, th = ref.run(plant.a, plant.b, e, form, 0.5, theta0=theta0, rho=0.05)
+    np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------- (a) minimum variance
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_cheap_control_reaches_minimum_variance_on_true_order_plant(form):
+    # With the true order, cheap control (12)/(24) sets the one-step prediction to zero,
+    # so y[t] -> e[t]: variance sigma_e^2 (the minimum-variance bound).
+    plant = arx2(0.5, sigma2=0.1)
+    mc = lqgltr.monte_carlo(plant, seeds=range(60), window=(1001, 3000), N=3000, form=form)
+    med = float(np.median(mc.var))
+    assert abs(med - 0.1) <= 0.05 * 0.1, med
+    assert np.all(np.isfinite(mc.var))
+
+
+def test_paper_plant_delta_and_shift_finite_and_near_noise_level():
+    plant = paper_plant(0.5)
+    for form in ("shift", "delta", "continuous"):
+        mc = lqgltr.monte_carlo(plant, seeds=range(40), N=300, form=form)
+        assert np.all(np.isfinite(mc.var))
+        # the bound sigma_e^2 = 0.1 cannot be beaten by a causal controller by much
+        assert np.median(mc.var) > 0.08
+
+
+# ---------------------------------------------------------------- (c) determinism
+
+def test_same_seed_same_trajectory_and_other_seed_differs():
+    plant = paper_plant()
+    r1 = lqgltr.simulate(plant, form="delta", seed=11)
+    r2 = lqgltr.simulate(plant, form="delta", seed=11)
+    r3 = lqgltr.simulate(plant, form="delta", seed=12)
+    np.testing.assert_array_equal(r1.y, r2.y)
+    np.testing.assert_array_equal(r1.theta, r2.theta)
+    assert not np.array_equal(r1.y, r3.y)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous"])
+def test_monte_carlo_is_thread_count_independent_and_matches_simulate(form):
+    plant = paper_plant()
+    seeds = list(range(17))
+    m1 = lqgltr.monte_carlo(plant, seeds=seeds, N=300, form=form, threads=1)
+    m2 = lqgltr.monte_carlo(plant, seeds=seeds, N=300, form=form, threads=2)
+    np.testing.assert_array_equal(m1.var, m2.var)
+    np.testing.assert_array_equal(m1.ms, m2.ms)
+    for i in (0, 5, 16):
+        r = lqgltr.simulate(plant, form=form, N=300, seed=seeds[i], trajectories=False)
+        assert r.var == m1.var[i]
+        assert r.ms == m1.ms[i]
+
+
+def test_streaming_statistics_equal_recorded_trajectory():
+    plant = paper_plant()
+    r = lqgltr.simulate(plant, form="shift", N=500, seed=3, window=(200, 450))
+    y = r.y
+    assert r.var == pytest.approx(np.var(y[199:450]), rel=1e-12)
+    assert r.ms == pytest.approx(np.mean(y**2), rel=1e-12)
+    assert r.ms_u == pytest.approx(np.mean(r.u**2), rel=1e-12)
+    rd = lqgltr.simulate(plant, form="shift", N=500, seed=3, window=(200, 450), decimate=7)
+    np.testing.assert_array_equal(rd.y, y[::7])
+    np.testing.assert_array_equal(rd.t, np.arange(1, 501)[::7])
+    assert rd.var == r.var
+
+
+def test_noise_array_equals_seeded_noise_when_same_values():
+    plant = paper_plant()
+    e = np.random.default_rng(5).normal(0, np.sqrt(0.1), 300)
+    r1 = lqgltr.simulate(plant, form="delta", noise=e, seed=4)
+    r2 = lqgltr.simulate(plant, form="delta", noise=e, seed=4)
+    np.testing.assert_array_equal(r1.y, r2.y)
+    # the plant really is driven by the given noise: y[0] = e[0] (nothing before t = 1)
+    assert r1.y[0] == e[0]
+
+
+# ---------------------------------------------------------------- (e) safeguards
+
+def test_injected_nonfinite_estimate_triggers_safeguard_not_nan():
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, theta0=[-1.5, 0.7, 1.0, 0.5])
+    plant_y = 0.3
+    u = ctl.step(plant_y)
+    assert np.isfinite(u) and ctl.has_design
+    ctl._inject_theta([np.nan, 0.7, 1.0, 0.5])
+    u = ctl.step(0.2)
+    assert np.isfinite(u)
+    assert ctl.safeguards["nonfinite_estimate"] >= 1
+    assert np.all(np.isfinite(ctl.theta))
+
+
+def test_small_hg_safeguard_holds_last_design():
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
+                                    theta0=[-1.5, 0.7, 1.0, 0.5])
+    ctl.step(0.1)
+    k_good = ctl.control_gain.copy()
+    ctl._inject_theta([-1.5, 0.7, 1e-9, 0.5])
+    u = ctl.step(0.1)
+    assert ctl.safeguards["small_hg"] == 1
+    assert np.isfinite(u)
+    np.testing.assert_array_equal(ctl.control_gain, k_good)
+
+
+def test_unstable_zero_refused_for_cheap_control_but_used_with_rho():
+    # b = (1, 2): zero at -2, outside the unit circle
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
+                                    theta0=[-1.5, 0.7, 1.0, 2.0])
+    ctl.step(0.1)
+    assert ctl.safeguards["unstable_zero"] == 1 and not ctl.has_design
+    ctl2 = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
+                                     theta0=[-1.5, 0.7, 1.0, 2.0], rho=0.1)
+    ctl2.step(0.1)
+    assert ctl2.safeguards["unstable_zero"] == 1 and ctl2.has_design
+
+
+def test_saturation_is_counted_and_applied():
+    plant = paper_plant()
+    r = lqgltr.simulate(plant, form="shift", seed=0, u_max=0.5)
+    assert np.max(np.abs(r.u)) <= 0.5
+    assert r.safeguards["saturated"] > 0
+
+
+def test_wild_estimates_never_give_nan():
+    plant = paper_plant()
+    for form in ("shift", "delta", "continuous"):
+        for seed in range(5):
+            r = lqgltr.simulate(plant, form=form, seed=seed, theta0=[50.0, -40.0, 1e-3, 30.0], P0=1e6)
+            assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.u))
+            assert np.all(np.isfinite(r.theta))
+
+
+# ---------------------------------------------------------------- (f) bad arguments
+
+@pytest.mark.parametrize(
+    "kwargs, exc",
+    [
+        (dict(form="laplace"), lqgltr.InvalidParameterError),
+        (dict(N=0), lqgltr.InvalidParameterError),
+        (dict(N=-5), lqgltr.InvalidParameterError),
+        (dict(N=300, window=(0, 300)), lqgltr.InvalidParameterError),
+        (dict(N=300, window=(100, 301)), lqgltr.InvalidParameterError),
+        (dict(N=300, window=(200, 100)), lqgltr.InvalidParameterError),
+        (dict(N=300, noise=np.zeros(299)), lqgltr.ShapeError),
+        (dict(N=3, noise=[0.0, np.nan, 0.0]), lqgltr.NonFiniteError),
+        (dict(Ts=0.2), lqgltr.InvalidParameterError),  # disagrees with the plant's Ts
+        (dict(forgetting=1.5), lqgltr.InvalidParameterError),
+        (dict(forgetting=0.0), lqgltr.InvalidParameterError),
+        (dict(P0=-1.0), lqgltr.InvalidParameterError),
+        (dict(order=0), lqgltr.InvalidParameterError),
+        (dict(theta0=[0.0, 1.0]), lqgltr.ShapeError),
+        (dict(theta0=[0.0, 1.0, np.inf, 0.0]), lqgltr.NonFiniteError),
+        (dict(form="continuous", rho=0.0), lqgltr.InvalidParameterError),
+        (dict(rho=-1.0), lqgltr.InvalidParameterError),
+        (dict(method="lms"), lqgltr.InvalidParameterError),
+        (dict(method="rls", nc=1), lqgltr.InvalidParameterError),
+        (dict(seed=-1), lqgltr.InvalidParameterError),
+        (dict(u_max=0.0), lqgltr.InvalidParameterError),
+    ],
+)
+def test_bad_arguments_raise_typed_errors(kwargs, exc):
+    with pytest.raises(exc):
+        lqgltr.simulate(paper_plant(0.5), **kwargs)
+
+
+def test_bad_plant_and_value_error_family():
+    with pytest.raises(ValueError):
+        lqgltr.simulate(object())
+    with pytest.raises(ValueError):
+        lqgltr.monte_carlo(paper_plant(), seeds=[])
+    with pytest.raises(ValueError):
+        lqgltr.monte_carlo(paper_plant(), seeds=[1, -2])
+    with pytest.raises(ValueError):
+        lqgltr.monte_carlo(paper_plant(), seeds=range(3), threads=0)
+    with pytest.raises(ValueError):
+        lqgltr.AdaptiveController(form="shift", Ts=-1.0)
+
+
+def test_plant_without_ts_needs_ts_argument():
+    plant = ARMAX([-1.5, 0.7], [1.0, 0.5], sigma2=0.1)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(plant)
+    r = lqgltr.simulate(plant, Ts=0.5, form="shift", N=50)
+    assert r.y.shape == (50,)
