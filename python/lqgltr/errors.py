@@ -21,6 +21,7 @@ __all__ = [
     "NoStabilizingSolutionError",
     "ConvergenceError",
     "SingularMatrixError",
+    "NonMinimumPhaseWarning",
 ]
 
 
@@ -58,3 +59,9 @@ class ConvergenceError(RiccatiError):
 
 class SingularMatrixError(LqgltrError, np.linalg.LinAlgError):
     """A matrix that has to be inverted is singular, e.g. ``det(HG) = 0`` in eq. (12)."""
+
+
+class NonMinimumPhaseWarning(UserWarning):
+    """The model has a zero outside the stability region: perfect loop transfer recovery
+    is impossible, and the cheap-control gain (12)/(24) cancels that zero (the loop is then
+    internally unstable)."""

@@ -1,0 +1,978 @@
+"""Loop transfer recovery: gains, compensators and frequency-domain analysis.
+
+Sections 3-5 of the paper, in the three formulations of the package
+(shift ``z``, delta ``γ = (z-1)/Ts``, continuous ``s``), for SISO and square
+MIMO systems.
+
+Sign conventions (SPEC §2, stated once here and used everywhere below)
+------------------------------------------------------------------------
+* The control law is the paper's ``u = Kc x̂`` with the minus sign inside
+  ``Kc`` (eq. (11), (12), (33)).
+* Compensators are returned in the **negative-feedback** convention
+  ``u = -K y``, so that recovery reads ``G·K = Φ`` and the loop transfer
+  function broken at the plant output is ``G·K``.
+* Every compensator is derived from the recursions, not transcribed from the
+  paper's (13), (17), (26), (31), which have sign slips:
+
+  - filter-based, shift, from (7) + (11):
+    ``K(z) = -z Kc [zI - (I - Kf H)(F + G Kc)]⁻¹ Kf``;
+  - predictor-based, shift, from (3) + (16):
+    ``K(z) = -Kc [zI - F - G Kc + Kp H]⁻¹ Kp``;
+  - filter-based, delta, from (20)-(23):
+    ``K(γ) = -(1 + Ts γ) Kc [γI - Mδ]⁻¹ Kfδ`` with
+    ``Mδ = Fδ + Gδ Kc - Kfδ H (I + Ts (Fδ + Gδ Kc))``;
+  - predictor-based, delta, from (22):
+    ``K(γ) = -Kc [γI - Fδ - Gδ Kc + Kpδ H]⁻¹ Kpδ``;
+  - continuous, from ``x̂' = A x̂ + B u + Kf (y - C x̂)``, ``u = Kc x̂``:
+    ``K(s) = -Kc [sI - A - B Kc + Kf C]⁻¹ Kf`` (the paper's (31) with the
+    signs of ``B Kc`` and ``Kf C`` as they follow from the recursion).
+
+* Filter gains: ``Kp`` (4), ``Kf`` (8), ``Kp = F Kf``; delta scaling
+  ``Kfδ = Kf/Ts``, ``Kpδ = Kp/Ts = (I + Ts Fδ) Kfδ``.  The return ratio of the
+  filter is ``Φ(z) = H (zI - F)⁻¹ Kp`` (14), ``Φ(γ) = H (γI - Fδ)⁻¹ Kpδ`` (19)
+  (the same function of frequency) and ``Φ(s) = C (sI - A)⁻¹ Kf``.
+
+With the cheap-control gain (12) (equivalently (24)) ``H (F + G Kc) = 0``, so
+the coupling term ``Kf H (F + G Kc)`` vanishes and the filter-based loop
+recovers ``Φ`` exactly (Maciejowski 1985): ``Δ = G·K - Φ = 0`` (15), (25).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import NamedTuple, Optional
+
+import numpy as np
+import scipy.linalg
+
+from .errors import (
+    InvalidParameterError,
+    NoStabilizingSolutionError,
+    NonMinimumPhaseWarning,
+    ShapeError,
+    SingularMatrixError,
+)
+from .models import (
+    DiscreteStateSpace,
+    StateSpace,
+    _as_float_array,
+    _input_matrix,
+    _nonneg_scalar,
+    _omega,
+    _output_matrix,
+    _positive_scalar,
+    _square,
+    zoh,
+)
+
+__all__ = [
+    "FilterGains",
+    "LQGain",
+    "RecoveryResult",
+    "ConvergenceStudy",
+    "ltr_gain",
+    "lq_gain",
+    "discrete_filter_gains",
+    "continuous_filter_gain",
+    "compensator",
+    "feedback_loop",
+    "recovery",
+    "recovery_for",
+    "delta_convergence",
+]
+
+_FORMS = ("shift", "delta", "continuous")
+_CONTROLLERS = ("filter", "predictor")
+
+
+# ----------------------------------------------------------------------------
+# Riccati back-ends (scipy for now; switched to the Rust solvers at merge)
+# ----------------------------------------------------------------------------
+
+
+def _dare(a, b, q, r):
+    """Stabilising solution of ``X = aᵀXa - aᵀXb (r + bᵀXb)⁻¹ bᵀXa + q``.
+
+    Same argument order and meaning as :func:`scipy.linalg.solve_discrete_are`.
+    """
+    try:
+        X = scipy.linalg.solve_discrete_are(a, b, q, r)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NoStabilizingSolutionError(f"DARE has no stabilising solution: {exc}") from None
+    if not np.all(np.isfinite(X)):
+        raise NoStabilizingSolutionError("DARE solution is not finite")
+    return 0.5 * (X + X.T)
+
+
+def _care(a, b, q, r):
+    """Stabilising solution of ``aᵀX + Xa - Xb r⁻¹ bᵀX + q = 0``.
+
+    Same argument order and meaning as :func:`scipy.linalg.solve_continuous_are`.
+    """
+    try:
+        X = scipy.linalg.solve_continuous_are(a, b, q, r)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise NoStabilizingSolutionError(f"CARE has no stabilising solution: {exc}") from None
+    if not np.all(np.isfinite(X)):
+        raise NoStabilizingSolutionError("CARE solution is not finite")
+    return 0.5 * (X + X.T)
+
+
+def _kalman(F, H, Sw, Sv):
+    """Stationary Kalman predictor and filter gains, shift form.
+
+    Returns ``(Kp, Kf, P)``: ``P`` from the Riccati equation (5) (dual DARE),
+    ``Kf = P Hᵀ (H P Hᵀ + Σv)⁻¹`` (8) and ``Kp = F Kf`` (4).  ``Kf`` is never
+    formed as ``F⁻¹ Kp`` (``F`` may be singular).
+    """
+    P = _dare(F.T, H.T, Sw, Sv)  # eq. (5)
+    S = H @ P @ H.T + Sv
+    Kf = np.linalg.solve(S.T, (P @ H.T).T).T  # eq. (8)
+    Kp = F @ Kf  # eq. (4)
+    return Kp, Kf, P
+
+
+# ----------------------------------------------------------------------------
+# validation
+# ----------------------------------------------------------------------------
+
+
+def _form(form):
+    if form not in _FORMS:
+        raise InvalidParameterError(
+            f"form must be one of {', '.join(map(repr, _FORMS))}, got {form!r}"
+        )
+    return form
+
+
+def _controller(controller):
+    if controller not in _CONTROLLERS:
+        raise InvalidParameterError(
+            f"controller must be 'filter' or 'predictor', got {controller!r}"
+        )
+    return controller
+
+
+def _need_Ts(form, Ts):
+    if form == "continuous":
+        return None if Ts is None else _positive_scalar("Ts", Ts)
+    if Ts is None:
+        raise InvalidParameterError(f"form={form!r} needs the sampling period Ts")
+    return _positive_scalar("Ts", Ts)
+
+
+def _plant(F, G, H, form):
+    """Validate ``(F, G, H)`` of a square plant; names follow the form."""
+    names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
+    F = _square(names[0], F)
+    n = F.shape[0]
+    G = _input_matrix(names[1], G, n)
+    H = _output_matrix(names[2], H, n)
+    if H.shape[0] != G.shape[1]:
+        raise ShapeError(
+            f"LTR needs a square plant (as many outputs as inputs): {names[2]} has "
+            f"{H.shape[0]} row(s), {names[1]} has {G.shape[1]} column(s)"
+        )
+    return F, G, H
+
+
+def _filter_gain_matrix(name, K, n, p):
+    K = _as_float_array(name, K)
+    if K.ndim == 1:
+        K = K.reshape(-1, 1)
+    if K.shape != (n, p):
+        raise ShapeError(f"{name} must have shape (n, p) = ({n}, {p}), got {np.shape(K)}")
+    return K
+
+
+def _control_gain_matrix(name, K, m, n):
+    K = _as_float_array(name, K)
+    if K.ndim == 1:
+        K = K.reshape(1, -1)
+    if K.shape != (m, n):
+        raise ShapeError(f"{name} must have shape (m, n) = ({m}, {n}), got {np.shape(K)}")
+    return K
+
+
+def _system(F, G, H, form, Ts, D=None):
+    if form == "continuous":
+        return StateSpace(F, G, H, D)
+    return DiscreteStateSpace(F, G, H, D, Ts=Ts, form=form)
+
+
+def _shift_matrix(F, form, Ts):
+    """``F`` of the shift form: ``F`` itself, or ``I + Ts Fδ``."""
+    if form == "delta":
+        return np.eye(F.shape[0]) + Ts * F
+    return F
+
+
+# ----------------------------------------------------------------------------
+# gains
+# ----------------------------------------------------------------------------
+
+
+class LQGain(NamedTuple):
+    """LQ state-feedback gain and Riccati solution.
+
+    Attributes
+    ----------
+    Kc : (m, n) ndarray
+        Gain of ``u = Kc x̂`` (minus sign included).
+    X : (n, n) ndarray
+        Stabilising Riccati solution (``X`` of the DARE, ``Xδ`` of the delta
+        DARE, ``P_ρ`` of (32)).
+    """
+
+    Kc: np.ndarray
+    X: np.ndarray
+
+
+class FilterGains(NamedTuple):
+    """Stationary filter gains in the scaling of one formulation.
+
+    Attributes
+    ----------
+    Kp : (n, p) ndarray
+        Predictor gain: ``Kp`` (4), ``Kpδ = Kp/Ts``, or ``Kf`` (continuous,
+        where predictor and filter coincide).
+    Kf : (n, p) ndarray
+        Filter gain: ``Kf`` (8), ``Kfδ = Kf/Ts``, or ``K_f^c`` (36).
+    P : (n, n) ndarray
+        Error covariance of (5) (one-step prediction), or ``P_μ`` of (35).
+    """
+
+    Kp: np.ndarray
+    Kf: np.ndarray
+    P: np.ndarray
+
+
+def _check_minimum_phase(sys, what):
+    mp = sys.is_minimum_phase()
+    if not mp:
+        zeros = np.asarray(sys.zeros())
+        warnings.warn(
+            f"the plant is non-minimum-phase (zeros {np.round(zeros, 6).tolist()} lie outside "
+            f"the stability region): perfect loop transfer recovery is impossible; {what}",
+            NonMinimumPhaseWarning,
+            stacklevel=3,
+        )
+    return mp
+
+
+def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
+    """Cheap-control LTR gain, eq. (12) (shift) or (24) (delta).
+
+    ``Kc = -(H G)⁻¹ H F`` (12), and in delta form
+    ``Kc = -(1/Ts) (H Gδ)⁻¹ H (I + Ts Fδ)`` (24) — algebraically the same
+    gain (SPEC §2), computed here from the delta matrices as
+    ``-(H Gδ)⁻¹ (H/Ts + H Fδ)``.  It is the ``ρ → 0`` limit of the LQ gain
+    with ``Q = HᵀH``, ``R = ρI`` for a minimum-phase plant, and makes
+    ``H (F + G Kc) = 0``.
+
+    Parameters
+    ----------
+    F : (n, n) array_like
+        ``F`` (shift) or ``Fδ`` (delta).
+    G : (n, m) array_like
+        ``G`` or ``Gδ``.
+    H : (m, n) array_like
+        Output matrix; the plant must be square (``p = m``).
+    form : {"shift", "delta"}
+    Ts : float
+        Sampling period; required for ``form="delta"`` (and used for the
+        minimum-phase check in shift form, default 1).
+    warn : bool, optional
+        Issue :class:`NonMinimumPhaseWarning` if the plant has a zero outside
+        the stability region (the gain then cancels it: the loop is
+        internally unstable).
+
+    Returns
+    -------
+    Kc : (m, n) ndarray
+        Gain of ``u = Kc x̂[t|t]`` (11), (20).
+
+    Raises
+    ------
+    SingularMatrixError
+        ``det(H G) = 0`` (relative to ``‖H‖ ‖G‖``).
+    ShapeError, NonFiniteError, InvalidParameterError
+        Bad input; ``form="continuous"`` (there is no finite cheap-control
+        gain in continuous time: use :func:`lq_gain` with ``ρ > 0``).
+    """
+    if form not in ("shift", "delta"):
+        raise InvalidParameterError(
+            f"ltr_gain is defined for form 'shift' (12) or 'delta' (24), got {form!r}; "
+            "in continuous time use lq_gain with rho > 0"
+        )
+    if form == "delta":
+        Ts = _need_Ts(form, Ts)
+    else:
+        Ts = 1.0 if Ts is None else _positive_scalar("Ts", Ts)
+    F, G, H = _plant(F, G, H, form)
+    HG = H @ G
+    scale = max(np.linalg.norm(H, 2) * np.linalg.norm(G, 2), np.finfo(float).tiny)
+    smin = np.linalg.svd(HG, compute_uv=False).min()
+    if smin <= 1e2 * np.finfo(float).eps * scale * HG.shape[0]:
+        raise SingularMatrixError(
+            f"H G is singular (smallest singular value {smin:.3g}, relative "
+            f"{smin / scale:.3g}): the cheap-control gain (12)/(24) does not exist"
+        )
+    if form == "shift":
+        Kc = -np.linalg.solve(HG, H @ F)  # eq. (12)
+    else:
+        Kc = -np.linalg.solve(HG, H / Ts + H @ F)  # eq. (24)
+    if warn:
+        _check_minimum_phase(
+            DiscreteStateSpace(F, G, H, Ts=Ts, form=form),
+            "the cheap-control gain (12)/(24) cancels the unstable zero(s) and does not "
+            "stabilise the loop; use lq_gain with rho > 0",
+        )
+    return Kc
+
+
+def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
+    """LQ state-feedback gain for finite ``ρ > 0`` in one formulation.
+
+    * shift: ``X`` from the DARE with ``Q = HᵀH``, ``R = ρI``;
+      ``Kc = -(R + GᵀXG)⁻¹ GᵀXF``;
+    * delta: ``Xδ`` from the delta DARE
+      ``0 = Qδ + FδᵀX + XFδ + Ts FδᵀXFδ - (I+TsFδ)ᵀXGδ (Rδ + Ts GδᵀXGδ)⁻¹ GδᵀX(I+TsFδ)``
+      with ``Qδ = HᵀH``, ``Rδ = ρI`` (the shift DARE with ``Q = Ts Qδ``,
+      ``R = Ts Rδ``, divided by ``Ts``);
+      ``Kc = -(Rδ + Ts GδᵀXδGδ)⁻¹ GδᵀXδ (I + Ts Fδ)``.  The gain equals the
+      shift one (an LQ gain is invariant when ``Q`` and ``R`` are scaled
+      together) and ``Xδ = Ts X``; ``Xδ`` tends to ``P_ρ`` of (32) as
+      ``Ts → 0``;
+    * continuous: ``P_ρ`` from the CARE (32)
+      ``P A + AᵀP + CᵀC - (1/ρ) P B BᵀP = 0`` and ``Kc = -(1/ρ) BᵀP`` (33).
+
+    Parameters
+    ----------
+    F, G, H : array_like
+        ``(F, G, H)``, ``(Fδ, Gδ, H)`` or ``(A, B, C)``; shapes (n, n),
+        (n, m), (p, n).  Need not be square.
+    rho : float
+        Control weight ``ρ > 0``.
+    form : {"shift", "delta", "continuous"}
+    Ts : float
+        Sampling period, required for ``form="delta"``.
+    Q : (n, n) array_like, optional
+        State weight replacing ``HᵀH`` (symmetric positive semidefinite).
+
+    Returns
+    -------
+    LQGain
+        ``(Kc, X)``.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``ρ <= 0``, unknown ``form``, missing ``Ts``.
+    NoStabilizingSolutionError
+        The Riccati equation has no stabilising solution.
+    """
+    form = _form(form)
+    Ts = _need_Ts(form, Ts)
+    rho = _positive_scalar("rho", rho)
+    names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
+    F = _square(names[0], F)
+    n = F.shape[0]
+    G = _input_matrix(names[1], G, n)
+    H = _output_matrix(names[2], H, n)
+    m = G.shape[1]
+    if Q is None:
+        Q = H.T @ H
+    else:
+        Q = _square("Q", Q)
+        if Q.shape != (n, n):
+            raise ShapeError(f"Q must have shape ({n}, {n}), got {Q.shape}")
+    R = rho * np.eye(m)
+    if form == "shift":
+        X = _dare(F, G, Q, R)
+        Kc = -np.linalg.solve(R + G.T @ X @ G, G.T @ X @ F)
+    elif form == "delta":
+        Fs = np.eye(n) + Ts * F
+        X = _dare(Fs, Ts * G, Ts * Q, Ts * R)  # delta DARE, Xδ = Ts X
+        Kc = -np.linalg.solve(R + Ts * G.T @ X @ G, G.T @ X @ Fs)
+    else:
+        X = _care(F, G, Q, R)  # eq. (32)
+        Kc = -(G.T @ X) / rho  # eq. (33)
+    return LQGain(Kc, X)
+
+
+def discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None):
+    """Stationary Kalman gains (4), (5), (8) in shift or delta scaling.
+
+    Parameters
+    ----------
+    F : (n, n) array_like
+        ``F`` (shift) or ``Fδ`` (delta).
+    H : (p, n) array_like
+    Sw : (n, n) array_like
+        Covariance ``Σw`` of the discrete process noise ``w[t]`` in (1).
+    Sv : (p, p) array_like
+        Covariance ``Σv`` of the measurement noise ``v[t]`` (positive definite).
+        For a sampled continuous model with intensities ``W`` and ``V`` the
+        usual choice is ``Σw ≈ Ts W``, ``Σv = V/Ts``; then the delta gains
+        below tend to the continuous ones (36) as ``Ts → 0``.
+    form : {"shift", "delta"}
+    Ts : float
+        Required for ``form="delta"``.
+
+    Returns
+    -------
+    FilterGains
+        shift: ``(Kp, Kf, P)``; delta: ``(Kpδ, Kfδ, P) = (Kp/Ts, Kf/Ts, P)``
+        with ``Kpδ = (I + Ts Fδ) Kfδ``.
+
+    Raises
+    ------
+    NoStabilizingSolutionError
+        If the filter Riccati equation (5) has no stabilising solution.
+    """
+    if form not in ("shift", "delta"):
+        raise InvalidParameterError(f"form must be 'shift' or 'delta', got {form!r}")
+    Ts = _need_Ts(form, Ts) if form == "delta" else None
+    F = _square("F", F)
+    n = F.shape[0]
+    H = _output_matrix("H", H, n)
+    p = H.shape[0]
+    Sw = _square("Sw", Sw)
+    Sv = _square("Sv", Sv)
+    if Sw.shape != (n, n) or Sv.shape != (p, p):
+        raise ShapeError(f"Sw must be ({n}, {n}) and Sv ({p}, {p}); got {Sw.shape}, {Sv.shape}")
+    Kp, Kf, P = _kalman(_shift_matrix(F, form, Ts), H, Sw, Sv)
+    if form == "delta":
+        return FilterGains(Kp / Ts, Kf / Ts, P)  # SPEC §2: Kpδ = Kp/Ts, Kfδ = Kf/Ts
+    return FilterGains(Kp, Kf, P)
+
+
+def continuous_filter_gain(A, C, W, mu=1.0):
+    """Continuous filter gain, eq. (35)-(36).
+
+    ``A P + P Aᵀ + LᵀL - (1/μ) P CᵀC P = 0`` (35) (the dual CARE) and
+    ``K_f^c = (1/μ) P Cᵀ`` (36).
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+    C : (p, n) array_like
+    W : (n, n) array_like
+        Process-noise intensity ``LᵀL`` (symmetric positive semidefinite);
+        e.g. ``B Bᵀ`` (noise at the plant input) or ``k kᵀ`` with ``k`` the
+        delta model's innovation gain (SPEC §2).
+    mu : float, optional
+        Measurement-noise intensity ``μ > 0`` (``μ I``), default 1.
+
+    Returns
+    -------
+    FilterGains
+        ``(Kf, Kf, P)``: in continuous time predictor and filter coincide.
+    """
+    A = _square("A", A)
+    n = A.shape[0]
+    C = _output_matrix("C", C, n)
+    W = _square("W", W)
+    if W.shape != (n, n):
+        raise ShapeError(f"W must have shape ({n}, {n}), got {W.shape}")
+    mu = _positive_scalar("mu", mu)
+    P = _care(A.T, C.T, W, mu * np.eye(C.shape[0]))  # eq. (35)
+    Kf = P @ C.T / mu  # eq. (36)
+    return FilterGains(Kf, Kf, P)
+
+
+# ----------------------------------------------------------------------------
+# compensators
+# ----------------------------------------------------------------------------
+
+
+def compensator(F, G, H, Kc, Kf, *, form="shift", Ts=None, controller="filter"):
+    """LQG compensator ``u = -K y`` derived from the filter recursions.
+
+    Parameters
+    ----------
+    F, G, H : array_like
+        Plant ``(F, G, H)``, ``(Fδ, Gδ, H)`` or ``(A, B, C)``.
+    Kc : (m, n) array_like
+        Gain of ``u = Kc x̂``.
+    Kf : (n, p) array_like
+        Filter gain of the form: ``Kf`` (8), ``Kfδ`` or ``K_f^c`` (36).  The
+        predictor gain is formed from it (``Kp = F Kf``,
+        ``Kpδ = (I + Ts Fδ) Kfδ``).
+    form : {"shift", "delta", "continuous"}
+    Ts : float
+        Required for the discrete forms.
+    controller : {"filter", "predictor"}
+        ``u = Kc x̂[t|t]`` ((11), (20)) or ``u = Kc x̂[t|t-1]`` (16).  The
+        continuous formulation has one observer and accepts "filter" only.
+
+    Returns
+    -------
+    DiscreteStateSpace or StateSpace
+        ``K`` in the form's own matrices.  Realisations (state ``ξ``):
+
+        * shift, filter: ``ξ = (I - Kf H) x̂[t|t-1] = x̂[t|t] - Kf y[t]``,
+          ``M = (I - Kf H)(F + G Kc)``: ``(M, M Kf, -Kc, -Kc Kf)`` — not
+          strictly proper;
+        * shift, predictor: ``(F + G Kc - Kp H, Kp, -Kc, 0)``;
+        * delta, filter: ``ξ = x̂[t|t] - Ts Kfδ y[t]``,
+          ``Mδ = Fδ + Gδ Kc - Kfδ H (I + Ts (Fδ + Gδ Kc))``:
+          ``(Mδ, (I + Ts Mδ) Kfδ, -Kc, -Ts Kc Kfδ)``;
+        * delta, predictor: ``(Fδ + Gδ Kc - Kpδ H, Kpδ, -Kc, 0)``;
+        * continuous: ``(A + B Kc - Kf C, Kf, -Kc, 0)``.
+    """
+    form = _form(form)
+    Ts = _need_Ts(form, Ts)
+    controller = _controller(controller)
+    names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
+    F = _square(names[0], F)
+    n = F.shape[0]
+    G = _input_matrix(names[1], G, n)
+    H = _output_matrix(names[2], H, n)
+    m, p = G.shape[1], H.shape[0]
+    Kc = _control_gain_matrix("Kc", Kc, m, n)
+    Kf = _filter_gain_matrix("Kf", Kf, n, p)
+    I = np.eye(n)
+    if form == "continuous":
+        if controller != "filter":
+            raise InvalidParameterError(
+                "the continuous formulation has a single observer; controller must be 'filter'"
+            )
+        return StateSpace(F + G @ Kc - Kf @ H, Kf, -Kc)  # eq. (31), signs from the recursion
+    if form == "shift":
+        if controller == "filter":
+            M = (I - Kf @ H) @ (F + G @ Kc)  # eq. (7) with (11)
+            return DiscreteStateSpace(M, M @ Kf, -Kc, -Kc @ Kf, Ts=Ts, form="shift")
+        Kp = F @ Kf  # eq. (4)
+        return DiscreteStateSpace(F + G @ Kc - Kp @ H, Kp, -Kc, Ts=Ts, form="shift")  # (3)+(16)
+    # delta
+    if controller == "filter":
+        Fc = F + G @ Kc
+        Md = Fc - Kf @ H @ (I + Ts * Fc)  # eq. (21)-(23) with (20)
+        return DiscreteStateSpace(
+            Md, (I + Ts * Md) @ Kf, -Kc, -Ts * Kc @ Kf, Ts=Ts, form="delta"
+        )
+    Kp = (I + Ts * F) @ Kf  # SPEC §2: Kpδ = (I + Ts Fδ) Kfδ
+    return DiscreteStateSpace(F + G @ Kc - Kp @ H, Kp, -Kc, Ts=Ts, form="delta")  # eq. (22)
+
+
+def _mats(sys):
+    if isinstance(sys, StateSpace):
+        return sys.A, sys.B, sys.C, sys.D
+    return sys.F, sys.G, sys.H, sys.D
+
+
+def feedback_loop(plant, comp):
+    """Closed loop of ``plant`` and the compensator ``u = r - K y``.
+
+    Parameters
+    ----------
+    plant : StateSpace or DiscreteStateSpace
+        ``(n, m)`` inputs ``u``, outputs ``y`` (``p``).
+    comp : StateSpace or DiscreteStateSpace
+        ``K`` with ``p`` inputs and ``m`` outputs, of the same time base (a
+        discrete ``comp`` is converted to the plant's form).
+
+    Returns
+    -------
+    StateSpace or DiscreteStateSpace
+        ``r → y`` with state ``(x, ξ)``; its :meth:`poles` are the
+        closed-loop poles of the interconnection (in the plant's variable),
+        :meth:`is_stable` tells internal stability.
+
+    Raises
+    ------
+    InvalidParameterError
+        Time bases or sampling periods differ.
+    ShapeError
+        Dimensions do not fit.
+    SingularMatrixError
+        ``I + D_K D`` is singular (ill-posed algebraic loop).
+    """
+    if isinstance(plant, StateSpace) != isinstance(comp, StateSpace) or not isinstance(
+        plant, (StateSpace, DiscreteStateSpace)
+    ) or not isinstance(comp, (StateSpace, DiscreteStateSpace)):
+        raise InvalidParameterError(
+            "plant and compensator must both be StateSpace or both DiscreteStateSpace"
+        )
+    if isinstance(plant, DiscreteStateSpace):
+        if not math.isclose(plant.Ts, comp.Ts, rel_tol=1e-12):
+            raise InvalidParameterError(
+                f"sampling periods differ: plant Ts={plant.Ts}, compensator Ts={comp.Ts}"
+            )
+        comp = comp.to_form(plant.form)
+    F, G, H, Dp = _mats(plant)
+    Ak, Bk, Ck, Dk = _mats(comp)
+    m, p = G.shape[1], H.shape[0]
+    if Bk.shape[1] != p or Ck.shape[0] != m:
+        raise ShapeError(
+            f"compensator must map the plant's {p} output(s) to its {m} input(s), got "
+            f"{Bk.shape[1]} input(s) and {Ck.shape[0]} output(s)"
+        )
+    Iu = np.eye(m) + Dk @ Dp
+    try:
+        E = np.linalg.inv(Iu)
+    except np.linalg.LinAlgError:
+        raise SingularMatrixError("I + D_K D is singular: the feedback loop is ill-posed") from None
+    # u = E (r - Ck ξ - Dk H x), y = H x + Dp u
+    Acl = np.block(
+        [
+            [F - G @ E @ Dk @ H, -G @ E @ Ck],
+            [Bk @ (H - Dp @ E @ Dk @ H), Ak - Bk @ Dp @ E @ Ck],
+        ]
+    )
+    Bcl = np.vstack([G @ E, Bk @ Dp @ E])
+    Ccl = np.hstack([H - Dp @ E @ Dk @ H, -Dp @ E @ Ck])
+    Dcl = Dp @ E
+    if isinstance(plant, StateSpace):
+        return StateSpace(Acl, Bcl, Ccl, Dcl)
+    return DiscreteStateSpace(Acl, Bcl, Ccl, Dcl, Ts=plant.Ts, form=plant.form)
+
+
+# ----------------------------------------------------------------------------
+# frequency-domain analysis
+# ----------------------------------------------------------------------------
+
+
+def _sv(X):
+    """Singular values of each (p, p) slice, descending: (N, p)."""
+    return np.linalg.svd(X, compute_uv=False)
+
+
+@dataclass(frozen=True)
+class RecoveryResult:
+    """Frequency-domain LTR analysis on a grid (returned by :func:`recovery`).
+
+    Attributes
+    ----------
+    omega : (N,) ndarray
+        Angular frequencies, rad/s.
+    form, controller : str
+    rho : float
+        ``0`` for the cheap-control gain (12)/(24).
+    Ts : float or None
+    Kc : (m, n) ndarray
+        Control gain used (``u = Kc x̂``).
+    Kf, Kp : (n, p) ndarray
+        Filter and predictor gains in the form's scaling.
+    plant, comp : StateSpace or DiscreteStateSpace
+        ``G`` and the compensator ``K`` (``u = -K y``).
+    closed_loop : StateSpace or DiscreteStateSpace
+        :func:`feedback_loop` of ``plant`` and ``comp``.
+    G, K : (N, p, p) complex ndarray
+        Frequency responses of plant and compensator.
+    phi, loop, delta : (N, p, p) complex ndarray
+        ``Φ``, ``G·K`` and ``Δ = G·K - Φ`` ((15), (25)).
+    sv_phi, sv_loop, sv_delta : (N, p) ndarray
+        Singular values, descending.
+    ratio : (N,) ndarray
+        ``σ̄(Δ)/σ̄(Φ)`` per frequency.
+    minimum_phase : bool
+        All plant zeros inside the stability region.
+    closed_loop_stable : bool
+        Internal stability of the interconnection.
+    """
+
+    omega: np.ndarray
+    form: str
+    controller: str
+    rho: float
+    Ts: Optional[float]
+    Kc: np.ndarray
+    Kf: np.ndarray
+    Kp: np.ndarray
+    plant: object
+    comp: object
+    closed_loop: object
+    G: np.ndarray
+    K: np.ndarray
+    phi: np.ndarray
+    loop: np.ndarray
+    delta: np.ndarray
+    sv_phi: np.ndarray
+    sv_loop: np.ndarray
+    sv_delta: np.ndarray
+    ratio: np.ndarray
+    minimum_phase: bool
+    closed_loop_stable: bool
+
+    @property
+    def max_ratio(self):
+        """Largest ``σ̄(Δ)/σ̄(Φ)`` over the whole grid."""
+        return float(np.max(self.ratio))
+
+    def max_ratio_in(self, wmin, wmax):
+        """Largest ``σ̄(Δ)/σ̄(Φ)`` over ``wmin <= ω <= wmax`` (rad/s).
+
+        Raises
+        ------
+        InvalidParameterError
+            If no grid point lies in the band.
+        """
+        sel = (self.omega >= wmin) & (self.omega <= wmax)
+        if not np.any(sel):
+            raise InvalidParameterError(f"no frequency of the grid lies in [{wmin}, {wmax}]")
+        return float(np.max(self.ratio[sel]))
+
+    @property
+    def closed_loop_poles(self):
+        """Poles of the feedback interconnection, in the plant's variable."""
+        return self.closed_loop.poles()
+
+
+def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", rho=0.0,
+             Kc=None, warn=True):
+    """Loop transfer recovery analysis over a frequency grid.
+
+    Computes the control gain (cheap-control (12)/(24) for ``rho = 0``, LQ
+    for ``rho > 0``), the compensator (:func:`compensator`), and on the grid
+    the plant ``G``, the compensator ``K``, the filter return ratio ``Φ``
+    ((14), (19), ``C(sI-A)⁻¹Kf``), the loop ``G·K`` and ``Δ = G·K - Φ``
+    ((15), (25)), all vectorised (one batched solve per transfer function).
+
+    Parameters
+    ----------
+    F, G, H : array_like
+        Square plant: shift ``(F, G, H)``, delta ``(Fδ, Gδ, H)`` or
+        continuous ``(A, B, C)``; (n, n), (n, m), (m, n).
+    Kf : (n, m) array_like
+        Filter gain of the form: ``Kf`` (8), ``Kfδ = Kf/Ts`` or ``K_f^c`` (36).
+    omega : (N,) array_like
+        Angular frequencies, rad/s (finite; for discrete forms frequencies
+        above ``π/Ts`` alias).
+    form : {"shift", "delta", "continuous"}
+    Ts : float
+        Sampling period, required for the discrete forms.
+    controller : {"filter", "predictor"}
+        ``u = Kc x̂[t|t]`` or ``u = Kc x̂[t|t-1]`` (16) (discrete only).
+    rho : float, optional
+        ``0`` (default) for the cheap-control gain (discrete only), ``> 0``
+        for the LQ gain (:func:`lq_gain`, ``Q = HᵀH``, ``R = ρI``).
+    Kc : (m, n) array_like, optional
+        Use this control gain instead (``rho`` is then only recorded).
+    warn : bool, optional
+        Warn (:class:`NonMinimumPhaseWarning`) for a non-minimum-phase plant.
+
+    Returns
+    -------
+    RecoveryResult
+
+    Raises
+    ------
+    ShapeError
+        Non-square plant, inconsistent shapes, ``omega`` not 1-D.
+    InvalidParameterError
+        Unknown ``form``/``controller``, missing ``Ts``, ``rho < 0``,
+        ``rho = 0`` in continuous time, ``controller="predictor"`` in
+        continuous time.
+    SingularMatrixError
+        ``det(HG) = 0`` with ``rho = 0``, or a frequency at a pole.
+    NoStabilizingSolutionError
+        For ``rho > 0`` when the Riccati equation has no stabilising solution.
+    """
+    form = _form(form)
+    Ts = _need_Ts(form, Ts)
+    controller = _controller(controller)
+    if form == "continuous" and controller != "filter":
+        raise InvalidParameterError(
+            "the continuous formulation has a single observer; controller must be 'filter'"
+        )
+    rho = _nonneg_scalar("rho", rho)
+    F, G, H = _plant(F, G, H, form)
+    n, m = G.shape
+    Kf = _filter_gain_matrix("Kf", Kf, n, m)
+    w = _omega(omega)
+    if w.size == 0:
+        raise ShapeError("omega must contain at least one frequency")
+    plant = _system(F, G, H, form, Ts)
+    mp = plant.is_minimum_phase()
+    if Kc is not None:
+        Kc = _control_gain_matrix("Kc", Kc, m, n)
+    elif rho == 0.0:
+        if form == "continuous":
+            raise InvalidParameterError(
+                "rho = 0 has no finite gain in continuous time; give rho > 0 (eq. (32)-(33))"
+            )
+        Kc = ltr_gain(F, G, H, form=form, Ts=Ts, warn=False)
+    else:
+        Kc = lq_gain(F, G, H, rho, form=form, Ts=Ts).Kc
+    if warn and not mp and controller == "filter":
+        what = (
+            "the cheap-control gain cancels the unstable zero(s), so Δ = 0 only formally "
+            "and the loop is internally unstable"
+            if rho == 0.0 and form != "continuous"
+            else "Δ = G·K - Φ does not vanish as rho → 0"
+        )
+        _check_minimum_phase(plant, what)
+    if form == "shift":
+        Kp = F @ Kf  # eq. (4)
+    elif form == "delta":
+        Kp = (np.eye(n) + Ts * F) @ Kf  # Kpδ = (I + Ts Fδ) Kfδ
+    else:
+        Kp = Kf
+    comp = compensator(F, G, H, Kc, Kf, form=form, Ts=Ts, controller=controller)
+    cl = feedback_loop(plant, comp)
+    phi_sys = _system(F, Kp, H, form, Ts)  # eq. (14), (19), C(sI-A)^-1 Kf
+    Gw = plant.freqresp(w)
+    Kw = comp.freqresp(w)
+    phi = phi_sys.freqresp(w)
+    loop = Gw @ Kw
+    delta = loop - phi  # eq. (15), (25)
+    sv_phi, sv_loop, sv_delta = _sv(phi), _sv(loop), _sv(delta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(sv_phi[:, 0] > 0, sv_delta[:, 0] / sv_phi[:, 0], np.inf)
+    return RecoveryResult(
+        omega=w, form=form, controller=controller, rho=rho, Ts=Ts, Kc=Kc, Kf=Kf, Kp=Kp,
+        plant=plant, comp=comp, closed_loop=cl, G=Gw, K=Kw, phi=phi, loop=loop,
+        delta=delta, sv_phi=sv_phi, sv_loop=sv_loop, sv_delta=sv_delta, ratio=ratio,
+        minimum_phase=bool(mp), closed_loop_stable=bool(cl.is_stable()),
+    )
+
+
+def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True):
+    """:func:`recovery` for a model object.
+
+    Parameters
+    ----------
+    sys : DiscreteStateSpace, StateSpace or ARMAX
+        The plant; its form (shift/delta/continuous) and ``Ts`` are used.  An
+        :class:`~lqgltr.models.ARMAX` model is taken in its innovation form
+        (38)-(39) (shift).
+    Kf : (n, p) array_like
+        Filter gain in the plant's form.
+    omega, controller, rho, Kc, warn
+        As in :func:`recovery`.
+    """
+    from .models import ARMAX
+
+    if isinstance(sys, ARMAX):
+        sys = sys.innovation_form()
+    if isinstance(sys, StateSpace):
+        return recovery(sys.A, sys.B, sys.C, Kf, omega, form="continuous",
+                        controller=controller, rho=rho, Kc=Kc, warn=warn)
+    if isinstance(sys, DiscreteStateSpace):
+        return recovery(sys.F, sys.G, sys.H, Kf, omega, form=sys.form, Ts=sys.Ts,
+                        controller=controller, rho=rho, Kc=Kc, warn=warn)
+    raise InvalidParameterError(
+        f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
+    )
+
+
+# ----------------------------------------------------------------------------
+# Ts → 0
+# ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ConvergenceStudy:
+    """Distances of the delta quantities from the continuous ones against ``Ts``.
+
+    Every entry of :attr:`errors` is an ``(len(Ts),)`` array of relative
+    errors (spectral / max-over-grid norms), :attr:`rates` the slope of
+    ``log error`` against ``log Ts`` fitted by least squares.
+    """
+
+    Ts: np.ndarray
+    errors: dict
+    rates: dict
+
+
+def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
+    """How the delta design converges to the continuous one as ``Ts → 0``.
+
+    For each ``Ts`` the plant is discretised by ZOH (:func:`~lqgltr.models.zoh`),
+    the discrete noise is ``Σw = Ts W``, ``Σv = V/Ts``, and the following are
+    compared with their continuous counterparts (relative errors):
+
+    ``Fdelta`` ``‖Fδ - A‖/‖A‖``; ``Gdelta`` ``‖Gδ - B‖/‖B‖``;
+    ``G_gamma`` ``max_ω σ̄(G(γ) - G(jω)) / max σ̄(G(jω))``;
+    ``G_z`` ``max σ̄(G(z))`` at the fixed points ``z = ±j, -1`` (→ 0);
+    ``X_lq`` ``‖Xδ - P_ρ‖/‖P_ρ‖`` (delta DARE vs (32));
+    ``Kc_lq`` ``‖Kc - Kc^c‖/‖Kc^c‖`` (vs (33));
+    ``P_kf`` ``‖P - P_μ‖/‖P_μ‖`` (vs (35)); ``Kf`` ``‖Kfδ - K_f^c‖/‖K_f^c‖``
+    and ``Kp`` ``‖Kpδ - K_f^c‖/‖K_f^c‖`` (vs (36));
+    ``Phi`` ``Φ(γ)`` (19) vs ``C(jωI - A)⁻¹K_f^c``;
+    ``K_comp`` the delta filter compensator with the LQ gain vs (31);
+    ``loop`` ``G(γ)K(γ)`` vs ``G(jω)K(jω)``.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        Continuous square plant.
+    W : (n, n) array_like
+        Process-noise intensity ``LᵀL`` of (35).
+    Ts_values : (k,) array_like
+        Sampling periods, ``> 0``.
+    V : (p, p) array_like, optional
+        Measurement-noise intensity (default ``I``, i.e. ``μ = 1``).
+    rho : float, optional
+        Control weight of the LQ designs, ``> 0``.
+    omega : (N,) array_like, optional
+        Grid for the frequency responses (default 60 points in
+        ``[0.01, 0.5 π / max Ts]`` rad/s, below every Nyquist frequency).
+
+    Returns
+    -------
+    ConvergenceStudy
+    """
+    A = _square("A", A)
+    n = A.shape[0]
+    B = _input_matrix("B", B, n)
+    C = _output_matrix("C", C, n)
+    p = C.shape[0]
+    W = _square("W", W)
+    V = np.eye(p) if V is None else _square("V", V)
+    if W.shape != (n, n) or V.shape != (p, p):
+        raise ShapeError(f"W must be ({n}, {n}) and V ({p}, {p})")
+    Ts_arr = _as_float_array("Ts_values", Ts_values).reshape(-1)
+    if Ts_arr.size < 2 or np.any(Ts_arr <= 0):
+        raise InvalidParameterError("Ts_values needs at least two sampling periods, all > 0")
+    rho = _positive_scalar("rho", rho)
+    if omega is None:
+        omega = np.geomspace(0.01, 0.5 * np.pi / Ts_arr.max(), 60)
+    w = _omega(omega)
+    cont = StateSpace(A, B, C)
+    Kcc, Xc = lq_gain(A, B, C, rho, form="continuous")
+    kfc = continuous_filter_gain(A, C, W, mu=1.0) if np.allclose(V, np.eye(p)) else None
+    if kfc is None:
+        Pc = _care(A.T, C.T, W, V)
+        Kfcm = np.linalg.solve(V, C @ Pc).T
+    else:
+        Pc, Kfcm = kfc.P, kfc.Kf
+    Gs = cont.freqresp(w)
+    Phis = StateSpace(A, Kfcm, C).freqresp(w)
+    Ks = compensator(A, B, C, Kcc, Kfcm, form="continuous").freqresp(w)
+    Ls = Gs @ Ks
+    zpts = np.array([1j, -1j, -1.0])
+    keys = ("Fdelta", "Gdelta", "G_gamma", "G_z", "X_lq", "Kc_lq", "P_kf", "Kf", "Kp",
+            "Phi", "K_comp", "loop")
+    errs = {k: np.empty(Ts_arr.size) for k in keys}
+    nrm = lambda X: np.linalg.norm(X, 2)  # noqa: E731
+    fr = lambda X, R: np.max(_sv(X - R)[:, 0]) / np.max(_sv(R)[:, 0])  # noqa: E731
+    for i, Ts in enumerate(Ts_arr):
+        Fs, Gsh = zoh(A, B, Ts)
+        Fd, Gd = (Fs - np.eye(n)) / Ts, Gsh / Ts
+        dsys = DiscreteStateSpace(Fd, Gd, C, Ts=Ts, form="delta")
+        errs["Fdelta"][i] = nrm(Fd - A) / nrm(A)
+        errs["Gdelta"][i] = nrm(Gd - B) / nrm(B)
+        errs["G_gamma"][i] = fr(dsys.freqresp(w), Gs)
+        errs["G_z"][i] = np.max(_sv(dsys.to_shift().evalfr(zpts))[:, 0])
+        Kcd, Xd = lq_gain(Fd, Gd, C, rho, form="delta", Ts=Ts)
+        errs["X_lq"][i] = nrm(Xd - Xc) / nrm(Xc)
+        errs["Kc_lq"][i] = nrm(Kcd - Kcc) / nrm(Kcc)
+        fg = discrete_filter_gains(Fd, C, Ts * W, V / Ts, form="delta", Ts=Ts)
+        errs["P_kf"][i] = nrm(fg.P - Pc) / nrm(Pc)
+        errs["Kf"][i] = nrm(fg.Kf - Kfcm) / nrm(Kfcm)
+        errs["Kp"][i] = nrm(fg.Kp - Kfcm) / nrm(Kfcm)
+        errs["Phi"][i] = fr(DiscreteStateSpace(Fd, fg.Kp, C, Ts=Ts, form="delta").freqresp(w),
+                            Phis)
+        Kd = compensator(Fd, Gd, C, Kcd, fg.Kf, form="delta", Ts=Ts).freqresp(w)
+        errs["K_comp"][i] = fr(Kd, Ks)
+        errs["loop"][i] = fr(dsys.freqresp(w) @ Kd, Ls)
+    lt = np.log(Ts_arr)
+    rates = {k: float(np.polyfit(lt, np.log(np.maximum(v, 1e-300)), 1)[0])
+             for k, v in errs.items()}
+    return ConvergenceStudy(Ts_arr, errs, rates)
