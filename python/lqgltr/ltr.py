@@ -872,7 +872,8 @@ class ConvergenceStudy:
 
     Every entry of :attr:`errors` is an ``(len(Ts),)`` array of relative
     errors (spectral / max-over-grid norms), :attr:`rates` the slope of
-    ``log error`` against ``log Ts`` fitted by least squares.
+    ``log error`` against ``log Ts`` fitted by least squares on the smaller
+    half of the sampling periods (the asymptotic rate).
     """
 
     Ts: np.ndarray
@@ -972,7 +973,9 @@ def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
         Kd = compensator(Fd, Gd, C, Kcd, fg.Kf, form="delta", Ts=Ts).freqresp(w)
         errs["K_comp"][i] = fr(Kd, Ks)
         errs["loop"][i] = fr(dsys.freqresp(w) @ Kd, Ls)
-    lt = np.log(Ts_arr)
-    rates = {k: float(np.polyfit(lt, np.log(np.maximum(v, 1e-300)), 1)[0])
+    # asymptotic rates: fit on the smaller half of the sampling periods (at least two)
+    order = np.argsort(Ts_arr)[: max(2, (Ts_arr.size + 1) // 2)]
+    lt = np.log(Ts_arr[order])
+    rates = {k: float(np.polyfit(lt, np.log(np.maximum(v[order], 1e-300)), 1)[0])
              for k, v in errs.items()}
     return ConvergenceStudy(Ts_arr, errs, rates)

@@ -1,0 +1,203 @@
+"""Figures of the LTR analysis (matplotlib, Agg backend).
+
+:func:`ltr_figures` writes the pictures of section 3-5 of the paper for three
+examples — the paper's nominal part ``(-s+1)/((s+1)(s+2))`` (non-minimum
+phase), the full plant ``(s+5)/((s+1)(s+2)(s+3))`` of section 7 (minimum phase)
+and a 2×2 example — and the ``Ts → 0`` convergence study.
+
+Filter design used in all figures (documented in ``docs/ltr.md``): process
+noise at the plant input, continuous intensities ``W = LᵀL = B Bᵀ`` and
+``V = μ I`` with ``μ = MU``; the discrete filters use the sampled intensities
+``Σw = Ts W``, ``Σv = V/Ts`` so that the three formulations design the same
+filter in the limit ``Ts → 0``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
+from .models import StateSpace
+
+__all__ = [
+    "EXAMPLES",
+    "MU",
+    "plot_recovery",
+    "plot_convergence",
+    "recovery_panels",
+    "ltr_figures",
+]
+
+MU = 1e-3
+"""Measurement-noise intensity ``μ`` of the figures' filter design."""
+
+
+def _examples():
+    nominal = StateSpace([[-3.0, 1.0], [-2.0, 0.0]], [[-1.0], [1.0]], [[1.0, 0.0]])
+    full = StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
+    mimo = StateSpace(
+        np.diag([-1.0, -2.0, -3.0, -4.0]),
+        [[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.0, 1.0]],
+        [[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]],
+    )
+    return {
+        "nominal": (nominal, 0.5, "nominal part (−s+1)/((s+1)(s+2)), non-minimum phase"),
+        "full": (full, 0.5, "full plant (s+5)/((s+1)(s+2)(s+3)), minimum phase"),
+        "mimo": (mimo, 0.2, "2×2 example, minimum phase"),
+    }
+
+
+EXAMPLES = _examples()
+"""``name → (StateSpace, Ts, description)`` of the figures."""
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _db(x):
+    return 20.0 * np.log10(np.maximum(x, 1e-300))
+
+
+def plot_recovery(result, ax, title=None):
+    """Singular values of ``Φ`` and ``G·K`` against frequency, in dB.
+
+    Parameters
+    ----------
+    result : RecoveryResult
+    ax : matplotlib Axes
+    title : str, optional
+    """
+    w = result.omega
+    p = result.sv_phi.shape[1]
+    for i in range(p):
+        lab = "σ(Φ)" if p == 1 else f"σ{i + 1}(Φ)"
+        ax.semilogx(w, _db(result.sv_phi[:, i]), color="C0", lw=2.2, alpha=0.6,
+                    ls="-" if i == 0 else "-.", label=lab)
+    for i in range(p):
+        lab = "σ(G·K)" if p == 1 else f"σ{i + 1}(G·K)"
+        ax.semilogx(w, _db(result.sv_loop[:, i]), color="C3", lw=1.2,
+                    ls="--" if i == 0 else ":", label=lab)
+    ax.semilogx(w, _db(result.sv_delta[:, 0]), color="0.5", lw=0.9, label="σ̄(Δ)")
+    top = max(_db(result.sv_phi).max(), _db(result.sv_loop).max())
+    ax.set_ylim(top - 80.0, top + 10.0)
+    ax.set_xlabel("ω [rad/s]")
+    ax.set_ylabel("singular value [dB]")
+    ax.grid(True, which="both", alpha=0.3)
+    if title:
+        ax.set_title(title, fontsize=9)
+    stab = "stable" if result.closed_loop_stable else "UNSTABLE"
+    ax.text(0.02, 0.03, f"max σ̄(Δ)/σ̄(Φ) = {result.max_ratio:.2e}\nclosed loop {stab}",
+            transform=ax.transAxes, fontsize=7.5, va="bottom",
+            bbox=dict(boxstyle="round", fc="white", alpha=0.8))
+    ax.legend(fontsize=7, loc="upper right")
+
+
+def recovery_panels(sys, Ts, *, rho_discrete=0.0, rho_continuous=1e-8, mu=MU, n_freq=300):
+    """The four analyses of one continuous plant: shift (12), delta (24),
+    continuous (31)-(36) and the shift predictor-based controller (16).
+
+    Returns
+    -------
+    list of (title, RecoveryResult)
+    """
+    import warnings
+
+    from .errors import NonMinimumPhaseWarning
+
+    A, B, C = sys.A, sys.B, sys.C
+    p = C.shape[0]
+    W = B @ B.T
+    V = mu * np.eye(p)
+    d = sys.to_discrete(Ts)
+    dd = d.to_delta()
+    fs = discrete_filter_gains(d.F, d.H, Ts * W, V / Ts)
+    fd = discrete_filter_gains(dd.F, dd.H, Ts * W, V / Ts, form="delta", Ts=Ts)
+    fc = continuous_filter_gain(A, C, W, mu)
+    wd = np.geomspace(1e-2, np.pi / Ts, n_freq)
+    wc = wd  # same band as the discrete panels (below Nyquist)
+    gain = "(12)" if rho_discrete == 0 else f"LQ ρ={rho_discrete:g}"
+    gaind = "(24)" if rho_discrete == 0 else f"LQ ρ={rho_discrete:g}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NonMinimumPhaseWarning)
+        out = [
+            (f"shift, filter-based, Kc {gain}",
+             recovery(d.F, d.G, d.H, fs.Kf, wd, Ts=Ts, rho=rho_discrete)),
+            (f"delta, filter-based, Kc {gaind}",
+             recovery(dd.F, dd.G, dd.H, fd.Kf, wd, form="delta", Ts=Ts, rho=rho_discrete)),
+            (f"continuous (31), CARE ρ={rho_continuous:g}",
+             recovery(A, B, C, fc.Kf, wc, form="continuous", rho=rho_continuous)),
+            (f"shift, predictor-based (16), Kc {gain}",
+             recovery(d.F, d.G, d.H, fs.Kf, wd, Ts=Ts, rho=rho_discrete, controller="predictor")),
+        ]
+    return out
+
+
+def plot_convergence(study, ax, title=None):
+    """Relative distance of the delta quantities from the continuous ones against ``Ts``."""
+    labels = {
+        "G_gamma": "G(γ) vs G(jω)",
+        "G_z": "σ̄ G(z) at z = ±j, −1 (→ 0)",
+        "X_lq": "Xδ vs P_ρ (32)",
+        "Kc_lq": "Kc vs Kc^c (33)",
+        "P_kf": "P vs P_μ (35)",
+        "Kf": "Kfδ vs K_f^c (36)",
+        "Phi": "Φ(γ) (19) vs Φ(s)",
+        "K_comp": "K(γ) vs K(s) (31)",
+        "loop": "G·K, γ vs s",
+    }
+    for i, (k, lab) in enumerate(labels.items()):
+        ax.loglog(study.Ts, study.errors[k], marker="o", ms=3, color=f"C{i}",
+                  label=f"{lab}  (slope {study.rates[k]:.2f})")
+    ax.set_xlabel("Ts [s]")
+    ax.set_ylabel("relative error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def ltr_figures(out_dir, *, fmt="png", dpi=110):
+    """Write the LTR figures to ``out_dir`` and return their paths.
+
+    Files: ``ltr_nominal``, ``ltr_full``, ``ltr_mimo`` (singular values of
+    ``Φ`` and ``G·K`` for the shift, delta and continuous formulations and
+    the predictor-based controller) and ``ltr_convergence`` (``Ts → 0``).
+    The nominal plant is non-minimum phase, so its discrete panels use the
+    stabilising LQ gain with ``ρ = 1e-6`` rather than the cheap-control gain
+    (which would cancel the zero ≈ 1.77).
+    """
+    plt = _pyplot()
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for name, (sys, Ts, desc) in EXAMPLES.items():
+        rho_d = 1e-6 if name == "nominal" else 0.0
+        panels = recovery_panels(sys, Ts, rho_discrete=rho_d)
+        fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+        for ax, (title, res) in zip(axes.ravel(), panels):
+            plot_recovery(res, ax, title)
+        fig.suptitle(f"Loop transfer recovery: {desc}, Ts = {Ts} s "
+                     f"(filter: W = BBᵀ, μ = {MU})", fontsize=10)
+        path = os.path.join(out_dir, f"ltr_{name}.{fmt}")
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
+    sys, _, _ = EXAMPLES["nominal"]
+    Ts = np.geomspace(1e-3, 0.5, 10)
+    study = delta_convergence(sys.A, sys.B, sys.C, sys.B @ sys.B.T, Ts,
+                              V=MU * np.eye(1), rho=1e-2)
+    fig, ax = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
+    plot_convergence(study, ax, "Delta design → continuous design as Ts → 0 "
+                                "(nominal plant, ρ = 0.01, W = BBᵀ, μ = 1e-3)")
+    path = os.path.join(out_dir, f"ltr_convergence.{fmt}")
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    paths.append(path)
+    return paths
