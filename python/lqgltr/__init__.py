@@ -19,6 +19,7 @@ from .errors import (
     InputError,
     InvalidParameterError,
     LqgltrError,
+    NonMinimumPhaseWarning,
     NoStabilizingSolutionError,
     NonFiniteError,
     RiccatiError,
@@ -28,6 +29,21 @@ from .errors import (
 from .estimate import Estimator, estimate
 from .models import ARMAX, DiscreteStateSpace, StateSpace, delta_to_shift, shift_to_delta, zoh
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
+from .ltr import (
+    ConvergenceStudy,
+    FilterGains,
+    LQGain,
+    RecoveryResult,
+    compensator,
+    continuous_filter_gain,
+    delta_convergence,
+    discrete_filter_gains,
+    feedback_loop,
+    lq_gain,
+    ltr_gain,
+    recovery,
+    recovery_for,
+)
 
 __version__ = _core.__version__
 
@@ -54,7 +70,22 @@ __all__ = [
     "SimulationResult",
     "monte_carlo",
     "simulate",
+    # LTR design and analysis
+    "ConvergenceStudy",
+    "FilterGains",
+    "LQGain",
+    "RecoveryResult",
+    "compensator",
+    "continuous_filter_gain",
+    "delta_convergence",
+    "discrete_filter_gains",
+    "feedback_loop",
+    "lq_gain",
+    "ltr_gain",
+    "recovery",
+    "recovery_for",
     # errors
+    "NonMinimumPhaseWarning",
     "ConvergenceError",
     "InputError",
     "InvalidParameterError",
