@@ -15,6 +15,7 @@ import pytest
 from scipy.signal import lfilter
 
 import lqgltr
+import lqgltr.estimation as est_mod  # the estimator's parametrisation maps (c differs from models')
 from lqgltr.errors import InvalidParameterError, NonFiniteError, ShapeError
 
 A_TRUE = np.array([-1.5, 0.7])
@@ -238,7 +239,7 @@ def test_rls_converges_within_standard_errors():
         h = lqgltr.estimate(y, u, 2, 2, form=form, Ts=Ts)
         th = h[-1]
         if form == "delta":
-            a, b, _ = lqgltr.delta_to_shift(th[:2], th[2:], [], Ts=Ts)
+            a, b, _ = est_mod.delta_to_shift(th[:2], th[2:], [], Ts=Ts)
             th = np.r_[a, b]
         assert np.all(np.abs(th - true) <= 4.5 * se), (form, (th - true) / se)
         assert np.max(se) < 0.01  # the test is informative
@@ -275,18 +276,18 @@ def jacobian_s2d(na, nb, nc, Ts):
 
 def test_mapping_closed_form_and_reference():
     a, b, Ts = np.array([-1.19754, 0.44055]), np.array([0.097714, 0.06925]), 0.5
-    al, be, ga = lqgltr.shift_to_delta(a, b, Ts=Ts)
+    al, be, ga = est_mod.shift_to_delta(a, b, Ts=Ts)
     assert np.allclose(al, [(2 + a[0]) / Ts, (1 + a[0] + a[1]) / Ts**2], rtol=1e-14)
     assert np.allclose(be, [b[0] / Ts, (b[0] + b[1]) / Ts**2], rtol=1e-14)
     assert ga.size == 0
     rng = np.random.default_rng(0)
     for na, nb, nc in [(1, 1, 0), (3, 2, 1), (2, 4, 3), (5, 5, 5)]:
         a, b, c = rng.standard_normal(na), rng.standard_normal(nb), rng.standard_normal(nc)
-        got = lqgltr.shift_to_delta(a, b, c, Ts=0.2)
+        got = est_mod.shift_to_delta(a, b, c, Ts=0.2)
         ref = ref_shift_to_delta(a, b, c, 0.2)
         for g, r in zip(got, ref):
             assert np.allclose(g, r, rtol=1e-12, atol=1e-12)
-        back = lqgltr.delta_to_shift(*got, Ts=0.2)
+        back = est_mod.delta_to_shift(*got, Ts=0.2)
         for g, r in zip(back, (a, b, c)):
             assert np.allclose(g, r, rtol=1e-10, atol=1e-12)
         assert np.allclose(ref_delta_to_shift_c(got[2], 0.2), c, atol=1e-12)
@@ -295,7 +296,7 @@ def test_mapping_closed_form_and_reference():
 def test_delta_pole_polynomial_is_substitution():
     # A_delta(g) = Ts^-na A(1 + Ts g): its roots are (z_i - 1)/Ts for the shift roots z_i
     a, Ts = np.array([-1.2, 0.5, -0.06]), 0.05
-    al, _, _ = lqgltr.shift_to_delta(a, [1.0], Ts=Ts)
+    al, _, _ = est_mod.shift_to_delta(a, [1.0], Ts=Ts)
     zs = np.sort_complex(np.roots(np.r_[1.0, a]))
     gs = np.sort_complex(np.roots(np.r_[1.0, al]))
     assert np.allclose(gs, np.sort_complex((zs - 1) / Ts), rtol=1e-9)
@@ -317,7 +318,7 @@ def test_delta_equals_shift_with_consistent_prior(method, nc):
     hd = lqgltr.estimate(
         y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
     )
-    mapped = np.array([np.r_[lqgltr.delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
+    mapped = np.array([np.r_[est_mod.delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
     assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
     # shift_polynomials of a delta estimator gives the same mapping
     est = lqgltr.Estimator(na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995)
@@ -336,10 +337,10 @@ def test_delta_and_shift_agree_asymptotically_with_plain_prior():
     se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))
     hs = lqgltr.estimate(y, u, 2, 2)
     hd = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=Ts)
-    a, b, _ = lqgltr.delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
+    a, b, _ = est_mod.delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
     assert np.all(np.abs(np.r_[a, b] - hs[-1]) <= 0.1 * se)
     # early on the two priors make a visible difference
-    a, b, _ = lqgltr.delta_to_shift(hd[5, :2], hd[5, 2:], Ts=Ts)
+    a, b, _ = est_mod.delta_to_shift(hd[5, :2], hd[5, 2:], Ts=Ts)
     assert np.max(np.abs(np.r_[a, b] - hs[5])) > 0.1 * np.max(se)
 
 
@@ -420,9 +421,9 @@ def test_bad_input_raises_typed_errors(kwargs, exc):
 
 def test_mapping_bad_input():
     with pytest.raises(InvalidParameterError):
-        lqgltr.shift_to_delta([0.1], [1.0], Ts=-1.0)
+        est_mod.shift_to_delta([0.1], [1.0], Ts=-1.0)
     with pytest.raises(NonFiniteError):
-        lqgltr.delta_to_shift([np.nan], [1.0], Ts=0.1)
+        est_mod.delta_to_shift([np.nan], [1.0], Ts=0.1)
     est = lqgltr.Estimator(1, 1)
     with pytest.raises(ShapeError):
         est.set_theta(np.zeros(3))

@@ -26,7 +26,7 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from .estimate import Estimator, estimate
+from .estimation import Estimator, estimate
 from .models import ARMAX, DiscreteStateSpace, StateSpace, delta_to_shift, shift_to_delta, zoh
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
 from .ltr import (

@@ -45,7 +45,6 @@ from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
 import numpy as np
-import scipy.linalg
 
 from .errors import (
     InvalidParameterError,
@@ -54,6 +53,7 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
+from .riccati import care, dare, kalman_gains
 from .models import (
     DiscreteStateSpace,
     StateSpace,
@@ -88,50 +88,28 @@ _CONTROLLERS = ("filter", "predictor")
 
 
 # ----------------------------------------------------------------------------
-# Riccati back-ends (scipy for now; switched to the Rust solvers at merge)
+# Riccati back-ends: the package's Rust solvers (lqgltr.riccati)
 # ----------------------------------------------------------------------------
 
 
 def _dare(a, b, q, r):
-    """Stabilising solution of ``X = aᵀXa - aᵀXb (r + bᵀXb)⁻¹ bᵀXa + q``.
-
-    Same argument order and meaning as :func:`scipy.linalg.solve_discrete_are`.
-    """
-    try:
-        X = scipy.linalg.solve_discrete_are(a, b, q, r)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NoStabilizingSolutionError(f"DARE has no stabilising solution: {exc}") from None
-    if not np.all(np.isfinite(X)):
-        raise NoStabilizingSolutionError("DARE solution is not finite")
-    return 0.5 * (X + X.T)
+    """Stabilising solution of ``X = aᵀXa - aᵀXb (r + bᵀXb)⁻¹ bᵀXa + q`` (Rust SDA + Newton)."""
+    return dare(a, b, q, r)
 
 
 def _care(a, b, q, r):
-    """Stabilising solution of ``aᵀX + Xa - Xb r⁻¹ bᵀX + q = 0``.
-
-    Same argument order and meaning as :func:`scipy.linalg.solve_continuous_are`.
-    """
-    try:
-        X = scipy.linalg.solve_continuous_are(a, b, q, r)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise NoStabilizingSolutionError(f"CARE has no stabilising solution: {exc}") from None
-    if not np.all(np.isfinite(X)):
-        raise NoStabilizingSolutionError("CARE solution is not finite")
-    return 0.5 * (X + X.T)
+    """Stabilising solution of ``aᵀX + Xa - Xb r⁻¹ bᵀX + q = 0`` (Rust SDA + Newton)."""
+    return care(a, b, q, r)
 
 
 def _kalman(F, H, Sw, Sv):
-    """Stationary Kalman predictor and filter gains, shift form.
+    """Stationary Kalman predictor and filter gains, shift form: ``(Kp, Kf, P)``.
 
-    Returns ``(Kp, Kf, P)``: ``P`` from the Riccati equation (5) (dual DARE),
-    ``Kf = P Hᵀ (H P Hᵀ + Σv)⁻¹`` (8) and ``Kp = F Kf`` (4).  ``Kf`` is never
-    formed as ``F⁻¹ Kp`` (``F`` may be singular).
+    :func:`lqgltr.kalman_gains`: ``P`` from (5) (dual DARE), ``Kf`` from (8), ``Kp = F Kf``
+    (4); ``Kf`` is never formed as ``F⁻¹ Kp`` (``F`` may be singular).
     """
-    P = _dare(F.T, H.T, Sw, Sv)  # eq. (5)
-    S = H @ P @ H.T + Sv
-    Kf = np.linalg.solve(S.T, (P @ H.T).T).T  # eq. (8)
-    Kp = F @ Kf  # eq. (4)
-    return Kp, Kf, P
+    g = kalman_gains(F, H, Sw, Sv)
+    return g.Kp, g.Kf, g.P
 
 
 # ----------------------------------------------------------------------------

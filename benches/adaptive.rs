@@ -1,0 +1,78 @@
+//! ns per full adaptive sample (plant step with seeded Gaussian noise, estimator
+//! update, certainty-equivalence redesign, filter, control law, streaming statistics)
+//! on the paper's 3rd-order plant at Ts = 0.5 with a 2nd-order ARX model and RLS;
+//! and Monte Carlo throughput on 1 and 2 threads.
+//!
+//! Run: `cargo bench --bench adaptive`
+
+use std::hint::black_box;
+use std::sync::atomic::AtomicBool;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
+use lqgltr::montecarlo::monte_carlo;
+use lqgltr::plant::{ArmaxPlant, PlantSpec};
+
+// ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (full precision from lqgltr.ARMAX.from_continuous)
+const A: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+const B: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+
+const SAMPLES: usize = 20_000;
+
+fn cfg(form: Formulation) -> Config {
+    Config::new(form, 0.5, 2)
+}
+
+fn per_sample(c: &mut Criterion) {
+    let mut g = c.benchmark_group("adaptive_sample");
+    g.throughput(Throughput::Elements(SAMPLES as u64));
+    for (name, form, rho) in [
+        ("shift", Formulation::Shift, 0.0),
+        ("delta", Formulation::Delta, 0.0),
+        ("shift_lq", Formulation::Shift, 0.01),
+        ("continuous", Formulation::Continuous, 1e-3),
+    ] {
+        let mut c = cfg(form);
+        c.rho = rho;
+        let mut seed = 0u64;
+        g.bench_function(BenchmarkId::new(name, SAMPLES), |b| {
+            b.iter(|| {
+                seed += 1;
+                let mut p = ArmaxPlant::new(&A, &B, &[]).unwrap();
+                let r = simulate(
+                    &mut p,
+                    &c,
+                    SAMPLES,
+                    Noise::Seeded { seed, sigma: 0.1f64.sqrt() },
+                    (SAMPLES / 3, SAMPLES),
+                    RecordSpec { trajectories: false, decimate: 1 },
+                    seed,
+                    &mut || Ok(()),
+                )
+                .unwrap();
+                black_box(r.stats.var())
+            })
+        });
+    }
+    g.finish();
+}
+
+fn monte_carlo_threads(c: &mut Criterion) {
+    let mut g = c.benchmark_group("monte_carlo_200x300");
+    g.sample_size(20);
+    let plant = PlantSpec::Armax(ArmaxPlant::new(&A, &B, &[]).unwrap());
+    let seeds: Vec<u64> = (0..200).collect();
+    let cancel = AtomicBool::new(false);
+    for (name, form) in [("delta", Formulation::Delta), ("continuous", Formulation::Continuous)] {
+        let c = cfg(form);
+        for threads in [1usize, 2] {
+            g.bench_function(BenchmarkId::new(name, threads), |b| {
+                b.iter(|| black_box(monte_carlo(&plant, &c, 300, 0.1f64.sqrt(), (101, 300), &seeds, Some(threads), &cancel).unwrap()))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, per_sample, monte_carlo_threads);
+criterion_main!(benches);
