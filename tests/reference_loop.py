@@ -45,7 +45,7 @@ def rls(theta, P, phi, z, lam):
 
 
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
-        continuous_impl="zoh-direct"):
+        continuous_impl="zoh-direct", nmp_rho=1e-4):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e; returns (y, u, theta_hist)."""
     N = len(noise)
     npar = 2 * n
@@ -82,18 +82,22 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
         kp = -al if form == "shift" else cbin - al
         hg = be[0] if form == "shift" else ts * be[0]
         ok = abs(hg) >= hg_min
+        rho_t = rho
         if ok and rho == 0:
             zeros = np.roots(be)  # zeros of b1 z^(n-1) + ... (shift) or of β(γ)
             if form == "shift":
-                ok = bool(np.all(np.abs(zeros) < 1))
-            elif form == "delta":
-                ok = bool(np.all(np.abs(1 + ts * zeros) < 1))
+                inside = bool(np.all(np.abs(zeros) < 1))
+            else:
+                inside = bool(np.all(np.abs(1 + ts * zeros) < 1))
+            if not inside:
+                ok = nmp_rho > 0
+                rho_t = nmp_rho  # fallback LQ design that does not cancel the zero
         if ok:
             F = np.zeros((n, n))
             F[:, 0] = fcol
             F[: n - 1, 1:] += np.eye(n - 1)
             if form in ("shift", "delta"):
-                if rho == 0:
+                if rho_t == 0:
                     L = np.zeros(n)
                     L[0] = -1.0 / hg
                 else:
@@ -101,8 +105,8 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                     Gs = (be if form == "shift" else ts * be).reshape(n, 1)
                     Q = np.zeros((n, n))
                     Q[0, 0] = 1
-                    X = sl.solve_discrete_are(Fs, Gs, Q, np.array([[rho]]))
-                    L = -(X @ Gs).ravel() / (rho + (Gs.T @ X @ Gs).item())
+                    X = sl.solve_discrete_are(Fs, Gs, Q, np.array([[rho_t]]))
+                    L = -(X @ Gs).ravel() / (rho_t + (Gs.T @ X @ Gs).item())
                 design = (fcol, be, kp, L)
             else:
                 Pc = None

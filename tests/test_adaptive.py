@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import lqgltr
 from lqgltr import ARMAX
@@ -166,13 +167,30 @@ def test_small_hg_safeguard_holds_last_design():
 def test_unstable_zero_refused_for_cheap_control_but_used_with_rho():
     # b = (1, 2): zero at -2, outside the unit circle
     ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
-                                    theta0=[-1.5, 0.7, 1.0, 2.0])
+                                    theta0=[-1.5, 0.7, 1.0, 2.0], nmp_rho=0.0)
     ctl.step(0.1)
     assert ctl.safeguards["unstable_zero"] == 1 and not ctl.has_design
     ctl2 = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
                                      theta0=[-1.5, 0.7, 1.0, 2.0], rho=0.1)
     ctl2.step(0.1)
     assert ctl2.safeguards["unstable_zero"] == 1 and ctl2.has_design
+
+
+def test_unstable_zero_fallback_gain_is_the_stabilising_lq_gain():
+    # default nmp_rho: the design switches to the LQ gain for rho = nmp_rho, which
+    # must equal the DARE gain (SciPy) and stabilise the model (poles of F + G Kc inside)
+    a, b = [-1.5, 0.7], [1.0, 2.0]
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, warmup=0, estimate=False,
+                                    theta0=a + b, nmp_rho=1e-2)
+    ctl.step(0.1)
+    assert ctl.has_design and ctl.safeguards["unstable_zero"] == 1
+    F = np.array([[1.5, 1.0], [-0.7, 0.0]])
+    G = np.array([[1.0], [2.0]])
+    Q = np.diag([1.0, 0.0])
+    X = scipy.linalg.solve_discrete_are(F, G, Q, np.array([[1e-2]]))
+    Kc = -np.linalg.solve(1e-2 + G.T @ X @ G, G.T @ X @ F).ravel()
+    np.testing.assert_allclose(ctl.control_gain, Kc, rtol=1e-10)
+    assert np.max(np.abs(np.linalg.eigvals(F + G @ Kc[None, :]))) < 1
 
 
 def test_saturation_is_counted_and_applied():

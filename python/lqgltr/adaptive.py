@@ -32,8 +32,11 @@ and ``u = 0`` is applied before any design exists):
 ``nonfinite_estimate``
     ``θ̂`` not finite: the estimator restarts from the last finite estimate and ``P0``.
 ``unstable_zero``
-    an estimated zero outside the stability region; refused when ``rho = 0`` (the
-    cheap-control gain would cancel it), counted only when ``rho > 0``.
+    an estimated zero outside the stability region. With ``rho = 0`` the cheap-control
+    gain would cancel it, so that sample's design uses the LQ gain for
+    ``rho = nmp_rho`` instead (default ``1e-4``; stabilising, it does not cancel the
+    zero); ``nmp_rho = 0`` refuses the design and holds the last good one. With
+    ``rho > 0`` it is only counted.
 ``saturated``
     ``|u| > u_max``: clipped; the plant and the estimator see the clipped value.
 ``nonfinite_control``
@@ -112,6 +115,7 @@ def _config(
     warmup: int,
     excitation: float,
     continuous_impl: str = "zoh-direct",
+    nmp_rho: float = 1e-4,
 ) -> dict:
     if form not in _FORMS:
         raise InvalidParameterError(f"unknown form {form!r}: expected one of {_FORMS}")
@@ -160,6 +164,7 @@ def _config(
         warmup=_count("warmup", warmup, 0),
         excitation=_nonneg("excitation", excitation),
         continuous_impl=continuous_impl,
+        nmp_rho=_nonneg("nmp_rho", nmp_rho),
     )
 
 
@@ -276,6 +281,7 @@ def simulate(
     excitation: float = 1.0,
     estimate: bool = True,
     continuous_impl: str = "zoh-direct",
+    nmp_rho: float = 1e-4,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
@@ -321,6 +327,9 @@ def simulate(
         Control saturation.
     hg_min : float
         Threshold of the ``|HĜ|`` safeguard (shift units).
+    nmp_rho : float
+        Control weight of the fallback LQ design used (shift/delta, ``rho = 0``) when the
+        estimated zeros are outside the stability region; ``0`` holds the last design.
     warmup, excitation : int, float
         Number of initial samples driven by a probing input ``N(0, excitation²)``.
     estimate : bool
@@ -351,7 +360,7 @@ def simulate(
     N = _count("N", N, 1)
     ts = _resolve_ts(Ts, plant_ts)
     cfg = _config(form, ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
-                  excitation, continuous_impl)
+                  excitation, continuous_impl, nmp_rho)
     win = _window(window, N)
     decimate = _count("decimate", decimate, 1)
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -474,7 +483,7 @@ def monte_carlo(
     args = dict(
         form="delta", order=2, nc=0, method="rls", rho=None, mu=1.0, forgetting=1.0, P0=100.0,
         theta0=None, estimate=True, hg_min=1e-4, u_max=None, warmup=10, excitation=1.0,
-        continuous_impl="zoh-direct",
+        continuous_impl="zoh-direct", nmp_rho=1e-4,
     )
     unknown = set(kwargs) - set(args)
     if unknown:
@@ -482,7 +491,7 @@ def monte_carlo(
     args.update(kwargs)
     cfg = _config(args["form"], ts, args["order"], args["nc"], args["method"], args["rho"], args["mu"],
                   args["forgetting"], args["P0"], args["theta0"], args["estimate"], args["hg_min"],
-                  args["u_max"], args["warmup"], args["excitation"], args["continuous_impl"])
+                  args["u_max"], args["warmup"], args["excitation"], args["continuous_impl"], args["nmp_rho"])
     win = _window(window, N)
     seed_list = [int(s) for s in seeds]
     if not seed_list:
@@ -515,7 +524,7 @@ class AdaptiveController(_core._AdaptiveController):
     form : {"shift", "delta", "continuous"}
     Ts : float
         Sampling period.
-    order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation
+    order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
         As in :func:`simulate`.
     seed : int
         Seeds the warm-up probing input.
@@ -555,10 +564,11 @@ class AdaptiveController(_core._AdaptiveController):
         warmup: int = 10,
         excitation: float = 1.0,
         continuous_impl: str = "zoh-direct",
+        nmp_rho: float = 1e-4,
         seed: int = 0,
     ):
         cfg = _config(form, Ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
-                      excitation, continuous_impl)
+                      excitation, continuous_impl, nmp_rho)
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
             raise InvalidParameterError(f"seed must be a non-negative integer, got {seed!r}")
         return super().__new__(cls, cfg, int(seed))

@@ -6,6 +6,10 @@ callable ``args -> int`` (exit status), and append it to :data:`COMMANDS`.
 
 Commands
 --------
+reproduce
+    Run the paper's simulation study (section 7): six cases, Monte Carlo over seeds,
+    figures, ``results.json`` and ``report.md`` in ``--out`` (default
+    ``./lqgltr-report``); the results table is printed.
 ltr
     Write the loop-transfer-recovery figures (singular values of ``Φ`` and
     ``G·K`` in shift, delta and continuous form, the predictor-based
@@ -41,7 +45,57 @@ def _add_ltr(subparsers):
     p.set_defaults(func=_run_ltr)
 
 
-COMMANDS = [_add_ltr]
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _run_reproduce(args):
+    from .paper import reproduce
+
+    try:
+        reproduce(
+            out=args.out,
+            seeds=args.seeds,
+            sensitivity=not args.no_sensitivity,
+            sensitivity_seeds=args.sensitivity_seeds,
+            ltr_figures=not args.no_ltr,
+            progress=not args.quiet,
+            threads=args.threads,
+        )
+    except KeyboardInterrupt:
+        print("interrupted: nothing was written for the unfinished runs", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _add_reproduce(subparsers):
+    p = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the paper's simulation study (figures, results.json, report.md)",
+        description="Run the six cases of the paper's section 7 (continuous-time LQG/LTR tuned by the "
+        "delta model, delta model, shift model; Ts = 0.5 and 0.2) as a Monte Carlo study and write "
+        "figures, results.json and report.md.",
+    )
+    p.add_argument("--out", default="lqgltr-report", metavar="DIR",
+                   help="output directory (created; default ./lqgltr-report)")
+    p.add_argument("--seeds", type=_positive_int, default=200, metavar="N",
+                   help="Monte Carlo seeds per case (default 200)")
+    p.add_argument("--sensitivity-seeds", type=_positive_int, default=None, metavar="N",
+                   help="seeds per run of the sensitivity table (default: --seeds)")
+    p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table")
+    p.add_argument("--no-ltr", action="store_true", help="skip the LTR pictures")
+    p.add_argument("--threads", type=_positive_int, default=None, help="Monte Carlo threads (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run_reproduce)
+
+
+COMMANDS = [_add_reproduce, _add_ltr]
 """Functions that each add one sub-command to the parser."""
 
 

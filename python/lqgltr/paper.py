@@ -104,7 +104,8 @@ CASES = (
 )
 
 #: The defaults of the choices the paper leaves open (SPEC §3-4), as simulate() arguments.
-DEFAULT_CHOICES = dict(theta0=None, P0=100.0, warmup=10, excitation=1.0, continuous_impl="zoh-direct")
+DEFAULT_CHOICES = dict(theta0=None, P0=100.0, warmup=10, excitation=1.0, continuous_impl="zoh-direct",
+                       nmp_rho=1e-4)
 
 #: Variations for the sensitivity table: (name, description, overrides, window).
 SENSITIVITY = (
@@ -117,6 +118,8 @@ SENSITIVITY = (
     ("warm-up 30", "30 probing samples", {"warmup": 30}, WINDOW),
     ("probe std 0.3", "probing input N(0, 0.3²)", {"excitation": 0.3}, WINDOW),
     ("continuous: strict ZOH", "u[t] = Kc x̂[t] (one more sample of delay)", {"continuous_impl": "zoh"}, WINDOW),
+    ("unstable zero: hold", "estimated zero outside the unit circle: hold the last design instead of "
+     "the ρ = 1e-4 LQ fallback", {"nmp_rho": 0.0}, WINDOW),
 )
 
 
@@ -341,11 +344,9 @@ def reproduce(
 
 def _ltr_pictures(out: str) -> list[str]:
     """The LTR pictures of the LTR analysis (singular values of Φ and G·K)."""
-    try:
-        from .plots import ltr_figures  # provided by the LTR analysis module
-    except ImportError:  # pragma: no cover - the module is part of the package
-        return []
-    return list(ltr_figures(out))
+    from .plots import ltr_figures
+
+    return [os.path.basename(p) for p in ltr_figures(out)]
 
 
 def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
@@ -398,8 +399,11 @@ def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
       "(`x̂[t+1] = Φ x̂[t] + Γ y[t]`) and its output read after the update, `u[t] = Kc x̂[t+1]` "
       "(`continuous_impl=\"zoh-direct\"`). The strictly proper alternative `u[t] = Kc x̂[t]` adds one sample "
       "of delay (row \"continuous: strict ZOH\" below).\n"
-      "- **Safeguards:** a design with `|b̂1| < 1e-4` or (for `ρ = 0`) an estimated zero outside the "
-      "stability region is refused and the last good design held; counts are in `results.json`.\n")
+      "- **Safeguards:** a design with `|b̂1| < 1e-4` is refused and the last good design held. When "
+      "(for `ρ = 0`) the estimated zero is outside the stability region the cheap-control gain would "
+      "cancel it, so that sample's design uses the LQ gain for `ρ = 1e-4` instead, which does not "
+      "(row \"unstable zero: hold\" shows what holding the last design does instead). Counts are in "
+      "`results.json`.\n")
     if sens:
         w("## Sensitivity to those choices\n")
         w(f"Median variance over `{sens_seeds}` seeds for each variation (one change at a time from the default).\n")

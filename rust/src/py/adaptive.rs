@@ -64,6 +64,7 @@ fn config_from(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<Config> {
     c.theta0 = get(d, "theta0")?;
     c.estimate = get(d, "estimate")?;
     c.hg_min = get(d, "hg_min")?;
+    c.nmp_rho = get(d, "nmp_rho")?;
     c.u_max = get(d, "u_max")?;
     c.warmup = get(d, "warmup")?;
     c.excitation = get(d, "excitation")?;
