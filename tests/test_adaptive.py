@@ -261,3 +261,119 @@ def test_plant_without_ts_needs_ts_argument():
         lqgltr.simulate(plant)
     r = lqgltr.simulate(plant, Ts=0.5, form="shift", N=50)
     assert r.y.shape == (50,)
+
+
+# ---------------------------------------------------------------- (b) equals the non-adaptive LTR controller
+
+def _run_compensator(plant, comp_mats, e, direct_after_update=False):
+    """Closed loop of the ARX plant with a discrete compensator u = -K y given as
+    (Ak, Bk, Ck, Dk), written independently of the engine."""
+    Ak, Bk, Ck, Dk = comp_mats
+    a, b = np.asarray(plant.a), np.asarray(plant.b)
+    N = len(e)
+    y, u = np.zeros(N), np.zeros(N)
+    xk = np.zeros(Ak.shape[0])
+    for t in range(N):
+        y[t] = e[t] - sum(a[i] * y[t - 1 - i] for i in range(len(a)) if t - 1 - i >= 0) + sum(
+            b[i] * u[t - 1 - i] for i in range(len(b)) if t - 1 - i >= 0)
+        u[t] = -(Ck @ xk + Dk @ np.atleast_1d(y[t])).item()
+        xk = Ak @ xk + Bk @ np.atleast_1d(y[t])
+    return y, u
+
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous", "continuous-zoh"])
+def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
+    from lqgltr import ltr
+
+    Ts = 0.5
+    plant = arx2(Ts)
+    a, b = np.asarray(plant.a), np.asarray(plant.b)
+    e = np.random.default_rng(3).normal(0, np.sqrt(0.1), 200)
+    H = np.array([[1.0, 0.0]])
+    impl = "zoh" if form == "continuous-zoh" else "zoh-direct"
+    base = form.split("-")[0]
+    if base == "shift":
+        F = np.array([[-a[0], 1.0], [-a[1], 0.0]])
+        G = b.reshape(2, 1)
+        Kc = ltr.ltr_gain(F, G, H)                               # eq. (12)
+        Kf = np.array([[1.0], [0.0]])                            # F Kf = kp = -a for ARX
+        K = ltr.compensator(F, G, H, Kc, Kf, form="shift", Ts=Ts)  # from (7) + (11)
+        theta0 = list(a) + list(b)
+    else:
+        alpha, beta, gamma = lqgltr.shift_to_delta(a, b, (0.0, 0.0), Ts)  # C(q) = q² in delta form
+        Fd = np.array([[-alpha[0], 1.0], [-alpha[1], 0.0]])
+        Gd = np.asarray(beta).reshape(2, 1)
+        kd = (np.asarray(gamma) - alpha).reshape(2, 1)           # delta innovation gain
+        theta0 = list(alpha) + list(beta)
+        if base == "delta":
+            Kc = ltr.ltr_gain(Fd, Gd, H, form="delta", Ts=Ts)      # eq. (24)
+            Kfd = np.linalg.solve(np.eye(2) + Ts * Fd, kd)        # Kpδ = (I + Ts Fδ) Kfδ
+            K = ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts).to_shift()
+        else:
+            Kc = ltr.lq_gain(Fd, Gd, H, 1e-3, form="continuous").Kc   # (32)-(33)
+            Kf = ltr.continuous_filter_gain(Fd, H, kd @ kd.T, mu=1.0).Kf  # (35)-(36)
+            Kcont = ltr.compensator(Fd, Gd, H, Kc, Kf, form="continuous")
+            K = Kcont.to_discrete(Ts)                                   # exact ZOH
+    mats = (K.F, K.G, K.H, K.D) if hasattr(K, "F") else None
+    if base == "continuous" and impl == "zoh-direct":
+        # u[t] = Kc x̂[t+1]: the ZOH compensator read after its update, i.e. z·K(z)
+        Phi, Gam, Cz = K.F, K.G, K.H
+        mats = (Phi, Gam, Cz @ Phi, Cz @ Gam)
+    y_ref, u_ref = _run_compensator(plant, mats, e)
+    r = lqgltr.simulate(plant, form=base, N=200, noise=e, warmup=0, estimate=False, theta0=theta0,
+                        rho=1e-3 if base == "continuous" else 0.0, continuous_impl=impl)
+    np.testing.assert_allclose(r.u, u_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(u_ref))))
+    # (the strictly proper ZOH variant is unstable on this plant: compare relative to the size)
+    np.testing.assert_allclose(r.y, y_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(y_ref))))
+    if base != "continuous":
+        # perfect control of the true-order model: y[t] = e[t] once the filter has converged
+        np.testing.assert_allclose(r.y[5:], e[5:], atol=1e-9)
+
+
+# ---------------------------------------------------------------- (d) continuous -> delta as Ts -> 0
+
+def test_continuous_design_gains_approach_delta_design_as_ts_shrinks():
+    # A fixed continuous plant 1/((s+1)(s+2)); at each Ts its delta model (42) is given
+    # (estimation off). The delta LQ design (rho > 0) and the continuous CARE design
+    # (32)-(33) from the same delta model must agree as Ts -> 0, at rate O(Ts).
+    rho = 0.05
+    errs = []
+    Ts_list = [0.2, 0.1, 0.05, 0.025]
+    for Ts in Ts_list:
+        p = ARMAX.from_continuous([1.0], [1.0, 3.0, 2.0], Ts=Ts, sigma2=0.1)
+        alpha, beta, _ = lqgltr.shift_to_delta(p.a, p.b, (), Ts)
+        th = list(alpha) + list(beta)
+        kd = lqgltr.AdaptiveController(form="delta", Ts=Ts, estimate=False, theta0=th, warmup=0, rho=rho)
+        kc = lqgltr.AdaptiveController(form="continuous", Ts=Ts, estimate=False, theta0=th, warmup=0, rho=rho)
+        kd.step(0.0)
+        kc.step(0.0)
+        errs.append(np.linalg.norm(kd.control_gain - kc.control_gain) / np.linalg.norm(kc.control_gain))
+    errs = np.array(errs)
+    assert np.all(np.diff(errs) < 0), errs
+    slope = np.polyfit(np.log(Ts_list), np.log(errs), 1)[0]
+    assert 0.7 < slope < 1.3, (slope, errs)
+
+
+# ---------------------------------------------------------------- state-space plants
+
+def test_state_space_plants_equal_the_armax_plant():
+    # the paper's plant three ways: ARMAX by ZOH of G(s), its continuous state space
+    # discretised by the loop, and the discrete innovation form with K = -a (ARX noise)
+    Ts = 0.5
+    arx = paper_plant(Ts)
+    cont = lqgltr.StateSpace.from_transfer_function(PAPER_PLANT["num"], PAPER_PLANT["den"])
+    inn = arx.innovation_form()
+    e = np.random.default_rng(2).normal(0, np.sqrt(0.1), 300)
+    r_arx = lqgltr.simulate(arx, form="delta", noise=e, seed=1)
+    r_inn = lqgltr.simulate(inn, form="delta", noise=e, seed=1)
+    np.testing.assert_allclose(r_inn.y, r_arx.y, atol=1e-9 * max(1, np.max(np.abs(r_arx.y))))
+    # continuous plant with white measurement noise: the noise-free response must match the ARMAX
+    r_c = lqgltr.simulate(cont, Ts=Ts, form="shift", noise=np.zeros(50), N=50, seed=1, sigma2=0.0)
+    r_a = lqgltr.simulate(arx, form="shift", noise=np.zeros(50), N=50, seed=1)
+    np.testing.assert_allclose(r_c.y, r_a.y, atol=1e-12)
+    np.testing.assert_allclose(r_c.u, r_a.u, atol=1e-9)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(cont)  # no Ts
+    mimo = lqgltr.StateSpace(np.eye(2) * -1, np.eye(2), np.eye(2))
+    with pytest.raises(lqgltr.ShapeError):
+        lqgltr.simulate(mimo, Ts=0.5)

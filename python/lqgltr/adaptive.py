@@ -168,24 +168,59 @@ def _config(
     )
 
 
-def _plant_dict(plant: Any) -> tuple[dict, float, Optional[float]]:
-    """(plant dict for the core, noise standard deviation, plant's Ts)."""
+def _plant_dict(plant: Any, Ts: Optional[float] = None, sigma2: Optional[float] = None) -> tuple[dict, float, Optional[float]]:
+    """(plant dict for the core, noise standard deviation, plant's Ts).
+
+    ARMAX plants carry their noise variance; for state-space plants it is the
+    ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
+    discretised by ZOH at ``Ts``.
+    """
+    from .models import DiscreteStateSpace, StateSpace
+
+    def _var(v, default):
+        v = default if v is None else v
+        v = float(v)
+        if not np.isfinite(v) or v < 0:
+            raise InvalidParameterError(f"noise variance sigma2 must be >= 0 and finite, got {v}")
+        return v
+
+    if isinstance(plant, (StateSpace, DiscreteStateSpace)):
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise ShapeError(f"the adaptive loop drives SISO plants; this one is {plant.noutputs}x{plant.ninputs}")
+        if np.any(plant.D != 0):
+            raise InvalidParameterError("the plant must be strictly proper (D = 0): the loop measures y[t] before u[t]")
+        K = plant.K
+        if isinstance(plant, StateSpace):
+            if Ts is None:
+                raise InvalidParameterError("a continuous plant needs Ts (it is discretised by ZOH at Ts)")
+            dss = plant.to_discrete(_positive("Ts", Ts), form="shift")  # ZOH; K has no ZOH counterpart
+            K = None
+            plant_ts = float(Ts)
+        else:
+            dss = plant.to_shift()
+            K = dss.K
+            plant_ts = dss.Ts
+        n = dss.nstates
+        k = np.zeros(n) if K is None else np.asarray(K, dtype=float).reshape(n)
+        d = dict(kind="statespace", F=[float(v) for v in np.asarray(dss.F).ravel()],
+                 G=[float(v) for v in np.asarray(dss.G).ravel()], H=[float(v) for v in np.asarray(dss.H).ravel()],
+                 K=[float(v) for v in k])
+        return d, float(np.sqrt(_var(sigma2, 0.1))), plant_ts
     if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):
         a = np.asarray(plant.a, dtype=float).ravel()
         b = np.asarray(plant.b, dtype=float).ravel()
         c = np.asarray(getattr(plant, "c", ()), dtype=float).ravel()
-        sigma2 = float(plant.sigma2)
-        if not np.isfinite(sigma2) or sigma2 < 0:
-            raise InvalidParameterError(f"plant noise variance sigma2 must be >= 0, got {sigma2}")
+        var = _var(sigma2, plant.sigma2)
         for name, v in (("a", a), ("b", b), ("c", c)):
             if not np.all(np.isfinite(v)):
                 raise NonFiniteError(f"plant polynomial {name} contains NaN or infinity")
         if b.size == 0:
             raise ShapeError("plant polynomial b must have at least one coefficient")
         d = dict(kind="armax", a=list(a), b=list(b), c=list(c))
-        return d, float(np.sqrt(sigma2)), getattr(plant, "Ts", None)
+        return d, float(np.sqrt(var)), getattr(plant, "Ts", None)
     raise InvalidParameterError(
-        f"plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), got {type(plant).__name__}"
+        "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.DiscreteStateSpace "
+        f"or an lqgltr.StateSpace, got {type(plant).__name__}"
     )
 
 
@@ -282,13 +317,17 @@ def simulate(
     estimate: bool = True,
     continuous_impl: str = "zoh-direct",
     nmp_rho: float = 1e-4,
+    sigma2: Optional[float] = None,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
     Parameters
     ----------
-    plant : lqgltr.ARMAX
-        The true system (37), shift-form polynomials, noise variance ``sigma2``.
+    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
+        The true system: an ARMAX model (37) (shift-form polynomials, its own noise
+        variance); a discrete SISO state space ``x[t+1] = F x + G u + K e``,
+        ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); or a continuous
+        SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
     form : {"shift", "delta", "continuous"}
         Formulation of estimator and design (SPEC §2-3).
     Ts : float, optional
@@ -330,6 +369,9 @@ def simulate(
     nmp_rho : float
         Control weight of the fallback LQ design used (shift/delta, ``rho = 0``) when the
         estimated zeros are outside the stability region; ``0`` holds the last design.
+    sigma2 : float, optional
+        Noise variance ``σe²``: overrides an ARMAX plant's own; for state-space plants
+        the default is 0.1.
     warmup, excitation : int, float
         Number of initial samples driven by a probing input ``N(0, excitation²)``.
     estimate : bool
@@ -356,7 +398,7 @@ def simulate(
     KeyboardInterrupt
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
-    pd, sigma, plant_ts = _plant_dict(plant)
+    pd, sigma, plant_ts = _plant_dict(plant, Ts, sigma2)
     N = _count("N", N, 1)
     ts = _resolve_ts(Ts, plant_ts)
     cfg = _config(form, ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
@@ -477,9 +519,10 @@ def monte_carlo(
     for bad in ("noise", "trajectories", "decimate", "seed"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    pd, sigma, plant_ts = _plant_dict(plant)
+    Ts = kwargs.pop("Ts", None)
+    pd, sigma, plant_ts = _plant_dict(plant, Ts, kwargs.pop("sigma2", None))
     N = _count("N", N, 1)
-    ts = _resolve_ts(kwargs.pop("Ts", None), plant_ts)
+    ts = _resolve_ts(Ts, plant_ts)
     args = dict(
         form="delta", order=2, nc=0, method="rls", rho=None, mu=1.0, forgetting=1.0, P0=100.0,
         theta0=None, estimate=True, hg_min=1e-4, u_max=None, warmup=10, excitation=1.0,
