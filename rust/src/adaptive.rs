@@ -45,12 +45,13 @@
 //! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
 //!   is reset to zero.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DMatrix, DVector, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U1};
 
 use crate::estimate::{self, Estimator, Method};
 use crate::plant::Plant;
 use crate::poly;
-use crate::riccati;
+use crate::riccati::{self, RiccatiDims};
 use crate::rng::Rng;
 use crate::{Error, Result};
 
@@ -278,9 +279,13 @@ pub struct Controller {
     /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
     x: DVector<f64>,
     m: DVector<f64>,
-    /// Warm starts for the Riccati solves.
-    x_ctrl: Option<DMatrix<f64>>,
-    x_filt: Option<DMatrix<f64>>,
+    /// Warm starts for the Riccati solves (control, filter).
+    warm_ctrl: Warm,
+    warm_filt: Warm,
+    /// θ̂ of the current redesign, and polynomial workspaces.
+    theta_buf: Vec<f64>,
+    ws: Vec<f64>,
+    ws2: Vec<f64>,
     /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
     cdelta_arx: Vec<f64>,
     injected: Option<Vec<f64>>,
@@ -317,8 +322,11 @@ impl Controller {
             have_design: false,
             x: DVector::zeros(n),
             m: DVector::zeros(n),
-            x_ctrl: None,
-            x_filt: None,
+            warm_ctrl: Warm::new(n),
+            warm_filt: Warm::new(n),
+            theta_buf: vec![0.0; np],
+            ws: vec![0.0; n + 1],
+            ws2: vec![0.0; n + 1],
             cdelta_arx: estimate::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
             injected: None,
             u_prev: 0.0,
@@ -418,24 +426,28 @@ impl Controller {
         f
     }
 
-    /// Build the candidate design from `θ̂`; `Ok(true)` when it may replace the current one.
+    /// Build the candidate design from `θ̂`; `true` when it may replace the current one.
+    /// Allocation-free for ARX models (the per-sample hot path).
     fn redesign(&mut self) -> bool {
         let n = self.n;
         let ts = self.cfg.ts;
-        let theta: Vec<f64> = match self.injected.take() {
-            Some(t) => t,
-            None => self.theta().to_vec(),
-        };
-        if theta.iter().any(|v| !v.is_finite()) {
+        match self.injected.take() {
+            Some(t) => self.theta_buf.copy_from_slice(&t),
+            None => {
+                let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
+                self.theta_buf.copy_from_slice(src);
+            }
+        }
+        if self.theta_buf.iter().any(|v| !v.is_finite()) {
             self.safeguards.nonfinite_estimate += 1;
             if self.cfg.estimate {
-                let good = self.last_finite_theta.clone();
                 // reset the estimator to the last finite estimate and P0
                 let est_form = match self.cfg.form {
                     Formulation::Shift => estimate::Form::Shift,
                     _ => estimate::Form::Delta { ts },
                 };
-                if let Ok(e) = Estimator::new(n, n, self.cfg.nc, self.cfg.method, est_form, self.cfg.forgetting, &self.p0, &good) {
+                let (nc, method, lam) = (self.cfg.nc, self.cfg.method, self.cfg.forgetting);
+                if let Ok(e) = Estimator::new(n, n, nc, method, est_form, lam, &self.p0, &self.last_finite_theta) {
                     self.est = e;
                 }
             } else {
@@ -443,7 +455,8 @@ impl Controller {
             }
             return false;
         }
-        self.last_finite_theta.copy_from_slice(&theta);
+        self.last_finite_theta.copy_from_slice(&self.theta_buf);
+        let theta = &self.theta_buf;
         let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..]);
         let cand = &mut self.candidate;
         // innovation form (38)-(40) in the formulation's coordinates
@@ -456,10 +469,9 @@ impl Controller {
                 }
             }
             Formulation::Delta | Formulation::Continuous => {
-                // delta parameters (42): α = a, β = b slots of θ̂; the noise polynomial in
-                // delta coordinates from the estimator's c (ARX: C(q) = qⁿ).
-                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + … (padded to n);
-                // for ARX it is the constant binomial vector computed once in `new`.
+                // delta parameters (42): α, β in the a, b slots of θ̂. The noise polynomial
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + … (padded to n); for
+                // ARX it is the constant binomial vector computed once in `new`.
                 let cd_arma;
                 let cdelta: &[f64] = if self.cfg.nc == 0 {
                     &self.cdelta_arx
@@ -488,11 +500,11 @@ impl Controller {
         }
         // zeros of the estimated B in the formulation's stability region
         let zeros_stable = match self.cfg.form {
-            Formulation::Shift => poly::schur_stable(cand.g.as_slice()),
+            Formulation::Shift => poly::schur_stable_in(cand.g.as_slice(), &mut self.ws),
             Formulation::Delta => {
-                // B(q) from β via q = 1 + Ts γ: roots of β(γ) map to z = 1 + Ts γ
-                let (_, bs, _) = estimate::delta_to_shift(&vec![0.0; n], cand.g.as_slice(), &[], ts);
-                poly::schur_stable(&bs)
+                // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
+                poly::compose_affine_into(cand.g.as_slice(), -1.0 / ts, 1.0 / ts, &mut self.ws2);
+                poly::schur_stable_in(&self.ws2, &mut self.ws)
             }
             Formulation::Continuous => poly::hurwitz_stable(cand.g.as_slice()),
         };
@@ -509,128 +521,31 @@ impl Controller {
                 }
             }
         }
-        match self.cfg.form {
+        let ok = match self.cfg.form {
             Formulation::Shift | Formulation::Delta => {
                 if rho == 0.0 {
                     // eq. (12) / (24): L = -(h g)⁻¹ h, g in shift units
                     cand.l.fill(0.0);
                     cand.l[0] = -1.0 / hg;
+                    true
                 } else {
-                    // LQ gain: DARE with Q = hᵀh, R = ρ, on the shift-unit model
-                    let mut f = DMatrix::zeros(n, n);
-                    for i in 0..n {
-                        f[(i, 0)] = cand.fcol[i];
-                        if i + 1 < n {
-                            f[(i, i + 1)] = 1.0;
-                        }
-                    }
-                    let mut g = DMatrix::from_column_slice(n, 1, cand.g.as_slice());
-                    if self.cfg.form == Formulation::Delta {
-                        f = DMatrix::identity(n, n) + f * ts;
-                        g *= ts;
-                    }
-                    let mut q = DMatrix::zeros(n, n);
-                    q[(0, 0)] = 1.0;
-                    let r = DMatrix::from_element(1, 1, rho);
-                    let sol = match &self.x_ctrl {
-                        Some(x0) => riccati::dare_warm(&f, &g, &q, &r, x0),
-                        None => riccati::dare(&f, &g, &q, &r),
-                    };
-                    let x = match sol {
-                        Ok(s) => s.x,
-                        Err(_) => {
-                            self.safeguards.riccati_failed += 1;
-                            return false;
-                        }
-                    };
-                    // L = -(ρ + gᵀXg)⁻¹ gᵀX
-                    let xg = &x * &g;
-                    let den = rho + (g.transpose() * &xg)[(0, 0)];
-                    for i in 0..n {
-                        cand.l[i] = -xg[i] / den;
-                    }
-                    self.x_ctrl = Some(x);
+                    let delta_ts = (self.cfg.form == Formulation::Delta).then_some(ts);
+                    let (fc, g, l) = (cand.fcol.as_slice(), cand.g.as_slice(), cand.l.as_mut_slice());
+                    let w = &mut self.warm_ctrl;
+                    by_order!(n, lq_row(fc, g, delta_ts, rho, w, l))
                 }
             }
             Formulation::Continuous => {
-                if !self.design_continuous() {
-                    self.safeguards.riccati_failed += 1;
-                    return false;
-                }
+                let (rho, mu) = (rho, self.cfg.mu);
+                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
+                let cand = &mut self.candidate;
+                by_order!(n, continuous_design(cand, rho, mu, ts, wc, wf))
             }
-        }
-        true
-    }
-
-    /// Continuous-time LQG/LTR from the delta model (SPEC §2): CARE (32)-(33) for Kc,
-    /// CARE (35)-(36) for Kf, then the ZOH of the compensator (31).
-    fn design_continuous(&mut self) -> bool {
-        let n = self.n;
-        let cand = &mut self.candidate;
-        let mut a = DMatrix::zeros(n, n);
-        for i in 0..n {
-            a[(i, 0)] = cand.fcol[i];
-            if i + 1 < n {
-                a[(i, i + 1)] = 1.0;
-            }
-        }
-        let b = DMatrix::from_column_slice(n, 1, cand.g.as_slice());
-        let mut cc = DMatrix::zeros(n, n);
-        cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
-        let r = DMatrix::from_element(1, 1, self.cfg.rho);
-        let sol_c = match &self.x_ctrl {
-            Some(x0) => riccati::care_warm(&a, &b, &cc, &r, x0),
-            None => riccati::care(&a, &b, &cc, &r),
         };
-        let pc = match sol_c {
-            Ok(s) => s.x,
-            Err(_) => return false,
-        };
-        // filter CARE (35) is the dual: Aᵀ, Cᵀ, LᵀL = k kᵀ, μ
-        let k = DVector::from_column_slice(cand.kp.as_slice());
-        let llt = &k * k.transpose();
-        let mut ct = DMatrix::zeros(n, 1);
-        ct[(0, 0)] = 1.0;
-        let mu = DMatrix::from_element(1, 1, self.cfg.mu);
-        let at = a.transpose();
-        let sol_f = match &self.x_filt {
-            Some(x0) => riccati::care_warm(&at, &ct, &llt, &mu, x0),
-            None => riccati::care(&at, &ct, &llt, &mu),
-        };
-        let pf = match sol_f {
-            Ok(s) => s.x,
-            Err(_) => return false,
-        };
-        // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
-        for j in 0..n {
-            cand.kc[j] = -(0..n).map(|i| b[i] * pc[(i, j)]).sum::<f64>() / self.cfg.rho;
-            cand.kf[j] = pf[(j, 0)] / self.cfg.mu;
+        if !ok {
+            self.safeguards.riccati_failed += 1;
         }
-        // compensator (31) from the recursion x̂' = A x̂ + B u + Kf (y - C x̂), u = Kc x̂
-        let mut acl = a.clone();
-        for i in 0..n {
-            for j in 0..n {
-                acl[(i, j)] += b[i] * cand.kc[j];
-            }
-            acl[(i, 0)] -= cand.kf[i];
-        }
-        // exact ZOH: expm([[Acl, Kf], [0, 0]] Ts) = [[Φ, Γ], [0, 1]]
-        let mut aug = DMatrix::zeros(n + 1, n + 1);
-        aug.view_mut((0, 0), (n, n)).copy_from(&(acl * self.cfg.ts));
-        for i in 0..n {
-            aug[(i, n)] = cand.kf[i] * self.cfg.ts;
-        }
-        let e = aug.exp();
-        if e.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
-        cand.phi.copy_from(&e.view((0, 0), (n, n)));
-        for i in 0..n {
-            cand.gam[i] = e[(i, n)];
-        }
-        self.x_ctrl = Some(pc);
-        self.x_filt = Some(pf);
-        true
+        ok
     }
 
     /// One full adaptive sample: `y[t]` in, `u[t]` out (SPEC §3 steps 2-4).
@@ -724,6 +639,174 @@ impl Controller {
         self.u_prev = u;
         u
     }
+}
+
+/// A Riccati solution kept for the next sample's warm start (column-major `n×n`).
+#[derive(Clone, Debug)]
+struct Warm {
+    x: Vec<f64>,
+    valid: bool,
+}
+
+impl Warm {
+    fn new(n: usize) -> Self {
+        Warm { x: vec![0.0; n * n], valid: false }
+    }
+}
+
+/// Call a design function generic over the state dimension with `Const<n>` for the
+/// small orders (stack-allocated, no heap traffic in the per-sample loop) and `Dyn`
+/// otherwise: one implementation serves every model order.
+macro_rules! by_order {
+    ($n:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        match $n {
+            1 => $f(Const::<1>, $($arg),*),
+            2 => $f(Const::<2>, $($arg),*),
+            3 => $f(Const::<3>, $($arg),*),
+            4 => $f(Const::<4>, $($arg),*),
+            n => $f(Dyn(n), $($arg),*),
+        }
+    };
+}
+use by_order;
+
+/// Observer-canonical `n×n` matrix with first column `fcol` and ones on the superdiagonal
+/// (the `F` of (38), or `Fδ` / the continuous `A` of the delta model).
+fn companion<D: Dim>(d: D, fcol: &[f64]) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    OMatrix::<f64, D, D>::from_fn_generic(d, d, |i, j| {
+        if j == 0 {
+            fcol[i]
+        } else if j == i + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    })
+}
+
+/// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
+/// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts gδ`), warm-started.
+fn lq_row<D: Dim>(d: D, fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut Warm, l: &mut [f64]) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let mut f = companion(d, fcol);
+    let mut gm = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| g[i]);
+    if let Some(ts) = delta_ts {
+        f *= ts;
+        for i in 0..fcol.len() {
+            f[(i, i)] += 1.0;
+        }
+        gm *= ts;
+    }
+    let mut q = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    q[(0, 0)] = 1.0;
+    let r = OMatrix::<f64, U1, U1>::from_element(rho);
+    let x0 = warm.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &warm.x));
+    let x = match riccati::dare_generic(&f, &gm, &q, &r, x0.as_ref()) {
+        Ok((x, _, _)) => x,
+        Err(_) => {
+            warm.valid = false;
+            return false;
+        }
+    };
+    let xg = &x * &gm;
+    let den = rho + gm.dot(&xg);
+    for (li, v) in l.iter_mut().zip(xg.iter()) {
+        *li = -v / den;
+    }
+    warm.x.copy_from_slice(x.as_slice());
+    warm.valid = true;
+    true
+}
+
+/// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series
+/// (order 16, scaled to `‖A T/2ˢ‖₁ ≤ 1/2`, truncation below 1e-20): the exact ZOH of
+/// `x' = A x + b y` over one sampling period.
+fn zoh_pair<D: Dim>(d: D, a: &OMatrix<f64, D, D>, b: &OVector<f64, D>, t: f64) -> (OMatrix<f64, D, D>, OVector<f64, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let norm1 = (0..a.ncols()).map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm1 * t > 0.5 { ((norm1 * t / 0.5).log2().ceil() as i32).max(0) } else { 0 };
+    let h = t / 2f64.powi(s);
+    let m = a * h;
+    // E = Σ Mᵏ/k!,  Ψ = h Σ Mᵏ/(k+1)!  (Horner)
+    let eye = OMatrix::<f64, D, D>::identity_generic(d, d);
+    let mut e = eye.clone();
+    let mut psi = eye.clone();
+    for k in (1..=16).rev() {
+        e = &eye + &m * e / k as f64;
+        psi = &eye + &m * psi / (k + 1) as f64;
+    }
+    psi *= h;
+    for _ in 0..s {
+        psi = &psi + &e * &psi; // Ψ(2T) = Ψ(T) + e^{AT} Ψ(T)
+        e = &e * &e;
+    }
+    let gam = psi * b;
+    (e, gam)
+}
+
+/// Continuous-time LQG/LTR from the delta model (SPEC §2): CARE (32)-(33) for `Kc`
+/// (`Q = CᵀC`, `R = ρ`), the dual CARE (35)-(36) for `Kf` (`LᵀL = k kᵀ`, `μ`), then the
+/// exact ZOH of the compensator (31), `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`.
+fn continuous_design<D: Dim>(d: D, cand: &mut Design, rho: f64, mu: f64, ts: f64, wc: &mut Warm, wf: &mut Warm) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let n = cand.fcol.len();
+    let a = companion(d, cand.fcol.as_slice());
+    let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
+    let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
+    let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wc.x));
+    let pc = match riccati::care_generic(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+        Ok((x, _, _)) => x,
+        Err(_) => {
+            wc.valid = false;
+            return false;
+        }
+    };
+    let k = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.kp[i]);
+    let llt = &k * k.transpose();
+    let mut ct = OMatrix::<f64, D, U1>::zeros_generic(d, U1);
+    ct[(0, 0)] = 1.0;
+    let at = a.transpose();
+    let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wf.x));
+    let pf = match riccati::care_generic(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
+        Ok((x, _, _)) => x,
+        Err(_) => {
+            wf.valid = false;
+            return false;
+        }
+    };
+    // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
+    let kc = pc.transpose() * &b * (-1.0 / rho); // (Bᵀ P)ᵀ = P B (P symmetric)
+    let kf = pf.column(0) / mu;
+    let mut acl = a;
+    for i in 0..n {
+        for j in 0..n {
+            acl[(i, j)] += b[i] * kc[j];
+        }
+        acl[(i, 0)] -= kf[i];
+    }
+    let (phi, gam) = zoh_pair(d, &acl, &kf.clone_owned(), ts);
+    if phi.iter().chain(gam.iter()).any(|v| !v.is_finite()) {
+        return false;
+    }
+    cand.kc.as_mut_slice().copy_from_slice(kc.as_slice());
+    cand.kf.as_mut_slice().copy_from_slice(kf.as_slice());
+    cand.phi.as_mut_slice().copy_from_slice(phi.as_slice());
+    cand.gam.as_mut_slice().copy_from_slice(gam.as_slice());
+    wc.x.copy_from_slice(pc.as_slice());
+    wc.valid = true;
+    wf.x.copy_from_slice(pf.as_slice());
+    wf.valid = true;
+    true
 }
 
 /// Streaming statistics of a run: variance of `y` over a window of samples

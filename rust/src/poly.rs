@@ -22,6 +22,51 @@ pub fn schur_stable(p: &[f64]) -> bool {
     true
 }
 
+/// [`schur_stable`] without allocating: `ws` is a workspace of length ≥ `p.len()`.
+pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
+    if p.iter().any(|v| !v.is_finite()) || p.is_empty() || p[0] == 0.0 {
+        return false;
+    }
+    let mut len = p.len();
+    ws[..len].copy_from_slice(p);
+    while len > 1 {
+        let n = len - 1;
+        let k = ws[n] / ws[0];
+        if !(k.abs() < 1.0) {
+            return false;
+        }
+        // q(z) - k q*(z) in place: entries i and n-i update together
+        let (mut lo, mut hi) = (0usize, n);
+        while lo < hi {
+            let (x, y) = (ws[lo], ws[hi]);
+            ws[lo] = x - k * y;
+            ws[hi] = y - k * x;
+            lo += 1;
+            hi -= 1;
+        }
+        if lo == hi {
+            ws[lo] *= 1.0 - k;
+        }
+        len = n; // the constant term cancelled: the degree drops by one
+    }
+    true
+}
+
+/// Coefficients of `p(c0 + c1 x)` (both in descending powers, same length as `p`),
+/// written to `out` without allocating (Horner on polynomials).
+pub fn compose_affine_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
+    let m = p.len();
+    // ascending work: out[k] is the coefficient of x^k of the partial result
+    out[..m].fill(0.0);
+    for (deg, &coef) in p.iter().enumerate() {
+        for k in (1..=deg).rev() {
+            out[k] = c0 * out[k] + c1 * out[k - 1];
+        }
+        out[0] = c0 * out[0] + coef;
+    }
+    out[..m].reverse();
+}
+
 /// `true` when every root of `p[0] sⁿ + … + p[n]` has a strictly negative real
 /// part (Routh array; a zero in the first column counts as not stable).
 pub fn hurwitz_stable(p: &[f64]) -> bool {
@@ -109,6 +154,38 @@ mod tests {
         assert!(!hurwitz_stable(&[1.0, 1.0, 1.0, 1.0, 1.0]));
         assert!(hurwitz_stable(&from_roots(&[-0.1, -0.2, -0.3, -4.0, -7.0])));
         assert!(hurwitz_stable(&[-2.0, -4.0])); // -2(s + 2)
+    }
+
+    #[test]
+    fn in_place_schur_agrees_with_allocating_one() {
+        let mut ws = vec![0.0; 8];
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for deg in 0..6 {
+            for _ in 0..200 {
+                let p: Vec<f64> = (0..=deg).map(|_| rnd()).collect();
+                assert_eq!(schur_stable(&p), schur_stable_in(&p, &mut ws), "{p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn affine_composition_matches_expansion() {
+        // p(x) = 2x² - 3x + 1 at x = c0 + c1 y: 2c1² y² + (4 c0 c1 - 3 c1) y + (2c0² - 3c0 + 1)
+        let (c0, c1) = (-2.0, 0.5);
+        let mut out = vec![0.0; 3];
+        compose_affine_into(&[2.0, -3.0, 1.0], c0, c1, &mut out);
+        let want = [2.0 * c1 * c1, 4.0 * c0 * c1 - 3.0 * c1, 2.0 * c0 * c0 - 3.0 * c0 + 1.0];
+        for (o, w) in out.iter().zip(want) {
+            assert!((o - w).abs() < 1e-14, "{out:?}");
+        }
+        // roots map: root r of p gives root (r - c0)/c1 of the composition
+        let mut out1 = vec![0.0; 2];
+        compose_affine_into(&[1.0, -0.3], c0, c1, &mut out1);
+        assert!((-(out1[1] / out1[0]) - (0.3 - c0) / c1).abs() < 1e-14);
     }
 
     #[test]
