@@ -1,13 +1,15 @@
 //! DARE / CARE timings: fixed-size (allocation-free) and dynamic paths,
 //! n = 2, 4, 8, cold and warm. Warm = warm start from the solution of the
 //! same problem with A perturbed by 0.1 % (what the adaptive loop sees).
+//! `dyn` = the public `DMatrix` API (dispatches n ≤ 4, m = 1 to fixed size);
+//! `heap` = the `DMatrix` code path itself (`dare_dyn` / `care_dyn`).
 //!
 //! cargo bench --bench riccati -- --warm-up-time 1 --measurement-time 3
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lqgltr::riccati::{care, care_fixed, care_warm, dare, dare_fixed, dare_warm};
+use lqgltr::riccati::{care, care_dyn, care_fixed, care_warm, dare, dare_dyn, dare_fixed, dare_warm};
 use nalgebra::{DMatrix, SMatrix};
 
 /// Deterministic test problem: companion-like A (some unstable modes), B with M inputs.
@@ -52,6 +54,18 @@ macro_rules! bench_n {
             });
             let (da, da2, db, dq, dr, dx0) = (dynm(&a), dynm(&a2), dynm(&b), dynm(&q), dynm(&r), dynm(&x0));
             let _ = da;
+            $c.bench_function(&format!("{name}_heap_n{}_cold", $n), |bch| {
+                bch.iter(|| {
+                    if cont { care_dyn(black_box(&da2), &db, &dq, &dr, None) } else { dare_dyn(black_box(&da2), &db, &dq, &dr, None) }
+                        .unwrap()
+                })
+            });
+            $c.bench_function(&format!("{name}_heap_n{}_warm", $n), |bch| {
+                bch.iter(|| {
+                    if cont { care_dyn(black_box(&da2), &db, &dq, &dr, Some(&dx0)) } else { dare_dyn(black_box(&da2), &db, &dq, &dr, Some(&dx0)) }
+                        .unwrap()
+                })
+            });
             $c.bench_function(&format!("{name}_dyn_n{}_cold", $n), |bch| {
                 bch.iter(|| {
                     if cont { care(black_box(&da2), &db, &dq, &dr) } else { dare(black_box(&da2), &db, &dq, &dr) }

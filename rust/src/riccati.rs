@@ -92,7 +92,8 @@ impl<D: Dim, M: Dim, T> RiccatiDims<D, M> for T where
 
 const SDA_MAX: usize = 64;
 const SDA_TOL: f64 = 1e-15;
-const NEWTON_TOL: f64 = 1e-14;
+const SDA_A_TOL: f64 = 1e-18;
+const NEWTON_TOL: f64 = 5e-14;
 const NEWTON_MAX_WARM: usize = 12;
 const NEWTON_MAX: usize = 50;
 const ACCEPT: f64 = 1e-8;
@@ -330,16 +331,225 @@ where
     Ok(g)
 }
 
+// ---------------------------------------------------------------- small direct solves
+
+/// Largest `n` for which Newton corrections use the direct symmetric
+/// Kronecker system (`n(n+1)/2 ≤ 10` unknowns, on the stack).
+const DIRECT_MAX: usize = 4;
+const PMAX: usize = DIRECT_MAX * (DIRECT_MAX + 1) / 2;
+
+/// Index of the unknown `Δ_ij = Δ_ji` in the packed upper triangle.
+#[inline(always)]
+fn sym_idx(i: usize, j: usize, n: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * n - i * (i + 1) / 2 + j
+}
+
+/// Solve the `p × p` system `M u = rhs` in place (partial pivoting).
+/// `None` when a pivot is tiny relative to the matrix (singular operator).
+fn solve_packed(m: &mut [f64; PMAX * PMAX], rhs: &mut [f64; PMAX], p: usize) -> Option<()> {
+    let mut scale = 0.0f64;
+    for v in m[..p * p].iter() {
+        scale = scale.max(v.abs());
+    }
+    if !(scale > 0.0) || !scale.is_finite() {
+        return None;
+    }
+    let tiny = 1e3 * f64::EPSILON * scale;
+    for k in 0..p {
+        let mut piv = k;
+        let mut best = m[k * PMAX + k].abs();
+        for i in k + 1..p {
+            let v = m[i * PMAX + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if !(best > tiny) {
+            return None;
+        }
+        if piv != k {
+            for j in k..p {
+                m.swap(k * PMAX + j, piv * PMAX + j);
+            }
+            rhs.swap(k, piv);
+        }
+        let inv = 1.0 / m[k * PMAX + k];
+        for i in k + 1..p {
+            let l = m[i * PMAX + k] * inv;
+            if l != 0.0 {
+                for j in k + 1..p {
+                    m[i * PMAX + j] -= l * m[k * PMAX + j];
+                }
+                rhs[i] -= l * rhs[k];
+            }
+        }
+    }
+    for k in (0..p).rev() {
+        let mut s = rhs[k];
+        for j in k + 1..p {
+            s -= m[k * PMAX + j] * rhs[j];
+        }
+        rhs[k] = s / m[k * PMAX + k];
+    }
+    Some(())
+}
+
+fn unpack<D: Dim>(d: D, u: &[f64; PMAX]) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = d.value();
+    let x = OMatrix::<f64, D, D>::from_fn_generic(d, d, |i, j| u[sym_idx(i, j, n)]);
+    all_finite(&x).then_some(x)
+}
+
+/// Direct solve of the Stein equation `Δ = AᵀΔA + C` (C symmetric, n ≤ 4).
+fn stein_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (d, _) = a.shape_generic();
+    let n = d.value();
+    let p = n * (n + 1) / 2;
+    let mut m = [0.0f64; PMAX * PMAX];
+    let mut rhs = [0.0f64; PMAX];
+    for j in 0..n {
+        for i in 0..=j {
+            let r = sym_idx(i, j, n);
+            rhs[r] = c[(i, j)];
+            m[r * PMAX + r] += 1.0;
+            // (AᵀΔA)_ij = Σ_kl a_ki Δ_kl a_lj
+            for l in 0..n {
+                let alj = a[(l, j)];
+                for k in 0..n {
+                    m[r * PMAX + sym_idx(k, l, n)] -= a[(k, i)] * alj;
+                }
+            }
+        }
+    }
+    solve_packed(&mut m, &mut rhs, p)?;
+    unpack(d, &rhs)
+}
+
+/// Direct solve of the Lyapunov equation `AᵀΔ + ΔA + C = 0` (C symmetric, n ≤ 4).
+fn lyap_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (d, _) = a.shape_generic();
+    let n = d.value();
+    let p = n * (n + 1) / 2;
+    let mut m = [0.0f64; PMAX * PMAX];
+    let mut rhs = [0.0f64; PMAX];
+    for j in 0..n {
+        for i in 0..=j {
+            let r = sym_idx(i, j, n);
+            rhs[r] = -c[(i, j)];
+            // (AᵀΔ)_ij = Σ_k a_ki Δ_kj,  (ΔA)_ij = Σ_k Δ_ik a_kj
+            for k in 0..n {
+                m[r * PMAX + sym_idx(k, j, n)] += a[(k, i)];
+                m[r * PMAX + sym_idx(i, k, n)] += a[(k, j)];
+            }
+        }
+    }
+    solve_packed(&mut m, &mut rhs, p)?;
+    unpack(d, &rhs)
+}
+
+/// Closed-form stability test of `A` for `n ≤ 3` from its characteristic
+/// polynomial: Schur–Cohn/Jury (`discrete`) or Routh–Hurwitz. `None` for
+/// larger `n`.
+fn stable_closed_form<D: Dim>(a: &OMatrix<f64, D, D>, discrete: bool) -> Option<bool>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = a.nrows();
+    let ok = match n {
+        1 => {
+            let l = a[(0, 0)];
+            if discrete { l.abs() < 1.0 } else { l < 0.0 }
+        }
+        2 => {
+            // λ² − tλ + d
+            let t = a[(0, 0)] + a[(1, 1)];
+            let d = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
+            if discrete { d.abs() < 1.0 && t.abs() < 1.0 + d } else { t < 0.0 && d > 0.0 }
+        }
+        3 => {
+            // λ³ + c2λ² + c1λ + c0
+            let m = |i: usize, j: usize| a[(i, j)];
+            let t = m(0, 0) + m(1, 1) + m(2, 2);
+            let minors = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) + m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0)
+                + m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1);
+            let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1))
+                - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+                + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
+            let (c2, c1, c0) = (-t, minors, -det);
+            if discrete {
+                // Jury: p(1) > 0, −p(−1) > 0, |c0| < 1, |c0² − 1| > |c0c2 − c1|
+                let p1 = 1.0 + c2 + c1 + c0;
+                let pm1 = -1.0 + c2 - c1 + c0;
+                p1 > 0.0 && -pm1 > 0.0 && c0.abs() < 1.0 && (c0 * c0 - 1.0).abs() > (c0 * c2 - c1).abs()
+            } else {
+                c2 > 0.0 && c0 > 0.0 && c2 * c1 > c0
+            }
+        }
+        _ => return None,
+    };
+    Some(ok)
+}
+
 // ---------------------------------------------------------------- problems
+
+/// Residual, closed loop and relative residual at an iterate.
+struct Eval<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    rel: f64,
+    res: OMatrix<f64, D, D>,
+    ac: OMatrix<f64, D, D>,
+}
 
 /// What the Newton loop needs from DARE / CARE.
 trait Equation<D: Dim>
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    /// Relative residual at `x`, the Stein pair `(A_d, C_d)` of the Newton
-    /// correction. `None` if a needed factorisation is singular.
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>;
+    const DISCRETE: bool;
+    /// Relative residual, residual and closed loop at `x`. `None` if a needed
+    /// factorisation is singular.
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>>;
+    /// Newton correction `Δ` from an evaluation. With `prove`, by Smith
+    /// doubling, which also proves closed-loop stability (`None` if it cannot);
+    /// otherwise a direct solve for `n ≤ 4`.
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>>;
+    /// The matrix whose Schur stability is the closed loop's stability
+    /// (`A_c` itself, or its Cayley map for CARE).
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>;
+}
+
+/// Stability proof for the closed loop at `x`: `‖A_d^{2^k}‖_F` reaches roundoff
+/// level within `max_sq` squarings (see module docs).
+fn proved_stable<D: Dim, E: Equation<D>>(eq: &E, x: &OMatrix<f64, D, D>, max_sq: usize) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let Some(ev) = eq.eval(x) else { return false };
+    let Some(mut ak) = eq.stein_matrix(ev.ac) else { return false };
+    for _ in 0..max_sq {
+        let na = ak.norm();
+        if !na.is_finite() || na > 1e150 {
+            return false;
+        }
+        if na * na <= 0.25 * f64::EPSILON {
+            return true;
+        }
+        ak = &ak * &ak;
+    }
+    false
 }
 
 struct Dare<'a, D: Dim, M: Dim>
@@ -356,13 +566,22 @@ impl<D: Dim, M: Dim> Equation<D> for Dare<'_, D, M>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
+    const DISCRETE: bool = true;
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>> {
         let xa = x * self.a;
         let xb = x * self.b;
         let s = self.r + self.b.tr_mul(&xb); // R + BᵀXB
         let bxa = xb.tr_mul(self.a); // BᵀXA
         let mut k = bxa.clone();
-        Lu::new(s)?.solve_mut(&mut k); // K = (R + BᵀXB)⁻¹BᵀXA
+        if s.nrows() == 1 {
+            let s00 = s[(0, 0)];
+            if !(s00 != 0.0) || !s00.is_finite() {
+                return None;
+            }
+            k /= s00;
+        } else {
+            Lu::new(s)?.solve_mut(&mut k); // K = (R + BᵀXB)⁻¹BᵀXA
+        }
         let term = bxa.tr_mul(&k);
         let axa = self.a.tr_mul(&xa);
         let mut res = &axa - x - &term + self.q;
@@ -370,7 +589,19 @@ where
         let den = self.q.norm() + axa.norm() + x.norm() + term.norm();
         let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
         let ac = self.a - self.b * &k;
-        Some((rel, ac, res))
+        Some(Eval { rel, res, ac })
+    }
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>> {
+        // Hewer: Δ = A_cᵀΔA_c + Res(X)
+        if !prove && ev.ac.nrows() <= DIRECT_MAX {
+            if let Some(d) = stein_direct(&ev.ac, &ev.res) {
+                return Some(d);
+            }
+        }
+        smith(ev.ac, ev.res, SMITH_MAX)
+    }
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>> {
+        Some(ac)
     }
 }
 
@@ -387,9 +618,8 @@ impl<D: Dim> Equation<D> for Care<'_, D>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
-        let (d, _) = x.shape_generic();
-        let n = d.value();
+    const DISCRETE: bool = false;
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>> {
         let xa = x * self.a;
         let gx = self.g * x;
         let xgx = x * &gx;
@@ -398,26 +628,55 @@ where
         let den = self.q.norm() + 2.0 * xa.norm() + xgx.norm();
         let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
         let ac = self.a - gx; // closed loop A − GX
-        let p = ac.norm() / (n as f64).sqrt();
-        if !(p > 0.0) || !p.is_finite() {
-            return None;
-        }
-        let mut m = ac.clone();
-        let mut ap = ac;
-        for i in 0..n {
-            m[(i, i)] -= p;
-            ap[(i, i)] += p;
-        }
-        let lu = Lu::new(m)?;
-        lu.solve_mut(&mut ap); // A_d = (A_c − pI)⁻¹(A_c + pI)
-        let mut t = res; // T = (A_c − pI)⁻ᵀ Res
-        lu.solve_tr_mut(&mut t);
-        let mut cd = t.transpose(); // C_d = 2p T (A_c − pI)⁻¹ = 2p ((A_c − pI)⁻ᵀ Tᵀ)ᵀ
-        lu.solve_tr_mut(&mut cd);
-        let mut cd = cd.transpose() * (2.0 * p);
-        symmetrize(&mut cd);
-        Some((rel, ap, cd))
+        Some(Eval { rel, res, ac })
     }
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>> {
+        // Kleinman: A_cᵀΔ + ΔA_c + Res(X) = 0
+        let (d, _) = ev.ac.shape_generic();
+        let n = d.value();
+        if !prove && n <= DIRECT_MAX {
+            if let Some(dx) = lyap_direct(&ev.ac, &ev.res) {
+                return Some(dx);
+            }
+        }
+        let (ad, cd) = lyap_to_stein(ev.ac, ev.res)?;
+        smith(ad, cd, SMITH_MAX)
+    }
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>> {
+        let (d, _) = ac.shape_generic();
+        Some(lyap_to_stein(ac, OMatrix::<f64, D, D>::zeros_generic(d, d))?.0)
+    }
+}
+
+/// Cayley map of `A_cᵀΔ + ΔA_c + C = 0` to the Stein form `Δ = A_dᵀΔA_d + C_d`
+/// with shift `p = ‖A_c‖_F/√n`.
+fn lyap_to_stein<D: Dim>(
+    ac: OMatrix<f64, D, D>,
+    res: OMatrix<f64, D, D>,
+) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let n = ac.nrows();
+    let p = ac.norm() / (n as f64).sqrt();
+    if !(p > 0.0) || !p.is_finite() {
+        return None;
+    }
+    let mut m = ac.clone();
+    let mut ap = ac;
+    for i in 0..n {
+        m[(i, i)] -= p;
+        ap[(i, i)] += p;
+    }
+    let lu = Lu::new(m)?;
+    lu.solve_mut(&mut ap); // A_d = (A_c − pI)⁻¹(A_c + pI)
+    let mut t = res; // T = (A_c − pI)⁻ᵀ Res
+    lu.solve_tr_mut(&mut t);
+    let mut cd = t.transpose(); // C_d = 2p T (A_c − pI)⁻¹ = 2p ((A_c − pI)⁻ᵀ Tᵀ)ᵀ
+    lu.solve_tr_mut(&mut cd);
+    let mut cd = cd.transpose() * (2.0 * p);
+    symmetrize(&mut cd);
+    Some((ap, cd))
 }
 
 enum NewtonFail {
@@ -428,34 +687,53 @@ enum NewtonFail {
 }
 
 /// Newton refinement in correction form from `x`. Returns (X, rel, steps).
+///
+/// `certified`: `x` is already known to be stabilising (SDA converged with
+/// `A_k → 0`). Otherwise stability of the start is proved: in closed form for
+/// `n ≤ 3`, by Smith doubling of the first correction for larger `n`. For
+/// `n ≤ 3` every iterate's closed loop is checked in closed form (cheap); for
+/// larger `n` later iterates rely on Newton's monotone convergence from a
+/// stabilising start (Hewer 1971, Kleinman 1968).
 fn newton<D: Dim, E: Equation<D>>(
     eq: &E,
     mut x: OMatrix<f64, D, D>,
     max_steps: usize,
-    max_sq: usize,
+    certified: bool,
 ) -> std::result::Result<(OMatrix<f64, D, D>, f64, usize), NewtonFail>
 where
     DefaultAllocator: Allocator<D, D>,
 {
     let mut best: Option<(OMatrix<f64, D, D>, f64, usize)> = None;
     for step in 0..=max_steps {
-        let Some((rel, ad, cd)) = eq.newton_system(&x) else { break };
+        let Some(ev) = eq.eval(&x) else { break };
+        let rel = ev.rel;
         if !rel.is_finite() {
             break;
         }
-        let Some(delta) = smith(ad, cd, max_sq) else {
+        let closed = stable_closed_form(&ev.ac, E::DISCRETE);
+        if closed == Some(false) {
+            if step == 0 {
+                return Err(NewtonFail::NotStabilising);
+            }
+            break;
+        }
+        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
+        let proven = certified || step > 0 || closed == Some(true);
+        if proven && (rel <= NEWTON_TOL || stagnating || step == max_steps) {
+            if best.as_ref().is_none_or(|(_, b, _)| rel < *b) {
+                best = Some((x, rel, step));
+            }
+            break;
+        }
+        let Some(delta) = eq.correction(ev, !proven) else {
             if step == 0 {
                 return Err(NewtonFail::NotStabilising);
             }
             break;
         };
         // x is now proven stabilising; keep the best such iterate
-        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
-        if rel <= NEWTON_TOL || stagnating || step == max_steps {
-            let improved = best.as_ref().is_none_or(|(_, b, _)| rel < *b);
-            if improved {
-                best = Some((x, rel, step));
-            }
+        if rel <= NEWTON_TOL || step == max_steps {
+            best = Some((x, rel, step));
             break;
         }
         best = Some((x.clone(), rel, step));
@@ -499,12 +777,15 @@ where
         if !hn.is_finite() || !all_finite(&ak) || !all_finite(&gk) {
             return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
         }
-        if dh.norm() <= SDA_TOL * hn {
-            if ak.norm() > 1e-6 * a0n {
+        // the next increment is O(‖A_{k+1}‖²): stop one doubling early when
+        // that is below roundoff
+        let an = ak.norm();
+        if dh.norm() <= SDA_TOL * hn || an * an <= SDA_A_TOL {
+            if an > 1e-6 * a0n {
                 return Err(format!(
                     "the doubling iteration converged but A_k did not go to 0 (‖A_k‖_F = {:.3e}): \
                      eigenvalues on or near the stability boundary",
-                    ak.norm()
+                    an
                 ));
             }
             return Ok((hk, it));
@@ -585,7 +866,7 @@ where
         check_finite(x0, "X0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
             return Ok(sol);
         }
     }
@@ -603,7 +884,7 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     let first = match sda(a0, g0, h0) {
-        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, SMITH_MAX) {
+        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, true) {
             Ok((x, rel, s)) => return Ok((x, rel, its + s)),
             Err(NewtonFail::NotConverged(rel)) => {
                 return Err(Error::NotConverged(format!(
@@ -619,8 +900,10 @@ where
     // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
     if let Some((a1, g1, h1)) = shifted() {
         if let Ok((x, its)) = sda(a1, g1, h1) {
-            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, SMITH_MAX_FALLBACK) {
-                return Ok((x, rel, its + s));
+            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, false) {
+                if proved_stable(eq, &x, SMITH_MAX_FALLBACK) {
+                    return Ok((x, rel, its + s));
+                }
             }
         }
     }
@@ -646,7 +929,7 @@ where
         check_finite(x0, "X0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
             return Ok(sol);
         }
     }
@@ -692,10 +975,40 @@ fn wrap(r: Result<(Dm, f64, usize)>) -> Result<Solution> {
     r.map(|(x, residual, iterations)| Solution { x, residual, iterations })
 }
 
+/// Run a generic driver on fixed-size copies of small dynamic data (n ≤ 4,
+/// m = 1): same arithmetic, no heap traffic inside the solver.
+macro_rules! dispatch_small {
+    ($solver:ident, $a:expr, $b:expr, $q:expr, $r:expr, $x0:expr) => {{
+        fn run<const N: usize>(
+            a: &DMatrix<f64>,
+            b: &DMatrix<f64>,
+            q: &DMatrix<f64>,
+            r: &DMatrix<f64>,
+            x0: Option<&DMatrix<f64>>,
+        ) -> Result<Solution> {
+            let fa = SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
+            let fb = SMatrix::<f64, N, 1>::from_column_slice(b.as_slice());
+            let fq = SMatrix::<f64, N, N>::from_column_slice(q.as_slice());
+            let fr = SMatrix::<f64, 1, 1>::from_column_slice(r.as_slice());
+            let fx0 = x0.map(|x| SMatrix::<f64, N, N>::from_column_slice(x.as_slice()));
+            let (x, residual, iterations) = $solver::<Const<N>, Const<1>>(&fa, &fb, &fq, &fr, fx0.as_ref())?;
+            Ok(Solution { x: DMatrix::from_column_slice(N, N, x.as_slice()), residual, iterations })
+        }
+        let (a, b, q, r, x0) = ($a, $b, $q, $r, $x0);
+        match (a.nrows(), b.ncols()) {
+            (1, 1) => run::<1>(a, b, q, r, x0),
+            (2, 1) => run::<2>(a, b, q, r, x0),
+            (3, 1) => run::<3>(a, b, q, r, x0),
+            (4, 1) => run::<4>(a, b, q, r, x0),
+            _ => wrap($solver(a, b, q, r, x0)),
+        }
+    }};
+}
+
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
 pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
-    wrap(dare_generic(a, b, q, r, None))
+    dispatch_small!(dare_generic, a, b, q, r, None)
 }
 
 /// [`dare`] warm-started by Newton from `x0` (cold SDA if `x0` is not stabilising).
@@ -708,13 +1021,13 @@ pub fn dare_warm(
 ) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
     check_x0(a, x0)?;
-    wrap(dare_generic(a, b, q, r, Some(x0)))
+    dispatch_small!(dare_generic, a, b, q, r, Some(x0))
 }
 
 /// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`.
 pub fn care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
-    wrap(care_generic(a, b, q, r, None))
+    dispatch_small!(care_generic, a, b, q, r, None)
 }
 
 /// [`care`] warm-started by Newton (Kleinman) from `x0`.
@@ -727,7 +1040,25 @@ pub fn care_warm(
 ) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
     check_x0(a, x0)?;
-    wrap(care_generic(a, b, q, r, Some(x0)))
+    dispatch_small!(care_generic, a, b, q, r, Some(x0))
+}
+
+/// [`dare`] without the small-size dispatch (always the `DMatrix` code path).
+pub fn dare_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    if let Some(x0) = x0 {
+        check_x0(a, x0)?;
+    }
+    wrap(dare_generic(a, b, q, r, x0))
+}
+
+/// [`care`] without the small-size dispatch (always the `DMatrix` code path).
+pub fn care_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    if let Some(x0) = x0 {
+        check_x0(a, x0)?;
+    }
+    wrap(care_generic(a, b, q, r, x0))
 }
 
 /// Allocation-free DARE for fixed sizes. Returns (X, relative residual, iterations).
@@ -837,5 +1168,77 @@ mod tests {
         assert!(cres < 1e-14);
         let (cw, _, it) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, Some(&cx)).unwrap();
         assert!((cw - cx).norm() < 1e-13 * cx.norm() && it == 0);
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
+    #[test]
+    fn closed_form_stability_matches_eigenvalues() {
+        let mut s = 42u64;
+        for n in 1..=3usize {
+            for trial in 0..3000 {
+                let scale = 0.5 + 3.0 * (trial as f64 / 3000.0);
+                let a = DMatrix::from_fn(n, n, |_, _| scale * lcg(&mut s));
+                // reference: nalgebra's real Schur eigenvalues
+                let ev = a.clone().complex_eigenvalues();
+                let rho = ev.iter().map(|z| z.norm()).fold(0.0, f64::max);
+                let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                if (rho - 1.0).abs() > 1e-9 {
+                    assert_eq!(stable_closed_form(&a, true), Some(rho < 1.0), "{a} rho {rho}");
+                }
+                if re.abs() > 1e-9 {
+                    assert_eq!(stable_closed_form(&a, false), Some(re < 0.0), "{a} re {re}");
+                }
+            }
+        }
+        assert_eq!(stable_closed_form(&DMatrix::<f64>::identity(4, 4), true), None);
+    }
+
+    #[test]
+    fn direct_stein_lyapunov_match_smith() {
+        let mut s = 7u64;
+        for n in 1..=4usize {
+            for _ in 0..50 {
+                let a = DMatrix::from_fn(n, n, |_, _| 0.6 * lcg(&mut s));
+                let l = DMatrix::from_fn(n, n, |_, _| lcg(&mut s));
+                let c = &l * l.transpose();
+                let x = stein_direct(&a, &c).unwrap();
+                // residual of the equation itself, and Smith doubling agrees
+                let r = &x - a.transpose() * &x * &a - &c;
+                assert!(r.norm() < 1e-13 * (1.0 + x.norm()), "{r}");
+                if a.clone().complex_eigenvalues().iter().all(|z| z.norm() < 0.95) {
+                    let xs = smith(a.clone(), c.clone(), 64).unwrap();
+                    assert!((&x - xs).norm() < 1e-11 * x.norm());
+                }
+                let ah = &a - DMatrix::identity(n, n) * 2.0; // Hurwitz
+                let y = lyap_direct(&ah, &c).unwrap();
+                let r = ah.transpose() * &y + &y * &ah + &c;
+                assert!(r.norm() < 1e-13 * (1.0 + y.norm()), "{r}");
+            }
+        }
+    }
+
+    #[test]
+    fn small_dispatch_equals_dynamic_path() {
+        let mut s = 11u64;
+        for n in 1..=5usize {
+            let a = DMatrix::from_fn(n, n, |i, j| if i == j { 1.05 } else { 0.0 } + 0.4 * lcg(&mut s));
+            let b = DMatrix::from_fn(n, 1, |_, _| lcg(&mut s));
+            let q = DMatrix::<f64>::identity(n, n);
+            let r = dmatrix![0.1];
+            let x1 = dare(&a, &b, &q, &r).unwrap();
+            let x2 = dare_dyn(&a, &b, &q, &r, None).unwrap();
+            assert!((&x1.x - &x2.x).norm() <= 1e-12 * x1.x.norm());
+            let ac = &a - DMatrix::identity(n, n) * 1.25;
+            let y1 = care(&ac, &b, &q, &r).unwrap();
+            let y2 = care_dyn(&ac, &b, &q, &r, None).unwrap();
+            assert!((&y1.x - &y2.x).norm() <= 1e-9 * y1.x.norm() && y1.residual <= 2.0 * y2.residual.max(1e-14), "n {n} {} {} {}", (&y1.x - &y2.x).norm() / y1.x.norm(), y1.residual, y2.residual);
+            let w = care_warm(&(&ac * 1.001), &b, &q, &r, &y1.x).unwrap();
+            let c = care(&(&ac * 1.001), &b, &q, &r).unwrap();
+            assert!((&w.x - &c.x).norm() <= 1e-11 * c.x.norm() && w.residual < 1e-12, "n {n} diff {} res {} {} it {}", (&w.x - &c.x).norm() / c.x.norm(), w.residual, c.residual, w.iterations);
+        }
     }
 }
