@@ -268,7 +268,7 @@ where
             asym += 2.0 * d * d;
         }
     }
-    if asym.sqrt() > 100.0 * f64::EPSILON * m.norm() {
+    if asym > 0.0 && asym.sqrt() > 100.0 * f64::EPSILON * m.norm() {
         return Err(Error::InvalidValue(format!(
             "{name} is not symmetric (‖{name} − {name}ᵀ‖_F = {:.3e}, ‖{name}‖_F = {:.3e})",
             asym.sqrt(),
@@ -320,6 +320,15 @@ where
     check_finite(r, "R")?;
     check_symmetric(q, "Q")?;
     check_symmetric(r, "R")?;
+    if r.nrows() == 1 {
+        let r00 = r[(0, 0)];
+        if !(r00 > 0.0) {
+            return Err(Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into()));
+        }
+        let mut g = b * b.transpose() * (1.0 / r00);
+        symmetrize(&mut g);
+        return Ok(g);
+    }
     let mut rs = r.clone();
     symmetrize(&mut rs);
     let chol = nalgebra::Cholesky::new(rs).ok_or_else(|| {
@@ -336,7 +345,6 @@ where
 /// Largest `n` for which Newton corrections use the direct symmetric
 /// Kronecker system (`n(n+1)/2 ≤ 10` unknowns, on the stack).
 const DIRECT_MAX: usize = 4;
-const PMAX: usize = DIRECT_MAX * (DIRECT_MAX + 1) / 2;
 
 /// Index of the unknown `Δ_ij = Δ_ji` in the packed upper triangle.
 #[inline(always)]
@@ -345,22 +353,24 @@ fn sym_idx(i: usize, j: usize, n: usize) -> usize {
     i * n - i * (i + 1) / 2 + j
 }
 
-/// Solve the `p × p` system `M u = rhs` in place (partial pivoting).
-/// `None` when a pivot is tiny relative to the matrix (singular operator).
-fn solve_packed(m: &mut [f64; PMAX * PMAX], rhs: &mut [f64; PMAX], p: usize) -> Option<()> {
+/// Solve the `P × P` system `M u = rhs` in place (partial pivoting, row-major
+/// `M`, `PP = P²`). `None` when a pivot is tiny relative to the matrix
+/// (singular operator).
+#[inline(always)]
+fn solve_packed<const P: usize, const PP: usize>(m: &mut [f64; PP], rhs: &mut [f64; P]) -> Option<()> {
     let mut scale = 0.0f64;
-    for v in m[..p * p].iter() {
+    for v in m.iter() {
         scale = scale.max(v.abs());
     }
     if !(scale > 0.0) || !scale.is_finite() {
         return None;
     }
     let tiny = 1e3 * f64::EPSILON * scale;
-    for k in 0..p {
+    for k in 0..P {
         let mut piv = k;
-        let mut best = m[k * PMAX + k].abs();
-        for i in k + 1..p {
-            let v = m[i * PMAX + k].abs();
+        let mut best = m[k * P + k].abs();
+        for i in k + 1..P {
+            let v = m[i * P + k].abs();
             if v > best {
                 best = v;
                 piv = i;
@@ -370,33 +380,31 @@ fn solve_packed(m: &mut [f64; PMAX * PMAX], rhs: &mut [f64; PMAX], p: usize) -> 
             return None;
         }
         if piv != k {
-            for j in k..p {
-                m.swap(k * PMAX + j, piv * PMAX + j);
+            for j in k..P {
+                m.swap(k * P + j, piv * P + j);
             }
             rhs.swap(k, piv);
         }
-        let inv = 1.0 / m[k * PMAX + k];
-        for i in k + 1..p {
-            let l = m[i * PMAX + k] * inv;
-            if l != 0.0 {
-                for j in k + 1..p {
-                    m[i * PMAX + j] -= l * m[k * PMAX + j];
-                }
-                rhs[i] -= l * rhs[k];
+        let inv = 1.0 / m[k * P + k];
+        for i in k + 1..P {
+            let l = m[i * P + k] * inv;
+            for j in k + 1..P {
+                m[i * P + j] -= l * m[k * P + j];
             }
+            rhs[i] -= l * rhs[k];
         }
     }
-    for k in (0..p).rev() {
+    for k in (0..P).rev() {
         let mut s = rhs[k];
-        for j in k + 1..p {
-            s -= m[k * PMAX + j] * rhs[j];
+        for j in k + 1..P {
+            s -= m[k * P + j] * rhs[j];
         }
-        rhs[k] = s / m[k * PMAX + k];
+        rhs[k] = s / m[k * P + k];
     }
     Some(())
 }
 
-fn unpack<D: Dim>(d: D, u: &[f64; PMAX]) -> Option<OMatrix<f64, D, D>>
+fn unpack<D: Dim>(d: D, u: &[f64]) -> Option<OMatrix<f64, D, D>>
 where
     DefaultAllocator: Allocator<D, D>,
 {
@@ -405,32 +413,68 @@ where
     all_finite(&x).then_some(x)
 }
 
-/// Direct solve of the Stein equation `Δ = AᵀΔA + C` (C symmetric, n ≤ 4).
-fn stein_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+/// Packed symmetric Kronecker system of `Δ = AᵀΔA + C` (`discrete`) or
+/// `AᵀΔ + ΔA + C = 0`, solved directly (`P = n(n+1)/2`).
+#[inline(always)]
+fn sym_direct<D: Dim, const P: usize, const PP: usize>(
+    a: &OMatrix<f64, D, D>,
+    c: &OMatrix<f64, D, D>,
+    discrete: bool,
+) -> Option<OMatrix<f64, D, D>>
 where
     DefaultAllocator: Allocator<D, D>,
 {
     let (d, _) = a.shape_generic();
     let n = d.value();
-    let p = n * (n + 1) / 2;
-    let mut m = [0.0f64; PMAX * PMAX];
-    let mut rhs = [0.0f64; PMAX];
+    debug_assert_eq!(P, n * (n + 1) / 2);
+    let mut m = [0.0f64; PP];
+    let mut rhs = [0.0f64; P];
     for j in 0..n {
         for i in 0..=j {
             let r = sym_idx(i, j, n);
-            rhs[r] = c[(i, j)];
-            m[r * PMAX + r] += 1.0;
-            // (AᵀΔA)_ij = Σ_kl a_ki Δ_kl a_lj
-            for l in 0..n {
-                let alj = a[(l, j)];
+            if discrete {
+                rhs[r] = c[(i, j)];
+                m[r * P + r] += 1.0;
+                // (AᵀΔA)_ij = Σ_kl a_ki Δ_kl a_lj
+                for l in 0..n {
+                    let alj = a[(l, j)];
+                    for k in 0..n {
+                        m[r * P + sym_idx(k, l, n)] -= a[(k, i)] * alj;
+                    }
+                }
+            } else {
+                rhs[r] = -c[(i, j)];
+                // (AᵀΔ)_ij = Σ_k a_ki Δ_kj,  (ΔA)_ij = Σ_k Δ_ik a_kj
                 for k in 0..n {
-                    m[r * PMAX + sym_idx(k, l, n)] -= a[(k, i)] * alj;
+                    m[r * P + sym_idx(k, j, n)] += a[(k, i)];
+                    m[r * P + sym_idx(i, k, n)] += a[(k, j)];
                 }
             }
         }
     }
-    solve_packed(&mut m, &mut rhs, p)?;
+    solve_packed::<P, PP>(&mut m, &mut rhs)?;
     unpack(d, &rhs)
+}
+
+fn sym_direct_any<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>, discrete: bool) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    match a.nrows() {
+        1 => sym_direct::<D, 1, 1>(a, c, discrete),
+        2 => sym_direct::<D, 3, 9>(a, c, discrete),
+        3 => sym_direct::<D, 6, 36>(a, c, discrete),
+        4 => sym_direct::<D, 10, 100>(a, c, discrete),
+        _ => None,
+    }
+}
+
+/// Direct solve of the Stein equation `Δ = AᵀΔA + C` (C symmetric, n ≤ 4).
+fn stein_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    sym_direct_any(a, c, true)
 }
 
 /// Direct solve of the Lyapunov equation `AᵀΔ + ΔA + C = 0` (C symmetric, n ≤ 4).
@@ -438,24 +482,7 @@ fn lyap_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    let (d, _) = a.shape_generic();
-    let n = d.value();
-    let p = n * (n + 1) / 2;
-    let mut m = [0.0f64; PMAX * PMAX];
-    let mut rhs = [0.0f64; PMAX];
-    for j in 0..n {
-        for i in 0..=j {
-            let r = sym_idx(i, j, n);
-            rhs[r] = -c[(i, j)];
-            // (AᵀΔ)_ij = Σ_k a_ki Δ_kj,  (ΔA)_ij = Σ_k Δ_ik a_kj
-            for k in 0..n {
-                m[r * PMAX + sym_idx(k, j, n)] += a[(k, i)];
-                m[r * PMAX + sym_idx(i, k, n)] += a[(k, j)];
-            }
-        }
-    }
-    solve_packed(&mut m, &mut rhs, p)?;
-    unpack(d, &rhs)
+    sym_direct_any(a, c, false)
 }
 
 /// Closed-form stability test of `A` for `n ≤ 3` from its characteristic
@@ -757,35 +784,45 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     let (d, _) = ak.shape_generic();
-    let a0n = ak.norm().max(1.0);
+    let a0n2 = ak.norm_squared().max(1.0);
+    let n = d.value();
     for it in 1..=SDA_MAX {
         let w = OMatrix::<f64, D, D>::identity_generic(d, d) + &gk * &hk;
-        let Some(lu) = Lu::new(w) else {
-            return Err("I + G_k H_k became singular in the doubling iteration".into());
+        let (z1, z2) = if n <= 3 {
+            // closed-form inverse (nalgebra: cofactors for n ≤ 3)
+            let Some(wi) = w.try_inverse().filter(|m| all_finite(m)) else {
+                return Err("I + G_k H_k became singular in the doubling iteration".into());
+            };
+            (&wi * &ak, &wi * &gk)
+        } else {
+            let Some(lu) = Lu::new(w) else {
+                return Err("I + G_k H_k became singular in the doubling iteration".into());
+            };
+            let mut z1 = ak.clone();
+            lu.solve_mut(&mut z1); // W⁻¹A_k
+            let mut z2 = gk.clone();
+            lu.solve_mut(&mut z2); // W⁻¹G_k
+            (z1, z2)
         };
-        let mut z1 = ak.clone();
-        lu.solve_mut(&mut z1); // W⁻¹A_k
-        let mut z2 = gk.clone();
-        lu.solve_mut(&mut z2); // W⁻¹G_k
         let dh = ak.tr_mul(&(&hk * &z1));
         gk += &ak * z2 * ak.transpose();
         symmetrize(&mut gk);
         hk += &dh;
         symmetrize(&mut hk);
         ak = &ak * z1;
-        let hn = hk.norm();
-        if !hn.is_finite() || !all_finite(&ak) || !all_finite(&gk) {
-            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
-        }
+        let hn2 = hk.norm_squared();
         // the next increment is O(‖A_{k+1}‖²): stop one doubling early when
         // that is below roundoff
-        let an = ak.norm();
-        if dh.norm() <= SDA_TOL * hn || an * an <= SDA_A_TOL {
-            if an > 1e-6 * a0n {
+        let an2 = ak.norm_squared();
+        if !hn2.is_finite() || !an2.is_finite() || !gk.norm_squared().is_finite() {
+            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
+        }
+        if dh.norm_squared() <= SDA_TOL * SDA_TOL * hn2 || an2 * an2 <= SDA_A_TOL * SDA_A_TOL {
+            if an2 > 1e-12 * a0n2 {
                 return Err(format!(
                     "the doubling iteration converged but A_k did not go to 0 (‖A_k‖_F = {:.3e}): \
                      eigenvalues on or near the stability boundary",
-                    an
+                    an2.sqrt()
                 ));
             }
             return Ok((hk, it));
