@@ -118,12 +118,28 @@ def _care_residual(a, b, q, r, x):
     return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
 
 
+_F64 = np.dtype(np.float64)
+
+
+def _is_f64_matrix(x):
+    # passed to the core as is: it checks shapes, finiteness, symmetry, R > 0
+    return type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2
+
+
 def _solve(kind, a, b, q, r, method, x0, return_info):
-    a, b, q, r, x0 = _prepare(a, b, q, r, x0)
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
+        if not (
+            _is_f64_matrix(a) and _is_f64_matrix(b) and _is_f64_matrix(q) and _is_f64_matrix(r)
+            and (x0 is None or _is_f64_matrix(x0))
+        ):
+            a, b, q, r, x0 = _prepare(a, b, q, r, x0)
         x, residual, iterations = fn(a, b, q, r, x0)
-    elif method == "scipy":
+        if return_info:
+            return x, RiccatiInfo(residual=residual, iterations=iterations, method=method)
+        return x
+    a, b, q, r, x0 = _prepare(a, b, q, r, x0)
+    if method == "scipy":
         _check_sym_pd(q, r)
         solver = scipy.linalg.solve_discrete_are if kind == "dare" else scipy.linalg.solve_continuous_are
         try:
