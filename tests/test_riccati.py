@@ -74,12 +74,7 @@ def test_random_against_scipy(kind):
 @pytest.mark.parametrize("kind", ["dare", "care"])
 @pytest.mark.parametrize("scale", [1e-6, 1e6])
 @pytest.mark.parametrize("which", ["q", "r"])
-def test_badly_scaled_no_worse_than_scipy(kind, scale, which, request):
-    if kind == "care" and (which, scale) in (("q", 1e6), ("r", 1e-6)):
-        # known limitation: cheap control with a wide closed-loop spectrum; the
-        # Cayley/SDA result and the Newton fixed point stall near 1e-10 where
-        # SciPy's Schur method reaches ~1e-13
-        request.applymarker(pytest.mark.xfail(reason="CARE residual worse than SciPy here", strict=False))
+def test_badly_scaled_no_worse_than_scipy(kind, scale, which):
     rng = np.random.default_rng(7)
     discrete = kind == "dare"
     ours = lqgltr.dare if discrete else lqgltr.care

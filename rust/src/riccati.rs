@@ -310,7 +310,7 @@ fn validate_and_g<D: Dim, M: Dim>(
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
     r: &OMatrix<f64, M, M>,
-) -> Result<OMatrix<f64, D, D>>
+) -> Result<(OMatrix<f64, D, D>, OMatrix<f64, M, D>)>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
@@ -325,19 +325,23 @@ where
         if !(r00 > 0.0) {
             return Err(Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into()));
         }
-        let mut g = b * b.transpose() * (1.0 / r00);
+        let lbt = b.transpose() * (1.0 / r00.sqrt()); // L⁻¹Bᵀ, R = LLᵀ
+        let mut g = lbt.tr_mul(&lbt);
         symmetrize(&mut g);
-        return Ok(g);
+        return Ok((g, lbt));
     }
     let mut rs = r.clone();
     symmetrize(&mut rs);
     let chol = nalgebra::Cholesky::new(rs).ok_or_else(|| {
         Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into())
     })?;
-    let rinv_bt = chol.solve(&b.transpose());
-    let mut g = b * rinv_bt;
+    let lbt = chol
+        .l()
+        .solve_lower_triangular(&b.transpose())
+        .ok_or_else(|| Error::InvalidValue("R is not positive definite (singular Cholesky factor)".into()))?;
+    let mut g = lbt.tr_mul(&lbt); // G = BR⁻¹Bᵀ = (L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)
     symmetrize(&mut g);
-    Ok(g)
+    Ok((g, lbt))
 }
 
 // ---------------------------------------------------------------- small direct solves
@@ -632,24 +636,27 @@ where
     }
 }
 
-struct Care<'a, D: Dim>
+struct Care<'a, D: Dim, M: Dim>
 where
-    DefaultAllocator: Allocator<D, D>,
+    DefaultAllocator: RiccatiDims<D, M>,
 {
     a: &'a OMatrix<f64, D, D>,
-    g: &'a OMatrix<f64, D, D>,
+    /// `L⁻¹Bᵀ` with `R = LLᵀ`: `XGX = FᵀF`, `GX = (L⁻¹Bᵀ)ᵀF` with `F = L⁻¹BᵀX`,
+    /// which keeps the residual accurate when `‖G‖‖X‖² ≫ ‖XGX‖`
+    lbt: &'a OMatrix<f64, M, D>,
     q: &'a OMatrix<f64, D, D>,
 }
 
-impl<D: Dim> Equation<D> for Care<'_, D>
+impl<D: Dim, M: Dim> Equation<D> for Care<'_, D, M>
 where
-    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+    DefaultAllocator: RiccatiDims<D, M>,
 {
     const DISCRETE: bool = false;
     fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>> {
         let xa = x * self.a;
-        let gx = self.g * x;
-        let xgx = x * &gx;
+        let f = self.lbt * x; // F = L⁻¹BᵀX
+        let xgx = f.tr_mul(&f);
+        let gx = self.lbt.tr_mul(&f);
         let mut res = xa.transpose() + &xa - &xgx + self.q;
         symmetrize(&mut res);
         let den = self.q.norm() + 2.0 * xa.norm() + xgx.norm();
@@ -895,7 +902,7 @@ pub fn dare_generic<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    let g = validate_and_g(a, b, q, r)?;
+    let (g, _) = validate_and_g(a, b, q, r)?;
     let mut qs = q.clone();
     symmetrize(&mut qs);
     let eq = Dare { a, b, q: &qs, r };
@@ -958,10 +965,10 @@ pub fn care_generic<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    let g = validate_and_g(a, b, q, r)?;
+    let (g, lbt) = validate_and_g(a, b, q, r)?;
     let mut qs = q.clone();
     symmetrize(&mut qs);
-    let eq = Care { a, g: &g, q: &qs };
+    let eq = Care { a, lbt: &lbt, q: &qs };
     if let Some(x0) = x0 {
         check_finite(x0, "X0")?;
         let mut xs = x0.clone();
