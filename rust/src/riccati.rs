@@ -92,7 +92,8 @@ impl<D: Dim, M: Dim, T> RiccatiDims<D, M> for T where
 
 const SDA_MAX: usize = 64;
 const SDA_TOL: f64 = 1e-15;
-const NEWTON_TOL: f64 = 1e-14;
+const SDA_A_TOL: f64 = 1e-18;
+const NEWTON_TOL: f64 = 5e-14;
 const NEWTON_MAX_WARM: usize = 12;
 const NEWTON_MAX: usize = 50;
 const ACCEPT: f64 = 1e-8;
@@ -267,7 +268,7 @@ where
             asym += 2.0 * d * d;
         }
     }
-    if asym.sqrt() > 100.0 * f64::EPSILON * m.norm() {
+    if asym > 0.0 && asym.sqrt() > 100.0 * f64::EPSILON * m.norm() {
         return Err(Error::InvalidValue(format!(
             "{name} is not symmetric (‖{name} − {name}ᵀ‖_F = {:.3e}, ‖{name}‖_F = {:.3e})",
             asym.sqrt(),
@@ -309,7 +310,7 @@ fn validate_and_g<D: Dim, M: Dim>(
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
     r: &OMatrix<f64, M, M>,
-) -> Result<OMatrix<f64, D, D>>
+) -> Result<(OMatrix<f64, D, D>, OMatrix<f64, M, D>)>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
@@ -319,27 +320,267 @@ where
     check_finite(r, "R")?;
     check_symmetric(q, "Q")?;
     check_symmetric(r, "R")?;
+    if r.nrows() == 1 {
+        let r00 = r[(0, 0)];
+        if !(r00 > 0.0) {
+            return Err(Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into()));
+        }
+        let lbt = b.transpose() * (1.0 / r00.sqrt()); // L⁻¹Bᵀ, R = LLᵀ
+        let mut g = lbt.tr_mul(&lbt);
+        symmetrize(&mut g);
+        return Ok((g, lbt));
+    }
     let mut rs = r.clone();
     symmetrize(&mut rs);
     let chol = nalgebra::Cholesky::new(rs).ok_or_else(|| {
         Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into())
     })?;
-    let rinv_bt = chol.solve(&b.transpose());
-    let mut g = b * rinv_bt;
+    let lbt = chol
+        .l()
+        .solve_lower_triangular(&b.transpose())
+        .ok_or_else(|| Error::InvalidValue("R is not positive definite (singular Cholesky factor)".into()))?;
+    let mut g = lbt.tr_mul(&lbt); // G = BR⁻¹Bᵀ = (L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)
     symmetrize(&mut g);
-    Ok(g)
+    Ok((g, lbt))
+}
+
+// ---------------------------------------------------------------- small direct solves
+
+/// Largest `n` for which Newton corrections use the direct symmetric
+/// Kronecker system (`n(n+1)/2 ≤ 10` unknowns, on the stack).
+const DIRECT_MAX: usize = 4;
+
+/// Index of the unknown `Δ_ij = Δ_ji` in the packed upper triangle.
+#[inline(always)]
+fn sym_idx(i: usize, j: usize, n: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * n - i * (i + 1) / 2 + j
+}
+
+/// Solve the `P × P` system `M u = rhs` in place (partial pivoting, row-major
+/// `M`, `PP = P²`). `None` when a pivot is tiny relative to the matrix
+/// (singular operator).
+#[inline(always)]
+fn solve_packed<const P: usize, const PP: usize>(m: &mut [f64; PP], rhs: &mut [f64; P]) -> Option<()> {
+    let mut scale = 0.0f64;
+    for v in m.iter() {
+        scale = scale.max(v.abs());
+    }
+    if !(scale > 0.0) || !scale.is_finite() {
+        return None;
+    }
+    let tiny = 1e3 * f64::EPSILON * scale;
+    for k in 0..P {
+        let mut piv = k;
+        let mut best = m[k * P + k].abs();
+        for i in k + 1..P {
+            let v = m[i * P + k].abs();
+            if v > best {
+                best = v;
+                piv = i;
+            }
+        }
+        if !(best > tiny) {
+            return None;
+        }
+        if piv != k {
+            for j in k..P {
+                m.swap(k * P + j, piv * P + j);
+            }
+            rhs.swap(k, piv);
+        }
+        let inv = 1.0 / m[k * P + k];
+        for i in k + 1..P {
+            let l = m[i * P + k] * inv;
+            for j in k + 1..P {
+                m[i * P + j] -= l * m[k * P + j];
+            }
+            rhs[i] -= l * rhs[k];
+        }
+    }
+    for k in (0..P).rev() {
+        let mut s = rhs[k];
+        for j in k + 1..P {
+            s -= m[k * P + j] * rhs[j];
+        }
+        rhs[k] = s / m[k * P + k];
+    }
+    Some(())
+}
+
+fn unpack<D: Dim>(d: D, u: &[f64]) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = d.value();
+    let x = OMatrix::<f64, D, D>::from_fn_generic(d, d, |i, j| u[sym_idx(i, j, n)]);
+    all_finite(&x).then_some(x)
+}
+
+/// Packed symmetric Kronecker system of `Δ = AᵀΔA + C` (`discrete`) or
+/// `AᵀΔ + ΔA + C = 0`, solved directly (`P = n(n+1)/2`).
+#[inline(always)]
+fn sym_direct<D: Dim, const P: usize, const PP: usize>(
+    a: &OMatrix<f64, D, D>,
+    c: &OMatrix<f64, D, D>,
+    discrete: bool,
+) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (d, _) = a.shape_generic();
+    let n = d.value();
+    debug_assert_eq!(P, n * (n + 1) / 2);
+    let mut m = [0.0f64; PP];
+    let mut rhs = [0.0f64; P];
+    for j in 0..n {
+        for i in 0..=j {
+            let r = sym_idx(i, j, n);
+            if discrete {
+                rhs[r] = c[(i, j)];
+                m[r * P + r] += 1.0;
+                // (AᵀΔA)_ij = Σ_kl a_ki Δ_kl a_lj
+                for l in 0..n {
+                    let alj = a[(l, j)];
+                    for k in 0..n {
+                        m[r * P + sym_idx(k, l, n)] -= a[(k, i)] * alj;
+                    }
+                }
+            } else {
+                rhs[r] = -c[(i, j)];
+                // (AᵀΔ)_ij = Σ_k a_ki Δ_kj,  (ΔA)_ij = Σ_k Δ_ik a_kj
+                for k in 0..n {
+                    m[r * P + sym_idx(k, j, n)] += a[(k, i)];
+                    m[r * P + sym_idx(i, k, n)] += a[(k, j)];
+                }
+            }
+        }
+    }
+    solve_packed::<P, PP>(&mut m, &mut rhs)?;
+    unpack(d, &rhs)
+}
+
+fn sym_direct_any<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>, discrete: bool) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    match a.nrows() {
+        1 => sym_direct::<D, 1, 1>(a, c, discrete),
+        2 => sym_direct::<D, 3, 9>(a, c, discrete),
+        3 => sym_direct::<D, 6, 36>(a, c, discrete),
+        4 => sym_direct::<D, 10, 100>(a, c, discrete),
+        _ => None,
+    }
+}
+
+/// Direct solve of the Stein equation `Δ = AᵀΔA + C` (C symmetric, n ≤ 4).
+fn stein_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    sym_direct_any(a, c, true)
+}
+
+/// Direct solve of the Lyapunov equation `AᵀΔ + ΔA + C = 0` (C symmetric, n ≤ 4).
+fn lyap_direct<D: Dim>(a: &OMatrix<f64, D, D>, c: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    sym_direct_any(a, c, false)
+}
+
+/// Closed-form stability test of `A` for `n ≤ 3` from its characteristic
+/// polynomial: Schur–Cohn/Jury (`discrete`) or Routh–Hurwitz. `None` for
+/// larger `n`.
+fn stable_closed_form<D: Dim>(a: &OMatrix<f64, D, D>, discrete: bool) -> Option<bool>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let n = a.nrows();
+    let ok = match n {
+        1 => {
+            let l = a[(0, 0)];
+            if discrete { l.abs() < 1.0 } else { l < 0.0 }
+        }
+        2 => {
+            // λ² − tλ + d
+            let t = a[(0, 0)] + a[(1, 1)];
+            let d = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)];
+            if discrete { d.abs() < 1.0 && t.abs() < 1.0 + d } else { t < 0.0 && d > 0.0 }
+        }
+        3 => {
+            // λ³ + c2λ² + c1λ + c0
+            let m = |i: usize, j: usize| a[(i, j)];
+            let t = m(0, 0) + m(1, 1) + m(2, 2);
+            let minors = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0) + m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0)
+                + m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1);
+            let det = m(0, 0) * (m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1))
+                - m(0, 1) * (m(1, 0) * m(2, 2) - m(1, 2) * m(2, 0))
+                + m(0, 2) * (m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0));
+            let (c2, c1, c0) = (-t, minors, -det);
+            if discrete {
+                // Jury: p(1) > 0, −p(−1) > 0, |c0| < 1, |c0² − 1| > |c0c2 − c1|
+                let p1 = 1.0 + c2 + c1 + c0;
+                let pm1 = -1.0 + c2 - c1 + c0;
+                p1 > 0.0 && -pm1 > 0.0 && c0.abs() < 1.0 && (c0 * c0 - 1.0).abs() > (c0 * c2 - c1).abs()
+            } else {
+                c2 > 0.0 && c0 > 0.0 && c2 * c1 > c0
+            }
+        }
+        _ => return None,
+    };
+    Some(ok)
 }
 
 // ---------------------------------------------------------------- problems
+
+/// Residual, closed loop and relative residual at an iterate.
+struct Eval<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    rel: f64,
+    res: OMatrix<f64, D, D>,
+    ac: OMatrix<f64, D, D>,
+}
 
 /// What the Newton loop needs from DARE / CARE.
 trait Equation<D: Dim>
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    /// Relative residual at `x`, the Stein pair `(A_d, C_d)` of the Newton
-    /// correction. `None` if a needed factorisation is singular.
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>;
+    const DISCRETE: bool;
+    /// Relative residual, residual and closed loop at `x`. `None` if a needed
+    /// factorisation is singular.
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>>;
+    /// Newton correction `Δ` from an evaluation. With `prove`, by Smith
+    /// doubling, which also proves closed-loop stability (`None` if it cannot);
+    /// otherwise a direct solve for `n ≤ 4`.
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>>;
+    /// The matrix whose Schur stability is the closed loop's stability
+    /// (`A_c` itself, or its Cayley map for CARE).
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>;
+}
+
+/// Stability proof for the closed loop at `x`: `‖A_d^{2^k}‖_F` reaches roundoff
+/// level within `max_sq` squarings (see module docs).
+fn proved_stable<D: Dim, E: Equation<D>>(eq: &E, x: &OMatrix<f64, D, D>, max_sq: usize) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let Some(ev) = eq.eval(x) else { return false };
+    let Some(mut ak) = eq.stein_matrix(ev.ac) else { return false };
+    for _ in 0..max_sq {
+        let na = ak.norm();
+        if !na.is_finite() || na > 1e150 {
+            return false;
+        }
+        if na * na <= 0.25 * f64::EPSILON {
+            return true;
+        }
+        ak = &ak * &ak;
+    }
+    false
 }
 
 struct Dare<'a, D: Dim, M: Dim>
@@ -356,13 +597,22 @@ impl<D: Dim, M: Dim> Equation<D> for Dare<'_, D, M>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
+    const DISCRETE: bool = true;
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>> {
         let xa = x * self.a;
         let xb = x * self.b;
         let s = self.r + self.b.tr_mul(&xb); // R + BᵀXB
         let bxa = xb.tr_mul(self.a); // BᵀXA
         let mut k = bxa.clone();
-        Lu::new(s)?.solve_mut(&mut k); // K = (R + BᵀXB)⁻¹BᵀXA
+        if s.nrows() == 1 {
+            let s00 = s[(0, 0)];
+            if !(s00 != 0.0) || !s00.is_finite() {
+                return None;
+            }
+            k /= s00;
+        } else {
+            Lu::new(s)?.solve_mut(&mut k); // K = (R + BᵀXB)⁻¹BᵀXA
+        }
         let term = bxa.tr_mul(&k);
         let axa = self.a.tr_mul(&xa);
         let mut res = &axa - x - &term + self.q;
@@ -370,54 +620,97 @@ where
         let den = self.q.norm() + axa.norm() + x.norm() + term.norm();
         let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
         let ac = self.a - self.b * &k;
-        Some((rel, ac, res))
+        Some(Eval { rel, res, ac })
+    }
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>> {
+        // Hewer: Δ = A_cᵀΔA_c + Res(X)
+        if !prove && ev.ac.nrows() <= DIRECT_MAX {
+            if let Some(d) = stein_direct(&ev.ac, &ev.res) {
+                return Some(d);
+            }
+        }
+        smith(ev.ac, ev.res, SMITH_MAX)
+    }
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>> {
+        Some(ac)
     }
 }
 
-struct Care<'a, D: Dim>
+struct Care<'a, D: Dim, M: Dim>
 where
-    DefaultAllocator: Allocator<D, D>,
+    DefaultAllocator: RiccatiDims<D, M>,
 {
     a: &'a OMatrix<f64, D, D>,
-    g: &'a OMatrix<f64, D, D>,
+    /// `L⁻¹Bᵀ` with `R = LLᵀ`: `XGX = FᵀF`, `GX = (L⁻¹Bᵀ)ᵀF` with `F = L⁻¹BᵀX`,
+    /// which keeps the residual accurate when `‖G‖‖X‖² ≫ ‖XGX‖`
+    lbt: &'a OMatrix<f64, M, D>,
     q: &'a OMatrix<f64, D, D>,
 }
 
-impl<D: Dim> Equation<D> for Care<'_, D>
+impl<D: Dim, M: Dim> Equation<D> for Care<'_, D, M>
 where
-    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+    DefaultAllocator: RiccatiDims<D, M>,
 {
-    fn newton_system(&self, x: &OMatrix<f64, D, D>) -> Option<(f64, OMatrix<f64, D, D>, OMatrix<f64, D, D>)> {
-        let (d, _) = x.shape_generic();
-        let n = d.value();
+    const DISCRETE: bool = false;
+    fn eval(&self, x: &OMatrix<f64, D, D>) -> Option<Eval<D>> {
         let xa = x * self.a;
-        let gx = self.g * x;
-        let xgx = x * &gx;
+        let f = self.lbt * x; // F = L⁻¹BᵀX
+        let xgx = f.tr_mul(&f);
+        let gx = self.lbt.tr_mul(&f);
         let mut res = xa.transpose() + &xa - &xgx + self.q;
         symmetrize(&mut res);
         let den = self.q.norm() + 2.0 * xa.norm() + xgx.norm();
         let rel = if den > 0.0 { res.norm() / den } else { res.norm() };
         let ac = self.a - gx; // closed loop A − GX
-        let p = ac.norm() / (n as f64).sqrt();
-        if !(p > 0.0) || !p.is_finite() {
-            return None;
-        }
-        let mut m = ac.clone();
-        let mut ap = ac;
-        for i in 0..n {
-            m[(i, i)] -= p;
-            ap[(i, i)] += p;
-        }
-        let lu = Lu::new(m)?;
-        lu.solve_mut(&mut ap); // A_d = (A_c − pI)⁻¹(A_c + pI)
-        let mut t = res; // T = (A_c − pI)⁻ᵀ Res
-        lu.solve_tr_mut(&mut t);
-        let mut cd = t.transpose(); // C_d = 2p T (A_c − pI)⁻¹ = 2p ((A_c − pI)⁻ᵀ Tᵀ)ᵀ
-        lu.solve_tr_mut(&mut cd);
-        let mut cd = cd.transpose() * (2.0 * p);
-        symmetrize(&mut cd);
-        Some((rel, ap, cd))
+        Some(Eval { rel, res, ac })
     }
+    fn correction(&self, ev: Eval<D>, prove: bool) -> Option<OMatrix<f64, D, D>> {
+        // Kleinman: A_cᵀΔ + ΔA_c + Res(X) = 0
+        let (d, _) = ev.ac.shape_generic();
+        let n = d.value();
+        if !prove && n <= DIRECT_MAX {
+            if let Some(dx) = lyap_direct(&ev.ac, &ev.res) {
+                return Some(dx);
+            }
+        }
+        let (ad, cd) = lyap_to_stein(ev.ac, ev.res)?;
+        smith(ad, cd, SMITH_MAX)
+    }
+    fn stein_matrix(&self, ac: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>> {
+        let (d, _) = ac.shape_generic();
+        Some(lyap_to_stein(ac, OMatrix::<f64, D, D>::zeros_generic(d, d))?.0)
+    }
+}
+
+/// Cayley map of `A_cᵀΔ + ΔA_c + C = 0` to the Stein form `Δ = A_dᵀΔA_d + C_d`
+/// with shift `p = ‖A_c‖_F/√n`.
+fn lyap_to_stein<D: Dim>(
+    ac: OMatrix<f64, D, D>,
+    res: OMatrix<f64, D, D>,
+) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let n = ac.nrows();
+    let p = ac.norm() / (n as f64).sqrt();
+    if !(p > 0.0) || !p.is_finite() {
+        return None;
+    }
+    let mut m = ac.clone();
+    let mut ap = ac;
+    for i in 0..n {
+        m[(i, i)] -= p;
+        ap[(i, i)] += p;
+    }
+    let lu = Lu::new(m)?;
+    lu.solve_mut(&mut ap); // A_d = (A_c − pI)⁻¹(A_c + pI)
+    let mut t = res; // T = (A_c − pI)⁻ᵀ Res
+    lu.solve_tr_mut(&mut t);
+    let mut cd = t.transpose(); // C_d = 2p T (A_c − pI)⁻¹ = 2p ((A_c − pI)⁻ᵀ Tᵀ)ᵀ
+    lu.solve_tr_mut(&mut cd);
+    let mut cd = cd.transpose() * (2.0 * p);
+    symmetrize(&mut cd);
+    Some((ap, cd))
 }
 
 enum NewtonFail {
@@ -428,34 +721,53 @@ enum NewtonFail {
 }
 
 /// Newton refinement in correction form from `x`. Returns (X, rel, steps).
+///
+/// `certified`: `x` is already known to be stabilising (SDA converged with
+/// `A_k → 0`). Otherwise stability of the start is proved: in closed form for
+/// `n ≤ 3`, by Smith doubling of the first correction for larger `n`. For
+/// `n ≤ 3` every iterate's closed loop is checked in closed form (cheap); for
+/// larger `n` later iterates rely on Newton's monotone convergence from a
+/// stabilising start (Hewer 1971, Kleinman 1968).
 fn newton<D: Dim, E: Equation<D>>(
     eq: &E,
     mut x: OMatrix<f64, D, D>,
     max_steps: usize,
-    max_sq: usize,
+    certified: bool,
 ) -> std::result::Result<(OMatrix<f64, D, D>, f64, usize), NewtonFail>
 where
     DefaultAllocator: Allocator<D, D>,
 {
     let mut best: Option<(OMatrix<f64, D, D>, f64, usize)> = None;
     for step in 0..=max_steps {
-        let Some((rel, ad, cd)) = eq.newton_system(&x) else { break };
+        let Some(ev) = eq.eval(&x) else { break };
+        let rel = ev.rel;
         if !rel.is_finite() {
             break;
         }
-        let Some(delta) = smith(ad, cd, max_sq) else {
+        let closed = stable_closed_form(&ev.ac, E::DISCRETE);
+        if closed == Some(false) {
+            if step == 0 {
+                return Err(NewtonFail::NotStabilising);
+            }
+            break;
+        }
+        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
+        let proven = certified || step > 0 || closed == Some(true);
+        if proven && (rel <= NEWTON_TOL || stagnating || step == max_steps) {
+            if best.as_ref().is_none_or(|(_, b, _)| rel < *b) {
+                best = Some((x, rel, step));
+            }
+            break;
+        }
+        let Some(delta) = eq.correction(ev, !proven) else {
             if step == 0 {
                 return Err(NewtonFail::NotStabilising);
             }
             break;
         };
         // x is now proven stabilising; keep the best such iterate
-        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
-        if rel <= NEWTON_TOL || stagnating || step == max_steps {
-            let improved = best.as_ref().is_none_or(|(_, b, _)| rel < *b);
-            if improved {
-                best = Some((x, rel, step));
-            }
+        if rel <= NEWTON_TOL || step == max_steps {
+            best = Some((x, rel, step));
             break;
         }
         best = Some((x.clone(), rel, step));
@@ -479,32 +791,45 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     let (d, _) = ak.shape_generic();
-    let a0n = ak.norm().max(1.0);
+    let a0n2 = ak.norm_squared().max(1.0);
+    let n = d.value();
     for it in 1..=SDA_MAX {
         let w = OMatrix::<f64, D, D>::identity_generic(d, d) + &gk * &hk;
-        let Some(lu) = Lu::new(w) else {
-            return Err("I + G_k H_k became singular in the doubling iteration".into());
+        let (z1, z2) = if n <= 3 {
+            // closed-form inverse (nalgebra: cofactors for n ≤ 3)
+            let Some(wi) = w.try_inverse().filter(|m| all_finite(m)) else {
+                return Err("I + G_k H_k became singular in the doubling iteration".into());
+            };
+            (&wi * &ak, &wi * &gk)
+        } else {
+            let Some(lu) = Lu::new(w) else {
+                return Err("I + G_k H_k became singular in the doubling iteration".into());
+            };
+            let mut z1 = ak.clone();
+            lu.solve_mut(&mut z1); // W⁻¹A_k
+            let mut z2 = gk.clone();
+            lu.solve_mut(&mut z2); // W⁻¹G_k
+            (z1, z2)
         };
-        let mut z1 = ak.clone();
-        lu.solve_mut(&mut z1); // W⁻¹A_k
-        let mut z2 = gk.clone();
-        lu.solve_mut(&mut z2); // W⁻¹G_k
         let dh = ak.tr_mul(&(&hk * &z1));
         gk += &ak * z2 * ak.transpose();
         symmetrize(&mut gk);
         hk += &dh;
         symmetrize(&mut hk);
         ak = &ak * z1;
-        let hn = hk.norm();
-        if !hn.is_finite() || !all_finite(&ak) || !all_finite(&gk) {
+        let hn2 = hk.norm_squared();
+        // the next increment is O(‖A_{k+1}‖²): stop one doubling early when
+        // that is below roundoff
+        let an2 = ak.norm_squared();
+        if !hn2.is_finite() || !an2.is_finite() || !gk.norm_squared().is_finite() {
             return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
         }
-        if dh.norm() <= SDA_TOL * hn {
-            if ak.norm() > 1e-6 * a0n {
+        if dh.norm_squared() <= SDA_TOL * SDA_TOL * hn2 || an2 * an2 <= SDA_A_TOL * SDA_A_TOL {
+            if an2 > 1e-12 * a0n2 {
                 return Err(format!(
                     "the doubling iteration converged but A_k did not go to 0 (‖A_k‖_F = {:.3e}): \
                      eigenvalues on or near the stability boundary",
-                    ak.norm()
+                    an2.sqrt()
                 ));
             }
             return Ok((hk, it));
@@ -577,7 +902,7 @@ pub fn dare_generic<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    let g = validate_and_g(a, b, q, r)?;
+    let (g, _) = validate_and_g(a, b, q, r)?;
     let mut qs = q.clone();
     symmetrize(&mut qs);
     let eq = Dare { a, b, q: &qs, r };
@@ -585,7 +910,7 @@ where
         check_finite(x0, "X0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
             return Ok(sol);
         }
     }
@@ -603,7 +928,7 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     let first = match sda(a0, g0, h0) {
-        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, SMITH_MAX) {
+        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, true) {
             Ok((x, rel, s)) => return Ok((x, rel, its + s)),
             Err(NewtonFail::NotConverged(rel)) => {
                 return Err(Error::NotConverged(format!(
@@ -619,8 +944,10 @@ where
     // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
     if let Some((a1, g1, h1)) = shifted() {
         if let Ok((x, its)) = sda(a1, g1, h1) {
-            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, SMITH_MAX_FALLBACK) {
-                return Ok((x, rel, its + s));
+            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, false) {
+                if proved_stable(eq, &x, SMITH_MAX_FALLBACK) {
+                    return Ok((x, rel, its + s));
+                }
             }
         }
     }
@@ -638,15 +965,15 @@ pub fn care_generic<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    let g = validate_and_g(a, b, q, r)?;
+    let (g, lbt) = validate_and_g(a, b, q, r)?;
     let mut qs = q.clone();
     symmetrize(&mut qs);
-    let eq = Care { a, g: &g, q: &qs };
+    let eq = Care { a, lbt: &lbt, q: &qs };
     if let Some(x0) = x0 {
         check_finite(x0, "X0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, SMITH_MAX) {
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
             return Ok(sol);
         }
     }
@@ -692,10 +1019,40 @@ fn wrap(r: Result<(Dm, f64, usize)>) -> Result<Solution> {
     r.map(|(x, residual, iterations)| Solution { x, residual, iterations })
 }
 
+/// Run a generic driver on fixed-size copies of small dynamic data (n ≤ 4,
+/// m = 1): same arithmetic, no heap traffic inside the solver.
+macro_rules! dispatch_small {
+    ($solver:ident, $a:expr, $b:expr, $q:expr, $r:expr, $x0:expr) => {{
+        fn run<const N: usize>(
+            a: &DMatrix<f64>,
+            b: &DMatrix<f64>,
+            q: &DMatrix<f64>,
+            r: &DMatrix<f64>,
+            x0: Option<&DMatrix<f64>>,
+        ) -> Result<Solution> {
+            let fa = SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
+            let fb = SMatrix::<f64, N, 1>::from_column_slice(b.as_slice());
+            let fq = SMatrix::<f64, N, N>::from_column_slice(q.as_slice());
+            let fr = SMatrix::<f64, 1, 1>::from_column_slice(r.as_slice());
+            let fx0 = x0.map(|x| SMatrix::<f64, N, N>::from_column_slice(x.as_slice()));
+            let (x, residual, iterations) = $solver::<Const<N>, Const<1>>(&fa, &fb, &fq, &fr, fx0.as_ref())?;
+            Ok(Solution { x: DMatrix::from_column_slice(N, N, x.as_slice()), residual, iterations })
+        }
+        let (a, b, q, r, x0) = ($a, $b, $q, $r, $x0);
+        match (a.nrows(), b.ncols()) {
+            (1, 1) => run::<1>(a, b, q, r, x0),
+            (2, 1) => run::<2>(a, b, q, r, x0),
+            (3, 1) => run::<3>(a, b, q, r, x0),
+            (4, 1) => run::<4>(a, b, q, r, x0),
+            _ => wrap($solver(a, b, q, r, x0)),
+        }
+    }};
+}
+
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
 pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
-    wrap(dare_generic(a, b, q, r, None))
+    dispatch_small!(dare_generic, a, b, q, r, None)
 }
 
 /// [`dare`] warm-started by Newton from `x0` (cold SDA if `x0` is not stabilising).
@@ -708,13 +1065,13 @@ pub fn dare_warm(
 ) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
     check_x0(a, x0)?;
-    wrap(dare_generic(a, b, q, r, Some(x0)))
+    dispatch_small!(dare_generic, a, b, q, r, Some(x0))
 }
 
 /// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`.
 pub fn care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
-    wrap(care_generic(a, b, q, r, None))
+    dispatch_small!(care_generic, a, b, q, r, None)
 }
 
 /// [`care`] warm-started by Newton (Kleinman) from `x0`.
@@ -727,7 +1084,25 @@ pub fn care_warm(
 ) -> Result<Solution> {
     check_shapes(a, b, q, r)?;
     check_x0(a, x0)?;
-    wrap(care_generic(a, b, q, r, Some(x0)))
+    dispatch_small!(care_generic, a, b, q, r, Some(x0))
+}
+
+/// [`dare`] without the small-size dispatch (always the `DMatrix` code path).
+pub fn dare_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    if let Some(x0) = x0 {
+        check_x0(a, x0)?;
+    }
+    wrap(dare_generic(a, b, q, r, x0))
+}
+
+/// [`care`] without the small-size dispatch (always the `DMatrix` code path).
+pub fn care_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
+    check_shapes(a, b, q, r)?;
+    if let Some(x0) = x0 {
+        check_x0(a, x0)?;
+    }
+    wrap(care_generic(a, b, q, r, x0))
 }
 
 /// Allocation-free DARE for fixed sizes. Returns (X, relative residual, iterations).
@@ -837,5 +1212,77 @@ mod tests {
         assert!(cres < 1e-14);
         let (cw, _, it) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, Some(&cx)).unwrap();
         assert!((cw - cx).norm() < 1e-13 * cx.norm() && it == 0);
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
+    #[test]
+    fn closed_form_stability_matches_eigenvalues() {
+        let mut s = 42u64;
+        for n in 1..=3usize {
+            for trial in 0..3000 {
+                let scale = 0.5 + 3.0 * (trial as f64 / 3000.0);
+                let a = DMatrix::from_fn(n, n, |_, _| scale * lcg(&mut s));
+                // reference: nalgebra's real Schur eigenvalues
+                let ev = a.clone().complex_eigenvalues();
+                let rho = ev.iter().map(|z| z.norm()).fold(0.0, f64::max);
+                let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+                if (rho - 1.0).abs() > 1e-9 {
+                    assert_eq!(stable_closed_form(&a, true), Some(rho < 1.0), "{a} rho {rho}");
+                }
+                if re.abs() > 1e-9 {
+                    assert_eq!(stable_closed_form(&a, false), Some(re < 0.0), "{a} re {re}");
+                }
+            }
+        }
+        assert_eq!(stable_closed_form(&DMatrix::<f64>::identity(4, 4), true), None);
+    }
+
+    #[test]
+    fn direct_stein_lyapunov_match_smith() {
+        let mut s = 7u64;
+        for n in 1..=4usize {
+            for _ in 0..50 {
+                let a = DMatrix::from_fn(n, n, |_, _| 0.6 * lcg(&mut s));
+                let l = DMatrix::from_fn(n, n, |_, _| lcg(&mut s));
+                let c = &l * l.transpose();
+                let x = stein_direct(&a, &c).unwrap();
+                // residual of the equation itself, and Smith doubling agrees
+                let r = &x - a.transpose() * &x * &a - &c;
+                assert!(r.norm() < 1e-13 * (1.0 + x.norm()), "{r}");
+                if a.clone().complex_eigenvalues().iter().all(|z| z.norm() < 0.95) {
+                    let xs = smith(a.clone(), c.clone(), 64).unwrap();
+                    assert!((&x - xs).norm() < 1e-11 * x.norm());
+                }
+                let ah = &a - DMatrix::identity(n, n) * 2.0; // Hurwitz
+                let y = lyap_direct(&ah, &c).unwrap();
+                let r = ah.transpose() * &y + &y * &ah + &c;
+                assert!(r.norm() < 1e-13 * (1.0 + y.norm()), "{r}");
+            }
+        }
+    }
+
+    #[test]
+    fn small_dispatch_equals_dynamic_path() {
+        let mut s = 11u64;
+        for n in 1..=5usize {
+            let a = DMatrix::from_fn(n, n, |i, j| if i == j { 1.05 } else { 0.0 } + 0.4 * lcg(&mut s));
+            let b = DMatrix::from_fn(n, 1, |_, _| lcg(&mut s));
+            let q = DMatrix::<f64>::identity(n, n);
+            let r = dmatrix![0.1];
+            let x1 = dare(&a, &b, &q, &r).unwrap();
+            let x2 = dare_dyn(&a, &b, &q, &r, None).unwrap();
+            assert!((&x1.x - &x2.x).norm() <= 1e-12 * x1.x.norm());
+            let ac = &a - DMatrix::identity(n, n) * 1.25;
+            let y1 = care(&ac, &b, &q, &r).unwrap();
+            let y2 = care_dyn(&ac, &b, &q, &r, None).unwrap();
+            assert!((&y1.x - &y2.x).norm() <= 1e-9 * y1.x.norm() && y1.residual <= 2.0 * y2.residual.max(1e-14), "n {n} {} {} {}", (&y1.x - &y2.x).norm() / y1.x.norm(), y1.residual, y2.residual);
+            let w = care_warm(&(&ac * 1.001), &b, &q, &r, &y1.x).unwrap();
+            let c = care(&(&ac * 1.001), &b, &q, &r).unwrap();
+            assert!((&w.x - &c.x).norm() <= 1e-11 * c.x.norm() && w.residual < 1e-12, "n {n} diff {} res {} {} it {}", (&w.x - &c.x).norm() / c.x.norm(), w.residual, c.residual, w.iterations);
+        }
     }
 }
