@@ -377,3 +377,61 @@ def test_state_space_plants_equal_the_armax_plant():
     mimo = lqgltr.StateSpace(np.eye(2) * -1, np.eye(2), np.eye(2))
     with pytest.raises(lqgltr.ShapeError):
         lqgltr.simulate(mimo, Ts=0.5)
+
+
+# ---------------------------------------------------------------- hybrid continuous simulation
+
+def test_hybrid_simulation_equals_exact_discretisation_of_the_coupled_loop():
+    # estimation off: plant and compensator (31) form one LTI system over each sample,
+    # z' = Mc z + Nc e[t]; its exact discretisation (SciPy expm) must match the engine's
+    # Runge-Kutta integration, to O(h^4).
+    from lqgltr import ltr
+
+    Ts, rho = 0.2, 1e-2
+    cont = lqgltr.StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
+    A, B, C = np.asarray(cont.A), np.asarray(cont.B), np.asarray(cont.C)
+    p = paper_plant(Ts)
+    alpha, beta, gamma = lqgltr.shift_to_delta([-1.2, 0.4], [0.05, 0.03], (0.0, 0.0), Ts)
+    Am = np.array([[-alpha[0], 1.0], [-alpha[1], 0.0]])
+    Bm = np.asarray(beta).reshape(2, 1)
+    Cm = np.array([[1.0, 0.0]])
+    k = (np.asarray(gamma) - alpha).reshape(2, 1)
+    Kc = ltr.lq_gain(Am, Bm, Cm, rho, form="continuous").Kc
+    Kf = ltr.continuous_filter_gain(Am, Cm, k @ k.T, mu=1.0).Kf
+    n = A.shape[0]
+    Mc = np.block([[A, B @ Kc], [Kf @ C, Am + Bm @ Kc - Kf @ Cm]])
+    Nc = np.vstack([np.zeros((n, 1)), Kf])
+    aug = np.zeros((n + 3, n + 3))
+    aug[: n + 2, : n + 2] = Mc * Ts
+    aug[: n + 2, n + 2:] = Nc * Ts
+    E = scipy.linalg.expm(aug)
+    Phi, Gam = E[: n + 2, : n + 2], E[: n + 2, n + 2]
+    e = np.random.default_rng(4).normal(0, 0.3, 150)
+    z = np.zeros(n + 2)
+    y_ref, u_ref = np.zeros(150), np.zeros(150)
+    for t in range(150):
+        y_ref[t] = C[0] @ z[:n] + e[t]
+        u_ref[t] = Kc[0] @ z[n:]
+        z = Phi @ z + Gam * e[t]
+    th = list(alpha) + list(beta)
+    r = lqgltr.simulate(cont, Ts=Ts, form="continuous", continuous_impl="hybrid", substeps=50, N=150, noise=e,
+                        estimate=False, theta0=th, warmup=0, rho=rho)
+    np.testing.assert_allclose(r.y, y_ref, atol=1e-9)
+    np.testing.assert_allclose(r.u, u_ref, atol=1e-8 * max(1, np.max(np.abs(u_ref))))
+    np.testing.assert_allclose(r.control_gain, Kc[0], rtol=1e-9)
+
+
+def test_hybrid_adaptive_run_converges_in_substeps_and_refuses_bad_use():
+    cont = lqgltr.StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
+    r10 = lqgltr.simulate(cont, Ts=0.5, form="continuous", continuous_impl="hybrid", substeps=10, seed=3)
+    r40 = lqgltr.simulate(cont, Ts=0.5, form="continuous", continuous_impl="hybrid", substeps=40, seed=3)
+    assert np.all(np.isfinite(r40.y)) and np.all(np.isfinite(r40.theta))
+    np.testing.assert_allclose(r10.y, r40.y, atol=1e-5)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(paper_plant(), form="continuous", continuous_impl="hybrid")  # ARMAX plant
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(cont, Ts=0.5, form="delta", continuous_impl="hybrid")
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(cont, Ts=0.5, form="continuous", continuous_impl="hybrid", substeps=0)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.monte_carlo(paper_plant(), seeds=range(2), form="continuous", continuous_impl="hybrid")

@@ -64,7 +64,7 @@ __all__ = [
 
 _FORMS = ("shift", "delta", "continuous")
 _METHODS = ("rls", "rplr", "rpem")
-_CONTINUOUS_IMPLS = ("zoh", "zoh-direct")
+_CONTINUOUS_IMPLS = ("zoh-direct", "zoh", "hybrid")
 
 
 def _positive(name: str, v: Any) -> float:
@@ -163,7 +163,8 @@ def _config(
         u_max=None if u_max is None else _positive("u_max", u_max),
         warmup=_count("warmup", warmup, 0),
         excitation=_nonneg("excitation", excitation),
-        continuous_impl=continuous_impl,
+        # "hybrid" is a different simulation (simulate_hybrid), not a compensator recursion
+        continuous_impl="zoh-direct" if continuous_impl == "hybrid" else continuous_impl,
         nmp_rho=_nonneg("nmp_rho", nmp_rho),
     )
 
@@ -318,6 +319,7 @@ def simulate(
     continuous_impl: str = "zoh-direct",
     nmp_rho: float = 1e-4,
     sigma2: Optional[float] = None,
+    substeps: int = 20,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
@@ -372,12 +374,19 @@ def simulate(
     sigma2 : float, optional
         Noise variance ``σe²``: overrides an ARMAX plant's own; for state-space plants
         the default is 0.1.
+    substeps : int
+        Runge–Kutta steps per sampling period of the hybrid simulation.
     warmup, excitation : int, float
         Number of initial samples driven by a probing input ``N(0, excitation²)``.
     estimate : bool
         ``False`` keeps ``θ̂ = theta0`` fixed: the non-adaptive LQG/LTR controller.
-    continuous_impl : {"zoh-direct", "zoh"}
-        How the continuous compensator (31) runs at the sampling rate; both use its
+    continuous_impl : {"zoh-direct", "zoh", "hybrid"}
+        How the continuous compensator (31) runs at the sampling rate. ``"hybrid"``
+        (continuous formulation, continuous :class:`~lqgltr.StateSpace` plant only): plant
+        and compensator evolve together in continuous time, integrated by Runge–Kutta
+        with ``substeps`` steps per sample, the measurement noise ``e[t]`` held over each
+        interval; the estimator samples ``y[t]`` and ``u[t] = u(t Ts)`` every ``Ts``. The
+        other two use the compensator's
         exact ZOH discretisation ``x̂[t+1] = Φ x̂[t] + Γ y[t]`` (``y`` held over the
         sample). ``"zoh-direct"`` (default) reads the output after the update,
         ``u[t] = Kc x̂[t+1]``, so ``y[t]`` acts at once as in the filter-based discrete
@@ -414,7 +423,23 @@ def simulate(
             raise ShapeError(f"noise must have shape (N,) = ({N},), got {e.shape}")
         if not np.all(np.isfinite(e)):
             raise NonFiniteError("noise contains NaN or infinity")
-    r = _core.simulate(pd, cfg, N, sigma, int(seed), e, win, bool(trajectories), decimate)
+    if continuous_impl == "hybrid":
+        from .models import StateSpace
+
+        if form != "continuous":
+            raise InvalidParameterError("continuous_impl='hybrid' is the continuous formulation's option (form='continuous')")
+        if not isinstance(plant, StateSpace):
+            raise InvalidParameterError(
+                "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
+            )
+        if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
+            raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
+        hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
+                  C=[float(v) for v in np.asarray(plant.C).ravel()])
+        r = _core.simulate_hybrid(hp, cfg, N, sigma, int(seed), e, win, bool(trajectories), decimate,
+                                  _count("substeps", substeps, 1))
+    else:
+        r = _core.simulate(pd, cfg, N, sigma, int(seed), e, win, bool(trajectories), decimate)
     return SimulationResult(
         t=np.asarray(r["t"], dtype=np.int64),
         y=r["y"],
@@ -516,9 +541,11 @@ def monte_carlo(
     KeyboardInterrupt
         Ctrl-C; every worker stops within 65 536 samples and nothing is returned.
     """
-    for bad in ("noise", "trajectories", "decimate", "seed"):
+    for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
+    if kwargs.get("continuous_impl") == "hybrid":
+        raise InvalidParameterError("monte_carlo runs the sampled designs; use simulate(..., continuous_impl='hybrid') per seed")
     Ts = kwargs.pop("Ts", None)
     pd, sigma, plant_ts = _plant_dict(plant, Ts, kwargs.pop("sigma2", None))
     N = _count("N", N, 1)

@@ -548,18 +548,23 @@ impl Controller {
         ok
     }
 
-    /// One full adaptive sample: `y[t]` in, `u[t]` out (SPEC §3 steps 2-4).
-    pub fn step(&mut self, y: f64) -> f64 {
+    /// SPEC §3 steps 2-3: estimator update with the regressor of data before `t`, then
+    /// the certainty-equivalence redesign. Returns `true` while the warm-up probing lasts.
+    fn estimate_and_redesign(&mut self, y: f64) -> bool {
         self.t += 1;
-        // 2. estimator update with the regressor of data before t
         if self.cfg.estimate {
             self.est.update(y, self.u_prev);
         }
-        // 3. certainty-equivalence redesign
         if self.redesign() {
             std::mem::swap(&mut self.design, &mut self.candidate);
             self.have_design = true;
         }
+        (self.t as usize) <= self.cfg.warmup
+    }
+
+    /// One full adaptive sample: `y[t]` in, `u[t]` out (SPEC §3 steps 2-4).
+    pub fn step(&mut self, y: f64) -> f64 {
+        let probing = self.estimate_and_redesign(y);
         // 4. filter and control law
         let n = self.n;
         let ts = self.cfg.ts;
@@ -593,7 +598,6 @@ impl Controller {
                 }
             }
         };
-        let probing = (self.t as usize) <= self.cfg.warmup;
         if probing {
             u = self.cfg.excitation * self.probe.normal();
         }
@@ -809,6 +813,221 @@ where
     true
 }
 
+/// A continuous SISO plant `ẋ = A x + B u`, `y = C x` for the hybrid simulation.
+#[derive(Clone, Debug)]
+pub struct ContinuousPlant {
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    c: DVector<f64>,
+}
+
+impl ContinuousPlant {
+    /// `a` row-major `n×n`, `b` and `c` of length `n`.
+    pub fn new(a: &[f64], b: &[f64], c: &[f64]) -> Result<Self> {
+        let n = b.len();
+        if n == 0 || a.len() != n * n || c.len() != n {
+            return Err(Error::Shape(format!(
+                "continuous plant: A must be n×n and B, C of length n (got A with {} entries, B {}, C {})",
+                a.len(),
+                b.len(),
+                c.len()
+            )));
+        }
+        if a.iter().chain(b).chain(c).any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite("continuous plant matrices contain NaN or infinity".into()));
+        }
+        Ok(ContinuousPlant {
+            a: DMatrix::from_row_slice(n, n, a),
+            b: DVector::from_column_slice(b),
+            c: DVector::from_column_slice(c),
+        })
+    }
+}
+
+/// The continuous formulation's second option (SPEC §3): a hybrid simulation in which
+/// the plant `ẋ = A x + B u` and the compensator (31)
+/// `x̂' = Am x̂ + Bm u + Kf (y(τ) - Cm x̂)`, `u(τ) = Kc x̂(τ)` evolve together in
+/// continuous time, integrated by classical Runge–Kutta with `substeps` steps per
+/// sampling period, while the estimator samples every `Ts`.
+///
+/// At sample `t` the measurement is `y[t] = C x(t Ts) + e[t]`; the compensator sees
+/// `y(τ) = C x(τ) + e[t]` over the following interval (the measurement noise is held).
+/// The estimator regresses `y[t]` on the samples `u[t-1] = u((t-1) Ts)` of the control
+/// (what the statistics record as `u`); the gains designed from `θ̂[t]` act from `t Ts`
+/// on. Warm-up probing holds `u` constant over each interval.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_hybrid(
+    plant: &ContinuousPlant,
+    cfg: &Config,
+    substeps: usize,
+    n_samples: usize,
+    noise: Noise<'_>,
+    window: (usize, usize),
+    record: RecordSpec,
+    probe_seed: u64,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<SimResult> {
+    if cfg.form != Formulation::Continuous {
+        return Err(Error::InvalidValue("the hybrid simulation is for the continuous formulation".into()));
+    }
+    if substeps == 0 {
+        return Err(Error::InvalidValue("substeps must be at least 1".into()));
+    }
+    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    let (np, n) = (plant.b.len(), cfg.order);
+    let h = cfg.ts / substeps as f64;
+    let mut x = DVector::<f64>::zeros(np);
+    let mut xh = DVector::<f64>::zeros(n);
+    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
+    for k in 0..n_samples {
+        if k & 0xFFFF == 0xFFFF {
+            check()?;
+        }
+        let e = run.noise(k);
+        let y = plant.c.dot(&x) + e;
+        let probing = ctl.estimate_and_redesign(y);
+        let probe = if probing { Some(ctl.cfg.excitation * ctl.probe.normal()) } else { None };
+        let have = ctl.have_design;
+        let d = &ctl.design;
+        let umax = ctl.cfg.u_max;
+        let control = |xh: &DVector<f64>| -> f64 {
+            let u = match probe {
+                Some(p) => p,
+                None if have => d.kc.dot(xh),
+                None => 0.0,
+            };
+            match umax {
+                Some(m) => u.clamp(-m, m),
+                None => u,
+            }
+        };
+        let u0 = control(&xh);
+        if let Some(m) = umax {
+            let raw = probe.unwrap_or(if have { d.kc.dot(&xh) } else { 0.0 });
+            if raw.abs() > m {
+                ctl.safeguards.saturated += 1;
+            }
+        }
+        // ż = f(z): plant and compensator together
+        let deriv = |x: &DVector<f64>, xh: &DVector<f64>| -> (DVector<f64>, DVector<f64>) {
+            let u = control(xh);
+            let dx = &plant.a * x + &plant.b * u;
+            let dxh = if have {
+                let innov = plant.c.dot(x) + e - xh[0];
+                let mut v = DVector::zeros(n);
+                for i in 0..n {
+                    let next = if i + 1 < n { xh[i + 1] } else { 0.0 };
+                    v[i] = d.fcol[i] * xh[0] + next + d.g[i] * u + d.kf[i] * innov;
+                }
+                v
+            } else {
+                DVector::zeros(n)
+            };
+            (dx, dxh)
+        };
+        for _ in 0..substeps {
+            let (k1x, k1h) = deriv(&x, &xh);
+            let (k2x, k2h) = deriv(&(&x + &k1x * (h / 2.0)), &(&xh + &k1h * (h / 2.0)));
+            let (k3x, k3h) = deriv(&(&x + &k2x * (h / 2.0)), &(&xh + &k2h * (h / 2.0)));
+            let (k4x, k4h) = deriv(&(&x + &k3x * h), &(&xh + &k3h * h));
+            x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
+            xh += (k1h + k2h * 2.0 + k3h * 2.0 + k4h) * (h / 6.0);
+        }
+        if x.iter().chain(xh.iter()).any(|v| !v.is_finite()) {
+            ctl.safeguards.nonfinite_control += 1;
+            xh.fill(0.0);
+            if x.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite(format!("the hybrid simulation diverged at sample {}", k + 1)));
+            }
+        }
+        ctl.u_prev = u0;
+        run.push(k, y, u0, ctl.theta());
+    }
+    Ok(run.finish(&ctl))
+}
+
+/// Noise source, statistics and recording shared by [`simulate`] and [`simulate_hybrid`].
+struct SimLoop<'a> {
+    rng: Option<Rng>,
+    sigma: f64,
+    given: Option<&'a [f64]>,
+    window: (usize, usize),
+    record: RecordSpec,
+    res: SimResult,
+}
+
+impl<'a> SimLoop<'a> {
+    fn new(cfg: &Config, n_samples: usize, noise: Noise<'a>, window: (usize, usize), record: RecordSpec) -> Result<Self> {
+        if n_samples == 0 {
+            return Err(Error::InvalidValue("N must be at least 1".into()));
+        }
+        if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
+            return Err(Error::InvalidValue(format!(
+                "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
+                window.0, window.1, n_samples
+            )));
+        }
+        if record.decimate == 0 {
+            return Err(Error::InvalidValue("decimate must be at least 1".into()));
+        }
+        let (rng, sigma, given) = match noise {
+            Noise::Seeded { seed, sigma } => {
+                if !(sigma.is_finite() && sigma >= 0.0) {
+                    return Err(Error::InvalidValue(format!("noise standard deviation must be >= 0, got {sigma}")));
+                }
+                (Some(Rng::new(seed)), sigma, None)
+            }
+            Noise::Given(e) => {
+                if e.len() != n_samples {
+                    return Err(Error::Shape(format!("noise has {} samples, N = {}", e.len(), n_samples)));
+                }
+                if e.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite("noise contains NaN or infinity".into()));
+                }
+                (None, 0.0, Some(e))
+            }
+        };
+        let mut res = SimResult::default();
+        if record.trajectories {
+            let cap = n_samples / record.decimate + 1;
+            res.t.reserve(cap);
+            res.y.reserve(cap);
+            res.u.reserve(cap);
+            res.theta.reserve(cap * cfg.n_params());
+        }
+        Ok(SimLoop { rng, sigma, given, window, record, res })
+    }
+
+    #[inline]
+    fn noise(&mut self, k: usize) -> f64 {
+        match (&mut self.rng, self.given) {
+            (Some(r), _) => self.sigma * r.normal(),
+            (None, Some(g)) => g[k],
+            _ => 0.0,
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, k: usize, y: f64, u: f64, theta: &[f64]) {
+        let t = k + 1;
+        self.res.stats.push(y, u, t >= self.window.0 && t <= self.window.1);
+        if self.record.trajectories && k % self.record.decimate == 0 {
+            self.res.t.push(t as u64);
+            self.res.y.push(y);
+            self.res.u.push(u);
+            self.res.theta.extend_from_slice(theta);
+        }
+    }
+
+    fn finish(mut self, ctl: &Controller) -> SimResult {
+        self.res.safeguards = ctl.safeguards;
+        self.res.final_theta = ctl.theta().to_vec();
+        self.res.control_gain = ctl.control_gain();
+        self.res.filter_gain = ctl.filter_gain();
+        self.res
+    }
+}
+
 /// Streaming statistics of a run: variance of `y` over a window of samples
 /// (Welford) and mean squares over the whole run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -896,69 +1115,17 @@ pub fn simulate(
     probe_seed: u64,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
-    if n_samples == 0 {
-        return Err(Error::InvalidValue("N must be at least 1".into()));
-    }
-    if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
-        return Err(Error::InvalidValue(format!(
-            "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
-            window.0, window.1, n_samples
-        )));
-    }
-    if record.decimate == 0 {
-        return Err(Error::InvalidValue("decimate must be at least 1".into()));
-    }
-    let (mut rng, sigma, given) = match noise {
-        Noise::Seeded { seed, sigma } => {
-            if !(sigma.is_finite() && sigma >= 0.0) {
-                return Err(Error::InvalidValue(format!("noise standard deviation must be >= 0, got {sigma}")));
-            }
-            (Some(Rng::new(seed)), sigma, None)
-        }
-        Noise::Given(e) => {
-            if e.len() != n_samples {
-                return Err(Error::Shape(format!("noise has {} samples, N = {}", e.len(), n_samples)));
-            }
-            if e.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NonFinite("noise contains NaN or infinity".into()));
-            }
-            (None, 0.0, Some(e))
-        }
-    };
+    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
     let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
-    let np = cfg.n_params();
-    let mut res = SimResult::default();
-    if record.trajectories {
-        let cap = n_samples / record.decimate + 1;
-        res.t.reserve(cap);
-        res.y.reserve(cap);
-        res.u.reserve(cap);
-        res.theta.reserve(cap * np);
-    }
     for k in 0..n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
-        let e = match (&mut rng, given) {
-            (Some(r), _) => sigma * r.normal(),
-            (None, Some(g)) => g[k],
-            _ => 0.0,
-        };
-        let t = k + 1;
+        let e = run.noise(k);
         let y = plant.output(e);
         let u = ctl.step(y);
         plant.push_input(u);
-        res.stats.push(y, u, t >= window.0 && t <= window.1);
-        if record.trajectories && k % record.decimate == 0 {
-            res.t.push(t as u64);
-            res.y.push(y);
-            res.u.push(u);
-            res.theta.extend_from_slice(ctl.theta());
-        }
+        run.push(k, y, u, ctl.theta());
     }
-    res.safeguards = ctl.safeguards;
-    res.final_theta = ctl.theta().to_vec();
-    res.control_gain = ctl.control_gain();
-    res.filter_gain = ctl.filter_gain();
-    Ok(res)
+    Ok(run.finish(&ctl))
 }

@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::to_py_err;
-use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec, Safeguards};
+use crate::adaptive::{self, Config, ContinuousImpl, ContinuousPlant, Controller, Formulation, Noise, RecordSpec, Safeguards};
 use crate::estimate::Method;
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, PlantSpec, StateSpacePlant};
@@ -132,15 +132,7 @@ fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = plant_from(py, plant)?;
     let cfg = config_from(py, config)?;
-    let noise_vec: Option<Vec<f64>> = match &noise {
-        Some(a) => {
-            if a.ndim() != 1 {
-                return Err(to_py_err(py, Error::Shape("noise must be one-dimensional".into())));
-            }
-            Some(a.as_array().iter().copied().collect())
-        }
-        None => None,
-    };
+    let noise_vec = noise_vec(py, &noise)?;
     let res = py.detach(|| {
         let nz = match &noise_vec {
             Some(v) => Noise::Given(v),
@@ -150,8 +142,11 @@ fn simulate<'py>(
         adaptive::simulate(&mut p, &cfg, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
     });
     let res = res.map_err(|e| to_py_err(py, e))?;
+    result_dict(py, res, cfg.n_params())
+}
+
+fn result_dict(py: Python<'_>, res: adaptive::SimResult, np: usize) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
-    let np = cfg.n_params();
     out.set_item("t", PyArray1::from_vec(py, res.t))?;
     out.set_item("y", PyArray1::from_vec(py, res.y))?;
     out.set_item("u", PyArray1::from_vec(py, res.u))?;
@@ -168,6 +163,53 @@ fn simulate<'py>(
     out.set_item("control_gain", PyArray1::from_vec(py, res.control_gain))?;
     out.set_item("filter_gain", PyArray1::from_vec(py, res.filter_gain))?;
     Ok(out)
+}
+
+fn noise_vec(py: Python<'_>, noise: &Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Option<Vec<f64>>> {
+    match noise {
+        Some(a) => {
+            if a.ndim() != 1 {
+                return Err(to_py_err(py, Error::Shape("noise must be one-dimensional".into())));
+            }
+            Ok(Some(a.as_array().iter().copied().collect()))
+        }
+        None => Ok(None),
+    }
+}
+
+/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps) -> dict
+#[pyfunction]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_hybrid<'py>(
+    py: Python<'py>,
+    plant: &Bound<'py, PyDict>,
+    config: &Bound<'py, PyDict>,
+    n: usize,
+    sigma: f64,
+    seed: u64,
+    noise: Option<PyReadonlyArray1<'py, f64>>,
+    window: (usize, usize),
+    trajectories: bool,
+    decimate: usize,
+    substeps: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let a: Vec<f64> = get(plant, "A")?;
+    let b: Vec<f64> = get(plant, "B")?;
+    let c: Vec<f64> = get(plant, "C")?;
+    let p = ContinuousPlant::new(&a, &b, &c).map_err(|e| to_py_err(py, e))?;
+    let cfg = config_from(py, config)?;
+    let noise_vec = noise_vec(py, &noise)?;
+    let res = py.detach(|| {
+        let nz = match &noise_vec {
+            Some(v) => Noise::Given(v),
+            None => Noise::Seeded { seed, sigma },
+        };
+        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+        adaptive::simulate_hybrid(&p, &cfg, substeps, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
+    });
+    let res = res.map_err(|e| to_py_err(py, e))?;
+    result_dict(py, res, cfg.n_params())
 }
 
 /// monte_carlo(plant, config, n, sigma, window, seeds, threads) -> dict of arrays
@@ -288,6 +330,7 @@ impl PyController {
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
     m.add_class::<PyController>()?;
     Ok(())
 }
