@@ -295,8 +295,14 @@ def reproduce(
             paper_variance=case.paper_variance, paper_figure=case.paper_figure,
             var_median=vm, var_iqr=vi, ms_median=mm, ms_iqr=mi,
             realisation_var=float(real.var), realisation_ms=float(real.ms),
-            var_mean=float(np.mean(mc.var)), frac_var_above_1=float(np.mean(mc.var > 1.0)),
+            var_mean=float(np.mean(mc.var)), var_p95=float(np.percentile(mc.var, 95)),
+            frac_var_above_1=float(np.mean(mc.var > 1.0)),
+            frac_var_at_least_paper=(None if case.paper_variance is None
+                                     else float(np.mean(mc.var >= case.paper_variance))),
             seeds=seeds, window=list(WINDOW), N=N_SAMPLES, safeguards=mc.safeguards,
+            realisation_final_theta=[float(v) for v in real.theta_final],
+            realisation_control_gain=[float(v) for v in real.control_gain],
+            realisation_filter_gain=[float(v) for v in real.filter_gain],
             figure=fig,
         ))
         mcs[case.key] = mc
@@ -418,43 +424,78 @@ def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _continuous_poles_text(c5: dict, c2: dict) -> str:
+    """Where the continuous design of the seed-0 runs puts its poles at the last sample."""
+    parts = []
+    for r in (c5, c2):
+        th = np.asarray(r["realisation_final_theta"])
+        n = th.size // 2
+        A = np.zeros((n, n))
+        A[:, 0] = -th[:n]
+        A[: n - 1, 1:] += np.eye(n - 1)
+        B = th[n:].reshape(n, 1)
+        C = np.zeros((1, n))
+        C[0, 0] = 1.0
+        ctrl = np.linalg.eigvals(A + B @ np.asarray(r["realisation_control_gain"]).reshape(1, n))
+        filt = np.linalg.eigvals(A - np.asarray(r["realisation_filter_gain"]).reshape(n, 1) @ C)
+        parts.append(f"at `Ts = {r['Ts']}` the control poles (eig `A + B Kc`) have magnitude up to "
+                     f"{np.max(np.abs(ctrl)):.1f} rad/s and the filter poles (eig `A − Kf C`) up to "
+                     f"{np.max(np.abs(filt)):.1f} rad/s, against a Nyquist frequency `π/Ts` = {np.pi / r['Ts']:.1f} rad/s")
+    return ("For the seed-0 runs' final estimates, " + "; ".join(parts) + ". The filter CARE (35) uses "
+            "`LᵀL = k kᵀ`, and for an ARX model the delta innovation gain `k` contains `binom(n, i)/Tsⁱ`, so "
+            "the filter gets faster as `Ts` shrinks: a plausible reason why `Ts = 0.2` is the worse case.")
+
+
 def _discussion(rows, sens) -> str:
+    """The comparison with the paper, in words, from the numbers of this run."""
     by = {r["key"]: r for r in rows}
     out = []
     for key in ("continuous_Ts0.5", "continuous_Ts0.2", "delta_Ts0.5", "delta_Ts0.2"):
         r = by[key]
         ratio = r["var_median"] / r["paper_variance"]
         out.append(f"- **{r['form']}, Ts = {r['Ts']}**: paper {r['paper_variance']:.4f}, ours "
-                   f"{r['var_median']:.4f} (median; IQR {r['var_iqr']:.4f}, seed-0 {r['realisation_var']:.4f}), "
-                   f"ratio {ratio:.2f}.")
+                   f"{r['var_median']:.4f} (median; IQR {r['var_iqr']:.4f}, 95th percentile {_fmt(r['var_p95'])}, "
+                   f"seed 0 {r['realisation_var']:.4f}); ratio {ratio:.2f}; "
+                   f"{100 * r['frac_var_at_least_paper']:.0f} % of the seeds reach the paper's value or more.")
     d5, d2 = by["delta_Ts0.5"], by["delta_Ts0.2"]
     c5, c2 = by["continuous_Ts0.5"], by["continuous_Ts0.2"]
+    s5, s2 = by["shift_Ts0.5"], by["shift_Ts0.2"]
+    sens_delta = [v for row in sens for k, v in row.items() if k.startswith("delta_") and isinstance(v, float)]
     out.append("")
+    txt = (
+        f"**Delta model.** Our delta-model cheap-control loop settles close to the minimum-variance level "
+        f"`σe² = 0.1` (medians {d5['var_median']:.3f} and {d2['var_median']:.3f}), whereas the paper reports "
+        f"0.2956 and 0.5584. A 2nd-order model fits this plant well (the neglected pole at `s = -3` is fast), "
+        f"and once RLS has converged the cheap-control law (24) makes the output close to the one-step "
+        f"prediction error, so a variance near 0.1 is what the equations predict."
+    )
+    if sens_delta:
+        txt += (f" None of the interpretation choices we varied brings the median near the paper's values "
+                f"(delta-model medians in the sensitivity table range from {min(sens_delta):.3f} to "
+                f"{max(sens_delta):.3f}).")
+    txt += (" The paper's numbers come from single realisations whose initial estimates, `P0`, start-up "
+            "and variance window it does not state; we cannot tell which of these, or a difference in the "
+            "controller's implementation, explains the gap.")
+    out.append(txt)
+    out.append("")
+    order_ok = c2["var_median"] > c5["var_median"]
+    better = c5["var_median"] < d5["var_median"] and c2["var_median"] < d2["var_median"]
     out.append(
-        "The delta-model cheap-control loop here settles close to the minimum-variance level `σe² = 0.1` "
-        f"(medians {d5['var_median']:.3f} and {d2['var_median']:.3f}) whereas the paper reports 0.2956 and "
-        "0.5584. A 2nd-order model of this plant is a good fit (the third pole, at `s = -3`, is fast and "
-        "the neglected part is small at these sampling rates), and the cheap-control law (24) cancels the "
-        "estimated zero, so a variance near 0.1 is what the equations predict once RLS has converged; the "
-        "paper's values are those of single realisations whose initial estimates, `P0`, excitation and "
-        "window it does not state, and a run whose transient falls into the window gives numbers of the "
-        "paper's size (see the IQR, the seed-0 values and the sensitivity table)."
+        f"**Continuous-time design.** It gives {c5['var_median']:.3f} at `Ts = 0.5` and {c2['var_median']:.3f} "
+        f"at `Ts = 0.2`. "
+        + ("Like the paper's, it is worse at the smaller sampling period. " if order_ok else
+           "Unlike the paper's, it is not worse at the smaller sampling period. ")
+        + ("Like the paper, it beats the delta design at both sampling periods." if better else
+           "Unlike the paper, it does not beat the delta design here.")
+        + " " + _continuous_poles_text(c5, c2)
+        + " How the paper ran its continuous compensator at the sampling rate is not stated. The strictly "
+        "proper ZOH variant `u[t] = Kc x̂[t]` is far worse (see the sensitivity table)."
     )
     out.append("")
     out.append(
-        f"The continuous-time design gives {c5['var_median']:.3f} at `Ts = 0.5` and {c2['var_median']:.3f} at "
-        "`Ts = 0.2`: like the paper it degrades at the smaller sampling period, and unlike the paper it "
-        "is not better than the delta design. With `ρ = 0.001` the compensator's bandwidth "
-        "(closed-loop poles near `-1/√ρ`) exceeds what a sampled loop at these `Ts` supports, and the "
-        "filter noise model `LᵀL = k kᵀ` grows like `1/Ts²` for an ARX model (its innovation gain in "
-        "delta coordinates contains `binom(n, i)/Tsⁱ`), which is why `Ts = 0.2` is worse, not better. "
-        "How the paper ran its continuous compensator at the sampling rate is not stated; the strictly "
-        "proper ZOH variant is far worse (sensitivity table)."
-    )
-    out.append("")
-    out.append(
-        "The shift-model rows (not in the paper) agree with the delta ones in the ideal gain (eq. (24) is "
-        "eq. (12), SPEC §2); the differences come from the estimator's parametrisation: the delta "
-        "regression (42) is better conditioned as `Ts` shrinks."
+        f"**Shift model** (not in the paper). Medians {s5['var_median']:.3f} and {s2['var_median']:.3f}, "
+        f"against {d5['var_median']:.3f} and {d2['var_median']:.3f} for the delta model. The ideal gain is the same: "
+        "eq. (24) is eq. (12) (SPEC §2). The two loops differ only in the estimator's parametrisation and in "
+        "the numerics of the filter."
     )
     return "\n".join(out) + "\n"
