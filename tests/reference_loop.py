@@ -128,7 +128,19 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 aug[:n, :n] = Acl * ts
                 aug[:n, n] = Kf * ts
                 E = sl.expm(aug)
-                design = (E[:n, :n], E[:n, n], Kc)
+                Phi_c, Gam_c = E[:n, :n], E[:n, n]
+                # the sampled compensator must stabilise the model it was designed from:
+                # model x+ = (I + Ts A) x + Ts B u, y = C x; compensator as it runs
+                Fm, Gm = np.eye(n) + ts * A, ts * B
+                if continuous_impl == "zoh":
+                    Ux, Uc = np.zeros((1, 1)), Kc.reshape(1, n)
+                else:
+                    Ux, Uc = (Kc @ Gam_c).reshape(1, 1), (Kc @ Phi_c).reshape(1, n)
+                Mcl = np.block([[Fm + Gm @ Ux @ C, Gm @ Uc], [Gam_c.reshape(n, 1) @ C, Phi_c]])
+                if np.max(np.abs(np.linalg.eigvals(Mcl))) < 1:
+                    design = (Phi_c, Gam_c, Kc)
+                else:
+                    Pc = None  # refused: hold the last good design
             if form != "continuous" or Pc is not None:
                 have = True
         # filter and control

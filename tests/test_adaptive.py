@@ -292,6 +292,9 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
     H = np.array([[1.0, 0.0]])
     impl = "zoh" if form == "continuous-zoh" else "zoh-direct"
     base = form.split("-")[0]
+    # the strictly proper ZOH compensator destabilises this plant for rho < ~5 (the engine
+    # refuses such designs, see the next test), so that case uses rho = 10
+    rho_c = 10.0 if impl == "zoh" else 1e-3
     if base == "shift":
         F = np.array([[-a[0], 1.0], [-a[1], 0.0]])
         G = b.reshape(2, 1)
@@ -310,7 +313,7 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
             Kfd = np.linalg.solve(np.eye(2) + Ts * Fd, kd)        # Kpδ = (I + Ts Fδ) Kfδ
             K = ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts).to_shift()
         else:
-            Kc = ltr.lq_gain(Fd, Gd, H, 1e-3, form="continuous").Kc   # (32)-(33)
+            Kc = ltr.lq_gain(Fd, Gd, H, rho_c, form="continuous").Kc  # (32)-(33)
             Kf = ltr.continuous_filter_gain(Fd, H, kd @ kd.T, mu=1.0).Kf  # (35)-(36)
             Kcont = ltr.compensator(Fd, Gd, H, Kc, Kf, form="continuous")
             K = Kcont.to_discrete(Ts)                                   # exact ZOH
@@ -321,13 +324,45 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
         mats = (Phi, Gam, Cz @ Phi, Cz @ Gam)
     y_ref, u_ref = _run_compensator(plant, mats, e)
     r = lqgltr.simulate(plant, form=base, N=200, noise=e, warmup=0, estimate=False, theta0=theta0,
-                        rho=1e-3 if base == "continuous" else 0.0, continuous_impl=impl)
+                        rho=rho_c if base == "continuous" else 0.0, continuous_impl=impl)
+    assert r.safeguards["unstable_loop"] == 0
     np.testing.assert_allclose(r.u, u_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(u_ref))))
-    # (the strictly proper ZOH variant is unstable on this plant: compare relative to the size)
     np.testing.assert_allclose(r.y, y_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(y_ref))))
     if base != "continuous":
         # perfect control of the true-order model: y[t] = e[t] once the filter has converged
         np.testing.assert_allclose(r.y[5:], e[5:], atol=1e-9)
+
+
+@pytest.mark.parametrize("impl, rho", [("zoh", 1e-3), ("zoh", 1.0), ("zoh", 10.0), ("zoh-direct", 1e-3)])
+def test_sampled_continuous_design_is_refused_iff_it_does_not_stabilise_its_model(impl, rho):
+    # independent check: closed loop of the model (shift form of the delta model, which
+    # is the true plant here) with the ZOH of the LTR compensator, eigenvalues by NumPy
+    from lqgltr import ltr
+
+    Ts = 0.5
+    plant = arx2(Ts)
+    a, b = np.asarray(plant.a), np.asarray(plant.b)
+    alpha, beta, gamma = lqgltr.shift_to_delta(a, b, (0.0, 0.0), Ts)
+    Fd = np.array([[-alpha[0], 1.0], [-alpha[1], 0.0]])
+    Gd = np.asarray(beta).reshape(2, 1)
+    H = np.array([[1.0, 0.0]])
+    kd = (np.asarray(gamma) - alpha).reshape(2, 1)
+    Kc = ltr.lq_gain(Fd, Gd, H, rho, form="continuous").Kc
+    Kf = ltr.continuous_filter_gain(Fd, H, kd @ kd.T, mu=1.0).Kf
+    K = ltr.compensator(Fd, Gd, H, Kc, Kf, form="continuous").to_discrete(Ts)  # u = -K y
+    F = np.array([[-a[0], 1.0], [-a[1], 0.0]])
+    G = b.reshape(2, 1)
+    if impl == "zoh":
+        Cu, Du = K.H, K.D
+    else:
+        Cu, Du = K.H @ K.F, K.H @ K.G
+    Mcl = np.block([[F - G @ Du @ H, -G @ Cu], [K.G @ H, K.F]])
+    stable = np.max(np.abs(np.linalg.eigvals(Mcl))) < 1
+    ctl = lqgltr.AdaptiveController(form="continuous", Ts=Ts, estimate=False, warmup=0, rho=rho,
+                                    theta0=list(alpha) + list(beta), continuous_impl=impl)
+    ctl.step(0.1)
+    assert ctl.has_design == stable
+    assert ctl.safeguards["unstable_loop"] == (0 if stable else 1)
 
 
 # ---------------------------------------------------------------- (d) continuous -> delta as Ts -> 0

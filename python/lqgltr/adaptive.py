@@ -41,6 +41,10 @@ and ``u = 0`` is applied before any design exists):
     ``|u| > u_max``: clipped; the plant and the estimator see the clipped value.
 ``nonfinite_control``
     ``u`` not finite: ``u = 0`` is applied and the filter state reset.
+``unstable_loop``
+    (continuous formulation) the compensator, as it runs at the sampling rate, does not
+    stabilise the delta model it was designed from (closed-loop characteristic
+    polynomial not Schur stable): the design is refused and the last good one held.
 """
 
 from __future__ import annotations

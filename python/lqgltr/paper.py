@@ -408,8 +408,9 @@ def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
       "- **Safeguards:** a design with `|b̂1| < 1e-4` is refused and the last good design held. When "
       "(for `ρ = 0`) the estimated zero is outside the stability region the cheap-control gain would "
       "cancel it, so that sample's design uses the LQ gain for `ρ = 1e-4` instead, which does not "
-      "(row \"unstable zero: hold\" shows what holding the last design does instead). Counts are in "
-      "`results.json`.\n")
+      "(row \"unstable zero: hold\" shows what holding the last design does instead). A continuous design "
+      "whose sampled compensator does not stabilise the delta model it was designed from is refused "
+      "(`unstable_loop`). Counts are in `results.json`.\n")
     if sens:
         w("## Sensitivity to those choices\n")
         w(f"Median variance over `{sens_seeds}` seeds for each variation (one change at a time from the default).\n")

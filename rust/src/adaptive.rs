@@ -44,6 +44,9 @@
 //!   and the estimator see.
 //! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
 //!   is reset to zero.
+//! - `unstable_loop` (continuous formulation): the compensator, as it runs at the sampling
+//!   rate, does not stabilise the (shift form of the) delta model it was designed from —
+//!   the continuous design does not survive sampling at this `Ts`. Hold.
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DMatrix, DVector, DefaultAllocator, Dim, Dyn, OMatrix, OVector, U1};
@@ -216,10 +219,12 @@ pub struct Safeguards {
     pub unstable_zero: u64,
     pub saturated: u64,
     pub nonfinite_control: u64,
+    pub unstable_loop: u64,
 }
 
 impl Safeguards {
     pub fn add(&mut self, o: &Safeguards) {
+        self.unstable_loop += o.unstable_loop;
         self.small_hg += o.small_hg;
         self.riccati_failed += o.riccati_failed;
         self.nonfinite_estimate += o.nonfinite_estimate;
@@ -286,6 +291,8 @@ pub struct Controller {
     theta_buf: Vec<f64>,
     ws: Vec<f64>,
     ws2: Vec<f64>,
+    /// Workspace of the sampled-loop stability test (continuous formulation).
+    loop_ws: LoopWorkspace,
     /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
     cdelta_arx: Vec<f64>,
     injected: Option<Vec<f64>>,
@@ -327,6 +334,7 @@ impl Controller {
             theta_buf: vec![0.0; np],
             ws: vec![0.0; n + 1],
             ws2: vec![0.0; n + 1],
+            loop_ws: LoopWorkspace::new(2 * n),
             cdelta_arx: estimate::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
             injected: None,
             u_prev: 0.0,
@@ -539,7 +547,15 @@ impl Controller {
                 let (rho, mu) = (rho, self.cfg.mu);
                 let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
                 let cand = &mut self.candidate;
-                by_order!(n, continuous_design(cand, rho, mu, ts, wc, wf))
+                if !by_order!(n, continuous_design(cand, rho, mu, ts, wc, wf)) {
+                    false
+                } else if !sampled_loop_stable(cand, ts, self.cfg.continuous_impl, &mut self.loop_ws) {
+                    // the sampled compensator does not stabilise the model it was designed for
+                    self.safeguards.unstable_loop += 1;
+                    return false;
+                } else {
+                    true
+                }
             }
         };
         if !ok {
@@ -811,6 +827,71 @@ where
     wf.x.copy_from_slice(pf.as_slice());
     wf.valid = true;
     true
+}
+
+/// Buffers for [`sampled_loop_stable`]: the closed-loop matrix, its characteristic
+/// polynomial and the Faddeev–LeVerrier iterates (`k = 2n`).
+#[derive(Clone, Debug)]
+struct LoopWorkspace {
+    k: usize,
+    m: Vec<f64>,
+    mk: Vec<f64>,
+    tmp: Vec<f64>,
+    coef: Vec<f64>,
+    schur: Vec<f64>,
+}
+
+impl LoopWorkspace {
+    fn new(k: usize) -> Self {
+        LoopWorkspace {
+            k,
+            m: vec![0.0; k * k],
+            mk: vec![0.0; k * k],
+            tmp: vec![0.0; k * k],
+            coef: vec![0.0; k + 1],
+            schur: vec![0.0; k + 1],
+        }
+    }
+}
+
+/// Does the sampled continuous compensator stabilise the model it was designed from?
+/// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H = e1ᵀ`, the delta model's
+/// exact shift form) in feedback with the compensator as it runs
+/// (`x̂[t+1] = Φ x̂[t] + Γ y[t]`; `u[t] = Kc x̂[t+1]` or `Kc x̂[t]`): the `2n×2n`
+/// closed-loop matrix's characteristic polynomial (Faddeev–LeVerrier) must be Schur
+/// stable. Allocation-free.
+fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
+    let n = d.fcol.len();
+    let k = w.k;
+    let m = &mut w.m; // row-major k×k: [[F + G u_x H, G u_c], [Γ H, Φ]]
+    m.fill(0.0);
+    // u[t] = ux·y[t] + uc·x̂[t]: zoh-direct reads Kc (Φ x̂ + Γ y), zoh reads Kc x̂
+    let direct = imp == ContinuousImpl::ZohDirect;
+    let ux = if direct { d.kc.dot(&d.gam) } else { 0.0 };
+    let uc = |j: usize| -> f64 {
+        if direct {
+            (0..n).map(|i| d.kc[i] * d.phi[(i, j)]).sum()
+        } else {
+            d.kc[j]
+        }
+    };
+    for i in 0..n {
+        // F = I + Ts A (observer canonical A: first column fcol, superdiagonal ones)
+        m[i * k + i] += 1.0;
+        m[i * k] += ts * d.fcol[i];
+        if i + 1 < n {
+            m[i * k + i + 1] += ts;
+        }
+        let gi = ts * d.g[i];
+        m[i * k] += gi * ux; // G ux H, H = e1ᵀ
+        for j in 0..n {
+            m[i * k + n + j] = gi * uc(j);
+            m[(n + i) * k + n + j] = d.phi[(i, j)];
+        }
+        m[(n + i) * k] = d.gam[i];
+    }
+    poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp);
+    poly::schur_stable_in(&w.coef, &mut w.schur)
 }
 
 /// A continuous SISO plant `ẋ = A x + B u`, `y = C x` for the hybrid simulation.

@@ -52,6 +52,39 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
     true
 }
 
+/// Characteristic polynomial `det(zI - M) = z^k + c1 z^(k-1) + … + ck` of the row-major
+/// `k×k` matrix `m` by the Faddeev–LeVerrier recursion, written to `coef` (length
+/// `k + 1`, descending, `coef[0] = 1`); `mk` and `tmp` are `k×k` workspaces. Meant for
+/// small `k` (it is numerically unstable for large ones).
+pub fn charpoly_into(m: &[f64], k: usize, coef: &mut [f64], mk: &mut [f64], tmp: &mut [f64]) {
+    // M_1 = I, c_1 = -tr(M M_1); M_i = M M_{i-1} + c_{i-1} I, c_i = -tr(M M_i)/i
+    coef[0] = 1.0;
+    mk[..k * k].fill(0.0);
+    for i in 0..k {
+        mk[i * k + i] = 1.0;
+    }
+    for step in 1..=k {
+        // tmp = M · M_step
+        for r in 0..k {
+            for c in 0..k {
+                let mut acc = 0.0;
+                for j in 0..k {
+                    acc += m[r * k + j] * mk[j * k + c];
+                }
+                tmp[r * k + c] = acc;
+            }
+        }
+        let tr: f64 = (0..k).map(|i| tmp[i * k + i]).sum();
+        let c = -tr / step as f64;
+        coef[step] = c;
+        // M_{step+1} = tmp + c I
+        mk[..k * k].copy_from_slice(&tmp[..k * k]);
+        for i in 0..k {
+            mk[i * k + i] += c;
+        }
+    }
+}
+
 /// Coefficients of `p(c0 + c1 x)` (both in descending powers, same length as `p`),
 /// written to `out` without allocating (Horner on polynomials).
 pub fn compose_affine_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
@@ -186,6 +219,22 @@ mod tests {
         let mut out1 = vec![0.0; 2];
         compose_affine_into(&[1.0, -0.3], c0, c1, &mut out1);
         assert!((-(out1[1] / out1[0]) - (0.3 - c0) / c1).abs() < 1e-14);
+    }
+
+    #[test]
+    fn charpoly_matches_known_matrices() {
+        // companion matrix of z³ - 2z² + 0.5z + 0.1 and a 2×2 with eigenvalues 0.5, -0.25
+        let m = [2.0, -0.5, -0.1, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let (mut c, mut a, mut b) = (vec![0.0; 4], vec![0.0; 9], vec![0.0; 9]);
+        charpoly_into(&m, 3, &mut c, &mut a, &mut b);
+        for (x, w) in c.iter().zip([1.0, -2.0, 0.5, 0.1]) {
+            assert!((x - w).abs() < 1e-14, "{c:?}");
+        }
+        let m2 = [0.5, 1.0, 0.0, -0.25];
+        let (mut c2, mut a2, mut b2) = (vec![0.0; 3], vec![0.0; 4], vec![0.0; 4]);
+        charpoly_into(&m2, 2, &mut c2, &mut a2, &mut b2);
+        // (z - 0.5)(z + 0.25) = z² - 0.25 z - 0.125
+        assert!((c2[1] + 0.25).abs() < 1e-15 && (c2[2] + 0.125).abs() < 1e-15, "{c2:?}");
     }
 
     #[test]

@@ -111,6 +111,7 @@ fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, 
     d.set_item("unstable_zero", s.unstable_zero)?;
     d.set_item("saturated", s.saturated)?;
     d.set_item("nonfinite_control", s.nonfinite_control)?;
+    d.set_item("unstable_loop", s.unstable_loop)?;
     Ok(d)
 }
 
