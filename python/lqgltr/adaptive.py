@@ -57,6 +57,8 @@ import numpy as np
 
 from . import _core
 from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from .models import _nonneg_scalar as _nonneg
+from .models import _positive_scalar as _positive
 
 __all__ = [
     "AdaptiveController",
@@ -69,28 +71,6 @@ __all__ = [
 _FORMS = ("shift", "delta", "continuous")
 _METHODS = ("rls", "rplr", "rpem")
 _CONTINUOUS_IMPLS = ("zoh-direct", "zoh", "hybrid")
-
-
-def _positive(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise InvalidParameterError(f"{name} must be a real number, got {v!r}")
-    v = float(v)
-    if not np.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite, got {v}")
-    if v <= 0:
-        raise InvalidParameterError(f"{name} must be positive, got {v}")
-    return v
-
-
-def _nonneg(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise InvalidParameterError(f"{name} must be a real number, got {v!r}")
-    v = float(v)
-    if not np.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite, got {v}")
-    if v < 0:
-        raise InvalidParameterError(f"{name} must be >= 0, got {v}")
-    return v
 
 
 def _count(name: str, v: Any, minimum: int) -> int:
