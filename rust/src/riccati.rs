@@ -90,15 +90,25 @@ impl<D: Dim, M: Dim, T> RiccatiDims<D, M> for T where
 {
 }
 
-const SDA_MAX: usize = 64;
+const SDA_MAX: usize = 53;
 const SDA_TOL: f64 = 1e-15;
 const SDA_A_TOL: f64 = 1e-18;
-const NEWTON_TOL: f64 = 5e-14;
+/// Newton stops at relative residual `4 n ε`: near the roundoff floor of
+/// the residual evaluation, so that one more step is taken when SDA's
+/// answer is merely "small" (ill-conditioned problems, where a residual of
+/// 1e-14 can hide a relative error of 1e-7 in a weakly damped mode).
+#[inline(always)]
+fn newton_tol(n: usize) -> f64 {
+    4.0 * n as f64 * f64::EPSILON
+}
+/// Relative size `‖Δ‖_F/‖X‖_F` of the last Newton correction below which the
+/// next one is at roundoff level (quadratic convergence).
+const STEP_TOL: f64 = 1e-8;
 const NEWTON_MAX_WARM: usize = 12;
 const NEWTON_MAX: usize = 50;
 const ACCEPT: f64 = 1e-8;
 const SMITH_MAX: usize = 64;
-const SMITH_MAX_FALLBACK: usize = 40;
+const SMITH_MAX_FALLBACK: usize = 53;
 
 // ---------------------------------------------------------------- small dense LU
 
@@ -737,7 +747,9 @@ fn newton<D: Dim, E: Equation<D>>(
 where
     DefaultAllocator: Allocator<D, D>,
 {
+    let tol = newton_tol(x.nrows());
     let mut best: Option<(OMatrix<f64, D, D>, f64, usize)> = None;
+    let mut last_step = f64::INFINITY; // ‖Δ‖_F/‖X‖_F of the last correction
     for step in 0..=max_steps {
         let Some(ev) = eq.eval(&x) else { break };
         let rel = ev.rel;
@@ -751,10 +763,21 @@ where
             }
             break;
         }
-        let stagnating = matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
+        // Stagnation only counts once Newton is in its local (quadratic)
+        // regime: far from the solution Kleinman/Hewer iterates roughly halve
+        // the error per step while the *relative* residual stays flat.
+        let stagnating = last_step <= 1e-3 && matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
         let proven = certified || step > 0 || closed == Some(true);
-        if proven && (rel <= NEWTON_TOL || stagnating || step == max_steps) {
-            if best.as_ref().is_none_or(|(_, b, _)| rel < *b) {
+        // Converged: residual at roundoff level and (after a Newton step) the
+        // last correction small enough that the quadratic error term is below
+        // roundoff. The second condition matters when a mode is weakly damped:
+        // the Frobenius residual is then dominated by noise in the large
+        // entries while the small ones still move.
+        let converged = rel <= tol && (step == 0 || last_step <= STEP_TOL);
+        if proven && (converged || stagnating || step == max_steps) {
+            // the latest iterate is Newton's best estimate unless its residual
+            // clearly grew
+            if best.as_ref().is_none_or(|(_, b, _)| rel <= 4.0 * *b) {
                 best = Some((x, rel, step));
             }
             break;
@@ -766,11 +789,13 @@ where
             break;
         };
         // x is now proven stabilising; keep the best such iterate
-        if rel <= NEWTON_TOL || step == max_steps {
+        if converged || step == max_steps {
             best = Some((x, rel, step));
             break;
         }
         best = Some((x.clone(), rel, step));
+        let xn = x.norm();
+        last_step = if xn > 0.0 { delta.norm() / xn } else { f64::INFINITY };
         x += delta;
         symmetrize(&mut x);
     }
@@ -824,14 +849,18 @@ where
         if !hn2.is_finite() || !an2.is_finite() || !gk.norm_squared().is_finite() {
             return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
         }
-        if dh.norm_squared() <= SDA_TOL * SDA_TOL * hn2 || an2 * an2 <= SDA_A_TOL * SDA_A_TOL {
-            if an2 > 1e-12 * a0n2 {
-                return Err(format!(
-                    "the doubling iteration converged but A_k did not go to 0 (‖A_k‖_F = {:.3e}): \
-                     eigenvalues on or near the stability boundary",
-                    an2.sqrt()
-                ));
-            }
+        if an2 > 1e300 {
+            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
+        }
+        // Converged when A_k is negligible (the remaining increments are
+        // O(‖A_k‖²)), or when H stopped moving *and* A_k is small. H can stall
+        // while A_k still decays slowly (Q = 0 on a mode, or a pencil
+        // eigenvalue close to the boundary): then keep doubling — A_k → 0
+        // certifies the result, A_k growing (overflow) or SDA_MAX steps mean
+        // no stabilising solution.
+        if an2 * an2 <= SDA_A_TOL * SDA_A_TOL
+            || (dh.norm_squared() <= SDA_TOL * SDA_TOL * hn2 && an2 <= 1e-12 * a0n2)
+        {
             return Ok((hk, it));
         }
     }
