@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.linalg as sl
 
 import lqgltr
@@ -256,3 +257,281 @@ class TestErrors:
             lqgltr.dare(a, np.array([[0.0], [0.0], [1.0]]), np.eye(3), np.eye(1))
         with pytest.raises(NoStabilizingSolutionError):
             lqgltr.care(rot, np.zeros((2, 1)), np.eye(2), np.eye(1))
+
+
+# ---------------------------------------------------------------------------
+# Hard cases in the spirit of the CAREX / DAREX benchmark collections (own
+# constructions). Each case is compared with SciPy on ONE residual formula,
+# evaluated in NumPy for both solutions (_dare_residual / _care_residual):
+#   ours <= max(1e-12, 10 * scipy's),
+# our solution must be stabilising, and the difference to SciPy must be
+# consistent with the conditioning (a bound from cond(X) and the closed-loop
+# stability margin). Where SciPy fails or returns a poor / non-stabilising
+# answer, the case says so and only our solution is checked.
+
+EPS = np.finfo(float).eps
+
+
+def _rot(t):
+    return np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]])
+
+
+def _hard_cases():
+    rng = np.random.default_rng(2024)
+    cases = []
+
+    def add(name, kind, a, b, q, r, scipy_note=None):
+        a, b, q, r = (np.atleast_2d(np.asarray(t, dtype=float)) for t in (a, b, q, r))
+        cases.append(pytest.param(kind, a, b, q, r, scipy_note, id=name))
+
+    T = 0.1
+    for rho in [1e-8, 1e-10, 1e-12]:
+        # double / triple integrator, cheap control (CAREX 1.x-like)
+        add(f"care-dint-rho{rho:.0e}", "care", [[0, 1], [0, 0]], [[0], [1]], np.diag([1.0, 0]), [[rho]])
+        add(f"care-tint-rho{rho:.0e}", "care", np.diag([1.0, 1], 1), [[0], [0], [1]], np.diag([1.0, 0, 0]), [[rho]])
+        add(f"dare-dint-rho{rho:.0e}", "dare", [[1, T], [0, 1]], [[T * T / 2], [T]], np.diag([1.0, 0]), [[rho]])
+        add(f"dare-tint-rho{rho:.0e}", "dare", scipy.linalg.expm(np.diag([1.0, 1], 1) * T),
+            [[T**3 / 6], [T * T / 2], [T]], np.diag([1.0, 0, 0]), [[rho]])
+    for eps in [1e-6, 1e-8, 1e-10]:
+        # one nearly uncontrollable unstable and one nearly uncontrollable stable mode
+        add(f"care-weakctrl-eps{eps:.0e}", "care", np.diag([1.0, -1, 2]), [[eps], [eps], [1]], np.eye(3), [[1.0]],
+            "SciPy's residual grows like 1/eps (1e-5 at eps = 1e-10)")
+        add(f"dare-weakctrl-eps{eps:.0e}", "dare", np.diag([1.5, 0.5, 0.9]), [[eps], [eps], [1]], np.eye(3), [[1.0]])
+        # uncontrollable, barely stable mode (-eps / 1 - eps): X ~ 1/eps
+        add(f"care-unctrl-stable-eps{eps:.0e}", "care", np.diag([-eps, 1.0]), [[0], [1]], np.eye(2), [[1.0]])
+        add(f"dare-unctrl-stable-eps{eps:.0e}", "dare", np.diag([1 - eps, 1.2]), [[0], [1]], np.eye(2), [[1.0]])
+        # controllable but unobservable, barely unstable mode: closed loop at -eps / 1/(1+eps)
+        add(f"care-unobs-unstable-eps{eps:.0e}", "care", [[eps, 1], [0, -1]], [[1], [1]], np.diag([0.0, 1]), [[1.0]])
+        add(f"dare-unobs-unstable-eps{eps:.0e}", "dare", [[1 + eps, 1], [0, 0.5]], [[1], [1]], np.diag([0.0, 1]), [[1.0]])
+        # Q = 0, oscillator just right of the axis / outside the circle
+        add(f"care-osc-Q0-eps{eps:.0e}", "care", [[eps, 1], [-1, eps]], [[0], [1]], np.zeros((2, 2)), [[1.0]])
+        add(f"dare-rot-Q0-eps{eps:.0e}", "dare", (1 + eps) * _rot(0.5), [[0], [1]], np.zeros((2, 2)), [[1.0]])
+        # weakly controllable, barely unstable mode
+        add(f"care-weakctrl-unstable-eps{eps:.0e}", "care", np.diag([eps, -1.0]), [[eps], [1]], np.eye(2), [[1.0]])
+        add(f"care-weakctrl-coupledQ-eps{eps:.0e}", "care", np.diag([1.0, -2]), [[eps], [0]], np.ones((2, 2)), [[1.0]],
+            "SciPy's residual 3e-7 at eps = 1e-10")
+    a4, b4 = rng.standard_normal((4, 4)), rng.standard_normal((4, 2))
+    c4 = rng.standard_normal((2, 4))
+    q4 = c4.T @ c4 + 1e-3 * np.eye(4)
+    ad4 = 1.2 * a4 / max(abs(np.linalg.eigvals(a4)))
+    for s in [1e-8, 1e8]:
+        add(f"care-Qx{s:.0e}", "care", a4, b4, s * q4, np.eye(2))
+        add(f"care-Rx{s:.0e}", "care", a4, b4, q4, s * np.eye(2))
+        add(f"dare-Qx{s:.0e}", "dare", ad4, b4, s * q4, np.eye(2))
+        add(f"dare-Rx{s:.0e}", "dare", ad4, b4, q4, s * np.eye(2))
+    for s in [1e-6, 1e6]:
+        add(f"care-Ax{s:.0e}", "care", s * a4, b4, np.eye(4), np.eye(2))
+        add(f"care-Bx{s:.0e}", "care", a4, s * b4, np.eye(4), np.eye(2))
+        add(f"dare-Bx{s:.0e}", "dare", a4 / 3, s * b4, np.eye(4), np.eye(2))
+    # stiff: eigenvalues spanning 1e-4 ... 1e4
+    v = rng.standard_normal((5, 5))
+    ev = -np.logspace(-4, 4, 5)
+    ev[1] = -ev[1]
+    add("care-stiff-nonnormal", "care", v @ np.diag(ev) @ np.linalg.inv(v), rng.standard_normal((5, 2)), np.eye(5), np.eye(2))
+    add("care-stiff-chain", "care", np.diag(-np.logspace(-4, 4, 5)) + np.diag(np.ones(4), 1), np.ones((5, 1)),
+        np.eye(5), np.eye(1))
+    add("dare-stiff-nonnormal", "dare", v @ np.diag([1e-4, 1e-2, 0.9, 1.5, 1e3]) @ np.linalg.inv(v),
+        rng.standard_normal((5, 2)), np.eye(5), np.eye(2))
+    # lightly damped oscillators
+    b6 = rng.standard_normal((6, 1))
+    for z in [1e-4, 1e-6, 1e-8]:
+        add(f"care-osc-zeta{z:.0e}", "care",
+            scipy.linalg.block_diag(*[np.array([[0, w], [-w, -2 * z * w]]) for w in [1, 10, 100]]), b6, np.eye(6), np.eye(1))
+        add(f"dare-osc-r1m{z:.0e}", "dare", scipy.linalg.block_diag(*[(1 - z) * _rot(t) for t in [0.1, 1, 3]]),
+            b6, np.eye(6), np.eye(1))
+    # random dense, n = 20 ... 60
+    for n in [20, 40, 60]:
+        a = rng.standard_normal((n, n)) / np.sqrt(n)
+        b = rng.standard_normal((n, 3))
+        add(f"care-random-n{n}", "care", a, b, np.eye(n), np.eye(3))
+        add(f"dare-random-n{n}", "dare", 1.1 * a / max(abs(np.linalg.eigvals(a))), b, np.eye(n), np.eye(3))
+    # Q of rank 1
+    for n in [3, 6]:
+        a = rng.standard_normal((n, n))
+        b = rng.standard_normal((n, 1))
+        c = rng.standard_normal((1, n))
+        add(f"care-Qrank1-n{n}", "care", a, b, c.T @ c, np.eye(1))
+        add(f"dare-Qrank1-n{n}", "dare", 1.1 * a / max(abs(np.linalg.eigvals(a))), b, c.T @ c, np.eye(1))
+    # R ill-conditioned, m = 3, cond 1e8
+    u, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    r3 = u @ np.diag([1.0, 1e-4, 1e-8]) @ u.T
+    r3 = (r3 + r3.T) / 2
+    a5, b5 = rng.standard_normal((5, 5)), rng.standard_normal((5, 3))
+    add("care-Rcond1e8", "care", a5, b5, np.eye(5), r3,
+        "double-precision residual is noise here (cond(R) = 1e8): ours 2e-10 vs SciPy 2e-9 in extended precision")
+    add("dare-Rcond1e8", "dare", a5 / max(abs(np.linalg.eigvals(a5))), b5, np.eye(5), r3)
+    # singular A with nearly singular R (DAREX-like), more inputs than states, B = 0
+    for eps in [1e-6, 1e-10, 1e-14]:
+        add(f"dare-singA-R{eps:.0e}", "dare", [[0, 1], [0, 0]], [[1, 0], [2, 1]], [[1, -1], [-1, 1]], eps * np.eye(2))
+    add("care-m>n", "care", a4[:2, :2], rng.standard_normal((2, 4)), np.eye(2), np.eye(4))
+    add("dare-m>n", "dare", a4[:2, :2], rng.standard_normal((2, 4)), np.eye(2), np.eye(4))
+    add("care-B0-hurwitz", "care", [[-1, 1], [0, -1]], np.zeros((2, 1)), np.eye(2), np.eye(1))
+    add("dare-B0-schur", "dare", 0.5 * np.eye(2), np.zeros((2, 1)), np.eye(2), np.eye(1))
+    add("dare-nilpotentA", "dare", np.diag([1.0, 1], 1), rng.standard_normal((3, 1)), np.eye(3), np.eye(1))
+    return cases
+
+
+def _solve_ext(m, y):
+    """m⁻¹y by Gaussian elimination with partial pivoting, in the dtype given."""
+    m, y = m.copy(), y.copy()
+    k = m.shape[0]
+    for j in range(k):
+        p = j + int(np.argmax(abs(m[j:, j])))
+        m[[j, p]], y[[j, p]] = m[[p, j]], y[[p, j]]
+        for i in range(j + 1, k):
+            f = m[i, j] / m[j, j]
+            m[i, j:] -= f * m[j, j:]
+            y[i] -= f * y[j]
+    for j in reversed(range(k)):
+        y[j] = (y[j] - m[j, j + 1:] @ y[j + 1:]) / m[j, j]
+    return y
+
+
+def _residual_ext(kind, a, b, q, r, x):
+    """The relative residual of _dare_residual / _care_residual, evaluated in
+    extended precision (np.longdouble; plain double where the platform has no
+    wider type), so that it measures the solution, not the evaluation."""
+    a, b, q, r, x = (np.asarray(t, dtype=np.longdouble) for t in (a, b, q, r, x))
+    nrm = lambda m: np.sqrt((m * m).sum())  # noqa: E731
+    if kind == "dare":
+        axa = a.T @ x @ a
+        bxa = b.T @ x @ a
+        term = bxa.T @ _solve_ext(r + b.T @ x @ b, bxa)
+        res = axa - x - term + q
+        den = nrm(q) + nrm(axa) + nrm(x) + nrm(term)
+    else:
+        xa = x @ a
+        xgx = (x @ b) @ _solve_ext(r, b.T @ x)
+        res = xa.T + xa - xgx + q
+        den = nrm(q) + 2 * nrm(xa) + nrm(xgx)
+    return float(nrm(res) / den) if den > 0 else float(nrm(res))
+
+
+def _margin(kind, a, b, r, x):
+    """Distance of the closed-loop spectrum from the stability boundary (> 0: stable)."""
+    if kind == "dare":
+        k = np.linalg.solve(r + b.T @ x @ b, b.T @ x @ a)
+        return 1 - max(abs(np.linalg.eigvals(a - b @ k)))
+    return -max(np.linalg.eigvals(a - b @ np.linalg.solve(r, b.T @ x)).real)
+
+
+HARD_RESULTS = {}
+
+
+@pytest.mark.parametrize("kind,a,b,q,r,scipy_note", _hard_cases())
+def test_hard_case_no_worse_than_scipy(request, kind, a, b, q, r, scipy_note):
+    ours = lqgltr.dare if kind == "dare" else lqgltr.care
+    ref = sl.solve_discrete_are if kind == "dare" else sl.solve_continuous_are
+    resid = _dare_residual if kind == "dare" else _care_residual
+    x, info = ours(a, b, q, r, return_info=True)
+    mo = _margin(kind, a, b, r, x)
+    assert np.isfinite(x).all() and np.array_equal(x, x.T)
+    assert mo > 0, f"our solution is not stabilising (margin {mo:.2e})"
+    r64 = resid(a, b, q, r, x)
+    if scipy_note is None or "noise" not in scipy_note:
+        assert r64 <= 1e-12 or r64 <= 10 * info.residual  # the reported residual is honest
+    ro = _residual_ext(kind, a, b, q, r, x)
+    try:
+        xs = ref(a, b, q, r)
+        rs, ms = _residual_ext(kind, a, b, q, r, xs), _margin(kind, a, b, r, xs)
+    except (np.linalg.LinAlgError, ValueError):
+        xs, rs, ms = None, np.inf, np.nan
+    diff = np.linalg.norm(x - xs) / np.linalg.norm(xs) if xs is not None else np.nan
+    HARD_RESULTS[request.node.callspec.id] = (ro, rs, diff, mo, ms)
+    if xs is None or not ms > 0:
+        # SciPy fails or returns a non-stabilising X: only ours is checked
+        assert ro <= 1e-12, (ro, scipy_note)
+        return
+    assert ro <= max(1e-12, 10 * rs), f"ours {ro:.2e} vs scipy {rs:.2e}"
+    # agreement bounded by the conditioning: the residual errors of both
+    # solutions amplified by the condition number of the equation
+    kappa = _condition(kind, a, b, q, r, x)
+    assert diff <= max(1e-10, 10 * (ro + rs + EPS) * kappa), (diff, kappa, ro, rs)
+
+
+def _condition(kind, a, b, q, r, x):
+    """Relative condition estimate ‖Ω⁻¹‖₂ (‖Q‖ + ‖A‖²‖X‖ or ‖A‖‖X‖ + ‖XGX‖) / ‖X‖.
+
+    Ω is the linearised operator at X: Δ ↦ Δ - A_cᵀΔA_c (DARE) or
+    A_cᵀΔ + ΔA_c (CARE), its inverse norm from the Kronecker matrix (n ≤ 12);
+    for larger n the bound 1/(relative closed-loop margin) stands in.
+    """
+    n = a.shape[0]
+    if kind == "dare":
+        k = np.linalg.solve(r + b.T @ x @ b, b.T @ x @ a)
+        ac = a - b @ k
+        scale = np.linalg.norm(q) + np.linalg.norm(a, 2) ** 2 * np.linalg.norm(x)
+    else:
+        ac = a - b @ np.linalg.solve(r, b.T @ x)
+        scale = np.linalg.norm(q) + 2 * np.linalg.norm(a, 2) * np.linalg.norm(x) + np.linalg.norm(x @ (a - ac))
+    if n <= 12:
+        i = np.eye(n)
+        om = np.eye(n * n) - np.kron(ac.T, ac.T) if kind == "dare" else np.kron(i, ac.T) + np.kron(ac.T, i)
+        inv_norm = 1 / np.linalg.svd(om, compute_uv=False)[-1]
+    else:
+        # the operator has eigenvalues 1 - λ_iλ_j / λ_i + λ_j: a lower bound
+        m = _margin(kind, a, b, r, x)
+        inv_norm = 1 / (1 - (1 - m) ** 2) if kind == "dare" else 1 / (2 * m)
+    return inv_norm * scale / max(np.linalg.norm(x), 1e-300)
+
+
+# Exactly no stabilising solution: a clear NoStabilizingSolutionError (a
+# LinAlgError), never an answer. Several of these make SciPy return a
+# non-stabilising X without complaint (noted per case).
+def _no_solution_cases():
+    rng = np.random.default_rng(99)
+    e1 = np.array([[1.0], [0.0]])
+    z = np.zeros((2, 2))
+    cases = [
+        ("dare-unobs-at-1", "dare", np.diag([0.5, 1.0]), e1, np.diag([1.0, 0]), np.eye(1), None),
+        ("dare-unobs-at-minus1", "dare", np.diag([0.5, -1.0]), e1, np.diag([1.0, 0]), np.eye(1), None),
+        ("dare-ctrl-unobs-rotation", "dare", _rot(1.0), [[0], [1]], z, np.eye(1),
+         "SciPy returns X = 0, closed loop on the unit circle"),
+        ("dare-uncontrollable-unstable", "dare", np.diag([2.0, 0.5]), [[0], [1]], np.eye(2), np.eye(1), None),
+        ("dare-unstabilisable-1+eps", "dare", np.diag([1 + 1e-8, 1.2]), [[0], [1]], np.eye(2), np.eye(1), None),
+        ("dare-identity-single-input", "dare", np.eye(3), rng.standard_normal((3, 1)), np.eye(3), np.eye(1), None),
+        ("care-unobs-at-0", "care", np.diag([-1.0, 0.0]), e1, np.diag([1.0, 0]), np.eye(1), None),
+        ("care-uncontrollable-pm-i", "care", scipy.linalg.block_diag([[0, -1], [1, 0]], [[-1]]), [[0], [0], [1]],
+         np.eye(3), np.eye(1), "SciPy returns a non-stabilising X (residual 2e-6)"),
+        ("care-ctrl-unobs-pm-i", "care", [[0, -1], [1, 0]], [[0], [1]], z, np.eye(1),
+         "SciPy returns X = 0, closed loop on the axis"),
+        ("care-jordan-at-0-unobs", "care", [[0, 1], [0, 0]], [[0], [1]], z, np.eye(1),
+         "SciPy returns X = 0"),
+        ("care-uncontrollable-unstable", "care", np.diag([1.0, -1.0]), [[0], [1]], np.eye(2), np.eye(1), None),
+        ("care-unstabilisable-plus-eps", "care", np.diag([1e-8, 1.0]), [[0], [1]], np.eye(2), np.eye(1), None),
+        ("care-A0-rankB-deficient", "care", np.zeros((4, 4)), rng.standard_normal((4, 1)), np.eye(4), np.eye(1),
+         "SciPy returns a non-stabilising X (residual 0.5)"),
+    ]
+    return [pytest.param(*c[1:], id=c[0]) for c in cases]
+
+
+@pytest.mark.parametrize("kind,a,b,q,r,scipy_note", _no_solution_cases())
+def test_no_stabilising_solution_is_an_error(kind, a, b, q, r, scipy_note):
+    a, b, q, r = (np.atleast_2d(np.asarray(t, dtype=float)) for t in (a, b, q, r))
+    ours = lqgltr.dare if kind == "dare" else lqgltr.care
+    with pytest.raises(NoStabilizingSolutionError) as exc:
+        ours(a, b, q, r)
+    assert isinstance(exc.value, np.linalg.LinAlgError)
+    # the warm start does not change the verdict
+    with pytest.raises(NoStabilizingSolutionError):
+        ours(a, b, q, r, x0=np.eye(a.shape[0]))
+    if scipy_note is not None:
+        # the SciPy behaviour the note describes: an answer that does not stabilise
+        ref = sl.solve_discrete_are if kind == "dare" else sl.solve_continuous_are
+        try:
+            xs = ref(a, b, q, r)
+        except (np.linalg.LinAlgError, ValueError):
+            return
+        assert _margin(kind, a, b, r, xs) <= 1e-10, scipy_note
+
+
+def test_hard_cases_summary(capsys):
+    # prints the comparison table when run with -s (after the cases above)
+    if not HARD_RESULTS:
+        pytest.skip("run together with test_hard_case_no_worse_than_scipy")
+    with capsys.disabled():
+        print(f"\n{'case':36s} {'ours':>9s} {'scipy':>9s} {'diff':>9s} {'margin':>9s} {'scipy m.':>9s}")
+        for k, (ro, rs, d, mo, ms) in HARD_RESULTS.items():
+            print(f"{k:36s} {ro:9.1e} {rs:9.1e} {d:9.1e} {mo:9.1e} {ms:9.1e}")
+    worse = [k for k, (ro, rs, *_) in HARD_RESULTS.items() if ro > max(1e-12, 10 * rs)]
+    assert not worse

@@ -111,8 +111,12 @@ def _dare_residual(a, b, q, r, x):
 
 
 def _care_residual(a, b, q, r, x):
+    # XGX = FᵀF with F = L⁻¹BᵀX, R = LLᵀ: accurate also for ill-conditioned R
+    # (forming R⁻¹BᵀX loses cond(R)·ε, the factor only cond(L)·ε)
     xa = x @ a
-    xgx = x @ b @ np.linalg.solve(r, b.T @ x)
+    lower = np.linalg.cholesky((r + r.T) / 2)
+    f = scipy.linalg.solve_triangular(lower, b.T @ x, lower=True)
+    xgx = f.T @ f
     res = xa.T + xa - xgx + q
     den = np.linalg.norm(q) + 2 * np.linalg.norm(xa) + np.linalg.norm(xgx)
     return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
