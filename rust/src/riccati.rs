@@ -1295,6 +1295,42 @@ mod tests {
     }
 
     #[test]
+    fn warm_equals_cold_on_direct_path() {
+        // n = 2..4 go through the packed Kronecker solves; the warm start
+        // (Newton from the solution for A) must land on the cold answer to
+        // roundoff, with a roundoff-level residual (was 8.6e-11 / 2.4e-12 at
+        // n = 4 with the old 5e-14 stopping rule)
+        let mut s = 23u64;
+        let (mut worst_d, mut worst_r, mut count) = (0.0f64, 0.0f64, 0usize);
+        for n in 2..=4usize {
+            for _ in 0..200 {
+                let a = DMatrix::from_fn(n, n, |i, j| if i == j { 0.3 } else { 0.0 } + 0.8 * lcg(&mut s));
+                let b = DMatrix::from_fn(n, 1, |_, _| lcg(&mut s));
+                let q = DMatrix::<f64>::identity(n, n);
+                let r = dmatrix![0.1];
+                let (Ok(y0), Ok(c)) = (care(&a, &b, &q, &r), care(&(&a * 1.001), &b, &q, &r)) else { continue };
+                if c.x.norm() > 1e3 {
+                    continue; // nearly uncontrollable draw: ill-conditioned, not this test's subject
+                }
+                let w = care_warm(&(&a * 1.001), &b, &q, &r, &y0.x).unwrap();
+                worst_d = worst_d.max((&w.x - &c.x).norm() / c.x.norm());
+                worst_r = worst_r.max(w.residual);
+                let ad = &a * 0.9;
+                let (Ok(x0), Ok(c)) = (dare(&ad, &b, &q, &r), dare(&(&ad * 1.001), &b, &q, &r)) else { continue };
+                if c.x.norm() > 1e3 {
+                    continue;
+                }
+                let w = dare_warm(&(&ad * 1.001), &b, &q, &r, &x0.x).unwrap();
+                worst_d = worst_d.max((&w.x - &c.x).norm() / c.x.norm());
+                worst_r = worst_r.max(w.residual);
+                count += 1;
+            }
+        }
+        eprintln!("warm = cold: {count} problems, worst diff {worst_d:.2e}, worst residual {worst_r:.2e}");
+        assert!(count > 300 && worst_d < 1e-12 && worst_r < 1e-14, "{count} diff {worst_d:.2e} residual {worst_r:.2e}");
+    }
+
+    #[test]
     fn small_dispatch_equals_dynamic_path() {
         let mut s = 11u64;
         for n in 1..=5usize {
@@ -1311,7 +1347,7 @@ mod tests {
             assert!((&y1.x - &y2.x).norm() <= 1e-9 * y1.x.norm() && y1.residual <= 2.0 * y2.residual.max(1e-14), "n {n} {} {} {}", (&y1.x - &y2.x).norm() / y1.x.norm(), y1.residual, y2.residual);
             let w = care_warm(&(&ac * 1.001), &b, &q, &r, &y1.x).unwrap();
             let c = care(&(&ac * 1.001), &b, &q, &r).unwrap();
-            assert!((&w.x - &c.x).norm() <= 1e-11 * c.x.norm() && w.residual < 1e-12, "n {n} diff {} res {} {} it {}", (&w.x - &c.x).norm() / c.x.norm(), w.residual, c.residual, w.iterations);
+            assert!((&w.x - &c.x).norm() <= 1e-13 * c.x.norm() && w.residual < 1e-14, "n {n} diff {} res {} {} it {}", (&w.x - &c.x).norm() / c.x.norm(), w.residual, c.residual, w.iterations);
         }
     }
 }
