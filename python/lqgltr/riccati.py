@@ -1,8 +1,9 @@
 """Algebraic Riccati equations and stationary Kalman gains.
 
-The solvers run in the Rust core (structure-preserving doubling followed by
-Newton refinement); ``method="scipy"`` wraps :mod:`scipy.linalg` as the
-reference.
+The solvers run in the Rust core (structure-preserving doubling, Newton
+refinement when the doubling result is not at roundoff level, a stability
+certificate for every answer); ``method="scipy"`` wraps :mod:`scipy.linalg`
+as the reference.
 """
 
 from __future__ import annotations
@@ -211,14 +212,42 @@ def dare(a, b, q, r, method="native", *, x0=None, return_info=False):
 
     Notes
     -----
-    The native method forms ``G = B R⁻¹ Bᵀ`` and runs the structure-preserving
-    doubling algorithm (SDA) [1]_ on ``X = AᵀX(I + GX)⁻¹A + Q``:
-    ``W = I + G_k H_k``, ``A_{k+1} = A_k W⁻¹ A_k``,
-    ``G_{k+1} = G_k + A_k W⁻¹ G_k A_kᵀ``, ``H_{k+1} = H_k + A_kᵀ H_k W⁻¹ A_k``,
-    ``H_k → X`` quadratically. Newton (Hewer) refinement in correction form
-    follows, each Stein equation ``Δ = A_cᵀ Δ A_c + Res(X)`` solved by squared
-    Smith doubling, which also proves ``ρ(A_c) < 1``. The reported relative
-    residual is
+    The native method writes the DARE in the symplectic form
+    :math:`X = A^TX(I + GX)^{-1}A + Q`, :math:`G = BR^{-1}B^T` (from the
+    Cholesky factor of :math:`R`), and runs the structure-preserving doubling
+    algorithm (SDA) [1]_ from :math:`A_0 = A, G_0 = G, H_0 = Q`:
+
+    .. math::
+
+        W_k = I + G_kH_k,\quad A_{k+1} = A_kW_k^{-1}A_k,\quad
+        G_{k+1} = G_k + A_kW_k^{-1}G_kA_k^T,\quad
+        H_{k+1} = H_k + A_k^TH_kW_k^{-1}A_k .
+
+    :math:`H_k \to X` and :math:`A_k \to 0` quadratically; :math:`A_k \to 0`
+    certifies that :math:`X` is the stabilising solution. Doubling stops when
+    :math:`\|A_k\|_F \le 10^{-9}`, or when :math:`H` no longer moves and
+    :math:`\|A_k\|_F \le 10^{-6}`. Overflow of :math:`A_k`, or 53 doublings
+    without :math:`A_k \to 0` (pencil eigenvalues within about ten roundoffs
+    of the unit circle), raise :class:`NoStabilizingSolutionError`.
+
+    Newton (Hewer) refinement [2]_ follows only when SDA's relative residual
+    is above :math:`4N\varepsilon`: :math:`X \leftarrow X + \Delta` with
+    :math:`\Delta = A_c^T\Delta A_c + \mathrm{Res}(X)`,
+    :math:`A_c = A - BK`. It stops when the residual is at most
+    :math:`4N\varepsilon` and the last correction was below
+    :math:`10^{-8}\|X\|_F`, or when the residual stagnates at its roundoff
+    floor. The Stein equations are solved directly (packed symmetric
+    Kronecker system) for :math:`N \le 4`, by squared Smith doubling
+    otherwise; the closed loop of every iterate is checked by the Jury
+    conditions for :math:`N \le 3`, and Smith doubling proves
+    :math:`\rho(A_c) < 1` for a start that is not yet certified
+    (:math:`\|A_c^{2^k}\|_F < 1`). With ``x0``, Newton starts from ``x0`` if
+    it is proved stabilising and falls back to the cold solve otherwise.
+    When SDA returns a non-stabilising solution (``Q`` zero on an unstable
+    mode), SDA runs on :math:`Q + \delta I` and Newton on the original data
+    finishes from there.
+
+    The reported relative residual is
 
     .. math:: \frac{\|\mathrm{Res}(X)\|_F}{\|Q\|_F + \|A^TXA\|_F + \|X\|_F +
               \|A^TXB(R+B^TXB)^{-1}B^TXA\|_F}
@@ -228,6 +257,9 @@ def dare(a, b, q, r, method="native", *, x0=None, return_info=False):
     .. [1] E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling
        algorithm for discrete-time algebraic Riccati equations", Linear Algebra
        Appl. 396 (2005) 55-80.
+    .. [2] G. A. Hewer, "An iterative technique for the computation of the
+       steady state gains for the discrete optimal regulator", IEEE Trans.
+       Automat. Control 16 (1971) 382-384.
 
     Examples
     --------
@@ -287,16 +319,46 @@ def care(a, b, q, r, method="native", *, x0=None, return_info=False):
 
     Notes
     -----
-    The Cayley transform with ``γ = 1.01·sqrt(‖A‖_F² + ‖G‖_F‖Q‖_F)``,
-    ``A_γ = A - γI``, ``W = A_γᵀ + Q A_γ⁻¹ G``, gives the discrete form
-    ``A₀ = I + 2γW⁻ᵀ``, ``G₀ = 2γ A_γ⁻¹ G W⁻¹``, ``H₀ = 2γ W⁻¹ Q A_γ⁻¹``, solved
-    by SDA (see :func:`dare`). Newton (Kleinman) refinement follows; each
-    Lyapunov equation ``A_cᵀΔ + ΔA_c + Res(X) = 0`` is mapped by a Cayley
-    transform with shift ``p = ‖A_c‖_F/√N`` to a Stein equation and solved by
-    squared Smith doubling, which also proves that ``A_c`` is Hurwitz. Relative
+    The native method maps the Hamiltonian to a symplectic pencil by the
+    Cayley transform :math:`\lambda \mapsto (\lambda+\gamma)/(\lambda-\gamma)`,
+    :math:`\gamma = 1.01\sqrt{\|A\|_F^2 + \|G\|_F\|Q\|_F}`, which sends the open
+    left half plane into the unit disk:
+
+    .. math::
+
+        A_\gamma = A - \gamma I,\quad W = A_\gamma^T + QA_\gamma^{-1}G,\quad
+        A_0 = I + 2\gamma W^{-T},\quad G_0 = 2\gamma A_\gamma^{-1}GW^{-1},\quad
+        H_0 = 2\gamma W^{-1}QA_\gamma^{-1},
+
+    and solves it by SDA with the stopping rules of :func:`dare`.
+    Newton (Kleinman) refinement [1]_ follows when SDA's relative residual is
+    above :math:`4N\varepsilon`: :math:`X \leftarrow X + \Delta`,
+    :math:`A_c^T\Delta + \Delta A_c + \mathrm{Res}(X) = 0`,
+    :math:`A_c = A - GX`, with the stopping rules of :func:`dare`. The
+    Lyapunov equations are solved directly (packed Kronecker system) for
+    :math:`N \le 4`; otherwise they are mapped to Stein form by
+    :math:`A_d = (A_c - pI)^{-1}(A_c + pI)`, :math:`p = \|A_c\|_F/\sqrt{N}`,
+    and solved by squared Smith doubling, which proves :math:`A_c` Hurwitz.
+    For :math:`N \le 3` the Routh–Hurwitz conditions check every iterate.
+    :math:`XGX` and :math:`GX` are formed from :math:`F = L^{-1}B^TX`,
+    :math:`R = LL^T` (:math:`XGX = F^TF`), never from an explicit :math:`G`,
+    which keeps the residual accurate on badly scaled data. Warm start and
+    the fallback for degenerate ``q`` are as in :func:`dare`. Relative
     residual:
 
     .. math:: \frac{\|\mathrm{Res}(X)\|_F}{\|Q\|_F + 2\|A^TX\|_F + \|XGX\|_F}
+
+    For ill-conditioned ``r`` (condition number about 1e8 and above) this
+    residual cannot be evaluated in double precision to better than about
+    1e-10, for any solver's :math:`X`.
+
+    References
+    ----------
+    .. [1] D. L. Kleinman, "On an iterative technique for Riccati equation
+       computations", IEEE Trans. Automat. Control 13 (1968) 114-115.
+    .. [2] E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, "A structure-preserving doubling
+       algorithm for discrete-time algebraic Riccati equations", Linear Algebra
+       Appl. 396 (2005) 55-80.
 
     Examples
     --------

@@ -1,4 +1,5 @@
-//! DARE / CARE solvers: structure-preserving doubling (SDA) + Newton refinement.
+//! DARE / CARE solvers: structure-preserving doubling (SDA), Newton
+//! refinement, stability certificates, warm start.
 //!
 //! Equations (argument order and meaning as `scipy.linalg.solve_discrete_are` /
 //! `solve_continuous_are`, i.e. `(a, b, q, r)`):
@@ -7,62 +8,104 @@
 //! - CARE: `AᵀX + XA − X B R⁻¹ Bᵀ X + Q = 0`
 //!
 //! The returned `X` is the *stabilising* solution: `ρ(A − BK) < 1` with
-//! `K = (R + BᵀXB)⁻¹BᵀXA` (DARE), `A − BR⁻¹BᵀX` Hurwitz (CARE). Stability is
-//! proved before returning (see "stability proof" below).
+//! `K = (R + BᵀXB)⁻¹BᵀXA` (DARE), `A − BR⁻¹BᵀX` Hurwitz (CARE). No `X` is
+//! returned without a certificate of that (below); where none exists the
+//! error is [`Error::NoStabilizingSolution`].
 //!
-//! # Method
+//! # Cold solve
 //!
-//! With `G = BR⁻¹Bᵀ` (Cholesky of `R`) both equations are put in the
-//! standard symplectic form `X = A₀ᵀX(I + G₀X)⁻¹A₀ + H₀`:
+//! `R = LLᵀ` (Cholesky), `G = BR⁻¹Bᵀ = (L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)`. Both equations are
+//! put in the standard symplectic form `X = A₀ᵀX(I + G₀X)⁻¹A₀ + H₀`:
 //!
 //! - DARE: `A₀ = A, G₀ = G, H₀ = Q`.
-//! - CARE, Cayley transform with `γ > 0`: `A_γ = A − γI`,
-//!   `W = A_γᵀ + Q A_γ⁻¹ G`, `A₀ = I + 2γ W⁻ᵀ`, `G₀ = 2γ A_γ⁻¹ G W⁻¹`,
-//!   `H₀ = 2γ W⁻¹ Q A_γ⁻¹`. The Cayley map `λ ↦ (λ+γ)/(λ−γ)` sends the open left
-//!   half plane into the unit disk. `γ = 1.01·√(‖A‖_F² + ‖G‖_F‖Q‖_F)` exceeds `ρ(A)` (so `A_γ` is invertible), equals the
-//!   Hamiltonian eigenvalue for n = 1, and is of the size of the largest
-//!   Hamiltonian eigenvalues; doubling makes the choice uncritical (the step
-//!   count grows with the log of the spread of the eigenvalues).
+//! - CARE, Cayley transform with `γ = 1.01·√(‖A‖_F² + ‖G‖_F‖Q‖_F)`:
+//!   `A_γ = A − γI`, `W = A_γᵀ + Q A_γ⁻¹ G`, `A₀ = I + 2γ W⁻ᵀ`,
+//!   `G₀ = 2γ A_γ⁻¹ G W⁻¹`, `H₀ = 2γ W⁻¹ Q A_γ⁻¹`. `λ ↦ (λ+γ)/(λ−γ)` maps the
+//!   open left half plane into the unit disk; `γ > ρ(A)`, so `A_γ` is
+//!   invertible.
 //!
 //! SDA (Chu, Fan, Lin 2005): `W = I + G_kH_k`, `A_{k+1} = A_kW⁻¹A_k`,
-//! `G_{k+1} = G_k + A_kW⁻¹G_kA_kᵀ`, `H_{k+1} = H_k + A_kᵀH_kW⁻¹A_k`; `H_k → X`
-//! quadratically, `A_k → 0`. It stops when the increment of `H` is below
-//! `1e-15‖H‖_F`; if `A_k` has not gone to 0 by then (or after 64 doublings, or on
-//! overflow) there is no stabilising solution (pencil eigenvalues on or near the
-//! unit circle / imaginary axis, or unstabilisable data).
+//! `G_{k+1} = G_k + A_kW⁻¹G_kA_kᵀ`, `H_{k+1} = H_k + A_kᵀH_kW⁻¹A_k`. `H_k → X`
+//! and `A_k → 0` quadratically, at the rate `|λ|^{2^k}` of the pencil
+//! eigenvalue `λ` closest to the unit circle. `W⁻¹` is the cofactor inverse for
+//! `n ≤ 3`, an LU solve otherwise. Stopping: `‖A_k‖_F ≤ 1e-9` (the remaining
+//! increments are `O(‖A_k‖²)`), or `‖H_{k+1} − H_k‖_F ≤ 1e-15‖H_{k+1}‖_F` with
+//! `‖A_k‖_F ≤ 1e-6 max(‖A₀‖_F, 1)`. When `H` stalls while `A_k` is still large
+//! (`Q = 0` on a mode, a pencil eigenvalue near the boundary) doubling goes on.
+//! Overflow of `A_k` (an unstable mode that cannot be moved) or 53 doublings
+//! without `A_k → 0` mean no stabilising solution: `2⁵³` doublings resolve a
+//! pencil eigenvalue `|λ| ≤ 1 − 2·10⁻¹⁵`, so eigenvalues closer to the
+//! boundary than about ten roundoffs count as *on* it.
 //!
-//! Newton refinement in correction form (Hewer for DARE, Kleinman for CARE):
-//! `X ← X + Δ` with `Δ = A_cᵀΔA_c + Res(X)` (DARE, `A_c = A − BK`) or
-//! `A_cᵀΔ + ΔA_c + Res(X) = 0` (CARE, `A_c = A − GX`). The Lyapunov equation is
-//! turned into a Stein equation by the Cayley map with shift
-//! `p = ‖A_c‖_F/√n`: `A_d = (A_c − pI)⁻¹(A_c + pI)`,
-//! `C_d = 2p (A_c − pI)⁻ᵀ Res (A_c − pI)⁻¹`. Every Stein equation
-//! `Δ = A_dᵀΔA_d + C_d` is solved by squared Smith doubling
-//! (`Δ ← Δ + A_kᵀΔA_k`, `A_k ← A_k²`), for every `n`. Kronecker solves are not
-//! used: they need `n² × n²` systems, which const generics on stable Rust cannot
-//! size, and Smith doubling doubles as the **stability proof**: if
-//! `‖A_d^{2^k}‖_F < 1` for some `k` then `ρ(A_d) < 1` (Frobenius norm bounds the
-//! spectral radius), and powers of a matrix with `ρ ≥ 1` never get below 1.
-//! Newton stops when the relative residual is ≤ 1e-14 or stops halving.
+//! # Newton refinement (Hewer 1971 for the DARE, Kleinman 1968 for the CARE)
 //!
-//! Relative residual (reported):
+//! Correction form: `X ← X + Δ` with `Δ = A_cᵀΔA_c + Res(X)` (Stein,
+//! `A_c = A − BK`) or `A_cᵀΔ + ΔA_c + Res(X) = 0` (Lyapunov, `A_c = A − GX`).
+//! For `n ≤ 4` the correction is the packed `n(n+1)/2` symmetric Kronecker
+//! system, solved on the stack by Gaussian elimination with partial pivoting
+//! (Lyapunov directly, no Cayley map). For larger `n` (and whenever the start
+//! still has to be proved stabilising) it is squared Smith doubling
+//! `Δ ← Δ + A_kᵀΔA_k`, `A_k ← A_k²` of the Stein equation, the Lyapunov
+//! equation first mapped by `A_d = (A_c − pI)⁻¹(A_c + pI)`,
+//! `C_d = 2p (A_c − pI)⁻ᵀ Res (A_c − pI)⁻¹`, `p = ‖A_c‖_F/√n`.
+//!
+//! Newton runs after SDA only when SDA's relative residual is above `4nε`
+//! (ill-conditioned data: SDA's roundoff then shows in the residual). It stops
+//! when the relative residual is `≤ 4nε` *and* the last correction was
+//! `‖Δ‖_F ≤ 1e-8‖X‖_F`, so that the next one would be at roundoff level
+//! (quadratic convergence) — a residual that is merely small can hide a
+//! relative error of 1e-7 in a weakly damped mode. It also stops on
+//! stagnation (the residual no longer halves although the last correction
+//! was below `1e-3‖X‖_F`: roundoff floor), after 50 steps (12 from a warm
+//! start), and returns the latest iterate unless its residual clearly grew.
+//! A result with relative residual above `1e-8` is an error
+//! ([`Error::NotConverged`]).
+//!
+//! # Stability certificates
+//!
+//! - SDA converged with `A_k → 0`: the pencil has no eigenvalue on the unit
+//!   circle and `H_k` converges to the stabilising solution.
+//! - Smith doubling: `‖A_d^{2^k}‖_F < 1` for some `k` implies `ρ(A_d) < 1`
+//!   (the Frobenius norm bounds the spectral radius); powers of a matrix with
+//!   `ρ ≥ 1` never get below 1.
+//! - `n ≤ 3`: the characteristic polynomial of `A_c`, Jury (Schur–Cohn)
+//!   conditions for the DARE, Routh–Hurwitz for the CARE; checked at every
+//!   Newton iterate (a few flops).
+//! - Newton from a stabilising start stays stabilising (Hewer, Kleinman), so
+//!   for `n ≥ 4` only the start needs a certificate.
+//!
+//! # Relative residual (reported)
+//!
 //! - DARE: `‖Res‖_F / (‖Q‖_F + ‖AᵀXA‖_F + ‖X‖_F + ‖AᵀXB(R+BᵀXB)⁻¹BᵀXA‖_F)`
-//! - CARE: `‖Res‖_F / (‖Q‖_F + 2‖AᵀX‖_F + ‖XGX‖_F)`
+//! - CARE: `‖Res‖_F / (‖Q‖_F + 2‖AᵀX‖_F + ‖XGX‖_F)`, with `XGX = FᵀF`,
+//!   `F = L⁻¹BᵀX`, and the closed loop from `GX = (L⁻¹Bᵀ)ᵀF` — never from the
+//!   explicit `G`, which loses `‖G‖‖X‖²/‖XGX‖` digits on badly scaled data.
 //!
-//! (0 when the denominator is 0). A result with relative residual above 1e-8 is
-//! an error (`NotConverged`).
+//! (0 when the denominator is 0.) For ill-conditioned `R` (cond ≳ 1e8) this
+//! double-precision residual is itself noise at the 1e-10 level.
 //!
-//! Warm start: Newton from `X0` when `X0` is stabilising for the new data
-//! (proved by the same Smith doubling); otherwise, or if Newton fails, cold SDA.
+//! # Warm start
 //!
-//! Degenerate data (e.g. `Q = 0` with unstable `A`) can make SDA converge to a
-//! non-stabilising solution (`H_k` stays 0). Then SDA is rerun on `Q + δI` to get
-//! a stabilising starting point, and Newton on the original data finishes; its
-//! closed loop must then be provably stable within 40 squarings.
+//! With `X0`, Newton runs from `X0` (at most 12 steps) provided `X0` is
+//! stabilising for the new data: proved in closed form for `n ≤ 3`, by Smith
+//! doubling of the first correction otherwise. If it is not, or Newton does
+//! not converge, the cold solve runs. A 0.1 % change of `A` takes 3 steps.
+//!
+//! # Fallback for degenerate data
+//!
+//! `Q = 0` on an unstable mode makes SDA converge to a non-stabilising
+//! solution (`H_k` stays 0) or diverge. Then SDA runs on `Q + δI`
+//! (`δ = 1e-2‖Q‖_F + 1e-4/‖G‖_F`), whose solution is stabilising for the
+//! original data, Newton on the original data finishes, and its closed loop
+//! must be proved stable by 53 squarings.
 //!
 //! One generic implementation over nalgebra `Dim` serves both `DMatrix`
-//! ([`dare`], [`care`]) and allocation-free `SMatrix` ([`dare_fixed`],
-//! [`care_fixed`]).
+//! ([`dare`], [`care`]; `n ≤ 4`, `m = 1` dispatched to fixed size) and
+//! allocation-free `SMatrix` ([`dare_fixed`], [`care_fixed`]).
+//!
+//! References: E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, *Linear Algebra Appl.* 396
+//! (2005) 55–80 (SDA); G. A. Hewer, *IEEE TAC* 16 (1971) 382–384; D. L.
+//! Kleinman, *IEEE TAC* 13 (1968) 114–115.
 
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
