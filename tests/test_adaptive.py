@@ -470,3 +470,23 @@ def test_hybrid_adaptive_run_converges_in_substeps_and_refuses_bad_use():
         lqgltr.simulate(cont, Ts=0.5, form="continuous", continuous_impl="hybrid", substeps=0)
     with pytest.raises(lqgltr.InvalidParameterError):
         lqgltr.monte_carlo(paper_plant(), seeds=range(2), form="continuous", continuous_impl="hybrid")
+
+
+# ---------------------------------------------------------------- divergence is reported, never NaN
+
+def test_divergence_raises_with_the_partial_run_and_monte_carlo_flags_it():
+    # an unstable plant with b = 0 cannot be stabilised: |y| grows like 2^t
+    plant = ARMAX([-2.0], [0.0], sigma2=0.1, Ts=0.5)
+    with pytest.raises(lqgltr.DivergenceError) as exc:
+        lqgltr.simulate(plant, form="shift", N=2000, order=1, seed=0)
+    err = exc.value
+    assert isinstance(err, FloatingPointError) and isinstance(err, lqgltr.LqgltrError)
+    # |y| ~ 2^t passes 1e100 after about log2(1e100) = 332 samples
+    assert 300 < err.t < 400
+    part = err.result
+    assert part.y.shape == (err.t - 1,) and np.all(np.isfinite(part.y))
+    assert np.max(np.abs(part.y)) <= 1e100
+    mc = lqgltr.monte_carlo(plant, seeds=range(3), N=2000, order=1, form="shift")
+    assert mc.diverged.all() and np.all(np.isposinf(mc.var)) and not np.any(np.isnan(mc.ms))
+    ok = lqgltr.monte_carlo(paper_plant(), seeds=range(3), N=300, form="shift")
+    assert not ok.diverged.any() and np.all(ok.diverged_at == 0)

@@ -16,6 +16,7 @@ from . import _core
 from .adaptive import AdaptiveController, MonteCarloResult, SimulationResult, monte_carlo, simulate
 from .errors import (
     ConvergenceError,
+    DivergenceError,
     InputError,
     InvalidParameterError,
     LqgltrError,
@@ -85,6 +86,7 @@ __all__ = [
     "recovery",
     "recovery_for",
     # errors
+    "DivergenceError",
     "NonMinimumPhaseWarning",
     "ConvergenceError",
     "InputError",

@@ -56,7 +56,8 @@ from typing import Any, Iterable, Optional, Sequence
 import numpy as np
 
 from . import _core
-from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError
+from .models import _as_float_array
 from .models import _nonneg_scalar as _nonneg
 from .models import _positive_scalar as _positive
 
@@ -71,15 +72,32 @@ __all__ = [
 _FORMS = ("shift", "delta", "continuous")
 _METHODS = ("rls", "rplr", "rpem")
 _CONTINUOUS_IMPLS = ("zoh-direct", "zoh", "hybrid")
+MAX_ORDER = 64  # = lqgltr._core's adaptive::MAX_ORDER
+MAX_THREADS = 1024
+_U64 = 2**64
 
 
-def _count(name: str, v: Any, minimum: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+def _count(name: str, v: Any, minimum: int, maximum: int = _U64 - 1) -> int:
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
         raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
     v = int(v)
-    if v < minimum:
-        raise InvalidParameterError(f"{name} must be >= {minimum}, got {v}")
+    if v < minimum or v > maximum:
+        raise InvalidParameterError(f"{name} must be between {minimum} and {maximum}, got {v}")
     return v
+
+
+def _seed(name: str, v: Any) -> int:
+    return _count(name, v, 0, _U64 - 1)
+
+
+def _vector(name: str, x: Any, size: Optional[int] = None) -> np.ndarray:
+    """A finite real 1-D float64 array (typed errors for None, ragged, complex, str, NaN)."""
+    arr = _as_float_array(name, x)
+    if arr.ndim != 1:
+        raise ShapeError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    if size is not None and arr.shape != (size,):
+        raise ShapeError(f"{name} must have shape ({size},), got {arr.shape}")
+    return arr
 
 
 def _config(
@@ -103,14 +121,16 @@ def _config(
 ) -> dict:
     if form not in _FORMS:
         raise InvalidParameterError(f"unknown form {form!r}: expected one of {_FORMS}")
+    if not isinstance(form, str) or not isinstance(method, str) or not isinstance(continuous_impl, str):
+        raise InvalidParameterError("form, method and continuous_impl must be strings")
     if continuous_impl not in _CONTINUOUS_IMPLS:
         raise InvalidParameterError(
             f"unknown continuous_impl {continuous_impl!r}: expected one of {_CONTINUOUS_IMPLS}"
         )
     if method not in _METHODS:
         raise InvalidParameterError(f"unknown method {method!r}: expected one of {_METHODS}")
-    order = _count("order", order, 1)
-    nc = _count("nc", nc, 0)
+    order = _count("order", order, 1, MAX_ORDER)
+    nc = _count("nc", nc, 0, MAX_ORDER)
     if nc > order:
         raise InvalidParameterError(f"nc = {nc} exceeds the model order {order}")
     if method == "rls" and nc > 0:
@@ -125,12 +145,7 @@ def _config(
         raise InvalidParameterError(f"forgetting factor must be in (0, 1], got {forgetting}")
     n_params = 2 * order + nc
     if theta0 is not None:
-        theta0 = np.asarray(theta0, dtype=float)
-        if theta0.shape != (n_params,):
-            raise ShapeError(f"theta0 must have shape ({n_params},) (2*order + nc), got {theta0.shape}")
-        if not np.all(np.isfinite(theta0)):
-            raise NonFiniteError("theta0 contains NaN or infinity")
-        theta0 = [float(v) for v in theta0]
+        theta0 = [float(v) for v in _vector("theta0", theta0, n_params)]
     return dict(
         form=form,
         ts=_positive("Ts", Ts),
@@ -163,11 +178,7 @@ def _plant_dict(plant: Any, Ts: Optional[float] = None, sigma2: Optional[float] 
     from .models import DiscreteStateSpace, StateSpace
 
     def _var(v, default):
-        v = default if v is None else v
-        v = float(v)
-        if not np.isfinite(v) or v < 0:
-            raise InvalidParameterError(f"noise variance sigma2 must be >= 0 and finite, got {v}")
-        return v
+        return _nonneg("sigma2", default if v is None else v)
 
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         if plant.ninputs != 1 or plant.noutputs != 1:
@@ -192,13 +203,10 @@ def _plant_dict(plant: Any, Ts: Optional[float] = None, sigma2: Optional[float] 
                  K=[float(v) for v in k])
         return d, float(np.sqrt(_var(sigma2, 0.1))), plant_ts
     if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):
-        a = np.asarray(plant.a, dtype=float).ravel()
-        b = np.asarray(plant.b, dtype=float).ravel()
-        c = np.asarray(getattr(plant, "c", ()), dtype=float).ravel()
+        a = _vector("plant.a", plant.a)
+        b = _vector("plant.b", plant.b)
+        c = _vector("plant.c", getattr(plant, "c", ()))
         var = _var(sigma2, plant.sigma2)
-        for name, v in (("a", a), ("b", b), ("c", c)):
-            if not np.all(np.isfinite(v)):
-                raise NonFiniteError(f"plant polynomial {name} contains NaN or infinity")
         if b.size == 0:
             raise ShapeError("plant polynomial b must have at least one coefficient")
         d = dict(kind="armax", a=list(a), b=list(b), c=list(c))
@@ -213,7 +221,8 @@ def _resolve_ts(Ts: Optional[float], plant_ts: Optional[float]) -> float:
     if Ts is None:
         if plant_ts is None:
             raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
-        return float(plant_ts)
+        return _positive("plant Ts", plant_ts)
+    Ts = _positive("Ts", Ts)
     if plant_ts is not None and not np.isclose(float(Ts), float(plant_ts), rtol=1e-12, atol=0):
         raise InvalidParameterError(
             f"Ts = {Ts} differs from the plant's sampling period {plant_ts}; discretise the plant at Ts"
@@ -224,10 +233,10 @@ def _resolve_ts(Ts: Optional[float], plant_ts: Optional[float]) -> float:
 def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
     if window is None:
         return (N // 3 + 1, N)
-    try:
-        w0, w1 = (int(window[0]), int(window[1]))
-    except (TypeError, ValueError, IndexError) as exc:
-        raise InvalidParameterError(f"window must be a pair (start, end) of sample indices, got {window!r}") from exc
+    if (not isinstance(window, (tuple, list)) or len(window) != 2
+            or any(isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Integral) for w in window)):
+        raise InvalidParameterError(f"window must be a pair (start, end) of integer sample indices, got {window!r}")
+    w0, w1 = int(window[0]), int(window[1])
     if not (1 <= w0 <= w1 <= N):
         raise InvalidParameterError(f"window ({w0}, {w1}) must satisfy 1 <= start <= end <= N = {N}")
     return (w0, w1)
@@ -398,15 +407,8 @@ def simulate(
                   excitation, continuous_impl, nmp_rho)
     win = _window(window, N)
     decimate = _count("decimate", decimate, 1)
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise InvalidParameterError(f"seed must be a non-negative integer, got {seed!r}")
-    e = None
-    if noise is not None:
-        e = np.ascontiguousarray(noise, dtype=float)
-        if e.shape != (N,):
-            raise ShapeError(f"noise must have shape (N,) = ({N},), got {e.shape}")
-        if not np.all(np.isfinite(e)):
-            raise NonFiniteError("noise contains NaN or infinity")
+    seed = _seed("seed", seed)
+    e = None if noise is None else np.ascontiguousarray(_vector("noise", noise, N))
     if continuous_impl == "hybrid":
         from .models import StateSpace
 
@@ -420,11 +422,11 @@ def simulate(
             raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
         hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
                   C=[float(v) for v in np.asarray(plant.C).ravel()])
-        r = _core.simulate_hybrid(hp, cfg, N, sigma, int(seed), e, win, bool(trajectories), decimate,
+        r = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
                                   _count("substeps", substeps, 1))
     else:
-        r = _core.simulate(pd, cfg, N, sigma, int(seed), e, win, bool(trajectories), decimate)
-    return SimulationResult(
+        r = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate)
+    result = SimulationResult(
         t=np.asarray(r["t"], dtype=np.int64),
         y=r["y"],
         u=r["u"],
@@ -440,6 +442,13 @@ def simulate(
         N=N,
         config=cfg,
     )
+    if r["diverged_at"] is not None:
+        t = int(r["diverged_at"])
+        raise DivergenceError(
+            f"the closed loop diverged: |y| exceeded 1e100 at sample t = {t} of {N} "
+            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result",
+            t=t, result=result)
+    return result
 
 
 @dataclass(frozen=True)
@@ -457,6 +466,11 @@ class MonteCarloResult:
         Mean square of ``u`` over the whole run.
     safeguards : dict
         Safeguard counts summed over the seeds.
+    diverged : (S,) ndarray of bool
+        Runs stopped because ``|y|`` exceeded 1e100; their ``var``, ``ms``, ``ms_u``
+        are ``+inf`` (never NaN).
+    diverged_at : (S,) ndarray of int
+        The sample at which each diverged run stopped (0 for the others).
     """
 
     seeds: np.ndarray
@@ -464,6 +478,8 @@ class MonteCarloResult:
     ms: np.ndarray
     ms_u: np.ndarray
     safeguards: dict
+    diverged: np.ndarray
+    diverged_at: np.ndarray
     window: tuple
     N: int
 
@@ -547,13 +563,13 @@ def monte_carlo(
                   args["forgetting"], args["P0"], args["theta0"], args["estimate"], args["hg_min"],
                   args["u_max"], args["warmup"], args["excitation"], args["continuous_impl"], args["nmp_rho"])
     win = _window(window, N)
-    seed_list = [int(s) for s in seeds]
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
+    seed_list = [_seed("seeds[i]", s) for s in seeds]
     if not seed_list:
         raise InvalidParameterError("seeds is empty")
-    if any(s < 0 for s in seed_list):
-        raise InvalidParameterError("seeds must be non-negative integers")
     if threads is not None:
-        threads = _count("threads", threads, 1)
+        threads = _count("threads", threads, 1, MAX_THREADS)
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
     return MonteCarloResult(
         seeds=np.asarray(seed_list, dtype=np.int64),
@@ -561,6 +577,8 @@ def monte_carlo(
         ms=r["ms"],
         ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]),
+        diverged=np.asarray(r["diverged_at"], dtype=np.int64) > 0,
+        diverged_at=np.asarray(r["diverged_at"], dtype=np.int64),
         window=win,
         N=N,
     )
@@ -623,6 +641,18 @@ class AdaptiveController(_core._AdaptiveController):
     ):
         cfg = _config(form, Ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
                       excitation, continuous_impl, nmp_rho)
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise InvalidParameterError(f"seed must be a non-negative integer, got {seed!r}")
-        return super().__new__(cls, cfg, int(seed))
+        self = super().__new__(cls, cfg, _seed("seed", seed))
+        self._n_params = 2 * cfg["order"] + cfg["nc"]
+        return self
+
+    def set_theta(self, theta: Sequence[float]) -> None:
+        """Replace the current estimate (``(2*order + nc,)``, finite; the estimator's
+        parametrisation)."""
+        super().set_theta([float(v) for v in _vector("theta", theta, self._n_params)])
+
+    def _inject_theta(self, theta: Sequence[float]) -> None:
+        """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
+        arr = np.asarray(theta, dtype=float)
+        if arr.shape != (self._n_params,):
+            raise ShapeError(f"theta must have shape ({self._n_params},), got {arr.shape}")
+        super()._inject_theta([float(v) for v in arr])

@@ -65,3 +65,21 @@ class NonMinimumPhaseWarning(UserWarning):
     """The model has a zero outside the stability region: perfect loop transfer recovery
     is impossible, and the cheap-control gain (12)/(24) cancels that zero (the loop is then
     internally unstable)."""
+
+
+class DivergenceError(LqgltrError, FloatingPointError):
+    """A simulated closed loop diverged (``|y|`` beyond 1e100): the run was stopped.
+
+    Attributes
+    ----------
+    t : int
+        The 1-based sample at which ``|y|`` left the bound.
+    result : lqgltr.SimulationResult or None
+        The run up to the sample before (trajectories if they were recorded; the
+        statistics cover those samples only).
+    """
+
+    def __init__(self, message, t=None, result=None):
+        super().__init__(message)
+        self.t = t
+        self.result = result

@@ -83,6 +83,10 @@ pub enum ContinuousImpl {
     ZohDirect,
 }
 
+/// Largest model order the loop accepts (the design solves `n×n` Riccati equations
+/// every sample; beyond a few tens that is neither fast nor sensible for adaptive control).
+pub const MAX_ORDER: usize = 64;
+
 /// Everything that defines the controller, with the documented defaults in
 /// [`Config::new`].
 #[derive(Clone, Debug)]
@@ -160,8 +164,11 @@ impl Config {
         if !(self.ts.is_finite() && self.ts > 0.0) {
             return Err(Error::InvalidValue(format!("Ts must be positive and finite, got {}", self.ts)));
         }
-        if self.order == 0 {
-            return Err(Error::InvalidValue("model order must be at least 1".into()));
+        if self.order == 0 || self.order > MAX_ORDER {
+            return Err(Error::InvalidValue(format!(
+                "model order must be between 1 and {MAX_ORDER}, got {}",
+                self.order
+            )));
         }
         if self.nc > self.order {
             return Err(Error::InvalidValue(format!(
@@ -1014,15 +1021,14 @@ pub fn simulate_hybrid(
             x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
             xh += (k1h + k2h * 2.0 + k3h * 2.0 + k4h) * (h / 6.0);
         }
-        if x.iter().chain(xh.iter()).any(|v| !v.is_finite()) {
+        if xh.iter().any(|v| !v.is_finite()) {
             ctl.safeguards.nonfinite_control += 1;
             xh.fill(0.0);
-            if x.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NonFinite(format!("the hybrid simulation diverged at sample {}", k + 1)));
-            }
         }
         ctl.u_prev = u0;
-        run.push(k, y, u0, ctl.theta());
+        if !run.push(k, y, u0, ctl.theta()) {
+            break;
+        }
     }
     Ok(run.finish(&ctl))
 }
@@ -1071,10 +1077,17 @@ impl<'a> SimLoop<'a> {
         let mut res = SimResult::default();
         if record.trajectories {
             let cap = n_samples / record.decimate + 1;
-            res.t.reserve(cap);
-            res.y.reserve(cap);
-            res.u.reserve(cap);
-            res.theta.reserve(cap * cfg.n_params());
+            let too_big = |what: &str| {
+                Error::InvalidValue(format!(
+                    "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
+                     (statistics are streamed) or a larger decimate"
+                ))
+            };
+            res.t.try_reserve_exact(cap).map_err(|_| too_big("t"))?;
+            res.y.try_reserve_exact(cap).map_err(|_| too_big("y"))?;
+            res.u.try_reserve_exact(cap).map_err(|_| too_big("u"))?;
+            let n_theta = cap.checked_mul(cfg.n_params()).ok_or_else(|| too_big("theta"))?;
+            res.theta.try_reserve_exact(n_theta).map_err(|_| too_big("theta"))?;
         }
         Ok(SimLoop { rng, sigma, given, window, record, res })
     }
@@ -1088,9 +1101,14 @@ impl<'a> SimLoop<'a> {
         }
     }
 
+    /// Record sample `k`; `false` (and nothing recorded) when `y` diverged.
     #[inline]
-    fn push(&mut self, k: usize, y: f64, u: f64, theta: &[f64]) {
+    fn push(&mut self, k: usize, y: f64, u: f64, theta: &[f64]) -> bool {
         let t = k + 1;
+        if !(y.abs() <= DIVERGED) {
+            self.res.diverged_at = Some(t as u64);
+            return false;
+        }
         self.res.stats.push(y, u, t >= self.window.0 && t <= self.window.1);
         if self.record.trajectories && k % self.record.decimate == 0 {
             self.res.t.push(t as u64);
@@ -1098,6 +1116,7 @@ impl<'a> SimLoop<'a> {
             self.res.u.push(u);
             self.res.theta.extend_from_slice(theta);
         }
+        true
     }
 
     fn finish(mut self, ctl: &Controller) -> SimResult {
@@ -1181,7 +1200,14 @@ pub struct SimResult {
     pub final_theta: Vec<f64>,
     pub control_gain: Vec<f64>,
     pub filter_gain: Vec<f64>,
+    /// The sample at which the loop diverged (`|y| > DIVERGED` or not finite); the run
+    /// stops there and the statistics cover the samples before it.
+    pub diverged_at: Option<u64>,
 }
+
+/// `|y|` beyond this counts as divergence: the run stops (the plant output would
+/// overflow to infinity within a few hundred more samples).
+pub const DIVERGED: f64 = 1e100;
 
 /// Run the closed loop for `n_samples` samples, `t = 1..=N`; the variance window is
 /// `window = (t0, t1)`, 1-based inclusive. `check` is called every 65 536 samples and
@@ -1206,7 +1232,9 @@ pub fn simulate(
         let y = plant.output(e);
         let u = ctl.step(y);
         plant.push_input(u);
-        run.push(k, y, u, ctl.theta());
+        if !run.push(k, y, u, ctl.theta()) {
+            break;
+        }
     }
     Ok(run.finish(&ctl))
 }

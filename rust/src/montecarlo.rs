@@ -12,6 +12,9 @@ use crate::adaptive::{simulate, Config, Noise, RecordSpec, Safeguards};
 use crate::plant::PlantSpec;
 use crate::{Error, Result};
 
+/// Most worker threads a Monte Carlo run may ask for.
+pub const MAX_THREADS: usize = 1024;
+
 /// Per-seed summary of one run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SeedResult {
@@ -22,6 +25,9 @@ pub struct SeedResult {
     /// Mean square of `u` over the whole run.
     pub ms_u: f64,
     pub safeguards: Safeguards,
+    /// The run diverged (`|y|` beyond [`crate::adaptive::DIVERGED`]) at this sample;
+    /// `var`, `ms` and `ms_u` are then `+inf`.
+    pub diverged_at: Option<u64>,
 }
 
 /// Run `seeds` in parallel on `threads` threads (`None`: all cores). `cancel` is
@@ -60,12 +66,22 @@ pub fn monte_carlo(
         if cancel.load(Ordering::Relaxed) {
             return Err(Error::Interrupted);
         }
-        Ok(SeedResult { var: r.stats.var(), ms: r.stats.ms(), ms_u: r.stats.ms_u(), safeguards: r.safeguards })
+        if r.diverged_at.is_some() {
+            let inf = f64::INFINITY;
+            return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
+        }
+        Ok(SeedResult {
+            var: r.stats.var(),
+            ms: r.stats.ms(),
+            ms_u: r.stats.ms_u(),
+            safeguards: r.safeguards,
+            diverged_at: None,
+        })
     };
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
-        if t == 0 {
-            return Err(Error::InvalidValue("threads must be at least 1".into()));
+        if t == 0 || t > MAX_THREADS {
+            return Err(Error::InvalidValue(format!("threads must be between 1 and {MAX_THREADS}, got {t}")));
         }
         builder = builder.num_threads(t);
     }

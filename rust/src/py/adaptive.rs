@@ -163,6 +163,7 @@ fn result_dict(py: Python<'_>, res: adaptive::SimResult, np: usize) -> PyResult<
     out.set_item("final_theta", PyArray1::from_vec(py, res.final_theta))?;
     out.set_item("control_gain", PyArray1::from_vec(py, res.control_gain))?;
     out.set_item("filter_gain", PyArray1::from_vec(py, res.filter_gain))?;
+    out.set_item("diverged_at", res.diverged_at)?;
     Ok(out)
 }
 
@@ -264,6 +265,7 @@ fn monte_carlo<'py>(
     out.set_item("var", PyArray1::from_vec(py, res.iter().map(|r| r.var).collect()))?;
     out.set_item("ms", PyArray1::from_vec(py, res.iter().map(|r| r.ms).collect()))?;
     out.set_item("ms_u", PyArray1::from_vec(py, res.iter().map(|r| r.ms_u).collect()))?;
+    out.set_item("diverged_at", res.iter().map(|r| r.diverged_at.unwrap_or(0)).collect::<Vec<u64>>())?;
     let mut total = Safeguards::default();
     for r in &res {
         total.add(&r.safeguards);
@@ -289,8 +291,19 @@ impl PyController {
     }
 
     /// One sample: measured `y[t]` in, control `u[t]` out.
-    fn step(&mut self, y: f64) -> f64 {
-        self.inner.step(y)
+    fn step(&mut self, y: &Bound<'_, PyAny>) -> PyResult<f64> {
+        // a float (or anything float-like that is not bool/complex/str) — the fast path
+        // is one extraction; everything else gets a typed error
+        match y.extract::<f64>() {
+            Ok(v) if !y.is_instance_of::<pyo3::types::PyBool>() => Ok(self.inner.step(v)),
+            _ => Err(to_py_err(
+                y.py(),
+                Error::InvalidValue(format!(
+                    "step expects the measured output y[t] as a real number, got {}",
+                    y.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+                )),
+            )),
+        }
     }
 
     #[getter]
