@@ -22,6 +22,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
+from .errors import DivergenceError
 from .models import ARMAX
 
 __all__ = [
@@ -136,8 +137,12 @@ def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, 
 
 
 def _realisation(case: Case, seed: int) -> SimulationResult:
-    return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
-                    window=WINDOW, **DEFAULT_CHOICES)
+    """The plotted run; a diverged one is shown up to where it stopped."""
+    try:
+        return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
+                        window=WINDOW, **DEFAULT_CHOICES)
+    except DivergenceError as exc:
+        return exc.result
 
 
 # ------------------------------------------------------------------ figures
@@ -296,7 +301,7 @@ def reproduce(
             var_median=vm, var_iqr=vi, ms_median=mm, ms_iqr=mi,
             realisation_var=float(real.var), realisation_ms=float(real.ms),
             var_mean=float(np.mean(mc.var)), var_p95=float(np.percentile(mc.var, 95)),
-            frac_var_above_1=float(np.mean(mc.var > 1.0)),
+            frac_var_above_1=float(np.mean(mc.var > 1.0)), frac_diverged=float(np.mean(mc.diverged)),
             frac_var_at_least_paper=(None if case.paper_variance is None
                                      else float(np.mean(mc.var >= case.paper_variance))),
             seeds=seeds, window=list(WINDOW), N=N_SAMPLES, safeguards=mc.safeguards,
