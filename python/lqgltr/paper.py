@@ -154,29 +154,35 @@ def _plot_case(case: Case, r: SimulationResult, path: str) -> None:
     import matplotlib.pyplot as plt
 
     t = r.t * case.Ts
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
-    ax1.plot(t, r.y, lw=0.9, label="output y")
-    ax1.plot(t, r.u, lw=0.7, alpha=0.6, label="control u")
-    ax1.axvspan(WINDOW[0] * case.Ts, WINDOW[1] * case.Ts, color="0.92", zorder=0, label="variance window")
-    lim = np.percentile(np.abs(np.r_[r.y, r.u]), 99) * 1.3
-    if np.isfinite(lim) and lim > 0:
-        ax1.set_ylim(-lim, lim)
-    ax1.set_ylabel("amplitude")
-    ax1.legend(loc="upper right", fontsize=8, ncol=3)
+    fig, (ax1, ax_u, ax2) = plt.subplots(3, 1, figsize=(8, 8), sharex=True,
+                                          gridspec_kw={"height_ratios": [1.2, 0.8, 1.2]})
+    w0, w1 = WINDOW[0] * case.Ts, WINDOW[1] * case.Ts
+    for ax in (ax1, ax_u):
+        ax.axvspan(w0, w1, color="0.93", zorder=0)
+    ax1.plot(t, r.y, lw=0.9, color="C0", label="output y")
+    ax1.plot([], [], color="0.85", lw=6, label=f"variance window t = {WINDOW[0]}…{WINDOW[1]}")
+    ax_u.plot(t, r.u, lw=0.7, color="C1", label="control u")
+    for ax, v in ((ax1, r.y), (ax_u, r.u)):
+        lim = np.percentile(np.abs(v), 99.5) * 1.3 if v.size else 0
+        if np.isfinite(lim) and lim > 0:
+            ax.set_ylim(-lim, lim)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8, ncol=2)
+    ax1.set_ylabel("y")
+    ax_u.set_ylabel("u")
     fig_ref = f" (paper {case.paper_figure})" if case.paper_figure else ""
     ax1.set_title(f"{case.label}, Ts = {case.Ts} s{fig_ref}\n"
                   f"seed 0: var(y, t = {WINDOW[0]}…{WINDOW[1]}) = {r.var:.4f}", fontsize=10)
     names = (["α1", "α2", "β1", "β2"] if case.form != "shift" else ["a1", "a2", "b1", "b2"])
     for j, nm in enumerate(names):
         ax2.plot(t, r.theta[:, j], lw=1.0, label=nm)
-    lim2 = np.percentile(np.abs(r.theta), 99) * 1.3
+    lim2 = np.percentile(np.abs(r.theta), 99) * 1.3 if r.theta.size else 0
     if np.isfinite(lim2) and lim2 > 0:
         ax2.set_ylim(-lim2, lim2)
-    ax2.set_ylabel("estimate (" + ("delta model (42)" if case.form != "shift" else "shift model") + ")")
+    ax2.set_ylabel("estimates, " + ("delta model (42)" if case.form != "shift" else "shift model (37)"))
     ax2.set_xlabel("time t·Ts [s]")
     ax2.legend(loc="upper right", fontsize=8, ncol=4)
     ax2.grid(alpha=0.3)
-    ax1.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -301,6 +307,7 @@ def reproduce(
             var_median=vm, var_iqr=vi, ms_median=mm, ms_iqr=mi,
             realisation_var=float(real.var), realisation_ms=float(real.ms),
             var_mean=float(np.mean(mc.var)), var_p95=float(np.percentile(mc.var, 95)),
+            ms_u_median=_summary(mc.ms_u)[0],
             frac_var_above_1=float(np.mean(mc.var > 1.0)), frac_diverged=float(np.mean(mc.diverged)),
             frac_var_at_least_paper=(None if case.paper_variance is None
                                      else float(np.mean(mc.var >= case.paper_variance))),
@@ -386,8 +393,8 @@ def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
     for r in rows:
         ref = f" — the paper's {r['paper_figure']}" if r["paper_figure"] else " — not in the paper"
         w(f"### {r['label']}, Ts = {r['Ts']}{ref}\n")
-        w(f"Output and control (top) and the parameter estimates (bottom) for seed 0; the shaded band is the "
-          f"variance window. Safeguards over all seeds: {r['safeguards']}.\n")
+        w(f"Output (top), control (middle) and the parameter estimates (bottom) for seed 0; the shaded band is "
+          f"the variance window. Safeguards over all seeds: {r['safeguards']}.\n")
         w(f"![{r['key']}]({r['figure']})\n")
     if ltr_files:
         w("### LTR pictures\n")
@@ -482,6 +489,11 @@ def _discussion(rows, sens) -> str:
     txt += (" The paper's numbers come from single realisations whose initial estimates, `P0`, start-up "
             "and variance window it does not state; we cannot tell which of these, or a difference in the "
             "controller's implementation, explains the gap.")
+    txt += (f" The price of the low output variance is the control effort: the median mean square of `u` is "
+            f"{d5['ms_u_median']:.3g} at `Ts = 0.5` and {d2['ms_u_median']:.3g} at `Ts = 0.2` (the cheap-control "
+            f"law inverts the estimated zero, which the faster sampling moves towards −1, so `u` rings near the "
+            f"Nyquist frequency; see the figures), against {c5['ms_u_median']:.3g} and {c2['ms_u_median']:.3g} "
+            f"for the continuous design.")
     out.append(txt)
     out.append("")
     order_ok = c2["var_median"] > c5["var_median"]
