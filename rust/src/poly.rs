@@ -5,21 +5,7 @@
 /// the unit circle (Schur–Cohn recursion with reflection coefficients).
 /// A leading coefficient of zero, or non-finite input, gives `false`.
 pub fn schur_stable(p: &[f64]) -> bool {
-    if p.iter().any(|v| !v.is_finite()) || p.is_empty() || p[0] == 0.0 {
-        return false;
-    }
-    let mut q: Vec<f64> = p.to_vec();
-    while q.len() > 1 {
-        let n = q.len() - 1;
-        let k = q[n] / q[0];
-        if !(k.abs() < 1.0) {
-            return false;
-        }
-        // q(z) - k q*(z): the constant term cancels, degree drops by one
-        let next: Vec<f64> = (0..n).map(|i| q[i] - k * q[n - i]).collect();
-        q = next;
-    }
-    true
+    schur_stable_in(p, &mut vec![0.0; p.len()])
 }
 
 /// [`schur_stable`] without allocating: `ws` is a workspace of length ≥ `p.len()`.
@@ -190,17 +176,24 @@ mod tests {
     }
 
     #[test]
-    fn in_place_schur_agrees_with_allocating_one() {
-        let mut ws = vec![0.0; 8];
+    fn schur_agrees_with_root_moduli_on_random_real_rooted_polynomials() {
         let mut seed = 7u64;
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.4 - 1.2
         };
-        for deg in 0..6 {
-            for _ in 0..200 {
-                let p: Vec<f64> = (0..=deg).map(|_| rnd()).collect();
-                assert_eq!(schur_stable(&p), schur_stable_in(&p, &mut ws), "{p:?}");
+        for deg in 1..6 {
+            for _ in 0..300 {
+                let roots: Vec<f64> = (0..deg).map(|_| rnd()).collect();
+                let inside = roots.iter().all(|r| r.abs() < 1.0 - 1e-9);
+                let outside = roots.iter().any(|r| r.abs() > 1.0 + 1e-9);
+                let got = schur_stable(&from_roots(&roots));
+                if inside {
+                    assert!(got, "{roots:?}");
+                }
+                if outside {
+                    assert!(!got, "{roots:?}");
+                }
             }
         }
     }
