@@ -108,7 +108,8 @@ pub struct Estimator {
     trace: f64,
     theta: Vec<f64>,
     theta_old: Vec<f64>,
-    /// unit upper triangular factor, column-major: `u[j*d + i] = U_ij`, `i < j`
+    /// strict upper part of the unit upper triangular factor, packed by columns:
+    /// `u[j(j-1)/2 + i] = U_ij`, `i < j`
     u: Vec<f64>,
     dg: Vec<f64>,
     /// y[t-1], …, y[t-na]
@@ -155,6 +156,154 @@ fn copy_small(dst: &mut [f64], src: &[f64]) {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn copy_small_rev(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src.iter().rev()) {
+        *d = *s;
+    }
+}
+
+/// Forward differences of `w` (oldest first) in place, `len - 1` rounds: after round `p`,
+/// `w[0] = δ^p w0`, stored as `sign · δ^p w0` in `out[len - 2 - p]` (and `out[len - 2]`
+/// gets `sign · w0` first); returns `δ^(len-1) w0`.
+#[inline(always)]
+fn diff_table(w: &mut [f64], it: f64, out: &mut [f64], sign: f64) -> f64 {
+    let m = w.len() - 1;
+    let out = &mut out[..m];
+    out[m - 1] = sign * w[0];
+    for p in 1..=m {
+        let w = &mut w[..=m - p + 1];
+        for i in 0..m - p + 1 {
+            w[i] = (w[i + 1] - w[i]) * it;
+        }
+        if p < m {
+            out[m - 1 - p] = sign * w[0];
+        }
+    }
+    w[0]
+}
+
+/// As [`diff_table`] for a regressor block that takes every difference `δ^0 … δ^(len-1)`:
+/// `out[len - 1 - p] = δ^p w0`.
+#[inline(always)]
+fn diff_table_full(w: &mut [f64], it: f64, out: &mut [f64]) {
+    let n = w.len();
+    let out = &mut out[..n];
+    out[n - 1] = w[0];
+    for p in 1..n {
+        let w = &mut w[..=n - p];
+        for i in 0..n - p {
+            w[i] = (w[i + 1] - w[i]) * it;
+        }
+        out[n - 1 - p] = w[0];
+    }
+}
+
+/// Length of the packed strict upper triangle of a `d × d` matrix.
+#[inline(always)]
+fn packed_len(d: usize) -> usize {
+    d * d.saturating_sub(1) / 2
+}
+
+/// Offset of column `j` (its `j` entries above the diagonal) in the packed upper triangle.
+#[inline(always)]
+fn col_start(j: usize) -> usize {
+    j * j.saturating_sub(1) / 2
+}
+
+/// The number of parameters, either a compile-time constant (the fast paths) or a
+/// run-time value; the recursion is written once over this.
+trait Dim: Copy {
+    fn get(self) -> usize;
+}
+
+#[derive(Clone, Copy)]
+struct Fix<const N: usize>;
+
+impl<const N: usize> Dim for Fix<N> {
+    #[inline(always)]
+    fn get(self) -> usize {
+        N
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Dyn(usize);
+
+impl Dim for Dyn {
+    #[inline(always)]
+    fn get(self) -> usize {
+        self.0
+    }
+}
+
+/// `tr(U D Uᵀ) = Σ_j D_j (1 + Σ_i U_ij²)`.
+#[inline(always)]
+fn trace_ud<D: Dim>(dim: D, u: &[f64], dg: &[f64]) -> f64 {
+    let d = dim.get();
+    let mut tr = 0.0;
+    for (j, dj) in dg[..d].iter().enumerate() {
+        let col = &u[col_start(j)..col_start(j) + j];
+        tr += dj * (1.0 + dot(col, col));
+    }
+    tr
+}
+
+/// Bierman's U-D measurement update of `P = U D Uᵀ` for the regressor `h`, after
+/// forgetting `D ← D / λ_eff` (`inv_lam = 1/λ_eff`), unit measurement noise:
+/// `P ← P̄ - P̄hhᵀP̄/α`, `α = 1 + hᵀP̄h`. Leaves the unnormalised gain `kb = P̄h` and
+/// returns `1/α`; returns `None` and changes nothing if `α` or `eps` is not finite.
+///
+/// `α_j = 1 + Σ_{i<j} f_i² D̄_i` (`f = Uᵀh`) are prefix sums; their reciprocals are
+/// computed up front so that the `d` divisions do not form a serial dependency chain.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn ud_update<D: Dim>(
+    dim: D,
+    u: &mut [f64],
+    dg: &mut [f64],
+    f: &mut [f64],
+    kb: &mut [f64],
+    wa: &mut [f64],
+    h: &[f64],
+    inv_lam: f64,
+    eps: f64,
+) -> Option<(f64, f64)> {
+    let d = dim.get();
+    let (dg, f, kb, h) = (&mut dg[..d], &mut f[..d], &mut kb[..d], &h[..d]);
+    let (alph, rest) = wa.split_at_mut(d + 1);
+    let ralph = &mut rest[..d + 1];
+    // f = Uᵀ h, α_(j+1) = α_j + f_j² D_j / λ
+    alph[0] = 1.0;
+    for j in 0..d {
+        let col = &u[col_start(j)..col_start(j) + j];
+        let fj = h[j] + dot(col, &h[..j]);
+        f[j] = fj;
+        alph[j + 1] = alph[j] + fj * fj * (dg[j] * inv_lam);
+    }
+    if !(eps.is_finite() && alph[d].is_finite()) {
+        return None;
+    }
+    for (r, a) in ralph.iter_mut().zip(alph.iter()) {
+        *r = 1.0 / a;
+    }
+    for j in 0..d {
+        let fj = f[j];
+        let dj = dg[j] * inv_lam;
+        let gj = dj * fj;
+        dg[j] = dj * (alph[j] * ralph[j + 1]);
+        let pj = -fj * ralph[j];
+        let col = &mut u[col_start(j)..col_start(j) + j];
+        for (uij, kbi) in col.iter_mut().zip(kb.iter_mut()) {
+            let old = *uij;
+            *uij = old + *kbi * pj;
+            *kbi += old * gj;
+        }
+        kb[j] = gj;
+    }
+    Some((alph[d], ralph[d]))
 }
 
 /// Descending coefficients of `P(c0 + c1 x)` for `P` given by descending coefficients.
@@ -302,12 +451,12 @@ impl Estimator {
             }
         }
         // U-D factorisation P0 = U D Uᵀ (upper part of P0)
-        let mut u = vec![0.0; d * d];
+        let mut u = vec![0.0; packed_len(d)];
         let mut dg = vec![0.0; d];
         for j in (0..d).rev() {
             let mut dj = p0[(j, j)];
             for k in j + 1..d {
-                dj -= dg[k] * u[k * d + j] * u[k * d + j];
+                dj -= dg[k] * u[col_start(k) + j] * u[col_start(k) + j];
             }
             if !(dj > 0.0 && dj.is_finite()) || dj <= 1e-14 * p0[(j, j)].abs() {
                 return Err(Error::InvalidValue("P0 must be positive definite".into()));
@@ -316,9 +465,9 @@ impl Estimator {
             for i in 0..j {
                 let mut s = p0[(i, j)];
                 for k in j + 1..d {
-                    s -= dg[k] * u[k * d + i] * u[k * d + j];
+                    s -= dg[k] * u[col_start(k) + i] * u[col_start(k) + j];
                 }
-                u[j * d + i] = s / dj;
+                u[col_start(j) + i] = s / dj;
             }
         }
         let trace0 = p0.trace();
@@ -402,62 +551,40 @@ impl Estimator {
     }
 
     /// Builds φ[t] into `self.phi` and returns the regressand (`y` or `δ^na y[t-na]`).
-    #[inline]
+    #[inline(always)]
     fn regressor(&mut self, y: f64, u_prev: f64) -> f64 {
         let (na, nb, nc) = (self.na, self.nb, self.nc);
+        let (phi_y, rest) = self.phi.split_at_mut(na);
+        let (phi_u, rest) = rest.split_at_mut(nb);
+        let phi_e = &mut rest[..nc];
         match self.form {
             Form::Shift => {
-                for i in 0..na {
-                    self.phi[i] = -self.yh[i];
+                for (p, h) in phi_y.iter_mut().zip(&self.yh) {
+                    *p = -h;
                 }
-                self.phi[na] = u_prev;
-                copy_small(&mut self.phi[na + 1..na + nb], &self.uh[..nb - 1]);
-                copy_small(&mut self.phi[na + nb..], &self.eh);
+                phi_u[0] = u_prev;
+                copy_small(&mut phi_u[1..], &self.uh);
+                copy_small(phi_e, &self.eh);
                 y
             }
             Form::Delta { .. } => {
                 let it = self.inv_ts;
-                // y: difference table on y[t-na], …, y[t-1], y[t]; after round p, w[0] = δ^p y[t-na]
-                let w = &mut self.wk;
-                for i in 0..na {
-                    w[i] = self.yh[na - 1 - i];
-                }
+                // y: difference table on y[t-na], …, y[t-1], y[t]; after round p,
+                // w[0] = δ^p y[t-na], which multiplies -α_(na-p)
+                let w = &mut self.wk[..na + 1];
+                copy_small_rev(&mut w[..na], &self.yh);
                 w[na] = y;
-                self.phi[na - 1] = -w[0];
-                for p in 1..=na {
-                    for i in 0..=na - p {
-                        w[i] = (w[i + 1] - w[i]) * it;
-                    }
-                    if p < na {
-                        self.phi[na - p - 1] = -w[0]; // -δ^p y[t-na] multiplies α_(na-p)
-                    }
-                }
-                let z = w[0]; // δ^na y[t-na], eq. (42)
-                // u: u[t-nb], …, u[t-1]
-                for i in 0..nb - 1 {
-                    w[i] = self.uh[nb - 2 - i];
-                }
+                let z = diff_table(w, it, phi_y, -1.0); // δ^na y[t-na], eq. (42)
+                // u: u[t-nb], …, u[t-1]; δ^p u[t-nb] multiplies β_(nb-p)
+                let w = &mut self.wk[..nb];
+                copy_small_rev(&mut w[..nb - 1], &self.uh[..nb - 1]);
                 w[nb - 1] = u_prev;
-                self.phi[na + nb - 1] = w[0];
-                for p in 1..nb {
-                    for i in 0..nb - p {
-                        w[i] = (w[i + 1] - w[i]) * it;
-                    }
-                    self.phi[na + nb - p - 1] = w[0]; // δ^p u[t-nb] multiplies β_(nb-p)
-                }
+                diff_table_full(w, it, phi_u);
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
-                    let o = na + nb;
-                    for i in 0..nc {
-                        w[i] = self.eh[nc - 1 - i];
-                    }
-                    self.phi[o + nc - 1] = w[0];
-                    for p in 1..nc {
-                        for i in 0..nc - p {
-                            w[i] = (w[i + 1] - w[i]) * it;
-                        }
-                        self.phi[o + nc - p - 1] = w[0];
-                    }
+                    let w = &mut self.wk[..nc];
+                    copy_small_rev(w, &self.eh);
+                    diff_table_full(w, it, phi_e);
                 }
                 z
             }
@@ -473,23 +600,40 @@ impl Estimator {
             self.skipped += 1;
             return f64::NAN;
         }
-        let d = self.d;
+        // The small models of the adaptive loop get the same code with `d` a compile-time
+        // constant (loops unrolled, slice bounds checks folded); larger ones run it with
+        // the run-time `d`.
+        match self.d {
+            2 => self.step(Fix::<2>, y, u_prev),
+            3 => self.step(Fix::<3>, y, u_prev),
+            4 => self.step(Fix::<4>, y, u_prev),
+            5 => self.step(Fix::<5>, y, u_prev),
+            6 => self.step(Fix::<6>, y, u_prev),
+            7 => self.step(Fix::<7>, y, u_prev),
+            8 => self.step(Fix::<8>, y, u_prev),
+            d => self.step(Dyn(d), y, u_prev),
+        }
+    }
+
+    #[inline(always)]
+    fn step<D: Dim>(&mut self, dim: D, y: f64, u_prev: f64) -> f64 {
+        let d = dim.get();
         let nc = self.nc;
         let z = self.regressor(y, u_prev);
-        let eps = z - dot(&self.phi, &self.theta);
+        let phi = &self.phi[..d];
+        let eps = z - dot(phi, &self.theta[..d]);
         let rpem = self.method == Method::Rpem && nc > 0;
         if rpem {
             // eq. ψ = φ / Ĉ(q⁻¹)
-            self.psi.copy_from_slice(&self.phi);
-            for j in 0..nc {
-                let cj = self.c_shift[j];
-                let row = &self.psih[j * d..(j + 1) * d];
-                for (p, h) in self.psi.iter_mut().zip(row) {
+            let psi = &mut self.psi[..d];
+            copy_small(psi, phi);
+            for (cj, row) in self.c_shift.iter().zip(self.psih.chunks_exact(d)) {
+                for (p, h) in psi.iter_mut().zip(row) {
                     *p -= cj * h;
                 }
             }
         }
-        let h: &[f64] = if rpem { &self.psi } else { &self.phi };
+        let h: &[f64] = if rpem { &self.psi[..d] } else { phi };
         // forgetting with the trace bound
         let lam = if self.lambda < 1.0 {
             (self.trace / self.max_trace).clamp(self.lambda, 1.0)
@@ -497,64 +641,26 @@ impl Estimator {
             1.0
         };
         let inv_lam = 1.0 / lam;
-        // f = Uᵀ h, α = 1 + fᵀ D f / λ
-        let mut alpha_tot = 1.0;
-        for j in 0..d {
-            let col = &self.u[j * d..j * d + j];
-            let fj = h[j] + dot(col, &h[..j]);
-            self.f[j] = fj;
-            alpha_tot += fj * fj * self.dg[j] * inv_lam;
-        }
-        if !(eps.is_finite() && alpha_tot.is_finite()) {
+        let Some((alpha, ralpha)) = ud_update(dim, &mut self.u, &mut self.dg, &mut self.f, &mut self.kb, &mut self.wa, h, inv_lam, eps)
+        else {
             self.skipped += 1;
             return f64::NAN;
-        }
-        if lam < 1.0 {
-            for x in self.dg.iter_mut() {
-                *x *= inv_lam;
-            }
-        }
-        // Bierman's U-D measurement update (unit measurement noise after forgetting).
-        // α_j = 1 + Σ_{i≤j} f_i² D_i are prefix sums; their reciprocals are computed up
-        // front so that the d divisions do not form a serial dependency chain.
-        let d1 = d + 1;
-        let (alph, rest) = self.wa.split_at_mut(d1);
-        let ralph = &mut rest[..d1];
-        alph[0] = 1.0;
-        for j in 0..d {
-            alph[j + 1] = alph[j] + self.f[j] * self.f[j] * self.dg[j];
-        }
-        for j in 0..d1 {
-            ralph[j] = 1.0 / alph[j];
-        }
-        for j in 0..d {
-            let fj = self.f[j];
-            let gj = self.dg[j] * fj;
-            self.dg[j] *= alph[j] * ralph[j + 1];
-            let pj = -fj * ralph[j];
-            let col = &mut self.u[j * d..j * d + j];
-            for (uij, kbi) in col.iter_mut().zip(self.kb.iter_mut()) {
-                let old = *uij;
-                *uij = old + *kbi * pj;
-                *kbi += old * gj;
-            }
-            self.kb[j] = gj;
-        }
-        let alpha = alph[d];
+        };
+        let kb = &self.kb[..d];
         // tr P = tr P̄ - |P̄ψ|²/α (O(d)); recomputed from the factors every 256 samples
         if self.lambda < 1.0 {
             self.n_since_trace += 1;
             if self.n_since_trace >= 256 {
                 self.n_since_trace = 0;
-                self.trace = self.trace_from_factors();
+                self.trace = trace_ud(dim, &self.u, &self.dg);
             } else {
-                self.trace = self.trace * inv_lam - dot(&self.kb, &self.kb) * ralph[d];
+                self.trace = self.trace * inv_lam - dot(kb, kb) * ralpha;
             }
         }
         // θ̂[t] = θ̂[t-1] + K ε, K = P ψ / (λ + ψᵀPψ)
         let step = eps / alpha;
         let mut finite = true;
-        for ((t, o), k) in self.theta.iter_mut().zip(self.theta_old.iter_mut()).zip(&self.kb) {
+        for ((t, o), k) in self.theta[..d].iter_mut().zip(&mut self.theta_old[..d]).zip(kb) {
             *o = *t;
             *t += k * step;
             finite &= t.is_finite();
@@ -568,8 +674,8 @@ impl Estimator {
                 let mut ok = false;
                 for _ in 0..MAX_HALVINGS {
                     s *= 0.5;
-                    for i in 0..d {
-                        self.theta[i] = self.theta_old[i] + self.kb[i] * s;
+                    for ((t, o), k) in self.theta.iter_mut().zip(&self.theta_old).zip(&self.kb) {
+                        *t = o + k * s;
                     }
                     self.refresh_c();
                     if is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
@@ -590,11 +696,11 @@ impl Estimator {
         }
         // posterior residual for the ARMAX regressor
         if nc > 0 {
-            let ebar = z - dot(&self.phi, &self.theta);
+            let ebar = z - dot(&self.phi[..d], &self.theta[..d]);
             push_front(&mut self.eh, ebar);
             if rpem {
                 self.psih.copy_within(0..(nc - 1) * d, d);
-                self.psih[..d].copy_from_slice(&self.psi);
+                copy_small(&mut self.psih[..d], &self.psi[..d]);
             }
         }
         push_front(&mut self.yh, y);
@@ -603,13 +709,7 @@ impl Estimator {
     }
 
     fn trace_from_factors(&self) -> f64 {
-        let d = self.d;
-        let mut tr = 0.0;
-        for j in 0..d {
-            let col = &self.u[j * d..j * d + j];
-            tr += self.dg[j] * (1.0 + dot(col, col));
-        }
-        tr
+        trace_ud(Dyn(self.d), &self.u, &self.dg)
     }
 
     /// Current estimate in the form's parametrisation, length `na + nb + nc`.
@@ -638,7 +738,7 @@ impl Estimator {
             if i == j {
                 1.0
             } else if i < j {
-                self.u[j * d + i]
+                self.u[col_start(j) + i]
             } else {
                 0.0
             }
