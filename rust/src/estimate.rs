@@ -124,14 +124,10 @@ pub struct Estimator {
     c_shift: Vec<f64>,
     /// delta form: γ → c map, column-major nc × nc
     gc: Vec<f64>,
-    phi: Vec<f64>,
-    psi: Vec<f64>,
-    f: Vec<f64>,
-    kb: Vec<f64>,
-    wk: Vec<f64>,
     wc: Vec<f64>,
-    /// α_j and 1/α_j of the Bierman update, 2 (d + 1)
-    wa: Vec<f64>,
+    /// per-sample scratch of the general path (the fixed-order paths use the stack)
+    work: Work,
+    kernel: Kernel,
     n_since_trace: u32,
     skipped: u64,
     projected: u64,
@@ -201,6 +197,97 @@ fn diff_table_full(w: &mut [f64], it: f64, out: &mut [f64]) {
     }
 }
 
+/// The orders with a compiled fast path (those of the adaptive loop, `na = nb = n`,
+/// with `d ≤ 8`), selected once in [`Estimator::new`]; other orders run the same
+/// recursion with run-time bounds. Each fast path keeps its per-sample scratch in local
+/// arrays, which the compiler holds in registers (no store-to-load round trips through
+/// the heap, which cost more than the arithmetic at these sizes).
+macro_rules! kernels {
+    ($($name:ident = ($na:literal, $nb:literal, $nc:literal)),* $(,)?) => {
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        enum Kernel {
+            $($name,)*
+            General,
+        }
+
+        impl Kernel {
+            fn select(na: usize, nb: usize, nc: usize) -> Kernel {
+                match (na, nb, nc) {
+                    $(($na, $nb, $nc) => Kernel::$name,)*
+                    _ => Kernel::General,
+                }
+            }
+        }
+
+        impl Estimator {
+            #[inline(always)]
+            fn dispatch(&mut self, y: f64, u_prev: f64) -> f64 {
+                match self.kernel {
+                    $(Kernel::$name => {
+                        const D: usize = $na + $nb + $nc;
+                        let (mut phi, mut psi, mut f, mut kb) = ([0.0; D], [0.0; D], [0.0; D], [0.0; D]);
+                        let (mut wa, mut wk) = ([0.0; 2 * (D + 1)], [0.0; D + 1]);
+                        let ws = WorkRef { phi: &mut phi, psi: &mut psi, f: &mut f, kb: &mut kb, wa: &mut wa, wk: &mut wk };
+                        self.step(Orders { na: $na, nb: $nb, nc: $nc }, y, u_prev, ws)
+                    })*
+                    Kernel::General => {
+                        // taking the Vecs out and back does not allocate
+                        let mut w = std::mem::take(&mut self.work);
+                        let ws = WorkRef {
+                            phi: &mut w.phi,
+                            psi: &mut w.psi,
+                            f: &mut w.f,
+                            kb: &mut w.kb,
+                            wa: &mut w.wa,
+                            wk: &mut w.wk,
+                        };
+                        let o = Orders { na: self.na, nb: self.nb, nc: self.nc };
+                        let r = self.step(o, y, u_prev, ws);
+                        self.work = w;
+                        r
+                    }
+                }
+            }
+        }
+    };
+}
+
+kernels!(
+    K110 = (1, 1, 0),
+    K111 = (1, 1, 1),
+    K112 = (1, 1, 2),
+    K220 = (2, 2, 0),
+    K221 = (2, 2, 1),
+    K222 = (2, 2, 2),
+    K330 = (3, 3, 0),
+    K331 = (3, 3, 1),
+    K332 = (3, 3, 2),
+    K440 = (4, 4, 0),
+);
+
+/// Per-sample scratch (owned, for the general path).
+#[derive(Debug, Clone, Default)]
+struct Work {
+    phi: Vec<f64>,
+    psi: Vec<f64>,
+    f: Vec<f64>,
+    kb: Vec<f64>,
+    /// α_j and 1/α_j of the Bierman update, 2 (d + 1)
+    wa: Vec<f64>,
+    /// difference table of the delta regressor, ≥ na + 1
+    wk: Vec<f64>,
+}
+
+/// Per-sample scratch, borrowed from [`Work`] or from local arrays.
+struct WorkRef<'a> {
+    phi: &'a mut [f64],
+    psi: &'a mut [f64],
+    f: &'a mut [f64],
+    kb: &'a mut [f64],
+    wa: &'a mut [f64],
+    wk: &'a mut [f64],
+}
+
 /// Length of the packed strict upper triangle of a `d × d` matrix.
 #[inline(always)]
 fn packed_len(d: usize) -> usize {
@@ -213,39 +300,32 @@ fn col_start(j: usize) -> usize {
     j * j.saturating_sub(1) / 2
 }
 
-/// The number of parameters, either a compile-time constant (the fast paths) or a
-/// run-time value; the recursion is written once over this.
-trait Dim: Copy {
-    fn get(self) -> usize;
+/// Model orders, passed by value into `#[inline(always)]` code: the fast paths pass
+/// literals, so every loop bound below is a compile-time constant there (loops
+/// unrolled, scratch held in registers, bounds checks folded); the general path passes
+/// the run-time orders. The recursion is written once.
+#[derive(Clone, Copy)]
+struct Orders {
+    na: usize,
+    nb: usize,
+    nc: usize,
 }
 
-#[derive(Clone, Copy)]
-struct Fix<const N: usize>;
-
-impl<const N: usize> Dim for Fix<N> {
+impl Orders {
     #[inline(always)]
-    fn get(self) -> usize {
-        N
-    }
-}
-
-#[derive(Clone, Copy)]
-struct Dyn(usize);
-
-impl Dim for Dyn {
-    #[inline(always)]
-    fn get(self) -> usize {
-        self.0
+    fn d(self) -> usize {
+        self.na + self.nb + self.nc
     }
 }
 
 /// `tr(U D Uᵀ) = Σ_j D_j (1 + Σ_i U_ij²)`.
 #[inline(always)]
-fn trace_ud<D: Dim>(dim: D, u: &[f64], dg: &[f64]) -> f64 {
-    let d = dim.get();
+fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
     let mut tr = 0.0;
+    let mut rest = &u[..packed_len(d)];
     for (j, dj) in dg[..d].iter().enumerate() {
-        let col = &u[col_start(j)..col_start(j) + j];
+        let (col, r) = rest.split_at(j);
+        rest = r;
         tr += dj * (1.0 + dot(col, col));
     }
     tr
@@ -260,8 +340,8 @@ fn trace_ud<D: Dim>(dim: D, u: &[f64], dg: &[f64]) -> f64 {
 /// computed up front so that the `d` divisions do not form a serial dependency chain.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn ud_update<D: Dim>(
-    dim: D,
+fn ud_update(
+    d: usize,
     u: &mut [f64],
     dg: &mut [f64],
     f: &mut [f64],
@@ -271,14 +351,15 @@ fn ud_update<D: Dim>(
     inv_lam: f64,
     eps: f64,
 ) -> Option<(f64, f64)> {
-    let d = dim.get();
-    let (dg, f, kb, h) = (&mut dg[..d], &mut f[..d], &mut kb[..d], &h[..d]);
+    let (u, dg, f, kb, h) = (&mut u[..packed_len(d)], &mut dg[..d], &mut f[..d], &mut kb[..d], &h[..d]);
     let (alph, rest) = wa.split_at_mut(d + 1);
     let ralph = &mut rest[..d + 1];
     // f = Uᵀ h, α_(j+1) = α_j + f_j² D_j / λ
     alph[0] = 1.0;
+    let mut rest = &u[..];
     for j in 0..d {
-        let col = &u[col_start(j)..col_start(j) + j];
+        let (col, r) = rest.split_at(j);
+        rest = r;
         let fj = h[j] + dot(col, &h[..j]);
         f[j] = fj;
         alph[j + 1] = alph[j] + fj * fj * (dg[j] * inv_lam);
@@ -289,13 +370,15 @@ fn ud_update<D: Dim>(
     for (r, a) in ralph.iter_mut().zip(alph.iter()) {
         *r = 1.0 / a;
     }
+    let mut rest = &mut u[..];
     for j in 0..d {
+        let (col, r) = rest.split_at_mut(j);
+        rest = r;
         let fj = f[j];
         let dj = dg[j] * inv_lam;
         let gj = dj * fj;
         dg[j] = dj * (alph[j] * ralph[j + 1]);
         let pj = -fj * ralph[j];
-        let col = &mut u[col_start(j)..col_start(j) + j];
         for (uij, kbi) in col.iter_mut().zip(kb.iter_mut()) {
             let old = *uij;
             *uij = old + *kbi * pj;
@@ -501,13 +584,16 @@ impl Estimator {
             psih: vec![0.0; nc * d],
             c_shift: vec![0.0; nc],
             gc,
-            phi: vec![0.0; d],
-            psi: vec![0.0; d],
-            f: vec![0.0; d],
-            kb: vec![0.0; d],
-            wk: vec![0.0; d.max(na + 1)],
             wc: vec![0.0; nc],
-            wa: vec![0.0; 2 * (d + 1)],
+            work: Work {
+                phi: vec![0.0; d],
+                psi: vec![0.0; d],
+                f: vec![0.0; d],
+                kb: vec![0.0; d],
+                wa: vec![0.0; 2 * (d + 1)],
+                wk: vec![0.0; d + 1],
+            },
+            kernel: Kernel::select(na, nb, nc),
             n_since_trace: 0,
             skipped: 0,
             projected: 0,
@@ -550,40 +636,41 @@ impl Estimator {
         }
     }
 
-    /// Builds φ[t] into `self.phi` and returns the regressand (`y` or `δ^na y[t-na]`).
+    /// Builds φ[t] into `phi` and returns the regressand (`y` or `δ^na y[t-na]`);
+    /// `wk` is scratch of length ≥ `na + 1`.
     #[inline(always)]
-    fn regressor(&mut self, y: f64, u_prev: f64) -> f64 {
-        let (na, nb, nc) = (self.na, self.nb, self.nc);
-        let (phi_y, rest) = self.phi.split_at_mut(na);
+    fn regressor(&self, o: Orders, y: f64, u_prev: f64, phi: &mut [f64], wk: &mut [f64]) -> f64 {
+        let (na, nb, nc) = (o.na, o.nb, o.nc);
+        let (phi_y, rest) = phi.split_at_mut(na);
         let (phi_u, rest) = rest.split_at_mut(nb);
         let phi_e = &mut rest[..nc];
         match self.form {
             Form::Shift => {
-                for (p, h) in phi_y.iter_mut().zip(&self.yh) {
+                for (p, h) in phi_y.iter_mut().zip(&self.yh[..na]) {
                     *p = -h;
                 }
                 phi_u[0] = u_prev;
-                copy_small(&mut phi_u[1..], &self.uh);
-                copy_small(phi_e, &self.eh);
+                copy_small(&mut phi_u[1..], &self.uh[..nb - 1]);
+                copy_small(phi_e, &self.eh[..nc]);
                 y
             }
             Form::Delta { .. } => {
                 let it = self.inv_ts;
                 // y: difference table on y[t-na], …, y[t-1], y[t]; after round p,
                 // w[0] = δ^p y[t-na], which multiplies -α_(na-p)
-                let w = &mut self.wk[..na + 1];
-                copy_small_rev(&mut w[..na], &self.yh);
+                let w = &mut wk[..na + 1];
+                copy_small_rev(&mut w[..na], &self.yh[..na]);
                 w[na] = y;
                 let z = diff_table(w, it, phi_y, -1.0); // δ^na y[t-na], eq. (42)
                 // u: u[t-nb], …, u[t-1]; δ^p u[t-nb] multiplies β_(nb-p)
-                let w = &mut self.wk[..nb];
+                let w = &mut wk[..nb];
                 copy_small_rev(&mut w[..nb - 1], &self.uh[..nb - 1]);
                 w[nb - 1] = u_prev;
                 diff_table_full(w, it, phi_u);
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
-                    let w = &mut self.wk[..nc];
-                    copy_small_rev(w, &self.eh);
+                    let w = &mut wk[..nc];
+                    copy_small_rev(w, &self.eh[..nc]);
                     diff_table_full(w, it, phi_e);
                 }
                 z
@@ -600,40 +687,28 @@ impl Estimator {
             self.skipped += 1;
             return f64::NAN;
         }
-        // The small models of the adaptive loop get the same code with `d` a compile-time
-        // constant (loops unrolled, slice bounds checks folded); larger ones run it with
-        // the run-time `d`.
-        match self.d {
-            2 => self.step(Fix::<2>, y, u_prev),
-            3 => self.step(Fix::<3>, y, u_prev),
-            4 => self.step(Fix::<4>, y, u_prev),
-            5 => self.step(Fix::<5>, y, u_prev),
-            6 => self.step(Fix::<6>, y, u_prev),
-            7 => self.step(Fix::<7>, y, u_prev),
-            8 => self.step(Fix::<8>, y, u_prev),
-            d => self.step(Dyn(d), y, u_prev),
-        }
+        self.dispatch(y, u_prev)
     }
 
     #[inline(always)]
-    fn step<D: Dim>(&mut self, dim: D, y: f64, u_prev: f64) -> f64 {
-        let d = dim.get();
-        let nc = self.nc;
-        let z = self.regressor(y, u_prev);
-        let phi = &self.phi[..d];
+    fn step(&mut self, o: Orders, y: f64, u_prev: f64, ws: WorkRef<'_>) -> f64 {
+        let (d, nc) = (o.d(), o.nc);
+        let WorkRef { phi, psi, f, kb, wa, wk } = ws;
+        let z = self.regressor(o, y, u_prev, phi, wk);
+        let phi = &phi[..d];
         let eps = z - dot(phi, &self.theta[..d]);
         let rpem = self.method == Method::Rpem && nc > 0;
         if rpem {
             // eq. ψ = φ / Ĉ(q⁻¹)
-            let psi = &mut self.psi[..d];
+            let psi = &mut psi[..d];
             copy_small(psi, phi);
-            for (cj, row) in self.c_shift.iter().zip(self.psih.chunks_exact(d)) {
+            for (cj, row) in self.c_shift[..nc].iter().zip(self.psih[..nc * d].chunks_exact(d)) {
                 for (p, h) in psi.iter_mut().zip(row) {
                     *p -= cj * h;
                 }
             }
         }
-        let h: &[f64] = if rpem { &self.psi[..d] } else { phi };
+        let h: &[f64] = if rpem { &psi[..d] } else { phi };
         // forgetting with the trace bound
         let lam = if self.lambda < 1.0 {
             (self.trace / self.max_trace).clamp(self.lambda, 1.0)
@@ -641,18 +716,18 @@ impl Estimator {
             1.0
         };
         let inv_lam = 1.0 / lam;
-        let Some((alpha, ralpha)) = ud_update(dim, &mut self.u, &mut self.dg, &mut self.f, &mut self.kb, &mut self.wa, h, inv_lam, eps)
+        let Some((alpha, ralpha)) = ud_update(d, &mut self.u, &mut self.dg, f, kb, wa, h, inv_lam, eps)
         else {
             self.skipped += 1;
             return f64::NAN;
         };
-        let kb = &self.kb[..d];
+        let kb = &kb[..d];
         // tr P = tr P̄ - |P̄ψ|²/α (O(d)); recomputed from the factors every 256 samples
         if self.lambda < 1.0 {
             self.n_since_trace += 1;
             if self.n_since_trace >= 256 {
                 self.n_since_trace = 0;
-                self.trace = trace_ud(dim, &self.u, &self.dg);
+                self.trace = trace_ud(d, &self.u, &self.dg);
             } else {
                 self.trace = self.trace * inv_lam - dot(kb, kb) * ralpha;
             }
@@ -674,7 +749,7 @@ impl Estimator {
                 let mut ok = false;
                 for _ in 0..MAX_HALVINGS {
                     s *= 0.5;
-                    for ((t, o), k) in self.theta.iter_mut().zip(&self.theta_old).zip(&self.kb) {
+                    for ((t, o), k) in self.theta.iter_mut().zip(&self.theta_old).zip(kb) {
                         *t = o + k * s;
                     }
                     self.refresh_c();
@@ -696,20 +771,20 @@ impl Estimator {
         }
         // posterior residual for the ARMAX regressor
         if nc > 0 {
-            let ebar = z - dot(&self.phi[..d], &self.theta[..d]);
-            push_front(&mut self.eh, ebar);
+            let ebar = z - dot(phi, &self.theta[..d]);
+            push_front(&mut self.eh[..nc], ebar);
             if rpem {
                 self.psih.copy_within(0..(nc - 1) * d, d);
-                copy_small(&mut self.psih[..d], &self.psi[..d]);
+                copy_small(&mut self.psih[..d], &psi[..d]);
             }
         }
-        push_front(&mut self.yh, y);
-        push_front(&mut self.uh, u_prev);
+        push_front(&mut self.yh[..o.na], y);
+        push_front(&mut self.uh[..o.nb], u_prev);
         eps
     }
 
     fn trace_from_factors(&self) -> f64 {
-        trace_ud(Dyn(self.d), &self.u, &self.dg)
+        trace_ud(self.d, &self.u, &self.dg)
     }
 
     /// Current estimate in the form's parametrisation, length `na + nb + nc`.
