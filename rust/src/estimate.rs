@@ -106,18 +106,21 @@ pub struct Estimator {
     lambda: f64,
     max_trace: f64,
     trace: f64,
+    /// `1/λ`
+    inv_lambda: f64,
+    /// below this `tr P` the bound is surely inactive, `λ_eff = λ` (see [`Self::inv_lam`])
+    trace_thr: f64,
     theta: Vec<f64>,
     theta_old: Vec<f64>,
     /// strict upper part of the unit upper triangular factor, packed by columns:
     /// `u[j(j-1)/2 + i] = U_ij`, `i < j`
     u: Vec<f64>,
     dg: Vec<f64>,
-    /// y[t-1], …, y[t-na]
-    yh: Vec<f64>,
-    /// u[t-2], …, u[t-nb-1] (u[t-1] comes with the call)
-    uh: Vec<f64>,
-    /// ε̄[t-1], …, ε̄[t-nc] (form units)
-    eh: Vec<f64>,
+    /// The past data as the shift regressor of the coming sample,
+    /// `[-y[t-1] … -y[t-na], ·, u[t-2] … u[t-nb], ε̄[t-1] … ε̄[t-nc]]` (ε̄ in form units);
+    /// the slot `·` takes `u[t-1]`, which comes with the call. One buffer, rewritten as
+    /// a whole once per sample, so that the next sample reads it back as it was written.
+    hist: Vec<f64>,
     /// ψ[t-1], …, ψ[t-nc], each of length d (RPEM)
     psih: Vec<f64>,
     /// shift-form ĉ of the current θ (RPEM filter and stability check)
@@ -131,16 +134,6 @@ pub struct Estimator {
     n_since_trace: u32,
     skipped: u64,
     projected: u64,
-}
-
-/// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
-/// few entries long, where a `memmove` call costs more than the move.
-#[inline]
-fn push_front(buf: &mut [f64], x: f64) {
-    let mut carry = x;
-    for b in buf.iter_mut() {
-        carry = std::mem::replace(b, carry);
-    }
 }
 
 #[inline]
@@ -162,20 +155,20 @@ fn copy_small_rev(dst: &mut [f64], src: &[f64]) {
 }
 
 /// Forward differences of `w` (oldest first) in place, `len - 1` rounds: after round `p`,
-/// `w[0] = δ^p w0`, stored as `sign · δ^p w0` in `out[len - 2 - p]` (and `out[len - 2]`
-/// gets `sign · w0` first); returns `δ^(len-1) w0`.
+/// `w[0] = δ^p w0`, stored in `out[len - 2 - p]` (and `out[len - 2]` gets `w0` first);
+/// returns `δ^(len-1) w0`.
 #[inline(always)]
-fn diff_table(w: &mut [f64], it: f64, out: &mut [f64], sign: f64) -> f64 {
+fn diff_table(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
     let m = w.len() - 1;
     let out = &mut out[..m];
-    out[m - 1] = sign * w[0];
+    out[m - 1] = w[0];
     for p in 1..=m {
         let w = &mut w[..=m - p + 1];
         for i in 0..m - p + 1 {
             w[i] = (w[i + 1] - w[i]) * it;
         }
         if p < m {
-            out[m - 1 - p] = sign * w[0];
+            out[m - 1 - p] = w[0];
         }
     }
     w[0]
@@ -574,13 +567,13 @@ impl Estimator {
             lambda: forgetting,
             max_trace: DEFAULT_MAX_TRACE_FACTOR * trace0,
             trace: trace0,
+            inv_lambda: 1.0 / forgetting,
+            trace_thr: 0.0,
             theta: theta0.to_vec(),
             theta_old: theta0.to_vec(),
             u,
             dg,
-            yh: vec![0.0; na],
-            uh: vec![0.0; nb],
-            eh: vec![0.0; nc],
+            hist: vec![0.0; d],
             psih: vec![0.0; nc * d],
             c_shift: vec![0.0; nc],
             gc,
@@ -599,6 +592,7 @@ impl Estimator {
             projected: 0,
         };
         est.refresh_c();
+        est.set_trace_thr();
         if method == Method::Rpem && !is_stable(&est.c_shift, C_STABILITY_RADIUS, &mut est.wc) {
             return Err(Error::InvalidValue(format!(
                 "RPEM needs an initial C with zeros inside |z| < {C_STABILITY_RADIUS}"
@@ -613,7 +607,30 @@ impl Estimator {
             return Err(Error::InvalidValue(format!("max_trace must be positive and finite, got {max_trace}")));
         }
         self.max_trace = max_trace;
+        self.set_trace_thr();
         Ok(())
+    }
+
+    fn set_trace_thr(&mut self) {
+        self.trace_thr = self.lambda * self.max_trace * (1.0 - 1e-12);
+    }
+
+    /// `1/λ_eff` with `λ_eff = min(1, max(λ, tr P / max_trace))`. `tr P` is carried from
+    /// sample to sample, so its two divisions would sit on the recursion's loop-carried
+    /// chain; while `tr P < trace_thr` (the bound inactive, the usual case, with a margin
+    /// that covers the rounding of the quotient) the result is `1/λ` without them, the
+    /// same number the full expression gives.
+    #[inline(always)]
+    fn inv_lam(&self) -> f64 {
+        if self.lambda < 1.0 {
+            if self.trace < self.trace_thr {
+                self.inv_lambda
+            } else {
+                1.0 / (self.trace / self.max_trace).clamp(self.lambda, 1.0)
+            }
+        } else {
+            1.0
+        }
     }
 
     /// ĉ in shift coefficients from θ (delta: through the γ → c map).
@@ -640,42 +657,60 @@ impl Estimator {
     /// `wk` is scratch of length ≥ `na + 1`.
     #[inline(always)]
     fn regressor(&self, o: Orders, y: f64, u_prev: f64, phi: &mut [f64], wk: &mut [f64]) -> f64 {
-        let (na, nb, nc) = (o.na, o.nb, o.nc);
-        let (phi_y, rest) = phi.split_at_mut(na);
-        let (phi_u, rest) = rest.split_at_mut(nb);
-        let phi_e = &mut rest[..nc];
+        let (na, nb, nc, d) = (o.na, o.nb, o.nc, o.d());
+        let hist = &self.hist[..d];
         match self.form {
             Form::Shift => {
-                for (p, h) in phi_y.iter_mut().zip(&self.yh[..na]) {
-                    *p = -h;
-                }
-                phi_u[0] = u_prev;
-                copy_small(&mut phi_u[1..], &self.uh[..nb - 1]);
-                copy_small(phi_e, &self.eh[..nc]);
+                copy_small(&mut phi[..d], hist);
+                phi[na] = u_prev;
                 y
             }
             Form::Delta { .. } => {
                 let it = self.inv_ts;
-                // y: difference table on y[t-na], …, y[t-1], y[t]; after round p,
-                // w[0] = δ^p y[t-na], which multiplies -α_(na-p)
+                let (phi_y, rest) = phi.split_at_mut(na);
+                let (phi_u, rest) = rest.split_at_mut(nb);
+                let phi_e = &mut rest[..nc];
+                // y: difference table on -y[t-na], …, -y[t-1], -y[t]; after round p,
+                // w[0] = -δ^p y[t-na], which multiplies α_(na-p). (Negation commutes
+                // exactly with the differences.)
                 let w = &mut wk[..na + 1];
-                copy_small_rev(&mut w[..na], &self.yh[..na]);
-                w[na] = y;
-                let z = diff_table(w, it, phi_y, -1.0); // δ^na y[t-na], eq. (42)
+                copy_small_rev(&mut w[..na], &hist[..na]);
+                w[na] = -y;
+                let z = -diff_table(w, it, phi_y); // δ^na y[t-na], eq. (42)
                 // u: u[t-nb], …, u[t-1]; δ^p u[t-nb] multiplies β_(nb-p)
                 let w = &mut wk[..nb];
-                copy_small_rev(&mut w[..nb - 1], &self.uh[..nb - 1]);
+                copy_small_rev(&mut w[..nb - 1], &hist[na + 1..na + nb]);
                 w[nb - 1] = u_prev;
                 diff_table_full(w, it, phi_u);
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
                     let w = &mut wk[..nc];
-                    copy_small_rev(w, &self.eh[..nc]);
+                    copy_small_rev(w, &hist[na + nb..d]);
                     diff_table_full(w, it, phi_e);
                 }
                 z
             }
         }
+    }
+
+    /// Shifts the past data one sample on: `hist ← [-y, hist_y…, ·, u_prev, hist_u…,
+    /// ebar, hist_e…]`, assembled in `nxt` and written back in one pass.
+    #[inline(always)]
+    fn push_history(&mut self, o: Orders, y: f64, u_prev: f64, ebar: f64, nxt: &mut [f64]) {
+        let (na, nb, d) = (o.na, o.nb, o.d());
+        let (hist, nxt) = (&mut self.hist[..d], &mut nxt[..d]);
+        nxt[0] = -y;
+        copy_small(&mut nxt[1..na], &hist[..na - 1]);
+        nxt[na] = 0.0;
+        if nb > 1 {
+            nxt[na + 1] = u_prev;
+            copy_small(&mut nxt[na + 2..na + nb], &hist[na + 1..na + nb - 1]);
+        }
+        if o.nc > 0 {
+            nxt[na + nb] = ebar;
+            copy_small(&mut nxt[na + nb + 1..d], &hist[na + nb..d - 1]);
+        }
+        copy_small(hist, nxt);
     }
 
     /// One sample: `y = y[t]`, `u_prev = u[t-1]`. The regressor is built from data
@@ -710,12 +745,7 @@ impl Estimator {
         }
         let h: &[f64] = if rpem { &psi[..d] } else { phi };
         // forgetting with the trace bound
-        let lam = if self.lambda < 1.0 {
-            (self.trace / self.max_trace).clamp(self.lambda, 1.0)
-        } else {
-            1.0
-        };
-        let inv_lam = 1.0 / lam;
+        let inv_lam = self.inv_lam();
         let Some((alpha, ralpha)) = ud_update(d, &mut self.u, &mut self.dg, f, kb, wa, h, inv_lam, eps)
         else {
             self.skipped += 1;
@@ -770,16 +800,15 @@ impl Estimator {
             self.skipped += 1;
         }
         // posterior residual for the ARMAX regressor
+        let mut ebar = 0.0;
         if nc > 0 {
-            let ebar = z - dot(phi, &self.theta[..d]);
-            push_front(&mut self.eh[..nc], ebar);
+            ebar = z - dot(phi, &self.theta[..d]);
             if rpem {
                 self.psih.copy_within(0..(nc - 1) * d, d);
                 copy_small(&mut self.psih[..d], &psi[..d]);
             }
         }
-        push_front(&mut self.yh[..o.na], y);
-        push_front(&mut self.uh[..o.nb], u_prev);
+        self.push_history(o, y, u_prev, ebar, wk);
         eps
     }
 
