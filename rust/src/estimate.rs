@@ -154,40 +154,28 @@ fn copy_small_rev(dst: &mut [f64], src: &[f64]) {
     }
 }
 
-/// Forward differences of `w` (oldest first) in place, `len - 1` rounds: after round `p`,
-/// `w[0] = δ^p w0`, stored in `out[len - 2 - p]` (and `out[len - 2]` gets `w0` first);
-/// returns `δ^(len-1) w0`.
+/// Forward differences of the window `w = [x_0 … x_(n-1)]` (oldest first):
+/// `out[out.len() - 1 - p] = δ^p x_0` for `p < out.len()` (`out.len()` is `n - 1` or `n`);
+/// returns `δ^(n-1) x_0`; `w` is overwritten. Built one sample at a time as the backward
+/// differences `∇^p x_k = (∇^(p-1) x_k - ∇^(p-1) x_(k-1)) / Ts`, kept in `w[p]`, so that
+/// `∇^k x_k = δ^k x_0` (the same operations as the forward table, in an order with no
+/// store-to-load dependence between vector lanes).
 #[inline(always)]
-fn diff_table(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
-    let m = w.len() - 1;
-    let out = &mut out[..m];
-    out[m - 1] = w[0];
-    for p in 1..=m {
-        let w = &mut w[..=m - p + 1];
-        for i in 0..m - p + 1 {
-            w[i] = (w[i + 1] - w[i]) * it;
+fn diffs(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
+    let (n, no) = (w.len(), out.len());
+    for k in 0..n {
+        let mut new = w[k];
+        for p in 0..k {
+            let t = (new - w[p]) * it;
+            w[p] = new;
+            new = t;
         }
-        if p < m {
-            out[m - 1 - p] = w[0];
+        w[k] = new;
+        if k < no {
+            out[no - 1 - k] = new;
         }
     }
-    w[0]
-}
-
-/// As [`diff_table`] for a regressor block that takes every difference `δ^0 … δ^(len-1)`:
-/// `out[len - 1 - p] = δ^p w0`.
-#[inline(always)]
-fn diff_table_full(w: &mut [f64], it: f64, out: &mut [f64]) {
-    let n = w.len();
-    let out = &mut out[..n];
-    out[n - 1] = w[0];
-    for p in 1..n {
-        let w = &mut w[..=n - p];
-        for i in 0..n - p {
-            w[i] = (w[i + 1] - w[i]) * it;
-        }
-        out[n - 1 - p] = w[0];
-    }
+    w[n - 1]
 }
 
 /// The orders with a compiled fast path (those of the adaptive loop, `na = nb = n`,
@@ -223,7 +211,14 @@ macro_rules! kernels {
                         let ws = WorkRef { phi: &mut phi, psi: &mut psi, f: &mut f, kb: &mut kb, wa: &mut wa, wk: &mut wk };
                         self.step(Orders { na: $na, nb: $nb, nc: $nc }, y, u_prev, ws)
                     })*
-                    Kernel::General => {
+                    Kernel::General => self.step_general(y, u_prev),
+                }
+            }
+
+            #[inline(never)]
+            fn step_general(&mut self, y: f64, u_prev: f64) -> f64 {
+                {
+                    {
                         // taking the Vecs out and back does not allocate
                         let mut w = std::mem::take(&mut self.work);
                         let ws = WorkRef {
@@ -676,17 +671,17 @@ impl Estimator {
                 let w = &mut wk[..na + 1];
                 copy_small_rev(&mut w[..na], &hist[..na]);
                 w[na] = -y;
-                let z = -diff_table(w, it, phi_y); // δ^na y[t-na], eq. (42)
+                let z = -diffs(w, it, phi_y); // δ^na y[t-na], eq. (42)
                 // u: u[t-nb], …, u[t-1]; δ^p u[t-nb] multiplies β_(nb-p)
                 let w = &mut wk[..nb];
                 copy_small_rev(&mut w[..nb - 1], &hist[na + 1..na + nb]);
                 w[nb - 1] = u_prev;
-                diff_table_full(w, it, phi_u);
+                diffs(w, it, phi_u);
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
                     let w = &mut wk[..nc];
                     copy_small_rev(w, &hist[na + nb..d]);
-                    diff_table_full(w, it, phi_e);
+                    diffs(w, it, phi_e);
                 }
                 z
             }
