@@ -425,6 +425,7 @@ pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (V
 
 /// Is every zero of `z^n + c1 z^(n-1) + … + cn` strictly inside `|z| < r`?
 /// Schur–Cohn step-down on `c_i r^-i`; `w` is a workspace of length ≥ n. NaN → false.
+#[inline(always)]
 fn is_stable(c: &[f64], r: f64, w: &mut [f64]) -> bool {
     let n = c.len();
     let mut s = 1.0;
@@ -630,19 +631,26 @@ impl Estimator {
 
     /// ĉ in shift coefficients from θ (delta: through the γ → c map).
     fn refresh_c(&mut self) {
-        let (nc, o) = (self.nc, self.na + self.nb);
+        self.refresh_c_for(Orders { na: self.na, nb: self.nb, nc: self.nc });
+    }
+
+    #[inline(always)]
+    fn refresh_c_for(&mut self, ord: Orders) {
+        let (nc, o) = (ord.nc, ord.na + ord.nb);
         if nc == 0 {
             return;
         }
+        let (c, th) = (&mut self.c_shift[..nc], &self.theta[o..o + nc]);
         match self.form {
-            Form::Shift => self.c_shift.copy_from_slice(&self.theta[o..o + nc]),
+            Form::Shift => copy_small(c, th),
             Form::Delta { .. } => {
-                for i in 0..nc {
+                let gc = &self.gc[..nc * nc];
+                for (i, ci) in c.iter_mut().enumerate() {
                     let mut s = 0.0;
-                    for k in 0..nc {
-                        s += self.gc[k * nc + i] * self.theta[o + k];
+                    for (k, tk) in th.iter().enumerate() {
+                        s += gc[k * nc + i] * tk;
                     }
-                    self.c_shift[i] = s;
+                    *ci = s;
                 }
             }
         }
@@ -766,8 +774,8 @@ impl Estimator {
             finite &= t.is_finite();
         }
         if rpem {
-            self.refresh_c();
-            if !is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
+            self.refresh_c_for(o);
+            if !is_stable(&self.c_shift[..nc], C_STABILITY_RADIUS, &mut self.wc[..nc]) {
                 // projection into the stability region: halve the step
                 self.projected += 1;
                 let mut s = step;
@@ -799,7 +807,7 @@ impl Estimator {
         if nc > 0 {
             ebar = z - dot(phi, &self.theta[..d]);
             if rpem {
-                self.psih.copy_within(0..(nc - 1) * d, d);
+                self.psih[..nc * d].copy_within(0..(nc - 1) * d, d);
                 copy_small(&mut self.psih[..d], &psi[..d]);
             }
         }
