@@ -54,6 +54,20 @@
 //!   halved (up to `MAX_HALVINGS` times), else the parameter step is dropped (P keeps its
 //!   update); each such event is counted in [`Estimator::n_projected`].
 //!
+//! # Cost
+//!
+//! The recursion is written once, over an `Orders` value that is a compile-time
+//! constant for the orders of the adaptive loop (`na = nb = n`, `d = 2n + nc ≤ 8`, one
+//! kernel each, selected in [`Estimator::new`]) and run-time otherwise; the constant case
+//! unrolls every loop and keeps the per-sample scratch in registers. Storage: `U` packed
+//! by columns; the past data as one buffer in regressor order, rewritten whole once per
+//! sample; the delta form's difference tables built one sample at a time. `tr P` is
+//! updated in O(d) from the gain (`tr P̄ - |P̄ψ|²/α`, resynchronised from the factors
+//! every 256 samples), and `1/λ_eff` needs no division while the bound is inactive.
+//! All of this performs the same floating-point operations in the same order as the
+//! plain loops, so the results do not depend on the path taken. `update` does not
+//! allocate. Timings: `BENCHMARKS.md`, "Estimators".
+//!
 //! # Non-finite data
 //!
 //! `update` with a non-finite `y` or `u_prev` returns NaN and leaves the estimator
@@ -134,6 +148,16 @@ pub struct Estimator {
     n_since_trace: u32,
     skipped: u64,
     projected: u64,
+}
+
+/// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
+/// few entries long, where a `memmove` call costs more than the move.
+#[inline(always)]
+fn push_front(buf: &mut [f64], x: f64) {
+    let mut carry = x;
+    for b in buf.iter_mut() {
+        carry = std::mem::replace(b, carry);
+    }
 }
 
 #[inline]
@@ -701,6 +725,17 @@ impl Estimator {
     #[inline(always)]
     fn push_history(&mut self, o: Orders, y: f64, u_prev: f64, ebar: f64, nxt: &mut [f64]) {
         let (na, nb, d) = (o.na, o.nb, o.d());
+        if d > 8 {
+            // general path: shift in place (no memmove calls for the short blocks)
+            let hist = &mut self.hist[..d];
+            let (hy, rest) = hist.split_at_mut(na);
+            let (hu, he) = rest.split_at_mut(nb);
+            push_front(hy, -y);
+            hu[0] = u_prev;
+            push_front(hu, 0.0);
+            push_front(he, ebar);
+            return;
+        }
         let (hist, nxt) = (&mut self.hist[..d], &mut nxt[..d]);
         nxt[0] = -y;
         copy_small(&mut nxt[1..na], &hist[..na - 1]);
@@ -1055,6 +1090,47 @@ mod tests {
             est.update(100.0 * lcg(&mut seed), lcg(&mut seed));
             assert!(est.theta()[2].abs() < C_STABILITY_RADIUS);
         }
+    }
+
+    /// The fixed-order kernels and the general path run the same recursion: forcing the
+    /// general path must give bit-identical θ and P for every kernel, method and form,
+    /// with the trace bound active part of the time.
+    #[test]
+    fn fixed_kernels_match_general_path() {
+        let mut n_fixed = 0;
+        for (na, nb, nc) in [(1, 1, 0), (1, 1, 1), (1, 1, 2), (2, 2, 0), (2, 2, 1), (2, 2, 2), (3, 3, 0), (3, 3, 1), (3, 3, 2), (4, 4, 0)] {
+            let d = na + nb + nc;
+            for method in [Method::Rls, Method::Rplr, Method::Rpem] {
+                if method == Method::Rls && nc > 0 {
+                    continue;
+                }
+                for form in [Form::Shift, Form::Delta { ts: 0.2 }] {
+                    let p0 = DMatrix::from_fn(d, d, |i, j| if i == j { 10.0 } else { 0.1 });
+                    let mut fast = Estimator::new(na, nb, nc, method, form, 0.97, &p0, &vec![0.0; d]).unwrap();
+                    assert_ne!(fast.kernel, Kernel::General);
+                    n_fixed += 1;
+                    fast.set_max_trace(50.0).unwrap();
+                    let mut gen = fast.clone();
+                    gen.kernel = Kernel::General;
+                    let mut seed = 11u64;
+                    let (mut y1, mut u1) = (0.0, 0.0);
+                    for t in 0..3000 {
+                        // excitation switched off for a stretch so that the bound acts
+                        let u = if (t / 500) % 2 == 0 { lcg(&mut seed) } else { 0.0 };
+                        let y = 0.8 * y1 + u1 + 0.05 * lcg(&mut seed);
+                        let (ea, eb) = (fast.update(y, u1), gen.update(y, u1));
+                        assert_eq!(ea.to_bits(), eb.to_bits());
+                        y1 = y;
+                        u1 = u;
+                    }
+                    assert_eq!(fast.theta(), gen.theta(), "{na} {nb} {nc} {method:?} {form:?}");
+                    assert_eq!(fast.d_factor(), gen.d_factor());
+                    assert_eq!(fast.p(), gen.p());
+                    assert_eq!(fast.n_projected(), gen.n_projected());
+                }
+            }
+        }
+        assert_eq!(n_fixed, 48);
     }
 
     #[test]
