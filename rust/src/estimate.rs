@@ -238,31 +238,12 @@ macro_rules! kernels {
                     Kernel::General => self.step_general(y, u_prev),
                 }
             }
-
-            #[inline(never)]
-            fn step_general(&mut self, y: f64, u_prev: f64) -> f64 {
-                {
-                    {
-                        // taking the Vecs out and back does not allocate
-                        let mut w = std::mem::take(&mut self.work);
-                        let ws = WorkRef {
-                            phi: &mut w.phi,
-                            psi: &mut w.psi,
-                            f: &mut w.f,
-                            kb: &mut w.kb,
-                            wa: &mut w.wa,
-                            wk: &mut w.wk,
-                        };
-                        let o = Orders { na: self.na, nb: self.nb, nc: self.nc };
-                        let r = self.step(o, y, u_prev, ws);
-                        self.work = w;
-                        r
-                    }
-                }
-            }
         }
     };
 }
+
+/// The largest `d` among the kernels below.
+const MAX_KERNEL_D: usize = 8;
 
 kernels!(
     K110 = (1, 1, 0),
@@ -721,11 +702,13 @@ impl Estimator {
     }
 
     /// Shifts the past data one sample on: `hist ← [-y, hist_y…, ·, u_prev, hist_u…,
-    /// ebar, hist_e…]`, assembled in `nxt` and written back in one pass.
+    /// ebar, hist_e…]`. The fixed kernels assemble it in `nxt` and write it back in one
+    /// pass (so that the next sample's wide loads are served from wide stores); the
+    /// general path shifts in place.
     #[inline(always)]
     fn push_history(&mut self, o: Orders, y: f64, u_prev: f64, ebar: f64, nxt: &mut [f64]) {
         let (na, nb, d) = (o.na, o.nb, o.d());
-        if d > 8 {
+        if d > MAX_KERNEL_D {
             // general path: shift in place (no memmove calls for the short blocks)
             let hist = &mut self.hist[..d];
             let (hy, rest) = hist.split_at_mut(na);
@@ -761,6 +744,17 @@ impl Estimator {
             return f64::NAN;
         }
         self.dispatch(y, u_prev)
+    }
+
+    /// The general path, out of line (inlined among the fixed kernels it ran slower).
+    #[inline(never)]
+    fn step_general(&mut self, y: f64, u_prev: f64) -> f64 {
+        // taking the Vecs out and back does not allocate
+        let mut w = std::mem::take(&mut self.work);
+        let ws = WorkRef { phi: &mut w.phi, psi: &mut w.psi, f: &mut w.f, kb: &mut w.kb, wa: &mut w.wa, wk: &mut w.wk };
+        let r = self.step(Orders { na: self.na, nb: self.nb, nc: self.nc }, y, u_prev, ws);
+        self.work = w;
+        r
     }
 
     #[inline(always)]
