@@ -57,8 +57,8 @@
 //! # Cost
 //!
 //! The recursion is written once, over an `Orders` value that is a compile-time
-//! constant for the orders of the adaptive loop (`na = nb = n`, `d = 2n + nc ≤ 8`, one
-//! kernel each, selected in [`Estimator::new`]) and run-time otherwise; the constant case
+//! constant for the orders of the adaptive loop (`(n, n, nc)` for `n ≤ 3, nc ≤ 2`, and
+//! `(4, 4, 0)`; one kernel each, selected in [`Estimator::new`]) and run-time otherwise; the constant case
 //! unrolls every loop and keeps the per-sample scratch in registers. Storage: `U` packed
 //! by columns; the past data as one buffer in regressor order, rewritten whole once per
 //! sample; the delta form's difference tables built one sample at a time. `tr P` is
