@@ -54,6 +54,20 @@
 //!   halved (up to `MAX_HALVINGS` times), else the parameter step is dropped (P keeps its
 //!   update); each such event is counted in [`Estimator::n_projected`].
 //!
+//! # Cost
+//!
+//! The recursion is written once, over an `Orders` value that is a compile-time
+//! constant for the orders of the adaptive loop (`(n, n, nc)` for `n ≤ 3, nc ≤ 2`, and
+//! `(4, 4, 0)`; one kernel each, selected in [`Estimator::new`]) and run-time otherwise; the constant case
+//! unrolls every loop and keeps the per-sample scratch in registers. Storage: `U` packed
+//! by columns; the past data as one buffer in regressor order, rewritten whole once per
+//! sample; the delta form's difference tables built one sample at a time. `tr P` is
+//! updated in O(d) from the gain (`tr P̄ - |P̄ψ|²/α`, resynchronised from the factors
+//! every 256 samples), and `1/λ_eff` needs no division while the bound is inactive.
+//! All of this performs the same floating-point operations in the same order as the
+//! plain loops, so the results do not depend on the path taken. `update` does not
+//! allocate. Timings: `BENCHMARKS.md`, "Estimators".
+//!
 //! # Non-finite data
 //!
 //! `update` with a non-finite `y` or `u_prev` returns NaN and leaves the estimator
@@ -106,31 +120,31 @@ pub struct Estimator {
     lambda: f64,
     max_trace: f64,
     trace: f64,
+    /// `1/λ`
+    inv_lambda: f64,
+    /// below this `tr P` the bound is surely inactive, `λ_eff = λ` (see [`Self::inv_lam`])
+    trace_thr: f64,
     theta: Vec<f64>,
     theta_old: Vec<f64>,
-    /// unit upper triangular factor, column-major: `u[j*d + i] = U_ij`, `i < j`
+    /// strict upper part of the unit upper triangular factor, packed by columns:
+    /// `u[j(j-1)/2 + i] = U_ij`, `i < j`
     u: Vec<f64>,
     dg: Vec<f64>,
-    /// y[t-1], …, y[t-na]
-    yh: Vec<f64>,
-    /// u[t-2], …, u[t-nb-1] (u[t-1] comes with the call)
-    uh: Vec<f64>,
-    /// ε̄[t-1], …, ε̄[t-nc] (form units)
-    eh: Vec<f64>,
+    /// The past data as the shift regressor of the coming sample,
+    /// `[-y[t-1] … -y[t-na], ·, u[t-2] … u[t-nb], ε̄[t-1] … ε̄[t-nc]]` (ε̄ in form units);
+    /// the slot `·` takes `u[t-1]`, which comes with the call. One buffer, rewritten as
+    /// a whole once per sample, so that the next sample reads it back as it was written.
+    hist: Vec<f64>,
     /// ψ[t-1], …, ψ[t-nc], each of length d (RPEM)
     psih: Vec<f64>,
     /// shift-form ĉ of the current θ (RPEM filter and stability check)
     c_shift: Vec<f64>,
     /// delta form: γ → c map, column-major nc × nc
     gc: Vec<f64>,
-    phi: Vec<f64>,
-    psi: Vec<f64>,
-    f: Vec<f64>,
-    kb: Vec<f64>,
-    wk: Vec<f64>,
     wc: Vec<f64>,
-    /// α_j and 1/α_j of the Bierman update, 2 (d + 1)
-    wa: Vec<f64>,
+    /// per-sample scratch of the general path (the fixed-order paths use the stack)
+    work: Work,
+    kernel: Kernel,
     n_since_trace: u32,
     skipped: u64,
     projected: u64,
@@ -138,7 +152,7 @@ pub struct Estimator {
 
 /// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
 /// few entries long, where a `memmove` call costs more than the move.
-#[inline]
+#[inline(always)]
 fn push_front(buf: &mut [f64], x: f64) {
     let mut carry = x;
     for b in buf.iter_mut() {
@@ -155,6 +169,217 @@ fn copy_small(dst: &mut [f64], src: &[f64]) {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[inline]
+fn copy_small_rev(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src.iter().rev()) {
+        *d = *s;
+    }
+}
+
+/// Forward differences of the window `w = [x_0 … x_(n-1)]` (oldest first):
+/// `out[out.len() - 1 - p] = δ^p x_0` for `p < out.len()` (`out.len()` is `n - 1` or `n`);
+/// returns `δ^(n-1) x_0`; `w` is overwritten. Built one sample at a time as the backward
+/// differences `∇^p x_k = (∇^(p-1) x_k - ∇^(p-1) x_(k-1)) / Ts`, kept in `w[p]`, so that
+/// `∇^k x_k = δ^k x_0` (the same operations as the forward table, in an order with no
+/// store-to-load dependence between vector lanes).
+#[inline(always)]
+fn diffs(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
+    let (n, no) = (w.len(), out.len());
+    for k in 0..n {
+        let mut new = w[k];
+        for p in 0..k {
+            let t = (new - w[p]) * it;
+            w[p] = new;
+            new = t;
+        }
+        w[k] = new;
+        if k < no {
+            out[no - 1 - k] = new;
+        }
+    }
+    w[n - 1]
+}
+
+/// The orders with a compiled fast path (those of the adaptive loop, `na = nb = n`,
+/// with `d ≤ 8`), selected once in [`Estimator::new`]; other orders run the same
+/// recursion with run-time bounds. Each fast path keeps its per-sample scratch in local
+/// arrays, which the compiler holds in registers (no store-to-load round trips through
+/// the heap, which cost more than the arithmetic at these sizes).
+macro_rules! kernels {
+    ($($name:ident = ($na:literal, $nb:literal, $nc:literal)),* $(,)?) => {
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        enum Kernel {
+            $($name,)*
+            General,
+        }
+
+        impl Kernel {
+            fn select(na: usize, nb: usize, nc: usize) -> Kernel {
+                match (na, nb, nc) {
+                    $(($na, $nb, $nc) => Kernel::$name,)*
+                    _ => Kernel::General,
+                }
+            }
+        }
+
+        impl Estimator {
+            #[inline(always)]
+            fn dispatch(&mut self, y: f64, u_prev: f64) -> f64 {
+                match self.kernel {
+                    $(Kernel::$name => {
+                        const D: usize = $na + $nb + $nc;
+                        let (mut phi, mut psi, mut f, mut kb) = ([0.0; D], [0.0; D], [0.0; D], [0.0; D]);
+                        let (mut wa, mut wk) = ([0.0; 2 * (D + 1)], [0.0; D + 1]);
+                        let ws = WorkRef { phi: &mut phi, psi: &mut psi, f: &mut f, kb: &mut kb, wa: &mut wa, wk: &mut wk };
+                        self.step(Orders { na: $na, nb: $nb, nc: $nc }, y, u_prev, ws)
+                    })*
+                    Kernel::General => self.step_general(y, u_prev),
+                }
+            }
+        }
+    };
+}
+
+/// The largest `d` among the kernels below.
+const MAX_KERNEL_D: usize = 8;
+
+kernels!(
+    K110 = (1, 1, 0),
+    K111 = (1, 1, 1),
+    K112 = (1, 1, 2),
+    K220 = (2, 2, 0),
+    K221 = (2, 2, 1),
+    K222 = (2, 2, 2),
+    K330 = (3, 3, 0),
+    K331 = (3, 3, 1),
+    K332 = (3, 3, 2),
+    K440 = (4, 4, 0),
+);
+
+/// Per-sample scratch (owned, for the general path).
+#[derive(Debug, Clone, Default)]
+struct Work {
+    phi: Vec<f64>,
+    psi: Vec<f64>,
+    f: Vec<f64>,
+    kb: Vec<f64>,
+    /// α_j and 1/α_j of the Bierman update, 2 (d + 1)
+    wa: Vec<f64>,
+    /// difference table of the delta regressor, ≥ na + 1
+    wk: Vec<f64>,
+}
+
+/// Per-sample scratch, borrowed from [`Work`] or from local arrays.
+struct WorkRef<'a> {
+    phi: &'a mut [f64],
+    psi: &'a mut [f64],
+    f: &'a mut [f64],
+    kb: &'a mut [f64],
+    wa: &'a mut [f64],
+    wk: &'a mut [f64],
+}
+
+/// Length of the packed strict upper triangle of a `d × d` matrix.
+#[inline(always)]
+fn packed_len(d: usize) -> usize {
+    d * d.saturating_sub(1) / 2
+}
+
+/// Offset of column `j` (its `j` entries above the diagonal) in the packed upper triangle.
+#[inline(always)]
+fn col_start(j: usize) -> usize {
+    j * j.saturating_sub(1) / 2
+}
+
+/// Model orders, passed by value into `#[inline(always)]` code: the fast paths pass
+/// literals, so every loop bound below is a compile-time constant there (loops
+/// unrolled, scratch held in registers, bounds checks folded); the general path passes
+/// the run-time orders. The recursion is written once.
+#[derive(Clone, Copy)]
+struct Orders {
+    na: usize,
+    nb: usize,
+    nc: usize,
+}
+
+impl Orders {
+    #[inline(always)]
+    fn d(self) -> usize {
+        self.na + self.nb + self.nc
+    }
+}
+
+/// `tr(U D Uᵀ) = Σ_j D_j (1 + Σ_i U_ij²)`.
+#[inline(always)]
+fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
+    let mut tr = 0.0;
+    let mut rest = &u[..packed_len(d)];
+    for (j, dj) in dg[..d].iter().enumerate() {
+        let (col, r) = rest.split_at(j);
+        rest = r;
+        tr += dj * (1.0 + dot(col, col));
+    }
+    tr
+}
+
+/// Bierman's U-D measurement update of `P = U D Uᵀ` for the regressor `h`, after
+/// forgetting `D ← D / λ_eff` (`inv_lam = 1/λ_eff`), unit measurement noise:
+/// `P ← P̄ - P̄hhᵀP̄/α`, `α = 1 + hᵀP̄h`. Leaves the unnormalised gain `kb = P̄h` and
+/// returns `1/α`; returns `None` and changes nothing if `α` or `eps` is not finite.
+///
+/// `α_j = 1 + Σ_{i<j} f_i² D̄_i` (`f = Uᵀh`) are prefix sums; their reciprocals are
+/// computed up front so that the `d` divisions do not form a serial dependency chain.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn ud_update(
+    d: usize,
+    u: &mut [f64],
+    dg: &mut [f64],
+    f: &mut [f64],
+    kb: &mut [f64],
+    wa: &mut [f64],
+    h: &[f64],
+    inv_lam: f64,
+    eps: f64,
+) -> Option<(f64, f64)> {
+    let (u, dg, f, kb, h) = (&mut u[..packed_len(d)], &mut dg[..d], &mut f[..d], &mut kb[..d], &h[..d]);
+    let (alph, rest) = wa.split_at_mut(d + 1);
+    let ralph = &mut rest[..d + 1];
+    // f = Uᵀ h, α_(j+1) = α_j + f_j² D_j / λ
+    alph[0] = 1.0;
+    let mut rest = &u[..];
+    for j in 0..d {
+        let (col, r) = rest.split_at(j);
+        rest = r;
+        let fj = h[j] + dot(col, &h[..j]);
+        f[j] = fj;
+        alph[j + 1] = alph[j] + fj * fj * (dg[j] * inv_lam);
+    }
+    if !(eps.is_finite() && alph[d].is_finite()) {
+        return None;
+    }
+    for (r, a) in ralph.iter_mut().zip(alph.iter()) {
+        *r = 1.0 / a;
+    }
+    let mut rest = &mut u[..];
+    for j in 0..d {
+        let (col, r) = rest.split_at_mut(j);
+        rest = r;
+        let fj = f[j];
+        let dj = dg[j] * inv_lam;
+        let gj = dj * fj;
+        dg[j] = dj * (alph[j] * ralph[j + 1]);
+        let pj = -fj * ralph[j];
+        for (uij, kbi) in col.iter_mut().zip(kb.iter_mut()) {
+            let old = *uij;
+            *uij = old + *kbi * pj;
+            *kbi += old * gj;
+        }
+        kb[j] = gj;
+    }
+    Some((alph[d], ralph[d]))
 }
 
 /// Descending coefficients of `P(c0 + c1 x)` for `P` given by descending coefficients.
@@ -205,6 +430,7 @@ pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (V
 
 /// Is every zero of `z^n + c1 z^(n-1) + … + cn` strictly inside `|z| < r`?
 /// Schur–Cohn step-down on `c_i r^-i`; `w` is a workspace of length ≥ n. NaN → false.
+#[inline(always)]
 fn is_stable(c: &[f64], r: f64, w: &mut [f64]) -> bool {
     let n = c.len();
     let mut s = 1.0;
@@ -302,12 +528,12 @@ impl Estimator {
             }
         }
         // U-D factorisation P0 = U D Uᵀ (upper part of P0)
-        let mut u = vec![0.0; d * d];
+        let mut u = vec![0.0; packed_len(d)];
         let mut dg = vec![0.0; d];
         for j in (0..d).rev() {
             let mut dj = p0[(j, j)];
             for k in j + 1..d {
-                dj -= dg[k] * u[k * d + j] * u[k * d + j];
+                dj -= dg[k] * u[col_start(k) + j] * u[col_start(k) + j];
             }
             if !(dj > 0.0 && dj.is_finite()) || dj <= 1e-14 * p0[(j, j)].abs() {
                 return Err(Error::InvalidValue("P0 must be positive definite".into()));
@@ -316,9 +542,9 @@ impl Estimator {
             for i in 0..j {
                 let mut s = p0[(i, j)];
                 for k in j + 1..d {
-                    s -= dg[k] * u[k * d + i] * u[k * d + j];
+                    s -= dg[k] * u[col_start(k) + i] * u[col_start(k) + j];
                 }
-                u[j * d + i] = s / dj;
+                u[col_start(j) + i] = s / dj;
             }
         }
         let trace0 = p0.trace();
@@ -342,28 +568,32 @@ impl Estimator {
             lambda: forgetting,
             max_trace: DEFAULT_MAX_TRACE_FACTOR * trace0,
             trace: trace0,
+            inv_lambda: 1.0 / forgetting,
+            trace_thr: 0.0,
             theta: theta0.to_vec(),
             theta_old: theta0.to_vec(),
             u,
             dg,
-            yh: vec![0.0; na],
-            uh: vec![0.0; nb],
-            eh: vec![0.0; nc],
+            hist: vec![0.0; d],
             psih: vec![0.0; nc * d],
             c_shift: vec![0.0; nc],
             gc,
-            phi: vec![0.0; d],
-            psi: vec![0.0; d],
-            f: vec![0.0; d],
-            kb: vec![0.0; d],
-            wk: vec![0.0; d.max(na + 1)],
             wc: vec![0.0; nc],
-            wa: vec![0.0; 2 * (d + 1)],
+            work: Work {
+                phi: vec![0.0; d],
+                psi: vec![0.0; d],
+                f: vec![0.0; d],
+                kb: vec![0.0; d],
+                wa: vec![0.0; 2 * (d + 1)],
+                wk: vec![0.0; d + 1],
+            },
+            kernel: Kernel::select(na, nb, nc),
             n_since_trace: 0,
             skipped: 0,
             projected: 0,
         };
         est.refresh_c();
+        est.set_trace_thr();
         if method == Method::Rpem && !is_stable(&est.c_shift, C_STABILITY_RADIUS, &mut est.wc) {
             return Err(Error::InvalidValue(format!(
                 "RPEM needs an initial C with zeros inside |z| < {C_STABILITY_RADIUS}"
@@ -378,90 +608,130 @@ impl Estimator {
             return Err(Error::InvalidValue(format!("max_trace must be positive and finite, got {max_trace}")));
         }
         self.max_trace = max_trace;
+        self.set_trace_thr();
         Ok(())
+    }
+
+    fn set_trace_thr(&mut self) {
+        self.trace_thr = self.lambda * self.max_trace * (1.0 - 1e-12);
+    }
+
+    /// `1/λ_eff` with `λ_eff = min(1, max(λ, tr P / max_trace))`. `tr P` is carried from
+    /// sample to sample, so its two divisions would sit on the recursion's loop-carried
+    /// chain; while `tr P < trace_thr` (the bound inactive, the usual case, with a margin
+    /// that covers the rounding of the quotient) the result is `1/λ` without them, the
+    /// same number the full expression gives.
+    #[inline(always)]
+    fn inv_lam(&self) -> f64 {
+        if self.lambda < 1.0 {
+            if self.trace < self.trace_thr {
+                self.inv_lambda
+            } else {
+                1.0 / (self.trace / self.max_trace).clamp(self.lambda, 1.0)
+            }
+        } else {
+            1.0
+        }
     }
 
     /// ĉ in shift coefficients from θ (delta: through the γ → c map).
     fn refresh_c(&mut self) {
-        let (nc, o) = (self.nc, self.na + self.nb);
+        self.refresh_c_for(Orders { na: self.na, nb: self.nb, nc: self.nc });
+    }
+
+    #[inline(always)]
+    fn refresh_c_for(&mut self, ord: Orders) {
+        let (nc, o) = (ord.nc, ord.na + ord.nb);
         if nc == 0 {
             return;
         }
+        let (c, th) = (&mut self.c_shift[..nc], &self.theta[o..o + nc]);
         match self.form {
-            Form::Shift => self.c_shift.copy_from_slice(&self.theta[o..o + nc]),
+            Form::Shift => copy_small(c, th),
             Form::Delta { .. } => {
-                for i in 0..nc {
+                let gc = &self.gc[..nc * nc];
+                for (i, ci) in c.iter_mut().enumerate() {
                     let mut s = 0.0;
-                    for k in 0..nc {
-                        s += self.gc[k * nc + i] * self.theta[o + k];
+                    for (k, tk) in th.iter().enumerate() {
+                        s += gc[k * nc + i] * tk;
                     }
-                    self.c_shift[i] = s;
+                    *ci = s;
                 }
             }
         }
     }
 
-    /// Builds φ[t] into `self.phi` and returns the regressand (`y` or `δ^na y[t-na]`).
-    #[inline]
-    fn regressor(&mut self, y: f64, u_prev: f64) -> f64 {
-        let (na, nb, nc) = (self.na, self.nb, self.nc);
+    /// Builds φ[t] into `phi` and returns the regressand (`y` or `δ^na y[t-na]`);
+    /// `wk` is scratch of length ≥ `na + 1`.
+    #[inline(always)]
+    fn regressor(&self, o: Orders, y: f64, u_prev: f64, phi: &mut [f64], wk: &mut [f64]) -> f64 {
+        let (na, nb, nc, d) = (o.na, o.nb, o.nc, o.d());
+        let hist = &self.hist[..d];
         match self.form {
             Form::Shift => {
-                for i in 0..na {
-                    self.phi[i] = -self.yh[i];
-                }
-                self.phi[na] = u_prev;
-                copy_small(&mut self.phi[na + 1..na + nb], &self.uh[..nb - 1]);
-                copy_small(&mut self.phi[na + nb..], &self.eh);
+                copy_small(&mut phi[..d], hist);
+                phi[na] = u_prev;
                 y
             }
             Form::Delta { .. } => {
                 let it = self.inv_ts;
-                // y: difference table on y[t-na], …, y[t-1], y[t]; after round p, w[0] = δ^p y[t-na]
-                let w = &mut self.wk;
-                for i in 0..na {
-                    w[i] = self.yh[na - 1 - i];
-                }
-                w[na] = y;
-                self.phi[na - 1] = -w[0];
-                for p in 1..=na {
-                    for i in 0..=na - p {
-                        w[i] = (w[i + 1] - w[i]) * it;
-                    }
-                    if p < na {
-                        self.phi[na - p - 1] = -w[0]; // -δ^p y[t-na] multiplies α_(na-p)
-                    }
-                }
-                let z = w[0]; // δ^na y[t-na], eq. (42)
-                // u: u[t-nb], …, u[t-1]
-                for i in 0..nb - 1 {
-                    w[i] = self.uh[nb - 2 - i];
-                }
+                let (phi_y, rest) = phi.split_at_mut(na);
+                let (phi_u, rest) = rest.split_at_mut(nb);
+                let phi_e = &mut rest[..nc];
+                // y: difference table on -y[t-na], …, -y[t-1], -y[t]; after round p,
+                // w[0] = -δ^p y[t-na], which multiplies α_(na-p). (Negation commutes
+                // exactly with the differences.)
+                let w = &mut wk[..na + 1];
+                copy_small_rev(&mut w[..na], &hist[..na]);
+                w[na] = -y;
+                let z = -diffs(w, it, phi_y); // δ^na y[t-na], eq. (42)
+                // u: u[t-nb], …, u[t-1]; δ^p u[t-nb] multiplies β_(nb-p)
+                let w = &mut wk[..nb];
+                copy_small_rev(&mut w[..nb - 1], &hist[na + 1..na + nb]);
                 w[nb - 1] = u_prev;
-                self.phi[na + nb - 1] = w[0];
-                for p in 1..nb {
-                    for i in 0..nb - p {
-                        w[i] = (w[i + 1] - w[i]) * it;
-                    }
-                    self.phi[na + nb - p - 1] = w[0]; // δ^p u[t-nb] multiplies β_(nb-p)
-                }
+                diffs(w, it, phi_u);
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
-                    let o = na + nb;
-                    for i in 0..nc {
-                        w[i] = self.eh[nc - 1 - i];
-                    }
-                    self.phi[o + nc - 1] = w[0];
-                    for p in 1..nc {
-                        for i in 0..nc - p {
-                            w[i] = (w[i + 1] - w[i]) * it;
-                        }
-                        self.phi[o + nc - p - 1] = w[0];
-                    }
+                    let w = &mut wk[..nc];
+                    copy_small_rev(w, &hist[na + nb..d]);
+                    diffs(w, it, phi_e);
                 }
                 z
             }
         }
+    }
+
+    /// Shifts the past data one sample on: `hist ← [-y, hist_y…, ·, u_prev, hist_u…,
+    /// ebar, hist_e…]`. The fixed kernels assemble it in `nxt` and write it back in one
+    /// pass (so that the next sample's wide loads are served from wide stores); the
+    /// general path shifts in place.
+    #[inline(always)]
+    fn push_history(&mut self, o: Orders, y: f64, u_prev: f64, ebar: f64, nxt: &mut [f64]) {
+        let (na, nb, d) = (o.na, o.nb, o.d());
+        if d > MAX_KERNEL_D {
+            // general path: shift in place (no memmove calls for the short blocks)
+            let hist = &mut self.hist[..d];
+            let (hy, rest) = hist.split_at_mut(na);
+            let (hu, he) = rest.split_at_mut(nb);
+            push_front(hy, -y);
+            hu[0] = u_prev;
+            push_front(hu, 0.0);
+            push_front(he, ebar);
+            return;
+        }
+        let (hist, nxt) = (&mut self.hist[..d], &mut nxt[..d]);
+        nxt[0] = -y;
+        copy_small(&mut nxt[1..na], &hist[..na - 1]);
+        nxt[na] = 0.0;
+        if nb > 1 {
+            nxt[na + 1] = u_prev;
+            copy_small(&mut nxt[na + 2..na + nb], &hist[na + 1..na + nb - 1]);
+        }
+        if o.nc > 0 {
+            nxt[na + nb] = ebar;
+            copy_small(&mut nxt[na + nb + 1..d], &hist[na + nb..d - 1]);
+        }
+        copy_small(hist, nxt);
     }
 
     /// One sample: `y = y[t]`, `u_prev = u[t-1]`. The regressor is built from data
@@ -473,103 +743,76 @@ impl Estimator {
             self.skipped += 1;
             return f64::NAN;
         }
-        let d = self.d;
-        let nc = self.nc;
-        let z = self.regressor(y, u_prev);
-        let eps = z - dot(&self.phi, &self.theta);
+        self.dispatch(y, u_prev)
+    }
+
+    /// The general path, out of line (inlined among the fixed kernels it ran slower).
+    #[inline(never)]
+    fn step_general(&mut self, y: f64, u_prev: f64) -> f64 {
+        // taking the Vecs out and back does not allocate
+        let mut w = std::mem::take(&mut self.work);
+        let ws = WorkRef { phi: &mut w.phi, psi: &mut w.psi, f: &mut w.f, kb: &mut w.kb, wa: &mut w.wa, wk: &mut w.wk };
+        let r = self.step(Orders { na: self.na, nb: self.nb, nc: self.nc }, y, u_prev, ws);
+        self.work = w;
+        r
+    }
+
+    #[inline(always)]
+    fn step(&mut self, o: Orders, y: f64, u_prev: f64, ws: WorkRef<'_>) -> f64 {
+        let (d, nc) = (o.d(), o.nc);
+        let WorkRef { phi, psi, f, kb, wa, wk } = ws;
+        let z = self.regressor(o, y, u_prev, phi, wk);
+        let phi = &phi[..d];
+        let eps = z - dot(phi, &self.theta[..d]);
         let rpem = self.method == Method::Rpem && nc > 0;
         if rpem {
             // eq. ψ = φ / Ĉ(q⁻¹)
-            self.psi.copy_from_slice(&self.phi);
-            for j in 0..nc {
-                let cj = self.c_shift[j];
-                let row = &self.psih[j * d..(j + 1) * d];
-                for (p, h) in self.psi.iter_mut().zip(row) {
+            let psi = &mut psi[..d];
+            copy_small(psi, phi);
+            for (cj, row) in self.c_shift[..nc].iter().zip(self.psih[..nc * d].chunks_exact(d)) {
+                for (p, h) in psi.iter_mut().zip(row) {
                     *p -= cj * h;
                 }
             }
         }
-        let h: &[f64] = if rpem { &self.psi } else { &self.phi };
+        let h: &[f64] = if rpem { &psi[..d] } else { phi };
         // forgetting with the trace bound
-        let lam = if self.lambda < 1.0 {
-            (self.trace / self.max_trace).clamp(self.lambda, 1.0)
-        } else {
-            1.0
-        };
-        let inv_lam = 1.0 / lam;
-        // f = Uᵀ h, α = 1 + fᵀ D f / λ
-        let mut alpha_tot = 1.0;
-        for j in 0..d {
-            let col = &self.u[j * d..j * d + j];
-            let fj = h[j] + dot(col, &h[..j]);
-            self.f[j] = fj;
-            alpha_tot += fj * fj * self.dg[j] * inv_lam;
-        }
-        if !(eps.is_finite() && alpha_tot.is_finite()) {
+        let inv_lam = self.inv_lam();
+        let Some((alpha, ralpha)) = ud_update(d, &mut self.u, &mut self.dg, f, kb, wa, h, inv_lam, eps)
+        else {
             self.skipped += 1;
             return f64::NAN;
-        }
-        if lam < 1.0 {
-            for x in self.dg.iter_mut() {
-                *x *= inv_lam;
-            }
-        }
-        // Bierman's U-D measurement update (unit measurement noise after forgetting).
-        // α_j = 1 + Σ_{i≤j} f_i² D_i are prefix sums; their reciprocals are computed up
-        // front so that the d divisions do not form a serial dependency chain.
-        let d1 = d + 1;
-        let (alph, rest) = self.wa.split_at_mut(d1);
-        let ralph = &mut rest[..d1];
-        alph[0] = 1.0;
-        for j in 0..d {
-            alph[j + 1] = alph[j] + self.f[j] * self.f[j] * self.dg[j];
-        }
-        for j in 0..d1 {
-            ralph[j] = 1.0 / alph[j];
-        }
-        for j in 0..d {
-            let fj = self.f[j];
-            let gj = self.dg[j] * fj;
-            self.dg[j] *= alph[j] * ralph[j + 1];
-            let pj = -fj * ralph[j];
-            let col = &mut self.u[j * d..j * d + j];
-            for (uij, kbi) in col.iter_mut().zip(self.kb.iter_mut()) {
-                let old = *uij;
-                *uij = old + *kbi * pj;
-                *kbi += old * gj;
-            }
-            self.kb[j] = gj;
-        }
-        let alpha = alph[d];
+        };
+        let kb = &kb[..d];
         // tr P = tr P̄ - |P̄ψ|²/α (O(d)); recomputed from the factors every 256 samples
         if self.lambda < 1.0 {
             self.n_since_trace += 1;
             if self.n_since_trace >= 256 {
                 self.n_since_trace = 0;
-                self.trace = self.trace_from_factors();
+                self.trace = trace_ud(d, &self.u, &self.dg);
             } else {
-                self.trace = self.trace * inv_lam - dot(&self.kb, &self.kb) * ralph[d];
+                self.trace = self.trace * inv_lam - dot(kb, kb) * ralpha;
             }
         }
         // θ̂[t] = θ̂[t-1] + K ε, K = P ψ / (λ + ψᵀPψ)
         let step = eps / alpha;
         let mut finite = true;
-        for ((t, o), k) in self.theta.iter_mut().zip(self.theta_old.iter_mut()).zip(&self.kb) {
+        for ((t, o), k) in self.theta[..d].iter_mut().zip(&mut self.theta_old[..d]).zip(kb) {
             *o = *t;
             *t += k * step;
             finite &= t.is_finite();
         }
         if rpem {
-            self.refresh_c();
-            if !is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
+            self.refresh_c_for(o);
+            if !is_stable(&self.c_shift[..nc], C_STABILITY_RADIUS, &mut self.wc[..nc]) {
                 // projection into the stability region: halve the step
                 self.projected += 1;
                 let mut s = step;
                 let mut ok = false;
                 for _ in 0..MAX_HALVINGS {
                     s *= 0.5;
-                    for i in 0..d {
-                        self.theta[i] = self.theta_old[i] + self.kb[i] * s;
+                    for ((t, o), k) in self.theta.iter_mut().zip(&self.theta_old).zip(kb) {
+                        *t = o + k * s;
                     }
                     self.refresh_c();
                     if is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
@@ -589,27 +832,20 @@ impl Estimator {
             self.skipped += 1;
         }
         // posterior residual for the ARMAX regressor
+        let mut ebar = 0.0;
         if nc > 0 {
-            let ebar = z - dot(&self.phi, &self.theta);
-            push_front(&mut self.eh, ebar);
+            ebar = z - dot(phi, &self.theta[..d]);
             if rpem {
-                self.psih.copy_within(0..(nc - 1) * d, d);
-                self.psih[..d].copy_from_slice(&self.psi);
+                self.psih[..nc * d].copy_within(0..(nc - 1) * d, d);
+                copy_small(&mut self.psih[..d], &psi[..d]);
             }
         }
-        push_front(&mut self.yh, y);
-        push_front(&mut self.uh, u_prev);
+        self.push_history(o, y, u_prev, ebar, wk);
         eps
     }
 
     fn trace_from_factors(&self) -> f64 {
-        let d = self.d;
-        let mut tr = 0.0;
-        for j in 0..d {
-            let col = &self.u[j * d..j * d + j];
-            tr += self.dg[j] * (1.0 + dot(col, col));
-        }
-        tr
+        trace_ud(self.d, &self.u, &self.dg)
     }
 
     /// Current estimate in the form's parametrisation, length `na + nb + nc`.
@@ -638,7 +874,7 @@ impl Estimator {
             if i == j {
                 1.0
             } else if i < j {
-                self.u[j * d + i]
+                self.u[col_start(j) + i]
             } else {
                 0.0
             }
@@ -848,6 +1084,47 @@ mod tests {
             est.update(100.0 * lcg(&mut seed), lcg(&mut seed));
             assert!(est.theta()[2].abs() < C_STABILITY_RADIUS);
         }
+    }
+
+    /// The fixed-order kernels and the general path run the same recursion: forcing the
+    /// general path must give bit-identical θ and P for every kernel, method and form,
+    /// with the trace bound active part of the time.
+    #[test]
+    fn fixed_kernels_match_general_path() {
+        let mut n_fixed = 0;
+        for (na, nb, nc) in [(1, 1, 0), (1, 1, 1), (1, 1, 2), (2, 2, 0), (2, 2, 1), (2, 2, 2), (3, 3, 0), (3, 3, 1), (3, 3, 2), (4, 4, 0)] {
+            let d = na + nb + nc;
+            for method in [Method::Rls, Method::Rplr, Method::Rpem] {
+                if method == Method::Rls && nc > 0 {
+                    continue;
+                }
+                for form in [Form::Shift, Form::Delta { ts: 0.2 }] {
+                    let p0 = DMatrix::from_fn(d, d, |i, j| if i == j { 10.0 } else { 0.1 });
+                    let mut fast = Estimator::new(na, nb, nc, method, form, 0.97, &p0, &vec![0.0; d]).unwrap();
+                    assert_ne!(fast.kernel, Kernel::General);
+                    n_fixed += 1;
+                    fast.set_max_trace(50.0).unwrap();
+                    let mut gen = fast.clone();
+                    gen.kernel = Kernel::General;
+                    let mut seed = 11u64;
+                    let (mut y1, mut u1) = (0.0, 0.0);
+                    for t in 0..3000 {
+                        // excitation switched off for a stretch so that the bound acts
+                        let u = if (t / 500) % 2 == 0 { lcg(&mut seed) } else { 0.0 };
+                        let y = 0.8 * y1 + u1 + 0.05 * lcg(&mut seed);
+                        let (ea, eb) = (fast.update(y, u1), gen.update(y, u1));
+                        assert_eq!(ea.to_bits(), eb.to_bits());
+                        y1 = y;
+                        u1 = u;
+                    }
+                    assert_eq!(fast.theta(), gen.theta(), "{na} {nb} {nc} {method:?} {form:?}");
+                    assert_eq!(fast.d_factor(), gen.d_factor());
+                    assert_eq!(fast.p(), gen.p());
+                    assert_eq!(fast.n_projected(), gen.n_projected());
+                }
+            }
+        }
+        assert_eq!(n_fixed, 48);
     }
 
     #[test]
