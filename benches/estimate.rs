@@ -1,9 +1,8 @@
 //! ns per estimator update: RLS with 4 to 20 parameters (na = nb = d/2), shift and
 //! delta form, λ = 0.99 (forgetting and the wind-up bound active) and λ = 1; RPLR and
-//! RPEM for ARMAX(2, 2, 1) and ARMAX(4, 4, 4). Each case is timed for the current
-//! `lqgltr::estimate` (`new`) and for the frozen pre-optimisation copy in
-//! `estimate_baseline.rs` (`old`) in the same run, so that the ratio is not at the
-//! mercy of the shared machine's load.
+//! RPEM for ARMAX(2, 2, 1) and ARMAX(4, 4, 4). (The old-vs-new figures in BENCHMARKS.md
+//! were measured against a frozen pre-optimisation copy, `benches/estimate_baseline.rs`
+//! at commit 770df62, since removed: the copy doubled the estimator's code.)
 //!
 //! Run: `cargo bench --bench estimate -- --warm-up-time 1 --measurement-time 3`
 //! (a filter such as `rls_update_lambda1/shift` selects cases).
@@ -13,9 +12,6 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use lqgltr::estimate::{Estimator, Form, Method};
 use nalgebra::DMatrix;
-
-#[path = "estimate_baseline.rs"]
-mod baseline;
 
 const N: usize = 4096;
 
@@ -35,29 +31,6 @@ fn data() -> (Vec<f64>, Vec<f64>) {
     (y, u)
 }
 
-fn to_old(m: Method) -> baseline::Method {
-    match m {
-        Method::Rls => baseline::Method::Rls,
-        Method::Rplr => baseline::Method::Rplr,
-        Method::Rpem => baseline::Method::Rpem,
-    }
-}
-
-/// The A/B is only meaningful if both compute the same thing: θ and P after two passes
-/// over the data must agree to rounding.
-fn same_results(est: &mut Estimator, old: &mut baseline::Estimator, y: &[f64], u: &[f64], what: &str) {
-    for t in 0..2 * N {
-        let (a, b) = (est.update(y[t % N], u[(t + N - 1) % N]), old.update(y[t % N], u[(t + N - 1) % N]));
-        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: residual {a} vs {b} at t = {t}");
-    }
-    let scale = old.theta().iter().fold(1.0f64, |m, x| m.max(x.abs()));
-    for (a, b) in est.theta().iter().zip(old.theta()) {
-        assert!((a - b).abs() <= 1e-12 * scale, "{what}: theta {a} vs {b}");
-    }
-    let (pa, pb) = (est.p(), old.p());
-    assert!((&pa - &pb).amax() <= 1e-12 * pb.amax(), "{what}: P differs by {}", (&pa - &pb).amax());
-}
-
 fn run(c: &mut Criterion, group: &str, cases: &[(usize, usize, usize, Method)], lambda: f64) {
     let (y, u) = data();
     let mut g = c.benchmark_group(group);
@@ -65,26 +38,13 @@ fn run(c: &mut Criterion, group: &str, cases: &[(usize, usize, usize, Method)], 
         let d = na + nb + nc;
         let p0 = DMatrix::identity(d, d) * 100.0;
         let th0 = vec![0.0; d];
-        for (fname, form, old_form) in [
-            ("shift", Form::Shift, baseline::Form::Shift),
-            ("delta", Form::Delta { ts: 0.1 }, baseline::Form::Delta { ts: 0.1 }),
-        ] {
+        for (fname, form) in [("shift", Form::Shift), ("delta", Form::Delta { ts: 0.1 })] {
             let mut est = Estimator::new(na, nb, nc, method, form, lambda, &p0, &th0).expect("valid");
-            let mut old =
-                baseline::Estimator::new(na, nb, nc, to_old(method), old_form, lambda, &p0, &th0).expect("valid");
-            same_results(&mut est.clone(), &mut old.clone(), &y, &u, &format!("{group}/{fname}/{d}"));
             let mut i = 0usize;
-            g.bench_with_input(BenchmarkId::new(format!("{fname}/new"), d), &d, |b, _| {
+            g.bench_with_input(BenchmarkId::new(fname, d), &d, |b, _| {
                 b.iter(|| {
                     i = (i + 1) & (N - 1);
                     black_box(est.update(black_box(y[i]), black_box(u[i.wrapping_sub(1) & (N - 1)])))
-                })
-            });
-            let mut i = 0usize;
-            g.bench_with_input(BenchmarkId::new(format!("{fname}/old"), d), &d, |b, _| {
-                b.iter(|| {
-                    i = (i + 1) & (N - 1);
-                    black_box(old.update(black_box(y[i]), black_box(u[i.wrapping_sub(1) & (N - 1)])))
                 })
             });
         }
