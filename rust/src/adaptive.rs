@@ -285,8 +285,9 @@ pub struct Controller {
     theta_fixed: Vec<f64>,
     last_finite_theta: Vec<f64>,
     p0: DMatrix<f64>,
-    design: Design,
-    candidate: Design,
+    /// Current and candidate designs, boxed so that accepting a design swaps two pointers.
+    design: Box<Design>,
+    candidate: Box<Design>,
     have_design: bool,
     /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
     x: DVector<f64>,
@@ -331,8 +332,8 @@ impl Controller {
             theta_fixed: theta0.clone(),
             last_finite_theta: theta0,
             p0,
-            design: Design::zeros(n),
-            candidate: Design::zeros(n),
+            design: Box::new(Design::zeros(n)),
+            candidate: Box::new(Design::zeros(n)),
             have_design: false,
             x: DVector::zeros(n),
             m: DVector::zeros(n),
@@ -447,10 +448,10 @@ impl Controller {
         let n = self.n;
         let ts = self.cfg.ts;
         match self.injected.take() {
-            Some(t) => self.theta_buf.copy_from_slice(&t),
+            Some(t) => copy_small(&mut self.theta_buf, &t),
             None => {
                 let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
-                self.theta_buf.copy_from_slice(src);
+                copy_small(&mut self.theta_buf, src);
             }
         }
         if self.theta_buf.iter().any(|v| !v.is_finite()) {
@@ -470,7 +471,7 @@ impl Controller {
             }
             return false;
         }
-        self.last_finite_theta.copy_from_slice(&self.theta_buf);
+        copy_small(&mut self.last_finite_theta, &self.theta_buf);
         let theta = &self.theta_buf;
         let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..]);
         let cand = &mut self.candidate;
@@ -519,7 +520,7 @@ impl Controller {
             Formulation::Delta => {
                 // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
                 poly::compose_affine_into(cand.g.as_slice(), -1.0 / ts, 1.0 / ts, &mut self.ws2);
-                poly::schur_stable_in(&self.ws2, &mut self.ws)
+                poly::schur_stable_in(&self.ws2[..n], &mut self.ws)
             }
             Formulation::Continuous => poly::hurwitz_stable(cand.g.as_slice()),
         };
@@ -665,6 +666,16 @@ impl Controller {
         }
         self.u_prev = u;
         u
+    }
+}
+
+/// Element-wise copy of equal-length short slices (the per-sample θ̂ copies): cheaper
+/// than the `memcpy` call `copy_from_slice` makes for a handful of values.
+#[inline]
+fn copy_small(dst: &mut [f64], src: &[f64]) {
+    debug_assert_eq!(dst.len(), src.len());
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
     }
 }
 

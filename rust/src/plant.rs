@@ -37,10 +37,15 @@ pub struct ArmaxPlant {
     es: Vec<f64>,
 }
 
+#[inline]
 fn push_front(buf: &mut [f64], v: f64) {
-    if !buf.is_empty() {
-        buf.copy_within(0..buf.len() - 1, 1);
-        buf[0] = v;
+    // an element-wise shift: for the few coefficients of a plant this is cheaper than
+    // the memmove that `copy_within` calls
+    for i in (1..buf.len()).rev() {
+        buf[i] = buf[i - 1];
+    }
+    if let Some(first) = buf.first_mut() {
+        *first = v;
     }
 }
 

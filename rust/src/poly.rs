@@ -14,7 +14,13 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
         return false;
     }
     let mut len = p.len();
-    ws[..len].copy_from_slice(p);
+    if len == 2 {
+        // one root, -p[1]/p[0] (the per-sample case of a 2nd-order model)
+        return (p[1] / p[0]).abs() < 1.0;
+    }
+    for (w, v) in ws[..len].iter_mut().zip(p) {
+        *w = *v;
+    }
     while len > 1 {
         let n = len - 1;
         let k = ws[n] / ws[0];
