@@ -762,7 +762,7 @@ where
 }
 
 /// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series
-/// (order 16, scaled to `‖A T/2ˢ‖₁ ≤ 1/2`, truncation below 1e-20): the exact ZOH of
+/// (order 13, scaled to `‖A T/2ˢ‖₁ ≤ 1/2`: truncation error below 0.5¹⁴/14! ≈ 7e-16): the exact ZOH of
 /// `x' = A x + b y` over one sampling period.
 fn zoh_pair<D: Dim>(d: D, a: &OMatrix<f64, D, D>, b: &OVector<f64, D>, t: f64) -> (OMatrix<f64, D, D>, OVector<f64, D>)
 where
@@ -776,7 +776,7 @@ where
     let eye = OMatrix::<f64, D, D>::identity_generic(d, d);
     let mut e = eye.clone();
     let mut psi = eye.clone();
-    for k in (1..=16).rev() {
+    for k in (1..=13).rev() {
         e = &eye + &m * e / k as f64;
         psi = &eye + &m * psi / (k + 1) as f64;
     }

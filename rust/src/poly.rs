@@ -49,28 +49,44 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
 /// `k + 1`, descending, `coef[0] = 1`); `mk` and `tmp` are `k×k` workspaces. Meant for
 /// small `k` (it is numerically unstable for large ones).
 pub fn charpoly_into(m: &[f64], k: usize, coef: &mut [f64], mk: &mut [f64], tmp: &mut [f64]) {
-    // M_1 = I, c_1 = -tr(M M_1); M_i = M M_{i-1} + c_{i-1} I, c_i = -tr(M M_i)/i
+    // M_1 = I, c_1 = -tr(M);  M_i = M M_{i-1} + c_{i-1} I,  c_i = -tr(M M_i)/i.
+    // The first product is M itself and the last one is needed only for its trace
+    // (Σ_ij M_ij (M_k)_ji), so only k-2 full products are formed.
+    let (m, mk, tmp) = (&m[..k * k], &mut mk[..k * k], &mut tmp[..k * k]);
     coef[0] = 1.0;
-    mk[..k * k].fill(0.0);
-    for i in 0..k {
-        mk[i * k + i] = 1.0;
+    if k == 0 {
+        return;
     }
-    for step in 1..=k {
-        // tmp = M · M_step
-        for r in 0..k {
-            for c in 0..k {
-                let mut acc = 0.0;
-                for j in 0..k {
-                    acc += m[r * k + j] * mk[j * k + c];
+    let tr_m: f64 = (0..k).map(|i| m[i * k + i]).sum();
+    coef[1] = -tr_m;
+    mk.copy_from_slice(m); // M_2 = M + c_1 I
+    for i in 0..k {
+        mk[i * k + i] += coef[1];
+    }
+    for step in 2..=k {
+        if step == k {
+            // c_k = -tr(M M_k)/k
+            let mut tr = 0.0;
+            for (r, mrow) in m.chunks_exact(k).enumerate() {
+                for (j, mv) in mrow.iter().enumerate() {
+                    tr += mv * mk[j * k + r];
                 }
-                tmp[r * k + c] = acc;
+            }
+            coef[k] = -tr / k as f64;
+            break;
+        }
+        // tmp = M · M_step (row-major), then M_{step+1} = tmp + c_step I
+        for (trow, mrow) in tmp.chunks_exact_mut(k).zip(m.chunks_exact(k)) {
+            trow.fill(0.0);
+            for (mv, mkrow) in mrow.iter().zip(mk.chunks_exact(k)) {
+                for (t, x) in trow.iter_mut().zip(mkrow) {
+                    *t += mv * x;
+                }
             }
         }
-        let tr: f64 = (0..k).map(|i| tmp[i * k + i]).sum();
-        let c = -tr / step as f64;
+        let c = -(0..k).map(|i| tmp[i * k + i]).sum::<f64>() / step as f64;
         coef[step] = c;
-        // M_{step+1} = tmp + c I
-        mk[..k * k].copy_from_slice(&tmp[..k * k]);
+        mk.copy_from_slice(tmp);
         for i in 0..k {
             mk[i * k + i] += c;
         }
@@ -218,6 +234,33 @@ mod tests {
         let mut out1 = vec![0.0; 2];
         compose_affine_into(&[1.0, -0.3], c0, c1, &mut out1);
         assert!((-(out1[1] / out1[0]) - (0.3 - c0) / c1).abs() < 1e-14);
+    }
+
+    #[test]
+    fn charpoly_matches_eigenvalue_products_on_random_matrices() {
+        // det(zI - M) at z = 0 is (-1)^k det(M), and c_1 = -tr(M): check both on random
+        // 1..6 dimensional matrices against nalgebra's determinant
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for k in 1..=6 {
+            for _ in 0..50 {
+                let m: Vec<f64> = (0..k * k).map(|_| rnd()).collect();
+                let (mut c, mut a, mut b) = (vec![0.0; k + 1], vec![0.0; k * k], vec![0.0; k * k]);
+                charpoly_into(&m, k, &mut c, &mut a, &mut b);
+                let dm = nalgebra::DMatrix::from_row_slice(k, k, &m);
+                let det = dm.determinant();
+                let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+                assert!((c[k] - sign * det).abs() < 1e-12, "k={k}: {} vs {}", c[k], sign * det);
+                assert!((c[1] + dm.trace()).abs() < 1e-14);
+                // and at z = 2: det(2I - M)
+                let p2: f64 = c.iter().fold(0.0, |acc, ci| acc * 2.0 + ci);
+                let d2 = (nalgebra::DMatrix::identity(k, k) * 2.0 - &dm).determinant();
+                assert!((p2 - d2).abs() < 1e-11 * (1.0 + d2.abs()), "k={k}: {p2} vs {d2}");
+            }
+        }
     }
 
     #[test]
