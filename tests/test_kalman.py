@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg as sl
 
 import lqgltr
-from lqgltr import InvalidParameterError, NoStabilizingSolutionError, ShapeError
+from lqgltr import InvalidParameterError, NonFiniteError, NoStabilizingSolutionError, ShapeError
 
 
 def reference(F, H, Sw, Sv):
@@ -59,8 +59,11 @@ def test_delta_relations():
     assert np.allclose(g.F_delta, (F - np.eye(2)) / 0.5)
     assert np.allclose(g.Kp_delta, (np.eye(2) + 0.5 * g.F_delta) @ g.Kf_delta, rtol=1e-13)
     assert g.S.shape == (1, 1) and np.isclose(g.S[0, 0], g.P[0, 0] + 0.1)
-    for bad in [0.0, -1.0, np.nan, np.inf]:
-        with pytest.raises(InvalidParameterError, match="Ts"):
+    # Ts <= 0 is an invalid value; NaN/inf are non-finite, as for every other Ts in the package
+    for bad, exc in [(0.0, InvalidParameterError), (-1.0, InvalidParameterError),
+                     (np.nan, NonFiniteError), (np.inf, NonFiniteError),
+                     ("0.5", InvalidParameterError), (True, InvalidParameterError)]:
+        with pytest.raises(exc, match="Ts"):
             lqgltr.kalman_gains(F, H, Sw, 0.1, Ts=bad)
     assert lqgltr.kalman_gains(F, H, Sw, 0.1).Kp_delta is None
 

@@ -621,3 +621,15 @@ def test_freqresp_at_a_pole_raises_singular():
 def test_error_classes_are_value_errors():
     for exc in (ShapeError, NonFiniteError, InvalidParameterError):
         assert issubclass(exc, ValueError)
+
+
+def test_overflowing_conversions_raise_nonfinite():
+    with pytest.raises(NonFiniteError, match="overflow"):
+        shift_to_delta([-1.5, 0.7], [1.0, 0.5], Ts=1e-200)
+    with pytest.raises(NonFiniteError, match="overflow"):
+        delta_to_shift([1e300, 1e300], [1.0, 1.0], Ts=1e300)
+    with pytest.raises(NonFiniteError, match="overflow"):
+        zoh([[1.0]], [[1.0]], 1e5)
+    # just inside the range: exp(700) is finite
+    F, G = zoh([[1.0]], [[1.0]], 700.0)
+    assert F[0, 0] == pytest.approx(np.exp(700.0)) and G[0, 0] == pytest.approx(np.expm1(700.0))

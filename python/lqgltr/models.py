@@ -60,7 +60,9 @@ def _as_float_array(name, x):
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise ShapeError(f"{name} could not be converted to an array: {exc}") from None
+        raise ShapeError(
+            f"{name} is not a rectangular array (ragged nested sequences?): {exc}"
+        ) from None
     if raw.dtype == object:
         raise ShapeError(f"{name} is ragged or not numeric (object array)")
     if np.iscomplexobj(raw):
@@ -187,6 +189,31 @@ def _omega(omega):
     return w
 
 
+def _finite_result(name, arr, why):
+    """Return ``arr`` if every entry is finite, else raise :class:`NonFiniteError`.
+
+    For results computed from finite, validated input that overflow float64
+    (or become 0/0): ``why`` says which input makes them unrepresentable.
+    """
+    arr = np.asarray(arr)
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} overflows float64 (not finite): {why}")
+    return arr
+
+
+def _order(name, v, *, minimum=0, maximum=1000):
+    """An integer order ``minimum <= v <= maximum`` (bools and floats rejected)."""
+    v = _scalar_item(v)
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
+    v = int(v)
+    if v < minimum:
+        raise InvalidParameterError(f"{name} must be >= {minimum}, got {v}")
+    if v > maximum:
+        raise InvalidParameterError(f"{name} must be <= {maximum}, got {v}")
+    return v
+
+
 def _tol(tol):
     if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (Real, np.floating, np.integer)):
         raise InvalidParameterError(f"tol must be a real number, got {tol!r}")
@@ -296,6 +323,12 @@ def zoh(A, B, Ts):
     G : (n, m) ndarray
         ``∫_0^Ts exp(A τ) dτ B``.
 
+    Raises
+    ------
+    ShapeError, NonFiniteError, InvalidParameterError
+        Bad shapes, NaN/inf input, ``Ts`` not a real number ``> 0``;
+        ``NonFiniteError`` also when ``exp(A Ts)`` overflows float64.
+
     Notes
     -----
     Both blocks come from one matrix exponential of the augmented matrix,
@@ -309,7 +342,9 @@ def zoh(A, B, Ts):
     Maug = np.zeros((n + m, n + m))
     Maug[:n, :n] = A
     Maug[:n, n:] = B
-    E = scipy.linalg.expm(Maug * Ts)
+    with np.errstate(over="ignore", invalid="ignore"):
+        E = scipy.linalg.expm(Maug * Ts)
+    _finite_result("exp(A Ts)", E, f"A Ts is too large (Ts = {Ts:g}, ‖A‖ = {np.linalg.norm(A, 2):.3g})")
     return E[:n, :n].copy(), E[:n, n:].copy()
 
 
@@ -808,18 +843,22 @@ def _binomial_matrix(n, Ts):
     divided by ``Tsⁿ``:  ``α_j = Ts^-j Σ_{i<=j} C(n-i, n-j) a_i``.
     """
     M = np.zeros((n + 1, n + 1))
-    for j in range(n + 1):
-        for i in range(j + 1):
-            M[j, i] = math.comb(n - i, n - j) / Ts**j
+    Ts = np.float64(Ts)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for j in range(n + 1):
+            for i in range(j + 1):
+                M[j, i] = np.float64(math.comb(n - i, n - j)) / Ts**j
     return M
 
 
 def _binomial_matrix_inverse(n, Ts):
     """Inverse of :func:`_binomial_matrix`: ``a_i = Σ_{j<=i} (-1)^(i-j) C(n-j, n-i) Ts^j α_j``."""
     M = np.zeros((n + 1, n + 1))
-    for i in range(n + 1):
-        for j in range(i + 1):
-            M[i, j] = (-1.0) ** (i - j) * math.comb(n - j, n - i) * Ts**j
+    Ts = np.float64(Ts)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(n + 1):
+            for j in range(i + 1):
+                M[i, j] = (-1.0) ** (i - j) * np.float64(math.comb(n - j, n - i)) * Ts**j
     return M
 
 
@@ -864,7 +903,8 @@ def shift_to_delta(a, b, c=(), Ts=None):
     ShapeError
         ``b`` empty, or an argument not 1-D.
     NonFiniteError, InvalidParameterError
-        NaN/inf coefficients, ``Ts`` missing or ``<= 0``.
+        NaN/inf coefficients, ``Ts`` missing or ``<= 0``; ``NonFiniteError``
+        also when the delta coefficients overflow float64 (``Ts**-n`` too large).
     """
     a = _vector("a", a)
     b = _vector("b", b)
@@ -876,9 +916,13 @@ def shift_to_delta(a, b, c=(), Ts=None):
     Ts = _positive_scalar("Ts", Ts)
     n = max(a.size, b.size, c.size)
     M = _binomial_matrix(n, Ts)
-    alpha = M @ np.concatenate([[1.0], _pad(a, n)])  # eq. (42), generalised
-    beta = M @ np.concatenate([[0.0], _pad(b, n)])
-    gamma = M @ np.concatenate([[1.0], _pad(c, n)])
+    with np.errstate(over="ignore", invalid="ignore"):
+        alpha = M @ np.concatenate([[1.0], _pad(a, n)])  # eq. (42), generalised
+        beta = M @ np.concatenate([[0.0], _pad(b, n)])
+        gamma = M @ np.concatenate([[1.0], _pad(c, n)])
+    why = f"Ts**-{n} with Ts = {Ts:g} is not representable; use a larger Ts or scale time"
+    for name, v in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
+        _finite_result(name, v, why)
     return alpha[1:], beta[1:], gamma[1:]
 
 
@@ -910,7 +954,8 @@ def delta_to_shift(alpha, beta, gamma=None, Ts=None):
     ShapeError
         Empty ``alpha`` or lengths that differ.
     NonFiniteError, InvalidParameterError
-        NaN/inf, ``Ts`` missing or ``<= 0``.
+        NaN/inf, ``Ts`` missing or ``<= 0``; ``NonFiniteError`` also when the
+        shift coefficients overflow float64.
     """
     alpha = _vector("alpha", alpha)
     beta = _vector("beta", beta)
@@ -927,12 +972,16 @@ def delta_to_shift(alpha, beta, gamma=None, Ts=None):
         raise InvalidParameterError("Ts is required for the delta parametrisation")
     Ts = _positive_scalar("Ts", Ts)
     Minv = _binomial_matrix_inverse(n, Ts)
-    a = Minv @ np.concatenate([[1.0], alpha])
-    b = Minv @ np.concatenate([[0.0], beta])
-    if gamma is None:
-        c = np.zeros(n)
-    else:
-        c = (Minv @ np.concatenate([[1.0], gamma]))[1:]
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = Minv @ np.concatenate([[1.0], alpha])
+        b = Minv @ np.concatenate([[0.0], beta])
+        if gamma is None:
+            c = np.zeros(n)
+        else:
+            c = (Minv @ np.concatenate([[1.0], gamma]))[1:]
+    why = f"Ts**{n} times the coefficients (Ts = {Ts:g}) is not representable"
+    for name, v in (("a", a), ("b", b), ("c", c)):
+        _finite_result(name, v, why)
     return a[1:], b[1:], c
 
 

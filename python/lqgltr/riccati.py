@@ -8,7 +8,6 @@ as the reference.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -17,11 +16,12 @@ import scipy.linalg
 
 from . import _core
 from .errors import (
+    ConvergenceError,
     InvalidParameterError,
-    NonFiniteError,
     NoStabilizingSolutionError,
     ShapeError,
 )
+from .models import _as_float_array, _positive_scalar
 
 __all__ = ["dare", "care", "kalman_gains", "KalmanGains", "RiccatiInfo"]
 
@@ -46,13 +46,12 @@ class RiccatiInfo:
 
 
 def _as_matrix(x, name, *, vector_as="column"):
-    """float64 2-D copy of ``x``; scalars become 1×1, 1-D arrays a column or row."""
-    if np.iscomplexobj(x):
-        raise InvalidParameterError(f"{name} must be real, got a complex array")
-    try:
-        arr = np.array(x, dtype=np.float64, ndmin=0)
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{name} is not a real numeric array: {exc}") from None
+    """float64 2-D copy of ``x``; scalars become 1×1, 1-D arrays a column or row.
+
+    ``None``, strings, ragged and complex input are rejected by
+    :func:`lqgltr.models._as_float_array` (typed errors that name ``name``).
+    """
+    arr = _as_float_array(name, x)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
@@ -64,9 +63,47 @@ def _as_matrix(x, name, *, vector_as="column"):
             raise ShapeError(f"{name} must be 2-D (or a scalar), got shape {arr.shape}")
     elif arr.ndim != 2:
         raise ShapeError(f"{name} must be 2-D, got {arr.ndim}-D with shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise NonFiniteError(f"{name} contains NaN or infinity")
     return np.ascontiguousarray(arr)
+
+
+# Products of up to four data entries appear in the Riccati recursions (aᵀXa with
+# X ~ q/(1 - a²), bᵀXb / r, ...): beyond these magnitudes they leave float64.
+_BIG, _SMALL = 1e64, 1e-64
+
+
+def _scale_note(**mats):
+    """A hint for a failed solve whose data are extreme in magnitude ("" if they are not)."""
+    big = small = None
+    for name, m in mats.items():
+        if m is None:
+            continue
+        v = np.abs(np.asarray(m, dtype=float))
+        v = v[np.isfinite(v) & (v > 0)]
+        if v.size == 0:
+            continue
+        if v.max() > _BIG and (big is None or v.max() > big[1]):
+            big = (name, float(v.max()))
+        if v.min() < _SMALL and (small is None or v.min() < small[1]):
+            small = (name, float(v.min()))
+    parts = []
+    if big:
+        parts.append(f"{big[0]} has an entry of magnitude {big[1]:.3g}")
+    if small:
+        parts.append(f"{small[0]} has a nonzero entry of magnitude {small[1]:.3g}")
+    if not parts:
+        return ""
+    return (
+        "; note: " + " and ".join(parts) + ", so the intermediate products of the solver "
+        "overflow or underflow float64 — the data may be solvable after scaling (e.g. divide "
+        "q and r by a common factor, or change the state units)"
+    )
+
+
+def _with_scale_note(exc, **mats):
+    note = _scale_note(**mats)
+    if not note:
+        return exc
+    return type(exc)(str(exc) + note)
 
 
 def _prepare(a, b, q, r, x0):
@@ -139,7 +176,10 @@ def _solve(kind, a, b, q, r, method, x0, return_info):
             and (x0 is None or _is_f64_matrix(x0))
         ):
             a, b, q, r, x0 = _prepare(a, b, q, r, x0)
-        x, residual, iterations = fn(a, b, q, r, x0)
+        try:
+            x, residual, iterations = fn(a, b, q, r, x0)
+        except (NoStabilizingSolutionError, ConvergenceError) as exc:
+            raise _with_scale_note(exc, a=a, b=b, q=q, r=r) from None
         if return_info:
             return x, RiccatiInfo(residual=residual, iterations=iterations, method=method)
         return x
@@ -454,13 +494,11 @@ def kalman_gains(F, H, Sw, Sv, Ts=None):
     Sw = _as_matrix(Sw, "Sw", vector_as=None)
     Sv = _as_matrix(Sv, "Sv", vector_as=None)
     if Ts is not None:
-        try:
-            Ts = float(Ts)
-        except (TypeError, ValueError):
-            raise InvalidParameterError(f"Ts must be a real number, got {Ts!r}") from None
-        if not math.isfinite(Ts) or Ts <= 0:
-            raise InvalidParameterError(f"Ts must be finite and > 0, got {Ts}")
-    Kp, Kf, P, S = _core.kalman_gains(F, H, Sw, Sv)
+        Ts = _positive_scalar("Ts", Ts)
+    try:
+        Kp, Kf, P, S = _core.kalman_gains(F, H, Sw, Sv)
+    except (NoStabilizingSolutionError, ConvergenceError) as exc:
+        raise _with_scale_note(exc, F=F, H=H, Sw=Sw, Sv=Sv) from None
     if Ts is None:
         return KalmanGains(Kp=Kp, Kf=Kf, P=P, S=S)
     n = F.shape[0]
