@@ -427,3 +427,35 @@ def test_mapping_bad_input():
     est = lqgltr.Estimator(1, 1)
     with pytest.raises(ShapeError):
         est.set_theta(np.zeros(3))
+
+
+def test_update_accepts_real_scalars_of_any_type_and_refuses_others():
+    # the same sample as int, numpy scalars and a 0-d array gives the float result
+    ref = lqgltr.Estimator(2, 2)
+    est = lqgltr.Estimator(2, 2)
+    samples = [(1, 0.5), (np.float32(0.25), np.int64(2)), (np.array(-1.5), 3), (0.75, np.float64(1.0))]
+    for y, up in samples:
+        assert est.update(y, up) == ref.update(float(y), float(up))
+    np.testing.assert_array_equal(est.theta, ref.theta)
+    th = est.theta.copy()
+    for bad in ("1.0", None, True, np.bool_(False), 1j, np.complex128(1.0), np.array([1.0]),
+                np.array(1j), 10**400):
+        with pytest.raises(InvalidParameterError):
+            est.update(bad, 1.0)
+        with pytest.raises(InvalidParameterError):
+            est.update(1.0, bad)
+    np.testing.assert_array_equal(est.theta, th)  # refused calls change nothing
+    assert est.n_skipped == 0
+
+
+def test_set_theta_accepts_array_like_and_orders_are_capped():
+    est = lqgltr.Estimator(1, 1)
+    est.set_theta([0.1, 0.2])
+    np.testing.assert_array_equal(est.theta, [0.1, 0.2])
+    with pytest.raises(InvalidParameterError):
+        est.set_theta([0.1, 0.2j])
+    with pytest.raises(ShapeError):
+        est.set_theta([[0.1, 0.2]])
+    assert lqgltr.Estimator(est_mod.MAX_ORDER, 1).theta.size == est_mod.MAX_ORDER + 1
+    with pytest.raises(InvalidParameterError):
+        lqgltr.Estimator(est_mod.MAX_ORDER + 1, 1)

@@ -41,12 +41,11 @@ it) that would put a zero of ``C`` outside ``|z| < 0.99``.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 from . import _core
-from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from .errors import InvalidParameterError, ShapeError
+from .models import _as_float_array, _finite_result, _order, _positive_scalar
 
 __all__ = ["Estimator", "estimate", "shift_to_delta", "delta_to_shift"]
 
@@ -54,73 +53,54 @@ _METHODS = ("rls", "rplr", "rpem")
 _FORMS = ("shift", "delta")
 
 
-def _order(v, name):
-    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
-        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
-    if v < 0:
-        raise InvalidParameterError(f"{name} must be non-negative, got {v}")
-    return int(v)
+# orders above this are refused: the covariance alone would be (3 000)² floats, and the
+# per-sample cost O(d²); no model of the paper's kind needs more
+MAX_ORDER = 1000
 
 
-def _real(v, name):
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise InvalidParameterError(f"{name} must be a real number, got {v!r}")
-    v = float(v)
-    if not np.isfinite(v):
-        raise NonFiniteError(f"{name} is {v}")
+def _choice(v, name, choices):
+    if not isinstance(v, str) or v not in choices:
+        raise InvalidParameterError(f"{name} must be one of {choices}, got {v!r}")
     return v
 
 
 def _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace):
-    na, nb, nc = _order(na, "na"), _order(nb, "nb"), _order(nc, "nc")
+    na = _order("na", na, maximum=MAX_ORDER)
+    nb = _order("nb", nb, maximum=MAX_ORDER)
+    nc = _order("nc", nc, maximum=MAX_ORDER)
     if na == 0 or nb == 0:
         raise InvalidParameterError(f"na and nb must be at least 1, got na={na}, nb={nb}")
-    if method not in _METHODS:
-        raise InvalidParameterError(f"method must be one of {_METHODS}, got {method!r}")
-    if form not in _FORMS:
-        raise InvalidParameterError(f"form must be one of {_FORMS}, got {form!r}")
+    method = _choice(method, "method", _METHODS)
+    form = _choice(form, "form", _FORMS)
     if Ts is not None:
-        Ts = _real(Ts, "Ts")
-        if Ts <= 0:
-            raise InvalidParameterError(f"Ts must be positive, got {Ts}")
+        Ts = _positive_scalar("Ts", Ts)
     if form == "delta" and Ts is None:
         raise InvalidParameterError("form='delta' needs the sampling period Ts")
-    forgetting = _real(forgetting, "forgetting")
-    if not 0.0 < forgetting <= 1.0:
+    forgetting = _positive_scalar("forgetting", forgetting)
+    if forgetting > 1.0:
         raise InvalidParameterError(f"forgetting factor must be in (0, 1], got {forgetting}")
     d = na + nb + nc
     if np.ndim(P0) == 0:
-        p = _real(P0, "P0")
-        if p <= 0:
-            raise InvalidParameterError(f"scalar P0 must be positive, got {p}")
-        P = p * np.eye(d)
+        P = _positive_scalar("P0", P0) * np.eye(d)
     else:
-        P = np.array(P0, dtype=float)
+        P = _as_float_array("P0", P0)
         if P.shape != (d, d):
             raise ShapeError(f"P0 must be a scalar or a ({d}, {d}) matrix, got shape {P.shape}")
-        if not np.all(np.isfinite(P)):
-            raise NonFiniteError("P0 contains NaN or infinity")
     if theta0 is None:
         th = np.zeros(d)
     else:
-        th = np.array(theta0, dtype=float).ravel()
+        th = _as_float_array("theta0", theta0).ravel()
         if th.shape != (d,):
             raise ShapeError(f"theta0 must have length {d}, got shape {np.shape(theta0)}")
-        if not np.all(np.isfinite(th)):
-            raise NonFiniteError("theta0 contains NaN or infinity")
     if max_trace is not None:
-        max_trace = _real(max_trace, "max_trace")
-        if max_trace <= 0:
-            raise InvalidParameterError(f"max_trace must be positive, got {max_trace}")
+        max_trace = _positive_scalar("max_trace", max_trace)
     return (na, nb, nc, method, form, Ts, forgetting, np.ascontiguousarray(P), th, max_trace)
 
 
 def _vector(x, name):
-    a = np.asarray(x, dtype=float)
+    a = _as_float_array(name, x)
     if a.ndim != 1:
         raise ShapeError(f"{name} must be one-dimensional, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} contains NaN or infinity")
     return np.ascontiguousarray(a)
 
 
@@ -133,9 +113,9 @@ class Estimator(_core.Estimator):
     Parameters
     ----------
     na, nb : int
-        Orders of ``A`` and ``B`` (both ``>= 1``).
+        Orders of ``A`` and ``B`` (both ``>= 1``, at most :data:`MAX_ORDER` = 1000).
     nc : int, optional
-        Order of ``C`` (ARMAX); must be 0 for ``method="rls"``.
+        Order of ``C`` (ARMAX, at most 1000); must be 0 for ``method="rls"``.
     method : {"rls", "rplr", "rpem"}
         Recursive least squares, pseudo-linear regression (extended least squares) or
         prediction error method (gradient filtered by ``1/C(q^-1)``).
@@ -169,7 +149,9 @@ class Estimator(_core.Estimator):
     ``update(y, u_prev) -> float`` takes ``y[t]`` and ``u[t-1]`` and returns the
     prediction error ``z[t] - phi[t] @ theta[t-1]`` (delta form: in ``Ts**-na`` units).
     It is a direct call into Rust (well under 1 us).  A non-finite ``y`` or ``u_prev``
-    returns NaN and leaves the estimator unchanged (the sample is dropped and counted).
+    returns NaN and leaves the estimator unchanged (the sample is dropped and counted);
+    an argument that is not a real number (``str``, ``None``, ``bool``, complex, an array
+    with elements) raises :class:`~lqgltr.errors.InvalidParameterError`.
     See the module docstring for the regressors.
 
     Raises
@@ -196,6 +178,24 @@ class Estimator(_core.Estimator):
     ):
         args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
         return super().__new__(cls, *args)
+
+    def set_theta(self, theta):
+        """Replace the estimate.
+
+        Parameters
+        ----------
+        theta : (d,) array_like
+            New estimate in the form's parametrisation (finite, real).
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, InvalidParameterError
+            Wrong length or not 1-D, NaN/inf, complex or non-numeric entries.
+        """
+        th = _as_float_array("theta", theta)
+        if th.ndim != 1:
+            raise ShapeError(f"theta must be one-dimensional, got shape {th.shape}")
+        super().set_theta(th)
 
 
 def estimate(
@@ -262,17 +262,12 @@ def estimate(
 
 
 def _poly(x, name):
-    a = np.array(x, dtype=float).ravel()
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} contains NaN or infinity")
-    return a
+    return np.ascontiguousarray(_as_float_array(name, x).ravel())
 
 
-def _ts(Ts):
-    Ts = _real(Ts, "Ts")
-    if Ts <= 0:
-        raise InvalidParameterError(f"Ts must be positive, got {Ts}")
-    return Ts
+def _finite_polys(names, polys, Ts):
+    why = f"the powers of Ts = {Ts:g} in the map are not representable"
+    return tuple(_finite_result(n, p, why) for n, p in zip(names, polys))
 
 
 def shift_to_delta(a, b, c=(), *, Ts):
@@ -294,7 +289,9 @@ def shift_to_delta(a, b, c=(), *, Ts):
         ``A_d(g) = Ts**-na A(1 + Ts g)``, ``B_d(g) = Ts**-na B(1 + Ts g)``,
         ``Cbar_d(g) = Cbar(1 + Ts g)`` (see the module docstring).
     """
-    return _core.shift_to_delta(_poly(a, "a"), _poly(b, "b"), _poly(c, "c"), _ts(Ts))
+    Ts = _positive_scalar("Ts", Ts)
+    out = _core.shift_to_delta(_poly(a, "a"), _poly(b, "b"), _poly(c, "c"), Ts)
+    return _finite_polys(("alpha", "beta", "gamma"), out, Ts)
 
 
 def delta_to_shift(alpha, beta, gamma=(), *, Ts):
@@ -314,4 +311,6 @@ def delta_to_shift(alpha, beta, gamma=(), *, Ts):
     b : (nb,) ndarray
     c : (nc,) ndarray
     """
-    return _core.delta_to_shift(_poly(alpha, "alpha"), _poly(beta, "beta"), _poly(gamma, "gamma"), _ts(Ts))
+    Ts = _positive_scalar("Ts", Ts)
+    out = _core.delta_to_shift(_poly(alpha, "alpha"), _poly(beta, "beta"), _poly(gamma, "gamma"), Ts)
+    return _finite_polys(("a", "b", "c"), out, Ts)

@@ -6,6 +6,7 @@ use nalgebra::DMatrix;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyFloat, PyInt};
 
 use super::{to_dmatrix, to_py_err, to_pyarray};
 use crate::estimate::{delta_to_shift, estimate_record, shift_to_delta, Estimator, Form, Method};
@@ -53,6 +54,61 @@ fn build(
     Ok(est)
 }
 
+/// A real scalar argument as `f64`. Fast path: a Python `float` (or a subclass such as
+/// `numpy.float64`), a type check and a read. Everything else goes to [`real_arg_slow`].
+#[inline(always)]
+fn real_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    match obj.cast::<PyFloat>() {
+        Ok(f) => Ok(f.value()),
+        Err(_) => real_arg_slow(obj, name),
+    }
+}
+
+/// `int` (not `bool`), any `numbers.Real` (numpy integer and floating scalars) and 0-d
+/// arrays of those; `str`, `None`, complex, `bool` and arrays with elements raise
+/// `InvalidParameterError` (no silent conversion, no dropped imaginary part).
+#[cold]
+#[inline(never)]
+fn real_arg_slow(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    let py = obj.py();
+    let bad = |why: String| to_py_err(py, Error::InvalidValue(why));
+    let tname = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    let numpy_bool = py
+        .import("numpy")
+        .and_then(|np| np.getattr("bool_"))
+        .and_then(|t| obj.is_instance(&t))
+        .unwrap_or(false);
+    if obj.is_instance_of::<PyBool>() || numpy_bool {
+        return Err(bad(format!("{name} must be a real number, got a bool ({tname})")));
+    }
+    let is_real = obj.is_instance_of::<PyInt>()
+        || py
+            .import("numbers")
+            .and_then(|m| m.getattr("Real"))
+            .and_then(|t| obj.is_instance(&t))
+            .unwrap_or(false);
+    if is_real {
+        return obj
+            .extract::<f64>()
+            .map_err(|e| bad(format!("{name} cannot be represented as a float64: {e}")));
+    }
+    // a 0-d numpy array: its single element (a Python scalar; an array inside an object
+    // array is refused, so there is no recursion)
+    if let Ok(nd) = obj.getattr("ndim").and_then(|v| v.extract::<i64>()) {
+        if nd == 0 {
+            if let Ok(item) = obj.call_method0("item") {
+                if !item.hasattr("ndim").unwrap_or(true) {
+                    return real_arg(&item, name);
+                }
+            }
+        }
+        let shape = obj.getattr("shape").map(|s| s.to_string()).unwrap_or_default();
+        return Err(bad(format!("{name} must be a real scalar, got an array of shape {shape}")));
+    }
+    let shown: String = obj.repr().map(|r| r.to_string()).unwrap_or_default().chars().take(60).collect();
+    Err(bad(format!("{name} must be a real number, got {tname} {shown}")))
+}
+
 /// Streaming estimator (see `lqgltr.Estimator` for the documented Python class).
 #[pyclass(name = "Estimator", module = "lqgltr._core", subclass)]
 pub(crate) struct PyEstimator {
@@ -82,8 +138,13 @@ impl PyEstimator {
     }
 
     /// update(y, u_prev) -> float: one sample; returns the prediction error.
-    fn update(&mut self, y: f64, u_prev: f64) -> f64 {
-        self.inner.update(y, u_prev)
+    ///
+    /// `y` and `u_prev` must be real numbers (NaN/inf allowed: the sample is dropped and
+    /// counted); anything else raises `InvalidParameterError`.
+    fn update(&mut self, y: &Bound<'_, PyAny>, u_prev: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let y = real_arg(y, "y")?;
+        let u_prev = real_arg(u_prev, "u_prev")?;
+        Ok(self.inner.update(y, u_prev))
     }
 
     #[getter]
