@@ -529,3 +529,38 @@ def test_bad_input():
     with pytest.raises(lqgltr.NoStabilizingSolutionError):
         lq_gain(np.diag([2.0, 0.5]), np.array([[0.0], [1.0]]), np.array([[1.0, 1.0]]), 1.0,
                 Ts=0.1)
+
+
+def test_lq_gain_shift_and_continuous_do_not_need_Ts():
+    F = np.array([[0.5, 1.0], [-0.2, 0.3]])
+    G = np.array([[0.0], [1.0]])
+    H = np.array([[1.0, 0.0]])
+    Kc, X = lq_gain(F, G, H, 0.1)
+    Xs = sl.solve_discrete_are(F, G, H.T @ H, 0.1 * np.eye(1))
+    np.testing.assert_allclose(X, Xs, rtol=1e-10)
+    np.testing.assert_allclose(Kc, -np.linalg.solve(0.1 + G.T @ Xs @ G, G.T @ Xs @ F), rtol=1e-10)
+    np.testing.assert_array_equal(lq_gain(F, G, H, 0.1, Ts=0.3).Kc, Kc)  # Ts unused in shift form
+    with pytest.raises(InvalidParameterError):
+        lq_gain(F, G, H, 0.1, Ts=-1.0)  # but a bad Ts is not ignored
+
+
+def test_ltr_gain_overflow_is_a_singular_matrix_error():
+    with pytest.raises(SingularMatrixError, match="overflows"):
+        ltr_gain([[0.5]], [[1e-320]], [[1.0]])
+    with pytest.raises(SingularMatrixError, match="Ts"):
+        ltr_gain([[0.5, 1.0], [-0.2, 0.3]], [[1.0], [1.0]], [[1.0, 0.0]], form="delta", Ts=1e-320)
+
+
+def test_delta_convergence_zero_A_reports_absolute_errors():
+    # A = 0, B = C = 1: ZOH gives F = 1, G = Ts exactly, so Fδ = A and Gδ = B
+    study = delta_convergence([[0.0]], [[1.0]], [[1.0]], [[1.0]], [0.1, 0.05])
+    for v in study.errors.values():
+        assert np.all(np.isfinite(v))
+    np.testing.assert_array_equal(study.errors["Fdelta"], 0.0)
+    np.testing.assert_allclose(study.errors["Gdelta"], 0.0, atol=1e-15)
+    # X_lq: delta DARE (F = 1, G = Ts, Q = Ts, R = Ts rho) vs CARE P = sqrt(rho)
+    for i, Ts in enumerate((0.1, 0.05)):
+        Xd = sl.solve_discrete_are([[1.0]], [[Ts]], [[Ts]], [[Ts * 1e-2]])
+        assert study.errors["X_lq"][i] == pytest.approx(abs(Xd[0, 0] - 0.1) / 0.1, rel=1e-8)
+    with pytest.raises(ShapeError):
+        delta_convergence(A_NOM, np.eye(2), C_NOM, np.eye(2), [0.1, 0.05])

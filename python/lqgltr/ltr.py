@@ -275,7 +275,8 @@ def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
     Raises
     ------
     SingularMatrixError
-        ``det(H G) = 0`` (relative to ``‖H‖ ‖G‖``).
+        ``det(H G) = 0`` (relative to ``‖H‖ ‖G‖``), or ``H G`` so small against
+        ``H F`` (``H/Ts + H Fδ``) that the gain overflows float64.
     ShapeError, NonFiniteError, InvalidParameterError
         Bad input; ``form="continuous"`` (there is no finite cheap-control
         gain in continuous time: use :func:`lq_gain` with ``ρ > 0``).
@@ -298,10 +299,17 @@ def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
             f"H G is singular (smallest singular value {smin:.3g}, relative "
             f"{smin / scale:.3g}): the cheap-control gain (12)/(24) does not exist"
         )
-    if form == "shift":
-        Kc = -np.linalg.solve(HG, H @ F)  # eq. (12)
-    else:
-        Kc = -np.linalg.solve(HG, H / Ts + H @ F)  # eq. (24)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        if form == "shift":
+            Kc = -np.linalg.solve(HG, H @ F)  # eq. (12)
+        else:
+            Kc = -np.linalg.solve(HG, H / Ts + H @ F)  # eq. (24)
+    if not np.all(np.isfinite(Kc)):
+        rhs = "H F" if form == "shift" else f"H/Ts + H Fδ (Ts = {Ts:g}; a larger Ts may help)"
+        raise SingularMatrixError(
+            f"the cheap-control gain (12)/(24) overflows float64: H G (smallest singular "
+            f"value {smin:.3g}) is numerically singular relative to {rhs}"
+        )
     if warn:
         _check_minimum_phase(
             DiscreteStateSpace(F, G, H, Ts=Ts, form=form),
@@ -335,8 +343,9 @@ def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
     rho : float
         Control weight ``ρ > 0``.
     form : {"shift", "delta", "continuous"}
-    Ts : float
-        Sampling period, required for ``form="delta"``.
+    Ts : float, optional
+        Sampling period, required for ``form="delta"``; not used by the other
+        forms (validated if given).
     Q : (n, n) array_like, optional
         State weight replacing ``HᵀH`` (symmetric positive semidefinite).
 
@@ -353,7 +362,10 @@ def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
         The Riccati equation has no stabilising solution.
     """
     form = _form(form)
-    Ts = _need_Ts(form, Ts)
+    if form == "delta":
+        Ts = _need_Ts(form, Ts)
+    elif Ts is not None:
+        Ts = _positive_scalar("Ts", Ts)  # not used: validated so that a bad value is not ignored
     rho = _positive_scalar("rho", rho)
     names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
     F = _square(names[0], F)
@@ -896,11 +908,20 @@ def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
     Returns
     -------
     ConvergenceStudy
+        Where a continuous reference is zero (``A = 0``, say) the error is the
+        absolute one.
+
+    Raises
+    ------
+    ShapeError
+        Non-square plant (``p != m``) or inconsistent shapes.
+    InvalidParameterError, NonFiniteError
+        Fewer than two ``Ts``, ``Ts <= 0``, ``rho <= 0``, NaN/inf input.
+    NoStabilizingSolutionError
+        A Riccati equation of the comparison has no stabilising solution.
     """
-    A = _square("A", A)
+    A, B, C = _plant(A, B, C, "continuous")
     n = A.shape[0]
-    B = _input_matrix("B", B, n)
-    C = _output_matrix("C", C, n)
     p = C.shape[0]
     W = _square("W", W)
     V = np.eye(p) if V is None else _square("V", V)
@@ -930,22 +951,27 @@ def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
             "Phi", "K_comp", "loop")
     errs = {k: np.empty(Ts_arr.size) for k in keys}
     nrm = lambda X: np.linalg.norm(X, 2)  # noqa: E731
-    fr = lambda X, R: np.max(_sv(X - R)[:, 0]) / np.max(_sv(R)[:, 0])  # noqa: E731
+
+    def rel(err, ref):
+        # relative error; absolute where the continuous quantity is zero (e.g. A = 0)
+        return err / ref if ref > 0 else err
+
+    fr = lambda X, R: rel(np.max(_sv(X - R)[:, 0]), np.max(_sv(R)[:, 0]))  # noqa: E731
     for i, Ts in enumerate(Ts_arr):
         Fs, Gsh = zoh(A, B, Ts)
         Fd, Gd = (Fs - np.eye(n)) / Ts, Gsh / Ts
         dsys = DiscreteStateSpace(Fd, Gd, C, Ts=Ts, form="delta")
-        errs["Fdelta"][i] = nrm(Fd - A) / nrm(A)
-        errs["Gdelta"][i] = nrm(Gd - B) / nrm(B)
+        errs["Fdelta"][i] = rel(nrm(Fd - A), nrm(A))
+        errs["Gdelta"][i] = rel(nrm(Gd - B), nrm(B))
         errs["G_gamma"][i] = fr(dsys.freqresp(w), Gs)
         errs["G_z"][i] = np.max(_sv(dsys.to_shift().evalfr(zpts))[:, 0])
         Kcd, Xd = lq_gain(Fd, Gd, C, rho, form="delta", Ts=Ts)
-        errs["X_lq"][i] = nrm(Xd - Xc) / nrm(Xc)
-        errs["Kc_lq"][i] = nrm(Kcd - Kcc) / nrm(Kcc)
+        errs["X_lq"][i] = rel(nrm(Xd - Xc), nrm(Xc))
+        errs["Kc_lq"][i] = rel(nrm(Kcd - Kcc), nrm(Kcc))
         fg = discrete_filter_gains(Fd, C, Ts * W, V / Ts, form="delta", Ts=Ts)
-        errs["P_kf"][i] = nrm(fg.P - Pc) / nrm(Pc)
-        errs["Kf"][i] = nrm(fg.Kf - Kfcm) / nrm(Kfcm)
-        errs["Kp"][i] = nrm(fg.Kp - Kfcm) / nrm(Kfcm)
+        errs["P_kf"][i] = rel(nrm(fg.P - Pc), nrm(Pc))
+        errs["Kf"][i] = rel(nrm(fg.Kf - Kfcm), nrm(Kfcm))
+        errs["Kp"][i] = rel(nrm(fg.Kp - Kfcm), nrm(Kfcm))
         errs["Phi"][i] = fr(DiscreteStateSpace(Fd, fg.Kp, C, Ts=Ts, form="delta").freqresp(w),
                             Phis)
         Kd = compensator(Fd, Gd, C, Kcd, fg.Kf, form="delta", Ts=Ts).freqresp(w)
