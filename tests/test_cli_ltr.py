@@ -38,3 +38,24 @@ def test_python_m_lqgltr_help():
     r = subprocess.run([sys.executable, "-m", "lqgltr", "--help"], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0 and "ltr" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["ltr", "--out", "OUT", "--dpi", "0"], "positive integer"),
+        (["ltr", "--out", "OUT", "--dpi", "100000"], "at most"),
+        (["ltr", "--out", "FILE"], "not a directory"),
+        (["ltr", "--out", "FILE/sub"], "not a directory"),
+        (["reproduce", "--out", "FILE"], "not a directory"),
+    ],
+)
+def test_bad_out_and_dpi_are_usage_errors(argv, msg, tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    argv = [a.replace("OUT", str(tmp_path / "o")).replace("FILE", str(f)) for a in argv]
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(argv)
+    assert e.value.code == 2
+    assert msg in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -19,9 +19,38 @@ ltr
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 __all__ = ["main", "build_parser", "COMMANDS"]
+
+
+def _out_dir(text):
+    """argparse type of ``--out``: a directory that exists or can be created."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a directory path, got an empty string")
+    if os.path.exists(text):
+        if not os.path.isdir(text):
+            raise argparse.ArgumentTypeError(f"{text!r} exists and is not a directory")
+        return text
+    parent = os.path.dirname(os.path.abspath(text))
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise argparse.ArgumentTypeError(
+            f"cannot create {text!r}: {parent!r} is not a directory"
+        )
+    return text
+
+
+def _dpi(text):
+    """argparse type of ``--dpi``: an integer in ``1 … plots.MAX_DPI``."""
+    from .plots import MAX_DPI
+
+    v = _positive_int(text)
+    if v > MAX_DPI:
+        raise argparse.ArgumentTypeError(f"expected a resolution of at most {MAX_DPI} dpi, got {v}")
+    return v
 
 
 def _run_ltr(args):
@@ -40,8 +69,9 @@ def _add_ltr(subparsers):
         description="Write the loop transfer recovery figures of sections 3-5 of the paper "
         "(nominal plant, full plant of section 7, a 2x2 example, Ts -> 0 convergence).",
     )
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of the PNGs (default 110)")
+    p.add_argument("--out", required=True, type=_out_dir, metavar="DIR",
+                   help="output directory (created)")
+    p.add_argument("--dpi", type=_dpi, default=110, help="resolution of the PNGs (default 110)")
     p.set_defaults(func=_run_ltr)
 
 
@@ -82,7 +112,7 @@ def _add_reproduce(subparsers):
         "delta model, delta model, shift model; Ts = 0.5 and 0.2) as a Monte Carlo study and write "
         "figures, results.json and report.md.",
     )
-    p.add_argument("--out", default="lqgltr-report", metavar="DIR",
+    p.add_argument("--out", default="lqgltr-report", type=_out_dir, metavar="DIR",
                    help="output directory (created; default ./lqgltr-report)")
     p.add_argument("--seeds", type=_positive_int, default=200, metavar="N",
                    help="Monte Carlo seeds per case (default 200)")

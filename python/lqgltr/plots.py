@@ -18,8 +18,9 @@ import os
 
 import numpy as np
 
+from .errors import InvalidParameterError
 from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
-from .models import StateSpace
+from .models import StateSpace, _positive_scalar
 
 __all__ = [
     "EXAMPLES",
@@ -28,10 +29,14 @@ __all__ = [
     "plot_convergence",
     "recovery_panels",
     "ltr_figures",
+    "MAX_DPI",
 ]
 
 MU = 1e-3
 """Measurement-noise intensity ``μ`` of the figures' filter design."""
+
+MAX_DPI = 1200
+"""Largest accepted resolution (a 10 x 7.5 inch figure at 1200 dpi is 108 Mpixel)."""
 
 
 def _examples():
@@ -164,8 +169,40 @@ def plot_convergence(study, ax, title=None):
         ax.set_title(title, fontsize=9)
 
 
+def _check_output(out_dir, fmt, dpi):
+    if not isinstance(out_dir, (str, os.PathLike)) or not os.fspath(out_dir):
+        raise InvalidParameterError(f"out_dir must be a non-empty path, got {out_dir!r}")
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise InvalidParameterError(f"out_dir {os.fspath(out_dir)!r} exists and is not a directory")
+    if not isinstance(fmt, str) or not fmt.isalnum():
+        raise InvalidParameterError(f"fmt must be a file extension such as 'png', got {fmt!r}")
+    dpi = _positive_scalar("dpi", dpi)
+    if dpi > MAX_DPI:
+        raise InvalidParameterError(f"dpi must be at most {MAX_DPI}, got {dpi:g}")
+    return dpi
+
+
 def ltr_figures(out_dir, *, fmt="png", dpi=110):
     """Write the LTR figures to ``out_dir`` and return their paths.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        Directory (created if missing; must not be an existing file).
+    fmt : str
+        Image format / file extension understood by matplotlib.
+    dpi : float
+        Resolution, ``0 < dpi <= MAX_DPI``.
+
+    Returns
+    -------
+    list of str
+        The files written.
+
+    Raises
+    ------
+    InvalidParameterError, NonFiniteError
+        Bad ``out_dir``, ``fmt`` or ``dpi`` (checked before any computation).
 
     Files: ``ltr_nominal``, ``ltr_full``, ``ltr_mimo`` (singular values of
     ``Φ`` and ``G·K`` for the shift, delta and continuous formulations and
@@ -174,6 +211,7 @@ def ltr_figures(out_dir, *, fmt="png", dpi=110):
     stabilising LQ gain with ``ρ = 1e-6`` rather than the cheap-control gain
     (which would cancel the zero ≈ 1.77).
     """
+    dpi = _check_output(out_dir, fmt, dpi)
     plt = _pyplot()
     os.makedirs(out_dir, exist_ok=True)
     paths = []
