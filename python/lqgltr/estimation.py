@@ -236,7 +236,7 @@ def estimate(
     NonFiniteError
         NaN or infinity in the data, ``P0`` or ``theta0``.
     InvalidParameterError
-        Zero orders, ``nc > 0`` with RLS, ``forgetting`` outside (0, 1], ``Ts <= 0``,
+        Zero orders or orders above ``MAX_ORDER`` (1000), ``nc > 0`` with RLS, ``forgetting`` outside (0, 1], ``Ts <= 0``,
         ``form="delta"`` without ``Ts``, ``P0`` not positive definite.
 
     Notes
