@@ -66,8 +66,17 @@ def _finite(r, path="result"):
             _finite(v, f"{path}[{i}]")
         return
     if dataclasses.is_dataclass(r):
+        # MonteCarloResult: a run flagged as diverged reports +inf statistics (documented),
+        # never NaN; every other entry must be finite
+        mask = getattr(r, "diverged", None)
         for f in dataclasses.fields(r):
-            _finite(getattr(r, f.name), f"{path}.{f.name}")
+            v = getattr(r, f.name)
+            if mask is not None and f.name in ("var", "ms", "ms_u"):
+                v = np.asarray(v)
+                assert not np.any(np.isnan(v)), f"{path}.{f.name} has NaN"
+                assert np.all(np.isposinf(v[mask])), f"{path}.{f.name}: diverged runs must be +inf"
+                v = v[~mask]
+            _finite(v, f"{path}.{f.name}")
         return
     for name in ("A", "B", "C", "D", "F", "G", "H", "K", "var", "ms", "ms_u", "theta"):
         if hasattr(r, name):
@@ -150,7 +159,7 @@ SH, NF, IP = "ShapeError", "NonFiniteError", "InvalidParameterError"
 NOSTAB, SING = "NoStabilizingSolutionError", "SingularMatrixError"
 WRONGTYPE = ("InvalidParameterError", "ShapeError")  # None / str / object where an array goes
 LINALG = ("NoStabilizingSolutionError", "ConvergenceError", "SingularMatrixError")
-TYPED = ("InputError", "RiccatiError", "SingularMatrixError")
+TYPED = ("InputError", "RiccatiError", "SingularMatrixError", "DivergenceError")
 FIN = {"finite_ok": True}
 
 # ============================================================================
