@@ -58,8 +58,8 @@ fn per_sample(c: &mut Criterion) {
 }
 
 fn monte_carlo_threads(c: &mut Criterion) {
-    let mut g = c.benchmark_group("monte_carlo_200x300");
-    g.sample_size(20);
+    let mut g = c.benchmark_group("monte_carlo_200x3000");
+    g.sample_size(10);
     let plant = PlantSpec::Armax(ArmaxPlant::new(&A, &B, &[]).unwrap());
     let seeds: Vec<u64> = (0..200).collect();
     let cancel = AtomicBool::new(false);
@@ -67,7 +67,7 @@ fn monte_carlo_threads(c: &mut Criterion) {
         let c = cfg(form);
         for threads in [1usize, 2] {
             g.bench_function(BenchmarkId::new(name, threads), |b| {
-                b.iter(|| black_box(monte_carlo(&plant, &c, 300, 0.1f64.sqrt(), (101, 300), &seeds, Some(threads), &cancel).unwrap()))
+                b.iter(|| black_box(monte_carlo(&plant, &c, 3000, 0.1f64.sqrt(), (1001, 3000), &seeds, Some(threads), &cancel).unwrap()))
             });
         }
     }

@@ -517,6 +517,10 @@ impl Controller {
         // zeros of the estimated B in the formulation's stability region
         let zeros_stable = match self.cfg.form {
             Formulation::Shift => poly::schur_stable_in(cand.g.as_slice(), &mut self.ws),
+            Formulation::Delta if n == 2 => {
+                // one zero γ = -β2/β1, at z = 1 + Ts γ (the per-sample case of the paper)
+                (1.0 - ts * cand.g[1] / cand.g[0]).abs() < 1.0
+            }
             Formulation::Delta => {
                 // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
                 poly::compose_affine_into(cand.g.as_slice(), -1.0 / ts, 1.0 / ts, &mut self.ws2);
