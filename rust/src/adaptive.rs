@@ -428,18 +428,8 @@ impl Controller {
     }
 
     fn model_f(&self, d: &Design) -> DMatrix<f64> {
-        let n = self.n;
-        let mut f = DMatrix::zeros(n, n);
-        for i in 0..n {
-            f[(i, 0)] = d.fcol[i];
-            if i + 1 < n {
-                f[(i, i + 1)] = 1.0;
-            }
-        }
-        if self.cfg.form == Formulation::Delta {
-            f = DMatrix::identity(n, n) + f * self.cfg.ts;
-        }
-        f
+        let delta_ts = (self.cfg.form == Formulation::Delta).then_some(self.cfg.ts);
+        shift_matrix(Dyn(self.n), d.fcol.as_slice(), delta_ts)
     }
 
     /// Build the candidate design from `θ̂`; `true` when it may replace the current one.
@@ -729,19 +719,31 @@ where
     })
 }
 
+/// The model's shift matrix: the companion matrix itself, or `I + Ts Fδ` for a delta
+/// model (`delta_ts = Some(Ts)`).
+fn shift_matrix<D: Dim>(d: D, fcol: &[f64], delta_ts: Option<f64>) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut f = companion(d, fcol);
+    if let Some(ts) = delta_ts {
+        f *= ts;
+        for i in 0..fcol.len() {
+            f[(i, i)] += 1.0;
+        }
+    }
+    f
+}
+
 /// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
 /// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts gδ`), warm-started.
 fn lq_row<D: Dim>(d: D, fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut Warm, l: &mut [f64]) -> bool
 where
     DefaultAllocator: RiccatiDims<D, U1>,
 {
-    let mut f = companion(d, fcol);
+    let f = shift_matrix(d, fcol, delta_ts);
     let mut gm = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| g[i]);
     if let Some(ts) = delta_ts {
-        f *= ts;
-        for i in 0..fcol.len() {
-            f[(i, i)] += 1.0;
-        }
         gm *= ts;
     }
     let mut q = OMatrix::<f64, D, D>::zeros_generic(d, d);
