@@ -914,7 +914,13 @@ fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWor
         }
         m[(n + i) * k] = d.gam[i];
     }
-    poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp);
+    match k {
+        2 => poly::charpoly_fixed::<2>(m, &mut w.coef),
+        4 => poly::charpoly_fixed::<4>(m, &mut w.coef),
+        6 => poly::charpoly_fixed::<6>(m, &mut w.coef),
+        8 => poly::charpoly_fixed::<8>(m, &mut w.coef),
+        _ => poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp),
+    }
     poly::schur_stable_in(&w.coef, &mut w.schur)
 }
 

@@ -93,6 +93,52 @@ pub fn charpoly_into(m: &[f64], k: usize, coef: &mut [f64], mk: &mut [f64], tmp:
     }
 }
 
+/// [`charpoly_into`] for a compile-time size `K` (stack arrays, unrolled loops); the
+/// same recursion. `coef` gets `K + 1` coefficients.
+pub fn charpoly_fixed<const K: usize>(m: &[f64], coef: &mut [f64]) {
+    let mut a = [[0.0f64; K]; K];
+    for (r, row) in a.iter_mut().enumerate() {
+        row.copy_from_slice(&m[r * K..(r + 1) * K]);
+    }
+    coef[0] = 1.0;
+    if K == 0 {
+        return;
+    }
+    let c1 = -(0..K).map(|i| a[i][i]).sum::<f64>();
+    coef[1] = c1;
+    let mut mk = a;
+    for (i, row) in mk.iter_mut().enumerate() {
+        row[i] += c1;
+    }
+    for step in 2..=K {
+        if step == K {
+            let mut tr = 0.0;
+            for r in 0..K {
+                for j in 0..K {
+                    tr += a[r][j] * mk[j][r];
+                }
+            }
+            coef[K] = -tr / K as f64;
+            break;
+        }
+        let mut t = [[0.0f64; K]; K];
+        for r in 0..K {
+            for j in 0..K {
+                let v = a[r][j];
+                for c in 0..K {
+                    t[r][c] += v * mk[j][c];
+                }
+            }
+        }
+        let c = -(0..K).map(|i| t[i][i]).sum::<f64>() / step as f64;
+        coef[step] = c;
+        for (i, row) in t.iter_mut().enumerate() {
+            row[i] += c;
+        }
+        mk = t;
+    }
+}
+
 /// Coefficients of `p(c0 + c1 x)` (both in descending powers, same length as `p`),
 /// written to `out` without allocating (Horner on polynomials).
 pub fn compose_affine_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
@@ -250,6 +296,15 @@ mod tests {
                 let m: Vec<f64> = (0..k * k).map(|_| rnd()).collect();
                 let (mut c, mut a, mut b) = (vec![0.0; k + 1], vec![0.0; k * k], vec![0.0; k * k]);
                 charpoly_into(&m, k, &mut c, &mut a, &mut b);
+                // the fixed-size form is the same recursion: identical to the last bit
+                let mut cf = vec![0.0; k + 1];
+                match k {
+                    2 => charpoly_fixed::<2>(&m, &mut cf),
+                    4 => charpoly_fixed::<4>(&m, &mut cf),
+                    6 => charpoly_fixed::<6>(&m, &mut cf),
+                    _ => cf.copy_from_slice(&c),
+                }
+                assert_eq!(c, cf, "k={k}");
                 let dm = nalgebra::DMatrix::from_row_slice(k, k, &m);
                 let det = dm.determinant();
                 let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
