@@ -10,7 +10,6 @@
 //! - [`riccati`]  DARE / CARE by structure-preserving doubling + Newton, warm start, residuals
 //! - [`estimate`]  on-line RLS / RPLR / RPEM, shift and delta (42) regressors, U-D covariance
 //! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
-//! - [`ltr`]      cheap-control LTR gains (12), (24)
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
 //! - [`adaptive`] the per-sample certainty-equivalence loop, safeguards, statistics
 //! - [`montecarlo`] seeds in parallel (rayon), thread-count independent
@@ -22,7 +21,6 @@ pub mod adaptive;
 pub mod error;
 pub mod estimate;
 pub mod kalman;
-pub mod ltr;
 pub mod montecarlo;
 pub mod plant;
 pub mod poly;
