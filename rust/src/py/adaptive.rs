@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 
 use super::to_py_err;
 use crate::adaptive::{self, Config, ContinuousImpl, ContinuousPlant, Controller, Formulation, Noise, RecordSpec, Safeguards};
-use crate::estimate::Method;
+use super::estimate::{parse_method, real_arg};
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, PlantSpec, StateSpacePlant};
 use crate::Error;
@@ -33,17 +33,6 @@ fn parse_form(s: &str) -> Result<Formulation, Error> {
         "continuous" => Ok(Formulation::Continuous),
         other => Err(Error::InvalidValue(format!(
             "unknown form {other:?}: expected 'shift', 'delta' or 'continuous'"
-        ))),
-    }
-}
-
-pub(crate) fn parse_method(s: &str) -> Result<Method, Error> {
-    match s {
-        "rls" => Ok(Method::Rls),
-        "rplr" => Ok(Method::Rplr),
-        "rpem" => Ok(Method::Rpem),
-        other => Err(Error::InvalidValue(format!(
-            "unknown method {other:?}: expected 'rls', 'rplr' or 'rpem'"
         ))),
     }
 }
@@ -290,20 +279,10 @@ impl PyController {
         Ok(PyController { inner })
     }
 
-    /// One sample: measured `y[t]` in, control `u[t]` out.
+    /// One sample: measured `y[t]` in, control `u[t]` out (a real number; anything else
+    /// gets a typed error, as for `Estimator.update`).
     fn step(&mut self, y: &Bound<'_, PyAny>) -> PyResult<f64> {
-        // a float (or anything float-like that is not bool/complex/str) — the fast path
-        // is one extraction; everything else gets a typed error
-        match y.extract::<f64>() {
-            Ok(v) if !y.is_instance_of::<pyo3::types::PyBool>() => Ok(self.inner.step(v)),
-            _ => Err(to_py_err(
-                y.py(),
-                Error::InvalidValue(format!(
-                    "step expects the measured output y[t] as a real number, got {}",
-                    y.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
-                )),
-            )),
-        }
+        Ok(self.inner.step(real_arg(y, "y")?))
     }
 
     #[getter]

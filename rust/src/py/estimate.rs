@@ -12,13 +12,19 @@ use super::{to_dmatrix, to_py_err, to_pyarray};
 use crate::estimate::{delta_to_shift, estimate_record, shift_to_delta, Estimator, Form, Method};
 use crate::Error;
 
+/// The estimator named by `method` (`"rls"`, `"rplr"`, `"rpem"`); also used by the
+/// adaptive loop's bindings.
+pub(crate) fn parse_method(method: &str) -> Result<Method, Error> {
+    match method {
+        "rls" => Ok(Method::Rls),
+        "rplr" => Ok(Method::Rplr),
+        "rpem" => Ok(Method::Rpem),
+        other => Err(Error::InvalidValue(format!("method must be 'rls', 'rplr' or 'rpem', got {other:?}"))),
+    }
+}
+
 fn parse(method: &str, form: &str, ts: Option<f64>) -> Result<(Method, Form), Error> {
-    let m = match method {
-        "rls" => Method::Rls,
-        "rplr" => Method::Rplr,
-        "rpem" => Method::Rpem,
-        other => return Err(Error::InvalidValue(format!("method must be 'rls', 'rplr' or 'rpem', got {other:?}"))),
-    };
+    let m = parse_method(method)?;
     let f = match (form, ts) {
         ("shift", _) => Form::Shift,
         ("delta", Some(ts)) => Form::Delta { ts },
@@ -57,7 +63,7 @@ fn build(
 /// A real scalar argument as `f64`. Fast path: a Python `float` (or a subclass such as
 /// `numpy.float64`), a type check and a read. Everything else goes to [`real_arg_slow`].
 #[inline(always)]
-fn real_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+pub(crate) fn real_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     match obj.cast::<PyFloat>() {
         Ok(f) => Ok(f.value()),
         Err(_) => real_arg_slow(obj, name),
