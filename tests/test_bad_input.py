@@ -1,4 +1,4 @@
-"""Bad and unusual input for every public function (SPEC §7).
+"""Bad and unusual input for every public function.
 
 Every case runs in a fresh interpreter (``subprocess``), so that a Rust panic
 (``pyo3_runtime.PanicException``, a ``BaseException``), an abort, a segfault or a hang

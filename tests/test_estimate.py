@@ -40,7 +40,7 @@ def ref_delta_to_shift_c(gamma, Ts):
 
 
 def ref_shift_to_delta(a, b, c, Ts):
-    """Substitution q = 1 + Ts g with np.poly1d, divided by Ts^na (SPEC section 2)."""
+    """Substitution q = 1 + Ts g with np.poly1d, divided by Ts^na (docs/conventions.md)."""
     na = len(a)
     g = np.poly1d([Ts, 1.0])
 

@@ -100,7 +100,7 @@ def test_ltr_gain_shift_and_delta_closed_forms():
     Kd = ltr_gain(Fd, Gd, H, form="delta", Ts=Ts)
     ref = -(1 / Ts) * np.linalg.inv(H @ Gd) @ H @ (np.eye(3) + Ts * Fd)  # (24)
     np.testing.assert_allclose(Kd, ref, rtol=1e-10)
-    np.testing.assert_allclose(Kd, Kc, rtol=1e-10)  # SPEC §2: (24) == (12)
+    np.testing.assert_allclose(Kd, Kc, rtol=1e-10)  # (24) == (12), docs/conventions.md
 
 
 def test_ltr_gain_singular_HG():
@@ -367,7 +367,7 @@ def test_non_minimum_phase_nominal_plant():
     F, G, H = c2d(A_NOM, B_NOM, C_NOM, Ts)
     num, den = ss.ss2tf(F, G, H, np.zeros((1, 1)))
     zero = np.roots(np.trim_zeros(num[0], "f"))
-    assert zero.size == 1 and abs(zero[0] - 1.7713) < 1e-3  # SPEC §4: ≈ 1.77
+    assert zero.size == 1 and abs(zero[0] - 1.7713) < 1e-3  # section 7: ≈ 1.77
     Kf = ref_kalman(F, H, Ts * B_NOM @ B_NOM.T, np.eye(1) / Ts)[1]
     w = grid(Ts)
     with pytest.warns(NonMinimumPhaseWarning):

@@ -178,7 +178,7 @@ def test_shift_delta_round_trip_random():
         s = DiscreteStateSpace(F, G, H, D, Ts=Ts, K=K)
         d = s.to_delta()
         assert d.form == "delta" and d.Ts == Ts
-        # SPEC §2 closed forms
+        # closed forms of (42), docs/conventions.md
         np.testing.assert_allclose(d.F, (F - np.eye(n)) / Ts, rtol=1e-15, atol=1e-15)
         np.testing.assert_allclose(d.G, G / Ts, rtol=1e-15)
         np.testing.assert_allclose(d.K, K / Ts, rtol=1e-15)

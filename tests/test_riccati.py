@@ -66,7 +66,7 @@ def test_random_against_scipy(kind):
             # scipy's own error bounds the agreement we can ask for
             assert diff <= max(1e-10, 10 * rs * np.linalg.cond(xs))
     assert compared >= 250
-    # SPEC §6 asks ≤ 1e-12; CARE misses it marginally on a few wide-spectrum
+    # the target is ≤ 1e-12; CARE misses it marginally on a few wide-spectrum
     # problems (see BENCHMARKS.md / report), DARE never
     assert over <= (0 if discrete else 3), (over, worst_res)
     print(kind, "compared", compared, "worst diff", worst_diff, "worst residual", worst_res, "over 1e-12:", over)

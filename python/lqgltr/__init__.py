@@ -4,7 +4,7 @@ Shift (``z``), delta (``γ``) and continuous-time (``s``) formulations, Kalman
 predictor and filter, cheap-control LTR gains, on-line ARX/ARMAX estimation and
 the certainty-equivalence adaptive loop, with a Rust core.
 
-Sign convention (SPEC §2, stated once for the whole package): the control law is
+Sign convention (``docs/conventions.md``, stated once for the whole package): the control law is
 ``u = Kc x̂`` with the minus sign inside ``Kc`` (eq. (12): ``Kc = -(HG)⁻¹HF``; eq. (33):
 ``Kc = -(1/ρ)BᵀP``); compensators are reported in the negative-feedback convention
 ``u = -K y``, so that loop transfer recovery reads ``G·K = Φ``.

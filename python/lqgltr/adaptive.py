@@ -1,4 +1,4 @@
-"""The certainty-equivalence adaptive LQG/LTR loop (paper section 6, SPEC §3).
+"""The certainty-equivalence adaptive LQG/LTR loop (paper section 6; ``docs/conventions.md``).
 
 One sample of the loop (all of it in Rust, no Python inside):
 
@@ -14,7 +14,7 @@ One sample of the loop (all of it in Rust, no Python inside):
    ``x̂[t+1] = Φ x̂[t] + Γ y[t]``, ``u[t] = Kc x̂[t]``;
 5. streaming statistics are accumulated.
 
-Sign convention (SPEC §2): ``u = Kc x̂`` with the minus sign inside ``Kc``.
+Sign convention (``docs/conventions.md``): ``u = Kc x̂`` with the minus sign inside ``Kc``.
 
 Defaults for what the paper leaves open (all are arguments): ``theta0 = 0``,
 ``P0 = 100 I``, forgetting factor 1, ``warmup = 10`` samples of a unit-variance probing
@@ -324,7 +324,7 @@ def simulate(
         ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); or a continuous
         SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
     form : {"shift", "delta", "continuous"}
-        Formulation of estimator and design (SPEC §2-3).
+        Formulation of estimator and design (sections 3-6 of the paper).
     Ts : float, optional
         Sampling period; defaults to ``plant.Ts`` and must agree with it.
     N : int

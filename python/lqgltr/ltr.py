@@ -4,7 +4,7 @@ Sections 3-5 of the paper, in the three formulations of the package
 (shift ``z``, delta ``γ = (z-1)/Ts``, continuous ``s``), for SISO and square
 MIMO systems.
 
-Sign conventions (SPEC §2, stated once here and used everywhere below)
+Sign conventions (``docs/conventions.md``, used everywhere below)
 ------------------------------------------------------------------------
 * The control law is the paper's ``u = Kc x̂`` with the minus sign inside
   ``Kc`` (eq. (11), (12), (33)).
@@ -245,7 +245,7 @@ def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
 
     ``Kc = -(H G)⁻¹ H F`` (12), and in delta form
     ``Kc = -(1/Ts) (H Gδ)⁻¹ H (I + Ts Fδ)`` (24) — algebraically the same
-    gain (SPEC §2), computed here from the delta matrices as
+    gain (``docs/conventions.md``), computed here from the delta matrices as
     ``-(H Gδ)⁻¹ (H/Ts + H Fδ)``.  It is the ``ρ → 0`` limit of the LQ gain
     with ``Q = HᵀH``, ``R = ρI`` for a minimum-phase plant, and makes
     ``H (F + G Kc) = 0``.
@@ -436,7 +436,7 @@ def discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None):
         raise ShapeError(f"Sw must be ({n}, {n}) and Sv ({p}, {p}); got {Sw.shape}, {Sv.shape}")
     Kp, Kf, P = _kalman(_shift_matrix(F, form, Ts), H, Sw, Sv)
     if form == "delta":
-        return FilterGains(Kp / Ts, Kf / Ts, P)  # SPEC §2: Kpδ = Kp/Ts, Kfδ = Kf/Ts
+        return FilterGains(Kp / Ts, Kf / Ts, P)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
     return FilterGains(Kp, Kf, P)
 
 
@@ -453,7 +453,7 @@ def continuous_filter_gain(A, C, W, mu=1.0):
     W : (n, n) array_like
         Process-noise intensity ``LᵀL`` (symmetric positive semidefinite);
         e.g. ``B Bᵀ`` (noise at the plant input) or ``k kᵀ`` with ``k`` the
-        delta model's innovation gain (SPEC §2).
+        delta model's innovation gain (``docs/conventions.md``).
     mu : float, optional
         Measurement-noise intensity ``μ > 0`` (``μ I``), default 1.
 
@@ -545,7 +545,7 @@ def compensator(F, G, H, Kc, Kf, *, form="shift", Ts=None, controller="filter"):
         return DiscreteStateSpace(
             Md, (I + Ts * Md) @ Kf, -Kc, -Ts * Kc @ Kf, Ts=Ts, form="delta"
         )
-    Kp = (I + Ts * F) @ Kf  # SPEC §2: Kpδ = (I + Ts Fδ) Kfδ
+    Kp = (I + Ts * F) @ Kf  # after (22): Kpδ = (I + Ts Fδ) Kfδ
     return DiscreteStateSpace(F + G @ Kc - Kp @ H, Kp, -Kc, Ts=Ts, form="delta")  # eq. (22)
 
 

@@ -1,6 +1,6 @@
 """Linear models: continuous and discrete state space, ARMAX polynomials.
 
-Three time bases are used throughout the package (SPEC §2):
+Three time bases are used throughout the package (``docs/conventions.md``):
 
 * continuous time, ``ẋ = A x + B u``, ``y = C x + D u``, variable ``s``;
 * shift form, ``x[t+1] = F x[t] + G u[t]``, ``y[t] = H x[t] + D u[t]``,
@@ -12,7 +12,7 @@ Three time bases are used throughout the package (SPEC §2):
 Every state-space object may carry an innovation (noise-input) gain ``K``,
 ``x[t+1] = F x[t] + G u[t] + K e[t]``, ``y[t] = H x[t] + D u[t] + e[t]`` — the
 form (38)-(39) of an ARMAX model.  ``K`` is converted together with ``G``
-(``Kδ = K/Ts``, as ``Kpδ = Kp/Ts`` in SPEC §2) and is *not* part of the
+(``Kδ = K/Ts``, as ``Kpδ = Kp/Ts`` after (22)) and is *not* part of the
 ``u → y`` frequency response; :meth:`DiscreteStateSpace.innovation_model`
 gives the ``e → y`` system.
 
@@ -508,7 +508,7 @@ class StateSpace(_LTIBase):
         Zero by default; a scalar is accepted when ``p = m = 1``.
     K : (n, p) array_like, optional
         Noise-input (innovation) gain, carried through conversions; the
-        continuous design of SPEC §2 uses the delta model's ``k`` here.
+        continuous design of section 6 uses the delta model's ``k`` here.
 
     Raises
     ------
@@ -680,7 +680,7 @@ class DiscreteStateSpace(_LTIBase):
 
     # conversions -------------------------------------------------------------
     def to_delta(self):
-        """The delta form: ``Fδ = (F - I)/Ts``, ``Gδ = G/Ts``, ``Kδ = K/Ts`` (SPEC §2).
+        """The delta form: ``Fδ = (F - I)/Ts``, ``Gδ = G/Ts``, ``Kδ = K/Ts`` (eq. (18)).
 
         Returns ``self`` if already in delta form.
         """
@@ -735,7 +735,7 @@ class DiscreteStateSpace(_LTIBase):
         StateSpace
             ``A = Fδ``, ``B = Gδ``, ``C = H``, ``D``, ``K = Kδ``.  This is the
             model the paper's continuous-time LQG/LTR design (32)-(36) is
-            tuned with (section 6, SPEC §2); it is *not* an exact conversion.
+            tuned with (section 6, ``docs/conventions.md``); it is *not* an exact conversion.
         """
         F, G, H, D, K = self.to_delta()._mats
         return StateSpace(F, G, H, D, K=K)
@@ -1277,7 +1277,7 @@ class ARMAX:
         ``k = γ - α`` (the innovation gain, as ``kp = c - a`` in (38)).  For
         ``n = 2``: ``Aδ = [[-α1, 1], [-α2, 0]]``, ``Bδ = [β1, β2]ᵀ``.  Its
         :meth:`~DiscreteStateSpace.continuous_approximation` is the model of the
-        continuous design (32)-(36) (SPEC §2).
+        continuous design (32)-(36) (``docs/conventions.md``).
 
         Returns
         -------
@@ -1295,7 +1295,7 @@ class ARMAX:
 
         Shorthand for ``self.delta_form().continuous_approximation()``: the
         delta model's observer-canonical realisation in ``γ`` read as
-        ``(A, B, C)`` with noise gain ``K = k`` (SPEC §2; eq. (32)-(36) use
+        ``(A, B, C)`` with noise gain ``K = k`` (``docs/conventions.md``; eq. (32)-(36) use
         ``Q = CᵀC`` and ``LᵀL = k kᵀ``).
 
         Returns

@@ -1,4 +1,4 @@
-"""The paper's simulation study (section 7, SPEC §4), reproduced.
+"""The paper's simulation study (section 7), reproduced.
 
 Plant: ``G(s) = (s+5)/((s+1)(s+2)(s+3))`` sampled by ZOH at ``Ts`` — a 3rd-order ARX
 plant ``A3(q⁻¹) y = B3(q⁻¹) u + e`` with ``σe² = 0.1`` — controlled by the adaptive
@@ -41,7 +41,7 @@ SIGMA2 = 0.1
 N_SAMPLES = 300
 WINDOW = (101, 300)
 
-#: Eq. (41) as printed in the paper (Ts = 0.5), with the precision printed in SPEC §4;
+#: Eq. (41) as printed in the paper (Ts = 0.5), with the precision printed there;
 #: used only to check the ZOH we compute.
 PAPER_EQ41 = {
     "b": (0.097714, 0.06925, -0.005945),
@@ -104,7 +104,7 @@ CASES = (
     Case("shift_Ts0.2", "shift model, cheap-control LTR (12)", "shift", 0.2, 0.0, None, None),
 )
 
-#: The defaults of the choices the paper leaves open (SPEC §3-4), as simulate() arguments.
+#: The defaults of the choices the paper leaves open (``docs/conventions.md``), as simulate() arguments.
 DEFAULT_CHOICES = dict(theta0=None, P0=100.0, warmup=10, excitation=1.0, continuous_impl="zoh-direct",
                        nmp_rho=1e-4)
 
@@ -513,7 +513,7 @@ def _discussion(rows, sens) -> str:
     out.append(
         f"**Shift model** (not in the paper). Medians {s5['var_median']:.3f} and {s2['var_median']:.3f}, "
         f"against {d5['var_median']:.3f} and {d2['var_median']:.3f} for the delta model. The ideal gain is the same: "
-        "eq. (24) is eq. (12) (SPEC §2). The two loops differ only in the estimator's parametrisation and in "
+        "eq. (24) is eq. (12) (docs/conventions.md). The two loops differ only in the estimator's parametrisation and in "
         "the numerics of the filter."
     )
     return "\n".join(out) + "\n"

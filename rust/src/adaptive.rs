@@ -1,4 +1,4 @@
-//! The certainty-equivalence adaptive LQG/LTR loop (SPEC §3), one sample at a time.
+//! The certainty-equivalence adaptive LQG/LTR loop (paper section 6, `docs/conventions.md`), one sample at a time.
 //!
 //! At sample `t` the [`Controller`]:
 //! 1. receives `y[t]`;
@@ -25,7 +25,7 @@
 //! is discretised exactly by ZOH over one sampling period:
 //! `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t]`.
 //!
-//! # Safeguards (SPEC §3)
+//! # Safeguards
 //!
 //! Each is counted in [`Safeguards`]. When a new design is refused the loop holds the
 //! last good design ("hold"); before any good design exists it applies `u = 0`.
@@ -58,7 +58,7 @@ use crate::riccati::{self, RiccatiDims};
 use crate::rng::Rng;
 use crate::{Error, Result};
 
-/// Which design the loop runs (SPEC §2-3).
+/// Which design the loop runs (sections 3-6 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Formulation {
     /// Shift operator `z`: shift-form ARX/ARMAX estimate, eq. (12) / DARE.
@@ -70,7 +70,7 @@ pub enum Formulation {
     Continuous,
 }
 
-/// How the continuous compensator (31) runs at the sampling rate (SPEC §3).
+/// How the continuous compensator (31) runs at the sampling rate (section 5, `docs/conventions.md`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ContinuousImpl {
     /// Exact ZOH discretisation, strictly proper: `u[t] = Kc x̂[t]`,
@@ -566,7 +566,7 @@ impl Controller {
         ok
     }
 
-    /// SPEC §3 steps 2-3: estimator update with the regressor of data before `t`, then
+    /// Steps 2-3 of the loop (`docs/conventions.md`): estimator update with the regressor of data before `t`, then
     /// the certainty-equivalence redesign. Returns `true` while the warm-up probing lasts.
     fn estimate_and_redesign(&mut self, y: f64) -> bool {
         self.t += 1;
@@ -580,7 +580,7 @@ impl Controller {
         (self.t as usize) <= self.cfg.warmup
     }
 
-    /// One full adaptive sample: `y[t]` in, `u[t]` out (SPEC §3 steps 2-4).
+    /// One full adaptive sample: `y[t]` in, `u[t]` out (steps 2-4 of the loop).
     pub fn step(&mut self, y: f64) -> f64 {
         let probing = self.estimate_and_redesign(y);
         // 4. filter and control law
@@ -795,7 +795,7 @@ where
     (e, gam)
 }
 
-/// Continuous-time LQG/LTR from the delta model (SPEC §2): CARE (32)-(33) for `Kc`
+/// Continuous-time LQG/LTR from the delta model (section 6, `docs/conventions.md`): CARE (32)-(33) for `Kc`
 /// (`Q = CᵀC`, `R = ρ`), the dual CARE (35)-(36) for `Kf` (`LᵀL = k kᵀ`, `μ`), then the
 /// exact ZOH of the compensator (31), `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`.
 fn continuous_design<D: Dim>(d: D, cand: &mut Design, rho: f64, mu: f64, ts: f64, wc: &mut Warm, wf: &mut Warm) -> bool
@@ -955,7 +955,7 @@ impl ContinuousPlant {
     }
 }
 
-/// The continuous formulation's second option (SPEC §3): a hybrid simulation in which
+/// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
 /// the plant `ẋ = A x + B u` and the compensator (31)
 /// `x̂' = Am x̂ + Bm u + Kf (y(τ) - Cm x̂)`, `u(τ) = Kc x̂(τ)` evolve together in
 /// continuous time, integrated by classical Runge–Kutta with `substeps` steps per

@@ -16,7 +16,7 @@
 //! `φ_δ[t] = [-δ^(na-1) y[t-na] … -y[t-na], δ^(nb-1) u[t-nb] … u[t-nb], δ^(nc-1) ε̄_δ[t-nc] … ε̄_δ[t-nc]]`,
 //! `θ_δ = [α1 … α_na, β1 … β_nb, γ1 … γ_nc]`.  Every entry uses data before `t`
 //! only. The relation to the shift parameters (see [`shift_to_delta`]):
-//! `A_δ(γ) = Ts^-na A(1+Ts γ)` with `A(q) = q^na + a1 q^(na-1) + … + a_na` (SPEC §2);
+//! `A_δ(γ) = Ts^-na A(1+Ts γ)` with `A(q) = q^na + a1 q^(na-1) + … + a_na` (`docs/conventions.md`);
 //! `Σ β_k γ^(nb-k) = Ts^-na B(1+Ts γ)` with `B(q) = b1 q^(nb-1) + … + b_nb`;
 //! `Σ γ_k γ^(nc-k) = C̄(1+Ts γ)` with `C̄(q) = c1 q^(nc-1) + … + c_nc`, where the residual
 //! of the delta regression is `ε_δ = Ts^-na ε` (the regressand is `Ts^-na A(q⁻¹) y[t]`).

@@ -1,7 +1,7 @@
 //! Stationary Kalman gains: predictor (4), filter (8), Riccati (5), and their
 //! delta form (21)-(22).
 //!
-//! Model (SPEC §2): `x[t+1] = F x[t] + G u[t] + w[t]`, `y[t] = H x[t] + v[t]`,
+//! Model (eqs (1)-(2), `docs/conventions.md`): `x[t+1] = F x[t] + G u[t] + w[t]`, `y[t] = H x[t] + v[t]`,
 //! `E wwᵀ = Σw`, `E vvᵀ = Σv`.
 
 use nalgebra::DMatrix;

@@ -1,6 +1,6 @@
 //! lqgltr — adaptive LQG control with loop transfer recovery (LTR).
 //!
-//! Sign convention (SPEC §2, stated once): the control law is `u = Kc x̂` with the
+//! Sign convention (`docs/conventions.md`, stated once): the control law is `u = Kc x̂` with the
 //! minus sign inside `Kc` (eq. (12): `Kc = -(HG)^-1 HF`, eq. (33):
 //! `Kc = -(1/ρ) BᵀP`); compensators are reported as `u = -K(z) y`, so that
 //! recovery reads `G·K = Φ`.
