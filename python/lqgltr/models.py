@@ -33,6 +33,23 @@ from numbers import Real
 import numpy as np
 import scipy.linalg
 
+from ._validate import (  # noqa: F401  (re-exported for code that imported them from here)
+    _as_float_array,
+    _readonly,
+    _square,
+    _input_matrix,
+    _output_matrix,
+    _feedthrough,
+    _gain,
+    _scalar_item,
+    _positive_scalar,
+    _nonneg_scalar,
+    _vector,
+    _omega,
+    _finite_result,
+    _order,
+    _tol,
+)
 from .errors import InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
 
 __all__ = [
@@ -45,182 +62,6 @@ __all__ = [
 ]
 
 _FORMS = ("shift", "delta")
-
-
-# ----------------------------------------------------------------------------
-# validation helpers
-# ----------------------------------------------------------------------------
-
-
-def _as_float_array(name, x):
-    """Convert ``x`` to a float64 array (copy), rejecting complex, non-numeric
-    and non-finite input."""
-    if x is None:
-        raise InvalidParameterError(f"{name} must be an array, got None")
-    try:
-        raw = np.asarray(x)
-    except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise ShapeError(
-            f"{name} is not a rectangular array (ragged nested sequences?): {exc}"
-        ) from None
-    if raw.dtype == object:
-        raise ShapeError(f"{name} is ragged or not numeric (object array)")
-    if np.iscomplexobj(raw):
-        raise InvalidParameterError(f"{name} must be real, got a complex array")
-    if raw.dtype.kind not in "biuf":
-        raise InvalidParameterError(f"{name} must be numeric, got dtype {raw.dtype}")
-    arr = np.array(raw, dtype=np.float64, copy=True)
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise NonFiniteError(f"{name} contains {bad} non-finite value(s) (NaN or inf)")
-    return arr
-
-
-def _readonly(arr):
-    arr.flags.writeable = False
-    return arr
-
-
-def _square(name, x):
-    arr = _as_float_array(name, x)
-    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
-        raise ShapeError(f"{name} must be a non-empty square matrix, got shape {arr.shape}")
-    return arr
-
-
-def _input_matrix(name, x, n):
-    """(n, m) matrix; a 1-D array of length n is taken as a column."""
-    arr = _as_float_array(name, x)
-    if arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] == 0:
-        raise ShapeError(
-            f"{name} must have shape (n, m) = ({n}, m) with m >= 1 (the state matrix is "
-            f"{n}x{n}), got shape {np.shape(x)}"
-        )
-    return arr
-
-
-def _output_matrix(name, x, n):
-    """(p, n) matrix; a 1-D array of length n is taken as a row."""
-    arr = _as_float_array(name, x)
-    if arr.ndim == 1:
-        arr = arr.reshape(1, -1)
-    if arr.ndim != 2 or arr.shape[1] != n or arr.shape[0] == 0:
-        raise ShapeError(
-            f"{name} must have shape (p, n) = (p, {n}) with p >= 1 (the state matrix is "
-            f"{n}x{n}), got shape {np.shape(x)}"
-        )
-    return arr
-
-
-def _feedthrough(name, x, p, m):
-    if x is None:
-        return np.zeros((p, m))
-    arr = _as_float_array(name, x)
-    if arr.ndim == 0 and p == 1 and m == 1:
-        arr = arr.reshape(1, 1)
-    if arr.shape != (p, m):
-        raise ShapeError(f"{name} must have shape (p, m) = ({p}, {m}), got shape {arr.shape}")
-    return arr
-
-
-def _gain(name, x, n, p):
-    if x is None:
-        return None
-    arr = _as_float_array(name, x)
-    if arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.shape != (n, p):
-        raise ShapeError(
-            f"{name} (innovation gain) must have shape (n, p) = ({n}, {p}), got shape "
-            f"{np.shape(x)}"
-        )
-    return arr
-
-
-def _scalar_item(x):
-    if isinstance(x, np.ndarray) and x.ndim == 0:
-        return x.item()
-    return x
-
-
-def _positive_scalar(name, x):
-    x = _scalar_item(x)
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
-    v = float(x)
-    if not math.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite, got {v}")
-    if v <= 0.0:
-        raise InvalidParameterError(f"{name} must be > 0, got {v}")
-    return v
-
-
-def _nonneg_scalar(name, x):
-    x = _scalar_item(x)
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
-    v = float(x)
-    if not math.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite, got {v}")
-    if v < 0.0:
-        raise InvalidParameterError(f"{name} must be >= 0, got {v}")
-    return v
-
-
-def _vector(name, x, *, allow_empty=True):
-    arr = _as_float_array(name, x)
-    if arr.ndim == 0:
-        arr = arr.reshape(1)
-    if arr.ndim != 1:
-        raise ShapeError(f"{name} must be a 1-D coefficient sequence, got shape {arr.shape}")
-    if not allow_empty and arr.size == 0:
-        raise ShapeError(f"{name} must not be empty")
-    return arr
-
-
-def _omega(omega):
-    w = _as_float_array("omega", omega)
-    if w.ndim == 0:
-        w = w.reshape(1)
-    if w.ndim != 1:
-        raise ShapeError(f"omega must be a scalar or a 1-D array, got shape {w.shape}")
-    return w
-
-
-def _finite_result(name, arr, why):
-    """Return ``arr`` if every entry is finite, else raise :class:`NonFiniteError`.
-
-    For results computed from finite, validated input that overflow float64
-    (or become 0/0): ``why`` says which input makes them unrepresentable.
-    """
-    arr = np.asarray(arr)
-    if not np.all(np.isfinite(arr)):
-        raise NonFiniteError(f"{name} overflows float64 (not finite): {why}")
-    return arr
-
-
-def _order(name, v, *, minimum=0, maximum=1000):
-    """An integer order ``minimum <= v <= maximum`` (bools and floats rejected)."""
-    v = _scalar_item(v)
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
-    v = int(v)
-    if v < minimum:
-        raise InvalidParameterError(f"{name} must be >= {minimum}, got {v}")
-    if v > maximum:
-        raise InvalidParameterError(f"{name} must be <= {maximum}, got {v}")
-    return v
-
-
-def _tol(tol):
-    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"tol must be a real number, got {tol!r}")
-    t = float(tol)
-    if not math.isfinite(t) or t < 0.0:
-        raise InvalidParameterError(f"tol must be finite and >= 0, got {t}")
-    return t
 
 
 # ----------------------------------------------------------------------------

@@ -1,0 +1,246 @@
+"""Argument conversion shared by every public function (private).
+
+One place turns the array_likes and numbers a user passes into float64 arrays and
+Python scalars, and names the argument in the typed error when it cannot
+(:mod:`lqgltr.errors`).  The numerical core (Rust) checks what the values mean
+(finite, symmetric, definite, in range) once more only where Python does not.
+
+Nothing here imports another module of the package except :mod:`lqgltr.errors`, so
+every module can use it without an import cycle.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from numbers import Real
+
+import numpy as np
+
+from .errors import InvalidParameterError, NonFiniteError, ShapeError
+
+_U64 = 2**64
+
+
+
+
+def _as_float_array(name, x):
+    """Convert ``x`` to a float64 array (copy), rejecting complex, non-numeric
+    and non-finite input."""
+    if x is None:
+        raise InvalidParameterError(f"{name} must be an array, got None")
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:  # ragged nested sequences
+        raise ShapeError(
+            f"{name} is not a rectangular array (ragged nested sequences?): {exc}"
+        ) from None
+    if raw.dtype == object:
+        raise ShapeError(f"{name} is ragged or not numeric (object array)")
+    if np.iscomplexobj(raw):
+        raise InvalidParameterError(f"{name} must be real, got a complex array")
+    if raw.dtype.kind not in "biuf":
+        raise InvalidParameterError(f"{name} must be numeric, got dtype {raw.dtype}")
+    arr = np.array(raw, dtype=np.float64, copy=True)
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise NonFiniteError(f"{name} contains {bad} non-finite value(s) (NaN or inf)")
+    return arr
+
+
+def _readonly(arr):
+    arr.flags.writeable = False
+    return arr
+
+
+def _square(name, x):
+    arr = _as_float_array(name, x)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
+        raise ShapeError(f"{name} must be a non-empty square matrix, got shape {arr.shape}")
+    return arr
+
+
+def _input_matrix(name, x, n):
+    """(n, m) matrix; a 1-D array of length n is taken as a column."""
+    arr = _as_float_array(name, x)
+    if arr.ndim == 1:
+        arr = arr.reshape(-1, 1)
+    if arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] == 0:
+        raise ShapeError(
+            f"{name} must have shape (n, m) = ({n}, m) with m >= 1 (the state matrix is "
+            f"{n}x{n}), got shape {np.shape(x)}"
+        )
+    return arr
+
+
+def _output_matrix(name, x, n):
+    """(p, n) matrix; a 1-D array of length n is taken as a row."""
+    arr = _as_float_array(name, x)
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != n or arr.shape[0] == 0:
+        raise ShapeError(
+            f"{name} must have shape (p, n) = (p, {n}) with p >= 1 (the state matrix is "
+            f"{n}x{n}), got shape {np.shape(x)}"
+        )
+    return arr
+
+
+def _feedthrough(name, x, p, m):
+    if x is None:
+        return np.zeros((p, m))
+    arr = _as_float_array(name, x)
+    if arr.ndim == 0 and p == 1 and m == 1:
+        arr = arr.reshape(1, 1)
+    if arr.shape != (p, m):
+        raise ShapeError(f"{name} must have shape (p, m) = ({p}, {m}), got shape {arr.shape}")
+    return arr
+
+
+def _gain(name, x, n, p):
+    if x is None:
+        return None
+    arr = _as_float_array(name, x)
+    if arr.ndim == 1:
+        arr = arr.reshape(-1, 1)
+    if arr.shape != (n, p):
+        raise ShapeError(
+            f"{name} (innovation gain) must have shape (n, p) = ({n}, {p}), got shape "
+            f"{np.shape(x)}"
+        )
+    return arr
+
+
+def _scalar_item(x):
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        return x.item()
+    return x
+
+
+def _positive_scalar(name, x):
+    x = _scalar_item(x)
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
+        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
+    v = float(x)
+    if not math.isfinite(v):
+        raise NonFiniteError(f"{name} must be finite, got {v}")
+    if v <= 0.0:
+        raise InvalidParameterError(f"{name} must be > 0, got {v}")
+    return v
+
+
+def _nonneg_scalar(name, x):
+    x = _scalar_item(x)
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
+        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
+    v = float(x)
+    if not math.isfinite(v):
+        raise NonFiniteError(f"{name} must be finite, got {v}")
+    if v < 0.0:
+        raise InvalidParameterError(f"{name} must be >= 0, got {v}")
+    return v
+
+
+def _vector(name, x, *, allow_empty=True):
+    arr = _as_float_array(name, x)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ShapeError(f"{name} must be a 1-D coefficient sequence, got shape {arr.shape}")
+    if not allow_empty and arr.size == 0:
+        raise ShapeError(f"{name} must not be empty")
+    return arr
+
+
+def _omega(omega):
+    w = _as_float_array("omega", omega)
+    if w.ndim == 0:
+        w = w.reshape(1)
+    if w.ndim != 1:
+        raise ShapeError(f"omega must be a scalar or a 1-D array, got shape {w.shape}")
+    return w
+
+
+def _finite_result(name, arr, why):
+    """Return ``arr`` if every entry is finite, else raise :class:`NonFiniteError`.
+
+    For results computed from finite, validated input that overflow float64
+    (or become 0/0): ``why`` says which input makes them unrepresentable.
+    """
+    arr = np.asarray(arr)
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} overflows float64 (not finite): {why}")
+    return arr
+
+
+def _order(name, v, *, minimum=0, maximum=1000):
+    """An integer order ``minimum <= v <= maximum`` (bools and floats rejected)."""
+    v = _scalar_item(v)
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
+    v = int(v)
+    if v < minimum:
+        raise InvalidParameterError(f"{name} must be >= {minimum}, got {v}")
+    if v > maximum:
+        raise InvalidParameterError(f"{name} must be <= {maximum}, got {v}")
+    return v
+
+
+def _tol(tol):
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (Real, np.floating, np.integer)):
+        raise InvalidParameterError(f"tol must be a real number, got {tol!r}")
+    t = float(tol)
+    if not math.isfinite(t) or t < 0.0:
+        raise InvalidParameterError(f"tol must be finite and >= 0, got {t}")
+    return t
+
+
+def _count(name, v, minimum, maximum=_U64 - 1):
+    """An integer ``minimum <= v <= maximum`` (bools and floats rejected); the range
+    check of sample counts, seeds and thread counts."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
+    v = int(v)
+    if v < minimum or v > maximum:
+        raise InvalidParameterError(f"{name} must be between {minimum} and {maximum}, got {v}")
+    return v
+
+
+def _seed(name, v):
+    """A seed: an integer in ``[0, 2**64)``."""
+    return _count(name, v, 0, _U64 - 1)
+
+
+def _vector1d(name, x, size=None):
+    """A finite real 1-D float64 array (C-contiguous), optionally of a given length."""
+    arr = _as_float_array(name, x)
+    if arr.ndim != 1:
+        raise ShapeError(f"{name} must be one-dimensional, got shape {arr.shape}")
+    if size is not None and arr.shape != (size,):
+        raise ShapeError(f"{name} must have shape ({size},), got {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def _choice(v, name, choices):
+    """``v`` if it is one of the strings ``choices``."""
+    if not isinstance(v, str) or v not in choices:
+        raise InvalidParameterError(f"{name} must be one of {choices}, got {v!r}")
+    return v
+
+
+def _as_matrix(x, name, *, vector_as="column"):
+    """float64 2-D copy of ``x``; scalars become 1×1, 1-D arrays a column or row
+    (``vector_as="column"`` / ``"row"``; ``None`` refuses 1-D input)."""
+    arr = _as_float_array(name, x)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if vector_as == "column":
+            arr = arr.reshape(-1, 1)
+        elif vector_as == "row":
+            arr = arr.reshape(1, -1)
+        else:
+            raise ShapeError(f"{name} must be 2-D (or a scalar), got shape {arr.shape}")
+    elif arr.ndim != 2:
+        raise ShapeError(f"{name} must be 2-D, got {arr.ndim}-D with shape {arr.shape}")
+    return np.ascontiguousarray(arr)
