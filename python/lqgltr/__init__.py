@@ -28,7 +28,9 @@ from .errors import (
     SingularMatrixError,
 )
 from .estimation import Estimator, estimate
-from .models import ARMAX, DiscreteStateSpace, StateSpace, delta_to_shift, shift_to_delta, zoh
+from .armax import ARMAX, delta_to_shift, shift_to_delta
+from .lti import DiscreteStateSpace, StateSpace, zoh
+from .timebase import TimeBase
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
 from .ltr import (
     ConvergenceStudy,
@@ -56,6 +58,7 @@ __all__ = [
     "delta_to_shift",
     "shift_to_delta",
     "zoh",
+    "TimeBase",
     # Riccati and Kalman
     "KalmanGains",
     "RiccatiInfo",

@@ -56,10 +56,11 @@ from typing import Any, Iterable, Optional, Sequence
 import numpy as np
 
 from . import _core
-from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError
-from .models import _as_float_array
-from .models import _nonneg_scalar as _nonneg
-from .models import _positive_scalar as _positive
+from .errors import DivergenceError, InvalidParameterError, ShapeError
+from ._validate import _as_float_array
+from ._validate import _nonneg_scalar as _nonneg
+from ._validate import _positive_scalar as _positive
+from .lti import DiscreteStateSpace, StateSpace
 
 __all__ = [
     "AdaptiveController",
@@ -175,8 +176,6 @@ def _plant_dict(plant: Any, Ts: Optional[float] = None, sigma2: Optional[float] 
     ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
     discretised by ZOH at ``Ts``.
     """
-    from .models import DiscreteStateSpace, StateSpace
-
     def _var(v, default):
         return _nonneg("sigma2", default if v is None else v)
 
@@ -410,8 +409,6 @@ def simulate(
     seed = _seed("seed", seed)
     e = None if noise is None else np.ascontiguousarray(_vector("noise", noise, N))
     if continuous_impl == "hybrid":
-        from .models import StateSpace
-
         if form != "continuous":
             raise InvalidParameterError("continuous_impl='hybrid' is the continuous formulation's option (form='continuous')")
         if not isinstance(plant, StateSpace):

@@ -45,7 +45,7 @@ import numpy as np
 
 from . import _core
 from .errors import InvalidParameterError, ShapeError
-from .models import _as_float_array, _finite_result, _order, _positive_scalar
+from ._validate import _as_float_array, _finite_result, _order, _positive_scalar
 
 __all__ = ["Estimator", "estimate", "shift_to_delta", "delta_to_shift"]
 

@@ -48,15 +48,12 @@ import numpy as np
 
 from .errors import (
     InvalidParameterError,
-    NoStabilizingSolutionError,
     NonMinimumPhaseWarning,
     ShapeError,
     SingularMatrixError,
 )
 from .riccati import care, dare, kalman_gains
-from .models import (
-    DiscreteStateSpace,
-    StateSpace,
+from ._validate import (
     _as_float_array,
     _input_matrix,
     _nonneg_scalar,
@@ -64,8 +61,9 @@ from .models import (
     _output_matrix,
     _positive_scalar,
     _square,
-    zoh,
 )
+from .armax import ARMAX
+from .lti import DiscreteStateSpace, StateSpace, zoh
 
 __all__ = [
     "FilterGains",
@@ -836,8 +834,6 @@ def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=
     omega, controller, rho, Kc, warn
         As in :func:`recovery`.
     """
-    from .models import ARMAX
-
     if isinstance(sys, ARMAX):
         sys = sys.innovation_form()
     if isinstance(sys, StateSpace):

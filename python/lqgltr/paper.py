@@ -23,7 +23,7 @@ import numpy as np
 
 from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
 from .errors import DivergenceError
-from .models import ARMAX
+from .armax import ARMAX
 
 __all__ = [
     "CASES",

@@ -20,7 +20,8 @@ import numpy as np
 
 from .errors import InvalidParameterError
 from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
-from .models import StateSpace, _positive_scalar
+from ._validate import _positive_scalar
+from .lti import StateSpace
 
 __all__ = [
     "EXAMPLES",

@@ -21,7 +21,7 @@ from .errors import (
     NoStabilizingSolutionError,
     ShapeError,
 )
-from .models import _as_float_array, _positive_scalar
+from ._validate import _as_float_array, _positive_scalar
 
 __all__ = ["dare", "care", "kalman_gains", "KalmanGains", "RiccatiInfo"]
 

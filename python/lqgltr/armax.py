@@ -1,0 +1,533 @@
+"""SISO ARMAX models (37) and the delta parametrisation (42).
+
+:class:`ARMAX` holds the polynomials of eq. (37) in the backward shift operator and
+converts them to the innovation form (38)-(39), to the delta parametrisation (42)
+generalised to any order (:func:`shift_to_delta`, :func:`delta_to_shift`), and to
+python-control and :mod:`scipy.signal` transfer functions.
+
+The polynomial map of (42) is computed by the Rust core, by the same routine the
+estimator and the adaptive loop use, so that a model converted here and a model
+estimated in delta form agree to the last bit.  ``docs/conventions.md`` states the
+convention; the estimator's own per-order parametrisation of ``C`` is
+:func:`lqgltr.estimation.estimator_shift_to_delta`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core, _external
+from ._validate import _finite_result, _nonneg_scalar, _omega, _positive_scalar, _readonly, _tol, _vector
+from .errors import InvalidParameterError, ShapeError
+from .lti import DiscreteStateSpace, StateSpace, _companion, _real_if_close, _tf_coefficients
+from .timebase import TimeBase
+
+__all__ = ["ARMAX", "shift_to_delta", "delta_to_shift"]
+
+_EMPTY = np.zeros(0)
+
+
+def _pad(x, n):
+    out = np.zeros(n)
+    out[: x.size] = x
+    return out
+
+
+def shift_to_delta(a, b, c=(), Ts=None):
+    """Shift-form ARMAX polynomials → delta parametrisation, any order (eq. (42)).
+
+    With ``n = max(na, nb, nc)`` and all polynomials padded to ``n`` with
+    zeros, substitute ``q = 1 + Ts γ`` in
+
+    ``A(q) = qⁿ + a1 qⁿ⁻¹ + … + an``, ``B(q) = b1 qⁿ⁻¹ + … + bn``,
+    ``C(q) = qⁿ + c1 qⁿ⁻¹ + … + cn``
+
+    and divide by ``Tsⁿ``, giving ``Aδ(γ) = γⁿ + α1 γⁿ⁻¹ + … + αn``,
+    ``Bδ(γ) = β1 γⁿ⁻¹ + … + βn`` and ``Cδ(γ) = γⁿ + γ1 γⁿ⁻¹ + … + γn``.  For
+    ``n = 2``: ``α1 = (2+a1)/Ts``, ``α2 = (1+a1+a2)/Ts²``, ``β1 = b1/Ts``,
+    ``β2 = (b1+b2)/Ts²`` (eq. (42), with ``Tp = Ts``).
+
+    Parameters
+    ----------
+    a : (na,) array_like
+        ``a1 … a_na`` of ``A(q⁻¹) = 1 + a1 q⁻¹ + …``.
+    b : (nb,) array_like
+        ``b1 … b_nb`` of ``B(q⁻¹) = b1 q⁻¹ + …``; ``nb >= 1``.
+    c : (nc,) array_like, optional
+        ``c1 … c_nc`` of ``C(q⁻¹) = 1 + c1 q⁻¹ + …``; empty means ``C = 1``
+        (ARX), whose delta counterpart is ``(1 + Ts γ)ⁿ/Tsⁿ``, not 1.
+    Ts : float
+        Sampling period, ``> 0``.
+
+    Returns
+    -------
+    alpha, beta, gamma : (n,) ndarray each
+
+    Raises
+    ------
+    ShapeError
+        ``b`` empty, or an argument not 1-D.
+    NonFiniteError, InvalidParameterError
+        NaN/inf coefficients, ``Ts`` missing or ``<= 0``; ``NonFiniteError``
+        also when the delta coefficients overflow float64 (``Ts**-n`` too large).
+    """
+    a = _vector("a", a)
+    b = _vector("b", b)
+    c = _vector("c", c)
+    if b.size == 0:
+        raise ShapeError("b must have at least one coefficient (b1 of B(q^-1) = b1 q^-1 + ...)")
+    if Ts is None:
+        raise InvalidParameterError("Ts is required for the delta parametrisation")
+    Ts = _positive_scalar("Ts", Ts)
+    n = max(a.size, b.size, c.size)
+    # eq. (42), generalised: Aδ(γ) = Ts⁻ⁿ A(1 + Ts γ), Bδ likewise; C is monic like A
+    alpha, beta, _ = _core.shift_to_delta(_pad(a, n), _pad(b, n), _EMPTY, Ts)
+    gamma = _core.shift_to_delta(_pad(c, n), _EMPTY, _EMPTY, Ts)[0]
+    why = f"Ts**-{n} with Ts = {Ts:g} is not representable; use a larger Ts or scale time"
+    for name, v in (("alpha", alpha), ("beta", beta), ("gamma", gamma)):
+        _finite_result(name, v, why)
+    return alpha, beta, gamma
+
+
+def delta_to_shift(alpha, beta, gamma=None, Ts=None):
+    """Delta parametrisation → shift-form ARMAX polynomials (inverse of (42)).
+
+    Substitutes ``γ = (q - 1)/Ts`` in ``Tsⁿ Aδ(γ)``, ``Tsⁿ Bδ(γ)``, ``Tsⁿ Cδ(γ)``
+    (see :func:`shift_to_delta`).
+
+    Parameters
+    ----------
+    alpha : (n,) array_like
+        ``α1 … αn`` of ``Aδ(γ) = γⁿ + α1 γⁿ⁻¹ + … + αn``, ``n >= 1``.
+    beta : (n,) array_like
+        ``β1 … βn`` of ``Bδ(γ) = β1 γⁿ⁻¹ + … + βn``; same length as ``alpha``
+        (padding with zeros is not innocuous in the delta form, so it is not done).
+    gamma : (n,) array_like or None, optional
+        ``γ1 … γn`` of ``Cδ``; ``None`` means ``C(q⁻¹) = 1`` (ARX).
+    Ts : float
+        Sampling period, ``> 0``.
+
+    Returns
+    -------
+    a, b, c : (n,) ndarray each
+        ``c`` is all zeros when ``gamma`` is ``None``.
+
+    Raises
+    ------
+    ShapeError
+        Empty ``alpha`` or lengths that differ.
+    NonFiniteError, InvalidParameterError
+        NaN/inf, ``Ts`` missing or ``<= 0``; ``NonFiniteError`` also when the
+        shift coefficients overflow float64.
+    """
+    alpha = _vector("alpha", alpha)
+    beta = _vector("beta", beta)
+    n = alpha.size
+    if n == 0:
+        raise ShapeError("alpha must have at least one coefficient")
+    if beta.size != n:
+        raise ShapeError(f"beta must have the same length as alpha ({n}), got {beta.size}")
+    if gamma is not None:
+        gamma = _vector("gamma", gamma)
+        if gamma.size != n:
+            raise ShapeError(f"gamma must have the same length as alpha ({n}), got {gamma.size}")
+    if Ts is None:
+        raise InvalidParameterError("Ts is required for the delta parametrisation")
+    Ts = _positive_scalar("Ts", Ts)
+    # inverse of (42): q = 1 + Ts γ  ⇔  γ = (q - 1)/Ts, times Tsⁿ
+    a, b, _ = _core.delta_to_shift(alpha, beta, _EMPTY, Ts)
+    c = np.zeros(n) if gamma is None else _core.delta_to_shift(gamma, _EMPTY, _EMPTY, Ts)[0]
+    why = f"Ts**{n} times the coefficients (Ts = {Ts:g}) is not representable"
+    for name, v in (("a", a), ("b", b), ("c", c)):
+        _finite_result(name, v, why)
+    return a, b, c
+
+
+class ARMAX:
+    """SISO ARMAX model (37): ``A(q⁻¹) y[t] = B(q⁻¹) u[t] + C(q⁻¹) e[t]``.
+
+    ``A(q⁻¹) = 1 + a1 q⁻¹ + … + a_na q⁻ⁿᵃ``, ``B(q⁻¹) = b1 q⁻¹ + … + b_nb q⁻ⁿᵇ``,
+    ``C(q⁻¹) = 1 + c1 q⁻¹ + … + c_nc q⁻ⁿᶜ``, ``e`` white with variance ``σe²``.
+    The model order is ``n = max(na, nb, nc)``; shorter polynomials are padded
+    with zeros where a common order is needed.
+
+    Parameters
+    ----------
+    a : (na,) array_like
+        ``a1 … a_na`` (without the leading 1); may be empty.
+    b : (nb,) array_like
+        ``b1 … b_nb``; ``nb >= 1``.  There is no ``b0``: the model is strictly
+        proper as in (37).
+    c : (nc,) array_like, optional
+        ``c1 … c_nc`` (without the leading 1); empty (default) gives ARX.
+    sigma2 : float, optional
+        Innovation variance ``σe² >= 0`` (default 0.1, section 7).
+    Ts : float or None, optional
+        Sampling period ``> 0``; required by the delta conversions,
+        :meth:`freqresp` and the state-space methods.
+
+    Raises
+    ------
+    ShapeError
+        Empty ``b`` or non-1-D coefficients.
+    NonFiniteError
+        NaN/inf coefficients, ``sigma2`` or ``Ts``.
+    InvalidParameterError
+        ``sigma2 < 0``, ``Ts <= 0``, complex or non-numeric input.
+
+    Examples
+    --------
+    The plant of section 7 at ``Ts = 0.5`` (eq. (41)):
+
+    >>> m = ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=0.5)
+    >>> bool(m.is_minimum_phase())
+    True
+    """
+
+    def __init__(self, a, b, c=(), sigma2=0.1, Ts=None):
+        a = _vector("a", a)
+        b = _vector("b", b)
+        c = _vector("c", c)
+        if b.size == 0:
+            raise ShapeError(
+                "b must have at least one coefficient (b1 of B(q^-1) = b1 q^-1 + ...)"
+            )
+        self._a, self._b, self._c = (_readonly(x) for x in (a, b, c))
+        self._sigma2 = _nonneg_scalar("sigma2", sigma2)
+        self._Ts = None if Ts is None else _positive_scalar("Ts", Ts)
+
+    a = property(lambda self: self._a, doc="(na,) ``a1 … a_na``.")
+    b = property(lambda self: self._b, doc="(nb,) ``b1 … b_nb``.")
+    c = property(lambda self: self._c, doc="(nc,) ``c1 … c_nc``.")
+    sigma2 = property(lambda self: self._sigma2, doc="Innovation variance σe².")
+    Ts = property(lambda self: self._Ts, doc="Sampling period, or None.")
+    timebase = property(lambda self: TimeBase.shift(self._Ts),
+                        doc=":class:`~lqgltr.TimeBase` ``shift(Ts)``: (37) is in the shift operator.")
+    na = property(lambda self: self._a.size, doc="Degree of A(q⁻¹).")
+    nb = property(lambda self: self._b.size, doc="Degree of B(q⁻¹).")
+    nc = property(lambda self: self._c.size, doc="Degree of C(q⁻¹).")
+
+    @property
+    def n(self):
+        """Model order ``max(na, nb, nc)`` (the state dimension of (38))."""
+        return max(self.na, self.nb, self.nc)
+
+    def __repr__(self):
+        return (
+            f"ARMAX(a={self._a.tolist()}, b={self._b.tolist()}, c={self._c.tolist()}, "
+            f"sigma2={self._sigma2!r}, Ts={self._Ts!r})"
+        )
+
+    def _need_Ts(self, what):
+        if self._Ts is None:
+            raise InvalidParameterError(f"{what} needs the sampling period: construct with Ts=...")
+        return self._Ts
+
+    # constructors --------------------------------------------------------
+    @classmethod
+    def from_polynomials(cls, A, B, C=(1.0,), sigma2=0.1, Ts=None):
+        """From full coefficient arrays in ``q⁻¹`` (``A[0] = 1``, ``B[0] = 0``, ``C[0] = 1``).
+
+        Parameters
+        ----------
+        A : (na+1,) array_like
+            ``(1, a1, …)``; ``A[0]`` must be exactly 1.
+        B : (nb+1,) array_like
+            ``(0, b1, …)``; ``B[0]`` must be 0 (no direct feedthrough).
+        C : (nc+1,) array_like, optional
+            ``(1, c1, …)``; ``C[0]`` must be exactly 1.
+
+        Raises
+        ------
+        InvalidParameterError
+            A leading coefficient is not as required (nothing is normalised
+            silently).
+        """
+        A = _vector("A", A, allow_empty=False)
+        B = _vector("B", B, allow_empty=False)
+        C = _vector("C", C, allow_empty=False)
+        if A[0] != 1.0:
+            raise InvalidParameterError(f"A[0] (leading coefficient) must be 1, got {A[0]}")
+        if C[0] != 1.0:
+            raise InvalidParameterError(f"C[0] (leading coefficient) must be 1, got {C[0]}")
+        if B[0] != 0.0:
+            raise InvalidParameterError(
+                f"B[0] must be 0 (the model (37) has no direct feedthrough b0), got {B[0]}"
+            )
+        return cls(A[1:], B[1:], C[1:], sigma2=sigma2, Ts=Ts)
+
+    @classmethod
+    def from_delta(cls, alpha, beta, gamma=None, Ts=None, sigma2=0.1):
+        """From the delta parametrisation (inverse of (42)); see :func:`delta_to_shift`."""
+        a, b, c = delta_to_shift(alpha, beta, gamma, Ts)
+        return cls(a, b, c, sigma2=sigma2, Ts=Ts)
+
+    @classmethod
+    def from_continuous(cls, num, den, Ts, sigma2=0.1):
+        """ZOH discretisation of a continuous SISO ``num(s)/den(s)`` → ARX (``C = 1``).
+
+        Parameters
+        ----------
+        num : (k,) array_like
+            Numerator, highest power first; strictly proper: ``deg num < deg den``.
+        den : (n+1,) array_like
+            Denominator, highest power first, ``den[0] != 0``.
+        Ts : float
+            Sampling period, ``> 0``.
+        sigma2 : float, optional
+            Innovation variance.
+
+        Returns
+        -------
+        ARMAX
+            ``na = nb = n``.  For ``G(s) = (s+5)/((s+1)(s+2)(s+3))`` and
+            ``Ts = 0.5`` this gives eq. (41).
+
+        Notes
+        -----
+        ``F = exp(A Ts)`` and ``G`` from one matrix exponential (:func:`zoh`)
+        of an observer-canonical realisation; ``a`` are the coefficients of
+        ``det(zI - F)``, and ``b`` follow from the Markov parameters
+        ``h_k = H F^(k-1) G`` through ``B(q⁻¹) = A(q⁻¹) Σ h_k q⁻ᵏ``:
+        ``b_k = Σ_{i<k} a_i h_(k-i)`` (``a_0 = 1``).
+        """
+        num_c, den_c = _tf_coefficients(num, den)
+        if num_c[0] != 0.0:
+            raise InvalidParameterError(
+                "num/den must be strictly proper (deg num < deg den): the ZOH of a "
+                "proper transfer function has a direct term b0 that the ARMAX model "
+                "(37) does not have"
+            )
+        sc = StateSpace.from_transfer_function(num_c, den_c)
+        d = sc.to_discrete(Ts)
+        F, G, H = d.F, d.G, d.H
+        n = F.shape[0]
+        a_full = np.real(np.poly(F))  # det(zI - F), monic
+        h = np.empty(n)
+        v = G[:, 0].copy()
+        for k in range(n):  # h_{k+1} = H F^k G
+            h[k] = H[0] @ v
+            v = F @ v
+        b = np.array([sum(a_full[i] * h[k - i - 1] for i in range(k)) for k in range(1, n + 1)])
+        return cls(a_full[1:], b, (), sigma2=sigma2, Ts=Ts)
+
+    # polynomials -----------------------------------------------------------
+    def polynomials(self, n=None):
+        """Full coefficient arrays in ``q⁻¹``, padded to degree ``n``.
+
+        Parameters
+        ----------
+        n : int, optional
+            Degree to pad to (default :attr:`n`); must be ``>= self.n``.
+
+        Returns
+        -------
+        A, B, C : (n+1,) ndarray each
+            ``(1, a1, …)``, ``(0, b1, …)``, ``(1, c1, …)``.  Read as
+            descending powers of ``q`` they are ``A(q) = qⁿ A(q⁻¹)`` etc.; they
+            can be passed to :func:`scipy.signal.lfilter` directly.
+        """
+        if n is None:
+            n = self.n
+        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < self.n:
+            raise InvalidParameterError(f"n must be an integer >= {self.n}, got {n!r}")
+        n = int(n)
+        A = np.concatenate([[1.0], _pad(self._a, n)])
+        B = np.concatenate([[0.0], _pad(self._b, n)])
+        C = np.concatenate([[1.0], _pad(self._c, n)])
+        return A, B, C
+
+    def transfer_function(self):
+        """``B(q⁻¹)/A(q⁻¹)`` as ``(num, den)``, coefficients in ``q⁻¹`` (equal length n+1)."""
+        A, B, _ = self.polynomials()
+        return B, A
+
+    def noise_transfer_function(self):
+        """``C(q⁻¹)/A(q⁻¹)`` as ``(num, den)``, coefficients in ``q⁻¹`` (equal length n+1)."""
+        A, _, C = self.polynomials()
+        return C, A
+
+    def poles(self):
+        """Roots of ``A(q) = qⁿ + a1 qⁿ⁻¹ + … + an`` (n of them, padded order), sorted."""
+        A, _, _ = self.polynomials()
+        return _real_if_close(np.sort_complex(np.roots(A)))
+
+    def zeros(self):
+        """Finite roots of ``B(q) = b1 qⁿ⁻¹ + … + bn``, sorted (``n-1`` of them if ``b1 != 0``).
+
+        Zeros at ``q = 0`` from padding are included (they are zeros of the
+        realisation (38)-(39)).  Empty if ``B`` is identically zero.
+        """
+        _, B, _ = self.polynomials()
+        nz = np.flatnonzero(B)
+        if nz.size == 0:
+            return np.zeros(0)
+        return _real_if_close(np.sort_complex(np.roots(B[nz[0]:])))
+
+    def is_stable(self, tol=0.0):
+        """True if every pole satisfies ``|z| < 1 - tol``."""
+        return bool(np.all(np.abs(self.poles()) < 1.0 - _tol(tol)))
+
+    def is_minimum_phase(self, tol=0.0):
+        """True if every finite zero of ``B`` satisfies ``|z| < 1 - tol``.
+
+        For the plant of section 7 at ``Ts = 0.5`` the zeros are ≈ 0.077 and
+        ≈ -0.786 (minimum phase); its nominal part ``(-s+1)/((s+1)(s+2))`` has
+        a zero at ≈ 1.77 (non-minimum phase).
+        """
+        return bool(np.all(np.abs(self.zeros()) < 1.0 - _tol(tol)))
+
+    def freqresp(self, omega):
+        """``B/A`` at ``q = exp(jωTs)``.
+
+        Parameters
+        ----------
+        omega : float or (N,) array_like
+            Angular frequencies in rad/s.
+
+        Returns
+        -------
+        (N, 1, 1) complex ndarray
+            Same layout as :meth:`DiscreteStateSpace.freqresp`.
+        """
+        Ts = self._need_Ts("freqresp")
+        w = _omega(omega)
+        A, B, _ = self.polynomials()
+        zinv = np.exp(-1j * w * Ts)
+        val = np.polyval(B[::-1], zinv) / np.polyval(A[::-1], zinv)
+        return val.reshape(-1, 1, 1)
+
+    # state space -------------------------------------------------------------
+    def innovation_form(self):
+        """Innovation state space (38)-(39), shift form.
+
+        ``x[t+1] = F x[t] + g u[t] + kp e[t]``, ``y[t] = hᵀ x[t] + e[t]`` with
+        ``F`` observer canonical (first column ``-a``, ones on the
+        superdiagonal), ``g = b``, ``kp = c - a``, ``h = e1`` (the paper's
+        (39) reads ``ẋ_t``; it means ``y_t``).  All polynomials padded to ``n``.
+
+        Returns
+        -------
+        DiscreteStateSpace
+            ``form="shift"``, ``F`` (n, n), ``G`` (n, 1), ``H`` (1, n),
+            ``D = 0``, ``K = kp`` (n, 1).
+        """
+        Ts = self._need_Ts("innovation_form")
+        n = self.n
+        a = _pad(self._a, n)
+        b = _pad(self._b, n)
+        c = _pad(self._c, n)
+        F = _companion(a)  # eq. (38)
+        kp = c - a  # eq. (38): kp = (c1 - a1, …, cn - an)
+        return DiscreteStateSpace(F, b, np.eye(1, n), Ts=Ts, form="shift", K=kp)
+
+    def delta_parameters(self):
+        """``(alpha, beta, gamma)`` of the delta parametrisation (42), order n.
+
+        See :func:`shift_to_delta`.
+        """
+        Ts = self._need_Ts("delta_parameters")
+        return shift_to_delta(self._a, self._b, self._c, Ts)
+
+    def delta_form(self):
+        """Observer-canonical realisation of the delta model in ``γ``.
+
+        ``δx = Aδ x + Bδ u + k e``, ``y = C x + e`` with ``Aδ`` first column
+        ``-α`` and ones on the superdiagonal, ``Bδ = β``, ``C = e1ᵀ`` and
+        ``k = γ - α`` (the innovation gain, as ``kp = c - a`` in (38)).  For
+        ``n = 2``: ``Aδ = [[-α1, 1], [-α2, 0]]``, ``Bδ = [β1, β2]ᵀ``.  Its
+        :meth:`~DiscreteStateSpace.continuous_approximation` is the model of the
+        continuous design (32)-(36) (``docs/conventions.md``).
+
+        Returns
+        -------
+        DiscreteStateSpace
+            ``form="delta"``; transfer functions equal ``B/A`` and ``C/A``.
+        """
+        alpha, beta, gamma = self.delta_parameters()
+        n = alpha.size
+        return DiscreteStateSpace(
+            _companion(alpha), beta, np.eye(1, n), Ts=self._Ts, form="delta", K=gamma - alpha
+        )
+
+    def continuous_model(self):
+        """The continuous-time model the paper's continuous design is tuned with.
+
+        Shorthand for ``self.delta_form().continuous_approximation()``: the
+        delta model's observer-canonical realisation in ``γ`` read as
+        ``(A, B, C)`` with noise gain ``K = k`` (``docs/conventions.md``; eq. (32)-(36) use
+        ``Q = CᵀC`` and ``LᵀL = k kᵀ``).
+
+        Returns
+        -------
+        StateSpace
+            ``A`` (n, n), ``B`` (n, 1), ``C = e1ᵀ`` (1, n), ``D = 0``, ``K`` (n, 1).
+        """
+        return self.delta_form().continuous_approximation()
+
+    # interop -----------------------------------------------------------------
+    @classmethod
+    def _from_num_den(cls, num, den, Ts, c, sigma2, source):
+        """From a discrete SISO ``num/den`` in descending powers of ``z`` (strictly proper;
+        the denominator is made monic, a pure rescaling of both)."""
+        num = np.atleast_1d(np.asarray(num, dtype=float).squeeze())
+        den = np.atleast_1d(np.asarray(den, dtype=float).squeeze())
+        nzd = np.flatnonzero(den)
+        if nzd.size == 0:
+            raise InvalidParameterError(f"the {source} transfer function has a zero denominator")
+        if nzd[0] != 0:
+            raise InvalidParameterError(
+                f"the {source} denominator's leading coefficient is zero: {den.tolist()}"
+            )
+        nzn = np.flatnonzero(num)
+        num = num[nzn[0]:] if nzn.size else np.zeros(1)
+        N = den.size - 1
+        if N < 1:
+            raise ShapeError(f"the {source} transfer function has degree 0 (a static gain)")
+        if num.size > N:
+            raise InvalidParameterError(
+                f"the {source} transfer function is not strictly proper (deg num = "
+                f"{num.size - 1} >= deg den = {N}); the ARMAX model (37) has no direct term b0"
+            )
+        num = np.concatenate([np.zeros(N + 1 - num.size), num]) / den[0]
+        den = den / den[0]
+        return cls(den[1:], num[1:], c, sigma2=sigma2, Ts=Ts)
+
+    @classmethod
+    def from_control(cls, sys, c=(), sigma2=0.1, Ts=None):
+        """From a discrete SISO ``control.TransferFunction`` (or ``StateSpace``),
+        strictly proper; ARX unless ``c`` is given.
+
+        ``Ts`` defaults to ``sys.dt``.  The denominator is normalised to be monic.
+        """
+        num, den, dt = _external.control_siso_tf(sys, Ts)
+        return cls._from_num_den(num, den, dt, c, sigma2, "python-control")
+
+    def to_control(self):
+        """``B/A`` as ``control.TransferFunction`` with ``dt = Ts``.
+
+        Raises
+        ------
+        InvalidParameterError
+            If the model has no ``Ts``.
+        """
+        ct = _external.control_module()
+        Ts = self._need_Ts("to_control")
+        num, den = self.transfer_function()
+        return ct.tf(num, den, Ts)
+
+    @classmethod
+    def from_scipy(cls, sys, c=(), sigma2=0.1):
+        """From a discrete SISO :class:`scipy.signal.dlti` (strictly proper)."""
+        num, den, dt = _external.scipy_siso_tf(sys)
+        return cls._from_num_den(num, den, dt, c, sigma2, "scipy")
+
+    def to_scipy(self):
+        """``B/A`` as :class:`scipy.signal.TransferFunction` with ``dt = Ts``."""
+        import scipy.signal as sig
+
+        Ts = self._need_Ts("to_scipy")
+        num, den = self.transfer_function()
+        nz = np.flatnonzero(num)
+        num = num[nz[0]:] if nz.size else np.zeros(1)  # same B(z)/A(z); avoids BadCoefficients
+        return sig.TransferFunction(num, den, dt=Ts)
