@@ -64,8 +64,10 @@ from ._validate import (
 )
 from .armax import ARMAX
 from .lti import DiscreteStateSpace, StateSpace, zoh
+from .timebase import FORMS, TimeBase
 
 __all__ = [
+    "LQGProblem",
     "FilterGains",
     "LQGain",
     "RecoveryResult",
@@ -81,7 +83,6 @@ __all__ = [
     "delta_convergence",
 ]
 
-_FORMS = ("shift", "delta", "continuous")
 _CONTROLLERS = ("filter", "predictor")
 
 
@@ -115,12 +116,51 @@ def _kalman(F, H, Sw, Sv):
 # ----------------------------------------------------------------------------
 
 
-def _form(form):
-    if form not in _FORMS:
-        raise InvalidParameterError(
-            f"form must be one of {', '.join(map(repr, _FORMS))}, got {form!r}"
-        )
-    return form
+_MODELS = (StateSpace, DiscreteStateSpace, ARMAX)
+
+
+def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift"):
+    """The one adapter between the two spellings of the LTR functions.
+
+    ``fname(sys, *rest)`` reads the matrices and the time base from a model object
+    (an :class:`~lqgltr.ARMAX` model is taken in its innovation form (38)-(39));
+    ``fname(F, G, H, *rest, form=..., Ts=...)`` (or ``(F, H, ...)`` for the filter
+    gains) builds the time base from ``form`` and ``Ts``.  Returns
+    ``(timebase, matrices, rest)``.
+    """
+    if args and isinstance(args[0], _MODELS):
+        sys = args[0]
+        if form is not None or Ts is not None:
+            raise InvalidParameterError(
+                f"{fname}: the form and Ts are read from the model object; do not pass "
+                "form= or Ts= with it"
+            )
+        if isinstance(sys, ARMAX):
+            sys = sys.innovation_form()
+        tb = sys.timebase
+        if tb.kind not in allowed:
+            raise InvalidParameterError(f"{fname} is defined for form {allowed}, got a {tb.kind} model")
+        mats = (sys.A, sys.B, sys.C) if tb.kind == "continuous" else (sys.F, sys.G, sys.H)
+        if nmats == 2:
+            mats = (mats[0], mats[2])
+        return tb, mats, args[1:]
+    if len(args) < nmats:
+        what = "(F, G, H)" if nmats == 3 else "(F, H)"
+        raise TypeError(f"{fname}() takes a model object or the matrices {what}, got {len(args)} argument(s)")
+    tb = TimeBase.parse(default if form is None else form, Ts, allowed=allowed)
+    return tb, args[:nmats], args[nmats:]
+
+
+def _rest(fname, rest, names, given):
+    """Positional arguments after the model/matrices, merged with their keywords."""
+    if len(rest) > len(names):
+        raise TypeError(f"{fname}() got {len(rest) - len(names)} positional argument(s) too many")
+    out = dict(given)
+    for name, v in zip(names, rest):
+        if out.get(name) is not None:
+            raise TypeError(f"{fname}() got multiple values for argument {name!r}")
+        out[name] = v
+    return out
 
 
 def _controller(controller):
@@ -129,14 +169,6 @@ def _controller(controller):
             f"controller must be 'filter' or 'predictor', got {controller!r}"
         )
     return controller
-
-
-def _need_Ts(form, Ts):
-    if form == "continuous":
-        return None if Ts is None else _positive_scalar("Ts", Ts)
-    if Ts is None:
-        raise InvalidParameterError(f"form={form!r} needs the sampling period Ts")
-    return _positive_scalar("Ts", Ts)
 
 
 def _plant(F, G, H, form):
@@ -172,16 +204,16 @@ def _control_gain_matrix(name, K, m, n):
     return K
 
 
-def _system(F, G, H, form, Ts, D=None):
-    if form == "continuous":
+def _system(F, G, H, tb, D=None):
+    if tb.kind == "continuous":
         return StateSpace(F, G, H, D)
-    return DiscreteStateSpace(F, G, H, D, Ts=Ts, form=form)
+    return DiscreteStateSpace(F, G, H, D, form=tb)
 
 
-def _shift_matrix(F, form, Ts):
+def _shift_matrix(F, tb):
     """``F`` of the shift form: ``F`` itself, or ``I + Ts Fδ``."""
-    if form == "delta":
-        return np.eye(F.shape[0]) + Ts * F
+    if tb.kind == "delta":
+        return np.eye(F.shape[0]) + tb.Ts * F
     return F
 
 
@@ -238,8 +270,12 @@ def _check_minimum_phase(sys, what):
     return mp
 
 
-def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
+def ltr_gain(*args, form=None, Ts=None, warn=True):
     """Cheap-control LTR gain, eq. (12) (shift) or (24) (delta).
+
+    ``ltr_gain(sys, *, warn=True)`` — ``sys`` a shift or delta
+    :class:`~lqgltr.DiscreteStateSpace` or an :class:`~lqgltr.ARMAX` model (its
+    innovation form); ``ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True)``.
 
     ``Kc = -(H G)⁻¹ H F`` (12), and in delta form
     ``Kc = -(1/Ts) (H Gδ)⁻¹ H (I + Ts Fδ)`` (24) — algebraically the same
@@ -279,15 +315,15 @@ def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
         Bad input; ``form="continuous"`` (there is no finite cheap-control
         gain in continuous time: use :func:`lq_gain` with ``ρ > 0``).
     """
-    if form not in ("shift", "delta"):
+    if form == "continuous" or isinstance(args[0] if args else None, StateSpace):
         raise InvalidParameterError(
-            f"ltr_gain is defined for form 'shift' (12) or 'delta' (24), got {form!r}; "
+            "ltr_gain is defined for form 'shift' (12) or 'delta' (24); "
             "in continuous time use lq_gain with rho > 0"
         )
-    if form == "delta":
-        Ts = _need_Ts(form, Ts)
-    else:
-        Ts = 1.0 if Ts is None else _positive_scalar("Ts", Ts)
+    tb, (F, G, H), rest = _parse("ltr_gain", args, 3, form, Ts, allowed=("shift", "delta"))
+    _rest("ltr_gain", rest, (), {})
+    form = tb.kind
+    Ts = tb.Ts if tb.Ts is not None else 1.0  # shift form: Ts only names the variable
     F, G, H = _plant(F, G, H, form)
     HG = H @ G
     scale = max(np.linalg.norm(H, 2) * np.linalg.norm(G, 2), np.finfo(float).tiny)
@@ -317,8 +353,12 @@ def ltr_gain(F, G, H, *, form="shift", Ts=None, warn=True):
     return Kc
 
 
-def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
+def lq_gain(*args, rho=None, form=None, Ts=None, Q=None):
     """LQ state-feedback gain for finite ``ρ > 0`` in one formulation.
+
+    ``lq_gain(sys, rho, *, Q=None)`` — ``sys`` a model object (its form and ``Ts``
+    are used; an :class:`~lqgltr.ARMAX` model in its innovation form);
+    ``lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None)``.
 
     * shift: ``X`` from the DARE with ``Q = HᵀH``, ``R = ρI``;
       ``Kc = -(R + GᵀXG)⁻¹ GᵀXF``;
@@ -359,11 +399,9 @@ def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
     NoStabilizingSolutionError
         The Riccati equation has no stabilising solution.
     """
-    form = _form(form)
-    if form == "delta":
-        Ts = _need_Ts(form, Ts)
-    elif Ts is not None:
-        Ts = _positive_scalar("Ts", Ts)  # not used: validated so that a bad value is not ignored
+    tb, (F, G, H), rest = _parse("lq_gain", args, 3, form, Ts)
+    rho = _rest("lq_gain", rest, ("rho",), {"rho": rho})["rho"]
+    form, Ts = tb.kind, tb.Ts  # Ts is used by the delta form only
     rho = _positive_scalar("rho", rho)
     names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
     F = _square(names[0], F)
@@ -391,8 +429,11 @@ def lq_gain(F, G, H, rho, *, form="shift", Ts=None, Q=None):
     return LQGain(Kc, X)
 
 
-def discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None):
+def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
     """Stationary Kalman gains (4), (5), (8) in shift or delta scaling.
+
+    ``discrete_filter_gains(sys, Sw, Sv)`` — ``sys`` a shift or delta model object;
+    ``discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None)``.
 
     Parameters
     ----------
@@ -421,9 +462,10 @@ def discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None):
     NoStabilizingSolutionError
         If the filter Riccati equation (5) has no stabilising solution.
     """
-    if form not in ("shift", "delta"):
-        raise InvalidParameterError(f"form must be 'shift' or 'delta', got {form!r}")
-    Ts = _need_Ts(form, Ts) if form == "delta" else None
+    tb, (F, H), rest = _parse("discrete_filter_gains", args, 2, form, Ts, allowed=("shift", "delta"))
+    kw = _rest("discrete_filter_gains", rest, ("Sw", "Sv"), {"Sw": Sw, "Sv": Sv})
+    Sw, Sv = kw["Sw"], kw["Sv"]
+    form, Ts = tb.kind, tb.Ts
     F = _square("F", F)
     n = F.shape[0]
     H = _output_matrix("H", H, n)
@@ -432,14 +474,17 @@ def discrete_filter_gains(F, H, Sw, Sv, *, form="shift", Ts=None):
     Sv = _square("Sv", Sv)
     if Sw.shape != (n, n) or Sv.shape != (p, p):
         raise ShapeError(f"Sw must be ({n}, {n}) and Sv ({p}, {p}); got {Sw.shape}, {Sv.shape}")
-    Kp, Kf, P = _kalman(_shift_matrix(F, form, Ts), H, Sw, Sv)
+    Kp, Kf, P = _kalman(_shift_matrix(F, tb), H, Sw, Sv)
     if form == "delta":
         return FilterGains(Kp / Ts, Kf / Ts, P)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
     return FilterGains(Kp, Kf, P)
 
 
-def continuous_filter_gain(A, C, W, mu=1.0):
+def continuous_filter_gain(*args, W=None, mu=1.0):
     """Continuous filter gain, eq. (35)-(36).
+
+    ``continuous_filter_gain(sys, W, mu=1.0)`` — ``sys`` a continuous
+    :class:`~lqgltr.StateSpace`; ``continuous_filter_gain(A, C, W, mu=1.0)``.
 
     ``A P + P Aᵀ + LᵀL - (1/μ) P CᵀC P = 0`` (35) (the dual CARE) and
     ``K_f^c = (1/μ) P Cᵀ`` (36).
@@ -460,6 +505,10 @@ def continuous_filter_gain(A, C, W, mu=1.0):
     FilterGains
         ``(Kf, Kf, P)``: in continuous time predictor and filter coincide.
     """
+    _, (A, C), rest = _parse("continuous_filter_gain", args, 2, None, None,
+                             allowed=("continuous",), default="continuous")
+    kw = _rest("continuous_filter_gain", rest, ("W", "mu"), {"W": W})
+    W, mu = kw["W"], kw.get("mu", mu)
     A = _square("A", A)
     n = A.shape[0]
     C = _output_matrix("C", C, n)
@@ -477,8 +526,11 @@ def continuous_filter_gain(A, C, W, mu=1.0):
 # ----------------------------------------------------------------------------
 
 
-def compensator(F, G, H, Kc, Kf, *, form="shift", Ts=None, controller="filter"):
+def compensator(*args, Kc=None, Kf=None, form=None, Ts=None, controller="filter"):
     """LQG compensator ``u = -K y`` derived from the filter recursions.
+
+    ``compensator(sys, Kc, Kf, *, controller="filter")`` — ``sys`` a model object;
+    ``compensator(F, G, H, Kc, Kf, *, form="shift", Ts=None, controller="filter")``.
 
     Parameters
     ----------
@@ -512,8 +564,11 @@ def compensator(F, G, H, Kc, Kf, *, form="shift", Ts=None, controller="filter"):
         * delta, predictor: ``(Fδ + Gδ Kc - Kpδ H, Kpδ, -Kc, 0)``;
         * continuous: ``(A + B Kc - Kf C, Kf, -Kc, 0)``.
     """
-    form = _form(form)
-    Ts = _need_Ts(form, Ts)
+    tb, (F, G, H), rest = _parse("compensator", args, 3, form, Ts)
+    kw = _rest("compensator", rest, ("Kc", "Kf"), {"Kc": Kc, "Kf": Kf})
+    Kc, Kf = kw["Kc"], kw["Kf"]
+    form = tb.kind
+    Ts = tb.need_Ts(f"the {form} compensator") if tb.is_discrete else tb.Ts
     controller = _controller(controller)
     names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
     F = _square(names[0], F)
@@ -711,9 +766,13 @@ class RecoveryResult:
         return self.closed_loop.poles()
 
 
-def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", rho=0.0,
+def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter", rho=0.0,
              Kc=None, warn=True):
     """Loop transfer recovery analysis over a frequency grid.
+
+    ``recovery(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True)`` —
+    ``sys`` a model object (an :class:`~lqgltr.ARMAX` model in its innovation form);
+    ``recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, ...)``.
 
     Computes the control gain (cheap-control (12)/(24) for ``rho = 0``, LQ
     for ``rho > 0``), the compensator (:func:`compensator`), and on the grid
@@ -761,8 +820,11 @@ def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", 
     NoStabilizingSolutionError
         For ``rho > 0`` when the Riccati equation has no stabilising solution.
     """
-    form = _form(form)
-    Ts = _need_Ts(form, Ts)
+    tb, (F, G, H), rest = _parse("recovery", args, 3, form, Ts)
+    kw = _rest("recovery", rest, ("Kf", "omega"), {"Kf": Kf, "omega": omega})
+    Kf, omega = kw["Kf"], kw["omega"]
+    form = tb.kind
+    Ts = tb.need_Ts(f"the {form} recovery analysis") if tb.is_discrete else tb.Ts
     controller = _controller(controller)
     if form == "continuous" and controller != "filter":
         raise InvalidParameterError(
@@ -775,7 +837,7 @@ def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", 
     w = _omega(omega)
     if w.size == 0:
         raise ShapeError("omega must contain at least one frequency")
-    plant = _system(F, G, H, form, Ts)
+    plant = _system(F, G, H, tb)
     mp = plant.is_minimum_phase()
     if Kc is not None:
         Kc = _control_gain_matrix("Kc", Kc, m, n)
@@ -784,9 +846,9 @@ def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", 
             raise InvalidParameterError(
                 "rho = 0 has no finite gain in continuous time; give rho > 0 (eq. (32)-(33))"
             )
-        Kc = ltr_gain(F, G, H, form=form, Ts=Ts, warn=False)
+        Kc = ltr_gain(plant, warn=False)
     else:
-        Kc = lq_gain(F, G, H, rho, form=form, Ts=Ts).Kc
+        Kc = lq_gain(plant, rho).Kc
     if warn and not mp and controller == "filter":
         what = (
             "the cheap-control gain cancels the unstable zero(s), so Δ = 0 only formally "
@@ -801,9 +863,9 @@ def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", 
         Kp = (np.eye(n) + Ts * F) @ Kf  # Kpδ = (I + Ts Fδ) Kfδ
     else:
         Kp = Kf
-    comp = compensator(F, G, H, Kc, Kf, form=form, Ts=Ts, controller=controller)
+    comp = compensator(plant, Kc, Kf, controller=controller)
     cl = feedback_loop(plant, comp)
-    phi_sys = _system(F, Kp, H, form, Ts)  # eq. (14), (19), C(sI-A)^-1 Kf
+    phi_sys = _system(F, Kp, H, tb)  # eq. (14), (19), C(sI-A)^-1 Kf
     Gw = plant.freqresp(w)
     Kw = comp.freqresp(w)
     phi = phi_sys.freqresp(w)
@@ -821,7 +883,7 @@ def recovery(F, G, H, Kf, omega, *, form="shift", Ts=None, controller="filter", 
 
 
 def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True):
-    """:func:`recovery` for a model object.
+    """:func:`recovery` for a model object (the same as ``recovery(sys, Kf, omega, ...)``).
 
     Parameters
     ----------
@@ -834,17 +896,146 @@ def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=
     omega, controller, rho, Kc, warn
         As in :func:`recovery`.
     """
-    if isinstance(sys, ARMAX):
-        sys = sys.innovation_form()
-    if isinstance(sys, StateSpace):
-        return recovery(sys.A, sys.B, sys.C, Kf, omega, form="continuous",
-                        controller=controller, rho=rho, Kc=Kc, warn=warn)
-    if isinstance(sys, DiscreteStateSpace):
-        return recovery(sys.F, sys.G, sys.H, Kf, omega, form=sys.form, Ts=sys.Ts,
-                        controller=controller, rho=rho, Kc=Kc, warn=warn)
-    raise InvalidParameterError(
-        f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
-    )
+    if not isinstance(sys, _MODELS):
+        raise InvalidParameterError(
+            f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
+        )
+    return recovery(sys, Kf, omega, controller=controller, rho=rho, Kc=Kc, warn=warn)
+
+
+# ----------------------------------------------------------------------------
+# one problem object
+# ----------------------------------------------------------------------------
+
+
+class LQGProblem:
+    """One LQG/LTR design problem from which gains, compensator, loop and recovery follow.
+
+    ``LQGProblem(sys, *, rho=0.0, Q=None, Kf=None, Sw=None, Sv=None, W=None, mu=1.0)``
+
+    The plant's time base (shift, delta or continuous) and ``Ts`` come from ``sys``;
+    every quantity below is computed on first use and kept.
+
+    Parameters
+    ----------
+    sys : DiscreteStateSpace, StateSpace or ARMAX
+        The (square) plant; an :class:`~lqgltr.ARMAX` model is taken in its innovation
+        form (38)-(39).
+    rho : float, optional
+        Control weight.  ``0`` (default) is the cheap-control gain (12)/(24) (discrete
+        forms only); ``> 0`` the LQ gain of :func:`lq_gain` with ``Q = HᵀH`` (or ``Q``)
+        and ``R = ρI`` — required in continuous time (32)-(33).
+    Q : (n, n) array_like, optional
+        State weight of the LQ design instead of ``HᵀH``.
+    Kf : (n, p) array_like, optional
+        The filter gain in the plant's scaling (``Kf`` (8), ``Kfδ`` or ``K_f^c`` (36)).
+        Otherwise it is designed from the noise:
+    Sw, Sv : array_like, optional
+        Discrete forms: process and measurement noise covariances of (1)-(2), for
+        :func:`discrete_filter_gains`.
+    W : (n, n) array_like, optional
+        Continuous form: process-noise intensity ``LᵀL`` of (35), for
+        :func:`continuous_filter_gain` with ``mu``.
+    mu : float, optional
+        Measurement-noise intensity of (35), default 1.
+
+    Raises
+    ------
+    InvalidParameterError
+        Neither ``Kf`` nor the noise of the plant's form is given, or noise of the
+        other form is (``W`` for a discrete plant, ``Sw``/``Sv`` for a continuous one).
+
+    Examples
+    --------
+    >>> import numpy as np, lqgltr
+    >>> sys = lqgltr.DiscreteStateSpace([[0.5, 1.0], [-0.2, 0.3]], [[1.0], [0.5]],
+    ...                                 [[1.0, 0.0]], Ts=0.1)
+    >>> prob = lqgltr.LQGProblem(sys, Sw=np.eye(2), Sv=[[1.0]])
+    >>> r = prob.recovery(np.geomspace(0.01, 30, 50))
+    >>> bool(r.max_ratio < 1e-8)
+    True
+    """
+
+    def __init__(self, sys, *, rho=0.0, Q=None, Kf=None, Sw=None, Sv=None, W=None, mu=1.0):
+        if not isinstance(sys, _MODELS):
+            raise InvalidParameterError(
+                f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
+            )
+        if isinstance(sys, ARMAX):
+            sys = sys.innovation_form()
+        self.plant = sys
+        self.timebase = sys.timebase
+        self.rho = _nonneg_scalar("rho", rho)
+        continuous = self.timebase.kind == "continuous"
+        if continuous and self.rho == 0.0:
+            raise InvalidParameterError(
+                "rho = 0 has no finite gain in continuous time; give rho > 0 (eq. (32)-(33))"
+            )
+        if Q is not None and self.rho == 0.0:
+            raise InvalidParameterError("Q weights the LQ design: give rho > 0 with it")
+        if Kf is None:
+            if continuous and W is None or not continuous and (Sw is None or Sv is None):
+                need = "W (and mu)" if continuous else "Sw and Sv"
+                raise InvalidParameterError(f"give the filter gain Kf or the noise: {need}")
+        if continuous and (Sw is not None or Sv is not None):
+            raise InvalidParameterError("Sw and Sv are the discrete forms' noise; give W and mu")
+        if not continuous and W is not None:
+            raise InvalidParameterError("W is the continuous form's noise; give Sw and Sv")
+        self._Q, self._Kf, self._noise = Q, Kf, (Sw, Sv, W, mu)
+        self._cache = {}
+
+    def _get(self, key, make):
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    @property
+    def Kc(self):
+        """(m, n) control gain of ``u = Kc x̂``: (12)/(24) for ``rho = 0``, else LQ/(33)."""
+        def make():
+            if self.rho == 0.0:
+                return ltr_gain(self.plant)
+            return lq_gain(self.plant, self.rho, Q=self._Q).Kc
+        return self._get("Kc", make)
+
+    @property
+    def filter_gains(self):
+        """:class:`FilterGains` ``(Kp, Kf, P)`` in the plant's scaling (``P`` is ``None``
+        when ``Kf`` was given)."""
+        def make():
+            sys, tb = self.plant, self.timebase
+            if self._Kf is not None:
+                n, p = sys.nstates, sys.noutputs
+                Kf = _filter_gain_matrix("Kf", self._Kf, n, p)
+                F = sys.A if tb.kind == "continuous" else sys.F
+                Kp = Kf if tb.kind == "continuous" else _shift_matrix(F, tb) @ Kf  # (4); after (22)
+                return FilterGains(Kp, Kf, None)
+            Sw, Sv, W, mu = self._noise
+            if tb.kind == "continuous":
+                return continuous_filter_gain(sys, W, mu)
+            return discrete_filter_gains(sys, Sw, Sv)
+        return self._get("filter", make)
+
+    @property
+    def Kf(self):
+        """(n, p) filter gain (8) / ``Kfδ`` / (36)."""
+        return self.filter_gains.Kf
+
+    def compensator(self, controller="filter"):
+        """The compensator ``u = -K y`` (:func:`compensator`)."""
+        return compensator(self.plant, self.Kc, self.Kf, controller=controller)
+
+    def closed_loop(self, controller="filter"):
+        """:func:`feedback_loop` of the plant and :meth:`compensator`."""
+        return feedback_loop(self.plant, self.compensator(controller))
+
+    def recovery(self, omega, controller="filter", warn=True):
+        """:func:`recovery` on the grid ``omega`` (rad/s) with this problem's gains."""
+        return recovery(self.plant, self.Kf, omega, controller=controller, rho=self.rho,
+                        Kc=self.Kc, warn=warn)
+
+    def __repr__(self):
+        return f"LQGProblem({self.plant!r}, rho={self.rho!r})"
 
 
 # ----------------------------------------------------------------------------
@@ -867,8 +1058,11 @@ class ConvergenceStudy:
     rates: dict
 
 
-def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
+def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=None):
     """How the delta design converges to the continuous one as ``Ts → 0``.
+
+    ``delta_convergence(sys, W, Ts_values, ...)`` — ``sys`` a continuous
+    :class:`~lqgltr.StateSpace`; ``delta_convergence(A, B, C, W, Ts_values, ...)``.
 
     For each ``Ts`` the plant is discretised by ZOH (:func:`~lqgltr.models.zoh`),
     the discrete noise is ``Σw = Ts W``, ``Σv = V/Ts``, and the following are
@@ -916,6 +1110,10 @@ def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
     NoStabilizingSolutionError
         A Riccati equation of the comparison has no stabilising solution.
     """
+    _, (A, B, C), rest = _parse("delta_convergence", args, 3, None, None,
+                                allowed=("continuous",), default="continuous")
+    kw = _rest("delta_convergence", rest, ("W", "Ts_values"), {"W": W, "Ts_values": Ts_values})
+    W, Ts_values = kw["W"], kw["Ts_values"]
     A, B, C = _plant(A, B, C, "continuous")
     n = A.shape[0]
     p = C.shape[0]
@@ -931,7 +1129,7 @@ def delta_convergence(A, B, C, W, Ts_values, *, V=None, rho=1e-2, omega=None):
         omega = np.geomspace(0.01, 0.5 * np.pi / Ts_arr.max(), 60)
     w = _omega(omega)
     cont = StateSpace(A, B, C)
-    Kcc, Xc = lq_gain(A, B, C, rho, form="continuous")
+    Kcc, Xc = lq_gain(cont, rho)
     kfc = continuous_filter_gain(A, C, W, mu=1.0) if np.allclose(V, np.eye(p)) else None
     if kfc is None:
         Pc = _care(A.T, C.T, W, V)
