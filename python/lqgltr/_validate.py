@@ -117,25 +117,28 @@ def _scalar_item(x):
     return x
 
 
-def _positive_scalar(name, x):
+def _real_scalar(name, x):
+    """A finite real Python float (bools, strings, complex and None rejected)."""
     x = _scalar_item(x)
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
         raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
     v = float(x)
     if not math.isfinite(v):
         raise NonFiniteError(f"{name} must be finite, got {v}")
+    return v
+
+
+def _positive_scalar(name, x):
+    """A finite real ``> 0``."""
+    v = _real_scalar(name, x)
     if v <= 0.0:
         raise InvalidParameterError(f"{name} must be > 0, got {v}")
     return v
 
 
 def _nonneg_scalar(name, x):
-    x = _scalar_item(x)
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
-    v = float(x)
-    if not math.isfinite(v):
-        raise NonFiniteError(f"{name} must be finite, got {v}")
+    """A finite real ``>= 0``."""
+    v = _real_scalar(name, x)
     if v < 0.0:
         raise InvalidParameterError(f"{name} must be >= 0, got {v}")
     return v

@@ -119,14 +119,14 @@ def _kalman(F, H, Sw, Sv):
 _MODELS = (StateSpace, DiscreteStateSpace, ARMAX)
 
 
-def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift"):
+def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need_Ts=False):
     """The one adapter between the two spellings of the LTR functions.
 
     ``fname(sys, *rest)`` reads the matrices and the time base from a model object
     (an :class:`~lqgltr.ARMAX` model is taken in its innovation form (38)-(39));
     ``fname(F, G, H, *rest, form=..., Ts=...)`` (or ``(F, H, ...)`` for the filter
     gains) builds the time base from ``form`` and ``Ts``.  Returns
-    ``(timebase, matrices, rest)``.
+    ``(timebase, matrices, rest)``; ``need_Ts``: a discrete time base must carry ``Ts``.
     """
     if args and isinstance(args[0], _MODELS):
         sys = args[0]
@@ -148,6 +148,8 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift"):
         what = "(F, G, H)" if nmats == 3 else "(F, H)"
         raise TypeError(f"{fname}() takes a model object or the matrices {what}, got {len(args)} argument(s)")
     tb = TimeBase.parse(default if form is None else form, Ts, allowed=allowed)
+    if need_Ts and tb.is_discrete:
+        tb.need_Ts(f"{fname} in {tb.kind} form")
     return tb, args[:nmats], args[nmats:]
 
 
@@ -564,11 +566,9 @@ def compensator(*args, Kc=None, Kf=None, form=None, Ts=None, controller="filter"
         * delta, predictor: ``(Fδ + Gδ Kc - Kpδ H, Kpδ, -Kc, 0)``;
         * continuous: ``(A + B Kc - Kf C, Kf, -Kc, 0)``.
     """
-    tb, (F, G, H), rest = _parse("compensator", args, 3, form, Ts)
+    tb, (F, G, H), rest = _parse("compensator", args, 3, form, Ts, need_Ts=True)
     kw = _rest("compensator", rest, ("Kc", "Kf"), {"Kc": Kc, "Kf": Kf})
-    Kc, Kf = kw["Kc"], kw["Kf"]
-    form = tb.kind
-    Ts = tb.need_Ts(f"the {form} compensator") if tb.is_discrete else tb.Ts
+    Kc, Kf, form, Ts = kw["Kc"], kw["Kf"], tb.kind, tb.Ts
     controller = _controller(controller)
     names = ("A", "B", "C") if form == "continuous" else ("F", "G", "H")
     F = _square(names[0], F)
@@ -820,11 +820,9 @@ def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter"
     NoStabilizingSolutionError
         For ``rho > 0`` when the Riccati equation has no stabilising solution.
     """
-    tb, (F, G, H), rest = _parse("recovery", args, 3, form, Ts)
+    tb, (F, G, H), rest = _parse("recovery", args, 3, form, Ts, need_Ts=True)
     kw = _rest("recovery", rest, ("Kf", "omega"), {"Kf": Kf, "omega": omega})
-    Kf, omega = kw["Kf"], kw["omega"]
-    form = tb.kind
-    Ts = tb.need_Ts(f"the {form} recovery analysis") if tb.is_discrete else tb.Ts
+    Kf, omega, form, Ts = kw["Kf"], kw["omega"], tb.kind, tb.Ts
     controller = _controller(controller)
     if form == "continuous" and controller != "filter":
         raise InvalidParameterError(
