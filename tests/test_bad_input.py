@@ -1,9 +1,5 @@
 """Bad and unusual input for every public function.
 
-Every case runs in a fresh interpreter (``subprocess``), so that a Rust panic
-(``pyo3_runtime.PanicException``, a ``BaseException``), an abort, a segfault or a hang
-is reported as a failure of that case instead of killing the test run.
-
 The expected behaviour is the specification's, not the current one:
 
 * bad input raises the typed ``ValueError`` subclass of :mod:`lqgltr.errors` that names
@@ -12,14 +8,60 @@ The expected behaviour is the specification's, not the current one:
   ``LinAlgError`` subclass (``NoStabilizingSolutionError``, ``SingularMatrixError``);
 * legal but unusual input gives a finite result (or, where the result cannot be
   represented, a typed error) - never NaN/inf returned silently.
+
+How the cases run
+-----------------
+Each case is a code string (an expression, or a block ending in ``return``) with the
+exception class(es) it must raise and, with ``finite_ok``, the promise that a returned
+result is finite (checked by ``_finite``).
+
+* **In process** (:func:`run_case_in_process`, almost every case).  :data:`PRELUDE` is
+  executed once, at import, into a base namespace (``lqgltr``, ``from lqgltr import *``,
+  ``from lqgltr.errors import *``, the fixtures ``P3``, ``P3n``, ``F2``, ..., ``NAN``,
+  ``INF``, ``STR`` and ``_finite``); every case gets a fresh copy of it, the fixtures
+  (arrays, models) deep-copied, so a case cannot leak state into the next one.  The case
+  runs under ``warnings.catch_warnings()`` with ``simplefilter("ignore")``.  Every
+  ``BaseException`` is caught: a Rust panic (``pyo3_runtime.PanicException``, a
+  ``BaseException``, not an ``Exception``), ``SystemExit`` or any exception other than the
+  expected typed one fails *that case*, with its type and message.  ``KeyboardInterrupt``
+  is re-raised, so Ctrl-C still stops pytest.
+* **Hangs.**  A hung call cannot be killed in process, so *every* in-process case runs
+  under a watchdog: ``faulthandler.dump_traceback_later(timeout, exit=True)`` is armed
+  for the case's ``timeout`` (60 s unless the case says otherwise) and cancelled when it
+  returns.  On a hang the watchdog dumps the traceback of every thread and exits the
+  whole run with status 1: the run fails loudly rather than hanging CI, and the traceback
+  names the case, because each case is compiled with the file name
+  ``<bad-input case ID>``.  The dump goes to a duplicate of the real stderr taken with
+  pytest's output capture suspended, so it is not lost with the captured output.  (The
+  watchdog replaces a ``faulthandler_timeout`` of pytest's own for these tests.)
+* **In a fresh interpreter** (:func:`run_case`, the cases in :data:`SMOKE`): the cases
+  most likely to take the interpreter down rather than raise - allocations of
+  astronomical size (huge orders, ``N``, recordings, thread counts; Rust aborts the
+  process when an allocation fails) and the Rust estimator, controller and Riccati
+  solver fed extreme values.  There an abort, a segfault or a hang (the ``timeout``) is
+  a failed case, not a dead run.  :func:`test_subprocess_smoke` runs them; they do not
+  run in process.
+
+``LQGLTR_BAD_INPUT_LOG=path`` appends one line per case (``status``, code, outcome) to
+``path``, for both runners; the status is the subprocess runner's exit code (0 passed,
+3 wrong exception, 4 nothing raised, 5 non-finite result) and the in-process runner
+reports the same codes.
+
+The command-line cases call ``lqgltr.cli.main(argv)`` in process (exit status 2, a
+message on stderr, no traceback); :data:`CLI_SMOKE` also run as ``python -c``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import copy
+import faulthandler
 import os
 import subprocess
 import sys
 import textwrap
+import types
+import warnings
 
 import pytest
 
@@ -116,15 +158,41 @@ def _body(code):
     return textwrap.indent("\n".join(lines), "    ")
 
 
+def _exc_names(exc):
+    """``exc`` (a name or a tuple of names) as the text of an ``except`` clause."""
+    if isinstance(exc, (tuple, list)):
+        return "(" + ", ".join(exc) + ",)"
+    return exc
+
+
+def _log(status, code, out):
+    log = os.environ.get("LQGLTR_BAD_INPUT_LOG")
+    if log:
+        with open(log, "a") as fh:
+            fh.write(f"{status}\t{code.strip()[:150]!r}\t{out[:300]}\n")
+
+
+def _report(code, exc, status, out, stderr=""):
+    """Log the outcome and fail the case unless ``status`` is 0 (the runner's exit codes)."""
+    _log(status, code, out)
+    if status == 0:
+        return
+    what = {
+        3: f"raised the wrong exception: {out}",
+        4: f"raised nothing (expected {exc}): {out}",
+        5: f"returned a non-finite result silently: {out}",
+    }.get(status, f"crashed (return code {status}): {out} {stderr[-800:]}")
+    pytest.fail(f"{code.strip()!r}: {what}")
+
+
 def run_case(code, exc, *, finite_ok=False, timeout=60):
     """Run ``code`` (an expression, or a block ending in ``return``) in a new interpreter.
 
     Passes if ``exc`` (a name or tuple of names from :mod:`lqgltr.errors`) is raised, or,
     with ``finite_ok``, if the call returns a finite result.
     """
-    if isinstance(exc, (tuple, list)):
-        exc = "(" + ", ".join(exc) + ",)"
-    script = PRELUDE + RUNNER.format(body=_body(code), exc=exc, finite_ok=bool(finite_ok))
+    script = PRELUDE + RUNNER.format(body=_body(code), exc=_exc_names(exc),
+                                     finite_ok=bool(finite_ok))
     try:
         p = subprocess.run(
             [sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout
@@ -132,26 +200,112 @@ def run_case(code, exc, *, finite_ok=False, timeout=60):
     except subprocess.TimeoutExpired:
         pytest.fail(f"hang: no result within {timeout} s for {code.strip()!r}")
     out = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else ""
-    log = os.environ.get("LQGLTR_BAD_INPUT_LOG")
-    if log:
-        with open(log, "a") as fh:
-            fh.write(f"{p.returncode}\t{code.strip()[:150]!r}\t{out[:300]}\n")
-    if p.returncode == 0:
-        return
-    what = {
-        3: f"raised the wrong exception: {out}",
-        4: f"raised nothing (expected {exc}): {out}",
-        5: f"returned a non-finite result silently: {out}",
-    }.get(p.returncode, f"crashed (return code {p.returncode}): {p.stderr[-800:]}")
-    pytest.fail(f"{code.strip()!r}: {what}")
+    _report(code, exc, p.returncode, out, p.stderr)
+
+
+# ---------------------------------------------------------------------------
+# in-process runner
+# ---------------------------------------------------------------------------
+
+_NAMESPACE: dict = {"__name__": "bad_input_case"}  # a script's globals, like ``-c``'s
+with warnings.catch_warnings():  # PRELUDE's simplefilter("ignore") must not outlive it
+    exec(compile(PRELUDE, "<bad-input prelude>", "exec"), _NAMESPACE)
+
+_SHARED = (types.ModuleType, type, types.FunctionType, types.BuiltinFunctionType,
+           str, bytes, int, float, complex, bool, type(None))
+# the fixtures a case could mutate (arrays, models): deep-copied for every case
+_COPIED = tuple(k for k, v in _NAMESPACE.items()
+                if not k.startswith("__") and not isinstance(v, _SHARED))
+
+
+def _fresh_namespace():
+    ns = dict(_NAMESPACE)
+    for k in _COPIED:
+        ns[k] = copy.deepcopy(_NAMESPACE[k])
+    return ns
+
+
+# file descriptor of the real stderr for the watchdog's dump (set by _watchdog_stderr)
+_WATCHDOG_FD = [None]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _watchdog_stderr(pytestconfig):
+    """Duplicate the real stderr (capture suspended) so a watchdog dump is not lost."""
+    capman = pytestconfig.pluginmanager.getplugin("capturemanager")
+    suspended = capman.global_and_fixture_disabled() if capman else contextlib.nullcontext()
+    try:
+        with suspended:
+            fd = os.dup(2)
+    except OSError:
+        fd = None
+    _WATCHDOG_FD[0] = fd
+    yield
+    _WATCHDOG_FD[0] = None
+    if fd is not None:
+        os.close(fd)
+
+
+def _watchdog_file():
+    if _WATCHDOG_FD[0] is not None:
+        return _WATCHDOG_FD[0]
+    return sys.__stderr__ if sys.__stderr__ is not None else sys.stderr
+
+
+def _type_name(e):
+    t = type(e)
+    return f"{getattr(t, '__module__', '?')}.{getattr(t, '__qualname__', t.__name__)}"
+
+
+def _outcome(name, code, exc, finite_ok, timeout):
+    """Run one case in this interpreter: ``(status, text)`` as :data:`RUNNER` reports them."""
+    ns = _fresh_namespace()
+    src = "def __case():\n" + _body(code) + "\n"
+    exec(compile(src, f"<bad-input case {name}>", "exec"), ns)
+    expected = eval(_exc_names(exc), ns)
+    case = ns["__case"]
+    faulthandler.dump_traceback_later(timeout, exit=True, file=_watchdog_file())
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                r = case()
+            except KeyboardInterrupt:
+                raise
+            except expected as e:
+                return 0, f"TYPED {type(e).__name__} : {e}"
+            except BaseException as e:  # PanicException, SystemExit, any untyped error
+                return 3, f"WRONG {_type_name(e)} : {str(e)[:400]}"
+            if not finite_ok:
+                return 4, f"NORAISE {repr(r)[:300]}"
+            try:
+                ns["_finite"](r)
+            except AssertionError as e:
+                return 5, f"NONFINITE {e}"
+            except KeyboardInterrupt:
+                raise
+            except BaseException as e:  # a result _finite cannot inspect
+                return 1, f"_finite raised {_type_name(e)} : {str(e)[:400]}"
+            return 0, "FINITE"
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+
+
+def run_case_in_process(code, exc, *, finite_ok=False, timeout=60, name="case"):
+    """Run ``code`` in this interpreter, under a watchdog of ``timeout`` seconds.
+
+    The same contract as :func:`run_case`; ``name`` labels the case in a watchdog dump.
+    """
+    status, out = _outcome(name, code, exc, finite_ok, timeout)
+    _report(code, exc, status, out)
 
 
 def params(cases):
-    """[(id, code, exc)] or [(id, code, exc, kwargs)] → pytest params."""
+    """[(id, code, exc)] or [(id, code, exc, kwargs)] → pytest params (id, code, exc, kw)."""
     out = []
     for c in cases:
         kw = c[3] if len(c) > 3 else {}
-        out.append(pytest.param(c[1], c[2], kw, id=c[0]))
+        out.append(pytest.param(c[0], c[1], c[2], kw, id=c[0]))
     return out
 
 
@@ -849,39 +1003,129 @@ ADAPTIVE = [
 # tests
 # ============================================================================
 
+# Run in a fresh interpreter only (see the module docstring): astronomical allocations,
+# where a failed allocation aborts the process, and the Rust estimator, controller and
+# Riccati solver fed extreme values.
+SMOKE = (
+    "sim-N-huge-traj",         # a recording of 10**13 samples
+    "sim-order-huge",          # estimator / controller of order 10**9
+    "sim-order-huge-2",        # ... and 2**62
+    "mc-order-huge",
+    "mc-threads-huge",         # 10**6 worker threads
+    "ac-order-huge",
+    "ac-order-huge-2",
+    "est-huge-order",          # Rust estimator of order 10**9 + 10**9
+    "est-huge-order-2",        # ... and 2**40
+    "estimate-huge-order",
+    "armax-polynomials-huge",  # a polynomial of degree 10**15
+    "dare-huge-arr",           # Rust Riccati solver at 1e200
+    "care-tiny-r",             # ... with R = 1e-320 (denormal)
+    "ac-step-huge",            # Rust controller fed +-1e308
+    "sim-P0-tiny",             # Rust estimator with P0 = 1e-320
+)
 
-@pytest.mark.parametrize("code, exc, kw", params(MODELS))
-def test_models(code, exc, kw):
-    run_case(code, exc or "_Never", **kw)
+GROUPS = {"models": MODELS, "riccati": RICCATI, "estimation": ESTIMATION, "ltr": LTR,
+          "adaptive": ADAPTIVE}
+_ALL = [c for g in GROUPS.values() for c in g]
+assert len({c[0] for c in _ALL}) == len(_ALL), "case ids must be unique"
+assert set(SMOKE) <= {c[0] for c in _ALL}, set(SMOKE) - {c[0] for c in _ALL}
 
 
-@pytest.mark.parametrize("code, exc, kw", params(RICCATI))
-def test_riccati(code, exc, kw):
-    run_case(code, exc or "_Never", **kw)
+def _in_process(cases):
+    return params([c for c in cases if c[0] not in SMOKE])
 
 
-@pytest.mark.parametrize("code, exc, kw", params(ESTIMATION))
-def test_estimation(code, exc, kw):
-    run_case(code, exc or "_Never", **kw)
+def _check(name, code, exc, kw):
+    run_case_in_process(code, exc or "_Never", name=name, **kw)
 
 
-@pytest.mark.parametrize("code, exc, kw", params(LTR))
-def test_ltr(code, exc, kw):
-    run_case(code, exc or "_Never", **kw)
+@pytest.mark.parametrize("name, code, exc, kw", _in_process(MODELS))
+def test_models(name, code, exc, kw):
+    _check(name, code, exc, kw)
 
 
-@pytest.mark.parametrize("code, exc, kw", params(ADAPTIVE))
-def test_adaptive(code, exc, kw):
+@pytest.mark.parametrize("name, code, exc, kw", _in_process(RICCATI))
+def test_riccati(name, code, exc, kw):
+    _check(name, code, exc, kw)
+
+
+@pytest.mark.parametrize("name, code, exc, kw", _in_process(ESTIMATION))
+def test_estimation(name, code, exc, kw):
+    _check(name, code, exc, kw)
+
+
+@pytest.mark.parametrize("name, code, exc, kw", _in_process(LTR))
+def test_ltr(name, code, exc, kw):
+    _check(name, code, exc, kw)
+
+
+@pytest.mark.parametrize("name, code, exc, kw", _in_process(ADAPTIVE))
+def test_adaptive(name, code, exc, kw):
+    _check(name, code, exc, kw)
+
+
+@pytest.mark.parametrize("name, code, exc, kw", params([c for c in _ALL if c[0] in SMOKE]))
+def test_subprocess_smoke(name, code, exc, kw):
     run_case(code, exc or "_Never", **kw)
 
 
 def test_legal_none_of_the_above_raise():
-    """Sanity: the runner passes a legal call that returns finite values, fails a NaN one."""
-    run_case("dare([[2.0]], [[1.0]], [[1.0]], [[1.0]])", "LqgltrError", finite_ok=True)
-    with pytest.raises(pytest.fail.Exception):
-        run_case("np.array([NAN])", "LqgltrError", finite_ok=True)
-    with pytest.raises(pytest.fail.Exception):
-        run_case("1 / 0", "LqgltrError")
+    """Sanity: both runners pass a legal call that returns finite values, fail a NaN one,
+    an untyped exception and a missing one; the in-process runner fails a panic-like
+    ``BaseException`` and ``SystemExit`` and lets ``KeyboardInterrupt`` through."""
+    legal = "dare([[2.0]], [[1.0]], [[1.0]], [[1.0]])"
+    for runner in (run_case, run_case_in_process):
+        runner(legal, "LqgltrError", finite_ok=True)
+        runner("dare([[NAN]], [[1.0]], [[1.0]], [[1.0]])", "NonFiniteError")
+        for bad, kw, what in [
+            ("np.array([NAN])", {"finite_ok": True}, "non-finite result silently"),
+            ("1 / 0", {}, "wrong exception: WRONG builtins.ZeroDivisionError"),
+            ("np.ones(2)", {}, "raised nothing"),
+        ]:
+            with pytest.raises(pytest.fail.Exception, match=what):
+                runner(bad, "LqgltrError", **kw)
+    for bad, what in [
+        ("raise type('PanicException', (BaseException,), {'__module__': 'pyo3_runtime'})('boom')",
+         "pyo3_runtime.PanicException : boom"),
+        ("raise SystemExit(0)", "SystemExit"),
+        ("raise GeneratorExit('g')", "GeneratorExit : g"),
+    ]:
+        with pytest.raises(pytest.fail.Exception, match=what):
+            run_case_in_process(bad, "LqgltrError", finite_ok=True)
+    with pytest.raises(KeyboardInterrupt):
+        run_case_in_process("raise KeyboardInterrupt", "LqgltrError")
+    # fixtures are private to a case
+    run_case_in_process("""
+        F2[0, 0] = NAN
+        P3.a[0] = NAN
+        return None
+        """, "_Never", finite_ok=True)
+    run_case_in_process("""
+        assert np.isfinite(F2).all() and np.isfinite(P3.a).all()
+        return F2
+        """, "_Never", finite_ok=True)
+    # the case ran with warnings ignored; the filters are restored afterwards
+    filters = list(warnings.filters)
+    run_case_in_process("warnings.warn('x', NonMinimumPhaseWarning)", "_Never", finite_ok=True)
+    assert warnings.filters == filters
+
+
+@pytest.mark.skipif(os.name != "posix", reason="faulthandler's exit on timeout, POSIX signals")
+def test_watchdog_stops_a_hung_case():
+    """A case that outlives its timeout kills the run, with a traceback naming the case."""
+    script = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r})
+        import test_bad_input as t
+        t.run_case_in_process("__import__('time').sleep(30)", "LqgltrError", timeout=1,
+                              name="the-hung-one")
+        print("not stopped")
+    """)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 1, (p.returncode, p.stdout, p.stderr[-800:])
+    assert "not stopped" not in p.stdout
+    assert "<bad-input case the-hung-one>" in p.stderr, p.stderr[-800:]
 
 
 # ============================================================================
@@ -909,13 +1153,54 @@ CLI_USAGE = [
     ("reproduce-out-is-file", ["reproduce", "--out", "FILE", "--seeds", "1", "--no-sensitivity",
                                "--no-ltr", "--quiet"]),
 ]
+# also run as ``python -c`` (the interpreter's own exit status and stderr)
+CLI_SMOKE = ("no-args", "seeds-str", "reproduce-out-is-file")
+assert set(CLI_SMOKE) <= {i for i, _ in CLI_USAGE}
+
+
+def _cli_argv(argv, tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("not a directory\n")
+    return [str(tmp_path / "out") if a == "OUT" else str(f) if a == "FILE" else a for a in argv]
+
+
+def _exit_status(code):
+    """The exit status of ``sys.exit(code)``."""
+    if code is None:
+        return 0
+    return code if isinstance(code, int) else 1
 
 
 @pytest.mark.parametrize("argv", [pytest.param(a, id=i) for i, a in CLI_USAGE])
-def test_cli_bad_usage(argv, tmp_path):
-    f = tmp_path / "a_file"
-    f.write_text("not a directory\n")
-    argv = [str(tmp_path / "out") if a == "OUT" else str(f) if a == "FILE" else a for a in argv]
+def test_cli_bad_usage(argv, tmp_path, capsys, monkeypatch):
+    from lqgltr.cli import main
+
+    argv = _cli_argv(argv, tmp_path)
+    monkeypatch.chdir(tmp_path)
+    cmd = f"lqgltr {' '.join(argv)}"
+    faulthandler.dump_traceback_later(120, exit=True, file=_watchdog_file())
+    try:
+        try:
+            status = _exit_status(main(argv))
+        except SystemExit as e:
+            status = _exit_status(e.code)
+            if not isinstance(e.code, (int, type(None))):
+                print(e.code, file=sys.stderr)  # what the interpreter prints on exit
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # would be a traceback on the command line
+            pytest.fail(f"{cmd}: traceback: {_type_name(e)}: {e}")
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, f"{cmd}: traceback\n{err[-1500:]}"
+    assert status == 2, f"{cmd}: exit status {status}, expected 2; stderr: {err[-500:]}"
+    assert err.strip(), "no message on stderr"
+
+
+@pytest.mark.parametrize("argv", [pytest.param(a, id=i) for i, a in CLI_USAGE if i in CLI_SMOKE])
+def test_cli_bad_usage_subprocess(argv, tmp_path):
+    argv = _cli_argv(argv, tmp_path)
     code = (
         "import sys\nfrom lqgltr.cli import main\n"
         f"sys.exit(main({argv!r}))\n"
