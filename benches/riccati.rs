@@ -1,15 +1,15 @@
-//! DARE / CARE timings: fixed-size (allocation-free) and dynamic paths,
-//! n = 2, 4, 8, cold and warm. Warm = warm start from the solution of the
-//! same problem with A perturbed by 0.1 % (what the adaptive loop sees).
-//! `dyn` = the public `DMatrix` API (dispatches n ≤ 4, m = 1 to fixed size);
-//! `heap` = the `DMatrix` code path itself (`dare_dyn` / `care_dyn`).
+//! DARE / CARE timings of `riccati::dare` / `riccati::care` on fixed-size
+//! (`SMatrix`, allocation-free) and `DMatrix` data, n = 2, 4, 8, cold and warm.
+//! Warm = warm start from the solution of the same problem with A perturbed by
+//! 0.1 % (what the adaptive loop sees). `dyn` = `DMatrix` data (n ≤ 4, m = 1 are
+//! dispatched to the fixed-size code, so at n = 8 this is the heap code path).
 //!
 //! cargo bench --bench riccati -- --warm-up-time 1 --measurement-time 3
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use lqgltr::riccati::{care, care_dyn, care_fixed, care_warm, dare, dare_dyn, dare_fixed, dare_warm};
+use lqgltr::riccati::{care, dare};
 use nalgebra::{DMatrix, SMatrix};
 
 /// Deterministic test problem: companion-like A (some unstable modes), B with M inputs.
@@ -43,44 +43,24 @@ macro_rules! bench_n {
             let (a, b, q, r) = problem::<$n, 1>(cont);
             let a2 = a * 1.001;
             let solve = |a: &SMatrix<f64, $n, $n>, x0: Option<&SMatrix<f64, $n, $n>>| {
-                if cont { care_fixed(a, &b, &q, &r, x0) } else { dare_fixed(a, &b, &q, &r, x0) }
+                if cont { care(a, &b, &q, &r, x0) } else { dare(a, &b, &q, &r, x0) }
             };
-            let (x0, _, _) = solve(&a, None).expect("test problem solvable");
+            let x0 = solve(&a, None).expect("test problem solvable").x;
             $c.bench_function(&format!("{name}_fixed_n{}_cold", $n), |bch| {
                 bch.iter(|| solve(black_box(&a2), None).unwrap())
             });
             $c.bench_function(&format!("{name}_fixed_n{}_warm", $n), |bch| {
                 bch.iter(|| solve(black_box(&a2), Some(black_box(&x0))).unwrap())
             });
-            let (da, da2, db, dq, dr, dx0) = (dynm(&a), dynm(&a2), dynm(&b), dynm(&q), dynm(&r), dynm(&x0));
-            let _ = da;
-            $c.bench_function(&format!("{name}_heap_n{}_cold", $n), |bch| {
-                bch.iter(|| {
-                    if cont { care_dyn(black_box(&da2), &db, &dq, &dr, None) } else { dare_dyn(black_box(&da2), &db, &dq, &dr, None) }
-                        .unwrap()
-                })
-            });
-            $c.bench_function(&format!("{name}_heap_n{}_warm", $n), |bch| {
-                bch.iter(|| {
-                    if cont { care_dyn(black_box(&da2), &db, &dq, &dr, Some(&dx0)) } else { dare_dyn(black_box(&da2), &db, &dq, &dr, Some(&dx0)) }
-                        .unwrap()
-                })
-            });
+            let (da2, db, dq, dr, dx0) = (dynm(&a2), dynm(&b), dynm(&q), dynm(&r), dynm(&x0));
+            let dsolve = |a: &DMatrix<f64>, x0: Option<&DMatrix<f64>>| {
+                if cont { care(a, &db, &dq, &dr, x0) } else { dare(a, &db, &dq, &dr, x0) }
+            };
             $c.bench_function(&format!("{name}_dyn_n{}_cold", $n), |bch| {
-                bch.iter(|| {
-                    if cont { care(black_box(&da2), &db, &dq, &dr) } else { dare(black_box(&da2), &db, &dq, &dr) }
-                        .unwrap()
-                })
+                bch.iter(|| dsolve(black_box(&da2), None).unwrap())
             });
             $c.bench_function(&format!("{name}_dyn_n{}_warm", $n), |bch| {
-                bch.iter(|| {
-                    if cont {
-                        care_warm(black_box(&da2), &db, &dq, &dr, &dx0)
-                    } else {
-                        dare_warm(black_box(&da2), &db, &dq, &dr, &dx0)
-                    }
-                    .unwrap()
-                })
+                bch.iter(|| dsolve(black_box(&da2), Some(black_box(&dx0))).unwrap())
             });
         }
     }};

@@ -21,7 +21,7 @@ from .errors import (
     NoStabilizingSolutionError,
     ShapeError,
 )
-from ._validate import _as_float_array, _positive_scalar
+from ._validate import _as_matrix, _positive_scalar
 
 __all__ = ["dare", "care", "kalman_gains", "KalmanGains", "RiccatiInfo"]
 
@@ -43,27 +43,6 @@ class RiccatiInfo:
     residual: float
     iterations: Optional[int]
     method: str
-
-
-def _as_matrix(x, name, *, vector_as="column"):
-    """float64 2-D copy of ``x``; scalars become 1×1, 1-D arrays a column or row.
-
-    ``None``, strings, ragged and complex input are rejected by
-    :func:`lqgltr.models._as_float_array` (typed errors that name ``name``).
-    """
-    arr = _as_float_array(name, x)
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        if vector_as == "column":
-            arr = arr.reshape(-1, 1)
-        elif vector_as == "row":
-            arr = arr.reshape(1, -1)
-        else:
-            raise ShapeError(f"{name} must be 2-D (or a scalar), got shape {arr.shape}")
-    elif arr.ndim != 2:
-        raise ShapeError(f"{name} must be 2-D, got {arr.ndim}-D with shape {arr.shape}")
-    return np.ascontiguousarray(arr)
 
 
 # Products of up to four data entries appear in the Riccati recursions (aᵀXa with
@@ -107,10 +86,19 @@ def _with_scale_note(exc, **mats):
 
 
 def _prepare(a, b, q, r, x0):
+    """float64 2-D arrays of the arguments (conversion only: the native solver checks
+    shapes and values, naming the arguments as here)."""
     a = _as_matrix(a, "a", vector_as=None)
     b = _as_matrix(b, "b", vector_as="column")
     q = _as_matrix(q, "q", vector_as=None)
     r = _as_matrix(r, "r", vector_as=None)
+    if x0 is not None:
+        x0 = _as_matrix(x0, "x0", vector_as=None)
+    return a, b, q, r, x0
+
+
+def _check_shapes(a, b, q, r):
+    # method="scipy" only: for the native method the Rust core checks the shapes
     n = a.shape[0]
     if a.shape != (n, n) or n == 0:
         raise ShapeError(f"a must be square and non-empty, got shape {a.shape}")
@@ -121,15 +109,10 @@ def _prepare(a, b, q, r, x0):
         raise ShapeError(f"q must have shape ({n}, {n}), got {q.shape}")
     if r.shape != (m, m):
         raise ShapeError(f"r must have shape ({m}, {m}), got {r.shape}")
-    if x0 is not None:
-        x0 = _as_matrix(x0, "x0", vector_as=None)
-        if x0.shape != (n, n):
-            raise ShapeError(f"x0 must have shape ({n}, {n}), got {x0.shape}")
-    return a, b, q, r, x0
 
 
 def _check_sym_pd(q, r):
-    # the native core checks the same; done here too for method="scipy"
+    # method="scipy" only: for the native method the Rust core checks the same
     for name, m in (("q", q), ("r", r)):
         if np.linalg.norm(m - m.T) > 100 * np.finfo(float).eps * np.linalg.norm(m):
             raise InvalidParameterError(f"{name} is not symmetric")
@@ -164,7 +147,7 @@ _F64 = np.dtype(np.float64)
 
 
 def _is_f64_matrix(x):
-    # passed to the core as is: it checks shapes, finiteness, symmetry, R > 0
+    # passed to the core as is: it checks shapes, finiteness, symmetry, r > 0
     return type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2
 
 
@@ -185,6 +168,7 @@ def _solve(kind, a, b, q, r, method, x0, return_info):
         return x
     a, b, q, r, x0 = _prepare(a, b, q, r, x0)
     if method == "scipy":
+        _check_shapes(a, b, q, r)
         _check_sym_pd(q, r)
         solver = scipy.linalg.solve_discrete_are if kind == "dare" else scipy.linalg.solve_continuous_are
         try:

@@ -750,8 +750,8 @@ where
     q[(0, 0)] = 1.0;
     let r = OMatrix::<f64, U1, U1>::from_element(rho);
     let x0 = warm.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &warm.x));
-    let x = match riccati::dare_generic(&f, &gm, &q, &r, x0.as_ref()) {
-        Ok((x, _, _)) => x,
+    let x = match riccati::dare(&f, &gm, &q, &r, x0.as_ref()) {
+        Ok(sol) => sol.x,
         Err(_) => {
             warm.valid = false;
             return false;
@@ -808,8 +808,8 @@ where
     let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
     cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
     let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wc.x));
-    let pc = match riccati::care_generic(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
-        Ok((x, _, _)) => x,
+    let pc = match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+        Ok(sol) => sol.x,
         Err(_) => {
             wc.valid = false;
             return false;
@@ -821,8 +821,8 @@ where
     ct[(0, 0)] = 1.0;
     let at = a.transpose();
     let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wf.x));
-    let pf = match riccati::care_generic(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
-        Ok((x, _, _)) => x,
+    let pf = match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
+        Ok(sol) => sol.x,
         Err(_) => {
             wf.valid = false;
             return false;

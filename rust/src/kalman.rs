@@ -1,5 +1,6 @@
-//! Stationary Kalman gains: predictor (4), filter (8), Riccati (5), and their
-//! delta form (21)-(22).
+//! Stationary Kalman gains: predictor (4), filter (8), Riccati (5). The delta form
+//! (21)-(22) is a rescaling, `Kfδ = Kf/Ts`, `Kpδ = Kp/Ts` (`docs/conventions.md`),
+//! done where it is needed (`lqgltr.kalman_gains(..., Ts=...)`).
 //!
 //! Model (eqs (1)-(2), `docs/conventions.md`): `x[t+1] = F x[t] + G u[t] + w[t]`, `y[t] = H x[t] + v[t]`,
 //! `E wwᵀ = Σw`, `E vvᵀ = Σv`.
@@ -20,17 +21,6 @@ pub struct KalmanGains {
     pub p: DMatrix<f64>,
     /// Innovation covariance `S = H P Hᵀ + Σv`.
     pub s: DMatrix<f64>,
-}
-
-/// Delta-form gains, eqs. (21)-(22).
-#[derive(Debug, Clone)]
-pub struct DeltaGains {
-    /// `Kpδ = Kp / Ts` (22).
-    pub kp_delta: DMatrix<f64>,
-    /// `Kfδ = Kf / Ts` (21).
-    pub kf_delta: DMatrix<f64>,
-    /// `Fδ = (F − I) / Ts`; `Kpδ = (I + Ts Fδ) Kfδ`.
-    pub f_delta: DMatrix<f64>,
 }
 
 /// Stationary Kalman gains from `P`.
@@ -56,10 +46,10 @@ fn check(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64
     }
     let p = h.nrows();
     if sw.shape() != (n, n) {
-        return Err(Error::Shape(format!("Σw must be {n}×{n}, got {}×{}", sw.nrows(), sw.ncols())));
+        return Err(Error::Shape(format!("Sw must be {n}×{n}, got {}×{}", sw.nrows(), sw.ncols())));
     }
     if sv.shape() != (p, p) {
-        return Err(Error::Shape(format!("Σv must be {p}×{p}, got {}×{}", sv.nrows(), sv.ncols())));
+        return Err(Error::Shape(format!("Sv must be {p}×{p}, got {}×{}", sv.nrows(), sv.ncols())));
     }
     Ok(())
 }
@@ -71,44 +61,8 @@ fn check(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64
 /// `Kf` never goes through `F⁻¹`, so singular `F` is fine.
 pub fn kalman_gains(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64>) -> Result<KalmanGains> {
     check(f, h, sw, sv)?;
-    let sol = riccati::dare(&f.transpose(), &h.transpose(), sw, sv)?;
+    let sol = riccati::dare(&f.transpose(), &h.transpose(), sw, sv, None)?;
     gains_from_p(f, h, sv, sol.x)
-}
-
-/// [`kalman_gains`] warm-started from a previous covariance `p0`.
-pub fn kalman_gains_warm(
-    f: &DMatrix<f64>,
-    h: &DMatrix<f64>,
-    sw: &DMatrix<f64>,
-    sv: &DMatrix<f64>,
-    p0: &DMatrix<f64>,
-) -> Result<KalmanGains> {
-    check(f, h, sw, sv)?;
-    let sol = riccati::dare_warm(&f.transpose(), &h.transpose(), sw, sv, p0)?;
-    gains_from_p(f, h, sv, sol.x)
-}
-
-/// Delta-form gains for sampling period `ts`: `Kfδ = Kf/Ts` (21), `Kpδ = Kp/Ts`
-/// (22), `Fδ = (F − I)/Ts`, so that `Kpδ = (I + Ts Fδ) Kfδ`.
-pub fn delta_gains(g: &KalmanGains, f: &DMatrix<f64>, ts: f64) -> Result<DeltaGains> {
-    if !ts.is_finite() || ts <= 0.0 {
-        return Err(Error::InvalidValue(format!("Ts must be finite and > 0, got {ts}")));
-    }
-    let n = f.nrows();
-    if f.ncols() != n || g.kf.nrows() != n {
-        return Err(Error::Shape(format!(
-            "F must be {}×{} to match the gains, got {}×{}",
-            g.kf.nrows(),
-            g.kf.nrows(),
-            f.nrows(),
-            f.ncols()
-        )));
-    }
-    Ok(DeltaGains {
-        kp_delta: &g.kp / ts,
-        kf_delta: &g.kf / ts,
-        f_delta: (f - DMatrix::identity(n, n)) / ts,
-    })
 }
 
 #[cfg(test)]
@@ -117,7 +71,7 @@ mod tests {
     use nalgebra::dmatrix;
 
     #[test]
-    fn singular_f_and_delta() {
+    fn singular_f() {
         let f = dmatrix![0.5, 1.0; 0.0, 0.0]; // singular
         let h = dmatrix![1.0, 0.0];
         let sw = dmatrix![1.0, 0.2; 0.2, 0.5];
@@ -130,10 +84,16 @@ mod tests {
         assert!((&g.kp - &f * &g.kf).norm() < 1e-14);
         let kf = &g.p * h.transpose() * g.s.clone().try_inverse().unwrap();
         assert!((&g.kf - kf).norm() < 1e-13);
-        let d = delta_gains(&g, &f, 0.5).unwrap();
+    }
+
+    #[test]
+    fn bad_shapes_are_refused() {
+        let f = dmatrix![0.5, 1.0; 0.0, 0.3];
+        let h = dmatrix![1.0, 0.0];
         let i2 = DMatrix::<f64>::identity(2, 2);
-        assert!((&d.kp_delta - (&i2 + &d.f_delta * 0.5) * &d.kf_delta).norm() < 1e-13);
-        assert!(matches!(delta_gains(&g, &f, 0.0), Err(Error::InvalidValue(_))));
-        assert!(matches!(delta_gains(&g, &f, f64::NAN), Err(Error::InvalidValue(_))));
+        assert!(matches!(kalman_gains(&f, &h, &DMatrix::identity(3, 3), &dmatrix![1.0]), Err(Error::Shape(_))));
+        assert!(matches!(kalman_gains(&f, &h, &i2, &i2), Err(Error::Shape(_))));
+        assert!(matches!(kalman_gains(&f, &dmatrix![1.0, 0.0, 0.0], &i2, &dmatrix![1.0]), Err(Error::Shape(_))));
+        assert!(matches!(kalman_gains(&f, &h, &i2, &dmatrix![f64::NAN]), Err(Error::NonFinite(_))));
     }
 }

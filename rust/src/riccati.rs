@@ -99,24 +99,29 @@
 //! original data, Newton on the original data finishes, and its closed loop
 //! must be proved stable by 53 squarings.
 //!
-//! One generic implementation over nalgebra `Dim` serves both `DMatrix`
-//! ([`dare`], [`care`]; `n ≤ 4`, `m = 1` dispatched to fixed size) and
-//! allocation-free `SMatrix` ([`dare_fixed`], [`care_fixed`]).
+//! Two entry points, [`dare`] and [`care`], generic over nalgebra `Dim`: one
+//! implementation serves allocation-free `SMatrix` data and `DMatrix` data (`n ≤ 4`,
+//! `m = 1` dispatched to fixed size), with or without a warm start, and both return a
+//! [`Solution`] in the caller's matrix type.
 //!
 //! References: E. K.-W. Chu, H.-Y. Fan, W.-W. Lin, *Linear Algebra Appl.* 396
 //! (2005) 55–80 (SDA); G. A. Hewer, *IEEE TAC* 16 (1971) 382–384; D. L.
 //! Kleinman, *IEEE TAC* 13 (1968) 114–115.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
+use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
 
 use crate::{Error, Result};
 
-/// Solution of a Riccati equation.
+/// Solution of a Riccati equation, in the caller's matrix type (`DMatrix` by default,
+/// an `SMatrix` for fixed sizes).
 #[derive(Debug, Clone)]
-pub struct Solution {
+pub struct Solution<D: Dim = Dyn>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     /// The stabilising solution `X` (symmetric, `n × n`).
-    pub x: DMatrix<f64>,
+    pub x: OMatrix<f64, D, D>,
     /// Relative residual (see module docs).
     pub residual: f64,
     /// SDA doublings + Newton steps taken.
@@ -367,16 +372,16 @@ fn validate_and_g<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    check_finite(a, "A")?;
-    check_finite(b, "B")?;
-    check_finite(q, "Q")?;
-    check_finite(r, "R")?;
-    check_symmetric(q, "Q")?;
-    check_symmetric(r, "R")?;
+    check_finite(a, "a")?;
+    check_finite(b, "b")?;
+    check_finite(q, "q")?;
+    check_finite(r, "r")?;
+    check_symmetric(q, "q")?;
+    check_symmetric(r, "r")?;
     if r.nrows() == 1 {
         let r00 = r[(0, 0)];
         if !(r00 > 0.0) {
-            return Err(Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into()));
+            return Err(Error::InvalidValue("r is not positive definite (Cholesky factorisation failed)".into()));
         }
         let lbt = b.transpose() * (1.0 / r00.sqrt()); // L⁻¹Bᵀ, R = LLᵀ
         let mut g = lbt.tr_mul(&lbt);
@@ -386,12 +391,12 @@ where
     let mut rs = r.clone();
     symmetrize(&mut rs);
     let chol = nalgebra::Cholesky::new(rs).ok_or_else(|| {
-        Error::InvalidValue("R is not positive definite (Cholesky factorisation failed)".into())
+        Error::InvalidValue("r is not positive definite (Cholesky factorisation failed)".into())
     })?;
     let lbt = chol
         .l()
         .solve_lower_triangular(&b.transpose())
-        .ok_or_else(|| Error::InvalidValue("R is not positive definite (singular Cholesky factor)".into()))?;
+        .ok_or_else(|| Error::InvalidValue("r is not positive definite (singular Cholesky factor)".into()))?;
     let mut g = lbt.tr_mul(&lbt); // G = BR⁻¹Bᵀ = (L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)
     symmetrize(&mut g);
     Ok((g, lbt))
@@ -963,8 +968,8 @@ where
 
 // ---------------------------------------------------------------- generic drivers
 
-/// Generic DARE driver (any `Dim`). Returns (X, relative residual, iterations).
-pub fn dare_generic<D: Dim, M: Dim>(
+/// DARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
+fn dare_core<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
@@ -979,7 +984,7 @@ where
     symmetrize(&mut qs);
     let eq = Dare { a, b, q: &qs, r };
     if let Some(x0) = x0 {
-        check_finite(x0, "X0")?;
+        check_finite(x0, "x0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
         if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
@@ -1026,8 +1031,8 @@ where
     Err(Error::NoStabilizingSolution(format!("no stabilising solution: {first}")))
 }
 
-/// Generic CARE driver (any `Dim`). Returns (X, relative residual, iterations).
-pub fn care_generic<D: Dim, M: Dim>(
+/// CARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
+fn care_core<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
@@ -1042,7 +1047,7 @@ where
     symmetrize(&mut qs);
     let eq = Care { a, lbt: &lbt, q: &qs };
     if let Some(x0) = x0 {
-        check_finite(x0, "X0")?;
+        check_finite(x0, "x0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
         if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
@@ -1059,161 +1064,156 @@ where
 
 // ---------------------------------------------------------------- public API
 
-fn check_shapes(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<()> {
+/// Shapes of the data (argument names as in `scipy.linalg.solve_discrete_are`).
+fn check_shapes<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<()>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
     let n = a.nrows();
     if n == 0 || a.ncols() != n {
-        return Err(Error::Shape(format!("A must be square and non-empty, got {}×{}", a.nrows(), a.ncols())));
+        return Err(Error::Shape(format!("a must be square and non-empty, got shape ({}, {})", a.nrows(), a.ncols())));
     }
     if b.nrows() != n || b.ncols() == 0 {
-        return Err(Error::Shape(format!("B must be {n}×m with m ≥ 1, got {}×{}", b.nrows(), b.ncols())));
+        return Err(Error::Shape(format!("b must have shape ({n}, m) with m >= 1, got ({}, {})", b.nrows(), b.ncols())));
     }
     let m = b.ncols();
     if q.shape() != (n, n) {
-        return Err(Error::Shape(format!("Q must be {n}×{n}, got {}×{}", q.nrows(), q.ncols())));
+        return Err(Error::Shape(format!("q must have shape ({n}, {n}), got ({}, {})", q.nrows(), q.ncols())));
     }
     if r.shape() != (m, m) {
-        return Err(Error::Shape(format!("R must be {m}×{m}, got {}×{}", r.nrows(), r.ncols())));
+        return Err(Error::Shape(format!("r must have shape ({m}, {m}), got ({}, {})", r.nrows(), r.ncols())));
+    }
+    if let Some(x0) = x0 {
+        if x0.shape() != (n, n) {
+            return Err(Error::Shape(format!("x0 must have shape ({n}, {n}), got ({}, {})", x0.nrows(), x0.ncols())));
+        }
     }
     Ok(())
 }
 
-fn check_x0(a: &DMatrix<f64>, x0: &DMatrix<f64>) -> Result<()> {
-    let n = a.nrows();
-    if x0.shape() != (n, n) {
-        return Err(Error::Shape(format!("X0 must be {n}×{n}, got {}×{}", x0.nrows(), x0.ncols())));
+/// Which equation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Dare,
+    Care,
+}
+
+type Raw<D> = (OMatrix<f64, D, D>, f64, usize);
+
+fn solve_core<D: Dim, M: Dim>(
+    kind: Kind,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Raw<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    match kind {
+        Kind::Dare => dare_core(a, b, q, r, x0),
+        Kind::Care => care_core(a, b, q, r, x0),
     }
-    Ok(())
 }
 
-type Dm = OMatrix<f64, Dyn, Dyn>;
-
-fn wrap(r: Result<(Dm, f64, usize)>) -> Result<Solution> {
-    r.map(|(x, residual, iterations)| Solution { x, residual, iterations })
+/// Solve run-time sized data of state dimension `N` (single input) on fixed-size
+/// copies: the same arithmetic as the dynamic path, no heap traffic inside the solver.
+fn on_fixed<const N: usize, D: Dim, M: Dim>(
+    kind: Kind,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let fa = SMatrix::<f64, N, N>::from_iterator(a.iter().copied());
+    let fb = SMatrix::<f64, N, 1>::from_iterator(b.iter().copied());
+    let fq = SMatrix::<f64, N, N>::from_iterator(q.iter().copied());
+    let fr = SMatrix::<f64, 1, 1>::from_iterator(r.iter().copied());
+    let fx0 = x0.map(|x| SMatrix::<f64, N, N>::from_iterator(x.iter().copied()));
+    let (x, residual, iterations) = solve_core::<Const<N>, U1>(kind, &fa, &fb, &fq, &fr, fx0.as_ref())?;
+    let (d, _) = a.shape_generic();
+    Ok(Solution { x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, x.iter().copied()), residual, iterations })
 }
 
-/// Run a generic driver on fixed-size copies of small dynamic data (n ≤ 4,
-/// m = 1): same arithmetic, no heap traffic inside the solver.
-macro_rules! dispatch_small {
-    ($solver:ident, $a:expr, $b:expr, $q:expr, $r:expr, $x0:expr) => {{
-        fn run<const N: usize>(
-            a: &DMatrix<f64>,
-            b: &DMatrix<f64>,
-            q: &DMatrix<f64>,
-            r: &DMatrix<f64>,
-            x0: Option<&DMatrix<f64>>,
-        ) -> Result<Solution> {
-            let fa = SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
-            let fb = SMatrix::<f64, N, 1>::from_column_slice(b.as_slice());
-            let fq = SMatrix::<f64, N, N>::from_column_slice(q.as_slice());
-            let fr = SMatrix::<f64, 1, 1>::from_column_slice(r.as_slice());
-            let fx0 = x0.map(|x| SMatrix::<f64, N, N>::from_column_slice(x.as_slice()));
-            let (x, residual, iterations) = $solver::<Const<N>, Const<1>>(&fa, &fb, &fq, &fr, fx0.as_ref())?;
-            Ok(Solution { x: DMatrix::from_column_slice(N, N, x.as_slice()), residual, iterations })
+fn solve<D: Dim, M: Dim>(
+    kind: Kind,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    check_shapes(a, b, q, r, x0)?;
+    // run-time sized small single-input data: dispatch to the fixed-size path
+    if D::try_to_usize().is_none() && b.ncols() == 1 {
+        match a.nrows() {
+            1 => return on_fixed::<1, D, M>(kind, a, b, q, r, x0),
+            2 => return on_fixed::<2, D, M>(kind, a, b, q, r, x0),
+            3 => return on_fixed::<3, D, M>(kind, a, b, q, r, x0),
+            4 => return on_fixed::<4, D, M>(kind, a, b, q, r, x0),
+            _ => {}
         }
-        let (a, b, q, r, x0) = ($a, $b, $q, $r, $x0);
-        match (a.nrows(), b.ncols()) {
-            (1, 1) => run::<1>(a, b, q, r, x0),
-            (2, 1) => run::<2>(a, b, q, r, x0),
-            (3, 1) => run::<3>(a, b, q, r, x0),
-            (4, 1) => run::<4>(a, b, q, r, x0),
-            _ => wrap($solver(a, b, q, r, x0)),
-        }
-    }};
+    }
+    let (x, residual, iterations) = solve_core(kind, a, b, q, r, x0)?;
+    Ok(Solution { x, residual, iterations })
 }
 
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
-pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    dispatch_small!(dare_generic, a, b, q, r, None)
+///
+/// Any nalgebra dimensions: `SMatrix` data are solved without allocating, `DMatrix`
+/// data with `n ≤ 4`, `m = 1` on fixed-size copies (same arithmetic). With `x0`, Newton
+/// runs from `x0` if it stabilises the data, else the cold solve (module docs).
+pub fn dare<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    solve(Kind::Dare, a, b, q, r, x0)
 }
 
-/// [`dare`] warm-started by Newton from `x0` (cold SDA if `x0` is not stabilising).
-pub fn dare_warm(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    x0: &DMatrix<f64>,
-) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    check_x0(a, x0)?;
-    dispatch_small!(dare_generic, a, b, q, r, Some(x0))
-}
-
-/// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`.
-pub fn care(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    dispatch_small!(care_generic, a, b, q, r, None)
-}
-
-/// [`care`] warm-started by Newton (Kleinman) from `x0`.
-pub fn care_warm(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    x0: &DMatrix<f64>,
-) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    check_x0(a, x0)?;
-    dispatch_small!(care_generic, a, b, q, r, Some(x0))
-}
-
-/// [`dare`] without the small-size dispatch (always the `DMatrix` code path).
-pub fn dare_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    if let Some(x0) = x0 {
-        check_x0(a, x0)?;
-    }
-    wrap(dare_generic(a, b, q, r, x0))
-}
-
-/// [`care`] without the small-size dispatch (always the `DMatrix` code path).
-pub fn care_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, x0: Option<&DMatrix<f64>>) -> Result<Solution> {
-    check_shapes(a, b, q, r)?;
-    if let Some(x0) = x0 {
-        check_x0(a, x0)?;
-    }
-    wrap(care_generic(a, b, q, r, x0))
-}
-
-/// Allocation-free DARE for fixed sizes. Returns (X, relative residual, iterations).
-pub fn dare_fixed<const N: usize, const M: usize>(
-    a: &SMatrix<f64, N, N>,
-    b: &SMatrix<f64, N, M>,
-    q: &SMatrix<f64, N, N>,
-    r: &SMatrix<f64, M, M>,
-    x0: Option<&SMatrix<f64, N, N>>,
-) -> Result<(SMatrix<f64, N, N>, f64, usize)> {
-    if N == 0 || M == 0 {
-        return Err(Error::Shape("N and M must be at least 1".into()));
-    }
-    dare_generic::<Const<N>, Const<M>>(a, b, q, r, x0)
-}
-
-/// Allocation-free CARE for fixed sizes. Returns (X, relative residual, iterations).
-pub fn care_fixed<const N: usize, const M: usize>(
-    a: &SMatrix<f64, N, N>,
-    b: &SMatrix<f64, N, M>,
-    q: &SMatrix<f64, N, N>,
-    r: &SMatrix<f64, M, M>,
-    x0: Option<&SMatrix<f64, N, N>>,
-) -> Result<(SMatrix<f64, N, N>, f64, usize)> {
-    if N == 0 || M == 0 {
-        return Err(Error::Shape("N and M must be at least 1".into()));
-    }
-    care_generic::<Const<N>, Const<M>>(a, b, q, r, x0)
+/// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`; dimensions and warm
+/// start (Newton–Kleinman from `x0`) as for [`dare`].
+pub fn care<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    solve(Kind::Care, a, b, q, r, x0)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{dmatrix, matrix};
+    use nalgebra::{dmatrix, matrix, DMatrix};
 
     #[test]
     fn scalar_dare_closed_form() {
         // a x a − x − a²x²/(r + x) + q = 0 with a=2, r=1, q=1: x² − 4x − 1 = 0 → x = 2 + √5
-        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0]).unwrap();
+        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0], None).unwrap();
         assert!((s.x[(0, 0)] - (2.0 + 5f64.sqrt())).abs() < 1e-13, "{}", s.x);
         assert!(s.residual < 1e-14);
     }
@@ -1221,17 +1221,17 @@ mod tests {
     #[test]
     fn scalar_care_closed_form() {
         // 2ax − x²/r + q = 0, a=1, r=1, q=1: x = 1 + √2
-        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0]).unwrap();
+        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0], &dmatrix![1.0], None).unwrap();
         assert!((s.x[(0, 0)] - (1.0 + 2f64.sqrt())).abs() < 1e-13, "{}", s.x);
     }
 
     #[test]
     fn zero_q_unstable_a_uses_fallback() {
         // DARE a=2, q=0: x = 3 (stabilising), SDA alone gives 0
-        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]).unwrap();
+        let s = dare(&dmatrix![2.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None).unwrap();
         assert!((s.x[(0, 0)] - 3.0).abs() < 1e-12, "{}", s.x);
         // CARE a=1, q=0: x = 2
-        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]).unwrap();
+        let s = care(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None).unwrap();
         assert!((s.x[(0, 0)] - 2.0).abs() < 1e-12, "{}", s.x);
     }
 
@@ -1241,16 +1241,16 @@ mod tests {
         let b = dmatrix![0.0; 1.0];
         let q = DMatrix::identity(2, 2);
         let r = dmatrix![1.0];
-        assert!(matches!(dare(&a, &b, &q, &r), Err(Error::NoStabilizingSolution(_))));
+        assert!(matches!(dare(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(_))));
         let a = dmatrix![1.0, 0.0; 0.0, -1.0];
-        assert!(matches!(care(&a, &b, &q, &r), Err(Error::NoStabilizingSolution(_))));
+        assert!(matches!(care(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(_))));
         // unit circle, q = 0: x = 0 is the only solution, closed loop 1
         assert!(matches!(
-            dare(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]),
+            dare(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None),
             Err(Error::NoStabilizingSolution(_))
         ));
         assert!(matches!(
-            care(&dmatrix![0.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0]),
+            care(&dmatrix![0.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None),
             Err(Error::NoStabilizingSolution(_))
         ));
     }
@@ -1259,10 +1259,10 @@ mod tests {
     fn bad_input() {
         let i2 = DMatrix::<f64>::identity(2, 2);
         let b = dmatrix![0.0; 1.0];
-        assert!(matches!(dare(&i2, &b, &i2, &dmatrix![-1.0]), Err(Error::InvalidValue(_))));
-        assert!(matches!(dare(&i2, &b, &dmatrix![1.0, 2.0; 0.0, 1.0], &dmatrix![1.0]), Err(Error::InvalidValue(_))));
-        assert!(matches!(dare(&i2, &b, &i2, &i2), Err(Error::Shape(_))));
-        assert!(matches!(care(&i2, &b, &i2, &dmatrix![f64::NAN]), Err(Error::NonFinite(_))));
+        assert!(matches!(dare(&i2, &b, &i2, &dmatrix![-1.0], None), Err(Error::InvalidValue(_))));
+        assert!(matches!(dare(&i2, &b, &dmatrix![1.0, 2.0; 0.0, 1.0], &dmatrix![1.0], None), Err(Error::InvalidValue(_))));
+        assert!(matches!(dare(&i2, &b, &i2, &i2, None), Err(Error::Shape(_))));
+        assert!(matches!(care(&i2, &b, &i2, &dmatrix![f64::NAN], None), Err(Error::NonFinite(_))));
     }
 
     #[test]
@@ -1271,19 +1271,25 @@ mod tests {
         let b = matrix![0.0; 1.0];
         let q = matrix![1.0, 0.0; 0.0, 0.5];
         let r = matrix![0.1];
-        let (x, res, _) = dare_fixed(&a, &b, &q, &r, None).unwrap();
-        assert!(res < 1e-14);
+        let s = dare(&a, &b, &q, &r, None).unwrap();
+        let x = s.x;
+        assert!(s.residual < 1e-14);
         let dx = dare(&DMatrix::from_column_slice(2, 2, a.as_slice()), &DMatrix::from_column_slice(2, 1, b.as_slice()),
-            &DMatrix::from_column_slice(2, 2, q.as_slice()), &DMatrix::from_column_slice(1, 1, r.as_slice())).unwrap();
-        assert!((DMatrix::from_column_slice(2, 2, x.as_slice()) - dx.x).norm() < 1e-13 * x.norm());
+            &DMatrix::from_column_slice(2, 2, q.as_slice()), &DMatrix::from_column_slice(1, 1, r.as_slice()), None).unwrap();
+        // the dynamic data go through the same fixed-size code: identical bits
+        assert_eq!(DMatrix::from_column_slice(2, 2, x.as_slice()), dx.x);
         let a2 = a * 1.001;
-        let (xc, _, _) = dare_fixed(&a2, &b, &q, &r, None).unwrap();
-        let (xw, resw, itw) = dare_fixed(&a2, &b, &q, &r, Some(&x)).unwrap();
-        assert!((xc - xw).norm() < 1e-12 * xc.norm() && resw < 1e-13 && itw <= 3, "{itw}");
-        let (cx, cres, _) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, None).unwrap();
-        assert!(cres < 1e-14);
-        let (cw, _, it) = care_fixed(&(a - SMatrix::<f64, 2, 2>::identity()), &b, &q, &r, Some(&cx)).unwrap();
-        assert!((cw - cx).norm() < 1e-13 * cx.norm() && it == 0);
+        let xc = dare(&a2, &b, &q, &r, None).unwrap().x;
+        let w = dare(&a2, &b, &q, &r, Some(&x)).unwrap();
+        assert!((xc - w.x).norm() < 1e-12 * xc.norm() && w.residual < 1e-13 && w.iterations <= 3, "{}", w.iterations);
+        let ac = a - SMatrix::<f64, 2, 2>::identity();
+        let c = care(&ac, &b, &q, &r, None).unwrap();
+        assert!(c.residual < 1e-14);
+        let cw = care(&ac, &b, &q, &r, Some(&c.x)).unwrap();
+        assert!((cw.x - c.x).norm() < 1e-13 * c.x.norm() && cw.iterations == 0);
+        // shapes are checked for every dimension type, warm start included
+        assert!(matches!(dare(&DMatrix::<f64>::identity(2, 2), &DMatrix::<f64>::zeros(2, 1), &DMatrix::<f64>::identity(2, 2),
+            &DMatrix::<f64>::identity(1, 1), Some(&DMatrix::<f64>::identity(3, 3))), Err(Error::Shape(_))));
     }
 
     fn lcg(seed: &mut u64) -> f64 {
@@ -1351,19 +1357,19 @@ mod tests {
                 let b = DMatrix::from_fn(n, 1, |_, _| lcg(&mut s));
                 let q = DMatrix::<f64>::identity(n, n);
                 let r = dmatrix![0.1];
-                let (Ok(y0), Ok(c)) = (care(&a, &b, &q, &r), care(&(&a * 1.001), &b, &q, &r)) else { continue };
+                let (Ok(y0), Ok(c)) = (care(&a, &b, &q, &r, None), care(&(&a * 1.001), &b, &q, &r, None)) else { continue };
                 if c.x.norm() > 1e3 {
                     continue; // nearly uncontrollable draw: ill-conditioned, not this test's subject
                 }
-                let w = care_warm(&(&a * 1.001), &b, &q, &r, &y0.x).unwrap();
+                let w = care(&(&a * 1.001), &b, &q, &r, Some(&y0.x)).unwrap();
                 worst_d = worst_d.max((&w.x - &c.x).norm() / c.x.norm());
                 worst_r = worst_r.max(w.residual);
                 let ad = &a * 0.9;
-                let (Ok(x0), Ok(c)) = (dare(&ad, &b, &q, &r), dare(&(&ad * 1.001), &b, &q, &r)) else { continue };
+                let (Ok(x0), Ok(c)) = (dare(&ad, &b, &q, &r, None), dare(&(&ad * 1.001), &b, &q, &r, None)) else { continue };
                 if c.x.norm() > 1e3 {
                     continue;
                 }
-                let w = dare_warm(&(&ad * 1.001), &b, &q, &r, &x0.x).unwrap();
+                let w = dare(&(&ad * 1.001), &b, &q, &r, Some(&x0.x)).unwrap();
                 worst_d = worst_d.max((&w.x - &c.x).norm() / c.x.norm());
                 worst_r = worst_r.max(w.residual);
                 count += 1;
@@ -1381,15 +1387,15 @@ mod tests {
             let b = DMatrix::from_fn(n, 1, |_, _| lcg(&mut s));
             let q = DMatrix::<f64>::identity(n, n);
             let r = dmatrix![0.1];
-            let x1 = dare(&a, &b, &q, &r).unwrap();
-            let x2 = dare_dyn(&a, &b, &q, &r, None).unwrap();
+            let x1 = dare(&a, &b, &q, &r, None).unwrap();
+            let x2 = solve_core(Kind::Dare, &a, &b, &q, &r, None).map(|(x, residual, iterations)| Solution { x, residual, iterations }).unwrap();
             assert!((&x1.x - &x2.x).norm() <= 1e-12 * x1.x.norm());
             let ac = &a - DMatrix::identity(n, n) * 1.25;
-            let y1 = care(&ac, &b, &q, &r).unwrap();
-            let y2 = care_dyn(&ac, &b, &q, &r, None).unwrap();
+            let y1 = care(&ac, &b, &q, &r, None).unwrap();
+            let y2 = solve_core(Kind::Care, &ac, &b, &q, &r, None).map(|(x, residual, iterations)| Solution { x, residual, iterations }).unwrap();
             assert!((&y1.x - &y2.x).norm() <= 1e-9 * y1.x.norm() && y1.residual <= 2.0 * y2.residual.max(1e-14), "n {n} {} {} {}", (&y1.x - &y2.x).norm() / y1.x.norm(), y1.residual, y2.residual);
-            let w = care_warm(&(&ac * 1.001), &b, &q, &r, &y1.x).unwrap();
-            let c = care(&(&ac * 1.001), &b, &q, &r).unwrap();
+            let w = care(&(&ac * 1.001), &b, &q, &r, Some(&y1.x)).unwrap();
+            let c = care(&(&ac * 1.001), &b, &q, &r, None).unwrap();
             assert!((&w.x - &c.x).norm() <= 1e-13 * c.x.norm() && w.residual < 1e-14, "n {n} diff {} res {} {} it {}", (&w.x - &c.x).norm() / c.x.norm(), w.residual, c.residual, w.iterations);
         }
     }

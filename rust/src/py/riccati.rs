@@ -1,53 +1,13 @@
-//! Bindings for `riccati` and `kalman`: thin wrappers, validation in the core.
+//! Bindings for `riccati` and `kalman`: conversions only; shapes and meaning are
+//! checked in the core (messages name the arguments as Python spells them).
 
-use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 use super::{to_dmatrix, to_py_err, to_pyarray};
-use crate::{kalman, riccati, Error};
+use crate::{kalman, riccati};
 
 type Arr<'py> = Bound<'py, PyArray2<f64>>;
-
-/// Shapes and finiteness, checked here so that the Python wrapper can hand
-/// float64 arrays straight through (messages name the Python arguments).
-fn check_args(
-    a: &PyReadonlyArray2<'_, f64>,
-    b: &PyReadonlyArray2<'_, f64>,
-    q: &PyReadonlyArray2<'_, f64>,
-    r: &PyReadonlyArray2<'_, f64>,
-    x0: Option<&PyReadonlyArray2<'_, f64>>,
-) -> Result<(), Error> {
-    let (sa, sb, sq, sr) = (a.shape(), b.shape(), q.shape(), r.shape());
-    let n = sa[0];
-    if n == 0 || sa[1] != n {
-        return Err(Error::Shape(format!("a must be square and non-empty, got shape ({}, {})", sa[0], sa[1])));
-    }
-    if sb[0] != n || sb[1] == 0 {
-        return Err(Error::Shape(format!("b must have shape ({n}, m) with m >= 1, got ({}, {})", sb[0], sb[1])));
-    }
-    let m = sb[1];
-    if sq != [n, n] {
-        return Err(Error::Shape(format!("q must have shape ({n}, {n}), got ({}, {})", sq[0], sq[1])));
-    }
-    if sr != [m, m] {
-        return Err(Error::Shape(format!("r must have shape ({m}, {m}), got ({}, {})", sr[0], sr[1])));
-    }
-    if let Some(x0) = x0 {
-        let s0 = x0.shape();
-        if s0 != [n, n] {
-            return Err(Error::Shape(format!("x0 must have shape ({n}, {n}), got ({}, {})", s0[0], s0[1])));
-        }
-    }
-    let named = [("a", Some(a)), ("b", Some(b)), ("q", Some(q)), ("r", Some(r)), ("x0", x0)];
-    for (name, arr) in named {
-        if let Some(arr) = arr {
-            if !arr.as_array().iter().all(|v| v.is_finite()) {
-                return Err(Error::NonFinite(format!("{name} contains NaN or infinity")));
-            }
-        }
-    }
-    Ok(())
-}
 
 #[allow(clippy::type_complexity)]
 fn solve<'py>(
@@ -59,14 +19,14 @@ fn solve<'py>(
     r: PyReadonlyArray2<'py, f64>,
     x0: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<(Arr<'py>, f64, usize)> {
-    check_args(&a, &b, &q, &r, x0.as_ref()).map_err(|e| to_py_err(py, e))?;
     let (a, b, q, r) = (to_dmatrix(&a), to_dmatrix(&b), to_dmatrix(&q), to_dmatrix(&r));
     let x0 = x0.map(|x| to_dmatrix(&x));
-    let res = py.detach(|| match (care, &x0) {
-        (false, None) => riccati::dare(&a, &b, &q, &r),
-        (false, Some(x0)) => riccati::dare_warm(&a, &b, &q, &r, x0),
-        (true, None) => riccati::care(&a, &b, &q, &r),
-        (true, Some(x0)) => riccati::care_warm(&a, &b, &q, &r, x0),
+    let res = py.detach(|| {
+        if care {
+            riccati::care(&a, &b, &q, &r, x0.as_ref())
+        } else {
+            riccati::dare(&a, &b, &q, &r, x0.as_ref())
+        }
     });
     let s = res.map_err(|e| to_py_err(py, e))?;
     Ok((to_pyarray(py, &s.x), s.residual, s.iterations))
