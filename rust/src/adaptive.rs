@@ -343,7 +343,7 @@ impl Controller {
             ws: vec![0.0; n + 1],
             ws2: vec![0.0; n + 1],
             loop_ws: LoopWorkspace::new(2 * n),
-            cdelta_arx: estimate::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
+            cdelta_arx: poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
             injected: None,
             u_prev: 0.0,
             t: 0,
@@ -485,7 +485,7 @@ impl Controller {
                     let (_, _, cs) = self.est.shift_polynomials();
                     let mut cpad = cs;
                     cpad.resize(n, 0.0);
-                    cd_arma = estimate::shift_to_delta(&cpad, &[], &[], ts).0;
+                    cd_arma = poly::shift_to_delta(&cpad, &[], &[], ts).0;
                     &cd_arma
                 };
                 for i in 0..n {

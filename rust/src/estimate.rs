@@ -15,7 +15,7 @@
 //! i.e. regressand `z[t] = δ^na y[t-na]` and
 //! `φ_δ[t] = [-δ^(na-1) y[t-na] … -y[t-na], δ^(nb-1) u[t-nb] … u[t-nb], δ^(nc-1) ε̄_δ[t-nc] … ε̄_δ[t-nc]]`,
 //! `θ_δ = [α1 … α_na, β1 … β_nb, γ1 … γ_nc]`.  Every entry uses data before `t`
-//! only. The relation to the shift parameters (see [`shift_to_delta`]):
+//! only. The relation to the shift parameters (see [`poly::shift_to_delta`]):
 //! `A_δ(γ) = Ts^-na A(1+Ts γ)` with `A(q) = q^na + a1 q^(na-1) + … + a_na` (`docs/conventions.md`);
 //! `Σ β_k γ^(nb-k) = Ts^-na B(1+Ts γ)` with `B(q) = b1 q^(nb-1) + … + b_nb`;
 //! `Σ γ_k γ^(nc-k) = C̄(1+Ts γ)` with `C̄(q) = c1 q^(nc-1) + … + c_nc`, where the residual
@@ -29,8 +29,8 @@
 //!
 //! Because `φ_δ = M φ` (a fixed invertible block-triangular `M`) and
 //! `z = Ts^-na y + wᵀφ`, the delta regression is an invertible affine transform of the
-//! shift one: with `θ_δ0 = shift_to_delta(θ0)` and `P_δ0 = Ts^(2 na) J P0 Jᵀ`
-//! (`J` the Jacobian of `shift_to_delta`) the two recursions give the same estimates
+//! shift one: with `θ_δ0 = poly::shift_to_delta(θ0)` and `P_δ0 = Ts^(2 na) J P0 Jᵀ`
+//! (`J` the Jacobian of that map) the two recursions give the same estimates
 //! through the mapping, for all three methods.
 //!
 //! # Covariance update: Bierman U-D with a trace bound
@@ -77,6 +77,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::poly::{self, delta_to_shift};
 use crate::{Error, Result};
 
 /// Default `max_trace` is this factor times `tr P0`.
@@ -141,6 +142,7 @@ pub struct Estimator {
     c_shift: Vec<f64>,
     /// delta form: γ → c map, column-major nc × nc
     gc: Vec<f64>,
+    /// workspace of the stability test of `Ĉ` (nc + 1)
     wc: Vec<f64>,
     /// per-sample scratch of the general path (the fixed-order paths use the stack)
     work: Work,
@@ -382,83 +384,6 @@ fn ud_update(
     Some((alph[d], ralph[d]))
 }
 
-/// Descending coefficients of `P(c0 + c1 x)` for `P` given by descending coefficients.
-fn compose_affine(p: &[f64], c0: f64, c1: f64) -> Vec<f64> {
-    // Horner in ascending representation
-    let mut r: Vec<f64> = Vec::with_capacity(p.len());
-    for &coef in p {
-        let m = r.len();
-        let mut new = vec![0.0; m + 1];
-        for i in 0..m {
-            new[i] += c0 * r[i];
-            new[i + 1] += c1 * r[i];
-        }
-        new[0] += coef;
-        r = new;
-    }
-    r.reverse();
-    r
-}
-
-/// Map shift-form estimates `(a, b, c)` of (37) to the delta parameters `(α, β, γ)`
-/// of (42) (see the module docs for the general orders). `ts > 0`.
-pub fn shift_to_delta(a: &[f64], b: &[f64], c: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let s = ts.powi(-(a.len() as i32));
-    let mut am = Vec::with_capacity(a.len() + 1);
-    am.push(1.0);
-    am.extend_from_slice(a);
-    // eq. (42): A_δ(γ) = Ts^-n A(1 + Ts γ)
-    let alpha: Vec<f64> = compose_affine(&am, 1.0, ts)[1..].iter().map(|x| x * s).collect();
-    let beta: Vec<f64> = compose_affine(b, 1.0, ts).iter().map(|x| x * s).collect();
-    let gamma = compose_affine(c, 1.0, ts);
-    (alpha, beta, gamma)
-}
-
-/// Inverse of [`shift_to_delta`]: delta parameters `(α, β, γ)` to shift `(a, b, c)`.
-pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let s = ts.powi(alpha.len() as i32);
-    let it = 1.0 / ts;
-    let mut am = Vec::with_capacity(alpha.len() + 1);
-    am.push(1.0);
-    am.extend_from_slice(alpha);
-    // q = 1 + Ts γ  ⇔  γ = (q - 1)/Ts
-    let a: Vec<f64> = compose_affine(&am, -it, it)[1..].iter().map(|x| x * s).collect();
-    let b: Vec<f64> = compose_affine(beta, -it, it).iter().map(|x| x * s).collect();
-    let c = compose_affine(gamma, -it, it);
-    (a, b, c)
-}
-
-/// Is every zero of `z^n + c1 z^(n-1) + … + cn` strictly inside `|z| < r`?
-/// Schur–Cohn step-down on `c_i r^-i`; `w` is a workspace of length ≥ n. NaN → false.
-#[inline(always)]
-fn is_stable(c: &[f64], r: f64, w: &mut [f64]) -> bool {
-    let n = c.len();
-    let mut s = 1.0;
-    for i in 0..n {
-        s /= r;
-        w[i] = c[i] * s;
-    }
-    for m in (1..=n).rev() {
-        let k = w[m - 1];
-        if !(k.abs() < 1.0) {
-            return false;
-        }
-        let den = 1.0 - k * k;
-        let (mut lo, mut hi) = (1usize, m - 1);
-        while lo < hi {
-            let (x, y) = (w[lo - 1], w[hi - 1]);
-            w[lo - 1] = (x - k * y) / den;
-            w[hi - 1] = (y - k * x) / den;
-            lo += 1;
-            hi -= 1;
-        }
-        if lo == hi {
-            w[lo - 1] /= 1.0 + k;
-        }
-    }
-    true
-}
-
 impl Estimator {
     /// Create an estimator. `p0` is the `d × d` initial covariance (symmetric positive
     /// definite), `theta0` the `d` initial estimates, `d = na + nb + nc`, both in the
@@ -578,7 +503,7 @@ impl Estimator {
             psih: vec![0.0; nc * d],
             c_shift: vec![0.0; nc],
             gc,
-            wc: vec![0.0; nc],
+            wc: vec![0.0; nc + 1],
             work: Work {
                 phi: vec![0.0; d],
                 psi: vec![0.0; d],
@@ -594,7 +519,7 @@ impl Estimator {
         };
         est.refresh_c();
         est.set_trace_thr();
-        if method == Method::Rpem && !is_stable(&est.c_shift, C_STABILITY_RADIUS, &mut est.wc) {
+        if method == Method::Rpem && !poly::schur_stable_monic(&est.c_shift, C_STABILITY_RADIUS, &mut est.wc) {
             return Err(Error::InvalidValue(format!(
                 "RPEM needs an initial C with zeros inside |z| < {C_STABILITY_RADIUS}"
             )));
@@ -804,7 +729,7 @@ impl Estimator {
         }
         if rpem {
             self.refresh_c_for(o);
-            if !is_stable(&self.c_shift[..nc], C_STABILITY_RADIUS, &mut self.wc[..nc]) {
+            if !poly::schur_stable_monic(&self.c_shift[..nc], C_STABILITY_RADIUS, &mut self.wc[..nc + 1]) {
                 // projection into the stability region: halve the step
                 self.projected += 1;
                 let mut s = step;
@@ -815,7 +740,7 @@ impl Estimator {
                         *t = o + k * s;
                     }
                     self.refresh_c();
-                    if is_stable(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
+                    if poly::schur_stable_monic(&self.c_shift, C_STABILITY_RADIUS, &mut self.wc) {
                         ok = true;
                         break;
                     }
@@ -963,49 +888,6 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
-    }
-
-    #[test]
-    fn closed_form_n2_matches_spec() {
-        let (a1, a2, b1, b2, ts) = (-1.19754, 0.44055, 0.097714, 0.06925, 0.5);
-        let (al, be, _) = shift_to_delta(&[a1, a2], &[b1, b2], &[], ts);
-        assert!((al[0] - (2.0 + a1) / ts).abs() < 1e-14);
-        assert!((al[1] - (1.0 + a1 + a2) / (ts * ts)).abs() < 1e-14);
-        assert!((be[0] - b1 / ts).abs() < 1e-14);
-        assert!((be[1] - (b1 + b2) / (ts * ts)).abs() < 1e-14);
-        let (a, b, c) = delta_to_shift(&al, &be, &[], ts);
-        assert!((a[0] - a1).abs() < 1e-14 && (a[1] - a2).abs() < 1e-14);
-        assert!((b[0] - b1).abs() < 1e-14 && (b[1] - b2).abs() < 1e-14);
-        assert!(c.is_empty());
-    }
-
-    #[test]
-    fn round_trip_general_orders() {
-        let a = [0.3, -0.2, 0.05];
-        let b = [1.0, 0.4];
-        let c = [0.5, 0.1, -0.2, 0.03];
-        let (al, be, ga) = shift_to_delta(&a, &b, &c, 0.1);
-        let (a2, b2, c2) = delta_to_shift(&al, &be, &ga, 0.1);
-        for (x, y) in a.iter().chain(&b).chain(&c).zip(a2.iter().chain(&b2).chain(&c2)) {
-            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
-        }
-    }
-
-    #[test]
-    fn schur_cohn_against_roots() {
-        let mut w = [0.0; 4];
-        // (z-0.5)(z+0.9) = z² + 0.4 z - 0.45
-        assert!(is_stable(&[0.4, -0.45], 0.99, &mut w));
-        // (z-0.5)(z+0.995): outside radius 0.99
-        assert!(!is_stable(&[0.495, -0.4975], 0.99, &mut w));
-        // complex pair 0.95 e^{±i}: z² - 2·0.95 cos1 z + 0.9025
-        let c1 = -2.0 * 0.95 * 1f64.cos();
-        assert!(is_stable(&[c1, 0.9025], 0.99, &mut w));
-        assert!(!is_stable(&[c1, 0.9025], 0.9, &mut w));
-        // cubic (z-0.2)(z² + 0.81) = z³ - 0.2 z² + 0.81 z - 0.162
-        assert!(is_stable(&[-0.2, 0.81, -0.162], 0.99, &mut w));
-        assert!(!is_stable(&[-0.2, 0.81, -0.162], 0.89, &mut w));
-        assert!(!is_stable(&[f64::NAN], 0.99, &mut w));
     }
 
     /// Bierman U-D against the textbook P update.

@@ -13,7 +13,8 @@
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
 //! - [`adaptive`] the per-sample certainty-equivalence loop, safeguards, statistics
 //! - [`montecarlo`] seeds in parallel (rayon), thread-count independent
-//! - [`poly`]     stability tests of polynomials (Schur–Cohn, Routh)
+//! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
+//!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
 //! - `py/`        the only place that knows Python (feature `python`)
 

@@ -1,5 +1,6 @@
-//! Polynomial tests used by the safeguards: is every root in the stability
-//! region? Both tests need no root finding.
+//! The polynomial toolbox of the core: stability tests of polynomials (Schur–Cohn,
+//! Routh; no root finding), affine substitution, and the shift ↔ delta map of
+//! eq. (42) (`docs/conventions.md`, "Delta parametrisation (42)").
 
 /// `true` when every root of `p[0] zⁿ + p[1] zⁿ⁻¹ + … + p[n]` lies strictly inside
 /// the unit circle (Schur–Cohn recursion with reflection coefficients).
@@ -13,7 +14,7 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
     if p.iter().any(|v| !v.is_finite()) || p.is_empty() || p[0] == 0.0 {
         return false;
     }
-    let mut len = p.len();
+    let len = p.len();
     if len == 2 {
         // one root, -p[1]/p[0] (the per-sample case of a 2nd-order model)
         return (p[1] / p[0]).abs() < 1.0;
@@ -21,23 +22,70 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
     for (w, v) in ws[..len].iter_mut().zip(p) {
         *w = *v;
     }
+    step_down(&mut ws[..len], false)
+}
+
+/// Is every zero of the monic `zⁿ + c[0] zⁿ⁻¹ + … + c[n-1]` strictly inside `|z| < radius`?
+/// The Schur–Cohn recursion of [`schur_stable_in`] on `zⁿ + Σ c_i radius⁻ⁱ zⁿ⁻ⁱ`, kept
+/// monic at every step. `ws` is a workspace of length ≥ `n + 1`; NaN gives `false`.
+/// (The RPEM projection of [`crate::estimate`] keeps `Ĉ` stable with it.)
+#[inline(always)]
+pub fn schur_stable_monic(c: &[f64], radius: f64, ws: &mut [f64]) -> bool {
+    let n = c.len();
+    let ws = &mut ws[..n + 1];
+    ws[0] = 1.0;
+    let mut s = 1.0;
+    for (w, ci) in ws[1..].iter_mut().zip(c) {
+        s /= radius;
+        *w = ci * s;
+    }
+    step_down(ws, true)
+}
+
+/// The Schur–Cohn step-down on the descending coefficients `ws[..=n]`: with the
+/// reflection coefficient `k = ws[n]/ws[0]` (`|k| < 1` required), `q(z) ← q(z) − k q*(z)`
+/// drops the degree by one, until a constant is left. `normalised`: the leading
+/// coefficient is 1 and kept at 1 by dividing by `1 − k²` (so `k = ws[n]`); otherwise
+/// the recursion is left unnormalised. Either way the same roots are tested.
+#[inline(always)]
+fn step_down(ws: &mut [f64], normalised: bool) -> bool {
+    let mut len = ws.len();
     while len > 1 {
         let n = len - 1;
-        let k = ws[n] / ws[0];
-        if !(k.abs() < 1.0) {
-            return false;
-        }
-        // q(z) - k q*(z) in place: entries i and n-i update together
-        let (mut lo, mut hi) = (0usize, n);
-        while lo < hi {
-            let (x, y) = (ws[lo], ws[hi]);
-            ws[lo] = x - k * y;
-            ws[hi] = y - k * x;
-            lo += 1;
-            hi -= 1;
-        }
-        if lo == hi {
-            ws[lo] *= 1.0 - k;
+        if normalised {
+            let k = ws[n];
+            if !(k.abs() < 1.0) {
+                return false;
+            }
+            let den = 1.0 - k * k;
+            let (mut lo, mut hi) = (1usize, n - 1);
+            while lo < hi {
+                let (x, y) = (ws[lo], ws[hi]);
+                ws[lo] = (x - k * y) / den;
+                ws[hi] = (y - k * x) / den;
+                lo += 1;
+                hi -= 1;
+            }
+            if lo == hi {
+                ws[lo] /= 1.0 + k;
+            }
+        } else {
+            let k = ws[n] / ws[0];
+            if !(k.abs() < 1.0) {
+                return false;
+            }
+            // q(z) - k q*(z) in place: entries i and n-i update together
+            let (mut lo, mut hi) = (0usize, n);
+            while lo < hi {
+                let (x, y) = (ws[lo], ws[hi]);
+                ws[lo] = x - k * y;
+                ws[hi] = y - k * x;
+                lo += 1;
+                hi -= 1;
+            }
+            if lo == hi {
+                ws[lo] *= 1.0 - k;
+            }
         }
         len = n; // the constant term cancelled: the degree drops by one
     }
@@ -140,18 +188,67 @@ pub fn charpoly_fixed<const K: usize>(m: &[f64], coef: &mut [f64]) {
 }
 
 /// Coefficients of `p(c0 + c1 x)` (both in descending powers, same length as `p`),
-/// written to `out` without allocating (Horner on polynomials).
+/// written to `out` without allocating (Horner on polynomials: each step multiplies
+/// the partial result by `c0 + c1 x` and adds the next coefficient, every new
+/// coefficient summed from `+0.0` in the order `c1·r[k-1]`, `c0·r[k]`).
 pub fn compose_affine_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
     let m = p.len();
+    let out = &mut out[..m];
     // ascending work: out[k] is the coefficient of x^k of the partial result
-    out[..m].fill(0.0);
     for (deg, &coef) in p.iter().enumerate() {
-        for k in (1..=deg).rev() {
-            out[k] = c0 * out[k] + c1 * out[k - 1];
+        if deg > 0 {
+            out[deg] = 0.0 + c1 * out[deg - 1];
+            for k in (1..deg).rev() {
+                out[k] = (0.0 + c1 * out[k - 1]) + c0 * out[k];
+            }
+            out[0] = (0.0 + c0 * out[0]) + coef;
+        } else {
+            out[0] = 0.0 + coef;
         }
-        out[0] = c0 * out[0] + coef;
     }
-    out[..m].reverse();
+    out.reverse();
+}
+
+/// [`compose_affine_into`] into a new vector.
+pub fn compose_affine(p: &[f64], c0: f64, c1: f64) -> Vec<f64> {
+    let mut out = vec![0.0; p.len()];
+    compose_affine_into(p, c0, c1, &mut out);
+    out
+}
+
+/// Map shift-form polynomials `(a, b, c)` of (37) to the delta parameters `(α, β, γ)`
+/// of (42), each polynomial referred to its own order (`docs/conventions.md`, "Delta
+/// parametrisation (42)"): `A_δ(γ) = Ts⁻ⁿᵃ A(1 + Ts γ)` with
+/// `A(q) = q^na + a1 q^(na-1) + …`, `Σ β_k γ^(nb-k) = Ts⁻ⁿᵃ B(1 + Ts γ)` with
+/// `B(q) = b1 q^(nb-1) + … + b_nb`, and `Σ γ_k γ^(nc-k) = C̄(1 + Ts γ)` with
+/// `C̄(q) = c1 q^(nc-1) + … + c_nc` (unscaled). For `na = nb = 2`:
+/// `α1 = (2 + a1)/Ts`, `α2 = (1 + a1 + a2)/Ts²`, `β1 = b1/Ts`, `β2 = (b1 + b2)/Ts²`.
+/// `ts > 0`. The model conversion (`lqgltr.shift_to_delta`) pads to a common order
+/// first and calls this once per polynomial.
+pub fn shift_to_delta(a: &[f64], b: &[f64], c: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let s = ts.powi(-(a.len() as i32));
+    let mut am = Vec::with_capacity(a.len() + 1);
+    am.push(1.0);
+    am.extend_from_slice(a);
+    // eq. (42): A_δ(γ) = Ts^-n A(1 + Ts γ)
+    let alpha: Vec<f64> = compose_affine(&am, 1.0, ts)[1..].iter().map(|x| x * s).collect();
+    let beta: Vec<f64> = compose_affine(b, 1.0, ts).iter().map(|x| x * s).collect();
+    let gamma = compose_affine(c, 1.0, ts);
+    (alpha, beta, gamma)
+}
+
+/// Inverse of [`shift_to_delta`]: delta parameters `(α, β, γ)` to shift `(a, b, c)`.
+pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let s = ts.powi(alpha.len() as i32);
+    let it = 1.0 / ts;
+    let mut am = Vec::with_capacity(alpha.len() + 1);
+    am.push(1.0);
+    am.extend_from_slice(alpha);
+    // q = 1 + Ts γ  ⇔  γ = (q - 1)/Ts
+    let a: Vec<f64> = compose_affine(&am, -it, it)[1..].iter().map(|x| x * s).collect();
+    let b: Vec<f64> = compose_affine(beta, -it, it).iter().map(|x| x * s).collect();
+    let c = compose_affine(gamma, -it, it);
+    (a, b, c)
 }
 
 /// `true` when every root of `p[0] sⁿ + … + p[n]` has a strictly negative real
@@ -339,5 +436,158 @@ mod tests {
         assert_eq!(binomial(5, 2), 10.0);
         assert_eq!(binomial(4, 0), 1.0);
         assert_eq!(binomial(3, 4), 0.0);
+    }
+    #[test]
+    fn closed_form_n2_matches_spec() {
+        let (a1, a2, b1, b2, ts) = (-1.19754, 0.44055, 0.097714, 0.06925, 0.5);
+        let (al, be, _) = shift_to_delta(&[a1, a2], &[b1, b2], &[], ts);
+        assert!((al[0] - (2.0 + a1) / ts).abs() < 1e-14);
+        assert!((al[1] - (1.0 + a1 + a2) / (ts * ts)).abs() < 1e-14);
+        assert!((be[0] - b1 / ts).abs() < 1e-14);
+        assert!((be[1] - (b1 + b2) / (ts * ts)).abs() < 1e-14);
+        let (a, b, c) = delta_to_shift(&al, &be, &[], ts);
+        assert!((a[0] - a1).abs() < 1e-14 && (a[1] - a2).abs() < 1e-14);
+        assert!((b[0] - b1).abs() < 1e-14 && (b[1] - b2).abs() < 1e-14);
+        assert!(c.is_empty());
+    }
+
+    #[test]
+    fn round_trip_general_orders() {
+        let a = [0.3, -0.2, 0.05];
+        let b = [1.0, 0.4];
+        let c = [0.5, 0.1, -0.2, 0.03];
+        let (al, be, ga) = shift_to_delta(&a, &b, &c, 0.1);
+        let (a2, b2, c2) = delta_to_shift(&al, &be, &ga, 0.1);
+        for (x, y) in a.iter().chain(&b).chain(&c).zip(a2.iter().chain(&b2).chain(&c2)) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn monic_radius_test_on_known_roots() {
+        let mut w = [0.0; 4];
+        // (z-0.5)(z+0.9) = z² + 0.4 z - 0.45
+        assert!(schur_stable_monic(&[0.4, -0.45], 0.99, &mut w));
+        // (z-0.5)(z+0.995): outside radius 0.99
+        assert!(!schur_stable_monic(&[0.495, -0.4975], 0.99, &mut w));
+        // complex pair 0.95 e^{±i}: z² - 2·0.95 cos1 z + 0.9025
+        let c1 = -2.0 * 0.95 * 1f64.cos();
+        assert!(schur_stable_monic(&[c1, 0.9025], 0.99, &mut w));
+        assert!(!schur_stable_monic(&[c1, 0.9025], 0.9, &mut w));
+        // cubic (z-0.2)(z² + 0.81) = z³ - 0.2 z² + 0.81 z - 0.162
+        assert!(schur_stable_monic(&[-0.2, 0.81, -0.162], 0.99, &mut w));
+        assert!(!schur_stable_monic(&[-0.2, 0.81, -0.162], 0.89, &mut w));
+        assert!(!schur_stable_monic(&[f64::NAN], 0.99, &mut w));
+    }
+
+
+    /// The estimator's former map `P(c0 + c1 x)` (allocating Horner), kept here as the
+    /// reference that [`compose_affine_into`] must reproduce to the last bit.
+    fn former_compose_affine(p: &[f64], c0: f64, c1: f64) -> Vec<f64> {
+        let mut r: Vec<f64> = Vec::with_capacity(p.len());
+        for &coef in p {
+            let m = r.len();
+            let mut new = vec![0.0; m + 1];
+            for i in 0..m {
+                new[i] += c0 * r[i];
+                new[i + 1] += c1 * r[i];
+            }
+            new[0] += coef;
+            r = new;
+        }
+        r.reverse();
+        r
+    }
+
+    /// The estimator's former monic radius test, the reference of [`schur_stable_monic`].
+    fn former_monic(c: &[f64], r: f64, w: &mut [f64]) -> bool {
+        let n = c.len();
+        let mut s = 1.0;
+        for i in 0..n {
+            s /= r;
+            w[i] = c[i] * s;
+        }
+        for m in (1..=n).rev() {
+            let k = w[m - 1];
+            if !(k.abs() < 1.0) {
+                return false;
+            }
+            let den = 1.0 - k * k;
+            let (mut lo, mut hi) = (1usize, m - 1);
+            while lo < hi {
+                let (x, y) = (w[lo - 1], w[hi - 1]);
+                w[lo - 1] = (x - k * y) / den;
+                w[hi - 1] = (y - k * x) / den;
+                lo += 1;
+                hi -= 1;
+            }
+            if lo == hi {
+                w[lo - 1] /= 1.0 + k;
+            }
+        }
+        true
+    }
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64) / ((1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    #[test]
+    fn compose_affine_is_bit_identical_to_the_former_estimator_map() {
+        let mut seed = 5u64;
+        for trial in 0..4000 {
+            let m = 1 + trial % 7;
+            // zeros of both signs are the cases where two summation orders could differ
+            let p: Vec<f64> = (0..m)
+                .map(|i| match (trial + i) % 5 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    _ => rnd(&mut seed) * 10f64.powi((trial % 9) as i32 - 4),
+                })
+                .collect();
+            let ts = 0.05 + rnd(&mut seed).abs();
+            for (c0, c1) in [(1.0, ts), (-1.0 / ts, 1.0 / ts), (rnd(&mut seed), rnd(&mut seed)), (-0.0, 1.0)] {
+                let got = compose_affine(&p, c0, c1);
+                let want = former_compose_affine(&p, c0, c1);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "p {p:?} c0 {c0} c1 {c1}");
+            }
+        }
+    }
+
+    #[test]
+    fn monic_test_decides_as_the_former_estimator_test() {
+        // random monic polynomials, many with a root on or next to the radius
+        let mut seed = 9u64;
+        let (mut n_true, mut n_false) = (0, 0);
+        for trial in 0..20000 {
+            let deg = 1 + trial % 5;
+            let r = if trial % 3 == 0 { 0.99 } else { 0.5 + rnd(&mut seed).abs() };
+            let mut roots: Vec<f64> = (0..deg).map(|_| 1.3 * r * rnd(&mut seed)).collect();
+            if trial % 4 == 0 {
+                let bump = [0.0, 1e-16, -1e-16, 4e-16][trial % 16 / 4];
+                roots[0] = r * (1.0 + bump);
+            }
+            let mut c = vec![1.0];
+            for z in &roots {
+                let mut q = vec![0.0; c.len() + 1];
+                for (i, ci) in c.iter().enumerate() {
+                    q[i] += ci;
+                    q[i + 1] -= ci * z;
+                }
+                c = q;
+            }
+            let c = &c[1..];
+            let (mut w1, mut w2) = (vec![0.0; deg + 1], vec![0.0; deg]);
+            let got = schur_stable_monic(c, r, &mut w1);
+            assert_eq!(got, former_monic(c, r, &mut w2), "{c:?} r {r}");
+            if got {
+                n_true += 1;
+            } else {
+                n_false += 1;
+            }
+        }
+        assert!(n_true > 1000 && n_false > 1000, "{n_true} {n_false}");
     }
 }

@@ -9,7 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt};
 
 use super::{to_dmatrix, to_py_err, to_pyarray};
-use crate::estimate::{delta_to_shift, estimate_record, shift_to_delta, Estimator, Form, Method};
+use crate::estimate::{estimate_record, Estimator, Form, Method};
+use crate::poly::{delta_to_shift, shift_to_delta};
 use crate::Error;
 
 /// The estimator named by `method` (`"rls"`, `"rplr"`, `"rpem"`); also used by the
