@@ -590,4 +590,44 @@ mod tests {
         }
         assert!(n_true > 1000 && n_false > 1000, "{n_true} {n_false}");
     }
+
+    /// The former `compose_affine_into` (`c0·out[k] + c1·out[k-1]`, no `+0.0`): it can
+    /// differ from the current one only in the sign of zero coefficients.
+    fn former_compose_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
+        let m = p.len();
+        out[..m].fill(0.0);
+        for (deg, &coef) in p.iter().enumerate() {
+            for k in (1..=deg).rev() {
+                out[k] = c0 * out[k] + c1 * out[k - 1];
+            }
+            out[0] = c0 * out[0] + coef;
+        }
+        out[..m].reverse();
+    }
+
+    #[test]
+    fn delta_zero_test_decides_as_with_the_former_composition() {
+        // the loop's zero test of a delta model: roots γ of β(γ) at z = 1 + Ts γ, i.e.
+        // schur_stable of β((z - 1)/Ts); random β, many with a zero on the unit circle
+        let mut seed = 21u64;
+        for trial in 0..20000 {
+            let m = 1 + trial % 6;
+            let ts = 0.01 + rnd(&mut seed).abs();
+            let mut beta: Vec<f64> = (0..m).map(|i| if (trial + i) % 7 == 0 { 0.0 } else { rnd(&mut seed) / ts }).collect();
+            if trial % 5 == 0 && m >= 2 {
+                // a zero at z = -1 exactly: β(γ) ∝ (γ + 2/Ts)·…
+                beta[m - 1] = 0.0;
+                beta[m - 2] = 0.0;
+                beta[0] = 1.0;
+                beta[1] = 2.0 / ts;
+            }
+            let (mut a, mut b) = (vec![0.0; m], vec![0.0; m]);
+            compose_affine_into(&beta, -1.0 / ts, 1.0 / ts, &mut a);
+            former_compose_into(&beta, -1.0 / ts, 1.0 / ts, &mut b);
+            for (x, y) in a.iter().zip(&b) {
+                assert!(x == y || (x.is_nan() && y.is_nan()), "{a:?} {b:?}");
+            }
+            assert_eq!(schur_stable(&a), schur_stable(&b), "{beta:?} ts {ts}");
+        }
+    }
 }
