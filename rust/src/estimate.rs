@@ -87,6 +87,11 @@ pub const C_STABILITY_RADIUS: f64 = 0.99;
 /// RPEM halves an offending step at most this many times before dropping it.
 pub const MAX_HALVINGS: u32 = 10;
 
+/// Largest order `na`, `nb` or `nc` an estimator accepts: the covariance alone has
+/// `(na + nb + nc)²` entries and each update costs `O(d²)`; no model of the paper's
+/// kind needs more.
+pub const MAX_ORDER: usize = 1000;
+
 /// The recursion.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
@@ -98,6 +103,29 @@ pub enum Method {
     Rpem,
 }
 
+impl Method {
+    /// The names the API uses.
+    pub const NAMES: [&'static str; 3] = ["rls", "rplr", "rpem"];
+
+    /// The method named `name` (`"rls"`, `"rplr"`, `"rpem"`).
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "rls" => Ok(Method::Rls),
+            "rplr" => Ok(Method::Rplr),
+            "rpem" => Ok(Method::Rpem),
+            other => Err(Error::InvalidValue(format!("method must be 'rls', 'rplr' or 'rpem', got {other:?}"))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rls => "rls",
+            Method::Rplr => "rplr",
+            Method::Rpem => "rpem",
+        }
+    }
+}
+
 /// The parametrisation of the regression.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Form {
@@ -105,6 +133,73 @@ pub enum Form {
     Shift,
     /// Delta operator (42) with sampling period `ts`, θ = (α, β, γ).
     Delta { ts: f64 },
+}
+
+impl Form {
+    /// The form named `kind` (`"shift"` or `"delta"`) with the sampling period `ts`,
+    /// which the delta form needs; a given `ts` must be finite and positive in either.
+    pub fn from_kind(kind: &str, ts: Option<f64>) -> Result<Self> {
+        if let Some(ts) = ts {
+            check_ts(ts)?;
+        }
+        match (kind, ts) {
+            ("shift", _) => Ok(Form::Shift),
+            ("delta", Some(ts)) => Ok(Form::Delta { ts }),
+            ("delta", None) => Err(Error::InvalidValue("form='delta' needs the sampling period Ts".into())),
+            (other, _) => Err(Error::InvalidValue(format!("form must be 'shift' or 'delta', got {other:?}"))),
+        }
+    }
+}
+
+fn check_ts(ts: f64) -> Result<()> {
+    if !ts.is_finite() {
+        return Err(Error::NonFinite(format!("Ts must be finite, got {ts}")));
+    }
+    if ts <= 0.0 {
+        return Err(Error::InvalidValue(format!("Ts must be > 0, got {ts}")));
+    }
+    Ok(())
+}
+
+/// The forgetting factor `λ ∈ (0, 1]` (`NonFinite` for NaN/infinity).
+pub fn check_forgetting(forgetting: f64) -> Result<()> {
+    if !forgetting.is_finite() {
+        return Err(Error::NonFinite(format!("forgetting factor must be finite, got {forgetting}")));
+    }
+    if !(forgetting > 0.0 && forgetting <= 1.0) {
+        return Err(Error::InvalidValue(format!("forgetting factor must be in (0, 1], got {forgetting}")));
+    }
+    Ok(())
+}
+
+/// RLS estimates ARX models only (`nc = 0`).
+pub fn check_method(method: Method, nc: usize) -> Result<()> {
+    if method == Method::Rls && nc > 0 {
+        return Err(Error::InvalidValue(format!(
+            "method 'rls' estimates an ARX model: nc must be 0 (got {nc}); use 'rplr' or 'rpem' for ARMAX"
+        )));
+    }
+    Ok(())
+}
+
+/// Orders `1 ≤ na, nb ≤ MAX_ORDER`, `nc ≤ MAX_ORDER`, and the method fits `nc`.
+pub fn check_orders(na: usize, nb: usize, nc: usize, method: Method) -> Result<()> {
+    if na == 0 || nb == 0 {
+        return Err(Error::InvalidValue(format!("orders na and nb must be at least 1 (got na={na}, nb={nb})")));
+    }
+    for (name, v) in [("na", na), ("nb", nb), ("nc", nc)] {
+        if v > MAX_ORDER {
+            return Err(Error::InvalidValue(format!("{name} must be <= {MAX_ORDER}, got {v}")));
+        }
+    }
+    check_method(method, nc)
+}
+
+/// The initial covariance: `p0 I`, or a full symmetric positive definite matrix.
+#[derive(Debug, Clone, Copy)]
+pub enum Prior<'a> {
+    Scaled(f64),
+    Matrix(&'a DMatrix<f64>),
 }
 
 /// An on-line estimator. Owns its past-data buffers and a preallocated workspace;
@@ -387,8 +482,8 @@ fn ud_update(
 impl Estimator {
     /// Create an estimator. `p0` is the `d × d` initial covariance (symmetric positive
     /// definite), `theta0` the `d` initial estimates, `d = na + nb + nc`, both in the
-    /// form's parametrisation. Errors: `InvalidValue` for zero `na`/`nb`, `nc > 0` with
-    /// RLS, `forgetting ∉ (0, 1]`, `ts ≤ 0`, `p0` not positive definite or, for RPEM,
+    /// form's parametrisation. Errors: `InvalidValue` for zero `na`/`nb`, an order above
+    /// [`MAX_ORDER`], `nc > 0` with RLS, `forgetting ∉ (0, 1]`, `ts ≤ 0`, `p0` not positive definite or, for RPEM,
     /// an initial `Ĉ` with zeros outside [`C_STABILITY_RADIUS`]; `Shape` for sizes;
     /// `NonFinite` for NaN/inf.
     #[allow(clippy::too_many_arguments)]
@@ -402,32 +497,12 @@ impl Estimator {
         p0: &DMatrix<f64>,
         theta0: &[f64],
     ) -> Result<Self> {
-        if na == 0 || nb == 0 {
-            return Err(Error::InvalidValue(format!("orders na and nb must be at least 1 (got na={na}, nb={nb})")));
-        }
-        if method == Method::Rls && nc > 0 {
-            return Err(Error::InvalidValue(format!(
-                "method 'rls' estimates an ARX model: nc must be 0 (got {nc}); use 'rplr' or 'rpem' for ARMAX"
-            )));
-        }
-        if na + nb + nc > 4096 {
-            return Err(Error::InvalidValue(format!("na+nb+nc = {} is unreasonably large", na + nb + nc)));
-        }
-        if !forgetting.is_finite() {
-            return Err(Error::NonFinite(format!("forgetting factor is {forgetting}")));
-        }
-        if !(forgetting > 0.0 && forgetting <= 1.0) {
-            return Err(Error::InvalidValue(format!("forgetting factor must be in (0, 1], got {forgetting}")));
-        }
+        check_orders(na, nb, nc, method)?;
+        check_forgetting(forgetting)?;
         let inv_ts = match form {
             Form::Shift => 1.0,
             Form::Delta { ts } => {
-                if !ts.is_finite() {
-                    return Err(Error::NonFinite(format!("Ts is {ts}")));
-                }
-                if ts <= 0.0 {
-                    return Err(Error::InvalidValue(format!("Ts must be positive, got {ts}")));
-                }
+                check_ts(ts)?;
                 1.0 / ts
             }
         };
@@ -527,10 +602,51 @@ impl Estimator {
         Ok(est)
     }
 
+    /// [`Estimator::new`] with the initial covariance given as a [`Prior`] and the
+    /// initial estimate defaulting to zeros: the orders are checked before anything of
+    /// size `d = na + nb + nc` is allocated; a scaled prior needs `p0 > 0`, finite.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_prior(
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: Method,
+        form: Form,
+        forgetting: f64,
+        p0: Prior<'_>,
+        theta0: Option<&[f64]>,
+    ) -> Result<Self> {
+        check_orders(na, nb, nc, method)?;
+        let d = na + nb + nc;
+        let zeros;
+        let theta0 = match theta0 {
+            Some(t) => t,
+            None => {
+                zeros = vec![0.0; d];
+                &zeros
+            }
+        };
+        match p0 {
+            Prior::Matrix(p) => Estimator::new(na, nb, nc, method, form, forgetting, p, theta0),
+            Prior::Scaled(v) => {
+                if !v.is_finite() {
+                    return Err(Error::NonFinite(format!("P0 must be finite, got {v}")));
+                }
+                if !(v > 0.0) {
+                    return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
+                }
+                Estimator::new(na, nb, nc, method, form, forgetting, &(DMatrix::identity(d, d) * v), theta0)
+            }
+        }
+    }
+
     /// Set the covariance bound `max_trace` (> 0) against wind-up (default `1e4 · tr P0`).
     pub fn set_max_trace(&mut self, max_trace: f64) -> Result<()> {
-        if !(max_trace > 0.0) || !max_trace.is_finite() {
-            return Err(Error::InvalidValue(format!("max_trace must be positive and finite, got {max_trace}")));
+        if !max_trace.is_finite() {
+            return Err(Error::NonFinite(format!("max_trace must be finite, got {max_trace}")));
+        }
+        if !(max_trace > 0.0) {
+            return Err(Error::InvalidValue(format!("max_trace must be > 0, got {max_trace}")));
         }
         self.max_trace = max_trace;
         self.set_trace_thr();

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use crate::adaptive::{simulate, Config, Noise, RecordSpec, Safeguards};
+use crate::adaptive::{simulate, Config, ContinuousImpl, Controller, Noise, RecordSpec, Safeguards, SimLoop};
 use crate::plant::PlantSpec;
 use crate::{Error, Result};
 
@@ -30,9 +30,10 @@ pub struct SeedResult {
     pub diverged_at: Option<u64>,
 }
 
-/// Run `seeds` in parallel on `threads` threads (`None`: all cores). `cancel` is
-/// polled every 65 536 samples of every run; setting it stops the whole batch with
-/// [`Error::Interrupted`].
+/// Run `seeds` in parallel on `threads` threads (`None`: all cores). The configuration
+/// and the run's arguments are checked before any thread starts (a bad one is an error,
+/// not a failed seed). `cancel` is polled every 65 536 samples of every run; setting it
+/// stops the whole batch with [`Error::Interrupted`].
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo(
     plant: &PlantSpec,
@@ -44,6 +45,22 @@ pub fn monte_carlo(
     threads: Option<usize>,
     cancel: &AtomicBool,
 ) -> Result<Vec<SeedResult>> {
+    // every argument is checked here, once, before any thread starts
+    if seeds.is_empty() {
+        return Err(Error::InvalidValue("seeds is empty".into()));
+    }
+    if cfg.continuous_impl == ContinuousImpl::Hybrid {
+        return Err(Error::InvalidValue(
+            "monte_carlo runs the sampled designs; use the hybrid simulation (simulate(..., continuous_impl='hybrid')) per seed".into(),
+        ));
+    }
+    if let Some(t) = threads {
+        if t == 0 || t > MAX_THREADS {
+            return Err(Error::InvalidValue(format!("threads must be between 1 and {MAX_THREADS}, got {t}")));
+        }
+    }
+    Controller::new(cfg.clone(), 0)?;
+    SimLoop::new(cfg, n_samples, Noise::Seeded { seed: 0, sigma }, window, RecordSpec { trajectories: false, decimate: 1 })?;
     let run = |seed: &u64| -> Result<SeedResult> {
         let mut p = plant.clone();
         let mut check = || {
@@ -80,9 +97,6 @@ pub fn monte_carlo(
     };
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
-        if t == 0 || t > MAX_THREADS {
-            return Err(Error::InvalidValue(format!("threads must be between 1 and {MAX_THREADS}, got {t}")));
-        }
         builder = builder.num_threads(t);
     }
     let pool = builder

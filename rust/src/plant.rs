@@ -1,9 +1,13 @@
-//! Plants that the adaptive loop drives.
+//! Plants that the adaptive loop drives: the discrete [`ArmaxPlant`] and
+//! [`StateSpacePlant`] (sampled loop, [`crate::adaptive::simulate`]) and the
+//! [`ContinuousPlant`] of the hybrid simulation ([`crate::adaptive::simulate_hybrid`]).
 //!
-//! Both plants take the noise sample `e[t]` from outside (a seeded [`Rng`] or a
+//! The plants take the noise sample `e[t]` from outside (a seeded [`Rng`] or a
 //! user-supplied array), so that a run can be reproduced sample for sample.
 //!
 //! [`Rng`]: crate::rng::Rng
+
+use nalgebra::{DMatrix, DVector};
 
 use crate::{Error, Result};
 
@@ -158,6 +162,54 @@ impl Plant for StateSpacePlant {
     }
 }
 
+/// A continuous SISO plant `ẋ = A x + B u`, `y = C x` for the hybrid simulation.
+#[derive(Clone, Debug)]
+pub struct ContinuousPlant {
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    c: DVector<f64>,
+}
+
+impl ContinuousPlant {
+    /// `a` row-major `n×n`, `b` and `c` of length `n`.
+    pub fn new(a: &[f64], b: &[f64], c: &[f64]) -> Result<Self> {
+        let n = b.len();
+        if n == 0 || a.len() != n * n || c.len() != n {
+            return Err(Error::Shape(format!(
+                "continuous plant: A must be n×n and B, C of length n (got A with {} entries, B {}, C {})",
+                a.len(),
+                b.len(),
+                c.len()
+            )));
+        }
+        if a.iter().chain(b).chain(c).any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite("continuous plant matrices contain NaN or infinity".into()));
+        }
+        Ok(ContinuousPlant {
+            a: DMatrix::from_row_slice(n, n, a),
+            b: DVector::from_column_slice(b),
+            c: DVector::from_column_slice(c),
+        })
+    }
+
+    /// State dimension.
+    pub fn n(&self) -> usize {
+        self.b.len()
+    }
+
+    /// `ẋ = A x + B u`.
+    #[inline]
+    pub fn derivative(&self, x: &DVector<f64>, u: f64) -> DVector<f64> {
+        &self.a * x + &self.b * u
+    }
+
+    /// `y = C x` (noise-free).
+    #[inline]
+    pub fn output(&self, x: &DVector<f64>) -> f64 {
+        self.c.dot(x)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -206,6 +258,8 @@ mod tests {
         assert!(matches!(ArmaxPlant::new(&[f64::NAN], &[1.0], &[]), Err(Error::NonFinite(_))));
         assert!(matches!(ArmaxPlant::new(&[0.5], &[], &[]), Err(Error::Shape(_))));
         assert!(matches!(StateSpacePlant::new(&[1.0], &[1.0, 2.0], &[1.0], &[0.0]), Err(Error::Shape(_))));
+        assert!(matches!(ContinuousPlant::new(&[1.0, 0.0], &[1.0], &[1.0]), Err(Error::Shape(_))));
+        assert!(matches!(ContinuousPlant::new(&[f64::INFINITY], &[1.0], &[1.0]), Err(Error::NonFinite(_))));
     }
 }
 

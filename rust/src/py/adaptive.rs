@@ -13,7 +13,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::to_py_err;
-use crate::adaptive::{self, Config, ContinuousImpl, ContinuousPlant, Controller, Formulation, Noise, RecordSpec, Safeguards};
+use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec, Safeguards};
+use crate::plant::ContinuousPlant;
 use super::estimate::{parse_method, real_arg};
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, PlantSpec, StateSpacePlant};

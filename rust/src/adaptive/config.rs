@@ -1,0 +1,284 @@
+//! The loop's configuration: formulation, orders, estimator, weights, safeguards and
+//! the documented defaults (`docs/conventions.md`, "The adaptive loop (section 6)").
+//!
+//! [`Config::new`] is the only place the defaults live; the Python layer reads them
+//! from here (`_core.loop_defaults`) and [`Config::validate`] is the one check of what
+//! the values mean.
+
+use crate::estimate::{self, Method};
+use crate::{Error, Result};
+
+/// Which design the loop runs (sections 3-6 of the paper).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Formulation {
+    /// Shift operator `z`: shift-form ARX/ARMAX estimate, eq. (12) / DARE.
+    Shift,
+    /// Delta operator `γ`: delta-form estimate (42), eq. (24) / DARE in delta coordinates.
+    Delta,
+    /// Continuous-time LQG/LTR (31)-(36) tuned by the delta-form estimate, compensator
+    /// discretised by ZOH.
+    Continuous,
+}
+
+impl Formulation {
+    /// The names the API uses (`"shift"`, `"delta"`, `"continuous"`).
+    pub const NAMES: [&'static str; 3] = ["shift", "delta", "continuous"];
+
+    /// The formulation named `name`.
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "shift" => Ok(Formulation::Shift),
+            "delta" => Ok(Formulation::Delta),
+            "continuous" => Ok(Formulation::Continuous),
+            other => Err(Error::InvalidValue(format!(
+                "unknown form {other:?}: expected 'shift', 'delta' or 'continuous'"
+            ))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Shift => "shift",
+            Formulation::Delta => "delta",
+            Formulation::Continuous => "continuous",
+        }
+    }
+
+    /// The parametrisation the estimator runs in: shift (37), or the delta form (42)
+    /// for the delta and continuous formulations (section 6).
+    pub fn estimator_form(self, ts: f64) -> estimate::Form {
+        match self {
+            Formulation::Shift => estimate::Form::Shift,
+            Formulation::Delta | Formulation::Continuous => estimate::Form::Delta { ts },
+        }
+    }
+
+    /// `Some(Ts)` when the model is a delta model (delta and continuous formulations):
+    /// its shift-unit form is `F = I + Ts Fδ`, `G = Ts gδ` (`docs/conventions.md`).
+    #[inline]
+    pub fn delta_ts(self, ts: f64) -> Option<f64> {
+        match self {
+            Formulation::Shift => None,
+            Formulation::Delta | Formulation::Continuous => Some(ts),
+        }
+    }
+}
+
+/// How the continuous compensator (31) runs at the sampling rate (section 5, `docs/conventions.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContinuousImpl {
+    /// Exact ZOH discretisation, strictly proper: `u[t] = Kc x̂[t]`,
+    /// (one sample more delay than [`ContinuousImpl::ZohDirect`]),
+    /// `x̂[t+1] = Φ x̂[t] + Γ y[t]` (`y` held over the sample).
+    Zoh,
+    /// The same ZOH recursion with the output read at the end of the interval:
+    /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` — uses `y[t]` at once, like the
+    /// filter-based discrete controllers (11)/(20) do. The default.
+    ZohDirect,
+    /// Plant and compensator evolve together in continuous time
+    /// ([`super::simulate_hybrid`]). The design, and its check against the sampled
+    /// loop, are those of [`ContinuousImpl::ZohDirect`]; a [`super::Controller`]
+    /// stepped at the sampling rate runs as `ZohDirect`.
+    Hybrid,
+}
+
+impl ContinuousImpl {
+    /// The names the API uses (`"zoh-direct"`, `"zoh"`, `"hybrid"`).
+    pub const NAMES: [&'static str; 3] = ["zoh-direct", "zoh", "hybrid"];
+
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "zoh-direct" => Ok(ContinuousImpl::ZohDirect),
+            "zoh" => Ok(ContinuousImpl::Zoh),
+            "hybrid" => Ok(ContinuousImpl::Hybrid),
+            other => Err(Error::InvalidValue(format!(
+                "unknown continuous_impl {other:?}: expected 'zoh-direct', 'zoh' or 'hybrid'"
+            ))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ContinuousImpl::ZohDirect => "zoh-direct",
+            ContinuousImpl::Zoh => "zoh",
+            ContinuousImpl::Hybrid => "hybrid",
+        }
+    }
+
+    /// `u[t] = Kc x̂[t+1]` (the output read after the ZOH update) rather than `Kc x̂[t]`.
+    #[inline]
+    pub fn reads_after_update(self) -> bool {
+        matches!(self, ContinuousImpl::ZohDirect | ContinuousImpl::Hybrid)
+    }
+}
+
+/// Largest model order the loop accepts (the design solves `n×n` Riccati equations
+/// every sample; beyond a few tens that is neither fast nor sensible for adaptive control).
+pub const MAX_ORDER: usize = 64;
+
+/// Everything that defines the controller, with the documented defaults in
+/// [`Config::new`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    pub form: Formulation,
+    /// Sampling period `Ts > 0`.
+    pub ts: f64,
+    /// Model order `n` (`na = nb = n`).
+    pub order: usize,
+    /// Order of the noise polynomial `C` (0: ARX).
+    pub nc: usize,
+    pub method: Method,
+    /// Control weight `ρ` (`Q = HᵀH`, `R = ρ`). `0`: cheap control (12)/(24); the
+    /// continuous formulation needs `ρ > 0`.
+    pub rho: f64,
+    /// Measurement-noise intensity `μ` of the continuous filter CARE (35).
+    pub mu: f64,
+    pub forgetting: f64,
+    /// Initial covariance `P0 = p0 I`.
+    pub p0: f64,
+    /// Initial estimate, in the estimator's parametrisation (zeros when `None`).
+    pub theta0: Option<Vec<f64>>,
+    /// `false`: keep `θ̂ = θ0` for the whole run (non-adaptive controller).
+    pub estimate: bool,
+    /// Threshold on `|h g|` in shift units (`|b̂1|`).
+    pub hg_min: f64,
+    /// Shift/delta with `ρ = 0`: when the estimated zeros are outside the stability
+    /// region, design with the LQ gain for `ρ = nmp_rho` instead (it does not cancel
+    /// them); `0` refuses the design and holds the last good one. Default `1e-4`: on
+    /// the paper's plant holding lets 8-18 % of the runs diverge, the fallback none.
+    pub nmp_rho: f64,
+    /// Control saturation `|u| ≤ u_max`, if any.
+    pub u_max: Option<f64>,
+    /// Samples at the start during which a probing input `u ~ N(0, excitation²)` is
+    /// applied instead of the controller (so that `b̂` can move away from `θ0`).
+    pub warmup: usize,
+    pub excitation: f64,
+    /// Continuous formulation only: how the compensator runs at the sampling rate.
+    pub continuous_impl: ContinuousImpl,
+}
+
+impl Config {
+    /// The formulation of [`Config::default`].
+    pub const DEFAULT_FORM: Formulation = Formulation::Delta;
+    /// The sampling period of [`Config::default`] (a plant's own `Ts` takes precedence
+    /// where there is one).
+    pub const DEFAULT_TS: f64 = 1.0;
+    /// The model order of [`Config::default`]: the paper's 2nd-order model (section 7).
+    pub const DEFAULT_ORDER: usize = 2;
+
+    /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
+    /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
+    /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, no saturation, `warmup = 10` samples of
+    /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`].
+    pub fn new(form: Formulation, ts: f64, order: usize) -> Self {
+        Config {
+            form,
+            ts,
+            order,
+            nc: 0,
+            method: Method::Rls,
+            rho: if form == Formulation::Continuous { 1e-3 } else { 0.0 },
+            mu: 1.0,
+            forgetting: 1.0,
+            p0: 100.0,
+            theta0: None,
+            estimate: true,
+            hg_min: 1e-4,
+            nmp_rho: 1e-4,
+            u_max: None,
+            warmup: 10,
+            excitation: 1.0,
+            continuous_impl: ContinuousImpl::ZohDirect,
+        }
+    }
+
+    /// Number of estimated parameters.
+    pub fn n_params(&self) -> usize {
+        2 * self.order + self.nc
+    }
+
+    /// Check what every value means (ranges, finiteness, consistency); the one check of
+    /// a configuration. Errors: `NonFinite` for NaN/infinity, `InvalidValue` for values
+    /// out of range, `Shape` for a `theta0` of the wrong length.
+    pub fn validate(&self) -> Result<()> {
+        positive("Ts", self.ts)?;
+        if self.order == 0 || self.order > MAX_ORDER {
+            return Err(Error::InvalidValue(format!(
+                "order must be between 1 and {MAX_ORDER}, got {}",
+                self.order
+            )));
+        }
+        if self.nc > self.order {
+            return Err(Error::InvalidValue(format!(
+                "nc = {} exceeds the model order {}",
+                self.nc, self.order
+            )));
+        }
+        estimate::check_method(self.method, self.nc)?;
+        non_negative("rho", self.rho)?;
+        if self.form == Formulation::Continuous && !(self.rho > 0.0) {
+            return Err(Error::InvalidValue(
+                "the continuous formulation solves CARE (32) with R = rho and needs rho > 0".into(),
+            ));
+        }
+        positive("mu", self.mu)?;
+        estimate::check_forgetting(self.forgetting)?;
+        positive("P0", self.p0)?;
+        non_negative("nmp_rho", self.nmp_rho)?;
+        non_negative("hg_min", self.hg_min)?;
+        if let Some(m) = self.u_max {
+            positive("u_max", m)?;
+        }
+        non_negative("excitation", self.excitation)?;
+        if self.continuous_impl == ContinuousImpl::Hybrid && self.form != Formulation::Continuous {
+            return Err(Error::InvalidValue(
+                "continuous_impl='hybrid' is the continuous formulation's option (form='continuous')".into(),
+            ));
+        }
+        if let Some(t0) = &self.theta0 {
+            if t0.len() != self.n_params() {
+                return Err(Error::Shape(format!(
+                    "theta0 has {} entries, the model has {} parameters (2*order + nc)",
+                    t0.len(),
+                    self.n_params()
+                )));
+            }
+            if t0.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for Config {
+    /// [`Config::new`] for [`Config::DEFAULT_FORM`], [`Config::DEFAULT_TS`] and
+    /// [`Config::DEFAULT_ORDER`].
+    fn default() -> Self {
+        Config::new(Self::DEFAULT_FORM, Self::DEFAULT_TS, Self::DEFAULT_ORDER)
+    }
+}
+
+fn finite(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::NonFinite(format!("{name} must be finite, got {v}")))
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<()> {
+    if finite(name, v)? > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidValue(format!("{name} must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(name: &str, v: f64) -> Result<()> {
+    if finite(name, v)? >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidValue(format!("{name} must be >= 0, got {v}")))
+    }
+}

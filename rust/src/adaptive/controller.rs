@@ -1,0 +1,431 @@
+//! The adaptive controller: estimator + certainty-equivalence redesign + filter (or
+//! compensator) + control law, one sample at a time (`docs/conventions.md`, "The
+//! adaptive loop (section 6): one sample").
+
+use nalgebra::{DMatrix, DVector};
+
+use super::config::{Config, Formulation};
+use super::design::{self, by_order, Design, LoopWorkspace, Warm, ZeroWorkspace};
+use crate::estimate::Estimator;
+use crate::poly;
+use crate::rng::Rng;
+use crate::{Error, Result};
+
+/// Counts of every safeguard that acted (see the module docs of [`crate::adaptive`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Safeguards {
+    pub small_hg: u64,
+    pub riccati_failed: u64,
+    pub nonfinite_estimate: u64,
+    pub unstable_zero: u64,
+    pub saturated: u64,
+    pub nonfinite_control: u64,
+    pub unstable_loop: u64,
+}
+
+impl Safeguards {
+    pub fn add(&mut self, o: &Safeguards) {
+        self.unstable_loop += o.unstable_loop;
+        self.small_hg += o.small_hg;
+        self.riccati_failed += o.riccati_failed;
+        self.nonfinite_estimate += o.nonfinite_estimate;
+        self.unstable_zero += o.unstable_zero;
+        self.saturated += o.saturated;
+        self.nonfinite_control += o.nonfinite_control;
+    }
+}
+
+/// The control saturation `|u| ≤ u_max` (`None`: none): the clipped value, and whether
+/// it was clipped. The one saturation of the loop and of the hybrid simulation.
+#[inline]
+pub fn saturate(u: f64, u_max: Option<f64>) -> (f64, bool) {
+    match u_max {
+        Some(m) if u.abs() > m => (u.clamp(-m, m), true),
+        _ => (u, false),
+    }
+}
+
+/// How the current design runs (fixed by the formulation at construction).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Law {
+    /// Shift / delta: the Kalman filter in `m = F x̂[t|t]` form and `u = L m`
+    /// (`delta_ts` as [`Formulation::delta_ts`]).
+    Filter { delta_ts: Option<f64> },
+    /// Continuous: the ZOH of the compensator (31); `u[t] = Kc x̂[t+1]` when the output
+    /// is read after the update.
+    Compensator { reads_after_update: bool },
+}
+
+/// The gains of the current continuous design, as [`Controller::continuous_gains`]
+/// returns them: the delta model `A` (first column `fcol`), `B = g`, and the
+/// compensator (31) gains `Kc` (33) and `Kf` (36).
+#[derive(Clone, Copy, Debug)]
+pub struct ContinuousGains<'a> {
+    pub fcol: &'a DVector<f64>,
+    pub g: &'a DVector<f64>,
+    pub kc: &'a DVector<f64>,
+    pub kf: &'a DVector<f64>,
+}
+
+/// The adaptive controller: estimator + redesign + filter + control law.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    cfg: Config,
+    n: usize,
+    law: Law,
+    est: Estimator,
+    theta_fixed: Vec<f64>,
+    last_finite_theta: Vec<f64>,
+    p0: DMatrix<f64>,
+    /// Current and candidate designs, boxed so that accepting a design swaps two pointers.
+    design: Box<Design>,
+    candidate: Box<Design>,
+    have_design: bool,
+    /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
+    x: DVector<f64>,
+    m: DVector<f64>,
+    /// Warm starts for the Riccati solves (control, filter).
+    warm_ctrl: Warm,
+    warm_filt: Warm,
+    /// θ̂ of the current redesign.
+    theta_buf: Vec<f64>,
+    /// Workspaces of the zero test and of the sampled-loop stability test.
+    zero_ws: ZeroWorkspace,
+    loop_ws: LoopWorkspace,
+    /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
+    cdelta_arx: Vec<f64>,
+    injected: Option<Vec<f64>>,
+    u_prev: f64,
+    t: u64,
+    probe: Rng,
+    pub safeguards: Safeguards,
+}
+
+impl Controller {
+    /// A controller at rest. `probe_seed` seeds the warm-up probing input.
+    pub fn new(cfg: Config, probe_seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        let n = cfg.order;
+        let np = cfg.n_params();
+        let law = match cfg.form {
+            Formulation::Shift | Formulation::Delta => Law::Filter { delta_ts: cfg.form.delta_ts(cfg.ts) },
+            Formulation::Continuous => Law::Compensator { reads_after_update: cfg.continuous_impl.reads_after_update() },
+        };
+        let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
+        let p0 = DMatrix::identity(np, np) * cfg.p0;
+        let est = Estimator::new(n, n, cfg.nc, cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        Ok(Controller {
+            n,
+            law,
+            est,
+            theta_fixed: theta0.clone(),
+            last_finite_theta: theta0,
+            p0,
+            design: Box::new(Design::zeros(n)),
+            candidate: Box::new(Design::zeros(n)),
+            have_design: false,
+            x: DVector::zeros(n),
+            m: DVector::zeros(n),
+            warm_ctrl: Warm::new(n),
+            warm_filt: Warm::new(n),
+            theta_buf: vec![0.0; np],
+            zero_ws: ZeroWorkspace::new(n),
+            loop_ws: LoopWorkspace::new(2 * n),
+            cdelta_arx: poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
+            injected: None,
+            u_prev: 0.0,
+            t: 0,
+            probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
+            safeguards: Safeguards::default(),
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// Current estimate in the estimator's parametrisation.
+    pub fn theta(&self) -> &[f64] {
+        if self.cfg.estimate {
+            self.est.theta()
+        } else {
+            &self.theta_fixed
+        }
+    }
+
+    fn check_len(&self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.cfg.n_params() {
+            return Err(Error::Shape(format!(
+                "theta has {} entries, expected {} (2*order + nc)",
+                theta.len(),
+                self.cfg.n_params()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Replace the current estimate (to start from a known model). `Shape` for the
+    /// wrong length, `NonFinite` for NaN/infinity.
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<()> {
+        self.check_len(theta)?;
+        if self.cfg.estimate {
+            self.est.set_theta(theta)?;
+        } else {
+            if theta.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("theta contains NaN or infinity".into()));
+            }
+            self.theta_fixed.copy_from_slice(theta);
+        }
+        Ok(())
+    }
+
+    /// Fault injection: the next redesign sees `theta` instead of the estimator's θ̂
+    /// (no validation — NaN is allowed, which is the point). Used to test the safeguards.
+    pub fn inject_theta(&mut self, theta: &[f64]) -> Result<()> {
+        self.check_len(theta)?;
+        self.injected = Some(theta.to_vec());
+        Ok(())
+    }
+
+    /// `true` once a design has been accepted.
+    pub fn has_design(&self) -> bool {
+        self.have_design
+    }
+
+    /// The current control gain as a row acting on the filter state: `Kc` of (12)/(24)
+    /// or the LQ gain for shift/delta (`Kc = L F`), `Kc` of (33) for continuous.
+    pub fn control_gain(&self) -> Vec<f64> {
+        match self.law {
+            Law::Filter { delta_ts } => self.design.filter_control_gain(delta_ts),
+            Law::Compensator { .. } => self.design.kc.iter().copied().collect(),
+        }
+    }
+
+    /// Predictor gain of the current design (`kp`, or `kpδ` in delta form), or the
+    /// continuous filter gain `Kf` (36).
+    pub fn filter_gain(&self) -> Vec<f64> {
+        match self.law {
+            Law::Filter { .. } => self.design.kp.iter().copied().collect(),
+            Law::Compensator { .. } => self.design.kf.iter().copied().collect(),
+        }
+    }
+
+    /// The gains of the current continuous design (`None` before the first design, and
+    /// for the shift and delta formulations).
+    pub fn continuous_gains(&self) -> Option<ContinuousGains<'_>> {
+        match self.law {
+            Law::Compensator { .. } if self.have_design => {
+                let d = &self.design;
+                Some(ContinuousGains { fcol: &d.fcol, g: &d.g, kc: &d.kc, kf: &d.kf })
+            }
+            _ => None,
+        }
+    }
+
+    /// Build the candidate design from `θ̂`; `true` when it may replace the current one.
+    /// Allocation-free for ARX models (the per-sample hot path).
+    fn redesign(&mut self) -> bool {
+        let n = self.n;
+        let ts = self.cfg.ts;
+        match self.injected.take() {
+            Some(t) => copy_small(&mut self.theta_buf, &t),
+            None => {
+                let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
+                copy_small(&mut self.theta_buf, src);
+            }
+        }
+        if self.theta_buf.iter().any(|v| !v.is_finite()) {
+            self.safeguards.nonfinite_estimate += 1;
+            if self.cfg.estimate {
+                // reset the estimator to the last finite estimate and P0
+                let c = &self.cfg;
+                let form = c.form.estimator_form(ts);
+                if let Ok(e) = Estimator::new(n, n, c.nc, c.method, form, c.forgetting, &self.p0, &self.last_finite_theta) {
+                    self.est = e;
+                }
+            } else {
+                self.theta_fixed.copy_from_slice(&self.last_finite_theta);
+            }
+            return false;
+        }
+        copy_small(&mut self.last_finite_theta, &self.theta_buf);
+        let theta = &self.theta_buf;
+        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..]);
+        let delta_ts = self.cfg.form.delta_ts(ts);
+        // innovation form (38)-(40) in the formulation's coordinates. A delta model's
+        // noise polynomial is C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + …
+        // (padded to n; the delta parameters (42) α, β are in the a, b slots of θ̂); for
+        // ARX it is the constant binomial vector computed once in `new`.
+        let cd_arma;
+        let c_model: &[f64] = match delta_ts {
+            None => c,
+            Some(_) if self.cfg.nc == 0 => &self.cdelta_arx,
+            Some(_) => {
+                let (_, _, mut cpad) = self.est.shift_polynomials();
+                cpad.resize(n, 0.0);
+                cd_arma = poly::shift_to_delta(&cpad, &[], &[], ts).0;
+                &cd_arma
+            }
+        };
+        let cand = &mut self.candidate;
+        cand.set_model(a, b, c_model);
+        let hg = cand.hg(delta_ts);
+        if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
+            self.safeguards.small_hg += 1;
+            return false;
+        }
+        let zeros_stable = design::zeros_stable(self.cfg.form, cand.g.as_slice(), ts, &mut self.zero_ws);
+        // the control weight of this design: ρ, or the fallback ρ_nmp when the
+        // cheap-control gain would cancel an unstable zero
+        let mut rho = self.cfg.rho;
+        if !zeros_stable {
+            self.safeguards.unstable_zero += 1;
+            if rho == 0.0 {
+                if self.cfg.nmp_rho > 0.0 {
+                    rho = self.cfg.nmp_rho;
+                } else {
+                    return false;
+                }
+            }
+        }
+        let ok = match self.law {
+            Law::Filter { delta_ts } => {
+                if rho == 0.0 {
+                    design::cheap_control_row(hg, cand.l.as_mut_slice());
+                    true
+                } else {
+                    let (fc, g, l) = (cand.fcol.as_slice(), cand.g.as_slice(), cand.l.as_mut_slice());
+                    by_order!(n, design::lq_row, (fc, g, delta_ts, rho, &mut self.warm_ctrl, l))
+                }
+            }
+            Law::Compensator { .. } => {
+                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
+                if !by_order!(n, design::continuous_design, (&mut **cand, rho, self.cfg.mu, ts, wc, wf)) {
+                    false
+                } else if !design::sampled_loop_stable(cand, ts, self.cfg.continuous_impl, &mut self.loop_ws) {
+                    // the sampled compensator does not stabilise the model it was designed for
+                    self.safeguards.unstable_loop += 1;
+                    return false;
+                } else {
+                    true
+                }
+            }
+        };
+        if !ok {
+            self.safeguards.riccati_failed += 1;
+        }
+        ok
+    }
+
+    /// Steps 2-3 of the loop (`docs/conventions.md`): the estimator update with the
+    /// regressor of data before `t` (the input recorded last is `u[t-1]`), then the
+    /// certainty-equivalence redesign. Returns the probing input `u[t]` while the
+    /// warm-up lasts (`None` after it).
+    pub fn update_design(&mut self, y: f64) -> Option<f64> {
+        self.t += 1;
+        if self.cfg.estimate {
+            self.est.update(y, self.u_prev);
+        }
+        if self.redesign() {
+            std::mem::swap(&mut self.design, &mut self.candidate);
+            self.have_design = true;
+        }
+        ((self.t as usize) <= self.cfg.warmup).then(|| self.cfg.excitation * self.probe.normal())
+    }
+
+    /// Record the input `u[t]` applied to the plant: the next sample's regressor uses it
+    /// as `u[t-1]`. [`Controller::step`] does this itself.
+    #[inline]
+    pub fn record_input(&mut self, u: f64) {
+        self.u_prev = u;
+    }
+
+    /// One full adaptive sample: `y[t]` in, `u[t]` out (steps 2-4 of the loop).
+    pub fn step(&mut self, y: f64) -> f64 {
+        let probe = self.update_design(y);
+        // 4. filter and control law
+        let n = self.n;
+        let mut u = if !self.have_design {
+            0.0
+        } else {
+            let d = &self.design;
+            match self.law {
+                Law::Filter { delta_ts } => {
+                    let yt = y - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let x0 = self.x[0];
+                    for i in 0..n {
+                        let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
+                        let fx = d.fcol[i] * x0 + next; // (F x̂)_i, or (Fδ x̂)_i
+                        self.m[i] = match delta_ts {
+                            None => fx + d.kp[i] * yt, // m = F x̂[t|t] = F x̂[t|t-1] + Kp ỹ  (6), (4)
+                            Some(ts) => self.x[i] + ts * (fx + d.kp[i] * yt), // (21)-(22) in increments
+                        };
+                    }
+                    d.l.dot(&self.m) // u = Kc x̂[t|t] = L m  (11), (20)
+                }
+                Law::Compensator { reads_after_update } => {
+                    if reads_after_update {
+                        // x̂[t+1] = Φ x̂[t] + Γ y[t] first, then u[t] = Kc x̂[t+1]
+                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
+                        self.m.axpy(y, &d.gam, 1.0);
+                        self.x.copy_from(&self.m);
+                    }
+                    d.kc.dot(&self.x) // u = Kc x̂  (31)
+                }
+            }
+        };
+        if let Some(p) = probe {
+            u = p;
+        }
+        if !u.is_finite() {
+            self.safeguards.nonfinite_control += 1;
+            u = 0.0;
+            self.x.fill(0.0);
+        }
+        let (u, clipped) = saturate(u, self.cfg.u_max);
+        if clipped {
+            self.safeguards.saturated += 1;
+        }
+        // state update with the applied input
+        if self.have_design {
+            let d = &self.design;
+            match self.law {
+                Law::Filter { delta_ts: None } => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + d.g[i] * u; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
+                    }
+                }
+                Law::Filter { delta_ts: Some(ts) } => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + ts * d.g[i] * u; // (22)
+                    }
+                }
+                Law::Compensator { reads_after_update } => {
+                    if !reads_after_update {
+                        // ZOH of (31): x̂[t+1] = Φ x̂[t] + Γ y[t]
+                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
+                        self.m.axpy(y, &d.gam, 1.0);
+                        self.x.copy_from(&self.m);
+                    }
+                }
+            }
+            if self.x.iter().any(|v| !v.is_finite()) {
+                self.safeguards.nonfinite_control += 1;
+                self.x.fill(0.0);
+            }
+        }
+        self.record_input(u);
+        u
+    }
+}
+
+/// Element-wise copy of equal-length short slices (the per-sample θ̂ copies): cheaper
+/// than the `memcpy` call `copy_from_slice` makes for a handful of values.
+#[inline]
+fn copy_small(dst: &mut [f64], src: &[f64]) {
+    debug_assert_eq!(dst.len(), src.len());
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
+}

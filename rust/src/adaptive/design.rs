@@ -1,0 +1,386 @@
+//! Step 3 of the loop (`docs/conventions.md`): from `θ̂` to a design — the
+//! innovation-form model (38)-(40) in the formulation's coordinates and its gains:
+//! the cheap-control gain (12)/(24), the LQ gain (DARE), the continuous LQG/LTR
+//! design (32)-(36) with the exact ZOH of its compensator (31), and the check that the
+//! sampled compensator stabilises the model it was designed from.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
+
+use super::config::{ContinuousImpl, Formulation};
+use crate::poly;
+use crate::riccati::{self, RiccatiDims};
+
+/// One design: the model in the formulation's coordinates and the gains.
+#[derive(Clone, Debug)]
+pub(crate) struct Design {
+    /// First column of `F` (shift) or `Fδ` (delta / continuous `A`): `-a` or `-α`.
+    pub(crate) fcol: DVector<f64>,
+    /// `g = b` (shift) or `gδ = β` (delta / continuous `B`).
+    pub(crate) g: DVector<f64>,
+    /// Predictor gain `kp = c - a` (shift) or its delta counterpart (continuous: the
+    /// innovation gain `k` that sets `LᵀL = k kᵀ`).
+    pub(crate) kp: DVector<f64>,
+    /// Control row `L` acting on `m = F x̂[t|t]` (shift / delta).
+    pub(crate) l: DVector<f64>,
+    /// Continuous compensator, ZOH: `Φ`, `Γ`, and `Kc` (33).
+    pub(crate) phi: DMatrix<f64>,
+    pub(crate) gam: DVector<f64>,
+    pub(crate) kc: DVector<f64>,
+    /// Continuous filter gain `Kf` (36), kept for reporting.
+    pub(crate) kf: DVector<f64>,
+}
+
+impl Design {
+    pub(crate) fn zeros(n: usize) -> Self {
+        Design {
+            fcol: DVector::zeros(n),
+            g: DVector::zeros(n),
+            kp: DVector::zeros(n),
+            l: DVector::zeros(n),
+            phi: DMatrix::zeros(n, n),
+            gam: DVector::zeros(n),
+            kc: DVector::zeros(n),
+            kf: DVector::zeros(n),
+        }
+    }
+
+    /// The innovation form (38)-(40) of `θ̂ = (a, b, ·)` (shift) or `(α, β, ·)` (delta):
+    /// `fcol = -a`, `g = b`, `kp = c - a` with `c` the noise polynomial in the model's
+    /// coordinates (shift: the estimated `c`, padded with zeros; delta: `C_δ`).
+    pub(crate) fn set_model(&mut self, a: &[f64], b: &[f64], c: &[f64]) {
+        for i in 0..a.len() {
+            self.fcol[i] = -a[i];
+            self.g[i] = b[i];
+            self.kp[i] = c.get(i).copied().unwrap_or(0.0) - a[i]; // k_p = c - a (38)
+        }
+    }
+
+    /// `h g` in shift units: `b̂1`, or `Ts β̂1` for a delta model.
+    #[inline]
+    pub(crate) fn hg(&self, delta_ts: Option<f64>) -> f64 {
+        match delta_ts {
+            None => self.g[0],
+            Some(ts) => ts * self.g[0],
+        }
+    }
+
+    /// The control gain as a row acting on `x̂[t|t]` for the filter-based designs,
+    /// `Kc = L F` with `F` the model's shift matrix (delta: `I + Ts Fδ`).
+    pub(crate) fn filter_control_gain(&self, delta_ts: Option<f64>) -> Vec<f64> {
+        let n = self.fcol.len();
+        let f = shift_matrix(nalgebra::Dyn(n), self.fcol.as_slice(), delta_ts);
+        (0..n).map(|j| (0..n).map(|i| self.l[i] * f[(i, j)]).sum()).collect()
+    }
+}
+
+/// Workspaces of the zero test ([`zeros_stable`]).
+#[derive(Clone, Debug)]
+pub(crate) struct ZeroWorkspace {
+    ws: Vec<f64>,
+    ws2: Vec<f64>,
+}
+
+impl ZeroWorkspace {
+    pub(crate) fn new(n: usize) -> Self {
+        ZeroWorkspace { ws: vec![0.0; n + 1], ws2: vec![0.0; n + 1] }
+    }
+}
+
+/// Are the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) inside the
+/// formulation's stability region (`docs/conventions.md`, "Time bases")?
+/// Shift `|z| < 1`; delta `|1 + Ts γ| < 1`; continuous `Re s < 0`.
+pub(crate) fn zeros_stable(form: Formulation, g: &[f64], ts: f64, w: &mut ZeroWorkspace) -> bool {
+    let n = g.len();
+    match form {
+        Formulation::Shift => poly::schur_stable_in(g, &mut w.ws),
+        Formulation::Delta if n == 2 => {
+            // one zero γ = -β2/β1, at z = 1 + Ts γ (the per-sample case of the paper)
+            (1.0 - ts * g[1] / g[0]).abs() < 1.0
+        }
+        Formulation::Delta => {
+            // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
+            poly::compose_affine_into(g, -1.0 / ts, 1.0 / ts, &mut w.ws2);
+            poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
+        }
+        Formulation::Continuous => poly::hurwitz_stable(g),
+    }
+}
+
+/// A Riccati solution kept for the next sample's warm start (column-major `n×n`).
+#[derive(Clone, Debug)]
+pub(crate) struct Warm {
+    x: Vec<f64>,
+    valid: bool,
+}
+
+impl Warm {
+    pub(crate) fn new(n: usize) -> Self {
+        Warm { x: vec![0.0; n * n], valid: false }
+    }
+}
+
+/// Call a design function generic over the state dimension with `Const<n>` for the
+/// small orders (stack-allocated, no heap traffic in the per-sample loop) and `Dyn`
+/// otherwise: one implementation serves every model order.
+macro_rules! by_order {
+    ($n:expr, $f:path, ( $($arg:expr),* $(,)? )) => {
+        match $n {
+            1 => $f(nalgebra::Const::<1>, $($arg),*),
+            2 => $f(nalgebra::Const::<2>, $($arg),*),
+            3 => $f(nalgebra::Const::<3>, $($arg),*),
+            4 => $f(nalgebra::Const::<4>, $($arg),*),
+            n => $f(nalgebra::Dyn(n), $($arg),*),
+        }
+    };
+}
+pub(crate) use by_order;
+
+/// Observer-canonical `n×n` matrix with first column `fcol` and ones on the superdiagonal
+/// (the `F` of (38), or `Fδ` / the continuous `A` of the delta model).
+pub(crate) fn companion<D: Dim>(d: D, fcol: &[f64]) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    OMatrix::<f64, D, D>::from_fn_generic(d, d, |i, j| {
+        if j == 0 {
+            fcol[i]
+        } else if j == i + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The model's shift matrix: the companion matrix itself, or `I + Ts Fδ` for a delta
+/// model (`delta_ts = Some(Ts)`).
+pub(crate) fn shift_matrix<D: Dim>(d: D, fcol: &[f64], delta_ts: Option<f64>) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut f = companion(d, fcol);
+    if let Some(ts) = delta_ts {
+        f *= ts;
+        for i in 0..fcol.len() {
+            f[(i, i)] += 1.0;
+        }
+    }
+    f
+}
+
+/// Cheap-control row of eq. (12) / (24): `L = -(h g)⁻¹ h`, `h g` in shift units.
+pub(crate) fn cheap_control_row(hg: f64, l: &mut [f64]) {
+    l.fill(0.0);
+    l[0] = -1.0 / hg;
+}
+
+/// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
+/// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts gδ`), warm-started.
+pub(crate) fn lq_row<D: Dim>(
+    d: D,
+    fcol: &[f64],
+    g: &[f64],
+    delta_ts: Option<f64>,
+    rho: f64,
+    warm: &mut Warm,
+    l: &mut [f64],
+) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let f = shift_matrix(d, fcol, delta_ts);
+    let mut gm = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| g[i]);
+    if let Some(ts) = delta_ts {
+        gm *= ts;
+    }
+    let mut q = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    q[(0, 0)] = 1.0;
+    let r = OMatrix::<f64, U1, U1>::from_element(rho);
+    let x0 = warm.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &warm.x));
+    let x = match riccati::dare(&f, &gm, &q, &r, x0.as_ref()) {
+        Ok(sol) => sol.x,
+        Err(_) => {
+            warm.valid = false;
+            return false;
+        }
+    };
+    let xg = &x * &gm;
+    let den = rho + gm.dot(&xg);
+    for (li, v) in l.iter_mut().zip(xg.iter()) {
+        *li = -v / den;
+    }
+    warm.x.copy_from_slice(x.as_slice());
+    warm.valid = true;
+    true
+}
+
+/// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series
+/// (order 13, scaled to `‖A T/2ˢ‖₁ ≤ 1/2`: truncation error below 0.5¹⁴/14! ≈ 7e-16): the exact ZOH of
+/// `x' = A x + b y` over one sampling period.
+pub(crate) fn zoh_pair<D: Dim>(
+    d: D,
+    a: &OMatrix<f64, D, D>,
+    b: &OVector<f64, D>,
+    t: f64,
+) -> (OMatrix<f64, D, D>, OVector<f64, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let norm1 = (0..a.ncols()).map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm1 * t > 0.5 { ((norm1 * t / 0.5).log2().ceil() as i32).max(0) } else { 0 };
+    let h = t / 2f64.powi(s);
+    let m = a * h;
+    // E = Σ Mᵏ/k!,  Ψ = h Σ Mᵏ/(k+1)!  (Horner)
+    let eye = OMatrix::<f64, D, D>::identity_generic(d, d);
+    let mut e = eye.clone();
+    let mut psi = eye.clone();
+    for k in (1..=13).rev() {
+        e = &eye + &m * e / k as f64;
+        psi = &eye + &m * psi / (k + 1) as f64;
+    }
+    psi *= h;
+    for _ in 0..s {
+        psi = &psi + &e * &psi; // Ψ(2T) = Ψ(T) + e^{AT} Ψ(T)
+        e = &e * &e;
+    }
+    let gam = psi * b;
+    (e, gam)
+}
+
+/// Continuous-time LQG/LTR from the delta model (section 6, `docs/conventions.md`): CARE (32)-(33) for `Kc`
+/// (`Q = CᵀC`, `R = ρ`), the dual CARE (35)-(36) for `Kf` (`LᵀL = k kᵀ`, `μ`), then the
+/// exact ZOH of the compensator (31), `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`.
+pub(crate) fn continuous_design<D: Dim>(
+    d: D,
+    cand: &mut Design,
+    rho: f64,
+    mu: f64,
+    ts: f64,
+    wc: &mut Warm,
+    wf: &mut Warm,
+) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let n = cand.fcol.len();
+    let a = companion(d, cand.fcol.as_slice());
+    let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
+    let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
+    let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wc.x));
+    let pc = match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+        Ok(sol) => sol.x,
+        Err(_) => {
+            wc.valid = false;
+            return false;
+        }
+    };
+    let k = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.kp[i]);
+    let llt = &k * k.transpose();
+    let mut ct = OMatrix::<f64, D, U1>::zeros_generic(d, U1);
+    ct[(0, 0)] = 1.0;
+    let at = a.transpose();
+    let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wf.x));
+    let pf = match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
+        Ok(sol) => sol.x,
+        Err(_) => {
+            wf.valid = false;
+            return false;
+        }
+    };
+    // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
+    let kc = pc.transpose() * &b * (-1.0 / rho); // (Bᵀ P)ᵀ = P B (P symmetric)
+    let kf = pf.column(0) / mu;
+    let mut acl = a;
+    for i in 0..n {
+        for j in 0..n {
+            acl[(i, j)] += b[i] * kc[j];
+        }
+        acl[(i, 0)] -= kf[i];
+    }
+    let (phi, gam) = zoh_pair(d, &acl, &kf.clone_owned(), ts);
+    if phi.iter().chain(gam.iter()).any(|v| !v.is_finite()) {
+        return false;
+    }
+    cand.kc.as_mut_slice().copy_from_slice(kc.as_slice());
+    cand.kf.as_mut_slice().copy_from_slice(kf.as_slice());
+    cand.phi.as_mut_slice().copy_from_slice(phi.as_slice());
+    cand.gam.as_mut_slice().copy_from_slice(gam.as_slice());
+    wc.x.copy_from_slice(pc.as_slice());
+    wc.valid = true;
+    wf.x.copy_from_slice(pf.as_slice());
+    wf.valid = true;
+    true
+}
+
+/// Buffers for [`sampled_loop_stable`]: the closed-loop matrix, its characteristic
+/// polynomial and the Faddeev–LeVerrier iterates (`k = 2n`).
+#[derive(Clone, Debug)]
+pub(crate) struct LoopWorkspace {
+    k: usize,
+    m: Vec<f64>,
+    mk: Vec<f64>,
+    tmp: Vec<f64>,
+    coef: Vec<f64>,
+    schur: Vec<f64>,
+}
+
+impl LoopWorkspace {
+    pub(crate) fn new(k: usize) -> Self {
+        LoopWorkspace {
+            k,
+            m: vec![0.0; k * k],
+            mk: vec![0.0; k * k],
+            tmp: vec![0.0; k * k],
+            coef: vec![0.0; k + 1],
+            schur: vec![0.0; k + 1],
+        }
+    }
+}
+
+/// Does the sampled continuous compensator stabilise the model it was designed from?
+/// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H = e1ᵀ`, the delta model's
+/// exact shift form) in feedback with the compensator as it runs
+/// (`x̂[t+1] = Φ x̂[t] + Γ y[t]`; `u[t] = Kc x̂[t+1]` or `Kc x̂[t]`): the `2n×2n`
+/// closed-loop matrix's characteristic polynomial (Faddeev–LeVerrier) must be Schur
+/// stable. Allocation-free.
+pub(crate) fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
+    let n = d.fcol.len();
+    let k = w.k;
+    let m = &mut w.m; // row-major k×k: [[F + G u_x H, G u_c], [Γ H, Φ]]
+    m.fill(0.0);
+    // u[t] = ux·y[t] + uc·x̂[t]: zoh-direct reads Kc (Φ x̂ + Γ y), zoh reads Kc x̂
+    let direct = imp.reads_after_update();
+    let ux = if direct { d.kc.dot(&d.gam) } else { 0.0 };
+    let uc = |j: usize| -> f64 {
+        if direct {
+            (0..n).map(|i| d.kc[i] * d.phi[(i, j)]).sum()
+        } else {
+            d.kc[j]
+        }
+    };
+    for i in 0..n {
+        // F = I + Ts A (observer canonical A: first column fcol, superdiagonal ones)
+        m[i * k + i] += 1.0;
+        m[i * k] += ts * d.fcol[i];
+        if i + 1 < n {
+            m[i * k + i + 1] += ts;
+        }
+        let gi = ts * d.g[i];
+        m[i * k] += gi * ux; // G ux H, H = e1ᵀ
+        for j in 0..n {
+            m[i * k + n + j] = gi * uc(j);
+            m[(n + i) * k + n + j] = d.phi[(i, j)];
+        }
+        m[(n + i) * k] = d.gam[i];
+    }
+    match k {
+        2 => poly::charpoly_fixed::<2>(m, &mut w.coef),
+        4 => poly::charpoly_fixed::<4>(m, &mut w.coef),
+        6 => poly::charpoly_fixed::<6>(m, &mut w.coef),
+        8 => poly::charpoly_fixed::<8>(m, &mut w.coef),
+        _ => poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp),
+    }
+    poly::schur_stable_in(&w.coef, &mut w.schur)
+}

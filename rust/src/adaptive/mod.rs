@@ -1,0 +1,70 @@
+//! The certainty-equivalence adaptive LQG/LTR loop (paper section 6, `docs/conventions.md`), one sample at a time.
+//!
+//! At sample `t` the [`Controller`]:
+//! 1. receives `y[t]`;
+//! 2. updates the estimator from the regressor of data before `t` ([`crate::estimate`]);
+//! 3. maps `θ̂[t]` to the innovation-form model (38)-(40) in the chosen formulation and
+//!    redesigns the gains: the closed-form cheap-control gain (12)/(24) for `ρ = 0`, or a
+//!    Riccati solve warm-started from the previous sample's solution for `ρ > 0`;
+//! 4. runs the filter and computes `u[t] = Kc x̂[t|t]`, with the safeguards below;
+//! 5. (in [`simulate`]) accumulates streaming statistics.
+//!
+//! # How the filter is run
+//!
+//! The model is the innovation form (38)-(40) with predictor gain `kp = c - a` (shift) or
+//! its delta counterpart. Every control gain used here has the form `Kc = L F`
+//! (eq. (12): `L = -(HG)⁻¹H`; LQ: `L = -(ρ + GᵀXG)⁻¹GᵀX`; eq. (24): `F = I + Ts Fδ`), so
+//! `u[t] = Kc x̂[t|t] = L (F x̂[t|t])` and `F x̂[t|t] = F x̂[t|t-1] + Kp ỹ[t]` (eqs (6), (4):
+//! `Kp = F Kf`). The loop therefore propagates `m[t] = F x̂[t|t]` and never needs `Kf`
+//! itself, which is not unique when `F` is singular:
+//! - shift:  `m = F x̂ + kp ỹ`,  `u = L m`,  `x̂[t+1|t] = m + g u`            (3), (7), (11)
+//! - delta:  `m = x̂ + Ts (Fδ x̂ + kpδ ỹ)`, `u = L m`, `x̂[t+1|t] = m + Ts gδ u`   (21)-(22)
+//!
+//! with `ỹ = y[t] - h x̂[t|t-1]`. For the continuous formulation the compensator (31)
+//! `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂` (Kc from (32)-(33), Kf from (35)-(36))
+//! is discretised exactly by ZOH over one sampling period:
+//! `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t]`.
+//!
+//! # Safeguards
+//!
+//! Each is counted in [`Safeguards`]. When a new design is refused the loop holds the
+//! last good design ("hold"); before any good design exists it applies `u = 0`.
+//! - `small_hg`: `|h g|` (`|b̂1|`, or `Ts |β̂1|` in delta/continuous form) below
+//!   `hg_min` — the cheap-control gain would blow up. Hold.
+//! - `riccati_failed`: a Riccati solve failed (no stabilising solution / no convergence).
+//!   Hold.
+//! - `nonfinite_estimate`: `θ̂` not finite. The estimator is reset to the last finite
+//!   estimate and `P0`; hold.
+//! - `unstable_zero`: the estimated zeros are outside the stability region. With
+//!   `ρ = 0` the cheap-control gain would cancel them (perfect recovery impossible), so
+//!   the design switches to the LQ gain for `ρ = nmp_rho` (default `1e-4`), which does
+//!   not cancel them and stays stabilising; `nmp_rho = 0` refuses the design (hold).
+//!   With `ρ > 0` the LQ design is used as it is (counted only).
+//! - `saturated`: `|u| > u_max`; `u` is clipped and the clipped value is what the plant
+//!   and the estimator see.
+//! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
+//!   is reset to zero.
+//! - `unstable_loop` (continuous formulation): the compensator, as it runs at the sampling
+//!   rate, does not stabilise the (shift form of the) delta model it was designed from —
+//!   the continuous design does not survive sampling at this `Ts`. Hold.
+//!
+//! # Layout
+//!
+//! - [`config`]: [`Config`] (the only place the defaults live), [`Formulation`],
+//!   [`ContinuousImpl`], [`MAX_ORDER`], [`Config::validate`];
+//! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
+//!   with the ZOH pair) and the sampled-loop stability check;
+//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`];
+//! - `simulate`: [`simulate`], [`simulate_hybrid`] and their statistics.
+
+
+pub mod config;
+mod controller;
+mod design;
+mod simulate;
+
+
+pub use config::{Config, ContinuousImpl, Formulation, MAX_ORDER};
+pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
+pub use simulate::{simulate, simulate_hybrid, Noise, RecordSpec, SimResult, Stats, DIVERGED};
+pub(crate) use simulate::SimLoop;
