@@ -68,3 +68,6 @@ pub use config::{Config, ContinuousImpl, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Noise, RecordSpec, SimResult, Stats, DIVERGED};
 pub(crate) use simulate::SimLoop;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,476 @@
+//! Tests of the loop: sample-for-sample against the independent NumPy loop
+//! (`tests/reference_loop.py`, fixtures written by `tests/make_rust_fixtures.py`), each
+//! safeguard, Monte Carlo thread-count independence, the hybrid simulation, and the
+//! configuration's checks.
+
+use std::sync::atomic::AtomicBool;
+
+use nalgebra::DMatrix;
+
+use super::*;
+use crate::montecarlo::monte_carlo;
+use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec};
+use crate::{poly, riccati, Error};
+
+// ---------------------------------------------------------------- fixtures
+
+struct Fixture {
+    name: &'static str,
+    form: Formulation,
+    imp: ContinuousImpl,
+    ts: f64,
+    order: usize,
+    rho: f64,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    theta0: Vec<f64>,
+    noise: Vec<f64>,
+    y: Vec<f64>,
+    u: Vec<f64>,
+    theta: Vec<f64>,
+}
+
+fn parse(name: &'static str, text: &str) -> Fixture {
+    let mut fields = std::collections::HashMap::new();
+    for line in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+        let mut it = line.split_whitespace();
+        let key = it.next().unwrap();
+        fields.insert(key, it.collect::<Vec<&str>>());
+    }
+    let word = |k: &str| fields[k][0];
+    let nums = |k: &str| -> Vec<f64> { fields[k].iter().map(|v| v.parse::<f64>().unwrap()).collect() };
+    Fixture {
+        name,
+        form: Formulation::parse(word("form")).unwrap(),
+        imp: ContinuousImpl::parse(word("continuous_impl")).unwrap(),
+        ts: nums("ts")[0],
+        order: word("order").parse().unwrap(),
+        rho: nums("rho")[0],
+        a: nums("a"),
+        b: nums("b"),
+        theta0: nums("theta0"),
+        noise: nums("noise"),
+        y: nums("y"),
+        u: nums("u"),
+        theta: nums("theta"),
+    }
+}
+
+macro_rules! fixture {
+    ($name:literal) => {
+        parse($name, include_str!(concat!("testdata/", $name, ".txt")))
+    };
+}
+
+fn fixtures() -> Vec<Fixture> {
+    vec![
+        fixture!("shift"),
+        fixture!("delta"),
+        fixture!("delta_ts02"),
+        fixture!("continuous"),
+        fixture!("continuous_zoh"),
+        fixture!("shift_lq"),
+        fixture!("delta_lq"),
+    ]
+}
+
+fn no_check() -> impl FnMut() -> crate::Result<()> {
+    || Ok(())
+}
+
+fn amax(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+/// The engine against the NumPy reference loop, sample for sample, to the tolerance of
+/// `tests/test_adaptive.py` (`1e-9` times the larger of 1 and the largest `|u|` for
+/// `y` and `u`, the largest `|θ̂|` for `θ̂`).
+#[test]
+fn loop_equals_the_reference_loop_sample_for_sample() {
+    for f in fixtures() {
+        let mut cfg = Config::new(f.form, f.ts, f.order);
+        cfg.rho = f.rho;
+        cfg.warmup = 0;
+        cfg.theta0 = Some(f.theta0.clone());
+        cfg.continuous_impl = f.imp;
+        let n = f.noise.len();
+        let mut plant = ArmaxPlant::new(&f.a, &f.b, &[]).unwrap();
+        let r = simulate(
+            &mut plant,
+            &cfg,
+            n,
+            Noise::Given(&f.noise),
+            (1, n),
+            RecordSpec { trajectories: true, decimate: 1 },
+            0,
+            &mut no_check(),
+        )
+        .unwrap();
+        assert_eq!((r.y.len(), r.u.len(), r.theta.len()), (n, n, f.theta.len()), "{}", f.name);
+        assert!(amax(&f.u) > 0.0, "{}: the reference never controlled", f.name);
+        let scale = amax(&f.u).max(1.0);
+        let tscale = amax(&f.theta).max(1.0);
+        for k in 0..n {
+            assert!((r.y[k] - f.y[k]).abs() <= 1e-9 * scale, "{} y[{k}]: {} vs {}", f.name, r.y[k], f.y[k]);
+            assert!((r.u[k] - f.u[k]).abs() <= 1e-9 * scale, "{} u[{k}]: {} vs {}", f.name, r.u[k], f.u[k]);
+        }
+        for (k, (x, w)) in r.theta.iter().zip(&f.theta).enumerate() {
+            assert!((x - w).abs() <= 1e-9 * tscale, "{} theta[{k}]: {x} vs {w}", f.name);
+        }
+    }
+}
+
+// ---------------------------------------------------------------- safeguards
+
+/// A non-adaptive controller on the 2nd-order ARX model `θ0` (no warm-up).
+fn fixed(form: Formulation, theta0: &[f64]) -> Config {
+    let mut cfg = Config::new(form, 0.5, 2);
+    cfg.warmup = 0;
+    cfg.estimate = false;
+    cfg.theta0 = Some(theta0.to_vec());
+    cfg
+}
+
+const GOOD: [f64; 4] = [-1.5, 0.7, 1.0, 0.5];
+
+#[test]
+fn small_hg_holds_the_last_design() {
+    let mut ctl = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
+    ctl.step(0.1);
+    assert!(ctl.has_design());
+    let good = ctl.control_gain();
+    ctl.inject_theta(&[-1.5, 0.7, 1e-9, 0.5]).unwrap();
+    let u = ctl.step(0.1);
+    assert_eq!(ctl.safeguards.small_hg, 1);
+    assert!(u.is_finite());
+    assert_eq!(ctl.control_gain(), good);
+    // b1 = 0 exactly is refused whatever hg_min is
+    let mut cfg = fixed(Formulation::Delta, &GOOD);
+    cfg.hg_min = 0.0;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    ctl.inject_theta(&[1.0, 0.5, 0.0, 0.3]).unwrap();
+    ctl.step(0.1);
+    assert_eq!(ctl.safeguards.small_hg, 1);
+    assert!(!ctl.has_design());
+}
+
+#[test]
+fn nonfinite_estimate_resets_the_estimator_and_holds() {
+    let mut cfg = Config::new(Formulation::Shift, 0.5, 2);
+    cfg.warmup = 0;
+    cfg.theta0 = Some(GOOD.to_vec());
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    assert!(ctl.step(0.3).is_finite() && ctl.has_design());
+    let before = ctl.theta().to_vec();
+    let good = ctl.control_gain();
+    ctl.inject_theta(&[f64::NAN, 0.7, 1.0, 0.5]).unwrap();
+    let u = ctl.step(0.2);
+    assert!(u.is_finite());
+    assert_eq!(ctl.safeguards.nonfinite_estimate, 1);
+    assert_eq!(ctl.control_gain(), good, "the design is held");
+    // the estimator restarted from the last finite estimate (θ̂ after the first sample)
+    assert_eq!(ctl.theta(), &before[..]);
+    assert!(ctl.theta().iter().all(|v| v.is_finite()));
+}
+
+/// The LQ row for `Q = hᵀh`, `R = ρ` on the shift model, by the public DARE.
+fn lq_gain(theta: &[f64], rho: f64) -> Vec<f64> {
+    let f = DMatrix::from_row_slice(2, 2, &[-theta[0], 1.0, -theta[1], 0.0]);
+    let g = DMatrix::from_column_slice(2, 1, &theta[2..4]);
+    let q = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+    let x = riccati::dare(&f, &g, &q, &DMatrix::from_element(1, 1, rho), None).unwrap().x;
+    let gx = g.transpose() * &x;
+    let den = rho + (&gx * &g)[(0, 0)];
+    let k = gx * &f / (-den);
+    k.iter().copied().collect()
+}
+
+#[test]
+fn unstable_zero_falls_back_to_the_stabilising_lq_gain() {
+    // b = (1, 2): zero at z = -2
+    let theta = [-1.5, 0.7, 1.0, 2.0];
+    let mut cfg = fixed(Formulation::Shift, &theta);
+    cfg.nmp_rho = 1e-2;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    ctl.step(0.1);
+    assert!(ctl.has_design());
+    assert_eq!(ctl.safeguards.unstable_zero, 1);
+    let kc = ctl.control_gain();
+    let want = lq_gain(&theta, 1e-2);
+    for (x, w) in kc.iter().zip(&want) {
+        assert!((x - w).abs() <= 1e-10 * w.abs().max(1.0), "{kc:?} vs {want:?}");
+    }
+    // the closed loop F + G Kc is stable: characteristic polynomial Schur stable
+    let f = DMatrix::from_row_slice(2, 2, &[1.5, 1.0, -0.7, 0.0]);
+    let g = DMatrix::from_column_slice(2, 1, &[1.0, 2.0]);
+    let acl = &f + &g * DMatrix::from_row_slice(1, 2, &kc);
+    assert!(poly::schur_stable(&[1.0, -acl.trace(), acl.determinant()]));
+    // nmp_rho = 0: the design is refused (held; here none exists yet)
+    let mut cfg = fixed(Formulation::Shift, &theta);
+    cfg.nmp_rho = 0.0;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    assert_eq!(ctl.step(0.1), 0.0);
+    assert!(!ctl.has_design() && ctl.safeguards.unstable_zero == 1);
+    // rho > 0: the LQ design is used as it is, only counted
+    let mut cfg = fixed(Formulation::Shift, &theta);
+    cfg.rho = 0.1;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    ctl.step(0.1);
+    assert!(ctl.has_design() && ctl.safeguards.unstable_zero == 1);
+}
+
+#[test]
+fn saturation_clips_what_plant_and_estimator_see() {
+    let (a, b) = ([-1.19754, 0.44055, -0.049787], [0.097714, 0.06925, -0.0059454]);
+    let mut cfg = Config::new(Formulation::Shift, 0.5, 2);
+    cfg.u_max = Some(0.5);
+    let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
+    let rec = RecordSpec { trajectories: true, decimate: 1 };
+    let r = simulate(&mut plant, &cfg, 300, Noise::Seeded { seed: 0, sigma: 0.1f64.sqrt() }, (101, 300), rec, 0, &mut no_check())
+        .unwrap();
+    assert!(r.safeguards.saturated > 0);
+    assert!(amax(&r.u) <= 0.5);
+    assert_eq!(saturate(2.0, Some(0.5)), (0.5, true));
+    assert_eq!(saturate(-0.5, Some(0.5)), (-0.5, false));
+    assert_eq!(saturate(7.0, None), (7.0, false));
+}
+
+#[test]
+fn nonfinite_control_applies_zero_and_resets_the_filter() {
+    let mut ctl = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
+    // m = F x̂ + kp ỹ overflows: kp1 = c1 - a1 = 1.5, ỹ = 1.5e308
+    let u = ctl.step(1.5e308);
+    assert_eq!(u, 0.0);
+    // counted for u, and once more for the state update from the same overflowing m
+    assert_eq!(ctl.safeguards.nonfinite_control, 2);
+    // the filter restarted from zero: the next sample is that of a fresh controller
+    let mut fresh = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
+    fresh.step(0.0);
+    assert_eq!(ctl.step(0.2).to_bits(), fresh.step(0.2).to_bits());
+}
+
+#[test]
+fn riccati_failure_holds() {
+    // A(z) = (z - 2)(z - 0.5) and B(z) = z - 2 share the unstable root: the mode at
+    // z = 2 is uncontrollable, the DARE of the LQ design has no stabilising solution
+    let theta = [-2.5, 1.0, 1.0, -2.0];
+    let mut cfg = fixed(Formulation::Shift, &theta);
+    cfg.rho = 0.1;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    assert_eq!(ctl.step(0.1), 0.0);
+    assert!(!ctl.has_design());
+    assert_eq!(ctl.safeguards.riccati_failed, 1);
+    assert_eq!(ctl.safeguards.unstable_zero, 1, "its zero at 2 is counted too");
+    // the same cancellation in the continuous design (CARE (32) unstabilisable):
+    // A_δ(γ) = (γ - 1)(γ + 1) and β(γ) = γ - 1
+    let mut cfg = fixed(Formulation::Continuous, &[0.0, -1.0, 1.0, -1.0]);
+    cfg.rho = 0.1;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    ctl.step(0.1);
+    assert!(!ctl.has_design());
+    assert_eq!(ctl.safeguards.riccati_failed, 1);
+}
+
+#[test]
+fn unstable_sampled_loop_is_refused() {
+    // the delta model of the ARX plant z² - 1.5 z + 0.7, b = (1, 0.5) at Ts = 0.5; with
+    // rho = 1e-3 the strictly proper ZOH compensator does not stabilise it, the one that
+    // reads its output after the update does (tests/test_adaptive.py checks both by eigenvalues)
+    let (a1, a2, b1, b2, ts) = (-1.5, 0.7, 1.0, 0.5, 0.5);
+    let th = [(2.0 + a1) / ts, (1.0 + a1 + a2) / (ts * ts), b1 / ts, (b1 + b2) / (ts * ts)];
+    for (imp, stable) in [(ContinuousImpl::Zoh, false), (ContinuousImpl::ZohDirect, true), (ContinuousImpl::Hybrid, true)] {
+        let mut cfg = fixed(Formulation::Continuous, &th);
+        cfg.rho = 1e-3;
+        cfg.continuous_impl = imp;
+        let mut ctl = Controller::new(cfg, 0).unwrap();
+        ctl.step(0.1);
+        assert_eq!(ctl.has_design(), stable, "{imp:?}");
+        assert_eq!(ctl.safeguards.unstable_loop, u64::from(!stable), "{imp:?}");
+        assert_eq!(ctl.continuous_gains().is_some(), stable);
+    }
+}
+
+#[test]
+fn set_theta_refuses_nonfinite_and_wrong_lengths() {
+    for estimate in [true, false] {
+        let mut cfg = fixed(Formulation::Shift, &GOOD);
+        cfg.estimate = estimate;
+        let mut ctl = Controller::new(cfg, 0).unwrap();
+        assert!(matches!(ctl.set_theta(&[0.0, f64::NAN, 1.0, 0.0]), Err(Error::NonFinite(_))));
+        assert!(matches!(ctl.set_theta(&[0.0]), Err(Error::Shape(_))));
+        assert!(matches!(ctl.inject_theta(&[0.0]), Err(Error::Shape(_))));
+        ctl.set_theta(&[-1.4, 0.6, 0.9, 0.4]).unwrap();
+        assert_eq!(ctl.theta(), &[-1.4, 0.6, 0.9, 0.4]);
+    }
+}
+
+// ---------------------------------------------------------------- Monte Carlo
+
+#[test]
+fn monte_carlo_is_thread_count_independent_and_equals_single_runs() {
+    let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+    let plant = PlantSpec::Armax(ArmaxPlant::new(&a, &b, &[]).unwrap());
+    let seeds: Vec<u64> = (0..9).collect();
+    let sigma = 0.1f64.sqrt();
+    let cancel = AtomicBool::new(false);
+    for form in [Formulation::Shift, Formulation::Delta, Formulation::Continuous] {
+        let cfg = Config::new(form, 0.5, 2);
+        let r1 = monte_carlo(&plant, &cfg, 300, sigma, (101, 300), &seeds, Some(1), &cancel).unwrap();
+        let r2 = monte_carlo(&plant, &cfg, 300, sigma, (101, 300), &seeds, Some(2), &cancel).unwrap();
+        assert_eq!(r1.len(), seeds.len());
+        for (x, y) in r1.iter().zip(&r2) {
+            assert_eq!((x.var.to_bits(), x.ms.to_bits(), x.ms_u.to_bits()), (y.var.to_bits(), y.ms.to_bits(), y.ms_u.to_bits()));
+            assert_eq!((x.safeguards, x.diverged_at), (y.safeguards, y.diverged_at));
+        }
+        for &i in &[0usize, 4, 8] {
+            let mut p = plant.clone();
+            let s = simulate(
+                &mut p,
+                &cfg,
+                300,
+                Noise::Seeded { seed: seeds[i], sigma },
+                (101, 300),
+                RecordSpec { trajectories: false, decimate: 1 },
+                seeds[i],
+                &mut no_check(),
+            )
+            .unwrap();
+            assert_eq!(s.stats.var().to_bits(), r1[i].var.to_bits(), "{form:?} seed {i}");
+            assert_eq!(s.stats.ms().to_bits(), r1[i].ms.to_bits());
+            assert_eq!(s.safeguards, r1[i].safeguards);
+        }
+    }
+}
+
+#[test]
+fn monte_carlo_checks_its_arguments_before_starting() {
+    let plant = PlantSpec::Armax(ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap());
+    let cancel = AtomicBool::new(false);
+    let cfg = Config::new(Formulation::Shift, 0.5, 1);
+    let run = |cfg: &Config, n, window, seeds: &[u64], threads| monte_carlo(&plant, cfg, n, 0.3, window, seeds, threads, &cancel);
+    assert!(matches!(run(&cfg, 50, (1, 50), &[], None), Err(Error::InvalidValue(_))));
+    assert!(matches!(run(&cfg, 50, (1, 60), &[1], None), Err(Error::InvalidValue(_))));
+    assert!(matches!(run(&cfg, 50, (1, 50), &[1], Some(0)), Err(Error::InvalidValue(_))));
+    let mut bad = cfg.clone();
+    bad.p0 = f64::NAN;
+    assert!(matches!(run(&bad, 50, (1, 50), &[1], None), Err(Error::NonFinite(_))));
+    let mut hybrid = Config::new(Formulation::Continuous, 0.5, 1);
+    hybrid.continuous_impl = ContinuousImpl::Hybrid;
+    assert!(matches!(run(&hybrid, 50, (1, 50), &[1], None), Err(Error::InvalidValue(_))));
+}
+
+// ---------------------------------------------------------------- hybrid simulation
+
+/// `(s + 5)/((s + 1)(s + 2)(s + 3))` in controllable canonical form.
+fn paper_continuous_plant() -> ContinuousPlant {
+    ContinuousPlant::new(&[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.0, -11.0, -6.0], &[0.0, 0.0, 1.0], &[5.0, 1.0, 0.0]).unwrap()
+}
+
+fn hybrid(substeps: usize, cfg: &Config, seed: u64) -> SimResult {
+    simulate_hybrid(
+        &paper_continuous_plant(),
+        cfg,
+        substeps,
+        300,
+        Noise::Seeded { seed, sigma: 0.1f64.sqrt() },
+        (101, 300),
+        RecordSpec { trajectories: true, decimate: 1 },
+        seed,
+        &mut no_check(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn hybrid_simulation_runs_finite_and_converges_in_substeps() {
+    let mut cfg = Config::new(Formulation::Continuous, 0.5, 2);
+    cfg.continuous_impl = ContinuousImpl::Hybrid;
+    let r10 = hybrid(10, &cfg, 3);
+    let r40 = hybrid(40, &cfg, 3);
+    assert!(r40.diverged_at.is_none());
+    assert!(r40.y.iter().chain(&r40.u).chain(&r40.theta).all(|v| v.is_finite()));
+    assert!(r40.stats.var().is_finite() && r40.stats.var() < 1.0);
+    assert!(r40.control_gain.iter().all(|v| v.is_finite()) && r40.control_gain.iter().any(|v| *v != 0.0));
+    // Runge–Kutta: 10 and 40 steps per sample agree closely
+    for (x, y) in r10.y.iter().zip(&r40.y) {
+        assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+    }
+    // saturation goes through the one saturate(): clipped values only
+    cfg.u_max = Some(0.2);
+    let r = hybrid(10, &cfg, 3);
+    assert!(r.safeguards.saturated > 0 && amax(&r.u) <= 0.2);
+    // the formulation is checked
+    let shift = Config::new(Formulation::Shift, 0.5, 2);
+    let rec = RecordSpec { trajectories: false, decimate: 1 };
+    let e = simulate_hybrid(&paper_continuous_plant(), &shift, 10, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    assert!(matches!(e, Err(Error::InvalidValue(_))));
+    let e = simulate_hybrid(&paper_continuous_plant(), &cfg, 0, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    assert!(matches!(e, Err(Error::InvalidValue(_))));
+}
+
+#[test]
+fn sampled_simulation_refuses_the_hybrid_option() {
+    let mut cfg = Config::new(Formulation::Continuous, 0.5, 2);
+    cfg.continuous_impl = ContinuousImpl::Hybrid;
+    let mut plant = ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap();
+    let rec = RecordSpec { trajectories: false, decimate: 1 };
+    let r = simulate(&mut plant, &cfg, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    assert!(matches!(r, Err(Error::InvalidValue(_))));
+    // but a controller stepped at the sampling rate runs it as zoh-direct, sample for sample
+    let mut direct = cfg.clone();
+    direct.continuous_impl = ContinuousImpl::ZohDirect;
+    let (mut c1, mut c2) = (Controller::new(cfg, 5).unwrap(), Controller::new(direct, 5).unwrap());
+    let mut y = 0.1;
+    for _ in 0..50 {
+        let (u1, u2) = (c1.step(y), c2.step(y));
+        assert_eq!(u1.to_bits(), u2.to_bits());
+        y = 0.5 * y + 0.1 * u1 + 0.05;
+    }
+}
+
+// ---------------------------------------------------------------- configuration
+
+#[test]
+fn config_checks_meaning_with_typed_errors() {
+    let ok = Config::new(Formulation::Delta, 0.5, 2);
+    ok.validate().unwrap();
+    let bad = |f: &dyn Fn(&mut Config)| {
+        let mut c = ok.clone();
+        f(&mut c);
+        c.validate().unwrap_err()
+    };
+    assert!(matches!(bad(&|c| c.ts = f64::NAN), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.ts = 0.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.order = 0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.order = MAX_ORDER + 1), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.nc = 3), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.nc = 1), Error::InvalidValue(_)), "rls with nc > 0");
+    assert!(matches!(bad(&|c| c.rho = -1.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.rho = f64::NAN), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.mu = 0.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.forgetting = 1.5), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.forgetting = f64::NAN), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.p0 = -1.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.p0 = f64::INFINITY), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.hg_min = -1.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.nmp_rho = -1.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.u_max = Some(0.0)), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.u_max = Some(f64::NAN)), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.excitation = -1.0), Error::InvalidValue(_)));
+    assert!(matches!(bad(&|c| c.theta0 = Some(vec![0.0; 3])), Error::Shape(_)));
+    assert!(matches!(bad(&|c| c.theta0 = Some(vec![0.0, 0.0, f64::NAN, 0.0])), Error::NonFinite(_)));
+    assert!(matches!(bad(&|c| c.continuous_impl = ContinuousImpl::Hybrid), Error::InvalidValue(_)));
+    let mut cont = Config::new(Formulation::Continuous, 0.5, 2);
+    assert_eq!(cont.rho, 1e-3, "the continuous formulation's default rho");
+    cont.rho = 0.0;
+    assert!(matches!(cont.validate(), Err(Error::InvalidValue(_))));
+    assert_eq!(Config::default(), Config::new(Config::DEFAULT_FORM, Config::DEFAULT_TS, Config::DEFAULT_ORDER));
+    for name in Formulation::NAMES {
+        assert_eq!(Formulation::parse(name).unwrap().name(), name);
+    }
+    for name in ContinuousImpl::NAMES {
+        assert_eq!(ContinuousImpl::parse(name).unwrap().name(), name);
+    }
+    assert!(Formulation::parse("laplace").is_err() && ContinuousImpl::parse("foh").is_err());
+}
