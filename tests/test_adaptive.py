@@ -490,3 +490,124 @@ def test_divergence_raises_with_the_partial_run_and_monte_carlo_flags_it():
     assert mc.diverged.all() and np.all(np.isposinf(mc.var)) and not np.any(np.isnan(mc.ms))
     ok = lqgltr.monte_carlo(paper_plant(), seeds=range(3), N=300, form="shift")
     assert not ok.diverged.any() and np.all(ok.diverged_at == 0)
+
+
+# ---------------------------------------------------------------- the configuration
+
+def test_loop_config_defaults_are_the_cores():
+    from lqgltr import _core
+    from lqgltr.config import DEFAULTS
+
+    core = _core.loop_defaults()
+    cfg = lqgltr.LoopConfig()
+    assert cfg == DEFAULTS
+    for name, value in core.items():
+        assert getattr(cfg, name) == value, name
+    assert lqgltr.LoopConfig(form="continuous").rho == _core.loop_defaults("continuous")["rho"] > 0
+    assert lqgltr.LoopConfig(form="shift").rho == 0.0
+    # the signatures refer to the same values
+    import inspect
+    sig = inspect.signature(lqgltr.simulate).parameters
+    for name in ("P0", "forgetting", "warmup", "excitation", "hg_min", "nmp_rho", "continuous_impl", "method"):
+        assert sig[name].default == getattr(DEFAULTS, name), name
+    sig = inspect.signature(lqgltr.AdaptiveController.__new__).parameters
+    for name in ("form", "Ts", "order", "P0", "warmup", "mu"):
+        assert sig[name].default == getattr(DEFAULTS, name), name
+
+
+def test_loop_config_takes_a_time_base_and_checks_at_construction():
+    tb = lqgltr.TimeBase.delta(0.5)
+    cfg = lqgltr.LoopConfig(form=tb, order=3)
+    assert (cfg.form, cfg.Ts, cfg.order, cfg.n_params) == ("delta", 0.5, 3, 6)
+    assert lqgltr.LoopConfig(form=tb, Ts=0.5) == lqgltr.LoopConfig(form="delta", Ts=0.5)
+    with pytest.raises(lqgltr.InvalidParameterError, match="contradicts"):
+        lqgltr.LoopConfig(form=tb, Ts=0.2)
+    cases = [
+        (dict(form="laplace"), lqgltr.InvalidParameterError, "form"),
+        (dict(form=None), lqgltr.InvalidParameterError, "form"),
+        (dict(Ts=float("nan")), lqgltr.NonFiniteError, "Ts"),
+        (dict(Ts=-1.0), lqgltr.InvalidParameterError, "Ts"),
+        (dict(Ts="0.5"), lqgltr.InvalidParameterError, "Ts"),
+        (dict(order=2.0), lqgltr.InvalidParameterError, "order"),
+        (dict(order=True), lqgltr.InvalidParameterError, "order"),
+        (dict(order=65), lqgltr.InvalidParameterError, "order"),
+        (dict(order=-1), lqgltr.InvalidParameterError, "order"),
+        (dict(P0=float("nan")), lqgltr.NonFiniteError, "P0"),
+        (dict(P0=0.0), lqgltr.InvalidParameterError, "P0"),
+        (dict(rho=float("inf")), lqgltr.NonFiniteError, "rho"),
+        (dict(form="continuous", rho=0.0), lqgltr.InvalidParameterError, "rho"),
+        (dict(forgetting=1.5), lqgltr.InvalidParameterError, "forgetting"),
+        (dict(method="lms"), lqgltr.InvalidParameterError, "method"),
+        (dict(method=None), lqgltr.InvalidParameterError, "method"),
+        (dict(nc=1), lqgltr.InvalidParameterError, "rls"),
+        (dict(theta0=[0.0, 1.0]), lqgltr.ShapeError, "theta0"),
+        (dict(theta0=[0.0, 0.0, float("nan"), 0.0]), lqgltr.NonFiniteError, "theta0"),
+        (dict(theta0="abcd"), lqgltr.InvalidParameterError, "theta0"),
+        (dict(u_max=0.0), lqgltr.InvalidParameterError, "u_max"),
+        (dict(warmup=-1), lqgltr.InvalidParameterError, "warmup"),
+        (dict(continuous_impl="foh"), lqgltr.InvalidParameterError, "continuous_impl"),
+        (dict(continuous_impl="hybrid"), lqgltr.InvalidParameterError, "hybrid"),
+    ]
+    for kwargs, exc, word in cases:
+        with pytest.raises(exc, match=word):
+            lqgltr.LoopConfig(**kwargs)
+    assert lqgltr.LoopConfig(form="continuous", continuous_impl="hybrid").continuous_impl == "hybrid"
+
+
+def test_simulation_result_carries_its_loop_config():
+    plant = paper_plant()
+    r = lqgltr.simulate(plant, form=lqgltr.TimeBase.shift(0.5), N=60, seed=2, P0=10.0, theta0=np.zeros(4))
+    cfg = r.config
+    assert isinstance(cfg, lqgltr.LoopConfig)
+    assert (cfg.form, cfg.Ts, cfg.P0, cfg.theta0) == ("shift", 0.5, 10.0, (0.0, 0.0, 0.0, 0.0))
+    assert cfg["P0"] == cfg["p0"] == 10.0 and cfg["ts"] == 0.5  # the former dict's keys
+    with pytest.raises(KeyError):
+        cfg["bogus"]
+    again = lqgltr.simulate(plant, N=60, seed=2, **cfg.to_dict())
+    np.testing.assert_array_equal(again.y, r.y)
+    with pytest.raises(lqgltr.InvalidParameterError, match="contradicts"):
+        lqgltr.simulate(plant, form=lqgltr.TimeBase.shift(0.2), Ts=0.5, N=10)
+
+
+def test_controller_from_config_equals_keyword_construction():
+    cfg = lqgltr.LoopConfig(form=lqgltr.TimeBase.delta(0.5), warmup=3)
+    a = lqgltr.AdaptiveController.from_config(cfg, seed=4)
+    b = lqgltr.AdaptiveController(form="delta", Ts=0.5, warmup=3, seed=4)
+    c = lqgltr.AdaptiveController(form=lqgltr.TimeBase.delta(0.5), warmup=3, seed=4)
+    assert a.config == b.config == c.config == cfg
+    for y in np.sin(np.arange(40.0)):
+        ua, ub, uc = a.step(y), b.step(y), c.step(y)
+        assert ua == ub == uc
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.AdaptiveController.from_config({"form": "delta"})
+
+
+def test_monte_carlo_refuses_a_bad_config_before_running():
+    with pytest.raises(lqgltr.NonFiniteError, match="P0"):
+        lqgltr.monte_carlo(paper_plant(), seeds=range(2), N=50, P0=float("nan"))
+    with pytest.raises(TypeError):
+        lqgltr.monte_carlo(paper_plant(), seeds=range(2), N=50, bogus=1)
+
+
+def test_core_stub_describes_every_export():
+    import ast
+    import pathlib
+
+    from lqgltr import _core
+
+    stub = pathlib.Path(lqgltr.__file__).parent / "_core.pyi"
+    tree = ast.parse(stub.read_text(encoding="utf-8"))
+    declared = set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            declared.add(node.name)
+        elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            declared.add(node.target.id)
+    exported = {n for n in dir(_core) if not n.startswith("__") or n == "__version__"}
+    exported -= {"_core"}  # the module object pyo3 may leave in its namespace
+    assert exported <= declared, sorted(exported - declared)
+    for cls in ("Estimator", "_AdaptiveController"):
+        node = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls)
+        methods = {m.name for m in node.body if isinstance(m, ast.FunctionDef)}
+        public = {n for n in dir(getattr(_core, cls)) if not n.startswith("__")}
+        assert public <= methods, (cls, sorted(public - methods))

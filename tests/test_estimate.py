@@ -239,7 +239,7 @@ def test_rls_converges_within_standard_errors():
         h = lqgltr.estimate(y, u, 2, 2, form=form, Ts=Ts)
         th = h[-1]
         if form == "delta":
-            a, b, _ = est_mod.delta_to_shift(th[:2], th[2:], [], Ts=Ts)
+            a, b, _ = est_mod.estimator_delta_to_shift(th[:2], th[2:], [], Ts=Ts)
             th = np.r_[a, b]
         assert np.all(np.abs(th - true) <= 4.5 * se), (form, (th - true) / se)
         assert np.max(se) < 0.01  # the test is informative
@@ -276,18 +276,18 @@ def jacobian_s2d(na, nb, nc, Ts):
 
 def test_mapping_closed_form_and_reference():
     a, b, Ts = np.array([-1.19754, 0.44055]), np.array([0.097714, 0.06925]), 0.5
-    al, be, ga = est_mod.shift_to_delta(a, b, Ts=Ts)
+    al, be, ga = est_mod.estimator_shift_to_delta(a, b, Ts=Ts)
     assert np.allclose(al, [(2 + a[0]) / Ts, (1 + a[0] + a[1]) / Ts**2], rtol=1e-14)
     assert np.allclose(be, [b[0] / Ts, (b[0] + b[1]) / Ts**2], rtol=1e-14)
     assert ga.size == 0
     rng = np.random.default_rng(0)
     for na, nb, nc in [(1, 1, 0), (3, 2, 1), (2, 4, 3), (5, 5, 5)]:
         a, b, c = rng.standard_normal(na), rng.standard_normal(nb), rng.standard_normal(nc)
-        got = est_mod.shift_to_delta(a, b, c, Ts=0.2)
+        got = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
         ref = ref_shift_to_delta(a, b, c, 0.2)
         for g, r in zip(got, ref):
             assert np.allclose(g, r, rtol=1e-12, atol=1e-12)
-        back = est_mod.delta_to_shift(*got, Ts=0.2)
+        back = est_mod.estimator_delta_to_shift(*got, Ts=0.2)
         for g, r in zip(back, (a, b, c)):
             assert np.allclose(g, r, rtol=1e-10, atol=1e-12)
         assert np.allclose(ref_delta_to_shift_c(got[2], 0.2), c, atol=1e-12)
@@ -296,7 +296,7 @@ def test_mapping_closed_form_and_reference():
 def test_delta_pole_polynomial_is_substitution():
     # A_delta(g) = Ts^-na A(1 + Ts g): its roots are (z_i - 1)/Ts for the shift roots z_i
     a, Ts = np.array([-1.2, 0.5, -0.06]), 0.05
-    al, _, _ = est_mod.shift_to_delta(a, [1.0], Ts=Ts)
+    al, _, _ = est_mod.estimator_shift_to_delta(a, [1.0], Ts=Ts)
     zs = np.sort_complex(np.roots(np.r_[1.0, a]))
     gs = np.sort_complex(np.roots(np.r_[1.0, al]))
     assert np.allclose(gs, np.sort_complex((zs - 1) / Ts), rtol=1e-9)
@@ -318,7 +318,7 @@ def test_delta_equals_shift_with_consistent_prior(method, nc):
     hd = lqgltr.estimate(
         y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
     )
-    mapped = np.array([np.r_[est_mod.delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
+    mapped = np.array([np.r_[est_mod.estimator_delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
     assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
     # shift_polynomials of a delta estimator gives the same mapping
     est = lqgltr.Estimator(na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995)
@@ -337,10 +337,10 @@ def test_delta_and_shift_agree_asymptotically_with_plain_prior():
     se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))
     hs = lqgltr.estimate(y, u, 2, 2)
     hd = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=Ts)
-    a, b, _ = est_mod.delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
+    a, b, _ = est_mod.estimator_delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
     assert np.all(np.abs(np.r_[a, b] - hs[-1]) <= 0.1 * se)
     # early on the two priors make a visible difference
-    a, b, _ = est_mod.delta_to_shift(hd[5, :2], hd[5, 2:], Ts=Ts)
+    a, b, _ = est_mod.estimator_delta_to_shift(hd[5, :2], hd[5, 2:], Ts=Ts)
     assert np.max(np.abs(np.r_[a, b] - hs[5])) > 0.1 * np.max(se)
 
 
@@ -421,9 +421,9 @@ def test_bad_input_raises_typed_errors(kwargs, exc):
 
 def test_mapping_bad_input():
     with pytest.raises(InvalidParameterError):
-        est_mod.shift_to_delta([0.1], [1.0], Ts=-1.0)
+        est_mod.estimator_shift_to_delta([0.1], [1.0], Ts=-1.0)
     with pytest.raises(NonFiniteError):
-        est_mod.delta_to_shift([np.nan], [1.0], Ts=0.1)
+        est_mod.estimator_delta_to_shift([np.nan], [1.0], Ts=0.1)
     est = lqgltr.Estimator(1, 1)
     with pytest.raises(ShapeError):
         est.set_theta(np.zeros(3))
@@ -459,3 +459,66 @@ def test_set_theta_accepts_array_like_and_orders_are_capped():
     assert lqgltr.Estimator(est_mod.MAX_ORDER, 1).theta.size == est_mod.MAX_ORDER + 1
     with pytest.raises(InvalidParameterError):
         lqgltr.Estimator(est_mod.MAX_ORDER + 1, 1)
+
+
+def test_old_mapping_names_are_deprecated_aliases_of_the_estimator_maps():
+    a, b, c = [0.3, -0.2], [1.0, 0.4], [0.5]
+    new = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
+    with pytest.warns(DeprecationWarning, match="estimator_shift_to_delta") as rec:
+        old = est_mod.shift_to_delta(a, b, c, Ts=0.2)
+    assert "model conversion" in str(rec[0].message)
+    for x, y in zip(old, new):
+        np.testing.assert_array_equal(x, y)
+    with pytest.warns(DeprecationWarning, match="estimator_delta_to_shift"):
+        back = est_mod.delta_to_shift(*new, Ts=0.2)
+    for x, y in zip(back, est_mod.estimator_delta_to_shift(*new, Ts=0.2)):
+        np.testing.assert_array_equal(x, y)
+    assert {"estimator_shift_to_delta", "estimator_delta_to_shift"} <= set(est_mod.__all__)
+    assert "shift_to_delta" not in est_mod.__all__
+    # the estimator's map is not the model conversion: C is not padded to the order of A
+    _, _, gamma = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
+    _, _, gamma_model = lqgltr.shift_to_delta(a, b, c, Ts=0.2)
+    assert gamma.shape == (1,) and gamma_model.shape == (2,)
+
+
+def test_time_base_as_form():
+    rng = np.random.default_rng(4)
+    y, u = rng.standard_normal(200), rng.standard_normal(200)
+    by_name = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=0.5)
+    by_tb = lqgltr.estimate(y, u, 2, 2, form=lqgltr.TimeBase.delta(0.5))
+    np.testing.assert_array_equal(by_name, by_tb)
+    np.testing.assert_array_equal(lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.shift()).theta, [0.0, 0.0])
+    same = lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.delta(0.5), Ts=0.5)
+    assert same.theta.shape == (2,)
+    with pytest.raises(InvalidParameterError, match="contradicts"):
+        lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.delta(0.5), Ts=0.2)
+    with pytest.raises(InvalidParameterError):
+        lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.continuous(0.5))
+    with pytest.raises(InvalidParameterError, match="form"):
+        lqgltr.Estimator(1, 1, form=3)
+
+
+def test_checks_happen_once_in_the_core_with_the_argument_names():
+    # Python converts; the core names what it refuses
+    with pytest.raises(NonFiniteError, match="P0"):
+        lqgltr.Estimator(1, 1, P0=float("nan"))
+    with pytest.raises(InvalidParameterError, match="P0"):
+        lqgltr.Estimator(1, 1, P0=0.0)
+    with pytest.raises(NonFiniteError, match="Ts"):
+        lqgltr.Estimator(1, 1, form="delta", Ts=float("inf"))
+    with pytest.raises(InvalidParameterError, match="forgetting"):
+        lqgltr.Estimator(1, 1, forgetting=1.5)
+    with pytest.raises(NonFiniteError, match="max_trace"):
+        lqgltr.Estimator(1, 1, max_trace=float("nan"))
+    with pytest.raises(InvalidParameterError, match="method"):
+        lqgltr.Estimator(1, 1, method=None)
+    with pytest.raises(InvalidParameterError, match="nb"):
+        lqgltr.Estimator(1, 10**6)
+    with pytest.raises(ShapeError, match="y and u"):
+        lqgltr.estimate(np.zeros(5), np.zeros(4), 1, 1)
+    with pytest.raises(NonFiniteError):
+        lqgltr.estimate(np.r_[np.zeros(4), np.nan], np.zeros(5), 1, 1)
+    # a 1×1 matrix is a matrix (of the wrong size), not a scalar
+    with pytest.raises(ShapeError, match="P0"):
+        lqgltr.Estimator(1, 1, P0=[[5.0]])
+    assert est_mod.MAX_ORDER == lqgltr._core.ESTIMATOR_MAX_ORDER

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from . import _core
 from .adaptive import AdaptiveController, MonteCarloResult, SimulationResult, monte_carlo, simulate
+from .config import LoopConfig
 from .errors import (
     ConvergenceError,
     DivergenceError,
@@ -70,6 +71,7 @@ __all__ = [
     "estimate",
     # the adaptive loop
     "AdaptiveController",
+    "LoopConfig",
     "MonteCarloResult",
     "SimulationResult",
     "monte_carlo",

@@ -16,10 +16,12 @@ One sample of the loop (all of it in Rust, no Python inside):
 
 Sign convention (``docs/conventions.md``): ``u = Kc x̂`` with the minus sign inside ``Kc``.
 
-Defaults for what the paper leaves open (all are arguments): ``theta0 = 0``,
-``P0 = 100 I``, forgetting factor 1, ``warmup = 10`` samples of a unit-variance probing
-input before the controller is switched on (without it ``b̂`` cannot leave ``θ0 = 0``),
-variance window ``t = N//3 + 1 … N`` (``101 … 300`` for the paper's ``N = 300``).
+The loop's settings are one value, :class:`lqgltr.LoopConfig` (:mod:`lqgltr.config`),
+whose defaults are the Rust core's (``lqgltr.config.DEFAULTS``). For what the paper
+leaves open they are ``theta0 = 0``, ``P0 = 100 I``, forgetting factor 1 and
+``warmup = 10`` samples of a unit-variance probing input before the controller is
+switched on (without it ``b̂`` cannot leave ``θ0 = 0``); the variance window is
+``t = N//3 + 1 … N`` (``101 … 300`` for the paper's ``N = 300``).
 
 Safeguards (counted in ``result.safeguards``; a refused design keeps the last good one,
 and ``u = 0`` is applied before any design exists):
@@ -49,196 +51,111 @@ and ``u = 0`` is applied before any design exists):
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Optional, Sequence
+from typing import Any, Iterable, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _core
+from .config import DEFAULTS, LoopConfig, _index, _real, _real_array
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from ._validate import _as_float_array
 from ._validate import _nonneg_scalar as _nonneg
-from ._validate import _positive_scalar as _positive
 from .lti import DiscreteStateSpace, StateSpace
+from .timebase import TimeBase
 
 __all__ = [
     "AdaptiveController",
+    "LoopConfig",
     "MonteCarloResult",
     "SimulationResult",
     "monte_carlo",
     "simulate",
 ]
 
-_FORMS = ("shift", "delta", "continuous")
-_METHODS = ("rls", "rplr", "rpem")
-_CONTINUOUS_IMPLS = ("zoh-direct", "zoh", "hybrid")
-MAX_ORDER = 64  # = lqgltr._core's adaptive::MAX_ORDER
-MAX_THREADS = 1024
-_U64 = 2**64
+MAX_ORDER = _core.LOOP_MAX_ORDER
+MAX_THREADS = _core.MAX_THREADS
+_LOOP_FIELDS = tuple(LoopConfig.__dataclass_fields__)
 
 
-def _count(name: str, v: Any, minimum: int, maximum: int = _U64 - 1) -> int:
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
-        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
-    v = int(v)
-    if v < minimum or v > maximum:
-        raise InvalidParameterError(f"{name} must be between {minimum} and {maximum}, got {v}")
-    return v
+def _plant_ts(plant: Any) -> Optional[float]:
+    """The sampling period the plant carries (``None`` for a continuous plant)."""
+    if isinstance(plant, StateSpace):
+        return None
+    if isinstance(plant, DiscreteStateSpace):
+        return plant.to_shift().Ts
+    return getattr(plant, "Ts", None)
 
 
-def _seed(name: str, v: Any) -> int:
-    return _count(name, v, 0, _U64 - 1)
-
-
-def _vector(name: str, x: Any, size: Optional[int] = None) -> np.ndarray:
-    """A finite real 1-D float64 array (typed errors for None, ragged, complex, str, NaN)."""
-    arr = _as_float_array(name, x)
-    if arr.ndim != 1:
-        raise ShapeError(f"{name} must be one-dimensional, got shape {arr.shape}")
-    if size is not None and arr.shape != (size,):
-        raise ShapeError(f"{name} must have shape ({size},), got {arr.shape}")
-    return arr
-
-
-def _config(
-    form: str,
-    Ts: float,
-    order: int,
-    nc: int,
-    method: str,
-    rho: Optional[float],
-    mu: float,
-    forgetting: float,
-    P0: float,
-    theta0: Optional[Sequence[float]],
-    estimate: bool,
-    hg_min: float,
-    u_max: Optional[float],
-    warmup: int,
-    excitation: float,
-    continuous_impl: str = "zoh-direct",
-    nmp_rho: float = 1e-4,
-) -> dict:
-    if form not in _FORMS:
-        raise InvalidParameterError(f"unknown form {form!r}: expected one of {_FORMS}")
-    if not isinstance(form, str) or not isinstance(method, str) or not isinstance(continuous_impl, str):
-        raise InvalidParameterError("form, method and continuous_impl must be strings")
-    if continuous_impl not in _CONTINUOUS_IMPLS:
-        raise InvalidParameterError(
-            f"unknown continuous_impl {continuous_impl!r}: expected one of {_CONTINUOUS_IMPLS}"
-        )
-    if method not in _METHODS:
-        raise InvalidParameterError(f"unknown method {method!r}: expected one of {_METHODS}")
-    order = _count("order", order, 1, MAX_ORDER)
-    nc = _count("nc", nc, 0, MAX_ORDER)
-    if nc > order:
-        raise InvalidParameterError(f"nc = {nc} exceeds the model order {order}")
-    if method == "rls" and nc > 0:
-        raise InvalidParameterError("method='rls' estimates ARX models (nc = 0); use 'rplr' or 'rpem' for ARMAX")
-    if rho is None:
-        rho = 1e-3 if form == "continuous" else 0.0
-    rho = _nonneg("rho", rho)
-    if form == "continuous" and rho == 0:
-        raise InvalidParameterError("the continuous formulation solves CARE (32) with R = rho and needs rho > 0")
-    forgetting = _positive("forgetting", forgetting)
-    if forgetting > 1:
-        raise InvalidParameterError(f"forgetting factor must be in (0, 1], got {forgetting}")
-    n_params = 2 * order + nc
-    if theta0 is not None:
-        theta0 = [float(v) for v in _vector("theta0", theta0, n_params)]
-    return dict(
-        form=form,
-        ts=_positive("Ts", Ts),
-        order=order,
-        nc=nc,
-        method=method,
-        rho=rho,
-        mu=_positive("mu", mu),
-        forgetting=forgetting,
-        p0=_positive("P0", P0),
-        theta0=theta0,
-        estimate=bool(estimate),
-        hg_min=_nonneg("hg_min", hg_min),
-        u_max=None if u_max is None else _positive("u_max", u_max),
-        warmup=_count("warmup", warmup, 0),
-        excitation=_nonneg("excitation", excitation),
-        # "hybrid" is a different simulation (simulate_hybrid), not a compensator recursion
-        continuous_impl="zoh-direct" if continuous_impl == "hybrid" else continuous_impl,
-        nmp_rho=_nonneg("nmp_rho", nmp_rho),
-    )
-
-
-def _plant_dict(plant: Any, Ts: Optional[float] = None, sigma2: Optional[float] = None) -> tuple[dict, float, Optional[float]]:
-    """(plant dict for the core, noise standard deviation, plant's Ts).
+def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, float]:
+    """(plant description for the core, noise standard deviation).
 
     ARMAX plants carry their noise variance; for state-space plants it is the
     ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
     discretised by ZOH at ``Ts``.
     """
-    def _var(v, default):
-        return _nonneg("sigma2", default if v is None else v)
+    def _sigma(v, default):
+        return float(np.sqrt(_nonneg("sigma2", default if v is None else v)))
 
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         if plant.ninputs != 1 or plant.noutputs != 1:
             raise ShapeError(f"the adaptive loop drives SISO plants; this one is {plant.noutputs}x{plant.ninputs}")
         if np.any(plant.D != 0):
             raise InvalidParameterError("the plant must be strictly proper (D = 0): the loop measures y[t] before u[t]")
-        K = plant.K
         if isinstance(plant, StateSpace):
-            if Ts is None:
-                raise InvalidParameterError("a continuous plant needs Ts (it is discretised by ZOH at Ts)")
-            dss = plant.to_discrete(_positive("Ts", Ts), form="shift")  # ZOH; K has no ZOH counterpart
+            dss = plant.to_discrete(Ts, form="shift")  # ZOH; K has no ZOH counterpart
             K = None
-            plant_ts = float(Ts)
         else:
             dss = plant.to_shift()
             K = dss.K
-            plant_ts = dss.Ts
         n = dss.nstates
         k = np.zeros(n) if K is None else np.asarray(K, dtype=float).reshape(n)
         d = dict(kind="statespace", F=[float(v) for v in np.asarray(dss.F).ravel()],
                  G=[float(v) for v in np.asarray(dss.G).ravel()], H=[float(v) for v in np.asarray(dss.H).ravel()],
                  K=[float(v) for v in k])
-        return d, float(np.sqrt(_var(sigma2, 0.1))), plant_ts
+        return d, _sigma(sigma2, 0.1)
     if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):
-        a = _vector("plant.a", plant.a)
-        b = _vector("plant.b", plant.b)
-        c = _vector("plant.c", getattr(plant, "c", ()))
-        var = _var(sigma2, plant.sigma2)
-        if b.size == 0:
-            raise ShapeError("plant polynomial b must have at least one coefficient")
-        d = dict(kind="armax", a=list(a), b=list(b), c=list(c))
-        return d, float(np.sqrt(var)), getattr(plant, "Ts", None)
+        d = dict(kind="armax", a=_real_array("plant.a", plant.a, ndim=1).tolist(),
+                 b=_real_array("plant.b", plant.b, ndim=1).tolist(),
+                 c=_real_array("plant.c", getattr(plant, "c", ()), ndim=1).tolist())
+        return d, _sigma(sigma2, plant.sigma2)
     raise InvalidParameterError(
         "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.DiscreteStateSpace "
         f"or an lqgltr.StateSpace, got {type(plant).__name__}"
     )
 
 
-def _resolve_ts(Ts: Optional[float], plant_ts: Optional[float]) -> float:
-    if Ts is None:
+def _check_plant(plant: Any) -> None:
+    if not (isinstance(plant, (StateSpace, DiscreteStateSpace)) or all(hasattr(plant, k) for k in ("a", "b", "sigma2"))):
+        _plant_arg(plant, 1.0)  # raises the typed error
+
+
+def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Optional[float]:
+    """The sampling period of the run: ``Ts``, the time base's, or the plant's, which
+    must agree (converted only; the core checks ``Ts > 0``)."""
+    tb_ts = getattr(form, "Ts", None) if isinstance(form, TimeBase) else None
+    given = [("Ts", None if Ts is None else _real("Ts", Ts)), ("the time base's Ts", tb_ts)]
+    given = [(what, v) for what, v in given if v is not None]
+    if not given:
         if plant_ts is None:
             raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
-        return _positive("plant Ts", plant_ts)
-    Ts = _positive("Ts", Ts)
-    if plant_ts is not None and not np.isclose(float(Ts), float(plant_ts), rtol=1e-12, atol=0):
+        return _real("plant Ts", plant_ts)
+    what, ts = given[0]
+    for other, v in given[1:]:
+        if v != ts:
+            raise InvalidParameterError(f"{what} = {ts} contradicts {other} = {v}")
+    if plant_ts is not None and not np.isclose(ts, float(plant_ts), rtol=1e-12, atol=0):
         raise InvalidParameterError(
-            f"Ts = {Ts} differs from the plant's sampling period {plant_ts}; discretise the plant at Ts"
+            f"Ts = {ts} differs from the plant's sampling period {plant_ts}; discretise the plant at Ts"
         )
-    return float(Ts)
+    return ts
 
 
 def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
     if window is None:
         return (N // 3 + 1, N)
-    if (not isinstance(window, (tuple, list)) or len(window) != 2
-            or any(isinstance(w, (bool, np.bool_)) or not isinstance(w, numbers.Integral) for w in window)):
+    if not isinstance(window, (tuple, list)) or len(window) != 2:
         raise InvalidParameterError(f"window must be a pair (start, end) of integer sample indices, got {window!r}")
-    w0, w1 = int(window[0]), int(window[1])
-    if not (1 <= w0 <= w1 <= N):
-        raise InvalidParameterError(f"window ({w0}, {w1}) must satisfy 1 <= start <= end <= N = {N}")
-    return (w0, w1)
+    return (_index("window[0]", window[0]), _index("window[1]", window[1]))
 
 
 @dataclass(frozen=True)
@@ -281,35 +198,35 @@ class SimulationResult:
     filter_gain: np.ndarray
     window: tuple
     N: int
-    config: dict = field(repr=False)
+    config: LoopConfig = field(repr=False)
 
 
 def simulate(
     plant: Any,
-    form: str = "delta",
+    form: Union[str, TimeBase] = DEFAULTS.form,
     Ts: Optional[float] = None,
     N: int = 300,
-    order: int = 2,
+    order: int = DEFAULTS.order,
     rho: Optional[float] = None,
     seed: int = 0,
     noise: Optional[np.ndarray] = None,
-    theta0: Optional[Sequence[float]] = None,
-    P0: float = 100.0,
-    forgetting: float = 1.0,
+    theta0: Optional[Sequence[float]] = DEFAULTS.theta0,
+    P0: float = DEFAULTS.P0,
+    forgetting: float = DEFAULTS.forgetting,
     *,
-    method: str = "rls",
-    nc: int = 0,
-    mu: float = 1.0,
+    method: str = DEFAULTS.method,
+    nc: int = DEFAULTS.nc,
+    mu: float = DEFAULTS.mu,
     window: Optional[tuple[int, int]] = None,
     trajectories: bool = True,
     decimate: int = 1,
-    u_max: Optional[float] = None,
-    hg_min: float = 1e-4,
-    warmup: int = 10,
-    excitation: float = 1.0,
-    estimate: bool = True,
-    continuous_impl: str = "zoh-direct",
-    nmp_rho: float = 1e-4,
+    u_max: Optional[float] = DEFAULTS.u_max,
+    hg_min: float = DEFAULTS.hg_min,
+    warmup: int = DEFAULTS.warmup,
+    excitation: float = DEFAULTS.excitation,
+    estimate: bool = DEFAULTS.estimate,
+    continuous_impl: str = DEFAULTS.continuous_impl,
+    nmp_rho: float = DEFAULTS.nmp_rho,
     sigma2: Optional[float] = None,
     substeps: int = 20,
 ) -> SimulationResult:
@@ -322,10 +239,12 @@ def simulate(
         variance); a discrete SISO state space ``x[t+1] = F x + G u + K e``,
         ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); or a continuous
         SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
-    form : {"shift", "delta", "continuous"}
-        Formulation of estimator and design (sections 3-6 of the paper).
+    form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
+        Formulation of estimator and design (sections 3-6 of the paper); a
+        :class:`~lqgltr.TimeBase` may carry ``Ts`` as well.
     Ts : float, optional
-        Sampling period; defaults to ``plant.Ts`` and must agree with it.
+        Sampling period; defaults to the time base's or ``plant.Ts`` and must agree
+        with both.
     N : int
         Number of samples.
     order : int
@@ -387,9 +306,14 @@ def simulate(
         destabilises the paper's loop (closed-loop spectral radius ≈ 0.97 at
         ``Ts = 0.5`` and > 1 at ``Ts = 0.2`` with a 2nd-order fit of the plant).
 
+    The loop's settings (``form`` … ``nmp_rho``) are those of :class:`LoopConfig`, whose
+    defaults the signature shows; ``simulate(plant, **cfg.to_dict())`` runs a
+    :class:`LoopConfig` ``cfg``.
+
     Returns
     -------
     SimulationResult
+        ``.config`` is the run's :class:`LoopConfig`.
 
     Raises
     ------
@@ -399,29 +323,30 @@ def simulate(
     KeyboardInterrupt
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
-    pd, sigma, plant_ts = _plant_dict(plant, Ts, sigma2)
-    N = _count("N", N, 1)
-    ts = _resolve_ts(Ts, plant_ts)
-    cfg = _config(form, ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
-                  excitation, continuous_impl, nmp_rho)
+    _check_plant(plant)
+    ts = _resolve_ts(Ts, form, _plant_ts(plant))
+    cfg = LoopConfig(form=form, Ts=ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
+                     P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
+                     warmup=warmup, excitation=excitation, continuous_impl=continuous_impl)
+    N = _index("N", N)
     win = _window(window, N)
-    decimate = _count("decimate", decimate, 1)
-    seed = _seed("seed", seed)
-    e = None if noise is None else np.ascontiguousarray(_vector("noise", noise, N))
-    if continuous_impl == "hybrid":
-        if form != "continuous":
-            raise InvalidParameterError("continuous_impl='hybrid' is the continuous formulation's option (form='continuous')")
+    decimate = _index("decimate", decimate)
+    seed = _index("seed", seed)
+    e = None if noise is None else _real_array("noise", noise, ndim=1)
+    if cfg.continuous_impl == "hybrid":
         if not isinstance(plant, StateSpace):
             raise InvalidParameterError(
                 "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
             )
         if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
             raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
+        sigma = float(np.sqrt(_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)))
         hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
                   C=[float(v) for v in np.asarray(plant.C).ravel()])
         r = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
-                                  _count("substeps", substeps, 1))
+                                  _index("substeps", substeps))
     else:
+        pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
         r = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate)
     result = SimulationResult(
         t=np.asarray(r["t"], dtype=np.int64),
@@ -514,8 +439,10 @@ def monte_carlo(
     """Run :func:`simulate` for every seed, in parallel over all cores.
 
     Each seed's run depends on the seed alone, so the result is identical for any
-    ``threads``. Keyword arguments are those of :func:`simulate` (``form``, ``Ts``,
-    ``order``, ``rho``, ``theta0``, ``P0``, ``forgetting``, ...; not ``noise``).
+    ``threads``. Keyword arguments are those of :func:`simulate`: the fields of
+    :class:`LoopConfig` (``form``, ``order``, ``rho``, ``theta0``, ``P0``,
+    ``forgetting``, ...), ``Ts`` and ``sigma2`` (not ``noise``). Every argument is
+    checked before any thread starts.
 
     Parameters
     ----------
@@ -541,32 +468,22 @@ def monte_carlo(
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    if kwargs.get("continuous_impl") == "hybrid":
-        raise InvalidParameterError("monte_carlo runs the sampled designs; use simulate(..., continuous_impl='hybrid') per seed")
     Ts = kwargs.pop("Ts", None)
-    pd, sigma, plant_ts = _plant_dict(plant, Ts, kwargs.pop("sigma2", None))
-    N = _count("N", N, 1)
-    ts = _resolve_ts(Ts, plant_ts)
-    args = dict(
-        form="delta", order=2, nc=0, method="rls", rho=None, mu=1.0, forgetting=1.0, P0=100.0,
-        theta0=None, estimate=True, hg_min=1e-4, u_max=None, warmup=10, excitation=1.0,
-        continuous_impl="zoh-direct", nmp_rho=1e-4,
-    )
-    unknown = set(kwargs) - set(args)
+    sigma2 = kwargs.pop("sigma2", None)
+    unknown = set(kwargs) - set(_LOOP_FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
-    args.update(kwargs)
-    cfg = _config(args["form"], ts, args["order"], args["nc"], args["method"], args["rho"], args["mu"],
-                  args["forgetting"], args["P0"], args["theta0"], args["estimate"], args["hg_min"],
-                  args["u_max"], args["warmup"], args["excitation"], args["continuous_impl"], args["nmp_rho"])
+    _check_plant(plant)
+    form = kwargs.pop("form", DEFAULTS.form)
+    cfg = LoopConfig(form=form, Ts=_resolve_ts(Ts, form, _plant_ts(plant)), **kwargs)
+    pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
+    N = _index("N", N)
     win = _window(window, N)
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
-    seed_list = [_seed("seeds[i]", s) for s in seeds]
-    if not seed_list:
-        raise InvalidParameterError("seeds is empty")
+    seed_list = [_index("seeds[i]", s) for s in seeds]
     if threads is not None:
-        threads = _count("threads", threads, 1, MAX_THREADS)
+        threads = _index("threads", threads)
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
     return MonteCarloResult(
         seeds=np.asarray(seed_list, dtype=np.int64),
@@ -590,16 +507,18 @@ class AdaptiveController(_core._AdaptiveController):
 
     Parameters
     ----------
-    form : {"shift", "delta", "continuous"}
+    form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
     Ts : float
-        Sampling period.
+        Sampling period (default ``DEFAULTS.Ts``, or the time base's).
     order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
-        As in :func:`simulate`.
+        As in :func:`simulate` and :class:`LoopConfig`
+        (:meth:`AdaptiveController.from_config` takes a :class:`LoopConfig`).
     seed : int
         Seeds the warm-up probing input.
 
     Attributes
     ----------
+    config : LoopConfig
     theta : ndarray
         Current estimate.
     control_gain, filter_gain : ndarray
@@ -616,40 +535,54 @@ class AdaptiveController(_core._AdaptiveController):
 
     def __new__(
         cls,
-        form: str = "delta",
-        Ts: float = 1.0,
-        order: int = 2,
+        form: Union[str, TimeBase] = DEFAULTS.form,
+        Ts: float = DEFAULTS.Ts,
+        order: int = DEFAULTS.order,
         *,
-        nc: int = 0,
-        method: str = "rls",
+        nc: int = DEFAULTS.nc,
+        method: str = DEFAULTS.method,
         rho: Optional[float] = None,
-        mu: float = 1.0,
-        forgetting: float = 1.0,
-        P0: float = 100.0,
-        theta0: Optional[Sequence[float]] = None,
-        estimate: bool = True,
-        hg_min: float = 1e-4,
-        u_max: Optional[float] = None,
-        warmup: int = 10,
-        excitation: float = 1.0,
-        continuous_impl: str = "zoh-direct",
-        nmp_rho: float = 1e-4,
+        mu: float = DEFAULTS.mu,
+        forgetting: float = DEFAULTS.forgetting,
+        P0: float = DEFAULTS.P0,
+        theta0: Optional[Sequence[float]] = DEFAULTS.theta0,
+        estimate: bool = DEFAULTS.estimate,
+        hg_min: float = DEFAULTS.hg_min,
+        u_max: Optional[float] = DEFAULTS.u_max,
+        warmup: int = DEFAULTS.warmup,
+        excitation: float = DEFAULTS.excitation,
+        continuous_impl: str = DEFAULTS.continuous_impl,
+        nmp_rho: float = DEFAULTS.nmp_rho,
         seed: int = 0,
     ):
-        cfg = _config(form, Ts, order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup,
-                      excitation, continuous_impl, nmp_rho)
-        self = super().__new__(cls, cfg, _seed("seed", seed))
-        self._n_params = 2 * cfg["order"] + cfg["nc"]
+        if Ts is None:
+            raise InvalidParameterError("Ts must be a real number, got None")
+        if Ts is DEFAULTS.Ts and isinstance(form, TimeBase) and form.Ts is not None:
+            Ts = None  # not given: the time base's
+        cfg = LoopConfig(form=form, Ts=Ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
+                         P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
+                         warmup=warmup, excitation=excitation, continuous_impl=continuous_impl)
+        return cls.from_config(cfg, seed=seed)
+
+    @classmethod
+    def from_config(cls, config: LoopConfig, seed: int = 0) -> "AdaptiveController":
+        """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input)."""
+        if not isinstance(config, LoopConfig):
+            raise InvalidParameterError(f"config must be an lqgltr.LoopConfig, got {type(config).__name__}")
+        self = super().__new__(cls, config, _index("seed", seed))
+        self._config = config
         return self
+
+    @property
+    def config(self) -> LoopConfig:
+        """The controller's :class:`LoopConfig`."""
+        return self._config
 
     def set_theta(self, theta: Sequence[float]) -> None:
         """Replace the current estimate (``(2*order + nc,)``, finite; the estimator's
         parametrisation)."""
-        super().set_theta([float(v) for v in _vector("theta", theta, self._n_params)])
+        super().set_theta(_real_array("theta", theta, ndim=1).tolist())
 
     def _inject_theta(self, theta: Sequence[float]) -> None:
         """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
-        arr = np.asarray(theta, dtype=float)
-        if arr.shape != (self._n_params,):
-            raise ShapeError(f"theta must have shape ({self._n_params},), got {arr.shape}")
-        super()._inject_theta([float(v) for v in arr])
+        super()._inject_theta(_real_array("theta", theta, ndim=1).tolist())

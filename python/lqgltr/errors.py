@@ -21,6 +21,7 @@ __all__ = [
     "NoStabilizingSolutionError",
     "ConvergenceError",
     "SingularMatrixError",
+    "DivergenceError",
     "NonMinimumPhaseWarning",
 ]
 

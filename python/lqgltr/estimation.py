@@ -21,7 +21,7 @@ referred to its own order::
 
 so ``theta = [alpha, beta, gamma]`` and the regressand is ``delta^na y[t-na]``
 (``(y[t] - 2 y[t-1] + y[t-2])/Ts**2`` for ``na = 2``).  Mapping (see
-:func:`shift_to_delta`): ``A_d(g) = Ts**-na A(1 + Ts g)``,
+:func:`estimator_shift_to_delta`): ``A_d(g) = Ts**-na A(1 + Ts g)``,
 ``B_d(g) = Ts**-na B(1 + Ts g)``, ``Cbar_d(g) = Cbar(1 + Ts g)`` with
 ``A(q) = q**na + a1 q**(na-1) + ...``, ``B(q) = b1 q**(nb-1) + ... + b_nb`` and
 ``Cbar(q) = c1 q**(nc-1) + ... + c_nc``.  For ``na = nb = 2`` this is (42):
@@ -37,71 +37,59 @@ and positive definite by construction); forgetting uses
 ``max_trace`` (default ``1e4 tr P0``): no covariance wind-up without excitation.
 RPEM filters the gradient by ``1/C(q^-1)`` and halves a step (up to 10 times, then drops
 it) that would put a zero of ``C`` outside ``|z| < 0.99``.
+
+Two parametrisations in delta form
+----------------------------------
+:func:`estimator_shift_to_delta` / :func:`estimator_delta_to_shift` map the
+estimator's parameters: each polynomial with its own order (``na``, ``nb``, ``nc``),
+``Cbar`` unscaled, the form in which the delta regressors of (42) are linear in the
+parameters.  The model conversion :func:`lqgltr.shift_to_delta` (``lqgltr.ARMAX``)
+pads ``A``, ``B``, ``C`` to one order and maps the monic ``C`` like ``A``: a different
+convention (``docs/conventions.md``, "Delta parametrisation (42)").  The former names
+``shift_to_delta`` / ``delta_to_shift`` of this module are deprecated aliases of the
+estimator's maps.
+
+The time base of an estimator is ``form="shift"``/``"delta"`` with ``Ts``, or an
+:class:`lqgltr.TimeBase`.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from . import _core
-from .errors import InvalidParameterError, ShapeError
-from ._validate import _as_float_array, _finite_result, _order, _positive_scalar
+from .config import _index, _real, _real_array
+from .errors import ShapeError
+from ._validate import _as_float_array, _finite_result, _positive_scalar
 
-__all__ = ["Estimator", "estimate", "shift_to_delta", "delta_to_shift"]
-
-_METHODS = ("rls", "rplr", "rpem")
-_FORMS = ("shift", "delta")
+__all__ = ["Estimator", "estimate", "estimator_shift_to_delta", "estimator_delta_to_shift"]
 
 
-# orders above this are refused: the covariance alone would be (3 000)² floats, and the
-# per-sample cost O(d²); no model of the paper's kind needs more
-MAX_ORDER = 1000
-
-
-def _choice(v, name, choices):
-    if not isinstance(v, str) or v not in choices:
-        raise InvalidParameterError(f"{name} must be one of {choices}, got {v!r}")
-    return v
+#: Orders above this are refused (the core's ``estimate::MAX_ORDER``): the covariance
+#: alone would be (3 000)² floats, and the per-sample cost O(d²); no model of the
+#: paper's kind needs more.
+MAX_ORDER = _core.ESTIMATOR_MAX_ORDER
 
 
 def _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace):
-    na = _order("na", na, maximum=MAX_ORDER)
-    nb = _order("nb", nb, maximum=MAX_ORDER)
-    nc = _order("nc", nc, maximum=MAX_ORDER)
-    if na == 0 or nb == 0:
-        raise InvalidParameterError(f"na and nb must be at least 1, got na={na}, nb={nb}")
-    method = _choice(method, "method", _METHODS)
-    form = _choice(form, "form", _FORMS)
+    """The core's argument types (conversion only: the core checks the orders, the
+    method, the time base, ``forgetting``, ``P0``, ``theta0`` and ``max_trace``)."""
+    na, nb, nc = _index("na", na), _index("nb", nb), _index("nc", nc)
     if Ts is not None:
-        Ts = _positive_scalar("Ts", Ts)
-    if form == "delta" and Ts is None:
-        raise InvalidParameterError("form='delta' needs the sampling period Ts")
-    forgetting = _positive_scalar("forgetting", forgetting)
-    if forgetting > 1.0:
-        raise InvalidParameterError(f"forgetting factor must be in (0, 1], got {forgetting}")
-    d = na + nb + nc
+        Ts = _real("Ts", Ts)
+    forgetting = _real("forgetting", forgetting)
     if np.ndim(P0) == 0:
-        P = _positive_scalar("P0", P0) * np.eye(d)
+        P = _real("P0", P0)  # the core forms P0 I once the orders are known
     else:
-        P = _as_float_array("P0", P0)
-        if P.shape != (d, d):
-            raise ShapeError(f"P0 must be a scalar or a ({d}, {d}) matrix, got shape {P.shape}")
-    if theta0 is None:
-        th = np.zeros(d)
-    else:
-        th = _as_float_array("theta0", theta0).ravel()
-        if th.shape != (d,):
-            raise ShapeError(f"theta0 must have length {d}, got shape {np.shape(theta0)}")
+        P = _real_array("P0", P0)
+        if P.ndim != 2:
+            raise ShapeError(f"P0 must be a scalar or a square matrix, got shape {P.shape}")
+    th = None if theta0 is None else _real_array("theta0", theta0).ravel()
     if max_trace is not None:
-        max_trace = _positive_scalar("max_trace", max_trace)
-    return (na, nb, nc, method, form, Ts, forgetting, np.ascontiguousarray(P), th, max_trace)
-
-
-def _vector(x, name):
-    a = _as_float_array(name, x)
-    if a.ndim != 1:
-        raise ShapeError(f"{name} must be one-dimensional, got shape {a.shape}")
-    return np.ascontiguousarray(a)
+        max_trace = _real("max_trace", max_trace)
+    return (na, nb, nc, method, form, Ts, forgetting, P, th, max_trace)
 
 
 class Estimator(_core.Estimator):
@@ -119,10 +107,11 @@ class Estimator(_core.Estimator):
     method : {"rls", "rplr", "rpem"}
         Recursive least squares, pseudo-linear regression (extended least squares) or
         prediction error method (gradient filtered by ``1/C(q^-1)``).
-    form : {"shift", "delta"}
-        Parametrisation: ``(a, b, c)`` of (37) or ``(alpha, beta, gamma)`` of (42).
+    form : {"shift", "delta"} or lqgltr.TimeBase
+        Parametrisation: ``(a, b, c)`` of (37) or ``(alpha, beta, gamma)`` of (42); a
+        :class:`~lqgltr.TimeBase` gives its ``Ts`` too.
     Ts : float, optional
-        Sampling period, required for ``form="delta"``.
+        Sampling period, required for ``form="delta"`` (must agree with a time base's).
     forgetting : float
         Forgetting factor ``lambda`` in (0, 1].
     P0 : float or (d, d) array_like
@@ -192,10 +181,7 @@ class Estimator(_core.Estimator):
         ShapeError, NonFiniteError, InvalidParameterError
             Wrong length or not 1-D, NaN/inf, complex or non-numeric entries.
         """
-        th = _as_float_array("theta", theta)
-        if th.ndim != 1:
-            raise ShapeError(f"theta must be one-dimensional, got shape {th.shape}")
-        super().set_theta(th)
+        super().set_theta(_real_array("theta", theta, ndim=1))
 
 
 def estimate(
@@ -254,10 +240,8 @@ def estimate(
     array([-1.5,  0.7,  1. ,  0.5])
     """
     args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
-    y = _vector(y, "y")
-    u = _vector(u, "u")
-    if y.shape != u.shape:
-        raise ShapeError(f"y and u must have the same length, got {y.size} and {u.size}")
+    y = _real_array("y", y, ndim=1)
+    u = _real_array("u", u, ndim=1)
     return _core.estimate_batch(y, u, *args)
 
 
@@ -270,8 +254,13 @@ def _finite_polys(names, polys, Ts):
     return tuple(_finite_result(n, p, why) for n, p in zip(names, polys))
 
 
-def shift_to_delta(a, b, c=(), *, Ts):
-    """Map shift parameters ``(a, b, c)`` of (37) to the delta parameters of (42).
+def estimator_shift_to_delta(a, b, c=(), *, Ts):
+    """Map the estimator's shift parameters ``(a, b, c)`` of (37) to its delta
+    parameters ``(alpha, beta, gamma)`` of (42).
+
+    Each polynomial keeps its own order and ``Cbar`` is not scaled: the
+    parametrisation of :class:`Estimator` in delta form, not the model conversion
+    :func:`lqgltr.shift_to_delta` (see the module docstring).
 
     Parameters
     ----------
@@ -289,13 +278,14 @@ def shift_to_delta(a, b, c=(), *, Ts):
         ``A_d(g) = Ts**-na A(1 + Ts g)``, ``B_d(g) = Ts**-na B(1 + Ts g)``,
         ``Cbar_d(g) = Cbar(1 + Ts g)`` (see the module docstring).
     """
-    Ts = _positive_scalar("Ts", Ts)
+    Ts = _positive_scalar("Ts", Ts)  # the core's map takes a valid Ts
     out = _core.shift_to_delta(_poly(a, "a"), _poly(b, "b"), _poly(c, "c"), Ts)
     return _finite_polys(("alpha", "beta", "gamma"), out, Ts)
 
 
-def delta_to_shift(alpha, beta, gamma=(), *, Ts):
-    """Inverse of :func:`shift_to_delta`: ``(alpha, beta, gamma)`` to ``(a, b, c)``.
+def estimator_delta_to_shift(alpha, beta, gamma=(), *, Ts):
+    """Inverse of :func:`estimator_shift_to_delta`: the estimator's delta parameters
+    ``(alpha, beta, gamma)`` to ``(a, b, c)``.
 
     Parameters
     ----------
@@ -314,3 +304,27 @@ def delta_to_shift(alpha, beta, gamma=(), *, Ts):
     Ts = _positive_scalar("Ts", Ts)
     out = _core.delta_to_shift(_poly(alpha, "alpha"), _poly(beta, "beta"), _poly(gamma, "gamma"), Ts)
     return _finite_polys(("a", "b", "c"), out, Ts)
+
+
+_DEPRECATED = (
+    "lqgltr.estimation.{old} is deprecated: use lqgltr.estimation.{new}, the estimator's "
+    "parametrisation (each polynomial with its own order, Cbar unscaled). It is not "
+    "lqgltr.{old}, the model conversion, which pads A, B, C to one order and maps the "
+    "monic C like A."
+)
+
+
+def shift_to_delta(a, b, c=(), *, Ts):
+    """Deprecated alias of :func:`estimator_shift_to_delta` (not the model conversion
+    :func:`lqgltr.shift_to_delta`)."""
+    warnings.warn(_DEPRECATED.format(old="shift_to_delta", new="estimator_shift_to_delta"),
+                  DeprecationWarning, stacklevel=2)
+    return estimator_shift_to_delta(a, b, c, Ts=Ts)
+
+
+def delta_to_shift(alpha, beta, gamma=(), *, Ts):
+    """Deprecated alias of :func:`estimator_delta_to_shift` (not the model conversion
+    :func:`lqgltr.delta_to_shift`)."""
+    warnings.warn(_DEPRECATED.format(old="delta_to_shift", new="estimator_delta_to_shift"),
+                  DeprecationWarning, stacklevel=2)
+    return estimator_delta_to_shift(alpha, beta, gamma, Ts=Ts)

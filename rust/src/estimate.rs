@@ -979,7 +979,15 @@ impl Estimator {
 /// Run an estimator over a record: row `t` of the result (row-major `N × d`, `d` the
 /// number of parameters) is θ̂ after sample `t`, i.e. `y[t]` regressed on data before
 /// `t`, with `u[t-1]` taken as `u_before` for `t = 0` (zero for a fresh record).
-pub fn estimate_record(est: &mut Estimator, y: &[f64], u: &[f64], u_before: f64) -> Result<Vec<f64>> {
+/// `check` is called every 2²⁰ samples and may stop the run by returning an error
+/// (Ctrl-C).
+pub fn estimate_record(
+    est: &mut Estimator,
+    y: &[f64],
+    u: &[f64],
+    u_before: f64,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<Vec<f64>> {
     if y.len() != u.len() {
         return Err(Error::Shape(format!("y and u must have the same length, got {} and {}", y.len(), u.len())));
     }
@@ -987,9 +995,16 @@ pub fn estimate_record(est: &mut Estimator, y: &[f64], u: &[f64], u_before: f64)
         return Err(Error::NonFinite("y or u contains NaN or infinity".into()));
     }
     let d = est.theta().len();
-    let mut out = vec![0.0; y.len() * d];
+    let too_big = || Error::InvalidValue(format!("the estimate history ({} samples × {d}) does not fit in memory", y.len()));
+    let len = y.len().checked_mul(d).ok_or_else(too_big)?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(len).map_err(|_| too_big())?;
+    out.resize(len, 0.0);
     let mut up = u_before;
     for (t, row) in out.chunks_exact_mut(d).enumerate() {
+        if t & 0xF_FFFF == 0xF_FFFF {
+            check()?;
+        }
         est.update(y[t], up);
         up = u[t];
         row.copy_from_slice(est.theta());

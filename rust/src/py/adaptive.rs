@@ -8,89 +8,154 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::to_py_err;
-use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec, Safeguards};
-use crate::plant::ContinuousPlant;
-use super::estimate::{parse_method, real_arg};
+use super::estimate::real_arg;
+use super::field_error;
+use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec, Safeguards, MAX_ORDER};
+use crate::estimate::{self, Method};
 use crate::montecarlo;
-use crate::plant::{ArmaxPlant, PlantSpec, StateSpacePlant};
+use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::Error;
 
-fn get<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
-    match d.get_item(key)? {
-        Some(v) => v.extract::<T>().map_err(Into::into),
-        None => Err(pyo3::exceptions::PyKeyError::new_err(format!("config is missing {key:?}"))),
+/// `lqgltr.LoopConfig`, read attribute by attribute into the core's [`Config`]
+/// (Python names: `Ts`, `P0`). The values are checked by [`Config::validate`].
+#[derive(FromPyObject)]
+struct LoopConfigArg {
+    form: Formulation,
+    #[pyo3(attribute("Ts"))]
+    ts: f64,
+    order: usize,
+    nc: usize,
+    method: Method,
+    rho: f64,
+    mu: f64,
+    forgetting: f64,
+    #[pyo3(attribute("P0"))]
+    p0: f64,
+    theta0: Option<Vec<f64>>,
+    estimate: bool,
+    hg_min: f64,
+    nmp_rho: f64,
+    u_max: Option<f64>,
+    warmup: usize,
+    excitation: f64,
+    continuous_impl: ContinuousImpl,
+}
+
+impl From<LoopConfigArg> for Config {
+    fn from(c: LoopConfigArg) -> Config {
+        Config {
+            form: c.form,
+            ts: c.ts,
+            order: c.order,
+            nc: c.nc,
+            method: c.method,
+            rho: c.rho,
+            mu: c.mu,
+            forgetting: c.forgetting,
+            p0: c.p0,
+            theta0: c.theta0,
+            estimate: c.estimate,
+            hg_min: c.hg_min,
+            nmp_rho: c.nmp_rho,
+            u_max: c.u_max,
+            warmup: c.warmup,
+            excitation: c.excitation,
+            continuous_impl: c.continuous_impl,
+        }
     }
 }
 
-fn parse_form(s: &str) -> Result<Formulation, Error> {
-    match s {
-        "shift" => Ok(Formulation::Shift),
-        "delta" => Ok(Formulation::Delta),
-        "continuous" => Ok(Formulation::Continuous),
-        other => Err(Error::InvalidValue(format!(
-            "unknown form {other:?}: expected 'shift', 'delta' or 'continuous'"
-        ))),
+/// The core configuration of a `LoopConfig` (not yet validated).
+fn config_from(config: &Bound<'_, PyAny>) -> PyResult<Config> {
+    let c: LoopConfigArg = config.extract().map_err(|e| field_error(config.py(), e))?;
+    Ok(c.into())
+}
+
+/// The discrete plants as the Python layer describes them (dicts of coefficient lists).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ArmaxArg {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct StateSpaceArg {
+    #[pyo3(item("F"))]
+    f: Vec<f64>,
+    #[pyo3(item("G"))]
+    g: Vec<f64>,
+    #[pyo3(item("H"))]
+    h: Vec<f64>,
+    #[pyo3(item("K"))]
+    k: Vec<f64>,
+}
+
+#[derive(FromPyObject)]
+enum PlantArg {
+    Armax(ArmaxArg),
+    StateSpace(StateSpaceArg),
+}
+
+impl PlantArg {
+    fn build(&self) -> Result<PlantSpec, Error> {
+        match self {
+            PlantArg::Armax(p) => ArmaxPlant::new(&p.a, &p.b, &p.c).map(PlantSpec::Armax),
+            PlantArg::StateSpace(p) => StateSpacePlant::new(&p.f, &p.g, &p.h, &p.k).map(PlantSpec::StateSpace),
+        }
     }
 }
 
-/// Build a core `Config` from the dict the Python layer assembles (all keys present).
-fn config_from(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<Config> {
-    let form: String = get(d, "form")?;
-    let form = parse_form(&form).map_err(|e| to_py_err(py, e))?;
-    let method: String = get(d, "method")?;
-    let method = parse_method(&method).map_err(|e| to_py_err(py, e))?;
-    let mut c = Config::new(form, get(d, "ts")?, get(d, "order")?);
-    c.nc = get(d, "nc")?;
-    c.method = method;
-    c.rho = get(d, "rho")?;
-    c.mu = get(d, "mu")?;
-    c.forgetting = get(d, "forgetting")?;
-    c.p0 = get(d, "p0")?;
-    c.theta0 = get(d, "theta0")?;
-    c.estimate = get(d, "estimate")?;
-    c.hg_min = get(d, "hg_min")?;
-    c.nmp_rho = get(d, "nmp_rho")?;
-    c.u_max = get(d, "u_max")?;
-    c.warmup = get(d, "warmup")?;
-    c.excitation = get(d, "excitation")?;
-    let imp: String = get(d, "continuous_impl")?;
-    c.continuous_impl = match imp.as_str() {
-        "zoh" => ContinuousImpl::Zoh,
-        "zoh-direct" => ContinuousImpl::ZohDirect,
-        other => {
-            return Err(to_py_err(
-                py,
-                Error::InvalidValue(format!("unknown continuous_impl {other:?}: expected 'zoh' or 'zoh-direct'")),
-            ))
-        }
-    };
-    Ok(c)
+/// The continuous plant of the hybrid simulation (`A` row-major).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ContinuousPlantArg {
+    #[pyo3(item("A"))]
+    a: Vec<f64>,
+    #[pyo3(item("B"))]
+    b: Vec<f64>,
+    #[pyo3(item("C"))]
+    c: Vec<f64>,
 }
 
-fn plant_from(py: Python<'_>, d: &Bound<'_, PyDict>) -> PyResult<PlantSpec> {
-    let kind: String = get(d, "kind")?;
-    let r = match kind.as_str() {
-        "armax" => {
-            let a: Vec<f64> = get(d, "a")?;
-            let b: Vec<f64> = get(d, "b")?;
-            let c: Vec<f64> = get(d, "c")?;
-            ArmaxPlant::new(&a, &b, &c).map(PlantSpec::Armax)
-        }
-        "statespace" => {
-            let f: Vec<f64> = get(d, "F")?;
-            let g: Vec<f64> = get(d, "G")?;
-            let h: Vec<f64> = get(d, "H")?;
-            let k: Vec<f64> = get(d, "K")?;
-            StateSpacePlant::new(&f, &g, &h, &k).map(PlantSpec::StateSpace)
-        }
-        other => Err(Error::InvalidValue(format!("unknown plant kind {other:?}"))),
-    };
-    r.map_err(|e| to_py_err(py, e))
+/// loop_defaults(form=None) -> dict: the core's defaults ([`Config::new`]) for `form`
+/// (default: the default formulation), under the names of `lqgltr.LoopConfig`.
+#[pyfunction]
+#[pyo3(signature = (form=None))]
+fn loop_defaults<'py>(py: Python<'py>, form: Option<Formulation>) -> PyResult<Bound<'py, PyDict>> {
+    let c = Config::new(form.unwrap_or(Config::DEFAULT_FORM), Config::DEFAULT_TS, Config::DEFAULT_ORDER);
+    let d = PyDict::new(py);
+    d.set_item("form", c.form.name())?;
+    d.set_item("Ts", c.ts)?;
+    d.set_item("order", c.order)?;
+    d.set_item("nc", c.nc)?;
+    d.set_item("method", c.method.name())?;
+    d.set_item("rho", c.rho)?;
+    d.set_item("mu", c.mu)?;
+    d.set_item("forgetting", c.forgetting)?;
+    d.set_item("P0", c.p0)?;
+    d.set_item("theta0", c.theta0)?;
+    d.set_item("estimate", c.estimate)?;
+    d.set_item("hg_min", c.hg_min)?;
+    d.set_item("nmp_rho", c.nmp_rho)?;
+    d.set_item("u_max", c.u_max)?;
+    d.set_item("warmup", c.warmup)?;
+    d.set_item("excitation", c.excitation)?;
+    d.set_item("continuous_impl", c.continuous_impl.name())?;
+    Ok(d)
+}
+
+/// check_config(config) -> None: build the core configuration of a `LoopConfig` and
+/// run its one check ([`Config::validate`]); raises the typed error.
+#[pyfunction]
+fn check_config(config: &Bound<'_, PyAny>) -> PyResult<()> {
+    Ok(config_from(config)?.validate()?)
 }
 
 fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, PyDict>> {
@@ -111,8 +176,8 @@ fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, 
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
-    plant: &Bound<'py, PyDict>,
-    config: &Bound<'py, PyDict>,
+    plant: PlantArg,
+    config: &Bound<'py, PyAny>,
     n: usize,
     sigma: f64,
     seed: u64,
@@ -121,9 +186,9 @@ fn simulate<'py>(
     trajectories: bool,
     decimate: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut p = plant_from(py, plant)?;
-    let cfg = config_from(py, config)?;
-    let noise_vec = noise_vec(py, &noise)?;
+    let mut p = plant.build()?;
+    let cfg = config_from(config)?;
+    let noise_vec = noise.map(|a| a.as_array().to_vec());
     let res = py.detach(|| {
         let nz = match &noise_vec {
             Some(v) => Noise::Given(v),
@@ -131,8 +196,7 @@ fn simulate<'py>(
         };
         let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
         adaptive::simulate(&mut p, &cfg, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
-    });
-    let res = res.map_err(|e| to_py_err(py, e))?;
+    })?;
     result_dict(py, res, cfg.n_params())
 }
 
@@ -157,26 +221,14 @@ fn result_dict(py: Python<'_>, res: adaptive::SimResult, np: usize) -> PyResult<
     Ok(out)
 }
 
-fn noise_vec(py: Python<'_>, noise: &Option<PyReadonlyArray1<'_, f64>>) -> PyResult<Option<Vec<f64>>> {
-    match noise {
-        Some(a) => {
-            if a.ndim() != 1 {
-                return Err(to_py_err(py, Error::Shape("noise must be one-dimensional".into())));
-            }
-            Ok(Some(a.as_array().iter().copied().collect()))
-        }
-        None => Ok(None),
-    }
-}
-
 /// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps) -> dict
 #[pyfunction]
 #[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_hybrid<'py>(
     py: Python<'py>,
-    plant: &Bound<'py, PyDict>,
-    config: &Bound<'py, PyDict>,
+    plant: ContinuousPlantArg,
+    config: &Bound<'py, PyAny>,
     n: usize,
     sigma: f64,
     seed: u64,
@@ -186,12 +238,9 @@ fn simulate_hybrid<'py>(
     decimate: usize,
     substeps: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let a: Vec<f64> = get(plant, "A")?;
-    let b: Vec<f64> = get(plant, "B")?;
-    let c: Vec<f64> = get(plant, "C")?;
-    let p = ContinuousPlant::new(&a, &b, &c).map_err(|e| to_py_err(py, e))?;
-    let cfg = config_from(py, config)?;
-    let noise_vec = noise_vec(py, &noise)?;
+    let p = ContinuousPlant::new(&plant.a, &plant.b, &plant.c)?;
+    let cfg = config_from(config)?;
+    let noise_vec = noise.map(|a| a.as_array().to_vec());
     let res = py.detach(|| {
         let nz = match &noise_vec {
             Some(v) => Noise::Given(v),
@@ -199,8 +248,7 @@ fn simulate_hybrid<'py>(
         };
         let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
         adaptive::simulate_hybrid(&p, &cfg, substeps, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
-    });
-    let res = res.map_err(|e| to_py_err(py, e))?;
+    })?;
     result_dict(py, res, cfg.n_params())
 }
 
@@ -210,18 +258,16 @@ fn simulate_hybrid<'py>(
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo<'py>(
     py: Python<'py>,
-    plant: &Bound<'py, PyDict>,
-    config: &Bound<'py, PyDict>,
+    plant: PlantArg,
+    config: &Bound<'py, PyAny>,
     n: usize,
     sigma: f64,
     window: (usize, usize),
     seeds: Vec<u64>,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let p = plant_from(py, plant)?;
-    let cfg = config_from(py, config)?;
-    // validate once here so that a bad argument raises before any thread starts
-    Controller::new(cfg.clone(), 0).map_err(|e| to_py_err(py, e))?;
+    let p = plant.build()?;
+    let cfg = config_from(config)?;
     let cancel = AtomicBool::new(false);
     let res = py.detach(|| {
         std::thread::scope(|s| {
@@ -250,7 +296,7 @@ fn monte_carlo<'py>(
             }
         })
     });
-    let res = res.map_err(|e| to_py_err(py, e))?;
+    let res = res?;
     let out = PyDict::new(py);
     out.set_item("var", PyArray1::from_vec(py, res.iter().map(|r| r.var).collect()))?;
     out.set_item("ms", PyArray1::from_vec(py, res.iter().map(|r| r.ms).collect()))?;
@@ -274,10 +320,8 @@ struct PyController {
 impl PyController {
     #[new]
     #[pyo3(signature = (config, seed=0))]
-    fn new(py: Python<'_>, config: &Bound<'_, PyDict>, seed: u64) -> PyResult<Self> {
-        let cfg = config_from(py, config)?;
-        let inner = Controller::new(cfg, seed).map_err(|e| to_py_err(py, e))?;
-        Ok(PyController { inner })
+    fn new(config: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
+        Ok(PyController { inner: Controller::new(config_from(config)?, seed)? })
     }
 
     /// One sample: measured `y[t]` in, control `u[t]` out (a real number; anything else
@@ -291,13 +335,13 @@ impl PyController {
         PyArray1::from_slice(py, self.inner.theta())
     }
 
-    fn set_theta(&mut self, py: Python<'_>, theta: Vec<f64>) -> PyResult<()> {
-        self.inner.set_theta(&theta).map_err(|e| to_py_err(py, e))
+    fn set_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
+        Ok(self.inner.set_theta(&theta)?)
     }
 
     /// Fault injection for tests: the next sample's redesign sees `theta` (NaN allowed).
-    fn _inject_theta(&mut self, py: Python<'_>, theta: Vec<f64>) -> PyResult<()> {
-        self.inner.inject_theta(&theta).map_err(|e| to_py_err(py, e))
+    fn _inject_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
+        Ok(self.inner.inject_theta(&theta)?)
     }
 
     #[getter]
@@ -322,6 +366,11 @@ impl PyController {
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("LOOP_MAX_ORDER", MAX_ORDER)?;
+    m.add("ESTIMATOR_MAX_ORDER", estimate::MAX_ORDER)?;
+    m.add("MAX_THREADS", montecarlo::MAX_THREADS)?;
+    m.add_function(wrap_pyfunction!(loop_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(check_config, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;

@@ -1,25 +1,131 @@
-//! numpy ↔ nalgebra conversions and error mapping.
+//! numpy ↔ nalgebra conversions, the error mapping, and the extraction of the core's
+//! enums from Python values.
 
 use nalgebra::DMatrix;
 use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArrayMethods, ToPyArray};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError};
 use pyo3::prelude::*;
+use pyo3::types::PyString;
 
+use crate::adaptive::{ContinuousImpl, Formulation};
+use crate::estimate::Method;
 use crate::Error;
 
-/// Raise the typed Python exception (from `lqgltr.errors`) for a core error.
-pub(crate) fn to_py_err(py: Python<'_>, e: Error) -> PyErr {
-    let (cls, msg) = match &e {
-        Error::Shape(m) => ("ShapeError", m.clone()),
-        Error::NonFinite(m) => ("NonFiniteError", m.clone()),
-        Error::InvalidValue(m) => ("InvalidParameterError", m.clone()),
-        Error::NoStabilizingSolution(m) => ("NoStabilizingSolutionError", m.clone()),
-        Error::NotConverged(m) => ("ConvergenceError", m.clone()),
-        Error::Singular(m) => ("SingularMatrixError", m.clone()),
-        Error::Interrupted => return pyo3::exceptions::PyKeyboardInterrupt::new_err("interrupted"),
-    };
-    match py.import("lqgltr.errors").and_then(|m| m.getattr(cls)) {
-        Ok(t) => PyErr::from_type(t.cast_into().expect("exception class"), msg),
-        Err(err) => err,
+/// The exception classes of `lqgltr/errors.py`.
+pub(crate) mod exc {
+    pyo3::import_exception!(lqgltr.errors, LqgltrError);
+    pyo3::import_exception!(lqgltr.errors, ShapeError);
+    pyo3::import_exception!(lqgltr.errors, NonFiniteError);
+    pyo3::import_exception!(lqgltr.errors, InvalidParameterError);
+    pyo3::import_exception!(lqgltr.errors, NoStabilizingSolutionError);
+    pyo3::import_exception!(lqgltr.errors, ConvergenceError);
+    pyo3::import_exception!(lqgltr.errors, SingularMatrixError);
+}
+
+/// Each core error as its typed Python exception; `Interrupted` as `KeyboardInterrupt`.
+impl From<Error> for PyErr {
+    fn from(e: Error) -> PyErr {
+        match e {
+            Error::Shape(m) => exc::ShapeError::new_err(m),
+            Error::NonFinite(m) => exc::NonFiniteError::new_err(m),
+            Error::InvalidValue(m) => exc::InvalidParameterError::new_err(m),
+            Error::NoStabilizingSolution(m) => exc::NoStabilizingSolutionError::new_err(m),
+            Error::NotConverged(m) => exc::ConvergenceError::new_err(m),
+            Error::Singular(m) => exc::SingularMatrixError::new_err(m),
+            Error::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
+        }
+    }
+}
+
+/// `#[derive(FromPyObject)]` reports a field that does not extract as a `TypeError`
+/// ("failed to extract field …") caused by the field's own error; when that error is
+/// one of the package's typed exceptions it is the one to raise.
+pub(crate) fn field_error(py: Python<'_>, e: PyErr) -> PyErr {
+    if e.is_instance_of::<PyTypeError>(py) {
+        if let Some(cause) = e.cause(py) {
+            if cause.is_instance_of::<exc::LqgltrError>(py) {
+                return cause;
+            }
+        }
+    }
+    e
+}
+
+/// A short description of a Python value for error messages.
+fn describe(obj: &Bound<'_, PyAny>) -> String {
+    let tname = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    let shown: String = obj.repr().map(|r| r.to_string()).unwrap_or_default().chars().take(60).collect();
+    format!("{tname} {shown}")
+}
+
+/// `obj` as a `str`, or an `InvalidParameterError` naming the argument.
+fn name_of(obj: &Bound<'_, PyAny>, arg: &str, expected: &str) -> PyResult<String> {
+    match obj.cast::<PyString>() {
+        Ok(s) => Ok(s.to_str()?.to_owned()),
+        Err(_) => Err(Error::InvalidValue(format!("{arg} must be {expected}, got {}", describe(obj))).into()),
+    }
+}
+
+/// A time base: a name (`"shift"`, …) or an object with `.kind` and `.Ts`
+/// (`lqgltr.TimeBase`).
+pub(crate) struct TimeBaseArg {
+    pub(crate) kind: String,
+    pub(crate) ts: Option<f64>,
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for TimeBaseArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let obj = &*obj;
+        if obj.is_instance_of::<PyString>() {
+            return Ok(TimeBaseArg { kind: name_of(obj, "form", "a string")?, ts: None });
+        }
+        match obj.getattr("kind") {
+            Ok(kind) => {
+                let kind = name_of(&kind, "form.kind", "a string")?;
+                let ts = match obj.getattr("Ts") {
+                    Ok(v) => v.extract::<Option<f64>>()?,
+                    Err(_) => None,
+                };
+                Ok(TimeBaseArg { kind, ts })
+            }
+            Err(_) => Err(Error::InvalidValue(format!(
+                "form must be a string or an lqgltr.TimeBase, got {}",
+                describe(obj)
+            ))
+            .into()),
+        }
+    }
+}
+
+/// `"shift"`, `"delta"`, `"continuous"`, or a `TimeBase` of that kind.
+impl<'a, 'py> FromPyObject<'a, 'py> for Formulation {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let tb: TimeBaseArg = obj.extract()?;
+        Ok(Formulation::parse(&tb.kind)?)
+    }
+}
+
+/// `"rls"`, `"rplr"` or `"rpem"`.
+impl<'a, 'py> FromPyObject<'a, 'py> for Method {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let name = name_of(&obj, "method", "one of 'rls', 'rplr', 'rpem'")?;
+        Ok(Method::parse(&name)?)
+    }
+}
+
+/// `"zoh-direct"`, `"zoh"` or `"hybrid"`.
+impl<'a, 'py> FromPyObject<'a, 'py> for ContinuousImpl {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let name = name_of(&obj, "continuous_impl", "one of 'zoh-direct', 'zoh', 'hybrid'")?;
+        Ok(ContinuousImpl::parse(&name)?)
     }
 }
 

@@ -1,38 +1,23 @@
 //! Bindings for `estimate`: the streaming `Estimator` class, the batch
-//! `estimate_batch`, and the shift ↔ delta maps. Validation lives in the core
-//! (`Estimator::new`); this file only converts.
+//! `estimate_batch`, and the shift ↔ delta map of eq. (42) (`poly`). Validation lives in
+//! the core (`Estimator::with_prior`, `estimate_record`); this file only extracts.
 
-use nalgebra::DMatrix;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt};
 
-use super::{to_dmatrix, to_py_err, to_pyarray};
-use crate::estimate::{estimate_record, Estimator, Form, Method};
+use super::{to_dmatrix, to_pyarray, TimeBaseArg};
+use crate::estimate::{estimate_record, Estimator, Form, Method, Prior};
 use crate::poly::{delta_to_shift, shift_to_delta};
 use crate::Error;
 
-/// The estimator named by `method` (`"rls"`, `"rplr"`, `"rpem"`); also used by the
-/// adaptive loop's bindings.
-pub(crate) fn parse_method(method: &str) -> Result<Method, Error> {
-    match method {
-        "rls" => Ok(Method::Rls),
-        "rplr" => Ok(Method::Rplr),
-        "rpem" => Ok(Method::Rpem),
-        other => Err(Error::InvalidValue(format!("method must be 'rls', 'rplr' or 'rpem', got {other:?}"))),
-    }
-}
-
-fn parse(method: &str, form: &str, ts: Option<f64>) -> Result<(Method, Form), Error> {
-    let m = parse_method(method)?;
-    let f = match (form, ts) {
-        ("shift", _) => Form::Shift,
-        ("delta", Some(ts)) => Form::Delta { ts },
-        ("delta", None) => return Err(Error::InvalidValue("form='delta' needs the sampling period Ts".into())),
-        (other, _) => return Err(Error::InvalidValue(format!("form must be 'shift' or 'delta', got {other:?}"))),
-    };
-    Ok((m, f))
+/// The initial covariance as Python passes it: a 2-D float64 array or a real scalar
+/// (the array is tried first, so that a 1×1 matrix stays a matrix).
+#[derive(FromPyObject)]
+enum PriorArg<'py> {
+    Matrix(PyReadonlyArray2<'py, f64>),
+    Scaled(f64),
 }
 
 fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
@@ -44,17 +29,31 @@ fn build(
     na: usize,
     nb: usize,
     nc: usize,
-    method: &str,
-    form: &str,
+    method: Method,
+    form: TimeBaseArg,
     ts: Option<f64>,
     forgetting: f64,
-    p0: &PyReadonlyArray2<'_, f64>,
-    theta0: &PyReadonlyArray1<'_, f64>,
+    p0: &PriorArg<'_>,
+    theta0: Option<&PyReadonlyArray1<'_, f64>>,
     max_trace: Option<f64>,
 ) -> Result<Estimator, Error> {
-    let (m, f) = parse(method, form, ts)?;
-    let p: DMatrix<f64> = to_dmatrix(p0);
-    let mut est = Estimator::new(na, nb, nc, m, f, forgetting, &p, &vec1(theta0))?;
+    let ts = match (form.ts, ts) {
+        (Some(a), Some(b)) if a != b => {
+            return Err(Error::InvalidValue(format!("Ts = {b} contradicts the time base's Ts = {a}")));
+        }
+        (a, b) => a.or(b),
+    };
+    let form = Form::from_kind(&form.kind, ts)?;
+    let theta0 = theta0.map(vec1);
+    let p0m;
+    let prior = match p0 {
+        PriorArg::Scaled(v) => Prior::Scaled(*v),
+        PriorArg::Matrix(m) => {
+            p0m = to_dmatrix(m);
+            Prior::Matrix(&p0m)
+        }
+    };
+    let mut est = Estimator::with_prior(na, nb, nc, method, form, forgetting, prior, theta0.as_deref())?;
     if let Some(mt) = max_trace {
         est.set_max_trace(mt)?;
     }
@@ -78,7 +77,7 @@ pub(crate) fn real_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
 #[inline(never)]
 fn real_arg_slow(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     let py = obj.py();
-    let bad = |why: String| to_py_err(py, Error::InvalidValue(why));
+    let bad = |why: String| PyErr::from(Error::InvalidValue(why));
     let tname = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
     let numpy_bool = py
         .import("numpy")
@@ -128,19 +127,18 @@ impl PyEstimator {
     #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        py: Python<'_>,
         na: usize,
         nb: usize,
         nc: usize,
-        method: &str,
-        form: &str,
+        method: Method,
+        form: TimeBaseArg,
         ts: Option<f64>,
         forgetting: f64,
-        p0: PyReadonlyArray2<'_, f64>,
-        theta0: PyReadonlyArray1<'_, f64>,
+        p0: PriorArg<'_>,
+        theta0: Option<PyReadonlyArray1<'_, f64>>,
         max_trace: Option<f64>,
     ) -> PyResult<Self> {
-        let inner = build(na, nb, nc, method, form, ts, forgetting, &p0, &theta0, max_trace).map_err(|e| to_py_err(py, e))?;
+        let inner = build(na, nb, nc, method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
         Ok(PyEstimator { inner })
     }
 
@@ -169,8 +167,8 @@ impl PyEstimator {
         PyArray1::from_slice(py, self.inner.d_factor())
     }
 
-    fn set_theta(&mut self, py: Python<'_>, theta: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        self.inner.set_theta(&vec1(&theta)).map_err(|e| to_py_err(py, e))
+    fn set_theta(&mut self, theta: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.set_theta(&vec1(&theta))?)
     }
 
     fn shift_polynomials<'py>(
@@ -198,7 +196,7 @@ impl PyEstimator {
 }
 
 /// Batch estimation: returns the (N, d) estimate history. The loop runs without the
-/// GIL, in chunks, checking for Ctrl-C between chunks.
+/// GIL and comes back for it every 2²⁰ samples to check for Ctrl-C.
 #[pyfunction]
 #[pyo3(signature = (y, u, na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
 #[allow(clippy::too_many_arguments)]
@@ -209,41 +207,22 @@ fn estimate_batch<'py>(
     na: usize,
     nb: usize,
     nc: usize,
-    method: &str,
-    form: &str,
+    method: Method,
+    form: TimeBaseArg,
     ts: Option<f64>,
     forgetting: f64,
-    p0: PyReadonlyArray2<'py, f64>,
-    theta0: PyReadonlyArray1<'py, f64>,
+    p0: PriorArg<'py>,
+    theta0: Option<PyReadonlyArray1<'py, f64>>,
     max_trace: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let mut est = build(na, nb, nc, method, form, ts, forgetting, &p0, &theta0, max_trace).map_err(|e| to_py_err(py, e))?;
-    if y.len() != u.len() {
-        return Err(to_py_err(
-            py,
-            Error::Shape(format!("y and u must have the same length, got {} and {}", y.len(), u.len())),
-        ));
-    }
+    let mut est = build(na, nb, nc, method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
     let (yv, uv) = (vec1(&y), vec1(&u));
-    let n = yv.len();
     let d = est.theta().len();
-    let mut out: Vec<f64> = Vec::with_capacity(n * d);
-    const CHUNK: usize = 1 << 20;
-    let mut start = 0;
-    let mut up = 0.0;
-    while start < n {
-        let end = (start + CHUNK).min(n);
-        let part = py
-            .detach(|| estimate_record(&mut est, &yv[start..end], &uv[start..end], up))
-            .map_err(|e| to_py_err(py, e))?;
-        out.extend_from_slice(&part);
-        if end > 0 {
-            up = uv[end - 1];
-        }
-        start = end;
-        py.check_signals()?;
-    }
-    let arr = Array2::from_shape_vec((n, d), out).map_err(|e| to_py_err(py, Error::Shape(e.to_string())))?;
+    let out = py.detach(|| {
+        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+        estimate_record(&mut est, &yv, &uv, 0.0, &mut check)
+    })?;
+    let arr = Array2::from_shape_vec((yv.len(), d), out).map_err(|e| Error::Shape(e.to_string()))?;
     Ok(arr.into_pyarray(py))
 }
 

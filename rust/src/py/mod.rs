@@ -1,14 +1,17 @@
 //! The only place that knows Python: conversions, exceptions, `#[pymodule]`.
 //!
-//! Every function validates at the boundary and returns `PyResult`; core
-//! errors map to the typed exceptions defined in `lqgltr/errors.py`.
+//! Layers (`docs/conventions.md`): the Python wrappers convert array_likes to float64
+//! arrays and name the arguments; the core checks what the values mean, once; this
+//! layer only extracts (typed structs and enums, `FromPyObject`) and maps the core's
+//! [`crate::Error`] to the typed exceptions of `lqgltr.errors` (`From<Error> for PyErr`),
+//! so that every binding returns the core's result with `?`.
 
 use pyo3::prelude::*;
 
 mod adaptive;
 mod convert;
-mod riccati;
 mod estimate;
+mod riccati;
 
 pub(crate) use convert::*;
 

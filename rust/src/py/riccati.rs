@@ -4,7 +4,7 @@
 use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use super::{to_dmatrix, to_py_err, to_pyarray};
+use super::{to_dmatrix, to_pyarray};
 use crate::{kalman, riccati};
 
 type Arr<'py> = Bound<'py, PyArray2<f64>>;
@@ -28,7 +28,7 @@ fn solve<'py>(
             riccati::dare(&a, &b, &q, &r, x0.as_ref())
         }
     });
-    let s = res.map_err(|e| to_py_err(py, e))?;
+    let s = res?;
     Ok((to_pyarray(py, &s.x), s.residual, s.iterations))
 }
 
@@ -70,7 +70,7 @@ fn kalman_gains<'py>(
     sv: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(Arr<'py>, Arr<'py>, Arr<'py>, Arr<'py>)> {
     let (f, h, sw, sv) = (to_dmatrix(&f), to_dmatrix(&h), to_dmatrix(&sw), to_dmatrix(&sv));
-    let g = py.detach(|| kalman::kalman_gains(&f, &h, &sw, &sv)).map_err(|e| to_py_err(py, e))?;
+    let g = py.detach(|| kalman::kalman_gains(&f, &h, &sw, &sv))?;
     Ok((to_pyarray(py, &g.kp), to_pyarray(py, &g.kf), to_pyarray(py, &g.p), to_pyarray(py, &g.s)))
 }
 

@@ -1,0 +1,227 @@
+"""Type stubs of the Rust extension ``lqgltr._core`` (built from ``rust/src/py``).
+
+The documented interface is the Python layer (``lqgltr.riccati``,
+``lqgltr.estimation``, ``lqgltr.adaptive``, ``lqgltr.config``); these functions take
+what that layer has converted (float64 arrays, ``float``, ``int``) and check the
+meaning of the values themselves, raising the typed errors of :mod:`lqgltr.errors`.
+"""
+
+from typing import Any, Optional, Protocol, Sequence, Tuple, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_F64 = npt.NDArray[np.float64]
+
+class _TimeBaseLike(Protocol):
+    kind: str
+    Ts: Optional[float]
+
+_Form = Union[str, _TimeBaseLike]
+
+class _LoopConfigLike(Protocol):
+    form: _Form
+    Ts: float
+    order: int
+    nc: int
+    method: str
+    rho: float
+    mu: float
+    forgetting: float
+    P0: float
+    theta0: Optional[Sequence[float]]
+    estimate: bool
+    hg_min: float
+    nmp_rho: float
+    u_max: Optional[float]
+    warmup: int
+    excitation: float
+    continuous_impl: str
+
+class _Safeguards(TypedDict):
+    small_hg: int
+    riccati_failed: int
+    nonfinite_estimate: int
+    unstable_zero: int
+    saturated: int
+    nonfinite_control: int
+    unstable_loop: int
+
+__version__: str
+#: Largest model order of the adaptive loop (``adaptive::MAX_ORDER``).
+LOOP_MAX_ORDER: int
+#: Largest order ``na``, ``nb`` or ``nc`` of an estimator (``estimate::MAX_ORDER``).
+ESTIMATOR_MAX_ORDER: int
+#: Most Monte Carlo worker threads (``montecarlo::MAX_THREADS``).
+MAX_THREADS: int
+
+# ---------------------------------------------------------------- Riccati and Kalman
+
+def dare(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+    """Stabilising DARE solution: (X, relative residual, iterations)."""
+
+def care(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+    """Stabilising CARE solution: (X, relative residual, iterations)."""
+
+def kalman_gains(f: _F64, h: _F64, sw: _F64, sv: _F64) -> Tuple[_F64, _F64, _F64, _F64]:
+    """Stationary Kalman gains (4), (8) and the solution of (5): (Kp, Kf, P, S)."""
+
+# ---------------------------------------------------------------- estimation
+
+class Estimator:
+    """Streaming RLS / RPLR / RPEM estimator, shift (37) or delta (42) form."""
+
+    def __new__(
+        cls,
+        na: int,
+        nb: int,
+        nc: int,
+        method: str,
+        form: _Form,
+        ts: Optional[float],
+        forgetting: float,
+        p0: Union[float, _F64],
+        theta0: Optional[_F64],
+        max_trace: Optional[float] = None,
+    ) -> "Estimator": ...
+    def update(self, y: float, u_prev: float) -> float:
+        """One sample; returns the prediction error (NaN for a skipped sample)."""
+    @property
+    def theta(self) -> _F64:
+        """Current estimate (a copy)."""
+    @property
+    def P(self) -> _F64:
+        """Current covariance U D Uᵀ."""
+    @property
+    def d_factor(self) -> _F64:
+        """The diagonal factor D of P = U D Uᵀ."""
+    def set_theta(self, theta: _F64) -> None:
+        """Replace the estimate (finite, length na + nb + nc)."""
+    def shift_polynomials(self) -> Tuple[_F64, _F64, _F64]:
+        """(a, b, c) in shift form."""
+    @property
+    def n_skipped(self) -> int:
+        """Samples dropped for non-finite data."""
+    @property
+    def n_projected(self) -> int:
+        """RPEM steps shrunk or dropped to keep C stable."""
+    @property
+    def max_trace(self) -> float:
+        """The bound on tr P against wind-up."""
+
+def estimate_batch(
+    y: _F64,
+    u: _F64,
+    na: int,
+    nb: int,
+    nc: int,
+    method: str,
+    form: _Form,
+    ts: Optional[float],
+    forgetting: float,
+    p0: Union[float, _F64],
+    theta0: Optional[_F64],
+    max_trace: Optional[float] = None,
+) -> _F64:
+    """Estimate history (N, na + nb + nc) over a record."""
+
+def shift_to_delta(a: _F64, b: _F64, c: _F64, ts: float) -> Tuple[_F64, _F64, _F64]:
+    """Eq. (42), each polynomial with its own order: (alpha, beta, gamma); ts > 0."""
+
+def delta_to_shift(alpha: _F64, beta: _F64, gamma: _F64, ts: float) -> Tuple[_F64, _F64, _F64]:
+    """Inverse of shift_to_delta: (a, b, c); ts > 0."""
+
+# ---------------------------------------------------------------- the adaptive loop
+
+def loop_defaults(form: Optional[_Form] = None) -> dict[str, Any]:
+    """The core's default configuration (Config::new) for form, LoopConfig's names."""
+
+def check_config(config: _LoopConfigLike) -> None:
+    """Validate a LoopConfig in the core (Config::validate); raises the typed error."""
+
+class _SimulationDict(TypedDict):
+    t: npt.NDArray[np.uint64]
+    y: _F64
+    u: _F64
+    theta: _F64
+    var: float
+    ms: float
+    ms_u: float
+    window_mean: float
+    n: int
+    safeguards: _Safeguards
+    final_theta: _F64
+    control_gain: _F64
+    filter_gain: _F64
+    diverged_at: Optional[int]
+
+def simulate(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    n: int,
+    sigma: float,
+    seed: int,
+    noise: Optional[_F64],
+    window: Tuple[int, int],
+    trajectories: bool,
+    decimate: int,
+) -> _SimulationDict:
+    """Closed loop on an ARMAX ({a, b, c}) or state-space ({F, G, H, K}) plant."""
+
+def simulate_hybrid(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    n: int,
+    sigma: float,
+    seed: int,
+    noise: Optional[_F64],
+    window: Tuple[int, int],
+    trajectories: bool,
+    decimate: int,
+    substeps: int,
+) -> _SimulationDict:
+    """Continuous formulation with plant ({A, B, C}) and compensator in continuous time."""
+
+class _MonteCarloDict(TypedDict):
+    var: _F64
+    ms: _F64
+    ms_u: _F64
+    diverged_at: list[int]
+    safeguards: _Safeguards
+
+def monte_carlo(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    n: int,
+    sigma: float,
+    window: Tuple[int, int],
+    seeds: Sequence[int],
+    threads: Optional[int] = None,
+) -> _MonteCarloDict:
+    """One run per seed in parallel; per-seed statistics, safeguards summed."""
+
+class _AdaptiveController:
+    """The adaptive controller: step(y) -> u."""
+
+    def __new__(cls, config: _LoopConfigLike, seed: int = 0) -> "_AdaptiveController": ...
+    def step(self, y: float) -> float:
+        """One sample: y[t] in, u[t] out."""
+    @property
+    def theta(self) -> _F64:
+        """Current estimate."""
+    def set_theta(self, theta: Sequence[float]) -> None:
+        """Replace the estimate (finite, length 2*order + nc)."""
+    def _inject_theta(self, theta: Sequence[float]) -> None:
+        """Fault injection: the next redesign sees theta (NaN allowed)."""
+    @property
+    def control_gain(self) -> _F64:
+        """Kc of the current design (u = Kc x̂)."""
+    @property
+    def filter_gain(self) -> _F64:
+        """kp / kpδ of the current design, or Kf (36) for continuous."""
+    @property
+    def has_design(self) -> bool:
+        """True once a design has been accepted."""
+    @property
+    def safeguards(self) -> _Safeguards:
+        """How often each safeguard acted."""

@@ -1,0 +1,221 @@
+"""The adaptive loop's configuration as one typed value, :class:`LoopConfig`.
+
+Every setting of the certainty-equivalence loop (paper section 6;
+``docs/conventions.md``, "The adaptive loop (section 6): one sample") in one frozen
+dataclass.  Its defaults are the Rust core's (``Config::new``, read once through
+``_core.loop_defaults``): nothing in Python restates them.  :data:`DEFAULTS` is the
+default configuration; function signatures refer to it (``P0=DEFAULTS.P0``).
+
+Layers: :meth:`LoopConfig.__post_init__` only converts (integers through
+``operator.index``, real numbers to ``float``, ``theta0`` to a tuple) and names the
+arguments; what the values mean (``Ts > 0``, ``forgetting`` in ``(0, 1]``, NaN, the
+length of ``theta0``, ...) is checked once, by the core (``_core.check_config``), so a
+bad configuration raises its typed error (:mod:`lqgltr.errors`) at construction,
+before anything runs.
+
+The small conversion helpers here are shared by :mod:`lqgltr.adaptive` and
+:mod:`lqgltr.estimation`: they turn what a user passes into the types the core takes
+and leave every check of meaning to the core.
+"""
+
+from __future__ import annotations
+
+import numbers
+import operator
+from dataclasses import dataclass, fields
+from typing import Any, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _core
+from .errors import InvalidParameterError, ShapeError
+from .timebase import TimeBase
+
+__all__ = ["LoopConfig", "DEFAULTS"]
+
+_U64 = 2**64
+
+
+# ---------------------------------------------------------------- conversion helpers
+
+def _index(name: str, v: Any, maximum: int = _U64 - 1) -> int:
+    """An integer for the core (``usize``/``u64``): ``operator.index`` semantics, so
+    ``bool``, floats and strings are refused; negative or too large values cannot be
+    represented."""
+    if isinstance(v, (bool, np.bool_)):
+        raise InvalidParameterError(f"{name} must be an integer, got a bool ({v!r})")
+    try:
+        i = operator.index(v)
+    except TypeError:
+        raise InvalidParameterError(f"{name} must be an integer, got {type(v).__name__} {v!r}") from None
+    if not 0 <= i <= maximum:
+        raise InvalidParameterError(f"{name} must be a non-negative integer below {maximum + 1}, got {i}")
+    return i
+
+
+def _real(name: str, v: Any) -> float:
+    """A real number as ``float`` (``int``, ``float``, numpy scalars, 0-d arrays); bools,
+    complex numbers, strings and ``None`` are refused. No range check."""
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v.item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise InvalidParameterError(f"{name} must be a real number, got {type(v).__name__} {v!r}")
+    try:
+        return float(v)
+    except (OverflowError, ValueError) as exc:
+        raise InvalidParameterError(f"{name} cannot be represented as a float64: {exc}") from None
+
+
+def _real_array(name: str, x: Any, ndim: Optional[int] = None) -> np.ndarray:
+    """A float64 array (a copy) of real numeric ``x``: typed errors for ``None``, strings,
+    ragged or complex input. NaN and infinity pass (the core refuses them where they
+    matter, naming the argument). ``ndim``: the required number of dimensions."""
+    if x is None:
+        raise InvalidParameterError(f"{name} must be an array, got None")
+    try:
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:  # ragged nested sequences
+        raise ShapeError(f"{name} is not a rectangular array (ragged nested sequences?): {exc}") from None
+    if raw.dtype == object:
+        raise ShapeError(f"{name} is ragged or not numeric (object array)")
+    if np.iscomplexobj(raw):
+        raise InvalidParameterError(f"{name} must be real, got a complex array")
+    if raw.dtype.kind not in "biuf":
+        raise InvalidParameterError(f"{name} must be numeric, got dtype {raw.dtype}")
+    if ndim is not None and raw.ndim != ndim:
+        raise ShapeError(f"{name} must be {ndim}-dimensional, got shape {raw.shape}")
+    return np.array(raw, dtype=np.float64, copy=True, order="C")
+
+
+# ---------------------------------------------------------------- the configuration
+
+_CORE = _core.loop_defaults()
+# the legacy keys of the dict that SimulationResult.config used to be
+_LEGACY_KEYS = {"ts": "Ts", "p0": "P0"}
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Everything that defines the adaptive controller (paper section 6).
+
+    Parameters
+    ----------
+    form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
+        Formulation of estimator and design (sections 3-6). A :class:`~lqgltr.TimeBase`
+        gives its ``kind`` and, if it has one, its ``Ts``.
+    Ts : float, optional
+        Sampling period ``> 0``; default the time base's, else ``DEFAULTS.Ts``.
+    order : int
+        Model order ``n`` (``na = nb = n``), ``1 … 64``.
+    nc : int
+        Order of the estimated noise polynomial ``C`` (0: ARX), at most ``order``.
+    method : {"rls", "rplr", "rpem"}
+        Estimator; RPLR/RPEM for ARMAX models (``nc > 0``).
+    rho : float, optional
+        Control weight ``≥ 0``; ``None``: the form's default (0, cheap control (12)/(24),
+        for shift and delta; 0.001 for continuous, which needs ``rho > 0``).
+    mu : float
+        Measurement-noise intensity ``> 0`` of the continuous filter CARE (35).
+    forgetting : float
+        Forgetting factor in ``(0, 1]``.
+    P0 : float
+        Initial covariance ``P0 I``, ``P0 > 0``.
+    theta0 : sequence of float, optional
+        Initial estimate (``2*order + nc`` values, the estimator's parametrisation);
+        ``None``: zeros. Stored as a tuple.
+    estimate : bool
+        ``False`` keeps ``θ̂ = theta0``: the non-adaptive controller.
+    hg_min : float
+        Threshold ``≥ 0`` of the ``|HĜ|`` safeguard (shift units).
+    nmp_rho : float
+        Control weight ``≥ 0`` of the LQ fallback for estimated zeros outside the
+        stability region (``0``: hold the last design).
+    u_max : float, optional
+        Control saturation ``> 0``.
+    warmup : int
+        Samples of probing input ``N(0, excitation²)`` before the controller acts.
+    excitation : float
+        Standard deviation ``≥ 0`` of the probing input.
+    continuous_impl : {"zoh-direct", "zoh", "hybrid"}
+        How the continuous compensator (31) runs (see :func:`lqgltr.simulate`);
+        ``"hybrid"`` only with ``form="continuous"``.
+
+    Raises
+    ------
+    InvalidParameterError, NonFiniteError, ShapeError
+        At construction, for any value that does not convert or that the core refuses.
+
+    Examples
+    --------
+    >>> import lqgltr
+    >>> cfg = lqgltr.LoopConfig(form=lqgltr.TimeBase.delta(0.5), order=2)
+    >>> cfg.form, cfg.Ts, cfg.rho
+    ('delta', 0.5, 0.0)
+    """
+
+    form: Union[str, TimeBase] = _CORE["form"]
+    Ts: Optional[float] = None
+    order: int = _CORE["order"]
+    nc: int = _CORE["nc"]
+    method: str = _CORE["method"]
+    rho: Optional[float] = None
+    mu: float = _CORE["mu"]
+    forgetting: float = _CORE["forgetting"]
+    P0: float = _CORE["P0"]
+    theta0: Optional[Tuple[float, ...]] = _CORE["theta0"]
+    estimate: bool = _CORE["estimate"]
+    hg_min: float = _CORE["hg_min"]
+    nmp_rho: float = _CORE["nmp_rho"]
+    u_max: Optional[float] = _CORE["u_max"]
+    warmup: int = _CORE["warmup"]
+    excitation: float = _CORE["excitation"]
+    continuous_impl: str = _CORE["continuous_impl"]
+
+    def __post_init__(self):
+        put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
+        form, Ts = self.form, self.Ts
+        if not isinstance(form, str) and hasattr(form, "kind"):  # a TimeBase
+            tb_ts = getattr(form, "Ts", None)
+            if tb_ts is not None:
+                if Ts is not None and _real("Ts", Ts) != float(tb_ts):
+                    raise InvalidParameterError(f"Ts = {Ts} contradicts the time base's Ts = {tb_ts}")
+                Ts = tb_ts
+            form = form.kind
+        if not isinstance(form, str):
+            raise InvalidParameterError(
+                f"form must be 'shift', 'delta', 'continuous' or an lqgltr.TimeBase, got {form!r}"
+            )
+        put("form", form)
+        put("Ts", _CORE["Ts"] if Ts is None else _real("Ts", Ts))
+        for name in ("order", "nc", "warmup"):
+            put(name, _index(name, getattr(self, name)))
+        # the form's own default (the core's, for this form): a bad form raises here
+        put("rho", _core.loop_defaults(form)["rho"] if self.rho is None else _real("rho", self.rho))
+        for name in ("mu", "forgetting", "P0", "hg_min", "nmp_rho", "excitation"):
+            put(name, _real(name, getattr(self, name)))
+        put("u_max", None if self.u_max is None else _real("u_max", self.u_max))
+        if self.theta0 is not None:
+            put("theta0", tuple(_real_array("theta0", self.theta0, ndim=1).tolist()))
+        put("estimate", bool(self.estimate))
+        _core.check_config(self)  # the meaning of every value, checked once, in the core
+
+    @property
+    def n_params(self) -> int:
+        """Number of estimated parameters, ``2*order + nc``."""
+        return 2 * self.order + self.nc
+
+    def to_dict(self) -> dict:
+        """The settings as a dict (the keyword arguments of :func:`lqgltr.simulate`)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __getitem__(self, key: str) -> Any:
+        """Read-only mapping access, ``cfg["P0"]``; the keys ``"ts"`` and ``"p0"`` of the
+        dict ``SimulationResult.config`` used to be still work."""
+        name = _LEGACY_KEYS.get(key, key)
+        if not isinstance(name, str) or name not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, name)
+
+
+#: The default configuration (the core's defaults; ``rho`` for the default form).
+DEFAULTS = LoopConfig()
