@@ -270,12 +270,12 @@ impl Controller {
         };
         let cand = &mut self.candidate;
         cand.set_model(a, b, c_model);
-        let hg = cand.hg(delta_ts);
+        let hg = self.cfg.form.hg(cand.g[0], ts);
         if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
             self.safeguards.small_hg += 1;
             return false;
         }
-        let zeros_stable = design::zeros_stable(self.cfg.form, cand.g.as_slice(), ts, &mut self.zero_ws);
+        let zeros_stable = self.cfg.form.zeros_stable(cand.g.as_slice(), ts, &mut self.zero_ws);
         // the control weight of this design: ρ, or the fallback ρ_nmp when the
         // cheap-control gain would cancel an unstable zero
         let mut rho = self.cfg.rho;

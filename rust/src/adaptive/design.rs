@@ -56,15 +56,6 @@ impl Design {
         }
     }
 
-    /// `h g` in shift units: `b̂1`, or `Ts β̂1` for a delta model.
-    #[inline]
-    pub(crate) fn hg(&self, delta_ts: Option<f64>) -> f64 {
-        match delta_ts {
-            None => self.g[0],
-            Some(ts) => ts * self.g[0],
-        }
-    }
-
     /// The control gain as a row acting on `x̂[t|t]` for the filter-based designs,
     /// `Kc = L F` with `F` the model's shift matrix (delta: `I + Ts Fδ`).
     pub(crate) fn filter_control_gain(&self, delta_ts: Option<f64>) -> Vec<f64> {
@@ -74,7 +65,7 @@ impl Design {
     }
 }
 
-/// Workspaces of the zero test ([`zeros_stable`]).
+/// Workspaces of the zero test ([`Formulation::zeros_stable`]).
 #[derive(Clone, Debug)]
 pub(crate) struct ZeroWorkspace {
     ws: Vec<f64>,
@@ -87,23 +78,36 @@ impl ZeroWorkspace {
     }
 }
 
-/// Are the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) inside the
-/// formulation's stability region (`docs/conventions.md`, "Time bases")?
-/// Shift `|z| < 1`; delta `|1 + Ts γ| < 1`; continuous `Re s < 0`.
-pub(crate) fn zeros_stable(form: Formulation, g: &[f64], ts: f64, w: &mut ZeroWorkspace) -> bool {
-    let n = g.len();
-    match form {
-        Formulation::Shift => poly::schur_stable_in(g, &mut w.ws),
-        Formulation::Delta if n == 2 => {
-            // one zero γ = -β2/β1, at z = 1 + Ts γ (the per-sample case of the paper)
-            (1.0 - ts * g[1] / g[0]).abs() < 1.0
+/// The formulation's model-level tests (what the redesign of step 3 asks of it).
+impl Formulation {
+    /// `h g` in shift units from the first coefficient of the model's `g`: `b̂1`, or
+    /// `Ts β̂1` for a delta model (the threshold `hg_min` is in shift units).
+    #[inline]
+    pub(crate) fn hg(self, g0: f64, ts: f64) -> f64 {
+        match self.delta_ts(ts) {
+            None => g0,
+            Some(ts) => ts * g0,
         }
-        Formulation::Delta => {
-            // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
-            poly::compose_affine_into(g, -1.0 / ts, 1.0 / ts, &mut w.ws2);
-            poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
+    }
+
+    /// Are the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) inside the
+    /// formulation's stability region (`docs/conventions.md`, "Time bases")?
+    /// Shift `|z| < 1`; delta `|1 + Ts γ| < 1`; continuous `Re s < 0`.
+    pub(crate) fn zeros_stable(self, g: &[f64], ts: f64, w: &mut ZeroWorkspace) -> bool {
+        let n = g.len();
+        match self {
+            Formulation::Shift => poly::schur_stable_in(g, &mut w.ws),
+            Formulation::Delta if n == 2 => {
+                // one zero γ = -β2/β1, at z = 1 + Ts γ (the per-sample case of the paper)
+                (1.0 - ts * g[1] / g[0]).abs() < 1.0
+            }
+            Formulation::Delta => {
+                // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
+                poly::compose_affine_into(g, -1.0 / ts, 1.0 / ts, &mut w.ws2);
+                poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
+            }
+            Formulation::Continuous => poly::hurwitz_stable(g),
         }
-        Formulation::Continuous => poly::hurwitz_stable(g),
     }
 }
 
