@@ -7,7 +7,7 @@
 //!    redesigns the gains: the closed-form cheap-control gain (12)/(24) for `ρ = 0`, or a
 //!    Riccati solve warm-started from the previous sample's solution for `ρ > 0`;
 //! 4. runs the filter and computes `u[t] = Kc x̂[t|t]`, with the safeguards below;
-//! 5. (in [`simulate`]) accumulates streaming statistics.
+//! 5. (in [`simulate()`]) accumulates streaming statistics.
 //!
 //! # How the filter is run
 //!
@@ -55,7 +55,7 @@
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
 //!   with the ZOH pair) and the sampled-loop stability check;
 //! - `controller`: [`Controller`], [`Safeguards`], [`saturate`];
-//! - `simulate`: [`simulate`], [`simulate_hybrid`] and their statistics.
+//! - `simulate`: [`simulate()`], [`simulate_hybrid`] and their statistics.
 
 
 pub mod config;
