@@ -1,4 +1,4 @@
-//! Run one long adaptive simulation (for profilers): `cargo run --release --example profile_loop -- delta`
+//! Run one long adaptive simulation (for profilers): `cargo run --release --example profile_loop -- delta [rho]`
 use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
 use lqgltr::plant::ArmaxPlant;
 
@@ -11,7 +11,10 @@ fn main() {
     let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
     let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
     let mut p = ArmaxPlant::new(&a, &b, &[]).unwrap();
-    let cfg = Config::new(form, 0.5, 2);
+    let mut cfg = Config::new(form, 0.5, 2);
+    if let Some(rho) = std::env::args().nth(2) {
+        cfg.rho = rho.parse().expect("rho must be a number");
+    }
     let n = 2_000_000;
     let t0 = std::time::Instant::now();
     let r = simulate(&mut p, &cfg, n, Noise::Seeded { seed: 1, sigma: 0.1f64.sqrt() }, (n / 2, n),

@@ -22,7 +22,7 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
     for (w, v) in ws[..len].iter_mut().zip(p) {
         *w = *v;
     }
-    step_down(&mut ws[..len], false)
+    step_down(ws, len, false)
 }
 
 /// Is every zero of the monic `zⁿ + c[0] zⁿ⁻¹ + … + c[n-1]` strictly inside `|z| < radius`?
@@ -32,24 +32,22 @@ pub fn schur_stable_in(p: &[f64], ws: &mut [f64]) -> bool {
 #[inline(always)]
 pub fn schur_stable_monic(c: &[f64], radius: f64, ws: &mut [f64]) -> bool {
     let n = c.len();
-    let ws = &mut ws[..n + 1];
     ws[0] = 1.0;
     let mut s = 1.0;
-    for (w, ci) in ws[1..].iter_mut().zip(c) {
+    for (w, ci) in ws[1..n + 1].iter_mut().zip(c) {
         s /= radius;
         *w = ci * s;
     }
-    step_down(ws, true)
+    step_down(ws, n + 1, true)
 }
 
-/// The Schur–Cohn step-down on the descending coefficients `ws[..=n]`: with the
+/// The Schur–Cohn step-down on the descending coefficients `ws[..len]`: with the
 /// reflection coefficient `k = ws[n]/ws[0]` (`|k| < 1` required), `q(z) ← q(z) − k q*(z)`
 /// drops the degree by one, until a constant is left. `normalised`: the leading
 /// coefficient is 1 and kept at 1 by dividing by `1 − k²` (so `k = ws[n]`); otherwise
 /// the recursion is left unnormalised. Either way the same roots are tested.
 #[inline(always)]
-fn step_down(ws: &mut [f64], normalised: bool) -> bool {
-    let mut len = ws.len();
+fn step_down(ws: &mut [f64], mut len: usize, normalised: bool) -> bool {
     while len > 1 {
         let n = len - 1;
         if normalised {

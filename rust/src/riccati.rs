@@ -1065,6 +1065,7 @@ where
 // ---------------------------------------------------------------- public API
 
 /// Shapes of the data (argument names as in `scipy.linalg.solve_discrete_are`).
+#[inline]
 fn check_shapes<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
@@ -1146,30 +1147,30 @@ where
     Ok(Solution { x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, x.iter().copied()), residual, iterations })
 }
 
-fn solve<D: Dim, M: Dim>(
+/// Run-time sized small single-input data (`n ≤ 4`, `m = 1`) go to the fixed-size code:
+/// `Some(result)`; `None` for everything else (always for compile-time sizes).
+#[inline]
+fn small_dynamic<D: Dim, M: Dim>(
     kind: Kind,
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
     r: &OMatrix<f64, M, M>,
     x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Solution<D>>
+) -> Option<Result<Solution<D>>>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    check_shapes(a, b, q, r, x0)?;
-    // run-time sized small single-input data: dispatch to the fixed-size path
-    if D::try_to_usize().is_none() && b.ncols() == 1 {
-        match a.nrows() {
-            1 => return on_fixed::<1, D, M>(kind, a, b, q, r, x0),
-            2 => return on_fixed::<2, D, M>(kind, a, b, q, r, x0),
-            3 => return on_fixed::<3, D, M>(kind, a, b, q, r, x0),
-            4 => return on_fixed::<4, D, M>(kind, a, b, q, r, x0),
-            _ => {}
-        }
+    if D::try_to_usize().is_some() || b.ncols() != 1 {
+        return None;
     }
-    let (x, residual, iterations) = solve_core(kind, a, b, q, r, x0)?;
-    Ok(Solution { x, residual, iterations })
+    match a.nrows() {
+        1 => Some(on_fixed::<1, D, M>(kind, a, b, q, r, x0)),
+        2 => Some(on_fixed::<2, D, M>(kind, a, b, q, r, x0)),
+        3 => Some(on_fixed::<3, D, M>(kind, a, b, q, r, x0)),
+        4 => Some(on_fixed::<4, D, M>(kind, a, b, q, r, x0)),
+        _ => None,
+    }
 }
 
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
@@ -1177,6 +1178,7 @@ where
 /// Any nalgebra dimensions: `SMatrix` data are solved without allocating, `DMatrix`
 /// data with `n ≤ 4`, `m = 1` on fixed-size copies (same arithmetic). With `x0`, Newton
 /// runs from `x0` if it stabilises the data, else the cold solve (module docs).
+#[inline]
 pub fn dare<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
@@ -1187,11 +1189,17 @@ pub fn dare<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    solve(Kind::Dare, a, b, q, r, x0)
+    check_shapes(a, b, q, r, x0)?;
+    if let Some(sol) = small_dynamic(Kind::Dare, a, b, q, r, x0) {
+        return sol;
+    }
+    let (x, residual, iterations) = dare_core(a, b, q, r, x0)?;
+    Ok(Solution { x, residual, iterations })
 }
 
 /// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`; dimensions and warm
 /// start (Newton–Kleinman from `x0`) as for [`dare`].
+#[inline]
 pub fn care<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
@@ -1202,7 +1210,12 @@ pub fn care<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    solve(Kind::Care, a, b, q, r, x0)
+    check_shapes(a, b, q, r, x0)?;
+    if let Some(sol) = small_dynamic(Kind::Care, a, b, q, r, x0) {
+        return sol;
+    }
+    let (x, residual, iterations) = care_core(a, b, q, r, x0)?;
+    Ok(Solution { x, residual, iterations })
 }
 
 #[cfg(test)]
