@@ -468,6 +468,9 @@ class MonteCarloResult:
         are ``+inf`` (never NaN).
     diverged_at : (S,) ndarray of int
         The sample at which each diverged run stopped (0 for the others).
+    seed_safeguards : dict
+        Safeguard counts per seed: name → ``(S,)`` ndarray of uint64 (the names of
+        ``safeguards``, which is their sum).
     """
 
     seeds: np.ndarray
@@ -479,6 +482,7 @@ class MonteCarloResult:
     diverged_at: np.ndarray
     window: tuple
     N: int
+    seed_safeguards: dict = field(default_factory=dict)
 
     @staticmethod
     def _summary(x: np.ndarray) -> tuple[float, float]:
@@ -578,6 +582,7 @@ def monte_carlo(
         diverged_at=np.asarray(r["diverged_at"], dtype=np.int64),
         window=win,
         N=N,
+        seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()},
     )
 
 

@@ -260,7 +260,28 @@ fn monte_carlo<'py>(
         total.add(&r.safeguards);
     }
     out.set_item("safeguards", safeguards_dict(py, &total)?)?;
+    out.set_item("seed_safeguards", seed_safeguards_dict(py, &res)?)?;
     Ok(out)
+}
+
+/// Per-seed safeguard counts: name -> `u64` array in the order of the seeds (same names
+/// as [`safeguards_dict`]), for studies that tabulate them per run.
+fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) -> PyResult<Bound<'py, PyDict>> {
+    type Field = fn(&Safeguards) -> u64;
+    let fields: [(&str, Field); 7] = [
+        ("small_hg", |s| s.small_hg),
+        ("riccati_failed", |s| s.riccati_failed),
+        ("nonfinite_estimate", |s| s.nonfinite_estimate),
+        ("unstable_zero", |s| s.unstable_zero),
+        ("saturated", |s| s.saturated),
+        ("nonfinite_control", |s| s.nonfinite_control),
+        ("unstable_loop", |s| s.unstable_loop),
+    ];
+    let d = PyDict::new(py);
+    for (name, get) in fields {
+        d.set_item(name, PyArray1::from_vec(py, res.iter().map(|r| get(&r.safeguards)).collect()))?;
+    }
+    Ok(d)
 }
 
 /// The adaptive controller for a user's own plant: `step(y) -> u`.
