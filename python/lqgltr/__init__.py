@@ -32,6 +32,7 @@ from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .lti import DiscreteStateSpace, StateSpace, zoh
 from .timebase import TimeBase
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
+from ._study import load_sweep, summarize, sweep
 from .ltr import (
     ConvergenceStudy,
     FilterGains,
@@ -90,6 +91,10 @@ __all__ = [
     "ltr_gain",
     "recovery",
     "recovery_for",
+    # studies at scale
+    "sweep",
+    "load_sweep",
+    "summarize",
     # errors
     "DivergenceError",
     "NonMinimumPhaseWarning",

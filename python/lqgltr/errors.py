@@ -22,6 +22,9 @@ __all__ = [
     "ConvergenceError",
     "SingularMatrixError",
     "NonMinimumPhaseWarning",
+    "SweepSpecError",
+    "SweepMismatchError",
+    "SweepIncompleteError",
 ]
 
 
@@ -83,3 +86,32 @@ class DivergenceError(LqgltrError, FloatingPointError):
         super().__init__(message)
         self.t = t
         self.result = result
+
+
+class SweepSpecError(InvalidParameterError):
+    """A study given to :func:`lqgltr.sweep` is not acceptable; raised before any run.
+
+    Attributes
+    ----------
+    index : int or None
+        0-based index of the offending grid point in the study's row order, or None
+        when the error is not about one point (an empty axis, bad seeds, ...).
+    point : dict or None
+        That grid point's keywords (with ``"plant"`` for a study of several plants).
+    """
+
+    def __init__(self, message, index=None, point=None):
+        super().__init__(message)
+        self.index = index
+        self.point = point
+
+
+class SweepMismatchError(InputError):
+    """An output directory of :func:`lqgltr.sweep` holds another study (different grid,
+    fixed keywords, seeds, plants, chunk size or lqgltr version), or a cluster worker
+    runs another lqgltr version: resuming would mix results that do not belong together."""
+
+
+class SweepIncompleteError(InputError):
+    """:func:`lqgltr.load_sweep` found a directory whose sweep has not finished (rerun the
+    same sweep to complete it, or pass ``partial=True``)."""

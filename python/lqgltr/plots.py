@@ -1,4 +1,4 @@
-"""Figures of the LTR analysis (matplotlib, Agg backend).
+"""Figures of the LTR analysis and of studies (matplotlib, Agg backend).
 
 :func:`ltr_figures` writes the pictures of section 3-5 of the paper for three
 examples — the paper's nominal part ``(-s+1)/((s+1)(s+2))`` (non-minimum
@@ -10,6 +10,9 @@ noise at the plant input, continuous intensities ``W = LᵀL = B Bᵀ`` and
 ``V = μ I`` with ``μ = MU``; the discrete filters use the sampled intensities
 ``Σw = Ts W``, ``Σv = V/Ts`` so that the three formulations design the same
 filter in the limit ``Ts → 0``.
+
+:func:`sweep_figures` draws a study of :func:`lqgltr.sweep`: the median variance
+against each numeric axis with its IQR band, and heat maps over pairs of numeric axes.
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ __all__ = [
     "recovery_panels",
     "ltr_figures",
     "MAX_DPI",
+    "plot_sweep_median",
+    "plot_sweep_heatmap",
+    "sweep_figures",
 ]
 
 MU = 1e-3
@@ -239,4 +245,184 @@ def ltr_figures(out_dir, *, fmt="png", dpi=110):
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     paths.append(path)
+    return paths
+
+
+# ---------------------------------------------------------------------------------------
+# studies (lqgltr.sweep)
+
+
+def _group(frame, cols):
+    """(key tuple, sub-frame) in order of first appearance; one group when ``cols`` is empty."""
+    if not cols:
+        return [((), frame)]
+    return [(k if isinstance(k, tuple) else (k,), g) for k, g in frame.groupby(cols, sort=False, dropna=False)]
+
+
+def _label(cols, key):
+    return ", ".join(f"{c} = {v:g}" if isinstance(v, float) else f"{c} = {v}" for c, v in zip(cols, key))
+
+
+def _finite(x):
+    x = np.asarray(x, dtype=float)
+    return np.where(np.isfinite(x), x, np.nan)
+
+
+def plot_sweep_median(summary, x, ax, line=None, title=None, ylabel="variance of y"):
+    """Median against the grid axis ``x`` with its IQR band, one line per value of ``line``.
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        Output of :func:`lqgltr.summarize` (columns ``median``, ``q25``, ``q75``).
+    x : str
+        A numeric grid column.
+    ax : matplotlib Axes
+    line : str, optional
+        The column whose values get one line each.
+    title, ylabel : str, optional
+
+    Notes
+    -----
+    Points whose median is infinite (more than half the runs diverged) are left out of
+    the line; a logarithmic axis is used where the values span more than a decade.
+    """
+    xs_all = summary[x].to_numpy(dtype=float)
+    for i, (key, g) in enumerate(_group(summary, [line] if line else [])):
+        g = g.sort_values(x)
+        xs = g[x].to_numpy(dtype=float)
+        lab = _label([line], key) if line else None
+        ax.plot(xs, _finite(g["median"]), marker="o", ms=3.5, color=f"C{i % 10}", label=lab)
+        ax.fill_between(xs, _finite(g["q25"]), _finite(g["q75"]), color=f"C{i % 10}", alpha=0.18, lw=0)
+    pos = xs_all[np.isfinite(xs_all)]
+    if pos.size and pos.min() > 0 and pos.max() / pos.min() > 10:
+        ax.set_xscale("log")
+    med = _finite(summary["median"])
+    med = med[np.isfinite(med)]
+    if med.size and med.min() > 0 and med.max() / med.min() > 10:
+        ax.set_yscale("log")
+    ax.set_xlabel(x)
+    ax.set_ylabel(f"median {ylabel} (IQR band)")
+    ax.grid(True, which="both", alpha=0.3)
+    if line:
+        ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def plot_sweep_heatmap(summary, x, y, ax, title=None, ylabel="variance of y"):
+    """Heat map of the median over two numeric grid axes (log colour scale when positive).
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        Output of :func:`lqgltr.summarize`, one row per ``(x, y)`` pair.
+    x, y : str
+        Numeric grid columns.
+    ax : matplotlib Axes
+    title, ylabel : str, optional
+
+    Notes
+    -----
+    A cell whose median is infinite is blank and marked "div".
+    """
+    from matplotlib.colors import LogNorm
+
+    xs = np.sort(summary[x].dropna().unique())
+    ys = np.sort(summary[y].dropna().unique())
+    Z = np.full((ys.size, xs.size), np.nan)
+    for _, r in summary.iterrows():
+        if r[x] in xs and r[y] in ys:
+            Z[np.searchsorted(ys, r[y]), np.searchsorted(xs, r[x])] = r["median"]
+    fin = Z[np.isfinite(Z)]
+    norm = LogNorm(fin.min(), fin.max()) if fin.size and fin.min() > 0 and fin.max() > fin.min() else None
+    im = ax.imshow(np.where(np.isfinite(Z), Z, np.nan), origin="lower", aspect="auto", cmap="viridis", norm=norm)
+    for (i, j), v in np.ndenumerate(Z):
+        ax.text(j, i, "div" if np.isinf(v) else ("" if np.isnan(v) else f"{v:.3g}"), ha="center", va="center",
+                fontsize=7, color="w" if np.isfinite(v) else "k")
+    ax.set_xticks(range(xs.size), [f"{v:g}" for v in xs])
+    ax.set_yticks(range(ys.size), [f"{v:g}" for v in ys])
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.figure.colorbar(im, ax=ax, label=f"median {ylabel}")
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def _panels(plt, n, width=5.2, height=3.8):
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), constrained_layout=True,
+                             squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    return fig, axes.ravel()
+
+
+def sweep_figures(df, out_dir, *, value="var", fmt="png", dpi=110, max_panels=12):
+    """Write the figures of a study (a table from :func:`lqgltr.sweep`) and return their paths.
+
+    For each numeric grid axis with more than one value, ``<value>_vs_<axis>``: the
+    median with its IQR band against that axis, one line per value of the other axis
+    with the fewest values, one panel per combination of the remaining axes. For each
+    pair of numeric axes, ``<value>_heatmap_<x>_<y>``: the median over the pair, one
+    panel per combination of the other axes.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table from :func:`lqgltr.sweep` or :func:`lqgltr.load_sweep`.
+    out_dir : str or path-like
+        Directory (created if missing).
+    value : {"var", "ms", "ms_u"}
+        The column drawn.
+    fmt : str
+        Image format.
+    dpi : float
+        Resolution, ``0 < dpi <= MAX_DPI``.
+    max_panels : int
+        At most this many panels per figure (the first combinations in grid order).
+
+    Returns
+    -------
+    list of str
+        The files written (none when no numeric axis has more than one value).
+    """
+    from itertools import combinations
+
+    from ._study import summarize
+
+    dpi = _check_output(out_dir, fmt, dpi)
+    s = summarize(df, value=value)
+    grid_cols = list(s.columns[: list(s.columns).index("n")])
+    axes = [c for c in grid_cols if s[c].nunique(dropna=False) > 1]
+    numeric = [a for a in axes if s[a].dtype.kind in "iuf"]
+    label = {"var": "variance of y", "ms": "mean square of y", "ms_u": "mean square of u"}.get(value, value)
+    plt = _pyplot()
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for x in numeric:
+        others = [a for a in axes if a != x]
+        line = min(others, key=lambda a: s[a].nunique(dropna=False)) if others else None
+        rest = [a for a in others if a != line]
+        groups = _group(s, rest)[:max_panels]
+        fig, panel_axes = _panels(plt, len(groups))
+        for ax, (key, g) in zip(panel_axes, groups):
+            plot_sweep_median(g, x, ax, line=line, title=_label(rest, key) or None, ylabel=label)
+        fig.suptitle(f"median {label} against {x} (band: interquartile range over the seeds)", fontsize=10)
+        path = os.path.join(out_dir, f"{value}_vs_{x}.{fmt}")
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
+    for x, y in combinations(numeric, 2):
+        rest = [a for a in axes if a not in (x, y)]
+        groups = _group(s, rest)[:max_panels]
+        fig, panel_axes = _panels(plt, len(groups), width=5.6, height=4.2)
+        for ax, (key, g) in zip(panel_axes, groups):
+            plot_sweep_heatmap(g, x, y, ax, title=_label(rest, key) or None, ylabel=label)
+        fig.suptitle(f"median {label} over {x} × {y}", fontsize=10)
+        path = os.path.join(out_dir, f"{value}_heatmap_{x}_{y}.{fmt}")
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
     return paths

@@ -1,0 +1,1197 @@
+"""Studies at scale: :func:`sweep` runs a grid of loop configurations × seeds as a table.
+
+The paper's own question (section 7: how the output variance of the adaptive LQG/LTR
+loop depends on ``Ts``, ``ρ`` and the formulation) is a grid; an answer worth quoting
+is hundreds or thousands of seeds per point. :func:`sweep` runs such a study on the
+cores of this machine or on a Dask distributed cluster, writes it as a Parquet dataset
+it can resume, and returns one row per (grid point, seed). :func:`summarize` reduces it
+to medians, IQRs and quantiles per grid point; :func:`load_sweep` reads a written one
+back.
+
+How a study is cut into work
+----------------------------
+The result table has one row per (grid point, seed): the points in grid order, the seeds
+in the order given, seeds fastest. A *chunk* is a block of consecutive rows: a block of
+seeds of one point, or several whole points when they are cheap. Each chunk is one call
+of :func:`run_chunk` — a pure, top-level function of a small spec (plant description,
+keywords, seed range), never of data — which runs :func:`lqgltr.monte_carlo` once per
+grid point it covers. Locally the chunks run one after another, each on all cores;
+with ``client=`` they are Dask tasks, one core each, and a task lost with its worker is
+rerun by the scheduler. With ``out=`` each finished chunk is one Parquet part, written
+atomically, so a stopped sweep resumes where it stopped.
+
+Every run depends on its grid point and seed only (``lqgltr.monte_carlo`` seeds the
+plant noise and the probing input from the seed, and starts every run from a fresh plant
+and controller), so the table is the same, bit for bit, for any chunk size, thread or
+worker count, locally or on a cluster, in one go or resumed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import itertools
+import json
+import math
+import numbers
+import os
+import uuid
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _core
+from . import adaptive as _adaptive
+from .adaptive import monte_carlo, simulate
+from .armax import ARMAX
+from .errors import (
+    InputError,
+    InvalidParameterError,
+    SweepIncompleteError,
+    SweepMismatchError,
+    SweepSpecError,
+)
+from .lti import DiscreteStateSpace, StateSpace
+from ._validate import _positive_scalar
+
+if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays light
+    import pandas as pd
+
+__all__ = ["sweep", "load_sweep", "summarize", "load_study", "run_chunk", "KEYWORDS", "SAFEGUARDS"]
+
+FORMAT = "lqgltr.sweep/1"
+SPEC_FILE = "spec.json"
+PARTS_DIR = "parts"
+
+_SIM_PARAMS = inspect.signature(simulate).parameters
+#: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
+#: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones).
+KEYWORDS = tuple(p for p in _SIM_PARAMS if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps"))
+_DEFAULTS = {p: _SIM_PARAMS[p].default for p in KEYWORDS}
+
+#: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`).
+SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "saturated",
+              "nonfinite_control", "unstable_loop")
+_RESULTS = ("seed", "var", "ms", "ms_u", "diverged", "diverged_at")
+
+#: Estimated cost of one sample, single core, in seconds (the adaptive loop on the
+#: paper's plant, BENCHMARKS.md "Adaptive loop"); only used to cut default chunks.
+_COST = {"cheap": 80e-9, "lq": 400e-9, "continuous": 1000e-9}
+#: Estimated single-core work of a default chunk, in seconds, at most ...
+CHUNK_SECONDS = 1.0
+#: ... and at least (a small study is cut into CHUNKS_PER_SLOT chunks per core of the
+#: cluster, or 4 locally, but not below this). The per-chunk overhead is a few
+#: milliseconds (BENCHMARKS.md, "Studies"), under 5 % of this.
+MIN_CHUNK_SECONDS = 0.1
+CHUNKS_PER_SLOT = 4
+_MAX_SEED = 2**63 - 1
+_RETRIES = 3
+
+
+def _pd():
+    import pandas
+
+    return pandas
+
+
+# ---------------------------------------------------------------------------------------
+# plants: described as JSON, rebuilt identically wherever a chunk runs
+
+
+def _floats(x) -> list:
+    return np.asarray(x, dtype=float).tolist()
+
+
+def describe_plant(plant: Any) -> dict:
+    """A JSON description of a plant object, from which :func:`build_plant` rebuilds it
+    exactly (floats survive JSON unchanged)."""
+    if isinstance(plant, StateSpace):
+        return {"kind": "StateSpace", "A": _floats(plant.A), "B": _floats(plant.B), "C": _floats(plant.C),
+                "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K)}
+    if isinstance(plant, DiscreteStateSpace):
+        return {"kind": "DiscreteStateSpace", "F": _floats(plant.F), "G": _floats(plant.G),
+                "H": _floats(plant.H), "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K),
+                "Ts": float(plant.Ts), "form": plant.form}
+    if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):  # lqgltr.ARMAX, or what monte_carlo accepts as one
+        Ts = getattr(plant, "Ts", None)
+        return {"kind": "ARMAX", "a": _floats(plant.a), "b": _floats(plant.b),
+                "c": _floats(getattr(plant, "c", ())), "sigma2": float(plant.sigma2),
+                "Ts": None if Ts is None else float(Ts)}
+    raise InvalidParameterError(
+        "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace, a function "
+        f"Ts -> plant, or a dict name -> plant; got {type(plant).__name__}"
+    )
+
+
+def build_plant(d: Mapping) -> Any:
+    """The plant object of a :func:`describe_plant` description."""
+    kind = d["kind"]
+    if kind == "ARMAX":
+        return ARMAX(d["a"], d["b"], d["c"], sigma2=d["sigma2"], Ts=d["Ts"])
+    if kind == "StateSpace":
+        return StateSpace(d["A"], d["B"], d["C"], d["D"], K=d["K"])
+    if kind == "DiscreteStateSpace":
+        return DiscreteStateSpace(d["F"], d["G"], d["H"], d["D"], Ts=d["Ts"], form=d["form"], K=d["K"])
+    raise InvalidParameterError(f"unknown plant kind {kind!r}")
+
+
+# ---------------------------------------------------------------------------------------
+# validation: the one place that knows what monte_carlo checks before it runs
+
+
+def _check_point(plant: Any, kw: Mapping) -> None:
+    """Raise the typed error :func:`lqgltr.monte_carlo` would raise for ``plant`` and
+    keywords ``kw``, without running anything.
+
+    This is the only function of the sweep that knows how the loop is validated. Until
+    the loop configuration is one object validated at construction, it takes
+    ``monte_carlo``'s own steps before it starts its threads, with the package's own
+    helpers (plant conversion, ``N``, ``Ts`` against the plant's, the configuration
+    ``_config`` builds, the window) and ends with the check ``_core.monte_carlo`` makes
+    in Rust before its threads start (constructing the controller). Defaults are
+    :func:`lqgltr.simulate`'s.
+    """
+    kw = dict(kw)
+    if kw.get("continuous_impl") == "hybrid":
+        raise InvalidParameterError(
+            "monte_carlo runs the sampled designs; continuous_impl='hybrid' is simulate's option"
+        )
+    Ts = kw.pop("Ts", None)
+    N = kw.pop("N", _DEFAULTS["N"])
+    window = kw.pop("window", None)
+    _, _, plant_ts = _adaptive._plant_dict(plant, Ts, kw.pop("sigma2", None))
+    N = _adaptive._count("N", N, 1)
+    ts = _adaptive._resolve_ts(Ts, plant_ts)
+    names = [p for p in inspect.signature(_adaptive._config).parameters if p != "Ts"]
+    args = {p: kw.get(p, _DEFAULTS[p]) for p in names}
+    cfg = _adaptive._config(Ts=ts, **args)
+    _adaptive._window(window, N)
+    _core._AdaptiveController(cfg, 0)
+
+
+# ---------------------------------------------------------------------------------------
+# the study: grid points, seeds, column schema, chunks
+
+
+def _canonical(name: str, v: Any) -> Any:
+    """A grid or fixed value as JSON-native Python (numpy scalars and arrays, tuples)."""
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, numbers.Integral):
+        return int(v)
+    if isinstance(v, numbers.Real):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [_canonical(name, x) for x in v]
+    raise SweepSpecError(
+        f"{name} = {v!r}: values of a study must be numbers, strings, booleans, None or lists of "
+        f"numbers, got {type(v).__name__}"
+    )
+
+
+def _axis_kind(values: Sequence) -> str:
+    """Column type of an axis from all its values (None: the keyword's default)."""
+    vals = [v for v in values if v is not None]
+    has_none = len(vals) < len(values)
+    if not vals:
+        return "float64"
+    if all(isinstance(v, bool) for v in vals):
+        return "boolean" if has_none else "bool"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+        return "Int64" if has_none else "int64"
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return "float64"
+    if all(isinstance(v, str) for v in vals):
+        return "str"
+    return "json"  # lists (window, theta0) or a mixture: the value's JSON text
+
+
+def _cell(kind: str, v: Any) -> Any:
+    if v is None:
+        return None
+    if kind == "float64":
+        return float(v)
+    if kind == "json":
+        return json.dumps(v)
+    return v
+
+
+def _seed_list(seeds: Any) -> tuple[list, Any]:
+    """(list of seeds, their JSON form: a range as {"start", "stop", "step"} or a list)."""
+    if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
+        seeds = range(int(seeds))
+    if isinstance(seeds, range):
+        if len(seeds) == 0:
+            raise SweepSpecError(f"seeds is empty ({seeds!r})")
+        if seeds.start < 0 or seeds[-1] < 0 or max(seeds[0], seeds[-1]) > _MAX_SEED:
+            raise SweepSpecError(f"seeds must be integers in 0 … 2**63 - 1, got {seeds!r}")
+        return list(seeds), {"start": seeds.start, "stop": seeds.stop, "step": seeds.step}
+    if isinstance(seeds, Mapping) and set(seeds) <= {"start", "stop", "step"} and "stop" in seeds:
+        return _seed_list(range(int(seeds.get("start", 0)), int(seeds["stop"]), int(seeds.get("step", 1))))
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+        raise SweepSpecError(f"seeds must be a count, a range or an iterable of integers, got {seeds!r}")
+    out = []
+    for s in seeds:
+        if isinstance(s, (bool, np.bool_)) or not isinstance(s, numbers.Integral) or not 0 <= int(s) <= _MAX_SEED:
+            raise SweepSpecError(f"seeds must be integers in 0 … 2**63 - 1, got {s!r}")
+        out.append(int(s))
+    if not out:
+        raise SweepSpecError("seeds is empty")
+    return out, out
+
+
+def _seeds_of(js: Any, i0: int, i1: int) -> Any:
+    """The seeds at positions i0 … i1-1 of a seeds JSON form, in the same form."""
+    if isinstance(js, dict):
+        r = range(js["start"], js["stop"], js["step"])[i0:i1]
+        return {"start": r.start, "stop": r.stop, "step": r.step}
+    return js[i0:i1]
+
+
+def _expand(js: Any) -> list:
+    if isinstance(js, dict):
+        return list(range(js["start"], js["stop"], js["step"]))
+    return list(js)
+
+
+def _point_label(point: Mapping) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in point.items()) or "(no grid keywords)"
+
+
+def _cost(kw: Mapping) -> float:
+    """Estimated single-core seconds of one run with keywords ``kw`` (for chunking only)."""
+    form = kw.get("form", _DEFAULTS["form"])
+    N = kw.get("N", _DEFAULTS["N"])
+    rho = kw.get("rho")
+    if form == "continuous":
+        c = _COST["continuous"]
+    elif rho:
+        c = _COST["lq"]
+    else:
+        c = _COST["cheap"]
+    order = kw.get("order", _DEFAULTS["order"])
+    return float(N) * c * max(1.0, float(order) / 2.0) ** 2
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    index: int
+    start: int  # first row
+    stop: int  # one past the last row
+    task: str  # what run_chunk gets: the JSON text of the chunk's spec
+    key: str  # Dask key: a hash of the spec (threads left out: they do not change the result)
+
+    @property
+    def spec(self) -> dict:
+        return json.loads(self.task)
+
+    @property
+    def filename(self) -> str:
+        return f"part-{self.start:012d}-{self.stop:012d}.parquet"
+
+
+class _Study:
+    """A validated study: points, seeds, schema and the spec document."""
+
+    def __init__(self, plant, grid, seeds, fixed, chunk):
+        from . import __version__
+
+        self.version = __version__
+        self.fixed = self._fixed(fixed)
+        self.seeds, self.seeds_json = _seed_list(seeds)
+        plants, self.multi = self._plants(plant)
+        raw_points = self._points(grid)
+        if self.multi:
+            raw_points = [dict(plant=name, **p) for name in plants for p in raw_points]
+        self.axes = list(dict.fromkeys(k for p in raw_points for k in p))
+        self.kinds = {a: _axis_kind([p.get(a) for p in raw_points]) for a in self.axes}
+        self.points = raw_points  # values as given: the column type does not change what runs
+        self.resolved = self._resolve(plants)  # plant name -> description (per Ts for functions)
+        self.kwargs = [self._kwargs(p) for p in self.points]
+        for i, (p, kw) in enumerate(zip(self.points, self.kwargs)):
+            self._validate(i, p, kw)
+        self.n_rows = len(self.points) * len(self.seeds)
+        if chunk is not None:
+            if isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, numbers.Integral) or chunk < 1:
+                raise SweepSpecError(f"chunk must be a positive integer (runs per chunk) or None, got {chunk!r}")
+            chunk = int(chunk)
+        self.chunk = chunk
+        self.chunk_seconds: Optional[float] = None  # the default's target, set by plan()
+
+    # -- parsing
+    @staticmethod
+    def _fixed(fixed: Mapping) -> dict:
+        out = {}
+        for k, v in fixed.items():
+            if k not in KEYWORDS:
+                raise SweepSpecError(f"unknown keyword {k!r}: a study sets keywords of lqgltr.monte_carlo, "
+                                     f"one of {', '.join(KEYWORDS)}" + _hint(k))
+            out[k] = _canonical(k, v)
+        return out
+
+    def _plants(self, plant) -> tuple[dict, bool]:
+        if isinstance(plant, Mapping):
+            if not plant:
+                raise SweepSpecError("plant is an empty dict: give one plant or a dict name -> plant")
+            for name in plant:
+                if not isinstance(name, str) or not name:
+                    raise SweepSpecError(f"plant names must be non-empty strings, got {name!r}")
+            return dict(plant), True
+        return {"": plant}, False
+
+    def _points(self, grid) -> list[dict]:
+        def check_key(k, where):
+            if k == "plant":
+                raise SweepSpecError(f"{where}: 'plant' is not a grid keyword; pass a dict name -> plant as plant")
+            if k not in KEYWORDS:
+                raise SweepSpecError(f"{where}: unknown keyword {k!r}; a grid sets keywords of lqgltr.monte_carlo, "
+                                     f"one of {', '.join(KEYWORDS)}" + _hint(k))
+            if k in self.fixed:
+                raise SweepSpecError(f"{where}: {k!r} is both a grid axis and a fixed keyword")
+
+        if isinstance(grid, Mapping):
+            axes = {}
+            for k, vals in grid.items():
+                check_key(k, "grid")
+                if isinstance(vals, np.ndarray):
+                    vals = vals.tolist()
+                if isinstance(vals, (str, bytes, Mapping)) or not isinstance(vals, Iterable):
+                    raise SweepSpecError(f"grid[{k!r}] must be a list of values, got {vals!r} (a single value "
+                                         "belongs in the fixed keywords)")
+                vals = [_canonical(f"grid[{k!r}]", v) for v in vals]
+                if not vals:
+                    raise SweepSpecError(f"grid[{k!r}] is empty: an axis needs at least one value")
+                axes[k] = vals
+            return [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
+        if isinstance(grid, (str, bytes)) or not isinstance(grid, Iterable):
+            raise SweepSpecError(f"grid must be a dict of lists (Cartesian product) or a list of dicts, got {grid!r}")
+        points = []
+        for i, p in enumerate(grid):
+            if not isinstance(p, Mapping):
+                raise SweepSpecError(f"grid point {i}: expected a dict of keywords, got {p!r}", index=i)
+            for k in p:
+                check_key(k, f"grid point {i}")
+            points.append({k: _canonical(f"grid point {i}: {k}", v) for k, v in p.items()})
+        if not points:
+            raise SweepSpecError("grid is an empty list: a study needs at least one point")
+        return points
+
+    def _kwargs(self, p: Mapping) -> dict:
+        kw = dict(self.fixed)
+        kw.update({k: v for k, v in p.items() if k != "plant"})
+        return kw
+
+    def _resolve(self, plants: dict) -> dict:
+        out = {}
+        for name, pl in plants.items():
+            if callable(pl) and not isinstance(pl, (StateSpace, DiscreteStateSpace, ARMAX)):
+                at: dict = {}
+                for i, p in enumerate(self.points):
+                    if p.get("plant", "") != name:
+                        continue
+                    Ts = self._kwargs(p).get("Ts")
+                    if Ts is None:
+                        raise SweepSpecError(
+                            f"grid point {i} ({_point_label(p)}): the plant is a function of Ts, and this point "
+                            "sets no Ts (put Ts in the grid or the fixed keywords)", index=i, point=p)
+                    try:
+                        Ts = _positive_scalar("Ts", Ts)  # the check simulate makes of Ts
+                        key = repr(float(Ts))
+                        if key not in at:
+                            at[key] = describe_plant(pl(float(Ts)))
+                    except InputError as exc:
+                        raise SweepSpecError(f"grid point {i} of {len(self.points)} ({_point_label(p)}): "
+                                             f"{exc}", index=i, point=dict(p)) from exc
+                out[name] = {"kind": "function", "name": _callable_name(pl), "at_Ts": at}
+            else:
+                try:
+                    out[name] = describe_plant(pl)
+                except InputError as exc:
+                    raise SweepSpecError(f"plant{'' if not self.multi else f' {name!r}'}: {exc}") from exc
+        return out
+
+    def plant_of(self, i: int) -> dict:
+        """The description of the plant grid point ``i`` runs on."""
+        d = self.resolved[self.points[i].get("plant", "")]
+        if d["kind"] == "function":
+            return d["at_Ts"][repr(float(self.kwargs[i]["Ts"]))]
+        return d
+
+    def _validate(self, i: int, p: Mapping, kw: Mapping) -> None:
+        try:
+            _check_point(build_plant(self.plant_of(i)), kw)
+        except (InputError, TypeError) as exc:
+            msg = str(exc)
+            d = self.plant_of(i)
+            if "differs from the plant's sampling period" in msg and "Ts" in self.axes and d["kind"] != "StateSpace":
+                msg += (" (a discrete plant has one Ts: to sweep Ts pass the plant as a function Ts -> plant, "
+                        "e.g. lqgltr.paper.paper_plant, or as a continuous lqgltr.StateSpace)")
+            raise SweepSpecError(f"grid point {i} of {len(self.points)} ({_point_label(p)}): {msg}",
+                                 index=i, point=dict(p)) from exc
+
+    # -- derived
+    def columns(self) -> dict:
+        """Column name -> type of the result table."""
+        cols = {a: ("str" if a == "plant" else self.kinds[a]) for a in self.axes}
+        cols.update({"seed": "int64", "var": "float64", "ms": "float64", "ms_u": "float64",
+                     "diverged": "bool", "diverged_at": "Int64"})
+        cols.update({s: "int64" for s in SAFEGUARDS})
+        return cols
+
+    def study_document(self) -> dict:
+        """What identifies the study: compared when a sweep resumes into a directory."""
+        return {
+            "grid": self.points,
+            "fixed": self.fixed,
+            "seeds": self.seeds_json,
+            "plant": self.resolved if self.multi else self.resolved[""],
+        }
+
+    def spec(self) -> dict:
+        return {
+            "format": FORMAT,
+            "lqgltr": self.version,
+            "study": self.study_document(),
+            "layout": {"chunk": self.chunk, "chunk_seconds": self.chunk_seconds, "rows": self.n_rows,
+                       "columns": self.columns()},
+        }
+
+    def work(self) -> float:
+        """Estimated single-core seconds of the whole study."""
+        return sum(_cost(kw) for kw in self.kwargs) * len(self.seeds)
+
+    def plan(self, slots: int) -> None:
+        """Choose the default chunks' target work for ``slots`` chunks running at once."""
+        if self.chunk is None and self.chunk_seconds is None:
+            target = self.work() / (CHUNKS_PER_SLOT * max(1, slots))
+            self.chunk_seconds = float(f"{min(CHUNK_SECONDS, max(MIN_CHUNK_SECONDS, target)):.3g}")
+
+    def chunks(self, threads: Optional[int]) -> list[_Chunk]:
+        S = len(self.seeds)
+        bounds = []
+        if self.chunk is not None:
+            bounds = [(r, min(r + self.chunk, self.n_rows)) for r in range(0, self.n_rows, self.chunk)]
+        else:  # cut by estimated work, about chunk_seconds of one core each
+            target = self.chunk_seconds if self.chunk_seconds is not None else CHUNK_SECONDS
+            start, acc = 0, 0.0
+            for i, kw in enumerate(self.kwargs):
+                c = _cost(kw)
+                row, left = i * S, S
+                while left:
+                    need = max(1, int(math.ceil((target - acc) / c)))  # runs that fill this chunk
+                    take = min(left, need)
+                    acc += take * c
+                    row += take
+                    left -= take
+                    if acc >= target * (1 - 1e-12):
+                        bounds.append((start, row))
+                        start, acc = row, 0.0
+            if start < self.n_rows:
+                bounds.append((start, self.n_rows))
+        out = []
+        for j, (r0, r1) in enumerate(bounds):
+            segments = []
+            for i in range(r0 // S, (r1 - 1) // S + 1):
+                i0, i1 = max(r0 - i * S, 0), min(r1 - i * S, S)
+                segments.append({"point": i, "plant": self.plant_of(i), "kwargs": self.kwargs[i],
+                                 "seeds": _seeds_of(self.seeds_json, i0, i1)})
+            task = {"lqgltr": self.version, "segments": segments}
+            digest = hashlib.sha256(_dumps(task).encode()).hexdigest()[:32]
+            out.append(_Chunk(j, r0, r1, _dumps(dict(task, threads=threads)), f"lqgltr-sweep-chunk-{digest}"))
+        return out
+
+    def frame(self, chunk: _Chunk, result: Mapping) -> "pd.DataFrame":
+        """The table rows of one chunk from what :func:`run_chunk` returned."""
+        pd = _pd()
+        cols = {}
+        n = chunk.stop - chunk.start
+        segments = chunk.spec["segments"]
+        reps = [len(_expand(seg["seeds"])) for seg in segments]
+        for a in self.axes:
+            kind = "str" if a == "plant" else self.kinds[a]
+            vals = []
+            for seg, r in zip(segments, reps):
+                vals.extend([_cell(kind, self.points[seg["point"]].get(a))] * r)
+            cols[a] = vals
+        cols["seed"] = np.concatenate([np.asarray(_expand(s["seeds"]), dtype=np.int64) for s in segments])
+        for k in ("var", "ms", "ms_u"):
+            cols[k] = np.asarray(result[k], dtype=np.float64)
+        dat = np.asarray(result["diverged_at"], dtype=np.int64)
+        cols["diverged"] = dat > 0
+        cols["diverged_at"] = pd.array(dat, dtype="Int64")
+        cols["diverged_at"][dat == 0] = pd.NA
+        for s in SAFEGUARDS:
+            cols[s] = np.asarray(result["safeguards"][s], dtype=np.int64)
+        if any(len(v) != n for v in cols.values()):
+            raise RuntimeError("a chunk returned the wrong number of runs")  # pragma: no cover
+        return _coerce(pd.DataFrame(cols), self.columns())
+
+
+def _hint(k: str) -> str:
+    if k in ("seed", "seeds"):
+        return " (the seeds are sweep's third argument)"
+    if k == "threads":
+        return " (threads is an argument of sweep itself, not of the study)"
+    if k in ("noise", "trajectories", "decimate", "substeps"):
+        return " (monte_carlo does not take it)"
+    return ""
+
+
+def _callable_name(f: Callable) -> str:
+    r = getattr(f, "__module__", None), getattr(f, "__qualname__", None)
+    return f"{r[0]}.{r[1]}" if all(r) else repr(f)
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
+
+
+def _dtype(kind: str):
+    if kind == "str" or kind == "json":
+        return _pd().Series(["x"]).dtype  # the default string dtype (object before pandas 3)
+    return kind
+
+
+def _coerce(df: "pd.DataFrame", columns: Mapping) -> "pd.DataFrame":
+    """The table with the sweep's column order and types (one function, used by
+    :func:`sweep` and :func:`load_sweep` alike, so both return equal frames)."""
+    pd = _pd()
+    out = {}
+    for name, kind in columns.items():
+        s = df[name]
+        if kind in ("str", "json"):
+            s = s.astype(object).where(s.notna(), None).astype(_dtype(kind))
+        elif kind == "Int64":
+            s = s.astype("Int64")
+        else:
+            s = s.astype(kind)
+        out[name] = s.reset_index(drop=True)
+    return pd.DataFrame(out)
+
+
+def _arrow_schema(columns: Mapping):
+    import pyarrow as pa
+
+    types = {"bool": pa.bool_(), "boolean": pa.bool_(), "int64": pa.int64(), "Int64": pa.int64(),
+             "float64": pa.float64(), "str": pa.string(), "json": pa.string()}
+    return pa.schema([(name, types[kind]) for name, kind in columns.items()])
+
+
+# ---------------------------------------------------------------------------------------
+# the unit of work
+
+
+def run_chunk(task: Union[str, Mapping]) -> dict:
+    """Run one chunk of a sweep: :func:`lqgltr.monte_carlo` for each grid point it covers.
+
+    A pure, top-level function of a small JSON-like spec (no data), so that Dask can
+    ship it by reference and rerun it anywhere with the same result.
+
+    Parameters
+    ----------
+    task : str or dict
+        The chunk's spec, or its JSON text (what the sweep passes, locally and to Dask
+        alike): ``{"lqgltr": version, "threads": int or None, "segments": [{"point": i, "plant":
+        description, "kwargs": {...}, "seeds": range or list}, ...]}``.
+
+    Returns
+    -------
+    dict
+        ``var``, ``ms``, ``ms_u``, ``diverged_at`` (0 where the run did not diverge) and
+        ``safeguards`` (name → int64 array), one entry per run in row order.
+
+    Raises
+    ------
+    lqgltr.errors.SweepMismatchError
+        This process runs another lqgltr version than the one that planned the sweep.
+    """
+    from . import __version__
+
+    if isinstance(task, str):
+        task = json.loads(task)
+    if task["lqgltr"] != __version__:
+        raise SweepMismatchError(
+            f"this worker runs lqgltr {__version__}, the sweep was planned with lqgltr {task['lqgltr']}: "
+            "install the same version on every worker"
+        )
+    parts = []
+    for seg in task["segments"]:
+        plant = build_plant(seg["plant"])
+        mc = monte_carlo(plant, seeds=_expand(seg["seeds"]), threads=task["threads"], **seg["kwargs"])
+        parts.append(mc)
+    return {
+        "var": np.concatenate([m.var for m in parts]),
+        "ms": np.concatenate([m.ms for m in parts]),
+        "ms_u": np.concatenate([m.ms_u for m in parts]),
+        "diverged_at": np.concatenate([m.diverged_at for m in parts]),
+        "safeguards": {s: np.concatenate([np.asarray(m.seed_safeguards[s], dtype=np.int64) for m in parts])
+                       for s in SAFEGUARDS},
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# the output directory
+
+
+def _atomic_write(path: str, write: Callable) -> None:
+    """``write(file)`` into a temporary file next to ``path``, fsync, then rename."""
+    d, base = os.path.split(path)
+    tmp = os.path.join(d, f".{base}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _read_spec(out: str) -> Optional[dict]:
+    path = os.path.join(out, SPEC_FILE)
+    if not os.path.exists(path):
+        return None
+    with open(path, encoding="utf-8") as f:
+        try:
+            spec = json.load(f)
+        except ValueError as exc:
+            raise SweepMismatchError(f"{path} is not a sweep spec (invalid JSON: {exc})") from None
+    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
+        raise SweepMismatchError(f"{path} is not a spec of an lqgltr sweep (format {FORMAT})")
+    return spec
+
+
+def _differences(a: Any, b: Any, path: str = "") -> list:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in list(a) + [k for k in b if k not in a]:
+            if k not in a or k not in b:
+                out.append(f"{path}{k}")
+            else:
+                out.extend(_differences(a[k], b[k], f"{path}{k}."))
+        return out
+    return [] if _dumps(a) == _dumps(b) else [path.rstrip(".") or "(all)"]
+
+
+def _prepare_out(out: str, study: _Study, slots: int) -> list:
+    """Create ``out`` (spec.json, parts/) or check that it holds this study (and take its
+    chunks from it); the names of the part files already written."""
+    parts = os.path.join(out, PARTS_DIR)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise InvalidParameterError(f"out = {out!r} exists and is not a directory")
+    old = _read_spec(out) if os.path.isdir(out) else None
+    if old is None:
+        study.plan(slots)
+        spec = study.spec()
+        if os.path.isdir(parts) and any(n.startswith("part-") for n in os.listdir(parts)):
+            raise SweepMismatchError(f"{parts} holds part files but {out} has no {SPEC_FILE}: "
+                                     "they cannot be attributed to this study; use another directory")
+        os.makedirs(parts, exist_ok=True)
+        _atomic_write(os.path.join(out, SPEC_FILE),
+                      lambda f: f.write((json.dumps(spec, indent=1) + "\n").encode("utf-8")))
+        return []
+    spec = study.spec()
+    if old.get("lqgltr") != spec["lqgltr"]:
+        raise SweepMismatchError(
+            f"{out} was written by lqgltr {old.get('lqgltr')}, this is {spec['lqgltr']}: results of two versions "
+            "may differ, so they are not mixed; use another directory"
+        )
+    diff = _differences(old.get("study"), spec["study"])
+    if diff:
+        raise SweepMismatchError(
+            f"{out} holds another study (differs in: {', '.join(diff[:8])}{' …' if len(diff) > 8 else ''}); "
+            "rerun it with its own spec (spec.json) to resume it, or use another directory"
+        )
+    old_chunk = old.get("layout", {}).get("chunk")
+    if study.chunk is None:
+        study.chunk = old_chunk
+        study.chunk_seconds = old.get("layout", {}).get("chunk_seconds")
+    elif study.chunk != old_chunk:
+        raise SweepMismatchError(
+            f"{out} was cut into chunks of {old_chunk if old_chunk is not None else 'the default size'}, "
+            f"not chunk={study.chunk}: rerun with chunk={old_chunk!r} (the results do not depend on it)"
+        )
+    os.makedirs(parts, exist_ok=True)
+    for name in os.listdir(parts):  # temporaries of an interrupted write
+        if name.startswith(".part-") and ".tmp-" in name:
+            try:
+                os.remove(os.path.join(parts, name))
+            except OSError:  # pragma: no cover
+                pass
+    return sorted(n for n in os.listdir(parts) if n.startswith("part-") and n.endswith(".parquet"))
+
+
+def _write_part(out: str, chunk: _Chunk, frame: "pd.DataFrame", columns: Mapping) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, schema=_arrow_schema(columns), preserve_index=False)
+    _atomic_write(os.path.join(out, PARTS_DIR, chunk.filename), lambda f: pq.write_table(table, f))
+
+
+def _read_part(path: str, columns: Mapping) -> "pd.DataFrame":
+    import pyarrow.parquet as pq
+
+    return _coerce(pq.read_table(path).to_pandas(), columns)
+
+
+# ---------------------------------------------------------------------------------------
+# public API
+
+
+def sweep(
+    plant: Any,
+    grid: Union[Mapping[str, Sequence], Sequence[Mapping]],
+    seeds: Union[int, range, Iterable[int]],
+    *,
+    client: Any = None,
+    out: Optional[Union[str, os.PathLike]] = None,
+    chunk: Optional[int] = None,
+    progress: Union[bool, Callable[[int, int], None]] = True,
+    threads: Optional[int] = None,
+    **fixed: Any,
+) -> "pd.DataFrame":
+    """Run the adaptive loop over a grid of configurations × seeds; one row per run.
+
+    Each (grid point, seed) is one run of :func:`lqgltr.monte_carlo` (the paper's
+    simulation study of section 7 is one such grid: ``Ts × ρ × form``). The runs are
+    cut into chunks that run on this machine's cores or, with ``client``, as tasks of a
+    Dask distributed cluster; with ``out`` they are written as they finish, and a
+    stopped sweep resumes. The numbers depend on (grid point, seed) only: identical, bit
+    for bit, for any ``chunk``, ``threads``, cluster or interruption.
+
+    Parameters
+    ----------
+    plant : plant, callable or dict
+        The true system, as :func:`lqgltr.simulate` takes it: an :class:`lqgltr.ARMAX`,
+        an :class:`lqgltr.DiscreteStateSpace` (one ``Ts``: they cannot follow a ``Ts``
+        axis), or a continuous :class:`lqgltr.StateSpace`, which is discretised by ZOH at
+        each point's ``Ts`` (with white measurement noise, variance ``sigma2``). A
+        function ``Ts -> plant`` is called once per ``Ts`` of the grid (on this machine:
+        the workers get the resulting plant): :func:`lqgltr.paper.paper_plant` is the
+        paper's ARX plant (41) at any ``Ts``, the ZOH of
+        ``G(s) = (s+5)/((s+1)(s+2)(s+3))`` with equation noise ``σe² = 0.1``. A dict
+        ``name -> plant`` runs the grid on each and adds a ``plant`` column (outermost).
+    grid : dict of lists, or list of dicts
+        Keywords of :func:`lqgltr.monte_carlo` (``form``, ``Ts``, ``rho``, ``order``,
+        ``forgetting``, ``P0``, ``method``, ``nc``, ``N``, ``window``, ``sigma2``, ...; see
+        :data:`KEYWORDS`). A dict runs the Cartesian product of its lists, the last key
+        fastest; a list of dicts runs exactly those points (a keyword a point leaves out
+        takes the default, and its cell is missing). ``{}`` is one point.
+    seeds : int, range or iterable of int
+        The seeds of every point (``n`` means ``range(n)``); integers in ``0 … 2**63-1``.
+        The same seeds at every point: differences between points are not seed noise.
+    client : dask.distributed.Client, optional
+        Run the chunks as tasks on this client's cluster (lqgltr, the same version,
+        installed on the workers; ``pip install 'lqgltr[dask]'``). Each task runs on one
+        core (``threads=1``) unless ``threads`` says otherwise. Without it the sweep runs
+        here, chunk after chunk, each on all cores, and Dask is not imported.
+    out : path, optional
+        Directory of the results: ``spec.json`` (the study, the lqgltr version, the chunk
+        size and the column types) and ``parts/part-<first row>-<end row>.parquet``, one
+        Parquet file per chunk, each written to a temporary file and renamed when
+        complete. Running the same study into the same directory again runs only the
+        chunks not yet written (after Ctrl-C, a crash or a lost cluster); another study
+        is refused. Read it with :func:`load_sweep` or any Parquet reader
+        (``pandas.read_parquet(out + "/parts")``). One sweep at a time per directory.
+    chunk : int, optional
+        Runs per chunk (a chunk is a block of consecutive rows: seeds of one point, or
+        several whole points). Default: cut by estimated cost (a table of the loop's
+        cost per sample by formulation), :data:`CHUNK_SECONDS` (1 s) of single-core work
+        per chunk, or less for a small study so that there are 4 chunks per worker
+        thread (4 locally), but not less than :data:`MIN_CHUNK_SECONDS` (0.1 s). The
+        scheduling overhead is then a few per cent at most (BENCHMARKS.md, "Studies"). A
+        resumed sweep keeps the chunks it was started with.
+    progress : bool or callable
+        Show a progress bar on stderr (chunks done, rate, ETA), or call
+        ``progress(done, total)`` after each chunk.
+    threads : int, optional
+        Rust threads per chunk (default: all cores locally, 1 per Dask task).
+    **fixed
+        Keywords applied at every point (not columns of the result).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (grid point, seed), points in grid order. Columns: ``plant`` (for a
+        dict of plants), one per grid keyword (numbers as ``float64``, integers as
+        ``int64``, strings, booleans; lists such as ``window`` as their JSON text), then
+        ``seed`` (int64), ``var`` (variance of ``y`` over the window), ``ms``, ``ms_u``
+        (mean squares of ``y`` and ``u``; all three ``+inf`` for a diverged run),
+        ``diverged`` (bool), ``diverged_at`` (Int64, the sample at which ``|y|`` left
+        1e100, missing otherwise) and one int64 column per safeguard counter
+        (:data:`SAFEGUARDS`, explained in :mod:`lqgltr.adaptive`).
+
+    Raises
+    ------
+    lqgltr.errors.SweepSpecError
+        Before any run: an unknown keyword, an empty axis, a value of the wrong type, no
+        seeds, or a point :func:`lqgltr.monte_carlo` would refuse
+        (``form="continuous"`` with ``rho=0``, ``Ts`` against a discrete plant's, ...);
+        the message names the grid point, ``.index`` and ``.point`` hold it.
+    lqgltr.errors.SweepMismatchError
+        ``out`` holds another study, chunk size or lqgltr version; or a worker runs
+        another lqgltr version.
+    KeyboardInterrupt
+        Ctrl-C: the running chunk stops within a fraction of a second (Dask: the
+        outstanding tasks are cancelled); every chunk already written stays.
+
+    Examples
+    --------
+    >>> import lqgltr
+    >>> from lqgltr.paper import paper_plant
+    >>> df = lqgltr.sweep(paper_plant, {"Ts": [0.5, 0.2], "form": ["shift", "delta"]}, seeds=20,
+    ...                   progress=False)
+    >>> df.shape
+    (80, 15)
+    """
+    study = _Study(plant, grid, seeds, fixed, chunk)
+    if threads is not None:
+        threads = _adaptive._count("threads", threads, 1, _adaptive.MAX_THREADS)
+    if client is not None:
+        if not (hasattr(client, "map") and hasattr(client, "cancel")):
+            raise InvalidParameterError(f"client must be a dask.distributed.Client, got {type(client).__name__}")
+        if threads is None:
+            threads = 1
+    out = None if out is None else os.fspath(out)
+    slots = 1 if client is None else max(1, sum(client.nthreads().values()) // threads)
+    if out is not None:
+        done_names = _prepare_out(out, study, slots)
+    else:
+        done_names = []
+        study.plan(slots)
+    chunks = study.chunks(threads)
+    expected = {c.filename for c in chunks}
+    stray = [n for n in done_names if n not in expected]
+    if stray:
+        raise SweepMismatchError(f"{out}/{PARTS_DIR} holds part files this study does not make: {stray[:3]}")
+    columns = study.columns()
+    frames: dict = {}
+    done = set(done_names)
+    todo = [c for c in chunks if c.filename not in done]
+    report = _Progress(progress, len(chunks), len(chunks) - len(todo))
+    try:
+        def finish(c: _Chunk, result: Mapping) -> None:
+            frame = study.frame(c, result)
+            if out is not None:
+                _write_part(out, c, frame, columns)
+            frames[c.index] = frame
+            report.update()
+
+        if client is None:
+            for c in todo:
+                finish(c, run_chunk(c.task))
+        else:
+            _run_distributed(client, todo, finish)
+    finally:
+        report.close()
+    pd = _pd()
+    for c in chunks:
+        if c.index not in frames:
+            frames[c.index] = _read_part(os.path.join(out, PARTS_DIR, c.filename), columns)
+    df = pd.concat([frames[c.index] for c in chunks], ignore_index=True)
+    return _coerce(df, columns)
+
+
+def _run_distributed(client, todo: list, finish: Callable) -> None:
+    from distributed import as_completed
+
+    by_key = {c.key: c for c in todo}
+    futures = client.map(run_chunk, [c.task for c in todo], key=[c.key for c in todo], pure=True,
+                         retries=_RETRIES)
+    try:
+        for fut in as_completed(futures):
+            finish(by_key[fut.key], fut.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+class _Progress:
+    def __init__(self, progress, total: int, initial: int):
+        self.cb = progress if callable(progress) else None
+        self.done, self.total = initial, total
+        self.bar = None
+        if progress is True:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc="lqgltr sweep", unit="chunk")
+
+    def update(self) -> None:
+        self.done += 1
+        if self.bar is not None:
+            self.bar.update(1)
+        if self.cb is not None:
+            self.cb(self.done, self.total)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def load_sweep(out: Union[str, os.PathLike], *, partial: bool = False) -> "pd.DataFrame":
+    """Read back the table a :func:`sweep` with ``out=`` wrote.
+
+    Parameters
+    ----------
+    out : path
+        The sweep's directory (``spec.json`` and ``parts/``).
+    partial : bool
+        Return the rows of the chunks written so far when the sweep has not finished
+        (instead of raising).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Equal, column types included, to what :func:`sweep` returned.
+
+    Raises
+    ------
+    lqgltr.errors.SweepMismatchError
+        ``out`` is not a sweep directory (no or an unreadable ``spec.json``).
+    lqgltr.errors.SweepIncompleteError
+        Chunks are missing and ``partial`` is False.
+    """
+    out = os.fspath(out)
+    spec = _read_spec(out) if os.path.isdir(out) else None
+    if spec is None:
+        raise SweepMismatchError(f"{out!r} is not the directory of a sweep (no {SPEC_FILE})")
+    columns = spec["layout"]["columns"]
+    rows = spec["layout"]["rows"]
+    parts_dir = os.path.join(out, PARTS_DIR)
+    names = sorted(n for n in os.listdir(parts_dir) if n.startswith("part-") and n.endswith(".parquet")) \
+        if os.path.isdir(parts_dir) else []
+    spans = []
+    for n in names:
+        try:
+            r0, r1 = (int(x) for x in n[len("part-"):-len(".parquet")].split("-"))
+        except ValueError:
+            raise SweepMismatchError(f"unexpected file {n} in {parts_dir}") from None
+        spans.append((r0, r1, n))
+    spans.sort()
+    pos, covered = 0, 0
+    for r0, r1, n in spans:
+        if r0 < pos:
+            raise SweepMismatchError(f"part files overlap at row {r0} ({n}) in {parts_dir}")
+        pos = r1
+        covered += r1 - r0
+    if covered != rows and not partial:
+        raise SweepIncompleteError(
+            f"{out} holds {covered} of the study's {rows} runs ({len(spans)} parts): rerun the same sweep "
+            "to finish it, or load_sweep(..., partial=True)"
+        )
+    pd = _pd()
+    frames = [_read_part(os.path.join(parts_dir, n), columns) for _, _, n in spans]
+    if not frames:
+        empty = pd.DataFrame({k: pd.Series([], dtype=object) for k in columns})
+        return _coerce(empty, columns)
+    return _coerce(pd.concat(frames, ignore_index=True), columns)
+
+
+def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:
+    """Linear-interpolation quantiles where diverged runs count as +inf (between two
+    infinite order statistics the quantile is +inf, not NaN)."""
+    if x.size == 0:
+        return np.full(len(qs), np.nan)
+    with np.errstate(invalid="ignore"):  # inf - inf between two diverged runs
+        v = np.quantile(x, qs)
+    return np.where(np.isnan(v) & np.isinf(x).any(), np.inf, v)
+
+
+def summarize(
+    df: "pd.DataFrame",
+    by: Optional[Union[str, Sequence[str]]] = None,
+    quantiles: Sequence[float] = (0.1, 0.9),
+    value: str = "var",
+) -> "pd.DataFrame":
+    """Median, IQR, quantiles and share diverged of ``value`` per grid point.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table from :func:`sweep` or :func:`load_sweep`.
+    by : str or list of str, optional
+        Columns to group by; default the grid columns (every column before ``seed``).
+    quantiles : sequence of float
+        Quantiles in ``[0, 1]`` reported besides the quartiles, as columns ``q10`` etc.
+    value : str
+        The column summarised: ``"var"`` (default), ``"ms"`` or ``"ms_u"``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per group, in the order of first appearance, with the ``by`` columns,
+        ``n`` (runs), ``diverged`` (share of diverged runs), ``median``, ``q25``, ``q75``,
+        ``iqr`` and one column per extra quantile. Diverged runs enter as ``+inf``, as in
+        :attr:`lqgltr.MonteCarloResult.var_median`, so a median is ``+inf`` when more than
+        half the runs diverged.
+
+    Raises
+    ------
+    lqgltr.InvalidParameterError
+        Unknown columns, or a quantile outside ``[0, 1]``.
+    """
+    pd = _pd()
+    if value not in df.columns:
+        raise InvalidParameterError(f"value {value!r} is not a column of the table")
+    if by is None:
+        cols = list(df.columns)
+        by = cols[: cols.index("seed")] if "seed" in cols else []
+    elif isinstance(by, str):
+        by = [by]
+    by = list(by)
+    missing = [b for b in by if b not in df.columns]
+    if missing:
+        raise InvalidParameterError(f"by: {missing} are not columns of the table")
+    qs = []
+    for q in quantiles:
+        if isinstance(q, bool) or not isinstance(q, numbers.Real) or not 0 <= float(q) <= 1:
+            raise InvalidParameterError(f"quantiles must be numbers in [0, 1], got {q!r}")
+        qs.append(float(q))
+    names = [f"q{100 * q:g}" for q in qs]
+    allq = [0.5, 0.25, 0.75] + qs
+    rows = []
+    groups = df.groupby(by, sort=False, dropna=False) if by else [((), df)]
+    for key, g in groups:
+        key = key if isinstance(key, tuple) else (key,)
+        x = g[value].to_numpy(dtype=np.float64)
+        v = _quantiles(x, allq)
+        row = dict(zip(by, key))
+        row.update(n=len(g), diverged=float(g["diverged"].mean()) if "diverged" in g and len(g) else np.nan,
+                   median=v[0], q25=v[1], q75=v[2], iqr=v[2] - v[1] if np.isfinite(v[1]) else np.inf)
+        row.update(zip(names, v[3:]))
+        rows.append(row)
+    res = pd.DataFrame(rows, columns=by + ["n", "diverged", "median", "q25", "q75", "iqr"] + names)
+    for b in by:  # keep the grid columns' types
+        res[b] = res[b].astype(df[b].dtype)
+    return res
+
+
+# ---------------------------------------------------------------------------------------
+# TOML studies (the command line's input)
+
+
+class TransferFunctionPlant:
+    """``Ts -> ARMAX.from_continuous(num, den, Ts, sigma2)``: a continuous transfer
+    function sampled by ZOH at each ``Ts`` as an ARX plant (37) (as
+    :func:`lqgltr.paper.paper_plant` does for the paper's plant)."""
+
+    def __init__(self, num, den, sigma2=0.1):
+        self.num, self.den, self.sigma2 = list(num), list(den), sigma2
+
+    def __call__(self, Ts: float) -> ARMAX:
+        return ARMAX.from_continuous(self.num, self.den, Ts=Ts, sigma2=self.sigma2)
+
+    def __repr__(self):
+        return f"TransferFunctionPlant(num={self.num}, den={self.den}, sigma2={self.sigma2})"
+
+
+_PLANT_KEYS = {
+    "tf": ({"num", "den"}, {"sigma2"}),
+    "armax": ({"a", "b"}, {"c", "sigma2", "Ts"}),
+    "continuous": ({"A", "B", "C"}, {"D"}),
+    "discrete": ({"F", "G", "H", "Ts"}, {"D", "K", "form"}),
+}
+
+
+def _toml_plant(name: str, t: Any) -> Any:
+    if not isinstance(t, Mapping):
+        raise SweepSpecError(f"{name} must be a table")
+    keys = set(t)
+    for kind, (need, opt) in _PLANT_KEYS.items():
+        if need <= keys:
+            extra = keys - need - opt
+            if extra:
+                raise SweepSpecError(f"{name}: unknown keys {sorted(extra)} for a plant given by "
+                                     f"{', '.join(sorted(need))} (allowed: {', '.join(sorted(need | opt))})")
+            try:
+                if kind == "tf":
+                    return TransferFunctionPlant(t["num"], t["den"], t.get("sigma2", 0.1))
+                if kind == "armax":
+                    return ARMAX(t["a"], t["b"], t.get("c", ()), sigma2=t.get("sigma2", 0.1), Ts=t.get("Ts"))
+                if kind == "continuous":
+                    return StateSpace(t["A"], t["B"], t["C"], t.get("D"))
+                return DiscreteStateSpace(t["F"], t["G"], t["H"], t.get("D"), Ts=t["Ts"],
+                                          form=t.get("form", "shift"), K=t.get("K"))
+            except InputError as exc:
+                raise SweepSpecError(f"{name}: {exc}") from exc
+    raise SweepSpecError(
+        f"{name}: give num and den (a continuous transfer function, sampled at each Ts as an ARX plant), "
+        "a and b (an ARMAX plant), A, B and C (a continuous state space) or F, G, H and Ts (a discrete one)"
+    )
+
+
+def load_study(path: Union[str, os.PathLike]) -> dict:
+    """Read a TOML study file into the arguments of :func:`sweep`.
+
+    The schema (``examples/paper_study.toml`` is an example)::
+
+        seeds = 1000                 # a count, a list, or {start = 0, stop = 1000}
+        chunk = 2000                 # optional: runs per chunk
+
+        [plant]                      # one plant; or [plants.NAME] tables (a plant column)
+        num = [1, 5]                 # continuous G(s) = num/den, sampled by ZOH at each Ts
+        den = [1, 6, 11, 6]          #   as an ARX plant (37) with noise variance sigma2
+        sigma2 = 0.1                 # (or a, b, c, sigma2, Ts: an ARMAX plant;
+                                     #  A, B, C: a continuous state space; F, G, H, Ts, form, K)
+        [grid]                       # lists, run as their Cartesian product ...
+        Ts = [0.5, 0.2]
+        form = ["shift", "delta"]
+                                     # ... or [[points]] tables, one per point
+        [fixed]                      # keywords of every point
+        N = 300
+
+    Parameters
+    ----------
+    path : path
+        The TOML file.
+
+    Returns
+    -------
+    dict
+        ``plant``, ``grid``, ``seeds``, ``fixed`` and ``chunk``.
+
+    Raises
+    ------
+    lqgltr.errors.SweepSpecError
+        Not valid TOML, or not a study (unknown tables or keys, both ``[grid]`` and
+        ``[[points]]``, a plant that cannot be built).
+    """
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11
+        import tomli as tomllib
+
+    with open(path, "rb") as f:
+        try:
+            doc = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise SweepSpecError(f"{os.fspath(path)} is not valid TOML: {exc}") from None
+    allowed = {"seeds", "chunk", "plant", "plants", "grid", "points", "fixed"}
+    extra = set(doc) - allowed
+    if extra:
+        raise SweepSpecError(f"{os.fspath(path)}: unknown top-level keys {sorted(extra)} "
+                             f"(a study has {', '.join(sorted(allowed))})")
+    if ("plant" in doc) == ("plants" in doc):
+        raise SweepSpecError(f"{os.fspath(path)}: give exactly one of [plant] and [plants.NAME]")
+    if "plant" in doc:
+        plant = _toml_plant("[plant]", doc["plant"])
+    else:
+        if not isinstance(doc["plants"], Mapping) or not doc["plants"]:
+            raise SweepSpecError("[plants] must hold one table per plant: [plants.NAME]")
+        plant = {k: _toml_plant(f"[plants.{k}]", v) for k, v in doc["plants"].items()}
+    if "grid" in doc and "points" in doc:
+        raise SweepSpecError(f"{os.fspath(path)}: give [grid] (a Cartesian product) or [[points]], not both")
+    grid = doc.get("grid", doc.get("points", {}))
+    if "seeds" not in doc:
+        raise SweepSpecError(f"{os.fspath(path)}: seeds is missing (a count, a list, or {{start, stop}})")
+    fixed = doc.get("fixed", {})
+    if not isinstance(fixed, Mapping):
+        raise SweepSpecError("[fixed] must be a table of keywords")
+    return {"plant": plant, "grid": grid, "seeds": doc["seeds"], "fixed": dict(fixed), "chunk": doc.get("chunk")}
