@@ -353,7 +353,7 @@ def test_summarize_counts_diverged_runs_as_infinite():
 
 
 # ---------------------------------------------------------------------------------------
-# no Dask unless asked for
+# no Dask unless asked for; the README's example
 
 
 def test_the_local_sweep_does_not_import_dask(tmp_path):
@@ -368,6 +368,20 @@ def test_the_local_sweep_does_not_import_dask(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "o")], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_readme_studies_example_runs(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"## Studies\n.*?```python\n(.*?)```", text, re.S).group(1)
+    assert len(code.strip().splitlines()) == 10
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    exec(compile(code, "README.md", "exec"), ns)
+    df, s = ns["df"], ns["s"]
+    assert len(df) == 12 * 200 and len(s) == 12 and np.isfinite(s["median"]).all()
+    assert_same(ns["same"], df)
+    assert sorted(p.name for p in (tmp_path / "study" / "figures").iterdir()) == [
+        "var_heatmap_Ts_rho.png", "var_vs_Ts.png", "var_vs_rho.png"]
 
 
 # ---------------------------------------------------------------------------------------
@@ -422,6 +436,22 @@ def test_distributed_interrupt_cancels_and_resumes_locally(cluster, reference, t
     assert _sweep_tasks_on_scheduler(client) == []  # the outstanding tasks were cancelled
     assert 2 <= len(os.listdir(out / "parts")) < 18
     assert_same(lqgltr.sweep(paper_plant, GRID, SEEDS, out=out, progress=False, **FIXED), reference)
+
+
+def test_cli_runs_on_a_scheduler(cluster, tmp_path, capsys):
+    cl, _ = cluster
+    study = tmp_path / "s.toml"
+    study.write_text('seeds = 30\nchunk = 45\n[plant]\nnum = [1, 5]\nden = [1, 6, 11, 6]\nsigma2 = 0.1\n'
+                     '[grid]\nTs = [0.5, 0.2]\nform = ["shift", "delta", "continuous"]\nrho = [0.001, 0.01]\n'
+                     '[fixed]\nN = 300\nwindow = [101, 300]\n')
+    from lqgltr.cli import main
+
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--scheduler", cl.scheduler_address,
+                 "--quiet"]) == 0
+    assert "360 runs in" in capsys.readouterr().out
+    df = lqgltr.load_sweep(tmp_path / "o")
+    ref = lqgltr.sweep(paper_plant, GRID, SEEDS, progress=False, **FIXED)
+    assert_same(df, ref)
 
 
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(cluster, slow_reference, tmp_path):

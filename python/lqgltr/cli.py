@@ -14,6 +14,12 @@ ltr
     Write the loop-transfer-recovery figures (singular values of ``Φ`` and
     ``G·K`` in shift, delta and continuous form, the predictor-based
     controller, and the ``Ts → 0`` convergence) as PNG files to ``--out``.
+sweep
+    ``lqgltr sweep STUDY.toml --out DIR`` runs a study (grid × seeds, the schema of
+    :func:`lqgltr._study.load_study`) with :func:`lqgltr.sweep` into ``DIR``, here or on
+    a Dask cluster (``--scheduler ADDRESS``, or ``--workers N`` local worker processes),
+    resuming what ``DIR`` already holds; ``lqgltr sweep --plot DIR`` writes its figures
+    and ``summary.csv`` to ``DIR/figures``.
 """
 
 from __future__ import annotations
@@ -125,7 +131,119 @@ def _add_reproduce(subparsers):
     p.set_defaults(func=_run_reproduce)
 
 
-COMMANDS = [_add_reproduce, _add_ltr]
+def _usage_error(message):
+    """A usage error found after parsing: message on stderr, exit status 2 (as argparse)."""
+    print(f"lqgltr sweep: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _run_sweep_plot(args):
+    from . import _study
+    from .errors import InputError
+    from .plots import sweep_figures
+
+    try:
+        df = _study.load_sweep(args.plot, partial=args.partial)
+    except InputError as exc:
+        return _usage_error(str(exc))
+    fig_dir = args.out or os.path.join(args.plot, "figures")
+    os.makedirs(fig_dir, exist_ok=True)
+    summary = _study.summarize(df)
+    csv = os.path.join(fig_dir, "summary.csv")
+    summary.to_csv(csv, index=False)
+    paths = sweep_figures(df, fig_dir, dpi=args.dpi)
+    for p in [csv] + paths:
+        print(p)
+    if not paths:
+        print("(no numeric grid axis with more than one value: no figure)", file=sys.stderr)
+    return 0
+
+
+def _run_sweep(args):
+    if args.plot is not None:
+        if args.study is not None or args.scheduler or args.workers:
+            return _usage_error("--plot DIR takes no STUDY, --scheduler or --workers")
+        return _run_sweep_plot(args)
+    if args.study is None:
+        return _usage_error("give STUDY.toml and --out DIR to run a study, or --plot DIR to draw one")
+    if args.out is None:
+        return _usage_error("--out DIR is required to run a study")
+    if args.scheduler and args.workers:
+        return _usage_error("--scheduler and --workers exclude each other")
+    if not os.path.isfile(args.study):
+        return _usage_error(f"{args.study!r} is not a file")
+    from . import _study
+    from .errors import InputError
+
+    try:
+        study = _study.load_study(args.study)
+    except InputError as exc:
+        return _usage_error(str(exc))
+    cluster = client = None
+    try:
+        if args.scheduler or args.workers:
+            try:
+                from distributed import Client, LocalCluster
+            except ImportError:
+                return _usage_error("--scheduler and --workers need Dask: pip install 'lqgltr[dask]'")
+            if args.workers:
+                cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None)
+                client = Client(cluster)
+            else:
+                try:
+                    client = Client(args.scheduler, timeout=args.timeout)
+                except (OSError, TimeoutError) as exc:
+                    return _usage_error(f"cannot reach the scheduler at {args.scheduler}: {exc}")
+        try:
+            df = _study.sweep(study["plant"], study["grid"], study["seeds"], client=client, out=args.out,
+                              chunk=study["chunk"], progress=not args.quiet, threads=args.threads,
+                              **study["fixed"])
+        except InputError as exc:
+            return _usage_error(str(exc))
+        except KeyboardInterrupt:
+            parts = os.path.join(args.out, _study.PARTS_DIR)
+            n = len([f for f in os.listdir(parts) if f.startswith("part-")]) if os.path.isdir(parts) else 0
+            print(f"interrupted: {n} chunk(s) are in {args.out}; run the same command again to resume",
+                  file=sys.stderr)
+            return 130
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    summary = _study.summarize(df)
+    print(summary.to_string(index=False, max_rows=60))
+    print(f"{len(df)} runs in {args.out} (lqgltr sweep --plot {args.out} draws them)")
+    return 0
+
+
+def _add_sweep(subparsers):
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a study (grid x seeds, TOML) here or on a Dask cluster, resumable; or plot one",
+        description="Run the study in STUDY.toml (plant(s), grid, seeds, fixed keywords; see the README, "
+        "'Studies') into DIR as a Parquet dataset, resuming what DIR already holds; or, with --plot DIR, "
+        "write the figures and summary.csv of a finished study to DIR/figures.",
+    )
+    p.add_argument("study", nargs="?", metavar="STUDY.toml", help="the study to run")
+    p.add_argument("--out", type=_out_dir, metavar="DIR",
+                   help="results directory (created; with --plot: the figures directory)")
+    p.add_argument("--plot", type=_out_dir, metavar="DIR", help="draw the study in DIR instead of running one")
+    p.add_argument("--partial", action="store_true", help="with --plot: draw an unfinished study")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
+    p.add_argument("--workers", type=_positive_int, metavar="N",
+                   help="run on a local Dask cluster of N worker processes")
+    p.add_argument("--timeout", type=_positive_int, default=30, metavar="S",
+                   help="seconds to wait for the scheduler (default 30)")
+    p.add_argument("--threads", type=_positive_int, default=None,
+                   help="Rust threads per chunk (default: all cores here, 1 per Dask task)")
+    p.add_argument("--dpi", type=_dpi, default=110, help="with --plot: resolution of the PNGs (default 110)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run_sweep)
+
+
+COMMANDS = [_add_reproduce, _add_ltr, _add_sweep]
 """Functions that each add one sub-command to the parser."""
 
 
