@@ -114,19 +114,20 @@ def test_default_chunks_follow_the_estimated_cost():
     assert len(chunks[0].spec["segments"]) == 2 and len(chunks) > 2
     assert len({c.key for c in chunks}) == len(chunks)
     # a small study gets 4 chunks per worker thread, down to MIN_CHUNK_SECONDS
-    small = _study._Study(paper_plant, {"Ts": [0.5], "form": ["continuous"]}, range(4000), {}, None)
+    small = _study._Study(paper_plant, {"Ts": [0.5], "form": ["continuous"]}, range(16_000), {}, None)
     small.plan(2)
-    assert small.chunk_seconds == pytest.approx(4000 * 300e-6 / 8, rel=1e-3) and len(small.chunks(1)) == 8
+    assert small.chunk_seconds == pytest.approx(16_000 * 300e-6 / 8, rel=1e-3) and len(small.chunks(1)) == 8
     tiny = _study._Study(paper_plant, {"Ts": [0.5]}, range(10), {}, None)
     tiny.plan(64)
     assert tiny.chunk_seconds == _study.MIN_CHUNK_SECONDS and len(tiny.chunks(1)) == 1
 
 
-def test_explicit_points_several_plants_and_plant_forms():
+def test_explicit_points_several_plants_and_plant_forms(tmp_path):
     sys_c = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
     plants = {"arx": paper_plant, "continuous": sys_c}
     points = [{"Ts": 0.5, "form": "delta"}, {"Ts": 0.2, "form": "shift", "rho": 0.01}]
-    df = lqgltr.sweep(plants, points, [3, 1, 4], progress=False, N=200)
+    df = lqgltr.sweep(plants, points, [3, 1, 4], progress=False, N=200, out=tmp_path / "o", chunk=4)
+    assert_same(lqgltr.load_sweep(tmp_path / "o"), df)
     assert list(df.columns[:4]) == ["plant", "Ts", "form", "rho"]
     assert df["plant"].tolist() == ["arx"] * 6 + ["continuous"] * 6
     assert df["rho"].isna().tolist() == [True, True, True, False, False, False] * 2
@@ -139,11 +140,18 @@ def test_explicit_points_several_plants_and_plant_forms():
     np.testing.assert_array_equal(g["var"].to_numpy(), mc.var)
 
 
-def test_list_values_and_integer_axes_have_stable_types():
+def test_list_values_and_integer_axes_have_stable_types(tmp_path):
     df = lqgltr.sweep(paper_plant(0.5), {"window": [[50, 100], [1, 100]], "order": [2, 3], "estimate": [True]},
-                      range(2), form="shift", N=100, progress=False)
+                      range(2), form="shift", N=100, progress=False, out=tmp_path / "a")
     assert df["window"].tolist()[:2] == ["[50, 100]"] * 2
     assert df["order"].dtype == np.int64 and df["estimate"].dtype == bool
+    assert_same(lqgltr.load_sweep(tmp_path / "a"), df)
+    # a keyword some points leave out: nullable integer and boolean columns
+    points = [{"order": 2, "estimate": True}, {"u_max": 5.0}]
+    df = lqgltr.sweep(paper_plant(0.5), points, range(2), form="shift", N=100, progress=False, out=tmp_path / "b")
+    assert [str(df[c].dtype) for c in ("order", "estimate", "u_max")] == ["Int64", "boolean", "float64"]
+    assert df["order"].isna().tolist() == [False, False, True, True]
+    assert_same(lqgltr.load_sweep(tmp_path / "b"), df)
 
 
 def test_plant_description_round_trips_exactly():

@@ -83,7 +83,7 @@ CHUNK_SECONDS = 1.0
 #: ... and at least (a small study is cut into CHUNKS_PER_SLOT chunks per core of the
 #: cluster, or 4 locally, but not below this). The per-chunk overhead is a few
 #: milliseconds (BENCHMARKS.md, "Studies"), under 5 % of this.
-MIN_CHUNK_SECONDS = 0.1
+MIN_CHUNK_SECONDS = 0.5
 CHUNKS_PER_SLOT = 4
 _MAX_SEED = 2**63 - 1
 _RETRIES = 3
@@ -505,9 +505,11 @@ class _Study:
             out.append(_Chunk(j, r0, r1, _dumps(dict(task, threads=threads)), f"lqgltr-sweep-chunk-{digest}"))
         return out
 
-    def frame(self, chunk: _Chunk, result: Mapping) -> "pd.DataFrame":
-        """The table rows of one chunk from what :func:`run_chunk` returned."""
-        pd = _pd()
+    def table(self, chunk: _Chunk, result: Mapping):
+        """The rows of one chunk, from what :func:`run_chunk` returned, as an Arrow table
+        of the sweep's schema (what a part file holds)."""
+        import pyarrow as pa
+
         cols = {}
         n = chunk.stop - chunk.start
         segments = chunk.spec["segments"]
@@ -523,13 +525,12 @@ class _Study:
             cols[k] = np.asarray(result[k], dtype=np.float64)
         dat = np.asarray(result["diverged_at"], dtype=np.int64)
         cols["diverged"] = dat > 0
-        cols["diverged_at"] = pd.array(dat, dtype="Int64")
-        cols["diverged_at"][dat == 0] = pd.NA
+        cols["diverged_at"] = pa.array(dat, mask=dat == 0)
         for s in SAFEGUARDS:
             cols[s] = np.asarray(result["safeguards"][s], dtype=np.int64)
         if any(len(v) != n for v in cols.values()):
             raise RuntimeError("a chunk returned the wrong number of runs")  # pragma: no cover
-        return _coerce(pd.DataFrame(cols), self.columns())
+        return pa.table(cols, schema=_arrow_schema(self.columns()))
 
 
 def _hint(k: str) -> str:
@@ -558,8 +559,7 @@ def _dtype(kind: str):
 
 
 def _coerce(df: "pd.DataFrame", columns: Mapping) -> "pd.DataFrame":
-    """The table with the sweep's column order and types (one function, used by
-    :func:`sweep` and :func:`load_sweep` alike, so both return equal frames)."""
+    """The table with the sweep's column order and pandas types."""
     pd = _pd()
     out = {}
     for name, kind in columns.items():
@@ -727,18 +727,26 @@ def _prepare_out(out: str, study: _Study, slots: int) -> list:
     return sorted(n for n in os.listdir(parts) if n.startswith("part-") and n.endswith(".parquet"))
 
 
-def _write_part(out: str, chunk: _Chunk, frame: "pd.DataFrame", columns: Mapping) -> None:
-    import pyarrow as pa
+def _write_part(out: str, chunk: _Chunk, table) -> None:
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pandas(frame, schema=_arrow_schema(columns), preserve_index=False)
     _atomic_write(os.path.join(out, PARTS_DIR, chunk.filename), lambda f: pq.write_table(table, f))
 
 
-def _read_part(path: str, columns: Mapping) -> "pd.DataFrame":
+def _read_part(path: str, columns: Mapping):
     import pyarrow.parquet as pq
 
-    return _coerce(pq.read_table(path).to_pandas(), columns)
+    return pq.read_table(path).select(list(columns)).cast(_arrow_schema(columns))
+
+
+def _to_frame(tables: list, columns: Mapping) -> "pd.DataFrame":
+    """The sweep's table from its parts' Arrow tables, in row order (one function for
+    :func:`sweep` and :func:`load_sweep`, so that both return equal frames)."""
+    import pyarrow as pa
+
+    schema = _arrow_schema(columns)
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    return _coerce(table.to_pandas(), columns)
 
 
 # ---------------------------------------------------------------------------------------
@@ -805,7 +813,7 @@ def sweep(
         several whole points). Default: cut by estimated cost (a table of the loop's
         cost per sample by formulation), :data:`CHUNK_SECONDS` (1 s) of single-core work
         per chunk, or less for a small study so that there are 4 chunks per worker
-        thread (4 locally), but not less than :data:`MIN_CHUNK_SECONDS` (0.1 s). The
+        thread (4 locally), but not less than :data:`MIN_CHUNK_SECONDS` (0.5 s). The
         scheduling overhead is then a few per cent at most (BENCHMARKS.md, "Studies"). A
         resumed sweep keeps the chunks it was started with.
     progress : bool or callable
@@ -872,16 +880,16 @@ def sweep(
     if stray:
         raise SweepMismatchError(f"{out}/{PARTS_DIR} holds part files this study does not make: {stray[:3]}")
     columns = study.columns()
-    frames: dict = {}
+    tables: dict = {}
     done = set(done_names)
     todo = [c for c in chunks if c.filename not in done]
     report = _Progress(progress, len(chunks), len(chunks) - len(todo))
     try:
         def finish(c: _Chunk, result: Mapping) -> None:
-            frame = study.frame(c, result)
+            table = study.table(c, result)
             if out is not None:
-                _write_part(out, c, frame, columns)
-            frames[c.index] = frame
+                _write_part(out, c, table)
+            tables[c.index] = table
             report.update()
 
         if client is None:
@@ -891,12 +899,10 @@ def sweep(
             _run_distributed(client, todo, finish)
     finally:
         report.close()
-    pd = _pd()
     for c in chunks:
-        if c.index not in frames:
-            frames[c.index] = _read_part(os.path.join(out, PARTS_DIR, c.filename), columns)
-    df = pd.concat([frames[c.index] for c in chunks], ignore_index=True)
-    return _coerce(df, columns)
+        if c.index not in tables:
+            tables[c.index] = _read_part(os.path.join(out, PARTS_DIR, c.filename), columns)
+    return _to_frame([tables[c.index] for c in chunks], columns)
 
 
 def _run_distributed(client, todo: list, finish: Callable) -> None:
@@ -986,12 +992,7 @@ def load_sweep(out: Union[str, os.PathLike], *, partial: bool = False) -> "pd.Da
             f"{out} holds {covered} of the study's {rows} runs ({len(spans)} parts): rerun the same sweep "
             "to finish it, or load_sweep(..., partial=True)"
         )
-    pd = _pd()
-    frames = [_read_part(os.path.join(parts_dir, n), columns) for _, _, n in spans]
-    if not frames:
-        empty = pd.DataFrame({k: pd.Series([], dtype=object) for k in columns})
-        return _coerce(empty, columns)
-    return _coerce(pd.concat(frames, ignore_index=True), columns)
+    return _to_frame([_read_part(os.path.join(parts_dir, n), columns) for _, _, n in spans], columns)
 
 
 def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:
