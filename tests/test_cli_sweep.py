@@ -154,7 +154,7 @@ def test_usage_errors_exit_2_with_a_message(tmp_path, capsys, argv, message):
     ("seeds = 3\n[plant]\nnum = [1]\nden = [1, 1]\n[grid]\nTs = [0.5]\nrhoo = [0.1]\n", "unknown keyword 'rhoo'"),
     ("[plant]\nnum = [1]\nden = [1, 1]\n[grid]\nTs = [0.5]\n", "seeds is missing"),
     ("seeds = 3\ncolour = 1\n[plant]\nnum = [1]\nden = [1, 1]\n", "unknown top-level keys ['colour']"),
-    ("seeds = 3\n[plant]\nnum = [1, 2]\nden = [1, 1]\n[grid]\nTs = [0.5]\n", "grid point 0 of 1 (Ts=0.5): num/den must be strictly"),
+    ("seeds = 3\n[plant]\nnum = [1, 2]\nden = [1, 1]\n[grid]\nTs = [0.5]\n", "grid point 0 of 1 (Ts=0.5): the plant at Ts = 0.5: num/den must be strictly"),
 ])
 def test_bad_study_files_exit_2_before_any_run(tmp_path, capsys, text, message):
     study = _write(tmp_path, text)
@@ -178,3 +178,41 @@ def test_help_lists_sweep():
     r = subprocess.run([sys.executable, "-m", "lqgltr", "sweep", "--help"], capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0 and "--scheduler" in r.stdout and "--plot" in r.stdout
+
+
+def test_toml_points_plants_and_seed_ranges(tmp_path):
+    study = _write(tmp_path, """
+seeds = {start = 5, stop = 9}
+
+[plants.arx]
+a = [-1.5, 0.7]
+b = [1.0, 0.5]
+sigma2 = 0.05
+Ts = 0.5
+
+[plants.continuous]
+A = [[-1.0, 0.0], [1.0, -2.0]]
+B = [[1.0], [0.0]]
+C = [[0.0, 1.0]]
+
+[[points]]
+form = "shift"
+
+[[points]]
+form = "delta"
+rho = 0.01
+
+[fixed]
+Ts = 0.5
+N = 200
+sigma2 = 0.1
+""")
+    s = _study.load_study(study)
+    assert s["seeds"] == {"start": 5, "stop": 9} and s["grid"] == [{"form": "shift"}, {"form": "delta", "rho": 0.01}]
+    df = lqgltr.sweep(s["plant"], s["grid"], s["seeds"], progress=False, **s["fixed"])
+    plants = {"arx": lqgltr.ARMAX([-1.5, 0.7], [1.0, 0.5], sigma2=0.05, Ts=0.5),
+              "continuous": lqgltr.StateSpace([[-1.0, 0.0], [1.0, -2.0]], [[1.0], [0.0]], [[0.0, 1.0]])}
+    ref = lqgltr.sweep(plants, [{"form": "shift"}, {"form": "delta", "rho": 0.01}], range(5, 9), progress=False,
+                       Ts=0.5, N=200, sigma2=0.1)
+    pd.testing.assert_frame_equal(df, ref, check_exact=True)
+    assert df["seed"].tolist()[:4] == [5, 6, 7, 8] and df["plant"].unique().tolist() == ["arx", "continuous"]

@@ -187,6 +187,9 @@ BAD = [
     (dict(grid={"Ts": [0.5]}, fixed=dict(P0={"a": 1})), r"P0 = \{'a': 1\}: values of a study"),
     (dict(grid={"form": ["shift"]}), r"grid point 0 .*function of Ts, and this point sets no Ts"),
     (dict(grid={"Ts": [0.5]}, plant="paper"), r"plant must be an lqgltr.ARMAX"),
+    (dict(grid={"Ts": [0.5, 0.2]}, plant=lambda Ts: paper_plant(Ts + 0 / (Ts - 0.2))),
+     r"grid point 1 of 2 \(Ts=0.2\): the plant at Ts = 0.2: float division by zero"),
+    (dict(grid={"Ts": [0.5, -0.2]}), r"grid point 1 of 2 \(Ts=-0.2\): .*Ts must be"),
     (dict(grid={"Ts": [0.5, 0.2]}, plant=paper_plant(0.5)),
      r"grid point 1 of 2 \(Ts=0.2\): Ts = 0.2 differs .*function Ts -> plant"),
 ]
@@ -259,6 +262,7 @@ def test_out_round_trip_and_a_rerun_runs_nothing(tmp_path, reference):
     assert spec["lqgltr"] == lqgltr.__version__ and spec["study"]["seeds"] == {"start": 0, "stop": 30, "step": 1}
     assert spec["study"]["fixed"] == {"N": 300, "window": [101, 300]}
     assert len(spec["study"]["grid"]) == 12 and spec["study"]["plant"]["kind"] == "function"
+    assert spec["info"]["plant_functions"] == {"plant": "lqgltr.paper.paper_plant"}
     assert set(spec["study"]["plant"]["at_Ts"]) == {"0.5", "0.2"}
     # any Parquet reader sees the dataset
     assert len(pd.read_parquet(out / "parts")) == len(reference)

@@ -311,6 +311,7 @@ class _Study:
         self.axes = list(dict.fromkeys(k for p in raw_points for k in p))
         self.kinds = {a: _axis_kind([p.get(a) for p in raw_points]) for a in self.axes}
         self.points = raw_points  # values as given: the column type does not change what runs
+        self.functions: dict = {}  # plant name -> name of the function Ts -> plant (informative)
         self.resolved = self._resolve(plants)  # plant name -> description (per Ts for functions)
         self.kwargs = [self._kwargs(p) for p in self.points]
         for i, (p, kw) in enumerate(zip(self.points, self.kwargs)):
@@ -404,10 +405,12 @@ class _Study:
                         key = repr(float(Ts))
                         if key not in at:
                             at[key] = describe_plant(pl(float(Ts)))
-                    except InputError as exc:
+                    except Exception as exc:  # the user's function may raise anything: name the point
                         raise SweepSpecError(f"grid point {i} of {len(self.points)} ({_point_label(p)}): "
-                                             f"{exc}", index=i, point=dict(p)) from exc
-                out[name] = {"kind": "function", "name": _callable_name(pl), "at_Ts": at}
+                                             f"the plant at Ts = {Ts!r}: {exc}", index=i, point=dict(p)) from exc
+                # what runs is the plants it returned; its name is for the reader only
+                self.functions[name or "plant"] = _callable_name(pl)
+                out[name] = {"kind": "function", "at_Ts": at}
             else:
                 try:
                     out[name] = describe_plant(pl)
@@ -459,6 +462,7 @@ class _Study:
             "study": self.study_document(),
             "layout": {"chunk": self.chunk, "chunk_seconds": self.chunk_seconds, "rows": self.n_rows,
                        "columns": self.columns()},
+            "info": {"plant_functions": self.functions},
         }
 
     def work(self) -> float:
