@@ -174,7 +174,7 @@ BAD = [
     (dict(grid={"Ts": [0.5, "fast"]}), r"grid point 1 of 2 \(Ts='fast'\)"),
     (dict(grid={"Ts": [0.5], "order": [2, 2.5]}), r"grid point 1 of 2 .*order must be an integer"),
     (dict(grid={"Ts": [0.5], "form": "shift"}), r"grid\['form'\] must be a list"),
-    (dict(grid={"Ts": [0.5], "form": ["shfit"]}), r"grid point 0 of 1 .*unknown form 'shfit'"),
+    (dict(grid={"Ts": [0.5], "form": ["shfit"]}), r"grid point 0 of 1 .*unknown form .shfit."),
     (dict(grid={"Ts": [0.5], "N": [300, 50]}, fixed=dict(window=[101, 300])), r"grid point 1 of 2 .*window"),
     (dict(grid={"Ts": [0.5]}, fixed=dict(continuous_impl="hybrid")), r"grid point 0 .*hybrid"),
     (dict(grid={"Ts": [0.5], "threads": [1, 2]}), r"unknown keyword 'threads'.*argument of sweep"),

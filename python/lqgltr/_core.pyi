@@ -182,12 +182,15 @@ def simulate_hybrid(
 ) -> _SimulationDict:
     """Continuous formulation with plant ({A, B, C}) and compensator in continuous time."""
 
+_U64Array = npt.NDArray[np.uint64]
+
 class _MonteCarloDict(TypedDict):
     var: _F64
     ms: _F64
     ms_u: _F64
     diverged_at: list[int]
     safeguards: _Safeguards
+    seed_safeguards: dict[str, _U64Array]
 
 def monte_carlo(
     plant: dict[str, Any],
@@ -199,6 +202,17 @@ def monte_carlo(
     threads: Optional[int] = None,
 ) -> _MonteCarloDict:
     """One run per seed in parallel; per-seed statistics, safeguards summed."""
+
+def check_monte_carlo(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    n: int,
+    sigma: float,
+    window: Tuple[int, int],
+    seeds: Sequence[int],
+    threads: Optional[int] = None,
+) -> None:
+    """Raise what monte_carlo would raise before it starts; run nothing."""
 
 class _AdaptiveController:
     """The adaptive controller: step(y) -> u."""

@@ -53,7 +53,7 @@ from .errors import (
     SweepSpecError,
 )
 from .lti import DiscreteStateSpace, StateSpace
-from ._validate import _positive_scalar
+from ._validate import _index, _positive_scalar
 
 if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays light
     import pandas as pd
@@ -144,30 +144,15 @@ def _check_point(plant: Any, kw: Mapping) -> None:
     """Raise the typed error :func:`lqgltr.monte_carlo` would raise for ``plant`` and
     keywords ``kw``, without running anything.
 
-    This is the only function of the sweep that knows how the loop is validated. Until
-    the loop configuration is one object validated at construction, it takes
-    ``monte_carlo``'s own steps before it starts its threads, with the package's own
-    helpers (plant conversion, ``N``, ``Ts`` against the plant's, the configuration
-    ``_config`` builds, the window) and ends with the check ``_core.monte_carlo`` makes
-    in Rust before its threads start (constructing the controller). Defaults are
-    :func:`lqgltr.simulate`'s.
+    The arguments are prepared by ``monte_carlo``'s own function (the configuration is
+    a :class:`~lqgltr.LoopConfig`, validated by the core when it is built) and checked
+    by the core's ``check_monte_carlo``, which makes every check ``monte_carlo`` makes
+    before it starts its threads.  Defaults are :func:`lqgltr.simulate`'s.
     """
     kw = dict(kw)
-    if kw.get("continuous_impl") == "hybrid":
-        raise InvalidParameterError(
-            "monte_carlo runs the sampled designs; continuous_impl='hybrid' is simulate's option"
-        )
-    Ts = kw.pop("Ts", None)
     N = kw.pop("N", _DEFAULTS["N"])
     window = kw.pop("window", None)
-    _, _, plant_ts = _adaptive._plant_dict(plant, Ts, kw.pop("sigma2", None))
-    N = _adaptive._count("N", N, 1)
-    ts = _adaptive._resolve_ts(Ts, plant_ts)
-    names = [p for p in inspect.signature(_adaptive._config).parameters if p != "Ts"]
-    args = {p: kw.get(p, _DEFAULTS[p]) for p in names}
-    cfg = _adaptive._config(Ts=ts, **args)
-    _adaptive._window(window, N)
-    _core._AdaptiveController(cfg, 0)
+    _core.check_monte_carlo(*_adaptive._monte_carlo_args(plant, [0], window, N, None, kw))
 
 
 # ---------------------------------------------------------------------------------------
@@ -865,7 +850,7 @@ def sweep(
     """
     study = _Study(plant, grid, seeds, fixed, chunk)
     if threads is not None:
-        threads = _adaptive._count("threads", threads, 1, _adaptive.MAX_THREADS)
+        threads = _index("threads", threads)  # its range is checked by the core
     if client is not None:
         if not (hasattr(client, "map") and hasattr(client, "cancel")):
             raise InvalidParameterError(f"client must be a dask.distributed.Client, got {type(client).__name__}")

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 import numbers
+import operator
 from numbers import Real
+from typing import Any, Optional
 
 import numpy as np
 
@@ -24,24 +26,59 @@ _U64 = 2**64
 
 
 
-def _as_float_array(name, x):
-    """Convert ``x`` to a float64 array (copy), rejecting complex, non-numeric
-    and non-finite input."""
+def _index(name: str, v: Any, maximum: int = _U64 - 1) -> int:
+    """An integer for the core (``usize``/``u64``): ``operator.index`` semantics, so
+    ``bool``, floats and strings are refused; negative or too large values cannot be
+    represented."""
+    if isinstance(v, (bool, np.bool_)):
+        raise InvalidParameterError(f"{name} must be an integer, got a bool ({v!r})")
+    try:
+        i = operator.index(v)
+    except TypeError:
+        raise InvalidParameterError(f"{name} must be an integer, got {type(v).__name__} {v!r}") from None
+    if not 0 <= i <= maximum:
+        raise InvalidParameterError(f"{name} must be a non-negative integer below {maximum + 1}, got {i}")
+    return i
+
+
+def _real(name: str, v: Any) -> float:
+    """A real number as ``float`` (``int``, ``float``, numpy scalars, 0-d arrays); bools,
+    complex numbers, strings and ``None`` are refused. No range check."""
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v.item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        raise InvalidParameterError(f"{name} must be a real number, got {type(v).__name__} {v!r}")
+    try:
+        return float(v)
+    except (OverflowError, ValueError) as exc:
+        raise InvalidParameterError(f"{name} cannot be represented as a float64: {exc}") from None
+
+
+def _real_array(name: str, x: Any, ndim: Optional[int] = None) -> np.ndarray:
+    """A float64 array (a copy) of real numeric ``x``: typed errors for ``None``, strings,
+    ragged or complex input. NaN and infinity pass (the core refuses them where they
+    matter, naming the argument). ``ndim``: the required number of dimensions."""
     if x is None:
         raise InvalidParameterError(f"{name} must be an array, got None")
     try:
         raw = np.asarray(x)
     except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise ShapeError(
-            f"{name} is not a rectangular array (ragged nested sequences?): {exc}"
-        ) from None
+        raise ShapeError(f"{name} is not a rectangular array (ragged nested sequences?): {exc}") from None
     if raw.dtype == object:
         raise ShapeError(f"{name} is ragged or not numeric (object array)")
     if np.iscomplexobj(raw):
         raise InvalidParameterError(f"{name} must be real, got a complex array")
     if raw.dtype.kind not in "biuf":
         raise InvalidParameterError(f"{name} must be numeric, got dtype {raw.dtype}")
-    arr = np.array(raw, dtype=np.float64, copy=True)
+    if ndim is not None and raw.ndim != ndim:
+        raise ShapeError(f"{name} must be {ndim}-dimensional, got shape {raw.shape}")
+    return np.array(raw, dtype=np.float64, copy=True, order="C")
+
+
+def _as_float_array(name, x):
+    """:func:`_real_array` (a float64 copy of real numeric input), refusing NaN and
+    infinity as well: for the Python-side numerics that use the values themselves."""
+    arr = _real_array(name, x)
     if not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise NonFiniteError(f"{name} contains {bad} non-finite value(s) (NaN or inf)")
@@ -119,10 +156,7 @@ def _scalar_item(x):
 
 def _real_scalar(name, x):
     """A finite real Python float (bools, strings, complex and None rejected)."""
-    x = _scalar_item(x)
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a real number, got {x!r}")
-    v = float(x)
+    v = _real(name, x)
     if not math.isfinite(v):
         raise NonFiniteError(f"{name} must be finite, got {v}")
     return v
@@ -196,39 +230,6 @@ def _tol(tol):
     if not math.isfinite(t) or t < 0.0:
         raise InvalidParameterError(f"tol must be finite and >= 0, got {t}")
     return t
-
-
-def _count(name, v, minimum, maximum=_U64 - 1):
-    """An integer ``minimum <= v <= maximum`` (bools and floats rejected); the range
-    check of sample counts, seeds and thread counts."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
-        raise InvalidParameterError(f"{name} must be an integer, got {v!r}")
-    v = int(v)
-    if v < minimum or v > maximum:
-        raise InvalidParameterError(f"{name} must be between {minimum} and {maximum}, got {v}")
-    return v
-
-
-def _seed(name, v):
-    """A seed: an integer in ``[0, 2**64)``."""
-    return _count(name, v, 0, _U64 - 1)
-
-
-def _vector1d(name, x, size=None):
-    """A finite real 1-D float64 array (C-contiguous), optionally of a given length."""
-    arr = _as_float_array(name, x)
-    if arr.ndim != 1:
-        raise ShapeError(f"{name} must be one-dimensional, got shape {arr.shape}")
-    if size is not None and arr.shape != (size,):
-        raise ShapeError(f"{name} must have shape ({size},), got {arr.shape}")
-    return np.ascontiguousarray(arr)
-
-
-def _choice(v, name, choices):
-    """``v`` if it is one of the strings ``choices``."""
-    if not isinstance(v, str) or v not in choices:
-        raise InvalidParameterError(f"{name} must be one of {choices}, got {v!r}")
-    return v
 
 
 def _as_matrix(x, name, *, vector_as="column"):

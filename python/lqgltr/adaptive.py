@@ -57,8 +57,9 @@ from typing import Any, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
-from .config import DEFAULTS, LoopConfig, _index, _real, _real_array
+from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
+from ._validate import _index, _real, _real_array
 from ._validate import _nonneg_scalar as _nonneg
 from .lti import DiscreteStateSpace, StateSpace
 from .timebase import TimeBase
@@ -431,6 +432,34 @@ class MonteCarloResult:
         return self._summary(self.ms)[1]
 
 
+def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
+                      threads: Optional[int], kwargs: dict) -> tuple:
+    """The arguments of ``_core.monte_carlo`` from those of :func:`monte_carlo`:
+    ``(plant, config, N, sigma, window, seeds, threads)``, converted and named here;
+    their meaning is checked by the core (``_core.check_monte_carlo``)."""
+    kwargs = dict(kwargs)
+    for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
+        if bad in kwargs:
+            raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
+    Ts = kwargs.pop("Ts", None)
+    sigma2 = kwargs.pop("sigma2", None)
+    unknown = set(kwargs) - set(_LOOP_FIELDS)
+    if unknown:
+        raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
+    _check_plant(plant)
+    form = kwargs.pop("form", DEFAULTS.form)
+    cfg = LoopConfig(form=form, Ts=_resolve_ts(Ts, form, _plant_ts(plant)), **kwargs)
+    pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
+    N = _index("N", N)
+    win = _window(window, N)
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
+    seed_list = [_index("seeds[i]", s) for s in seeds]
+    if threads is not None:
+        threads = _index("threads", threads)
+    return pd, cfg, N, sigma, win, seed_list, threads
+
+
 def monte_carlo(
     plant: Any,
     seeds: Iterable[int] = range(200),
@@ -469,25 +498,8 @@ def monte_carlo(
     KeyboardInterrupt
         Ctrl-C; every worker stops within 65 536 samples and nothing is returned.
     """
-    for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
-        if bad in kwargs:
-            raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    Ts = kwargs.pop("Ts", None)
-    sigma2 = kwargs.pop("sigma2", None)
-    unknown = set(kwargs) - set(_LOOP_FIELDS)
-    if unknown:
-        raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
-    _check_plant(plant)
-    form = kwargs.pop("form", DEFAULTS.form)
-    cfg = LoopConfig(form=form, Ts=_resolve_ts(Ts, form, _plant_ts(plant)), **kwargs)
-    pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
-    N = _index("N", N)
-    win = _window(window, N)
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
-        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
-    seed_list = [_index("seeds[i]", s) for s in seeds]
-    if threads is not None:
-        threads = _index("threads", threads)
+    args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)
+    pd, cfg, N, sigma, win, seed_list, threads = args
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
     return MonteCarloResult(
         seeds=np.asarray(seed_list, dtype=np.int64),

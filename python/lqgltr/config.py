@@ -20,72 +20,15 @@ and leave every check of meaning to the core.
 
 from __future__ import annotations
 
-import numbers
-import operator
 from dataclasses import dataclass, fields
 from typing import Any, Optional, Tuple, Union
 
-import numpy as np
-
 from . import _core
-from .errors import InvalidParameterError, ShapeError
+from ._validate import _index, _real, _real_array
+from .errors import InvalidParameterError
 from .timebase import TimeBase
 
 __all__ = ["LoopConfig", "DEFAULTS"]
-
-_U64 = 2**64
-
-
-# ---------------------------------------------------------------- conversion helpers
-
-def _index(name: str, v: Any, maximum: int = _U64 - 1) -> int:
-    """An integer for the core (``usize``/``u64``): ``operator.index`` semantics, so
-    ``bool``, floats and strings are refused; negative or too large values cannot be
-    represented."""
-    if isinstance(v, (bool, np.bool_)):
-        raise InvalidParameterError(f"{name} must be an integer, got a bool ({v!r})")
-    try:
-        i = operator.index(v)
-    except TypeError:
-        raise InvalidParameterError(f"{name} must be an integer, got {type(v).__name__} {v!r}") from None
-    if not 0 <= i <= maximum:
-        raise InvalidParameterError(f"{name} must be a non-negative integer below {maximum + 1}, got {i}")
-    return i
-
-
-def _real(name: str, v: Any) -> float:
-    """A real number as ``float`` (``int``, ``float``, numpy scalars, 0-d arrays); bools,
-    complex numbers, strings and ``None`` are refused. No range check."""
-    if isinstance(v, np.ndarray) and v.ndim == 0:
-        v = v.item()
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
-        raise InvalidParameterError(f"{name} must be a real number, got {type(v).__name__} {v!r}")
-    try:
-        return float(v)
-    except (OverflowError, ValueError) as exc:
-        raise InvalidParameterError(f"{name} cannot be represented as a float64: {exc}") from None
-
-
-def _real_array(name: str, x: Any, ndim: Optional[int] = None) -> np.ndarray:
-    """A float64 array (a copy) of real numeric ``x``: typed errors for ``None``, strings,
-    ragged or complex input. NaN and infinity pass (the core refuses them where they
-    matter, naming the argument). ``ndim``: the required number of dimensions."""
-    if x is None:
-        raise InvalidParameterError(f"{name} must be an array, got None")
-    try:
-        raw = np.asarray(x)
-    except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise ShapeError(f"{name} is not a rectangular array (ragged nested sequences?): {exc}") from None
-    if raw.dtype == object:
-        raise ShapeError(f"{name} is ragged or not numeric (object array)")
-    if np.iscomplexobj(raw):
-        raise InvalidParameterError(f"{name} must be real, got a complex array")
-    if raw.dtype.kind not in "biuf":
-        raise InvalidParameterError(f"{name} must be numeric, got dtype {raw.dtype}")
-    if ndim is not None and raw.ndim != ndim:
-        raise ShapeError(f"{name} must be {ndim}-dimensional, got shape {raw.shape}")
-    return np.array(raw, dtype=np.float64, copy=True, order="C")
-
 
 # ---------------------------------------------------------------- the configuration
 

@@ -60,7 +60,7 @@ import warnings
 import numpy as np
 
 from . import _core
-from .config import _index, _real, _real_array
+from ._validate import _index, _real, _real_array
 from .errors import ShapeError
 from ._validate import _as_float_array, _finite_result, _positive_scalar
 

@@ -24,6 +24,7 @@ import numpy as np
 from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
 from .errors import DivergenceError
 from .armax import ARMAX
+from .config import DEFAULTS
 
 __all__ = [
     "CASES",
@@ -104,9 +105,10 @@ CASES = (
     Case("shift_Ts0.2", "shift model, cheap-control LTR (12)", "shift", 0.2, 0.0, None, None),
 )
 
-#: The defaults of the choices the paper leaves open (``docs/conventions.md``), as simulate() arguments.
-DEFAULT_CHOICES = dict(theta0=None, P0=100.0, warmup=10, excitation=1.0, continuous_impl="zoh-direct",
-                       nmp_rho=1e-4)
+#: The choices the paper leaves open (``docs/conventions.md``), as simulate() arguments:
+#: the loop's own defaults (:class:`lqgltr.LoopConfig`), named here so the report can list them.
+DEFAULT_CHOICES = {k: getattr(DEFAULTS, k) for k in ("theta0", "P0", "warmup", "excitation", "continuous_impl",
+                                                      "nmp_rho")}
 
 #: Variations for the sensitivity table: (name, description, overrides, window).
 SENSITIVITY = (

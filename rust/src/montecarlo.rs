@@ -30,22 +30,9 @@ pub struct SeedResult {
     pub diverged_at: Option<u64>,
 }
 
-/// Run `seeds` in parallel on `threads` threads (`None`: all cores). The configuration
-/// and the run's arguments are checked before any thread starts (a bad one is an error,
-/// not a failed seed). `cancel` is polled every 65 536 samples of every run; setting it
-/// stops the whole batch with [`Error::Interrupted`].
-#[allow(clippy::too_many_arguments)]
-pub fn monte_carlo(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-) -> Result<Vec<SeedResult>> {
-    // every argument is checked here, once, before any thread starts
+/// Every check [`monte_carlo`] makes before it starts a thread, without running anything:
+/// a study can validate all of its points first.
+pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize), seeds: &[u64], threads: Option<usize>) -> Result<()> {
     if seeds.is_empty() {
         return Err(Error::InvalidValue("seeds is empty".into()));
     }
@@ -61,6 +48,25 @@ pub fn monte_carlo(
     }
     Controller::new(cfg.clone(), 0)?;
     SimLoop::new(cfg, n_samples, Noise::Seeded { seed: 0, sigma }, window, RecordSpec { trajectories: false, decimate: 1 })?;
+    Ok(())
+}
+
+/// Run `seeds` in parallel on `threads` threads (`None`: all cores). The configuration
+/// and the run's arguments are checked before any thread starts (a bad one is an error,
+/// not a failed seed). `cancel` is polled every 65 536 samples of every run; setting it
+/// stops the whole batch with [`Error::Interrupted`].
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+) -> Result<Vec<SeedResult>> {
+    check(cfg, n_samples, sigma, window, seeds, threads)?;
     let run = |seed: &u64| -> Result<SeedResult> {
         let mut p = plant.clone();
         let mut check = || {

@@ -252,6 +252,24 @@ fn simulate_hybrid<'py>(
     result_dict(py, res, cfg.n_params())
 }
 
+/// check_monte_carlo(plant, config, n, sigma, window, seeds, threads): raise what
+/// monte_carlo would raise before it starts, run nothing.
+#[pyfunction]
+#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None))]
+fn check_monte_carlo(
+    plant: PlantArg,
+    config: &Bound<'_, PyAny>,
+    n: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: Vec<u64>,
+    threads: Option<usize>,
+) -> PyResult<()> {
+    plant.build()?;
+    let cfg = config_from(config)?;
+    Ok(montecarlo::check(&cfg, n, sigma, window, &seeds, threads)?)
+}
+
 /// monte_carlo(plant, config, n, sigma, window, seeds, threads) -> dict of arrays
 #[pyfunction]
 #[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None))]
@@ -394,6 +412,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_config, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(check_monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
     m.add_class::<PyController>()?;
     Ok(())
