@@ -188,16 +188,26 @@ fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = plant.build()?;
     let cfg = config_from(config)?;
+    let rec = RecordSpec { trajectories, decimate };
+    let res = run_detached(py, noise, seed, sigma, |nz, check| adaptive::simulate(&mut p, &cfg, n, nz, window, rec, seed, check))?;
+    result_dict(py, res, cfg.n_params())
+}
+
+/// Run one simulation with the GIL released: the noise given (copied out of numpy
+/// first) or seeded, and Ctrl-C polled through `check` (every 65 536 samples).
+fn run_detached<F>(py: Python<'_>, noise: Option<PyReadonlyArray1<'_, f64>>, seed: u64, sigma: f64, run: F) -> PyResult<adaptive::SimResult>
+where
+    F: FnOnce(Noise<'_>, &mut dyn FnMut() -> crate::Result<()>) -> crate::Result<adaptive::SimResult> + Send,
+{
     let noise_vec = noise.map(|a| a.as_array().to_vec());
-    let res = py.detach(|| {
+    Ok(py.detach(|| {
         let nz = match &noise_vec {
             Some(v) => Noise::Given(v),
             None => Noise::Seeded { seed, sigma },
         };
         let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        adaptive::simulate(&mut p, &cfg, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
-    })?;
-    result_dict(py, res, cfg.n_params())
+        run(nz, &mut check)
+    })?)
 }
 
 fn result_dict(py: Python<'_>, res: adaptive::SimResult, np: usize) -> PyResult<Bound<'_, PyDict>> {
@@ -240,14 +250,9 @@ fn simulate_hybrid<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = ContinuousPlant::new(&plant.a, &plant.b, &plant.c)?;
     let cfg = config_from(config)?;
-    let noise_vec = noise.map(|a| a.as_array().to_vec());
-    let res = py.detach(|| {
-        let nz = match &noise_vec {
-            Some(v) => Noise::Given(v),
-            None => Noise::Seeded { seed, sigma },
-        };
-        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        adaptive::simulate_hybrid(&p, &cfg, substeps, n, nz, window, RecordSpec { trajectories, decimate }, seed, &mut check)
+    let rec = RecordSpec { trajectories, decimate };
+    let res = run_detached(py, noise, seed, sigma, |nz, check| {
+        adaptive::simulate_hybrid(&p, &cfg, substeps, n, nz, window, rec, seed, check)
     })?;
     result_dict(py, res, cfg.n_params())
 }
