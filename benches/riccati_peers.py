@@ -10,8 +10,8 @@ and dimension).  Every case is solved by
 
 * ``scipy``  -- ``scipy.linalg.solve_{continuous,discrete}_are`` directly,
   with ``e=`` / ``s=`` when the case has them;
-* ``native`` -- ``lqgltr.care/dare(..., method="native")``, skipped (and
-  said so) for cases with a cross term, a descriptor or complex data;
+* ``native`` -- ``lqgltr.care/dare(..., method="native")`` with ``s=`` / ``e=``,
+  skipped (and said so) for complex data;
 * ``pkg``    -- ``lqgltr.care/dare(..., method="scipy")``, the package's
   wrapper of SciPy, on the same cases as native.
 
@@ -129,6 +129,9 @@ def _lqgltr(case, method, q=None, x0=None):
     kw = dict(method=method, return_info=True)
     if x0 is not None:
         kw["x0"] = x0
+    for k in ("s", "e"):
+        if case[k] is not None:
+            kw[k] = case[k]
     res, exc, dt = _timed(lambda: fn(case["a"], case["b"], case["q"] if q is None else q, case["r"], **kw))
     if exc is not None:
         return dict(status="error", error=_short(exc), time=dt), None
@@ -438,7 +441,7 @@ def main(argv=None):
     if rp.unavailable():
         print(f"left out (installed SciPy ships no test data): {', '.join(rp.unavailable())}")
     print("cells: residual of the returned X (!stab = not stabilising, !res = residual > 1e-8), "
-          "ERR = raised, skip = S / E / complex not supported by lqgltr\n")
+          "ERR = raised, skip = complex data (lqgltr is real-only)\n")
     if fixed_recs:
         print_fixed(fixed_recs)
         print()

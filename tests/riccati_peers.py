@@ -706,14 +706,11 @@ def closed_loop(case, x):
 
 
 def supported_by_native(case):
-    """(True, "") if ``lqgltr.dare/care`` can take the case today, else (False, reason)."""
+    """(True, "") if ``lqgltr.dare/care`` can take the case (``s=`` and ``e=`` included), else
+    (False, reason): complex data, which lqgltr does not take."""
     reasons = []
-    if case["s"] is not None:
-        reasons.append("cross term S")
-    if case["e"] is not None:
-        reasons.append("descriptor E")
     if any(np.iscomplexobj(case[k]) for k in ("a", "b", "q", "r")):
         reasons.append("complex data")
     if reasons:
-        return False, "not supported by lqgltr yet: " + ", ".join(reasons)
+        return False, "not supported by lqgltr: " + ", ".join(reasons)
     return True, ""

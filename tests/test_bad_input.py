@@ -468,7 +468,9 @@ for _fn in ("dare", "care"):
         (f"{_fn}-a-None", f"{_fn}(None, [[1.0]], [[1.0]], [[1.0]])", WRONGTYPE),
         (f"{_fn}-r-None", f"{_fn}([[1.0]], [[1.0]], [[1.0]], None)", WRONGTYPE),
         (f"{_fn}-a-ragged", f"{_fn}([[1.0, 2.0], [1.0]], G2, I2, [[1.0]])", (SH, IP)),
-        (f"{_fn}-r-zero", f"{_fn}({_R1}, {_R1}, {_R1}, np.array([[0.0]]))", IP),
+        # R = 0: the DARE's cheap-control limit is solvable (R + BᵀXB > 0), the CARE's is not
+        (f"{_fn}-r-zero", f"{_fn}({_R1}, {_R1}, {_R1}, np.array([[0.0]]))",
+         *((IP,) if _fn == "care" else ("LqgltrError", dict(finite_ok=True)))),
         (f"{_fn}-r-neg", f"{_fn}({_R1}, {_R1}, {_R1}, np.array([[-1.0]]))", IP),
         (f"{_fn}-r-neg-list", f"{_fn}([[1.0]], [[1.0]], [[1.0]], -1.0)", IP),
         (f"{_fn}-r-indef-2x2", f"{_fn}(F2, np.eye(2), I2, np.diag([1.0, -1.0]))", IP),
@@ -529,7 +531,8 @@ RICCATI += [
     ("kg-Sv-shape", "kalman_gains(F2, H2, I2, np.eye(2))", SH),
     ("kg-F-empty", "kalman_gains(np.zeros((0, 0)), np.zeros((1, 0)), np.zeros((0, 0)), [[1.0]])", SH),
     ("kg-F-3d", "kalman_gains(np.ones((2, 2, 2)), H2, I2, [[1.0]])", SH),
-    ("kg-Sv-zero", "kalman_gains(F2, H2, I2, [[0.0]])", IP),
+    # Sv = 0 (noise-free measurement) is a singular-R DARE: solvable when HPHᵀ > 0
+    ("kg-Sv-zero", "kalman_gains(F2, H2, I2, [[0.0]])", "LqgltrError", dict(finite_ok=True)),
     ("kg-Sv-neg", "kalman_gains(F2, H2, I2, -1.0)", IP),
     ("kg-Sw-asym", "kalman_gains(F2, H2, [[1.0, 0.5], [0.0, 1.0]], [[1.0]])", IP),
     ("kg-not-detectable", "kalman_gains([[2.0]], [[0.0]], [[1.0]], [[1.0]])", NOSTAB),
@@ -692,7 +695,7 @@ LTR = [
     ("lq-shift-noTs-legal", "lq_gain(F2, G2, H2, 0.1)", None, FIN),  # docstring: Ts required for delta only
     ("lq-nonsquare-legal", "lq_gain(F2, np.eye(2), H2, 0.1, Ts=1.0)", None, FIN),
     # discrete_filter_gains
-    ("dfg-Sv-zero", "discrete_filter_gains(F2, H2, I2, [[0.0]])", IP),
+    ("dfg-Sv-zero", "discrete_filter_gains(F2, H2, I2, [[0.0]])", "LqgltrError", dict(finite_ok=True)),  # singular-R DARE
     ("dfg-Sv-neg", "discrete_filter_gains(F2, H2, I2, [[-1.0]])", IP),
     ("dfg-Sw-nan", "discrete_filter_gains(F2, H2, [[NAN, 0], [0, 1]], [[1.0]])", NF),
     ("dfg-Sw-asym", "discrete_filter_gains(F2, H2, [[1.0, 0.3], [0.0, 1.0]], [[1.0]])", IP),

@@ -224,7 +224,8 @@ class TestErrors:
     @pytest.mark.parametrize("fn", [lqgltr.dare, lqgltr.care])
     @pytest.mark.parametrize("method", ["native", "scipy"])
     def test_invalid(self, fn, method):
-        with pytest.raises(InvalidParameterError, match="positive definite"):
+        # the DARE takes a singular R but not an indefinite one; the CARE needs R > 0
+        with pytest.raises(InvalidParameterError, match="positive (semi)?definite"):
             fn(self.a, self.b, np.eye(2), -np.eye(1), method=method)
         with pytest.raises(InvalidParameterError, match="symmetric"):
             fn(self.a, self.b, np.array([[1.0, 1.0], [0.0, 1.0]]), np.eye(1), method=method)

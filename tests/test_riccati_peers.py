@@ -136,10 +136,10 @@ def test_must_fail_cases_fail_in_scipy():
 
 def test_native_support_flags():
     assert rp.supported_by_native(BY_NAME["scipy:darex01"]) == (True, "")
-    for name, word in (("scipy:gcare-random-s1", "descriptor"), ("scipy:dare-gh23336", "cross term"),
-                       ("scipy:dare-complex-a", "complex")):
-        ok, why = rp.supported_by_native(BY_NAME[name])
-        assert not ok and word in why
+    for name in ("scipy:gcare-random-s1", "scipy:dare-gh23336"):
+        assert rp.supported_by_native(BY_NAME[name]) == (True, "")
+    ok, why = rp.supported_by_native(BY_NAME["scipy:dare-complex-a"])
+    assert not ok and "complex" in why
 
 
 def test_bench_script_evaluates_a_case():
@@ -152,4 +152,6 @@ def test_bench_script_evaluates_a_case():
         rec = mod.evaluate(BY_NAME[name])
         assert rec["scipy"]["status"] == "ok"
         assert {"native", "pkg", "verdict"} <= set(rec)
+    assert rec["native"]["status"] == "ok"
+    rec = mod.evaluate(BY_NAME["scipy:dare-complex-a"])
     assert rec["native"]["status"] == "skipped"

@@ -57,10 +57,10 @@ MAX_THREADS: int
 
 # ---------------------------------------------------------------- Riccati and Kalman
 
-def dare(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+def dare(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None) -> Tuple[_F64, float, int]:
     """Stabilising DARE solution: (X, relative residual, iterations)."""
 
-def care(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+def care(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None) -> Tuple[_F64, float, int]:
     """Stabilising CARE solution: (X, relative residual, iterations)."""
 
 def kalman_gains(f: _F64, h: _F64, sw: _F64, sv: _F64) -> Tuple[_F64, _F64, _F64, _F64]:

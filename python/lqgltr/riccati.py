@@ -85,7 +85,7 @@ def _with_scale_note(exc, **mats):
     return type(exc)(str(exc) + note)
 
 
-def _prepare(a, b, q, r, x0):
+def _prepare(a, b, q, r, x0, s=None, e=None):
     """float64 2-D arrays of the arguments (conversion only: the native solver checks
     shapes and values, naming the arguments as here)."""
     a = _as_matrix(a, "a", vector_as=None)
@@ -94,10 +94,14 @@ def _prepare(a, b, q, r, x0):
     r = _as_matrix(r, "r", vector_as=None)
     if x0 is not None:
         x0 = _as_matrix(x0, "x0", vector_as=None)
-    return a, b, q, r, x0
+    if s is not None:
+        s = _as_matrix(s, "s", vector_as="column")
+    if e is not None:
+        e = _as_matrix(e, "e", vector_as=None)
+    return a, b, q, r, x0, s, e
 
 
-def _check_shapes(a, b, q, r):
+def _check_shapes(a, b, q, r, s=None, e=None):
     # method="scipy" only: for the native method the Rust core checks the shapes
     n = a.shape[0]
     if a.shape != (n, n) or n == 0:
@@ -109,38 +113,102 @@ def _check_shapes(a, b, q, r):
         raise ShapeError(f"q must have shape ({n}, {n}), got {q.shape}")
     if r.shape != (m, m):
         raise ShapeError(f"r must have shape ({m}, {m}), got {r.shape}")
+    if s is not None and s.shape != (n, m):
+        raise ShapeError(f"s must have shape ({n}, {m}), got {s.shape}")
+    if e is not None and e.shape != (n, n):
+        raise ShapeError(f"e must have shape ({n}, {n}), got {e.shape}")
 
 
-def _check_sym_pd(q, r):
+def _check_sym_pd(q, r, need_pd=True):
     # method="scipy" only: for the native method the Rust core checks the same
     for name, m in (("q", q), ("r", r)):
         if np.linalg.norm(m - m.T) > 100 * np.finfo(float).eps * np.linalg.norm(m):
             raise InvalidParameterError(f"{name} is not symmetric")
+    if not need_pd:
+        # the DARE takes a singular R (R + BᵀXB is what must be invertible), not an indefinite one
+        lam = np.linalg.eigvalsh((r + r.T) / 2)
+        if np.any(lam < -1e3 * np.finfo(float).eps * np.linalg.norm(r)):
+            raise InvalidParameterError(
+                "r is not positive semidefinite (a DARE needs R ≥ 0; R may be singular)")
+        return
     try:
         np.linalg.cholesky((r + r.T) / 2)
     except np.linalg.LinAlgError:
         raise InvalidParameterError("r is not positive definite") from None
 
 
-def _dare_residual(a, b, q, r, x):
+def _terms(a, b, s, e):
+    n, m = b.shape
+    return (np.zeros((n, m)) if s is None else s), (np.eye(n) if e is None else e)
+
+
+def _dare_residual(a, b, q, r, x, s=None, e=None):
+    """Relative residual of the (general) DARE (Notes of :func:`dare`)."""
+    s, e = _terms(a, b, s, e)
     axa = a.T @ x @ a
-    bxa = b.T @ x @ a
-    term = bxa.T @ np.linalg.solve(r + b.T @ x @ b, bxa)
-    res = axa - x - term + q
-    den = sum(np.linalg.norm(t) for t in (q, axa, x, term))
+    exe = e.T @ x @ e
+    w = b.T @ x @ a + s.T
+    term = w.T @ np.linalg.solve(r + b.T @ x @ b, w)
+    res = axa - exe - term + q
+    den = sum(np.linalg.norm(t) for t in (q, axa, exe, term))
     return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
 
 
-def _care_residual(a, b, q, r, x):
-    # XGX = FᵀF with F = L⁻¹BᵀX, R = LLᵀ: accurate also for ill-conditioned R
+def _care_residual(a, b, q, r, x, s=None, e=None):
+    """Relative residual of the (general) CARE (Notes of :func:`care`)."""
+    # XGX = FᵀF with F = L⁻¹(BᵀXE + Sᵀ), R = LLᵀ: accurate also for ill-conditioned R
     # (forming R⁻¹BᵀX loses cond(R)·ε, the factor only cond(L)·ε)
-    xa = x @ a
+    s, e = _terms(a, b, s, e)
+    exa = e.T @ x @ a
     lower = np.linalg.cholesky((r + r.T) / 2)
-    f = scipy.linalg.solve_triangular(lower, b.T @ x, lower=True)
+    f = scipy.linalg.solve_triangular(lower, b.T @ x @ e + s.T, lower=True)
     xgx = f.T @ f
-    res = xa.T + xa - xgx + q
-    den = np.linalg.norm(q) + 2 * np.linalg.norm(xa) + np.linalg.norm(xgx)
+    res = exa.T + exa - xgx + q
+    den = np.linalg.norm(q) + 2 * np.linalg.norm(exa) + np.linalg.norm(xgx)
     return float(np.linalg.norm(res) / den) if den > 0 else float(np.linalg.norm(res))
+
+
+def _closed_loop_margin(kind, a, b, r, x, s=None, e=None):
+    """Stability margin of the closed loop ``E⁻¹(A − BK)`` of ``x``: ``1 − max|λ|``
+    (DARE) or ``−max Re λ`` (CARE), against the tolerance the native solver uses
+    (``8ε‖E⁻¹(A − BK)‖_F``)."""
+    s, e = _terms(a, b, s, e)
+    if kind == "dare":
+        k = np.linalg.solve(r + b.T @ x @ b, b.T @ x @ a + s.T)
+    else:
+        k = np.linalg.solve(r, b.T @ x @ e + s.T)
+    ac = np.linalg.solve(e, a - b @ k)
+    lam = np.linalg.eigvals(ac)
+    tol = 8 * np.finfo(float).eps * max(np.linalg.norm(ac), 1.0 if kind == "dare" else 0.0)
+    margin = 1 - np.max(np.abs(lam)) if kind == "dare" else -np.max(lam.real)
+    return float(margin), float(tol)
+
+
+# The residual above which method="scipy" refuses SciPy's answer: the native solver's
+# acceptance threshold.
+_ACCEPT = 1e-8
+
+
+def _check_scipy_answer(kind, a, b, q, r, x, s, e):
+    """The checks the native solver makes of its own answer, applied to SciPy's X:
+    finite, residual <= 1e-8, ``R + BᵀXB`` nonsingular (DARE), closed loop stabilising. Returns the relative residual; raises the native solver's typed errors."""
+    if not np.all(np.isfinite(x)):
+        raise NoStabilizingSolutionError("scipy returned a non-finite solution")
+    try:
+        resid = _dare_residual if kind == "dare" else _care_residual
+        residual = resid(a, b, q, r, x, s, e)
+        margin, tol = _closed_loop_margin(kind, a, b, r, x, s, e)
+    except np.linalg.LinAlgError as exc:
+        raise NoStabilizingSolutionError(f"scipy's solution cannot be checked: {exc}") from None
+    if not np.isfinite(residual) or not margin > tol:
+        where = "unit circle" if kind == "dare" else "imaginary axis"
+        raise NoStabilizingSolutionError(
+            f"scipy returned a solution that is not stabilising (closed-loop eigenvalue within "
+            f"{-margin if margin < 0 else margin:.3g} of the {where}, or beyond it)")
+    if residual > _ACCEPT:
+        raise ConvergenceError(
+            f"scipy returned a solution with relative residual {residual:.3e} (> {_ACCEPT:.0e})")
+    return residual
 
 
 _F64 = np.dtype(np.float64)
@@ -151,32 +219,37 @@ def _is_f64_matrix(x):
     return type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2
 
 
-def _solve(kind, a, b, q, r, method, x0, return_info):
+def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
         if not (
             _is_f64_matrix(a) and _is_f64_matrix(b) and _is_f64_matrix(q) and _is_f64_matrix(r)
-            and (x0 is None or _is_f64_matrix(x0))
+            and (x0 is None or _is_f64_matrix(x0)) and s is None and e is None
         ):
-            a, b, q, r, x0 = _prepare(a, b, q, r, x0)
+            a, b, q, r, x0, s, e = _prepare(a, b, q, r, x0, s, e)
         try:
-            x, residual, iterations = fn(a, b, q, r, x0)
+            if s is None and e is None:
+                x, residual, iterations = fn(a, b, q, r, x0)
+            else:
+                x, residual, iterations = fn(a, b, q, r, x0, s, e)
         except (NoStabilizingSolutionError, ConvergenceError) as exc:
-            raise _with_scale_note(exc, a=a, b=b, q=q, r=r) from None
+            raise _with_scale_note(exc, a=a, b=b, q=q, r=r, s=s, e=e) from None
         if return_info:
             return x, RiccatiInfo(residual=residual, iterations=iterations, method=method)
         return x
-    a, b, q, r, x0 = _prepare(a, b, q, r, x0)
+    a, b, q, r, x0, s, e = _prepare(a, b, q, r, x0, s, e)
     if method == "scipy":
-        _check_shapes(a, b, q, r)
-        _check_sym_pd(q, r)
+        _check_shapes(a, b, q, r, s, e)
+        _check_sym_pd(q, r, need_pd=kind == "care")
         solver = scipy.linalg.solve_discrete_are if kind == "dare" else scipy.linalg.solve_continuous_are
         try:
-            x = solver(a, b, q, r)
+            with np.errstate(all="ignore"):
+                x = solver(a, b, q, r, e=e, s=s)
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise NoStabilizingSolutionError(f"scipy: {exc}") from None
-        resid = _dare_residual if kind == "dare" else _care_residual
-        residual, iterations = resid(a, b, q, r, x), None
+        with np.errstate(all="ignore"):
+            residual = _check_scipy_answer(kind, a, b, q, r, x, s, e)
+        iterations = None
     else:
         raise InvalidParameterError(f"method must be 'native' or 'scipy', got {method!r}")
     if return_info:
@@ -184,7 +257,7 @@ def _solve(kind, a, b, q, r, method, x0, return_info):
     return x
 
 
-def dare(a, b, q, r, method="native", *, x0=None, return_info=False):
+def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
     r"""Solve the discrete-time algebraic Riccati equation (DARE).
 
     .. math:: A^T X A - X - A^T X B (R + B^T X B)^{-1} B^T X A + Q = 0
@@ -294,10 +367,10 @@ def dare(a, b, q, r, method="native", *, x0=None, return_info=False):
     """
     if method != "native" and x0 is not None:
         raise InvalidParameterError("x0 is only supported by method='native'")
-    return _solve("dare", a, b, q, r, method, x0, return_info)
+    return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-def care(a, b, q, r, method="native", *, x0=None, return_info=False):
+def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
     r"""Solve the continuous-time algebraic Riccati equation (CARE).
 
     .. math:: A^T X + X A - X B R^{-1} B^T X + Q = 0
@@ -393,7 +466,7 @@ def care(a, b, q, r, method="native", *, x0=None, return_info=False):
     """
     if method != "native" and x0 is not None:
         raise InvalidParameterError("x0 is only supported by method='native'")
-    return _solve("care", a, b, q, r, method, x0, return_info)
+    return _solve("care", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
 @dataclass(frozen=True)

@@ -109,9 +109,11 @@
 //! Kleinman, *IEEE TAC* 13 (1968) 114–115.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
+use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMatrix, U1};
 
 use crate::{Error, Result};
+
+mod general;
 
 /// Solution of a Riccati equation, in the caller's matrix type (`DMatrix` by default,
 /// an `SMatrix` for fixed sizes).
@@ -1173,6 +1175,136 @@ where
     }
 }
 
+/// Relative residual up to which the doubling path's answer for run-time sized data is
+/// returned as is; above it the general path refines it (Schur-based Newton).
+const FAST_ACCEPT: f64 = 1e-13;
+
+/// Run-time sized data: the doubling path first — the fixed-size code for small
+/// single-input data, [`dare_core`]/[`care_core`] otherwise — whose answer is returned
+/// as is when its residual is at most [`FAST_ACCEPT`] (so the loop's designs do not
+/// change); otherwise, or when it finds no solution, the general path ([`general`]),
+/// warm-started from the doubling answer if there is one.
+fn on_general<D: Dim, M: Dim>(
+    kind: Kind,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let mut fast_err = None;
+    let mut fast_x = None;
+    let r_pd = if b.ncols() == 1 { r[(0, 0)] > 0.0 } else { nalgebra::Cholesky::new(r.clone()).is_some() };
+    if r_pd {
+        let sol = match small_dynamic(kind, a, b, q, r, x0) {
+            Some(sol) => sol,
+            None => solve_core(kind, a, b, q, r, x0).map(|(x, residual, iterations)| Solution { x, residual, iterations }),
+        };
+        match sol {
+            Ok(s) if s.residual <= FAST_ACCEPT => return Ok(s),
+            Ok(s) => fast_x = Some(s.x),
+            Err(e @ (Error::NoStabilizingSolution(_) | Error::NotConverged(_))) => fast_err = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    let dm = |m: &[f64], rows: usize, cols: usize| DMatrix::from_column_slice(rows, cols, m);
+    let (n, m) = (a.nrows(), b.ncols());
+    let (da, db, dq, dr) = (dm(a.as_slice(), n, n), dm(b.as_slice(), n, m), dm(q.as_slice(), n, n), dm(r.as_slice(), m, m));
+    let dx0 = fast_x.as_ref().or(x0).map(|x| dm(x.as_slice(), n, n));
+    // when both paths fail, the fast path's diagnosis is the one reported
+    let sol = solve_general(kind, &da, &db, &dq, &dr, None, None, dx0.as_ref()).map_err(|e| fast_err.unwrap_or(e))?;
+    let (d, _) = a.shape_generic();
+    Ok(Solution {
+        x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, sol.x.iter().copied()),
+        residual: sol.residual,
+        iterations: sol.iterations,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_general(
+    kind: Kind,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    s: Option<&DMatrix<f64>>,
+    e: Option<&DMatrix<f64>>,
+    x0: Option<&DMatrix<f64>>,
+) -> Result<Solution<Dyn>> {
+    check_shapes(a, b, q, r, x0)?;
+    let (n, m) = (a.nrows(), b.ncols());
+    if let Some(s) = s {
+        if s.shape() != (n, m) {
+            return Err(Error::Shape(format!("s must have shape ({n}, {m}), got ({}, {})", s.nrows(), s.ncols())));
+        }
+        check_finite(s, "s")?;
+    }
+    if let Some(e) = e {
+        if e.shape() != (n, n) {
+            return Err(Error::Shape(format!("e must have shape ({n}, {n}), got ({}, {})", e.nrows(), e.ncols())));
+        }
+        check_finite(e, "e")?;
+    }
+    check_finite(a, "a")?;
+    check_finite(b, "b")?;
+    check_finite(q, "q")?;
+    check_finite(r, "r")?;
+    if let Some(x0) = x0 {
+        check_finite(x0, "x0")?;
+    }
+    check_symmetric(q, "q")?;
+    check_symmetric(r, "r")?;
+    let mut qs = q.clone();
+    symmetrize(&mut qs);
+    let mut rs = r.clone();
+    symmetrize(&mut rs);
+    let p = general::Problem { kind, a, b, q: qs, r: rs, s, e };
+    general::solve(&p, x0)
+}
+
+/// Stabilising solution of the general DARE
+/// `AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0` (SciPy's `s=`, `e=`):
+/// `R` may be singular as long as `R + BᵀXB` is positive definite at the solution, `E`
+/// must be nonsingular. The closed loop `E⁻¹(A − BK)`, `K = (R + BᵀXB)⁻¹(BᵀXA + Sᵀ)`, is
+/// Schur stable. Method: [`general`] (reduction to the standard form for the cold start,
+/// Newton with Bartels–Stewart corrections on the original data).
+pub fn dare_general(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    s: Option<&DMatrix<f64>>,
+    e: Option<&DMatrix<f64>>,
+    x0: Option<&DMatrix<f64>>,
+) -> Result<Solution<Dyn>> {
+    if s.is_none() && e.is_none() {
+        return dare(a, b, q, r, x0);
+    }
+    solve_general(Kind::Dare, a, b, q, r, s, e, x0)
+}
+
+/// Stabilising solution of the general CARE
+/// `AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0` (`R` positive definite, `E`
+/// nonsingular); the closed loop `E⁻¹(A − BK)`, `K = R⁻¹(BᵀXE + Sᵀ)`, is Hurwitz.
+pub fn care_general(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    s: Option<&DMatrix<f64>>,
+    e: Option<&DMatrix<f64>>,
+    x0: Option<&DMatrix<f64>>,
+) -> Result<Solution<Dyn>> {
+    if s.is_none() && e.is_none() {
+        return care(a, b, q, r, x0);
+    }
+    solve_general(Kind::Care, a, b, q, r, s, e, x0)
+}
+
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
 ///
 /// Any nalgebra dimensions: `SMatrix` data are solved without allocating, `DMatrix`
@@ -1190,8 +1322,8 @@ where
     DefaultAllocator: RiccatiDims<D, M>,
 {
     check_shapes(a, b, q, r, x0)?;
-    if let Some(sol) = small_dynamic(Kind::Dare, a, b, q, r, x0) {
-        return sol;
+    if D::try_to_usize().is_none() {
+        return on_general(Kind::Dare, a, b, q, r, x0);
     }
     let (x, residual, iterations) = dare_core(a, b, q, r, x0)?;
     Ok(Solution { x, residual, iterations })
@@ -1211,8 +1343,8 @@ where
     DefaultAllocator: RiccatiDims<D, M>,
 {
     check_shapes(a, b, q, r, x0)?;
-    if let Some(sol) = small_dynamic(Kind::Care, a, b, q, r, x0) {
-        return sol;
+    if D::try_to_usize().is_none() {
+        return on_general(Kind::Care, a, b, q, r, x0);
     }
     let (x, residual, iterations) = care_core(a, b, q, r, x0)?;
     Ok(Solution { x, residual, iterations })

@@ -9,7 +9,7 @@ use crate::{kalman, riccati};
 
 type Arr<'py> = Bound<'py, PyArray2<f64>>;
 
-#[allow(clippy::type_complexity)]
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 fn solve<'py>(
     py: Python<'py>,
     care: bool,
@@ -18,14 +18,18 @@ fn solve<'py>(
     q: PyReadonlyArray2<'py, f64>,
     r: PyReadonlyArray2<'py, f64>,
     x0: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    e: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<(Arr<'py>, f64, usize)> {
     let (a, b, q, r) = (to_dmatrix(&a), to_dmatrix(&b), to_dmatrix(&q), to_dmatrix(&r));
     let x0 = x0.map(|x| to_dmatrix(&x));
+    let s = s.map(|x| to_dmatrix(&x));
+    let e = e.map(|x| to_dmatrix(&x));
     let res = py.detach(|| {
         if care {
-            riccati::care(&a, &b, &q, &r, x0.as_ref())
+            riccati::care_general(&a, &b, &q, &r, s.as_ref(), e.as_ref(), x0.as_ref())
         } else {
-            riccati::dare(&a, &b, &q, &r, x0.as_ref())
+            riccati::dare_general(&a, &b, &q, &r, s.as_ref(), e.as_ref(), x0.as_ref())
         }
     });
     let s = res?;
@@ -34,7 +38,8 @@ fn solve<'py>(
 
 /// DARE: returns (X, relative residual, iterations).
 #[pyfunction]
-#[pyo3(signature = (a, b, q, r, x0=None))]
+#[pyo3(signature = (a, b, q, r, x0=None, s=None, e=None))]
+#[allow(clippy::too_many_arguments)]
 fn dare<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
@@ -42,13 +47,16 @@ fn dare<'py>(
     q: PyReadonlyArray2<'py, f64>,
     r: PyReadonlyArray2<'py, f64>,
     x0: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    e: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<(Arr<'py>, f64, usize)> {
-    solve(py, false, a, b, q, r, x0)
+    solve(py, false, a, b, q, r, x0, s, e)
 }
 
 /// CARE: returns (X, relative residual, iterations).
 #[pyfunction]
-#[pyo3(signature = (a, b, q, r, x0=None))]
+#[pyo3(signature = (a, b, q, r, x0=None, s=None, e=None))]
+#[allow(clippy::too_many_arguments)]
 fn care<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
@@ -56,8 +64,10 @@ fn care<'py>(
     q: PyReadonlyArray2<'py, f64>,
     r: PyReadonlyArray2<'py, f64>,
     x0: Option<PyReadonlyArray2<'py, f64>>,
+    s: Option<PyReadonlyArray2<'py, f64>>,
+    e: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<(Arr<'py>, f64, usize)> {
-    solve(py, true, a, b, q, r, x0)
+    solve(py, true, a, b, q, r, x0, s, e)
 }
 
 /// Kalman gains: returns (Kp, Kf, P, S).

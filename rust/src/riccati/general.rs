@@ -1,0 +1,808 @@
+//! The general (run-time sized) Riccati path: cross term `S`, descriptor `E`, singular
+//! `R` (DARE), Schur-based Newton, and the fallback chain of cold starts.
+//!
+//! Equations (SciPy's `solve_{continuous,discrete}_are` with `s=`, `e=`):
+//!
+//! - DARE: `AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0`
+//! - CARE: `AᵀXE + EᵀXA − (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0`
+//!
+//! # Reduction to the standard form (for the cold start only)
+//!
+//! 1. `E` (nonsingular): `Ã = E⁻¹A`, `B̃ = E⁻¹B`, and `Y = EᵀXE` solves the equation
+//!    with `E = I`.
+//! 2. DARE with `R` not positive definite: `Y = Z + ρI` turns the equation into one in
+//!    `Z` with `R̃ = R + ρB̃ᵀB̃`, `S̃ = S + ρÃᵀB̃`, `Q̃ = Q + ρ(ÃᵀÃ − I)` — exact, and the
+//!    closed loop of `Z` is that of `Y` (the gain `(R̃ + B̃ᵀZB̃)⁻¹(B̃ᵀZÃ + S̃ᵀ)` equals
+//!    `(R + B̃ᵀYB̃)⁻¹(B̃ᵀYÃ + Sᵀ)`), so stabilising solutions correspond. `R̃` is positive
+//!    definite when `R ≥ 0` and `B̃` has full column rank on the null space of `R`.
+//! 3. Cross term: `Â = Ã − B̃R̃⁻¹S̃ᵀ`, `Q̂ = Q̃ − S̃R̃⁻¹S̃ᵀ`, no cross term.
+//!
+//! # Cold starts, in order
+//!
+//! a. SDA on the standard data (the parent module's doubling; CARE after its Cayley
+//!    transform);
+//! b. SDA on `Q̂ + δI` (a regularised start: its closed loop is stabilising for the
+//!    original data as well, since the closed loop depends on `X`, `A`, `G` only);
+//! c. the matrix sign function (Newton's iteration with determinant scaling) of the
+//!    Hamiltonian `[[Â, −G], [−Q̂, −Âᵀ]]` (CARE) or of the Cayley image
+//!    `(L + M)⁻¹(L − M)` of the symplectic pencil `L = [[Â, 0], [−Q̂, I]]`,
+//!    `M = [[I, G], [0, Âᵀ]]` (DARE), which needs no `R⁻¹`-free structure nor
+//!    `A⁻¹`; `X` from the least-squares problem `[W₁₂; W₂₂ + I] X = −[W₁₁ + I; W₂₁]`.
+//!
+//! Each start is mapped back (`X = E⁻ᵀ(Z + ρI)E⁻¹`) and refined by Newton on the
+//! *original* data; the first that Newton accepts is returned.
+//!
+//! # Newton on the original data
+//!
+//! Hewer (DARE) / Kleinman (CARE) in correction form: `K = (R + BᵀXB)⁻¹(BᵀXA + Sᵀ)`
+//! (DARE) or `R⁻¹(BᵀXE + Sᵀ)` (CARE), `A_c = A − BK`, and the correction `Δ = E⁻ᵀZE⁻¹`
+//! with `Z` solving the Stein equation `ÂᵀZÂ − Z + Res = 0` or the Lyapunov equation
+//! `ÂᵀZ + ZÂ + Res = 0`, `Â = E⁻¹A_c`, by the Bartels–Stewart method on the real Schur
+//! form of `Â` (backward stable, unlike Smith doubling when `Â` is far from normal).
+//! The same Schur form gives the closed-loop eigenvalues: an iterate is accepted only
+//! if every eigenvalue is inside the unit disk / left half plane by more than
+//! `8ε‖Â‖_F` (eigenvalues closer to the boundary count as on it). Only the singular-`R`
+//! DARE needs `R + BᵀXB` nonsingular only (at every iterate and the answer; it is
+//! positive definite for an optimal regulator, but, as for SciPy, not required: DAREX
+//! #4 with its cross term has an indefinite `R + BᵀXB` at the stabilising solution).
+//!
+//! # Scaling
+//!
+//! When every start fails and the data are extreme in magnitude, the equation is
+//! solved once more with `Q, R, S` multiplied by a power of two `c` (then `X/c` is
+//! the solution): `care(a, b, q, r=1e-320)` is solved that way. A solution that
+//! overflows float64 is reported as such.
+
+use nalgebra::{DMatrix, Dyn, Schur};
+
+use super::{cayley, delta_shift, sda, symmetrize, Kind, Lu, Solution};
+use crate::{Error, Result};
+
+/// Relative residual Newton aims at (`4nε`, as the parent module's).
+fn tol(n: usize) -> f64 {
+    4.0 * n as f64 * f64::EPSILON
+}
+const STEP_TOL: f64 = 1e-8;
+const ACCEPT: f64 = 1e-8;
+const NEWTON_MAX: usize = 60;
+const NEWTON_MAX_WARM: usize = 12;
+
+/// The data of one equation (validated, symmetric parts taken).
+pub(super) struct Problem<'a> {
+    pub kind: Kind,
+    pub a: &'a DMatrix<f64>,
+    pub b: &'a DMatrix<f64>,
+    pub q: DMatrix<f64>,
+    pub r: DMatrix<f64>,
+    pub s: Option<&'a DMatrix<f64>>,
+    pub e: Option<&'a DMatrix<f64>>,
+}
+
+/// Residual, closed loop and relative residual at an iterate.
+struct Eval {
+    rel: f64,
+    res: DMatrix<f64>,
+    /// `E⁻¹(A − BK)`.
+    ach: DMatrix<f64>,
+}
+
+struct Prepared<'a> {
+    p: &'a Problem<'a>,
+    elu: Option<Lu<Dyn>>,
+    /// CARE: Cholesky factor of `R`.
+    rl: Option<DMatrix<f64>>,
+}
+
+fn frob(m: &DMatrix<f64>) -> f64 {
+    m.norm()
+}
+
+fn finite(m: &DMatrix<f64>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+/// Lower Cholesky factor of the symmetric part of `m`, `None` if not positive definite.
+fn chol(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let mut s = m.clone();
+    symmetrize(&mut s);
+    nalgebra::Cholesky::new(s).map(|c| c.unpack()).filter(|l| finite(l) && l.diagonal().iter().all(|&d| d > 0.0))
+}
+
+impl<'a> Prepared<'a> {
+    fn new(p: &'a Problem<'a>) -> Result<Self> {
+        let elu = match p.e {
+            Some(e) => Some(Lu::new(e.clone()).ok_or_else(|| Error::InvalidValue("e is singular (the descriptor matrix must be nonsingular)".into()))?),
+            None => None,
+        };
+        let rl = if p.kind == Kind::Care {
+            Some(chol(&p.r).ok_or_else(|| Error::InvalidValue("r is not positive definite (Cholesky factorisation failed)".into()))?)
+        } else {
+            None
+        };
+        Ok(Prepared { p, elu, rl })
+    }
+
+    /// `E⁻¹M` (or `M`).
+    fn e_solve(&self, mut m: DMatrix<f64>) -> DMatrix<f64> {
+        if let Some(lu) = &self.elu {
+            lu.solve_mut(&mut m);
+        }
+        m
+    }
+
+    /// `E⁻ᵀ Z E⁻¹` (or `Z`).
+    fn e_congruence(&self, z: DMatrix<f64>) -> DMatrix<f64> {
+        match &self.elu {
+            None => z,
+            Some(lu) => {
+                let mut t = z;
+                lu.solve_tr_mut(&mut t); // E⁻ᵀZ
+                let mut u = t.transpose();
+                lu.solve_tr_mut(&mut u); // E⁻ᵀ(E⁻ᵀZ)ᵀ = (E⁻ᵀZE⁻¹)ᵀ
+                let mut x = u.transpose();
+                symmetrize(&mut x);
+                x
+            }
+        }
+    }
+
+    fn eval(&self, x: &DMatrix<f64>) -> Option<Eval> {
+        let p = self.p;
+        let (a, b) = (p.a, p.b);
+        let (res, den, k) = match p.kind {
+            Kind::Dare => {
+                let xa = x * a;
+                let axa = a.tr_mul(&xa);
+                let mut w = b.tr_mul(&xa); // BᵀXA + Sᵀ
+                if let Some(s) = p.s {
+                    w += s.transpose();
+                }
+                let mut sx = &p.r + b.tr_mul(&(x * b));
+                symmetrize(&mut sx);
+                let mut k = w.clone();
+                Lu::new(sx)?.solve_mut(&mut k);
+                let term = w.tr_mul(&k);
+                let exe = match p.e {
+                    Some(e) => e.tr_mul(&(x * e)),
+                    None => x.clone(),
+                };
+                let den = frob(&p.q) + frob(&axa) + frob(&exe) + frob(&term);
+                (axa - exe - term + &p.q, den, k)
+            }
+            Kind::Care => {
+                let xe = match p.e {
+                    Some(e) => x * e,
+                    None => x.clone(),
+                };
+                let exa = xe.tr_mul(a); // EᵀXA
+                let mut w = b.tr_mul(&xe); // BᵀXE + Sᵀ
+                if let Some(s) = p.s {
+                    w += s.transpose();
+                }
+                let l = self.rl.as_ref()?;
+                let f = l.solve_lower_triangular(&w)?; // F = L⁻¹W
+                let term = f.tr_mul(&f);
+                let k = l.transpose().solve_upper_triangular(&f)?; // K = L⁻ᵀF = R⁻¹W
+                let den = frob(&p.q) + 2.0 * frob(&exa) + frob(&term);
+                (exa.transpose() + exa - term + &p.q, den, k)
+            }
+        };
+        let mut res = res;
+        symmetrize(&mut res);
+        let rn = frob(&res);
+        if !rn.is_finite() || !den.is_finite() {
+            return None;
+        }
+        let rel = if den > 0.0 { rn / den } else { rn };
+        let ach = self.e_solve(a - b * k);
+        finite(&ach).then_some(Eval { rel, res, ach })
+    }
+
+    /// Newton from `x`. `Err(true)`: the start is not stabilising; `Err(false)`: no
+    /// acceptable residual.
+    fn newton(&self, mut x: DMatrix<f64>, max_steps: usize) -> std::result::Result<(DMatrix<f64>, f64, usize), (bool, f64)> {
+        let n = x.nrows();
+        let tol = tol(n);
+        let discrete = self.p.kind == Kind::Dare;
+        let mut best: Option<(DMatrix<f64>, f64, usize)> = None;
+        let mut last_step = f64::INFINITY;
+        // An iterate is returned only once Newton has settled (its last correction at
+        // most 1e-6‖X‖): a linearly converging iteration (a closed-loop eigenvalue
+        // drifting to the boundary, a double Hamiltonian eigenvalue) is not a solution.
+        const SETTLED: f64 = 1e-6;
+        for step in 0..=max_steps {
+            let Some(ev) = self.eval(&x) else { break };
+            let Some(sf) = SchurForm::new(ev.ach.clone()) else { break };
+            if !sf.stable(discrete) {
+                return Err((true, ev.rel));
+            }
+            let rel = ev.rel;
+            // Stagnation: a correction at roundoff level that no longer halves the
+            // residual. Far from the solution (larger corrections) the residual may
+            // grow for a step or two (Kleinman/Hewer are monotone in X, not in Res).
+            let stagnating = last_step <= 1e-7 && matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
+            let converged = rel <= tol && (step == 0 || last_step <= STEP_TOL);
+            if converged || stagnating || step == max_steps {
+                if best.as_ref().is_none_or(|(_, b, _)| rel <= *b) {
+                    best = Some((x, rel, step));
+                }
+                if !(converged || stagnating) && last_step > SETTLED {
+                    best = None;
+                }
+                break;
+            }
+            let z = if discrete { sf.stein(&ev.res) } else { sf.lyap(&ev.res) };
+            let Some(z) = z else { break };
+            let delta = self.e_congruence(z);
+            if best.as_ref().is_none_or(|(_, b, _)| rel <= *b) {
+                best = Some((x.clone(), rel, step));
+            }
+            let xn = frob(&x);
+            last_step = if xn > 0.0 { frob(&delta) / xn } else { f64::INFINITY };
+            if !last_step.is_finite() && xn > 0.0 {
+                break;
+            }
+            x += delta;
+            symmetrize(&mut x);
+        }
+        if last_step > SETTLED && !matches!(&best, Some((_, _, 0))) {
+            // broke off (a singular solve, overflow) or ran out of steps before settling:
+            // this start leads nowhere (not a stall at a high residual)
+            return Err((true, f64::INFINITY));
+        }
+        match best {
+            Some((x, rel, s)) if rel <= ACCEPT => Ok((x, rel, s)),
+            Some((_, rel, _)) => Err((false, rel)),
+            None => Err((true, f64::INFINITY)),
+        }
+    }
+}
+
+// ---------------------------------------------------------------- Schur-based solves
+
+/// Real Schur form `Â = U T Uᵀ` with its diagonal blocks (1 × 1 or 2 × 2).
+struct SchurForm {
+    u: DMatrix<f64>,
+    t: DMatrix<f64>,
+    blocks: Vec<(usize, usize)>,
+}
+
+impl SchurForm {
+    fn new(m: DMatrix<f64>) -> Option<Self> {
+        let n = m.nrows();
+        if !finite(&m) {
+            return None;
+        }
+        let (u, t) = Schur::try_new(m, f64::EPSILON, 100 * n.max(10))?.unpack();
+        if !finite(&t) || !finite(&u) {
+            return None;
+        }
+        let mut blocks = Vec::with_capacity(n);
+        let mut i = 0;
+        while i < n {
+            if i + 1 < n && t[(i + 1, i)] != 0.0 {
+                if i + 2 < n && t[(i + 2, i + 1)] != 0.0 {
+                    return None; // not quasi-triangular
+                }
+                blocks.push((i, 2));
+                i += 2;
+            } else {
+                blocks.push((i, 1));
+                i += 1;
+            }
+        }
+        Some(SchurForm { u, t, blocks })
+    }
+
+    /// Every eigenvalue inside the unit disk (`discrete`) or the open left half plane,
+    /// by more than `8ε‖T‖_F`.
+    fn stable(&self, discrete: bool) -> bool {
+        let margin = 8.0 * f64::EPSILON * self.t.norm().max(if discrete { 1.0 } else { 0.0 });
+        for &(i, sz) in &self.blocks {
+            let t = &self.t;
+            let (re_max, abs_max) = if sz == 1 {
+                (t[(i, i)], t[(i, i)].abs())
+            } else {
+                let (a, b, c, d) = (t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
+                let half = 0.5 * (a + d);
+                let disc = 0.25 * (a - d) * (a - d) + b * c;
+                if disc >= 0.0 {
+                    let s = disc.sqrt();
+                    (half + s, (half + s).abs().max((half - s).abs()))
+                } else {
+                    (half, (a * d - b * c).abs().sqrt())
+                }
+            };
+            let ok = if discrete { abs_max < 1.0 - margin } else { re_max < -margin };
+            if !ok || !re_max.is_finite() {
+                return false;
+            }
+        }
+        true
+    }
+
+    fn to_schur(&self, c: &DMatrix<f64>) -> DMatrix<f64> {
+        self.u.tr_mul(&(c * &self.u))
+    }
+
+    fn from_schur(&self, y: DMatrix<f64>) -> Option<DMatrix<f64>> {
+        let mut x = &self.u * y * self.u.transpose();
+        symmetrize(&mut x);
+        finite(&x).then_some(x)
+    }
+
+    /// `ÂᵀZ + ZÂ + C = 0`.
+    fn lyap(&self, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+        let n = self.t.nrows();
+        let ct = self.to_schur(c);
+        let t = &self.t;
+        let mut y = DMatrix::<f64>::zeros(n, n);
+        let mut rhs = [0.0f64; 4];
+        for &(l0, q) in &self.blocks {
+            for &(k0, p) in &self.blocks {
+                for cc in 0..q {
+                    for r in 0..p {
+                        let (kr, lc) = (k0 + r, l0 + cc);
+                        let mut v = -ct[(kr, lc)];
+                        for ii in 0..k0 {
+                            v -= t[(ii, kr)] * y[(ii, lc)];
+                        }
+                        for jj in 0..l0 {
+                            v -= y[(kr, jj)] * t[(jj, lc)];
+                        }
+                        rhs[r + p * cc] = v;
+                    }
+                }
+                let sol = block_solve(t, k0, p, l0, q, &rhs, false)?;
+                for cc in 0..q {
+                    for r in 0..p {
+                        y[(k0 + r, l0 + cc)] = sol[r + p * cc];
+                    }
+                }
+            }
+        }
+        self.from_schur(y)
+    }
+
+    /// `ÂᵀZÂ − Z + C = 0`.
+    fn stein(&self, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+        let n = self.t.nrows();
+        let ct = self.to_schur(c);
+        let t = &self.t;
+        let mut y = DMatrix::<f64>::zeros(n, n);
+        let mut v = DMatrix::<f64>::zeros(n, n); // V = Y T, column block by column block
+        let mut rhs = [0.0f64; 4];
+        for &(l0, q) in &self.blocks {
+            // V'[:, l] = Σ_{jj < l0} Y[:, jj] T[jj, l]
+            for cc in 0..q {
+                let lc = l0 + cc;
+                for i in 0..n {
+                    let mut s = 0.0;
+                    for jj in 0..l0 {
+                        s += y[(i, jj)] * t[(jj, lc)];
+                    }
+                    v[(i, lc)] = s;
+                }
+            }
+            for &(k0, p) in &self.blocks {
+                for cc in 0..q {
+                    for r in 0..p {
+                        let (kr, lc) = (k0 + r, l0 + cc);
+                        let mut val = -ct[(kr, lc)];
+                        // Σ_{ii < k0} T[ii, kr] V[ii, lc] (V complete for those rows)
+                        for ii in 0..k0 {
+                            val -= t[(ii, kr)] * v[(ii, lc)];
+                        }
+                        // T_kkᵀ V'[k, l]
+                        for a in 0..p {
+                            val -= t[(k0 + a, kr)] * v[(k0 + a, lc)];
+                        }
+                        rhs[r + p * cc] = val;
+                    }
+                }
+                let sol = block_solve(t, k0, p, l0, q, &rhs, true)?;
+                for cc in 0..q {
+                    for r in 0..p {
+                        y[(k0 + r, l0 + cc)] = sol[r + p * cc];
+                    }
+                }
+                // V[k, l] = V'[k, l] + Y_kl T_ll
+                for cc in 0..q {
+                    let lc = l0 + cc;
+                    for r in 0..p {
+                        let kr = k0 + r;
+                        let mut s = 0.0;
+                        for b in 0..q {
+                            s += y[(kr, l0 + b)] * t[(l0 + b, lc)];
+                        }
+                        v[(kr, lc)] += s;
+                    }
+                }
+            }
+        }
+        self.from_schur(y)
+    }
+}
+
+/// Solve the `p q × p q` Kronecker system of one block pair: `T_kkᵀY + YT_ll = rhs`
+/// (`stein = false`) or `T_kkᵀYT_ll − Y = rhs`; `Y` column-major `p × q`.
+fn block_solve(t: &DMatrix<f64>, k0: usize, p: usize, l0: usize, q: usize, rhs: &[f64; 4], stein: bool) -> Option<[f64; 4]> {
+    let dim = p * q;
+    let mut m = [[0.0f64; 4]; 4];
+    for cc in 0..q {
+        for r in 0..p {
+            let row = r + p * cc;
+            if stein {
+                m[row][row] -= 1.0;
+                for b in 0..q {
+                    for a in 0..p {
+                        m[row][a + p * b] += t[(k0 + a, k0 + r)] * t[(l0 + b, l0 + cc)];
+                    }
+                }
+            } else {
+                for a in 0..p {
+                    m[row][a + p * cc] += t[(k0 + a, k0 + r)];
+                }
+                for b in 0..q {
+                    m[row][r + p * b] += t[(l0 + b, l0 + cc)];
+                }
+            }
+        }
+    }
+    let mut x = *rhs;
+    let scale = m.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
+    if !(scale > 0.0) || !scale.is_finite() {
+        return None;
+    }
+    for k in 0..dim {
+        let mut piv = k;
+        for i in k + 1..dim {
+            if m[i][k].abs() > m[piv][k].abs() {
+                piv = i;
+            }
+        }
+        if !(m[piv][k].abs() > 1e-300_f64.max(f64::EPSILON * 1e-3 * scale)) {
+            return None;
+        }
+        m.swap(k, piv);
+        x.swap(k, piv);
+        for i in k + 1..dim {
+            let l = m[i][k] / m[k][k];
+            for j in k..dim {
+                m[i][j] -= l * m[k][j];
+            }
+            x[i] -= l * x[k];
+        }
+    }
+    for k in (0..dim).rev() {
+        let mut s = x[k];
+        for j in k + 1..dim {
+            s -= m[k][j] * x[j];
+        }
+        x[k] = s / m[k][k];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+// ---------------------------------------------------------------- sign function
+
+/// `sign(T)` by Newton's iteration with determinant scaling; `None` if an iterate is
+/// singular or it does not settle within 100 steps.
+fn matrix_sign(mut z: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = z.nrows();
+    for it in 0..100 {
+        let lu = Lu::new(z.clone())?;
+        let logdet: f64 = (0..n).map(|i| lu.lu[(i, i)].abs().ln()).sum();
+        let mut inv = DMatrix::<f64>::identity(n, n);
+        lu.solve_mut(&mut inv);
+        if !finite(&inv) {
+            return None;
+        }
+        // determinant scaling while far from convergence
+        let c = if it < 20 { (-logdet / n as f64).exp() } else { 1.0 };
+        let c = if c.is_finite() && c > 0.0 { c } else { 1.0 };
+        let zn = (&z * c + inv / c) * 0.5;
+        let d = (&zn - &z).norm();
+        let zn_norm = zn.norm();
+        z = zn;
+        if !zn_norm.is_finite() {
+            return None;
+        }
+        if d <= 1e-13 * zn_norm && it > 0 {
+            return Some(z);
+        }
+    }
+    Some(z).filter(|z| finite(z))
+}
+
+/// Stable invariant subspace of `T` (2n × 2n) as `[I; X]` via the sign function.
+fn sign_solution(t: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n2 = t.nrows();
+    let n = n2 / 2;
+    let w = matrix_sign(t)?;
+    let mut lhs = DMatrix::<f64>::zeros(n2, n);
+    let mut rhs = DMatrix::<f64>::zeros(n2, n);
+    for i in 0..n2 {
+        for j in 0..n {
+            lhs[(i, j)] = w[(i, n + j)] + if i == n + j { 1.0 } else { 0.0 };
+            rhs[(i, j)] = -(w[(i, j)] + if i == j { 1.0 } else { 0.0 });
+        }
+    }
+    let qr = lhs.qr();
+    let qtb = qr.q().tr_mul(&rhs);
+    let mut x = qr.r().solve_upper_triangular(&qtb)?;
+    symmetrize(&mut x);
+    finite(&x).then_some(x)
+}
+
+// ---------------------------------------------------------------- cold starts
+
+/// The standard-form data of a problem (module docs, "Reduction") and the map back.
+struct Reduced {
+    ah: DMatrix<f64>,
+    g: DMatrix<f64>,
+    qh: DMatrix<f64>,
+    rho: f64,
+}
+
+fn reduce(pp: &Prepared<'_>) -> Result<Reduced> {
+    let p = pp.p;
+    let n = p.a.nrows();
+    let m = p.b.ncols();
+    let at = pp.e_solve(p.a.clone());
+    let bt = pp.e_solve(p.b.clone());
+    let mut st = match p.s {
+        Some(s) => s.clone(),
+        None => DMatrix::zeros(n, m),
+    };
+    let mut rt = p.r.clone();
+    let mut qt = p.q.clone();
+    let mut rho = 0.0;
+    let mut rl = chol(&rt);
+    if rl.is_none() && p.kind == Kind::Dare {
+        // R must be positive semidefinite (singular allowed)
+        let ev = nalgebra::SymmetricEigen::new(rt.clone()).eigenvalues;
+        let rn = rt.norm();
+        if ev.iter().any(|&l| !(l >= -1e3 * f64::EPSILON * rn)) {
+            return Err(Error::InvalidValue("r is not positive semidefinite (a DARE needs R ≥ 0; R may be singular)".into()));
+        }
+        let btb = bt.tr_mul(&bt);
+        let nb = btb.norm();
+        let base = (p.q.norm() + p.r.norm()).max(f64::MIN_POSITIVE) / nb.max(1.0) + p.r.norm() / nb;
+        // R̃ = R + ρB̃ᵀB̃: ρ from the data's scale, larger if need be
+        for f in [1.0, 1e2, 1e4] {
+            if !(nb > 0.0) || !base.is_finite() {
+                break;
+            }
+            let rh = base * f;
+            let cand = &rt + &btb * rh;
+            if let Some(l) = chol(&cand) {
+                rho = rh;
+                rt = cand;
+                st += at.tr_mul(&bt) * rho;
+                qt += at.tr_mul(&at) * rho;
+                for i in 0..n {
+                    qt[(i, i)] -= rho;
+                }
+                rl = Some(l);
+                break;
+            }
+        }
+    }
+    let Some(l) = rl else {
+        return Err(Error::InvalidValue(match p.kind {
+            Kind::Care => "r is not positive definite (Cholesky factorisation failed)".into(),
+            Kind::Dare => "r is singular and B (E⁻¹B for a descriptor E) does not have full column rank on \
+                           its null space: R + BᵀXB is singular for every X"
+                .into(),
+        }));
+    };
+    let lbt = l.solve_lower_triangular(&bt.transpose()).ok_or_else(|| Error::InvalidValue("r is singular".into()))?;
+    let mut g = lbt.tr_mul(&lbt);
+    symmetrize(&mut g);
+    let (ah, qh) = if st.iter().any(|&v| v != 0.0) {
+        let ls = l.solve_lower_triangular(&st.transpose()).ok_or_else(|| Error::InvalidValue("r is singular".into()))?; // L⁻¹S̃ᵀ
+        let ah = at - lbt.tr_mul(&ls); // Ã − B̃R̃⁻¹S̃ᵀ
+        let mut qh = qt - ls.tr_mul(&ls);
+        symmetrize(&mut qh);
+        (ah, qh)
+    } else {
+        symmetrize(&mut qt);
+        (at, qt)
+    };
+    if !finite(&ah) || !finite(&g) || !finite(&qh) {
+        return Err(Error::NoStabilizingSolution("the reduced data overflow float64".into()));
+    }
+    Ok(Reduced { ah, g, qh, rho })
+}
+
+fn sign_start(kind: Kind, rd: &Reduced) -> Option<DMatrix<f64>> {
+    let n = rd.ah.nrows();
+    let mut t = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    match kind {
+        Kind::Care => {
+            t.view_mut((0, 0), (n, n)).copy_from(&rd.ah);
+            t.view_mut((0, n), (n, n)).copy_from(&(-&rd.g));
+            t.view_mut((n, 0), (n, n)).copy_from(&(-&rd.qh));
+            t.view_mut((n, n), (n, n)).copy_from(&(-rd.ah.transpose()));
+            sign_solution(t)
+        }
+        Kind::Dare => {
+            // L + M and L − M with L = [[A, 0], [−Q, I]], M = [[I, G], [0, Aᵀ]]
+            let eye = DMatrix::<f64>::identity(n, n);
+            let mut lpm = DMatrix::<f64>::zeros(2 * n, 2 * n);
+            lpm.view_mut((0, 0), (n, n)).copy_from(&(&rd.ah + &eye));
+            lpm.view_mut((0, n), (n, n)).copy_from(&rd.g);
+            lpm.view_mut((n, 0), (n, n)).copy_from(&(-&rd.qh));
+            lpm.view_mut((n, n), (n, n)).copy_from(&(rd.ah.transpose() + &eye));
+            t.view_mut((0, 0), (n, n)).copy_from(&(&rd.ah - &eye));
+            t.view_mut((0, n), (n, n)).copy_from(&(-&rd.g));
+            t.view_mut((n, 0), (n, n)).copy_from(&(-&rd.qh));
+            t.view_mut((n, n), (n, n)).copy_from(&(&eye - rd.ah.transpose()));
+            let lu = Lu::new(lpm)?;
+            lu.solve_mut(&mut t);
+            sign_solution(t)
+        }
+    }
+}
+
+/// One cold solve without scaling: the starts in order, Newton on the original data.
+fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
+    let p = pp.p;
+    let rd = reduce(pp)?;
+    let n = p.a.nrows();
+    let back = |y: DMatrix<f64>| {
+        let mut z = y;
+        for i in 0..n {
+            z[(i, i)] += rd.rho;
+        }
+        pp.e_congruence(z)
+    };
+    let mut first: Option<String> = None;
+    let mut note = |msg: String| {
+        if first.is_none() {
+            first = Some(msg);
+        }
+    };
+    let mut worst_rel = None::<f64>;
+    let try_start = |y: DMatrix<f64>, its: usize, worst: &mut Option<f64>| -> Option<(DMatrix<f64>, f64, usize)> {
+        let x = back(y);
+        if !finite(&x) {
+            return None;
+        }
+        match pp.newton(x, NEWTON_MAX) {
+            Ok((x, rel, s)) => Some((x, rel, its + s)),
+            Err((false, rel)) => {
+                *worst = Some(worst.map_or(rel, |w: f64| w.min(rel)));
+                None
+            }
+            Err((true, _)) => None,
+        }
+    };
+    // a. SDA on the standard data
+    let std_form = match p.kind {
+        Kind::Dare => Some((rd.ah.clone(), rd.g.clone(), rd.qh.clone())),
+        Kind::Care => cayley(&rd.ah, &rd.g, &rd.qh),
+    };
+    match std_form.map(|(a0, g0, h0)| sda(a0, g0, h0)) {
+        Some(Ok((y, its))) => {
+            if let Some(sol) = try_start(y, its, &mut worst_rel) {
+                return Ok(sol);
+            }
+            note("the doubling iteration converged to a non-stabilising solution".into());
+        }
+        Some(Err(msg)) => note(msg),
+        None => note("the Cayley transform is singular (eigenvalues on the imaginary axis?)".into()),
+    }
+    // b. SDA on Q̂ + δI
+    let qs = delta_shift(&rd.qh, &rd.g);
+    let shifted = match p.kind {
+        Kind::Dare => Some((rd.ah.clone(), rd.g.clone(), qs)),
+        Kind::Care => cayley(&rd.ah, &rd.g, &qs),
+    };
+    if let Some(Ok((y, its))) = shifted.map(|(a0, g0, h0)| sda(a0, g0, h0)) {
+        if let Some(sol) = try_start(y, its, &mut worst_rel) {
+            return Ok(sol);
+        }
+    }
+    // c. matrix sign function
+    if let Some(y) = sign_start(p.kind, &rd) {
+        if let Some(sol) = try_start(y, 0, &mut worst_rel) {
+            return Ok(sol);
+        }
+    }
+    if let Some(rel) = worst_rel {
+        return Err(Error::NotConverged(format!(
+            "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
+        )));
+    }
+    Err(Error::NoStabilizingSolution(format!(
+        "no stabilising solution: {}",
+        first.unwrap_or_else(|| "no start was stabilising".into())
+    )))
+}
+
+/// Largest and smallest nonzero magnitude over the data.
+fn magnitudes(p: &Problem<'_>) -> (f64, f64) {
+    let mut big = 0.0f64;
+    let mut small = f64::INFINITY;
+    let mut scan = |m: &DMatrix<f64>| {
+        for &v in m.iter() {
+            let a = v.abs();
+            if a > 0.0 {
+                big = big.max(a);
+                small = small.min(a);
+            }
+        }
+    };
+    scan(p.a);
+    scan(p.b);
+    scan(&p.q);
+    scan(&p.r);
+    if let Some(s) = p.s {
+        scan(s);
+    }
+    if let Some(e) = p.e {
+        scan(e);
+    }
+    (big, small)
+}
+
+/// Solve a validated problem: warm start, cold starts, then scaling (module docs).
+pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Solution<Dyn>> {
+    let pp = Prepared::new(p)?;
+    if let Some(x0) = x0 {
+        let mut xs = x0.clone();
+        symmetrize(&mut xs);
+        if let Ok((x, residual, iterations)) = pp.newton(xs, NEWTON_MAX_WARM) {
+            return Ok(Solution { x, residual, iterations });
+        }
+    }
+    let err = match cold(&pp) {
+        Ok((x, residual, iterations)) => return Ok(Solution { x, residual, iterations }),
+        Err(e) => e,
+    };
+    let (big, small) = magnitudes(p);
+    let extreme = big > 1e75 || small < 1e-75;
+    if !extreme || matches!(err, Error::InvalidValue(_)) {
+        return Err(err);
+    }
+    // Scaling Q, R, S by c scales X by c: balance ‖Q‖‖R‖ around 1.
+    let qn = p.q.norm();
+    let rn = p.r.norm();
+    let mut tried = false;
+    if qn > 0.0 && rn > 0.0 {
+        let c = 2f64.powi((-(qn.log2() + rn.log2()) / 2.0).round().clamp(-1000.0, 1000.0) as i32);
+        if c != 1.0 && c.is_finite() && c > 0.0 {
+            tried = true;
+            let sc = p.s.map(|s| s * c);
+            let ps = Problem { kind: p.kind, a: p.a, b: p.b, q: &p.q * c, r: &p.r * c, s: sc.as_ref(), e: p.e };
+            if finite(&ps.q) && finite(&ps.r) {
+                if let Ok(pps) = Prepared::new(&ps) {
+                    if let Ok((xs, _, its)) = cold(&pps) {
+                        let x = &xs / c;
+                        if finite(&x) {
+                            if let Ok((x, rel, s)) = pp.newton(x, NEWTON_MAX_WARM) {
+                                return Ok(Solution { x, residual: rel, iterations: its + s });
+                            }
+                        } else {
+                            return Err(Error::NoStabilizingSolution(format!(
+                                "the stabilising solution overflows float64 (it exists for the data scaled \
+                                 by {c:e}, with entries up to {:.3e} there)",
+                                xs.amax()
+                            )));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let _ = tried;
+    Err(match err {
+        Error::NoStabilizingSolution(msg) | Error::NotConverged(msg) => Error::NoStabilizingSolution(format!(
+            "{msg}; the data have entries of magnitude {big:.3e} .. {small:.3e}, so the solution or the \
+             solver's intermediate products overflow or underflow float64"
+        )),
+        e => e,
+    })
+}
