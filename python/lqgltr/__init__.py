@@ -32,7 +32,7 @@ from .estimation import Estimator, estimate
 from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .lti import DiscreteStateSpace, StateSpace, zoh
 from .timebase import TimeBase
-from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
+from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from ._study import load_sweep, summarize, sweep
 from .ltr import (
     ConvergenceStudy,
@@ -68,6 +68,7 @@ __all__ = [
     "care",
     "dare",
     "kalman_gains",
+    "kalman_gains_continuous",
     # estimation
     "Estimator",
     "estimate",

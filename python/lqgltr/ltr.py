@@ -52,7 +52,7 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from .riccati import care, dare, kalman_gains
+from .riccati import care, dare, kalman_gains, kalman_gains_continuous
 from ._validate import (
     _as_float_array,
     _input_matrix,
@@ -355,7 +355,7 @@ def ltr_gain(*args, form=None, Ts=None, warn=True):
     return Kc
 
 
-def lq_gain(*args, rho=None, form=None, Ts=None, Q=None):
+def lq_gain(*args, rho=None, form=None, Ts=None, Q=None, N=None):
     """LQ state-feedback gain for finite ``ρ > 0`` in one formulation.
 
     ``lq_gain(sys, rho, *, Q=None)`` — ``sys`` a model object (its form and ``Ts``
@@ -388,6 +388,12 @@ def lq_gain(*args, rho=None, form=None, Ts=None, Q=None):
         forms (validated if given).
     Q : (n, n) array_like, optional
         State weight replacing ``HᵀH`` (symmetric positive semidefinite).
+    N : (n, m) array_like, optional
+        Cross weight of the cost ``xᵀQx + 2xᵀNu + uᵀRu`` (python-control's ``N``
+        of ``lqr``/``dlqr``); the gains above become
+        ``-(R + GᵀXG)⁻¹(GᵀXF + Nᵀ)`` (shift), ``-(Rδ + Ts GδᵀXδGδ)⁻¹(GδᵀXδ(I + Ts Fδ) + Nᵀ)``
+        (delta, with ``Nδ = N`` scaled like ``Q``) and ``-R⁻¹(BᵀP + Nᵀ)`` (continuous),
+        with ``X`` from the Riccati equation with cross term ``s=N``.
 
     Returns
     -------
@@ -418,16 +424,24 @@ def lq_gain(*args, rho=None, form=None, Ts=None, Q=None):
         if Q.shape != (n, n):
             raise ShapeError(f"Q must have shape ({n}, {n}), got {Q.shape}")
     R = rho * np.eye(m)
+    if N is not None:
+        N = _as_float_array("N", N)
+        if N.ndim == 1:
+            N = N.reshape(-1, 1)
+        if N.shape != (n, m):
+            raise ShapeError(f"N must have shape ({n}, {m}), got {N.shape}")
+    NT = 0.0 if N is None else N.T
     if form == "shift":
-        X = _dare(F, G, Q, R)
-        Kc = -np.linalg.solve(R + G.T @ X @ G, G.T @ X @ F)
+        X = _dare(F, G, Q, R) if N is None else dare(F, G, Q, R, s=N)
+        Kc = -np.linalg.solve(R + G.T @ X @ G, G.T @ X @ F + NT)
     elif form == "delta":
         Fs = np.eye(n) + Ts * F
-        X = _dare(Fs, Ts * G, Ts * Q, Ts * R)  # delta DARE, Xδ = Ts X
-        Kc = -np.linalg.solve(R + Ts * G.T @ X @ G, G.T @ X @ Fs)
+        # delta DARE, Xδ = Ts X
+        X = _dare(Fs, Ts * G, Ts * Q, Ts * R) if N is None else dare(Fs, Ts * G, Ts * Q, Ts * R, s=Ts * N)
+        Kc = -np.linalg.solve(R + Ts * G.T @ X @ G, G.T @ X @ Fs + NT)
     else:
-        X = _care(F, G, Q, R)  # eq. (32)
-        Kc = -(G.T @ X) / rho  # eq. (33)
+        X = _care(F, G, Q, R) if N is None else care(F, G, Q, R, s=N)  # eq. (32)
+        Kc = -(G.T @ X + NT) / rho  # eq. (33)
     return LQGain(Kc, X)
 
 
@@ -518,9 +532,9 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
     if W.shape != (n, n):
         raise ShapeError(f"W must have shape ({n}, {n}), got {W.shape}")
     mu = _positive_scalar("mu", mu)
-    P = _care(A.T, C.T, W, mu * np.eye(C.shape[0]))  # eq. (35)
-    Kf = P @ C.T / mu  # eq. (36)
-    return FilterGains(Kf, Kf, P)
+    # eqs. (35)-(36): the continuous Kalman gain with V = μ I, no cross intensity
+    g = kalman_gains_continuous(A, C, W, mu * np.eye(C.shape[0]))
+    return FilterGains(g.Kf, g.Kf, g.P)
 
 
 # ----------------------------------------------------------------------------

@@ -18,12 +18,14 @@ from . import _core
 from .errors import (
     ConvergenceError,
     InvalidParameterError,
+    NonFiniteError,
     NoStabilizingSolutionError,
     ShapeError,
+    SingularMatrixError,
 )
-from ._validate import _as_matrix, _positive_scalar
+from ._validate import _as_matrix, _finite_result, _positive_scalar
 
-__all__ = ["dare", "care", "kalman_gains", "KalmanGains", "RiccatiInfo"]
+__all__ = ["dare", "care", "kalman_gains", "kalman_gains_continuous", "KalmanGains", "RiccatiInfo"]
 
 
 @dataclass(frozen=True)
@@ -274,10 +276,20 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     q : (N, N) array_like
         Symmetric state weight (a scalar for N = 1).
     r : (M, M) array_like
-        Symmetric positive definite input weight (a scalar for M = 1).
+        Symmetric positive semidefinite input weight (a scalar for M = 1). A
+        singular ``r`` (``r = 0``: the cheap-control limit) is accepted when
+        ``R + BᵀXB`` is nonsingular at the solution.
     method : {"native", "scipy"}, optional
         ``"native"`` (default): the Rust solver. ``"scipy"``: the reference
-        :func:`scipy.linalg.solve_discrete_are`.
+        :func:`scipy.linalg.solve_discrete_are`, whose answer is checked like the
+        native one (residual, closed loop) and refused with the same typed errors.
+    s : (N, M) array_like, optional
+        Cross term (SciPy's ``s``): the equation becomes
+        ``AᵀXA - EᵀXE - (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0``, the gain
+        ``K = (R + BᵀXB)⁻¹(BᵀXA + Sᵀ)``.
+    e : (N, N) array_like, optional
+        Nonsingular descriptor matrix (SciPy's ``e``); the closed loop is the
+        pencil ``A - BK - λE``.
     x0 : (N, N) array_like, optional
         Warm start (native only): Newton from ``x0`` if it stabilises the new
         data, otherwise a cold solve.
@@ -299,17 +311,37 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     NonFiniteError
         An argument holds NaN or infinity.
     InvalidParameterError
-        ``q`` or ``r`` is not symmetric, ``r`` is not positive definite, an
-        argument is complex, or ``method`` is unknown.
+        ``q`` or ``r`` is not symmetric, ``r`` is not positive semidefinite (or
+        singular with ``B`` rank deficient on its null space), ``e`` is singular,
+        an argument is complex, or ``method`` is unknown.
     NoStabilizingSolutionError
         No stabilising solution (eigenvalues of the symplectic pencil on or
-        near the unit circle, ``(A, B)`` not stabilisable).
+        near the unit circle, ``(A, B)`` not stabilisable), or a solution that
+        overflows float64 (the message says so).
     ConvergenceError
-        Newton refinement stalled above relative residual 1e-8.
+        Newton refinement stalled above relative residual 1e-8 (or, with
+        ``method="scipy"``, SciPy's answer has a residual above 1e-8).
 
     Notes
     -----
-    The native method writes the DARE in the symplectic form
+    **Which method solves what** (native). Small single-input data
+    (``N ≤ 4``, ``M = 1``, ``r > 0``, no ``s``/``e``) and the adaptive loop's
+    designs: doubling (SDA) and Newton with direct Kronecker solves, below.
+    Everything else, and any of those whose doubling answer is not at a
+    relative residual of 1e-13: the general path of ``rust/src/riccati/general.rs``
+    — the data are reduced to the standard form (``E⁻¹A``, ``E⁻¹B``; a singular
+    ``R`` shifted by ``X = Z + ρI``, which gives ``R + ρBᵀB > 0``; the cross term
+    eliminated), a start is taken from SDA, from SDA on ``Q + δI``, or from the
+    matrix sign function of the Cayley image of the symplectic pencil, in that
+    order, and Newton (Hewer) on the *original* data (``s``, ``e``, singular
+    ``R``) finishes, its Stein equations solved by Bartels–Stewart on the real
+    Schur form of ``E⁻¹(A - BK)``, whose eigenvalues must be inside the unit disk
+    by more than ``8ε‖·‖_F``. Data so extreme that every start fails are solved
+    once more with ``q, r, s`` scaled by a power of two. ``RiccatiInfo.residual``
+    is the relative residual below (with ``E`` and ``S``:
+    ``‖Res‖_F / (‖Q‖_F + ‖AᵀXA‖_F + ‖EᵀXE‖_F + ‖(AᵀXB+S)(R+BᵀXB)⁻¹(BᵀXA+Sᵀ)‖_F)``).
+
+    The fast path writes the DARE in the symplectic form
     :math:`X = A^TX(I + GX)^{-1}A + Q`, :math:`G = BR^{-1}B^T` (from the
     Cholesky factor of :math:`R`), and runs the structure-preserving doubling
     algorithm (SDA) [1]_ from :math:`A_0 = A, G_0 = G, H_0 = Q`:
@@ -390,7 +422,13 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
         Symmetric positive definite input weight (a scalar for M = 1).
     method : {"native", "scipy"}, optional
         ``"native"`` (default): the Rust solver; ``"scipy"``: the reference
-        :func:`scipy.linalg.solve_continuous_are`.
+        :func:`scipy.linalg.solve_continuous_are`, checked as in :func:`dare`.
+    s : (N, M) array_like, optional
+        Cross term (SciPy's ``s``):
+        ``AᵀXE + EᵀXA - (EᵀXB + S)R⁻¹(BᵀXE + Sᵀ) + Q = 0``,
+        ``K = R⁻¹(BᵀXE + Sᵀ)``.
+    e : (N, N) array_like, optional
+        Nonsingular descriptor matrix (SciPy's ``e``).
     x0 : (N, N) array_like, optional
         Warm start (native only): Newton (Kleinman) from ``x0`` if
         ``A - B R⁻¹ Bᵀ x0`` is Hurwitz, otherwise a cold solve.
@@ -416,7 +454,17 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
 
     Notes
     -----
-    The native method maps the Hamiltonian to a symplectic pencil by the
+    **Which method solves what** (native): as in :func:`dare` — the fast path
+    below for small single-input data and the loop's designs, the general path
+    otherwise (reduction of ``E`` and ``S``, starts from SDA after the Cayley
+    transform, SDA on ``Q + δI`` or the matrix sign function of the Hamiltonian,
+    then Newton–Kleinman on the original data with Bartels–Stewart Lyapunov
+    solves and a Schur-form stability check: every eigenvalue of
+    ``E⁻¹(A - BK)`` left of ``-8ε‖·‖_F``). ``r`` must be positive definite.
+    Data so extreme that every start fails (``r = 1e-320``) are solved once
+    more with ``q, r, s`` scaled by a power of two.
+
+    The fast path maps the Hamiltonian to a symplectic pencil by the
     Cayley transform :math:`\lambda \mapsto (\lambda+\gamma)/(\lambda-\gamma)`,
     :math:`\gamma = 1.01\sqrt{\|A\|_F^2 + \|G\|_F\|Q\|_F}`, which sends the open
     left half plane into the unit disk:
@@ -501,11 +549,11 @@ class KalmanGains:
     Ts: Optional[float] = None
 
 
-def kalman_gains(F, H, Sw, Sv, Ts=None):
+def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
     r"""Stationary Kalman predictor and filter gains.
 
     Model: ``x[t+1] = F x[t] + G u[t] + w[t]``, ``y[t] = H x[t] + v[t]``,
-    ``E wwᵀ = Sw``, ``E vvᵀ = Sv``.
+    ``E wwᵀ = Sw``, ``E vvᵀ = Sv``, ``E wvᵀ = Swv`` (default 0).
 
     Parameters
     ----------
@@ -516,10 +564,14 @@ def kalman_gains(F, H, Sw, Sv, Ts=None):
     Sw : (N, N) array_like
         Process noise covariance (symmetric).
     Sv : (P, P) array_like
-        Measurement noise covariance (symmetric positive definite; a scalar
-        for P = 1).
+        Measurement noise covariance (symmetric positive semidefinite; a scalar
+        for P = 1). A singular ``Sv`` (noise-free outputs) is accepted when the
+        innovation covariance ``HPHᵀ + Sv`` is positive definite.
     Ts : float, optional
         Sampling period; when given, the delta-form gains are returned too.
+    Swv : (N, P) array_like, optional
+        Cross covariance ``E w vᵀ`` of correlated process and measurement noise
+        (python-control's ``NN`` of ``dlqe``); a 1-D array of length N for P = 1.
 
     Returns
     -------
@@ -530,9 +582,10 @@ def kalman_gains(F, H, Sw, Sv, Ts=None):
     Raises
     ------
     ShapeError, NonFiniteError
-        Bad shapes or values.
+        Bad shapes or values; ``NonFiniteError`` also when ``Ts`` is so small that
+        the delta-form gains ``Kp/Ts`` overflow float64.
     InvalidParameterError
-        ``Sw``/``Sv`` not symmetric, ``Sv`` not positive definite, or
+        ``Sw``/``Sv`` not symmetric, ``Sv`` not positive semidefinite, or
         ``Ts <= 0`` / non-finite.
     NoStabilizingSolutionError
         (5) has no stabilising solution (``(F, H)`` not detectable, ...).
@@ -540,10 +593,11 @@ def kalman_gains(F, H, Sw, Sv, Ts=None):
     Notes
     -----
     ``P`` solves (5)
-    ``P = FPFᵀ + Sw - FPHᵀ(HPHᵀ + Sv)⁻¹HPFᵀ``, computed as the dual DARE
-    ``dare(F.T, H.T, Sw, Sv)``. Then ``S = HPHᵀ + Sv``,
-    ``Kp = F P Hᵀ S⁻¹`` (4) and ``Kf = P Hᵀ S⁻¹`` (8), so ``Kp = F Kf``; ``Kf``
-    is never formed as ``F⁻¹ Kp``. Delta form (21)-(22): ``Kf_delta = Kf/Ts``,
+    ``P = FPFᵀ + Sw - (FPHᵀ + Swv)(HPHᵀ + Sv)⁻¹(HPFᵀ + Swvᵀ)``, computed as the
+    dual DARE ``dare(F.T, H.T, Sw, Sv, s=Swv)``. Then ``S = HPHᵀ + Sv``,
+    ``Kp = (F P Hᵀ + Swv) S⁻¹`` (4) and ``Kf = P Hᵀ S⁻¹`` (8), so
+    ``Kp = F Kf + Swv S⁻¹`` (``Kp = F Kf`` without cross covariance); ``Kf`` is
+    never formed as ``F⁻¹ Kp``. Delta form (21)-(22): ``Kf_delta = Kf/Ts``,
     ``Kp_delta = Kp/Ts``, ``F_delta = (F - I)/Ts``.
     """
     F = _as_matrix(F, "F", vector_as=None)
@@ -552,14 +606,88 @@ def kalman_gains(F, H, Sw, Sv, Ts=None):
     Sv = _as_matrix(Sv, "Sv", vector_as=None)
     if Ts is not None:
         Ts = _positive_scalar("Ts", Ts)
-    try:
-        Kp, Kf, P, S = _core.kalman_gains(F, H, Sw, Sv)
-    except (NoStabilizingSolutionError, ConvergenceError) as exc:
-        raise _with_scale_note(exc, F=F, H=H, Sw=Sw, Sv=Sv) from None
+    if Swv is None:
+        try:
+            Kp, Kf, P, S = _core.kalman_gains(F, H, Sw, Sv)
+        except (NoStabilizingSolutionError, ConvergenceError) as exc:
+            raise _with_scale_note(exc, F=F, H=H, Sw=Sw, Sv=Sv) from None
+    else:
+        Swv = _as_matrix(Swv, "Swv", vector_as="column")
+        if F.ndim == 2 and H.ndim == 2 and Swv.shape != (F.shape[0], H.shape[0]):
+            raise ShapeError(f"Swv must have shape ({F.shape[0]}, {H.shape[0]}), got {Swv.shape}")
+        if H.shape[1] != F.shape[0]:
+            raise ShapeError(f"H must have {F.shape[0]} columns, got shape {H.shape}")
+        P = dare(F.T, H.T, Sw, Sv, s=Swv)
+        S = H @ P @ H.T + Sv
+        S = (S + S.T) / 2
+        try:
+            lower = np.linalg.cholesky(S)
+        except np.linalg.LinAlgError:
+            raise SingularMatrixError("innovation covariance HPHᵀ + Sv is not positive definite") from None
+        Kf = scipy.linalg.cho_solve((lower, True), H @ P).T  # (8)
+        Kp = scipy.linalg.cho_solve((lower, True), H @ P @ F.T + Swv.T).T  # (4)
     if Ts is None:
         return KalmanGains(Kp=Kp, Kf=Kf, P=P, S=S)
     n = F.shape[0]
+    why = f"Ts = {Ts:g} is too small for the delta-form gains Kp/Ts"
+    with np.errstate(over="ignore", invalid="ignore"):
+        kpd, kfd, fd = Kp / Ts, Kf / Ts, (F - np.eye(n)) / Ts
     return KalmanGains(
         Kp=Kp, Kf=Kf, P=P, S=S,
-        Kp_delta=Kp / Ts, Kf_delta=Kf / Ts, F_delta=(F - np.eye(n)) / Ts, Ts=Ts,
+        Kp_delta=_finite_result("Kp_delta", kpd, why), Kf_delta=_finite_result("Kf_delta", kfd, why),
+        F_delta=_finite_result("F_delta", fd, why), Ts=Ts,
     )
+
+
+def kalman_gains_continuous(A, C, W, V, *, N=None):
+    r"""Stationary continuous-time Kalman(-Bucy) gain.
+
+    Model: ``ẋ = A x + B u + w``, ``y = C x + v`` with white noise intensities
+    ``E w wᵀ = W δ``, ``E v vᵀ = V δ``, ``E w vᵀ = N δ`` (python-control's
+    ``lqe(A, I, C, W, V, N)``).
+
+    Parameters
+    ----------
+    A : (N, N) array_like
+    C : (P, N) array_like
+        A 1-D array of length N is one output row.
+    W : (N, N) array_like
+        Process noise intensity (symmetric).
+    V : (P, P) array_like
+        Measurement noise intensity (symmetric positive definite; a scalar for P = 1).
+    N : (N, P) array_like, optional
+        Cross intensity (default 0).
+
+    Returns
+    -------
+    KalmanGains
+        ``Kp = Kf = K = (P Cᵀ + N) V⁻¹`` (in continuous time predictor and filter
+        coincide), ``P`` the stabilising solution of
+        ``A P + P Aᵀ - (P Cᵀ + N) V⁻¹ (C P + Nᵀ) + W = 0``, and ``S = V``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, InvalidParameterError
+        As for :func:`care`.
+    NoStabilizingSolutionError
+        ``(A, C)`` not detectable, or no stabilising solution.
+
+    Notes
+    -----
+    The dual CARE ``care(A.T, C.T, W, V, s=N)``; the paper's (35)-(36)
+    (:func:`lqgltr.continuous_filter_gain`) is the case ``V = μ I``, ``N = 0``.
+    """
+    A = _as_matrix(A, "A", vector_as=None)
+    C = _as_matrix(C, "C", vector_as="row")
+    W = _as_matrix(W, "W", vector_as=None)
+    V = _as_matrix(V, "V", vector_as=None)
+    if N is not None:
+        N = _as_matrix(N, "N", vector_as="column")
+    if C.shape[1] != A.shape[0]:
+        raise ShapeError(f"C must have {A.shape[0]} columns, got shape {C.shape}")
+    P = care(A.T, C.T, W, V, s=N)
+    rhs = C @ P + (0 if N is None else N.T)
+    K = np.linalg.solve(V, rhs).T
+    if not np.all(np.isfinite(K)):
+        raise NonFiniteError("the Kalman gain (P Cᵀ + N) V⁻¹ overflows float64")
+    return KalmanGains(Kp=K, Kf=K, P=P, S=V)

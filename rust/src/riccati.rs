@@ -12,6 +12,19 @@
 //! returned without a certificate of that (below); where none exists the
 //! error is [`Error::NoStabilizingSolution`].
 //!
+//! # Which path solves what
+//!
+//! - Compile-time sized data (the adaptive loop's designs): the doubling path below,
+//!   unchanged.
+//! - Run-time sized data (`DMatrix`): the doubling path first (small single-input data
+//!   on fixed-size copies); its answer is returned as is when its relative residual is
+//!   at most `1e-13`. Otherwise, when it fails, when `R` is not positive definite (a
+//!   singular-`R` DARE), or for a cross term `S` / descriptor `E` ([`dare_general`],
+//!   [`care_general`]): the general path of the submodule `general` — reduction to the
+//!   standard form, starts from SDA, SDA on `Q + δI` or the matrix sign function, and
+//!   Newton on the original data with Bartels–Stewart corrections on the real Schur
+//!   form, which also certifies the closed loop (see `riccati/general.rs`).
+//!
 //! # Cold solve
 //!
 //! `R = LLᵀ` (Cholesky), `G = BR⁻¹Bᵀ = (L⁻¹Bᵀ)ᵀ(L⁻¹Bᵀ)`. Both equations are
@@ -897,10 +910,10 @@ where
         // that is below roundoff
         let an2 = ak.norm_squared();
         if !hn2.is_finite() || !an2.is_finite() || !gk.norm_squared().is_finite() {
-            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
+            return Err("the doubling iteration diverged: unstabilisable or undetectable data, or a solution that overflows float64".into());
         }
         if an2 > 1e300 {
-            return Err("the doubling iteration diverged (unstabilisable or undetectable data?)".into());
+            return Err("the doubling iteration diverged: unstabilisable or undetectable data, or a solution that overflows float64".into());
         }
         // Converged when A_k is negligible (the remaining increments are
         // O(‖A_k‖²)), or when H stopped moving *and* A_k is small. H can stall
@@ -929,9 +942,26 @@ fn cayley<D: Dim>(
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
+    let gamma = 1.01 * (a.norm_squared() + g.norm() * q.norm()).sqrt().max(f64::MIN_POSITIVE.sqrt());
+    cayley_with(a, g, q, gamma)
+}
+
+/// [`cayley`] with a given shift `γ` (the general path computes `γ` without the
+/// overflow of `‖G‖_F‖Q‖_F`).
+fn cayley_with<D: Dim>(
+    a: &OMatrix<f64, D, D>,
+    g: &OMatrix<f64, D, D>,
+    q: &OMatrix<f64, D, D>,
+    gamma: f64,
+) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let (d, _) = a.shape_generic();
     let n = d.value();
-    let gamma = 1.01 * (a.norm_squared() + g.norm() * q.norm()).sqrt().max(f64::MIN_POSITIVE.sqrt());
+    if !gamma.is_finite() {
+        return None;
+    }
     let mut ag = a.clone();
     for i in 0..n {
         ag[(i, i)] -= gamma; // A_γ = A − γI
@@ -1215,7 +1245,12 @@ where
     let (da, db, dq, dr) = (dm(a.as_slice(), n, n), dm(b.as_slice(), n, m), dm(q.as_slice(), n, n), dm(r.as_slice(), m, m));
     let dx0 = fast_x.as_ref().or(x0).map(|x| dm(x.as_slice(), n, n));
     // when both paths fail, the fast path's diagnosis is the one reported
-    let sol = solve_general(kind, &da, &db, &dq, &dr, None, None, dx0.as_ref()).map_err(|e| fast_err.unwrap_or(e))?;
+    let sol = solve_general(kind, &da, &db, &dq, &dr, None, None, dx0.as_ref()).map_err(|e| match (fast_err, e) {
+        // an overflow diagnosis of the general path (after its scaling) is the more precise one
+        (_, e @ Error::NoStabilizingSolution(_)) if e.to_string().contains("overflow") => e,
+        (Some(f), _) => f,
+        (None, e) => e,
+    })?;
     let (d, _) = a.shape_generic();
     Ok(Solution {
         x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, sol.x.iter().copied()),

@@ -55,7 +55,7 @@
 
 use nalgebra::{DMatrix, Dyn, Schur};
 
-use super::{cayley, delta_shift, sda, symmetrize, Kind, Lu, Solution};
+use super::{cayley_with, sda, symmetrize, Kind, Lu, Solution};
 use crate::{Error, Result};
 
 /// Relative residual Newton aims at (`4nε`, as the parent module's).
@@ -93,8 +93,16 @@ struct Prepared<'a> {
     rl: Option<DMatrix<f64>>,
 }
 
+/// Frobenius norm without overflow or underflow of the squares.
 fn frob(m: &DMatrix<f64>) -> f64 {
-    m.norm()
+    let s = m.amax();
+    if !(s > 0.0) || !s.is_finite() {
+        return if s.is_nan() { f64::NAN } else { s };
+    }
+    if (1e-140..=1e140).contains(&s) {
+        return m.norm();
+    }
+    s * (m / s).norm()
 }
 
 fn finite(m: &DMatrix<f64>) -> bool {
@@ -297,7 +305,7 @@ impl SchurForm {
     /// Every eigenvalue inside the unit disk (`discrete`) or the open left half plane,
     /// by more than `8ε‖T‖_F`.
     fn stable(&self, discrete: bool) -> bool {
-        let margin = 8.0 * f64::EPSILON * self.t.norm().max(if discrete { 1.0 } else { 0.0 });
+        let margin = 8.0 * f64::EPSILON * frob(&self.t).max(if discrete { 1.0 } else { 0.0 });
         for &(i, sz) in &self.blocks {
             let t = &self.t;
             let (re_max, abs_max) = if sz == 1 {
@@ -537,6 +545,20 @@ fn sign_solution(t: DMatrix<f64>) -> Option<DMatrix<f64>> {
 
 // ---------------------------------------------------------------- cold starts
 
+/// The parent's `Q + δI`, `δ = 1e-2‖Q‖_F + 1e-4/‖G‖_F`, with overflow-free norms.
+fn delta_shift(q: &DMatrix<f64>, g: &DMatrix<f64>) -> DMatrix<f64> {
+    let gn = frob(g);
+    let delta = 1e-2 * frob(q) + if gn > 0.0 { 1e-4 / gn } else { 1e-4 };
+    q + DMatrix::<f64>::identity(q.nrows(), q.nrows()) * delta
+}
+
+/// The parent's Cayley transform with `γ = 1.01·hypot(‖A‖_F, √‖G‖_F √‖Q‖_F)`, which does
+/// not overflow when `‖G‖_F‖Q‖_F` would.
+fn cayley(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+    let gamma = 1.01 * frob(a).hypot(frob(g).sqrt() * frob(q).sqrt()).max(f64::MIN_POSITIVE.sqrt());
+    cayley_with(a, g, q, gamma)
+}
+
 /// The standard-form data of a problem (module docs, "Reduction") and the map back.
 struct Reduced {
     ah: DMatrix<f64>,
@@ -555,20 +577,20 @@ fn reduce(pp: &Prepared<'_>) -> Result<Reduced> {
         Some(s) => s.clone(),
         None => DMatrix::zeros(n, m),
     };
-    let mut rt = p.r.clone();
+    let rt = p.r.clone();
     let mut qt = p.q.clone();
     let mut rho = 0.0;
     let mut rl = chol(&rt);
     if rl.is_none() && p.kind == Kind::Dare {
         // R must be positive semidefinite (singular allowed)
         let ev = nalgebra::SymmetricEigen::new(rt.clone()).eigenvalues;
-        let rn = rt.norm();
+        let rn = frob(&rt);
         if ev.iter().any(|&l| !(l >= -1e3 * f64::EPSILON * rn)) {
             return Err(Error::InvalidValue("r is not positive semidefinite (a DARE needs R ≥ 0; R may be singular)".into()));
         }
         let btb = bt.tr_mul(&bt);
-        let nb = btb.norm();
-        let base = (p.q.norm() + p.r.norm()).max(f64::MIN_POSITIVE) / nb.max(1.0) + p.r.norm() / nb;
+        let nb = frob(&btb);
+        let base = (frob(&p.q) + frob(&p.r)).max(f64::MIN_POSITIVE) / nb.max(1.0) + frob(&p.r) / nb;
         // R̃ = R + ρB̃ᵀB̃: ρ from the data's scale, larger if need be
         for f in [1.0, 1e2, 1e4] {
             if !(nb > 0.0) || !base.is_finite() {
@@ -578,7 +600,6 @@ fn reduce(pp: &Prepared<'_>) -> Result<Reduced> {
             let cand = &rt + &btb * rh;
             if let Some(l) = chol(&cand) {
                 rho = rh;
-                rt = cand;
                 st += at.tr_mul(&bt) * rho;
                 qt += at.tr_mul(&at) * rho;
                 for i in 0..n {
@@ -768,8 +789,8 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
         return Err(err);
     }
     // Scaling Q, R, S by c scales X by c: balance ‖Q‖‖R‖ around 1.
-    let qn = p.q.norm();
-    let rn = p.r.norm();
+    let qn = frob(&p.q);
+    let rn = frob(&p.r);
     let mut tried = false;
     if qn > 0.0 && rn > 0.0 {
         let c = 2f64.powi((-(qn.log2() + rn.log2()) / 2.0).round().clamp(-1000.0, 1000.0) as i32);
@@ -800,9 +821,10 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
     let _ = tried;
     Err(match err {
         Error::NoStabilizingSolution(msg) | Error::NotConverged(msg) => Error::NoStabilizingSolution(format!(
-            "{msg}; the data have entries of magnitude {big:.3e} .. {small:.3e}, so the solution or the \
-             solver's intermediate products overflow or underflow float64"
+            "overflow: the stabilising solution or the solver's intermediate products overflow or underflow \
+             float64 (the data have entries of magnitude {small:.3e} to {big:.3e}); the unscaled solve said: {msg}"
         )),
         e => e,
     })
 }
+
