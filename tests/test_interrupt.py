@@ -20,6 +20,10 @@ SCRIPT = textwrap.dedent(
     try:
         if sys.argv[1] == "simulate":
             lqgltr.simulate(plant, form="shift", N=10**10, trajectories=False)
+        elif sys.argv[1] == "hybrid-substeps":
+            # issue 12: one sample of 10**12 Runge-Kutta steps is interruptible too
+            ss = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
+            lqgltr.simulate(ss, form="continuous", Ts=0.5, continuous_impl="hybrid", N=10, substeps=10**12)
         else:
             lqgltr.monte_carlo(plant, seeds=range(4), N=10**9, form="shift")
     except KeyboardInterrupt:
@@ -32,7 +36,7 @@ SCRIPT = textwrap.dedent(
 
 
 @pytest.mark.skipif(os.name != "posix", reason="SIGINT delivery")
-@pytest.mark.parametrize("what", ["simulate", "monte_carlo"])
+@pytest.mark.parametrize("what", ["simulate", "monte_carlo", "hybrid-substeps"])
 def test_ctrl_c_interrupts_long_runs(what):
     p = subprocess.Popen([sys.executable, "-c", SCRIPT, what], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "ready"

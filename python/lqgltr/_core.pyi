@@ -101,7 +101,10 @@ class Estimator:
         """(a, b, c) in shift form."""
     @property
     def n_skipped(self) -> int:
-        """Samples dropped for non-finite data."""
+        """Samples dropped for non-finite data or an overflowing update."""
+    @property
+    def n_overflowed(self) -> int:
+        """Of n_skipped: finite samples whose update overflowed float64."""
     @property
     def n_projected(self) -> int:
         """RPEM steps shrunk or dropped to keep C stable."""

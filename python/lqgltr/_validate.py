@@ -23,6 +23,30 @@ from .errors import InvalidParameterError, NonFiniteError, ShapeError
 
 _U64 = 2**64
 
+# Largest dense matrix (entries) an operation on a model may allocate: 2**27 float64
+# entries = 1 GiB, a companion matrix of order 11 585.  Beyond it a typed error says
+# so up front instead of a MemoryError (or an allocation of petabytes).
+MAX_DENSE_ENTRIES = 2**27
+# Longest 1-D coefficient array: 2**31 float64 = 16 GiB.
+MAX_VECTOR_ENTRIES = 2**31
+
+
+def _dense_guard(what: str, rows: int, cols: int) -> None:
+    """Refuse an operation that would allocate a ``rows × cols`` float64 matrix larger
+    than :data:`MAX_DENSE_ENTRIES` (checked with Python's unbounded integers)."""
+    entries = int(rows) * int(cols)
+    if entries > MAX_DENSE_ENTRIES:
+        raise InvalidParameterError(
+            f"{what} needs a {rows} x {cols} matrix ({entries * 8 / 2**30:.3g} GiB), beyond the "
+            f"{MAX_DENSE_ENTRIES} entries (1 GiB) this package allocates for one model operation")
+
+
+def _vector_guard(what: str, length: int) -> None:
+    """Refuse a 1-D float64 array longer than :data:`MAX_VECTOR_ENTRIES`."""
+    if int(length) > MAX_VECTOR_ENTRIES:
+        raise InvalidParameterError(
+            f"{what} would have {length} entries ({int(length) * 8 / 2**30:.3g} GiB), beyond the "
+            f"{MAX_VECTOR_ENTRIES} this package allocates")
 
 
 
@@ -65,6 +89,14 @@ def _real_array(name: str, x: Any, ndim: Optional[int] = None) -> np.ndarray:
     except (TypeError, ValueError) as exc:  # ragged nested sequences
         raise ShapeError(f"{name} is not a rectangular array (ragged nested sequences?): {exc}") from None
     if raw.dtype == object:
+        try:
+            np.array(raw, dtype=np.float64)
+        except OverflowError:
+            raise InvalidParameterError(
+                f"{name} has an entry that cannot be represented as a float64 (an integer "
+                f"beyond 1.8e308)") from None
+        except (TypeError, ValueError):
+            pass
         raise ShapeError(f"{name} is ragged or not numeric (object array)")
     if np.iscomplexobj(raw):
         raise InvalidParameterError(f"{name} must be real, got a complex array")

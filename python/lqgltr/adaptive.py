@@ -51,6 +51,8 @@ and ``u = 0`` is applied before any design exists):
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Optional, Sequence, Union
 
@@ -367,9 +369,19 @@ def simulate(
     )
     if r["diverged_at"] is not None:
         t = int(r["diverged_at"])
+        # statistics of samples that never came (a window not reached, no sample at all)
+        # are +inf, the diverged runs' value in monte_carlo — never NaN
+        inf = float("inf")
+        result = dataclasses.replace(
+            result,
+            var=result.var if np.isfinite(result.var) else inf,
+            ms=result.ms if np.isfinite(result.ms) else inf,
+            ms_u=result.ms_u if np.isfinite(result.ms_u) else inf,
+        )
         raise DivergenceError(
-            f"the closed loop diverged: |y| exceeded 1e100 at sample t = {t} of {N} "
-            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result",
+            f"the closed loop diverged: |y| or |u| exceeded 1e100 at sample t = {t} of {N} "
+            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result "
+            f"(var, ms, ms_u = +inf where no sample of the window, or none at all, was reached)",
             t=t, result=result)
     return result
 
@@ -381,6 +393,7 @@ class MonteCarloResult:
     Attributes
     ----------
     seeds : (S,) ndarray of int
+        ``int64`` (``uint64`` when a seed is ``2**63`` or above).
     var : (S,) ndarray
         Variance of ``y`` over ``window`` for each seed.
     ms : (S,) ndarray
@@ -390,7 +403,7 @@ class MonteCarloResult:
     safeguards : dict
         Safeguard counts summed over the seeds.
     diverged : (S,) ndarray of bool
-        Runs stopped because ``|y|`` exceeded 1e100; their ``var``, ``ms``, ``ms_u``
+        Runs stopped because ``|y|`` or ``|u|`` exceeded 1e100; their ``var``, ``ms``, ``ms_u``
         are ``+inf`` (never NaN).
     diverged_at : (S,) ndarray of int
         The sample at which each diverged run stopped (0 for the others).
@@ -411,9 +424,30 @@ class MonteCarloResult:
     seed_safeguards: dict = field(default_factory=dict)
 
     @staticmethod
-    def _summary(x: np.ndarray) -> tuple[float, float]:
-        q1, med, q3 = np.percentile(x, [25, 50, 75])
-        return float(med), float(q3 - q1)
+    def _percentile(xs: np.ndarray, p: float) -> float:
+        # numpy's linear interpolation, but +inf (a diverged run) between two +inf
+        # neighbours is +inf, never inf - inf = NaN
+        pos = p / 100.0 * (xs.size - 1)
+        lo = int(np.floor(pos))
+        hi = min(lo + 1, xs.size - 1)
+        a, b = float(xs[lo]), float(xs[hi])
+        if pos == lo or a == b:
+            return a
+        if np.isinf(b):
+            return float("inf")
+        return a + (b - a) * (pos - lo)
+
+    @classmethod
+    def _summary(cls, x: np.ndarray) -> tuple[float, float]:
+        """(median, IQR) with numpy's default (linear) percentiles; diverged runs count
+        as +inf, so the median is +inf when the middle runs diverged and the IQR is +inf
+        when the upper quartile did (never NaN)."""
+        xs = np.sort(np.asarray(x, dtype=float))
+        if xs.size == 0:
+            return float("nan"), float("nan")
+        q1, med, q3 = (cls._percentile(xs, p) for p in (25, 50, 75))
+        iqr = float("inf") if np.isinf(q3) else q3 - q1
+        return float(med), float(iqr)
 
     @property
     def var_median(self) -> float:
@@ -502,7 +536,8 @@ def monte_carlo(
     pd, cfg, N, sigma, win, seed_list, threads = args
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
     return MonteCarloResult(
-        seeds=np.asarray(seed_list, dtype=np.int64),
+        # int64, or uint64 when a seed is 2**63 or above (the core's seeds are u64)
+        seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list, default=0) < 2**63 else np.uint64),
         var=r["var"],
         ms=r["ms"],
         ms_u=r["ms_u"],

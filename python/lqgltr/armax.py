@@ -17,8 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core, _external
-from ._validate import _finite_result, _nonneg_scalar, _omega, _positive_scalar, _readonly, _tol, _vector
-from .errors import InvalidParameterError, ShapeError
+from ._validate import (
+    _dense_guard, _finite_result, _nonneg_scalar, _omega, _positive_scalar, _readonly, _tol, _vector, _vector_guard,
+)
+from .errors import InvalidParameterError, NonFiniteError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _companion, _real_if_close, _tf_coefficients
 from .timebase import TimeBase
 
@@ -309,6 +311,14 @@ class ARMAX:
             h[k] = H[0] @ v
             v = F @ v
         b = np.array([sum(a_full[i] * h[k - i - 1] for i in range(k)) for k in range(1, n + 1)])
+        if not np.all(np.isfinite(b)) or not np.all(np.isfinite(a_full)):
+            raise NonFiniteError(f"the sampled model overflows float64 at Ts = {Ts:g}")
+        if not np.any(b) and np.any(num_c):
+            # every Markov parameter h_k ~ Ts^k underflowed: the model would have no input
+            raise InvalidParameterError(
+                f"Ts = {Ts:g} is too small for this plant: the ZOH numerator coefficients "
+                "underflow to zero, so the sampled model would ignore its input (use a "
+                "larger Ts, or the delta or continuous form)")
         return cls(a_full[1:], b, (), sigma2=sigma2, Ts=Ts)
 
     # polynomials -----------------------------------------------------------
@@ -332,6 +342,7 @@ class ARMAX:
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < self.n:
             raise InvalidParameterError(f"n must be an integer >= {self.n}, got {n!r}")
         n = int(n)
+        _vector_guard(f"polynomials(n={n})", n + 1)
         A = np.concatenate([[1.0], _pad(self._a, n)])
         B = np.concatenate([[0.0], _pad(self._b, n)])
         C = np.concatenate([[1.0], _pad(self._c, n)])
@@ -350,6 +361,7 @@ class ARMAX:
     def poles(self):
         """Roots of ``A(q) = qⁿ + a1 qⁿ⁻¹ + … + an`` (n of them, padded order), sorted."""
         A, _, _ = self.polynomials()
+        _dense_guard(f"the poles of an order-{A.size - 1} model (companion eigenvalues)", A.size, A.size)
         return _real_if_close(np.sort_complex(np.roots(A)))
 
     def zeros(self):
@@ -362,6 +374,7 @@ class ARMAX:
         nz = np.flatnonzero(B)
         if nz.size == 0:
             return np.zeros(0)
+        _dense_guard(f"the zeros of a degree-{B.size - nz[0] - 1} numerator", B.size, B.size)
         return _real_if_close(np.sort_complex(np.roots(B[nz[0]:])))
 
     def is_stable(self, tol=0.0):

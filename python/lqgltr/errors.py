@@ -72,7 +72,7 @@ class NonMinimumPhaseWarning(UserWarning):
 
 
 class DivergenceError(LqgltrError, FloatingPointError):
-    """A simulated closed loop diverged (``|y|`` beyond 1e100): the run was stopped.
+    """A simulated closed loop diverged (``|y|`` or ``|u|`` beyond 1e100): the run was stopped.
 
     Attributes
     ----------

@@ -129,7 +129,12 @@ class Estimator(_core.Estimator):
     P : (d, d) ndarray
         Current covariance ``U D U^T``.
     n_skipped : int
-        Samples dropped because ``y`` or ``u_prev`` was not finite.
+        Samples dropped: ``y`` or ``u_prev`` was not finite, or the update overflowed.
+    n_overflowed : int
+        Of ``n_skipped``: samples with finite data whose update overflowed float64
+        (``|y|`` or ``|u|`` above about 1e154: the squares in the covariance update
+        leave the range). Such a sample is dropped like a non-finite one; scale the data.
+        :func:`estimate` raises :class:`~lqgltr.errors.NonFiniteError` instead.
     n_projected : int
         RPEM steps shrunk or dropped to keep ``C`` stable.
 
@@ -137,8 +142,9 @@ class Estimator(_core.Estimator):
     -----
     ``update(y, u_prev) -> float`` takes ``y[t]`` and ``u[t-1]`` and returns the
     prediction error ``z[t] - phi[t] @ theta[t-1]`` (delta form: in ``Ts**-na`` units).
-    It is a direct call into Rust (well under 1 us).  A non-finite ``y`` or ``u_prev``
-    returns NaN and leaves the estimator unchanged (the sample is dropped and counted);
+    It is a direct call into Rust (well under 1 us).  A non-finite ``y`` or ``u_prev``,
+    or finite data whose update overflows float64, returns NaN and leaves the estimator
+    unchanged (the sample is dropped and counted in ``n_skipped``/``n_overflowed``);
     an argument that is not a real number (``str``, ``None``, ``bool``, complex, an array
     with elements) raises :class:`~lqgltr.errors.InvalidParameterError`.
     See the module docstring for the regressors.
@@ -220,10 +226,13 @@ def estimate(
     ShapeError
         ``y`` and ``u`` differ in length or are not 1-D; ``P0``/``theta0`` size.
     NonFiniteError
-        NaN or infinity in the data, ``P0`` or ``theta0``.
+        NaN or infinity in the data, ``P0`` or ``theta0``; data so large that the
+        update overflows float64 for some sample (``|y|`` or ``|u|`` above about
+        1e154): scale them.
     InvalidParameterError
         Zero orders or orders above ``MAX_ORDER`` (1000), ``nc > 0`` with RLS, ``forgetting`` outside (0, 1], ``Ts <= 0``,
-        ``form="delta"`` without ``Ts``, ``P0`` not positive definite.
+        ``form="delta"`` without ``Ts`` or with a ``Ts`` whose powers ``Ts^±order``
+        leave float64 (``|log10 Ts| · order >= 300``), ``P0`` not positive definite.
 
     Notes
     -----

@@ -29,6 +29,7 @@ import scipy.linalg
 
 from . import _external
 from ._validate import (
+    _dense_guard,
     _feedthrough,
     _finite_result,
     _gain,
@@ -653,6 +654,7 @@ def _companion(a):
     """Observer-canonical state matrix: first column ``-a``, ones on the superdiagonal
     (the ``F`` of (38))."""
     n = a.size
+    _dense_guard(f"the companion matrix of an order-{n} model", n, n)
     F = np.zeros((n, n))
     F[:, 0] = -a
     F[np.arange(n - 1), np.arange(1, n)] = 1.0

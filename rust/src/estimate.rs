@@ -72,8 +72,11 @@
 //!
 //! `update` with a non-finite `y` or `u_prev` returns NaN and leaves the estimator
 //! exactly as it was (θ, P, data history: the sample is dropped as if it never came);
-//! the same happens if finite but huge data make the step overflow. Each such sample
-//! is counted in [`Estimator::n_skipped`].
+//! the same happens if finite but huge data make the step overflow (`|y|`, `|u|` above
+//! about `1e154`: the squares in the covariance update leave float64). Each such sample
+//! is counted in [`Estimator::n_skipped`], the overflowing ones also in
+//! [`Estimator::n_overflowed`]; [`estimate_record`] turns any overflow into an error,
+//! so a batch estimate is never silently the initial one.
 
 use nalgebra::DMatrix;
 
@@ -195,6 +198,39 @@ pub fn check_orders(na: usize, nb: usize, nc: usize, method: Method) -> Result<(
     check_method(method, nc)
 }
 
+/// The delta form's regressors carry `Ts^-k` (`k ≤ max(na, nb, nc)`): both `Ts^k` and
+/// `Ts^-k` must stay within float64's normal range, or every regressor under- or
+/// overflows (`Ts = 1e300` would leave the estimate at its initial value).
+fn check_delta_scale(ts: f64, na: usize, nb: usize, nc: usize) -> Result<()> {
+    let k = na.max(nb).max(nc) as f64;
+    let e = ts.log10().abs() * k;
+    if !(e < 300.0) {
+        return Err(Error::InvalidValue(format!(
+            "Ts = {ts:e} is out of range for the delta form of order {k}: its regressors scale as \
+             Ts^±{k}, which leaves float64 (need |log10 Ts| · order < 300)"
+        )));
+    }
+    Ok(())
+}
+
+/// The checks of everything but `P0`; returns `d = na + nb + nc`.
+fn check_common(na: usize, nb: usize, nc: usize, method: Method, form: Form, forgetting: f64, theta0: &[f64]) -> Result<usize> {
+    check_orders(na, nb, nc, method)?;
+    check_forgetting(forgetting)?;
+    if let Form::Delta { ts } = form {
+        check_ts(ts)?;
+        check_delta_scale(ts, na, nb, nc)?;
+    }
+    let d = na + nb + nc;
+    if theta0.len() != d {
+        return Err(Error::Shape(format!("theta0 must have length {d}, got {}", theta0.len())));
+    }
+    if theta0.iter().any(|x| !x.is_finite()) {
+        return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+    }
+    Ok(d)
+}
+
 /// The initial covariance: `p0 I`, or a full symmetric positive definite matrix.
 #[derive(Debug, Clone, Copy)]
 pub enum Prior<'a> {
@@ -244,6 +280,8 @@ pub struct Estimator {
     kernel: Kernel,
     n_since_trace: u32,
     skipped: u64,
+    /// of `skipped`: samples with finite data whose update overflowed
+    overflowed: u64,
     projected: u64,
 }
 
@@ -497,27 +535,12 @@ impl Estimator {
         p0: &DMatrix<f64>,
         theta0: &[f64],
     ) -> Result<Self> {
-        check_orders(na, nb, nc, method)?;
-        check_forgetting(forgetting)?;
-        let inv_ts = match form {
-            Form::Shift => 1.0,
-            Form::Delta { ts } => {
-                check_ts(ts)?;
-                1.0 / ts
-            }
-        };
-        let d = na + nb + nc;
+        let d = check_common(na, nb, nc, method, form, forgetting, theta0)?;
         if p0.nrows() != d || p0.ncols() != d {
             return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
         }
-        if theta0.len() != d {
-            return Err(Error::Shape(format!("theta0 must have length {d}, got {}", theta0.len())));
-        }
         if p0.iter().any(|x| !x.is_finite()) {
             return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
-        }
-        if theta0.iter().any(|x| !x.is_finite()) {
-            return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
         }
         let scale = p0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for i in 0..d {
@@ -548,6 +571,28 @@ impl Estimator {
             }
         }
         let trace0 = p0.trace();
+        Self::assemble(na, nb, nc, method, form, forgetting, u, dg, trace0, theta0)
+    }
+
+    /// The estimator from validated orders, the U-D factors of `P0` and `tr P0`.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: Method,
+        form: Form,
+        forgetting: f64,
+        u: Vec<f64>,
+        dg: Vec<f64>,
+        trace0: f64,
+        theta0: &[f64],
+    ) -> Result<Self> {
+        let d = na + nb + nc;
+        let inv_ts = match form {
+            Form::Shift => 1.0,
+            Form::Delta { ts } => 1.0 / ts,
+        };
         let mut gc = vec![0.0; nc * nc];
         if let Form::Delta { ts } = form {
             for k in 0..nc {
@@ -590,6 +635,7 @@ impl Estimator {
             kernel: Kernel::select(na, nb, nc),
             n_since_trace: 0,
             skipped: 0,
+            overflowed: 0,
             projected: 0,
         };
         est.refresh_c();
@@ -635,7 +681,12 @@ impl Estimator {
                 if !(v > 0.0) {
                     return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
                 }
-                Estimator::new(na, nb, nc, method, form, forgetting, &(DMatrix::identity(d, d) * v), theta0)
+                check_common(na, nb, nc, method, form, forgetting, theta0)?;
+                // P0 = v I: U = I, D = v I directly — O(d²) memory for U, no O(d³)
+                // factorisation (the factorisation of v I gives exactly these factors,
+                // and tr P0 is summed in the same order as `DMatrix::trace`)
+                let trace0 = (0..d).fold(0.0, |acc, _| acc + v);
+                Self::assemble(na, nb, nc, method, form, forgetting, vec![0.0; packed_len(d)], vec![v; d], trace0, theta0)
             }
         }
     }
@@ -822,6 +873,7 @@ impl Estimator {
         let Some((alpha, ralpha)) = ud_update(d, &mut self.u, &mut self.dg, f, kb, wa, h, inv_lam, eps)
         else {
             self.skipped += 1;
+            self.overflowed += 1;
             return f64::NAN;
         };
         let kb = &kb[..d];
@@ -871,6 +923,7 @@ impl Estimator {
             self.theta.copy_from_slice(&self.theta_old);
             self.refresh_c();
             self.skipped += 1;
+            self.overflowed += 1;
         }
         // posterior residual for the ARMAX regressor
         let mut ebar = 0.0;
@@ -949,6 +1002,12 @@ impl Estimator {
         self.skipped
     }
 
+    /// Of [`Self::n_skipped`]: samples whose data were finite but whose update overflowed
+    /// float64 (`|y|`, `|u|` above about `1e154`, or a covariance beyond the range).
+    pub fn n_overflowed(&self) -> u64 {
+        self.overflowed
+    }
+
     /// RPEM steps that had to be shrunk or dropped to keep `Ĉ` stable.
     pub fn n_projected(&self) -> u64 {
         self.projected
@@ -1001,6 +1060,7 @@ pub fn estimate_record(
     out.try_reserve_exact(len).map_err(|_| too_big())?;
     out.resize(len, 0.0);
     let mut up = u_before;
+    let over0 = est.n_overflowed();
     for (t, row) in out.chunks_exact_mut(d).enumerate() {
         if t & 0xF_FFFF == 0xF_FFFF {
             check()?;
@@ -1008,6 +1068,14 @@ pub fn estimate_record(
         est.update(y[t], up);
         up = u[t];
         row.copy_from_slice(est.theta());
+    }
+    let over = est.n_overflowed() - over0;
+    if over > 0 {
+        return Err(Error::NonFinite(format!(
+            "{over} of {} samples could not be used: the estimator's update overflows float64 for them \
+             (|y| or |u| above about 1e154, or a covariance beyond float64's range); scale the data",
+            y.len()
+        )));
     }
     Ok(out)
 }

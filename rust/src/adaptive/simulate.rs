@@ -88,8 +88,9 @@ pub struct SimResult {
     pub diverged_at: Option<u64>,
 }
 
-/// `|y|` beyond this counts as divergence: the run stops (the plant output would
-/// overflow to infinity within a few hundred more samples).
+/// `|y|` (or `|u|`) beyond this counts as divergence: the run stops (the plant output
+/// would overflow to infinity within a few hundred more samples, and `u²` of a control
+/// beyond `1e154` would make the mean square of `u` infinite).
 pub const DIVERGED: f64 = 1e100;
 
 /// Noise source, statistics and recording shared by [`simulate`] and [`simulate_hybrid`].
@@ -143,7 +144,8 @@ impl<'a> SimLoop<'a> {
         };
         let mut res = SimResult::default();
         if record.trajectories {
-            let cap = n_samples / record.decimate + 1;
+            // checked: N = 2⁶⁴ − 1 must not wrap to an empty reservation
+            let cap = (n_samples / record.decimate).saturating_add(1);
             let too_big = |what: &str| {
                 Error::InvalidValue(format!(
                     "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
@@ -172,7 +174,8 @@ impl<'a> SimLoop<'a> {
     #[inline]
     fn push(&mut self, k: usize, y: f64, u: f64, theta: &[f64]) -> bool {
         let t = k + 1;
-        if !(y.abs() <= DIVERGED) {
+        // |u| too: u² of a control beyond 1e154 would make ms_u infinite
+        if !(y.abs() <= DIVERGED && u.abs() <= DIVERGED) {
             self.res.diverged_at = Some(t as u64);
             return false;
         }
@@ -308,7 +311,11 @@ pub fn simulate_hybrid(
                 (dx, dxh)
             };
             let u0 = saturate(raw(&xh), u_max);
-            for _ in 0..substeps {
+            for j in 0..substeps {
+                // Ctrl-C also inside one sample: `substeps` may be huge
+                if j & 0xFFFF == 0xFFFF {
+                    check()?;
+                }
                 let (k1x, k1h) = deriv(&x, &xh);
                 let (k2x, k2h) = deriv(&(&x + &k1x * (h / 2.0)), &(&xh + &k1h * (h / 2.0)));
                 let (k3x, k3h) = deriv(&(&x + &k2x * (h / 2.0)), &(&xh + &k2h * (h / 2.0)));

@@ -184,6 +184,12 @@ impl PyEstimator {
         self.inner.n_skipped()
     }
 
+    /// Of `n_skipped`: samples with finite data whose update overflowed float64.
+    #[getter]
+    fn n_overflowed(&self) -> u64 {
+        self.inner.n_overflowed()
+    }
+
     #[getter]
     fn n_projected(&self) -> u64 {
         self.inner.n_projected()
