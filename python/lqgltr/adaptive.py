@@ -630,6 +630,11 @@ class AdaptiveController(_core._AdaptiveController):
         """The controller's :class:`LoopConfig`."""
         return self._config
 
+    def __reduce__(self):
+        # pickling: the configuration and a versioned blob of the complete Rust state
+        # (rust/src/state.rs); a restored controller continues bit for bit
+        return (_restore_controller, (type(self), self._config, self._getstate()))
+
     def set_theta(self, theta: Sequence[float]) -> None:
         """Replace the current estimate (``(2*order + nc,)``, finite; the estimator's
         parametrisation)."""
@@ -638,3 +643,10 @@ class AdaptiveController(_core._AdaptiveController):
     def _inject_theta(self, theta: Sequence[float]) -> None:
         """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
         super()._inject_theta(_real_array("theta", theta, ndim=1).tolist())
+
+
+def _restore_controller(cls, config, blob):
+    """Unpickle an :class:`AdaptiveController`: one of the same configuration, then its state."""
+    obj = cls.from_config(config)
+    obj._setstate(bytes(blob))
+    return obj

@@ -88,6 +88,9 @@ class DivergenceError(LqgltrError, FloatingPointError):
         self.t = t
         self.result = result
 
+    def __reduce__(self):  # pickle the attributes too, not only the message
+        return (type(self), (str(self), self.t, self.result))
+
 
 class SweepSpecError(InvalidParameterError):
     """A study given to :func:`lqgltr.sweep` is not acceptable; raised before any run.
@@ -105,6 +108,9 @@ class SweepSpecError(InvalidParameterError):
         super().__init__(message)
         self.index = index
         self.point = point
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.index, self.point))
 
 
 class SweepMismatchError(InputError):

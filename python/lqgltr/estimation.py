@@ -174,6 +174,11 @@ class Estimator(_core.Estimator):
         args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
         return super().__new__(cls, *args)
 
+    def __reduce__(self):
+        # pickling: a versioned blob of the complete Rust state (rust/src/state.rs); the
+        # restored estimator continues bit for bit
+        return (_restore_estimator, (type(self), self._layout(), self._getstate()))
+
     def set_theta(self, theta):
         """Replace the estimate.
 
@@ -188,6 +193,14 @@ class Estimator(_core.Estimator):
             Wrong length or not 1-D, NaN/inf, complex or non-numeric entries.
         """
         super().set_theta(_real_array("theta", theta, ndim=1))
+
+
+def _restore_estimator(cls, layout, blob):
+    """Unpickle an :class:`Estimator`: one of the same layout, then its state."""
+    na, nb, nc, method, form, ts = layout
+    obj = cls(na, nb, nc, method=method, form=form, Ts=ts)
+    obj._setstate(bytes(blob))
+    return obj
 
 
 def estimate(

@@ -97,6 +97,7 @@ pub const MAX_ORDER: usize = 1000;
 
 /// The recursion.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub enum Method {
     /// Recursive least squares (ARX, `nc = 0`).
     Rls,
@@ -131,6 +132,7 @@ impl Method {
 
 /// The parametrisation of the regression.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub enum Form {
     /// Shift operator, θ = (a, b, c) of (37).
     Shift,
@@ -241,6 +243,7 @@ pub enum Prior<'a> {
 /// An on-line estimator. Owns its past-data buffers and a preallocated workspace;
 /// [`Estimator::update`] does not allocate.
 #[derive(Debug, Clone)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Estimator {
     na: usize,
     nb: usize,
@@ -345,6 +348,7 @@ fn diffs(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
 macro_rules! kernels {
     ($($name:ident = ($na:literal, $nb:literal, $nc:literal)),* $(,)?) => {
         #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[derive(serde::Serialize, serde::Deserialize)]
         enum Kernel {
             $($name,)*
             General,
@@ -395,6 +399,7 @@ kernels!(
 
 /// Per-sample scratch (owned, for the general path).
 #[derive(Debug, Clone, Default)]
+#[derive(serde::Serialize, serde::Deserialize)]
 struct Work {
     phi: Vec<f64>,
     psi: Vec<f64>,

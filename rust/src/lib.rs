@@ -16,6 +16,7 @@
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
+//! - [`state`]    versioned binary state of the controller and the estimator (pickling)
 //! - `py/`        the only place that knows Python (feature `python`)
 
 pub mod adaptive;
@@ -27,6 +28,7 @@ pub mod plant;
 pub mod poly;
 pub mod riccati;
 pub mod rng;
+pub mod state;
 
 #[cfg(feature = "python")]
 mod py;

@@ -8,6 +8,7 @@
 
 /// xoshiro256++ generator with a cached second normal deviate.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Rng {
     s: [u64; 4],
     spare: Option<f64>,

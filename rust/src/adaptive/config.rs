@@ -10,6 +10,7 @@ use crate::{Error, Result};
 
 /// Which design the loop runs (sections 3-6 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub enum Formulation {
     /// Shift operator `z`: shift-form ARX/ARMAX estimate, eq. (12) / DARE.
     Shift,
@@ -66,6 +67,7 @@ impl Formulation {
 
 /// How the continuous compensator (31) runs at the sampling rate (section 5, `docs/conventions.md`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub enum ContinuousImpl {
     /// Exact ZOH discretisation, strictly proper: `u[t] = Kc x̂[t]`,
     /// (one sample more delay than [`ContinuousImpl::ZohDirect`]),
@@ -119,6 +121,7 @@ pub const MAX_ORDER: usize = 64;
 /// Everything that defines the controller, with the documented defaults in
 /// [`Config::new`].
 #[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Config {
     pub form: Formulation,
     /// Sampling period `Ts > 0`.

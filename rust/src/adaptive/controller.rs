@@ -13,6 +13,7 @@ use crate::{Error, Result};
 
 /// Counts of every safeguard that acted (see the module docs of [`crate::adaptive`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Safeguards {
     pub small_hg: u64,
     pub riccati_failed: u64,
@@ -47,6 +48,7 @@ pub fn saturate(u: f64, u_max: Option<f64>) -> (f64, bool) {
 
 /// How the current design runs (fixed by the formulation at construction).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 enum Law {
     /// Shift / delta: the Kalman filter in `m = F x̂[t|t]` form and `u = L m`
     /// (`delta_ts` as [`Formulation::delta_ts`]).
@@ -69,6 +71,7 @@ pub struct ContinuousGains<'a> {
 
 /// The adaptive controller: estimator + redesign + filter + control law.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Controller {
     cfg: Config,
     n: usize,

@@ -13,6 +13,7 @@ use crate::riccati::{self, RiccatiDims};
 
 /// One design: the model in the formulation's coordinates and the gains.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct Design {
     /// First column of `F` (shift) or `Fδ` (delta / continuous `A`): `-a` or `-α`.
     pub(crate) fcol: DVector<f64>,
@@ -67,6 +68,7 @@ impl Design {
 
 /// Workspaces of the zero test ([`Formulation::zeros_stable`]).
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct ZeroWorkspace {
     ws: Vec<f64>,
     ws2: Vec<f64>,
@@ -113,6 +115,7 @@ impl Formulation {
 
 /// A Riccati solution kept for the next sample's warm start (column-major `n×n`).
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct Warm {
     x: Vec<f64>,
     valid: bool,
@@ -321,6 +324,7 @@ where
 /// Buffers for [`sampled_loop_stable`]: the closed-loop matrix, its characteristic
 /// polynomial and the Faddeev–LeVerrier iterates (`k = 2n`).
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct LoopWorkspace {
     k: usize,
     m: Vec<f64>,

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use super::estimate::real_arg;
 use super::field_error;
@@ -18,6 +18,7 @@ use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noi
 use crate::estimate::{self, Method};
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
+use crate::state;
 use crate::Error;
 
 /// `lqgltr.LoopConfig`, read attribute by attribute into the core's [`Config`]
@@ -406,6 +407,23 @@ impl PyController {
     #[getter]
     fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         safeguards_dict(py, &self.inner.safeguards)
+    }
+
+    /// The controller's complete state as a versioned blob (`crate::state`).
+    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &state::encode(state::Kind::Controller, &self.inner)?))
+    }
+
+    /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
+    /// of this configuration (typed error otherwise, the controller unchanged).
+    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
+        let restored: Controller = state::decode(state::Kind::Controller, blob)?;
+        if restored.config() != self.inner.config() {
+            return Err(Error::InvalidValue("not a valid lqgltr state: it belongs to another loop configuration".into()).into());
+        }
+        state::same_layout(&restored, &self.inner)?;
+        self.inner = restored;
+        Ok(())
     }
 }
 

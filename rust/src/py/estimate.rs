@@ -195,6 +195,30 @@ impl PyEstimator {
         self.inner.n_projected()
     }
 
+    /// The estimator's complete state as a versioned blob (`crate::state`).
+    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        Ok(pyo3::types::PyBytes::new(py, &crate::state::encode(crate::state::Kind::Estimator, &self.inner)?))
+    }
+
+    /// Replace the state by a blob of [`Self::_getstate`] from an estimator of the same
+    /// orders, method and form (typed error otherwise, the estimator unchanged).
+    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
+        let restored: Estimator = crate::state::decode(crate::state::Kind::Estimator, blob)?;
+        crate::state::same_layout(&restored, &self.inner)?;
+        self.inner = restored;
+        Ok(())
+    }
+
+    /// `(na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
+    fn _layout(&self) -> (usize, usize, usize, &'static str, &'static str, Option<f64>) {
+        let (na, nb, nc) = self.inner.orders();
+        let (form, ts) = match self.inner.form() {
+            Form::Shift => ("shift", None),
+            Form::Delta { ts } => ("delta", Some(ts)),
+        };
+        (na, nb, nc, self.inner.method().name(), form, ts)
+    }
+
     #[getter]
     fn max_trace(&self) -> f64 {
         self.inner.max_trace()
