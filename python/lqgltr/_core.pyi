@@ -105,6 +105,12 @@ class Estimator:
     @property
     def n_overflowed(self) -> int:
         """Of n_skipped: finite samples whose update overflowed float64."""
+    def _getstate(self) -> bytes:
+        """The complete state as a versioned blob (rust/src/state.rs)."""
+    def _setstate(self, blob: bytes) -> None:
+        """Restore a blob of _getstate from an estimator of the same layout."""
+    def _layout(self) -> Tuple[int, int, int, str, str, Optional[float]]:
+        """(na, nb, nc, method, form, Ts)."""
     @property
     def n_projected(self) -> int:
         """RPEM steps shrunk or dropped to keep C stable."""
@@ -242,3 +248,7 @@ class _AdaptiveController:
     @property
     def safeguards(self) -> _Safeguards:
         """How often each safeguard acted."""
+    def _getstate(self) -> bytes:
+        """The complete state as a versioned blob (rust/src/state.rs)."""
+    def _setstate(self, blob: bytes) -> None:
+        """Restore a blob of _getstate from a controller of this configuration."""
