@@ -45,11 +45,19 @@ def delta_theta(a, b, Ts):
     return [(2 + a1) / Ts, (1 + a1 + a2) / Ts**2, b1 / Ts, (b1 + b2) / Ts**2]
 
 
-def case(name, plant, form, Ts, N, seed, theta0_shift, rho=0.0, continuous_impl="zoh-direct"):
+def case(name, plant, form, Ts, N, seed, theta0_shift, rho=0.0, continuous_impl="zoh-direct", controller="filter",
+         offset=False, r_step=None, load_step=None):
+    """``r_step``, ``load_step``: ``(t0, value)``, the signal is ``value`` for ``t > t0``
+    (1-based), else 0."""
     a, b = plant
     e = np.random.default_rng(seed).normal(0.0, np.sqrt(0.1), N)
     th0 = list(theta0_shift) if form == "shift" else delta_theta(theta0_shift[:2], theta0_shift[2:], Ts)
-    y, u, th = ref.run(a, b, e, form, Ts, theta0=th0, rho=rho, continuous_impl=continuous_impl)
+    th0 = th0 + [0.0] * offset
+    t = np.arange(1, N + 1)
+    step = lambda s: None if s is None else np.where(t > s[0], s[1], 0.0)  # noqa: E731
+    r, load = step(r_step), step(load_step)
+    y, u, th = ref.run(a, b, e, form, Ts, theta0=th0, rho=rho, continuous_impl=continuous_impl,
+                       controller=controller, offset=offset, r=r, load=load)
     assert np.max(np.abs(y)) < 1e3, f"{name}: this realisation diverges, pick another seed"
     fields = [
         ("form", [form]),
@@ -57,6 +65,10 @@ def case(name, plant, form, Ts, N, seed, theta0_shift, rho=0.0, continuous_impl=
         ("ts", [Ts]),
         ("order", ["2"]),
         ("rho", [rho]),
+        ("controller", [controller]),
+        ("offset", [str(offset).lower()]),
+        ("r", [] if r is None else r),
+        ("load", [] if load is None else load),
         ("a", a),
         ("b", b),
         ("theta0", th0),
@@ -87,6 +99,19 @@ def main():
              continuous_impl="zoh"),
         case("shift_lq", ARX2, "shift", 0.5, 120, 7, [-1.4, 0.6, 0.8, 0.3], rho=0.05),
         case("delta_lq", ARX2, "delta", 0.5, 120, 7, [-1.4, 0.6, 0.8, 0.3], rho=0.05),
+        case("shift_predictor", paper_plant(0.5), "shift", 0.5, 150, 4, th0, controller="predictor"),
+        case("delta_predictor", paper_plant(0.2), "delta", 0.2, 150, 5, th0, controller="predictor"),
+        case("shift_lq_predictor", ARX2, "shift", 0.5, 120, 8, [-1.4, 0.6, 0.8, 0.3], rho=0.05,
+             controller="predictor"),
+        case("shift_tracking", paper_plant(0.5), "shift", 0.5, 150, 6, th0, offset=True, r_step=(40, 1.0),
+             load_step=(80, 0.5)),
+        case("delta_tracking", paper_plant(0.5), "delta", 0.5, 150, 7, th0, offset=True, r_step=(40, 1.0),
+             load_step=(80, 0.5)),
+        case("delta_predictor_tracking", paper_plant(0.5), "delta", 0.5, 150, 8, th0, controller="predictor",
+             offset=True, r_step=(40, 1.0), load_step=(80, 0.5)),
+        case("continuous_tracking", paper_plant(0.5), "continuous", 0.5, 80, 9, th0, rho=1e-3, offset=True,
+             r_step=(20, 1.0), load_step=(50, 0.5)),
+        case("shift_lq_setpoint", ARX2, "shift", 0.5, 120, 10, [-1.4, 0.6, 0.8, 0.3], rho=0.05, r_step=(30, -1.0)),
     ]
     print("wrote", ", ".join(written), "to", OUT)
 

@@ -5,7 +5,13 @@ cross-check) and by ``benches/compare_loop.py`` (the speed baseline).
 Only what the cross-check needs: ARX plant, RLS, shift / delta / continuous
 formulations, cheap control (rho = 0) or LQ (rho > 0), no warm-up probing
 (``warmup = 0`` in the engine), the "hold last good design" safeguard for
-``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region.
+``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region;
+the filter-based (11)/(20) or the predictor-based (16) control law; a set point, a
+load disturbance at the plant input and the estimated offset term
+(``docs/tracking.md``), written here in absolute coordinates — the filter carries the
+constant as a known input and the law regulates towards the steady state found by
+solving the model's static equations with ``numpy.linalg.solve`` (the engine works in
+deviation coordinates and back-substitutes).
 """
 
 from __future__ import annotations
@@ -16,10 +22,12 @@ import numpy as np
 import scipy.linalg as sl
 
 
-def shift_regressor(y, u, t, n):
-    """phi for y[t]: [-y[t-1..t-n], u[t-1..t-n]] with data before 0 taken as zero."""
+def shift_regressor(y, u, t, n, offset=False):
+    """phi for y[t]: [-y[t-1..t-n], u[t-1..t-n]] (and 1 for the offset) with data
+    before 0 taken as zero."""
     g = lambda v, i: v[i] if i >= 0 else 0.0  # noqa: E731
-    return np.array([-g(y, t - i) for i in range(1, n + 1)] + [g(u, t - i) for i in range(1, n + 1)])
+    return np.array([-g(y, t - i) for i in range(1, n + 1)] + [g(u, t - i) for i in range(1, n + 1)]
+                    + [1.0] * offset)
 
 
 def delta_k(v, t, n, k, ts):
@@ -28,11 +36,12 @@ def delta_k(v, t, n, k, ts):
     return sum(comb(k, j) * (-1) ** (k - j) * g(t - n + j) for j in range(k + 1)) / ts**k
 
 
-def delta_regression(y, u, t, n, ts):
-    """(42) generalised: regressand δⁿy[t-n], regressor [-δ^{n-1}y, ..., -y, δ^{n-1}u, ..., u] at t-n."""
+def delta_regression(y, u, t, n, ts, offset=False):
+    """(42) generalised: regressand δⁿy[t-n], regressor [-δ^{n-1}y, ..., -y, δ^{n-1}u, ..., u] at t-n
+    (and 1 for the offset)."""
     z = delta_k(y, t, n, n, ts)
     phi = [-delta_k(y, t, n, k, ts) for k in range(n - 1, -1, -1)] + [delta_k(u, t, n, k, ts) for k in range(n - 1, -1, -1)]
-    return z, np.array(phi)
+    return z, np.array(phi + [1.0] * offset)
 
 
 def rls(theta, P, phi, z, lam):
@@ -44,11 +53,31 @@ def rls(theta, P, phi, z, lam):
     return theta, 0.5 * (P + P.T)
 
 
+def steady_state(F, g, dhat, r, delta):
+    """(x_ss, u_ss) of the model with the constant ``dhat`` entering the last state:
+    ``x = F x + g u + e_n d`` (shift) or ``0 = Fδ x + gδ u + e_n dδ`` (delta /
+    continuous), ``x[0] = r``; by a linear solve."""
+    n = F.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = F if delta else F - np.eye(n)
+    M[:n, n] = g
+    M[n, 0] = 1.0
+    rhs = np.zeros(n + 1)
+    rhs[n - 1] = -dhat
+    rhs[n] = r
+    sol = np.linalg.solve(M, rhs)
+    return sol[:n], sol[n]
+
+
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
-        continuous_impl="zoh-direct", nmp_rho=1e-4):
-    """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e; returns (y, u, theta_hist)."""
+        continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None):
+    """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
+    returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None."""
     N = len(noise)
-    npar = 2 * n
+    track = offset or r is not None
+    r = np.zeros(N) if r is None else np.asarray(r, dtype=float)
+    load = np.zeros(N) if load is None else np.asarray(load, dtype=float)
+    npar = 2 * n + offset
     theta = np.zeros(npar) if theta0 is None else np.array(theta0, dtype=float)
     P = P0 * np.eye(npar)
     y = np.zeros(N)
@@ -66,22 +95,26 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 yt -= ai * y[t - i]
         for i, bi in enumerate(b, start=1):
             if t - i >= 0:
-                yt += bi * u[t - i]
+                yt += bi * (u[t - i] + load[t - i])
         y[t] = yt
         # estimator
         if form == "shift":
-            phi = shift_regressor(y, u, t, n)
+            phi = shift_regressor(y, u, t, n, offset)
             theta, P = rls(theta, P, phi, yt, lam)
         else:
-            z, phi = delta_regression(y, u, t, n, ts)
+            z, phi = delta_regression(y, u, t, n, ts, offset)
             theta, P = rls(theta, P, phi, z, lam)
         th[t] = theta
         # design
-        al, be = theta[:n], theta[n:]
+        al, be = theta[:n], theta[n:2 * n]
+        dhat = theta[2 * n] if offset else 0.0
         fcol = -al
         kp = -al if form == "shift" else cbin - al
         hg = be[0] if form == "shift" else ts * be[0]
         ok = abs(hg) >= hg_min
+        if ok and track:
+            B1 = np.sum(be) if form == "shift" else ts**n * be[-1]  # B(1) in shift units
+            ok = abs(B1) >= hg_min
         rho_t = rho
         if ok and rho == 0:
             zeros = np.roots(be)  # zeros of b1 z^(n-1) + ... (shift) or of β(γ)
@@ -107,7 +140,7 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                     Q[0, 0] = 1
                     X = sl.solve_discrete_are(Fs, Gs, Q, np.array([[rho_t]]))
                     L = -(X @ Gs).ravel() / (rho_t + (Gs.T @ X @ Gs).item())
-                design = (fcol, be, kp, L)
+                design = (fcol, be, kp, L, dhat)
             else:
                 Pc = None
                 A = F
@@ -138,28 +171,54 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                     Ux, Uc = (Kc @ Gam_c).reshape(1, 1), (Kc @ Phi_c).reshape(1, n)
                 Mcl = np.block([[Fm + Gm @ Ux @ C, Gm @ Uc], [Gam_c.reshape(n, 1) @ C, Phi_c]])
                 if np.max(np.abs(np.linalg.eigvals(Mcl))) < 1:
-                    design = (Phi_c, Gam_c, Kc)
+                    design = (Phi_c, Gam_c, Kc, A, be, Kf, dhat)
                 else:
                     Pc = None  # refused: hold the last good design
             if form != "continuous" or Pc is not None:
                 have = True
-        # filter and control
+        # filter and control, in absolute coordinates: the offset enters the last state
+        # as a known input, the law regulates towards (x_ss, u_ss) (zero without a set
+        # point and without the offset term)
+        en = np.zeros(n)
+        en[-1] = 1.0
         if not have:
             ut = 0.0
         elif form in ("shift", "delta"):
-            fcol_d, g_d, kp_d, L = design
+            fcol_d, g_d, kp_d, L, d_d = design
+            Fm = np.zeros((n, n))
+            Fm[:, 0] = fcol_d
+            Fm[: n - 1, 1:] += np.eye(n - 1)
+            xss, uss = steady_state(Fm, g_d, d_d, r[t], form == "delta") if track else (np.zeros(n), 0.0)
+            Fshift = Fm if form == "shift" else np.eye(n) + ts * Fm
             ytil = yt - x[0]
             fx = fcol_d * x[0] + np.append(x[1:], 0.0)
-            m = fx + kp_d * ytil if form == "shift" else x + ts * (fx + kp_d * ytil)
-            ut = L @ m
-            x = m + (g_d if form == "shift" else ts * g_d) * ut
-        else:
-            Phi, Gam, Kc = design
-            if continuous_impl == "zoh":
-                ut = Kc @ x  # strictly proper sampled compensator
-                x = Phi @ x + Gam * yt
+            if controller == "filter":
+                m = fx + kp_d * ytil if form == "shift" else x + ts * (fx + kp_d * ytil)  # F x̂[t|t]
+                ut = uss + L @ (m - Fshift @ xss)  # (11), (20)
+                x = m + g_d * ut + d_d * en if form == "shift" else m + ts * (g_d * ut + d_d * en)
             else:
-                x = Phi @ x + Gam * yt
-                ut = Kc @ x  # output read after the update
+                m = fx if form == "shift" else x + ts * fx  # F x̂[t|t-1]
+                ut = uss + L @ (m - Fshift @ xss)  # (16)
+                if form == "shift":
+                    x = m + kp_d * ytil + g_d * ut + d_d * en  # (3)
+                else:
+                    x = m + ts * (kp_d * ytil + g_d * ut + d_d * en)  # (22)
+        else:
+            Phi, Gam, Kc, A_d, B_d, Kf_d, d_d = design
+            xss, uss = steady_state(A_d, B_d, d_d, r[t], True) if track else (np.zeros(n), 0.0)
+            # x̂' = (A + B Kc − Kf C) x̂ + Kf y + w, w = B (u_ss − Kc x_ss) + e_n d: exact ZOH
+            w = B_d * (uss - Kc @ xss) + d_d * en
+            aug = np.zeros((n + 2, n + 2))
+            aug[:n, :n] = (A_d + np.outer(B_d, Kc) - np.outer(Kf_d, np.eye(n)[0])) * ts
+            aug[:n, n] = Kf_d * ts
+            aug[:n, n + 1] = w * ts
+            E = sl.expm(aug)
+            x_next = E[:n, :n] @ x + E[:n, n] * yt + E[:n, n + 1]
+            if continuous_impl == "zoh":
+                ut = uss + Kc @ (x - xss)  # strictly proper sampled compensator
+                x = x_next
+            else:
+                x = x_next
+                ut = uss + Kc @ (x - xss)  # output read after the update
         u[t] = ut
     return y, u, th

@@ -67,6 +67,50 @@ def test_engine_equals_numpy_loop_with_lq_gain(form):
     np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("form", ["shift", "delta"])
+@pytest.mark.parametrize("Ts", [0.5, 0.2])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_predictor_law_equals_numpy_loop_sample_for_sample(form, Ts, seed):
+    # u[t] = Kc x̂[t|t-1] (16), shift and delta (22), against the independent NumPy loop
+    plant = paper_plant(Ts)
+    e = np.random.default_rng(seed).normal(0.0, np.sqrt(0.1), 300)
+    a0, b0 = [-1.5, 0.5], [0.1, 0.05]
+    theta0 = a0 + b0 if form == "shift" else _delta_theta(a0, b0, Ts)
+    r = lqgltr.simulate(plant, form=form, N=300, noise=e, warmup=0, theta0=theta0, controller="predictor")
+    y, u, th = ref.run(plant.a, plant.b, e, form, Ts, theta0=theta0, controller="predictor")
+    if np.max(np.abs(y)) > 1e3:
+        pytest.skip("this realisation diverges; sample-for-sample comparison is meaningless")
+    scale = max(1.0, np.max(np.abs(u)))
+    np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r.theta, th, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(th))))
+    # the law differs from the filter-based one on the same noise
+    f = lqgltr.simulate(plant, form=form, N=300, noise=e, warmup=0, theta0=theta0)
+    assert np.max(np.abs(f.u - r.u)) > 1e-3
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_predictor_law_equals_numpy_loop_with_lq_gain(form):
+    plant = arx2(0.5)
+    e = np.random.default_rng(8).normal(0.0, np.sqrt(0.1), 200)
+    theta0 = [-1.4, 0.6, 0.8, 0.3]
+    if form == "delta":
+        theta0 = _delta_theta(theta0[:2], theta0[2:], 0.5)
+    r = lqgltr.simulate(plant, form=form, N=200, noise=e, warmup=0, theta0=theta0, rho=0.05, controller="predictor")
+    y, u, _ = ref.run(plant.a, plant.b, e, form, 0.5, theta0=theta0, rho=0.05, controller="predictor")
+    np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-9)
+
+
+def test_predictor_law_is_refused_by_the_continuous_formulation():
+    with pytest.raises(lqgltr.InvalidParameterError, match="predictor"):
+        lqgltr.simulate(paper_plant(), form="continuous", controller="predictor", N=10)
+    with pytest.raises(lqgltr.InvalidParameterError, match="controller"):
+        lqgltr.LoopConfig(controller="observer")
+    with pytest.raises(lqgltr.InvalidParameterError, match="controller"):
+        lqgltr.AdaptiveController(form="shift", Ts=0.5, controller=None)
+
+
 # ---------------------------------------------------------------- (a) minimum variance
 
 @pytest.mark.parametrize("form", ["shift", "delta"])
@@ -281,7 +325,8 @@ def _run_compensator(plant, comp_mats, e, direct_after_update=False):
     return y, u
 
 
-@pytest.mark.parametrize("form", ["shift", "delta", "continuous", "continuous-zoh"])
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous", "continuous-zoh", "shift-predictor",
+                                  "delta-predictor"])
 def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
     from lqgltr import ltr
 
@@ -291,6 +336,7 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
     e = np.random.default_rng(3).normal(0, np.sqrt(0.1), 200)
     H = np.array([[1.0, 0.0]])
     impl = "zoh" if form == "continuous-zoh" else "zoh-direct"
+    law = "predictor" if form.endswith("predictor") else "filter"
     base = form.split("-")[0]
     # the strictly proper ZOH compensator destabilises this plant for rho < ~5 (the engine
     # refuses such designs, see the next test), so that case uses rho = 10
@@ -300,7 +346,7 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
         G = b.reshape(2, 1)
         Kc = ltr.ltr_gain(F, G, H)                               # eq. (12)
         Kf = np.array([[1.0], [0.0]])                            # F Kf = kp = -a for ARX
-        K = ltr.compensator(F, G, H, Kc, Kf, form="shift", Ts=Ts)  # from (7) + (11)
+        K = ltr.compensator(F, G, H, Kc, Kf, form="shift", Ts=Ts, controller=law)  # (7) + (11), or (3) + (16)
         theta0 = list(a) + list(b)
     else:
         alpha, beta, gamma = lqgltr.shift_to_delta(a, b, (0.0, 0.0), Ts)  # C(q) = q² in delta form
@@ -311,7 +357,7 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
         if base == "delta":
             Kc = ltr.ltr_gain(Fd, Gd, H, form="delta", Ts=Ts)      # eq. (24)
             Kfd = np.linalg.solve(np.eye(2) + Ts * Fd, kd)        # Kpδ = (I + Ts Fδ) Kfδ
-            K = ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts).to_shift()
+            K = ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts, controller=law).to_shift()
         else:
             Kc = ltr.lq_gain(Fd, Gd, H, rho_c, form="continuous").Kc  # (32)-(33)
             Kf = ltr.continuous_filter_gain(Fd, H, kd @ kd.T, mu=1.0).Kf  # (35)-(36)
@@ -324,11 +370,15 @@ def test_known_parameters_equal_the_ltr_compensator_sample_for_sample(form):
         mats = (Phi, Gam, Cz @ Phi, Cz @ Gam)
     y_ref, u_ref = _run_compensator(plant, mats, e)
     r = lqgltr.simulate(plant, form=base, N=200, noise=e, warmup=0, estimate=False, theta0=theta0,
-                        rho=rho_c if base == "continuous" else 0.0, continuous_impl=impl)
+                        rho=rho_c if base == "continuous" else 0.0, continuous_impl=impl, controller=law)
     assert r.safeguards["unstable_loop"] == 0
     np.testing.assert_allclose(r.u, u_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(u_ref))))
     np.testing.assert_allclose(r.y, y_ref, rtol=0, atol=1e-9 * max(1, np.max(np.abs(y_ref))))
-    if base != "continuous":
+    if law == "predictor":
+        # (16) with (12): the prediction ŷ[t+1|t] = kp1 ỹ[t] is not driven to zero, so
+        # y[t] = e[t] + kp1 e[t-1] with kp1 = c1 - a1 = -a1 once the filter has converged
+        np.testing.assert_allclose(r.y[5:], e[5:] - a[0] * e[4:-1], atol=1e-9)
+    elif base != "continuous":
         # perfect control of the true-order model: y[t] = e[t] once the filter has converged
         np.testing.assert_allclose(r.y[5:], e[5:], atol=1e-9)
 

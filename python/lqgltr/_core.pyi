@@ -37,6 +37,11 @@ class _LoopConfigLike(Protocol):
     warmup: int
     excitation: float
     continuous_impl: str
+    controller: str
+    offset: bool
+
+#: A set point or load disturbance: the same value at every sample, or N samples.
+_Signal = Union[float, _F64]
 
 class _Safeguards(TypedDict):
     small_hg: int
@@ -165,8 +170,11 @@ def simulate(
     window: Tuple[int, int],
     trajectories: bool,
     decimate: int,
+    r: Optional[_Signal] = None,
+    load: Optional[_Signal] = None,
 ) -> _SimulationDict:
-    """Closed loop on an ARMAX ({a, b, c}) or state-space ({F, G, H, K}) plant."""
+    """Closed loop on an ARMAX ({a, b, c}) or state-space ({F, G, H, K}) plant, with an
+    optional set point r and input load disturbance."""
 
 def simulate_hybrid(
     plant: dict[str, Any],
@@ -200,6 +208,8 @@ def monte_carlo(
     window: Tuple[int, int],
     seeds: Sequence[int],
     threads: Optional[int] = None,
+    r: Optional[_Signal] = None,
+    load: Optional[_Signal] = None,
 ) -> _MonteCarloDict:
     """One run per seed in parallel; per-seed statistics, safeguards summed."""
 
@@ -211,6 +221,8 @@ def check_monte_carlo(
     window: Tuple[int, int],
     seeds: Sequence[int],
     threads: Optional[int] = None,
+    r: Optional[_Signal] = None,
+    load: Optional[_Signal] = None,
 ) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
 
@@ -218,13 +230,23 @@ class _AdaptiveController:
     """The adaptive controller: step(y) -> u."""
 
     def __new__(cls, config: _LoopConfigLike, seed: int = 0) -> "_AdaptiveController": ...
-    def step(self, y: float) -> float:
-        """One sample: y[t] in, u[t] out."""
+    def step(self, y: float, r: float = 0.0) -> float:
+        """One sample: y[t] and the set point r[t] in, u[t] out."""
+    def get_state(self) -> _F64:
+        """The complete state as a flat float64 array (state_size entries)."""
+    def set_state(self, state: _F64) -> None:
+        """Continue from a get_state of a controller of the same configuration."""
+    @property
+    def state_size(self) -> int:
+        """Length of get_state()."""
+    @property
+    def tracking(self) -> bool:
+        """In set-point mode (offset term, or a nonzero r given once)."""
     @property
     def theta(self) -> _F64:
         """Current estimate."""
     def set_theta(self, theta: Sequence[float]) -> None:
-        """Replace the estimate (finite, length 2*order + nc)."""
+        """Replace the estimate (finite, length 2*order + nc (+ 1 with the offset))."""
     def _inject_theta(self, theta: Sequence[float]) -> None:
         """Fault injection: the next redesign sees theta (NaN allowed)."""
     @property

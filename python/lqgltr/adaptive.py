@@ -9,10 +9,18 @@ One sample of the loop (all of it in Rust, no Python inside):
    redesigned: the cheap-control LTR gain (12) / (24) for ``rho = 0``, or a Riccati
    solve warm-started from the previous sample (DARE for shift/delta, CARE (32)-(33) and
    (35)-(36) for the continuous formulation);
-4. the filter runs and ``u[t] = Kc x̂[t|t]`` (eq. (11)/(20)); the continuous compensator
-   (31) runs at the sampling rate through its exact ZOH discretisation,
+4. the filter runs and ``u[t] = Kc x̂[t|t]`` (eq. (11)/(20)), or, with
+   ``controller="predictor"``, ``u[t] = Kc x̂[t|t-1]`` (eq. (16)); the continuous
+   compensator (31) runs at the sampling rate through its exact ZOH discretisation,
    ``x̂[t+1] = Φ x̂[t] + Γ y[t]``, ``u[t] = Kc x̂[t]``;
 5. streaming statistics are accumulated.
+
+Set points and offsets (``docs/tracking.md``): with a reference ``r`` the law acts on
+the deviation from the current model's steady state for ``y = r``,
+``u = u_ss + Kc (x̂ − x_ss)``; with ``offset=True`` the model carries an estimated
+constant ``d̂`` (``A y = B u + d + e``), which removes the steady-state error of a
+constant load or output disturbance. ``r = 0`` without the offset term is the paper's
+regulator, bit for bit.
 
 Sign convention (``docs/conventions.md``): ``u = Kc x̂`` with the minus sign inside ``Kc``.
 
@@ -52,11 +60,13 @@ and ``u = 0`` is applied before any design exists):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Optional, Sequence, Union
+from typing import Any, Callable, Iterable, Optional, Sequence, Union
+
+import numbers
 
 import numpy as np
 
-from . import _core
+from . import _control_system, _core
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from ._validate import _index, _real, _real_array
@@ -151,6 +161,24 @@ def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Op
     return ts
 
 
+def _signal(name: str, v: Any, N: int) -> Union[None, float, np.ndarray]:
+    """A set point or load disturbance for the core: ``None``, a float (the same at
+    every sample), or a float64 array of ``N`` samples — from a real number, an
+    array_like, or a callable of the 1-based sample index ``t`` evaluated at
+    ``t = 1 … N``. Lengths and NaN are checked by the core."""
+    if v is None:
+        return None
+    if callable(v):
+        try:
+            vals = [v(t) for t in range(1, N + 1)]
+        except Exception as exc:  # the user's function: say which argument it was
+            raise InvalidParameterError(f"{name}(t) raised {type(exc).__name__}: {exc}") from exc
+        return _real_array(f"{name}(t)", vals, ndim=1)
+    if isinstance(v, np.ndarray) and v.ndim == 0 or isinstance(v, (numbers.Real, np.generic)):
+        return _real(name, v)
+    return _real_array(name, v, ndim=1)
+
+
 def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
     if window is None:
         return (N // 3 + 1, N)
@@ -174,9 +202,13 @@ class SimulationResult:
         ``a1..an, b1..bn, c1..c_nc`` (delta form: ``α, β`` of (42) and the ``c``
         counterpart).
     var : float
-        Variance of ``y`` over ``window`` (``t`` 1-based, inclusive).
+        Variance of ``y`` over ``window`` (``t`` 1-based, inclusive); with a set point,
+        of the tracking error ``y − r``.
+    mean : float
+        Mean of ``y`` (``y − r`` with a set point) over ``window``.
     ms, ms_u : float
-        Mean square of ``y`` and of ``u`` over the whole run.
+        Mean square of ``y`` (``y − r`` with a set point) and of ``u`` over the whole
+        run.
     safeguards : dict
         How often each safeguard acted (see :mod:`lqgltr.adaptive`).
     theta_final : (n_params,) ndarray
@@ -200,6 +232,7 @@ class SimulationResult:
     window: tuple
     N: int
     config: LoopConfig = field(repr=False)
+    mean: float = float("nan")
 
 
 def simulate(
@@ -230,6 +263,10 @@ def simulate(
     nmp_rho: float = DEFAULTS.nmp_rho,
     sigma2: Optional[float] = None,
     substeps: int = 20,
+    controller: str = DEFAULTS.controller,
+    offset: bool = DEFAULTS.offset,
+    r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
+    load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
@@ -306,6 +343,27 @@ def simulate(
         ``u[t] = Kc x̂[t]``: one more sample of delay, which with ``rho = 0.001``
         destabilises the paper's loop (closed-loop spectral radius ≈ 0.97 at
         ``Ts = 0.5`` and > 1 at ``Ts = 0.2`` with a 2nd-order fit of the plant).
+    controller : {"filter", "predictor"}
+        Shift and delta formulations: ``u[t] = Kc x̂[t|t]``, the filter-based
+        controller (11)/(20) (default), or ``u[t] = Kc x̂[t|t-1]``, the predictor-based
+        controller (16) (its delta form with (22)); the same gain ``Kc``, applied to
+        the one-step prediction, so ``y[t]`` acts one sample later and the target loop
+        is not recovered (section 3, ``docs/ltr.md``). ``form="continuous"`` refuses
+        ``"predictor"``.
+    offset : bool
+        Estimate a constant offset ``d`` in the model (``A y = B u + d + e``, the last
+        entry of ``θ̂``) and control through the steady state of the current estimate,
+        so that a constant load or output disturbance leaves no steady-state error
+        (``docs/tracking.md``).
+    r : float, (N,) array_like or callable, optional
+        Set point ``r[t]``: a number, ``N`` samples, or a function of the 1-based
+        sample index ``t`` (called for ``t = 1 … N`` before the run). The law acts on
+        the deviation from the current model's steady state for ``y = r``; ``var``,
+        ``mean`` and ``ms`` are then those of ``y − r``. Default 0: the regulator.
+    load : float, (N,) array_like or callable, optional
+        Unmeasured load disturbance ``v[t]`` at the plant input (the plant gets
+        ``u[t] + v[t]``; the estimator and ``u`` are the controller's own), given like
+        ``r``. Default 0.
 
     The loop's settings (``form`` … ``nmp_rho``) are those of :class:`LoopConfig`, whose
     defaults the signature shows; ``simulate(plant, **cfg.to_dict())`` runs a
@@ -328,13 +386,20 @@ def simulate(
     ts = _resolve_ts(Ts, form, _plant_ts(plant))
     cfg = LoopConfig(form=form, Ts=ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
                      P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
-                     warmup=warmup, excitation=excitation, continuous_impl=continuous_impl)
+                     warmup=warmup, excitation=excitation, continuous_impl=continuous_impl,
+                     controller=controller, offset=offset)
     N = _index("N", N)
+    ref, ld = _signal("r", r, N), _signal("load", load, N)
     win = _window(window, N)
     decimate = _index("decimate", decimate)
     seed = _index("seed", seed)
     e = None if noise is None else _real_array("noise", noise, ndim=1)
     if cfg.continuous_impl == "hybrid":
+        if not all(v is None or (isinstance(v, float) and v == 0.0) for v in (ref, ld)):
+            raise InvalidParameterError(
+                "the hybrid simulation runs the paper's regulator: no set point r, no load (use the sampled "
+                "continuous_impl='zoh-direct')"
+            )
         if not isinstance(plant, StateSpace):
             raise InvalidParameterError(
                 "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
@@ -348,7 +413,7 @@ def simulate(
                                   _index("substeps", substeps))
     else:
         pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
-        r = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate)
+        r = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)
     result = SimulationResult(
         t=np.asarray(r["t"], dtype=np.int64),
         y=r["y"],
@@ -364,6 +429,7 @@ def simulate(
         window=win,
         N=N,
         config=cfg,
+        mean=float(r["window_mean"]),
     )
     if r["diverged_at"] is not None:
         t = int(r["diverged_at"])
@@ -382,9 +448,9 @@ class MonteCarloResult:
     ----------
     seeds : (S,) ndarray of int
     var : (S,) ndarray
-        Variance of ``y`` over ``window`` for each seed.
+        Variance of ``y`` (``y − r`` with a set point) over ``window`` for each seed.
     ms : (S,) ndarray
-        Mean square of ``y`` over the whole run for each seed.
+        Mean square of ``y`` (``y − r``) over the whole run for each seed.
     ms_u : (S,) ndarray
         Mean square of ``u`` over the whole run.
     safeguards : dict
@@ -443,6 +509,7 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
     Ts = kwargs.pop("Ts", None)
     sigma2 = kwargs.pop("sigma2", None)
+    r, load = kwargs.pop("r", None), kwargs.pop("load", None)
     unknown = set(kwargs) - set(_LOOP_FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
@@ -452,12 +519,13 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
     pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
     N = _index("N", N)
     win = _window(window, N)
+    ref, ld = _signal("r", r, N), _signal("load", load, N)
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
     seed_list = [_index("seeds[i]", s) for s in seeds]
     if threads is not None:
         threads = _index("threads", threads)
-    return pd, cfg, N, sigma, win, seed_list, threads
+    return pd, cfg, N, sigma, win, seed_list, threads, ref, ld
 
 
 def monte_carlo(
@@ -474,8 +542,9 @@ def monte_carlo(
     Each seed's run depends on the seed alone, so the result is identical for any
     ``threads``. Keyword arguments are those of :func:`simulate`: the fields of
     :class:`LoopConfig` (``form``, ``order``, ``rho``, ``theta0``, ``P0``,
-    ``forgetting``, ...), ``Ts`` and ``sigma2`` (not ``noise``). Every argument is
-    checked before any thread starts.
+    ``forgetting``, ``controller``, ``offset``, ...), ``Ts``, ``sigma2``, and the set
+    point ``r`` and load disturbance ``load`` (the same in every run; not ``noise``).
+    Every argument is checked before any thread starts.
 
     Parameters
     ----------
@@ -499,8 +568,8 @@ def monte_carlo(
         Ctrl-C; every worker stops within 65 536 samples and nothing is returned.
     """
     args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)
-    pd, cfg, N, sigma, win, seed_list, threads = args
-    r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
+    pd, cfg, N, sigma, win, seed_list, threads, ref, ld = args
+    r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads, ref, ld)
     return MonteCarloResult(
         seeds=np.asarray(seed_list, dtype=np.int64),
         var=r["var"],
@@ -519,15 +588,23 @@ class AdaptiveController(_core._AdaptiveController):
     """The adaptive LQG/LTR controller for a plant of your own: ``u = ctl.step(y)``.
 
     Each call performs one full sample (estimator update, redesign, filter, control
-    law) in Rust. Call ``step`` with ``y[t]``; the value it returns is taken as the
-    ``u[t]`` applied to the plant (the next call's regressor uses it).
+    law) in Rust. Call ``step(y, r=0.0)`` with ``y[t]`` and the set point ``r[t]``; the
+    value it returns is taken as the ``u[t]`` applied to the plant (the next call's
+    regressor uses it). A nonzero ``r`` (or ``offset=True``) switches the controller
+    to set-point mode for good (``docs/tracking.md``); ``step(y)`` alone is the paper's
+    regulator.
+
+    The complete state (estimate, U-D factors, filter, design, Riccati warm starts,
+    probing generator, counters) is one float vector: :meth:`get_state` and
+    :meth:`set_state`; :meth:`to_control` wraps the controller as a python-control
+    system whose state is that vector.
 
     Parameters
     ----------
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
     Ts : float
         Sampling period (default ``DEFAULTS.Ts``, or the time base's).
-    order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
+    order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho, controller, offset
         As in :func:`simulate` and :class:`LoopConfig`
         (:meth:`AdaptiveController.from_config` takes a :class:`LoopConfig`).
     seed : int
@@ -542,6 +619,10 @@ class AdaptiveController(_core._AdaptiveController):
         Gains of the current design.
     has_design : bool
     safeguards : dict
+    tracking : bool
+        In set-point mode.
+    state_size : int
+        Length of :meth:`get_state`.
 
     Examples
     --------
@@ -570,6 +651,8 @@ class AdaptiveController(_core._AdaptiveController):
         excitation: float = DEFAULTS.excitation,
         continuous_impl: str = DEFAULTS.continuous_impl,
         nmp_rho: float = DEFAULTS.nmp_rho,
+        controller: str = DEFAULTS.controller,
+        offset: bool = DEFAULTS.offset,
         seed: int = 0,
     ):
         if Ts is None:
@@ -578,7 +661,8 @@ class AdaptiveController(_core._AdaptiveController):
             Ts = None  # not given: the time base's
         cfg = LoopConfig(form=form, Ts=Ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
                          P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
-                         warmup=warmup, excitation=excitation, continuous_impl=continuous_impl)
+                         warmup=warmup, excitation=excitation, continuous_impl=continuous_impl,
+                         controller=controller, offset=offset)
         return cls.from_config(cfg, seed=seed)
 
     @classmethod
@@ -586,8 +670,10 @@ class AdaptiveController(_core._AdaptiveController):
         """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input)."""
         if not isinstance(config, LoopConfig):
             raise InvalidParameterError(f"config must be an lqgltr.LoopConfig, got {type(config).__name__}")
-        self = super().__new__(cls, config, _index("seed", seed))
+        seed = _index("seed", seed)
+        self = super().__new__(cls, config, seed)
         self._config = config
+        self._seed = seed
         return self
 
     @property
@@ -603,3 +689,32 @@ class AdaptiveController(_core._AdaptiveController):
     def _inject_theta(self, theta: Sequence[float]) -> None:
         """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
         super()._inject_theta(_real_array("theta", theta, ndim=1).tolist())
+
+    def set_state(self, state: Sequence[float]) -> None:
+        """Continue from ``state``, a :meth:`get_state` of a controller with the same
+        :class:`LoopConfig`; the controller then runs on bit for bit as the one the
+        state came from.
+
+        Raises
+        ------
+        lqgltr.ShapeError
+            Wrong length.
+        lqgltr.InvalidParameterError
+            The state of another configuration, or an entry no state can hold.
+        lqgltr.NonFiniteError
+            NaN or infinity.
+        """
+        super().set_state(np.ascontiguousarray(_real_array("state", state, ndim=1)))
+
+    def copy(self) -> "AdaptiveController":
+        """An independent controller in the same state (same configuration and seed)."""
+        c = type(self).from_config(self._config, seed=self._seed)
+        c.set_state(self.get_state())
+        return c
+
+    def to_control(self, name: Optional[str] = None):
+        """This controller as a python-control discrete-time system (``dt = Ts``).
+
+        See :func:`lqgltr.interop.adaptive_controller_to_control`.
+        """
+        return _control_system.controller_system(self, name)

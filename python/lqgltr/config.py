@@ -23,6 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Optional, Tuple, Union
 
+import numpy as np
+
 from . import _core
 from ._validate import _index, _real, _real_array
 from .errors import InvalidParameterError
@@ -64,8 +66,8 @@ class LoopConfig:
     P0 : float
         Initial covariance ``P0 I``, ``P0 > 0``.
     theta0 : sequence of float, optional
-        Initial estimate (``2*order + nc`` values, the estimator's parametrisation);
-        ``None``: zeros. Stored as a tuple.
+        Initial estimate (``2*order + nc`` values, one more with ``offset``, in the
+        estimator's parametrisation); ``None``: zeros. Stored as a tuple.
     estimate : bool
         ``False`` keeps ``θ̂ = theta0``: the non-adaptive controller.
     hg_min : float
@@ -82,6 +84,15 @@ class LoopConfig:
     continuous_impl : {"zoh-direct", "zoh", "hybrid"}
         How the continuous compensator (31) runs (see :func:`lqgltr.simulate`);
         ``"hybrid"`` only with ``form="continuous"``.
+    controller : {"filter", "predictor"}
+        The control law of the shift and delta formulations: ``u = Kc x̂[t|t]``, the
+        filter-based controller (11)/(20) (default), or ``u = Kc x̂[t|t-1]``, the
+        predictor-based controller (16). The continuous formulation refuses
+        ``"predictor"`` (its compensator (31) has one observer).
+    offset : bool
+        Estimate a constant offset ``d`` in the model, ``A(q⁻¹) y = B(q⁻¹) u + d + e``
+        (the last entry of ``θ̂``), so that a constant load or output disturbance leaves
+        no steady-state error (``docs/tracking.md``).
 
     Raises
     ------
@@ -113,6 +124,8 @@ class LoopConfig:
     warmup: int = _CORE["warmup"]
     excitation: float = _CORE["excitation"]
     continuous_impl: str = _CORE["continuous_impl"]
+    controller: str = _CORE["controller"]
+    offset: bool = _CORE["offset"]
 
     def __post_init__(self):
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
@@ -140,12 +153,15 @@ class LoopConfig:
         if self.theta0 is not None:
             put("theta0", tuple(_real_array("theta0", self.theta0, ndim=1).tolist()))
         put("estimate", bool(self.estimate))
+        if not isinstance(self.offset, (bool, np.bool_)):
+            raise InvalidParameterError(f"offset must be True or False, got {type(self.offset).__name__} {self.offset!r}")
+        put("offset", bool(self.offset))
         _core.check_config(self)  # the meaning of every value, checked once, in the core
 
     @property
     def n_params(self) -> int:
-        """Number of estimated parameters, ``2*order + nc``."""
-        return 2 * self.order + self.nc
+        """Number of estimated parameters, ``2*order + nc`` (one more with ``offset``)."""
+        return 2 * self.order + self.nc + int(self.offset)
 
     def to_dict(self) -> dict:
         """The settings as a dict (the keyword arguments of :func:`lqgltr.simulate`)."""

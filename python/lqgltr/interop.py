@@ -12,11 +12,15 @@ shift form first (python-control and scipy know only the shift operator).  An
 ARMAX model maps to the transfer function ``B(q⁻¹)/A(q⁻¹)``; since both
 coefficient arrays have the same length ``n + 1``, they are also the
 descending-power coefficients in ``z`` that python-control and scipy use.
+
+:func:`adaptive_controller_to_control` wraps an :class:`lqgltr.AdaptiveController` as a
+discrete-time ``control.NonlinearIOSystem`` whose state vector is the controller's
+complete state (:meth:`lqgltr.AdaptiveController.get_state`).
 """
 
 from __future__ import annotations
 
-from . import _external
+from . import _control_system, _external
 from .armax import ARMAX
 from .errors import InvalidParameterError
 from .lti import DiscreteStateSpace, StateSpace
@@ -30,6 +34,7 @@ __all__ = [
     "armax_from_control",
     "armax_to_scipy",
     "armax_from_scipy",
+    "adaptive_controller_to_control",
 ]
 
 _CLASSES = (StateSpace, DiscreteStateSpace, ARMAX)
@@ -120,3 +125,51 @@ def armax_to_scipy(model):
 def armax_from_scipy(sys, c=(), sigma2=0.1):
     """:meth:`ARMAX.from_scipy`: a discrete SISO :class:`scipy.signal.dlti` → ARMAX."""
     return ARMAX.from_scipy(sys, c=c, sigma2=sigma2)
+
+
+def adaptive_controller_to_control(ctl, name=None):
+    """An :class:`lqgltr.AdaptiveController` as a python-control discrete-time system.
+
+    The system has inputs ``y`` (the measured output) and ``r`` (the set point), output
+    ``u`` and ``dt = Ts``. Its state vector is the controller's complete state
+    (:meth:`~lqgltr.AdaptiveController.get_state`: estimate, U-D factors, filter,
+    design, Riccati warm starts, probing generator, counters), so one sample of the
+    system is one :meth:`~lqgltr.AdaptiveController.step` and the system drops into
+    ``control.interconnect`` and ``control.input_output_response``. The output depends
+    on ``y`` at the same sample (the filter-based law uses ``y[t]`` at once), which
+    python-control resolves, since a plant is strictly proper.
+
+    Parameters
+    ----------
+    ctl : lqgltr.AdaptiveController
+        The controller; its configuration is that of the system, and its state at the
+        time of the call is the natural initial state (``ctl.get_state()``).
+    name : str, optional
+        The system's name (python-control's default otherwise).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        ``nstates = ctl.state_size``. Pass ``ctl.get_state()`` as its part of ``X0``.
+        The update and output functions are pure functions of ``(x, y, r)``: they load
+        ``x`` into a private copy of the controller, step it, and return the next state
+        or ``u`` (the last evaluation is cached, as python-control evaluates the output
+        several times per sample). ``ctl`` itself is not advanced.
+
+    Raises
+    ------
+    lqgltr.InvalidParameterError
+        ``ctl`` is not an :class:`lqgltr.AdaptiveController`.
+    ImportError
+        python-control is not installed (``pip install lqgltr[control]``).
+
+    Examples
+    --------
+    >>> import lqgltr
+    >>> ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5)
+    >>> from lqgltr.interop import adaptive_controller_to_control
+    >>> sys = adaptive_controller_to_control(ctl, name="ctl")
+    >>> sys.ninputs, sys.noutputs, sys.dt
+    (2, 1, 0.5)
+    """
+    return _control_system.controller_system(ctl, name)

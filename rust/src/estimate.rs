@@ -33,6 +33,14 @@
 //! (`J` the Jacobian of that map) the two recursions give the same estimates
 //! through the mapping, for all three methods.
 //!
+//! # Offset term
+//!
+//! [`Estimator::new_with_offset`] adds a constant regressor `1` as the last entry of
+//! `φ` (and of `φ_δ`): the model `A(q⁻¹) y = B(q⁻¹) u + d + C(q⁻¹) e` with `d` the last
+//! entry of `θ` (a constant load or output disturbance, `docs/tracking.md`). In the
+//! delta form the same regressor carries `d_δ = Ts^-na d`, since the regressand is
+//! `Ts^-na A(q⁻¹) y[t]`. The offset runs the general path (no fixed kernel).
+//!
 //! # Covariance update: Bierman U-D with a trace bound
 //!
 //! `P = U D Uᵀ` (`U` unit upper triangular, `D > 0` diagonal) is updated by Bierman's
@@ -79,6 +87,8 @@ use nalgebra::DMatrix;
 
 use crate::poly::{self, delta_to_shift};
 use crate::{Error, Result};
+
+mod flat;
 
 /// Default `max_trace` is this factor times `tr P0`.
 pub const DEFAULT_MAX_TRACE_FACTOR: f64 = 1e4;
@@ -209,6 +219,8 @@ pub struct Estimator {
     na: usize,
     nb: usize,
     nc: usize,
+    /// 1 with the offset term (constant regressor, the last of `θ`), else 0
+    off: usize,
     d: usize,
     method: Method,
     form: Form,
@@ -330,7 +342,7 @@ macro_rules! kernels {
                         let (mut phi, mut psi, mut f, mut kb) = ([0.0; D], [0.0; D], [0.0; D], [0.0; D]);
                         let (mut wa, mut wk) = ([0.0; 2 * (D + 1)], [0.0; D + 1]);
                         let ws = WorkRef { phi: &mut phi, psi: &mut psi, f: &mut f, kb: &mut kb, wa: &mut wa, wk: &mut wk };
-                        self.step(Orders { na: $na, nb: $nb, nc: $nc }, y, u_prev, ws)
+                        self.step(Orders { na: $na, nb: $nb, nc: $nc, off: 0 }, y, u_prev, ws)
                     })*
                     Kernel::General => self.step_general(y, u_prev),
                 }
@@ -399,12 +411,20 @@ struct Orders {
     na: usize,
     nb: usize,
     nc: usize,
+    /// 1 with the offset term, 0 without
+    off: usize,
 }
 
 impl Orders {
+    /// Entries of the data part of the regressor (`y`, `u`, `ε̄`).
+    #[inline(always)]
+    fn data(self) -> usize {
+        self.na + self.nb + self.nc
+    }
+
     #[inline(always)]
     fn d(self) -> usize {
-        self.na + self.nb + self.nc
+        self.data() + self.off
     }
 }
 
@@ -497,6 +517,23 @@ impl Estimator {
         p0: &DMatrix<f64>,
         theta0: &[f64],
     ) -> Result<Self> {
+        Self::new_with_offset(na, nb, nc, false, method, form, forgetting, p0, theta0)
+    }
+
+    /// [`Estimator::new`] with, for `offset = true`, the constant regressor of the offset
+    /// term (module docs): `d = na + nb + nc + 1` parameters, the offset last.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_with_offset(
+        na: usize,
+        nb: usize,
+        nc: usize,
+        offset: bool,
+        method: Method,
+        form: Form,
+        forgetting: f64,
+        p0: &DMatrix<f64>,
+        theta0: &[f64],
+    ) -> Result<Self> {
         check_orders(na, nb, nc, method)?;
         check_forgetting(forgetting)?;
         let inv_ts = match form {
@@ -506,7 +543,8 @@ impl Estimator {
                 1.0 / ts
             }
         };
-        let d = na + nb + nc;
+        let off = usize::from(offset);
+        let d = na + nb + nc + off;
         if p0.nrows() != d || p0.ncols() != d {
             return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
         }
@@ -557,10 +595,15 @@ impl Estimator {
                 gc[k * nc..(k + 1) * nc].copy_from_slice(&c);
             }
         }
+        let mut hist = vec![0.0; d];
+        if offset {
+            hist[d - 1] = 1.0; // the constant regressor of the offset term
+        }
         let mut est = Estimator {
             na,
             nb,
             nc,
+            off,
             d,
             method,
             form,
@@ -574,7 +617,7 @@ impl Estimator {
             theta_old: theta0.to_vec(),
             u,
             dg,
-            hist: vec![0.0; d],
+            hist,
             psih: vec![0.0; nc * d],
             c_shift: vec![0.0; nc],
             gc,
@@ -587,7 +630,7 @@ impl Estimator {
                 wa: vec![0.0; 2 * (d + 1)],
                 wk: vec![0.0; d + 1],
             },
-            kernel: Kernel::select(na, nb, nc),
+            kernel: if offset { Kernel::General } else { Kernel::select(na, nb, nc) },
             n_since_trace: 0,
             skipped: 0,
             projected: 0,
@@ -677,7 +720,13 @@ impl Estimator {
 
     /// ĉ in shift coefficients from θ (delta: through the γ → c map).
     fn refresh_c(&mut self) {
-        self.refresh_c_for(Orders { na: self.na, nb: self.nb, nc: self.nc });
+        self.refresh_c_for(self.orders_rt());
+    }
+
+    /// The run-time orders (the general path).
+    #[inline(always)]
+    fn orders_rt(&self) -> Orders {
+        Orders { na: self.na, nb: self.nb, nc: self.nc, off: self.off }
     }
 
     #[inline(always)]
@@ -710,7 +759,7 @@ impl Estimator {
         let hist = &self.hist[..d];
         match self.form {
             Form::Shift => {
-                copy_small(&mut phi[..d], hist);
+                copy_small(&mut phi[..d], hist); // the offset's constant 1 included
                 phi[na] = u_prev;
                 y
             }
@@ -734,8 +783,11 @@ impl Estimator {
                 // ε̄_δ: ε̄[t-nc], …, ε̄[t-1]
                 if nc > 0 {
                     let w = &mut wk[..nc];
-                    copy_small_rev(w, &hist[na + nb..d]);
+                    copy_small_rev(w, &hist[na + nb..o.data()]);
                     diffs(w, it, phi_e);
+                }
+                if o.off > 0 {
+                    phi[d - 1] = 1.0; // the offset term's regressor
                 }
                 z
             }
@@ -757,7 +809,7 @@ impl Estimator {
             push_front(hy, -y);
             hu[0] = u_prev;
             push_front(hu, 0.0);
-            push_front(he, ebar);
+            push_front(&mut he[..o.nc], ebar); // the offset's constant (last) stays
             return;
         }
         let (hist, nxt) = (&mut self.hist[..d], &mut nxt[..d]);
@@ -768,9 +820,13 @@ impl Estimator {
             nxt[na + 1] = u_prev;
             copy_small(&mut nxt[na + 2..na + nb], &hist[na + 1..na + nb - 1]);
         }
+        let dc = o.data();
         if o.nc > 0 {
             nxt[na + nb] = ebar;
-            copy_small(&mut nxt[na + nb + 1..d], &hist[na + nb..d - 1]);
+            copy_small(&mut nxt[na + nb + 1..dc], &hist[na + nb..dc - 1]);
+        }
+        if o.off > 0 {
+            nxt[dc] = 1.0;
         }
         copy_small(hist, nxt);
     }
@@ -793,7 +849,7 @@ impl Estimator {
         // taking the Vecs out and back does not allocate
         let mut w = std::mem::take(&mut self.work);
         let ws = WorkRef { phi: &mut w.phi, psi: &mut w.psi, f: &mut w.f, kb: &mut w.kb, wa: &mut w.wa, wk: &mut w.wk };
-        let r = self.step(Orders { na: self.na, nb: self.nb, nc: self.nc }, y, u_prev, ws);
+        let r = self.step(self.orders_rt(), y, u_prev, ws);
         self.work = w;
         r
     }
@@ -889,7 +945,8 @@ impl Estimator {
         trace_ud(self.d, &self.u, &self.dg)
     }
 
-    /// Current estimate in the form's parametrisation, length `na + nb + nc`.
+    /// Current estimate in the form's parametrisation, length `na + nb + nc` (+ 1 with
+    /// the offset term, last).
     pub fn theta(&self) -> &[f64] {
         &self.theta
     }
@@ -937,7 +994,7 @@ impl Estimator {
     /// `(a, b, c)` in the shift form (mapped by [`delta_to_shift`] in the delta form).
     pub fn shift_polynomials(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (na, nb) = (self.na, self.nb);
-        let (a, b, c) = (&self.theta[..na], &self.theta[na..na + nb], &self.theta[na + nb..]);
+        let (a, b, c) = (&self.theta[..na], &self.theta[na..na + nb], &self.theta[na + nb..na + nb + self.nc]);
         match self.form {
             Form::Shift => (a.to_vec(), b.to_vec(), c.to_vec()),
             Form::Delta { ts } => delta_to_shift(a, b, c, ts),
@@ -957,6 +1014,11 @@ impl Estimator {
     /// `(na, nb, nc)`.
     pub fn orders(&self) -> (usize, usize, usize) {
         (self.na, self.nb, self.nc)
+    }
+
+    /// Whether the model has the offset term (the last entry of [`Estimator::theta`]).
+    pub fn has_offset(&self) -> bool {
+        self.off > 0
     }
 
     pub fn method(&self) -> Method {

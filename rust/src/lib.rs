@@ -16,11 +16,13 @@
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
+//! - `flat`       flat state vectors (a controller's complete state, exact round trip)
 //! - `py/`        the only place that knows Python (feature `python`)
 
 pub mod adaptive;
 pub mod error;
 pub mod estimate;
+mod flat;
 pub mod kalman;
 pub mod montecarlo;
 pub mod plant;

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use crate::adaptive::{simulate, Config, ContinuousImpl, Controller, Noise, RecordSpec, Safeguards, SimLoop};
+use crate::adaptive::{simulate_with, Config, ContinuousImpl, Controller, Exogenous, Noise, RecordSpec, Safeguards, SimLoop};
 use crate::plant::PlantSpec;
 use crate::{Error, Result};
 
@@ -66,7 +66,25 @@ pub fn monte_carlo(
     threads: Option<usize>,
     cancel: &AtomicBool,
 ) -> Result<Vec<SeedResult>> {
+    monte_carlo_with(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seeds, threads, cancel)
+}
+
+/// [`monte_carlo`] with the same set point and load disturbance in every run
+/// ([`Exogenous`], `docs/tracking.md`; checked with the rest before any thread starts).
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo_with(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    exo: Exogenous<'_>,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+) -> Result<Vec<SeedResult>> {
     check(cfg, n_samples, sigma, window, seeds, threads)?;
+    exo.check(n_samples)?;
     let run = |seed: &u64| -> Result<SeedResult> {
         let mut p = plant.clone();
         let mut check = || {
@@ -76,11 +94,12 @@ pub fn monte_carlo(
                 Ok(())
             }
         };
-        let r = simulate(
+        let r = simulate_with(
             &mut p,
             cfg,
             n_samples,
             Noise::Seeded { seed: *seed, sigma },
+            exo,
             window,
             RecordSpec { trajectories: false, decimate: 1 },
             *seed,

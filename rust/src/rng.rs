@@ -34,6 +34,18 @@ impl Rng {
         Rng { s, spare: None }
     }
 
+    /// The generator's state: its four words and the cached second normal deviate
+    /// (a controller's flat state carries it, [`crate::adaptive::Controller::state`]).
+    pub fn state(&self) -> ([u64; 4], Option<f64>) {
+        (self.s, self.spare)
+    }
+
+    /// The generator in the state [`Rng::state`] returned. `None` for the all-zero
+    /// words (a fixed point of xoshiro, never a state of a seeded generator).
+    pub fn from_state(s: [u64; 4], spare: Option<f64>) -> Option<Self> {
+        (s != [0; 4]).then_some(Rng { s, spare })
+    }
+
     /// Next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {

@@ -112,6 +112,44 @@ impl ContinuousImpl {
     }
 }
 
+/// Which state estimate the control law of the shift and delta formulations acts on
+/// (sections 3-4 of the paper).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlLaw {
+    /// `u[t] = Kc x̂[t|t]`, the filter-based controller (11) / (20): it uses `y[t]` at
+    /// once and, with the cheap-control gain (12) / (24), recovers the target loop
+    /// (15) / (25). The default.
+    Filter,
+    /// `u[t] = Kc x̂[t|t-1]`, the predictor-based controller (16) (its delta counterpart
+    /// with (22)): strictly proper, one sample more delay; it does not recover the
+    /// target loop (section 3). Shift and delta formulations only: the continuous
+    /// compensator (31) has a single observer (its strictly proper sampled variant is
+    /// [`ContinuousImpl::Zoh`]).
+    Predictor,
+}
+
+impl ControlLaw {
+    /// The names the API uses (`"filter"`, `"predictor"`).
+    pub const NAMES: [&'static str; 2] = ["filter", "predictor"];
+
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "filter" => Ok(ControlLaw::Filter),
+            "predictor" => Ok(ControlLaw::Predictor),
+            other => Err(Error::InvalidValue(format!(
+                "unknown controller {other:?}: expected 'filter' or 'predictor'"
+            ))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlLaw::Filter => "filter",
+            ControlLaw::Predictor => "predictor",
+        }
+    }
+}
+
 /// Largest model order the loop accepts (the design solves `n×n` Riccati equations
 /// every sample; beyond a few tens that is neither fast nor sensible for adaptive control).
 pub const MAX_ORDER: usize = 64;
@@ -155,6 +193,14 @@ pub struct Config {
     pub excitation: f64,
     /// Continuous formulation only: how the compensator runs at the sampling rate.
     pub continuous_impl: ContinuousImpl,
+    /// Shift and delta formulations: the filter-based (11)/(20) or the predictor-based
+    /// (16) control law.
+    pub controller: ControlLaw,
+    /// Estimate a constant offset `d` in the model, `A(q⁻¹) y = B(q⁻¹) u + d + e` (a
+    /// constant load or output disturbance), as the last parameter of `θ̂`, and control
+    /// towards the set point through the steady state of the current estimate
+    /// (`docs/tracking.md`). `false` (default): the paper's model (37).
+    pub offset: bool,
 }
 
 impl Config {
@@ -169,7 +215,8 @@ impl Config {
     /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
     /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
     /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, no saturation, `warmup = 10` samples of
-    /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`].
+    /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`],
+    /// the filter-based control law [`ControlLaw::Filter`], no offset term.
     pub fn new(form: Formulation, ts: f64, order: usize) -> Self {
         Config {
             form,
@@ -189,12 +236,14 @@ impl Config {
             warmup: 10,
             excitation: 1.0,
             continuous_impl: ContinuousImpl::ZohDirect,
+            controller: ControlLaw::Filter,
+            offset: false,
         }
     }
 
-    /// Number of estimated parameters.
+    /// Number of estimated parameters: `2 n + nc`, plus one for the offset term.
     pub fn n_params(&self) -> usize {
-        2 * self.order + self.nc
+        2 * self.order + self.nc + usize::from(self.offset)
     }
 
     /// Check what every value means (ranges, finiteness, consistency); the one check of
@@ -235,10 +284,17 @@ impl Config {
                 "continuous_impl='hybrid' is the continuous formulation's option (form='continuous')".into(),
             ));
         }
+        if self.controller == ControlLaw::Predictor && self.form == Formulation::Continuous {
+            return Err(Error::InvalidValue(
+                "controller='predictor' is the discrete-time law (16) (shift or delta form); the continuous \
+                 compensator (31) has a single observer (its strictly proper sampled variant is continuous_impl='zoh')"
+                    .into(),
+            ));
+        }
         if let Some(t0) = &self.theta0 {
             if t0.len() != self.n_params() {
                 return Err(Error::Shape(format!(
-                    "theta0 has {} entries, the model has {} parameters (2*order + nc)",
+                    "theta0 has {} entries, the model has {} parameters (2*order + nc + offset)",
                     t0.len(),
                     self.n_params()
                 )));

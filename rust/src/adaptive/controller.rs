@@ -4,12 +4,14 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::config::{Config, Formulation};
+use super::config::{Config, ControlLaw, Formulation};
 use super::design::{self, by_order, Design, LoopWorkspace, Warm, ZeroWorkspace};
 use crate::estimate::Estimator;
 use crate::poly;
 use crate::rng::Rng;
 use crate::{Error, Result};
+
+mod flat;
 
 /// Counts of every safeguard that acted (see the module docs of [`crate::adaptive`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -51,6 +53,9 @@ enum Law {
     /// Shift / delta: the Kalman filter in `m = F x̂[t|t]` form and `u = L m`
     /// (`delta_ts` as [`Formulation::delta_ts`]).
     Filter { delta_ts: Option<f64> },
+    /// Shift / delta, the predictor-based law (16): `m = F x̂[t|t-1]`, `u = L m`, then
+    /// `x̂[t+1|t] = m + g u + kp ỹ` (3), (22).
+    Predictor { delta_ts: Option<f64> },
     /// Continuous: the ZOH of the compensator (31); `u[t] = Kc x̂[t+1]` when the output
     /// is read after the update.
     Compensator { reads_after_update: bool },
@@ -95,6 +100,11 @@ pub struct Controller {
     /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
     cdelta_arx: Vec<f64>,
     injected: Option<Vec<f64>>,
+    /// Set-point mode (`docs/tracking.md`): on with the offset term, or from the first
+    /// [`Controller::step_reference`]; designs then need `|B̂(1)| ≥ hg_min`.
+    tracking: bool,
+    /// The model's steady state `x_ss` for the current set point (scratch).
+    xss: DVector<f64>,
     u_prev: f64,
     t: u64,
     probe: Rng,
@@ -107,13 +117,26 @@ impl Controller {
         cfg.validate()?;
         let n = cfg.order;
         let np = cfg.n_params();
-        let law = match cfg.form {
-            Formulation::Shift | Formulation::Delta => Law::Filter { delta_ts: cfg.form.delta_ts(cfg.ts) },
-            Formulation::Continuous => Law::Compensator { reads_after_update: cfg.continuous_impl.reads_after_update() },
+        let law = match (cfg.form, cfg.controller) {
+            (Formulation::Shift | Formulation::Delta, ControlLaw::Filter) => Law::Filter { delta_ts: cfg.form.delta_ts(cfg.ts) },
+            (Formulation::Shift | Formulation::Delta, ControlLaw::Predictor) => {
+                Law::Predictor { delta_ts: cfg.form.delta_ts(cfg.ts) }
+            }
+            (Formulation::Continuous, _) => Law::Compensator { reads_after_update: cfg.continuous_impl.reads_after_update() },
         };
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
         let p0 = DMatrix::identity(np, np) * cfg.p0;
-        let est = Estimator::new(n, n, cfg.nc, cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        let est = Estimator::new_with_offset(
+            n,
+            n,
+            cfg.nc,
+            cfg.offset,
+            cfg.method,
+            cfg.form.estimator_form(cfg.ts),
+            cfg.forgetting,
+            &p0,
+            &theta0,
+        )?;
         Ok(Controller {
             n,
             law,
@@ -133,6 +156,8 @@ impl Controller {
             loop_ws: LoopWorkspace::new(2 * n),
             cdelta_arx: poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
             injected: None,
+            tracking: cfg.offset,
+            xss: DVector::zeros(n),
             u_prev: 0.0,
             t: 0,
             probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
@@ -157,7 +182,7 @@ impl Controller {
     fn check_len(&self, theta: &[f64]) -> Result<()> {
         if theta.len() != self.cfg.n_params() {
             return Err(Error::Shape(format!(
-                "theta has {} entries, expected {} (2*order + nc)",
+                "theta has {} entries, expected {} (2*order + nc + offset)",
                 theta.len(),
                 self.cfg.n_params()
             )));
@@ -197,7 +222,7 @@ impl Controller {
     /// or the LQ gain for shift/delta (`Kc = L F`), `Kc` of (33) for continuous.
     pub fn control_gain(&self) -> Vec<f64> {
         match self.law {
-            Law::Filter { delta_ts } => self.design.filter_control_gain(delta_ts),
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => self.design.filter_control_gain(delta_ts),
             Law::Compensator { .. } => self.design.kc.iter().copied().collect(),
         }
     }
@@ -206,7 +231,7 @@ impl Controller {
     /// continuous filter gain `Kf` (36).
     pub fn filter_gain(&self) -> Vec<f64> {
         match self.law {
-            Law::Filter { .. } => self.design.kp.iter().copied().collect(),
+            Law::Filter { .. } | Law::Predictor { .. } => self.design.kp.iter().copied().collect(),
             Law::Compensator { .. } => self.design.kf.iter().copied().collect(),
         }
     }
@@ -241,7 +266,8 @@ impl Controller {
                 // reset the estimator to the last finite estimate and P0
                 let c = &self.cfg;
                 let form = c.form.estimator_form(ts);
-                if let Ok(e) = Estimator::new(n, n, c.nc, c.method, form, c.forgetting, &self.p0, &self.last_finite_theta) {
+                let (p0, t0) = (&self.p0, &self.last_finite_theta);
+                if let Ok(e) = Estimator::new_with_offset(n, n, c.nc, c.offset, c.method, form, c.forgetting, p0, t0) {
                     self.est = e;
                 }
             } else {
@@ -251,7 +277,8 @@ impl Controller {
         }
         copy_small(&mut self.last_finite_theta, &self.theta_buf);
         let theta = &self.theta_buf;
-        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..]);
+        let nc = self.cfg.nc;
+        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..2 * n + nc]);
         let delta_ts = self.cfg.form.delta_ts(ts);
         // innovation form (38)-(40) in the formulation's coordinates. A delta model's
         // noise polynomial is C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + …
@@ -270,10 +297,21 @@ impl Controller {
         };
         let cand = &mut self.candidate;
         cand.set_model(a, b, c_model);
+        if self.cfg.offset {
+            cand.dhat = theta[2 * n + nc];
+        }
         let hg = self.cfg.form.hg(cand.g[0], ts);
         if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
             self.safeguards.small_hg += 1;
             return false;
+        }
+        if self.tracking {
+            // the set point's steady state divides by B̂(1) (docs/tracking.md)
+            let b1 = cand.static_input_gain(delta_ts);
+            if !(b1.abs() >= self.cfg.hg_min) || b1 == 0.0 {
+                self.safeguards.small_hg += 1;
+                return false;
+            }
         }
         let zeros_stable = self.cfg.form.zeros_stable(cand.g.as_slice(), ts, &mut self.zero_ws);
         // the control weight of this design: ρ, or the fallback ρ_nmp when the
@@ -290,7 +328,7 @@ impl Controller {
             }
         }
         let ok = match self.law {
-            Law::Filter { delta_ts } => {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
                 if rho == 0.0 {
                     design::cheap_control_row(hg, cand.l.as_mut_slice());
                     true
@@ -341,18 +379,51 @@ impl Controller {
         self.u_prev = u;
     }
 
-    /// One full adaptive sample: `y[t]` in, `u[t]` out (steps 2-4 of the loop).
+    /// One full adaptive sample: `y[t]` in, `u[t]` out (steps 2-4 of the loop), the
+    /// regulator of the paper (`r = 0`).
     pub fn step(&mut self, y: f64) -> f64 {
+        self.step_impl::<false>(y, 0.0)
+    }
+
+    /// One sample towards the set point `r[t]` (`docs/tracking.md`): the law regulates
+    /// the deviation from the current model's steady state for `y = r`,
+    /// `u[t] = u_ss + Kc (x̂ − x_ss)` with the filter run on `y − r`. Switches the
+    /// controller to set-point mode for good (designs then need `|B̂(1)| ≥ hg_min`); with
+    /// the offset term the controller is in that mode from the start.
+    pub fn step_reference(&mut self, y: f64, r: f64) -> f64 {
+        self.tracking = true;
+        self.step_impl::<true>(y, r)
+    }
+
+    /// `true` in set-point mode (the offset term, or after [`Controller::step_reference`]).
+    pub fn tracking(&self) -> bool {
+        self.tracking
+    }
+
+    /// Steps 2-4 of the loop; `TRACK`: towards the set point `r` (the plain regulator
+    /// compiles without any of it).
+    #[inline(always)]
+    fn step_impl<const TRACK: bool>(&mut self, y: f64, r: f64) -> f64 {
         let probe = self.update_design(y);
         // 4. filter and control law
         let n = self.n;
+        // set point: the law acts on the deviations from the model's steady state
+        // (x_ss, u_ss) for y = r, with the filter state held in absolute coordinates
+        let (yd, u_ss) = if TRACK && self.have_design {
+            let u_ss = self.design.steady_state(r, self.cfg.form.delta_ts(self.cfg.ts), self.xss.as_mut_slice());
+            self.x -= &self.xss;
+            (y - r, u_ss)
+        } else {
+            (y, 0.0)
+        };
+        let mut innov = 0.0; // ỹ of the predictor-based law, for its state update
         let mut u = if !self.have_design {
             0.0
         } else {
             let d = &self.design;
             match self.law {
                 Law::Filter { delta_ts } => {
-                    let yt = y - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let yt = yd - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
                     let x0 = self.x[0];
                     for i in 0..n {
                         let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
@@ -364,17 +435,33 @@ impl Controller {
                     }
                     d.l.dot(&self.m) // u = Kc x̂[t|t] = L m  (11), (20)
                 }
+                Law::Predictor { delta_ts } => {
+                    innov = yd - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let x0 = self.x[0];
+                    for i in 0..n {
+                        let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
+                        let fx = d.fcol[i] * x0 + next;
+                        self.m[i] = match delta_ts {
+                            None => fx,                        // m = F x̂[t|t-1]
+                            Some(ts) => self.x[i] + ts * fx, // (I + Ts Fδ) x̂[t|t-1]
+                        };
+                    }
+                    d.l.dot(&self.m) // u = Kc x̂[t|t-1] = L F x̂[t|t-1]  (16)
+                }
                 Law::Compensator { reads_after_update } => {
                     if reads_after_update {
                         // x̂[t+1] = Φ x̂[t] + Γ y[t] first, then u[t] = Kc x̂[t+1]
                         self.m.gemv(1.0, &d.phi, &self.x, 0.0);
-                        self.m.axpy(y, &d.gam, 1.0);
+                        self.m.axpy(yd, &d.gam, 1.0);
                         self.x.copy_from(&self.m);
                     }
                     d.kc.dot(&self.x) // u = Kc x̂  (31)
                 }
             }
         };
+        if TRACK {
+            u += u_ss;
+        }
         if let Some(p) = probe {
             u = p;
         }
@@ -387,28 +474,42 @@ impl Controller {
         if clipped {
             self.safeguards.saturated += 1;
         }
-        // state update with the applied input
+        // state update with the applied input (its deviation from u_ss when tracking)
+        let ud = if TRACK { u - u_ss } else { u };
         if self.have_design {
             let d = &self.design;
             match self.law {
                 Law::Filter { delta_ts: None } => {
                     for i in 0..n {
-                        self.x[i] = self.m[i] + d.g[i] * u; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
+                        self.x[i] = self.m[i] + d.g[i] * ud; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
                     }
                 }
                 Law::Filter { delta_ts: Some(ts) } => {
                     for i in 0..n {
-                        self.x[i] = self.m[i] + ts * d.g[i] * u; // (22)
+                        self.x[i] = self.m[i] + ts * d.g[i] * ud; // (22)
+                    }
+                }
+                Law::Predictor { delta_ts: None } => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + d.kp[i] * innov + d.g[i] * ud; // (3)
+                    }
+                }
+                Law::Predictor { delta_ts: Some(ts) } => {
+                    for i in 0..n {
+                        self.x[i] = self.m[i] + ts * (d.kp[i] * innov + d.g[i] * ud); // (22)
                     }
                 }
                 Law::Compensator { reads_after_update } => {
                     if !reads_after_update {
                         // ZOH of (31): x̂[t+1] = Φ x̂[t] + Γ y[t]
                         self.m.gemv(1.0, &d.phi, &self.x, 0.0);
-                        self.m.axpy(y, &d.gam, 1.0);
+                        self.m.axpy(yd, &d.gam, 1.0);
                         self.x.copy_from(&self.m);
                     }
                 }
+            }
+            if TRACK {
+                self.x += &self.xss; // back to absolute coordinates
             }
             if self.x.iter().any(|v| !v.is_finite()) {
                 self.safeguards.nonfinite_control += 1;

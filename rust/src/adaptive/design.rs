@@ -29,6 +29,9 @@ pub(crate) struct Design {
     pub(crate) kc: DVector<f64>,
     /// Continuous filter gain `Kf` (36), kept for reporting.
     pub(crate) kf: DVector<f64>,
+    /// The estimated offset `d̂` in the model's coordinates (`d̂_δ` for a delta model),
+    /// entering the last state (`docs/tracking.md`); 0 without the offset term.
+    pub(crate) dhat: f64,
 }
 
 impl Design {
@@ -42,6 +45,7 @@ impl Design {
             gam: DVector::zeros(n),
             kc: DVector::zeros(n),
             kf: DVector::zeros(n),
+            dhat: 0.0,
         }
     }
 
@@ -53,6 +57,50 @@ impl Design {
             self.fcol[i] = -a[i];
             self.g[i] = b[i];
             self.kp[i] = c.get(i).copied().unwrap_or(0.0) - a[i]; // k_p = c - a (38)
+        }
+    }
+
+    /// `B(1)` in shift units, the static gain the set point needs (`docs/tracking.md`):
+    /// `Σ b̂` (shift), `Tsⁿ β̂n` for a delta model.
+    pub(crate) fn static_input_gain(&self, delta_ts: Option<f64>) -> f64 {
+        let n = self.g.len();
+        match delta_ts {
+            None => self.g.iter().sum(),
+            Some(ts) => ts.powi(n as i32) * self.g[n - 1],
+        }
+    }
+
+    /// The steady state of the model for the output `r` (`docs/tracking.md`): `x_ss`
+    /// into `xss` and `u_ss` returned, from `x = F x + g u + eₙ d̂` (shift) or
+    /// `0 = Fδ x + gδ u + eₙ d̂δ` (delta and continuous), with `h x = r`. Needs
+    /// `B(1) ≠ 0` (checked by the redesign).
+    pub(crate) fn steady_state(&self, r: f64, delta_ts: Option<f64>, xss: &mut [f64]) -> f64 {
+        let n = self.fcol.len();
+        let (fc, g) = (self.fcol.as_slice(), self.g.as_slice());
+        match delta_ts {
+            None => {
+                // Σ rows: r (1 - Σ fcol) = B(1) u + d, i.e. u = (A(1) r - d)/B(1); then
+                // x_n = fcol_n r + g_n u + d, x_i = fcol_i r + x_(i+1) + g_i u
+                let a1 = 1.0 - fc.iter().sum::<f64>();
+                let u = (a1 * r - self.dhat) / g.iter().sum::<f64>();
+                let mut next = self.dhat;
+                for i in (0..n).rev() {
+                    next += fc[i] * r + g[i] * u;
+                    xss[i] = next;
+                }
+                xss[0] = r; // equal to the sum above up to roundoff; h x = r exactly
+                u
+            }
+            Some(_) => {
+                // row n: 0 = fcol_n r + g_n u + d, i.e. u = (αn r - dδ)/βn;
+                // rows i < n: x_(i+1) = -fcol_i r - g_i u
+                let u = -(fc[n - 1] * r + self.dhat) / g[n - 1];
+                xss[0] = r;
+                for i in 0..n - 1 {
+                    xss[i + 1] = -(fc[i] * r + g[i] * u);
+                }
+                u
+            }
         }
     }
 
@@ -114,8 +162,8 @@ impl Formulation {
 /// A Riccati solution kept for the next sample's warm start (column-major `n×n`).
 #[derive(Clone, Debug)]
 pub(crate) struct Warm {
-    x: Vec<f64>,
-    valid: bool,
+    pub(crate) x: Vec<f64>,
+    pub(crate) valid: bool,
 }
 
 impl Warm {

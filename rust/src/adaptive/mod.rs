@@ -6,7 +6,8 @@
 //! 3. maps `θ̂[t]` to the innovation-form model (38)-(40) in the chosen formulation and
 //!    redesigns the gains: the closed-form cheap-control gain (12)/(24) for `ρ = 0`, or a
 //!    Riccati solve warm-started from the previous sample's solution for `ρ > 0`;
-//! 4. runs the filter and computes `u[t] = Kc x̂[t|t]`, with the safeguards below;
+//! 4. runs the filter and computes `u[t] = Kc x̂[t|t]` (or, with
+//!    [`ControlLaw::Predictor`], `u[t] = Kc x̂[t|t-1]`, eq. (16)), with the safeguards below;
 //! 5. (in [`simulate()`]) accumulates streaming statistics.
 //!
 //! # How the filter is run
@@ -20,17 +21,32 @@
 //! - shift:  `m = F x̂ + kp ỹ`,  `u = L m`,  `x̂[t+1|t] = m + g u`            (3), (7), (11)
 //! - delta:  `m = x̂ + Ts (Fδ x̂ + kpδ ỹ)`, `u = L m`, `x̂[t+1|t] = m + Ts gδ u`   (21)-(22)
 //!
-//! with `ỹ = y[t] - h x̂[t|t-1]`. For the continuous formulation the compensator (31)
+//! with `ỹ = y[t] - h x̂[t|t-1]`. The predictor-based law (16) takes `m = F x̂[t|t-1]`
+//! instead, `u = L m`, and adds the innovation in the state update:
+//! - shift:  `m = F x̂`, `u = L m`, `x̂[t+1|t] = m + g u + kp ỹ`              (3), (16)
+//! - delta:  `m = x̂ + Ts Fδ x̂`, `u = L m`, `x̂[t+1|t] = m + Ts (gδ u + kpδ ỹ)`  (22)
+//!
+//! For the continuous formulation the compensator (31)
 //! `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂` (Kc from (32)-(33), Kf from (35)-(36))
 //! is discretised exactly by ZOH over one sampling period:
 //! `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t]`.
+//!
+//! # Set point and offset (`docs/tracking.md`)
+//!
+//! [`Controller::step_reference`] steers `y` to `r[t]`: from the current design's model
+//! (with the estimated offset `d̂` in its last state when [`Config::offset`] is on) the
+//! steady state `(x_ss, u_ss)` for `y = r` is solved for, and the law above runs on the
+//! deviations `x̂ − x_ss`, `y − r`, `u − u_ss`, the state kept in absolute
+//! coordinates. Designs need `|B̂(1)| ≥ hg_min` then (counted as `small_hg`). Without a
+//! set point and the offset term nothing of this runs ([`Controller::step`]).
 //!
 //! # Safeguards
 //!
 //! Each is counted in [`Safeguards`]. When a new design is refused the loop holds the
 //! last good design ("hold"); before any good design exists it applies `u = 0`.
 //! - `small_hg`: `|h g|` (`|b̂1|`, or `Ts |β̂1|` in delta/continuous form) below
-//!   `hg_min` — the cheap-control gain would blow up. Hold.
+//!   `hg_min` — the cheap-control gain would blow up; or, towards a set point,
+//!   `|B̂(1)|` below it — the steady state would. Hold.
 //! - `riccati_failed`: a Riccati solve failed (no stabilising solution / no convergence).
 //!   Hold.
 //! - `nonfinite_estimate`: `θ̂` not finite. The estimator is reset to the last finite
@@ -54,8 +70,10 @@
 //!   [`ContinuousImpl`], [`MAX_ORDER`], [`Config::validate`];
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
 //!   with the ZOH pair) and the sampled-loop stability check;
-//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`];
-//! - `simulate`: [`simulate()`], [`simulate_hybrid`] and their statistics.
+//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its flat state
+//!   ([`Controller::state`], [`Controller::set_state`]) in `controller/flat.rs`;
+//! - `simulate`: [`simulate()`], [`simulate_with`] (set point and load,
+//!   [`Exogenous`]), [`simulate_hybrid`] and their statistics.
 
 
 pub mod config;
@@ -64,10 +82,14 @@ mod design;
 mod simulate;
 
 
-pub use config::{Config, ContinuousImpl, Formulation, MAX_ORDER};
+pub use config::{Config, ContinuousImpl, ControlLaw, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
-pub use simulate::{simulate, simulate_hybrid, Noise, RecordSpec, SimResult, Stats, DIVERGED};
+pub use simulate::{
+    simulate, simulate_hybrid, simulate_with, Exogenous, Noise, RecordSpec, Signal, SimResult, Stats, DIVERGED,
+};
 pub(crate) use simulate::SimLoop;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod state_tests;

@@ -11,7 +11,8 @@ use crate::rng::Rng;
 use crate::{Error, Result};
 
 /// Streaming statistics of a run: variance of `y` over a window of samples
-/// (Welford) and mean squares over the whole run.
+/// (Welford) and mean squares over the whole run. With a set point they are those of
+/// the tracking error `y - r`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
     pub n: u64,
@@ -60,6 +61,77 @@ pub enum Noise<'a> {
     Seeded { seed: u64, sigma: f64 },
     /// `e[t]` given sample by sample (length `N`).
     Given(&'a [f64]),
+}
+
+/// A signal of a run besides the noise: the set point `r[t]` or the load disturbance.
+#[derive(Clone, Copy, Debug, Default)]
+pub enum Signal<'a> {
+    /// Zero throughout (the paper's regulator, no disturbance).
+    #[default]
+    Zero,
+    /// The same value at every sample.
+    Constant(f64),
+    /// Sample by sample (length `N`).
+    Given(&'a [f64]),
+}
+
+impl Signal<'_> {
+    #[inline(always)]
+    fn at(&self, k: usize) -> f64 {
+        match self {
+            Signal::Zero => 0.0,
+            Signal::Constant(v) => *v,
+            Signal::Given(v) => v[k],
+        }
+    }
+
+    /// Zero throughout (a zero constant included).
+    pub fn is_zero(&self) -> bool {
+        match self {
+            Signal::Zero => true,
+            Signal::Constant(v) => *v == 0.0,
+            Signal::Given(_) => false,
+        }
+    }
+
+    fn check(&self, name: &str, n: usize) -> Result<()> {
+        let finite = match self {
+            Signal::Zero => true,
+            Signal::Constant(v) => v.is_finite(),
+            Signal::Given(v) => {
+                if v.len() != n {
+                    return Err(Error::Shape(format!("{name} has {} samples, N = {n}", v.len())));
+                }
+                v.iter().all(|x| x.is_finite())
+            }
+        };
+        if finite {
+            Ok(())
+        } else {
+            Err(Error::NonFinite(format!("{name} contains NaN or infinity")))
+        }
+    }
+}
+
+/// The exogenous signals of a run (`docs/tracking.md`): the set point `r[t]` the
+/// controller steers `y` to, and an unmeasured load disturbance `v[t]` added to the
+/// control at the plant input (the plant gets `u[t] + v[t]`; the estimator and the
+/// statistics see `u[t]`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Exogenous<'a> {
+    pub reference: Signal<'a>,
+    pub load: Signal<'a>,
+}
+
+impl Exogenous<'_> {
+    /// No set point, no disturbance: the paper's regulator.
+    pub const NONE: Exogenous<'static> = Exogenous { reference: Signal::Zero, load: Signal::Zero };
+
+    /// The signals fit a run of `n` samples and are finite.
+    pub fn check(&self, n: usize) -> Result<()> {
+        self.reference.check("the reference r", n)?;
+        self.load.check("the load disturbance", n)
+    }
 }
 
 /// What to record besides the statistics.
@@ -168,15 +240,16 @@ impl<'a> SimLoop<'a> {
         }
     }
 
-    /// Record sample `k`; `false` (and nothing recorded) when `y` diverged.
+    /// Record sample `k`; `false` (and nothing recorded) when `y` diverged. The
+    /// statistics take `err = y - r` (`y` without a set point).
     #[inline]
-    fn push(&mut self, k: usize, y: f64, u: f64, theta: &[f64]) -> bool {
+    fn push(&mut self, k: usize, y: f64, err: f64, u: f64, theta: &[f64]) -> bool {
         let t = k + 1;
         if !(y.abs() <= DIVERGED) {
             self.res.diverged_at = Some(t as u64);
             return false;
         }
-        self.res.stats.push(y, u, t >= self.window.0 && t <= self.window.1);
+        self.res.stats.push(err, u, t >= self.window.0 && t <= self.window.1);
         if self.record.trajectories && k % self.record.decimate == 0 {
             self.res.t.push(t as u64);
             self.res.y.push(y);
@@ -210,26 +283,77 @@ pub fn simulate(
     probe_seed: u64,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
+    simulate_with(plant, cfg, n_samples, noise, Exogenous::NONE, window, record, probe_seed, check)
+}
+
+/// [`simulate`] with a set point and a load disturbance ([`Exogenous`],
+/// `docs/tracking.md`). With a set point, or with the offset term
+/// ([`Config::offset`]), the controller steps through [`Controller::step_reference`]
+/// and the statistics are those of `y - r`; without them (a load alone included) it
+/// steps as the regulator, and with no signal and no offset term the run is
+/// [`simulate`]'s, bit for bit.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_with(
+    plant: &mut dyn Plant,
+    cfg: &Config,
+    n_samples: usize,
+    noise: Noise<'_>,
+    exo: Exogenous<'_>,
+    window: (usize, usize),
+    record: RecordSpec,
+    probe_seed: u64,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<SimResult> {
     if cfg.continuous_impl == ContinuousImpl::Hybrid {
         return Err(Error::InvalidValue(
             "continuous_impl='hybrid' simulates plant and compensator in continuous time: use the hybrid simulation".into(),
         ));
     }
     let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
+    exo.check(n_samples)?;
     let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    if exo.reference.is_zero() && exo.load.is_zero() && !cfg.offset {
+        run_loop::<false>(&mut run, plant, &mut ctl, n_samples, exo, check)?;
+    } else {
+        run_loop::<true>(&mut run, plant, &mut ctl, n_samples, exo, check)?;
+    }
+    Ok(run.finish(&ctl))
+}
+
+/// The sampled loop; `EXO`: with the set point / load / offset term (the regulator
+/// compiles without them).
+#[inline(always)]
+fn run_loop<const EXO: bool>(
+    run: &mut SimLoop<'_>,
+    plant: &mut dyn Plant,
+    ctl: &mut Controller,
+    n_samples: usize,
+    exo: Exogenous<'_>,
+    check: &mut dyn FnMut() -> Result<()>,
+) -> Result<()> {
+    let track = ctl.tracking() || !exo.reference.is_zero();
     for k in 0..n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
         let e = run.noise(k);
         let y = plant.output(e);
-        let u = ctl.step(y);
-        plant.push_input(u);
-        if !run.push(k, y, u, ctl.theta()) {
-            break;
+        if EXO {
+            let r = exo.reference.at(k);
+            let u = if track { ctl.step_reference(y, r) } else { ctl.step(y) };
+            plant.push_input(u + exo.load.at(k));
+            if !run.push(k, y, y - r, u, ctl.theta()) {
+                break;
+            }
+        } else {
+            let u = ctl.step(y);
+            plant.push_input(u);
+            if !run.push(k, y, y, u, ctl.theta()) {
+                break;
+            }
         }
     }
-    Ok(run.finish(&ctl))
+    Ok(())
 }
 
 /// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
@@ -264,6 +388,11 @@ pub fn simulate_hybrid(
     }
     if substeps == 0 {
         return Err(Error::InvalidValue("substeps must be at least 1".into()));
+    }
+    if cfg.offset {
+        return Err(Error::InvalidValue(
+            "the hybrid simulation runs the regulator (31) of the paper: no offset term, no set point".into(),
+        ));
     }
     let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
     let (np, n) = (plant.n(), cfg.order);
@@ -326,7 +455,7 @@ pub fn simulate_hybrid(
             xh.fill(0.0);
         }
         ctl.record_input(u0);
-        if !run.push(k, y, u0, ctl.theta()) {
+        if !run.push(k, y, y, u0, ctl.theta()) {
             break;
         }
     }

@@ -21,6 +21,10 @@ struct Fixture {
     ts: f64,
     order: usize,
     rho: f64,
+    controller: ControlLaw,
+    offset: bool,
+    r: Vec<f64>,
+    load: Vec<f64>,
     a: Vec<f64>,
     b: Vec<f64>,
     theta0: Vec<f64>,
@@ -46,6 +50,10 @@ fn parse(name: &'static str, text: &str) -> Fixture {
         ts: nums("ts")[0],
         order: word("order").parse().unwrap(),
         rho: nums("rho")[0],
+        controller: ControlLaw::parse(word("controller")).unwrap(),
+        offset: word("offset") == "true",
+        r: nums("r"),
+        load: nums("load"),
         a: nums("a"),
         b: nums("b"),
         theta0: nums("theta0"),
@@ -71,11 +79,28 @@ fn fixtures() -> Vec<Fixture> {
         fixture!("continuous_zoh"),
         fixture!("shift_lq"),
         fixture!("delta_lq"),
+        fixture!("shift_predictor"),
+        fixture!("delta_predictor"),
+        fixture!("shift_lq_predictor"),
+        fixture!("shift_tracking"),
+        fixture!("delta_tracking"),
+        fixture!("delta_predictor_tracking"),
+        fixture!("continuous_tracking"),
+        fixture!("shift_lq_setpoint"),
     ]
 }
 
 fn no_check() -> impl FnMut() -> crate::Result<()> {
     || Ok(())
+}
+
+/// A fixture's signal (empty: none).
+fn signal(v: &[f64]) -> Signal<'_> {
+    if v.is_empty() {
+        Signal::Zero
+    } else {
+        Signal::Given(v)
+    }
 }
 
 fn amax(v: &[f64]) -> f64 {
@@ -93,13 +118,17 @@ fn loop_equals_the_reference_loop_sample_for_sample() {
         cfg.warmup = 0;
         cfg.theta0 = Some(f.theta0.clone());
         cfg.continuous_impl = f.imp;
+        cfg.controller = f.controller;
+        cfg.offset = f.offset;
         let n = f.noise.len();
         let mut plant = ArmaxPlant::new(&f.a, &f.b, &[]).unwrap();
-        let r = simulate(
+        let exo = Exogenous { reference: signal(&f.r), load: signal(&f.load) };
+        let r = simulate_with(
             &mut plant,
             &cfg,
             n,
             Noise::Given(&f.noise),
+            exo,
             (1, n),
             RecordSpec { trajectories: true, decimate: 1 },
             0,

@@ -14,7 +14,10 @@ use pyo3::types::PyDict;
 
 use super::estimate::real_arg;
 use super::field_error;
-use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec, Safeguards, MAX_ORDER};
+use crate::adaptive::{
+    self, Config, ContinuousImpl, ControlLaw, Controller, Exogenous, Formulation, Noise, RecordSpec, Safeguards, Signal,
+    MAX_ORDER,
+};
 use crate::estimate::{self, Method};
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
@@ -43,6 +46,8 @@ struct LoopConfigArg {
     warmup: usize,
     excitation: f64,
     continuous_impl: ContinuousImpl,
+    controller: ControlLaw,
+    offset: bool,
 }
 
 impl From<LoopConfigArg> for Config {
@@ -65,6 +70,8 @@ impl From<LoopConfigArg> for Config {
             warmup: c.warmup,
             excitation: c.excitation,
             continuous_impl: c.continuous_impl,
+            controller: c.controller,
+            offset: c.offset,
         }
     }
 }
@@ -148,6 +155,8 @@ fn loop_defaults<'py>(py: Python<'py>, form: Option<Formulation>) -> PyResult<Bo
     d.set_item("warmup", c.warmup)?;
     d.set_item("excitation", c.excitation)?;
     d.set_item("continuous_impl", c.continuous_impl.name())?;
+    d.set_item("controller", c.controller.name())?;
+    d.set_item("offset", c.offset)?;
     Ok(d)
 }
 
@@ -170,9 +179,56 @@ fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, 
     Ok(d)
 }
 
-/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate) -> dict
+/// A set point or load disturbance as Python gives it: a float (the same at every
+/// sample) or a float64 array of length `N`.
+#[derive(FromPyObject)]
+enum SignalArg<'py> {
+    Constant(f64),
+    Given(PyReadonlyArray1<'py, f64>),
+}
+
+/// A signal copied out of numpy (so that the GIL can be released).
+enum OwnedSignal {
+    Constant(f64),
+    Given(Vec<f64>),
+}
+
+impl OwnedSignal {
+    fn new(s: SignalArg<'_>) -> Self {
+        match s {
+            SignalArg::Constant(v) => OwnedSignal::Constant(v),
+            SignalArg::Given(a) => OwnedSignal::Given(a.as_array().to_vec()),
+        }
+    }
+}
+
+fn signal_view(s: &Option<OwnedSignal>) -> Signal<'_> {
+    match s {
+        None => Signal::Zero,
+        Some(OwnedSignal::Constant(v)) => Signal::Constant(*v),
+        Some(OwnedSignal::Given(v)) => Signal::Given(v),
+    }
+}
+
+/// The set point and the load disturbance of a run, owned.
+struct ExoOwned {
+    reference: Option<OwnedSignal>,
+    load: Option<OwnedSignal>,
+}
+
+impl ExoOwned {
+    fn new(reference: Option<SignalArg<'_>>, load: Option<SignalArg<'_>>) -> Self {
+        ExoOwned { reference: reference.map(OwnedSignal::new), load: load.map(OwnedSignal::new) }
+    }
+
+    fn view(&self) -> Exogenous<'_> {
+        Exogenous { reference: signal_view(&self.reference), load: signal_view(&self.load) }
+    }
+}
+
+/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None) -> dict
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate))]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -185,11 +241,16 @@ fn simulate<'py>(
     window: (usize, usize),
     trajectories: bool,
     decimate: usize,
+    r: Option<SignalArg<'py>>,
+    load: Option<SignalArg<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut p = plant.build()?;
     let cfg = config_from(config)?;
     let rec = RecordSpec { trajectories, decimate };
-    let res = run_detached(py, noise, seed, sigma, |nz, check| adaptive::simulate(&mut p, &cfg, n, nz, window, rec, seed, check))?;
+    let exo = ExoOwned::new(r, load);
+    let res = run_detached(py, noise, seed, sigma, |nz, check| {
+        adaptive::simulate_with(&mut p, &cfg, n, nz, exo.view(), window, rec, seed, check)
+    })?;
     result_dict(py, res, cfg.n_params())
 }
 
@@ -257,10 +318,11 @@ fn simulate_hybrid<'py>(
     result_dict(py, res, cfg.n_params())
 }
 
-/// check_monte_carlo(plant, config, n, sigma, window, seeds, threads): raise what
-/// monte_carlo would raise before it starts, run nothing.
+/// check_monte_carlo(plant, config, n, sigma, window, seeds, threads, r=None, load=None):
+/// raise what monte_carlo would raise before it starts, run nothing.
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None))]
+#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None, r=None, load=None))]
+#[allow(clippy::too_many_arguments)]
 fn check_monte_carlo(
     plant: PlantArg,
     config: &Bound<'_, PyAny>,
@@ -269,15 +331,18 @@ fn check_monte_carlo(
     window: (usize, usize),
     seeds: Vec<u64>,
     threads: Option<usize>,
+    r: Option<SignalArg<'_>>,
+    load: Option<SignalArg<'_>>,
 ) -> PyResult<()> {
     plant.build()?;
     let cfg = config_from(config)?;
-    Ok(montecarlo::check(&cfg, n, sigma, window, &seeds, threads)?)
+    montecarlo::check(&cfg, n, sigma, window, &seeds, threads)?;
+    Ok(ExoOwned::new(r, load).view().check(n)?)
 }
 
-/// monte_carlo(plant, config, n, sigma, window, seeds, threads) -> dict of arrays
+/// monte_carlo(plant, config, n, sigma, window, seeds, threads, r=None, load=None) -> dict of arrays
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None))]
+#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None, r=None, load=None))]
 #[allow(clippy::too_many_arguments)]
 fn monte_carlo<'py>(
     py: Python<'py>,
@@ -288,9 +353,12 @@ fn monte_carlo<'py>(
     window: (usize, usize),
     seeds: Vec<u64>,
     threads: Option<usize>,
+    r: Option<SignalArg<'py>>,
+    load: Option<SignalArg<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = plant.build()?;
     let cfg = config_from(config)?;
+    let exo = ExoOwned::new(r, load);
     let cancel = AtomicBool::new(false);
     let res = py.detach(|| {
         std::thread::scope(|s| {
@@ -299,8 +367,9 @@ fn monte_carlo<'py>(
             let pref = &p;
             let cref = &cfg;
             let seeds_ref = &seeds;
+            let exo_ref = &exo;
             s.spawn(move || {
-                let r = montecarlo::monte_carlo(pref, cref, n, sigma, window, seeds_ref, threads, cancel_ref);
+                let r = montecarlo::monte_carlo_with(pref, cref, n, sigma, exo_ref.view(), window, seeds_ref, threads, cancel_ref);
                 let _ = tx.send(r);
             });
             // this thread is the one Python delivers signals to: poll for Ctrl-C
@@ -368,10 +437,43 @@ impl PyController {
         Ok(PyController { inner: Controller::new(config_from(config)?, seed)? })
     }
 
-    /// One sample: measured `y[t]` in, control `u[t]` out (a real number; anything else
-    /// gets a typed error, as for `Estimator.update`).
-    fn step(&mut self, y: &Bound<'_, PyAny>) -> PyResult<f64> {
-        Ok(self.inner.step(real_arg(y, "y")?))
+    /// One sample: measured `y[t]` in, control `u[t]` out, towards the set point `r`
+    /// (real numbers; anything else gets a typed error, as for `Estimator.update`).
+    /// `r = 0` on a controller without the offset term that never had a set point is
+    /// the paper's regulator, [`Controller::step`].
+    #[pyo3(signature = (y, r=None), text_signature = "($self, y, r=0.0)")]
+    fn step(&mut self, y: &Bound<'_, PyAny>, r: Option<&Bound<'_, PyAny>>) -> PyResult<f64> {
+        let y = real_arg(y, "y")?;
+        let r = match r {
+            Some(r) => real_arg(r, "r")?,
+            None => 0.0,
+        };
+        if !r.is_finite() {
+            return Err(Error::NonFinite(format!("r must be finite, got {r}")).into());
+        }
+        Ok(if r == 0.0 && !self.inner.tracking() { self.inner.step(y) } else { self.inner.step_reference(y, r) })
+    }
+
+    /// The controller's complete state as a flat float64 array (`state_size` entries):
+    /// `set_state` of a controller of the same configuration continues from it bit for bit.
+    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.state())
+    }
+
+    /// Continue from a state `get_state` returned (typed errors for anything else).
+    fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.set_state(state.as_slice()?)?)
+    }
+
+    #[getter]
+    fn state_size(&self) -> usize {
+        self.inner.state_len()
+    }
+
+    /// In set-point mode (the offset term, or a nonzero `r` given once).
+    #[getter]
+    fn tracking(&self) -> bool {
+        self.inner.tracking()
     }
 
     #[getter]

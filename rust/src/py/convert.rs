@@ -7,7 +7,7 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 
-use crate::adaptive::{ContinuousImpl, Formulation};
+use crate::adaptive::{ContinuousImpl, ControlLaw, Formulation};
 use crate::estimate::Method;
 use crate::Error;
 
@@ -126,6 +126,16 @@ impl<'a, 'py> FromPyObject<'a, 'py> for ContinuousImpl {
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
         let name = name_of(&obj, "continuous_impl", "one of 'zoh-direct', 'zoh', 'hybrid'")?;
         Ok(ContinuousImpl::parse(&name)?)
+    }
+}
+
+/// `"filter"` or `"predictor"`.
+impl<'a, 'py> FromPyObject<'a, 'py> for ControlLaw {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let name = name_of(&obj, "controller", "'filter' or 'predictor'")?;
+        Ok(ControlLaw::parse(&name)?)
     }
 }
 

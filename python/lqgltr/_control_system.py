@@ -1,0 +1,53 @@
+"""The adaptive controller as a python-control system (private; the public names are
+:meth:`lqgltr.AdaptiveController.to_control` and
+:func:`lqgltr.interop.adaptive_controller_to_control`).
+
+python-control's discrete-time ``NonlinearIOSystem`` wants the update and output as
+functions of ``(t, x, u, params)`` with a numeric state vector ``x``. The vector is
+the controller's complete flat state (``AdaptiveController.get_state``), and each
+evaluation loads it into a private copy of the controller, steps it once and reads
+the output and the next state back: a pure function of ``(x, y, r)``, as
+python-control needs (its interconnections evaluate outputs several times per
+sample to resolve direct feedthrough). The last evaluation is cached.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .errors import InvalidParameterError
+
+
+def controller_system(ctl, name=None):
+    """``ctl`` as a ``control.NonlinearIOSystem`` (see
+    :func:`lqgltr.interop.adaptive_controller_to_control`)."""
+    if not (isinstance(ctl, _core._AdaptiveController) and hasattr(ctl, "copy")):
+        raise InvalidParameterError(f"expected an lqgltr.AdaptiveController, got {type(ctl).__name__}")
+    import control
+
+    worker = ctl.copy()  # the private controller each evaluation loads its state into
+    last = [None]  # ((state bytes, y, r), u, next state) of the last evaluation
+
+    def run(x, inp):
+        x = np.ascontiguousarray(x, dtype=float)
+        y, r = float(inp[0]), float(inp[1])
+        key = (x.tobytes(), y, r)
+        hit = last[0]
+        if hit is not None and hit[0] == key:
+            return hit[1], hit[2]
+        worker.set_state(x)
+        u = worker.step(y, r)
+        out = (key, u, worker.get_state())
+        last[0] = out
+        return out[1], out[2]
+
+    def updfcn(t, x, inp, params):
+        return run(x, inp)[1]
+
+    def outfcn(t, x, inp, params):
+        return np.array([run(x, inp)[0]])
+
+    kw = {} if name is None else {"name": name}
+    return control.NonlinearIOSystem(updfcn, outfcn, inputs=["y", "r"], outputs=["u"], states=ctl.state_size,
+                                     dt=ctl.config.Ts, **kw)

@@ -1,0 +1,107 @@
+"""The adaptive controller as a python-control system (``AdaptiveController.to_control``):
+closed with a python-control model of the paper's plant it gives the trajectory of
+``lqgltr.simulate`` on the same noise; its state is the controller's complete state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lqgltr
+from lqgltr.interop import adaptive_controller_to_control
+from lqgltr.paper import paper_plant
+
+control = pytest.importorskip("control")
+
+
+def _plant_system(plant):
+    """The ARX plant (37) as python-control state space with inputs (u, e): the
+    observer-canonical innovation form x+ = F x + b u - a e, y = x1 + e, written here."""
+    a, b = np.asarray(plant.a, float), np.asarray(plant.b, float)
+    n = a.size
+    F = np.zeros((n, n))
+    F[:, 0] = -a
+    F[: n - 1, 1:] = np.eye(n - 1)
+    B = np.column_stack([b, -a])
+    C = np.eye(1, n)
+    D = np.array([[0.0, 1.0]])
+    return control.ss(F, B, C, D, dt=plant.Ts, inputs=["u", "e"], outputs=["y"], name="plant")
+
+
+def _closed_loop(plant, ctl, e, r):
+    sys = control.interconnect([_plant_system(plant), ctl.to_control(name="ctl")], inputs=["e", "r"],
+                               outputs=["y", "u"])
+    N = e.size
+    T = np.arange(N) * plant.Ts
+    X0 = np.concatenate([np.zeros(len(plant.a)), ctl.get_state()])
+    resp = control.input_output_response(sys, T, np.vstack([e, r]), X0)
+    return resp.outputs[0], resp.outputs[1], resp.states
+
+
+@pytest.mark.parametrize("form, kw", [
+    ("shift", {}),
+    ("delta", {"controller": "predictor"}),
+    ("continuous", {}),
+    ("shift", {"offset": True, "rho": 1e-2}),
+    ("delta", {"offset": True}),
+])
+def test_python_control_closed_loop_equals_simulate(form, kw):
+    plant = paper_plant(0.5)
+    N = 300
+    e = np.random.default_rng(4).normal(0.0, np.sqrt(0.1), N)
+    r = np.where(np.arange(1, N + 1) > 100, 1.0, 0.0) if kw.get("offset") else np.zeros(N)
+    ctl = lqgltr.AdaptiveController(form=form, Ts=0.5, seed=6, **kw)
+    state0 = ctl.get_state()
+    y, u, states = _closed_loop(plant, ctl, e, r)
+    sim = lqgltr.simulate(plant, form=form, N=N, noise=e, seed=6, r=r, **kw)
+    # the same loop, one plant in state-space form and one as a difference equation:
+    # equal to roundoff
+    scale = max(1.0, np.max(np.abs(sim.u)))
+    np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(u, sim.u, rtol=0, atol=1e-9 * scale)
+    assert np.max(np.abs(sim.u)) > 0.1
+    # the system's state is the controller's (the last one recorded is before sample N's
+    # update: the estimate after sample N - 1), and ctl itself was not advanced
+    np.testing.assert_array_equal(ctl.get_state(), state0)
+    last = lqgltr.AdaptiveController(form=form, Ts=0.5, seed=6, **kw)
+    last.set_state(states[len(plant.a):, -1])
+    np.testing.assert_allclose(last.theta, sim.theta[-2], rtol=0, atol=1e-9 * max(1, np.max(np.abs(sim.theta))))
+
+
+def test_control_system_shape_and_purity():
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, warmup=0, theta0=[-1.2, 0.4, 0.1, 0.07], seed=1)
+    sys = ctl.to_control(name="ctl")
+    assert (sys.ninputs, sys.noutputs, sys.nstates, sys.dt) == (2, 1, ctl.state_size, 0.5)
+    assert sys.input_labels == ["y", "r"] and sys.output_labels == ["u"]
+    x0 = ctl.get_state()
+    u1 = sys.output(0.0, x0, [0.3, 0.0])
+    x1 = sys.dynamics(0.0, x0, [0.3, 0.0])
+    assert np.array_equal(sys.output(0.0, x0, [0.3, 0.0]), u1)  # a function of (x, y, r) only
+    u_direct = ctl.step(0.3)
+    assert u1[0] == u_direct
+    np.testing.assert_array_equal(x1, ctl.get_state())
+    with pytest.raises(lqgltr.InvalidParameterError):
+        adaptive_controller_to_control("not a controller")
+
+
+def test_state_round_trip_and_typed_errors():
+    cfg = lqgltr.LoopConfig(form="delta", Ts=0.5, rho=1e-2)
+    a = lqgltr.AdaptiveController.from_config(cfg, seed=3)
+    for y in np.sin(np.arange(30.0)):
+        a.step(y)
+    s = a.get_state()
+    assert s.shape == (a.state_size,) and s.dtype == np.float64
+    b = a.copy()
+    c = lqgltr.AdaptiveController.from_config(cfg, seed=11)
+    c.set_state(list(s))  # any real sequence
+    for y in np.cos(np.arange(40.0)):
+        assert a.step(y) == b.step(y) == c.step(y)
+    with pytest.raises(lqgltr.ShapeError):
+        c.set_state(s[:-1])
+    with pytest.raises(lqgltr.NonFiniteError):
+        c.set_state(np.where(np.arange(s.size) == 6, np.nan, s))
+    other = lqgltr.AdaptiveController(form="delta", Ts=0.5, rho=2e-2)
+    with pytest.raises(lqgltr.InvalidParameterError, match="not one of this controller"):
+        other.set_state(s)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        c.set_state("state")
