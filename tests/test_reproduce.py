@@ -75,3 +75,20 @@ def test_bad_arguments_exit_with_usage_error(tmp_path):
 def test_python_dash_m_entry_point():
     r = subprocess.run([sys.executable, "-m", "lqgltr", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "reproduce" in r.stdout
+
+
+def test_predictor_rows_in_the_sensitivity_table_and_the_discussion(report):
+    rows = {r["key"]: r for r in json.loads((report / "results.json").read_text())}
+    for key, r in rows.items():
+        if r["form"] == "continuous":
+            assert "predictor" not in r  # (16) is a discrete-time law
+            continue
+        p = r["predictor"]
+        assert p["seeds"] == 3 and np.isfinite(p["var_median"]) and p["var_iqr"] >= 0
+        assert (p["frac_var_at_least_paper"] is None) == (r["paper_variance"] is None)
+    text = (report / "report.md").read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith(f"| {paper.PREDICTOR} "))
+    assert line.count("| — ") == 2  # the two continuous cases
+    discussion = text.split("## Differences from the paper", 1)[1]
+    assert "**Predictor-based controller (16).**" in discussion
+    assert f"{rows['delta_Ts0.5']['predictor']['var_median']:.3f}" in discussion

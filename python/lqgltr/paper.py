@@ -110,6 +110,10 @@ CASES = (
 DEFAULT_CHOICES = {k: getattr(DEFAULTS, k) for k in ("theta0", "P0", "warmup", "excitation", "continuous_impl",
                                                       "nmp_rho")}
 
+#: The sensitivity row of the predictor-based controller (16), summarised in full in
+#: ``results.json`` (``row["predictor"]``) and in the discussion.
+PREDICTOR = "predictor (16)"
+
 #: Variations for the sensitivity table: (name, description, overrides, window).
 SENSITIVITY = (
     ("default", "θ̂0 = 0, P0 = 100, 10 probing samples, window 101-300", {}, WINDOW),
@@ -123,12 +127,34 @@ SENSITIVITY = (
     ("continuous: strict ZOH", "u[t] = Kc x̂[t] (one more sample of delay)", {"continuous_impl": "zoh"}, WINDOW),
     ("unstable zero: hold", "estimated zero outside the unit circle: hold the last design instead of "
      "the ρ = 1e-4 LQ fallback", {"nmp_rho": 0.0}, WINDOW),
+    (PREDICTOR, "u[t] = Kc x̂[t|t-1], the predictor-based controller (16) instead of the filter-based "
+     "(11)/(20); shift and delta only", {"controller": "predictor"}, WINDOW),
 )
 
 
 def _summary(x: np.ndarray) -> tuple[float, float]:
     q1, med, q3 = np.percentile(x, [25, 50, 75])
     return float(med), float(q3 - q1)
+
+
+def _applies(overrides: dict, case: Case) -> bool:
+    """Whether a sensitivity variation applies to a case: the continuous compensator's
+    options to the continuous formulation only, the predictor law to shift and delta."""
+    if "continuous_impl" in overrides:
+        return case.form == "continuous"
+    if "controller" in overrides:
+        return case.form != "continuous"
+    return True
+
+
+def _mc_summary(mc: MonteCarloResult, paper_variance: Optional[float]) -> dict:
+    """Median, IQR, 95th percentile, share of seeds at or above the paper's value."""
+    vm, vi = _summary(mc.var)
+    return dict(var_median=vm, var_iqr=vi, var_p95=float(np.percentile(mc.var, 95)),
+                ms_u_median=_summary(mc.ms_u)[0], frac_diverged=float(np.mean(mc.diverged)),
+                frac_var_at_least_paper=(None if paper_variance is None
+                                         else float(np.mean(mc.var >= paper_variance))),
+                seeds=int(mc.var.size), safeguards=mc.safeguards)
 
 
 def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, int]) -> MonteCarloResult:
@@ -138,11 +164,13 @@ def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, 
                        order=2, rho=case.rho, **kw)
 
 
-def _realisation(case: Case, seed: int) -> SimulationResult:
+def _realisation(case: Case, seed: int, **overrides) -> SimulationResult:
     """The plotted run; a diverged one is shown up to where it stopped."""
+    kw = dict(DEFAULT_CHOICES)
+    kw.update(overrides)
     try:
         return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
-                        window=WINDOW, **DEFAULT_CHOICES)
+                        window=WINDOW, **kw)
     except DivergenceError as exc:
         return exc.result
 
@@ -324,6 +352,7 @@ def reproduce(
 
     sens: list[dict] = []
     if sensitivity:
+        by_key = {r["key"]: r for r in rows}
         for name, desc, overrides, window in SENSITIVITY:
             row = dict(name=name, description=desc)
             for case in CASES:
@@ -331,12 +360,19 @@ def reproduce(
                     row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
                         _summary(_run_case(case, sens_seeds, {}, WINDOW).var)[0]
                     continue
-                if "continuous_impl" in overrides and case.form != "continuous":
+                if not _applies(overrides, case):
                     row[case.key] = None
                     bar.update(1)
                     continue
                 bar.set_postfix_str(f"{name}: {case.key}")
-                row[case.key] = _summary(_run_case(case, sens_seeds, overrides, window).var)[0]
+                mc = _run_case(case, sens_seeds, overrides, window)
+                row[case.key] = _summary(mc.var)[0]
+                if name == PREDICTOR:
+                    summ = _mc_summary(mc, case.paper_variance)
+                    real = _realisation(case, 0, controller="predictor")
+                    summ.update(realisation_var=float(real.var),
+                                realisation_final_theta=[float(v) for v in real.theta_final])
+                    by_key[case.key]["predictor"] = summ
                 bar.update(1)
             sens.append(row)
 
@@ -461,6 +497,57 @@ def _continuous_poles_text(c5: dict, c2: dict) -> str:
             "the filter gets faster as `Ts` shrinks: a plausible reason why `Ts = 0.2` is the worse case.")
 
 
+def _predictor_text(by: dict) -> str:
+    """The predictor-based reading (16) of the paper's delta-model runs, against the
+    paper's variances and the filter-based form, from the numbers of this run."""
+    d5, d2 = by["delta_Ts0.5"], by["delta_Ts0.2"]
+    if "predictor" not in d5 or "predictor" not in d2:
+        return ("**Predictor-based controller (16).** Not run (no sensitivity table): `lqgltr reproduce` "
+                "with the sensitivity table compares it with the paper.")
+    parts = []
+    for r in (d5, d2):
+        p, pv = r["predictor"], r["paper_variance"]
+        gap_f, gap_p = abs(r["var_median"] - pv), abs(p["var_median"] - pv)
+        parts.append(
+            f"at `Ts = {r['Ts']}` the median is {p['var_median']:.3f} (IQR {p['var_iqr']:.3f}) against the "
+            f"paper's {pv:.4f} and the filter form's {r['var_median']:.3f} (IQR {r['var_iqr']:.3f}): ratio to the "
+            f"paper {p['var_median'] / pv:.2f} instead of {r['var_median'] / pv:.2f}, the gap "
+            f"{'shrinks' if gap_p < gap_f else 'grows'} from {gap_f:.3f} to {gap_p:.3f}, and "
+            f"{100 * p['frac_var_at_least_paper']:.0f} % of the seeds reach the paper's value or more "
+            f"(filter form: {100 * r['frac_var_at_least_paper']:.0f} %)")
+    closer = all(abs(r["predictor"]["var_median"] - r["paper_variance"]) < abs(r["var_median"] - r["paper_variance"])
+                 for r in (d5, d2))
+    s5, s2 = by["shift_Ts0.5"].get("predictor"), by["shift_Ts0.2"].get("predictor")
+    # the delta model's shift coefficient a1 = Ts α1 - 2 (42), seed 0's final predictor-loop estimate
+    a1 = [r["Ts"] * r["predictor"]["realisation_final_theta"][0] - 2.0 for r in (d5, d2)]
+    pred = [SIGMA2 * (1.0 + v * v) for v in a1]
+    txt = (
+        "**Predictor-based controller (16).** Reading the paper's delta-model runs as the predictor-based law "
+        "`u[t] = Kc x̂[t|t-1]` (same cheap-control gain (24), applied to the one-step prediction; sensitivity row "
+        f"\"{PREDICTOR}\", {d5['predictor']['seeds']} seeds): " + "; ".join(parts) + ". "
+        + ("This reading is closer to the paper's variances than the filter form at both sampling periods"
+           if closer else "This reading is not closer to the paper's variances at both sampling periods")
+        + ". With the cheap-control gain the predictor law does not drive the one-step prediction to zero but "
+        "leaves `ŷ[t+1|t] = kp1 ỹ[t]` (`kp1 = −a1` in shift units for an ARX model), so with an exact model "
+        "and white innovations `y[t] = e[t] − a1 e[t−1]`, a variance `σe² (1 + a1²)` (tests/test_adaptive.py "
+        "checks this identity with known parameters): with the final estimates of the seed-0 predictor runs "
+        f"(`a1` = {a1[0]:.3f} and {a1[1]:.3f}) that is {pred[0]:.3f} at `Ts = 0.5` and {pred[1]:.3f} at "
+        f"`Ts = 0.2`, against the measured medians {d5['predictor']['var_median']:.3f} and "
+        f"{d2['predictor']['var_median']:.3f}. It grows as `Ts` shrinks because `a1 → −2`, as the paper's "
+        "numbers do. " + "; ".join(
+            f"{'At' if r is d5 else 'at'} `Ts = {r['Ts']}` it accounts for "
+            + ("the measured median (within 15 %)" if abs(v / r["predictor"]["var_median"] - 1) <= 0.15
+               else f"{100 * v / r['predictor']['var_median']:.0f} % of the measured median (the 2nd-order "
+                    "model of the 3rd-order plant is not exact, so the innovations are not white)")
+            for r, v in ((d5, pred[0]), (d2, pred[1])))
+        + ". (The paper shows that this controller does not recover the target loop, section 3.)"
+    )
+    if s5 and s2:
+        txt += (f" The shift-model predictor loop gives {s5['var_median']:.3f} and {s2['var_median']:.3f}, the "
+                "same as the delta model's (the ideal gain is the same).")
+    return txt
+
+
 def _discussion(rows, sens) -> str:
     """The comparison with the paper, in words, from the numbers of this run."""
     by = {r["key"]: r for r in rows}
@@ -475,7 +562,8 @@ def _discussion(rows, sens) -> str:
     d5, d2 = by["delta_Ts0.5"], by["delta_Ts0.2"]
     c5, c2 = by["continuous_Ts0.5"], by["continuous_Ts0.2"]
     s5, s2 = by["shift_Ts0.5"], by["shift_Ts0.2"]
-    sens_delta = [v for row in sens for k, v in row.items() if k.startswith("delta_") and isinstance(v, float)]
+    sens_delta = [v for row in sens if row["name"] != PREDICTOR
+                  for k, v in row.items() if k.startswith("delta_") and isinstance(v, float)]
     out.append("")
     txt = (
         f"**Delta model.** Our delta-model cheap-control loop settles close to the minimum-variance level "
@@ -485,9 +573,10 @@ def _discussion(rows, sens) -> str:
         f"prediction error, so a variance near 0.1 is what the equations predict."
     )
     if sens_delta:
-        txt += (f" None of the interpretation choices we varied brings the median near the paper's values "
-                f"(delta-model medians in the sensitivity table range from {min(sens_delta):.3f} to "
-                f"{max(sens_delta):.3f}).")
+        txt += (f" None of the interpretation choices of the filter-based loop we varied brings the median near "
+                f"the paper's values (delta-model medians in those rows of the sensitivity table range from "
+                f"{min(sens_delta):.3f} to {max(sens_delta):.3f}); reading the controller as the "
+                f"predictor-based one does (below).")
     txt += (" The paper's numbers come from single realisations whose initial estimates, `P0`, start-up "
             "and variance window it does not state; we cannot tell which of these, or a difference in the "
             "controller's implementation, explains the gap.")
@@ -511,6 +600,8 @@ def _discussion(rows, sens) -> str:
         + " How the paper ran its continuous compensator at the sampling rate is not stated. The strictly "
         "proper ZOH variant `u[t] = Kc x̂[t]` is far worse (see the sensitivity table)."
     )
+    out.append("")
+    out.append(_predictor_text(by))
     out.append("")
     out.append(
         f"**Shift model** (not in the paper). Medians {s5['var_median']:.3f} and {s2['var_median']:.3f}, "
