@@ -31,3 +31,15 @@ def test_ltr_own_model(tmp_path):
     assert res_f.max_ratio < 1e-9        # perfect recovery with (12), minimum-phase model
     assert res_p.max_ratio > 1e-2        # the predictor-based controller does not recover
     assert res_c.max_ratio < 0.2         # continuous: recovery improves as rho -> 0
+
+
+def test_tracking(tmp_path, capsys):
+    runs, errors = _load("tracking").main(["--out", str(tmp_path)])
+    assert (tmp_path / "tracking.png").stat().st_size > 10_000
+    assert "mean error" in capsys.readouterr().out
+    for label in ("shift", "delta", "continuous"):  # the offset term: no steady-state error at either set point
+        for m, se in errors[label]:
+            assert abs(m) < 4 * se and se < 0.05, (label, m, se)
+    # without it the model fitted at the first set point is off at the second one
+    m, se = errors["delta, no offset term"][1]
+    assert abs(m) > 4 * se, (m, se)
