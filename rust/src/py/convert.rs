@@ -61,7 +61,7 @@ fn describe(obj: &Bound<'_, PyAny>) -> String {
 /// `obj` as a `str`, or an `InvalidParameterError` naming the argument.
 fn name_of(obj: &Bound<'_, PyAny>, arg: &str, expected: &str) -> PyResult<String> {
     match obj.cast::<PyString>() {
-        Ok(s) => Ok(s.to_str()?.to_owned()),
+        Ok(s) => Ok(s.to_cow()?.into_owned()), // to_cow: also under the stable ABI of Python 3.9
         Err(_) => Err(Error::InvalidValue(format!("{arg} must be {expected}, got {}", describe(obj))).into()),
     }
 }
