@@ -778,7 +778,7 @@ def sweep(
     grid : dict of lists, or list of dicts
         Keywords of :func:`lqgltr.monte_carlo` (``form``, ``Ts``, ``rho``, ``order``,
         ``forgetting``, ``P0``, ``method``, ``nc``, ``N``, ``window``, ``sigma2``, ...; see
-        :data:`KEYWORDS`). A dict runs the Cartesian product of its lists, the last key
+        ``lqgltr._study.KEYWORDS``). A dict runs the Cartesian product of its lists, the last key
         fastest; a list of dicts runs exactly those points (a keyword a point leaves out
         takes the default, and its cell is missing). ``{}`` is one point.
     seeds : int, range or iterable of int
@@ -800,9 +800,9 @@ def sweep(
     chunk : int, optional
         Runs per chunk (a chunk is a block of consecutive rows: seeds of one point, or
         several whole points). Default: cut by estimated cost (a table of the loop's
-        cost per sample by formulation), :data:`CHUNK_SECONDS` (1 s) of single-core work
+        cost per sample by formulation), ``CHUNK_SECONDS`` (1 s) of single-core work
         per chunk, or less for a small study so that there are 4 chunks per worker
-        thread (4 locally), but not less than :data:`MIN_CHUNK_SECONDS` (0.5 s). The
+        thread (4 locally), but not less than ``MIN_CHUNK_SECONDS`` (0.5 s). The
         scheduling overhead is then a few per cent at most (BENCHMARKS.md, "Studies"). A
         resumed sweep keeps the chunks it was started with.
     progress : bool or callable
@@ -823,7 +823,7 @@ def sweep(
         (mean squares of ``y`` and ``u``; all three ``+inf`` for a diverged run),
         ``diverged`` (bool), ``diverged_at`` (Int64, the sample at which ``|y|`` left
         1e100, missing otherwise) and one int64 column per safeguard counter
-        (:data:`SAFEGUARDS`, explained in :mod:`lqgltr.adaptive`).
+        (``lqgltr._study.SAFEGUARDS``, explained in :mod:`lqgltr.adaptive`).
 
     Raises
     ------

@@ -36,7 +36,8 @@ and ``u = 0`` is applied before any design exists):
 
 ``small_hg``
     ``|b̂1|`` (shift units; ``Ts |β̂1|`` in delta form) below ``hg_min``: the
-    cheap-control gain would blow up.
+    cheap-control gain would blow up; or, towards a set point, ``|B̂(1)|`` below it:
+    the steady state would (``docs/tracking.md``).
 ``riccati_failed``
     a Riccati solve failed.
 ``nonfinite_estimate``
@@ -483,18 +484,22 @@ class MonteCarloResult:
 
     @property
     def var_median(self) -> float:
+        """Median of ``var`` over the seeds (``+inf`` when more than half diverged)."""
         return self._summary(self.var)[0]
 
     @property
     def var_iqr(self) -> float:
+        """Interquartile range of ``var`` over the seeds."""
         return self._summary(self.var)[1]
 
     @property
     def ms_median(self) -> float:
+        """Median of ``ms`` over the seeds."""
         return self._summary(self.ms)[0]
 
     @property
     def ms_iqr(self) -> float:
+        """Interquartile range of ``ms`` over the seeds."""
         return self._summary(self.ms)[1]
 
 

@@ -16,7 +16,7 @@ ltr
     controller, and the ``Ts → 0`` convergence) as PNG files to ``--out``.
 sweep
     ``lqgltr sweep STUDY.toml --out DIR`` runs a study (grid × seeds, the schema of
-    :func:`lqgltr._study.load_study`) with :func:`lqgltr.sweep` into ``DIR``, here or on
+    ``lqgltr._study.load_study``) with :func:`lqgltr.sweep` into ``DIR``, here or on
     a Dask cluster (``--scheduler ADDRESS``, or ``--workers N`` local worker processes),
     resuming what ``DIR`` already holds; ``lqgltr sweep --plot DIR`` writes its figures
     and ``summary.csv`` to ``DIR/figures``.

@@ -6,7 +6,7 @@ dataclass.  Its defaults are the Rust core's (``Config::new``, read once through
 ``_core.loop_defaults``): nothing in Python restates them.  :data:`DEFAULTS` is the
 default configuration; function signatures refer to it (``P0=DEFAULTS.P0``).
 
-Layers: :meth:`LoopConfig.__post_init__` only converts (integers through
+Layers: ``LoopConfig.__post_init__`` only converts (integers through
 ``operator.index``, real numbers to ``float``, ``theta0`` to a tuple) and names the
 arguments; what the values mean (``Ts > 0``, ``forgetting`` in ``(0, 1]``, NaN, the
 length of ``theta0``, ...) is checked once, by the core (``_core.check_config``), so a

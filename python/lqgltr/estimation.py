@@ -101,7 +101,7 @@ class Estimator(_core.Estimator):
     Parameters
     ----------
     na, nb : int
-        Orders of ``A`` and ``B`` (both ``>= 1``, at most :data:`MAX_ORDER` = 1000).
+        Orders of ``A`` and ``B`` (both ``>= 1``, at most :data:`~lqgltr.estimation.MAX_ORDER` = 1000).
     nc : int, optional
         Order of ``C`` (ARMAX, at most 1000); must be 0 for ``method="rls"``.
     method : {"rls", "rplr", "rpem"}

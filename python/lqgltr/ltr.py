@@ -622,9 +622,9 @@ def feedback_loop(plant, comp):
     Returns
     -------
     StateSpace or DiscreteStateSpace
-        ``r → y`` with state ``(x, ξ)``; its :meth:`poles` are the
+        ``r → y`` with state ``(x, ξ)``; its :meth:`~StateSpace.poles` are the
         closed-loop poles of the interconnection (in the plant's variable),
-        :meth:`is_stable` tells internal stability.
+        :meth:`~StateSpace.is_stable` tells internal stability.
 
     Raises
     ------
@@ -887,7 +887,7 @@ def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=
     ----------
     sys : DiscreteStateSpace, StateSpace or ARMAX
         The plant; its form (shift/delta/continuous) and ``Ts`` are used.  An
-        :class:`~lqgltr.models.ARMAX` model is taken in its innovation form
+        :class:`~lqgltr.ARMAX` model is taken in its innovation form
         (38)-(39) (shift).
     Kf : (n, p) array_like
         Filter gain in the plant's form.
@@ -1045,8 +1045,8 @@ class LQGProblem:
 class ConvergenceStudy:
     """Distances of the delta quantities from the continuous ones against ``Ts``.
 
-    Every entry of :attr:`errors` is an ``(len(Ts),)`` array of relative
-    errors (spectral / max-over-grid norms), :attr:`rates` the slope of
+    Every entry of ``errors`` is an ``(len(Ts),)`` array of relative
+    errors (spectral / max-over-grid norms), ``rates`` the slope of
     ``log error`` against ``log Ts`` fitted by least squares on the smaller
     half of the sampling periods (the asymptotic rate).
     """
@@ -1062,7 +1062,7 @@ def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=Non
     ``delta_convergence(sys, W, Ts_values, ...)`` — ``sys`` a continuous
     :class:`~lqgltr.StateSpace`; ``delta_convergence(A, B, C, W, Ts_values, ...)``.
 
-    For each ``Ts`` the plant is discretised by ZOH (:func:`~lqgltr.models.zoh`),
+    For each ``Ts`` the plant is discretised by ZOH (:func:`~lqgltr.zoh`),
     the discrete noise is ``Σw = Ts W``, ``Σv = V/Ts``, and the following are
     compared with their continuous counterparts (relative errors):
 

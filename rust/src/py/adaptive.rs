@@ -465,6 +465,7 @@ impl PyController {
         Ok(self.inner.set_state(state.as_slice()?)?)
     }
 
+    /// The length of `get_state()`.
     #[getter]
     fn state_size(&self) -> usize {
         self.inner.state_len()
@@ -476,6 +477,8 @@ impl PyController {
         self.inner.tracking()
     }
 
+    /// The current estimate (the estimator's parametrisation: `a, b, c`, or `α, β, γ`
+    /// of (42), then the offset).
     #[getter]
     fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, self.inner.theta())
@@ -490,21 +493,26 @@ impl PyController {
         Ok(self.inner.inject_theta(&theta)?)
     }
 
+    /// `Kc` of the current design (`u = Kc x̂`).
     #[getter]
     fn control_gain<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, self.inner.control_gain())
     }
 
+    /// The predictor gain `kp` / `kpδ` of the current design, or `Kf` (36) for the
+    /// continuous formulation.
     #[getter]
     fn filter_gain<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_vec(py, self.inner.filter_gain())
     }
 
+    /// `True` once a design has been accepted.
     #[getter]
     fn has_design(&self) -> bool {
         self.inner.has_design()
     }
 
+    /// How often each safeguard acted (`lqgltr.adaptive`).
     #[getter]
     fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         safeguards_dict(py, &self.inner.safeguards)
