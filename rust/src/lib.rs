@@ -17,11 +17,13 @@
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
 //! - [`state`]    versioned binary state of the controller and the estimator (pickling)
+//! - `flat`       flat state vectors (a controller's complete state, exact round trip)
 //! - `py/`        the only place that knows Python (feature `python`)
 
 pub mod adaptive;
 pub mod error;
 pub mod estimate;
+mod flat;
 pub mod kalman;
 pub mod montecarlo;
 pub mod plant;
