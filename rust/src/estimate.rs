@@ -151,7 +151,7 @@ impl Form {
     }
 }
 
-fn check_ts(ts: f64) -> Result<()> {
+pub(crate) fn check_ts(ts: f64) -> Result<()> {
     if !ts.is_finite() {
         return Err(Error::NonFinite(format!("Ts must be finite, got {ts}")));
     }
@@ -264,7 +264,7 @@ fn copy_small(dst: &mut [f64], src: &[f64]) {
     }
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
@@ -282,7 +282,7 @@ fn copy_small_rev(dst: &mut [f64], src: &[f64]) {
 /// `∇^k x_k = δ^k x_0` (the same operations as the forward table, in an order with no
 /// store-to-load dependence between vector lanes).
 #[inline(always)]
-fn diffs(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
+pub(crate) fn diffs(w: &mut [f64], it: f64, out: &mut [f64]) -> f64 {
     let (n, no) = (w.len(), out.len());
     for k in 0..n {
         let mut new = w[k];
@@ -380,13 +380,13 @@ struct WorkRef<'a> {
 
 /// Length of the packed strict upper triangle of a `d × d` matrix.
 #[inline(always)]
-fn packed_len(d: usize) -> usize {
+pub(crate) fn packed_len(d: usize) -> usize {
     d * d.saturating_sub(1) / 2
 }
 
 /// Offset of column `j` (its `j` entries above the diagonal) in the packed upper triangle.
 #[inline(always)]
-fn col_start(j: usize) -> usize {
+pub(crate) fn col_start(j: usize) -> usize {
     j * j.saturating_sub(1) / 2
 }
 
@@ -410,7 +410,7 @@ impl Orders {
 
 /// `tr(U D Uᵀ) = Σ_j D_j (1 + Σ_i U_ij²)`.
 #[inline(always)]
-fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
+pub(crate) fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
     let mut tr = 0.0;
     let mut rest = &u[..packed_len(d)];
     for (j, dj) in dg[..d].iter().enumerate() {
@@ -430,7 +430,7 @@ fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
 /// computed up front so that the `d` divisions do not form a serial dependency chain.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn ud_update(
+pub(crate) fn ud_update(
     d: usize,
     u: &mut [f64],
     dg: &mut [f64],
@@ -479,6 +479,42 @@ fn ud_update(
     Some((alph[d], ralph[d]))
 }
 
+/// `P0 = U D Uᵀ` for a finite square `p0` (its upper part): `U` packed by columns as the
+/// estimator stores it, and `D`. `InvalidValue` unless `p0` is symmetric and positive
+/// definite. (The multivariable estimator of [`crate::mimo`] factors its `P0` here too.)
+pub(crate) fn ud_factor(p0: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>)> {
+    let d = p0.nrows();
+    let scale = p0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for i in 0..d {
+        for j in 0..i {
+            if (p0[(i, j)] - p0[(j, i)]).abs() > 1e-10 * scale {
+                return Err(Error::InvalidValue("P0 must be symmetric".into()));
+            }
+        }
+    }
+    // U-D factorisation P0 = U D Uᵀ (upper part of P0)
+    let mut u = vec![0.0; packed_len(d)];
+    let mut dg = vec![0.0; d];
+    for j in (0..d).rev() {
+        let mut dj = p0[(j, j)];
+        for k in j + 1..d {
+            dj -= dg[k] * u[col_start(k) + j] * u[col_start(k) + j];
+        }
+        if !(dj > 0.0 && dj.is_finite()) || dj <= 1e-14 * p0[(j, j)].abs() {
+            return Err(Error::InvalidValue("P0 must be positive definite".into()));
+        }
+        dg[j] = dj;
+        for i in 0..j {
+            let mut s = p0[(i, j)];
+            for k in j + 1..d {
+                s -= dg[k] * u[col_start(k) + i] * u[col_start(k) + j];
+            }
+            u[col_start(j) + i] = s / dj;
+        }
+    }
+    Ok((u, dg))
+}
+
 impl Estimator {
     /// Create an estimator. `p0` is the `d × d` initial covariance (symmetric positive
     /// definite), `theta0` the `d` initial estimates, `d = na + nb + nc`, both in the
@@ -519,34 +555,7 @@ impl Estimator {
         if theta0.iter().any(|x| !x.is_finite()) {
             return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
         }
-        let scale = p0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for i in 0..d {
-            for j in 0..i {
-                if (p0[(i, j)] - p0[(j, i)]).abs() > 1e-10 * scale {
-                    return Err(Error::InvalidValue("P0 must be symmetric".into()));
-                }
-            }
-        }
-        // U-D factorisation P0 = U D Uᵀ (upper part of P0)
-        let mut u = vec![0.0; packed_len(d)];
-        let mut dg = vec![0.0; d];
-        for j in (0..d).rev() {
-            let mut dj = p0[(j, j)];
-            for k in j + 1..d {
-                dj -= dg[k] * u[col_start(k) + j] * u[col_start(k) + j];
-            }
-            if !(dj > 0.0 && dj.is_finite()) || dj <= 1e-14 * p0[(j, j)].abs() {
-                return Err(Error::InvalidValue("P0 must be positive definite".into()));
-            }
-            dg[j] = dj;
-            for i in 0..j {
-                let mut s = p0[(i, j)];
-                for k in j + 1..d {
-                    s -= dg[k] * u[col_start(k) + i] * u[col_start(k) + j];
-                }
-                u[col_start(j) + i] = s / dj;
-            }
-        }
+        let (u, dg) = ud_factor(p0)?;
         let trace0 = p0.trace();
         let mut gc = vec![0.0; nc * nc];
         if let Form::Delta { ts } = form {

@@ -33,18 +33,11 @@ pub struct SeedResult {
 /// Every check [`monte_carlo`] makes before it starts a thread, without running anything:
 /// a study can validate all of its points first.
 pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize), seeds: &[u64], threads: Option<usize>) -> Result<()> {
-    if seeds.is_empty() {
-        return Err(Error::InvalidValue("seeds is empty".into()));
-    }
+    check_seeds(seeds, threads)?;
     if cfg.continuous_impl == ContinuousImpl::Hybrid {
         return Err(Error::InvalidValue(
             "monte_carlo runs the sampled designs; use the hybrid simulation (simulate(..., continuous_impl='hybrid')) per seed".into(),
         ));
-    }
-    if let Some(t) = threads {
-        if t == 0 || t > MAX_THREADS {
-            return Err(Error::InvalidValue(format!("threads must be between 1 and {MAX_THREADS}, got {t}")));
-        }
     }
     Controller::new(cfg.clone(), 0)?;
     SimLoop::new(cfg, n_samples, Noise::Seeded { seed: 0, sigma }, window, RecordSpec { trajectories: false, decimate: 1 })?;
@@ -101,6 +94,29 @@ pub fn monte_carlo(
             diverged_at: None,
         })
     };
+    run_seeds(seeds, threads, run)
+}
+
+/// The seeds are not empty and `threads` (if given) is between 1 and [`MAX_THREADS`].
+pub(crate) fn check_seeds(seeds: &[u64], threads: Option<usize>) -> Result<()> {
+    if seeds.is_empty() {
+        return Err(Error::InvalidValue("seeds is empty".into()));
+    }
+    if let Some(t) = threads {
+        if t == 0 || t > MAX_THREADS {
+            return Err(Error::InvalidValue(format!("threads must be between 1 and {MAX_THREADS}, got {t}")));
+        }
+    }
+    Ok(())
+}
+
+/// `run` for every seed on a pool of `threads` threads (`None`: all cores), results in
+/// the order of the seeds (also used by the multivariable loop's Monte Carlo).
+pub(crate) fn run_seeds<T, F>(seeds: &[u64], threads: Option<usize>, run: F) -> Result<Vec<T>>
+where
+    T: Send,
+    F: Fn(&u64) -> Result<T> + Sync + Send,
+{
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         builder = builder.num_threads(t);

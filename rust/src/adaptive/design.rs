@@ -231,6 +231,17 @@ pub(crate) fn zoh_pair<D: Dim>(
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
+    let (e, psi) = zoh_integral(d, a, t);
+    let gam = psi * b;
+    (e, gam)
+}
+
+/// `(e^{A T}, Ψ = ∫₀ᵀ e^{Aτ} dτ)`, the two matrices of [`zoh_pair`] (which returns `Ψ b`);
+/// the multivariable loop applies `Ψ` to a matrix input gain.
+pub(crate) fn zoh_integral<D: Dim>(d: D, a: &OMatrix<f64, D, D>, t: f64) -> (OMatrix<f64, D, D>, OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     let norm1 = (0..a.ncols()).map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
     let s = if norm1 * t > 0.5 { ((norm1 * t / 0.5).log2().ceil() as i32).max(0) } else { 0 };
     let h = t / 2f64.powi(s);
@@ -248,8 +259,7 @@ where
         psi = &psi + &e * &psi; // Ψ(2T) = Ψ(T) + e^{AT} Ψ(T)
         e = &e * &e;
     }
-    let gam = psi * b;
-    (e, gam)
+    (e, psi)
 }
 
 /// Continuous-time LQG/LTR from the delta model (section 6, `docs/conventions.md`): CARE (32)-(33) for `Kc`

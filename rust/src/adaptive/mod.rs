@@ -60,7 +60,7 @@
 
 pub mod config;
 mod controller;
-mod design;
+pub(crate) mod design;
 mod simulate;
 
 

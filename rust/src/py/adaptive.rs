@@ -70,7 +70,7 @@ impl From<LoopConfigArg> for Config {
 }
 
 /// The core configuration of a `LoopConfig` (not yet validated).
-fn config_from(config: &Bound<'_, PyAny>) -> PyResult<Config> {
+pub(super) fn config_from(config: &Bound<'_, PyAny>) -> PyResult<Config> {
     let c: LoopConfigArg = config.extract().map_err(|e| field_error(config.py(), e))?;
     Ok(c.into())
 }
@@ -158,7 +158,7 @@ fn check_config(config: &Bound<'_, PyAny>) -> PyResult<()> {
     Ok(config_from(config)?.validate()?)
 }
 
-fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, PyDict>> {
+pub(super) fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("small_hg", s.small_hg)?;
     d.set_item("riccati_failed", s.riccati_failed)?;
@@ -291,35 +291,7 @@ fn monte_carlo<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = plant.build()?;
     let cfg = config_from(config)?;
-    let cancel = AtomicBool::new(false);
-    let res = py.detach(|| {
-        std::thread::scope(|s| {
-            let (tx, rx) = mpsc::channel();
-            let cancel_ref = &cancel;
-            let pref = &p;
-            let cref = &cfg;
-            let seeds_ref = &seeds;
-            s.spawn(move || {
-                let r = montecarlo::monte_carlo(pref, cref, n, sigma, window, seeds_ref, threads, cancel_ref);
-                let _ = tx.send(r);
-            });
-            // this thread is the one Python delivers signals to: poll for Ctrl-C
-            loop {
-                match rx.recv_timeout(Duration::from_millis(50)) {
-                    Ok(r) => return r,
-                    Err(mpsc::RecvTimeoutError::Timeout) => {
-                        if Python::attach(|py| py.check_signals()).is_err() {
-                            cancel.store(true, Ordering::Relaxed);
-                        }
-                    }
-                    Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        return Err(Error::NotConverged("Monte Carlo worker stopped unexpectedly".into()))
-                    }
-                }
-            }
-        })
-    });
-    let res = res?;
+    let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&p, &cfg, n, sigma, window, &seeds, threads, cancel))?;
     let out = PyDict::new(py);
     out.set_item("var", PyArray1::from_vec(py, res.iter().map(|r| r.var).collect()))?;
     out.set_item("ms", PyArray1::from_vec(py, res.iter().map(|r| r.ms).collect()))?;
@@ -334,9 +306,47 @@ fn monte_carlo<'py>(
     Ok(out)
 }
 
+/// Run `work` on a worker thread with the GIL released while this thread, the one
+/// Python delivers signals to, polls for Ctrl-C every 50 ms and sets the flag `work`
+/// is given (`monte_carlo` and the multivariable Monte Carlo).
+pub(super) fn detach_cancellable<T, F>(py: Python<'_>, work: F) -> crate::Result<T>
+where
+    T: Send,
+    F: FnOnce(&AtomicBool) -> crate::Result<T> + Send,
+{
+    let cancel = AtomicBool::new(false);
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel();
+            let cancel_ref = &cancel;
+            s.spawn(move || {
+                let _ = tx.send(work(cancel_ref));
+            });
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(r) => return r,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {
+                        if Python::attach(|py| py.check_signals()).is_err() {
+                            cancel.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        return Err(Error::NotConverged("Monte Carlo worker stopped unexpectedly".into()))
+                    }
+                }
+            }
+        })
+    })
+}
+
 /// Per-seed safeguard counts: name -> `u64` array in the order of the seeds (same names
 /// as [`safeguards_dict`]), for studies that tabulate them per run.
 fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) -> PyResult<Bound<'py, PyDict>> {
+    seed_safeguards_of(py, &res.iter().map(|r| r.safeguards).collect::<Vec<_>>())
+}
+
+/// [`seed_safeguards_dict`] from the per-seed counts.
+pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> PyResult<Bound<'py, PyDict>> {
     type Field = fn(&Safeguards) -> u64;
     let fields: [(&str, Field); 7] = [
         ("small_hg", |s| s.small_hg),
@@ -349,7 +359,7 @@ fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) ->
     ];
     let d = PyDict::new(py);
     for (name, get) in fields {
-        d.set_item(name, PyArray1::from_vec(py, res.iter().map(|r| get(&r.safeguards)).collect()))?;
+        d.set_item(name, PyArray1::from_vec(py, res.iter().map(get).collect()))?;
     }
     Ok(d)
 }
