@@ -12,6 +12,7 @@
 //! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
 //! - [`adaptive`] the per-sample certainty-equivalence loop, safeguards, statistics
+//! - [`mimo`]     the same loop for square multivariable plants (`docs/mimo.md`)
 //! - [`montecarlo`] seeds in parallel (rayon), thread-count independent
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
@@ -22,6 +23,7 @@ pub mod adaptive;
 pub mod error;
 pub mod estimate;
 pub mod kalman;
+pub mod mimo;
 pub mod montecarlo;
 pub mod plant;
 pub mod poly;

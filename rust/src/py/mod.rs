@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 mod adaptive;
 mod convert;
 mod estimate;
+mod mimo;
 mod riccati;
 
 pub(crate) use convert::*;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     riccati::register(m)?;
     estimate::register(m)?;
     adaptive::register(m)?;
+    mimo::register(m)?;
     Ok(())
 }

@@ -1,0 +1,589 @@
+//! The multivariable adaptive controller (`docs/mimo.md`): common-regressor estimator +
+//! certainty-equivalence redesign + filter (or compensator) + control law, one sample at
+//! a time, with the SISO loop's safeguards ([`crate::adaptive`]) in their matrix form.
+
+use nalgebra::DMatrix;
+
+use super::design::{self, MDesign, ZeroWorkspace};
+use super::estimate::MimoEstimator;
+use super::model::{self, SpectrumWorkspace};
+use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
+use crate::poly;
+use crate::rng::Rng;
+use crate::{Error, Result};
+
+/// The multivariable loop's configuration: the SISO loop's [`Config`] (formulation,
+/// order `n = na = nb`, `nc`, method, weights, estimator settings, safeguards, warm-up;
+/// its `theta0` must be `None`) plus what has a matrix form.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MimoConfig {
+    pub base: Config,
+    /// The number of channels `p` (inputs = outputs).
+    pub p: usize,
+    /// Initial `Θ` (`d × p`, column after column, `d = p (2n + nc)`); zeros when `None`.
+    pub theta0: Option<Vec<f64>>,
+    /// The cheap-control design is refused (`small_hg`) when `cond(HG) > max_cond`
+    /// (besides `σ_min(HG) < hg_min`, the SISO rule `|b̂1| < hg_min` for `p = 1`).
+    pub max_cond: f64,
+}
+
+impl MimoConfig {
+    /// The default `max_cond`.
+    pub const DEFAULT_MAX_COND: f64 = 1e4;
+
+    /// `base` for `p` channels, `θ0 = 0`, `max_cond = 1e4`.
+    pub fn new(base: Config, p: usize) -> Self {
+        MimoConfig { base, p, theta0: None, max_cond: Self::DEFAULT_MAX_COND }
+    }
+
+    /// Regressor length `d = p (2n + nc)`.
+    pub fn d(&self) -> usize {
+        self.p * (2 * self.base.order + self.base.nc)
+    }
+
+    /// Number of estimated parameters, `d p`.
+    pub fn n_params(&self) -> usize {
+        self.d() * self.p
+    }
+
+    /// The one check of a multivariable configuration: [`Config::validate`], then `p`,
+    /// `n p ≤ MAX_ORDER` (the state dimension of the design), no hybrid simulation,
+    /// `max_cond ≥ 1`, and `theta0`.
+    pub fn validate(&self) -> Result<()> {
+        if self.base.theta0.is_some() {
+            return Err(Error::InvalidValue(
+                "the multivariable loop takes its initial estimate as MimoConfig.theta0 (d × p), not Config.theta0".into(),
+            ));
+        }
+        model::check_channels(self.p)?;
+        self.base.validate()?;
+        if self.base.order * self.p > MAX_ORDER {
+            return Err(Error::InvalidValue(format!(
+                "order × p = {} × {} exceeds the largest design state dimension {MAX_ORDER}",
+                self.base.order, self.p
+            )));
+        }
+        if self.base.continuous_impl == ContinuousImpl::Hybrid {
+            return Err(Error::InvalidValue(
+                "continuous_impl='hybrid' is not available for multivariable plants; use 'zoh-direct' or 'zoh'".into(),
+            ));
+        }
+        if !self.max_cond.is_finite() {
+            return Err(Error::NonFinite(format!("max_cond must be finite, got {}", self.max_cond)));
+        }
+        if !(self.max_cond >= 1.0) {
+            return Err(Error::InvalidValue(format!("max_cond must be >= 1, got {}", self.max_cond)));
+        }
+        if let Some(t0) = &self.theta0 {
+            if t0.len() != self.n_params() {
+                return Err(Error::Shape(format!(
+                    "theta0 has {} entries, the model has d × p = {} × {} = {} parameters (d = p(2 order + nc))",
+                    t0.len(),
+                    self.d(),
+                    self.p,
+                    self.n_params()
+                )));
+            }
+            if t0.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `(p, n)`, passed by value into `#[inline(always)]` code: [`MimoController::step`]
+/// passes literals for the common sizes, so every loop bound is a compile-time constant
+/// there, and the run-time values otherwise (one implementation).
+#[derive(Clone, Copy, Debug)]
+struct CDims {
+    p: usize,
+    n: usize,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Law {
+    Filter { delta_ts: Option<f64> },
+    Compensator { reads_after_update: bool },
+}
+
+/// The multivariable adaptive controller: `y[t]` (length `p`) in, `u[t]` out.
+#[derive(Clone, Debug)]
+pub struct MimoController {
+    cfg: MimoConfig,
+    p: usize,
+    n: usize,
+    nn: usize,
+    law: Law,
+    est: MimoEstimator,
+    theta_fixed: Vec<f64>,
+    last_finite_theta: Vec<f64>,
+    p0: DMatrix<f64>,
+    design: Box<MDesign>,
+    candidate: Box<MDesign>,
+    have_design: bool,
+    x: Vec<f64>,
+    m: Vec<f64>,
+    ytil: Vec<f64>,
+    uc: Vec<f64>,
+    eps: Vec<f64>,
+    hg: Vec<f64>,
+    warm_ctrl: Option<DMatrix<f64>>,
+    warm_filt: Option<DMatrix<f64>>,
+    theta_buf: Vec<f64>,
+    zero_ws: ZeroWorkspace,
+    loop_ws: SpectrumWorkspace,
+    /// The noise polynomial in the model's coordinates (`n` blocks): zero for a shift ARX
+    /// model, `Cδ_k = binom(n, k) Ts⁻ᵏ I` of `C = I` for a delta ARX model (both set once),
+    /// recomputed from `Θ̂` each sample for ARMAX.
+    c_model: Vec<f64>,
+    injected: Option<Vec<f64>>,
+    u_prev: Vec<f64>,
+    t: u64,
+    probe: Rng,
+    pub safeguards: Safeguards,
+}
+
+impl MimoController {
+    /// A controller at rest; `probe_seed` seeds the warm-up probing input.
+    pub fn new(cfg: MimoConfig, probe_seed: u64) -> Result<Self> {
+        cfg.validate()?;
+        let (p, n) = (cfg.p, cfg.base.order);
+        let nn = n * p;
+        let d = cfg.d();
+        let b = &cfg.base;
+        let law = match b.form {
+            Formulation::Shift | Formulation::Delta => Law::Filter { delta_ts: b.form.delta_ts(b.ts) },
+            Formulation::Continuous => Law::Compensator { reads_after_update: b.continuous_impl.reads_after_update() },
+        };
+        let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
+        let p0 = DMatrix::identity(d, d) * b.p0;
+        let est = MimoEstimator::new(p, n, n, b.nc, b.method, b.form.estimator_form(b.ts), b.forgetting, &p0, &theta0)?;
+        // Cδ of C(q) = qⁿ I: the scalar binomial map on the diagonal
+        let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], b.ts).0;
+        let mut cdelta_arx = vec![0.0; n * p * p];
+        for (k, v) in cd.iter().enumerate() {
+            for i in 0..p {
+                cdelta_arx[k * p * p + i * p + i] = *v;
+            }
+        }
+        Ok(MimoController {
+            p,
+            n,
+            nn,
+            law,
+            est,
+            theta_fixed: theta0.clone(),
+            last_finite_theta: theta0,
+            p0,
+            design: Box::new(MDesign::zeros(p, n)),
+            candidate: Box::new(MDesign::zeros(p, n)),
+            have_design: false,
+            x: vec![0.0; nn],
+            m: vec![0.0; nn],
+            ytil: vec![0.0; p],
+            uc: vec![0.0; p],
+            eps: vec![0.0; p],
+            hg: vec![0.0; p * p],
+            warm_ctrl: None,
+            warm_filt: None,
+            theta_buf: vec![0.0; d * p],
+            zero_ws: ZeroWorkspace::new(p, n),
+            loop_ws: SpectrumWorkspace::new(2 * nn),
+            c_model: if b.form.delta_ts(b.ts).is_some() { cdelta_arx } else { vec![0.0; n * p * p] },
+            injected: None,
+            u_prev: vec![0.0; p],
+            t: 0,
+            probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
+            safeguards: Safeguards::default(),
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &MimoConfig {
+        &self.cfg
+    }
+
+    /// The number of channels `p`.
+    pub fn p(&self) -> usize {
+        self.p
+    }
+
+    /// The state dimension `N = n p` of the design model.
+    pub fn states(&self) -> usize {
+        self.nn
+    }
+
+    /// Current `Θ̂` (`d × p`, column after column) in the estimator's parametrisation.
+    pub fn theta(&self) -> &[f64] {
+        if self.cfg.base.estimate {
+            self.est.theta()
+        } else {
+            &self.theta_fixed
+        }
+    }
+
+    /// The estimator (read only).
+    pub fn estimator(&self) -> &MimoEstimator {
+        &self.est
+    }
+
+    fn check_len(&self, theta: &[f64]) -> Result<()> {
+        if theta.len() != self.cfg.n_params() {
+            return Err(Error::Shape(format!(
+                "theta has {} entries, expected d × p = {}",
+                theta.len(),
+                self.cfg.n_params()
+            )));
+        }
+        Ok(())
+    }
+
+    /// Replace `Θ̂` (`Shape` / `NonFinite` for a bad one).
+    pub fn set_theta(&mut self, theta: &[f64]) -> Result<()> {
+        self.check_len(theta)?;
+        if self.cfg.base.estimate {
+            self.est.set_theta(theta)
+        } else {
+            if theta.iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("theta contains NaN or infinity".into()));
+            }
+            self.theta_fixed.copy_from_slice(theta);
+            Ok(())
+        }
+    }
+
+    /// Fault injection: the next redesign sees `theta` (NaN allowed).
+    pub fn inject_theta(&mut self, theta: &[f64]) -> Result<()> {
+        self.check_len(theta)?;
+        self.injected = Some(theta.to_vec());
+        Ok(())
+    }
+
+    pub fn has_design(&self) -> bool {
+        self.have_design
+    }
+
+    /// The current control gain (`p × N`, row-major): `Kc = L F` acting on `x̂[t|t]`
+    /// (shift / delta), or `Kc` of (33) (continuous).
+    pub fn control_gain(&self) -> Vec<f64> {
+        match self.law {
+            Law::Filter { delta_ts } => self.design.filter_control_gain(delta_ts),
+            Law::Compensator { .. } => self.design.kc.clone(),
+        }
+    }
+
+    /// The predictor gain `Kp` (`Kpδ`) of the current design, or the continuous `Kf`
+    /// (36) (`N × p`, row-major).
+    pub fn filter_gain(&self) -> Vec<f64> {
+        match self.law {
+            Law::Filter { .. } => self.design.kp.clone(),
+            Law::Compensator { .. } => self.design.kf.clone(),
+        }
+    }
+
+    /// Build the candidate design from `Θ̂`; `true` when it may replace the current one.
+    /// Allocation-free for ARX models with `p ≤ 2` (the per-sample hot path).
+    #[inline(always)]
+    fn redesign(&mut self, o: CDims) -> bool {
+        let (p, n) = (o.p, o.n);
+        let ts = self.cfg.base.ts;
+        let np = self.theta_buf.len();
+        let d = np / p;
+        let injected = match self.injected.take() {
+            Some(t) => {
+                self.theta_buf.copy_from_slice(&t);
+                true
+            }
+            None => false,
+        };
+        let theta: &[f64] = if injected {
+            &self.theta_buf
+        } else if self.cfg.base.estimate {
+            self.est.theta()
+        } else {
+            &self.theta_fixed
+        };
+        if theta.iter().any(|v| !v.is_finite()) {
+            self.safeguards.nonfinite_estimate += 1;
+            if self.cfg.base.estimate {
+                let b = &self.cfg.base;
+                let form = b.form.estimator_form(ts);
+                if let Ok(e) = MimoEstimator::new(p, n, n, b.nc, b.method, form, b.forgetting, &self.p0, &self.last_finite_theta) {
+                    self.est = e;
+                }
+            } else {
+                self.theta_fixed.copy_from_slice(&self.last_finite_theta);
+            }
+            return false;
+        }
+        for (l, v) in self.last_finite_theta.iter_mut().zip(theta) {
+            *l = *v;
+        }
+        let theta: &[f64] = &self.last_finite_theta;
+        let delta_ts = self.cfg.base.form.delta_ts(ts);
+        let nc = self.cfg.base.nc;
+        let pp = p * p;
+        // the noise polynomial in the model's coordinates (n blocks)
+        // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
+        match delta_ts {
+            _ if nc == 0 => {}
+            None => {
+                let (_, _, c) = super::estimate::split_theta(theta, p, n, n, nc);
+                self.c_model[..nc * pp].copy_from_slice(&c);
+            }
+            Some(_) => {
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
+                let (al, be, ga) = super::estimate::split_theta(theta, p, n, n, nc);
+                let (_, _, mut c) = model::delta_to_shift(&al, &be, &ga, p, ts);
+                c.resize(n * pp, 0.0);
+                let cd = model::shift_to_delta_monic(&c, p, ts, false);
+                self.c_model.copy_from_slice(&cd);
+            }
+        }
+        let cand = &mut self.candidate;
+        cand.set_model(theta, p, n, d, &self.c_model);
+        // HG in shift units: B̂1, or Ts β̂1
+        let s = delta_ts.unwrap_or(1.0);
+        for (h, g) in self.hg[..pp].iter_mut().zip(cand.g[..pp].iter()) {
+            *h = s * g;
+        }
+        let (smin, smax) = design::sv_extremes(&self.hg, p);
+        if !(smin >= self.cfg.base.hg_min) || smin == 0.0 || !(smax <= self.cfg.max_cond * smin) || !design::invert(&self.hg, p, &mut cand.linv) {
+            self.safeguards.small_hg += 1;
+            return false;
+        }
+        // (HG)⁻¹ is in cand.linv; β1⁻¹ = Ts (Ts β1)⁻¹
+        let mut b1inv = [0.0; 4];
+        let b1inv: &[f64] = if pp <= 4 {
+            for (o, v) in b1inv.iter_mut().zip(&cand.linv[..pp]) {
+                *o = s * v;
+            }
+            &b1inv[..pp]
+        } else {
+            &cand.linv.iter().map(|v| s * v).collect::<Vec<_>>()
+        };
+        let zeros_stable = design::zeros_stable(self.cfg.base.form, &cand.g, b1inv, p, n, ts, &mut self.zero_ws);
+        let mut rho = self.cfg.base.rho;
+        if !zeros_stable {
+            self.safeguards.unstable_zero += 1;
+            if rho == 0.0 {
+                if self.cfg.base.nmp_rho > 0.0 {
+                    rho = self.cfg.base.nmp_rho;
+                } else {
+                    return false;
+                }
+            }
+        }
+        let ok = match self.law {
+            Law::Filter { delta_ts } => {
+                if rho == 0.0 {
+                    // (12)/(24): L = -(HG)⁻¹ [I 0 …]
+                    for v in cand.linv[..pp].iter_mut() {
+                        *v = -*v;
+                    }
+                    cand.cheap = true;
+                    true
+                } else {
+                    cand.cheap = false;
+                    design::lq_gain(cand, delta_ts, rho, &mut self.warm_ctrl)
+                }
+            }
+            Law::Compensator { .. } => {
+                cand.cheap = false;
+                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
+                if !design::continuous_design(cand, rho, self.cfg.base.mu, ts, wc, wf) {
+                    false
+                } else if !design::sampled_loop_stable(cand, ts, self.cfg.base.continuous_impl, &mut self.loop_ws) {
+                    self.safeguards.unstable_loop += 1;
+                    return false;
+                } else {
+                    true
+                }
+            }
+        };
+        if !ok {
+            self.safeguards.riccati_failed += 1;
+        }
+        ok
+    }
+
+    /// Steps 2-3: the estimator update (the input recorded last is `u[t-1]`), then the
+    /// redesign. Writes the probing input `u[t]` to `probe` and returns `true` while the
+    /// warm-up lasts.
+    pub fn update_design(&mut self, y: &[f64], probe: &mut [f64]) -> bool {
+        self.update_design_dims(CDims { p: self.p, n: self.n }, y, probe)
+    }
+
+    #[inline(always)]
+    fn update_design_dims(&mut self, o: CDims, y: &[f64], probe: &mut [f64]) -> bool {
+        self.t += 1;
+        if self.cfg.base.estimate {
+            self.est.update(y, &self.u_prev, &mut self.eps);
+        }
+        if self.redesign(o) {
+            std::mem::swap(&mut self.design, &mut self.candidate);
+            self.have_design = true;
+        }
+        if (self.t as usize) <= self.cfg.base.warmup {
+            for v in probe[..o.p].iter_mut() {
+                *v = self.cfg.base.excitation * self.probe.normal();
+            }
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Record the input `u[t]` applied to the plant (the next regressor's `u[t-1]`).
+    #[inline]
+    pub fn record_input(&mut self, u: &[f64]) {
+        assert_eq!(u.len(), self.p, "u must have p entries");
+        for (a, b) in self.u_prev.iter_mut().zip(u) {
+            *a = *b;
+        }
+    }
+
+    /// One full adaptive sample: `y[t]` in, `u[t]` written to `u` (length `p` each).
+    /// Saturation clips every channel to `|u_i| ≤ u_max` (one count per sample).
+    pub fn step(&mut self, y: &[f64], u: &mut [f64]) {
+        assert!(y.len() == self.p && u.len() == self.p, "y and u must have p entries");
+        match (self.p, self.n) {
+            (2, 1) => self.step_dims(CDims { p: 2, n: 1 }, y, u),
+            (2, 2) => self.step_dims(CDims { p: 2, n: 2 }, y, u),
+            (2, 3) => self.step_dims(CDims { p: 2, n: 3 }, y, u),
+            (3, 2) => self.step_dims(CDims { p: 3, n: 2 }, y, u),
+            _ => self.step_general(y, u),
+        }
+    }
+
+    #[inline(never)]
+    fn step_general(&mut self, y: &[f64], u: &mut [f64]) {
+        self.step_dims(CDims { p: self.p, n: self.n }, y, u)
+    }
+
+    /// [`Self::step`] for dimensions that are compile-time constants in the specialised
+    /// copies (the same operations in the same order as the general path).
+    #[inline(always)]
+    fn step_dims(&mut self, o: CDims, y: &[f64], u: &mut [f64]) {
+        let (p, nn) = (o.p, o.p * o.n);
+        let (y, u) = (&y[..p], &mut u[..p]);
+        let probing = self.update_design_dims(o, y, u);
+        // 4. filter and control law (the filter runs during the warm-up too; the probe is applied)
+        let uc = &mut self.uc;
+        if !self.have_design {
+            uc.fill(0.0);
+        } else {
+            let d = &self.design;
+            match self.law {
+                Law::Filter { delta_ts } => {
+                    for j in 0..p {
+                        self.ytil[j] = y[j] - self.x[j]; // ỹ = y - H x̂[t|t-1]
+                    }
+                    for r in 0..nn {
+                        let fr = &d.fcol[r * p..(r + 1) * p];
+                        let mut fx = fr[0] * self.x[0];
+                        for c in 1..p {
+                            fx += fr[c] * self.x[c];
+                        }
+                        if r + p < nn {
+                            fx += self.x[r + p];
+                        }
+                        let kr = &d.kp[r * p..(r + 1) * p];
+                        let mut ky = kr[0] * self.ytil[0];
+                        for c in 1..p {
+                            ky += kr[c] * self.ytil[c];
+                        }
+                        self.m[r] = match delta_ts {
+                            None => fx + ky,                        // m = F x̂ + Kp ỹ  (6), (4)
+                            Some(ts) => self.x[r] + ts * (fx + ky), // (21)-(22)
+                        };
+                    }
+                    if d.cheap {
+                        for i in 0..p {
+                            let lr = &d.linv[i * p..(i + 1) * p];
+                            let mut s = lr[0] * self.m[0];
+                            for c in 1..p {
+                                s += lr[c] * self.m[c];
+                            }
+                            uc[i] = s; // u = -(HG)⁻¹ H m  (12)/(24)
+                        }
+                    } else {
+                        for i in 0..p {
+                            uc[i] = d.l[i * nn..(i + 1) * nn].iter().zip(&self.m).map(|(a, b)| a * b).sum();
+                        }
+                    }
+                }
+                Law::Compensator { reads_after_update } => {
+                    if reads_after_update {
+                        zoh_update(d, y, &mut self.x, &mut self.m);
+                    }
+                    for i in 0..p {
+                        uc[i] = d.kc[i * nn..(i + 1) * nn].iter().zip(&self.x[..nn]).map(|(a, b)| a * b).sum();
+                    }
+                }
+            }
+        }
+        if !probing {
+            for (a, b) in u.iter_mut().zip(&uc[..p]) {
+                *a = *b;
+            }
+        }
+        if u.iter().any(|v| !v.is_finite()) {
+            self.safeguards.nonfinite_control += 1;
+            u.fill(0.0);
+            self.x.fill(0.0);
+        }
+        let mut clipped = false;
+        for v in u.iter_mut() {
+            let (s, c) = saturate(*v, self.cfg.base.u_max);
+            *v = s;
+            clipped |= c;
+        }
+        if clipped {
+            self.safeguards.saturated += 1;
+        }
+        if self.have_design {
+            let d = &self.design;
+            match self.law {
+                Law::Filter { delta_ts } => {
+                    let s = delta_ts.unwrap_or(1.0);
+                    for r in 0..nn {
+                        let gr = &d.g[r * p..(r + 1) * p];
+                        let mut gu = gr[0] * u[0];
+                        for c in 1..p {
+                            gu += gr[c] * u[c];
+                        }
+                        self.x[r] = match delta_ts {
+                            None => self.m[r] + gu,         // x̂[t+1|t] = F x̂[t|t] + G u  (3)
+                            Some(_) => self.m[r] + s * gu,  // (22)
+                        };
+                    }
+                }
+                Law::Compensator { reads_after_update } => {
+                    if !reads_after_update {
+                        zoh_update(d, y, &mut self.x, &mut self.m);
+                    }
+                }
+            }
+            if self.x.iter().any(|v| !v.is_finite()) {
+                self.safeguards.nonfinite_control += 1;
+                self.x.fill(0.0);
+            }
+        }
+        self.record_input(u);
+    }
+}
+
+/// `x̂ ← Φ x̂ + Γ y` (the ZOH of (31)); `m` is scratch.
+fn zoh_update(d: &MDesign, y: &[f64], x: &mut [f64], m: &mut [f64]) {
+    let (p, nn) = (d.p, d.nn);
+    for r in 0..nn {
+        let mut s: f64 = d.phi[r * nn..(r + 1) * nn].iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+        for c in 0..p {
+            s += d.gam[r * p + c] * y[c];
+        }
+        m[r] = s;
+    }
+    x.copy_from_slice(m);
+}

@@ -1,0 +1,36 @@
+//! The adaptive LQG/LTR loop for square multivariable (`p × p`) plants — beyond the
+//! paper's SISO study, within its theory (`docs/mimo.md`).
+//!
+//! The cheap-control gain (12) `Kc = -(HG)⁻¹HF` needs only a square, invertible `HG`,
+//! and LTR is a statement about loop singular values; this module runs the whole
+//! certainty-equivalence loop of [`crate::adaptive`] with matrix coefficients:
+//!
+//! - [`model`]: matrix polynomials (storage convention), the multivariable ARMAX (37)
+//!   and state-space plants, the block observer-canonical form (38)-(39), the shift ↔
+//!   delta map (42) entry by entry, the spectrum tests;
+//! - [`estimate`]: [`MimoEstimator`], RLS / RPLR / RPEM with a common regressor — one
+//!   covariance of size `d = p (na + nb + nc)` for all outputs and a `d × p` parameter
+//!   matrix, shift and delta form; for `p = 1` the SISO estimator bit for bit;
+//! - `design`: the cheap-control gain with `HG = B̂1` (safeguard on `σ_min` and the
+//!   condition number of `B̂1`), the LQ gain (DARE, `Q = HᵀH`, `R = ρI`), the
+//!   continuous design (CAREs (32)-(36) with matrix weights) and its ZOH, the
+//!   transmission-zero test (roots of `det B̂(z)`), the sampled-loop test;
+//! - [`controller`]: [`MimoConfig`] (the SISO [`crate::adaptive::Config`] plus `p`, a
+//!   `d × p` `θ0` and `max_cond`) and [`MimoController`], with the SISO loop's
+//!   safeguards ([`crate::adaptive::Safeguards`]);
+//! - [`simulate`](mod@simulate): [`simulate()`] and [`monte_carlo`] with statistics per
+//!   channel; the noise of seed `s` is `L w` with the SISO loop's normal stream `w`.
+
+pub mod controller;
+mod design;
+pub mod estimate;
+pub mod model;
+pub mod simulate;
+
+pub use controller::{MimoConfig, MimoController};
+pub use estimate::MimoEstimator;
+pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
+pub use simulate::{monte_carlo, simulate, MimoNoise, MimoSeedResult, MimoSimResult, MimoStats};
+
+#[cfg(test)]
+mod tests;

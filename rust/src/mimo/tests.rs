@@ -1,0 +1,273 @@
+//! Tests of the multivariable loop: against the SISO loop for `p = 1`, against the closed
+//! form of cheap control with a known model (`y[t] = e[t]`), every safeguard, bad input,
+//! Monte Carlo thread independence. (The sample-for-sample check against a plain NumPy
+//! loop is `tests/test_mimo.py` with `tests/reference_loop_mimo.py`.)
+
+use std::sync::atomic::AtomicBool;
+
+use super::*;
+use crate::adaptive::{self, Config, ContinuousImpl, Formulation, Noise, RecordSpec};
+use crate::estimate::Method;
+use crate::plant::ArmaxPlant;
+use crate::rng::Rng;
+use crate::Error;
+
+// the paper's plant at Ts = 0.5, eq. (41)
+const A3: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+const B3: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+
+/// A 2×2 minimum-phase ARX plant of order 2 (zeros of det(B1 z + B2) inside the unit disc).
+const A1: [f64; 4] = [-0.9, 0.1, 0.05, -0.8];
+const A2: [f64; 4] = [0.2, 0.0, 0.0, 0.15];
+const B1: [f64; 4] = [1.0, 0.2, 0.1, 0.8];
+const B2: [f64; 4] = [0.5, 0.1, 0.0, 0.3];
+
+fn plant2(b2: [f64; 4]) -> MimoArmaxPlant {
+    let a: Vec<f64> = A1.iter().chain(&A2).copied().collect();
+    let b: Vec<f64> = B1.iter().chain(&b2).copied().collect();
+    MimoArmaxPlant::new(2, &a, &b, &[]).unwrap()
+}
+
+fn true_theta(b2: [f64; 4]) -> Vec<f64> {
+    // Θ column after column: output i holds row i of A1, A2, B1, B2
+    let mut th = vec![0.0; 16];
+    for i in 0..2 {
+        for (k, m) in [A1, A2, B1, b2].iter().enumerate() {
+            th[i * 8 + 2 * k] = m[2 * i];
+            th[i * 8 + 2 * k + 1] = m[2 * i + 1];
+        }
+    }
+    th
+}
+
+fn rec(trajectories: bool) -> RecordSpec {
+    RecordSpec { trajectories, decimate: 1 }
+}
+
+fn run2(cfg: &MimoConfig, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<MimoSimResult> {
+    let chol = [0.1, 0.0, 0.02, 0.08];
+    simulate(&mut plant2(b2), cfg, n, MimoNoise::Seeded { seed, chol: &chol }, (n / 3 + 1, n), rec(true), seed, &mut || Ok(()))
+}
+
+/// For p = 1 the multivariable loop runs the SISO loop's arithmetic up to rounding (its
+/// estimator is the SISO one bit for bit; the design solves the same equations in matrix
+/// form): trajectories agree to 1e-8 on the paper's plant, all three formulations, ARX and
+/// ARMAX, cheap control and LQ.
+#[test]
+fn p1_loop_equals_the_siso_loop() {
+    let sigma = 0.1f64.sqrt();
+    for (form, rho, nc, method) in [
+        (Formulation::Shift, 0.0, 0, Method::Rls),
+        (Formulation::Delta, 0.0, 0, Method::Rls),
+        (Formulation::Shift, 0.01, 0, Method::Rls),
+        (Formulation::Delta, 0.01, 1, Method::Rplr),
+        (Formulation::Shift, 0.0, 1, Method::Rpem),
+        (Formulation::Continuous, 1e-3, 0, Method::Rls),
+    ] {
+        let mut base = Config::new(form, 0.5, 2);
+        base.rho = rho;
+        base.nc = nc;
+        base.method = method;
+        let n = 600;
+        let mut sp = ArmaxPlant::new(&A3, &B3, &[]).unwrap();
+        let s = adaptive::simulate(&mut sp, &base, n, Noise::Seeded { seed: 3, sigma }, (201, n), rec(true), 3, &mut || Ok(()))
+            .unwrap();
+        let mut mp = MimoArmaxPlant::new(1, &A3, &B3, &[]).unwrap();
+        let cfg = MimoConfig::new(base.clone(), 1);
+        let chol = [sigma];
+        let m = simulate(&mut mp, &cfg, n, MimoNoise::Seeded { seed: 3, chol: &chol }, (201, n), rec(true), 3, &mut || Ok(()))
+            .unwrap();
+        let scale = s.y.iter().chain(&s.u).fold(1.0f64, |a, v| a.max(v.abs()));
+        for t in 0..n {
+            assert!((s.y[t] - m.y[t]).abs() <= 1e-8 * scale, "{form:?} rho={rho} t={t}: y {} vs {}", s.y[t], m.y[t]);
+            assert!((s.u[t] - m.u[t]).abs() <= 1e-8 * scale, "{form:?} rho={rho} t={t}: u {} vs {}", s.u[t], m.u[t]);
+        }
+        assert_eq!(s.safeguards, m.safeguards, "{form:?} rho={rho}");
+        assert!((s.stats.var() - m.stats.var()[0]).abs() <= 1e-8 * s.stats.var());
+    }
+}
+
+/// With the true model (no estimation) the cheap-control gain (12)/(24) makes the
+/// one-step prediction of y zero: y[t] = e[t] from the second sample on, exactly up to
+/// rounding (minimum-variance control of an ARX plant with invertible B1 and stable zeros).
+#[test]
+fn known_model_cheap_control_gives_white_output() {
+    for form in [Formulation::Shift, Formulation::Delta] {
+        let mut base = Config::new(form, 0.2, 2);
+        base.estimate = false;
+        base.warmup = 0;
+        let th = true_theta(B2);
+        let theta0 = match form {
+            Formulation::Shift => th,
+            _ => {
+                let (a, b, c) = estimate::split_theta(&th, 2, 2, 2, 0);
+                let (al, be, ga) = model::shift_to_delta(&a, &b, &c, 2, 0.2);
+                estimate::join_theta(&al, &be, &ga, 2)
+            }
+        };
+        let cfg = MimoConfig { theta0: Some(theta0), ..MimoConfig::new(base, 2) };
+        let n = 400;
+        let mut rng = Rng::new(9);
+        let e: Vec<f64> = (0..2 * n).map(|_| 0.1 * rng.normal()).collect();
+        let r = simulate(&mut plant2(B2), &cfg, n, MimoNoise::Given(&e), (1, n), rec(true), 0, &mut || Ok(())).unwrap();
+        for t in 2..n {
+            for i in 0..2 {
+                assert!((r.y[2 * t + i] - e[2 * t + i]).abs() < 1e-10, "{form:?} t={t}: {} vs {}", r.y[2 * t + i], e[2 * t + i]);
+            }
+        }
+        assert_eq!(r.safeguards, Safeguards::default());
+    }
+}
+
+use crate::adaptive::Safeguards;
+
+/// The adaptive loop settles at the minimum-variance level of each output (Σe_ii), and
+/// the continuous formulation stays near it.
+#[test]
+fn adaptive_loop_reaches_minimum_variance_per_channel() {
+    // Σe = L Lᵀ with L = [[0.1, 0], [0.02, 0.08]]: Σ11 = 0.01, Σ22 = 0.0068
+    let mv = [0.01, 0.02f64.powi(2) + 0.08f64.powi(2)];
+    for (form, rho, lim) in [(Formulation::Shift, 0.0, 1.15), (Formulation::Delta, 0.0, 1.15), (Formulation::Continuous, 1e-2, 2.0)] {
+        let mut base = Config::new(form, 0.2, 2);
+        base.rho = rho;
+        base.warmup = 30;
+        let cfg = MimoConfig::new(base, 2);
+        let r = run2(&cfg, B2, 3000, 5).unwrap();
+        let var = r.stats.var();
+        for i in 0..2 {
+            assert!(var[i] < lim * mv[i] && var[i] > 0.8 * mv[i], "{form:?} channel {i}: {} vs {}", var[i], mv[i]);
+        }
+        assert!(r.y.iter().chain(&r.u).all(|v| v.is_finite()));
+    }
+}
+
+/// A zero outside the unit disc: the cheap-control design is replaced by the LQ design
+/// for ρ = nmp_rho (counted as unstable_zero) and the loop stays bounded; with
+/// nmp_rho = 0 the design is refused instead.
+#[test]
+fn non_minimum_phase_plant_uses_the_lq_fallback() {
+    let b2_nmp = [-1.5, 0.1, 0.0, 0.3]; // det(B1 z + B2) has a root beyond 1
+    let mut w = design::ZeroWorkspace::new(2, 2);
+    let mut inv = [0.0; 4];
+    assert!(design::invert(&B1, 2, &mut inv));
+    let g: Vec<f64> = B1.iter().chain(&b2_nmp).copied().collect();
+    assert!(!design::zeros_stable(Formulation::Shift, &g, &inv, 2, 2, 1.0, &mut w));
+    for form in [Formulation::Shift, Formulation::Delta] {
+        let base = Config::new(form, 0.2, 2);
+        let r = run2(&MimoConfig::new(base, 2), b2_nmp, 2000, 1).unwrap();
+        assert!(r.safeguards.unstable_zero > 1000, "{:?}", r.safeguards);
+        assert!(r.diverged_at.is_none());
+        let ymax = r.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(ymax < 50.0, "{form:?}: max |y| = {ymax}");
+    }
+}
+
+/// A singular B̂1 all the time (the plant's B1 is rank one): every design is refused
+/// (small_hg), the loop applies u = 0 or the probe, nothing is NaN.
+#[test]
+fn singular_b1_is_a_counted_safeguard() {
+    let a: Vec<f64> = A1.iter().chain(&A2).copied().collect();
+    let b: Vec<f64> = [1.0, 1.0, 1.0, 1.0].iter().chain(&[0.0; 4]).copied().collect();
+    let mut base = Config::new(Formulation::Shift, 0.2, 2);
+    base.estimate = false;
+    let th = {
+        let mut t = true_theta([0.0; 4]);
+        for i in 0..2 {
+            t[i * 8 + 4] = 1.0;
+            t[i * 8 + 5] = 1.0;
+        }
+        t
+    };
+    let cfg = MimoConfig { theta0: Some(th), ..MimoConfig::new(base, 2) };
+    let mut pl = MimoArmaxPlant::new(2, &a, &b, &[]).unwrap();
+    let chol = [0.1, 0.0, 0.0, 0.1];
+    let r = simulate(&mut pl, &cfg, 200, MimoNoise::Seeded { seed: 0, chol: &chol }, (1, 200), rec(true), 0, &mut || Ok(())).unwrap();
+    assert_eq!(r.safeguards.small_hg, 200);
+    assert!(r.y.iter().chain(&r.u).all(|v| v.is_finite()));
+    assert!(r.u[2 * 20..].iter().all(|v| *v == 0.0)); // after the warm-up: no design, u = 0
+    // an ill-conditioned (not singular) B̂1 is refused by max_cond
+    let mut base = Config::new(Formulation::Shift, 0.2, 2);
+    base.estimate = false;
+    let mut th = true_theta(B2);
+    th[4] = 1.0;
+    th[5] = 0.0;
+    th[12] = 0.0;
+    th[13] = 1e-6; // B̂1 = diag(1, 1e-6): σ_min ≥ hg_min? no (1e-6 < 1e-4) — use a larger scale
+    let mut c = MimoConfig { theta0: Some(th.clone()), ..MimoConfig::new(base.clone(), 2) };
+    c.base.hg_min = 1e-8;
+    let r = run2(&c, B2, 50, 0).unwrap();
+    assert_eq!(r.safeguards.small_hg, 50);
+    c.max_cond = 1e7;
+    let r = run2(&c, B2, 50, 0).unwrap();
+    assert_eq!(r.safeguards.small_hg, 0);
+}
+
+/// Injected non-finite estimates are caught (estimator reset), saturation is counted.
+#[test]
+fn nonfinite_estimate_and_saturation() {
+    let mut base = Config::new(Formulation::Delta, 0.2, 2);
+    base.u_max = Some(0.05);
+    let cfg = MimoConfig::new(base, 2);
+    let mut ctl = MimoController::new(cfg, 0).unwrap();
+    let mut pl = plant2(B2);
+    let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
+    let mut rng = Rng::new(4);
+    for t in 0..300 {
+        if t == 100 {
+            ctl.inject_theta(&[f64::NAN; 16]).unwrap();
+        }
+        pl.output(&[0.1 * rng.normal(), 0.1 * rng.normal()], &mut y);
+        ctl.step(&y, &mut u);
+        assert!(u.iter().all(|v| v.is_finite() && v.abs() <= 0.05));
+        pl.push_input(&u);
+    }
+    assert_eq!(ctl.safeguards.nonfinite_estimate, 1);
+    assert!(ctl.safeguards.saturated > 0);
+    assert!(ctl.theta().iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn bad_configurations_and_mismatched_p_are_typed_errors() {
+    let base = Config::new(Formulation::Shift, 0.2, 2);
+    let e = |c: MimoConfig| MimoController::new(c, 0).unwrap_err();
+    assert!(matches!(e(MimoConfig::new(base.clone(), 0)), Error::InvalidValue(_)));
+    assert!(matches!(e(MimoConfig::new(base.clone(), MAX_CHANNELS + 1)), Error::InvalidValue(_)));
+    assert!(matches!(e(MimoConfig { theta0: Some(vec![0.0; 3]), ..MimoConfig::new(base.clone(), 2) }), Error::Shape(_)));
+    assert!(matches!(e(MimoConfig { theta0: Some(vec![f64::NAN; 16]), ..MimoConfig::new(base.clone(), 2) }), Error::NonFinite(_)));
+    assert!(matches!(e(MimoConfig { max_cond: 0.5, ..MimoConfig::new(base.clone(), 2) }), Error::InvalidValue(_)));
+    assert!(matches!(e(MimoConfig { max_cond: f64::NAN, ..MimoConfig::new(base.clone(), 2) }), Error::NonFinite(_)));
+    let mut b = base.clone();
+    b.theta0 = Some(vec![0.0; 4]);
+    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    let mut b = Config::new(Formulation::Continuous, 0.2, 2);
+    b.continuous_impl = ContinuousImpl::Hybrid;
+    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    let mut b = base.clone();
+    b.order = 40;
+    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    // a 2-channel plant with a 3-channel controller
+    let r = run2(&MimoConfig::new(base.clone(), 3), B2, 10, 0);
+    assert!(matches!(r, Err(Error::Shape(_))));
+    let r = simulate(&mut plant2(B2), &MimoConfig::new(base.clone(), 2), 10, MimoNoise::Given(&[0.0; 19]), (1, 10), rec(false), 0, &mut || Ok(()));
+    assert!(matches!(r, Err(Error::Shape(_))));
+    let chol = [0.1, 0.0, 0.0, 0.1];
+    let r = simulate(&mut plant2(B2), &MimoConfig::new(base, 2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, (5, 20), rec(false), 0, &mut || Ok(()));
+    assert!(matches!(r, Err(Error::InvalidValue(_))));
+}
+
+#[test]
+fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
+    let base = Config::new(Formulation::Delta, 0.2, 2);
+    let cfg = MimoConfig::new(base, 2);
+    let spec = MimoPlantSpec::Armax(plant2(B2));
+    let chol = [0.1, 0.0, 0.02, 0.08];
+    let seeds: Vec<u64> = (0..6).collect();
+    let cancel = AtomicBool::new(false);
+    let r1 = monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &seeds, Some(1), &cancel).unwrap();
+    let r2 = monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &seeds, Some(2), &cancel).unwrap();
+    assert_eq!(r1, r2);
+    let one = run2(&cfg, B2, 300, 4).unwrap();
+    assert_eq!(r1[4].var, one.stats.var());
+    assert_eq!(r1[4].safeguards, one.safeguards);
+    assert!(matches!(monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &[], None, &cancel), Err(Error::InvalidValue(_))));
+}

@@ -1,0 +1,469 @@
+//! Bindings of the multivariable loop ([`crate::mimo`]): `mimo_simulate`,
+//! `mimo_monte_carlo`, `mimo_check`, the classes `_MimoController` and `_MimoEstimator`,
+//! and the matrix-polynomial maps of (42). The Python wrappers (`lqgltr.mimo`) convert
+//! and name the arguments; the core checks their meaning.
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
+use super::{to_dmatrix, to_pyarray, TimeBaseArg};
+use crate::adaptive::RecordSpec;
+use crate::estimate::{Form, Method};
+use crate::mimo::{
+    self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoEstimator, MimoNoise, MimoPlant, MimoPlantSpec,
+    MimoStateSpacePlant,
+};
+use crate::{Error, Result};
+
+/// The multivariable ARMAX plant as the Python layer describes it (coefficient matrices
+/// flattened, module storage of [`crate::mimo::model`]).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ArmaxArg {
+    p: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct StateSpaceArg {
+    n: usize,
+    p: usize,
+    #[pyo3(item("F"))]
+    f: Vec<f64>,
+    #[pyo3(item("G"))]
+    g: Vec<f64>,
+    #[pyo3(item("H"))]
+    h: Vec<f64>,
+    #[pyo3(item("K"))]
+    k: Vec<f64>,
+}
+
+#[derive(FromPyObject)]
+enum PlantArg {
+    Armax(ArmaxArg),
+    StateSpace(StateSpaceArg),
+}
+
+impl PlantArg {
+    fn build(&self) -> Result<MimoPlantSpec> {
+        match self {
+            PlantArg::Armax(q) => MimoArmaxPlant::new(q.p, &q.a, &q.b, &q.c).map(MimoPlantSpec::Armax),
+            PlantArg::StateSpace(q) => MimoStateSpacePlant::new(q.n, q.p, &q.f, &q.g, &q.h, &q.k).map(MimoPlantSpec::StateSpace),
+        }
+    }
+}
+
+fn mimo_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<MimoConfig> {
+    let base = config_from(config)?;
+    Ok(MimoConfig { base, p, theta0, max_cond })
+}
+
+fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let r = v.len() / cols.max(1);
+    Ok(PyArray1::from_vec(py, v).reshape([r, cols])?)
+}
+
+/// `Θ` (column after column) as a `(d, p)` array.
+fn theta_array<'py>(py: Python<'py>, theta: &[f64], p: usize) -> Bound<'py, PyArray2<f64>> {
+    let d = theta.len() / p;
+    Array2::from_shape_fn((d, p), |(k, i)| theta[i * d + k]).into_pyarray(py)
+}
+
+/// A `(d, p)` array as `Θ` column after column.
+fn theta_vec(a: &PyReadonlyArray2<'_, f64>) -> Vec<f64> {
+    let v = a.as_array();
+    let (d, p) = (v.shape()[0], v.shape()[1]);
+    let mut out = vec![0.0; d * p];
+    for i in 0..p {
+        for k in 0..d {
+            out[i * d + k] = v[[k, i]];
+        }
+    }
+    out
+}
+
+/// Coefficient matrices (module storage) as a `(k, p, p)` array.
+fn coef_array<'py>(py: Python<'py>, m: &[f64], p: usize) -> Bound<'py, PyArray3<f64>> {
+    let k = m.len() / (p * p);
+    Array3::from_shape_fn((k, p, p), |(j, r, c)| m[j * p * p + r * p + c]).into_pyarray(py)
+}
+
+fn stats_dict<'py>(py: Python<'py>, res: mimo::MimoSimResult) -> PyResult<Bound<'py, PyDict>> {
+    let p = res.p;
+    let out = PyDict::new(py);
+    out.set_item("t", PyArray1::from_vec(py, res.t))?;
+    out.set_item("y", rows(py, res.y, p)?)?;
+    out.set_item("u", rows(py, res.u, p)?)?;
+    out.set_item("var", PyArray1::from_vec(py, res.stats.var()))?;
+    out.set_item("ms", PyArray1::from_vec(py, res.stats.ms()))?;
+    out.set_item("ms_u", PyArray1::from_vec(py, res.stats.ms_u()))?;
+    out.set_item("window_mean", PyArray1::from_vec(py, res.stats.window_mean.clone()))?;
+    out.set_item("n", res.stats.n)?;
+    out.set_item("safeguards", safeguards_dict(py, &res.safeguards)?)?;
+    out.set_item("final_theta", theta_array(py, &res.final_theta, p))?;
+    out.set_item("control_gain", rows(py, res.control_gain, res.filter_gain.len() / p.max(1))?)?;
+    out.set_item("filter_gain", rows(py, res.filter_gain, p)?)?;
+    out.set_item("diverged_at", res.diverged_at)?;
+    Ok(out)
+}
+
+/// mimo_check(plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None):
+/// raise what a run would raise before it starts; run nothing.
+#[pyfunction]
+#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn mimo_check(
+    plant: PlantArg,
+    config: &Bound<'_, PyAny>,
+    p: usize,
+    theta0: Option<PyReadonlyArray2<'_, f64>>,
+    max_cond: f64,
+    n: usize,
+    sigma: Vec<f64>,
+    window: (usize, usize),
+    seeds: Option<Vec<u64>>,
+    threads: Option<usize>,
+) -> PyResult<()> {
+    let pl = plant.build()?;
+    let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
+    let chol = model::noise_factor(&sigma, pl.p())?;
+    mimo::simulate::check(pl.p(), &cfg, n, &chol, window)?;
+    if let Some(s) = seeds {
+        crate::montecarlo::check_seeds(&s, threads)?;
+    }
+    Ok(())
+}
+
+/// mimo_simulate(plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate) -> dict
+#[pyfunction]
+#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate))]
+#[allow(clippy::too_many_arguments)]
+fn mimo_simulate<'py>(
+    py: Python<'py>,
+    plant: PlantArg,
+    config: &Bound<'py, PyAny>,
+    p: usize,
+    theta0: Option<PyReadonlyArray2<'py, f64>>,
+    max_cond: f64,
+    n: usize,
+    sigma: Vec<f64>,
+    seed: u64,
+    noise: Option<PyReadonlyArray2<'py, f64>>,
+    window: (usize, usize),
+    trajectories: bool,
+    decimate: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut pl = plant.build()?;
+    let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
+    let chol = model::noise_factor(&sigma, pl.p())?;
+    let noise_vec: Option<Vec<f64>> = match &noise {
+        None => None,
+        Some(a) => {
+            let v = a.as_array();
+            if v.shape()[1] != pl.p() {
+                return Err(Error::Shape(format!("noise must be N × p = N × {}, got {:?}", pl.p(), v.shape())).into());
+            }
+            Some(v.iter().copied().collect())
+        }
+    };
+    let rec = RecordSpec { trajectories, decimate };
+    let res = py.detach(|| {
+        let nz = match &noise_vec {
+            Some(v) => MimoNoise::Given(v),
+            None => MimoNoise::Seeded { seed, chol: &chol },
+        };
+        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+        mimo::simulate(&mut pl, &cfg, n, nz, window, rec, seed, &mut check)
+    })?;
+    let (np, d) = (cfg.n_params(), cfg.d());
+    let k = res.theta.len() / np.max(1);
+    let arr = Array3::from_shape_fn((k, d, p), |(t, kk, i)| res.theta[t * np + i * d + kk]).into_pyarray(py);
+    let out = stats_dict(py, res)?;
+    out.set_item("theta", arr)?;
+    Ok(out)
+}
+
+/// mimo_monte_carlo(plant, config, p, theta0, max_cond, n, sigma, window, seeds, threads) -> dict
+#[pyfunction]
+#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, window, seeds, threads=None))]
+#[allow(clippy::too_many_arguments)]
+fn mimo_monte_carlo<'py>(
+    py: Python<'py>,
+    plant: PlantArg,
+    config: &Bound<'py, PyAny>,
+    p: usize,
+    theta0: Option<PyReadonlyArray2<'py, f64>>,
+    max_cond: f64,
+    n: usize,
+    sigma: Vec<f64>,
+    window: (usize, usize),
+    seeds: Vec<u64>,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pl = plant.build()?;
+    let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
+    let chol = model::noise_factor(&sigma, pl.p())?;
+    let res = detach_cancellable(py, |cancel| mimo::monte_carlo(&pl, &cfg, n, &chol, window, &seeds, threads, cancel))?;
+    let out = PyDict::new(py);
+    let pick = |f: fn(&mimo::MimoSeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
+    out.set_item("var", rows(py, pick(|r| &r.var), p)?)?;
+    out.set_item("ms", rows(py, pick(|r| &r.ms), p)?)?;
+    out.set_item("ms_u", rows(py, pick(|r| &r.ms_u), p)?)?;
+    out.set_item("diverged_at", res.iter().map(|r| r.diverged_at.unwrap_or(0)).collect::<Vec<u64>>())?;
+    let per: Vec<_> = res.iter().map(|r| r.safeguards).collect();
+    let mut total = crate::adaptive::Safeguards::default();
+    for s in &per {
+        total.add(s);
+    }
+    out.set_item("safeguards", safeguards_dict(py, &total)?)?;
+    out.set_item("seed_safeguards", seed_safeguards_of(py, &per)?)?;
+    Ok(out)
+}
+
+/// The multivariable adaptive controller: `step(y) -> u` (length-`p` arrays).
+#[pyclass(name = "_MimoController", module = "lqgltr._core", subclass)]
+struct PyMimoController {
+    inner: MimoController,
+    u: Vec<f64>,
+}
+
+#[pymethods]
+impl PyMimoController {
+    #[new]
+    #[pyo3(signature = (config, p, theta0=None, max_cond=MimoConfig::DEFAULT_MAX_COND, seed=0))]
+    fn new(config: &Bound<'_, PyAny>, p: usize, theta0: Option<PyReadonlyArray2<'_, f64>>, max_cond: f64, seed: u64) -> PyResult<Self> {
+        let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
+        let inner = MimoController::new(cfg, seed)?;
+        Ok(PyMimoController { u: vec![0.0; inner.p()], inner })
+    }
+
+    /// One sample: `y[t]` (length `p`) in, `u[t]` out.
+    fn step<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let y = y.as_slice()?;
+        if y.len() != self.inner.p() {
+            return Err(Error::Shape(format!("y must have p = {} entries, got {}", self.inner.p(), y.len())).into());
+        }
+        self.inner.step(y, &mut self.u);
+        Ok(PyArray1::from_slice(py, &self.u))
+    }
+
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        theta_array(py, self.inner.theta(), self.inner.p())
+    }
+
+    fn set_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.set_theta(&theta_vec(&theta))?)
+    }
+
+    fn _inject_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.inject_theta(&theta_vec(&theta))?)
+    }
+
+    #[getter]
+    fn control_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        rows(py, self.inner.control_gain(), self.inner.states())
+    }
+
+    #[getter]
+    fn filter_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        rows(py, self.inner.filter_gain(), self.inner.p())
+    }
+
+    #[getter]
+    fn has_design(&self) -> bool {
+        self.inner.has_design()
+    }
+
+    #[getter]
+    fn p(&self) -> usize {
+        self.inner.p()
+    }
+
+    #[getter]
+    fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        safeguards_dict(py, &self.inner.safeguards)
+    }
+}
+
+/// The common-regressor estimator (see `lqgltr.mimo.MimoEstimator`).
+#[pyclass(name = "_MimoEstimator", module = "lqgltr._core", subclass)]
+struct PyMimoEstimator {
+    inner: MimoEstimator,
+}
+
+#[pymethods]
+impl PyMimoEstimator {
+    #[new]
+    #[pyo3(signature = (p, na, nb, nc, method, form, ts, forgetting, p0, theta0=None, max_trace=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        p: usize,
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: Method,
+        form: TimeBaseArg,
+        ts: Option<f64>,
+        forgetting: f64,
+        p0: PyReadonlyArray2<'_, f64>,
+        theta0: Option<PyReadonlyArray2<'_, f64>>,
+        max_trace: Option<f64>,
+    ) -> PyResult<Self> {
+        let ts = match (form.ts, ts) {
+            (Some(a), Some(b)) if a != b => {
+                return Err(Error::InvalidValue(format!("Ts = {b} contradicts the time base's Ts = {a}")).into());
+            }
+            (a, b) => a.or(b),
+        };
+        let form = Form::from_kind(&form.kind, ts)?;
+        let th = theta0.as_ref().map(theta_vec);
+        let p0 = to_dmatrix(&p0);
+        let mut inner = MimoEstimator::with_prior(p, na, nb, nc, method, form, forgetting, crate::estimate::Prior::Matrix(&p0), th.as_deref())?;
+        if let Some(mt) = max_trace {
+            inner.set_max_trace(mt)?;
+        }
+        Ok(PyMimoEstimator { inner })
+    }
+
+    /// update(y, u_prev) -> eps: one sample (length-`p` arrays); NaN for a dropped sample.
+    fn update<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>, u_prev: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = self.inner.outputs();
+        let (y, u) = (y.as_slice()?, u_prev.as_slice()?);
+        if y.len() != p || u.len() != p {
+            return Err(Error::Shape(format!("y and u_prev must have p = {p} entries, got {} and {}", y.len(), u.len())).into());
+        }
+        let mut eps = vec![0.0; p];
+        self.inner.update(y, u, &mut eps);
+        Ok(PyArray1::from_vec(py, eps))
+    }
+
+    /// run(y, u, u_before) -> (N, d, p): `Θ̂` after each sample of a record.
+    fn run<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray2<'py, f64>, u: PyReadonlyArray2<'py, f64>, u_before: Vec<f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let p = self.inner.outputs();
+        let (yv, uv) = (y.as_array(), u.as_array());
+        if yv.shape()[1] != p || uv.shape()[1] != p {
+            return Err(Error::Shape(format!("y and u must be N × {p}")).into());
+        }
+        let (yf, uf): (Vec<f64>, Vec<f64>) = (yv.iter().copied().collect(), uv.iter().copied().collect());
+        let est = &mut self.inner;
+        let out = py.detach(|| {
+            let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+            mimo::estimate::estimate_record(est, &yf, &uf, &u_before, &mut check)
+        })?;
+        let dp = self.inner.theta().len();
+        let d = dp / p;
+        let n = out.len() / dp.max(1);
+        Ok(Array3::from_shape_fn((n, d, p), |(t, k, i)| out[t * dp + i * d + k]).into_pyarray(py))
+    }
+
+    #[getter]
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        theta_array(py, self.inner.theta(), self.inner.outputs())
+    }
+
+    fn set_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.set_theta(&theta_vec(&theta))?)
+    }
+
+    #[getter(P)]
+    fn p_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        to_pyarray(py, &self.inner.p())
+    }
+
+    #[getter]
+    fn d_factor<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.inner.d_factor())
+    }
+
+    #[getter]
+    fn n_skipped(&self) -> u64 {
+        self.inner.n_skipped()
+    }
+
+    #[getter]
+    fn n_projected(&self) -> u64 {
+        self.inner.n_projected()
+    }
+
+    #[getter]
+    fn p(&self) -> usize {
+        self.inner.outputs()
+    }
+
+    #[getter]
+    fn orders(&self) -> (usize, usize, usize) {
+        self.inner.orders()
+    }
+
+    /// `(A, B, C)` in the shift form as `(k, p, p)` arrays of `A1 …`, `B1 …`, `C1 …`.
+    fn shift_polynomials<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>) {
+        let p = self.inner.outputs();
+        let (a, b, c) = self.inner.shift_polynomials();
+        (coef_array(py, &a, p), coef_array(py, &b, p), coef_array(py, &c, p))
+    }
+}
+
+/// mimo_shift_to_delta(a, b, c, p, ts) -> (alpha, beta, gamma): the estimator's
+/// parametrisation (42) entry by entry, each polynomial its own degree (flat, module storage).
+#[pyfunction]
+fn mimo_shift_to_delta(a: Vec<f64>, b: Vec<f64>, c: Vec<f64>, p: usize, ts: f64) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    check_map(&[&a, &b, &c], p, ts)?;
+    Ok(model::shift_to_delta(&a, &b, &c, p, ts))
+}
+
+/// mimo_delta_to_shift(alpha, beta, gamma, p, ts) -> (a, b, c): the inverse.
+#[pyfunction]
+fn mimo_delta_to_shift(alpha: Vec<f64>, beta: Vec<f64>, gamma: Vec<f64>, p: usize, ts: f64) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    check_map(&[&alpha, &beta, &gamma], p, ts)?;
+    Ok(model::delta_to_shift(&alpha, &beta, &gamma, p, ts))
+}
+
+/// mimo_monic_to_delta(m, p, ts, inverse) -> list: `Ts⁻ᵏ M(1 + Ts γ)` of a monic matrix
+/// polynomial (the model conversion of `A` and `C`), or its inverse.
+#[pyfunction]
+fn mimo_monic_to_delta(m: Vec<f64>, p: usize, ts: f64, inverse: bool) -> PyResult<Vec<f64>> {
+    check_map(&[&m], p, ts)?;
+    Ok(model::shift_to_delta_monic(&m, p, ts, inverse))
+}
+
+fn check_map(polys: &[&Vec<f64>], p: usize, ts: f64) -> Result<()> {
+    if !ts.is_finite() {
+        return Err(Error::NonFinite(format!("Ts must be finite, got {ts}")));
+    }
+    if !(ts > 0.0) {
+        return Err(Error::InvalidValue(format!("Ts must be > 0, got {ts}")));
+    }
+    if p == 0 || p > mimo::MAX_CHANNELS {
+        return Err(Error::InvalidValue(format!("p must be between 1 and {}, got {p}", mimo::MAX_CHANNELS)));
+    }
+    for m in polys {
+        if m.len() % (p * p) != 0 {
+            return Err(Error::Shape(format!("coefficients must be whole {p}×{p} matrices")));
+        }
+        if m.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite("coefficients contain NaN or infinity".into()));
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("MIMO_MAX_CHANNELS", mimo::MAX_CHANNELS)?;
+    m.add("MIMO_DEFAULT_MAX_COND", MimoConfig::DEFAULT_MAX_COND)?;
+    m.add_function(wrap_pyfunction!(mimo_check, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo_simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo_monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo_shift_to_delta, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo_delta_to_shift, m)?)?;
+    m.add_function(wrap_pyfunction!(mimo_monic_to_delta, m)?)?;
+    m.add_class::<PyMimoController>()?;
+    m.add_class::<PyMimoEstimator>()?;
+    Ok(())
+}
