@@ -409,9 +409,11 @@ def test_state_space_plants_equal_the_armax_plant():
     np.testing.assert_allclose(r_c.u, r_a.u, atol=1e-9)
     with pytest.raises(lqgltr.InvalidParameterError):
         lqgltr.simulate(cont)  # no Ts
+    # a 2×2 plant runs the multivariable loop (tests/test_mimo.py); a non-square one is refused
     mimo = lqgltr.StateSpace(np.eye(2) * -1, np.eye(2), np.eye(2))
+    assert isinstance(lqgltr.simulate(mimo, Ts=0.5, N=20), lqgltr.MimoSimulationResult)
     with pytest.raises(lqgltr.ShapeError):
-        lqgltr.simulate(mimo, Ts=0.5)
+        lqgltr.simulate(lqgltr.StateSpace(np.eye(2) * -1, np.ones((2, 1)), np.eye(2)), Ts=0.5)
 
 
 # ---------------------------------------------------------------- hybrid continuous simulation

@@ -792,7 +792,8 @@ _sim = "simulate(P3, N=60, warmup=5, "
 ADAPTIVE = [
     ("sim-plant-None", "simulate(None, Ts=0.5)", IP),
     ("sim-plant-str", "simulate('plant', Ts=0.5)", IP),
-    ("sim-plant-mimo", "simulate(DiscreteStateSpace(F2, np.eye(2), np.eye(2), Ts=0.5), N=50)", SH),
+    # a 2×2 plant runs the multivariable loop (tests/test_mimo_bad_input.py); a non-square one is refused
+    ("sim-plant-nonsquare", "simulate(DiscreteStateSpace(F2, np.ones((2, 1)), np.eye(2), Ts=0.5), N=50)", SH),
     ("sim-plant-D", "simulate(DiscreteStateSpace(F2, G2, H2, [[1.0]], Ts=0.5), N=50)", IP),
     ("sim-cont-plant-noTs", "simulate(StateSpace(A2, B2, C2), N=50)", IP),
     ("sim-plant-nan-duck", "simulate(types.SimpleNamespace(a=[NAN], b=[1.0], c=[], sigma2=0.1, Ts=0.5), N=50)", NF),
@@ -882,7 +883,7 @@ ADAPTIVE = [
     ("sim-hybrid-delta", _sim + "continuous_impl='hybrid')", IP),
     ("sim-hybrid-armax", _sim + "form='continuous', continuous_impl='hybrid')", IP),
     ("sim-hybrid-substeps0", "simulate(StateSpace(A2, B2, C2), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid', substeps=0)", IP),
-    ("sim-hybrid-mimo", "simulate(StateSpace(A2, np.eye(2), np.eye(2)), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid')", SH),
+    ("sim-hybrid-mimo", "simulate(StateSpace(A2, np.eye(2), np.eye(2)), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid')", IP),
     # legal but hostile plants: the result must be finite (or a typed error)
     ("sim-b-zero-shift", "simulate(ARMAX([-0.5], [0.0], Ts=0.5), form='shift', N=300, order=1)", TYPED, FIN),
     ("sim-b-zero-delta", "simulate(ARMAX([-0.5], [0.0], Ts=0.5), form='delta', N=300, order=1)", TYPED, FIN),

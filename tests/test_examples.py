@@ -31,3 +31,22 @@ def test_ltr_own_model(tmp_path):
     assert res_f.max_ratio < 1e-9        # perfect recovery with (12), minimum-phase model
     assert res_p.max_ratio > 1e-2        # the predictor-based controller does not recover
     assert res_c.max_ratio < 0.2         # continuous: recovery improves as rho -> 0
+
+
+def test_mimo_quadruple_tank(tmp_path, capsys):
+    out, rec = _load("mimo_quadruple_tank").main(["--out", str(tmp_path), "--seeds", "8"])
+    for name in ("mimo_quadruple_tank.png", "mimo_quadruple_tank_recovery.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    text = capsys.readouterr().out
+    assert "P-" in text and "P+" in text and "MV level 0.01" in text
+    for form in ("shift", "delta"):  # cheap control at the minimum-variance level σe² = 0.01 per channel
+        r, mc = out[("P-", form)]
+        assert r.y.shape == (1500, 2) and mc.var.shape == (8, 2)
+        assert np.all((0.009 < mc.var_median) & (mc.var_median < 0.0115))
+        assert rec[("P-", form)].max_ratio < 1e-8
+    assert np.all(out[("P-", "continuous")][1].var_median < 0.025)
+    for form in ("shift", "delta", "continuous"):  # P+: the safeguard keeps the loop stable
+        r, mc = out[("P+", form)]
+        assert not mc.diverged.any() and np.all(np.isfinite(mc.var))
+        assert mc.safeguards["unstable_zero"] > 0
+        assert rec[("P+", form)].closed_loop_stable and rec[("P-", form)].closed_loop_stable

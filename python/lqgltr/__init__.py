@@ -32,6 +32,8 @@ from .estimation import Estimator, estimate
 from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .lti import DiscreteStateSpace, StateSpace, zoh
 from .timebase import TimeBase
+from . import mimo, quadtank
+from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains
 from ._study import load_sweep, summarize, sweep
 from .ltr import (
@@ -78,6 +80,12 @@ __all__ = [
     "SimulationResult",
     "monte_carlo",
     "simulate",
+    # the multivariable (p × p) loop, docs/mimo.md
+    "MimoARMAX",
+    "MimoEstimator",
+    "MimoAdaptiveController",
+    "MimoSimulationResult",
+    "MimoMonteCarloResult",
     # LTR design and analysis
     "ConvergenceStudy",
     "FilterGains",

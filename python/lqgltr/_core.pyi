@@ -239,3 +239,145 @@ class _AdaptiveController:
     @property
     def safeguards(self) -> _Safeguards:
         """How often each safeguard acted."""
+
+# ---------------------------------------------------------------- the multivariable loop (lqgltr.mimo)
+
+#: Most channels p of the multivariable loop (``mimo::MAX_CHANNELS``).
+MIMO_MAX_CHANNELS: int
+#: Default bound on cond(HG) of the multivariable cheap-control design.
+MIMO_DEFAULT_MAX_COND: float
+
+class _MimoSimulationDict(TypedDict):
+    t: npt.NDArray[np.uint64]
+    y: _F64
+    u: _F64
+    theta: _F64
+    var: _F64
+    ms: _F64
+    ms_u: _F64
+    window_mean: _F64
+    n: int
+    safeguards: _Safeguards
+    final_theta: _F64
+    control_gain: _F64
+    filter_gain: _F64
+    diverged_at: Optional[int]
+
+def mimo_check(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    p: int,
+    theta0: Optional[_F64],
+    max_cond: float,
+    n: int,
+    sigma: Sequence[float],
+    window: Tuple[int, int],
+    seeds: Optional[Sequence[int]] = None,
+    threads: Optional[int] = None,
+) -> None:
+    """Raise what a multivariable run would raise before it starts; run nothing."""
+
+def mimo_simulate(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    p: int,
+    theta0: Optional[_F64],
+    max_cond: float,
+    n: int,
+    sigma: Sequence[float],
+    seed: int,
+    noise: Optional[_F64],
+    window: Tuple[int, int],
+    trajectories: bool,
+    decimate: int,
+) -> _MimoSimulationDict:
+    """Multivariable closed loop on an ARMAX ({p, a, b, c}) or state-space ({n, p, F, G, H, K}) plant."""
+
+def mimo_monte_carlo(
+    plant: dict[str, Any],
+    config: _LoopConfigLike,
+    p: int,
+    theta0: Optional[_F64],
+    max_cond: float,
+    n: int,
+    sigma: Sequence[float],
+    window: Tuple[int, int],
+    seeds: Sequence[int],
+    threads: Optional[int] = None,
+) -> dict[str, Any]:
+    """One multivariable run per seed in parallel; (S, p) statistics, safeguards summed."""
+
+def mimo_shift_to_delta(a: Sequence[float], b: Sequence[float], c: Sequence[float], p: int, ts: float) -> Tuple[list, list, list]:
+    """Eq. (42) entry by entry, each matrix polynomial with its own degree (estimator parametrisation)."""
+
+def mimo_delta_to_shift(alpha: Sequence[float], beta: Sequence[float], gamma: Sequence[float], p: int, ts: float) -> Tuple[list, list, list]:
+    """Inverse of mimo_shift_to_delta."""
+
+def mimo_monic_to_delta(m: Sequence[float], p: int, ts: float, inverse: bool) -> list:
+    """Ts⁻ᵏ M(1 + Ts γ) of a monic matrix polynomial (or the inverse)."""
+
+class _MimoController:
+    """The multivariable adaptive controller: step(y) -> u (length-p arrays)."""
+
+    def __new__(cls, config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None, max_cond: float = 1e4,
+                seed: int = 0) -> "_MimoController": ...
+    def step(self, y: _F64) -> _F64:
+        """One sample: y[t] in, u[t] out."""
+    @property
+    def theta(self) -> _F64:
+        """Current estimate Θ, (d, p)."""
+    def set_theta(self, theta: _F64) -> None:
+        """Replace the estimate ((d, p), finite)."""
+    def _inject_theta(self, theta: _F64) -> None:
+        """Fault injection: the next redesign sees theta (NaN allowed)."""
+    @property
+    def control_gain(self) -> _F64:
+        """Kc of the current design, (p, n p)."""
+    @property
+    def filter_gain(self) -> _F64:
+        """Kp / Kpδ of the current design, or Kf (36), (n p, p)."""
+    @property
+    def has_design(self) -> bool:
+        """True once a design has been accepted."""
+    @property
+    def p(self) -> int:
+        """Number of channels."""
+    @property
+    def safeguards(self) -> _Safeguards:
+        """How often each safeguard acted."""
+
+class _MimoEstimator:
+    """Common-regressor RLS / RPLR / RPEM for p outputs."""
+
+    def __new__(cls, p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
+                forgetting: float, p0: _F64, theta0: Optional[_F64] = None,
+                max_trace: Optional[float] = None) -> "_MimoEstimator": ...
+    def update(self, y: _F64, u_prev: _F64) -> _F64:
+        """One sample; returns the prediction errors (NaN for a skipped sample)."""
+    def run(self, y: _F64, u: _F64, u_before: Sequence[float]) -> _F64:
+        """Θ after each sample of a record, (N, d, p)."""
+    @property
+    def theta(self) -> _F64:
+        """Current estimate Θ, (d, p)."""
+    def set_theta(self, theta: _F64) -> None:
+        """Replace Θ ((d, p), finite)."""
+    @property
+    def P(self) -> _F64:
+        """Current covariance U D Uᵀ, (d, d)."""
+    @property
+    def d_factor(self) -> _F64:
+        """The diagonal factor D."""
+    @property
+    def n_skipped(self) -> int:
+        """Samples dropped for non-finite data."""
+    @property
+    def n_projected(self) -> int:
+        """RPEM steps shrunk or dropped to keep det C stable."""
+    @property
+    def p(self) -> int:
+        """Number of outputs."""
+    @property
+    def orders(self) -> Tuple[int, int, int]:
+        """(na, nb, nc)."""
+    def shift_polynomials(self) -> Tuple[_F64, _F64, _F64]:
+        """(A, B, C) in shift form as (k, p, p) arrays."""

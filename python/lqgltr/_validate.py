@@ -248,3 +248,13 @@ def _as_matrix(x, name, *, vector_as="column"):
     elif arr.ndim != 2:
         raise ShapeError(f"{name} must be 2-D, got {arr.ndim}-D with shape {arr.shape}")
     return np.ascontiguousarray(arr)
+
+
+def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
+    """The variance window of a run: ``(N//3 + 1, N)`` by default, or a pair of indices
+    (converted only; the core checks ``1 <= start <= end <= N``)."""
+    if window is None:
+        return (N // 3 + 1, N)
+    if not isinstance(window, (tuple, list)) or len(window) != 2:
+        raise InvalidParameterError(f"window must be a pair (start, end) of integer sample indices, got {window!r}")
+    return (_index("window[0]", window[0]), _index("window[1]", window[1]))

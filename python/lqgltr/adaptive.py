@@ -57,12 +57,13 @@ from typing import Any, Iterable, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
+from . import mimo as _mimo
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from ._validate import _index, _real, _real_array
+from ._validate import _index, _real, _real_array, _window
 from ._validate import _nonneg_scalar as _nonneg
 from .lti import DiscreteStateSpace, StateSpace
-from .timebase import TimeBase
+from .timebase import TimeBase, _resolve_ts
 
 __all__ = [
     "AdaptiveController",
@@ -128,35 +129,6 @@ def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[d
 def _check_plant(plant: Any) -> None:
     if not (isinstance(plant, (StateSpace, DiscreteStateSpace)) or all(hasattr(plant, k) for k in ("a", "b", "sigma2"))):
         _plant_arg(plant, 1.0)  # raises the typed error
-
-
-def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Optional[float]:
-    """The sampling period of the run: ``Ts``, the time base's, or the plant's, which
-    must agree (converted only; the core checks ``Ts > 0``)."""
-    tb_ts = getattr(form, "Ts", None) if isinstance(form, TimeBase) else None
-    given = [("Ts", None if Ts is None else _real("Ts", Ts)), ("the time base's Ts", tb_ts)]
-    given = [(what, v) for what, v in given if v is not None]
-    if not given:
-        if plant_ts is None:
-            raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
-        return _real("plant Ts", plant_ts)
-    what, ts = given[0]
-    for other, v in given[1:]:
-        if v != ts:
-            raise InvalidParameterError(f"{what} = {ts} contradicts {other} = {v}")
-    if plant_ts is not None and not np.isclose(ts, float(plant_ts), rtol=1e-12, atol=0):
-        raise InvalidParameterError(
-            f"Ts = {ts} differs from the plant's sampling period {plant_ts}; discretise the plant at Ts"
-        )
-    return ts
-
-
-def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
-    if window is None:
-        return (N // 3 + 1, N)
-    if not isinstance(window, (tuple, list)) or len(window) != 2:
-        raise InvalidParameterError(f"window must be a pair (start, end) of integer sample indices, got {window!r}")
-    return (_index("window[0]", window[0]), _index("window[1]", window[1]))
 
 
 @dataclass(frozen=True)
@@ -240,6 +212,11 @@ def simulate(
         variance); a discrete SISO state space ``x[t+1] = F x + G u + K e``,
         ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); or a continuous
         SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
+        A ``p × p`` plant (an :class:`lqgltr.mimo.MimoARMAX`, or a state space with
+        ``p > 1`` inputs and outputs) runs the multivariable loop,
+        :func:`lqgltr.mimo.simulate`, which returns a
+        :class:`~lqgltr.mimo.MimoSimulationResult` (``y``, ``u`` of shape ``(N, p)``,
+        ``var`` per channel; ``docs/mimo.md``).
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
         Formulation of estimator and design (sections 3-6 of the paper); a
         :class:`~lqgltr.TimeBase` may carry ``Ts`` as well.
@@ -324,6 +301,8 @@ def simulate(
     KeyboardInterrupt
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
+    if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
+        return _mimo.simulate(**locals())
     _check_plant(plant)
     ts = _resolve_ts(Ts, form, _plant_ts(plant))
     cfg = LoopConfig(form=form, Ts=ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
@@ -479,7 +458,9 @@ def monte_carlo(
 
     Parameters
     ----------
-    plant : lqgltr.ARMAX
+    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
+        As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
+        (a :class:`~lqgltr.mimo.MimoMonteCarloResult`, ``var`` of shape ``(S, p)``).
     seeds : iterable of int
         Non-negative seeds.
     window : (int, int), optional
@@ -498,6 +479,8 @@ def monte_carlo(
     KeyboardInterrupt
         Ctrl-C; every worker stops within 65 536 samples and nothing is returned.
     """
+    if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
+        return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, **kwargs)
     args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)
     pd, cfg, N, sigma, win, seed_list, threads = args
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads)
@@ -532,6 +515,10 @@ class AdaptiveController(_core._AdaptiveController):
         (:meth:`AdaptiveController.from_config` takes a :class:`LoopConfig`).
     seed : int
         Seeds the warm-up probing input.
+    p : int
+        Number of channels; ``p > 1`` returns an
+        :class:`lqgltr.mimo.MimoAdaptiveController` for a ``p × p`` plant
+        (``theta0`` then ``(d, p)``, ``step`` takes and returns length-``p`` arrays).
 
     Attributes
     ----------
@@ -571,7 +558,13 @@ class AdaptiveController(_core._AdaptiveController):
         continuous_impl: str = DEFAULTS.continuous_impl,
         nmp_rho: float = DEFAULTS.nmp_rho,
         seed: int = 0,
+        p: int = 1,
     ):
+        if _index("p", p) != 1:  # p channels: the multivariable controller (docs/mimo.md)
+            return _mimo.MimoAdaptiveController(p, form, Ts, order, nc=nc, method=method, rho=rho, mu=mu,
+                                                forgetting=forgetting, P0=P0, theta0=theta0, estimate=estimate,
+                                                hg_min=hg_min, u_max=u_max, warmup=warmup, excitation=excitation,
+                                                continuous_impl=continuous_impl, nmp_rho=nmp_rho, seed=seed)
         if Ts is None:
             raise InvalidParameterError("Ts must be a real number, got None")
         if Ts is DEFAULTS.Ts and isinstance(form, TimeBase) and form.Ts is not None:

@@ -19,11 +19,11 @@ The Rust core reads the same value (its ``kind`` and ``Ts`` attributes), so a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
-from ._validate import _positive_scalar
+from ._validate import _positive_scalar, _real
 from .errors import InvalidParameterError
 
 __all__ = ["TimeBase", "FORMS"]
@@ -153,3 +153,24 @@ class TimeBase:
 
     def __str__(self) -> str:
         return self.kind
+
+
+def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Optional[float]:
+    """The sampling period of the run: ``Ts``, the time base's, or the plant's, which
+    must agree (converted only; the core checks ``Ts > 0``)."""
+    tb_ts = getattr(form, "Ts", None) if isinstance(form, TimeBase) else None
+    given = [("Ts", None if Ts is None else _real("Ts", Ts)), ("the time base's Ts", tb_ts)]
+    given = [(what, v) for what, v in given if v is not None]
+    if not given:
+        if plant_ts is None:
+            raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
+        return _real("plant Ts", plant_ts)
+    what, ts = given[0]
+    for other, v in given[1:]:
+        if v != ts:
+            raise InvalidParameterError(f"{what} = {ts} contradicts {other} = {v}")
+    if plant_ts is not None and not np.isclose(ts, float(plant_ts), rtol=1e-12, atol=0):
+        raise InvalidParameterError(
+            f"Ts = {ts} differs from the plant's sampling period {plant_ts}; discretise the plant at Ts"
+        )
+    return ts

@@ -1,0 +1,173 @@
+"""A plain NumPy/SciPy version of the multivariable adaptive loop, written from the
+equations (docs/mimo.md) independently of the Rust engine, for the sample-for-sample
+cross-check in ``tests/test_mimo.py`` (as ``reference_loop.py`` is for the SISO loop).
+
+Only what the cross-check needs: a p × p ARX plant, common-regressor RLS (textbook
+covariance update), shift / delta / continuous formulations, cheap control (rho = 0) or
+LQ (rho > 0), no warm-up probing (``warmup = 0`` in the engine), and the "hold the last
+good design" safeguards: ``σ_min(HG) < hg_min`` or ``cond(HG) > max_cond``, estimated
+transmission zeros outside the stability region (LQ fallback with ``nmp_rho``), the
+sampled continuous loop not stabilising its model.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import scipy.linalg as sl
+
+
+def _get(v, i):
+    return v[i] if i >= 0 else np.zeros(v.shape[1])
+
+
+def shift_regression(y, u, t, n):
+    """(y[t], φ) with φ = [-y[t-1]; …; -y[t-n]; u[t-1]; …; u[t-n]]."""
+    phi = [-_get(y, t - i) for i in range(1, n + 1)] + [_get(u, t - i) for i in range(1, n + 1)]
+    return y[t], np.concatenate(phi)
+
+
+def _delta_k(v, t, n, k, ts):
+    """δ^k v at t-n (a vector): Σ_j binom(k, j) (-1)^(k-j) v[t-n+j] / ts^k."""
+    return sum(comb(k, j) * (-1) ** (k - j) * _get(v, t - n + j) for j in range(k + 1)) / ts**k
+
+
+def delta_regression(y, u, t, n, ts):
+    """(δⁿy[t-n], [-δ^(n-1)y; …; -y; δ^(n-1)u; …; u] at t-n), channel by channel."""
+    z = _delta_k(y, t, n, n, ts)
+    phi = [-_delta_k(y, t, n, k, ts) for k in range(n - 1, -1, -1)] + \
+          [_delta_k(u, t, n, k, ts) for k in range(n - 1, -1, -1)]
+    return z, np.concatenate(phi)
+
+
+def companion(blocks):
+    """[[-M1, I, 0, …], …, [-Mn, 0, …]] for blocks M (n, p, p)."""
+    n, p = blocks.shape[0], blocks.shape[1]
+    F = np.zeros((n * p, n * p))
+    for k in range(n):
+        F[k * p:(k + 1) * p, :p] = -blocks[k]
+        if k + 1 < n:
+            F[k * p:(k + 1) * p, (k + 1) * p:(k + 2) * p] = np.eye(p)
+    return F
+
+
+def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
+        nmp_rho=1e-4, continuous_impl="zoh-direct"):
+    """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k u[t-k] + e[t]``.
+
+    ``A``, ``B``: (na, p, p), (nb, p, p); ``noise``: (N, p). Returns ``(y, u, theta)``
+    with ``theta`` of shape (N, d, p).
+    """
+    N, p = noise.shape
+    d = 2 * n * p
+    theta = np.zeros((d, p)) if theta0 is None else np.array(theta0, dtype=float)
+    P = P0 * np.eye(d)
+    y = np.zeros((N, p))
+    u = np.zeros((N, p))
+    th = np.zeros((N, d, p))
+    nn = n * p
+    x = np.zeros(nn)
+    design = None
+    H = np.eye(p, nn)
+    cbin = np.concatenate([comb(n, k) / ts**k * np.eye(p) for k in range(1, n + 1)])  # Cδ of C = I
+    for t in range(N):
+        # plant (37), C = I
+        yt = noise[t].copy()
+        for k in range(A.shape[0]):
+            if t - k - 1 >= 0:
+                yt -= A[k] @ y[t - k - 1]
+        for k in range(B.shape[0]):
+            if t - k - 1 >= 0:
+                yt += B[k] @ u[t - k - 1]
+        y[t] = yt
+        # common-regressor RLS
+        z, phi = shift_regression(y, u, t, n) if form == "shift" else delta_regression(y, u, t, n, ts)
+        eps = z - theta.T @ phi
+        Pphi = P @ phi
+        K = Pphi / (lam + phi @ Pphi)
+        theta = theta + np.outer(K, eps)
+        P = (P - np.outer(K, Pphi)) / lam
+        P = 0.5 * (P + P.T)
+        th[t] = theta
+        # design: Θᵀ = [A1 … An | B1 … Bn] (α, β in delta form)
+        Tt = theta.T
+        Ah = np.array([Tt[:, k * p:(k + 1) * p] for k in range(n)])
+        Bh = np.array([Tt[:, nn + k * p: nn + (k + 1) * p] for k in range(n)])
+        F = companion(Ah)
+        G = Bh.reshape(nn, p)
+        Kp = -Ah.reshape(nn, p) if form == "shift" else cbin - Ah.reshape(nn, p)
+        s = 1.0 if form == "shift" else ts
+        HG = s * Bh[0]
+        sv = np.linalg.svd(HG, compute_uv=False)
+        ok = sv[-1] >= hg_min and sv[0] <= max_cond * sv[-1]
+        rho_t = rho
+        if ok:
+            # zeros of det(B1 z^(n-1) + … + Bn): eigenvalues of the companion of B1⁻¹B_k
+            M = np.array([np.linalg.solve(Bh[0], Bh[k]) for k in range(1, n)]).reshape(n - 1, p, p)
+            lam_z = np.linalg.eigvals(companion(M)) if n > 1 else np.zeros(0)
+            if form == "shift":
+                inside = bool(np.all(np.abs(lam_z) < 1))
+            elif form == "delta":
+                inside = bool(np.all(np.abs(1 + ts * lam_z) < 1))
+            else:
+                inside = bool(np.all(lam_z.real < 0))
+            if not inside and rho == 0:
+                ok = nmp_rho > 0
+                rho_t = nmp_rho
+        if ok and form in ("shift", "delta"):
+            if rho_t == 0:
+                L = -np.linalg.solve(HG, H)
+            else:
+                Fs = F if form == "shift" else np.eye(nn) + ts * F
+                Gs = s * G
+                R = rho_t * np.eye(p)
+                X = sl.solve_discrete_are(Fs, Gs, H.T @ H, R)
+                L = -np.linalg.solve(R + Gs.T @ X @ Gs, Gs.T @ X)
+            design = (F, G, Kp, L)
+        elif ok:
+            Ac, Bc, Cc = F, G, H
+            try:
+                Pc = sl.solve_continuous_are(Ac, Bc, Cc.T @ Cc, rho_t * np.eye(p))
+                Pf = sl.solve_continuous_are(Ac.T, Cc.T, Kp @ Kp.T, mu * np.eye(p))
+            except (np.linalg.LinAlgError, ValueError):
+                Pc = None
+            if Pc is not None:
+                Kc = -(Bc.T @ Pc) / rho_t  # (33)
+                Kf = Pf @ Cc.T / mu  # (36)
+                Acl = Ac + Bc @ Kc - Kf @ Cc
+                aug = np.zeros((nn + p, nn + p))
+                aug[:nn, :nn] = Acl * ts
+                aug[:nn, nn:] = Kf * ts
+                E = sl.expm(aug)
+                Phi, Gam = E[:nn, :nn], E[:nn, nn:]
+                Fm, Gm = np.eye(nn) + ts * Ac, ts * Bc
+                if continuous_impl == "zoh":
+                    Ux, Uc = np.zeros((p, p)), Kc
+                else:
+                    Ux, Uc = Kc @ Gam, Kc @ Phi
+                Mcl = np.block([[Fm + Gm @ Ux @ Cc, Gm @ Uc], [Gam @ Cc, Phi]])
+                if np.max(np.abs(np.linalg.eigvals(Mcl))) < 1:
+                    design = (Phi, Gam, Kc)
+        # filter and control law
+        if design is None:
+            ut = np.zeros(p)
+        elif form in ("shift", "delta"):
+            Fd, Gd, Kpd, L = design
+            ytil = yt - x[:p]
+            if form == "shift":
+                m = Fd @ x + Kpd @ ytil  # F x̂[t|t] = F x̂[t|t-1] + Kp ỹ
+            else:
+                m = x + ts * (Fd @ x + Kpd @ ytil)  # (21)-(22)
+            ut = L @ m
+            x = m + s * Gd @ ut
+        else:
+            Phi, Gam, Kc = design
+            if continuous_impl == "zoh":
+                ut = Kc @ x
+                x = Phi @ x + Gam @ yt
+            else:
+                x = Phi @ x + Gam @ yt
+                ut = Kc @ x
+        u[t] = ut
+    return y, u, th

@@ -1,0 +1,289 @@
+"""The multivariable (p × p) loop, docs/mimo.md.
+
+Cross-checked against independent references: a plain NumPy loop
+(``reference_loop_mimo.py``) sample for sample, the SISO estimator for ``p = 1`` bit for
+bit, a textbook NumPy RLS for ``p = 2``, frequency responses of the state space a model
+was built from, the closed form of Johansson's zero condition, and the minimum-variance
+level ``Σe_ii`` of cheap control on a true-order ARX plant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lqgltr
+from lqgltr import mimo
+from lqgltr import quadtank as qt
+
+import reference_loop_mimo as ref
+
+NONE = np.zeros((0, 2, 2))
+
+
+def _theta(A, B, form, Ts):
+    if form != "shift":
+        A, B, _ = mimo.mimo_shift_to_delta(A, B, None, Ts)
+    return mimo._join_theta(A, B, NONE[:, :A.shape[1], :A.shape[1]])
+
+
+# ---------------------------------------------------------------- the NumPy reference loop
+
+@pytest.mark.parametrize("point", ["P-", "P+"])
+@pytest.mark.parametrize("form, rho", [("shift", 0.0), ("delta", 0.0), ("shift", 0.01), ("delta", 0.01),
+                                       ("continuous", 1e-2)])
+def test_engine_equals_numpy_loop_sample_for_sample(point, form, rho):
+    Ts = 5.0
+    plant = qt.arx_plant(point, Ts=Ts)
+    N = 100 if form == "continuous" else 300  # the SciPy reference is slow for the CAREs
+    e = 0.1 * np.random.default_rng(11).standard_normal((N, 2))
+    theta0 = _theta(0.9 * plant.A, 1.2 * plant.B, form, Ts)
+    r = lqgltr.simulate(plant, form=form, N=N, rho=rho, noise=e, warmup=0, theta0=theta0)
+    y, u, th = ref.run(plant.A, plant.B, e, form, Ts, rho=rho, theta0=theta0)
+    scale = max(1.0, np.max(np.abs(u)))
+    np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-8 * scale)
+    np.testing.assert_allclose(r.u, u, rtol=0, atol=1e-8 * scale)
+    np.testing.assert_allclose(r.theta, th, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(th))))
+    assert r.y.shape == (N, 2) and r.u.shape == (N, 2) and r.var.shape == (2,)
+
+
+# ---------------------------------------------------------------- the estimator
+
+@pytest.mark.parametrize("method, nc", [("rls", 0), ("rplr", 1), ("rpem", 2)])
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_p1_estimator_is_the_siso_estimator_bit_for_bit(method, nc, form):
+    rng = np.random.default_rng(5)
+    Ts = 0.3 if form == "delta" else None
+    for trial in range(8):
+        na, nb = rng.integers(1, 4, size=2)
+        lam = [1.0, 0.98][trial % 2]
+        siso = lqgltr.Estimator(na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=50.0)
+        multi = mimo.MimoEstimator(1, na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=50.0)
+        u_prev, y1 = 0.0, 0.0
+        for t in range(400):
+            u = rng.standard_normal() if t % 150 < 100 else 0.0
+            y = 0.7 * y1 + 0.5 * u_prev + 0.1 * rng.standard_normal()
+            e1 = siso.update(y, u_prev)
+            e2 = multi.update([y], [u_prev])
+            assert np.float64(e1).tobytes() == e2.tobytes()
+            y1, u_prev = y, u
+        assert siso.theta.tobytes() == multi.theta.ravel().tobytes()
+        assert siso.P.tobytes() == multi.P.tobytes()
+
+
+def test_two_output_estimator_equals_textbook_rls_and_finds_the_plant():
+    plant = qt.arx_plant("P-", Ts=5.0)
+    N = 2000
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((N, 2))
+    e = 0.1 * rng.standard_normal((N, 2))
+    y = np.zeros((N, 2))
+    for t in range(N):
+        y[t] = e[t] + sum(-plant.A[k] @ y[t - k - 1] + plant.B[k] @ u[t - k - 1] for k in range(2) if t - k - 1 >= 0)
+    est = mimo.MimoEstimator(2, 2, 2, forgetting=0.999)
+    hist = est.run(y, u)
+    theta, P = np.zeros((8, 2)), 100.0 * np.eye(8)
+    for t in range(N):
+        _, phi = ref.shift_regression(y, np.vstack([u]), t, 2)
+        Pphi = P @ phi
+        K = Pphi / (0.999 + phi @ Pphi)
+        theta = theta + np.outer(K, y[t] - theta.T @ phi)
+        P = (P - np.outer(K, Pphi)) / 0.999
+    np.testing.assert_allclose(hist[-1], theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(est.P, P, rtol=1e-8, atol=1e-12)
+    m = est.model(Ts=5.0)
+    np.testing.assert_allclose(m.A, plant.A, atol=0.05)  # slow poles (0.81 … 0.95): A is the slowest to settle
+    np.testing.assert_allclose(m.B, plant.B, atol=0.01)
+
+
+# ---------------------------------------------------------------- models
+
+def test_from_state_space_has_the_frequency_response_of_the_state_space():
+    w = np.logspace(-3, np.log10(np.pi / 5.0), 25)
+    sc = qt.linearized("P-")
+    sd = sc.to_discrete(5.0)
+    for structure, order in (("observability", 2), ("scalar", 4)):
+        m = mimo.MimoARMAX.from_state_space(sc, Ts=5.0, structure=structure)
+        assert m.n == order and m.p == 2
+        np.testing.assert_allclose(m.freqresp(w), sd.freqresp(w), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(m.innovation_form().freqresp(w), sd.freqresp(w), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(m.delta_form().freqresp(w), sd.freqresp(w), rtol=1e-8, atol=1e-12)
+    # an innovation model: C(q) reproduces the e → y response
+    rng = np.random.default_rng(1)
+    K = 0.1 * rng.standard_normal((4, 2))
+    dk = lqgltr.DiscreteStateSpace(sd.F, sd.G, sd.H, Ts=5.0, K=K)
+    m = mimo.MimoARMAX.from_state_space(dk, noise="innovation")
+    z = np.exp(1j * w * 5.0)
+    A, _, C = m.polynomials()
+    zi = z[:, None, None, None] ** -np.arange(A.shape[0])[None, :, None, None]
+    noise_tf = np.linalg.solve((zi * A[None]).sum(1), (zi * C[None]).sum(1))
+    np.testing.assert_allclose(noise_tf, dk.innovation_model().freqresp(w), rtol=1e-9, atol=1e-12)
+
+
+def test_matrix_delta_map_is_the_scalar_map_entry_by_entry_and_inverts():
+    rng = np.random.default_rng(2)
+    A, B, C = rng.standard_normal((2, 2, 2)) * 0.3, rng.standard_normal((2, 2, 2)), rng.standard_normal((1, 2, 2)) * 0.2
+    al, be, ga = mimo.mimo_shift_to_delta(A, B, C, 0.4)
+    for r in range(2):
+        for c in range(2):
+            if r == c:
+                a_s, b_s, g_s = lqgltr.shift_to_delta(A[:, r, c], B[:, r, c], C[:, r, c], 0.4)
+                np.testing.assert_allclose(al[:, r, c], a_s, rtol=1e-14)
+                np.testing.assert_allclose(ga[:, r, c], g_s, rtol=1e-14)
+            else:  # an off-diagonal entry has no leading qⁿ: Ts⁻ⁿ Σ A_k,rc (1 + Ts γ)ⁿ⁻ᵏ
+                g = 0.37
+                lhs = sum(A[k, r, c] * (1 + 0.4 * g) ** (1 - k) for k in range(2)) / 0.16
+                assert abs(lhs - np.polyval(np.r_[0.0, al[:, r, c]], g)) < 1e-12
+            np.testing.assert_allclose(be[:, r, c], lqgltr.shift_to_delta(A[:, 0, 0], B[:, r, c], (), 0.4)[1], rtol=1e-14)
+    A2, B2, C2 = mimo.mimo_delta_to_shift(al, be, ga, 0.4)
+    np.testing.assert_allclose(A2, A, atol=1e-12)
+    np.testing.assert_allclose(B2, B, atol=1e-12)
+    np.testing.assert_allclose(C2[:1], C, atol=1e-12)
+    m = mimo.MimoARMAX(A, B, C, Ts=0.4)
+    m2 = mimo.MimoARMAX.from_delta(*m.delta_parameters(), Ts=0.4)
+    np.testing.assert_allclose(m2.A, A, atol=1e-12)
+
+
+def test_innovation_form_is_block_observer_canonical():
+    m = qt.arx_plant("P-", Ts=5.0)
+    s = m.innovation_form()
+    A, B = m.A, m.B
+    np.testing.assert_array_equal(s.F[:2, :2], -A[0])
+    np.testing.assert_array_equal(s.F[2:, :2], -A[1])
+    np.testing.assert_array_equal(s.F[:2, 2:], np.eye(2))
+    np.testing.assert_array_equal(s.G, np.vstack(B))
+    np.testing.assert_array_equal(s.K, -np.vstack(A))  # kp = c - a with C = I
+    np.testing.assert_array_equal(s.H, np.eye(2, 4))
+    # its poles are the roots of det(z² A(z⁻¹)) and its zeros those of det(B1 z + B2)
+    z = s.zeros()
+    for zz in z:
+        assert abs(np.linalg.det(B[0] * zz + B[1])) < 1e-12
+    for pz in s.poles():
+        assert abs(np.linalg.det(pz**2 * np.eye(2) + A[0] * pz + A[1])) < 1e-12
+
+
+# ---------------------------------------------------------------- the benchmark
+
+@pytest.mark.parametrize("point, mp", [("P-", True), ("P+", False)])
+def test_quadruple_tank_zeros(point, mp):
+    zc = qt.zeros_closed_form(point)
+    np.testing.assert_allclose(np.sort(qt.linearized(point).zeros().real), zc, rtol=1e-10)
+    g1, g2 = qt.OPERATING_POINTS[point]["gamma"]
+    assert (g1 + g2 > 1) == mp  # Johansson: minimum phase iff 1 < γ1 + γ2 ≤ 2
+    assert np.all(zc < 0) == mp and np.sum(zc > 0) == (0 if mp else 1)
+    expected = {"P-": (-0.058, -0.017), "P+": (-0.056, 0.013)}[point]
+    np.testing.assert_allclose(zc, expected, atol=6e-4)
+    Tr = {"P-": (62.7, 90.3, 23.9, 30.0), "P+": (63.2, 91.4, 39.0, 56.1)}[point]
+    np.testing.assert_allclose(qt.time_constants(point), Tr, atol=0.05)
+    d = qt.arx_plant(point, Ts=5.0)
+    assert d.is_minimum_phase() == mp
+    assert d.is_stable()
+
+
+def test_cheap_control_settles_at_the_minimum_variance_level_on_p_minus():
+    plant = qt.arx_plant("P-", Ts=5.0, sigma2=0.01)
+    for form in ("shift", "delta"):
+        mc = lqgltr.monte_carlo(plant, seeds=range(24), N=1500, form=form)
+        assert mc.var.shape == (24, 2)
+        assert not mc.diverged.any()
+        np.testing.assert_array_less(mc.var_median, 1.1 * 0.01)
+        np.testing.assert_array_less(0.9 * 0.01, mc.var_median)
+    mc = lqgltr.monte_carlo(plant, seeds=range(12), N=1500, form="continuous", rho=1e-2, warmup=40)
+    assert not mc.diverged.any()
+    np.testing.assert_array_less(mc.var_median, 2.0 * 0.01)
+
+
+def test_safeguard_keeps_the_loop_stable_on_p_plus():
+    plant = qt.arx_plant("P+", Ts=5.0, sigma2=0.01)
+    for form in ("shift", "delta"):
+        mc = lqgltr.monte_carlo(plant, seeds=range(16), N=1500, form=form)
+        assert not mc.diverged.any()
+        assert np.all(mc.seed_safeguards["unstable_zero"] > 1000)  # nearly every sample: LQ fallback
+        assert np.all(np.isfinite(mc.var)) and np.max(mc.var) < 50.0
+    # the cheap-control gain without the safeguard: the plant's zero at 1.066 is cancelled
+    r = lqgltr.simulate(plant, form="shift", N=400, nmp_rho=0.0, seed=0)
+    assert r.safeguards["unstable_zero"] > 0
+
+
+# ---------------------------------------------------------------- the public entry points
+
+def test_simulate_monte_carlo_and_controller_dispatch_to_the_mimo_loop():
+    plant = qt.arx_plant("P-", Ts=5.0)
+    r = lqgltr.simulate(plant, form="delta", N=200, seed=3)
+    assert isinstance(r, lqgltr.MimoSimulationResult)
+    assert r.y.shape == (200, 2) and r.u.shape == (200, 2) and r.theta.shape == (200, 8, 2)
+    assert r.control_gain.shape == (2, 4) and r.filter_gain.shape == (4, 2)
+    mc = lqgltr.monte_carlo(plant, seeds=[3, 4], N=200, form="delta", threads=1)
+    mc2 = lqgltr.monte_carlo(plant, seeds=[3, 4], N=200, form="delta", threads=2)
+    np.testing.assert_array_equal(mc.var, mc2.var)
+    np.testing.assert_array_equal(mc.var[0], r.var)
+    # the controller for a plant of one's own, stepped by hand, is the simulate loop
+    e = 0.1 * np.random.default_rng(0).standard_normal((120, 2))
+    r = lqgltr.simulate(plant, form="shift", N=120, noise=e, seed=7)
+    ctl = lqgltr.AdaptiveController("shift", 5.0, 2, p=2, seed=7)
+    assert isinstance(ctl, mimo.MimoAdaptiveController)
+    y_hist, u_hist = np.zeros((120, 2)), np.zeros((120, 2))
+    for t in range(120):
+        yt = e[t] + sum(-plant.A[k] @ y_hist[t - k - 1] + plant.B[k] @ u_hist[t - k - 1] for k in range(2) if t > k)
+        y_hist[t] = yt
+        u_hist[t] = ctl.step(yt)
+    np.testing.assert_allclose(y_hist, r.y, rtol=0, atol=1e-12 * max(1, np.abs(r.y).max()))
+    np.testing.assert_allclose(u_hist, r.u, rtol=0, atol=1e-12 * max(1, np.abs(r.u).max()))
+    assert ctl.safeguards == r.safeguards
+    # a continuous state-space plant is sampled by ZOH, white measurement noise
+    rs = lqgltr.simulate(qt.linearized("P-"), Ts=5.0, form="shift", N=100, sigma2=0.01)
+    assert rs.y.shape == (100, 2)
+
+
+def test_seed_gives_the_same_noise_stream_as_the_siso_loop_for_p1():
+    siso = lqgltr.ARMAX([-0.5], [1.0], sigma2=0.1, Ts=1.0)
+    multi = mimo.MimoARMAX([[[-0.5]]], [[[1.0]]], Sigma=0.1, Ts=1.0)
+    r1 = lqgltr.simulate(siso, form="shift", N=50, order=1, seed=4, estimate=False, theta0=[0.0, 0.0])
+    r2 = lqgltr.simulate(multi, form="shift", N=50, order=1, seed=4, estimate=False, theta0=np.zeros((2, 1)))
+    np.testing.assert_array_equal(r1.y, r2.y[:, 0])
+
+
+# ---------------------------------------------------------------- recovery
+
+def test_recovery_of_a_minimum_phase_model_is_perfect_with_cheap_control():
+    m = qt.arx_plant("P-", Ts=5.0)
+    w = np.logspace(-3, np.log10(np.pi / 5), 60)
+    for form in ("shift", "delta"):
+        res = mimo.recovery_of_model(m, w, form=form)
+        assert res.sv_phi.shape == (60, 2)
+        assert res.max_ratio < 1e-8 and res.closed_loop_stable
+    rc = mimo.recovery_of_model(m, w, form="continuous", rho=1e-6)
+    assert rc.closed_loop_stable and rc.max_ratio < 0.2
+    with pytest.warns(lqgltr.NonMinimumPhaseWarning):
+        rn = mimo.recovery_of_model(qt.arx_plant("P+", Ts=5.0), w, form="shift", rho=0.0)
+    assert not rn.closed_loop_stable  # cheap control cancels the unstable zero
+    with pytest.warns(lqgltr.NonMinimumPhaseWarning):
+        rl = mimo.recovery_of_model(qt.arx_plant("P+", Ts=5.0), w, form="shift")  # the loop's LQ fallback
+    assert rl.rho == lqgltr.config.DEFAULTS.nmp_rho and rl.closed_loop_stable and rl.max_ratio > 0.1
+
+
+def test_design_for_the_estimated_model_stabilises_the_plant_and_recovers():
+    # closed-loop identification under minimum-variance control does not make θ̂ converge
+    # to the plant's parameters (the low-frequency gain is not excited), but the design
+    # for θ̂ must recover its own target and stabilise the true plant (self-tuning)
+    plant = qt.arx_plant("P-", Ts=5.0)
+    w = np.logspace(-3, np.log10(np.pi / 5), 40)
+    for form in ("shift", "delta"):
+        r = lqgltr.simulate(plant, form=form, N=3000, seed=2)
+        m = r.model()
+        assert m.is_minimum_phase()
+        res = mimo.recovery_of_model(m, w, form=form)
+        assert res.max_ratio < 1e-8 and res.closed_loop_stable
+        true_loop = lqgltr.feedback_loop(plant.innovation_form().to_form(form), res.comp)
+        assert true_loop.is_stable()
+
+
+def test_readme_multivariable_example_runs():
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    code = re.search(r"## Multivariable plants\n.*?```python\n(.*?)```", text, re.S).group(1)
+    ns: dict = {"lqgltr": lqgltr}
+    exec(compile(code, "README.md", "exec"), ns)
+    assert np.all(np.abs(ns["r"].var - 0.01) < 0.003)

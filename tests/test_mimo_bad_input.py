@@ -1,0 +1,147 @@
+"""Bad and unusual input for the multivariable loop (docs/mimo.md), in process.
+
+Non-square plants, mismatched ``p``, singular ``B1`` throughout, NaN: a typed error of
+:mod:`lqgltr.errors` or a counted safeguard with a finite result — never a panic
+(``pyo3_runtime.PanicException`` is a ``BaseException`` and would escape
+``pytest.raises``), never NaN returned silently.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lqgltr
+from lqgltr import mimo
+from lqgltr import quadtank as qt
+from lqgltr.errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError
+
+SH, NF, IP = ShapeError, NonFiniteError, InvalidParameterError
+QT = qt.arx_plant("P-", Ts=5.0)
+I2 = np.eye(2)
+A2 = np.array([[[-0.5, 0.1], [0.0, -0.4]]])
+B2 = np.array([[[1.0, 0.2], [0.1, 0.8]]])
+
+CASES = [
+    # non-square plants
+    ("sim-ss-2x1", lambda: lqgltr.simulate(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0, N=20), SH),
+    ("sim-dss-1x2", lambda: lqgltr.simulate(lqgltr.DiscreteStateSpace(0.5 * I2, I2, np.ones((1, 2)), Ts=1.0), N=20), SH),
+    ("mc-ss-2x1", lambda: lqgltr.monte_carlo(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0, N=20, seeds=[0]), SH),
+    ("armax-nonsquare", lambda: mimo.MimoARMAX(np.zeros((1, 2, 3)), np.zeros((1, 2, 3))), SH),
+    ("from-ss-nonsquare", lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0), SH),
+    # mismatched p
+    ("armax-A-vs-B", lambda: mimo.MimoARMAX(np.zeros((1, 3, 3)), B2), SH),
+    ("armax-C-vs-B", lambda: mimo.MimoARMAX(A2, B2, np.zeros((1, 3, 3))), SH),
+    ("armax-sigma-shape", lambda: mimo.MimoARMAX(A2, B2, Sigma=np.eye(3)), SH),
+    ("sim-theta0-shape", lambda: lqgltr.simulate(QT, N=20, theta0=np.zeros((8, 3))), SH),
+    ("sim-theta0-1d", lambda: lqgltr.simulate(QT, N=20, theta0=np.zeros(16)), SH),
+    ("sim-noise-p", lambda: lqgltr.simulate(QT, N=20, noise=np.zeros((20, 3))), SH),
+    ("sim-noise-N", lambda: lqgltr.simulate(QT, N=20, noise=np.zeros((19, 2))), SH),
+    ("sim-noise-1d", lambda: lqgltr.simulate(QT, N=20, noise=np.zeros(40)), SH),
+    ("sim-sigma2-shape", lambda: lqgltr.simulate(QT, N=20, sigma2=np.eye(3)), SH),
+    ("ctl-step-length", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2).step([1.0, 2.0, 3.0]), SH),
+    ("ctl-step-scalar", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2).step(1.0), SH),
+    ("ctl-theta0-shape", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2, theta0=np.zeros((4, 2))), SH),
+    ("ctl-set-theta", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2).set_theta(np.zeros((8, 3))), SH),
+    ("est-update-length", lambda: mimo.MimoEstimator(2, 1, 1).update([1.0], [0.0, 0.0]), SH),
+    ("est-P0-shape", lambda: mimo.MimoEstimator(2, 1, 1, P0=np.eye(3)), SH),
+    ("est-theta0-shape", lambda: mimo.MimoEstimator(2, 1, 1, theta0=np.zeros((4, 1))), SH),
+    ("est-run-shape", lambda: mimo.MimoEstimator(2, 1, 1).run(np.zeros((5, 2)), np.zeros((5, 3))), SH),
+    # channels and options out of range
+    ("ctl-p0", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=0), IP),
+    ("ctl-p-huge", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=mimo.MAX_CHANNELS + 1), IP),
+    ("ctl-p-float", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2.0), IP),
+    ("est-p0", lambda: mimo.MimoEstimator(0, 1, 1), IP),
+    ("sim-max-cond-small", lambda: mimo.simulate(QT, N=20, max_cond=0.5), IP),
+    ("sim-max-cond-nan", lambda: mimo.simulate(QT, N=20, max_cond=float("nan")), NF),
+    ("sim-hybrid", lambda: lqgltr.simulate(QT, N=20, form="continuous", continuous_impl="hybrid"), IP),
+    ("sim-order-too-big", lambda: lqgltr.simulate(QT, N=20, order=40), IP),
+    ("sim-window", lambda: lqgltr.simulate(QT, N=20, window=(5, 30)), IP),
+    ("mc-bad-kw", lambda: lqgltr.monte_carlo(QT, N=20, seeds=[0], bogus=1), TypeError),
+    ("mc-noise-kw", lambda: lqgltr.monte_carlo(QT, N=20, seeds=[0], noise=np.zeros((20, 2))), IP),
+    ("mc-no-seeds", lambda: lqgltr.monte_carlo(QT, N=20, seeds=[]), IP),
+    ("mc-threads0", lambda: lqgltr.monte_carlo(QT, N=20, seeds=[0], threads=0), IP),
+    # models
+    ("armax-nan", lambda: mimo.MimoARMAX(A2 * np.nan, B2), NF),
+    ("armax-B-empty", lambda: mimo.MimoARMAX(A2, np.zeros((0, 2, 2))), SH),
+    ("armax-sigma-indef", lambda: mimo.MimoARMAX(A2, B2, Sigma=np.diag([1.0, -1.0])), IP),
+    ("armax-sigma-asym", lambda: mimo.MimoARMAX(A2, B2, Sigma=np.array([[1.0, 0.5], [0.0, 1.0]])), IP),
+    ("armax-sigma-nan", lambda: mimo.MimoARMAX(A2, B2, Sigma=float("nan")), NF),
+    ("armax-Ts-neg", lambda: mimo.MimoARMAX(A2, B2, Ts=-1.0), IP),
+    ("armax-str", lambda: mimo.MimoARMAX("A", B2), IP),
+    ("armax-poly-lead", lambda: mimo.MimoARMAX.from_polynomials(np.zeros((2, 2, 2)), np.zeros((2, 2, 2))), IP),
+    ("armax-no-Ts", lambda: mimo.MimoARMAX(A2, B2).innovation_form(), IP),
+    ("from-ss-D", lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-I2, I2, I2, I2), Ts=1.0), IP),
+    ("from-ss-noTs", lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-I2, I2, I2)), IP),
+    ("from-ss-structure", lambda: mimo.MimoARMAX.from_state_space(qt.linearized(), Ts=1.0, structure="x"), IP),
+    ("from-ss-obs-impossible",
+     lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-np.eye(3), np.ones((3, 2)), np.eye(2, 3)), Ts=1.0,
+                                             structure="observability"), IP),
+    ("from-ss-innov-noK", lambda: mimo.MimoARMAX.from_state_space(qt.linearized(), Ts=1.0, noise="innovation"), IP),
+    ("map-Ts-none", lambda: mimo.mimo_shift_to_delta(A2, B2), IP),
+    ("map-Ts-zero", lambda: mimo.mimo_shift_to_delta(A2, B2, None, 0.0), IP),
+    ("map-inv-shape", lambda: mimo.mimo_delta_to_shift(A2, np.zeros((2, 2, 2)), None, 1.0), SH),
+    ("recovery-form", lambda: mimo.recovery_of_model(QT, [0.1], form="z"), IP),
+    ("recovery-model", lambda: mimo.recovery_of_model(lqgltr.ARMAX([0.5], [1.0], Ts=1.0), [0.1]), IP),
+    ("quadtank-point", lambda: qt.arx_plant("P0"), IP),
+    ("quadtank-Ts", lambda: qt.arx_plant("P-", Ts=0.0), IP),
+]
+
+
+@pytest.mark.parametrize("name, call, exc", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_raises_the_typed_error(name, call, exc):
+    with pytest.raises(exc):
+        call()
+
+
+def _finite_or_diverged(call):
+    try:
+        r = call()
+    except DivergenceError as e:  # a typed error with the partial run
+        r = e.result
+    assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.u)) and np.all(np.isfinite(r.theta))
+    return r
+
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous"])
+def test_singular_b1_throughout_is_counted_never_nan(form):
+    # the plant's B1 is rank one, the known model's too: every design is refused (small_hg)
+    Bs = np.array([[[1.0, 1.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    plant = mimo.MimoARMAX(np.concatenate([A2, 0 * A2]), Bs, Sigma=0.01, Ts=1.0)
+    theta0 = mimo._join_theta(np.concatenate([A2, 0 * A2]), Bs, np.zeros((0, 2, 2)))
+    if form != "shift":
+        al, be, _ = mimo.mimo_shift_to_delta(np.concatenate([A2, 0 * A2]), Bs, None, 1.0)
+        theta0 = mimo._join_theta(al, be, np.zeros((0, 2, 2)))
+    r = lqgltr.simulate(plant, form=form, N=100, estimate=False, theta0=theta0)
+    assert r.safeguards["small_hg"] == 100
+    assert np.all(r.u[10:] == 0.0) and np.all(np.isfinite(r.y))
+    # adaptive: B̂1 is estimated from data of a rank-one input path — finite or a typed error
+    _finite_or_diverged(lambda: lqgltr.simulate(plant, form=form, N=400, seed=1))
+    # B = 0 entirely
+    z = mimo.MimoARMAX(A2, np.zeros((1, 2, 2)), Sigma=0.01, Ts=1.0)
+    r = _finite_or_diverged(lambda: lqgltr.simulate(z, form=form, N=300, order=1, seed=2))
+    assert r.safeguards["small_hg"] > 0
+
+
+def test_nonfinite_measurements_and_estimates_are_counted():
+    ctl = lqgltr.AdaptiveController("delta", 5.0, 2, p=2)
+    for t in range(60):
+        y = [np.nan, 0.1] if t == 30 else [0.1 * np.sin(t), 0.05 * np.cos(t)]
+        u = ctl.step(y)
+        assert np.all(np.isfinite(u))
+    ctl._inject_theta(np.full((8, 2), np.nan))
+    assert np.all(np.isfinite(ctl.step([0.1, 0.1])))
+    assert ctl.safeguards["nonfinite_estimate"] == 1
+    est = mimo.MimoEstimator(2, 2, 2)
+    e = est.update([np.inf, 0.0], [0.0, 0.0])
+    assert np.all(np.isnan(e)) and est.n_skipped == 1 and np.all(np.isfinite(est.theta))
+
+
+def test_wild_plants_give_finite_results_or_a_typed_error():
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        A = rng.standard_normal((2, 2, 2)) * 0.8
+        B = rng.standard_normal((2, 2, 2)) * 10 ** rng.uniform(-3, 1)
+        plant = mimo.MimoARMAX(A, B, Sigma=0.1, Ts=0.5)
+        for form in ("shift", "delta"):
+            _finite_or_diverged(lambda: lqgltr.simulate(plant, form=form, N=300, seed=k, u_max=1e6))
