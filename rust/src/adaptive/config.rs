@@ -117,6 +117,7 @@ impl ContinuousImpl {
 /// Which state estimate the control law of the shift and delta formulations acts on
 /// (sections 3-4 of the paper).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub enum ControlLaw {
     /// `u[t] = Kc x̂[t|t]`, the filter-based controller (11) / (20): it uses `y[t]` at
     /// once and, with the cheap-control gain (12) / (24), recovers the target loop

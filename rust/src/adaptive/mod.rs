@@ -78,7 +78,7 @@
 
 pub mod config;
 mod controller;
-mod design;
+pub(crate) mod design;
 mod simulate;
 
 
