@@ -214,6 +214,9 @@ def check_monte_carlo(
 ) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
 
+def lane_width(config: _LoopConfigLike) -> int:
+    """SIMD lanes monte_carlo runs this configuration on (1: the scalar engine), after LQGLTR_LANES."""
+
 class _AdaptiveController:
     """The adaptive controller: step(y) -> u."""
 

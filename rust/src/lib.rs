@@ -13,6 +13,7 @@
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
 //! - [`adaptive`] the per-sample certainty-equivalence loop, safeguards, statistics
 //! - [`montecarlo`] seeds in parallel (rayon), thread-count independent
+//! - [`lanes`]    Monte Carlo seeds in SIMD lanes (AVX2 / AVX-512, chosen at run time)
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
@@ -22,6 +23,7 @@ pub mod adaptive;
 pub mod error;
 pub mod estimate;
 pub mod kalman;
+pub mod lanes;
 pub mod montecarlo;
 pub mod plant;
 pub mod poly;

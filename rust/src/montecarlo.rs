@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::adaptive::{simulate, Config, ContinuousImpl, Controller, Noise, RecordSpec, Safeguards, SimLoop};
+use crate::lanes::Lanes;
 use crate::plant::PlantSpec;
 use crate::{Error, Result};
 
@@ -55,6 +56,11 @@ pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize),
 /// and the run's arguments are checked before any thread starts (a bad one is an error,
 /// not a failed seed). `cancel` is polled every 65 536 samples of every run; setting it
 /// stops the whole batch with [`Error::Interrupted`].
+///
+/// Configurations the lane engine covers ([`crate::lanes::supported`]) run several seeds
+/// per thread in SIMD lanes, chosen by [`Lanes::from_env`] (`LQGLTR_LANES`, default
+/// the widest the CPU has); the results are the same as the scalar engine's, bit for
+/// bit. [`monte_carlo_lanes`] chooses explicitly.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo(
     plant: &PlantSpec,
@@ -66,41 +72,70 @@ pub fn monte_carlo(
     threads: Option<usize>,
     cancel: &AtomicBool,
 ) -> Result<Vec<SeedResult>> {
-    check(cfg, n_samples, sigma, window, seeds, threads)?;
-    let run = |seed: &u64| -> Result<SeedResult> {
-        let mut p = plant.clone();
-        let mut check = || {
-            if cancel.load(Ordering::Relaxed) {
-                Err(Error::Interrupted)
-            } else {
-                Ok(())
-            }
-        };
-        let r = simulate(
-            &mut p,
-            cfg,
-            n_samples,
-            Noise::Seeded { seed: *seed, sigma },
-            window,
-            RecordSpec { trajectories: false, decimate: 1 },
-            *seed,
-            &mut check,
-        )?;
+    let lanes = Lanes::from_env()?;
+    monte_carlo_lanes(plant, cfg, n_samples, sigma, window, seeds, threads, cancel, lanes)
+}
+
+/// One seed on the scalar engine.
+fn run_scalar(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seed: u64,
+    cancel: &AtomicBool,
+) -> Result<SeedResult> {
+    let mut p = plant.clone();
+    let mut check = || {
         if cancel.load(Ordering::Relaxed) {
-            return Err(Error::Interrupted);
+            Err(Error::Interrupted)
+        } else {
+            Ok(())
         }
-        if r.diverged_at.is_some() {
-            let inf = f64::INFINITY;
-            return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
-        }
-        Ok(SeedResult {
-            var: r.stats.var(),
-            ms: r.stats.ms(),
-            ms_u: r.stats.ms_u(),
-            safeguards: r.safeguards,
-            diverged_at: None,
-        })
     };
+    let r = simulate(
+        &mut p,
+        cfg,
+        n_samples,
+        Noise::Seeded { seed, sigma },
+        window,
+        RecordSpec { trajectories: false, decimate: 1 },
+        seed,
+        &mut check,
+    )?;
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Error::Interrupted);
+    }
+    if r.diverged_at.is_some() {
+        let inf = f64::INFINITY;
+        return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
+    }
+    Ok(SeedResult {
+        var: r.stats.var(),
+        ms: r.stats.ms(),
+        ms_u: r.stats.ms_u(),
+        safeguards: r.safeguards,
+        diverged_at: None,
+    })
+}
+
+/// [`monte_carlo`] with the engine chosen by `lanes` ([`Lanes::Scalar`]: one seed at a
+/// time per thread; otherwise blocks of 4 or 8 seeds in SIMD lanes where the
+/// configuration allows it). The result does not depend on the choice.
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo_lanes(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+    lanes: Lanes,
+) -> Result<Vec<SeedResult>> {
+    check(cfg, n_samples, sigma, window, seeds, threads)?;
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         builder = builder.num_threads(t);
@@ -108,5 +143,16 @@ pub fn monte_carlo(
     let pool = builder
         .build()
         .map_err(|e| Error::InvalidValue(format!("could not start the thread pool: {e}")))?;
-    pool.install(|| seeds.par_iter().map(run).collect())
+    let scalar = |seed: u64| run_scalar(plant, cfg, n_samples, sigma, window, seed, cancel);
+    let width = if crate::lanes::supported(cfg) { lanes.width() } else { 1 };
+    if width == 1 {
+        return pool.install(|| seeds.par_iter().map(|s| scalar(*s)).collect());
+    }
+    let blocks: Result<Vec<Vec<SeedResult>>> = pool.install(|| {
+        seeds
+            .par_chunks(width)
+            .map(|block| crate::lanes::run_seeds(width, plant, cfg, n_samples, sigma, window, block, cancel, &scalar))
+            .collect()
+    });
+    Ok(blocks?.into_iter().flatten().collect())
 }

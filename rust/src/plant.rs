@@ -71,6 +71,16 @@ impl ArmaxPlant {
             es: vec![0.0; c.len()],
         })
     }
+
+    /// The coefficients `(a, b, c)` of (37).
+    pub fn coefficients(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.a, &self.b, &self.c)
+    }
+
+    /// The past data `(y, u, e)`, newest first (`y[t-1], y[t-2], …`).
+    pub fn past(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.ys, &self.us, &self.es)
+    }
 }
 
 impl Plant for ArmaxPlant {
@@ -140,6 +150,16 @@ impl StateSpacePlant {
             xn: vec![0.0; n],
             e_prev: 0.0,
         })
+    }
+
+    /// `(F, G, H, K)`, `F` row-major.
+    pub fn matrices(&self) -> (&[f64], &[f64], &[f64], &[f64]) {
+        (&self.f, &self.g, &self.h, &self.k)
+    }
+
+    /// The state `x[t]` and the last noise sample `e[t-1]`.
+    pub fn state(&self) -> (&[f64], f64) {
+        (&self.x, self.e_prev)
     }
 }
 

@@ -68,6 +68,8 @@ pub use config::{Config, ContinuousImpl, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Noise, RecordSpec, SimResult, Stats, DIVERGED};
 pub(crate) use simulate::SimLoop;
+// for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
+pub(crate) use design::{by_order, lq_row, Warm};
 
 #[cfg(test)]
 mod tests;

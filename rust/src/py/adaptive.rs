@@ -275,6 +275,15 @@ fn check_monte_carlo(
     Ok(montecarlo::check(&cfg, n, sigma, window, &seeds, threads)?)
 }
 
+/// lane_width(config) -> int: the SIMD lanes monte_carlo would run this configuration
+/// on (1: the scalar engine), after the `LQGLTR_LANES` override (for tests and benchmarks).
+#[pyfunction]
+fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let cfg = config_from(config)?;
+    let lanes = crate::lanes::Lanes::from_env()?;
+    Ok(if crate::lanes::supported(&cfg) { lanes.width() } else { 1 })
+}
+
 /// monte_carlo(plant, config, n, sigma, window, seeds, threads) -> dict of arrays
 #[pyfunction]
 #[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None))]
@@ -418,6 +427,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(check_monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(lane_width, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
     m.add_class::<PyController>()?;
     Ok(())
