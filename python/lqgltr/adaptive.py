@@ -497,6 +497,15 @@ def monte_carlo(
     ------
     KeyboardInterrupt
         Ctrl-C; every worker stops within 65 536 samples and nothing is returned.
+
+    Notes
+    -----
+    The shift and delta formulations with cheap control (``rho=0``) and RLS on an ARX
+    model of order up to 4 run several seeds per thread in SIMD lanes (8 with AVX-512,
+    4 with AVX2, chosen at run time); the results are bit for bit those of one seed at
+    a time. For testing and benchmarking, the environment variable ``LQGLTR_LANES``
+    (``auto``, ``1`` for the scalar engine, ``4``, ``8``) overrides the choice
+    (``BENCHMARKS.md``, "Monte Carlo in SIMD lanes").
     """
     args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)
     pd, cfg, N, sigma, win, seed_list, threads = args
