@@ -77,7 +77,7 @@ pub fn monte_carlo(
 }
 
 /// One seed on the scalar engine.
-fn run_scalar(
+pub(crate) fn run_scalar(
     plant: &PlantSpec,
     cfg: &Config,
     n_samples: usize,

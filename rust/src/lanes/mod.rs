@@ -217,6 +217,31 @@ pub(crate) fn run_block(
     Ok(out)
 }
 
+/// One block of the lane engine on the calling thread (for instruction-count
+/// benchmarks and profiling): `seeds` (at most `width`) on `width` = 4 or 8 lanes.
+/// `None` when this CPU lacks the width or the lanes do not cover `cfg`; a seed the
+/// block hands back to the scalar engine is run there.
+#[allow(clippy::too_many_arguments)]
+pub fn run_lane_block(
+    width: usize,
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: &[u64],
+) -> Option<Result<Vec<SeedResult>>> {
+    if !(supported(cfg) && matches!(width, 4 | 8) && width <= cpu_width() && !seeds.is_empty() && seeds.len() <= width) {
+        return None;
+    }
+    let cancel = AtomicBool::new(false);
+    if let Err(e) = crate::montecarlo::check(cfg, n_samples, sigma, window, seeds, Some(1)) {
+        return Some(Err(e));
+    }
+    let scalar = |s: u64| crate::montecarlo::run_scalar(plant, cfg, n_samples, sigma, window, s, &cancel);
+    Some(run_seeds(width, plant, cfg, n_samples, sigma, window, seeds, &cancel, &scalar))
+}
+
 fn pad<const L: usize>(seeds: &[u64]) -> [u64; L] {
     let mut s = [*seeds.last().expect("seeds is not empty"); L];
     s[..seeds.len()].copy_from_slice(seeds);
