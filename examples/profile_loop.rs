@@ -15,7 +15,7 @@ fn main() {
     if let Some(rho) = std::env::args().nth(2) {
         cfg.rho = rho.parse().expect("rho must be a number");
     }
-    let n = 2_000_000;
+    let n: usize = std::env::var("PROFILE_N").ok().and_then(|v| v.parse().ok()).unwrap_or(2_000_000);
     let t0 = std::time::Instant::now();
     let r = simulate(&mut p, &cfg, n, Noise::Seeded { seed: 1, sigma: 0.1f64.sqrt() }, (n / 2, n),
         RecordSpec { trajectories: false, decimate: 1 }, 1, &mut || Ok(())).unwrap();
