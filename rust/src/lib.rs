@@ -8,12 +8,14 @@
 //! The map:
 //! - [`error`]    one error enum, no pyo3 in it
 //! - [`riccati`]  DARE / CARE by structure-preserving doubling + Newton, warm start, residuals
+//! - [`riccati_small`] warm DARE / CARE for n = 2, m = 1 in closed form (the LQ loop's size)
 //! - [`estimate`]  on-line RLS / RPLR / RPEM, shift and delta (42) regressors, U-D covariance
 //! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
 //! - [`adaptive`] the per-sample certainty-equivalence loop, safeguards, statistics
 //! - [`mimo`]     the same loop for square multivariable plants (`docs/mimo.md`)
 //! - [`montecarlo`] seeds in parallel (rayon), thread-count independent
+//! - [`lanes`]    Monte Carlo seeds in SIMD lanes (AVX2 / AVX-512, chosen at run time)
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
@@ -26,11 +28,13 @@ pub mod error;
 pub mod estimate;
 mod flat;
 pub mod kalman;
+pub mod lanes;
 pub mod mimo;
 pub mod montecarlo;
 pub mod plant;
 pub mod poly;
 pub mod riccati;
+pub mod riccati_small;
 pub mod rng;
 pub mod state;
 

@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::adaptive::{simulate_with, Config, ContinuousImpl, Controller, Exogenous, Noise, RecordSpec, Safeguards, SimLoop};
+use crate::lanes::Lanes;
 use crate::plant::PlantSpec;
 use crate::{Error, Result};
 
@@ -48,6 +49,11 @@ pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize),
 /// and the run's arguments are checked before any thread starts (a bad one is an error,
 /// not a failed seed). `cancel` is polled every 65 536 samples of every run; setting it
 /// stops the whole batch with [`Error::Interrupted`].
+///
+/// Configurations the lane engine covers ([`crate::lanes::supported`]) run several seeds
+/// per thread in SIMD lanes, chosen by [`Lanes::from_env`] (`LQGLTR_LANES`, default
+/// the widest the CPU has); the results are the same as the scalar engine's, bit for
+/// bit. [`monte_carlo_lanes`] chooses explicitly.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo(
     plant: &PlantSpec,
@@ -64,6 +70,7 @@ pub fn monte_carlo(
 
 /// [`monte_carlo`] with the same set point and load disturbance in every run
 /// ([`Exogenous`], `docs/tracking.md`; checked with the rest before any thread starts).
+/// Runs with a set point or a load run on the scalar engine.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo_with(
     plant: &PlantSpec,
@@ -76,44 +83,103 @@ pub fn monte_carlo_with(
     threads: Option<usize>,
     cancel: &AtomicBool,
 ) -> Result<Vec<SeedResult>> {
+    let lanes = Lanes::from_env()?;
+    run_engine(plant, cfg, n_samples, sigma, exo, window, seeds, threads, cancel, lanes)
+}
+
+/// [`monte_carlo`] with the engine chosen by `lanes` ([`Lanes::Scalar`]: one seed at a
+/// time per thread; otherwise blocks of 4 or 8 seeds in SIMD lanes where the
+/// configuration allows it). The result does not depend on the choice.
+#[allow(clippy::too_many_arguments)]
+pub fn monte_carlo_lanes(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+    lanes: Lanes,
+) -> Result<Vec<SeedResult>> {
+    run_engine(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seeds, threads, cancel, lanes)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_engine(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    exo: Exogenous<'_>,
+    window: (usize, usize),
+    seeds: &[u64],
+    threads: Option<usize>,
+    cancel: &AtomicBool,
+    lanes: Lanes,
+) -> Result<Vec<SeedResult>> {
     check(cfg, n_samples, sigma, window, seeds, threads)?;
     exo.check(n_samples)?;
-    let run = |seed: &u64| -> Result<SeedResult> {
-        let mut p = plant.clone();
-        let mut check = || {
-            if cancel.load(Ordering::Relaxed) {
-                Err(Error::Interrupted)
-            } else {
-                Ok(())
-            }
-        };
-        let r = simulate_with(
-            &mut p,
-            cfg,
-            n_samples,
-            Noise::Seeded { seed: *seed, sigma },
-            exo,
-            window,
-            RecordSpec { trajectories: false, decimate: 1 },
-            *seed,
-            &mut check,
-        )?;
+    let plain = exo.reference.is_zero() && exo.load.is_zero();
+    let width = if plain && crate::lanes::supported(cfg) { lanes.width() } else { 1 };
+    if width == 1 {
+        return run_seeds(seeds, threads, |s: &u64| run_scalar(plant, cfg, n_samples, sigma, exo, window, *s, cancel));
+    }
+    let scalar = |seed: u64| run_scalar(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seed, cancel);
+    let blocks: Result<Vec<Vec<SeedResult>>> = pool(threads)?.install(|| {
+        seeds
+            .par_chunks(width)
+            .map(|block| crate::lanes::run_seeds(width, plant, cfg, n_samples, sigma, window, block, cancel, &scalar))
+            .collect()
+    });
+    Ok(blocks?.into_iter().flatten().collect())
+}
+
+/// One seed on the scalar engine.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_scalar(
+    plant: &PlantSpec,
+    cfg: &Config,
+    n_samples: usize,
+    sigma: f64,
+    exo: Exogenous<'_>,
+    window: (usize, usize),
+    seed: u64,
+    cancel: &AtomicBool,
+) -> Result<SeedResult> {
+    let mut p = plant.clone();
+    let mut check = || {
         if cancel.load(Ordering::Relaxed) {
-            return Err(Error::Interrupted);
+            Err(Error::Interrupted)
+        } else {
+            Ok(())
         }
-        if r.diverged_at.is_some() {
-            let inf = f64::INFINITY;
-            return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
-        }
-        Ok(SeedResult {
-            var: r.stats.var(),
-            ms: r.stats.ms(),
-            ms_u: r.stats.ms_u(),
-            safeguards: r.safeguards,
-            diverged_at: None,
-        })
     };
-    run_seeds(seeds, threads, run)
+    let r = simulate_with(
+        &mut p,
+        cfg,
+        n_samples,
+        Noise::Seeded { seed, sigma },
+        exo,
+        window,
+        RecordSpec { trajectories: false, decimate: 1 },
+        seed,
+        &mut check,
+    )?;
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Error::Interrupted);
+    }
+    if r.diverged_at.is_some() {
+        let inf = f64::INFINITY;
+        return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
+    }
+    Ok(SeedResult {
+        var: r.stats.var(),
+        ms: r.stats.ms(),
+        ms_u: r.stats.ms_u(),
+        safeguards: r.safeguards,
+        diverged_at: None,
+    })
 }
 
 /// The seeds are not empty and `threads` (if given) is between 1 and [`MAX_THREADS`].
@@ -129,6 +195,17 @@ pub(crate) fn check_seeds(seeds: &[u64], threads: Option<usize>) -> Result<()> {
     Ok(())
 }
 
+/// A pool of `threads` threads (`None`: all cores).
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        builder = builder.num_threads(t);
+    }
+    builder
+        .build()
+        .map_err(|e| Error::InvalidValue(format!("could not start the thread pool: {e}")))
+}
+
 /// `run` for every seed on a pool of `threads` threads (`None`: all cores), results in
 /// the order of the seeds (also used by the multivariable loop's Monte Carlo).
 pub(crate) fn run_seeds<T, F>(seeds: &[u64], threads: Option<usize>, run: F) -> Result<Vec<T>>
@@ -136,12 +213,5 @@ where
     T: Send,
     F: Fn(&u64) -> Result<T> + Sync + Send,
 {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = threads {
-        builder = builder.num_threads(t);
-    }
-    let pool = builder
-        .build()
-        .map_err(|e| Error::InvalidValue(format!("could not start the thread pool: {e}")))?;
-    pool.install(|| seeds.par_iter().map(run).collect())
+    pool(threads)?.install(|| seeds.par_iter().map(run).collect())
 }

@@ -88,6 +88,8 @@ pub use simulate::{
     simulate, simulate_hybrid, simulate_with, Exogenous, Noise, RecordSpec, Signal, SimResult, Stats, DIVERGED,
 };
 pub(crate) use simulate::SimLoop;
+// for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
+pub(crate) use design::{by_order, lq_row, Warm};
 
 #[cfg(test)]
 mod tests;
