@@ -479,6 +479,32 @@ pub(crate) fn ud_update(
     Some((alph[d], ralph[d]))
 }
 
+/// `U D Uᵀ` from the packed factors (allocates).
+pub(crate) fn ud_matrix(d: usize, u: &[f64], dg: &[f64]) -> DMatrix<f64> {
+    let uu = DMatrix::from_fn(d, d, |i, j| {
+        if i == j {
+            1.0
+        } else if i < j {
+            u[col_start(j) + i]
+        } else {
+            0.0
+        }
+    });
+    let dd = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(dg));
+    &uu * dd * uu.transpose()
+}
+
+/// A bound `max_trace` on `tr P` must be finite and `> 0`.
+pub(crate) fn check_max_trace(max_trace: f64) -> Result<()> {
+    if !max_trace.is_finite() {
+        return Err(Error::NonFinite(format!("max_trace must be finite, got {max_trace}")));
+    }
+    if !(max_trace > 0.0) {
+        return Err(Error::InvalidValue(format!("max_trace must be > 0, got {max_trace}")));
+    }
+    Ok(())
+}
+
 /// `P0 = U D Uᵀ` for a finite square `p0` (its upper part): `U` packed by columns as the
 /// estimator stores it, and `D`. `InvalidValue` unless `p0` is symmetric and positive
 /// definite. (The multivariable estimator of [`crate::mimo`] factors its `P0` here too.)
@@ -651,12 +677,7 @@ impl Estimator {
 
     /// Set the covariance bound `max_trace` (> 0) against wind-up (default `1e4 · tr P0`).
     pub fn set_max_trace(&mut self, max_trace: f64) -> Result<()> {
-        if !max_trace.is_finite() {
-            return Err(Error::NonFinite(format!("max_trace must be finite, got {max_trace}")));
-        }
-        if !(max_trace > 0.0) {
-            return Err(Error::InvalidValue(format!("max_trace must be > 0, got {max_trace}")));
-        }
+        check_max_trace(max_trace)?;
         self.max_trace = max_trace;
         self.set_trace_thr();
         Ok(())
@@ -919,18 +940,7 @@ impl Estimator {
 
     /// The covariance `P = U D Uᵀ` (reconstructed from the factors; allocates).
     pub fn p(&self) -> DMatrix<f64> {
-        let d = self.d;
-        let uu = DMatrix::from_fn(d, d, |i, j| {
-            if i == j {
-                1.0
-            } else if i < j {
-                self.u[col_start(j) + i]
-            } else {
-                0.0
-            }
-        });
-        let dd = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.dg));
-        &uu * dd * uu.transpose()
+        ud_matrix(self.d, &self.u, &self.dg)
     }
 
     /// The diagonal factor `D` of `P = U D Uᵀ` (all entries > 0).

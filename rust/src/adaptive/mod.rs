@@ -67,7 +67,7 @@ mod simulate;
 pub use config::{Config, ContinuousImpl, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Noise, RecordSpec, SimResult, Stats, DIVERGED};
-pub(crate) use simulate::SimLoop;
+pub(crate) use simulate::{check_run, record_too_big, SimLoop};
 
 #[cfg(test)]
 mod tests;

@@ -92,6 +92,32 @@ pub struct SimResult {
 /// overflow to infinity within a few hundred more samples).
 pub const DIVERGED: f64 = 1e100;
 
+/// The run's arguments: `N ≥ 1`, `1 ≤ start ≤ end ≤ N`, `decimate ≥ 1` (also the
+/// multivariable loop's, [`crate::mimo::simulate()`]).
+pub(crate) fn check_run(n_samples: usize, window: (usize, usize), record: RecordSpec) -> Result<()> {
+    if n_samples == 0 {
+        return Err(Error::InvalidValue("N must be at least 1".into()));
+    }
+    if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
+        return Err(Error::InvalidValue(format!(
+            "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
+            window.0, window.1, n_samples
+        )));
+    }
+    if record.decimate == 0 {
+        return Err(Error::InvalidValue("decimate must be at least 1".into()));
+    }
+    Ok(())
+}
+
+/// The error of a recording of `cap` samples of `what` that does not fit in memory.
+pub(crate) fn record_too_big(cap: usize, what: &str) -> Error {
+    Error::InvalidValue(format!(
+        "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
+         (statistics are streamed) or a larger decimate"
+    ))
+}
+
 /// Noise source, statistics and recording shared by [`simulate`] and [`simulate_hybrid`].
 pub(crate) struct SimLoop<'a> {
     rng: Option<Rng>,
@@ -112,18 +138,7 @@ impl<'a> SimLoop<'a> {
         window: (usize, usize),
         record: RecordSpec,
     ) -> Result<Self> {
-        if n_samples == 0 {
-            return Err(Error::InvalidValue("N must be at least 1".into()));
-        }
-        if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
-            return Err(Error::InvalidValue(format!(
-                "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
-                window.0, window.1, n_samples
-            )));
-        }
-        if record.decimate == 0 {
-            return Err(Error::InvalidValue("decimate must be at least 1".into()));
-        }
+        check_run(n_samples, window, record)?;
         let (rng, sigma, given) = match noise {
             Noise::Seeded { seed, sigma } => {
                 if !(sigma.is_finite() && sigma >= 0.0) {
@@ -144,12 +159,7 @@ impl<'a> SimLoop<'a> {
         let mut res = SimResult::default();
         if record.trajectories {
             let cap = n_samples / record.decimate + 1;
-            let too_big = |what: &str| {
-                Error::InvalidValue(format!(
-                    "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
-                     (statistics are streamed) or a larger decimate"
-                ))
-            };
+            let too_big = |what: &str| record_too_big(cap, what);
             res.t.try_reserve_exact(cap).map_err(|_| too_big("t"))?;
             res.y.try_reserve_exact(cap).map_err(|_| too_big("y"))?;
             res.u.try_reserve_exact(cap).map_err(|_| too_big("u"))?;

@@ -54,7 +54,7 @@ use nalgebra::DMatrix;
 
 use super::model::{self, block_companion, check_channels, spectrum_inside, Region, SpectrumWorkspace};
 use crate::estimate::{
-    self, check_orders, col_start, diffs, dot, trace_ud, ud_factor, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
+    self, check_orders, diffs, dot, trace_ud, ud_factor, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
     DEFAULT_MAX_TRACE_FACTOR, MAX_HALVINGS,
 };
 use crate::poly::{self, delta_to_shift as scalar_delta_to_shift};
@@ -319,12 +319,7 @@ impl MimoEstimator {
 
     /// Set `max_trace` (> 0), the bound on `tr P` against wind-up.
     pub fn set_max_trace(&mut self, max_trace: f64) -> Result<()> {
-        if !max_trace.is_finite() {
-            return Err(Error::NonFinite(format!("max_trace must be finite, got {max_trace}")));
-        }
-        if !(max_trace > 0.0) {
-            return Err(Error::InvalidValue(format!("max_trace must be > 0, got {max_trace}")));
-        }
+        estimate::check_max_trace(max_trace)?;
         self.max_trace = max_trace;
         self.set_trace_thr();
         Ok(())
@@ -637,18 +632,7 @@ impl MimoEstimator {
 
     /// The covariance `P = U D Uᵀ` (`d × d`, reconstructed; allocates).
     pub fn p(&self) -> DMatrix<f64> {
-        let d = self.d;
-        let uu = DMatrix::from_fn(d, d, |i, j| {
-            if i == j {
-                1.0
-            } else if i < j {
-                self.u[col_start(j) + i]
-            } else {
-                0.0
-            }
-        });
-        let dd = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&self.dg));
-        &uu * dd * uu.transpose()
+        estimate::ud_matrix(self.d, &self.u, &self.dg)
     }
 
     /// The diagonal factor `D` of `P = U D Uᵀ`.

@@ -124,7 +124,7 @@ pub trait MimoPlant: Send {
 }
 
 /// `y += Σ_j M_j v_j` over the coefficients of `m` and the past vectors `v` (newest first).
-#[inline]
+#[inline(always)]
 fn add_mat_poly(m: &[f64], past: &[f64], p: usize, sign: f64, y: &mut [f64]) {
     match p {
         1 => add_mat_poly_in(m, past, 1, sign, y),

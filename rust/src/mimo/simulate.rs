@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::controller::{MimoConfig, MimoController};
 use super::model::{lower_times, MimoPlant, MimoPlantSpec};
-use crate::adaptive::{RecordSpec, Safeguards, DIVERGED};
+use crate::adaptive::{self, RecordSpec, Safeguards, DIVERGED};
 use crate::montecarlo;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -114,18 +114,7 @@ struct Run<'a> {
 impl<'a> Run<'a> {
     fn new(cfg: &MimoConfig, n_samples: usize, noise: MimoNoise<'a>, window: (usize, usize), record: RecordSpec) -> Result<Self> {
         let p = cfg.p;
-        if n_samples == 0 {
-            return Err(Error::InvalidValue("N must be at least 1".into()));
-        }
-        if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
-            return Err(Error::InvalidValue(format!(
-                "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
-                window.0, window.1, n_samples
-            )));
-        }
-        if record.decimate == 0 {
-            return Err(Error::InvalidValue("decimate must be at least 1".into()));
-        }
+        adaptive::check_run(n_samples, window, record)?;
         let (rng, chol, given) = match noise {
             MimoNoise::Seeded { seed, chol } => {
                 if chol.len() != p * p {
@@ -149,12 +138,7 @@ impl<'a> Run<'a> {
         let mut res = MimoSimResult { p, stats: MimoStats::new(p), ..Default::default() };
         if record.trajectories {
             let cap = n_samples / record.decimate + 1;
-            let too_big = |what: &str| {
-                Error::InvalidValue(format!(
-                    "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
-                     (statistics are streamed) or a larger decimate"
-                ))
-            };
+            let too_big = |what: &str| adaptive::record_too_big(cap, what);
             let cp = cap.checked_mul(p).ok_or_else(|| too_big("y"))?;
             res.t.try_reserve_exact(cap).map_err(|_| too_big("t"))?;
             res.y.try_reserve_exact(cp).map_err(|_| too_big("y"))?;

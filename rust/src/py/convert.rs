@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyString;
 
 use crate::adaptive::{ContinuousImpl, Formulation};
-use crate::estimate::Method;
+use crate::estimate::{Form, Method};
 use crate::Error;
 
 /// The exception classes of `lqgltr/errors.py`.
@@ -96,6 +96,20 @@ impl<'a, 'py> FromPyObject<'a, 'py> for TimeBaseArg {
             ))
             .into()),
         }
+    }
+}
+
+impl TimeBaseArg {
+    /// The estimator's form: the time base's kind with its `Ts`, or `ts`; both given must
+    /// agree.
+    pub(crate) fn estimator_form(&self, ts: Option<f64>) -> Result<Form, Error> {
+        let ts = match (self.ts, ts) {
+            (Some(a), Some(b)) if a != b => {
+                return Err(Error::InvalidValue(format!("Ts = {b} contradicts the time base's Ts = {a}")));
+            }
+            (a, b) => a.or(b),
+        };
+        Form::from_kind(&self.kind, ts)
     }
 }
 

@@ -37,13 +37,7 @@ fn build(
     theta0: Option<&PyReadonlyArray1<'_, f64>>,
     max_trace: Option<f64>,
 ) -> Result<Estimator, Error> {
-    let ts = match (form.ts, ts) {
-        (Some(a), Some(b)) if a != b => {
-            return Err(Error::InvalidValue(format!("Ts = {b} contradicts the time base's Ts = {a}")));
-        }
-        (a, b) => a.or(b),
-    };
-    let form = Form::from_kind(&form.kind, ts)?;
+    let form = form.estimator_form(ts)?;
     let theta0 = theta0.map(vec1);
     let p0m;
     let prior = match p0 {

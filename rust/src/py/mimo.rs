@@ -11,7 +11,7 @@ use pyo3::types::PyDict;
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
 use super::{to_dmatrix, to_pyarray, TimeBaseArg};
 use crate::adaptive::RecordSpec;
-use crate::estimate::{Form, Method};
+use crate::estimate::Method;
 use crate::mimo::{
     self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoEstimator, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
@@ -316,13 +316,7 @@ impl PyMimoEstimator {
         theta0: Option<PyReadonlyArray2<'_, f64>>,
         max_trace: Option<f64>,
     ) -> PyResult<Self> {
-        let ts = match (form.ts, ts) {
-            (Some(a), Some(b)) if a != b => {
-                return Err(Error::InvalidValue(format!("Ts = {b} contradicts the time base's Ts = {a}")).into());
-            }
-            (a, b) => a.or(b),
-        };
-        let form = Form::from_kind(&form.kind, ts)?;
+        let form = form.estimator_form(ts)?;
         let th = theta0.as_ref().map(theta_vec);
         let p0 = to_dmatrix(&p0);
         let mut inner = MimoEstimator::with_prior(p, na, nb, nc, method, form, forgetting, crate::estimate::Prior::Matrix(&p0), th.as_deref())?;
