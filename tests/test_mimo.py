@@ -243,6 +243,33 @@ def test_seed_gives_the_same_noise_stream_as_the_siso_loop_for_p1():
     np.testing.assert_array_equal(r1.y, r2.y[:, 0])
 
 
+@pytest.mark.parametrize("form, rho", [("shift", 0.0), ("delta", 0.0), ("continuous", 1e-2)])
+def test_p1_adaptive_loop_is_the_siso_loop_bit_for_bit(form, rho):
+    # the whole loop (estimation, redesign, safeguards, filter and control law) for a 1 × 1
+    # plant gives the SISO loop's trajectories, whose numbers tests/test_golden.py pins
+    # (the discrete LQ gain, ρ > 0, comes from the matrix DARE: equal to rounding, below)
+    siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
+    multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
+    r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=rho, seed=4)
+    r2 = lqgltr.simulate(multi, form=form, N=1000, order=2, rho=rho, seed=4)
+    assert isinstance(r2, lqgltr.MimoSimulationResult) and r2.y.shape == (1000, 1)
+    assert r1.y.tobytes() == np.ascontiguousarray(r2.y[:, 0]).tobytes()
+    assert r1.u.tobytes() == np.ascontiguousarray(r2.u[:, 0]).tobytes()
+    assert r1.safeguards == r2.safeguards
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_p1_lq_loop_is_the_siso_loop_to_rounding(form):
+    siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
+    multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
+    r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=0.01, seed=4)
+    r2 = lqgltr.simulate(multi, form=form, N=1000, order=2, rho=0.01, seed=4)
+    scale = max(1.0, np.max(np.abs(r1.u)))
+    np.testing.assert_allclose(r2.u[:, 0], r1.u, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(r2.y[:, 0], r1.y, rtol=0, atol=1e-11 * scale)
+    assert r1.safeguards == r2.safeguards
+
+
 # ---------------------------------------------------------------- recovery
 
 def test_recovery_of_a_minimum_phase_model_is_perfect_with_cheap_control():
