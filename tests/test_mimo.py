@@ -193,6 +193,30 @@ def test_cheap_control_settles_at_the_minimum_variance_level_on_p_minus():
     np.testing.assert_array_less(mc.var_median, 2.0 * 0.01)
 
 
+@pytest.mark.parametrize("method", ["rplr", "rpem"])
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_armax_loop_with_rplr_rpem_settles_at_the_minimum_variance_level(method, form):
+    # a 2 × 2 ARMAX plant with coloured noise (C ≠ I), delay 1: under minimum-variance
+    # control y = e, so each channel's variance tends to its Σe entry (0.01)
+    A = np.array([[[-0.5, 0.1], [0.0, -0.4]]])
+    B = np.array([[[1.0, 0.2], [0.1, 0.8]]])
+    C = np.array([[[0.5, 0.0], [0.1, 0.3]]])
+    plant = mimo.MimoARMAX(A, B, C, Sigma=0.01, Ts=1.0)
+    mc = lqgltr.monte_carlo(plant, seeds=range(6), N=3000, form=form, order=1, method=method, nc=1)
+    assert not mc.diverged.any() and mc.var.shape == (6, 2)
+    np.testing.assert_array_less(mc.var_median, 1.1 * 0.01)
+    np.testing.assert_array_less(0.9 * 0.01, mc.var_median)
+    if form == "shift":
+        # the extended-least-squares estimates find A, B and C; common-regressor RLS with the
+        # same A, B orders (the check's control) is biased by the coloured noise
+        truth = mimo._join_theta(A, B, C)
+        err = [np.abs(lqgltr.simulate(plant, form="shift", N=3000, order=1, method=m, nc=nc, seed=s,
+                                      trajectories=False)
+                      .theta_final[:4 if m == "rls" else 6] - truth[:4 if m == "rls" else 6]).max()
+               for m, nc in [(method, 1), ("rls", 0)] for s in range(4)]
+        assert np.median(err[:4]) < 0.12 < 0.15 < np.median(err[4:])
+
+
 def test_safeguard_keeps_the_loop_stable_on_p_plus():
     plant = qt.arx_plant("P+", Ts=5.0, sigma2=0.01)
     for form in ("shift", "delta"):
