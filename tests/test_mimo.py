@@ -193,6 +193,30 @@ def test_cheap_control_settles_at_the_minimum_variance_level_on_p_minus():
     np.testing.assert_array_less(mc.var_median, 2.0 * 0.01)
 
 
+@pytest.mark.parametrize("method", ["rplr", "rpem"])
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_armax_loop_with_rplr_rpem_settles_at_the_minimum_variance_level(method, form):
+    # a 2 × 2 ARMAX plant with coloured noise (C ≠ I), delay 1: under minimum-variance
+    # control y = e, so each channel's variance tends to its Σe entry (0.01)
+    A = np.array([[[-0.5, 0.1], [0.0, -0.4]]])
+    B = np.array([[[1.0, 0.2], [0.1, 0.8]]])
+    C = np.array([[[0.5, 0.0], [0.1, 0.3]]])
+    plant = mimo.MimoARMAX(A, B, C, Sigma=0.01, Ts=1.0)
+    mc = lqgltr.monte_carlo(plant, seeds=range(6), N=3000, form=form, order=1, method=method, nc=1)
+    assert not mc.diverged.any() and mc.var.shape == (6, 2)
+    np.testing.assert_array_less(mc.var_median, 1.1 * 0.01)
+    np.testing.assert_array_less(0.9 * 0.01, mc.var_median)
+    if form == "shift":
+        # the extended-least-squares estimates find A, B and C; common-regressor RLS with the
+        # same A, B orders (the check's control) is biased by the coloured noise
+        truth = mimo._join_theta(A, B, C)
+        err = [np.abs(lqgltr.simulate(plant, form="shift", N=3000, order=1, method=m, nc=nc, seed=s,
+                                      trajectories=False)
+                      .theta_final[:4 if m == "rls" else 6] - truth[:4 if m == "rls" else 6]).max()
+               for m, nc in [(method, 1), ("rls", 0)] for s in range(4)]
+        assert np.median(err[:4]) < 0.12 < 0.15 < np.median(err[4:])
+
+
 def test_safeguard_keeps_the_loop_stable_on_p_plus():
     plant = qt.arx_plant("P+", Ts=5.0, sigma2=0.01)
     for form in ("shift", "delta"):
@@ -241,6 +265,33 @@ def test_seed_gives_the_same_noise_stream_as_the_siso_loop_for_p1():
     r1 = lqgltr.simulate(siso, form="shift", N=50, order=1, seed=4, estimate=False, theta0=[0.0, 0.0])
     r2 = lqgltr.simulate(multi, form="shift", N=50, order=1, seed=4, estimate=False, theta0=np.zeros((2, 1)))
     np.testing.assert_array_equal(r1.y, r2.y[:, 0])
+
+
+@pytest.mark.parametrize("form, rho", [("shift", 0.0), ("delta", 0.0), ("continuous", 1e-2)])
+def test_p1_adaptive_loop_is_the_siso_loop_bit_for_bit(form, rho):
+    # the whole loop (estimation, redesign, safeguards, filter and control law) for a 1 × 1
+    # plant gives the SISO loop's trajectories, whose numbers tests/test_golden.py pins
+    # (the discrete LQ gain, ρ > 0, comes from the matrix DARE: equal to rounding, below)
+    siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
+    multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
+    r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=rho, seed=4)
+    r2 = lqgltr.simulate(multi, form=form, N=1000, order=2, rho=rho, seed=4)
+    assert isinstance(r2, lqgltr.MimoSimulationResult) and r2.y.shape == (1000, 1)
+    assert r1.y.tobytes() == np.ascontiguousarray(r2.y[:, 0]).tobytes()
+    assert r1.u.tobytes() == np.ascontiguousarray(r2.u[:, 0]).tobytes()
+    assert r1.safeguards == r2.safeguards
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_p1_lq_loop_is_the_siso_loop_to_rounding(form):
+    siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
+    multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
+    r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=0.01, seed=4)
+    r2 = lqgltr.simulate(multi, form=form, N=1000, order=2, rho=0.01, seed=4)
+    scale = max(1.0, np.max(np.abs(r1.u)))
+    np.testing.assert_allclose(r2.u[:, 0], r1.u, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(r2.y[:, 0], r1.y, rtol=0, atol=1e-11 * scale)
+    assert r1.safeguards == r2.safeguards
 
 
 # ---------------------------------------------------------------- recovery
