@@ -1,4 +1,5 @@
-//! Run one long adaptive simulation (for profilers): `cargo run --release --example profile_loop -- delta [rho]`
+//! Run one long adaptive simulation (for profilers): `cargo run --release --example profile_loop -- delta [rho] [n_samples]`
+//! (a short `n_samples`, run twice, gives callgrind's per-sample instruction count as a difference)
 use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
 use lqgltr::plant::ArmaxPlant;
 
@@ -15,7 +16,7 @@ fn main() {
     if let Some(rho) = std::env::args().nth(2) {
         cfg.rho = rho.parse().expect("rho must be a number");
     }
-    let n = 2_000_000;
+    let n = std::env::args().nth(3).map_or(2_000_000, |n| n.parse().expect("n_samples must be an integer"));
     let t0 = std::time::Instant::now();
     let r = simulate(&mut p, &cfg, n, Noise::Seeded { seed: 1, sigma: 0.1f64.sqrt() }, (n / 2, n),
         RecordSpec { trajectories: false, decimate: 1 }, 1, &mut || Ok(())).unwrap();

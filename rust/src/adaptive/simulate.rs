@@ -273,8 +273,8 @@ impl<'a> SimLoop<'a> {
 /// may stop the run by returning an error (Ctrl-C). The continuous formulation's
 /// [`ContinuousImpl::Hybrid`] runs through [`simulate_hybrid`] instead.
 #[allow(clippy::too_many_arguments)]
-pub fn simulate(
-    plant: &mut dyn Plant,
+pub fn simulate<P: Plant + ?Sized>(
+    plant: &mut P,
     cfg: &Config,
     n_samples: usize,
     noise: Noise<'_>,
@@ -283,7 +283,34 @@ pub fn simulate(
     probe_seed: u64,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
-    simulate_with(plant, cfg, n_samples, noise, Exogenous::NONE, window, record, probe_seed, check)
+    if cfg.offset {
+        return simulate_with(plant, cfg, n_samples, noise, Exogenous::NONE, window, record, probe_seed, check);
+    }
+    if cfg.continuous_impl == ContinuousImpl::Hybrid {
+        return Err(hybrid_refused());
+    }
+    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
+    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    // the paper's regulator: this loop is the per-sample hot path
+    for k in 0..n_samples {
+        if k & 0xFFFF == 0xFFFF {
+            check()?;
+        }
+        let e = run.noise(k);
+        let y = plant.output(e);
+        let u = ctl.step(y);
+        plant.push_input(u);
+        if !run.push(k, y, y, u, ctl.theta()) {
+            break;
+        }
+    }
+    Ok(run.finish(&ctl))
+}
+
+fn hybrid_refused() -> Error {
+    Error::InvalidValue(
+        "continuous_impl='hybrid' simulates plant and compensator in continuous time: use the hybrid simulation".into(),
+    )
 }
 
 /// [`simulate`] with a set point and a load disturbance ([`Exogenous`],
@@ -293,8 +320,8 @@ pub fn simulate(
 /// steps as the regulator, and with no signal and no offset term the run is
 /// [`simulate`]'s, bit for bit.
 #[allow(clippy::too_many_arguments)]
-pub fn simulate_with(
-    plant: &mut dyn Plant,
+pub fn simulate_with<P: Plant + ?Sized>(
+    plant: &mut P,
     cfg: &Config,
     n_samples: usize,
     noise: Noise<'_>,
@@ -304,33 +331,15 @@ pub fn simulate_with(
     probe_seed: u64,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
+    if exo.reference.is_zero() && exo.load.is_zero() && !cfg.offset {
+        return simulate(plant, cfg, n_samples, noise, window, record, probe_seed, check);
+    }
     if cfg.continuous_impl == ContinuousImpl::Hybrid {
-        return Err(Error::InvalidValue(
-            "continuous_impl='hybrid' simulates plant and compensator in continuous time: use the hybrid simulation".into(),
-        ));
+        return Err(hybrid_refused());
     }
     let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
     exo.check(n_samples)?;
     let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
-    if exo.reference.is_zero() && exo.load.is_zero() && !cfg.offset {
-        run_loop::<false>(&mut run, plant, &mut ctl, n_samples, exo, check)?;
-    } else {
-        run_loop::<true>(&mut run, plant, &mut ctl, n_samples, exo, check)?;
-    }
-    Ok(run.finish(&ctl))
-}
-
-/// The sampled loop; `EXO`: with the set point / load / offset term (the regulator
-/// compiles without them).
-#[inline(always)]
-fn run_loop<const EXO: bool>(
-    run: &mut SimLoop<'_>,
-    plant: &mut dyn Plant,
-    ctl: &mut Controller,
-    n_samples: usize,
-    exo: Exogenous<'_>,
-    check: &mut dyn FnMut() -> Result<()>,
-) -> Result<()> {
     let track = ctl.tracking() || !exo.reference.is_zero();
     for k in 0..n_samples {
         if k & 0xFFFF == 0xFFFF {
@@ -338,22 +347,14 @@ fn run_loop<const EXO: bool>(
         }
         let e = run.noise(k);
         let y = plant.output(e);
-        if EXO {
-            let r = exo.reference.at(k);
-            let u = if track { ctl.step_reference(y, r) } else { ctl.step(y) };
-            plant.push_input(u + exo.load.at(k));
-            if !run.push(k, y, y - r, u, ctl.theta()) {
-                break;
-            }
-        } else {
-            let u = ctl.step(y);
-            plant.push_input(u);
-            if !run.push(k, y, y, u, ctl.theta()) {
-                break;
-            }
+        let r = exo.reference.at(k);
+        let u = if track { ctl.step_reference(y, r) } else { ctl.step(y) };
+        plant.push_input(u + exo.load.at(k));
+        if !run.push(k, y, y - r, u, ctl.theta()) {
+            break;
         }
     }
-    Ok(())
+    Ok(run.finish(&ctl))
 }
 
 /// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
