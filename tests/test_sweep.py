@@ -503,3 +503,18 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(cluster, slow_re
     assert story.count("processing") >= 2, story
     client.wait_for_workers(2, timeout=60)
     assert pids[killed["addr"]] not in client.run(os.getpid).values()
+
+
+def test_the_controller_law_is_a_sweep_axis():
+    # the predictor-based law (16) next to the filter-based one: each row is monte_carlo's,
+    # which is simulate's per seed, and the two laws give different runs
+    df = lqgltr.sweep(paper_plant, {"form": ["shift", "delta"], "controller": ["filter", "predictor"]}, 4, Ts=0.5,
+                      progress=False, **FIXED)
+    assert len(df) == 4 * 4
+    for (form, law), g in df.groupby(["form", "controller"], sort=False):
+        mc = lqgltr.monte_carlo(paper_plant(0.5), seeds=range(4), form=form, controller=law, **FIXED)
+        np.testing.assert_array_equal(g["var"].to_numpy(), mc.var)
+        s = lqgltr.simulate(paper_plant(0.5), form=form, controller=law, seed=3, trajectories=False, **FIXED)
+        assert mc.var[3] == s.var
+    v = df.groupby("controller")["var"].median()
+    assert v["predictor"] > 1.5 * v["filter"]  # (16) leaves the one-step prediction in y
