@@ -11,6 +11,7 @@ import scipy.linalg as sl
 
 import lqgltr
 import riccati_peers as rp
+from lqgltr.riccati import _dare_residual
 from lqgltr.errors import (
     ConvergenceError,
     InvalidParameterError,
@@ -286,3 +287,32 @@ def test_kalman_gains_tiny_ts_is_an_error_not_inf():
     f, h = np.array([[0.5]]), np.array([[1.0]])
     with pytest.raises(NonFiniteError, match="Ts"), np.errstate(over="ignore"):
         lqgltr.kalman_gains(f, h, [[1.0]], [[1.0]], Ts=5e-324)
+
+
+# ------------------------------------------------ found by the property tests (rust/src/proptests.rs)
+
+
+def test_care_numerically_singular_r_is_refused_as_scipy_does():
+    # κ(R) = 1.5e20: R⁻¹, and so X, are not determined in float64; an X used to be returned
+    # with a certified residual of 2e-14 whose exact residual (mpmath) was 2e-6
+    a, b, q = [[-1.1743285224849727]], [[-2.833007575033177, 0.0]], [[0.0]]
+    r = np.array([[3.3897651898771213, -184113.1497171594], [-184113.1497171594, 10000000000.27685]])
+    s = [[0.0, -0.850677524748233]]
+    with pytest.raises(ValueError, match="numerically singular"):
+        sl.solve_continuous_are(a, b, q, r, s=np.array(s))
+    for kw in ({"s": s}, {}, {"method": "scipy"}):
+        with pytest.raises(InvalidParameterError, match="numerically singular"):
+            lqgltr.care(a, b, q, r, **kw)
+    lqgltr.care(a, b, [[1.0]], np.diag([1.0, 1e-10]))  # ill-conditioned but nonsingular: solved
+
+
+def test_dare_whose_residual_float64_cannot_evaluate_is_refused():
+    # a cross term of 7e8: κ(R + BᵀXB) = 1.4e15 at the answer; Newton's own residual was
+    # 8e-17, NumPy's 9e-4 (SciPy's X: 9e-4 as well)
+    a, b, q = np.zeros((1, 1)), np.array([[-0.03292066157510513, 0.4982923130559952]]), np.zeros((1, 1))
+    r = np.array([[8.393074453022935, 9.028829776961341], [9.028829776961341, 12.101946052789444]])
+    s = np.array([[-712377487.9082817, 1.0868752948954463]])
+    xs = sl.solve_discrete_are(a, b, q, r, s=s)
+    assert _dare_residual(a, b, q, r, xs, s) > 1e-8
+    with pytest.raises(ConvergenceError, match="ill-conditioned"):
+        lqgltr.dare(a, b, q, r, s=s)

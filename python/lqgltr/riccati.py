@@ -247,7 +247,11 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
         try:
             with np.errstate(all="ignore"):
                 x = solver(a, b, q, r, e=e, s=s)
-        except (np.linalg.LinAlgError, ValueError) as exc:
+        except ValueError as exc:  # SciPy's argument checks (e.g. "r is numerically singular")
+            if isinstance(exc, np.linalg.LinAlgError):
+                raise NoStabilizingSolutionError(f"scipy: {exc}") from None
+            raise InvalidParameterError(f"scipy: {exc}") from None
+        except np.linalg.LinAlgError as exc:
             raise NoStabilizingSolutionError(f"scipy: {exc}") from None
         with np.errstate(all="ignore"):
             residual = _check_scipy_answer(kind, a, b, q, r, x, s, e)
@@ -320,7 +324,9 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
         overflows float64 (the message says so).
     ConvergenceError
         Newton refinement stalled above relative residual 1e-8 (or, with
-        ``method="scipy"``, SciPy's answer has a residual above 1e-8).
+        ``method="scipy"``, SciPy's answer has a residual above 1e-8), or the
+        residual cannot be evaluated that accurately in float64 (``R + BᵀXB``
+        too ill-conditioned at the answer: ``κ₁ ε`` above 1e-6 of the terms).
 
     Notes
     -----
@@ -445,12 +451,14 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     Raises
     ------
     ShapeError, NonFiniteError, InvalidParameterError
-        As for :func:`dare`.
+        As for :func:`dare`; also ``r`` numerically singular (smallest singular
+        value below ``ε‖R‖₁``, SciPy's criterion): ``R⁻¹`` is not determined.
     NoStabilizingSolutionError
         No stabilising solution (Hamiltonian eigenvalues on or near the
         imaginary axis, ``(A, B)`` not stabilisable).
     ConvergenceError
-        Newton refinement stalled above relative residual 1e-8.
+        Newton refinement stalled above relative residual 1e-8, or the residual
+        cannot be evaluated that accurately in float64 (``R`` too ill-conditioned).
 
     Notes
     -----

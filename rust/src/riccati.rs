@@ -1130,6 +1130,40 @@ where
     Ok(())
 }
 
+/// A CARE needs `R⁻¹`: `R` (m ≥ 2) must be numerically nonsingular, by the criterion of
+/// SciPy's `solve_continuous_are` (smallest singular value below `ε‖R‖₁`). With a
+/// smaller one, `R⁻¹` — and so `X` and its residual, whichever way they are evaluated —
+/// are not determined by the data in float64 (found by `proptests.rs`: a 2 × 2 `R` of
+/// condition 1.5e20 gave an `X` certified at residual 2e-14 whose exact residual was 2e-6).
+/// Non-finite data are left to the finiteness checks.
+fn check_care_r<M: Dim>(r: &OMatrix<f64, M, M>) -> Result<()>
+where
+    DefaultAllocator: Allocator<M, M>,
+{
+    let m = r.nrows();
+    if m < 2 || !r.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    let big = r.amax();
+    if !(big > 0.0) {
+        return Ok(()); // R = 0: the Cholesky check says so
+    }
+    let d = DMatrix::from_iterator(m, m, r.iter().map(|v| v / big)); // scaled: no overflow
+    let norm1 = (0..m).map(|j| d.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let Some(svd) = d.try_svd(false, false, f64::EPSILON, 10_000) else {
+        return Ok(());
+    };
+    let smin = svd.singular_values.min();
+    if smin < f64::EPSILON * norm1 {
+        return Err(Error::InvalidValue(format!(
+            "r is numerically singular (smallest singular value {:.3e} below ε‖R‖₁ = {:.3e}): a CARE needs R⁻¹",
+            smin * big,
+            f64::EPSILON * norm1 * big
+        )));
+    }
+    Ok(())
+}
+
 /// Which equation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
@@ -1293,6 +1327,9 @@ fn solve_general(
     }
     check_symmetric(q, "q")?;
     check_symmetric(r, "r")?;
+    if kind == Kind::Care {
+        check_care_r(r)?;
+    }
     let mut qs = q.clone();
     symmetrize(&mut qs);
     let mut rs = r.clone();
@@ -1378,6 +1415,7 @@ where
     DefaultAllocator: RiccatiDims<D, M>,
 {
     check_shapes(a, b, q, r, x0)?;
+    check_care_r(r)?;
     if D::try_to_usize().is_none() {
         return on_general(Kind::Care, a, b, q, r, x0);
     }

@@ -206,8 +206,61 @@ impl<'a> Prepared<'a> {
         finite(&ach).then_some(Eval { rel, res, ach })
     }
 
+    /// How accurately float64 can evaluate the residual at `x`, relative as `rel`:
+    /// `κ₁(M)·ε·‖term‖/den` with `M = R + BᵀXB` (DARE) or `R` (CARE), the matrix whose
+    /// inverse is in the quadratic term. A residual below it certifies nothing: with
+    /// `κ₁(R + BᵀXB) = 1e15` (found by `proptests.rs`, a cross term of 7e8) Newton's own
+    /// residual was 8e-17 where the exact one was 1e-4.
+    fn residual_floor(&self, x: &DMatrix<f64>) -> f64 {
+        let p = self.p;
+        let b = p.b;
+        if b.ncols() == 1 {
+            return f64::EPSILON; // κ(M) = 1 for a scalar M
+        }
+        let (mut mm, w, den_rest) = match p.kind {
+            Kind::Dare => {
+                let xa = x * p.a;
+                let mut w = b.tr_mul(&xa);
+                if let Some(s) = p.s {
+                    w += s.transpose();
+                }
+                let exe = match p.e {
+                    Some(e) => e.tr_mul(&(x * e)),
+                    None => x.clone(),
+                };
+                (&p.r + b.tr_mul(&(x * b)), w, frob(&p.q) + frob(&p.a.tr_mul(&xa)) + frob(&exe))
+            }
+            Kind::Care => {
+                let xe = match p.e {
+                    Some(e) => x * e,
+                    None => x.clone(),
+                };
+                let mut w = b.tr_mul(&xe);
+                if let Some(s) = p.s {
+                    w += s.transpose();
+                }
+                (p.r.clone(), w, frob(&p.q) + 2.0 * frob(&xe.tr_mul(p.a)))
+            }
+        };
+        symmetrize(&mut mm);
+        let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+        // scaled by its largest entry (κ is scale-invariant): R = 1e-320 must not overflow
+        let sc = mm.amax();
+        if !(sc > 0.0) || !sc.is_finite() {
+            return f64::INFINITY;
+        }
+        let ms = mm / sc;
+        let Some(inv) = ms.clone().try_inverse() else { return f64::INFINITY };
+        let kappa = norm1(&ms) * norm1(&inv);
+        let wn = frob(&w) / sc.sqrt();
+        let term = wn * wn * frob(&inv); // a bound on ‖WᵀM⁻¹W‖_F
+        let den = den_rest + term;
+        let floor = kappa * f64::EPSILON * term / den;
+        if floor.is_nan() { f64::INFINITY } else { floor }
+    }
+
     /// Newton from `x`. `Err(true)`: the start is not stabilising; `Err(false)`: no
-    /// acceptable residual.
+    /// acceptable residual (or one that float64 cannot certify, [`Self::residual_floor`]).
     fn newton(&self, mut x: DMatrix<f64>, max_steps: usize) -> std::result::Result<(DMatrix<f64>, f64, usize), (bool, f64)> {
         let n = x.nrows();
         let tol = tol(n);
@@ -259,7 +312,12 @@ impl<'a> Prepared<'a> {
             return Err((true, f64::INFINITY));
         }
         match best {
-            Some((x, rel, s)) if rel <= ACCEPT => Ok((x, rel, s)),
+            Some((x, rel, s)) if rel <= ACCEPT => match self.residual_floor(&x) {
+                // a worst-case bound, rarely attained: 100× slack (SciPy's own CARE test
+                // with κ(R) = 1e8 has a floor of 2e-8 and is solved to 1e-13)
+                floor if floor <= 100.0 * ACCEPT => Ok((x, rel, s)),
+                floor => Err((false, floor)),
+            },
             Some((_, rel, _)) => Err((false, rel)),
             None => Err((true, f64::INFINITY)),
         }
@@ -734,7 +792,8 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
     }
     if let Some(rel) = worst_rel {
         return Err(Error::NotConverged(format!(
-            "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
+            "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e}), or float64 cannot \
+             evaluate the residual that accurately (R + BᵀXB, or R, too ill-conditioned)"
         )));
     }
     Err(Error::NoStabilizingSolution(format!(
