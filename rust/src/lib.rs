@@ -30,6 +30,9 @@ pub mod riccati;
 pub mod rng;
 pub mod state;
 
+#[cfg(test)]
+mod proptests;
+
 #[cfg(feature = "python")]
 mod py;
 
