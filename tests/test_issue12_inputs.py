@@ -91,8 +91,9 @@ def test_estimator_update_overflow_is_dropped_and_counted():
     e.update(1.0, 1.0)
     th = e.theta
     assert np.isnan(e.update(1e155, 1e155))  # y² in the covariance update overflows
-    assert e.update(1e155, 1e155) != e.update(1e155, 1e155) or True  # noqa: PLR0124 (stays dropped)
-    assert e.n_overflowed >= 1 and e.n_skipped >= e.n_overflowed
+    assert e.n_overflowed == 1 and e.n_skipped == 1
+    assert np.isnan(e.update(1e155, 1e155))  # a second one is dropped and counted too
+    assert e.n_overflowed == 2 and e.n_skipped == 2
     np.testing.assert_array_equal(e.theta, th)  # unchanged
     assert np.isnan(e.update(np.nan, 0.0)) and e.n_skipped > e.n_overflowed  # non-finite: not an overflow
 
