@@ -84,6 +84,10 @@ struct Eval {
     res: DMatrix<f64>,
     /// `E⁻¹(A − BK)`.
     ach: DMatrix<f64>,
+    /// The matrix inverted in the quadratic term: `R + BᵀXB` (DARE), `R` (CARE).
+    m: DMatrix<f64>,
+    /// `‖term‖_F / den`: the quadratic term's share of the residual's scale.
+    term_share: f64,
 }
 
 struct Prepared<'a> {
@@ -157,7 +161,7 @@ impl<'a> Prepared<'a> {
     fn eval(&self, x: &DMatrix<f64>) -> Option<Eval> {
         let p = self.p;
         let (a, b) = (p.a, p.b);
-        let (res, den, k) = match p.kind {
+        let (res, den, k, m, tn) = match p.kind {
             Kind::Dare => {
                 let xa = x * a;
                 let axa = a.tr_mul(&xa);
@@ -168,14 +172,15 @@ impl<'a> Prepared<'a> {
                 let mut sx = &p.r + b.tr_mul(&(x * b));
                 symmetrize(&mut sx);
                 let mut k = w.clone();
-                Lu::new(sx)?.solve_mut(&mut k);
+                Lu::new(sx.clone())?.solve_mut(&mut k);
                 let term = w.tr_mul(&k);
                 let exe = match p.e {
                     Some(e) => e.tr_mul(&(x * e)),
                     None => x.clone(),
                 };
-                let den = frob(&p.q) + frob(&axa) + frob(&exe) + frob(&term);
-                (axa - exe - term + &p.q, den, k)
+                let tn = frob(&term);
+                let den = frob(&p.q) + frob(&axa) + frob(&exe) + tn;
+                (axa - exe - term + &p.q, den, k, sx, tn)
             }
             Kind::Care => {
                 let xe = match p.e {
@@ -191,8 +196,9 @@ impl<'a> Prepared<'a> {
                 let f = l.solve_lower_triangular(&w)?; // F = L⁻¹W
                 let term = f.tr_mul(&f);
                 let k = l.transpose().solve_upper_triangular(&f)?; // K = L⁻ᵀF = R⁻¹W
-                let den = frob(&p.q) + 2.0 * frob(&exa) + frob(&term);
-                (exa.transpose() + exa - term + &p.q, den, k)
+                let tn = frob(&term);
+                let den = frob(&p.q) + 2.0 * frob(&exa) + tn;
+                (exa.transpose() + exa - term + &p.q, den, k, p.r.clone(), tn)
             }
         };
         let mut res = res;
@@ -202,8 +208,9 @@ impl<'a> Prepared<'a> {
             return None;
         }
         let rel = if den > 0.0 { rn / den } else { rn };
+        let term_share = if den > 0.0 { tn / den } else { 0.0 };
         let ach = self.e_solve(a - b * k);
-        finite(&ach).then_some(Eval { rel, res, ach })
+        finite(&ach).then_some(Eval { rel, res, ach, m, term_share })
     }
 
     /// How accurately float64 can evaluate the residual at `x`, relative as `rel`:
@@ -212,51 +219,24 @@ impl<'a> Prepared<'a> {
     /// `κ₁(R + BᵀXB) = 1e15` (found by `proptests.rs`, a cross term of 7e8) Newton's own
     /// residual was 8e-17 where the exact one was 1e-4.
     fn residual_floor(&self, x: &DMatrix<f64>) -> f64 {
-        let p = self.p;
-        let b = p.b;
-        if b.ncols() == 1 {
+        if self.p.b.ncols() == 1 {
             return f64::EPSILON; // κ(M) = 1 for a scalar M
         }
-        let (mut mm, w, den_rest) = match p.kind {
-            Kind::Dare => {
-                let xa = x * p.a;
-                let mut w = b.tr_mul(&xa);
-                if let Some(s) = p.s {
-                    w += s.transpose();
-                }
-                let exe = match p.e {
-                    Some(e) => e.tr_mul(&(x * e)),
-                    None => x.clone(),
-                };
-                (&p.r + b.tr_mul(&(x * b)), w, frob(&p.q) + frob(&p.a.tr_mul(&xa)) + frob(&exe))
-            }
-            Kind::Care => {
-                let xe = match p.e {
-                    Some(e) => x * e,
-                    None => x.clone(),
-                };
-                let mut w = b.tr_mul(&xe);
-                if let Some(s) = p.s {
-                    w += s.transpose();
-                }
-                (p.r.clone(), w, frob(&p.q) + 2.0 * frob(&xe.tr_mul(p.a)))
-            }
-        };
-        symmetrize(&mut mm);
-        let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+        let Some(ev) = self.eval(x) else { return f64::INFINITY };
         // scaled by its largest entry (κ is scale-invariant): R = 1e-320 must not overflow
-        let sc = mm.amax();
+        let sc = ev.m.amax();
         if !(sc > 0.0) || !sc.is_finite() {
             return f64::INFINITY;
         }
-        let ms = mm / sc;
+        let ms = ev.m / sc;
+        let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
         let Some(inv) = ms.clone().try_inverse() else { return f64::INFINITY };
-        let kappa = norm1(&ms) * norm1(&inv);
-        let wn = frob(&w) / sc.sqrt();
-        let term = wn * wn * frob(&inv); // a bound on ‖WᵀM⁻¹W‖_F
-        let den = den_rest + term;
-        let floor = kappa * f64::EPSILON * term / den;
-        if floor.is_nan() { f64::INFINITY } else { floor }
+        let floor = norm1(&ms) * norm1(&inv) * f64::EPSILON * ev.term_share;
+        if floor.is_nan() {
+            f64::INFINITY
+        } else {
+            floor
+        }
     }
 
     /// Newton from `x`. `Err(true)`: the start is not stabilising; `Err(false)`: no
