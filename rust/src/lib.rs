@@ -38,6 +38,9 @@ pub mod riccati_small;
 pub mod rng;
 pub mod state;
 
+#[cfg(test)]
+mod proptests;
+
 #[cfg(feature = "python")]
 mod py;
 

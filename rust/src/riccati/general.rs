@@ -84,6 +84,10 @@ struct Eval {
     res: DMatrix<f64>,
     /// `E⁻¹(A − BK)`.
     ach: DMatrix<f64>,
+    /// The matrix inverted in the quadratic term: `R + BᵀXB` (DARE), `R` (CARE).
+    m: DMatrix<f64>,
+    /// `‖term‖_F / den`: the quadratic term's share of the residual's scale.
+    term_share: f64,
 }
 
 struct Prepared<'a> {
@@ -157,7 +161,7 @@ impl<'a> Prepared<'a> {
     fn eval(&self, x: &DMatrix<f64>) -> Option<Eval> {
         let p = self.p;
         let (a, b) = (p.a, p.b);
-        let (res, den, k) = match p.kind {
+        let (res, den, k, m, tn) = match p.kind {
             Kind::Dare => {
                 let xa = x * a;
                 let axa = a.tr_mul(&xa);
@@ -168,14 +172,15 @@ impl<'a> Prepared<'a> {
                 let mut sx = &p.r + b.tr_mul(&(x * b));
                 symmetrize(&mut sx);
                 let mut k = w.clone();
-                Lu::new(sx)?.solve_mut(&mut k);
+                Lu::new(sx.clone())?.solve_mut(&mut k);
                 let term = w.tr_mul(&k);
                 let exe = match p.e {
                     Some(e) => e.tr_mul(&(x * e)),
                     None => x.clone(),
                 };
-                let den = frob(&p.q) + frob(&axa) + frob(&exe) + frob(&term);
-                (axa - exe - term + &p.q, den, k)
+                let tn = frob(&term);
+                let den = frob(&p.q) + frob(&axa) + frob(&exe) + tn;
+                (axa - exe - term + &p.q, den, k, sx, tn)
             }
             Kind::Care => {
                 let xe = match p.e {
@@ -191,8 +196,9 @@ impl<'a> Prepared<'a> {
                 let f = l.solve_lower_triangular(&w)?; // F = L⁻¹W
                 let term = f.tr_mul(&f);
                 let k = l.transpose().solve_upper_triangular(&f)?; // K = L⁻ᵀF = R⁻¹W
-                let den = frob(&p.q) + 2.0 * frob(&exa) + frob(&term);
-                (exa.transpose() + exa - term + &p.q, den, k)
+                let tn = frob(&term);
+                let den = frob(&p.q) + 2.0 * frob(&exa) + tn;
+                (exa.transpose() + exa - term + &p.q, den, k, p.r.clone(), tn)
             }
         };
         let mut res = res;
@@ -202,12 +208,39 @@ impl<'a> Prepared<'a> {
             return None;
         }
         let rel = if den > 0.0 { rn / den } else { rn };
+        let term_share = if den > 0.0 { tn / den } else { 0.0 };
         let ach = self.e_solve(a - b * k);
-        finite(&ach).then_some(Eval { rel, res, ach })
+        finite(&ach).then_some(Eval { rel, res, ach, m, term_share })
+    }
+
+    /// How accurately float64 can evaluate the residual at `x`, relative as `rel`:
+    /// `κ₁(M)·ε·‖term‖/den` with `M = R + BᵀXB` (DARE) or `R` (CARE), the matrix whose
+    /// inverse is in the quadratic term. A residual below it certifies nothing: with
+    /// `κ₁(R + BᵀXB) = 1e15` (found by `proptests.rs`, a cross term of 7e8) Newton's own
+    /// residual was 8e-17 where the exact one was 1e-4.
+    fn residual_floor(&self, x: &DMatrix<f64>) -> f64 {
+        if self.p.b.ncols() == 1 {
+            return f64::EPSILON; // κ(M) = 1 for a scalar M
+        }
+        let Some(ev) = self.eval(x) else { return f64::INFINITY };
+        // scaled by its largest entry (κ is scale-invariant): R = 1e-320 must not overflow
+        let sc = ev.m.amax();
+        if !(sc > 0.0) || !sc.is_finite() {
+            return f64::INFINITY;
+        }
+        let ms = ev.m / sc;
+        let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+        let Some(inv) = ms.clone().try_inverse() else { return f64::INFINITY };
+        let floor = norm1(&ms) * norm1(&inv) * f64::EPSILON * ev.term_share;
+        if floor.is_nan() {
+            f64::INFINITY
+        } else {
+            floor
+        }
     }
 
     /// Newton from `x`. `Err(true)`: the start is not stabilising; `Err(false)`: no
-    /// acceptable residual.
+    /// acceptable residual (or one that float64 cannot certify, [`Self::residual_floor`]).
     fn newton(&self, mut x: DMatrix<f64>, max_steps: usize) -> std::result::Result<(DMatrix<f64>, f64, usize), (bool, f64)> {
         let n = x.nrows();
         let tol = tol(n);
@@ -259,7 +292,12 @@ impl<'a> Prepared<'a> {
             return Err((true, f64::INFINITY));
         }
         match best {
-            Some((x, rel, s)) if rel <= ACCEPT => Ok((x, rel, s)),
+            Some((x, rel, s)) if rel <= ACCEPT => match self.residual_floor(&x) {
+                // a worst-case bound, rarely attained: 100× slack (SciPy's own CARE test
+                // with κ(R) = 1e8 has a floor of 2e-8 and is solved to 1e-13)
+                floor if floor <= 100.0 * ACCEPT => Ok((x, rel, s)),
+                floor => Err((false, floor)),
+            },
             Some((_, rel, _)) => Err((false, rel)),
             None => Err((true, f64::INFINITY)),
         }
@@ -734,7 +772,8 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
     }
     if let Some(rel) = worst_rel {
         return Err(Error::NotConverged(format!(
-            "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
+            "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e}), or float64 cannot \
+             evaluate the residual that accurately (R + BᵀXB, or R, too ill-conditioned)"
         )));
     }
     Err(Error::NoStabilizingSolution(format!(
