@@ -749,7 +749,7 @@ def simulate(
     InvalidParameterError, NonFiniteError
         As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``.
     DivergenceError
-        Some ``|y_i|`` exceeded 1e100 (``.result`` holds the run up to there).
+        Some ``|y_i|`` or ``|u_i|`` exceeded 1e100 (``.result`` holds the run up to there).
     """
     del substeps
     cfg = _config(form, Ts, plant, dict(order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
@@ -778,7 +778,7 @@ def simulate(
     if r["diverged_at"] is not None:
         t = int(r["diverged_at"])
         raise DivergenceError(
-            f"the closed loop diverged: |y| exceeded 1e100 at sample t = {t} of {N} "
+            f"the closed loop diverged: |y| or |u| exceeded 1e100 at sample t = {t} of {N} "
             f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result",
             t=t, result=result)
     return result

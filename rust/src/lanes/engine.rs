@@ -19,7 +19,7 @@
 //!   (non-finite prediction error or gain), a non-finite parameter step;
 //! - *uniform across lanes*: the probing warm-up and the variance window (they depend on
 //!   `t` only);
-//! - *the lane stops*: divergence (`|y|` beyond [`DIVERGED`]); its result is taken at
+//! - *the lane stops*: divergence (`|y|` or `|u|` beyond [`DIVERGED`]); its result is taken at
 //!   that sample, as the scalar run stops there;
 //! - *the seed is re-run by the scalar engine*: a non-finite estimate at the redesign,
 //!   which the estimator's own guard makes unreachable here (kept so that the engine
@@ -676,7 +676,8 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             let u = self.step(s, y, probe);
             self.plant.push_input(u);
             // statistics, or the end of a lane that diverged at t
-            let fine = y.abs().le(F::splat(DIVERGED));
+            // |u| too, as the scalar engine: u² beyond 1e154 would make ms_u infinite
+            let fine = y.abs().le(F::splat(DIVERGED)) & u.abs().le(F::splat(DIVERGED));
             let died = !fine & self.alive;
             if died.any() {
                 for l in 0..L {

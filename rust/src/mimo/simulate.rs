@@ -166,7 +166,8 @@ impl<'a> Run<'a> {
     #[inline]
     fn push(&mut self, k: usize, y: &[f64], u: &[f64], theta: &[f64]) -> bool {
         let t = k + 1;
-        if !y.iter().all(|v| v.abs() <= DIVERGED) {
+        // |u| too, as the single-channel loop: u² beyond 1e154 would make ms_u infinite
+        if !(y.iter().all(|v| v.abs() <= DIVERGED) && u.iter().all(|v| v.abs() <= DIVERGED)) {
             self.res.diverged_at = Some(t as u64);
             return false;
         }
