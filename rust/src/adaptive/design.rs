@@ -10,6 +10,7 @@ use nalgebra::{DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
 use super::config::{ContinuousImpl, Formulation};
 use crate::poly;
 use crate::riccati::{self, RiccatiDims};
+use crate::riccati_small::{self, Sym2};
 
 /// One design: the model in the formulation's coordinates and the gains.
 #[derive(Clone, Debug)]
@@ -193,6 +194,11 @@ pub(crate) fn lq_row<D: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, U1>,
 {
+    if small_kernel(fcol.len()) && warm.valid {
+        if let Some(ok) = lq_row2(fcol, g, delta_ts, rho, warm, l) {
+            return ok;
+        }
+    }
     let f = shift_matrix(d, fcol, delta_ts);
     let mut gm = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| g[i]);
     if let Some(ts) = delta_ts {
@@ -217,6 +223,61 @@ where
     warm.x.copy_from_slice(x.as_slice());
     warm.valid = true;
     true
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests: `true` sends n = 2 through the generic solver (the kernel's reference).
+    pub(crate) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether `n = 2` designs go through [`riccati_small`] (always, outside tests).
+#[inline(always)]
+fn small_kernel(n: usize) -> bool {
+    #[cfg(test)]
+    if GENERIC_ONLY.with(|c| c.get()) {
+        return false;
+    }
+    n == 2
+}
+
+/// A warm `X` (column-major `n × n`) as the packed symmetric `[x11, x12, x22]` of
+/// [`riccati_small`].
+#[inline(always)]
+fn sym2(x: &[f64]) -> Sym2 {
+    [x[0], x[2], x[3]]
+}
+
+#[inline(always)]
+fn unsym2(x: &Sym2, out: &mut [f64]) {
+    out.copy_from_slice(&[x[0], x[1], x[1], x[2]]);
+}
+
+/// [`lq_row`] for `n = 2` from a valid warm start through the closed-form kernel
+/// [`riccati_small::dare2_warm`] (same equations, same stopping rule); `None` when the
+/// kernel declines (the start does not stabilise, Newton does not settle): the caller
+/// then runs the generic solve from the same start.
+fn lq_row2(fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut Warm, l: &mut [f64]) -> Option<bool> {
+    // F = [[f1, 1], [f2, 0]] (`companion`); delta: F = I + Ts Fδ, G = Ts gδ (`shift_matrix`)
+    let (mut a, mut b) = ([[fcol[0], 1.0], [fcol[1], 0.0]], [g[0], g[1]]);
+    if let Some(ts) = delta_ts {
+        for row in a.iter_mut() {
+            row[0] *= ts;
+            row[1] *= ts;
+        }
+        a[0][0] += 1.0;
+        a[1][1] += 1.0;
+        b[0] *= ts;
+        b[1] *= ts;
+    }
+    let (x, _) = riccati_small::dare2_warm(&a, &b, &[1.0, 0.0, 0.0], rho, &sym2(&warm.x))?;
+    // X g and ρ + gᵀ X g as the generic path forms them (`&x * &gm`, `gm.dot(&xg)`)
+    let xg = [x[0] * b[0] + x[1] * b[1], x[1] * b[0] + x[2] * b[1]];
+    let den = rho + (b[0] * xg[0] + b[1] * xg[1]);
+    l[0] = -xg[0] / den;
+    l[1] = -xg[1] / den;
+    unsym2(&x, &mut warm.x);
+    Some(true)
 }
 
 /// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series
@@ -272,12 +333,25 @@ where
     let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
     let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
     cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
-    let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wc.x));
-    let pc = match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
-        Ok(sol) => sol.x,
-        Err(_) => {
-            wc.valid = false;
-            return false;
+    // n = 2 from a valid warm start: the closed-form kernel (riccati_small), the generic
+    // solve from the same start when it declines
+    let small = small_kernel(n);
+    let a2 = [[cand.fcol[0], 1.0], [cand.fcol.get(1).copied().unwrap_or(0.0), 0.0]];
+    let pc2 = (small && wc.valid)
+        .then(|| riccati_small::care2_warm(&a2, &[b[0], b[n - 1]], &[1.0, 0.0, 0.0], rho, &sym2(&wc.x)))
+        .flatten();
+    let pc = if let Some((x, _)) = pc2 {
+        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
+        unsym2(&x, m.as_mut_slice());
+        m
+    } else {
+        let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wc.x));
+        match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+            Ok(sol) => sol.x,
+            Err(_) => {
+                wc.valid = false;
+                return false;
+            }
         }
     };
     let k = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.kp[i]);
@@ -285,12 +359,26 @@ where
     let mut ct = OMatrix::<f64, D, U1>::zeros_generic(d, U1);
     ct[(0, 0)] = 1.0;
     let at = a.transpose();
-    let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wf.x));
-    let pf = match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
-        Ok(sol) => sol.x,
-        Err(_) => {
-            wf.valid = false;
-            return false;
+    // the dual CARE (35): Aᵀ, Cᵀ = e1, Q = k kᵀ
+    let pf2 = (small && wf.valid)
+        .then(|| {
+            let at2 = [[a2[0][0], a2[1][0]], [a2[0][1], a2[1][1]]];
+            let q2 = [llt[0], llt[1], llt[n * n - 1]];
+            riccati_small::care2_warm(&at2, &[1.0, 0.0], &q2, mu, &sym2(&wf.x))
+        })
+        .flatten();
+    let pf = if let Some((x, _)) = pf2 {
+        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
+        unsym2(&x, m.as_mut_slice());
+        m
+    } else {
+        let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, &wf.x));
+        match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
+            Ok(sol) => sol.x,
+            Err(_) => {
+                wf.valid = false;
+                return false;
+            }
         }
     };
     // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ

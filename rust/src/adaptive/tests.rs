@@ -474,3 +474,55 @@ fn config_checks_meaning_with_typed_errors() {
     }
     assert!(Formulation::parse("laplace").is_err() && ContinuousImpl::parse("foh").is_err());
 }
+
+// ------------------------------------------- the n = 2 kernel against the generic solve
+
+/// The loops with the closed-form n = 2 Riccati kernel (`riccati_small`, the default)
+/// against the same loops with the generic solver (`design::GENERIC_ONLY`): both solve
+/// the same equations to the same stopping rule, so they differ by roundoff only — the
+/// trajectories agree to `1e-9` relative (of the run's peak `|y|`, `|u|`) over 40 seeds
+/// × 1000 samples per form (measured worst case about 1e-12; the loop is stable, so
+/// roundoff does not grow), with the same divergence and safeguard counts.
+#[test]
+fn small_riccati_kernel_matches_generic_loop() {
+    let (a, b) = ([-1.19754, 0.44055, -0.049787], [0.097714, 0.06925, -0.0059454]);
+    let rec = RecordSpec { trajectories: true, decimate: 1 };
+    let run = |cfg: &Config, seed: u64, generic: bool| {
+        design::GENERIC_ONLY.with(|c| c.set(generic));
+        let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
+        let r = simulate(&mut plant, cfg, 1000, Noise::Seeded { seed, sigma: 0.1f64.sqrt() }, (101, 1000), rec, seed, &mut no_check())
+            .unwrap();
+        design::GENERIC_ONLY.with(|c| c.set(false));
+        r
+    };
+    let rel = |x: &[f64], y: &[f64]| {
+        let peak = x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        x.iter().zip(y).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())) / peak
+    };
+    let mut worst = 0.0f64;
+    let mut differed = 0;
+    for (form, rho) in [
+        (Formulation::Shift, None), // cheap control: the LQ fallback at an unstable zero
+        (Formulation::Shift, Some(1e-2)),
+        (Formulation::Delta, Some(1e-2)),
+        (Formulation::Continuous, Some(1e-3)),
+        (Formulation::Continuous, None),
+    ] {
+        let mut cfg = Config::new(form, 0.5, 2);
+        if let Some(rho) = rho {
+            cfg.rho = rho;
+        }
+        for seed in 0..40 {
+            let (k, g) = (run(&cfg, seed, false), run(&cfg, seed, true));
+            assert_eq!(k.diverged_at, g.diverged_at, "{form:?} {rho:?} seed {seed}");
+            assert_eq!(k.y.len(), g.y.len());
+            assert_eq!(k.safeguards.unstable_zero, g.safeguards.unstable_zero, "{form:?} {rho:?} seed {seed}");
+            let e = rel(&g.y, &k.y).max(rel(&g.u, &k.u));
+            assert!(e <= 1e-9, "{form:?} {rho:?} seed {seed}: relative difference {e:e}");
+            worst = worst.max(e);
+            differed += usize::from(k.y != g.y);
+        }
+    }
+    eprintln!("small kernel vs generic: worst relative difference {worst:e}, {differed} of 200 runs not bit-identical");
+    assert!(differed > 0, "the kernel path was not taken");
+}
