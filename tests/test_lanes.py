@@ -56,3 +56,17 @@ def test_bad_lanes_override_is_a_typed_error(monkeypatch):
     monkeypatch.setenv("LQGLTR_LANES", "16")
     with pytest.raises(InvalidParameterError, match="LQGLTR_LANES"):
         lqgltr.monte_carlo(paper_plant(0.5), seeds=range(3), N=50)
+
+
+@pytest.mark.parametrize("form, kw", [("continuous", {"rho": 1e-3}), ("shift", {"rho": 1e-2}), ("delta", {"rho": 1e-2})])
+def test_forms_without_lanes_run_the_scalar_engine(monkeypatch, form, kw):
+    """The continuous form and the LQ designs (ρ > 0) have no lane engine (a warm
+    Riccati solve per sample; the ``monte_carlo`` docstring, BENCHMARKS.md "Monte
+    Carlo in SIMD lanes"): with lanes requested they run on the scalar engine, so the arrays are those of
+    ``LQGLTR_LANES=1`` bit for bit, on any CPU."""
+    monkeypatch.setenv("LQGLTR_LANES", "auto")
+    assert _core.lane_width(LoopConfig(form=form, Ts=0.5, **kw)) == 1
+    scalar = _run(monkeypatch, "1", form=form, **kw)
+    for lanes in ("auto", "4"):
+        _same(scalar, _run(monkeypatch, lanes, form=form, **kw))
+    assert np.isfinite(scalar.var[~scalar.diverged]).all()
