@@ -43,13 +43,27 @@ pub struct ArmaxPlant {
 
 #[inline]
 fn push_front(buf: &mut [f64], v: f64) {
-    // an element-wise shift: for the few coefficients of a plant this is cheaper than
-    // the memmove that `copy_within` calls
-    for i in (1..buf.len()).rev() {
-        buf[i] = buf[i - 1];
+    // an element-wise shift of a fixed length for the few coefficients of a plant: LLVM
+    // turns a runtime-length shift loop into a call of memmove (as `copy_within` is)
+    #[inline(always)]
+    fn fixed<const K: usize>(buf: &mut [f64], v: f64) {
+        let b: &mut [f64; K] = buf.try_into().unwrap();
+        for i in (1..K).rev() {
+            b[i] = b[i - 1];
+        }
+        b[0] = v;
     }
-    if let Some(first) = buf.first_mut() {
-        *first = v;
+    match buf.len() {
+        0 => {}
+        1 => buf[0] = v,
+        2 => fixed::<2>(buf, v),
+        3 => fixed::<3>(buf, v),
+        4 => fixed::<4>(buf, v),
+        5 => fixed::<5>(buf, v),
+        n => {
+            buf.copy_within(0..n - 1, 1);
+            buf[0] = v;
+        }
     }
 }
 

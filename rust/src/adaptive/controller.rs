@@ -420,12 +420,22 @@ impl Controller {
     }
 }
 
-/// Element-wise copy of equal-length short slices (the per-sample θ̂ copies): cheaper
-/// than the `memcpy` call `copy_from_slice` makes for a handful of values.
+/// Copy of equal-length short slices (the per-sample θ̂ copies) without a `memcpy`
+/// call: LLVM turns a runtime-length copy loop into one (about 11 instructions of call
+/// and dispatch for a handful of values, callgrind); a fixed length is moved inline.
 #[inline]
 fn copy_small(dst: &mut [f64], src: &[f64]) {
-    debug_assert_eq!(dst.len(), src.len());
-    for (d, s) in dst.iter_mut().zip(src) {
+    #[inline(always)]
+    fn fixed<const K: usize>(dst: &mut [f64], src: &[f64]) {
+        let (d, s): (&mut [f64; K], &[f64; K]) = (dst.try_into().unwrap(), src.try_into().unwrap());
         *d = *s;
+    }
+    match dst.len() {
+        2 => fixed::<2>(dst, src),
+        3 => fixed::<3>(dst, src),
+        4 => fixed::<4>(dst, src),
+        6 => fixed::<6>(dst, src),
+        8 => fixed::<8>(dst, src),
+        _ => dst.copy_from_slice(src),
     }
 }

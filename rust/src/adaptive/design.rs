@@ -176,8 +176,14 @@ where
 
 /// Cheap-control row of eq. (12) / (24): `L = -(h g)⁻¹ h`, `h g` in shift units.
 pub(crate) fn cheap_control_row(hg: f64, l: &mut [f64]) {
-    l.fill(0.0);
+    // `l.fill(0.0)` of a runtime length is a memset call; all but the first are zero
+    // already after the first cheap-control design, so only write those that are not
     l[0] = -1.0 / hg;
+    for v in &mut l[1..] {
+        if v.to_bits() != 0 {
+            *v = 0.0;
+        }
+    }
 }
 
 /// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
