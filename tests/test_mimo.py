@@ -267,11 +267,13 @@ def test_seed_gives_the_same_noise_stream_as_the_siso_loop_for_p1():
     np.testing.assert_array_equal(r1.y, r2.y[:, 0])
 
 
-@pytest.mark.parametrize("form, rho", [("shift", 0.0), ("delta", 0.0), ("continuous", 1e-2)])
+@pytest.mark.parametrize("form, rho", [("shift", 0.0), ("delta", 0.0)])
 def test_p1_adaptive_loop_is_the_siso_loop_bit_for_bit(form, rho):
     # the whole loop (estimation, redesign, safeguards, filter and control law) for a 1 × 1
     # plant gives the SISO loop's trajectories, whose numbers tests/test_golden.py pins
-    # (the discrete LQ gain, ρ > 0, comes from the matrix DARE: equal to rounding, below)
+    # (the LQ gain, ρ > 0, and the continuous design come from the matrix DARE / CAREs,
+    # the SISO loop's second-order model from the closed-form n = 2 kernel: equal to
+    # rounding, below)
     siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
     multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
     r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=rho, seed=4)
@@ -282,7 +284,7 @@ def test_p1_adaptive_loop_is_the_siso_loop_bit_for_bit(form, rho):
     assert r1.safeguards == r2.safeguards
 
 
-@pytest.mark.parametrize("form", ["shift", "delta"])
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous"])
 def test_p1_lq_loop_is_the_siso_loop_to_rounding(form):
     siso = lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], sigma2=0.1, Ts=1.0)
     multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
