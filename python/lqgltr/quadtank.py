@@ -30,15 +30,15 @@ Table I             value           unit
 ``g``               981             cm/s²
 ==================  ==============  ==================
 
-====================  ==============  ==============
-Table II              ``P-``          ``P+``
-====================  ==============  ==============
-``(h1⁰, h2⁰)`` [cm]   (12.4, 12.7)    (12.6, 13.0)
-``(h3⁰, h4⁰)`` [cm]   (1.8, 1.4)      (4.8, 4.9)
-``(v1⁰, v2⁰)`` [V]    (3.00, 3.00)    (3.15, 3.15)
-``(k1, k2)`` [cm³/Vs] (3.33, 3.35)    (3.14, 3.29)
-``(γ1, γ2)``          (0.70, 0.60)    (0.43, 0.34)
-====================  ==============  ==============
+======================  ==============  ==============
+Table II                ``P-``          ``P+``
+======================  ==============  ==============
+``(h1⁰, h2⁰)`` [cm]     (12.4, 12.7)    (12.6, 13.0)
+``(h3⁰, h4⁰)`` [cm]     (1.8, 1.4)      (4.8, 4.9)
+``(v1⁰, v2⁰)`` [V]      (3.00, 3.00)    (3.15, 3.15)
+``(k1, k2)`` [cm³/Vs]   (3.33, 3.35)    (3.14, 3.29)
+``(γ1, γ2)``            (0.70, 0.60)    (0.43, 0.34)
+======================  ==============  ==============
 
 From these the time constants are ``T = (62.7, 90.3, 23.9, 30.0)`` s at ``P-`` and
 ``(63.2, 91.4, 39.0, 56.1)`` s at ``P+`` (Johansson prints them truncated to whole
@@ -119,7 +119,7 @@ def arx_plant(point="P-", Ts=5.0, sigma2=0.01):
     """The process at ``point`` sampled by ZOH at ``Ts`` as a 2 × 2 ARX plant of order 2.
 
     ``A(q⁻¹) y = B(q⁻¹) u + e``, ``Σe = sigma2 · I``: the minimal left matrix fraction
-    of the sampled linearisation (:meth:`MimoARMAX.from_state_space`, ``ν = 4/2 = 2``),
+    of the sampled linearisation (:meth:`~lqgltr.mimo.MimoARMAX.from_state_space`, ``ν = 4/2 = 2``),
     whose transfer matrix it equals; ``e`` is white equation noise, so that a 2nd-order
     ARX model is the true structure and the minimum-variance level of each output is
     ``sigma2`` (cheap control gives ``y[t] = e[t]``).

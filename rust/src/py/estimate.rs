@@ -178,7 +178,8 @@ impl PyEstimator {
         self.inner.n_skipped()
     }
 
-    /// Of `n_skipped`: samples with finite data whose update overflowed float64.
+    // of `n_skipped`: samples with finite data whose update overflowed float64 (documented
+    // with the other counters in the Estimator class docstring)
     #[getter]
     fn n_overflowed(&self) -> u64 {
         self.inner.n_overflowed()
