@@ -145,3 +145,22 @@ def test_wild_plants_give_finite_results_or_a_typed_error():
         plant = mimo.MimoARMAX(A, B, Sigma=0.1, Ts=0.5)
         for form in ("shift", "delta"):
             _finite_or_diverged(lambda: lqgltr.simulate(plant, form=form, N=300, seed=k, u_max=1e6))
+
+
+def test_monte_carlo_seeds_at_and_above_2_63_are_kept_exactly():
+    # the core's seeds are u64: 2**63 and 2**64 - 1 are valid, and come back as uint64
+    r = lqgltr.monte_carlo(QT, seeds=[2**63, 2**64 - 1, 3], N=40)
+    assert r.seeds.dtype == np.uint64 and int(r.seeds[0]) == 2**63 and int(r.seeds[1]) == 2**64 - 1
+    one = lqgltr.simulate(QT, N=40, seed=2**63, trajectories=False)
+    np.testing.assert_array_equal(r.var[0], one.var)
+    assert lqgltr.monte_carlo(QT, seeds=[1, 2], N=40).seeds.dtype == np.int64
+
+
+@pytest.mark.parametrize("signal", ["r", "load"])
+def test_single_channel_features_are_refused_for_a_multivariable_plant(signal):
+    with pytest.raises(InvalidParameterError, match="multivariable"):
+        lqgltr.simulate(QT, N=10, **{signal: 0.5})
+    with pytest.raises(InvalidParameterError, match="multivariable"):
+        lqgltr.monte_carlo(QT, seeds=[0], N=10, **{signal: lambda t: 0.0})
+    with pytest.raises(InvalidParameterError, match="multivariable"):
+        lqgltr.AdaptiveController("shift", 5.0, 2, p=2, offset=True)

@@ -853,7 +853,8 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
     r = _core.mimo_monte_carlo(pd, cfg, p, th0, mc, N, S, win, seed_list, threads)
     da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MimoMonteCarloResult(
-        seeds=np.asarray(seed_list, dtype=np.int64), var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
+        # int64, or uint64 when a seed is 2**63 or above (as lqgltr.monte_carlo)
+        seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list) < 2**63 else np.uint64), var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]), diverged=da > 0, diverged_at=da, window=win, N=N, p=p,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()})
 
