@@ -19,7 +19,7 @@
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
-//! - [`state`]    versioned binary state of the controller and the estimator (pickling)
+//! - [`state`]    versioned binary state of the controllers and the estimators, single- and multivariable (pickling)
 //! - `flat`       flat state vectors (a controller's complete state, exact round trip)
 //! - `py/`        the only place that knows Python (feature `python`)
 

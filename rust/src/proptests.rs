@@ -191,5 +191,7 @@ proptest! {
     fn prop_state_decode_of_any_bytes_is_an_error_not_a_panic(bytes in prop::collection::vec(any::<u8>(), 0..4096)) {
         prop_assert!(state::decode::<Controller>(state::Kind::Controller, &bytes).is_err());
         prop_assert!(state::decode::<Estimator>(state::Kind::Estimator, &bytes).is_err());
+        prop_assert!(state::decode::<crate::mimo::MimoController>(state::Kind::MimoController, &bytes).is_err());
+        prop_assert!(state::decode::<crate::mimo::MimoEstimator>(state::Kind::MimoEstimator, &bytes).is_err());
     }
 }

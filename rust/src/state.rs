@@ -1,6 +1,6 @@
 //! Versioned binary state of the core's stateful objects ([`Controller`],
-//! [`Estimator`]): what Python's pickling stores, so that a restored object continues
-//! bit for bit.
+//! [`Estimator`], [`MimoController`], [`MimoEstimator`]): what Python's pickling stores,
+//! so that a restored object continues bit for bit.
 //!
 //! Every field is covered by a `serde` derive on its struct (a field added later needs
 //! nothing but that derive). The encoding is `bincode` (fixed-width little-endian) in a
@@ -10,7 +10,7 @@
 //! |---|---|
 //! | 8 | magic `LQGLTRS\0` |
 //! | 2 | format version ([`VERSION`], little-endian) |
-//! | 1 | kind (1 = controller, 2 = estimator) |
+//! | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller, 4 = multivariable estimator) |
 //! | 8 | payload length |
 //! | n | payload (bincode) |
 //! | 8 | FNV-1a 64 checksum of everything before it |
@@ -23,6 +23,8 @@
 //!
 //! [`Controller`]: crate::adaptive::Controller
 //! [`Estimator`]: crate::estimate::Estimator
+//! [`MimoController`]: crate::mimo::MimoController
+//! [`MimoEstimator`]: crate::mimo::MimoEstimator
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -40,6 +42,10 @@ const HEADER: usize = 8 + 2 + 1 + 8;
 pub enum Kind {
     Controller = 1,
     Estimator = 2,
+    /// [`crate::mimo::MimoController`] (kinds 1 and 2 are unchanged by its addition).
+    MimoController = 3,
+    /// [`crate::mimo::MimoEstimator`].
+    MimoEstimator = 4,
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -65,7 +71,7 @@ pub fn encode<T: Serialize>(kind: Kind, value: &T) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-fn bad(why: &str) -> Error {
+pub(crate) fn bad(why: &str) -> Error {
     Error::InvalidValue(format!("not a valid lqgltr state: {why}"))
 }
 

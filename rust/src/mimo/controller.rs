@@ -10,12 +10,14 @@ use super::model::{self, SpectrumWorkspace};
 use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
 use crate::poly;
 use crate::rng::Rng;
+use crate::state;
 use crate::{Error, Result};
 
 /// The multivariable loop's configuration: the SISO loop's [`Config`] (formulation,
 /// order `n = na = nb`, `nc`, method, weights, estimator settings, safeguards, warm-up;
 /// its `theta0` must be `None`) plus what has a matrix form.
 #[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct MimoConfig {
     pub base: Config,
     /// The number of channels `p` (inputs = outputs).
@@ -102,6 +104,7 @@ struct CDims {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize)]
 enum Law {
     Filter { delta_ts: Option<f64> },
     Compensator { reads_after_update: bool },
@@ -109,6 +112,7 @@ enum Law {
 
 /// The multivariable adaptive controller: `y[t]` (length `p`) in, `u[t]` out.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct MimoController {
     cfg: MimoConfig,
     p: usize,
@@ -226,6 +230,32 @@ impl MimoController {
     /// The estimator (read only).
     pub fn estimator(&self) -> &MimoEstimator {
         &self.est
+    }
+
+    /// The complete state as a versioned blob ([`crate::state`], kind
+    /// [`state::Kind::MimoController`]): what pickling stores.
+    pub fn to_state(&self) -> Result<Vec<u8>> {
+        state::encode(state::Kind::MimoController, self)
+    }
+
+    /// Continue from a blob of [`Self::to_state`]; it must come from a controller of this
+    /// configuration ([`MimoConfig`], `θ0` and `max_cond` included) — `InvalidValue`
+    /// otherwise, `self` unchanged.
+    pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
+        let r: MimoController = state::decode(state::Kind::MimoController, blob)?;
+        if r.cfg != self.cfg {
+            return Err(state::bad("it belongs to another loop configuration"));
+        }
+        let dims = |c: &MimoController| {
+            (c.p, c.n, c.nn, c.law, c.design.p, c.design.nn, c.candidate.p, c.candidate.nn)
+        };
+        if dims(&r) != dims(self) {
+            return Err(state::bad("its dimensions do not fit the configuration it was restored with"));
+        }
+        r.est.check_fits(&self.est)?;
+        state::same_layout(&r, self)?;
+        *self = r;
+        Ok(())
     }
 
     fn check_len(&self, theta: &[f64]) -> Result<()> {

@@ -20,6 +20,7 @@ use crate::riccati;
 
 /// One multivariable design: the model in the formulation's coordinates and its gains.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct MDesign {
     pub(crate) p: usize,
     pub(crate) nn: usize,
@@ -190,6 +191,7 @@ fn invert_lu(m: &[f64], p: usize, out: &mut [f64]) -> bool {
 
 /// Workspaces of [`zeros_stable`].
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct ZeroWorkspace {
     mk: Vec<f64>,
     comp: Vec<f64>,

@@ -58,6 +58,7 @@ use crate::estimate::{
     DEFAULT_MAX_TRACE_FACTOR, MAX_HALVINGS,
 };
 use crate::poly::{self, delta_to_shift as scalar_delta_to_shift};
+use crate::state;
 use crate::{Error, Result};
 
 /// Dimensions, passed by value into `#[inline(always)]` code: the kernels of
@@ -81,6 +82,7 @@ impl Dims {
 
 /// Per-sample scratch (owned, for the general path).
 #[derive(Debug, Clone, Default)]
+#[derive(serde::Serialize, serde::Deserialize)]
 struct MWork {
     phi: Vec<f64>,
     psi: Vec<f64>,
@@ -137,6 +139,7 @@ mimo_kernels!(2, 1, 1, 0; 2, 2, 2, 0; 2, 3, 3, 0; 2, 2, 2, 1; 3, 2, 2, 0);
 
 /// The common-regressor RLS / RPLR / RPEM estimator for `p` outputs.
 #[derive(Debug, Clone)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct MimoEstimator {
     p: usize,
     na: usize,
@@ -688,6 +691,36 @@ impl MimoEstimator {
 
     pub fn max_trace(&self) -> f64 {
         self.max_trace
+    }
+
+    /// What fixes the sizes and the indexing of the recursion.
+    fn dims(&self) -> (usize, usize, usize, usize, usize, Method, Form) {
+        (self.p, self.na, self.nb, self.nc, self.d, self.method, self.form)
+    }
+
+    /// `Err` unless `self` (a decoded state) has the dimensions, method and form of
+    /// `fresh` and, by [`state::same_layout`], every buffer its length.
+    pub(crate) fn check_fits(&self, fresh: &Self) -> Result<()> {
+        if self.dims() != fresh.dims() {
+            return Err(state::bad("it belongs to an estimator of other orders, channels, method or form"));
+        }
+        state::same_layout(self, fresh)
+    }
+
+    /// The complete state as a versioned blob ([`crate::state`], kind
+    /// [`state::Kind::MimoEstimator`]): what pickling stores.
+    pub fn to_state(&self) -> Result<Vec<u8>> {
+        state::encode(state::Kind::MimoEstimator, self)
+    }
+
+    /// Continue from a blob of [`Self::to_state`] of an estimator with the same `p`,
+    /// orders, method and form (its forgetting factor, trace bound, `Θ`, covariance and
+    /// history replace this one's); `InvalidValue` for anything else, `self` unchanged.
+    pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
+        let restored: MimoEstimator = state::decode(state::Kind::MimoEstimator, blob)?;
+        restored.check_fits(self)?;
+        *self = restored;
+        Ok(())
     }
 }
 

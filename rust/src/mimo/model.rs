@@ -368,6 +368,7 @@ pub enum Region {
 
 /// Workspace of [`spectrum_inside`] for matrices up to `k × k`.
 #[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct SpectrumWorkspace {
     coef: Vec<f64>,
     ws: Vec<f64>,

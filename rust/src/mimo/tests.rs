@@ -271,3 +271,113 @@ fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
     assert_eq!(r1[4].safeguards, one.safeguards);
     assert!(matches!(monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &[], None, &cancel), Err(Error::InvalidValue(_))));
 }
+
+/// Drive `ctl` in closed loop with `plant` for `n` samples (noise `0.1 w` from `rng`);
+/// appends the bits of every `u[t]` to `out`.
+fn drive(ctl: &mut MimoController, plant: &mut MimoArmaxPlant, rng: &mut Rng, n: usize, out: &mut Vec<u64>) {
+    let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
+    for _ in 0..n {
+        let e = [0.1 * rng.normal(), 0.1 * rng.normal()];
+        plant.output(&e, &mut y);
+        ctl.step(&y, &mut u);
+        plant.push_input(&u);
+        out.extend(u.iter().map(|v| v.to_bits()));
+    }
+}
+
+/// The versioned state (`crate::state`, kinds 3 and 4): a controller restored mid-run
+/// into a fresh one (another probing seed) continues bit for bit as the uninterrupted
+/// run; a state of another configuration or kind, or a truncated one, is refused with
+/// the controller unchanged.
+#[test]
+fn state_restores_bit_for_bit_and_refuses_what_does_not_fit() {
+    use crate::state;
+    for (form, rho, nc, method, warmup) in [
+        (Formulation::Shift, 0.0, 0, Method::Rls, 0),
+        (Formulation::Delta, 0.0, 1, Method::Rplr, 30),
+        (Formulation::Continuous, 1e-2, 0, Method::Rls, 30),
+        (Formulation::Shift, 0.0, 1, Method::Rpem, 0),
+    ] {
+        let mut base = Config::new(form, 0.2, 2);
+        (base.rho, base.nc, base.method, base.warmup) = (rho, nc, method, warmup);
+        let cfg = MimoConfig::new(base, 2);
+        let (n1, n2) = (60, 90);
+        let mut want = Vec::new();
+        drive(&mut MimoController::new(cfg.clone(), 4).unwrap(), &mut plant2(B2), &mut Rng::new(1), n1 + n2, &mut want);
+        let (mut plant, mut rng, mut got) = (plant2(B2), Rng::new(1), Vec::new());
+        let mut ctl = MimoController::new(cfg.clone(), 4).unwrap();
+        drive(&mut ctl, &mut plant, &mut rng, n1, &mut got);
+        let blob = ctl.to_state().unwrap();
+        let mut back = MimoController::new(cfg.clone(), 99).unwrap();
+        back.restore_state(&blob).unwrap();
+        drop(ctl);
+        drive(&mut back, &mut plant, &mut rng, n2, &mut got);
+        assert!(got == want, "{form:?} {method:?}: the restored controller departs from the uninterrupted run");
+
+        // refusals leave the target as it was
+        let mut other = cfg.clone();
+        other.base.order = 1;
+        let mut wrong = MimoController::new(other, 0).unwrap();
+        let before = wrong.to_state().unwrap();
+        assert!(matches!(wrong.restore_state(&blob), Err(Error::InvalidValue(m)) if m.contains("configuration")));
+        let mut wrong_p = MimoController::new(MimoConfig { p: 3, ..cfg.clone() }, 0).unwrap();
+        assert!(wrong_p.restore_state(&blob).is_err());
+        let mut wrong_cond = MimoController::new(MimoConfig { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
+        assert!(wrong_cond.restore_state(&blob).is_err());
+        let siso = adaptive::Controller::new(cfg.base.clone(), 0).unwrap();
+        let siso_blob = state::encode(state::Kind::Controller, &siso).unwrap();
+        assert!(matches!(wrong.restore_state(&siso_blob), Err(Error::InvalidValue(m)) if m.contains("kind")));
+        assert!(state::decode::<adaptive::Controller>(state::Kind::Controller, &blob).is_err());
+        assert!(wrong.restore_state(&back.estimator().to_state().unwrap()).is_err());
+        for cut in [0, 10, 19, blob.len() / 2, blob.len() - 1] {
+            assert!(back.restore_state(&blob[..cut]).is_err());
+        }
+        assert!(wrong.to_state().unwrap() == before);
+    }
+}
+
+/// The estimator's state: restored mid-record it continues bit for bit (RLS shift,
+/// RPLR delta with forgetting, RPEM), its forgetting factor and trace bound come with
+/// it; another `p`, order, method or form is refused.
+#[test]
+fn estimator_state_restores_bit_for_bit() {
+    use crate::estimate::Form;
+    use nalgebra::DMatrix;
+    let mut rng = Rng::new(3);
+    let data: Vec<f64> = (0..4 * 300).map(|_| rng.normal()).collect();
+    for (method, nc, form, lambda) in
+        [(Method::Rls, 0, Form::Shift, 1.0), (Method::Rplr, 1, Form::Delta { ts: 0.5 }, 0.98), (Method::Rpem, 2, Form::Shift, 0.99)]
+    {
+        let d = 2 * (2 + 2 + nc);
+        let make = |lam: f64| MimoEstimator::new(2, 2, 2, nc, method, form, lam, &(DMatrix::identity(d, d) * 10.0), &vec![0.0; 2 * d]).unwrap();
+        let run = |est: &mut MimoEstimator, range: std::ops::Range<usize>, out: &mut Vec<u64>| {
+            let mut eps = [0.0; 2];
+            for t in range {
+                est.update(&data[4 * t..4 * t + 2], &data[4 * t + 2..4 * t + 4], &mut eps);
+                out.extend(eps.iter().map(|v| v.to_bits()));
+            }
+        };
+        let (mut want, mut got) = (Vec::new(), Vec::new());
+        let mut reference = make(lambda);
+        run(&mut reference, 0..300, &mut want);
+        let mut est = make(lambda);
+        run(&mut est, 0..120, &mut got);
+        let mut back = make(1.0);
+        back.restore_state(&est.to_state().unwrap()).unwrap();
+        assert_eq!(back.forgetting(), lambda);
+        run(&mut back, 120..300, &mut got);
+        assert!(got == want, "{method:?} {form:?}");
+        assert!(back.theta().iter().map(|v| v.to_bits()).eq(reference.theta().iter().map(|v| v.to_bits())));
+        let blob = back.to_state().unwrap();
+        let other_form = if form == Form::Shift { Form::Delta { ts: 0.5 } } else { Form::Shift };
+        let p0 = DMatrix::identity(d, d);
+        for mut wrong in [
+            MimoEstimator::new(3, 2, 2, nc, method, form, 1.0, &DMatrix::identity(3 * (4 + nc), 3 * (4 + nc)), &vec![0.0; 9 * (4 + nc)]).unwrap(),
+            MimoEstimator::new(2, 3, 1, nc, method, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+            MimoEstimator::new(2, 2, 2, nc, if method == Method::Rplr { Method::Rpem } else { Method::Rplr }, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+            MimoEstimator::new(2, 2, 2, nc, method, other_form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+        ] {
+            assert!(matches!(wrong.restore_state(&blob), Err(Error::InvalidValue(_))));
+        }
+    }
+}
