@@ -383,6 +383,12 @@ class _MimoController:
     @property
     def safeguards(self) -> _Safeguards:
         """How often each safeguard acted."""
+    def _getstate(self) -> bytes:
+        """The complete state as a versioned blob (rust/src/state.rs)."""
+    def _setstate(self, blob: bytes) -> None:
+        """Restore a blob of _getstate from a controller of this configuration."""
+    def _layout(self) -> Tuple[int, Optional[_F64], float]:
+        """(p, theta0, max_cond)."""
 
 class _MimoEstimator:
     """Common-regressor RLS / RPLR / RPEM for p outputs."""
@@ -419,3 +425,9 @@ class _MimoEstimator:
         """(na, nb, nc)."""
     def shift_polynomials(self) -> Tuple[_F64, _F64, _F64]:
         """(A, B, C) in shift form as (k, p, p) arrays."""
+    def _getstate(self) -> bytes:
+        """The complete state as a versioned blob (rust/src/state.rs)."""
+    def _setstate(self, blob: bytes) -> None:
+        """Restore a blob of _getstate from an estimator of the same layout."""
+    def _layout(self) -> Tuple[int, int, int, int, str, str, Optional[float]]:
+        """(p, na, nb, nc, method, form, Ts)."""

@@ -531,6 +531,11 @@ class MimoEstimator(_core._MimoEstimator):
                                _real("forgetting", forgetting), P, th,
                                None if max_trace is None else _real("max_trace", max_trace))
 
+    def __reduce__(self):
+        # pickling: a versioned blob of the complete Rust state (rust/src/state.rs, kind 4);
+        # the restored estimator continues bit for bit
+        return (_restore_mimo_estimator, (type(self), self._layout(), self._getstate()))
+
     def update(self, y, u_prev):
         """One sample: ``y[t]`` and ``u[t-1]`` (length ``p``) → prediction errors ``ε[t]``."""
         return super().update(_vec("y", y, self.p), _vec("u_prev", u_prev, self.p))
@@ -918,6 +923,29 @@ class MimoAdaptiveController(_core._MimoController):
 
     def _inject_theta(self, theta):
         super()._inject_theta(_real_array("theta", theta, ndim=2))
+
+    def __reduce__(self):
+        # pickling: the configuration, what else rebuilds a controller of it (p, θ0,
+        # max_cond) and a versioned blob of the complete Rust state (rust/src/state.rs,
+        # kind 3, the probing generator included); a restored controller continues bit for bit
+        return (_restore_mimo_controller, (type(self), self._config, self._layout(), self._getstate()))
+
+
+def _restore_mimo_controller(cls, config, layout, blob):
+    """Unpickle a :class:`MimoAdaptiveController`: one of the same configuration, then its state."""
+    p, theta0, max_cond = layout
+    obj = _core._MimoController.__new__(cls, config, p, theta0, max_cond, 0)
+    obj._config = config
+    obj._setstate(bytes(blob))
+    return obj
+
+
+def _restore_mimo_estimator(cls, layout, blob):
+    """Unpickle a :class:`MimoEstimator`: one of the same layout, then its state."""
+    p, na, nb, nc, method, form, ts = layout
+    obj = cls(p, na, nb, nc, method=method, form=form, Ts=ts)
+    obj._setstate(bytes(blob))
+    return obj
 
 
 # ----------------------------------------------------------------------------

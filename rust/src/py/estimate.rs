@@ -207,16 +207,22 @@ impl PyEstimator {
     /// `(na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
     fn _layout(&self) -> (usize, usize, usize, &'static str, &'static str, Option<f64>) {
         let (na, nb, nc) = self.inner.orders();
-        let (form, ts) = match self.inner.form() {
-            Form::Shift => ("shift", None),
-            Form::Delta { ts } => ("delta", Some(ts)),
-        };
+        let (form, ts) = form_name(self.inner.form());
         (na, nb, nc, self.inner.method().name(), form, ts)
     }
 
     #[getter]
     fn max_trace(&self) -> f64 {
         self.inner.max_trace()
+    }
+}
+
+/// An estimator form as the constructors take it: `("shift", None)` or `("delta", Some(Ts))`
+/// (the `_layout` of the single-channel and of the multivariable estimator).
+pub(crate) fn form_name(form: Form) -> (&'static str, Option<f64>) {
+    match form {
+        Form::Shift => ("shift", None),
+        Form::Delta { ts } => ("delta", Some(ts)),
     }
 }
 

@@ -6,7 +6,7 @@
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
 use super::{to_dmatrix, to_pyarray, TimeBaseArg};
@@ -290,6 +290,24 @@ impl PyMimoController {
     fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         safeguards_dict(py, &self.inner.safeguards)
     }
+
+    /// The controller's complete state as a versioned blob (`crate::state`).
+    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &self.inner.to_state()?))
+    }
+
+    /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
+    /// of this configuration (typed error otherwise, the controller unchanged).
+    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
+        Ok(self.inner.restore_state(blob)?)
+    }
+
+    /// `(p, theta0, max_cond)`: with the loop configuration, what rebuilds a controller
+    /// of this configuration (`theta0` as a `(d, p)` array or `None`).
+    fn _layout<'py>(&self, py: Python<'py>) -> (usize, Option<Bound<'py, PyArray2<f64>>>, f64) {
+        let c = self.inner.config();
+        (c.p, c.theta0.as_ref().map(|t| theta_array(py, t, c.p)), c.max_cond)
+    }
 }
 
 /// The common-regressor estimator (see `lqgltr.mimo.MimoEstimator`).
@@ -394,6 +412,24 @@ impl PyMimoEstimator {
     #[getter]
     fn orders(&self) -> (usize, usize, usize) {
         self.inner.orders()
+    }
+
+    /// The estimator's complete state as a versioned blob (`crate::state`).
+    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &self.inner.to_state()?))
+    }
+
+    /// Replace the state by a blob of [`Self::_getstate`] from an estimator of the same
+    /// `p`, orders, method and form (typed error otherwise, the estimator unchanged).
+    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
+        Ok(self.inner.restore_state(blob)?)
+    }
+
+    /// `(p, na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
+    fn _layout(&self) -> (usize, usize, usize, usize, &'static str, &'static str, Option<f64>) {
+        let (na, nb, nc) = self.inner.orders();
+        let (form, ts) = super::estimate::form_name(self.inner.form());
+        (self.inner.outputs(), na, nb, nc, self.inner.method().name(), form, ts)
     }
 
     /// `(A, B, C)` in the shift form as `(k, p, p)` arrays of `A1 …`, `B1 …`, `C1 …`.
