@@ -426,27 +426,32 @@ impl Controller {
             let d = &self.design;
             match self.law {
                 Law::Filter { delta_ts } => {
-                    let yt = yd - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
-                    let x0 = self.x[0];
+                    // n-length slices: the loops below run without bounds checks
+                    let (x, m) = (&self.x.as_slice()[..n], &mut self.m.as_mut_slice()[..n]);
+                    let (fcol, kp) = (&d.fcol.as_slice()[..n], &d.kp.as_slice()[..n]);
+                    let yt = yd - x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let x0 = x[0];
                     for i in 0..n {
-                        let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
-                        let fx = d.fcol[i] * x0 + next; // (F x̂)_i, or (Fδ x̂)_i
-                        self.m[i] = match delta_ts {
-                            None => fx + d.kp[i] * yt, // m = F x̂[t|t] = F x̂[t|t-1] + Kp ỹ  (6), (4)
-                            Some(ts) => self.x[i] + ts * (fx + d.kp[i] * yt), // (21)-(22) in increments
+                        let next = if i + 1 < n { x[i + 1] } else { 0.0 };
+                        let fx = fcol[i] * x0 + next; // (F x̂)_i, or (Fδ x̂)_i
+                        m[i] = match delta_ts {
+                            None => fx + kp[i] * yt, // m = F x̂[t|t] = F x̂[t|t-1] + Kp ỹ  (6), (4)
+                            Some(ts) => x[i] + ts * (fx + kp[i] * yt), // (21)-(22) in increments
                         };
                     }
                     d.l.dot(&self.m) // u = Kc x̂[t|t] = L m  (11), (20)
                 }
                 Law::Predictor { delta_ts } => {
-                    innov = yd - self.x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
-                    let x0 = self.x[0];
+                    let (x, m) = (&self.x.as_slice()[..n], &mut self.m.as_mut_slice()[..n]);
+                    let fcol = &d.fcol.as_slice()[..n];
+                    innov = yd - x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
+                    let x0 = x[0];
                     for i in 0..n {
-                        let next = if i + 1 < n { self.x[i + 1] } else { 0.0 };
-                        let fx = d.fcol[i] * x0 + next;
-                        self.m[i] = match delta_ts {
-                            None => fx,                        // m = F x̂[t|t-1]
-                            Some(ts) => self.x[i] + ts * fx, // (I + Ts Fδ) x̂[t|t-1]
+                        let next = if i + 1 < n { x[i + 1] } else { 0.0 };
+                        let fx = fcol[i] * x0 + next;
+                        m[i] = match delta_ts {
+                            None => fx,                 // m = F x̂[t|t-1]
+                            Some(ts) => x[i] + ts * fx, // (I + Ts Fδ) x̂[t|t-1]
                         };
                     }
                     d.l.dot(&self.m) // u = Kc x̂[t|t-1] = L F x̂[t|t-1]  (16)
@@ -482,24 +487,36 @@ impl Controller {
         if self.have_design {
             let d = &self.design;
             match self.law {
-                Law::Filter { delta_ts: None } => {
-                    for i in 0..n {
-                        self.x[i] = self.m[i] + d.g[i] * ud; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
+                Law::Filter { delta_ts } => {
+                    // n-length slices: the loops run without bounds checks
+                    let (x, m, g) = (&mut self.x.as_mut_slice()[..n], &self.m.as_slice()[..n], &d.g.as_slice()[..n]);
+                    match delta_ts {
+                        None => {
+                            for i in 0..n {
+                                x[i] = m[i] + g[i] * ud; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
+                            }
+                        }
+                        Some(ts) => {
+                            for i in 0..n {
+                                x[i] = m[i] + ts * g[i] * ud; // (22)
+                            }
+                        }
                     }
                 }
-                Law::Filter { delta_ts: Some(ts) } => {
-                    for i in 0..n {
-                        self.x[i] = self.m[i] + ts * d.g[i] * ud; // (22)
-                    }
-                }
-                Law::Predictor { delta_ts: None } => {
-                    for i in 0..n {
-                        self.x[i] = self.m[i] + d.kp[i] * innov + d.g[i] * ud; // (3)
-                    }
-                }
-                Law::Predictor { delta_ts: Some(ts) } => {
-                    for i in 0..n {
-                        self.x[i] = self.m[i] + ts * (d.kp[i] * innov + d.g[i] * ud); // (22)
+                Law::Predictor { delta_ts } => {
+                    let (x, m, g) = (&mut self.x.as_mut_slice()[..n], &self.m.as_slice()[..n], &d.g.as_slice()[..n]);
+                    let kp = &d.kp.as_slice()[..n];
+                    match delta_ts {
+                        None => {
+                            for i in 0..n {
+                                x[i] = m[i] + kp[i] * innov + g[i] * ud; // (3)
+                            }
+                        }
+                        Some(ts) => {
+                            for i in 0..n {
+                                x[i] = m[i] + ts * (kp[i] * innov + g[i] * ud); // (22)
+                            }
+                        }
                     }
                 }
                 Law::Compensator { reads_after_update } => {
@@ -514,7 +531,8 @@ impl Controller {
             if TRACK {
                 self.x += &self.xss; // back to absolute coordinates
             }
-            if self.x.iter().any(|v| !v.is_finite()) {
+            // on the slice: nalgebra's strided iterator costs about 15 instructions a value here
+            if self.x.as_slice().iter().any(|v| !v.is_finite()) {
                 self.safeguards.nonfinite_control += 1;
                 self.x.fill(0.0);
             }
@@ -527,7 +545,7 @@ impl Controller {
 /// Copy of equal-length short slices (the per-sample θ̂ copies) without a `memcpy`
 /// call: LLVM turns a runtime-length copy loop into one (about 11 instructions of call
 /// and dispatch for a handful of values, callgrind); a fixed length is moved inline.
-#[inline]
+#[inline(always)]
 fn copy_small(dst: &mut [f64], src: &[f64]) {
     #[inline(always)]
     fn fixed<const K: usize>(dst: &mut [f64], src: &[f64]) {

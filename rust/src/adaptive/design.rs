@@ -55,10 +55,14 @@ impl Design {
     /// `fcol = -a`, `g = b`, `kp = c - a` with `c` the noise polynomial in the model's
     /// coordinates (shift: the estimated `c`, padded with zeros; delta: `C_δ`).
     pub(crate) fn set_model(&mut self, a: &[f64], b: &[f64], c: &[f64]) {
-        for i in 0..a.len() {
-            self.fcol[i] = -a[i];
-            self.g[i] = b[i];
-            self.kp[i] = c.get(i).copied().unwrap_or(0.0) - a[i]; // k_p = c - a (38)
+        // n-length slices: one length check each instead of one per entry (per-sample path)
+        let n = a.len();
+        let (fcol, g, kp) = (&mut self.fcol.as_mut_slice()[..n], &mut self.g.as_mut_slice()[..n], &mut self.kp.as_mut_slice()[..n]);
+        let b = &b[..n];
+        for i in 0..n {
+            fcol[i] = -a[i];
+            g[i] = b[i];
+            kp[i] = c.get(i).copied().unwrap_or(0.0) - a[i]; // k_p = c - a (38)
         }
     }
 
