@@ -164,3 +164,16 @@ def test_single_channel_features_are_refused_for_a_multivariable_plant(signal):
         lqgltr.monte_carlo(QT, seeds=[0], N=10, **{signal: lambda t: 0.0})
     with pytest.raises(InvalidParameterError, match="multivariable"):
         lqgltr.AdaptiveController("shift", 5.0, 2, p=2, offset=True)
+
+
+def test_divergence_before_the_window_leaves_no_nan_in_the_result():
+    # a plant that blows up within a few samples: the window (N//3 + 1 …) is never reached
+    plant = mimo.MimoARMAX(np.array([[[-1e60, 0.0], [0.0, -1e60]]]), np.array([[[1.0, 0.0], [0.0, 1.0]]]),
+                           Sigma=0.01, Ts=1.0)
+    with pytest.raises(DivergenceError) as info:
+        lqgltr.simulate(plant, N=40, seed=1)
+    r = info.value.result
+    for v in (r.var, r.ms, r.ms_u):
+        v = np.asarray(v)
+        assert v.shape == (2,) and not np.isnan(v).any()
+    assert np.all(np.isinf(r.var))  # no sample of the window came

@@ -1,4 +1,4 @@
-"""Property tests over the public Python API (issue 12, deliverable 5).
+"""Property tests over the public Python API (issue 12, deliverable 5), the multivariable loop included.
 
 The contract, for every input Hypothesis draws (shapes, dtypes, magnitudes from 1e-300
 to 1e300, NaN/inf, integer extremes, bools, ``None``, strings, arbitrary objects):
@@ -252,3 +252,52 @@ def test_from_continuous_finite_or_typed(num, den, ts):
     except Exception as exc:  # noqa: BLE001
         _typed(exc)
     assert np.all(np.isfinite(m.a)) and np.all(np.isfinite(m.b)) and np.any(m.b != 0)
+
+
+# ------------------------------------------------------------------ the multivariable loop
+
+
+@given(a=_matrix(2, 2), b=_matrix(2, 2),
+       name=st.sampled_from(["Ts", "rho", "forgetting", "P0", "hg_min", "u_max", "warmup", "excitation", "order",
+                             "N", "seed", "max_cond", "sigma2"]),
+       value=_scalar_junk)
+def test_mimo_simulate_finite_or_typed(a, b, name, value):
+    # a 2 × 2 first-order ARX plant with wild coefficients, one wild scalar argument
+    kw = dict(N=40, form="shift")
+    kw[name] = value
+    try:
+        plant = lqgltr.mimo.MimoARMAX(a[None], b[None], Sigma=0.01, Ts=1.0)
+        # lqgltr.simulate dispatches here; max_cond is this function's own keyword
+        r = lqgltr.mimo.simulate(plant, **kw)
+    except DivergenceError as exc:
+        r = exc.result
+        assert not any(np.isnan(np.asarray(v)).any() for v in (r.var, r.ms, r.ms_u))
+        return
+    except Exception as exc:  # noqa: BLE001
+        _typed(exc)
+        return
+    assert all(np.all(np.isfinite(v)) for v in (r.var, r.ms, r.ms_u))
+    assert np.all(np.isfinite(r.y)) and np.all(np.isfinite(r.u)) and np.all(np.isfinite(r.theta))
+
+
+@given(method=st.sampled_from(["rls", "rplr", "rpem"]), form=st.sampled_from(["shift", "delta"]),
+       data=st.lists(st.tuples(_entry, _entry, _entry, _entry), min_size=1, max_size=30))
+def test_mimo_estimator_update_is_finite_or_a_dropped_sample(method, form, data):
+    # documented contract of update: the prediction errors, finite, or NaN for a sample
+    # that was dropped (non-finite data, or an update that would overflow) and counted
+    nc = 0 if method == "rls" else 1
+    est = lqgltr.MimoEstimator(2, 2, 2, nc, method=method, form=form, Ts=0.5 if form == "delta" else None)
+    dropped = 0
+    for y1, y2, u1, u2 in data:
+        try:
+            e = est.update(np.array([y1, y2]), np.array([u1, u2]))
+        except Exception as exc:  # noqa: BLE001
+            _typed(exc)
+            return
+        if np.isnan(e).any():
+            assert np.isnan(e).all()
+            dropped += 1
+        else:
+            assert np.all(np.isfinite(e))
+        assert np.all(np.isfinite(est.theta)) and np.all(np.isfinite(est.P))
+    assert est.n_skipped == dropped
