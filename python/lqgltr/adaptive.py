@@ -60,8 +60,6 @@ and ``u = 0`` is applied before any design exists):
 
 from __future__ import annotations
 
-import dataclasses
-
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence, Union
 
@@ -433,21 +431,7 @@ def simulate(
         mean=float(r["window_mean"]),
     )
     if r["diverged_at"] is not None:
-        t = int(r["diverged_at"])
-        # statistics of samples that never came (a window not reached, no sample at all)
-        # are +inf, the diverged runs' value in monte_carlo — never NaN
-        inf = float("inf")
-        result = dataclasses.replace(
-            result,
-            var=result.var if np.isfinite(result.var) else inf,
-            ms=result.ms if np.isfinite(result.ms) else inf,
-            ms_u=result.ms_u if np.isfinite(result.ms_u) else inf,
-        )
-        raise DivergenceError(
-            f"the closed loop diverged: |y| or |u| exceeded 1e100 at sample t = {t} of {N} "
-            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result "
-            f"(var, ms, ms_u = +inf where no sample of the window, or none at all, was reached)",
-            t=t, result=result)
+        raise DivergenceError.of_run(int(r["diverged_at"]), N, result)
     return result
 
 

@@ -91,6 +91,28 @@ class DivergenceError(LqgltrError, FloatingPointError):
     def __reduce__(self):  # pickle the attributes too, not only the message
         return (type(self), (str(self), self.t, self.result))
 
+    @classmethod
+    def of_run(cls, t: int, N: int, result) -> "DivergenceError":
+        """The error of a run (single- or multi-channel) that diverged at sample ``t`` of
+        ``N``; ``result`` is its dataclass result up to ``t - 1``. Statistics of samples
+        that never came (a window not reached, no sample at all) become ``+inf`` — the
+        diverged runs' value in Monte Carlo — never NaN."""
+        import dataclasses
+
+        def inf_if_nonfinite(v):
+            if np.ndim(v) == 0:
+                return float(v) if np.isfinite(v) else float("inf")
+            v = np.array(v, dtype=float)
+            v[~np.isfinite(v)] = np.inf
+            return v
+
+        result = dataclasses.replace(result, **{k: inf_if_nonfinite(getattr(result, k)) for k in ("var", "ms", "ms_u")})
+        return cls(
+            f"the closed loop diverged: |y| or |u| exceeded 1e100 at sample t = {t} of {N} "
+            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result "
+            f"(var, ms, ms_u = +inf where no sample of the window, or none at all, was reached)",
+            t=t, result=result)
+
 
 class SweepSpecError(InvalidParameterError):
     """A study given to :func:`lqgltr.sweep` is not acceptable; raised before any run.

@@ -37,7 +37,7 @@ sample).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Optional, Union
 
 import numpy as np
@@ -781,20 +781,7 @@ def simulate(
         control_gain=r["control_gain"], filter_gain=r["filter_gain"], window=win, N=N, p=p, max_cond=mc,
         config=cfg)
     if r["diverged_at"] is not None:
-        t = int(r["diverged_at"])
-        # statistics of samples that never came (a window not reached, no sample at all)
-        # are +inf per channel, the diverged runs' value in monte_carlo — never NaN
-        def finite_or_inf(v):
-            v = np.array(v, dtype=float)
-            v[~np.isfinite(v)] = np.inf
-            return v
-        result = replace(result, var=finite_or_inf(result.var), ms=finite_or_inf(result.ms),
-                                     ms_u=finite_or_inf(result.ms_u))
-        raise DivergenceError(
-            f"the closed loop diverged: |y| or |u| exceeded 1e100 at sample t = {t} of {N} "
-            f"(safeguards so far: {result.safeguards}); the run up to t - 1 is in .result "
-            f"(var, ms, ms_u = +inf where no sample of the window, or none at all, was reached)",
-            t=t, result=result)
+        raise DivergenceError.of_run(int(r["diverged_at"]), N, result)
     return result
 
 
