@@ -121,7 +121,7 @@ fn run_engine(
     check(cfg, n_samples, sigma, window, seeds, threads)?;
     exo.check(n_samples)?;
     let plain = exo.reference.is_zero() && exo.load.is_zero();
-    let width = if plain && crate::lanes::supported(cfg) { lanes.width() } else { 1 };
+    let width = if plain { lane_width(cfg, lanes) } else { 1 };
     if width == 1 {
         return run_seeds(seeds, threads, |s: &u64| run_scalar(plant, cfg, n_samples, sigma, exo, window, *s, cancel));
     }
@@ -133,6 +133,16 @@ fn run_engine(
             .collect()
     });
     Ok(blocks?.into_iter().flatten().collect())
+}
+
+/// The seeds per block the engine runs `cfg` with under `lanes`: 1 (the scalar engine)
+/// unless the lane engine covers the configuration ([`crate::lanes::supported`]).
+pub fn lane_width(cfg: &Config, lanes: Lanes) -> usize {
+    if crate::lanes::supported(cfg) {
+        lanes.width()
+    } else {
+        1
+    }
 }
 
 /// One seed on the scalar engine.

@@ -346,8 +346,7 @@ fn check_monte_carlo(
 #[pyfunction]
 fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
     let cfg = config_from(config)?;
-    let lanes = crate::lanes::Lanes::from_env()?;
-    Ok(if crate::lanes::supported(&cfg) { lanes.width() } else { 1 })
+    Ok(montecarlo::lane_width(&cfg, crate::lanes::Lanes::from_env()?))
 }
 
 /// monte_carlo(plant, config, n, sigma, window, seeds, threads, r=None, load=None) -> dict of arrays
