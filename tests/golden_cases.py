@@ -16,12 +16,17 @@ import pathlib
 import numpy as np
 
 import lqgltr
+import lqgltr.quadtank
 
 PLANT = lqgltr.ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=0.5, sigma2=0.1)
 PLANT02 = lqgltr.ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=0.2, sigma2=0.1)
 ARMA = lqgltr.ARMAX([-1.2, 0.5], [0.3, 0.2], [0.4], sigma2=0.05, Ts=0.5)
 SS = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
 DSS = SS.to_discrete(0.5).to_delta()
+QUADTANK = lqgltr.quadtank.arx_plant("P-", Ts=5.0, sigma2=0.01)  # sampled from the continuous linearisation
+# a given noise sequence, built without the platform's libm (numpy's normals call log/exp,
+# whose glibc variant depends on the CPU): Irwin-Hall sums of 12 uniforms, summed in order
+NOISE = np.sqrt(0.1) * np.array([sum(row.tolist()) - 6.0 for row in np.random.default_rng(25).random((200, 12))])
 
 SIM = {
     "shift": dict(plant=PLANT, form="shift", N=400, seed=1),
@@ -48,8 +53,13 @@ SIM = {
     "continuous-ss": dict(plant=SS, form="continuous", Ts=0.5, N=300, seed=22),
     "hybrid": dict(plant=SS, form="continuous", Ts=0.5, continuous_impl="hybrid", substeps=8, N=150, seed=23),
     "delta-decimate": dict(plant=PLANT, form="delta", N=1000, decimate=7, seed=24),
-    "shift-noise": dict(plant=PLANT, form="shift", N=200,
-                        noise=np.sqrt(0.1) * np.random.default_rng(25).standard_normal(200)),
+    "shift-noise": dict(plant=PLANT, form="shift", N=200, noise=NOISE),
+    # state dimensions above 5: products of dynamic matrices that a CPU-dispatched
+    # matrix kernel would take (the core has none), and the sampled p x p plant
+    "continuous-order6": dict(plant=PLANT, form="continuous", order=6, rho=1e-2, N=200, seed=26),
+    "shift-lq-order7": dict(plant=PLANT, form="shift", order=7, rho=1e-2, N=200, seed=27),
+    "mimo-quadtank-delta": dict(plant=QUADTANK, form="delta", N=300, warmup=40, seed=28),
+    "mimo-quadtank-shift-lq-order3": dict(plant=QUADTANK, form="shift", order=3, rho=1e-2, N=200, warmup=40, seed=29),
 }
 
 MC = {
@@ -71,8 +81,11 @@ def run_sim(kw: dict) -> dict:
         r = lqgltr.simulate(plant, **kw)
     except lqgltr.DivergenceError as e:  # a diverged run is a result too
         r = e.result
-    return dict(y=_h(r.y), u=_h(r.u), theta=_h(r.theta), var=r.var.hex(), ms=r.ms.hex(),
-                ms_u=r.ms_u.hex(), safeguards=r.safeguards, n=int(r.t.size),
+    def stat(v):  # a float, or one per channel for a p x p plant
+        return v.hex() if isinstance(v, float) else [float(x).hex() for x in np.ravel(v)]
+
+    return dict(y=_h(r.y), u=_h(r.u), theta=_h(r.theta), var=stat(r.var), ms=stat(r.ms),
+                ms_u=stat(r.ms_u), safeguards=r.safeguards, n=int(r.t.size),
                 control_gain=_h(r.control_gain), filter_gain=_h(r.filter_gain))
 
 

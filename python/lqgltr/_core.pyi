@@ -145,6 +145,21 @@ def shift_to_delta(a: _F64, b: _F64, c: _F64, ts: float) -> Tuple[_F64, _F64, _F
 def delta_to_shift(alpha: _F64, beta: _F64, gamma: _F64, ts: float) -> Tuple[_F64, _F64, _F64]:
     """Inverse of shift_to_delta: (a, b, c); ts > 0."""
 
+# ---------------------------------------------------------------- continuous plant → sampled model
+# fixed order of operations, no BLAS: the same bits on every CPU (rust/src/sampling.rs)
+
+def zoh(a: _F64, b: _F64, ts: float) -> Tuple[_F64, _F64]:
+    """Zero-order hold of x' = Ax + Bu: (F, G) from exp([[A, B], [0, 0]] ts)."""
+
+def charpoly(m: _F64) -> _F64:
+    """det(zI - M), descending, monic: (n + 1,)."""
+
+def markov_numerators(f: _F64, g: _F64, h: _F64, acoef: _F64) -> _F64:
+    """B_k = sum_{i<k} A_i H F^(k-i-1) G for the (K p, p) blocks A_1 … A_K: (K p, m)."""
+
+def observability_fraction(f: _F64, h: _F64) -> Optional[Tuple[_F64, float]]:
+    """[A_nu … A_1] = -H F^nu O_nu^-1 as (nu p, p) blocks A_1 … A_nu, and cond_1(O_nu); None if O_nu is singular."""
+
 # ---------------------------------------------------------------- the adaptive loop
 
 def loop_defaults(form: Optional[_Form] = None) -> dict[str, Any]:

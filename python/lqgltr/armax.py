@@ -289,9 +289,12 @@ class ARMAX:
         -----
         ``F = exp(A Ts)`` and ``G`` from one matrix exponential (:func:`zoh`)
         of an observer-canonical realisation; ``a`` are the coefficients of
-        ``det(zI - F)``, and ``b`` follow from the Markov parameters
+        ``det(zI - F)`` (Householder reduction to Hessenberg form and La Budde's
+        recursion), and ``b`` follow from the Markov parameters
         ``h_k = H F^(k-1) G`` through ``B(q⁻¹) = A(q⁻¹) Σ h_k q⁻ᵏ``:
-        ``b_k = Σ_{i<k} a_i h_(k-i)`` (``a_0 = 1``).
+        ``b_k = Σ_{i<k} a_i h_(k-i)`` (``a_0 = 1``).  All three steps run in the
+        Rust core in a fixed order of operations, so the model, and every
+        trajectory run on it, is the same to the last bit on every CPU.
         """
         num_c, den_c = _tf_coefficients(num, den)
         if num_c[0] != 0.0:
@@ -303,14 +306,8 @@ class ARMAX:
         sc = StateSpace.from_transfer_function(num_c, den_c)
         d = sc.to_discrete(Ts)
         F, G, H = d.F, d.G, d.H
-        n = F.shape[0]
-        a_full = np.real(np.poly(F))  # det(zI - F), monic
-        h = np.empty(n)
-        v = G[:, 0].copy()
-        for k in range(n):  # h_{k+1} = H F^k G
-            h[k] = H[0] @ v
-            v = F @ v
-        b = np.array([sum(a_full[i] * h[k - i - 1] for i in range(k)) for k in range(1, n + 1)])
+        a_full = _core.charpoly(F)  # det(zI - F), monic
+        b = _core.markov_numerators(F, G, H, a_full[1:].reshape(-1, 1))[:, 0]  # b_k = Σ_{i<k} a_i h_(k-i)
         if not np.all(np.isfinite(b)) or not np.all(np.isfinite(a_full)):
             raise NonFiniteError(f"the sampled model overflows float64 at Ts = {Ts:g}")
         if not np.any(b) and np.any(num_c):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from . import _external
+from . import _core, _external
 from ._validate import (
     _dense_guard,
     _feedthrough,
@@ -159,20 +159,24 @@ def zoh(A, B, Ts):
     Notes
     -----
     Both blocks come from one matrix exponential of the augmented matrix,
-    ``expm([[A, B], [0, 0]] Ts) = [[F, G], [0, I]]`` (Van Loan).
+    ``expm([[A, B], [0, 0]] Ts) = [[F, G], [0, I]]`` (Van Loan), computed in the
+    Rust core by scaling and squaring with the degree-13 Padé approximant
+    (Higham 2005) in a fixed order of operations, without BLAS: the result is the
+    same to the last bit on every CPU (``docs/conventions.md``, "Reproducibility").
+    It agrees with :func:`scipy.linalg.expm` to rounding.
     """
     A = _square("A", A)
     n = A.shape[0]
     B = _input_matrix("B", B, n)
     Ts = _positive_scalar("Ts", Ts)
-    m = B.shape[1]
-    Maug = np.zeros((n + m, n + m))
-    Maug[:n, :n] = A
-    Maug[:n, n:] = B
-    with np.errstate(over="ignore", invalid="ignore"):
-        E = scipy.linalg.expm(Maug * Ts)
-    _finite_result("exp(A Ts)", E, f"A Ts is too large (Ts = {Ts:g}, ‖A‖ = {np.linalg.norm(A, 2):.3g})")
-    return E[:n, :n].copy(), E[:n, n:].copy()
+    why = f"A Ts is too large (Ts = {Ts:g}, ‖A‖₁ = {np.abs(A).sum(axis=0).max():.3g})"
+    try:
+        F, G = _core.zoh(np.ascontiguousarray(A), np.ascontiguousarray(B), Ts)
+    except NonFiniteError:
+        raise NonFiniteError(f"exp(A Ts) overflows float64 (not finite): {why}") from None
+    _finite_result("exp(A Ts)", F, why)
+    _finite_result("the ZOH input matrix", G, why)
+    return F, G
 
 
 # ----------------------------------------------------------------------------

@@ -296,10 +296,11 @@ class MimoARMAX:
             ``ν = n/p`` from ``[Aν … A1] = -H F^ν O_ν⁻¹`` with the observability matrix
             ``O_ν = [H; HF; …; HF^(ν-1)]`` — the minimal left fraction when all
             observability indices equal ``ν`` (needs ``p`` to divide ``n`` and ``O_ν``
-            invertible; the generic case, e.g. the quadruple tank: ``n = 4``, ``p = 2``,
-            ``ν = 2``).  ``"scalar"``: ``A(q) = det(qI - F) I`` (order ``n``, always
-            exists, not minimal for ``p > 1``).  ``"auto"``: ``"observability"`` when
-            ``cond(O_ν) < 1e10``, else ``"scalar"``.  Either way
+            invertible, with the 1-norm condition number ``‖O_ν‖₁ ‖O_ν⁻¹‖₁ < 1e10``; the
+            generic case, e.g. the quadruple tank: ``n = 4``, ``p = 2``, ``ν = 2``).
+            ``"scalar"``: ``A(q) = det(qI - F) I`` (order ``n``, always exists, not minimal
+            for ``p > 1``).  ``"auto"``: ``"observability"`` when it exists, else
+            ``"scalar"``.  Either way
             ``Bk = Σ_{i<k} A_i H F^(k-i-1) G`` (``A0 = I``) from the Markov parameters,
             and the transfer matrices agree exactly (up to rounding).
         noise : {"arx", "innovation", "measurement"}
@@ -343,25 +344,21 @@ class MimoARMAX:
         nx, p = F.shape[0], H.shape[0]
         coefs = None
         if structure != "scalar" and nx % p == 0:
-            nu = nx // p
-            O = np.vstack([H @ np.linalg.matrix_power(F, k) for k in range(nu)])
-            if np.linalg.cond(O) < 1e10:
-                X = -H @ np.linalg.matrix_power(F, nu) @ np.linalg.inv(O)  # [Aν … A1]
-                coefs = np.array([X[:, (nu - k) * p:(nu - k + 1) * p] for k in range(1, nu + 1)])
+            frac = _core.observability_fraction(F, H)  # [Aν … A1] = -H F^ν O_ν⁻¹, and cond₁(O_ν)
+            if frac is not None and frac[1] < 1e10:
+                coefs = frac[0].reshape(-1, p, p)
         if coefs is None:
             if structure == "observability":
                 raise InvalidParameterError(
                     "structure='observability' needs p to divide n and an invertible observability matrix O_ν"
                 )
-            a = np.real(np.poly(F))
+            a = _core.charpoly(F)
             coefs = np.array([a[k] * np.eye(p) for k in range(1, nx + 1)])
-        k_ord = coefs.shape[0]
-        Afull = np.concatenate([np.eye(p)[None], coefs])
+        acoef = np.ascontiguousarray(coefs.reshape(-1, p))
 
         def markov_poly(Gin):
-            # M_k = Σ_{i<k} A_i H F^(k-i-1) Gin, k = 1 … n
-            h = [H @ np.linalg.matrix_power(F, j) @ Gin for j in range(k_ord)]
-            return np.array([sum(Afull[i] @ h[k - i - 1] for i in range(k)) for k in range(1, k_ord + 1)])
+            # M_k = Σ_{i<k} A_i H F^(k-i-1) Gin, k = 1 … n (A0 = I)
+            return _core.markov_numerators(F, np.ascontiguousarray(Gin), H, acoef).reshape(-1, p, Gin.shape[1])
 
         B = markov_poly(G)
         if noise == "arx":

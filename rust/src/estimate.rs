@@ -215,7 +215,7 @@ pub fn check_orders(na: usize, nb: usize, nc: usize, method: Method) -> Result<(
 /// overflows (`Ts = 1e300` would leave the estimate at its initial value).
 fn check_delta_scale(ts: f64, na: usize, nb: usize, nc: usize) -> Result<()> {
     let k = na.max(nb).max(nc) as f64;
-    let e = ts.log10().abs() * k;
+    let e = libm::log10(ts).abs() * k;
     if !(e < 300.0) {
         return Err(Error::InvalidValue(format!(
             "Ts = {ts:e} is out of range for the delta form of order {k}: its regressors scale as \

@@ -19,6 +19,8 @@
 //! - [`poly`]     the polynomial toolbox: stability tests (Schur–Cohn, Routh), affine
 //!   substitution, the shift ↔ delta map of eq. (42)
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
+//! - [`sampling`] continuous plant → sampled model (ZOH, `det(zI - F)`, Markov parameters, left fractions)
+//!   with a fixed order of operations: the same bits on every CPU
 //! - [`state`]    versioned binary state of the controllers and the estimators, single- and multivariable (pickling)
 //! - `flat`       flat state vectors (a controller's complete state, exact round trip)
 //! - `py/`        the only place that knows Python (feature `python`)
@@ -36,6 +38,7 @@ pub mod poly;
 pub mod riccati;
 pub mod riccati_small;
 pub mod rng;
+pub mod sampling;
 pub mod state;
 
 #[cfg(test)]

@@ -78,7 +78,7 @@ fn check(care: bool, a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &D
     let margin = if care {
         -ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
     } else {
-        1.0 - ev.iter().map(|z| z.norm()).fold(0.0, f64::max)
+        1.0 - ev.iter().map(|z| libm::hypot(z.re, z.im)).fold(0.0, f64::max)
     };
     Some((rel, Some(margin)))
 }

@@ -1524,7 +1524,7 @@ mod tests {
                 let a = DMatrix::from_fn(n, n, |_, _| scale * lcg(&mut s));
                 // reference: nalgebra's real Schur eigenvalues
                 let ev = a.clone().complex_eigenvalues();
-                let rho = ev.iter().map(|z| z.norm()).fold(0.0, f64::max);
+                let rho = ev.iter().map(|z| libm::hypot(z.re, z.im)).fold(0.0, f64::max);
                 let re = ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
                 if (rho - 1.0).abs() > 1e-9 {
                     assert_eq!(stable_closed_form(&a, true), Some(rho < 1.0), "{a} rho {rho}");
@@ -1549,7 +1549,7 @@ mod tests {
                 // residual of the equation itself, and Smith doubling agrees
                 let r = &x - a.transpose() * &x * &a - &c;
                 assert!(r.norm() < 1e-13 * (1.0 + x.norm()), "{r}");
-                if a.clone().complex_eigenvalues().iter().all(|z| z.norm() < 0.95) {
+                if a.clone().complex_eigenvalues().iter().all(|z| libm::hypot(z.re, z.im) < 0.95) {
                     let xs = smith(a.clone(), c.clone(), 64).unwrap();
                     assert!((&x - xs).norm() < 1e-11 * x.norm());
                 }

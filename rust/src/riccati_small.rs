@@ -297,10 +297,13 @@ mod tests {
                     warm_used += 1;
                     let e = rel(&x, &xg);
                     if e > 1e-12 {
-                        // an ill-conditioned X: both are solutions to roundoff, the
-                        // difference within what the conditioning of X allows
+                        // an ill-conditioned X: both are solutions to roundoff (the kernel's
+                        // residual within 10x the generic one's, or within κ(X)·ε, the
+                        // floor a backward-stable solve reaches), the difference within what
+                        // the conditioning of X allows
                         let (ro, rg) = (resid(care, &a, &b, &q, r, &x), resid(care, &a, &b, &q, r, &xg));
-                        assert!(ro <= 10.0 * rg.max(TOL) && e <= 1e-14 * kappa(&xg), "care={care} problem {i}: rel {e:e}, residuals {ro:e} / {rg:e}, κ(X) {:e}", kappa(&xg));
+                        let floor = (10.0 * rg.max(TOL)).max(kappa(&xg) * f64::EPSILON);
+                        assert!(ro <= floor && e <= 1e-14 * kappa(&xg), "care={care} problem {i}: rel {e:e}, residuals {ro:e} / {rg:e}, κ(X) {:e}", kappa(&xg));
                         conditioned += 1;
                     }
                     worst = worst.max(e);

@@ -4,7 +4,9 @@
 //! standard normals by Marsaglia's polar method. It is written out here, rather
 //! than taken from a crate, so that a seed gives the same noise sequence on every
 //! platform and every version of this package's dependencies: Monte Carlo results
-//! are reproducible from `(seed, N)` alone.
+//! are reproducible from `(seed, N)` alone. The logarithm of the polar method is the
+//! pure-Rust `libm::log`, not the platform's: glibc picks an FMA or a non-FMA `log` by
+//! CPU at load time, and the two differ in the last bit for some arguments.
 
 /// xoshiro256++ generator with a cached second normal deviate.
 #[derive(Clone, Debug)]
@@ -79,7 +81,7 @@ impl Rng {
             let v = 2.0 * self.uniform() - 1.0;
             let s = u * u + v * v;
             if s > 0.0 && s < 1.0 {
-                let f = (-2.0 * s.ln() / s).sqrt();
+                let f = (-2.0 * libm::log(s) / s).sqrt();
                 self.spare = Some(v * f);
                 return u * f;
             }

@@ -121,6 +121,66 @@ fn same_shape(a: &serde_json::Value, b: &serde_json::Value) -> bool {
     }
 }
 
+
+/// `serde` for nalgebra's `DMatrix<f64>`, in nalgebra's own encoding `(data, nrows,
+/// ncols)` with the data column-major (blobs written before are read unchanged). The core
+/// builds nalgebra without its `std` feature, which would hand products of dynamic
+/// matrices larger than 5 × 5 to `matrixmultiply`, whose kernel (FMA or not) is chosen by
+/// CPU; nalgebra implements `serde` for dynamic storage only with `std`.
+pub(crate) mod dmat {
+    use nalgebra::DMatrix;
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(crate) fn serialize<S: Serializer>(m: &DMatrix<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+        (m.as_slice(), m.nrows(), m.ncols()).serialize(s)
+    }
+
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<DMatrix<f64>, D::Error> {
+        let (data, r, c): (Vec<f64>, usize, usize) = Deserialize::deserialize(d)?;
+        if r.checked_mul(c) != Some(data.len()) {
+            return Err(D::Error::custom(format!("a {r}x{c} matrix with {} entries", data.len())));
+        }
+        Ok(DMatrix::from_vec(r, c, data))
+    }
+}
+
+/// `serde` for `DVector<f64>` as [`dmat`]: nalgebra's `(data, nrows, ())`.
+pub(crate) mod dvec {
+    use nalgebra::DVector;
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub(crate) fn serialize<S: Serializer>(v: &DVector<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+        (v.as_slice(), v.nrows(), ()).serialize(s)
+    }
+
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<DVector<f64>, D::Error> {
+        let (data, r, ()): (Vec<f64>, usize, ()) = Deserialize::deserialize(d)?;
+        if r != data.len() {
+            return Err(D::Error::custom(format!("a vector of {r} with {} entries", data.len())));
+        }
+        Ok(DVector::from_vec(data))
+    }
+}
+
+/// `serde` for `Option<DMatrix<f64>>` as [`dmat`].
+pub(crate) mod opt_dmat {
+    use nalgebra::DMatrix;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    struct Wrap(#[serde(with = "super::dmat")] DMatrix<f64>);
+
+    pub(crate) fn serialize<S: Serializer>(m: &Option<DMatrix<f64>>, s: S) -> std::result::Result<S::Ok, S::Error> {
+        m.as_ref().map(|m| Wrap(m.clone())).serialize(s)
+    }
+
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<Option<DMatrix<f64>>, D::Error> {
+        Ok(Option::<Wrap>::deserialize(d)?.map(|w| w.0))
+    }
+}
+
 /// `restored` has the layout of `fresh` (built from the same configuration).
 pub fn same_layout<T: Serialize>(restored: &T, fresh: &T) -> Result<()> {
     let (Ok(a), Ok(b)) = (serde_json::to_value(restored), serde_json::to_value(fresh)) else {

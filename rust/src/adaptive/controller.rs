@@ -84,13 +84,16 @@ pub struct Controller {
     est: Estimator,
     theta_fixed: Vec<f64>,
     last_finite_theta: Vec<f64>,
+    #[serde(with = "crate::state::dmat")]
     p0: DMatrix<f64>,
     /// Current and candidate designs, boxed so that accepting a design swaps two pointers.
     design: Box<Design>,
     candidate: Box<Design>,
     have_design: bool,
     /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
+    #[serde(with = "crate::state::dvec")]
     x: DVector<f64>,
+    #[serde(with = "crate::state::dvec")]
     m: DVector<f64>,
     /// Warm starts for the Riccati solves (control, filter).
     warm_ctrl: Warm,
@@ -107,6 +110,7 @@ pub struct Controller {
     /// [`Controller::step_reference`]; designs then need `|B̂(1)| ≥ hg_min`.
     tracking: bool,
     /// The model's steady state `x_ss` for the current set point (scratch).
+    #[serde(with = "crate::state::dvec")]
     xss: DVector<f64>,
     u_prev: f64,
     t: u64,

@@ -17,19 +17,27 @@ use crate::riccati_small::{self, Sym2};
 #[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct Design {
     /// First column of `F` (shift) or `Fδ` (delta / continuous `A`): `-a` or `-α`.
+    #[serde(with = "crate::state::dvec")]
     pub(crate) fcol: DVector<f64>,
     /// `g = b` (shift) or `gδ = β` (delta / continuous `B`).
+    #[serde(with = "crate::state::dvec")]
     pub(crate) g: DVector<f64>,
     /// Predictor gain `kp = c - a` (shift) or its delta counterpart (continuous: the
     /// innovation gain `k` that sets `LᵀL = k kᵀ`).
+    #[serde(with = "crate::state::dvec")]
     pub(crate) kp: DVector<f64>,
     /// Control row `L` acting on `m = F x̂[t|t]` (shift / delta).
+    #[serde(with = "crate::state::dvec")]
     pub(crate) l: DVector<f64>,
     /// Continuous compensator, ZOH: `Φ`, `Γ`, and `Kc` (33).
+    #[serde(with = "crate::state::dmat")]
     pub(crate) phi: DMatrix<f64>,
+    #[serde(with = "crate::state::dvec")]
     pub(crate) gam: DVector<f64>,
+    #[serde(with = "crate::state::dvec")]
     pub(crate) kc: DVector<f64>,
     /// Continuous filter gain `Kf` (36), kept for reporting.
+    #[serde(with = "crate::state::dvec")]
     pub(crate) kf: DVector<f64>,
     /// The estimated offset `d̂` in the model's coordinates (`d̂_δ` for a delta model),
     /// entering the last state (`docs/tracking.md`); 0 without the offset term.
@@ -365,7 +373,7 @@ where
     DefaultAllocator: Allocator<D, D>,
 {
     let norm1 = (0..a.ncols()).map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
-    let s = if norm1 * t > 0.5 { ((norm1 * t / 0.5).log2().ceil() as i32).max(0) } else { 0 };
+    let s = if norm1 * t > 0.5 { (libm::log2(norm1 * t / 0.5).ceil() as i32).max(0) } else { 0 };
     let h = t / 2f64.powi(s);
     let m = a * h;
     // E = Σ Mᵏ/k!,  Ψ = h Σ Mᵏ/(k+1)!  (Horner)

@@ -122,6 +122,7 @@ pub struct MimoController {
     est: MimoEstimator,
     theta_fixed: Vec<f64>,
     last_finite_theta: Vec<f64>,
+    #[serde(with = "crate::state::dmat")]
     p0: DMatrix<f64>,
     design: Box<MDesign>,
     candidate: Box<MDesign>,
@@ -132,7 +133,9 @@ pub struct MimoController {
     uc: Vec<f64>,
     eps: Vec<f64>,
     hg: Vec<f64>,
+    #[serde(with = "crate::state::opt_dmat")]
     warm_ctrl: Option<DMatrix<f64>>,
+    #[serde(with = "crate::state::opt_dmat")]
     warm_filt: Option<DMatrix<f64>>,
     theta_buf: Vec<f64>,
     zero_ws: ZeroWorkspace,

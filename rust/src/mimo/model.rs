@@ -428,7 +428,7 @@ fn spectrum_inside_schur(m: &[f64], k: usize, region: Region) -> bool {
     match nalgebra::Schur::try_new(mat, f64::EPSILON, 100 * k) {
         None => false,
         Some(s) => s.complex_eigenvalues().iter().all(|l| match region {
-            Region::Disc(r) => l.norm() < r,
+            Region::Disc(r) => libm::hypot(l.re, l.im) < r,
             Region::LeftHalfPlane => l.re < 0.0,
         }),
     }

@@ -13,6 +13,7 @@ mod convert;
 mod estimate;
 mod mimo;
 mod riccati;
+mod sampling;
 
 pub(crate) use convert::*;
 
@@ -23,5 +24,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     estimate::register(m)?;
     adaptive::register(m)?;
     mimo::register(m)?;
+    sampling::register(m)?;
     Ok(())
 }

@@ -538,14 +538,14 @@ fn matrix_sign(mut z: DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = z.nrows();
     for it in 0..100 {
         let lu = Lu::new(z.clone())?;
-        let logdet: f64 = (0..n).map(|i| lu.lu[(i, i)].abs().ln()).sum();
+        let logdet: f64 = (0..n).map(|i| libm::log(lu.lu[(i, i)].abs())).sum();
         let mut inv = DMatrix::<f64>::identity(n, n);
         lu.solve_mut(&mut inv);
         if !finite(&inv) {
             return None;
         }
         // determinant scaling while far from convergence
-        let c = if it < 20 { (-logdet / n as f64).exp() } else { 1.0 };
+        let c = if it < 20 { libm::exp(-logdet / n as f64) } else { 1.0 };
         let c = if c.is_finite() && c > 0.0 { c } else { 1.0 };
         let zn = (&z * c + inv / c) * 0.5;
         let d = (&zn - &z).norm();
@@ -593,7 +593,7 @@ fn delta_shift(q: &DMatrix<f64>, g: &DMatrix<f64>) -> DMatrix<f64> {
 /// The parent's Cayley transform with `γ = 1.01·hypot(‖A‖_F, √‖G‖_F √‖Q‖_F)`, which does
 /// not overflow when `‖G‖_F‖Q‖_F` would.
 fn cayley(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
-    let gamma = 1.01 * frob(a).hypot(frob(g).sqrt() * frob(q).sqrt()).max(f64::MIN_POSITIVE.sqrt());
+    let gamma = 1.01 * libm::hypot(frob(a), frob(g).sqrt() * frob(q).sqrt()).max(f64::MIN_POSITIVE.sqrt());
     cayley_with(a, g, q, gamma)
 }
 
@@ -832,7 +832,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
     let rn = frob(&p.r);
     let mut tried = false;
     if qn > 0.0 && rn > 0.0 {
-        let c = 2f64.powi((-(qn.log2() + rn.log2()) / 2.0).round().clamp(-1000.0, 1000.0) as i32);
+        let c = 2f64.powi((-(libm::log2(qn) + libm::log2(rn)) / 2.0).round().clamp(-1000.0, 1000.0) as i32);
         if c != 1.0 && c.is_finite() && c > 0.0 {
             tried = true;
             let sc = p.s.map(|s| s * c);
