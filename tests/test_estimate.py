@@ -522,3 +522,88 @@ def test_checks_happen_once_in_the_core_with_the_argument_names():
     with pytest.raises(ShapeError, match="P0"):
         lqgltr.Estimator(1, 1, P0=[[5.0]])
     assert est_mod.MAX_ORDER == lqgltr._core.ESTIMATOR_MAX_ORDER
+
+
+# --------------------------------------------------------------------------------------
+# an outlier above the data limit is dropped as if it never came; it never locks the
+# estimator (one outlier used to stay in the data history and make every later update
+# overflow and be dropped)
+# --------------------------------------------------------------------------------------
+
+
+def _limit_formula(d, trace_bound, Ts, k):
+    """sqrt(float_max / (d · trace bound)) / max(1, 2/Ts)**k, written independently."""
+    gain = max(1.0, 2.0 / Ts) ** k if k else 1.0
+    return np.sqrt(np.finfo(float).max / (d * trace_bound)) / gain
+
+
+@pytest.mark.parametrize("form, Ts", [("shift", None), ("delta", 0.5), ("delta", 0.05)])
+@pytest.mark.parametrize("na, nb, nc, P0", [(2, 2, 0, 100.0), (3, 1, 1, 10.0), (1, 3, 2, 1e4)])
+def test_data_limit_is_the_documented_bound(form, Ts, na, nb, nc, P0):
+    method = "rls" if nc == 0 else "rplr"
+    est = lqgltr.Estimator(na, nb, nc, method=method, form=form, Ts=Ts, P0=P0)
+    d = na + nb + nc
+    k = 0 if form == "shift" else max(na, nb, nc)
+    want = _limit_formula(d, 1e4 * d * P0, 1.0 if Ts is None else Ts, k)
+    assert est.data_limit == pytest.approx(want, rel=1e-14)
+    # a tighter trace bound allows larger data; one below tr P0 leaves tr P0 the bound
+    for max_trace, bound in ((10.0 * d * P0, 10.0 * d * P0), (0.1 * d * P0, d * P0)):
+        est = lqgltr.Estimator(na, nb, nc, method=method, form=form, Ts=Ts, P0=P0, max_trace=max_trace)
+        assert est.data_limit == pytest.approx(_limit_formula(d, bound, 1.0 if Ts is None else Ts, k), rel=1e-14)
+
+
+def _calls(seed, n, scale=1.0):
+    rng = np.random.default_rng(seed)
+    return [(scale * float(y), scale * float(u)) for y, u in rng.standard_normal((n, 2))]
+
+
+@pytest.mark.parametrize("method, nc", [("rls", 0), ("rplr", 1), ("rpem", 1)])
+@pytest.mark.parametrize("form, Ts", [("shift", None), ("delta", 0.5), ("delta", 0.02)])
+@pytest.mark.parametrize("where, which", [(5, "y"), (60, "y"), (60, "u")])
+def test_outlier_above_the_data_limit_is_dropped_as_if_it_never_came(method, nc, form, Ts, where, which):
+    calls = _calls(7, 150)
+    a = lqgltr.Estimator(2, 2, nc, method=method, form=form, Ts=Ts)
+    b = lqgltr.Estimator(2, 2, nc, method=method, form=form, Ts=Ts)
+    lim = a.data_limit
+    for big in (np.nextafter(lim, np.inf), 1e200, -1e308):
+        a = lqgltr.Estimator(2, 2, nc, method=method, form=form, Ts=Ts)
+        for t, (y, u) in enumerate(calls):
+            if t == where:
+                out = a.update(big, u) if which == "y" else a.update(y, big)
+                assert np.isnan(out)
+            a.update(y, u)
+        b = lqgltr.Estimator(2, 2, nc, method=method, form=form, Ts=Ts)
+        for y, u in calls:
+            b.update(y, u)
+        assert (a.n_skipped, a.n_overflowed, b.n_skipped) == (1, 1, 0)
+        assert np.array_equal(a.theta, b.theta) and np.array_equal(a.P, b.P)
+
+
+def test_an_outlier_below_the_limit_is_taken_and_later_samples_are_not_dropped():
+    calls = _calls(8, 200)
+    est = lqgltr.Estimator(2, 2)
+    for t, (y, u) in enumerate(calls):
+        est.update(0.5 * est.data_limit if t == 50 else y, u)
+    # taken: the estimate moved by orders of magnitude, but no later update overflowed
+    assert est.n_skipped == 0
+    assert np.all(np.isfinite(est.theta))
+
+
+def test_multivariable_outlier_above_the_data_limit_is_dropped_as_if_it_never_came():
+    from lqgltr.mimo import MimoEstimator
+
+    rng = np.random.default_rng(9)
+    Y, U = rng.standard_normal((120, 2)), rng.standard_normal((120, 2))
+    for form, Ts in (("shift", None), ("delta", 0.5)):
+        a = MimoEstimator(2, 2, 2, form=form, Ts=Ts)
+        b = MimoEstimator(2, 2, 2, form=form, Ts=Ts)
+        for t in range(120):
+            if t == 40:
+                a.update([Y[t, 0], 1e200], U[t])
+                a.update(Y[t], [np.nextafter(a.data_limit, np.inf), 0.0])
+            a.update(Y[t], U[t])
+            b.update(Y[t], U[t])
+        assert (a.n_skipped, b.n_skipped) == (2, 0)
+        assert np.array_equal(a.theta, b.theta) and np.array_equal(a.P, b.P)
+        want = _limit_formula(8, 1e4 * 8 * 100.0, 1.0 if Ts is None else Ts, 0 if Ts is None else 2)
+        assert a.data_limit == pytest.approx(want, rel=1e-14)

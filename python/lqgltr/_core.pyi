@@ -109,7 +109,10 @@ class Estimator:
         """Samples dropped for non-finite data or an overflowing update."""
     @property
     def n_overflowed(self) -> int:
-        """Of n_skipped: finite samples whose update overflowed float64."""
+        """Of n_skipped: finite samples above data_limit or whose update overflowed float64."""
+    @property
+    def data_limit(self) -> float:
+        """The largest |y|, |u_prev| an update takes."""
     def _getstate(self) -> bytes:
         """The complete state as a versioned blob (rust/src/state.rs)."""
     def _setstate(self, blob: bytes) -> None:
@@ -428,7 +431,10 @@ class _MimoEstimator:
         """The diagonal factor D."""
     @property
     def n_skipped(self) -> int:
-        """Samples dropped for non-finite data."""
+        """Samples dropped for non-finite data, data above data_limit or an overflowing update."""
+    @property
+    def data_limit(self) -> float:
+        """The largest |y_i|, |u_i| an update takes."""
     @property
     def n_projected(self) -> int:
         """RPEM steps shrunk or dropped to keep det C stable."""

@@ -131,10 +131,16 @@ class Estimator(_core.Estimator):
     n_skipped : int
         Samples dropped: ``y`` or ``u_prev`` was not finite, or the update overflowed.
     n_overflowed : int
-        Of ``n_skipped``: samples with finite data whose update overflowed float64
-        (``|y|`` or ``|u|`` above about 1e154: the squares in the covariance update
-        leave the range). Such a sample is dropped like a non-finite one; scale the data.
-        :func:`estimate` raises :class:`~lqgltr.errors.NonFiniteError` instead.
+        Of ``n_skipped``: samples with finite data above ``data_limit``, or whose update
+        overflowed float64. Such a sample is dropped like a non-finite one; scale the
+        data. :func:`estimate` raises :class:`~lqgltr.errors.NonFiniteError` instead.
+    data_limit : float
+        The largest ``|y|``, ``|u_prev|`` an update takes: the magnitude at which a
+        regressor built from such data could overflow the covariance update,
+        ``sqrt(float_max / (d · max(max_trace, tr P0))) / max(1, 2/Ts)**k`` (``k`` the
+        largest order in delta form, 0 in shift form; about 1e150 in shift form with the
+        default ``P0``). Without it, one outlier would be taken, stay in the data
+        history and make every later update overflow and be dropped.
     n_projected : int
         RPEM steps shrunk or dropped to keep ``C`` stable.
 
@@ -143,7 +149,8 @@ class Estimator(_core.Estimator):
     ``update(y, u_prev) -> float`` takes ``y[t]`` and ``u[t-1]`` and returns the
     prediction error ``z[t] - phi[t] @ theta[t-1]`` (delta form: in ``Ts**-na`` units).
     It is a direct call into Rust (well under 1 us).  A non-finite ``y`` or ``u_prev``,
-    or finite data whose update overflows float64, returns NaN and leaves the estimator
+    data above ``data_limit``, or an update that overflows float64 returns NaN and
+    leaves the estimator
     unchanged (the sample is dropped and counted in ``n_skipped``/``n_overflowed``);
     an argument that is not a real number (``str``, ``None``, ``bool``, complex, an array
     with elements) raises :class:`~lqgltr.errors.InvalidParameterError`.

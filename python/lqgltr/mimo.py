@@ -504,6 +504,12 @@ class MimoEstimator(_core._MimoEstimator):
     theta : (d, p) ndarray
     P : (d, d) ndarray
     n_skipped, n_projected : int
+        Samples dropped (non-finite data, data above ``data_limit``, an overflowing
+        update); RPEM steps shrunk or dropped.
+    data_limit : float
+        The largest ``|y_i|``, ``|u_i|`` an update takes, as
+        :attr:`lqgltr.Estimator.data_limit`: a dropped sample leaves the estimator as it
+        was, and no value that would overflow a later regressor enters its history.
     """
 
     def __new__(cls, p, na, nb, nc=0, *, method="rls", form="shift", Ts=None, forgetting=1.0, P0=100.0,

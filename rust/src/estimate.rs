@@ -80,10 +80,11 @@
 //!
 //! `update` with a non-finite `y` or `u_prev` returns NaN and leaves the estimator
 //! exactly as it was (θ, P, data history: the sample is dropped as if it never came);
-//! the same happens if finite but huge data make the step overflow (`|y|`, `|u|` above
-//! about `1e154`: the squares in the covariance update leave float64). Each such sample
-//! is counted in [`Estimator::n_skipped`], the overflowing ones also in
-//! [`Estimator::n_overflowed`]; [`estimate_record`] turns any overflow into an error,
+//! the same happens to finite data above [`Estimator::data_limit`] (about `1e150` in
+//! shift form: data whose squares in a later covariance update would leave float64,
+//! which would otherwise stay in the data history and make every later update
+//! overflow), and to a step that overflows all the same. Each such sample is counted in
+//! [`Estimator::n_skipped`], the finite ones also in [`Estimator::n_overflowed`]; [`estimate_record`] turns any overflow into an error,
 //! so a batch estimate is never silently the initial one.
 
 use nalgebra::DMatrix;
@@ -281,6 +282,8 @@ pub struct Estimator {
     inv_lambda: f64,
     /// below this `tr P` the bound is surely inactive, `λ_eff = λ` (see [`Self::inv_lam`])
     trace_thr: f64,
+    /// largest `|y|`, `|u|` a sample may carry ([`Self::data_limit`])
+    data_limit: f64,
     theta: Vec<f64>,
     theta_old: Vec<f64>,
     /// strict upper part of the unit upper triangular factor, packed by columns:
@@ -308,6 +311,15 @@ pub struct Estimator {
     /// of `skipped`: samples with finite data whose update overflowed
     overflowed: u64,
     projected: u64,
+}
+
+/// The data limit of an estimator with `d` parameters, `tr P` at most `trace_bound` and a
+/// regressor of differences up to order `k` divided by `Ts` (`inv_ts = 1/Ts`; `k = 0` in
+/// shift form): `sqrt(f64::MAX / (d · trace_bound)) / max(1, 2/Ts)ᵏ`
+/// ([`Estimator::data_limit`]).
+pub(crate) fn data_limit(d: usize, trace_bound: f64, inv_ts: f64, k: usize) -> f64 {
+    let gain = (2.0 * inv_ts).max(1.0).powi(k as i32);
+    (f64::MAX / (d.max(1) as f64 * trace_bound)).sqrt() / gain
 }
 
 /// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
@@ -710,6 +722,7 @@ impl Estimator {
             trace: trace0,
             inv_lambda: 1.0 / forgetting,
             trace_thr: 0.0,
+            data_limit: 0.0,
             theta: theta0.to_vec(),
             theta_old: theta0.to_vec(),
             u,
@@ -796,6 +809,23 @@ impl Estimator {
 
     fn set_trace_thr(&mut self) {
         self.trace_thr = self.lambda * self.max_trace * (1.0 - 1e-12);
+        let k = match self.form {
+            Form::Shift => 0,
+            Form::Delta { .. } => self.na.max(self.nb).max(self.nc),
+        };
+        self.data_limit = data_limit(self.d, self.max_trace.max(self.trace), self.inv_ts, k);
+    }
+
+    /// The largest `|y[t]|`, `|u[t-1]|` an [`Self::update`] takes; a sample above it is
+    /// dropped like one with non-finite data (counted in [`Self::n_skipped`] and
+    /// [`Self::n_overflowed`]). It is the magnitude at which a regressor built from such
+    /// data could overflow the covariance update, `ψᵀPψ ≤ d ‖ψ‖²_∞ tr P` with
+    /// `tr P ≤ max(max_trace, tr P0)` and `‖ψ‖_∞ ≤ (2/Ts)ᵏ max|data|` in the delta form
+    /// (`k`-th differences, `k = max(na, nb, nc)`): about `1e150` in shift form with the
+    /// default `P0`. Without the limit one outlier would be accepted, stay in the data
+    /// history, and make every later update overflow and be dropped.
+    pub fn data_limit(&self) -> f64 {
+        self.data_limit
     }
 
     /// `1/λ_eff` with `λ_eff = min(1, max(λ, tr P / max_trace))`. `tr P` is carried from
@@ -934,8 +964,12 @@ impl Estimator {
     /// units (shift: `y` units; delta: `Ts^-na` times those). Non-finite data: returns NaN,
     /// changes nothing, counts the sample in [`Self::n_skipped`]. Does not allocate.
     pub fn update(&mut self, y: f64, u_prev: f64) -> f64 {
-        if !(y.is_finite() && u_prev.is_finite()) {
+        // NaN fails the comparison too
+        if !(y.abs() <= self.data_limit && u_prev.abs() <= self.data_limit) {
             self.skipped += 1;
+            if y.is_finite() && u_prev.is_finite() {
+                self.overflowed += 1;
+            }
             return f64::NAN;
         }
         self.dispatch(y, u_prev)

@@ -47,8 +47,9 @@
 //!
 //! # Non-finite data
 //!
-//! A sample with a non-finite `y` or `u_prev`, or whose step overflows, is dropped
-//! (estimator unchanged) and counted in [`MimoEstimator::n_skipped`].
+//! A sample with a non-finite `y` or `u_prev`, or with data above
+//! [`MimoEstimator::data_limit`], or whose step overflows, is dropped (estimator
+//! unchanged) and counted in [`MimoEstimator::n_skipped`].
 
 use nalgebra::DMatrix;
 
@@ -154,6 +155,8 @@ pub struct MimoEstimator {
     trace: f64,
     inv_lambda: f64,
     trace_thr: f64,
+    /// largest `|y_i|`, `|u_i|` a sample may carry ([`Self::data_limit`])
+    data_limit: f64,
     /// `Θ`, `d × p`, column after column
     theta: Vec<f64>,
     theta_old: Vec<f64>,
@@ -247,6 +250,7 @@ impl MimoEstimator {
             trace: trace0,
             inv_lambda: 1.0 / forgetting,
             trace_thr: 0.0,
+            data_limit: 0.0,
             theta: theta0.to_vec(),
             theta_old: theta0.to_vec(),
             u,
@@ -330,6 +334,18 @@ impl MimoEstimator {
 
     fn set_trace_thr(&mut self) {
         self.trace_thr = self.lambda * self.max_trace * (1.0 - 1e-12);
+        let k = match self.form {
+            Form::Shift => 0,
+            Form::Delta { .. } => self.na.max(self.nb).max(self.nc),
+        };
+        self.data_limit = crate::estimate::data_limit(self.d, self.max_trace.max(self.trace), self.inv_ts, k);
+    }
+
+    /// The largest `|y_i[t]|`, `|u_i[t-1]|` an [`Self::update`] takes; a sample above it
+    /// is dropped like one with non-finite data. The single-channel rule,
+    /// [`crate::estimate::Estimator::data_limit`].
+    pub fn data_limit(&self) -> f64 {
+        self.data_limit
     }
 
     /// `1/λ_eff`, the SISO estimator's rule.
@@ -477,7 +493,8 @@ impl MimoEstimator {
     pub fn update(&mut self, y: &[f64], u_prev: &[f64], eps: &mut [f64]) -> bool {
         let p = self.p;
         assert!(y.len() == p && u_prev.len() == p && eps.len() == p, "y, u_prev and eps must have p entries");
-        if !(y.iter().all(|v| v.is_finite()) && u_prev.iter().all(|v| v.is_finite())) {
+        let lim = self.data_limit; // NaN fails the comparison too
+        if !(y.iter().all(|v| v.abs() <= lim) && u_prev.iter().all(|v| v.abs() <= lim)) {
             self.skipped += 1;
             eps.fill(f64::NAN);
             return false;

@@ -185,6 +185,12 @@ impl PyEstimator {
         self.inner.n_overflowed()
     }
 
+    // the largest |y|, |u_prev| an update takes (documented in the Estimator class docstring)
+    #[getter]
+    fn data_limit(&self) -> f64 {
+        self.inner.data_limit()
+    }
+
     #[getter]
     fn n_projected(&self) -> u64 {
         self.inner.n_projected()

@@ -400,6 +400,11 @@ impl PyMimoEstimator {
     }
 
     #[getter]
+    fn data_limit(&self) -> f64 {
+        self.inner.data_limit()
+    }
+
+    #[getter]
     fn n_projected(&self) -> u64 {
         self.inner.n_projected()
     }
