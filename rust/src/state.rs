@@ -31,8 +31,8 @@ use serde::Serialize;
 
 use crate::{Error, Result};
 
-/// Format version of the frame and payload.
-pub const VERSION: u16 = 1;
+/// Format version of the frame and payload (2: the estimators carry their data limit).
+pub const VERSION: u16 = 2;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
 
