@@ -316,3 +316,41 @@ def test_dare_whose_residual_float64_cannot_evaluate_is_refused():
     assert _dare_residual(a, b, q, r, xs, s) > 1e-8
     with pytest.raises(ConvergenceError, match="ill-conditioned"):
         lqgltr.dare(a, b, q, r, s=s)
+
+
+# --------------------------------------------------------------------------------------
+# a nearly singular E: the reported residual is never below what float64 can evaluate
+# --------------------------------------------------------------------------------------
+
+
+def _exact_care_residual(A, B, Q, R, E, X):
+    """The relative residual of the float64 X, evaluated in 50 digits (mpmath)."""
+    import mpmath as mp
+
+    with mp.workdps(50):
+        M = lambda a: mp.matrix(np.asarray(a, dtype=float).tolist())  # noqa: E731
+        Xm, Em, Am, Bm, Qm, Rm = M(X), M(E), M(A), M(B), M(Q), M(R)
+        exa = Em.T * Xm * Am
+        w = Bm.T * Xm * Em
+        xgx = w.T * mp.inverse(Rm) * w
+        res = exa.T + exa - xgx + Qm
+        den = mp.mnorm(Qm, "f") + 2 * mp.mnorm(exa, "f") + mp.mnorm(xgx, "f")
+        return float(mp.mnorm(res, "f") / den)
+
+
+@pytest.mark.parametrize("delta", [1e-12, 1e-10, 1e-8, 1e-6, 1e-3, 1.0])
+def test_care_with_a_nearly_singular_e_reports_an_honest_residual_or_refuses(delta):
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])  # double integrator
+    B = np.array([[0.0], [1.0]])
+    Q, R = np.eye(2), np.eye(1)
+    E = np.array([[1.0, 2.0], [2.0, 4.0 + delta]])
+    try:
+        X, info = lqgltr.care(A, B, Q, R, e=E, return_info=True)
+    except lqgltr.ConvergenceError:
+        assert delta <= 1e-10  # refused only where float64 cannot certify 1e-6
+        return
+    exact = _exact_care_residual(A, B, Q, R, E, X)
+    # the reported residual bounds the exact one; it is no longer 0 for a wrong X
+    assert info.residual > 0.0
+    assert exact <= info.residual
+    assert info.residual <= 1e-6

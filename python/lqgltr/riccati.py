@@ -326,7 +326,8 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
         Newton refinement stalled above relative residual 1e-8 (or, with
         ``method="scipy"``, SciPy's answer has a residual above 1e-8), or the
         residual cannot be evaluated that accurately in float64 (``R + BᵀXB``
-        too ill-conditioned at the answer: ``κ₁ ε`` above 1e-6 of the terms).
+        too ill-conditioned at the answer: ``κ₁ ε`` above 1e-6 of the terms; or,
+        with ``e``, the rounding of the products with ``X`` above 1e-6 of them).
 
     Notes
     -----
@@ -345,7 +346,9 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     by more than ``8ε‖·‖_F``. Data so extreme that every start fails are solved
     once more with ``q, r, s`` scaled by a power of two. ``RiccatiInfo.residual``
     is the relative residual below (with ``E`` and ``S``:
-    ``‖Res‖_F / (‖Q‖_F + ‖AᵀXA‖_F + ‖EᵀXE‖_F + ‖(AᵀXB+S)(R+BᵀXB)⁻¹(BᵀXA+Sᵀ)‖_F)``).
+    ``‖Res‖_F / (‖Q‖_F + ‖AᵀXA‖_F + ‖EᵀXE‖_F + ‖(AᵀXB+S)(R+BᵀXB)⁻¹(BᵀXA+Sᵀ)‖_F)``);
+    with ``e`` it is at least the rounding bound of its float64 evaluation, so that a
+    residual that rounds to 0 is not reported as 0).
 
     The fast path writes the DARE in the symplectic form
     :math:`X = A^TX(I + GX)^{-1}A + Q`, :math:`G = BR^{-1}B^T` (from the
@@ -458,7 +461,9 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
         imaginary axis, ``(A, B)`` not stabilisable).
     ConvergenceError
         Newton refinement stalled above relative residual 1e-8, or the residual
-        cannot be evaluated that accurately in float64 (``R`` too ill-conditioned).
+        cannot be evaluated that accurately in float64 (``R`` too ill-conditioned, or
+        ``E`` so nearly singular that the products with the huge ``X`` lose the
+        residual: the rounding bound of ``RiccatiInfo.residual`` above 1e-6).
 
     Notes
     -----

@@ -88,6 +88,8 @@ struct Eval {
     m: DMatrix<f64>,
     /// `‖term‖_F / den`: the quadratic term's share of the residual's scale.
     term_share: f64,
+    /// The residual's scale `den` (the sum of its terms' norms).
+    den: f64,
 }
 
 struct Prepared<'a> {
@@ -210,7 +212,7 @@ impl<'a> Prepared<'a> {
         let rel = if den > 0.0 { rn / den } else { rn };
         let term_share = if den > 0.0 { tn / den } else { 0.0 };
         let ach = self.e_solve(a - b * k);
-        finite(&ach).then_some(Eval { rel, res, ach, m, term_share })
+        finite(&ach).then_some(Eval { rel, res, ach, m, term_share, den })
     }
 
     /// How accurately float64 can evaluate the residual at `x`, relative as `rel`:
@@ -218,7 +220,48 @@ impl<'a> Prepared<'a> {
     /// inverse is in the quadratic term. A residual below it certifies nothing: with
     /// `κ₁(R + BᵀXB) = 1e15` (found by `proptests.rs`, a cross term of 7e8) Newton's own
     /// residual was 8e-17 where the exact one was 1e-4.
+    ///
+    ///
+    /// With `E`, also the rounding of the products themselves relative to `den`: the
+    /// linear terms carry `ε ‖E‖‖X‖‖A‖` each (CARE; `ε ‖A‖²‖X‖`, `ε ‖E‖²‖X‖` for the DARE)
+    /// and the quadratic term `Wᵀ M⁻¹ W` about `2 ε ‖W‖ ‖M⁻¹‖ ‖B‖‖X‖‖E‖` (`W = BᵀXE`;
+    /// DARE: `W = BᵀXA` and `‖A‖`), Frobenius norms. With a nearly singular `E` the
+    /// solution is huge and nearly cancels in `XE`: float64 evaluated a residual of 0
+    /// for an `X` whose exact residual is 1e-6 (`E = [[1, 2], [2, 4 + 1e-10]]`).
     fn residual_floor(&self, x: &DMatrix<f64>) -> f64 {
+        let products = match self.p.e {
+            Some(e) => self.product_floor(x, e),
+            None => 0.0,
+        };
+        let inverse = self.inverse_floor(x);
+        let floor = inverse.max(products);
+        if floor.is_nan() {
+            f64::INFINITY
+        } else {
+            floor
+        }
+    }
+
+    /// The `E` part of [`Self::residual_floor`].
+    fn product_floor(&self, x: &DMatrix<f64>, e: &DMatrix<f64>) -> f64 {
+        let Some(ev) = self.eval(x) else { return f64::INFINITY };
+        let p = self.p;
+        let (na, nb, ne, nx) = (frob(p.a), frob(p.b), frob(e), frob(x));
+        let Some(minv) = ev.m.clone().try_inverse() else { return f64::INFINITY };
+        let (linear, outer, w) = match p.kind {
+            Kind::Care => (2.0 * ne * nx * na, ne, frob(&(p.b.transpose() * (x * e)))),
+            Kind::Dare => (na * na * nx + ne * ne * nx, na, frob(&(p.b.transpose() * (x * p.a)))),
+        };
+        let quad = 2.0 * w * frob(&minv) * nb * nx * outer;
+        if ev.den > 0.0 {
+            f64::EPSILON * (linear + quad) / ev.den
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The `κ₁(M)` part of [`Self::residual_floor`].
+    fn inverse_floor(&self, x: &DMatrix<f64>) -> f64 {
         if self.p.b.ncols() == 1 {
             return f64::EPSILON; // κ(M) = 1 for a scalar M
         }
@@ -295,7 +338,9 @@ impl<'a> Prepared<'a> {
             Some((x, rel, s)) if rel <= ACCEPT => match self.residual_floor(&x) {
                 // a worst-case bound, rarely attained: 100× slack (SciPy's own CARE test
                 // with κ(R) = 1e8 has a floor of 2e-8 and is solved to 1e-13)
-                floor if floor <= 100.0 * ACCEPT => Ok((x, rel, s)),
+                // with E the reported residual is at least what float64 can certify
+                // (below it the evaluated residual is rounding, not accuracy)
+                floor if floor <= 100.0 * ACCEPT => Ok((x, if self.p.e.is_some() { rel.max(floor) } else { rel }, s)),
                 floor => Err((false, floor)),
             },
             Some((_, rel, _)) => Err((false, rel)),
@@ -773,7 +818,8 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
     if let Some(rel) = worst_rel {
         return Err(Error::NotConverged(format!(
             "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e}), or float64 cannot \
-             evaluate the residual that accurately (R + BᵀXB, or R, too ill-conditioned)"
+             evaluate the residual that accurately (R + BᵀXB, or R, too ill-conditioned, or E so nearly singular that \
+             the products with X lose the residual)"
         )));
     }
     Err(Error::NoStabilizingSolution(format!(
