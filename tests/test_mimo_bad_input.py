@@ -177,3 +177,62 @@ def test_divergence_before_the_window_leaves_no_nan_in_the_result():
         v = np.asarray(v)
         assert v.shape == (2,) and not np.isnan(v).any()
     assert np.all(np.isinf(r.var))  # no sample of the window came
+
+
+# --------------------------------------------------------------------------------------
+# checked before work: sizes, degenerate points, scales that leave float64
+# --------------------------------------------------------------------------------------
+
+
+def test_scalar_prior_builds_its_factors_directly_and_equals_the_matrix_prior():
+    # P0 = v I is never formed as a d x d matrix: d = 3200 is immediate
+    est = mimo.MimoEstimator(2, 800, 800)
+    assert est.theta.shape == (3200, 2)
+    rng = np.random.default_rng(4)
+    a = mimo.MimoEstimator(2, 2, 2, nc=1, method="rplr", P0=50.0)
+    b = mimo.MimoEstimator(2, 2, 2, nc=1, method="rplr", P0=50.0 * np.eye(10))
+    for _ in range(120):
+        y, u = rng.standard_normal(2), rng.standard_normal(2)
+        a.update(y, u)
+        b.update(y, u)
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.P, b.P)
+
+
+@pytest.mark.parametrize("p, na, nb", [(16, 1000, 1000), (12, 1000, 1000)])
+def test_a_covariance_beyond_one_gib_is_refused_before_it_is_allocated(p, na, nb):
+    with pytest.raises(InvalidParameterError, match="GiB"):
+        mimo.MimoEstimator(p, na, nb)
+
+
+def test_evalfr_at_zero_is_an_ordinary_point_and_bad_points_are_typed():
+    plant = qt.arx_plant("P-", Ts=5.0, sigma2=0.01)
+    ss = plant.innovation_form()  # H (zI - F)^-1 G, an independent evaluation
+    z = np.array([0.0, 0.3 + 0.4j, -0.9])
+    ref = np.array([ss.H @ np.linalg.solve(zk * np.eye(ss.F.shape[0]) - ss.F, ss.G) for zk in z])
+    got = plant.evalfr(z)
+    assert np.all(np.isfinite(got))
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12)
+    with pytest.raises(InvalidParameterError):
+        plant.evalfr("z")
+    with pytest.raises(NonFiniteError):
+        plant.evalfr(np.nan)
+    with pytest.raises(InvalidParameterError, match="GiB"):
+        plant.polynomials(n=10**9)
+
+
+def test_a_pole_as_evaluation_point_is_a_typed_error():
+    m = mimo.MimoARMAX(np.array([[[-0.5, 0.0], [0.0, -0.2]]]), np.array([[[1.0, 0.0], [0.0, 1.0]]]), Ts=1.0)
+    with pytest.raises(lqgltr.SingularMatrixError, match="pole"):
+        m.evalfr(0.5)
+
+
+@pytest.mark.parametrize("Ts", [1e-300, 1e-160])
+def test_delta_maps_that_leave_float64_raise_like_the_single_channel_map(Ts):
+    A = np.array([[[-1.2, 0.1], [0.0, -1.1]], [[0.35, 0.0], [0.0, 0.3]]])
+    B = np.array([[[0.3, 0.0], [0.1, 0.2]]])
+    with pytest.raises(NonFiniteError):
+        lqgltr.shift_to_delta([-1.2, 0.35], [0.3], Ts=Ts)
+    with pytest.raises(NonFiniteError):
+        mimo.mimo_shift_to_delta(A, B, None, Ts)
+    with pytest.raises(NonFiniteError):
+        mimo.mimo_delta_to_shift(A, np.concatenate([B, B]), None, Ts)

@@ -412,7 +412,7 @@ class _MimoEstimator:
     """Common-regressor RLS / RPLR / RPEM for p outputs."""
 
     def __new__(cls, p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
-                forgetting: float, p0: _F64, theta0: Optional[_F64] = None,
+                forgetting: float, p0: Union[float, _F64], theta0: Optional[_F64] = None,
                 max_trace: Optional[float] = None) -> "_MimoEstimator": ...
     def update(self, y: _F64, u_prev: _F64) -> _F64:
         """One sample; returns the prediction errors (NaN for a skipped sample)."""

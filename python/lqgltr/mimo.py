@@ -43,9 +43,11 @@ from typing import Any, Iterable, Optional, Union
 import numpy as np
 
 from . import _core
-from ._validate import _as_float_array, _index, _nonneg_scalar, _omega, _readonly, _real, _real_array, _tol, _window
+from ._validate import (
+    _as_float_array, _dense_guard, _finite_result, _index, _nonneg_scalar, _omega, _readonly, _real, _real_array, _tol, _window,
+)
 from .config import DEFAULTS, LoopConfig
-from .errors import DivergenceError, InvalidParameterError, ShapeError
+from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
 from .lti import DiscreteStateSpace, StateSpace
 from .ltr import continuous_filter_gain, recovery
 from .timebase import TimeBase, _resolve_ts
@@ -152,7 +154,16 @@ def mimo_shift_to_delta(A, B, C=None, Ts=None):
     al, be, _ = _core.mimo_shift_to_delta(Ap.ravel().tolist(), Bp.ravel().tolist(), [], p, Ts)
     ga = _core.mimo_monic_to_delta(Cp.ravel().tolist(), p, Ts, False)
     shape = (n, p, p)
-    return tuple(np.asarray(v, dtype=float).reshape(shape) for v in (al, be, ga))
+    out = tuple(np.asarray(v, dtype=float).reshape(shape) for v in (al, be, ga))
+    _finite_maps(out, n, Ts)
+    return out
+
+
+def _finite_maps(arrays, n, Ts):
+    """Raise :class:`NonFiniteError` when the map of (42) left float64 (``Ts**±n`` too large)."""
+    why = f"Ts**±{n} with Ts = {Ts:g} is not representable; use a Ts nearer 1 or scale time"
+    for name, v in zip(("alpha/A", "beta/B", "gamma/C"), arrays):
+        _finite_result(name, v, why)
 
 
 def mimo_delta_to_shift(alpha, beta, gamma=None, Ts=None):
@@ -174,7 +185,9 @@ def mimo_delta_to_shift(alpha, beta, gamma=None, Ts=None):
     Ts = _check_ts(Ts)
     a, b, _ = _core.mimo_delta_to_shift(alpha.ravel().tolist(), beta.ravel().tolist(), [], p, Ts)
     c = np.zeros(n * p * p) if gamma is None else _core.mimo_monic_to_delta(gamma.ravel().tolist(), p, Ts, True)
-    return tuple(np.asarray(v, dtype=float).reshape(n, p, p) for v in (a, b, c))
+    out = tuple(np.asarray(v, dtype=float).reshape(n, p, p) for v in (a, b, c))
+    _finite_maps(out, n, Ts)
+    return out
 
 
 def _block_companion(M):
@@ -375,17 +388,41 @@ class MimoARMAX:
         n = self.n if n is None else _index("n", n)
         if n < self.n:
             raise InvalidParameterError(f"n must be >= {self.n}, got {n}")
+        _dense_guard(f"{self.p}x{self.p} coefficient matrices of degree n = {n}", n + 1, self.p * self.p)
         I = np.eye(self.p)[None]
         return (np.concatenate([I, _pad(self._A, n)]), np.concatenate([0 * I, _pad(self._B, n)]),
                 np.concatenate([I, _pad(self._C, n)]))
 
     def evalfr(self, z):
-        """``A(z⁻¹)⁻¹ B(z⁻¹)`` at complex points ``z``: ``(N, p, p)``."""
-        z = np.atleast_1d(np.asarray(z, dtype=complex))
+        """``A(z⁻¹)⁻¹ B(z⁻¹)`` at complex points ``z``: ``(N, p, p)``.
+
+        Evaluated as ``Ã(z)⁻¹ B̃(z)`` with ``Ã(z) = zⁿ A(z⁻¹) = zⁿ I + A1 zⁿ⁻¹ + … + An``
+        and ``B̃`` likewise (the factors ``z⁻ⁿ`` cancel), so ``z = 0`` is an ordinary point.
+
+        Raises
+        ------
+        InvalidParameterError
+            ``z`` not numeric.
+        NonFiniteError
+            NaN/inf points.
+        SingularMatrixError
+            A point at a pole (``Ã(z)`` singular).
+        """
+        try:
+            z = np.atleast_1d(np.asarray(z, dtype=complex)).reshape(-1)
+        except (TypeError, ValueError):
+            raise InvalidParameterError(f"z must be complex numbers, got {z!r}") from None
+        if not np.all(np.isfinite(z)):
+            raise NonFiniteError("evaluation points must be finite")
         A, B, _ = self.polynomials()
-        zi = z[:, None, None, None] ** -np.arange(A.shape[0])[None, :, None, None]
-        Az, Bz = (zi * A[None]).sum(axis=1), (zi * B[None]).sum(axis=1)
-        return np.linalg.solve(Az, Bz)
+        zp = z[:, None, None, None] ** np.arange(A.shape[0] - 1, -1, -1)[None, :, None, None]
+        Az, Bz = (zp * A[None]).sum(axis=1), (zp * B[None]).sum(axis=1)
+        try:
+            return np.linalg.solve(Az, Bz)
+        except np.linalg.LinAlgError:
+            raise SingularMatrixError(
+                "an evaluation point coincides with a pole (A(z^-1) is singular); the transfer matrix is infinite there"
+            ) from None
 
     def freqresp(self, omega):
         """``A⁻¹B`` at ``z = exp(jωTs)``: ``(N, p, p)``, as :meth:`DiscreteStateSpace.freqresp`."""
@@ -524,7 +561,7 @@ class MimoEstimator(_core._MimoEstimator):
             v = _real("P0", P0)
             if not (np.isfinite(v) and v > 0):
                 raise InvalidParameterError(f"P0 must be finite and > 0, got {v}")
-            P = v * np.eye(d)
+            P = v  # P0 = v I: the core builds its factors directly, no d x d matrix
         else:
             P = _real_array("P0", P0, ndim=2)
         th = None if theta0 is None else _real_array("theta0", theta0, ndim=2)

@@ -55,7 +55,7 @@ use nalgebra::DMatrix;
 
 use super::model::{self, block_companion, check_channels, spectrum_inside, Region, SpectrumWorkspace};
 use crate::estimate::{
-    self, check_orders, diffs, dot, trace_ud, ud_factor, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
+    self, check_orders, diffs, dot, packed_len, trace_ud, ud_factor, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
     DEFAULT_MAX_TRACE_FACTOR, MAX_HALVINGS,
 };
 use crate::poly::{self, delta_to_shift as scalar_delta_to_shift};
@@ -112,7 +112,44 @@ struct WRef<'a> {
 /// the 3 × 3 loop of order 2 (ARX); everything else runs the general path.
 macro_rules! mimo_kernels {
     ($($p:literal, $na:literal, $nb:literal, $nc:literal);* $(;)?) => {
-        impl MimoEstimator {
+        /// The largest covariance this estimator allocates: `2²⁷` entries of its packed factor
+/// (1 GiB), as the Python layer's bound on one dense model operation.
+pub const MAX_PACKED_ENTRIES: usize = 1 << 27;
+
+/// Refuses a parameter count whose packed `d × d` covariance factor exceeds
+/// [`MAX_PACKED_ENTRIES`], before anything of that size is allocated.
+fn check_size(d: usize) -> Result<()> {
+    if packed_len(d) > MAX_PACKED_ENTRIES {
+        return Err(Error::InvalidValue(format!(
+            "p (na + nb + nc) = {d} parameters per channel need a {d}x{d} covariance ({:.3} GiB), beyond the {MAX_PACKED_ENTRIES} \
+             entries (1 GiB) this estimator allocates",
+            packed_len(d) as f64 * 8.0 / (1u64 << 30) as f64
+        )));
+    }
+    Ok(())
+}
+
+/// The checks of [`MimoEstimator::new`] but `P0`; returns `d = p (na + nb + nc)`.
+#[allow(clippy::too_many_arguments)]
+fn check_dims(p: usize, na: usize, nb: usize, nc: usize, method: Method, form: Form, forgetting: f64, theta0: &[f64]) -> Result<usize> {
+    check_channels(p)?;
+    check_orders(na, nb, nc, method)?;
+    estimate::check_forgetting(forgetting)?;
+    if let Form::Delta { ts } = form {
+        estimate::check_ts(ts)?;
+    }
+    let d = p * (na + nb + nc);
+    check_size(d)?;
+    if theta0.len() != d * p {
+        return Err(Error::Shape(format!("theta0 must have {d}×{p} = {} entries, got {}", d * p, theta0.len())));
+    }
+    if theta0.iter().any(|x| !x.is_finite()) {
+        return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
+    }
+    Ok(d)
+}
+
+impl MimoEstimator {
             #[inline(always)]
             fn dispatch(&mut self, y: &[f64], u_prev: &[f64], eps: &mut [f64]) -> bool {
                 match (self.p, self.na, self.nb, self.nc) {
@@ -200,31 +237,38 @@ impl MimoEstimator {
         p0: &DMatrix<f64>,
         theta0: &[f64],
     ) -> Result<Self> {
-        check_channels(p)?;
-        check_orders(na, nb, nc, method)?;
-        estimate::check_forgetting(forgetting)?;
-        let inv_ts = match form {
-            Form::Shift => 1.0,
-            Form::Delta { ts } => {
-                estimate::check_ts(ts)?;
-                1.0 / ts
-            }
-        };
-        let d = p * (na + nb + nc);
+        let d = check_dims(p, na, nb, nc, method, form, forgetting, theta0)?;
         if p0.nrows() != d || p0.ncols() != d {
             return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
-        }
-        if theta0.len() != d * p {
-            return Err(Error::Shape(format!("theta0 must have {d}×{p} = {} entries, got {}", d * p, theta0.len())));
         }
         if p0.iter().any(|x| !x.is_finite()) {
             return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
         }
-        if theta0.iter().any(|x| !x.is_finite()) {
-            return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));
-        }
         let (u, dg) = ud_factor(p0)?;
         let trace0 = p0.trace();
+        Self::assemble(p, na, nb, nc, method, form, forgetting, u, dg, trace0, theta0)
+    }
+
+    /// The estimator from validated dimensions, the U-D factors of `P0` and `tr P0`.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        p: usize,
+        na: usize,
+        nb: usize,
+        nc: usize,
+        method: Method,
+        form: Form,
+        forgetting: f64,
+        u: Vec<f64>,
+        dg: Vec<f64>,
+        trace0: f64,
+        theta0: &[f64],
+    ) -> Result<Self> {
+        let d = p * (na + nb + nc);
+        let inv_ts = match form {
+            Form::Shift => 1.0,
+            Form::Delta { ts } => 1.0 / ts,
+        };
         let mut gc = vec![0.0; nc * nc];
         if let Form::Delta { ts } = form {
             for k in 0..nc {
@@ -302,6 +346,7 @@ impl MimoEstimator {
         check_channels(p)?;
         check_orders(na, nb, nc, method)?;
         let d = p * (na + nb + nc);
+        check_size(d)?;
         let zeros;
         let theta0 = match theta0 {
             Some(t) => t,
@@ -319,7 +364,12 @@ impl MimoEstimator {
                 if !(v > 0.0) {
                     return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
                 }
-                MimoEstimator::new(p, na, nb, nc, method, form, forgetting, &(DMatrix::identity(d, d) * v), theta0)
+                check_dims(p, na, nb, nc, method, form, forgetting, theta0)?;
+                // P0 = v I: U = I, D = v I directly, as the single-channel estimator does —
+                // no d × d matrix and no O(d³) factorisation (which gives exactly these
+                // factors); tr P0 summed in the order of `DMatrix::trace`
+                let trace0 = (0..d).fold(0.0, |acc, _| acc + v);
+                Self::assemble(p, na, nb, nc, method, form, forgetting, vec![0.0; packed_len(d)], vec![v; d], trace0, theta0)
             }
         }
     }

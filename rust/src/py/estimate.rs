@@ -15,9 +15,20 @@ use crate::Error;
 /// The initial covariance as Python passes it: a 2-D float64 array or a real scalar
 /// (the array is tried first, so that a 1×1 matrix stays a matrix).
 #[derive(FromPyObject)]
-enum PriorArg<'py> {
+pub(crate) enum PriorArg<'py> {
     Matrix(PyReadonlyArray2<'py, f64>),
     Scaled(f64),
+}
+
+impl PriorArg<'_> {
+    /// `f` of the core's [`Prior`]: a scaled prior is passed as its scale (`P0 = v I` is
+    /// never formed), a matrix converted once.
+    pub(crate) fn with<R>(&self, f: impl FnOnce(Prior<'_>) -> R) -> R {
+        match self {
+            PriorArg::Scaled(v) => f(Prior::Scaled(*v)),
+            PriorArg::Matrix(m) => f(Prior::Matrix(&to_dmatrix(m))),
+        }
+    }
 }
 
 fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
@@ -39,15 +50,7 @@ fn build(
 ) -> Result<Estimator, Error> {
     let form = form.estimator_form(ts)?;
     let theta0 = theta0.map(vec1);
-    let p0m;
-    let prior = match p0 {
-        PriorArg::Scaled(v) => Prior::Scaled(*v),
-        PriorArg::Matrix(m) => {
-            p0m = to_dmatrix(m);
-            Prior::Matrix(&p0m)
-        }
-    };
-    let mut est = Estimator::with_prior(na, nb, nc, method, form, forgetting, prior, theta0.as_deref())?;
+    let mut est = p0.with(|prior| Estimator::with_prior(na, nb, nc, method, form, forgetting, prior, theta0.as_deref()))?;
     if let Some(mt) = max_trace {
         est.set_max_trace(mt)?;
     }

@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
-use super::{to_dmatrix, to_pyarray, TimeBaseArg};
+use super::{to_pyarray, TimeBaseArg};
 use crate::adaptive::RecordSpec;
 use crate::estimate::Method;
 use crate::mimo::{
@@ -330,14 +330,13 @@ impl PyMimoEstimator {
         form: TimeBaseArg,
         ts: Option<f64>,
         forgetting: f64,
-        p0: PyReadonlyArray2<'_, f64>,
+        p0: super::estimate::PriorArg<'_>,
         theta0: Option<PyReadonlyArray2<'_, f64>>,
         max_trace: Option<f64>,
     ) -> PyResult<Self> {
         let form = form.estimator_form(ts)?;
         let th = theta0.as_ref().map(theta_vec);
-        let p0 = to_dmatrix(&p0);
-        let mut inner = MimoEstimator::with_prior(p, na, nb, nc, method, form, forgetting, crate::estimate::Prior::Matrix(&p0), th.as_deref())?;
+        let mut inner = p0.with(|prior| MimoEstimator::with_prior(p, na, nb, nc, method, form, forgetting, prior, th.as_deref()))?;
         if let Some(mt) = max_trace {
             inner.set_max_trace(mt)?;
         }
