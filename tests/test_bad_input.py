@@ -1219,3 +1219,4 @@ def test_cli_bad_usage_subprocess(argv, tmp_path):
         f"lqgltr {' '.join(argv)}: exit status {p.returncode}, expected 2; stderr: {p.stderr[-500:]}"
     )
     assert p.stderr.strip(), "no message on stderr"
+

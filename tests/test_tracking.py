@@ -214,3 +214,16 @@ def test_bad_set_points_raise_typed_errors_elsewhere():
         ctl.step(0.1, r=float("nan"))
     with pytest.raises(lqgltr.InvalidParameterError):
         ctl.step(0.1, r="1")
+
+
+@pytest.mark.parametrize("r", [1e308, -1e101, [0.0] * 59 + [2e100]])
+def test_a_set_point_or_load_beyond_the_divergence_bound_is_refused(r):
+    # tracking it would need |y| above the bound at which the loop stops as diverged,
+    # and the squares of its tracking error leave float64 (ms = inf, var = 0 before)
+    plant = lqgltr.ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=0.5)
+    with pytest.raises(lqgltr.InvalidParameterError, match="1e\\+?100"):
+        lqgltr.simulate(plant, N=60, r=r)
+    with pytest.raises(lqgltr.InvalidParameterError, match="1e\\+?100"):
+        lqgltr.monte_carlo(plant, seeds=range(2), N=60, r=r)
+    with pytest.raises(lqgltr.InvalidParameterError, match="1e\\+?100"):
+        lqgltr.simulate(plant, N=60, load=r)

@@ -105,11 +105,22 @@ impl Signal<'_> {
                 v.iter().all(|x| x.is_finite())
             }
         };
-        if finite {
-            Ok(())
-        } else {
-            Err(Error::NonFinite(format!("{name} contains NaN or infinity")))
+        if !finite {
+            return Err(Error::NonFinite(format!("{name} contains NaN or infinity")));
         }
+        // a set point (or load) beyond the divergence bound could only be tracked by a
+        // diverged loop, and the squares of its tracking error leave float64
+        let big = match self {
+            Signal::Zero => 0.0,
+            Signal::Constant(v) => v.abs(),
+            Signal::Given(v) => v.iter().fold(0.0f64, |m, x| m.max(x.abs())),
+        };
+        if big > DIVERGED {
+            return Err(Error::InvalidValue(format!(
+                "{name} must stay within ±{DIVERGED:e} (the loop stops as diverged at |y| or |u| above it), got {big:e}"
+            )));
+        }
+        Ok(())
     }
 }
 
