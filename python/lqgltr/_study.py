@@ -86,6 +86,9 @@ CHUNK_SECONDS = 1.0
 MIN_CHUNK_SECONDS = 0.5
 CHUNKS_PER_SLOT = 4
 _MAX_SEED = 2**63 - 1
+#: The most rows (grid points × seeds) a study has: one float64 column of the table is
+#: then at most 1 GiB. Counted before anything of that size is built.
+MAX_ROWS = 2**27
 _RETRIES = 3
 
 
@@ -206,25 +209,46 @@ def _cell(kind: str, v: Any) -> Any:
     return v
 
 
-def _seed_list(seeds: Any) -> tuple[list, Any]:
-    """(list of seeds, their JSON form: a range as {"start", "stop", "step"} or a list)."""
+def _seed_int(name: str, v: Any) -> int:
+    """An integer of a seeds specification: ints only (no bool, float or str)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+        raise SweepSpecError(f"{name} must be an integer, got {type(v).__name__} {v!r}")
+    return int(v)
+
+
+def _seed_list(seeds: Any) -> tuple[Sequence, Any]:
+    """(the seeds as a sequence — a range stays a range —, their JSON form: a range as
+    {"start", "stop", "step"} or a list). Counted before anything is built: at most
+    :data:`MAX_ROWS` seeds."""
     if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
-        seeds = range(int(seeds))
+        count = int(seeds)
+        if not 1 <= count <= MAX_ROWS:
+            raise SweepSpecError(f"seeds (a count) must be between 1 and {MAX_ROWS}, got {count}")
+        seeds = range(count)
+    if isinstance(seeds, Mapping) and set(seeds) <= {"start", "stop", "step"} and "stop" in seeds:
+        start, stop = _seed_int("seeds['start']", seeds.get("start", 0)), _seed_int("seeds['stop']", seeds["stop"])
+        step = _seed_int("seeds['step']", seeds.get("step", 1))
+        if step == 0:
+            raise SweepSpecError("seeds['step'] must not be 0")
+        seeds = range(start, stop, step)
     if isinstance(seeds, range):
-        if len(seeds) == 0:
+        count = (seeds.stop - seeds.start + seeds.step - (1 if seeds.step > 0 else -1)) // seeds.step
+        if count <= 0:
             raise SweepSpecError(f"seeds is empty ({seeds!r})")
+        if count > MAX_ROWS:
+            raise SweepSpecError(f"seeds has {count} seeds, more than a study holds ({MAX_ROWS} rows)")
         if seeds.start < 0 or seeds[-1] < 0 or max(seeds[0], seeds[-1]) > _MAX_SEED:
             raise SweepSpecError(f"seeds must be integers in 0 … 2**63 - 1, got {seeds!r}")
-        return list(seeds), {"start": seeds.start, "stop": seeds.stop, "step": seeds.step}
-    if isinstance(seeds, Mapping) and set(seeds) <= {"start", "stop", "step"} and "stop" in seeds:
-        return _seed_list(range(int(seeds.get("start", 0)), int(seeds["stop"]), int(seeds.get("step", 1))))
+        return seeds, {"start": seeds.start, "stop": seeds.stop, "step": seeds.step}
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise SweepSpecError(f"seeds must be a count, a range or an iterable of integers, got {seeds!r}")
     out = []
-    for s in seeds:
+    for s in itertools.islice(seeds, MAX_ROWS + 1):
         if isinstance(s, (bool, np.bool_)) or not isinstance(s, numbers.Integral) or not 0 <= int(s) <= _MAX_SEED:
             raise SweepSpecError(f"seeds must be integers in 0 … 2**63 - 1, got {s!r}")
         out.append(int(s))
+    if len(out) > MAX_ROWS:
+        raise SweepSpecError(f"seeds has more than {MAX_ROWS} seeds, more than a study holds")
     if not out:
         raise SweepSpecError("seeds is empty")
     return out, out
@@ -289,6 +313,7 @@ class _Study:
         self.version = __version__
         self.fixed = self._fixed(fixed)
         self.seeds, self.seeds_json = _seed_list(seeds)
+        self.n_seeds = len(self.seeds)
         plants, self.multi = self._plants(plant)
         raw_points = self._points(grid)
         if self.multi:
@@ -302,6 +327,9 @@ class _Study:
         for i, (p, kw) in enumerate(zip(self.points, self.kwargs)):
             self._validate(i, p, kw)
         self.n_rows = len(self.points) * len(self.seeds)
+        if self.n_rows > MAX_ROWS:
+            raise SweepSpecError(f"{len(self.points)} grid points x {len(self.seeds)} seeds = {self.n_rows} rows, "
+                                 f"more than a study holds ({MAX_ROWS})")
         if chunk is not None:
             if isinstance(chunk, (bool, np.bool_)) or not isinstance(chunk, numbers.Integral) or chunk < 1:
                 raise SweepSpecError(f"chunk must be a positive integer (runs per chunk) or None, got {chunk!r}")
@@ -353,6 +381,10 @@ class _Study:
                 if not vals:
                     raise SweepSpecError(f"grid[{k!r}] is empty: an axis needs at least one value")
                 axes[k] = vals
+            n_points = math.prod(len(v) for v in axes.values())
+            if n_points * self.n_seeds > MAX_ROWS:
+                raise SweepSpecError(f"the grid has {n_points} points x {self.n_seeds} seeds = "
+                                     f"{n_points * self.n_seeds} rows, more than a study holds ({MAX_ROWS})")
             return [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
         if isinstance(grid, (str, bytes)) or not isinstance(grid, Iterable):
             raise SweepSpecError(f"grid must be a dict of lists (Cartesian product) or a list of dicts, got {grid!r}")
@@ -781,8 +813,11 @@ def sweep(
         ``lqgltr._study.KEYWORDS``). A dict runs the Cartesian product of its lists, the last key
         fastest; a list of dicts runs exactly those points (a keyword a point leaves out
         takes the default, and its cell is missing). ``{}`` is one point.
-    seeds : int, range or iterable of int
-        The seeds of every point (``n`` means ``range(n)``); integers in ``0 … 2**63-1``.
+    seeds : int, range, dict or iterable of int
+        The seeds of every point (``n`` means ``range(n)``, ``{"start", "stop", "step"}``
+        a range, each an ``int``); integers in ``0 … 2**63-1``. Points × seeds is at most
+        :data:`MAX_ROWS` (``2**27`` rows, 1 GiB a column), counted before the grid or
+        the seeds are built.
         The same seeds at every point: differences between points are not seed noise.
     client : dask.distributed.Client, optional
         Run the chunks as tasks on this client's cluster (lqgltr, the same version,

@@ -11,9 +11,11 @@ every module can use it without an import cycle.
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
 import operator
+from collections.abc import Iterable, Sized
 from numbers import Real
 from typing import Any, Optional
 
@@ -290,3 +292,29 @@ def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
     if not isinstance(window, (tuple, list)) or len(window) != 2:
         raise InvalidParameterError(f"window must be a pair (start, end) of integer sample indices, got {window!r}")
     return (_index("window[0]", window[0]), _index("window[1]", window[1]))
+
+
+#: The most seeds one ``monte_carlo`` call runs (16.8 million: about ten minutes of
+#: 300-sample runs on two cores); ``lqgltr.sweep`` runs larger studies in chunks.
+_MAX_SEEDS = 2**24
+
+
+def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
+    """The seeds of a Monte Carlo call as a list of ints: a range or a sized collection is
+    counted before anything is built, any other iterable read to at most ``maximum + 1``."""
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
+    if isinstance(seeds, range):  # len() overflows past 2**63
+        count = max(0, (seeds.stop - seeds.start + seeds.step - (1 if seeds.step > 0 else -1)) // seeds.step)
+    else:
+        try:
+            count = len(seeds) if isinstance(seeds, Sized) else 0
+        except OverflowError:  # a __len__ beyond sys.maxsize
+            count = maximum + 1
+    if count > maximum:
+        raise InvalidParameterError(f"seeds has {count} seeds, more than one monte_carlo call runs ({maximum}); "
+                                    "split the seeds, or use lqgltr.sweep")
+    out = [_index("seeds[i]", s) for s in itertools.islice(seeds, maximum + 1)]
+    if len(out) > maximum:
+        raise InvalidParameterError(f"seeds has more than {maximum} seeds, more than one monte_carlo call runs")
+    return out

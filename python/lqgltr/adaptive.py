@@ -63,6 +63,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence, Union
 
+import itertools
 import numbers
 
 import numpy as np
@@ -71,7 +72,7 @@ from . import _control_system, _core
 from . import mimo as _mimo
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from ._validate import _index, _real, _real_array, _window
+from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
 from .lti import DiscreteStateSpace, StateSpace
 from .timebase import TimeBase, _resolve_ts
@@ -86,6 +87,7 @@ __all__ = [
 ]
 
 MAX_ORDER = _core.LOOP_MAX_ORDER
+MAX_SEEDS = _MAX_SEEDS
 MAX_THREADS = _core.MAX_THREADS
 _LOOP_FIELDS = tuple(LoopConfig.__dataclass_fields__)
 
@@ -541,9 +543,7 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
     N = _index("N", N)
     win = _window(window, N)
     ref, ld = _signal("r", r, N), _signal("load", load, N)
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
-        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
-    seed_list = [_index("seeds[i]", s) for s in seeds]
+    seed_list = _seed_values(seeds, MAX_SEEDS)
     if threads is not None:
         threads = _index("threads", threads)
     return pd, cfg, N, sigma, win, seed_list, threads, ref, ld
@@ -573,7 +573,9 @@ def monte_carlo(
         As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
         (a :class:`~lqgltr.mimo.MimoMonteCarloResult`, ``var`` of shape ``(S, p)``).
     seeds : iterable of int
-        Non-negative seeds.
+        Non-negative seeds, at most :data:`MAX_SEEDS` (``2**24``) of them; a range or a
+        sized collection is counted before anything is built (:func:`lqgltr.sweep` runs
+        larger studies in chunks).
     window : (int, int), optional
         1-based inclusive sample range of the variance; default ``(N//3 + 1, N)``.
     N : int

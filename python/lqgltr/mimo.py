@@ -44,7 +44,8 @@ import numpy as np
 
 from . import _core
 from ._validate import (
-    _as_float_array, _dense_guard, _finite_result, _index, _nonneg_scalar, _omega, _readonly, _real, _real_array, _tol, _window,
+    _as_float_array, _dense_guard, _finite_result, _index, _nonneg_scalar, _omega, _readonly, _real, _real_array,
+    _seed_values, _tol, _window,
 )
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
@@ -886,9 +887,7 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
     th0 = _theta0(theta0, p, cfg)
     N = _index("N", N)
     win = _window(window, N)
-    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
-        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
-    seed_list = [_index("seeds[i]", s) for s in seeds]
+    seed_list = _seed_values(seeds)
     if threads is not None:
         threads = _index("threads", threads)
     r = _core.mimo_monte_carlo(pd, cfg, p, th0, mc, N, S, win, seed_list, threads)
