@@ -312,7 +312,8 @@ def test_another_study_into_the_same_out_is_refused(tmp_path, change):
         kw["chunk"] = 3
     else:
         spec = json.loads((out / "spec.json").read_text())
-        spec["lqgltr"] = "0.0.1"
+        spec["lqgltr"] = "0.0.1"  # as another version writes it: with its own checksum
+        spec["digest"] = lqgltr._study._spec_digest(spec)
         (out / "spec.json").write_text(json.dumps(spec))
         before[out / "spec.json"] = (out / "spec.json").read_bytes()
     with pytest.raises(SweepMismatchError, match={"grid": r"another study \(differs in: grid",

@@ -36,6 +36,7 @@ import math
 import numbers
 import os
 import uuid
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, Union
 
@@ -48,8 +49,11 @@ from .armax import ARMAX
 from .errors import (
     InputError,
     InvalidParameterError,
+    SweepCorruptError,
     SweepIncompleteError,
+    SweepLockedError,
     SweepMismatchError,
+    SweepRepairWarning,
     SweepSpecError,
 )
 from .lti import DiscreteStateSpace, StateSpace
@@ -60,9 +64,12 @@ if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays ligh
 
 __all__ = ["sweep", "load_sweep", "summarize", "load_study", "run_chunk", "KEYWORDS", "SAFEGUARDS"]
 
-FORMAT = "lqgltr.sweep/1"
+FORMAT = "lqgltr.sweep/2"
 SPEC_FILE = "spec.json"
 PARTS_DIR = "parts"
+LOCK_FILE = ".lock"
+#: Key of a part file's manifest in its Parquet schema metadata.
+MANIFEST_KEY = b"lqgltr.part"
 
 _SIM_PARAMS = inspect.signature(simulate).parameters
 #: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
@@ -336,6 +343,7 @@ class _Study:
             chunk = int(chunk)
         self.chunk = chunk
         self.chunk_seconds: Optional[float] = None  # the default's target, set by plan()
+        self._digest: Optional[str] = None  # of the study document, for the part manifests
 
     # -- parsing
     @staticmethod
@@ -473,7 +481,7 @@ class _Study:
         }
 
     def spec(self) -> dict:
-        return {
+        spec = {
             "format": FORMAT,
             "lqgltr": self.version,
             "study": self.study_document(),
@@ -481,6 +489,8 @@ class _Study:
                        "columns": self.columns()},
             "info": {"plant_functions": self.functions},
         }
+        spec["digest"] = _spec_digest(spec)
+        return spec
 
     def work(self) -> float:
         """Estimated single-core seconds of the whole study."""
@@ -552,6 +562,15 @@ class _Study:
         if any(len(v) != n for v in cols.values()):
             raise RuntimeError("a chunk returned the wrong number of runs")  # pragma: no cover
         return pa.table(cols, schema=_arrow_schema(self.columns()))
+
+    def manifest(self, chunk: _Chunk, table) -> bytes:
+        """What a part file records about itself (its schema metadata): the study, the
+        chunk's rows and identity, the row count, the column types, a content checksum."""
+        if self._digest is None:
+            self._digest = _study_digest(self.spec())
+        return _dumps({"study": self._digest, "start": chunk.start, "stop": chunk.stop,
+                       "chunk": chunk.key, "rows": table.num_rows, "columns": self.columns(),
+                       "sha256": _table_digest(table)}).encode()
 
 
 def _hint(k: str) -> str:
@@ -675,17 +694,21 @@ def _atomic_write(path: str, write: Callable) -> None:
 
 
 def _read_spec(out: str) -> Optional[dict]:
+    """The directory's ``spec.json``, validated in full (:func:`_check_spec`); None if
+    there is none."""
     path = os.path.join(out, SPEC_FILE)
-    if not os.path.exists(path):
+    if not os.path.lexists(path):
         return None
-    with open(path, encoding="utf-8") as f:
-        try:
+    try:
+        with open(path, encoding="utf-8") as f:
             spec = json.load(f)
-        except ValueError as exc:
-            raise SweepMismatchError(f"{path} is not a sweep spec (invalid JSON: {exc})") from None
-    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
-        raise SweepMismatchError(f"{path} is not a spec of an lqgltr sweep (format {FORMAT})")
-    return spec
+    except ValueError as exc:  # invalid JSON or UTF-8
+        raise SweepCorruptError(f"{path} is not a sweep spec (unreadable: {str(exc)[:120]})", path=path) from None
+    except RecursionError:
+        raise SweepCorruptError(f"{path} is not a sweep spec (nested too deeply)", path=path) from None
+    except OSError as exc:
+        raise SweepCorruptError(f"{path} cannot be read ({type(exc).__name__}: {exc})", path=path) from None
+    return _check_spec(spec, path)
 
 
 def _differences(a: Any, b: Any, path: str = "") -> list:
@@ -704,9 +727,9 @@ def _prepare_out(out: str, study: _Study, slots: int) -> list:
     """Create ``out`` (spec.json, parts/) or check that it holds this study (and take its
     chunks from it); the names of the part files already written."""
     parts = os.path.join(out, PARTS_DIR)
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise InvalidParameterError(f"out = {out!r} exists and is not a directory")
-    old = _read_spec(out) if os.path.isdir(out) else None
+    if os.path.lexists(parts) and not os.path.isdir(parts):
+        raise SweepCorruptError(f"{parts} exists and is not a directory", path=parts)
+    old = _read_spec(out)
     if old is None:
         study.plan(slots)
         spec = study.spec()
@@ -748,16 +771,26 @@ def _prepare_out(out: str, study: _Study, slots: int) -> list:
     return sorted(n for n in os.listdir(parts) if n.startswith("part-") and n.endswith(".parquet"))
 
 
-def _write_part(out: str, chunk: _Chunk, table) -> None:
+def _make_out(out: str) -> None:
+    """Create the output directory (typed errors: a file in the way, a parent that is a
+    file, no permission)."""
+    if os.path.lexists(out) and not os.path.isdir(out):
+        raise InvalidParameterError(f"out = {out!r} exists and is not a directory")
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as exc:
+        raise InvalidParameterError(f"cannot create out = {out!r} ({type(exc).__name__}: {exc})") from None
+
+
+def _write_part(out: str, chunk: _Chunk, table, manifest: bytes) -> None:
+    """The part file, its manifest in the schema metadata: written atomically together."""
     import pyarrow.parquet as pq
 
-    _atomic_write(os.path.join(out, PARTS_DIR, chunk.filename), lambda f: pq.write_table(table, f))
-
-
-def _read_part(path: str, columns: Mapping):
-    import pyarrow.parquet as pq
-
-    return pq.read_table(path).select(list(columns)).cast(_arrow_schema(columns))
+    path = os.path.join(out, PARTS_DIR, chunk.filename)
+    if os.path.isdir(path) and not os.path.islink(path):
+        raise SweepCorruptError(f"{path} is a directory where the part file belongs; remove it and rerun", path=path)
+    table = table.replace_schema_metadata({MANIFEST_KEY: manifest})
+    _atomic_write(path, lambda f: pq.write_table(table, f))
 
 
 def _to_frame(tables: list, columns: Mapping) -> "pd.DataFrame":
@@ -768,6 +801,210 @@ def _to_frame(tables: list, columns: Mapping) -> "pd.DataFrame":
     schema = _arrow_schema(columns)
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     return _coerce(table.to_pandas(), columns)
+
+
+# ---------------------------------------------------------------------------------------
+# integrity: digests, part manifests, spec validation, the writer's lock, paths
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _spec_digest(spec: Mapping) -> str:
+    """The checksum ``spec.json`` carries of everything else in it."""
+    return _sha(_dumps({k: v for k, v in spec.items() if k != "digest"}))
+
+
+def _study_digest(spec: Mapping) -> str:
+    """What ties a part to its study: the study document and the lqgltr version."""
+    return _sha(_dumps({"lqgltr": spec.get("lqgltr"), "study": spec.get("study")}))
+
+
+def _table_digest(table) -> str:
+    """SHA-256 of a part's content, column by column in schema order: the name, the null
+    mask, and the values (numbers as little-endian bytes, strings UTF-8 with lengths)."""
+    import pyarrow as pa
+
+    h = hashlib.sha256()
+    for name in table.column_names:
+        col = table.column(name).combine_chunks()
+        h.update(name.encode() + b"\0")
+        h.update(np.asarray(col.is_null(), dtype=np.uint8).tobytes())
+        if pa.types.is_string(col.type):
+            for v in col.to_pylist():
+                b = b"" if v is None else v.encode("utf-8", "surrogatepass")
+                h.update(len(b).to_bytes(8, "little") + b)
+        else:
+            dtype = np.uint8 if pa.types.is_boolean(col.type) else col.type.to_pandas_dtype()
+            vals = np.asarray(col.fill_null(False if pa.types.is_boolean(col.type) else 0).to_numpy(zero_copy_only=False),
+                              dtype=dtype)
+            h.update(vals.astype(vals.dtype.newbyteorder("<"), copy=False).tobytes())
+    return h.hexdigest()
+
+
+_KINDS = {"bool", "boolean", "int64", "Int64", "float64", "str", "json"}
+_RESULT_COLUMNS = {"seed": "int64", "var": "float64", "ms": "float64", "ms_u": "float64",
+                   "diverged": "bool", "diverged_at": "Int64"}
+
+
+def _check_spec(spec: Any, path: str) -> dict:
+    """``spec.json`` validated in full: its checksum, then every field the reader uses."""
+    def bad(why):
+        return SweepCorruptError(f"{path} is damaged: {why}; it cannot be trusted (use another directory, or "
+                                 "restore the file)", path=path)
+
+    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
+        raise SweepMismatchError(f"{path} is not a spec of an lqgltr sweep (format {FORMAT})")
+    if spec.get("digest") != _spec_digest(spec):
+        raise bad("its checksum does not match its content (edited or corrupted)")
+    layout = spec.get("layout")
+    if not isinstance(layout, dict):
+        raise bad("no layout")
+    rows, chunk, secs, cols = (layout.get(k) for k in ("rows", "chunk", "chunk_seconds", "columns"))
+    if isinstance(rows, bool) or not isinstance(rows, int) or not 1 <= rows <= MAX_ROWS:
+        raise bad(f"layout.rows = {rows!r}")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise bad(f"layout.chunk = {chunk!r}")
+    if secs is not None and (isinstance(secs, bool) or not isinstance(secs, (int, float)) or not secs > 0):
+        raise bad(f"layout.chunk_seconds = {secs!r}")
+    if not isinstance(cols, dict) or not all(isinstance(k, str) and v in _KINDS for k, v in cols.items()):
+        raise bad("layout.columns is not a map of column names to types")
+    missing = [k for k, v in {**_RESULT_COLUMNS, **{g: "int64" for g in SAFEGUARDS}}.items() if cols.get(k) != v]
+    if missing:
+        raise bad(f"layout.columns lacks or mistypes {missing[:4]}")
+    if not isinstance(spec.get("study"), dict) or not isinstance(spec.get("lqgltr"), str):
+        raise bad("no study document or lqgltr version")
+    return spec
+
+
+def _part_span(name: str) -> Optional[tuple[int, int]]:
+    """``(start, stop)`` of a part's file name ``part-<start>-<stop>.parquet``, or None."""
+    if not (name.startswith("part-") and name.endswith(".parquet")):
+        return None
+    try:
+        r0, r1 = (int(x) for x in name[len("part-"):-len(".parquet")].split("-"))
+    except ValueError:
+        return None
+    return (r0, r1) if 0 <= r0 < r1 else None
+
+
+def _verify_part(path: str, columns: Mapping, study: str, key: Optional[str] = None):
+    """The part's Arrow table (without its manifest) once it is verified, else
+    :class:`SweepCorruptError` saying what is wrong: unreadable, no manifest, another
+    study or chunk (a part copied over another, a foreign part), a row count, schema or
+    content checksum that does not match."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    name = os.path.basename(path)
+
+    def bad(why):
+        return SweepCorruptError(f"part {name} in {os.path.dirname(path)}: {why}", path=path)
+
+    span = _part_span(name)
+    if span is None:
+        raise bad("not a part file name")
+    if not os.path.isfile(path):
+        raise bad("not a regular file (a directory, or a dangling link)")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise bad(f"unreadable ({type(exc).__name__}: {str(exc)[:120]})") from None
+    try:
+        m = json.loads((table.schema.metadata or {})[MANIFEST_KEY])
+    except (KeyError, ValueError):
+        raise bad("no manifest (not written by this sweep)") from None
+    if not isinstance(m, dict):
+        raise bad("the manifest is not a record")
+    if m.get("study") != study:
+        raise bad("it belongs to another study")
+    if (m.get("start"), m.get("stop")) != span:
+        raise bad(f"it holds rows {m.get('start')}…{m.get('stop')}, not those of its name (copied over another part?)")
+    if key is not None and m.get("chunk") != key:
+        raise bad("it holds another chunk of runs than this study's")
+    if table.num_rows != span[1] - span[0] or m.get("rows") != table.num_rows:
+        raise bad(f"{table.num_rows} rows where {span[1] - span[0]} are due")
+    table = table.replace_schema_metadata(None)
+    if not table.schema.equals(_arrow_schema(columns)) or m.get("columns") != dict(columns):
+        raise bad("its columns or their types differ from the study's")
+    if m.get("sha256") != _table_digest(table):
+        raise bad("its content does not match its checksum (changed or corrupted)")
+    return table
+
+
+def _out_path(out: Any, what: str = "out") -> str:
+    """An output directory path as ``str``: typed errors for the wrong type, bytes, an
+    empty string or a NUL."""
+    if isinstance(out, bytes) or not isinstance(out, (str, os.PathLike)):
+        raise InvalidParameterError(f"{what} must be a path (str or os.PathLike of str), got {type(out).__name__} {out!r}")
+    path = os.fspath(out)
+    if not isinstance(path, str):
+        raise InvalidParameterError(f"{what} must be a str path, got {type(path).__name__} {path!r}")
+    if path == "":
+        raise InvalidParameterError(f"{what} must not be empty (use '.' for the working directory)")
+    if "\0" in path:
+        raise InvalidParameterError(f"{what} contains a NUL character: {path!r}")
+    return path
+
+
+class _Lock:
+    """``out/.lock`` held by the one process writing into a sweep directory: created
+    exclusively with this process's pid and host; a lock whose process is gone (same
+    host, no such pid) is stale and taken over."""
+
+    def __init__(self, out: str):
+        self.path = os.path.join(out, LOCK_FILE)
+        self.held = False
+
+    def _owner(self) -> tuple[Optional[int], str]:
+        try:
+            with open(self.path, encoding="utf-8") as f:
+                pid, _, host = f.read().strip().partition(" ")
+            return int(pid), host
+        except (OSError, ValueError):
+            return None, ""
+
+    def __enter__(self):
+        import socket
+
+        me = f"{os.getpid()} {socket.gethostname()}"
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                pid, host = self._owner()
+                alive = True
+                if pid is not None and host == socket.gethostname():
+                    try:
+                        os.kill(pid, 0)
+                    except ProcessLookupError:
+                        alive = False
+                    except PermissionError:  # another user's live process
+                        alive = True
+                if alive:
+                    who = f"process {pid} on {host}" if pid is not None else "another process"
+                    raise SweepLockedError(
+                        f"{os.path.dirname(self.path) or '.'} is being written by {who} ({self.path}); one sweep "
+                        "at a time per directory (remove the lock file if that process is gone)") from None
+                try:
+                    os.remove(self.path)  # stale: its process is gone
+                except FileNotFoundError:
+                    pass
+                continue
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(me + "\n")
+            self.held = True
+            return self
+        raise SweepLockedError(f"cannot take the lock {self.path}")
+
+    def __exit__(self, *exc):
+        if self.held:
+            try:
+                os.remove(self.path)
+            except OSError:  # pragma: no cover
+                pass
+        return False
 
 
 # ---------------------------------------------------------------------------------------
@@ -828,10 +1065,15 @@ def sweep(
         Directory of the results: ``spec.json`` (the study, the lqgltr version, the chunk
         size and the column types) and ``parts/part-<first row>-<end row>.parquet``, one
         Parquet file per chunk, each written to a temporary file and renamed when
-        complete. Running the same study into the same directory again runs only the
-        chunks not yet written (after Ctrl-C, a crash or a lost cluster); another study
-        is refused. Read it with :func:`load_sweep` or any Parquet reader
-        (``pandas.read_parquet(out + "/parts")``). One sweep at a time per directory.
+        complete, with a manifest in its Parquet metadata (the study's checksum, its rows
+        and chunk, the column types and a SHA-256 of its content); ``spec.json`` carries a
+        checksum of itself. Running the same study into the same directory again runs
+        only the chunks not yet written (after Ctrl-C, a crash or a lost cluster) and
+        those whose part fails verification (warning
+        :class:`~lqgltr.errors.SweepRepairWarning`); another study is refused. Read it
+        with :func:`load_sweep` or any Parquet reader
+        (``pandas.read_parquet(out + "/parts")``). One writer at a time: ``out/.lock``
+        names it (a lock whose process is gone is taken over).
     chunk : int, optional
         Runs per chunk (a chunk is a block of consecutive rows: seeds of one point, or
         several whole points). Default: cut by estimated cost (a table of the loop's
@@ -870,6 +1112,14 @@ def sweep(
     lqgltr.errors.SweepMismatchError
         ``out`` holds another study, chunk size or lqgltr version; or a worker runs
         another lqgltr version.
+    lqgltr.errors.SweepCorruptError
+        ``spec.json`` is damaged (its checksum or a field), or a directory stands where a
+        part file belongs.
+    lqgltr.errors.SweepLockedError
+        Another live process is writing into ``out``.
+    lqgltr.errors.InvalidParameterError
+        ``out`` is not a path (a number, bytes, empty, a NUL), is a file, or cannot be
+        created.
     KeyboardInterrupt
         Ctrl-C: the running chunk stops within a fraction of a second (Dask: the
         outstanding tasks are cancelled); every chunk already written stays.
@@ -891,28 +1141,47 @@ def sweep(
             raise InvalidParameterError(f"client must be a dask.distributed.Client, got {type(client).__name__}")
         if threads is None:
             threads = 1
-    out = None if out is None else os.fspath(out)
+    out = None if out is None else _out_path(out)
     slots = 1 if client is None else max(1, sum(client.nthreads().values()) // threads)
-    if out is not None:
-        done_names = _prepare_out(out, study, slots)
-    else:
-        done_names = []
+    if out is None:
         study.plan(slots)
+        return _run_study(study, None, [], client, threads, progress)
+    _make_out(out)
+    with _Lock(out):  # one writer per directory
+        done_names = _prepare_out(out, study, slots)
+        return _run_study(study, out, done_names, client, threads, progress)
+
+
+def _run_study(study: _Study, out: Optional[str], done_names: list, client, threads, progress) -> "pd.DataFrame":
+    """Run the chunks not yet written (and those whose part fails verification) and
+    return the table, the verified parts read back."""
     chunks = study.chunks(threads)
-    expected = {c.filename for c in chunks}
+    expected = {c.filename: c for c in chunks}
     stray = [n for n in done_names if n not in expected]
     if stray:
         raise SweepMismatchError(f"{out}/{PARTS_DIR} holds part files this study does not make: {stray[:3]}")
     columns = study.columns()
     tables: dict = {}
-    done = set(done_names)
-    todo = [c for c in chunks if c.filename not in done]
+    damaged = []
+    if out is not None and done_names:
+        digest = _study_digest(study.spec())
+        for n in done_names:
+            c = expected[n]
+            try:
+                tables[c.index] = _verify_part(os.path.join(out, PARTS_DIR, n), columns, digest, c.key)
+            except SweepCorruptError as exc:
+                damaged.append(str(exc))
+    if damaged:
+        warnings.warn(SweepRepairWarning(
+            f"{len(damaged)} part(s) failed verification and are run again: " + "; ".join(damaged[:5])
+            + (" …" if len(damaged) > 5 else "")), stacklevel=3)
+    todo = [c for c in chunks if c.index not in tables]
     report = _Progress(progress, len(chunks), len(chunks) - len(todo))
     try:
         def finish(c: _Chunk, result: Mapping) -> None:
             table = study.table(c, result)
             if out is not None:
-                _write_part(out, c, table)
+                _write_part(out, c, table, study.manifest(c, table))
             tables[c.index] = table
             report.update()
 
@@ -923,9 +1192,6 @@ def sweep(
             _run_distributed(client, todo, finish)
     finally:
         report.close()
-    for c in chunks:
-        if c.index not in tables:
-            tables[c.index] = _read_part(os.path.join(out, PARTS_DIR, c.filename), columns)
     return _to_frame([tables[c.index] for c in chunks], columns)
 
 
@@ -985,38 +1251,55 @@ def load_sweep(out: Union[str, os.PathLike], *, partial: bool = False) -> "pd.Da
     ------
     lqgltr.errors.SweepMismatchError
         ``out`` is not a sweep directory (no or an unreadable ``spec.json``).
+    lqgltr.errors.SweepCorruptError
+        ``spec.json`` or a part fails verification (the message and ``.path`` name it);
+        with ``partial=True`` a damaged part is skipped instead, with a
+        :class:`~lqgltr.errors.SweepRepairWarning` naming it.
+    lqgltr.errors.InvalidParameterError
+        ``out`` is not a path.
     lqgltr.errors.SweepIncompleteError
         Chunks are missing and ``partial`` is False.
     """
-    out = os.fspath(out)
+    out = _out_path(out)
     spec = _read_spec(out) if os.path.isdir(out) else None
     if spec is None:
         raise SweepMismatchError(f"{out!r} is not the directory of a sweep (no {SPEC_FILE})")
     columns = spec["layout"]["columns"]
     rows = spec["layout"]["rows"]
+    digest = _study_digest(spec)
     parts_dir = os.path.join(out, PARTS_DIR)
-    names = sorted(n for n in os.listdir(parts_dir) if n.startswith("part-") and n.endswith(".parquet")) \
-        if os.path.isdir(parts_dir) else []
-    spans = []
+    if os.path.lexists(parts_dir) and not os.path.isdir(parts_dir):
+        raise SweepCorruptError(f"{parts_dir} exists and is not a directory", path=parts_dir)
+    names = sorted(n for n in os.listdir(parts_dir) if n.startswith("part-")) if os.path.isdir(parts_dir) else []
+    spans, skipped = [], []
     for n in names:
+        span = _part_span(n)
+        if span is None or span[1] > rows:
+            raise SweepMismatchError(f"unexpected file {n} in {parts_dir}")
         try:
-            r0, r1 = (int(x) for x in n[len("part-"):-len(".parquet")].split("-"))
-        except ValueError:
-            raise SweepMismatchError(f"unexpected file {n} in {parts_dir}") from None
-        spans.append((r0, r1, n))
-    spans.sort()
+            table = _verify_part(os.path.join(parts_dir, n), columns, digest)
+        except SweepCorruptError as exc:
+            if not partial:
+                raise
+            skipped.append(str(exc))
+            continue
+        spans.append((span[0], span[1], table))
+    spans.sort(key=lambda t: t[:2])
     pos, covered = 0, 0
-    for r0, r1, n in spans:
+    for r0, r1, _ in spans:
         if r0 < pos:
-            raise SweepMismatchError(f"part files overlap at row {r0} ({n}) in {parts_dir}")
+            raise SweepCorruptError(f"part files overlap at row {r0} in {parts_dir}", path=parts_dir)
         pos = r1
         covered += r1 - r0
+    if skipped:
+        warnings.warn(SweepRepairWarning(f"load_sweep skipped {len(skipped)} damaged part(s): " + "; ".join(skipped[:5])
+                                         + (" …" if len(skipped) > 5 else "")), stacklevel=2)
     if covered != rows and not partial:
         raise SweepIncompleteError(
             f"{out} holds {covered} of the study's {rows} runs ({len(spans)} parts): rerun the same sweep "
             "to finish it, or load_sweep(..., partial=True)"
         )
-    return _to_frame([_read_part(os.path.join(parts_dir, n), columns) for _, _, n in spans], columns)
+    return _to_frame([t for _, _, t in spans], columns)
 
 
 def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:

@@ -144,3 +144,33 @@ class SweepMismatchError(InputError):
 class SweepIncompleteError(InputError):
     """:func:`lqgltr.load_sweep` found a directory whose sweep has not finished (rerun the
     same sweep to complete it, or pass ``partial=True``)."""
+
+
+class SweepCorruptError(SweepMismatchError):
+    """A file of a :func:`lqgltr.sweep` directory fails verification: a part whose
+    manifest (chunk identity, row count, schema, content checksum) does not match it or
+    the study, an unreadable part, or a damaged ``spec.json``.
+
+    Attributes
+    ----------
+    path : str or None
+        The file.
+    """
+
+    def __init__(self, message, path=None):
+        super().__init__(message)
+        self.path = path
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.path))
+
+
+class SweepLockedError(InputError):
+    """Another process is writing into the :func:`lqgltr.sweep` directory (its lock file
+    ``.lock`` names a live process); one writer at a time."""
+
+
+class SweepRepairWarning(UserWarning):
+    """A resumed :func:`lqgltr.sweep` found damaged parts and runs their chunks again, or
+    :func:`lqgltr.load_sweep` with ``partial=True`` skipped damaged parts; the message
+    names them."""
