@@ -63,7 +63,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence, Union
 
-import itertools
 import numbers
 
 import numpy as np
