@@ -35,6 +35,8 @@ def control_dt(sys, Ts):
     ``Ts`` is needed only when ``sys.dt is True`` (discrete, period unspecified) and must
     agree with ``sys.dt`` otherwise.
     """
+    if Ts is not None:
+        Ts = _positive_scalar("Ts", Ts)  # a real number > 0: not '0.5', True, [0.5] or 10**400
     dt = sys.dt
     if dt is None or dt is False or (not isinstance(dt, bool) and dt == 0):
         if Ts is not None:
@@ -48,11 +50,11 @@ def control_dt(sys, Ts):
                 "the python-control system is discrete with an unspecified sampling "
                 "period (dt=True); pass Ts=..."
             )
-        return _positive_scalar("Ts", Ts)
-    dt = float(dt)
-    if Ts is not None and float(Ts) != dt:
+        return Ts
+    dt = _positive_scalar("dt", dt)
+    if Ts is not None and Ts != dt:
         raise InvalidParameterError(f"Ts = {Ts} disagrees with the system's dt = {dt}")
-    return _positive_scalar("dt", dt)
+    return dt
 
 
 def control_matrices(sys, Ts=None):

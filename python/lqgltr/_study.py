@@ -124,10 +124,10 @@ def describe_plant(plant: Any) -> dict:
                 "H": _floats(plant.H), "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K),
                 "Ts": float(plant.Ts), "form": plant.form}
     if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):  # lqgltr.ARMAX, or what monte_carlo accepts as one
-        Ts = getattr(plant, "Ts", None)
-        return {"kind": "ARMAX", "a": _floats(plant.a), "b": _floats(plant.b),
-                "c": _floats(getattr(plant, "c", ())), "sigma2": float(plant.sigma2),
-                "Ts": None if Ts is None else float(Ts)}
+        if not isinstance(plant, ARMAX):  # checked as the ARMAX class checks its arguments
+            plant = ARMAX(plant.a, plant.b, getattr(plant, "c", ()), sigma2=plant.sigma2, Ts=getattr(plant, "Ts", None))
+        return {"kind": "ARMAX", "a": _floats(plant.a), "b": _floats(plant.b), "c": _floats(plant.c),
+                "sigma2": float(plant.sigma2), "Ts": None if plant.Ts is None else float(plant.Ts)}
     raise InvalidParameterError(
         "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace, a function "
         f"Ts -> plant, or a dict name -> plant; got {type(plant).__name__}"
@@ -363,6 +363,10 @@ class _Study:
             for name in plant:
                 if not isinstance(name, str) or not name:
                     raise SweepSpecError(f"plant names must be non-empty strings, got {name!r}")
+                try:
+                    name.encode("utf-8")  # the table and its Parquet parts hold UTF-8
+                except UnicodeEncodeError:
+                    raise SweepSpecError(f"plant name {name!r} is not valid Unicode text (a lone surrogate)") from None
             return dict(plant), True
         return {"": plant}, False
 
@@ -1137,12 +1141,12 @@ def sweep(
     if threads is not None:
         threads = _index("threads", threads)  # its range is checked by the core
     if client is not None:
-        if not (hasattr(client, "map") and hasattr(client, "cancel")):
+        if not all(callable(getattr(client, m, None)) for m in ("map", "cancel", "nthreads")):
             raise InvalidParameterError(f"client must be a dask.distributed.Client, got {type(client).__name__}")
         if threads is None:
             threads = 1
     out = None if out is None else _out_path(out)
-    slots = 1 if client is None else max(1, sum(client.nthreads().values()) // threads)
+    slots = 1 if client is None else max(1, _client_threads(client) // threads)
     if out is None:
         study.plan(slots)
         return _run_study(study, None, [], client, threads, progress)
@@ -1150,6 +1154,16 @@ def sweep(
     with _Lock(out):  # one writer per directory
         done_names = _prepare_out(out, study, slots)
         return _run_study(study, out, done_names, client, threads, progress)
+
+
+def _client_threads(client) -> int:
+    """The worker threads of a Dask client's cluster (typed error for anything else)."""
+    try:
+        n = sum(int(v) for v in client.nthreads().values())
+    except Exception as exc:  # not a dask client after all: say so, not its internals
+        raise InvalidParameterError(f"client must be a dask.distributed.Client; nthreads() gave "
+                                    f"{type(exc).__name__}: {exc}") from None
+    return n
 
 
 def _run_study(study: _Study, out: Optional[str], done_names: list, client, threads, progress) -> "pd.DataFrame":
@@ -1343,11 +1357,23 @@ def summarize(
     Raises
     ------
     lqgltr.InvalidParameterError
-        Unknown columns, or a quantile outside ``[0, 1]``.
+        ``df`` not a DataFrame, unknown columns, no ``diverged`` column, NaN in ``value``
+        (a sweep's table has none), ``quantiles`` not a sequence of numbers in ``[0, 1]``.
     """
     pd = _pd()
-    if value not in df.columns:
+    if not isinstance(df, pd.DataFrame):
+        raise InvalidParameterError(f"df must be a pandas.DataFrame from sweep or load_sweep, got {type(df).__name__}")
+    if not isinstance(value, str) or value not in df.columns:
         raise InvalidParameterError(f"value {value!r} is not a column of the table")
+    if "diverged" not in df.columns:
+        raise InvalidParameterError("the table has no 'diverged' column: not a table from sweep or load_sweep")
+    x_all = pd.to_numeric(df[value], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+    if np.isnan(x_all).any():
+        raise InvalidParameterError(
+            f"{value} holds NaN or non-numbers in {int(np.isnan(x_all).sum())} row(s): a sweep's table has none "
+            "(a diverged run is +inf); the table is damaged or not from sweep")
+    if isinstance(quantiles, (str, bytes, numbers.Number)) or not isinstance(quantiles, Iterable):
+        raise InvalidParameterError(f"quantiles must be a sequence of numbers in [0, 1], got {quantiles!r}")
     if by is None:
         cols = list(df.columns)
         by = cols[: cols.index("seed")] if "seed" in cols else []
@@ -1357,9 +1383,15 @@ def summarize(
     missing = [b for b in by if b not in df.columns]
     if missing:
         raise InvalidParameterError(f"by: {missing} are not columns of the table")
+    if not all(isinstance(b, str) for b in by):
+        raise InvalidParameterError(f"by must name columns (str), got {by!r}")
     qs = []
     for q in quantiles:
-        if isinstance(q, bool) or not isinstance(q, numbers.Real) or not 0 <= float(q) <= 1:
+        try:
+            ok = not isinstance(q, bool) and isinstance(q, numbers.Real) and 0 <= float(q) <= 1
+        except OverflowError:
+            ok = False
+        if not ok:
             raise InvalidParameterError(f"quantiles must be numbers in [0, 1], got {q!r}")
         qs.append(float(q))
     names = [f"q{100 * q:g}" for q in qs]
