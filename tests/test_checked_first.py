@@ -179,3 +179,68 @@ def test_an_object_that_is_not_a_dask_client_is_refused():
     for client in (object(), NotAClient()):
         with pytest.raises(InvalidParameterError, match="dask.distributed.Client"):
             lqgltr.sweep(PLANT, {"form": ["shift"]}, seeds=2, N=20, client=client, progress=False)
+
+
+# --------------------------------------------------------------------------------------
+# the command line: exit 2 with a message, never a traceback or a silent 0
+# --------------------------------------------------------------------------------------
+
+_TF = "seeds = 3\n[plant]\nnum = [1, 5]\nden = [1, 6, 11, 6]\n[grid]\nTs = [0.5]\n"
+
+
+@pytest.mark.parametrize("text, match", [
+    (b"\xff\xfe not utf-8", "not valid TOML"),
+    (("a = " + "[" * 3000 + "]" * 3000).encode(), "not valid TOML"),
+    (_TF.replace("num = [1, 5]", "num = 5").encode(), "num must be a list"),
+    (_TF.replace("den = [1, 6, 11, 6]", "den = 1.5").encode(), "den must be a list"),
+    (_TF.replace("num = [1, 5]", 'num = ["a"]').encode(), "plant"),
+    ((_TF + "[fixed]\nthreads = 2\n").encode(), "--threads option"),
+    ((_TF + "[fixed]\nplant = 2\n").encode(), r"\[plant\]"),
+    (_TF.replace("seeds = 3", "seeds = 1000000000000000").encode(), "seeds"),
+])
+def test_a_bad_study_file_exits_2_with_a_message(tmp_path, capsys, text, match):
+    from lqgltr.cli import main as cli_main
+
+    study = tmp_path / "study.toml"
+    study.write_bytes(text)
+    assert cli_main(["sweep", str(study), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert __import__("re").search(match, err), err
+
+
+def test_a_scheduler_that_is_not_an_address_exits_2(tmp_path, capsys):
+    from lqgltr.cli import main as cli_main
+
+    study = tmp_path / "study.toml"
+    study.write_text(_TF)
+    assert cli_main(["sweep", str(study), "--out", str(tmp_path / "o"), "--scheduler", "garbage://x",
+                     "--timeout", "2"]) == 2
+    assert "cannot reach the scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, match", [(["--threads", "100000"], "threads must be between"),
+                                         (["--seeds", "100000000000"], "seeds must be between")])
+def test_reproduce_checks_threads_and_seeds_before_any_run(tmp_path, capsys, args, match):
+    from lqgltr.cli import main as cli_main
+
+    t0 = time.perf_counter()
+    assert cli_main(["reproduce", "--out", str(tmp_path / "r"), "--quiet", *args]) == 2
+    assert match in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_reproduce_passes_its_threads_to_the_monte_carlo_runs(monkeypatch, tmp_path):
+    from lqgltr import paper
+
+    seen = []
+    real = paper.monte_carlo
+
+    def spy(*a, **kw):
+        seen.append(kw.get("threads"))
+        return real(*a, **kw)
+
+    monkeypatch.setattr(paper, "monte_carlo", spy)
+    paper.reproduce(out=str(tmp_path / "r"), seeds=2, sensitivity=False, ltr_figures=False, progress=False,
+                    threads=1)
+    assert seen and set(seen) == {1}

@@ -1423,7 +1423,11 @@ class TransferFunctionPlant:
     :func:`lqgltr.paper.paper_plant` does for the paper's plant)."""
 
     def __init__(self, num, den, sigma2=0.1):
-        self.num, self.den, self.sigma2 = list(num), list(den), sigma2
+        from .lti import _tf_coefficients
+        from ._validate import _nonneg_scalar
+
+        _tf_coefficients(num, den)  # numbers, a proper ratio: typed errors now, not at the first Ts
+        self.num, self.den, self.sigma2 = list(num), list(den), _nonneg_scalar("sigma2", sigma2)
 
     def __call__(self, Ts: float) -> ARMAX:
         return ARMAX.from_continuous(self.num, self.den, Ts=Ts, sigma2=self.sigma2)
@@ -1452,6 +1456,9 @@ def _toml_plant(name: str, t: Any) -> Any:
                                      f"{', '.join(sorted(need))} (allowed: {', '.join(sorted(need | opt))})")
             try:
                 if kind == "tf":
+                    for key in ("num", "den"):
+                        if not isinstance(t[key], list):
+                            raise InvalidParameterError(f"{key} must be a list of coefficients, got {t[key]!r}")
                     return TransferFunctionPlant(t["num"], t["den"], t.get("sigma2", 0.1))
                 if kind == "armax":
                     return ARMAX(t["a"], t["b"], t.get("c", ()), sigma2=t.get("sigma2", 0.1), Ts=t.get("Ts"))
@@ -1508,11 +1515,15 @@ def load_study(path: Union[str, os.PathLike]) -> dict:
     except ImportError:  # Python < 3.11
         import tomli as tomllib
 
-    with open(path, "rb") as f:
-        try:
+    try:
+        with open(path, "rb") as f:
             doc = tomllib.load(f)
-        except tomllib.TOMLDecodeError as exc:
-            raise SweepSpecError(f"{os.fspath(path)} is not valid TOML: {exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SweepSpecError(f"{os.fspath(path)} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SweepSpecError(f"{os.fspath(path)} is not valid TOML: nested too deeply") from None
+    except OSError as exc:
+        raise SweepSpecError(f"{os.fspath(path)} cannot be read ({type(exc).__name__}: {exc})") from None
     allowed = {"seeds", "chunk", "plant", "plants", "grid", "points", "fixed"}
     extra = set(doc) - allowed
     if extra:
@@ -1534,4 +1545,10 @@ def load_study(path: Union[str, os.PathLike]) -> dict:
     fixed = doc.get("fixed", {})
     if not isinstance(fixed, Mapping):
         raise SweepSpecError("[fixed] must be a table of keywords")
+    own = {"threads": "the --threads option", "plant": "[plant] or [plants.NAME]", "seeds": "the top-level seeds",
+           "chunk": "the top-level chunk", "grid": "[grid] or [[points]]", "client": "--scheduler / --workers",
+           "out": "--out", "progress": "--quiet"}
+    for k in fixed:
+        if k in own:
+            raise SweepSpecError(f"{os.fspath(path)}: [fixed] {k} is not a keyword of the runs; it is given by {own[k]}")
     return {"plant": plant, "grid": grid, "seeds": doc["seeds"], "fixed": dict(fixed), "chunk": doc.get("chunk")}

@@ -92,6 +92,7 @@ def _positive_int(text):
 
 
 def _run_reproduce(args):
+    from .errors import InputError
     from .paper import reproduce
 
     try:
@@ -104,6 +105,8 @@ def _run_reproduce(args):
             progress=not args.quiet,
             threads=args.threads,
         )
+    except InputError as exc:
+        return _usage_error(str(exc), "reproduce")
     except KeyboardInterrupt:
         print("interrupted: nothing was written for the unfinished runs", file=sys.stderr)
         return 130
@@ -131,9 +134,9 @@ def _add_reproduce(subparsers):
     p.set_defaults(func=_run_reproduce)
 
 
-def _usage_error(message):
+def _usage_error(message, command="sweep"):
     """A usage error found after parsing: message on stderr, exit status 2 (as argparse)."""
-    print(f"lqgltr sweep: error: {message}", file=sys.stderr)
+    print(f"lqgltr {command}: error: {message}", file=sys.stderr)
     return 2
 
 
@@ -193,7 +196,7 @@ def _run_sweep(args):
             else:
                 try:
                     client = Client(args.scheduler, timeout=args.timeout)
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address
                     return _usage_error(f"cannot reach the scheduler at {args.scheduler}: {exc}")
         try:
             df = _study.sweep(study["plant"], study["grid"], study["seeds"], client=client, out=args.out,

@@ -157,11 +157,12 @@ def _mc_summary(mc: MonteCarloResult, paper_variance: Optional[float]) -> dict:
                 seeds=int(mc.var.size), safeguards=mc.safeguards)
 
 
-def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, int]) -> MonteCarloResult:
+def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, int],
+              threads: Optional[int] = None) -> MonteCarloResult:
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
     return monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
-                       order=2, rho=case.rho, **kw)
+                       order=2, rho=case.rho, threads=threads, **kw)
 
 
 def _realisation(case: Case, seed: int, **overrides) -> SimulationResult:
@@ -306,11 +307,21 @@ def reproduce(
     """
     from tqdm.auto import tqdm
 
-    if int(seeds) < 1:
-        from .errors import InvalidParameterError
+    from ._validate import _MAX_SEEDS, _index
+    from .adaptive import MAX_THREADS
+    from .errors import InvalidParameterError
 
-        raise InvalidParameterError(f"seeds must be at least 1, got {seeds}")
-    seeds = int(seeds)
+    # checked before any work: integers in range (a count beyond one Monte Carlo call, or
+    # threads beyond the core's, would otherwise fail after the first cases ran)
+    seeds = _index("seeds", seeds)
+    sensitivity_seeds = None if sensitivity_seeds is None else _index("sensitivity_seeds", sensitivity_seeds)
+    for name, v in (("seeds", seeds), ("sensitivity_seeds", sensitivity_seeds)):
+        if v is not None and not 1 <= v <= _MAX_SEEDS:
+            raise InvalidParameterError(f"{name} must be between 1 and {_MAX_SEEDS}, got {v}")
+    if threads is not None:
+        threads = _index("threads", threads)
+        if not 1 <= threads <= MAX_THREADS:
+            raise InvalidParameterError(f"threads must be between 1 and {MAX_THREADS}, got {threads}")
     os.makedirs(out, exist_ok=True)
     t_start = time.perf_counter()
     seed_list = list(range(seeds))
@@ -324,7 +335,7 @@ def reproduce(
     figures: dict = {}
     for case in CASES:
         bar.set_postfix_str(case.key)
-        mc = _run_case(case, seed_list, {}, WINDOW)
+        mc = _run_case(case, seed_list, {}, WINDOW, threads)
         real = _realisation(case, 0)
         fig = f"case_{case.key}.png"
         _plot_case(case, real, os.path.join(out, fig))
@@ -358,14 +369,14 @@ def reproduce(
             for case in CASES:
                 if name == "default":
                     row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
-                        _summary(_run_case(case, sens_seeds, {}, WINDOW).var)[0]
+                        _summary(_run_case(case, sens_seeds, {}, WINDOW, threads).var)[0]
                     continue
                 if not _applies(overrides, case):
                     row[case.key] = None
                     bar.update(1)
                     continue
                 bar.set_postfix_str(f"{name}: {case.key}")
-                mc = _run_case(case, sens_seeds, overrides, window)
+                mc = _run_case(case, sens_seeds, overrides, window, threads)
                 row[case.key] = _summary(mc.var)[0]
                 if name == PREDICTOR:
                     summ = _mc_summary(mc, case.paper_variance)
