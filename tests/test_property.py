@@ -301,3 +301,30 @@ def test_mimo_estimator_update_is_finite_or_a_dropped_sample(method, form, data)
             assert np.all(np.isfinite(e))
         assert np.all(np.isfinite(est.theta)) and np.all(np.isfinite(est.P))
     assert est.n_skipped == dropped
+
+
+@given(
+    method=st.sampled_from([("rls", 0), ("rplr", 1), ("rpem", 1)]),
+    form=st.sampled_from([("shift", None), ("delta", 0.5), ("delta", 0.05)]),
+    where=st.integers(0, 59),
+    which=st.sampled_from(["y", "u", "both"]),
+    excess=st.floats(1.0, 1e150, allow_nan=False),
+    sign=st.sampled_from([1.0, -1.0]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_an_outlier_above_the_data_limit_leaves_the_estimator_as_if_it_never_came(method, form, where, which,
+                                                                                   excess, sign, seed):
+    (m, nc), (f, ts) = method, form
+    rng = np.random.default_rng(seed)
+    data = rng.standard_normal((60, 2))
+    a = lqgltr.Estimator(2, 2, nc, method=m, form=f, Ts=ts)
+    b = lqgltr.Estimator(2, 2, nc, method=m, form=f, Ts=ts)
+    big = sign * min(np.nextafter(a.data_limit, np.inf) * excess, np.finfo(float).max)
+    for t, (y, u) in enumerate(data):
+        if t == where:
+            yy, uu = (big if which in ("y", "both") else y), (big if which in ("u", "both") else u)
+            assert np.isnan(a.update(yy, uu))
+        a.update(y, u)
+        b.update(y, u)
+    assert a.n_skipped == 1 and a.n_overflowed == 1 and b.n_skipped == 0
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.P, b.P)
