@@ -607,3 +607,30 @@ def test_multivariable_outlier_above_the_data_limit_is_dropped_as_if_it_never_ca
         assert np.array_equal(a.theta, b.theta) and np.array_equal(a.P, b.P)
         want = _limit_formula(8, 1e4 * 8 * 100.0, 1.0 if Ts is None else Ts, 0 if Ts is None else 2)
         assert a.data_limit == pytest.approx(want, rel=1e-14)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous"])
+def test_a_controller_treats_a_measurement_above_the_data_limit_as_no_measurement(form):
+    # the controller given 1e200 once behaves exactly as one given NaN there (u = 0, state
+    # reset, the estimator unchanged): never the 1e200 carried for hundreds of samples
+    rng = np.random.default_rng(3)
+    ys = 0.3 * rng.standard_normal(300)
+    kw = dict(form=form, Ts=0.5, rho=1e-2 if form == "continuous" else 0.0)
+    a, b = lqgltr.AdaptiveController(**kw), lqgltr.AdaptiveController(**kw)
+    ua = [a.step(1e200 if t == 120 else y) for t, y in enumerate(ys)]
+    ub = [b.step(float("nan") if t == 120 else y) for t, y in enumerate(ys)]
+    assert ua[120] == 0.0
+    assert ua == ub
+    assert np.max(np.abs(ua)) < 1e6
+
+
+def test_a_multivariable_controller_treats_a_measurement_above_the_data_limit_as_no_measurement():
+    from lqgltr.mimo import MimoAdaptiveController
+
+    rng = np.random.default_rng(4)
+    Y = 0.3 * rng.standard_normal((300, 2))
+    a, b = MimoAdaptiveController(p=2, form="shift", Ts=5.0), MimoAdaptiveController(p=2, form="shift", Ts=5.0)
+    ua = np.array([a.step([1e200, Y[t, 1]] if t == 120 else Y[t]) for t in range(300)])
+    ub = np.array([b.step([np.nan, Y[t, 1]] if t == 120 else Y[t]) for t in range(300)])
+    assert np.array_equal(ua, ub)
+    assert np.all(ua[120] == 0.0) and np.max(np.abs(ua)) < 1e6

@@ -412,6 +412,11 @@ impl Controller {
     #[inline(always)]
     fn step_impl<const TRACK: bool>(&mut self, y: f64, r: f64) -> f64 {
         let probe = self.update_design(y);
+        // a measurement the estimator refuses as out of range (above its data limit) is no
+        // measurement for the filter either: it takes the non-finite path below (u = 0,
+        // the state reset, counted in `nonfinite_control`) instead of carrying it for
+        // hundreds of samples
+        let y = if y.abs() <= self.est.data_limit() { y } else { f64::NAN };
         // 4. filter and control law
         let n = self.n;
         // set point: the law acts on the deviations from the model's steady state

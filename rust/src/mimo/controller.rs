@@ -6,7 +6,7 @@ use nalgebra::DMatrix;
 
 use super::design::{self, MDesign, ZeroWorkspace};
 use super::estimate::MimoEstimator;
-use super::model::{self, SpectrumWorkspace};
+use super::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
 use crate::poly;
 use crate::rng::Rng;
@@ -502,6 +502,16 @@ impl MimoController {
         let (p, nn) = (o.p, o.p * o.n);
         let (y, u) = (&y[..p], &mut u[..p]);
         let probing = self.update_design_dims(o, y, u);
+        // a measurement above the estimator's data limit is no measurement for the filter
+        // either (as in the single-channel controller): the non-finite path below
+        let lim = self.est.data_limit();
+        let mut yb = [0.0f64; MAX_CHANNELS];
+        let y: &[f64] = if y.iter().all(|v| v.abs() <= lim) {
+            y
+        } else {
+            yb[..p].fill(f64::NAN);
+            &yb[..p]
+        };
         // 4. filter and control law (the filter runs during the warm-up too; the probe is applied)
         let uc = &mut self.uc;
         if !self.have_design {
