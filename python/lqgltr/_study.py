@@ -1057,7 +1057,7 @@ def sweep(
     seeds : int, range, dict or iterable of int
         The seeds of every point (``n`` means ``range(n)``, ``{"start", "stop", "step"}``
         a range, each an ``int``); integers in ``0 … 2**63-1``. Points × seeds is at most
-        :data:`MAX_ROWS` (``2**27`` rows, 1 GiB a column), counted before the grid or
+        ``lqgltr._study.MAX_ROWS`` (``2**27`` rows, 1 GiB a column), counted before the grid or
         the seeds are built.
         The same seeds at every point: differences between points are not seed noise.
     client : dask.distributed.Client, optional

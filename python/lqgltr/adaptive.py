@@ -572,7 +572,7 @@ def monte_carlo(
         As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
         (a :class:`~lqgltr.mimo.MimoMonteCarloResult`, ``var`` of shape ``(S, p)``).
     seeds : iterable of int
-        Non-negative seeds, at most :data:`MAX_SEEDS` (``2**24``) of them; a range or a
+        Non-negative seeds, at most ``lqgltr.adaptive.MAX_SEEDS`` (``2**24``) of them; a range or a
         sized collection is counted before anything is built (:func:`lqgltr.sweep` runs
         larger studies in chunks).
     window : (int, int), optional

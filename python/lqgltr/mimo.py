@@ -546,7 +546,7 @@ class MimoEstimator(_core._MimoEstimator):
         update); RPEM steps shrunk or dropped.
     data_limit : float
         The largest ``|y_i|``, ``|u_i|`` an update takes, as
-        :attr:`lqgltr.Estimator.data_limit`: a dropped sample leaves the estimator as it
+        ``lqgltr.Estimator.data_limit``: a dropped sample leaves the estimator as it
         was, and no value that would overflow a later regressor enters its history.
     """
 
