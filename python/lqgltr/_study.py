@@ -977,6 +977,11 @@ class _Lock:
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
+                fd = None
+            except OSError as exc:  # a read-only directory, no permission
+                raise InvalidParameterError(f"cannot write into out = {os.path.dirname(self.path)!r} "
+                                            f"({type(exc).__name__}: {exc})") from None
+            if fd is None:
                 pid, host = self._owner()
                 alive = True
                 if pid is not None and host == socket.gethostname():
