@@ -921,7 +921,8 @@ ADAPTIVE = [
     ("mc-seeds-numstr", "monte_carlo(P3, seeds=['1'], N=50)", IP),
     ("mc-seeds-bool", "monte_carlo(P3, seeds=[True, False], N=50)", IP),
     ("mc-seeds-None", "monte_carlo(P3, seeds=None, N=50)", IP),
-    ("mc-seeds-int", "monte_carlo(P3, seeds=5, N=50)", IP),
+    ("mc-seeds-count-zero", "monte_carlo(P3, seeds=0, N=50)", IP),  # a count (as sweep takes it) >= 1
+    ("mc-seeds-bool-count", "monte_carlo(P3, seeds=True, N=50)", IP),
     ("mc-seeds-huge", "monte_carlo(P3, seeds=[2**70], N=50)", IP),
     ("mc-seeds-nan", "monte_carlo(P3, seeds=[NAN], N=50)", IP),
     ("mc-seeds-array-legal", "monte_carlo(P3, seeds=np.arange(3), N=50).var", None, FIN),

@@ -21,6 +21,7 @@ from .errors import (
     InputError,
     InvalidParameterError,
     LqgltrError,
+    ModelConventionWarning,
     NonMinimumPhaseWarning,
     NoStabilizingSolutionError,
     NonFiniteError,
@@ -54,6 +55,24 @@ from .ltr import (
 )
 
 __version__ = _core.__version__
+
+#: Submodules loaded on first use (``lqgltr.paper``, ``lqgltr.plots`` after ``import
+#: lqgltr``), so that importing the package does not import matplotlib or the study code.
+_LAZY_SUBMODULES = ("cli", "interop", "models", "paper", "plots")
+
+
+def __getattr__(name):
+    if name in _LAZY_SUBMODULES:
+        import importlib
+
+        module = importlib.import_module(f".{name}", __name__)
+        globals()[name] = module
+        return module
+    raise AttributeError(f"module 'lqgltr' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY_SUBMODULES))
 
 __all__ = [
     # models and conversions
@@ -108,6 +127,7 @@ __all__ = [
     "summarize",
     # errors
     "DivergenceError",
+    "ModelConventionWarning",
     "NonMinimumPhaseWarning",
     "ConvergenceError",
     "InputError",

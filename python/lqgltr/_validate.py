@@ -302,8 +302,13 @@ _MAX_SEEDS = 2**24
 def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
     """The seeds of a Monte Carlo call as a list of ints: a range or a sized collection is
     counted before anything is built, any other iterable read to at most ``maximum + 1``."""
+    if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
+        count = int(seeds)  # a count, as lqgltr.sweep takes it: n means range(n)
+        if not 1 <= count <= maximum:
+            raise InvalidParameterError(f"seeds (a count) must be between 1 and {maximum}, got {count}")
+        return list(range(count))
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
-        raise InvalidParameterError(f"seeds must be an iterable of non-negative integers, got {seeds!r}")
+        raise InvalidParameterError(f"seeds must be a count or an iterable of non-negative integers, got {seeds!r}")
     if isinstance(seeds, range):  # len() overflows past 2**63
         count = max(0, (seeds.stop - seeds.start + seeds.step - (1 if seeds.step > 0 else -1)) // seeds.step)
     else:

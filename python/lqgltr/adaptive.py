@@ -227,6 +227,12 @@ class SimulationResult:
     config: LoopConfig = field(repr=False)
     mean: float = float("nan")
 
+    def __repr__(self):
+        # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
+        events = {k: v for k, v in self.safeguards.items() if v}
+        return (f"SimulationResult(N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
+                f"var={self.var:.6g}, ms={self.ms:.6g}, ms_u={self.ms_u:.6g}, safeguards={events or 'none'})")
+
 
 def simulate(
     plant: Any,
@@ -473,6 +479,12 @@ class MonteCarloResult:
     N: int
     seed_safeguards: dict = field(default_factory=dict)
 
+    def __repr__(self):
+        events = {k: v for k, v in self.safeguards.items() if v}
+        return (f"MonteCarloResult({self.var.size} seeds, N={self.N}, window={tuple(self.window)}, "
+                f"var median {self.var_median:.6g} (IQR {self.var_iqr:.6g}), "
+                f"{int(np.count_nonzero(self.diverged))} diverged, safeguards={events or 'none'})")
+
     @staticmethod
     def _percentile(xs: np.ndarray, p: float) -> float:
         # numpy's linear interpolation, but +inf (a diverged run) between two +inf
@@ -571,8 +583,9 @@ def monte_carlo(
     plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
         As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
         (a :class:`~lqgltr.mimo.MimoMonteCarloResult`, ``var`` of shape ``(S, p)``).
-    seeds : iterable of int
-        Non-negative seeds, at most ``lqgltr.adaptive.MAX_SEEDS`` (``2**24``) of them; a range or a
+    seeds : int or iterable of int
+        Non-negative seeds (an ``int`` ``n`` means ``range(n)``, as in
+        :func:`lqgltr.sweep`), at most ``lqgltr.adaptive.MAX_SEEDS`` (``2**24``) of them; a range or a
         sized collection is counted before anything is built (:func:`lqgltr.sweep` runs
         larger studies in chunks).
     window : (int, int), optional
@@ -730,6 +743,14 @@ class AdaptiveController(_core._AdaptiveController):
     def config(self) -> LoopConfig:
         """The controller's :class:`LoopConfig`."""
         return self._config
+
+    def __repr__(self):
+        c = self._config
+        probe = (f"probing: the first {c.warmup} outputs are N(0, {c.excitation:g}²) noise"
+                 if c.warmup else "no probing")
+        limit = f"u_max={c.u_max:g}" if c.u_max is not None else "u_max=None (unbounded)"
+        return (f"AdaptiveController(form={c.form!r}, Ts={c.Ts!r}, order={c.order}, rho={c.rho!r}, "
+                f"method={c.method!r}; {probe}; {limit}; {'designed' if self.has_design else 'no design yet'})")
 
     def __reduce__(self):
         # pickling: the configuration and a versioned blob of the complete Rust state

@@ -20,13 +20,28 @@ from . import _core, _external
 from ._validate import (
     _dense_guard, _finite_result, _nonneg_scalar, _omega, _positive_scalar, _readonly, _tol, _vector, _vector_guard,
 )
-from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from .errors import InvalidParameterError, ModelConventionWarning, NonFiniteError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _companion, _real_if_close, _tf_coefficients
 from .timebase import TimeBase
 
 __all__ = ["ARMAX", "shift_to_delta", "delta_to_shift"]
 
 _EMPTY = np.zeros(0)
+
+
+def _warn_if_full_polynomial(a):
+    """``a`` given as ``(1, a1, …)`` (MATLAB's ``idpoly``, python-control's ``tf``) where
+    ``(a1, …)`` is meant: the leading 1 becomes ``a1`` and, typically, a pole outside the
+    unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable."""
+    import warnings
+
+    poles = np.roots(np.concatenate([[1.0], a]))
+    if poles.size and np.max(np.abs(poles)) > 1.0:
+        warnings.warn(ModelConventionWarning(
+            f"ARMAX(a={a.tolist()}, ...): a[0] = 1 and the model is unstable (a pole at "
+            f"{complex(poles[np.argmax(np.abs(poles))]):.4g}); a = (a1, …, a_na) of A(q⁻¹) = 1 + a1 q⁻¹ + … "
+            "excludes the leading 1 — for the full polynomials (1, a1, …), (0, b1, …) use "
+            "ARMAX.from_polynomials"), stacklevel=3)
 
 
 def _pad(x, n):
@@ -197,6 +212,8 @@ class ARMAX:
         self._a, self._b, self._c = (_readonly(x) for x in (a, b, c))
         self._sigma2 = _nonneg_scalar("sigma2", sigma2)
         self._Ts = None if Ts is None else _positive_scalar("Ts", Ts)
+        if a.size >= 1 and a[0] == 1.0:
+            _warn_if_full_polynomial(a)
 
     a = property(lambda self: self._a, doc="(na,) ``a1 … a_na``.")
     b = property(lambda self: self._b, doc="(nb,) ``b1 … b_nb``.")
@@ -256,7 +273,11 @@ class ARMAX:
             raise InvalidParameterError(
                 f"B[0] must be 0 (the model (37) has no direct feedthrough b0), got {B[0]}"
             )
-        return cls(A[1:], B[1:], C[1:], sigma2=sigma2, Ts=Ts)
+        import warnings
+
+        with warnings.catch_warnings():  # the full polynomials are what this takes
+            warnings.simplefilter("ignore", ModelConventionWarning)
+            return cls(A[1:], B[1:], C[1:], sigma2=sigma2, Ts=Ts)
 
     @classmethod
     def from_delta(cls, alpha, beta, gamma=None, Ts=None, sigma2=0.1):

@@ -257,6 +257,9 @@ def build_parser():
         description="Adaptive LQG control with loop transfer recovery (shift, delta and "
         "continuous time).",
     )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"lqgltr {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for add in COMMANDS:

@@ -65,6 +65,13 @@ class SingularMatrixError(LqgltrError, np.linalg.LinAlgError):
     """A matrix that has to be inverted is singular, e.g. ``det(HG) = 0`` in eq. (12)."""
 
 
+class ModelConventionWarning(UserWarning):
+    """An argument looks as if it followed another package's convention: ``ARMAX(a, b)``
+    with ``a[0] == 1`` and an unstable result, which is what the full polynomial
+    ``(1, a1, …)`` of MATLAB's ``idpoly`` or python-control's ``tf`` gives when it is
+    passed where ``(a1, …, a_na)`` is meant (use :meth:`lqgltr.ARMAX.from_polynomials`)."""
+
+
 class NonMinimumPhaseWarning(UserWarning):
     """The model has a zero outside the stability region: perfect loop transfer recovery
     is impossible, and the cheap-control gain (12)/(24) cancels that zero (the loop is then

@@ -166,6 +166,8 @@ def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Op
             raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
         return _real("plant Ts", plant_ts)
     what, ts = given[0]
+    if not (np.isfinite(ts) and ts > 0):  # before any comparison: "must be > 0", not "differs"
+        raise InvalidParameterError(f"{what} must be a finite number > 0, got {ts}")
     for other, v in given[1:]:
         if v != ts:
             raise InvalidParameterError(f"{what} = {ts} contradicts {other} = {v}")
