@@ -70,3 +70,58 @@ def test_monte_carlo_takes_a_seed_count_as_sweep_does():
     a = lqgltr.monte_carlo(paper_plant(0.5), seeds=12, N=100)
     b = lqgltr.monte_carlo(paper_plant(0.5), seeds=range(12), N=100)
     assert np.array_equal(a.var, b.var) and a.seeds.tolist() == list(range(12))
+
+
+# --------------------------------------------------------------------------------------
+# plants as users hold them: python-control and scipy.signal systems, converted once
+# --------------------------------------------------------------------------------------
+
+ct = pytest.importorskip("control")
+
+
+def _same(a, b):
+    return np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u) and a.var == b.var
+
+
+def test_simulate_and_monte_carlo_take_python_control_and_scipy_systems():
+    import scipy.signal as sig
+
+    from lqgltr import interop
+
+    G = ct.tf([1, 5], [1, 6, 11, 6])
+    Gd = ct.sample_system(G, 0.5)  # dt honoured
+    ref_c = lqgltr.simulate(interop.from_control(G), form="continuous", Ts=0.5, N=150, rho=1e-2, seed=3)
+    assert _same(lqgltr.simulate(G, form="continuous", Ts=0.5, N=150, rho=1e-2, seed=3), ref_c)
+    assert _same(lqgltr.simulate(ct.ss(G), form="continuous", Ts=0.5, N=150, rho=1e-2, seed=3),
+                 lqgltr.simulate(interop.from_control(ct.ss(G)), form="continuous", Ts=0.5, N=150, rho=1e-2,
+                                 seed=3))
+    ref_d = lqgltr.simulate(interop.from_control(Gd), N=150, seed=4)
+    assert _same(lqgltr.simulate(Gd, N=150, seed=4), ref_d)
+    s = sig.lti([1, 5], [1, 6, 11, 6])
+    assert _same(lqgltr.simulate(s, form="continuous", Ts=0.5, N=150, rho=1e-2, seed=3),
+                 lqgltr.simulate(interop.from_scipy(s), form="continuous", Ts=0.5, N=150, rho=1e-2, seed=3))
+    a = lqgltr.monte_carlo(ct.ss(Gd), seeds=6, N=100)
+    b = lqgltr.monte_carlo(interop.from_control(ct.ss(Gd)), seeds=6, N=100)
+    assert np.array_equal(a.var, b.var)
+
+
+def test_sweep_lqg_problem_and_lq_gain_take_python_control_systems():
+    from lqgltr import interop
+
+    Gd = ct.sample_system(ct.tf([1, 5], [1, 6, 11, 6]), 0.5)  # callable: not a function of Ts
+    df = lqgltr.sweep(Gd, {"form": ["shift", "delta"]}, seeds=3, N=60, progress=False)
+    ref = lqgltr.sweep(interop.from_control(Gd), {"form": ["shift", "delta"]}, seeds=3, N=60, progress=False)
+    assert df["var"].tolist() == ref["var"].tolist()
+    sys_d = ct.ss(Gd)
+    ours = lqgltr.lq_gain(sys_d, 1e-2)
+    assert np.array_equal(ours.Kc, lqgltr.lq_gain(interop.from_control(sys_d), 1e-2).Kc)
+    prob = lqgltr.LQGProblem(sys_d, rho=1e-2, Sw=np.eye(3), Sv=np.eye(1))
+    assert isinstance(prob.plant, lqgltr.DiscreteStateSpace) and prob.plant.Ts == 0.5
+
+
+def test_armax_given_a_system_names_the_conversion():
+    G = ct.tf([0.1, 0.07], [1, -1.2, 0.44], 0.5)
+    with pytest.raises(lqgltr.InvalidParameterError, match="ARMAX.from_control"):
+        lqgltr.ARMAX(G, [1.0])
+    m = lqgltr.ARMAX.from_control(G)
+    assert m.a.tolist() == [-1.2, 0.44]

@@ -128,3 +128,16 @@ def scipy_siso_tf(sys):
     if num.ndim > 1 and num.shape[0] != 1:
         raise ShapeError("ARMAX is SISO; the scipy system has several outputs")
     return num, np.asarray(tf.den, dtype=float), _positive_scalar("dt", sys.dt)
+
+
+def foreign_kind(obj) -> str:
+    """``"control"`` for a python-control LTI system, ``"scipy"`` for a scipy.signal
+    ``lti``/``dlti``, ``""`` otherwise (by the object's class, without importing either)."""
+    for cls in type(obj).__mro__:
+        mod = getattr(cls, "__module__", "") or ""
+        if mod == "control" or mod.startswith("control."):
+            return "control" if hasattr(obj, "dt") else ""
+        if mod.startswith("scipy.signal"):
+            return "scipy" if cls.__name__ in ("lti", "dlti", "LinearTimeInvariant") or hasattr(obj, "dt") else ""
+    return ""
+

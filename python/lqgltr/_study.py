@@ -116,6 +116,9 @@ def _floats(x) -> list:
 def describe_plant(plant: Any) -> dict:
     """A JSON description of a plant object, from which :func:`build_plant` rebuilds it
     exactly (floats survive JSON unchanged)."""
+    from .interop import as_model
+
+    plant = as_model(plant)  # a python-control / scipy.signal system, converted once
     if isinstance(plant, StateSpace):
         return {"kind": "StateSpace", "A": _floats(plant.A), "B": _floats(plant.B), "C": _floats(plant.C),
                 "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K)}
@@ -357,6 +360,14 @@ class _Study:
         return out
 
     def _plants(self, plant) -> tuple[dict, bool]:
+        from .interop import as_model
+
+        # python-control / scipy.signal systems converted once (a ct.TransferFunction is
+        # callable: it must not be taken for a function Ts -> plant)
+        if isinstance(plant, Mapping):
+            plant = {k: as_model(v) for k, v in plant.items()}
+        else:
+            plant = as_model(plant)
         if isinstance(plant, Mapping):
             if not plant:
                 raise SweepSpecError("plant is an empty dict: give one plant or a dict name -> plant")

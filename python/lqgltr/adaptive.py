@@ -133,9 +133,17 @@ def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[d
                  c=_real_array("plant.c", getattr(plant, "c", ()), ndim=1).tolist())
         return d, _sigma(sigma2, plant.sigma2)
     raise InvalidParameterError(
-        "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.DiscreteStateSpace "
-        f"or an lqgltr.StateSpace, got {type(plant).__name__}"
+        "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.DiscreteStateSpace, "
+        "an lqgltr.StateSpace, or a python-control / scipy.signal system, "
+        f"got {type(plant).__module__}.{type(plant).__name__}"
     )
+
+
+def _as_model(plant: Any) -> Any:
+    """A python-control or scipy.signal system as its lqgltr model (``lqgltr.interop.as_model``)."""
+    from .interop import as_model
+
+    return as_model(plant)
 
 
 def _check_plant(plant: Any) -> None:
@@ -386,6 +394,7 @@ def simulate(
     KeyboardInterrupt
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
+    plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
         return _mimo.simulate(**_mimo_keywords(locals()))
     _check_plant(plant)
@@ -613,6 +622,7 @@ def monte_carlo(
     (``auto``, ``1`` for the scalar engine, ``4``, ``8``) overrides the choice
     (``BENCHMARKS.md``, "Monte Carlo in SIMD lanes").
     """
+    plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
         return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, **_mimo_keywords(kwargs))
     args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)

@@ -202,6 +202,11 @@ class ARMAX:
     """
 
     def __init__(self, a, b, c=(), sigma2=0.1, Ts=None):
+        kind = _external.foreign_kind(a)
+        if kind:
+            raise InvalidParameterError(
+                f"ARMAX(a, b) takes coefficient arrays; for a {'python-control' if kind == 'control' else 'scipy.signal'} "
+                f"system use ARMAX.from_{kind}(sys, c=..., sigma2=...)")
         a = _vector("a", a)
         b = _vector("b", b)
         c = _vector("c", c)

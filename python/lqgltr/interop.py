@@ -173,3 +173,18 @@ def adaptive_controller_to_control(ctl, name=None):
     (2, 1, 0.5)
     """
     return _control_system.controller_system(ctl, name)
+
+
+def as_model(sys):
+    """A python-control or scipy.signal system as the lqgltr model it converts to
+    (:func:`from_control`, :func:`from_scipy`: continuous, or shift form with ``Ts = dt``);
+    anything else is returned unchanged. The package's entry points that take a plant
+    (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, ``lq_gain``) call this at
+    their boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is."""
+    kind = _external.foreign_kind(sys)
+    if kind == "control":
+        return from_control(sys)
+    if kind == "scipy":
+        return from_scipy(sys)
+    return sys
+

@@ -52,6 +52,7 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
+from . import _external
 from .riccati import care, dare, kalman_gains, kalman_gains_continuous
 from ._validate import (
     _as_float_array,
@@ -128,6 +129,10 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need
     gains) builds the time base from ``form`` and ``Ts``.  Returns
     ``(timebase, matrices, rest)``; ``need_Ts``: a discrete time base must carry ``Ts``.
     """
+    if args and _external.foreign_kind(args[0]):  # python-control / scipy.signal: converted here
+        from .interop import as_model
+
+        args = (as_model(args[0]),) + tuple(args[1:])
     if args and isinstance(args[0], _MODELS):
         sys = args[0]
         if form is not None or Ts is not None:
@@ -969,9 +974,13 @@ class LQGProblem:
     """
 
     def __init__(self, sys, *, rho=0.0, Q=None, Kf=None, Sw=None, Sv=None, W=None, mu=1.0):
+        from .interop import as_model
+
+        sys = as_model(sys)  # a python-control or scipy.signal system, converted once
         if not isinstance(sys, _MODELS):
             raise InvalidParameterError(
-                f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
+                f"sys must be an lqgltr StateSpace, DiscreteStateSpace or ARMAX (or a python-control / "
+                f"scipy.signal system), got {type(sys).__module__}.{type(sys).__name__}"
             )
         if isinstance(sys, ARMAX):
             sys = sys.innovation_form()
