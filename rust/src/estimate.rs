@@ -261,6 +261,54 @@ pub enum Prior<'a> {
     Matrix(&'a DMatrix<f64>),
 }
 
+impl Prior<'_> {
+    /// The U-D factors (packed `U`, `D`) and `tr P0` of the prior for `d` parameters, for
+    /// the single-channel and the multivariable estimator alike. A matrix is checked
+    /// (`d × d`, finite) and factorised; a scale `v` is checked (finite, `> 0`) and its
+    /// factors written directly, `U = I`, `D = v I` — what factorising `v I` gives, with
+    /// `tr P0` summed in the order of `DMatrix::trace` — so no `d × d` matrix is formed and
+    /// nothing `O(d³)` is done.
+    pub(crate) fn factors(&self, d: usize) -> Result<(Vec<f64>, Vec<f64>, f64)> {
+        match *self {
+            Prior::Matrix(p0) => {
+                if p0.nrows() != d || p0.ncols() != d {
+                    return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
+                }
+                if p0.iter().any(|x| !x.is_finite()) {
+                    return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
+                }
+                let (u, dg) = ud_factor(p0)?;
+                Ok((u, dg, p0.trace()))
+            }
+            Prior::Scaled(v) => {
+                if !v.is_finite() {
+                    return Err(Error::NonFinite(format!("P0 must be finite, got {v}")));
+                }
+                if !(v > 0.0) {
+                    return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
+                }
+                Ok((vec![0.0; packed_len(d)], vec![v; d], (0..d).fold(0.0, |acc, _| acc + v)))
+            }
+        }
+    }
+}
+
+/// The delta form's `γ → c` map of a noise polynomial of order `nc` (column-major
+/// `nc × nc`: column `k` is the shift `c` of the unit `γ_k`), empty in shift form; the
+/// single-channel and the multivariable estimator both use it (entry by entry there).
+pub(crate) fn gamma_to_c_map(nc: usize, form: Form) -> Vec<f64> {
+    let mut gc = vec![0.0; nc * nc];
+    if let Form::Delta { ts } = form {
+        for k in 0..nc {
+            let mut e = vec![0.0; nc];
+            e[k] = 1.0;
+            let (_, _, c) = delta_to_shift(&[], &[], &e, ts);
+            gc[k * nc..(k + 1) * nc].copy_from_slice(&c);
+        }
+    }
+    gc
+}
+
 /// An on-line estimator. Owns its past-data buffers and a preallocated workspace;
 /// [`Estimator::update`] does not allocate.
 #[derive(Debug, Clone)]
@@ -663,14 +711,7 @@ impl Estimator {
     ) -> Result<Self> {
         let off = usize::from(offset);
         let d = check_common(na, nb, nc, off, method, form, forgetting, theta0)?;
-        if p0.nrows() != d || p0.ncols() != d {
-            return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
-        }
-        if p0.iter().any(|x| !x.is_finite()) {
-            return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
-        }
-        let (u, dg) = ud_factor(p0)?;
-        let trace0 = p0.trace();
+        let (u, dg, trace0) = Prior::Matrix(p0).factors(d)?;
         Self::assemble(na, nb, nc, offset, method, form, forgetting, u, dg, trace0, theta0)
     }
 
@@ -695,15 +736,7 @@ impl Estimator {
             Form::Shift => 1.0,
             Form::Delta { ts } => 1.0 / ts,
         };
-        let mut gc = vec![0.0; nc * nc];
-        if let Form::Delta { ts } = form {
-            for k in 0..nc {
-                let mut e = vec![0.0; nc];
-                e[k] = 1.0;
-                let (_, _, c) = delta_to_shift(&[], &[], &e, ts);
-                gc[k * nc..(k + 1) * nc].copy_from_slice(&c);
-            }
-        }
+        let gc = gamma_to_c_map(nc, form);
         let mut hist = vec![0.0; d];
         if offset {
             hist[d - 1] = 1.0; // the constant regressor of the offset term
@@ -782,19 +815,10 @@ impl Estimator {
         };
         match p0 {
             Prior::Matrix(p) => Estimator::new(na, nb, nc, method, form, forgetting, p, theta0),
-            Prior::Scaled(v) => {
-                if !v.is_finite() {
-                    return Err(Error::NonFinite(format!("P0 must be finite, got {v}")));
-                }
-                if !(v > 0.0) {
-                    return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
-                }
+            Prior::Scaled(_) => {
+                let (u, dg, trace0) = p0.factors(d)?; // the scale checked first, as before the orders
                 check_common(na, nb, nc, 0, method, form, forgetting, theta0)?;
-                // P0 = v I: U = I, D = v I directly — O(d²) memory for U, no O(d³)
-                // factorisation (the factorisation of v I gives exactly these factors,
-                // and tr P0 is summed in the same order as `DMatrix::trace`)
-                let trace0 = (0..d).fold(0.0, |acc, _| acc + v);
-                Self::assemble(na, nb, nc, false, method, form, forgetting, vec![0.0; packed_len(d)], vec![v; d], trace0, theta0)
+                Self::assemble(na, nb, nc, false, method, form, forgetting, u, dg, trace0, theta0)
             }
         }
     }

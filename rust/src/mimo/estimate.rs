@@ -55,10 +55,10 @@ use nalgebra::DMatrix;
 
 use super::model::{self, block_companion, check_channels, spectrum_inside, Region, SpectrumWorkspace};
 use crate::estimate::{
-    self, check_orders, diffs, dot, packed_len, trace_ud, ud_factor, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
+    self, check_orders, diffs, dot, packed_len, trace_ud, ud_update, Form, Method, Prior, C_STABILITY_RADIUS,
     DEFAULT_MAX_TRACE_FACTOR, MAX_HALVINGS,
 };
-use crate::poly::{self, delta_to_shift as scalar_delta_to_shift};
+use crate::poly;
 use crate::state;
 use crate::{Error, Result};
 
@@ -238,14 +238,7 @@ impl MimoEstimator {
         theta0: &[f64],
     ) -> Result<Self> {
         let d = check_dims(p, na, nb, nc, method, form, forgetting, theta0)?;
-        if p0.nrows() != d || p0.ncols() != d {
-            return Err(Error::Shape(format!("P0 must be {d}x{d}, got {}x{}", p0.nrows(), p0.ncols())));
-        }
-        if p0.iter().any(|x| !x.is_finite()) {
-            return Err(Error::NonFinite("P0 contains NaN or infinity".into()));
-        }
-        let (u, dg) = ud_factor(p0)?;
-        let trace0 = p0.trace();
+        let (u, dg, trace0) = Prior::Matrix(p0).factors(d)?;
         Self::assemble(p, na, nb, nc, method, form, forgetting, u, dg, trace0, theta0)
     }
 
@@ -269,15 +262,7 @@ impl MimoEstimator {
             Form::Shift => 1.0,
             Form::Delta { ts } => 1.0 / ts,
         };
-        let mut gc = vec![0.0; nc * nc];
-        if let Form::Delta { ts } = form {
-            for k in 0..nc {
-                let mut e = vec![0.0; nc];
-                e[k] = 1.0;
-                let (_, _, c) = scalar_delta_to_shift(&[], &[], &e, ts);
-                gc[k * nc..(k + 1) * nc].copy_from_slice(&c);
-            }
-        }
+        let gc = estimate::gamma_to_c_map(nc, form);
         let kmax = (na + 1).max(nb).max(nc);
         let kc = p * nc;
         let mut est = MimoEstimator {
@@ -357,19 +342,10 @@ impl MimoEstimator {
         };
         match p0 {
             Prior::Matrix(m) => MimoEstimator::new(p, na, nb, nc, method, form, forgetting, m, theta0),
-            Prior::Scaled(v) => {
-                if !v.is_finite() {
-                    return Err(Error::NonFinite(format!("P0 must be finite, got {v}")));
-                }
-                if !(v > 0.0) {
-                    return Err(Error::InvalidValue(format!("P0 must be > 0, got {v}")));
-                }
+            Prior::Scaled(_) => {
+                let (u, dg, trace0) = p0.factors(d)?; // the scale checked first, as before the dimensions
                 check_dims(p, na, nb, nc, method, form, forgetting, theta0)?;
-                // P0 = v I: U = I, D = v I directly, as the single-channel estimator does —
-                // no d × d matrix and no O(d³) factorisation (which gives exactly these
-                // factors); tr P0 summed in the order of `DMatrix::trace`
-                let trace0 = (0..d).fold(0.0, |acc, _| acc + v);
-                Self::assemble(p, na, nb, nc, method, form, forgetting, vec![0.0; packed_len(d)], vec![v; d], trace0, theta0)
+                Self::assemble(p, na, nb, nc, method, form, forgetting, u, dg, trace0, theta0)
             }
         }
     }
