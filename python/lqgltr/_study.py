@@ -57,7 +57,7 @@ from .errors import (
     SweepSpecError,
 )
 from .lti import DiscreteStateSpace, StateSpace
-from ._validate import _index, _positive_scalar
+from ._validate import _index, _positive_scalar, _range_len
 
 if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays light
     import pandas as pd
@@ -242,7 +242,7 @@ def _seed_list(seeds: Any) -> tuple[Sequence, Any]:
             raise SweepSpecError("seeds['step'] must not be 0")
         seeds = range(start, stop, step)
     if isinstance(seeds, range):
-        count = (seeds.stop - seeds.start + seeds.step - (1 if seeds.step > 0 else -1)) // seeds.step
+        count = _range_len(seeds)
         if count <= 0:
             raise SweepSpecError(f"seeds is empty ({seeds!r})")
         if count > MAX_ROWS:
@@ -346,7 +346,7 @@ class _Study:
             chunk = int(chunk)
         self.chunk = chunk
         self.chunk_seconds: Optional[float] = None  # the default's target, set by plan()
-        self._digest: Optional[str] = None  # of the study document, for the part manifests
+        self._digest: Optional[str] = None  # cache of digest()
 
     # -- parsing
     @staticmethod
@@ -578,12 +578,16 @@ class _Study:
             raise RuntimeError("a chunk returned the wrong number of runs")  # pragma: no cover
         return pa.table(cols, schema=_arrow_schema(self.columns()))
 
+    def digest(self) -> str:
+        """What ties a part to this study (:func:`_study_digest` of its spec), computed once."""
+        if self._digest is None:
+            self._digest = _study_digest({"lqgltr": self.version, "study": self.study_document()})
+        return self._digest
+
     def manifest(self, chunk: _Chunk, table) -> bytes:
         """What a part file records about itself (its schema metadata): the study, the
         chunk's rows and identity, the row count, the column types, a content checksum."""
-        if self._digest is None:
-            self._digest = _study_digest(self.spec())
-        return _dumps({"study": self._digest, "start": chunk.start, "stop": chunk.stop,
+        return _dumps({"study": self.digest(), "start": chunk.start, "stop": chunk.stop,
                        "chunk": chunk.key, "rows": table.num_rows, "columns": self.columns(),
                        "sha256": _table_digest(table)}).encode()
 
@@ -1194,7 +1198,7 @@ def _run_study(study: _Study, out: Optional[str], done_names: list, client, thre
     tables: dict = {}
     damaged = []
     if out is not None and done_names:
-        digest = _study_digest(study.spec())
+        digest = study.digest()
         for n in done_names:
             c = expected[n]
             try:

@@ -299,6 +299,11 @@ def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
 _MAX_SEEDS = 2**24
 
 
+def _range_len(r: range) -> int:
+    """``len(r)`` without its ``sys.maxsize`` limit (``len(range(2**64))`` overflows)."""
+    return max(0, (r.stop - r.start + r.step - (1 if r.step > 0 else -1)) // r.step)
+
+
 def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
     """The seeds of a Monte Carlo call as a list of ints: a range or a sized collection is
     counted before anything is built, any other iterable read to at most ``maximum + 1``."""
@@ -310,7 +315,7 @@ def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise InvalidParameterError(f"seeds must be a count or an iterable of non-negative integers, got {seeds!r}")
     if isinstance(seeds, range):  # len() overflows past 2**63
-        count = max(0, (seeds.stop - seeds.start + seeds.step - (1 if seeds.step > 0 else -1)) // seeds.step)
+        count = _range_len(seeds)
     else:
         try:
             count = len(seeds) if isinstance(seeds, Sized) else 0
