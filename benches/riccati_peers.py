@@ -1,4 +1,6 @@
-"""Run peers' Riccati test sets with lqgltr's native solver and with SciPy (issue 12).
+"""Run peers' Riccati test sets with lqgltr's native solver and with SciPy: the
+residual each reaches on every case, and the random patterns native solves where SciPy's
+answer is refused.
 
     python benches/riccati_peers.py --quick              # < 30 s
     python benches/riccati_peers.py                      # full run, a few minutes
@@ -283,7 +285,7 @@ def print_random(rows):
 
 
 def claims(records):
-    """Numbers for the issue's statements (each a dict of counts)."""
+    """Counts of the random patterns by outcome, native against SciPy (each a dict of counts)."""
     out = {}
     rnd = [r for r in records if r["group"] == "me-random" and r["native"]["status"] != "skipped"]
     for n in sorted({r["n"] for r in rnd}):
@@ -332,7 +334,7 @@ def claims(records):
 
 
 def print_claims(cl):
-    print("\nIssue 12 claims -- random patterns that native runs (sp = SciPy):")
+    print("\nRandom patterns that native solves (sp = SciPy):")
     hdr = (f"  {'subset':<42}{'cases':>6}{'sp<=2e-12':>10}{'diverged':>9}{'%':>6}{'fixed Q+1e-10I/warm':>21}"
            f"{'returned':>9}{'res>max(10sp,1e-13)':>20}{'%':>6}  {'their native residuals':<20}{'sp max':>9}"
            f"{'max diff':>9}")

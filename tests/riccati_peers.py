@@ -1,4 +1,4 @@
-"""Riccati problems from peers' own test suites, for issue 12 (deliverable 1).
+"""Riccati problems from peers' own test suites.
 
 Two collections, as plain case records (no solver is run here):
 

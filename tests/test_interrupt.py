@@ -21,7 +21,7 @@ SCRIPT = textwrap.dedent(
         if sys.argv[1] == "simulate":
             lqgltr.simulate(plant, form="shift", N=10**10, trajectories=False)
         elif sys.argv[1] == "hybrid-substeps":
-            # issue 12: one sample of 10**12 Runge-Kutta steps is interruptible too
+            # one sample of 10**12 Runge-Kutta steps is interruptible too
             ss = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
             lqgltr.simulate(ss, form="continuous", Ts=0.5, continuous_impl="hybrid", N=10, substeps=10**12)
         else:

@@ -1,4 +1,4 @@
-"""Issue 12, deliverable 6: state that survives a restart.
+"""State that survives a restart.
 
 A controller or estimator pickled mid-run and restored continues bit for bit as if
 it had never stopped; the result objects round-trip; a corrupted or foreign state is

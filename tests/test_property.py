@@ -1,4 +1,4 @@
-"""Property tests over the public Python API (issue 12, deliverable 5), the multivariable loop included.
+"""Property tests over the public Python API, the multivariable loop included.
 
 The contract, for every input Hypothesis draws (shapes, dtypes, magnitudes from 1e-300
 to 1e300, NaN/inf, integer extremes, bools, ``None``, strings, arbitrary objects):

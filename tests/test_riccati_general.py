@@ -1,4 +1,4 @@
-"""Issue 12: cross term, descriptor, singular R, method="scipy" checks, the peers'
+"""The general Riccati equations: cross term, descriptor, singular R, method="scipy" checks, the peers'
 failures as regression tests, the cross-term Kalman and LQ gains, the continuous
 Kalman gain.  References: SciPy (``solve_*_are`` with ``s=``/``e=``), python-control
 (``lqr``/``dlqr`` with ``N``, ``lqe``/``dlqe``), closed forms."""
@@ -136,7 +136,7 @@ def test_singular_descriptor_and_shapes_refused():
         lqgltr.care(np.eye(2), np.ones((2, 1)), np.eye(2), 1.0, s=[np.nan, 0.0])
 
 
-# ------------------------------------------------ the issue's reproduced failures
+# ------------------------------------------------ failures once reproduced, as regression tests
 
 # draws of MatrixEquations.jl's patterns on which the doubling solver diverged or
 # stopped at a residual of 1e-10 ... 5e-9 where SciPy's was below 1e-13
@@ -157,7 +157,7 @@ def test_q_zero_peer_draws_solve_as_well_as_scipy(pattern, n, p, m, seed):
 
 @pytest.mark.parametrize("name", ["scipy:carex12", "scipy:carex17", "me:petkov98-ex2-care"])
 def test_method_scipy_refuses_a_wrong_answer(name):
-    # SciPy returns these with relative residuals 3e-4, 1e-7, 3e-3 (issue 12)
+    # SciPy returns these with relative residuals 3e-4, 1e-7, 3e-3
     case = FIXED[name]
     with pytest.raises((ConvergenceError, NoStabilizingSolutionError)):
         _solve(case, method="scipy")

@@ -1,4 +1,4 @@
-//! Property tests of the core (issue 12, deliverable 5), `proptest`: no panic on any
+//! Property tests of the core, `proptest`: no panic on any
 //! finite input, and every Riccati solution returned is stabilising with a small
 //! residual (checked here independently: the residual of the equation as written, the
 //! closed-loop eigenvalues from nalgebra's Schur form).

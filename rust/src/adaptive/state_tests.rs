@@ -1,4 +1,4 @@
-//! Tests of what issue 13 added to the loop: the predictor-based law's and the set
+//! Tests of the loop variants: the predictor-based law's and the set
 //! point's configuration checks, the offset regressor against batch least squares,
 //! the exogenous signals' checks, and the controller's flat state (bit-for-bit
 //! continuation, refusal of anything that is not a state). Sample-for-sample checks

@@ -1,9 +1,9 @@
-"""The wall-clock table of issue 11 in one run (BENCHMARKS.md, "Wall-clock table"): every
+"""The wall-clock table of the loop, the Riccati kernels and the scaling in one run (BENCHMARKS.md, "Wall-clock table"): every
 figure measured in the same invocation on the same machine, so that the ratios between
 rows mean something even when the machine is shared.
 
-    python benches/issue_table.py                  # Python level + criterion, est. 6-10 min
-    python benches/issue_table.py --skip-cargo     # the Python-level rows only, ~10 s
+    python benches/wallclock_table.py                  # Python level + criterion, est. 6-10 min
+    python benches/wallclock_table.py --skip-cargo     # the Python-level rows only, ~10 s
 
 Rows (the paper's plant, section 7, at Ts = 0.5, 2nd-order ARX model, RLS, defaults):
 
@@ -52,7 +52,7 @@ def criterion(bench: str, args: list[str]) -> dict[str, float]:
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if proc.returncode != 0:
         sys.stderr.write(proc.stderr[-4000:])
-        sys.exit(f"issue_table: `{' '.join(cmd)}` failed")
+        sys.exit(f"wallclock_table: `{' '.join(cmd)}` failed")
     out: dict[str, float] = {}
     name = None
     for line in proc.stdout.splitlines():

@@ -1,5 +1,5 @@
-"""Issue 12, "the rest of the API": each reproduced failure as a regression test, named
-after the issue's item. The contract: a finite, correct result or a typed
+"""The rest of the API under bad input: each failure once reproduced is a regression
+test, named after what it checks. The contract: a finite, correct result or a typed
 ``LqgltrError`` with a message — never a crash, a hang, a bare ``OverflowError`` /
 ``MemoryError``, or a silent NaN, inf or meaningless number."""
 
