@@ -1,17 +1,22 @@
-//! Instruction counts (Valgrind Callgrind, through gungraun) of the kernels: the
-//! estimator update, DARE / CARE cold and warm (generic n = 2 and the n = 2 kernel),
-//! the redesign and the full controller step with a fixed estimate (their difference
-//! is the filter step and control law), the full sample per formulation, and one
-//! Monte Carlo lane block. Exact and repeatable where wall clock is not: compared
-//! against `benches/iai_baseline.json` by `python benches/iai_check.py`
-//! (`BENCHMARKS.md`, "Instruction counts").
+//! Instruction counts (Valgrind Callgrind) of the kernels: the estimator update,
+//! DARE / CARE cold and warm (generic n = 2 and the n = 2 kernel), the redesign and the
+//! full controller step with a fixed estimate (their difference is the filter step and
+//! control law), the full sample per formulation, and one Monte Carlo lane block.
+//! Exact and repeatable where wall clock is not: compared against
+//! `benches/iai_baseline.json` by `python benches/iai_check.py` (`BENCHMARKS.md`,
+//! "Instruction counts").
+//!
+//! A plain binary: `iai --list` prints the benchmark names, `iai NAME...` runs those
+//! (all without a name). Each benchmark's setup runs first; only the call of
+//! [`lqgltr_iai_measured`] (the kernel and the drop of its input) is counted, by
+//! `valgrind --tool=callgrind --toggle-collect='*lqgltr_iai_measured*'`. Run natively
+//! (`cargo bench --bench iai`), it runs every kernel once and prints its result.
 //!
 //! Valgrind runs no AVX-512 code (it does not emulate it), so the lane block is the
 //! AVX2 one (4 lanes).
 
 use std::hint::black_box;
 
-use gungraun::{library_benchmark, library_benchmark_group, main};
 use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Noise, RecordSpec};
 use lqgltr::estimate::{Estimator, Form, Method};
 use lqgltr::lanes::run_lane_block;
@@ -51,9 +56,6 @@ fn estimator_setup(delta: bool) -> (Estimator, Vec<(f64, f64)>) {
     (est, data)
 }
 
-#[library_benchmark]
-#[bench::shift(args = (false), setup = estimator_setup)]
-#[bench::delta(args = (true), setup = estimator_setup)]
 fn estimator_update_x1000(input: (Estimator, Vec<(f64, f64)>)) -> f64 {
     let (mut est, data) = input;
     let mut s = 0.0;
@@ -83,11 +85,6 @@ fn riccati_setup(continuous: bool) -> (Matrix2<f64>, Vector2<f64>, Matrix2<f64>)
     (a * 1.001, b, x0)
 }
 
-#[library_benchmark]
-#[bench::dare_cold(args = (false, false), setup = riccati_args)]
-#[bench::dare_warm(args = (false, true), setup = riccati_args)]
-#[bench::care_cold(args = (true, false), setup = riccati_args)]
-#[bench::care_warm(args = (true, true), setup = riccati_args)]
 fn riccati_n2_generic(input: (bool, bool, Matrix2<f64>, Vector2<f64>, Matrix2<f64>)) -> f64 {
     let (cont, warm, a, b, x0) = input;
     let (q, r) = (Matrix2::identity(), Matrix1::new(0.1));
@@ -106,9 +103,6 @@ fn kernel_args(cont: bool) -> (bool, [[f64; 2]; 2], [f64; 2], Sym2) {
     (cont, [[a[(0, 0)], a[(0, 1)]], [a[(1, 0)], a[(1, 1)]]], [b[0], b[1]], [x0[(0, 0)], x0[(0, 1)], x0[(1, 1)]])
 }
 
-#[library_benchmark]
-#[bench::dare_warm(args = (false), setup = kernel_args)]
-#[bench::care_warm(args = (true), setup = kernel_args)]
 fn riccati_n2_kernel(input: (bool, [[f64; 2]; 2], [f64; 2], Sym2)) -> f64 {
     let (cont, a, b, x0) = input;
     let q = [1.0, 0.0, 1.0];
@@ -139,11 +133,6 @@ fn controller_setup(form: Formulation, rho: f64) -> (Controller, Vec<f64>) {
     (ctl, (0..SAMPLES).map(|_| 0.3 * rng.normal()).collect())
 }
 
-#[library_benchmark]
-#[bench::shift(args = (Formulation::Shift, 0.0), setup = controller_setup)]
-#[bench::delta(args = (Formulation::Delta, 0.0), setup = controller_setup)]
-#[bench::shift_lq(args = (Formulation::Shift, 0.01), setup = controller_setup)]
-#[bench::continuous(args = (Formulation::Continuous, 1e-3), setup = controller_setup)]
 fn controller_update_design_fixed_theta_x1000(input: (Controller, Vec<f64>)) -> f64 {
     let (mut ctl, ys) = input;
     for y in ys {
@@ -152,11 +141,6 @@ fn controller_update_design_fixed_theta_x1000(input: (Controller, Vec<f64>)) -> 
     ctl.control_gain()[0]
 }
 
-#[library_benchmark]
-#[bench::shift(args = (Formulation::Shift, 0.0), setup = controller_setup)]
-#[bench::delta(args = (Formulation::Delta, 0.0), setup = controller_setup)]
-#[bench::shift_lq(args = (Formulation::Shift, 0.01), setup = controller_setup)]
-#[bench::continuous(args = (Formulation::Continuous, 1e-3), setup = controller_setup)]
 fn controller_step_fixed_theta_x1000(input: (Controller, Vec<f64>)) -> f64 {
     let (mut ctl, ys) = input;
     let mut s = 0.0;
@@ -176,11 +160,6 @@ fn sample_setup(form: Formulation, rho: f64) -> (PlantSpec, Config) {
 
 // `simulate` on the paper's plant: plant, noise, estimator, redesign, filter, control
 // law and statistics, 1000 samples.
-#[library_benchmark]
-#[bench::shift(args = (Formulation::Shift, 0.0), setup = sample_setup)]
-#[bench::delta(args = (Formulation::Delta, 0.0), setup = sample_setup)]
-#[bench::shift_lq(args = (Formulation::Shift, 0.01), setup = sample_setup)]
-#[bench::continuous(args = (Formulation::Continuous, 1e-3), setup = sample_setup)]
 fn full_sample_x1000(input: (PlantSpec, Config)) -> f64 {
     let (mut plant, cfg) = input;
     let r = simulate(
@@ -198,9 +177,6 @@ fn full_sample_x1000(input: (PlantSpec, Config)) -> f64 {
 }
 
 // One AVX2 block of the lane engine: 4 seeds × 1000 samples (4000 seed-samples).
-#[library_benchmark]
-#[bench::shift(args = (Formulation::Shift, 0.0), setup = sample_setup)]
-#[bench::delta(args = (Formulation::Delta, 0.0), setup = sample_setup)]
 fn lane_block_4x1000(input: (PlantSpec, Config)) -> f64 {
     let (plant, cfg) = input;
     let r = run_lane_block(4, &plant, &cfg, SAMPLES, 0.1f64.sqrt(), (1, SAMPLES), &[3, 4, 5, 6])
@@ -209,8 +185,80 @@ fn lane_block_4x1000(input: (PlantSpec, Config)) -> f64 {
     r.iter().map(|r| r.var).sum()
 }
 
-library_benchmark_group!(name = estimator; benchmarks = estimator_update_x1000);
-library_benchmark_group!(name = riccati; benchmarks = riccati_n2_generic, riccati_n2_kernel);
-library_benchmark_group!(name = controller; benchmarks = controller_update_design_fixed_theta_x1000, controller_step_fixed_theta_x1000);
-library_benchmark_group!(name = sample; benchmarks = full_sample_x1000, lane_block_4x1000);
-main!(library_benchmark_groups = estimator, riccati, controller, sample);
+// ------------------------------------------------------------------ the harness
+
+/// A benchmark after its setup: the counted work, owning its input.
+type Measured = Box<dyn FnOnce() -> f64>;
+
+/// `name => kernel(setup(args))`: the setup runs before the counted region.
+macro_rules! benchmarks {
+    ($($name:literal => $kernel:ident($setup:ident($($arg:expr),*))),* $(,)?) => {
+        &[$(($name, || {
+            let input = $setup($($arg),*);
+            Box::new(move || $kernel(input)) as Measured
+        })),*]
+    };
+}
+
+/// Every benchmark, named `group::kernel::case` (the names of the baseline).
+const BENCHMARKS: &[(&str, fn() -> Measured)] = benchmarks![
+    "estimator::estimator_update_x1000::shift" => estimator_update_x1000(estimator_setup(false)),
+    "estimator::estimator_update_x1000::delta" => estimator_update_x1000(estimator_setup(true)),
+    "riccati::riccati_n2_generic::dare_cold" => riccati_n2_generic(riccati_args(false, false)),
+    "riccati::riccati_n2_generic::dare_warm" => riccati_n2_generic(riccati_args(false, true)),
+    "riccati::riccati_n2_generic::care_cold" => riccati_n2_generic(riccati_args(true, false)),
+    "riccati::riccati_n2_generic::care_warm" => riccati_n2_generic(riccati_args(true, true)),
+    "riccati::riccati_n2_kernel::dare_warm" => riccati_n2_kernel(kernel_args(false)),
+    "riccati::riccati_n2_kernel::care_warm" => riccati_n2_kernel(kernel_args(true)),
+    "controller::controller_update_design_fixed_theta_x1000::shift" =>
+        controller_update_design_fixed_theta_x1000(controller_setup(Formulation::Shift, 0.0)),
+    "controller::controller_update_design_fixed_theta_x1000::delta" =>
+        controller_update_design_fixed_theta_x1000(controller_setup(Formulation::Delta, 0.0)),
+    "controller::controller_update_design_fixed_theta_x1000::shift_lq" =>
+        controller_update_design_fixed_theta_x1000(controller_setup(Formulation::Shift, 0.01)),
+    "controller::controller_update_design_fixed_theta_x1000::continuous" =>
+        controller_update_design_fixed_theta_x1000(controller_setup(Formulation::Continuous, 1e-3)),
+    "controller::controller_step_fixed_theta_x1000::shift" =>
+        controller_step_fixed_theta_x1000(controller_setup(Formulation::Shift, 0.0)),
+    "controller::controller_step_fixed_theta_x1000::delta" =>
+        controller_step_fixed_theta_x1000(controller_setup(Formulation::Delta, 0.0)),
+    "controller::controller_step_fixed_theta_x1000::shift_lq" =>
+        controller_step_fixed_theta_x1000(controller_setup(Formulation::Shift, 0.01)),
+    "controller::controller_step_fixed_theta_x1000::continuous" =>
+        controller_step_fixed_theta_x1000(controller_setup(Formulation::Continuous, 1e-3)),
+    "sample::full_sample_x1000::shift" => full_sample_x1000(sample_setup(Formulation::Shift, 0.0)),
+    "sample::full_sample_x1000::delta" => full_sample_x1000(sample_setup(Formulation::Delta, 0.0)),
+    "sample::full_sample_x1000::shift_lq" => full_sample_x1000(sample_setup(Formulation::Shift, 0.01)),
+    "sample::full_sample_x1000::continuous" => full_sample_x1000(sample_setup(Formulation::Continuous, 1e-3)),
+    "sample::lane_block_4x1000::shift" => lane_block_4x1000(sample_setup(Formulation::Shift, 0.0)),
+    "sample::lane_block_4x1000::delta" => lane_block_4x1000(sample_setup(Formulation::Delta, 0.0)),
+];
+
+/// The counted region: Callgrind collects from the entry of this function to its return
+/// (`--toggle-collect`), everything it calls included.
+#[inline(never)]
+fn lqgltr_iai_measured(run: Measured) -> f64 {
+    run()
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; flags other than `--list` are ignored
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.iter().any(|a| a == "--list") {
+        for (name, _) in BENCHMARKS {
+            println!("{name}");
+        }
+        return;
+    }
+    let names: Vec<&str> = args.iter().map(String::as_str).filter(|a| !a.starts_with("--")).collect();
+    if let Some(unknown) = names.iter().find(|n| !BENCHMARKS.iter().any(|(b, _)| b == *n)) {
+        eprintln!("iai: no benchmark named {unknown:?} (iai --list names them)");
+        std::process::exit(2);
+    }
+    for (name, make) in BENCHMARKS {
+        if names.is_empty() || names.contains(name) {
+            let run = make();
+            println!("{name}: {}", black_box(lqgltr_iai_measured(black_box(run))));
+        }
+    }
+}

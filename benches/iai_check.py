@@ -1,16 +1,16 @@
-"""Instruction-count check: run the Callgrind benchmarks (benches/iai.rs, through
-gungraun), print each count against the committed baseline (benches/iai_baseline.json)
+"""Instruction-count check: run each Callgrind benchmark of benches/iai.rs under
+Valgrind, print its count against the committed baseline (benches/iai_baseline.json)
 and exit non-zero when any count grew by more than the limit (2 %), or a benchmark of
 the baseline is missing.
 
     python benches/iai_check.py            # run, compare, exit 1 on a regression
     python benches/iai_check.py --update   # run and write the baseline (commit it)
 
-Needs Valgrind and the gungraun runner of the pinned version
-(`cargo install gungraun-runner --version 0.20.0`); `.ci/run` installs both when they
-are missing. Counts are exact and repeatable for one binary on one CPU (kind): they
-change with the compiler, the dependencies and the instruction set Valgrind reports
-(the baseline records the compiler and Valgrind versions and warns when they differ).
+Needs Valgrind (Debian's package; `.ci/run` installs it when it is missing). The
+benchmarks run in parallel, one Valgrind per core: the counts do not depend on the
+load. Counts are exact and repeatable for one binary on one CPU (kind): they change
+with the compiler, the dependencies and the instruction set Valgrind reports (the
+baseline records the compiler and Valgrind versions and warns when they differ).
 """
 
 from __future__ import annotations
@@ -18,16 +18,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 BASELINE = os.path.join(HERE, "iai_baseline.json")
-
-HEADER = re.compile(r"^iai::(\w+)::(\w+) (\w+):")
-INSTR = re.compile(r"^\s+Instructions:\s+(\d+)\|")
+# the counted region of every benchmark (benches/iai.rs)
+MEASURED = "*lqgltr_iai_measured*"
 
 
 def tool_version(cmd: list[str]) -> str:
@@ -37,28 +37,44 @@ def tool_version(cmd: list[str]) -> str:
         return "unknown"
 
 
-def run_benchmarks(extra: list[str]) -> dict[str, int]:
-    cmd = ["cargo", "bench", "--bench", "iai", "--", *extra]
+def build() -> str:
+    """Build benches/iai.rs (the bench profile) and return the path of its binary."""
+    cmd = ["cargo", "bench", "--bench", "iai", "--no-run", "--message-format=json-render-diagnostics"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if proc.returncode != 0:
         sys.stdout.write(proc.stdout)
         sys.stderr.write(proc.stderr)
         sys.exit(f"iai_check: `{' '.join(cmd)}` failed with exit code {proc.returncode}")
-    counts: dict[str, int] = {}
-    name = None
     for line in proc.stdout.splitlines():
-        m = HEADER.match(line)
-        if m:
-            name = f"{m.group(1)}::{m.group(2)}::{m.group(3)}"
-            continue
-        m = INSTR.match(line)
-        if m and name is not None:
-            counts[name] = int(m.group(1))
-            name = None
-    if not counts:
-        sys.stdout.write(proc.stdout)
-        sys.exit("iai_check: no instruction counts found in the benchmark output")
-    return counts
+        msg = json.loads(line) if line.startswith("{") else {}
+        if msg.get("reason") == "compiler-artifact" and msg.get("target", {}).get("name") == "iai" \
+                and msg.get("executable"):
+            return msg["executable"]
+    sys.exit("iai_check: cargo built no benches/iai.rs binary")
+
+
+def count(exe: str, name: str) -> int:
+    """Instructions inside the counted region of one benchmark, under Callgrind."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "callgrind.out")
+        cmd = ["valgrind", "--tool=callgrind", f"--toggle-collect={MEASURED}",
+               f"--callgrind-out-file={out}", exe, name]
+        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        if proc.returncode != 0:
+            sys.stderr.write(proc.stderr)
+            sys.exit(f"iai_check: {name} failed under Valgrind (exit code {proc.returncode})")
+        with open(out) as f:
+            for line in f:
+                if line.startswith(("summary:", "totals:")):
+                    return int(line.split()[1])
+    sys.exit(f"iai_check: Callgrind wrote no total for {name}")
+
+
+def run_benchmarks() -> dict[str, int]:
+    exe = build()
+    names = subprocess.run([exe, "--list"], capture_output=True, text=True, check=True).stdout.split()
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        return dict(zip(names, pool.map(lambda n: count(exe, n), names)))
 
 
 def main() -> int:
@@ -67,7 +83,7 @@ def main() -> int:
     ap.add_argument("--limit", type=float, default=2.0, help="allowed growth in percent (default 2)")
     a = ap.parse_args()
     env = {"rustc": tool_version(["rustc", "--version"]), "valgrind": tool_version(["valgrind", "--version"])}
-    counts = run_benchmarks([])
+    counts = run_benchmarks()
     if a.update:
         with open(BASELINE, "w") as f:
             json.dump({"environment": env, "instructions": dict(sorted(counts.items()))}, f, indent=1)
