@@ -28,7 +28,7 @@ use nalgebra::{DMatrix, Matrix1, Matrix2, Vector2};
 
 // ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (benches/adaptive.rs)
 const A: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
-const B: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+const B: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
 
 /// Samples per benchmark run of the per-sample kernels (counts are totals).
 const SAMPLES: usize = 1000;
@@ -200,8 +200,11 @@ macro_rules! benchmarks {
     };
 }
 
+/// A benchmark's name and its setup, which returns the counted work.
+type Benchmark = (&'static str, fn() -> Measured);
+
 /// Every benchmark, named `group::kernel::case` (the names of the baseline).
-const BENCHMARKS: &[(&str, fn() -> Measured)] = benchmarks![
+const BENCHMARKS: &[Benchmark] = benchmarks![
     "estimator::estimator_update_x1000::shift" => estimator_update_x1000(estimator_setup(false)),
     "estimator::estimator_update_x1000::delta" => estimator_update_x1000(estimator_setup(true)),
     "riccati::riccati_n2_generic::dare_cold" => riccati_n2_generic(riccati_args(false, false)),

@@ -19,7 +19,7 @@ fn main() {
     let n: usize = arg(4).map_or(3000, |s| s.parse().expect("N"));
     let threads: usize = arg(5).map_or(1, |s| s.parse().expect("threads"));
     let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
-    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
     let plant = PlantSpec::Armax(ArmaxPlant::new(&a, &b, &[]).unwrap());
     let cfg = Config::new(form, 0.5, 2);
     let seeds: Vec<u64> = (0..n_seeds).collect();

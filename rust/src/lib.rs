@@ -25,6 +25,14 @@
 //! - `flat`       flat state vectors (a controller's complete state, exact round trip)
 //! - `py/`        the only place that knows Python (feature `python`)
 
+// Two lints this crate turns off, each for a reason:
+// - `!(x > 0.0)` is how the checks reject NaN together with the out-of-range values
+//   (every comparison with NaN is false); a `partial_cmp` would hide that intent;
+// - the numeric kernels index several arrays with the subscripts of the equations they
+//   implement (`r[i] -= m[i * n + j] * x[j]`); iterator chains would hide the subscripts.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![allow(clippy::needless_range_loop)]
+
 pub mod adaptive;
 pub mod error;
 pub mod estimate;

@@ -541,7 +541,7 @@ mod tests {
                 .map(|i| match (trial + i) % 5 {
                     0 => 0.0,
                     1 => -0.0,
-                    _ => rnd(&mut seed) * 10f64.powi((trial % 9) as i32 - 4),
+                    _ => rnd(&mut seed) * 10f64.powi((trial % 9) - 4),
                 })
                 .collect();
             let ts = 0.05 + rnd(&mut seed).abs();

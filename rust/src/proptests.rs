@@ -28,9 +28,12 @@ fn matrix(rows: usize, cols: usize) -> impl Strategy<Value = DMatrix<f64>> {
     prop::collection::vec(entry(), rows * cols).prop_map(move |v| DMatrix::from_vec(rows, cols, v))
 }
 
+/// `(A, B, Q, R, S)`: a Riccati problem, the cross term `S` optional.
+type RiccatiData = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, Option<DMatrix<f64>>);
+
 /// (a, b, q = CCᵀ, r = DDᵀ (+ εI), s?) with n ≤ 5, m ≤ 3; the products may overflow to
 /// inf, which the solver must refuse with a typed error.
-fn riccati_data() -> impl Strategy<Value = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, Option<DMatrix<f64>>)> {
+fn riccati_data() -> impl Strategy<Value = RiccatiData> {
     (1usize..=5, 1usize..=3).prop_flat_map(|(n, m)| {
         (matrix(n, n), matrix(n, m), matrix(n, n), matrix(m, m), prop::option::of(matrix(n, m)), any::<bool>()).prop_map(
             |(a, b, c, d, s, reg)| {

@@ -439,7 +439,7 @@ pub fn markov_numerators(f: &[f64], g: &[f64], h: &[f64], acoef: &[f64], n: usiz
 /// `p × n`, `p` divides `n`). Returns `(A_1 … A_ν as ν blocks of p × p, cond₁(O_ν))`, or
 /// `None` when `O_ν` is singular; `cond₁ = ‖O_ν‖₁ ‖O_ν⁻¹‖₁`.
 pub fn observability_fraction(f: &[f64], h: &[f64], n: usize, p: usize) -> Option<(Vec<f64>, f64)> {
-    if p == 0 || n % p != 0 || n == 0 {
+    if p == 0 || !n.is_multiple_of(p) || n == 0 {
         return None;
     }
     let nu = n / p;
@@ -564,7 +564,7 @@ mod tests {
         }
         let h = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0];
         let (coefs, cond) = observability_fraction(&f, &h, 4, 2).unwrap();
-        assert!(cond >= 1.0 && cond < 10.0, "{cond}");
+        assert!((1.0..10.0).contains(&cond), "{cond}");
         for (got, want) in coefs.iter().zip(a1.iter().chain(&a2)) {
             assert!((got - want).abs() < 1e-15, "{coefs:?}");
         }

@@ -274,7 +274,7 @@ impl<'a> SimLoop<'a> {
             return false;
         }
         self.res.stats.push(err, u, t >= self.window.0 && t <= self.window.1);
-        if self.record.trajectories && k % self.record.decimate == 0 {
+        if self.record.trajectories && k.is_multiple_of(self.record.decimate) {
             self.res.t.push(t as u64);
             self.res.y.push(y);
             self.res.u.push(u);

@@ -338,7 +338,7 @@ fn set_theta_refuses_nonfinite_and_wrong_lengths() {
 #[test]
 fn monte_carlo_is_thread_count_independent_and_equals_single_runs() {
     let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
-    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_29, -0.005_945_432_405_580_457];
+    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
     let plant = PlantSpec::Armax(ArmaxPlant::new(&a, &b, &[]).unwrap());
     let seeds: Vec<u64> = (0..9).collect();
     let sigma = 0.1f64.sqrt();

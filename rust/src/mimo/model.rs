@@ -40,7 +40,7 @@ pub(crate) fn check_channels(p: usize) -> Result<()> {
 /// The degree `k` of a matrix polynomial stored in `m` (`m.len() = k p²`).
 pub(crate) fn degree(name: &str, m: &[f64], p: usize) -> Result<usize> {
     let pp = p * p;
-    if m.len() % pp != 0 {
+    if !m.len().is_multiple_of(pp) {
         return Err(Error::Shape(format!(
             "{name} must hold p×p = {p}×{p} coefficient matrices ({} numbers is not a multiple of {pp})",
             m.len()
@@ -415,7 +415,7 @@ pub fn spectrum_inside(m: &[f64], k: usize, region: Region, w: &mut SpectrumWork
         _ => poly::charpoly_fixed::<4>(m, coef),
     }
     match region {
-        Region::Disc(r) if r == 1.0 => poly::schur_stable_in(coef, &mut w.ws),
+        Region::Disc(1.0) => poly::schur_stable_in(coef, &mut w.ws),
         Region::Disc(r) => poly::schur_stable_monic(&coef[1..], r, &mut w.ws),
         Region::LeftHalfPlane => poly::hurwitz_stable(coef),
     }

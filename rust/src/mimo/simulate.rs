@@ -172,7 +172,7 @@ impl<'a> Run<'a> {
             return false;
         }
         self.res.stats.push(y, u, t >= self.window.0 && t <= self.window.1);
-        if self.record.trajectories && k % self.record.decimate == 0 {
+        if self.record.trajectories && k.is_multiple_of(self.record.decimate) {
             self.res.t.push(t as u64);
             self.res.y.extend_from_slice(y);
             self.res.u.extend_from_slice(u);
