@@ -1,4 +1,4 @@
-"""The package's import graph has no cycle, and every public name is importable.
+"""The package's import graph has no cycle, every public name is importable, and removed names stay removed.
 
 A module that imports one that imports it back (even lazily, inside a function) is the
 kind of coupling that makes a change in one place break another; this test reads every
@@ -10,6 +10,8 @@ from __future__ import annotations
 import ast
 import importlib
 import pathlib
+
+import pytest
 
 import lqgltr
 
@@ -76,7 +78,10 @@ def test_public_names_resolve():
         assert getattr(lqgltr, name) is not None, name
 
 
-def test_models_module_keeps_old_names():
-    models = importlib.import_module("lqgltr.models")
-    for name in ("StateSpace", "DiscreteStateSpace", "ARMAX", "shift_to_delta", "delta_to_shift", "zoh"):
-        assert getattr(models, name) is getattr(lqgltr, name)
+def test_removed_compatibility_names_stay_removed():
+    # the package's lazy __getattr__ must not bring a removed module back
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("lqgltr.models")
+    with pytest.raises(AttributeError):
+        lqgltr.models  # noqa: B018
+    assert "models" not in dir(lqgltr)

@@ -1,4 +1,4 @@
-"""Tests of lqgltr.models against the paper's numbers, closed forms and scipy/numpy."""
+"""Tests of the model classes (lti, armax) against the paper's numbers, closed forms and scipy/numpy."""
 
 from __future__ import annotations
 

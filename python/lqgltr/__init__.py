@@ -58,7 +58,7 @@ __version__ = _core.__version__
 
 #: Submodules loaded on first use (``lqgltr.paper``, ``lqgltr.plots`` after ``import
 #: lqgltr``), so that importing the package does not import matplotlib or the study code.
-_LAZY_SUBMODULES = ("cli", "interop", "models", "paper", "plots")
+_LAZY_SUBMODULES = ("cli", "interop", "paper", "plots")
 
 
 def __getattr__(name):
