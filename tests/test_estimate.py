@@ -461,22 +461,16 @@ def test_set_theta_accepts_array_like_and_orders_are_capped():
         lqgltr.Estimator(est_mod.MAX_ORDER + 1, 1)
 
 
-def test_old_mapping_names_are_deprecated_aliases_of_the_estimator_maps():
+def test_estimator_maps_are_not_the_model_conversion():
     a, b, c = [0.3, -0.2], [1.0, 0.4], [0.5]
     new = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
-    with pytest.warns(DeprecationWarning, match="estimator_shift_to_delta") as rec:
-        old = est_mod.shift_to_delta(a, b, c, Ts=0.2)
-    assert "model conversion" in str(rec[0].message)
-    for x, y in zip(old, new):
-        np.testing.assert_array_equal(x, y)
-    with pytest.warns(DeprecationWarning, match="estimator_delta_to_shift"):
-        back = est_mod.delta_to_shift(*new, Ts=0.2)
-    for x, y in zip(back, est_mod.estimator_delta_to_shift(*new, Ts=0.2)):
-        np.testing.assert_array_equal(x, y)
+    for x, y in zip(est_mod.estimator_delta_to_shift(*new, Ts=0.2), (a, b, c)):
+        np.testing.assert_allclose(x, y, rtol=1e-12)
     assert {"estimator_shift_to_delta", "estimator_delta_to_shift"} <= set(est_mod.__all__)
-    assert "shift_to_delta" not in est_mod.__all__
+    # the model conversion lives in lqgltr.armax only: no second name here to confuse it with
+    assert not hasattr(est_mod, "shift_to_delta") and not hasattr(est_mod, "delta_to_shift")
     # the estimator's map is not the model conversion: C is not padded to the order of A
-    _, _, gamma = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
+    _, _, gamma = new
     _, _, gamma_model = lqgltr.shift_to_delta(a, b, c, Ts=0.2)
     assert gamma.shape == (1,) and gamma_model.shape == (2,)
 

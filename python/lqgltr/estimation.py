@@ -45,17 +45,13 @@ estimator's parameters: each polynomial with its own order (``na``, ``nb``, ``nc
 ``Cbar`` unscaled, the form in which the delta regressors of (42) are linear in the
 parameters.  The model conversion :func:`lqgltr.shift_to_delta` (``lqgltr.ARMAX``)
 pads ``A``, ``B``, ``C`` to one order and maps the monic ``C`` like ``A``: a different
-convention (``docs/conventions.md``, "Delta parametrisation (42)").  The former names
-``shift_to_delta`` / ``delta_to_shift`` of this module are deprecated aliases of the
-estimator's maps.
+convention (``docs/conventions.md``, "Delta parametrisation (42)").
 
 The time base of an estimator is ``form="shift"``/``"delta"`` with ``Ts``, or an
 :class:`lqgltr.TimeBase`.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 
@@ -334,26 +330,3 @@ def estimator_delta_to_shift(alpha, beta, gamma=(), *, Ts):
     out = _core.delta_to_shift(_poly(alpha, "alpha"), _poly(beta, "beta"), _poly(gamma, "gamma"), Ts)
     return _finite_polys(("a", "b", "c"), out, Ts)
 
-
-_DEPRECATED = (
-    "lqgltr.estimation.{old} is deprecated: use lqgltr.estimation.{new}, the estimator's "
-    "parametrisation (each polynomial with its own order, Cbar unscaled). It is not "
-    "lqgltr.{old}, the model conversion, which pads A, B, C to one order and maps the "
-    "monic C like A."
-)
-
-
-def shift_to_delta(a, b, c=(), *, Ts):
-    """Deprecated alias of :func:`estimator_shift_to_delta` (not the model conversion
-    :func:`lqgltr.shift_to_delta`)."""
-    warnings.warn(_DEPRECATED.format(old="shift_to_delta", new="estimator_shift_to_delta"),
-                  DeprecationWarning, stacklevel=2)
-    return estimator_shift_to_delta(a, b, c, Ts=Ts)
-
-
-def delta_to_shift(alpha, beta, gamma=(), *, Ts):
-    """Deprecated alias of :func:`estimator_delta_to_shift` (not the model conversion
-    :func:`lqgltr.delta_to_shift`)."""
-    warnings.warn(_DEPRECATED.format(old="delta_to_shift", new="estimator_delta_to_shift"),
-                  DeprecationWarning, stacklevel=2)
-    return estimator_delta_to_shift(alpha, beta, gamma, Ts=Ts)
