@@ -612,9 +612,10 @@ def test_simulation_result_carries_its_loop_config():
     cfg = r.config
     assert isinstance(cfg, lqgltr.LoopConfig)
     assert (cfg.form, cfg.Ts, cfg.P0, cfg.theta0) == ("shift", 0.5, 10.0, (0.0, 0.0, 0.0, 0.0))
-    assert cfg["P0"] == cfg["p0"] == 10.0 and cfg["ts"] == 0.5  # the former dict's keys
-    with pytest.raises(KeyError):
-        cfg["bogus"]
+    assert cfg["P0"] == 10.0 and cfg["Ts"] == 0.5
+    for key in ("bogus", "p0", "ts"):  # field names only
+        with pytest.raises(KeyError):
+            cfg[key]
     again = lqgltr.simulate(plant, N=60, seed=2, **cfg.to_dict())
     np.testing.assert_array_equal(again.y, r.y)
     with pytest.raises(lqgltr.InvalidParameterError, match="contradicts"):

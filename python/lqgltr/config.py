@@ -35,8 +35,6 @@ __all__ = ["LoopConfig", "DEFAULTS"]
 # ---------------------------------------------------------------- the configuration
 
 _CORE = _core.loop_defaults()
-# the legacy keys of the dict that SimulationResult.config used to be
-_LEGACY_KEYS = {"ts": "Ts", "p0": "P0"}
 
 
 @dataclass(frozen=True)
@@ -168,12 +166,10 @@ class LoopConfig:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def __getitem__(self, key: str) -> Any:
-        """Read-only mapping access, ``cfg["P0"]``; the keys ``"ts"`` and ``"p0"`` of the
-        dict ``SimulationResult.config`` used to be still work."""
-        name = _LEGACY_KEYS.get(key, key)
-        if not isinstance(name, str) or name not in self.__dataclass_fields__:
+        """Read-only mapping access by field name, ``cfg["P0"]``."""
+        if not isinstance(key, str) or key not in self.__dataclass_fields__:
             raise KeyError(key)
-        return getattr(self, name)
+        return getattr(self, key)
 
 
 #: The default configuration (the core's defaults; ``rho`` for the default form).
