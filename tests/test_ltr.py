@@ -179,6 +179,13 @@ def test_discrete_filter_gains_match_scipy():
     np.testing.assert_allclose(fd.Kf, Kf_ref / Ts, rtol=1e-9)
     np.testing.assert_allclose(fd.Kp, Kp_ref / Ts, rtol=1e-9)
     np.testing.assert_allclose(fd.Kp, F @ fd.Kf, rtol=1e-9)  # Kpδ = (I + Ts Fδ) Kfδ
+    # one result type: the shift gains are kalman_gains', the delta ones carry their scaling
+    kg = lqgltr.kalman_gains(F, H, Sw, Sv, Ts=Ts)
+    assert type(fg) is type(fd) is type(kg) is lqgltr.KalmanGains
+    assert (fg.form, fd.form, fd.Ts) == ("shift", "delta", Ts)
+    np.testing.assert_allclose(fd.S, kg.S, rtol=1e-9)
+    np.testing.assert_allclose(fd.Kf_delta, kg.Kf_delta, rtol=1e-9)
+    np.testing.assert_allclose(fd.F_delta, kg.F_delta, rtol=1e-12)
 
 
 def test_singular_F_filter_gain_is_defined():

@@ -129,8 +129,12 @@ def test_ltr_functions_model_equals_matrices(seed, form):
         np.testing.assert_array_equal(a.X, c.X)
         fa = lqgltr.discrete_filter_gains(sys, Sw, Sv)
         fb = lqgltr.discrete_filter_gains(Fm, Hm, Sw, Sv, form=form, Ts=Ts)
-        for x, y in zip(fa, fb):
-            np.testing.assert_array_equal(x, y)
+        for name in ("Kp", "Kf", "P", "S", "Kp_delta", "Kf_delta", "F_delta"):
+            x, y = getattr(fa, name), getattr(fb, name)
+            assert (x is None) == (y is None), name
+            if x is not None:
+                np.testing.assert_array_equal(x, y)
+        assert (fa.form, fa.Ts) == (fb.form, fb.Ts) == (form, Ts if form == "delta" else None)
         Kc = b.Kc
         ka = lqgltr.compensator(sys, Kc, fa.Kf)
         kb = lqgltr.compensator(Fm, Gm, Hm, Kc, fa.Kf, form=form, Ts=Ts)

@@ -39,7 +39,6 @@ from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_
 from ._study import load_sweep, summarize, sweep
 from .ltr import (
     ConvergenceStudy,
-    FilterGains,
     LQGain,
     LQGProblem,
     RecoveryResult,
@@ -108,7 +107,6 @@ __all__ = [
     "MimoMonteCarloResult",
     # LTR design and analysis
     "ConvergenceStudy",
-    "FilterGains",
     "LQGain",
     "LQGProblem",
     "RecoveryResult",

@@ -53,7 +53,7 @@ from .errors import (
     SingularMatrixError,
 )
 from . import _external
-from .riccati import care, dare, kalman_gains, kalman_gains_continuous
+from .riccati import KalmanGains, care, dare, kalman_gains, kalman_gains_continuous
 from ._validate import (
     _as_float_array,
     _input_matrix,
@@ -69,7 +69,6 @@ from .timebase import FORMS, TimeBase
 
 __all__ = [
     "LQGProblem",
-    "FilterGains",
     "LQGain",
     "RecoveryResult",
     "ConvergenceStudy",
@@ -102,14 +101,9 @@ def _care(a, b, q, r):
     return care(a, b, q, r)
 
 
-def _kalman(F, H, Sw, Sv):
-    """Stationary Kalman predictor and filter gains, shift form: ``(Kp, Kf, P)``.
-
-    :func:`lqgltr.kalman_gains`: ``P`` from (5) (dual DARE), ``Kf`` from (8), ``Kp = F Kf``
-    (4); ``Kf`` is never formed as ``F⁻¹ Kp`` (``F`` may be singular).
-    """
-    g = kalman_gains(F, H, Sw, Sv)
-    return g.Kp, g.Kf, g.P
+def _delta_gains(Kp, Kf, P, S, F_delta, Ts):
+    """The :class:`~lqgltr.KalmanGains` of the delta form: ``Kp``, ``Kf`` already delta-scaled."""
+    return KalmanGains(Kp=Kp, Kf=Kf, P=P, S=S, Kp_delta=Kp, Kf_delta=Kf, F_delta=F_delta, Ts=Ts, form="delta")
 
 
 # ----------------------------------------------------------------------------
@@ -243,25 +237,6 @@ class LQGain(NamedTuple):
 
     Kc: np.ndarray
     X: np.ndarray
-
-
-class FilterGains(NamedTuple):
-    """Stationary filter gains in the scaling of one formulation.
-
-    Attributes
-    ----------
-    Kp : (n, p) ndarray
-        Predictor gain: ``Kp`` (4), ``Kpδ = Kp/Ts``, or ``Kf`` (continuous,
-        where predictor and filter coincide).
-    Kf : (n, p) ndarray
-        Filter gain: ``Kf`` (8), ``Kfδ = Kf/Ts``, or ``K_f^c`` (36).
-    P : (n, n) ndarray
-        Error covariance of (5) (one-step prediction), or ``P_μ`` of (35).
-    """
-
-    Kp: np.ndarray
-    Kf: np.ndarray
-    P: np.ndarray
 
 
 def _check_minimum_phase(sys, what):
@@ -474,9 +449,10 @@ def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
 
     Returns
     -------
-    FilterGains
-        shift: ``(Kp, Kf, P)``; delta: ``(Kpδ, Kfδ, P) = (Kp/Ts, Kf/Ts, P)``
-        with ``Kpδ = (I + Ts Fδ) Kfδ``.
+    KalmanGains
+        shift: ``Kp``, ``Kf``, ``P``, ``S`` of :func:`lqgltr.kalman_gains`; delta:
+        ``Kp = Kpδ = Kp/Ts``, ``Kf = Kfδ = Kf/Ts`` (with ``Kpδ = (I + Ts Fδ) Kfδ``), the
+        same ``P`` and ``S``.
 
     Raises
     ------
@@ -495,10 +471,11 @@ def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
     Sv = _square("Sv", Sv)
     if Sw.shape != (n, n) or Sv.shape != (p, p):
         raise ShapeError(f"Sw must be ({n}, {n}) and Sv ({p}, {p}); got {Sw.shape}, {Sv.shape}")
-    Kp, Kf, P = _kalman(_shift_matrix(F, tb), H, Sw, Sv)
+    # (4), (5), (8): P from the dual DARE, Kf = P Hᵀ S⁻¹, Kp = F Kf (Kf never F⁻¹ Kp)
+    g = kalman_gains(_shift_matrix(F, tb), H, Sw, Sv)
     if form == "delta":
-        return FilterGains(Kp / Ts, Kf / Ts, P)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
-    return FilterGains(Kp, Kf, P)
+        return _delta_gains(g.Kp / Ts, g.Kf / Ts, g.P, g.S, F, Ts)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
+    return g
 
 
 def continuous_filter_gain(*args, W=None, mu=1.0):
@@ -523,8 +500,9 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
 
     Returns
     -------
-    FilterGains
-        ``(Kf, Kf, P)``: in continuous time predictor and filter coincide.
+    KalmanGains
+        ``form="continuous"``: ``Kp = Kf = K_f^c`` (in continuous time predictor and
+        filter coincide), ``P = P_μ``, ``S = μ I``.
     """
     _, (A, C), rest = _parse("continuous_filter_gain", args, 2, None, None,
                              allowed=("continuous",), default="continuous")
@@ -538,8 +516,7 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
         raise ShapeError(f"W must have shape ({n}, {n}), got {W.shape}")
     mu = _positive_scalar("mu", mu)
     # eqs. (35)-(36): the continuous Kalman gain with V = μ I, no cross intensity
-    g = kalman_gains_continuous(A, C, W, mu * np.eye(C.shape[0]))
-    return FilterGains(g.Kf, g.Kf, g.P)
+    return kalman_gains_continuous(A, C, W, mu * np.eye(C.shape[0]))
 
 
 # ----------------------------------------------------------------------------
@@ -1021,16 +998,20 @@ class LQGProblem:
 
     @property
     def filter_gains(self):
-        """:class:`FilterGains` ``(Kp, Kf, P)`` in the plant's scaling (``P`` is ``None``
-        when ``Kf`` was given)."""
+        """:class:`~lqgltr.KalmanGains` in the plant's scaling (``P`` and ``S`` are
+        ``None`` when ``Kf`` was given)."""
         def make():
             sys, tb = self.plant, self.timebase
             if self._Kf is not None:
                 n, p = sys.nstates, sys.noutputs
                 Kf = _filter_gain_matrix("Kf", self._Kf, n, p)
                 F = sys.A if tb.kind == "continuous" else sys.F
-                Kp = Kf if tb.kind == "continuous" else _shift_matrix(F, tb) @ Kf  # (4); after (22)
-                return FilterGains(Kp, Kf, None)
+                if tb.kind == "continuous":
+                    return KalmanGains(Kp=Kf, Kf=Kf, P=None, form="continuous")
+                Kp = _shift_matrix(F, tb) @ Kf  # (4); after (22)
+                if tb.kind == "delta":
+                    return _delta_gains(Kp, Kf, None, None, F, tb.Ts)
+                return KalmanGains(Kp=Kp, Kf=Kf, P=None)
             Sw, Sv, W, mu = self._noise
             if tb.kind == "continuous":
                 return continuous_filter_gain(sys, W, mu)

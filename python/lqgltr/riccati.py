@@ -532,34 +532,46 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
 
 @dataclass(frozen=True)
 class KalmanGains:
-    """Stationary Kalman gains (see :func:`kalman_gains`).
+    """Stationary Kalman gains in the scaling of one formulation.
+
+    The result of :func:`kalman_gains`, :func:`kalman_gains_continuous`,
+    :func:`lqgltr.discrete_filter_gains`, :func:`lqgltr.continuous_filter_gain` and
+    :attr:`lqgltr.LQGProblem.filter_gains`.
 
     Attributes
     ----------
     Kp : (N, P) ndarray
-        Predictor gain, eq. (4).
+        Predictor gain in the scaling of ``form``: ``Kp`` (4) (shift), ``Kpδ = Kp/Ts``
+        (delta), or the continuous gain ``K`` (predictor and filter coincide).
     Kf : (N, P) ndarray
-        Filter gain, eq. (8); ``Kp = F Kf``.
-    P : (N, N) ndarray
-        Stabilising solution of the Riccati equation (5).
-    S : (P, P) ndarray
-        Innovation covariance ``H P Hᵀ + Sv``.
+        Filter gain in the scaling of ``form``: ``Kf`` (8) (``Kp = F Kf``),
+        ``Kfδ = Kf/Ts`` (``Kpδ = (I + Ts Fδ) Kfδ``), or ``K_f^c`` (36).
+    P : (N, N) ndarray or None
+        Stabilising solution of the Riccati equation (5) (the one-step prediction error
+        covariance), or ``P_μ`` of (35); ``None`` when the gains were given, not designed.
+    S : (P, P) ndarray or None
+        Innovation covariance ``H P Hᵀ + Sv`` (discrete) or the measurement-noise
+        intensity ``V`` (continuous); ``None`` when the gains were given.
     Kp_delta, Kf_delta : (N, P) ndarray or None
-        Delta-form gains ``Kp/Ts``, ``Kf/Ts`` of (21)-(22), when ``Ts`` is given.
+        Delta-form gains ``Kp/Ts``, ``Kf/Ts`` of (21)-(22): set by :func:`kalman_gains`
+        when ``Ts`` is given, and for ``form="delta"`` (then they are ``Kp``, ``Kf``).
     F_delta : (N, N) ndarray or None
-        ``(F - I)/Ts``; ``Kp_delta = (I + Ts F_delta) Kf_delta``.
+        ``Fδ = (F - I)/Ts``, set with ``Kp_delta``; ``Kp_delta = (I + Ts F_delta) Kf_delta``.
     Ts : float or None
-        The sampling period used for the delta form.
+        The sampling period of the delta form.
+    form : {"shift", "delta", "continuous"}
+        The formulation whose scaling ``Kp`` and ``Kf`` are in.
     """
 
     Kp: np.ndarray
     Kf: np.ndarray
-    P: np.ndarray
-    S: np.ndarray
+    P: Optional[np.ndarray]
+    S: Optional[np.ndarray] = None
     Kp_delta: Optional[np.ndarray] = None
     Kf_delta: Optional[np.ndarray] = None
     F_delta: Optional[np.ndarray] = None
     Ts: Optional[float] = None
+    form: str = "shift"
 
 
 def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
@@ -589,8 +601,8 @@ def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
     Returns
     -------
     KalmanGains
-        ``.Kp``, ``.Kf``, ``.P``, ``.S`` and, with ``Ts``, ``.Kp_delta``,
-        ``.Kf_delta``, ``.F_delta``.
+        ``form="shift"``: ``.Kp``, ``.Kf``, ``.P``, ``.S`` and, with ``Ts``,
+        ``.Kp_delta``, ``.Kf_delta``, ``.F_delta``.
 
     Raises
     ------
@@ -674,8 +686,8 @@ def kalman_gains_continuous(A, C, W, V, *, N=None):
     Returns
     -------
     KalmanGains
-        ``Kp = Kf = K = (P Cᵀ + N) V⁻¹`` (in continuous time predictor and filter
-        coincide), ``P`` the stabilising solution of
+        ``form="continuous"``: ``Kp = Kf = K = (P Cᵀ + N) V⁻¹`` (in continuous time
+        predictor and filter coincide), ``P`` the stabilising solution of
         ``A P + P Aᵀ - (P Cᵀ + N) V⁻¹ (C P + Nᵀ) + W = 0``, and ``S = V``.
 
     Raises
@@ -703,4 +715,4 @@ def kalman_gains_continuous(A, C, W, V, *, N=None):
     K = np.linalg.solve(V, rhs).T
     if not np.all(np.isfinite(K)):
         raise NonFiniteError("the Kalman gain (P Cᵀ + N) V⁻¹ overflows float64")
-    return KalmanGains(Kp=K, Kf=K, P=P, S=V)
+    return KalmanGains(Kp=K, Kf=K, P=P, S=V, form="continuous")
