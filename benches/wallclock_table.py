@@ -1,6 +1,6 @@
-"""The wall-clock table of the loop, the Riccati kernels and the scaling in one run (BENCHMARKS.md, "Wall-clock table"): every
-figure measured in the same invocation on the same machine, so that the ratios between
-rows mean something even when the machine is shared.
+"""The wall-clock table of the loop, the Riccati kernels and the scaling in one run
+(BENCHMARKS.md, "Wall-clock table"): every figure measured in the same invocation on
+the same machine, so that the ratios between rows mean something even when the machine is shared.
 
     python benches/wallclock_table.py                  # Python level + criterion, est. 6-10 min
     python benches/wallclock_table.py --skip-cargo     # the Python-level rows only, ~10 s

@@ -113,7 +113,8 @@ def main(argv=None):
     fig.savefig(path, dpi=100)
     print("wrote", path)
     for (point, form), res in recoveries.items():
-        print(f"  recovery {point} {form:10s} max σ̄(Δ)/σ̄(Φ) = {res.max_ratio:.2e}  closed loop stable: {res.closed_loop_stable}")
+        print(f"  recovery {point} {form:10s} max σ̄(Δ)/σ̄(Φ) = {res.max_ratio:.2e}  "
+              f"closed loop stable: {res.closed_loop_stable}")
     return out, recoveries
 
 

@@ -25,8 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).parent))
 
-import lqgltr  # noqa: E402
 import reference_loop as ref  # noqa: E402
+
+import lqgltr  # noqa: E402
 
 OUT = pathlib.Path(__file__).resolve().parents[1] / "rust" / "src" / "adaptive" / "testdata"
 

@@ -40,7 +40,8 @@ def delta_regression(y, u, t, n, ts, offset=False):
     """(42) generalised: regressand δⁿy[t-n], regressor [-δ^{n-1}y, ..., -y, δ^{n-1}u, ..., u] at t-n
     (and 1 for the offset)."""
     z = delta_k(y, t, n, n, ts)
-    phi = [-delta_k(y, t, n, k, ts) for k in range(n - 1, -1, -1)] + [delta_k(u, t, n, k, ts) for k in range(n - 1, -1, -1)]
+    lags = range(n - 1, -1, -1)
+    phi = [-delta_k(y, t, n, k, ts) for k in lags] + [delta_k(u, t, n, k, ts) for k in lags]
     return z, np.array(phi + [1.0] * offset)
 
 

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_loop as ref
 import scipy.linalg
 
 import lqgltr
 from lqgltr import ARMAX
-
-import reference_loop as ref
 
 PAPER_PLANT = dict(num=[1.0, 5.0], den=[1.0, 6.0, 11.0, 6.0])
 
@@ -477,7 +476,6 @@ def test_hybrid_simulation_equals_exact_discretisation_of_the_coupled_loop():
     Ts, rho = 0.2, 1e-2
     cont = lqgltr.StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
     A, B, C = np.asarray(cont.A), np.asarray(cont.B), np.asarray(cont.C)
-    p = paper_plant(Ts)
     alpha, beta, gamma = lqgltr.shift_to_delta([-1.2, 0.4], [0.05, 0.03], (0.0, 0.0), Ts)
     Am = np.array([[-alpha[0], 1.0], [-alpha[1], 0.0]])
     Bm = np.asarray(beta).reshape(2, 1)

@@ -31,7 +31,8 @@ class _HugeLen:
         return 2**70
 
 
-@pytest.mark.parametrize("seeds", [range(10**12), range(2**64), range(0, 2**70, 3), np.arange(lqgltr.adaptive.MAX_SEEDS + 1)])
+@pytest.mark.parametrize("seeds", [range(10**12), range(2**64), range(0, 2**70, 3),
+                                   np.arange(lqgltr.adaptive.MAX_SEEDS + 1)])
 def test_monte_carlo_counts_the_seeds_before_building_them(seeds):
     t0 = time.perf_counter()
     with pytest.raises(InvalidParameterError, match="more than one monte_carlo call runs"):

@@ -154,7 +154,8 @@ def test_usage_errors_exit_2_with_a_message(tmp_path, capsys, argv, message):
     ("seeds = 3\n[plant]\nnum = [1]\nden = [1, 1]\n[grid]\nTs = [0.5]\nrhoo = [0.1]\n", "unknown keyword 'rhoo'"),
     ("[plant]\nnum = [1]\nden = [1, 1]\n[grid]\nTs = [0.5]\n", "seeds is missing"),
     ("seeds = 3\ncolour = 1\n[plant]\nnum = [1]\nden = [1, 1]\n", "unknown top-level keys ['colour']"),
-    ("seeds = 3\n[plant]\nnum = [1, 2]\nden = [1, 1]\n[grid]\nTs = [0.5]\n", "grid point 0 of 1 (Ts=0.5): the plant at Ts = 0.5: num/den must be strictly"),
+    ("seeds = 3\n[plant]\nnum = [1, 2]\nden = [1, 1]\n[grid]\nTs = [0.5]\n",
+     "grid point 0 of 1 (Ts=0.5): the plant at Ts = 0.5: num/den must be strictly"),
 ])
 def test_bad_study_files_exit_2_before_any_run(tmp_path, capsys, text, message):
     study = _write(tmp_path, text)

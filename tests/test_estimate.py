@@ -318,7 +318,8 @@ def test_delta_equals_shift_with_consistent_prior(method, nc):
     hd = lqgltr.estimate(
         y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
     )
-    mapped = np.array([np.r_[est_mod.estimator_delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
+    to_shift = est_mod.estimator_delta_to_shift
+    mapped = np.array([np.r_[to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
     assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
     # shift_polynomials of a delta estimator gives the same mapping
     est = lqgltr.Estimator(na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995)

@@ -12,9 +12,8 @@ from __future__ import annotations
 import json
 import pathlib
 
-import pytest
-
 import golden_cases as gc
+import pytest
 
 GOLDEN = json.loads((pathlib.Path(__file__).parent / "data" / "golden.json").read_text())
 

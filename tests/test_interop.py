@@ -14,8 +14,8 @@ from lqgltr import (
     InvalidParameterError,
     ShapeError,
     StateSpace,
+    interop,
 )
-from lqgltr import interop
 
 PLANT_NUM, PLANT_DEN = [1.0, 5.0], [1.0, 6.0, 11.0, 6.0]
 

@@ -58,7 +58,8 @@ def test_bad_lanes_override_is_a_typed_error(monkeypatch):
         lqgltr.monte_carlo(paper_plant(0.5), seeds=range(3), N=50)
 
 
-@pytest.mark.parametrize("form, kw", [("continuous", {"rho": 1e-3}), ("shift", {"rho": 1e-2}), ("delta", {"rho": 1e-2})])
+@pytest.mark.parametrize("form, kw", [("continuous", {"rho": 1e-3}), ("shift", {"rho": 1e-2}),
+                                      ("delta", {"rho": 1e-2})])
 def test_forms_without_lanes_run_the_scalar_engine(monkeypatch, form, kw):
     """The continuous form and the LQ designs (ρ > 0) have no lane engine (a warm
     Riccati solve per sample; the ``monte_carlo`` docstring, BENCHMARKS.md "Monte

@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_loop_mimo as ref
 
 import lqgltr
 from lqgltr import mimo
 from lqgltr import quadtank as qt
-
-import reference_loop_mimo as ref
 
 NONE = np.zeros((0, 2, 2))
 
@@ -134,7 +133,8 @@ def test_matrix_delta_map_is_the_scalar_map_entry_by_entry_and_inverts():
                 g = 0.37
                 lhs = sum(A[k, r, c] * (1 + 0.4 * g) ** (1 - k) for k in range(2)) / 0.16
                 assert abs(lhs - np.polyval(np.r_[0.0, al[:, r, c]], g)) < 1e-12
-            np.testing.assert_allclose(be[:, r, c], lqgltr.shift_to_delta(A[:, 0, 0], B[:, r, c], (), 0.4)[1], rtol=1e-14)
+            beta = lqgltr.shift_to_delta(A[:, 0, 0], B[:, r, c], (), 0.4)[1]
+            np.testing.assert_allclose(be[:, r, c], beta, rtol=1e-14)
     A2, B2, C2 = mimo.mimo_delta_to_shift(al, be, ga, 0.4)
     np.testing.assert_allclose(A2, A, atol=1e-12)
     np.testing.assert_allclose(B2, B, atol=1e-12)

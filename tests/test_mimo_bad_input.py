@@ -8,6 +8,8 @@ Non-square plants, mismatched ``p``, singular ``B1`` throughout, NaN: a typed er
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -25,10 +27,12 @@ B2 = np.array([[[1.0, 0.2], [0.1, 0.8]]])
 CASES = [
     # non-square plants
     ("sim-ss-2x1", lambda: lqgltr.simulate(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0, N=20), SH),
-    ("sim-dss-1x2", lambda: lqgltr.simulate(lqgltr.DiscreteStateSpace(0.5 * I2, I2, np.ones((1, 2)), Ts=1.0), N=20), SH),
+    ("sim-dss-1x2",
+     lambda: lqgltr.simulate(lqgltr.DiscreteStateSpace(0.5 * I2, I2, np.ones((1, 2)), Ts=1.0), N=20), SH),
     ("mc-ss-2x1", lambda: lqgltr.monte_carlo(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0, N=20, seeds=[0]), SH),
     ("armax-nonsquare", lambda: mimo.MimoARMAX(np.zeros((1, 2, 3)), np.zeros((1, 2, 3))), SH),
-    ("from-ss-nonsquare", lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0), SH),
+    ("from-ss-nonsquare",
+     lambda: mimo.MimoARMAX.from_state_space(lqgltr.StateSpace(-I2, np.ones((2, 1)), I2), Ts=1.0), SH),
     # mismatched p
     ("armax-A-vs-B", lambda: mimo.MimoARMAX(np.zeros((1, 3, 3)), B2), SH),
     ("armax-C-vs-B", lambda: mimo.MimoARMAX(A2, B2, np.zeros((1, 3, 3))), SH),
@@ -144,7 +148,7 @@ def test_wild_plants_give_finite_results_or_a_typed_error():
         B = rng.standard_normal((2, 2, 2)) * 10 ** rng.uniform(-3, 1)
         plant = mimo.MimoARMAX(A, B, Sigma=0.1, Ts=0.5)
         for form in ("shift", "delta"):
-            _finite_or_diverged(lambda: lqgltr.simulate(plant, form=form, N=300, seed=k, u_max=1e6))
+            _finite_or_diverged(functools.partial(lqgltr.simulate, plant, form=form, N=300, seed=k, u_max=1e6))
 
 
 def test_monte_carlo_seeds_at_and_above_2_63_are_kept_exactly():

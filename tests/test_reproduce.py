@@ -79,7 +79,7 @@ def test_python_dash_m_entry_point():
 
 def test_predictor_rows_in_the_sensitivity_table_and_the_discussion(report):
     rows = {r["key"]: r for r in json.loads((report / "results.json").read_text())}
-    for key, r in rows.items():
+    for r in rows.values():
         if r["form"] == "continuous":
             assert "predictor" not in r  # (16) is a discrete-time law
             continue

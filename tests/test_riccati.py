@@ -8,8 +8,8 @@ import scipy.linalg as sl
 import lqgltr
 from lqgltr import (
     InvalidParameterError,
-    NoStabilizingSolutionError,
     NonFiniteError,
+    NoStabilizingSolutionError,
     ShapeError,
 )
 from lqgltr.riccati import _care_residual, _dare_residual
@@ -303,7 +303,8 @@ def _hard_cases():
         add(f"dare-unctrl-stable-eps{eps:.0e}", "dare", np.diag([1 - eps, 1.2]), [[0], [1]], np.eye(2), [[1.0]])
         # controllable but unobservable, barely unstable mode: closed loop at -eps / 1/(1+eps)
         add(f"care-unobs-unstable-eps{eps:.0e}", "care", [[eps, 1], [0, -1]], [[1], [1]], np.diag([0.0, 1]), [[1.0]])
-        add(f"dare-unobs-unstable-eps{eps:.0e}", "dare", [[1 + eps, 1], [0, 0.5]], [[1], [1]], np.diag([0.0, 1]), [[1.0]])
+        add(f"dare-unobs-unstable-eps{eps:.0e}", "dare", [[1 + eps, 1], [0, 0.5]], [[1], [1]], np.diag([0.0, 1]),
+            [[1.0]])
         # Q = 0, oscillator just right of the axis / outside the circle
         add(f"care-osc-Q0-eps{eps:.0e}", "care", [[eps, 1], [-1, eps]], [[0], [1]], np.zeros((2, 2)), [[1.0]])
         add(f"dare-rot-Q0-eps{eps:.0e}", "dare", (1 + eps) * _rot(0.5), [[0], [1]], np.zeros((2, 2)), [[1.0]])
@@ -328,7 +329,8 @@ def _hard_cases():
     v = rng.standard_normal((5, 5))
     ev = -np.logspace(-4, 4, 5)
     ev[1] = -ev[1]
-    add("care-stiff-nonnormal", "care", v @ np.diag(ev) @ np.linalg.inv(v), rng.standard_normal((5, 2)), np.eye(5), np.eye(2))
+    add("care-stiff-nonnormal", "care", v @ np.diag(ev) @ np.linalg.inv(v), rng.standard_normal((5, 2)), np.eye(5),
+        np.eye(2))
     add("care-stiff-chain", "care", np.diag(-np.logspace(-4, 4, 5)) + np.diag(np.ones(4), 1), np.ones((5, 1)),
         np.eye(5), np.eye(1))
     add("dare-stiff-nonnormal", "dare", v @ np.diag([1e-4, 1e-2, 0.9, 1.5, 1e3]) @ np.linalg.inv(v),
@@ -337,7 +339,8 @@ def _hard_cases():
     b6 = rng.standard_normal((6, 1))
     for z in [1e-4, 1e-6, 1e-8]:
         add(f"care-osc-zeta{z:.0e}", "care",
-            scipy.linalg.block_diag(*[np.array([[0, w], [-w, -2 * z * w]]) for w in [1, 10, 100]]), b6, np.eye(6), np.eye(1))
+            scipy.linalg.block_diag(*[np.array([[0, w], [-w, -2 * z * w]]) for w in [1, 10, 100]]), b6, np.eye(6),
+            np.eye(1))
         add(f"dare-osc-r1m{z:.0e}", "dare", scipy.linalg.block_diag(*[(1 - z) * _rot(t) for t in [0.1, 1, 3]]),
             b6, np.eye(6), np.eye(1))
     # random dense, n = 20 ... 60

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import riccati_peers as rp
 import scipy.linalg as sl
 
 import lqgltr
-import riccati_peers as rp
-from lqgltr.riccati import _dare_residual
 from lqgltr.errors import (
     ConvergenceError,
     InvalidParameterError,
@@ -19,6 +18,7 @@ from lqgltr.errors import (
     NoStabilizingSolutionError,
     ShapeError,
 )
+from lqgltr.riccati import _dare_residual
 
 control = pytest.importorskip("control")
 

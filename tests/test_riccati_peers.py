@@ -14,9 +14,9 @@ import pathlib
 
 import numpy as np
 import pytest
+import riccati_peers as rp
 import scipy.linalg as sl
 
-import riccati_peers as rp
 from lqgltr.riccati import _care_residual, _dare_residual
 
 SCIPY = rp.scipy_cases()

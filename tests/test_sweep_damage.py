@@ -67,8 +67,8 @@ def _rewrite(path, change):
 def _set_column(name, values_of):
     def change(t):
         i = t.column_names.index(name)
-        return t.set_column(i, pa.field(name, t.schema.field(name).type), pa.array(values_of(t.column(name).to_pylist()),
-                                                                                type=t.schema.field(name).type))
+        kind = t.schema.field(name).type
+        return t.set_column(i, pa.field(name, kind), pa.array(values_of(t.column(name).to_pylist()), type=kind))
     return change
 
 

@@ -3,6 +3,7 @@ LQGProblem reading form and Ts from a model, and the one shift↔delta map (42).
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import warnings
 
@@ -33,7 +34,7 @@ def test_timebase_constructors_and_equality():
     assert len({TimeBase.delta(0.1), TimeBase.delta(0.1), TimeBase.shift(0.1)}) == 2
     assert str(TimeBase.delta(0.5)) == "delta"
     assert pickle.loads(pickle.dumps(TimeBase.delta(0.3))) == TimeBase.delta(0.3)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         TimeBase.shift(0.5).Ts = 1.0  # frozen
 
 

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_loop as ref
 
 import lqgltr
 from lqgltr.paper import paper_plant
-
-import reference_loop as ref
 
 
 def _delta_theta(a, b, Ts):

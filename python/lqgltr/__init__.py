@@ -13,7 +13,11 @@ Sign convention (``docs/conventions.md``, stated once for the whole package): th
 from __future__ import annotations
 
 from . import _core
+from . import mimo as mimo  # the submodules imported with the package
+from . import quadtank as quadtank
+from ._study import load_sweep, summarize, sweep
 from .adaptive import AdaptiveController, MonteCarloResult, SimulationResult, monte_carlo, simulate
+from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .config import LoopConfig
 from .errors import (
     ConvergenceError,
@@ -22,21 +26,15 @@ from .errors import (
     InvalidParameterError,
     LqgltrError,
     ModelConventionWarning,
+    NonFiniteError,
     NonMinimumPhaseWarning,
     NoStabilizingSolutionError,
-    NonFiniteError,
     RiccatiError,
     ShapeError,
     SingularMatrixError,
 )
 from .estimation import Estimator, estimate
-from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .lti import DiscreteStateSpace, StateSpace, zoh
-from .timebase import TimeBase
-from . import mimo, quadtank
-from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
-from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
-from ._study import load_sweep, summarize, sweep
 from .ltr import (
     ConvergenceStudy,
     LQGain,
@@ -52,6 +50,9 @@ from .ltr import (
     recovery,
     recovery_for,
 )
+from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
+from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
+from .timebase import TimeBase
 
 __version__ = _core.__version__
 

@@ -62,10 +62,14 @@ MAX_THREADS: int
 
 # ---------------------------------------------------------------- Riccati and Kalman
 
-def dare(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+def dare(
+    a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None
+) -> Tuple[_F64, float, int]:
     """Stabilising DARE solution: (X, relative residual, iterations)."""
 
-def care(a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None) -> Tuple[_F64, float, int]:
+def care(
+    a: _F64, b: _F64, q: _F64, r: _F64, x0: Optional[_F64] = None, s: Optional[_F64] = None, e: Optional[_F64] = None
+) -> Tuple[_F64, float, int]:
     """Stabilising CARE solution: (X, relative residual, iterations)."""
 
 def kalman_gains(f: _F64, h: _F64, sw: _F64, sv: _F64) -> Tuple[_F64, _F64, _F64, _F64]:
@@ -88,7 +92,7 @@ class Estimator:
         p0: Union[float, _F64],
         theta0: Optional[_F64],
         max_trace: Optional[float] = None,
-    ) -> "Estimator": ...
+    ) -> Estimator: ...
     def update(self, y: float, u_prev: float) -> float:
         """One sample; returns the prediction error (NaN for a skipped sample)."""
     @property
@@ -259,7 +263,7 @@ def lane_width(config: _LoopConfigLike) -> int:
 class _AdaptiveController:
     """The adaptive controller: step(y) -> u."""
 
-    def __new__(cls, config: _LoopConfigLike, seed: int = 0) -> "_AdaptiveController": ...
+    def __new__(cls, config: _LoopConfigLike, seed: int = 0) -> _AdaptiveController: ...
     def step(self, y: float, r: float = 0.0) -> float:
         """One sample: y[t] and the set point r[t] in, u[t] out."""
     def get_state(self) -> _F64:
@@ -363,10 +367,14 @@ def mimo_monte_carlo(
 ) -> dict[str, Any]:
     """One multivariable run per seed in parallel; (S, p) statistics, safeguards summed."""
 
-def mimo_shift_to_delta(a: Sequence[float], b: Sequence[float], c: Sequence[float], p: int, ts: float) -> Tuple[list, list, list]:
+def mimo_shift_to_delta(
+    a: Sequence[float], b: Sequence[float], c: Sequence[float], p: int, ts: float
+) -> Tuple[list, list, list]:
     """Eq. (42) entry by entry, each matrix polynomial with its own degree (estimator parametrisation)."""
 
-def mimo_delta_to_shift(alpha: Sequence[float], beta: Sequence[float], gamma: Sequence[float], p: int, ts: float) -> Tuple[list, list, list]:
+def mimo_delta_to_shift(
+    alpha: Sequence[float], beta: Sequence[float], gamma: Sequence[float], p: int, ts: float
+) -> Tuple[list, list, list]:
     """Inverse of mimo_shift_to_delta."""
 
 def mimo_monic_to_delta(m: Sequence[float], p: int, ts: float, inverse: bool) -> list:
@@ -376,7 +384,7 @@ class _MimoController:
     """The multivariable adaptive controller: step(y) -> u (length-p arrays)."""
 
     def __new__(cls, config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None, max_cond: float = 1e4,
-                seed: int = 0) -> "_MimoController": ...
+                seed: int = 0) -> _MimoController: ...
     def step(self, y: _F64) -> _F64:
         """One sample: y[t] in, u[t] out."""
     @property
@@ -413,7 +421,7 @@ class _MimoEstimator:
 
     def __new__(cls, p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
                 forgetting: float, p0: Union[float, _F64], theta0: Optional[_F64] = None,
-                max_trace: Optional[float] = None) -> "_MimoEstimator": ...
+                max_trace: Optional[float] = None) -> _MimoEstimator: ...
     def update(self, y: _F64, u_prev: _F64) -> _F64:
         """One sample; returns the prediction errors (NaN for a skipped sample)."""
     def run(self, y: _F64, u: _F64, u_before: Sequence[float]) -> _F64:

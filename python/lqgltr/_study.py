@@ -44,6 +44,7 @@ import numpy as np
 
 from . import _core
 from . import adaptive as _adaptive
+from ._validate import _index, _positive_scalar, _range_len
 from .adaptive import monte_carlo, simulate
 from .armax import ARMAX
 from .errors import (
@@ -57,7 +58,6 @@ from .errors import (
     SweepSpecError,
 )
 from .lti import DiscreteStateSpace, StateSpace
-from ._validate import _index, _positive_scalar, _range_len
 
 if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays light
     import pandas as pd
@@ -617,7 +617,7 @@ def _dtype(kind: str):
     return kind
 
 
-def _coerce(df: "pd.DataFrame", columns: Mapping) -> "pd.DataFrame":
+def _coerce(df: pd.DataFrame, columns: Mapping) -> pd.DataFrame:
     """The table with the sweep's column order and pandas types."""
     pd = _pd()
     out = {}
@@ -812,7 +812,7 @@ def _write_part(out: str, chunk: _Chunk, table, manifest: bytes) -> None:
     _atomic_write(path, lambda f: pq.write_table(table, f))
 
 
-def _to_frame(tables: list, columns: Mapping) -> "pd.DataFrame":
+def _to_frame(tables: list, columns: Mapping) -> pd.DataFrame:
     """The sweep's table from its parts' Arrow tables, in row order (one function for
     :func:`sweep` and :func:`load_sweep`, so that both return equal frames)."""
     import pyarrow as pa
@@ -856,8 +856,8 @@ def _table_digest(table) -> str:
                 h.update(len(b).to_bytes(8, "little") + b)
         else:
             dtype = np.uint8 if pa.types.is_boolean(col.type) else col.type.to_pandas_dtype()
-            vals = np.asarray(col.fill_null(False if pa.types.is_boolean(col.type) else 0).to_numpy(zero_copy_only=False),
-                              dtype=dtype)
+            filled = col.fill_null(False if pa.types.is_boolean(col.type) else 0)
+            vals = np.asarray(filled.to_numpy(zero_copy_only=False), dtype=dtype)
             h.update(vals.astype(vals.dtype.newbyteorder("<"), copy=False).tobytes())
     return h.hexdigest()
 
@@ -956,7 +956,9 @@ def _out_path(out: Any, what: str = "out") -> str:
     """An output directory path as ``str``: typed errors for the wrong type, bytes, an
     empty string or a NUL."""
     if isinstance(out, bytes) or not isinstance(out, (str, os.PathLike)):
-        raise InvalidParameterError(f"{what} must be a path (str or os.PathLike of str), got {type(out).__name__} {out!r}")
+        raise InvalidParameterError(
+            f"{what} must be a path (str or os.PathLike of str), got {type(out).__name__} {out!r}"
+        )
     path = os.fspath(out)
     if not isinstance(path, str):
         raise InvalidParameterError(f"{what} must be a str path, got {type(path).__name__} {path!r}")
@@ -1046,7 +1048,7 @@ def sweep(
     progress: Union[bool, Callable[[int, int], None]] = True,
     threads: Optional[int] = None,
     **fixed: Any,
-) -> "pd.DataFrame":
+) -> pd.DataFrame:
     """Run the adaptive loop over a grid of configurations × seeds; one row per run.
 
     Each (grid point, seed) is one run of :func:`lqgltr.monte_carlo` (the paper's
@@ -1186,7 +1188,7 @@ def _client_threads(client) -> int:
     return n
 
 
-def _run_study(study: _Study, out: Optional[str], done_names: list, client, threads, progress) -> "pd.DataFrame":
+def _run_study(study: _Study, out: Optional[str], done_names: list, client, threads, progress) -> pd.DataFrame:
     """Run the chunks not yet written (and those whose part fails verification) and
     return the table, the verified parts read back."""
     chunks = study.chunks(threads)
@@ -1265,7 +1267,7 @@ class _Progress:
             self.bar.close()
 
 
-def load_sweep(out: Union[str, os.PathLike], *, partial: bool = False) -> "pd.DataFrame":
+def load_sweep(out: Union[str, os.PathLike], *, partial: bool = False) -> pd.DataFrame:
     """Read back the table a :func:`sweep` with ``out=`` wrote.
 
     Parameters
@@ -1347,11 +1349,11 @@ def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:
 
 
 def summarize(
-    df: "pd.DataFrame",
+    df: pd.DataFrame,
     by: Optional[Union[str, Sequence[str]]] = None,
     quantiles: Sequence[float] = (0.1, 0.9),
     value: str = "var",
-) -> "pd.DataFrame":
+) -> pd.DataFrame:
     """Median, IQR, quantiles and share diverged of ``value`` per grid point.
 
     Parameters
@@ -1443,8 +1445,8 @@ class TransferFunctionPlant:
     :func:`lqgltr.paper.paper_plant` does for the paper's plant)."""
 
     def __init__(self, num, den, sigma2=0.1):
-        from .lti import _tf_coefficients
         from ._validate import _nonneg_scalar
+        from .lti import _tf_coefficients
 
         _tf_coefficients(num, den)  # numbers, a proper ratio: typed errors now, not at the first Ts
         self.num, self.den, self.sigma2 = list(num), list(den), _nonneg_scalar("sigma2", sigma2)
@@ -1570,5 +1572,7 @@ def load_study(path: Union[str, os.PathLike]) -> dict:
            "out": "--out", "progress": "--quiet"}
     for k in fixed:
         if k in own:
-            raise SweepSpecError(f"{os.fspath(path)}: [fixed] {k} is not a keyword of the runs; it is given by {own[k]}")
+            raise SweepSpecError(
+                f"{os.fspath(path)}: [fixed] {k} is not a keyword of the runs; it is given by {own[k]}"
+            )
     return {"plant": plant, "grid": grid, "seeds": doc["seeds"], "fixed": dict(fixed), "chunk": doc.get("chunk")}

@@ -60,19 +60,18 @@ and ``u = 0`` is applied before any design exists):
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence, Union
-
-import numbers
 
 import numpy as np
 
 from . import _control_system, _core
 from . import mimo as _mimo
-from .config import DEFAULTS, LoopConfig
-from .errors import DivergenceError, InvalidParameterError, ShapeError
 from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
+from .config import DEFAULTS, LoopConfig
+from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace
 from .timebase import TimeBase, _resolve_ts
 
@@ -147,7 +146,8 @@ def _as_model(plant: Any) -> Any:
 
 
 def _check_plant(plant: Any) -> None:
-    if not (isinstance(plant, (StateSpace, DiscreteStateSpace)) or all(hasattr(plant, k) for k in ("a", "b", "sigma2"))):
+    is_armax = all(hasattr(plant, k) for k in ("a", "b", "sigma2"))
+    if not (isinstance(plant, (StateSpace, DiscreteStateSpace)) or is_armax):
         _plant_arg(plant, 1.0)  # raises the typed error
 
 
@@ -663,9 +663,11 @@ class AdaptiveController(_core._AdaptiveController):
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
     Ts : float
         Sampling period (default ``DEFAULTS.Ts``, or the time base's).
-    order, nc, method, rho, mu, forgetting, P0, theta0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho, controller, offset
+    order, nc, method, rho, mu, forgetting, P0, theta0, estimate
         As in :func:`simulate` and :class:`LoopConfig`
         (:meth:`AdaptiveController.from_config` takes a :class:`LoopConfig`).
+    hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho, controller, offset
+        As in :func:`simulate` and :class:`LoopConfig`.
     seed : int
         Seeds the warm-up probing input.
     p : int
@@ -739,7 +741,7 @@ class AdaptiveController(_core._AdaptiveController):
         return cls.from_config(cfg, seed=seed)
 
     @classmethod
-    def from_config(cls, config: LoopConfig, seed: int = 0) -> "AdaptiveController":
+    def from_config(cls, config: LoopConfig, seed: int = 0) -> AdaptiveController:
         """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input)."""
         if not isinstance(config, LoopConfig):
             raise InvalidParameterError(f"config must be an lqgltr.LoopConfig, got {type(config).__name__}")
@@ -792,7 +794,7 @@ class AdaptiveController(_core._AdaptiveController):
         """
         super().set_state(np.ascontiguousarray(_real_array("state", state, ndim=1)))
 
-    def copy(self) -> "AdaptiveController":
+    def copy(self) -> AdaptiveController:
         """An independent controller in the same state (same configuration and seed)."""
         c = type(self).from_config(self._config, seed=self._seed)
         c.set_state(self.get_state())

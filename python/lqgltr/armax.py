@@ -18,7 +18,15 @@ import numpy as np
 
 from . import _core, _external
 from ._validate import (
-    _dense_guard, _finite_result, _nonneg_scalar, _omega, _positive_scalar, _readonly, _tol, _vector, _vector_guard,
+    _dense_guard,
+    _finite_result,
+    _nonneg_scalar,
+    _omega,
+    _positive_scalar,
+    _readonly,
+    _tol,
+    _vector,
+    _vector_guard,
 )
 from .errors import InvalidParameterError, ModelConventionWarning, NonFiniteError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _companion, _real_if_close, _tf_coefficients
@@ -205,8 +213,9 @@ class ARMAX:
         kind = _external.foreign_kind(a)
         if kind:
             raise InvalidParameterError(
-                f"ARMAX(a, b) takes coefficient arrays; for a {'python-control' if kind == 'control' else 'scipy.signal'} "
-                f"system use ARMAX.from_{kind}(sys, c=..., sigma2=...)")
+                "ARMAX(a, b) takes coefficient arrays; for a "
+                f"{'python-control' if kind == 'control' else 'scipy.signal'} system "
+                f"use ARMAX.from_{kind}(sys, c=..., sigma2=...)")
         a = _vector("a", a)
         b = _vector("b", b)
         c = _vector("c", c)

@@ -152,7 +152,9 @@ class LoopConfig:
             put("theta0", tuple(_real_array("theta0", self.theta0, ndim=1).tolist()))
         put("estimate", bool(self.estimate))
         if not isinstance(self.offset, (bool, np.bool_)):
-            raise InvalidParameterError(f"offset must be True or False, got {type(self.offset).__name__} {self.offset!r}")
+            raise InvalidParameterError(
+                f"offset must be True or False, got {type(self.offset).__name__} {self.offset!r}"
+            )
         put("offset", bool(self.offset))
         _core.check_config(self)  # the meaning of every value, checked once, in the core
 

@@ -99,7 +99,7 @@ class DivergenceError(LqgltrError, FloatingPointError):
         return (type(self), (str(self), self.t, self.result))
 
     @classmethod
-    def of_run(cls, t: int, N: int, result) -> "DivergenceError":
+    def of_run(cls, t: int, N: int, result) -> DivergenceError:
         """The error of a run (single- or multi-channel) that diverged at sample ``t`` of
         ``N``; ``result`` is its dataclass result up to ``t - 1``. Statistics of samples
         that never came (a window not reached, no sample at all) become ``+inf`` — the

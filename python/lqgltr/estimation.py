@@ -56,9 +56,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._validate import _index, _real, _real_array
+from ._validate import _as_float_array, _finite_result, _index, _positive_scalar, _real, _real_array
 from .errors import ShapeError
-from ._validate import _as_float_array, _finite_result, _positive_scalar
 
 __all__ = ["Estimator", "estimate", "estimator_shift_to_delta", "estimator_delta_to_shift"]
 
@@ -246,9 +245,10 @@ def estimate(
         update overflows float64 for some sample (``|y|`` or ``|u|`` above about
         1e154): scale them.
     InvalidParameterError
-        Zero orders or orders above ``MAX_ORDER`` (1000), ``nc > 0`` with RLS, ``forgetting`` outside (0, 1], ``Ts <= 0``,
-        ``form="delta"`` without ``Ts`` or with a ``Ts`` whose powers ``Ts^±order``
-        leave float64 (``|log10 Ts| · order >= 300``), ``P0`` not positive definite.
+        Zero orders or orders above ``MAX_ORDER`` (1000), ``nc > 0`` with RLS,
+        ``forgetting`` outside (0, 1], ``Ts <= 0``, ``form="delta"`` without ``Ts`` or
+        with a ``Ts`` whose powers ``Ts^±order`` leave float64 (``|log10 Ts| · order >= 300``),
+        ``P0`` not positive definite.
 
     Notes
     -----

@@ -46,14 +46,7 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .errors import (
-    InvalidParameterError,
-    NonMinimumPhaseWarning,
-    ShapeError,
-    SingularMatrixError,
-)
 from . import _external
-from .riccati import KalmanGains, care, dare, kalman_gains, kalman_gains_continuous
 from ._validate import (
     _as_float_array,
     _input_matrix,
@@ -64,7 +57,14 @@ from ._validate import (
     _square,
 )
 from .armax import ARMAX
+from .errors import (
+    InvalidParameterError,
+    NonMinimumPhaseWarning,
+    ShapeError,
+    SingularMatrixError,
+)
 from .lti import DiscreteStateSpace, StateSpace, zoh
+from .riccati import KalmanGains, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import FORMS, TimeBase
 
 __all__ = [

@@ -44,8 +44,18 @@ import numpy as np
 
 from . import _core
 from ._validate import (
-    _as_float_array, _dense_guard, _finite_result, _index, _nonneg_scalar, _omega, _readonly, _real, _real_array,
-    _seed_values, _tol, _window,
+    _as_float_array,
+    _dense_guard,
+    _finite_result,
+    _index,
+    _nonneg_scalar,
+    _omega,
+    _readonly,
+    _real,
+    _real_array,
+    _seed_values,
+    _tol,
+    _window,
 )
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
@@ -332,7 +342,9 @@ class MimoARMAX:
             unknown option.
         """
         if not isinstance(sys, (StateSpace, DiscreteStateSpace)):
-            raise InvalidParameterError(f"sys must be an lqgltr.StateSpace or DiscreteStateSpace, got {type(sys).__name__}")
+            raise InvalidParameterError(
+                f"sys must be an lqgltr.StateSpace or DiscreteStateSpace, got {type(sys).__name__}"
+            )
         if structure not in ("auto", "observability", "scalar"):
             raise InvalidParameterError(f"structure must be 'auto', 'observability' or 'scalar', got {structure!r}")
         if noise not in ("arx", "innovation", "measurement"):
@@ -656,7 +668,8 @@ def _plant_arg(plant, Ts, sigma2):
                  K=K.ravel().tolist())
         return d, S.ravel().tolist(), p
     raise InvalidParameterError(
-        f"a multivariable plant must be an lqgltr.mimo.MimoARMAX, DiscreteStateSpace or StateSpace, got {type(plant).__name__}"
+        "a multivariable plant must be an lqgltr.mimo.MimoARMAX, DiscreteStateSpace or StateSpace, "
+        f"got {type(plant).__name__}"
     )
 
 
@@ -724,7 +737,8 @@ class MimoSimulationResult:
         c = self.config
         A, B, C = _split_theta(self.theta_final, self.p, c.order, c.order, c.nc)
         if c.form != "shift":
-            a, b, g = _core.mimo_delta_to_shift(A.ravel().tolist(), B.ravel().tolist(), C.ravel().tolist(), self.p, c.Ts)
+            a, b, g = _core.mimo_delta_to_shift(A.ravel().tolist(), B.ravel().tolist(), C.ravel().tolist(),
+                                                self.p, c.Ts)
             shp = lambda v, k: np.asarray(v, dtype=float).reshape(k, self.p, self.p)  # noqa: E731
             A, B, C = shp(a, c.order), shp(b, c.order), shp(g, c.nc)
         return MimoARMAX(A, B, C if c.nc else None, Sigma=Sigma, Ts=c.Ts)
@@ -894,7 +908,8 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
     da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MimoMonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (as lqgltr.monte_carlo)
-        seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list) < 2**63 else np.uint64), var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
+        seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list) < 2**63 else np.uint64),
+        var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]), diverged=da > 0, diverged_at=da, window=win, N=N, p=p,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()})
 
@@ -909,8 +924,10 @@ class MimoAdaptiveController(_core._MimoController):
     ----------
     p : int
         Number of channels.
-    form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate, hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
+    form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate
         As in :class:`lqgltr.AdaptiveController` (``order`` per channel, ``n p`` states).
+    hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
+        As in :class:`lqgltr.AdaptiveController`.
     theta0 : (d, p) array_like, optional
     max_cond : float, optional
         Bound on ``cond(HĜ)`` (default ``1e4``).
@@ -1029,7 +1046,9 @@ def recovery_of_model(model: MimoARMAX, omega, form="shift", *, rho=None, mu=1.0
     else:
         Kf, *_ = np.linalg.lstsq(F, Kp, rcond=None)
         if not np.allclose(F @ Kf, Kp, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(Kp).max())):
-            raise InvalidParameterError("F is singular and F Kf = Kp has no solution: give an ARX model or C with F invertible")
+            raise InvalidParameterError(
+                "F is singular and F Kf = Kp has no solution: give an ARX model or C with F invertible"
+            )
     if form == "shift":
         return recovery(sysd, Kf, omega, rho=rho, warn=warn)
     if form == "delta":  # the same realisation in delta form: Fδ = (F - I)/Ts, Kfδ = Kf/Ts

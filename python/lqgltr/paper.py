@@ -22,9 +22,9 @@ from typing import Callable, Optional
 import numpy as np
 
 from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
-from .errors import DivergenceError
 from .armax import ARMAX
 from .config import DEFAULTS
+from .errors import DivergenceError
 
 __all__ = [
     "CASES",
@@ -97,8 +97,10 @@ class Case:
 
 
 CASES = (
-    Case("continuous_Ts0.5", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.5, 1e-3, 0.2090, "Fig. 1"),
-    Case("continuous_Ts0.2", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.2, 1e-3, 0.6051, "Fig. 2"),
+    Case("continuous_Ts0.5", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.5, 1e-3,
+         0.2090, "Fig. 1"),
+    Case("continuous_Ts0.2", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.2, 1e-3,
+         0.6051, "Fig. 2"),
     Case("delta_Ts0.5", "delta model, cheap-control LTR (24)", "delta", 0.5, 0.0, 0.2956, "Fig. 3"),
     Case("delta_Ts0.2", "delta model, cheap-control LTR (24)", "delta", 0.2, 0.0, 0.5584, "Fig. 4"),
     Case("shift_Ts0.5", "shift model, cheap-control LTR (12)", "shift", 0.5, 0.0, None, None),
@@ -502,7 +504,8 @@ def _continuous_poles_text(c5: dict, c2: dict) -> str:
         filt = np.linalg.eigvals(A - np.asarray(r["realisation_filter_gain"]).reshape(n, 1) @ C)
         parts.append(f"at `Ts = {r['Ts']}` the control poles (eig `A + B Kc`) have magnitude up to "
                      f"{np.max(np.abs(ctrl)):.1f} rad/s and the filter poles (eig `A − Kf C`) up to "
-                     f"{np.max(np.abs(filt)):.1f} rad/s, against a Nyquist frequency `π/Ts` = {np.pi / r['Ts']:.1f} rad/s")
+                     f"{np.max(np.abs(filt)):.1f} rad/s, against a Nyquist frequency "
+                     f"`π/Ts` = {np.pi / r['Ts']:.1f} rad/s")
     return ("For the seed-0 runs' final estimates, " + "; ".join(parts) + ". The filter CARE (35) uses "
             "`LᵀL = k kᵀ`, and for an ARX model the delta innovation gain `k` contains `binom(n, i)/Tsⁱ`, so "
             "the filter gets faster as `Ts` shrinks: a plausible reason why `Ts = 0.2` is the worse case.")
@@ -617,7 +620,7 @@ def _discussion(rows, sens) -> str:
     out.append(
         f"**Shift model** (not in the paper). Medians {s5['var_median']:.3f} and {s2['var_median']:.3f}, "
         f"against {d5['var_median']:.3f} and {d2['var_median']:.3f} for the delta model. The ideal gain is the same: "
-        "eq. (24) is eq. (12) (docs/conventions.md). The two loops differ only in the estimator's parametrisation and in "
-        "the numerics of the filter."
+        "eq. (24) is eq. (12) (docs/conventions.md). The two loops differ only in the estimator's parametrisation "
+        "and in the numerics of the filter."
     )
     return "\n".join(out) + "\n"

@@ -21,10 +21,10 @@ import os
 
 import numpy as np
 
-from .errors import InvalidParameterError
-from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
 from ._validate import _positive_scalar
+from .errors import InvalidParameterError
 from .lti import StateSpace
+from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
 
 __all__ = [
     "EXAMPLES",

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg
 
 from . import _core
+from ._validate import _as_matrix, _finite_result, _positive_scalar
 from .errors import (
     ConvergenceError,
     InvalidParameterError,
@@ -23,7 +24,6 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from ._validate import _as_matrix, _finite_result, _positive_scalar
 
 __all__ = ["dare", "care", "kalman_gains", "kalman_gains_continuous", "KalmanGains", "RiccatiInfo"]
 
@@ -193,7 +193,8 @@ _ACCEPT = 1e-8
 
 def _check_scipy_answer(kind, a, b, q, r, x, s, e):
     """The checks the native solver makes of its own answer, applied to SciPy's X:
-    finite, residual <= 1e-8, ``R + BᵀXB`` nonsingular (DARE), closed loop stabilising. Returns the relative residual; raises the native solver's typed errors."""
+    finite, residual <= 1e-8, ``R + BᵀXB`` nonsingular (DARE), closed loop stabilising.
+    Returns the relative residual; raises the native solver's typed errors."""
     if not np.all(np.isfinite(x)):
         raise NoStabilizingSolutionError("scipy returned a non-finite solution")
     try:

@@ -71,23 +71,23 @@ class TimeBase:
 
     # constructors --------------------------------------------------------------
     @classmethod
-    def shift(cls, Ts: Optional[float] = None) -> "TimeBase":
+    def shift(cls, Ts: Optional[float] = None) -> TimeBase:
         """The shift operator ``z`` (section 3)."""
         return cls("shift", Ts)
 
     @classmethod
-    def delta(cls, Ts: float) -> "TimeBase":
+    def delta(cls, Ts: float) -> TimeBase:
         """The delta operator ``γ = (z - 1)/Ts`` (section 4)."""
         return cls("delta", Ts)
 
     @classmethod
-    def continuous(cls, Ts: Optional[float] = None) -> "TimeBase":
+    def continuous(cls, Ts: Optional[float] = None) -> TimeBase:
         """Continuous time ``s`` (section 5); ``Ts`` is the rate a design runs at, if any."""
         return cls("continuous", Ts)
 
     @classmethod
-    def parse(cls, form: Union[str, "TimeBase"], Ts: Optional[float] = None, *,
-              allowed: tuple = FORMS) -> "TimeBase":
+    def parse(cls, form: Union[str, TimeBase], Ts: Optional[float] = None, *,
+              allowed: tuple = FORMS) -> TimeBase:
         """The time base named by ``form`` (a string or a :class:`TimeBase`) and ``Ts``.
 
         This is the adapter for the ``form=..., Ts=...`` spelling of the API.
