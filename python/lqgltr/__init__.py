@@ -12,6 +12,8 @@ Sign convention (``docs/conventions.md``, stated once for the whole package): th
 
 from __future__ import annotations
 
+from types import ModuleType
+
 from . import _core
 from . import mimo as mimo  # the submodules imported with the package
 from . import quadtank as quadtank
@@ -61,7 +63,7 @@ __version__ = _core.__version__
 _LAZY_SUBMODULES = ("cli", "interop", "paper", "plots")
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> ModuleType:
     if name in _LAZY_SUBMODULES:
         import importlib
 
@@ -71,7 +73,7 @@ def __getattr__(name):
     raise AttributeError(f"module 'lqgltr' has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY_SUBMODULES))
 
 __all__ = [

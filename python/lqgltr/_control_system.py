@@ -13,13 +13,15 @@ sample to resolve direct feedthrough). The last evaluation is cached.
 
 from __future__ import annotations
 
+from typing import Any, Optional, cast
+
 import numpy as np
 
 from . import _core
 from .errors import InvalidParameterError
 
 
-def controller_system(ctl, name=None):
+def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
     """``ctl`` as a ``control.NonlinearIOSystem`` (see
     :func:`lqgltr.interop.adaptive_controller_to_control`)."""
     if not (isinstance(ctl, _core._AdaptiveController) and hasattr(ctl, "copy")):
@@ -27,9 +29,9 @@ def controller_system(ctl, name=None):
     import control
 
     worker = ctl.copy()  # the private controller each evaluation loads its state into
-    last = [None]  # ((state bytes, y, r), u, next state) of the last evaluation
+    last: list[Any] = [None]  # ((state bytes, y, r), u, next state) of the last evaluation
 
-    def run(x, inp):
+    def run(x: Any, inp: Any) -> tuple[float, np.ndarray]:
         x = np.ascontiguousarray(x, dtype=float)
         y, r = float(inp[0]), float(inp[1])
         key = (x.tobytes(), y, r)
@@ -42,12 +44,12 @@ def controller_system(ctl, name=None):
         last[0] = out
         return out[1], out[2]
 
-    def updfcn(t, x, inp, params):
+    def updfcn(t: Any, x: Any, inp: Any, params: Any) -> np.ndarray:
         return run(x, inp)[1]
 
-    def outfcn(t, x, inp, params):
+    def outfcn(t: Any, x: Any, inp: Any, params: Any) -> np.ndarray:
         return np.array([run(x, inp)[0]])
 
     kw = {} if name is None else {"name": name}
     return control.NonlinearIOSystem(updfcn, outfcn, inputs=["y", "r"], outputs=["u"], states=ctl.state_size,
-                                     dt=ctl.config.Ts, **kw)
+                                     dt=cast(Any, ctl).config.Ts, **kw)

@@ -6,39 +6,65 @@ what that layer has converted (float64 arrays, ``float``, ``int``) and check the
 meaning of the values themselves, raising the typed errors of :mod:`lqgltr.errors`.
 """
 
-from typing import Any, Optional, Protocol, Sequence, Tuple, TypedDict, Union
+from typing import Any, Optional, Protocol, Sequence, Tuple, TypedDict, TypeVar, Union
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import disjoint_base
 
 _F64 = npt.NDArray[np.float64]
+_T = TypeVar("_T")
 
 class _TimeBaseLike(Protocol):
-    kind: str
-    Ts: Optional[float]
+    @property
+    def kind(self) -> str: ...
+    @property
+    def Ts(self) -> Optional[float]: ...
 
 _Form = Union[str, _TimeBaseLike]
 
 class _LoopConfigLike(Protocol):
-    form: _Form
-    Ts: float
-    order: int
-    nc: int
-    method: str
-    rho: float
-    mu: float
-    forgetting: float
-    P0: float
-    theta0: Optional[Sequence[float]]
-    estimate: bool
-    hg_min: float
-    nmp_rho: float
-    u_max: Optional[float]
-    warmup: int
-    excitation: float
-    continuous_impl: str
-    controller: str
-    offset: bool
+    """What the core reads of a configuration: the fields of lqgltr.LoopConfig, read-only
+    (after its __post_init__ form is a name and Ts, rho are floats)."""
+
+    @property
+    def form(self) -> _Form: ...
+    @property
+    def Ts(self) -> Optional[float]: ...
+    @property
+    def order(self) -> int: ...
+    @property
+    def nc(self) -> int: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def rho(self) -> Optional[float]: ...
+    @property
+    def mu(self) -> float: ...
+    @property
+    def forgetting(self) -> float: ...
+    @property
+    def P0(self) -> float: ...
+    @property
+    def theta0(self) -> Optional[Sequence[float]]: ...
+    @property
+    def estimate(self) -> bool: ...
+    @property
+    def hg_min(self) -> float: ...
+    @property
+    def nmp_rho(self) -> float: ...
+    @property
+    def u_max(self) -> Optional[float]: ...
+    @property
+    def warmup(self) -> int: ...
+    @property
+    def excitation(self) -> float: ...
+    @property
+    def continuous_impl(self) -> str: ...
+    @property
+    def controller(self) -> str: ...
+    @property
+    def offset(self) -> bool: ...
 
 #: A set point or load disturbance: the same value at every sample, or N samples.
 _Signal = Union[float, _F64]
@@ -51,6 +77,42 @@ class _Safeguards(TypedDict):
     saturated: int
     nonfinite_control: int
     unstable_loop: int
+
+__all__ = [
+    "__version__",
+    "dare",
+    "care",
+    "kalman_gains",
+    "Estimator",
+    "estimate_batch",
+    "shift_to_delta",
+    "delta_to_shift",
+    "LOOP_MAX_ORDER",
+    "ESTIMATOR_MAX_ORDER",
+    "MAX_THREADS",
+    "loop_defaults",
+    "check_config",
+    "simulate",
+    "monte_carlo",
+    "check_monte_carlo",
+    "lane_width",
+    "simulate_hybrid",
+    "_AdaptiveController",
+    "MIMO_MAX_CHANNELS",
+    "MIMO_DEFAULT_MAX_COND",
+    "mimo_check",
+    "mimo_simulate",
+    "mimo_monte_carlo",
+    "mimo_shift_to_delta",
+    "mimo_delta_to_shift",
+    "mimo_monic_to_delta",
+    "_MimoController",
+    "_MimoEstimator",
+    "zoh",
+    "charpoly",
+    "markov_numerators",
+    "observability_fraction",
+]
 
 __version__: str
 #: Largest model order of the adaptive loop (``adaptive::MAX_ORDER``).
@@ -77,11 +139,12 @@ def kalman_gains(f: _F64, h: _F64, sw: _F64, sv: _F64) -> Tuple[_F64, _F64, _F64
 
 # ---------------------------------------------------------------- estimation
 
+@disjoint_base
 class Estimator:
     """Streaming RLS / RPLR / RPEM estimator, shift (37) or delta (42) form."""
 
     def __new__(
-        cls,
+        cls: type[_T],
         na: int,
         nb: int,
         nc: int,
@@ -92,7 +155,7 @@ class Estimator:
         p0: Union[float, _F64],
         theta0: Optional[_F64],
         max_trace: Optional[float] = None,
-    ) -> Estimator: ...
+    ) -> _T: ...
     def update(self, y: float, u_prev: float) -> float:
         """One sample; returns the prediction error (NaN for a skipped sample)."""
     @property
@@ -260,10 +323,11 @@ def check_monte_carlo(
 def lane_width(config: _LoopConfigLike) -> int:
     """SIMD lanes monte_carlo runs this configuration on (1: the scalar engine), after LQGLTR_LANES."""
 
+@disjoint_base
 class _AdaptiveController:
     """The adaptive controller: step(y) -> u."""
 
-    def __new__(cls, config: _LoopConfigLike, seed: int = 0) -> _AdaptiveController: ...
+    def __new__(cls: type[_T], config: _LoopConfigLike, seed: int = 0) -> _T: ...
     def step(self, y: float, r: float = 0.0) -> float:
         """One sample: y[t] and the set point r[t] in, u[t] out."""
     def get_state(self) -> _F64:
@@ -380,11 +444,12 @@ def mimo_delta_to_shift(
 def mimo_monic_to_delta(m: Sequence[float], p: int, ts: float, inverse: bool) -> list:
     """Ts⁻ᵏ M(1 + Ts γ) of a monic matrix polynomial (or the inverse)."""
 
+@disjoint_base
 class _MimoController:
     """The multivariable adaptive controller: step(y) -> u (length-p arrays)."""
 
-    def __new__(cls, config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None, max_cond: float = 1e4,
-                seed: int = 0) -> _MimoController: ...
+    def __new__(cls: type[_T], config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None,
+                max_cond: float = ..., seed: int = 0) -> _T: ...
     def step(self, y: _F64) -> _F64:
         """One sample: y[t] in, u[t] out."""
     @property
@@ -416,12 +481,13 @@ class _MimoController:
     def _layout(self) -> Tuple[int, Optional[_F64], float]:
         """(p, theta0, max_cond)."""
 
+@disjoint_base
 class _MimoEstimator:
     """Common-regressor RLS / RPLR / RPEM for p outputs."""
 
-    def __new__(cls, p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
+    def __new__(cls: type[_T], p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
                 forgetting: float, p0: Union[float, _F64], theta0: Optional[_F64] = None,
-                max_trace: Optional[float] = None) -> _MimoEstimator: ...
+                max_trace: Optional[float] = None) -> _T: ...
     def update(self, y: _F64, u_prev: _F64) -> _F64:
         """One sample; returns the prediction errors (NaN for a skipped sample)."""
     def run(self, y: _F64, u: _F64, u_before: Sequence[float]) -> _F64:

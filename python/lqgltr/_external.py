@@ -11,6 +11,8 @@ imported only when a ``*_control`` conversion is called.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ._validate import _positive_scalar
@@ -130,7 +132,7 @@ def scipy_siso_tf(sys):
     return num, np.asarray(tf.den, dtype=float), _positive_scalar("dt", sys.dt)
 
 
-def foreign_kind(obj) -> str:
+def foreign_kind(obj: Any) -> str:
     """``"control"`` for a python-control LTI system, ``"scipy"`` for a scipy.signal
     ``lti``/``dlti``, ``""`` otherwise (by the object's class, without importing either)."""
     for cls in type(obj).__mro__:

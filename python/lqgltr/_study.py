@@ -35,10 +35,11 @@ import json
 import math
 import numbers
 import os
+import sys
 import uuid
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Sequence, Union, cast
 
 import numpy as np
 
@@ -109,7 +110,7 @@ def _pd():
 # plants: described as JSON, rebuilt identically wherever a chunk runs
 
 
-def _floats(x) -> list:
+def _floats(x: Any) -> list:
     return np.asarray(x, dtype=float).tolist()
 
 
@@ -359,7 +360,7 @@ class _Study:
             out[k] = _canonical(k, v)
         return out
 
-    def _plants(self, plant) -> tuple[dict, bool]:
+    def _plants(self, plant: Any) -> tuple[dict, bool]:
         from .interop import as_model
 
         # python-control / scipy.signal systems converted once (a ct.TransferFunction is
@@ -381,7 +382,7 @@ class _Study:
             return dict(plant), True
         return {"": plant}, False
 
-    def _points(self, grid) -> list[dict]:
+    def _points(self, grid: Any) -> list[dict]:
         def check_key(k, where):
             if k == "plant":
                 raise SweepSpecError(f"{where}: 'plant' is not a grid keyword; pass a dict name -> plant as plant")
@@ -551,12 +552,12 @@ class _Study:
             out.append(_Chunk(j, r0, r1, _dumps(dict(task, threads=threads)), f"lqgltr-sweep-chunk-{digest}"))
         return out
 
-    def table(self, chunk: _Chunk, result: Mapping):
+    def table(self, chunk: _Chunk, result: Mapping) -> Any:
         """The rows of one chunk, from what :func:`run_chunk` returned, as an Arrow table
         of the sweep's schema (what a part file holds)."""
         import pyarrow as pa
 
-        cols = {}
+        cols: dict[str, Any] = {}
         n = chunk.stop - chunk.start
         segments = chunk.spec["segments"]
         reps = [len(_expand(seg["seeds"])) for seg in segments]
@@ -584,7 +585,7 @@ class _Study:
             self._digest = _study_digest({"lqgltr": self.version, "study": self.study_document()})
         return self._digest
 
-    def manifest(self, chunk: _Chunk, table) -> bytes:
+    def manifest(self, chunk: _Chunk, table: Any) -> bytes:
         """What a part file records about itself (its schema metadata): the study, the
         chunk's rows and identity, the row count, the column types, a content checksum."""
         return _dumps({"study": self.digest(), "start": chunk.start, "stop": chunk.stop,
@@ -611,7 +612,7 @@ def _dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
-def _dtype(kind: str):
+def _dtype(kind: str) -> Any:
     if kind == "str" or kind == "json":
         return _pd().Series(["x"]).dtype  # the default string dtype (object before pandas 3)
     return kind
@@ -633,7 +634,7 @@ def _coerce(df: pd.DataFrame, columns: Mapping) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def _arrow_schema(columns: Mapping):
+def _arrow_schema(columns: Mapping) -> Any:
     import pyarrow as pa
 
     types = {"bool": pa.bool_(), "boolean": pa.bool_(), "int64": pa.int64(), "Int64": pa.int64(),
@@ -801,7 +802,7 @@ def _make_out(out: str) -> None:
         raise InvalidParameterError(f"cannot create out = {out!r} ({type(exc).__name__}: {exc})") from None
 
 
-def _write_part(out: str, chunk: _Chunk, table, manifest: bytes) -> None:
+def _write_part(out: str, chunk: _Chunk, table: Any, manifest: bytes) -> None:
     """The part file, its manifest in the schema metadata: written atomically together."""
     import pyarrow.parquet as pq
 
@@ -840,7 +841,7 @@ def _study_digest(spec: Mapping) -> str:
     return _sha(_dumps({"lqgltr": spec.get("lqgltr"), "study": spec.get("study")}))
 
 
-def _table_digest(table) -> str:
+def _table_digest(table: Any) -> str:
     """SHA-256 of a part's content, column by column in schema order: the name, the null
     mask, and the values (numbers as little-endian bytes, strings UTF-8 with lengths)."""
     import pyarrow as pa
@@ -908,7 +909,7 @@ def _part_span(name: str) -> Optional[tuple[int, int]]:
     return (r0, r1) if 0 <= r0 < r1 else None
 
 
-def _verify_part(path: str, columns: Mapping, study: str, key: Optional[str] = None):
+def _verify_part(path: str, columns: Mapping, study: str, key: Optional[str] = None) -> Any:
     """The part's Arrow table (without its manifest) once it is verified, else
     :class:`SweepCorruptError` saying what is wrong: unreadable, no manifest, another
     study or chunk (a part copied over another, a foreign part), a row count, schema or
@@ -1168,7 +1169,7 @@ def sweep(
         if threads is None:
             threads = 1
     out = None if out is None else _out_path(out)
-    slots = 1 if client is None else max(1, _client_threads(client) // threads)
+    slots = 1 if client is None else max(1, _client_threads(client) // cast(int, threads))  # set above
     if out is None:
         study.plan(slots)
         return _run_study(study, None, [], client, threads, progress)
@@ -1178,7 +1179,7 @@ def sweep(
         return _run_study(study, out, done_names, client, threads, progress)
 
 
-def _client_threads(client) -> int:
+def _client_threads(client: Any) -> int:
     """The worker threads of a Dask client's cluster (typed error for anything else)."""
     try:
         n = sum(int(v) for v in client.nthreads().values())
@@ -1188,7 +1189,8 @@ def _client_threads(client) -> int:
     return n
 
 
-def _run_study(study: _Study, out: Optional[str], done_names: list, client, threads, progress) -> pd.DataFrame:
+def _run_study(study: _Study, out: Optional[str], done_names: list, client: Any, threads: Optional[int],
+               progress: Any) -> pd.DataFrame:
     """Run the chunks not yet written (and those whose part fails verification) and
     return the table, the verified parts read back."""
     chunks = study.chunks(threads)
@@ -1231,7 +1233,7 @@ def _run_study(study: _Study, out: Optional[str], done_names: list, client, thre
     return _to_frame([tables[c.index] for c in chunks], columns)
 
 
-def _run_distributed(client, todo: list, finish: Callable) -> None:
+def _run_distributed(client: Any, todo: list, finish: Callable) -> None:
     from distributed import as_completed
 
     by_key = {c.key: c for c in todo}
@@ -1246,7 +1248,7 @@ def _run_distributed(client, todo: list, finish: Callable) -> None:
 
 
 class _Progress:
-    def __init__(self, progress, total: int, initial: int):
+    def __init__(self, progress: Any, total: int, initial: int) -> None:
         self.cb = progress if callable(progress) else None
         self.done, self.total = initial, total
         self.bar = None
@@ -1444,7 +1446,7 @@ class TransferFunctionPlant:
     function sampled by ZOH at each ``Ts`` as an ARX plant (37) (as
     :func:`lqgltr.paper.paper_plant` does for the paper's plant)."""
 
-    def __init__(self, num, den, sigma2=0.1):
+    def __init__(self, num: Sequence[float], den: Sequence[float], sigma2: float = 0.1) -> None:
         from ._validate import _nonneg_scalar
         from .lti import _tf_coefficients
 
@@ -1532,9 +1534,9 @@ def load_study(path: Union[str, os.PathLike]) -> dict:
         Not valid TOML, or not a study (unknown tables or keys, both ``[grid]`` and
         ``[[points]]``, a plant that cannot be built).
     """
-    try:
+    if sys.version_info >= (3, 11):
         import tomllib
-    except ImportError:  # Python < 3.11
+    else:  # Python < 3.11: the tomli dependency
         import tomli as tomllib
 
     try:

@@ -62,9 +62,10 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Optional, Sequence, Union
+from typing import Any, Callable, Iterable, Optional, Sequence, Union, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _control_system, _core
 from . import mimo as _mimo
@@ -106,7 +107,7 @@ def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[d
     ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
     discretised by ZOH at ``Ts``.
     """
-    def _sigma(v, default):
+    def _sigma(v: Optional[float], default: float) -> float:
         return float(np.sqrt(_nonneg("sigma2", default if v is None else v)))
 
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
@@ -235,7 +236,7 @@ class SimulationResult:
     config: LoopConfig = field(repr=False)
     mean: float = float("nan")
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
         events = {k: v for k, v in self.safeguards.items() if v}
         return (f"SimulationResult(N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
@@ -274,7 +275,7 @@ def simulate(
     offset: bool = DEFAULTS.offset,
     r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
-) -> SimulationResult:
+) -> Union[SimulationResult, _mimo.MimoSimulationResult]:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
     Parameters
@@ -424,30 +425,30 @@ def simulate(
         sigma = float(np.sqrt(_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)))
         hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
                   C=[float(v) for v in np.asarray(plant.C).ravel()])
-        r = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
-                                  _index("substeps", substeps))
+        out = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
+                                    _index("substeps", substeps))
     else:
-        pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
-        r = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)
+        pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
+        out = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)
     result = SimulationResult(
-        t=np.asarray(r["t"], dtype=np.int64),
-        y=r["y"],
-        u=r["u"],
-        theta=r["theta"],
-        var=float(r["var"]),
-        ms=float(r["ms"]),
-        ms_u=float(r["ms_u"]),
-        safeguards=dict(r["safeguards"]),
-        theta_final=r["final_theta"],
-        control_gain=r["control_gain"],
-        filter_gain=r["filter_gain"],
+        t=np.asarray(out["t"], dtype=np.int64),
+        y=out["y"],
+        u=out["u"],
+        theta=out["theta"],
+        var=float(out["var"]),
+        ms=float(out["ms"]),
+        ms_u=float(out["ms_u"]),
+        safeguards=dict(out["safeguards"]),
+        theta_final=out["final_theta"],
+        control_gain=out["control_gain"],
+        filter_gain=out["filter_gain"],
         window=win,
         N=N,
         config=cfg,
-        mean=float(r["window_mean"]),
+        mean=float(out["window_mean"]),
     )
-    if r["diverged_at"] is not None:
-        raise DivergenceError.of_run(int(r["diverged_at"]), N, result)
+    if out["diverged_at"] is not None:
+        raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result
 
 
@@ -488,7 +489,7 @@ class MonteCarloResult:
     N: int
     seed_safeguards: dict = field(default_factory=dict)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         events = {k: v for k, v in self.safeguards.items() if v}
         return (f"MonteCarloResult({self.var.size} seeds, N={self.N}, window={tuple(self.window)}, "
                 f"var median {self.var_median:.6g} (IQR {self.var_iqr:.6g}), "
@@ -559,7 +560,7 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
     _check_plant(plant)
     form = kwargs.pop("form", DEFAULTS.form)
     cfg = LoopConfig(form=form, Ts=_resolve_ts(Ts, form, _plant_ts(plant)), **kwargs)
-    pd, sigma = _plant_arg(plant, cfg.Ts, sigma2)
+    pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
     N = _index("N", N)
     win = _window(window, N)
     ref, ld = _signal("r", r, N), _signal("load", load, N)
@@ -577,7 +578,7 @@ def monte_carlo(
     N: int = 300,
     threads: Optional[int] = None,
     **kwargs: Any,
-) -> MonteCarloResult:
+) -> Union[MonteCarloResult, _mimo.MimoMonteCarloResult]:
     """Run :func:`simulate` for every seed, in parallel over all cores.
 
     Each seed's run depends on the seed alone, so the result is identical for any
@@ -696,10 +697,13 @@ class AdaptiveController(_core._AdaptiveController):
     >>> u = ctl.step(0.1)
     """
 
+    _config: LoopConfig
+    _seed: int
+
     def __new__(
         cls,
         form: Union[str, TimeBase] = DEFAULTS.form,
-        Ts: float = DEFAULTS.Ts,
+        Ts: Optional[float] = DEFAULTS.Ts,
         order: int = DEFAULTS.order,
         *,
         nc: int = DEFAULTS.nc,
@@ -720,7 +724,7 @@ class AdaptiveController(_core._AdaptiveController):
         offset: bool = DEFAULTS.offset,
         seed: int = 0,
         p: int = 1,
-    ):
+    ) -> Any:  # an AdaptiveController; for p > 1 a MimoAdaptiveController
         if _index("p", p) != 1:  # p channels: the multivariable controller (docs/mimo.md)
             if controller != "filter" or offset:
                 raise InvalidParameterError(
@@ -756,7 +760,7 @@ class AdaptiveController(_core._AdaptiveController):
         """The controller's :class:`LoopConfig`."""
         return self._config
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         c = self._config
         probe = (f"probing: the first {c.warmup} outputs are N(0, {c.excitation:g}²) noise"
                  if c.warmup else "no probing")
@@ -764,7 +768,7 @@ class AdaptiveController(_core._AdaptiveController):
         return (f"AdaptiveController(form={c.form!r}, Ts={c.Ts!r}, order={c.order}, rho={c.rho!r}, "
                 f"method={c.method!r}; {probe}; {limit}; {'designed' if self.has_design else 'no design yet'})")
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         # pickling: the configuration and a versioned blob of the complete Rust state
         # (rust/src/state.rs); a restored controller continues bit for bit
         return (_restore_controller, (type(self), self._config, self._getstate(), self._seed))
@@ -778,7 +782,7 @@ class AdaptiveController(_core._AdaptiveController):
         """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
         super()._inject_theta(_real_array("theta", theta, ndim=1).tolist())
 
-    def set_state(self, state: Sequence[float]) -> None:
+    def set_state(self, state: npt.ArrayLike) -> None:
         """Continue from ``state``, a :meth:`get_state` of a controller with the same
         :class:`LoopConfig`; the controller then runs on bit for bit as the one the
         state came from.
@@ -800,7 +804,7 @@ class AdaptiveController(_core._AdaptiveController):
         c.set_state(self.get_state())
         return c
 
-    def to_control(self, name: Optional[str] = None):
+    def to_control(self, name: Optional[str] = None) -> Any:
         """This controller as a python-control discrete-time system (``dt = Ts``).
 
         See :func:`lqgltr.interop.adaptive_controller_to_control`.
@@ -808,7 +812,8 @@ class AdaptiveController(_core._AdaptiveController):
         return _control_system.controller_system(self, name)
 
 
-def _restore_controller(cls, config, blob, seed=0):
+def _restore_controller(cls: type[AdaptiveController], config: LoopConfig, blob: bytes,
+                        seed: int = 0) -> AdaptiveController:
     """Unpickle an :class:`AdaptiveController`: one of the same configuration, then its state."""
     obj = cls.from_config(config, seed=seed)
     obj._setstate(bytes(blob))

@@ -14,7 +14,10 @@ convention; the estimator's own per-order parametrisation of ``C`` is
 
 from __future__ import annotations
 
+from typing import Any, Optional
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core, _external
 from ._validate import (
@@ -37,7 +40,7 @@ __all__ = ["ARMAX", "shift_to_delta", "delta_to_shift"]
 _EMPTY = np.zeros(0)
 
 
-def _warn_if_full_polynomial(a):
+def _warn_if_full_polynomial(a: np.ndarray) -> None:
     """``a`` given as ``(1, a1, …)`` (MATLAB's ``idpoly``, python-control's ``tf``) where
     ``(a1, …)`` is meant: the leading 1 becomes ``a1`` and, typically, a pole outside the
     unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable."""
@@ -52,13 +55,15 @@ def _warn_if_full_polynomial(a):
             "ARMAX.from_polynomials"), stacklevel=3)
 
 
-def _pad(x, n):
+def _pad(x: np.ndarray, n: int) -> np.ndarray:
     out = np.zeros(n)
     out[: x.size] = x
     return out
 
 
-def shift_to_delta(a, b, c=(), Ts=None):
+def shift_to_delta(
+    a: ArrayLike, b: ArrayLike, c: ArrayLike = (), Ts: Optional[float] = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Shift-form ARMAX polynomials → delta parametrisation, any order (eq. (42)).
 
     With ``n = max(na, nb, nc)`` and all polynomials padded to ``n`` with
@@ -114,7 +119,8 @@ def shift_to_delta(a, b, c=(), Ts=None):
     return alpha, beta, gamma
 
 
-def delta_to_shift(alpha, beta, gamma=None, Ts=None):
+def delta_to_shift(alpha: ArrayLike, beta: ArrayLike, gamma: Optional[ArrayLike] = None,
+                   Ts: Optional[float] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Delta parametrisation → shift-form ARMAX polynomials (inverse of (42)).
 
     Substitutes ``γ = (q - 1)/Ts`` in ``Tsⁿ Aδ(γ)``, ``Tsⁿ Bδ(γ)``, ``Tsⁿ Cδ(γ)``
@@ -209,7 +215,8 @@ class ARMAX:
     True
     """
 
-    def __init__(self, a, b, c=(), sigma2=0.1, Ts=None):
+    def __init__(self, a: ArrayLike, b: ArrayLike, c: ArrayLike = (), sigma2: float = 0.1,
+                 Ts: Optional[float] = None) -> None:
         kind = _external.foreign_kind(a)
         if kind:
             raise InvalidParameterError(
@@ -241,24 +248,25 @@ class ARMAX:
     nc = property(lambda self: self._c.size, doc="Degree of C(q⁻¹).")
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Model order ``max(na, nb, nc)`` (the state dimension of (38))."""
         return max(self.na, self.nb, self.nc)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (
             f"ARMAX(a={self._a.tolist()}, b={self._b.tolist()}, c={self._c.tolist()}, "
             f"sigma2={self._sigma2!r}, Ts={self._Ts!r})"
         )
 
-    def _need_Ts(self, what):
+    def _need_Ts(self, what: str) -> float:
         if self._Ts is None:
             raise InvalidParameterError(f"{what} needs the sampling period: construct with Ts=...")
         return self._Ts
 
     # constructors --------------------------------------------------------
     @classmethod
-    def from_polynomials(cls, A, B, C=(1.0,), sigma2=0.1, Ts=None):
+    def from_polynomials(cls, A: ArrayLike, B: ArrayLike, C: ArrayLike = (1.0,), sigma2: float = 0.1,
+                         Ts: Optional[float] = None) -> ARMAX:
         """From full coefficient arrays in ``q⁻¹`` (``A[0] = 1``, ``B[0] = 0``, ``C[0] = 1``).
 
         Parameters
@@ -294,13 +302,14 @@ class ARMAX:
             return cls(A[1:], B[1:], C[1:], sigma2=sigma2, Ts=Ts)
 
     @classmethod
-    def from_delta(cls, alpha, beta, gamma=None, Ts=None, sigma2=0.1):
+    def from_delta(cls, alpha: ArrayLike, beta: ArrayLike, gamma: Optional[ArrayLike] = None,
+                   Ts: Optional[float] = None, sigma2: float = 0.1) -> ARMAX:
         """From the delta parametrisation (inverse of (42)); see :func:`delta_to_shift`."""
         a, b, c = delta_to_shift(alpha, beta, gamma, Ts)
         return cls(a, b, c, sigma2=sigma2, Ts=Ts)
 
     @classmethod
-    def from_continuous(cls, num, den, Ts, sigma2=0.1):
+    def from_continuous(cls, num: ArrayLike, den: ArrayLike, Ts: float, sigma2: float = 0.1) -> ARMAX:
         """ZOH discretisation of a continuous SISO ``num(s)/den(s)`` → ARX (``C = 1``).
 
         Parameters
@@ -354,7 +363,7 @@ class ARMAX:
         return cls(a_full[1:], b, (), sigma2=sigma2, Ts=Ts)
 
     # polynomials -----------------------------------------------------------
-    def polynomials(self, n=None):
+    def polynomials(self, n: Optional[int] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Full coefficient arrays in ``q⁻¹``, padded to degree ``n``.
 
         Parameters
@@ -380,23 +389,23 @@ class ARMAX:
         C = np.concatenate([[1.0], _pad(self._c, n)])
         return A, B, C
 
-    def transfer_function(self):
+    def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         """``B(q⁻¹)/A(q⁻¹)`` as ``(num, den)``, coefficients in ``q⁻¹`` (equal length n+1)."""
         A, B, _ = self.polynomials()
         return B, A
 
-    def noise_transfer_function(self):
+    def noise_transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         """``C(q⁻¹)/A(q⁻¹)`` as ``(num, den)``, coefficients in ``q⁻¹`` (equal length n+1)."""
         A, _, C = self.polynomials()
         return C, A
 
-    def poles(self):
+    def poles(self) -> np.ndarray:
         """Roots of ``A(q) = qⁿ + a1 qⁿ⁻¹ + … + an`` (n of them, padded order), sorted."""
         A, _, _ = self.polynomials()
         _dense_guard(f"the poles of an order-{A.size - 1} model (companion eigenvalues)", A.size, A.size)
         return _real_if_close(np.sort_complex(np.roots(A)))
 
-    def zeros(self):
+    def zeros(self) -> np.ndarray:
         """Finite roots of ``B(q) = b1 qⁿ⁻¹ + … + bn``, sorted (``n-1`` of them if ``b1 != 0``).
 
         Zeros at ``q = 0`` from padding are included (they are zeros of the
@@ -409,11 +418,11 @@ class ARMAX:
         _dense_guard(f"the zeros of a degree-{B.size - nz[0] - 1} numerator", B.size, B.size)
         return _real_if_close(np.sort_complex(np.roots(B[nz[0]:])))
 
-    def is_stable(self, tol=0.0):
+    def is_stable(self, tol: float = 0.0) -> bool:
         """True if every pole satisfies ``|z| < 1 - tol``."""
         return bool(np.all(np.abs(self.poles()) < 1.0 - _tol(tol)))
 
-    def is_minimum_phase(self, tol=0.0):
+    def is_minimum_phase(self, tol: float = 0.0) -> bool:
         """True if every finite zero of ``B`` satisfies ``|z| < 1 - tol``.
 
         For the plant of section 7 at ``Ts = 0.5`` the zeros are ≈ 0.077 and
@@ -422,7 +431,7 @@ class ARMAX:
         """
         return bool(np.all(np.abs(self.zeros()) < 1.0 - _tol(tol)))
 
-    def freqresp(self, omega):
+    def freqresp(self, omega: ArrayLike) -> np.ndarray:
         """``B/A`` at ``q = exp(jωTs)``.
 
         Parameters
@@ -443,7 +452,7 @@ class ARMAX:
         return val.reshape(-1, 1, 1)
 
     # state space -------------------------------------------------------------
-    def innovation_form(self):
+    def innovation_form(self) -> DiscreteStateSpace:
         """Innovation state space (38)-(39), shift form.
 
         ``x[t+1] = F x[t] + g u[t] + kp e[t]``, ``y[t] = hᵀ x[t] + e[t]`` with
@@ -466,7 +475,7 @@ class ARMAX:
         kp = c - a  # eq. (38): kp = (c1 - a1, …, cn - an)
         return DiscreteStateSpace(F, b, np.eye(1, n), Ts=Ts, form="shift", K=kp)
 
-    def delta_parameters(self):
+    def delta_parameters(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(alpha, beta, gamma)`` of the delta parametrisation (42), order n.
 
         See :func:`shift_to_delta`.
@@ -474,7 +483,7 @@ class ARMAX:
         Ts = self._need_Ts("delta_parameters")
         return shift_to_delta(self._a, self._b, self._c, Ts)
 
-    def delta_form(self):
+    def delta_form(self) -> DiscreteStateSpace:
         """Observer-canonical realisation of the delta model in ``γ``.
 
         ``δx = Aδ x + Bδ u + k e``, ``y = C x + e`` with ``Aδ`` first column
@@ -495,7 +504,7 @@ class ARMAX:
             _companion(alpha), beta, np.eye(1, n), Ts=self._Ts, form="delta", K=gamma - alpha
         )
 
-    def continuous_model(self):
+    def continuous_model(self) -> StateSpace:
         """The continuous-time model the paper's continuous design is tuned with.
 
         Shorthand for ``self.delta_form().continuous_approximation()``: the
@@ -512,7 +521,7 @@ class ARMAX:
 
     # interop -----------------------------------------------------------------
     @classmethod
-    def _from_num_den(cls, num, den, Ts, c, sigma2, source):
+    def _from_num_den(cls, num: Any, den: Any, Ts: Optional[float], c: Any, sigma2: float, source: str) -> ARMAX:
         """From a discrete SISO ``num/den`` in descending powers of ``z`` (strictly proper;
         the denominator is made monic, a pure rescaling of both)."""
         num = np.atleast_1d(np.asarray(num, dtype=float).squeeze())
@@ -539,7 +548,7 @@ class ARMAX:
         return cls(den[1:], num[1:], c, sigma2=sigma2, Ts=Ts)
 
     @classmethod
-    def from_control(cls, sys, c=(), sigma2=0.1, Ts=None):
+    def from_control(cls, sys: Any, c: ArrayLike = (), sigma2: float = 0.1, Ts: Optional[float] = None) -> ARMAX:
         """From a discrete SISO ``control.TransferFunction`` (or ``StateSpace``),
         strictly proper; ARX unless ``c`` is given.
 
@@ -548,7 +557,7 @@ class ARMAX:
         num, den, dt = _external.control_siso_tf(sys, Ts)
         return cls._from_num_den(num, den, dt, c, sigma2, "python-control")
 
-    def to_control(self):
+    def to_control(self) -> Any:
         """``B/A`` as ``control.TransferFunction`` with ``dt = Ts``.
 
         Raises
@@ -562,12 +571,12 @@ class ARMAX:
         return ct.tf(num, den, Ts)
 
     @classmethod
-    def from_scipy(cls, sys, c=(), sigma2=0.1):
+    def from_scipy(cls, sys: Any, c: ArrayLike = (), sigma2: float = 0.1) -> ARMAX:
         """From a discrete SISO :class:`scipy.signal.dlti` (strictly proper)."""
         num, den, dt = _external.scipy_siso_tf(sys)
         return cls._from_num_den(num, den, dt, c, sigma2, "scipy")
 
-    def to_scipy(self):
+    def to_scipy(self) -> Any:
         """``B/A`` as :class:`scipy.signal.TransferFunction` with ``dt = Ts``."""
         import scipy.signal as sig
 

@@ -27,11 +27,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import Any, Optional, Sequence
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 
-def _out_dir(text):
+def _out_dir(text: str) -> str:
     """argparse type of ``--out``: a directory that exists or can be created."""
     if not text:
         raise argparse.ArgumentTypeError("expected a directory path, got an empty string")
@@ -49,7 +50,7 @@ def _out_dir(text):
     return text
 
 
-def _dpi(text):
+def _dpi(text: str) -> int:
     """argparse type of ``--dpi``: an integer in ``1 … plots.MAX_DPI``."""
     from .plots import MAX_DPI
 
@@ -59,7 +60,7 @@ def _dpi(text):
     return v
 
 
-def _run_ltr(args):
+def _run_ltr(args: argparse.Namespace) -> int:
     from .plots import ltr_figures
 
     paths = ltr_figures(args.out, dpi=args.dpi)
@@ -68,7 +69,7 @@ def _run_ltr(args):
     return 0
 
 
-def _add_ltr(subparsers):
+def _add_ltr(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "ltr",
         help="LTR figures: singular values of Φ and G·K (shift, delta, continuous), Ts → 0",
@@ -81,7 +82,7 @@ def _add_ltr(subparsers):
     p.set_defaults(func=_run_ltr)
 
 
-def _positive_int(text):
+def _positive_int(text: str) -> int:
     try:
         v = int(text)
     except ValueError:
@@ -91,7 +92,7 @@ def _positive_int(text):
     return v
 
 
-def _run_reproduce(args):
+def _run_reproduce(args: argparse.Namespace) -> int:
     from .errors import InputError
     from .paper import reproduce
 
@@ -113,7 +114,7 @@ def _run_reproduce(args):
     return 0
 
 
-def _add_reproduce(subparsers):
+def _add_reproduce(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "reproduce",
         help="reproduce the paper's simulation study (figures, results.json, report.md)",
@@ -134,13 +135,13 @@ def _add_reproduce(subparsers):
     p.set_defaults(func=_run_reproduce)
 
 
-def _usage_error(message, command="sweep"):
+def _usage_error(message: str, command: str = "sweep") -> int:
     """A usage error found after parsing: message on stderr, exit status 2 (as argparse)."""
     print(f"lqgltr {command}: error: {message}", file=sys.stderr)
     return 2
 
 
-def _run_sweep_plot(args):
+def _run_sweep_plot(args: argparse.Namespace) -> int:
     from . import _study
     from .errors import InputError
     from .plots import sweep_figures
@@ -162,7 +163,7 @@ def _run_sweep_plot(args):
     return 0
 
 
-def _run_sweep(args):
+def _run_sweep(args: argparse.Namespace) -> int:
     if args.plot is not None:
         if args.study is not None or args.scheduler or args.workers:
             return _usage_error("--plot DIR takes no STUDY, --scheduler or --workers")
@@ -221,7 +222,7 @@ def _run_sweep(args):
     return 0
 
 
-def _add_sweep(subparsers):
+def _add_sweep(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "sweep",
         help="run a study (grid x seeds, TOML) here or on a Dask cluster, resumable; or plot one",
@@ -250,7 +251,7 @@ COMMANDS = [_add_reproduce, _add_ltr, _add_sweep]
 """Functions that each add one sub-command to the parser."""
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     """The :class:`argparse.ArgumentParser` with every sub-command of :data:`COMMANDS`."""
     parser = argparse.ArgumentParser(
         prog="lqgltr",
@@ -267,7 +268,7 @@ def build_parser():
     return parser
 
 
-def main(argv=None):
+def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``lqgltr`` console script.
 
     Parameters

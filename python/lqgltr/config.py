@@ -21,7 +21,7 @@ and leave every check of meaning to the core.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
@@ -114,7 +114,7 @@ class LoopConfig:
     mu: float = _CORE["mu"]
     forgetting: float = _CORE["forgetting"]
     P0: float = _CORE["P0"]
-    theta0: Optional[Tuple[float, ...]] = _CORE["theta0"]
+    theta0: Optional[Sequence[float]] = _CORE["theta0"]  # stored as a tuple
     estimate: bool = _CORE["estimate"]
     hg_min: float = _CORE["hg_min"]
     nmp_rho: float = _CORE["nmp_rho"]
@@ -125,7 +125,7 @@ class LoopConfig:
     controller: str = _CORE["controller"]
     offset: bool = _CORE["offset"]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
         form, Ts = self.form, self.Ts
         if not isinstance(form, str) and hasattr(form, "kind"):  # a TimeBase

@@ -9,6 +9,8 @@ subclass.  Every class derives from :class:`LqgltrError` as well, so
 
 from __future__ import annotations
 
+from typing import Any, Optional
+
 import numpy as np
 
 __all__ = [
@@ -90,23 +92,23 @@ class DivergenceError(LqgltrError, FloatingPointError):
         statistics cover those samples only).
     """
 
-    def __init__(self, message, t=None, result=None):
+    def __init__(self, message: str, t: Optional[int] = None, result: Any = None) -> None:
         super().__init__(message)
         self.t = t
         self.result = result
 
-    def __reduce__(self):  # pickle the attributes too, not only the message
+    def __reduce__(self) -> tuple:  # pickle the attributes too, not only the message
         return (type(self), (str(self), self.t, self.result))
 
     @classmethod
-    def of_run(cls, t: int, N: int, result) -> DivergenceError:
+    def of_run(cls, t: int, N: int, result: Any) -> DivergenceError:
         """The error of a run (single- or multi-channel) that diverged at sample ``t`` of
         ``N``; ``result`` is its dataclass result up to ``t - 1``. Statistics of samples
         that never came (a window not reached, no sample at all) become ``+inf`` — the
         diverged runs' value in Monte Carlo — never NaN."""
         import dataclasses
 
-        def inf_if_nonfinite(v):
+        def inf_if_nonfinite(v: Any) -> Any:
             if np.ndim(v) == 0:
                 return float(v) if np.isfinite(v) else float("inf")
             v = np.array(v, dtype=float)
@@ -133,12 +135,12 @@ class SweepSpecError(InvalidParameterError):
         That grid point's keywords (with ``"plant"`` for a study of several plants).
     """
 
-    def __init__(self, message, index=None, point=None):
+    def __init__(self, message: str, index: Optional[int] = None, point: Optional[dict] = None) -> None:
         super().__init__(message)
         self.index = index
         self.point = point
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         return (type(self), (str(self), self.index, self.point))
 
 
@@ -164,11 +166,11 @@ class SweepCorruptError(SweepMismatchError):
         The file.
     """
 
-    def __init__(self, message, path=None):
+    def __init__(self, message: str, path: Optional[str] = None) -> None:
         super().__init__(message)
         self.path = path
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         return (type(self), (str(self), self.path))
 
 

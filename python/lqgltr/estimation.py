@@ -53,11 +53,15 @@ The time base of an estimator is ``form="shift"``/``"delta"`` with ``Ts``, or an
 
 from __future__ import annotations
 
+from typing import Any, Optional, Union
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._validate import _as_float_array, _finite_result, _index, _positive_scalar, _real, _real_array
 from .errors import ShapeError
+from .timebase import TimeBase
 
 __all__ = ["Estimator", "estimate", "estimator_shift_to_delta", "estimator_delta_to_shift"]
 
@@ -68,13 +72,15 @@ __all__ = ["Estimator", "estimate", "estimator_shift_to_delta", "estimator_delta
 MAX_ORDER = _core.ESTIMATOR_MAX_ORDER
 
 
-def _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace):
+def _prepare(na: Any, nb: Any, nc: Any, method: str, form: Any, Ts: Any, forgetting: Any, P0: Any, theta0: Any,
+             max_trace: Any) -> tuple:
     """The core's argument types (conversion only: the core checks the orders, the
     method, the time base, ``forgetting``, ``P0``, ``theta0`` and ``max_trace``)."""
     na, nb, nc = _index("na", na), _index("nb", nb), _index("nc", nc)
     if Ts is not None:
         Ts = _real("Ts", Ts)
     forgetting = _real("forgetting", forgetting)
+    P: Union[float, np.ndarray]
     if np.ndim(P0) == 0:
         P = _real("P0", P0)  # the core forms P0 I once the orders are known
     else:
@@ -161,27 +167,27 @@ class Estimator(_core.Estimator):
 
     def __new__(
         cls,
-        na,
-        nb,
-        nc=0,
+        na: int,
+        nb: int,
+        nc: int = 0,
         *,
-        method="rls",
-        form="shift",
-        Ts=None,
-        forgetting=1.0,
-        P0=100.0,
-        theta0=None,
-        max_trace=None,
-    ):
+        method: str = "rls",
+        form: Union[str, TimeBase] = "shift",
+        Ts: Optional[float] = None,
+        forgetting: float = 1.0,
+        P0: Union[float, ArrayLike] = 100.0,
+        theta0: Optional[ArrayLike] = None,
+        max_trace: Optional[float] = None,
+    ) -> Estimator:
         args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
         return super().__new__(cls, *args)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         # pickling: a versioned blob of the complete Rust state (rust/src/state.rs); the
         # restored estimator continues bit for bit
         return (_restore_estimator, (type(self), self._layout(), self._getstate()))
 
-    def set_theta(self, theta):
+    def set_theta(self, theta: ArrayLike) -> None:
         """Replace the estimate.
 
         Parameters
@@ -197,7 +203,7 @@ class Estimator(_core.Estimator):
         super().set_theta(_real_array("theta", theta, ndim=1))
 
 
-def _restore_estimator(cls, layout, blob):
+def _restore_estimator(cls: type[Estimator], layout: tuple, blob: bytes) -> Estimator:
     """Unpickle an :class:`Estimator`: one of the same layout, then its state."""
     na, nb, nc, method, form, ts = layout
     obj = cls(na, nb, nc, method=method, form=form, Ts=ts)
@@ -206,19 +212,19 @@ def _restore_estimator(cls, layout, blob):
 
 
 def estimate(
-    y,
-    u,
-    na,
-    nb,
-    nc=0,
-    method="rls",
-    form="shift",
-    Ts=None,
-    forgetting=1.0,
-    P0=100.0,
-    theta0=None,
-    max_trace=None,
-):
+    y: ArrayLike,
+    u: ArrayLike,
+    na: int,
+    nb: int,
+    nc: int = 0,
+    method: str = "rls",
+    form: Union[str, TimeBase] = "shift",
+    Ts: Optional[float] = None,
+    forgetting: float = 1.0,
+    P0: Union[float, ArrayLike] = 100.0,
+    theta0: Optional[ArrayLike] = None,
+    max_trace: Optional[float] = None,
+) -> np.ndarray:
     """Run an on-line estimator over a record and return the estimate history.
 
     Parameters
@@ -270,16 +276,18 @@ def estimate(
     return _core.estimate_batch(y, u, *args)
 
 
-def _poly(x, name):
+def _poly(x: ArrayLike, name: str) -> np.ndarray:
     return np.ascontiguousarray(_as_float_array(name, x).ravel())
 
 
-def _finite_polys(names, polys, Ts):
+def _finite_polys(names: tuple[str, ...], polys: tuple, Ts: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     why = f"the powers of Ts = {Ts:g} in the map are not representable"
     return tuple(_finite_result(n, p, why) for n, p in zip(names, polys))
 
 
-def estimator_shift_to_delta(a, b, c=(), *, Ts):
+def estimator_shift_to_delta(
+    a: ArrayLike, b: ArrayLike, c: ArrayLike = (), *, Ts: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Map the estimator's shift parameters ``(a, b, c)`` of (37) to its delta
     parameters ``(alpha, beta, gamma)`` of (42).
 
@@ -308,7 +316,9 @@ def estimator_shift_to_delta(a, b, c=(), *, Ts):
     return _finite_polys(("alpha", "beta", "gamma"), out, Ts)
 
 
-def estimator_delta_to_shift(alpha, beta, gamma=(), *, Ts):
+def estimator_delta_to_shift(
+    alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike = (), *, Ts: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse of :func:`estimator_shift_to_delta`: the estimator's delta parameters
     ``(alpha, beta, gamma)`` to ``(a, b, c)``.
 

@@ -20,6 +20,10 @@ complete state (:meth:`lqgltr.AdaptiveController.get_state`).
 
 from __future__ import annotations
 
+from typing import Any, Optional, Union
+
+from numpy.typing import ArrayLike
+
 from . import _control_system, _external
 from .armax import ARMAX
 from .errors import InvalidParameterError
@@ -40,7 +44,7 @@ __all__ = [
 _CLASSES = (StateSpace, DiscreteStateSpace, ARMAX)
 
 
-def to_control(sys):
+def to_control(sys: Union[StateSpace, DiscreteStateSpace]) -> Any:
     """:class:`StateSpace` / :class:`DiscreteStateSpace` / :class:`ARMAX` → python-control.
 
     Returns
@@ -55,7 +59,7 @@ def to_control(sys):
     return sys.to_control()
 
 
-def from_control(sys, Ts=None):
+def from_control(sys: Any, Ts: Optional[float] = None) -> Union[StateSpace, DiscreteStateSpace]:
     """``control.StateSpace`` / ``control.TransferFunction`` → lqgltr state space.
 
     Parameters
@@ -82,7 +86,7 @@ def from_control(sys, Ts=None):
     return DiscreteStateSpace.from_control(sys, Ts=Ts)
 
 
-def to_scipy(sys):
+def to_scipy(sys: Union[StateSpace, DiscreteStateSpace]) -> Any:
     """:class:`StateSpace` / :class:`DiscreteStateSpace` / :class:`ARMAX` → :mod:`scipy.signal`.
 
     Discrete systems get ``dt = Ts`` (delta form converted to shift first).
@@ -92,7 +96,7 @@ def to_scipy(sys):
     return sys.to_scipy()
 
 
-def from_scipy(sys):
+def from_scipy(sys: Any) -> Union[StateSpace, DiscreteStateSpace]:
     """:class:`scipy.signal.lti` / :class:`~scipy.signal.dlti` (any representation) → lqgltr.
 
     Returns
@@ -107,27 +111,27 @@ def from_scipy(sys):
     return StateSpace.from_scipy(sys)
 
 
-def armax_to_control(model):
+def armax_to_control(model: ARMAX) -> Any:
     """:meth:`ARMAX.to_control`: ``B/A`` as ``control.TransferFunction``, ``dt = Ts``."""
     return model.to_control()
 
 
-def armax_from_control(sys, c=(), sigma2=0.1, Ts=None):
+def armax_from_control(sys: Any, c: ArrayLike = (), sigma2: float = 0.1, Ts: Optional[float] = None) -> ARMAX:
     """:meth:`ARMAX.from_control`: a discrete SISO python-control system → ARMAX."""
     return ARMAX.from_control(sys, c=c, sigma2=sigma2, Ts=Ts)
 
 
-def armax_to_scipy(model):
+def armax_to_scipy(model: ARMAX) -> Any:
     """:meth:`ARMAX.to_scipy`: ``B/A`` as a discrete :class:`scipy.signal.TransferFunction`."""
     return model.to_scipy()
 
 
-def armax_from_scipy(sys, c=(), sigma2=0.1):
+def armax_from_scipy(sys: Any, c: ArrayLike = (), sigma2: float = 0.1) -> ARMAX:
     """:meth:`ARMAX.from_scipy`: a discrete SISO :class:`scipy.signal.dlti` → ARMAX."""
     return ARMAX.from_scipy(sys, c=c, sigma2=sigma2)
 
 
-def adaptive_controller_to_control(ctl, name=None):
+def adaptive_controller_to_control(ctl: Any, name: Optional[str] = None) -> Any:
     """An :class:`lqgltr.AdaptiveController` as a python-control discrete-time system.
 
     The system has inputs ``y`` (the measured output) and ``r`` (the set point), output
@@ -175,7 +179,7 @@ def adaptive_controller_to_control(ctl, name=None):
     return _control_system.controller_system(ctl, name)
 
 
-def as_model(sys):
+def as_model(sys: Any) -> Any:
     """A python-control or scipy.signal system as the lqgltr model it converts to
     (:func:`from_control`, :func:`from_scipy`: continuous, or shift form with ``Ts = dt``);
     anything else is returned unchanged. The package's entry points that take a plant

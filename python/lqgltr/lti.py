@@ -24,8 +24,11 @@ python-control and :mod:`scipy.signal` conversions as functions.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Optional, Union
+
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from . import _core, _external
 from ._validate import (
@@ -55,7 +58,7 @@ _CONTINUOUS = TimeBase.continuous()
 # ----------------------------------------------------------------------------
 
 
-def _evaluate(A, B, C, D, points):
+def _evaluate(A: Any, B: Any, C: Any, D: Any, points: Any) -> np.ndarray:
     """``C (λI - A)^-1 B + D`` for every λ in ``points``: (N, p, m) complex."""
     n = A.shape[0]
     lam = np.asarray(points, dtype=complex).reshape(-1)
@@ -70,7 +73,7 @@ def _evaluate(A, B, C, D, points):
     return C @ X + D
 
 
-def _transmission_zeros(A, B, C, D):
+def _transmission_zeros(A: Any, B: Any, C: Any, D: Any) -> np.ndarray:
     """Finite transmission zeros of a square system.
 
     The zeros are the finite generalised eigenvalues of the Rosenbrock pencil
@@ -126,14 +129,14 @@ def _transmission_zeros(A, B, C, D):
     return np.sort_complex(z)
 
 
-def _real_if_close(x):
+def _real_if_close(x: Any) -> np.ndarray:
     x = np.asarray(x, dtype=complex)
     if x.size and np.all(np.abs(x.imag) <= 1e-12 * np.maximum(1.0, np.abs(x.real))):
         return x.real.copy()
     return x
 
 
-def zoh(A, B, Ts):
+def zoh(A: ArrayLike, B: ArrayLike, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation of ``ẋ = A x + B u``.
 
     Parameters
@@ -188,8 +191,13 @@ class _LTIBase:
     """Shared machinery: matrices ``(X, Y, Z, D, K)`` in the object's own variable."""
 
     _names = ("A", "B", "C", "D", "K")
+    _mats: tuple[Any, ...]  # (X, Y, Z, D, K), read-only arrays; K may be None
 
-    def _init_matrices(self, A, B, C, D, K):
+    if TYPE_CHECKING:
+        @property
+        def timebase(self) -> TimeBase: ...
+
+    def _init_matrices(self, A: Any, B: Any, C: Any, D: Any, K: Any) -> None:
         na, nb, nc, nd, nk = self._names
         A = _square(na, A)
         n = A.shape[0]
@@ -201,27 +209,27 @@ class _LTIBase:
 
     # dimensions ---------------------------------------------------------
     @property
-    def nstates(self):
+    def nstates(self) -> int:
         """Number of states ``n``."""
         return self._mats[0].shape[0]
 
     @property
-    def ninputs(self):
+    def ninputs(self) -> int:
         """Number of inputs ``m``."""
         return self._mats[1].shape[1]
 
     @property
-    def noutputs(self):
+    def noutputs(self) -> int:
         """Number of outputs ``p``."""
         return self._mats[2].shape[0]
 
     @property
-    def shape(self):
+    def shape(self) -> tuple[int, int]:
         """``(p, m)``: outputs × inputs, the shape of one frequency-response matrix."""
         return (self.noutputs, self.ninputs)
 
     # analysis ------------------------------------------------------------
-    def poles(self):
+    def poles(self) -> np.ndarray:
         """Eigenvalues of the state matrix, in the object's own variable.
 
         Returns
@@ -231,7 +239,7 @@ class _LTIBase:
         """
         return _real_if_close(np.sort_complex(np.linalg.eigvals(self._mats[0])))
 
-    def zeros(self):
+    def zeros(self) -> np.ndarray:
         """Finite transmission zeros (SISO and square MIMO), in the object's variable.
 
         Returns
@@ -248,7 +256,7 @@ class _LTIBase:
         A, B, C, D, _ = self._mats
         return _real_if_close(_transmission_zeros(A, B, C, D))
 
-    def is_stable(self, tol=0.0):
+    def is_stable(self, tol: float = 0.0) -> bool:
         """True if every pole lies strictly inside the stability region.
 
         Parameters
@@ -260,7 +268,7 @@ class _LTIBase:
         """
         return bool(np.all(self.timebase.inside(np.linalg.eigvals(self._mats[0]), _tol(tol))))
 
-    def is_minimum_phase(self, tol=0.0):
+    def is_minimum_phase(self, tol: float = 0.0) -> bool:
         """True if every finite transmission zero lies strictly inside the stability region.
 
         Stability region: ``|z| < 1`` (shift), ``|1 + Ts γ| < 1`` (delta),
@@ -281,7 +289,7 @@ class _LTIBase:
         z = self.zeros()
         return bool(np.all(self.timebase.inside(z, _tol(tol))))
 
-    def evalfr(self, x):
+    def evalfr(self, x: ArrayLike) -> np.ndarray:
         """Transfer matrix at complex points of the object's own variable.
 
         Parameters
@@ -300,7 +308,7 @@ class _LTIBase:
         A, B, C, D, _ = self._mats
         return _evaluate(A, B, C, D, pts)
 
-    def freqresp(self, omega):
+    def freqresp(self, omega: ArrayLike) -> np.ndarray:
         """Frequency response ``u → y`` on a grid of angular frequencies.
 
         Parameters
@@ -347,7 +355,8 @@ class StateSpace(_LTIBase):
 
     _names = ("A", "B", "C", "D", "K")
 
-    def __init__(self, A, B, C, D=None, *, K=None):
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: Optional[ArrayLike] = None, *,
+                 K: Optional[ArrayLike] = None) -> None:
         self._init_matrices(A, B, C, D, K)
 
     A = property(lambda self: self._mats[0], doc="(n, n) state matrix.")
@@ -357,15 +366,15 @@ class StateSpace(_LTIBase):
     K = property(lambda self: self._mats[4], doc="(n, p) noise gain, or None.")
 
     @property
-    def timebase(self):
+    def timebase(self) -> TimeBase:
         """:class:`~lqgltr.TimeBase` ``continuous()``."""
         return _CONTINUOUS
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"StateSpace(n={self.nstates}, m={self.ninputs}, p={self.noutputs})"
 
     @classmethod
-    def from_transfer_function(cls, num, den):
+    def from_transfer_function(cls, num: ArrayLike, den: ArrayLike) -> StateSpace:
         """Observer-canonical realisation of a SISO ``num(s)/den(s)``.
 
         Parameters
@@ -390,7 +399,7 @@ class StateSpace(_LTIBase):
         A = _companion(den_c[1:])
         return cls(A, b.reshape(-1, 1), np.eye(1, n), [[d0]])
 
-    def to_discrete(self, Ts, form="shift"):
+    def to_discrete(self, Ts: float, form: Union[str, TimeBase] = "shift") -> DiscreteStateSpace:
         """Zero-order-hold discretisation.
 
         Parameters
@@ -413,7 +422,7 @@ class StateSpace(_LTIBase):
 
     # interop ---------------------------------------------------------------
     @classmethod
-    def from_control(cls, sys):
+    def from_control(cls, sys: Any) -> StateSpace:
         """From a continuous ``control.StateSpace`` or ``control.TransferFunction``.
 
         Raises
@@ -430,12 +439,12 @@ class StateSpace(_LTIBase):
             )
         return cls(A, B, C, D)
 
-    def to_control(self):
+    def to_control(self) -> Any:
         """To ``control.StateSpace`` (``dt = 0``); ``K`` is not carried."""
         return _external.control_module().ss(self.A, self.B, self.C, self.D, 0)
 
     @classmethod
-    def from_scipy(cls, sys):
+    def from_scipy(cls, sys: Any) -> StateSpace:
         """From a continuous :class:`scipy.signal.lti` system (any representation).
 
         Raises
@@ -451,7 +460,7 @@ class StateSpace(_LTIBase):
             )
         return cls(A, B, C, D)
 
-    def to_scipy(self):
+    def to_scipy(self) -> Any:
         """To :class:`scipy.signal.StateSpace` (continuous)."""
         import scipy.signal as sig
 
@@ -501,7 +510,9 @@ class DiscreteStateSpace(_LTIBase):
 
     _names = ("F", "G", "H", "D", "K")
 
-    def __init__(self, F, G, H, D=None, *, Ts=None, form="shift", K=None):
+    def __init__(self, F: ArrayLike, G: ArrayLike, H: ArrayLike, D: Optional[ArrayLike] = None, *,
+                 Ts: Optional[float] = None, form: Union[str, TimeBase] = "shift",
+                 K: Optional[ArrayLike] = None) -> None:
         tb = TimeBase.parse(form, Ts, allowed=("shift", "delta"))
         self._tb = TimeBase(tb.kind, tb.need_Ts("a discrete state space"))
         self._init_matrices(F, G, H, D, K)
@@ -515,14 +526,14 @@ class DiscreteStateSpace(_LTIBase):
     form = property(lambda self: self._tb.kind, doc='"shift" or "delta".')
     timebase = property(lambda self: self._tb, doc=":class:`~lqgltr.TimeBase` of the matrices.")
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return (
             f"DiscreteStateSpace(n={self.nstates}, m={self.ninputs}, p={self.noutputs}, "
             f"Ts={self.Ts!r}, form={self.form!r})"
         )
 
     # conversions -------------------------------------------------------------
-    def to_delta(self):
+    def to_delta(self) -> DiscreteStateSpace:
         """The delta form: ``Fδ = (F - I)/Ts``, ``Gδ = G/Ts``, ``Kδ = K/Ts`` (eq. (18)).
 
         Returns ``self`` if already in delta form.
@@ -542,7 +553,7 @@ class DiscreteStateSpace(_LTIBase):
             K=None if K is None else K / Ts,
         )
 
-    def to_shift(self):
+    def to_shift(self) -> DiscreteStateSpace:
         """The shift form: ``F = I + Ts Fδ``, ``G = Ts Gδ``, ``K = Ts Kδ``.
 
         Returns ``self`` if already in shift form.
@@ -562,12 +573,12 @@ class DiscreteStateSpace(_LTIBase):
             K=None if K is None else Ts * K,
         )
 
-    def to_form(self, form):
+    def to_form(self, form: Union[str, TimeBase]) -> DiscreteStateSpace:
         """:meth:`to_shift` or :meth:`to_delta` by name (or :class:`~lqgltr.TimeBase`)."""
         kind = TimeBase.parse(form, self._tb.Ts, allowed=("shift", "delta")).kind
         return self.to_shift() if kind == "shift" else self.to_delta()
 
-    def continuous_approximation(self):
+    def continuous_approximation(self) -> StateSpace:
         """The delta matrices read as a continuous system (the ``Ts → 0`` limit).
 
         Returns
@@ -580,7 +591,7 @@ class DiscreteStateSpace(_LTIBase):
         F, G, H, D, K = self.to_delta()._mats
         return StateSpace(F, G, H, D, K=K)
 
-    def innovation_model(self):
+    def innovation_model(self) -> DiscreteStateSpace:
         """The ``e → y`` system ``(F, K, H, I)`` of the innovation form (38)-(39).
 
         Raises
@@ -596,7 +607,7 @@ class DiscreteStateSpace(_LTIBase):
 
     # interop -----------------------------------------------------------------
     @classmethod
-    def from_control(cls, sys, Ts=None):
+    def from_control(cls, sys: Any, Ts: Optional[float] = None) -> DiscreteStateSpace:
         """From a discrete ``control.StateSpace``/``TransferFunction`` (shift form).
 
         ``Ts`` is taken from ``sys.dt``; pass ``Ts`` if ``sys.dt`` is ``True``
@@ -616,7 +627,7 @@ class DiscreteStateSpace(_LTIBase):
             )
         return cls(A, B, C, D, Ts=dt, form="shift")
 
-    def to_control(self):
+    def to_control(self) -> Any:
         """To ``control.StateSpace`` with ``dt = Ts`` (delta form is converted to shift).
 
         The innovation gain ``K`` is not carried (python-control has no slot for it).
@@ -625,7 +636,7 @@ class DiscreteStateSpace(_LTIBase):
         return _external.control_module().ss(s.F, s.G, s.H, s.D, s.Ts)
 
     @classmethod
-    def from_scipy(cls, sys):
+    def from_scipy(cls, sys: Any) -> DiscreteStateSpace:
         """From a discrete :class:`scipy.signal.dlti` system (shift form).
 
         Raises
@@ -641,7 +652,7 @@ class DiscreteStateSpace(_LTIBase):
             )
         return cls(A, B, C, D, Ts=dt, form="shift")
 
-    def to_scipy(self):
+    def to_scipy(self) -> Any:
         """To a discrete :class:`scipy.signal.StateSpace` with ``dt = Ts`` (shift form)."""
         import scipy.signal as sig
 
@@ -654,7 +665,7 @@ class DiscreteStateSpace(_LTIBase):
 # ----------------------------------------------------------------------------
 
 
-def _companion(a):
+def _companion(a: Any) -> np.ndarray:
     """Observer-canonical state matrix: first column ``-a``, ones on the superdiagonal
     (the ``F`` of (38))."""
     n = a.size
@@ -665,7 +676,7 @@ def _companion(a):
     return F
 
 
-def _tf_coefficients(num, den):
+def _tf_coefficients(num: Any, den: Any) -> tuple[np.ndarray, np.ndarray]:
     """Validate a SISO proper ``num/den`` (highest power first); return monic ``den``
     and ``num`` padded on the left to the same length and scaled by ``1/den[0]``."""
     num = _vector("num", num, allow_empty=False)

@@ -42,9 +42,10 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import NamedTuple, Optional
+from typing import Any, NamedTuple, Optional, Union, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _external
 from ._validate import (
@@ -128,7 +129,7 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need
 
         args = (as_model(args[0]),) + tuple(args[1:])
     if args and isinstance(args[0], _MODELS):
-        sys = args[0]
+        sys: Any = args[0]
         if form is not None or Ts is not None:
             raise InvalidParameterError(
                 f"{fname}: the form and Ts are read from the model object; do not pass "
@@ -139,7 +140,7 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need
         tb = sys.timebase
         if tb.kind not in allowed:
             raise InvalidParameterError(f"{fname} is defined for form {allowed}, got a {tb.kind} model")
-        mats = (sys.A, sys.B, sys.C) if tb.kind == "continuous" else (sys.F, sys.G, sys.H)
+        mats: tuple = (sys.A, sys.B, sys.C) if tb.kind == "continuous" else (sys.F, sys.G, sys.H)
         if nmats == 2:
             mats = (mats[0], mats[2])
         return tb, mats, args[1:]
@@ -252,7 +253,8 @@ def _check_minimum_phase(sys, what):
     return mp
 
 
-def ltr_gain(*args, form=None, Ts=None, warn=True):
+def ltr_gain(*args: Any, form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None,
+             warn: bool = True) -> np.ndarray:
     """Cheap-control LTR gain, eq. (12) (shift) or (24) (delta).
 
     ``ltr_gain(sys, *, warn=True)`` — ``sys`` a shift or delta
@@ -335,7 +337,8 @@ def ltr_gain(*args, form=None, Ts=None, warn=True):
     return Kc
 
 
-def lq_gain(*args, rho=None, form=None, Ts=None, Q=None, N=None):
+def lq_gain(*args: Any, rho: Optional[float] = None, form: Optional[Union[str, TimeBase]] = None,
+            Ts: Optional[float] = None, Q: Optional[ArrayLike] = None, N: Optional[ArrayLike] = None) -> LQGain:
     """LQ state-feedback gain for finite ``ρ > 0`` in one formulation.
 
     ``lq_gain(sys, rho, *, Q=None)`` — ``sys`` a model object (its form and ``Ts``
@@ -425,7 +428,8 @@ def lq_gain(*args, rho=None, form=None, Ts=None, Q=None, N=None):
     return LQGain(Kc, X)
 
 
-def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
+def discrete_filter_gains(*args: Any, Sw: Optional[ArrayLike] = None, Sv: Optional[ArrayLike] = None,
+                          form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None) -> KalmanGains:
     """Stationary Kalman gains (4), (5), (8) in shift or delta scaling.
 
     ``discrete_filter_gains(sys, Sw, Sv)`` — ``sys`` a shift or delta model object;
@@ -478,7 +482,7 @@ def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
     return g
 
 
-def continuous_filter_gain(*args, W=None, mu=1.0):
+def continuous_filter_gain(*args: Any, W: Optional[ArrayLike] = None, mu: float = 1.0) -> KalmanGains:
     """Continuous filter gain, eq. (35)-(36).
 
     ``continuous_filter_gain(sys, W, mu=1.0)`` — ``sys`` a continuous
@@ -524,7 +528,9 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
 # ----------------------------------------------------------------------------
 
 
-def compensator(*args, Kc=None, Kf=None, form=None, Ts=None, controller="filter"):
+def compensator(*args: Any, Kc: Optional[ArrayLike] = None, Kf: Optional[ArrayLike] = None,
+                form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None,
+                controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
     """LQG compensator ``u = -K y`` derived from the filter recursions.
 
     ``compensator(sys, Kc, Kf, *, controller="filter")`` — ``sys`` a model object;
@@ -604,7 +610,8 @@ def _mats(sys):
     return sys.F, sys.G, sys.H, sys.D
 
 
-def feedback_loop(plant, comp):
+def feedback_loop(plant: Union[StateSpace, DiscreteStateSpace],
+                  comp: Union[StateSpace, DiscreteStateSpace]) -> Union[StateSpace, DiscreteStateSpace]:
     """Closed loop of ``plant`` and the compensator ``u = r - K y``.
 
     Parameters
@@ -637,7 +644,7 @@ def feedback_loop(plant, comp):
         raise InvalidParameterError(
             "plant and compensator must both be StateSpace or both DiscreteStateSpace"
         )
-    if isinstance(plant, DiscreteStateSpace):
+    if isinstance(plant, DiscreteStateSpace) and isinstance(comp, DiscreteStateSpace):  # both, as checked above
         if not math.isclose(plant.Ts, comp.Ts, rel_tol=1e-12):
             raise InvalidParameterError(
                 f"sampling periods differ: plant Ts={plant.Ts}, compensator Ts={comp.Ts}"
@@ -723,9 +730,9 @@ class RecoveryResult:
     Kc: np.ndarray
     Kf: np.ndarray
     Kp: np.ndarray
-    plant: object
-    comp: object
-    closed_loop: object
+    plant: Union[StateSpace, DiscreteStateSpace]
+    comp: Union[StateSpace, DiscreteStateSpace]
+    closed_loop: Union[StateSpace, DiscreteStateSpace]
     G: np.ndarray
     K: np.ndarray
     phi: np.ndarray
@@ -739,11 +746,11 @@ class RecoveryResult:
     closed_loop_stable: bool
 
     @property
-    def max_ratio(self):
+    def max_ratio(self) -> float:
         """Largest ``σ̄(Δ)/σ̄(Φ)`` over the whole grid."""
         return float(np.max(self.ratio))
 
-    def max_ratio_in(self, wmin, wmax):
+    def max_ratio_in(self, wmin: float, wmax: float) -> float:
         """Largest ``σ̄(Δ)/σ̄(Φ)`` over ``wmin <= ω <= wmax`` (rad/s).
 
         Raises
@@ -757,13 +764,14 @@ class RecoveryResult:
         return float(np.max(self.ratio[sel]))
 
     @property
-    def closed_loop_poles(self):
+    def closed_loop_poles(self) -> np.ndarray:
         """Poles of the feedback interconnection, in the plant's variable."""
         return self.closed_loop.poles()
 
 
-def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter", rho=0.0,
-             Kc=None, warn=True):
+def recovery(*args: Any, Kf: Optional[ArrayLike] = None, omega: Optional[ArrayLike] = None,
+             form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None, controller: str = "filter",
+             rho: float = 0.0, Kc: Optional[ArrayLike] = None, warn: bool = True) -> RecoveryResult:
     """Loop transfer recovery analysis over a frequency grid.
 
     ``recovery(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True)`` —
@@ -876,7 +884,8 @@ def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter"
     )
 
 
-def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True):
+def recovery_for(sys: Any, Kf: ArrayLike, omega: ArrayLike, *, controller: str = "filter", rho: float = 0.0,
+                 Kc: Optional[ArrayLike] = None, warn: bool = True) -> RecoveryResult:
     """:func:`recovery` for a model object (the same as ``recovery(sys, Kf, omega, ...)``).
 
     Parameters
@@ -950,7 +959,9 @@ class LQGProblem:
     True
     """
 
-    def __init__(self, sys, *, rho=0.0, Q=None, Kf=None, Sw=None, Sv=None, W=None, mu=1.0):
+    def __init__(self, sys: Any, *, rho: float = 0.0, Q: Optional[ArrayLike] = None, Kf: Optional[ArrayLike] = None,
+                 Sw: Optional[ArrayLike] = None, Sv: Optional[ArrayLike] = None, W: Optional[ArrayLike] = None,
+                 mu: float = 1.0) -> None:
         from .interop import as_model
 
         sys = as_model(sys)  # a python-control or scipy.signal system, converted once
@@ -980,7 +991,7 @@ class LQGProblem:
         if not continuous and W is not None:
             raise InvalidParameterError("W is the continuous form's noise; give Sw and Sv")
         self._Q, self._Kf, self._noise = Q, Kf, (Sw, Sv, W, mu)
-        self._cache = {}
+        self._cache: dict[str, Any] = {}
 
     def _get(self, key, make):
         if key not in self._cache:
@@ -988,7 +999,7 @@ class LQGProblem:
         return self._cache[key]
 
     @property
-    def Kc(self):
+    def Kc(self) -> np.ndarray:
         """(m, n) control gain of ``u = Kc x̂``: (12)/(24) for ``rho = 0``, else LQ/(33)."""
         def make():
             if self.rho == 0.0:
@@ -997,11 +1008,12 @@ class LQGProblem:
         return self._get("Kc", make)
 
     @property
-    def filter_gains(self):
+    def filter_gains(self) -> KalmanGains:
         """:class:`~lqgltr.KalmanGains` in the plant's scaling (``P`` and ``S`` are
         ``None`` when ``Kf`` was given)."""
-        def make():
-            sys, tb = self.plant, self.timebase
+        def make() -> KalmanGains:
+            sys: Any = self.plant  # StateSpace (A) or DiscreteStateSpace (F)
+            tb = self.timebase
             if self._Kf is not None:
                 n, p = sys.nstates, sys.noutputs
                 Kf = _filter_gain_matrix("Kf", self._Kf, n, p)
@@ -1019,24 +1031,24 @@ class LQGProblem:
         return self._get("filter", make)
 
     @property
-    def Kf(self):
+    def Kf(self) -> np.ndarray:
         """(n, p) filter gain (8) / ``Kfδ`` / (36)."""
         return self.filter_gains.Kf
 
-    def compensator(self, controller="filter"):
+    def compensator(self, controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
         """The compensator ``u = -K y`` (:func:`compensator`)."""
         return compensator(self.plant, self.Kc, self.Kf, controller=controller)
 
-    def closed_loop(self, controller="filter"):
+    def closed_loop(self, controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
         """:func:`feedback_loop` of the plant and :meth:`compensator`."""
         return feedback_loop(self.plant, self.compensator(controller))
 
-    def recovery(self, omega, controller="filter", warn=True):
+    def recovery(self, omega: ArrayLike, controller: str = "filter", warn: bool = True) -> RecoveryResult:
         """:func:`recovery` on the grid ``omega`` (rad/s) with this problem's gains."""
         return recovery(self.plant, self.Kf, omega, controller=controller, rho=self.rho,
                         Kc=self.Kc, warn=warn)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"LQGProblem({self.plant!r}, rho={self.rho!r})"
 
 
@@ -1060,7 +1072,9 @@ class ConvergenceStudy:
     rates: dict
 
 
-def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=None):
+def delta_convergence(*args: Any, W: Optional[ArrayLike] = None, Ts_values: Optional[ArrayLike] = None,
+                      V: Optional[ArrayLike] = None, rho: float = 1e-2,
+                      omega: Optional[ArrayLike] = None) -> ConvergenceStudy:
     """How the delta design converges to the continuous one as ``Ts → 0``.
 
     ``delta_convergence(sys, W, Ts_values, ...)`` — ``sys`` a continuous
@@ -1165,7 +1179,7 @@ def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=Non
         errs["X_lq"][i] = rel(nrm(Xd - Xc), nrm(Xc))
         errs["Kc_lq"][i] = rel(nrm(Kcd - Kcc), nrm(Kcc))
         fg = discrete_filter_gains(Fd, C, Ts * W, V / Ts, form="delta", Ts=Ts)
-        errs["P_kf"][i] = rel(nrm(fg.P - Pc), nrm(Pc))
+        errs["P_kf"][i] = rel(nrm(cast(np.ndarray, fg.P) - Pc), nrm(Pc))  # a designed gain carries P
         errs["Kf"][i] = rel(nrm(fg.Kf - Kfcm), nrm(Kfcm))
         errs["Kp"][i] = rel(nrm(fg.Kp - Kfcm), nrm(Kfcm))
         errs["Phi"][i] = fr(DiscreteStateSpace(Fd, fg.Kp, C, Ts=Ts, form="delta").freqresp(w),

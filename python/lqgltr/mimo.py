@@ -38,9 +38,11 @@ sample).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Optional, Union
+from typing import Any, Iterable, Optional, Union, cast
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._validate import (
@@ -60,7 +62,7 @@ from ._validate import (
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
 from .lti import DiscreteStateSpace, StateSpace
-from .ltr import continuous_filter_gain, recovery
+from .ltr import RecoveryResult, continuous_filter_gain, recovery
 from .timebase import TimeBase, _resolve_ts
 
 __all__ = [
@@ -89,7 +91,7 @@ DEFAULT_MAX_COND = _core.MIMO_DEFAULT_MAX_COND
 # ----------------------------------------------------------------------------
 
 
-def _coefs(name, x, p=None, *, allow_empty=True):
+def _coefs(name: str, x: Any, p: Optional[int] = None, *, allow_empty: bool = True) -> np.ndarray:
     """``(k, p, p)`` float64 coefficient matrices (``None`` or ``()``: none)."""
     if x is None or (isinstance(x, (tuple, list)) and len(x) == 0):
         if p is None:
@@ -110,19 +112,19 @@ def _coefs(name, x, p=None, *, allow_empty=True):
     return np.ascontiguousarray(arr)
 
 
-def _pad(m, n):
+def _pad(m: np.ndarray, n: int) -> np.ndarray:
     out = np.zeros((n,) + m.shape[1:])
     out[: m.shape[0]] = m
     return out
 
 
-def _check_ts(Ts):
+def _check_ts(Ts: Any) -> float:
     if Ts is None:
         raise InvalidParameterError("Ts is required for the delta parametrisation")
     return _real("Ts", Ts)
 
 
-def _sigma(name, S, p):
+def _sigma(name: str, S: Any, p: int) -> np.ndarray:
     """A noise covariance: a scalar ``σ²`` (``σ² I``) or a ``(p, p)`` symmetric PSD matrix."""
     if np.ndim(S) == 0:
         return _nonneg_scalar(name, S) * np.eye(p)
@@ -136,7 +138,8 @@ def _sigma(name, S, p):
     return S
 
 
-def mimo_shift_to_delta(A, B, C=None, Ts=None):
+def mimo_shift_to_delta(A: ArrayLike, B: ArrayLike, C: Optional[ArrayLike] = None,
+                        Ts: Optional[float] = None) -> tuple[np.ndarray, ...]:
     """Shift-form matrix polynomials → delta parametrisation (42), the model conversion.
 
     With ``n = max(na, nb, nc)`` and every polynomial padded to ``n``, substitute
@@ -170,14 +173,15 @@ def mimo_shift_to_delta(A, B, C=None, Ts=None):
     return out
 
 
-def _finite_maps(arrays, n, Ts):
+def _finite_maps(arrays: Any, n: int, Ts: float) -> Any:
     """Raise :class:`NonFiniteError` when the map of (42) left float64 (``Ts**±n`` too large)."""
     why = f"Ts**±{n} with Ts = {Ts:g} is not representable; use a Ts nearer 1 or scale time"
     for name, v in zip(("alpha/A", "beta/B", "gamma/C"), arrays):
         _finite_result(name, v, why)
 
 
-def mimo_delta_to_shift(alpha, beta, gamma=None, Ts=None):
+def mimo_delta_to_shift(alpha: ArrayLike, beta: ArrayLike, gamma: Optional[ArrayLike] = None,
+                        Ts: Optional[float] = None) -> tuple[np.ndarray, ...]:
     """Inverse of :func:`mimo_shift_to_delta`: ``γ = (q - 1)/Ts`` entry by entry.
 
     Returns
@@ -201,7 +205,7 @@ def mimo_delta_to_shift(alpha, beta, gamma=None, Ts=None):
     return out
 
 
-def _block_companion(M):
+def _block_companion(M: np.ndarray) -> np.ndarray:
     """``[[-M1, I, 0, …], [-M2, 0, I, …], …, [-Mn, 0, …]]`` (``(n p, n p)``)."""
     n, p = M.shape[0], M.shape[1]
     F = np.zeros((n * p, n * p))
@@ -212,7 +216,7 @@ def _block_companion(M):
     return F
 
 
-def _stack(M):
+def _stack(M: np.ndarray) -> np.ndarray:
     """``[M1; M2; …]`` as an ``(n p, p)`` matrix."""
     return M.reshape(-1, M.shape[2])
 
@@ -242,7 +246,8 @@ class MimoARMAX:
     ShapeError, NonFiniteError, InvalidParameterError
     """
 
-    def __init__(self, A, B, C=None, Sigma=0.1, Ts=None):
+    def __init__(self, A: ArrayLike, B: ArrayLike, C: Optional[ArrayLike] = None, Sigma: ArrayLike = 0.1,
+                 Ts: Optional[float] = None) -> None:
         B = _coefs("B", B, allow_empty=False)
         p = B.shape[1]
         self._A, self._B, self._C = (_readonly(x) for x in (_coefs("A", A, p), B, _coefs("C", C, p)))
@@ -261,21 +266,22 @@ class MimoARMAX:
     timebase = property(lambda self: TimeBase.shift(self._Ts), doc="``TimeBase.shift(Ts)``.")
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Order ``max(na, nb, nc)``; the innovation form has ``n p`` states."""
         return max(self.na, self.nb, self.nc)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"MimoARMAX(p={self.p}, na={self.na}, nb={self.nb}, nc={self.nc}, Ts={self._Ts!r})"
 
-    def _need_Ts(self, what):
+    def _need_Ts(self, what: str) -> float:
         if self._Ts is None:
             raise InvalidParameterError(f"{what} needs the sampling period: construct with Ts=...")
         return self._Ts
 
     # constructors ----------------------------------------------------------
     @classmethod
-    def from_polynomials(cls, A, B, C=None, Sigma=0.1, Ts=None):
+    def from_polynomials(cls, A: ArrayLike, B: ArrayLike, C: Optional[ArrayLike] = None, Sigma: ArrayLike = 0.1,
+                         Ts: Optional[float] = None) -> MimoARMAX:
         """From full coefficient arrays ``(k+1, p, p)`` with ``A[0] = I``, ``B[0] = 0``,
         ``C[0] = I`` (checked exactly, nothing is normalised)."""
         A = _coefs("A", A, allow_empty=False)
@@ -295,13 +301,15 @@ class MimoARMAX:
         return cls(A[1:], B[1:], Cs, Sigma=Sigma, Ts=Ts)
 
     @classmethod
-    def from_delta(cls, alpha, beta, gamma=None, Ts=None, Sigma=0.1):
+    def from_delta(cls, alpha: ArrayLike, beta: ArrayLike, gamma: Optional[ArrayLike] = None,
+                   Ts: Optional[float] = None, Sigma: ArrayLike = 0.1) -> MimoARMAX:
         """From the delta parametrisation (inverse of (42)), :func:`mimo_delta_to_shift`."""
         A, B, C = mimo_delta_to_shift(alpha, beta, gamma, Ts)
         return cls(A, B, None if gamma is None else C, Sigma=Sigma, Ts=Ts)
 
     @classmethod
-    def from_state_space(cls, sys, Ts=None, Sigma=0.1, *, structure="auto", noise="arx"):
+    def from_state_space(cls, sys: Union[StateSpace, DiscreteStateSpace], Ts: Optional[float] = None,
+                         Sigma: ArrayLike = 0.1, *, structure: str = "auto", noise: str = "arx") -> MimoARMAX:
         """A left matrix fraction ``A⁻¹B`` with the frequency response of a square state space.
 
         A continuous :class:`~lqgltr.StateSpace` is sampled by ZOH at ``Ts``; a
@@ -382,7 +390,7 @@ class MimoARMAX:
             coefs = np.array([a[k] * np.eye(p) for k in range(1, nx + 1)])
         acoef = np.ascontiguousarray(coefs.reshape(-1, p))
 
-        def markov_poly(Gin):
+        def markov_poly(Gin: Any) -> Any:
             # M_k = Σ_{i<k} A_i H F^(k-i-1) Gin, k = 1 … n (A0 = I)
             return _core.markov_numerators(F, np.ascontiguousarray(Gin), H, acoef).reshape(-1, p, Gin.shape[1])
 
@@ -396,7 +404,7 @@ class MimoARMAX:
         return cls(coefs, B, C, Sigma=Sigma, Ts=Ts)
 
     # polynomials ---------------------------------------------------------------
-    def polynomials(self, n=None):
+    def polynomials(self, n: Optional[int] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C)`` as ``(n+1, p, p)`` arrays ``(I, A1, …)``, ``(0, B1, …)``, ``(I, C1, …)``."""
         n = self.n if n is None else _index("n", n)
         if n < self.n:
@@ -406,7 +414,7 @@ class MimoARMAX:
         return (np.concatenate([I, _pad(self._A, n)]), np.concatenate([0 * I, _pad(self._B, n)]),
                 np.concatenate([I, _pad(self._C, n)]))
 
-    def evalfr(self, z):
+    def evalfr(self, z: ArrayLike) -> np.ndarray:
         """``A(z⁻¹)⁻¹ B(z⁻¹)`` at complex points ``z``: ``(N, p, p)``.
 
         Evaluated as ``Ã(z)⁻¹ B̃(z)`` with ``Ã(z) = zⁿ A(z⁻¹) = zⁿ I + A1 zⁿ⁻¹ + … + An``
@@ -437,12 +445,12 @@ class MimoARMAX:
                 "an evaluation point coincides with a pole (A(z^-1) is singular); the transfer matrix is infinite there"
             ) from None
 
-    def freqresp(self, omega):
+    def freqresp(self, omega: ArrayLike) -> np.ndarray:
         """``A⁻¹B`` at ``z = exp(jωTs)``: ``(N, p, p)``, as :meth:`DiscreteStateSpace.freqresp`."""
         Ts = self._need_Ts("freqresp")
         return self.evalfr(np.exp(1j * _omega(omega) * Ts))
 
-    def innovation_form(self):
+    def innovation_form(self) -> DiscreteStateSpace:
         """The innovation form (38)-(39) in block observer-canonical form (shift).
 
         ``x[t+1] = F x + G u + Kp e``, ``y = H x + e`` with ``n p`` states,
@@ -460,11 +468,11 @@ class MimoARMAX:
         H = np.eye(p, n * p)
         return DiscreteStateSpace(_block_companion(A), _stack(B), H, Ts=Ts, form="shift", K=_stack(C - A))
 
-    def delta_parameters(self):
+    def delta_parameters(self) -> tuple[np.ndarray, ...]:
         """``(alpha, beta, gamma)``, each ``(n, p, p)``: :func:`mimo_shift_to_delta`."""
         return mimo_shift_to_delta(self._A, self._B, self._C, self._need_Ts("delta_parameters"))
 
-    def delta_form(self):
+    def delta_form(self) -> DiscreteStateSpace:
         """The delta model in block observer-canonical form: ``Fδ`` with first block
         column ``-α``, ``Gδ = [β1; …]``, ``H = [I 0 …]``, ``Kδ = [γ1 - α1; …]``."""
         al, be, ga = self.delta_parameters()
@@ -472,32 +480,32 @@ class MimoARMAX:
         return DiscreteStateSpace(_block_companion(al), _stack(be), np.eye(p, n * p), Ts=self._Ts, form="delta",
                                   K=_stack(ga - al))
 
-    def continuous_model(self):
+    def continuous_model(self) -> StateSpace:
         """``delta_form().continuous_approximation()``: the model of the continuous design
         (32)-(36) (``Q = CᵀC``, ``LᵀL = k kᵀ``)."""
         return self.delta_form().continuous_approximation()
 
-    def poles(self):
+    def poles(self) -> np.ndarray:
         """Roots of ``det(zⁿ A(z⁻¹))`` (``n p`` of them, padded order)."""
         return self.innovation_form().poles()
 
-    def zeros(self):
+    def zeros(self) -> np.ndarray:
         """Transmission zeros: roots of ``det(B1 zⁿ⁻¹ + … + Bn)`` (of the innovation form,
         so zeros at ``z = 0`` from padding and any pole-zero cancellation are included)."""
         return self.innovation_form().zeros()
 
-    def is_stable(self, tol=0.0):
+    def is_stable(self, tol: float = 0.0) -> bool:
         return bool(np.all(np.abs(self.poles()) < 1.0 - _tol(tol)))
 
-    def is_minimum_phase(self, tol=0.0):
+    def is_minimum_phase(self, tol: float = 0.0) -> bool:
         """All transmission zeros in ``|z| < 1 - tol``."""
         return bool(np.all(np.abs(self.zeros()) < 1.0 - _tol(tol)))
 
-    def _core_plant(self):
+    def _core_plant(self) -> dict:
         return dict(p=self.p, a=self._A.ravel().tolist(), b=self._B.ravel().tolist(), c=self._C.ravel().tolist())
 
 
-def _positive_ts(Ts):
+def _positive_ts(Ts: Any) -> float:
     v = _real("Ts", Ts)
     if not np.isfinite(v):
         from .errors import NonFiniteError
@@ -512,14 +520,14 @@ def _positive_ts(Ts):
 # ----------------------------------------------------------------------------
 
 
-def _split_theta(theta, p, na, nb, nc):
+def _split_theta(theta: np.ndarray, p: int, na: int, nb: int, nc: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``Θ`` ``(d, p)`` → ``(A, B, C)`` as ``(k, p, p)`` arrays."""
     Tt = np.asarray(theta).T  # p × d
     blocks = lambda off, k: np.array([Tt[:, off + j * p: off + (j + 1) * p] for j in range(k)]).reshape(k, p, p)  # noqa: E731
     return blocks(0, na), blocks(na * p, nb), blocks((na + nb) * p, nc)
 
 
-def _join_theta(A, B, C):
+def _join_theta(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """The inverse of :func:`_split_theta`."""
     return np.hstack([m for part in (A, B, C) for m in part]).T
 
@@ -562,8 +570,10 @@ class MimoEstimator(_core._MimoEstimator):
         was, and no value that would overflow a later regressor enters its history.
     """
 
-    def __new__(cls, p, na, nb, nc=0, *, method="rls", form="shift", Ts=None, forgetting=1.0, P0=100.0,
-                theta0=None, max_trace=None):
+    def __new__(cls, p: int, na: int, nb: int, nc: int = 0, *, method: str = "rls",
+                form: Union[str, TimeBase] = "shift", Ts: Optional[float] = None, forgetting: float = 1.0,
+                P0: Union[float, ArrayLike] = 100.0, theta0: Optional[ArrayLike] = None,
+                max_trace: Optional[float] = None) -> MimoEstimator:
         p, na, nb, nc = _index("p", p), _index("na", na), _index("nb", nb), _index("nc", nc)
         if not 1 <= p <= MAX_CHANNELS:
             raise InvalidParameterError(f"p must be between 1 and {MAX_CHANNELS}, got {p}")
@@ -571,6 +581,7 @@ class MimoEstimator(_core._MimoEstimator):
             raise InvalidParameterError(f"orders must be <= {_core.ESTIMATOR_MAX_ORDER}")
         d = p * (na + nb + nc)
         if np.ndim(P0) == 0:
+            P: Union[float, np.ndarray]
             v = _real("P0", P0)
             if not (np.isfinite(v) and v > 0):
                 raise InvalidParameterError(f"P0 must be finite and > 0, got {v}")
@@ -584,16 +595,16 @@ class MimoEstimator(_core._MimoEstimator):
                                _real("forgetting", forgetting), P, th,
                                None if max_trace is None else _real("max_trace", max_trace))
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         # pickling: a versioned blob of the complete Rust state (rust/src/state.rs, kind 4);
         # the restored estimator continues bit for bit
         return (_restore_mimo_estimator, (type(self), self._layout(), self._getstate()))
 
-    def update(self, y, u_prev):
+    def update(self, y: ArrayLike, u_prev: ArrayLike) -> np.ndarray:
         """One sample: ``y[t]`` and ``u[t-1]`` (length ``p``) → prediction errors ``ε[t]``."""
         return super().update(_vec("y", y, self.p), _vec("u_prev", u_prev, self.p))
 
-    def run(self, y, u, u_before=None):
+    def run(self, y: ArrayLike, u: ArrayLike, u_before: Optional[ArrayLike] = None) -> np.ndarray:
         """Update over a record (``y``, ``u``: ``(N, p)``); returns ``Θ̂`` after each sample, ``(N, d, p)``."""
         y = _real_array("y", y, ndim=2)
         u = _real_array("u", u, ndim=2)
@@ -602,16 +613,16 @@ class MimoEstimator(_core._MimoEstimator):
         ub = np.zeros(self.p) if u_before is None else _vec("u_before", u_before, self.p)
         return super().run(y, u, ub.tolist())
 
-    def set_theta(self, theta):
+    def set_theta(self, theta: ArrayLike) -> None:
         super().set_theta(_real_array("theta", theta, ndim=2))
 
-    def model(self, Sigma=0.1, Ts=None):
+    def model(self, Sigma: ArrayLike = 0.1, Ts: Optional[float] = None) -> MimoARMAX:
         """The current estimate as a shift-form :class:`MimoARMAX` (a delta estimate mapped back)."""
         A, B, C = self.shift_polynomials()
         return MimoARMAX(A, B, C if C.shape[0] else None, Sigma=Sigma, Ts=Ts)
 
 
-def _vec(name, x, p):
+def _vec(name: str, x: Any, p: int) -> np.ndarray:
     v = _real_array(name, x)
     if v.ndim == 0:
         v = v.reshape(1)
@@ -635,7 +646,7 @@ def is_mimo(plant: Any) -> bool:
     return False
 
 
-def _plant_ts(plant):
+def _plant_ts(plant: Any) -> Optional[float]:
     if isinstance(plant, StateSpace):
         return None
     if isinstance(plant, DiscreteStateSpace):
@@ -643,7 +654,7 @@ def _plant_ts(plant):
     return plant.Ts
 
 
-def _plant_arg(plant, Ts, sigma2):
+def _plant_arg(plant: Any, Ts: Any, sigma2: Any) -> tuple[dict, Any, Any]:
     """(plant description for the core, noise covariance ``Σe`` as a flat list, p)."""
     if isinstance(plant, MimoARMAX):
         S = plant.Sigma if sigma2 is None else _sigma("sigma2", sigma2, plant.p)
@@ -673,7 +684,7 @@ def _plant_arg(plant, Ts, sigma2):
     )
 
 
-def _theta0(theta0, p, cfg):
+def _theta0(theta0: Any, p: int, cfg: LoopConfig) -> Optional[np.ndarray]:
     if theta0 is None:
         return None
     th = _real_array("theta0", theta0, ndim=2)
@@ -683,7 +694,7 @@ def _theta0(theta0, p, cfg):
     return th
 
 
-def _max_cond(v):
+def _max_cond(v: Any) -> float:
     return DEFAULT_MAX_COND if v is None else _real("max_cond", v)
 
 
@@ -731,20 +742,20 @@ class MimoSimulationResult:
     max_cond: float
     config: LoopConfig = field(repr=False)
 
-    def model(self, Sigma=0.1):
+    def model(self, Sigma: ArrayLike = 0.1) -> MimoARMAX:
         """The final estimate as a shift-form :class:`MimoARMAX` (delta estimates mapped
         back by the estimator's parametrisation of (42))."""
         c = self.config
         A, B, C = _split_theta(self.theta_final, self.p, c.order, c.order, c.nc)
         if c.form != "shift":
             a, b, g = _core.mimo_delta_to_shift(A.ravel().tolist(), B.ravel().tolist(), C.ravel().tolist(),
-                                                self.p, c.Ts)
+                                                self.p, cast(float, c.Ts))
             shp = lambda v, k: np.asarray(v, dtype=float).reshape(k, self.p, self.p)  # noqa: E731
             A, B, C = shp(a, c.order), shp(b, c.order), shp(g, c.nc)
         return MimoARMAX(A, B, C if c.nc else None, Sigma=Sigma, Ts=c.Ts)
 
 
-def _config(form, Ts, plant, kwargs):
+def _config(form: Any, Ts: Any, plant: Any, kwargs: dict) -> LoopConfig:
     ts = _resolve_ts(Ts, form, None if plant is None else _plant_ts(plant))
     return LoopConfig(form=form, Ts=ts, **kwargs)
 
@@ -944,11 +955,16 @@ class MimoAdaptiveController(_core._MimoController):
     config : LoopConfig
     """
 
-    def __new__(cls, p, form=DEFAULTS.form, Ts=DEFAULTS.Ts, order=DEFAULTS.order, *, nc=DEFAULTS.nc,
-                method=DEFAULTS.method, rho=None, mu=DEFAULTS.mu, forgetting=DEFAULTS.forgetting, P0=DEFAULTS.P0,
-                theta0=None, estimate=DEFAULTS.estimate, hg_min=DEFAULTS.hg_min, u_max=DEFAULTS.u_max,
-                warmup=DEFAULTS.warmup, excitation=DEFAULTS.excitation, continuous_impl=DEFAULTS.continuous_impl,
-                nmp_rho=DEFAULTS.nmp_rho, max_cond=None, seed=0):
+    _config: LoopConfig
+
+    def __new__(cls, p: int, form: Union[str, TimeBase] = DEFAULTS.form, Ts: Optional[float] = DEFAULTS.Ts,
+                order: int = DEFAULTS.order, *, nc: int = DEFAULTS.nc, method: str = DEFAULTS.method,
+                rho: Optional[float] = None, mu: float = DEFAULTS.mu, forgetting: float = DEFAULTS.forgetting,
+                P0: float = DEFAULTS.P0, theta0: Optional[ArrayLike] = None, estimate: bool = DEFAULTS.estimate,
+                hg_min: float = DEFAULTS.hg_min, u_max: Optional[float] = DEFAULTS.u_max, warmup: int = DEFAULTS.warmup,
+                excitation: float = DEFAULTS.excitation, continuous_impl: str = DEFAULTS.continuous_impl,
+                nmp_rho: float = DEFAULTS.nmp_rho, max_cond: Optional[float] = None,
+                seed: int = 0) -> MimoAdaptiveController:
         if Ts is None:
             raise InvalidParameterError("Ts must be a real number, got None")
         if Ts is DEFAULTS.Ts and isinstance(form, TimeBase) and form.Ts is not None:
@@ -966,24 +982,24 @@ class MimoAdaptiveController(_core._MimoController):
     def config(self) -> LoopConfig:
         return self._config
 
-    def step(self, y):
+    def step(self, y: ArrayLike) -> np.ndarray:
         """One sample: ``y[t]`` (length ``p``) in, ``u[t]`` out."""
         return super().step(_vec("y", y, self.p))
 
-    def set_theta(self, theta):
+    def set_theta(self, theta: ArrayLike) -> None:
         super().set_theta(_real_array("theta", theta, ndim=2))
 
-    def _inject_theta(self, theta):
+    def _inject_theta(self, theta: ArrayLike) -> None:
         super()._inject_theta(_real_array("theta", theta, ndim=2))
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         # pickling: the configuration, what else rebuilds a controller of it (p, θ0,
         # max_cond) and a versioned blob of the complete Rust state (rust/src/state.rs,
         # kind 3, the probing generator included); a restored controller continues bit for bit
         return (_restore_mimo_controller, (type(self), self._config, self._layout(), self._getstate()))
 
 
-def _restore_mimo_controller(cls, config, layout, blob):
+def _restore_mimo_controller(cls: Any, config: LoopConfig, layout: tuple, blob: bytes) -> Any:
     """Unpickle a :class:`MimoAdaptiveController`: one of the same configuration, then its state."""
     p, theta0, max_cond = layout
     obj = _core._MimoController.__new__(cls, config, p, theta0, max_cond, 0)
@@ -992,7 +1008,7 @@ def _restore_mimo_controller(cls, config, layout, blob):
     return obj
 
 
-def _restore_mimo_estimator(cls, layout, blob):
+def _restore_mimo_estimator(cls: Any, layout: tuple, blob: bytes) -> Any:
     """Unpickle a :class:`MimoEstimator`: one of the same layout, then its state."""
     p, na, nb, nc, method, form, ts = layout
     obj = cls(p, na, nb, nc, method=method, form=form, Ts=ts)
@@ -1005,7 +1021,8 @@ def _restore_mimo_estimator(cls, layout, blob):
 # ----------------------------------------------------------------------------
 
 
-def recovery_of_model(model: MimoARMAX, omega, form="shift", *, rho=None, mu=1.0, warn=True):
+def recovery_of_model(model: MimoARMAX, omega: npt.ArrayLike, form: str = "shift", *, rho: Optional[float] = None,
+                      mu: float = 1.0, warn: bool = True) -> RecoveryResult:
     """The LTR analysis of a multivariable model in the loop's target: σ of ``Φ`` and ``G·K``.
 
     The loop's design for ``model`` (e.g. ``result.model()`` at the end of a run) as

@@ -17,7 +17,7 @@ import os
 import platform
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, cast
 
 import numpy as np
 
@@ -117,7 +117,7 @@ DEFAULT_CHOICES = {k: getattr(DEFAULTS, k) for k in ("theta0", "P0", "warmup", "
 PREDICTOR = "predictor (16)"
 
 #: Variations for the sensitivity table: (name, description, overrides, window).
-SENSITIVITY = (
+SENSITIVITY: tuple[tuple[str, str, dict[str, Any], tuple[int, int]], ...] = (
     ("default", "θ̂0 = 0, P0 = 100, 10 probing samples, window 101-300", {}, WINDOW),
     ("window 201-300", "variance over t = 201…300", {}, (201, 300)),
     ("window 51-300", "variance over t = 51…300", {}, (51, 300)),
@@ -163,17 +163,19 @@ def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, 
               threads: Optional[int] = None) -> MonteCarloResult:
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
-    return monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
-                       order=2, rho=case.rho, threads=threads, **kw)
+    mc = monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
+                     order=2, rho=case.rho, threads=threads, **kw)
+    return cast(MonteCarloResult, mc)  # the paper's plant is SISO
 
 
-def _realisation(case: Case, seed: int, **overrides) -> SimulationResult:
+def _realisation(case: Case, seed: int, **overrides: Any) -> SimulationResult:
     """The plotted run; a diverged one is shown up to where it stopped."""
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
     try:
-        return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
-                        window=WINDOW, **kw)
+        r = simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
+                     window=WINDOW, **kw)
+        return cast(SimulationResult, r)  # the paper's plant is SISO
     except DivergenceError as exc:
         return exc.result
 
@@ -367,7 +369,7 @@ def reproduce(
     if sensitivity:
         by_key = {r["key"]: r for r in rows}
         for name, desc, overrides, window in SENSITIVITY:
-            row = dict(name=name, description=desc)
+            row: dict[str, Any] = dict(name=name, description=desc)
             for case in CASES:
                 if name == "default":
                     row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
@@ -418,10 +420,10 @@ def _ltr_pictures(out: str) -> list[str]:
     return [os.path.basename(p) for p in ltr_figures(out)]
 
 
-def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
+def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any) -> str:
     from . import __version__
 
-    lines = []
+    lines: list[str] = []
     w = lines.append
     w("# lqgltr — reproduction of the paper's simulation study\n")
     w(f"lqgltr {__version__}, Python {platform.python_version()}, {platform.machine()}; "
@@ -562,7 +564,7 @@ def _predictor_text(by: dict) -> str:
     return txt
 
 
-def _discussion(rows, sens) -> str:
+def _discussion(rows: list, sens: list) -> str:
     """The comparison with the paper, in words, from the numbers of this run."""
     by = {r["key"]: r for r in rows}
     out = []

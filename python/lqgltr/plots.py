@@ -18,13 +18,21 @@ against each numeric axis with its IQR band, and heat maps over pairs of numeric
 from __future__ import annotations
 
 import os
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
 from ._validate import _positive_scalar
 from .errors import InvalidParameterError
 from .lti import StateSpace
-from .ltr import continuous_filter_gain, delta_convergence, discrete_filter_gains, recovery
+from .ltr import (
+    ConvergenceStudy,
+    RecoveryResult,
+    continuous_filter_gain,
+    delta_convergence,
+    discrete_filter_gains,
+    recovery,
+)
 
 __all__ = [
     "EXAMPLES",
@@ -46,7 +54,7 @@ MAX_DPI = 1200
 """Largest accepted resolution (a 10 x 7.5 inch figure at 1200 dpi is 108 Mpixel)."""
 
 
-def _examples():
+def _examples() -> dict:
     nominal = StateSpace([[-3.0, 1.0], [-2.0, 0.0]], [[-1.0], [1.0]], [[1.0, 0.0]])
     full = StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
     mimo = StateSpace(
@@ -65,7 +73,7 @@ EXAMPLES = _examples()
 """``name → (StateSpace, Ts, description)`` of the figures."""
 
 
-def _pyplot():
+def _pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -74,11 +82,11 @@ def _pyplot():
     return plt
 
 
-def _db(x):
+def _db(x: Any) -> np.ndarray:
     return 20.0 * np.log10(np.maximum(x, 1e-300))
 
 
-def plot_recovery(result, ax, title=None):
+def plot_recovery(result: RecoveryResult, ax: Any, title: Optional[str] = None) -> None:
     """Singular values of ``Φ`` and ``G·K`` against frequency, in dB.
 
     Parameters
@@ -112,7 +120,8 @@ def plot_recovery(result, ax, title=None):
     ax.legend(fontsize=7, loc="upper right")
 
 
-def recovery_panels(sys, Ts, *, rho_discrete=0.0, rho_continuous=1e-8, mu=MU, n_freq=300):
+def recovery_panels(sys: StateSpace, Ts: float, *, rho_discrete: float = 0.0, rho_continuous: float = 1e-8,
+                    mu: float = MU, n_freq: int = 300) -> list[tuple[str, RecoveryResult]]:
     """The four analyses of one continuous plant: shift (12), delta (24),
     continuous (31)-(36) and the shift predictor-based controller (16).
 
@@ -152,7 +161,7 @@ def recovery_panels(sys, Ts, *, rho_discrete=0.0, rho_continuous=1e-8, mu=MU, n_
     return out
 
 
-def plot_convergence(study, ax, title=None):
+def plot_convergence(study: ConvergenceStudy, ax: Any, title: Optional[str] = None) -> None:
     """Relative distance of the delta quantities from the continuous ones against ``Ts``."""
     labels = {
         "G_gamma": "G(γ) vs G(jω)",
@@ -176,7 +185,7 @@ def plot_convergence(study, ax, title=None):
         ax.set_title(title, fontsize=9)
 
 
-def _check_output(out_dir, fmt, dpi):
+def _check_output(out_dir: Any, fmt: str, dpi: Any) -> Any:
     if not isinstance(out_dir, (str, os.PathLike)) or not os.fspath(out_dir):
         raise InvalidParameterError(f"out_dir must be a non-empty path, got {out_dir!r}")
     if os.path.exists(out_dir) and not os.path.isdir(out_dir):
@@ -189,7 +198,7 @@ def _check_output(out_dir, fmt, dpi):
     return dpi
 
 
-def ltr_figures(out_dir, *, fmt="png", dpi=110):
+def ltr_figures(out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: int = 110) -> list[str]:
     """Write the LTR figures to ``out_dir`` and return their paths.
 
     Parameters
@@ -252,23 +261,24 @@ def ltr_figures(out_dir, *, fmt="png", dpi=110):
 # studies (lqgltr.sweep)
 
 
-def _group(frame, cols):
+def _group(frame: Any, cols: Sequence[str]) -> list:
     """(key tuple, sub-frame) in order of first appearance; one group when ``cols`` is empty."""
     if not cols:
         return [((), frame)]
     return [(k if isinstance(k, tuple) else (k,), g) for k, g in frame.groupby(cols, sort=False, dropna=False)]
 
 
-def _label(cols, key):
+def _label(cols: Sequence[str], key: Sequence) -> str:
     return ", ".join(f"{c} = {v:g}" if isinstance(v, float) else f"{c} = {v}" for c, v in zip(cols, key))
 
 
-def _finite(x):
+def _finite(x: Any) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     return np.where(np.isfinite(x), x, np.nan)
 
 
-def plot_sweep_median(summary, x, ax, line=None, title=None, ylabel="variance of y"):
+def plot_sweep_median(summary: Any, x: str, ax: Any, line: Optional[str] = None, title: Optional[str] = None,
+                      ylabel: str = "variance of y") -> None:
     """Median against the grid axis ``x`` with its IQR band, one line per value of ``line``.
 
     Parameters
@@ -310,7 +320,8 @@ def plot_sweep_median(summary, x, ax, line=None, title=None, ylabel="variance of
         ax.set_title(title, fontsize=9)
 
 
-def plot_sweep_heatmap(summary, x, y, ax, title=None, ylabel="variance of y"):
+def plot_sweep_heatmap(summary: Any, x: str, y: str, ax: Any, title: Optional[str] = None,
+                       ylabel: str = "variance of y") -> None:
     """Heat map of the median over two numeric grid axes (log colour scale when positive).
 
     Parameters
@@ -349,7 +360,7 @@ def plot_sweep_heatmap(summary, x, y, ax, title=None, ylabel="variance of y"):
         ax.set_title(title, fontsize=9)
 
 
-def _panels(plt, n, width=5.2, height=3.8):
+def _panels(plt: Any, n: int, width: float = 5.2, height: float = 3.8) -> tuple[Any, np.ndarray]:
     cols = min(n, 3)
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), constrained_layout=True,
@@ -359,7 +370,8 @@ def _panels(plt, n, width=5.2, height=3.8):
     return fig, axes.ravel()
 
 
-def sweep_figures(df, out_dir, *, value="var", fmt="png", dpi=110, max_panels=12):
+def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "var", fmt: str = "png", dpi: int = 110,
+                  max_panels: int = 12) -> list[str]:
     """Write the figures of a study (a table from :func:`lqgltr.sweep`) and return their paths.
 
     For each numeric grid axis with more than one value, ``<value>_vs_<axis>``: the

@@ -49,6 +49,8 @@ seconds: 62, 90, 23, 30 and 63, 91, 39, 56), and the zeros are ``-0.058`` and ``
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ._validate import _positive_scalar
@@ -59,30 +61,30 @@ from .mimo import MimoARMAX
 __all__ = ["TABLE_I", "OPERATING_POINTS", "time_constants", "linearized", "zeros_closed_form", "arx_plant"]
 
 #: Johansson (2000), Table I: tank and outlet cross sections [cm²], level sensor gain [V/cm], g [cm/s²].
-TABLE_I = dict(A=(28.0, 32.0, 28.0, 32.0), a=(0.071, 0.057, 0.071, 0.057), kc=0.50, g=981.0)
+TABLE_I: dict[str, Any] = dict(A=(28.0, 32.0, 28.0, 32.0), a=(0.071, 0.057, 0.071, 0.057), kc=0.50, g=981.0)
 
 #: Johansson (2000), Table II: the minimum-phase (``"P-"``) and non-minimum-phase
 #: (``"P+"``) operating points.
-OPERATING_POINTS = {
+OPERATING_POINTS: dict[str, dict[str, Any]] = {
     "P-": dict(h=(12.4, 12.7, 1.8, 1.4), v=(3.00, 3.00), k=(3.33, 3.35), gamma=(0.70, 0.60)),
     "P+": dict(h=(12.6, 13.0, 4.8, 4.9), v=(3.15, 3.15), k=(3.14, 3.29), gamma=(0.43, 0.34)),
 }
 
 
-def _point(point):
+def _point(point: str) -> dict[str, Any]:
     if point not in OPERATING_POINTS:
         raise InvalidParameterError(f"point must be 'P-' or 'P+', got {point!r}")
     return OPERATING_POINTS[point]
 
 
-def time_constants(point="P-"):
+def time_constants(point: str = "P-") -> np.ndarray:
     """``T_i = (A_i/a_i) √(2 h_i⁰/g)``, ``i = 1 … 4``, in seconds."""
     op = _point(point)
     A, a, g = TABLE_I["A"], TABLE_I["a"], TABLE_I["g"]
     return np.array([A[i] / a[i] * np.sqrt(2.0 * op["h"][i] / g) for i in range(4)])
 
 
-def linearized(point="P-"):
+def linearized(point: str = "P-") -> StateSpace:
     """The linearised process at ``point`` as a continuous :class:`~lqgltr.StateSpace`
     (states: the level deviations ``h1 … h4`` [cm]; inputs: the pump voltages [V];
     outputs: ``kc h1``, ``kc h2`` [V])."""
@@ -106,7 +108,7 @@ def linearized(point="P-"):
     return StateSpace(Ac, Bc, Cc)
 
 
-def zeros_closed_form(point="P-"):
+def zeros_closed_form(point: str = "P-") -> np.ndarray:
     """Johansson's zero condition: the roots of ``(1 + sT3)(1 + sT4) = (1-γ1)(1-γ2)/(γ1γ2)``, sorted."""
     op = _point(point)
     T = time_constants(point)
@@ -115,7 +117,7 @@ def zeros_closed_form(point="P-"):
     return np.sort(np.roots([T[2] * T[3], T[2] + T[3], 1 - eta]).real)
 
 
-def arx_plant(point="P-", Ts=5.0, sigma2=0.01):
+def arx_plant(point: str = "P-", Ts: float = 5.0, sigma2: float = 0.01) -> MimoARMAX:
     """The process at ``point`` sampled by ZOH at ``Ts`` as a 2 × 2 ARX plant of order 2.
 
     ``A(q⁻¹) y = B(q⁻¹) u + e``, ``Σe = sigma2 · I``: the minimal left matrix fraction

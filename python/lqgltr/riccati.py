@@ -9,10 +9,11 @@ as the reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional, Union, overload
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._validate import _as_matrix, _finite_result, _positive_scalar
@@ -181,7 +182,7 @@ def _closed_loop_margin(kind, a, b, r, x, s=None, e=None):
         k = np.linalg.solve(r, b.T @ x @ e + s.T)
     ac = np.linalg.solve(e, a - b @ k)
     lam = np.linalg.eigvals(ac)
-    tol = 8 * np.finfo(float).eps * max(np.linalg.norm(ac), 1.0 if kind == "dare" else 0.0)
+    tol = 8 * np.finfo(float).eps * max(float(np.linalg.norm(ac)), 1.0 if kind == "dare" else 0.0)
     margin = 1 - np.max(np.abs(lam)) if kind == "dare" else -np.max(lam.real)
     return float(margin), float(tol)
 
@@ -223,6 +224,7 @@ def _is_f64_matrix(x):
 
 
 def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
+    iterations: Optional[int]
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
         if not (
@@ -264,7 +266,29 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     return x
 
 
-def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
+    s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
+    return_info: bool = False,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]:
     r"""Solve the discrete-time algebraic Riccati equation (DARE).
 
     .. math:: A^T X A - X - A^T X B (R + B^T X B)^{-1} B^T X A + Q = 0
@@ -412,7 +436,29 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
+    s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
+    return_info: bool = False,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]:
     r"""Solve the continuous-time algebraic Riccati equation (CARE).
 
     .. math:: A^T X + X A - X B R^{-1} B^T X + Q = 0
@@ -575,7 +621,10 @@ class KalmanGains:
     form: str = "shift"
 
 
-def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
+def kalman_gains(
+    F: ArrayLike, H: ArrayLike, Sw: ArrayLike, Sv: ArrayLike, Ts: Optional[float] = None, *,
+    Swv: Optional[ArrayLike] = None,
+) -> KalmanGains:
     r"""Stationary Kalman predictor and filter gains.
 
     Model: ``x[t+1] = F x[t] + G u[t] + w[t]``, ``y[t] = H x[t] + v[t]``,
@@ -665,7 +714,9 @@ def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
     )
 
 
-def kalman_gains_continuous(A, C, W, V, *, N=None):
+def kalman_gains_continuous(
+    A: ArrayLike, C: ArrayLike, W: ArrayLike, V: ArrayLike, *, N: Optional[ArrayLike] = None
+) -> KalmanGains:
     r"""Stationary continuous-time Kalman(-Bucy) gain.
 
     Model: ``ẋ = A x + B u + w``, ``y = C x + v`` with white noise intensities

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Optional, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from ._validate import _positive_scalar, _real
 from .errors import InvalidParameterError
@@ -60,7 +61,7 @@ class TimeBase:
     kind: str
     Ts: Optional[float] = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not isinstance(self.kind, str) or self.kind not in FORMS:
             raise InvalidParameterError(f"form must be one of {FORMS}, got {self.kind!r}")
         if self.Ts is None:
@@ -128,7 +129,7 @@ class TimeBase:
             raise InvalidParameterError(f"{what} needs the sampling period Ts")
         return self.Ts
 
-    def inside(self, lam, tol: float = 0.0) -> np.ndarray:
+    def inside(self, lam: npt.ArrayLike, tol: float = 0.0) -> np.ndarray:
         """Is each of ``lam`` (values of ``z``, ``γ`` or ``s``) inside the stability
         region by at least ``tol``?  ``|z| < 1 - tol``, ``|1 + Ts γ| < 1 - tol``,
         ``Re s < -tol``."""
@@ -139,7 +140,7 @@ class TimeBase:
             return np.abs(1.0 + self.Ts * lam) < 1.0 - tol
         return np.real(lam) < -tol
 
-    def points(self, omega) -> np.ndarray:
+    def points(self, omega: npt.ArrayLike) -> np.ndarray:
         """The variable at angular frequencies ``omega`` (rad/s): ``z = exp(jωTs)``,
         ``γ = (exp(jωTs) - 1)/Ts`` or ``s = jω``."""
         omega = np.asarray(omega, dtype=float)
@@ -159,8 +160,8 @@ def _resolve_ts(Ts: Optional[float], form: Any, plant_ts: Optional[float]) -> Op
     """The sampling period of the run: ``Ts``, the time base's, or the plant's, which
     must agree (converted only; the core checks ``Ts > 0``)."""
     tb_ts = getattr(form, "Ts", None) if isinstance(form, TimeBase) else None
-    given = [("Ts", None if Ts is None else _real("Ts", Ts)), ("the time base's Ts", tb_ts)]
-    given = [(what, v) for what, v in given if v is not None]
+    candidates = [("Ts", None if Ts is None else _real("Ts", Ts)), ("the time base's Ts", tb_ts)]
+    given = [(what, v) for what, v in candidates if v is not None]
     if not given:
         if plant_ts is None:
             raise InvalidParameterError("Ts is required: the plant does not carry a sampling period")
