@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_loop as ref
 import scipy.linalg
 
 import lqgltr
 from lqgltr import ARMAX
-
-import reference_loop as ref
 
 PAPER_PLANT = dict(num=[1.0, 5.0], den=[1.0, 6.0, 11.0, 6.0])
 
@@ -477,7 +476,6 @@ def test_hybrid_simulation_equals_exact_discretisation_of_the_coupled_loop():
     Ts, rho = 0.2, 1e-2
     cont = lqgltr.StateSpace.from_transfer_function([1.0, 5.0], [1.0, 6.0, 11.0, 6.0])
     A, B, C = np.asarray(cont.A), np.asarray(cont.B), np.asarray(cont.C)
-    p = paper_plant(Ts)
     alpha, beta, gamma = lqgltr.shift_to_delta([-1.2, 0.4], [0.05, 0.03], (0.0, 0.0), Ts)
     Am = np.array([[-alpha[0], 1.0], [-alpha[1], 0.0]])
     Bm = np.asarray(beta).reshape(2, 1)
@@ -612,9 +610,10 @@ def test_simulation_result_carries_its_loop_config():
     cfg = r.config
     assert isinstance(cfg, lqgltr.LoopConfig)
     assert (cfg.form, cfg.Ts, cfg.P0, cfg.theta0) == ("shift", 0.5, 10.0, (0.0, 0.0, 0.0, 0.0))
-    assert cfg["P0"] == cfg["p0"] == 10.0 and cfg["ts"] == 0.5  # the former dict's keys
-    with pytest.raises(KeyError):
-        cfg["bogus"]
+    assert cfg["P0"] == 10.0 and cfg["Ts"] == 0.5
+    for key in ("bogus", "p0", "ts"):  # field names only
+        with pytest.raises(KeyError):
+            cfg[key]
     again = lqgltr.simulate(plant, N=60, seed=2, **cfg.to_dict())
     np.testing.assert_array_equal(again.y, r.y)
     with pytest.raises(lqgltr.InvalidParameterError, match="contradicts"):

@@ -318,7 +318,8 @@ def test_delta_equals_shift_with_consistent_prior(method, nc):
     hd = lqgltr.estimate(
         y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
     )
-    mapped = np.array([np.r_[est_mod.estimator_delta_to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
+    to_shift = est_mod.estimator_delta_to_shift
+    mapped = np.array([np.r_[to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
     assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
     # shift_polynomials of a delta estimator gives the same mapping
     est = lqgltr.Estimator(na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995)
@@ -461,22 +462,16 @@ def test_set_theta_accepts_array_like_and_orders_are_capped():
         lqgltr.Estimator(est_mod.MAX_ORDER + 1, 1)
 
 
-def test_old_mapping_names_are_deprecated_aliases_of_the_estimator_maps():
+def test_estimator_maps_are_not_the_model_conversion():
     a, b, c = [0.3, -0.2], [1.0, 0.4], [0.5]
     new = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
-    with pytest.warns(DeprecationWarning, match="estimator_shift_to_delta") as rec:
-        old = est_mod.shift_to_delta(a, b, c, Ts=0.2)
-    assert "model conversion" in str(rec[0].message)
-    for x, y in zip(old, new):
-        np.testing.assert_array_equal(x, y)
-    with pytest.warns(DeprecationWarning, match="estimator_delta_to_shift"):
-        back = est_mod.delta_to_shift(*new, Ts=0.2)
-    for x, y in zip(back, est_mod.estimator_delta_to_shift(*new, Ts=0.2)):
-        np.testing.assert_array_equal(x, y)
+    for x, y in zip(est_mod.estimator_delta_to_shift(*new, Ts=0.2), (a, b, c)):
+        np.testing.assert_allclose(x, y, rtol=1e-12)
     assert {"estimator_shift_to_delta", "estimator_delta_to_shift"} <= set(est_mod.__all__)
-    assert "shift_to_delta" not in est_mod.__all__
+    # the model conversion lives in lqgltr.armax only: no second name here to confuse it with
+    assert not hasattr(est_mod, "shift_to_delta") and not hasattr(est_mod, "delta_to_shift")
     # the estimator's map is not the model conversion: C is not padded to the order of A
-    _, _, gamma = est_mod.estimator_shift_to_delta(a, b, c, Ts=0.2)
+    _, _, gamma = new
     _, _, gamma_model = lqgltr.shift_to_delta(a, b, c, Ts=0.2)
     assert gamma.shape == (1,) and gamma_model.shape == (2,)
 

@@ -3,6 +3,7 @@ LQGProblem reading form and Ts from a model, and the one shift↔delta map (42).
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import warnings
 
@@ -33,7 +34,7 @@ def test_timebase_constructors_and_equality():
     assert len({TimeBase.delta(0.1), TimeBase.delta(0.1), TimeBase.shift(0.1)}) == 2
     assert str(TimeBase.delta(0.5)) == "delta"
     assert pickle.loads(pickle.dumps(TimeBase.delta(0.3))) == TimeBase.delta(0.3)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         TimeBase.shift(0.5).Ts = 1.0  # frozen
 
 
@@ -129,8 +130,12 @@ def test_ltr_functions_model_equals_matrices(seed, form):
         np.testing.assert_array_equal(a.X, c.X)
         fa = lqgltr.discrete_filter_gains(sys, Sw, Sv)
         fb = lqgltr.discrete_filter_gains(Fm, Hm, Sw, Sv, form=form, Ts=Ts)
-        for x, y in zip(fa, fb):
-            np.testing.assert_array_equal(x, y)
+        for name in ("Kp", "Kf", "P", "S", "Kp_delta", "Kf_delta", "F_delta"):
+            x, y = getattr(fa, name), getattr(fb, name)
+            assert (x is None) == (y is None), name
+            if x is not None:
+                np.testing.assert_array_equal(x, y)
+        assert (fa.form, fa.Ts) == (fb.form, fb.Ts) == (form, Ts if form == "delta" else None)
         Kc = b.Kc
         ka = lqgltr.compensator(sys, Kc, fa.Kf)
         kb = lqgltr.compensator(Fm, Gm, Hm, Kc, fa.Kf, form=form, Ts=Ts)

@@ -12,8 +12,14 @@ Sign convention (``docs/conventions.md``, stated once for the whole package): th
 
 from __future__ import annotations
 
+from types import ModuleType
+
 from . import _core
+from . import mimo as mimo  # the submodules imported with the package
+from . import quadtank as quadtank
+from ._study import load_sweep, summarize, sweep
 from .adaptive import AdaptiveController, MonteCarloResult, SimulationResult, monte_carlo, simulate
+from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .config import LoopConfig
 from .errors import (
     ConvergenceError,
@@ -22,24 +28,17 @@ from .errors import (
     InvalidParameterError,
     LqgltrError,
     ModelConventionWarning,
+    NonFiniteError,
     NonMinimumPhaseWarning,
     NoStabilizingSolutionError,
-    NonFiniteError,
     RiccatiError,
     ShapeError,
     SingularMatrixError,
 )
 from .estimation import Estimator, estimate
-from .armax import ARMAX, delta_to_shift, shift_to_delta
 from .lti import DiscreteStateSpace, StateSpace, zoh
-from .timebase import TimeBase
-from . import mimo, quadtank
-from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
-from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
-from ._study import load_sweep, summarize, sweep
 from .ltr import (
     ConvergenceStudy,
-    FilterGains,
     LQGain,
     LQGProblem,
     RecoveryResult,
@@ -53,15 +52,18 @@ from .ltr import (
     recovery,
     recovery_for,
 )
+from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
+from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
+from .timebase import TimeBase
 
 __version__ = _core.__version__
 
 #: Submodules loaded on first use (``lqgltr.paper``, ``lqgltr.plots`` after ``import
 #: lqgltr``), so that importing the package does not import matplotlib or the study code.
-_LAZY_SUBMODULES = ("cli", "interop", "models", "paper", "plots")
+_LAZY_SUBMODULES = ("cli", "interop", "paper", "plots")
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> ModuleType:
     if name in _LAZY_SUBMODULES:
         import importlib
 
@@ -71,7 +73,7 @@ def __getattr__(name):
     raise AttributeError(f"module 'lqgltr' has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_LAZY_SUBMODULES))
 
 __all__ = [
@@ -108,7 +110,6 @@ __all__ = [
     "MimoMonteCarloResult",
     # LTR design and analysis
     "ConvergenceStudy",
-    "FilterGains",
     "LQGain",
     "LQGProblem",
     "RecoveryResult",

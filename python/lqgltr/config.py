@@ -21,7 +21,7 @@ and leave every check of meaning to the core.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
@@ -35,8 +35,6 @@ __all__ = ["LoopConfig", "DEFAULTS"]
 # ---------------------------------------------------------------- the configuration
 
 _CORE = _core.loop_defaults()
-# the legacy keys of the dict that SimulationResult.config used to be
-_LEGACY_KEYS = {"ts": "Ts", "p0": "P0"}
 
 
 @dataclass(frozen=True)
@@ -116,7 +114,7 @@ class LoopConfig:
     mu: float = _CORE["mu"]
     forgetting: float = _CORE["forgetting"]
     P0: float = _CORE["P0"]
-    theta0: Optional[Tuple[float, ...]] = _CORE["theta0"]
+    theta0: Optional[Sequence[float]] = _CORE["theta0"]  # stored as a tuple
     estimate: bool = _CORE["estimate"]
     hg_min: float = _CORE["hg_min"]
     nmp_rho: float = _CORE["nmp_rho"]
@@ -127,7 +125,7 @@ class LoopConfig:
     controller: str = _CORE["controller"]
     offset: bool = _CORE["offset"]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
         form, Ts = self.form, self.Ts
         if not isinstance(form, str) and hasattr(form, "kind"):  # a TimeBase
@@ -154,7 +152,9 @@ class LoopConfig:
             put("theta0", tuple(_real_array("theta0", self.theta0, ndim=1).tolist()))
         put("estimate", bool(self.estimate))
         if not isinstance(self.offset, (bool, np.bool_)):
-            raise InvalidParameterError(f"offset must be True or False, got {type(self.offset).__name__} {self.offset!r}")
+            raise InvalidParameterError(
+                f"offset must be True or False, got {type(self.offset).__name__} {self.offset!r}"
+            )
         put("offset", bool(self.offset))
         _core.check_config(self)  # the meaning of every value, checked once, in the core
 
@@ -168,12 +168,10 @@ class LoopConfig:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def __getitem__(self, key: str) -> Any:
-        """Read-only mapping access, ``cfg["P0"]``; the keys ``"ts"`` and ``"p0"`` of the
-        dict ``SimulationResult.config`` used to be still work."""
-        name = _LEGACY_KEYS.get(key, key)
-        if not isinstance(name, str) or name not in self.__dataclass_fields__:
+        """Read-only mapping access by field name, ``cfg["P0"]``."""
+        if not isinstance(key, str) or key not in self.__dataclass_fields__:
             raise KeyError(key)
-        return getattr(self, name)
+        return getattr(self, key)
 
 
 #: The default configuration (the core's defaults; ``rho`` for the default form).

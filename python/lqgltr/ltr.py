@@ -42,18 +42,12 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import NamedTuple, Optional
+from typing import Any, NamedTuple, Optional, Union, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .errors import (
-    InvalidParameterError,
-    NonMinimumPhaseWarning,
-    ShapeError,
-    SingularMatrixError,
-)
 from . import _external
-from .riccati import care, dare, kalman_gains, kalman_gains_continuous
 from ._validate import (
     _as_float_array,
     _input_matrix,
@@ -64,12 +58,18 @@ from ._validate import (
     _square,
 )
 from .armax import ARMAX
+from .errors import (
+    InvalidParameterError,
+    NonMinimumPhaseWarning,
+    ShapeError,
+    SingularMatrixError,
+)
 from .lti import DiscreteStateSpace, StateSpace, zoh
+from .riccati import KalmanGains, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import FORMS, TimeBase
 
 __all__ = [
     "LQGProblem",
-    "FilterGains",
     "LQGain",
     "RecoveryResult",
     "ConvergenceStudy",
@@ -102,14 +102,9 @@ def _care(a, b, q, r):
     return care(a, b, q, r)
 
 
-def _kalman(F, H, Sw, Sv):
-    """Stationary Kalman predictor and filter gains, shift form: ``(Kp, Kf, P)``.
-
-    :func:`lqgltr.kalman_gains`: ``P`` from (5) (dual DARE), ``Kf`` from (8), ``Kp = F Kf``
-    (4); ``Kf`` is never formed as ``F⁻¹ Kp`` (``F`` may be singular).
-    """
-    g = kalman_gains(F, H, Sw, Sv)
-    return g.Kp, g.Kf, g.P
+def _delta_gains(Kp, Kf, P, S, F_delta, Ts):
+    """The :class:`~lqgltr.KalmanGains` of the delta form: ``Kp``, ``Kf`` already delta-scaled."""
+    return KalmanGains(Kp=Kp, Kf=Kf, P=P, S=S, Kp_delta=Kp, Kf_delta=Kf, F_delta=F_delta, Ts=Ts, form="delta")
 
 
 # ----------------------------------------------------------------------------
@@ -134,7 +129,7 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need
 
         args = (as_model(args[0]),) + tuple(args[1:])
     if args and isinstance(args[0], _MODELS):
-        sys = args[0]
+        sys: Any = args[0]
         if form is not None or Ts is not None:
             raise InvalidParameterError(
                 f"{fname}: the form and Ts are read from the model object; do not pass "
@@ -145,7 +140,7 @@ def _parse(fname, args, nmats, form, Ts, *, allowed=FORMS, default="shift", need
         tb = sys.timebase
         if tb.kind not in allowed:
             raise InvalidParameterError(f"{fname} is defined for form {allowed}, got a {tb.kind} model")
-        mats = (sys.A, sys.B, sys.C) if tb.kind == "continuous" else (sys.F, sys.G, sys.H)
+        mats: tuple = (sys.A, sys.B, sys.C) if tb.kind == "continuous" else (sys.F, sys.G, sys.H)
         if nmats == 2:
             mats = (mats[0], mats[2])
         return tb, mats, args[1:]
@@ -245,25 +240,6 @@ class LQGain(NamedTuple):
     X: np.ndarray
 
 
-class FilterGains(NamedTuple):
-    """Stationary filter gains in the scaling of one formulation.
-
-    Attributes
-    ----------
-    Kp : (n, p) ndarray
-        Predictor gain: ``Kp`` (4), ``Kpδ = Kp/Ts``, or ``Kf`` (continuous,
-        where predictor and filter coincide).
-    Kf : (n, p) ndarray
-        Filter gain: ``Kf`` (8), ``Kfδ = Kf/Ts``, or ``K_f^c`` (36).
-    P : (n, n) ndarray
-        Error covariance of (5) (one-step prediction), or ``P_μ`` of (35).
-    """
-
-    Kp: np.ndarray
-    Kf: np.ndarray
-    P: np.ndarray
-
-
 def _check_minimum_phase(sys, what):
     mp = sys.is_minimum_phase()
     if not mp:
@@ -277,7 +253,8 @@ def _check_minimum_phase(sys, what):
     return mp
 
 
-def ltr_gain(*args, form=None, Ts=None, warn=True):
+def ltr_gain(*args: Any, form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None,
+             warn: bool = True) -> np.ndarray:
     """Cheap-control LTR gain, eq. (12) (shift) or (24) (delta).
 
     ``ltr_gain(sys, *, warn=True)`` — ``sys`` a shift or delta
@@ -360,7 +337,8 @@ def ltr_gain(*args, form=None, Ts=None, warn=True):
     return Kc
 
 
-def lq_gain(*args, rho=None, form=None, Ts=None, Q=None, N=None):
+def lq_gain(*args: Any, rho: Optional[float] = None, form: Optional[Union[str, TimeBase]] = None,
+            Ts: Optional[float] = None, Q: Optional[ArrayLike] = None, N: Optional[ArrayLike] = None) -> LQGain:
     """LQ state-feedback gain for finite ``ρ > 0`` in one formulation.
 
     ``lq_gain(sys, rho, *, Q=None)`` — ``sys`` a model object (its form and ``Ts``
@@ -450,7 +428,8 @@ def lq_gain(*args, rho=None, form=None, Ts=None, Q=None, N=None):
     return LQGain(Kc, X)
 
 
-def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
+def discrete_filter_gains(*args: Any, Sw: Optional[ArrayLike] = None, Sv: Optional[ArrayLike] = None,
+                          form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None) -> KalmanGains:
     """Stationary Kalman gains (4), (5), (8) in shift or delta scaling.
 
     ``discrete_filter_gains(sys, Sw, Sv)`` — ``sys`` a shift or delta model object;
@@ -474,9 +453,10 @@ def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
 
     Returns
     -------
-    FilterGains
-        shift: ``(Kp, Kf, P)``; delta: ``(Kpδ, Kfδ, P) = (Kp/Ts, Kf/Ts, P)``
-        with ``Kpδ = (I + Ts Fδ) Kfδ``.
+    KalmanGains
+        shift: ``Kp``, ``Kf``, ``P``, ``S`` of :func:`lqgltr.kalman_gains`; delta:
+        ``Kp = Kpδ = Kp/Ts``, ``Kf = Kfδ = Kf/Ts`` (with ``Kpδ = (I + Ts Fδ) Kfδ``), the
+        same ``P`` and ``S``.
 
     Raises
     ------
@@ -495,13 +475,14 @@ def discrete_filter_gains(*args, Sw=None, Sv=None, form=None, Ts=None):
     Sv = _square("Sv", Sv)
     if Sw.shape != (n, n) or Sv.shape != (p, p):
         raise ShapeError(f"Sw must be ({n}, {n}) and Sv ({p}, {p}); got {Sw.shape}, {Sv.shape}")
-    Kp, Kf, P = _kalman(_shift_matrix(F, tb), H, Sw, Sv)
+    # (4), (5), (8): P from the dual DARE, Kf = P Hᵀ S⁻¹, Kp = F Kf (Kf never F⁻¹ Kp)
+    g = kalman_gains(_shift_matrix(F, tb), H, Sw, Sv)
     if form == "delta":
-        return FilterGains(Kp / Ts, Kf / Ts, P)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
-    return FilterGains(Kp, Kf, P)
+        return _delta_gains(g.Kp / Ts, g.Kf / Ts, g.P, g.S, F, Ts)  # (21)-(22): Kpδ = Kp/Ts, Kfδ = Kf/Ts
+    return g
 
 
-def continuous_filter_gain(*args, W=None, mu=1.0):
+def continuous_filter_gain(*args: Any, W: Optional[ArrayLike] = None, mu: float = 1.0) -> KalmanGains:
     """Continuous filter gain, eq. (35)-(36).
 
     ``continuous_filter_gain(sys, W, mu=1.0)`` — ``sys`` a continuous
@@ -523,8 +504,9 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
 
     Returns
     -------
-    FilterGains
-        ``(Kf, Kf, P)``: in continuous time predictor and filter coincide.
+    KalmanGains
+        ``form="continuous"``: ``Kp = Kf = K_f^c`` (in continuous time predictor and
+        filter coincide), ``P = P_μ``, ``S = μ I``.
     """
     _, (A, C), rest = _parse("continuous_filter_gain", args, 2, None, None,
                              allowed=("continuous",), default="continuous")
@@ -538,8 +520,7 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
         raise ShapeError(f"W must have shape ({n}, {n}), got {W.shape}")
     mu = _positive_scalar("mu", mu)
     # eqs. (35)-(36): the continuous Kalman gain with V = μ I, no cross intensity
-    g = kalman_gains_continuous(A, C, W, mu * np.eye(C.shape[0]))
-    return FilterGains(g.Kf, g.Kf, g.P)
+    return kalman_gains_continuous(A, C, W, mu * np.eye(C.shape[0]))
 
 
 # ----------------------------------------------------------------------------
@@ -547,7 +528,9 @@ def continuous_filter_gain(*args, W=None, mu=1.0):
 # ----------------------------------------------------------------------------
 
 
-def compensator(*args, Kc=None, Kf=None, form=None, Ts=None, controller="filter"):
+def compensator(*args: Any, Kc: Optional[ArrayLike] = None, Kf: Optional[ArrayLike] = None,
+                form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None,
+                controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
     """LQG compensator ``u = -K y`` derived from the filter recursions.
 
     ``compensator(sys, Kc, Kf, *, controller="filter")`` — ``sys`` a model object;
@@ -627,7 +610,8 @@ def _mats(sys):
     return sys.F, sys.G, sys.H, sys.D
 
 
-def feedback_loop(plant, comp):
+def feedback_loop(plant: Union[StateSpace, DiscreteStateSpace],
+                  comp: Union[StateSpace, DiscreteStateSpace]) -> Union[StateSpace, DiscreteStateSpace]:
     """Closed loop of ``plant`` and the compensator ``u = r - K y``.
 
     Parameters
@@ -660,7 +644,7 @@ def feedback_loop(plant, comp):
         raise InvalidParameterError(
             "plant and compensator must both be StateSpace or both DiscreteStateSpace"
         )
-    if isinstance(plant, DiscreteStateSpace):
+    if isinstance(plant, DiscreteStateSpace) and isinstance(comp, DiscreteStateSpace):  # both, as checked above
         if not math.isclose(plant.Ts, comp.Ts, rel_tol=1e-12):
             raise InvalidParameterError(
                 f"sampling periods differ: plant Ts={plant.Ts}, compensator Ts={comp.Ts}"
@@ -746,9 +730,9 @@ class RecoveryResult:
     Kc: np.ndarray
     Kf: np.ndarray
     Kp: np.ndarray
-    plant: object
-    comp: object
-    closed_loop: object
+    plant: Union[StateSpace, DiscreteStateSpace]
+    comp: Union[StateSpace, DiscreteStateSpace]
+    closed_loop: Union[StateSpace, DiscreteStateSpace]
     G: np.ndarray
     K: np.ndarray
     phi: np.ndarray
@@ -762,11 +746,11 @@ class RecoveryResult:
     closed_loop_stable: bool
 
     @property
-    def max_ratio(self):
+    def max_ratio(self) -> float:
         """Largest ``σ̄(Δ)/σ̄(Φ)`` over the whole grid."""
         return float(np.max(self.ratio))
 
-    def max_ratio_in(self, wmin, wmax):
+    def max_ratio_in(self, wmin: float, wmax: float) -> float:
         """Largest ``σ̄(Δ)/σ̄(Φ)`` over ``wmin <= ω <= wmax`` (rad/s).
 
         Raises
@@ -780,13 +764,14 @@ class RecoveryResult:
         return float(np.max(self.ratio[sel]))
 
     @property
-    def closed_loop_poles(self):
+    def closed_loop_poles(self) -> np.ndarray:
         """Poles of the feedback interconnection, in the plant's variable."""
         return self.closed_loop.poles()
 
 
-def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter", rho=0.0,
-             Kc=None, warn=True):
+def recovery(*args: Any, Kf: Optional[ArrayLike] = None, omega: Optional[ArrayLike] = None,
+             form: Optional[Union[str, TimeBase]] = None, Ts: Optional[float] = None, controller: str = "filter",
+             rho: float = 0.0, Kc: Optional[ArrayLike] = None, warn: bool = True) -> RecoveryResult:
     """Loop transfer recovery analysis over a frequency grid.
 
     ``recovery(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True)`` —
@@ -899,7 +884,8 @@ def recovery(*args, Kf=None, omega=None, form=None, Ts=None, controller="filter"
     )
 
 
-def recovery_for(sys, Kf, omega, *, controller="filter", rho=0.0, Kc=None, warn=True):
+def recovery_for(sys: Any, Kf: ArrayLike, omega: ArrayLike, *, controller: str = "filter", rho: float = 0.0,
+                 Kc: Optional[ArrayLike] = None, warn: bool = True) -> RecoveryResult:
     """:func:`recovery` for a model object (the same as ``recovery(sys, Kf, omega, ...)``).
 
     Parameters
@@ -973,7 +959,9 @@ class LQGProblem:
     True
     """
 
-    def __init__(self, sys, *, rho=0.0, Q=None, Kf=None, Sw=None, Sv=None, W=None, mu=1.0):
+    def __init__(self, sys: Any, *, rho: float = 0.0, Q: Optional[ArrayLike] = None, Kf: Optional[ArrayLike] = None,
+                 Sw: Optional[ArrayLike] = None, Sv: Optional[ArrayLike] = None, W: Optional[ArrayLike] = None,
+                 mu: float = 1.0) -> None:
         from .interop import as_model
 
         sys = as_model(sys)  # a python-control or scipy.signal system, converted once
@@ -1003,7 +991,7 @@ class LQGProblem:
         if not continuous and W is not None:
             raise InvalidParameterError("W is the continuous form's noise; give Sw and Sv")
         self._Q, self._Kf, self._noise = Q, Kf, (Sw, Sv, W, mu)
-        self._cache = {}
+        self._cache: dict[str, Any] = {}
 
     def _get(self, key, make):
         if key not in self._cache:
@@ -1011,7 +999,7 @@ class LQGProblem:
         return self._cache[key]
 
     @property
-    def Kc(self):
+    def Kc(self) -> np.ndarray:
         """(m, n) control gain of ``u = Kc x̂``: (12)/(24) for ``rho = 0``, else LQ/(33)."""
         def make():
             if self.rho == 0.0:
@@ -1020,17 +1008,22 @@ class LQGProblem:
         return self._get("Kc", make)
 
     @property
-    def filter_gains(self):
-        """:class:`FilterGains` ``(Kp, Kf, P)`` in the plant's scaling (``P`` is ``None``
-        when ``Kf`` was given)."""
-        def make():
-            sys, tb = self.plant, self.timebase
+    def filter_gains(self) -> KalmanGains:
+        """:class:`~lqgltr.KalmanGains` in the plant's scaling (``P`` and ``S`` are
+        ``None`` when ``Kf`` was given)."""
+        def make() -> KalmanGains:
+            sys: Any = self.plant  # StateSpace (A) or DiscreteStateSpace (F)
+            tb = self.timebase
             if self._Kf is not None:
                 n, p = sys.nstates, sys.noutputs
                 Kf = _filter_gain_matrix("Kf", self._Kf, n, p)
                 F = sys.A if tb.kind == "continuous" else sys.F
-                Kp = Kf if tb.kind == "continuous" else _shift_matrix(F, tb) @ Kf  # (4); after (22)
-                return FilterGains(Kp, Kf, None)
+                if tb.kind == "continuous":
+                    return KalmanGains(Kp=Kf, Kf=Kf, P=None, form="continuous")
+                Kp = _shift_matrix(F, tb) @ Kf  # (4); after (22)
+                if tb.kind == "delta":
+                    return _delta_gains(Kp, Kf, None, None, F, tb.Ts)
+                return KalmanGains(Kp=Kp, Kf=Kf, P=None)
             Sw, Sv, W, mu = self._noise
             if tb.kind == "continuous":
                 return continuous_filter_gain(sys, W, mu)
@@ -1038,24 +1031,24 @@ class LQGProblem:
         return self._get("filter", make)
 
     @property
-    def Kf(self):
+    def Kf(self) -> np.ndarray:
         """(n, p) filter gain (8) / ``Kfδ`` / (36)."""
         return self.filter_gains.Kf
 
-    def compensator(self, controller="filter"):
+    def compensator(self, controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
         """The compensator ``u = -K y`` (:func:`compensator`)."""
         return compensator(self.plant, self.Kc, self.Kf, controller=controller)
 
-    def closed_loop(self, controller="filter"):
+    def closed_loop(self, controller: str = "filter") -> Union[StateSpace, DiscreteStateSpace]:
         """:func:`feedback_loop` of the plant and :meth:`compensator`."""
         return feedback_loop(self.plant, self.compensator(controller))
 
-    def recovery(self, omega, controller="filter", warn=True):
+    def recovery(self, omega: ArrayLike, controller: str = "filter", warn: bool = True) -> RecoveryResult:
         """:func:`recovery` on the grid ``omega`` (rad/s) with this problem's gains."""
         return recovery(self.plant, self.Kf, omega, controller=controller, rho=self.rho,
                         Kc=self.Kc, warn=warn)
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"LQGProblem({self.plant!r}, rho={self.rho!r})"
 
 
@@ -1079,7 +1072,9 @@ class ConvergenceStudy:
     rates: dict
 
 
-def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=None):
+def delta_convergence(*args: Any, W: Optional[ArrayLike] = None, Ts_values: Optional[ArrayLike] = None,
+                      V: Optional[ArrayLike] = None, rho: float = 1e-2,
+                      omega: Optional[ArrayLike] = None) -> ConvergenceStudy:
     """How the delta design converges to the continuous one as ``Ts → 0``.
 
     ``delta_convergence(sys, W, Ts_values, ...)`` — ``sys`` a continuous
@@ -1184,7 +1179,7 @@ def delta_convergence(*args, W=None, Ts_values=None, V=None, rho=1e-2, omega=Non
         errs["X_lq"][i] = rel(nrm(Xd - Xc), nrm(Xc))
         errs["Kc_lq"][i] = rel(nrm(Kcd - Kcc), nrm(Kcc))
         fg = discrete_filter_gains(Fd, C, Ts * W, V / Ts, form="delta", Ts=Ts)
-        errs["P_kf"][i] = rel(nrm(fg.P - Pc), nrm(Pc))
+        errs["P_kf"][i] = rel(nrm(cast(np.ndarray, fg.P) - Pc), nrm(Pc))  # a designed gain carries P
         errs["Kf"][i] = rel(nrm(fg.Kf - Kfcm), nrm(Kfcm))
         errs["Kp"][i] = rel(nrm(fg.Kp - Kfcm), nrm(Kfcm))
         errs["Phi"][i] = fr(DiscreteStateSpace(Fd, fg.Kp, C, Ts=Ts, form="delta").freqresp(w),

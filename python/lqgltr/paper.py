@@ -17,14 +17,14 @@ import os
 import platform
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, cast
 
 import numpy as np
 
 from .adaptive import MonteCarloResult, SimulationResult, monte_carlo, simulate
-from .errors import DivergenceError
 from .armax import ARMAX
 from .config import DEFAULTS
+from .errors import DivergenceError
 
 __all__ = [
     "CASES",
@@ -97,8 +97,10 @@ class Case:
 
 
 CASES = (
-    Case("continuous_Ts0.5", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.5, 1e-3, 0.2090, "Fig. 1"),
-    Case("continuous_Ts0.2", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.2, 1e-3, 0.6051, "Fig. 2"),
+    Case("continuous_Ts0.5", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.5, 1e-3,
+         0.2090, "Fig. 1"),
+    Case("continuous_Ts0.2", "continuous-time LQG/LTR tuned by the delta model, ρ = 0.001", "continuous", 0.2, 1e-3,
+         0.6051, "Fig. 2"),
     Case("delta_Ts0.5", "delta model, cheap-control LTR (24)", "delta", 0.5, 0.0, 0.2956, "Fig. 3"),
     Case("delta_Ts0.2", "delta model, cheap-control LTR (24)", "delta", 0.2, 0.0, 0.5584, "Fig. 4"),
     Case("shift_Ts0.5", "shift model, cheap-control LTR (12)", "shift", 0.5, 0.0, None, None),
@@ -115,7 +117,7 @@ DEFAULT_CHOICES = {k: getattr(DEFAULTS, k) for k in ("theta0", "P0", "warmup", "
 PREDICTOR = "predictor (16)"
 
 #: Variations for the sensitivity table: (name, description, overrides, window).
-SENSITIVITY = (
+SENSITIVITY: tuple[tuple[str, str, dict[str, Any], tuple[int, int]], ...] = (
     ("default", "θ̂0 = 0, P0 = 100, 10 probing samples, window 101-300", {}, WINDOW),
     ("window 201-300", "variance over t = 201…300", {}, (201, 300)),
     ("window 51-300", "variance over t = 51…300", {}, (51, 300)),
@@ -161,17 +163,19 @@ def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, 
               threads: Optional[int] = None) -> MonteCarloResult:
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
-    return monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
-                       order=2, rho=case.rho, threads=threads, **kw)
+    mc = monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
+                     order=2, rho=case.rho, threads=threads, **kw)
+    return cast(MonteCarloResult, mc)  # the paper's plant is SISO
 
 
-def _realisation(case: Case, seed: int, **overrides) -> SimulationResult:
+def _realisation(case: Case, seed: int, **overrides: Any) -> SimulationResult:
     """The plotted run; a diverged one is shown up to where it stopped."""
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
     try:
-        return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
-                        window=WINDOW, **kw)
+        r = simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
+                     window=WINDOW, **kw)
+        return cast(SimulationResult, r)  # the paper's plant is SISO
     except DivergenceError as exc:
         return exc.result
 
@@ -365,7 +369,7 @@ def reproduce(
     if sensitivity:
         by_key = {r["key"]: r for r in rows}
         for name, desc, overrides, window in SENSITIVITY:
-            row = dict(name=name, description=desc)
+            row: dict[str, Any] = dict(name=name, description=desc)
             for case in CASES:
                 if name == "default":
                     row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
@@ -416,10 +420,10 @@ def _ltr_pictures(out: str) -> list[str]:
     return [os.path.basename(p) for p in ltr_figures(out)]
 
 
-def _report(rows, sens, eq41, ltr_files, seeds, sens_seeds, elapsed) -> str:
+def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any) -> str:
     from . import __version__
 
-    lines = []
+    lines: list[str] = []
     w = lines.append
     w("# lqgltr — reproduction of the paper's simulation study\n")
     w(f"lqgltr {__version__}, Python {platform.python_version()}, {platform.machine()}; "
@@ -502,7 +506,8 @@ def _continuous_poles_text(c5: dict, c2: dict) -> str:
         filt = np.linalg.eigvals(A - np.asarray(r["realisation_filter_gain"]).reshape(n, 1) @ C)
         parts.append(f"at `Ts = {r['Ts']}` the control poles (eig `A + B Kc`) have magnitude up to "
                      f"{np.max(np.abs(ctrl)):.1f} rad/s and the filter poles (eig `A − Kf C`) up to "
-                     f"{np.max(np.abs(filt)):.1f} rad/s, against a Nyquist frequency `π/Ts` = {np.pi / r['Ts']:.1f} rad/s")
+                     f"{np.max(np.abs(filt)):.1f} rad/s, against a Nyquist frequency "
+                     f"`π/Ts` = {np.pi / r['Ts']:.1f} rad/s")
     return ("For the seed-0 runs' final estimates, " + "; ".join(parts) + ". The filter CARE (35) uses "
             "`LᵀL = k kᵀ`, and for an ARX model the delta innovation gain `k` contains `binom(n, i)/Tsⁱ`, so "
             "the filter gets faster as `Ts` shrinks: a plausible reason why `Ts = 0.2` is the worse case.")
@@ -559,7 +564,7 @@ def _predictor_text(by: dict) -> str:
     return txt
 
 
-def _discussion(rows, sens) -> str:
+def _discussion(rows: list, sens: list) -> str:
     """The comparison with the paper, in words, from the numbers of this run."""
     by = {r["key"]: r for r in rows}
     out = []
@@ -617,7 +622,7 @@ def _discussion(rows, sens) -> str:
     out.append(
         f"**Shift model** (not in the paper). Medians {s5['var_median']:.3f} and {s2['var_median']:.3f}, "
         f"against {d5['var_median']:.3f} and {d2['var_median']:.3f} for the delta model. The ideal gain is the same: "
-        "eq. (24) is eq. (12) (docs/conventions.md). The two loops differ only in the estimator's parametrisation and in "
-        "the numerics of the filter."
+        "eq. (24) is eq. (12) (docs/conventions.md). The two loops differ only in the estimator's parametrisation "
+        "and in the numerics of the filter."
     )
     return "\n".join(out) + "\n"

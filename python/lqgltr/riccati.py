@@ -9,12 +9,14 @@ as the reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Literal, Optional, Union, overload
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from . import _core
+from ._validate import _as_matrix, _finite_result, _positive_scalar
 from .errors import (
     ConvergenceError,
     InvalidParameterError,
@@ -23,7 +25,6 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from ._validate import _as_matrix, _finite_result, _positive_scalar
 
 __all__ = ["dare", "care", "kalman_gains", "kalman_gains_continuous", "KalmanGains", "RiccatiInfo"]
 
@@ -181,7 +182,7 @@ def _closed_loop_margin(kind, a, b, r, x, s=None, e=None):
         k = np.linalg.solve(r, b.T @ x @ e + s.T)
     ac = np.linalg.solve(e, a - b @ k)
     lam = np.linalg.eigvals(ac)
-    tol = 8 * np.finfo(float).eps * max(np.linalg.norm(ac), 1.0 if kind == "dare" else 0.0)
+    tol = 8 * np.finfo(float).eps * max(float(np.linalg.norm(ac)), 1.0 if kind == "dare" else 0.0)
     margin = 1 - np.max(np.abs(lam)) if kind == "dare" else -np.max(lam.real)
     return float(margin), float(tol)
 
@@ -193,7 +194,8 @@ _ACCEPT = 1e-8
 
 def _check_scipy_answer(kind, a, b, q, r, x, s, e):
     """The checks the native solver makes of its own answer, applied to SciPy's X:
-    finite, residual <= 1e-8, ``R + BᵀXB`` nonsingular (DARE), closed loop stabilising. Returns the relative residual; raises the native solver's typed errors."""
+    finite, residual <= 1e-8, ``R + BᵀXB`` nonsingular (DARE), closed loop stabilising.
+    Returns the relative residual; raises the native solver's typed errors."""
     if not np.all(np.isfinite(x)):
         raise NoStabilizingSolutionError("scipy returned a non-finite solution")
     try:
@@ -222,6 +224,7 @@ def _is_f64_matrix(x):
 
 
 def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
+    iterations: Optional[int]
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
         if not (
@@ -263,7 +266,29 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     return x
 
 
-def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
+    s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
+    return_info: bool = False,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]:
     r"""Solve the discrete-time algebraic Riccati equation (DARE).
 
     .. math:: A^T X A - X - A^T X B (R + B^T X B)^{-1} B^T X A + Q = 0
@@ -411,7 +436,29 @@ def dare(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=False):
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
+    s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
+    return_info: bool = False,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]:
     r"""Solve the continuous-time algebraic Riccati equation (CARE).
 
     .. math:: A^T X + X A - X B R^{-1} B^T X + Q = 0
@@ -532,37 +579,52 @@ def care(a, b, q, r, method="native", *, s=None, e=None, x0=None, return_info=Fa
 
 @dataclass(frozen=True)
 class KalmanGains:
-    """Stationary Kalman gains (see :func:`kalman_gains`).
+    """Stationary Kalman gains in the scaling of one formulation.
+
+    The result of :func:`kalman_gains`, :func:`kalman_gains_continuous`,
+    :func:`lqgltr.discrete_filter_gains`, :func:`lqgltr.continuous_filter_gain` and
+    :attr:`lqgltr.LQGProblem.filter_gains`.
 
     Attributes
     ----------
     Kp : (N, P) ndarray
-        Predictor gain, eq. (4).
+        Predictor gain in the scaling of ``form``: ``Kp`` (4) (shift), ``Kpδ = Kp/Ts``
+        (delta), or the continuous gain ``K`` (predictor and filter coincide).
     Kf : (N, P) ndarray
-        Filter gain, eq. (8); ``Kp = F Kf``.
-    P : (N, N) ndarray
-        Stabilising solution of the Riccati equation (5).
-    S : (P, P) ndarray
-        Innovation covariance ``H P Hᵀ + Sv``.
+        Filter gain in the scaling of ``form``: ``Kf`` (8) (``Kp = F Kf``),
+        ``Kfδ = Kf/Ts`` (``Kpδ = (I + Ts Fδ) Kfδ``), or ``K_f^c`` (36).
+    P : (N, N) ndarray or None
+        Stabilising solution of the Riccati equation (5) (the one-step prediction error
+        covariance), or ``P_μ`` of (35); ``None`` when the gains were given, not designed.
+    S : (P, P) ndarray or None
+        Innovation covariance ``H P Hᵀ + Sv`` (discrete) or the measurement-noise
+        intensity ``V`` (continuous); ``None`` when the gains were given.
     Kp_delta, Kf_delta : (N, P) ndarray or None
-        Delta-form gains ``Kp/Ts``, ``Kf/Ts`` of (21)-(22), when ``Ts`` is given.
+        Delta-form gains ``Kp/Ts``, ``Kf/Ts`` of (21)-(22): set by :func:`kalman_gains`
+        when ``Ts`` is given, and for ``form="delta"`` (then they are ``Kp``, ``Kf``).
     F_delta : (N, N) ndarray or None
-        ``(F - I)/Ts``; ``Kp_delta = (I + Ts F_delta) Kf_delta``.
+        ``Fδ = (F - I)/Ts``, set with ``Kp_delta``; ``Kp_delta = (I + Ts F_delta) Kf_delta``.
     Ts : float or None
-        The sampling period used for the delta form.
+        The sampling period of the delta form.
+    form : {"shift", "delta", "continuous"}
+        The formulation whose scaling ``Kp`` and ``Kf`` are in.
     """
 
     Kp: np.ndarray
     Kf: np.ndarray
-    P: np.ndarray
-    S: np.ndarray
+    P: Optional[np.ndarray]
+    S: Optional[np.ndarray] = None
     Kp_delta: Optional[np.ndarray] = None
     Kf_delta: Optional[np.ndarray] = None
     F_delta: Optional[np.ndarray] = None
     Ts: Optional[float] = None
+    form: str = "shift"
 
 
-def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
+def kalman_gains(
+    F: ArrayLike, H: ArrayLike, Sw: ArrayLike, Sv: ArrayLike, Ts: Optional[float] = None, *,
+    Swv: Optional[ArrayLike] = None,
+) -> KalmanGains:
     r"""Stationary Kalman predictor and filter gains.
 
     Model: ``x[t+1] = F x[t] + G u[t] + w[t]``, ``y[t] = H x[t] + v[t]``,
@@ -589,8 +651,8 @@ def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
     Returns
     -------
     KalmanGains
-        ``.Kp``, ``.Kf``, ``.P``, ``.S`` and, with ``Ts``, ``.Kp_delta``,
-        ``.Kf_delta``, ``.F_delta``.
+        ``form="shift"``: ``.Kp``, ``.Kf``, ``.P``, ``.S`` and, with ``Ts``,
+        ``.Kp_delta``, ``.Kf_delta``, ``.F_delta``.
 
     Raises
     ------
@@ -652,7 +714,9 @@ def kalman_gains(F, H, Sw, Sv, Ts=None, *, Swv=None):
     )
 
 
-def kalman_gains_continuous(A, C, W, V, *, N=None):
+def kalman_gains_continuous(
+    A: ArrayLike, C: ArrayLike, W: ArrayLike, V: ArrayLike, *, N: Optional[ArrayLike] = None
+) -> KalmanGains:
     r"""Stationary continuous-time Kalman(-Bucy) gain.
 
     Model: ``ẋ = A x + B u + w``, ``y = C x + v`` with white noise intensities
@@ -674,8 +738,8 @@ def kalman_gains_continuous(A, C, W, V, *, N=None):
     Returns
     -------
     KalmanGains
-        ``Kp = Kf = K = (P Cᵀ + N) V⁻¹`` (in continuous time predictor and filter
-        coincide), ``P`` the stabilising solution of
+        ``form="continuous"``: ``Kp = Kf = K = (P Cᵀ + N) V⁻¹`` (in continuous time
+        predictor and filter coincide), ``P`` the stabilising solution of
         ``A P + P Aᵀ - (P Cᵀ + N) V⁻¹ (C P + Nᵀ) + W = 0``, and ``S = V``.
 
     Raises
@@ -703,4 +767,4 @@ def kalman_gains_continuous(A, C, W, V, *, N=None):
     K = np.linalg.solve(V, rhs).T
     if not np.all(np.isfinite(K)):
         raise NonFiniteError("the Kalman gain (P Cᵀ + N) V⁻¹ overflows float64")
-    return KalmanGains(Kp=K, Kf=K, P=P, S=V)
+    return KalmanGains(Kp=K, Kf=K, P=P, S=V, form="continuous")
