@@ -73,7 +73,7 @@ from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _wi
 from ._validate import _nonneg_scalar as _nonneg
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from .lti import DiscreteStateSpace, StateSpace
+from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .timebase import TimeBase, _resolve_ts
 
 __all__ = [
@@ -89,15 +89,6 @@ MAX_ORDER = _core.LOOP_MAX_ORDER
 MAX_SEEDS = _MAX_SEEDS
 MAX_THREADS = _core.MAX_THREADS
 _LOOP_FIELDS = tuple(LoopConfig.__dataclass_fields__)
-
-
-def _plant_ts(plant: Any) -> Optional[float]:
-    """The sampling period the plant carries (``None`` for a continuous plant)."""
-    if isinstance(plant, StateSpace):
-        return None
-    if isinstance(plant, DiscreteStateSpace):
-        return plant.to_shift().Ts
-    return getattr(plant, "Ts", None)
 
 
 def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, float]:

@@ -665,6 +665,15 @@ class DiscreteStateSpace(_LTIBase):
 # ----------------------------------------------------------------------------
 
 
+def _plant_ts(plant: Any) -> Optional[float]:
+    """The sampling period a plant carries: ``None`` for a continuous :class:`StateSpace`
+    (and for an object without ``Ts``), else its ``Ts`` (a shift or delta model's
+    period is the same)."""
+    if isinstance(plant, StateSpace):
+        return None
+    return getattr(plant, "Ts", None)
+
+
 def _companion(a: Any) -> np.ndarray:
     """Observer-canonical state matrix: first column ``-a``, ones on the superdiagonal
     (the ``F`` of (38))."""

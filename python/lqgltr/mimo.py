@@ -61,7 +61,7 @@ from ._validate import (
 )
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
-from .lti import DiscreteStateSpace, StateSpace
+from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
 from .timebase import TimeBase, _resolve_ts
 
@@ -644,14 +644,6 @@ def is_mimo(plant: Any) -> bool:
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         return plant.shape != (1, 1)
     return False
-
-
-def _plant_ts(plant: Any) -> Optional[float]:
-    if isinstance(plant, StateSpace):
-        return None
-    if isinstance(plant, DiscreteStateSpace):
-        return plant.Ts
-    return plant.Ts
 
 
 def _plant_arg(plant: Any, Ts: Any, sigma2: Any) -> tuple[dict, Any, Any]:
