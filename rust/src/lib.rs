@@ -21,8 +21,9 @@
 //! - [`rng`]      seedable portable noise (xoshiro256++, polar normals)
 //! - [`sampling`] continuous plant → sampled model (ZOH, `det(zI - F)`, Markov parameters, left fractions)
 //!   with a fixed order of operations: the same bits on every CPU
-//! - [`state`]    versioned binary state of the controllers and the estimators, single- and multivariable (pickling)
-//! - `flat`       flat state vectors (a controller's complete state, exact round trip)
+//! - [`state`]    versioned state of the controllers and the estimators, single- and multivariable:
+//!   the pickling blob and the flat `f64` state vector, both from one `serde` derive
+//! - `flat`       the `serde` serializer / deserializer of flat `f64` state vectors
 //! - `py/`        the only place that knows Python (feature `python`)
 
 pub mod adaptive;

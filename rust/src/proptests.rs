@@ -165,6 +165,10 @@ proptest! {
             let blob = state::encode(state::Kind::Estimator, &est).unwrap();
             let back: Estimator = state::decode(state::Kind::Estimator, &blob).unwrap();
             prop_assert_eq!(back.theta(), est.theta());
+            let mut flat = Estimator::with_prior(na, nb, nc, method, form, lambda, Prior::Scaled(p0), None).unwrap();
+            prop_assert_eq!(flat.state_len(), est.state_len());
+            flat.set_state(&est.state()).unwrap();
+            prop_assert_eq!(flat.theta(), est.theta());
         }
     }
 
@@ -179,11 +183,18 @@ proptest! {
             cfg.rho = rho;
         }
         cfg.u_max = u_max;
-        if let Ok(mut ctl) = Controller::new(cfg, 1) {
+        if let Ok(mut ctl) = Controller::new(cfg.clone(), 1) {
+            let len = ctl.state_len();
             for y in ys {
                 let u = ctl.step(y);
                 prop_assert!(u.is_finite(), "u = {u} for y = {y}");
             }
+            // whatever the run did, its state has the length of a fresh one and is taken back
+            let s = ctl.state();
+            prop_assert_eq!(s.len(), len);
+            let mut back = Controller::new(cfg, 2).unwrap();
+            back.set_state(&s).unwrap();
+            prop_assert_eq!(back.step(0.1).to_bits(), ctl.step(0.1).to_bits());
         }
     }
 

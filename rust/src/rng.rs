@@ -13,6 +13,7 @@
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Rng {
     s: [u64; 4],
+    #[serde(with = "crate::state::opt_f64")]
     spare: Option<f64>,
 }
 
@@ -37,16 +38,13 @@ impl Rng {
         Rng { s, spare: None }
     }
 
-    /// The generator's state: its four words and the cached second normal deviate
-    /// (a controller's flat state carries it, [`crate::adaptive::Controller::state`]).
-    pub fn state(&self) -> ([u64; 4], Option<f64>) {
-        (self.s, self.spare)
-    }
-
-    /// The generator in the state [`Rng::state`] returned. `None` for the all-zero
-    /// words (a fixed point of xoshiro, never a state of a seeded generator).
-    pub fn from_state(s: [u64; 4], spare: Option<f64>) -> Option<Self> {
-        (s != [0; 4]).then_some(Rng { s, spare })
+    /// `NonFinite` / `InvalidValue` unless this is a state a seeded generator can be in:
+    /// the cached deviate finite, the words not all zero (a fixed point of xoshiro).
+    pub(crate) fn check_state(&self) -> crate::Result<()> {
+        if self.s == [0; 4] {
+            return Err(crate::Error::InvalidValue("the probing generator's state is all zero".into()));
+        }
+        crate::state::check_finite("probing generator", self.spare.as_slice())
     }
 
     /// Next 64 random bits.

@@ -1,25 +1,45 @@
-//! Versioned binary state of the core's stateful objects ([`Controller`],
-//! [`Estimator`], [`MimoController`], [`MimoEstimator`]): what Python's pickling stores,
+//! Versioned state of the core's stateful objects ([`Controller`], [`Estimator`],
+//! [`MimoController`], [`MimoEstimator`]): what Python's pickling stores, and the numeric
+//! state vector of python-control's `NonlinearIOSystem` (`lqgltr.AdaptiveController.to_control`),
 //! so that a restored object continues bit for bit.
 //!
-//! Every field is covered by a `serde` derive on its struct (a field added later needs
-//! nothing but that derive). The encoding is `bincode` (fixed-width little-endian) in a
-//! frame:
+//! One field list, two encodings. Every field is covered by a `serde` derive on its
+//! struct (a field added later needs nothing but that derive), and that derive gives
+//! both:
 //!
-//! | bytes | content |
-//! |---|---|
-//! | 8 | magic `LQGLTRS\0` |
-//! | 2 | format version ([`VERSION`], little-endian) |
-//! | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller, 4 = multivariable estimator) |
-//! | 8 | payload length |
-//! | n | payload (bincode) |
-//! | 8 | FNV-1a 64 checksum of everything before it |
+//! - the **blob** ([`encode`], [`decode`]): `postcard` (a stable, documented 1.x wire
+//!   format: varint integers and lengths, little-endian floats) in a frame:
+//!
+//!   | bytes | content |
+//!   |---|---|
+//!   | 8 | magic `LQGLTRS\0` |
+//!   | 2 | format version ([`VERSION`], little-endian) |
+//!   | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller, 4 = multivariable estimator) |
+//!   | 8 | payload length |
+//!   | n | payload (postcard) |
+//!   | 8 | FNV-1a 64 checksum of everything before it |
+//!
+//! - the **flat vector** ([`to_flat`], [`restore_flat`]): `f64` entries, the header
+//!   `[FLAT_MAGIC, VERSION, kind]` and then the same fields through the serializer of
+//!   [`crate::flat`] (reals as they are, integers and flags exactly, a `u64` as two
+//!   32-bit halves, lengths and variant indices as entries).
+//!
+//! The flat vector's length is that of a fresh object of the same configuration for the
+//! whole run ([`flat_len`]): every sequence of a state has a length fixed by the
+//! configuration, every enum a variant fixed by it, and what comes and goes during a
+//! run has one shape either way — the probing generator's cached deviate is a presence
+//! flag and a value ([`opt_f64`]), a Riccati warm start a matrix and a validity flag;
+//! a pending fault injection (a test hook) is not state and is dropped by a round trip.
 //!
 //! [`decode`] refuses a blob with another magic, version or kind, a wrong length or
-//! checksum, or a payload that does not decode ([`Error::InvalidValue`], never a
-//! panic); [`same_layout`] then compares the decoded object with a freshly built one of
-//! the same configuration (every sequence length, map key and enum variant), so that a
-//! blob that decodes but does not fit its configuration is refused too.
+//! checksum, or a payload that does not decode; [`restore_flat`] a vector of another
+//! length, header or configuration, or one with an entry no state holds (a fractional
+//! count, a flag that is neither 0 nor 1, NaN in a filter state, a covariance factor
+//! `D ≤ 0`: [`Stateful::check_values`]). Both then compare the decoded object with the
+//! one it replaces — its configuration ([`Stateful::misfit`]) and, by [`same_layout`],
+//! every sequence length and enum variant — so that a state that decodes but does not
+//! fit is refused too. A refusal is a typed [`Error`], never a panic, and leaves the
+//! object as it was.
 //!
 //! [`Controller`]: crate::adaptive::Controller
 //! [`Estimator`]: crate::estimate::Estimator
@@ -29,12 +49,19 @@
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
+use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the frame and payload (2: the estimators carry their data limit).
-pub const VERSION: u16 = 2;
+/// Format version of the blob and of the flat vector (3: the `postcard` payload and the
+/// flat vector from the same derive; 2: the estimators carry their data limit).
+pub const VERSION: u16 = 3;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
+
+/// The first entry of a flat state vector: `LQGL` read as a big-endian `u32`.
+pub const FLAT_MAGIC: f64 = 1_280_395_084.0;
+/// Entries of the flat vector's header (`[FLAT_MAGIC, VERSION, kind]`).
+pub const FLAT_HEADER: usize = 3;
 
 /// What a blob holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,6 +75,34 @@ pub enum Kind {
     MimoEstimator = 4,
 }
 
+impl Kind {
+    /// What the messages call an object of this kind.
+    fn noun(self) -> &'static str {
+        match self {
+            Kind::Controller => "controller",
+            Kind::Estimator => "estimator",
+            Kind::MimoController => "multivariable controller",
+            Kind::MimoEstimator => "multivariable estimator",
+        }
+    }
+}
+
+/// An object whose complete state is stored: its `serde` derive is the field list of
+/// the blob and of the flat vector.
+pub trait Stateful: Serialize + DeserializeOwned {
+    const KIND: Kind;
+
+    /// Why `restored` (a decoded state) cannot replace `self`: another configuration,
+    /// other dimensions. `None` when it fits (sequence lengths and enum variants are
+    /// compared by [`same_layout`] after this).
+    fn misfit(&self, restored: &Self) -> Option<String>;
+
+    /// The checks of the values a flat vector carries (a blob's checksum covers its
+    /// values): everything the next samples read is finite, covariance factors are
+    /// positive, a generator is not all zero. `NonFinite` or `InvalidValue`.
+    fn check_values(&self) -> Result<()>;
+}
+
 fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in bytes {
@@ -59,7 +114,8 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// Encode `value` as a framed blob.
 pub fn encode<T: Serialize>(kind: Kind, value: &T) -> Result<Vec<u8>> {
-    let payload = bincode::serialize(value).map_err(|e| Error::InvalidValue(format!("cannot encode the state: {e}")))?;
+    let payload =
+        postcard::to_allocvec(value).map_err(|e| Error::InvalidValue(format!("cannot encode the state: {e}")))?;
     let mut out = Vec::with_capacity(HEADER + payload.len() + 8);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
@@ -75,6 +131,10 @@ pub(crate) fn bad(why: &str) -> Error {
     Error::InvalidValue(format!("not a valid lqgltr state: {why}"))
 }
 
+fn version_message(found: impl std::fmt::Display) -> String {
+    format!("state format version {found}, this lqgltr reads version {VERSION}")
+}
+
 /// Decode a framed blob of `kind`.
 pub fn decode<T: DeserializeOwned>(kind: Kind, blob: &[u8]) -> Result<T> {
     if blob.len() < HEADER + 8 || &blob[..8] != MAGIC {
@@ -82,7 +142,7 @@ pub fn decode<T: DeserializeOwned>(kind: Kind, blob: &[u8]) -> Result<T> {
     }
     let version = u16::from_le_bytes([blob[8], blob[9]]);
     if version != VERSION {
-        return Err(bad(&format!("state format version {version}, this lqgltr reads version {VERSION}")));
+        return Err(bad(&version_message(version)));
     }
     if blob[10] != kind as u8 {
         return Err(bad(&format!("the state is of kind {}, expected {}", blob[10], kind as u8)));
@@ -100,8 +160,126 @@ pub fn decode<T: DeserializeOwned>(kind: Kind, blob: &[u8]) -> Result<T> {
     if u64::from_le_bytes(sum8) != fnv1a(&blob[..body]) {
         return Err(bad("checksum mismatch (corrupted data)"));
     }
-    bincode::deserialize(&blob[HEADER..body]).map_err(|e| bad(&format!("the payload does not decode ({e})")))
+    match postcard::take_from_bytes(&blob[HEADER..body]) {
+        Ok((value, [])) => Ok(value),
+        Ok((_, rest)) => Err(bad(&format!("{} bytes after the payload", rest.len()))),
+        Err(e) => Err(bad(&format!("the payload does not decode ({e})"))),
+    }
 }
+
+/// The complete state of `value` as a framed blob (what pickling stores).
+pub fn save<T: Stateful>(value: &T) -> Result<Vec<u8>> {
+    encode(T::KIND, value)
+}
+
+/// Replace `target` by the state of `blob` ([`save`] of an object that fits it);
+/// `InvalidValue` otherwise, `target` unchanged.
+pub fn restore<T: Stateful>(target: &mut T, blob: &[u8]) -> Result<()> {
+    let restored: T = decode(T::KIND, blob)?;
+    if let Some(why) = target.misfit(&restored) {
+        return Err(bad(&why));
+    }
+    if !layout_fits(&restored, target)? {
+        return Err(bad(LAYOUT_MISFIT));
+    }
+    *target = restored;
+    Ok(())
+}
+
+/// The state types have a flat form: no `u128`, no sequence of unknown length.
+const FLAT_FORM: &str = "every field of a state has a flat form";
+
+/// The complete state of `value` as a flat vector of [`flat_len`] entries.
+pub fn to_flat<T: Stateful>(value: &T) -> Vec<f64> {
+    let mut out = vec![FLAT_MAGIC, f64::from(VERSION), f64::from(T::KIND as u8)];
+    flat::write(value, &mut out).expect(FLAT_FORM);
+    out
+}
+
+/// The length of [`to_flat`] of `value`: fixed by its configuration (module docs).
+pub fn flat_len<T: Stateful>(value: &T) -> usize {
+    FLAT_HEADER + flat::count(value).expect(FLAT_FORM)
+}
+
+/// The name of every entry of [`to_flat`] of `value` (`magic`, `version`, `kind`, then
+/// the field paths: `est.dg[2]`, `t.hi`, `law.variant`, `x.len`), for messages and tests.
+pub fn flat_names<T: Stateful>(value: &T) -> Vec<String> {
+    let mut out: Vec<String> = ["magic", "version", "kind"].map(String::from).into();
+    out.extend(flat::names(value).expect(FLAT_FORM));
+    out
+}
+
+/// Replace `target` by the state of `state` ([`to_flat`] of an object that fits it).
+/// `Shape` for another length; `NonFinite` for NaN or infinity where an integer or
+/// flag belongs, or in a value the next samples read; `InvalidValue` for another
+/// header, configuration or layout, or an entry no state holds. `target` is unchanged
+/// on error.
+pub fn restore_flat<T: Stateful>(target: &mut T, state: &[f64]) -> Result<()> {
+    let noun = T::KIND.noun();
+    let not_ours = |why: &str| Error::InvalidValue(format!("the state vector is not one of this {noun}: {why}"));
+    let expect = flat_len(target);
+    if state.len() != expect {
+        return Err(Error::Shape(format!(
+            "the state vector has {} entries, a state of this {noun} has {expect}",
+            state.len()
+        )));
+    }
+    let header = [
+        (FLAT_MAGIC, "the mark of an lqgltr state"),
+        (f64::from(VERSION), "the format version"),
+        (f64::from(T::KIND as u8), "the kind of object"),
+    ];
+    for (i, (want, what)) in header.into_iter().enumerate() {
+        let v = state[i];
+        if !v.is_finite() {
+            return Err(Error::NonFinite(format!("state entry {i} ({what}) is {v}")));
+        }
+        if v != want {
+            return Err(not_ours(&match i {
+                1 => version_message(v),
+                _ => format!("{what} is {v}, expected {want}"),
+            }));
+        }
+    }
+    let mut r = flat::Reader::new(&state[FLAT_HEADER..]);
+    let restored: T = flat::read(&mut r).map_err(|e| {
+        let pos = FLAT_HEADER.saturating_add(e.pos).min(expect - 1);
+        let name = flat_names(target).get(pos).cloned().unwrap_or_default();
+        match e.why {
+            Why::Short => Error::Shape(format!(
+                "the state vector ends early at entry {pos} ({name}): {} (its sequence lengths are not those of this {noun})",
+                e.msg
+            )),
+            Why::NonFinite => Error::NonFinite(format!("state entry {pos} ({name}): {}", e.msg)),
+            Why::Invalid => not_ours(&format!("state entry {pos} ({name}): {}", e.msg)),
+        }
+    })?;
+    if r.remaining() != 0 {
+        return Err(Error::Shape(format!(
+            "the state vector has {} entries after a complete state (its sequence lengths are not those of this {noun})",
+            r.remaining()
+        )));
+    }
+    if let Some(why) = target.misfit(&restored) {
+        return Err(not_ours(&why));
+    }
+    if !layout_fits(&restored, target)? {
+        return Err(not_ours(LAYOUT_MISFIT));
+    }
+    restored.check_values()?;
+    *target = restored;
+    Ok(())
+}
+
+/// A value of a state that the next samples read: `NonFinite` unless every entry is finite.
+pub(crate) fn check_finite(what: &str, v: &[f64]) -> Result<()> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(Error::NonFinite(format!("the state's {what} holds {} (entry {i} of it)", v[i]))),
+        None => Ok(()),
+    }
+}
+
+const LAYOUT_MISFIT: &str = "its sizes do not fit the configuration it was restored with";
 
 /// Same structure: sequence lengths, map keys, enum variants and the types of the
 /// leaves agree (numbers' values may differ).
@@ -113,8 +291,8 @@ fn same_shape(a: &serde_json::Value, b: &serde_json::Value) -> bool {
             x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same_shape(v, w)))
         }
         (V::String(x), V::String(y)) => x == y, // unit enum variants
-        // NaN/inf serialise as null; an Option (a fault-injected θ, a cached normal
-        // deviate) may be set in one and not the other
+        // NaN and infinities serialise as null (the `Option`s of a configuration are
+        // compared with the configuration)
         (V::Null, _) | (_, V::Null) => true,
         (V::Number(_), V::Number(_)) | (V::Bool(_), V::Bool(_)) => true,
         _ => false,
@@ -122,22 +300,36 @@ fn same_shape(a: &serde_json::Value, b: &serde_json::Value) -> bool {
 }
 
 
-/// `serde` for nalgebra's `DMatrix<f64>`, in nalgebra's own encoding `(data, nrows,
-/// ncols)` with the data column-major (blobs written before are read unchanged). The core
-/// builds nalgebra without its `std` feature, which would hand products of dynamic
-/// matrices larger than 5 × 5 to `matrixmultiply`, whose kernel (FMA or not) is chosen by
-/// CPU; nalgebra implements `serde` for dynamic storage only with `std`.
+/// `serde` for nalgebra's `DMatrix<f64>`: the data column-major, then the sizes (the
+/// fields of nalgebra's own encoding `(data, nrows, ncols)`, named). The core builds
+/// nalgebra without its `std` feature, which would hand products of dynamic matrices
+/// larger than 5 × 5 to `matrixmultiply`, whose kernel (FMA or not) is chosen by CPU;
+/// nalgebra implements `serde` for dynamic storage only with `std`.
 pub(crate) mod dmat {
     use nalgebra::DMatrix;
     use serde::de::Error as _;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+    #[derive(Serialize)]
+    struct Out<'a> {
+        data: &'a [f64],
+        nrows: usize,
+        ncols: usize,
+    }
+
+    #[derive(Deserialize)]
+    struct In {
+        data: Vec<f64>,
+        nrows: usize,
+        ncols: usize,
+    }
+
     pub(crate) fn serialize<S: Serializer>(m: &DMatrix<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
-        (m.as_slice(), m.nrows(), m.ncols()).serialize(s)
+        Out { data: m.as_slice(), nrows: m.nrows(), ncols: m.ncols() }.serialize(s)
     }
 
     pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<DMatrix<f64>, D::Error> {
-        let (data, r, c): (Vec<f64>, usize, usize) = Deserialize::deserialize(d)?;
+        let In { data, nrows: r, ncols: c } = In::deserialize(d)?;
         if r.checked_mul(c) != Some(data.len()) {
             return Err(D::Error::custom(format!("a {r}x{c} matrix with {} entries", data.len())));
         }
@@ -145,18 +337,30 @@ pub(crate) mod dmat {
     }
 }
 
-/// `serde` for `DVector<f64>` as [`dmat`]: nalgebra's `(data, nrows, ())`.
+/// `serde` for `DVector<f64>` as [`dmat`]: the data, then the length.
 pub(crate) mod dvec {
     use nalgebra::DVector;
     use serde::de::Error as _;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
+    #[derive(Serialize)]
+    struct Out<'a> {
+        data: &'a [f64],
+        nrows: usize,
+    }
+
+    #[derive(Deserialize)]
+    struct In {
+        data: Vec<f64>,
+        nrows: usize,
+    }
+
     pub(crate) fn serialize<S: Serializer>(v: &DVector<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
-        (v.as_slice(), v.nrows(), ()).serialize(s)
+        Out { data: v.as_slice(), nrows: v.nrows() }.serialize(s)
     }
 
     pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<DVector<f64>, D::Error> {
-        let (data, r, ()): (Vec<f64>, usize, ()) = Deserialize::deserialize(d)?;
+        let In { data, nrows: r } = In::deserialize(d)?;
         if r != data.len() {
             return Err(D::Error::custom(format!("a vector of {r} with {} entries", data.len())));
         }
@@ -164,32 +368,37 @@ pub(crate) mod dvec {
     }
 }
 
-/// `serde` for `Option<DMatrix<f64>>` as [`dmat`].
-pub(crate) mod opt_dmat {
-    use nalgebra::DMatrix;
+/// `serde` for an `Option<f64>` that comes and goes during a run (the probing
+/// generator's cached normal deviate): a presence flag and the value (0 when absent),
+/// one shape either way, so that the flat vector's length does not change.
+pub(crate) mod opt_f64 {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    #[derive(Serialize, Deserialize)]
-    struct Wrap(#[serde(with = "super::dmat")] DMatrix<f64>);
-
-    pub(crate) fn serialize<S: Serializer>(m: &Option<DMatrix<f64>>, s: S) -> std::result::Result<S::Ok, S::Error> {
-        m.as_ref().map(|m| Wrap(m.clone())).serialize(s)
+    pub(crate) fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+        (v.is_some(), v.unwrap_or(0.0)).serialize(s)
     }
 
-    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<Option<DMatrix<f64>>, D::Error> {
-        Ok(Option::<Wrap>::deserialize(d)?.map(|w| w.0))
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<Option<f64>, D::Error> {
+        let (present, v): (bool, f64) = Deserialize::deserialize(d)?;
+        Ok(present.then_some(v))
+    }
+}
+
+/// Do `restored` and `fresh` have the same layout? (`Err` only if either cannot be
+/// inspected.)
+fn layout_fits<T: Serialize>(restored: &T, fresh: &T) -> Result<bool> {
+    match (serde_json::to_value(restored), serde_json::to_value(fresh)) {
+        (Ok(a), Ok(b)) => Ok(same_shape(&a, &b)),
+        _ => Err(bad("the state cannot be inspected")),
     }
 }
 
 /// `restored` has the layout of `fresh` (built from the same configuration).
 pub fn same_layout<T: Serialize>(restored: &T, fresh: &T) -> Result<()> {
-    let (Ok(a), Ok(b)) = (serde_json::to_value(restored), serde_json::to_value(fresh)) else {
-        return Err(bad("the state cannot be inspected"));
-    };
-    if same_shape(&a, &b) {
+    if layout_fits(restored, fresh)? {
         Ok(())
     } else {
-        Err(bad("its sizes do not fit the configuration it was restored with"))
+        Err(bad(LAYOUT_MISFIT))
     }
 }
 

@@ -11,7 +11,7 @@ use crate::poly;
 use crate::rng::Rng;
 use crate::{Error, Result};
 
-mod flat;
+mod state;
 
 /// Counts of every safeguard that acted (see the module docs of [`crate::adaptive`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -105,6 +105,9 @@ pub struct Controller {
     loop_ws: LoopWorkspace,
     /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
     cdelta_arx: Vec<f64>,
+    /// A pending fault injection ([`Controller::inject_theta`]): a test hook, not state —
+    /// a stored state drops it (its flat vector keeps one length for the whole run).
+    #[serde(skip)]
     injected: Option<Vec<f64>>,
     /// Set-point mode (`docs/tracking.md`): on with the offset term, or from the first
     /// [`Controller::step_reference`]; designs then need `|B̂(1)| ≥ hg_min`.

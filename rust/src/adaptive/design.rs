@@ -499,6 +499,11 @@ pub(crate) struct LoopWorkspace {
 }
 
 impl LoopWorkspace {
+    /// The size `k` of the closed-loop matrix it holds.
+    pub(crate) fn size(&self) -> usize {
+        self.k
+    }
+
     pub(crate) fn new(k: usize) -> Self {
         LoopWorkspace {
             k,

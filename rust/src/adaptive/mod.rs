@@ -70,8 +70,9 @@
 //!   [`ContinuousImpl`], [`MAX_ORDER`], [`Config::validate`];
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
 //!   with the ZOH pair) and the sampled-loop stability check;
-//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its flat state
-//!   ([`Controller::state`], [`Controller::set_state`]) in `controller/flat.rs`;
+//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its stored state
+//!   ([`Controller::state`], [`Controller::set_state`], [`crate::state`]) in
+//!   `controller/state.rs`;
 //! - `simulate`: [`simulate()`], [`simulate_with`] (set point and load,
 //!   [`Exogenous`]), [`simulate_hybrid`] and their statistics.
 

@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-use super::design::{self, MDesign, ZeroWorkspace};
+use super::design::{self, MDesign, MWarm, ZeroWorkspace};
 use super::estimate::MimoEstimator;
 use super::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
@@ -133,10 +133,8 @@ pub struct MimoController {
     uc: Vec<f64>,
     eps: Vec<f64>,
     hg: Vec<f64>,
-    #[serde(with = "crate::state::opt_dmat")]
-    warm_ctrl: Option<DMatrix<f64>>,
-    #[serde(with = "crate::state::opt_dmat")]
-    warm_filt: Option<DMatrix<f64>>,
+    warm_ctrl: MWarm,
+    warm_filt: MWarm,
     theta_buf: Vec<f64>,
     zero_ws: ZeroWorkspace,
     loop_ws: SpectrumWorkspace,
@@ -144,11 +142,81 @@ pub struct MimoController {
     /// model, `Cδ_k = binom(n, k) Ts⁻ᵏ I` of `C = I` for a delta ARX model (both set once),
     /// recomputed from `Θ̂` each sample for ARMAX.
     c_model: Vec<f64>,
+    /// A pending fault injection ([`MimoController::inject_theta`]): a test hook, not
+    /// state — a stored state drops it.
+    #[serde(skip)]
     injected: Option<Vec<f64>>,
     u_prev: Vec<f64>,
     t: u64,
     probe: Rng,
     pub safeguards: Safeguards,
+}
+
+impl state::Stateful for MimoController {
+    const KIND: state::Kind = state::Kind::MimoController;
+
+    /// Another configuration; or dimensions or a control law that are not those of this
+    /// configuration's controller.
+    fn misfit(&self, r: &Self) -> Option<String> {
+        if r.cfg != self.cfg {
+            return Some("it belongs to another loop configuration".into());
+        }
+        let dims = |c: &MimoController| {
+            (c.p, c.n, c.nn, c.law, c.design.p, c.design.nn, c.candidate.p, c.candidate.nn)
+        };
+        if dims(r) != dims(self) {
+            return Some("its dimensions do not fit the configuration it was restored with".into());
+        }
+        self.est.misfit(&r.est)
+    }
+
+    /// The filter state, the current design, the valid warm starts, the fixed and last
+    /// finite estimates and the last input finite; the probing generator a state of a
+    /// seeded one; the estimator's checks.
+    fn check_values(&self) -> Result<()> {
+        let d = &self.design;
+        let values: [(&str, &[f64]); 12] = [
+            ("filter state", &self.x),
+            ("design", &d.fcol),
+            ("design", &d.g),
+            ("design", &d.kp),
+            ("design", &d.linv),
+            ("design", &d.l),
+            ("design", &d.phi),
+            ("design", &d.gam),
+            ("design", &d.kc),
+            ("design", &d.kf),
+            ("fixed estimate", &self.theta_fixed),
+            ("last finite estimate", &self.last_finite_theta),
+        ];
+        for (what, v) in values {
+            state::check_finite(what, v)?;
+        }
+        state::check_finite("last input", &self.u_prev)?;
+        for w in [&self.warm_ctrl, &self.warm_filt] {
+            state::check_finite("warm start", w.get().map_or(&[][..], |m| m.as_slice()))?;
+        }
+        self.probe.check_state()?;
+        self.est.check_values()
+    }
+}
+
+impl MimoController {
+    /// The complete state as a flat vector ([`state::to_flat`]).
+    pub fn state(&self) -> Vec<f64> {
+        state::to_flat(self)
+    }
+
+    /// Length of [`MimoController::state`]: fixed by the configuration for the whole run.
+    pub fn state_len(&self) -> usize {
+        state::flat_len(self)
+    }
+
+    /// Continue from `state` ([`MimoController::state`] of a controller of this
+    /// configuration); errors as [`state::restore_flat`], `self` unchanged.
+    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        state::restore_flat(self, state)
+    }
 }
 
 impl MimoController {
@@ -192,8 +260,8 @@ impl MimoController {
             uc: vec![0.0; p],
             eps: vec![0.0; p],
             hg: vec![0.0; p * p],
-            warm_ctrl: None,
-            warm_filt: None,
+            warm_ctrl: MWarm::new(nn),
+            warm_filt: MWarm::new(nn),
             theta_buf: vec![0.0; d * p],
             zero_ws: ZeroWorkspace::new(p, n),
             loop_ws: SpectrumWorkspace::new(2 * nn),
@@ -238,27 +306,14 @@ impl MimoController {
     /// The complete state as a versioned blob ([`crate::state`], kind
     /// [`state::Kind::MimoController`]): what pickling stores.
     pub fn to_state(&self) -> Result<Vec<u8>> {
-        state::encode(state::Kind::MimoController, self)
+        state::save(self)
     }
 
     /// Continue from a blob of [`Self::to_state`]; it must come from a controller of this
     /// configuration ([`MimoConfig`], `θ0` and `max_cond` included) — `InvalidValue`
-    /// otherwise, `self` unchanged.
+    /// otherwise, `self` unchanged. A pending fault injection is dropped.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
-        let r: MimoController = state::decode(state::Kind::MimoController, blob)?;
-        if r.cfg != self.cfg {
-            return Err(state::bad("it belongs to another loop configuration"));
-        }
-        let dims = |c: &MimoController| {
-            (c.p, c.n, c.nn, c.law, c.design.p, c.design.nn, c.candidate.p, c.candidate.nn)
-        };
-        if dims(&r) != dims(self) {
-            return Err(state::bad("its dimensions do not fit the configuration it was restored with"));
-        }
-        r.est.check_fits(&self.est)?;
-        state::same_layout(&r, self)?;
-        *self = r;
-        Ok(())
+        state::restore(self, blob)
     }
 
     fn check_len(&self, theta: &[f64]) -> Result<()> {

@@ -266,35 +266,66 @@ fn output_weight(nn: usize, p: usize) -> DMatrix<f64> {
     DMatrix::from_fn(nn, nn, |i, j| if i == j && i < p { 1.0 } else { 0.0 })
 }
 
+/// A Riccati solution (`nn × nn`) kept for the next solve's warm start, with its
+/// validity: one shape whether set or not, so that the controller's flat state has one
+/// length for the whole run ([`crate::state`]).
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct MWarm {
+    #[serde(with = "crate::state::dmat")]
+    x: DMatrix<f64>,
+    valid: bool,
+}
+
+impl MWarm {
+    pub(crate) fn new(nn: usize) -> Self {
+        MWarm { x: DMatrix::zeros(nn, nn), valid: false }
+    }
+
+    /// The solution to start from, if any.
+    pub(crate) fn get(&self) -> Option<&DMatrix<f64>> {
+        self.valid.then_some(&self.x)
+    }
+
+    fn set(&mut self, x: DMatrix<f64>) {
+        self.x = x;
+        self.valid = true;
+    }
+
+    fn clear(&mut self) {
+        self.valid = false;
+    }
+}
+
 /// LQ matrix `L = -(ρI + GᵀXG)⁻¹GᵀX` with `X` the DARE solution for `Q = HᵀH`, `R = ρI`
 /// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts Gδ`), warm-started from
 /// `warm`; writes `cand.l`. `false` if the DARE fails.
-pub(crate) fn lq_gain(cand: &mut MDesign, delta_ts: Option<f64>, rho: f64, warm: &mut Option<DMatrix<f64>>) -> bool {
+pub(crate) fn lq_gain(cand: &mut MDesign, delta_ts: Option<f64>, rho: f64, warm: &mut MWarm) -> bool {
     let (p, nn) = (cand.p, cand.nn);
     let f = cand.shift_matrix(delta_ts);
     let gm = from_row_major(nn, p, &cand.g, delta_ts.unwrap_or(1.0));
     let q = output_weight(nn, p);
     let r = DMatrix::identity(p, p) * rho;
-    let x = match riccati::dare(&f, &gm, &q, &r, warm.as_ref()) {
+    let x = match riccati::dare(&f, &gm, &q, &r, warm.get()) {
         Ok(sol) => sol.x,
         Err(_) => {
-            *warm = None;
+            warm.clear();
             return false;
         }
     };
     let gtx = gm.transpose() * &x; // p × nn
     let s = &r + &gtx * &gm;
     let Some(ch) = nalgebra::Cholesky::new(s) else {
-        *warm = None;
+        warm.clear();
         return false;
     };
     let l = -ch.solve(&gtx);
     if l.iter().any(|v| !v.is_finite()) {
-        *warm = None;
+        warm.clear();
         return false;
     }
     to_row_major(&l, &mut cand.l);
-    *warm = Some(x);
+    warm.set(x);
     true
 }
 
@@ -307,27 +338,27 @@ pub(crate) fn continuous_design(
     rho: f64,
     mu: f64,
     ts: f64,
-    wc: &mut Option<DMatrix<f64>>,
-    wf: &mut Option<DMatrix<f64>>,
+    wc: &mut MWarm,
+    wf: &mut MWarm,
 ) -> bool {
     let (p, nn) = (cand.p, cand.nn);
     let a = cand.shift_matrix(None);
     let b = from_row_major(nn, p, &cand.g, 1.0);
     let cc = output_weight(nn, p);
-    let pc = match riccati::care(&a, &b, &cc, &(DMatrix::identity(p, p) * rho), wc.as_ref()) {
+    let pc = match riccati::care(&a, &b, &cc, &(DMatrix::identity(p, p) * rho), wc.get()) {
         Ok(sol) => sol.x,
         Err(_) => {
-            *wc = None;
+            wc.clear();
             return false;
         }
     };
     let k = from_row_major(nn, p, &cand.kp, 1.0);
     let llt = &k * k.transpose();
     let ct = DMatrix::from_fn(nn, p, |i, j| if i == j { 1.0 } else { 0.0 });
-    let pf = match riccati::care(&a.transpose(), &ct, &llt, &(DMatrix::identity(p, p) * mu), wf.as_ref()) {
+    let pf = match riccati::care(&a.transpose(), &ct, &llt, &(DMatrix::identity(p, p) * mu), wf.get()) {
         Ok(sol) => sol.x,
         Err(_) => {
-            *wf = None;
+            wf.clear();
             return false;
         }
     };
@@ -343,8 +374,8 @@ pub(crate) fn continuous_design(
     to_row_major(&kf, &mut cand.kf);
     to_row_major(&phi, &mut cand.phi);
     to_row_major(&gam, &mut cand.gam);
-    *wc = Some(pc);
-    *wf = Some(pf);
+    wc.set(pc);
+    wf.set(pf);
     true
 }
 

@@ -741,28 +741,70 @@ impl MimoEstimator {
         (self.p, self.na, self.nb, self.nc, self.d, self.method, self.form)
     }
 
-    /// `Err` unless `self` (a decoded state) has the dimensions, method and form of
-    /// `fresh` and, by [`state::same_layout`], every buffer its length.
-    pub(crate) fn check_fits(&self, fresh: &Self) -> Result<()> {
-        if self.dims() != fresh.dims() {
-            return Err(state::bad("it belongs to an estimator of other orders, channels, method or form"));
-        }
-        state::same_layout(self, fresh)
-    }
-
     /// The complete state as a versioned blob ([`crate::state`], kind
     /// [`state::Kind::MimoEstimator`]): what pickling stores.
     pub fn to_state(&self) -> Result<Vec<u8>> {
-        state::encode(state::Kind::MimoEstimator, self)
+        state::save(self)
     }
 
     /// Continue from a blob of [`Self::to_state`] of an estimator with the same `p`,
     /// orders, method and form (its forgetting factor, trace bound, `Θ`, covariance and
     /// history replace this one's); `InvalidValue` for anything else, `self` unchanged.
     pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
-        let restored: MimoEstimator = state::decode(state::Kind::MimoEstimator, blob)?;
-        restored.check_fits(self)?;
-        *self = restored;
+        state::restore(self, blob)
+    }
+
+    /// The complete state as a flat vector ([`state::to_flat`]).
+    pub fn state(&self) -> Vec<f64> {
+        state::to_flat(self)
+    }
+
+    /// Length of [`MimoEstimator::state`], fixed by `p`, the orders, method and form.
+    pub fn state_len(&self) -> usize {
+        state::flat_len(self)
+    }
+
+    /// Continue from `state` ([`MimoEstimator::state`] of an estimator of the same `p`,
+    /// orders, method and form); errors as [`state::restore_flat`], `self` unchanged.
+    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        state::restore_flat(self, state)
+    }
+}
+
+impl state::Stateful for MimoEstimator {
+    const KIND: state::Kind = state::Kind::MimoEstimator;
+
+    /// Another `p`, orders, method or form (`Ts` included).
+    fn misfit(&self, restored: &Self) -> Option<String> {
+        (restored.dims() != self.dims())
+            .then(|| "it belongs to an estimator of other orders, channels, method or form".into())
+    }
+
+    /// `Θ̂`, the U-D factors, the past data, the RPEM gradients, `Ĉ` finite; `D > 0`;
+    /// `tr P` a number, `max_trace > 0`, `λ ∈ (0, 1]`.
+    fn check_values(&self) -> Result<()> {
+        let values: [(&str, &[f64]); 6] = [
+            ("estimate", &self.theta),
+            ("U factor", &self.u),
+            ("D factor", &self.dg),
+            ("data history", &self.hist),
+            ("gradient history", &self.psih),
+            ("noise polynomial", &self.c_shift),
+        ];
+        for (what, v) in values {
+            state::check_finite(&format!("estimator {what}"), v)?;
+        }
+        if self.dg.iter().any(|v| !(*v > 0.0)) {
+            return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
+        }
+        // the carried `tr P` may come out slightly below 0 by cancellation, and both are
+        // infinite for a prior too large to sum
+        if self.trace.is_nan() || !(self.max_trace > 0.0) {
+            return Err(Error::InvalidValue("the estimator's trace must be a number and its bound positive".into()));
+        }
+        if !(self.lambda > 0.0 && self.lambda <= 1.0) {
+            return Err(Error::InvalidValue("the estimator's forgetting factor must be in (0, 1]".into()));
+        }
         Ok(())
     }
 }

@@ -308,11 +308,34 @@ fn state_restores_bit_for_bit_and_refuses_what_does_not_fit() {
         let mut ctl = MimoController::new(cfg.clone(), 4).unwrap();
         drive(&mut ctl, &mut plant, &mut rng, n1, &mut got);
         let blob = ctl.to_state().unwrap();
+        let flat = ctl.state();
+        let fresh_len = MimoController::new(cfg.clone(), 5).unwrap().state_len();
+        assert_eq!(flat.len(), fresh_len, "{form:?} {method:?}: the flat length changed during the run");
         let mut back = MimoController::new(cfg.clone(), 99).unwrap();
         back.restore_state(&blob).unwrap();
+        let mut back_flat = MimoController::new(cfg.clone(), 98).unwrap();
+        back_flat.set_state(&flat).unwrap();
+        assert!(back_flat.state().iter().map(|v| v.to_bits()).eq(flat.iter().map(|v| v.to_bits())));
         drop(ctl);
+        let (mut plant_f, mut rng_f, mut got_f) = (plant.clone(), rng.clone(), got.clone());
         drive(&mut back, &mut plant, &mut rng, n2, &mut got);
         assert!(got == want, "{form:?} {method:?}: the restored controller departs from the uninterrupted run");
+        drive(&mut back_flat, &mut plant_f, &mut rng_f, n2, &mut got_f);
+        assert!(got_f == want, "{form:?} {method:?}: the controller restored from its flat state departs");
+        assert_eq!(back.state().len(), fresh_len);
+        // a flat vector of another configuration, cut short, or with an entry no state holds
+        let mut wrong_flat = MimoController::new(MimoConfig { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
+        let before_flat = wrong_flat.state();
+        assert!(matches!(wrong_flat.set_state(&flat), Err(Error::InvalidValue(m)) if m.contains("configuration")));
+        assert!(matches!(wrong_flat.set_state(&flat[..flat.len() - 1]), Err(Error::Shape(_))));
+        let names = state::flat_names(&back);
+        for (name, v) in [("t.lo", 0.5), ("have_design", 2.0), ("est.dg[0]", -1.0), ("x[0]", f64::NAN), ("warm_ctrl.valid", 3.0)] {
+            let mut s = back.state();
+            s[names.iter().position(|n| n == name).unwrap_or_else(|| panic!("no entry {name}"))] = v;
+            let mut b = back.clone();
+            assert!(matches!(b.set_state(&s), Err(Error::InvalidValue(_) | Error::NonFinite(_))), "{name}");
+        }
+        assert!(wrong_flat.state().iter().map(|v| v.to_bits()).eq(before_flat.iter().map(|v| v.to_bits())));
 
         // refusals leave the target as it was
         let mut other = cfg.clone();
@@ -365,8 +388,17 @@ fn estimator_state_restores_bit_for_bit() {
         let mut back = make(1.0);
         back.restore_state(&est.to_state().unwrap()).unwrap();
         assert_eq!(back.forgetting(), lambda);
+        let mut back_flat = make(1.0);
+        assert_eq!(est.state_len(), back_flat.state_len());
+        back_flat.set_state(&est.state()).unwrap();
+        let mut got_flat = got.clone();
         run(&mut back, 120..300, &mut got);
         assert!(got == want, "{method:?} {form:?}");
+        run(&mut back_flat, 120..300, &mut got_flat);
+        assert!(got_flat == want, "{method:?} {form:?}: from the flat state");
+        let mut s = back_flat.state();
+        s.pop();
+        assert!(matches!(back_flat.set_state(&s), Err(Error::Shape(_))));
         assert!(back.theta().iter().map(|v| v.to_bits()).eq(reference.theta().iter().map(|v| v.to_bits())));
         let blob = back.to_state().unwrap();
         let other_form = if form == Form::Shift { Form::Delta { ts: 0.5 } } else { Form::Shift };
@@ -378,6 +410,7 @@ fn estimator_state_restores_bit_for_bit() {
             MimoEstimator::new(2, 2, 2, nc, method, other_form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
         ] {
             assert!(matches!(wrong.restore_state(&blob), Err(Error::InvalidValue(_))));
+            assert!(wrong.set_state(&back.state()).is_err());
         }
     }
 }

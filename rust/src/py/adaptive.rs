@@ -540,19 +540,13 @@ impl PyController {
 
     /// The controller's complete state as a versioned blob (`crate::state`).
     fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        Ok(PyBytes::new(py, &state::encode(state::Kind::Controller, &self.inner)?))
+        Ok(PyBytes::new(py, &state::save(&self.inner)?))
     }
 
     /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
     /// of this configuration (typed error otherwise, the controller unchanged).
     fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        let restored: Controller = state::decode(state::Kind::Controller, blob)?;
-        if restored.config() != self.inner.config() {
-            return Err(Error::InvalidValue("not a valid lqgltr state: it belongs to another loop configuration".into()).into());
-        }
-        state::same_layout(&restored, &self.inner)?;
-        self.inner = restored;
-        Ok(())
+        Ok(state::restore(&mut self.inner, blob)?)
     }
 }
 

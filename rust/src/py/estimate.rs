@@ -201,16 +201,13 @@ impl PyEstimator {
 
     /// The estimator's complete state as a versioned blob (`crate::state`).
     fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        Ok(pyo3::types::PyBytes::new(py, &crate::state::encode(crate::state::Kind::Estimator, &self.inner)?))
+        Ok(pyo3::types::PyBytes::new(py, &crate::state::save(&self.inner)?))
     }
 
     /// Replace the state by a blob of [`Self::_getstate`] from an estimator of the same
     /// orders, method and form (typed error otherwise, the estimator unchanged).
     fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        let restored: Estimator = crate::state::decode(crate::state::Kind::Estimator, blob)?;
-        crate::state::same_layout(&restored, &self.inner)?;
-        self.inner = restored;
-        Ok(())
+        Ok(crate::state::restore(&mut self.inner, blob)?)
     }
 
     /// `(na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.

@@ -1,0 +1,69 @@
+//! The estimator as a stored state ([`crate::state`]): the blob and the flat vector come
+//! from its `serde` derive; here is what a restored state must fit and hold.
+
+use super::{Estimator, Form, Kernel, Method};
+use crate::state::{self, check_finite, Kind, Stateful};
+use crate::{Error, Result};
+
+impl Estimator {
+    /// What fixes the sizes and the indexing of the recursion.
+    fn dims(&self) -> (usize, usize, usize, usize, usize, Method, Form, Kernel) {
+        (self.na, self.nb, self.nc, self.off, self.d, self.method, self.form, self.kernel)
+    }
+
+    /// The complete state as a flat vector ([`state::to_flat`]).
+    pub fn state(&self) -> Vec<f64> {
+        state::to_flat(self)
+    }
+
+    /// The length of [`Estimator::state`], fixed by the orders, method and form.
+    pub fn state_len(&self) -> usize {
+        state::flat_len(self)
+    }
+
+    /// Continue from `state` ([`Estimator::state`] of an estimator of the same orders,
+    /// method and form); errors as [`state::restore_flat`], the estimator unchanged.
+    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        state::restore_flat(self, state)
+    }
+}
+
+impl Stateful for Estimator {
+    const KIND: Kind = Kind::Estimator;
+
+    /// Another estimator's orders, offset term, method, form (`Ts` included) or kernel.
+    fn misfit(&self, restored: &Self) -> Option<String> {
+        (restored.dims() != self.dims()).then(|| "it belongs to an estimator of other orders, method or form".into())
+    }
+
+    /// `θ̂`, the U-D factors, the past data, the RPEM gradients, `ĉ` finite; `D > 0`;
+    /// the offset's constant regressor 1; `tr P` a number, `max_trace > 0`, `λ ∈ (0, 1]`.
+    fn check_values(&self) -> Result<()> {
+        let values: [(&str, &[f64]); 6] = [
+            ("estimate", &self.theta),
+            ("U factor", &self.u),
+            ("D factor", &self.dg),
+            ("data history", &self.hist),
+            ("gradient history", &self.psih),
+            ("noise polynomial", &self.c_shift),
+        ];
+        for (what, v) in values {
+            check_finite(&format!("estimator {what}"), v)?;
+        }
+        if self.dg.iter().any(|v| !(*v > 0.0)) {
+            return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
+        }
+        if self.off > 0 && self.hist[self.d - 1] != 1.0 {
+            return Err(Error::InvalidValue("the offset term's regressor must be 1".into()));
+        }
+        // the carried `tr P` may come out slightly below 0 by cancellation, and both are
+        // infinite for a prior too large to sum
+        if self.trace.is_nan() || !(self.max_trace > 0.0) {
+            return Err(Error::InvalidValue("the estimator's trace must be a number and its bound positive".into()));
+        }
+        if !(self.lambda > 0.0 && self.lambda <= 1.0) {
+            return Err(Error::InvalidValue("the estimator's forgetting factor must be in (0, 1]".into()));
+        }
+        Ok(())
+    }
+}
