@@ -105,3 +105,48 @@ def test_state_round_trip_and_typed_errors():
         other.set_state(s)
     with pytest.raises(lqgltr.InvalidParameterError):
         c.set_state("state")
+
+
+def test_state_size_is_fixed_for_the_whole_run():
+    # python-control's nstates is taken once: the warm-up (the probing generator's cached
+    # deviate), a pending fault injection, a refused design and a measurement out of range
+    # leave the length of the state as it was
+    for kw in [dict(form="shift", warmup=20), dict(form="continuous", rho=1e-2), dict(form="delta", offset=True)]:
+        ctl = lqgltr.AdaptiveController(Ts=0.5, seed=2, **kw)
+        n = ctl.state_size
+        assert ctl.to_control().nstates == n
+        for k, y in enumerate(np.sin(0.3 * np.arange(120.0))):
+            if k == 60:
+                ctl._inject_theta(np.full(len(ctl.theta), np.nan))
+                assert ctl.get_state().size == n
+            ctl.step(1e300 if k == 90 else y)
+            assert ctl.get_state().size == n == ctl.state_size
+        assert ctl.safeguards["nonfinite_estimate"] == 1
+        twin = lqgltr.AdaptiveController(Ts=0.5, seed=9, **kw)
+        twin.set_state(ctl.get_state())
+        assert twin.step(0.2) == ctl.step(0.2)
+
+
+def test_altered_state_is_a_typed_error_naming_what():
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, seed=2)
+    for y in np.sin(np.arange(20.0)):
+        ctl.step(y)
+    s = ctl.get_state()
+    before = ctl.get_state()
+    bad = s.copy()
+    bad[1] = 2.0  # the format version
+    with pytest.raises(lqgltr.InvalidParameterError, match="version 2, this lqgltr reads version 3"):
+        ctl.set_state(bad)
+    bad = s.copy()
+    bad[0] = 0.0
+    with pytest.raises(lqgltr.InvalidParameterError, match="not one of this controller"):
+        ctl.set_state(bad)
+    for v, err in [(0.5, lqgltr.InvalidParameterError), (-1.0, lqgltr.InvalidParameterError),
+                   (np.inf, lqgltr.NonFiniteError)]:
+        bad = s.copy()
+        bad[3] = v  # the formulation's variant index
+        with pytest.raises(err, match="entry 3"):
+            ctl.set_state(bad)
+    with pytest.raises(lqgltr.ShapeError):
+        ctl.set_state(np.concatenate([s, [0.0]]))
+    np.testing.assert_array_equal(ctl.get_state(), before)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import pickle
+import struct
 
 import numpy as np
 import pytest
@@ -132,6 +133,35 @@ def test_corrupted_or_foreign_state_is_a_typed_error():
     assert fresh._getstate() == before  # a refused state leaves the controller as it was
     fresh._setstate(blob)  # the good one is taken
     assert fresh.step(0.3) == ctl.step(0.3)
+
+
+def _fnv1a(data: bytes) -> int:
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def _framed(version: int, kind: int, payload: bytes) -> bytes:
+    """A blob as ``rust/src/state.rs`` frames it: magic, version, kind, length, payload,
+    FNV-1a checksum of everything before it."""
+    head = b"LQGLTRS\0" + struct.pack("<HBQ", version, kind, len(payload)) + payload
+    return head + struct.pack("<Q", _fnv1a(head))
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
+    from lqgltr import mimo
+
+    objects = [lqgltr.AdaptiveController(form="shift", order=2), lqgltr.Estimator(2, 2),
+               mimo.MimoAdaptiveController(2, "shift", 5.0, 1), mimo.MimoEstimator(2, 2, 2)]
+    for kind, obj in enumerate(objects, start=1):
+        blob = obj._getstate()
+        assert blob[8:11] == struct.pack("<HB", 3, kind) and _framed(3, kind, blob[19:-8]) == blob
+        old = _framed(version, kind, blob[19:-8])  # a well-formed frame of the earlier version
+        with pytest.raises(InvalidParameterError, match=rf"version {version}, this lqgltr reads version 3"):
+            obj._setstate(old)
+        assert obj._getstate() == blob
 
 
 def test_result_objects_pickle():

@@ -654,9 +654,10 @@ class AdaptiveController(_core._AdaptiveController):
     regulator.
 
     The complete state (estimate, U-D factors, filter, design, Riccati warm starts,
-    probing generator, counters) is one float vector: :meth:`get_state` and
-    :meth:`set_state`; :meth:`to_control` wraps the controller as a python-control
-    system whose state is that vector.
+    probing generator, counters) is one float vector, of a length fixed by the
+    configuration for the whole run: :meth:`get_state` and :meth:`set_state`;
+    :meth:`to_control` wraps the controller as a python-control system whose state is
+    that vector. Pickling stores the same fields as a versioned blob.
 
     Parameters
     ----------
@@ -788,7 +789,8 @@ class AdaptiveController(_core._AdaptiveController):
         lqgltr.InvalidParameterError
             The state of another configuration, or an entry no state can hold.
         lqgltr.NonFiniteError
-            NaN or infinity.
+            NaN or infinity where a count or flag belongs, or in a value the next
+            samples read (the filter state, the design, the estimate, …).
         """
         super().set_state(np.ascontiguousarray(_real_array("state", state, ndim=1)))
 
