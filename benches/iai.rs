@@ -17,7 +17,7 @@ use lqgltr::estimate::{Estimator, Form, Method};
 use lqgltr::lanes::run_lane_block;
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 use lqgltr::riccati::{care, dare};
-use lqgltr::riccati_small::{care2_warm, dare2_warm, Sym2};
+use lqgltr::riccati::small::{care2_warm, dare2_warm, Sym2};
 use lqgltr::rng::Rng;
 use nalgebra::{DMatrix, Matrix1, Matrix2, Vector2};
 

@@ -1,4 +1,4 @@
-//! The n = 2, m = 1 warm Riccati kernel (`lqgltr::riccati_small`) against the generic
+//! The n = 2, m = 1 warm Riccati kernel (`lqgltr::riccati::small`) against the generic
 //! fixed-size solver (`riccati::dare` / `care` on `SMatrix`), in one criterion run:
 //!
 //! - `*_warm`: the problem of `benches/riccati.rs` (A with diagonal 1.05 / 0.3 ± 0.2,
@@ -14,7 +14,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use lqgltr::riccati::{care, dare};
-use lqgltr::riccati_small::{care2_warm, dare2_warm, Sym2};
+use lqgltr::riccati::small::{care2_warm, dare2_warm, Sym2};
 use nalgebra::{Matrix1, Matrix2, Vector2};
 
 fn problem(continuous: bool) -> ([[f64; 2]; 2], [f64; 2]) {
@@ -102,7 +102,7 @@ fn lq_design_step(c: &mut Criterion) {
             let (fcol, g) = &ms[k % ms.len()];
             k += 1;
             let f = [[fcol[0], 1.0], [fcol[1], 0.0]];
-            let sol = lqgltr::riccati_small::dare2(&f, g, &q, rho, x.as_ref()).unwrap();
+            let sol = lqgltr::riccati::small::dare2(&f, g, &q, rho, x.as_ref()).unwrap();
             let xg = [sol[0] * g[0] + sol[1] * g[1], sol[1] * g[0] + sol[2] * g[1]];
             let den = rho + g[0] * xg[0] + g[1] * xg[1];
             x = Some(sol);

@@ -8,7 +8,7 @@
 //! The map:
 //! - [`error`]    one error enum, no pyo3 in it
 //! - [`riccati`]  DARE / CARE by structure-preserving doubling + Newton, warm start, residuals
-//! - [`riccati_small`] warm DARE / CARE for n = 2, m = 1 in closed form (the LQ loop's size)
+//! - [`riccati::small`] warm DARE / CARE for n = 2, m = 1 in closed form (the LQ loop's size)
 //! - [`estimate`]  on-line RLS / RPLR / RPEM, shift and delta (42) regressors, U-D covariance
 //! - [`kalman`]   Kalman gains (4), (5), (8) and their delta form (21)-(22)
 //! - [`plant`]    ARMAX (37) and state-space plants driven by the loop
@@ -36,7 +36,6 @@ pub mod montecarlo;
 pub mod plant;
 pub mod poly;
 pub mod riccati;
-pub mod riccati_small;
 pub mod rng;
 pub mod sampling;
 pub mod state;

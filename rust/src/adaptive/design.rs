@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
 use super::config::{ContinuousImpl, Formulation};
 use crate::poly;
 use crate::riccati::{self, RiccatiDims};
-use crate::riccati_small::{self, Sym2};
+use crate::riccati::small::Sym2;
 
 /// One design: the model in the formulation's coordinates and the gains.
 #[derive(Clone, Debug)]
@@ -300,7 +300,7 @@ thread_local! {
     pub(crate) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// Whether `n = 2` designs go through [`riccati_small`] (always, outside tests).
+/// Whether `n = 2` designs go through [`riccati::small`] (always, outside tests).
 #[inline(always)]
 fn small_kernel(n: usize) -> bool {
     #[cfg(test)]
@@ -311,7 +311,7 @@ fn small_kernel(n: usize) -> bool {
 }
 
 /// A warm `X` (column-major `n × n`) as the packed symmetric `[x11, x12, x22]` of
-/// [`riccati_small`].
+/// [`riccati::small`].
 #[inline(always)]
 fn sym2(x: &[f64]) -> Sym2 {
     [x[0], x[2], x[3]]
@@ -323,7 +323,7 @@ fn unsym2(x: &Sym2, out: &mut [f64]) {
 }
 
 /// [`lq_row`] for `n = 2` from a valid warm start through the closed-form kernel
-/// [`riccati_small::dare2_warm`] (same equations, same stopping rule); `None` when the
+/// [`riccati::small::dare2_warm`] (same equations, same stopping rule); `None` when the
 /// kernel declines (the start does not stabilise, Newton does not settle): the caller
 /// then runs the generic solve from the same start.
 fn lq_row2(fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut Warm, l: &mut [f64]) -> Option<bool> {
@@ -339,7 +339,7 @@ fn lq_row2(fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut 
         b[0] *= ts;
         b[1] *= ts;
     }
-    let (x, _) = riccati_small::dare2_warm(&a, &b, &[1.0, 0.0, 0.0], rho, &sym2(&warm.x))?;
+    let (x, _) = riccati::small::dare2_warm(&a, &b, &[1.0, 0.0, 0.0], rho, &sym2(&warm.x))?;
     // X g and ρ + gᵀ X g as the generic path forms them (`&x * &gm`, `gm.dot(&xg)`)
     let xg = [x[0] * b[0] + x[1] * b[1], x[1] * b[0] + x[2] * b[1]];
     let den = rho + (b[0] * xg[0] + b[1] * xg[1]);
@@ -412,12 +412,12 @@ where
     let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
     let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
     cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
-    // n = 2 from a valid warm start: the closed-form kernel (riccati_small), the generic
+    // n = 2 from a valid warm start: the closed-form kernel (riccati::small), the generic
     // solve from the same start when it declines
     let small = small_kernel(n);
     let a2 = [[cand.fcol[0], 1.0], [cand.fcol.get(1).copied().unwrap_or(0.0), 0.0]];
     let pc2 = (small && wc.valid)
-        .then(|| riccati_small::care2_warm(&a2, &[b[0], b[n - 1]], &[1.0, 0.0, 0.0], rho, &sym2(&wc.x)))
+        .then(|| riccati::small::care2_warm(&a2, &[b[0], b[n - 1]], &[1.0, 0.0, 0.0], rho, &sym2(&wc.x)))
         .flatten();
     let pc = if let Some((x, _)) = pc2 {
         let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
@@ -443,7 +443,7 @@ where
         .then(|| {
             let at2 = [[a2[0][0], a2[1][0]], [a2[0][1], a2[1][1]]];
             let q2 = [llt[0], llt[1], llt[n * n - 1]];
-            riccati_small::care2_warm(&at2, &[1.0, 0.0], &q2, mu, &sym2(&wf.x))
+            riccati::small::care2_warm(&at2, &[1.0, 0.0], &q2, mu, &sym2(&wf.x))
         })
         .flatten();
     let pf = if let Some((x, _)) = pf2 {

@@ -506,7 +506,7 @@ fn config_checks_meaning_with_typed_errors() {
 
 // ------------------------------------------- the n = 2 kernel against the generic solve
 
-/// The loops with the closed-form n = 2 Riccati kernel (`riccati_small`, the default)
+/// The loops with the closed-form n = 2 Riccati kernel (`riccati::small`, the default)
 /// against the same loops with the generic solver (`design::GENERIC_ONLY`): both solve
 /// the same equations to the same stopping rule, so they differ by roundoff only — the
 /// trajectories agree to `1e-9` relative (of the run's peak `|y|`, `|u|`) over 40 seeds

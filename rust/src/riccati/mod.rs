@@ -127,6 +127,7 @@ use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, OVector, SMa
 use crate::{Error, Result};
 
 mod general;
+pub mod small;
 
 /// Solution of a Riccati equation, in the caller's matrix type (`DMatrix` by default,
 /// an `SMatrix` for fixed sizes).
