@@ -55,7 +55,9 @@
 
 use nalgebra::{DMatrix, Dyn, Schur};
 
-use super::{cayley_with, sda, symmetrize, Kind, Lu, Solution};
+use super::doubling::{cayley_with, sda};
+use super::linalg::{symmetrize, Lu};
+use super::{Kind, Solution};
 use crate::{Error, Result};
 
 /// Relative residual Newton aims at (`4nε`, as the parent module's).

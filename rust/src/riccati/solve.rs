@@ -1,0 +1,145 @@
+//! The doubling path (any nalgebra `Dim`, shapes already checked): cold solve by SDA
+//! (`doubling.rs`) and Newton (`newton.rs`), warm start, fallback for degenerate data.
+//!
+//! # Warm start
+//!
+//! With `X0`, Newton runs from `X0` (at most 12 steps) provided `X0` is
+//! stabilising for the new data: proved in closed form for `n ≤ 3`, by Smith
+//! doubling of the first correction otherwise. If it is not, or Newton does
+//! not converge, the cold solve runs. A 0.1 % change of `A` takes 3 steps.
+//!
+//! # Fallback for degenerate data
+//!
+//! `Q = 0` on an unstable mode makes SDA converge to a non-stabilising
+//! solution (`H_k` stays 0) or diverge. Then SDA runs on `Q + δI`
+//! (`δ = 1e-2‖Q‖_F + 1e-4/‖G‖_F`), whose solution is stabilising for the
+//! original data, Newton on the original data finishes, and its closed loop
+//! must be proved stable by 53 squarings.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix};
+
+use super::certificate::proved_stable;
+use super::doubling::{cayley, delta_shift, sda};
+use super::equation::{Care, Dare, Equation};
+use super::input::{check_finite, validate_and_g};
+use super::linalg::symmetrize;
+use super::newton::{newton, NewtonFail, ACCEPT, NEWTON_MAX, NEWTON_MAX_WARM};
+use super::{Kind, RiccatiDims};
+use crate::{Error, Result};
+
+const SMITH_MAX_FALLBACK: usize = 53;
+
+/// DARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
+pub(super) fn dare_core<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let (g, _) = validate_and_g(a, b, q, r)?;
+    let mut qs = q.clone();
+    symmetrize(&mut qs);
+    let eq = Dare { a, b, q: &qs, r };
+    if let Some(x0) = x0 {
+        check_finite(x0, "x0")?;
+        let mut xs = x0.clone();
+        symmetrize(&mut xs);
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
+            return Ok(sol);
+        }
+    }
+    solve_cold(&eq, a.clone(), g.clone(), qs.clone(), || Some((a.clone(), g.clone(), delta_shift(&qs, &g))))
+}
+
+fn solve_cold<D: Dim, E: Equation<D>>(
+    eq: &E,
+    a0: OMatrix<f64, D, D>,
+    g0: OMatrix<f64, D, D>,
+    h0: OMatrix<f64, D, D>,
+    shifted: impl FnOnce() -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let first = match sda(a0, g0, h0) {
+        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, true) {
+            Ok((x, rel, s)) => return Ok((x, rel, its + s)),
+            Err(NewtonFail::NotConverged(rel)) => {
+                return Err(Error::NotConverged(format!(
+                    "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
+                )))
+            }
+            Err(NewtonFail::NotStabilising) => {
+                "the doubling iteration converged to a non-stabilising solution".to_string()
+            }
+        },
+        Err(msg) => msg,
+    };
+    // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
+    if let Some((a1, g1, h1)) = shifted() {
+        if let Ok((x, its)) = sda(a1, g1, h1) {
+            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, false) {
+                if proved_stable(eq, &x, SMITH_MAX_FALLBACK) {
+                    return Ok((x, rel, its + s));
+                }
+            }
+        }
+    }
+    Err(Error::NoStabilizingSolution(format!("no stabilising solution: {first}")))
+}
+
+/// CARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
+pub(super) fn care_core<D: Dim, M: Dim>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    let (g, lbt) = validate_and_g(a, b, q, r)?;
+    let mut qs = q.clone();
+    symmetrize(&mut qs);
+    let eq = Care { a, lbt: &lbt, q: &qs };
+    if let Some(x0) = x0 {
+        check_finite(x0, "x0")?;
+        let mut xs = x0.clone();
+        symmetrize(&mut xs);
+        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
+            return Ok(sol);
+        }
+    }
+    let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
+        return Err(Error::NoStabilizingSolution(
+            "the Cayley transform is singular (eigenvalues on the imaginary axis?)".into(),
+        ));
+    };
+    solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))
+}
+
+pub(super) type Raw<D> = (OMatrix<f64, D, D>, f64, usize);
+
+pub(super) fn solve_core<D: Dim, M: Dim>(
+    kind: Kind,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    x0: Option<&OMatrix<f64, D, D>>,
+) -> Result<Raw<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    match kind {
+        Kind::Dare => dare_core(a, b, q, r, x0),
+        Kind::Care => care_core(a, b, q, r, x0),
+    }
+}
+
