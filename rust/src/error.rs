@@ -15,9 +15,10 @@ pub enum Error {
     #[error("{0}")]
     InvalidValue(String),
     /// The Riccati equation has no stabilising solution (unit-circle /
-    /// imaginary-axis eigenvalues of the pencil, unstabilisable or undetectable data).
-    #[error("{0}")]
-    NoStabilizingSolution(String),
+    /// imaginary-axis eigenvalues of the pencil, unstabilisable or undetectable data):
+    /// the cause and the message.
+    #[error("{1}")]
+    NoStabilizingSolution(RiccatiFailure, String),
     /// An iteration did not converge within its budget.
     #[error("{0}")]
     NotConverged(String),
@@ -27,6 +28,35 @@ pub enum Error {
     /// A long run was interrupted (Ctrl-C).
     #[error("interrupted")]
     Interrupted,
+}
+
+/// Why a Riccati solver found no stabilising solution, carried by
+/// [`Error::NoStabilizingSolution`] next to its message: the solvers tell causes apart
+/// by it, never by the message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RiccatiFailure {
+    /// `I + G_kH_k` became singular in a doubling step.
+    DoublingSingular,
+    /// The doubling iteration diverged: its iterates overflow float64 (unstabilisable or
+    /// undetectable data, or a solution that overflows).
+    DoublingDiverged,
+    /// The doubling iteration did not converge within its budget of doublings.
+    DoublingNoConvergence,
+    /// The Cayley transform of the CARE is singular.
+    CayleySingular,
+    /// The iteration converged to a non-stabilising solution, or no start was stabilising.
+    NotStabilising,
+    /// The data after their reduction, the solution or the solver's intermediate products
+    /// overflow or underflow float64.
+    Overflow,
+}
+
+impl RiccatiFailure {
+    /// An overflow diagnosis: [`Self::Overflow`], or the divergence of the doubling
+    /// iteration, whose iterates overflow.
+    pub fn is_overflow(self) -> bool {
+        matches!(self, Self::Overflow | Self::DoublingDiverged)
+    }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -29,7 +29,7 @@ impl From<Error> for PyErr {
             Error::Shape(m) => exc::ShapeError::new_err(m),
             Error::NonFinite(m) => exc::NonFiniteError::new_err(m),
             Error::InvalidValue(m) => exc::InvalidParameterError::new_err(m),
-            Error::NoStabilizingSolution(m) => exc::NoStabilizingSolutionError::new_err(m),
+            Error::NoStabilizingSolution(_, m) => exc::NoStabilizingSolutionError::new_err(m),
             Error::NotConverged(m) => exc::ConvergenceError::new_err(m),
             Error::Singular(m) => exc::SingularMatrixError::new_err(m),
             Error::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),

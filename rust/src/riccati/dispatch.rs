@@ -91,7 +91,7 @@ where
         match sol {
             Ok(s) if s.residual <= FAST_ACCEPT => return Ok(s),
             Ok(s) => fast_x = Some(s.x),
-            Err(e @ (Error::NoStabilizingSolution(_) | Error::NotConverged(_))) => fast_err = Some(e),
+            Err(e @ (Error::NoStabilizingSolution(..) | Error::NotConverged(_))) => fast_err = Some(e),
             Err(e) => return Err(e),
         }
     }
@@ -102,7 +102,7 @@ where
     // when both paths fail, the fast path's diagnosis is the one reported
     let sol = solve_general(kind, &da, &db, &dq, &dr, None, None, dx0.as_ref()).map_err(|e| match (fast_err, e) {
         // an overflow diagnosis of the general path (after its scaling) is the more precise one
-        (_, e @ Error::NoStabilizingSolution(_)) if e.to_string().contains("overflow") => e,
+        (_, e @ Error::NoStabilizingSolution(cause, _)) if cause.is_overflow() => e,
         (Some(f), _) => f,
         (None, e) => e,
     })?;

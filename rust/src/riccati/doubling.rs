@@ -36,6 +36,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use super::linalg::{all_finite, symmetrize, Lu};
+use crate::error::RiccatiFailure;
 
 const SDA_MAX: usize = 53;
 const SDA_TOL: f64 = 1e-15;
@@ -46,7 +47,7 @@ pub(super) fn sda<D: Dim>(
     mut ak: OMatrix<f64, D, D>,
     mut gk: OMatrix<f64, D, D>,
     mut hk: OMatrix<f64, D, D>,
-) -> std::result::Result<(OMatrix<f64, D, D>, usize), String>
+) -> std::result::Result<(OMatrix<f64, D, D>, usize), RiccatiFailure>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
@@ -58,12 +59,12 @@ where
         let (z1, z2) = if n <= 3 {
             // closed-form inverse (nalgebra: cofactors for n ≤ 3)
             let Some(wi) = w.try_inverse().filter(|m| all_finite(m)) else {
-                return Err("I + G_k H_k became singular in the doubling iteration".into());
+                return Err(RiccatiFailure::DoublingSingular);
             };
             (&wi * &ak, &wi * &gk)
         } else {
             let Some(lu) = Lu::new(w) else {
-                return Err("I + G_k H_k became singular in the doubling iteration".into());
+                return Err(RiccatiFailure::DoublingSingular);
             };
             let mut z1 = ak.clone();
             lu.solve_mut(&mut z1); // W⁻¹A_k
@@ -82,10 +83,10 @@ where
         // that is below roundoff
         let an2 = ak.norm_squared();
         if !hn2.is_finite() || !an2.is_finite() || !gk.norm_squared().is_finite() {
-            return Err("the doubling iteration diverged: unstabilisable or undetectable data, or a solution that overflows float64".into());
+            return Err(RiccatiFailure::DoublingDiverged);
         }
         if an2 > 1e300 {
-            return Err("the doubling iteration diverged: unstabilisable or undetectable data, or a solution that overflows float64".into());
+            return Err(RiccatiFailure::DoublingDiverged);
         }
         // Converged when A_k is negligible (the remaining increments are
         // O(‖A_k‖²)), or when H stopped moving *and* A_k is small. H can stall
@@ -99,10 +100,25 @@ where
             return Ok((hk, it));
         }
     }
-    Err(format!(
-        "the doubling iteration did not converge in {SDA_MAX} steps: eigenvalues on or near \
-         the unit circle / imaginary axis, or the data are not stabilisable/detectable"
-    ))
+    Err(RiccatiFailure::DoublingNoConvergence)
+}
+
+/// The message of a cold start that failed for `cause` (SDA, or the Cayley transform
+/// before it).
+pub(super) fn describe(cause: RiccatiFailure) -> String {
+    match cause {
+        RiccatiFailure::DoublingSingular => "I + G_k H_k became singular in the doubling iteration".into(),
+        RiccatiFailure::DoublingDiverged => "the doubling iteration diverged: unstabilisable or undetectable data, or a \
+                                             solution that overflows float64"
+            .into(),
+        RiccatiFailure::DoublingNoConvergence => format!(
+            "the doubling iteration did not converge in {SDA_MAX} steps: eigenvalues on or near \
+             the unit circle / imaginary axis, or the data are not stabilisable/detectable"
+        ),
+        RiccatiFailure::CayleySingular => "the Cayley transform is singular (eigenvalues on the imaginary axis?)".into(),
+        RiccatiFailure::NotStabilising => "the doubling iteration converged to a non-stabilising solution".into(),
+        RiccatiFailure::Overflow => "the data or the solution overflow float64".into(),
+    }
 }
 
 /// Cayley transform of the CARE data to the standard symplectic form.

@@ -58,6 +58,8 @@ use nalgebra::{DMatrix, Dyn, Schur};
 use super::doubling::{cayley_with, sda};
 use super::linalg::{symmetrize, Lu};
 use super::{Kind, Solution};
+use super::doubling::describe;
+use crate::error::RiccatiFailure;
 use crate::{Error, Result};
 
 /// Relative residual Newton aims at (`4nε`, as the parent module's).
@@ -717,7 +719,7 @@ fn reduce(pp: &Prepared<'_>) -> Result<Reduced> {
         (at, qt)
     };
     if !finite(&ah) || !finite(&g) || !finite(&qh) {
-        return Err(Error::NoStabilizingSolution("the reduced data overflow float64".into()));
+        return Err(Error::NoStabilizingSolution(RiccatiFailure::Overflow, "the reduced data overflow float64".into()));
     }
     Ok(Reduced { ah, g, qh, rho })
 }
@@ -764,10 +766,10 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
         }
         pp.e_congruence(z)
     };
-    let mut first: Option<String> = None;
-    let mut note = |msg: String| {
+    let mut first: Option<RiccatiFailure> = None;
+    let mut note = |cause: RiccatiFailure| {
         if first.is_none() {
-            first = Some(msg);
+            first = Some(cause);
         }
     };
     let mut worst_rel = None::<f64>;
@@ -795,10 +797,10 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
             if let Some(sol) = try_start(y, its, &mut worst_rel) {
                 return Ok(sol);
             }
-            note("the doubling iteration converged to a non-stabilising solution".into());
+            note(RiccatiFailure::NotStabilising);
         }
-        Some(Err(msg)) => note(msg),
-        None => note("the Cayley transform is singular (eigenvalues on the imaginary axis?)".into()),
+        Some(Err(cause)) => note(cause),
+        None => note(RiccatiFailure::CayleySingular),
     }
     // b. SDA on Q̂ + δI
     let qs = delta_shift(&rd.qh, &rd.g);
@@ -824,10 +826,10 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
              the products with X lose the residual)"
         )));
     }
-    Err(Error::NoStabilizingSolution(format!(
-        "no stabilising solution: {}",
-        first.unwrap_or_else(|| "no start was stabilising".into())
-    )))
+    Err(match first {
+        Some(cause) => Error::NoStabilizingSolution(cause, format!("no stabilising solution: {}", describe(cause))),
+        None => Error::NoStabilizingSolution(RiccatiFailure::NotStabilising, "no stabilising solution: no start was stabilising".into()),
+    })
 }
 
 /// Largest and smallest nonzero magnitude over the data.
@@ -894,7 +896,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
                                 return Ok(Solution { x, residual: rel, iterations: its + s });
                             }
                         } else {
-                            return Err(Error::NoStabilizingSolution(format!(
+                            return Err(Error::NoStabilizingSolution(RiccatiFailure::Overflow, format!(
                                 "the stabilising solution overflows float64 (it exists for the data scaled \
                                  by {c:e}, with entries up to {:.3e} there)",
                                 xs.amax()
@@ -907,7 +909,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
     }
     let _ = tried;
     Err(match err {
-        Error::NoStabilizingSolution(msg) | Error::NotConverged(msg) => Error::NoStabilizingSolution(format!(
+        Error::NoStabilizingSolution(_, msg) | Error::NotConverged(msg) => Error::NoStabilizingSolution(RiccatiFailure::Overflow, format!(
             "overflow: the stabilising solution or the solver's intermediate products overflow or underflow \
              float64 (the data have entries of magnitude {small:.3e} to {big:.3e}); the unscaled solve said: {msg}"
         )),

@@ -20,12 +20,13 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use super::certificate::proved_stable;
-use super::doubling::{cayley, delta_shift, sda};
+use super::doubling::{cayley, delta_shift, describe, sda};
 use super::equation::{Care, Dare, Equation};
 use super::input::{check_finite, validate_and_g};
 use super::linalg::symmetrize;
 use super::newton::{newton, NewtonFail, ACCEPT, NEWTON_MAX, NEWTON_MAX_WARM};
 use super::{Kind, RiccatiDims};
+use crate::error::RiccatiFailure;
 use crate::{Error, Result};
 
 const SMITH_MAX_FALLBACK: usize = 53;
@@ -74,11 +75,9 @@ where
                     "Newton refinement stalled at relative residual {rel:.3e} (> {ACCEPT:.0e})"
                 )))
             }
-            Err(NewtonFail::NotStabilising) => {
-                "the doubling iteration converged to a non-stabilising solution".to_string()
-            }
+            Err(NewtonFail::NotStabilising) => RiccatiFailure::NotStabilising,
         },
-        Err(msg) => msg,
+        Err(cause) => cause,
     };
     // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
     if let Some((a1, g1, h1)) = shifted() {
@@ -90,7 +89,7 @@ where
             }
         }
     }
-    Err(Error::NoStabilizingSolution(format!("no stabilising solution: {first}")))
+    Err(Error::NoStabilizingSolution(first, format!("no stabilising solution: {}", describe(first))))
 }
 
 /// CARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
@@ -117,9 +116,8 @@ where
         }
     }
     let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
-        return Err(Error::NoStabilizingSolution(
-            "the Cayley transform is singular (eigenvalues on the imaginary axis?)".into(),
-        ));
+        let cause = RiccatiFailure::CayleySingular;
+        return Err(Error::NoStabilizingSolution(cause, describe(cause)));
     };
     solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))
 }

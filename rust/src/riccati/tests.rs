@@ -39,17 +39,17 @@ fn no_stabilising_solution() {
     let b = dmatrix![0.0; 1.0];
     let q = DMatrix::identity(2, 2);
     let r = dmatrix![1.0];
-    assert!(matches!(dare(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(_))));
+    assert!(matches!(dare(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(..))));
     let a = dmatrix![1.0, 0.0; 0.0, -1.0];
-    assert!(matches!(care(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(_))));
+    assert!(matches!(care(&a, &b, &q, &r, None), Err(Error::NoStabilizingSolution(..))));
     // unit circle, q = 0: x = 0 is the only solution, closed loop 1
     assert!(matches!(
         dare(&dmatrix![1.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None),
-        Err(Error::NoStabilizingSolution(_))
+        Err(Error::NoStabilizingSolution(..))
     ));
     assert!(matches!(
         care(&dmatrix![0.0], &dmatrix![1.0], &dmatrix![0.0], &dmatrix![1.0], None),
-        Err(Error::NoStabilizingSolution(_))
+        Err(Error::NoStabilizingSolution(..))
     ));
 }
 
