@@ -45,6 +45,10 @@
 //! DARE needs `R + BᵀXB` nonsingular only (at every iterate and the answer; it is
 //! positive definite for an optimal regulator, but, as for SciPy, not required: DAREX
 //! #4 with its cross term has an indefinite `R + BᵀXB` at the stabilising solution).
+//! The iteration is `newton::refine` with the rule [`GENERAL`]: it keeps the iterate of
+//! smallest residual, counts stagnation only after corrections below `1e-7‖X‖`, returns
+//! an iterate that ran out of steps only once settled (last correction `≤ 1e-6‖X‖`),
+//! and fails on an iterate whose closed loop is not stable.
 //!
 //! # Scaling
 //!
@@ -55,21 +59,12 @@
 
 use nalgebra::{DMatrix, Dyn, Schur};
 
-use super::doubling::{cayley_with, sda};
+use super::doubling::{cayley_with, describe, sda};
 use super::linalg::{symmetrize, Lu};
+use super::newton::{refine, Iteration, NewtonFail, NewtonRule, ACCEPT, GENERAL, MAX_WARM};
 use super::{Kind, Solution};
-use super::doubling::describe;
 use crate::error::RiccatiFailure;
 use crate::{Error, Result};
-
-/// Relative residual Newton aims at (`4nε`, as the parent module's).
-fn tol(n: usize) -> f64 {
-    4.0 * n as f64 * f64::EPSILON
-}
-const STEP_TOL: f64 = 1e-8;
-const ACCEPT: f64 = 1e-8;
-const NEWTON_MAX: usize = 60;
-const NEWTON_MAX_WARM: usize = 12;
 
 /// The data of one equation (validated, symmetric parts taken).
 pub(super) struct Problem<'a> {
@@ -286,70 +281,49 @@ impl<'a> Prepared<'a> {
         }
     }
 
-    /// Newton from `x`. `Err(true)`: the start is not stabilising; `Err(false)`: no
-    /// acceptable residual (or one that float64 cannot certify, [`Self::residual_floor`]).
-    fn newton(&self, mut x: DMatrix<f64>, max_steps: usize) -> std::result::Result<(DMatrix<f64>, f64, usize), (bool, f64)> {
-        let n = x.nrows();
-        let tol = tol(n);
-        let discrete = self.p.kind == Kind::Dare;
-        let mut best: Option<(DMatrix<f64>, f64, usize)> = None;
-        let mut last_step = f64::INFINITY;
-        // An iterate is returned only once Newton has settled (its last correction at
-        // most 1e-6‖X‖): a linearly converging iteration (a closed-loop eigenvalue
-        // drifting to the boundary, a double Hamiltonian eigenvalue) is not a solution.
-        const SETTLED: f64 = 1e-6;
-        for step in 0..=max_steps {
-            let Some(ev) = self.eval(&x) else { break };
-            let Some(sf) = SchurForm::new(ev.ach.clone()) else { break };
-            if !sf.stable(discrete) {
-                return Err((true, ev.rel));
-            }
-            let rel = ev.rel;
-            // Stagnation: a correction at roundoff level that no longer halves the
-            // residual. Far from the solution (larger corrections) the residual may
-            // grow for a step or two (Kleinman/Hewer are monotone in X, not in Res).
-            let stagnating = last_step <= 1e-7 && matches!(&best, Some((_, b, _)) if rel > 0.5 * *b);
-            let converged = rel <= tol && (step == 0 || last_step <= STEP_TOL);
-            if converged || stagnating || step == max_steps {
-                if best.as_ref().is_none_or(|(_, b, _)| rel <= *b) {
-                    best = Some((x, rel, step));
-                }
-                if !(converged || stagnating) && last_step > SETTLED {
-                    best = None;
-                }
-                break;
-            }
-            let z = if discrete { sf.stein(&ev.res) } else { sf.lyap(&ev.res) };
-            let Some(z) = z else { break };
-            let delta = self.e_congruence(z);
-            if best.as_ref().is_none_or(|(_, b, _)| rel <= *b) {
-                best = Some((x.clone(), rel, step));
-            }
-            let xn = frob(&x);
-            last_step = if xn > 0.0 { frob(&delta) / xn } else { f64::INFINITY };
-            if !last_step.is_finite() && xn > 0.0 {
-                break;
-            }
-            x += delta;
-            symmetrize(&mut x);
+    /// Newton ([`refine`], rule [`GENERAL`]) from `x`, accepted only if float64 can
+    /// certify its residual ([`Self::residual_floor`]; the floor is reported as
+    /// [`NewtonFail::NotConverged`]).
+    fn newton(&self, x: DMatrix<f64>, max_steps: usize) -> std::result::Result<(DMatrix<f64>, f64, usize), NewtonFail> {
+        let (x, rel, s) = refine(self, x, max_steps, false)?;
+        match self.residual_floor(&x) {
+            // a worst-case bound, rarely attained: 100× slack (SciPy's own CARE test
+            // with κ(R) = 1e8 has a floor of 2e-8 and is solved to 1e-13)
+            // with E the reported residual is at least what float64 can certify
+            // (below it the evaluated residual is rounding, not accuracy)
+            floor if floor <= 100.0 * ACCEPT => Ok((x, if self.p.e.is_some() { rel.max(floor) } else { rel }, s)),
+            floor => Err(NewtonFail::NotConverged(floor)),
         }
-        if last_step > SETTLED && !matches!(&best, Some((_, _, 0))) {
-            // broke off (a singular solve, overflow) or ran out of steps before settling:
-            // this start leads nowhere (not a stall at a high residual)
-            return Err((true, f64::INFINITY));
-        }
-        match best {
-            Some((x, rel, s)) if rel <= ACCEPT => match self.residual_floor(&x) {
-                // a worst-case bound, rarely attained: 100× slack (SciPy's own CARE test
-                // with κ(R) = 1e8 has a floor of 2e-8 and is solved to 1e-13)
-                // with E the reported residual is at least what float64 can certify
-                // (below it the evaluated residual is rounding, not accuracy)
-                floor if floor <= 100.0 * ACCEPT => Ok((x, if self.p.e.is_some() { rel.max(floor) } else { rel }, s)),
-                floor => Err((false, floor)),
-            },
-            Some((_, rel, _)) => Err((false, rel)),
-            None => Err((true, f64::INFINITY)),
-        }
+    }
+}
+
+/// Newton on the original data: Hewer (DARE) / Kleinman (CARE) corrections by
+/// Bartels–Stewart on the real Schur form of `Â = E⁻¹A_c`, which also certifies every
+/// iterate's closed loop (module docs).
+impl Iteration<Dyn> for Prepared<'_> {
+    const RULE: NewtonRule = GENERAL;
+    type Eval = (Eval, SchurForm);
+    fn eval(&self, x: &DMatrix<f64>) -> Option<(Eval, SchurForm)> {
+        let ev = Prepared::eval(self, x)?;
+        let sf = SchurForm::new(ev.ach.clone())?;
+        Some((ev, sf))
+    }
+    fn rel(ev: &(Eval, SchurForm)) -> f64 {
+        ev.0.rel
+    }
+    fn certificate(&self, (_, sf): &(Eval, SchurForm)) -> Option<bool> {
+        Some(sf.stable(self.p.kind == Kind::Dare))
+    }
+    fn correction(&self, (ev, sf): (Eval, SchurForm), _prove: bool) -> Option<DMatrix<f64>> {
+        let z = if self.p.kind == Kind::Dare { sf.stein(&ev.res) } else { sf.lyap(&ev.res) }?;
+        Some(self.e_congruence(z))
+    }
+    /// In the Frobenius norm without overflow; a correction too large for float64
+    /// ends the iteration.
+    fn step_size(delta: &DMatrix<f64>, x: &DMatrix<f64>) -> (f64, bool) {
+        let xn = frob(x);
+        let size = if xn > 0.0 { frob(delta) / xn } else { f64::INFINITY };
+        (size, size.is_finite() || !(xn > 0.0))
     }
 }
 
@@ -778,13 +752,13 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
         if !finite(&x) {
             return None;
         }
-        match pp.newton(x, NEWTON_MAX) {
+        match pp.newton(x, GENERAL.max_cold) {
             Ok((x, rel, s)) => Some((x, rel, its + s)),
-            Err((false, rel)) => {
+            Err(NewtonFail::NotConverged(rel)) => {
                 *worst = Some(worst.map_or(rel, |w: f64| w.min(rel)));
                 None
             }
-            Err((true, _)) => None,
+            Err(NewtonFail::NotStabilising) => None,
         }
     };
     // a. SDA on the standard data
@@ -864,7 +838,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
     if let Some(x0) = x0 {
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok((x, residual, iterations)) = pp.newton(xs, NEWTON_MAX_WARM) {
+        if let Ok((x, residual, iterations)) = pp.newton(xs, MAX_WARM) {
             return Ok(Solution { x, residual, iterations });
         }
     }
@@ -892,7 +866,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
                     if let Ok((xs, _, its)) = cold(&pps) {
                         let x = &xs / c;
                         if finite(&x) {
-                            if let Ok((x, rel, s)) = pp.newton(x, NEWTON_MAX_WARM) {
+                            if let Ok((x, rel, s)) = pp.newton(x, MAX_WARM) {
                                 return Ok(Solution { x, residual: rel, iterations: its + s });
                             }
                         } else {

@@ -42,7 +42,7 @@
 //! | `doubling.rs` | SDA on the standard symplectic form, the Cayley transform of the CARE, the `Q + δI` shift |
 //! | `equation.rs` | the DARE and the CARE for Newton: residual, relative residual, closed loop, correction |
 //! | `lyapunov.rs` | the linear equation of a Newton step: packed Kronecker solves, Smith doubling, Cayley map |
-//! | `newton.rs` | Newton refinement (Hewer / Kleinman): its stopping rule and constants |
+//! | `newton.rs` | Newton refinement (Hewer / Kleinman): one iteration, its stopping rule and constants, for the doubling and the general path |
 //! | `certificate.rs` | closed-loop stability certificates: Jury / Routh–Hurwitz, squarings |
 //! | `solve.rs` | the doubling path: cold solve, warm start, fallback for degenerate data |
 //! | `dispatch.rs` | run-time sized data: fixed-size copies, the general path when the doubling path does not suffice |

@@ -1,23 +1,30 @@
 //! Warm-started DARE / CARE for `n = 2`, `m = 1` in closed form: the per-sample
 //! Riccati solve of the adaptive loop's LQ design (2nd-order model, one input).
 //!
-//! Same equations, same Newton iterations and the same stability certificates as
-//! [`crate::riccati`] (module docs there), written out for the sizes at hand: `X`
-//! symmetric as `[x11, x12, x22]`, `A` row-major, the correction `Δ` from the packed
-//! 3×3 Stein / Lyapunov system solved by cofactors, the closed loop certified in
-//! closed form at every iterate (Jury for the DARE, Routh–Hurwitz for the CARE). No
-//! generic linear algebra and no allocation on this path.
+//! Same equations, same Newton iterations and the same stability certificates as the
+//! doubling path of [`crate::riccati`] (`equation.rs`, `newton.rs`, `certificate.rs`),
+//! written out for the sizes at hand: `X` symmetric as `[x11, x12, x22]`, `A`
+//! row-major, the correction `Δ` from the packed 3×3 Stein / Lyapunov system solved by
+//! cofactors, the closed loop certified in closed form at every iterate a correction
+//! starts from (Jury for the DARE, Routh–Hurwitz for the CARE). No generic linear
+//! algebra and no allocation on this path.
 //!
 //! - DARE (Hewer 1971): `K = (R + bᵀXb)⁻¹ bᵀXA`, `A_c = A − bK`,
 //!   `Res(X) = AᵀXA − X − AᵀXb (R + bᵀXb)⁻¹ bᵀXA + Q`, `Δ = A_cᵀΔA_c + Res(X)`.
 //! - CARE (Kleinman 1968): `K = R⁻¹ bᵀX`, `A_c = A − bK`,
 //!   `Res(X) = AᵀX + XA − XbR⁻¹bᵀX + Q`, `A_cᵀΔ + ΔA_c + Res(X) = 0`.
 //!
-//! `X ← X + Δ` until the relative residual (the denominators of [`crate::riccati`]) is
+//! `X ← X + Δ` until the relative residual (the denominators of `equation.rs`) is
 //! `≤ 4nε` after a correction `‖Δ‖_F ≤ 1e-8 ‖X‖_F` (the error is then at roundoff:
 //! quadratic convergence), or stagnates at the roundoff floor; at most 12 steps — the
-//! stopping rule of [`crate::riccati`]. A 0.1 % change of the data takes 3 corrections
-//! and 4 evaluations, as there.
+//! stopping rule of `newton.rs` with its constants, compared in squares. Where the loop
+//! below differs from `newton::refine` it is the kernel's own rule, kept so that its
+//! answers stay what they are: the start is never accepted without a correction, the
+//! residual's scale is the sum of the squares of its terms, a correction is measured
+//! against the corrected `X`, stagnation compares with the previous iterate, the closed
+//! loop is checked before each correction (not at the accepted iterate), and every
+//! other exit (lost stability, budget spent, a singular solve) returns `None`. A 0.1 %
+//! change of the data takes 3 corrections and 4 evaluations, as on the doubling path.
 //!
 //! [`dare2_warm`] / [`care2_warm`] return `None` when the start does not stabilise the
 //! data, an iterate loses stability or Newton does not settle: the caller then runs
@@ -25,19 +32,30 @@
 
 use nalgebra::{Matrix2, Vector2};
 
+use super::newton;
 use crate::riccati;
 use crate::Result;
 
 /// A symmetric 2×2 matrix `[x11, x12, x22]`.
 pub type Sym2 = [f64; 3];
 
-/// Most Newton steps from a warm start (as [`crate::riccati`]).
-const MAX_STEPS: usize = 12;
+// The constants of the doubling path's Newton rule (`newton.rs`). The iteration below
+// compares squares (no square roots): `‖Δ‖² ≤ STOP²‖X‖²`, `rel² ≤ TOL²`.
+
+/// Most Newton steps from a warm start.
+const MAX_STEPS: usize = newton::MAX_WARM;
 
 /// A correction `‖Δ‖_F ≤ STOP ‖X‖_F` followed by a relative residual `≤ TOL` ends the
-/// iteration (the rule of [`crate::riccati`], `TOL = 4nε`).
-const STOP: f64 = 1e-8;
-const TOL: f64 = 8.0 * f64::EPSILON;
+/// iteration (`TOL = 4nε` with `n = 2`).
+const STOP: f64 = newton::STEP_TOL;
+const TOL: f64 = newton::tol(2);
+/// Stagnation: after a correction `‖Δ‖_F ≤ stall_step ‖X‖_F` the squared residual is
+/// above `STALL_RATIO²` times the previous one (`1e-3² = 1e-6`, `0.5² = 0.25`, exact).
+const STALL_STEP2: f64 = newton::DOUBLING.stall_step * newton::DOUBLING.stall_step;
+const STALL_RATIO2: f64 = newton::STALL_RATIO * newton::STALL_RATIO;
+/// Accepted: squared relative residual at most `1e-16`, the kernel's own value: one
+/// ulp below `ACCEPT² = 1e-8 · 1e-8`.
+const ACCEPT2: f64 = 1e-16;
 
 #[inline(always)]
 fn frob2(x: &Sym2) -> f64 {
@@ -177,8 +195,8 @@ fn newton(
         }
         // converged: the residual at roundoff after a correction at roundoff level
         // (quadratic convergence); or stagnated at the roundoff floor
-        if (last_small && rel2 <= TOL * TOL) || (last_moderate && rel2 > 0.25 * prev_res) {
-            return (rel2 <= 1e-16).then_some((x, step));
+        if (last_small && rel2 <= TOL * TOL) || (last_moderate && rel2 > STALL_RATIO2 * prev_res) {
+            return (rel2 <= ACCEPT2).then_some((x, step));
         }
         if step == MAX_STEPS || !stable(&ac) {
             return None;
@@ -187,7 +205,7 @@ fn newton(
         x = [x[0] + d[0], x[1] + d[1], x[2] + d[2]];
         let (dn, xn) = (frob2(&d), frob2(&x));
         last_small = dn <= STOP * STOP * xn;
-        last_moderate = dn <= 1e-6 * xn;
+        last_moderate = dn <= STALL_STEP2 * xn;
         prev_res = rel2;
     }
     None

@@ -24,7 +24,7 @@ use super::doubling::{cayley, delta_shift, describe, sda};
 use super::equation::{Care, Dare, Equation};
 use super::input::{check_finite, validate_and_g};
 use super::linalg::symmetrize;
-use super::newton::{newton, NewtonFail, ACCEPT, NEWTON_MAX, NEWTON_MAX_WARM};
+use super::newton::{refine, NewtonFail, ACCEPT, DOUBLING, MAX_WARM};
 use super::{Kind, RiccatiDims};
 use crate::error::RiccatiFailure;
 use crate::{Error, Result};
@@ -50,7 +50,7 @@ where
         check_finite(x0, "x0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
+        if let Ok(sol) = refine(&eq, xs, MAX_WARM, false) {
             return Ok(sol);
         }
     }
@@ -68,7 +68,7 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     let first = match sda(a0, g0, h0) {
-        Ok((x, its)) => match newton(eq, x, NEWTON_MAX, true) {
+        Ok((x, its)) => match refine(eq, x, DOUBLING.max_cold, true) {
             Ok((x, rel, s)) => return Ok((x, rel, its + s)),
             Err(NewtonFail::NotConverged(rel)) => {
                 return Err(Error::NotConverged(format!(
@@ -82,7 +82,7 @@ where
     // Fallback: stabilising start from the shifted data Q + δI, Newton on the original.
     if let Some((a1, g1, h1)) = shifted() {
         if let Ok((x, its)) = sda(a1, g1, h1) {
-            if let Ok((x, rel, s)) = newton(eq, x, NEWTON_MAX, false) {
+            if let Ok((x, rel, s)) = refine(eq, x, DOUBLING.max_cold, false) {
                 if proved_stable(eq, &x, SMITH_MAX_FALLBACK) {
                     return Ok((x, rel, its + s));
                 }
@@ -111,7 +111,7 @@ where
         check_finite(x0, "x0")?;
         let mut xs = x0.clone();
         symmetrize(&mut xs);
-        if let Ok(sol) = newton(&eq, xs, NEWTON_MAX_WARM, false) {
+        if let Ok(sol) = refine(&eq, xs, MAX_WARM, false) {
             return Ok(sol);
         }
     }
