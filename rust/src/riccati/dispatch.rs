@@ -65,9 +65,10 @@ where
 const FAST_ACCEPT: f64 = 1e-13;
 
 /// Run-time sized data: the doubling path first — the fixed-size code for small
-/// single-input data, [`dare_core`]/[`care_core`] otherwise — whose answer is returned
-/// as is when its residual is at most [`FAST_ACCEPT`] (so the loop's designs do not
-/// change); otherwise, or when it finds no solution, the general path ([`general`]),
+/// single-input data, [`dare_core`](super::solve::dare_core) /
+/// [`care_core`](super::solve::care_core) otherwise — whose answer is returned as is
+/// when its residual is at most [`FAST_ACCEPT`] (so the loop's designs do not change);
+/// otherwise, or when it finds no solution, the general path ([`general`]),
 /// warm-started from the doubling answer if there is one.
 pub(super) fn on_general<D: Dim, M: Dim>(
     kind: Kind,
