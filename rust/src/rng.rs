@@ -8,6 +8,11 @@
 //! pure-Rust `libm::log`, not the platform's: glibc picks an FMA or a non-FMA `log` by
 //! CPU at load time, and the two differ in the last bit for some arguments.
 
+/// The warm-up probing input of a controller started with seed `s` comes from
+/// `Rng::new(s ^ PROBE_SEED_XOR)`, a stream apart from the plant noise of the same seed
+/// (the single-channel and p × p controllers, and the Monte Carlo lanes).
+pub(crate) const PROBE_SEED_XOR: u64 = 0x05EE_D0F9_B0BE;
+
 /// xoshiro256++ generator with a cached second normal deviate.
 #[derive(Clone, Debug)]
 #[derive(serde::Serialize, serde::Deserialize)]

@@ -170,7 +170,7 @@ impl Controller {
             xss: DVector::zeros(n),
             u_prev: 0.0,
             t: 0,
-            probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
+            probe: Rng::new(probe_seed ^ crate::rng::PROBE_SEED_XOR),
             safeguards: Safeguards::default(),
             cfg,
         })

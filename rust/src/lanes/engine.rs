@@ -340,7 +340,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             alive: M::splat(true),
             out: [const { None }; L],
             noise: seeds.iter().map(|s| Rng::new(*s)).collect(),
-            probe: seeds.iter().map(|s| Rng::new(s ^ super::PROBE_SEED_XOR)).collect(),
+            probe: seeds.iter().map(|s| Rng::new(s ^ crate::rng::PROBE_SEED_XOR)).collect(),
             warm: (0..L).map(|_| Warm::new(N)).collect(),
         }
     }

@@ -37,9 +37,6 @@ use crate::{poly, Error, Result};
 
 pub(crate) use engine::LaneOut;
 
-/// The warm-up probing stream of seed `s` is `Rng::new(s ^ PROBE_SEED_XOR)`, as in
-/// [`crate::adaptive::Controller::new`].
-pub(crate) const PROBE_SEED_XOR: u64 = 0x05EE_D0F9_B0BE;
 
 /// Largest model order the lane engine runs.
 pub const MAX_LANE_ORDER: usize = 4;

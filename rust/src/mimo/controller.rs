@@ -269,7 +269,7 @@ impl MimoController {
             injected: None,
             u_prev: vec![0.0; p],
             t: 0,
-            probe: Rng::new(probe_seed ^ 0x5EED_0F_9B0BE),
+            probe: Rng::new(probe_seed ^ crate::rng::PROBE_SEED_XOR),
             safeguards: Safeguards::default(),
             cfg,
         })

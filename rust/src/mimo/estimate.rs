@@ -864,7 +864,7 @@ pub fn estimate_record(
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<Vec<f64>> {
     let p = est.outputs();
-    if y.len() != u.len() || y.len() % p != 0 {
+    if y.len() != u.len() || !y.len().is_multiple_of(p) {
         return Err(Error::Shape(format!(
             "y and u must both be N×{p} (got {} and {} numbers)",
             y.len(),

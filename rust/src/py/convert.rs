@@ -11,6 +11,10 @@ use crate::adaptive::{ContinuousImpl, ControlLaw, Formulation};
 use crate::estimate::{Form, Method};
 use crate::Error;
 
+/// Three arrays returned together: the polynomials `(a, b, c)` of a model, or the
+/// coefficient matrices `(A, B, C)` of a p × p one.
+pub(crate) type Three<'py, A> = (Bound<'py, A>, Bound<'py, A>, Bound<'py, A>);
+
 /// The exception classes of `lqgltr/errors.py`.
 pub(crate) mod exc {
     pyo3::import_exception!(lqgltr.errors, LqgltrError);

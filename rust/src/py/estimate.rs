@@ -7,7 +7,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2}
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt};
 
-use super::{to_dmatrix, to_pyarray, TimeBaseArg};
+use super::{to_dmatrix, to_pyarray, Three, TimeBaseArg};
 use crate::estimate::{estimate_record, Estimator, Form, Method, Prior};
 use crate::poly::{delta_to_shift, shift_to_delta};
 use crate::Error;
@@ -171,7 +171,7 @@ impl PyEstimator {
     fn shift_polynomials<'py>(
         &self,
         py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    ) -> Three<'py, PyArray1<f64>> {
         let (a, b, c) = self.inner.shift_polynomials();
         (a.into_pyarray(py), b.into_pyarray(py), c.into_pyarray(py))
     }
@@ -266,7 +266,7 @@ fn estimate_batch<'py>(
 fn vecs<'py>(
     py: Python<'py>,
     t: (Vec<f64>, Vec<f64>, Vec<f64>),
-) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+) -> Three<'py, PyArray1<f64>> {
     (t.0.into_pyarray(py), t.1.into_pyarray(py), t.2.into_pyarray(py))
 }
 
@@ -277,7 +277,7 @@ fn py_shift_to_delta<'py>(
     b: PyReadonlyArray1<'py, f64>,
     c: PyReadonlyArray1<'py, f64>,
     ts: f64,
-) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+) -> Three<'py, PyArray1<f64>> {
     vecs(py, shift_to_delta(&vec1(&a), &vec1(&b), &vec1(&c), ts))
 }
 
@@ -288,7 +288,7 @@ fn py_delta_to_shift<'py>(
     beta: PyReadonlyArray1<'py, f64>,
     gamma: PyReadonlyArray1<'py, f64>,
     ts: f64,
-) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+) -> Three<'py, PyArray1<f64>> {
     vecs(py, delta_to_shift(&vec1(&alpha), &vec1(&beta), &vec1(&gamma), ts))
 }
 

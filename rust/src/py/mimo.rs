@@ -9,7 +9,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
-use super::{to_pyarray, TimeBaseArg};
+
+use super::{to_pyarray, Three, TimeBaseArg};
 use crate::adaptive::RecordSpec;
 use crate::estimate::Method;
 use crate::mimo::{
@@ -66,7 +67,7 @@ fn mimo_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<Vec<f64>>, ma
 
 fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let r = v.len() / cols.max(1);
-    Ok(PyArray1::from_vec(py, v).reshape([r, cols])?)
+    PyArray1::from_vec(py, v).reshape([r, cols])
 }
 
 /// `Θ` (column after column) as a `(d, p)` array.
@@ -437,7 +438,7 @@ impl PyMimoEstimator {
     }
 
     /// `(A, B, C)` in the shift form as `(k, p, p)` arrays of `A1 …`, `B1 …`, `C1 …`.
-    fn shift_polynomials<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>, Bound<'py, PyArray3<f64>>) {
+    fn shift_polynomials<'py>(&self, py: Python<'py>) -> Three<'py, PyArray3<f64>> {
         let p = self.inner.outputs();
         let (a, b, c) = self.inner.shift_polynomials();
         (coef_array(py, &a, p), coef_array(py, &b, p), coef_array(py, &c, p))

@@ -37,6 +37,7 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use super::linalg::{all_finite, symmetrize, Lu};
 use crate::error::RiccatiFailure;
+use super::Square;
 
 const SDA_MAX: usize = 53;
 const SDA_TOL: f64 = 1e-15;
@@ -126,7 +127,7 @@ pub(super) fn cayley<D: Dim>(
     a: &OMatrix<f64, D, D>,
     g: &OMatrix<f64, D, D>,
     q: &OMatrix<f64, D, D>,
-) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+) -> Option<(Square<D>, Square<D>, Square<D>)>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
@@ -141,7 +142,7 @@ pub(super) fn cayley_with<D: Dim>(
     g: &OMatrix<f64, D, D>,
     q: &OMatrix<f64, D, D>,
     gamma: f64,
-) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+) -> Option<(Square<D>, Square<D>, Square<D>)>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {

@@ -394,7 +394,7 @@ impl SchurForm {
         self.u.tr_mul(&(c * &self.u))
     }
 
-    fn from_schur(&self, y: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    fn back_from_schur(&self, y: DMatrix<f64>) -> Option<DMatrix<f64>> {
         let mut x = &self.u * y * self.u.transpose();
         symmetrize(&mut x);
         finite(&x).then_some(x)
@@ -430,7 +430,7 @@ impl SchurForm {
                 }
             }
         }
-        self.from_schur(y)
+        self.back_from_schur(y)
     }
 
     /// `ÂᵀZÂ − Z + C = 0`.
@@ -489,7 +489,7 @@ impl SchurForm {
                 }
             }
         }
-        self.from_schur(y)
+        self.back_from_schur(y)
     }
 }
 
@@ -581,7 +581,7 @@ fn matrix_sign(mut z: DMatrix<f64>) -> Option<DMatrix<f64>> {
             return Some(z);
         }
     }
-    Some(z).filter(|z| finite(z))
+    Some(z).filter(finite)
 }
 
 /// Stable invariant subspace of `T` (2n × 2n) as `[I; X]` via the sign function.

@@ -10,6 +10,7 @@ use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix};
 use super::linalg::{all_finite, symmetrize};
 use super::RiccatiDims;
 use crate::{Error, Result};
+use super::Square;
 
 pub(super) fn check_finite<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>, name: &str) -> Result<()>
 where
@@ -50,7 +51,7 @@ pub(super) fn validate_and_g<D: Dim, M: Dim>(
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
     r: &OMatrix<f64, M, M>,
-) -> Result<(OMatrix<f64, D, D>, OMatrix<f64, M, D>)>
+) -> Result<(Square<D>, OMatrix<f64, M, D>)>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {

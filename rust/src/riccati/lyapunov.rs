@@ -15,6 +15,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use super::linalg::{all_finite, symmetrize, Lu};
+use super::Square;
 
 pub(super) const SMITH_MAX: usize = 64;
 
@@ -194,7 +195,7 @@ where
 pub(super) fn lyap_to_stein<D: Dim>(
     ac: OMatrix<f64, D, D>,
     res: OMatrix<f64, D, D>,
-) -> Option<(OMatrix<f64, D, D>, OMatrix<f64, D, D>)>
+) -> Option<(Square<D>, Square<D>)>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {

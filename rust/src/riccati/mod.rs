@@ -80,6 +80,9 @@ mod solve;
 #[cfg(test)]
 mod tests;
 
+/// A square `D × D` matrix, the shape of every Riccati operand but `B` and `R`.
+pub(crate) type Square<D> = OMatrix<f64, D, D>;
+
 use dispatch::{on_general, solve_general};
 use input::{check_care_r, check_shapes};
 use solve::{care_core, dare_core};

@@ -28,6 +28,7 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix};
 use super::certificate::stable_closed_form;
 use super::equation::{Equation, Eval};
 use super::linalg::symmetrize;
+use super::Square;
 
 /// Newton stops at relative residual `4 n ε`: near the roundoff floor of
 /// the residual evaluation, so that one more step is taken when SDA's
@@ -178,7 +179,7 @@ pub(super) fn refine<D: Dim, P: Iteration<D>>(
     mut x: OMatrix<f64, D, D>,
     max_steps: usize,
     certified: bool,
-) -> std::result::Result<(OMatrix<f64, D, D>, f64, usize), NewtonFail>
+) -> std::result::Result<(Square<D>, f64, usize), NewtonFail>
 where
     DefaultAllocator: Allocator<D, D>,
 {
