@@ -150,3 +150,77 @@ def test_altered_state_is_a_typed_error_naming_what():
     with pytest.raises(lqgltr.ShapeError):
         ctl.set_state(np.concatenate([s, [0.0]]))
     np.testing.assert_array_equal(ctl.get_state(), before)
+
+
+# ---------------------------------------------------------------- the p x p controller
+
+
+def _mimo_plant_system(plant):
+    """A p x p ARX plant as python-control state space with inputs (u, e): its block
+    observer-canonical innovation form x+ = F x + G u + K e, y = H x + e."""
+    ss = plant.innovation_form()
+    p = plant.p
+    B = np.hstack([ss.G, ss.K])
+    D = np.hstack([np.zeros((p, p)), np.eye(p)])
+    return control.ss(ss.F, B, ss.H, D, dt=plant.Ts, name="plant",
+                      inputs=[f"u[{i}]" for i in range(p)] + [f"e[{i}]" for i in range(p)],
+                      outputs=[f"y[{i}]" for i in range(p)])
+
+
+@pytest.mark.parametrize("form, kw", [
+    ("shift", {}),
+    ("delta", {"rho": 1e-2}),
+    ("continuous", {"rho": 1e-2}),
+])
+def test_python_control_closed_loop_equals_simulate_for_a_2x2_plant(form, kw):
+    from lqgltr import quadtank
+
+    plant = quadtank.arx_plant("P-", Ts=5.0, sigma2=0.01)
+    p, N = plant.p, 200
+    e = np.random.default_rng(8).normal(0.0, 0.1, (N, p))
+    ctl = lqgltr.AdaptiveController(form=form, Ts=5.0, p=p, seed=3, warmup=40, **kw)
+    state0 = ctl.get_state()
+    sys = control.interconnect([_mimo_plant_system(plant), ctl.to_control(name="ctl")],
+                               inputs=[f"e[{i}]" for i in range(p)],
+                               outputs=[f"y[{i}]" for i in range(p)] + [f"u[{i}]" for i in range(p)])
+    n = plant.innovation_form().nstates
+    X0 = np.concatenate([np.zeros(n), state0])
+    resp = control.input_output_response(sys, np.arange(N) * plant.Ts, e.T, X0)
+    y, u = resp.outputs[:p].T, resp.outputs[p:].T
+    sim = lqgltr.simulate(plant, form=form, N=N, noise=e, seed=3, warmup=40, **kw)
+    scale = max(1.0, np.max(np.abs(sim.u)))
+    np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(u, sim.u, rtol=0, atol=1e-9 * scale)
+    assert np.max(np.abs(sim.u[50:])) > 0.01  # the controller acts after the warm-up
+    np.testing.assert_array_equal(ctl.get_state(), state0)  # ctl itself was not advanced
+    sys_c = ctl.to_control()
+    assert (sys_c.ninputs, sys_c.noutputs, sys_c.nstates) == (p, p, ctl.state_size)
+    assert sys_c.input_labels == ["y[0]", "y[1]"] and sys_c.output_labels == ["u[0]", "u[1]"]
+
+
+def test_2x2_controller_state_copy_and_typed_errors():
+    rng = np.random.default_rng(2)
+    ctl = lqgltr.AdaptiveController(form="delta", Ts=5.0, p=2, seed=1, warmup=10)
+    for _ in range(30):
+        ctl.step(rng.normal(0.0, 0.1, 2))
+    twin, saved = ctl.copy(), ctl.get_state()
+    assert saved.shape == (ctl.state_size,)
+    later = lqgltr.AdaptiveController(form="delta", Ts=5.0, p=2, seed=99, warmup=10)
+    later.set_state(saved)  # another seed: the probing generator is in the state
+    ys = rng.normal(0.0, 0.1, (40, 2))
+    a = np.array([ctl.step(y) for y in ys])
+    b = np.array([twin.step(y) for y in ys])
+    c = np.array([later.step(y) for y in ys])
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+    with pytest.raises(lqgltr.ShapeError):
+        later.set_state(saved[:-1])
+    other = lqgltr.AdaptiveController(form="shift", Ts=5.0, p=2)
+    with pytest.raises((lqgltr.InvalidParameterError, lqgltr.ShapeError)):
+        other.set_state(saved)
+    bad = saved.copy()
+    bad[0] = np.nan
+    with pytest.raises((lqgltr.NonFiniteError, lqgltr.InvalidParameterError)):
+        later.set_state(bad)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        adaptive_controller_to_control(object())

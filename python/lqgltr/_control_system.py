@@ -6,7 +6,8 @@ python-control's discrete-time ``NonlinearIOSystem`` wants the update and output
 functions of ``(t, x, u, params)`` with a numeric state vector ``x``. The vector is
 the controller's complete flat state (``AdaptiveController.get_state``), and each
 evaluation loads it into a private copy of the controller, steps it once and reads
-the output and the next state back: a pure function of ``(x, y, r)``, as
+the output and the next state back: a pure function of ``(x, y, r)`` (of ``(x, y)``
+with ``y`` of length ``p`` for the ``p × p`` controller), as
 python-control needs (its interconnections evaluate outputs several times per
 sample to resolve direct feedthrough). The last evaluation is cached.
 """
@@ -24,22 +25,23 @@ from .errors import InvalidParameterError
 def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
     """``ctl`` as a ``control.NonlinearIOSystem`` (see
     :func:`lqgltr.interop.adaptive_controller_to_control`)."""
-    if not (isinstance(ctl, _core._AdaptiveController) and hasattr(ctl, "copy")):
+    single = isinstance(ctl, _core._AdaptiveController)
+    if not ((single or isinstance(ctl, _core._MimoController)) and hasattr(ctl, "copy")):
         raise InvalidParameterError(f"expected an lqgltr.AdaptiveController, got {type(ctl).__name__}")
     import control
 
     worker = ctl.copy()  # the private controller each evaluation loads its state into
-    last: list[Any] = [None]  # ((state bytes, y, r), u, next state) of the last evaluation
+    last: list[Any] = [None]  # ((state bytes, inputs), u, next state) of the last evaluation
 
-    def run(x: Any, inp: Any) -> tuple[float, np.ndarray]:
+    def run(x: Any, inp: Any) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(x, dtype=float)
-        y, r = float(inp[0]), float(inp[1])
-        key = (x.tobytes(), y, r)
+        inp = np.array(inp, dtype=float).reshape(-1)
+        key = (x.tobytes(), inp.tobytes())
         hit = last[0]
         if hit is not None and hit[0] == key:
             return hit[1], hit[2]
         worker.set_state(x)
-        u = worker.step(y, r)
+        u = np.array([worker.step(float(inp[0]), float(inp[1]))]) if single else worker.step(inp)
         out = (key, u, worker.get_state())
         last[0] = out
         return out[1], out[2]
@@ -48,8 +50,12 @@ def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
         return run(x, inp)[1]
 
     def outfcn(t: Any, x: Any, inp: Any, params: Any) -> np.ndarray:
-        return np.array([run(x, inp)[0]])
+        return run(x, inp)[0]
 
+    if single:
+        inputs, outputs = ["y", "r"], ["u"]
+    else:
+        inputs, outputs = [f"y[{i}]" for i in range(ctl.p)], [f"u[{i}]" for i in range(ctl.p)]
     kw = {} if name is None else {"name": name}
-    return control.NonlinearIOSystem(updfcn, outfcn, inputs=["y", "r"], outputs=["u"], states=ctl.state_size,
+    return control.NonlinearIOSystem(updfcn, outfcn, inputs=inputs, outputs=outputs, states=ctl.state_size,
                                      dt=cast(Any, ctl).config.Ts, **kw)

@@ -452,6 +452,13 @@ class _MimoController:
                 max_cond: float = ..., seed: int = 0) -> _T: ...
     def step(self, y: _F64) -> _F64:
         """One sample: y[t] in, u[t] out."""
+    def get_state(self) -> _F64:
+        """The complete state as a flat float64 array (state_size entries)."""
+    def set_state(self, state: _F64) -> None:
+        """Continue from a get_state of a controller of the same configuration."""
+    @property
+    def state_size(self) -> int:
+        """Length of get_state()."""
     @property
     def theta(self) -> _F64:
         """Current estimate Θ, (d, p)."""

@@ -945,6 +945,8 @@ class MimoAdaptiveController(_core._MimoController):
     has_design : bool
     safeguards : dict
     config : LoopConfig
+    state_size : int
+        Length of :meth:`get_state`.
     """
 
     _config: LoopConfig
@@ -989,6 +991,38 @@ class MimoAdaptiveController(_core._MimoController):
         # max_cond) and a versioned blob of the complete Rust state (rust/src/state.rs,
         # kind 3, the probing generator included); a restored controller continues bit for bit
         return (_restore_mimo_controller, (type(self), self._config, self._layout(), self._getstate()))
+
+    def set_state(self, state: ArrayLike) -> None:
+        """Continue from ``state``, a :meth:`get_state` of a controller with the same
+        configuration, ``p``, ``theta0`` and ``max_cond``; the controller then runs on bit
+        for bit as the one the state came from.
+
+        Raises
+        ------
+        lqgltr.ShapeError
+            Wrong length.
+        lqgltr.InvalidParameterError
+            The state of another configuration, or an entry no state can hold.
+        lqgltr.NonFiniteError
+            NaN or infinity where a count or flag belongs, or in a value the next
+            samples read.
+        """
+        super().set_state(np.ascontiguousarray(_real_array("state", state, ndim=1)))
+
+    def copy(self) -> MimoAdaptiveController:
+        """An independent controller in the same state (the probing generator included)."""
+        return cast(MimoAdaptiveController,
+                    _restore_mimo_controller(type(self), self._config, self._layout(), self._getstate()))
+
+    def to_control(self, name: Optional[str] = None) -> Any:
+        """This controller as a python-control discrete-time system (``dt = Ts``): inputs
+        ``y[0] … y[p-1]``, outputs ``u[0] … u[p-1]``, state :meth:`get_state`.
+
+        See :func:`lqgltr.interop.adaptive_controller_to_control`.
+        """
+        from . import _control_system
+
+        return _control_system.controller_system(self, name)
 
 
 def _restore_mimo_controller(cls: Any, config: LoopConfig, layout: tuple, blob: bytes) -> Any:

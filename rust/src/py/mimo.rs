@@ -254,6 +254,23 @@ impl PyMimoController {
         Ok(PyArray1::from_slice(py, &self.u))
     }
 
+    /// The controller's complete state as a flat float64 array (`state_size` entries):
+    /// `set_state` of a controller of the same configuration continues from it bit for bit.
+    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.state())
+    }
+
+    /// Continue from a state `get_state` returned (typed errors for anything else).
+    fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
+        Ok(self.inner.set_state(state.as_slice()?)?)
+    }
+
+    /// The length of `get_state()`.
+    #[getter]
+    fn state_size(&self) -> usize {
+        self.inner.state_len()
+    }
+
     #[getter]
     fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         theta_array(py, self.inner.theta(), self.inner.p())
