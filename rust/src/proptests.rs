@@ -12,7 +12,7 @@ use proptest::prelude::*;
 use crate::adaptive::{Config, Controller, Formulation};
 use crate::estimate::{Estimator, Form, Method, Prior};
 use crate::riccati;
-use crate::state;
+use crate::state::{self, Stateful};
 
 /// Finite entries over the whole range: moderate values mostly, then magnitudes from
 /// 1e-300 to 1e300, zeros and the extremes.

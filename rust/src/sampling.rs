@@ -182,7 +182,7 @@ fn balance(m: &mut [f64], n: usize) -> Vec<f64> {
 }
 
 /// `e^M` of an `n × n` matrix by scaling and squaring with the degree-13 Padé approximant
-/// (Higham 2005), after an exact balancing ([`balance`]). The number of squarings `s` is the
+/// (Higham 2005), after an exact balancing (`balance`). The number of squarings `s` is the
 /// smallest with `min(max(d6, d8), max(d8, d10)) 2⁻ˢ <= θ13`, `d_k = ‖Mᵏ‖₁^(1/k)` (Al-Mohy and
 /// Higham 2009: far fewer squarings than `‖M‖₁` asks for when `M` is far from normal); the
 /// comparisons are made as `‖Mᵏ‖₁ <= (θ13 2ˢ)ᵏ`, and the powers of `M/2ˢ` are those of `M`

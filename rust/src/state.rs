@@ -21,14 +21,14 @@
 //!
 //! - the **flat vector** ([`to_flat`], [`restore_flat`]): `f64` entries, the header
 //!   `[FLAT_MAGIC, VERSION, kind]` and then the same fields through the serializer of
-//!   [`crate::flat`] (reals as they are, integers and flags exactly, a `u64` as two
+//!   `crate::flat` (reals as they are, integers and flags exactly, a `u64` as two
 //!   32-bit halves, lengths and variant indices as entries).
 //!
 //! The flat vector's length is that of a fresh object of the same configuration for the
 //! whole run ([`flat_len`]): every sequence of a state has a length fixed by the
 //! configuration, every enum a variant fixed by it, and what comes and goes during a
 //! run has one shape either way — the probing generator's cached deviate is a presence
-//! flag and a value ([`opt_f64`]), a Riccati warm start a matrix and a validity flag;
+//! flag and a value (`opt_f64`), a Riccati warm start a matrix and a validity flag;
 //! a pending fault injection (a test hook) is not state and is dropped by a round trip.
 //!
 //! [`decode`] refuses a blob with another magic, version or kind, a wrong length or
@@ -101,6 +101,38 @@ pub trait Stateful: Serialize + DeserializeOwned {
     /// values): everything the next samples read is finite, covariance factors are
     /// positive, a generator is not all zero. `NonFinite` or `InvalidValue`.
     fn check_values(&self) -> Result<()>;
+
+    /// The complete state as a flat vector ([`to_flat`]): everything the next samples
+    /// depend on, [`Stateful::state_len`] floats.
+    fn state(&self) -> Vec<f64> {
+        to_flat(self)
+    }
+
+    /// The length of [`Stateful::state`], fixed by the configuration for the whole run.
+    fn state_len(&self) -> usize {
+        flat_len(self)
+    }
+
+    /// Continue from `state` ([`Stateful::state`] of an object of the same
+    /// configuration): `Shape` for the wrong length; `InvalidValue` for the state of
+    /// another configuration or an entry no state can hold; `NonFinite` for NaN or
+    /// infinity where the next samples read it ([`restore_flat`]). On error `self` is
+    /// left as it was; a pending fault injection is dropped.
+    fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        restore_flat(self, state)
+    }
+
+    /// The complete state as a versioned, checksummed blob ([`save`]): what pickling
+    /// stores.
+    fn to_state(&self) -> Result<Vec<u8>> {
+        save(self)
+    }
+
+    /// Continue from a blob of [`Stateful::to_state`] of an object of the same
+    /// configuration ([`restore`]); `InvalidValue` otherwise, `self` unchanged.
+    fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
+        restore(self, blob)
+    }
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {

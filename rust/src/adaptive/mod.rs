@@ -71,7 +71,7 @@
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
 //!   with the ZOH pair) and the sampled-loop stability check;
 //! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its stored state
-//!   ([`Controller::state`], [`Controller::set_state`], [`crate::state`]) in
+//!   ([`crate::state::Stateful`]: `state`, `set_state`, `to_state`, `restore_state`) in
 //!   `controller/state.rs`;
 //! - `simulate`: [`simulate()`], [`simulate_with`] (set point and load,
 //!   [`Exogenous`]), [`simulate_hybrid`] and their statistics.

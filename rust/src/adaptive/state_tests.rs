@@ -11,7 +11,7 @@ use super::*;
 use crate::estimate::{Estimator, Form, Method};
 use crate::plant::{ArmaxPlant, Plant};
 use crate::rng::Rng;
-use crate::state;
+use crate::state::{self, Stateful};
 use crate::Error;
 
 const A: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];

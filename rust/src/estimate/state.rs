@@ -2,29 +2,13 @@
 //! from its `serde` derive; here is what a restored state must fit and hold.
 
 use super::{Estimator, Form, Kernel, Method};
-use crate::state::{self, check_finite, Kind, Stateful};
+use crate::state::{check_finite, Kind, Stateful};
 use crate::{Error, Result};
 
 impl Estimator {
     /// What fixes the sizes and the indexing of the recursion.
     fn dims(&self) -> (usize, usize, usize, usize, usize, Method, Form, Kernel) {
         (self.na, self.nb, self.nc, self.off, self.d, self.method, self.form, self.kernel)
-    }
-
-    /// The complete state as a flat vector ([`state::to_flat`]).
-    pub fn state(&self) -> Vec<f64> {
-        state::to_flat(self)
-    }
-
-    /// The length of [`Estimator::state`], fixed by the orders, method and form.
-    pub fn state_len(&self) -> usize {
-        state::flat_len(self)
-    }
-
-    /// Continue from `state` ([`Estimator::state`] of an estimator of the same orders,
-    /// method and form); errors as [`state::restore_flat`], the estimator unchanged.
-    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        state::restore_flat(self, state)
     }
 }
 

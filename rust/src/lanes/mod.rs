@@ -4,7 +4,7 @@
 //! One sample of the adaptive loop is a chain of dependent operations (estimator →
 //! redesign → filter → plant → next sample), so the scalar engine waits on latencies;
 //! independent seeds side by side turn that into throughput. The engine
-//! ([`engine`]) performs, lane by lane, the scalar engine's floating-point operations
+//! (`engine`) performs, lane by lane, the scalar engine's floating-point operations
 //! in their order, so each seed's [`SeedResult`] is bit for bit the one
 //! [`crate::adaptive::simulate`] gives (tested against it in `tests`).
 //!

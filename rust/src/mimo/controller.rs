@@ -202,24 +202,6 @@ impl state::Stateful for MimoController {
 }
 
 impl MimoController {
-    /// The complete state as a flat vector ([`state::to_flat`]).
-    pub fn state(&self) -> Vec<f64> {
-        state::to_flat(self)
-    }
-
-    /// Length of [`MimoController::state`]: fixed by the configuration for the whole run.
-    pub fn state_len(&self) -> usize {
-        state::flat_len(self)
-    }
-
-    /// Continue from `state` ([`MimoController::state`] of a controller of this
-    /// configuration); errors as [`state::restore_flat`], `self` unchanged.
-    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        state::restore_flat(self, state)
-    }
-}
-
-impl MimoController {
     /// A controller at rest; `probe_seed` seeds the warm-up probing input.
     pub fn new(cfg: MimoConfig, probe_seed: u64) -> Result<Self> {
         cfg.validate()?;
@@ -301,19 +283,6 @@ impl MimoController {
     /// The estimator (read only).
     pub fn estimator(&self) -> &MimoEstimator {
         &self.est
-    }
-
-    /// The complete state as a versioned blob ([`crate::state`], kind
-    /// [`state::Kind::MimoController`]): what pickling stores.
-    pub fn to_state(&self) -> Result<Vec<u8>> {
-        state::save(self)
-    }
-
-    /// Continue from a blob of [`Self::to_state`]; it must come from a controller of this
-    /// configuration ([`MimoConfig`], `θ0` and `max_cond` included) — `InvalidValue`
-    /// otherwise, `self` unchanged. A pending fault injection is dropped.
-    pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
-        state::restore(self, blob)
     }
 
     fn check_len(&self, theta: &[f64]) -> Result<()> {

@@ -741,34 +741,6 @@ impl MimoEstimator {
         (self.p, self.na, self.nb, self.nc, self.d, self.method, self.form)
     }
 
-    /// The complete state as a versioned blob ([`crate::state`], kind
-    /// [`state::Kind::MimoEstimator`]): what pickling stores.
-    pub fn to_state(&self) -> Result<Vec<u8>> {
-        state::save(self)
-    }
-
-    /// Continue from a blob of [`Self::to_state`] of an estimator with the same `p`,
-    /// orders, method and form (its forgetting factor, trace bound, `Θ`, covariance and
-    /// history replace this one's); `InvalidValue` for anything else, `self` unchanged.
-    pub fn restore_state(&mut self, blob: &[u8]) -> Result<()> {
-        state::restore(self, blob)
-    }
-
-    /// The complete state as a flat vector ([`state::to_flat`]).
-    pub fn state(&self) -> Vec<f64> {
-        state::to_flat(self)
-    }
-
-    /// Length of [`MimoEstimator::state`], fixed by `p`, the orders, method and form.
-    pub fn state_len(&self) -> usize {
-        state::flat_len(self)
-    }
-
-    /// Continue from `state` ([`MimoEstimator::state`] of an estimator of the same `p`,
-    /// orders, method and form); errors as [`state::restore_flat`], `self` unchanged.
-    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        state::restore_flat(self, state)
-    }
 }
 
 impl state::Stateful for MimoEstimator {

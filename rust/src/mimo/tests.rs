@@ -10,6 +10,7 @@ use crate::adaptive::{self, Config, ContinuousImpl, Formulation, Noise, RecordSp
 use crate::estimate::Method;
 use crate::plant::ArmaxPlant;
 use crate::rng::Rng;
+use crate::state::Stateful;
 use crate::Error;
 
 // the paper's plant at Ts = 0.5, eq. (41)

@@ -21,7 +21,7 @@ use crate::adaptive::{
 use crate::estimate::{self, Method};
 use crate::montecarlo;
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
-use crate::state;
+use crate::state::{self, Stateful};
 use crate::Error;
 
 /// `lqgltr.LoopConfig`, read attribute by attribute into the core's [`Config`]

@@ -17,6 +17,7 @@ use crate::mimo::{
     self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoEstimator, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
 };
+use crate::state::Stateful;
 use crate::{Error, Result};
 
 /// The multivariable ARMAX plant as the Python layer describes it (coefficient matrices

@@ -123,7 +123,7 @@ enum Kind {
 /// `AᵀXA − EᵀXE − (AᵀXB + S)(R + BᵀXB)⁻¹(BᵀXA + Sᵀ) + Q = 0` (SciPy's `s=`, `e=`):
 /// `R` may be singular as long as `R + BᵀXB` is positive definite at the solution, `E`
 /// must be nonsingular. The closed loop `E⁻¹(A − BK)`, `K = (R + BᵀXB)⁻¹(BᵀXA + Sᵀ)`, is
-/// Schur stable. Method: [`general`] (reduction to the standard form for the cold start,
+/// Schur stable. Method: `general.rs` (reduction to the standard form for the cold start,
 /// Newton with Bartels–Stewart corrections on the original data).
 pub fn dare_general(
     a: &DMatrix<f64>,

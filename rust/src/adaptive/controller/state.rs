@@ -1,36 +1,13 @@
 //! The controller as a stored state ([`crate::state`]): its complete state as one flat
-//! vector ([`Controller::state`]), so that a state can be taken out, stored in a numeric
+//! vector ([`Stateful::state`]), so that a state can be taken out, stored in a numeric
 //! state vector (python-control's `NonlinearIOSystem`, `lqgltr.AdaptiveController.to_control`)
 //! and put back with the controller continuing exactly — bit for bit — as if it had
 //! never left; and as the pickling blob ([`state::save`]). Both come from the `serde`
 //! derive of [`Controller`]; here is what a restored state must fit and hold.
 
 use super::Controller;
-use crate::state::{self, check_finite, Kind, Stateful};
+use crate::state::{check_finite, Kind, Stateful};
 use crate::Result;
-
-impl Controller {
-    /// The complete state: everything the next samples depend on, as one vector of
-    /// [`Controller::state_len`] floats ([`state::to_flat`]).
-    pub fn state(&self) -> Vec<f64> {
-        state::to_flat(self)
-    }
-
-    /// Length of [`Controller::state`]: fixed by the configuration for the whole run.
-    pub fn state_len(&self) -> usize {
-        state::flat_len(self)
-    }
-
-    /// Continue from `state` ([`Controller::state`] of a controller of the same
-    /// configuration). `Shape` for the wrong length; `InvalidValue` for a state of
-    /// another configuration or an entry no state can hold (a non-integer counter, a
-    /// non-positive covariance factor, …); `NonFinite` for NaN or infinity where the
-    /// next samples read it. On error the controller is left as it was. A pending fault
-    /// injection is dropped.
-    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
-        state::restore_flat(self, state)
-    }
-}
 
 impl Stateful for Controller {
     const KIND: Kind = Kind::Controller;
