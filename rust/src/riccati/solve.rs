@@ -46,15 +46,23 @@ where
     let mut qs = q.clone();
     symmetrize(&mut qs);
     let eq = Dare { a, b, q: &qs, r };
-    if let Some(x0) = x0 {
-        check_finite(x0, "x0")?;
-        let mut xs = x0.clone();
-        symmetrize(&mut xs);
-        if let Ok(sol) = refine(&eq, xs, MAX_WARM, false) {
-            return Ok(sol);
-        }
+    if let Some(sol) = warm(&eq, x0)? {
+        return Ok(sol);
     }
     solve_cold(&eq, a.clone(), g.clone(), qs.clone(), || Some((a.clone(), g.clone(), delta_shift(&qs, &g))))
+}
+
+/// The warm start: Newton from `x0` (symmetrised) with the warm step budget; `None`
+/// without `x0` or when Newton does not converge from it (the cold solve follows).
+fn warm<D: Dim, E: Equation<D>>(eq: &E, x0: Option<&OMatrix<f64, D, D>>) -> Result<Option<Raw<D>>>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let Some(x0) = x0 else { return Ok(None) };
+    check_finite(x0, "x0")?;
+    let mut xs = x0.clone();
+    symmetrize(&mut xs);
+    Ok(refine(eq, xs, MAX_WARM, false).ok())
 }
 
 fn solve_cold<D: Dim, E: Equation<D>>(
@@ -107,13 +115,8 @@ where
     let mut qs = q.clone();
     symmetrize(&mut qs);
     let eq = Care { a, lbt: &lbt, q: &qs };
-    if let Some(x0) = x0 {
-        check_finite(x0, "x0")?;
-        let mut xs = x0.clone();
-        symmetrize(&mut xs);
-        if let Ok(sol) = refine(&eq, xs, MAX_WARM, false) {
-            return Ok(sol);
-        }
+    if let Some(sol) = warm(&eq, x0)? {
+        return Ok(sol);
     }
     let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
         let cause = RiccatiFailure::CayleySingular;
