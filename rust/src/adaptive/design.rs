@@ -289,6 +289,10 @@ where
     for (li, v) in l.iter_mut().zip(xg.iter()) {
         *li = -v / den;
     }
+    if !row_finite(l) {
+        warm.valid = false;
+        return false;
+    }
     warm.x.copy_from_slice(x.as_slice());
     warm.valid = true;
     true
@@ -345,8 +349,21 @@ fn lq_row2(fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut 
     let den = rho + (b[0] * xg[0] + b[1] * xg[1]);
     l[0] = -xg[0] / den;
     l[1] = -xg[1] / den;
+    if !(l[0] + l[1]).is_finite() {
+        warm.valid = false;
+        return Some(false);
+    }
     unsym2(&x, &mut warm.x);
     Some(true)
+}
+
+/// A finite LQ row: `X g` and `ρ + gᵀ X g` can overflow for a finite but huge model
+/// (an estimate driven by outliers), and a design with `inf / inf` in it is refused, as
+/// the p × p design refuses one (`mimo::design::lq_gain`). One sum: it is non-finite
+/// when an entry is (or when the gains are beyond 1e308 together, refused as well).
+#[inline]
+fn row_finite(l: &[f64]) -> bool {
+    l.iter().sum::<f64>().is_finite()
 }
 
 /// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series

@@ -202,6 +202,34 @@ fn nonfinite_estimate_resets_the_estimator_and_holds() {
     assert!(ctl.theta().iter().all(|v| v.is_finite()));
 }
 
+#[test]
+fn lq_row_that_overflows_is_refused_and_the_last_design_held() {
+    // outliers drive the estimate to ~1e68 (a) and ~1e85 (b), finite; at the last sample
+    // X g and ρ + gᵀXg overflow and the LQ row would be inf / inf (a case proptest found)
+    let ys = [
+        -1.0000000000000002e151, 1.1945056323965353, 0.0, -1e-17, 0.6048440636088463, -2.275850776752587e74, 1.0,
+        0.0, -8.538592158688966e18, 0.0, 0.0, 0.4499527707478536, 1.2021047392389022, -2.3107761749066493,
+        -2.0038473433726693, 0.0, 0.0, -2.3081338403889244, 0.0, -1e-14, 1.0721701699070296, 0.0,
+        -1.1240152963950722, -2.777887987949561, -1.4776745618605459e106,
+    ];
+    for generic in [false, true] {
+        design::GENERIC_ONLY.with(|c| c.set(generic)); // the n = 2 kernel, then the generic solve
+        let mut cfg = Config::new(Formulation::Shift, 0.001, 2);
+        cfg.rho = 0.5257103513890468;
+        cfg.u_max = Some(0.5209583412599482);
+        let mut ctl = Controller::new(cfg, 1).unwrap();
+        let mut last = 0.0;
+        for y in ys {
+            last = ctl.step(y);
+        }
+        design::GENERIC_ONLY.with(|c| c.set(false));
+        assert!(ctl.theta().iter().all(|v| v.is_finite() && v.abs() > 1e60), "{:?}", ctl.theta());
+        assert_eq!(ctl.safeguards.nonfinite_control, 0, "generic = {generic}");
+        assert!(last.is_finite() && last != 0.0, "the held design acts: u = {last}");
+        assert!(ctl.control_gain().iter().all(|v| v.is_finite()));
+    }
+}
+
 /// The LQ row for `Q = hᵀh`, `R = ρ` on the shift model, by the public DARE.
 fn lq_gain(theta: &[f64], rho: f64) -> Vec<f64> {
     let f = DMatrix::from_row_slice(2, 2, &[-theta[0], 1.0, -theta[1], 0.0]);
