@@ -946,7 +946,7 @@ class MimoAdaptiveController(_core._MimoController):
     safeguards : dict
     config : LoopConfig
     state_size : int
-        Length of :meth:`get_state`.
+        Length of ``get_state()``.
     """
 
     _config: LoopConfig
@@ -993,7 +993,7 @@ class MimoAdaptiveController(_core._MimoController):
         return (_restore_mimo_controller, (type(self), self._config, self._layout(), self._getstate()))
 
     def set_state(self, state: ArrayLike) -> None:
-        """Continue from ``state``, a :meth:`get_state` of a controller with the same
+        """Continue from ``state``, a ``get_state()`` of a controller with the same
         configuration, ``p``, ``theta0`` and ``max_cond``; the controller then runs on bit
         for bit as the one the state came from.
 
@@ -1016,7 +1016,7 @@ class MimoAdaptiveController(_core._MimoController):
 
     def to_control(self, name: Optional[str] = None) -> Any:
         """This controller as a python-control discrete-time system (``dt = Ts``): inputs
-        ``y[0] … y[p-1]``, outputs ``u[0] … u[p-1]``, state :meth:`get_state`.
+        ``y[0] … y[p-1]``, outputs ``u[0] … u[p-1]``, state ``get_state()``.
 
         See :func:`lqgltr.interop.adaptive_controller_to_control`.
         """
