@@ -662,3 +662,49 @@ def test_core_stub_describes_every_export():
         methods = {m.name for m in node.body if isinstance(m, ast.FunctionDef)}
         public = {n for n in dir(getattr(_core, cls)) if not n.startswith("__")}
         assert public <= methods, (cls, sorted(public - methods))
+
+
+@pytest.mark.parametrize("form, nc, method, rho", [
+    ("shift", 0, "rls", 0.0),
+    ("delta", 0, "rls", 0.0),
+    ("delta", 1, "rplr", 0.0),
+    ("continuous", 0, "rls", 1e-3),
+])
+def test_result_model_is_the_final_estimate_as_a_shift_armax(form, nc, method, rho):
+    from lqgltr import mimo
+    from lqgltr.estimation import Estimator
+    from lqgltr.paper import paper_plant
+
+    plant = paper_plant(0.5)
+    r = lqgltr.simulate(plant, form=form, N=800, seed=2, nc=nc, method=method, rho=rho)
+    m = r.model(sigma2=0.2)
+    assert isinstance(m, ARMAX) and m.Ts == 0.5 and m.sigma2 == 0.2
+    assert (len(m.a), len(m.b), len(m.c)) == (2, 2, nc)
+    # the estimator's own map from its parametrisation to the shift polynomials
+    est = Estimator(2, 2, nc, method=method, form="shift" if form == "shift" else "delta", Ts=0.5)
+    est.set_theta(r.theta_final)
+    a, b, c = est.shift_polynomials()
+    np.testing.assert_array_equal(m.a, a)
+    np.testing.assert_array_equal(m.b, b)
+    np.testing.assert_array_equal(m.c, c)
+    # the p x p result's model at p = 1 from the same final estimate
+    mm = mimo.MimoSimulationResult(
+        t=r.t, y=r.y[:, None], u=r.u[:, None], theta=r.theta[:, :, None], var=np.array([r.var]),
+        ms=np.array([r.ms]), ms_u=np.array([r.ms_u]), safeguards=r.safeguards,
+        theta_final=np.asarray(r.theta_final)[:, None], control_gain=r.control_gain[None, :],
+        filter_gain=r.filter_gain[:, None], window=r.window, N=r.N, p=1, max_cond=1e4, config=r.config,
+    ).model(Sigma=0.2)
+    np.testing.assert_allclose(mm.A[:, 0, 0], m.a, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(mm.B[:, 0, 0], m.b, rtol=0, atol=1e-12)
+    if form == "shift":
+        np.testing.assert_array_equal(m.a, r.theta_final[:2])
+
+
+def test_result_model_leaves_the_offset_term_out():
+    from lqgltr.paper import paper_plant
+
+    r = lqgltr.simulate(paper_plant(0.5), form="shift", N=400, seed=3, offset=True, load=0.5)
+    assert r.theta_final.shape == (5,)
+    m = r.model()
+    np.testing.assert_array_equal(np.r_[m.a, m.b], r.theta_final[:4])
+    assert m.c.size == 0

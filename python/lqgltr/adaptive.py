@@ -71,6 +71,7 @@ from . import _control_system, _core
 from . import mimo as _mimo
 from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
+from .armax import ARMAX
 from .config import DEFAULTS, LoopConfig
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
@@ -226,6 +227,19 @@ class SimulationResult:
     N: int
     config: LoopConfig = field(repr=False)
     mean: float = float("nan")
+
+    def model(self, sigma2: float = 0.1) -> ARMAX:
+        """The final estimate as a shift-form :class:`~lqgltr.ARMAX` with innovation
+        variance ``sigma2`` (a delta estimate, also the continuous form's, mapped back by
+        (42) as the estimator does); the offset term, if any, is not part of it.
+        :meth:`lqgltr.mimo.MimoSimulationResult.model` is its ``p × p`` counterpart."""
+        c = self.config
+        n, nc = c.order, c.nc
+        th = np.asarray(self.theta_final, dtype=float)
+        a, b, cc = th[:n], th[n:2 * n], th[2 * n:2 * n + nc]
+        if c.form != "shift":
+            a, b, cc = _core.delta_to_shift(a, b, cc, cast(float, c.Ts))
+        return ARMAX(a, b, cc, sigma2, Ts=c.Ts)
 
     def __repr__(self) -> str:
         # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
