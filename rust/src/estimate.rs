@@ -1080,7 +1080,8 @@ impl Estimator {
                 }
             }
         }
-        if !finite || (rpem && self.theta.iter().any(|t| !t.is_finite())) {
+        let dropped = !finite || (rpem && self.theta.iter().any(|t| !t.is_finite()));
+        if dropped {
             self.theta.copy_from_slice(&self.theta_old);
             self.refresh_c();
             self.skipped += 1;
@@ -1090,6 +1091,18 @@ impl Estimator {
         let mut ebar = 0.0;
         if nc > 0 {
             ebar = z - dot(phi, &self.theta[..d]);
+            if !ebar.is_finite() {
+                // finite data whose residual overflows (|y| near the float64 maximum with
+                // a tiny P0, whose data limit is above it): the sample is dropped like an
+                // overflowing update, and no inf enters the residual history
+                ebar = 0.0;
+                if !dropped {
+                    self.theta.copy_from_slice(&self.theta_old);
+                    self.refresh_c();
+                    self.skipped += 1;
+                    self.overflowed += 1;
+                }
+            }
             if rpem {
                 self.psih[..nc * d].copy_within(0..(nc - 1) * d, d);
                 copy_small(&mut self.psih[..d], &psi[..d]);
@@ -1243,6 +1256,28 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
+    }
+
+    /// A residual that overflows (|y| at the float64 maximum, taken because a tiny P0
+    /// puts the data limit above it) drops the sample: no inf in the residual history,
+    /// and the state is one a fresh estimator takes back (a case proptest found).
+    #[test]
+    fn overflowing_posterior_residual_drops_the_sample() {
+        use crate::state::Stateful;
+        let new = || Estimator::with_prior(1, 2, 1, Method::Rplr, Form::Shift, 0.5, Prior::Scaled(3.2837478690082048e-15), None).unwrap();
+        let mut est = new();
+        assert!(est.data_limit() >= f64::MAX);
+        est.update(0.0, 0.0);
+        est.update(0.0, -1e29);
+        let theta = est.theta().to_vec();
+        est.update(f64::MAX, 0.0);
+        assert_eq!((est.n_skipped(), est.n_overflowed()), (1, 1));
+        assert_eq!(est.theta(), &theta[..]);
+        let mut back = new();
+        back.set_state(&est.state()).unwrap();
+        for (y, u) in [(0.3, 0.1), (-0.2, 0.4)] {
+            assert_eq!(back.update(y, u).to_bits(), est.update(y, u).to_bits());
+        }
     }
 
     /// Bierman U-D against the textbook P update.
