@@ -92,7 +92,7 @@ use nalgebra::DMatrix;
 use crate::poly::{self, delta_to_shift};
 use crate::{Error, Result};
 
-mod state;
+pub(crate) mod state;
 
 /// Default `max_trace` is this factor times `tr P0`.
 pub const DEFAULT_MAX_TRACE_FACTOR: f64 = 1e4;

@@ -34,20 +34,26 @@ impl Stateful for Estimator {
         for (what, v) in values {
             check_finite(&format!("estimator {what}"), v)?;
         }
-        if self.dg.iter().any(|v| !(*v > 0.0)) {
-            return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
-        }
         if self.off > 0 && self.hist[self.d - 1] != 1.0 {
             return Err(Error::InvalidValue("the offset term's regressor must be 1".into()));
         }
-        // the carried `tr P` may come out slightly below 0 by cancellation, and both are
-        // infinite for a prior too large to sum
-        if self.trace.is_nan() || !(self.max_trace > 0.0) {
-            return Err(Error::InvalidValue("the estimator's trace must be a number and its bound positive".into()));
-        }
-        if !(self.lambda > 0.0 && self.lambda <= 1.0) {
-            return Err(Error::InvalidValue("the estimator's forgetting factor must be in (0, 1]".into()));
-        }
-        Ok(())
+        check_recursion(&self.dg, self.trace, self.max_trace, self.lambda)
     }
+}
+
+/// The checks of a restored covariance recursion, single-channel and p × p alike:
+/// `D > 0`, `tr P` a number, `max_trace > 0`, `λ ∈ (0, 1]`.
+pub(crate) fn check_recursion(dg: &[f64], trace: f64, max_trace: f64, lambda: f64) -> Result<()> {
+    if dg.iter().any(|v| !(*v > 0.0)) {
+        return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
+    }
+    // the carried `tr P` may come out slightly below 0 by cancellation, and both are
+    // infinite for a prior too large to sum
+    if trace.is_nan() || !(max_trace > 0.0) {
+        return Err(Error::InvalidValue("the estimator's trace must be a number and its bound positive".into()));
+    }
+    if !(lambda > 0.0 && lambda <= 1.0) {
+        return Err(Error::InvalidValue("the estimator's forgetting factor must be in (0, 1]".into()));
+    }
+    Ok(())
 }

@@ -766,18 +766,7 @@ impl state::Stateful for MimoEstimator {
         for (what, v) in values {
             state::check_finite(&format!("estimator {what}"), v)?;
         }
-        if self.dg.iter().any(|v| !(*v > 0.0)) {
-            return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
-        }
-        // the carried `tr P` may come out slightly below 0 by cancellation, and both are
-        // infinite for a prior too large to sum
-        if self.trace.is_nan() || !(self.max_trace > 0.0) {
-            return Err(Error::InvalidValue("the estimator's trace must be a number and its bound positive".into()));
-        }
-        if !(self.lambda > 0.0 && self.lambda <= 1.0) {
-            return Err(Error::InvalidValue("the estimator's forgetting factor must be in (0, 1]".into()));
-        }
-        Ok(())
+        crate::estimate::state::check_recursion(&self.dg, self.trace, self.max_trace, self.lambda)
     }
 }
 
