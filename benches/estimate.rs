@@ -10,7 +10,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use lqgltr::estimate::{Estimator, Form, Method};
+use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use nalgebra::DMatrix;
 
 const N: usize = 4096;
@@ -39,7 +39,7 @@ fn run(c: &mut Criterion, group: &str, cases: &[(usize, usize, usize, Method)], 
         let p0 = DMatrix::identity(d, d) * 100.0;
         let th0 = vec![0.0; d];
         for (fname, form) in [("shift", Form::Shift), ("delta", Form::Delta { ts: 0.1 })] {
-            let mut est = Estimator::new(na, nb, nc, method, form, lambda, &p0, &th0).expect("valid");
+            let mut est = Estimator::new(Orders::siso(na, nb, nc), method, form, lambda, &p0, &th0).expect("valid");
             let mut i = 0usize;
             g.bench_with_input(BenchmarkId::new(fname, d), &d, |b, _| {
                 b.iter(|| {

@@ -18,7 +18,7 @@
 use std::hint::black_box;
 
 use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Noise, RecordSpec};
-use lqgltr::estimate::{Estimator, Form, Method};
+use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use lqgltr::lanes::run_lane_block;
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 use lqgltr::riccati::{care, dare};
@@ -39,7 +39,7 @@ const SAMPLES: usize = 1000;
 fn estimator_setup(delta: bool) -> (Estimator, Vec<(f64, f64)>) {
     let form = if delta { Form::Delta { ts: 0.5 } } else { Form::Shift };
     let p0 = DMatrix::identity(4, 4) * 100.0;
-    let mut est = Estimator::new(2, 2, 0, Method::Rls, form, 0.99, &p0, &[0.0; 4]).unwrap();
+    let mut est = Estimator::new(Orders::siso(2, 2, 0), Method::Rls, form, 0.99, &p0, &[0.0; 4]).unwrap();
     let mut rng = Rng::new(5);
     let (mut y1, mut y2, mut u1, mut u2) = (0.0, 0.0, 0.0, 0.0);
     let mut data = Vec::new();

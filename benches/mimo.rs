@@ -11,8 +11,8 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{Config, Formulation, RecordSpec};
-use lqgltr::estimate::{Form, Method};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoEstimator, MimoNoise};
+use lqgltr::estimate::{Estimator, Form, Method, Orders};
+use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoNoise};
 use nalgebra::DMatrix;
 
 // lqgltr.quadtank.arx_plant("P-", Ts=5.0): A1, A2, B1, B2 (row-major), full precision
@@ -90,11 +90,11 @@ fn estimator(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new(name, N), |b| {
             let p0 = DMatrix::identity(8, 8) * 100.0;
             b.iter(|| {
-                let mut est = MimoEstimator::new(2, 2, 2, 0, Method::Rls, form, 0.99, &p0, &[0.0; 16]).unwrap();
+                let mut est = Estimator::new(Orders::channels(2, 2, 2, 0), Method::Rls, form, 0.99, &p0, &[0.0; 16]).unwrap();
                 let mut eps = [0.0; 2];
                 let mut up = [0.0; 2];
                 for t in 0..N {
-                    est.update(&y[2 * t..2 * t + 2], &up, &mut eps);
+                    est.update_channels(&y[2 * t..2 * t + 2], &up, &mut eps);
                     up.copy_from_slice(&u[2 * t..2 * t + 2]);
                 }
                 black_box(est.theta()[0])

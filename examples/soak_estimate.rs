@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use lqgltr::estimate::{Estimator, Form, Method};
+use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use nalgebra::DMatrix;
 
 fn lcg(seed: &mut u64) -> f64 {
@@ -16,7 +16,7 @@ fn lcg(seed: &mut u64) -> f64 {
 
 fn run(form: Form, n: u64) {
     let p0 = DMatrix::identity(4, 4) * 100.0;
-    let mut est = Estimator::new(2, 2, 0, Method::Rls, form, 0.95, &p0, &[0.0; 4]).expect("valid");
+    let mut est = Estimator::new(Orders::siso(2, 2, 0), Method::Rls, form, 0.95, &p0, &[0.0; 4]).expect("valid");
     let mut seed = 12345u64;
     let (mut y1, mut y2, mut u1, mut u2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut min_eig = f64::INFINITY;

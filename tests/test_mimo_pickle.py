@@ -210,5 +210,6 @@ def test_state_of_another_kind_or_configuration_is_refused():
         with pytest.raises(InvalidParameterError):
             target._setstate(eb)
         assert target._getstate() == before
-    with pytest.raises(InvalidParameterError, match="kind"):
+    # one estimator type for every p: a single-channel one refuses it for its channels
+    with pytest.raises(InvalidParameterError, match="channels"):
         lqgltr.Estimator(2, 2, 1, method="rplr")._setstate(eb)

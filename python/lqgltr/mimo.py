@@ -596,7 +596,7 @@ class MimoEstimator(_core._MimoEstimator):
                                None if max_trace is None else _real("max_trace", max_trace))
 
     def __reduce__(self) -> tuple:
-        # pickling: a versioned blob of the complete Rust state (rust/src/state.rs, kind 4);
+        # pickling: a versioned blob of the complete Rust state (rust/src/state.rs, kind 2, the estimator of any p);
         # the restored estimator continues bit for bit
         return (_restore_mimo_estimator, (type(self), self._layout(), self._getstate()))
 

@@ -10,7 +10,7 @@ use nalgebra::DMatrix;
 use proptest::prelude::*;
 
 use crate::adaptive::{Config, Controller, Formulation};
-use crate::estimate::{Estimator, Form, Method, Prior};
+use crate::estimate::{Estimator, Form, Method, Orders, Prior};
 use crate::riccati;
 use crate::state::{self, Stateful};
 
@@ -160,7 +160,7 @@ proptest! {
     ) {
         let method = [Method::Rls, Method::Rplr, Method::Rpem][m];
         let form = if delta { Form::Delta { ts } } else { Form::Shift };
-        if let Ok(mut est) = Estimator::with_prior(na, nb, nc, method, form, lambda, Prior::Scaled(p0), None) {
+        if let Ok(mut est) = Estimator::with_prior(Orders::siso(na, nb, nc), method, form, lambda, Prior::Scaled(p0), None) {
             for (y, u) in data {
                 est.update(y, u);
             }
@@ -168,7 +168,7 @@ proptest! {
             let blob = state::encode(state::Kind::Estimator, &est).unwrap();
             let back: Estimator = state::decode(state::Kind::Estimator, &blob).unwrap();
             prop_assert_eq!(back.theta(), est.theta());
-            let mut flat = Estimator::with_prior(na, nb, nc, method, form, lambda, Prior::Scaled(p0), None).unwrap();
+            let mut flat = Estimator::with_prior(Orders::siso(na, nb, nc), method, form, lambda, Prior::Scaled(p0), None).unwrap();
             prop_assert_eq!(flat.state_len(), est.state_len());
             flat.set_state(&est.state()).unwrap();
             prop_assert_eq!(flat.theta(), est.theta());
@@ -206,6 +206,5 @@ proptest! {
         prop_assert!(state::decode::<Controller>(state::Kind::Controller, &bytes).is_err());
         prop_assert!(state::decode::<Estimator>(state::Kind::Estimator, &bytes).is_err());
         prop_assert!(state::decode::<crate::mimo::MimoController>(state::Kind::MimoController, &bytes).is_err());
-        prop_assert!(state::decode::<crate::mimo::MimoEstimator>(state::Kind::MimoEstimator, &bytes).is_err());
     }
 }

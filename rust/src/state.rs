@@ -1,5 +1,5 @@
 //! Versioned state of the core's stateful objects ([`Controller`], [`Estimator`],
-//! [`MimoController`], [`MimoEstimator`]): what Python's pickling stores, and the numeric
+//! [`MimoController`]): what Python's pickling stores, and the numeric
 //! state vector of python-control's `NonlinearIOSystem` (`lqgltr.AdaptiveController.to_control`),
 //! so that a restored object continues bit for bit.
 //!
@@ -14,7 +14,7 @@
 //!   |---|---|
 //!   | 8 | magic `LQGLTRS\0` |
 //!   | 2 | format version ([`VERSION`], little-endian) |
-//!   | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller, 4 = multivariable estimator) |
+//!   | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller) |
 //!   | 8 | payload length |
 //!   | n | payload (postcard) |
 //!   | 8 | FNV-1a 64 checksum of everything before it |
@@ -44,7 +44,6 @@
 //! [`Controller`]: crate::adaptive::Controller
 //! [`Estimator`]: crate::estimate::Estimator
 //! [`MimoController`]: crate::mimo::MimoController
-//! [`MimoEstimator`]: crate::mimo::MimoEstimator
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -52,9 +51,10 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (3: the `postcard` payload and the
+/// Format version of the blob and of the flat vector (4: one estimator for any number
+/// of channels, which carries its model structure; 3: the `postcard` payload and the
 /// flat vector from the same derive; 2: the estimators carry their data limit).
-pub const VERSION: u16 = 3;
+pub const VERSION: u16 = 4;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
 
@@ -69,10 +69,8 @@ pub const FLAT_HEADER: usize = 3;
 pub enum Kind {
     Controller = 1,
     Estimator = 2,
-    /// [`crate::mimo::MimoController`] (kinds 1 and 2 are unchanged by its addition).
+    /// [`crate::mimo::MimoController`].
     MimoController = 3,
-    /// [`crate::mimo::MimoEstimator`].
-    MimoEstimator = 4,
 }
 
 impl Kind {
@@ -82,7 +80,6 @@ impl Kind {
             Kind::Controller => "controller",
             Kind::Estimator => "estimator",
             Kind::MimoController => "multivariable controller",
-            Kind::MimoEstimator => "multivariable estimator",
         }
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::config::{Config, ControlLaw, Formulation};
 use super::design::{self, by_order, Design, LoopWorkspace, Warm, ZeroWorkspace};
-use crate::estimate::Estimator;
+use crate::estimate::{Estimator, Orders};
 use crate::poly;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -136,17 +136,8 @@ impl Controller {
         };
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
         let p0 = DMatrix::identity(np, np) * cfg.p0;
-        let est = Estimator::new_with_offset(
-            n,
-            n,
-            cfg.nc,
-            cfg.offset,
-            cfg.method,
-            cfg.form.estimator_form(cfg.ts),
-            cfg.forgetting,
-            &p0,
-            &theta0,
-        )?;
+        let orders = Orders::siso(n, n, cfg.nc).with_offset(cfg.offset);
+        let est = Estimator::new(orders, cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
         Ok(Controller {
             n,
             law,
@@ -258,6 +249,18 @@ impl Controller {
         }
     }
 
+    /// The estimator back at the last finite estimate and `P0` (after a non-finite one).
+    #[cold]
+    #[inline(never)]
+    fn reset_estimator(&mut self) {
+        let c = &self.cfg;
+        let orders = Orders::siso(c.order, c.order, c.nc).with_offset(c.offset);
+        let form = c.form.estimator_form(c.ts);
+        if let Ok(e) = Estimator::new(orders, c.method, form, c.forgetting, &self.p0, &self.last_finite_theta) {
+            self.est = e;
+        }
+    }
+
     /// Build the candidate design from `θ̂`; `true` when it may replace the current one.
     /// Allocation-free for ARX models (the per-sample hot path).
     fn redesign(&mut self) -> bool {
@@ -273,13 +276,7 @@ impl Controller {
         if self.theta_buf.iter().any(|v| !v.is_finite()) {
             self.safeguards.nonfinite_estimate += 1;
             if self.cfg.estimate {
-                // reset the estimator to the last finite estimate and P0
-                let c = &self.cfg;
-                let form = c.form.estimator_form(ts);
-                let (p0, t0) = (&self.p0, &self.last_finite_theta);
-                if let Ok(e) = Estimator::new_with_offset(n, n, c.nc, c.offset, c.method, form, c.forgetting, p0, t0) {
-                    self.est = e;
-                }
+                self.reset_estimator();
             } else {
                 self.theta_fixed.copy_from_slice(&self.last_finite_theta);
             }

@@ -8,7 +8,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::*;
-use crate::estimate::{Estimator, Form, Method};
+use crate::estimate::{Estimator, Form, Method, Orders};
 use crate::plant::{ArmaxPlant, Plant};
 use crate::rng::Rng;
 use crate::state::{self, Stateful};
@@ -55,7 +55,7 @@ fn offset_regressor_equals_batch_least_squares_with_a_constant_column() {
     for form in [Form::Shift, Form::Delta { ts }] {
         let d = 5;
         let mut est =
-            Estimator::new_with_offset(2, 2, 0, true, Method::Rls, form, 1.0, &(DMatrix::identity(d, d) * p0), &[0.0; 5]).unwrap();
+            Estimator::new(Orders::siso(2, 2, 0).with_offset(true), Method::Rls, form, 1.0, &(DMatrix::identity(d, d) * p0), &[0.0; 5]).unwrap();
         let mut ata = DMatrix::<f64>::identity(d, d) / p0;
         let mut atz = DVector::<f64>::zeros(d);
         for k in 0..n {
@@ -270,11 +270,11 @@ fn set_state_refuses_what_is_not_a_state_and_changes_nothing() {
     assert!(matches!(check(&with("magic", 2.0), "magic"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("kind", 2.0), "kind"), Error::InvalidValue(_)));
     match check(&with("version", 2.0), "version") {
-        Error::InvalidValue(m) => assert!(m.contains("version 2") && m.contains("version 3"), "{m}"),
+        Error::InvalidValue(m) => assert!(m.contains("version 2") && m.contains(&format!("version {}", state::VERSION)), "{m}"),
         e => panic!("{e:?}"),
     }
     assert!(matches!(check(&with("est.dg[0]", -1.0), "D"), Error::InvalidValue(_)));
-    assert!(matches!(check(&with("est.na.lo", 3.0), "orders"), Error::InvalidValue(_)));
+    assert!(matches!(check(&with("est.orders.na.lo", 3.0), "orders"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("loop_ws.k.lo", 5.0), "workspace"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("est.kernel.variant", 0.0), "kernel"), Error::InvalidValue(_)));
     // a sequence length moved from one field to the next keeps the total length
@@ -294,7 +294,7 @@ fn set_state_refuses_what_is_not_a_state_and_changes_nothing() {
         e => panic!("{e:?}"),
     }
     // an estimator's state is not a controller's
-    assert!(check(&Estimator::with_prior(2, 2, 0, Method::Rls, Form::Shift, 1.0, crate::estimate::Prior::Scaled(1.0), None).unwrap().state(), "estimator").to_string().contains("entries"));
+    assert!(check(&Estimator::with_prior(Orders::siso(2, 2, 0), Method::Rls, Form::Shift, 1.0, crate::estimate::Prior::Scaled(1.0), None).unwrap().state(), "estimator").to_string().contains("entries"));
     // all-zero generator words
     let mut s = good.clone();
     for i in 0..4 {
@@ -385,13 +385,13 @@ fn an_altered_blob_is_refused_or_runs_on() {
     assert_eq!(state::save(&b).unwrap(), blob);
 }
 
-/// A blob of an earlier format version (1, 2) is refused, naming the version found and
+/// A blob of an earlier format version (1, 2, 3) is refused, naming the version found and
 /// the version read.
 #[test]
 fn a_blob_of_an_earlier_version_is_refused_naming_it() {
     let mut a = Controller::new(Config::new(Formulation::Shift, 0.5, 2), 1).unwrap();
     let blob = state::save(&a).unwrap();
-    for old in [1u16, 2] {
+    for old in [1u16, 2, 3] {
         // magic, version, kind, length as written, then a stand-in payload and its checksum
         let mut b = blob[..8].to_vec();
         b.extend_from_slice(&old.to_le_bytes());
@@ -411,7 +411,7 @@ fn a_blob_of_an_earlier_version_is_refused_naming_it() {
             other => panic!("{other:?}"),
         }
     }
-    assert_eq!(state::VERSION, 3);
+    assert_eq!(state::VERSION, 4);
 }
 
 /// The single-channel estimator's flat vector and blob: restored mid-record it continues
@@ -427,7 +427,7 @@ fn estimator_state_continues_bit_for_bit() {
         (3, 3, 2, Method::Rpem, Form::Shift),
         (5, 4, 3, Method::Rpem, Form::Delta { ts: 0.2 }),
     ] {
-        let make = || Estimator::with_prior(na, nb, nc, method, form, 0.99, Prior::Scaled(10.0), None).unwrap();
+        let make = || Estimator::with_prior(Orders::siso(na, nb, nc), method, form, 0.99, Prior::Scaled(10.0), None).unwrap();
         let mut reference = make();
         let want: Vec<u64> = data.iter().map(|(y, u)| reference.update(*y, *u).to_bits()).collect();
         let mut est = make();
@@ -441,7 +441,7 @@ fn estimator_state_continues_bit_for_bit() {
         assert_eq!(rest, rest_b);
         got.extend(rest);
         assert!(got == want, "{method:?} {form:?}");
-        let mut other = Estimator::with_prior(na, nb + 1, nc, method, form, 0.99, Prior::Scaled(10.0), None).unwrap();
+        let mut other = Estimator::with_prior(Orders::siso(na, nb + 1, nc), method, form, 0.99, Prior::Scaled(10.0), None).unwrap();
         assert!(other.set_state(&est.state()).is_err());
         assert!(state::restore(&mut other, &state::save(&est).unwrap()).is_err());
         let mut s = est.state();

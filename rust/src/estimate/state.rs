@@ -1,23 +1,25 @@
 //! The estimator as a stored state ([`crate::state`]): the blob and the flat vector come
 //! from its `serde` derive; here is what a restored state must fit and hold.
 
-use super::{Estimator, Form, Kernel, Method};
+use super::{Estimator, Form, Kernel, Method, Orders};
 use crate::state::{check_finite, Kind, Stateful};
 use crate::{Error, Result};
 
 impl Estimator {
     /// What fixes the sizes and the indexing of the recursion.
-    fn dims(&self) -> (usize, usize, usize, usize, usize, Method, Form, Kernel) {
-        (self.na, self.nb, self.nc, self.off, self.d, self.method, self.form, self.kernel)
+    fn dims(&self) -> (Orders, usize, Method, Form, Kernel) {
+        (self.orders, self.d, self.method, self.form, self.kernel)
     }
 }
 
 impl Stateful for Estimator {
     const KIND: Kind = Kind::Estimator;
 
-    /// Another estimator's orders, offset term, method, form (`Ts` included) or kernel.
+    /// Another estimator's channels, orders, offset term, method, form (`Ts` included)
+    /// or kernel.
     fn misfit(&self, restored: &Self) -> Option<String> {
-        (restored.dims() != self.dims()).then(|| "it belongs to an estimator of other orders, method or form".into())
+        (restored.dims() != self.dims())
+            .then(|| "it belongs to an estimator of other orders, channels, method or form".into())
     }
 
     /// `θ̂`, the U-D factors, the past data, the RPEM gradients, `ĉ` finite; `D > 0`;
@@ -34,14 +36,14 @@ impl Stateful for Estimator {
         for (what, v) in values {
             check_finite(&format!("estimator {what}"), v)?;
         }
-        if self.off > 0 && self.hist[self.d - 1] != 1.0 {
+        if self.orders.offset && self.hist[self.d - 1] != 1.0 {
             return Err(Error::InvalidValue("the offset term's regressor must be 1".into()));
         }
         check_recursion(&self.dg, self.trace, self.max_trace, self.lambda)
     }
 }
 
-/// The checks of a restored covariance recursion, single-channel and p × p alike:
+/// The checks of a restored covariance recursion:
 /// `D > 0`, `tr P` a number, `max_trace > 0`, `λ ∈ (0, 1]`.
 pub(crate) fn check_recursion(dg: &[f64], trace: f64, max_trace: f64, lambda: f64) -> Result<()> {
     if dg.iter().any(|v| !(*v > 0.0)) {

@@ -141,7 +141,7 @@ impl<const L: usize> LanePlant<L> {
     }
 }
 
-/// Backward difference tables of the delta regressor (`estimate::diffs`), lane by lane.
+/// Backward difference tables of the delta regressor (the estimator's `diffs_strided`), lane by lane.
 #[inline(always)]
 fn diffs<const L: usize>(w: &mut [F<L>], it: f64, out: &mut [F<L>]) -> F<L> {
     let (n, no) = (w.len(), out.len());

@@ -30,7 +30,7 @@ use std::sync::atomic::AtomicBool;
 use nalgebra::DMatrix;
 
 use crate::adaptive::{Config, Formulation};
-use crate::estimate::{Estimator, Method};
+use crate::estimate::{Estimator, Method, Orders};
 use crate::montecarlo::SeedResult;
 use crate::plant::PlantSpec;
 use crate::{poly, Error, Result};
@@ -157,7 +157,7 @@ impl Setup {
         let np = cfg.n_params();
         let p0m = DMatrix::identity(np, np) * cfg.p0;
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
-        let est = Estimator::new(n, n, 0, Method::Rls, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0m, &theta0)?;
+        let est = Estimator::new(Orders::siso(n, n, 0), Method::Rls, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0m, &theta0)?;
         let max_trace = est.max_trace();
         let c_model = match cfg.form {
             Formulation::Delta => poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,

@@ -5,8 +5,8 @@
 use nalgebra::DMatrix;
 
 use super::design::{self, MDesign, MWarm, ZeroWorkspace};
-use super::estimate::MimoEstimator;
 use super::model::{self, SpectrumWorkspace, MAX_CHANNELS};
+use crate::estimate::{split_theta, Estimator, Orders};
 use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
 use crate::poly;
 use crate::rng::Rng;
@@ -119,7 +119,7 @@ pub struct MimoController {
     n: usize,
     nn: usize,
     law: Law,
-    est: MimoEstimator,
+    est: Estimator,
     theta_fixed: Vec<f64>,
     last_finite_theta: Vec<f64>,
     #[serde(with = "crate::state::dmat")]
@@ -215,7 +215,7 @@ impl MimoController {
         };
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
         let p0 = DMatrix::identity(d, d) * b.p0;
-        let est = MimoEstimator::new(p, n, n, b.nc, b.method, b.form.estimator_form(b.ts), b.forgetting, &p0, &theta0)?;
+        let est = Estimator::new(Orders::channels(p, n, n, b.nc), b.method, b.form.estimator_form(b.ts), b.forgetting, &p0, &theta0)?;
         // Cδ of C(q) = qⁿ I: the scalar binomial map on the diagonal
         let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], b.ts).0;
         let mut cdelta_arx = vec![0.0; n * p * p];
@@ -281,7 +281,7 @@ impl MimoController {
     }
 
     /// The estimator (read only).
-    pub fn estimator(&self) -> &MimoEstimator {
+    pub fn estimator(&self) -> &Estimator {
         &self.est
     }
 
@@ -366,7 +366,7 @@ impl MimoController {
             if self.cfg.base.estimate {
                 let b = &self.cfg.base;
                 let form = b.form.estimator_form(ts);
-                if let Ok(e) = MimoEstimator::new(p, n, n, b.nc, b.method, form, b.forgetting, &self.p0, &self.last_finite_theta) {
+                if let Ok(e) = Estimator::new(Orders::channels(p, n, n, b.nc), b.method, form, b.forgetting, &self.p0, &self.last_finite_theta) {
                     self.est = e;
                 }
             } else {
@@ -386,12 +386,12 @@ impl MimoController {
         match delta_ts {
             _ if nc == 0 => {}
             None => {
-                let (_, _, c) = super::estimate::split_theta(theta, p, n, n, nc);
+                let (_, _, c) = split_theta(theta, Orders::channels(p, n, n, nc));
                 self.c_model[..nc * pp].copy_from_slice(&c);
             }
             Some(_) => {
                 // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
-                let (al, be, ga) = super::estimate::split_theta(theta, p, n, n, nc);
+                let (al, be, ga) = split_theta(theta, Orders::channels(p, n, n, nc));
                 let (_, _, mut c) = model::delta_to_shift(&al, &be, &ga, p, ts);
                 c.resize(n * pp, 0.0);
                 let cd = model::shift_to_delta_monic(&c, p, ts, false);
@@ -476,7 +476,7 @@ impl MimoController {
     fn update_design_dims(&mut self, o: CDims, y: &[f64], probe: &mut [f64]) -> bool {
         self.t += 1;
         if self.cfg.base.estimate {
-            self.est.update(y, &self.u_prev, &mut self.eps);
+            self.est.update_channels(y, &self.u_prev, &mut self.eps);
         }
         if self.redesign(o) {
             std::mem::swap(&mut self.design, &mut self.candidate);

@@ -8,9 +8,9 @@
 //! - [`model`]: matrix polynomials (storage convention), the multivariable ARMAX (37)
 //!   and state-space plants, the block observer-canonical form (38)-(39), the shift ↔
 //!   delta map (42) entry by entry, the spectrum tests;
-//! - [`estimate`]: [`MimoEstimator`], RLS / RPLR / RPEM with a common regressor — one
-//!   covariance of size `d = p (na + nb + nc)` for all outputs and a `d × p` parameter
-//!   matrix, shift and delta form; for `p = 1` the SISO estimator bit for bit;
+//! - the estimator is [`crate::estimate::Estimator`] with `p` channels: RLS / RPLR / RPEM
+//!   with a common regressor — one covariance of size `d = p (na + nb + nc)` for all
+//!   outputs and a `d × p` parameter matrix, shift and delta form;
 //! - `design`: the cheap-control gain with `HG = B̂1` (safeguard on `σ_min` and the
 //!   condition number of `B̂1`), the LQ gain (DARE, `Q = HᵀH`, `R = ρI`), the
 //!   continuous design (CAREs (32)-(36) with matrix weights) and its ZOH, the
@@ -23,12 +23,10 @@
 
 pub mod controller;
 mod design;
-pub mod estimate;
 pub mod model;
 pub mod simulate;
 
 pub use controller::{MimoConfig, MimoController};
-pub use estimate::MimoEstimator;
 pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
 pub use simulate::{monte_carlo, simulate, MimoNoise, MimoSeedResult, MimoSimResult, MimoStats};
 

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use super::*;
 use crate::adaptive::{self, Config, ContinuousImpl, Formulation, Noise, RecordSpec};
-use crate::estimate::Method;
+use crate::estimate::{Estimator, Method, Orders};
 use crate::plant::ArmaxPlant;
 use crate::rng::Rng;
 use crate::state::Stateful;
@@ -101,9 +101,9 @@ fn known_model_cheap_control_gives_white_output() {
         let theta0 = match form {
             Formulation::Shift => th,
             _ => {
-                let (a, b, c) = estimate::split_theta(&th, 2, 2, 2, 0);
+                let (a, b, c) = crate::estimate::split_theta(&th, Orders::channels(2, 2, 2, 0));
                 let (al, be, ga) = model::shift_to_delta(&a, &b, &c, 2, 0.2);
-                estimate::join_theta(&al, &be, &ga, 2)
+                crate::estimate::join_theta(&al, &be, &ga, 2)
             }
         };
         let cfg = MimoConfig { theta0: Some(theta0), ..MimoConfig::new(base, 2) };
@@ -373,11 +373,11 @@ fn estimator_state_restores_bit_for_bit() {
         [(Method::Rls, 0, Form::Shift, 1.0), (Method::Rplr, 1, Form::Delta { ts: 0.5 }, 0.98), (Method::Rpem, 2, Form::Shift, 0.99)]
     {
         let d = 2 * (2 + 2 + nc);
-        let make = |lam: f64| MimoEstimator::new(2, 2, 2, nc, method, form, lam, &(DMatrix::identity(d, d) * 10.0), &vec![0.0; 2 * d]).unwrap();
-        let run = |est: &mut MimoEstimator, range: std::ops::Range<usize>, out: &mut Vec<u64>| {
+        let make = |lam: f64| Estimator::new(Orders::channels(2, 2, 2, nc), method, form, lam, &(DMatrix::identity(d, d) * 10.0), &vec![0.0; 2 * d]).unwrap();
+        let run = |est: &mut Estimator, range: std::ops::Range<usize>, out: &mut Vec<u64>| {
             let mut eps = [0.0; 2];
             for t in range {
-                est.update(&data[4 * t..4 * t + 2], &data[4 * t + 2..4 * t + 4], &mut eps);
+                est.update_channels(&data[4 * t..4 * t + 2], &data[4 * t + 2..4 * t + 4], &mut eps);
                 out.extend(eps.iter().map(|v| v.to_bits()));
             }
         };
@@ -405,10 +405,10 @@ fn estimator_state_restores_bit_for_bit() {
         let other_form = if form == Form::Shift { Form::Delta { ts: 0.5 } } else { Form::Shift };
         let p0 = DMatrix::identity(d, d);
         for mut wrong in [
-            MimoEstimator::new(3, 2, 2, nc, method, form, 1.0, &DMatrix::identity(3 * (4 + nc), 3 * (4 + nc)), &vec![0.0; 9 * (4 + nc)]).unwrap(),
-            MimoEstimator::new(2, 3, 1, nc, method, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
-            MimoEstimator::new(2, 2, 2, nc, if method == Method::Rplr { Method::Rpem } else { Method::Rplr }, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
-            MimoEstimator::new(2, 2, 2, nc, method, other_form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+            Estimator::new(Orders::channels(3, 2, 2, nc), method, form, 1.0, &DMatrix::identity(3 * (4 + nc), 3 * (4 + nc)), &vec![0.0; 9 * (4 + nc)]).unwrap(),
+            Estimator::new(Orders::channels(2, 3, 1, nc), method, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+            Estimator::new(Orders::channels(2, 2, 2, nc), if method == Method::Rplr { Method::Rpem } else { Method::Rplr }, form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
+            Estimator::new(Orders::channels(2, 2, 2, nc), method, other_form, 1.0, &p0, &vec![0.0; 2 * d]).unwrap(),
         ] {
             assert!(matches!(wrong.restore_state(&blob), Err(Error::InvalidValue(_))));
             assert!(wrong.set_state(&back.state()).is_err());

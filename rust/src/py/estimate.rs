@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyFloat, PyInt};
 
 use super::{to_dmatrix, to_pyarray, Three, TimeBaseArg};
-use crate::estimate::{estimate_record, Estimator, Form, Method, Prior};
+use crate::estimate::{estimate_record, Estimator, Form, Method, Orders, Prior};
 use crate::poly::{delta_to_shift, shift_to_delta};
 use crate::Error;
 
@@ -50,7 +50,7 @@ fn build(
 ) -> Result<Estimator, Error> {
     let form = form.estimator_form(ts)?;
     let theta0 = theta0.map(vec1);
-    let mut est = p0.with(|prior| Estimator::with_prior(na, nb, nc, method, form, forgetting, prior, theta0.as_deref()))?;
+    let mut est = p0.with(|prior| Estimator::with_prior(Orders::siso(na, nb, nc), method, form, forgetting, prior, theta0.as_deref()))?;
     if let Some(mt) = max_trace {
         est.set_max_trace(mt)?;
     }
@@ -257,7 +257,7 @@ fn estimate_batch<'py>(
     let d = est.theta().len();
     let out = py.detach(|| {
         let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        estimate_record(&mut est, &yv, &uv, 0.0, &mut check)
+        estimate_record(&mut est, &yv, &uv, &[0.0], &mut check)
     })?;
     let arr = Array2::from_shape_vec((yv.len(), d), out).map_err(|e| Error::Shape(e.to_string()))?;
     Ok(arr.into_pyarray(py))

@@ -12,9 +12,9 @@ use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_saf
 
 use super::{to_pyarray, Three, TimeBaseArg};
 use crate::adaptive::RecordSpec;
-use crate::estimate::Method;
+use crate::estimate::{estimate_record, Estimator, Method, Orders};
 use crate::mimo::{
-    self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoEstimator, MimoNoise, MimoPlant, MimoPlantSpec,
+    self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
 };
 use crate::state::Stateful;
@@ -332,7 +332,7 @@ impl PyMimoController {
 /// The common-regressor estimator (see `lqgltr.mimo.MimoEstimator`).
 #[pyclass(name = "_MimoEstimator", module = "lqgltr._core", subclass)]
 struct PyMimoEstimator {
-    inner: MimoEstimator,
+    inner: Estimator,
 }
 
 #[pymethods]
@@ -355,7 +355,7 @@ impl PyMimoEstimator {
     ) -> PyResult<Self> {
         let form = form.estimator_form(ts)?;
         let th = theta0.as_ref().map(theta_vec);
-        let mut inner = p0.with(|prior| MimoEstimator::with_prior(p, na, nb, nc, method, form, forgetting, prior, th.as_deref()))?;
+        let mut inner = p0.with(|prior| Estimator::with_prior(Orders::channels(p, na, nb, nc), method, form, forgetting, prior, th.as_deref()))?;
         if let Some(mt) = max_trace {
             inner.set_max_trace(mt)?;
         }
@@ -364,19 +364,19 @@ impl PyMimoEstimator {
 
     /// update(y, u_prev) -> eps: one sample (length-`p` arrays); NaN for a dropped sample.
     fn update<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>, u_prev: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = self.inner.outputs();
+        let p = self.inner.channels();
         let (y, u) = (y.as_slice()?, u_prev.as_slice()?);
         if y.len() != p || u.len() != p {
             return Err(Error::Shape(format!("y and u_prev must have p = {p} entries, got {} and {}", y.len(), u.len())).into());
         }
         let mut eps = vec![0.0; p];
-        self.inner.update(y, u, &mut eps);
+        self.inner.update_channels(y, u, &mut eps);
         Ok(PyArray1::from_vec(py, eps))
     }
 
     /// run(y, u, u_before) -> (N, d, p): `Θ̂` after each sample of a record.
     fn run<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray2<'py, f64>, u: PyReadonlyArray2<'py, f64>, u_before: Vec<f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let p = self.inner.outputs();
+        let p = self.inner.channels();
         let (yv, uv) = (y.as_array(), u.as_array());
         if yv.shape()[1] != p || uv.shape()[1] != p {
             return Err(Error::Shape(format!("y and u must be N × {p}")).into());
@@ -385,7 +385,7 @@ impl PyMimoEstimator {
         let est = &mut self.inner;
         let out = py.detach(|| {
             let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-            mimo::estimate::estimate_record(est, &yf, &uf, &u_before, &mut check)
+            estimate_record(est, &yf, &uf, &u_before, &mut check)
         })?;
         let dp = self.inner.theta().len();
         let d = dp / p;
@@ -395,7 +395,7 @@ impl PyMimoEstimator {
 
     #[getter]
     fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        theta_array(py, self.inner.theta(), self.inner.outputs())
+        theta_array(py, self.inner.theta(), self.inner.channels())
     }
 
     fn set_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
@@ -429,7 +429,7 @@ impl PyMimoEstimator {
 
     #[getter]
     fn p(&self) -> usize {
-        self.inner.outputs()
+        self.inner.channels()
     }
 
     #[getter]
@@ -452,12 +452,12 @@ impl PyMimoEstimator {
     fn _layout(&self) -> (usize, usize, usize, usize, &'static str, &'static str, Option<f64>) {
         let (na, nb, nc) = self.inner.orders();
         let (form, ts) = super::estimate::form_name(self.inner.form());
-        (self.inner.outputs(), na, nb, nc, self.inner.method().name(), form, ts)
+        (self.inner.channels(), na, nb, nc, self.inner.method().name(), form, ts)
     }
 
     /// `(A, B, C)` in the shift form as `(k, p, p)` arrays of `A1 …`, `B1 …`, `C1 …`.
     fn shift_polynomials<'py>(&self, py: Python<'py>) -> Three<'py, PyArray3<f64>> {
-        let p = self.inner.outputs();
+        let p = self.inner.channels();
         let (a, b, c) = self.inner.shift_polynomials();
         (coef_array(py, &a, p), coef_array(py, &b, p), coef_array(py, &c, p))
     }
