@@ -45,7 +45,7 @@ impl Stateful for Estimator {
 
 /// The checks of a restored covariance recursion:
 /// `D > 0`, `tr P` a number, `max_trace > 0`, `λ ∈ (0, 1]`.
-pub(crate) fn check_recursion(dg: &[f64], trace: f64, max_trace: f64, lambda: f64) -> Result<()> {
+fn check_recursion(dg: &[f64], trace: f64, max_trace: f64, lambda: f64) -> Result<()> {
     if dg.iter().any(|v| !(*v > 0.0)) {
         return Err(Error::InvalidValue("the estimator's D factor must be positive".into()));
     }
