@@ -126,7 +126,9 @@ mod ud;
 
 pub use record::estimate_record;
 use recursion::{Kernel, Work};
-use ud::{packed_len, trace_ud, ud_factor, ud_matrix};
+pub(crate) use recursion::diffs_strided;
+pub(crate) use ud::{dot, trace_ud, ud_factors, ud_gain, Real};
+use ud::{packed_len, ud_factor, ud_matrix};
 
 /// Default `max_trace` is this factor times `tr P0`.
 pub const DEFAULT_MAX_TRACE_FACTOR: f64 = 1e4;

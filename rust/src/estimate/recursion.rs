@@ -5,7 +5,7 @@
 //! scratch held in registers, bounds checks folded), and the general path passes the
 //! run-time orders.
 
-use super::ud::{dot, trace_ud, ud_update};
+use super::ud::{dot, trace_ud, ud_update, Real};
 use super::{Estimator, Form, Method, Orders, C_STABILITY_RADIUS, MAX_HALVINGS};
 use crate::mimo::model::{block_companion, spectrum_inside, Region};
 use crate::poly;
@@ -35,8 +35,9 @@ fn push_front(buf: &mut [f64], x: f64) {
 /// store-to-load dependence between vector lanes). The differences go to every
 /// `stride`-th entry of `out` from `lane` on, `δ^p x_0` to `out[(no - 1 - p) stride + lane]`
 /// (the regressor of channel `lane` of `stride` channels, lag-major).
+/// Generic over [`Real`]: the lane engine ([`crate::lanes`]) runs it on lanes.
 #[inline(always)]
-fn diffs_strided(w: &mut [f64], it: f64, out: &mut [f64], no: usize, stride: usize, lane: usize) -> f64 {
+pub(crate) fn diffs_strided<S: Real>(w: &mut [S], it: f64, out: &mut [S], no: usize, stride: usize, lane: usize) -> S {
     let n = w.len();
     for k in 0..n {
         let mut new = w[k];

@@ -2,12 +2,34 @@
 //! the factorisation of `P0`, and what is read back from the factors (`U` unit upper
 //! triangular, packed by columns without its diagonal; `D` diagonal, positive).
 
+use core::ops::{Add, Div, Mul, Neg, Sub};
+
 use nalgebra::DMatrix;
 
 use crate::{Error, Result};
 
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// What the U-D recursion, the difference tables and the trace compute with: `f64`,
+/// and `L` lanes of `f64` in the Monte Carlo lane engine ([`crate::lanes`]), which runs
+/// these same functions, so that each lane computes bit for bit what the estimator
+/// computes for its seed. Every operation is the IEEE one (no reassociation, no
+/// contraction).
+pub(crate) trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> + Mul<f64, Output = Self>
+{
+    fn splat(x: f64) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> f64 {
+        x
+    }
+}
+
+/// `Σ a_i b_i` from `-0.0`, the exact identity of addition (the order of `f64`'s `sum`).
+#[inline(always)]
+pub(crate) fn dot<S: Real>(a: &[S], b: &[S]) -> S {
+    a.iter().zip(b).fold(S::splat(-0.0), |s, (x, y)| s + *x * *y)
 }
 
 /// Length of the packed strict upper triangle of a `d × d` matrix.
@@ -25,13 +47,13 @@ pub(crate) fn col_start(j: usize) -> usize {
 
 /// `tr(U D Uᵀ) = Σ_j D_j (1 + Σ_i U_ij²)`.
 #[inline(always)]
-pub(crate) fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
-    let mut tr = 0.0;
+pub(crate) fn trace_ud<S: Real>(d: usize, u: &[S], dg: &[S]) -> S {
+    let mut tr = S::splat(0.0);
     let mut rest = &u[..packed_len(d)];
     for (j, dj) in dg[..d].iter().enumerate() {
         let (col, r) = rest.split_at(j);
         rest = r;
-        tr += dj * (1.0 + dot(col, col));
+        tr = tr + *dj * (S::splat(1.0) + dot(col, col));
     }
     tr
 }
@@ -39,10 +61,8 @@ pub(crate) fn trace_ud(d: usize, u: &[f64], dg: &[f64]) -> f64 {
 /// Bierman's U-D measurement update of `P = U D Uᵀ` for the regressor `h`, after
 /// forgetting `D ← D / λ_eff` (`inv_lam = 1/λ_eff`), unit measurement noise:
 /// `P ← P̄ - P̄hhᵀP̄/α`, `α = 1 + hᵀP̄h`. Leaves the unnormalised gain `kb = P̄h` and
-/// returns `1/α`; returns `None` and changes nothing if `α` or `eps` is not finite.
-///
-/// `α_j = 1 + Σ_{i<j} f_i² D̄_i` (`f = Uᵀh`) are prefix sums; their reciprocals are
-/// computed up front so that the `d` divisions do not form a serial dependency chain.
+/// returns `(α, 1/α)`; returns `None` and changes nothing if `α` or `eps` is not finite.
+/// `wa` is scratch of `2 d` entries.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn ud_update(
@@ -56,24 +76,52 @@ pub(crate) fn ud_update(
     inv_lam: f64,
     eps: f64,
 ) -> Option<(f64, f64)> {
-    let (u, dg, f, kb, h) = (&mut u[..packed_len(d)], &mut dg[..d], &mut f[..d], &mut kb[..d], &h[..d]);
-    let (alph, rest) = wa.split_at_mut(d + 1);
-    let ralph = &mut rest[..d + 1];
-    // f = Uᵀ h, α_(j+1) = α_j + f_j² D_j / λ
-    alph[0] = 1.0;
-    let mut rest = &u[..];
+    let (alph, ralph) = wa[..2 * d].split_at_mut(d);
+    let alpha = ud_gain(d, u, dg, f, alph, h, inv_lam);
+    if !(eps.is_finite() && alpha.is_finite()) {
+        return None;
+    }
+    Some((alpha, ud_factors(d, u, dg, f, kb, alph, ralph, inv_lam)))
+}
+
+/// The first half of [`ud_update`]: `f = Uᵀh` and the prefix sums
+/// `alph[j] = α_(j+1) = α_j + f_j² D_j / λ_eff` (`α_0 = 1`); returns `α = α_d`.
+#[inline(always)]
+pub(crate) fn ud_gain<S: Real>(d: usize, u: &[S], dg: &[S], f: &mut [S], alph: &mut [S], h: &[S], inv_lam: S) -> S {
+    let (u, dg, f, alph, h) = (&u[..packed_len(d)], &dg[..d], &mut f[..d], &mut alph[..d], &h[..d]);
+    let mut prev = S::splat(1.0);
+    let mut rest = u;
     for j in 0..d {
         let (col, r) = rest.split_at(j);
         rest = r;
         let fj = h[j] + dot(col, &h[..j]);
         f[j] = fj;
-        alph[j + 1] = alph[j] + fj * fj * (dg[j] * inv_lam);
+        prev = prev + fj * fj * (dg[j] * inv_lam);
+        alph[j] = prev;
     }
-    if !(eps.is_finite() && alph[d].is_finite()) {
-        return None;
-    }
+    prev
+}
+
+/// The second half of [`ud_update`], from [`ud_gain`]'s `f` and `alph`: the new factors
+/// and the gain `kb = P̄h`; returns `1/α`. The reciprocals `ralph[j] = 1/α_(j+1)` are
+/// computed up front, so that the `d` divisions do not form a serial dependency chain.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn ud_factors<S: Real>(
+    d: usize,
+    u: &mut [S],
+    dg: &mut [S],
+    f: &[S],
+    kb: &mut [S],
+    alph: &[S],
+    ralph: &mut [S],
+    inv_lam: S,
+) -> S {
+    let (u, dg, f, kb, alph, ralph) =
+        (&mut u[..packed_len(d)], &mut dg[..d], &f[..d], &mut kb[..d], &alph[..d], &mut ralph[..d]);
+    let one = S::splat(1.0);
     for (r, a) in ralph.iter_mut().zip(alph.iter()) {
-        *r = 1.0 / a;
+        *r = one / *a;
     }
     let mut rest = &mut u[..];
     for j in 0..d {
@@ -82,16 +130,18 @@ pub(crate) fn ud_update(
         let fj = f[j];
         let dj = dg[j] * inv_lam;
         let gj = dj * fj;
-        dg[j] = dj * (alph[j] * ralph[j + 1]);
-        let pj = -fj * ralph[j];
+        // α_j and 1/α_j, with α_0 = 1
+        let (aj, rj) = if j == 0 { (one, one) } else { (alph[j - 1], ralph[j - 1]) };
+        dg[j] = dj * (aj * ralph[j]);
+        let pj = -fj * rj;
         for (uij, kbi) in col.iter_mut().zip(kb.iter_mut()) {
             let old = *uij;
             *uij = old + *kbi * pj;
-            *kbi += old * gj;
+            *kbi = *kbi + old * gj;
         }
         kb[j] = gj;
     }
-    Some((alph[d], ralph[d]))
+    ralph[d - 1]
 }
 
 /// `U D Uᵀ` from the packed factors (allocates).

@@ -31,9 +31,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::simd::{dot, F, M};
+use super::simd::{F, M};
 use super::Setup;
 use crate::adaptive::{by_order, lq_row, Safeguards, Warm, DIVERGED};
+use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
 use crate::plant::PlantSpec;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -141,23 +142,11 @@ impl<const L: usize> LanePlant<L> {
     }
 }
 
-/// Backward difference tables of the delta regressor (the estimator's `diffs_strided`), lane by lane.
+/// The delta regressor's difference tables: the estimator's own, run on lanes.
 #[inline(always)]
 fn diffs<const L: usize>(w: &mut [F<L>], it: f64, out: &mut [F<L>]) -> F<L> {
-    let (n, no) = (w.len(), out.len());
-    for k in 0..n {
-        let mut new = w[k];
-        for p in 0..k {
-            let t = (new - w[p]) * it;
-            w[p] = new;
-            new = t;
-        }
-        w[k] = new;
-        if k < no {
-            out[no - 1 - k] = new;
-        }
-    }
-    w[n - 1]
+    let no = out.len();
+    diffs_strided(w, it, out, no, 1, 0)
 }
 
 /// Schur–Cohn test of `p[0] zⁿ⁻¹ + … ` (`poly::schur_stable_in`), masked: every lane
@@ -413,45 +402,15 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         } else {
             F::splat(1.0)
         };
-        // Bierman U-D update (estimate::ud_update): f = Uᵀh, α_(j+1) = α_j + f_j² D_j/λ
+        // Bierman U-D update, the estimator's own two halves: f = Uᵀh and the α_j, then
+        // (past the finiteness test, which here masks lanes) the factors and the gain
         let h = &phi;
-        let mut f = [F::zero(); D];
-        let mut alph = [F::splat(1.0); D]; // alph[j] = α_(j+1); α_0 = 1
-        let mut prev = F::splat(1.0);
-        let mut off = 0;
-        for j in 0..D {
-            let fj = h[j] + dot(&self.u[off..off + j], &h[..j]);
-            off += j;
-            f[j] = fj;
-            prev = prev + fj * fj * (self.dg[j] * inv_lam);
-            alph[j] = prev;
-        }
-        let alpha = alph[D - 1];
+        let (mut f, mut alph, mut ralph, mut kb) = ([F::zero(); D], [F::zero(); D], [F::zero(); D], [F::zero(); D]);
+        let alpha = ud_gain(D, &self.u, &self.dg, &mut f, &mut alph, h, inv_lam);
         let ok = valid & eps.is_finite() & alpha.is_finite();
         let drop = !ok & self.alive;
         let saved = drop.any().then(|| self.snapshot());
-        let mut ralph = [F::splat(1.0); D]; // ralph[j] = 1/α_(j+1)
-        for j in 0..D {
-            ralph[j] = 1.0 / alph[j];
-        }
-        let mut kb = [F::zero(); D];
-        let mut off = 0;
-        for j in 0..D {
-            let fj = f[j];
-            let dj = self.dg[j] * inv_lam;
-            let gj = dj * fj;
-            let (aj, rj) = if j == 0 { (F::splat(1.0), F::splat(1.0)) } else { (alph[j - 1], ralph[j - 1]) };
-            self.dg[j] = dj * (aj * ralph[j]);
-            let pj = -fj * rj;
-            for i in 0..j {
-                let old = self.u[off + i];
-                self.u[off + i] = old + kb[i] * pj;
-                kb[i] = kb[i] + old * gj;
-            }
-            off += j;
-            kb[j] = gj;
-        }
-        let ralpha = ralph[D - 1];
+        let ralpha = ud_factors(D, &mut self.u, &mut self.dg, &f, &mut kb, &alph, &mut ralph, inv_lam);
         // tr P, carried (λ < 1), recomputed from the factors every 256 samples
         if s.lambda < 1.0 {
             let mut resync = false;
@@ -461,13 +420,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             }
             let carried = self.trace * inv_lam - dot(&kb, &kb) * ralpha;
             if resync {
-                let mut tr = F::zero();
-                let mut off = 0;
-                for j in 0..D {
-                    let col = &self.u[off..off + j];
-                    off += j;
-                    tr = tr + self.dg[j] * (1.0 + dot(col, col));
-                }
+                let tr = trace_ud(D, &self.u, &self.dg);
                 for l in 0..L {
                     if self.nst[l] >= 256 {
                         self.nst[l] = 0;

@@ -233,13 +233,9 @@ impl<const L: usize> Not for M<L> {
     }
 }
 
-/// `Σ a_i b_i` in the order of `a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>()`
-/// (which starts from `-0.0`, the exact identity of addition).
-#[inline(always)]
-pub(crate) fn dot<const L: usize>(a: &[F<L>], b: &[F<L>]) -> F<L> {
-    let mut s = F::splat(-0.0);
-    for (x, y) in a.iter().zip(b) {
-        s = s + *x * *y;
+impl<const L: usize> crate::estimate::Real for F<L> {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F([x; L])
     }
-    s
 }
