@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::config::{Config, ControlLaw, Formulation};
 use super::design::{self, by_order, Design, LoopWorkspace, Warm, ZeroWorkspace};
+use super::safeguard::{self, Redesign};
 use crate::estimate::Estimator;
 use crate::poly;
 use crate::rng::Rng;
@@ -258,112 +259,11 @@ impl Controller {
         }
     }
 
-    /// Build the candidate design from `θ̂`; `true` when it may replace the current one.
-    /// Allocation-free for ARX models (the per-sample hot path).
+    /// Build the candidate design from `θ̂`; `true` when it replaces the current one (the
+    /// policy of [`safeguard`]). Allocation-free for ARX models (the per-sample hot path).
+    #[inline(always)]
     fn redesign(&mut self) -> bool {
-        let n = self.n;
-        let ts = self.cfg.ts;
-        match self.injected.take() {
-            Some(t) => copy_small(&mut self.theta_buf, &t),
-            None => {
-                let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
-                copy_small(&mut self.theta_buf, src);
-            }
-        }
-        if self.theta_buf.iter().any(|v| !v.is_finite()) {
-            self.safeguards.nonfinite_estimate += 1;
-            if self.cfg.estimate {
-                // reset the estimator to the last finite estimate and P0
-                let c = &self.cfg;
-                let form = c.form.estimator_form(ts);
-                let (p0, t0) = (&self.p0, &self.last_finite_theta);
-                if let Ok(e) = Estimator::new_with_offset(n, n, c.nc, c.offset, c.method, form, c.forgetting, p0, t0) {
-                    self.est = e;
-                }
-            } else {
-                self.theta_fixed.copy_from_slice(&self.last_finite_theta);
-            }
-            return false;
-        }
-        copy_small(&mut self.last_finite_theta, &self.theta_buf);
-        let theta = &self.theta_buf;
-        let nc = self.cfg.nc;
-        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..2 * n + nc]);
-        let delta_ts = self.cfg.form.delta_ts(ts);
-        // innovation form (38)-(40) in the formulation's coordinates. A delta model's
-        // noise polynomial is C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + …
-        // (padded to n; the delta parameters (42) α, β are in the a, b slots of θ̂); for
-        // ARX it is the constant binomial vector computed once in `new`.
-        let cd_arma;
-        let c_model: &[f64] = match delta_ts {
-            None => c,
-            Some(_) if self.cfg.nc == 0 => &self.cdelta_arx,
-            Some(_) => {
-                let (_, _, mut cpad) = self.est.shift_polynomials();
-                cpad.resize(n, 0.0);
-                cd_arma = poly::shift_to_delta(&cpad, &[], &[], ts).0;
-                &cd_arma
-            }
-        };
-        let cand = &mut self.candidate;
-        cand.set_model(a, b, c_model);
-        if self.cfg.offset {
-            cand.dhat = theta[2 * n + nc];
-        }
-        let hg = self.cfg.form.hg(cand.g[0], ts);
-        if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
-            self.safeguards.small_hg += 1;
-            return false;
-        }
-        if self.tracking {
-            // the set point's steady state divides by B̂(1) (docs/tracking.md)
-            let b1 = cand.static_input_gain(delta_ts);
-            if !(b1.abs() >= self.cfg.hg_min) || b1 == 0.0 {
-                self.safeguards.small_hg += 1;
-                return false;
-            }
-        }
-        let zeros_stable = self.cfg.form.zeros_stable(cand.g.as_slice(), ts, &mut self.zero_ws);
-        // the control weight of this design: ρ, or the fallback ρ_nmp when the
-        // cheap-control gain would cancel an unstable zero
-        let mut rho = self.cfg.rho;
-        if !zeros_stable {
-            self.safeguards.unstable_zero += 1;
-            if rho == 0.0 {
-                if self.cfg.nmp_rho > 0.0 {
-                    rho = self.cfg.nmp_rho;
-                } else {
-                    return false;
-                }
-            }
-        }
-        let ok = match self.law {
-            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
-                if rho == 0.0 {
-                    design::cheap_control_row(hg, cand.l.as_mut_slice());
-                    true
-                } else {
-                    let (fc, g, l) = (cand.fcol.as_slice(), cand.g.as_slice(), cand.l.as_mut_slice());
-                    by_order!(n, design::lq_row, (fc, g, delta_ts, rho, &mut self.warm_ctrl, l))
-                }
-            }
-            Law::Compensator { .. } => {
-                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
-                if !by_order!(n, design::continuous_design, (&mut **cand, rho, self.cfg.mu, ts, wc, wf)) {
-                    false
-                } else if !design::sampled_loop_stable(cand, ts, self.cfg.continuous_impl, &mut self.loop_ws) {
-                    // the sampled compensator does not stabilise the model it was designed for
-                    self.safeguards.unstable_loop += 1;
-                    return false;
-                } else {
-                    true
-                }
-            }
-        };
-        if !ok {
-            self.safeguards.riccati_failed += 1;
-        }
-        ok
+        safeguard::decide(self).replaces()
     }
 
     /// Steps 2-3 of the loop (`docs/conventions.md`): the estimator update with the
@@ -552,6 +452,124 @@ impl Controller {
         self.record_input(u);
         u
     }
+}
+
+/// The single-channel steps of the redesign; [`safeguard::decide`] orders them.
+impl Redesign for Controller {
+    #[inline(always)]
+    fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    #[inline(always)]
+    fn counts(&mut self) -> &mut Safeguards {
+        &mut self.safeguards
+    }
+
+    #[inline(always)]
+    fn load_estimate(&mut self) -> bool {
+        match self.injected.take() {
+            Some(t) => copy_small(&mut self.theta_buf, &t),
+            None => {
+                let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
+                copy_small(&mut self.theta_buf, src);
+            }
+        }
+        if self.theta_buf.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        copy_small(&mut self.last_finite_theta, &self.theta_buf);
+        true
+    }
+
+    fn restore_last_finite(&mut self) {
+        if self.cfg.estimate {
+            // reset the estimator to the last finite estimate and P0
+            let c = &self.cfg;
+            let form = c.form.estimator_form(c.ts);
+            let (p0, t0) = (&self.p0, &self.last_finite_theta);
+            if let Ok(e) = Estimator::new_with_offset(self.n, self.n, c.nc, c.offset, c.method, form, c.forgetting, p0, t0) {
+                self.est = e;
+            }
+        } else {
+            self.theta_fixed.copy_from_slice(&self.last_finite_theta);
+        }
+    }
+
+    #[inline(always)]
+    fn build_model(&mut self) -> bool {
+        let n = self.n;
+        let ts = self.cfg.ts;
+        let theta = &self.theta_buf;
+        let nc = self.cfg.nc;
+        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..2 * n + nc]);
+        let delta_ts = self.cfg.form.delta_ts(ts);
+        // innovation form (38)-(40) in the formulation's coordinates. A delta model's
+        // noise polynomial is C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + …
+        // (padded to n; the delta parameters (42) α, β are in the a, b slots of θ̂); for
+        // ARX it is the constant binomial vector computed once in `new`.
+        let cd_arma;
+        let c_model: &[f64] = match delta_ts {
+            None => c,
+            Some(_) if self.cfg.nc == 0 => &self.cdelta_arx,
+            Some(_) => {
+                let (_, _, mut cpad) = self.est.shift_polynomials();
+                cpad.resize(n, 0.0);
+                cd_arma = poly::shift_to_delta(&cpad, &[], &[], ts).0;
+                &cd_arma
+            }
+        };
+        let cand = &mut self.candidate;
+        cand.set_model(a, b, c_model);
+        if self.cfg.offset {
+            cand.dhat = theta[2 * n + nc];
+        }
+        let hg = self.cfg.form.hg(cand.g[0], ts);
+        if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
+            return false;
+        }
+        if self.tracking {
+            // the set point's steady state divides by B̂(1) (docs/tracking.md)
+            let b1 = cand.static_input_gain(delta_ts);
+            if !(b1.abs() >= self.cfg.hg_min) || b1 == 0.0 {
+                return false;
+            }
+        }
+        true
+    }
+
+    #[inline(always)]
+    fn zeros_stable(&mut self) -> bool {
+        self.cfg.form.zeros_stable(self.candidate.g.as_slice(), self.cfg.ts, &mut self.zero_ws)
+    }
+
+    #[inline(always)]
+    fn gains(&mut self, rho: f64) -> bool {
+        let (n, ts) = (self.n, self.cfg.ts);
+        let cand = &mut self.candidate;
+        match self.law {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
+                if rho == 0.0 {
+                    design::cheap_control_row(self.cfg.form.hg(cand.g[0], ts), cand.l.as_mut_slice());
+                    true
+                } else {
+                    let (fc, g, l) = (cand.fcol.as_slice(), cand.g.as_slice(), cand.l.as_mut_slice());
+                    by_order!(n, design::lq_row, (fc, g, delta_ts, rho, &mut self.warm_ctrl, l))
+                }
+            }
+            Law::Compensator { .. } => {
+                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
+                by_order!(n, design::continuous_design, (&mut **cand, rho, self.cfg.mu, ts, wc, wf))
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn loop_stable(&mut self) -> bool {
+        let cand = &self.candidate;
+        design::sampled_loop_stable(cand, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+    }
+
 }
 
 /// Copy of equal-length short slices (the per-sample θ̂ copies) without a `memcpy`

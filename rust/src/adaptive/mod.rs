@@ -42,8 +42,9 @@
 //!
 //! # Safeguards
 //!
-//! Each is counted in [`Safeguards`]. When a new design is refused the loop holds the
-//! last good design ("hold"); before any good design exists it applies `u = 0`.
+//! Each is counted in [`Safeguards`]. One policy (`safeguard`) applies them, for every
+//! plant size and formulation. When a new design is refused the loop holds the last good
+//! design ("hold"); before any good design exists it applies `u = 0`.
 //! - `small_hg`: `|h g|` (`|b̂1|`, or `Ts |β̂1|` in delta/continuous form) below
 //!   `hg_min` — the cheap-control gain would blow up; or, towards a set point,
 //!   `|B̂(1)|` below it — the steady state would. Hold.
@@ -70,6 +71,9 @@
 //!   [`ContinuousImpl`], [`MAX_ORDER`], [`Config::validate`];
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
 //!   with the ZOH pair) and the sampled-loop stability check;
+//! - `safeguard`: the safeguard policy of step 3 (the rules above, in their order), the
+//!   one that the single-channel and the p × p controller ([`crate::mimo`]) both run;
+//!   each supplies only its size-specific steps;
 //! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its stored state
 //!   ([`crate::state::Stateful`]: `state`, `set_state`, `to_state`, `restore_state`) in
 //!   `controller/state.rs`;
@@ -80,6 +84,7 @@
 pub mod config;
 mod controller;
 pub(crate) mod design;
+pub(crate) mod safeguard;
 mod simulate;
 
 

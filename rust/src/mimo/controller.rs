@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 use super::design::{self, MDesign, MWarm, ZeroWorkspace};
 use super::estimate::MimoEstimator;
 use super::model::{self, SpectrumWorkspace, MAX_CHANNELS};
+use crate::adaptive::safeguard::{self, Redesign};
 use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
 use crate::poly;
 use crate::rng::Rng;
@@ -339,130 +340,12 @@ impl MimoController {
         }
     }
 
-    /// Build the candidate design from `Θ̂`; `true` when it may replace the current one.
-    /// Allocation-free for ARX models with `p ≤ 2` (the per-sample hot path).
+    /// Build the candidate design from `Θ̂`; `true` when it replaces the current one (the
+    /// policy of [`safeguard`], the single-channel loop's). Allocation-free for ARX models
+    /// with `p ≤ 2` (the per-sample hot path).
     #[inline(always)]
     fn redesign(&mut self, o: CDims) -> bool {
-        let (p, n) = (o.p, o.n);
-        let ts = self.cfg.base.ts;
-        let np = self.theta_buf.len();
-        let d = np / p;
-        let injected = match self.injected.take() {
-            Some(t) => {
-                self.theta_buf.copy_from_slice(&t);
-                true
-            }
-            None => false,
-        };
-        let theta: &[f64] = if injected {
-            &self.theta_buf
-        } else if self.cfg.base.estimate {
-            self.est.theta()
-        } else {
-            &self.theta_fixed
-        };
-        if theta.iter().any(|v| !v.is_finite()) {
-            self.safeguards.nonfinite_estimate += 1;
-            if self.cfg.base.estimate {
-                let b = &self.cfg.base;
-                let form = b.form.estimator_form(ts);
-                if let Ok(e) = MimoEstimator::new(p, n, n, b.nc, b.method, form, b.forgetting, &self.p0, &self.last_finite_theta) {
-                    self.est = e;
-                }
-            } else {
-                self.theta_fixed.copy_from_slice(&self.last_finite_theta);
-            }
-            return false;
-        }
-        for (l, v) in self.last_finite_theta.iter_mut().zip(theta) {
-            *l = *v;
-        }
-        let theta: &[f64] = &self.last_finite_theta;
-        let delta_ts = self.cfg.base.form.delta_ts(ts);
-        let nc = self.cfg.base.nc;
-        let pp = p * p;
-        // the noise polynomial in the model's coordinates (n blocks)
-        // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
-        match delta_ts {
-            _ if nc == 0 => {}
-            None => {
-                let (_, _, c) = super::estimate::split_theta(theta, p, n, n, nc);
-                self.c_model[..nc * pp].copy_from_slice(&c);
-            }
-            Some(_) => {
-                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
-                let (al, be, ga) = super::estimate::split_theta(theta, p, n, n, nc);
-                let (_, _, mut c) = model::delta_to_shift(&al, &be, &ga, p, ts);
-                c.resize(n * pp, 0.0);
-                let cd = model::shift_to_delta_monic(&c, p, ts, false);
-                self.c_model.copy_from_slice(&cd);
-            }
-        }
-        let cand = &mut self.candidate;
-        cand.set_model(theta, p, n, d, &self.c_model);
-        // HG in shift units: B̂1, or Ts β̂1
-        let s = delta_ts.unwrap_or(1.0);
-        for (h, g) in self.hg[..pp].iter_mut().zip(cand.g[..pp].iter()) {
-            *h = s * g;
-        }
-        let (smin, smax) = design::sv_extremes(&self.hg, p);
-        if !(smin >= self.cfg.base.hg_min) || smin == 0.0 || !(smax <= self.cfg.max_cond * smin) || !design::invert(&self.hg, p, &mut cand.linv) {
-            self.safeguards.small_hg += 1;
-            return false;
-        }
-        // (HG)⁻¹ is in cand.linv; β1⁻¹ = Ts (Ts β1)⁻¹
-        let mut b1inv = [0.0; 4];
-        let b1inv: &[f64] = if pp <= 4 {
-            for (o, v) in b1inv.iter_mut().zip(&cand.linv[..pp]) {
-                *o = s * v;
-            }
-            &b1inv[..pp]
-        } else {
-            &cand.linv.iter().map(|v| s * v).collect::<Vec<_>>()
-        };
-        let zeros_stable = design::zeros_stable(self.cfg.base.form, &cand.g, b1inv, p, n, ts, &mut self.zero_ws);
-        let mut rho = self.cfg.base.rho;
-        if !zeros_stable {
-            self.safeguards.unstable_zero += 1;
-            if rho == 0.0 {
-                if self.cfg.base.nmp_rho > 0.0 {
-                    rho = self.cfg.base.nmp_rho;
-                } else {
-                    return false;
-                }
-            }
-        }
-        let ok = match self.law {
-            Law::Filter { delta_ts } => {
-                if rho == 0.0 {
-                    // (12)/(24): L = -(HG)⁻¹ [I 0 …]
-                    for v in cand.linv[..pp].iter_mut() {
-                        *v = -*v;
-                    }
-                    cand.cheap = true;
-                    true
-                } else {
-                    cand.cheap = false;
-                    design::lq_gain(cand, delta_ts, rho, &mut self.warm_ctrl)
-                }
-            }
-            Law::Compensator { .. } => {
-                cand.cheap = false;
-                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
-                if !design::continuous_design(cand, rho, self.cfg.base.mu, ts, wc, wf) {
-                    false
-                } else if !design::sampled_loop_stable(cand, ts, self.cfg.base.continuous_impl, &mut self.loop_ws) {
-                    self.safeguards.unstable_loop += 1;
-                    return false;
-                } else {
-                    true
-                }
-            }
-        };
-        if !ok {
-            self.safeguards.riccati_failed += 1;
-        }
-        ok
+        safeguard::decide(&mut Step { c: self, o }).replaces()
     }
 
     /// Steps 2-3: the estimator update (the input recorded last is `u[t-1]`), then the
@@ -640,6 +523,156 @@ impl MimoController {
         }
         self.record_input(u);
     }
+}
+
+/// One redesign of a [`MimoController`] with the dimensions `o` (compile-time constants
+/// in the specialised steps): the p × p steps that [`safeguard::decide`] orders.
+struct Step<'a> {
+    c: &'a mut MimoController,
+    o: CDims,
+}
+
+impl Redesign for Step<'_> {
+    #[inline(always)]
+    fn config(&self) -> &Config {
+        &self.c.cfg.base
+    }
+
+    #[inline(always)]
+    fn counts(&mut self) -> &mut Safeguards {
+        &mut self.c.safeguards
+    }
+
+    #[inline(always)]
+    fn load_estimate(&mut self) -> bool {
+        let c = &mut *self.c;
+        let injected = match c.injected.take() {
+            Some(t) => {
+                c.theta_buf.copy_from_slice(&t);
+                true
+            }
+            None => false,
+        };
+        let theta: &[f64] = if injected {
+            &c.theta_buf
+        } else if c.cfg.base.estimate {
+            c.est.theta()
+        } else {
+            &c.theta_fixed
+        };
+        if theta.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        for (l, v) in c.last_finite_theta.iter_mut().zip(theta) {
+            *l = *v;
+        }
+        true
+    }
+
+    fn restore_last_finite(&mut self) {
+        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        if c.cfg.base.estimate {
+            let b = &c.cfg.base;
+            let form = b.form.estimator_form(b.ts);
+            if let Ok(e) = MimoEstimator::new(p, n, n, b.nc, b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
+                c.est = e;
+            }
+        } else {
+            c.theta_fixed.copy_from_slice(&c.last_finite_theta);
+        }
+    }
+
+    #[inline(always)]
+    fn build_model(&mut self) -> bool {
+        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        let ts = c.cfg.base.ts;
+        let d = c.theta_buf.len() / p;
+        let theta: &[f64] = &c.last_finite_theta;
+        let delta_ts = c.cfg.base.form.delta_ts(ts);
+        let nc = c.cfg.base.nc;
+        let pp = p * p;
+        // the noise polynomial in the model's coordinates (n blocks)
+        // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
+        match delta_ts {
+            _ if nc == 0 => {}
+            None => {
+                let (_, _, cm) = super::estimate::split_theta(theta, p, n, n, nc);
+                c.c_model[..nc * pp].copy_from_slice(&cm);
+            }
+            Some(_) => {
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
+                let (al, be, ga) = super::estimate::split_theta(theta, p, n, n, nc);
+                let (_, _, mut cm) = model::delta_to_shift(&al, &be, &ga, p, ts);
+                cm.resize(n * pp, 0.0);
+                let cd = model::shift_to_delta_monic(&cm, p, ts, false);
+                c.c_model.copy_from_slice(&cd);
+            }
+        }
+        let cand = &mut c.candidate;
+        cand.set_model(theta, p, n, d, &c.c_model);
+        // HG in shift units: B̂1, or Ts β̂1
+        let s = delta_ts.unwrap_or(1.0);
+        for (h, g) in c.hg[..pp].iter_mut().zip(cand.g[..pp].iter()) {
+            *h = s * g;
+        }
+        let (smin, smax) = design::sv_extremes(&c.hg, p);
+        smin >= c.cfg.base.hg_min && smin != 0.0 && smax <= c.cfg.max_cond * smin && design::invert(&c.hg, p, &mut cand.linv)
+    }
+
+    #[inline(always)]
+    fn zeros_stable(&mut self) -> bool {
+        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        let ts = c.cfg.base.ts;
+        let pp = p * p;
+        let cand = &c.candidate;
+        // (HG)⁻¹ is in cand.linv; β1⁻¹ = Ts (Ts β1)⁻¹
+        let s = c.cfg.base.form.delta_ts(ts).unwrap_or(1.0);
+        let mut b1inv = [0.0; 4];
+        let b1inv: &[f64] = if pp <= 4 {
+            for (o, v) in b1inv.iter_mut().zip(&cand.linv[..pp]) {
+                *o = s * v;
+            }
+            &b1inv[..pp]
+        } else {
+            &cand.linv.iter().map(|v| s * v).collect::<Vec<_>>()
+        };
+        design::zeros_stable(c.cfg.base.form, &cand.g, b1inv, p, n, ts, &mut c.zero_ws)
+    }
+
+    #[inline(always)]
+    fn gains(&mut self, rho: f64) -> bool {
+        let c = &mut *self.c;
+        let pp = self.o.p * self.o.p;
+        let cand = &mut c.candidate;
+        match c.law {
+            Law::Filter { delta_ts } => {
+                if rho == 0.0 {
+                    // (12)/(24): L = -(HG)⁻¹ [I 0 …]
+                    for v in cand.linv[..pp].iter_mut() {
+                        *v = -*v;
+                    }
+                    cand.cheap = true;
+                    true
+                } else {
+                    cand.cheap = false;
+                    design::lq_gain(cand, delta_ts, rho, &mut c.warm_ctrl)
+                }
+            }
+            Law::Compensator { .. } => {
+                cand.cheap = false;
+                let (wc, wf) = (&mut c.warm_ctrl, &mut c.warm_filt);
+                design::continuous_design(cand, rho, c.cfg.base.mu, c.cfg.base.ts, wc, wf)
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn loop_stable(&mut self) -> bool {
+        let c = &mut *self.c;
+        let b = &c.cfg.base;
+        design::sampled_loop_stable(&c.candidate, b.ts, b.continuous_impl, &mut c.loop_ws)
+    }
+
 }
 
 /// `x̂ ← Φ x̂ + Γ y` (the ZOH of (31)); `m` is scratch.

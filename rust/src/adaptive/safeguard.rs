@@ -1,0 +1,102 @@
+//! The safeguards of step 3 (`docs/conventions.md`, "Safeguards"): the one policy that
+//! decides, each sample, whether the certainty-equivalence design is accepted or the
+//! last design held — for the single-channel controller and the p × p one alike, in
+//! every formulation. The controllers supply only what depends
+//! on the plant size (building the candidate, its tests, its gains), as a [`Redesign`];
+//! [`decide`] orders the steps and keeps the counts ([`Safeguards`]).
+//!
+//! The rules, in the order they are applied:
+//! 1. `nonfinite_estimate`: `θ̂` not finite — the estimator restarts from the last finite
+//!    estimate and `P0`; hold.
+//! 2. `small_hg`: `HĜ` too small to invert (`|h ĝ|` or `σ_min`, `cond` for `p > 1`; the
+//!    set point's `B̂(1)`) — refused.
+//! 3. `unstable_zero`: estimated zeros outside the formulation's stability region —
+//!    cheap control (`ρ = 0`) takes the LQ gain of `ρ = nmp_rho` instead (refused when
+//!    `nmp_rho = 0`); with `ρ > 0` counted only.
+//! 4. `riccati_failed`: no stabilising Riccati solution (or a non-finite gain) — refused.
+//! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
+//!    model it was designed from — refused.
+//!
+//! A refused design keeps the last design ("hold"; `u = 0` before the first).
+
+use super::config::{Config, Formulation};
+use super::controller::Safeguards;
+
+/// The policy's decision for one sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Verdict {
+    /// The candidate (the certainty-equivalence design) replaces the current design.
+    Accept,
+    /// The current design stays.
+    Hold,
+}
+
+impl Verdict {
+    /// Does the candidate replace the current design?
+    #[inline(always)]
+    pub(crate) fn replaces(self) -> bool {
+        self != Verdict::Hold
+    }
+}
+
+/// The size-specific steps of one redesign, which [`decide`] runs in the policy's order.
+/// Each builds into the controller's candidate design.
+pub(crate) trait Redesign {
+    /// The loop's configuration (formulation, `ρ`, `nmp_rho`).
+    fn config(&self) -> &Config;
+    /// The counters of the controller.
+    fn counts(&mut self) -> &mut Safeguards;
+    /// Take this sample's `θ̂` (or an injected one); `false` when it is not finite. A
+    /// finite one becomes the last finite estimate.
+    fn load_estimate(&mut self) -> bool;
+    /// Restart the estimator (or the fixed estimate) from the last finite estimate.
+    fn restore_last_finite(&mut self);
+    /// The candidate's model from `θ̂`; `false` when its `HĜ` (or `B̂(1)` towards a set
+    /// point) is too small.
+    fn build_model(&mut self) -> bool;
+    /// Are the candidate model's zeros inside the formulation's stability region?
+    fn zeros_stable(&mut self) -> bool;
+    /// The candidate's gains for the control weight `rho`; `false` when a Riccati solve
+    /// fails or a gain is not finite.
+    fn gains(&mut self, rho: f64) -> bool;
+    /// Continuous: does the candidate's sampled compensator stabilise its model?
+    fn loop_stable(&mut self) -> bool;
+}
+
+/// Step 3 of one sample under the safeguard policy (module docs).
+#[inline(always)]
+pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
+    if !r.load_estimate() {
+        r.counts().nonfinite_estimate += 1;
+        r.restore_last_finite();
+        return Verdict::Hold;
+    }
+    let (form, mut rho, nmp_rho) = {
+        let c = r.config();
+        (c.form, c.rho, c.nmp_rho)
+    };
+    if !r.build_model() {
+        r.counts().small_hg += 1;
+        return Verdict::Hold;
+    }
+    if !r.zeros_stable() {
+        r.counts().unstable_zero += 1;
+        // the cheap-control gain would cancel the zeros: the LQ gain of ρ_nmp does not
+        if rho == 0.0 {
+            if nmp_rho > 0.0 {
+                rho = nmp_rho;
+            } else {
+                return Verdict::Hold;
+            }
+        }
+    }
+    if !r.gains(rho) {
+        r.counts().riccati_failed += 1;
+        return Verdict::Hold;
+    }
+    if form == Formulation::Continuous && !r.loop_stable() {
+        r.counts().unstable_loop += 1;
+        return Verdict::Hold;
+    }
+    Verdict::Accept
+}
