@@ -52,6 +52,37 @@ def companion(blocks):
     return F
 
 
+def sampled_loop_stable(A, B, H, comp, ts, continuous_impl):
+    """The delta model (A, B, H) in shift units, F = I + Ts A, G = Ts B, with the
+    compensator comp = (Φ, Γ, Kc) as it runs: is the closed loop Schur stable?"""
+    Phi, Gam, Kc = comp
+    nn, p = B.shape
+    Fm, Gm = np.eye(nn) + ts * A, ts * B
+    if continuous_impl == "zoh":
+        Ux, Uc = np.zeros((p, p)), Kc
+    else:
+        Ux, Uc = Kc @ Gam, Kc @ Phi
+    Mcl = np.block([[Fm + Gm @ Ux @ H, Gm @ Uc], [Gam @ H, Phi]])
+    return bool(np.max(np.abs(np.linalg.eigvals(Mcl))) < 1)
+
+
+def lq_compensator(A, B, Kpd, H, rho, ts, continuous_impl):
+    """The fallback: the DARE gain of the shift-unit delta model with its predictor gain
+    Ts Kpδ, as the compensator (Φ, Γ, Kc) (None when the DARE fails)."""
+    nn, p = B.shape
+    Fm, Gm, Kp = np.eye(nn) + ts * A, ts * B, ts * Kpd
+    R = rho * np.eye(p)
+    try:
+        X = sl.solve_discrete_are(Fm, Gm, H.T @ H, R)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    L = -np.linalg.solve(R + Gm.T @ X @ Gm, Gm.T @ X)
+    if continuous_impl == "zoh":
+        Kc = L @ Fm  # the predictor law (16)
+        return Fm + Gm @ Kc - Kp @ H, Kp, Kc
+    return (Fm - Kp @ H) @ (np.eye(nn) + Gm @ L), Kp, L  # the filter (21)-(22), (24)
+
+
 def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
         nmp_rho=1e-4, continuous_impl="zoh-direct"):
     """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k u[t-k] + e[t]``.
@@ -101,6 +132,7 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
         HG = s * Bh[0]
         sv = np.linalg.svd(HG, compute_uv=False)
         ok = sv[-1] >= hg_min and sv[0] <= max_cond * sv[-1]
+        accepted = False
         rho_t = rho
         if ok:
             # zeros of det(B1 z^(n-1) + … + Bn): eigenvalues of the companion of B1⁻¹B_k
@@ -141,14 +173,16 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 aug[:nn, nn:] = Kf * ts
                 E = sl.expm(aug)
                 Phi, Gam = E[:nn, :nn], E[:nn, nn:]
-                Fm, Gm = np.eye(nn) + ts * Ac, ts * Bc
-                if continuous_impl == "zoh":
-                    Ux, Uc = np.zeros((p, p)), Kc
-                else:
-                    Ux, Uc = Kc @ Gam, Kc @ Phi
-                Mcl = np.block([[Fm + Gm @ Ux @ Cc, Gm @ Uc], [Gam @ Cc, Phi]])
-                if np.max(np.abs(np.linalg.eigvals(Mcl))) < 1:
+                if sampled_loop_stable(F, G, H, (Phi, Gam, Kc), ts, continuous_impl):
                     design = (Phi, Gam, Kc)
+                    accepted = True
+        if form == "continuous" and not accepted and design is not None and p > 1:
+            # a held design must stabilise the current model; else the LQ fallback, once
+            # its own sampled loop is stable (docs/conventions.md, "Safeguards")
+            if not sampled_loop_stable(F, G, H, design, ts, continuous_impl):
+                fb = lq_compensator(F, G, Kp, H, rho_t, ts, continuous_impl)
+                if fb is not None and sampled_loop_stable(F, G, H, fb, ts, continuous_impl):
+                    design = fb
         # filter and control law
         if design is None:
             ut = np.zeros(p)

@@ -708,3 +708,21 @@ def test_result_model_leaves_the_offset_term_out():
     m = r.model()
     np.testing.assert_array_equal(np.r_[m.a, m.b], r.theta_final[:4])
     assert m.c.size == 0
+
+
+@pytest.mark.xfail(strict=True, reason="the single-channel loop holds unchecked (docs/conventions.md, "
+                   "'Safeguards'): its numbers are pinned by the goldens and tests/reference_loop.py")
+def test_continuous_loop_does_not_diverge_on_minimum_phase_plants():
+    # the single-channel counterpart of tests/test_mimo.py's test of the same name: a
+    # minimum-phase ARX plant with poles near -0.53 ± 0.37j at Ts = 0.5, whose CARE design
+    # often fails the sampled-loop test. Holding unchecked diverges in 4 of these 60 runs
+    # (seeds 64, 69, 114, 117); with the p × p loop's hold check and fallback in none.
+    pole = -0.53 + 0.37j
+    for seed in range(60, 120):
+        rng = np.random.default_rng(seed)
+        z = rng.uniform(-0.7, 0.7)
+        b1 = 1 + 0.3 * rng.standard_normal()
+        plant = ARMAX([-2 * pole.real + 0.05 * rng.standard_normal(), abs(pole) ** 2], [b1, -b1 * z], [], 0.01, Ts=0.5)
+        assert plant.is_minimum_phase() and plant.is_stable()
+        r = lqgltr.simulate(plant, form="continuous", N=2000, seed=seed, rho=1e-2)  # DivergenceError fails
+        assert r.var < 1.0, (seed, r.var, r.safeguards)

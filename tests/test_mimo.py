@@ -340,3 +340,31 @@ def test_readme_multivariable_example_runs():
     ns: dict = {"lqgltr": lqgltr}
     exec(compile(code, "README.md", "exec"), ns)
     assert np.all(np.abs(ns["r"].var - 0.01) < 0.003)
+
+
+def _minimum_phase_plant(p, seed):
+    # a random minimum-phase p × p ARX plant of order 2 at Ts = 0.5: poles near
+    # -0.53 ± 0.37j on each channel, det B(z) = det B1 · Π (z - z_i), z_i in (-0.7, 0.7)
+    rng = np.random.default_rng(seed)
+    pole = -0.53 + 0.37j
+    A = np.stack([-2 * pole.real * np.eye(p) + 0.05 * rng.standard_normal((p, p)), abs(pole) ** 2 * np.eye(p)])
+    B1 = np.eye(p) + 0.3 * rng.standard_normal((p, p))
+    Z = np.diag(rng.uniform(-0.7, 0.7, p))
+    return mimo.MimoARMAX(A, np.stack([B1, -B1 @ Z]), None, 0.01 * np.eye(p), 0.5)
+
+
+@pytest.mark.parametrize("p", [2, 3])
+def test_continuous_loop_does_not_diverge_on_minimum_phase_plants(p):
+    # At Ts = 0.5 the CARE design (32)-(36) of these plants often fails the sampled-loop
+    # test, the true model's too, so unstable_loop refuses designs for most of the run; a
+    # held design that no longer stabilises the current model gives way to the checked LQ
+    # fallback (docs/conventions.md, "Safeguards"). Holding whatever the first, badly
+    # determined estimates gave diverged in 4 of these 12 runs for p = 2 and 6 for p = 3.
+    refused = 0
+    for seed in range(12):
+        plant = _minimum_phase_plant(p, seed)
+        assert plant.is_minimum_phase() and plant.is_stable()
+        r = lqgltr.simulate(plant, form="continuous", N=1000, seed=seed, rho=1e-2)  # DivergenceError fails
+        assert np.all(r.var < 1.0), (seed, r.var, r.safeguards)
+        refused += r.safeguards["unstable_loop"]
+    assert refused > 1000  # the case in question: long runs of refused designs

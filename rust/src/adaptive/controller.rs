@@ -260,7 +260,8 @@ impl Controller {
     }
 
     /// Build the candidate design from `θ̂`; `true` when it replaces the current one (the
-    /// policy of [`safeguard`]). Allocation-free for ARX models (the per-sample hot path).
+    /// policy of [`safeguard`]). Allocation-free for ARX models (the per-sample hot path)
+    /// but for the continuous fallback.
     #[inline(always)]
     fn redesign(&mut self) -> bool {
         safeguard::decide(self).replaces()
@@ -567,7 +568,27 @@ impl Redesign for Controller {
     #[inline(always)]
     fn loop_stable(&mut self) -> bool {
         let cand = &self.candidate;
-        design::sampled_loop_stable(cand, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+        design::sampled_loop_stable(cand, cand, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+    }
+
+    #[inline(always)]
+    fn has_design(&self) -> bool {
+        self.have_design
+    }
+
+    /// The single-channel loop holds unchecked (its numbers are the reference loop's);
+    /// `true` here runs the same check and fallback as the p × p loop.
+    #[inline(always)]
+    fn checks_hold(&self) -> bool {
+        false
+    }
+
+    fn held_stable(&mut self) -> bool {
+        design::sampled_loop_stable(&self.candidate, &self.design, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+    }
+
+    fn fallback(&mut self, rho: f64) -> bool {
+        design::lq_compensator(&mut self.candidate, rho, self.cfg.ts, self.cfg.continuous_impl)
     }
 
 }

@@ -5,6 +5,8 @@
 //! sampled compensator stabilises the model it was designed from.
 
 use nalgebra::allocator::Allocator;
+use std::ops::SubAssign;
+
 use nalgebra::{DMatrix, DVector, DefaultAllocator, Dim, OMatrix, OVector, U1};
 
 use super::config::{ContinuousImpl, Formulation};
@@ -533,13 +535,15 @@ impl LoopWorkspace {
     }
 }
 
-/// Does the sampled continuous compensator stabilise the model it was designed from?
+/// Does the sampled compensator of `d` stabilise the model of `model`? (`model` and `d`
+/// are the same design for the candidate's own test; the held design against the current
+/// model for the policy of [`super::safeguard`].)
 /// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H = e1ᵀ`, the delta model's
 /// exact shift form) in feedback with the compensator as it runs
 /// (`x̂[t+1] = Φ x̂[t] + Γ y[t]`; `u[t] = Kc x̂[t+1]` or `Kc x̂[t]`): the `2n×2n`
 /// closed-loop matrix's characteristic polynomial (Faddeev–LeVerrier) must be Schur
 /// stable. Allocation-free.
-pub(crate) fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
+pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
     let n = d.fcol.len();
     let k = w.k;
     let m = &mut w.m; // row-major k×k: [[F + G u_x H, G u_c], [Γ H, Φ]]
@@ -557,11 +561,11 @@ pub(crate) fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &
     for i in 0..n {
         // F = I + Ts A (observer canonical A: first column fcol, superdiagonal ones)
         m[i * k + i] += 1.0;
-        m[i * k] += ts * d.fcol[i];
+        m[i * k] += ts * model.fcol[i];
         if i + 1 < n {
             m[i * k + i + 1] += ts;
         }
-        let gi = ts * d.g[i];
+        let gi = ts * model.g[i];
         m[i * k] += gi * ux; // G ux H, H = e1ᵀ
         for j in 0..n {
             m[i * k + n + j] = gi * uc(j);
@@ -577,4 +581,62 @@ pub(crate) fn sampled_loop_stable(d: &Design, ts: f64, imp: ContinuousImpl, w: &
         _ => poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp),
     }
     poly::schur_stable_in(&w.coef, &mut w.schur)
+}
+
+/// The fallback compensator of the continuous formulation (`docs/conventions.md`,
+/// "Safeguards"): the discrete-time LQ gain of the delta model in shift units
+/// (`F = I + Ts Fδ`, `G = Ts gδ`, the DARE of [`lq_row`] solved cold) with the model's own
+/// predictor gain `Kp = Ts kpδ` (22), written as the compensator (`Φ`, `Γ`, `Kc`) that the
+/// continuous law runs ([`lq_compensator_matrices`]); `Kf` reports `kpδ`. `false` when
+/// the DARE fails or a gain is not finite. Off the per-sample path (it allocates).
+pub(crate) fn lq_compensator(cand: &mut Design, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
+    let n = cand.fcol.len();
+    let mut l = vec![0.0; n];
+    if !lq_row(nalgebra::Dyn(n), cand.fcol.as_slice(), cand.g.as_slice(), Some(ts), rho, &mut Warm::new(n), &mut l) {
+        return false;
+    }
+    let f = shift_matrix(nalgebra::Dyn(n), cand.fcol.as_slice(), Some(ts));
+    let g = DMatrix::from_fn(n, 1, |i, _| ts * cand.g[i]);
+    let kp = DMatrix::from_fn(n, 1, |i, _| ts * cand.kp[i]);
+    let Some((phi, kc)) = lq_compensator_matrices(&f, &g, &kp, &DMatrix::from_row_slice(1, n, &l), imp) else {
+        return false;
+    };
+    cand.phi.copy_from(&phi);
+    cand.gam.copy_from(&kp.column(0));
+    cand.kc.copy_from(&kc.row(0).transpose());
+    cand.kf.copy_from(&cand.kp);
+    cand.l.copy_from_slice(&l);
+    true
+}
+
+/// The discrete LQG law `u = L m` of the filter form (21)-(22), (24) (shift units: `F`,
+/// `G`, the predictor gain `Kp` (`N × p`), `L` (`p × N`), `H = [I 0 …]`) as the
+/// compensator `x̂ ← Φ x̂ + Γ y`, `Γ = Kp`, of [`ContinuousImpl`]:
+/// - reads after the update (`u[t] = Kc x̂[t+1]`): the state is `m[t-1] = F x̂[t-1|t-1]`,
+///   `x̂[t|t-1] = (I + G L) m[t-1]`, so `Φ = (F − Kp H)(I + G L)` and `Kc = L`;
+/// - reads before (`u[t] = Kc x̂[t]`): the state is `x̂[t|t-1]` and the law the
+///   predictor-based (16), `Kc = L F`, `Φ = F + G Kc − Kp H`.
+///
+/// `(Φ, Kc)`, or `None` when an entry is not finite. The one construction for the
+/// single-channel and the p × p fallback.
+pub(crate) fn lq_compensator_matrices(
+    f: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    kp: &DMatrix<f64>,
+    l: &DMatrix<f64>,
+    imp: ContinuousImpl,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let p = g.ncols();
+    let (phi, kc) = if imp.reads_after_update() {
+        let mut fk = f.clone();
+        fk.columns_mut(0, p).sub_assign(kp); // F − Kp H
+        let n = f.nrows();
+        (fk * (DMatrix::identity(n, n) + g * l), l.clone())
+    } else {
+        let kc = l * f;
+        let mut phi = f + g * &kc;
+        phi.columns_mut(0, p).sub_assign(kp);
+        (phi, kc)
+    };
+    phi.iter().chain(kc.iter()).chain(kp.iter()).all(|v| v.is_finite()).then_some((phi, kc))
 }

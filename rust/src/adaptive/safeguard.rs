@@ -1,7 +1,7 @@
 //! The safeguards of step 3 (`docs/conventions.md`, "Safeguards"): the one policy that
-//! decides, each sample, whether the certainty-equivalence design is accepted or the
-//! last design held — for the single-channel controller and the p × p one alike, in
-//! every formulation. The controllers supply only what depends
+//! decides, each sample, whether the certainty-equivalence design is accepted, the last
+//! design held, or a fallback put in its place — for the single-channel controller and
+//! the p × p one alike, in every formulation. The controllers supply only what depends
 //! on the plant size (building the candidate, its tests, its gains), as a [`Redesign`];
 //! [`decide`] orders the steps and keeps the counts ([`Safeguards`]).
 //!
@@ -17,7 +17,21 @@
 //! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
 //!    model it was designed from — refused.
 //!
-//! A refused design keeps the last design ("hold"; `u = 0` before the first).
+//! A refused design keeps the last design ("hold"; `u = 0` before the first) as long as
+//! that design still stabilises the current model. In the continuous formulation with
+//! `p > 1` ([`Redesign::checks_hold`]) that is checked — the held compensator, sampled,
+//! in feedback with the current model — and when it fails, the design becomes the
+//! fallback: the discrete-time LQ compensator of the current model
+//! ([`super::design::lq_compensator`]), accepted once its own sampled loop is checked
+//! stable (else the hold stands). The continuous design can fail the
+//! sampled-loop test for the true model itself (the CARE design does not survive sampling
+//! at a long `Ts`), so refusals there can last the whole run, and without the check the
+//! loop would run on whatever design an early, badly determined estimate gave. The shift
+//! and delta designs are discrete-time designs of the model itself; their refusals are
+//! transient and they hold. The single-channel loop (and `p = 1`, decision for decision
+//! the same loop) holds unchecked for now: its numbers are pinned by the goldens and the
+//! NumPy reference loop, although it has the same weakness (a 5 % share of diverging
+//! runs on the plants of `tests/test_adaptive.py`'s strict xfail test).
 
 use super::config::{Config, Formulation};
 use super::controller::Safeguards;
@@ -29,6 +43,9 @@ pub(crate) enum Verdict {
     Accept,
     /// The current design stays.
     Hold,
+    /// The candidate holds the fallback compensator, checked stable with the current
+    /// model; it replaces the current design.
+    Fallback,
 }
 
 impl Verdict {
@@ -61,6 +78,18 @@ pub(crate) trait Redesign {
     fn gains(&mut self, rho: f64) -> bool;
     /// Continuous: does the candidate's sampled compensator stabilise its model?
     fn loop_stable(&mut self) -> bool;
+    /// Is there a current design (one was accepted)?
+    fn has_design(&self) -> bool;
+    /// Is a hold checked against the current model (module docs)? `p > 1`; the
+    /// single-channel loop holds unchecked for now, its numbers pinned by the goldens and
+    /// the NumPy reference loop (`tests/reference_loop.py`).
+    fn checks_hold(&self) -> bool;
+    /// Continuous: does the current design's sampled compensator stabilise the
+    /// candidate's model?
+    fn held_stable(&mut self) -> bool;
+    /// Continuous: the fallback compensator of the candidate's model into the candidate;
+    /// `false` when it cannot be built.
+    fn fallback(&mut self, rho: f64) -> bool;
 }
 
 /// Step 3 of one sample under the safeguard policy (module docs).
@@ -77,7 +106,7 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
     };
     if !r.build_model() {
         r.counts().small_hg += 1;
-        return Verdict::Hold;
+        return refused(r, form, rho);
     }
     if !r.zeros_stable() {
         r.counts().unstable_zero += 1;
@@ -86,17 +115,32 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
             if nmp_rho > 0.0 {
                 rho = nmp_rho;
             } else {
-                return Verdict::Hold;
+                return refused(r, form, rho);
             }
         }
     }
     if !r.gains(rho) {
         r.counts().riccati_failed += 1;
-        return Verdict::Hold;
+        return refused(r, form, rho);
     }
     if form == Formulation::Continuous && !r.loop_stable() {
         r.counts().unstable_loop += 1;
-        return Verdict::Hold;
+        return refused(r, form, rho);
     }
     Verdict::Accept
+}
+
+/// A refused candidate: hold the current design while it stabilises the current model
+/// (checked in the continuous formulation for `p > 1`), else the fallback once its own
+/// sampled loop is checked stable.
+#[inline(never)]
+fn refused<R: Redesign>(r: &mut R, form: Formulation, rho: f64) -> Verdict {
+    if form != Formulation::Continuous || !r.checks_hold() || !r.has_design() || r.held_stable() {
+        return Verdict::Hold;
+    }
+    if r.fallback(rho) && r.loop_stable() {
+        Verdict::Fallback
+    } else {
+        Verdict::Hold
+    }
 }

@@ -342,7 +342,7 @@ impl MimoController {
 
     /// Build the candidate design from `Θ̂`; `true` when it replaces the current one (the
     /// policy of [`safeguard`], the single-channel loop's). Allocation-free for ARX models
-    /// with `p ≤ 2` (the per-sample hot path).
+    /// with `p ≤ 2` (the per-sample hot path) but for the continuous fallback.
     #[inline(always)]
     fn redesign(&mut self, o: CDims) -> bool {
         safeguard::decide(&mut Step { c: self, o }).replaces()
@@ -670,7 +670,29 @@ impl Redesign for Step<'_> {
     fn loop_stable(&mut self) -> bool {
         let c = &mut *self.c;
         let b = &c.cfg.base;
-        design::sampled_loop_stable(&c.candidate, b.ts, b.continuous_impl, &mut c.loop_ws)
+        design::sampled_loop_stable(&c.candidate, &c.candidate, b.ts, b.continuous_impl, &mut c.loop_ws)
+    }
+
+    #[inline(always)]
+    fn has_design(&self) -> bool {
+        self.c.have_design
+    }
+
+    /// `p > 1`: for `p = 1` the loop is the single-channel one, decision for decision.
+    #[inline(always)]
+    fn checks_hold(&self) -> bool {
+        self.o.p > 1
+    }
+
+    fn held_stable(&mut self) -> bool {
+        let c = &mut *self.c;
+        let b = &c.cfg.base;
+        design::sampled_loop_stable(&c.candidate, &c.design, b.ts, b.continuous_impl, &mut c.loop_ws)
+    }
+
+    fn fallback(&mut self, rho: f64) -> bool {
+        let c = &mut *self.c;
+        design::lq_compensator(&mut c.candidate, rho, c.cfg.base.ts, c.cfg.base.continuous_impl)
     }
 
 }

@@ -14,7 +14,7 @@
 use nalgebra::DMatrix;
 
 use super::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
-use crate::adaptive::design::zoh_integral;
+use crate::adaptive::design::{lq_compensator_matrices, zoh_integral};
 use crate::adaptive::{ContinuousImpl, Formulation};
 use crate::riccati;
 
@@ -379,14 +379,16 @@ pub(crate) fn continuous_design(
     true
 }
 
-/// Does the sampled continuous compensator stabilise the model it was designed from?
+/// Does the sampled compensator of `d` stabilise the model of `model` (the same design for
+/// the candidate's own test; the held design against the current model for the policy of
+/// [`crate::adaptive::safeguard`])?
 /// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H`) in feedback with
 /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` (zoh-direct) or `Kc x̂[t]` (zoh):
 /// the `2N × 2N` closed-loop matrix must have its spectrum in the unit disc.
-pub(crate) fn sampled_loop_stable(d: &MDesign, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
+pub(crate) fn sampled_loop_stable(model: &MDesign, d: &MDesign, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
     let (p, nn) = (d.p, d.nn);
-    let f = d.shift_matrix(Some(ts));
-    let g = from_row_major(nn, p, &d.g, ts);
+    let f = model.shift_matrix(Some(ts));
+    let g = from_row_major(nn, p, &model.g, ts);
     let phi = from_row_major(nn, nn, &d.phi, 1.0);
     let gam = from_row_major(nn, p, &d.gam, 1.0);
     let kc = from_row_major(p, nn, &d.kc, 1.0);
@@ -402,6 +404,30 @@ pub(crate) fn sampled_loop_stable(d: &MDesign, ts: f64, imp: ContinuousImpl, spe
     let mut rm = vec![0.0; k * k];
     to_row_major(&m, &mut rm);
     spectrum_inside(&rm, k, Region::Disc(1.0), spec)
+}
+
+/// The fallback compensator of the continuous formulation (`docs/mimo.md`, "Safeguards"):
+/// the discrete-time LQ gain of the delta model in shift units ([`lq_gain`], solved
+/// cold) with the model's own predictor gain `Kp = Ts Kpδ` (22), as the compensator
+/// (`Φ`, `Γ`, `Kc`) of [`lq_compensator_matrices`]; `Kf` reports `Kpδ`. `false` when the
+/// DARE fails or a gain is not finite.
+pub(crate) fn lq_compensator(cand: &mut MDesign, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
+    let (p, nn) = (cand.p, cand.nn);
+    if !lq_gain(cand, Some(ts), rho, &mut MWarm::new(nn)) {
+        return false;
+    }
+    let f = cand.shift_matrix(Some(ts));
+    let g = from_row_major(nn, p, &cand.g, ts);
+    let kp = from_row_major(nn, p, &cand.kp, ts);
+    let Some((phi, kc)) = lq_compensator_matrices(&f, &g, &kp, &from_row_major(p, nn, &cand.l, 1.0), imp) else {
+        return false;
+    };
+    to_row_major(&phi, &mut cand.phi);
+    to_row_major(&kp, &mut cand.gam);
+    to_row_major(&kc, &mut cand.kc);
+    cand.kf.copy_from_slice(&cand.kp);
+    cand.cheap = false;
+    true
 }
 
 #[cfg(test)]
