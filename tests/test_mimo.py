@@ -368,3 +368,35 @@ def test_continuous_loop_does_not_diverge_on_minimum_phase_plants(p):
         assert np.all(r.var < 1.0), (seed, r.var, r.safeguards)
         refused += r.safeguards["unstable_loop"]
     assert refused > 1000  # the case in question: long runs of refused designs
+
+
+def test_a_held_design_that_fails_the_current_model_gives_way_to_the_lq_fallback():
+    # the rule itself, with fixed estimates: a design accepted for one model is held when
+    # the next model's CARE design fails the sampled-loop test; it does not stabilise that
+    # model, so the LQ compensator of the model takes its place (the reference loop's
+    # construction, tests/reference_loop_mimo.py)
+    Ts, rho = 0.5, 1e-2
+
+    def theta(seed):
+        al, be, _ = _minimum_phase_plant(2, seed).delta_parameters()
+        return mimo._join_theta(np.asarray(al), np.asarray(be), NONE)
+
+    ctl = mimo.MimoAdaptiveController(2, form="continuous", Ts=Ts, rho=rho, estimate=False, warmup=0,
+                                      theta0=theta(2))
+    ctl.step(np.zeros(2))
+    assert ctl.has_design and ctl.safeguards["unstable_loop"] == 0
+    held = ctl.control_gain
+    current = theta(0)
+    ctl.set_theta(current)
+    ctl.step(np.zeros(2))
+    assert ctl.safeguards["unstable_loop"] == 1
+    Tt = current.T
+    F = ref.companion(np.array([Tt[:, 2 * k:2 * k + 2] for k in range(2)]))
+    G = np.concatenate([Tt[:, 4 + 2 * k:6 + 2 * k] for k in range(2)])
+    cbin = np.concatenate([np.eye(2) * 2 / Ts, np.eye(2) / Ts**2])
+    Kp = cbin - np.concatenate([Tt[:, 2 * k:2 * k + 2] for k in range(2)])
+    H = np.eye(2, 4)
+    fb = ref.lq_compensator(F, G, Kp, H, rho, Ts, "zoh-direct")
+    assert ref.sampled_loop_stable(F, G, H, fb, Ts, "zoh-direct")
+    np.testing.assert_allclose(ctl.control_gain, fb[2], rtol=1e-8, atol=1e-10)
+    assert not np.allclose(ctl.control_gain, held)
