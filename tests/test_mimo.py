@@ -340,3 +340,63 @@ def test_readme_multivariable_example_runs():
     ns: dict = {"lqgltr": lqgltr}
     exec(compile(code, "README.md", "exec"), ns)
     assert np.all(np.abs(ns["r"].var - 0.01) < 0.003)
+
+
+def _minimum_phase_plant(p, seed):
+    # a random minimum-phase p × p ARX plant of order 2 at Ts = 0.5: poles near
+    # -0.53 ± 0.37j on each channel, det B(z) = det B1 · Π (z - z_i), z_i in (-0.7, 0.7)
+    rng = np.random.default_rng(seed)
+    pole = -0.53 + 0.37j
+    A = np.stack([-2 * pole.real * np.eye(p) + 0.05 * rng.standard_normal((p, p)), abs(pole) ** 2 * np.eye(p)])
+    B1 = np.eye(p) + 0.3 * rng.standard_normal((p, p))
+    Z = np.diag(rng.uniform(-0.7, 0.7, p))
+    return mimo.MimoARMAX(A, np.stack([B1, -B1 @ Z]), None, 0.01 * np.eye(p), 0.5)
+
+
+@pytest.mark.parametrize("p", [2, 3])
+def test_continuous_loop_does_not_diverge_on_minimum_phase_plants(p):
+    # At Ts = 0.5 the CARE design (32)-(36) of these plants often fails the sampled-loop
+    # test, the true model's too, so unstable_loop refuses designs for most of the run; a
+    # held design that no longer stabilises the current model gives way to the checked LQ
+    # fallback (docs/conventions.md, "Safeguards"). Holding whatever the first, badly
+    # determined estimates gave diverged in 4 of these 12 runs for p = 2 and 6 for p = 3.
+    refused = 0
+    for seed in range(12):
+        plant = _minimum_phase_plant(p, seed)
+        assert plant.is_minimum_phase() and plant.is_stable()
+        r = lqgltr.simulate(plant, form="continuous", N=1000, seed=seed, rho=1e-2)  # DivergenceError fails
+        assert np.all(r.var < 1.0), (seed, r.var, r.safeguards)
+        refused += r.safeguards["unstable_loop"]
+    assert refused > 1000  # the case in question: long runs of refused designs
+
+
+def test_a_held_design_that_fails_the_current_model_gives_way_to_the_lq_fallback():
+    # the rule itself, with fixed estimates: a design accepted for one model is held when
+    # the next model's CARE design fails the sampled-loop test; it does not stabilise that
+    # model, so the LQ compensator of the model takes its place (the reference loop's
+    # construction, tests/reference_loop_mimo.py)
+    Ts, rho = 0.5, 1e-2
+
+    def theta(seed):
+        al, be, _ = _minimum_phase_plant(2, seed).delta_parameters()
+        return mimo._join_theta(np.asarray(al), np.asarray(be), NONE)
+
+    ctl = mimo.MimoAdaptiveController(2, form="continuous", Ts=Ts, rho=rho, estimate=False, warmup=0,
+                                      theta0=theta(2))
+    ctl.step(np.zeros(2))
+    assert ctl.has_design and ctl.safeguards["unstable_loop"] == 0
+    held = ctl.control_gain
+    current = theta(0)
+    ctl.set_theta(current)
+    ctl.step(np.zeros(2))
+    assert ctl.safeguards["unstable_loop"] == 1
+    Tt = current.T
+    F = ref.companion(np.array([Tt[:, 2 * k:2 * k + 2] for k in range(2)]))
+    G = np.concatenate([Tt[:, 4 + 2 * k:6 + 2 * k] for k in range(2)])
+    cbin = np.concatenate([np.eye(2) * 2 / Ts, np.eye(2) / Ts**2])
+    Kp = cbin - np.concatenate([Tt[:, 2 * k:2 * k + 2] for k in range(2)])
+    H = np.eye(2, 4)
+    fb = ref.lq_compensator(F, G, Kp, H, rho, Ts, "zoh-direct")
+    assert ref.sampled_loop_stable(F, G, H, fb, Ts, "zoh-direct")
+    np.testing.assert_allclose(ctl.control_gain, fb[2], rtol=1e-8, atol=1e-10)
+    assert not np.allclose(ctl.control_gain, held)
