@@ -555,14 +555,18 @@ def test_loop_config_defaults_are_the_cores():
         assert getattr(cfg, name) == value, name
     assert lqgltr.LoopConfig(form="continuous").rho == _core.loop_defaults("continuous")["rho"] > 0
     assert lqgltr.LoopConfig(form="shift").rho == 0.0
-    # the signatures refer to the same values
+    # the signatures show the same values (their defaults stand for "not given": the
+    # config's value, or the default without one)
     import inspect
+
+    from lqgltr.config import shown
     sig = inspect.signature(lqgltr.simulate).parameters
     for name in ("P0", "forgetting", "warmup", "excitation", "hg_min", "nmp_rho", "continuous_impl", "method"):
-        assert sig[name].default == getattr(DEFAULTS, name), name
+        assert shown(sig[name].default) == getattr(DEFAULTS, name), name
+        assert repr(sig[name].default) == repr(getattr(DEFAULTS, name)), name
     sig = inspect.signature(lqgltr.AdaptiveController.__new__).parameters
     for name in ("form", "Ts", "order", "P0", "warmup", "mu"):
-        assert sig[name].default == getattr(DEFAULTS, name), name
+        assert shown(sig[name].default) == getattr(DEFAULTS, name), name
 
 
 def test_loop_config_takes_a_time_base_and_checks_at_construction():

@@ -48,6 +48,7 @@ from . import adaptive as _adaptive
 from ._validate import _index, _positive_scalar, _range_len
 from .adaptive import monte_carlo, simulate
 from .armax import ARMAX
+from .config import LoopConfig, merged, shown
 from .errors import (
     InputError,
     InvalidParameterError,
@@ -74,9 +75,11 @@ MANIFEST_KEY = b"lqgltr.part"
 
 _SIM_PARAMS = inspect.signature(simulate).parameters
 #: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
-#: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones).
-KEYWORDS = tuple(p for p in _SIM_PARAMS if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps"))
-_DEFAULTS = {p: _SIM_PARAMS[p].default for p in KEYWORDS}
+#: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones and
+#: ``config``, which is an argument of :func:`sweep` itself).
+KEYWORDS = tuple(p for p in _SIM_PARAMS
+                 if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps", "config"))
+_DEFAULTS = {p: shown(_SIM_PARAMS[p].default) for p in KEYWORDS}
 
 #: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`).
 SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "saturated",
@@ -318,7 +321,7 @@ class _Chunk:
 class _Study:
     """A validated study: points, seeds, schema and the spec document."""
 
-    def __init__(self, plant, grid, seeds, fixed, chunk):
+    def __init__(self, plant, grid, seeds, fixed, chunk, config=None):
         from . import __version__
 
         self.version = __version__
@@ -330,6 +333,8 @@ class _Study:
         if self.multi:
             raw_points = [dict(plant=name, **p) for name in plants for p in raw_points]
         self.axes = list(dict.fromkeys(k for p in raw_points for k in p))
+        if config is not None:
+            raw_points, self.fixed = self._with_config(config, raw_points)
         self.kinds = {a: _axis_kind([p.get(a) for p in raw_points]) for a in self.axes}
         self.points = raw_points  # values as given: the column type does not change what runs
         self.functions: dict = {}  # plant name -> name of the function Ts -> plant (informative)
@@ -359,6 +364,14 @@ class _Study:
                                      f"one of {', '.join(KEYWORDS)}" + _hint(k))
             out[k] = _canonical(k, v)
         return out
+
+    def _with_config(self, config: Any, points: list) -> tuple[list, dict]:
+        """The points and fixed keywords of a study on ``config``: its settings are fixed
+        keywords but for those given as fixed keywords and the grid's axes (a point that
+        leaves an axis out runs the config's value, which its cell then shows)."""
+        own = {k: _canonical(k, v) for k, v in merged(config, {}).to_dict().items() if k not in self.fixed}
+        points = [dict(p, **{a: own[a] for a in self.axes if a in own and a not in p}) for p in points]
+        return points, {**{k: v for k, v in own.items() if k not in self.axes}, **self.fixed}
 
     def _plants(self, plant: Any) -> tuple[dict, bool]:
         from .interop import as_model
@@ -1048,6 +1061,7 @@ def sweep(
     chunk: Optional[int] = None,
     progress: Union[bool, Callable[[int, int], None]] = True,
     threads: Optional[int] = None,
+    config: Optional[LoopConfig] = None,
     **fixed: Any,
 ) -> pd.DataFrame:
     """Run the adaptive loop over a grid of configurations × seeds; one row per run.
@@ -1114,6 +1128,13 @@ def sweep(
         ``progress(done, total)`` after each chunk.
     threads : int, optional
         Rust threads per chunk (default: all cores locally, 1 per Dask task).
+    config : lqgltr.LoopConfig, optional
+        The loop's settings at every point: a fixed keyword replaces the config's field,
+        and a grid axis replaces it at each point (``dataclasses.replace``: the merged
+        settings are checked as a new :class:`~lqgltr.LoopConfig`). A point of a list
+        that leaves an axis out runs the config's value, which its cell shows. The study
+        is the one of the config's fields as fixed keywords (the same table, and either
+        resumes the other's ``out``).
     **fixed
         Keywords applied at every point (not columns of the result).
 
@@ -1160,7 +1181,7 @@ def sweep(
     >>> df.shape
     (80, 15)
     """
-    study = _Study(plant, grid, seeds, fixed, chunk)
+    study = _Study(plant, grid, seeds, fixed, chunk, config)
     if threads is not None:
         threads = _index("threads", threads)  # its range is checked by the core
     if client is not None:

@@ -25,7 +25,9 @@ regulator, bit for bit.
 Sign convention (``docs/conventions.md``): ``u = Kc x̂`` with the minus sign inside ``Kc``.
 
 The loop's settings are one value, :class:`lqgltr.LoopConfig` (:mod:`lqgltr.config`),
-whose defaults are the Rust core's (``lqgltr.config.DEFAULTS``). For what the paper
+which :func:`simulate`, :func:`monte_carlo` and :class:`AdaptiveController` take as
+``config`` (a setting given as a keyword as well replaces the config's), and whose
+defaults are the Rust core's (``lqgltr.config.DEFAULTS``). For what the paper
 leaves open they are ``theta0 = 0``, ``P0 = 100 I``, forgetting factor 1 and
 ``warmup = 10`` samples of a unit-variance probing input before the controller is
 switched on (without it ``b̂`` cannot leave ``θ0 = 0``); the variance window is
@@ -72,10 +74,19 @@ from . import mimo as _mimo
 from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
 from .armax import ARMAX
-from .config import DEFAULTS, LoopConfig
+from .config import (
+    FIELDS,
+    UNSET,
+    UNSET_CONTROLLER_TS,
+    LoopConfig,
+    controller_config,
+    given,
+    merged,
+    run_config,
+)
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
-from .timebase import TimeBase, _resolve_ts
+from .timebase import TimeBase
 
 __all__ = [
     "AdaptiveController",
@@ -89,7 +100,6 @@ __all__ = [
 MAX_ORDER = _core.LOOP_MAX_ORDER
 MAX_SEEDS = _MAX_SEEDS
 MAX_THREADS = _core.MAX_THREADS
-_LOOP_FIELDS = tuple(LoopConfig.__dataclass_fields__)
 
 
 def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, float]:
@@ -147,8 +157,9 @@ def _check_plant(plant: Any) -> None:
 def _mimo_keywords(kw: dict) -> dict:
     """The keywords for the multivariable loop (``docs/mimo.md``): the set point, load and
     offset term and the predictor law are single-channel features; anything but their
-    defaults is refused."""
-    kw = dict(kw)
+    defaults is refused (a ``config`` is checked by the multivariable loop). The loop
+    settings not given are left out: the multivariable loop has the same defaults."""
+    kw = {k: v for k, v in kw.items() if k not in FIELDS or k in given(kw)}
     for name, default in (("controller", "filter"), ("offset", False), ("r", 0.0), ("load", 0.0)):
         v = kw.pop(name, default)
         plain = v is None or (
@@ -250,38 +261,47 @@ class SimulationResult:
 
 def simulate(
     plant: Any,
-    form: Union[str, TimeBase] = DEFAULTS.form,
-    Ts: Optional[float] = None,
+    form: Union[str, TimeBase] = UNSET.form,
+    Ts: Optional[float] = UNSET.Ts,
     N: int = 300,
-    order: int = DEFAULTS.order,
-    rho: Optional[float] = None,
+    order: int = UNSET.order,
+    rho: Optional[float] = UNSET.rho,
     seed: int = 0,
     noise: Optional[np.ndarray] = None,
-    theta0: Optional[Sequence[float]] = DEFAULTS.theta0,
-    P0: float = DEFAULTS.P0,
-    forgetting: float = DEFAULTS.forgetting,
+    theta0: Optional[Sequence[float]] = UNSET.theta0,
+    P0: float = UNSET.P0,
+    forgetting: float = UNSET.forgetting,
     *,
-    method: str = DEFAULTS.method,
-    nc: int = DEFAULTS.nc,
-    mu: float = DEFAULTS.mu,
+    config: Optional[LoopConfig] = None,
+    method: str = UNSET.method,
+    nc: int = UNSET.nc,
+    mu: float = UNSET.mu,
     window: Optional[tuple[int, int]] = None,
     trajectories: bool = True,
     decimate: int = 1,
-    u_max: Optional[float] = DEFAULTS.u_max,
-    hg_min: float = DEFAULTS.hg_min,
-    warmup: int = DEFAULTS.warmup,
-    excitation: float = DEFAULTS.excitation,
-    estimate: bool = DEFAULTS.estimate,
-    continuous_impl: str = DEFAULTS.continuous_impl,
-    nmp_rho: float = DEFAULTS.nmp_rho,
+    u_max: Optional[float] = UNSET.u_max,
+    hg_min: float = UNSET.hg_min,
+    warmup: int = UNSET.warmup,
+    excitation: float = UNSET.excitation,
+    estimate: bool = UNSET.estimate,
+    continuous_impl: str = UNSET.continuous_impl,
+    nmp_rho: float = UNSET.nmp_rho,
     sigma2: Optional[float] = None,
     substeps: int = 20,
-    controller: str = DEFAULTS.controller,
-    offset: bool = DEFAULTS.offset,
+    controller: str = UNSET.controller,
+    offset: bool = UNSET.offset,
     r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
 ) -> Union[SimulationResult, _mimo.MimoSimulationResult]:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
+
+    The loop's settings are one :class:`LoopConfig`, ``config``; each of them (``form``
+    … ``offset``, the fields of :class:`LoopConfig`) given as a keyword as well replaces
+    the config's, as ``dataclasses.replace`` does (so the result is checked as a new
+    :class:`LoopConfig`): ``simulate(plant, config=cfg, rho=1e-3)`` runs ``cfg`` with
+    ``rho = 1e-3``, bit for bit the run ``simulate(plant, **cfg.to_dict(), rho=1e-3)``.
+    Without ``config`` the keywords given and the :class:`LoopConfig` defaults (shown in
+    the signature) make it.
 
     Parameters
     ----------
@@ -299,8 +319,8 @@ def simulate(
         Formulation of estimator and design (sections 3-6 of the paper); a
         :class:`~lqgltr.TimeBase` may carry ``Ts`` as well.
     Ts : float, optional
-        Sampling period; defaults to the time base's or ``plant.Ts`` and must agree
-        with both.
+        Sampling period; defaults to the config's, else the time base's or ``plant.Ts``,
+        and must agree with both.
     N : int
         Number of samples.
     order : int
@@ -320,6 +340,9 @@ def simulate(
         Initial covariance ``P0 I``.
     forgetting : float
         Forgetting factor ``λ ∈ (0, 1]``.
+    config : LoopConfig, optional
+        The loop's settings; the settings given as keywords replace its fields. Its
+        ``Ts`` must be the plant's, if the plant has one.
     method : {"rls", "rplr", "rpem"}
         Estimator; RPLR/RPEM estimate ARMAX models with ``nc > 0``.
     nc : int
@@ -383,20 +406,17 @@ def simulate(
         ``u[t] + v[t]``; the estimator and ``u`` are the controller's own), given like
         ``r``. Default 0.
 
-    The loop's settings (``form`` … ``nmp_rho``) are those of :class:`LoopConfig`, whose
-    defaults the signature shows; ``simulate(plant, **cfg.to_dict())`` runs a
-    :class:`LoopConfig` ``cfg``.
-
     Returns
     -------
     SimulationResult
-        ``.config`` is the run's :class:`LoopConfig`.
+        ``.config`` is the run's :class:`LoopConfig` (``config`` with the keywords
+        given replacing its fields).
 
     Raises
     ------
     lqgltr.InvalidParameterError, lqgltr.ShapeError, lqgltr.NonFiniteError
         Bad arguments (unknown form, ``N <= 0``, window outside the run, wrong noise
-        length, ...).
+        length, a ``config`` that is not a :class:`LoopConfig`, ...).
     KeyboardInterrupt
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
@@ -404,11 +424,7 @@ def simulate(
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
         return _mimo.simulate(**_mimo_keywords(locals()))
     _check_plant(plant)
-    ts = _resolve_ts(Ts, form, _plant_ts(plant))
-    cfg = LoopConfig(form=form, Ts=ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
-                     P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
-                     warmup=warmup, excitation=excitation, continuous_impl=continuous_impl,
-                     controller=controller, offset=offset)
+    cfg = run_config(config, given(locals()), _plant_ts(plant))
     N = _index("N", N)
     ref, ld = _signal("r", r, N), _signal("load", load, N)
     win = _window(window, N)
@@ -481,6 +497,8 @@ class MonteCarloResult:
     seed_safeguards : dict
         Safeguard counts per seed: name → ``(S,)`` ndarray of uint64 (the names of
         ``safeguards``, which is their sum).
+    config : LoopConfig
+        The configuration of every run (``None`` only for a result built by hand).
     """
 
     seeds: np.ndarray
@@ -493,6 +511,7 @@ class MonteCarloResult:
     window: tuple
     N: int
     seed_safeguards: dict = field(default_factory=dict)
+    config: Optional[LoopConfig] = field(default=None, repr=False)
 
     def __repr__(self) -> str:
         events = {k: v for k, v in self.safeguards.items() if v}
@@ -548,23 +567,21 @@ class MonteCarloResult:
 
 
 def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
-                      threads: Optional[int], kwargs: dict) -> tuple:
+                      threads: Optional[int], kwargs: dict, config: Optional[LoopConfig] = None) -> tuple:
     """The arguments of ``_core.monte_carlo`` from those of :func:`monte_carlo`:
-    ``(plant, config, N, sigma, window, seeds, threads)``, converted and named here;
-    their meaning is checked by the core (``_core.check_monte_carlo``)."""
+    ``(plant, config, N, sigma, window, seeds, threads, r, load)``, converted and named
+    here; their meaning is checked by the core (``_core.check_monte_carlo``)."""
     kwargs = dict(kwargs)
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    Ts = kwargs.pop("Ts", None)
     sigma2 = kwargs.pop("sigma2", None)
     r, load = kwargs.pop("r", None), kwargs.pop("load", None)
-    unknown = set(kwargs) - set(_LOOP_FIELDS)
+    unknown = set(kwargs) - set(FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
     _check_plant(plant)
-    form = kwargs.pop("form", DEFAULTS.form)
-    cfg = LoopConfig(form=form, Ts=_resolve_ts(Ts, form, _plant_ts(plant)), **kwargs)
+    cfg = run_config(config, given(kwargs), _plant_ts(plant))
     pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
     N = _index("N", N)
     win = _window(window, N)
@@ -582,16 +599,18 @@ def monte_carlo(
     *,
     N: int = 300,
     threads: Optional[int] = None,
+    config: Optional[LoopConfig] = None,
     **kwargs: Any,
 ) -> Union[MonteCarloResult, _mimo.MimoMonteCarloResult]:
     """Run :func:`simulate` for every seed, in parallel over all cores.
 
     Each seed's run depends on the seed alone, so the result is identical for any
-    ``threads``. Keyword arguments are those of :func:`simulate`: the fields of
-    :class:`LoopConfig` (``form``, ``order``, ``rho``, ``theta0``, ``P0``,
-    ``forgetting``, ``controller``, ``offset``, ...), ``Ts``, ``sigma2``, and the set
-    point ``r`` and load disturbance ``load`` (the same in every run; not ``noise``).
-    Every argument is checked before any thread starts.
+    ``threads``. Keyword arguments are those of :func:`simulate`: ``config`` and the
+    fields of :class:`LoopConfig` (``form``, ``Ts``, ``order``, ``rho``, ``theta0``,
+    ``P0``, ``forgetting``, ``controller``, ``offset``, ...), which replace the config's
+    as in :func:`simulate`, ``sigma2``, and the set point ``r`` and load disturbance
+    ``load`` (the same in every run; not ``noise``). Every argument is checked before
+    any thread starts.
 
     Parameters
     ----------
@@ -609,10 +628,15 @@ def monte_carlo(
         Samples per run.
     threads : int, optional
         Worker threads (default: all cores).
+    config : LoopConfig, optional
+        The loop's settings, as in :func:`simulate`.
+    **kwargs
+        The other keywords of :func:`simulate`, above.
 
     Returns
     -------
     MonteCarloResult
+        ``.config`` is the runs' :class:`LoopConfig`.
 
     Raises
     ------
@@ -630,8 +654,9 @@ def monte_carlo(
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
-        return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, **_mimo_keywords(kwargs))
-    args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs)
+        return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, config=config,
+                                 **_mimo_keywords(kwargs))
+    args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
     pd, cfg, N, sigma, win, seed_list, threads, ref, ld = args
     r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads, ref, ld)
     return MonteCarloResult(
@@ -646,6 +671,7 @@ def monte_carlo(
         window=win,
         N=N,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()},
+        config=cfg,
     )
 
 
@@ -665,16 +691,22 @@ class AdaptiveController(_core._AdaptiveController):
     :meth:`to_control` wraps the controller as a python-control system whose state is
     that vector. Pickling stores the same fields as a versioned blob.
 
+    The settings are one :class:`LoopConfig`, ``config``; each of them given as a
+    keyword as well replaces the config's, as in :func:`simulate`
+    (``AdaptiveController(config=cfg)`` is ``AdaptiveController.from_config(cfg)``).
+
     Parameters
     ----------
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
     Ts : float
-        Sampling period (default ``DEFAULTS.Ts``, or the time base's).
+        Sampling period (default the config's, else the time base's, else
+        ``DEFAULTS.Ts``).
     order, nc, method, rho, mu, forgetting, P0, theta0, estimate
-        As in :func:`simulate` and :class:`LoopConfig`
-        (:meth:`AdaptiveController.from_config` takes a :class:`LoopConfig`).
+        As in :func:`simulate` and :class:`LoopConfig`.
     hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho, controller, offset
         As in :func:`simulate` and :class:`LoopConfig`.
+    config : LoopConfig, optional
+        The settings; those given as keywords replace its fields.
     seed : int
         Seeds the warm-up probing input.
     p : int
@@ -708,53 +740,45 @@ class AdaptiveController(_core._AdaptiveController):
 
     def __new__(
         cls,
-        form: Union[str, TimeBase] = DEFAULTS.form,
-        Ts: Optional[float] = DEFAULTS.Ts,
-        order: int = DEFAULTS.order,
+        form: Union[str, TimeBase] = UNSET.form,
+        Ts: Optional[float] = UNSET_CONTROLLER_TS,
+        order: int = UNSET.order,
         *,
-        nc: int = DEFAULTS.nc,
-        method: str = DEFAULTS.method,
-        rho: Optional[float] = None,
-        mu: float = DEFAULTS.mu,
-        forgetting: float = DEFAULTS.forgetting,
-        P0: float = DEFAULTS.P0,
-        theta0: Optional[Sequence[float]] = DEFAULTS.theta0,
-        estimate: bool = DEFAULTS.estimate,
-        hg_min: float = DEFAULTS.hg_min,
-        u_max: Optional[float] = DEFAULTS.u_max,
-        warmup: int = DEFAULTS.warmup,
-        excitation: float = DEFAULTS.excitation,
-        continuous_impl: str = DEFAULTS.continuous_impl,
-        nmp_rho: float = DEFAULTS.nmp_rho,
-        controller: str = DEFAULTS.controller,
-        offset: bool = DEFAULTS.offset,
+        config: Optional[LoopConfig] = None,
+        nc: int = UNSET.nc,
+        method: str = UNSET.method,
+        rho: Optional[float] = UNSET.rho,
+        mu: float = UNSET.mu,
+        forgetting: float = UNSET.forgetting,
+        P0: float = UNSET.P0,
+        theta0: Optional[Sequence[float]] = UNSET.theta0,
+        estimate: bool = UNSET.estimate,
+        hg_min: float = UNSET.hg_min,
+        u_max: Optional[float] = UNSET.u_max,
+        warmup: int = UNSET.warmup,
+        excitation: float = UNSET.excitation,
+        continuous_impl: str = UNSET.continuous_impl,
+        nmp_rho: float = UNSET.nmp_rho,
+        controller: str = UNSET.controller,
+        offset: bool = UNSET.offset,
         seed: int = 0,
         p: int = 1,
     ) -> Any:  # an AdaptiveController; for p > 1 a MimoAdaptiveController
+        settings = given(locals())
         if _index("p", p) != 1:  # p channels: the multivariable controller (docs/mimo.md)
-            if controller != "filter" or offset:
+            if settings.get("controller", "filter") != "filter" or settings.get("offset", False):
                 raise InvalidParameterError(
                     "the multivariable controller (p > 1) has the filter-based law and no offset term only"
                 )
-            return _mimo.MimoAdaptiveController(p, form, Ts, order, nc=nc, method=method, rho=rho, mu=mu,
-                                                forgetting=forgetting, P0=P0, theta0=theta0, estimate=estimate,
-                                                hg_min=hg_min, u_max=u_max, warmup=warmup, excitation=excitation,
-                                                continuous_impl=continuous_impl, nmp_rho=nmp_rho, seed=seed)
-        if Ts is None:
-            raise InvalidParameterError("Ts must be a real number, got None")
-        if Ts is DEFAULTS.Ts and isinstance(form, TimeBase) and form.Ts is not None:
-            Ts = None  # not given: the time base's
-        cfg = LoopConfig(form=form, Ts=Ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
-                         P0=P0, theta0=theta0, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
-                         warmup=warmup, excitation=excitation, continuous_impl=continuous_impl,
-                         controller=controller, offset=offset)
-        return cls.from_config(cfg, seed=seed)
+            settings.pop("controller", None)
+            settings.pop("offset", None)
+            return _mimo.MimoAdaptiveController(p, config=config, seed=seed, **settings)
+        return cls.from_config(controller_config(config, settings), seed=seed)
 
     @classmethod
     def from_config(cls, config: LoopConfig, seed: int = 0) -> AdaptiveController:
         """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input)."""
-        if not isinstance(config, LoopConfig):
-            raise InvalidParameterError(f"config must be an lqgltr.LoopConfig, got {type(config).__name__}")
+        config = merged(config, {})  # a LoopConfig, or the typed error
         seed = _index("seed", seed)
         self = super().__new__(cls, config, seed)
         self._config = config

@@ -4,7 +4,10 @@ Every setting of the certainty-equivalence loop (paper section 6;
 ``docs/conventions.md``, "The adaptive loop (section 6): one sample") in one frozen
 dataclass.  Its defaults are the Rust core's (``Config::new``, read once through
 ``_core.loop_defaults``): nothing in Python restates them.  :data:`DEFAULTS` is the
-default configuration; function signatures refer to it (``P0=DEFAULTS.P0``).
+default configuration. :func:`lqgltr.simulate`, :func:`lqgltr.monte_carlo`,
+:func:`lqgltr.sweep` and the controllers take a configuration as ``config``; a setting
+given as a keyword as well replaces the config's field (:func:`merged`), and a setting
+not given is marked by its default, :data:`UNSET` (shown as the field's default).
 
 Layers: ``LoopConfig.__post_init__`` only converts (integers through
 ``operator.index``, real numbers to ``float``, ``theta0`` to a tuple) and names the
@@ -20,15 +23,17 @@ and leave every check of meaning to the core.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Sequence, Union
+from types import SimpleNamespace
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _core
 from ._validate import _index, _real, _real_array
 from .errors import InvalidParameterError
-from .timebase import TimeBase
+from .timebase import TimeBase, _resolve_ts
 
 __all__ = ["LoopConfig", "DEFAULTS"]
 
@@ -164,7 +169,8 @@ class LoopConfig:
         return 2 * self.order + self.nc + int(self.offset)
 
     def to_dict(self) -> dict:
-        """The settings as a dict (the keyword arguments of :func:`lqgltr.simulate`)."""
+        """The settings as a dict (keyword arguments of :func:`lqgltr.simulate`, which
+        also takes the configuration itself, ``config=``)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def __getitem__(self, key: str) -> Any:
@@ -176,3 +182,83 @@ class LoopConfig:
 
 #: The default configuration (the core's defaults; ``rho`` for the default form).
 DEFAULTS = LoopConfig()
+
+
+# ---------------------------------------------------------------- a config and keywords
+
+#: The names of the loop's settings, the fields of :class:`LoopConfig`.
+FIELDS = tuple(f.name for f in fields(LoopConfig))
+
+
+class _Unset:
+    """The default of a loop setting's keyword in :func:`lqgltr.simulate`,
+    :func:`lqgltr.monte_carlo` and the controllers: not given, so the value is the
+    ``config`` argument's, or the :class:`LoopConfig` default without one. It shows as
+    that default in the signature."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+
+#: ``UNSET.<field>``: the default of that setting's keyword (not given), shown as the
+#: field's default.
+UNSET = SimpleNamespace(**{f.name: _Unset(f.default) for f in fields(LoopConfig)})
+#: The controllers' ``Ts`` not given: shown as ``DEFAULTS.Ts`` (a time base's ``Ts``
+#: takes its place; ``Ts=None`` given is refused).
+UNSET_CONTROLLER_TS: Any = _Unset(_CORE["Ts"])
+
+
+def shown(default: Any) -> Any:
+    """The value a keyword's default stands for: an unset setting's field default, or
+    the default itself."""
+    return default.value if isinstance(default, _Unset) else default
+
+
+def given(values: Mapping[str, Any]) -> dict:
+    """The loop settings among ``values`` (a function's keywords) that the caller gave,
+    in field order."""
+    return {k: values[k] for k in FIELDS if k in values and not isinstance(values[k], _Unset)}
+
+
+def merged(config: Any, settings: Mapping[str, Any]) -> LoopConfig:
+    """``config`` with the ``settings`` given beside it replaced, checked as a new
+    :class:`LoopConfig` (``dataclasses.replace``).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``config`` is not a :class:`LoopConfig`.
+    """
+    if not isinstance(config, LoopConfig):
+        raise InvalidParameterError(f"config must be an lqgltr.LoopConfig, got {type(config).__name__}")
+    return dataclasses.replace(config, **settings) if settings else config
+
+
+def run_config(config: Optional[LoopConfig], settings: Mapping[str, Any], plant_ts: Optional[float]) -> LoopConfig:
+    """The configuration of a run on a plant of sampling period ``plant_ts``.
+
+    Without ``config``: the ``settings`` given, ``Ts`` the one given, the time base's
+    or the plant's, which must agree. With it: ``config`` with the ``settings``
+    replaced (:func:`merged`), whose ``Ts`` must be the plant's.
+    """
+    if config is None:
+        settings = dict(settings)
+        form = settings.pop("form", DEFAULTS.form)
+        return LoopConfig(form=form, Ts=_resolve_ts(settings.pop("Ts", None), form, plant_ts), **settings)
+    cfg = merged(config, settings)
+    _resolve_ts(cfg.Ts, cfg.form, plant_ts)
+    return cfg
+
+
+def controller_config(config: Optional[LoopConfig], settings: Mapping[str, Any]) -> LoopConfig:
+    """The configuration of a controller (no plant): the ``settings`` given, replacing
+    those of ``config`` if there is one (:func:`merged`); ``Ts`` not given is the time
+    base's or the default, ``Ts=None`` given is refused."""
+    if "Ts" in settings and settings["Ts"] is None:
+        raise InvalidParameterError("Ts must be a real number, got None")
+    return LoopConfig(**settings) if config is None else merged(config, settings)

@@ -59,11 +59,11 @@ from ._validate import (
     _tol,
     _window,
 )
-from .config import DEFAULTS, LoopConfig
+from .config import DEFAULTS, FIELDS, UNSET, UNSET_CONTROLLER_TS, LoopConfig, controller_config, given, run_config
 from .errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError, SingularMatrixError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
-from .timebase import TimeBase, _resolve_ts
+from .timebase import TimeBase
 
 __all__ = [
     "MAX_CHANNELS",
@@ -747,37 +747,49 @@ class MimoSimulationResult:
         return MimoARMAX(A, B, C if c.nc else None, Sigma=Sigma, Ts=c.Ts)
 
 
-def _config(form: Any, Ts: Any, plant: Any, kwargs: dict) -> LoopConfig:
-    ts = _resolve_ts(Ts, form, None if plant is None else _plant_ts(plant))
-    return LoopConfig(form=form, Ts=ts, **kwargs)
+def _config(config: Optional[LoopConfig], settings: dict, plant: Any = None) -> LoopConfig:
+    """The :class:`LoopConfig` of a run on ``plant`` (:func:`lqgltr.config.run_config`) or,
+    without a plant, of a controller (:func:`lqgltr.config.controller_config`): the
+    settings given, replacing ``config``'s. The ``p × p`` loop has the filter-based law,
+    no offset term, and its initial estimate is its own ``(d, p)`` argument ``theta0``."""
+    settings = {k: v for k, v in settings.items() if k != "theta0"}
+    cfg = controller_config(config, settings) if plant is None else run_config(config, settings, _plant_ts(plant))
+    if cfg.controller != "filter" or cfg.offset or cfg.theta0 is not None:
+        raise InvalidParameterError(
+            f"config: the multivariable loop (p > 1) has the filter-based law and no offset term, and takes "
+            f"theta0 of shape (d, p) as its own argument; got controller={cfg.controller!r}, offset={cfg.offset}, "
+            f"theta0={cfg.theta0!r}"
+        )
+    return cfg
 
 
 def simulate(
     plant: Any,
-    form: Union[str, TimeBase] = DEFAULTS.form,
-    Ts: Optional[float] = None,
+    form: Union[str, TimeBase] = UNSET.form,
+    Ts: Optional[float] = UNSET.Ts,
     N: int = 300,
-    order: int = DEFAULTS.order,
-    rho: Optional[float] = None,
+    order: int = UNSET.order,
+    rho: Optional[float] = UNSET.rho,
     seed: int = 0,
     noise: Optional[np.ndarray] = None,
     theta0: Optional[np.ndarray] = None,
-    P0: float = DEFAULTS.P0,
-    forgetting: float = DEFAULTS.forgetting,
+    P0: float = UNSET.P0,
+    forgetting: float = UNSET.forgetting,
     *,
-    method: str = DEFAULTS.method,
-    nc: int = DEFAULTS.nc,
-    mu: float = DEFAULTS.mu,
+    config: Optional[LoopConfig] = None,
+    method: str = UNSET.method,
+    nc: int = UNSET.nc,
+    mu: float = UNSET.mu,
     window: Optional[tuple[int, int]] = None,
     trajectories: bool = True,
     decimate: int = 1,
-    u_max: Optional[float] = DEFAULTS.u_max,
-    hg_min: float = DEFAULTS.hg_min,
-    warmup: int = DEFAULTS.warmup,
-    excitation: float = DEFAULTS.excitation,
-    estimate: bool = DEFAULTS.estimate,
-    continuous_impl: str = DEFAULTS.continuous_impl,
-    nmp_rho: float = DEFAULTS.nmp_rho,
+    u_max: Optional[float] = UNSET.u_max,
+    hg_min: float = UNSET.hg_min,
+    warmup: int = UNSET.warmup,
+    excitation: float = UNSET.excitation,
+    estimate: bool = UNSET.estimate,
+    continuous_impl: str = UNSET.continuous_impl,
+    nmp_rho: float = UNSET.nmp_rho,
     sigma2: Optional[Any] = None,
     substeps: int = 20,
     max_cond: Optional[float] = None,
@@ -785,7 +797,8 @@ def simulate(
     """The adaptive LQG/LTR loop on a ``p × p`` plant for ``t = 1 … N`` (``lqgltr.simulate``
     comes here for a multivariable plant).
 
-    The arguments are those of :func:`lqgltr.simulate`, read for ``p`` channels:
+    The arguments are those of :func:`lqgltr.simulate` (``config`` and the settings that
+    replace its fields among them), read for ``p`` channels:
     ``order`` is ``n = na = nb`` of the estimated matrix model (``n p`` states), ``theta0``
     is ``(d, p)`` (``d = p(2 order + nc)``), ``noise`` is ``(N, p)``, ``sigma2`` a scalar
     ``σ²`` (``σ² I``) or a ``(p, p)`` covariance overriding the plant's ``Σe`` (default
@@ -796,6 +809,10 @@ def simulate(
     plant : MimoARMAX, DiscreteStateSpace or StateSpace
         The true ``p × p`` system (a continuous one is sampled by ZOH at ``Ts`` with white
         measurement noise).
+    config : LoopConfig, optional
+        The loop's settings, as in :func:`lqgltr.simulate`; the filter-based law
+        (``controller="filter"``), no offset term, and ``theta0=None`` (the ``(d, p)``
+        initial estimate is the argument ``theta0``).
     max_cond : float, optional
         Bound on ``cond(HĜ)`` of the cheap-control design (default ``1e4``).
     substeps : int
@@ -810,15 +827,13 @@ def simulate(
     ShapeError
         Non-square plant, ``theta0`` / ``noise`` of the wrong shape.
     InvalidParameterError, NonFiniteError
-        As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``.
+        As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``; a ``config`` of the
+        predictor law, an offset term or a ``theta0``.
     DivergenceError
         Some ``|y_i|`` or ``|u_i|`` exceeded 1e100 (``.result`` holds the run up to there).
     """
     del substeps
-    cfg = _config(form, Ts, plant, dict(order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
-                                        P0=P0, theta0=None, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho,
-                                        u_max=u_max, warmup=warmup, excitation=excitation,
-                                        continuous_impl=continuous_impl))
+    cfg = _config(config, given(locals()), plant)
     pd, S, p = _plant_arg(plant, cfg.Ts, sigma2)
     th0 = _theta0(theta0, p, cfg)
     mc = _max_cond(max_cond)
@@ -857,6 +872,8 @@ class MimoMonteCarloResult:
     seed_safeguards : dict
         name → ``(S,)`` uint64 counts.
     diverged, diverged_at : (S,) ndarray
+    config : LoopConfig
+        The configuration of every run.
     """
 
     seeds: np.ndarray
@@ -870,6 +887,7 @@ class MimoMonteCarloResult:
     N: int
     p: int
     seed_safeguards: dict = field(default_factory=dict)
+    config: Optional[LoopConfig] = field(default=None, repr=False)
 
     @property
     def var_median(self) -> np.ndarray:
@@ -883,23 +901,23 @@ class MimoMonteCarloResult:
 
 
 def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[tuple[int, int]] = None, *,
-                N: int = 300, threads: Optional[int] = None, **kwargs: Any) -> MimoMonteCarloResult:
+                N: int = 300, threads: Optional[int] = None, config: Optional[LoopConfig] = None,
+                **kwargs: Any) -> MimoMonteCarloResult:
     """:func:`simulate` for every seed, in parallel (``lqgltr.monte_carlo`` comes here for a
     multivariable plant); thread-count independent.  Keywords: those of :func:`simulate`
-    except ``noise``, ``trajectories``, ``decimate``, ``seed``, ``substeps``."""
+    (``config`` among them) except ``noise``, ``trajectories``, ``decimate``, ``seed``,
+    ``substeps``; the result's ``config`` is the runs' :class:`LoopConfig`."""
     kwargs = dict(kwargs)
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    Ts = kwargs.pop("Ts", None)
     sigma2 = kwargs.pop("sigma2", None)
     theta0 = kwargs.pop("theta0", None)
     mc = _max_cond(kwargs.pop("max_cond", None))
-    unknown = set(kwargs) - set(LoopConfig.__dataclass_fields__)
+    unknown = set(kwargs) - set(FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
-    form = kwargs.pop("form", DEFAULTS.form)
-    cfg = _config(form, Ts, plant, kwargs)
+    cfg = _config(config, given(kwargs), plant)
     pd, S, p = _plant_arg(plant, cfg.Ts, sigma2)
     th0 = _theta0(theta0, p, cfg)
     N = _index("N", N)
@@ -914,7 +932,7 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
         seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list) < 2**63 else np.uint64),
         var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]), diverged=da > 0, diverged_at=da, window=win, N=N, p=p,
-        seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()})
+        seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()}, config=cfg)
 
 
 class MimoAdaptiveController(_core._MimoController):
@@ -929,6 +947,10 @@ class MimoAdaptiveController(_core._MimoController):
         Number of channels.
     form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate
         As in :class:`lqgltr.AdaptiveController` (``order`` per channel, ``n p`` states).
+    config : LoopConfig, optional
+        The settings; those given as keywords replace its fields (as in
+        :class:`lqgltr.AdaptiveController`). Refused with the predictor law, an offset
+        term or a ``theta0``.
     hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
         As in :class:`lqgltr.AdaptiveController`.
     theta0 : (d, p) array_like, optional
@@ -951,22 +973,17 @@ class MimoAdaptiveController(_core._MimoController):
 
     _config: LoopConfig
 
-    def __new__(cls, p: int, form: Union[str, TimeBase] = DEFAULTS.form, Ts: Optional[float] = DEFAULTS.Ts,
-                order: int = DEFAULTS.order, *, nc: int = DEFAULTS.nc, method: str = DEFAULTS.method,
-                rho: Optional[float] = None, mu: float = DEFAULTS.mu, forgetting: float = DEFAULTS.forgetting,
-                P0: float = DEFAULTS.P0, theta0: Optional[ArrayLike] = None, estimate: bool = DEFAULTS.estimate,
-                hg_min: float = DEFAULTS.hg_min, u_max: Optional[float] = DEFAULTS.u_max, warmup: int = DEFAULTS.warmup,
-                excitation: float = DEFAULTS.excitation, continuous_impl: str = DEFAULTS.continuous_impl,
-                nmp_rho: float = DEFAULTS.nmp_rho, max_cond: Optional[float] = None,
+    def __new__(cls, p: int, form: Union[str, TimeBase] = UNSET.form, Ts: Optional[float] = UNSET_CONTROLLER_TS,
+                order: int = UNSET.order, *, config: Optional[LoopConfig] = None, nc: int = UNSET.nc,
+                method: str = UNSET.method, rho: Optional[float] = UNSET.rho, mu: float = UNSET.mu,
+                forgetting: float = UNSET.forgetting, P0: float = UNSET.P0, theta0: Optional[ArrayLike] = None,
+                estimate: bool = UNSET.estimate, hg_min: float = UNSET.hg_min, u_max: Optional[float] = UNSET.u_max,
+                warmup: int = UNSET.warmup, excitation: float = UNSET.excitation,
+                continuous_impl: str = UNSET.continuous_impl, nmp_rho: float = UNSET.nmp_rho,
+                max_cond: Optional[float] = None,
                 seed: int = 0) -> MimoAdaptiveController:
-        if Ts is None:
-            raise InvalidParameterError("Ts must be a real number, got None")
-        if Ts is DEFAULTS.Ts and isinstance(form, TimeBase) and form.Ts is not None:
-            Ts = None
+        cfg = _config(config, given(locals()))
         p = _index("p", p)
-        cfg = LoopConfig(form=form, Ts=Ts, order=order, nc=nc, method=method, rho=rho, mu=mu, forgetting=forgetting,
-                         P0=P0, theta0=None, estimate=estimate, hg_min=hg_min, nmp_rho=nmp_rho, u_max=u_max,
-                         warmup=warmup, excitation=excitation, continuous_impl=continuous_impl)
         self = super().__new__(cls, cfg, p, _theta0(theta0, p, cfg), _max_cond(max_cond),
                                _index("seed", seed))
         self._config = cfg
