@@ -29,7 +29,7 @@ import time
 import pandas as pd
 
 import lqgltr
-from lqgltr import _study
+from lqgltr import _study_plan
 from lqgltr.paper import paper_plant
 
 GRID = {"Ts": [0.5, 0.2], "rho": [1e-3, 1e-2], "form": ["shift", "delta", "continuous"]}
@@ -84,7 +84,7 @@ def main():
     _, t_bare1 = timed(lambda: bare(seeds, args.N, 1))
     print(f"bare monte_carlo loop: {t_bare:.2f} s (all cores), {t_bare1:.2f} s (1 thread)")
 
-    study = _study._Study(paper_plant, GRID, seeds, kw, None)
+    study = _study_plan._Study(paper_plant, GRID, seeds, kw, None)
     study.plan(1)
     n_local = len(study.chunks(None))
     ref, t_local = timed(lambda: lqgltr.sweep(paper_plant, GRID, seeds, progress=False, **kw))
@@ -112,7 +112,7 @@ def main():
             LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                          dashboard_address=None)), repeat=1)
         try:
-            s2 = _study._Study(paper_plant, GRID, seeds, kw, None)
+            s2 = _study_plan._Study(paper_plant, GRID, seeds, kw, None)
             s2.plan(2)
             n_dist = len(s2.chunks(1))
             # local and cluster alternately, best of each: the load of the machine drifts

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 import lqgltr
-from lqgltr import _study
+from lqgltr import _study, _study_plan
 from lqgltr.cli import main
 from lqgltr.paper import paper_plant
 
@@ -122,7 +122,7 @@ def test_the_example_study_is_valid_and_runs(tmp_path):
     s = _study.load_study(ROOT / "examples" / "paper_study.toml")
     assert s["grid"] == {"Ts": [0.5, 0.2, 0.1], "rho": [0.0001, 0.001, 0.01, 0.1],
                          "form": ["shift", "delta", "continuous"]}
-    study = _study._Study(s["plant"], s["grid"], s["seeds"], s["fixed"], s["chunk"])  # validates all 36 points
+    study = _study_plan._Study(s["plant"], s["grid"], s["seeds"], s["fixed"], s["chunk"])  # validates all 36 points
     assert study.n_rows == 36_000
     df = lqgltr.sweep(s["plant"], s["grid"], range(3), progress=False, **s["fixed"])
     assert len(df) == 108 and not df["diverged"].any()

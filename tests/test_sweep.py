@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 import lqgltr
-from lqgltr import _study
+from lqgltr import _study, _study_plan, _study_store
 from lqgltr.errors import InputError, SweepIncompleteError, SweepMismatchError, SweepSpecError
 from lqgltr.paper import paper_plant
 
@@ -99,25 +99,25 @@ def test_chunk_size_and_thread_count_do_not_change_a_bit(reference):
 
 
 def test_default_chunks_follow_the_estimated_cost():
-    study = _study._Study(paper_plant, {"Ts": [0.5], "form": ["shift", "continuous"]}, range(20_000), {}, None)
+    study = _study_plan._Study(paper_plant, {"Ts": [0.5], "form": ["shift", "continuous"]}, range(20_000), {}, None)
     study.plan(1)
     assert study.chunk_seconds == _study.CHUNK_SECONDS  # 6.5 s of work: 1 s chunks
     chunks = study.chunks(None)
     spans = [(c.start, c.stop) for c in chunks]
     assert spans[0][0] == 0 and spans[-1][1] == 40_000
     assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
-    cost = {"shift": 300 * _study._COST["cheap"], "continuous": 300 * _study._COST["continuous"]}
+    cost = {"shift": 300 * _study_plan._COST["cheap"], "continuous": 300 * _study_plan._COST["continuous"]}
     for c in chunks[:-1]:  # about CHUNK_SECONDS of estimated work each
-        work = sum(cost[s["kwargs"]["form"]] * len(_study._expand(s["seeds"])) for s in c.spec["segments"])
+        work = sum(cost[s["kwargs"]["form"]] * len(_study_plan._expand(s["seeds"])) for s in c.spec["segments"])
         assert _study.CHUNK_SECONDS <= work < _study.CHUNK_SECONDS + cost["continuous"]
     # several cheap points share a chunk, an expensive point is split
     assert len(chunks[0].spec["segments"]) == 2 and len(chunks) > 2
     assert len({c.key for c in chunks}) == len(chunks)
     # a small study gets 4 chunks per worker thread, down to MIN_CHUNK_SECONDS
-    small = _study._Study(paper_plant, {"Ts": [0.5], "form": ["continuous"]}, range(16_000), {}, None)
+    small = _study_plan._Study(paper_plant, {"Ts": [0.5], "form": ["continuous"]}, range(16_000), {}, None)
     small.plan(2)
     assert small.chunk_seconds == pytest.approx(16_000 * 300e-6 / 8, rel=1e-3) and len(small.chunks(1)) == 8
-    tiny = _study._Study(paper_plant, {"Ts": [0.5]}, range(10), {}, None)
+    tiny = _study_plan._Study(paper_plant, {"Ts": [0.5]}, range(10), {}, None)
     tiny.plan(64)
     assert tiny.chunk_seconds == _study.MIN_CHUNK_SECONDS and len(tiny.chunks(1)) == 1
 
@@ -235,7 +235,7 @@ def test_the_point_check_agrees_with_monte_carlo(kw):
             return type(exc)
         return None
 
-    mine = outcome(lambda: _study._check_point(plant, kw))
+    mine = outcome(lambda: _study_plan._check_point(plant, kw))
     theirs = outcome(lambda: lqgltr.monte_carlo(plant, seeds=[0], **kw))
     assert mine is theirs
 
@@ -243,7 +243,7 @@ def test_the_point_check_agrees_with_monte_carlo(kw):
 def test_study_keywords_are_monte_carlos():
     params = set(__import__("inspect").signature(lqgltr.simulate).parameters)
     assert set(_study.KEYWORDS) <= params
-    lqgltr.monte_carlo(paper_plant(0.5), seeds=[0], **{k: _study._DEFAULTS[k] for k in _study.KEYWORDS
+    lqgltr.monte_carlo(paper_plant(0.5), seeds=[0], **{k: _study_plan._DEFAULTS[k] for k in _study.KEYWORDS
                                                        if k not in ("Ts", "N")}, N=20)
 
 
@@ -313,7 +313,7 @@ def test_another_study_into_the_same_out_is_refused(tmp_path, change):
     else:
         spec = json.loads((out / "spec.json").read_text())
         spec["lqgltr"] = "0.0.1"  # as another version writes it: with its own checksum
-        spec["digest"] = lqgltr._study._spec_digest(spec)
+        spec["digest"] = _study_store._spec_digest(spec)
         (out / "spec.json").write_text(json.dumps(spec))
         before[out / "spec.json"] = (out / "spec.json").read_bytes()
     with pytest.raises(SweepMismatchError, match={"grid": r"another study \(differs in: grid",

@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import lqgltr
-from lqgltr import _study
+from lqgltr import _study_store
 from lqgltr.cli import main as cli_main
 from lqgltr.errors import (
     InvalidParameterError,
@@ -159,7 +159,7 @@ def _edit_spec(out, edit, *, keep_digest=False):
     spec = json.loads((out / "spec.json").read_text())
     edit(spec)
     if keep_digest:  # a hand-made spec with a valid checksum: the fields are checked too
-        spec["digest"] = _study._spec_digest(spec)
+        spec["digest"] = _study_store._spec_digest(spec)
     (out / "spec.json").write_text(json.dumps(spec))
 
 
@@ -203,7 +203,7 @@ def test_an_unreadable_spec_is_a_typed_error(content, done):
 def test_a_second_writer_is_refused_and_a_stale_lock_is_taken_over(done, reference):
     import socket
 
-    lock = done / _study.LOCK_FILE
+    lock = done / _study_store.LOCK_FILE
     assert not lock.exists()  # released after the sweep
     lock.write_text(f"{os.getpid()} {socket.gethostname()}\n")  # a live process: this one
     with pytest.raises(SweepLockedError, match=str(os.getpid())):
