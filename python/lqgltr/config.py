@@ -6,8 +6,8 @@ dataclass.  Its defaults are the Rust core's (``Config::new``, read once through
 ``_core.loop_defaults``): nothing in Python restates them.  :data:`DEFAULTS` is the
 default configuration. :func:`lqgltr.simulate`, :func:`lqgltr.monte_carlo`,
 :func:`lqgltr.sweep` and the controllers take a configuration as ``config``; a setting
-given as a keyword as well replaces the config's field (:func:`merged`), and a setting
-not given is marked by its default, :data:`UNSET` (shown as the field's default).
+given as a keyword as well replaces the config's field (``merged``), and a setting
+not given is marked by its default, ``UNSET`` (shown as the field's default).
 
 Layers: ``LoopConfig.__post_init__`` only converts (integers through
 ``operator.index``, real numbers to ``float``, ``theta0`` to a tuple) and names the
