@@ -29,10 +29,10 @@ Where each part lives
 ---------------------
 This module runs a study (:func:`sweep`, locally or on Dask). The study's plan — plants,
 grid points, seeds, schema, chunks — and the unit of work :func:`run_chunk` are in
-:mod:`lqgltr._study_plan`; the Parquet store (spec, parts, manifests, digests, the lock,
-resuming, :func:`load_sweep`) in :mod:`lqgltr._study_store`; :func:`summarize` in
-:mod:`lqgltr._study_summary`; the TOML study files (:func:`load_study`) in
-:mod:`lqgltr._study_toml`. Their public names are imported here as well.
+``lqgltr._study_plan``; the Parquet store (spec, parts, manifests, digests, the lock,
+resuming, :func:`load_sweep`) in ``lqgltr._study_store``; :func:`summarize` in
+``lqgltr._study_summary``; the TOML study files (:func:`load_study`) in
+``lqgltr._study_toml``. Their public names are imported here as well.
 """
 
 from __future__ import annotations
