@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
-use lqgltr::montecarlo::monte_carlo;
+use lqgltr::montecarlo::{monte_carlo, Runs};
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 
 // ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (full precision from lqgltr.ARMAX.from_continuous)
@@ -67,7 +67,7 @@ fn monte_carlo_threads(c: &mut Criterion) {
         let c = cfg(form);
         for threads in [1usize, 2] {
             g.bench_function(BenchmarkId::new(name, threads), |b| {
-                b.iter(|| black_box(monte_carlo(&plant, &c, 3000, 0.1f64.sqrt(), (1001, 3000), &seeds, Some(threads), &cancel).unwrap()))
+                b.iter(|| black_box(monte_carlo(&Runs::new(&plant, &c, 3000, 0.1f64.sqrt(), (1001, 3000)), &seeds, Some(threads), &cancel).unwrap()))
             });
         }
     }

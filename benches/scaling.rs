@@ -11,7 +11,7 @@ use std::sync::atomic::AtomicBool;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
 use lqgltr::lanes::{cpu_width, Lanes};
-use lqgltr::montecarlo::monte_carlo_lanes;
+use lqgltr::montecarlo::{monte_carlo_lanes, Runs};
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 
 // ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (benches/adaptive.rs)
@@ -68,7 +68,7 @@ fn monte_carlo_threads_lanes(c: &mut Criterion) {
                 }
                 let l = if lanes == 1 { Lanes::Scalar } else { Lanes::Width(lanes) };
                 g.bench_function(BenchmarkId::new(format!("{}_threads{threads}", form.name()), format!("lanes{lanes}")), |b| {
-                    b.iter(|| black_box(monte_carlo_lanes(&plant, &cfg, 3000, 0.1f64.sqrt(), (1001, 3000), &seeds, Some(threads), &cancel, l).unwrap()))
+                    b.iter(|| black_box(monte_carlo_lanes(&Runs::new(&plant, &cfg, 3000, 0.1f64.sqrt(), (1001, 3000)), &seeds, Some(threads), &cancel, l).unwrap()))
                 });
             }
         }

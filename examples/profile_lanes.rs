@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use lqgltr::adaptive::{Config, Formulation};
 use lqgltr::lanes::Lanes;
-use lqgltr::montecarlo::monte_carlo_lanes;
+use lqgltr::montecarlo::{monte_carlo_lanes, Runs};
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 
 fn main() {
@@ -25,7 +25,7 @@ fn main() {
     let seeds: Vec<u64> = (0..n_seeds).collect();
     let cancel = AtomicBool::new(false);
     let t0 = std::time::Instant::now();
-    let r = monte_carlo_lanes(&plant, &cfg, n, 0.1f64.sqrt(), (n / 3 + 1, n), &seeds, Some(threads), &cancel, lanes).unwrap();
+    let r = monte_carlo_lanes(&Runs::new(&plant, &cfg, n, 0.1f64.sqrt(), (n / 3 + 1, n)), &seeds, Some(threads), &cancel, lanes).unwrap();
     let dt = t0.elapsed().as_secs_f64();
     let total = (n_seeds as usize * n) as f64;
     println!(

@@ -31,18 +31,47 @@ pub struct SeedResult {
     pub diverged_at: Option<u64>,
 }
 
+/// One Monte Carlo study: what every seed's run shares — the plant, the configuration,
+/// the run's length, the noise standard deviation, the set point and load disturbance
+/// ([`Exogenous`], `docs/tracking.md`) and the variance window. The run of seed `s` is
+/// this one with the plant noise and the probing input seeded by `s`.
+#[derive(Clone, Copy, Debug)]
+pub struct Runs<'a> {
+    pub plant: &'a PlantSpec,
+    pub cfg: &'a Config,
+    pub n_samples: usize,
+    /// Standard deviation of the plant noise.
+    pub sigma: f64,
+    pub exo: Exogenous<'a>,
+    /// 1-based inclusive sample range of the variance.
+    pub window: (usize, usize),
+}
+
+impl<'a> Runs<'a> {
+    /// The runs of the paper's regulator (no set point, no load).
+    pub fn new(plant: &'a PlantSpec, cfg: &'a Config, n_samples: usize, sigma: f64, window: (usize, usize)) -> Self {
+        Runs { plant, cfg, n_samples, sigma, exo: Exogenous::NONE, window }
+    }
+
+    /// The same runs with the set point and load disturbance `exo` in every one.
+    pub fn with_exogenous(self, exo: Exogenous<'a>) -> Self {
+        Runs { exo, ..self }
+    }
+}
+
 /// Every check [`monte_carlo`] makes before it starts a thread, without running anything:
 /// a study can validate all of its points first.
-pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize), seeds: &[u64], threads: Option<usize>) -> Result<()> {
+pub fn check(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>) -> Result<()> {
     check_seeds(seeds, threads)?;
+    let cfg = runs.cfg;
     if cfg.continuous_impl == ContinuousImpl::Hybrid {
         return Err(Error::InvalidValue(
             "monte_carlo runs the sampled designs; use the hybrid simulation (simulate(..., continuous_impl='hybrid')) per seed".into(),
         ));
     }
     Controller::new(cfg.clone(), 0)?;
-    SimLoop::new(cfg, n_samples, Noise::Seeded { seed: 0, sigma }, window, RecordSpec { trajectories: false, decimate: 1 })?;
-    Ok(())
+    SimLoop::new(cfg, runs.n_samples, Noise::Seeded { seed: 0, sigma: runs.sigma }, runs.window, RecordSpec { trajectories: false, decimate: 1 })?;
+    runs.exo.check(runs.n_samples)
 }
 
 /// Run `seeds` in parallel on `threads` threads (`None`: all cores). The configuration
@@ -53,79 +82,30 @@ pub fn check(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize),
 /// Configurations the lane engine covers ([`crate::lanes::supported`]) run several seeds
 /// per thread in SIMD lanes, chosen by [`Lanes::from_env`] (`LQGLTR_LANES`, default
 /// the widest the CPU has); the results are the same as the scalar engine's, bit for
-/// bit. [`monte_carlo_lanes`] chooses explicitly.
-#[allow(clippy::too_many_arguments)]
-pub fn monte_carlo(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-) -> Result<Vec<SeedResult>> {
-    monte_carlo_with(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seeds, threads, cancel)
-}
-
-/// [`monte_carlo`] with the same set point and load disturbance in every run
-/// ([`Exogenous`], `docs/tracking.md`; checked with the rest before any thread starts).
-/// Runs with a set point or a load run on the scalar engine.
-#[allow(clippy::too_many_arguments)]
-pub fn monte_carlo_with(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    exo: Exogenous<'_>,
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-) -> Result<Vec<SeedResult>> {
-    let lanes = Lanes::from_env()?;
-    run_engine(plant, cfg, n_samples, sigma, exo, window, seeds, threads, cancel, lanes)
+/// bit. [`monte_carlo_lanes`] chooses explicitly. Runs with a set point or a load run on
+/// the scalar engine.
+pub fn monte_carlo(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool) -> Result<Vec<SeedResult>> {
+    run_engine(runs, seeds, threads, cancel, Lanes::from_env()?)
 }
 
 /// [`monte_carlo`] with the engine chosen by `lanes` ([`Lanes::Scalar`]: one seed at a
 /// time per thread; otherwise blocks of 4 or 8 seeds in SIMD lanes where the
 /// configuration allows it). The result does not depend on the choice.
-#[allow(clippy::too_many_arguments)]
-pub fn monte_carlo_lanes(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-    lanes: Lanes,
-) -> Result<Vec<SeedResult>> {
-    run_engine(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seeds, threads, cancel, lanes)
+pub fn monte_carlo_lanes(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool, lanes: Lanes) -> Result<Vec<SeedResult>> {
+    run_engine(runs, seeds, threads, cancel, lanes)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_engine(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    exo: Exogenous<'_>,
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-    lanes: Lanes,
-) -> Result<Vec<SeedResult>> {
-    check(cfg, n_samples, sigma, window, seeds, threads)?;
-    exo.check(n_samples)?;
+fn run_engine(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool, lanes: Lanes) -> Result<Vec<SeedResult>> {
+    check(runs, seeds, threads)?;
+    let exo = runs.exo;
     let plain = exo.reference.is_zero() && exo.load.is_zero();
-    let width = if plain { lane_width(cfg, lanes) } else { 1 };
+    let width = if plain { lane_width(runs.cfg, lanes) } else { 1 };
     if width == 1 {
-        return run_seeds(seeds, threads, |s: &u64| run_scalar(plant, cfg, n_samples, sigma, exo, window, *s, cancel));
+        return run_seeds(seeds, threads, |s: &u64| run_scalar(runs, *s, cancel));
     }
-    let scalar = |seed: u64| run_scalar(plant, cfg, n_samples, sigma, Exogenous::NONE, window, seed, cancel);
+    let regulator = runs.with_exogenous(Exogenous::NONE);
+    let scalar = |seed: u64| run_scalar(&regulator, seed, cancel);
+    let Runs { plant, cfg, n_samples, sigma, window, .. } = *runs;
     let blocks: Result<Vec<Vec<SeedResult>>> = pool(threads)?.install(|| {
         seeds
             .par_chunks(width)
@@ -146,17 +126,8 @@ pub fn lane_width(cfg: &Config, lanes: Lanes) -> usize {
 }
 
 /// One seed on the scalar engine.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn run_scalar(
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    exo: Exogenous<'_>,
-    window: (usize, usize),
-    seed: u64,
-    cancel: &AtomicBool,
-) -> Result<SeedResult> {
+pub(crate) fn run_scalar(runs: &Runs<'_>, seed: u64, cancel: &AtomicBool) -> Result<SeedResult> {
+    let Runs { plant, cfg, n_samples, sigma, exo, window } = *runs;
     let mut p = plant.clone();
     let mut check = || {
         if cancel.load(Ordering::Relaxed) {

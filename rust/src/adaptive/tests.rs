@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 use nalgebra::DMatrix;
 
 use super::*;
-use crate::montecarlo::monte_carlo;
+use crate::montecarlo::{monte_carlo, Runs};
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec};
 use crate::{poly, riccati, Error};
 
@@ -373,8 +373,8 @@ fn monte_carlo_is_thread_count_independent_and_equals_single_runs() {
     let cancel = AtomicBool::new(false);
     for form in [Formulation::Shift, Formulation::Delta, Formulation::Continuous] {
         let cfg = Config::new(form, 0.5, 2);
-        let r1 = monte_carlo(&plant, &cfg, 300, sigma, (101, 300), &seeds, Some(1), &cancel).unwrap();
-        let r2 = monte_carlo(&plant, &cfg, 300, sigma, (101, 300), &seeds, Some(2), &cancel).unwrap();
+        let r1 = monte_carlo(&Runs::new(&plant, &cfg, 300, sigma, (101, 300)), &seeds, Some(1), &cancel).unwrap();
+        let r2 = monte_carlo(&Runs::new(&plant, &cfg, 300, sigma, (101, 300)), &seeds, Some(2), &cancel).unwrap();
         assert_eq!(r1.len(), seeds.len());
         for (x, y) in r1.iter().zip(&r2) {
             assert_eq!((x.var.to_bits(), x.ms.to_bits(), x.ms_u.to_bits()), (y.var.to_bits(), y.ms.to_bits(), y.ms_u.to_bits()));
@@ -405,7 +405,7 @@ fn monte_carlo_checks_its_arguments_before_starting() {
     let plant = PlantSpec::Armax(ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap());
     let cancel = AtomicBool::new(false);
     let cfg = Config::new(Formulation::Shift, 0.5, 1);
-    let run = |cfg: &Config, n, window, seeds: &[u64], threads| monte_carlo(&plant, cfg, n, 0.3, window, seeds, threads, &cancel);
+    let run = |cfg: &Config, n, window, seeds: &[u64], threads| monte_carlo(&Runs::new(&plant, cfg, n, 0.3, window), seeds, threads, &cancel);
     assert!(matches!(run(&cfg, 50, (1, 50), &[], None), Err(Error::InvalidValue(_))));
     assert!(matches!(run(&cfg, 50, (1, 60), &[1], None), Err(Error::InvalidValue(_))));
     assert!(matches!(run(&cfg, 50, (1, 50), &[1], Some(0)), Err(Error::InvalidValue(_))));

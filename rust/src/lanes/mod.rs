@@ -232,10 +232,11 @@ pub fn run_lane_block(
         return None;
     }
     let cancel = AtomicBool::new(false);
-    if let Err(e) = crate::montecarlo::check(cfg, n_samples, sigma, window, seeds, Some(1)) {
+    let runs = crate::montecarlo::Runs::new(plant, cfg, n_samples, sigma, window);
+    if let Err(e) = crate::montecarlo::check(&runs, seeds, Some(1)) {
         return Some(Err(e));
     }
-    let scalar = |s: u64| crate::montecarlo::run_scalar(plant, cfg, n_samples, sigma, crate::adaptive::Exogenous::NONE, window, s, &cancel);
+    let scalar = |s: u64| crate::montecarlo::run_scalar(&runs, s, &cancel);
     Some(run_seeds(width, plant, cfg, n_samples, sigma, window, seeds, &cancel, &scalar))
 }
 

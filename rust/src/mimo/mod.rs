@@ -30,7 +30,7 @@ pub mod simulate;
 pub use controller::{MimoConfig, MimoController};
 pub use estimate::MimoEstimator;
 pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
-pub use simulate::{monte_carlo, simulate, MimoNoise, MimoSeedResult, MimoSimResult, MimoStats};
+pub use simulate::{monte_carlo, simulate, MimoNoise, MimoRuns, MimoSeedResult, MimoSimResult, MimoStats};
 
 #[cfg(test)]
 mod tests;

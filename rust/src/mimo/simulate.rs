@@ -253,20 +253,25 @@ pub struct MimoSeedResult {
     pub diverged_at: Option<u64>,
 }
 
+/// One multivariable Monte Carlo study: what every seed's run shares — the plant, the
+/// configuration, the run's length, the noise covariance factor and the variance
+/// window (the `p × p` counterpart of [`crate::montecarlo::Runs`]).
+#[derive(Clone, Copy, Debug)]
+pub struct MimoRuns<'a> {
+    pub plant: &'a MimoPlantSpec,
+    pub cfg: &'a MimoConfig,
+    pub n_samples: usize,
+    /// Lower Cholesky factor of the noise covariance `Σe`, row-major `p × p`.
+    pub chol: &'a [f64],
+    /// 1-based inclusive sample range of the variance.
+    pub window: (usize, usize),
+}
+
 /// [`simulate`] for every seed in parallel (seed `s`: noise and probing input), on
 /// `threads` threads; every check first; thread-count independent; `cancel` polled
 /// every 65 536 samples.
-#[allow(clippy::too_many_arguments)]
-pub fn monte_carlo(
-    plant: &MimoPlantSpec,
-    cfg: &MimoConfig,
-    n_samples: usize,
-    chol: &[f64],
-    window: (usize, usize),
-    seeds: &[u64],
-    threads: Option<usize>,
-    cancel: &AtomicBool,
-) -> Result<Vec<MimoSeedResult>> {
+pub fn monte_carlo(runs: &MimoRuns<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool) -> Result<Vec<MimoSeedResult>> {
+    let MimoRuns { plant, cfg, n_samples, chol, window } = *runs;
     check(plant.p(), cfg, n_samples, chol, window)?;
     montecarlo::check_seeds(seeds, threads)?;
     let run = |seed: &u64| -> Result<MimoSeedResult> {

@@ -264,13 +264,14 @@ fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
     let chol = [0.1, 0.0, 0.02, 0.08];
     let seeds: Vec<u64> = (0..6).collect();
     let cancel = AtomicBool::new(false);
-    let r1 = monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &seeds, Some(1), &cancel).unwrap();
-    let r2 = monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &seeds, Some(2), &cancel).unwrap();
+    let runs = MimoRuns { plant: &spec, cfg: &cfg, n_samples: 300, chol: &chol, window: (101, 300) };
+    let r1 = monte_carlo(&runs, &seeds, Some(1), &cancel).unwrap();
+    let r2 = monte_carlo(&runs, &seeds, Some(2), &cancel).unwrap();
     assert_eq!(r1, r2);
     let one = run2(&cfg, B2, 300, 4).unwrap();
     assert_eq!(r1[4].var, one.stats.var());
     assert_eq!(r1[4].safeguards, one.safeguards);
-    assert!(matches!(monte_carlo(&spec, &cfg, 300, &chol, (101, 300), &[], None, &cancel), Err(Error::InvalidValue(_))));
+    assert!(matches!(monte_carlo(&runs, &[], None, &cancel), Err(Error::InvalidValue(_))));
 }
 
 /// Drive `ctl` in closed loop with `plant` for `n` samples (noise `0.1 w` from `rng`);

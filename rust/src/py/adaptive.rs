@@ -19,7 +19,7 @@ use crate::adaptive::{
     MAX_ORDER,
 };
 use crate::estimate::{self, Method};
-use crate::montecarlo;
+use crate::montecarlo::{self, Runs};
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::state::{self, Stateful};
 use crate::Error;
@@ -335,10 +335,10 @@ fn check_monte_carlo(
     r: Option<SignalArg<'_>>,
     load: Option<SignalArg<'_>>,
 ) -> PyResult<()> {
-    plant.build()?;
+    let p = plant.build()?;
     let cfg = config_from(config)?;
-    montecarlo::check(&cfg, n, sigma, window, &seeds, threads)?;
-    Ok(ExoOwned::new(r, load).view().check(n)?)
+    let exo = ExoOwned::new(r, load);
+    Ok(montecarlo::check(&Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view()), &seeds, threads)?)
 }
 
 /// lane_width(config) -> int: the SIMD lanes monte_carlo would run this configuration
@@ -368,9 +368,8 @@ fn monte_carlo<'py>(
     let p = plant.build()?;
     let cfg = config_from(config)?;
     let exo = ExoOwned::new(r, load);
-    let res = detach_cancellable(py, |cancel| {
-        montecarlo::monte_carlo_with(&p, &cfg, n, sigma, exo.view(), window, &seeds, threads, cancel)
-    })?;
+    let runs = Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view());
+    let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
     let out = PyDict::new(py);
     out.set_item("var", PyArray1::from_vec(py, res.iter().map(|r| r.var).collect()))?;
     out.set_item("ms", PyArray1::from_vec(py, res.iter().map(|r| r.ms).collect()))?;

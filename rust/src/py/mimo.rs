@@ -211,7 +211,8 @@ fn mimo_monte_carlo<'py>(
     let pl = plant.build()?;
     let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
     let chol = model::noise_factor(&sigma, pl.p())?;
-    let res = detach_cancellable(py, |cancel| mimo::monte_carlo(&pl, &cfg, n, &chol, window, &seeds, threads, cancel))?;
+    let runs = mimo::MimoRuns { plant: &pl, cfg: &cfg, n_samples: n, chol: &chol, window };
+    let res = detach_cancellable(py, |cancel| mimo::monte_carlo(&runs, &seeds, threads, cancel))?;
     let out = PyDict::new(py);
     let pick = |f: fn(&mimo::MimoSeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
     out.set_item("var", rows(py, pick(|r| &r.var), p)?)?;
