@@ -294,30 +294,21 @@ class _MonteCarloDict(TypedDict):
     safeguards: _Safeguards
     seed_safeguards: dict[str, _U64Array]
 
-def monte_carlo(
-    plant: dict[str, Any],
-    config: _LoopConfigLike,
-    n: int,
-    sigma: float,
-    window: Tuple[int, int],
-    seeds: Sequence[int],
-    threads: Optional[int] = None,
-    r: Optional[_Signal] = None,
-    load: Optional[_Signal] = None,
-) -> _MonteCarloDict:
+class _Runs(TypedDict):
+    """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs)."""
+
+    plant: dict[str, Any]
+    config: _LoopConfigLike
+    n: int
+    sigma: float
+    window: Tuple[int, int]
+    r: Optional[_Signal]
+    load: Optional[_Signal]
+
+def monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> _MonteCarloDict:
     """One run per seed in parallel; per-seed statistics, safeguards summed."""
 
-def check_monte_carlo(
-    plant: dict[str, Any],
-    config: _LoopConfigLike,
-    n: int,
-    sigma: float,
-    window: Tuple[int, int],
-    seeds: Sequence[int],
-    threads: Optional[int] = None,
-    r: Optional[_Signal] = None,
-    load: Optional[_Signal] = None,
-) -> None:
+def check_monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
 
 def lane_width(config: _LoopConfigLike) -> int:
@@ -417,18 +408,19 @@ def mimo_simulate(
 ) -> _MimoSimulationDict:
     """Multivariable closed loop on an ARMAX ({p, a, b, c}) or state-space ({n, p, F, G, H, K}) plant."""
 
-def mimo_monte_carlo(
-    plant: dict[str, Any],
-    config: _LoopConfigLike,
-    p: int,
-    theta0: Optional[_F64],
-    max_cond: float,
-    n: int,
-    sigma: Sequence[float],
-    window: Tuple[int, int],
-    seeds: Sequence[int],
-    threads: Optional[int] = None,
-) -> dict[str, Any]:
+class _MimoRuns(TypedDict):
+    """What every seed's run of a multivariable Monte Carlo study shares (mimo::MimoRuns)."""
+
+    plant: dict[str, Any]
+    config: _LoopConfigLike
+    p: int
+    theta0: Optional[_F64]
+    max_cond: float
+    n: int
+    sigma: Sequence[float]
+    window: Tuple[int, int]
+
+def mimo_monte_carlo(runs: _MimoRuns, seeds: Sequence[int], threads: Optional[int] = None) -> dict[str, Any]:
     """One multivariable run per seed in parallel; (S, p) statistics, safeguards summed."""
 
 def mimo_shift_to_delta(

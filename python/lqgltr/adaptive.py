@@ -569,8 +569,9 @@ class MonteCarloResult:
 def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
                       threads: Optional[int], kwargs: dict, config: Optional[LoopConfig] = None) -> tuple:
     """The arguments of ``_core.monte_carlo`` from those of :func:`monte_carlo`:
-    ``(plant, config, N, sigma, window, seeds, threads, r, load)``, converted and named
-    here; their meaning is checked by the core (``_core.check_monte_carlo``)."""
+    ``(runs, seeds, threads)``, ``runs`` the description every seed's run shares
+    (``plant``, ``config``, ``n``, ``sigma``, ``window``, ``r``, ``load``), converted
+    and named here; their meaning is checked by the core (``_core.check_monte_carlo``)."""
     kwargs = dict(kwargs)
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
@@ -589,7 +590,8 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
     seed_list = _seed_values(seeds, MAX_SEEDS)
     if threads is not None:
         threads = _index("threads", threads)
-    return pd, cfg, N, sigma, win, seed_list, threads, ref, ld
+    runs: _core._Runs = {"plant": pd, "config": cfg, "n": N, "sigma": sigma, "window": win, "r": ref, "load": ld}
+    return runs, seed_list, threads
 
 
 def monte_carlo(
@@ -656,9 +658,9 @@ def monte_carlo(
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
         return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, config=config,
                                  **_mimo_keywords(kwargs))
-    args = _monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
-    pd, cfg, N, sigma, win, seed_list, threads, ref, ld = args
-    r = _core.monte_carlo(pd, cfg, N, sigma, win, seed_list, threads, ref, ld)
+    runs, seed_list, threads = _monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
+    r = _core.monte_carlo(runs, seed_list, threads)
+    cfg, N, win = runs["config"], runs["n"], runs["window"]
     return MonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (the core's seeds are u64)
         seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list, default=0) < 2**63 else np.uint64),

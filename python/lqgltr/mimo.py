@@ -925,7 +925,9 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
     seed_list = _seed_values(seeds)
     if threads is not None:
         threads = _index("threads", threads)
-    r = _core.mimo_monte_carlo(pd, cfg, p, th0, mc, N, S, win, seed_list, threads)
+    runs: _core._MimoRuns = {"plant": pd, "config": cfg, "p": p, "theta0": th0, "max_cond": mc, "n": N, "sigma": S,
+                             "window": win}
+    r = _core.mimo_monte_carlo(runs, seed_list, threads)
     da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MimoMonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (as lqgltr.monte_carlo)

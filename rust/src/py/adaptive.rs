@@ -319,25 +319,35 @@ fn simulate_hybrid<'py>(
     result_dict(py, res, cfg.n_params())
 }
 
-/// check_monte_carlo(plant, config, n, sigma, window, seeds, threads, r=None, load=None):
-/// raise what monte_carlo would raise before it starts, run nothing.
-#[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None, r=None, load=None))]
-#[allow(clippy::too_many_arguments)]
-fn check_monte_carlo(
+/// The run description of `monte_carlo` and `check_monte_carlo`, a dict: what every
+/// seed's run shares ([`montecarlo::Runs`]): `plant`, `config`, `n`, `sigma`, `window`,
+/// and the set point `r` and load disturbance `load` (`None`: zero).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct RunsArg<'py> {
     plant: PlantArg,
-    config: &Bound<'_, PyAny>,
+    config: Bound<'py, PyAny>,
     n: usize,
     sigma: f64,
     window: (usize, usize),
-    seeds: Vec<u64>,
-    threads: Option<usize>,
-    r: Option<SignalArg<'_>>,
-    load: Option<SignalArg<'_>>,
-) -> PyResult<()> {
-    let p = plant.build()?;
-    let cfg = config_from(config)?;
-    let exo = ExoOwned::new(r, load);
+    r: Option<SignalArg<'py>>,
+    load: Option<SignalArg<'py>>,
+}
+
+impl RunsArg<'_> {
+    /// The plant, configuration and signals the [`Runs`] borrow.
+    fn build(self) -> PyResult<(PlantSpec, Config, ExoOwned)> {
+        Ok((self.plant.build()?, config_from(&self.config)?, ExoOwned::new(self.r, self.load)))
+    }
+}
+
+/// check_monte_carlo(runs, seeds, threads=None): raise what monte_carlo would raise
+/// before it starts, run nothing.
+#[pyfunction]
+#[pyo3(signature = (runs, seeds, threads=None))]
+fn check_monte_carlo(runs: RunsArg<'_>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<()> {
+    let (n, sigma, window) = (runs.n, runs.sigma, runs.window);
+    let (p, cfg, exo) = runs.build()?;
     Ok(montecarlo::check(&Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view()), &seeds, threads)?)
 }
 
@@ -349,25 +359,12 @@ fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
     Ok(montecarlo::lane_width(&cfg, crate::lanes::Lanes::from_env()?))
 }
 
-/// monte_carlo(plant, config, n, sigma, window, seeds, threads, r=None, load=None) -> dict of arrays
+/// monte_carlo(runs, seeds, threads=None) -> dict of arrays (`runs`: see [`RunsArg`])
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, window, seeds, threads=None, r=None, load=None))]
-#[allow(clippy::too_many_arguments)]
-fn monte_carlo<'py>(
-    py: Python<'py>,
-    plant: PlantArg,
-    config: &Bound<'py, PyAny>,
-    n: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: Vec<u64>,
-    threads: Option<usize>,
-    r: Option<SignalArg<'py>>,
-    load: Option<SignalArg<'py>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let p = plant.build()?;
-    let cfg = config_from(config)?;
-    let exo = ExoOwned::new(r, load);
+#[pyo3(signature = (runs, seeds, threads=None))]
+fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let (n, sigma, window) = (runs.n, runs.sigma, runs.window);
+    let (p, cfg, exo) = runs.build()?;
     let runs = Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view());
     let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
     let out = PyDict::new(py);

@@ -191,25 +191,29 @@ fn mimo_simulate<'py>(
     Ok(out)
 }
 
-/// mimo_monte_carlo(plant, config, p, theta0, max_cond, n, sigma, window, seeds, threads) -> dict
-#[pyfunction]
-#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, window, seeds, threads=None))]
-#[allow(clippy::too_many_arguments)]
-fn mimo_monte_carlo<'py>(
-    py: Python<'py>,
+/// The run description of `mimo_monte_carlo`, a dict: what every seed's run shares
+/// ([`mimo::MimoRuns`]): `plant`, `config`, `p`, `theta0`, `max_cond`, `n`, `sigma` (the
+/// noise covariance `Σe`, row-major) and `window`.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct MimoRunsArg<'py> {
     plant: PlantArg,
-    config: &Bound<'py, PyAny>,
+    config: Bound<'py, PyAny>,
     p: usize,
     theta0: Option<PyReadonlyArray2<'py, f64>>,
     max_cond: f64,
     n: usize,
     sigma: Vec<f64>,
     window: (usize, usize),
-    seeds: Vec<u64>,
-    threads: Option<usize>,
-) -> PyResult<Bound<'py, PyDict>> {
+}
+
+/// mimo_monte_carlo(runs, seeds, threads=None) -> dict (`runs`: see [`MimoRunsArg`])
+#[pyfunction]
+#[pyo3(signature = (runs, seeds, threads=None))]
+fn mimo_monte_carlo<'py>(py: Python<'py>, runs: MimoRunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let MimoRunsArg { plant, config, p, theta0, max_cond, n, sigma, window } = runs;
     let pl = plant.build()?;
-    let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
+    let cfg = mimo_config(&config, p, theta0.as_ref().map(theta_vec), max_cond)?;
     let chol = model::noise_factor(&sigma, pl.p())?;
     let runs = mimo::MimoRuns { plant: &pl, cfg: &cfg, n_samples: n, chol: &chol, window };
     let res = detach_cancellable(py, |cancel| mimo::monte_carlo(&runs, &seeds, threads, cancel))?;
