@@ -467,7 +467,8 @@ impl Redesign for Controller {
                 copy_small(&mut self.theta_buf, src);
             }
         }
-        if self.theta_buf.iter().any(|v| !v.is_finite()) {
+        // finite iff Σ (θ_i - θ_i) is 0: NaN for any NaN or infinity, one pass, no branch per entry
+        if self.theta_buf.iter().fold(0.0, |s, v| s + (v - v)) != 0.0 {
             return false;
         }
         copy_small(&mut self.last_finite_theta, &self.theta_buf);
