@@ -5,13 +5,18 @@ cross-check) and by ``benches/compare_loop.py`` (the speed baseline).
 Only what the cross-check needs: ARX plant, RLS, shift / delta / continuous
 formulations, cheap control (rho = 0) or LQ (rho > 0), no warm-up probing
 (``warmup = 0`` in the engine), the "hold last good design" safeguard for
-``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region;
-the filter-based (11)/(20) or the predictor-based (16) control law; a set point, a
-load disturbance at the plant input and the estimated offset term
-(``docs/tracking.md``), written here in absolute coordinates — the filter carries the
-constant as a known input and the law regulates towards the steady state found by
-solving the model's static equations with ``numpy.linalg.solve`` (the engine works in
-deviation coordinates and back-substitutes).
+``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region,
+and in the continuous formulation for the sampled loop not stabilising its model, with
+the held design checked against the current model and, when it fails, the discrete LQ
+compensator of the current model as the fallback (``docs/conventions.md``,
+"Safeguards"; the rule of ``reference_loop_mimo.py``); the filter-based (11)/(20) or
+the predictor-based (16) control law; a set point, a load disturbance at the plant
+input and the estimated offset term (``docs/tracking.md``), written here in absolute
+coordinates — the filter carries the constant as a known input and the law regulates
+towards the steady state found by solving the model's static equations with
+``numpy.linalg.solve`` (the engine works in deviation coordinates and back-substitutes).
+The Riccati equations are SciPy's solutions refined by Newton steps (``care``,
+``dare``).
 """
 
 from __future__ import annotations
@@ -70,6 +75,85 @@ def steady_state(F, g, dhat, r, delta):
     return sol[:n], sol[n]
 
 
+def care(A, B, Q, R):
+    """The stabilising solution of the CARE ``AᵀX + XA − XBR⁻¹BᵀX + Q = 0``: SciPy's
+    Schur-based solution refined by two Newton (Kleinman) steps on its residual, so that
+    it is accurate to roundoff (the loop's early transients amplify a design's error)."""
+    X = sl.solve_continuous_are(A, B, Q, R)
+
+    def residual(X):
+        return A.T @ X + X @ A - X @ B @ np.linalg.solve(R, B.T @ X) + Q
+
+    for _ in range(2):
+        Acl = A - B @ np.linalg.solve(R, B.T @ X)
+        E = sl.solve_continuous_lyapunov(Acl.T, -residual(X))
+        if not np.all(np.isfinite(E)):
+            break
+        X = X + 0.5 * (E + E.T)
+    return X
+
+
+def dare(A, B, Q, R):
+    """The stabilising solution of the DARE ``X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q``:
+    SciPy's solution refined by two Newton (Hewer) steps on its residual, as :func:`care`."""
+    X = sl.solve_discrete_are(A, B, Q, R)
+
+    def gain(X):
+        return np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+
+    def residual(X):
+        return A.T @ X @ A - X - A.T @ X @ B @ gain(X) + Q
+
+    for _ in range(2):
+        Acl = A - B @ gain(X)
+        E = sl.solve_discrete_lyapunov(Acl.T, residual(X))
+        if not np.all(np.isfinite(E)):
+            break
+        X = X + 0.5 * (E + E.T)
+    return X
+
+
+def sampled_loop_stable(A, be, comp, ts, continuous_impl):
+    """The delta model (A, be, h = e1) in shift units, F = I + Ts A, g = Ts be, with the
+    compensator comp = (Φ, Γ, Kc) as it runs: is the closed loop Schur stable?"""
+    Phi, Gam, Kc = comp
+    n = len(be)
+    C = np.zeros((1, n))
+    C[0, 0] = 1
+    Fm, Gm = np.eye(n) + ts * A, ts * be.reshape(n, 1)
+    if continuous_impl == "zoh":
+        Ux, Uc = np.zeros((1, 1)), Kc.reshape(1, n)
+    else:
+        Ux, Uc = (Kc @ Gam).reshape(1, 1), (Kc @ Phi).reshape(1, n)
+    Mcl = np.block([[Fm + Gm @ Ux @ C, Gm @ Uc], [Gam.reshape(n, 1) @ C, Phi]])
+    return bool(np.max(np.abs(np.linalg.eigvals(Mcl))) < 1)
+
+
+def lq_compensator(A, be, kp, rho, ts, continuous_impl):
+    """The fallback: the DARE gain of the shift-unit delta model (Q = hᵀh, R = ρ) with
+    its predictor gain Ts kp as the compensator (Φ, Γ, Kc) — the filter (21)-(22), (24)
+    read after the update, the predictor law (16) read before (None when the DARE fails
+    or an entry is not finite)."""
+    n = len(be)
+    C = np.zeros((1, n))
+    C[0, 0] = 1
+    Fm, Gm, Kp = np.eye(n) + ts * A, ts * be.reshape(n, 1), ts * kp.reshape(n, 1)
+    R = np.array([[rho]])
+    try:
+        X = dare(Fm, Gm, C.T @ C, R)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    L = -np.linalg.solve(R + Gm.T @ X @ Gm, Gm.T @ X)
+    if continuous_impl == "zoh":
+        Kc = L @ Fm
+        Phi = Fm + Gm @ Kc - Kp @ C
+    else:
+        Kc = L
+        Phi = (Fm - Kp @ C) @ (np.eye(n) + Gm @ L)
+    comp = (Phi, Kp.ravel(), Kc.ravel())
+    return comp if all(np.all(np.isfinite(v)) for v in comp) else None
+
+
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
         continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
@@ -126,35 +210,35 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             if not inside:
                 ok = nmp_rho > 0
                 rho_t = nmp_rho  # fallback LQ design that does not cancel the zero
-        if ok:
-            F = np.zeros((n, n))
-            F[:, 0] = fcol
-            F[: n - 1, 1:] += np.eye(n - 1)
-            if form in ("shift", "delta"):
-                if rho_t == 0:
-                    L = np.zeros(n)
-                    L[0] = -1.0 / hg
-                else:
-                    Fs = F if form == "shift" else np.eye(n) + ts * F
-                    Gs = (be if form == "shift" else ts * be).reshape(n, 1)
-                    Q = np.zeros((n, n))
-                    Q[0, 0] = 1
-                    X = sl.solve_discrete_are(Fs, Gs, Q, np.array([[rho_t]]))
-                    L = -(X @ Gs).ravel() / (rho_t + (Gs.T @ X @ Gs).item())
-                design = (fcol, be, kp, L, dhat)
+        F = np.zeros((n, n))
+        F[:, 0] = fcol
+        F[: n - 1, 1:] += np.eye(n - 1)
+        accepted = False
+        if ok and form in ("shift", "delta"):
+            if rho_t == 0:
+                L = np.zeros(n)
+                L[0] = -1.0 / hg
             else:
+                Fs = F if form == "shift" else np.eye(n) + ts * F
+                Gs = (be if form == "shift" else ts * be).reshape(n, 1)
+                Q = np.zeros((n, n))
+                Q[0, 0] = 1
+                X = dare(Fs, Gs, Q, np.array([[rho_t]]))
+                L = -(X @ Gs).ravel() / (rho_t + (Gs.T @ X @ Gs).item())
+            design = (fcol, be, kp, L, dhat)
+            accepted = True
+        elif ok:
+            A = F
+            B = be.reshape(n, 1)
+            C = np.zeros((1, n))
+            C[0, 0] = 1
+            k = kp.reshape(n, 1)
+            try:
+                Pc = care(A, B, C.T @ C, np.array([[rho]]))
+                Pf = care(A.T, C.T, k @ k.T, np.array([[mu]]))
+            except (np.linalg.LinAlgError, ValueError):
                 Pc = None
-                A = F
-                B = be.reshape(n, 1)
-                C = np.zeros((1, n))
-                C[0, 0] = 1
-                k = kp.reshape(n, 1)
-                try:
-                    Pc = sl.solve_continuous_are(A, B, C.T @ C, np.array([[rho]]))
-                    Pf = sl.solve_continuous_are(A.T, C.T, k @ k.T, np.array([[mu]]))
-                except (np.linalg.LinAlgError, ValueError):
-                    Pc = Pf = None
-            if form == "continuous" and Pc is not None:
+            if Pc is not None:
                 Kc = -(B.T @ Pc).ravel() / rho  # (33)
                 Kf = (Pf @ C.T).ravel() / mu  # (36)
                 Acl = A + np.outer(be, Kc) - np.outer(Kf, C[0])
@@ -163,20 +247,21 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 aug[:n, n] = Kf * ts
                 E = sl.expm(aug)
                 Phi_c, Gam_c = E[:n, :n], E[:n, n]
-                # the sampled compensator must stabilise the model it was designed from:
-                # model x+ = (I + Ts A) x + Ts B u, y = C x; compensator as it runs
-                Fm, Gm = np.eye(n) + ts * A, ts * B
-                if continuous_impl == "zoh":
-                    Ux, Uc = np.zeros((1, 1)), Kc.reshape(1, n)
-                else:
-                    Ux, Uc = (Kc @ Gam_c).reshape(1, 1), (Kc @ Phi_c).reshape(1, n)
-                Mcl = np.block([[Fm + Gm @ Ux @ C, Gm @ Uc], [Gam_c.reshape(n, 1) @ C, Phi_c]])
-                if np.max(np.abs(np.linalg.eigvals(Mcl))) < 1:
-                    design = (Phi_c, Gam_c, Kc, A, be, Kf, dhat)
-                else:
-                    Pc = None  # refused: hold the last good design
-            if form != "continuous" or Pc is not None:
-                have = True
+                # the sampled compensator must stabilise the model it was designed from
+                # (else refused)
+                if sampled_loop_stable(A, be, (Phi_c, Gam_c, Kc), ts, continuous_impl):
+                    design = ("continuous", Phi_c, Gam_c, Kc, A, be, Kf, dhat)
+                    accepted = True
+        if form == "continuous" and not accepted and have:
+            # a held design must stabilise the current model; else the discrete LQ
+            # compensator of the current model, once its own sampled loop is stable
+            # (docs/conventions.md, "Safeguards")
+            if not sampled_loop_stable(F, be, design[1:4], ts, continuous_impl):
+                fb = lq_compensator(F, be, kp, rho, ts, continuous_impl)
+                if fb is not None and sampled_loop_stable(F, be, fb, ts, continuous_impl):
+                    design = ("lq",) + fb + (F, be, dhat)
+        if accepted:
+            have = True
         # filter and control, in absolute coordinates: the offset enters the last state
         # as a known input, the law regulates towards (x_ss, u_ss) (zero without a set
         # point and without the offset term)
@@ -204,8 +289,21 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                     x = m + kp_d * ytil + g_d * ut + d_d * en  # (3)
                 else:
                     x = m + ts * (kp_d * ytil + g_d * ut + d_d * en)  # (22)
+        elif design[0] == "lq":
+            # the fallback runs as the discrete compensator it is, on the deviations from
+            # the current model's steady state
+            _, Phi, Gam, Kc, A_d, B_d, d_d = design
+            xss, uss = steady_state(A_d, B_d, d_d, r[t], True) if track else (np.zeros(n), 0.0)
+            xd, yd = x - xss, yt - r[t]
+            if continuous_impl == "zoh":
+                ut = uss + Kc @ xd
+                x = Phi @ xd + Gam * yd + xss
+            else:
+                xd = Phi @ xd + Gam * yd
+                ut = uss + Kc @ xd
+                x = xd + xss
         else:
-            Phi, Gam, Kc, A_d, B_d, Kf_d, d_d = design
+            _, Phi, Gam, Kc, A_d, B_d, Kf_d, d_d = design
             xss, uss = steady_state(A_d, B_d, d_d, r[t], True) if track else (np.zeros(n), 0.0)
             # x̂' = (A + B Kc − Kf C) x̂ + Kf y + w, w = B (u_ss − Kc x_ss) + e_n d: exact ZOH
             w = B_d * (uss - Kc @ xss) + d_d * en

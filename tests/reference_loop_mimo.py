@@ -176,7 +176,7 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 if sampled_loop_stable(F, G, H, (Phi, Gam, Kc), ts, continuous_impl):
                     design = (Phi, Gam, Kc)
                     accepted = True
-        if form == "continuous" and not accepted and design is not None and p > 1:
+        if form == "continuous" and not accepted and design is not None:
             # a held design must stabilise the current model; else the LQ fallback, once
             # its own sampled loop is stable (docs/conventions.md, "Safeguards")
             if not sampled_loop_stable(F, G, H, design, ts, continuous_impl):

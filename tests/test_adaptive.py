@@ -714,13 +714,13 @@ def test_result_model_leaves_the_offset_term_out():
     assert m.c.size == 0
 
 
-@pytest.mark.xfail(strict=True, reason="the single-channel loop holds unchecked (docs/conventions.md, "
-                   "'Safeguards'): its numbers are pinned by the goldens and tests/reference_loop.py")
 def test_continuous_loop_does_not_diverge_on_minimum_phase_plants():
     # the single-channel counterpart of tests/test_mimo.py's test of the same name: a
     # minimum-phase ARX plant with poles near -0.53 ± 0.37j at Ts = 0.5, whose CARE design
-    # often fails the sampled-loop test. Holding unchecked diverges in 4 of these 60 runs
-    # (seeds 64, 69, 114, 117); with the p × p loop's hold check and fallback in none.
+    # often fails the sampled-loop test. A held design that no longer stabilises the
+    # current model gives way to the checked LQ fallback (docs/conventions.md,
+    # "Safeguards"); holding unchecked, 5 of these 60 runs ended with var >= 1 (seeds 89,
+    # 95, 96, 97, 117; four of them diverging to var > 400).
     pole = -0.53 + 0.37j
     for seed in range(60, 120):
         rng = np.random.default_rng(seed)

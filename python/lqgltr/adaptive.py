@@ -60,11 +60,10 @@ and ``u = 0`` is applied before any design exists):
     polynomial not Schur stable): the design is refused and the last good one held.
 
 The single-channel and the multivariable loop run one safeguard policy
-(``docs/conventions.md``, "Safeguards"). In the continuous formulation of a ``p × p``
-loop with ``p > 1`` a held design must still stabilise the current model (the same
-sampled-loop test); when it does not, the discrete-time LQ compensator of the current
-model (the DARE of its shift-unit form, its own predictor gain) takes its place, once its
-sampled loop is checked stable. The single-channel loop holds unchecked.
+(``docs/conventions.md``, "Safeguards"). In the continuous formulation a held design
+must still stabilise the current model (the same sampled-loop test); when it does not,
+the discrete-time LQ compensator of the current model (the DARE of its shift-unit form,
+its own predictor gain) takes its place, once its sampled loop is checked stable.
 """
 
 from __future__ import annotations

@@ -572,13 +572,6 @@ impl Redesign for Controller {
         self.have_design
     }
 
-    /// The single-channel loop holds unchecked (its numbers are the reference loop's);
-    /// `true` here runs the same check and fallback as the p × p loop.
-    #[inline(always)]
-    fn checks_hold(&self) -> bool {
-        false
-    }
-
     fn held_stable(&mut self) -> bool {
         design::sampled_loop_stable(&self.candidate, &self.design, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
     }

@@ -65,14 +65,14 @@
 //!   rate, does not stabilise the (shift form of the) delta model it was designed from —
 //!   the continuous design does not survive sampling at this `Ts`. Hold.
 //!
-//! In the continuous formulation of the p × p loop (`p > 1`) a hold is itself checked: the held compensator, as it
+//! In the continuous formulation a hold is itself checked: the held compensator, as it
 //! runs, must stabilise the current model. When it does not, the design becomes the
 //! fallback — the discrete-time LQ compensator of the current model (the DARE of the
 //! shift-unit delta model, (21)-(24), with its own predictor gain) — once its sampled loop
 //! is checked stable; otherwise the hold stands. The CARE design of a plant can fail the
 //! sampled-loop test for the whole run (the true model's too), and the held design would
-//! then be one that an early, badly determined estimate gave. The single-channel loop
-//! holds unchecked (its numbers are pinned by the goldens and the reference loop).
+//! then be one that an early, badly determined estimate gave. The rule is the same for
+//! the single-channel and the p × p loop.
 //!
 //! # Layout
 //!

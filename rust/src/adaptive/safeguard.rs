@@ -18,20 +18,17 @@
 //!    model it was designed from — refused.
 //!
 //! A refused design keeps the last design ("hold"; `u = 0` before the first) as long as
-//! that design still stabilises the current model. In the continuous formulation with
-//! `p > 1` ([`Redesign::checks_hold`]) that is checked — the held compensator, sampled,
-//! in feedback with the current model — and when it fails, the design becomes the
-//! fallback: the discrete-time LQ compensator of the current model
-//! ([`super::design::lq_compensator`]), accepted once its own sampled loop is checked
-//! stable (else the hold stands). The continuous design can fail the
+//! that design still stabilises the current model. In the continuous formulation that is
+//! checked — the held compensator, sampled, in feedback with the current model — and
+//! when it fails, the design becomes the fallback: the discrete-time LQ compensator of
+//! the current model ([`super::design::lq_compensator`]), accepted once its own sampled
+//! loop is checked stable (else the hold stands). The continuous design can fail the
 //! sampled-loop test for the true model itself (the CARE design does not survive sampling
 //! at a long `Ts`), so refusals there can last the whole run, and without the check the
 //! loop would run on whatever design an early, badly determined estimate gave. The shift
 //! and delta designs are discrete-time designs of the model itself; their refusals are
-//! transient and they hold. The single-channel loop (and `p = 1`, decision for decision
-//! the same loop) holds unchecked for now: its numbers are pinned by the goldens and the
-//! NumPy reference loop, although it has the same weakness (a 5 % share of diverging
-//! runs on the plants of `tests/test_adaptive.py`'s strict xfail test).
+//! transient and they hold. The rule is the same for the single-channel loop and the
+//! p × p one (for `p = 1` the two are the same loop, decision for decision).
 
 use super::config::{Config, Formulation};
 use super::controller::Safeguards;
@@ -80,10 +77,6 @@ pub(crate) trait Redesign {
     fn loop_stable(&mut self) -> bool;
     /// Is there a current design (one was accepted)?
     fn has_design(&self) -> bool;
-    /// Is a hold checked against the current model (module docs)? `p > 1`; the
-    /// single-channel loop holds unchecked for now, its numbers pinned by the goldens and
-    /// the NumPy reference loop (`tests/reference_loop.py`).
-    fn checks_hold(&self) -> bool;
     /// Continuous: does the current design's sampled compensator stabilise the
     /// candidate's model?
     fn held_stable(&mut self) -> bool;
@@ -131,11 +124,11 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
 }
 
 /// A refused candidate: hold the current design while it stabilises the current model
-/// (checked in the continuous formulation for `p > 1`), else the fallback once its own
-/// sampled loop is checked stable.
+/// (checked in the continuous formulation), else the fallback once its own sampled loop
+/// is checked stable.
 #[inline(never)]
 fn refused<R: Redesign>(r: &mut R, form: Formulation, rho: f64) -> Verdict {
-    if form != Formulation::Continuous || !r.checks_hold() || !r.has_design() || r.held_stable() {
+    if form != Formulation::Continuous || !r.has_design() || r.held_stable() {
         return Verdict::Hold;
     }
     if r.fallback(rho) && r.loop_stable() {

@@ -678,12 +678,6 @@ impl Redesign for Step<'_> {
         self.c.have_design
     }
 
-    /// `p > 1`: for `p = 1` the loop is the single-channel one, decision for decision.
-    #[inline(always)]
-    fn checks_hold(&self) -> bool {
-        self.o.p > 1
-    }
-
     fn held_stable(&mut self) -> bool {
         let c = &mut *self.c;
         let b = &c.cfg.base;
