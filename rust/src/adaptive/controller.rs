@@ -468,7 +468,9 @@ impl Redesign for Controller {
             }
         }
         // finite iff Σ (θ_i - θ_i) is 0: NaN for any NaN or infinity, one pass, no branch per entry
-        if self.theta_buf.iter().fold(0.0, |s, v| s + (v - v)) != 0.0 {
+        #[allow(clippy::eq_op)] // `v - v` is the finiteness test itself, not a slip
+        let finite = self.theta_buf.iter().fold(0.0, |s, v| s + (v - v)) == 0.0;
+        if !finite {
             return false;
         }
         copy_small(&mut self.last_finite_theta, &self.theta_buf);
