@@ -212,6 +212,29 @@ fn kernels_match_the_general_path() {
     assert_eq!(n_kernels, 12);
 }
 
+/// One step of the textbook common-regressor RLS: `K = Pφ/(λ + φᵀPφ)`,
+/// `Θ[:, i] += K (y_i - φᵀΘ[:, i])`, `P = (P - KφᵀP)/λ`, symmetrised.
+fn textbook_rls_step(pm: &mut DMatrix<f64>, th: &mut DMatrix<f64>, phi: &nalgebra::DVector<f64>, y: &[f64], lam: f64) {
+    let pphi = &*pm * phi;
+    let k = &pphi / (lam + phi.dot(&pphi));
+    for (i, yi) in y.iter().enumerate() {
+        let e = yi - phi.dot(&th.column(i));
+        let mut c = th.column_mut(i);
+        c += &k * e;
+    }
+    *pm = (&*pm - &k * pphi.transpose()) / lam;
+    *pm = (&*pm + pm.transpose()) * 0.5;
+}
+
+/// `y = -A1 y1 + B1 u1` of a 2 × 2 first-order model (`A1`, `B1` row-major).
+fn arx2(a1: &[f64; 4], b1: &[f64; 4], y1: &[f64; 2], u1: &[f64; 2]) -> [f64; 2] {
+    let mut y = [0.0; 2];
+    for i in 0..2 {
+        y[i] = -(a1[2 * i] * y1[0] + a1[2 * i + 1] * y1[1]) + b1[2 * i] * u1[0] + b1[2 * i + 1] * u1[1];
+    }
+    y
+}
+
 /// The common-regressor recursion against the textbook RLS, 2 outputs.
 #[test]
 fn two_outputs_equal_textbook_rls_and_converge() {
@@ -231,22 +254,13 @@ fn two_outputs_equal_textbook_rls_and_converge() {
     let mut eps = [0.0; 2];
     for _ in 0..3000 {
         let u = [rng.normal(), rng.normal()];
-        let mut y = [0.0; 2];
-        for i in 0..2 {
-            y[i] = -(a1[2 * i] * y1[0] + a1[2 * i + 1] * y1[1]) + b1[2 * i] * u1[0] + b1[2 * i + 1] * u1[1] + 0.1 * rng.normal();
+        let mut y = arx2(&a1, &b1, &y1, &u1);
+        for v in y.iter_mut() {
+            *v += 0.1 * rng.normal();
         }
         let phi = nalgebra::DVector::from_vec(vec![-y1[0], -y1[1], u1[0], u1[1]]);
         est.update_channels(&y, &u1, &mut eps);
-        let pphi = &pm * &phi;
-        let den = lam + phi.dot(&pphi);
-        let k = &pphi / den;
-        for i in 0..p {
-            let e = y[i] - phi.dot(&th.column(i));
-            let mut c = th.column_mut(i);
-            c += &k * e;
-        }
-        pm = (&pm - &k * pphi.transpose()) / lam;
-        pm = (&pm + pm.transpose()) * 0.5;
+        textbook_rls_step(&mut pm, &mut th, &phi, &y, lam);
         y1 = y;
         u1 = u;
     }
@@ -313,24 +327,14 @@ fn two_channel_offset_equals_textbook_rls_and_finds_the_offsets() {
         let mut eps = [0.0; 2];
         for _ in 0..4000 {
             let u = [rng.normal(), rng.normal()];
-            let mut y = [0.0; 2];
-            for i in 0..2 {
-                y[i] = -(a1[2 * i] * y1[0] + a1[2 * i + 1] * y1[1]) + b1[2 * i] * u1[0] + b1[2 * i + 1] * u1[1]
-                    + off[i]
-                    + 0.05 * rng.normal();
+            let mut y = arx2(&a1, &b1, &y1, &u1);
+            for (v, o) in y.iter_mut().zip(off) {
+                *v = *v + o + 0.05 * rng.normal();
             }
             assert!(est.update_channels(&y, &u1, &mut eps));
             if form == Form::Shift {
                 let phi = nalgebra::DVector::from_vec(vec![-y1[0], -y1[1], u1[0], u1[1], 1.0]);
-                let pphi = &pm * &phi;
-                let k = &pphi / (1.0 + phi.dot(&pphi));
-                for i in 0..p {
-                    let e = y[i] - phi.dot(&th.column(i));
-                    let mut c = th.column_mut(i);
-                    c += &k * e;
-                }
-                pm = &pm - &k * pphi.transpose();
-                pm = (&pm + pm.transpose()) * 0.5;
+                textbook_rls_step(&mut pm, &mut th, &phi, &y, 1.0);
             }
             y1 = y;
             u1 = u;
