@@ -18,16 +18,6 @@ pub(super) fn copy_small(dst: &mut [f64], src: &[f64]) {
     }
 }
 
-/// Shift `buf` one place back and put `x` in front. A plain loop: the buffers are a
-/// few entries long, where a `memmove` call costs more than the move.
-#[inline(always)]
-fn push_front(buf: &mut [f64], x: f64) {
-    let mut carry = x;
-    for b in buf.iter_mut() {
-        carry = std::mem::replace(b, carry);
-    }
-}
-
 /// Forward differences of the window `w = [x_0 … x_(n-1)]` (oldest first), `δ^p x_0` for
 /// `p < no` (`no` is `n - 1` or `n`); returns `δ^(n-1) x_0`; `w` is overwritten. Built one sample at a time as the backward
 /// differences `∇^p x_k = (∇^(p-1) x_k - ∇^(p-1) x_(k-1)) / Ts`, kept in `w[p]`, so that
@@ -176,7 +166,8 @@ impl Estimator {
     #[inline(never)]
     pub fn update(&mut self, y: f64, u_prev: f64) -> f64 {
         assert!(self.orders.p == 1, "Estimator::update takes one channel; use update_channels");
-        // NaN fails the comparison too
+        // `admit` for one channel, written out for the per-sample path (its slice form
+        // costs instructions here); NaN fails the comparison too
         if !(y.abs() <= self.data_limit && u_prev.abs() <= self.data_limit) {
             self.skipped += 1;
             if y.is_finite() && u_prev.is_finite() {
@@ -353,16 +344,7 @@ impl Estimator {
         let (p, na, nb, nc, d) = (o.p, o.na, o.nb, o.nc, o.d());
         let (ou, oe, dc) = (na * p, (na + nb) * p, o.data());
         if d > MAX_NXT_D {
-            let hist = &mut self.hist[..d];
-            if p == 1 {
-                let (hy, rest) = hist.split_at_mut(na);
-                let (hu, he) = rest.split_at_mut(nb);
-                push_front(hy, -y[0]);
-                hu[0] = u_prev[0];
-                push_front(hu, 0.0);
-                push_front(&mut he[..nc], ebar[0]); // the offset's constant (last) stays
-                return;
-            }
+            let hist = &mut self.hist[..d]; // the offset's constant (last) stays
             for i in (p..ou).rev() {
                 hist[i] = hist[i - p];
             }
