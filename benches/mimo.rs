@@ -12,7 +12,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{Config, Formulation, RecordSpec};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoNoise};
+use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoExogenous, MimoNoise};
 use nalgebra::DMatrix;
 
 // lqgltr.quadtank.arx_plant("P-", Ts=5.0): A1, A2, B1, B2 (row-major), full precision
@@ -54,6 +54,7 @@ fn per_sample(c: &mut Criterion) {
                     &cfg,
                     SAMPLES,
                     MimoNoise::Seeded { seed, chol: &L },
+                    MimoExogenous::NONE,
                     (SAMPLES / 3, SAMPLES),
                     RecordSpec { trajectories: false, decimate: 1 },
                     seed,

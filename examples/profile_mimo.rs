@@ -4,7 +4,7 @@
 //! Instructions per sample: run under `valgrind --tool=callgrind` with two sample counts
 //! and divide the difference of the totals by the difference of the counts.
 use lqgltr::adaptive::{Config, Formulation, RecordSpec};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoNoise};
+use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoExogenous, MimoNoise};
 
 fn main() {
     let form = match std::env::args().nth(1).as_deref() {
@@ -27,7 +27,7 @@ fn main() {
     let cfg = MimoConfig::new(base, 2);
     let chol = [0.1, 0.0, 0.02, 0.08];
     let t0 = std::time::Instant::now();
-    let r = simulate(&mut p, &cfg, n, MimoNoise::Seeded { seed: 1, chol: &chol }, (n / 2, n),
+    let r = simulate(&mut p, &cfg, n, MimoNoise::Seeded { seed: 1, chol: &chol }, MimoExogenous::NONE, (n / 2, n),
         RecordSpec { trajectories: false, decimate: 1 }, 1, &mut || Ok(())).unwrap();
     println!("{:?}: {:.1} ns/sample, var {:?}, safeguards {:?}", form, t0.elapsed().as_secs_f64() / n as f64 * 1e9,
         r.stats.var(), r.safeguards);

@@ -4,10 +4,14 @@ cross-check in ``tests/test_mimo.py`` (as ``reference_loop.py`` is for the SISO 
 
 Only what the cross-check needs: a p × p ARX plant, common-regressor RLS (textbook
 covariance update), shift / delta / continuous formulations, cheap control (rho = 0) or
-LQ (rho > 0), no warm-up probing (``warmup = 0`` in the engine), and the "hold the last
-good design" safeguards: ``σ_min(HG) < hg_min`` or ``cond(HG) > max_cond``, estimated
-transmission zeros outside the stability region (LQ fallback with ``nmp_rho``), the
-sampled continuous loop not stabilising its model.
+LQ (rho > 0), the filter-based (11)/(20) or the predictor-based law (16), no warm-up
+probing (``warmup = 0`` in the engine), and the "hold the last good design" safeguards:
+``σ_min(HG) < hg_min`` or ``cond(HG) > max_cond``, estimated transmission zeros outside
+the stability region (LQ fallback with ``nmp_rho``), the sampled continuous loop not
+stabilising its model. Set point, load and the offset term (docs/tracking.md): the law
+regulates the deviation from the model's steady state for ``y = r``, found here by one
+linear solve of the steady-state equations (the engine back-substitutes through the
+block companion structure).
 """
 
 from __future__ import annotations
@@ -83,15 +87,34 @@ def lq_compensator(A, B, Kpd, H, rho, ts, continuous_impl):
     return (Fm - Kp @ H) @ (np.eye(nn) + Gm @ L), Kp, L  # the filter (21)-(22), (24)
 
 
-def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
-        nmp_rho=1e-4, continuous_impl="zoh-direct"):
-    """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k u[t-k] + e[t]``.
+def steady_state(F, G, dhat, r, form):
+    """``(x_ss, u_ss)`` with ``H x_ss = r`` and ``x_ss = F x_ss + G u_ss + Eₙ d̂`` (shift)
+    or ``0 = F x_ss + G u_ss + Eₙ d̂`` (delta, continuous: ``F`` is ``Fδ`` / ``A``)."""
+    nn, p = G.shape
+    E = np.zeros((nn, p))
+    E[-p:] = np.eye(p)
+    M = np.zeros((nn + p, nn + p))
+    M[:nn, :nn] = np.eye(nn) - F if form == "shift" else F
+    M[:nn, nn:] = -G if form == "shift" else G
+    M[nn:, :p] = np.eye(p)
+    rhs = np.concatenate([E @ dhat if form == "shift" else -E @ dhat, r])
+    sol = np.linalg.solve(M, rhs)
+    return sol[:nn], sol[nn:]
 
-    ``A``, ``B``: (na, p, p), (nb, p, p); ``noise``: (N, p). Returns ``(y, u, theta)``
-    with ``theta`` of shape (N, d, p).
+
+def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
+        nmp_rho=1e-4, continuous_impl="zoh-direct", controller="filter", offset=False, r=None, load=None):
+    """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k (u[t-k] + v[t-k]) + e[t]``.
+
+    ``A``, ``B``: (na, p, p), (nb, p, p); ``noise``, the set point ``r`` and the load
+    ``v`` (default zero): (N, p). Returns ``(y, u, theta)`` with ``theta`` of shape
+    (N, d, p).
     """
     N, p = noise.shape
-    d = 2 * n * p
+    r = np.zeros((N, p)) if r is None else np.asarray(r, dtype=float)
+    load = np.zeros((N, p)) if load is None else np.asarray(load, dtype=float)
+    tracking = offset or bool(np.any(r != 0))  # set-point mode for the whole run, as the engine's simulate
+    d = 2 * n * p + int(offset)
     theta = np.zeros((d, p)) if theta0 is None else np.array(theta0, dtype=float)
     P = P0 * np.eye(d)
     y = np.zeros((N, p))
@@ -103,17 +126,19 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
     H = np.eye(p, nn)
     cbin = np.concatenate([comb(n, k) / ts**k * np.eye(p) for k in range(1, n + 1)])  # Cδ of C = I
     for t in range(N):
-        # plant (37), C = I
+        # plant (37), C = I, the load at its input
         yt = noise[t].copy()
         for k in range(A.shape[0]):
             if t - k - 1 >= 0:
                 yt -= A[k] @ y[t - k - 1]
         for k in range(B.shape[0]):
             if t - k - 1 >= 0:
-                yt += B[k] @ u[t - k - 1]
+                yt += B[k] @ (u[t - k - 1] + load[t - k - 1])
         y[t] = yt
         # common-regressor RLS
         z, phi = shift_regression(y, u, t, n) if form == "shift" else delta_regression(y, u, t, n, ts)
+        if offset:
+            phi = np.append(phi, 1.0)  # the constant regressor of the offset term
         eps = z - theta.T @ phi
         Pphi = P @ phi
         K = Pphi / (lam + phi @ Pphi)
@@ -128,10 +153,18 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
         F = companion(Ah)
         G = Bh.reshape(nn, p)
         Kp = -Ah.reshape(nn, p) if form == "shift" else cbin - Ah.reshape(nn, p)
+        dhat = Tt[:, -1] if offset else np.zeros(p)
+        model = (F, G, dhat)
         s = 1.0 if form == "shift" else ts
         HG = s * Bh[0]
-        sv = np.linalg.svd(HG, compute_uv=False)
-        ok = sv[-1] >= hg_min and sv[0] <= max_cond * sv[-1]
+
+        def regular(M):
+            sv = np.linalg.svd(M, compute_uv=False)
+            return sv[-1] >= hg_min and sv[0] <= max_cond * sv[-1]
+
+        ok = regular(HG)
+        if ok and tracking:  # the steady state inverts B(1) (shift units)
+            ok = regular(Bh.sum(axis=0) if form == "shift" else ts**n * Bh[-1])
         accepted = False
         rho_t = rho
         if ok:
@@ -156,7 +189,7 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 R = rho_t * np.eye(p)
                 X = sl.solve_discrete_are(Fs, Gs, H.T @ H, R)
                 L = -np.linalg.solve(R + Gs.T @ X @ Gs, Gs.T @ X)
-            design = (F, G, Kp, L)
+            design = (F, G, Kp, L, model)
         elif ok:
             Ac, Bc, Cc = F, G, H
             try:
@@ -174,34 +207,41 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 E = sl.expm(aug)
                 Phi, Gam = E[:nn, :nn], E[:nn, nn:]
                 if sampled_loop_stable(F, G, H, (Phi, Gam, Kc), ts, continuous_impl):
-                    design = (Phi, Gam, Kc)
+                    design = (Phi, Gam, Kc, model)
                     accepted = True
         if form == "continuous" and not accepted and design is not None:
             # a held design must stabilise the current model; else the LQ fallback, once
             # its own sampled loop is stable (docs/conventions.md, "Safeguards")
-            if not sampled_loop_stable(F, G, H, design, ts, continuous_impl):
+            if not sampled_loop_stable(F, G, H, design[:3], ts, continuous_impl):
                 fb = lq_compensator(F, G, Kp, H, rho_t, ts, continuous_impl)
                 if fb is not None and sampled_loop_stable(F, G, H, fb, ts, continuous_impl):
-                    design = fb
-        # filter and control law
+                    design = (*fb, model)
+        # filter and control law, on the deviations from the steady state when tracking
         if design is None:
             ut = np.zeros(p)
-        elif form in ("shift", "delta"):
-            Fd, Gd, Kpd, L = design
-            ytil = yt - x[:p]
-            if form == "shift":
-                m = Fd @ x + Kpd @ ytil  # F x̂[t|t] = F x̂[t|t-1] + Kp ỹ
-            else:
-                m = x + ts * (Fd @ x + Kpd @ ytil)  # (21)-(22)
-            ut = L @ m
-            x = m + s * Gd @ ut
         else:
-            Phi, Gam, Kc = design
-            if continuous_impl == "zoh":
-                ut = Kc @ x
-                x = Phi @ x + Gam @ yt
+            Fm, Gm, dm = design[-1]
+            xss, uss = steady_state(Fm, Gm, dm, r[t], form) if tracking else (np.zeros(nn), np.zeros(p))
+            xd, yd = x - xss, yt - r[t]
+            if form in ("shift", "delta"):
+                Fd, Gd, Kpd, L, _ = design
+                ytil = yd - xd[:p]
+                if controller == "filter":
+                    m = Fd @ xd + Kpd @ ytil if form == "shift" else xd + ts * (Fd @ xd + Kpd @ ytil)  # (6), (21)
+                    ut = uss + L @ m
+                    xd = m + s * Gd @ (ut - uss)  # (3), (22)
+                else:
+                    m = Fd @ xd if form == "shift" else xd + ts * (Fd @ xd)  # F x̂[t|t-1]
+                    ut = uss + L @ m  # (16)
+                    xd = m + s * (Kpd @ ytil + Gd @ (ut - uss))  # (3), (22)
             else:
-                x = Phi @ x + Gam @ yt
-                ut = Kc @ x
+                Phi, Gam, Kc, _ = design
+                if continuous_impl == "zoh":
+                    ut = uss + Kc @ xd
+                    xd = Phi @ xd + Gam @ yd
+                else:
+                    xd = Phi @ xd + Gam @ yd
+                    ut = uss + Kc @ xd
+            x = xd + xss
         u[t] = ut
     return y, u, th

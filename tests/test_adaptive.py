@@ -694,7 +694,7 @@ def test_result_model_is_the_final_estimate_as_a_shift_armax(form, nc, method, r
     # the p x p result's model at p = 1 from the same final estimate
     mm = mimo.MimoSimulationResult(
         t=r.t, y=r.y[:, None], u=r.u[:, None], theta=r.theta[:, :, None], var=np.array([r.var]),
-        ms=np.array([r.ms]), ms_u=np.array([r.ms_u]), safeguards=r.safeguards,
+        mean=np.array([r.mean]), ms=np.array([r.ms]), ms_u=np.array([r.ms_u]), safeguards=r.safeguards,
         theta_final=np.asarray(r.theta_final)[:, None], control_gain=r.control_gain[None, :],
         filter_gain=r.filter_gain[:, None], window=r.window, N=r.N, p=1, max_cond=1e4, config=r.config,
     ).model(Sigma=0.2)

@@ -183,11 +183,8 @@ def test_two_by_two_controller_on_a_config_is_the_keyword_controller(cfg):
     assert d.config == dataclasses.replace(cfg, forgetting=0.99)
 
 
-@pytest.mark.parametrize("cfg", [lqgltr.LoopConfig(form="shift", Ts=5.0, controller="predictor"),
-                                 lqgltr.LoopConfig(form="shift", Ts=5.0, offset=True),
-                                 lqgltr.LoopConfig(form="shift", Ts=5.0, order=2, theta0=[0.0] * 4)],
-                         ids=["predictor", "offset", "theta0"])
-def test_two_by_two_loop_refuses_a_config_of_single_channel_features(cfg):
+def test_two_by_two_loop_refuses_a_config_with_theta0():
+    cfg = lqgltr.LoopConfig(form="shift", Ts=5.0, order=2, theta0=[0.0] * 4)
     plant = qt.arx_plant("P-", Ts=5.0)
     for call in (lambda: lqgltr.simulate(plant, N=20, config=cfg),
                  lambda: lqgltr.monte_carlo(plant, seeds=[0], N=20, config=cfg),
@@ -199,6 +196,18 @@ def test_two_by_two_loop_refuses_a_config_of_single_channel_features(cfg):
     theta0 = np.zeros((8, 2))
     r = lqgltr.simulate(plant, N=20, config=MIMO_CONFIGS[0], theta0=theta0)
     same_run(r, lqgltr.simulate(plant, N=20, form="shift", Ts=5.0, theta0=theta0))
+
+
+@pytest.mark.parametrize("cfg", [lqgltr.LoopConfig(form="shift", Ts=5.0, controller="predictor"),
+                                 lqgltr.LoopConfig(form="delta", Ts=5.0, offset=True, rho=1e-2)],
+                         ids=["predictor", "offset"])
+def test_two_by_two_loop_takes_the_predictor_law_and_the_offset_term_from_a_config(cfg):
+    plant = qt.arx_plant("P-", Ts=5.0)
+    r = lqgltr.simulate(plant, N=60, config=cfg)
+    same_run(r, lqgltr.simulate(plant, N=60, **cfg.to_dict()))
+    assert r.config == cfg and r.theta.shape[1] == 8 + cfg.offset
+    ctl = lqgltr.AdaptiveController(p=2, config=cfg)
+    assert ctl.config == cfg and ctl.tracking == cfg.offset
 
 
 # ---------------------------------------------------------------- bad input

@@ -135,7 +135,7 @@ def test_altered_state_is_a_typed_error_naming_what():
     before = ctl.get_state()
     bad = s.copy()
     bad[1] = 2.0  # the format version
-    with pytest.raises(lqgltr.InvalidParameterError, match="version 2, this lqgltr reads version 4"):
+    with pytest.raises(lqgltr.InvalidParameterError, match="version 2, this lqgltr reads version 5"):
         ctl.set_state(bad)
     bad = s.copy()
     bad[0] = 0.0
@@ -171,6 +171,9 @@ def _mimo_plant_system(plant):
     ("shift", {}),
     ("delta", {"rho": 1e-2}),
     ("continuous", {"rho": 1e-2}),
+    ("shift", {"controller": "predictor", "offset": True}),
+    ("delta", {"offset": True, "rho": 1e-2}),
+    ("continuous", {"rho": 1e-2, "offset": True}),
 ])
 def test_python_control_closed_loop_equals_simulate_for_a_2x2_plant(form, kw):
     from lqgltr import quadtank
@@ -178,24 +181,30 @@ def test_python_control_closed_loop_equals_simulate_for_a_2x2_plant(form, kw):
     plant = quadtank.arx_plant("P-", Ts=5.0, sigma2=0.01)
     p, N = plant.p, 200
     e = np.random.default_rng(8).normal(0.0, 0.1, (N, p))
+    # a set point step on each channel with the offset term, else the regulator
+    r = np.zeros((N, p))
+    if kw.get("offset"):
+        r[80:, 0], r[120:, 1] = 1.0, -0.5
     ctl = lqgltr.AdaptiveController(form=form, Ts=5.0, p=p, seed=3, warmup=40, **kw)
     state0 = ctl.get_state()
     sys = control.interconnect([_mimo_plant_system(plant), ctl.to_control(name="ctl")],
-                               inputs=[f"e[{i}]" for i in range(p)],
+                               inputs=[f"e[{i}]" for i in range(p)] + [f"r[{i}]" for i in range(p)],
                                outputs=[f"y[{i}]" for i in range(p)] + [f"u[{i}]" for i in range(p)])
     n = plant.innovation_form().nstates
     X0 = np.concatenate([np.zeros(n), state0])
-    resp = control.input_output_response(sys, np.arange(N) * plant.Ts, e.T, X0)
+    resp = control.input_output_response(sys, np.arange(N) * plant.Ts, np.vstack([e.T, r.T]), X0)
     y, u = resp.outputs[:p].T, resp.outputs[p:].T
-    sim = lqgltr.simulate(plant, form=form, N=N, noise=e, seed=3, warmup=40, **kw)
+    sim = lqgltr.simulate(plant, form=form, N=N, noise=e, seed=3, warmup=40, r=r, **kw)
     scale = max(1.0, np.max(np.abs(sim.u)))
     np.testing.assert_allclose(y, sim.y, rtol=0, atol=1e-9 * scale)
     np.testing.assert_allclose(u, sim.u, rtol=0, atol=1e-9 * scale)
     assert np.max(np.abs(sim.u[50:])) > 0.01  # the controller acts after the warm-up
+    if kw.get("offset"):  # and follows the set point
+        np.testing.assert_allclose(np.mean(sim.y[150:] - r[150:], axis=0), 0.0, atol=0.1)
     np.testing.assert_array_equal(ctl.get_state(), state0)  # ctl itself was not advanced
     sys_c = ctl.to_control()
-    assert (sys_c.ninputs, sys_c.noutputs, sys_c.nstates) == (p, p, ctl.state_size)
-    assert sys_c.input_labels == ["y[0]", "y[1]"] and sys_c.output_labels == ["u[0]", "u[1]"]
+    assert (sys_c.ninputs, sys_c.noutputs, sys_c.nstates) == (2 * p, p, ctl.state_size)
+    assert sys_c.input_labels == ["y[0]", "y[1]", "r[0]", "r[1]"] and sys_c.output_labels == ["u[0]", "u[1]"]
 
 
 def test_2x2_controller_state_copy_and_typed_errors():

@@ -161,13 +161,16 @@ def test_monte_carlo_seeds_at_and_above_2_63_are_kept_exactly():
 
 
 @pytest.mark.parametrize("signal", ["r", "load"])
-def test_single_channel_features_are_refused_for_a_multivariable_plant(signal):
-    with pytest.raises(InvalidParameterError, match="multivariable"):
-        lqgltr.simulate(QT, N=10, **{signal: 0.5})
-    with pytest.raises(InvalidParameterError, match="multivariable"):
-        lqgltr.monte_carlo(QT, seeds=[0], N=10, **{signal: lambda t: 0.0})
-    with pytest.raises(InvalidParameterError, match="multivariable"):
-        lqgltr.AdaptiveController("shift", 5.0, 2, p=2, offset=True)
+def test_the_dispatching_functions_pass_set_point_and_load_to_the_multivariable_loop(signal):
+    a = lqgltr.simulate(QT, N=40, seed=2, **{signal: 0.5})
+    b = mimo.simulate(QT, N=40, seed=2, **{signal: [0.5, 0.5]})
+    assert a.y.tobytes() == b.y.tobytes() and a.u.tobytes() == b.u.tobytes()
+    assert not np.array_equal(a.u, lqgltr.simulate(QT, N=40, seed=2).u)
+    m = lqgltr.monte_carlo(QT, seeds=[2], N=40, **{signal: lambda t: 0.5})
+    assert m.var[0].tobytes() == a.var.tobytes()
+    with pytest.raises(lqgltr.ShapeError):
+        lqgltr.simulate(QT, N=10, **{signal: [0.5, 0.5, 0.5]})
+    assert lqgltr.AdaptiveController("shift", 5.0, 2, p=2, offset=True).tracking
 
 
 def test_divergence_before_the_window_leaves_no_nan_in_the_result():

@@ -6,8 +6,8 @@ python-control's discrete-time ``NonlinearIOSystem`` wants the update and output
 functions of ``(t, x, u, params)`` with a numeric state vector ``x``. The vector is
 the controller's complete flat state (``AdaptiveController.get_state``), and each
 evaluation loads it into a private copy of the controller, steps it once and reads
-the output and the next state back: a pure function of ``(x, y, r)`` (of ``(x, y)``
-with ``y`` of length ``p`` for the ``p × p`` controller), as
+the output and the next state back: a pure function of ``(x, y, r)`` (``y`` and ``r``
+of length ``p`` each for the ``p × p`` controller), as
 python-control needs (its interconnections evaluate outputs several times per
 sample to resolve direct feedthrough). The last evaluation is cached.
 """
@@ -31,6 +31,7 @@ def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
     import control
 
     worker = ctl.copy()  # the private controller each evaluation loads its state into
+    p = 1 if single else ctl.p
     last: list[Any] = [None]  # ((state bytes, inputs), u, next state) of the last evaluation
 
     def run(x: Any, inp: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -41,7 +42,7 @@ def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
         if hit is not None and hit[0] == key:
             return hit[1], hit[2]
         worker.set_state(x)
-        u = np.array([worker.step(float(inp[0]), float(inp[1]))]) if single else worker.step(inp)
+        u = np.array([worker.step(float(inp[0]), float(inp[1]))]) if single else worker.step(inp[:p], inp[p:])
         out = (key, u, worker.get_state())
         last[0] = out
         return out[1], out[2]
@@ -55,7 +56,8 @@ def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
     if single:
         inputs, outputs = ["y", "r"], ["u"]
     else:
-        inputs, outputs = [f"y[{i}]" for i in range(ctl.p)], [f"u[{i}]" for i in range(ctl.p)]
+        inputs = [f"y[{i}]" for i in range(ctl.p)] + [f"r[{i}]" for i in range(ctl.p)]
+        outputs = [f"u[{i}]" for i in range(ctl.p)]
     kw = {} if name is None else {"name": name}
     return control.NonlinearIOSystem(updfcn, outfcn, inputs=inputs, outputs=outputs, states=ctl.state_size,
                                      dt=cast(Any, ctl).config.Ts, **kw)

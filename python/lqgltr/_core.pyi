@@ -389,6 +389,8 @@ def mimo_check(
     window: Tuple[int, int],
     seeds: Optional[Sequence[int]] = None,
     threads: Optional[int] = None,
+    r: Optional[_F64] = None,
+    load: Optional[_F64] = None,
 ) -> None:
     """Raise what a multivariable run would raise before it starts; run nothing."""
 
@@ -405,6 +407,8 @@ def mimo_simulate(
     window: Tuple[int, int],
     trajectories: bool,
     decimate: int,
+    r: Optional[_F64] = None,
+    load: Optional[_F64] = None,
 ) -> _MimoSimulationDict:
     """Multivariable closed loop on an ARMAX ({p, a, b, c}) or state-space ({n, p, F, G, H, K}) plant."""
 
@@ -419,6 +423,8 @@ class _MimoRuns(TypedDict):
     n: int
     sigma: Sequence[float]
     window: Tuple[int, int]
+    r: Optional[_F64]
+    load: Optional[_F64]
 
 def mimo_monte_carlo(runs: _MimoRuns, seeds: Sequence[int], threads: Optional[int] = None) -> dict[str, Any]:
     """One multivariable run per seed in parallel; (S, p) statistics, safeguards summed."""
@@ -442,8 +448,11 @@ class _MimoController:
 
     def __new__(cls: type[_T], config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None,
                 max_cond: float = ..., seed: int = 0) -> _T: ...
-    def step(self, y: _F64) -> _F64:
-        """One sample: y[t] in, u[t] out."""
+    def step(self, y: _F64, r: Optional[_F64] = None) -> _F64:
+        """One sample: y[t] in, u[t] out (towards the set point r[t] when given)."""
+    @property
+    def tracking(self) -> bool:
+        """Set-point mode (the offset term, or after a step with a set point)."""
     def get_state(self) -> _F64:
         """The complete state as a flat float64 array (state_size entries)."""
     def set_state(self, state: _F64) -> None:

@@ -161,23 +161,10 @@ def _check_plant(plant: Any) -> None:
 
 
 def _mimo_keywords(kw: dict) -> dict:
-    """The keywords for the multivariable loop (``docs/mimo.md``): the set point, load and
-    offset term and the predictor law are single-channel features; anything but their
-    defaults is refused (a ``config`` is checked by the multivariable loop). The loop
-    settings not given are left out: the multivariable loop has the same defaults."""
-    kw = {k: v for k, v in kw.items() if k not in FIELDS or k in given(kw)}
-    for name, default in (("controller", "filter"), ("offset", False), ("r", 0.0), ("load", 0.0)):
-        v = kw.pop(name, default)
-        plain = v is None or (
-            not callable(v) and np.ndim(v) == 0 and (v == default if isinstance(default, str) else
-                                                     not isinstance(v, str) and v == default)
-        )
-        if not plain:
-            raise InvalidParameterError(
-                f"{name}={v!r}: the multivariable loop (p > 1) has the filter-based law, no set point, "
-                "load or offset term"
-            )
-    return kw
+    """The keywords for the multivariable loop (``docs/mimo.md``): the loop settings not
+    given are left out (the multivariable loop has the same defaults); the set point and
+    load go as given (zero: none)."""
+    return {k: v for k, v in kw.items() if k not in FIELDS or k in given(kw)}
 
 
 def _signal(name: str, v: Any, N: int) -> Union[None, float, np.ndarray]:
@@ -774,12 +761,6 @@ class AdaptiveController(_core._AdaptiveController):
     ) -> Any:  # an AdaptiveController; for p > 1 a MimoAdaptiveController
         settings = given(locals())
         if _index("p", p) != 1:  # p channels: the multivariable controller (docs/mimo.md)
-            if settings.get("controller", "filter") != "filter" or settings.get("offset", False):
-                raise InvalidParameterError(
-                    "the multivariable controller (p > 1) has the filter-based law and no offset term only"
-                )
-            settings.pop("controller", None)
-            settings.pop("offset", None)
             return _mimo.MimoAdaptiveController(p, config=config, seed=seed, **settings)
         return cls.from_config(controller_config(config, settings), seed=seed)
 

@@ -680,10 +680,44 @@ def _theta0(theta0: Any, p: int, cfg: LoopConfig) -> Optional[np.ndarray]:
     if theta0 is None:
         return None
     th = _real_array("theta0", theta0, ndim=2)
-    d = p * (2 * cfg.order + cfg.nc)
+    d = p * (2 * cfg.order + cfg.nc) + int(cfg.offset)
     if th.shape != (d, p):
-        raise ShapeError(f"theta0 must have shape (d, p) = ({d}, {p}) with d = p (2 order + nc), got {th.shape}")
+        raise ShapeError(f"theta0 must have shape (d, p) = ({d}, {p}) with d = p (2 order + nc) (+ 1 with the "
+                         f"offset term), got {th.shape}")
     return th
+
+
+def _channels(name: str, v: Any, N: int, p: int) -> Optional[np.ndarray]:
+    """A set point or load disturbance of the ``p × p`` loop for the core: ``None``, ``p``
+    values (the same at every sample) or an ``(N, p)`` array — from a number (every
+    channel), ``p`` values, ``N × p`` values, or a callable of the 1-based sample index
+    ``t`` returning a number or ``p`` values, evaluated at ``t = 1 … N``. NaN and the
+    divergence bound are checked by the core."""
+    if v is None:
+        return None
+    if callable(v):
+        try:
+            vals = [v(t) for t in range(1, N + 1)]
+        except Exception as exc:  # the user's function: say which argument it was
+            raise InvalidParameterError(f"{name}(t) raised {type(exc).__name__}: {exc}") from exc
+        out = np.empty((N, p))
+        for t, val in enumerate(vals, start=1):
+            row = _real_array(f"{name}({t})", val)
+            if row.ndim == 0:  # a number: every channel
+                out[t - 1] = float(row)
+            elif row.shape == (p,):
+                out[t - 1] = row
+            else:
+                raise ShapeError(f"{name}(t) must return a number or p = {p} values, got shape {row.shape} at t = {t}")
+        return out
+    a = _real_array(name, v)
+    if a.ndim == 0:
+        return np.full(p, float(a))
+    if a.shape == (p,):
+        return a
+    if a.shape == (N, p):
+        return np.ascontiguousarray(a)
+    raise ShapeError(f"{name} must be a number, p = {p} values or an (N, p) = ({N}, {p}) array, got shape {a.shape}")
 
 
 def _max_cond(v: Any) -> float:
@@ -703,9 +737,12 @@ class MimoSimulationResult:
     theta : (K, d, p) ndarray
         ``Θ̂`` after each recorded sample (module docs for the layout).
     var : (p,) ndarray
-        Variance of each output over ``window``.
+        Variance of each output over ``window`` (of ``y − r`` towards a set point or
+        with the offset term).
+    mean : (p,) ndarray
+        Mean of each output (``y − r``) over ``window``.
     ms, ms_u : (p,) ndarray
-        Mean squares of each output / input over the run.
+        Mean squares of each output (``y − r``) / input over the run.
     safeguards : dict
     theta_final : (d, p) ndarray
     control_gain : (p, N) ndarray
@@ -722,6 +759,7 @@ class MimoSimulationResult:
     u: np.ndarray
     theta: np.ndarray
     var: np.ndarray
+    mean: np.ndarray
     ms: np.ndarray
     ms_u: np.ndarray
     safeguards: dict
@@ -750,15 +788,14 @@ class MimoSimulationResult:
 def _config(config: Optional[LoopConfig], settings: dict, plant: Any = None) -> LoopConfig:
     """The :class:`LoopConfig` of a run on ``plant`` (:func:`lqgltr.config.run_config`) or,
     without a plant, of a controller (:func:`lqgltr.config.controller_config`): the
-    settings given, replacing ``config``'s. The ``p × p`` loop has the filter-based law,
-    no offset term, and its initial estimate is its own ``(d, p)`` argument ``theta0``."""
-    settings = {k: v for k, v in settings.items() if k != "theta0"}
+    settings given, replacing ``config``'s. The ``p × p`` loop takes its initial estimate
+    as its own ``(d, p)`` argument ``theta0``."""
+    settings = {k: v for k, v in settings.items() if k not in ("theta0", "r", "load")}
     cfg = controller_config(config, settings) if plant is None else run_config(config, settings, _plant_ts(plant))
-    if cfg.controller != "filter" or cfg.offset or cfg.theta0 is not None:
+    if cfg.theta0 is not None:
         raise InvalidParameterError(
-            f"config: the multivariable loop (p > 1) has the filter-based law and no offset term, and takes "
-            f"theta0 of shape (d, p) as its own argument; got controller={cfg.controller!r}, offset={cfg.offset}, "
-            f"theta0={cfg.theta0!r}"
+            f"config: the multivariable loop (p > 1) takes theta0 of shape (d, p) as its own argument; got "
+            f"config.theta0={cfg.theta0!r}"
         )
     return cfg
 
@@ -793,6 +830,10 @@ def simulate(
     sigma2: Optional[Any] = None,
     substeps: int = 20,
     max_cond: Optional[float] = None,
+    controller: str = UNSET.controller,
+    offset: bool = UNSET.offset,
+    r: Any = None,
+    load: Any = None,
 ) -> MimoSimulationResult:
     """The adaptive LQG/LTR loop on a ``p × p`` plant for ``t = 1 … N`` (``lqgltr.simulate``
     comes here for a multivariable plant).
@@ -800,9 +841,12 @@ def simulate(
     The arguments are those of :func:`lqgltr.simulate` (``config`` and the settings that
     replace its fields among them), read for ``p`` channels:
     ``order`` is ``n = na = nb`` of the estimated matrix model (``n p`` states), ``theta0``
-    is ``(d, p)`` (``d = p(2 order + nc)``), ``noise`` is ``(N, p)``, ``sigma2`` a scalar
-    ``σ²`` (``σ² I``) or a ``(p, p)`` covariance overriding the plant's ``Σe`` (default
-    ``0.1 I`` for state-space plants), ``u_max`` clips every channel.
+    is ``(d, p)`` (``d = p(2 order + nc)``, one more row with the offset term), ``noise``
+    is ``(N, p)``, ``sigma2`` a scalar ``σ²`` (``σ² I``) or a ``(p, p)`` covariance
+    overriding the plant's ``Σe`` (default ``0.1 I`` for state-space plants), ``u_max``
+    clips every channel, ``controller="predictor"`` is the predictor-based law (16) on
+    ``p`` channels, and ``offset=True`` estimates one constant per channel
+    (``docs/tracking.md``).
 
     Parameters
     ----------
@@ -810,11 +854,20 @@ def simulate(
         The true ``p × p`` system (a continuous one is sampled by ZOH at ``Ts`` with white
         measurement noise).
     config : LoopConfig, optional
-        The loop's settings, as in :func:`lqgltr.simulate`; the filter-based law
-        (``controller="filter"``), no offset term, and ``theta0=None`` (the ``(d, p)``
-        initial estimate is the argument ``theta0``).
+        The loop's settings, as in :func:`lqgltr.simulate`, with ``theta0=None`` (the
+        ``(d, p)`` initial estimate is the argument ``theta0``).
     max_cond : float, optional
-        Bound on ``cond(HĜ)`` of the cheap-control design (default ``1e4``).
+        Bound on ``cond(HĜ)`` of the cheap-control design, and on ``cond(B̂(1))``
+        towards a set point (default ``1e4``).
+    r : float, (p,) or (N, p) array_like, or callable, optional
+        Set point ``r[t]``: a number (every channel), ``p`` values, ``N × p`` values, or
+        a function of the 1-based sample index ``t`` returning a number or ``p``
+        values. The law acts on the deviation from the current model's steady state for
+        ``y = r``; ``var``, ``mean`` and ``ms`` are then those of ``y − r``. Default:
+        the regulator.
+    load : float, (p,) or (N, p) array_like, or callable, optional
+        Unmeasured load disturbance ``v[t]`` at the plant input (the plant gets
+        ``u[t] + v[t]``), given like ``r``.
     substeps : int
         Unused: the hybrid simulation (``continuous_impl="hybrid"``) is SISO only.
 
@@ -827,8 +880,8 @@ def simulate(
     ShapeError
         Non-square plant, ``theta0`` / ``noise`` of the wrong shape.
     InvalidParameterError, NonFiniteError
-        As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``; a ``config`` of the
-        predictor law, an offset term or a ``theta0``.
+        As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``; a ``config`` with a
+        ``theta0``; ``method="rpem"`` with the offset term.
     DivergenceError
         Some ``|y_i|`` or ``|u_i|`` exceeded 1e100 (``.result`` holds the run up to there).
     """
@@ -846,15 +899,15 @@ def simulate(
             e = e.reshape(-1, 1)
         if e.ndim != 2:
             raise ShapeError(f"noise must have shape (N, p) = ({N}, {p}), got {e.shape}")
-    r = _core.mimo_simulate(pd, cfg, p, th0, mc, N, S, _index("seed", seed), e, win, bool(trajectories),
-                            _index("decimate", decimate))
+    out = _core.mimo_simulate(pd, cfg, p, th0, mc, N, S, _index("seed", seed), e, win, bool(trajectories),
+                              _index("decimate", decimate), _channels("r", r, N, p), _channels("load", load, N, p))
     result = MimoSimulationResult(
-        t=np.asarray(r["t"], dtype=np.int64), y=r["y"], u=r["u"], theta=r["theta"], var=r["var"], ms=r["ms"],
-        ms_u=r["ms_u"], safeguards=dict(r["safeguards"]), theta_final=r["final_theta"],
-        control_gain=r["control_gain"], filter_gain=r["filter_gain"], window=win, N=N, p=p, max_cond=mc,
-        config=cfg)
-    if r["diverged_at"] is not None:
-        raise DivergenceError.of_run(int(r["diverged_at"]), N, result)
+        t=np.asarray(out["t"], dtype=np.int64), y=out["y"], u=out["u"], theta=out["theta"], var=out["var"],
+        mean=np.asarray(out["window_mean"], dtype=float), ms=out["ms"], ms_u=out["ms_u"],
+        safeguards=dict(out["safeguards"]), theta_final=out["final_theta"], control_gain=out["control_gain"],
+        filter_gain=out["filter_gain"], window=win, N=N, p=p, max_cond=mc, config=cfg)
+    if out["diverged_at"] is not None:
+        raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result
 
 
@@ -905,14 +958,16 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
                 **kwargs: Any) -> MimoMonteCarloResult:
     """:func:`simulate` for every seed, in parallel (``lqgltr.monte_carlo`` comes here for a
     multivariable plant); thread-count independent.  Keywords: those of :func:`simulate`
-    (``config`` among them) except ``noise``, ``trajectories``, ``decimate``, ``seed``,
-    ``substeps``; the result's ``config`` is the runs' :class:`LoopConfig`."""
+    (``config``, the set point ``r`` and the load ``load`` among them) except ``noise``,
+    ``trajectories``, ``decimate``, ``seed``, ``substeps``; the result's ``config`` is the
+    runs' :class:`LoopConfig`."""
     kwargs = dict(kwargs)
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
     sigma2 = kwargs.pop("sigma2", None)
     theta0 = kwargs.pop("theta0", None)
+    ref, ld = kwargs.pop("r", None), kwargs.pop("load", None)
     mc = _max_cond(kwargs.pop("max_cond", None))
     unknown = set(kwargs) - set(FIELDS)
     if unknown:
@@ -926,7 +981,7 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
     if threads is not None:
         threads = _index("threads", threads)
     runs: _core._MimoRuns = {"plant": pd, "config": cfg, "p": p, "theta0": th0, "max_cond": mc, "n": N, "sigma": S,
-                             "window": win}
+                             "window": win, "r": _channels("r", ref, N, p), "load": _channels("load", ld, N, p)}
     r = _core.mimo_monte_carlo(runs, seed_list, threads)
     da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MimoMonteCarloResult(
@@ -941,18 +996,20 @@ class MimoAdaptiveController(_core._MimoController):
     """The adaptive LQG/LTR controller for a ``p × p`` plant of your own: ``u = ctl.step(y)``.
 
     ``lqgltr.AdaptiveController(..., p=2)`` returns one of these.  ``step`` takes
-    ``y[t]`` (length ``p``) and returns ``u[t]``, which it takes as applied.
+    ``y[t]`` (length ``p``) and, optionally, the set point ``r[t]`` (length ``p``), and
+    returns ``u[t]``, which it takes as applied.
 
     Parameters
     ----------
     p : int
         Number of channels.
-    form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate
-        As in :class:`lqgltr.AdaptiveController` (``order`` per channel, ``n p`` states).
+    form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate, controller, offset
+        As in :class:`lqgltr.AdaptiveController` (``order`` per channel, ``n p`` states;
+        the offset term is one constant per channel).
     config : LoopConfig, optional
         The settings; those given as keywords replace its fields (as in
-        :class:`lqgltr.AdaptiveController`). Refused with the predictor law, an offset
-        term or a ``theta0``.
+        :class:`lqgltr.AdaptiveController`). Refused with a ``theta0`` (the ``(d, p)``
+        initial estimate is the argument ``theta0``).
     hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
         As in :class:`lqgltr.AdaptiveController`.
     theta0 : (d, p) array_like, optional
@@ -967,6 +1024,9 @@ class MimoAdaptiveController(_core._MimoController):
     control_gain : (p, n p) ndarray
     filter_gain : (n p, p) ndarray
     has_design : bool
+    tracking : bool
+        Set-point mode: on with the offset term, or from the first step with a non-zero
+        set point (designs then need a regular ``B̂(1)``).
     safeguards : dict
     config : LoopConfig
     state_size : int
@@ -982,6 +1042,7 @@ class MimoAdaptiveController(_core._MimoController):
                 estimate: bool = UNSET.estimate, hg_min: float = UNSET.hg_min, u_max: Optional[float] = UNSET.u_max,
                 warmup: int = UNSET.warmup, excitation: float = UNSET.excitation,
                 continuous_impl: str = UNSET.continuous_impl, nmp_rho: float = UNSET.nmp_rho,
+                controller: str = UNSET.controller, offset: bool = UNSET.offset,
                 max_cond: Optional[float] = None,
                 seed: int = 0) -> MimoAdaptiveController:
         cfg = _config(config, given(locals()))
@@ -995,9 +1056,19 @@ class MimoAdaptiveController(_core._MimoController):
     def config(self) -> LoopConfig:
         return self._config
 
-    def step(self, y: ArrayLike) -> np.ndarray:
-        """One sample: ``y[t]`` (length ``p``) in, ``u[t]`` out."""
-        return super().step(_vec("y", y, self.p))
+    def step(self, y: ArrayLike, r: Optional[ArrayLike] = None) -> np.ndarray:
+        """One sample: ``y[t]`` (length ``p``) in, ``u[t]`` out.
+
+        With a set point ``r[t]`` (a number for every channel, or ``p`` values) the law
+        regulates the deviation from the current model's steady state for ``y = r``
+        (``docs/tracking.md``); a zero ``r`` outside set-point mode is the regulator's
+        step, as in :meth:`lqgltr.AdaptiveController.step`.
+        """
+        rv = None
+        if r is not None:
+            rv = _real_array("r", r)
+            rv = np.full(self.p, float(rv)) if rv.ndim == 0 else _vec("r", rv, self.p)
+        return super().step(_vec("y", y, self.p), rv)
 
     def set_theta(self, theta: ArrayLike) -> None:
         super().set_theta(_real_array("theta", theta, ndim=2))

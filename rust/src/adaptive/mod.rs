@@ -102,7 +102,7 @@ pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{
     simulate, simulate_hybrid, simulate_with, Exogenous, Noise, RecordSpec, Signal, SimResult, Stats, DIVERGED,
 };
-pub(crate) use simulate::{check_run, record_too_big, SimLoop};
+pub(crate) use simulate::{check_run, check_signal_values, record_too_big, SimLoop};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
 pub(crate) use design::{by_order, lq_row, Warm};
 

@@ -95,33 +95,33 @@ impl Signal<'_> {
     }
 
     fn check(&self, name: &str, n: usize) -> Result<()> {
-        let finite = match self {
-            Signal::Zero => true,
-            Signal::Constant(v) => v.is_finite(),
+        match self {
+            Signal::Zero => Ok(()),
+            Signal::Constant(v) => check_signal_values(name, std::slice::from_ref(v)),
             Signal::Given(v) => {
                 if v.len() != n {
                     return Err(Error::Shape(format!("{name} has {} samples, N = {n}", v.len())));
                 }
-                v.iter().all(|x| x.is_finite())
+                check_signal_values(name, v)
             }
-        };
-        if !finite {
-            return Err(Error::NonFinite(format!("{name} contains NaN or infinity")));
         }
-        // a set point (or load) beyond the divergence bound could only be tracked by a
-        // diverged loop, and the squares of its tracking error leave float64
-        let big = match self {
-            Signal::Zero => 0.0,
-            Signal::Constant(v) => v.abs(),
-            Signal::Given(v) => v.iter().fold(0.0f64, |m, x| m.max(x.abs())),
-        };
-        if big > DIVERGED {
-            return Err(Error::InvalidValue(format!(
-                "{name} must stay within ±{DIVERGED:e} (the loop stops as diverged at |y| or |u| above it), got {big:e}"
-            )));
-        }
-        Ok(())
     }
+}
+
+/// The values of a set point or load (any number of channels): finite, and within the
+/// divergence bound — a set point beyond it could only be tracked by a diverged loop,
+/// and the squares of its tracking error leave float64.
+pub(crate) fn check_signal_values(name: &str, v: &[f64]) -> Result<()> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(Error::NonFinite(format!("{name} contains NaN or infinity")));
+    }
+    let big = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if big > DIVERGED {
+        return Err(Error::InvalidValue(format!(
+            "{name} must stay within ±{DIVERGED:e} (the loop stops as diverged at |y| or |u| above it), got {big:e}"
+        )));
+    }
+    Ok(())
 }
 
 /// The exogenous signals of a run (`docs/tracking.md`): the set point `r[t]` the

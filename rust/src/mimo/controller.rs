@@ -8,7 +8,7 @@ use super::design::{self, MDesign, MWarm, ZeroWorkspace};
 use super::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::adaptive::safeguard::{self, Redesign};
 use crate::estimate::{split_theta, Estimator, Orders};
-use crate::adaptive::{saturate, Config, ContinuousImpl, Formulation, Safeguards, MAX_ORDER};
+use crate::adaptive::{saturate, Config, ContinuousImpl, ControlLaw, Formulation, Safeguards, MAX_ORDER};
 use crate::poly;
 use crate::rng::Rng;
 use crate::state;
@@ -39,9 +39,14 @@ impl MimoConfig {
         MimoConfig { base, p, theta0: None, max_cond: Self::DEFAULT_MAX_COND }
     }
 
-    /// Regressor length `d = p (2n + nc)`.
+    /// Regressor length `d = p (2n + nc)`, plus 1 with the offset term.
     pub fn d(&self) -> usize {
-        self.p * (2 * self.base.order + self.base.nc)
+        self.orders().d()
+    }
+
+    /// The estimated model's orders: `na = nb = n`, `nc`, the offset term.
+    pub fn orders(&self) -> Orders {
+        Orders::channels(self.p, self.base.order, self.base.order, self.base.nc).with_offset(self.base.offset)
     }
 
     /// Number of estimated parameters, `d p`.
@@ -80,7 +85,7 @@ impl MimoConfig {
         if let Some(t0) = &self.theta0 {
             if t0.len() != self.n_params() {
                 return Err(Error::Shape(format!(
-                    "theta0 has {} entries, the model has d × p = {} × {} = {} parameters (d = p(2 order + nc))",
+                    "theta0 has {} entries, the model has d × p = {} × {} = {} parameters (d = p(2 order + nc) + offset)",
                     t0.len(),
                     self.d(),
                     self.p,
@@ -104,11 +109,28 @@ struct CDims {
     n: usize,
 }
 
+/// How the current design runs (fixed by the formulation and the control law), as in
+/// the single-channel controller.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[derive(serde::Serialize, serde::Deserialize)]
 enum Law {
+    /// Shift / delta: the Kalman filter, `m = F x̂[t|t]`, `u = L m` (11)/(20).
     Filter { delta_ts: Option<f64> },
+    /// Shift / delta, the predictor-based law (16): `m = F x̂[t|t-1]`, `u = L m`, then
+    /// `x̂[t+1|t] = m + G u + Kp ỹ` (3), (22).
+    Predictor { delta_ts: Option<f64> },
+    /// Continuous: the ZOH of the compensator (31).
     Compensator { reads_after_update: bool },
+}
+
+impl Law {
+    /// The filter-based and predictor-based laws' `delta_ts`.
+    fn discrete(self) -> Option<Option<f64>> {
+        match self {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => Some(delta_ts),
+            Law::Compensator { .. } => None,
+        }
+    }
 }
 
 /// The multivariable adaptive controller: `y[t]` (length `p`) in, `u[t]` out.
@@ -147,6 +169,12 @@ pub struct MimoController {
     /// state — a stored state drops it.
     #[serde(skip)]
     injected: Option<Vec<f64>>,
+    /// Set-point mode (`docs/tracking.md`): on with the offset term, or from the first
+    /// [`MimoController::step_reference`]; designs then need a regular `B̂(1)`.
+    tracking: bool,
+    /// The model's steady state `(x_ss, u_ss)` for the current set point (scratch).
+    xss: Vec<f64>,
+    uss: Vec<f64>,
     u_prev: Vec<f64>,
     t: u64,
     probe: Rng,
@@ -176,7 +204,7 @@ impl state::Stateful for MimoController {
     /// seeded one; the estimator's checks.
     fn check_values(&self) -> Result<()> {
         let d = &self.design;
-        let values: [(&str, &[f64]); 12] = [
+        let values: [(&str, &[f64]); 14] = [
             ("filter state", &self.x),
             ("design", &d.fcol),
             ("design", &d.g),
@@ -187,6 +215,8 @@ impl state::Stateful for MimoController {
             ("design", &d.gam),
             ("design", &d.kc),
             ("design", &d.kf),
+            ("design", &d.dhat),
+            ("design", &d.b1inv),
             ("fixed estimate", &self.theta_fixed),
             ("last finite estimate", &self.last_finite_theta),
         ];
@@ -210,13 +240,16 @@ impl MimoController {
         let nn = n * p;
         let d = cfg.d();
         let b = &cfg.base;
-        let law = match b.form {
-            Formulation::Shift | Formulation::Delta => Law::Filter { delta_ts: b.form.delta_ts(b.ts) },
-            Formulation::Continuous => Law::Compensator { reads_after_update: b.continuous_impl.reads_after_update() },
+        let law = match (b.form, b.controller) {
+            (Formulation::Shift | Formulation::Delta, ControlLaw::Filter) => Law::Filter { delta_ts: b.form.delta_ts(b.ts) },
+            (Formulation::Shift | Formulation::Delta, ControlLaw::Predictor) => {
+                Law::Predictor { delta_ts: b.form.delta_ts(b.ts) }
+            }
+            (Formulation::Continuous, _) => Law::Compensator { reads_after_update: b.continuous_impl.reads_after_update() },
         };
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
         let p0 = DMatrix::identity(d, d) * b.p0;
-        let est = Estimator::new(Orders::channels(p, n, n, b.nc), b.method, b.form.estimator_form(b.ts), b.forgetting, &p0, &theta0)?;
+        let est = Estimator::new(cfg.orders(), b.method, b.form.estimator_form(b.ts), b.forgetting, &p0, &theta0)?;
         // Cδ of C(q) = qⁿ I: the scalar binomial map on the diagonal
         let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], b.ts).0;
         let mut cdelta_arx = vec![0.0; n * p * p];
@@ -250,6 +283,9 @@ impl MimoController {
             loop_ws: SpectrumWorkspace::new(2 * nn),
             c_model: if b.form.delta_ts(b.ts).is_some() { cdelta_arx } else { vec![0.0; n * p * p] },
             injected: None,
+            tracking: b.offset,
+            xss: vec![0.0; nn],
+            uss: vec![0.0; p],
             u_prev: vec![0.0; p],
             t: 0,
             probe: Rng::new(probe_seed ^ crate::rng::PROBE_SEED_XOR),
@@ -325,18 +361,18 @@ impl MimoController {
     /// The current control gain (`p × N`, row-major): `Kc = L F` acting on `x̂[t|t]`
     /// (shift / delta), or `Kc` of (33) (continuous).
     pub fn control_gain(&self) -> Vec<f64> {
-        match self.law {
-            Law::Filter { delta_ts } => self.design.filter_control_gain(delta_ts),
-            Law::Compensator { .. } => self.design.kc.clone(),
+        match self.law.discrete() {
+            Some(delta_ts) => self.design.filter_control_gain(delta_ts),
+            None => self.design.kc.clone(),
         }
     }
 
     /// The predictor gain `Kp` (`Kpδ`) of the current design, or the continuous `Kf`
     /// (36) (`N × p`, row-major).
     pub fn filter_gain(&self) -> Vec<f64> {
-        match self.law {
-            Law::Filter { .. } => self.design.kp.clone(),
-            Law::Compensator { .. } => self.design.kf.clone(),
+        match self.law.discrete() {
+            Some(_) => self.design.kp.clone(),
+            None => self.design.kf.clone(),
         }
     }
 
@@ -384,28 +420,51 @@ impl MimoController {
         }
     }
 
-    /// One full adaptive sample: `y[t]` in, `u[t]` written to `u` (length `p` each).
-    /// Saturation clips every channel to `|u_i| ≤ u_max` (one count per sample).
+    /// One full adaptive sample: `y[t]` in, `u[t]` written to `u` (length `p` each),
+    /// the regulator (`r = 0`). Saturation clips every channel to `|u_i| ≤ u_max` (one
+    /// count per sample).
     pub fn step(&mut self, y: &[f64], u: &mut [f64]) {
+        self.step_sizes::<false>(y, &[], u)
+    }
+
+    /// One sample towards the set point `r[t]` (`p` values; `docs/tracking.md`): the law
+    /// regulates the deviation from the current model's steady state for `y = r`,
+    /// `u[t] = u_ss + Kc (x̂ − x_ss)`, with the filter run on `y − r`. Switches the
+    /// controller to set-point mode for good (designs then need a regular `B̂(1)`); with
+    /// the offset term it is in that mode from the start.
+    pub fn step_reference(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
+        assert_eq!(r.len(), self.p, "r must have p entries");
+        self.tracking = true;
+        self.step_sizes::<true>(y, r, u)
+    }
+
+    /// `true` in set-point mode (the offset term, or after [`Self::step_reference`]).
+    pub fn tracking(&self) -> bool {
+        self.tracking
+    }
+
+    #[inline(always)]
+    fn step_sizes<const TRACK: bool>(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
         assert!(y.len() == self.p && u.len() == self.p, "y and u must have p entries");
         match (self.p, self.n) {
-            (2, 1) => self.step_dims(CDims { p: 2, n: 1 }, y, u),
-            (2, 2) => self.step_dims(CDims { p: 2, n: 2 }, y, u),
-            (2, 3) => self.step_dims(CDims { p: 2, n: 3 }, y, u),
-            (3, 2) => self.step_dims(CDims { p: 3, n: 2 }, y, u),
-            _ => self.step_general(y, u),
+            (2, 1) => self.step_dims::<TRACK>(CDims { p: 2, n: 1 }, y, r, u),
+            (2, 2) => self.step_dims::<TRACK>(CDims { p: 2, n: 2 }, y, r, u),
+            (2, 3) => self.step_dims::<TRACK>(CDims { p: 2, n: 3 }, y, r, u),
+            (3, 2) => self.step_dims::<TRACK>(CDims { p: 3, n: 2 }, y, r, u),
+            _ => self.step_general::<TRACK>(y, r, u),
         }
     }
 
     #[inline(never)]
-    fn step_general(&mut self, y: &[f64], u: &mut [f64]) {
-        self.step_dims(CDims { p: self.p, n: self.n }, y, u)
+    fn step_general<const TRACK: bool>(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
+        self.step_dims::<TRACK>(CDims { p: self.p, n: self.n }, y, r, u)
     }
 
-    /// [`Self::step`] for dimensions that are compile-time constants in the specialised
-    /// copies (the same operations in the same order as the general path).
+    /// [`Self::step`] (`TRACK`: [`Self::step_reference`]) for dimensions that are
+    /// compile-time constants in the specialised copies (the same operations in the same
+    /// order as the general path).
     #[inline(always)]
-    fn step_dims(&mut self, o: CDims, y: &[f64], u: &mut [f64]) {
+    fn step_dims<const TRACK: bool>(&mut self, o: CDims, y: &[f64], r: &[f64], u: &mut [f64]) {
         let (p, nn) = (o.p, o.p * o.n);
         let (y, u) = (&y[..p], &mut u[..p]);
         let probing = self.update_design_dims(o, y, u);
@@ -419,6 +478,23 @@ impl MimoController {
             yb[..p].fill(f64::NAN);
             &yb[..p]
         };
+        // set point: the law acts on the deviations from the model's steady state
+        // (x_ss, u_ss) for y = r, with the filter state held in absolute coordinates
+        let mut ydb = [0.0f64; MAX_CHANNELS];
+        let tracking = TRACK && self.have_design;
+        let y: &[f64] = if tracking {
+            let delta_ts = self.cfg.base.form.delta_ts(self.cfg.base.ts);
+            self.design.steady_state(&r[..p], delta_ts, &mut self.xss, &mut self.uss);
+            for (x, s) in self.x.iter_mut().zip(&self.xss) {
+                *x -= s;
+            }
+            for j in 0..p {
+                ydb[j] = y[j] - r[j];
+            }
+            &ydb[..p]
+        } else {
+            y
+        };
         // 4. filter and control law (the filter runs during the warm-up too; the probe is applied)
         let uc = &mut self.uc;
         if !self.have_design {
@@ -426,7 +502,8 @@ impl MimoController {
         } else {
             let d = &self.design;
             match self.law {
-                Law::Filter { delta_ts } => {
+                Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
+                    let filter = matches!(self.law, Law::Filter { .. });
                     for j in 0..p {
                         self.ytil[j] = y[j] - self.x[j]; // ỹ = y - H x̂[t|t-1]
                     }
@@ -439,24 +516,16 @@ impl MimoController {
                         if r + p < nn {
                             fx += self.x[r + p];
                         }
-                        let kr = &d.kp[r * p..(r + 1) * p];
-                        let mut ky = kr[0] * self.ytil[0];
-                        for c in 1..p {
-                            ky += kr[c] * self.ytil[c];
-                        }
+                        // filter: m = F x̂[t|t] = F x̂ + Kp ỹ (6), (4); predictor: m = F x̂[t|t-1]
+                        let v = if filter { fx + block_row(&d.kp, r, p, &self.ytil) } else { fx };
                         self.m[r] = match delta_ts {
-                            None => fx + ky,                        // m = F x̂ + Kp ỹ  (6), (4)
-                            Some(ts) => self.x[r] + ts * (fx + ky), // (21)-(22)
+                            None => v,
+                            Some(ts) => self.x[r] + ts * v, // (21)-(22) in increments
                         };
                     }
                     if d.cheap {
                         for i in 0..p {
-                            let lr = &d.linv[i * p..(i + 1) * p];
-                            let mut s = lr[0] * self.m[0];
-                            for c in 1..p {
-                                s += lr[c] * self.m[c];
-                            }
-                            uc[i] = s; // u = -(HG)⁻¹ H m  (12)/(24)
+                            uc[i] = block_row(&d.linv, i, p, &self.m); // u = -(HG)⁻¹ H m  (12)/(24)
                         }
                     } else {
                         for i in 0..p {
@@ -472,6 +541,11 @@ impl MimoController {
                         uc[i] = d.kc[i * nn..(i + 1) * nn].iter().zip(&self.x[..nn]).map(|(a, b)| a * b).sum();
                     }
                 }
+            }
+        }
+        if tracking {
+            for (a, b) in uc.iter_mut().zip(&self.uss) {
+                *a += b;
             }
         }
         if !probing {
@@ -494,19 +568,34 @@ impl MimoController {
             self.safeguards.saturated += 1;
         }
         if self.have_design {
+            // the state update with the applied input (its deviation from u_ss when tracking)
+            let mut udb = [0.0f64; MAX_CHANNELS];
+            let ud: &[f64] = if tracking {
+                for j in 0..p {
+                    udb[j] = u[j] - self.uss[j];
+                }
+                &udb[..p]
+            } else {
+                u
+            };
             let d = &self.design;
             match self.law {
                 Law::Filter { delta_ts } => {
                     let s = delta_ts.unwrap_or(1.0);
                     for r in 0..nn {
-                        let gr = &d.g[r * p..(r + 1) * p];
-                        let mut gu = gr[0] * u[0];
-                        for c in 1..p {
-                            gu += gr[c] * u[c];
-                        }
+                        let gu = block_row(&d.g, r, p, ud);
                         self.x[r] = match delta_ts {
-                            None => self.m[r] + gu,         // x̂[t+1|t] = F x̂[t|t] + G u  (3)
-                            Some(_) => self.m[r] + s * gu,  // (22)
+                            None => self.m[r] + gu,        // x̂[t+1|t] = F x̂[t|t] + G u  (3)
+                            Some(_) => self.m[r] + s * gu, // (22)
+                        };
+                    }
+                }
+                Law::Predictor { delta_ts } => {
+                    for r in 0..nn {
+                        let (ky, gu) = (block_row(&d.kp, r, p, &self.ytil), block_row(&d.g, r, p, ud));
+                        self.x[r] = match delta_ts {
+                            None => self.m[r] + ky + gu,            // x̂[t+1|t] = F x̂ + Kp ỹ + G u  (3)
+                            Some(ts) => self.m[r] + ts * (ky + gu), // (22)
                         };
                     }
                 }
@@ -516,6 +605,11 @@ impl MimoController {
                     }
                 }
             }
+            if tracking {
+                for (x, s) in self.x.iter_mut().zip(&self.xss) {
+                    *x += s; // back to absolute coordinates
+                }
+            }
             if self.x.iter().any(|v| !v.is_finite()) {
                 self.safeguards.nonfinite_control += 1;
                 self.x.fill(0.0);
@@ -523,6 +617,18 @@ impl MimoController {
         }
         self.record_input(u);
     }
+}
+
+/// Row `r` of the row-major `· × p` matrix `m` times `v` (`p` values), summed left to
+/// right from the first product.
+#[inline(always)]
+fn block_row(m: &[f64], r: usize, p: usize, v: &[f64]) -> f64 {
+    let row = &m[r * p..(r + 1) * p];
+    let mut s = row[0] * v[0];
+    for c in 1..p {
+        s += row[c] * v[c];
+    }
+    s
 }
 
 /// One redesign of a [`MimoController`] with the dimensions `o` (compile-time constants
@@ -570,11 +676,11 @@ impl Redesign for Step<'_> {
     }
 
     fn restore_last_finite(&mut self) {
-        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        let c = &mut *self.c;
         if c.cfg.base.estimate {
             let b = &c.cfg.base;
             let form = b.form.estimator_form(b.ts);
-            if let Ok(e) = Estimator::new(Orders::channels(p, n, n, b.nc), b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
+            if let Ok(e) = Estimator::new(c.cfg.orders(), b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
                 c.est = e;
             }
         } else {
@@ -590,18 +696,19 @@ impl Redesign for Step<'_> {
         let theta: &[f64] = &c.last_finite_theta;
         let delta_ts = c.cfg.base.form.delta_ts(ts);
         let nc = c.cfg.base.nc;
+        let orders = c.cfg.orders();
         let pp = p * p;
         // the noise polynomial in the model's coordinates (n blocks)
         // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
         match delta_ts {
             _ if nc == 0 => {}
             None => {
-                let (_, _, cm) = split_theta(theta, Orders::channels(p, n, n, nc));
+                let (_, _, cm) = split_theta(theta, orders);
                 c.c_model[..nc * pp].copy_from_slice(&cm);
             }
             Some(_) => {
                 // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
-                let (al, be, ga) = split_theta(theta, Orders::channels(p, n, n, nc));
+                let (al, be, ga) = split_theta(theta, orders);
                 let (_, _, mut cm) = model::delta_to_shift(&al, &be, &ga, p, ts);
                 cm.resize(n * pp, 0.0);
                 let cd = model::shift_to_delta_monic(&cm, p, ts, false);
@@ -610,13 +717,34 @@ impl Redesign for Step<'_> {
         }
         let cand = &mut c.candidate;
         cand.set_model(theta, p, n, d, &c.c_model);
+        if orders.offset {
+            for (i, dh) in cand.dhat.iter_mut().enumerate() {
+                *dh = theta[i * d + d - 1]; // the offset term, last in each column
+            }
+        }
         // HG in shift units: B̂1, or Ts β̂1
         let s = delta_ts.unwrap_or(1.0);
         for (h, g) in c.hg[..pp].iter_mut().zip(cand.g[..pp].iter()) {
             *h = s * g;
         }
-        let (smin, smax) = design::sv_extremes(&c.hg, p);
-        smin >= c.cfg.base.hg_min && smin != 0.0 && smax <= c.cfg.max_cond * smin && design::invert(&c.hg, p, &mut cand.linv)
+        let (hg_min, max_cond) = (c.cfg.base.hg_min, c.cfg.max_cond);
+        if !regular(&c.hg, p, hg_min, max_cond) || !design::invert(&c.hg, p, &mut cand.linv) {
+            return false;
+        }
+        if c.tracking {
+            // the set point's steady state inverts B̂(1) (docs/tracking.md): in shift units
+            // Σ B̂_k, or Tsⁿ β̂_n for a delta model
+            cand.steady_input_matrix(delta_ts, &mut c.hg);
+            let s = delta_ts.map_or(1.0, |ts| ts.powi(n as i32));
+            let mut b1 = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+            for (o, v) in b1[..pp].iter_mut().zip(&c.hg[..pp]) {
+                *o = s * v;
+            }
+            if !regular(&b1[..pp], p, hg_min, max_cond) || !design::invert(&c.hg, p, &mut cand.b1inv) {
+                return false;
+            }
+        }
+        true
     }
 
     #[inline(always)]
@@ -645,7 +773,7 @@ impl Redesign for Step<'_> {
         let pp = self.o.p * self.o.p;
         let cand = &mut c.candidate;
         match c.law {
-            Law::Filter { delta_ts } => {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
                 if rho == 0.0 {
                     // (12)/(24): L = -(HG)⁻¹ [I 0 …]
                     for v in cand.linv[..pp].iter_mut() {
@@ -689,6 +817,15 @@ impl Redesign for Step<'_> {
         design::lq_compensator(&mut c.candidate, rho, c.cfg.base.ts, c.cfg.base.continuous_impl)
     }
 
+}
+
+/// The rule a design's `p × p` input matrix (`HG`, and `B̂(1)` towards a set point) must
+/// meet: `σ_min ≥ hg_min`, not zero, and `cond ≤ max_cond` (the single-channel rule
+/// `|b̂1| ≥ hg_min` for `p = 1`); `false` for non-finite entries.
+#[inline(always)]
+fn regular(m: &[f64], p: usize, hg_min: f64, max_cond: f64) -> bool {
+    let (smin, smax) = design::sv_extremes(m, p);
+    smin >= hg_min && smin != 0.0 && smax <= max_cond * smin
 }
 
 /// `x̂ ← Φ x̂ + Γ y` (the ZOH of (31)); `m` is scratch.

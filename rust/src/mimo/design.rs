@@ -41,6 +41,12 @@ pub(crate) struct MDesign {
     pub(crate) gam: Vec<f64>,
     pub(crate) kc: Vec<f64>,
     pub(crate) kf: Vec<f64>,
+    /// The offset term `d̂` of each channel (form units; zero without it), the last block
+    /// of the state equation (`docs/tracking.md`).
+    pub(crate) dhat: Vec<f64>,
+    /// The inverse of the steady state's input matrix (set-point mode only): `(Σ B̂_k)⁻¹`
+    /// (shift), `β̂_n⁻¹` (delta and continuous).
+    pub(crate) b1inv: Vec<f64>,
 }
 
 impl MDesign {
@@ -59,7 +65,87 @@ impl MDesign {
             gam: vec![0.0; nn * p],
             kc: vec![0.0; p * nn],
             kf: vec![0.0; nn * p],
+            dhat: vec![0.0; p],
+            b1inv: vec![0.0; p * p],
         }
+    }
+
+    /// The matrix the steady state for a set point inverts, in the model's coordinates:
+    /// `Σ B̂_k` (shift), `β̂_n` (delta), into `out` (`p × p`, row-major).
+    pub(crate) fn steady_input_matrix(&self, delta_ts: Option<f64>, out: &mut [f64]) {
+        let (p, n) = (self.p, self.nn / self.p);
+        let pp = p * p;
+        match delta_ts {
+            None => {
+                out[..pp].fill(0.0);
+                for k in 0..n {
+                    for (o, g) in out[..pp].iter_mut().zip(&self.g[k * pp..(k + 1) * pp]) {
+                        *o += g;
+                    }
+                }
+            }
+            Some(_) => out[..pp].copy_from_slice(&self.g[(n - 1) * pp..n * pp]),
+        }
+    }
+
+    /// The steady state of the model for the output `r` (`p` values;
+    /// `docs/tracking.md`), the block form of the single-channel one: `x_ss` into `xss`
+    /// (`nn`) and `u_ss` into `uss` (`p`), from `x = F x + G u + Eₙ d̂` (shift) or
+    /// `0 = Fδ x + Gδ u + Eₙ d̂δ` (delta and continuous) with `H x = r`, `Eₙ` the last
+    /// block column of `I`. Shift: `u_ss = (Σ B̂_k)⁻¹ (A(1) r − d̂)` with
+    /// `A(1) = I + Σ Â_k`; delta: `u_ss = −β̂_n⁻¹ (α̂_n r + d̂δ)`. Needs [`Self::b1inv`]
+    /// (set by the redesign, which refuses a singular `B̂(1)`).
+    pub(crate) fn steady_state(&self, r: &[f64], delta_ts: Option<f64>, xss: &mut [f64], uss: &mut [f64]) {
+        let (p, nn) = (self.p, self.nn);
+        let n = nn / p;
+        // (F_k r)_i with F_k = fcol block k, (G_k u)_i
+        let fr = |k: usize, i: usize| -> f64 {
+            let row = &self.fcol[(k * p + i) * p..(k * p + i + 1) * p];
+            row.iter().zip(r).map(|(a, b)| a * b).sum()
+        };
+        let gu = |k: usize, i: usize, u: &[f64]| -> f64 {
+            let row = &self.g[(k * p + i) * p..(k * p + i + 1) * p];
+            row.iter().zip(u).map(|(a, b)| a * b).sum()
+        };
+        let mut v = [0.0; super::model::MAX_CHANNELS];
+        match delta_ts {
+            None => {
+                // Σ block rows: r = Σ F_k r + (Σ G_k) u + d
+                for (i, vi) in v[..p].iter_mut().enumerate() {
+                    *vi = r[i] - (0..n).map(|k| fr(k, i)).sum::<f64>() - self.dhat[i];
+                }
+            }
+            Some(_) => {
+                // block row n: 0 = F_n r + G_n u + d
+                for (i, vi) in v[..p].iter_mut().enumerate() {
+                    *vi = -(fr(n - 1, i) + self.dhat[i]);
+                }
+            }
+        }
+        for i in 0..p {
+            uss[i] = self.b1inv[i * p..(i + 1) * p].iter().zip(&v[..p]).map(|(a, b)| a * b).sum();
+        }
+        match delta_ts {
+            None => {
+                // x_n = F_n r + G_n u + d, x_k = F_k r + x_(k+1) + G_k u
+                for i in 0..p {
+                    let mut next = self.dhat[i];
+                    for k in (0..n).rev() {
+                        next += fr(k, i) + gu(k, i, uss);
+                        xss[k * p + i] = next;
+                    }
+                }
+            }
+            Some(_) => {
+                // block rows k < n: x_(k+1) = -(F_k r + G_k u)
+                for k in 0..n - 1 {
+                    for i in 0..p {
+                        xss[(k + 1) * p + i] = -(fr(k, i) + gu(k, i, uss));
+                    }
+                }
+            }
+        }
+        xss[..p].copy_from_slice(r); // H x = r exactly (the sum above equals it up to roundoff)
     }
 
     /// The innovation form (38)-(39) of `Θ̂` (`d × p`, column after column, `d = p(2n + nc)`,
@@ -450,6 +536,51 @@ mod tests {
         let (a, b) = sv_extremes(&m3, 3);
         assert!(a > 0.0 && b > a);
         assert!(invert(&m3, 3, &mut [0.0; 9]));
+    }
+
+    #[test]
+    fn steady_state_solves_the_model_equations() {
+        // p = 3, n = 2 from fixed pseudo-random entries: H x = r, and x = F x + G u + Eₙ d
+        // (shift) or 0 = Fδ x + Gδ u + Eₙ d (delta), F built independently by shift_matrix
+        let (p, n) = (3, 2);
+        let nn = n * p;
+        let mut v = 0.37f64;
+        let mut next = || {
+            v = (v * 7.31 + 0.113).fract();
+            v - 0.5
+        };
+        let mut d = MDesign::zeros(p, n);
+        for x in d.fcol.iter_mut().chain(d.g.iter_mut()).chain(d.dhat.iter_mut()) {
+            *x = next();
+        }
+        for i in 0..p {
+            d.g[i * p + i] += 2.0; // B1 (and the sums) well away from singular
+            d.g[(p + i) * p + i] += 1.5;
+        }
+        let r = [0.7, -1.2, 0.4];
+        for delta_ts in [None, Some(0.3)] {
+            let mut m = vec![0.0; p * p];
+            d.steady_input_matrix(delta_ts, &mut m);
+            assert!(invert(&m, p, &mut d.b1inv));
+            let (mut xss, mut uss) = (vec![0.0; nn], vec![0.0; p]);
+            d.steady_state(&r, delta_ts, &mut xss, &mut uss);
+            assert_eq!(&xss[..p], &r[..]);
+            // the model's F in its own coordinates: (shift_matrix - I) / Ts for delta
+            let fs = d.shift_matrix(delta_ts);
+            for i in 0..nn {
+                let mut fx: f64 = (0..nn).map(|j| fs[(i, j)] * xss[j]).sum();
+                if let Some(ts) = delta_ts {
+                    fx = (fx - xss[i]) / ts;
+                }
+                let gu: f64 = (0..p).map(|c| d.g[i * p + c] * uss[c]).sum();
+                let dn = if i >= nn - p { d.dhat[i - (nn - p)] } else { 0.0 };
+                let res = match delta_ts {
+                    None => fx + gu + dn - xss[i],
+                    Some(_) => fx + gu + dn,
+                };
+                assert!(res.abs() < 1e-12, "row {i}, {delta_ts:?}: residual {res}");
+            }
+        }
     }
 
     #[test]

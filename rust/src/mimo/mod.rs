@@ -28,7 +28,7 @@ pub mod simulate;
 
 pub use controller::{MimoConfig, MimoController};
 pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
-pub use simulate::{monte_carlo, simulate, MimoNoise, MimoRuns, MimoSeedResult, MimoSimResult, MimoStats};
+pub use simulate::{monte_carlo, simulate, Channels, MimoExogenous, MimoNoise, MimoRuns, MimoSeedResult, MimoSimResult, MimoStats};
 
 #[cfg(test)]
 mod tests;

@@ -8,7 +8,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::controller::{MimoConfig, MimoController};
-use super::model::{lower_times, MimoPlant, MimoPlantSpec};
+use super::model::{lower_times, MimoPlant, MimoPlantSpec, MAX_CHANNELS};
 use crate::adaptive::{self, RecordSpec, Safeguards, DIVERGED};
 use crate::montecarlo;
 use crate::rng::Rng;
@@ -80,6 +80,75 @@ pub enum MimoNoise<'a> {
     Seeded { seed: u64, chol: &'a [f64] },
     /// `e[t]` given, row-major `N × p`.
     Given(&'a [f64]),
+}
+
+/// A set point or load disturbance of the multivariable loop, per channel (the `p × p`
+/// counterpart of [`adaptive::Signal`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub enum Channels<'a> {
+    /// Zero throughout.
+    #[default]
+    Zero,
+    /// The same `p` values at every sample.
+    Constant(&'a [f64]),
+    /// Sample by sample, row-major `N × p`.
+    Given(&'a [f64]),
+}
+
+/// The zeros [`Channels::Zero`] reads.
+static ZEROS: [f64; MAX_CHANNELS] = [0.0; MAX_CHANNELS];
+
+impl<'a> Channels<'a> {
+    /// The `p` values at the 0-based sample `k`.
+    #[inline(always)]
+    fn at(&self, k: usize, p: usize) -> &'a [f64] {
+        match *self {
+            Channels::Zero => &ZEROS[..p],
+            Channels::Constant(v) => v,
+            Channels::Given(v) => &v[k * p..(k + 1) * p],
+        }
+    }
+
+    /// Zero throughout (zero constants included).
+    pub fn is_zero(&self) -> bool {
+        match self {
+            Channels::Zero => true,
+            Channels::Constant(v) => v.iter().all(|x| *x == 0.0),
+            Channels::Given(_) => false,
+        }
+    }
+
+    fn check(&self, name: &str, n: usize, p: usize) -> Result<()> {
+        let (v, len, what) = match *self {
+            Channels::Zero => return Ok(()),
+            Channels::Constant(v) => (v, p, format!("p = {p} values")),
+            Channels::Given(v) => (v, n.saturating_mul(p), format!("N × p = {n} × {p} values")),
+        };
+        if v.len() != len {
+            return Err(Error::Shape(format!("{name} has {} values, expected {what}", v.len())));
+        }
+        adaptive::check_signal_values(name, v)
+    }
+}
+
+/// The exogenous signals of a multivariable run (`docs/tracking.md`): the set point `r[t]`
+/// and the unmeasured load `v[t]` at the plant input (the plant gets `u[t] + v[t]`; the
+/// estimator and the statistics see `u[t]`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MimoExogenous<'a> {
+    pub reference: Channels<'a>,
+    pub load: Channels<'a>,
+}
+
+impl MimoExogenous<'_> {
+    /// No set point, no load: the paper's regulator.
+    pub const NONE: MimoExogenous<'static> = MimoExogenous { reference: Channels::Zero, load: Channels::Zero };
+
+    /// The signals fit a run of `n` samples of `p` channels and are finite.
+    pub fn check(&self, n: usize, p: usize) -> Result<()> {
+        self.reference.check("the reference r", n, p)?;
+        self.load.check("the load disturbance", n, p)
+    }
 }
 
 /// Output of [`simulate`]: statistics per channel and, if asked, trajectories
@@ -163,15 +232,16 @@ impl<'a> Run<'a> {
         }
     }
 
+    /// Sample `k`: `y` recorded, the statistics of `err` (`y`, or `y - r` towards a set point).
     #[inline]
-    fn push(&mut self, k: usize, y: &[f64], u: &[f64], theta: &[f64]) -> bool {
+    fn push(&mut self, k: usize, y: &[f64], err: &[f64], u: &[f64], theta: &[f64]) -> bool {
         let t = k + 1;
         // |u| too, as the single-channel loop: u² beyond 1e154 would make ms_u infinite
         if !(y.iter().all(|v| v.abs() <= DIVERGED) && u.iter().all(|v| v.abs() <= DIVERGED)) {
             self.res.diverged_at = Some(t as u64);
             return false;
         }
-        self.res.stats.push(y, u, t >= self.window.0 && t <= self.window.1);
+        self.res.stats.push(err, u, t >= self.window.0 && t <= self.window.1);
         if self.record.trajectories && k.is_multiple_of(self.record.decimate) {
             self.res.t.push(t as u64);
             self.res.y.extend_from_slice(y);
@@ -192,8 +262,9 @@ impl<'a> Run<'a> {
 
 /// Every check [`simulate`] / [`monte_carlo`] make before running: the configuration,
 /// the plant's `p` against the configuration's, and the run's arguments.
-pub fn check(plant_p: usize, cfg: &MimoConfig, n_samples: usize, chol: &[f64], window: (usize, usize)) -> Result<()> {
+pub fn check(plant_p: usize, cfg: &MimoConfig, n_samples: usize, chol: &[f64], exo: MimoExogenous<'_>, window: (usize, usize)) -> Result<()> {
     cfg.validate()?;
+    exo.check(n_samples, cfg.p)?;
     if plant_p != cfg.p {
         return Err(Error::Shape(format!(
             "the plant has {plant_p} channels, the controller is configured for p = {}",
@@ -205,13 +276,16 @@ pub fn check(plant_p: usize, cfg: &MimoConfig, n_samples: usize, chol: &[f64], w
 }
 
 /// Run the multivariable closed loop for `t = 1 … N` (window 1-based inclusive);
-/// `check` is called every 65 536 samples and may stop the run (Ctrl-C).
+/// `check` is called every 65 536 samples and may stop the run (Ctrl-C). With a set
+/// point, or with the offset term, the controller steps through
+/// [`MimoController::step_reference`] and the statistics are those of `y - r`.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     plant: &mut dyn MimoPlant,
     cfg: &MimoConfig,
     n_samples: usize,
     noise: MimoNoise<'_>,
+    exo: MimoExogenous<'_>,
     window: (usize, usize),
     record: RecordSpec,
     probe_seed: u64,
@@ -226,17 +300,36 @@ pub fn simulate(
         )));
     }
     let mut run = Run::new(cfg, n_samples, noise, window, record)?;
+    exo.check(n_samples, cfg.p)?;
     let p = cfg.p;
+    let track = ctl.tracking() || !exo.reference.is_zero();
+    let with_load = !exo.load.is_zero();
     let (mut e, mut y, mut u) = (vec![0.0; p], vec![0.0; p], vec![0.0; p]);
+    let (mut err, mut plant_u) = (vec![0.0; p], vec![0.0; p]);
     for k in 0..n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
         run.noise(k, &mut e);
         plant.output(&e, &mut y);
-        ctl.step(&y, &mut u);
-        plant.push_input(&u);
-        if !run.push(k, &y, &u, ctl.theta()) {
+        let r = exo.reference.at(k, p);
+        if track {
+            ctl.step_reference(&y, r, &mut u);
+            for j in 0..p {
+                err[j] = y[j] - r[j];
+            }
+        } else {
+            ctl.step(&y, &mut u);
+        }
+        if with_load {
+            for ((pu, uj), vj) in plant_u.iter_mut().zip(&u).zip(exo.load.at(k, p)) {
+                *pu = uj + vj;
+            }
+            plant.push_input(&plant_u);
+        } else {
+            plant.push_input(&u);
+        }
+        if !run.push(k, &y, if track { &err } else { &y }, &u, ctl.theta()) {
             break;
         }
     }
@@ -265,14 +358,16 @@ pub struct MimoRuns<'a> {
     pub chol: &'a [f64],
     /// 1-based inclusive sample range of the variance.
     pub window: (usize, usize),
+    /// The set point and load of every run.
+    pub exo: MimoExogenous<'a>,
 }
 
 /// [`simulate`] for every seed in parallel (seed `s`: noise and probing input), on
 /// `threads` threads; every check first; thread-count independent; `cancel` polled
 /// every 65 536 samples.
 pub fn monte_carlo(runs: &MimoRuns<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool) -> Result<Vec<MimoSeedResult>> {
-    let MimoRuns { plant, cfg, n_samples, chol, window } = *runs;
-    check(plant.p(), cfg, n_samples, chol, window)?;
+    let MimoRuns { plant, cfg, n_samples, chol, window, exo } = *runs;
+    check(plant.p(), cfg, n_samples, chol, exo, window)?;
     montecarlo::check_seeds(seeds, threads)?;
     let run = |seed: &u64| -> Result<MimoSeedResult> {
         let mut pl = plant.clone();
@@ -282,6 +377,7 @@ pub fn monte_carlo(runs: &MimoRuns<'_>, seeds: &[u64], threads: Option<usize>, c
             cfg,
             n_samples,
             MimoNoise::Seeded { seed: *seed, chol },
+            exo,
             window,
             RecordSpec { trajectories: false, decimate: 1 },
             *seed,

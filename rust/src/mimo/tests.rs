@@ -47,7 +47,7 @@ fn rec(trajectories: bool) -> RecordSpec {
 
 fn run2(cfg: &MimoConfig, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<MimoSimResult> {
     let chol = [0.1, 0.0, 0.02, 0.08];
-    simulate(&mut plant2(b2), cfg, n, MimoNoise::Seeded { seed, chol: &chol }, (n / 3 + 1, n), rec(true), seed, &mut || Ok(()))
+    simulate(&mut plant2(b2), cfg, n, MimoNoise::Seeded { seed, chol: &chol }, MimoExogenous::NONE, (n / 3 + 1, n), rec(true), seed, &mut || Ok(()))
 }
 
 /// For p = 1 the multivariable loop runs the SISO loop's arithmetic up to rounding (its
@@ -76,7 +76,7 @@ fn p1_loop_equals_the_siso_loop() {
         let mut mp = MimoArmaxPlant::new(1, &A3, &B3, &[]).unwrap();
         let cfg = MimoConfig::new(base.clone(), 1);
         let chol = [sigma];
-        let m = simulate(&mut mp, &cfg, n, MimoNoise::Seeded { seed: 3, chol: &chol }, (201, n), rec(true), 3, &mut || Ok(()))
+        let m = simulate(&mut mp, &cfg, n, MimoNoise::Seeded { seed: 3, chol: &chol }, MimoExogenous::NONE, (201, n), rec(true), 3, &mut || Ok(()))
             .unwrap();
         let scale = s.y.iter().chain(&s.u).fold(1.0f64, |a, v| a.max(v.abs()));
         for t in 0..n {
@@ -110,7 +110,7 @@ fn known_model_cheap_control_gives_white_output() {
         let n = 400;
         let mut rng = Rng::new(9);
         let e: Vec<f64> = (0..2 * n).map(|_| 0.1 * rng.normal()).collect();
-        let r = simulate(&mut plant2(B2), &cfg, n, MimoNoise::Given(&e), (1, n), rec(true), 0, &mut || Ok(())).unwrap();
+        let r = simulate(&mut plant2(B2), &cfg, n, MimoNoise::Given(&e), MimoExogenous::NONE, (1, n), rec(true), 0, &mut || Ok(())).unwrap();
         for t in 2..n {
             for i in 0..2 {
                 assert!((r.y[2 * t + i] - e[2 * t + i]).abs() < 1e-10, "{form:?} t={t}: {} vs {}", r.y[2 * t + i], e[2 * t + i]);
@@ -182,7 +182,7 @@ fn singular_b1_is_a_counted_safeguard() {
     let cfg = MimoConfig { theta0: Some(th), ..MimoConfig::new(base, 2) };
     let mut pl = MimoArmaxPlant::new(2, &a, &b, &[]).unwrap();
     let chol = [0.1, 0.0, 0.0, 0.1];
-    let r = simulate(&mut pl, &cfg, 200, MimoNoise::Seeded { seed: 0, chol: &chol }, (1, 200), rec(true), 0, &mut || Ok(())).unwrap();
+    let r = simulate(&mut pl, &cfg, 200, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (1, 200), rec(true), 0, &mut || Ok(())).unwrap();
     assert_eq!(r.safeguards.small_hg, 200);
     assert!(r.y.iter().chain(&r.u).all(|v| v.is_finite()));
     assert!(r.u[2 * 20..].iter().all(|v| *v == 0.0)); // after the warm-up: no design, u = 0
@@ -249,10 +249,10 @@ fn bad_configurations_and_mismatched_p_are_typed_errors() {
     // a 2-channel plant with a 3-channel controller
     let r = run2(&MimoConfig::new(base.clone(), 3), B2, 10, 0);
     assert!(matches!(r, Err(Error::Shape(_))));
-    let r = simulate(&mut plant2(B2), &MimoConfig::new(base.clone(), 2), 10, MimoNoise::Given(&[0.0; 19]), (1, 10), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &MimoConfig::new(base.clone(), 2), 10, MimoNoise::Given(&[0.0; 19]), MimoExogenous::NONE, (1, 10), rec(false), 0, &mut || Ok(()));
     assert!(matches!(r, Err(Error::Shape(_))));
     let chol = [0.1, 0.0, 0.0, 0.1];
-    let r = simulate(&mut plant2(B2), &MimoConfig::new(base, 2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, (5, 20), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &MimoConfig::new(base, 2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (5, 20), rec(false), 0, &mut || Ok(()));
     assert!(matches!(r, Err(Error::InvalidValue(_))));
 }
 
@@ -264,7 +264,7 @@ fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
     let chol = [0.1, 0.0, 0.02, 0.08];
     let seeds: Vec<u64> = (0..6).collect();
     let cancel = AtomicBool::new(false);
-    let runs = MimoRuns { plant: &spec, cfg: &cfg, n_samples: 300, chol: &chol, window: (101, 300) };
+    let runs = MimoRuns { plant: &spec, cfg: &cfg, n_samples: 300, chol: &chol, window: (101, 300), exo: MimoExogenous::NONE };
     let r1 = monte_carlo(&runs, &seeds, Some(1), &cancel).unwrap();
     let r2 = monte_carlo(&runs, &seeds, Some(2), &cancel).unwrap();
     assert_eq!(r1, r2);

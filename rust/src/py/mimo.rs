@@ -115,10 +115,47 @@ fn stats_dict<'py>(py: Python<'py>, res: mimo::MimoSimResult) -> PyResult<Bound<
     Ok(out)
 }
 
-/// mimo_check(plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None):
+/// A set point or load of the multivariable loop as the Python layer passes it: `p`
+/// values (the same at every sample) or an `N × p` array.
+#[derive(FromPyObject)]
+enum ChannelsArg<'py> {
+    Constant(PyReadonlyArray1<'py, f64>),
+    Given(PyReadonlyArray2<'py, f64>),
+}
+
+/// A [`ChannelsArg`] copied out of Python (the run goes on without the GIL): whether it
+/// is per sample, and its values row-major.
+struct OwnedChannels {
+    given: bool,
+    values: Vec<f64>,
+}
+
+impl OwnedChannels {
+    fn new(a: Option<ChannelsArg<'_>>) -> Option<Self> {
+        a.map(|a| match a {
+            ChannelsArg::Constant(v) => OwnedChannels { given: false, values: v.as_array().to_vec() },
+            ChannelsArg::Given(v) => OwnedChannels { given: true, values: v.as_array().iter().copied().collect() },
+        })
+    }
+}
+
+fn channels_view(o: &Option<OwnedChannels>) -> mimo::Channels<'_> {
+    match o {
+        None => mimo::Channels::Zero,
+        Some(OwnedChannels { given: false, values }) => mimo::Channels::Constant(values),
+        Some(OwnedChannels { given: true, values }) => mimo::Channels::Given(values),
+    }
+}
+
+/// The set point and load of a run.
+fn exogenous<'a>(r: &'a Option<OwnedChannels>, load: &'a Option<OwnedChannels>) -> mimo::MimoExogenous<'a> {
+    mimo::MimoExogenous { reference: channels_view(r), load: channels_view(load) }
+}
+
+/// mimo_check(plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None, r=None, load=None):
 /// raise what a run would raise before it starts; run nothing.
 #[pyfunction]
-#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None))]
+#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, window, seeds=None, threads=None, r=None, load=None))]
 #[allow(clippy::too_many_arguments)]
 fn mimo_check(
     plant: PlantArg,
@@ -131,20 +168,23 @@ fn mimo_check(
     window: (usize, usize),
     seeds: Option<Vec<u64>>,
     threads: Option<usize>,
+    r: Option<ChannelsArg<'_>>,
+    load: Option<ChannelsArg<'_>>,
 ) -> PyResult<()> {
     let pl = plant.build()?;
     let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
     let chol = model::noise_factor(&sigma, pl.p())?;
-    mimo::simulate::check(pl.p(), &cfg, n, &chol, window)?;
+    let (r, load) = (OwnedChannels::new(r), OwnedChannels::new(load));
+    mimo::simulate::check(pl.p(), &cfg, n, &chol, exogenous(&r, &load), window)?;
     if let Some(s) = seeds {
         crate::montecarlo::check_seeds(&s, threads)?;
     }
     Ok(())
 }
 
-/// mimo_simulate(plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate) -> dict
+/// mimo_simulate(plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None) -> dict
 #[pyfunction]
-#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate))]
+#[pyo3(signature = (plant, config, p, theta0, max_cond, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None))]
 #[allow(clippy::too_many_arguments)]
 fn mimo_simulate<'py>(
     py: Python<'py>,
@@ -160,8 +200,11 @@ fn mimo_simulate<'py>(
     window: (usize, usize),
     trajectories: bool,
     decimate: usize,
+    r: Option<ChannelsArg<'py>>,
+    load: Option<ChannelsArg<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut pl = plant.build()?;
+    let (r, load) = (OwnedChannels::new(r), OwnedChannels::new(load));
     let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
     let chol = model::noise_factor(&sigma, pl.p())?;
     let noise_vec: Option<Vec<f64>> = match &noise {
@@ -181,7 +224,7 @@ fn mimo_simulate<'py>(
             None => MimoNoise::Seeded { seed, chol: &chol },
         };
         let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        mimo::simulate(&mut pl, &cfg, n, nz, window, rec, seed, &mut check)
+        mimo::simulate(&mut pl, &cfg, n, nz, exogenous(&r, &load), window, rec, seed, &mut check)
     })?;
     let (np, d) = (cfg.n_params(), cfg.d());
     let k = res.theta.len() / np.max(1);
@@ -193,7 +236,8 @@ fn mimo_simulate<'py>(
 
 /// The run description of `mimo_monte_carlo`, a dict: what every seed's run shares
 /// ([`mimo::MimoRuns`]): `plant`, `config`, `p`, `theta0`, `max_cond`, `n`, `sigma` (the
-/// noise covariance `Σe`, row-major) and `window`.
+/// noise covariance `Σe`, row-major), `window`, and the set point `r` and load `load`
+/// (`None`, `p` values or `N × p`).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 struct MimoRunsArg<'py> {
@@ -205,17 +249,20 @@ struct MimoRunsArg<'py> {
     n: usize,
     sigma: Vec<f64>,
     window: (usize, usize),
+    r: Option<ChannelsArg<'py>>,
+    load: Option<ChannelsArg<'py>>,
 }
 
 /// mimo_monte_carlo(runs, seeds, threads=None) -> dict (`runs`: see [`MimoRunsArg`])
 #[pyfunction]
 #[pyo3(signature = (runs, seeds, threads=None))]
 fn mimo_monte_carlo<'py>(py: Python<'py>, runs: MimoRunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
-    let MimoRunsArg { plant, config, p, theta0, max_cond, n, sigma, window } = runs;
+    let MimoRunsArg { plant, config, p, theta0, max_cond, n, sigma, window, r, load } = runs;
     let pl = plant.build()?;
     let cfg = mimo_config(&config, p, theta0.as_ref().map(theta_vec), max_cond)?;
     let chol = model::noise_factor(&sigma, pl.p())?;
-    let runs = mimo::MimoRuns { plant: &pl, cfg: &cfg, n_samples: n, chol: &chol, window };
+    let (r, load) = (OwnedChannels::new(r), OwnedChannels::new(load));
+    let runs = mimo::MimoRuns { plant: &pl, cfg: &cfg, n_samples: n, chol: &chol, window, exo: exogenous(&r, &load) };
     let res = detach_cancellable(py, |cancel| mimo::monte_carlo(&runs, &seeds, threads, cancel))?;
     let out = PyDict::new(py);
     let pick = |f: fn(&mimo::MimoSeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
@@ -250,14 +297,32 @@ impl PyMimoController {
         Ok(PyMimoController { u: vec![0.0; inner.p()], inner })
     }
 
-    /// One sample: `y[t]` (length `p`) in, `u[t]` out.
-    fn step<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let y = y.as_slice()?;
-        if y.len() != self.inner.p() {
-            return Err(Error::Shape(format!("y must have p = {} entries, got {}", self.inner.p(), y.len())).into());
+    /// One sample: `y[t]` (length `p`) in, `u[t]` out; towards the set point `r[t]`
+    /// (length `p`) when given (the regulator while `r` is zero and the controller is
+    /// not in set-point mode, as the single-channel controller).
+    #[pyo3(signature = (y, r=None))]
+    fn step<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>, r: Option<PyReadonlyArray1<'py, f64>>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (y, p) = (y.as_slice()?, self.inner.p());
+        if y.len() != p {
+            return Err(Error::Shape(format!("y must have p = {p} entries, got {}", y.len())).into());
         }
-        self.inner.step(y, &mut self.u);
+        let r = match &r {
+            Some(r) => Some(r.as_slice()?),
+            None => None,
+        };
+        match r {
+            Some(r) if r.len() != p => return Err(Error::Shape(format!("r must have p = {p} entries, got {}", r.len())).into()),
+            Some(r) if r.iter().any(|v| !v.is_finite()) => return Err(Error::NonFinite("r must be finite".into()).into()),
+            Some(r) if self.inner.tracking() || r.iter().any(|v| *v != 0.0) => self.inner.step_reference(y, r, &mut self.u),
+            _ => self.inner.step(y, &mut self.u),
+        }
         Ok(PyArray1::from_slice(py, &self.u))
+    }
+
+    /// `true` in set-point mode (the offset term, or after a step with a set point).
+    #[getter]
+    fn tracking(&self) -> bool {
+        self.inner.tracking()
     }
 
     /// The controller's complete state as a flat float64 array (`state_size` entries):
