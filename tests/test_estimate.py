@@ -585,13 +585,12 @@ def test_an_outlier_below_the_limit_is_taken_and_later_samples_are_not_dropped()
 
 
 def test_multivariable_outlier_above_the_data_limit_is_dropped_as_if_it_never_came():
-    from lqgltr.mimo import MimoEstimator
 
     rng = np.random.default_rng(9)
     Y, U = rng.standard_normal((120, 2)), rng.standard_normal((120, 2))
     for form, Ts in (("shift", None), ("delta", 0.5)):
-        a = MimoEstimator(2, 2, 2, form=form, Ts=Ts)
-        b = MimoEstimator(2, 2, 2, form=form, Ts=Ts)
+        a = lqgltr.Estimator(2, 2, form=form, Ts=Ts, p=2)
+        b = lqgltr.Estimator(2, 2, form=form, Ts=Ts, p=2)
         for t in range(120):
             if t == 40:
                 a.update([Y[t, 0], 1e200], U[t])
@@ -629,3 +628,59 @@ def test_a_multivariable_controller_treats_a_measurement_above_the_data_limit_as
     ub = np.array([b.step([np.nan, Y[t, 1]] if t == 120 else Y[t]) for t in range(300)])
     assert np.array_equal(ua, ub)
     assert np.all(ua[120] == 0.0) and np.max(np.abs(ua)) < 1e6
+
+
+# ---------------------------------------------------------------- one estimator for every p
+
+def test_p_channel_estimator_takes_sequences_and_refuses_bad_samples_with_typed_errors():
+    est = lqgltr.Estimator(2, 2, p=2)
+    for y, u in [([0.1, -0.2], [0.3, 0.0]), ((0.2, 0.1), (0.0, 0.1)), (np.array([0.0, 0.3]), np.array([0.1, 0.1]))]:
+        eps = est.update(y, u)
+        assert isinstance(eps, np.ndarray) and eps.shape == (2,)
+    before = est.theta
+    with pytest.raises(lqgltr.InvalidParameterError):
+        est.update(["a", "b"], [0.0, 0.0])
+    with pytest.raises(lqgltr.ShapeError):
+        est.update([0.1, 0.2, 0.3], [0.0, 0.0])
+    with pytest.raises(lqgltr.ShapeError):
+        est.update(0.1, [0.0, 0.0])
+    np.testing.assert_array_equal(est.theta, before)  # a refused sample leaves it unchanged
+    # one channel stays scalar in and out
+    one = lqgltr.Estimator(2, 2)
+    assert isinstance(one.update(0.1, 0.2), float) and one.theta.shape == (4,)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        one.update([0.1], [0.2])
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.Estimator(2, 2, p=0)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.Estimator(2, 2, p=17)
+
+
+def test_run_equals_estimate_and_model_is_the_shift_form_estimate():
+    rng = np.random.default_rng(8)
+    N = 300
+    u = rng.standard_normal(N)
+    y = np.zeros(N)
+    for t in range(2, N):
+        y[t] = 1.2 * y[t - 1] - 0.44 * y[t - 2] + 0.1 * u[t - 1] + 0.07 * u[t - 2] + 0.05 * rng.standard_normal()
+    kw = dict(form="delta", Ts=0.5, forgetting=0.99)
+    hist = lqgltr.Estimator(2, 2, **kw).run(y, u)
+    assert hist.tobytes() == lqgltr.estimate(y, u, 2, 2, **kw).tobytes()
+    est = lqgltr.Estimator(2, 2, **kw)
+    est.run(y, u)
+    m = est.model(0.2, Ts=0.5)
+    a, b, _ = est.shift_polynomials()
+    assert isinstance(m, lqgltr.ARMAX) and m.sigma2 == 0.2 and m.Ts == 0.5
+    np.testing.assert_array_equal(m.a, a)
+    np.testing.assert_allclose(m.a, [-1.2, 0.44], atol=0.05)  # the plant, found
+    # two channels: (d, p) estimates, a MimoARMAX model, theta round trip
+    e2 = lqgltr.Estimator(1, 1, p=2, theta0=np.arange(8.0).reshape(4, 2))
+    np.testing.assert_array_equal(e2.theta, np.arange(8.0).reshape(4, 2))
+    e2.set_theta(np.ones((4, 2)))
+    np.testing.assert_array_equal(e2.theta, np.ones((4, 2)))
+    with pytest.raises(lqgltr.ShapeError):
+        e2.set_theta(np.ones(8))
+    mm = e2.model(np.eye(2) * 0.1, Ts=1.0)
+    assert isinstance(mm, lqgltr.MimoARMAX) and mm.p == 2
+    np.testing.assert_array_equal(mm.A[0], np.ones((2, 2)))  # A1 = Θᵀ's first block
+    assert e2.run(np.zeros((5, 2)), np.zeros((5, 2))).shape == (5, 4, 2)

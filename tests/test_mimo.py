@@ -50,24 +50,24 @@ def test_engine_equals_numpy_loop_sample_for_sample(point, form, rho):
 
 @pytest.mark.parametrize("method, nc", [("rls", 0), ("rplr", 1), ("rpem", 2)])
 @pytest.mark.parametrize("form", ["shift", "delta"])
-def test_p1_estimator_is_the_siso_estimator_bit_for_bit(method, nc, form):
+def test_p1_scalar_updates_equal_the_channel_path_bit_for_bit(method, nc, form):
+    # update() of one channel is the scalar fast path; run() goes through the p-channel
+    # update (Estimator::update_channels) at p = 1: the same numbers, bit for bit
     rng = np.random.default_rng(5)
     Ts = 0.3 if form == "delta" else None
     for trial in range(8):
         na, nb = rng.integers(1, 4, size=2)
         lam = [1.0, 0.98][trial % 2]
-        siso = lqgltr.Estimator(na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=50.0)
-        multi = mimo.MimoEstimator(1, na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=50.0)
-        u_prev, y1 = 0.0, 0.0
-        for t in range(400):
-            u = rng.standard_normal() if t % 150 < 100 else 0.0
-            y = 0.7 * y1 + 0.5 * u_prev + 0.1 * rng.standard_normal()
-            e1 = siso.update(y, u_prev)
-            e2 = multi.update([y], [u_prev])
-            assert np.float64(e1).tobytes() == e2.tobytes()
-            y1, u_prev = y, u
-        assert siso.theta.tobytes() == multi.theta.ravel().tobytes()
-        assert siso.P.tobytes() == multi.P.tobytes()
+        kw = dict(method=method, form=form, Ts=Ts, forgetting=lam, P0=50.0)
+        scalar, batch = lqgltr.Estimator(na, nb, nc, **kw), lqgltr.Estimator(na, nb, nc, **kw, p=1)
+        N = 400
+        u = np.where(np.arange(N) % 150 < 100, rng.standard_normal(N), 0.0)
+        y = np.zeros(N)
+        for t in range(N):
+            y[t] = 0.7 * (y[t - 1] if t else 0.0) + 0.5 * (u[t - 1] if t else 0.0) + 0.1 * rng.standard_normal()
+        hist = np.array([(scalar.update(y[t], u[t - 1] if t else 0.0), scalar.theta)[1] for t in range(N)])
+        assert hist.tobytes() == batch.run(y, u).tobytes()
+        assert scalar.theta.tobytes() == batch.theta.tobytes() and scalar.P.tobytes() == batch.P.tobytes()
 
 
 def test_two_output_estimator_equals_textbook_rls_and_finds_the_plant():
@@ -79,7 +79,7 @@ def test_two_output_estimator_equals_textbook_rls_and_finds_the_plant():
     y = np.zeros((N, 2))
     for t in range(N):
         y[t] = e[t] + sum(-plant.A[k] @ y[t - k - 1] + plant.B[k] @ u[t - k - 1] for k in range(2) if t - k - 1 >= 0)
-    est = mimo.MimoEstimator(2, 2, 2, forgetting=0.999)
+    est = lqgltr.Estimator(2, 2, forgetting=0.999, p=2)
     hist = est.run(y, u)
     theta, P = np.zeros((8, 2)), 100.0 * np.eye(8)
     for t in range(N):

@@ -47,15 +47,15 @@ CASES = [
     ("ctl-step-scalar", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2).step(1.0), SH),
     ("ctl-theta0-shape", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2, theta0=np.zeros((4, 2))), SH),
     ("ctl-set-theta", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2).set_theta(np.zeros((8, 3))), SH),
-    ("est-update-length", lambda: mimo.MimoEstimator(2, 1, 1).update([1.0], [0.0, 0.0]), SH),
-    ("est-P0-shape", lambda: mimo.MimoEstimator(2, 1, 1, P0=np.eye(3)), SH),
-    ("est-theta0-shape", lambda: mimo.MimoEstimator(2, 1, 1, theta0=np.zeros((4, 1))), SH),
-    ("est-run-shape", lambda: mimo.MimoEstimator(2, 1, 1).run(np.zeros((5, 2)), np.zeros((5, 3))), SH),
+    ("est-update-length", lambda: lqgltr.Estimator(1, 1, p=2).update([1.0], [0.0, 0.0]), SH),
+    ("est-P0-shape", lambda: lqgltr.Estimator(1, 1, P0=np.eye(3), p=2), SH),
+    ("est-theta0-shape", lambda: lqgltr.Estimator(1, 1, theta0=np.zeros((4, 1)), p=2), SH),
+    ("est-run-shape", lambda: lqgltr.Estimator(1, 1, p=2).run(np.zeros((5, 2)), np.zeros((5, 3))), SH),
     # channels and options out of range
     ("ctl-p0", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=0), IP),
     ("ctl-p-huge", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=mimo.MAX_CHANNELS + 1), IP),
     ("ctl-p-float", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2.0), IP),
-    ("est-p0", lambda: mimo.MimoEstimator(0, 1, 1), IP),
+    ("est-p0", lambda: lqgltr.Estimator(1, 1, p=0), IP),
     ("sim-max-cond-small", lambda: mimo.simulate(QT, N=20, max_cond=0.5), IP),
     ("sim-max-cond-nan", lambda: mimo.simulate(QT, N=20, max_cond=float("nan")), NF),
     ("sim-hybrid", lambda: lqgltr.simulate(QT, N=20, form="continuous", continuous_impl="hybrid"), IP),
@@ -136,7 +136,7 @@ def test_nonfinite_measurements_and_estimates_are_counted():
     ctl._inject_theta(np.full((8, 2), np.nan))
     assert np.all(np.isfinite(ctl.step([0.1, 0.1])))
     assert ctl.safeguards["nonfinite_estimate"] == 1
-    est = mimo.MimoEstimator(2, 2, 2)
+    est = lqgltr.Estimator(2, 2, p=2)
     e = est.update([np.inf, 0.0], [0.0, 0.0])
     assert np.all(np.isnan(e)) and est.n_skipped == 1 and np.all(np.isfinite(est.theta))
 
@@ -193,11 +193,11 @@ def test_divergence_before_the_window_leaves_no_nan_in_the_result():
 
 def test_scalar_prior_builds_its_factors_directly_and_equals_the_matrix_prior():
     # P0 = v I is never formed as a d x d matrix: d = 3200 is immediate
-    est = mimo.MimoEstimator(2, 800, 800)
+    est = lqgltr.Estimator(800, 800, p=2)
     assert est.theta.shape == (3200, 2)
     rng = np.random.default_rng(4)
-    a = mimo.MimoEstimator(2, 2, 2, nc=1, method="rplr", P0=50.0)
-    b = mimo.MimoEstimator(2, 2, 2, nc=1, method="rplr", P0=50.0 * np.eye(10))
+    a = lqgltr.Estimator(2, 2, nc=1, method="rplr", P0=50.0, p=2)
+    b = lqgltr.Estimator(2, 2, nc=1, method="rplr", P0=50.0 * np.eye(10), p=2)
     for _ in range(120):
         y, u = rng.standard_normal(2), rng.standard_normal(2)
         a.update(y, u)
@@ -208,7 +208,7 @@ def test_scalar_prior_builds_its_factors_directly_and_equals_the_matrix_prior():
 @pytest.mark.parametrize("p, na, nb", [(16, 1000, 1000), (12, 1000, 1000)])
 def test_a_covariance_beyond_one_gib_is_refused_before_it_is_allocated(p, na, nb):
     with pytest.raises(InvalidParameterError, match="GiB"):
-        mimo.MimoEstimator(p, na, nb)
+        lqgltr.Estimator(na, nb, p=p)
 
 
 def test_evalfr_at_zero_is_an_ordinary_point_and_bad_points_are_typed():

@@ -1,6 +1,6 @@
 """Pickling of the multivariable loop (README, "Guarantees", "Pickling").
 
-A ``MimoAdaptiveController`` or ``MimoEstimator`` pickled mid-run and restored
+A ``MimoAdaptiveController`` or a ``p``-channel ``Estimator`` pickled mid-run and restored
 continues bit for bit as the uninterrupted run (the reference is that run itself, so
 any state the blob loses — the estimator's history, the warm starts, the probing
 generator — shows up as a difference); a corrupted, foreign or misfitting state is an
@@ -124,12 +124,12 @@ def test_estimator_restored_mid_run_continues_bit_for_bit(kw, p):
     rng = np.random.default_rng(3)
     data = rng.standard_normal((500, 2, p))
     data[77, 0, 1] = np.nan  # a dropped sample before the stop
-    ref = mimo.MimoEstimator(p, **kw)
+    ref = lqgltr.Estimator(**kw, p=p)
     want = [ref.update(y, u).tobytes() for y, u in data]
-    est = mimo.MimoEstimator(p, **kw)
+    est = lqgltr.Estimator(**kw, p=p)
     got = [est.update(y, u).tobytes() for y, u in data[:200]]
     back = pickle.loads(pickle.dumps(est))
-    assert type(back) is mimo.MimoEstimator
+    assert type(back) is lqgltr.Estimator
     got += [back.update(y, u).tobytes() for y, u in data[200:]]
     assert got == want
     assert back.theta.tobytes() == ref.theta.tobytes()
@@ -151,7 +151,7 @@ def _stepped_controller():
 
 def _stepped_estimator():
     """An estimator after 40 samples, one of its layout at rest, and a probe."""
-    make = lambda: mimo.MimoEstimator(2, 2, 2, 1, method="rpem", form="delta", Ts=0.5)  # noqa: E731
+    make = lambda: lqgltr.Estimator(2, 2, 1, method="rpem", form="delta", Ts=0.5, p=2)  # noqa: E731
     est = make()
     est.run(*np.random.default_rng(4).standard_normal((2, 40, 2)))
     return est, make(), lambda obj: obj.update([0.3, -0.1], [0.2, 0.0]).tobytes()
@@ -187,7 +187,7 @@ def test_state_of_another_kind_or_configuration_is_refused():
                           _controller(dict(form="shift", Ts=5.0, order=2, theta0=np.ones((8, 2)))),
                           mimo.MimoAdaptiveController(3, "shift", 5.0, 1)],
         "kind": [lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2), lqgltr.Estimator(2, 2),
-                 mimo.MimoEstimator(2, 2, 2)],
+                 lqgltr.Estimator(2, 2, p=2)],
     }
     for why, targets in misfits.items():
         for target in targets:
@@ -197,15 +197,15 @@ def test_state_of_another_kind_or_configuration_is_refused():
             assert target._getstate() == before
     # the single-channel blobs, and the estimator's, do not go into a multivariable controller
     for other in (lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2), lqgltr.Estimator(2, 2),
-                  mimo.MimoEstimator(2, 2, 2)):
+                  lqgltr.Estimator(2, 2, p=2)):
         with pytest.raises(InvalidParameterError, match="kind"):
             a._setstate(other._getstate())
     # an estimator of other channels, orders, method or form
-    e = mimo.MimoEstimator(2, 2, 2, 1, method="rplr")
+    e = lqgltr.Estimator(2, 2, 1, method="rplr", p=2)
     eb = e._getstate()
-    for target in (mimo.MimoEstimator(3, 2, 2, 1, method="rplr"), mimo.MimoEstimator(2, 2, 1, 1, method="rplr"),
-                   mimo.MimoEstimator(2, 2, 2, 1, method="rpem"),
-                   mimo.MimoEstimator(2, 2, 2, 1, method="rplr", form="delta", Ts=0.5)):
+    for target in (lqgltr.Estimator(2, 2, 1, method="rplr", p=3), lqgltr.Estimator(2, 1, 1, method="rplr", p=2),
+                   lqgltr.Estimator(2, 2, 1, method="rpem", p=2),
+                   lqgltr.Estimator(2, 2, 1, method="rplr", form="delta", Ts=0.5, p=2)):
         before = target._getstate()
         with pytest.raises(InvalidParameterError):
             target._setstate(eb)

@@ -286,7 +286,7 @@ def test_mimo_estimator_update_is_finite_or_a_dropped_sample(method, form, data)
     # documented contract of update: the prediction errors, finite, or NaN for a sample
     # that was dropped (non-finite data, or an update that would overflow) and counted
     nc = 0 if method == "rls" else 1
-    est = lqgltr.MimoEstimator(2, 2, 2, nc, method=method, form=form, Ts=0.5 if form == "delta" else None)
+    est = lqgltr.Estimator(2, 2, nc, method=method, form=form, Ts=0.5 if form == "delta" else None, p=2)
     dropped = 0
     for y1, y2, u1, u2 in data:
         try:

@@ -52,7 +52,7 @@ from .ltr import (
     recovery,
     recovery_for,
 )
-from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
+from .mimo import MimoAdaptiveController, MimoARMAX, MimoMonteCarloResult, MimoSimulationResult
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
 
@@ -104,7 +104,6 @@ __all__ = [
     "simulate",
     # the multivariable (p × p) loop, docs/mimo.md
     "MimoARMAX",
-    "MimoEstimator",
     "MimoAdaptiveController",
     "MimoSimulationResult",
     "MimoMonteCarloResult",

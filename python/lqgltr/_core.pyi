@@ -107,7 +107,6 @@ __all__ = [
     "mimo_delta_to_shift",
     "mimo_monic_to_delta",
     "_MimoController",
-    "_MimoEstimator",
     "zoh",
     "charpoly",
     "markov_numerators",
@@ -141,7 +140,7 @@ def kalman_gains(f: _F64, h: _F64, sw: _F64, sv: _F64) -> Tuple[_F64, _F64, _F64
 
 @disjoint_base
 class Estimator:
-    """Streaming RLS / RPLR / RPEM estimator, shift (37) or delta (42) form."""
+    """Streaming RLS / RPLR / RPEM estimator of p channels, shift (37) or delta (42) form."""
 
     def __new__(
         cls: type[_T],
@@ -155,12 +154,21 @@ class Estimator:
         p0: Union[float, _F64],
         theta0: Optional[_F64],
         max_trace: Optional[float] = None,
+        p: int = 1,
     ) -> _T: ...
-    def update(self, y: float, u_prev: float) -> float:
-        """One sample; returns the prediction error (NaN for a skipped sample)."""
+    def update(self, y: Any, u_prev: Any) -> Any:
+        """One sample; returns the prediction error (p > 1: an array; NaN for a skipped sample)."""
+    def run(self, y: _F64, u: _F64, u_before: Sequence[float]) -> _F64:
+        """The estimate after each sample of an (N, p) record, (N, d, p)."""
     @property
     def theta(self) -> _F64:
-        """Current estimate (a copy)."""
+        """Current estimate (a copy): (d,), or (d, p) for p > 1."""
+    @property
+    def p(self) -> int:
+        """The number of channels."""
+    @property
+    def orders(self) -> Tuple[int, int, int]:
+        """(na, nb, nc)."""
     @property
     def P(self) -> _F64:
         """Current covariance U D Uᵀ."""
@@ -170,7 +178,7 @@ class Estimator:
     def set_theta(self, theta: _F64) -> None:
         """Replace the estimate (finite, length na + nb + nc)."""
     def shift_polynomials(self) -> Tuple[_F64, _F64, _F64]:
-        """(a, b, c) in shift form."""
+        """(a, b, c) in shift form; (k, p, p) arrays for p > 1."""
     @property
     def n_skipped(self) -> int:
         """Samples dropped for non-finite data or an overflowing update."""
@@ -184,8 +192,8 @@ class Estimator:
         """The complete state as a versioned blob (rust/src/state.rs)."""
     def _setstate(self, blob: bytes) -> None:
         """Restore a blob of _getstate from an estimator of the same layout."""
-    def _layout(self) -> Tuple[int, int, int, str, str, Optional[float]]:
-        """(na, nb, nc, method, form, Ts)."""
+    def _layout(self) -> Tuple[int, int, int, int, str, str, Optional[float]]:
+        """(p, na, nb, nc, method, form, Ts)."""
     @property
     def n_projected(self) -> int:
         """RPEM steps shrunk or dropped to keep C stable."""
@@ -488,49 +496,3 @@ class _MimoController:
         """Restore a blob of _getstate from a controller of this configuration."""
     def _layout(self) -> Tuple[int, Optional[_F64], float]:
         """(p, theta0, max_cond)."""
-
-@disjoint_base
-class _MimoEstimator:
-    """Common-regressor RLS / RPLR / RPEM for p outputs."""
-
-    def __new__(cls: type[_T], p: int, na: int, nb: int, nc: int, method: str, form: _Form, ts: Optional[float],
-                forgetting: float, p0: Union[float, _F64], theta0: Optional[_F64] = None,
-                max_trace: Optional[float] = None) -> _T: ...
-    def update(self, y: _F64, u_prev: _F64) -> _F64:
-        """One sample; returns the prediction errors (NaN for a skipped sample)."""
-    def run(self, y: _F64, u: _F64, u_before: Sequence[float]) -> _F64:
-        """Θ after each sample of a record, (N, d, p)."""
-    @property
-    def theta(self) -> _F64:
-        """Current estimate Θ, (d, p)."""
-    def set_theta(self, theta: _F64) -> None:
-        """Replace Θ ((d, p), finite)."""
-    @property
-    def P(self) -> _F64:
-        """Current covariance U D Uᵀ, (d, d)."""
-    @property
-    def d_factor(self) -> _F64:
-        """The diagonal factor D."""
-    @property
-    def n_skipped(self) -> int:
-        """Samples dropped for non-finite data, data above data_limit or an overflowing update."""
-    @property
-    def data_limit(self) -> float:
-        """The largest |y_i|, |u_i| an update takes."""
-    @property
-    def n_projected(self) -> int:
-        """RPEM steps shrunk or dropped to keep det C stable."""
-    @property
-    def p(self) -> int:
-        """Number of outputs."""
-    @property
-    def orders(self) -> Tuple[int, int, int]:
-        """(na, nb, nc)."""
-    def shift_polynomials(self) -> Tuple[_F64, _F64, _F64]:
-        """(A, B, C) in shift form as (k, p, p) arrays."""
-    def _getstate(self) -> bytes:
-        """The complete state as a versioned blob (rust/src/state.rs)."""
-    def _setstate(self, blob: bytes) -> None:
-        """Restore a blob of _getstate from an estimator of the same layout."""
-    def _layout(self) -> Tuple[int, int, int, int, str, str, Optional[float]]:
-        """(p, na, nb, nc, method, form, Ts)."""

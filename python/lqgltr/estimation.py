@@ -73,9 +73,11 @@ MAX_ORDER = _core.ESTIMATOR_MAX_ORDER
 
 
 def _prepare(na: Any, nb: Any, nc: Any, method: str, form: Any, Ts: Any, forgetting: Any, P0: Any, theta0: Any,
-             max_trace: Any) -> tuple:
+             max_trace: Any, p: int = 1) -> tuple[int, int, int, str, Any, Optional[float], float, Any,
+                                                  Optional[np.ndarray], Optional[float]]:
     """The core's argument types (conversion only: the core checks the orders, the
-    method, the time base, ``forgetting``, ``P0``, ``theta0`` and ``max_trace``)."""
+    method, the time base, ``forgetting``, ``P0``, ``theta0`` and ``max_trace``; ``p``
+    channels take ``theta0`` as ``(d, p)``, passed column after column)."""
     na, nb, nc = _index("na", na), _index("nb", nb), _index("nc", nc)
     if Ts is not None:
         Ts = _real("Ts", Ts)
@@ -87,17 +89,33 @@ def _prepare(na: Any, nb: Any, nc: Any, method: str, form: Any, Ts: Any, forgett
         P = _real_array("P0", P0)
         if P.ndim != 2:
             raise ShapeError(f"P0 must be a scalar or a square matrix, got shape {P.shape}")
-    th = None if theta0 is None else _real_array("theta0", theta0).ravel()
+    th = None
+    if theta0 is not None and p == 1:
+        th = _real_array("theta0", theta0).ravel()
+    elif theta0 is not None:
+        th = _real_array("theta0", theta0, ndim=2)
+        d = p * (na + nb + nc)
+        if th.shape != (d, p):
+            raise ShapeError(f"theta0 must have shape (d, p) = ({d}, {p}) with d = p (na + nb + nc), got {th.shape}")
+        th = np.ascontiguousarray(th.T).ravel()  # column after column
     if max_trace is not None:
         max_trace = _real("max_trace", max_trace)
     return (na, nb, nc, method, form, Ts, forgetting, P, th, max_trace)
 
 
 class Estimator(_core.Estimator):
-    """Streaming ARX / ARMAX estimator, updated sample by sample.
+    """Streaming ARX / ARMAX estimator of ``p`` channels, updated sample by sample.
 
     ``Estimator(na, nb, nc=0, *, method="rls", form="shift", Ts=None, forgetting=1.0,
-    P0=100.0, theta0=None, max_trace=None)``
+    P0=100.0, theta0=None, max_trace=None, p=1)``
+
+    One channel takes and returns numbers; ``p > 1`` channels (the matrix model (37),
+    ``docs/mimo.md``) take length-``p`` ``y[t]`` and ``u[t-1]`` and estimate
+    ``Θ`` (``d × p``, ``d = p(na + nb + nc)``, column ``i`` the model of output ``i``)
+    with one covariance shared by all outputs (common-regressor RLS / RPLR / RPEM: an
+    update costs O(d² + dp)); ``p = 1`` is the single-channel estimator by construction.
+    RPEM with ``p > 1`` filters every ``p``-block of the regressor by ``Ĉ⁻¹(q)`` (exact
+    for ``Ĉ = c(q) I``) and keeps the zeros of ``det Ĉ(z)`` inside ``|z| < 0.99``.
 
     Parameters
     ----------
@@ -117,16 +135,21 @@ class Estimator(_core.Estimator):
         Forgetting factor ``lambda`` in (0, 1].
     P0 : float or (d, d) array_like
         Initial covariance (scalar times identity, or a symmetric positive definite
-        matrix), ``d = na + nb + nc``, in the form's parametrisation.
-    theta0 : (d,) array_like, optional
+        matrix), ``d = na + nb + nc`` (``p (na + nb + nc)`` for ``p`` channels), in the
+        form's parametrisation.
+    theta0 : (d,) or, for p > 1, (d, p) array_like, optional
         Initial estimates (default zeros), in the form's parametrisation.
     max_trace : float, optional
         Bound on ``tr P`` against wind-up (default ``1e4 tr P0``).
+    p : int, optional
+        Number of channels (outputs = inputs), 1 to 16.
 
     Attributes
     ----------
-    theta : (d,) ndarray
+    theta : (d,) ndarray, or (d, p) for p > 1
         Current estimate (a copy).
+    p : int
+    orders : (na, nb, nc)
     P : (d, d) ndarray
         Current covariance ``U D U^T``.
     n_skipped : int
@@ -148,8 +171,9 @@ class Estimator(_core.Estimator):
     Notes
     -----
     ``update(y, u_prev) -> float`` takes ``y[t]`` and ``u[t-1]`` and returns the
-    prediction error ``z[t] - phi[t] @ theta[t-1]`` (delta form: in ``Ts**-na`` units).
-    It is a direct call into Rust (well under 1 us).  A non-finite ``y`` or ``u_prev``,
+    prediction error ``z[t] - phi[t] @ theta[t-1]`` (delta form: in ``Ts**-na`` units;
+    for ``p > 1`` the ``p`` errors as an array). It is a direct call into Rust (well
+    under 1 us).  A non-finite ``y`` or ``u_prev``,
     data above ``data_limit``, or an update that overflows float64 returns NaN and
     leaves the estimator
     unchanged (the sample is dropped and counted in ``n_skipped``/``n_overflowed``);
@@ -178,9 +202,11 @@ class Estimator(_core.Estimator):
         P0: Union[float, ArrayLike] = 100.0,
         theta0: Optional[ArrayLike] = None,
         max_trace: Optional[float] = None,
+        p: int = 1,
     ) -> Estimator:
-        args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
-        return super().__new__(cls, *args)
+        p = _index("p", p)
+        args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace, p)
+        return super().__new__(cls, *args, p=p)
 
     def __reduce__(self) -> tuple:
         # pickling: a versioned blob of the complete Rust state (rust/src/state.rs); the
@@ -192,21 +218,80 @@ class Estimator(_core.Estimator):
 
         Parameters
         ----------
-        theta : (d,) array_like
+        theta : (d,) array_like, or (d, p) for p > 1
             New estimate in the form's parametrisation (finite, real).
 
         Raises
         ------
         ShapeError, NonFiniteError, InvalidParameterError
-            Wrong length or not 1-D, NaN/inf, complex or non-numeric entries.
+            Wrong length or shape, NaN/inf, complex or non-numeric entries.
         """
-        super().set_theta(_real_array("theta", theta, ndim=1))
+        if self.p == 1:
+            super().set_theta(_real_array("theta", theta, ndim=1))
+            return
+        th = _real_array("theta", theta, ndim=2)
+        d = self.p * sum(self.orders)
+        if th.shape != (d, self.p):
+            raise ShapeError(f"theta must have shape (d, p) = ({d}, {self.p}), got {th.shape}")
+        super().set_theta(np.ascontiguousarray(th.T).ravel())
+
+    def run(self, y: ArrayLike, u: ArrayLike, u_before: Optional[ArrayLike] = None) -> np.ndarray:
+        """Update over a record; the estimate after each sample.
+
+        Parameters
+        ----------
+        y, u : (N,) array_like, or (N, p) for p > 1
+            Outputs ``y[t]`` and inputs ``u[t]``: sample ``t`` regresses ``y[t]`` on
+            ``u[t-1]``, ``u[t-2]`` …
+        u_before : float or (p,) array_like, optional
+            The input before the first sample (default 0).
+
+        Returns
+        -------
+        (N, d) ndarray, or (N, d, p) for p > 1
+        """
+        p = self.p
+        y, u = _real_array("y", y), _real_array("u", u)
+        if p == 1 and y.ndim == 1:
+            y, u = y.reshape(-1, 1), u.reshape(-1, 1)
+        if y.ndim != 2 or y.shape != u.shape or y.shape[1] != p:
+            raise ShapeError(f"y and u must both have shape (N, {p}){' or (N,)' if p == 1 else ''}, "
+                             f"got {y.shape} and {u.shape}")
+        ub = np.zeros(p) if u_before is None else _real_array("u_before", u_before).reshape(-1)
+        if ub.shape != (p,):
+            raise ShapeError(f"u_before must have p = {p} entries, got shape {ub.shape}")
+        out = super().run(y, u, ub.tolist())
+        return out[:, :, 0] if p == 1 else out
+
+    def model(self, sigma2: Any = 0.1, Ts: Optional[float] = None) -> Any:
+        """The current estimate as a shift-form model (a delta estimate mapped back by (42)).
+
+        Parameters
+        ----------
+        sigma2 : float, or (p, p) array_like for p > 1
+            The innovation variance (covariance ``Σe`` for ``p`` channels; a scalar
+            ``σ²`` is ``σ² I``).
+        Ts : float, optional
+            The model's sampling period.
+
+        Returns
+        -------
+        lqgltr.ARMAX, or lqgltr.mimo.MimoARMAX for p > 1
+        """
+        a, b, c = self.shift_polynomials()
+        if self.p == 1:
+            from .armax import ARMAX
+
+            return ARMAX(a, b, c, sigma2, Ts=Ts)
+        from .mimo import MimoARMAX
+
+        return MimoARMAX(a, b, c if c.shape[0] else None, Sigma=sigma2, Ts=Ts)
 
 
 def _restore_estimator(cls: type[Estimator], layout: tuple, blob: bytes) -> Estimator:
     """Unpickle an :class:`Estimator`: one of the same layout, then its state."""
-    na, nb, nc, method, form, ts = layout
-    obj = cls(na, nb, nc, method=method, form=form, Ts=ts)
+    p, na, nb, nc, method, form, ts = layout
+    obj = cls(na, nb, nc, method=method, form=form, Ts=ts, p=p)
     obj._setstate(bytes(blob))
     return obj
 

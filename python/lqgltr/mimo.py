@@ -9,10 +9,9 @@ certainty-equivalence loop of :mod:`lqgltr.adaptive` carries over to ``p × p`` 
   (``A0 = I``), noise covariance ``Σe``; from coefficient matrices, from a discrete or
   continuous state space (ZOH), its innovation form (38)-(39) in block
   observer-canonical form and the shift ↔ delta map (42) for matrix polynomials;
-* :class:`MimoEstimator` — RLS / RPLR / RPEM with a common regressor: one covariance of
-  size ``d = p(na + nb + nc)`` for all outputs and a ``d × p`` parameter matrix
-  (U-D factors, forgetting, trace bound), shift and delta form; for ``p = 1`` the SISO
-  :class:`lqgltr.Estimator` bit for bit;
+* the estimator is :class:`lqgltr.Estimator` with ``p=`` — RLS / RPLR / RPEM with a
+  common regressor: one covariance of size ``d = p(na + nb + nc)`` for all outputs and a
+  ``d × p`` parameter matrix (U-D factors, forgetting, trace bound), shift and delta form;
 * :func:`simulate`, :func:`monte_carlo`, :class:`MimoAdaptiveController` — the adaptive
   loop in the shift, delta and continuous formulations; ``lqgltr.simulate``,
   ``lqgltr.monte_carlo`` and ``lqgltr.AdaptiveController(p=...)`` come here for a
@@ -69,7 +68,6 @@ __all__ = [
     "MAX_CHANNELS",
     "MimoARMAX",
     "MimoAdaptiveController",
-    "MimoEstimator",
     "MimoMonteCarloResult",
     "MimoSimulationResult",
     "is_mimo",
@@ -530,96 +528,6 @@ def _split_theta(theta: np.ndarray, p: int, na: int, nb: int, nc: int) -> tuple[
 def _join_theta(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     """The inverse of :func:`_split_theta`."""
     return np.hstack([m for part in (A, B, C) for m in part]).T
-
-
-class MimoEstimator(_core._MimoEstimator):
-    """Common-regressor RLS / RPLR / RPEM for ``p`` outputs (``docs/mimo.md``).
-
-    ``MimoEstimator(p, na, nb, nc=0, *, method="rls", form="shift", Ts=None,
-    forgetting=1.0, P0=100.0, theta0=None, max_trace=None)``
-
-    One covariance ``P`` (``d × d``, ``d = p(na + nb + nc)``, Bierman U-D factors) is shared
-    by all outputs and ``Θ`` is ``d × p``: an update costs O(d² + dp).  Forgetting and the
-    trace bound ``tr P ≤ max_trace`` (default ``1e4 tr P0``) as in
-    :class:`lqgltr.Estimator`, which the ``p = 1`` case reproduces bit for bit.  RPEM
-    filters every ``p``-block of the regressor by ``Ĉ⁻¹(q)`` (exact for ``Ĉ = c(q) I``) and
-    keeps the zeros of ``det Ĉ(z)`` inside ``|z| < 0.99`` by halving (then dropping) a step.
-
-    Parameters
-    ----------
-    p, na, nb, nc : int
-    method : {"rls", "rplr", "rpem"}
-    form : {"shift", "delta"} or lqgltr.TimeBase
-    Ts : float
-        Sampling period of the delta form.
-    forgetting : float
-    P0 : float or (d, d) array_like
-    theta0 : (d, p) array_like, optional
-    max_trace : float, optional
-
-    Attributes
-    ----------
-    theta : (d, p) ndarray
-    P : (d, d) ndarray
-    n_skipped, n_projected : int
-        Samples dropped (non-finite data, data above ``data_limit``, an overflowing
-        update); RPEM steps shrunk or dropped.
-    data_limit : float
-        The largest ``|y_i|``, ``|u_i|`` an update takes, as
-        ``lqgltr.Estimator.data_limit``: a dropped sample leaves the estimator as it
-        was, and no value that would overflow a later regressor enters its history.
-    """
-
-    def __new__(cls, p: int, na: int, nb: int, nc: int = 0, *, method: str = "rls",
-                form: Union[str, TimeBase] = "shift", Ts: Optional[float] = None, forgetting: float = 1.0,
-                P0: Union[float, ArrayLike] = 100.0, theta0: Optional[ArrayLike] = None,
-                max_trace: Optional[float] = None) -> MimoEstimator:
-        p, na, nb, nc = _index("p", p), _index("na", na), _index("nb", nb), _index("nc", nc)
-        if not 1 <= p <= MAX_CHANNELS:
-            raise InvalidParameterError(f"p must be between 1 and {MAX_CHANNELS}, got {p}")
-        if max(na, nb, nc) > _core.ESTIMATOR_MAX_ORDER:
-            raise InvalidParameterError(f"orders must be <= {_core.ESTIMATOR_MAX_ORDER}")
-        d = p * (na + nb + nc)
-        if np.ndim(P0) == 0:
-            P: Union[float, np.ndarray]
-            v = _real("P0", P0)
-            if not (np.isfinite(v) and v > 0):
-                raise InvalidParameterError(f"P0 must be finite and > 0, got {v}")
-            P = v  # P0 = v I: the core builds its factors directly, no d x d matrix
-        else:
-            P = _real_array("P0", P0, ndim=2)
-        th = None if theta0 is None else _real_array("theta0", theta0, ndim=2)
-        if th is not None and th.shape != (d, p):
-            raise ShapeError(f"theta0 must have shape (d, p) = ({d}, {p}), got {th.shape}")
-        return super().__new__(cls, p, na, nb, nc, method, form, None if Ts is None else _real("Ts", Ts),
-                               _real("forgetting", forgetting), P, th,
-                               None if max_trace is None else _real("max_trace", max_trace))
-
-    def __reduce__(self) -> tuple:
-        # pickling: a versioned blob of the complete Rust state (rust/src/state.rs, kind 2, the estimator of any p);
-        # the restored estimator continues bit for bit
-        return (_restore_mimo_estimator, (type(self), self._layout(), self._getstate()))
-
-    def update(self, y: ArrayLike, u_prev: ArrayLike) -> np.ndarray:
-        """One sample: ``y[t]`` and ``u[t-1]`` (length ``p``) → prediction errors ``ε[t]``."""
-        return super().update(_vec("y", y, self.p), _vec("u_prev", u_prev, self.p))
-
-    def run(self, y: ArrayLike, u: ArrayLike, u_before: Optional[ArrayLike] = None) -> np.ndarray:
-        """Update over a record (``y``, ``u``: ``(N, p)``); returns ``Θ̂`` after each sample, ``(N, d, p)``."""
-        y = _real_array("y", y, ndim=2)
-        u = _real_array("u", u, ndim=2)
-        if y.shape != u.shape or y.shape[1] != self.p:
-            raise ShapeError(f"y and u must both have shape (N, {self.p}), got {y.shape} and {u.shape}")
-        ub = np.zeros(self.p) if u_before is None else _vec("u_before", u_before, self.p)
-        return super().run(y, u, ub.tolist())
-
-    def set_theta(self, theta: ArrayLike) -> None:
-        super().set_theta(_real_array("theta", theta, ndim=2))
-
-    def model(self, Sigma: ArrayLike = 0.1, Ts: Optional[float] = None) -> MimoARMAX:
-        """The current estimate as a shift-form :class:`MimoARMAX` (a delta estimate mapped back)."""
-        A, B, C = self.shift_polynomials()
-        return MimoARMAX(A, B, C if C.shape[0] else None, Sigma=Sigma, Ts=Ts)
 
 
 def _vec(name: str, x: Any, p: int) -> np.ndarray:
@@ -1122,19 +1030,6 @@ def _restore_mimo_controller(cls: Any, config: LoopConfig, layout: tuple, blob: 
     obj._config = config
     obj._setstate(bytes(blob))
     return obj
-
-
-def _restore_mimo_estimator(cls: Any, layout: tuple, blob: bytes) -> Any:
-    """Unpickle a :class:`MimoEstimator`: one of the same layout, then its state."""
-    p, na, nb, nc, method, form, ts = layout
-    obj = cls(p, na, nb, nc, method=method, form=form, Ts=ts)
-    obj._setstate(bytes(blob))
-    return obj
-
-
-# ----------------------------------------------------------------------------
-# recovery analysis of a model
-# ----------------------------------------------------------------------------
 
 
 def recovery_of_model(model: MimoARMAX, omega: npt.ArrayLike, form: str = "shift", *, rho: Optional[float] = None,

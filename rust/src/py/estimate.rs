@@ -1,13 +1,16 @@
-//! Bindings for `estimate`: the streaming `Estimator` class, the batch
-//! `estimate_batch`, and the shift ↔ delta map of eq. (42) (`poly`). Validation lives in
-//! the core (`Estimator::with_prior`, `estimate_record`); this file only extracts.
+//! Bindings for `estimate`: the streaming `Estimator` class of any number of channels,
+//! the batch `estimate_batch`, and the shift ↔ delta map of eq. (42) (`poly`).
+//! Validation lives in the core (`Estimator::with_prior`, `estimate_record`); this file
+//! only extracts.
 
-use numpy::ndarray::Array2;
+use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyFloat, PyInt};
+use pyo3::types::{PyBool, PyBytes, PyFloat, PyInt};
 
+use super::mimo::{coef_array, theta_array};
 use super::{to_dmatrix, to_pyarray, Three, TimeBaseArg};
+use crate::mimo::MAX_CHANNELS;
 use crate::estimate::{estimate_record, Estimator, Form, Method, Orders, Prior};
 use crate::poly::{delta_to_shift, shift_to_delta};
 use crate::Error;
@@ -37,9 +40,7 @@ fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
 
 #[allow(clippy::too_many_arguments)]
 fn build(
-    na: usize,
-    nb: usize,
-    nc: usize,
+    orders: Orders,
     method: Method,
     form: TimeBaseArg,
     ts: Option<f64>,
@@ -50,7 +51,7 @@ fn build(
 ) -> Result<Estimator, Error> {
     let form = form.estimator_form(ts)?;
     let theta0 = theta0.map(vec1);
-    let mut est = p0.with(|prior| Estimator::with_prior(Orders::siso(na, nb, nc), method, form, forgetting, prior, theta0.as_deref()))?;
+    let mut est = p0.with(|prior| Estimator::with_prior(orders, method, form, forgetting, prior, theta0.as_deref()))?;
     if let Some(mt) = max_trace {
         est.set_max_trace(mt)?;
     }
@@ -112,7 +113,29 @@ fn real_arg_slow(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     Err(bad(format!("{name} must be a real number, got {tname} {shown}")))
 }
 
-/// Streaming estimator (see `lqgltr.Estimator` for the documented Python class).
+/// The `p` values of one sample of a `p`-channel estimator into `out`: a float64 array
+/// read directly, anything else through the package's own conversion
+/// (`lqgltr._validate._real_array`, typed errors for strings, ragged or complex input).
+fn channel_values(obj: &Bound<'_, PyAny>, name: &str, p: usize, out: &mut [f64; MAX_CHANNELS]) -> PyResult<()> {
+    let arr: PyReadonlyArray1<'_, f64> = match obj.extract() {
+        Ok(a) => a,
+        Err(_) => {
+            let conv = obj.py().import("lqgltr._validate")?.getattr("_real_array")?.call1((name, obj, 1))?;
+            conv.extract()?
+        }
+    };
+    let v = arr.as_array();
+    if v.len() != p {
+        return Err(Error::Shape(format!("{name} must have p = {p} entries, got {}", v.len())).into());
+    }
+    for (o, x) in out.iter_mut().zip(v.iter()) {
+        *o = *x;
+    }
+    Ok(())
+}
+
+/// Streaming estimator of `p ≥ 1` channels (see `lqgltr.Estimator` for the documented
+/// Python class): scalars in and out for one channel, length-`p` arrays otherwise.
 #[pyclass(name = "Estimator", module = "lqgltr._core", subclass)]
 pub(crate) struct PyEstimator {
     inner: Estimator,
@@ -121,7 +144,7 @@ pub(crate) struct PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
+    #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None, p=1))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         na: usize,
@@ -134,24 +157,76 @@ impl PyEstimator {
         p0: PriorArg<'_>,
         theta0: Option<PyReadonlyArray1<'_, f64>>,
         max_trace: Option<f64>,
+        p: usize,
     ) -> PyResult<Self> {
-        let inner = build(na, nb, nc, method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
+        crate::mimo::model::check_channels(p)?;
+        let inner = build(Orders::channels(p, na, nb, nc), method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
         Ok(PyEstimator { inner })
     }
 
-    /// update(y, u_prev) -> float: one sample; returns the prediction error.
+    /// update(y, u_prev) -> float (one channel) or (p,) array: one sample; returns the
+    /// prediction error (NaN for a dropped sample).
     ///
-    /// `y` and `u_prev` must be real numbers (NaN/inf allowed: the sample is dropped and
-    /// counted); anything else raises `InvalidParameterError`.
-    fn update(&mut self, y: &Bound<'_, PyAny>, u_prev: &Bound<'_, PyAny>) -> PyResult<f64> {
-        let y = real_arg(y, "y")?;
-        let u_prev = real_arg(u_prev, "u_prev")?;
-        Ok(self.inner.update(y, u_prev))
+    /// One channel: `y` and `u_prev` must be real numbers (NaN/inf allowed: the sample is
+    /// dropped and counted); anything else raises `InvalidParameterError`. `p` channels:
+    /// `p` real values each.
+    fn update<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>, u_prev: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let p = self.inner.channels();
+        if p == 1 {
+            let y = real_arg(y, "y")?;
+            let u_prev = real_arg(u_prev, "u_prev")?;
+            return Ok(PyFloat::new(py, self.inner.update(y, u_prev)).into_any());
+        }
+        let (mut yb, mut ub) = ([0.0; MAX_CHANNELS], [0.0; MAX_CHANNELS]);
+        channel_values(y, "y", p, &mut yb)?;
+        channel_values(u_prev, "u_prev", p, &mut ub)?;
+        let mut eps = vec![0.0; p];
+        self.inner.update_channels(&yb[..p], &ub[..p], &mut eps);
+        Ok(PyArray1::from_vec(py, eps).into_any())
     }
 
+    /// run(y, u, u_before) -> (N, d, p): the estimate after each sample of a record
+    /// (`y`, `u` of shape `(N, p)`, `u_before` the input before the first sample).
+    fn run<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray2<'py, f64>, u: PyReadonlyArray2<'py, f64>, u_before: Vec<f64>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        let p = self.inner.channels();
+        let (yv, uv) = (y.as_array(), u.as_array());
+        if yv.shape()[1] != p || uv.shape()[1] != p || yv.shape()[0] != uv.shape()[0] {
+            return Err(Error::Shape(format!("y and u must both be N × {p}, got {:?} and {:?}", yv.shape(), uv.shape())).into());
+        }
+        let (yf, uf): (Vec<f64>, Vec<f64>) = (yv.iter().copied().collect(), uv.iter().copied().collect());
+        let est = &mut self.inner;
+        let out = py.detach(|| {
+            let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+            estimate_record(est, &yf, &uf, &u_before, &mut check)
+        })?;
+        let dp = self.inner.theta().len();
+        let d = dp / p;
+        let n = out.len() / dp.max(1);
+        Ok(Array3::from_shape_fn((n, d, p), |(t, k, i)| out[t * dp + i * d + k]).into_pyarray(py))
+    }
+
+    /// The current estimate: `(d,)` for one channel, `(d, p)` (column `i` the model of
+    /// output `i`) otherwise.
     #[getter]
-    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.inner.theta())
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        let p = self.inner.channels();
+        if p == 1 {
+            PyArray1::from_slice(py, self.inner.theta()).into_any()
+        } else {
+            theta_array(py, self.inner.theta(), p).into_any()
+        }
+    }
+
+    /// The number of channels `p`.
+    #[getter(p)]
+    fn channels(&self) -> usize {
+        self.inner.channels()
+    }
+
+    /// `(na, nb, nc)`.
+    #[getter]
+    fn orders(&self) -> (usize, usize, usize) {
+        self.inner.orders()
     }
 
     #[getter(P)]
@@ -164,16 +239,21 @@ impl PyEstimator {
         PyArray1::from_slice(py, self.inner.d_factor())
     }
 
+    /// Replace the estimate; `theta` flat, column after column for `p` channels.
     fn set_theta(&mut self, theta: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
         Ok(self.inner.set_theta(&vec1(&theta))?)
     }
 
-    fn shift_polynomials<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Three<'py, PyArray1<f64>> {
+    /// `(a, b, c)` in the shift form: 1-D arrays for one channel, `(k, p, p)` arrays of
+    /// `A1 …`, `B1 …`, `C1 …` otherwise.
+    fn shift_polynomials<'py>(&self, py: Python<'py>) -> Three<'py, PyAny> {
+        let p = self.inner.channels();
         let (a, b, c) = self.inner.shift_polynomials();
-        (a.into_pyarray(py), b.into_pyarray(py), c.into_pyarray(py))
+        if p == 1 {
+            (a.into_pyarray(py).into_any(), b.into_pyarray(py).into_any(), c.into_pyarray(py).into_any())
+        } else {
+            (coef_array(py, &a, p).into_any(), coef_array(py, &b, p).into_any(), coef_array(py, &c, p).into_any())
+        }
     }
 
     #[getter]
@@ -200,21 +280,21 @@ impl PyEstimator {
     }
 
     /// The estimator's complete state as a versioned blob (`crate::state`).
-    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        Ok(pyo3::types::PyBytes::new(py, &crate::state::save(&self.inner)?))
+    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        Ok(PyBytes::new(py, &crate::state::save(&self.inner)?))
     }
 
     /// Replace the state by a blob of [`Self::_getstate`] from an estimator of the same
-    /// orders, method and form (typed error otherwise, the estimator unchanged).
+    /// `p`, orders, method and form (typed error otherwise, the estimator unchanged).
     fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
         Ok(crate::state::restore(&mut self.inner, blob)?)
     }
 
-    /// `(na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
-    fn _layout(&self) -> (usize, usize, usize, &'static str, &'static str, Option<f64>) {
+    /// `(p, na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
+    fn _layout(&self) -> (usize, usize, usize, usize, &'static str, &'static str, Option<f64>) {
         let (na, nb, nc) = self.inner.orders();
         let (form, ts) = form_name(self.inner.form());
-        (na, nb, nc, self.inner.method().name(), form, ts)
+        (self.inner.channels(), na, nb, nc, self.inner.method().name(), form, ts)
     }
 
     #[getter]
@@ -252,7 +332,7 @@ fn estimate_batch<'py>(
     theta0: Option<PyReadonlyArray1<'py, f64>>,
     max_trace: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let mut est = build(na, nb, nc, method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
+    let mut est = build(Orders::siso(na, nb, nc), method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
     let (yv, uv) = (vec1(&y), vec1(&u));
     let d = est.theta().len();
     let out = py.detach(|| {

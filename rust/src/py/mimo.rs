@@ -1,5 +1,5 @@
 //! Bindings of the multivariable loop ([`crate::mimo`]): `mimo_simulate`,
-//! `mimo_monte_carlo`, `mimo_check`, the classes `_MimoController` and `_MimoEstimator`,
+//! `mimo_monte_carlo`, `mimo_check`, the class `_MimoController`,
 //! and the matrix-polynomial maps of (42). The Python wrappers (`lqgltr.mimo`) convert
 //! and name the arguments; the core checks their meaning.
 
@@ -10,9 +10,7 @@ use pyo3::types::{PyBytes, PyDict};
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
 
-use super::{to_pyarray, Three, TimeBaseArg};
 use crate::adaptive::RecordSpec;
-use crate::estimate::{estimate_record, Estimator, Method, Orders};
 use crate::mimo::{
     self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
@@ -72,7 +70,7 @@ fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, P
 }
 
 /// `Θ` (column after column) as a `(d, p)` array.
-fn theta_array<'py>(py: Python<'py>, theta: &[f64], p: usize) -> Bound<'py, PyArray2<f64>> {
+pub(crate) fn theta_array<'py>(py: Python<'py>, theta: &[f64], p: usize) -> Bound<'py, PyArray2<f64>> {
     let d = theta.len() / p;
     Array2::from_shape_fn((d, p), |(k, i)| theta[i * d + k]).into_pyarray(py)
 }
@@ -91,7 +89,7 @@ fn theta_vec(a: &PyReadonlyArray2<'_, f64>) -> Vec<f64> {
 }
 
 /// Coefficient matrices (module storage) as a `(k, p, p)` array.
-fn coef_array<'py>(py: Python<'py>, m: &[f64], p: usize) -> Bound<'py, PyArray3<f64>> {
+pub(crate) fn coef_array<'py>(py: Python<'py>, m: &[f64], p: usize) -> Bound<'py, PyArray3<f64>> {
     let k = m.len() / (p * p);
     Array3::from_shape_fn((k, p, p), |(j, r, c)| m[j * p * p + r * p + c]).into_pyarray(py)
 }
@@ -399,140 +397,6 @@ impl PyMimoController {
     }
 }
 
-/// The common-regressor estimator (see `lqgltr.mimo.MimoEstimator`).
-#[pyclass(name = "_MimoEstimator", module = "lqgltr._core", subclass)]
-struct PyMimoEstimator {
-    inner: Estimator,
-}
-
-#[pymethods]
-impl PyMimoEstimator {
-    #[new]
-    #[pyo3(signature = (p, na, nb, nc, method, form, ts, forgetting, p0, theta0=None, max_trace=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        p: usize,
-        na: usize,
-        nb: usize,
-        nc: usize,
-        method: Method,
-        form: TimeBaseArg,
-        ts: Option<f64>,
-        forgetting: f64,
-        p0: super::estimate::PriorArg<'_>,
-        theta0: Option<PyReadonlyArray2<'_, f64>>,
-        max_trace: Option<f64>,
-    ) -> PyResult<Self> {
-        let form = form.estimator_form(ts)?;
-        let th = theta0.as_ref().map(theta_vec);
-        let mut inner = p0.with(|prior| Estimator::with_prior(Orders::channels(p, na, nb, nc), method, form, forgetting, prior, th.as_deref()))?;
-        if let Some(mt) = max_trace {
-            inner.set_max_trace(mt)?;
-        }
-        Ok(PyMimoEstimator { inner })
-    }
-
-    /// update(y, u_prev) -> eps: one sample (length-`p` arrays); NaN for a dropped sample.
-    fn update<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>, u_prev: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = self.inner.channels();
-        let (y, u) = (y.as_slice()?, u_prev.as_slice()?);
-        if y.len() != p || u.len() != p {
-            return Err(Error::Shape(format!("y and u_prev must have p = {p} entries, got {} and {}", y.len(), u.len())).into());
-        }
-        let mut eps = vec![0.0; p];
-        self.inner.update_channels(y, u, &mut eps);
-        Ok(PyArray1::from_vec(py, eps))
-    }
-
-    /// run(y, u, u_before) -> (N, d, p): `Θ̂` after each sample of a record.
-    fn run<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray2<'py, f64>, u: PyReadonlyArray2<'py, f64>, u_before: Vec<f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let p = self.inner.channels();
-        let (yv, uv) = (y.as_array(), u.as_array());
-        if yv.shape()[1] != p || uv.shape()[1] != p {
-            return Err(Error::Shape(format!("y and u must be N × {p}")).into());
-        }
-        let (yf, uf): (Vec<f64>, Vec<f64>) = (yv.iter().copied().collect(), uv.iter().copied().collect());
-        let est = &mut self.inner;
-        let out = py.detach(|| {
-            let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-            estimate_record(est, &yf, &uf, &u_before, &mut check)
-        })?;
-        let dp = self.inner.theta().len();
-        let d = dp / p;
-        let n = out.len() / dp.max(1);
-        Ok(Array3::from_shape_fn((n, d, p), |(t, k, i)| out[t * dp + i * d + k]).into_pyarray(py))
-    }
-
-    #[getter]
-    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        theta_array(py, self.inner.theta(), self.inner.channels())
-    }
-
-    fn set_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.set_theta(&theta_vec(&theta))?)
-    }
-
-    #[getter(P)]
-    fn p_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        to_pyarray(py, &self.inner.p())
-    }
-
-    #[getter]
-    fn d_factor<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.inner.d_factor())
-    }
-
-    #[getter]
-    fn n_skipped(&self) -> u64 {
-        self.inner.n_skipped()
-    }
-
-    #[getter]
-    fn data_limit(&self) -> f64 {
-        self.inner.data_limit()
-    }
-
-    #[getter]
-    fn n_projected(&self) -> u64 {
-        self.inner.n_projected()
-    }
-
-    #[getter]
-    fn p(&self) -> usize {
-        self.inner.channels()
-    }
-
-    #[getter]
-    fn orders(&self) -> (usize, usize, usize) {
-        self.inner.orders()
-    }
-
-    /// The estimator's complete state as a versioned blob (`crate::state`).
-    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        Ok(PyBytes::new(py, &self.inner.to_state()?))
-    }
-
-    /// Replace the state by a blob of [`Self::_getstate`] from an estimator of the same
-    /// `p`, orders, method and form (typed error otherwise, the estimator unchanged).
-    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        Ok(self.inner.restore_state(blob)?)
-    }
-
-    /// `(p, na, nb, nc, method, form, Ts)`: what rebuilds an estimator of this layout.
-    fn _layout(&self) -> (usize, usize, usize, usize, &'static str, &'static str, Option<f64>) {
-        let (na, nb, nc) = self.inner.orders();
-        let (form, ts) = super::estimate::form_name(self.inner.form());
-        (self.inner.channels(), na, nb, nc, self.inner.method().name(), form, ts)
-    }
-
-    /// `(A, B, C)` in the shift form as `(k, p, p)` arrays of `A1 …`, `B1 …`, `C1 …`.
-    fn shift_polynomials<'py>(&self, py: Python<'py>) -> Three<'py, PyArray3<f64>> {
-        let p = self.inner.channels();
-        let (a, b, c) = self.inner.shift_polynomials();
-        (coef_array(py, &a, p), coef_array(py, &b, p), coef_array(py, &c, p))
-    }
-}
-
 /// mimo_shift_to_delta(a, b, c, p, ts) -> (alpha, beta, gamma): the estimator's
 /// parametrisation (42) entry by entry, each polynomial its own degree (flat, module storage).
 #[pyfunction]
@@ -587,6 +451,5 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mimo_delta_to_shift, m)?)?;
     m.add_function(wrap_pyfunction!(mimo_monic_to_delta, m)?)?;
     m.add_class::<PyMimoController>()?;
-    m.add_class::<PyMimoEstimator>()?;
     Ok(())
 }
