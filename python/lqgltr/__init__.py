@@ -52,6 +52,7 @@ from .ltr import (
     recovery,
     recovery_for,
 )
+from .margins import LoopMargins, disk_variation, loop_margins
 from .mimo import MimoAdaptiveController, MimoARMAX, MimoEstimator, MimoMonteCarloResult, MimoSimulationResult
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
@@ -122,6 +123,10 @@ __all__ = [
     "ltr_gain",
     "recovery",
     "recovery_for",
+    # stability margins of a frozen loop, docs/margins.md
+    "LoopMargins",
+    "disk_variation",
+    "loop_margins",
     # studies at scale
     "sweep",
     "load_sweep",

@@ -17,6 +17,7 @@ from ._validate import _nonneg_scalar
 from .armax import ARMAX
 from .errors import InvalidParameterError
 from .lti import DiscreteStateSpace, StateSpace
+from .margins import LoopMargins, loop_margins
 from .riccati import KalmanGains
 
 __all__ = ["LQGProblem"]
@@ -158,6 +159,20 @@ class LQGProblem:
         """:func:`recovery` on the grid ``omega`` (rad/s) with this problem's gains."""
         return recovery(self.plant, self.Kf, omega, controller=controller, rho=self.rho,
                         Kc=self.Kc, warn=warn)
+
+    def margins(self, controller: str = "filter", at: str = "input") -> LoopMargins:
+        """Stability margins of the loop of the plant and :meth:`compensator`
+        (:func:`lqgltr.loop_margins`).
+
+        Parameters
+        ----------
+        controller : {"filter", "predictor"}
+            The compensator (11)/(20) or (16).
+        at : {"input", "output"}
+            Break the loop at the plant input (``K G``) or output (``G K``, the loop that
+            recovers the Kalman filter loop ``Φ``, (15)/(25)).
+        """
+        return loop_margins(self.plant, self.compensator(controller), at=at)
 
     def __repr__(self) -> str:
         return f"LQGProblem({self.plant!r}, rho={self.rho!r})"
