@@ -602,9 +602,9 @@ def _margins(loop: _Loop, open_poles: np.ndarray, closed_poles: np.ndarray, stab
 def _extend(loop: _Loop, w: np.ndarray, tb: TimeBase) -> np.ndarray:
     """Extend the grid beyond its ends where a gain crossover lies on the asymptote of
     ``|lᵢ|`` (its log-log slope at the end of the grid)."""
-    ends = [(w[0], w[1], -1)]
+    ends = [(float(w[0]), 2.0 * float(w[0]), -1)]
     if tb.kind == "continuous":
-        ends.append((w[-1], w[-2], +1))
+        ends.append((float(w[-1]), 0.5 * float(w[-1]), +1))
     extra = []
     for a, b, direction in ends:
         la, lb = np.abs(loop.channels(np.array([a, b])))
