@@ -397,20 +397,29 @@ def _peak(w: np.ndarray, v: np.ndarray, fscalar: Callable[[float], float]) -> tu
 # ----------------------------------------------------------------------------
 
 
+def _mu_upper_2x2(M: np.ndarray) -> np.ndarray:
+    """``min_D σ̄(D M D⁻¹)`` of each ``(2, 2)`` slice of ``M`` (``(N, 2, 2)``), in closed
+    form: with ``D = diag(d, 1)`` the determinant is fixed and ``σ̄² = (t + √(t² − 4|det|²))/2``
+    grows with ``t = |m₁₁|² + |m₂₂|² + d²|m₁₂|² + |m₂₁|²/d²``, least at ``d² = |m₂₁|/|m₁₂|``:
+    ``t = |m₁₁|² + |m₂₂|² + 2|m₁₂||m₂₁|``."""
+    a, b, c, e = M[:, 0, 0], M[:, 0, 1], M[:, 1, 0], M[:, 1, 1]
+    t = np.abs(a) ** 2 + np.abs(e) ** 2 + 2.0 * np.abs(b) * np.abs(c)
+    det2 = np.abs(a * e - b * c) ** 2
+    return np.sqrt(0.5 * (t + np.sqrt(np.maximum(t * t - 4.0 * det2, 0.0))))
+
+
 def _mu_upper(M: np.ndarray) -> float:
     """``min_D σ̄(D M D⁻¹)`` over positive diagonal ``D`` (convex in ``log D``)."""
     p = M.shape[0]
     if p == 1:
         return float(abs(M[0, 0]))
+    if p == 2:
+        return float(_mu_upper_2x2(M[None])[0])
 
     def f(x: np.ndarray) -> float:
         d = np.exp(np.concatenate([[0.0], x]))
         return float(np.linalg.norm(d[:, None] * M / d[None, :], 2))
 
-    if p == 2:
-        res = scipy.optimize.minimize_scalar(lambda t: f(np.array([t])), bounds=(-40.0, 40.0), method="bounded",
-                                             options={"xatol": 1e-10})
-        return min(float(res.fun), f(np.zeros(1)))
     # start from the Osborne-like balance of |M|
     A = np.abs(M) + 1e-300
     x0 = 0.5 * np.log(A.sum(axis=0) / A.sum(axis=1))
@@ -633,15 +642,20 @@ def _multiloop(loop: _Loop, w: np.ndarray, S: np.ndarray) -> tuple[float, float,
     """``(α from μ upper bound, α from μ lower bound, ω)`` of ``M = S − I/2``."""
     I = np.eye(loop.p)
     M = S - 0.5 * I
-    sv = np.linalg.norm(M, ord=2, axis=(1, 2))  # σ̄ ≥ μ: order and prune
-    order = np.argsort(-sv, kind="stable")
-    best, kbest = -1.0, int(order[0])
-    for k in order:
-        if sv[k] <= best:
-            break
-        u = _mu_upper(M[k])
-        if u > best:
-            best, kbest = u, int(k)
+    if loop.p == 2:
+        ub = _mu_upper_2x2(M)
+        kbest = int(np.argmax(ub))
+        best = float(ub[kbest])
+    else:
+        sv = np.linalg.norm(M, ord=2, axis=(1, 2))  # σ̄ ≥ μ: order and prune
+        order = np.argsort(-sv, kind="stable")
+        best, kbest = -1.0, int(order[0])
+        for k in order:
+            if sv[k] <= best:
+                break
+            u = _mu_upper(M[k])
+            if u > best:
+                best, kbest = u, int(k)
     wbest = float(w[kbest])
     if np.isfinite(wbest) and 0 < kbest < w.size - 1 and np.isfinite(w[kbest + 1]):
         lo, hi = float(w[kbest - 1]), float(w[kbest + 1])
