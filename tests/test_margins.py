@@ -475,3 +475,93 @@ def test_bad_input_raises_typed_errors():
         prob.margins(controller="observer")
     with pytest.raises(lqgltr.LqgltrError):
         lqgltr.loop_margins("G", K)
+
+
+# ----------------------------------------------------------------------------
+# the recovery report and the sweep over rho
+# ----------------------------------------------------------------------------
+
+
+def _paper_sys(form="shift"):
+    from lqgltr.paper import paper_plant
+
+    p = paper_plant(0.5).innovation_form()
+    return lqgltr.DiscreteStateSpace(p.F, p.G, p.H, Ts=0.5).to_form(form)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_report_of_exact_recovery(form):
+    sys = _paper_sys(form)
+    rep = lqgltr.LQGProblem(sys, Sw=np.eye(3), Sv=[[0.1]]).recovery_report()
+    assert rep.max_error < 1e-10 and rep.max_relative_error < 1e-10
+    assert rep.recovery_is_possible and rep.unstable_zeros.size == 0 and rep.closed_loop_stable
+    assert "recovered" in rep.message
+    assert _gap(rep.achieved_margins, rep.target_margins) < 1e-8
+    assert rep.omega.max() <= math.pi / 0.5
+    text = str(rep)
+    assert "target Φ" in text and "achieved G·K" in text and "phase margin" in text
+
+
+def test_report_error_against_python_control():
+    sys = _paper_sys()
+    prob = lqgltr.LQGProblem(sys, rho=1e-2, Sw=np.eye(3), Sv=[[0.1]])
+    w = np.geomspace(1e-2, math.pi / 0.5, 300)
+    rep = prob.recovery_report(w)
+    Gc = control.ss(sys.F, sys.G, sys.H, sys.D, 0.5)
+    Kc = prob.compensator().to_control()
+    Phi = control.ss(sys.F, prob.filter_gains.Kp, sys.H, 0, 0.5)
+    z = np.exp(1j * w * 0.5)
+    d = np.abs(np.squeeze((Gc * Kc)(z)) - np.squeeze(Phi(z)))
+    assert rep.max_error == pytest.approx(d.max(), rel=1e-9)
+    assert rep.max_relative_error == pytest.approx((d / np.abs(np.squeeze(Phi(z)))).max(), rel=1e-9)
+    assert rep.max_error > 1e-2  # rho = 1e-2 does not recover
+
+
+def test_report_names_the_zero_that_blocks_recovery():
+    # the paper's nominal part (-s + 1)/((s + 1)(s + 2)), sampled at Ts = 0.5
+    G = lqgltr.StateSpace.from_transfer_function([-1.0, 1.0], np.poly([-1.0, -2.0])).to_discrete(0.5)
+    zc = control.sample_system(control.tf([-1.0, 1.0], np.poly([-1.0, -2.0])), 0.5).zeros()
+    bad = zc[np.abs(zc) > 1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", lqgltr.NonMinimumPhaseWarning)
+        rep0 = lqgltr.LQGProblem(G, Sw=np.eye(2), Sv=[[1.0]]).recovery_report()
+    rep = lqgltr.LQGProblem(G, rho=1e-4, Sw=np.eye(2), Sv=[[1.0]]).recovery_report()
+    for r in (rep0, rep):
+        assert not r.recovery_is_possible
+        np.testing.assert_allclose(np.sort(np.real(r.unstable_zeros)), np.sort(np.real(bad)), rtol=1e-9)
+        assert "blocked" in r.message and "1.77" in r.message
+    assert not rep0.closed_loop_stable and not rep0.achieved_margins.stable and "unstable" in rep0.message
+    assert rep.closed_loop_stable and rep.max_relative_error > 0.1
+
+
+def test_report_cond_hg():
+    F = np.diag([0.5, 0.2])
+    sys = lqgltr.DiscreteStateSpace(F, np.diag([1.0, 1e-3]), np.eye(2), Ts=1.0)
+    rep = lqgltr.LQGProblem(sys, Sw=np.eye(2), Sv=np.eye(2)).recovery_report()
+    assert rep.cond_HG == pytest.approx(1e3, rel=1e-12)
+    assert rep.target_margins.nchannels == 2 and "multiloop" in str(rep)
+
+
+def test_ltr_sweep():
+    sys = _paper_sys()
+    rhos = [1.0, 1e-2, 1e-4, 1e-6, 0.0]
+    sw = lqgltr.ltr_sweep(sys, rhos, Sw=np.eye(3), Sv=[[0.1]])
+    assert len(sw) == 5 and sw.disk_margin.shape == (5, 1) and sw.stable.all()
+    for r, pm, dm in zip(rhos, sw.phase_margin[:, 0], sw.disk_margin[:, 0]):
+        m = lqgltr.LQGProblem(sys, rho=r, Sw=np.eye(3), Sv=[[0.1]]).margins(at="output")
+        assert pm == m.phase_margin[0] and dm == m.disk_margin[0]
+    assert np.all(np.diff(sw.max_relative_error) < 0)  # minimum phase: the error falls with rho
+    assert sw.max_relative_error[-1] < 1e-10
+    assert sw.disk_margin[-1, 0] == pytest.approx(sw.target.disk_margin[0], rel=1e-8)
+    df = sw.to_pandas()
+    assert list(df["rho"]) == rhos and "disk_margin_1" in df and len(df) == 5
+    with pytest.raises(lqgltr.ShapeError):
+        lqgltr.ltr_sweep(sys, [], Sw=np.eye(3), Sv=[[0.1]])
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.ltr_sweep(sys, [1.0, -1.0], Sw=np.eye(3), Sv=[[0.1]])
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.ltr_sweep(sys, [1.0], Sw=np.eye(3), Sv=[[0.1]], at="middle")
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.ltr_sweep(sys, [1.0])  # no filter
+    with pytest.raises(lqgltr.ShapeError):
+        lqgltr.LQGProblem(sys, Sw=np.eye(3), Sv=[[0.1]]).recovery_report(np.ones((2, 2)))

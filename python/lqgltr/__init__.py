@@ -41,6 +41,8 @@ from .ltr import (
     ConvergenceStudy,
     LQGain,
     LQGProblem,
+    LTRSweep,
+    RecoveryReport,
     RecoveryResult,
     compensator,
     continuous_filter_gain,
@@ -49,6 +51,7 @@ from .ltr import (
     feedback_loop,
     lq_gain,
     ltr_gain,
+    ltr_sweep,
     recovery,
     recovery_for,
 )
@@ -127,6 +130,9 @@ __all__ = [
     "LoopMargins",
     "disk_variation",
     "loop_margins",
+    "RecoveryReport",
+    "LTRSweep",
+    "ltr_sweep",
     # studies at scale
     "sweep",
     "load_sweep",

@@ -13,6 +13,7 @@ from ._ltr_common import _MODELS, _delta_gains, _filter_gain_matrix, _shift_matr
 from ._ltr_gains import continuous_filter_gain, discrete_filter_gains, lq_gain, ltr_gain
 from ._ltr_loop import compensator, feedback_loop
 from ._ltr_recovery import RecoveryResult, recovery
+from ._ltr_report import RecoveryReport, recovery_report
 from ._validate import _nonneg_scalar
 from .armax import ARMAX
 from .errors import InvalidParameterError
@@ -173,6 +174,26 @@ class LQGProblem:
             recovers the Kalman filter loop ``Φ``, (15)/(25)).
         """
         return loop_margins(self.plant, self.compensator(controller), at=at)
+
+    def recovery_report(self, omega: Optional[ArrayLike] = None, controller: str = "filter") -> RecoveryReport:
+        """How well this design recovers the Kalman filter loop ``Φ`` (14)/(19).
+
+        Parameters
+        ----------
+        omega : (N,) array_like, optional
+            Grid of the error figures, rad/s; by default log-spaced over the plant's
+            natural frequencies (up to ``π/Ts`` for discrete plants).
+        controller : {"filter", "predictor"}
+
+        Returns
+        -------
+        RecoveryReport
+            ``max_ω σ̄(Φ − G·K)`` and ``max_ω σ̄(Φ − G·K)/σ̄(Φ)`` ((15)/(25)), the margins of
+            ``Φ`` and of ``G·K`` side by side, ``cond(HG)``, the plant zeros outside the
+            stability region that block exact recovery, and a message; ``print(report)``
+            shows it as a table.
+        """
+        return recovery_report(self, omega, controller=controller)
 
     def __repr__(self) -> str:
         return f"LQGProblem({self.plant!r}, rho={self.rho!r})"

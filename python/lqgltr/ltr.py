@@ -43,7 +43,9 @@ the gains (:func:`ltr_gain`, :func:`lq_gain`, the filter gains) in
 ``lqgltr._ltr_gains``; the compensator and the feedback loop in
 ``lqgltr._ltr_loop``; the recovery analysis (:class:`RecoveryResult`,
 :func:`recovery`, :func:`recovery_for`) in ``lqgltr._ltr_recovery``;
-:class:`LQGProblem` in ``lqgltr._ltr_problem``; the delta-convergence study in
+:class:`LQGProblem` in ``lqgltr._ltr_problem``; its recovery report
+(:class:`RecoveryReport`) in ``lqgltr._ltr_report`` and the sweep over ``ρ``
+(:func:`ltr_sweep`, :class:`LTRSweep`) in ``lqgltr._ltr_sweep``; the delta-convergence study in
 ``lqgltr._ltr_convergence``; and what they share (the Riccati back-ends, the
 validation of the two spellings ``f(sys, ...)`` / ``f(F, G, H, ..., form=, Ts=)``) in
 ``lqgltr._ltr_common``.
@@ -56,11 +58,15 @@ from ._ltr_gains import LQGain, continuous_filter_gain, discrete_filter_gains, l
 from ._ltr_loop import compensator, feedback_loop
 from ._ltr_problem import LQGProblem
 from ._ltr_recovery import RecoveryResult, recovery, recovery_for
+from ._ltr_report import RecoveryReport
+from ._ltr_sweep import LTRSweep, ltr_sweep
 
 __all__ = [
     "LQGProblem",
     "LQGain",
     "RecoveryResult",
+    "RecoveryReport",
+    "LTRSweep",
     "ConvergenceStudy",
     "ltr_gain",
     "lq_gain",
@@ -70,5 +76,6 @@ __all__ = [
     "feedback_loop",
     "recovery",
     "recovery_for",
+    "ltr_sweep",
     "delta_convergence",
 ]
