@@ -565,3 +565,37 @@ def test_ltr_sweep():
         lqgltr.ltr_sweep(sys, [1.0])  # no filter
     with pytest.raises(lqgltr.ShapeError):
         lqgltr.LQGProblem(sys, Sw=np.eye(3), Sv=[[0.1]]).recovery_report(np.ones((2, 2)))
+
+
+@pytest.mark.parametrize("a", [5.0, 10.0, 20.0])
+def test_spinning_satellite(a):
+    """Doyle's spinning satellite, P = [[s − a², a(s + 1)], [−a(s + 1), s − a²]]/(s² + a²), with
+    K = I: T = N/(s + 1) with
+    N = [[1, a], [-a, 1]]. One loop broken, the other closed, is 1/s (PM 90° at ω = 1,
+    infinite GM, α = 2); M = S − I/2 = (1/2 − x) I + a x J (x = 1/(1 + jω), J the rotation)
+    is normal, μ = σ̄ = max|−1/2 + j(ω/2 + a)|/|1 + jω|, which peaks at ω = √(a² + 1) − a:
+    α = 2/(a + √(a² + 1))."""
+    G = lqgltr.StateSpace([[0.0, a], [-a, 0.0]], np.eye(2), [[1.0, a], [-a, 1.0]])
+    m = lqgltr.loop_margins(G, static_gain(np.eye(2)), at="input")
+    assert m.stable
+    np.testing.assert_allclose(m.phase_margin, 90.0, rtol=1e-10)
+    np.testing.assert_allclose(m.gain_crossover_frequency, 1.0, rtol=1e-10)
+    assert np.all(np.isinf(m.gain_margin))
+    np.testing.assert_allclose(m.disk_margin, 2.0, rtol=1e-9)
+    alpha = 2.0 / (a + math.sqrt(a * a + 1.0))
+    np.testing.assert_allclose(m.multiloop_disk_margin_bounds, alpha, rtol=1e-9)
+    assert m.multiloop_frequency == pytest.approx(math.sqrt(a * a + 1.0) - a, rel=1e-5)
+    h = alpha / 2  # the gains and phases a disk of that size allows in both channels at once
+    assert m.multiloop_gain_range == pytest.approx([(1 - h) / (1 + h), (1 + h) / (1 - h)], rel=1e-9)
+    assert m.multiloop_phase_margin == pytest.approx(math.degrees(2 * math.atan(h)), rel=1e-9)
+
+
+def test_docs_example_runs():
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parent.parent / "docs" / "margins.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/margins.md", "exec"), {})

@@ -38,7 +38,7 @@ class RecoveryReport:
         ``max_ω σ̄(Φ − G·K)``.
     max_error_frequency : float
     max_relative_error : float
-        ``max_ω σ̄(Φ − G·K)/σ̄(Φ)`` (:attr:`lqgltr.RecoveryResult.ratio`).
+        ``max_ω σ̄(Φ − G·K)/σ̄(Φ)`` (``ratio`` of :class:`lqgltr.RecoveryResult`).
     max_relative_error_frequency : float
     target_margins : LoopMargins
         Margins of the target loop ``Φ`` (closed by ``I + Φ``).

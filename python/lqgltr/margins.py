@@ -273,47 +273,44 @@ def _base_grid(tb: TimeBase, lam: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 class _Loop:
-    """Frequency response of ``L`` at arbitrary frequencies, with the channel functions."""
+    """Frequency response of ``L`` and of ``S = (I + L)⁻¹`` at arbitrary frequencies, with
+    the channel functions.  ``S`` is evaluated from its own realisation
+    ``(A − B E C, B E, −E C, E)``, ``E = (I + D)⁻¹``, whose poles are the closed loop's:
+    no cancellation of large numbers near the open-loop poles on the axis."""
 
     def __init__(self, AL: np.ndarray, BL: np.ndarray, CL: np.ndarray, DL: np.ndarray, tb: TimeBase) -> None:
         self.mats = (AL, BL, CL, DL)
         self.tb = tb
         self.p = DL.shape[0]
+        E = np.linalg.inv(np.eye(self.p) + DL)
+        self.smats = (AL - BL @ E @ CL, BL @ E, -E @ CL, E)
 
-    def L(self, w: np.ndarray) -> np.ndarray:
-        """(N, p, p); at a pole on the axis the entries are infinite."""
+    def _eval(self, mats: tuple, w: np.ndarray, at_pole: complex) -> np.ndarray:
         w = np.atleast_1d(np.asarray(w, dtype=float))
         out = np.empty((w.size, self.p, self.p), dtype=complex)
         fin = np.isfinite(w)
-        out[~fin] = self.mats[3]  # ω → ∞ (continuous): the feedthrough
+        out[~fin] = mats[3]  # ω → ∞ (continuous): the feedthrough
         if fin.any():
             pts = self.tb.points(w[fin])
             try:
-                out[fin] = _evaluate(*self.mats, pts)
-            except SingularMatrixError:
+                out[fin] = _evaluate(mats[0], mats[1], mats[2], mats[3], pts)
+            except SingularMatrixError:  # a pole on the axis at one of the points
                 vals = []
                 for x in pts:
                     try:
-                        vals.append(_evaluate(*self.mats, np.array([x]))[0])
+                        vals.append(_evaluate(mats[0], mats[1], mats[2], mats[3], np.array([x]))[0])
                     except SingularMatrixError:
-                        vals.append(np.full((self.p, self.p), np.inf + 0j))
+                        vals.append(np.full((self.p, self.p), at_pole))
                 out[fin] = np.array(vals)
         return out
 
+    def L(self, w: np.ndarray) -> np.ndarray:
+        """(N, p, p); at a pole on the axis the entries are infinite."""
+        return self._eval(self.mats, w, complex(np.inf, 0.0))
+
     def S(self, w: np.ndarray) -> np.ndarray:
-        Lw = self.L(w)
-        I = np.eye(self.p)
-        S = np.empty_like(Lw)
-        bad = ~np.all(np.isfinite(Lw), axis=(1, 2))
-        S[bad] = 0.0  # a pole of L on the axis: S = 0 there (the limit)
-        ok = ~bad
-        if ok.any():
-            with np.errstate(all="ignore"):
-                try:
-                    S[ok] = np.linalg.inv(I + Lw[ok])
-                except np.linalg.LinAlgError:
-                    S[ok] = np.array([np.linalg.pinv(I + x) for x in Lw[ok]])
-        return S
+        """(N, p, p) sensitivity ``(I + L)⁻¹`` (NaN at a closed-loop pole on the axis)."""
+        return self._eval(self.smats, w, complex(np.nan, np.nan))
 
     def channels(self, w: np.ndarray) -> np.ndarray:
         """(N, p): ``lᵢ = 1/Sᵢᵢ − 1`` (``L`` itself for p = 1)."""
@@ -571,28 +568,27 @@ def _margins(loop: _Loop, open_poles: np.ndarray, closed_poles: np.ndarray, stab
     for i in range(p):
         gm[i], wpc[i], pm[i], wgc[i] = _crossings(loop, i, w, li[:, i], wmax)
 
-    # disk margins: peaks of |S_ii − 1/2| over [0, ω_max] (ω = ∞ for continuous loops)
-    wd = np.concatenate([[0.0], w, [wmax]])
-    Sd = loop.S(wd)
-    alpha = np.empty(p)
-    walpha = np.empty(p)
-    for i in range(p):
-        vi = np.abs(Sd[:, i, i] - 0.5)
+    if stable:
+        # disk margins: peaks of |S_ii − 1/2| over [0, ω_max] (ω = ∞ for continuous loops)
+        wd = np.concatenate([[0.0], w, [wmax]])
+        Sd = loop.S(wd)
+        alpha = np.empty(p)
+        walpha = np.empty(p)
+        for i in range(p):
+            vi = np.abs(Sd[:, i, i] - 0.5)
 
-        def fs(x: float, i: int = i) -> float:
-            return float(abs(loop.S(np.array([x]))[0, i, i] - 0.5))
+            def fs(x: float, i: int = i) -> float:
+                return float(abs(loop.S(np.array([x]))[0, i, i] - 0.5))
 
-        peak, wpk = _peak(wd, vi, fs)
-        alpha[i] = 1.0 / peak if peak > 0 else math.inf
-        walpha[i] = wpk
-
-    ml, mu, wml = _multiloop(loop, wd, Sd) if p > 1 else (alpha[0], alpha[0], walpha[0])
-
-    if not stable:
+            peak, wpk = _peak(wd, vi, fs)
+            alpha[i] = 1.0 / peak if peak > 0 else math.inf
+            walpha[i] = wpk
+        ml, mu, wml = _multiloop(loop, wd, Sd) if p > 1 else (alpha[0], alpha[0], walpha[0])
+    else:  # no margins (module documentation); the crossover frequencies are still reported
         gm[:] = math.nan
         pm[:] = math.nan
-        alpha[:] = 0.0
-        walpha[:] = math.nan
+        alpha = np.zeros(p)
+        walpha = np.full(p, math.nan)
         ml, mu, wml = 0.0, 0.0, math.nan
     with np.errstate(divide="ignore"):
         gm_db = 20.0 * np.log10(gm)
