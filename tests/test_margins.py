@@ -264,7 +264,7 @@ def test_loop_without_compensator_is_the_loop_itself():
     A = np.array([[-1.0, 1.0, 0.0], [0.0, -1.0, 1.0], [0.0, 0.0, -1.0]])
     L = lqgltr.StateSpace(A, [[0.0], [0.0], [4.0]], [[1.0, 0.0, 0.0]])  # 4/(s+1)³
     m = lqgltr.loop_margins(L)
-    assert m.gain_margin[0] == pytest.approx(2.0, rel=1e-12) and m.stable
+    assert m.gain_margin[0] == pytest.approx(2.0, rel=1e-12) and m.stable and m.at == "loop"
 
 
 # ----------------------------------------------------------------------------

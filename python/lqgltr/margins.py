@@ -76,8 +76,9 @@ class LoopMargins:
 
     Attributes
     ----------
-    at : {"input", "output"}
-        Where the loop is broken: ``L = K G`` (plant input) or ``L = G K`` (output).
+    at : {"input", "output", "loop"}
+        Where the loop is broken: ``L = K G`` (plant input) or ``L = G K`` (output);
+        ``"loop"`` when :func:`loop_margins` was given the loop ``L`` itself.
     timebase : TimeBase
         The plant's time base; frequencies are in rad/s.
     stable : bool
@@ -141,7 +142,8 @@ class LoopMargins:
         return int(self.gain_margin.shape[0])
 
     def __str__(self) -> str:
-        lines = [f"loop margins at the plant {self.at} ({self.timebase.kind}"
+        where = "of the loop" if self.at == "loop" else f"at the plant {self.at}"
+        lines = [f"loop margins {where} ({self.timebase.kind}"
                  + (f", Ts = {self.timebase.Ts:g}" if self.timebase.Ts is not None else "") + ")"]
         if not self.stable:
             lines.append("  the closed loop is UNSTABLE: no margins")
@@ -502,7 +504,7 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
     at : {"input", "output"}
         Break the loop at the plant input (``L = K G``, ``m × m``) or at the plant output
         (``L = G K``, ``p × p``; the loop that LTR shapes into ``Φ``, (15)/(25)).
-        Ignored without ``compensator``.
+        Without ``compensator`` the result's ``at`` is ``"loop"``.
 
     Returns
     -------
@@ -544,6 +546,7 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
         except np.linalg.LinAlgError:
             raise SingularMatrixError("I + D_L is singular: the feedback loop is ill-posed") from None
         Acl = AL - BL @ E @ CL
+        at = "loop"
     else:
         compensator = _as_lti("compensator", compensator)
         cl = feedback_loop(plant, compensator)  # checks time bases, shapes, well-posedness
