@@ -599,3 +599,39 @@ def test_docs_example_runs():
     assert blocks
     for code in blocks:
         exec(compile(code, "docs/margins.md", "exec"), {})
+
+
+@pytest.mark.parametrize("kind", ["continuous", "shift"])
+def test_loop_at_a_time_against_python_control(kind):
+    """Channel i broken, the other closed: l_i = L_ii − L_ir (1 + L_rr)⁻¹ L_ri, built and
+    measured by python-control (its frequency-response method for the discrete loops: the
+    polynomial method finds spurious roots near the unit circle in the transfer function of
+    this non-minimal interconnection)."""
+    rng = np.random.default_rng(61 if kind == "continuous" else 62)
+    compared = 0
+    for _ in range(10):
+        G, K = _two_by_two(rng, kind)
+        for at in ("input", "output"):
+            m = lqgltr.loop_margins(G, K, at=at)
+            Gc, Kc = control_ss(G), control_ss(K)
+            L = Kc * Gc if at == "input" else Gc * Kc
+            for i in range(2):
+                r = 1 - i
+                li = L[i, i] - L[i, r] * control.feedback(1, L[r, r]) * L[r, i]
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(
+                        li, method="poly" if kind == "continuous" else "frd")
+                tol = 1e-6 if kind == "continuous" else 1e-3  # frd: interpolated response
+                assert rel(m.phase_margin[i], pm) < tol, (at, i, m.phase_margin[i], pm)
+                assert rel(m.gain_crossover_frequency[i], wgc) < tol
+                if np.isfinite(m.phase_margin[i]):  # exact: python-control's l_i at the crossover
+                    v = complex(np.squeeze(li(control_point(m.gain_crossover_frequency[i], kind))))
+                    assert abs(v) == pytest.approx(1.0, rel=1e-9)
+                    pm_exact = np.remainder(np.degrees(np.angle(v)), 360) - 180
+                    assert pm_exact == pytest.approx(m.phase_margin[i], abs=1e-7)
+                at_end = m.phase_crossover_frequency[i] in (0.0, math.pi / TS)
+                if not at_end:
+                    assert rel(m.gain_margin[i], gm) < tol, (at, i, m.gain_margin[i], gm)
+                    compared += 1
+    assert compared >= 10
