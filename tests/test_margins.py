@@ -431,6 +431,19 @@ def test_continuous_ltr_recovers_the_filter_loops_margins():
     assert gaps[-1] < 5e-3, gaps
 
 
+def test_armax_and_python_control_plants_are_accepted():
+    from lqgltr.paper import paper_plant
+
+    arx = paper_plant(0.5)
+    prob = lqgltr.LQGProblem(arx, Sw=np.eye(3), Sv=[[0.1]])
+    a = lqgltr.loop_margins(arx, prob.compensator(), at="output")
+    b = prob.margins(at="output")
+    np.testing.assert_array_equal(a.disk_margin, b.disk_margin)
+    c = lqgltr.loop_margins(arx.innovation_form().to_control(), prob.compensator().to_control(), at="output")
+    np.testing.assert_allclose(c.disk_margin, b.disk_margin, rtol=1e-9)
+    np.testing.assert_allclose(c.phase_margin, b.phase_margin, rtol=1e-9)
+
+
 def test_problem_margins_is_loop_margins_of_its_compensator():
     sys = lqgltr.DiscreteStateSpace([[0.5, 1.0], [-0.2, 0.3]], [[1.0], [0.5]], [[1.0, 0.0]], Ts=0.1)
     prob = lqgltr.LQGProblem(sys, rho=0.1, Sw=np.eye(2), Sv=[[1.0]])
@@ -475,6 +488,10 @@ def test_bad_input_raises_typed_errors():
         prob.margins(controller="observer")
     with pytest.raises(lqgltr.LqgltrError):
         lqgltr.loop_margins("G", K)
+    with pytest.raises(lqgltr.NonFiniteError):
+        prob.recovery_report([1.0, np.nan])
+    with pytest.raises(lqgltr.InvalidParameterError):
+        prob.recovery_report(controller="observer")
 
 
 # ----------------------------------------------------------------------------

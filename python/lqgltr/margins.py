@@ -58,6 +58,7 @@ import numpy as np
 import scipy.optimize
 
 from ._ltr_loop import feedback_loop
+from .armax import ARMAX
 from .errors import InvalidParameterError, ShapeError, SingularMatrixError
 from .lti import DiscreteStateSpace, StateSpace, _evaluate
 from .timebase import TimeBase
@@ -479,9 +480,11 @@ def _as_lti(name: str, sys: Any) -> Union[StateSpace, DiscreteStateSpace]:
 
     if _external.foreign_kind(sys):
         sys = as_model(sys)
+    if isinstance(sys, ARMAX):
+        sys = sys.innovation_form()  # (38)-(39), u → y
     if not isinstance(sys, (StateSpace, DiscreteStateSpace)):
         raise InvalidParameterError(
-            f"{name} must be an lqgltr StateSpace or DiscreteStateSpace (or a python-control / "
+            f"{name} must be an lqgltr StateSpace, DiscreteStateSpace or ARMAX (or a python-control / "
             f"scipy.signal system), got {type(sys).__module__}.{type(sys).__name__}"
         )
     return sys
@@ -492,9 +495,9 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
 
     Parameters
     ----------
-    plant : StateSpace or DiscreteStateSpace
-        ``G`` (``p`` outputs, ``m`` inputs); a python-control or scipy.signal system is
-        converted first.
+    plant : StateSpace, DiscreteStateSpace or ARMAX
+        ``G`` (``p`` outputs, ``m`` inputs); an ARMAX model is taken in its innovation
+        form (38)-(39), a python-control or scipy.signal system is converted first.
     compensator : StateSpace or DiscreteStateSpace, optional
         ``K`` (``p`` inputs, ``m`` outputs) in the negative-feedback convention
         ``u = -K y`` of :func:`lqgltr.compensator` (``docs/conventions.md``), of the same
