@@ -40,7 +40,10 @@ Loop at a time
 
 The crossovers are found on a frequency grid built from the poles of the open and the
 closed loop and refined by :func:`scipy.optimize.brentq` on ``|l| − 1`` and ``Im l``;
-the peaks of ``|S − 1/2|`` and of ``μ`` are refined by bounded scalar minimisation.
+the peaks of ``|S − 1/2|`` and of ``μ`` are refined by bounded scalar minimisation.  A
+crossover is a sign change: a magnitude that touches 1 without crossing it is not one, and
+in continuous time the limit ``ω → ∞`` of a biproper loop is not a phase crossover (the
+disk margin does include ``ω = ∞``).
 
 A loop whose closed loop is not (internally) stable has no margins: ``stable`` is
 ``False``, the gain and phase margins are NaN (the crossover frequencies are still
