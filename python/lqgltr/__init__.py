@@ -41,6 +41,8 @@ from .ltr import (
     ConvergenceStudy,
     LQGain,
     LQGProblem,
+    LTRSweep,
+    RecoveryReport,
     RecoveryResult,
     compensator,
     continuous_filter_gain,
@@ -49,9 +51,11 @@ from .ltr import (
     feedback_loop,
     lq_gain,
     ltr_gain,
+    ltr_sweep,
     recovery,
     recovery_for,
 )
+from .margins import LoopMargins, disk_variation, loop_margins
 from .mimo import MimoAdaptiveController, MimoARMAX, MimoMonteCarloResult, MimoSimulationResult
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
@@ -121,6 +125,13 @@ __all__ = [
     "ltr_gain",
     "recovery",
     "recovery_for",
+    # stability margins of a frozen loop, docs/margins.md
+    "LoopMargins",
+    "disk_variation",
+    "loop_margins",
+    "RecoveryReport",
+    "LTRSweep",
+    "ltr_sweep",
     # studies at scale
     "sweep",
     "load_sweep",
