@@ -86,7 +86,7 @@ def main(argv=None):
     recoveries = {}
     for col, (form, kw) in enumerate(FORMS):
         for row, point in enumerate(("P-", "P+")):
-            model = out[(point, form)][0].model(Sigma=SIGMA2)
+            model = out[(point, form)][0].model(sigma2=SIGMA2)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", lqgltr.NonMinimumPhaseWarning)
                 # the loop's choice: cheap control, or the LQ fallback for a non-minimum-phase estimate

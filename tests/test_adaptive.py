@@ -460,7 +460,7 @@ def test_state_space_plants_equal_the_armax_plant():
         lqgltr.simulate(cont)  # no Ts
     # a 2×2 plant runs the multivariable loop (tests/test_mimo.py); a non-square one is refused
     mimo = lqgltr.StateSpace(np.eye(2) * -1, np.eye(2), np.eye(2))
-    assert isinstance(lqgltr.simulate(mimo, Ts=0.5, N=20), lqgltr.MimoSimulationResult)
+    assert lqgltr.simulate(mimo, Ts=0.5, N=20).p == 2
     with pytest.raises(lqgltr.ShapeError):
         lqgltr.simulate(lqgltr.StateSpace(np.eye(2) * -1, np.ones((2, 1)), np.eye(2)), Ts=0.5)
 
@@ -675,7 +675,6 @@ def test_core_stub_describes_every_export():
     ("continuous", 0, "rls", 1e-3),
 ])
 def test_result_model_is_the_final_estimate_as_a_shift_armax(form, nc, method, rho):
-    from lqgltr import mimo
     from lqgltr.estimation import Estimator
     from lqgltr.paper import paper_plant
 
@@ -691,13 +690,14 @@ def test_result_model_is_the_final_estimate_as_a_shift_armax(form, nc, method, r
     np.testing.assert_array_equal(m.a, a)
     np.testing.assert_array_equal(m.b, b)
     np.testing.assert_array_equal(m.c, c)
-    # the p x p result's model at p = 1 from the same final estimate
-    mm = mimo.MimoSimulationResult(
+    # the p x p loop's result (2-D arrays) at p = 1, from the same final estimate: the
+    # matrix-polynomial map
+    mm = lqgltr.SimulationResult(
         t=r.t, y=r.y[:, None], u=r.u[:, None], theta=r.theta[:, :, None], var=np.array([r.var]),
         mean=np.array([r.mean]), ms=np.array([r.ms]), ms_u=np.array([r.ms_u]), safeguards=r.safeguards,
         theta_final=np.asarray(r.theta_final)[:, None], control_gain=r.control_gain[None, :],
         filter_gain=r.filter_gain[:, None], window=r.window, N=r.N, p=1, max_cond=1e4, config=r.config,
-    ).model(Sigma=0.2)
+    ).model(sigma2=0.2)
     np.testing.assert_allclose(mm.A[:, 0, 0], m.a, rtol=0, atol=1e-12)
     np.testing.assert_allclose(mm.B[:, 0, 0], m.b, rtol=0, atol=1e-12)
     if form == "shift":

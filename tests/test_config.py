@@ -154,7 +154,7 @@ def test_two_by_two_runs_on_a_config_are_the_keyword_runs(cfg):
     fields = {k: v for k, v in cfg.to_dict().items() if k not in ("theta0", "controller", "offset")}
     for seed in (0, 4):
         r = lqgltr.simulate(plant, N=80, seed=seed, config=cfg)
-        assert isinstance(r, mimo.MimoSimulationResult) and r.config == cfg
+        assert isinstance(r, lqgltr.SimulationResult) and r.p == 2 and r.config == cfg
         same_run(r, lqgltr.simulate(plant, N=80, seed=seed, **fields))
         same_run(r, mimo.simulate(plant, N=80, seed=seed, config=cfg))
     r = lqgltr.simulate(plant, N=80, config=cfg, P0=7.0)

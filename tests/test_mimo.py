@@ -14,7 +14,7 @@ import pytest
 import reference_loop_mimo as ref
 
 import lqgltr
-from lqgltr import mimo
+from lqgltr import _mimo_model, mimo
 from lqgltr import quadtank as qt
 
 NONE = np.zeros((0, 2, 2))
@@ -23,7 +23,7 @@ NONE = np.zeros((0, 2, 2))
 def _theta(A, B, form, Ts):
     if form != "shift":
         A, B, _ = mimo.mimo_shift_to_delta(A, B, None, Ts)
-    return mimo._join_theta(A, B, NONE[:, :A.shape[1], :A.shape[1]])
+    return _mimo_model._join_theta(A, B, NONE[:, :A.shape[1], :A.shape[1]])
 
 
 # ---------------------------------------------------------------- the NumPy reference loop
@@ -209,7 +209,7 @@ def test_armax_loop_with_rplr_rpem_settles_at_the_minimum_variance_level(method,
     if form == "shift":
         # the extended-least-squares estimates find A, B and C; common-regressor RLS with the
         # same A, B orders (the check's control) is biased by the coloured noise
-        truth = mimo._join_theta(A, B, C)
+        truth = _mimo_model._join_theta(A, B, C)
         err = [np.abs(lqgltr.simulate(plant, form="shift", N=3000, order=1, method=m, nc=nc, seed=s,
                                       trajectories=False)
                       .theta_final[:4 if m == "rls" else 6] - truth[:4 if m == "rls" else 6]).max()
@@ -234,7 +234,7 @@ def test_safeguard_keeps_the_loop_stable_on_p_plus():
 def test_simulate_monte_carlo_and_controller_dispatch_to_the_mimo_loop():
     plant = qt.arx_plant("P-", Ts=5.0)
     r = lqgltr.simulate(plant, form="delta", N=200, seed=3)
-    assert isinstance(r, lqgltr.MimoSimulationResult)
+    assert isinstance(r, lqgltr.SimulationResult) and r.p == 2
     assert r.y.shape == (200, 2) and r.u.shape == (200, 2) and r.theta.shape == (200, 8, 2)
     assert r.control_gain.shape == (2, 4) and r.filter_gain.shape == (4, 2)
     mc = lqgltr.monte_carlo(plant, seeds=[3, 4], N=200, form="delta", threads=1)
@@ -278,7 +278,7 @@ def test_p1_adaptive_loop_is_the_siso_loop_bit_for_bit(form, rho):
     multi = mimo.MimoARMAX([[[-1.2]], [[0.44]]], [[[1.0]], [[0.5]]], Sigma=0.1, Ts=1.0)
     r1 = lqgltr.simulate(siso, form=form, N=1000, order=2, rho=rho, seed=4)
     r2 = lqgltr.simulate(multi, form=form, N=1000, order=2, rho=rho, seed=4)
-    assert isinstance(r2, lqgltr.MimoSimulationResult) and r2.y.shape == (1000, 1)
+    assert isinstance(r2, lqgltr.SimulationResult) and r2.y.shape == (1000, 1)
     assert r1.y.tobytes() == np.ascontiguousarray(r2.y[:, 0]).tobytes()
     assert r1.u.tobytes() == np.ascontiguousarray(r2.u[:, 0]).tobytes()
     assert r1.safeguards == r2.safeguards
@@ -379,7 +379,7 @@ def test_a_held_design_that_fails_the_current_model_gives_way_to_the_lq_fallback
 
     def theta(seed):
         al, be, _ = _minimum_phase_plant(2, seed).delta_parameters()
-        return mimo._join_theta(np.asarray(al), np.asarray(be), NONE)
+        return _mimo_model._join_theta(np.asarray(al), np.asarray(be), NONE)
 
     ctl = mimo.MimoAdaptiveController(2, form="continuous", Ts=Ts, rho=rho, estimate=False, warmup=0,
                                       theta0=theta(2))
@@ -400,3 +400,25 @@ def test_a_held_design_that_fails_the_current_model_gives_way_to_the_lq_fallback
     assert ref.sampled_loop_stable(F, G, H, fb, Ts, "zoh-direct")
     np.testing.assert_allclose(ctl.control_gain, fb[2], rtol=1e-8, atol=1e-10)
     assert not np.allclose(ctl.control_gain, held)
+
+
+def test_one_result_type_for_every_plant_size():
+    plant = qt.arx_plant("P-", Ts=5.0)
+    r = lqgltr.simulate(plant, form="delta", N=200, seed=3)
+    one = lqgltr.simulate(lqgltr.ARMAX([-1.2, 0.44], [1.0, 0.5], Ts=1.0), N=200, seed=3)
+    assert type(r) is type(one) is lqgltr.SimulationResult and (r.p, one.p) == (2, 1)
+    assert r.var.shape == (2,) and isinstance(one.var, float)
+    assert "p=2" in repr(r) and "p=" not in repr(one) and len(repr(r)) < 400
+    assert isinstance(r.model(), mimo.MimoARMAX) and isinstance(one.model(), lqgltr.ARMAX)
+    mc = lqgltr.monte_carlo(plant, seeds=range(5), N=200, form="delta")
+    assert type(mc) is lqgltr.MonteCarloResult and mc.p == 2 and mc.var.shape == (5, 2)
+    np.testing.assert_array_equal(mc.var_median, np.median(mc.var, axis=0))
+    q1, q3 = np.percentile(mc.var, [25, 75], axis=0)
+    np.testing.assert_allclose(mc.var_iqr, q3 - q1, rtol=1e-12)
+    # diverged runs (+inf) per channel: an infinite median, never NaN
+    var = np.array([[1.0, np.inf], [2.0, np.inf], [np.inf, 3.0]])
+    hand = lqgltr.MonteCarloResult(seeds=np.arange(3), var=var, ms=var, ms_u=var, safeguards={},
+                                   diverged=np.array([True, True, True]), diverged_at=np.array([5, 6, 7]),
+                                   window=(1, 10), N=10, p=2)
+    assert hand.var_median.tolist() == [2.0, np.inf] and hand.var_iqr[1] == np.inf
+    assert "p=2" in repr(hand)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import lqgltr
-from lqgltr import mimo
+from lqgltr import _mimo_model, mimo
 from lqgltr import quadtank as qt
 from lqgltr.errors import DivergenceError, InvalidParameterError, NonFiniteError, ShapeError
 
@@ -112,10 +112,10 @@ def test_singular_b1_throughout_is_counted_never_nan(form):
     # the plant's B1 is rank one, the known model's too: every design is refused (small_hg)
     Bs = np.array([[[1.0, 1.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
     plant = mimo.MimoARMAX(np.concatenate([A2, 0 * A2]), Bs, Sigma=0.01, Ts=1.0)
-    theta0 = mimo._join_theta(np.concatenate([A2, 0 * A2]), Bs, np.zeros((0, 2, 2)))
+    theta0 = _mimo_model._join_theta(np.concatenate([A2, 0 * A2]), Bs, np.zeros((0, 2, 2)))
     if form != "shift":
         al, be, _ = mimo.mimo_shift_to_delta(np.concatenate([A2, 0 * A2]), Bs, None, 1.0)
-        theta0 = mimo._join_theta(al, be, np.zeros((0, 2, 2)))
+        theta0 = _mimo_model._join_theta(al, be, np.zeros((0, 2, 2)))
     r = lqgltr.simulate(plant, form=form, N=100, estimate=False, theta0=theta0)
     assert r.safeguards["small_hg"] == 100
     assert np.all(r.u[10:] == 0.0) and np.all(np.isfinite(r.y))

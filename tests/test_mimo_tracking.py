@@ -14,7 +14,7 @@ import pytest
 import reference_loop_mimo as ref
 
 import lqgltr
-from lqgltr import mimo
+from lqgltr import _mimo_model, mimo
 from lqgltr import quadtank as qt
 
 TS = 5.0
@@ -31,7 +31,7 @@ def _theta0(plant, form, offset):
     A, B = 0.9 * plant.A, 1.2 * plant.B
     if form != "shift":
         A, B, _ = mimo.mimo_shift_to_delta(A, B, None, TS)
-    th = mimo._join_theta(A, B, np.zeros((0, 2, 2)))
+    th = _mimo_model._join_theta(A, B, np.zeros((0, 2, 2)))
     return np.vstack([th, np.zeros((1, 2))]) if offset else th
 
 

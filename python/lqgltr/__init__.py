@@ -56,7 +56,7 @@ from .ltr import (
     recovery_for,
 )
 from .margins import LoopMargins, disk_variation, loop_margins
-from .mimo import MimoAdaptiveController, MimoARMAX, MimoMonteCarloResult, MimoSimulationResult
+from .mimo import MimoAdaptiveController, MimoARMAX
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
 
@@ -109,8 +109,6 @@ __all__ = [
     # the multivariable (p × p) loop, docs/mimo.md
     "MimoARMAX",
     "MimoAdaptiveController",
-    "MimoSimulationResult",
-    "MimoMonteCarloResult",
     # LTR design and analysis
     "ConvergenceStudy",
     "LQGain",

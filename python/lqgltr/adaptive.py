@@ -69,7 +69,6 @@ its own predictor gain) takes its place, once its sampled loop is checked stable
 from __future__ import annotations
 
 import numbers
-from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence, Union, cast
 
 import numpy as np
@@ -79,7 +78,6 @@ from . import _control_system, _core
 from . import mimo as _mimo
 from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
-from .armax import ARMAX
 from .config import (
     FIELDS,
     UNSET,
@@ -92,6 +90,7 @@ from .config import (
 )
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
+from .results import MonteCarloResult, SimulationResult
 from .timebase import TimeBase
 
 __all__ = [
@@ -185,73 +184,6 @@ def _signal(name: str, v: Any, N: int) -> Union[None, float, np.ndarray]:
     return _real_array(name, v, ndim=1)
 
 
-@dataclass(frozen=True)
-class SimulationResult:
-    """Outcome of :func:`simulate`.
-
-    Attributes
-    ----------
-    t : (K,) ndarray of int
-        1-based sample index of each recorded sample (``K = 0`` without trajectories).
-    y, u : (K,) ndarray
-        Output and applied control at the recorded samples.
-    theta : (K, n_params) ndarray
-        Estimate after the update at each recorded sample, ordered
-        ``a1..an, b1..bn, c1..c_nc`` (delta form: ``α, β`` of (42) and the ``c``
-        counterpart).
-    var : float
-        Variance of ``y`` over ``window`` (``t`` 1-based, inclusive); with a set point,
-        of the tracking error ``y − r``.
-    mean : float
-        Mean of ``y`` (``y − r`` with a set point) over ``window``.
-    ms, ms_u : float
-        Mean square of ``y`` (``y − r`` with a set point) and of ``u`` over the whole
-        run.
-    safeguards : dict
-        How often each safeguard acted (see :mod:`lqgltr.adaptive`).
-    theta_final : (n_params,) ndarray
-    control_gain : (n,) ndarray
-        Final ``Kc`` (``u = Kc x̂``).
-    filter_gain : (n,) ndarray
-        Final predictor gain ``kp`` (shift), ``kpδ`` (delta) or ``Kf`` of (36) (continuous).
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    theta: np.ndarray
-    var: float
-    ms: float
-    ms_u: float
-    safeguards: dict
-    theta_final: np.ndarray
-    control_gain: np.ndarray
-    filter_gain: np.ndarray
-    window: tuple
-    N: int
-    config: LoopConfig = field(repr=False)
-    mean: float = float("nan")
-
-    def model(self, sigma2: float = 0.1) -> ARMAX:
-        """The final estimate as a shift-form :class:`~lqgltr.ARMAX` with innovation
-        variance ``sigma2`` (a delta estimate, also the continuous form's, mapped back by
-        (42) as the estimator does); the offset term, if any, is not part of it.
-        :meth:`lqgltr.mimo.MimoSimulationResult.model` is its ``p × p`` counterpart."""
-        c = self.config
-        n, nc = c.order, c.nc
-        th = np.asarray(self.theta_final, dtype=float)
-        a, b, cc = th[:n], th[n:2 * n], th[2 * n:2 * n + nc]
-        if c.form != "shift":
-            a, b, cc = _core.delta_to_shift(a, b, cc, cast(float, c.Ts))
-        return ARMAX(a, b, cc, sigma2, Ts=c.Ts)
-
-    def __repr__(self) -> str:
-        # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
-        events = {k: v for k, v in self.safeguards.items() if v}
-        return (f"SimulationResult(N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
-                f"var={self.var:.6g}, ms={self.ms:.6g}, ms_u={self.ms_u:.6g}, safeguards={events or 'none'})")
-
-
 def simulate(
     plant: Any,
     form: Union[str, TimeBase] = UNSET.form,
@@ -285,7 +217,7 @@ def simulate(
     offset: bool = UNSET.offset,
     r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
-) -> Union[SimulationResult, _mimo.MimoSimulationResult]:
+) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
     The loop's settings are one :class:`LoopConfig`, ``config``; each of them (``form``
@@ -305,9 +237,8 @@ def simulate(
         SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
         A ``p × p`` plant (an :class:`lqgltr.mimo.MimoARMAX`, or a state space with
         ``p > 1`` inputs and outputs) runs the multivariable loop,
-        :func:`lqgltr.mimo.simulate`, which returns a
-        :class:`~lqgltr.mimo.MimoSimulationResult` (``y``, ``u`` of shape ``(N, p)``,
-        ``var`` per channel; ``docs/mimo.md``).
+        :func:`lqgltr.mimo.simulate`: the :class:`SimulationResult` then has ``y``,
+        ``u`` of shape ``(N, p)`` and ``var`` per channel (``docs/mimo.md``).
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
         Formulation of estimator and design (sections 3-6 of the paper); a
         :class:`~lqgltr.TimeBase` may carry ``Ts`` as well.
@@ -466,99 +397,6 @@ def simulate(
     return result
 
 
-@dataclass(frozen=True)
-class MonteCarloResult:
-    """Outcome of :func:`monte_carlo`: per-seed arrays in the order of ``seeds``.
-
-    Attributes
-    ----------
-    seeds : (S,) ndarray of int
-        ``int64`` (``uint64`` when a seed is ``2**63`` or above).
-    var : (S,) ndarray
-        Variance of ``y`` (``y − r`` with a set point) over ``window`` for each seed.
-    ms : (S,) ndarray
-        Mean square of ``y`` (``y − r``) over the whole run for each seed.
-    ms_u : (S,) ndarray
-        Mean square of ``u`` over the whole run.
-    safeguards : dict
-        Safeguard counts summed over the seeds.
-    diverged : (S,) ndarray of bool
-        Runs stopped because ``|y|`` or ``|u|`` exceeded 1e100; their ``var``, ``ms``, ``ms_u``
-        are ``+inf`` (never NaN).
-    diverged_at : (S,) ndarray of int
-        The sample at which each diverged run stopped (0 for the others).
-    seed_safeguards : dict
-        Safeguard counts per seed: name → ``(S,)`` ndarray of uint64 (the names of
-        ``safeguards``, which is their sum).
-    config : LoopConfig
-        The configuration of every run (``None`` only for a result built by hand).
-    """
-
-    seeds: np.ndarray
-    var: np.ndarray
-    ms: np.ndarray
-    ms_u: np.ndarray
-    safeguards: dict
-    diverged: np.ndarray
-    diverged_at: np.ndarray
-    window: tuple
-    N: int
-    seed_safeguards: dict = field(default_factory=dict)
-    config: Optional[LoopConfig] = field(default=None, repr=False)
-
-    def __repr__(self) -> str:
-        events = {k: v for k, v in self.safeguards.items() if v}
-        return (f"MonteCarloResult({self.var.size} seeds, N={self.N}, window={tuple(self.window)}, "
-                f"var median {self.var_median:.6g} (IQR {self.var_iqr:.6g}), "
-                f"{int(np.count_nonzero(self.diverged))} diverged, safeguards={events or 'none'})")
-
-    @staticmethod
-    def _percentile(xs: np.ndarray, p: float) -> float:
-        # numpy's linear interpolation, but +inf (a diverged run) between two +inf
-        # neighbours is +inf, never inf - inf = NaN
-        pos = p / 100.0 * (xs.size - 1)
-        lo = int(np.floor(pos))
-        hi = min(lo + 1, xs.size - 1)
-        a, b = float(xs[lo]), float(xs[hi])
-        if pos == lo or a == b:
-            return a
-        if np.isinf(b):
-            return float("inf")
-        return a + (b - a) * (pos - lo)
-
-    @classmethod
-    def _summary(cls, x: np.ndarray) -> tuple[float, float]:
-        """(median, IQR) with numpy's default (linear) percentiles; diverged runs count
-        as +inf, so the median is +inf when the middle runs diverged and the IQR is +inf
-        when the upper quartile did (never NaN)."""
-        xs = np.sort(np.asarray(x, dtype=float))
-        if xs.size == 0:
-            return float("nan"), float("nan")
-        q1, med, q3 = (cls._percentile(xs, p) for p in (25, 50, 75))
-        iqr = float("inf") if np.isinf(q3) else q3 - q1
-        return float(med), float(iqr)
-
-    @property
-    def var_median(self) -> float:
-        """Median of ``var`` over the seeds (``+inf`` when more than half diverged)."""
-        return self._summary(self.var)[0]
-
-    @property
-    def var_iqr(self) -> float:
-        """Interquartile range of ``var`` over the seeds."""
-        return self._summary(self.var)[1]
-
-    @property
-    def ms_median(self) -> float:
-        """Median of ``ms`` over the seeds."""
-        return self._summary(self.ms)[0]
-
-    @property
-    def ms_iqr(self) -> float:
-        """Interquartile range of ``ms`` over the seeds."""
-        return self._summary(self.ms)[1]
-
-
 def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
                       threads: Optional[int], kwargs: dict, config: Optional[LoopConfig] = None) -> tuple:
     """The arguments of ``_core.monte_carlo`` from those of :func:`monte_carlo`:
@@ -596,7 +434,7 @@ def monte_carlo(
     threads: Optional[int] = None,
     config: Optional[LoopConfig] = None,
     **kwargs: Any,
-) -> Union[MonteCarloResult, _mimo.MimoMonteCarloResult]:
+) -> MonteCarloResult:
     """Run :func:`simulate` for every seed, in parallel over all cores.
 
     Each seed's run depends on the seed alone, so the result is identical for any
@@ -611,7 +449,7 @@ def monte_carlo(
     ----------
     plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
         As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
-        (a :class:`~lqgltr.mimo.MimoMonteCarloResult`, ``var`` of shape ``(S, p)``).
+        (the :class:`MonteCarloResult` has ``var`` of shape ``(S, p)``).
     seeds : int or iterable of int
         Non-negative seeds (an ``int`` ``n`` means ``range(n)``, as in
         :func:`lqgltr.sweep`), at most ``lqgltr.adaptive.MAX_SEEDS`` (``2**24``) of them; a range or a

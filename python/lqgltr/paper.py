@@ -17,7 +17,7 @@ import os
 import platform
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, cast
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -163,9 +163,8 @@ def _run_case(case: Case, seeds: list[int], overrides: dict, window: tuple[int, 
               threads: Optional[int] = None) -> MonteCarloResult:
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
-    mc = monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
-                     order=2, rho=case.rho, threads=threads, **kw)
-    return cast(MonteCarloResult, mc)  # the paper's plant is SISO
+    return monte_carlo(paper_plant(case.Ts), seeds=seeds, window=window, N=N_SAMPLES, form=case.form,
+                       order=2, rho=case.rho, threads=threads, **kw)
 
 
 def _realisation(case: Case, seed: int, **overrides: Any) -> SimulationResult:
@@ -173,9 +172,8 @@ def _realisation(case: Case, seed: int, **overrides: Any) -> SimulationResult:
     kw = dict(DEFAULT_CHOICES)
     kw.update(overrides)
     try:
-        r = simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
-                     window=WINDOW, **kw)
-        return cast(SimulationResult, r)  # the paper's plant is SISO
+        return simulate(paper_plant(case.Ts), form=case.form, N=N_SAMPLES, order=2, rho=case.rho, seed=seed,
+                        window=WINDOW, **kw)
     except DivergenceError as exc:
         return exc.result
 

@@ -1,0 +1,237 @@
+"""The results of the adaptive loop for every plant size: :class:`SimulationResult` of
+:func:`lqgltr.simulate` and :class:`MonteCarloResult` of :func:`lqgltr.monte_carlo`.
+
+One type per concept: a single-channel run keeps 1-D ``y``, ``u`` and scalar statistics;
+a ``p × p`` run (``p > 1``, ``docs/mimo.md``) has ``(K, p)`` trajectories, ``(d, p)``
+estimates and statistics per channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional, Union, cast
+
+import numpy as np
+
+from . import _core
+from .armax import ARMAX
+from .config import LoopConfig
+
+__all__ = ["MonteCarloResult", "SimulationResult"]
+
+#: A statistic of one run: a float for one channel, a ``(p,)`` array for ``p`` channels.
+Statistic = Union[float, np.ndarray]
+
+
+def _shown(v: Any) -> str:
+    """A statistic for a ``repr``: ``0.1`` or ``[0.1, 0.2]``."""
+    a = np.asarray(v, dtype=float)
+    return f"{float(a):.6g}" if a.ndim == 0 else "[" + ", ".join(f"{x:.6g}" for x in a.ravel()) + "]"
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Outcome of :func:`lqgltr.simulate`, for one channel or ``p``.
+
+    Attributes
+    ----------
+    t : (K,) ndarray of int
+        1-based sample index of each recorded sample (``K = 0`` without trajectories).
+    y, u : (K,) ndarray, or (K, p) for p > 1
+        Output and applied control at the recorded samples.
+    theta : (K, n_params) ndarray, or (K, d, p) for p > 1
+        Estimate after the update at each recorded sample, ordered
+        ``a1..an, b1..bn, c1..c_nc`` (delta form: ``α, β`` of (42) and the ``c``
+        counterpart; ``p`` channels: ``Θ``, column ``i`` the model of output ``i``,
+        ``docs/mimo.md``).
+    var : float, or (p,) ndarray
+        Variance of ``y`` over ``window`` (``t`` 1-based, inclusive); with a set point,
+        of the tracking error ``y − r``.
+    mean : float, or (p,) ndarray
+        Mean of ``y`` (``y − r`` with a set point) over ``window``.
+    ms, ms_u : float, or (p,) ndarray
+        Mean square of ``y`` (``y − r`` with a set point) and of ``u`` over the whole
+        run.
+    safeguards : dict
+        How often each safeguard acted (see :mod:`lqgltr.adaptive`).
+    theta_final : (n_params,) ndarray, or (d, p)
+    control_gain : (n,) ndarray, or (p, n p)
+        Final ``Kc`` (``u = Kc x̂``).
+    filter_gain : (n,) ndarray, or (n p, p)
+        Final predictor gain ``kp`` (shift), ``kpδ`` (delta) or ``Kf`` of (36) (continuous).
+    window : tuple
+    N : int
+    config : LoopConfig
+        The run's configuration.
+    p : int
+        The number of channels.
+    max_cond : float or None
+        The bound on ``cond(HĜ)`` of a ``p × p`` run (``None`` for one channel).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    theta: np.ndarray
+    var: Statistic
+    ms: Statistic
+    ms_u: Statistic
+    safeguards: dict
+    theta_final: np.ndarray
+    control_gain: np.ndarray
+    filter_gain: np.ndarray
+    window: tuple
+    N: int
+    config: LoopConfig = field(repr=False)
+    mean: Statistic = float("nan")
+    p: int = 1
+    max_cond: Optional[float] = None
+
+    def model(self, sigma2: Any = 0.1) -> Any:
+        """The final estimate as a shift-form model (a delta estimate, also the
+        continuous form's, mapped back by (42) as the estimator does); the offset term,
+        if any, is not part of it.
+
+        Parameters
+        ----------
+        sigma2 : float, or (p, p) array_like for p > 1
+            Innovation variance (the covariance ``Σe`` for ``p`` channels; a scalar
+            ``σ²`` is ``σ² I``).
+
+        Returns
+        -------
+        lqgltr.ARMAX, or lqgltr.mimo.MimoARMAX for a run of the ``p × p`` loop (``p > 1``,
+        or a ``p = 1`` plant given as a ``MimoARMAX``)
+        """
+        c = self.config
+        n, nc = c.order, c.nc
+        if np.ndim(self.theta_final) == 1:  # a single-channel run
+            th = np.asarray(self.theta_final, dtype=float)
+            a, b, cc = th[:n], th[n:2 * n], th[2 * n:2 * n + nc]
+            if c.form != "shift":
+                a, b, cc = _core.delta_to_shift(a, b, cc, cast(float, c.Ts))
+            return ARMAX(a, b, cc, sigma2, Ts=c.Ts)
+        from ._mimo_model import MimoARMAX, _split_theta
+
+        p = self.p
+        A, B, C = _split_theta(self.theta_final, p, n, n, nc)
+        if c.form != "shift":
+            fa, fb, fc = _core.mimo_delta_to_shift(A.ravel().tolist(), B.ravel().tolist(), C.ravel().tolist(), p,
+                                                   cast(float, c.Ts))
+            A, B, C = (np.asarray(v, dtype=float).reshape(k, p, p) for v, k in ((fa, n), (fb, n), (fc, nc)))
+        return MimoARMAX(A, B, C if nc else None, Sigma=sigma2, Ts=c.Ts)
+
+    def __repr__(self) -> str:
+        # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
+        events = {k: v for k, v in self.safeguards.items() if v}
+        chans = "" if self.p == 1 else f"p={self.p}, "
+        return (f"SimulationResult({chans}N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
+                f"var={_shown(self.var)}, ms={_shown(self.ms)}, ms_u={_shown(self.ms_u)}, "
+                f"safeguards={events or 'none'})")
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Outcome of :func:`lqgltr.monte_carlo`: per-seed arrays in the order of ``seeds``
+    (one column per channel for ``p > 1``).
+
+    Attributes
+    ----------
+    seeds : (S,) ndarray of int
+        ``int64`` (``uint64`` when a seed is ``2**63`` or above).
+    var : (S,) ndarray, or (S, p)
+        Variance of ``y`` (``y − r`` with a set point) over ``window`` for each seed.
+    ms : (S,) ndarray, or (S, p)
+        Mean square of ``y`` (``y − r``) over the whole run for each seed.
+    ms_u : (S,) ndarray, or (S, p)
+        Mean square of ``u`` over the whole run.
+    safeguards : dict
+        Safeguard counts summed over the seeds.
+    diverged : (S,) ndarray of bool
+        Runs stopped because ``|y|`` or ``|u|`` exceeded 1e100; their ``var``, ``ms``, ``ms_u``
+        are ``+inf`` (never NaN).
+    diverged_at : (S,) ndarray of int
+        The sample at which each diverged run stopped (0 for the others).
+    seed_safeguards : dict
+        Safeguard counts per seed: name → ``(S,)`` ndarray of uint64 (the names of
+        ``safeguards``, which is their sum).
+    config : LoopConfig
+        The configuration of every run (``None`` only for a result built by hand).
+    p : int
+        The number of channels.
+    """
+
+    seeds: np.ndarray
+    var: np.ndarray
+    ms: np.ndarray
+    ms_u: np.ndarray
+    safeguards: dict
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    window: tuple
+    N: int
+    seed_safeguards: dict = field(default_factory=dict)
+    config: Optional[LoopConfig] = field(default=None, repr=False)
+    p: int = 1
+
+    def __repr__(self) -> str:
+        events = {k: v for k, v in self.safeguards.items() if v}
+        chans = "" if self.p == 1 else f"p={self.p}, "
+        return (f"MonteCarloResult({chans}{len(self.seeds)} seeds, N={self.N}, window={tuple(self.window)}, "
+                f"var median {_shown(self.var_median)} (IQR {_shown(self.var_iqr)}), "
+                f"{int(np.count_nonzero(self.diverged))} diverged, safeguards={events or 'none'})")
+
+    @staticmethod
+    def _percentile(xs: np.ndarray, p: float) -> float:
+        # numpy's linear interpolation, but +inf (a diverged run) between two +inf
+        # neighbours is +inf, never inf - inf = NaN
+        pos = p / 100.0 * (xs.size - 1)
+        lo = int(np.floor(pos))
+        hi = min(lo + 1, xs.size - 1)
+        a, b = float(xs[lo]), float(xs[hi])
+        if pos == lo or a == b:
+            return a
+        if np.isinf(b):
+            return float("inf")
+        return a + (b - a) * (pos - lo)
+
+    @classmethod
+    def _summary_1d(cls, x: np.ndarray) -> tuple[float, float]:
+        xs = np.sort(np.asarray(x, dtype=float))
+        if xs.size == 0:
+            return float("nan"), float("nan")
+        q1, med, q3 = (cls._percentile(xs, p) for p in (25, 50, 75))
+        iqr = float("inf") if np.isinf(q3) else q3 - q1
+        return float(med), float(iqr)
+
+    @classmethod
+    def _summary(cls, x: np.ndarray) -> tuple[Statistic, Statistic]:
+        """(median, IQR) with numpy's default (linear) percentiles, per channel for a
+        ``(S, p)`` array; diverged runs count as +inf, so the median is +inf when the
+        middle runs diverged and the IQR is +inf when the upper quartile did (never NaN)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            return cls._summary_1d(x)
+        per = [cls._summary_1d(x[:, i]) for i in range(x.shape[1])]
+        return np.array([m for m, _ in per]), np.array([q for _, q in per])
+
+    @property
+    def var_median(self) -> Statistic:
+        """Median of ``var`` over the seeds (``+inf`` when more than half diverged); per
+        channel for ``p > 1``."""
+        return self._summary(self.var)[0]
+
+    @property
+    def var_iqr(self) -> Statistic:
+        """Interquartile range of ``var`` over the seeds (per channel for ``p > 1``)."""
+        return self._summary(self.var)[1]
+
+    @property
+    def ms_median(self) -> Statistic:
+        """Median of ``ms`` over the seeds (per channel for ``p > 1``)."""
+        return self._summary(self.ms)[0]
+
+    @property
+    def ms_iqr(self) -> Statistic:
+        """Interquartile range of ``ms`` over the seeds (per channel for ``p > 1``)."""
+        return self._summary(self.ms)[1]
