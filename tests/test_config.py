@@ -172,14 +172,14 @@ def test_two_by_two_runs_on_a_config_are_the_keyword_runs(cfg):
 def test_two_by_two_controller_on_a_config_is_the_keyword_controller(cfg):
     fields = {k: v for k, v in cfg.to_dict().items() if k not in ("theta0", "controller", "offset")}
     a = lqgltr.AdaptiveController(p=2, config=cfg, seed=1)
-    b = mimo.MimoAdaptiveController(2, config=cfg, seed=1)
-    c = mimo.MimoAdaptiveController(2, **fields, seed=1)
-    assert isinstance(a, mimo.MimoAdaptiveController) and a.config == b.config == c.config == cfg
+    b = lqgltr.AdaptiveController(config=cfg, seed=1, p=2)
+    c = lqgltr.AdaptiveController(**fields, seed=1, p=2)
+    assert isinstance(a, lqgltr.AdaptiveController) and a.config == b.config == c.config == cfg
     for t in range(40):
         y = [np.sin(0.2 * t), np.cos(0.3 * t)]
         ua, ub, uc = a.step(y), b.step(y), c.step(y)
         assert ua.tobytes() == ub.tobytes() == uc.tobytes()
-    d = mimo.MimoAdaptiveController(2, config=cfg, forgetting=0.99)
+    d = lqgltr.AdaptiveController(config=cfg, forgetting=0.99, p=2)
     assert d.config == dataclasses.replace(cfg, forgetting=0.99)
 
 
@@ -189,7 +189,7 @@ def test_two_by_two_loop_refuses_a_config_with_theta0():
     for call in (lambda: lqgltr.simulate(plant, N=20, config=cfg),
                  lambda: lqgltr.monte_carlo(plant, seeds=[0], N=20, config=cfg),
                  lambda: lqgltr.AdaptiveController(p=2, config=cfg),
-                 lambda: mimo.MimoAdaptiveController(2, config=cfg)):
+                 lambda: lqgltr.AdaptiveController(config=cfg, p=2)):
         with pytest.raises(lqgltr.InvalidParameterError, match="multivariable"):
             call()
     # the p × p initial estimate stays its own (d, p) argument
@@ -226,7 +226,7 @@ def test_a_config_that_is_not_a_loop_config_is_refused_naming_its_type(bad):
         lambda: lqgltr.simulate(plant2, N=10, config=bad),
         lambda: lqgltr.monte_carlo(plant2, seeds=[0], N=10, config=bad),
         lambda: lqgltr.AdaptiveController(p=2, config=bad),
-        lambda: mimo.MimoAdaptiveController(2, config=bad),
+        lambda: lqgltr.AdaptiveController(config=bad, p=2),
     ]
     for call in calls:
         with pytest.raises(lqgltr.InvalidParameterError, match=f"LoopConfig, got {type(bad).__name__}"):

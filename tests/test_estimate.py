@@ -619,11 +619,10 @@ def test_a_controller_treats_a_measurement_above_the_data_limit_as_no_measuremen
 
 
 def test_a_multivariable_controller_treats_a_measurement_above_the_data_limit_as_no_measurement():
-    from lqgltr.mimo import MimoAdaptiveController
 
     rng = np.random.default_rng(4)
     Y = 0.3 * rng.standard_normal((300, 2))
-    a, b = MimoAdaptiveController(p=2, form="shift", Ts=5.0), MimoAdaptiveController(p=2, form="shift", Ts=5.0)
+    a, b = lqgltr.AdaptiveController(p=2, form="shift", Ts=5.0), lqgltr.AdaptiveController(p=2, form="shift", Ts=5.0)
     ua = np.array([a.step([1e200, Y[t, 1]] if t == 120 else Y[t]) for t in range(300)])
     ub = np.array([b.step([np.nan, Y[t, 1]] if t == 120 else Y[t]) for t in range(300)])
     assert np.array_equal(ua, ub)

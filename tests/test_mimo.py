@@ -245,7 +245,7 @@ def test_simulate_monte_carlo_and_controller_dispatch_to_the_mimo_loop():
     e = 0.1 * np.random.default_rng(0).standard_normal((120, 2))
     r = lqgltr.simulate(plant, form="shift", N=120, noise=e, seed=7)
     ctl = lqgltr.AdaptiveController("shift", 5.0, 2, p=2, seed=7)
-    assert isinstance(ctl, mimo.MimoAdaptiveController)
+    assert isinstance(ctl, lqgltr.AdaptiveController) and ctl.p == 2
     y_hist, u_hist = np.zeros((120, 2)), np.zeros((120, 2))
     for t in range(120):
         yt = e[t] + sum(-plant.A[k] @ y_hist[t - k - 1] + plant.B[k] @ u_hist[t - k - 1] for k in range(2) if t > k)
@@ -381,8 +381,7 @@ def test_a_held_design_that_fails_the_current_model_gives_way_to_the_lq_fallback
         al, be, _ = _minimum_phase_plant(2, seed).delta_parameters()
         return _mimo_model._join_theta(np.asarray(al), np.asarray(be), NONE)
 
-    ctl = mimo.MimoAdaptiveController(2, form="continuous", Ts=Ts, rho=rho, estimate=False, warmup=0,
-                                      theta0=theta(2))
+    ctl = lqgltr.AdaptiveController(form="continuous", Ts=Ts, rho=rho, estimate=False, warmup=0, theta0=theta(2), p=2)
     ctl.step(np.zeros(2))
     assert ctl.has_design and ctl.safeguards["unstable_loop"] == 0
     held = ctl.control_gain
@@ -422,3 +421,23 @@ def test_one_result_type_for_every_plant_size():
                                    window=(1, 10), N=10, p=2)
     assert hand.var_median.tolist() == [2.0, np.inf] and hand.var_iqr[1] == np.inf
     assert "p=2" in repr(hand)
+
+
+def test_one_controller_class_for_every_plant_size():
+    one, two = lqgltr.AdaptiveController("shift", 5.0, 2), lqgltr.AdaptiveController("shift", 5.0, 2, p=2, seed=1)
+    assert type(one) is type(two) is lqgltr.AdaptiveController and (one.p, two.p) == (1, 2)
+    assert isinstance(one.step(0.1), float) and two.step([0.1, 0.0]).shape == (2,)
+    assert two.theta.shape == (8, 2) and "p=2" in repr(two) and "p=" not in repr(one)
+    # a number as the set point of every channel is the same step as p equal values
+    a, b = two.copy(), two.copy()
+    for y in np.random.default_rng(3).normal(0.0, 0.1, (30, 2)):
+        assert a.step(y, r=0.5).tobytes() == b.step(y, r=[0.5, 0.5]).tobytes()
+    assert a.tracking and b.tracking
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.AdaptiveController("shift", 5.0, 2, max_cond=10.0)  # one channel has no cond(HG)
+    with pytest.raises(lqgltr.ShapeError):
+        lqgltr.AdaptiveController("shift", 5.0, 2, p=2, theta0=np.zeros(8))
+    with pytest.raises(lqgltr.ShapeError):
+        two.set_theta(np.zeros(8))
+    two.set_theta(np.full((8, 2), 0.1))
+    np.testing.assert_array_equal(two.theta, np.full((8, 2), 0.1))

@@ -1,6 +1,6 @@
 """Pickling of the multivariable loop (README, "Guarantees", "Pickling").
 
-A ``MimoAdaptiveController`` or a ``p``-channel ``Estimator`` pickled mid-run and restored
+A ``p``-channel ``AdaptiveController`` or ``Estimator`` pickled mid-run and restored
 continues bit for bit as the uninterrupted run (the reference is that run itself, so
 any state the blob loses — the estimator's history, the warm starts, the probing
 generator — shows up as a difference); a corrupted, foreign or misfitting state is an
@@ -62,7 +62,7 @@ class _Loop:
 
 
 def _controller(kw, seed=7):
-    return mimo.MimoAdaptiveController(2, seed=seed, **kw)
+    return lqgltr.AdaptiveController(seed=seed, **kw, p=2)
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
@@ -79,7 +79,7 @@ def test_controller_restored_mid_run_continues_bit_for_bit(name, stop_at):
     blob = pickle.dumps(ctl)
     del ctl
     back = pickle.loads(blob)
-    assert type(back) is mimo.MimoAdaptiveController
+    assert type(back) is lqgltr.AdaptiveController
     assert back.config == ref.config and back.p == 2
     got += loop.run(back, n2)
     assert got == want  # bit for bit
@@ -101,7 +101,7 @@ def test_controller_from_the_dispatching_constructor_pickles():
     loop = _Loop(ARX, 2)
     loop.run(ctl, 30)
     back = pickle.loads(pickle.dumps(ctl))
-    assert isinstance(back, mimo.MimoAdaptiveController)
+    assert isinstance(back, lqgltr.AdaptiveController)
     y = np.array([0.05, 0.02])
     assert back.step(y).tobytes() == ctl.step(y).tobytes()
 
@@ -185,7 +185,7 @@ def test_state_of_another_kind_or_configuration_is_refused():
                           _controller(dict(form="delta", Ts=5.0, order=2)),
                           _controller(dict(form="shift", Ts=5.0, order=2, max_cond=10.0)),
                           _controller(dict(form="shift", Ts=5.0, order=2, theta0=np.ones((8, 2)))),
-                          mimo.MimoAdaptiveController(3, "shift", 5.0, 1)],
+                          lqgltr.AdaptiveController("shift", 5.0, 1, p=3)],
         "kind": [lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2), lqgltr.Estimator(2, 2),
                  lqgltr.Estimator(2, 2, p=2)],
     }

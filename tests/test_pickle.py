@@ -151,10 +151,9 @@ def _framed(version: int, kind: int, payload: bytes) -> bytes:
 
 @pytest.mark.parametrize("version", [1, 2, 3, 4])
 def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
-    from lqgltr import mimo
 
     objects = [lqgltr.AdaptiveController(form="shift", order=2), lqgltr.Estimator(2, 2),
-               mimo.MimoAdaptiveController(2, "shift", 5.0, 1), lqgltr.Estimator(2, 2, p=2)]
+               lqgltr.AdaptiveController("shift", 5.0, 1, p=2), lqgltr.Estimator(2, 2, p=2)]
     # kinds: controller 1, estimator 2 (any number of channels), p x p controller 3
     for kind, obj in zip([1, 2, 3, 2], objects):
         blob = obj._getstate()

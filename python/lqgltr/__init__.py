@@ -56,7 +56,7 @@ from .ltr import (
     recovery_for,
 )
 from .margins import LoopMargins, disk_variation, loop_margins
-from .mimo import MimoAdaptiveController, MimoARMAX
+from .mimo import MimoARMAX
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
 
@@ -108,7 +108,6 @@ __all__ = [
     "simulate",
     # the multivariable (p × p) loop, docs/mimo.md
     "MimoARMAX",
-    "MimoAdaptiveController",
     # LTR design and analysis
     "ConvergenceStudy",
     "LQGain",

@@ -25,13 +25,13 @@ from .errors import InvalidParameterError
 def controller_system(ctl: Any, name: Optional[str] = None) -> Any:
     """``ctl`` as a ``control.NonlinearIOSystem`` (see
     :func:`lqgltr.interop.adaptive_controller_to_control`)."""
-    single = isinstance(ctl, _core._AdaptiveController)
-    if not ((single or isinstance(ctl, _core._MimoController)) and hasattr(ctl, "copy")):
+    if not (isinstance(ctl, _core._AdaptiveController) and hasattr(ctl, "copy")):
         raise InvalidParameterError(f"expected an lqgltr.AdaptiveController, got {type(ctl).__name__}")
     import control
 
     worker = ctl.copy()  # the private controller each evaluation loads its state into
-    p = 1 if single else ctl.p
+    p = ctl.p
+    single = p == 1
     last: list[Any] = [None]  # ((state bytes, inputs), u, next state) of the last evaluation
 
     def run(x: Any, inp: Any) -> tuple[np.ndarray, np.ndarray]:

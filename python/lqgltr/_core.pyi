@@ -106,7 +106,6 @@ __all__ = [
     "mimo_shift_to_delta",
     "mimo_delta_to_shift",
     "mimo_monic_to_delta",
-    "_MimoController",
     "zoh",
     "charpoly",
     "markov_numerators",
@@ -324,11 +323,15 @@ def lane_width(config: _LoopConfigLike) -> int:
 
 @disjoint_base
 class _AdaptiveController:
-    """The adaptive controller: step(y) -> u."""
+    """The adaptive controller of p channels: step(y) -> u (numbers for one, arrays for p)."""
 
-    def __new__(cls: type[_T], config: _LoopConfigLike, seed: int = 0) -> _T: ...
-    def step(self, y: float, r: float = 0.0) -> float:
+    def __new__(cls: type[_T], config: _LoopConfigLike, seed: int = 0, p: int = 1,
+                theta0: Optional[Sequence[float]] = None, max_cond: float = ...) -> _T: ...
+    def step(self, y: Any, r: Any = 0.0) -> Any:
         """One sample: y[t] and the set point r[t] in, u[t] out."""
+    @property
+    def p(self) -> int:
+        """Number of channels."""
     def get_state(self) -> _F64:
         """The complete state as a flat float64 array (state_size entries)."""
     def set_state(self, state: _F64) -> None:
@@ -341,9 +344,9 @@ class _AdaptiveController:
         """In set-point mode (offset term, or a nonzero r given once)."""
     @property
     def theta(self) -> _F64:
-        """Current estimate."""
+        """Current estimate: (d,), or Θ (d, p)."""
     def set_theta(self, theta: Sequence[float]) -> None:
-        """Replace the estimate (finite, length 2*order + nc (+ 1 with the offset))."""
+        """Replace the estimate (finite; Θ column after column for p channels)."""
     def _inject_theta(self, theta: Sequence[float]) -> None:
         """Fault injection: the next redesign sees theta (NaN allowed)."""
     @property
@@ -449,50 +452,3 @@ def mimo_delta_to_shift(
 
 def mimo_monic_to_delta(m: Sequence[float], p: int, ts: float, inverse: bool) -> list:
     """Ts⁻ᵏ M(1 + Ts γ) of a monic matrix polynomial (or the inverse)."""
-
-@disjoint_base
-class _MimoController:
-    """The multivariable adaptive controller: step(y) -> u (length-p arrays)."""
-
-    def __new__(cls: type[_T], config: _LoopConfigLike, p: int, theta0: Optional[_F64] = None,
-                max_cond: float = ..., seed: int = 0) -> _T: ...
-    def step(self, y: _F64, r: Optional[_F64] = None) -> _F64:
-        """One sample: y[t] in, u[t] out (towards the set point r[t] when given)."""
-    @property
-    def tracking(self) -> bool:
-        """Set-point mode (the offset term, or after a step with a set point)."""
-    def get_state(self) -> _F64:
-        """The complete state as a flat float64 array (state_size entries)."""
-    def set_state(self, state: _F64) -> None:
-        """Continue from a get_state of a controller of the same configuration."""
-    @property
-    def state_size(self) -> int:
-        """Length of get_state()."""
-    @property
-    def theta(self) -> _F64:
-        """Current estimate Θ, (d, p)."""
-    def set_theta(self, theta: _F64) -> None:
-        """Replace the estimate ((d, p), finite)."""
-    def _inject_theta(self, theta: _F64) -> None:
-        """Fault injection: the next redesign sees theta (NaN allowed)."""
-    @property
-    def control_gain(self) -> _F64:
-        """Kc of the current design, (p, n p)."""
-    @property
-    def filter_gain(self) -> _F64:
-        """Kp / Kpδ of the current design, or Kf (36), (n p, p)."""
-    @property
-    def has_design(self) -> bool:
-        """True once a design has been accepted."""
-    @property
-    def p(self) -> int:
-        """Number of channels."""
-    @property
-    def safeguards(self) -> _Safeguards:
-        """How often each safeguard acted."""
-    def _getstate(self) -> bytes:
-        """The complete state as a versioned blob (rust/src/state.rs)."""
-    def _setstate(self, blob: bytes) -> None:
-        """Restore a blob of _getstate from a controller of this configuration."""
-    def _layout(self) -> Tuple[int, Optional[_F64], float]:
-        """(p, theta0, max_cond)."""

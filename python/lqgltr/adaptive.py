@@ -509,7 +509,8 @@ def monte_carlo(
 
 
 class AdaptiveController(_core._AdaptiveController):
-    """The adaptive LQG/LTR controller for a plant of your own: ``u = ctl.step(y)``.
+    """The adaptive LQG/LTR controller for a plant of your own, one channel or ``p``:
+    ``u = ctl.step(y)``.
 
     Each call performs one full sample (estimator update, redesign, filter, control
     law) in Rust. Call ``step(y, r=0.0)`` with ``y[t]`` and the set point ``r[t]``; the
@@ -543,13 +544,21 @@ class AdaptiveController(_core._AdaptiveController):
     seed : int
         Seeds the warm-up probing input.
     p : int
-        Number of channels; ``p > 1`` returns an
-        :class:`lqgltr.mimo.MimoAdaptiveController` for a ``p × p`` plant
-        (``theta0`` then ``(d, p)``, ``step`` takes and returns length-``p`` arrays).
+        Number of channels: ``p > 1`` is the controller of a ``p × p`` plant
+        (``docs/mimo.md``; ``order`` per channel, ``n p`` states): ``step`` takes
+        length-``p`` ``y`` (and ``r``, or a number for every channel) and returns
+        ``u`` of length ``p``, ``theta0`` and ``theta`` are ``(d, p)`` (``d = p(2 order
+        + nc)``, one more row with the offset term), the gains ``(p, n p)`` and
+        ``(n p, p)``.
+    max_cond : float, optional
+        ``p > 1``: the bound on ``cond(HĜ)`` of the cheap-control design and on
+        ``cond(B̂(1))`` towards a set point (default ``1e4``).
 
     Attributes
     ----------
     config : LoopConfig
+    p : int
+        The number of channels.
     theta : ndarray
         Current estimate.
     control_gain, filter_gain : ndarray
@@ -570,6 +579,8 @@ class AdaptiveController(_core._AdaptiveController):
 
     _config: LoopConfig
     _seed: int
+    _theta0: Optional[np.ndarray]  # the (d, p) initial estimate of p > 1 channels
+    _max_cond: Optional[float]
 
     def __new__(
         cls,
@@ -596,20 +607,39 @@ class AdaptiveController(_core._AdaptiveController):
         offset: bool = UNSET.offset,
         seed: int = 0,
         p: int = 1,
-    ) -> Any:  # an AdaptiveController; for p > 1 a MimoAdaptiveController
+        max_cond: Optional[float] = None,
+    ) -> AdaptiveController:
         settings = given(locals())
-        if _index("p", p) != 1:  # p channels: the multivariable controller (docs/mimo.md)
-            return _mimo.MimoAdaptiveController(p, config=config, seed=seed, **settings)
-        return cls.from_config(controller_config(config, settings), seed=seed)
+        if _index("p", p) == 1:
+            if max_cond is not None:
+                raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; one channel has none")
+            return cls.from_config(controller_config(config, settings), seed=seed)
+        # p channels (docs/mimo.md): the (d, p) initial estimate is its own argument
+        cfg = _mimo._config(config, settings)
+        return cls.from_config(cfg, seed=seed, p=p, theta0=_mimo._theta0(settings.get("theta0"), p, cfg),
+                               max_cond=_mimo._max_cond(max_cond))
 
     @classmethod
-    def from_config(cls, config: LoopConfig, seed: int = 0) -> AdaptiveController:
-        """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input)."""
+    def from_config(cls, config: LoopConfig, seed: int = 0, *, p: int = 1, theta0: Optional[npt.ArrayLike] = None,
+                    max_cond: Optional[float] = None) -> AdaptiveController:
+        """The controller for a :class:`LoopConfig` (``seed`` seeds the probing input);
+        for ``p > 1`` channels with the ``(d, p)`` initial estimate ``theta0`` and the
+        bound ``max_cond``."""
         config = merged(config, {})  # a LoopConfig, or the typed error
-        seed = _index("seed", seed)
-        self = super().__new__(cls, config, seed)
-        self._config = config
-        self._seed = seed
+        seed, p = _index("seed", seed), _index("p", p)
+        th = None
+        if p == 1:
+            if theta0 is not None or max_cond is not None:
+                raise InvalidParameterError("one channel takes theta0 in its LoopConfig and has no max_cond")
+            self = super().__new__(cls, config, seed)
+        else:
+            config = _mimo._config(config, {})  # refuses config.theta0: p channels take (d, p)
+            th = _mimo._theta0(theta0, p, config)
+            mc = _mimo._max_cond(max_cond)
+            flat = None if th is None else np.ascontiguousarray(th.T).ravel().tolist()  # column after column
+            self = super().__new__(cls, config, seed, p, flat, mc)
+            max_cond = mc
+        self._config, self._seed, self._theta0, self._max_cond = config, seed, th, max_cond
         return self
 
     @property
@@ -622,22 +652,36 @@ class AdaptiveController(_core._AdaptiveController):
         probe = (f"probing: the first {c.warmup} outputs are N(0, {c.excitation:g}²) noise"
                  if c.warmup else "no probing")
         limit = f"u_max={c.u_max:g}" if c.u_max is not None else "u_max=None (unbounded)"
-        return (f"AdaptiveController(form={c.form!r}, Ts={c.Ts!r}, order={c.order}, rho={c.rho!r}, "
+        chans = "" if self.p == 1 else f"p={self.p}, "
+        return (f"AdaptiveController({chans}form={c.form!r}, Ts={c.Ts!r}, order={c.order}, rho={c.rho!r}, "
                 f"method={c.method!r}; {probe}; {limit}; {'designed' if self.has_design else 'no design yet'})")
+
+    def _layout(self) -> dict:
+        """What rebuilds a controller of this configuration besides the config and seed."""
+        return {} if self.p == 1 else {"p": self.p, "theta0": self._theta0, "max_cond": self._max_cond}
 
     def __reduce__(self) -> tuple:
         # pickling: the configuration and a versioned blob of the complete Rust state
         # (rust/src/state.rs); a restored controller continues bit for bit
-        return (_restore_controller, (type(self), self._config, self._getstate(), self._seed))
+        return (_restore_controller, (type(self), self._config, self._getstate(), self._seed, self._layout()))
 
-    def set_theta(self, theta: Sequence[float]) -> None:
-        """Replace the current estimate (``(2*order + nc,)``, finite; the estimator's
-        parametrisation)."""
-        super().set_theta(_real_array("theta", theta, ndim=1).tolist())
+    def _theta_arg(self, name: str, theta: Any) -> list:
+        """``theta`` for the core: ``(d,)``, or ``(d, p)`` column after column."""
+        if self.p == 1:
+            return _real_array(name, theta, ndim=1).tolist()
+        return np.ascontiguousarray(_real_array(name, theta, ndim=2).T).ravel().tolist()
 
-    def _inject_theta(self, theta: Sequence[float]) -> None:
+    def set_theta(self, theta: npt.ArrayLike) -> None:
+        """Replace the current estimate (``(2*order + nc,)``, or ``(d, p)`` for ``p``
+        channels; finite; the estimator's parametrisation)."""
+        th = _real_array("theta", theta)
+        if self.p > 1 and th.shape != self.theta.shape:
+            raise ShapeError(f"theta must have shape {self.theta.shape}, got {th.shape}")
+        super().set_theta(self._theta_arg("theta", th))
+
+    def _inject_theta(self, theta: npt.ArrayLike) -> None:
         """Fault injection for tests: the next redesign sees ``theta`` (NaN allowed)."""
-        super()._inject_theta(_real_array("theta", theta, ndim=1).tolist())
+        super()._inject_theta(self._theta_arg("theta", theta))
 
     def set_state(self, state: npt.ArrayLike) -> None:
         """Continue from ``state``, a :meth:`get_state` of a controller with the same
@@ -658,7 +702,7 @@ class AdaptiveController(_core._AdaptiveController):
 
     def copy(self) -> AdaptiveController:
         """An independent controller in the same state (same configuration and seed)."""
-        c = type(self).from_config(self._config, seed=self._seed)
+        c = type(self).from_config(self._config, seed=self._seed, **self._layout())
         c.set_state(self.get_state())
         return c
 
@@ -671,8 +715,8 @@ class AdaptiveController(_core._AdaptiveController):
 
 
 def _restore_controller(cls: type[AdaptiveController], config: LoopConfig, blob: bytes,
-                        seed: int = 0) -> AdaptiveController:
+                        seed: int = 0, layout: Optional[dict] = None) -> AdaptiveController:
     """Unpickle an :class:`AdaptiveController`: one of the same configuration, then its state."""
-    obj = cls.from_config(config, seed=seed)
+    obj = cls.from_config(config, seed=seed, **(layout or {}))
     obj._setstate(bytes(blob))
     return obj

@@ -135,9 +135,9 @@ def adaptive_controller_to_control(ctl: Any, name: Optional[str] = None) -> Any:
     """An :class:`lqgltr.AdaptiveController` as a python-control discrete-time system.
 
     The system has inputs ``y`` (the measured output) and ``r`` (the set point), output
-    ``u`` and ``dt = Ts``; for the ``p × p`` controller
-    (:class:`lqgltr.mimo.MimoAdaptiveController`, ``AdaptiveController(..., p=2)``) inputs
-    ``y[0] … y[p-1]`` and outputs ``u[0] … u[p-1]``. Its state vector is the controller's complete state
+    ``u`` and ``dt = Ts``; for the ``p × p`` controller (``AdaptiveController(..., p=2)``)
+    inputs ``y[0] … y[p-1]``, ``r[0] … r[p-1]`` and outputs ``u[0] … u[p-1]``. Its state
+    vector is the controller's complete state
     (:meth:`~lqgltr.AdaptiveController.get_state`: estimate, U-D factors, filter,
     design, Riccati warm starts, probing generator, counters), so one sample of the
     system is one :meth:`~lqgltr.AdaptiveController.step` and the system drops into
@@ -147,7 +147,7 @@ def adaptive_controller_to_control(ctl: Any, name: Optional[str] = None) -> Any:
 
     Parameters
     ----------
-    ctl : lqgltr.AdaptiveController or lqgltr.mimo.MimoAdaptiveController
+    ctl : lqgltr.AdaptiveController
         The controller; its configuration is that of the system, and its state at the
         time of the call is the natural initial state (``ctl.get_state()``).
     name : str, optional

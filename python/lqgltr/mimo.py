@@ -12,7 +12,7 @@ certainty-equivalence loop of :mod:`lqgltr.adaptive` carries over to ``p × p`` 
 * the estimator is :class:`lqgltr.Estimator` with ``p=`` — RLS / RPLR / RPEM with a
   common regressor: one covariance of size ``d = p(na + nb + nc)`` for all outputs and a
   ``d × p`` parameter matrix (U-D factors, forgetting, trace bound), shift and delta form;
-* :func:`simulate`, :func:`monte_carlo`, :class:`MimoAdaptiveController` — the adaptive
+* :func:`simulate`, :func:`monte_carlo`, :class:`lqgltr.AdaptiveController` with ``p=`` — the adaptive
   loop in the shift, delta and continuous formulations; ``lqgltr.simulate``,
   ``lqgltr.monte_carlo`` and ``lqgltr.AdaptiveController(p=...)`` come here for a
   multivariable plant;
@@ -36,11 +36,10 @@ sample).
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Optional, Union, cast
+from typing import Any, Iterable, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
-from numpy.typing import ArrayLike
 
 from . import _core
 from ._mimo_model import (
@@ -48,7 +47,6 @@ from ._mimo_model import (
     MAX_CHANNELS,
     MimoARMAX,
     _sigma,
-    _vec,
     mimo_delta_to_shift,
     mimo_shift_to_delta,
 )
@@ -59,7 +57,7 @@ from ._validate import (
     _seed_values,
     _window,
 )
-from .config import DEFAULTS, FIELDS, UNSET, UNSET_CONTROLLER_TS, LoopConfig, controller_config, given, run_config
+from .config import DEFAULTS, FIELDS, UNSET, LoopConfig, controller_config, given, run_config
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
@@ -69,7 +67,6 @@ from .timebase import TimeBase
 __all__ = [
     "MAX_CHANNELS",
     "MimoARMAX",
-    "MimoAdaptiveController",
     "is_mimo",
     "mimo_delta_to_shift",
     "mimo_shift_to_delta",
@@ -335,138 +332,6 @@ def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[
         var=r["var"], ms=r["ms"], ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]), diverged=da > 0, diverged_at=da, window=win, N=N, p=p,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()}, config=cfg)
-
-
-class MimoAdaptiveController(_core._MimoController):
-    """The adaptive LQG/LTR controller for a ``p × p`` plant of your own: ``u = ctl.step(y)``.
-
-    ``lqgltr.AdaptiveController(..., p=2)`` returns one of these.  ``step`` takes
-    ``y[t]`` (length ``p``) and, optionally, the set point ``r[t]`` (length ``p``), and
-    returns ``u[t]``, which it takes as applied.
-
-    Parameters
-    ----------
-    p : int
-        Number of channels.
-    form, Ts, order, nc, method, rho, mu, forgetting, P0, estimate, controller, offset
-        As in :class:`lqgltr.AdaptiveController` (``order`` per channel, ``n p`` states;
-        the offset term is one constant per channel).
-    config : LoopConfig, optional
-        The settings; those given as keywords replace its fields (as in
-        :class:`lqgltr.AdaptiveController`). Refused with a ``theta0`` (the ``(d, p)``
-        initial estimate is the argument ``theta0``).
-    hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho
-        As in :class:`lqgltr.AdaptiveController`.
-    theta0 : (d, p) array_like, optional
-    max_cond : float, optional
-        Bound on ``cond(HĜ)`` (default ``1e4``).
-    seed : int
-        Seeds the warm-up probing input.
-
-    Attributes
-    ----------
-    theta : (d, p) ndarray
-    control_gain : (p, n p) ndarray
-    filter_gain : (n p, p) ndarray
-    has_design : bool
-    tracking : bool
-        Set-point mode: on with the offset term, or from the first step with a non-zero
-        set point (designs then need a regular ``B̂(1)``).
-    safeguards : dict
-    config : LoopConfig
-    state_size : int
-        Length of ``get_state()``.
-    """
-
-    _config: LoopConfig
-
-    def __new__(cls, p: int, form: Union[str, TimeBase] = UNSET.form, Ts: Optional[float] = UNSET_CONTROLLER_TS,
-                order: int = UNSET.order, *, config: Optional[LoopConfig] = None, nc: int = UNSET.nc,
-                method: str = UNSET.method, rho: Optional[float] = UNSET.rho, mu: float = UNSET.mu,
-                forgetting: float = UNSET.forgetting, P0: float = UNSET.P0, theta0: Optional[ArrayLike] = None,
-                estimate: bool = UNSET.estimate, hg_min: float = UNSET.hg_min, u_max: Optional[float] = UNSET.u_max,
-                warmup: int = UNSET.warmup, excitation: float = UNSET.excitation,
-                continuous_impl: str = UNSET.continuous_impl, nmp_rho: float = UNSET.nmp_rho,
-                controller: str = UNSET.controller, offset: bool = UNSET.offset,
-                max_cond: Optional[float] = None,
-                seed: int = 0) -> MimoAdaptiveController:
-        cfg = _config(config, given(locals()))
-        p = _index("p", p)
-        self = super().__new__(cls, cfg, p, _theta0(theta0, p, cfg), _max_cond(max_cond),
-                               _index("seed", seed))
-        self._config = cfg
-        return self
-
-    @property
-    def config(self) -> LoopConfig:
-        return self._config
-
-    def step(self, y: ArrayLike, r: Optional[ArrayLike] = None) -> np.ndarray:
-        """One sample: ``y[t]`` (length ``p``) in, ``u[t]`` out.
-
-        With a set point ``r[t]`` (a number for every channel, or ``p`` values) the law
-        regulates the deviation from the current model's steady state for ``y = r``
-        (``docs/tracking.md``); a zero ``r`` outside set-point mode is the regulator's
-        step, as in :meth:`lqgltr.AdaptiveController.step`.
-        """
-        rv = None
-        if r is not None:
-            rv = _real_array("r", r)
-            rv = np.full(self.p, float(rv)) if rv.ndim == 0 else _vec("r", rv, self.p)
-        return super().step(_vec("y", y, self.p), rv)
-
-    def set_theta(self, theta: ArrayLike) -> None:
-        super().set_theta(_real_array("theta", theta, ndim=2))
-
-    def _inject_theta(self, theta: ArrayLike) -> None:
-        super()._inject_theta(_real_array("theta", theta, ndim=2))
-
-    def __reduce__(self) -> tuple:
-        # pickling: the configuration, what else rebuilds a controller of it (p, θ0,
-        # max_cond) and a versioned blob of the complete Rust state (rust/src/state.rs,
-        # kind 3, the probing generator included); a restored controller continues bit for bit
-        return (_restore_mimo_controller, (type(self), self._config, self._layout(), self._getstate()))
-
-    def set_state(self, state: ArrayLike) -> None:
-        """Continue from ``state``, a ``get_state()`` of a controller with the same
-        configuration, ``p``, ``theta0`` and ``max_cond``; the controller then runs on bit
-        for bit as the one the state came from.
-
-        Raises
-        ------
-        lqgltr.ShapeError
-            Wrong length.
-        lqgltr.InvalidParameterError
-            The state of another configuration, or an entry no state can hold.
-        lqgltr.NonFiniteError
-            NaN or infinity where a count or flag belongs, or in a value the next
-            samples read.
-        """
-        super().set_state(np.ascontiguousarray(_real_array("state", state, ndim=1)))
-
-    def copy(self) -> MimoAdaptiveController:
-        """An independent controller in the same state (the probing generator included)."""
-        return cast(MimoAdaptiveController,
-                    _restore_mimo_controller(type(self), self._config, self._layout(), self._getstate()))
-
-    def to_control(self, name: Optional[str] = None) -> Any:
-        """This controller as a python-control discrete-time system (``dt = Ts``): inputs
-        ``y[0] … y[p-1]``, outputs ``u[0] … u[p-1]``, state ``get_state()``.
-
-        See :func:`lqgltr.interop.adaptive_controller_to_control`.
-        """
-        from . import _control_system
-
-        return _control_system.controller_system(self, name)
-
-
-def _restore_mimo_controller(cls: Any, config: LoopConfig, layout: tuple, blob: bytes) -> Any:
-    """Unpickle a :class:`MimoAdaptiveController`: one of the same configuration, then its state."""
-    p, theta0, max_cond = layout
-    obj = _core._MimoController.__new__(cls, config, p, theta0, max_cond, 0)
-    obj._config = config
-    obj._setstate(bytes(blob))
-    return obj
 
 
 def recovery_of_model(model: MimoARMAX, omega: npt.ArrayLike, form: str = "shift", *, rho: Optional[float] = None,

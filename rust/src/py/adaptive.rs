@@ -12,13 +12,14 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
-use super::estimate::real_arg;
+use super::estimate::{channel_values, real_arg};
 use super::field_error;
 use crate::adaptive::{
     self, Config, ContinuousImpl, ControlLaw, Controller, Exogenous, Formulation, Noise, RecordSpec, Safeguards, Signal,
     MAX_ORDER,
 };
 use crate::estimate::{self, Method};
+use crate::mimo::{MimoConfig, MimoController, MAX_CHANNELS};
 use crate::montecarlo::{self, Runs};
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::state::{self, Stateful};
@@ -440,109 +441,192 @@ pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> Py
 }
 
 /// The adaptive controller for a user's own plant: `step(y) -> u`.
+/// The controller of one channel or of `p` (the single-channel [`Controller`] or the
+/// `p × p` [`MimoController`]), behind one Python class.
+enum Inner {
+    One(Controller),
+    Many(MimoController),
+}
+
+/// Both controllers' shared methods, by value of [`Inner`].
+macro_rules! either {
+    ($inner:expr, $c:ident => $e:expr) => {
+        match $inner {
+            Inner::One($c) => $e,
+            Inner::Many($c) => $e,
+        }
+    };
+}
+
+/// The adaptive controller of `p ≥ 1` channels (see `lqgltr.AdaptiveController`):
+/// numbers in and out for one channel, length-`p` arrays otherwise.
 #[pyclass(name = "_AdaptiveController", module = "lqgltr._core", subclass)]
 struct PyController {
-    inner: Controller,
+    inner: Inner,
+    /// `u[t]` of the `p × p` controller (scratch).
+    u: Vec<f64>,
 }
 
 #[pymethods]
 impl PyController {
+    /// One channel: the controller of `config` (its `theta0` the initial estimate). `p`
+    /// channels: `theta0` is `Θ` (`d × p`) column after column, `config.theta0` must be
+    /// `None`, `max_cond` bounds `cond(HĜ)`.
     #[new]
-    #[pyo3(signature = (config, seed=0))]
-    fn new(config: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
-        Ok(PyController { inner: Controller::new(config_from(config)?, seed)? })
+    #[pyo3(signature = (config, seed=0, p=1, theta0=None, max_cond=MimoConfig::DEFAULT_MAX_COND))]
+    fn new(config: &Bound<'_, PyAny>, seed: u64, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Self> {
+        let base = config_from(config)?;
+        if p == 1 {
+            if theta0.is_some() {
+                return Err(Error::InvalidValue("one channel takes its initial estimate as config.theta0".into()).into());
+            }
+            return Ok(PyController { inner: Inner::One(Controller::new(base, seed)?), u: vec![0.0] });
+        }
+        let inner = MimoController::new(MimoConfig { base, p, theta0, max_cond }, seed)?;
+        Ok(PyController { inner: Inner::Many(inner), u: vec![0.0; p] })
     }
 
-    /// One sample: measured `y[t]` in, control `u[t]` out, towards the set point `r`
-    /// (real numbers; anything else gets a typed error, as for `Estimator.update`).
-    /// `r = 0` on a controller without the offset term that never had a set point is
-    /// the paper's regulator, [`Controller::step`].
+    /// One sample: measured `y[t]` in, control `u[t]` out, towards the set point `r`.
+    /// One channel: real numbers (anything else gets a typed error, as for
+    /// `Estimator.update`); `p` channels: `p` values each (`r` a number for all). `r = 0`
+    /// on a controller without the offset term that never had a set point is the
+    /// paper's regulator ([`Controller::step`]).
     #[pyo3(signature = (y, r=None), text_signature = "($self, y, r=0.0)")]
-    fn step(&mut self, y: &Bound<'_, PyAny>, r: Option<&Bound<'_, PyAny>>) -> PyResult<f64> {
-        let y = real_arg(y, "y")?;
-        let r = match r {
-            Some(r) => real_arg(r, "r")?,
-            None => 0.0,
-        };
-        if !r.is_finite() {
-            return Err(Error::NonFinite(format!("r must be finite, got {r}")).into());
+    fn step<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>, r: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+        match &mut self.inner {
+            Inner::One(c) => {
+                let y = real_arg(y, "y")?;
+                let r = match r {
+                    Some(r) => real_arg(r, "r")?,
+                    None => 0.0,
+                };
+                if !r.is_finite() {
+                    return Err(Error::NonFinite(format!("r must be finite, got {r}")).into());
+                }
+                let u = if r == 0.0 && !c.tracking() { c.step(y) } else { c.step_reference(y, r) };
+                Ok(pyo3::types::PyFloat::new(py, u).into_any())
+            }
+            Inner::Many(c) => {
+                let p = c.p();
+                let (mut yb, mut rb) = ([0.0; MAX_CHANNELS], [0.0; MAX_CHANNELS]);
+                channel_values(y, "y", p, &mut yb)?;
+                let with_r = match r {
+                    Some(r) if r.extract::<f64>().is_ok() && !r.is_instance_of::<pyo3::types::PyBool>() => {
+                        rb[..p].fill(real_arg(r, "r")?);
+                        true
+                    }
+                    Some(r) => {
+                        channel_values(r, "r", p, &mut rb)?;
+                        true
+                    }
+                    None => false,
+                };
+                if rb[..p].iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite("r must be finite".into()).into());
+                }
+                if with_r && (c.tracking() || rb[..p].iter().any(|v| *v != 0.0)) {
+                    c.step_reference(&yb[..p], &rb[..p], &mut self.u);
+                } else {
+                    c.step(&yb[..p], &mut self.u);
+                }
+                Ok(PyArray1::from_slice(py, &self.u).into_any())
+            }
         }
-        Ok(if r == 0.0 && !self.inner.tracking() { self.inner.step(y) } else { self.inner.step_reference(y, r) })
     }
 
     /// The controller's complete state as a flat float64 array (`state_size` entries):
     /// `set_state` of a controller of the same configuration continues from it bit for bit.
     fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.inner.state())
+        PyArray1::from_vec(py, either!(&self.inner, c => c.state()))
     }
 
     /// Continue from a state `get_state` returned (typed errors for anything else).
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.set_state(state.as_slice()?)?)
+        let s = state.as_slice()?;
+        Ok(either!(&mut self.inner, c => c.set_state(s))?)
     }
 
     /// The length of `get_state()`.
     #[getter]
     fn state_size(&self) -> usize {
-        self.inner.state_len()
+        either!(&self.inner, c => c.state_len())
     }
 
     /// In set-point mode (the offset term, or a nonzero `r` given once).
     #[getter]
     fn tracking(&self) -> bool {
-        self.inner.tracking()
+        either!(&self.inner, c => c.tracking())
+    }
+
+    /// The number of channels.
+    #[getter]
+    fn p(&self) -> usize {
+        match &self.inner {
+            Inner::One(_) => 1,
+            Inner::Many(c) => c.p(),
+        }
     }
 
     /// The current estimate (the estimator's parametrisation: `a, b, c`, or `α, β, γ`
-    /// of (42), then the offset).
+    /// of (42), then the offset): `(d,)` for one channel, `Θ` `(d, p)` otherwise.
     #[getter]
-    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.inner.theta())
+    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        match &self.inner {
+            Inner::One(c) => PyArray1::from_slice(py, c.theta()).into_any(),
+            Inner::Many(c) => super::mimo::theta_array(py, c.theta(), c.p()).into_any(),
+        }
     }
 
+    /// Replace the estimate (flat; `Θ` column after column for `p` channels).
     fn set_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
-        Ok(self.inner.set_theta(&theta)?)
+        Ok(either!(&mut self.inner, c => c.set_theta(&theta))?)
     }
 
     /// Fault injection for tests: the next sample's redesign sees `theta` (NaN allowed).
     fn _inject_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
-        Ok(self.inner.inject_theta(&theta)?)
+        Ok(either!(&mut self.inner, c => c.inject_theta(&theta))?)
     }
 
-    /// `Kc` of the current design (`u = Kc x̂`).
+    /// `Kc` of the current design (`u = Kc x̂`): `(n,)`, or `(p, n p)`.
     #[getter]
-    fn control_gain<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.inner.control_gain())
+    fn control_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(match &self.inner {
+            Inner::One(c) => PyArray1::from_vec(py, c.control_gain()).into_any(),
+            Inner::Many(c) => PyArray1::from_vec(py, c.control_gain()).reshape([c.p(), c.states()])?.into_any(),
+        })
     }
 
     /// The predictor gain `kp` / `kpδ` of the current design, or `Kf` (36) for the
-    /// continuous formulation.
+    /// continuous formulation: `(n,)`, or `(n p, p)`.
     #[getter]
-    fn filter_gain<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.inner.filter_gain())
+    fn filter_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        Ok(match &self.inner {
+            Inner::One(c) => PyArray1::from_vec(py, c.filter_gain()).into_any(),
+            Inner::Many(c) => PyArray1::from_vec(py, c.filter_gain()).reshape([c.states(), c.p()])?.into_any(),
+        })
     }
 
     /// `True` once a design has been accepted.
     #[getter]
     fn has_design(&self) -> bool {
-        self.inner.has_design()
+        either!(&self.inner, c => c.has_design())
     }
 
     /// How often each safeguard acted (`lqgltr.adaptive`).
     #[getter]
     fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        safeguards_dict(py, &self.inner.safeguards)
+        safeguards_dict(py, either!(&self.inner, c => &c.safeguards))
     }
 
     /// The controller's complete state as a versioned blob (`crate::state`).
     fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        Ok(PyBytes::new(py, &state::save(&self.inner)?))
+        Ok(PyBytes::new(py, &either!(&self.inner, c => state::save(c))?))
     }
 
     /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
     /// of this configuration (typed error otherwise, the controller unchanged).
     fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        Ok(state::restore(&mut self.inner, blob)?)
+        Ok(either!(&mut self.inner, c => state::restore(c, blob))?)
     }
 }
 

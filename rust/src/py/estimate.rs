@@ -116,7 +116,7 @@ fn real_arg_slow(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
 /// The `p` values of one sample of a `p`-channel estimator into `out`: a float64 array
 /// read directly, anything else through the package's own conversion
 /// (`lqgltr._validate._real_array`, typed errors for strings, ragged or complex input).
-fn channel_values(obj: &Bound<'_, PyAny>, name: &str, p: usize, out: &mut [f64; MAX_CHANNELS]) -> PyResult<()> {
+pub(crate) fn channel_values(obj: &Bound<'_, PyAny>, name: &str, p: usize, out: &mut [f64; MAX_CHANNELS]) -> PyResult<()> {
     let arr: PyReadonlyArray1<'_, f64> = match obj.extract() {
         Ok(a) => a,
         Err(_) => {

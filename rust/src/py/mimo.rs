@@ -1,21 +1,20 @@
 //! Bindings of the multivariable loop ([`crate::mimo`]): `mimo_simulate`,
-//! `mimo_monte_carlo`, `mimo_check`, the class `_MimoController`,
+//! `mimo_monte_carlo`, `mimo_check`,
 //! and the matrix-polynomial maps of (42). The Python wrappers (`lqgltr.mimo`) convert
 //! and name the arguments; the core checks their meaning.
 
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::PyDict;
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
 
 use crate::adaptive::RecordSpec;
 use crate::mimo::{
-    self, model, MimoArmaxPlant, MimoConfig, MimoController, MimoNoise, MimoPlant, MimoPlantSpec,
+    self, model, MimoArmaxPlant, MimoConfig, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
 };
-use crate::state::Stateful;
 use crate::{Error, Result};
 
 /// The multivariable ARMAX plant as the Python layer describes it (coefficient matrices
@@ -278,125 +277,6 @@ fn mimo_monte_carlo<'py>(py: Python<'py>, runs: MimoRunsArg<'py>, seeds: Vec<u64
     Ok(out)
 }
 
-/// The multivariable adaptive controller: `step(y) -> u` (length-`p` arrays).
-#[pyclass(name = "_MimoController", module = "lqgltr._core", subclass)]
-struct PyMimoController {
-    inner: MimoController,
-    u: Vec<f64>,
-}
-
-#[pymethods]
-impl PyMimoController {
-    #[new]
-    #[pyo3(signature = (config, p, theta0=None, max_cond=MimoConfig::DEFAULT_MAX_COND, seed=0))]
-    fn new(config: &Bound<'_, PyAny>, p: usize, theta0: Option<PyReadonlyArray2<'_, f64>>, max_cond: f64, seed: u64) -> PyResult<Self> {
-        let cfg = mimo_config(config, p, theta0.as_ref().map(theta_vec), max_cond)?;
-        let inner = MimoController::new(cfg, seed)?;
-        Ok(PyMimoController { u: vec![0.0; inner.p()], inner })
-    }
-
-    /// One sample: `y[t]` (length `p`) in, `u[t]` out; towards the set point `r[t]`
-    /// (length `p`) when given (the regulator while `r` is zero and the controller is
-    /// not in set-point mode, as the single-channel controller).
-    #[pyo3(signature = (y, r=None))]
-    fn step<'py>(&mut self, py: Python<'py>, y: PyReadonlyArray1<'py, f64>, r: Option<PyReadonlyArray1<'py, f64>>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (y, p) = (y.as_slice()?, self.inner.p());
-        if y.len() != p {
-            return Err(Error::Shape(format!("y must have p = {p} entries, got {}", y.len())).into());
-        }
-        let r = match &r {
-            Some(r) => Some(r.as_slice()?),
-            None => None,
-        };
-        match r {
-            Some(r) if r.len() != p => return Err(Error::Shape(format!("r must have p = {p} entries, got {}", r.len())).into()),
-            Some(r) if r.iter().any(|v| !v.is_finite()) => return Err(Error::NonFinite("r must be finite".into()).into()),
-            Some(r) if self.inner.tracking() || r.iter().any(|v| *v != 0.0) => self.inner.step_reference(y, r, &mut self.u),
-            _ => self.inner.step(y, &mut self.u),
-        }
-        Ok(PyArray1::from_slice(py, &self.u))
-    }
-
-    /// `true` in set-point mode (the offset term, or after a step with a set point).
-    #[getter]
-    fn tracking(&self) -> bool {
-        self.inner.tracking()
-    }
-
-    /// The controller's complete state as a flat float64 array (`state_size` entries):
-    /// `set_state` of a controller of the same configuration continues from it bit for bit.
-    fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, self.inner.state())
-    }
-
-    /// Continue from a state `get_state` returned (typed errors for anything else).
-    fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.set_state(state.as_slice()?)?)
-    }
-
-    /// The length of `get_state()`.
-    #[getter]
-    fn state_size(&self) -> usize {
-        self.inner.state_len()
-    }
-
-    #[getter]
-    fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        theta_array(py, self.inner.theta(), self.inner.p())
-    }
-
-    fn set_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.set_theta(&theta_vec(&theta))?)
-    }
-
-    fn _inject_theta(&mut self, theta: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.inject_theta(&theta_vec(&theta))?)
-    }
-
-    #[getter]
-    fn control_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        rows(py, self.inner.control_gain(), self.inner.states())
-    }
-
-    #[getter]
-    fn filter_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        rows(py, self.inner.filter_gain(), self.inner.p())
-    }
-
-    #[getter]
-    fn has_design(&self) -> bool {
-        self.inner.has_design()
-    }
-
-    #[getter]
-    fn p(&self) -> usize {
-        self.inner.p()
-    }
-
-    #[getter]
-    fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        safeguards_dict(py, &self.inner.safeguards)
-    }
-
-    /// The controller's complete state as a versioned blob (`crate::state`).
-    fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        Ok(PyBytes::new(py, &self.inner.to_state()?))
-    }
-
-    /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
-    /// of this configuration (typed error otherwise, the controller unchanged).
-    fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        Ok(self.inner.restore_state(blob)?)
-    }
-
-    /// `(p, theta0, max_cond)`: with the loop configuration, what rebuilds a controller
-    /// of this configuration (`theta0` as a `(d, p)` array or `None`).
-    fn _layout<'py>(&self, py: Python<'py>) -> (usize, Option<Bound<'py, PyArray2<f64>>>, f64) {
-        let c = self.inner.config();
-        (c.p, c.theta0.as_ref().map(|t| theta_array(py, t, c.p)), c.max_cond)
-    }
-}
-
 /// mimo_shift_to_delta(a, b, c, p, ts) -> (alpha, beta, gamma): the estimator's
 /// parametrisation (42) entry by entry, each polynomial its own degree (flat, module storage).
 #[pyfunction]
@@ -450,6 +330,5 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mimo_shift_to_delta, m)?)?;
     m.add_function(wrap_pyfunction!(mimo_delta_to_shift, m)?)?;
     m.add_function(wrap_pyfunction!(mimo_monic_to_delta, m)?)?;
-    m.add_class::<PyMimoController>()?;
     Ok(())
 }
