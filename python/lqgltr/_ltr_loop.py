@@ -115,6 +115,9 @@ def feedback_loop(plant: Union[StateSpace, DiscreteStateSpace],
         ``K`` with ``p`` inputs and ``m`` outputs, of the same time base (a
         discrete ``comp`` is converted to the plant's form).
 
+    Either may also be a python-control or scipy.signal system, converted by
+    :func:`lqgltr.interop.as_model` (continuous, or shift form with ``Ts = dt``).
+
     Returns
     -------
     StateSpace or DiscreteStateSpace
@@ -131,11 +134,16 @@ def feedback_loop(plant: Union[StateSpace, DiscreteStateSpace],
     SingularMatrixError
         ``I + D_K D`` is singular (ill-posed algebraic loop).
     """
+    from .interop import as_model
+
+    plant, comp = as_model(plant), as_model(comp)  # python-control / scipy.signal systems, converted once
     if isinstance(plant, StateSpace) != isinstance(comp, StateSpace) or not isinstance(
         plant, (StateSpace, DiscreteStateSpace)
     ) or not isinstance(comp, (StateSpace, DiscreteStateSpace)):
         raise InvalidParameterError(
-            "plant and compensator must both be StateSpace or both DiscreteStateSpace"
+            "plant and compensator must both be StateSpace or both DiscreteStateSpace (continuous or discrete "
+            f"python-control / scipy.signal systems are converted), got {type(plant).__name__} and "
+            f"{type(comp).__name__}"
         )
     if isinstance(plant, DiscreteStateSpace) and isinstance(comp, DiscreteStateSpace):  # both, as checked above
         if not math.isclose(plant.Ts, comp.Ts, rel_tol=1e-12):

@@ -231,14 +231,19 @@ def recovery_for(sys: Any, Kf: ArrayLike, omega: ArrayLike, *, controller: str =
     sys : DiscreteStateSpace, StateSpace or ARMAX
         The plant; its form (shift/delta/continuous) and ``Ts`` are used.  An
         :class:`~lqgltr.ARMAX` model is taken in its innovation form
-        (38)-(39) (shift).
+        (38)-(39) (shift).  A python-control or scipy.signal system is converted by
+        :func:`lqgltr.interop.as_model` (continuous, or shift form with ``Ts = dt``).
     Kf : (n, p) array_like
         Filter gain in the plant's form.
     omega, controller, rho, Kc, warn
         As in :func:`recovery`.
     """
+    from .interop import as_model
+
+    sys = as_model(sys)  # a python-control or scipy.signal system, converted once
     if not isinstance(sys, _MODELS):
         raise InvalidParameterError(
-            f"sys must be a StateSpace, DiscreteStateSpace or ARMAX, got {type(sys).__name__}"
+            "sys must be an lqgltr StateSpace, DiscreteStateSpace or ARMAX, or a python-control / "
+            f"scipy.signal system, got {type(sys).__module__}.{type(sys).__name__}"
         )
     return recovery(sys, Kf, omega, controller=controller, rho=rho, Kc=Kc, warn=warn)

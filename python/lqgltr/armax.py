@@ -55,6 +55,26 @@ def _warn_if_full_polynomial(a: np.ndarray) -> None:
             "ARMAX.from_polynomials"), stacklevel=3)
 
 
+#: Default of ``ARMAX(a, b)``'s ``b``: absent, so that ``ARMAX(sys)`` with a python-control
+#: or scipy.signal system gets the conversion to use rather than "missing argument 'b'".
+_NO_B: Any = object()
+
+
+def _foreign_system_hint(sys: Any, kind: str) -> str:
+    """The message of ``ARMAX(sys, ...)`` for a python-control (``kind="control"``) or
+    scipy.signal (``"scipy"``) system: the constructor that converts it — ``from_control``
+    / ``from_scipy`` for a discrete system, ``from_continuous`` (ZOH) for a continuous one."""
+    name = "python-control" if kind == "control" else "scipy.signal"
+    dt = getattr(sys, "dt", None)
+    continuous = dt is None or dt is False or (not isinstance(dt, bool) and dt == 0)
+    head = f"ARMAX(a, b) takes coefficient arrays, not a {name} system; "
+    if continuous:
+        coefs = "sys.num[0][0], sys.den[0][0]" if kind == "control" else "sys.to_tf().num, sys.to_tf().den"
+        return (head + f"this one is continuous: sample it by ZOH with ARMAX.from_continuous({coefs}, Ts=...), "
+                "or pass the system itself to simulate / monte_carlo / sweep (lqgltr.interop.as_model converts it)")
+    return head + f"use ARMAX.from_{kind}(sys, c=..., sigma2=...)"
+
+
 def _pad(x: np.ndarray, n: int) -> np.ndarray:
     out = np.zeros(n)
     out[: x.size] = x
@@ -215,14 +235,13 @@ class ARMAX:
     True
     """
 
-    def __init__(self, a: ArrayLike, b: ArrayLike, c: ArrayLike = (), sigma2: float = 0.1,
+    def __init__(self, a: ArrayLike, b: ArrayLike = _NO_B, c: ArrayLike = (), sigma2: float = 0.1,
                  Ts: Optional[float] = None) -> None:
         kind = _external.foreign_kind(a)
         if kind:
-            raise InvalidParameterError(
-                "ARMAX(a, b) takes coefficient arrays; for a "
-                f"{'python-control' if kind == 'control' else 'scipy.signal'} system "
-                f"use ARMAX.from_{kind}(sys, c=..., sigma2=...)")
+            raise InvalidParameterError(_foreign_system_hint(a, kind))
+        if b is _NO_B:
+            raise TypeError("ARMAX() missing required argument 'b' (b1, …, b_nb of B(q⁻¹))")
         a = _vector("a", a)
         b = _vector("b", b)
         c = _vector("c", c)
@@ -585,3 +604,16 @@ class ARMAX:
         nz = np.flatnonzero(num)
         num = num[nz[0]:] if nz.size else np.zeros(1)  # same B(z)/A(z); avoids BadCoefficients
         return sig.TransferFunction(num, den, dt=Ts)
+
+
+def _signature_with_b_required() -> None:
+    """``ARMAX(a, b, c=(), sigma2=0.1, Ts=None)`` in ``help`` and the reference pages: ``b``
+    has a default only so that ``ARMAX(sys)`` can name the conversion of a foreign system."""
+    import inspect
+
+    sig = inspect.signature(ARMAX.__init__)
+    params = [p.replace(default=inspect.Parameter.empty) if p.name == "b" else p for p in sig.parameters.values()]
+    ARMAX.__init__.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+
+
+_signature_with_b_required()

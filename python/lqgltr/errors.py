@@ -24,6 +24,7 @@ __all__ = [
     "ConvergenceError",
     "SingularMatrixError",
     "DivergenceError",
+    "ModelConventionWarning",
     "NonMinimumPhaseWarning",
     "SweepSpecError",
     "SweepMismatchError",

@@ -185,8 +185,10 @@ def as_model(sys: Any) -> Any:
     """A python-control or scipy.signal system as the lqgltr model it converts to
     (:func:`from_control`, :func:`from_scipy`: continuous, or shift form with ``Ts = dt``);
     anything else is returned unchanged. The package's entry points that take a plant
-    (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, ``lq_gain``) call this at
-    their boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is."""
+    (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, the LTR functions of
+    :mod:`lqgltr.ltr` with ``recovery_for`` and ``feedback_loop``,
+    ``MimoARMAX.from_state_space``, ``plots.recovery_panels``) call this at their
+    boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is."""
     kind = _external.foreign_kind(sys)
     if kind == "control":
         return from_control(sys)

@@ -349,6 +349,9 @@ class MimoARMAX:
             ``D ≠ 0``, ``Ts`` missing, ``structure="observability"`` impossible,
             unknown option.
         """
+        from .interop import as_model
+
+        sys = as_model(sys)  # a python-control or scipy.signal system, converted once
         if not isinstance(sys, (StateSpace, DiscreteStateSpace)):
             raise InvalidParameterError(
                 f"sys must be an lqgltr.StateSpace or DiscreteStateSpace, got {type(sys).__name__}"

@@ -125,13 +125,29 @@ def recovery_panels(sys: StateSpace, Ts: float, *, rho_discrete: float = 0.0, rh
     """The four analyses of one continuous plant: shift (12), delta (24),
     continuous (31)-(36) and the shift predictor-based controller (16).
 
+    ``sys`` is an :class:`~lqgltr.StateSpace`, or a continuous python-control or
+    scipy.signal system (converted by :func:`lqgltr.interop.as_model`).
+
     Returns
     -------
     list of (title, RecoveryResult)
+
+    Raises
+    ------
+    InvalidParameterError
+        ``sys`` is not continuous.
     """
     import warnings
 
     from .errors import NonMinimumPhaseWarning
+    from .interop import as_model
+
+    sys = as_model(sys)  # a python-control or scipy.signal system, converted once
+    if not isinstance(sys, StateSpace):
+        raise InvalidParameterError(
+            "recovery_panels samples a continuous plant at Ts: pass an lqgltr.StateSpace or a continuous "
+            f"python-control / scipy.signal system (lqgltr.interop.as_model), got {type(sys).__name__}"
+        )
 
     A, B, C = sys.A, sys.B, sys.C
     p = C.shape[0]

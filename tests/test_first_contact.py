@@ -1,0 +1,115 @@
+"""A new user's first calls: the plants they hold (python-control, scipy.signal) taken by
+every function that takes a plant, and messages that name the conversion to use."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal as sig
+
+import lqgltr
+from lqgltr import interop
+
+ct = pytest.importorskip("control")
+
+OMEGA = np.geomspace(1e-2, 6.0, 40)
+
+
+def _plant_ct():
+    return ct.tf([1, 5], [1, 6, 11, 6])  # (s + 5)/((s + 1)(s + 2)(s + 3)), section 7
+
+
+# --------------------------------------------------------------------------------------
+# plants as users hold them
+# --------------------------------------------------------------------------------------
+
+
+def test_recovery_for_takes_python_control_and_scipy_systems():
+    Gd = ct.ss(ct.sample_system(_plant_ct(), 0.5))
+    ours = interop.from_control(Gd)
+    assert isinstance(ours, lqgltr.DiscreteStateSpace) and ours.Ts == 0.5
+    Kf = lqgltr.discrete_filter_gains(ours, Sw=np.eye(3), Sv=np.eye(1)).Kf
+    ref = lqgltr.recovery_for(ours, Kf, OMEGA, rho=1e-2)
+    got = lqgltr.recovery_for(Gd, Kf, OMEGA, rho=1e-2)
+    assert got.Ts == 0.5 and got.form == "shift"
+    np.testing.assert_array_equal(got.ratio, ref.ratio)
+    s = sig.dlti(ours.F, ours.G, ours.H, ours.D, dt=0.5)
+    got_s = lqgltr.recovery_for(s, lqgltr.discrete_filter_gains(interop.from_scipy(s), Sw=np.eye(3), Sv=np.eye(1)).Kf,
+                                OMEGA, rho=1e-2)
+    assert got_s.Ts == 0.5 and np.all(np.isfinite(got_s.ratio))
+
+
+def test_recovery_for_refuses_other_objects_naming_what_it_takes():
+    with pytest.raises(lqgltr.InvalidParameterError, match="python-control / scipy.signal"):
+        lqgltr.recovery_for(object(), np.ones((3, 1)), OMEGA)
+
+
+def test_feedback_loop_takes_python_control_systems():
+    Gd = ct.ss(ct.sample_system(_plant_ct(), 0.5))
+    plant = interop.from_control(Gd)
+    Kf = lqgltr.discrete_filter_gains(plant, Sw=np.eye(3), Sv=np.eye(1)).Kf
+    comp = lqgltr.compensator(plant, Kc=lqgltr.lq_gain(plant, rho=1e-2).Kc, Kf=Kf)
+    ref = lqgltr.feedback_loop(plant, comp)
+    for p, k in ((Gd, comp), (plant, comp.to_control()), (Gd, comp.to_control())):
+        got = lqgltr.feedback_loop(p, k)
+        assert isinstance(got, lqgltr.DiscreteStateSpace) and got.Ts == 0.5
+        np.testing.assert_allclose(np.sort_complex(got.poles()), np.sort_complex(ref.poles()), atol=1e-9)
+
+
+def test_feedback_loop_of_continuous_and_discrete_names_both():
+    with pytest.raises(lqgltr.InvalidParameterError, match="StateSpace and DiscreteStateSpace"):
+        lqgltr.feedback_loop(ct.ss(_plant_ct()), ct.ss(ct.sample_system(_plant_ct(), 0.5)))
+
+
+def test_recovery_panels_take_a_continuous_python_control_system():
+    from lqgltr.plots import recovery_panels
+
+    ref = recovery_panels(interop.from_control(_plant_ct()), 0.5, n_freq=30)
+    got = recovery_panels(_plant_ct(), 0.5, n_freq=30)
+    assert [t for t, _ in got] == [t for t, _ in ref] and len(got) == 4
+    for (_, a), (_, b) in zip(got, ref):
+        np.testing.assert_allclose(a.ratio, b.ratio, rtol=1e-9)
+    with pytest.raises(lqgltr.InvalidParameterError, match="continuous"):
+        recovery_panels(ct.sample_system(_plant_ct(), 0.5), 0.5)
+
+
+def test_mimo_armax_from_state_space_takes_python_control_systems():
+    A, B, C = np.diag([-1.0, -2.0]), np.eye(2), np.array([[1.0, 0.5], [0.0, 1.0]])
+    sys = ct.ss(A, B, C, np.zeros((2, 2)))
+    got = lqgltr.MimoARMAX.from_state_space(sys, Ts=0.5)
+    ref = lqgltr.MimoARMAX.from_state_space(lqgltr.StateSpace(A, B, C), Ts=0.5)
+    np.testing.assert_array_equal(got.A, ref.A)
+    np.testing.assert_array_equal(got.B, ref.B)
+    assert got.Ts == 0.5
+    got_d = lqgltr.MimoARMAX.from_state_space(ct.sample_system(sys, 0.5))  # dt honoured: no Ts needed
+    assert got_d.Ts == 0.5
+    np.testing.assert_allclose(got_d.A, ref.A, atol=1e-12)
+
+
+@pytest.mark.parametrize("make, conversion", [
+    (lambda: ct.sample_system(_plant_ct(), 0.5), "ARMAX.from_control(sys"),
+    (lambda: ct.ss(ct.sample_system(_plant_ct(), 0.5)), "ARMAX.from_control(sys"),
+    (lambda: _plant_ct(), "ARMAX.from_continuous(sys.num[0][0], sys.den[0][0], Ts="),
+    (lambda: sig.dlti([0.1, 0.07], [1, -1.2, 0.44], dt=0.5), "ARMAX.from_scipy(sys"),
+    (lambda: sig.lti([1, 5], [1, 6, 11, 6]), "ARMAX.from_continuous(sys.to_tf().num, sys.to_tf().den, Ts="),
+])
+def test_armax_of_a_system_alone_names_the_conversion(make, conversion):
+    with pytest.raises(lqgltr.InvalidParameterError) as info:
+        lqgltr.ARMAX(make())  # the system as the only argument, as a new user tries first
+    assert conversion in str(info.value)
+
+
+def test_the_conversions_armax_names_work_as_written():
+    G = _plant_ct()
+    s = sig.lti([1, 5], [1, 6, 11, 6])
+    from_ct = lqgltr.ARMAX.from_continuous(G.num[0][0], G.den[0][0], Ts=0.5)
+    from_sp = lqgltr.ARMAX.from_continuous(s.to_tf().num, s.to_tf().den, Ts=0.5)
+    # eq. (41): the poles of the sampled plant are exp(-Ts), exp(-2 Ts), exp(-3 Ts)
+    expected = np.sort(np.exp(-0.5 * np.array([1.0, 2.0, 3.0])))
+    for m in (from_ct, from_sp):
+        np.testing.assert_allclose(np.sort(np.roots(np.r_[1.0, m.a])), expected, rtol=1e-10)
+
+
+def test_armax_without_b_is_still_a_type_error():
+    with pytest.raises(TypeError, match="'b'"):
+        lqgltr.ARMAX([0.5])
