@@ -113,3 +113,15 @@ def test_the_conversions_armax_names_work_as_written():
 def test_armax_without_b_is_still_a_type_error():
     with pytest.raises(TypeError, match="'b'"):
         lqgltr.ARMAX([0.5])
+
+
+def test_the_full_polynomial_of_a_model_without_poles_warns_too():
+    # A(q⁻¹) = 1 written as MATLAB's idpoly writes it: a1 = 1, a pole at -1 (not stable)
+    with pytest.warns(lqgltr.ModelConventionWarning, match="ARMAX.from_polynomials"):
+        m = lqgltr.ARMAX([1.0], [0.5], Ts=1.0)
+    assert not m.is_stable()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lqgltr.ARMAX.from_polynomials([1.0], [0.0, 0.5], Ts=1.0)  # the same polynomials, meant so

@@ -43,11 +43,13 @@ _EMPTY = np.zeros(0)
 def _warn_if_full_polynomial(a: np.ndarray) -> None:
     """``a`` given as ``(1, a1, …)`` (MATLAB's ``idpoly``, python-control's ``tf``) where
     ``(a1, …)`` is meant: the leading 1 becomes ``a1`` and, typically, a pole outside the
-    unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable."""
+    unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable in the
+    sense of :meth:`ARMAX.is_stable` (a pole with ``|z| >= 1``: ``a = (1,)``, the full
+    ``A = 1`` of a model without poles, gives the pole -1)."""
     import warnings
 
     poles = np.roots(np.concatenate([[1.0], a]))
-    if poles.size and np.max(np.abs(poles)) > 1.0:
+    if poles.size and np.max(np.abs(poles)) >= 1.0:
         warnings.warn(ModelConventionWarning(
             f"ARMAX(a={a.tolist()}, ...): a[0] = 1 and the model is unstable (a pole at "
             f"{complex(poles[np.argmax(np.abs(poles))]):.4g}); a = (a1, …, a_na) of A(q⁻¹) = 1 + a1 q⁻¹ + … "
