@@ -125,3 +125,77 @@ def test_the_full_polynomial_of_a_model_without_poles_warns_too():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         lqgltr.ARMAX.from_polynomials([1.0], [0.0, 0.5], Ts=1.0)  # the same polynomials, meant so
+
+
+# --------------------------------------------------------------------------------------
+# submodules after ``import lqgltr``
+# --------------------------------------------------------------------------------------
+
+
+def test_every_public_submodule_is_an_attribute_and_listed_after_import_lqgltr():
+    import pkgutil
+    import subprocess
+    import sys
+
+    names = sorted(m.name for m in pkgutil.iter_modules(lqgltr.__path__) if not m.name.startswith("_"))
+    assert {"interop", "plots", "paper", "cli", "mimo"} <= set(names)
+    code = (
+        "import sys, lqgltr\n"
+        f"names = {names!r}\n"
+        "listed = dir(lqgltr)\n"
+        "assert all(n in listed for n in names), [n for n in names if n not in listed]\n"
+        "assert 'matplotlib' not in sys.modules\n"
+        "for n in names:\n"
+        "    assert getattr(lqgltr, n).__name__ == 'lqgltr.' + n\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
+# --------------------------------------------------------------------------------------
+# the command line
+# --------------------------------------------------------------------------------------
+
+
+def _png_size(path):
+    import struct
+
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_reproduce_writes_its_figures_at_dpi(tmp_path, monkeypatch):
+    from lqgltr import cli, plots
+
+    seen = []
+    monkeypatch.setattr(plots, "ltr_figures", lambda out, *, fmt="png", dpi=110: seen.append(dpi) or [])
+    rc = cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--quiet",
+                   "--dpi", "40"])
+    assert rc == 0
+    assert seen == [40]  # the LTR pictures get the resolution too
+    # the case figures are 8 x 8 inches, the distribution 9 x 4.5 inches
+    assert _png_size(tmp_path / "case_shift_Ts0.5.png") == (320, 320)
+    assert _png_size(tmp_path / "variance_distribution.png") == (360, 180)
+
+
+def test_reproduce_refuses_a_bad_dpi_before_any_run(tmp_path, capsys):
+    from lqgltr import cli, paper
+
+    with pytest.raises(SystemExit) as info:
+        cli.main(["reproduce", "--out", str(tmp_path / "a"), "--dpi", "0"])
+    assert info.value.code == 2 and "--dpi" in capsys.readouterr().err
+    for bad in (0, -5, float("nan"), 10**6):
+        with pytest.raises(lqgltr.InputError, match="dpi"):  # NonFiniteError for NaN
+            paper.reproduce(out=str(tmp_path / "b"), seeds=2, dpi=bad, progress=False)
+    assert not (tmp_path / "b").exists()
+
+
+def test_every_subcommand_that_writes_figures_takes_dpi():
+    from lqgltr import cli
+
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for name in ("reproduce", "ltr", "sweep"):
+        opts = {o for a in sub.choices[name]._actions for o in a.option_strings}
+        assert "--dpi" in opts, name

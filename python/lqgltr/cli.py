@@ -20,6 +20,9 @@ sweep
     a Dask cluster (``--scheduler ADDRESS``, or ``--workers N`` local worker processes),
     resuming what ``DIR`` already holds; ``lqgltr sweep --plot DIR`` writes its figures
     and ``summary.csv`` to ``DIR/figures``.
+
+Every command that writes figures takes ``--dpi N`` (default 110, at most
+:data:`lqgltr.plots.MAX_DPI`); ``lqgltr --version`` prints the version.
 """
 
 from __future__ import annotations
@@ -105,6 +108,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             ltr_figures=not args.no_ltr,
             progress=not args.quiet,
             threads=args.threads,
+            dpi=args.dpi,
         )
     except InputError as exc:
         return _usage_error(str(exc), "reproduce")
@@ -131,6 +135,7 @@ def _add_reproduce(subparsers: Any) -> None:
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table")
     p.add_argument("--no-ltr", action="store_true", help="skip the LTR pictures")
     p.add_argument("--threads", type=_positive_int, default=None, help="Monte Carlo threads (default: all cores)")
+    p.add_argument("--dpi", type=_dpi, default=110, help="resolution of the PNGs (default 110)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run_reproduce)
 

@@ -182,7 +182,20 @@ def _realisation(case: Case, seed: int, **overrides: Any) -> SimulationResult:
 
 # ------------------------------------------------------------------ figures
 
-def _plot_case(case: Case, r: SimulationResult, path: str) -> None:
+def _figure_dpi(dpi: Any) -> float:
+    """``dpi`` checked as the figure functions of :mod:`lqgltr.plots` check it: a finite
+    number in ``0 < dpi <= MAX_DPI`` (before any run)."""
+    from ._validate import _positive_scalar
+    from .errors import InvalidParameterError
+    from .plots import MAX_DPI
+
+    dpi = _positive_scalar("dpi", dpi)
+    if dpi > MAX_DPI:
+        raise InvalidParameterError(f"dpi must be at most {MAX_DPI}, got {dpi:g}")
+    return dpi
+
+
+def _plot_case(case: Case, r: SimulationResult, path: str, dpi: float = 110) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -219,11 +232,11 @@ def _plot_case(case: Case, r: SimulationResult, path: str) -> None:
     ax2.legend(loc="upper right", fontsize=8, ncol=4)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
-def _plot_distributions(rows: list[dict], mcs: dict, path: str) -> None:
+def _plot_distributions(rows: list[dict], mcs: dict, path: str, dpi: float = 110) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,7 +257,7 @@ def _plot_distributions(rows: list[dict], mcs: dict, path: str) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
@@ -283,6 +296,7 @@ def reproduce(
     ltr_figures: bool = True,
     progress: bool = True,
     threads: Optional[int] = None,
+    dpi: float = 110,
     echo: Callable[[str], None] = print,
 ) -> list[dict]:
     """Run the paper's study and write ``out/results.json``, ``out/report.md`` and figures.
@@ -303,6 +317,9 @@ def reproduce(
         Show a progress bar (tqdm) on stderr.
     threads : int, optional
         Monte Carlo threads (default: all cores).
+    dpi : float
+        Resolution of every figure written (the cases, the distribution, the LTR
+        pictures), ``0 < dpi <= lqgltr.plots.MAX_DPI``.
 
     Returns
     -------
@@ -326,6 +343,7 @@ def reproduce(
         threads = _index("threads", threads)
         if not 1 <= threads <= MAX_THREADS:
             raise InvalidParameterError(f"threads must be between 1 and {MAX_THREADS}, got {threads}")
+    dpi = _figure_dpi(dpi)
     os.makedirs(out, exist_ok=True)
     t_start = time.perf_counter()
     seed_list = list(range(seeds))
@@ -342,7 +360,7 @@ def reproduce(
         mc = _run_case(case, seed_list, {}, WINDOW, threads)
         real = _realisation(case, 0)
         fig = f"case_{case.key}.png"
-        _plot_case(case, real, os.path.join(out, fig))
+        _plot_case(case, real, os.path.join(out, fig), dpi)
         figures[case.key] = fig
         vm, vi = _summary(mc.var)
         mm, mi = _summary(mc.ms)
@@ -392,11 +410,11 @@ def reproduce(
             sens.append(row)
 
     bar.set_postfix_str("figures")
-    _plot_distributions(rows, mcs, os.path.join(out, "variance_distribution.png"))
+    _plot_distributions(rows, mcs, os.path.join(out, "variance_distribution.png"), dpi)
     bar.update(1)
     ltr_files: list[str] = []
     if ltr_figures:
-        ltr_files = _ltr_pictures(out)
+        ltr_files = _ltr_pictures(out, dpi)
     bar.update(1)
     bar.close()
     elapsed = time.perf_counter() - t_start
@@ -413,11 +431,11 @@ def reproduce(
     return rows
 
 
-def _ltr_pictures(out: str) -> list[str]:
+def _ltr_pictures(out: str, dpi: float = 110) -> list[str]:
     """The LTR pictures of the LTR analysis (singular values of Φ and G·K)."""
     from .plots import ltr_figures
 
-    return [os.path.basename(p) for p in ltr_figures(out)]
+    return [os.path.basename(p) for p in ltr_figures(out, dpi=dpi)]
 
 
 def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any) -> str:

@@ -214,7 +214,7 @@ def _check_output(out_dir: Any, fmt: str, dpi: Any) -> Any:
     return dpi
 
 
-def ltr_figures(out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: int = 110) -> list[str]:
+def ltr_figures(out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: float = 110) -> list[str]:
     """Write the LTR figures to ``out_dir`` and return their paths.
 
     Parameters
@@ -386,7 +386,7 @@ def _panels(plt: Any, n: int, width: float = 5.2, height: float = 3.8) -> tuple[
     return fig, axes.ravel()
 
 
-def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "var", fmt: str = "png", dpi: int = 110,
+def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "var", fmt: str = "png", dpi: float = 110,
                   max_panels: int = 12) -> list[str]:
     """Write the figures of a study (a table from :func:`lqgltr.sweep`) and return their paths.
 
