@@ -199,3 +199,41 @@ def test_every_subcommand_that_writes_figures_takes_dpi():
     for name in ("reproduce", "ltr", "sweep"):
         opts = {o for a in sub.choices[name]._actions for o in a.option_strings}
         assert "--dpi" in opts, name
+
+
+# --------------------------------------------------------------------------------------
+# messages: the sampling period, seed counts
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("Ts", [-1.0, 0.0, float("nan")])
+def test_sweep_checks_a_grid_ts_before_calling_the_plant_function(Ts):
+    from lqgltr.errors import SweepSpecError
+
+    calls = []
+
+    def plant(Ts):
+        calls.append(Ts)
+        return ct.sample_system(_plant_ct(), Ts)
+
+    with pytest.raises(SweepSpecError) as info:
+        lqgltr.sweep(plant, {"Ts": [0.5, Ts]}, seeds=2, N=20, progress=False)
+    text = str(info.value)
+    assert text.startswith("grid point 1 of 2") and "Ts must be" in text
+    assert "the plant at Ts" not in text  # the plant function is not what refused it
+    assert info.value.index == 1 and calls == [0.5]
+
+
+def test_monte_carlo_and_sweep_read_a_seed_count_alike():
+    from lqgltr.paper import paper_plant
+
+    plant = paper_plant(0.5)
+    mc = lqgltr.monte_carlo(plant, seeds=5, form="shift", N=60)
+    df = lqgltr.sweep(plant, {"form": ["shift"]}, seeds=5, N=60, progress=False)
+    assert mc.seeds.tolist() == sorted(df["seed"].tolist()) == [0, 1, 2, 3, 4]
+    np.testing.assert_array_equal(np.sort(mc.var), np.sort(df["var"].to_numpy()))
+    for bad in (0, -3):
+        for call in (lambda: lqgltr.monte_carlo(plant, seeds=bad, N=60),
+                     lambda: lqgltr.sweep(plant, {"form": ["shift"]}, seeds=bad, N=60, progress=False)):
+            with pytest.raises(lqgltr.InvalidParameterError, match=r"seeds \(a count\) must be between 1 and"):
+                call()

@@ -33,7 +33,7 @@ from ._study_store import (
     _study_digest,
     _table_digest,
 )
-from ._validate import _positive_scalar, _range_len
+from ._validate import _positive_scalar, _range_len, _seed_count
 from .adaptive import monte_carlo, simulate
 from .armax import ARMAX
 from .config import merged, shown
@@ -194,11 +194,7 @@ def _seed_list(seeds: Any) -> tuple[Sequence, Any]:
     """(the seeds as a sequence — a range stays a range —, their JSON form: a range as
     {"start", "stop", "step"} or a list). Counted before anything is built: at most
     :data:`MAX_ROWS` seeds."""
-    if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
-        count = int(seeds)
-        if not 1 <= count <= MAX_ROWS:
-            raise SweepSpecError(f"seeds (a count) must be between 1 and {MAX_ROWS}, got {count}")
-        seeds = range(count)
+    seeds = _seed_count(seeds, MAX_ROWS, SweepSpecError)  # a count n is range(n), as in monte_carlo
     if isinstance(seeds, Mapping) and set(seeds) <= {"start", "stop", "step"} and "stop" in seeds:
         start, stop = _seed_int("seeds['start']", seeds.get("start", 0)), _seed_int("seeds['stop']", seeds["stop"])
         step = _seed_int("seeds['step']", seeds.get("step", 1))
@@ -414,8 +410,12 @@ class _Study:
                         raise SweepSpecError(
                             f"grid point {i} ({_point_label(p)}): the plant is a function of Ts, and this point "
                             "sets no Ts (put Ts in the grid or the fixed keywords)", index=i, point=p)
+                    try:  # the check simulate makes of Ts, before the user's function sees it
+                        Ts = _positive_scalar("Ts", Ts)
+                    except InputError as exc:
+                        raise SweepSpecError(f"grid point {i} of {len(self.points)} ({_point_label(p)}): {exc}",
+                                             index=i, point=dict(p)) from exc
                     try:
-                        Ts = _positive_scalar("Ts", Ts)  # the check simulate makes of Ts
                         key = repr(float(Ts))
                         if key not in at:
                             at[key] = describe_plant(pl(float(Ts)))

@@ -304,14 +304,23 @@ def _range_len(r: range) -> int:
     return max(0, (r.stop - r.start + r.step - (1 if r.step > 0 else -1)) // r.step)
 
 
-def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
-    """The seeds of a Monte Carlo call as a list of ints: a range or a sized collection is
-    counted before anything is built, any other iterable read to at most ``maximum + 1``."""
+def _seed_count(seeds: Any, maximum: int, error: type[Exception] = InvalidParameterError) -> Any:
+    """``seeds`` as :func:`lqgltr.monte_carlo` and :func:`lqgltr.sweep` both read a count:
+    an integer ``n`` (not a bool) is ``range(n)``, ``1 <= n <= maximum`` (else ``error``);
+    anything else is returned as it is."""
     if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
-        count = int(seeds)  # a count, as lqgltr.sweep takes it: n means range(n)
+        count = int(seeds)
         if not 1 <= count <= maximum:
-            raise InvalidParameterError(f"seeds (a count) must be between 1 and {maximum}, got {count}")
-        return list(range(count))
+            raise error(f"seeds (a count) must be between 1 and {maximum}, got {count}")
+        return range(count)
+    return seeds
+
+
+def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
+    """The seeds of a Monte Carlo call as a list of ints: a count ``n`` is ``range(n)``
+    (:func:`_seed_count`), a range or a sized collection is counted before anything is
+    built, any other iterable read to at most ``maximum + 1``."""
+    seeds = _seed_count(seeds, maximum)
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise InvalidParameterError(f"seeds must be a count or an iterable of non-negative integers, got {seeds!r}")
     if isinstance(seeds, range):  # len() overflows past 2**63
