@@ -232,8 +232,23 @@ def test_monte_carlo_and_sweep_read_a_seed_count_alike():
     df = lqgltr.sweep(plant, {"form": ["shift"]}, seeds=5, N=60, progress=False)
     assert mc.seeds.tolist() == sorted(df["seed"].tolist()) == [0, 1, 2, 3, 4]
     np.testing.assert_array_equal(np.sort(mc.var), np.sort(df["var"].to_numpy()))
+    count_error = r"seeds \(a count\) must be between 1 and"
     for bad in (0, -3):
-        for call in (lambda: lqgltr.monte_carlo(plant, seeds=bad, N=60),
-                     lambda: lqgltr.sweep(plant, {"form": ["shift"]}, seeds=bad, N=60, progress=False)):
-            with pytest.raises(lqgltr.InvalidParameterError, match=r"seeds \(a count\) must be between 1 and"):
-                call()
+        with pytest.raises(lqgltr.InvalidParameterError, match=count_error):
+            lqgltr.monte_carlo(plant, seeds=bad, N=60)
+        with pytest.raises(lqgltr.InvalidParameterError, match=count_error):
+            lqgltr.sweep(plant, {"form": ["shift"]}, seeds=bad, N=60, progress=False)
+
+
+@pytest.mark.parametrize("call", [
+    lambda sys: lqgltr.simulate(sys, Ts=0.5, N=40),  # Ts given to simulate: still not the system's
+    lambda sys: lqgltr.monte_carlo(sys, seeds=2, Ts=0.5, N=40),
+    lambda sys: lqgltr.lq_gain(sys, rho=1e-2),
+    lambda sys: lqgltr.LQGProblem(sys, rho=1e-2, Sw=np.eye(1), Sv=np.eye(1)),
+])
+def test_a_system_without_its_period_names_the_conversion_that_takes_one(call):
+    sys = ct.tf([0.5], [1, -0.8], True)  # discrete, dt unspecified
+    with pytest.raises(lqgltr.InvalidParameterError, match=r"lqgltr\.interop\.from_control\(sys, Ts="):
+        call(sys)
+    r = lqgltr.simulate(interop.from_control(sys, Ts=0.5), N=40, seed=1)  # the conversion named, as written
+    assert r.config.Ts == 0.5 and np.isfinite(r.var)
