@@ -188,9 +188,20 @@ def as_model(sys: Any) -> Any:
     (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, the LTR functions of
     :mod:`lqgltr.ltr` with ``recovery_for`` and ``feedback_loop``,
     ``MimoARMAX.from_state_space``, ``plots.recovery_panels``) call this at their
-    boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is."""
+    boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is.
+
+    Raises
+    ------
+    InvalidParameterError
+        A python-control system with ``dt=True`` (discrete, period unspecified): the
+        message names ``from_control(sys, Ts=...)``, which takes the period.
+    """
     kind = _external.foreign_kind(sys)
     if kind == "control":
+        if sys.dt is True:  # discrete, period unspecified: no Ts reaches this conversion
+            raise InvalidParameterError(
+                "the python-control system is discrete with an unspecified sampling period (dt=True): convert "
+                "it with lqgltr.interop.from_control(sys, Ts=...), or give it its period (dt=Ts when it is made)")
         return from_control(sys)
     if kind == "scipy":
         return from_scipy(sys)
