@@ -22,7 +22,7 @@ sweep
     and ``summary.csv`` to ``DIR/figures``.
 
 Every command that writes figures takes ``--dpi N`` (default 110, at most
-:data:`lqgltr.plots.MAX_DPI`); ``lqgltr --version`` prints the version.
+``lqgltr.plots.MAX_DPI``); ``lqgltr --version`` prints the version.
 """
 
 from __future__ import annotations

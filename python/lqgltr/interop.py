@@ -39,6 +39,7 @@ __all__ = [
     "armax_to_scipy",
     "armax_from_scipy",
     "adaptive_controller_to_control",
+    "as_model",
 ]
 
 _CLASSES = (StateSpace, DiscreteStateSpace, ARMAX)
