@@ -252,3 +252,35 @@ def test_a_system_without_its_period_names_the_conversion_that_takes_one(call):
         call(sys)
     r = lqgltr.simulate(interop.from_control(sys, Ts=0.5), N=40, seed=1)  # the conversion named, as written
     assert r.config.Ts == 0.5 and np.isfinite(r.var)
+
+
+@pytest.mark.parametrize("cls, make", [
+    (lqgltr.StateSpace, lambda: ct.ss(_plant_ct())),
+    (lqgltr.StateSpace, _plant_ct),
+    (lqgltr.DiscreteStateSpace, lambda: ct.ss(ct.sample_system(_plant_ct(), 0.5))),
+    (lqgltr.DiscreteStateSpace, lambda: sig.dlti([0.1, 0.07], [1, -1.2, 0.44], dt=0.5)),
+    (lqgltr.StateSpace, lambda: sig.lti([1, 5], [1, 6, 11, 6])),
+])
+def test_a_state_space_made_of_a_system_names_as_model(cls, make):
+    with pytest.raises(lqgltr.InvalidParameterError, match=r"lqgltr\.interop\.as_model\(sys\)"):
+        cls(make())  # the system where the matrices go, as a new user tries first
+
+
+def test_state_spaces_without_their_matrices_are_still_type_errors_and_show_them_required():
+    import inspect
+
+    with pytest.raises(TypeError, match="'B'"):
+        lqgltr.StateSpace([[0.0]])
+    with pytest.raises(TypeError, match="'H'"):
+        lqgltr.DiscreteStateSpace([[0.5]], [[1.0]], Ts=1.0)
+    for cls, names in ((lqgltr.StateSpace, "ABC"), (lqgltr.DiscreteStateSpace, "FGH"), (lqgltr.ARMAX, "ab")):
+        params = inspect.signature(cls).parameters
+        assert all(params[n].default is inspect.Parameter.empty for n in names), cls
+
+
+def test_the_mimo_recovery_of_a_state_space_names_from_state_space():
+    sys = ct.ss(np.diag([-1.0, -2.0]), np.eye(2), np.eye(2), np.zeros((2, 2)))
+    with pytest.raises(lqgltr.InvalidParameterError, match=r"MimoARMAX\.from_state_space\(sys, Ts="):
+        lqgltr.mimo.recovery_of_model(sys, OMEGA)
+    r = lqgltr.mimo.recovery_of_model(lqgltr.MimoARMAX.from_state_space(sys, Ts=0.5), OMEGA)  # as named
+    assert r.sv_loop.shape == (OMEGA.size, 2)

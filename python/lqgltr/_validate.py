@@ -337,3 +337,33 @@ def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
     if len(out) > maximum:
         raise InvalidParameterError(f"seeds has more than {maximum} seeds, more than one monte_carlo call runs")
     return out
+
+
+class _Required:
+    """The default of a required argument of a model constructor (``ARMAX(a, b)``,
+    ``StateSpace(A, B, C)``): given a default only so that a python-control or
+    scipy.signal system passed alone reaches the constructor, which names the conversion
+    to use, instead of Python's "missing argument". :func:`_required_in_signature` takes
+    the default out of the signature that ``help`` and the reference pages show."""
+
+    def __repr__(self) -> str:
+        return "<required>"
+
+
+REQUIRED: Any = _Required()
+
+
+def _check_given(fname: str, **args: Any) -> None:
+    """``TypeError`` as Python raises it for a required argument left at :data:`REQUIRED`."""
+    for name, v in args.items():
+        if v is REQUIRED:
+            raise TypeError(f"{fname}() missing required argument {name!r}")
+
+
+def _required_in_signature(func: Any, *names: str) -> None:
+    """Show the arguments ``names`` of ``func`` without their :data:`REQUIRED` default."""
+    import inspect
+
+    sig = inspect.signature(func)
+    params = [p.replace(default=inspect.Parameter.empty) if p.name in names else p for p in sig.parameters.values()]
+    func.__signature__ = sig.replace(parameters=params)

@@ -21,12 +21,15 @@ from numpy.typing import ArrayLike
 
 from . import _core, _external
 from ._validate import (
+    REQUIRED,
+    _check_given,
     _dense_guard,
     _finite_result,
     _nonneg_scalar,
     _omega,
     _positive_scalar,
     _readonly,
+    _required_in_signature,
     _tol,
     _vector,
     _vector_guard,
@@ -55,11 +58,6 @@ def _warn_if_full_polynomial(a: np.ndarray) -> None:
             f"{complex(poles[np.argmax(np.abs(poles))]):.4g}); a = (a1, …, a_na) of A(q⁻¹) = 1 + a1 q⁻¹ + … "
             "excludes the leading 1 — for the full polynomials (1, a1, …), (0, b1, …) use "
             "ARMAX.from_polynomials"), stacklevel=3)
-
-
-#: Default of ``ARMAX(a, b)``'s ``b``: absent, so that ``ARMAX(sys)`` with a python-control
-#: or scipy.signal system gets the conversion to use rather than "missing argument 'b'".
-_NO_B: Any = object()
 
 
 def _foreign_system_hint(sys: Any, kind: str) -> str:
@@ -237,13 +235,12 @@ class ARMAX:
     True
     """
 
-    def __init__(self, a: ArrayLike, b: ArrayLike = _NO_B, c: ArrayLike = (), sigma2: float = 0.1,
+    def __init__(self, a: ArrayLike, b: ArrayLike = REQUIRED, c: ArrayLike = (), sigma2: float = 0.1,
                  Ts: Optional[float] = None) -> None:
         kind = _external.foreign_kind(a)
         if kind:
             raise InvalidParameterError(_foreign_system_hint(a, kind))
-        if b is _NO_B:
-            raise TypeError("ARMAX() missing required argument 'b' (b1, …, b_nb of B(q⁻¹))")
+        _check_given("ARMAX", b=b)
         a = _vector("a", a)
         b = _vector("b", b)
         c = _vector("c", c)
@@ -608,14 +605,4 @@ class ARMAX:
         return sig.TransferFunction(num, den, dt=Ts)
 
 
-def _signature_with_b_required() -> None:
-    """``ARMAX(a, b, c=(), sigma2=0.1, Ts=None)`` in ``help`` and the reference pages: ``b``
-    has a default only so that ``ARMAX(sys)`` can name the conversion of a foreign system."""
-    import inspect
-
-    sig = inspect.signature(ARMAX.__init__)
-    params = [p.replace(default=inspect.Parameter.empty) if p.name == "b" else p for p in sig.parameters.values()]
-    ARMAX.__init__.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
-
-
-_signature_with_b_required()
+_required_in_signature(ARMAX.__init__, "b")  # b has a default only for ARMAX(sys)

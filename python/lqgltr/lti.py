@@ -32,6 +32,8 @@ from numpy.typing import ArrayLike
 
 from . import _core, _external
 from ._validate import (
+    REQUIRED,
+    _check_given,
     _dense_guard,
     _feedthrough,
     _finite_result,
@@ -41,6 +43,7 @@ from ._validate import (
     _output_matrix,
     _positive_scalar,
     _readonly,
+    _required_in_signature,
     _square,
     _tol,
     _vector,
@@ -327,6 +330,18 @@ class _LTIBase:
         return _evaluate(A, B, C, D, self.timebase.points(w))
 
 
+def _refuse_foreign_system(cls_name: str, obj: Any) -> None:
+    """A python-control or scipy.signal system given where the matrices go: the message
+    names the conversion (:func:`lqgltr.interop.as_model`)."""
+    kind = _external.foreign_kind(obj)
+    if kind:
+        raise InvalidParameterError(
+            f"{cls_name}(...) takes matrices, not a {'python-control' if kind == 'control' else 'scipy.signal'} "
+            "system; convert it with lqgltr.interop.as_model(sys) (a StateSpace for a continuous system, a "
+            "DiscreteStateSpace in shift form with Ts = dt for a discrete one), or pass the system itself to the "
+            "functions that take a plant")
+
+
 class StateSpace(_LTIBase):
     """Continuous-time state space ``ẋ = A x + B u (+ K e)``, ``y = C x + D u``.
 
@@ -355,8 +370,10 @@ class StateSpace(_LTIBase):
 
     _names = ("A", "B", "C", "D", "K")
 
-    def __init__(self, A: ArrayLike, B: ArrayLike, C: ArrayLike, D: Optional[ArrayLike] = None, *,
-                 K: Optional[ArrayLike] = None) -> None:
+    def __init__(self, A: ArrayLike, B: ArrayLike = REQUIRED, C: ArrayLike = REQUIRED,
+                 D: Optional[ArrayLike] = None, *, K: Optional[ArrayLike] = None) -> None:
+        _refuse_foreign_system("StateSpace", A)
+        _check_given("StateSpace", B=B, C=C)
         self._init_matrices(A, B, C, D, K)
 
     A = property(lambda self: self._mats[0], doc="(n, n) state matrix.")
@@ -510,9 +527,11 @@ class DiscreteStateSpace(_LTIBase):
 
     _names = ("F", "G", "H", "D", "K")
 
-    def __init__(self, F: ArrayLike, G: ArrayLike, H: ArrayLike, D: Optional[ArrayLike] = None, *,
-                 Ts: Optional[float] = None, form: Union[str, TimeBase] = "shift",
+    def __init__(self, F: ArrayLike, G: ArrayLike = REQUIRED, H: ArrayLike = REQUIRED,
+                 D: Optional[ArrayLike] = None, *, Ts: Optional[float] = None, form: Union[str, TimeBase] = "shift",
                  K: Optional[ArrayLike] = None) -> None:
+        _refuse_foreign_system("DiscreteStateSpace", F)
+        _check_given("DiscreteStateSpace", G=G, H=H)
         tb = TimeBase.parse(form, Ts, allowed=("shift", "delta"))
         self._tb = TimeBase(tb.kind, tb.need_Ts("a discrete state space"))
         self._init_matrices(F, G, H, D, K)
@@ -704,3 +723,8 @@ def _tf_coefficients(num: Any, den: Any) -> tuple[np.ndarray, np.ndarray]:
         )
     num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
     return num, den / den[0]
+
+
+# B, C (G, H) have a default only so that StateSpace(sys) can name the conversion
+_required_in_signature(StateSpace.__init__, "B", "C")
+_required_in_signature(DiscreteStateSpace.__init__, "G", "H")

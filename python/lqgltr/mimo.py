@@ -1166,7 +1166,8 @@ def recovery_of_model(model: MimoARMAX, omega: npt.ArrayLike, form: str = "shift
         ``.sv_phi``, ``.sv_loop`` (``(N, p)``), ``.ratio``, ``.closed_loop_stable``.
     """
     if not isinstance(model, MimoARMAX):
-        raise InvalidParameterError(f"model must be an lqgltr.mimo.MimoARMAX, got {type(model).__name__}")
+        raise InvalidParameterError(f"model must be an lqgltr.mimo.MimoARMAX, got {type(model).__name__} (a state "
+                                    "space or a python-control system: MimoARMAX.from_state_space(sys, Ts=...))")
     if form not in ("shift", "delta", "continuous"):
         raise InvalidParameterError(f"form must be 'shift', 'delta' or 'continuous', got {form!r}")
     if rho is None:
