@@ -304,14 +304,23 @@ def _range_len(r: range) -> int:
     return max(0, (r.stop - r.start + r.step - (1 if r.step > 0 else -1)) // r.step)
 
 
-def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
-    """The seeds of a Monte Carlo call as a list of ints: a range or a sized collection is
-    counted before anything is built, any other iterable read to at most ``maximum + 1``."""
+def _seed_count(seeds: Any, maximum: int, error: type[Exception] = InvalidParameterError) -> Any:
+    """``seeds`` as :func:`lqgltr.monte_carlo` and :func:`lqgltr.sweep` both read a count:
+    an integer ``n`` (not a bool) is ``range(n)``, ``1 <= n <= maximum`` (else ``error``);
+    anything else is returned as it is."""
     if isinstance(seeds, numbers.Integral) and not isinstance(seeds, (bool, np.bool_)):
-        count = int(seeds)  # a count, as lqgltr.sweep takes it: n means range(n)
+        count = int(seeds)
         if not 1 <= count <= maximum:
-            raise InvalidParameterError(f"seeds (a count) must be between 1 and {maximum}, got {count}")
-        return list(range(count))
+            raise error(f"seeds (a count) must be between 1 and {maximum}, got {count}")
+        return range(count)
+    return seeds
+
+
+def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
+    """The seeds of a Monte Carlo call as a list of ints: a count ``n`` is ``range(n)``
+    (:func:`_seed_count`), a range or a sized collection is counted before anything is
+    built, any other iterable read to at most ``maximum + 1``."""
+    seeds = _seed_count(seeds, maximum)
     if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
         raise InvalidParameterError(f"seeds must be a count or an iterable of non-negative integers, got {seeds!r}")
     if isinstance(seeds, range):  # len() overflows past 2**63
@@ -328,3 +337,33 @@ def _seed_values(seeds: Any, maximum: int = _MAX_SEEDS) -> list:
     if len(out) > maximum:
         raise InvalidParameterError(f"seeds has more than {maximum} seeds, more than one monte_carlo call runs")
     return out
+
+
+class _Required:
+    """The default of a required argument of a model constructor (``ARMAX(a, b)``,
+    ``StateSpace(A, B, C)``): given a default only so that a python-control or
+    scipy.signal system passed alone reaches the constructor, which names the conversion
+    to use, instead of Python's "missing argument". :func:`_required_in_signature` takes
+    the default out of the signature that ``help`` and the reference pages show."""
+
+    def __repr__(self) -> str:
+        return "<required>"
+
+
+REQUIRED: Any = _Required()
+
+
+def _check_given(fname: str, **args: Any) -> None:
+    """``TypeError`` as Python raises it for a required argument left at :data:`REQUIRED`."""
+    for name, v in args.items():
+        if v is REQUIRED:
+            raise TypeError(f"{fname}() missing required argument {name!r}")
+
+
+def _required_in_signature(func: Any, *names: str) -> None:
+    """Show the arguments ``names`` of ``func`` without their :data:`REQUIRED` default."""
+    import inspect
+
+    sig = inspect.signature(func)
+    params = [p.replace(default=inspect.Parameter.empty) if p.name in names else p for p in sig.parameters.values()]
+    func.__signature__ = sig.replace(parameters=params)

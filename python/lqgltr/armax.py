@@ -21,12 +21,15 @@ from numpy.typing import ArrayLike
 
 from . import _core, _external
 from ._validate import (
+    REQUIRED,
+    _check_given,
     _dense_guard,
     _finite_result,
     _nonneg_scalar,
     _omega,
     _positive_scalar,
     _readonly,
+    _required_in_signature,
     _tol,
     _vector,
     _vector_guard,
@@ -43,16 +46,33 @@ _EMPTY = np.zeros(0)
 def _warn_if_full_polynomial(a: np.ndarray) -> None:
     """``a`` given as ``(1, a1, …)`` (MATLAB's ``idpoly``, python-control's ``tf``) where
     ``(a1, …)`` is meant: the leading 1 becomes ``a1`` and, typically, a pole outside the
-    unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable."""
+    unit circle. Warn (:class:`ModelConventionWarning`) when the model is unstable in the
+    sense of :meth:`ARMAX.is_stable` (a pole with ``|z| >= 1``: ``a = (1,)``, the full
+    ``A = 1`` of a model without poles, gives the pole -1)."""
     import warnings
 
     poles = np.roots(np.concatenate([[1.0], a]))
-    if poles.size and np.max(np.abs(poles)) > 1.0:
+    if poles.size and np.max(np.abs(poles)) >= 1.0:
         warnings.warn(ModelConventionWarning(
             f"ARMAX(a={a.tolist()}, ...): a[0] = 1 and the model is unstable (a pole at "
             f"{complex(poles[np.argmax(np.abs(poles))]):.4g}); a = (a1, …, a_na) of A(q⁻¹) = 1 + a1 q⁻¹ + … "
             "excludes the leading 1 — for the full polynomials (1, a1, …), (0, b1, …) use "
             "ARMAX.from_polynomials"), stacklevel=3)
+
+
+def _foreign_system_hint(sys: Any, kind: str) -> str:
+    """The message of ``ARMAX(sys, ...)`` for a python-control (``kind="control"``) or
+    scipy.signal (``"scipy"``) system: the constructor that converts it — ``from_control``
+    / ``from_scipy`` for a discrete system, ``from_continuous`` (ZOH) for a continuous one."""
+    name = "python-control" if kind == "control" else "scipy.signal"
+    dt = getattr(sys, "dt", None)
+    continuous = dt is None or dt is False or (not isinstance(dt, bool) and dt == 0)
+    head = f"ARMAX(a, b) takes coefficient arrays, not a {name} system; "
+    if continuous:
+        coefs = "sys.num[0][0], sys.den[0][0]" if kind == "control" else "sys.to_tf().num, sys.to_tf().den"
+        return (head + f"this one is continuous: sample it by ZOH with ARMAX.from_continuous({coefs}, Ts=...), "
+                "or pass the system itself to simulate / monte_carlo / sweep (lqgltr.interop.as_model converts it)")
+    return head + f"use ARMAX.from_{kind}(sys, c=..., sigma2=...)"
 
 
 def _pad(x: np.ndarray, n: int) -> np.ndarray:
@@ -215,14 +235,12 @@ class ARMAX:
     True
     """
 
-    def __init__(self, a: ArrayLike, b: ArrayLike, c: ArrayLike = (), sigma2: float = 0.1,
+    def __init__(self, a: ArrayLike, b: ArrayLike = REQUIRED, c: ArrayLike = (), sigma2: float = 0.1,
                  Ts: Optional[float] = None) -> None:
         kind = _external.foreign_kind(a)
         if kind:
-            raise InvalidParameterError(
-                "ARMAX(a, b) takes coefficient arrays; for a "
-                f"{'python-control' if kind == 'control' else 'scipy.signal'} system "
-                f"use ARMAX.from_{kind}(sys, c=..., sigma2=...)")
+            raise InvalidParameterError(_foreign_system_hint(a, kind))
+        _check_given("ARMAX", b=b)
         a = _vector("a", a)
         b = _vector("b", b)
         c = _vector("c", c)
@@ -585,3 +603,6 @@ class ARMAX:
         nz = np.flatnonzero(num)
         num = num[nz[0]:] if nz.size else np.zeros(1)  # same B(z)/A(z); avoids BadCoefficients
         return sig.TransferFunction(num, den, dt=Ts)
+
+
+_required_in_signature(ARMAX.__init__, "b")  # b has a default only for ARMAX(sys)

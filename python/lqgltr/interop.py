@@ -39,6 +39,7 @@ __all__ = [
     "armax_to_scipy",
     "armax_from_scipy",
     "adaptive_controller_to_control",
+    "as_model",
 ]
 
 _CLASSES = (StateSpace, DiscreteStateSpace, ARMAX)
@@ -185,10 +186,23 @@ def as_model(sys: Any) -> Any:
     """A python-control or scipy.signal system as the lqgltr model it converts to
     (:func:`from_control`, :func:`from_scipy`: continuous, or shift form with ``Ts = dt``);
     anything else is returned unchanged. The package's entry points that take a plant
-    (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, ``lq_gain``) call this at
-    their boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is."""
+    (``simulate``, ``monte_carlo``, ``sweep``, ``LQGProblem``, the LTR functions of
+    :mod:`lqgltr.ltr` with ``recovery_for`` and ``feedback_loop``,
+    ``MimoARMAX.from_state_space``, ``plots.recovery_panels``) call this at their
+    boundary, so a user's ``ct.tf(...)`` or ``ct.ss(...)`` is taken as it is.
+
+    Raises
+    ------
+    InvalidParameterError
+        A python-control system with ``dt=True`` (discrete, period unspecified): the
+        message names ``from_control(sys, Ts=...)``, which takes the period.
+    """
     kind = _external.foreign_kind(sys)
     if kind == "control":
+        if sys.dt is True:  # discrete, period unspecified: no Ts reaches this conversion
+            raise InvalidParameterError(
+                "the python-control system is discrete with an unspecified sampling period (dt=True): convert "
+                "it with lqgltr.interop.from_control(sys, Ts=...), or give it its period (dt=Ts when it is made)")
         return from_control(sys)
     if kind == "scipy":
         return from_scipy(sys)
