@@ -16,7 +16,6 @@ import pandas as pd
 import pytest
 
 import lqgltr
-from lqgltr import mimo
 from lqgltr import quadtank as qt
 from lqgltr.paper import paper_plant
 
@@ -156,15 +155,15 @@ def test_two_by_two_runs_on_a_config_are_the_keyword_runs(cfg):
         r = lqgltr.simulate(plant, N=80, seed=seed, config=cfg)
         assert isinstance(r, lqgltr.SimulationResult) and r.p == 2 and r.config == cfg
         same_run(r, lqgltr.simulate(plant, N=80, seed=seed, **fields))
-        same_run(r, mimo.simulate(plant, N=80, seed=seed, config=cfg))
+        same_run(r, lqgltr.simulate(plant, N=80, seed=seed, config=cfg))
     r = lqgltr.simulate(plant, N=80, config=cfg, P0=7.0)
     same_run(r, lqgltr.simulate(plant, N=80, **dict(fields, P0=7.0)))
     assert r.config == dataclasses.replace(cfg, P0=7.0)
     mc = lqgltr.monte_carlo(plant, seeds=range(4), N=80, config=cfg)
     same_monte_carlo(mc, lqgltr.monte_carlo(plant, seeds=range(4), N=80, **fields))
     assert mc.config == cfg
-    mc = mimo.monte_carlo(plant, seeds=range(4), N=80, config=cfg, rho=2e-2)
-    same_monte_carlo(mc, mimo.monte_carlo(plant, seeds=range(4), N=80, **dict(fields, rho=2e-2)))
+    mc = lqgltr.monte_carlo(plant, seeds=range(4), N=80, config=cfg, rho=2e-2)
+    same_monte_carlo(mc, lqgltr.monte_carlo(plant, seeds=range(4), N=80, **dict(fields, rho=2e-2)))
     assert mc.config == dataclasses.replace(cfg, rho=2e-2)
 
 

@@ -56,8 +56,8 @@ CASES = [
     ("ctl-p-huge", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=mimo.MAX_CHANNELS + 1), IP),
     ("ctl-p-float", lambda: lqgltr.AdaptiveController("shift", 1.0, 2, p=2.0), IP),
     ("est-p0", lambda: lqgltr.Estimator(1, 1, p=0), IP),
-    ("sim-max-cond-small", lambda: mimo.simulate(QT, N=20, max_cond=0.5), IP),
-    ("sim-max-cond-nan", lambda: mimo.simulate(QT, N=20, max_cond=float("nan")), NF),
+    ("sim-max-cond-small", lambda: lqgltr.simulate(QT, N=20, max_cond=0.5), IP),
+    ("sim-max-cond-nan", lambda: lqgltr.simulate(QT, N=20, max_cond=float("nan")), NF),
     ("sim-hybrid", lambda: lqgltr.simulate(QT, N=20, form="continuous", continuous_impl="hybrid"), IP),
     ("sim-order-too-big", lambda: lqgltr.simulate(QT, N=20, order=40), IP),
     ("sim-window", lambda: lqgltr.simulate(QT, N=20, window=(5, 30)), IP),
@@ -163,7 +163,7 @@ def test_monte_carlo_seeds_at_and_above_2_63_are_kept_exactly():
 @pytest.mark.parametrize("signal", ["r", "load"])
 def test_the_dispatching_functions_pass_set_point_and_load_to_the_multivariable_loop(signal):
     a = lqgltr.simulate(QT, N=40, seed=2, **{signal: 0.5})
-    b = mimo.simulate(QT, N=40, seed=2, **{signal: [0.5, 0.5]})
+    b = lqgltr.simulate(QT, N=40, seed=2, **{signal: [0.5, 0.5]})
     assert a.y.tobytes() == b.y.tobytes() and a.u.tobytes() == b.u.tobytes()
     assert not np.array_equal(a.u, lqgltr.simulate(QT, N=40, seed=2).u)
     m = lqgltr.monte_carlo(QT, seeds=[2], N=40, **{signal: lambda t: 0.5})

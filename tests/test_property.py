@@ -268,7 +268,7 @@ def test_mimo_simulate_finite_or_typed(a, b, name, value):
     try:
         plant = lqgltr.mimo.MimoARMAX(a[None], b[None], Sigma=0.01, Ts=1.0)
         # lqgltr.simulate dispatches here; max_cond is this function's own keyword
-        r = lqgltr.mimo.simulate(plant, **kw)
+        r = lqgltr.simulate(plant, **kw)
     except DivergenceError as exc:
         r = exc.result
         assert not any(np.isnan(np.asarray(v)).any() for v in (r.var, r.ms, r.ms_u))

@@ -217,6 +217,7 @@ def simulate(
     offset: bool = UNSET.offset,
     r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
+    max_cond: Optional[float] = None,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
@@ -237,8 +238,15 @@ def simulate(
         SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
         A ``p × p`` plant (an :class:`lqgltr.mimo.MimoARMAX`, or a state space with
         ``p > 1`` inputs and outputs) runs the multivariable loop,
-        :func:`lqgltr.mimo.simulate`: the :class:`SimulationResult` then has ``y``,
-        ``u`` of shape ``(N, p)`` and ``var`` per channel (``docs/mimo.md``).
+        ``docs/mimo.md``: the :class:`SimulationResult` then has ``y``, ``u`` of shape
+        ``(N, p)``, ``theta`` ``(N, d, p)`` and statistics per channel, and the arguments
+        are read for ``p`` channels: ``order`` is ``n = na = nb`` of the matrix model
+        (``n p`` states), ``theta0`` is ``(d, p)`` (``d = p(2 order + nc)``, one more row
+        with the offset term), ``noise`` is ``(N, p)``, ``sigma2`` a scalar ``σ²``
+        (``σ² I``) or a ``(p, p)`` covariance (default ``0.1 I`` for state-space plants),
+        ``u_max`` clips every channel, ``r`` and ``load`` are a number (every channel),
+        ``p`` values, ``(N, p)`` or a function of ``t`` returning a number or ``p``
+        values, and the offset term is one constant per channel.
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
         Formulation of estimator and design (sections 3-6 of the paper); a
         :class:`~lqgltr.TimeBase` may carry ``Ts`` as well.
@@ -329,6 +337,9 @@ def simulate(
         Unmeasured load disturbance ``v[t]`` at the plant input (the plant gets
         ``u[t] + v[t]``; the estimator and ``u`` are the controller's own), given like
         ``r``. Default 0.
+    max_cond : float, optional
+        ``p × p`` plants: the bound on ``cond(HĜ)`` of the cheap-control design and on
+        ``cond(B̂(1))`` towards a set point (default ``1e4``); refused for one channel.
 
     Returns
     -------
@@ -346,8 +357,10 @@ def simulate(
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
-        return _mimo.simulate(**_mimo_keywords(locals()))
+        return _mimo._simulate(**_mimo_keywords(locals()))
     _check_plant(plant)
+    if max_cond is not None:
+        raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; a single-channel plant has none")
     cfg = run_config(config, given(locals()), _plant_ts(plant))
     N = _index("N", N)
     ref, ld = _signal("r", r, N), _signal("load", load, N)
@@ -409,6 +422,8 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
     sigma2 = kwargs.pop("sigma2", None)
     r, load = kwargs.pop("r", None), kwargs.pop("load", None)
+    if kwargs.pop("max_cond", None) is not None:
+        raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; a single-channel plant has none")
     unknown = set(kwargs) - set(FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
@@ -448,8 +463,9 @@ def monte_carlo(
     Parameters
     ----------
     plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
-        As in :func:`simulate`; a ``p × p`` plant runs :func:`lqgltr.mimo.monte_carlo`
-        (the :class:`MonteCarloResult` has ``var`` of shape ``(S, p)``).
+        As in :func:`simulate`; a ``p × p`` plant runs the multivariable loop (the
+        :class:`MonteCarloResult` has ``var`` of shape ``(S, p)``; ``max_cond`` as in
+        :func:`simulate`).
     seeds : int or iterable of int
         Non-negative seeds (an ``int`` ``n`` means ``range(n)``, as in
         :func:`lqgltr.sweep`), at most ``lqgltr.adaptive.MAX_SEEDS`` (``2**24``) of them; a range or a
@@ -487,7 +503,7 @@ def monte_carlo(
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
     if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
-        return _mimo.monte_carlo(plant, seeds, window, N=N, threads=threads, config=config,
+        return _mimo._monte_carlo(plant, seeds, window, N=N, threads=threads, config=config,
                                  **_mimo_keywords(kwargs))
     runs, seed_list, threads = _monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
     r = _core.monte_carlo(runs, seed_list, threads)

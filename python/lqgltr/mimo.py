@@ -36,7 +36,7 @@ sample).
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Optional, Union
+from typing import Any, Iterable, Optional
 
 import numpy as np
 import numpy.typing as npt
@@ -57,12 +57,11 @@ from ._validate import (
     _seed_values,
     _window,
 )
-from .config import DEFAULTS, FIELDS, UNSET, LoopConfig, controller_config, given, run_config
+from .config import DEFAULTS, FIELDS, LoopConfig, controller_config, given, run_config
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
 from .results import MonteCarloResult, SimulationResult
-from .timebase import TimeBase
 
 __all__ = [
     "MAX_CHANNELS",
@@ -70,9 +69,7 @@ __all__ = [
     "is_mimo",
     "mimo_delta_to_shift",
     "mimo_shift_to_delta",
-    "monte_carlo",
     "recovery_of_model",
-    "simulate",
 ]
 
 # ----------------------------------------------------------------------------
@@ -183,94 +180,15 @@ def _config(config: Optional[LoopConfig], settings: dict, plant: Any = None) -> 
     return cfg
 
 
-def simulate(
-    plant: Any,
-    form: Union[str, TimeBase] = UNSET.form,
-    Ts: Optional[float] = UNSET.Ts,
-    N: int = 300,
-    order: int = UNSET.order,
-    rho: Optional[float] = UNSET.rho,
-    seed: int = 0,
-    noise: Optional[np.ndarray] = None,
-    theta0: Optional[np.ndarray] = None,
-    P0: float = UNSET.P0,
-    forgetting: float = UNSET.forgetting,
-    *,
-    config: Optional[LoopConfig] = None,
-    method: str = UNSET.method,
-    nc: int = UNSET.nc,
-    mu: float = UNSET.mu,
-    window: Optional[tuple[int, int]] = None,
-    trajectories: bool = True,
-    decimate: int = 1,
-    u_max: Optional[float] = UNSET.u_max,
-    hg_min: float = UNSET.hg_min,
-    warmup: int = UNSET.warmup,
-    excitation: float = UNSET.excitation,
-    estimate: bool = UNSET.estimate,
-    continuous_impl: str = UNSET.continuous_impl,
-    nmp_rho: float = UNSET.nmp_rho,
-    sigma2: Optional[Any] = None,
-    substeps: int = 20,
-    max_cond: Optional[float] = None,
-    controller: str = UNSET.controller,
-    offset: bool = UNSET.offset,
-    r: Any = None,
-    load: Any = None,
-) -> SimulationResult:
-    """The adaptive LQG/LTR loop on a ``p × p`` plant for ``t = 1 … N`` (``lqgltr.simulate``
-    comes here for a multivariable plant).
-
-    The arguments are those of :func:`lqgltr.simulate` (``config`` and the settings that
-    replace its fields among them), read for ``p`` channels:
-    ``order`` is ``n = na = nb`` of the estimated matrix model (``n p`` states), ``theta0``
-    is ``(d, p)`` (``d = p(2 order + nc)``, one more row with the offset term), ``noise``
-    is ``(N, p)``, ``sigma2`` a scalar ``σ²`` (``σ² I``) or a ``(p, p)`` covariance
-    overriding the plant's ``Σe`` (default ``0.1 I`` for state-space plants), ``u_max``
-    clips every channel, ``controller="predictor"`` is the predictor-based law (16) on
-    ``p`` channels, and ``offset=True`` estimates one constant per channel
-    (``docs/tracking.md``).
-
-    Parameters
-    ----------
-    plant : MimoARMAX, DiscreteStateSpace or StateSpace
-        The true ``p × p`` system (a continuous one is sampled by ZOH at ``Ts`` with white
-        measurement noise).
-    config : LoopConfig, optional
-        The loop's settings, as in :func:`lqgltr.simulate`, with ``theta0=None`` (the
-        ``(d, p)`` initial estimate is the argument ``theta0``).
-    max_cond : float, optional
-        Bound on ``cond(HĜ)`` of the cheap-control design, and on ``cond(B̂(1))``
-        towards a set point (default ``1e4``).
-    r : float, (p,) or (N, p) array_like, or callable, optional
-        Set point ``r[t]``: a number (every channel), ``p`` values, ``N × p`` values, or
-        a function of the 1-based sample index ``t`` returning a number or ``p``
-        values. The law acts on the deviation from the current model's steady state for
-        ``y = r``; ``var``, ``mean`` and ``ms`` are then those of ``y − r``. Default:
-        the regulator.
-    load : float, (p,) or (N, p) array_like, or callable, optional
-        Unmeasured load disturbance ``v[t]`` at the plant input (the plant gets
-        ``u[t] + v[t]``), given like ``r``.
-    substeps : int
-        Unused: the hybrid simulation (``continuous_impl="hybrid"``) is SISO only.
-
-    Returns
-    -------
-    SimulationResult
-        ``y``, ``u`` of shape ``(N, p)``, ``theta`` ``(N, d, p)``, statistics per channel.
-
-    Raises
-    ------
-    ShapeError
-        Non-square plant, ``theta0`` / ``noise`` of the wrong shape.
-    InvalidParameterError, NonFiniteError
-        As :func:`lqgltr.simulate`; ``continuous_impl="hybrid"``; a ``config`` with a
-        ``theta0``; ``method="rpem"`` with the offset term.
-    DivergenceError
-        Some ``|y_i|`` or ``|u_i|`` exceeded 1e100 (``.result`` holds the run up to there).
-    """
-    del substeps
-    cfg = _config(config, given(locals()), plant)
+def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, seed: int = 0,
+              noise: Optional[np.ndarray] = None, theta0: Optional[np.ndarray] = None,
+              window: Optional[tuple[int, int]] = None, trajectories: bool = True, decimate: int = 1,
+              sigma2: Optional[Any] = None, substeps: int = 20, max_cond: Optional[float] = None, r: Any = None,
+              load: Any = None, **settings: Any) -> SimulationResult:
+    """:func:`lqgltr.simulate` on a ``p × p`` plant (its arguments, read for ``p``
+    channels; ``settings``: the :class:`LoopConfig` fields given)."""
+    del substeps  # the hybrid simulation is single-channel; continuous_impl='hybrid' is refused
+    cfg = _config(config, settings, plant)
     pd, S, p = _plant_arg(plant, cfg.Ts, sigma2)
     th0 = _theta0(theta0, p, cfg)
     mc = _max_cond(max_cond)
@@ -295,14 +213,11 @@ def simulate(
     return result
 
 
-def monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[tuple[int, int]] = None, *,
-                N: int = 300, threads: Optional[int] = None, config: Optional[LoopConfig] = None,
-                **kwargs: Any) -> MonteCarloResult:
-    """:func:`simulate` for every seed, in parallel (``lqgltr.monte_carlo`` comes here for a
-    multivariable plant); thread-count independent.  Keywords: those of :func:`simulate`
-    (``config``, the set point ``r`` and the load ``load`` among them) except ``noise``,
-    ``trajectories``, ``decimate``, ``seed``, ``substeps``; the result's ``config`` is the
-    runs' :class:`LoopConfig`."""
+def _monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional[tuple[int, int]] = None, *,
+                 N: int = 300, threads: Optional[int] = None, config: Optional[LoopConfig] = None,
+                 **kwargs: Any) -> MonteCarloResult:
+    """:func:`lqgltr.monte_carlo` on a ``p × p`` plant (its keywords, read for ``p``
+    channels)."""
     kwargs = dict(kwargs)
     for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
         if bad in kwargs:
