@@ -299,6 +299,16 @@ def _window(window: Optional[tuple[int, int]], N: int) -> tuple[int, int]:
 _MAX_SEEDS = 2**24
 
 
+def _evaluated(name: str, f: Any, N: int) -> list:
+    """The values of a set point or load given as a function of the 1-based sample index,
+    ``f(1) … f(N)``; an exception in the user's function is an ``InvalidParameterError``
+    that names the argument."""
+    try:
+        return [f(t) for t in range(1, N + 1)]
+    except Exception as exc:  # the user's function: say which argument it was
+        raise InvalidParameterError(f"{name}(t) raised {type(exc).__name__}: {exc}") from exc
+
+
 def _range_len(r: range) -> int:
     """``len(r)`` without its ``sys.maxsize`` limit (``len(range(2**64))`` overflows)."""
     return max(0, (r.stop - r.start + r.step - (1 if r.step > 0 else -1)) // r.step)

@@ -76,7 +76,7 @@ import numpy.typing as npt
 
 from . import _control_system, _core
 from . import mimo as _mimo
-from ._validate import _MAX_SEEDS, _index, _real, _real_array, _seed_values, _window
+from ._validate import _MAX_SEEDS, _evaluated, _index, _real, _real_array, _seed_values, _window
 from ._validate import _nonneg_scalar as _nonneg
 from .config import (
     FIELDS,
@@ -174,11 +174,7 @@ def _signal(name: str, v: Any, N: int) -> Union[None, float, np.ndarray]:
     if v is None:
         return None
     if callable(v):
-        try:
-            vals = [v(t) for t in range(1, N + 1)]
-        except Exception as exc:  # the user's function: say which argument it was
-            raise InvalidParameterError(f"{name}(t) raised {type(exc).__name__}: {exc}") from exc
-        return _real_array(f"{name}(t)", vals, ndim=1)
+        return _real_array(f"{name}(t)", _evaluated(name, v, N), ndim=1)
     if isinstance(v, np.ndarray) and v.ndim == 0 or isinstance(v, (numbers.Real, np.generic)):
         return _real(name, v)
     return _real_array(name, v, ndim=1)

@@ -51,6 +51,7 @@ from ._mimo_model import (
     mimo_shift_to_delta,
 )
 from ._validate import (
+    _evaluated,
     _index,
     _real,
     _real_array,
@@ -137,12 +138,8 @@ def _channels(name: str, v: Any, N: int, p: int) -> Optional[np.ndarray]:
     if v is None:
         return None
     if callable(v):
-        try:
-            vals = [v(t) for t in range(1, N + 1)]
-        except Exception as exc:  # the user's function: say which argument it was
-            raise InvalidParameterError(f"{name}(t) raised {type(exc).__name__}: {exc}") from exc
         out = np.empty((N, p))
-        for t, val in enumerate(vals, start=1):
+        for t, val in enumerate(_evaluated(name, v, N), start=1):
             row = _real_array(f"{name}({t})", val)
             if row.ndim == 0:  # a number: every channel
                 out[t - 1] = float(row)

@@ -23,6 +23,13 @@ __all__ = ["MonteCarloResult", "SimulationResult"]
 Statistic = Union[float, np.ndarray]
 
 
+def _head(name: str, p: int, safeguards: dict) -> tuple[str, str]:
+    """The start of a result's ``repr`` (``"SimulationResult(p=2, "``) and its safeguards
+    that acted."""
+    events = {k: v for k, v in safeguards.items() if v}
+    return f"{name}({'' if p == 1 else f'p={p}, '}", f"safeguards={events or 'none'})"
+
+
 def _shown(v: Any) -> str:
     """A statistic for a ``repr``: ``0.1`` or ``[0.1, 0.2]``."""
     a = np.asarray(v, dtype=float)
@@ -123,11 +130,9 @@ class SimulationResult:
 
     def __repr__(self) -> str:
         # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
-        events = {k: v for k, v in self.safeguards.items() if v}
-        chans = "" if self.p == 1 else f"p={self.p}, "
-        return (f"SimulationResult({chans}N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
-                f"var={_shown(self.var)}, ms={_shown(self.ms)}, ms_u={_shown(self.ms_u)}, "
-                f"safeguards={events or 'none'})")
+        head, tail = _head("SimulationResult", self.p, self.safeguards)
+        return (f"{head}N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
+                f"var={_shown(self.var)}, ms={_shown(self.ms)}, ms_u={_shown(self.ms_u)}, {tail}")
 
 
 @dataclass(frozen=True)
@@ -175,11 +180,10 @@ class MonteCarloResult:
     p: int = 1
 
     def __repr__(self) -> str:
-        events = {k: v for k, v in self.safeguards.items() if v}
-        chans = "" if self.p == 1 else f"p={self.p}, "
-        return (f"MonteCarloResult({chans}{len(self.seeds)} seeds, N={self.N}, window={tuple(self.window)}, "
+        head, tail = _head("MonteCarloResult", self.p, self.safeguards)
+        return (f"{head}{len(self.seeds)} seeds, N={self.N}, window={tuple(self.window)}, "
                 f"var median {_shown(self.var_median)} (IQR {_shown(self.var_iqr)}), "
-                f"{int(np.count_nonzero(self.diverged))} diverged, safeguards={events or 'none'})")
+                f"{int(np.count_nonzero(self.diverged))} diverged, {tail}")
 
     @staticmethod
     def _percentile(xs: np.ndarray, p: float) -> float:
