@@ -147,9 +147,8 @@ class Estimator(_core.Estimator):
     Attributes
     ----------
     theta : (d,) ndarray, or (d, p) for p > 1
-        Current estimate (a copy).
-    p : int
-    orders : (na, nb, nc)
+        Current estimate (a copy). The number of channels is ``p``, the orders
+        ``orders = (na, nb, nc)``.
     P : (d, d) ndarray
         Current covariance ``U D U^T``.
     n_skipped : int
