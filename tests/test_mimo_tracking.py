@@ -255,3 +255,23 @@ def test_bad_set_points_raise_typed_errors_elsewhere():
         ctl.step([0.1, 0.0], r=[1.0, 2.0, 3.0])
     with pytest.raises(lqgltr.InvalidParameterError):
         ctl.step([0.1, 0.0], r="1")
+
+
+def test_a_design_held_when_the_set_point_first_comes_tracks_it():
+    # a controller that was a regulator enters set-point mode at t = 20 in a sample whose
+    # redesign is refused (a non-finite estimate injected): the held design, accepted as a
+    # regulator's, must still give the set point's steady state. The same controller in
+    # set-point mode from the start (a set point of 1e-300 before t = 20) is the reference.
+    plant = _plant()
+    th = _mimo_model._join_theta(plant.A, plant.B, np.zeros((0, 2, 2)))
+    kw = dict(form="shift", Ts=TS, order=2, p=2, estimate=False, theta0=th, warmup=0, rho=1e-2)
+    late, early = lqgltr.AdaptiveController(**kw), lqgltr.AdaptiveController(**kw)
+    nan = np.full((8, 2), np.nan)
+    for t, y in enumerate(np.random.default_rng(1).normal(0.0, 0.1, (30, 2))):
+        if t == 20:
+            late._inject_theta(nan)
+            early._inject_theta(nan)
+        ua = late.step(y, r=[1.0, -0.5] if t >= 20 else None)
+        ub = early.step(y, r=[1.0, -0.5] if t >= 20 else [1e-300, 0.0])
+        np.testing.assert_allclose(ua, ub, rtol=1e-9, atol=1e-12)
+    assert late.safeguards["nonfinite_estimate"] == 1 and late.tracking

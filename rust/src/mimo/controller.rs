@@ -434,8 +434,29 @@ impl MimoController {
     /// the offset term it is in that mode from the start.
     pub fn step_reference(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
         assert_eq!(r.len(), self.p, "r must have p entries");
-        self.tracking = true;
+        if !self.tracking {
+            self.enter_tracking();
+        }
         self.step_sizes::<true>(y, r, u)
+    }
+
+    /// Set-point mode from now on. The current design, accepted as a regulator's, gets
+    /// the inverse of its `B̂(1)` that the steady state needs (the redesign computes it
+    /// for every candidate from here on), so that a design held at the switch tracks
+    /// too. A singular `B̂(1)` leaves zeros (`u_ss = 0`: the held design regulates
+    /// without the set point's input until a design that passes the `B̂(1)` rule is
+    /// accepted), so that the state stays finite.
+    #[cold]
+    fn enter_tracking(&mut self) {
+        self.tracking = true;
+        let p = self.p;
+        let delta_ts = self.cfg.base.form.delta_ts(self.cfg.base.ts);
+        let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+        let d = &mut self.design;
+        d.steady_input_matrix(delta_ts, &mut m[..p * p]);
+        if !design::invert(&m[..p * p], p, &mut d.b1inv) {
+            d.b1inv.fill(0.0);
+        }
     }
 
     /// `true` in set-point mode (the offset term, or after [`Self::step_reference`]).
