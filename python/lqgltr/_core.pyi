@@ -84,7 +84,6 @@ __all__ = [
     "care",
     "kalman_gains",
     "Estimator",
-    "estimate_batch",
     "shift_to_delta",
     "delta_to_shift",
     "LOOP_MAX_ORDER",
@@ -199,22 +198,6 @@ class Estimator:
     @property
     def max_trace(self) -> float:
         """The bound on tr P against wind-up."""
-
-def estimate_batch(
-    y: _F64,
-    u: _F64,
-    na: int,
-    nb: int,
-    nc: int,
-    method: str,
-    form: _Form,
-    ts: Optional[float],
-    forgetting: float,
-    p0: Union[float, _F64],
-    theta0: Optional[_F64],
-    max_trace: Optional[float] = None,
-) -> _F64:
-    """Estimate history (N, na + nb + nc) over a record."""
 
 def shift_to_delta(a: _F64, b: _F64, c: _F64, ts: float) -> Tuple[_F64, _F64, _F64]:
     """Eq. (42), each polynomial with its own order: (alpha, beta, gamma); ts > 0."""

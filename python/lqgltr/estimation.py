@@ -354,10 +354,9 @@ def estimate(
     >>> np.round(lqgltr.estimate(y, u, 2, 2)[-1], 1)
     array([-1.5,  0.7,  1. ,  0.5])
     """
-    args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace)
-    y = _real_array("y", y, ndim=1)
-    u = _real_array("u", u, ndim=1)
-    return _core.estimate_batch(y, u, *args)
+    est = Estimator(na, nb, nc, method=method, form=form, Ts=Ts, forgetting=forgetting, P0=P0, theta0=theta0,
+                    max_trace=max_trace)
+    return est.run(_real_array("y", y, ndim=1), _real_array("u", u, ndim=1))
 
 
 def _poly(x: ArrayLike, name: str) -> np.ndarray:

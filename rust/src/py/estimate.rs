@@ -1,9 +1,10 @@
-//! Bindings for `estimate`: the streaming `Estimator` class of any number of channels,
-//! the batch `estimate_batch`, and the shift ↔ delta map of eq. (42) (`poly`).
+//! Bindings for `estimate`: the streaming `Estimator` class of any number of channels
+//! (its `run` over a record is `lqgltr.estimate`), and the shift ↔ delta map of eq. (42)
+//! (`poly`).
 //! Validation lives in the core (`Estimator::with_prior`, `estimate_record`); this file
 //! only extracts.
 
-use numpy::ndarray::{Array2, Array3};
+use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyFloat, PyInt};
@@ -312,37 +313,6 @@ pub(crate) fn form_name(form: Form) -> (&'static str, Option<f64>) {
     }
 }
 
-/// Batch estimation: returns the (N, d) estimate history. The loop runs without the
-/// GIL and comes back for it every 2²⁰ samples to check for Ctrl-C.
-#[pyfunction]
-#[pyo3(signature = (y, u, na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None))]
-#[allow(clippy::too_many_arguments)]
-fn estimate_batch<'py>(
-    py: Python<'py>,
-    y: PyReadonlyArray1<'py, f64>,
-    u: PyReadonlyArray1<'py, f64>,
-    na: usize,
-    nb: usize,
-    nc: usize,
-    method: Method,
-    form: TimeBaseArg,
-    ts: Option<f64>,
-    forgetting: f64,
-    p0: PriorArg<'py>,
-    theta0: Option<PyReadonlyArray1<'py, f64>>,
-    max_trace: Option<f64>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let mut est = build(Orders::siso(na, nb, nc), method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
-    let (yv, uv) = (vec1(&y), vec1(&u));
-    let d = est.theta().len();
-    let out = py.detach(|| {
-        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        estimate_record(&mut est, &yv, &uv, &[0.0], &mut check)
-    })?;
-    let arr = Array2::from_shape_vec((yv.len(), d), out).map_err(|e| Error::Shape(e.to_string()))?;
-    Ok(arr.into_pyarray(py))
-}
-
 fn vecs<'py>(
     py: Python<'py>,
     t: (Vec<f64>, Vec<f64>, Vec<f64>),
@@ -374,7 +344,6 @@ fn py_delta_to_shift<'py>(
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEstimator>()?;
-    m.add_function(wrap_pyfunction!(estimate_batch, m)?)?;
     m.add_function(wrap_pyfunction!(py_shift_to_delta, m)?)?;
     m.add_function(wrap_pyfunction!(py_delta_to_shift, m)?)?;
     Ok(())
