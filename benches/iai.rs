@@ -128,24 +128,26 @@ fn controller_setup(form: Formulation, rho: f64) -> (Controller, Vec<f64>) {
         }
     });
     let mut ctl = Controller::new(cfg, 1).unwrap();
-    ctl.step(0.0);
+    ctl.step(&[0.0], &mut [0.0]);
     let mut rng = Rng::new(9);
     (ctl, (0..SAMPLES).map(|_| 0.3 * rng.normal()).collect())
 }
 
 fn controller_update_design_fixed_theta_x1000(input: (Controller, Vec<f64>)) -> f64 {
     let (mut ctl, ys) = input;
+    let mut probe = [0.0];
     for y in ys {
-        black_box(ctl.update_design(black_box(y)));
+        black_box(ctl.update_design(&[black_box(y)], &mut probe));
     }
     ctl.control_gain()[0]
 }
 
 fn controller_step_fixed_theta_x1000(input: (Controller, Vec<f64>)) -> f64 {
     let (mut ctl, ys) = input;
-    let mut s = 0.0;
+    let (mut s, mut u) = (0.0, [0.0]);
     for y in ys {
-        s += ctl.step(black_box(y));
+        ctl.step(&[black_box(y)], &mut u);
+        s += u[0];
     }
     s
 }

@@ -12,7 +12,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{Config, Formulation, RecordSpec};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoExogenous, MimoNoise};
+use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoExogenous, MimoNoise};
 use nalgebra::DMatrix;
 
 // lqgltr.quadtank.arx_plant("P-", Ts=5.0): A1, A2, B1, B2 (row-major), full precision
@@ -43,7 +43,7 @@ fn per_sample(c: &mut Criterion) {
     ] {
         let mut base = Config::new(form, 5.0, 2);
         base.rho = rho;
-        let cfg = MimoConfig::new(base, 2);
+        let cfg = base.with_channels(2);
         let mut seed = 0u64;
         g.bench_function(BenchmarkId::new(name, SAMPLES), |b| {
             b.iter(|| {

@@ -4,7 +4,7 @@
 //! Instructions per sample: run under `valgrind --tool=callgrind` with two sample counts
 //! and divide the difference of the totals by the difference of the counts.
 use lqgltr::adaptive::{Config, Formulation, RecordSpec};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoConfig, MimoExogenous, MimoNoise};
+use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoExogenous, MimoNoise};
 
 fn main() {
     let form = match std::env::args().nth(1).as_deref() {
@@ -24,7 +24,7 @@ fn main() {
     if let Some(rho) = std::env::args().nth(3) {
         base.rho = rho.parse().expect("rho must be a number");
     }
-    let cfg = MimoConfig::new(base, 2);
+    let cfg = base.with_channels(2);
     let chol = [0.1, 0.0, 0.02, 0.08];
     let t0 = std::time::Instant::now();
     let r = simulate(&mut p, &cfg, n, MimoNoise::Seeded { seed: 1, chol: &chol }, MimoExogenous::NONE, (n / 2, n),

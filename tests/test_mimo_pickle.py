@@ -185,9 +185,10 @@ def test_state_of_another_kind_or_configuration_is_refused():
                           _controller(dict(form="delta", Ts=5.0, order=2)),
                           _controller(dict(form="shift", Ts=5.0, order=2, max_cond=10.0)),
                           _controller(dict(form="shift", Ts=5.0, order=2, theta0=np.ones((8, 2)))),
-                          lqgltr.AdaptiveController("shift", 5.0, 1, p=3)],
-        "kind": [lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2), lqgltr.Estimator(2, 2),
-                 lqgltr.Estimator(2, 2, p=2)],
+                          lqgltr.AdaptiveController("shift", 5.0, 1, p=3),
+                          # one controller type for every p: a single channel's is another configuration
+                          lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2)],
+        "kind": [lqgltr.Estimator(2, 2), lqgltr.Estimator(2, 2, p=2)],
     }
     for why, targets in misfits.items():
         for target in targets:
@@ -195,9 +196,10 @@ def test_state_of_another_kind_or_configuration_is_refused():
             with pytest.raises(InvalidParameterError, match=why):
                 target._setstate(blob)
             assert target._getstate() == before
-    # the single-channel blobs, and the estimator's, do not go into a multivariable controller
-    for other in (lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2), lqgltr.Estimator(2, 2),
-                  lqgltr.Estimator(2, 2, p=2)):
+    # a single channel's controller is another configuration; the estimators' blobs are another kind
+    with pytest.raises(InvalidParameterError, match="configuration"):
+        a._setstate(lqgltr.AdaptiveController(form="shift", Ts=5.0, order=2)._getstate())
+    for other in (lqgltr.Estimator(2, 2), lqgltr.Estimator(2, 2, p=2)):
         with pytest.raises(InvalidParameterError, match="kind"):
             a._setstate(other._getstate())
     # an estimator of other channels, orders, method or form

@@ -149,17 +149,17 @@ def _framed(version: int, kind: int, payload: bytes) -> bytes:
     return head + struct.pack("<Q", _fnv1a(head))
 
 
-@pytest.mark.parametrize("version", [1, 2, 3, 4])
+@pytest.mark.parametrize("version", [1, 2, 3, 4, 5])
 def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
 
     objects = [lqgltr.AdaptiveController(form="shift", order=2), lqgltr.Estimator(2, 2),
                lqgltr.AdaptiveController("shift", 5.0, 1, p=2), lqgltr.Estimator(2, 2, p=2)]
-    # kinds: controller 1, estimator 2 (any number of channels), p x p controller 3
-    for kind, obj in zip([1, 2, 3, 2], objects):
+    # kinds: controller 1 and estimator 2, for any number of channels
+    for kind, obj in zip([1, 2, 1, 2], objects):
         blob = obj._getstate()
-        assert blob[8:11] == struct.pack("<HB", 5, kind) and _framed(5, kind, blob[19:-8]) == blob
+        assert blob[8:11] == struct.pack("<HB", 6, kind) and _framed(6, kind, blob[19:-8]) == blob
         old = _framed(version, kind, blob[19:-8])  # a well-formed frame of the earlier version
-        with pytest.raises(InvalidParameterError, match=rf"version {version}, this lqgltr reads version 5"):
+        with pytest.raises(InvalidParameterError, match=rf"version {version}, this lqgltr reads version 6"):
             obj._setstate(old)
         assert obj._getstate() == blob
 

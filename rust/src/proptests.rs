@@ -6,6 +6,7 @@
 //! Budget: proptest's default 256 cases per property in `cargo test`; by hand
 //! `PROPTEST_CASES=100000 cargo test --release prop_` for a long run.
 
+use crate::adaptive::SingleChannel;
 use nalgebra::DMatrix;
 use proptest::prelude::*;
 
@@ -189,7 +190,7 @@ proptest! {
         if let Ok(mut ctl) = Controller::new(cfg.clone(), 1) {
             let len = ctl.state_len();
             for y in ys {
-                let u = ctl.step(y);
+                let u = ctl.step1(y);
                 prop_assert!(u.is_finite(), "u = {u} for y = {y}");
             }
             // whatever the run did, its state has the length of a fresh one and is taken back
@@ -197,7 +198,7 @@ proptest! {
             prop_assert_eq!(s.len(), len);
             let mut back = Controller::new(cfg, 2).unwrap();
             back.set_state(&s).unwrap();
-            prop_assert_eq!(back.step(0.1).to_bits(), ctl.step(0.1).to_bits());
+            prop_assert_eq!(back.step1(0.1).to_bits(), ctl.step1(0.1).to_bits());
         }
     }
 
@@ -205,6 +206,5 @@ proptest! {
     fn prop_state_decode_of_any_bytes_is_an_error_not_a_panic(bytes in prop::collection::vec(any::<u8>(), 0..4096)) {
         prop_assert!(state::decode::<Controller>(state::Kind::Controller, &bytes).is_err());
         prop_assert!(state::decode::<Estimator>(state::Kind::Estimator, &bytes).is_err());
-        prop_assert!(state::decode::<crate::mimo::MimoController>(state::Kind::MimoController, &bytes).is_err());
     }
 }

@@ -10,7 +10,7 @@
 
 /// The warm-up probing input of a controller started with seed `s` comes from
 /// `Rng::new(s ^ PROBE_SEED_XOR)`, a stream apart from the plant noise of the same seed
-/// (the single-channel and p × p controllers, and the Monte Carlo lanes).
+/// (the controller of every `p`, and the Monte Carlo lanes).
 pub(crate) const PROBE_SEED_XOR: u64 = 0x05EE_D0F9_B0BE;
 
 /// xoshiro256++ generator with a cached second normal deviate.

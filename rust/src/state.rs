@@ -1,5 +1,4 @@
-//! Versioned state of the core's stateful objects ([`Controller`], [`Estimator`],
-//! [`MimoController`]): what Python's pickling stores, and the numeric
+//! Versioned state of the core's stateful objects ([`Controller`], [`Estimator`]): what Python's pickling stores, and the numeric
 //! state vector of python-control's `NonlinearIOSystem` (`lqgltr.AdaptiveController.to_control`),
 //! so that a restored object continues bit for bit.
 //!
@@ -14,7 +13,7 @@
 //!   |---|---|
 //!   | 8 | magic `LQGLTRS\0` |
 //!   | 2 | format version ([`VERSION`], little-endian) |
-//!   | 1 | kind (1 = controller, 2 = estimator, 3 = multivariable controller) |
+//!   | 1 | kind (1 = controller, 2 = estimator) |
 //!   | 8 | payload length |
 //!   | n | payload (postcard) |
 //!   | 8 | FNV-1a 64 checksum of everything before it |
@@ -43,7 +42,6 @@
 //!
 //! [`Controller`]: crate::adaptive::Controller
 //! [`Estimator`]: crate::estimate::Estimator
-//! [`MimoController`]: crate::mimo::MimoController
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -51,12 +49,13 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (5: the `p × p` controller carries
+/// Format version of the blob and of the flat vector (6: one controller for every number
+/// of channels, its configuration carrying `p` and `max_cond`; 5: the `p × p` controller carries
 /// the set point's steady state, the offset term and the predictor law; 4: one estimator
 /// for any number of channels, which carries its model structure; 3: the `postcard`
 /// payload and the flat vector from the same derive; 2: the estimators carry their data
 /// limit).
-pub const VERSION: u16 = 5;
+pub const VERSION: u16 = 6;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
 
@@ -71,8 +70,6 @@ pub const FLAT_HEADER: usize = 3;
 pub enum Kind {
     Controller = 1,
     Estimator = 2,
-    /// [`crate::mimo::MimoController`].
-    MimoController = 3,
 }
 
 impl Kind {
@@ -81,7 +78,6 @@ impl Kind {
         match self {
             Kind::Controller => "controller",
             Kind::Estimator => "estimator",
-            Kind::MimoController => "multivariable controller",
         }
     }
 }
@@ -368,36 +364,6 @@ pub(crate) mod dmat {
     }
 }
 
-/// `serde` for `DVector<f64>` as [`dmat`]: the data, then the length.
-pub(crate) mod dvec {
-    use nalgebra::DVector;
-    use serde::de::Error as _;
-    use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
-    #[derive(Serialize)]
-    struct Out<'a> {
-        data: &'a [f64],
-        nrows: usize,
-    }
-
-    #[derive(Deserialize)]
-    struct In {
-        data: Vec<f64>,
-        nrows: usize,
-    }
-
-    pub(crate) fn serialize<S: Serializer>(v: &DVector<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
-        Out { data: v.as_slice(), nrows: v.nrows() }.serialize(s)
-    }
-
-    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<DVector<f64>, D::Error> {
-        let In { data, nrows: r } = In::deserialize(d)?;
-        if r != data.len() {
-            return Err(D::Error::custom(format!("a vector of {r} with {} entries", data.len())));
-        }
-        Ok(DVector::from_vec(data))
-    }
-}
 
 /// `serde` for an `Option<f64>` that comes and goes during a run (the probing
 /// generator's cached normal deviate): a presence flag and the value (0 when absent),

@@ -178,12 +178,19 @@ pub struct Config {
     pub forgetting: f64,
     /// Initial covariance `P0 = p0 I`.
     pub p0: f64,
-    /// Initial estimate, in the estimator's parametrisation (zeros when `None`).
+    /// The number of channels `p` (inputs = outputs; 1: the paper's single-channel loop).
+    pub p: usize,
+    /// Initial estimate `Θ0`, in the estimator's parametrisation (`d × p`, column after
+    /// column, `d = p (2n + nc)` plus the offset term; for `p = 1` the vector `θ0`);
+    /// zeros when `None`.
     pub theta0: Option<Vec<f64>>,
     /// `false`: keep `θ̂ = θ0` for the whole run (non-adaptive controller).
     pub estimate: bool,
-    /// Threshold on `|h g|` in shift units (`|b̂1|`).
+    /// Threshold on `|h g|` in shift units (`|b̂1|`; `σ_min(HG)` for `p > 1`).
     pub hg_min: f64,
+    /// `p > 1`: the cheap-control design is refused (`small_hg`) when
+    /// `cond(HG) > max_cond` (besides `σ_min(HG) < hg_min`); no effect for `p = 1`.
+    pub max_cond: f64,
     /// Shift/delta with `ρ = 0`: when the estimated zeros are outside the stability
     /// region, design with the LQ gain for `ρ = nmp_rho` instead (it does not cancel
     /// them); `0` refuses the design and holds the last good one. Default `1e-4`: on
@@ -215,12 +222,15 @@ impl Config {
     pub const DEFAULT_TS: f64 = 1.0;
     /// The model order of [`Config::default`]: the paper's 2nd-order model (section 7).
     pub const DEFAULT_ORDER: usize = 2;
+    /// The `max_cond` of [`Config::new`].
+    pub const DEFAULT_MAX_COND: f64 = 1e4;
 
     /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
     /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
     /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, no saturation, `warmup = 10` samples of
     /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`],
-    /// the filter-based control law [`ControlLaw::Filter`], no offset term.
+    /// the filter-based control law [`ControlLaw::Filter`], no offset term, one channel
+    /// (`max_cond = 1e4` for more).
     pub fn new(form: Formulation, ts: f64, order: usize) -> Self {
         Config {
             form,
@@ -232,9 +242,11 @@ impl Config {
             mu: 1.0,
             forgetting: 1.0,
             p0: 100.0,
+            p: 1,
             theta0: None,
             estimate: true,
             hg_min: 1e-4,
+            max_cond: Self::DEFAULT_MAX_COND,
             nmp_rho: 1e-4,
             u_max: None,
             warmup: 10,
@@ -245,15 +257,32 @@ impl Config {
         }
     }
 
-    /// Number of estimated parameters: `2 n + nc`, plus one for the offset term.
+    /// The same configuration for `p` channels.
+    pub fn with_channels(self, p: usize) -> Self {
+        Config { p, ..self }
+    }
+
+    /// The estimated model's orders: `p` channels, `na = nb = n`, `nc`, the offset term.
+    pub fn orders(&self) -> estimate::Orders {
+        estimate::Orders::channels(self.p, self.order, self.order, self.nc).with_offset(self.offset)
+    }
+
+    /// Regressor length `d = p (2n + nc)`, plus 1 with the offset term.
+    pub fn d(&self) -> usize {
+        self.orders().d()
+    }
+
+    /// Number of estimated parameters, `d p` (`2 n + nc`, plus one for the offset
+    /// term, for one channel).
     pub fn n_params(&self) -> usize {
-        2 * self.order + self.nc + usize::from(self.offset)
+        self.d() * self.p
     }
 
     /// Check what every value means (ranges, finiteness, consistency); the one check of
     /// a configuration. Errors: `NonFinite` for NaN/infinity, `InvalidValue` for values
     /// out of range, `Shape` for a `theta0` of the wrong length.
     pub fn validate(&self) -> Result<()> {
+        crate::mimo::model::check_channels(self.p)?;
         positive("Ts", self.ts)?;
         if self.order == 0 || self.order > MAX_ORDER {
             return Err(Error::InvalidValue(format!(
@@ -295,13 +324,38 @@ impl Config {
                     .into(),
             ));
         }
+        if self.order * self.p > MAX_ORDER {
+            return Err(Error::InvalidValue(format!(
+                "order × p = {} × {} exceeds the largest design state dimension {MAX_ORDER}",
+                self.order, self.p
+            )));
+        }
+        if self.p > 1 && self.continuous_impl == ContinuousImpl::Hybrid {
+            return Err(Error::InvalidValue(
+                "continuous_impl='hybrid' is not available for multivariable plants; use 'zoh-direct' or 'zoh'".into(),
+            ));
+        }
+        finite("max_cond", self.max_cond)?;
+        if !(self.max_cond >= 1.0) {
+            return Err(Error::InvalidValue(format!("max_cond must be >= 1, got {}", self.max_cond)));
+        }
         if let Some(t0) = &self.theta0 {
             if t0.len() != self.n_params() {
-                return Err(Error::Shape(format!(
-                    "theta0 has {} entries, the model has {} parameters (2*order + nc + offset)",
-                    t0.len(),
-                    self.n_params()
-                )));
+                return Err(Error::Shape(if self.p == 1 {
+                    format!(
+                        "theta0 has {} entries, the model has {} parameters (2*order + nc + offset)",
+                        t0.len(),
+                        self.n_params()
+                    )
+                } else {
+                    format!(
+                        "theta0 has {} entries, the model has d × p = {} × {} = {} parameters (d = p(2 order + nc) + offset)",
+                        t0.len(),
+                        self.d(),
+                        self.p,
+                        self.n_params()
+                    )
+                }));
             }
             if t0.iter().any(|v| !v.is_finite()) {
                 return Err(Error::NonFinite("theta0 contains NaN or infinity".into()));

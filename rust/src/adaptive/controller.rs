@@ -1,13 +1,17 @@
-//! The adaptive controller: estimator + certainty-equivalence redesign + filter (or
-//! compensator) + control law, one sample at a time (`docs/conventions.md`, "The
-//! adaptive loop (section 6): one sample").
+//! The adaptive controller, for every number of channels `p` (`docs/conventions.md`,
+//! "The adaptive loop (section 6): one sample"; `docs/mimo.md`): common-regressor
+//! estimator + certainty-equivalence redesign + filter (or compensator) + control law,
+//! one sample at a time. The single-channel loop of the paper is `p = 1`: the same code,
+//! with the plant size a compile-time constant for the common sizes and the design
+//! steps specialised for `p = 1` ([`super::design::single`]).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
-use super::design::{self, by_order, Design, LoopWorkspace, Warm, ZeroWorkspace};
+use super::design::{block, by_order, single, Design, Warm};
 use super::safeguard::{self, Redesign};
-use crate::estimate::{Estimator, Orders};
+use crate::estimate::{split_theta, Estimator};
+use crate::mimo::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::poly;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -49,38 +53,98 @@ pub fn saturate(u: f64, u_max: Option<f64>) -> (f64, bool) {
     }
 }
 
-/// How the current design runs (fixed by the formulation at construction).
+/// The gains of the current continuous design of a single-channel controller, as
+/// [`Controller::continuous_gains`] returns them: the delta model `A` (first column
+/// `fcol`), `B = g`, and the compensator (31) gains `Kc` (33) and `Kf` (36).
+#[derive(Clone, Copy, Debug)]
+pub struct ContinuousGains<'a> {
+    pub fcol: &'a [f64],
+    pub g: &'a [f64],
+    pub kc: &'a [f64],
+    pub kf: &'a [f64],
+}
+
+/// `(p, n)`, passed by value into `#[inline(always)]` code: [`Controller::step`]
+/// passes literals for the common sizes, so every loop bound is a compile-time constant
+/// there, and the run-time values otherwise (one implementation).
+#[derive(Clone, Copy, Debug)]
+struct CDims {
+    p: usize,
+    n: usize,
+}
+
+/// `$fast` with `$o` bound to the controller's [`CDims`] as literals for the common
+/// sizes (each a copy with constant loop bounds), `$general` otherwise.
+macro_rules! with_dims {
+    ($c:ident, $o:ident => $fast:expr, $general:expr) => {
+        match ($c.p, $c.n) {
+            (1, 1) => { let $o = CDims { p: 1, n: 1 }; $fast }
+            (1, 2) => { let $o = CDims { p: 1, n: 2 }; $fast }
+            (1, 3) => { let $o = CDims { p: 1, n: 3 }; $fast }
+            (1, 4) => { let $o = CDims { p: 1, n: 4 }; $fast }
+            (2, 1) => { let $o = CDims { p: 2, n: 1 }; $fast }
+            (2, 2) => { let $o = CDims { p: 2, n: 2 }; $fast }
+            (2, 3) => { let $o = CDims { p: 2, n: 3 }; $fast }
+            (3, 2) => { let $o = CDims { p: 3, n: 2 }; $fast }
+            _ => $general,
+        }
+    };
+}
+
+/// How the current design runs (fixed by the formulation and the control law).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[derive(serde::Serialize, serde::Deserialize)]
 enum Law {
-    /// Shift / delta: the Kalman filter in `m = F x̂[t|t]` form and `u = L m`
-    /// (`delta_ts` as [`Formulation::delta_ts`]).
+    /// Shift / delta: the Kalman filter, `m = F x̂[t|t]`, `u = L m` (11)/(20).
     Filter { delta_ts: Option<f64> },
     /// Shift / delta, the predictor-based law (16): `m = F x̂[t|t-1]`, `u = L m`, then
-    /// `x̂[t+1|t] = m + g u + kp ỹ` (3), (22).
+    /// `x̂[t+1|t] = m + G u + Kp ỹ` (3), (22).
     Predictor { delta_ts: Option<f64> },
-    /// Continuous: the ZOH of the compensator (31); `u[t] = Kc x̂[t+1]` when the output
-    /// is read after the update.
+    /// Continuous: the ZOH of the compensator (31).
     Compensator { reads_after_update: bool },
 }
 
-/// The gains of the current continuous design, as [`Controller::continuous_gains`]
-/// returns them: the delta model `A` (first column `fcol`), `B = g`, and the
-/// compensator (31) gains `Kc` (33) and `Kf` (36).
-#[derive(Clone, Copy, Debug)]
-pub struct ContinuousGains<'a> {
-    pub fcol: &'a DVector<f64>,
-    pub g: &'a DVector<f64>,
-    pub kc: &'a DVector<f64>,
-    pub kf: &'a DVector<f64>,
+impl Law {
+    /// The filter-based and predictor-based laws' `delta_ts`.
+    fn discrete(self) -> Option<Option<f64>> {
+        match self {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => Some(delta_ts),
+            Law::Compensator { .. } => None,
+        }
+    }
 }
 
-/// The adaptive controller: estimator + redesign + filter + control law.
+/// Workspaces of the model-level tests: the zero test and the sampled-loop test of
+/// `p = 1` ([`single`]) or of `p > 1` ([`block`]); the other pair is empty.
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TestWorkspaces {
+    zero1: single::ZeroWorkspace,
+    loop1: single::LoopWorkspace,
+    zero: block::ZeroWorkspace,
+    spectrum: SpectrumWorkspace,
+}
+
+impl TestWorkspaces {
+    fn new(p: usize, n: usize) -> Self {
+        let one = p == 1;
+        TestWorkspaces {
+            zero1: single::ZeroWorkspace::new(if one { n } else { 0 }),
+            loop1: single::LoopWorkspace::new(if one { 2 * n } else { 0 }),
+            zero: if one { block::ZeroWorkspace::new(0, 0) } else { block::ZeroWorkspace::new(p, n) },
+            spectrum: SpectrumWorkspace::new(if one { 0 } else { 2 * n * p }),
+        }
+    }
+}
+
+/// The adaptive controller: `y[t]` (`p` values) in, `u[t]` out.
 #[derive(Clone, Debug)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Controller {
     cfg: Config,
+    p: usize,
     n: usize,
+    nn: usize,
     law: Law,
     est: Estimator,
     theta_fixed: Vec<f64>,
@@ -92,42 +156,45 @@ pub struct Controller {
     candidate: Box<Design>,
     have_design: bool,
     /// Filter state: `x̂[t|t-1]` (shift/delta) or the compensator state (continuous).
-    #[serde(with = "crate::state::dvec")]
-    x: DVector<f64>,
-    #[serde(with = "crate::state::dvec")]
-    m: DVector<f64>,
+    x: Vec<f64>,
+    m: Vec<f64>,
+    ytil: Vec<f64>,
+    uc: Vec<f64>,
+    eps: Vec<f64>,
+    hg: Vec<f64>,
     /// Warm starts for the Riccati solves (control, filter).
     warm_ctrl: Warm,
     warm_filt: Warm,
-    /// θ̂ of the current redesign.
+    /// An injected `θ̂` for this sample's redesign.
     theta_buf: Vec<f64>,
-    /// Workspaces of the zero test and of the sampled-loop stability test.
-    zero_ws: ZeroWorkspace,
-    loop_ws: LoopWorkspace,
-    /// `C_δ` coefficients of `C(q) = qⁿ` (ARX), see `redesign`.
-    cdelta_arx: Vec<f64>,
-    /// A pending fault injection ([`Controller::inject_theta`]): a test hook, not state —
-    /// a stored state drops it (its flat vector keeps one length for the whole run).
+    tests: TestWorkspaces,
+    /// The noise polynomial in the model's coordinates (`n` blocks): zero for a shift ARX
+    /// model, `Cδ_k = binom(n, k) Ts⁻ᵏ I` of `C = I` for a delta ARX model (both set once),
+    /// recomputed from `Θ̂` each sample for ARMAX.
+    c_model: Vec<f64>,
+    /// A pending fault injection ([`Controller::inject_theta`]): a test hook, not
+    /// state — a stored state drops it (its flat vector keeps one length for the whole run).
     #[serde(skip)]
     injected: Option<Vec<f64>>,
     /// Set-point mode (`docs/tracking.md`): on with the offset term, or from the first
-    /// [`Controller::step_reference`]; designs then need `|B̂(1)| ≥ hg_min`.
+    /// [`Controller::step_reference`]; designs then need a regular `B̂(1)`.
     tracking: bool,
-    /// The model's steady state `x_ss` for the current set point (scratch).
-    #[serde(with = "crate::state::dvec")]
-    xss: DVector<f64>,
-    u_prev: f64,
+    /// The model's steady state `(x_ss, u_ss)` for the current set point (scratch).
+    xss: Vec<f64>,
+    uss: Vec<f64>,
+    u_prev: Vec<f64>,
     t: u64,
     probe: Rng,
     pub safeguards: Safeguards,
 }
 
 impl Controller {
-    /// A controller at rest. `probe_seed` seeds the warm-up probing input.
+    /// A controller at rest; `probe_seed` seeds the warm-up probing input.
     pub fn new(cfg: Config, probe_seed: u64) -> Result<Self> {
         cfg.validate()?;
-        let n = cfg.order;
-        let np = cfg.n_params();
+        let (p, n) = (cfg.p, cfg.order);
+        let nn = n * p;
+        let d = cfg.d();
         let law = match (cfg.form, cfg.controller) {
             (Formulation::Shift | Formulation::Delta, ControlLaw::Filter) => Law::Filter { delta_ts: cfg.form.delta_ts(cfg.ts) },
             (Formulation::Shift | Formulation::Delta, ControlLaw::Predictor) => {
@@ -135,32 +202,45 @@ impl Controller {
             }
             (Formulation::Continuous, _) => Law::Compensator { reads_after_update: cfg.continuous_impl.reads_after_update() },
         };
-        let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; np]);
-        let p0 = DMatrix::identity(np, np) * cfg.p0;
-        let orders = Orders::siso(n, n, cfg.nc).with_offset(cfg.offset);
-        let est = Estimator::new(orders, cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
+        let p0 = DMatrix::identity(d, d) * cfg.p0;
+        let est = Estimator::new(cfg.orders(), cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        // Cδ of C(q) = qⁿ I: the scalar binomial map on the diagonal
+        let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0;
+        let mut cdelta_arx = vec![0.0; n * p * p];
+        for (k, v) in cd.iter().enumerate() {
+            for i in 0..p {
+                cdelta_arx[k * p * p + i * p + i] = *v;
+            }
+        }
         Ok(Controller {
+            p,
             n,
+            nn,
             law,
             est,
             theta_fixed: theta0.clone(),
             last_finite_theta: theta0,
             p0,
-            design: Box::new(Design::zeros(n)),
-            candidate: Box::new(Design::zeros(n)),
+            design: Box::new(Design::zeros(p, n)),
+            candidate: Box::new(Design::zeros(p, n)),
             have_design: false,
-            x: DVector::zeros(n),
-            m: DVector::zeros(n),
-            warm_ctrl: Warm::new(n),
-            warm_filt: Warm::new(n),
-            theta_buf: vec![0.0; np],
-            zero_ws: ZeroWorkspace::new(n),
-            loop_ws: LoopWorkspace::new(2 * n),
-            cdelta_arx: poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0,
+            x: vec![0.0; nn],
+            m: vec![0.0; nn],
+            ytil: vec![0.0; p],
+            uc: vec![0.0; p],
+            eps: vec![0.0; p],
+            hg: vec![0.0; p * p],
+            warm_ctrl: Warm::new(nn),
+            warm_filt: Warm::new(nn),
+            theta_buf: vec![0.0; d * p],
+            tests: TestWorkspaces::new(p, n),
+            c_model: if cfg.form.delta_ts(cfg.ts).is_some() { cdelta_arx } else { vec![0.0; n * p * p] },
             injected: None,
             tracking: cfg.offset,
-            xss: DVector::zeros(n),
-            u_prev: 0.0,
+            xss: vec![0.0; nn],
+            uss: vec![0.0; p],
+            u_prev: vec![0.0; p],
             t: 0,
             probe: Rng::new(probe_seed ^ crate::rng::PROBE_SEED_XOR),
             safeguards: Safeguards::default(),
@@ -172,7 +252,17 @@ impl Controller {
         &self.cfg
     }
 
-    /// Current estimate in the estimator's parametrisation.
+    /// The number of channels `p`.
+    pub fn p(&self) -> usize {
+        self.p
+    }
+
+    /// The state dimension `N = n p` of the design model.
+    pub fn states(&self) -> usize {
+        self.nn
+    }
+
+    /// Current `Θ̂` (`d × p`, column after column) in the estimator's parametrisation.
     pub fn theta(&self) -> &[f64] {
         if self.cfg.estimate {
             self.est.theta()
@@ -181,68 +271,71 @@ impl Controller {
         }
     }
 
+    /// The estimator (read only).
+    pub fn estimator(&self) -> &Estimator {
+        &self.est
+    }
+
     fn check_len(&self, theta: &[f64]) -> Result<()> {
         if theta.len() != self.cfg.n_params() {
-            return Err(Error::Shape(format!(
-                "theta has {} entries, expected {} (2*order + nc + offset)",
-                theta.len(),
-                self.cfg.n_params()
-            )));
+            return Err(Error::Shape(if self.p == 1 {
+                format!("theta has {} entries, expected {} (2*order + nc + offset)", theta.len(), self.cfg.n_params())
+            } else {
+                format!("theta has {} entries, expected d × p = {}", theta.len(), self.cfg.n_params())
+            }));
         }
         Ok(())
     }
 
-    /// Replace the current estimate (to start from a known model). `Shape` for the
-    /// wrong length, `NonFinite` for NaN/infinity.
+    /// Replace `Θ̂` (`Shape` / `NonFinite` for a bad one).
     pub fn set_theta(&mut self, theta: &[f64]) -> Result<()> {
         self.check_len(theta)?;
         if self.cfg.estimate {
-            self.est.set_theta(theta)?;
+            self.est.set_theta(theta)
         } else {
             if theta.iter().any(|v| !v.is_finite()) {
                 return Err(Error::NonFinite("theta contains NaN or infinity".into()));
             }
             self.theta_fixed.copy_from_slice(theta);
+            Ok(())
         }
-        Ok(())
     }
 
-    /// Fault injection: the next redesign sees `theta` instead of the estimator's θ̂
-    /// (no validation — NaN is allowed, which is the point). Used to test the safeguards.
+    /// Fault injection: the next redesign sees `theta` (NaN allowed).
     pub fn inject_theta(&mut self, theta: &[f64]) -> Result<()> {
         self.check_len(theta)?;
         self.injected = Some(theta.to_vec());
         Ok(())
     }
 
-    /// `true` once a design has been accepted.
     pub fn has_design(&self) -> bool {
         self.have_design
     }
 
-    /// The current control gain as a row acting on the filter state: `Kc` of (12)/(24)
-    /// or the LQ gain for shift/delta (`Kc = L F`), `Kc` of (33) for continuous.
+    /// The current control gain (`p × N`, row-major): `Kc = L F` acting on `x̂[t|t]`
+    /// (shift / delta), or `Kc` of (33) (continuous).
     pub fn control_gain(&self) -> Vec<f64> {
-        match self.law {
-            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => self.design.filter_control_gain(delta_ts),
-            Law::Compensator { .. } => self.design.kc.iter().copied().collect(),
+        match self.law.discrete() {
+            Some(delta_ts) => self.design.filter_control_gain(delta_ts),
+            None => self.design.kc.clone(),
         }
     }
 
-    /// Predictor gain of the current design (`kp`, or `kpδ` in delta form), or the
-    /// continuous filter gain `Kf` (36).
+    /// The predictor gain `Kp` (`Kpδ`) of the current design, or the continuous `Kf`
+    /// (36) (`N × p`, row-major).
     pub fn filter_gain(&self) -> Vec<f64> {
-        match self.law {
-            Law::Filter { .. } | Law::Predictor { .. } => self.design.kp.iter().copied().collect(),
-            Law::Compensator { .. } => self.design.kf.iter().copied().collect(),
+        match self.law.discrete() {
+            Some(_) => self.design.kp.clone(),
+            None => self.design.kf.clone(),
         }
     }
 
-    /// The gains of the current continuous design (`None` before the first design, and
-    /// for the shift and delta formulations).
+    /// The gains of the current continuous design of a single-channel controller
+    /// (`None` before the first design, for the shift and delta formulations and for
+    /// `p > 1`): what the hybrid simulation runs in continuous time.
     pub fn continuous_gains(&self) -> Option<ContinuousGains<'_>> {
         match self.law {
-            Law::Compensator { .. } if self.have_design => {
+            Law::Compensator { .. } if self.have_design && self.p == 1 => {
                 let d = &self.design;
                 Some(ContinuousGains { fcol: &d.fcol, g: &d.g, kc: &d.kc, kf: &d.kf })
             }
@@ -250,230 +343,321 @@ impl Controller {
         }
     }
 
-    /// Build the candidate design from `θ̂`; `true` when it replaces the current one (the
-    /// policy of [`safeguard`]). Allocation-free for ARX models (the per-sample hot path)
-    /// but for the continuous fallback.
+    /// Build the candidate design from `Θ̂`; `true` when it replaces the current one (the
+    /// policy of [`safeguard`], the single-channel loop's). Allocation-free for ARX models
+    /// with `p ≤ 2` (the per-sample hot path) but for the continuous fallback.
     #[inline(always)]
-    fn redesign(&mut self) -> bool {
-        safeguard::decide(self).replaces()
+    fn redesign(&mut self, o: CDims) -> bool {
+        safeguard::decide(&mut Step { c: self, o }).replaces()
     }
 
-    /// Steps 2-3 of the loop (`docs/conventions.md`): the estimator update with the
-    /// regressor of data before `t` (the input recorded last is `u[t-1]`), then the
-    /// certainty-equivalence redesign. Returns the probing input `u[t]` while the
-    /// warm-up lasts (`None` after it).
-    pub fn update_design(&mut self, y: f64) -> Option<f64> {
+    /// Steps 2-3: the estimator update (the input recorded last is `u[t-1]`), then the
+    /// redesign. Writes the probing input `u[t]` to `probe` and returns `true` while the
+    /// warm-up lasts.
+    pub fn update_design(&mut self, y: &[f64], probe: &mut [f64]) -> bool {
+        assert!(y.len() == self.p && probe.len() == self.p, "y and probe must have p entries");
+        with_dims!(self, o => self.update_design_dims(o, y, probe), self.update_design_general(y, probe))
+    }
+
+    #[inline(never)]
+    fn update_design_general(&mut self, y: &[f64], probe: &mut [f64]) -> bool {
+        self.update_design_dims(CDims { p: self.p, n: self.n }, y, probe)
+    }
+
+    #[inline(always)]
+    fn update_design_dims(&mut self, o: CDims, y: &[f64], probe: &mut [f64]) -> bool {
         self.t += 1;
         if self.cfg.estimate {
-            self.est.update(y, self.u_prev);
+            if o.p == 1 {
+                self.eps[0] = self.est.update(y[0], self.u_prev[0]);
+            } else {
+                self.est.update_channels(y, &self.u_prev, &mut self.eps);
+            }
         }
-        if self.redesign() {
+        if self.redesign(o) {
             std::mem::swap(&mut self.design, &mut self.candidate);
             self.have_design = true;
         }
-        ((self.t as usize) <= self.cfg.warmup).then(|| self.cfg.excitation * self.probe.normal())
+        if (self.t as usize) <= self.cfg.warmup {
+            for v in probe[..o.p].iter_mut() {
+                *v = self.cfg.excitation * self.probe.normal();
+            }
+            true
+        } else {
+            false
+        }
     }
 
-    /// Record the input `u[t]` applied to the plant: the next sample's regressor uses it
-    /// as `u[t-1]`. [`Controller::step`] does this itself.
+    /// Record the input `u[t]` applied to the plant (the next regressor's `u[t-1]`).
     #[inline]
-    pub fn record_input(&mut self, u: f64) {
-        self.u_prev = u;
+    pub fn record_input(&mut self, u: &[f64]) {
+        assert_eq!(u.len(), self.p, "u must have p entries");
+        self.u_prev.copy_from_slice(u);
     }
 
-    /// One full adaptive sample: `y[t]` in, `u[t]` out (steps 2-4 of the loop), the
-    /// regulator of the paper (`r = 0`).
-    pub fn step(&mut self, y: f64) -> f64 {
-        self.step_impl::<false>(y, 0.0)
+    /// One full adaptive sample: `y[t]` in, `u[t]` written to `u` (length `p` each),
+    /// the regulator (`r = 0`). Saturation clips every channel to `|u_i| ≤ u_max` (one
+    /// count per sample).
+    pub fn step(&mut self, y: &[f64], u: &mut [f64]) {
+        self.step_sizes::<false>(y, &[], u)
     }
 
-    /// One sample towards the set point `r[t]` (`docs/tracking.md`): the law regulates
-    /// the deviation from the current model's steady state for `y = r`,
-    /// `u[t] = u_ss + Kc (x̂ − x_ss)` with the filter run on `y − r`. Switches the
-    /// controller to set-point mode for good (designs then need `|B̂(1)| ≥ hg_min`); with
-    /// the offset term the controller is in that mode from the start.
-    pub fn step_reference(&mut self, y: f64, r: f64) -> f64 {
+    /// One sample towards the set point `r[t]` (`p` values; `docs/tracking.md`): the law
+    /// regulates the deviation from the current model's steady state for `y = r`,
+    /// `u[t] = u_ss + Kc (x̂ − x_ss)`, with the filter run on `y − r`. Switches the
+    /// controller to set-point mode for good (designs then need a regular `B̂(1)`); with
+    /// the offset term it is in that mode from the start.
+    pub fn step_reference(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
+        assert_eq!(r.len(), self.p, "r must have p entries");
+        if !self.tracking {
+            self.enter_tracking();
+        }
+        self.step_sizes::<true>(y, r, u)
+    }
+
+    /// Set-point mode from now on. The current design, accepted as a regulator's, gets
+    /// the inverse of its `B̂(1)` that the steady state needs (the redesign computes it
+    /// for every candidate from here on), so that a design held at the switch tracks
+    /// too. A singular `B̂(1)` leaves zeros (`u_ss = 0`: the held design regulates
+    /// without the set point's input until a design that passes the `B̂(1)` rule is
+    /// accepted), so that the state stays finite.
+    #[cold]
+    fn enter_tracking(&mut self) {
         self.tracking = true;
-        self.step_impl::<true>(y, r)
+        let p = self.p;
+        let delta_ts = self.cfg.form.delta_ts(self.cfg.ts);
+        let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+        let d = &mut self.design;
+        d.steady_input_matrix(delta_ts, &mut m[..p * p]);
+        if !block::invert(&m[..p * p], p, &mut d.b1inv) {
+            d.b1inv.fill(0.0);
+        }
     }
 
-    /// `true` in set-point mode (the offset term, or after [`Controller::step_reference`]).
+    /// `true` in set-point mode (the offset term, or after [`Self::step_reference`]).
     pub fn tracking(&self) -> bool {
         self.tracking
     }
 
-    /// Steps 2-4 of the loop; `TRACK`: towards the set point `r` (the plain regulator
-    /// compiles without any of it).
     #[inline(always)]
-    fn step_impl<const TRACK: bool>(&mut self, y: f64, r: f64) -> f64 {
-        let probe = self.update_design(y);
-        // a measurement the estimator refuses as out of range (above its data limit) is no
-        // measurement for the filter either: it takes the non-finite path below (u = 0,
-        // the state reset, counted in `nonfinite_control`) instead of carrying it for
-        // hundreds of samples
-        let y = if y.abs() <= self.est.data_limit() { y } else { f64::NAN };
-        // 4. filter and control law
-        let n = self.n;
+    fn step_sizes<const TRACK: bool>(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
+        assert!(y.len() == self.p && u.len() == self.p, "y and u must have p entries");
+        with_dims!(self, o => self.step_dims::<TRACK>(o, y, r, u), self.step_general::<TRACK>(y, r, u))
+    }
+
+    #[inline(never)]
+    fn step_general<const TRACK: bool>(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
+        self.step_dims::<TRACK>(CDims { p: self.p, n: self.n }, y, r, u)
+    }
+
+    /// [`Self::step`] (`TRACK`: [`Self::step_reference`]) for dimensions that are
+    /// compile-time constants in the specialised copies (the same operations in the same
+    /// order as the general path).
+    #[inline(always)]
+    fn step_dims<const TRACK: bool>(&mut self, o: CDims, y: &[f64], r: &[f64], u: &mut [f64]) {
+        let (p, nn) = (o.p, o.p * o.n);
+        let (y, u) = (&y[..p], &mut u[..p]);
+        let probing = self.update_design_dims(o, y, u);
+        // a measurement above the estimator's data limit is no measurement for the filter
+        // either: it takes the non-finite path below (u = 0, the state reset, counted in
+        // `nonfinite_control`) instead of being carried for hundreds of samples
+        let lim = self.est.data_limit();
+        let mut yb = [0.0f64; MAX_CHANNELS];
+        let y: &[f64] = if y.iter().all(|v| v.abs() <= lim) {
+            y
+        } else {
+            yb[..p].fill(f64::NAN);
+            &yb[..p]
+        };
         // set point: the law acts on the deviations from the model's steady state
         // (x_ss, u_ss) for y = r, with the filter state held in absolute coordinates
-        let (yd, u_ss) = if TRACK && self.have_design {
-            let u_ss = self.design.steady_state(r, self.cfg.form.delta_ts(self.cfg.ts), self.xss.as_mut_slice());
-            self.x -= &self.xss;
-            (y - r, u_ss)
+        let mut ydb = [0.0f64; MAX_CHANNELS];
+        let tracking = TRACK && self.have_design;
+        let y: &[f64] = if tracking {
+            let delta_ts = self.cfg.form.delta_ts(self.cfg.ts);
+            self.design.steady_state(&r[..p], delta_ts, &mut self.xss, &mut self.uss);
+            for (x, s) in self.x.iter_mut().zip(&self.xss) {
+                *x -= s;
+            }
+            for j in 0..p {
+                ydb[j] = y[j] - r[j];
+            }
+            &ydb[..p]
         } else {
-            (y, 0.0)
+            y
         };
-        let mut innov = 0.0; // ỹ of the predictor-based law, for its state update
-        let mut u = if !self.have_design {
-            0.0
+        // 4. filter and control law (the filter runs during the warm-up too; the probe is applied)
+        let uc = &mut self.uc;
+        if !self.have_design {
+            uc.fill(0.0);
         } else {
             let d = &self.design;
             match self.law {
-                Law::Filter { delta_ts } => {
-                    // n-length slices: the loops below run without bounds checks
-                    let (x, m) = (&self.x.as_slice()[..n], &mut self.m.as_mut_slice()[..n]);
-                    let (fcol, kp) = (&d.fcol.as_slice()[..n], &d.kp.as_slice()[..n]);
-                    let yt = yd - x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
-                    let x0 = x[0];
-                    for i in 0..n {
-                        let next = if i + 1 < n { x[i + 1] } else { 0.0 };
-                        let fx = fcol[i] * x0 + next; // (F x̂)_i, or (Fδ x̂)_i
-                        m[i] = match delta_ts {
-                            None => fx + kp[i] * yt, // m = F x̂[t|t] = F x̂[t|t-1] + Kp ỹ  (6), (4)
-                            Some(ts) => x[i] + ts * (fx + kp[i] * yt), // (21)-(22) in increments
+                Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
+                    let filter = matches!(self.law, Law::Filter { .. });
+                    for j in 0..p {
+                        self.ytil[j] = y[j] - self.x[j]; // ỹ = y - H x̂[t|t-1]
+                    }
+                    for r in 0..nn {
+                        let fr = &d.fcol[r * p..(r + 1) * p];
+                        let mut fx = fr[0] * self.x[0];
+                        for c in 1..p {
+                            fx += fr[c] * self.x[c];
+                        }
+                        if r + p < nn {
+                            fx += self.x[r + p];
+                        }
+                        // filter: m = F x̂[t|t] = F x̂ + Kp ỹ (6), (4); predictor: m = F x̂[t|t-1]
+                        let v = if filter { fx + block_row(&d.kp, r, p, &self.ytil) } else { fx };
+                        self.m[r] = match delta_ts {
+                            None => v,
+                            Some(ts) => self.x[r] + ts * v, // (21)-(22) in increments
                         };
                     }
-                    d.l.dot(&self.m) // u = Kc x̂[t|t] = L m  (11), (20)
-                }
-                Law::Predictor { delta_ts } => {
-                    let (x, m) = (&self.x.as_slice()[..n], &mut self.m.as_mut_slice()[..n]);
-                    let fcol = &d.fcol.as_slice()[..n];
-                    innov = yd - x[0]; // ỹ[t] = y[t] - h x̂[t|t-1]
-                    let x0 = x[0];
-                    for i in 0..n {
-                        let next = if i + 1 < n { x[i + 1] } else { 0.0 };
-                        let fx = fcol[i] * x0 + next;
-                        m[i] = match delta_ts {
-                            None => fx,                 // m = F x̂[t|t-1]
-                            Some(ts) => x[i] + ts * fx, // (I + Ts Fδ) x̂[t|t-1]
-                        };
+                    if d.cheap {
+                        for i in 0..p {
+                            uc[i] = block_row(&d.linv, i, p, &self.m); // u = -(HG)⁻¹ H m  (12)/(24)
+                        }
+                    } else {
+                        for i in 0..p {
+                            uc[i] = d.l[i * nn..(i + 1) * nn].iter().zip(&self.m).map(|(a, b)| a * b).sum();
+                        }
                     }
-                    d.l.dot(&self.m) // u = Kc x̂[t|t-1] = L F x̂[t|t-1]  (16)
                 }
                 Law::Compensator { reads_after_update } => {
                     if reads_after_update {
-                        // x̂[t+1] = Φ x̂[t] + Γ y[t] first, then u[t] = Kc x̂[t+1]
-                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
-                        self.m.axpy(yd, &d.gam, 1.0);
-                        self.x.copy_from(&self.m);
+                        zoh_update(d, y, &mut self.x, &mut self.m);
                     }
-                    d.kc.dot(&self.x) // u = Kc x̂  (31)
+                    for i in 0..p {
+                        uc[i] = d.kc[i * nn..(i + 1) * nn].iter().zip(&self.x[..nn]).map(|(a, b)| a * b).sum();
+                    }
                 }
             }
-        };
-        if TRACK {
-            u += u_ss;
         }
-        if let Some(p) = probe {
-            u = p;
+        if tracking {
+            for (a, b) in uc.iter_mut().zip(&self.uss) {
+                *a += b;
+            }
         }
-        if !u.is_finite() {
+        if !probing {
+            for (a, b) in u.iter_mut().zip(&uc[..p]) {
+                *a = *b;
+            }
+        }
+        if u.iter().any(|v| !v.is_finite()) {
             self.safeguards.nonfinite_control += 1;
-            u = 0.0;
+            u.fill(0.0);
             self.x.fill(0.0);
         }
-        let (u, clipped) = saturate(u, self.cfg.u_max);
+        let mut clipped = false;
+        for v in u.iter_mut() {
+            let (s, c) = saturate(*v, self.cfg.u_max);
+            *v = s;
+            clipped |= c;
+        }
         if clipped {
             self.safeguards.saturated += 1;
         }
-        // state update with the applied input (its deviation from u_ss when tracking)
-        let ud = if TRACK { u - u_ss } else { u };
         if self.have_design {
+            // the state update with the applied input (its deviation from u_ss when tracking)
+            let mut udb = [0.0f64; MAX_CHANNELS];
+            let ud: &[f64] = if tracking {
+                for j in 0..p {
+                    udb[j] = u[j] - self.uss[j];
+                }
+                &udb[..p]
+            } else {
+                u
+            };
             let d = &self.design;
             match self.law {
                 Law::Filter { delta_ts } => {
-                    // n-length slices: the loops run without bounds checks
-                    let (x, m, g) = (&mut self.x.as_mut_slice()[..n], &self.m.as_slice()[..n], &d.g.as_slice()[..n]);
-                    match delta_ts {
-                        None => {
-                            for i in 0..n {
-                                x[i] = m[i] + g[i] * ud; // x̂[t+1|t] = F x̂[t|t] + g u  (3)
-                            }
-                        }
-                        Some(ts) => {
-                            for i in 0..n {
-                                x[i] = m[i] + ts * g[i] * ud; // (22)
-                            }
-                        }
+                    let s = delta_ts.unwrap_or(1.0);
+                    for r in 0..nn {
+                        self.x[r] = match delta_ts {
+                            None => self.m[r] + block_row(&d.g, r, p, ud), // x̂[t+1|t] = F x̂[t|t] + G u  (3)
+                            Some(_) if p == 1 => self.m[r] + s * d.g[r] * ud[0], // (22): m + (Ts gδ) u
+                            Some(_) => self.m[r] + s * block_row(&d.g, r, p, ud), // (22)
+                        };
                     }
                 }
                 Law::Predictor { delta_ts } => {
-                    let (x, m, g) = (&mut self.x.as_mut_slice()[..n], &self.m.as_slice()[..n], &d.g.as_slice()[..n]);
-                    let kp = &d.kp.as_slice()[..n];
-                    match delta_ts {
-                        None => {
-                            for i in 0..n {
-                                x[i] = m[i] + kp[i] * innov + g[i] * ud; // (3)
-                            }
-                        }
-                        Some(ts) => {
-                            for i in 0..n {
-                                x[i] = m[i] + ts * (kp[i] * innov + g[i] * ud); // (22)
-                            }
-                        }
+                    for r in 0..nn {
+                        let (ky, gu) = (block_row(&d.kp, r, p, &self.ytil), block_row(&d.g, r, p, ud));
+                        self.x[r] = match delta_ts {
+                            None => self.m[r] + ky + gu,            // x̂[t+1|t] = F x̂ + Kp ỹ + G u  (3)
+                            Some(ts) => self.m[r] + ts * (ky + gu), // (22)
+                        };
                     }
                 }
                 Law::Compensator { reads_after_update } => {
                     if !reads_after_update {
-                        // ZOH of (31): x̂[t+1] = Φ x̂[t] + Γ y[t]
-                        self.m.gemv(1.0, &d.phi, &self.x, 0.0);
-                        self.m.axpy(yd, &d.gam, 1.0);
-                        self.x.copy_from(&self.m);
+                        zoh_update(d, y, &mut self.x, &mut self.m);
                     }
                 }
             }
-            if TRACK {
-                self.x += &self.xss; // back to absolute coordinates
+            if tracking {
+                for (x, s) in self.x.iter_mut().zip(&self.xss) {
+                    *x += s; // back to absolute coordinates
+                }
             }
-            // on the slice: nalgebra's strided iterator costs about 15 instructions a value here
-            if self.x.as_slice().iter().any(|v| !v.is_finite()) {
+            if self.x.iter().any(|v| !v.is_finite()) {
                 self.safeguards.nonfinite_control += 1;
                 self.x.fill(0.0);
             }
         }
         self.record_input(u);
-        u
     }
 }
 
-/// The single-channel steps of the redesign; [`safeguard::decide`] orders them.
-impl Redesign for Controller {
+/// Row `r` of the row-major `· × p` matrix `m` times `v` (`p` values), summed left to
+/// right from the first product.
+#[inline(always)]
+fn block_row(m: &[f64], r: usize, p: usize, v: &[f64]) -> f64 {
+    let row = &m[r * p..(r + 1) * p];
+    let mut s = row[0] * v[0];
+    for c in 1..p {
+        s += row[c] * v[c];
+    }
+    s
+}
+
+/// One redesign of a [`Controller`] with the dimensions `o` (compile-time constants
+/// in the specialised steps): the p × p steps that [`safeguard::decide`] orders.
+struct Step<'a> {
+    c: &'a mut Controller,
+    o: CDims,
+}
+
+impl Redesign for Step<'_> {
     #[inline(always)]
     fn config(&self) -> &Config {
-        &self.cfg
+        &self.c.cfg
     }
 
     #[inline(always)]
     fn counts(&mut self) -> &mut Safeguards {
-        &mut self.safeguards
+        &mut self.c.safeguards
     }
 
     #[inline(always)]
     fn load_estimate(&mut self) -> bool {
-        match self.injected.take() {
-            Some(t) => copy_small(&mut self.theta_buf, &t),
-            None => {
-                let src: &[f64] = if self.cfg.estimate { self.est.theta() } else { &self.theta_fixed };
-                copy_small(&mut self.theta_buf, src);
+        let c = &mut *self.c;
+        let theta: &[f64] = match c.injected.take() {
+            Some(t) => {
+                c.theta_buf.copy_from_slice(&t);
+                &c.theta_buf
             }
-        }
+            None if c.cfg.estimate => c.est.theta(),
+            None => &c.theta_fixed,
+        };
         // finite iff Σ (θ_i - θ_i) is 0: NaN for any NaN or infinity, one pass, no branch per entry
         #[allow(clippy::eq_op)] // `v - v` is the finiteness test itself, not a slip
-        let finite = self.theta_buf.iter().fold(0.0, |s, v| s + (v - v)) == 0.0;
+        let finite = theta.iter().fold(0.0, |s, v| s + (v - v)) == 0.0;
         if !finite {
             return false;
         }
-        copy_small(&mut self.last_finite_theta, &self.theta_buf);
+        copy_small(&mut c.last_finite_theta, theta);
         true
     }
 
@@ -482,55 +666,94 @@ impl Redesign for Controller {
     #[cold]
     #[inline(never)]
     fn restore_last_finite(&mut self) {
-        if self.cfg.estimate {
-            // reset the estimator to the last finite estimate and P0
-            let c = &self.cfg;
-            let orders = Orders::siso(self.n, self.n, c.nc).with_offset(c.offset);
-            let form = c.form.estimator_form(c.ts);
-            if let Ok(e) = Estimator::new(orders, c.method, form, c.forgetting, &self.p0, &self.last_finite_theta) {
-                self.est = e;
+        let c = &mut *self.c;
+        if c.cfg.estimate {
+            let b = &c.cfg;
+            let form = b.form.estimator_form(b.ts);
+            if let Ok(e) = Estimator::new(c.cfg.orders(), b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
+                c.est = e;
             }
         } else {
-            self.theta_fixed.copy_from_slice(&self.last_finite_theta);
+            c.theta_fixed.copy_from_slice(&c.last_finite_theta);
         }
     }
 
     #[inline(always)]
     fn build_model(&mut self) -> bool {
-        let n = self.n;
-        let ts = self.cfg.ts;
-        let theta = &self.theta_buf;
-        let nc = self.cfg.nc;
-        let (a, b, c) = (&theta[..n], &theta[n..2 * n], &theta[2 * n..2 * n + nc]);
-        let delta_ts = self.cfg.form.delta_ts(ts);
-        // innovation form (38)-(40) in the formulation's coordinates. A delta model's
-        // noise polynomial is C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + …
-        // (padded to n; the delta parameters (42) α, β are in the a, b slots of θ̂); for
-        // ARX it is the constant binomial vector computed once in `new`.
-        let cd_arma;
-        let c_model: &[f64] = match delta_ts {
-            None => c,
-            Some(_) if self.cfg.nc == 0 => &self.cdelta_arx,
-            Some(_) => {
-                let (_, _, mut cpad) = self.est.shift_polynomials();
-                cpad.resize(n, 0.0);
-                cd_arma = poly::shift_to_delta(&cpad, &[], &[], ts).0;
-                &cd_arma
+        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        let ts = c.cfg.ts;
+        let d = c.theta_buf.len() / p;
+        let theta: &[f64] = &c.last_finite_theta;
+        let delta_ts = c.cfg.form.delta_ts(ts);
+        let nc = c.cfg.nc;
+        let orders = c.cfg.orders();
+        let pp = p * p;
+        // the noise polynomial in the model's coordinates (n blocks)
+        // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
+        match delta_ts {
+            _ if nc == 0 => {}
+            None => {
+                let (_, _, cm) = split_theta(theta, orders);
+                c.c_model[..nc * pp].copy_from_slice(&cm);
             }
-        };
-        let cand = &mut self.candidate;
-        cand.set_model(a, b, c_model);
-        if self.cfg.offset {
-            cand.dhat = theta[2 * n + nc];
+            Some(_) if p == 1 => {
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + … padded to n
+                let (al, be, ga) = split_theta(theta, orders);
+                let (_, _, mut cm) = poly::delta_to_shift(&al, &be, &ga, ts);
+                cm.resize(n, 0.0);
+                let cd = poly::shift_to_delta(&cm, &[], &[], ts).0;
+                c.c_model.copy_from_slice(&cd);
+            }
+            Some(_) => {
+                // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
+                let (al, be, ga) = split_theta(theta, orders);
+                let (_, _, mut cm) = model::delta_to_shift(&al, &be, &ga, p, ts);
+                cm.resize(n * pp, 0.0);
+                let cd = model::shift_to_delta_monic(&cm, p, ts, false);
+                c.c_model.copy_from_slice(&cd);
+            }
         }
-        let hg = self.cfg.form.hg(cand.g[0], ts);
-        if !(hg.abs() >= self.cfg.hg_min) || hg == 0.0 {
+        let cand = &mut c.candidate;
+        cand.set_model(theta, p, n, d, &c.c_model);
+        if orders.offset {
+            for (i, dh) in cand.dhat.iter_mut().enumerate() {
+                *dh = theta[i * d + d - 1]; // the offset term, last in each column
+            }
+        }
+        // HG in shift units: B̂1, or Ts β̂1
+        let s = delta_ts.unwrap_or(1.0);
+        for (h, g) in c.hg[..pp].iter_mut().zip(cand.g[..pp].iter()) {
+            *h = s * g;
+        }
+        let (hg_min, max_cond) = (c.cfg.hg_min, c.cfg.max_cond);
+        if p == 1 {
+            // |h ĝ| ≥ hg_min, and B̂(1) towards a set point (the steady state divides by it)
+            let hg = c.hg[0];
+            if !(hg.abs() >= hg_min) || hg == 0.0 {
+                return false;
+            }
+            cand.linv[0] = 1.0 / hg;
+            if c.tracking {
+                let b1 = single::static_input_gain(&cand.g[..n], delta_ts);
+                if !(b1.abs() >= hg_min) || b1 == 0.0 {
+                    return false;
+                }
+            }
+            return true;
+        }
+        if !regular(&c.hg, p, hg_min, max_cond) || !block::invert(&c.hg, p, &mut cand.linv) {
             return false;
         }
-        if self.tracking {
-            // the set point's steady state divides by B̂(1) (docs/tracking.md)
-            let b1 = cand.static_input_gain(delta_ts);
-            if !(b1.abs() >= self.cfg.hg_min) || b1 == 0.0 {
+        if c.tracking {
+            // the set point's steady state inverts B̂(1) (docs/tracking.md): in shift units
+            // Σ B̂_k, or Tsⁿ β̂_n for a delta model
+            cand.steady_input_matrix(delta_ts, &mut c.hg);
+            let s = delta_ts.map_or(1.0, |ts| ts.powi(n as i32));
+            let mut b1 = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+            for (o, v) in b1[..pp].iter_mut().zip(&c.hg[..pp]) {
+                *o = s * v;
+            }
+            if !regular(&b1[..pp], p, hg_min, max_cond) || !block::invert(&c.hg, p, &mut cand.b1inv) {
                 return false;
             }
         }
@@ -539,49 +762,134 @@ impl Redesign for Controller {
 
     #[inline(always)]
     fn zeros_stable(&mut self) -> bool {
-        self.cfg.form.zeros_stable(self.candidate.g.as_slice(), self.cfg.ts, &mut self.zero_ws)
+        let (c, CDims { p, n }) = (&mut *self.c, self.o);
+        let ts = c.cfg.ts;
+        if p == 1 {
+            return c.cfg.form.zeros_stable(&c.candidate.g[..n], ts, &mut c.tests.zero1);
+        }
+        let pp = p * p;
+        let cand = &c.candidate;
+        // (HG)⁻¹ is in cand.linv; β1⁻¹ = Ts (Ts β1)⁻¹
+        let s = c.cfg.form.delta_ts(ts).unwrap_or(1.0);
+        let mut b1inv = [0.0; 4];
+        let b1inv: &[f64] = if pp <= 4 {
+            for (o, v) in b1inv.iter_mut().zip(&cand.linv[..pp]) {
+                *o = s * v;
+            }
+            &b1inv[..pp]
+        } else {
+            &cand.linv.iter().map(|v| s * v).collect::<Vec<_>>()
+        };
+        block::zeros_stable(c.cfg.form, &cand.g, b1inv, p, n, ts, &mut c.tests.zero)
     }
 
     #[inline(always)]
     fn gains(&mut self, rho: f64) -> bool {
-        let (n, ts) = (self.n, self.cfg.ts);
-        let cand = &mut self.candidate;
-        match self.law {
+        let c = &mut *self.c;
+        let CDims { p, n } = self.o;
+        let pp = p * p;
+        let cand = &mut c.candidate;
+        match c.law {
             Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
                 if rho == 0.0 {
-                    design::cheap_control_row(self.cfg.form.hg(cand.g[0], ts), cand.l.as_mut_slice());
+                    // (12)/(24): L = -(HG)⁻¹ [I 0 …]
+                    for v in cand.linv[..pp].iter_mut() {
+                        *v = -*v;
+                    }
+                    cand.cheap = true;
                     true
+                } else if p == 1 {
+                    cand.cheap = false;
+                    let (fc, g, l) = (&cand.fcol[..n], &cand.g[..n], &mut cand.l[..n]);
+                    by_order!(n, single::lq_row, (fc, g, delta_ts, rho, &mut c.warm_ctrl, l))
                 } else {
-                    let (fc, g, l) = (cand.fcol.as_slice(), cand.g.as_slice(), cand.l.as_mut_slice());
-                    by_order!(n, design::lq_row, (fc, g, delta_ts, rho, &mut self.warm_ctrl, l))
+                    cand.cheap = false;
+                    block::lq_gain(cand, delta_ts, rho, &mut c.warm_ctrl)
                 }
             }
             Law::Compensator { .. } => {
-                let (wc, wf) = (&mut self.warm_ctrl, &mut self.warm_filt);
-                by_order!(n, design::continuous_design, (&mut **cand, rho, self.cfg.mu, ts, wc, wf))
+                cand.cheap = false;
+                let (wc, wf) = (&mut c.warm_ctrl, &mut c.warm_filt);
+                if p == 1 {
+                    by_order!(n, single::continuous_design, (&mut **cand, rho, c.cfg.mu, c.cfg.ts, wc, wf))
+                } else {
+                    block::continuous_design(cand, rho, c.cfg.mu, c.cfg.ts, wc, wf)
+                }
             }
         }
     }
 
     #[inline(always)]
     fn loop_stable(&mut self) -> bool {
-        let cand = &self.candidate;
-        design::sampled_loop_stable(cand, cand, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+        let c = &mut *self.c;
+        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
+        if self.o.p == 1 {
+            single::sampled_loop_stable(&c.candidate, &c.candidate, ts, imp, &mut c.tests.loop1)
+        } else {
+            block::sampled_loop_stable(&c.candidate, &c.candidate, ts, imp, &mut c.tests.spectrum)
+        }
     }
 
     #[inline(always)]
     fn has_design(&self) -> bool {
-        self.have_design
+        self.c.have_design
     }
 
     fn held_stable(&mut self) -> bool {
-        design::sampled_loop_stable(&self.candidate, &self.design, self.cfg.ts, self.cfg.continuous_impl, &mut self.loop_ws)
+        let c = &mut *self.c;
+        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
+        if self.o.p == 1 {
+            single::sampled_loop_stable(&c.candidate, &c.design, ts, imp, &mut c.tests.loop1)
+        } else {
+            block::sampled_loop_stable(&c.candidate, &c.design, ts, imp, &mut c.tests.spectrum)
+        }
     }
 
+    /// The fallback compensator of the candidate's model; towards a set point with the
+    /// inverse of that model's `B̂(1)` (zeros when it is singular: `u_ss = 0`), so that
+    /// the steady state is the fallback model's own (`p = 1` divides by `B̂(1)` itself).
     fn fallback(&mut self, rho: f64) -> bool {
-        design::lq_compensator(&mut self.candidate, rho, self.cfg.ts, self.cfg.continuous_impl)
+        let c = &mut *self.c;
+        let (ts, imp, p) = (c.cfg.ts, c.cfg.continuous_impl, self.o.p);
+        if p == 1 {
+            return single::lq_compensator(&mut c.candidate, rho, ts, imp);
+        }
+        if !block::lq_compensator(&mut c.candidate, rho, ts, imp) {
+            return false;
+        }
+        if c.tracking {
+            let cand = &mut c.candidate;
+            let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+            cand.steady_input_matrix(c.cfg.form.delta_ts(ts), &mut m[..p * p]);
+            if !block::invert(&m[..p * p], p, &mut cand.b1inv) {
+                cand.b1inv.fill(0.0);
+            }
+        }
+        true
     }
 
+}
+
+/// The rule a design's `p × p` input matrix (`HG`, and `B̂(1)` towards a set point) must
+/// meet: `σ_min ≥ hg_min`, not zero, and `cond ≤ max_cond` (the single-channel rule
+/// `|b̂1| ≥ hg_min` for `p = 1`); `false` for non-finite entries.
+#[inline(always)]
+fn regular(m: &[f64], p: usize, hg_min: f64, max_cond: f64) -> bool {
+    let (smin, smax) = block::sv_extremes(m, p);
+    smin >= hg_min && smin != 0.0 && smax <= max_cond * smin
+}
+
+/// `x̂ ← Φ x̂ + Γ y` (the ZOH of (31)); `m` is scratch.
+fn zoh_update(d: &Design, y: &[f64], x: &mut [f64], m: &mut [f64]) {
+    let (p, nn) = (d.p, d.nn);
+    for r in 0..nn {
+        let mut s: f64 = d.phi[r * nn..(r + 1) * nn].iter().zip(x.iter()).map(|(a, b)| a * b).sum();
+        for c in 0..p {
+            s += d.gam[r * p + c] * y[c];
+        }
+        m[r] = s;
+    }
+    x.copy_from_slice(m);
 }
 
 /// Copy of equal-length short slices (the per-sample θ̂ copies) without a `memcpy`

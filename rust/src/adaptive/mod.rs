@@ -79,11 +79,13 @@
 //! - [`config`]: [`Config`] (the only place the defaults live), [`Formulation`],
 //!   [`ContinuousImpl`], [`MAX_ORDER`], [`Config::validate`];
 //! - `design`: step 3, from `θ̂` to the gains (cheap control, LQ, continuous LQG/LTR
-//!   with the ZOH pair) and the sampled-loop stability check;
-//! - `safeguard`: the safeguard policy of step 3 (the rules above, in their order), the
-//!   one that the single-channel and the p × p controller ([`crate::mimo`]) both run;
-//!   each supplies only its size-specific steps;
-//! - `controller`: [`Controller`], [`Safeguards`], [`saturate`]; its stored state
+//!   with the ZOH pair) and the sampled-loop stability check — one design type for
+//!   every `p`, with the kernels for `p = 1` (`design::single`) and `p > 1`
+//!   (`design::block`);
+//! - `safeguard`: the safeguard policy of step 3 (the rules above, in their order);
+//! - `controller`: [`Controller`] for every number of channels `p` (`Config::p`; the
+//!   paper's loop is `p = 1`, the p × p loop is described in `docs/mimo.md`),
+//!   [`Safeguards`], [`saturate`]; its stored state
 //!   ([`crate::state::Stateful`]: `state`, `set_state`, `to_state`, `restore_state`) in
 //!   `controller/state.rs`;
 //! - `simulate`: [`simulate()`], [`simulate_with`] (set point and load,
@@ -104,9 +106,33 @@ pub use simulate::{
 };
 pub(crate) use simulate::{check_run, check_signal_values, record_too_big, SimLoop};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
-pub(crate) use design::{by_order, lq_row, Warm};
+pub(crate) use design::{by_order, single::lq_row, Warm};
 
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod state_tests;
+
+/// Tests: one channel's numbers in and out of a [`Controller`] of `p = 1`.
+#[cfg(test)]
+pub(crate) trait SingleChannel {
+    /// [`Controller::step`] of one channel.
+    fn step1(&mut self, y: f64) -> f64;
+    /// [`Controller::step_reference`] of one channel.
+    fn step_reference1(&mut self, y: f64, r: f64) -> f64;
+}
+
+#[cfg(test)]
+impl SingleChannel for Controller {
+    fn step1(&mut self, y: f64) -> f64 {
+        let mut u = [0.0];
+        self.step(&[y], &mut u);
+        u[0]
+    }
+
+    fn step_reference1(&mut self, y: f64, r: f64) -> f64 {
+        let mut u = [0.0];
+        self.step_reference(&[y], &[r], &mut u);
+        u[0]
+    }
+}

@@ -1,9 +1,9 @@
 //! The safeguards of step 3 (`docs/conventions.md`, "Safeguards"): the one policy that
 //! decides, each sample, whether the certainty-equivalence design is accepted, the last
-//! design held, or a fallback put in its place — for the single-channel controller and
-//! the p × p one alike, in every formulation. The controllers supply only what depends
-//! on the plant size (building the candidate, its tests, its gains), as a [`Redesign`];
-//! [`decide`] orders the steps and keeps the counts ([`Safeguards`]).
+//! design held, or a fallback put in its place — for every number of channels and
+//! every formulation. The controller supplies the steps (building the candidate, its
+//! tests, its gains, with the kernels of its plant size) as a [`Redesign`]; [`decide`]
+//! orders them and keeps the counts ([`Safeguards`]).
 //!
 //! The rules, in the order they are applied:
 //! 1. `nonfinite_estimate`: `θ̂` not finite — the estimator restarts from the last finite
@@ -27,8 +27,7 @@
 //! at a long `Ts`), so refusals there can last the whole run, and without the check the
 //! loop would run on whatever design an early, badly determined estimate gave. The shift
 //! and delta designs are discrete-time designs of the model itself; their refusals are
-//! transient and they hold. The rule is the same for the single-channel loop and the
-//! p × p one (for `p = 1` the two are the same loop, decision for decision).
+//! transient and they hold.
 
 use super::config::{Config, Formulation};
 use super::controller::Safeguards;
@@ -53,7 +52,7 @@ impl Verdict {
     }
 }
 
-/// The size-specific steps of one redesign, which [`decide`] runs in the policy's order.
+/// The steps of one redesign, which [`decide`] runs in the policy's order.
 /// Each builds into the controller's candidate design.
 pub(crate) trait Redesign {
     /// The loop's configuration (formulation, `ρ`, `nmp_rho`).

@@ -223,6 +223,12 @@ impl<'a> SimLoop<'a> {
         record: RecordSpec,
     ) -> Result<Self> {
         check_run(n_samples, window, record)?;
+        if cfg.p != 1 {
+            return Err(Error::InvalidValue(format!(
+                "this simulation runs a single-channel plant; the configuration has p = {} channels",
+                cfg.p
+            )));
+        }
         let (rng, sigma, given) = match noise {
             Noise::Seeded { seed, sigma } => {
                 if !(sigma.is_finite() && sigma >= 0.0) {
@@ -322,7 +328,9 @@ pub fn simulate<P: Plant + ?Sized>(
         }
         let e = run.noise(k);
         let y = plant.output(e);
-        let u = ctl.step(y);
+        let mut u = [0.0];
+        ctl.step(&[y], &mut u);
+        let u = u[0];
         plant.push_input(u);
         if !run.push(k, y, y, u, ctl.theta()) {
             break;
@@ -372,7 +380,13 @@ pub fn simulate_with<P: Plant + ?Sized>(
         let e = run.noise(k);
         let y = plant.output(e);
         let r = exo.reference.at(k);
-        let u = if track { ctl.step_reference(y, r) } else { ctl.step(y) };
+        let mut u = [0.0];
+        if track {
+            ctl.step_reference(&[y], &[r], &mut u);
+        } else {
+            ctl.step(&[y], &mut u);
+        }
+        let u = u[0];
         plant.push_input(u + exo.load.at(k));
         if !run.push(k, y, y - r, u, ctl.theta()) {
             break;
@@ -432,14 +446,15 @@ pub fn simulate_hybrid(
         }
         let e = run.noise(k);
         let y = plant.output(&x) + e;
-        let probe = ctl.update_design(y);
+        let mut probe = [0.0];
+        let probing = ctl.update_design(&[y], &mut probe);
         let (u0, clipped) = {
             let gains = ctl.continuous_gains();
             let raw = |xh: &DVector<f64>| -> f64 {
-                match (probe, &gains) {
-                    (Some(p), _) => p,
-                    (None, Some(gn)) => gn.kc.dot(xh),
-                    (None, None) => 0.0,
+                match &gains {
+                    _ if probing => probe[0],
+                    Some(gn) => gn.kc.iter().zip(xh.iter()).fold(0.0, |s, (a, b)| s + a * b), // u = Kc x̂
+                    None => 0.0,
                 }
             };
             let control = |xh: &DVector<f64>| saturate(raw(xh), u_max).0;
@@ -483,7 +498,7 @@ pub fn simulate_hybrid(
             ctl.safeguards.nonfinite_control += 1;
             xh.fill(0.0);
         }
-        ctl.record_input(u0);
+        ctl.record_input(&[u0]);
         if !run.push(k, y, y, u0, ctl.theta()) {
             break;
         }

@@ -5,6 +5,7 @@
 //! is not a state). Sample-for-sample checks
 //! against the NumPy reference loop are the fixtures of `tests.rs`.
 
+use crate::adaptive::SingleChannel;
 use nalgebra::{DMatrix, DVector};
 
 use super::*;
@@ -166,7 +167,7 @@ fn drive(ctl: &mut Controller, plant: &mut ArmaxPlant, k0: usize, n: usize, seed
     (k0..k0 + n)
         .map(|k| {
             let y = plant.output(0.3 * rng.normal());
-            let u = if ctl.config().offset { ctl.step_reference(y, if k > 60 { 1.0 } else { 0.0 }) } else { ctl.step(y) };
+            let u = if ctl.config().offset { ctl.step_reference1(y, if k > 60 { 1.0 } else { 0.0 }) } else { ctl.step1(y) };
             plant.push_input(u);
             u.to_bits()
         })
@@ -227,7 +228,7 @@ fn the_flat_length_is_fixed_for_a_configuration() {
                 assert_eq!(ctl.state().len(), want, "{cfg:?}: a pending injection");
             }
             let y = if k == 200 { 1e300 } else { plant.output(0.3 * rng.normal()) };
-            let u = ctl.step(y);
+            let u = ctl.step1(y);
             plant.push_input(u);
             assert_eq!(ctl.state().len(), want, "{cfg:?} at sample {k}");
             assert_eq!(ctl.state_len(), want);
@@ -261,7 +262,7 @@ fn set_state_refuses_what_is_not_a_state_and_changes_nothing() {
     assert!(matches!(check(&good[..good.len() - 1], "short"), Error::Shape(_)));
     assert!(matches!(check(&[good.clone(), vec![0.0]].concat(), "long"), Error::Shape(_)));
     assert!(matches!(check(&with("est.theta[1]", f64::NAN), "nan"), Error::NonFinite(_)));
-    assert!(matches!(check(&with("x.data[0]", f64::INFINITY), "inf"), Error::NonFinite(_)));
+    assert!(matches!(check(&with("x[0]", f64::INFINITY), "inf"), Error::NonFinite(_)));
     assert!(matches!(check(&with("t.hi", 0.5), "count"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("t.lo", 4294967296.0), "half"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("have_design", 2.0), "flag"), Error::InvalidValue(_)));
@@ -275,7 +276,7 @@ fn set_state_refuses_what_is_not_a_state_and_changes_nothing() {
     }
     assert!(matches!(check(&with("est.dg[0]", -1.0), "D"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("est.orders.na.lo", 3.0), "orders"), Error::InvalidValue(_)));
-    assert!(matches!(check(&with("loop_ws.k.lo", 5.0), "workspace"), Error::InvalidValue(_)));
+    assert!(matches!(check(&with("tests.loop1.k.lo", 5.0), "workspace"), Error::InvalidValue(_)));
     assert!(matches!(check(&with("est.kernel.variant", 0.0), "kernel"), Error::InvalidValue(_)));
     // a sequence length moved from one field to the next keeps the total length
     let mut s = good.clone();
@@ -324,7 +325,7 @@ fn an_altered_state_is_refused_or_runs_on() {
                 match b.set_state(&s) {
                     Ok(()) => {
                         for k in 0..20 {
-                            b.step(0.1 * (k as f64).sin());
+                            b.step1(0.1 * (k as f64).sin());
                         }
                     }
                     Err(Error::Shape(_) | Error::NonFinite(_) | Error::InvalidValue(_)) => {
@@ -374,7 +375,7 @@ fn an_altered_blob_is_refused_or_runs_on() {
             match state::restore(&mut c, &bad) {
                 Ok(()) => {
                     for k in 0..20 {
-                        c.step(0.1 * (k as f64).sin());
+                        c.step1(0.1 * (k as f64).sin());
                     }
                 }
                 Err(Error::InvalidValue(_)) => assert_eq!(state::save(&c).unwrap(), blob),
@@ -391,7 +392,7 @@ fn an_altered_blob_is_refused_or_runs_on() {
 fn a_blob_of_an_earlier_version_is_refused_naming_it() {
     let mut a = Controller::new(Config::new(Formulation::Shift, 0.5, 2), 1).unwrap();
     let blob = state::save(&a).unwrap();
-    for old in [1u16, 2, 3, 4] {
+    for old in [1u16, 2, 3, 4, 5] {
         // magic, version, kind, length as written, then a stand-in payload and its checksum
         let mut b = blob[..8].to_vec();
         b.extend_from_slice(&old.to_le_bytes());
@@ -411,7 +412,7 @@ fn a_blob_of_an_earlier_version_is_refused_naming_it() {
             other => panic!("{other:?}"),
         }
     }
-    assert_eq!(state::VERSION, 5);
+    assert_eq!(state::VERSION, 6);
 }
 
 /// The single-channel estimator's flat vector and blob: restored mid-record it continues

@@ -3,6 +3,7 @@
 //! safeguard, Monte Carlo thread-count independence, the hybrid simulation, and the
 //! configuration's checks.
 
+use crate::adaptive::SingleChannel;
 use std::sync::atomic::AtomicBool;
 
 use nalgebra::DMatrix;
@@ -165,11 +166,11 @@ const GOOD: [f64; 4] = [-1.5, 0.7, 1.0, 0.5];
 #[test]
 fn small_hg_holds_the_last_design() {
     let mut ctl = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
-    ctl.step(0.1);
+    ctl.step1(0.1);
     assert!(ctl.has_design());
     let good = ctl.control_gain();
     ctl.inject_theta(&[-1.5, 0.7, 1e-9, 0.5]).unwrap();
-    let u = ctl.step(0.1);
+    let u = ctl.step1(0.1);
     assert_eq!(ctl.safeguards.small_hg, 1);
     assert!(u.is_finite());
     assert_eq!(ctl.control_gain(), good);
@@ -178,7 +179,7 @@ fn small_hg_holds_the_last_design() {
     cfg.hg_min = 0.0;
     let mut ctl = Controller::new(cfg, 0).unwrap();
     ctl.inject_theta(&[1.0, 0.5, 0.0, 0.3]).unwrap();
-    ctl.step(0.1);
+    ctl.step1(0.1);
     assert_eq!(ctl.safeguards.small_hg, 1);
     assert!(!ctl.has_design());
 }
@@ -189,11 +190,11 @@ fn nonfinite_estimate_resets_the_estimator_and_holds() {
     cfg.warmup = 0;
     cfg.theta0 = Some(GOOD.to_vec());
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    assert!(ctl.step(0.3).is_finite() && ctl.has_design());
+    assert!(ctl.step1(0.3).is_finite() && ctl.has_design());
     let before = ctl.theta().to_vec();
     let good = ctl.control_gain();
     ctl.inject_theta(&[f64::NAN, 0.7, 1.0, 0.5]).unwrap();
-    let u = ctl.step(0.2);
+    let u = ctl.step1(0.2);
     assert!(u.is_finite());
     assert_eq!(ctl.safeguards.nonfinite_estimate, 1);
     assert_eq!(ctl.control_gain(), good, "the design is held");
@@ -213,16 +214,16 @@ fn lq_row_that_overflows_is_refused_and_the_last_design_held() {
         -1.1240152963950722, -2.777887987949561, -1.4776745618605459e106,
     ];
     for generic in [false, true] {
-        design::GENERIC_ONLY.with(|c| c.set(generic)); // the n = 2 kernel, then the generic solve
+        design::single::GENERIC_ONLY.with(|c| c.set(generic)); // the n = 2 kernel, then the generic solve
         let mut cfg = Config::new(Formulation::Shift, 0.001, 2);
         cfg.rho = 0.5257103513890468;
         cfg.u_max = Some(0.5209583412599482);
         let mut ctl = Controller::new(cfg, 1).unwrap();
         let mut last = 0.0;
         for y in ys {
-            last = ctl.step(y);
+            last = ctl.step1(y);
         }
-        design::GENERIC_ONLY.with(|c| c.set(false));
+        design::single::GENERIC_ONLY.with(|c| c.set(false));
         assert!(ctl.theta().iter().all(|v| v.is_finite() && v.abs() > 1e60), "{:?}", ctl.theta());
         assert_eq!(ctl.safeguards.nonfinite_control, 0, "generic = {generic}");
         assert!(last.is_finite() && last != 0.0, "the held design acts: u = {last}");
@@ -249,7 +250,7 @@ fn unstable_zero_falls_back_to_the_stabilising_lq_gain() {
     let mut cfg = fixed(Formulation::Shift, &theta);
     cfg.nmp_rho = 1e-2;
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    ctl.step(0.1);
+    ctl.step1(0.1);
     assert!(ctl.has_design());
     assert_eq!(ctl.safeguards.unstable_zero, 1);
     let kc = ctl.control_gain();
@@ -266,13 +267,13 @@ fn unstable_zero_falls_back_to_the_stabilising_lq_gain() {
     let mut cfg = fixed(Formulation::Shift, &theta);
     cfg.nmp_rho = 0.0;
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    assert_eq!(ctl.step(0.1), 0.0);
+    assert_eq!(ctl.step1(0.1), 0.0);
     assert!(!ctl.has_design() && ctl.safeguards.unstable_zero == 1);
     // rho > 0: the LQ design is used as it is, only counted
     let mut cfg = fixed(Formulation::Shift, &theta);
     cfg.rho = 0.1;
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    ctl.step(0.1);
+    ctl.step1(0.1);
     assert!(ctl.has_design() && ctl.safeguards.unstable_zero == 1);
 }
 
@@ -296,14 +297,14 @@ fn saturation_clips_what_plant_and_estimator_see() {
 fn nonfinite_control_applies_zero_and_resets_the_filter() {
     let mut ctl = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
     // m = F x̂ + kp ỹ overflows: kp1 = c1 - a1 = 1.5, ỹ = 1.5e308
-    let u = ctl.step(1.5e308);
+    let u = ctl.step1(1.5e308);
     assert_eq!(u, 0.0);
     // counted for u, and once more for the state update from the same overflowing m
     assert_eq!(ctl.safeguards.nonfinite_control, 2);
     // the filter restarted from zero: the next sample is that of a fresh controller
     let mut fresh = Controller::new(fixed(Formulation::Shift, &GOOD), 0).unwrap();
-    fresh.step(0.0);
-    assert_eq!(ctl.step(0.2).to_bits(), fresh.step(0.2).to_bits());
+    fresh.step1(0.0);
+    assert_eq!(ctl.step1(0.2).to_bits(), fresh.step1(0.2).to_bits());
 }
 
 #[test]
@@ -314,7 +315,7 @@ fn riccati_failure_holds() {
     let mut cfg = fixed(Formulation::Shift, &theta);
     cfg.rho = 0.1;
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    assert_eq!(ctl.step(0.1), 0.0);
+    assert_eq!(ctl.step1(0.1), 0.0);
     assert!(!ctl.has_design());
     assert_eq!(ctl.safeguards.riccati_failed, 1);
     assert_eq!(ctl.safeguards.unstable_zero, 1, "its zero at 2 is counted too");
@@ -323,7 +324,7 @@ fn riccati_failure_holds() {
     let mut cfg = fixed(Formulation::Continuous, &[0.0, -1.0, 1.0, -1.0]);
     cfg.rho = 0.1;
     let mut ctl = Controller::new(cfg, 0).unwrap();
-    ctl.step(0.1);
+    ctl.step1(0.1);
     assert!(!ctl.has_design());
     assert_eq!(ctl.safeguards.riccati_failed, 1);
 }
@@ -340,7 +341,7 @@ fn unstable_sampled_loop_is_refused() {
         cfg.rho = 1e-3;
         cfg.continuous_impl = imp;
         let mut ctl = Controller::new(cfg, 0).unwrap();
-        ctl.step(0.1);
+        ctl.step1(0.1);
         assert_eq!(ctl.has_design(), stable, "{imp:?}");
         assert_eq!(ctl.safeguards.unstable_loop, u64::from(!stable), "{imp:?}");
         assert_eq!(ctl.continuous_gains().is_some(), stable);
@@ -480,7 +481,7 @@ fn sampled_simulation_refuses_the_hybrid_option() {
     let (mut c1, mut c2) = (Controller::new(cfg, 5).unwrap(), Controller::new(direct, 5).unwrap());
     let mut y = 0.1;
     for _ in 0..50 {
-        let (u1, u2) = (c1.step(y), c2.step(y));
+        let (u1, u2) = (c1.step1(y), c2.step1(y));
         assert_eq!(u1.to_bits(), u2.to_bits());
         y = 0.5 * y + 0.1 * u1 + 0.05;
     }
@@ -535,7 +536,7 @@ fn config_checks_meaning_with_typed_errors() {
 // ------------------------------------------- the n = 2 kernel against the generic solve
 
 /// The loops with the closed-form n = 2 Riccati kernel (`riccati::small`, the default)
-/// against the same loops with the generic solver (`design::GENERIC_ONLY`): both solve
+/// against the same loops with the generic solver (`design::single::GENERIC_ONLY`): both solve
 /// the same equations to the same stopping rule, so they differ by roundoff only — the
 /// trajectories agree to `1e-9` relative (of the run's peak `|y|`, `|u|`) over 40 seeds
 /// × 1000 samples per form (measured worst case about 1e-12; the loop is stable, so
@@ -545,11 +546,11 @@ fn small_riccati_kernel_matches_generic_loop() {
     let (a, b) = ([-1.19754, 0.44055, -0.049787], [0.097714, 0.06925, -0.0059454]);
     let rec = RecordSpec { trajectories: true, decimate: 1 };
     let run = |cfg: &Config, seed: u64, generic: bool| {
-        design::GENERIC_ONLY.with(|c| c.set(generic));
+        design::single::GENERIC_ONLY.with(|c| c.set(generic));
         let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
         let r = simulate(&mut plant, cfg, 1000, Noise::Seeded { seed, sigma: 0.1f64.sqrt() }, (101, 1000), rec, seed, &mut no_check())
             .unwrap();
-        design::GENERIC_ONLY.with(|c| c.set(false));
+        design::single::GENERIC_ONLY.with(|c| c.set(false));
         r
     };
     let rel = |x: &[f64], y: &[f64]| {

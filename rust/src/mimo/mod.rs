@@ -11,22 +11,17 @@
 //! - the estimator is [`crate::estimate::Estimator`] with `p` channels: RLS / RPLR / RPEM
 //!   with a common regressor — one covariance of size `d = p (na + nb + nc)` for all
 //!   outputs and a `d × p` parameter matrix, shift and delta form;
-//! - `design`: the cheap-control gain with `HG = B̂1` (safeguard on `σ_min` and the
-//!   condition number of `B̂1`), the LQ gain (DARE, `Q = HᵀH`, `R = ρI`), the
-//!   continuous design (CAREs (32)-(36) with matrix weights) and its ZOH, the
-//!   transmission-zero test (roots of `det B̂(z)`), the sampled-loop test;
-//! - [`controller`]: [`MimoConfig`] (the SISO [`crate::adaptive::Config`] plus `p`, a
-//!   `d × p` `θ0` and `max_cond`) and [`MimoController`], with the SISO loop's
-//!   safeguards ([`crate::adaptive::Safeguards`]);
+//! - the controller is [`crate::adaptive::Controller`] with `Config::p` channels (its
+//!   `p > 1` design kernels: the cheap-control gain with `HG = B̂1`, safeguarded on
+//!   `σ_min` and the condition number of `B̂1`, the LQ gain with `R = ρI`, the CAREs
+//!   with matrix weights, the transmission-zero test, the spectrum test of the sampled
+//!   loop);
 //! - [`simulate`](mod@simulate): [`simulate()`] and [`monte_carlo`] with statistics per
 //!   channel; the noise of seed `s` is `L w` with the SISO loop's normal stream `w`.
 
-pub mod controller;
-mod design;
 pub mod model;
 pub mod simulate;
 
-pub use controller::{MimoConfig, MimoController};
 pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
 pub use simulate::{monte_carlo, simulate, Channels, MimoExogenous, MimoNoise, MimoRuns, MimoSeedResult, MimoSimResult, MimoStats};
 

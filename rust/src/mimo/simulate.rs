@@ -7,7 +7,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::controller::{MimoConfig, MimoController};
+use crate::adaptive::{Config, Controller};
 use super::model::{lower_times, MimoPlant, MimoPlantSpec, MAX_CHANNELS};
 use crate::adaptive::{self, RecordSpec, Safeguards, DIVERGED};
 use crate::montecarlo;
@@ -181,7 +181,7 @@ struct Run<'a> {
 }
 
 impl<'a> Run<'a> {
-    fn new(cfg: &MimoConfig, n_samples: usize, noise: MimoNoise<'a>, window: (usize, usize), record: RecordSpec) -> Result<Self> {
+    fn new(cfg: &Config, n_samples: usize, noise: MimoNoise<'a>, window: (usize, usize), record: RecordSpec) -> Result<Self> {
         let p = cfg.p;
         adaptive::check_run(n_samples, window, record)?;
         let (rng, chol, given) = match noise {
@@ -251,7 +251,7 @@ impl<'a> Run<'a> {
         true
     }
 
-    fn finish(mut self, ctl: &MimoController) -> MimoSimResult {
+    fn finish(mut self, ctl: &Controller) -> MimoSimResult {
         self.res.safeguards = ctl.safeguards;
         self.res.final_theta = ctl.theta().to_vec();
         self.res.control_gain = ctl.control_gain();
@@ -262,7 +262,7 @@ impl<'a> Run<'a> {
 
 /// Every check [`simulate`] / [`monte_carlo`] make before running: the configuration,
 /// the plant's `p` against the configuration's, and the run's arguments.
-pub fn check(plant_p: usize, cfg: &MimoConfig, n_samples: usize, chol: &[f64], exo: MimoExogenous<'_>, window: (usize, usize)) -> Result<()> {
+pub fn check(plant_p: usize, cfg: &Config, n_samples: usize, chol: &[f64], exo: MimoExogenous<'_>, window: (usize, usize)) -> Result<()> {
     cfg.validate()?;
     exo.check(n_samples, cfg.p)?;
     if plant_p != cfg.p {
@@ -278,11 +278,11 @@ pub fn check(plant_p: usize, cfg: &MimoConfig, n_samples: usize, chol: &[f64], e
 /// Run the multivariable closed loop for `t = 1 … N` (window 1-based inclusive);
 /// `check` is called every 65 536 samples and may stop the run (Ctrl-C). With a set
 /// point, or with the offset term, the controller steps through
-/// [`MimoController::step_reference`] and the statistics are those of `y - r`.
+/// [`Controller::step_reference`] and the statistics are those of `y - r`.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     plant: &mut dyn MimoPlant,
-    cfg: &MimoConfig,
+    cfg: &Config,
     n_samples: usize,
     noise: MimoNoise<'_>,
     exo: MimoExogenous<'_>,
@@ -291,7 +291,7 @@ pub fn simulate(
     probe_seed: u64,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<MimoSimResult> {
-    let mut ctl = MimoController::new(cfg.clone(), probe_seed)?;
+    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
     if plant.p() != cfg.p {
         return Err(Error::Shape(format!(
             "the plant has {} channels, the controller is configured for p = {}",
@@ -352,7 +352,7 @@ pub struct MimoSeedResult {
 #[derive(Clone, Copy, Debug)]
 pub struct MimoRuns<'a> {
     pub plant: &'a MimoPlantSpec,
-    pub cfg: &'a MimoConfig,
+    pub cfg: &'a Config,
     pub n_samples: usize,
     /// Lower Cholesky factor of the noise covariance `Σe`, row-major `p × p`.
     pub chol: &'a [f64],

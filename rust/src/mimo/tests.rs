@@ -1,4 +1,4 @@
-//! Tests of the multivariable loop: against the SISO loop for `p = 1`, against the closed
+//! Tests of the multivariable loop: against the single-channel simulation for `p = 1`, against the closed
 //! form of cheap control with a known model (`y[t] = e[t]`), every safeguard, bad input,
 //! Monte Carlo thread independence. (The sample-for-sample check against a plain NumPy
 //! loop is `tests/test_mimo.py` with `tests/reference_loop_mimo.py`.)
@@ -6,7 +6,7 @@
 use std::sync::atomic::AtomicBool;
 
 use super::*;
-use crate::adaptive::{self, Config, ContinuousImpl, Formulation, Noise, RecordSpec};
+use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec};
 use crate::estimate::{Estimator, Method, Orders};
 use crate::plant::ArmaxPlant;
 use crate::rng::Rng;
@@ -45,15 +45,14 @@ fn rec(trajectories: bool) -> RecordSpec {
     RecordSpec { trajectories, decimate: 1 }
 }
 
-fn run2(cfg: &MimoConfig, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<MimoSimResult> {
+fn run2(cfg: &Config, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<MimoSimResult> {
     let chol = [0.1, 0.0, 0.02, 0.08];
     simulate(&mut plant2(b2), cfg, n, MimoNoise::Seeded { seed, chol: &chol }, MimoExogenous::NONE, (n / 3 + 1, n), rec(true), seed, &mut || Ok(()))
 }
 
-/// For p = 1 the multivariable loop runs the SISO loop's arithmetic up to rounding (its
-/// estimator is the SISO one bit for bit; the design solves the same equations in matrix
-/// form): trajectories agree to 1e-8 on the paper's plant, all three formulations, ARX and
-/// ARMAX, cheap control and LQ.
+/// For p = 1 the multivariable simulation is the single-channel one bit for bit (the same
+/// controller, the plant's arithmetic in the same order) on the paper's plant, all three
+/// formulations, ARX and ARMAX, cheap control and LQ.
 #[test]
 fn p1_loop_equals_the_siso_loop() {
     let sigma = 0.1f64.sqrt();
@@ -74,17 +73,16 @@ fn p1_loop_equals_the_siso_loop() {
         let s = adaptive::simulate(&mut sp, &base, n, Noise::Seeded { seed: 3, sigma }, (201, n), rec(true), 3, &mut || Ok(()))
             .unwrap();
         let mut mp = MimoArmaxPlant::new(1, &A3, &B3, &[]).unwrap();
-        let cfg = MimoConfig::new(base.clone(), 1);
+        let cfg = base.clone().with_channels(1);
         let chol = [sigma];
         let m = simulate(&mut mp, &cfg, n, MimoNoise::Seeded { seed: 3, chol: &chol }, MimoExogenous::NONE, (201, n), rec(true), 3, &mut || Ok(()))
             .unwrap();
-        let scale = s.y.iter().chain(&s.u).fold(1.0f64, |a, v| a.max(v.abs()));
         for t in 0..n {
-            assert!((s.y[t] - m.y[t]).abs() <= 1e-8 * scale, "{form:?} rho={rho} t={t}: y {} vs {}", s.y[t], m.y[t]);
-            assert!((s.u[t] - m.u[t]).abs() <= 1e-8 * scale, "{form:?} rho={rho} t={t}: u {} vs {}", s.u[t], m.u[t]);
+            assert_eq!(s.y[t].to_bits(), m.y[t].to_bits(), "{form:?} rho={rho} t={t}: y {} vs {}", s.y[t], m.y[t]);
+            assert_eq!(s.u[t].to_bits(), m.u[t].to_bits(), "{form:?} rho={rho} t={t}: u {} vs {}", s.u[t], m.u[t]);
         }
         assert_eq!(s.safeguards, m.safeguards, "{form:?} rho={rho}");
-        assert!((s.stats.var() - m.stats.var()[0]).abs() <= 1e-8 * s.stats.var());
+        assert_eq!(s.stats.var().to_bits(), m.stats.var()[0].to_bits());
     }
 }
 
@@ -106,7 +104,7 @@ fn known_model_cheap_control_gives_white_output() {
                 crate::estimate::join_theta(&al, &be, &ga, 2)
             }
         };
-        let cfg = MimoConfig { theta0: Some(theta0), ..MimoConfig::new(base, 2) };
+        let cfg = Config { theta0: Some(theta0), ..base.with_channels(2) };
         let n = 400;
         let mut rng = Rng::new(9);
         let e: Vec<f64> = (0..2 * n).map(|_| 0.1 * rng.normal()).collect();
@@ -132,7 +130,7 @@ fn adaptive_loop_reaches_minimum_variance_per_channel() {
         let mut base = Config::new(form, 0.2, 2);
         base.rho = rho;
         base.warmup = 30;
-        let cfg = MimoConfig::new(base, 2);
+        let cfg = base.with_channels(2);
         let r = run2(&cfg, B2, 3000, 5).unwrap();
         let var = r.stats.var();
         for i in 0..2 {
@@ -148,14 +146,14 @@ fn adaptive_loop_reaches_minimum_variance_per_channel() {
 #[test]
 fn non_minimum_phase_plant_uses_the_lq_fallback() {
     let b2_nmp = [-1.5, 0.1, 0.0, 0.3]; // det(B1 z + B2) has a root beyond 1
-    let mut w = design::ZeroWorkspace::new(2, 2);
+    let mut w = crate::adaptive::design::block::ZeroWorkspace::new(2, 2);
     let mut inv = [0.0; 4];
-    assert!(design::invert(&B1, 2, &mut inv));
+    assert!(crate::adaptive::design::block::invert(&B1, 2, &mut inv));
     let g: Vec<f64> = B1.iter().chain(&b2_nmp).copied().collect();
-    assert!(!design::zeros_stable(Formulation::Shift, &g, &inv, 2, 2, 1.0, &mut w));
+    assert!(!crate::adaptive::design::block::zeros_stable(Formulation::Shift, &g, &inv, 2, 2, 1.0, &mut w));
     for form in [Formulation::Shift, Formulation::Delta] {
         let base = Config::new(form, 0.2, 2);
-        let r = run2(&MimoConfig::new(base, 2), b2_nmp, 2000, 1).unwrap();
+        let r = run2(&base.with_channels(2), b2_nmp, 2000, 1).unwrap();
         assert!(r.safeguards.unstable_zero > 1000, "{:?}", r.safeguards);
         assert!(r.diverged_at.is_none());
         let ymax = r.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
@@ -179,7 +177,7 @@ fn singular_b1_is_a_counted_safeguard() {
         }
         t
     };
-    let cfg = MimoConfig { theta0: Some(th), ..MimoConfig::new(base, 2) };
+    let cfg = Config { theta0: Some(th), ..base.with_channels(2) };
     let mut pl = MimoArmaxPlant::new(2, &a, &b, &[]).unwrap();
     let chol = [0.1, 0.0, 0.0, 0.1];
     let r = simulate(&mut pl, &cfg, 200, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (1, 200), rec(true), 0, &mut || Ok(())).unwrap();
@@ -194,8 +192,8 @@ fn singular_b1_is_a_counted_safeguard() {
     th[5] = 0.0;
     th[12] = 0.0;
     th[13] = 1e-6; // B̂1 = diag(1, 1e-6): σ_min ≥ hg_min? no (1e-6 < 1e-4) — use a larger scale
-    let mut c = MimoConfig { theta0: Some(th.clone()), ..MimoConfig::new(base.clone(), 2) };
-    c.base.hg_min = 1e-8;
+    let mut c = Config { theta0: Some(th.clone()), ..base.clone().with_channels(2) };
+    c.hg_min = 1e-8;
     let r = run2(&c, B2, 50, 0).unwrap();
     assert_eq!(r.safeguards.small_hg, 50);
     c.max_cond = 1e7;
@@ -208,8 +206,8 @@ fn singular_b1_is_a_counted_safeguard() {
 fn nonfinite_estimate_and_saturation() {
     let mut base = Config::new(Formulation::Delta, 0.2, 2);
     base.u_max = Some(0.05);
-    let cfg = MimoConfig::new(base, 2);
-    let mut ctl = MimoController::new(cfg, 0).unwrap();
+    let cfg = base.with_channels(2);
+    let mut ctl = Controller::new(cfg, 0).unwrap();
     let mut pl = plant2(B2);
     let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
     let mut rng = Rng::new(4);
@@ -230,36 +228,36 @@ fn nonfinite_estimate_and_saturation() {
 #[test]
 fn bad_configurations_and_mismatched_p_are_typed_errors() {
     let base = Config::new(Formulation::Shift, 0.2, 2);
-    let e = |c: MimoConfig| MimoController::new(c, 0).unwrap_err();
-    assert!(matches!(e(MimoConfig::new(base.clone(), 0)), Error::InvalidValue(_)));
-    assert!(matches!(e(MimoConfig::new(base.clone(), MAX_CHANNELS + 1)), Error::InvalidValue(_)));
-    assert!(matches!(e(MimoConfig { theta0: Some(vec![0.0; 3]), ..MimoConfig::new(base.clone(), 2) }), Error::Shape(_)));
-    assert!(matches!(e(MimoConfig { theta0: Some(vec![f64::NAN; 16]), ..MimoConfig::new(base.clone(), 2) }), Error::NonFinite(_)));
-    assert!(matches!(e(MimoConfig { max_cond: 0.5, ..MimoConfig::new(base.clone(), 2) }), Error::InvalidValue(_)));
-    assert!(matches!(e(MimoConfig { max_cond: f64::NAN, ..MimoConfig::new(base.clone(), 2) }), Error::NonFinite(_)));
+    let e = |c: Config| Controller::new(c, 0).unwrap_err();
+    assert!(matches!(e(base.clone().with_channels(0)), Error::InvalidValue(_)));
+    assert!(matches!(e(base.clone().with_channels(MAX_CHANNELS + 1)), Error::InvalidValue(_)));
+    assert!(matches!(e(Config { theta0: Some(vec![0.0; 3]), ..base.clone().with_channels(2) }), Error::Shape(_)));
+    assert!(matches!(e(Config { theta0: Some(vec![f64::NAN; 16]), ..base.clone().with_channels(2) }), Error::NonFinite(_)));
+    assert!(matches!(e(Config { max_cond: 0.5, ..base.clone().with_channels(2) }), Error::InvalidValue(_)));
+    assert!(matches!(e(Config { max_cond: f64::NAN, ..base.clone().with_channels(2) }), Error::NonFinite(_)));
     let mut b = base.clone();
-    b.theta0 = Some(vec![0.0; 4]);
-    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    b.theta0 = Some(vec![0.0; 4]); // one channel's θ0, not Θ0 (d × p = 8 × 2)
+    assert!(matches!(e(b.with_channels(2)), Error::Shape(_)));
     let mut b = Config::new(Formulation::Continuous, 0.2, 2);
     b.continuous_impl = ContinuousImpl::Hybrid;
-    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    assert!(matches!(e(b.with_channels(2)), Error::InvalidValue(_)));
     let mut b = base.clone();
     b.order = 40;
-    assert!(matches!(e(MimoConfig::new(b, 2)), Error::InvalidValue(_)));
+    assert!(matches!(e(b.with_channels(2)), Error::InvalidValue(_)));
     // a 2-channel plant with a 3-channel controller
-    let r = run2(&MimoConfig::new(base.clone(), 3), B2, 10, 0);
+    let r = run2(&base.clone().with_channels(3), B2, 10, 0);
     assert!(matches!(r, Err(Error::Shape(_))));
-    let r = simulate(&mut plant2(B2), &MimoConfig::new(base.clone(), 2), 10, MimoNoise::Given(&[0.0; 19]), MimoExogenous::NONE, (1, 10), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &base.clone().with_channels(2), 10, MimoNoise::Given(&[0.0; 19]), MimoExogenous::NONE, (1, 10), rec(false), 0, &mut || Ok(()));
     assert!(matches!(r, Err(Error::Shape(_))));
     let chol = [0.1, 0.0, 0.0, 0.1];
-    let r = simulate(&mut plant2(B2), &MimoConfig::new(base, 2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (5, 20), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &base.with_channels(2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (5, 20), rec(false), 0, &mut || Ok(()));
     assert!(matches!(r, Err(Error::InvalidValue(_))));
 }
 
 #[test]
 fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
     let base = Config::new(Formulation::Delta, 0.2, 2);
-    let cfg = MimoConfig::new(base, 2);
+    let cfg = base.with_channels(2);
     let spec = MimoPlantSpec::Armax(plant2(B2));
     let chol = [0.1, 0.0, 0.02, 0.08];
     let seeds: Vec<u64> = (0..6).collect();
@@ -276,7 +274,7 @@ fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
 
 /// Drive `ctl` in closed loop with `plant` for `n` samples (noise `0.1 w` from `rng`);
 /// appends the bits of every `u[t]` to `out`.
-fn drive(ctl: &mut MimoController, plant: &mut MimoArmaxPlant, rng: &mut Rng, n: usize, out: &mut Vec<u64>) {
+fn drive(ctl: &mut Controller, plant: &mut MimoArmaxPlant, rng: &mut Rng, n: usize, out: &mut Vec<u64>) {
     let (mut y, mut u) = ([0.0; 2], [0.0; 2]);
     for _ in 0..n {
         let e = [0.1 * rng.normal(), 0.1 * rng.normal()];
@@ -302,20 +300,20 @@ fn state_restores_bit_for_bit_and_refuses_what_does_not_fit() {
     ] {
         let mut base = Config::new(form, 0.2, 2);
         (base.rho, base.nc, base.method, base.warmup) = (rho, nc, method, warmup);
-        let cfg = MimoConfig::new(base, 2);
+        let cfg = base.with_channels(2);
         let (n1, n2) = (60, 90);
         let mut want = Vec::new();
-        drive(&mut MimoController::new(cfg.clone(), 4).unwrap(), &mut plant2(B2), &mut Rng::new(1), n1 + n2, &mut want);
+        drive(&mut Controller::new(cfg.clone(), 4).unwrap(), &mut plant2(B2), &mut Rng::new(1), n1 + n2, &mut want);
         let (mut plant, mut rng, mut got) = (plant2(B2), Rng::new(1), Vec::new());
-        let mut ctl = MimoController::new(cfg.clone(), 4).unwrap();
+        let mut ctl = Controller::new(cfg.clone(), 4).unwrap();
         drive(&mut ctl, &mut plant, &mut rng, n1, &mut got);
         let blob = ctl.to_state().unwrap();
         let flat = ctl.state();
-        let fresh_len = MimoController::new(cfg.clone(), 5).unwrap().state_len();
+        let fresh_len = Controller::new(cfg.clone(), 5).unwrap().state_len();
         assert_eq!(flat.len(), fresh_len, "{form:?} {method:?}: the flat length changed during the run");
-        let mut back = MimoController::new(cfg.clone(), 99).unwrap();
+        let mut back = Controller::new(cfg.clone(), 99).unwrap();
         back.restore_state(&blob).unwrap();
-        let mut back_flat = MimoController::new(cfg.clone(), 98).unwrap();
+        let mut back_flat = Controller::new(cfg.clone(), 98).unwrap();
         back_flat.set_state(&flat).unwrap();
         assert!(back_flat.state().iter().map(|v| v.to_bits()).eq(flat.iter().map(|v| v.to_bits())));
         drop(ctl);
@@ -326,7 +324,7 @@ fn state_restores_bit_for_bit_and_refuses_what_does_not_fit() {
         assert!(got_f == want, "{form:?} {method:?}: the controller restored from its flat state departs");
         assert_eq!(back.state().len(), fresh_len);
         // a flat vector of another configuration, cut short, or with an entry no state holds
-        let mut wrong_flat = MimoController::new(MimoConfig { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
+        let mut wrong_flat = Controller::new(Config { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
         let before_flat = wrong_flat.state();
         assert!(matches!(wrong_flat.set_state(&flat), Err(Error::InvalidValue(m)) if m.contains("configuration")));
         assert!(matches!(wrong_flat.set_state(&flat[..flat.len() - 1]), Err(Error::Shape(_))));
@@ -341,18 +339,17 @@ fn state_restores_bit_for_bit_and_refuses_what_does_not_fit() {
 
         // refusals leave the target as it was
         let mut other = cfg.clone();
-        other.base.order = 1;
-        let mut wrong = MimoController::new(other, 0).unwrap();
+        other.order = 1;
+        let mut wrong = Controller::new(other, 0).unwrap();
         let before = wrong.to_state().unwrap();
         assert!(matches!(wrong.restore_state(&blob), Err(Error::InvalidValue(m)) if m.contains("configuration")));
-        let mut wrong_p = MimoController::new(MimoConfig { p: 3, ..cfg.clone() }, 0).unwrap();
+        let mut wrong_p = Controller::new(Config { p: 3, ..cfg.clone() }, 0).unwrap();
         assert!(wrong_p.restore_state(&blob).is_err());
-        let mut wrong_cond = MimoController::new(MimoConfig { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
+        let mut wrong_cond = Controller::new(Config { max_cond: 50.0, ..cfg.clone() }, 0).unwrap();
         assert!(wrong_cond.restore_state(&blob).is_err());
-        let siso = adaptive::Controller::new(cfg.base.clone(), 0).unwrap();
-        let siso_blob = state::encode(state::Kind::Controller, &siso).unwrap();
-        assert!(matches!(wrong.restore_state(&siso_blob), Err(Error::InvalidValue(m)) if m.contains("kind")));
-        assert!(state::decode::<adaptive::Controller>(state::Kind::Controller, &blob).is_err());
+        // one channel's controller is another configuration, not another kind
+        let one = Controller::new(Config { p: 1, ..cfg.clone() }, 0).unwrap();
+        assert!(matches!(back.restore_state(&one.to_state().unwrap()), Err(Error::InvalidValue(m)) if m.contains("configuration")));
         assert!(wrong.restore_state(&back.estimator().to_state().unwrap()).is_err());
         for cut in [0, 10, 19, blob.len() / 2, blob.len() - 1] {
             assert!(back.restore_state(&blob[..cut]).is_err());

@@ -19,7 +19,7 @@ use crate::adaptive::{
     MAX_ORDER,
 };
 use crate::estimate::{self, Method};
-use crate::mimo::{MimoConfig, MimoController, MAX_CHANNELS};
+use crate::mimo::MAX_CHANNELS;
 use crate::montecarlo::{self, Runs};
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::state::{self, Stateful};
@@ -74,6 +74,8 @@ impl From<LoopConfigArg> for Config {
             continuous_impl: c.continuous_impl,
             controller: c.controller,
             offset: c.offset,
+            p: 1,
+            max_cond: Config::DEFAULT_MAX_COND,
         }
     }
 }
@@ -440,50 +442,32 @@ pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> Py
     Ok(d)
 }
 
-/// The adaptive controller for a user's own plant: `step(y) -> u`.
-/// The controller of one channel or of `p` (the single-channel [`Controller`] or the
-/// `p × p` [`MimoController`]), behind one Python class.
-enum Inner {
-    One(Controller),
-    Many(MimoController),
-}
-
-/// Both controllers' shared methods, by value of [`Inner`].
-macro_rules! either {
-    ($inner:expr, $c:ident => $e:expr) => {
-        match $inner {
-            Inner::One($c) => $e,
-            Inner::Many($c) => $e,
-        }
-    };
-}
-
 /// The adaptive controller of `p ≥ 1` channels (see `lqgltr.AdaptiveController`):
 /// numbers in and out for one channel, length-`p` arrays otherwise.
 #[pyclass(name = "_AdaptiveController", module = "lqgltr._core", subclass)]
 struct PyController {
-    inner: Inner,
-    /// `u[t]` of the `p × p` controller (scratch).
+    inner: Controller,
+    /// `u[t]` (scratch).
     u: Vec<f64>,
 }
 
 #[pymethods]
 impl PyController {
-    /// One channel: the controller of `config` (its `theta0` the initial estimate). `p`
-    /// channels: `theta0` is `Θ` (`d × p`) column after column, `config.theta0` must be
-    /// `None`, `max_cond` bounds `cond(HĜ)`.
+    /// The controller of `config` for `p` channels: `theta0` is the initial estimate
+    /// (`Θ`, `d × p`, column after column; for one channel `config.theta0` may carry it
+    /// instead), `max_cond` bounds `cond(HĜ)` for `p > 1`.
     #[new]
-    #[pyo3(signature = (config, seed=0, p=1, theta0=None, max_cond=MimoConfig::DEFAULT_MAX_COND))]
+    #[pyo3(signature = (config, seed=0, p=1, theta0=None, max_cond=Config::DEFAULT_MAX_COND))]
     fn new(config: &Bound<'_, PyAny>, seed: u64, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Self> {
-        let base = config_from(config)?;
-        if p == 1 {
-            if theta0.is_some() {
-                return Err(Error::InvalidValue("one channel takes its initial estimate as config.theta0".into()).into());
+        let mut cfg = config_from(config)?;
+        if theta0.is_some() {
+            if cfg.theta0.is_some() {
+                return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into());
             }
-            return Ok(PyController { inner: Inner::One(Controller::new(base, seed)?), u: vec![0.0] });
+            cfg.theta0 = theta0;
         }
-        let inner = MimoController::new(MimoConfig { base, p, theta0, max_cond }, seed)?;
-        Ok(PyController { inner: Inner::Many(inner), u: vec![0.0; p] })
+        let cfg = Config { p, max_cond, ..cfg };
+        Ok(PyController { inner: Controller::new(cfg, seed)?, u: vec![0.0; p] })
     }
 
     /// One sample: measured `y[t]` in, control `u[t]` out, towards the set point `r`.
@@ -493,140 +477,130 @@ impl PyController {
     /// paper's regulator ([`Controller::step`]).
     #[pyo3(signature = (y, r=None), text_signature = "($self, y, r=0.0)")]
     fn step<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>, r: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
-        match &mut self.inner {
-            Inner::One(c) => {
-                let y = real_arg(y, "y")?;
-                let r = match r {
-                    Some(r) => real_arg(r, "r")?,
-                    None => 0.0,
-                };
-                if !r.is_finite() {
-                    return Err(Error::NonFinite(format!("r must be finite, got {r}")).into());
-                }
-                let u = if r == 0.0 && !c.tracking() { c.step(y) } else { c.step_reference(y, r) };
-                Ok(pyo3::types::PyFloat::new(py, u).into_any())
+        let c = &mut self.inner;
+        let p = c.p();
+        let (mut yb, mut rb) = ([0.0; MAX_CHANNELS], [0.0; MAX_CHANNELS]);
+        if p == 1 {
+            yb[0] = real_arg(y, "y")?;
+            if let Some(r) = r {
+                rb[0] = real_arg(r, "r")?;
             }
-            Inner::Many(c) => {
-                let p = c.p();
-                let (mut yb, mut rb) = ([0.0; MAX_CHANNELS], [0.0; MAX_CHANNELS]);
-                channel_values(y, "y", p, &mut yb)?;
-                let with_r = match r {
-                    Some(r) if r.extract::<f64>().is_ok() && !r.is_instance_of::<pyo3::types::PyBool>() => {
-                        rb[..p].fill(real_arg(r, "r")?);
-                        true
-                    }
-                    Some(r) => {
-                        channel_values(r, "r", p, &mut rb)?;
-                        true
-                    }
-                    None => false,
-                };
-                if rb[..p].iter().any(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite("r must be finite".into()).into());
+            if !rb[0].is_finite() {
+                return Err(Error::NonFinite(format!("r must be finite, got {}", rb[0])).into());
+            }
+        } else {
+            channel_values(y, "y", p, &mut yb)?;
+            match r {
+                Some(r) if r.extract::<f64>().is_ok() && !r.is_instance_of::<pyo3::types::PyBool>() => {
+                    rb[..p].fill(real_arg(r, "r")?);
                 }
-                if with_r && (c.tracking() || rb[..p].iter().any(|v| *v != 0.0)) {
-                    c.step_reference(&yb[..p], &rb[..p], &mut self.u);
-                } else {
-                    c.step(&yb[..p], &mut self.u);
-                }
-                Ok(PyArray1::from_slice(py, &self.u).into_any())
+                Some(r) => channel_values(r, "r", p, &mut rb)?,
+                None => {}
+            }
+            if rb[..p].iter().any(|v| !v.is_finite()) {
+                return Err(Error::NonFinite("r must be finite".into()).into());
             }
         }
+        if c.tracking() || rb[..p].iter().any(|v| *v != 0.0) {
+            c.step_reference(&yb[..p], &rb[..p], &mut self.u);
+        } else {
+            c.step(&yb[..p], &mut self.u);
+        }
+        Ok(if p == 1 {
+            pyo3::types::PyFloat::new(py, self.u[0]).into_any()
+        } else {
+            PyArray1::from_slice(py, &self.u).into_any()
+        })
     }
 
     /// The controller's complete state as a flat float64 array (`state_size` entries):
     /// `set_state` of a controller of the same configuration continues from it bit for bit.
     fn get_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_vec(py, either!(&self.inner, c => c.state()))
+        PyArray1::from_vec(py, self.inner.state())
     }
 
     /// Continue from a state `get_state` returned (typed errors for anything else).
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        let s = state.as_slice()?;
-        Ok(either!(&mut self.inner, c => c.set_state(s))?)
+        Ok(self.inner.set_state(state.as_slice()?)?)
     }
 
     /// The length of `get_state()`.
     #[getter]
     fn state_size(&self) -> usize {
-        either!(&self.inner, c => c.state_len())
+        self.inner.state_len()
     }
 
     /// In set-point mode (the offset term, or a nonzero `r` given once).
     #[getter]
     fn tracking(&self) -> bool {
-        either!(&self.inner, c => c.tracking())
+        self.inner.tracking()
     }
 
     /// The number of channels.
     #[getter]
     fn p(&self) -> usize {
-        match &self.inner {
-            Inner::One(_) => 1,
-            Inner::Many(c) => c.p(),
-        }
+        self.inner.p()
     }
 
     /// The current estimate (the estimator's parametrisation: `a, b, c`, or `α, β, γ`
     /// of (42), then the offset): `(d,)` for one channel, `Θ` `(d, p)` otherwise.
     #[getter]
     fn theta<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        match &self.inner {
-            Inner::One(c) => PyArray1::from_slice(py, c.theta()).into_any(),
-            Inner::Many(c) => super::mimo::theta_array(py, c.theta(), c.p()).into_any(),
+        let c = &self.inner;
+        match c.p() {
+            1 => PyArray1::from_slice(py, c.theta()).into_any(),
+            p => super::mimo::theta_array(py, c.theta(), p).into_any(),
         }
     }
 
     /// Replace the estimate (flat; `Θ` column after column for `p` channels).
     fn set_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
-        Ok(either!(&mut self.inner, c => c.set_theta(&theta))?)
+        Ok(self.inner.set_theta(&theta)?)
     }
 
     /// Fault injection for tests: the next sample's redesign sees `theta` (NaN allowed).
     fn _inject_theta(&mut self, theta: Vec<f64>) -> PyResult<()> {
-        Ok(either!(&mut self.inner, c => c.inject_theta(&theta))?)
+        Ok(self.inner.inject_theta(&theta)?)
     }
 
     /// `Kc` of the current design (`u = Kc x̂`): `(n,)`, or `(p, n p)`.
     #[getter]
     fn control_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        Ok(match &self.inner {
-            Inner::One(c) => PyArray1::from_vec(py, c.control_gain()).into_any(),
-            Inner::Many(c) => PyArray1::from_vec(py, c.control_gain()).reshape([c.p(), c.states()])?.into_any(),
-        })
+        let c = &self.inner;
+        let kc = PyArray1::from_vec(py, c.control_gain());
+        Ok(if c.p() == 1 { kc.into_any() } else { kc.reshape([c.p(), c.states()])?.into_any() })
     }
 
     /// The predictor gain `kp` / `kpδ` of the current design, or `Kf` (36) for the
     /// continuous formulation: `(n,)`, or `(n p, p)`.
     #[getter]
     fn filter_gain<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        Ok(match &self.inner {
-            Inner::One(c) => PyArray1::from_vec(py, c.filter_gain()).into_any(),
-            Inner::Many(c) => PyArray1::from_vec(py, c.filter_gain()).reshape([c.states(), c.p()])?.into_any(),
-        })
+        let c = &self.inner;
+        let kf = PyArray1::from_vec(py, c.filter_gain());
+        Ok(if c.p() == 1 { kf.into_any() } else { kf.reshape([c.states(), c.p()])?.into_any() })
     }
 
     /// `True` once a design has been accepted.
     #[getter]
     fn has_design(&self) -> bool {
-        either!(&self.inner, c => c.has_design())
+        self.inner.has_design()
     }
 
     /// How often each safeguard acted (`lqgltr.adaptive`).
     #[getter]
     fn safeguards<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        safeguards_dict(py, either!(&self.inner, c => &c.safeguards))
+        safeguards_dict(py, &self.inner.safeguards)
     }
 
     /// The controller's complete state as a versioned blob (`crate::state`).
     fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        Ok(PyBytes::new(py, &either!(&self.inner, c => state::save(c))?))
+        Ok(PyBytes::new(py, &state::save(&self.inner)?))
     }
 
     /// Replace the state by a blob of [`Self::_getstate`]; it must come from a controller
     /// of this configuration (typed error otherwise, the controller unchanged).
     fn _setstate(&mut self, blob: &[u8]) -> PyResult<()> {
-        Ok(either!(&mut self.inner, c => state::restore(c, blob))?)
+        Ok(state::restore(&mut self.inner, blob)?)
     }
 }
 

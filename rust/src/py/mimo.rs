@@ -10,9 +10,9 @@ use pyo3::types::PyDict;
 
 use super::adaptive::{config_from, detach_cancellable, safeguards_dict, seed_safeguards_of};
 
-use crate::adaptive::RecordSpec;
+use crate::adaptive::{Config, RecordSpec};
 use crate::mimo::{
-    self, model, MimoArmaxPlant, MimoConfig, MimoNoise, MimoPlant, MimoPlantSpec,
+    self, model, MimoArmaxPlant, MimoNoise, MimoPlant, MimoPlantSpec,
     MimoStateSpacePlant,
 };
 use crate::{Error, Result};
@@ -58,9 +58,15 @@ impl PlantArg {
     }
 }
 
-fn mimo_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<MimoConfig> {
+/// The core configuration of a `LoopConfig` for `p` channels with the initial `Θ0`
+/// (`d × p`, column after column) and `max_cond`.
+fn mimo_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Config> {
     let base = config_from(config)?;
-    Ok(MimoConfig { base, p, theta0, max_cond })
+    if theta0.is_some() && base.theta0.is_some() {
+        return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into());
+    }
+    let theta0 = theta0.or(base.theta0.clone());
+    Ok(Config { p, max_cond, theta0, ..base })
 }
 
 fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -323,7 +329,7 @@ fn check_map(polys: &[&Vec<f64>], p: usize, ts: f64) -> Result<()> {
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MIMO_MAX_CHANNELS", mimo::MAX_CHANNELS)?;
-    m.add("MIMO_DEFAULT_MAX_COND", MimoConfig::DEFAULT_MAX_COND)?;
+    m.add("MIMO_DEFAULT_MAX_COND", Config::DEFAULT_MAX_COND)?;
     m.add_function(wrap_pyfunction!(mimo_check, m)?)?;
     m.add_function(wrap_pyfunction!(mimo_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(mimo_monte_carlo, m)?)?;

@@ -1,5 +1,5 @@
-//! Step 3 of the multivariable loop (`docs/mimo.md`): from `Θ̂` to the block
-//! observer-canonical innovation form (38)-(39) and its gains — the cheap-control gain
+//! The `p > 1` kernels of step 3 ([`super`], `docs/mimo.md`): on the block
+//! observer-canonical innovation form (38)-(39), its gains — the cheap-control gain
 //! (12)/(24) with `HG = B̂1`, the LQ gain (DARE, `Q = HᵀH`, `R = ρI`), the continuous
 //! LQG/LTR design (32)-(36) with matrix weights and the exact ZOH of its compensator
 //! (31) — and the model-level tests (the conditioning of `HG`, the transmission zeros,
@@ -13,202 +13,10 @@
 
 use nalgebra::DMatrix;
 
-use super::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
-use crate::adaptive::design::{lq_compensator_matrices, zoh_integral};
-use crate::adaptive::{ContinuousImpl, Formulation};
+use super::{lq_compensator_matrices, zoh_integral, Design, Warm};
+use crate::adaptive::config::{ContinuousImpl, Formulation};
+use crate::mimo::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
 use crate::riccati;
-
-/// One multivariable design: the model in the formulation's coordinates and its gains.
-#[derive(Clone, Debug)]
-#[derive(serde::Serialize, serde::Deserialize)]
-pub(crate) struct MDesign {
-    pub(crate) p: usize,
-    pub(crate) nn: usize,
-    /// First block column of `F` / `Fδ` / continuous `A` (`nn × p`): `-A_k` or `-α_k`.
-    pub(crate) fcol: Vec<f64>,
-    /// `G` / `Gδ` / continuous `B` (`nn × p`).
-    pub(crate) g: Vec<f64>,
-    /// `Kp` / `Kpδ` (`nn × p`); continuous: the innovation gain `k` of `LᵀL = k kᵀ`.
-    pub(crate) kp: Vec<f64>,
-    /// `true`: `u = Linv m₁` with `Linv = -(HG)⁻¹` (12)/(24); `false`: `u = L m`.
-    pub(crate) cheap: bool,
-    pub(crate) linv: Vec<f64>,
-    /// LQ control matrix `L = -(R + GᵀXG)⁻¹GᵀX` acting on `m = F x̂[t|t]` (`p × nn`).
-    pub(crate) l: Vec<f64>,
-    /// Continuous compensator, ZOH: `Φ` (`nn × nn`), `Γ` (`nn × p`), `Kc` (33) (`p × nn`),
-    /// `Kf` (36) (`nn × p`).
-    pub(crate) phi: Vec<f64>,
-    pub(crate) gam: Vec<f64>,
-    pub(crate) kc: Vec<f64>,
-    pub(crate) kf: Vec<f64>,
-    /// The offset term `d̂` of each channel (form units; zero without it), the last block
-    /// of the state equation (`docs/tracking.md`).
-    pub(crate) dhat: Vec<f64>,
-    /// The inverse of the steady state's input matrix (set-point mode only): `(Σ B̂_k)⁻¹`
-    /// (shift), `β̂_n⁻¹` (delta and continuous).
-    pub(crate) b1inv: Vec<f64>,
-}
-
-impl MDesign {
-    pub(crate) fn zeros(p: usize, n: usize) -> Self {
-        let nn = n * p;
-        MDesign {
-            p,
-            nn,
-            fcol: vec![0.0; nn * p],
-            g: vec![0.0; nn * p],
-            kp: vec![0.0; nn * p],
-            cheap: true,
-            linv: vec![0.0; p * p],
-            l: vec![0.0; p * nn],
-            phi: vec![0.0; nn * nn],
-            gam: vec![0.0; nn * p],
-            kc: vec![0.0; p * nn],
-            kf: vec![0.0; nn * p],
-            dhat: vec![0.0; p],
-            b1inv: vec![0.0; p * p],
-        }
-    }
-
-    /// The matrix the steady state for a set point inverts, in the model's coordinates:
-    /// `Σ B̂_k` (shift), `β̂_n` (delta), into `out` (`p × p`, row-major).
-    pub(crate) fn steady_input_matrix(&self, delta_ts: Option<f64>, out: &mut [f64]) {
-        let (p, n) = (self.p, self.nn / self.p);
-        let pp = p * p;
-        match delta_ts {
-            None => {
-                out[..pp].fill(0.0);
-                for k in 0..n {
-                    for (o, g) in out[..pp].iter_mut().zip(&self.g[k * pp..(k + 1) * pp]) {
-                        *o += g;
-                    }
-                }
-            }
-            Some(_) => out[..pp].copy_from_slice(&self.g[(n - 1) * pp..n * pp]),
-        }
-    }
-
-    /// The steady state of the model for the output `r` (`p` values;
-    /// `docs/tracking.md`), the block form of the single-channel one: `x_ss` into `xss`
-    /// (`nn`) and `u_ss` into `uss` (`p`), from `x = F x + G u + Eₙ d̂` (shift) or
-    /// `0 = Fδ x + Gδ u + Eₙ d̂δ` (delta and continuous) with `H x = r`, `Eₙ` the last
-    /// block column of `I`. Shift: `u_ss = (Σ B̂_k)⁻¹ (A(1) r − d̂)` with
-    /// `A(1) = I + Σ Â_k`; delta: `u_ss = −β̂_n⁻¹ (α̂_n r + d̂δ)`. Needs [`Self::b1inv`]
-    /// (set by the redesign, which refuses a singular `B̂(1)`).
-    pub(crate) fn steady_state(&self, r: &[f64], delta_ts: Option<f64>, xss: &mut [f64], uss: &mut [f64]) {
-        let (p, nn) = (self.p, self.nn);
-        let n = nn / p;
-        // (F_k r)_i with F_k = fcol block k, (G_k u)_i
-        let fr = |k: usize, i: usize| -> f64 {
-            let row = &self.fcol[(k * p + i) * p..(k * p + i + 1) * p];
-            row.iter().zip(r).map(|(a, b)| a * b).sum()
-        };
-        let gu = |k: usize, i: usize, u: &[f64]| -> f64 {
-            let row = &self.g[(k * p + i) * p..(k * p + i + 1) * p];
-            row.iter().zip(u).map(|(a, b)| a * b).sum()
-        };
-        let mut v = [0.0; super::model::MAX_CHANNELS];
-        match delta_ts {
-            None => {
-                // Σ block rows: r = Σ F_k r + (Σ G_k) u + d
-                for (i, vi) in v[..p].iter_mut().enumerate() {
-                    *vi = r[i] - (0..n).map(|k| fr(k, i)).sum::<f64>() - self.dhat[i];
-                }
-            }
-            Some(_) => {
-                // block row n: 0 = F_n r + G_n u + d
-                for (i, vi) in v[..p].iter_mut().enumerate() {
-                    *vi = -(fr(n - 1, i) + self.dhat[i]);
-                }
-            }
-        }
-        for i in 0..p {
-            uss[i] = self.b1inv[i * p..(i + 1) * p].iter().zip(&v[..p]).map(|(a, b)| a * b).sum();
-        }
-        match delta_ts {
-            None => {
-                // x_n = F_n r + G_n u + d, x_k = F_k r + x_(k+1) + G_k u
-                for i in 0..p {
-                    let mut next = self.dhat[i];
-                    for k in (0..n).rev() {
-                        next += fr(k, i) + gu(k, i, uss);
-                        xss[k * p + i] = next;
-                    }
-                }
-            }
-            Some(_) => {
-                // block rows k < n: x_(k+1) = -(F_k r + G_k u)
-                for k in 0..n - 1 {
-                    for i in 0..p {
-                        xss[(k + 1) * p + i] = -(fr(k, i) + gu(k, i, uss));
-                    }
-                }
-            }
-        }
-        xss[..p].copy_from_slice(r); // H x = r exactly (the sum above equals it up to roundoff)
-    }
-
-    /// The innovation form (38)-(39) of `Θ̂` (`d × p`, column after column, `d = p(2n + nc)`,
-    /// `na = nb = n`): `fcol = -A` (or `-α`), `g = B` (or `β`), `kp = C - A` with `c`
-    /// the noise polynomial in the model's coordinates (`n` blocks, row-major).
-    #[inline(always)]
-    pub(crate) fn set_model(&mut self, theta: &[f64], p: usize, n: usize, d: usize, c: &[f64]) {
-        let nn = n * p;
-        let (fcol, g, kp) = (&mut self.fcol[..nn * p], &mut self.g[..nn * p], &mut self.kp[..nn * p]);
-        for r in 0..p {
-            let col = &theta[r * d..(r + 1) * d];
-            for k in 0..n {
-                let row = (k * p + r) * p;
-                let (a, b) = (&col[k * p..k * p + p], &col[(n + k) * p..(n + k) * p + p]);
-                let cr = &c[k * p * p + r * p..k * p * p + r * p + p];
-                for cc in 0..p {
-                    fcol[row + cc] = -a[cc];
-                    g[row + cc] = b[cc];
-                    kp[row + cc] = cr[cc] - a[cc]; // k_p = c - a (38)
-                }
-            }
-        }
-    }
-
-    /// The model's `F` in shift units (`nn × nn` row-major): the block companion matrix,
-    /// or `I + Ts Fδ` for a delta model.
-    pub(crate) fn shift_matrix(&self, delta_ts: Option<f64>) -> DMatrix<f64> {
-        let (p, nn) = (self.p, self.nn);
-        let s = delta_ts.unwrap_or(1.0);
-        DMatrix::from_fn(nn, nn, |i, j| {
-            let mut v = if j < p { self.fcol[i * p + j] } else { 0.0 };
-            if j == i + p {
-                v += 1.0;
-            }
-            v *= s;
-            if delta_ts.is_some() && i == j {
-                v += 1.0;
-            }
-            v
-        })
-    }
-
-    /// The control gain acting on `x̂[t|t]` (`p × nn`, row-major): `Kc = L F` for the
-    /// filter-based designs (cheap control: `L = [-(HG)⁻¹ 0 …]`).
-    pub(crate) fn filter_control_gain(&self, delta_ts: Option<f64>) -> Vec<f64> {
-        let (p, nn) = (self.p, self.nn);
-        let f = self.shift_matrix(delta_ts);
-        let mut l = DMatrix::<f64>::zeros(p, nn);
-        for i in 0..p {
-            for j in 0..nn {
-                l[(i, j)] = if self.cheap { if j < p { self.linv[i * p + j] } else { 0.0 } } else { self.l[i * nn + j] };
-            }
-        }
-        let kc = l * f;
-        let mut out = vec![0.0; p * nn];
-        for i in 0..p {
-            for j in 0..nn {
-                out[i * nn + j] = kc[(i, j)];
-            }
-        }
-        out
-    }
-}
 
 /// Smallest and largest singular value of the row-major `p × p` matrix `m` (closed
 /// form for `p ≤ 2`, nalgebra's SVD otherwise); NaN for non-finite input.
@@ -352,41 +160,10 @@ fn output_weight(nn: usize, p: usize) -> DMatrix<f64> {
     DMatrix::from_fn(nn, nn, |i, j| if i == j && i < p { 1.0 } else { 0.0 })
 }
 
-/// A Riccati solution (`nn × nn`) kept for the next solve's warm start, with its
-/// validity: one shape whether set or not, so that the controller's flat state has one
-/// length for the whole run ([`crate::state`]).
-#[derive(Clone, Debug)]
-#[derive(serde::Serialize, serde::Deserialize)]
-pub(crate) struct MWarm {
-    #[serde(with = "crate::state::dmat")]
-    x: DMatrix<f64>,
-    valid: bool,
-}
-
-impl MWarm {
-    pub(crate) fn new(nn: usize) -> Self {
-        MWarm { x: DMatrix::zeros(nn, nn), valid: false }
-    }
-
-    /// The solution to start from, if any.
-    pub(crate) fn get(&self) -> Option<&DMatrix<f64>> {
-        self.valid.then_some(&self.x)
-    }
-
-    fn set(&mut self, x: DMatrix<f64>) {
-        self.x = x;
-        self.valid = true;
-    }
-
-    fn clear(&mut self) {
-        self.valid = false;
-    }
-}
-
 /// LQ matrix `L = -(ρI + GᵀXG)⁻¹GᵀX` with `X` the DARE solution for `Q = HᵀH`, `R = ρI`
 /// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts Gδ`), warm-started from
 /// `warm`; writes `cand.l`. `false` if the DARE fails.
-pub(crate) fn lq_gain(cand: &mut MDesign, delta_ts: Option<f64>, rho: f64, warm: &mut MWarm) -> bool {
+pub(crate) fn lq_gain(cand: &mut Design, delta_ts: Option<f64>, rho: f64, warm: &mut Warm) -> bool {
     let (p, nn) = (cand.p, cand.nn);
     let f = cand.shift_matrix(delta_ts);
     let gm = from_row_major(nn, p, &cand.g, delta_ts.unwrap_or(1.0));
@@ -420,12 +197,12 @@ pub(crate) fn lq_gain(cand: &mut MDesign, delta_ts: Option<f64>, rho: f64, warm:
 /// `Kf = (1/μ)PCᵀ` (`LᵀL = k kᵀ`, `μI`), then the exact ZOH of the compensator (31),
 /// `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`: `Φ = e^{Acl Ts}`, `Γ = Ψ Kf`.
 pub(crate) fn continuous_design(
-    cand: &mut MDesign,
+    cand: &mut Design,
     rho: f64,
     mu: f64,
     ts: f64,
-    wc: &mut MWarm,
-    wf: &mut MWarm,
+    wc: &mut Warm,
+    wf: &mut Warm,
 ) -> bool {
     let (p, nn) = (cand.p, cand.nn);
     let a = cand.shift_matrix(None);
@@ -471,7 +248,7 @@ pub(crate) fn continuous_design(
 /// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H`) in feedback with
 /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` (zoh-direct) or `Kc x̂[t]` (zoh):
 /// the `2N × 2N` closed-loop matrix must have its spectrum in the unit disc.
-pub(crate) fn sampled_loop_stable(model: &MDesign, d: &MDesign, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
+pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
     let (p, nn) = (d.p, d.nn);
     let f = model.shift_matrix(Some(ts));
     let g = from_row_major(nn, p, &model.g, ts);
@@ -497,9 +274,9 @@ pub(crate) fn sampled_loop_stable(model: &MDesign, d: &MDesign, ts: f64, imp: Co
 /// cold) with the model's own predictor gain `Kp = Ts Kpδ` (22), as the compensator
 /// (`Φ`, `Γ`, `Kc`) of [`lq_compensator_matrices`]; `Kf` reports `Kpδ`. `false` when the
 /// DARE fails or a gain is not finite.
-pub(crate) fn lq_compensator(cand: &mut MDesign, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
+pub(crate) fn lq_compensator(cand: &mut Design, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
     let (p, nn) = (cand.p, cand.nn);
-    if !lq_gain(cand, Some(ts), rho, &mut MWarm::new(nn)) {
+    if !lq_gain(cand, Some(ts), rho, &mut Warm::new(nn)) {
         return false;
     }
     let f = cand.shift_matrix(Some(ts));
@@ -549,7 +326,7 @@ mod tests {
             v = (v * 7.31 + 0.113).fract();
             v - 0.5
         };
-        let mut d = MDesign::zeros(p, n);
+        let mut d = Design::zeros(p, n);
         for x in d.fcol.iter_mut().chain(d.g.iter_mut()).chain(d.dhat.iter_mut()) {
             *x = next();
         }

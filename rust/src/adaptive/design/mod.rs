@@ -1,0 +1,391 @@
+//! Step 3 of the loop (`docs/conventions.md`, `docs/mimo.md`): from `θ̂` to a design —
+//! the innovation-form model (38)-(40) in the formulation's coordinates, block
+//! observer-canonical for `p` channels, and its gains: the cheap-control gain (12)/(24)
+//! `-(HG)⁻¹`, the LQ gain (DARE), the continuous LQG/LTR design (32)-(36) with the exact
+//! ZOH of its compensator (31); and the model-level tests of the safeguards (the
+//! conditioning of `HG`, the zeros of `B̂`, the sampled continuous loop).
+//!
+//! One [`Design`] type and one controller serve every `p`; the kernels are specialised
+//! by plant size where the numbers or the speed need it:
+//! - [`single`]: `p = 1` — the zero test on the polynomial `B̂`, the LQ row with the
+//!   closed-form `n = 2` Riccati kernel, the continuous design with static dimensions
+//!   (`by_order!`), the steady state dividing by `B̂(1)`, the sampled-loop test by the
+//!   characteristic polynomial;
+//! - [`block`]: `p > 1` — `σ_min` / `cond` of `HG`, the transmission zeros by the block
+//!   companion matrix, the DARE / CAREs with matrix weights, the spectrum test.
+//!
+//! Here: [`Design`], [`Warm`], the observer-canonical matrices, the ZOH pair and the
+//! fallback compensator's matrices, which both use.
+
+use std::ops::SubAssign;
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix, OVector};
+
+use crate::adaptive::config::ContinuousImpl;
+use crate::mimo::MAX_CHANNELS;
+
+pub(crate) mod block;
+pub(crate) mod single;
+
+/// One design, for every `p`: the block observer-canonical model (38)-(39) in the
+/// formulation's coordinates and its gains (matrices row-major; for `p = 1` the
+/// vectors of the single-channel model).
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct Design {
+    pub(crate) p: usize,
+    pub(crate) nn: usize,
+    /// First block column of `F` / `Fδ` / continuous `A` (`nn × p`): `-A_k` or `-α_k`.
+    pub(crate) fcol: Vec<f64>,
+    /// `G` / `Gδ` / continuous `B` (`nn × p`).
+    pub(crate) g: Vec<f64>,
+    /// `Kp` / `Kpδ` (`nn × p`); continuous: the innovation gain `k` of `LᵀL = k kᵀ`.
+    pub(crate) kp: Vec<f64>,
+    /// `true`: `u = Linv m₁` with `Linv = -(HG)⁻¹` (12)/(24); `false`: `u = L m`.
+    pub(crate) cheap: bool,
+    pub(crate) linv: Vec<f64>,
+    /// LQ control matrix `L = -(R + GᵀXG)⁻¹GᵀX` acting on `m = F x̂[t|t]` (`p × nn`).
+    pub(crate) l: Vec<f64>,
+    /// Continuous compensator, ZOH: `Φ` (`nn × nn`), `Γ` (`nn × p`), `Kc` (33) (`p × nn`),
+    /// `Kf` (36) (`nn × p`).
+    pub(crate) phi: Vec<f64>,
+    pub(crate) gam: Vec<f64>,
+    pub(crate) kc: Vec<f64>,
+    pub(crate) kf: Vec<f64>,
+    /// The offset term `d̂` of each channel (form units; zero without it), the last block
+    /// of the state equation (`docs/tracking.md`).
+    pub(crate) dhat: Vec<f64>,
+    /// The inverse of the steady state's input matrix (set-point mode only): `(Σ B̂_k)⁻¹`
+    /// (shift), `β̂_n⁻¹` (delta and continuous).
+    pub(crate) b1inv: Vec<f64>,
+}
+
+impl Design {
+    pub(crate) fn zeros(p: usize, n: usize) -> Self {
+        let nn = n * p;
+        Design {
+            p,
+            nn,
+            fcol: vec![0.0; nn * p],
+            g: vec![0.0; nn * p],
+            kp: vec![0.0; nn * p],
+            cheap: true,
+            linv: vec![0.0; p * p],
+            l: vec![0.0; p * nn],
+            phi: vec![0.0; nn * nn],
+            gam: vec![0.0; nn * p],
+            kc: vec![0.0; p * nn],
+            kf: vec![0.0; nn * p],
+            dhat: vec![0.0; p],
+            b1inv: vec![0.0; p * p],
+        }
+    }
+
+    /// The matrix the steady state for a set point inverts, in the model's coordinates:
+    /// `Σ B̂_k` (shift), `β̂_n` (delta), into `out` (`p × p`, row-major).
+    pub(crate) fn steady_input_matrix(&self, delta_ts: Option<f64>, out: &mut [f64]) {
+        let (p, n) = (self.p, self.nn / self.p);
+        let pp = p * p;
+        match delta_ts {
+            None => {
+                out[..pp].fill(0.0);
+                for k in 0..n {
+                    for (o, g) in out[..pp].iter_mut().zip(&self.g[k * pp..(k + 1) * pp]) {
+                        *o += g;
+                    }
+                }
+            }
+            Some(_) => out[..pp].copy_from_slice(&self.g[(n - 1) * pp..n * pp]),
+        }
+    }
+
+    /// The steady state of the model for the output `r` (`p` values;
+    /// `docs/tracking.md`), the block form of the single-channel one: `x_ss` into `xss`
+    /// (`nn`) and `u_ss` into `uss` (`p`), from `x = F x + G u + Eₙ d̂` (shift) or
+    /// `0 = Fδ x + Gδ u + Eₙ d̂δ` (delta and continuous) with `H x = r`, `Eₙ` the last
+    /// block column of `I`. Shift: `u_ss = (Σ B̂_k)⁻¹ (A(1) r − d̂)` with
+    /// `A(1) = I + Σ Â_k`; delta: `u_ss = −β̂_n⁻¹ (α̂_n r + d̂δ)`. Needs [`Self::b1inv`]
+    /// (set by the redesign, which refuses a singular `B̂(1)`).
+    #[inline(always)]
+    pub(crate) fn steady_state(&self, r: &[f64], delta_ts: Option<f64>, xss: &mut [f64], uss: &mut [f64]) {
+        if self.p == 1 {
+            uss[0] = single::steady_state(&self.fcol, &self.g, self.dhat[0], r[0], delta_ts, xss);
+            return;
+        }
+        let (p, nn) = (self.p, self.nn);
+        let n = nn / p;
+        // (F_k r)_i with F_k = fcol block k, (G_k u)_i
+        let fr = |k: usize, i: usize| -> f64 {
+            let row = &self.fcol[(k * p + i) * p..(k * p + i + 1) * p];
+            row.iter().zip(r).map(|(a, b)| a * b).sum()
+        };
+        let gu = |k: usize, i: usize, u: &[f64]| -> f64 {
+            let row = &self.g[(k * p + i) * p..(k * p + i + 1) * p];
+            row.iter().zip(u).map(|(a, b)| a * b).sum()
+        };
+        let mut v = [0.0; MAX_CHANNELS];
+        match delta_ts {
+            None => {
+                // Σ block rows: r = Σ F_k r + (Σ G_k) u + d
+                for (i, vi) in v[..p].iter_mut().enumerate() {
+                    *vi = r[i] - (0..n).map(|k| fr(k, i)).sum::<f64>() - self.dhat[i];
+                }
+            }
+            Some(_) => {
+                // block row n: 0 = F_n r + G_n u + d
+                for (i, vi) in v[..p].iter_mut().enumerate() {
+                    *vi = -(fr(n - 1, i) + self.dhat[i]);
+                }
+            }
+        }
+        for i in 0..p {
+            uss[i] = self.b1inv[i * p..(i + 1) * p].iter().zip(&v[..p]).map(|(a, b)| a * b).sum();
+        }
+        match delta_ts {
+            None => {
+                // x_n = F_n r + G_n u + d, x_k = F_k r + x_(k+1) + G_k u
+                for i in 0..p {
+                    let mut next = self.dhat[i];
+                    for k in (0..n).rev() {
+                        next += fr(k, i) + gu(k, i, uss);
+                        xss[k * p + i] = next;
+                    }
+                }
+            }
+            Some(_) => {
+                // block rows k < n: x_(k+1) = -(F_k r + G_k u)
+                for k in 0..n - 1 {
+                    for i in 0..p {
+                        xss[(k + 1) * p + i] = -(fr(k, i) + gu(k, i, uss));
+                    }
+                }
+            }
+        }
+        xss[..p].copy_from_slice(r); // H x = r exactly (the sum above equals it up to roundoff)
+    }
+
+    /// The innovation form (38)-(39) of `Θ̂` (`d × p`, column after column, `d = p(2n + nc)`,
+    /// `na = nb = n`): `fcol = -A` (or `-α`), `g = B` (or `β`), `kp = C - A` with `c`
+    /// the noise polynomial in the model's coordinates (`n` blocks, row-major).
+    #[inline(always)]
+    pub(crate) fn set_model(&mut self, theta: &[f64], p: usize, n: usize, d: usize, c: &[f64]) {
+        let nn = n * p;
+        let (fcol, g, kp) = (&mut self.fcol[..nn * p], &mut self.g[..nn * p], &mut self.kp[..nn * p]);
+        for r in 0..p {
+            let col = &theta[r * d..(r + 1) * d];
+            for k in 0..n {
+                let row = (k * p + r) * p;
+                let (a, b) = (&col[k * p..k * p + p], &col[(n + k) * p..(n + k) * p + p]);
+                let cr = &c[k * p * p + r * p..k * p * p + r * p + p];
+                for cc in 0..p {
+                    fcol[row + cc] = -a[cc];
+                    g[row + cc] = b[cc];
+                    kp[row + cc] = cr[cc] - a[cc]; // k_p = c - a (38)
+                }
+            }
+        }
+    }
+
+    /// The model's `F` in shift units (`nn × nn` row-major): the block companion matrix,
+    /// or `I + Ts Fδ` for a delta model.
+    pub(crate) fn shift_matrix(&self, delta_ts: Option<f64>) -> DMatrix<f64> {
+        let (p, nn) = (self.p, self.nn);
+        let s = delta_ts.unwrap_or(1.0);
+        DMatrix::from_fn(nn, nn, |i, j| {
+            let mut v = if j < p { self.fcol[i * p + j] } else { 0.0 };
+            if j == i + p {
+                v += 1.0;
+            }
+            v *= s;
+            if delta_ts.is_some() && i == j {
+                v += 1.0;
+            }
+            v
+        })
+    }
+
+    /// The control gain acting on `x̂[t|t]` (`p × nn`, row-major): `Kc = L F` for the
+    /// filter-based designs (cheap control: `L = [-(HG)⁻¹ 0 …]`).
+    pub(crate) fn filter_control_gain(&self, delta_ts: Option<f64>) -> Vec<f64> {
+        let (p, nn) = (self.p, self.nn);
+        if p == 1 {
+            let mut l = self.l.clone();
+            if self.cheap {
+                l.fill(0.0);
+                l[0] = self.linv[0];
+            }
+            return single::filter_control_gain(&self.fcol, &l, delta_ts);
+        }
+        let f = self.shift_matrix(delta_ts);
+        let mut l = DMatrix::<f64>::zeros(p, nn);
+        for i in 0..p {
+            for j in 0..nn {
+                l[(i, j)] = if self.cheap { if j < p { self.linv[i * p + j] } else { 0.0 } } else { self.l[i * nn + j] };
+            }
+        }
+        let kc = l * f;
+        let mut out = vec![0.0; p * nn];
+        for i in 0..p {
+            for j in 0..nn {
+                out[i * nn + j] = kc[(i, j)];
+            }
+        }
+        out
+    }
+}
+
+/// A Riccati solution (`N × N`) kept for the next solve's warm start, with its
+/// validity: one shape whether set or not, so that the controller's flat state has one
+/// length for the whole run ([`crate::state`]).
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct Warm {
+    #[serde(with = "crate::state::dmat")]
+    pub(crate) x: DMatrix<f64>,
+    pub(crate) valid: bool,
+}
+
+impl Warm {
+    pub(crate) fn new(nn: usize) -> Self {
+        Warm { x: DMatrix::zeros(nn, nn), valid: false }
+    }
+
+    /// The solution to start from, if any.
+    pub(crate) fn get(&self) -> Option<&DMatrix<f64>> {
+        self.valid.then_some(&self.x)
+    }
+
+    pub(crate) fn set(&mut self, x: DMatrix<f64>) {
+        self.x = x;
+        self.valid = true;
+    }
+
+    pub(crate) fn clear(&mut self) {
+        self.valid = false;
+    }
+}
+
+/// Call a design function generic over the state dimension with `Const<n>` for the
+/// small orders (stack-allocated, no heap traffic in the per-sample loop) and `Dyn`
+/// otherwise: one implementation serves every model order.
+macro_rules! by_order {
+    ($n:expr, $f:path, ( $($arg:expr),* $(,)? )) => {
+        match $n {
+            1 => $f(nalgebra::Const::<1>, $($arg),*),
+            2 => $f(nalgebra::Const::<2>, $($arg),*),
+            3 => $f(nalgebra::Const::<3>, $($arg),*),
+            4 => $f(nalgebra::Const::<4>, $($arg),*),
+            n => $f(nalgebra::Dyn(n), $($arg),*),
+        }
+    };
+}
+pub(crate) use by_order;
+
+/// Observer-canonical `n×n` matrix with first column `fcol` and ones on the superdiagonal
+/// (the `F` of (38), or `Fδ` / the continuous `A` of the delta model).
+pub(crate) fn companion<D: Dim>(d: D, fcol: &[f64]) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    OMatrix::<f64, D, D>::from_fn_generic(d, d, |i, j| {
+        if j == 0 {
+            fcol[i]
+        } else if j == i + 1 {
+            1.0
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The model's shift matrix: the companion matrix itself, or `I + Ts Fδ` for a delta
+/// model (`delta_ts = Some(Ts)`).
+pub(crate) fn shift_matrix<D: Dim>(d: D, fcol: &[f64], delta_ts: Option<f64>) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut f = companion(d, fcol);
+    if let Some(ts) = delta_ts {
+        f *= ts;
+        for i in 0..fcol.len() {
+            f[(i, i)] += 1.0;
+        }
+    }
+    f
+}
+
+/// `(e^{A T}, ∫₀ᵀ e^{Aτ} dτ · b)` by scaling and squaring of the Taylor series
+/// (order 13, scaled to `‖A T/2ˢ‖₁ ≤ 1/2`: truncation error below 0.5¹⁴/14! ≈ 7e-16): the exact ZOH of
+/// `x' = A x + b y` over one sampling period.
+pub(crate) fn zoh_pair<D: Dim>(
+    d: D,
+    a: &OMatrix<f64, D, D>,
+    b: &OVector<f64, D>,
+    t: f64,
+) -> (OMatrix<f64, D, D>, OVector<f64, D>)
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (e, psi) = zoh_integral(d, a, t);
+    let gam = psi * b;
+    (e, gam)
+}
+
+/// `(e^{A T}, Ψ = ∫₀ᵀ e^{Aτ} dτ)`, the two matrices of [`zoh_pair`] (which returns `Ψ b`);
+/// the multivariable loop applies `Ψ` to a matrix input gain.
+pub(crate) fn zoh_integral<D: Dim>(d: D, a: &OMatrix<f64, D, D>, t: f64) -> (OMatrix<f64, D, D>, OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let norm1 = (0..a.ncols()).map(|j| a.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm1 * t > 0.5 { (libm::log2(norm1 * t / 0.5).ceil() as i32).max(0) } else { 0 };
+    let h = t / 2f64.powi(s);
+    let m = a * h;
+    // E = Σ Mᵏ/k!,  Ψ = h Σ Mᵏ/(k+1)!  (Horner)
+    let eye = OMatrix::<f64, D, D>::identity_generic(d, d);
+    let mut e = eye.clone();
+    let mut psi = eye.clone();
+    for k in (1..=13).rev() {
+        e = &eye + &m * e / k as f64;
+        psi = &eye + &m * psi / (k + 1) as f64;
+    }
+    psi *= h;
+    for _ in 0..s {
+        psi = &psi + &e * &psi; // Ψ(2T) = Ψ(T) + e^{AT} Ψ(T)
+        e = &e * &e;
+    }
+    (e, psi)
+}
+
+/// The discrete LQG law `u = L m` of the filter form (21)-(22), (24) (shift units: `F`,
+/// `G`, the predictor gain `Kp` (`N × p`), `L` (`p × N`), `H = [I 0 …]`) as the
+/// compensator `x̂ ← Φ x̂ + Γ y`, `Γ = Kp`, of [`ContinuousImpl`]:
+/// - reads after the update (`u[t] = Kc x̂[t+1]`): the state is `m[t-1] = F x̂[t-1|t-1]`,
+///   `x̂[t|t-1] = (I + G L) m[t-1]`, so `Φ = (F − Kp H)(I + G L)` and `Kc = L`;
+/// - reads before (`u[t] = Kc x̂[t]`): the state is `x̂[t|t-1]` and the law the
+///   predictor-based (16), `Kc = L F`, `Φ = F + G Kc − Kp H`.
+///
+/// `(Φ, Kc)`, or `None` when an entry is not finite. The one construction for the
+/// single-channel and the p × p fallback.
+pub(crate) fn lq_compensator_matrices(
+    f: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    kp: &DMatrix<f64>,
+    l: &DMatrix<f64>,
+    imp: ContinuousImpl,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let p = g.ncols();
+    let (phi, kc) = if imp.reads_after_update() {
+        let mut fk = f.clone();
+        fk.columns_mut(0, p).sub_assign(kp); // F − Kp H
+        let n = f.nrows();
+        (fk * (DMatrix::identity(n, n) + g * l), l.clone())
+    } else {
+        let kc = l * f;
+        let mut phi = f + g * &kc;
+        phi.columns_mut(0, p).sub_assign(kp);
+        (phi, kc)
+    };
+    phi.iter().chain(kc.iter()).chain(kp.iter()).all(|v| v.is_finite()).then_some((phi, kc))
+}

@@ -1,0 +1,432 @@
+//! The `p = 1` kernels of step 3 ([`super`]): the single-channel model's tests and
+//! gains on the vectors of its [`Design`] — the zero test on the polynomial `B̂`, the
+//! LQ row (the closed-form `n = 2` Riccati kernel of [`riccati::small`] from a warm
+//! start, the generic solve with static dimensions otherwise), the continuous design,
+//! the sampled-loop test by the characteristic polynomial, the fallback compensator and
+//! the steady state for a set point.
+
+use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix, U1};
+
+use super::{companion, lq_compensator_matrices, shift_matrix, zoh_pair, Design, Warm};
+use crate::adaptive::config::{ContinuousImpl, Formulation};
+use crate::poly;
+use crate::riccati::{self, RiccatiDims};
+use crate::riccati::small::Sym2;
+
+/// The steady state of the single-channel model for the output `r`
+/// (`docs/tracking.md`): `x_ss` into `xss`, `u_ss` returned, from `x = F x + g u + eₙ d̂`
+/// (shift) or `0 = Fδ x + gδ u + eₙ d̂δ` (delta and continuous), with `h x = r`. Needs
+/// `B(1) ≠ 0` (checked by the redesign).
+#[inline(always)]
+pub(crate) fn steady_state(fc: &[f64], g: &[f64], dhat: f64, r: f64, delta_ts: Option<f64>, xss: &mut [f64]) -> f64 {
+    let n = fc.len();
+    let g = &g[..n];
+    match delta_ts {
+        None => {
+            // Σ rows: r (1 - Σ fcol) = B(1) u + d, i.e. u = (A(1) r - d)/B(1); then
+            // x_n = fcol_n r + g_n u + d, x_i = fcol_i r + x_(i+1) + g_i u
+            let a1 = 1.0 - fc.iter().sum::<f64>();
+            let u = (a1 * r - dhat) / g.iter().sum::<f64>();
+            let mut next = dhat;
+            for i in (0..n).rev() {
+                next += fc[i] * r + g[i] * u;
+                xss[i] = next;
+            }
+            xss[0] = r; // equal to the sum above up to roundoff; h x = r exactly
+            u
+        }
+        Some(_) => {
+            // row n: 0 = fcol_n r + g_n u + d, i.e. u = (αn r - dδ)/βn;
+            // rows i < n: x_(i+1) = -fcol_i r - g_i u
+            let u = -(fc[n - 1] * r + dhat) / g[n - 1];
+            xss[0] = r;
+            for i in 0..n - 1 {
+                xss[i + 1] = -(fc[i] * r + g[i] * u);
+            }
+            u
+        }
+    }
+}
+
+/// `B(1)` in shift units, the static gain the set point divides by
+/// (`docs/tracking.md`): `Σ b̂` (shift), `Tsⁿ β̂n` for a delta model.
+#[inline(always)]
+pub(crate) fn static_input_gain(g: &[f64], delta_ts: Option<f64>) -> f64 {
+    let n = g.len();
+    match delta_ts {
+        None => g.iter().sum(),
+        Some(ts) => ts.powi(n as i32) * g[n - 1],
+    }
+}
+
+/// The control gain as a row acting on `x̂[t|t]` for the filter-based designs,
+/// `Kc = l F` with `F` the model's shift matrix (delta: `I + Ts Fδ`).
+pub(crate) fn filter_control_gain(fcol: &[f64], l: &[f64], delta_ts: Option<f64>) -> Vec<f64> {
+    let n = fcol.len();
+    let f = shift_matrix(nalgebra::Dyn(n), fcol, delta_ts);
+    (0..n).map(|j| (0..n).map(|i| l[i] * f[(i, j)]).sum()).collect()
+}
+
+/// Workspaces of the zero test ([`Formulation::zeros_stable`]).
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct ZeroWorkspace {
+    ws: Vec<f64>,
+    ws2: Vec<f64>,
+}
+
+impl ZeroWorkspace {
+    pub(crate) fn new(n: usize) -> Self {
+        ZeroWorkspace { ws: vec![0.0; n + 1], ws2: vec![0.0; n + 1] }
+    }
+}
+
+/// The formulation's model-level tests (what the redesign of step 3 asks of it).
+impl Formulation {
+    /// Are the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) inside the
+    /// formulation's stability region (`docs/conventions.md`, "Time bases")?
+    /// Shift `|z| < 1`; delta `|1 + Ts γ| < 1`; continuous `Re s < 0`.
+    pub(crate) fn zeros_stable(self, g: &[f64], ts: f64, w: &mut ZeroWorkspace) -> bool {
+        let n = g.len();
+        match self {
+            Formulation::Shift => poly::schur_stable_in(g, &mut w.ws),
+            Formulation::Delta if n == 2 => {
+                // one zero γ = -β2/β1, at z = 1 + Ts γ (the per-sample case of the paper)
+                (1.0 - ts * g[1] / g[0]).abs() < 1.0
+            }
+            Formulation::Delta => {
+                // roots γ of β(γ) map to z = 1 + Ts γ: test β((z - 1)/Ts)
+                poly::compose_affine_into(g, -1.0 / ts, 1.0 / ts, &mut w.ws2);
+                poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
+            }
+            Formulation::Continuous => poly::hurwitz_stable(g),
+        }
+    }
+}
+
+/// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
+/// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts gδ`), warm-started.
+pub(crate) fn lq_row<D: Dim>(
+    d: D,
+    fcol: &[f64],
+    g: &[f64],
+    delta_ts: Option<f64>,
+    rho: f64,
+    warm: &mut Warm,
+    l: &mut [f64],
+) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    if small_kernel(fcol.len()) && warm.valid {
+        if let Some(ok) = lq_row2(fcol, g, delta_ts, rho, warm, l) {
+            return ok;
+        }
+    }
+    let f = shift_matrix(d, fcol, delta_ts);
+    let mut gm = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| g[i]);
+    if let Some(ts) = delta_ts {
+        gm *= ts;
+    }
+    let mut q = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    q[(0, 0)] = 1.0;
+    let r = OMatrix::<f64, U1, U1>::from_element(rho);
+    let x0 = warm.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, warm.x.as_slice()));
+    let x = match riccati::dare(&f, &gm, &q, &r, x0.as_ref()) {
+        Ok(sol) => sol.x,
+        Err(_) => {
+            warm.valid = false;
+            return false;
+        }
+    };
+    let xg = &x * &gm;
+    let den = rho + gm.dot(&xg);
+    for (li, v) in l.iter_mut().zip(xg.iter()) {
+        *li = -v / den;
+    }
+    if !row_finite(l) {
+        warm.valid = false;
+        return false;
+    }
+    warm.x.as_mut_slice().copy_from_slice(x.as_slice());
+    warm.valid = true;
+    true
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests: `true` sends n = 2 through the generic solver (the kernel's reference).
+    pub(crate) static GENERIC_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether `n = 2` designs go through [`riccati::small`] (always, outside tests).
+#[inline(always)]
+fn small_kernel(n: usize) -> bool {
+    #[cfg(test)]
+    if GENERIC_ONLY.with(|c| c.get()) {
+        return false;
+    }
+    n == 2
+}
+
+/// A warm `X` (column-major `n × n`) as the packed symmetric `[x11, x12, x22]` of
+/// [`riccati::small`].
+#[inline(always)]
+fn sym2(x: &[f64]) -> Sym2 {
+    [x[0], x[2], x[3]]
+}
+
+#[inline(always)]
+fn unsym2(x: &Sym2, out: &mut [f64]) {
+    out.copy_from_slice(&[x[0], x[1], x[1], x[2]]);
+}
+
+/// [`lq_row`] for `n = 2` from a valid warm start through the closed-form kernel
+/// [`riccati::small::dare2_warm`] (same equations, same stopping rule); `None` when the
+/// kernel declines (the start does not stabilise, Newton does not settle): the caller
+/// then runs the generic solve from the same start.
+fn lq_row2(fcol: &[f64], g: &[f64], delta_ts: Option<f64>, rho: f64, warm: &mut Warm, l: &mut [f64]) -> Option<bool> {
+    // F = [[f1, 1], [f2, 0]] (`companion`); delta: F = I + Ts Fδ, G = Ts gδ (`shift_matrix`)
+    let (mut a, mut b) = ([[fcol[0], 1.0], [fcol[1], 0.0]], [g[0], g[1]]);
+    if let Some(ts) = delta_ts {
+        for row in a.iter_mut() {
+            row[0] *= ts;
+            row[1] *= ts;
+        }
+        a[0][0] += 1.0;
+        a[1][1] += 1.0;
+        b[0] *= ts;
+        b[1] *= ts;
+    }
+    let (x, _) = riccati::small::dare2_warm(&a, &b, &[1.0, 0.0, 0.0], rho, &sym2(warm.x.as_slice()))?;
+    // X g and ρ + gᵀ X g as the generic path forms them (`&x * &gm`, `gm.dot(&xg)`)
+    let xg = [x[0] * b[0] + x[1] * b[1], x[1] * b[0] + x[2] * b[1]];
+    let den = rho + (b[0] * xg[0] + b[1] * xg[1]);
+    l[0] = -xg[0] / den;
+    l[1] = -xg[1] / den;
+    if !(l[0] + l[1]).is_finite() {
+        warm.valid = false;
+        return Some(false);
+    }
+    unsym2(&x, warm.x.as_mut_slice());
+    Some(true)
+}
+
+/// A finite LQ row: `X g` and `ρ + gᵀ X g` can overflow for a finite but huge model
+/// (an estimate driven by outliers), and a design with `inf / inf` in it is refused, as
+/// the p × p design refuses one (`mimo::design::lq_gain`). One sum: it is non-finite
+/// when an entry is (or when the gains are beyond 1e308 together, refused as well).
+#[inline]
+fn row_finite(l: &[f64]) -> bool {
+    l.iter().sum::<f64>().is_finite()
+}
+
+/// Continuous-time LQG/LTR from the delta model (section 6, `docs/conventions.md`): CARE (32)-(33) for `Kc`
+/// (`Q = CᵀC`, `R = ρ`), the dual CARE (35)-(36) for `Kf` (`LᵀL = k kᵀ`, `μ`), then the
+/// exact ZOH of the compensator (31), `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`.
+pub(crate) fn continuous_design<D: Dim>(
+    d: D,
+    cand: &mut Design,
+    rho: f64,
+    mu: f64,
+    ts: f64,
+    wc: &mut Warm,
+    wf: &mut Warm,
+) -> bool
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let n = cand.fcol.len();
+    let a = companion(d, cand.fcol.as_slice());
+    let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
+    let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
+    cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
+    // n = 2 from a valid warm start: the closed-form kernel (riccati::small), the generic
+    // solve from the same start when it declines
+    let small = small_kernel(n);
+    let a2 = [[cand.fcol[0], 1.0], [cand.fcol.get(1).copied().unwrap_or(0.0), 0.0]];
+    let pc2 = (small && wc.valid)
+        .then(|| riccati::small::care2_warm(&a2, &[b[0], b[n - 1]], &[1.0, 0.0, 0.0], rho, &sym2(wc.x.as_slice())))
+        .flatten();
+    let pc = if let Some((x, _)) = pc2 {
+        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
+        unsym2(&x, m.as_mut_slice());
+        m
+    } else {
+        let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, wc.x.as_slice()));
+        match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+            Ok(sol) => sol.x,
+            Err(_) => {
+                wc.valid = false;
+                return false;
+            }
+        }
+    };
+    let k = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.kp[i]);
+    let llt = &k * k.transpose();
+    let mut ct = OMatrix::<f64, D, U1>::zeros_generic(d, U1);
+    ct[(0, 0)] = 1.0;
+    let at = a.transpose();
+    // the dual CARE (35): Aᵀ, Cᵀ = e1, Q = k kᵀ
+    let pf2 = (small && wf.valid)
+        .then(|| {
+            let at2 = [[a2[0][0], a2[1][0]], [a2[0][1], a2[1][1]]];
+            let q2 = [llt[0], llt[1], llt[n * n - 1]];
+            riccati::small::care2_warm(&at2, &[1.0, 0.0], &q2, mu, &sym2(wf.x.as_slice()))
+        })
+        .flatten();
+    let pf = if let Some((x, _)) = pf2 {
+        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
+        unsym2(&x, m.as_mut_slice());
+        m
+    } else {
+        let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, wf.x.as_slice()));
+        match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
+            Ok(sol) => sol.x,
+            Err(_) => {
+                wf.valid = false;
+                return false;
+            }
+        }
+    };
+    // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
+    let kc = pc.transpose() * &b * (-1.0 / rho); // (Bᵀ P)ᵀ = P B (P symmetric)
+    let kf = pf.column(0) / mu;
+    let mut acl = a;
+    for i in 0..n {
+        for j in 0..n {
+            acl[(i, j)] += b[i] * kc[j];
+        }
+        acl[(i, 0)] -= kf[i];
+    }
+    let (phi, gam) = zoh_pair(d, &acl, &kf.clone_owned(), ts);
+    if phi.iter().chain(gam.iter()).any(|v| !v.is_finite()) {
+        return false;
+    }
+    cand.kc.as_mut_slice().copy_from_slice(kc.as_slice());
+    cand.kf.as_mut_slice().copy_from_slice(kf.as_slice());
+    for i in 0..n {
+        for j in 0..n {
+            cand.phi[i * n + j] = phi[(i, j)]; // row-major
+        }
+    }
+    cand.gam.as_mut_slice().copy_from_slice(gam.as_slice());
+    wc.x.as_mut_slice().copy_from_slice(pc.as_slice());
+    wc.valid = true;
+    wf.x.as_mut_slice().copy_from_slice(pf.as_slice());
+    wf.valid = true;
+    true
+}
+
+/// Buffers for [`sampled_loop_stable`]: the closed-loop matrix, its characteristic
+/// polynomial and the Faddeev–LeVerrier iterates (`k = 2n`).
+#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct LoopWorkspace {
+    k: usize,
+    m: Vec<f64>,
+    mk: Vec<f64>,
+    tmp: Vec<f64>,
+    coef: Vec<f64>,
+    schur: Vec<f64>,
+}
+
+impl LoopWorkspace {
+    /// The size `k` of the closed-loop matrix it holds.
+    pub(crate) fn size(&self) -> usize {
+        self.k
+    }
+
+    pub(crate) fn new(k: usize) -> Self {
+        LoopWorkspace {
+            k,
+            m: vec![0.0; k * k],
+            mk: vec![0.0; k * k],
+            tmp: vec![0.0; k * k],
+            coef: vec![0.0; k + 1],
+            schur: vec![0.0; k + 1],
+        }
+    }
+}
+
+/// Does the sampled compensator of `d` stabilise the model of `model`? (`model` and `d`
+/// are the same design for the candidate's own test; the held design against the current
+/// model for the policy of [`super::safeguard`].)
+/// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H = e1ᵀ`, the delta model's
+/// exact shift form) in feedback with the compensator as it runs
+/// (`x̂[t+1] = Φ x̂[t] + Γ y[t]`; `u[t] = Kc x̂[t+1]` or `Kc x̂[t]`): the `2n×2n`
+/// closed-loop matrix's characteristic polynomial (Faddeev–LeVerrier) must be Schur
+/// stable. Allocation-free.
+pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
+    let n = d.fcol.len();
+    let k = w.k;
+    let m = &mut w.m; // row-major k×k: [[F + G u_x H, G u_c], [Γ H, Φ]]
+    m.fill(0.0);
+    // u[t] = ux·y[t] + uc·x̂[t]: zoh-direct reads Kc (Φ x̂ + Γ y), zoh reads Kc x̂
+    let direct = imp.reads_after_update();
+    let ux = if direct { d.kc.iter().zip(&d.gam).fold(0.0, |s, (a, b)| s + a * b) } else { 0.0 };
+    let uc = |j: usize| -> f64 {
+        if direct {
+            (0..n).map(|i| d.kc[i] * d.phi[i * n + j]).sum()
+        } else {
+            d.kc[j]
+        }
+    };
+    for i in 0..n {
+        // F = I + Ts A (observer canonical A: first column fcol, superdiagonal ones)
+        m[i * k + i] += 1.0;
+        m[i * k] += ts * model.fcol[i];
+        if i + 1 < n {
+            m[i * k + i + 1] += ts;
+        }
+        let gi = ts * model.g[i];
+        m[i * k] += gi * ux; // G ux H, H = e1ᵀ
+        for j in 0..n {
+            m[i * k + n + j] = gi * uc(j);
+            m[(n + i) * k + n + j] = d.phi[i * n + j];
+        }
+        m[(n + i) * k] = d.gam[i];
+    }
+    match k {
+        2 => poly::charpoly_fixed::<2>(m, &mut w.coef),
+        4 => poly::charpoly_fixed::<4>(m, &mut w.coef),
+        6 => poly::charpoly_fixed::<6>(m, &mut w.coef),
+        8 => poly::charpoly_fixed::<8>(m, &mut w.coef),
+        _ => poly::charpoly_into(m, k, &mut w.coef, &mut w.mk, &mut w.tmp),
+    }
+    poly::schur_stable_in(&w.coef, &mut w.schur)
+}
+
+/// The fallback compensator of the continuous formulation (`docs/conventions.md`,
+/// "Safeguards"): the discrete-time LQ gain of the delta model in shift units
+/// (`F = I + Ts Fδ`, `G = Ts gδ`, the DARE of [`lq_row`] solved cold) with the model's own
+/// predictor gain `Kp = Ts kpδ` (22), written as the compensator (`Φ`, `Γ`, `Kc`) that the
+/// continuous law runs ([`lq_compensator_matrices`]); `Kf` reports `kpδ`. `false` when
+/// the DARE fails or a gain is not finite. Off the per-sample path (it allocates).
+pub(crate) fn lq_compensator(cand: &mut Design, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
+    let n = cand.fcol.len();
+    let mut l = vec![0.0; n];
+    if !lq_row(nalgebra::Dyn(n), cand.fcol.as_slice(), cand.g.as_slice(), Some(ts), rho, &mut Warm::new(n), &mut l) {
+        return false;
+    }
+    let f = shift_matrix(nalgebra::Dyn(n), cand.fcol.as_slice(), Some(ts));
+    let g = DMatrix::from_fn(n, 1, |i, _| ts * cand.g[i]);
+    let kp = DMatrix::from_fn(n, 1, |i, _| ts * cand.kp[i]);
+    let Some((phi, kc)) = lq_compensator_matrices(&f, &g, &kp, &DMatrix::from_row_slice(1, n, &l), imp) else {
+        return false;
+    };
+    for i in 0..n {
+        for j in 0..n {
+            cand.phi[i * n + j] = phi[(i, j)]; // row-major
+        }
+    }
+    for i in 0..n {
+        cand.gam[i] = kp[(i, 0)];
+        cand.kc[i] = kc[(0, i)];
+    }
+    cand.kf.copy_from_slice(&cand.kp);
+    cand.l.copy_from_slice(&l);
+    cand.cheap = false;
+    true
+}
+
