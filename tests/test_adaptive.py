@@ -565,8 +565,9 @@ def test_loop_config_defaults_are_the_cores():
         assert shown(sig[name].default) == getattr(DEFAULTS, name), name
         assert repr(sig[name].default) == repr(getattr(DEFAULTS, name)), name
     sig = inspect.signature(lqgltr.AdaptiveController.__new__).parameters
-    for name in ("form", "Ts", "order", "P0", "warmup", "mu"):
+    for name in ("form", "order", "P0", "warmup", "mu"):
         assert shown(sig[name].default) == getattr(DEFAULTS, name), name
+    assert repr(sig["Ts"].default) == "<required>"  # a controller has no default sampling period
 
 
 def test_loop_config_takes_a_time_base_and_checks_at_construction():

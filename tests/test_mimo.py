@@ -427,7 +427,7 @@ def test_one_controller_class_for_every_plant_size():
     one, two = lqgltr.AdaptiveController("shift", 5.0, 2), lqgltr.AdaptiveController("shift", 5.0, 2, p=2, seed=1)
     assert type(one) is type(two) is lqgltr.AdaptiveController and (one.p, two.p) == (1, 2)
     assert isinstance(one.step(0.1), float) and two.step([0.1, 0.0]).shape == (2,)
-    assert two.theta.shape == (8, 2) and "p=2" in repr(two) and "p=" not in repr(one)
+    assert two.theta.shape == (8, 2) and "(p=2, " in repr(two) and "(p=" not in repr(one)
     # a number as the set point of every channel is the same step as p equal values
     a, b = two.copy(), two.copy()
     for y in np.random.default_rng(3).normal(0.0, 0.1, (30, 2)):

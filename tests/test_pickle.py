@@ -82,8 +82,8 @@ def test_controller_restored_mid_run_continues_bit_for_bit(name, stop_at):
 
 
 def test_controller_state_into_another_configuration_is_refused():
-    a = lqgltr.AdaptiveController(form="shift", order=2)
-    b = lqgltr.AdaptiveController(form="shift", order=3)
+    a = lqgltr.AdaptiveController(form="shift", Ts=1.0, order=2)
+    b = lqgltr.AdaptiveController(form="shift", Ts=1.0, order=3)
     with pytest.raises(InvalidParameterError, match="configuration"):
         b._setstate(a._getstate())
     e = lqgltr.Estimator(2, 2)
@@ -111,11 +111,11 @@ def test_estimator_restored_mid_run_continues_bit_for_bit(kw):
 
 
 def test_corrupted_or_foreign_state_is_a_typed_error():
-    ctl = lqgltr.AdaptiveController(form="delta", order=2)
+    ctl = lqgltr.AdaptiveController(form="delta", Ts=1.0, order=2)
     for y in np.linspace(-1, 1, 30):
         ctl.step(y)
     blob = ctl._getstate()
-    fresh = lqgltr.AdaptiveController(form="delta", order=2)
+    fresh = lqgltr.AdaptiveController(form="delta", Ts=1.0, order=2)
     before = fresh._getstate()
     rng = np.random.default_rng(0)
     cuts = sorted(set(rng.integers(0, len(blob), 60).tolist()) | {0, 1, 18, 19, len(blob) - 1})
@@ -152,7 +152,7 @@ def _framed(version: int, kind: int, payload: bytes) -> bytes:
 @pytest.mark.parametrize("version", [1, 2, 3, 4])
 def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
 
-    objects = [lqgltr.AdaptiveController(form="shift", order=2), lqgltr.Estimator(2, 2),
+    objects = [lqgltr.AdaptiveController(form="shift", Ts=1.0, order=2), lqgltr.Estimator(2, 2),
                lqgltr.AdaptiveController("shift", 5.0, 1, p=2), lqgltr.Estimator(2, 2, p=2)]
     # kinds: controller 1, estimator 2 (any number of channels), p x p controller 3
     for kind, obj in zip([1, 2, 3, 2], objects):

@@ -524,6 +524,14 @@ class AdaptiveController(_core._AdaptiveController):
     """The adaptive LQG/LTR controller for a plant of your own, one channel or ``p``:
     ``u = ctl.step(y)``.
 
+    ``Ts``, the plant's sampling period in seconds, has no default: pass ``Ts``, a time
+    base that carries it (``form=lqgltr.TimeBase.delta(0.5)``) or a ``config``. The first
+    ``warmup`` outputs (default 10) are not control but a probing input, white noise
+    ``N(0, excitation²)`` with ``excitation = 1`` by default, in the units of ``u``: scale
+    ``excitation`` to what the plant tolerates (``warmup=0`` with a ``theta0`` starts with
+    the controller), and for a real plant set ``u_max``, the actuator's limit (default:
+    unbounded). ``repr(ctl)`` states all three.
+
     Each call performs one full sample (estimator update, redesign, filter, control
     law) in Rust. Call ``step(y, r=0.0)`` with ``y[t]`` and the set point ``r[t]``; the
     value it returns is taken as the ``u[t]`` applied to the plant (the next call's
@@ -545,11 +553,16 @@ class AdaptiveController(_core._AdaptiveController):
     ----------
     form : {"shift", "delta", "continuous"} or lqgltr.TimeBase
     Ts : float
-        Sampling period (default the config's, else the time base's, else
-        ``DEFAULTS.Ts``).
+        Sampling period in seconds; required unless the time base ``form`` or ``config``
+        carries it (:class:`~lqgltr.InvalidParameterError` otherwise).
     order, nc, method, rho, mu, forgetting, P0, theta0, estimate
         As in :func:`simulate` and :class:`LoopConfig`.
-    hg_min, u_max, warmup, excitation, continuous_impl, nmp_rho, controller, offset
+    u_max : float, optional
+        Control saturation, recommended for a real plant (the probing input is clipped
+        by it as well).
+    warmup, excitation : int, float
+        Samples of probing input ``N(0, excitation²)`` before the controller acts.
+    hg_min, continuous_impl, nmp_rho, controller, offset
         As in :func:`simulate` and :class:`LoopConfig`.
     config : LoopConfig, optional
         The settings; those given as keywords replace its fields.
@@ -661,9 +674,10 @@ class AdaptiveController(_core._AdaptiveController):
 
     def __repr__(self) -> str:
         c = self._config
-        probe = (f"probing: the first {c.warmup} outputs are N(0, {c.excitation:g}²) noise"
-                 if c.warmup else "no probing")
-        limit = f"u_max={c.u_max:g}" if c.u_max is not None else "u_max=None (unbounded)"
+        probe = (f"probing: the first {c.warmup} outputs are N(0, {c.excitation:g}²) noise "
+                 f"(warmup={c.warmup}, excitation={c.excitation:g})" if c.warmup else "no probing (warmup=0)")
+        limit = (f"u_max={c.u_max:g}" if c.u_max is not None
+                 else "u_max=None (unbounded; set u_max for a real plant)")
         chans = "" if self.p == 1 else f"p={self.p}, "
         return (f"AdaptiveController({chans}form={c.form!r}, Ts={c.Ts!r}, order={c.order}, rho={c.rho!r}, "
                 f"method={c.method!r}; {probe}; {limit}; {'designed' if self.has_design else 'no design yet'})")

@@ -208,9 +208,22 @@ class _Unset:
 #: ``UNSET.<field>``: the default of that setting's keyword (not given), shown as the
 #: field's default.
 UNSET = SimpleNamespace(**{f.name: _Unset(f.default) for f in fields(LoopConfig)})
-#: The controllers' ``Ts`` not given: shown as ``DEFAULTS.Ts`` (a time base's ``Ts``
-#: takes its place; ``Ts=None`` given is refused).
-UNSET_CONTROLLER_TS: Any = _Unset(_CORE["Ts"])
+
+
+class _RequiredTs:
+    """What the controllers' ``Ts`` shows in the signature when not given: it has no
+    default (a time base or a ``config`` may carry it instead)."""
+
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "<required>"
+
+
+#: The controllers' ``Ts`` not given: shown as ``<required>``; a time base's ``Ts`` or a
+#: ``config``'s takes its place, and without either :func:`controller_config` refuses the
+#: controller (``Ts=None`` given is refused too).
+UNSET_CONTROLLER_TS: Any = _Unset(_RequiredTs())
 
 
 def shown(default: Any) -> Any:
@@ -258,7 +271,15 @@ def run_config(config: Optional[LoopConfig], settings: Mapping[str, Any], plant_
 def controller_config(config: Optional[LoopConfig], settings: Mapping[str, Any]) -> LoopConfig:
     """The configuration of a controller (no plant): the ``settings`` given, replacing
     those of ``config`` if there is one (:func:`merged`); ``Ts`` not given is the time
-    base's or the default, ``Ts=None`` given is refused."""
+    base's or the config's, and without either the controller is refused: a controller
+    has no plant whose sampling period it could take, and no default is the right one.
+    ``Ts=None`` given is refused."""
     if "Ts" in settings and settings["Ts"] is None:
         raise InvalidParameterError("Ts must be a real number, got None")
+    if config is None and "Ts" not in settings and getattr(settings.get("form"), "Ts", None) is None:
+        raise InvalidParameterError(
+            "AdaptiveController needs the sampling period of the plant it controls, in seconds, and has no "
+            "default: pass Ts=... (e.g. AdaptiveController(form='delta', Ts=0.5)), a time base "
+            "form=lqgltr.TimeBase.delta(Ts), or config=lqgltr.LoopConfig(Ts=...)"
+        )
     return LoopConfig(**settings) if config is None else merged(config, settings)
