@@ -90,7 +90,7 @@ from .config import (
 )
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
-from .results import MonteCarloResult, SimulationResult
+from .results import MonteCarloResult, SimulationResult, set_point_at
 from .timebase import TimeBase
 
 __all__ = [
@@ -384,8 +384,9 @@ def simulate(
     else:
         pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
         out = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)
+    t = np.asarray(out["t"], dtype=np.int64)
     result = SimulationResult(
-        t=np.asarray(out["t"], dtype=np.int64),
+        t=t,
         y=out["y"],
         u=out["u"],
         theta=out["theta"],
@@ -400,6 +401,7 @@ def simulate(
         N=N,
         config=cfg,
         mean=float(out["window_mean"]),
+        r=set_point_at(ref, t, constant_ndim=0),
     )
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)

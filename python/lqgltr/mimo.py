@@ -62,7 +62,7 @@ from .config import DEFAULTS, FIELDS, LoopConfig, controller_config, given, run_
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
-from .results import MonteCarloResult, SimulationResult
+from .results import MonteCarloResult, SimulationResult, set_point_at
 
 __all__ = [
     "MAX_CHANNELS",
@@ -198,13 +198,16 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
             e = e.reshape(-1, 1)
         if e.ndim != 2:
             raise ShapeError(f"noise must have shape (N, p) = ({N}, {p}), got {e.shape}")
+    ref = _channels("r", r, N, p)
     out = _core.mimo_simulate(pd, cfg, p, th0, mc, N, S, _index("seed", seed), e, win, bool(trajectories),
-                              _index("decimate", decimate), _channels("r", r, N, p), _channels("load", load, N, p))
+                              _index("decimate", decimate), ref, _channels("load", load, N, p))
+    t = np.asarray(out["t"], dtype=np.int64)
     result = SimulationResult(
-        t=np.asarray(out["t"], dtype=np.int64), y=out["y"], u=out["u"], theta=out["theta"], var=out["var"],
+        t=t, y=out["y"], u=out["u"], theta=out["theta"], var=out["var"],
         mean=np.asarray(out["window_mean"], dtype=float), ms=out["ms"], ms_u=out["ms_u"],
         safeguards=dict(out["safeguards"]), theta_final=out["final_theta"], control_gain=out["control_gain"],
-        filter_gain=out["filter_gain"], window=win, N=N, p=p, max_cond=mc, config=cfg)
+        filter_gain=out["filter_gain"], window=win, N=N, p=p, max_cond=mc, config=cfg,
+        r=set_point_at(ref, t, constant_ndim=1))
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result

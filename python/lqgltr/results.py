@@ -9,13 +9,16 @@ estimates and statistics per channel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional, Union, cast
+from typing import TYPE_CHECKING, Any, Optional, Union, cast
 
 import numpy as np
 
 from . import _core
 from .armax import ARMAX
 from .config import LoopConfig
+
+if TYPE_CHECKING:  # pandas is imported by to_pandas: `import lqgltr` stays light
+    import pandas as pd
 
 __all__ = ["MonteCarloResult", "SimulationResult"]
 
@@ -36,6 +39,41 @@ def _shown(v: Any) -> str:
     return f"{float(a):.6g}" if a.ndim == 0 else "[" + ", ".join(f"{x:.6g}" for x in a.ravel()) + "]"
 
 
+def parameter_names(config: Optional[LoopConfig], p: int, d: int) -> list[str]:
+    """The names of the ``d`` estimated parameters of one channel's column of ``θ̂``, as
+    :meth:`SimulationResult.to_pandas` names its columns: ``a1 … an, b1 … bn, c1 … c_nc``
+    in shift form, ``alpha1 …, beta1 …, gamma1 …`` in the delta parametrisation (42)
+    (which the continuous formulation estimates too), then ``d`` for the offset term.
+    For ``p`` channels each lag is a ``p``-block: ``a1_0 … a1_{p-1}`` is row ``i`` of
+    ``A1`` in the column of output ``i``. ``theta0 … theta{d-1}`` when ``config`` does not
+    describe ``d`` parameters (a result built by hand)."""
+    if config is not None:
+        a, b, c = ("a", "b", "c") if config.form == "shift" else ("alpha", "beta", "gamma")
+        n, nc = config.order, config.nc
+        names = [f"{x}{k}" + ("" if p == 1 else f"_{m}")
+                 for x, lags in ((a, n), (b, n), (c, nc)) for k in range(1, lags + 1) for m in range(p)]
+        if config.offset:
+            names.append("d")
+        if len(names) == d:
+            return names
+    return [f"theta{j}" for j in range(d)]
+
+
+def set_point_at(r: Any, t: np.ndarray, constant_ndim: int) -> Optional[np.ndarray]:
+    """The set point at the recorded samples ``t`` (1-based), as the core was given it:
+    ``None`` for none or a constant 0 (the regulator); a constant (of ``constant_ndim``
+    dimensions: 0 for one channel's number, 1 for ``p`` values) repeated; the ``N``
+    samples (``(N,)`` or ``(N, p)``) at ``t``."""
+    if r is None:
+        return None
+    v = np.asarray(r, dtype=float)
+    if v.ndim == constant_ndim:
+        if not np.any(v):
+            return None
+        return np.array(np.broadcast_to(v, (t.size,) + v.shape))
+    return np.array(v[np.asarray(t, dtype=np.int64) - 1])
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """Outcome of :func:`lqgltr.simulate`, for one channel or ``p``.
@@ -46,6 +84,9 @@ class SimulationResult:
         1-based sample index of each recorded sample (``K = 0`` without trajectories).
     y, u : (K,) ndarray, or (K, p) for p > 1
         Output and applied control at the recorded samples.
+    r : (K,) ndarray, or (K, p) for p > 1, or None
+        The set point at the recorded samples; ``None`` for the regulator (no set
+        point, or a constant 0).
     theta : (K, n_params) ndarray, or (K, d, p) for p > 1
         Estimate after the update at each recorded sample, ordered
         ``a1..an, b1..bn, c1..c_nc`` (delta form: ``α, β`` of (42) and the ``c``
@@ -93,6 +134,50 @@ class SimulationResult:
     mean: Statistic = float("nan")
     p: int = 1
     max_cond: Optional[float] = None
+    r: Optional[np.ndarray] = None
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The recorded trajectories as a tidy :class:`pandas.DataFrame`, one row per
+        recorded sample (per sample and channel for ``p > 1``).
+
+        Columns: ``t`` (the 1-based sample index, as the attribute ``t``), ``time`` (``t · Ts``, in
+        seconds), ``channel`` (``p > 1`` only: ``0 … p-1``, the column of ``y`` and
+        ``u``), ``y``, ``u``, ``r`` (with a set point only), then the estimate after the
+        update at that sample, one column per parameter (``a1``, ``a2``, ``b1``, …; see
+        :func:`lqgltr.results.parameter_names`). Without trajectories
+        (``trajectories=False``) the frame has these columns and no rows.
+
+        Examples
+        --------
+        >>> import lqgltr
+        >>> from lqgltr.paper import paper_plant
+        >>> df = lqgltr.simulate(paper_plant(0.5), form="shift", N=300).to_pandas()
+        >>> list(df.columns)
+        ['t', 'time', 'y', 'u', 'a1', 'a2', 'b1', 'b2']
+        >>> float(df["time"].iloc[-1])
+        150.0
+        """
+        import pandas as pd
+
+        p = self.p
+        t = np.asarray(self.t, dtype=np.int64)
+        K = t.size
+        time = t * float(cast(float, self.config.Ts))
+        theta = np.asarray(self.theta, dtype=float)
+        d = theta.shape[1] if theta.ndim >= 2 else 0  # (K, d), or (K, d, p)
+        cols: dict[str, Any] = {}
+        if p == 1:
+            cols["t"], cols["time"] = t, time
+            theta = theta.reshape(K, d)
+        else:  # long format: (t, channel) pairs, channels fastest, as y[k, i] is stored
+            cols["t"], cols["time"], cols["channel"] = np.repeat(t, p), np.repeat(time, p), np.tile(np.arange(p), K)
+            theta = np.transpose(theta.reshape(K, d, p), (0, 2, 1)).reshape(K * p, d)
+        for name, v in (("y", self.y), ("u", self.u), ("r", self.r)):
+            if v is not None:
+                cols[name] = np.asarray(v, dtype=float).reshape(-1)
+        for j, name in enumerate(parameter_names(self.config, p, theta.shape[1])):
+            cols[name] = theta[:, j]
+        return pd.DataFrame(cols)
 
     def model(self, sigma2: Any = 0.1) -> Any:
         """The final estimate as a shift-form model (a delta estimate, also the
@@ -178,6 +263,39 @@ class MonteCarloResult:
     seed_safeguards: dict = field(default_factory=dict)
     config: Optional[LoopConfig] = field(default=None, repr=False)
     p: int = 1
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The runs as a tidy :class:`pandas.DataFrame`, one row per seed (per seed and
+        channel for ``p > 1``), with the columns of :func:`lqgltr.sweep`'s table: ``seed``,
+        ``channel`` (``p > 1`` only: ``0 … p-1``, the column of ``var``), ``var``, ``ms``,
+        ``ms_u``, ``diverged`` (bool), ``diverged_at`` (Int64: the sample at which the
+        run diverged, missing otherwise), then one int64 column per safeguard counter
+        (``seed_safeguards``; counted per run, the same on every row of a run).
+
+        Examples
+        --------
+        >>> import lqgltr
+        >>> from lqgltr.paper import paper_plant
+        >>> df = lqgltr.monte_carlo(paper_plant(0.5), seeds=20, N=300).to_pandas()
+        >>> df.shape, list(df.columns[:6])
+        ((20, 13), ['seed', 'var', 'ms', 'ms_u', 'diverged', 'diverged_at'])
+        """
+        import pandas as pd
+
+        p = self.p
+        S = len(self.seeds)
+        per_run = (lambda v: np.asarray(v)) if p == 1 else (lambda v: np.repeat(np.asarray(v), p))  # noqa: E731
+        cols: dict[str, Any] = {"seed": per_run(self.seeds)}
+        if p > 1:
+            cols["channel"] = np.tile(np.arange(p), S)
+        for name in ("var", "ms", "ms_u"):
+            cols[name] = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+        cols["diverged"] = per_run(np.asarray(self.diverged, dtype=bool))
+        at = per_run(np.asarray(self.diverged_at, dtype=np.int64))
+        cols["diverged_at"] = pd.arrays.IntegerArray(at, at == 0)
+        for name, counts in self.seed_safeguards.items():
+            cols[name] = per_run(np.asarray(counts, dtype=np.int64))
+        return pd.DataFrame(cols)
 
     def __repr__(self) -> str:
         head, tail = _head("MonteCarloResult", self.p, self.safeguards)
