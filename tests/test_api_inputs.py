@@ -107,7 +107,7 @@ def test_estimate_1e155_times_y_raises_instead_of_returning_zeros():
     with pytest.raises(NonFiniteError, match="overflow"):
         lqgltr.estimate(1e155 * y, u, 2, 1)
     # scaled data that fit are estimated (the model is invariant to scaling y and b)
-    th = lqgltr.estimate(1e100 * y, u, 2, 1)[-1]
+    th = lqgltr.estimate(1e100 * y, u, 2, 1).theta[-1]
     np.testing.assert_allclose(th[:2], [-1.5, 0.7], atol=0.05)
 
 

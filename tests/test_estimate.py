@@ -189,7 +189,7 @@ def test_matches_numpy_reference(method, na, nb, nc, lam, form, Ts):
     M = rng.standard_normal((d, d))
     P0 = 10.0 * np.eye(d) + M @ M.T
     theta0 = 0.1 * rng.standard_normal(d)
-    got = lqgltr.estimate(y, u, na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=P0, theta0=theta0)
+    got = lqgltr.estimate(y, u, na, nb, nc, method=method, form=form, Ts=Ts, forgetting=lam, P0=P0, theta0=theta0).theta
     ref, Pref = ref_estimate(y, u, na, nb, nc, method, form, Ts, lam, P0, theta0)
     assert got.shape == (400, d)
     assert np.max(np.abs(got - ref)) <= 1e-10 * scale(ref)
@@ -211,7 +211,7 @@ def test_trace_bound_matches_reference_and_holds():
     u = np.sin(0.3 * np.arange(N))
     u[1500:] = 0.0
     y, u, _ = simulate(N, seed=2, u=u, sigma=0.01)
-    got = lqgltr.estimate(y, u, 2, 2, forgetting=0.9, P0=1.0, max_trace=50.0)
+    got = lqgltr.estimate(y, u, 2, 2, forgetting=0.9, P0=1.0, max_trace=50.0).theta
     ref, Pref = ref_estimate(y, u, 2, 2, 0, "rls", "shift", None, 0.9, 1.0, None, max_trace=50.0)
     assert np.max(np.abs(got - ref)) <= 1e-10 * scale(ref)
     est = lqgltr.Estimator(2, 2, forgetting=0.9, P0=1.0, max_trace=50.0)
@@ -236,7 +236,7 @@ def test_rls_converges_within_standard_errors():
     se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))  # sigma^2 (Phi^T Phi)^-1
     true = np.r_[A_TRUE, B_TRUE]
     for form, Ts in [("shift", None), ("delta", 0.1)]:
-        h = lqgltr.estimate(y, u, 2, 2, form=form, Ts=Ts)
+        h = lqgltr.estimate(y, u, 2, 2, form=form, Ts=Ts).theta
         th = h[-1]
         if form == "delta":
             a, b, _ = est_mod.estimator_delta_to_shift(th[:2], th[2:], [], Ts=Ts)
@@ -254,7 +254,7 @@ def test_armax_converges_within_standard_errors(method):
     Psi = lfilter([1.0], np.r_[1.0, C_TRUE], Phi0, axis=0)
     se = sigma * np.sqrt(np.diag(np.linalg.inv(Psi.T @ Psi)))
     true = np.r_[A_TRUE, B_TRUE, C_TRUE]
-    h = lqgltr.estimate(y, u, 2, 2, 1, method=method)
+    h = lqgltr.estimate(y, u, 2, 2, 1, method=method).theta
     k = 5.0 if method == "rpem" else 6.0  # RPLR is not asymptotically efficient
     assert np.all(np.abs(h[-1] - true) <= k * se), (h[-1] - true) / se
     assert np.max(se) < 0.02
@@ -310,14 +310,14 @@ def test_delta_equals_shift_with_consistent_prior(method, nc):
     rng = np.random.default_rng(1)
     th0 = 0.1 * rng.standard_normal(d)
     P0 = 10.0 * np.eye(d)
-    hs = lqgltr.estimate(y, u, na, nb, nc, method=method, P0=P0, theta0=th0, forgetting=0.995)
+    hs = lqgltr.estimate(y, u, na, nb, nc, method=method, P0=P0, theta0=th0, forgetting=0.995).theta
     J = jacobian_s2d(na, nb, nc, Ts)
     # theta_d = J theta_s + w, eps_d = Ts^-na eps  =>  P_d0 = Ts^(2 na) J P0 J^T
     P0d = Ts ** (2 * na) * J @ P0 @ J.T
     th0d = np.r_[ref_shift_to_delta(th0[:na], th0[na : na + nb], th0[na + nb :], Ts)]
     hd = lqgltr.estimate(
         y, u, na, nb, nc, method=method, form="delta", Ts=Ts, P0=P0d, theta0=th0d, forgetting=0.995
-    )
+    ).theta
     to_shift = est_mod.estimator_delta_to_shift
     mapped = np.array([np.r_[to_shift(r[:na], r[na : na + nb], r[na + nb :], Ts=Ts)] for r in hd])
     assert np.max(np.abs(mapped - hs)) <= 1e-8 * scale(hs)
@@ -336,8 +336,8 @@ def test_delta_and_shift_agree_asymptotically_with_plain_prior():
     y, u, e = simulate(N, seed=7, sigma=sigma)
     Phi = regressors(y, u, e, 2, 2, 0)
     se = sigma * np.sqrt(np.diag(np.linalg.inv(Phi.T @ Phi)))
-    hs = lqgltr.estimate(y, u, 2, 2)
-    hd = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=Ts)
+    hs = lqgltr.estimate(y, u, 2, 2).theta
+    hd = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=Ts).theta
     a, b, _ = est_mod.estimator_delta_to_shift(hd[-1, :2], hd[-1, 2:], Ts=Ts)
     assert np.all(np.abs(np.r_[a, b] - hs[-1]) <= 0.1 * se)
     # early on the two priors make a visible difference
@@ -372,7 +372,8 @@ def test_delta_residual_units():
 
 def test_empty_record():
     h = lqgltr.estimate(np.zeros(0), np.zeros(0), 2, 2)
-    assert h.shape == (0, 4)
+    assert h.theta.shape == (0, 4)
+    np.testing.assert_array_equal(h.model.a, [0.0, 0.0])  # theta0: no sample moved it
 
 
 # --------------------------------------------------------------------------- (d) bad input
@@ -479,8 +480,8 @@ def test_estimator_maps_are_not_the_model_conversion():
 def test_time_base_as_form():
     rng = np.random.default_rng(4)
     y, u = rng.standard_normal(200), rng.standard_normal(200)
-    by_name = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=0.5)
-    by_tb = lqgltr.estimate(y, u, 2, 2, form=lqgltr.TimeBase.delta(0.5))
+    by_name = lqgltr.estimate(y, u, 2, 2, form="delta", Ts=0.5).theta
+    by_tb = lqgltr.estimate(y, u, 2, 2, form=lqgltr.TimeBase.delta(0.5)).theta
     np.testing.assert_array_equal(by_name, by_tb)
     np.testing.assert_array_equal(lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.shift()).theta, [0.0, 0.0])
     same = lqgltr.Estimator(1, 1, form=lqgltr.TimeBase.delta(0.5), Ts=0.5)
@@ -664,7 +665,7 @@ def test_run_equals_estimate_and_model_is_the_shift_form_estimate():
         y[t] = 1.2 * y[t - 1] - 0.44 * y[t - 2] + 0.1 * u[t - 1] + 0.07 * u[t - 2] + 0.05 * rng.standard_normal()
     kw = dict(form="delta", Ts=0.5, forgetting=0.99)
     hist = lqgltr.Estimator(2, 2, **kw).run(y, u)
-    assert hist.tobytes() == lqgltr.estimate(y, u, 2, 2, **kw).tobytes()
+    assert hist.tobytes() == lqgltr.estimate(y, u, 2, 2, **kw).theta.tobytes()
     est = lqgltr.Estimator(2, 2, **kw)
     est.run(y, u)
     m = est.model(0.2, Ts=0.5)

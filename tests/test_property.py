@@ -213,7 +213,7 @@ def test_estimate_finite_or_typed(n, na, nb, nc, method, form, scale, ts, data):
     y = scale * np.array(data.draw(st.lists(st.floats(-10, 10), min_size=n, max_size=n)))
     u = np.array(data.draw(st.lists(_entry, min_size=n, max_size=n)))
     try:
-        th = lqgltr.estimate(y, u, na, nb, nc, method=method, form=form, Ts=ts if form == "delta" else None)
+        th = lqgltr.estimate(y, u, na, nb, nc, method=method, form=form, Ts=ts if form == "delta" else None).theta
     except LqgltrError as exc:
         _typed(exc)
         return

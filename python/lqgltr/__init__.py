@@ -35,7 +35,7 @@ from .errors import (
     ShapeError,
     SingularMatrixError,
 )
-from .estimation import Estimator, estimate
+from .estimation import EstimationResult, Estimator, estimate
 from .lti import DiscreteStateSpace, StateSpace, zoh
 from .ltr import (
     ConvergenceStudy,
@@ -97,6 +97,7 @@ __all__ = [
     "kalman_gains",
     "kalman_gains_continuous",
     # estimation
+    "EstimationResult",
     "Estimator",
     "estimate",
     # the adaptive loop

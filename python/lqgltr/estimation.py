@@ -53,6 +53,8 @@ The time base of an estimator is ``form="shift"``/``"delta"`` with ``Ts``, or an
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
 from typing import Any, Optional, Union
 
 import numpy as np
@@ -63,7 +65,7 @@ from ._validate import _as_float_array, _finite_result, _index, _positive_scalar
 from .errors import ShapeError
 from .timebase import TimeBase
 
-__all__ = ["Estimator", "estimate", "estimator_shift_to_delta", "estimator_delta_to_shift"]
+__all__ = ["Estimator", "EstimationResult", "estimate", "estimator_shift_to_delta", "estimator_delta_to_shift"]
 
 
 #: Orders above this are refused (the core's ``estimate::MAX_ORDER``): the covariance
@@ -295,6 +297,90 @@ def _restore_estimator(cls: type[Estimator], layout: tuple, blob: bytes) -> Esti
     return obj
 
 
+@dataclass(frozen=True, eq=False)
+class EstimationResult:
+    """What :func:`estimate` returns: the estimate after every sample and the model of
+    the last one.
+
+    The result reads as its ``theta`` history where an array is expected:
+    ``res[-1]``, ``res[:, 0]``, ``len(res)``, ``res.shape`` and ``np.asarray(res)`` are
+    those of ``res.theta``.
+
+    Attributes
+    ----------
+    theta : (N, na + nb + nc) ndarray
+        Row ``t`` is the estimate after sample ``t``, in the estimator's
+        parametrisation: ``a1..a_na, b1..b_nb, c1..c_nc`` in shift form, ``alpha, beta,
+        gamma`` of (42) in delta form.
+    theta_final : (na + nb + nc,) ndarray
+        The estimate after the last sample (``theta0`` for an empty record).
+    model : lqgltr.ARMAX
+        The final estimate as a shift-form model (a delta estimate mapped back by (42)),
+        with the sampling period ``Ts`` given (``None`` for a shift-form estimate without
+        one) and as innovation variance ``sigma2`` the mean square of its one-step
+        prediction errors over the record, ``C⁻¹(A y − B u)`` (data before the first
+        sample zero; ``0.0`` for an empty record). When the estimated ``C`` has a zero on
+        or outside the unit circle these errors grow without bound: ``sigma2`` is then
+        the mean square of the equation error ``A y − B u``, with a ``RuntimeWarning``.
+    form : str
+        ``"shift"`` or ``"delta"``.
+    Ts : float or None
+        The sampling period given.
+    """
+
+    theta: np.ndarray
+    theta_final: np.ndarray
+    model: Any
+    form: str
+    Ts: Optional[float]
+
+    def __array__(self, dtype: Any = None, copy: Optional[bool] = None) -> np.ndarray:
+        return np.array(self.theta, dtype=dtype, copy=True if copy else None)
+
+    def __getitem__(self, index: Any) -> Any:
+        return self.theta[index]
+
+    def __len__(self) -> int:
+        return len(self.theta)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """``theta.shape``: ``(N, na + nb + nc)``."""
+        return tuple(self.theta.shape)
+
+    def __repr__(self) -> str:
+        m = self.model
+        return (f"EstimationResult({self.theta.shape[0]} samples, {self.form} form, na={m.na}, nb={m.nb}, "
+                f"nc={m.nc}; theta_final={np.array2string(self.theta_final, precision=4, separator=', ')}; "
+                f"model=ARMAX(..., sigma2={m.sigma2:.4g}, Ts={m.Ts!r}))")
+
+
+def _prediction_error_variance(a: np.ndarray, b: np.ndarray, c: np.ndarray, y: np.ndarray, u: np.ndarray) -> float:
+    """The mean square of the one-step prediction errors ``C⁻¹(A y − B u)`` of the
+    shift-form model ``(a, b, c)`` over the record (zero before it); that of the equation
+    error ``A y − B u``, with a ``RuntimeWarning``, when ``C`` has a zero with
+    ``|z| >= 1`` and the errors are not bounded."""
+    from scipy.signal import lfilter
+
+    if y.size == 0:
+        return 0.0
+    eq = lfilter(np.r_[1.0, a], [1.0], y) - lfilter(np.r_[0.0, b], [1.0], u)
+    if c.size:
+        zeros = np.roots(np.r_[1.0, c])
+        if zeros.size and np.max(np.abs(zeros)) >= 1.0:
+            warnings.warn(RuntimeWarning(
+                f"the estimated C has a zero at |z| = {np.max(np.abs(zeros)):.4g} >= 1: its prediction errors "
+                "grow without bound, so the model's sigma2 is the mean square of the equation error A y - B u"),
+                stacklevel=3)
+        else:
+            eq = lfilter([1.0], np.r_[1.0, c], eq)
+    with np.errstate(over="ignore", invalid="ignore"):
+        peak = float(np.max(np.abs(eq)))
+        ms = float(np.mean((eq / peak) ** 2)) * peak * peak if peak > 0 else 0.0
+    return float(_finite_result("sigma2 (the mean square of the prediction errors)", ms,
+                                "the data are too large for their variance; scale y and u"))
+
+
 def estimate(
     y: ArrayLike,
     u: ArrayLike,
@@ -308,8 +394,8 @@ def estimate(
     P0: Union[float, ArrayLike] = 100.0,
     theta0: Optional[ArrayLike] = None,
     max_trace: Optional[float] = None,
-) -> np.ndarray:
-    """Run an on-line estimator over a record and return the estimate history.
+) -> EstimationResult:
+    """Run an on-line estimator over a record: the estimate history and the final model.
 
     Parameters
     ----------
@@ -321,10 +407,13 @@ def estimate(
 
     Returns
     -------
-    theta : (N, na + nb + nc) ndarray
-        Row ``t`` is the estimate after sample ``t``, ordered ``a1..a_na, b1..b_nb,
-        c1..c_nc`` (delta form: ``alpha, beta, gamma`` of (42), see the module
-        docstring).
+    EstimationResult
+        ``.theta`` ``(N, na + nb + nc)``: row ``t`` is the estimate after sample ``t``,
+        ordered ``a1..a_na, b1..b_nb, c1..c_nc`` (delta form: ``alpha, beta, gamma`` of
+        (42), see the module docstring); ``.model``: the final estimate as an
+        :class:`lqgltr.ARMAX` (shift form, ``Ts`` as given, ``sigma2`` the mean square
+        of its prediction errors over the record). Indexing the result indexes
+        ``.theta``.
 
     Raises
     ------
@@ -351,12 +440,23 @@ def estimate(
     >>> u = rng.standard_normal(2000); y = np.zeros(2000)
     >>> for t in range(2, 2000):
     ...     y[t] = 1.5*y[t-1] - 0.7*y[t-2] + u[t-1] + 0.5*u[t-2] + 0.1*rng.standard_normal()
-    >>> np.round(lqgltr.estimate(y, u, 2, 2)[-1], 1)
+    >>> res = lqgltr.estimate(y, u, 2, 2)
+    >>> np.round(res.theta[-1], 1)
     array([-1.5,  0.7,  1. ,  0.5])
+    >>> np.round(res.model.a, 1), round(res.model.sigma2, 3)
+    (array([-1.5,  0.7]), 0.01)
     """
     est = Estimator(na, nb, nc, method=method, form=form, Ts=Ts, forgetting=forgetting, P0=P0, theta0=theta0,
                     max_trace=max_trace)
-    return est.run(_real_array("y", y, ndim=1), _real_array("u", u, ndim=1))
+    y, u = _real_array("y", y, ndim=1), _real_array("u", u, ndim=1)
+    theta = est.run(y, u)
+    a, b, c = est.shift_polynomials()
+    *_, est_form, est_ts = est._layout()  # the form's name and Ts (a time base's; none for shift form)
+    if est_ts is None and Ts is not None:  # a shift-form estimate keeps the Ts it was given
+        est_ts = _real("Ts", Ts)
+    sigma2 = _prediction_error_variance(np.asarray(a), np.asarray(b), np.asarray(c), y, u)
+    return EstimationResult(theta=theta, theta_final=est.theta, model=est.model(sigma2, Ts=est_ts), form=est_form,
+                            Ts=est_ts)
 
 
 def _poly(x: ArrayLike, name: str) -> np.ndarray:
