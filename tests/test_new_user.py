@@ -70,6 +70,11 @@ def test_monte_carlo_takes_a_seed_count_as_sweep_does():
     a = lqgltr.monte_carlo(paper_plant(0.5), seeds=12, N=100)
     b = lqgltr.monte_carlo(paper_plant(0.5), seeds=range(12), N=100)
     assert np.array_equal(a.var, b.var) and a.seeds.tolist() == list(range(12))
+    # the p × p loop reads the count the same way
+    plant = lqgltr.quadtank.arx_plant("P-", Ts=5.0, sigma2=0.01)
+    c = lqgltr.monte_carlo(plant, seeds=3, N=100, warmup=40)
+    d = lqgltr.monte_carlo(plant, seeds=range(3), N=100, warmup=40)
+    assert np.array_equal(c.var, d.var) and c.var.shape == (3, 2) and c.seeds.tolist() == [0, 1, 2]
 
 
 # --------------------------------------------------------------------------------------
