@@ -152,8 +152,9 @@ def sweep(
         scheduling overhead is then a few per cent at most (BENCHMARKS.md, "Studies"). A
         resumed sweep keeps the chunks it was started with.
     progress : bool or callable
-        Show a progress bar on stderr (chunks done, rate, ETA), or call
-        ``progress(done, total)`` after each chunk.
+        Show a progress bar on stderr (runs done of all the study's runs, the rate in
+        runs per second, ETA), or call ``progress(done, total)`` after each chunk, in
+        chunks.
     threads : int, optional
         Rust threads per chunk (default: all cores locally, 1 per Dask task).
     config : lqgltr.LoopConfig, optional
@@ -263,14 +264,14 @@ def _run_study(study: _Study, out: Optional[str], done_names: list, client: Any,
             f"{len(damaged)} part(s) failed verification and are run again: " + "; ".join(damaged[:5])
             + (" …" if len(damaged) > 5 else "")), stacklevel=3)
     todo = [c for c in chunks if c.index not in tables]
-    report = _Progress(progress, len(chunks), len(chunks) - len(todo))
+    report = _Progress(progress, chunks, todo)
     try:
         def finish(c: _Chunk, result: Mapping) -> None:
             table = study.table(c, result)
             if out is not None:
                 _write_part(out, c.filename, table, study.manifest(c, table))
             tables[c.index] = table
-            report.update()
+            report.update(c)
 
         if client is None:
             for c in todo:
@@ -297,19 +298,25 @@ def _run_distributed(client: Any, todo: list, finish: Callable) -> None:
 
 
 class _Progress:
-    def __init__(self, progress: Any, total: int, initial: int) -> None:
+    """The sweep's progress: the bar counts runs (rows), what a user asked for and what
+    the rate and ETA are about; the callback ``progress(done, total)`` counts chunks, one
+    call per chunk written."""
+
+    def __init__(self, progress: Any, chunks: Sequence[_Chunk], todo: Sequence[_Chunk]) -> None:
         self.cb = progress if callable(progress) else None
-        self.done, self.total = initial, total
+        self.done, self.total = len(chunks) - len(todo), len(chunks)
         self.bar = None
         if progress is True:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, desc="lqgltr sweep", unit="chunk")
+            runs = sum(c.stop - c.start for c in chunks)
+            self.bar = tqdm(total=runs, initial=runs - sum(c.stop - c.start for c in todo), desc="lqgltr sweep",
+                            unit="run", unit_scale=True)
 
-    def update(self) -> None:
+    def update(self, chunk: _Chunk) -> None:
         self.done += 1
         if self.bar is not None:
-            self.bar.update(1)
+            self.bar.update(chunk.stop - chunk.start)
         if self.cb is not None:
             self.cb(self.done, self.total)
 

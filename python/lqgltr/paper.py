@@ -346,8 +346,14 @@ def reproduce(
     t_start = time.perf_counter()
     seed_list = list(range(seeds))
     sens_seeds = list(range(int(sensitivity_seeds or seeds)))
-    n_units = len(CASES) + (len(SENSITIVITY) - 1) * len(CASES) * bool(sensitivity) + 2
-    bar = tqdm(total=n_units, desc="lqgltr reproduce", unit="run", disable=not progress)
+    # the bar counts Monte Carlo runs (seeds), all of them: the cases, the sensitivity
+    # variations that apply, and the default row again when it has seeds of its own
+    n_runs = len(seed_list) * len(CASES)
+    if sensitivity:
+        n_runs += len(sens_seeds) * sum(_applies(overrides, case) for name, _, overrides, _ in SENSITIVITY
+                                        if name != "default" for case in CASES)
+        n_runs += len(sens_seeds) * len(CASES) * (len(sens_seeds) != seeds)
+    bar = tqdm(total=n_runs, desc="lqgltr reproduce", unit="run", unit_scale=True, disable=not progress)
 
     eq41 = check_eq41()
     rows: list[dict] = []
@@ -379,7 +385,7 @@ def reproduce(
             figure=fig,
         ))
         mcs[case.key] = mc
-        bar.update(1)
+        bar.update(len(seed_list))
 
     sens: list[dict] = []
     if sensitivity:
@@ -388,12 +394,15 @@ def reproduce(
             row: dict[str, Any] = dict(name=name, description=desc)
             for case in CASES:
                 if name == "default":
-                    row[case.key] = _summary(mcs[case.key].var)[0] if len(sens_seeds) == seeds else \
-                        _summary(_run_case(case, sens_seeds, {}, WINDOW, threads).var)[0]
+                    if len(sens_seeds) == seeds:
+                        row[case.key] = _summary(mcs[case.key].var)[0]
+                    else:
+                        bar.set_postfix_str(f"{name}: {case.key}")
+                        row[case.key] = _summary(_run_case(case, sens_seeds, {}, WINDOW, threads).var)[0]
+                        bar.update(len(sens_seeds))
                     continue
                 if not _applies(overrides, case):
                     row[case.key] = None
-                    bar.update(1)
                     continue
                 bar.set_postfix_str(f"{name}: {case.key}")
                 mc = _run_case(case, sens_seeds, overrides, window, threads)
@@ -404,16 +413,17 @@ def reproduce(
                     summ.update(realisation_var=float(real.var),
                                 realisation_final_theta=[float(v) for v in real.theta_final])
                     by_key[case.key]["predictor"] = summ
-                bar.update(1)
+                bar.update(len(sens_seeds))
             sens.append(row)
 
-    bar.set_postfix_str("figures")
+    # every run is done and counted; the bar, full, names the figure being drawn
+    bar.set_postfix_str("figures: variance distribution")
     _plot_distributions(rows, mcs, os.path.join(out, "variance_distribution.png"), dpi)
-    bar.update(1)
     ltr_files: list[str] = []
     if ltr_figures:
+        bar.set_postfix_str("figures: LTR pictures")
         ltr_files = _ltr_pictures(out, dpi)
-    bar.update(1)
+    bar.set_postfix_str("done")
     bar.close()
     elapsed = time.perf_counter() - t_start
 
