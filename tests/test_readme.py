@@ -29,3 +29,14 @@ def test_readme_starts_with_the_two_commands_ci_runs():
     assert "cargo test" in test_cmd and "pytest" in test_cmd
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     assert test_cmd in ci.splitlines()
+
+
+def test_readme_says_when_a_local_dask_cluster_pays_off():
+    # the measured comparison of threads and --workers on one machine, with its figures
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    para = re.search(r"\*\*Threads or `--workers`\.\*\*(.*?)\n\n", text, re.S)
+    assert para is not None
+    body = " ".join(para.group(1).split())
+    assert "slower" in body or "faster" in body
+    assert "--workers 2" in body and "36 000 runs" in body and "pays off" in body
+    assert len(re.findall(r"\d+\.\d s", body)) >= 2  # the seconds measured, both ways
