@@ -117,3 +117,14 @@ def test_the_sweep_is_already_a_frame_one_row_per_run():
     parts = [lqgltr.monte_carlo(plant, seeds=4, N=60, form=f).to_pandas().assign(form=f) for f in ("shift", "delta")]
     both = pd.concat(parts, ignore_index=True)[list(table.columns)]
     pd.testing.assert_frame_equal(both, table, check_dtype=False)
+
+
+def test_the_reprs_say_what_a_result_holds_without_its_arrays():
+    res = lqgltr.simulate(paper_plant(0.2), form="shift", N=3000, r=0.5)
+    text = repr(res)
+    assert text.startswith("SimulationResult(N=3000, shift form, Ts=0.2, recorded=3000 samples")
+    assert "var of y - r=" in text and len(text) < 300 and "\n" not in text
+    assert "var of y - r" not in repr(lqgltr.simulate(paper_plant(0.2), N=50))
+    mc = lqgltr.monte_carlo(paper_plant(0.5), seeds=500, N=60, form="delta")
+    text = repr(mc)
+    assert text.startswith("MonteCarloResult(500 seeds, N=60, delta form, Ts=0.5, ") and len(text) < 300

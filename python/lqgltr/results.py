@@ -33,6 +33,11 @@ def _head(name: str, p: int, safeguards: dict) -> tuple[str, str]:
     return f"{name}({'' if p == 1 else f'p={p}, '}", f"safeguards={events or 'none'})"
 
 
+def _timebase(config: Optional[LoopConfig]) -> str:
+    """The formulation and sampling period for a ``repr``: ``"delta form, Ts=0.5, "``."""
+    return "" if config is None else f"{config.form} form, Ts={config.Ts:g}, "
+
+
 def _shown(v: Any) -> str:
     """A statistic for a ``repr``: ``0.1`` or ``[0.1, 0.2]``."""
     a = np.asarray(v, dtype=float)
@@ -216,8 +221,10 @@ class SimulationResult:
     def __repr__(self) -> str:
         # what the result holds, not its arrays (`y`, `u`, `theta` are attributes)
         head, tail = _head("SimulationResult", self.p, self.safeguards)
-        return (f"{head}N={self.N}, recorded={self.t.size} samples, window={tuple(self.window)}, "
-                f"var={_shown(self.var)}, ms={_shown(self.ms)}, ms_u={_shown(self.ms_u)}, {tail}")
+        of = "" if self.r is None else " of y - r"
+        return (f"{head}N={self.N}, {_timebase(self.config)}recorded={self.t.size} samples, "
+                f"window={tuple(self.window)}, var{of}={_shown(self.var)}, ms={_shown(self.ms)}, "
+                f"ms_u={_shown(self.ms_u)}, {tail}")
 
 
 @dataclass(frozen=True)
@@ -299,7 +306,7 @@ class MonteCarloResult:
 
     def __repr__(self) -> str:
         head, tail = _head("MonteCarloResult", self.p, self.safeguards)
-        return (f"{head}{len(self.seeds)} seeds, N={self.N}, window={tuple(self.window)}, "
+        return (f"{head}{len(self.seeds)} seeds, N={self.N}, {_timebase(self.config)}window={tuple(self.window)}, "
                 f"var median {_shown(self.var_median)} (IQR {_shown(self.var_iqr)}), "
                 f"{int(np.count_nonzero(self.diverged))} diverged, {tail}")
 
