@@ -90,7 +90,7 @@ from .config import (
 )
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
-from .results import MonteCarloResult, SimulationResult, set_point_at
+from .results import MonteCarloResult, SimulationResult, _set_point_at
 from .timebase import TimeBase
 
 __all__ = [
@@ -401,7 +401,7 @@ def simulate(
         N=N,
         config=cfg,
         mean=float(out["window_mean"]),
-        r=set_point_at(ref, t, constant_ndim=0),
+        r=_set_point_at(ref, t, constant_ndim=0),
     )
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)

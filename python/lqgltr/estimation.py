@@ -422,7 +422,8 @@ def estimate(
     NonFiniteError
         NaN or infinity in the data, ``P0`` or ``theta0``; data so large that the
         update overflows float64 for some sample (``|y|`` or ``|u|`` above about
-        1e154): scale them.
+        1e154), or the model's ``sigma2``, their prediction errors' mean square: scale
+        them.
     InvalidParameterError
         Zero orders or orders above ``MAX_ORDER`` (1000), ``nc > 0`` with RLS,
         ``forgetting`` outside (0, 1], ``Ts <= 0``, ``form="delta"`` without ``Ts`` or

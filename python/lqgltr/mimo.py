@@ -62,7 +62,7 @@ from .config import DEFAULTS, FIELDS, LoopConfig, controller_config, given, run_
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
-from .results import MonteCarloResult, SimulationResult, set_point_at
+from .results import MonteCarloResult, SimulationResult, _set_point_at
 
 __all__ = [
     "MAX_CHANNELS",
@@ -207,7 +207,7 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
         mean=np.asarray(out["window_mean"], dtype=float), ms=out["ms"], ms_u=out["ms_u"],
         safeguards=dict(out["safeguards"]), theta_final=out["final_theta"], control_gain=out["control_gain"],
         filter_gain=out["filter_gain"], window=win, N=N, p=p, max_cond=mc, config=cfg,
-        r=set_point_at(ref, t, constant_ndim=1))
+        r=_set_point_at(ref, t, constant_ndim=1))
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result

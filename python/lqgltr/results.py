@@ -64,7 +64,7 @@ def parameter_names(config: Optional[LoopConfig], p: int, d: int) -> list[str]:
     return [f"theta{j}" for j in range(d)]
 
 
-def set_point_at(r: Any, t: np.ndarray, constant_ndim: int) -> Optional[np.ndarray]:
+def _set_point_at(r: Any, t: np.ndarray, constant_ndim: int) -> Optional[np.ndarray]:
     """The set point at the recorded samples ``t`` (1-based), as the core was given it:
     ``None`` for none or a constant 0 (the regulator); a constant (of ``constant_ndim``
     dimensions: 0 for one channel's number, 1 for ``p`` values) repeated; the ``N``
@@ -145,11 +145,11 @@ class SimulationResult:
         """The recorded trajectories as a tidy :class:`pandas.DataFrame`, one row per
         recorded sample (per sample and channel for ``p > 1``).
 
-        Columns: ``t`` (the 1-based sample index, as the attribute ``t``), ``time`` (``t · Ts``, in
-        seconds), ``channel`` (``p > 1`` only: ``0 … p-1``, the column of ``y`` and
-        ``u``), ``y``, ``u``, ``r`` (with a set point only), then the estimate after the
-        update at that sample, one column per parameter (``a1``, ``a2``, ``b1``, …; see
-        :func:`lqgltr.results.parameter_names`). Without trajectories
+        Columns: ``t`` (the 1-based sample index, as the attribute ``t``), ``time``
+        (``t · Ts``, in seconds), ``channel`` (``p > 1`` only: ``0 … p-1``, the column of
+        ``y`` and ``u``), ``y``, ``u``, ``r`` (with a set point only), then the estimate
+        after the update at that sample, one column per parameter (``a1``, ``a2``,
+        ``b1``, …; see :func:`lqgltr.results.parameter_names`). Without trajectories
         (``trajectories=False``) the frame has these columns and no rows.
 
         Examples
