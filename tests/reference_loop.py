@@ -155,9 +155,13 @@ def lq_compensator(A, be, kp, rho, ts, continuous_impl):
 
 
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
-        continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None):
+        continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None,
+        counts=None):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
-    returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None."""
+    returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None. ``counts``:
+    a dict that gets ``"fallback"``, the samples in which the fallback took the design's place."""
+    if counts is not None:
+        counts["fallback"] = 0
     N = len(noise)
     track = offset or r is not None
     r = np.zeros(N) if r is None else np.asarray(r, dtype=float)
@@ -260,6 +264,8 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 fb = lq_compensator(F, be, kp, rho, ts, continuous_impl)
                 if fb is not None and sampled_loop_stable(F, be, fb, ts, continuous_impl):
                     design = ("lq",) + fb + (F, be, dhat)
+                    if counts is not None:
+                        counts["fallback"] += 1
         if accepted:
             have = True
         # filter and control, in absolute coordinates: the offset enters the last state

@@ -715,6 +715,35 @@ def test_result_model_leaves_the_offset_term_out():
     assert m.c.size == 0
 
 
+def _fallback_plant(seed):
+    """A minimum-phase ARX plant with poles near -0.53 ± 0.37j at Ts = 0.5, whose CARE
+    design often fails the sampled-loop test (the family of the test below)."""
+    pole = -0.53 + 0.37j
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(-0.7, 0.7)
+    b1 = 1 + 0.3 * rng.standard_normal()
+    return ARMAX([-2 * pole.real + 0.05 * rng.standard_normal(), abs(pole) ** 2], [b1, -b1 * z], [], 0.01, Ts=0.5)
+
+
+def test_fallback_count_equals_the_numpy_loop():
+    # the samples in which the held continuous design gave way to the LQ fallback, counted
+    # by the engine and by the NumPy reference loop on the same noise
+    seen = 0
+    for seed in (89, 95, 96):
+        plant = _fallback_plant(seed)
+        e = np.random.default_rng(seed).normal(0.0, 0.1, 120)
+        theta0 = _delta_theta([-1.0, 0.4], [1.0, 0.2], 0.5)
+        r = lqgltr.simulate(plant, form="continuous", N=e.size, noise=e, warmup=0, theta0=theta0, rho=1e-2)
+        counts: dict = {}
+        y, u, _ = ref.run(plant.a, plant.b, e, "continuous", 0.5, theta0=theta0, rho=1e-2, counts=counts)
+        np.testing.assert_allclose(r.y, y, rtol=0, atol=1e-9 * max(1.0, np.max(np.abs(u))))
+        assert r.safeguards["fallback"] == counts["fallback"], (seed, r.safeguards, counts)
+        refused = sum(r.safeguards[k] for k in ("unstable_loop", "small_hg", "riccati_failed", "unstable_zero"))
+        assert r.safeguards["fallback"] <= refused  # a fallback follows a refused design
+        seen += counts["fallback"]
+    assert seen > 0  # the fallback did act in these runs
+
+
 def test_continuous_loop_does_not_diverge_on_minimum_phase_plants():
     # the single-channel counterpart of tests/test_mimo.py's test of the same name: a
     # minimum-phase ARX plant with poles near -0.53 ± 0.37j at Ts = 0.5, whose CARE design

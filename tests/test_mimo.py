@@ -441,3 +441,44 @@ def test_one_controller_class_for_every_plant_size():
         two.set_theta(np.zeros(8))
     two.set_theta(np.full((8, 2), 0.1))
     np.testing.assert_array_equal(two.theta, np.full((8, 2), 0.1))
+
+
+_ONE = lqgltr.ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=0.5, sigma2=0.1)
+_ONE_ARMA = lqgltr.ARMAX([-1.2, 0.5], [0.3, 0.2], [0.4], sigma2=0.05, Ts=0.5)
+
+
+def _as_1x1(plant):
+    """The single-channel ARMAX plant as a 1 × 1 multivariable one (the p × p path)."""
+    col = lambda v: np.asarray(v, dtype=float).reshape(-1, 1, 1)  # noqa: E731
+    C = col(plant.c) if len(plant.c) else None
+    return lqgltr.MimoARMAX(col(plant.a), col(plant.b), C, Sigma=[[plant.sigma2]], Ts=plant.Ts)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta", "continuous"])
+@pytest.mark.parametrize("case", [
+    dict(),
+    dict(rho=1e-2),
+    dict(controller="predictor"),
+    dict(r=np.r_[np.zeros(100), np.ones(200)], load=0.2, offset=True),
+    dict(r=0.5, u_max=2.0),
+    dict(plant=_ONE_ARMA, nc=1, method="rplr"),
+    dict(order=3, warmup=30, excitation=0.5),
+])
+def test_one_channel_through_the_multivariable_path_is_the_single_channel_loop(form, case):
+    # p = 1 through the p × p path (a 1 × 1 MimoARMAX) gives the single-channel loop's
+    # numbers bit for bit: one controller, one policy
+    case = dict(case)
+    if form == "continuous" and case.get("controller") == "predictor":
+        pytest.skip("the predictor law is the shift and delta forms' (16)")
+    if form == "continuous":
+        case.setdefault("rho", 1e-3)
+    plant = case.pop("plant", _ONE)
+    a = lqgltr.simulate(plant, form=form, N=300, seed=5, **case)
+    b = lqgltr.simulate(_as_1x1(plant), form=form, N=300, seed=5, **case)
+    assert b.p == 1 and a.p == 1
+    for name in ("y", "u"):
+        assert np.array_equal(np.ravel(getattr(a, name)), np.ravel(getattr(b, name))), name
+    assert np.array_equal(np.reshape(a.theta, (a.theta.shape[0], -1)), np.reshape(b.theta, (b.theta.shape[0], -1)))
+    for name in ("var", "ms", "ms_u"):
+        assert np.ravel(getattr(a, name))[0] == np.ravel(getattr(b, name))[0], name
+    assert a.safeguards == b.safeguards

@@ -248,3 +248,16 @@ def test_an_undamaged_directory_reads_back_bit_for_bit(done, reference):
         df = lqgltr.sweep(paper_plant, GRID, SEEDS, out=done, **KW)
     pd.testing.assert_frame_equal(df, reference, check_exact=True)
     assert np.array_equal(df["var"].to_numpy(), reference["var"].to_numpy())
+
+
+def test_a_store_of_an_earlier_format_is_refused_naming_it(done):
+    # a study written before the `fallback` count joined the safeguard columns
+    _edit_spec(done, lambda s: s.__setitem__("format", "lqgltr.sweep/2"), keep_digest=True)
+    with pytest.raises(SweepMismatchError, match=r"format lqgltr.sweep/2; this one reads lqgltr.sweep/3"):
+        lqgltr.load_sweep(done)
+
+
+def test_the_table_has_one_column_per_safeguard(done):
+    df = lqgltr.load_sweep(done)
+    assert set(_study_store.SAFEGUARDS) <= set(df.columns) and "fallback" in df.columns
+    assert (df["fallback"] >= 0).all()

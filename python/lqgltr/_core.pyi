@@ -77,6 +77,7 @@ class _Safeguards(TypedDict):
     saturated: int
     nonfinite_control: int
     unstable_loop: int
+    fallback: int
 
 __all__ = [
     "__version__",

@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays ligh
 
 __all__ = ["load_sweep", "SAFEGUARDS", "MAX_ROWS"]
 
-FORMAT = "lqgltr.sweep/2"
+FORMAT = "lqgltr.sweep/3"
 
 SPEC_FILE = "spec.json"
 
@@ -47,7 +47,7 @@ MANIFEST_KEY = b"lqgltr.part"
 
 #: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`).
 SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "saturated",
-              "nonfinite_control", "unstable_loop")
+              "nonfinite_control", "unstable_loop", "fallback")
 
 #: The most rows (grid points × seeds) a study has: one float64 column of the table is
 #: then at most 1 GiB. Counted before anything of that size is built.
@@ -280,7 +280,11 @@ def _check_spec(spec: Any, path: str) -> dict:
         return SweepCorruptError(f"{path} is damaged: {why}; it cannot be trusted (use another directory, or "
                                  "restore the file)", path=path)
 
-    if not isinstance(spec, dict) or spec.get("format") != FORMAT:
+    fmt = spec.get("format") if isinstance(spec, dict) else None
+    if isinstance(fmt, str) and fmt.startswith("lqgltr.sweep/") and fmt != FORMAT:
+        raise SweepMismatchError(f"{path} was written by another lqgltr (format {fmt}; this one reads {FORMAT}): "
+                                 "run the study into a new directory")
+    if fmt != FORMAT:
         raise SweepMismatchError(f"{path} is not a spec of an lqgltr sweep (format {FORMAT})")
     if spec.get("digest") != _spec_digest(spec):
         raise bad("its checksum does not match its content (edited or corrupted)")

@@ -58,6 +58,11 @@ and ``u = 0`` is applied before any design exists):
     (continuous formulation) the compensator, as it runs at the sampling rate, does not
     stabilise the delta model it was designed from (closed-loop characteristic
     polynomial not Schur stable): the design is refused and the last good one held.
+``fallback``
+    (continuous formulation) the samples in which the held design no longer stabilised
+    the current model and the discrete-time LQ compensator of that model took its
+    place (below). A run with ``fallback`` in most samples ran on that compensator,
+    not on the continuous LTR design.
 
 The single-channel and the multivariable loop run one safeguard policy
 (``docs/conventions.md``, "Safeguards"). In the continuous formulation a held design

@@ -132,7 +132,7 @@ def _theta0(theta0: Any, p: int, cfg: LoopConfig) -> Optional[np.ndarray]:
 def _channels(name: str, v: Any, N: int, p: int) -> Optional[np.ndarray]:
     """A set point or load disturbance of the ``p × p`` loop for the core: ``None``, ``p``
     values (the same at every sample) or an ``(N, p)`` array — from a number (every
-    channel), ``p`` values, ``N × p`` values, or a callable of the 1-based sample index
+    channel), ``p`` values, ``N × p`` values (for ``p = 1`` also ``N``), or a callable of the 1-based sample index
     ``t`` returning a number or ``p`` values, evaluated at ``t = 1 … N``. NaN and the
     divergence bound are checked by the core."""
     if v is None:
@@ -155,6 +155,8 @@ def _channels(name: str, v: Any, N: int, p: int) -> Optional[np.ndarray]:
         return a
     if a.shape == (N, p):
         return np.ascontiguousarray(a)
+    if p == 1 and a.shape == (N,):  # one channel: N samples, as the single-channel loop takes them
+        return np.ascontiguousarray(a.reshape(N, 1))
     raise ShapeError(f"{name} must be a number, p = {p} values or an (N, p) = ({N}, {p}) array, got shape {a.shape}")
 
 

@@ -49,13 +49,13 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (6: one controller for every number
+/// Format version of the blob and of the flat vector (7: the `fallback` count; 6: one controller for every number
 /// of channels, its configuration carrying `p` and `max_cond`; 5: the `p × p` controller carries
 /// the set point's steady state, the offset term and the predictor law; 4: one estimator
 /// for any number of channels, which carries its model structure; 3: the `postcard`
 /// payload and the flat vector from the same derive; 2: the estimators carry their data
 /// limit).
-pub const VERSION: u16 = 6;
+pub const VERSION: u16 = 7;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
 

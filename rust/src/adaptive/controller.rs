@@ -29,6 +29,9 @@ pub struct Safeguards {
     pub saturated: u64,
     pub nonfinite_control: u64,
     pub unstable_loop: u64,
+    /// Samples whose design became the fallback compensator (continuous formulation:
+    /// the held design no longer stabilised the current model).
+    pub fallback: u64,
 }
 
 impl Safeguards {
@@ -40,6 +43,7 @@ impl Safeguards {
         self.unstable_zero += o.unstable_zero;
         self.saturated += o.saturated;
         self.nonfinite_control += o.nonfinite_control;
+        self.fallback += o.fallback;
     }
 }
 
@@ -397,7 +401,7 @@ impl Controller {
 
     /// One full adaptive sample: `y[t]` in, `u[t]` written to `u` (length `p` each),
     /// the regulator (`r = 0`). Saturation clips every channel to `|u_i| ≤ u_max` (one
-    /// count per sample).
+    /// count per sample). Panics unless `y` and `u` have `p` entries.
     pub fn step(&mut self, y: &[f64], u: &mut [f64]) {
         self.step_sizes::<false>(y, &[], u)
     }
@@ -406,7 +410,8 @@ impl Controller {
     /// regulates the deviation from the current model's steady state for `y = r`,
     /// `u[t] = u_ss + Kc (x̂ − x_ss)`, with the filter run on `y − r`. Switches the
     /// controller to set-point mode for good (designs then need a regular `B̂(1)`); with
-    /// the offset term it is in that mode from the start.
+    /// the offset term it is in that mode from the start. Panics unless `y`, `r` and `u`
+    /// have `p` entries.
     pub fn step_reference(&mut self, y: &[f64], r: &[f64], u: &mut [f64]) {
         assert_eq!(r.len(), self.p, "r must have p entries");
         if !self.tracking {

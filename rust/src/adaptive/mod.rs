@@ -67,12 +67,12 @@
 //!
 //! In the continuous formulation a hold is itself checked: the held compensator, as it
 //! runs, must stabilise the current model. When it does not, the design becomes the
-//! fallback — the discrete-time LQ compensator of the current model (the DARE of the
+//! fallback (each such sample counted as `fallback`) — the discrete-time LQ compensator of the current model (the DARE of the
 //! shift-unit delta model, (21)-(24), with its own predictor gain) — once its sampled loop
 //! is checked stable; otherwise the hold stands. The CARE design of a plant can fail the
 //! sampled-loop test for the whole run (the true model's too), and the held design would
 //! then be one that an early, badly determined estimate gave. The rule is the same for
-//! the single-channel and the p × p loop.
+//! every number of channels.
 //!
 //! # Layout
 //!

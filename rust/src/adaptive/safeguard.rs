@@ -17,6 +17,9 @@
 //! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
 //!    model it was designed from — refused.
 //!
+//! 6. `fallback` (continuous): counts the samples in which the fallback below replaced
+//!    the design.
+//!
 //! A refused design keeps the last design ("hold"; `u = 0` before the first) as long as
 //! that design still stabilises the current model. In the continuous formulation that is
 //! checked — the held compensator, sampled, in feedback with the current model — and
@@ -131,6 +134,7 @@ fn refused<R: Redesign>(r: &mut R, form: Formulation, rho: f64) -> Verdict {
         return Verdict::Hold;
     }
     if r.fallback(rho) && r.loop_stable() {
+        r.counts().fallback += 1;
         Verdict::Fallback
     } else {
         Verdict::Hold

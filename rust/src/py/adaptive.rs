@@ -180,6 +180,7 @@ pub(super) fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<
     d.set_item("saturated", s.saturated)?;
     d.set_item("nonfinite_control", s.nonfinite_control)?;
     d.set_item("unstable_loop", s.unstable_loop)?;
+    d.set_item("fallback", s.fallback)?;
     Ok(d)
 }
 
@@ -426,7 +427,7 @@ fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) ->
 /// [`seed_safeguards_dict`] from the per-seed counts.
 pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> PyResult<Bound<'py, PyDict>> {
     type Field = fn(&Safeguards) -> u64;
-    let fields: [(&str, Field); 7] = [
+    let fields: [(&str, Field); 8] = [
         ("small_hg", |s| s.small_hg),
         ("riccati_failed", |s| s.riccati_failed),
         ("nonfinite_estimate", |s| s.nonfinite_estimate),
@@ -434,6 +435,7 @@ pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> Py
         ("saturated", |s| s.saturated),
         ("nonfinite_control", |s| s.nonfinite_control),
         ("unstable_loop", |s| s.unstable_loop),
+        ("fallback", |s| s.fallback),
     ];
     let d = PyDict::new(py);
     for (name, get) in fields {
