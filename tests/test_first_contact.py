@@ -165,15 +165,15 @@ def _png_size(path):
     return struct.unpack(">II", head[16:24])
 
 
-def test_reproduce_writes_its_figures_at_dpi(tmp_path, monkeypatch):
-    from lqgltr import cli, plots
+def test_reproduce_writes_its_figures_at_dpi(tmp_path):
+    from lqgltr import cli
 
-    seen = []
-    monkeypatch.setattr(plots, "ltr_figures", lambda out, *, fmt="png", dpi=110: seen.append(dpi) or [])
     rc = cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--quiet",
                    "--dpi", "40"])
     assert rc == 0
-    assert seen == [40]  # the LTR pictures get the resolution too
+    # the LTR pictures get the resolution too: 13 x 8 inches, the convergence 11 x 5.5 inches
+    assert _png_size(tmp_path / "ltr_nominal.png") == (520, 320)
+    assert _png_size(tmp_path / "ltr_convergence.png") == (440, 220)
     # the case figures are 8 x 8 inches, the distribution 9 x 4.5 inches
     assert _png_size(tmp_path / "case_shift_Ts0.5.png") == (320, 320)
     assert _png_size(tmp_path / "variance_distribution.png") == (360, 180)

@@ -193,70 +193,142 @@ def _figure_dpi(dpi: Any) -> float:
     return dpi
 
 
-def _plot_case(case: Case, r: SimulationResult, path: str, dpi: float = 110) -> None:
-    import matplotlib
+def _note_beyond(ax: Any, values: np.ndarray, lim: float, what: tuple[str, str]) -> None:
+    """Say on the axes how many samples lie beyond ``±lim`` (not shown) and their range;
+    ``what`` names one and several of them."""
+    v = np.asarray(values, dtype=float)
+    fin = v[np.isfinite(v)]
+    n = int(np.sum(np.abs(fin) > lim))
+    if n:
+        ax.text(0.01, 0.97, f"{n} {what[n > 1]} beyond ±{lim:.3g} not shown (range {fin.min():.3g} … {fin.max():.3g})",
+                transform=ax.transAxes, va="top", ha="left", fontsize=8.5,
+                bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    t = r.t * case.Ts
-    fig, (ax1, ax_u, ax2) = plt.subplots(3, 1, figsize=(8, 8), sharex=True,
-                                          gridspec_kw={"height_ratios": [1.2, 0.8, 1.2]})
+def _symmetric_limit(ax: Any, v: np.ndarray, q: float, what: tuple[str, str]) -> None:
+    """y-limits ``±1.3 × (q-th percentile of |v|)``, with a note on the samples beyond."""
+    lim = np.percentile(np.abs(v), q) * 1.3 if v.size else 0
+    if np.isfinite(lim) and lim > 0:
+        ax.set_ylim(-lim, lim)
+        _note_beyond(ax, v, lim, what)
+
+
+def _plot_case(case: Case, r: Any, path: str, dpi: float = 110) -> None:
+    """Write :func:`_case_figure` to ``path``."""
+    _case_figure(case, r).savefig(path, dpi=dpi)
+
+
+def _case_figure(case: Case, r: Any) -> Any:
+    """The figure of one case's plotted run: ``y``, ``u`` (a staircase: it is held over each
+    sample) and the estimates; ``r`` has ``t``, ``y``, ``u``, ``theta`` and ``var`` (a
+    :class:`~lqgltr.SimulationResult` or a dict)."""
+    from matplotlib.figure import Figure
+
+    get = (lambda k: r[k]) if isinstance(r, dict) else (lambda k: getattr(r, k))
+    y, u, theta = np.asarray(get("y")), np.asarray(get("u")), np.asarray(get("theta"))
+    t = np.asarray(get("t")) * case.Ts
+    fig = Figure(figsize=(8, 8), layout="constrained")
+    ax1, ax_u, ax2 = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [1.2, 0.8, 1.2]})
     w0, w1 = WINDOW[0] * case.Ts, WINDOW[1] * case.Ts
     for ax in (ax1, ax_u):
         ax.axvspan(w0, w1, color="0.93", zorder=0)
-    ax1.plot(t, r.y, lw=0.9, color="C0", label="output y")
+    ax1.plot(t, y, lw=0.9, color="C0", label="output y")
     ax1.plot([], [], color="0.85", lw=6, label=f"variance window t = {WINDOW[0]}…{WINDOW[1]}")
-    ax_u.plot(t, r.u, lw=0.7, color="C1", label="control u")
-    for ax, v in ((ax1, r.y), (ax_u, r.u)):
-        lim = np.percentile(np.abs(v), 99.5) * 1.3 if v.size else 0
-        if np.isfinite(lim) and lim > 0:
-            ax.set_ylim(-lim, lim)
+    ax_u.step(t, u, where="post", lw=0.7, color="C1", label="control u (held over each sample)")
+    for ax, v, what in ((ax1, y, ("sample of y", "samples of y")), (ax_u, u, ("sample of u", "samples of u"))):
+        _symmetric_limit(ax, v, 99.5, what)
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
+        ax.legend(loc="upper right", fontsize=8.5, ncol=2)
     ax1.set_ylabel("y")
     ax_u.set_ylabel("u")
     fig_ref = f" (paper {case.paper_figure})" if case.paper_figure else ""
     ax1.set_title(f"{case.label}, Ts = {case.Ts} s{fig_ref}\n"
-                  f"seed 0: var(y, t = {WINDOW[0]}…{WINDOW[1]}) = {r.var:.4f}", fontsize=10)
+                  f"seed 0: var(y, t = {WINDOW[0]}…{WINDOW[1]}) = {float(get('var')):.4f}", fontsize=10)
     names = (["α1", "α2", "β1", "β2"] if case.form != "shift" else ["a1", "a2", "b1", "b2"])
     for j, nm in enumerate(names):
-        ax2.plot(t, r.theta[:, j], lw=1.0, label=nm)
-    lim2 = np.percentile(np.abs(r.theta), 99) * 1.3 if r.theta.size else 0
-    if np.isfinite(lim2) and lim2 > 0:
-        ax2.set_ylim(-lim2, lim2)
+        ax2.plot(t, theta[:, j], lw=1.0, label=nm)
+    _symmetric_limit(ax2, theta, 99, ("estimate", "estimates"))
     ax2.set_ylabel("estimates, " + ("delta model (42)" if case.form != "shift" else "shift model (37)"))
     ax2.set_xlabel("time t·Ts [s]")
-    ax2.legend(loc="upper right", fontsize=8, ncol=4)
+    ax2.legend(loc="upper right", fontsize=8.5, ncol=4)
     ax2.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    return fig
 
 
-def _plot_distributions(rows: list[dict], mcs: dict, path: str, dpi: float = 110) -> None:
-    import matplotlib
+#: Variances below this are drawn at it in the distribution figure (its axis is logarithmic).
+_VAR_FLOOR = 1e-3
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    data = [np.clip(mcs[r["key"]].var, 1e-3, None) for r in rows]
-    ax.boxplot(data, whis=(5, 95), showfliers=False)
-    ax.set_xticks(range(1, len(rows) + 1), [f"{r['form']}\nTs = {r['Ts']}" for r in rows], fontsize=8)
+def _plot_distributions(rows: list[dict], variances: dict, path: str, dpi: float = 110) -> None:
+    """Write :func:`_distribution_figure` to ``path``."""
+    _distribution_figure(rows, variances).savefig(path, dpi=dpi)
+
+
+def _distribution_figure(rows: list[dict], variances: dict) -> Any:
+    """Box plot of each case's variances over the seeds (``variances``: key → array), with
+    every seed beyond the whiskers drawn as a point and the diverged runs counted."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 4.5), layout="constrained")
+    ax = fig.subplots()
+    data, ticks, floored = [], [], 0
+    for r in rows:
+        v = np.asarray(variances[r["key"]], dtype=float)
+        fin = v[np.isfinite(v)]
+        floored += int(np.sum(fin < _VAR_FLOOR))
+        data.append(np.maximum(fin, _VAR_FLOOR))
+        div = v.size - fin.size
+        ticks.append(f"{r['form']}\nTs = {r['Ts']}" + (f"\n{div} diverged" if div else ""))
+    ax.boxplot(data, whis=(5, 95), showfliers=True,
+               flierprops=dict(marker="o", ms=2.5, mfc="0.3", mec="none", alpha=0.7))
+    ax.set_xticks(range(1, len(rows) + 1), ticks, fontsize=9)
     for i, r in enumerate(rows, start=1):
         if r["paper_variance"] is not None:
             ax.plot(i, r["paper_variance"], "r*", ms=12, label="paper" if i == 1 else None)
     ax.axhline(SIGMA2, color="0.5", ls="--", lw=0.8, label="σe² = 0.1")
     ax.set_yscale("log")
     ax.set_ylabel(f"variance of y, t = {WINDOW[0]}…{WINDOW[1]}")
-    ax.set_title(f"Distribution over {len(mcs[rows[0]['key']].var)} seeds (box: quartiles, whiskers: 5-95 %)",
-                 fontsize=10)
-    ax.legend(fontsize=8)
+    n = len(np.asarray(variances[rows[0]["key"]]))
+    floor_note = f"; {floored} below {_VAR_FLOOR:g} drawn at it" if floored else ""
+    ax.set_title(f"Distribution over {n} seeds (box: quartiles, whiskers: 5th-95th percentile, "
+                 f"points: every seed beyond{floor_note})", fontsize=10)
+    ax.legend(fontsize=9)
     ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    return fig
+
+
+#: Largest ``figure_workers`` accepted by :func:`reproduce`.
+MAX_FIGURE_WORKERS = 64
+
+
+class _FigureDrawer:
+    """Draws the figures of :func:`reproduce` beside its runs: in ``workers`` spawned
+    processes (spawned, not forked: the parent holds the Rust thread pool), or in this
+    process, one after the other, when ``workers`` is 0."""
+
+    def __init__(self, workers: int) -> None:
+        self._pool: Any = None
+        self._futures: list = []
+        if workers > 0:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+        if self._pool is None:
+            fn(*args, **kwargs)
+        else:
+            self._futures.append(self._pool.submit(fn, *args, **kwargs))
+
+    def wait(self) -> None:
+        """Wait for every figure; a figure's exception is raised here."""
+        for f in self._futures:
+            f.result()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 # ------------------------------------------------------------------ report
@@ -295,6 +367,7 @@ def reproduce(
     progress: bool = True,
     threads: Optional[int] = None,
     dpi: float = 110,
+    figure_workers: Optional[int] = None,
     echo: Callable[[str], None] = print,
 ) -> list[dict]:
     """Run the paper's study and write ``out/results.json``, ``out/report.md`` and figures.
@@ -318,6 +391,12 @@ def reproduce(
     dpi : float
         Resolution of every figure written (the cases, the distribution, the LTR
         pictures), ``0 < dpi <= lqgltr.plots.MAX_DPI``.
+    figure_workers : int, optional
+        Worker processes that draw the figures while the Monte Carlo runs go on (default:
+        the number of cores, at most 4); ``0`` draws them in this process after each run.
+        The workers are spawned, so a script that calls :func:`reproduce` needs the usual
+        ``if __name__ == "__main__":`` guard of :mod:`multiprocessing` (the command line
+        and Jupyter need nothing); with ``0`` it does not.
 
     Returns
     -------
@@ -342,12 +421,28 @@ def reproduce(
         if not 1 <= threads <= MAX_THREADS:
             raise InvalidParameterError(f"threads must be between 1 and {MAX_THREADS}, got {threads}")
     dpi = _figure_dpi(dpi)
+    if figure_workers is None:
+        figure_workers = min(os.cpu_count() or 1, 4)
+    figure_workers = _index("figure_workers", figure_workers)
+    if not 0 <= figure_workers <= MAX_FIGURE_WORKERS:
+        raise InvalidParameterError(f"figure_workers must be between 0 and {MAX_FIGURE_WORKERS}, got {figure_workers}")
     os.makedirs(out, exist_ok=True)
     t_start = time.perf_counter()
     seed_list = list(range(seeds))
     sens_seeds = list(range(int(sensitivity_seeds or seeds)))
     n_units = len(CASES) + (len(SENSITIVITY) - 1) * len(CASES) * bool(sensitivity) + 2
     bar = tqdm(total=n_units, desc="lqgltr reproduce", unit="run", disable=not progress)
+
+    from . import plots
+
+    # the figures are drawn by worker processes while the runs go on: the LTR pictures
+    # (independent of the runs) first, each case's figure once its run is done
+    drawer = _FigureDrawer(figure_workers)
+    ltr_files: list[str] = []
+    if ltr_figures:
+        for name in plots.LTR_FIGURES:
+            drawer.submit(plots.write_ltr_figure, name, out, dpi=dpi)
+            ltr_files.append(f"ltr_{name}.png")
 
     eq41 = check_eq41()
     rows: list[dict] = []
@@ -358,7 +453,8 @@ def reproduce(
         mc = _run_case(case, seed_list, {}, WINDOW, threads)
         real = _realisation(case, 0)
         fig = f"case_{case.key}.png"
-        _plot_case(case, real, os.path.join(out, fig), dpi)
+        drawer.submit(_plot_case, case, dict(t=real.t, y=real.y, u=real.u, theta=real.theta, var=float(real.var)),
+                      os.path.join(out, fig), dpi)
         figures[case.key] = fig
         vm, vi = _summary(mc.var)
         mm, mi = _summary(mc.ms)
@@ -408,11 +504,11 @@ def reproduce(
             sens.append(row)
 
     bar.set_postfix_str("figures")
-    _plot_distributions(rows, mcs, os.path.join(out, "variance_distribution.png"), dpi)
+    drawer.submit(_plot_distributions, rows, {k: mc.var for k, mc in mcs.items()},
+                  os.path.join(out, "variance_distribution.png"), dpi)
     bar.update(1)
-    ltr_files: list[str] = []
-    if ltr_figures:
-        ltr_files = _ltr_pictures(out, dpi)
+    drawer.wait()
+    drawer.close()
     bar.update(1)
     bar.close()
     elapsed = time.perf_counter() - t_start
@@ -427,13 +523,6 @@ def reproduce(
     echo(f"wrote {os.path.join(out, 'report.md')}, results.json and {len(figures) + 1 + len(ltr_files)} figures "
          f"in {elapsed:.1f} s")
     return rows
-
-
-def _ltr_pictures(out: str, dpi: float = 110) -> list[str]:
-    """The LTR pictures of the LTR analysis (singular values of Φ and G·K)."""
-    from .plots import ltr_figures
-
-    return [os.path.basename(p) for p in ltr_figures(out, dpi=dpi)]
 
 
 def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any) -> str:

@@ -1,4 +1,4 @@
-"""Figures of the LTR analysis and of studies (matplotlib, Agg backend).
+"""Figures of the LTR analysis and of studies (matplotlib).
 
 :func:`ltr_figures` writes the pictures of section 3-5 of the paper for three
 examples — the paper's nominal part ``(-s+1)/((s+1)(s+2))`` (non-minimum
@@ -13,6 +13,12 @@ filter in the limit ``Ts → 0``.
 
 :func:`sweep_figures` draws a study of :func:`lqgltr.sweep`: the median variance
 against each numeric axis with its IQR band, and heat maps over pairs of numeric axes.
+
+The ``plot_*`` functions draw on the ``ax`` given, or on a new pyplot figure when ``ax``
+is None (shown inline in Jupyter), and return the axes. Nothing here chooses the
+backend; the functions that write files (:func:`ltr_figures`, :func:`sweep_figures`)
+draw on :class:`matplotlib.figure.Figure` objects made without pyplot, which need no
+backend and leave no figure open.
 """
 
 from __future__ import annotations
@@ -40,11 +46,16 @@ __all__ = [
     "plot_recovery",
     "plot_convergence",
     "recovery_panels",
+    "ltr_figure",
+    "write_ltr_figure",
     "ltr_figures",
+    "LTR_FIGURES",
+    "DELTA_DEPTH_DB",
     "MAX_DPI",
     "plot_sweep_median",
     "plot_sweep_heatmap",
     "sweep_figures",
+    "AXIS_LABELS",
 ]
 
 MU = 1e-3
@@ -74,50 +85,105 @@ EXAMPLES = _examples()
 
 
 def _pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
+    """``matplotlib.pyplot`` as the user configured it: the backend is never changed here."""
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _file_figure(**kw: Any) -> Any:
+    """A figure that is only written to a file: a :class:`matplotlib.figure.Figure` made
+    without pyplot, so it uses no backend, opens no window and is not kept by pyplot."""
+    from matplotlib.figure import Figure
+
+    return Figure(layout="constrained", **kw)
+
+
+def _axes(ax: Any, figsize: tuple[float, float]) -> Any:
+    """``ax``, or the axes of a new pyplot figure (shown inline in Jupyter) when ``ax`` is None."""
+    if ax is not None:
+        return ax
+    _, ax = _pyplot().subplots(figsize=figsize, layout="constrained")
+    return ax
 
 
 def _db(x: Any) -> np.ndarray:
     return 20.0 * np.log10(np.maximum(x, 1e-300))
 
 
-def plot_recovery(result: RecoveryResult, ax: Any, title: Optional[str] = None) -> None:
-    """Singular values of ``Φ`` and ``G·K`` against frequency, in dB.
+#: σ̄(Δ) is drawn down to this many dB below the lowest σ(Φ) or σ(G·K); lower values
+#: (an exact recovery puts σ̄(Δ) at rounding level, ≈ -300 dB) are marked at the bottom edge.
+DELTA_DEPTH_DB = 60.0
+
+
+def _recovery_span(result: RecoveryResult) -> tuple[float, float]:
+    """The y-span (dB) of :func:`plot_recovery`: σ(Φ), σ(G·K) and σ̄(Δ) down to
+    :data:`DELTA_DEPTH_DB` below the lowest of the others, padded and rounded to 5 dB."""
+    curves = np.concatenate([_db(result.sv_phi).ravel(), _db(result.sv_loop).ravel()])
+    lo, hi = float(np.min(curves)), float(np.max(curves))
+    delta = _db(result.sv_delta[:, 0])
+    shown = delta[delta >= lo - DELTA_DEPTH_DB]
+    if shown.size:
+        lo, hi = min(lo, float(shown.min())), max(hi, float(shown.max()))
+    pad = max(3.0, 0.05 * (hi - lo))
+    return 5.0 * np.floor((lo - pad) / 5.0), 5.0 * np.ceil((hi + pad) / 5.0)
+
+
+def plot_recovery(result: RecoveryResult, ax: Any = None, title: Optional[str] = None, *,
+                  legend: bool = True) -> Any:
+    """Singular values of ``Φ`` and ``G·K`` (and ``σ̄(Δ)``) against frequency, in dB.
+
+    The y-span is fitted to the curves; values of ``σ̄(Δ)`` more than
+    :data:`DELTA_DEPTH_DB` below the lowest ``σ(Φ)`` / ``σ(G·K)`` (an exact recovery puts
+    it at rounding level) are marked by ▼ at the bottom edge, and the legend entry
+    gives their smallest value. The title's second line gives ``max σ̄(Δ)/σ̄(Φ)`` and
+    whether the closed loop is stable.
 
     Parameters
     ----------
     result : RecoveryResult
-    ax : matplotlib Axes
+    ax : matplotlib Axes, optional
+        Draw here; by default on a new pyplot figure.
     title : str, optional
+    legend : bool
+        Draw the legend, outside the axes on the right.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on.
     """
+    ax = _axes(ax, (7.5, 4.5))
     w = result.omega
     p = result.sv_phi.shape[1]
     for i in range(p):
-        lab = "σ(Φ)" if p == 1 else f"σ{i + 1}(Φ)"
-        ax.semilogx(w, _db(result.sv_phi[:, i]), color="C0", lw=2.2, alpha=0.6,
+        lab = "σ(Φ), target" if p == 1 else f"σ{i + 1}(Φ), target"
+        ax.semilogx(w, _db(result.sv_phi[:, i]), color="C0", lw=2.4, alpha=0.55,
                     ls="-" if i == 0 else "-.", label=lab)
     for i in range(p):
         lab = "σ(G·K)" if p == 1 else f"σ{i + 1}(G·K)"
         ax.semilogx(w, _db(result.sv_loop[:, i]), color="C3", lw=1.2,
                     ls="--" if i == 0 else ":", label=lab)
-    ax.semilogx(w, _db(result.sv_delta[:, 0]), color="0.5", lw=0.9, label="σ̄(Δ)")
-    top = max(_db(result.sv_phi).max(), _db(result.sv_loop).max())
-    ax.set_ylim(top - 80.0, top + 10.0)
+    bottom, top = _recovery_span(result)
+    delta = _db(result.sv_delta[:, 0])
+    below = delta < bottom
+    ax.semilogx(w, np.where(below, np.nan, delta), color="0.4", lw=0.9, label="σ̄(Δ) = σ̄(G·K − Φ)")
+    if below.any():
+        step = max(1, int(below.sum()) // 15)
+        idx = np.flatnonzero(below)[::step]
+        ax.plot(w[idx], np.full(idx.size, bottom), ls="none", marker="v", ms=5, color="0.4", clip_on=False,
+                label=f"σ̄(Δ) below the axis (down to {float(np.min(result.sv_delta[:, 0])):.1e})")
+    ax.set_ylim(bottom, top)
     ax.set_xlabel("ω [rad/s]")
     ax.set_ylabel("singular value [dB]")
-    ax.grid(True, which="both", alpha=0.3)
-    if title:
-        ax.set_title(title, fontsize=9)
+    ax.grid(True, which="major", alpha=0.35)
+    ax.grid(True, which="minor", axis="x", alpha=0.15)
     stab = "stable" if result.closed_loop_stable else "UNSTABLE"
-    ax.text(0.02, 0.03, f"max σ̄(Δ)/σ̄(Φ) = {result.max_ratio:.2e}\nclosed loop {stab}",
-            transform=ax.transAxes, fontsize=7.5, va="bottom",
-            bbox=dict(boxstyle="round", fc="white", alpha=0.8))
-    ax.legend(fontsize=7, loc="upper right")
+    note = f"max σ̄(Δ)/σ̄(Φ) = {result.max_ratio:.2e}, closed loop {stab}"
+    ax.set_title(f"{title}\n{note}" if title else note, fontsize=10)
+    if legend:
+        ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    return ax
 
 
 def recovery_panels(sys: StateSpace, Ts: float, *, rho_discrete: float = 0.0, rho_continuous: float = 1e-8,
@@ -177,8 +243,25 @@ def recovery_panels(sys: StateSpace, Ts: float, *, rho_discrete: float = 0.0, rh
     return out
 
 
-def plot_convergence(study: ConvergenceStudy, ax: Any, title: Optional[str] = None) -> None:
-    """Relative distance of the delta quantities from the continuous ones against ``Ts``."""
+def plot_convergence(study: ConvergenceStudy, ax: Any = None, title: Optional[str] = None, *,
+                     legend: bool = True) -> Any:
+    """Relative distance of the delta quantities from the continuous ones against ``Ts``.
+
+    Parameters
+    ----------
+    study : ConvergenceStudy
+    ax : matplotlib Axes, optional
+        Draw here; by default on a new pyplot figure.
+    title : str, optional
+    legend : bool
+        Draw the legend (with each quantity's fitted slope), outside the axes on the right.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on.
+    """
+    ax = _axes(ax, (10, 5.5))
     labels = {
         "G_gamma": "G(γ) vs G(jω)",
         "G_z": "σ̄ G(z) at z = ±j, −1 (→ 0)",
@@ -190,15 +273,23 @@ def plot_convergence(study: ConvergenceStudy, ax: Any, title: Optional[str] = No
         "K_comp": "K(γ) vs K(s) (31)",
         "loop": "G·K, γ vs s",
     }
+    markers = "osD^v<>ph"
     for i, (k, lab) in enumerate(labels.items()):
-        ax.loglog(study.Ts, study.errors[k], marker="o", ms=3, color=f"C{i}",
-                  label=f"{lab}  (slope {study.rates[k]:.2f})")
+        ax.loglog(study.Ts, study.errors[k], marker=markers[i], ms=4, color=f"C{i}",
+                  ls=_LINESTYLES[i % len(_LINESTYLES)], label=f"{lab}  (slope {study.rates[k]:.2f})")
     ax.set_xlabel("Ts [s]")
     ax.set_ylabel("relative error")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(True, which="major", alpha=0.35)
+    ax.grid(True, which="minor", alpha=0.12)
+    if legend:
+        ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=10)
+    return ax
+
+
+_LINESTYLES = ("-", "--", ":", "-.")
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">")
 
 
 def _check_output(out_dir: Any, fmt: str, dpi: Any) -> Any:
@@ -212,6 +303,60 @@ def _check_output(out_dir: Any, fmt: str, dpi: Any) -> Any:
     if dpi > MAX_DPI:
         raise InvalidParameterError(f"dpi must be at most {MAX_DPI}, got {dpi:g}")
     return dpi
+
+
+#: The figures of :func:`ltr_figures`, in the order written: one per entry of
+#: :data:`EXAMPLES`, then the ``Ts → 0`` convergence.
+LTR_FIGURES = tuple(EXAMPLES) + ("convergence",)
+
+
+def ltr_figure(name: str) -> Any:
+    """One figure of :func:`ltr_figures`, not written: ``"nominal"``, ``"full"``, ``"mimo"``
+    (the four recovery panels of that entry of :data:`EXAMPLES`) or ``"convergence"``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        A figure made without pyplot (``fig.savefig`` writes it; in Jupyter, the cell
+        shows it when it is the cell's value).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``name`` is not one of :data:`LTR_FIGURES`.
+    """
+    if name not in LTR_FIGURES:
+        raise InvalidParameterError(f"name must be one of {', '.join(map(repr, LTR_FIGURES))}, got {name!r}")
+    if name == "convergence":
+        sys, _, _ = EXAMPLES["nominal"]
+        Ts = np.geomspace(1e-3, 0.5, 10)
+        study = delta_convergence(sys.A, sys.B, sys.C, sys.B @ sys.B.T, Ts, V=MU * np.eye(1), rho=1e-2)
+        fig = _file_figure(figsize=(11, 5.5))
+        plot_convergence(study, fig.subplots(), "Delta design → continuous design as Ts → 0 "
+                                                "(nominal plant, ρ = 0.01, W = BBᵀ, μ = 1e-3)")
+        return fig
+    sys, Ts, desc = EXAMPLES[name]
+    rho_d = 1e-6 if name == "nominal" else 0.0
+    panels = recovery_panels(sys, Ts, rho_discrete=rho_d)
+    fig = _file_figure(figsize=(13, 8))
+    axes = fig.subplots(2, 2)
+    for ax, (title, res) in zip(axes.ravel(), panels):
+        plot_recovery(res, ax, title)
+    fig.suptitle(f"Loop transfer recovery: {desc}, Ts = {Ts} s (filter: W = BBᵀ, μ = {MU})", fontsize=11)
+    return fig
+
+
+def write_ltr_figure(name: str, out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: float = 110) -> str:
+    """Write ``ltr_<name>.<fmt>`` (:func:`ltr_figure`) to ``out_dir`` and return its path.
+
+    Parameters and errors as :func:`ltr_figures`; ``name`` is one of :data:`LTR_FIGURES`.
+    """
+    dpi = _check_output(out_dir, fmt, dpi)
+    fig = ltr_figure(name)
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, f"ltr_{name}.{fmt}")
+    fig.savefig(path, dpi=dpi)
+    return path
 
 
 def ltr_figures(out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: float = 110) -> list[str]:
@@ -236,41 +381,18 @@ def ltr_figures(out_dir: Union[str, os.PathLike], *, fmt: str = "png", dpi: floa
     InvalidParameterError, NonFiniteError
         Bad ``out_dir``, ``fmt`` or ``dpi`` (checked before any computation).
 
+    Notes
+    -----
     Files: ``ltr_nominal``, ``ltr_full``, ``ltr_mimo`` (singular values of
     ``Φ`` and ``G·K`` for the shift, delta and continuous formulations and
-    the predictor-based controller) and ``ltr_convergence`` (``Ts → 0``).
+    the predictor-based controller) and ``ltr_convergence`` (``Ts → 0``);
+    :func:`ltr_figure` returns one of them as a figure instead.
     The nominal plant is non-minimum phase, so its discrete panels use the
     stabilising LQ gain with ``ρ = 1e-6`` rather than the cheap-control gain
     (which would cancel the zero ≈ 1.77).
     """
     dpi = _check_output(out_dir, fmt, dpi)
-    plt = _pyplot()
-    os.makedirs(out_dir, exist_ok=True)
-    paths = []
-    for name, (sys, Ts, desc) in EXAMPLES.items():
-        rho_d = 1e-6 if name == "nominal" else 0.0
-        panels = recovery_panels(sys, Ts, rho_discrete=rho_d)
-        fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
-        for ax, (title, res) in zip(axes.ravel(), panels):
-            plot_recovery(res, ax, title)
-        fig.suptitle(f"Loop transfer recovery: {desc}, Ts = {Ts} s "
-                     f"(filter: W = BBᵀ, μ = {MU})", fontsize=10)
-        path = os.path.join(out_dir, f"ltr_{name}.{fmt}")
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        paths.append(path)
-    sys, _, _ = EXAMPLES["nominal"]
-    Ts = np.geomspace(1e-3, 0.5, 10)
-    study = delta_convergence(sys.A, sys.B, sys.C, sys.B @ sys.B.T, Ts,
-                              V=MU * np.eye(1), rho=1e-2)
-    fig, ax = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
-    plot_convergence(study, ax, "Delta design → continuous design as Ts → 0 "
-                                "(nominal plant, ρ = 0.01, W = BBᵀ, μ = 1e-3)")
-    path = os.path.join(out_dir, f"ltr_convergence.{fmt}")
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    paths.append(path)
-    return paths
+    return [write_ltr_figure(name, out_dir, fmt=fmt, dpi=dpi) for name in LTR_FIGURES]
 
 
 # ---------------------------------------------------------------------------------------
@@ -284,8 +406,19 @@ def _group(frame: Any, cols: Sequence[str]) -> list:
     return [(k if isinstance(k, tuple) else (k,), g) for k, g in frame.groupby(cols, sort=False, dropna=False)]
 
 
+#: How a grid column is written on the axes: symbol and unit.
+AXIS_LABELS = {"Ts": "Ts [s]", "rho": "ρ", "sigma2": "σe²", "N": "N [samples]", "warmup": "warm-up [samples]",
+               "P0": "P0", "excitation": "probe std", "u_max": "u_max", "order": "model order"}
+
+
+def _name(col: str) -> str:
+    """The symbol of a grid column without its unit (``rho`` → ``ρ``)."""
+    return AXIS_LABELS.get(col, col).split(" [")[0]
+
+
 def _label(cols: Sequence[str], key: Sequence) -> str:
-    return ", ".join(f"{c} = {v:g}" if isinstance(v, float) else f"{c} = {v}" for c, v in zip(cols, key))
+    return ", ".join(f"{_name(c)} = {v:g}" if isinstance(v, float) else f"{_name(c)} = {v}"
+                     for c, v in zip(cols, key))
 
 
 def _finite(x: Any) -> np.ndarray:
@@ -293,8 +426,8 @@ def _finite(x: Any) -> np.ndarray:
     return np.where(np.isfinite(x), x, np.nan)
 
 
-def plot_sweep_median(summary: Any, x: str, ax: Any, line: Optional[str] = None, title: Optional[str] = None,
-                      ylabel: str = "variance of y") -> None:
+def plot_sweep_median(summary: Any, x: str, ax: Any = None, line: Optional[str] = None, title: Optional[str] = None,
+                      ylabel: str = "variance of y") -> Any:
     """Median against the grid axis ``x`` with its IQR band, one line per value of ``line``.
 
     Parameters
@@ -303,23 +436,36 @@ def plot_sweep_median(summary: Any, x: str, ax: Any, line: Optional[str] = None,
         Output of :func:`lqgltr.summarize` (columns ``median``, ``q25``, ``q75``).
     x : str
         A numeric grid column.
-    ax : matplotlib Axes
+    ax : matplotlib Axes, optional
+        Draw here; by default on a new pyplot figure.
     line : str, optional
         The column whose values get one line each.
     title, ylabel : str, optional
 
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on.
+
     Notes
     -----
-    Points whose median is infinite (more than half the runs diverged) are left out of
-    the line; a logarithmic axis is used where the values span more than a decade.
+    Each line has its own colour, marker and line style (and the first the largest
+    marker), so that lines with equal values (the shift and delta designs share the
+    ideal gain) stay visible on top of each other. Points whose median is infinite (more
+    than half the runs diverged) are left out of the line; a logarithmic axis is used
+    where the values span more than a decade. Grid columns are written with their symbol
+    and unit (:data:`AXIS_LABELS`).
     """
+    ax = _axes(ax, (6, 4.2))
     xs_all = summary[x].to_numpy(dtype=float)
     for i, (key, g) in enumerate(_group(summary, [line] if line else [])):
         g = g.sort_values(x)
         xs = g[x].to_numpy(dtype=float)
         lab = _label([line], key) if line else None
-        ax.plot(xs, _finite(g["median"]), marker="o", ms=3.5, color=f"C{i % 10}", label=lab)
-        ax.fill_between(xs, _finite(g["q25"]), _finite(g["q75"]), color=f"C{i % 10}", alpha=0.18, lw=0)
+        c = f"C{i % 10}"
+        ax.plot(xs, _finite(g["median"]), marker=_MARKERS[i % len(_MARKERS)], ms=max(9.0 - 2.0 * i, 4.0),
+                mfc="none" if i else c, mew=1.4, color=c, ls=_LINESTYLES[i % len(_LINESTYLES)], lw=1.6, label=lab)
+        ax.fill_between(xs, _finite(g["q25"]), _finite(g["q75"]), color=c, alpha=0.15, lw=0)
     pos = xs_all[np.isfinite(xs_all)]
     if pos.size and pos.min() > 0 and pos.max() / pos.min() > 10:
         ax.set_xscale("log")
@@ -327,17 +473,42 @@ def plot_sweep_median(summary: Any, x: str, ax: Any, line: Optional[str] = None,
     med = med[np.isfinite(med)]
     if med.size and med.min() > 0 and med.max() / med.min() > 10:
         ax.set_yscale("log")
-    ax.set_xlabel(x)
-    ax.set_ylabel(f"median {ylabel} (IQR band)")
-    ax.grid(True, which="both", alpha=0.3)
+    ax.set_xlabel(AXIS_LABELS.get(x, x))
+    ax.set_ylabel(f"median {ylabel} (band: IQR)")
+    ax.grid(True, which="major", alpha=0.35)
+    ax.grid(True, which="minor", alpha=0.12)
     if line:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=9)
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=10)
+    return ax
 
 
-def plot_sweep_heatmap(summary: Any, x: str, y: str, ax: Any, title: Optional[str] = None,
-                       ylabel: str = "variance of y") -> None:
+def _median_grid(summary: Any, x: str, y: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    xs = np.sort(summary[x].dropna().unique())
+    ys = np.sort(summary[y].dropna().unique())
+    Z = np.full((ys.size, xs.size), np.nan)
+    for _, r in summary.iterrows():
+        if r[x] in xs and r[y] in ys:
+            Z[np.searchsorted(ys, r[y]), np.searchsorted(xs, r[x])] = r["median"]
+    return xs, ys, Z
+
+
+def _colour_norm(values: Any) -> Any:
+    """A log colour scale over the finite values when they are all positive, else linear."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    v = np.asarray(values, dtype=float)
+    fin = v[np.isfinite(v)]
+    if not fin.size:
+        return Normalize(0.0, 1.0)
+    if fin.min() > 0 and fin.max() > fin.min():
+        return LogNorm(fin.min(), fin.max())
+    return Normalize(fin.min(), fin.max() if fin.max() > fin.min() else fin.min() + 1.0)
+
+
+def plot_sweep_heatmap(summary: Any, x: str, y: str, ax: Any = None, title: Optional[str] = None,
+                       ylabel: str = "variance of y", *, norm: Any = None, colorbar: bool = True) -> Any:
     """Heat map of the median over two numeric grid axes (log colour scale when positive).
 
     Parameters
@@ -346,44 +517,58 @@ def plot_sweep_heatmap(summary: Any, x: str, y: str, ax: Any, title: Optional[st
         Output of :func:`lqgltr.summarize`, one row per ``(x, y)`` pair.
     x, y : str
         Numeric grid columns.
-    ax : matplotlib Axes
+    ax : matplotlib Axes, optional
+        Draw here; by default on a new pyplot figure.
     title, ylabel : str, optional
+    norm : matplotlib.colors.Normalize, optional
+        The colour scale; give the same one to every panel of a figure to compare them
+        (:func:`sweep_figures` does). By default fitted to this panel's values.
+    colorbar : bool
+        Draw a colour bar beside these axes.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes drawn on; ``ax.images[0]`` is the image (for a shared colour bar).
 
     Notes
     -----
-    A cell whose median is infinite is blank and marked "div".
+    Each cell is labelled with its value (9 pt, dark on light cells and light on dark
+    ones); a cell whose median is infinite is blank and marked "div".
     """
-    from matplotlib.colors import LogNorm
-
-    xs = np.sort(summary[x].dropna().unique())
-    ys = np.sort(summary[y].dropna().unique())
-    Z = np.full((ys.size, xs.size), np.nan)
-    for _, r in summary.iterrows():
-        if r[x] in xs and r[y] in ys:
-            Z[np.searchsorted(ys, r[y]), np.searchsorted(xs, r[x])] = r["median"]
-    fin = Z[np.isfinite(Z)]
-    norm = LogNorm(fin.min(), fin.max()) if fin.size and fin.min() > 0 and fin.max() > fin.min() else None
-    im = ax.imshow(np.where(np.isfinite(Z), Z, np.nan), origin="lower", aspect="auto", cmap="viridis", norm=norm)
+    ax = _axes(ax, (6, 4.5))
+    xs, ys, Z = _median_grid(summary, x, y)
+    norm = _colour_norm(Z) if norm is None else norm
+    cmap = "viridis"
+    im = ax.imshow(np.where(np.isfinite(Z), Z, np.nan), origin="lower", aspect="auto", cmap=cmap, norm=norm)
     for (i, j), v in np.ndenumerate(Z):
+        light = np.isfinite(v) and float(norm(v)) > 0.6  # the upper part of viridis is yellow-green
         ax.text(j, i, "div" if np.isinf(v) else ("" if np.isnan(v) else f"{v:.3g}"), ha="center", va="center",
-                fontsize=7, color="w" if np.isfinite(v) else "k")
-    ax.set_xticks(range(xs.size), [f"{v:g}" for v in xs])
-    ax.set_yticks(range(ys.size), [f"{v:g}" for v in ys])
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    ax.figure.colorbar(im, ax=ax, label=f"median {ylabel}")
+                fontsize=9, color="k" if light or not np.isfinite(v) else "w")
+    ax.set_xticks(range(xs.size), [f"{v:g}" for v in xs], fontsize=9)
+    ax.set_yticks(range(ys.size), [f"{v:g}" for v in ys], fontsize=9)
+    ax.set_xlabel(AXIS_LABELS.get(x, x))
+    ax.set_ylabel(AXIS_LABELS.get(y, y))
+    if colorbar:
+        ax.figure.colorbar(im, ax=ax, label=f"median {ylabel}")
     if title:
-        ax.set_title(title, fontsize=9)
+        ax.set_title(title, fontsize=10)
+    return ax
 
 
-def _panels(plt: Any, n: int, width: float = 5.2, height: float = 3.8) -> tuple[Any, np.ndarray]:
-    cols = min(n, 3)
+def _panels(n: int, width: float = 5.2, height: float = 3.8) -> tuple[Any, list]:
+    """A figure of ``n`` panels: one row up to 3, else about square; the unused cells removed."""
+    cols = n if n <= 3 else int(np.ceil(np.sqrt(n)))
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), constrained_layout=True,
-                             squeeze=False)
-    for ax in axes.ravel()[n:]:
-        ax.set_visible(False)
-    return fig, axes.ravel()
+    fig = _file_figure(figsize=(width * cols, height * rows))
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[n:]:
+        ax.remove()
+    return fig, list(axes[:n])
+
+
+def _has_values(g: Any) -> bool:
+    return bool(np.isfinite(_finite(g["median"])).any())
 
 
 def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "var", fmt: str = "png", dpi: float = 110,
@@ -394,7 +579,8 @@ def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "va
     median with its IQR band against that axis, one line per value of the other axis
     with the fewest values, one panel per combination of the remaining axes. For each
     pair of numeric axes, ``<value>_heatmap_<x>_<y>``: the median over the pair, one
-    panel per combination of the other axes.
+    panel per combination of the other axes, all panels on one colour scale with one
+    colour bar. A panel with no finite median (every run diverged) is left out.
 
     Parameters
     ----------
@@ -426,31 +612,36 @@ def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "va
     axes = [c for c in grid_cols if s[c].nunique(dropna=False) > 1]
     numeric = [a for a in axes if s[a].dtype.kind in "iuf"]
     label = {"var": "variance of y", "ms": "mean square of y", "ms_u": "mean square of u"}.get(value, value)
-    plt = _pyplot()
     os.makedirs(out_dir, exist_ok=True)
     paths = []
     for x in numeric:
         others = [a for a in axes if a != x]
         line = min(others, key=lambda a: s[a].nunique(dropna=False)) if others else None
         rest = [a for a in others if a != line]
-        groups = _group(s, rest)[:max_panels]
-        fig, panel_axes = _panels(plt, len(groups))
+        groups = [kg for kg in _group(s, rest) if _has_values(kg[1])][:max_panels]
+        if not groups:
+            continue
+        fig, panel_axes = _panels(len(groups))
         for ax, (key, g) in zip(panel_axes, groups):
             plot_sweep_median(g, x, ax, line=line, title=_label(rest, key) or None, ylabel=label)
-        fig.suptitle(f"median {label} against {x} (band: interquartile range over the seeds)", fontsize=10)
+        fig.suptitle(f"median {label} against {_name(x)} (band: interquartile range over the seeds)", fontsize=11)
         path = os.path.join(out_dir, f"{value}_vs_{x}.{fmt}")
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
         paths.append(path)
     for x, y in combinations(numeric, 2):
         rest = [a for a in axes if a not in (x, y)]
-        groups = _group(s, rest)[:max_panels]
-        fig, panel_axes = _panels(plt, len(groups), width=5.6, height=4.2)
+        groups = [kg for kg in _group(s, rest) if _has_values(kg[1])][:max_panels]
+        if not groups:
+            continue
+        norm = _colour_norm(np.concatenate([_median_grid(g, x, y)[2].ravel() for _, g in groups]))
+        fig, panel_axes = _panels(len(groups), width=5.0, height=4.2)
         for ax, (key, g) in zip(panel_axes, groups):
-            plot_sweep_heatmap(g, x, y, ax, title=_label(rest, key) or None, ylabel=label)
-        fig.suptitle(f"median {label} over {x} × {y}", fontsize=10)
+            plot_sweep_heatmap(g, x, y, ax, title=_label(rest, key) or None, ylabel=label, norm=norm,
+                               colorbar=False)
+        fig.colorbar(panel_axes[0].images[0], ax=panel_axes, label=f"median {label}")
+        fig.suptitle(f"median {label} over {_name(x)} × {_name(y)} (one colour scale for every panel)",
+                     fontsize=11)
         path = os.path.join(out_dir, f"{value}_heatmap_{x}_{y}.{fmt}")
         fig.savefig(path, dpi=dpi)
-        plt.close(fig)
         paths.append(path)
     return paths
