@@ -45,7 +45,7 @@ def main(argv=None):
     r = lqgltr.simulate(plant, form="delta", N=600, order=2, seed=0)
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
     ax1.plot(r.t * TS, r.y, label="y")
-    ax1.plot(r.t * TS, r.u, alpha=0.6, label="u")
+    ax1.step(r.t * TS, r.u, where="post", alpha=0.6, label="u (held over each sample)")
     ax1.set_ylabel("amplitude")
     ax1.legend()
     ax1.set_title("delta-model adaptive LQG/LTR on (2s+1)/(s²+1.2s+1)")

@@ -66,12 +66,16 @@ def main(argv=None):
     for row, (form, _) in enumerate(FORMS):
         r = out[("P-", form)][0]
         t = r.t * TS / 60.0
-        axes[row, 0].plot(t, r.y, lw=0.7)
+        for i in range(2):  # one colour per channel, named in the legends
+            axes[row, 0].plot(t, r.y[:, i], lw=0.7, color=f"C{i}", label=f"y{i + 1}: level of tank {i + 1}")
+            # u is held over each sample: a staircase
+            axes[row, 1].step(t, r.u[:, i], where="post", lw=0.7, color=f"C{i}", label=f"u{i + 1}: pump {i + 1}")
         axes[row, 0].set_ylabel(f"{form}\ny [V]")
-        axes[row, 1].plot(t, r.u, lw=0.7)
         axes[row, 1].set_ylabel("u [V]")
     axes[0, 0].set_title("outputs (levels of tanks 1, 2)")
     axes[0, 1].set_title("inputs (pump voltages)")
+    axes[0, 0].legend(fontsize=8, loc="upper right", ncol=2)
+    axes[0, 1].legend(fontsize=8, loc="upper right", ncol=2)
     for ax in axes[-1]:
         ax.set_xlabel("time [min]")
     fig.suptitle("quadruple tank P-: adaptive LQG/LTR, 2 × 2 model estimated on line", fontsize=10)

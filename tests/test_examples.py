@@ -45,10 +45,21 @@ def test_tracking(tmp_path, capsys):
     assert abs(m) > 4 * se, (m, se)
 
 
-def test_mimo_quadruple_tank(tmp_path, capsys):
+def test_mimo_quadruple_tank(tmp_path, capsys, monkeypatch):
+    import matplotlib.figure
+
+    figs = []
+    save = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                        lambda self, *a, **k: figs.append(self) or save(self, *a, **k))
     out, rec = _load("mimo_quadruple_tank").main(["--out", str(tmp_path), "--seeds", "8"])
     for name in ("mimo_quadruple_tank.png", "mimo_quadruple_tank_recovery.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+    # the trajectories name each channel, and u is drawn as the staircase it is
+    top_y, top_u = figs[0].axes[0], figs[0].axes[1]
+    assert [t.get_text() for t in top_y.get_legend().get_texts()] == ["y1: level of tank 1", "y2: level of tank 2"]
+    assert [t.get_text() for t in top_u.get_legend().get_texts()] == ["u1: pump 1", "u2: pump 2"]
+    assert {ln.get_drawstyle() for ln in top_u.lines} == {"steps-post"}
     text = capsys.readouterr().out
     assert "P-" in text and "P+" in text and "MV level 0.01" in text
     for form in ("shift", "delta"):  # cheap control at the minimum-variance level σe² = 0.01 per channel
