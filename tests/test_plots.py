@@ -153,8 +153,8 @@ def test_a_recovery_at_rounding_level_is_marked_below_the_axis(panels):
     marks = [ln for ln in ax.lines if ln.get_marker() == "v"]
     assert len(marks) == 1 and np.all(marks[0].get_ydata() == lo)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    below = [t for t in labels if "below the axis" in t]
-    assert below and f"{res.sv_delta[:, 0].min():.1e}" in below[0]
+    assert "σ̄(Δ) below the axis" in labels
+    assert f"σ̄(Δ) ▼ down to {res.sv_delta[:, 0].min():.1e}" in ax.get_title()
 
 
 def test_the_recovery_legend_is_outside_the_curves(panels):
@@ -168,10 +168,12 @@ def test_the_ltr_figures_have_readable_legends_outside_the_axes(tmp_path, writte
     plots.ltr_figures(tmp_path, dpi=30)
     assert len(written) == 4
     for fig in written:
-        for ax in fig.axes:
-            leg = ax.get_legend()
-            assert leg.get_bbox_to_anchor().x0 >= ax.get_window_extent().x1 - 1
-            assert min(t.get_fontsize() for t in leg.get_texts()) >= 9
+        fig.canvas.draw()
+        legends = fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+        assert len(legends) == 1  # one legend per figure
+        box = legends[0].get_window_extent()
+        assert all(box.x0 >= ax.get_window_extent().x1 for ax in fig.axes)  # right of every panel
+        assert min(t.get_fontsize() for t in legends[0].get_texts()) >= 9
 
 
 # --------------------------------------------------------------------------------------

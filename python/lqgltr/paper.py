@@ -227,7 +227,10 @@ def _case_figure(case: Case, r: Any) -> Any:
     get = (lambda k: r[k]) if isinstance(r, dict) else (lambda k: getattr(r, k))
     y, u, theta = np.asarray(get("y")), np.asarray(get("u")), np.asarray(get("theta"))
     t = np.asarray(get("t")) * case.Ts
-    fig = Figure(figsize=(8, 8), layout="constrained")
+    # fixed margins (a fixed size and fixed labels): no layout engine, whose extra drawing
+    # pass would cost a third of the figure's time
+    fig = Figure(figsize=(8, 8))
+    fig.subplots_adjust(left=0.1, right=0.975, top=0.925, bottom=0.065, hspace=0.1)
     ax1, ax_u, ax2 = fig.subplots(3, 1, sharex=True, gridspec_kw={"height_ratios": [1.2, 0.8, 1.2]})
     w0, w1 = WINDOW[0] * case.Ts, WINDOW[1] * case.Ts
     for ax in (ax1, ax_u):
@@ -269,7 +272,8 @@ def _distribution_figure(rows: list[dict], variances: dict) -> Any:
     every seed beyond the whiskers drawn as a point and the diverged runs counted."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, 4.5), layout="constrained")
+    fig = Figure(figsize=(9, 4.5))
+    fig.subplots_adjust(left=0.08, right=0.985, top=0.885, bottom=0.14)
     ax = fig.subplots()
     data, ticks, floored = [], [], 0
     for r in rows:
@@ -290,8 +294,8 @@ def _distribution_figure(rows: list[dict], variances: dict) -> Any:
     ax.set_ylabel(f"variance of y, t = {WINDOW[0]}…{WINDOW[1]}")
     n = len(np.asarray(variances[rows[0]["key"]]))
     floor_note = f"; {floored} below {_VAR_FLOOR:g} drawn at it" if floored else ""
-    ax.set_title(f"Distribution over {n} seeds (box: quartiles, whiskers: 5th-95th percentile, "
-                 f"points: every seed beyond{floor_note})", fontsize=10)
+    ax.set_title(f"Distribution over {n} seeds\nbox: quartiles, whiskers: 5th-95th percentile, "
+                 f"points: every seed beyond{floor_note}", fontsize=10)
     ax.legend(fontsize=9)
     ax.grid(alpha=0.3, which="both")
     return fig
@@ -393,7 +397,9 @@ def reproduce(
         pictures), ``0 < dpi <= lqgltr.plots.MAX_DPI``.
     figure_workers : int, optional
         Worker processes that draw the figures while the Monte Carlo runs go on (default:
-        the number of cores, at most 4); ``0`` draws them in this process after each run.
+        one core fewer than the machine has, at least 1 and at most 4: each worker costs
+        an interpreter start, and on two cores a second one competes with the runs);
+        ``0`` draws them in this process after each run.
         The workers are spawned, so a script that calls :func:`reproduce` needs the usual
         ``if __name__ == "__main__":`` guard of :mod:`multiprocessing` (the command line
         and Jupyter need nothing); with ``0`` it does not.
@@ -422,7 +428,7 @@ def reproduce(
             raise InvalidParameterError(f"threads must be between 1 and {MAX_THREADS}, got {threads}")
     dpi = _figure_dpi(dpi)
     if figure_workers is None:
-        figure_workers = min(os.cpu_count() or 1, 4)
+        figure_workers = max(1, min(4, (os.cpu_count() or 1) - 1))
     figure_workers = _index("figure_workers", figure_workers)
     if not 0 <= figure_workers <= MAX_FIGURE_WORKERS:
         raise InvalidParameterError(f"figure_workers must be between 0 and {MAX_FIGURE_WORKERS}, got {figure_workers}")

@@ -107,6 +107,14 @@ def _axes(ax: Any, figsize: tuple[float, float]) -> Any:
     return ax
 
 
+def _no_minor_labels(axis: Any) -> None:
+    """No labels at the minor ticks of a logarithmic axis over several decades (matplotlib
+    would hide them anyway, after formatting each one: a third of the figure's time)."""
+    from matplotlib.ticker import NullFormatter
+
+    axis.set_minor_formatter(NullFormatter())
+
+
 def _db(x: Any) -> np.ndarray:
     return 20.0 * np.log10(np.maximum(x, 1e-300))
 
@@ -135,9 +143,9 @@ def plot_recovery(result: RecoveryResult, ax: Any = None, title: Optional[str] =
 
     The y-span is fitted to the curves; values of ``σ̄(Δ)`` more than
     :data:`DELTA_DEPTH_DB` below the lowest ``σ(Φ)`` / ``σ(G·K)`` (an exact recovery puts
-    it at rounding level) are marked by ▼ at the bottom edge, and the legend entry
-    gives their smallest value. The title's second line gives ``max σ̄(Δ)/σ̄(Φ)`` and
-    whether the closed loop is stable.
+    it at rounding level) are marked by ▼ at the bottom edge. The title's second line
+    gives ``max σ̄(Δ)/σ̄(Φ)``, whether the closed loop is stable and, when some are
+    marked, the smallest ``σ̄(Δ)``.
 
     Parameters
     ----------
@@ -172,14 +180,17 @@ def plot_recovery(result: RecoveryResult, ax: Any = None, title: Optional[str] =
         step = max(1, int(below.sum()) // 15)
         idx = np.flatnonzero(below)[::step]
         ax.plot(w[idx], np.full(idx.size, bottom), ls="none", marker="v", ms=5, color="0.4", clip_on=False,
-                label=f"σ̄(Δ) below the axis (down to {float(np.min(result.sv_delta[:, 0])):.1e})")
+                label="σ̄(Δ) below the axis")
     ax.set_ylim(bottom, top)
+    _no_minor_labels(ax.xaxis)
     ax.set_xlabel("ω [rad/s]")
     ax.set_ylabel("singular value [dB]")
     ax.grid(True, which="major", alpha=0.35)
     ax.grid(True, which="minor", axis="x", alpha=0.15)
     stab = "stable" if result.closed_loop_stable else "UNSTABLE"
     note = f"max σ̄(Δ)/σ̄(Φ) = {result.max_ratio:.2e}, closed loop {stab}"
+    if below.any():
+        note += f"; σ̄(Δ) ▼ down to {float(np.min(result.sv_delta[:, 0])):.1e}"
     ax.set_title(f"{title}\n{note}" if title else note, fontsize=10)
     if legend:
         ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
@@ -277,6 +288,8 @@ def plot_convergence(study: ConvergenceStudy, ax: Any = None, title: Optional[st
     for i, (k, lab) in enumerate(labels.items()):
         ax.loglog(study.Ts, study.errors[k], marker=markers[i], ms=4, color=f"C{i}",
                   ls=_LINESTYLES[i % len(_LINESTYLES)], label=f"{lab}  (slope {study.rates[k]:.2f})")
+    _no_minor_labels(ax.xaxis)
+    _no_minor_labels(ax.yaxis)
     ax.set_xlabel("Ts [s]")
     ax.set_ylabel("relative error")
     ax.grid(True, which="major", alpha=0.35)
@@ -338,10 +351,19 @@ def ltr_figure(name: str) -> Any:
     sys, Ts, desc = EXAMPLES[name]
     rho_d = 1e-6 if name == "nominal" else 0.0
     panels = recovery_panels(sys, Ts, rho_discrete=rho_d)
-    fig = _file_figure(figsize=(13, 8))
+    # fixed margins (a fixed size, one legend on the right): no layout engine, whose
+    # extra drawing pass would cost a third of the figure's time
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(13, 8))
+    fig.subplots_adjust(left=0.055, right=0.80, bottom=0.07, top=0.885, wspace=0.2, hspace=0.42)
     axes = fig.subplots(2, 2)
+    handles: dict = {}
     for ax, (title, res) in zip(axes.ravel(), panels):
-        plot_recovery(res, ax, title)
+        plot_recovery(res, ax, title, legend=False)
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    fig.legend(list(handles.values()), list(handles), loc="center left", bbox_to_anchor=(0.81, 0.5), fontsize=10)
     fig.suptitle(f"Loop transfer recovery: {desc}, Ts = {Ts} s (filter: W = BBᵀ, μ = {MU})", fontsize=11)
     return fig
 
