@@ -87,6 +87,21 @@ def _run_examples(app):
             mod.main(argv)
 
 
+def _write_package_figures(app):
+    """Write every figure the package writes (about 15 s) for the page that shows them
+    (figures.md): the LTR figures, those of a small ``reproduce`` and of a small study."""
+    from lqgltr import paper, plots
+
+    plots.ltr_figures(GENERATED / "ltr", dpi=80)
+    paper.reproduce(out=str(GENERATED / "reproduce"), seeds=50, sensitivity=False, ltr_figures=False,
+                    progress=False, dpi=80, figure_workers=0, echo=lambda s: None)
+    study = lqgltr.sweep(paper.paper_plant, {"Ts": [0.5, 0.2, 0.1], "rho": [1e-4, 1e-3, 1e-2, 1e-1],
+                                             "form": ["shift", "delta", "continuous"]},
+                         range(50), progress=False, N=300, window=(101, 300))
+    plots.sweep_figures(study, GENERATED / "sweep", dpi=80)
+
+
 def setup(app):
     app.connect("builder-inited", _run_examples)
+    app.connect("builder-inited", _write_package_figures)
     app.connect("missing-reference", _public_name)

@@ -192,6 +192,7 @@ def test_the_sweep_lines_differ_in_marker_and_style_and_name_the_units(study, wr
         assert ax.get_title().startswith("ρ = ")
     vs_rho = written[1]
     assert {ax.get_xlabel() for ax in vs_rho.axes} == {"ρ"}
+    assert [t.get_text() for t in vs_rho.axes[0].get_legend().get_texts()] == ["Ts = 0.5 s", "Ts = 0.2 s"]
     assert "rho" not in vs_rho.get_suptitle()
 
 

@@ -401,7 +401,7 @@ def reproduce(
         an interpreter start, and on two cores a second one competes with the runs);
         ``0`` draws them in this process after each run.
         The workers are spawned, so a script that calls :func:`reproduce` needs the usual
-        ``if __name__ == "__main__":`` guard of :mod:`multiprocessing` (the command line
+        ``if __name__ == "__main__":`` guard of ``multiprocessing`` (the command line
         and Jupyter need nothing); with ``0`` it does not.
 
     Returns

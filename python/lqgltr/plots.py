@@ -438,8 +438,14 @@ def _name(col: str) -> str:
     return AXIS_LABELS.get(col, col).split(" [")[0]
 
 
+def _unit(col: str) -> str:
+    """`` s`` for ``Ts [s]``: the unit of a grid column, to follow its values."""
+    label = AXIS_LABELS.get(col, col)
+    return " " + label.split(" [", 1)[1].rstrip("]") if " [" in label else ""
+
+
 def _label(cols: Sequence[str], key: Sequence) -> str:
-    return ", ".join(f"{_name(c)} = {v:g}" if isinstance(v, float) else f"{_name(c)} = {v}"
+    return ", ".join((f"{_name(c)} = {v:g}" if isinstance(v, float) else f"{_name(c)} = {v}") + _unit(c)
                      for c, v in zip(cols, key))
 
 
