@@ -5,9 +5,12 @@ marked, one colour scale per heat-map figure, ``u`` as a staircase, outliers dra
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import matplotlib
 
@@ -290,3 +293,16 @@ def test_reproduce_refuses_a_bad_figure_workers_before_any_run(tmp_path, bad):
     with pytest.raises(lqgltr.InputError, match="figure_workers"):
         paper.reproduce(out=str(tmp_path / "x"), seeds=2, figure_workers=bad, progress=False)
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGINT delivery to a process group")
+def test_ctrl_c_during_reproduce_ends_it_without_a_traceback_from_the_figure_workers(tmp_path):
+    cmd = [sys.executable, "-m", "lqgltr", "reproduce", "--out", str(tmp_path), "--quiet", "--seeds", "50"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(tmp_path.glob("case_*.png")):  # a worker draws
+        time.sleep(0.1)
+    os.killpg(p.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err, err

@@ -308,7 +308,11 @@ MAX_FIGURE_WORKERS = 64
 class _FigureDrawer:
     """Draws the figures of :func:`reproduce` beside its runs: in ``workers`` spawned
     processes (spawned, not forked: the parent holds the Rust thread pool), or in this
-    process, one after the other, when ``workers`` is 0."""
+    process, one after the other, when ``workers`` is 0.
+
+    The workers ignore Ctrl-C (SIGINT): the parent alone is interrupted, and when it
+    drops the drawer the figures not yet started are cancelled (:meth:`__del__`), so an
+    interrupted run ends at once, without a traceback from each worker."""
 
     def __init__(self, workers: int) -> None:
         self._pool: Any = None
@@ -322,17 +326,32 @@ class _FigureDrawer:
     def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
         if self._pool is None:
             fn(*args, **kwargs)
-        else:
+            return
+        import signal
+        import threading
+
+        # a worker is started by the first submissions: it inherits SIGINT ignored (only
+        # the main thread may change a signal's handler)
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
             self._futures.append(self._pool.submit(fn, *args, **kwargs))
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
 
     def wait(self) -> None:
         """Wait for every figure; a figure's exception is raised here."""
         for f in self._futures:
             f.result()
 
-    def close(self) -> None:
+    def close(self, wait: bool = True) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool.shutdown(wait=wait, cancel_futures=True)
+            self._pool = None
+
+    def __del__(self) -> None:
+        self.close(wait=False)
 
 
 # ------------------------------------------------------------------ report
