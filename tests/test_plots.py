@@ -160,6 +160,13 @@ def test_a_recovery_at_rounding_level_is_marked_below_the_axis(panels):
     assert f"σ̄(Δ) ▼ down to {res.sv_delta[:, 0].min():.1e}" in ax.get_title()
 
 
+def test_a_recovery_exact_to_the_last_bit_says_so_rather_than_printing_zero_in_floating_point():
+    sys_, Ts, _ = plots.EXAMPLES["full"]
+    title, res = plots.recovery_panels(sys_, Ts)[0]  # SISO, shift, filter-based: Δ = 0 at some frequencies
+    assert res.sv_delta[:, 0].min() == 0.0
+    assert plots.plot_recovery(res, title=title).get_title().endswith("σ̄(Δ) ▼ down to 0 (exactly)")
+
+
 def test_the_recovery_legend_is_outside_the_curves(panels):
     ax = plots.plot_recovery(panels[3][1])
     ax.figure.canvas.draw()

@@ -190,7 +190,8 @@ def plot_recovery(result: RecoveryResult, ax: Any = None, title: Optional[str] =
     stab = "stable" if result.closed_loop_stable else "UNSTABLE"
     note = f"max σ̄(Δ)/σ̄(Φ) = {result.max_ratio:.2e}, closed loop {stab}"
     if below.any():
-        note += f"; σ̄(Δ) ▼ down to {float(np.min(result.sv_delta[:, 0])):.1e}"
+        smallest = float(np.min(result.sv_delta[:, 0]))
+        note += f"; σ̄(Δ) ▼ down to {smallest:.1e}" if smallest > 0 else "; σ̄(Δ) ▼ down to 0 (exactly)"
     ax.set_title(f"{title}\n{note}" if title else note, fontsize=10)
     if legend:
         ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
