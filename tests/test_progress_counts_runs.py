@@ -65,7 +65,9 @@ def test_the_reproduce_bar_counts_runs_and_is_full_before_the_figures(bars, tmp_
 
     monkeypatch.setattr(paper, "_plot_distributions", recording_draw)
     seeds, sens_seeds = 3, 2
-    paper.reproduce(out=str(tmp_path), seeds=seeds, sensitivity_seeds=sens_seeds, ltr_figures=False, progress=True)
+    # figure_workers=0: the figures drawn in this process, where the recording stand-in is
+    paper.reproduce(out=str(tmp_path), seeds=seeds, sensitivity_seeds=sens_seeds, ltr_figures=False, progress=True,
+                    figure_workers=0)
     # every Monte Carlo run: the 6 cases; each sensitivity variation on the cases it
     # applies to (the continuous compensator's options to the 2 continuous cases, the
     # predictor law to the 4 others); the default row again on its own seeds
