@@ -228,21 +228,25 @@ def loop_defaults(form: Optional[_Form] = None) -> dict[str, Any]:
 def check_config(config: _LoopConfigLike) -> None:
     """Validate a LoopConfig in the core (Config::validate); raises the typed error."""
 
-class _SimulationDict(TypedDict):
+class _Trajectories(TypedDict):
+    """What a closed-loop run returns besides its statistics, one channel or p."""
+
     t: npt.NDArray[np.uint64]
     y: _F64
     u: _F64
     theta: _F64
-    var: float
-    ms: float
-    ms_u: float
-    window_mean: float
     n: int
     safeguards: _Safeguards
     final_theta: _F64
     control_gain: _F64
     filter_gain: _F64
     diverged_at: Optional[int]
+
+class _SimulationDict(_Trajectories):
+    var: float
+    ms: float
+    ms_u: float
+    window_mean: float
 
 def simulate(
     plant: dict[str, Any],
@@ -284,14 +288,18 @@ class _MonteCarloDict(TypedDict):
     safeguards: _Safeguards
     seed_safeguards: dict[str, _U64Array]
 
-class _Runs(TypedDict):
-    """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs)."""
+class _RunsOfAnyWidth(TypedDict):
+    """The fields _Runs and _MimoRuns share, with the same types."""
 
     plant: dict[str, Any]
     config: _LoopConfigLike
     n: int
-    sigma: float
     window: Tuple[int, int]
+
+class _Runs(_RunsOfAnyWidth):
+    """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs)."""
+
+    sigma: float
     r: Optional[_Signal]
     load: Optional[_Signal]
 
@@ -356,21 +364,13 @@ MIMO_MAX_CHANNELS: int
 #: Default bound on cond(HG) of the multivariable cheap-control design.
 MIMO_DEFAULT_MAX_COND: float
 
-class _MimoSimulationDict(TypedDict):
-    t: npt.NDArray[np.uint64]
-    y: _F64
-    u: _F64
-    theta: _F64
+class _MimoSimulationDict(_Trajectories):
+    """The statistics of every channel, (p,)."""
+
     var: _F64
     ms: _F64
     ms_u: _F64
     window_mean: _F64
-    n: int
-    safeguards: _Safeguards
-    final_theta: _F64
-    control_gain: _F64
-    filter_gain: _F64
-    diverged_at: Optional[int]
 
 def mimo_check(
     plant: dict[str, Any],
@@ -406,17 +406,13 @@ def mimo_simulate(
 ) -> _MimoSimulationDict:
     """Multivariable closed loop on an ARMAX ({p, a, b, c}) or state-space ({n, p, F, G, H, K}) plant."""
 
-class _MimoRuns(TypedDict):
+class _MimoRuns(_RunsOfAnyWidth):
     """What every seed's run of a multivariable Monte Carlo study shares (mimo::MimoRuns)."""
 
-    plant: dict[str, Any]
-    config: _LoopConfigLike
     p: int
     theta0: Optional[_F64]
     max_cond: float
-    n: int
     sigma: Sequence[float]
-    window: Tuple[int, int]
     r: Optional[_F64]
     load: Optional[_F64]
 
