@@ -9,7 +9,7 @@ as the reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Optional, Union, overload
+from typing import Callable, Literal, Optional, Protocol, Union, cast, overload
 
 import numpy as np
 import scipy.linalg
@@ -224,6 +224,9 @@ def _is_f64_matrix(x):
 
 
 def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
+    """The solution of :func:`dare` (``kind="dare"``) or :func:`care` (``kind="care"``)."""
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
     iterations: Optional[int]
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
@@ -266,24 +269,37 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     return x
 
 
-@overload
-def dare(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: Literal[False] = ...,
-) -> np.ndarray: ...
-@overload
-def dare(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: Literal[True],
-) -> tuple[np.ndarray, RiccatiInfo]: ...
-@overload
-def dare(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: bool = ...,
-) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+class _RiccatiSolver(Protocol):
+    """The call signature :func:`dare` and :func:`care` share, for type checkers: the
+    solution ``X``, or ``(X, RiccatiInfo)`` when ``return_info`` is ``True``."""
+
+    @overload
+    def __call__(
+        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+        return_info: Literal[False] = ...,
+    ) -> np.ndarray: ...
+    @overload
+    def __call__(
+        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+        return_info: Literal[True],
+    ) -> tuple[np.ndarray, RiccatiInfo]: ...
+    @overload
+    def __call__(
+        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+        return_info: bool = ...,
+    ) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+
+
+def _riccati_solver(solve: Callable[..., Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]]) -> _RiccatiSolver:
+    """``solve`` itself (the same function at run time), typed with the overloads of
+    :class:`_RiccatiSolver`: the return type follows ``return_info``."""
+    return cast(_RiccatiSolver, solve)
+
+
+@_riccati_solver
 def dare(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
@@ -431,29 +447,10 @@ def dare(
     >>> bool(np.isclose(x[0, 0], 2 + np.sqrt(5)))
     True
     """
-    if method != "native" and x0 is not None:
-        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-@overload
-def care(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: Literal[False] = ...,
-) -> np.ndarray: ...
-@overload
-def care(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: Literal[True],
-) -> tuple[np.ndarray, RiccatiInfo]: ...
-@overload
-def care(
-    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-    return_info: bool = ...,
-) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
+@_riccati_solver
 def care(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
@@ -572,8 +569,6 @@ def care(
     >>> bool(np.isclose(x[0, 0], 1 + np.sqrt(2)))
     True
     """
-    if method != "native" and x0 is not None:
-        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("care", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
