@@ -59,16 +59,26 @@ def control_dt(sys, Ts):
     return dt
 
 
+def _control_as(sys, kind, expected):
+    """``sys`` as a python-control ``StateSpace`` (``kind="ss"``) or ``TransferFunction``
+    (``kind="tf"``), converted from the other of the two; anything else raises
+    :class:`~lqgltr.errors.InvalidParameterError` "expected {expected}, got {type}"."""
+    ct = control_module()
+    if kind == "ss":
+        target, other, convert = ct.StateSpace, ct.TransferFunction, ct.tf2ss
+    else:
+        target, other, convert = ct.TransferFunction, ct.StateSpace, ct.ss2tf
+    if isinstance(sys, other):
+        sys = convert(sys)
+    if not isinstance(sys, target):
+        raise InvalidParameterError(f"expected {expected}, got {type(sys).__name__}")
+    return sys
+
+
 def control_matrices(sys, Ts=None):
     """``(A, B, C, D, dt)`` of a ``control.StateSpace`` or ``control.TransferFunction``
     (``dt = 0.0`` for continuous time)."""
-    ct = control_module()
-    if isinstance(sys, ct.TransferFunction):
-        sys = ct.tf2ss(sys)
-    if not isinstance(sys, ct.StateSpace):
-        raise InvalidParameterError(
-            f"expected a control.StateSpace or control.TransferFunction, got {type(sys).__name__}"
-        )
+    sys = _control_as(sys, "ss", "a control.StateSpace or control.TransferFunction")
     dt = control_dt(sys, Ts)
     A, B, C, D = (np.asarray(x, dtype=float) for x in (sys.A, sys.B, sys.C, sys.D))
     if A.shape[0] == 0:
@@ -96,13 +106,7 @@ def scipy_matrices(sys):
 def control_siso_tf(sys, Ts=None):
     """``(num, den, dt)`` of a discrete SISO python-control system (coefficients in
     descending powers of ``z``)."""
-    ct = control_module()
-    if isinstance(sys, ct.StateSpace):
-        sys = ct.ss2tf(sys)
-    if not isinstance(sys, ct.TransferFunction):
-        raise InvalidParameterError(
-            f"expected a control.TransferFunction, got {type(sys).__name__}"
-        )
+    sys = _control_as(sys, "tf", "a control.TransferFunction")
     if sys.ninputs != 1 or sys.noutputs != 1:
         raise ShapeError(
             f"ARMAX is SISO; the system has {sys.noutputs} outputs and {sys.ninputs} inputs"
