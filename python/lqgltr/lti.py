@@ -559,18 +559,9 @@ class DiscreteStateSpace(_LTIBase):
         """
         if self._tb.kind == "delta":
             return self
-        F, G, H, D, K = self._mats
+        F, G, _, _, K = self._mats
         Ts = self._tb.Ts
-        n = F.shape[0]
-        return DiscreteStateSpace(
-            (F - np.eye(n)) / Ts,
-            G / Ts,
-            H,
-            D,
-            Ts=Ts,
-            form="delta",
-            K=None if K is None else K / Ts,
-        )
+        return self._with_form("delta", (F - np.eye(F.shape[0])) / Ts, G / Ts, None if K is None else K / Ts)
 
     def to_shift(self) -> DiscreteStateSpace:
         """The shift form: ``F = I + Ts Fδ``, ``G = Ts Gδ``, ``K = Ts Kδ``.
@@ -579,18 +570,14 @@ class DiscreteStateSpace(_LTIBase):
         """
         if self._tb.kind == "shift":
             return self
-        F, G, H, D, K = self._mats
+        F, G, _, _, K = self._mats
         Ts = self._tb.Ts
-        n = F.shape[0]
-        return DiscreteStateSpace(
-            np.eye(n) + Ts * F,
-            Ts * G,
-            H,
-            D,
-            Ts=Ts,
-            form="shift",
-            K=None if K is None else Ts * K,
-        )
+        return self._with_form("shift", np.eye(F.shape[0]) + Ts * F, Ts * G, None if K is None else Ts * K)
+
+    def _with_form(self, form: str, F: np.ndarray, G: np.ndarray, K: Optional[np.ndarray]) -> DiscreteStateSpace:
+        """This system's ``H``, ``D`` and ``Ts`` with ``F``, ``G``, ``K`` of ``form``."""
+        _, _, H, D, _ = self._mats
+        return DiscreteStateSpace(F, G, H, D, Ts=self._tb.Ts, form=form, K=K)
 
     def to_form(self, form: Union[str, TimeBase]) -> DiscreteStateSpace:
         """:meth:`to_shift` or :meth:`to_delta` by name (or :class:`~lqgltr.TimeBase`)."""
