@@ -21,17 +21,7 @@ from lqgltr import (
     NonMinimumPhaseWarning,
     ShapeError,
     SingularMatrixError,
-)
-from lqgltr.ltr import (
-    compensator,
-    continuous_filter_gain,
-    delta_convergence,
-    discrete_filter_gains,
-    feedback_loop,
-    lq_gain,
-    ltr_gain,
-    recovery,
-    recovery_for,
+    ltr,
 )
 
 control = pytest.importorskip("control")
@@ -92,12 +82,12 @@ def test_ltr_gain_shift_and_delta_closed_forms():
     rng = np.random.default_rng(0)
     _, _, _, F, G, H = random_min_phase(rng, 3, 1)
     Ts = 0.3
-    Kc = ltr_gain(F, G, H, Ts=Ts)
+    Kc = ltr.ltr_gain(F, G, H, Ts=Ts)
     np.testing.assert_allclose(Kc, -np.linalg.inv(H @ G) @ H @ F, rtol=1e-12)  # (12)
     # H (F + G Kc) = 0: the output is dead-beat
     np.testing.assert_allclose(H @ (F + G @ Kc), 0, atol=1e-12)
     Fd, Gd = (F - np.eye(3)) / Ts, G / Ts
-    Kd = ltr_gain(Fd, Gd, H, form="delta", Ts=Ts)
+    Kd = ltr.ltr_gain(Fd, Gd, H, form="delta", Ts=Ts)
     ref = -(1 / Ts) * np.linalg.inv(H @ Gd) @ H @ (np.eye(3) + Ts * Fd)  # (24)
     np.testing.assert_allclose(Kd, ref, rtol=1e-10)
     np.testing.assert_allclose(Kd, Kc, rtol=1e-10)  # (24) == (12), docs/conventions.md
@@ -108,23 +98,23 @@ def test_ltr_gain_singular_HG():
     G = np.array([[0.0], [1.0]])
     H = np.array([[1.0, 0.0]])  # HG = 0
     with pytest.raises(SingularMatrixError):
-        ltr_gain(F, G, H, Ts=0.1)
+        ltr.ltr_gain(F, G, H, Ts=0.1)
     with pytest.raises(SingularMatrixError):
-        recovery(F, G, H, np.ones((2, 1)), [0.1, 1.0], Ts=0.1)
+        ltr.recovery(F, G, H, np.ones((2, 1)), [0.1, 1.0], Ts=0.1)
     with pytest.raises(np.linalg.LinAlgError):  # part of the LinAlgError family
-        ltr_gain((F - np.eye(2)) / 0.1, G / 0.1, H, form="delta", Ts=0.1)
+        ltr.ltr_gain((F - np.eye(2)) / 0.1, G / 0.1, H, form="delta", Ts=0.1)
 
 
 def test_lq_gain_shift_matches_dlqr_and_delta_equivalent():
     rng = np.random.default_rng(1)
     _, _, _, F, G, H = random_min_phase(rng, 3, 2)
     Ts, rho = 0.3, 0.05
-    Kc, X = lq_gain(F, G, H, rho, Ts=Ts)
+    Kc, X = ltr.lq_gain(F, G, H, rho, Ts=Ts)
     Kref, Xref, _ = control.dlqr(F, G, H.T @ H, rho * np.eye(2))
     np.testing.assert_allclose(Kc, -Kref, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(X, Xref, rtol=1e-9, atol=1e-12)
     Fd, Gd = (F - np.eye(3)) / Ts, G / Ts
-    Kd, Xd = lq_gain(Fd, Gd, H, rho, form="delta", Ts=Ts)
+    Kd, Xd = ltr.lq_gain(Fd, Gd, H, rho, form="delta", Ts=Ts)
     np.testing.assert_allclose(Kd, Kc, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(Xd, Ts * X, rtol=1e-9, atol=1e-12)
     # the delta DARE written in delta matrices
@@ -140,7 +130,7 @@ def test_lq_gain_tends_to_cheap_control_for_min_phase():
     rng = np.random.default_rng(2)
     _, _, _, F, G, H = random_min_phase(rng, 3, 1)
     K0 = -np.linalg.inv(H @ G) @ H @ F
-    errs = [np.linalg.norm(lq_gain(F, G, H, r, Ts=0.3).Kc - K0) for r in (1e-2, 1e-4, 1e-6)]
+    errs = [np.linalg.norm(ltr.lq_gain(F, G, H, r, Ts=0.3).Kc - K0) for r in (1e-2, 1e-4, 1e-6)]
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 1e-3 * np.linalg.norm(K0)
 
@@ -148,14 +138,14 @@ def test_lq_gain_tends_to_cheap_control_for_min_phase():
 def test_continuous_gains_match_scipy_and_control():
     A, B, C = A_NOM, B_NOM, C_NOM
     rho = 1e-3
-    Kc, P = lq_gain(A, B, C, rho, form="continuous")
+    Kc, P = ltr.lq_gain(A, B, C, rho, form="continuous")
     Pref = sl.solve_continuous_are(A, B, C.T @ C, rho * np.eye(1))  # (32)
     np.testing.assert_allclose(P, Pref, rtol=1e-10)
     np.testing.assert_allclose(Kc, -(B.T @ Pref) / rho, rtol=1e-10)  # (33)
     Klqr, _, _ = control.lqr(A, B, C.T @ C, rho)
     np.testing.assert_allclose(Kc, -Klqr, rtol=1e-8)
     W, mu = B @ B.T, 0.2
-    fg = continuous_filter_gain(A, C, W, mu)
+    fg = ltr.continuous_filter_gain(A, C, W, mu)
     Pmu = fg.P
     res = A @ Pmu + Pmu @ A.T + W - Pmu @ C.T @ C @ Pmu / mu  # (35)
     assert np.linalg.norm(res) < 1e-12 * max(1.0, np.linalg.norm(Pmu))
@@ -170,12 +160,12 @@ def test_discrete_filter_gains_match_scipy():
     _, _, _, F, G, H = random_min_phase(rng, 3, 2)
     Sw, Sv = np.diag([1.0, 0.5, 0.2]), np.diag([0.3, 0.7])
     Kp_ref, Kf_ref, P_ref = ref_kalman(F, H, Sw, Sv)
-    fg = discrete_filter_gains(F, H, Sw, Sv)
+    fg = ltr.discrete_filter_gains(F, H, Sw, Sv)
     np.testing.assert_allclose(fg.Kf, Kf_ref, rtol=1e-9)
     np.testing.assert_allclose(fg.Kp, Kp_ref, rtol=1e-9)
     np.testing.assert_allclose(fg.P, P_ref, rtol=1e-9)
     Ts = 0.3
-    fd = discrete_filter_gains((F - np.eye(3)) / Ts, H, Sw, Sv, form="delta", Ts=Ts)
+    fd = ltr.discrete_filter_gains((F - np.eye(3)) / Ts, H, Sw, Sv, form="delta", Ts=Ts)
     np.testing.assert_allclose(fd.Kf, Kf_ref / Ts, rtol=1e-9)
     np.testing.assert_allclose(fd.Kp, Kp_ref / Ts, rtol=1e-9)
     np.testing.assert_allclose(fd.Kp, F @ fd.Kf, rtol=1e-9)  # Kpδ = (I + Ts Fδ) Kfδ
@@ -192,7 +182,7 @@ def test_singular_F_filter_gain_is_defined():
     # F singular (a pure delay state): Kf from (8), not F^-1 Kp
     F = np.array([[0.0, 1.0], [0.0, 0.0]])
     H = np.array([[1.0, 0.0]])
-    fg = discrete_filter_gains(F, H, np.eye(2), np.eye(1))
+    fg = ltr.discrete_filter_gains(F, H, np.eye(2), np.eye(1))
     _, Kf_ref, _ = ref_kalman(F, H, np.eye(2), np.eye(1))
     np.testing.assert_allclose(fg.Kf, Kf_ref, rtol=1e-10)
 
@@ -252,18 +242,18 @@ def test_compensators_reproduce_the_recursions(m):
     y = rng.standard_normal((40, m))
     # negative-feedback convention: u = -K y
     u_ref = _simulate_filter_shift(F, G, H, Kc, Kf, y)
-    u = -_control_response(compensator(F, G, H, Kc, Kf, Ts=Ts), y)
+    u = -_control_response(ltr.compensator(F, G, H, Kc, Kf, Ts=Ts), y)
     np.testing.assert_allclose(u, u_ref, rtol=1e-9, atol=1e-9)
     u_ref = _simulate_predictor_shift(F, G, H, Kc, F @ Kf, y)
-    u = -_control_response(compensator(F, G, H, Kc, Kf, Ts=Ts, controller="predictor"), y)
+    u = -_control_response(ltr.compensator(F, G, H, Kc, Kf, Ts=Ts, controller="predictor"), y)
     np.testing.assert_allclose(u, u_ref, rtol=1e-9, atol=1e-9)
     Fd, Gd, Kfd = (F - np.eye(3)) / Ts, G / Ts, Kf / Ts
     u_ref = _simulate_filter_delta(Fd, Gd, H, Kc, Kfd, Ts, y)
-    u = -_control_response(compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts), y)
+    u = -_control_response(ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts), y)
     np.testing.assert_allclose(u, u_ref, rtol=1e-9, atol=1e-9)
     # delta predictor: the shift predictor compensator converted
-    kd = compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts, controller="predictor")
-    ks = compensator(F, G, H, Kc, Kf, Ts=Ts, controller="predictor")
+    kd = ltr.compensator(Fd, Gd, H, Kc, Kfd, form="delta", Ts=Ts, controller="predictor")
+    ks = ltr.compensator(F, G, H, Kc, Kf, Ts=Ts, controller="predictor")
     w = grid(Ts, 30)
     np.testing.assert_allclose(kd.freqresp(w), ks.freqresp(w), rtol=1e-9, atol=1e-12)
 
@@ -275,8 +265,8 @@ def test_filter_compensator_closed_form_and_control_freqresp():
     _, _, _, F, G, H = random_min_phase(rng, 3, 2)
     Ts = 0.3
     Kf = filter_gain(F, H, rng)
-    Kc = lq_gain(F, G, H, 0.1, Ts=Ts).Kc
-    comp = compensator(F, G, H, Kc, Kf, Ts=Ts)
+    Kc = ltr.lq_gain(F, G, H, 0.1, Ts=Ts).Kc
+    comp = ltr.compensator(F, G, H, Kc, Kf, Ts=Ts)
     w = grid(Ts, 25)
     M = (np.eye(3) - Kf @ H) @ (F + G @ Kc)
     ref = np.array([-z * Kc @ np.linalg.solve(z * np.eye(3) - M, Kf)
@@ -289,15 +279,15 @@ def test_filter_compensator_closed_form_and_control_freqresp():
     # and the loop G K against python-control's series connection
     gsys = control.ss(F, G, H, np.zeros((2, 2)), Ts)
     lref = np.moveaxis(np.asarray(control.frequency_response(gsys * csys, w).frdata), -1, 0)
-    r = recovery(F, G, H, Kf, w, Ts=Ts, Kc=Kc)
+    r = ltr.recovery(F, G, H, Kf, w, Ts=Ts, Kc=Kc)
     np.testing.assert_allclose(r.loop, lref, rtol=1e-9, atol=1e-12)
 
 
 def test_continuous_compensator_closed_form():
     A, B, C = A_NOM, B_NOM, C_NOM
-    Kc = lq_gain(A, B, C, 0.01, form="continuous").Kc
-    Kf = continuous_filter_gain(A, C, B @ B.T).Kf
-    comp = compensator(A, B, C, Kc, Kf, form="continuous")
+    Kc = ltr.lq_gain(A, B, C, 0.01, form="continuous").Kc
+    Kf = ltr.continuous_filter_gain(A, C, B @ B.T).Kf
+    comp = ltr.compensator(A, B, C, Kc, Kf, form="continuous")
     w = np.geomspace(0.01, 100, 20)
     Acl = A + B @ Kc - Kf @ C  # from x̂' = A x̂ + B u + Kf (y - C x̂), u = Kc x̂
     ref = np.array([-Kc @ np.linalg.solve(1j * x * np.eye(2) - Acl, Kf) for x in w])
@@ -307,10 +297,10 @@ def test_continuous_compensator_closed_form():
 def test_feedback_loop_matches_control_feedback():
     F, G, H = c2d(A_NOM, B_NOM, C_NOM, 0.5)
     Kf = ref_kalman(F, H, 0.5 * B_NOM @ B_NOM.T, np.eye(1) / 0.5)[1]
-    Kc = lq_gain(F, G, H, 1e-3, Ts=0.5).Kc
-    comp = compensator(F, G, H, Kc, Kf, Ts=0.5)
+    Kc = ltr.lq_gain(F, G, H, 1e-3, Ts=0.5).Kc
+    comp = ltr.compensator(F, G, H, Kc, Kf, Ts=0.5)
     plant = lqgltr.DiscreteStateSpace(F, G, H, Ts=0.5)
-    cl = feedback_loop(plant, comp)
+    cl = ltr.feedback_loop(plant, comp)
     ref = control.feedback(control.ss(F, G, H, 0, 0.5),
                            control.ss(comp.F, comp.G, comp.H, comp.D, 0.5), sign=-1)
     np.testing.assert_allclose(np.sort_complex(cl.poles().astype(complex)),
@@ -337,8 +327,8 @@ def test_perfect_recovery_min_phase_shift_and_delta(seed, m):
     w = grid(Ts)
     with warnings.catch_warnings():
         warnings.simplefilter("error", NonMinimumPhaseWarning)
-        r = recovery(F, G, H, Kf, w, Ts=Ts)
-        rd = recovery((F - np.eye(n)) / Ts, G / Ts, H, Kf / Ts, w, form="delta", Ts=Ts)
+        r = ltr.recovery(F, G, H, Kf, w, Ts=Ts)
+        rd = ltr.recovery((F - np.eye(n)) / Ts, G / Ts, H, Kf / Ts, w, form="delta", Ts=Ts)
     assert r.minimum_phase and rd.minimum_phase
     assert r.max_ratio <= 1e-9
     assert rd.max_ratio <= 1e-9
@@ -361,11 +351,11 @@ def test_predictor_controller_does_not_recover(m):
     _, _, _, F, G, H = random_min_phase(rng, 2 + m, m)
     Ts = 0.3
     Kf = filter_gain(F, H, rng)
-    r = recovery(F, G, H, Kf, grid(Ts), Ts=Ts, controller="predictor")
+    r = ltr.recovery(F, G, H, Kf, grid(Ts), Ts=Ts, controller="predictor")
     assert r.max_ratio > 0.05
     n = 2 + m
-    rd = recovery((F - np.eye(n)) / Ts, G / Ts, H, Kf / Ts, grid(Ts), form="delta", Ts=Ts,
-                  controller="predictor")
+    rd = ltr.recovery((F - np.eye(n)) / Ts, G / Ts, H, Kf / Ts, grid(Ts), form="delta", Ts=Ts,
+                      controller="predictor")
     np.testing.assert_allclose(rd.ratio, r.ratio, rtol=1e-7, atol=1e-12)
 
 
@@ -378,9 +368,9 @@ def test_non_minimum_phase_nominal_plant():
     Kf = ref_kalman(F, H, Ts * B_NOM @ B_NOM.T, np.eye(1) / Ts)[1]
     w = grid(Ts)
     with pytest.warns(NonMinimumPhaseWarning):
-        Kc0 = ltr_gain(F, G, H, Ts=Ts)
+        Kc0 = ltr.ltr_gain(F, G, H, Ts=Ts)
     with pytest.warns(NonMinimumPhaseWarning):
-        r0 = recovery(F, G, H, Kf, w, Ts=Ts)
+        r0 = ltr.recovery(F, G, H, Kf, w, Ts=Ts)
     assert not r0.minimum_phase
     # (12) cancels the zero: Δ vanishes only formally, the loop is unstable
     cl0 = control.feedback(control.ss(F, G, H, 0, Ts),
@@ -392,7 +382,7 @@ def test_non_minimum_phase_nominal_plant():
     ratios = []
     for rho in (1e-2, 1e-4, 1e-6, 1e-8):
         with pytest.warns(NonMinimumPhaseWarning):
-            r = recovery(F, G, H, Kf, w, Ts=Ts, rho=rho)
+            r = ltr.recovery(F, G, H, Kf, w, Ts=Ts, rho=rho)
         cl = control.feedback(control.ss(F, G, H, 0, Ts),
                               control.ss(r.comp.F, r.comp.G, r.comp.H, r.comp.D, Ts))
         assert np.max(np.abs(cl.poles())) < 1.0  # the LQ gain stays stabilising
@@ -401,15 +391,15 @@ def test_non_minimum_phase_nominal_plant():
     assert min(ratios) > 0.05  # no perfect recovery as rho -> 0
     # the delta form says the same (zero at γ = (1.77 - 1)/Ts)
     with pytest.warns(NonMinimumPhaseWarning):
-        rd = recovery((F - np.eye(2)) / Ts, G / Ts, H, Kf / Ts, w, form="delta", Ts=Ts,
-                      rho=1e-6)
+        rd = ltr.recovery((F - np.eye(2)) / Ts, G / Ts, H, Kf / Ts, w, form="delta", Ts=Ts,
+                          rho=1e-6)
     assert not rd.minimum_phase and rd.closed_loop_stable and rd.max_ratio > 0.05
 
 
 def _athans_slope(A, B, C, rhos, band):
-    Kf = continuous_filter_gain(A, C, B @ B.T).Kf
+    Kf = ltr.continuous_filter_gain(A, C, B @ B.T).Kf
     w = np.geomspace(*band, 150)
-    ratios = np.array([recovery(A, B, C, Kf, w, form="continuous", rho=r).max_ratio
+    ratios = np.array([ltr.recovery(A, B, C, Kf, w, form="continuous", rho=r).max_ratio
                        for r in rhos])
     return ratios, np.polyfit(np.log(rhos), np.log(ratios), 1)[0]
 
@@ -434,10 +424,10 @@ def test_continuous_recovery_full_plant_relative_degree_two():
 
 
 def test_continuous_nmp_does_not_recover():
-    Kf = continuous_filter_gain(A_NOM, C_NOM, B_NOM @ B_NOM.T).Kf
+    Kf = ltr.continuous_filter_gain(A_NOM, C_NOM, B_NOM @ B_NOM.T).Kf
     w = np.geomspace(0.01, 10, 100)
     with pytest.warns(NonMinimumPhaseWarning):
-        r = recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous", rho=1e-8)
+        r = ltr.recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous", rho=1e-8)
     assert r.max_ratio > 0.5 and r.closed_loop_stable
 
 
@@ -445,7 +435,7 @@ def test_delta_converges_to_continuous_as_Ts_to_zero():
     A, B, C = A_NOM, B_NOM, C_NOM  # CB = -1: G(z) -> 0 like Ts
     W = B @ B.T
     Ts = np.geomspace(1e-3, 1e-1, 5)
-    study = delta_convergence(A, B, C, W, Ts, rho=1e-2)
+    study = ltr.delta_convergence(A, B, C, W, Ts, rho=1e-2)
     for key in ("Fdelta", "Gdelta", "G_gamma", "X_lq", "Kc_lq", "P_kf", "Kf", "Kp", "Phi",
                 "K_comp", "G_z"):
         assert np.all(np.diff(study.errors[key]) > 0), key
@@ -475,19 +465,19 @@ def test_recovery_for_model_objects():
     full = lqgltr.ARMAX.from_continuous([1, 5], [1, 6, 11, 6], Ts=Ts)
     sysd = full.innovation_form()
     Kf = ref_kalman(sysd.F, sysd.H, np.eye(3), np.eye(1))[1]
-    r1 = recovery_for(full, Kf, grid(Ts))
-    r2 = recovery(sysd.F, sysd.G, sysd.H, Kf, grid(Ts), Ts=Ts)
+    r1 = ltr.recovery_for(full, Kf, grid(Ts))
+    r2 = ltr.recovery(sysd.F, sysd.G, sysd.H, Kf, grid(Ts), Ts=Ts)
     np.testing.assert_allclose(r1.delta, r2.delta)
     assert r1.max_ratio < 1e-9
     with pytest.warns(NonMinimumPhaseWarning):
-        r3 = recovery_for(d.to_delta(), np.ones((2, 1)), grid(Ts), rho=1e-3)
+        r3 = ltr.recovery_for(d.to_delta(), np.ones((2, 1)), grid(Ts), rho=1e-3)
     assert r3.form == "delta"
     band = r2.max_ratio_in(0.1, 1.0)
     assert band <= r2.max_ratio
     with pytest.raises(InvalidParameterError):
         r2.max_ratio_in(100.0, 200.0)
     with pytest.raises(InvalidParameterError):
-        recovery_for("not a model", Kf, grid(Ts))
+        ltr.recovery_for("not a model", Kf, grid(Ts))
 
 
 def test_bad_input():
@@ -495,72 +485,72 @@ def test_bad_input():
     Kf = np.ones((2, 1))
     w = grid(0.5, 10)
     with pytest.raises(InvalidParameterError):
-        recovery(F, G, H, Kf, w)  # Ts missing
+        ltr.recovery(F, G, H, Kf, w)  # Ts missing
     with pytest.raises(InvalidParameterError):
-        recovery(F, G, H, Kf, w, Ts=0.5, form="laplace")
+        ltr.recovery(F, G, H, Kf, w, Ts=0.5, form="laplace")
     with pytest.raises(InvalidParameterError):
-        recovery(F, G, H, Kf, w, Ts=0.5, controller="observer")
+        ltr.recovery(F, G, H, Kf, w, Ts=0.5, controller="observer")
     with pytest.raises(InvalidParameterError):
-        recovery(F, G, H, Kf, w, Ts=-1.0)
+        ltr.recovery(F, G, H, Kf, w, Ts=-1.0)
     with pytest.raises(InvalidParameterError):
-        recovery(F, G, H, Kf, w, Ts=0.5, rho=-1.0)
+        ltr.recovery(F, G, H, Kf, w, Ts=0.5, rho=-1.0)
     with pytest.raises(InvalidParameterError):
-        recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous")  # rho = 0
+        ltr.recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous")  # rho = 0
     with pytest.raises(InvalidParameterError):
-        recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous", rho=1.0, controller="predictor")
+        ltr.recovery(A_NOM, B_NOM, C_NOM, Kf, w, form="continuous", rho=1.0, controller="predictor")
     with pytest.raises(ShapeError):
-        recovery(F, np.ones((2, 2)), H, Kf, w, Ts=0.5)  # not square
+        ltr.recovery(F, np.ones((2, 2)), H, Kf, w, Ts=0.5)  # not square
     with pytest.raises(ShapeError):
-        recovery(F, G, H, np.ones((3, 1)), w, Ts=0.5)
+        ltr.recovery(F, G, H, np.ones((3, 1)), w, Ts=0.5)
     with pytest.raises(ShapeError):
-        recovery(F, G, H, Kf, np.ones((2, 2)), Ts=0.5)
+        ltr.recovery(F, G, H, Kf, np.ones((2, 2)), Ts=0.5)
     with pytest.raises(NonFiniteError):
-        recovery(F, G, H, Kf, [0.1, np.nan], Ts=0.5)
+        ltr.recovery(F, G, H, Kf, [0.1, np.nan], Ts=0.5)
     with pytest.raises(NonFiniteError):
-        ltr_gain(np.full((2, 2), np.inf), G, H, Ts=0.5)
+        ltr.ltr_gain(np.full((2, 2), np.inf), G, H, Ts=0.5)
     with pytest.raises(InvalidParameterError):
-        lq_gain(F, G, H, 0.0, Ts=0.5)
+        ltr.lq_gain(F, G, H, 0.0, Ts=0.5)
     with pytest.raises(InvalidParameterError):
-        ltr_gain(A_NOM, B_NOM, C_NOM, form="continuous")
+        ltr.ltr_gain(A_NOM, B_NOM, C_NOM, form="continuous")
     with pytest.raises(InvalidParameterError):
-        continuous_filter_gain(A_NOM, C_NOM, np.eye(2), mu=0.0)
+        ltr.continuous_filter_gain(A_NOM, C_NOM, np.eye(2), mu=0.0)
     with pytest.raises(ShapeError):
-        compensator(F, G, H, np.ones((2, 2)), Kf, Ts=0.5)
+        ltr.compensator(F, G, H, np.ones((2, 2)), Kf, Ts=0.5)
     with pytest.raises(InvalidParameterError):
-        feedback_loop(lqgltr.StateSpace(A_NOM, B_NOM, C_NOM),
-                      lqgltr.DiscreteStateSpace(F, G, H, Ts=0.5))
+        ltr.feedback_loop(lqgltr.StateSpace(A_NOM, B_NOM, C_NOM),
+                          lqgltr.DiscreteStateSpace(F, G, H, Ts=0.5))
     with pytest.raises(InvalidParameterError):
-        feedback_loop(lqgltr.DiscreteStateSpace(F, G, H, Ts=0.5),
-                      lqgltr.DiscreteStateSpace(F, Kf, H, Ts=0.25))
+        ltr.feedback_loop(lqgltr.DiscreteStateSpace(F, G, H, Ts=0.5),
+                          lqgltr.DiscreteStateSpace(F, Kf, H, Ts=0.25))
     # an unstabilisable LQ problem: a pole at 2 not reachable from u
     with pytest.raises(lqgltr.NoStabilizingSolutionError):
-        lq_gain(np.diag([2.0, 0.5]), np.array([[0.0], [1.0]]), np.array([[1.0, 1.0]]), 1.0,
-                Ts=0.1)
+        ltr.lq_gain(np.diag([2.0, 0.5]), np.array([[0.0], [1.0]]), np.array([[1.0, 1.0]]), 1.0,
+                    Ts=0.1)
 
 
 def test_lq_gain_shift_and_continuous_do_not_need_Ts():
     F = np.array([[0.5, 1.0], [-0.2, 0.3]])
     G = np.array([[0.0], [1.0]])
     H = np.array([[1.0, 0.0]])
-    Kc, X = lq_gain(F, G, H, 0.1)
+    Kc, X = ltr.lq_gain(F, G, H, 0.1)
     Xs = sl.solve_discrete_are(F, G, H.T @ H, 0.1 * np.eye(1))
     np.testing.assert_allclose(X, Xs, rtol=1e-10)
     np.testing.assert_allclose(Kc, -np.linalg.solve(0.1 + G.T @ Xs @ G, G.T @ Xs @ F), rtol=1e-10)
-    np.testing.assert_array_equal(lq_gain(F, G, H, 0.1, Ts=0.3).Kc, Kc)  # Ts unused in shift form
+    np.testing.assert_array_equal(ltr.lq_gain(F, G, H, 0.1, Ts=0.3).Kc, Kc)  # Ts unused in shift form
     with pytest.raises(InvalidParameterError):
-        lq_gain(F, G, H, 0.1, Ts=-1.0)  # but a bad Ts is not ignored
+        ltr.lq_gain(F, G, H, 0.1, Ts=-1.0)  # but a bad Ts is not ignored
 
 
 def test_ltr_gain_overflow_is_a_singular_matrix_error():
     with pytest.raises(SingularMatrixError, match="overflows"):
-        ltr_gain([[0.5]], [[1e-320]], [[1.0]])
+        ltr.ltr_gain([[0.5]], [[1e-320]], [[1.0]])
     with pytest.raises(SingularMatrixError, match="Ts"):
-        ltr_gain([[0.5, 1.0], [-0.2, 0.3]], [[1.0], [1.0]], [[1.0, 0.0]], form="delta", Ts=1e-320)
+        ltr.ltr_gain([[0.5, 1.0], [-0.2, 0.3]], [[1.0], [1.0]], [[1.0, 0.0]], form="delta", Ts=1e-320)
 
 
 def test_delta_convergence_zero_A_reports_absolute_errors():
     # A = 0, B = C = 1: ZOH gives F = 1, G = Ts exactly, so Fδ = A and Gδ = B
-    study = delta_convergence([[0.0]], [[1.0]], [[1.0]], [[1.0]], [0.1, 0.05])
+    study = ltr.delta_convergence([[0.0]], [[1.0]], [[1.0]], [[1.0]], [0.1, 0.05])
     for v in study.errors.values():
         assert np.all(np.isfinite(v))
     np.testing.assert_array_equal(study.errors["Fdelta"], 0.0)
@@ -570,4 +560,4 @@ def test_delta_convergence_zero_A_reports_absolute_errors():
         Xd = sl.solve_discrete_are([[1.0]], [[Ts]], [[Ts]], [[Ts * 1e-2]])
         assert study.errors["X_lq"][i] == pytest.approx(abs(Xd[0, 0] - 0.1) / 0.1, rel=1e-8)
     with pytest.raises(ShapeError):
-        delta_convergence(A_NOM, np.eye(2), C_NOM, np.eye(2), [0.1, 0.05])
+        ltr.delta_convergence(A_NOM, np.eye(2), C_NOM, np.eye(2), [0.1, 0.05])
