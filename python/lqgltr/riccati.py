@@ -9,7 +9,7 @@ as the reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Literal, Optional, Protocol, Union, cast, overload
+from typing import Literal, Optional, Union, overload
 
 import numpy as np
 import scipy.linalg
@@ -224,9 +224,6 @@ def _is_f64_matrix(x):
 
 
 def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
-    """The solution of :func:`dare` (``kind="dare"``) or :func:`care` (``kind="care"``)."""
-    if method != "native" and x0 is not None:
-        raise InvalidParameterError("x0 is only supported by method='native'")
     iterations: Optional[int]
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
@@ -269,37 +266,24 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     return x
 
 
-class _RiccatiSolver(Protocol):
-    """The call signature :func:`dare` and :func:`care` share, for type checkers: the
-    solution ``X``, or ``(X, RiccatiInfo)`` when ``return_info`` is ``True``."""
-
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: Literal[False] = ...,
-    ) -> np.ndarray: ...
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: Literal[True],
-    ) -> tuple[np.ndarray, RiccatiInfo]: ...
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: bool = ...,
-    ) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
-
-
-def _riccati_solver(solve: Callable[..., Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]]) -> _RiccatiSolver:
-    """``solve`` itself (the same function at run time), typed with the overloads of
-    :class:`_RiccatiSolver`: the return type follows ``return_info``."""
-    return cast(_RiccatiSolver, solve)
-
-
-@_riccati_solver
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
 def dare(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
@@ -447,10 +431,29 @@ def dare(
     >>> bool(np.isclose(x[0, 0], 2 + np.sqrt(5)))
     True
     """
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-@_riccati_solver
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
 def care(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
@@ -569,6 +572,8 @@ def care(
     >>> bool(np.isclose(x[0, 0], 1 + np.sqrt(2)))
     True
     """
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("care", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
