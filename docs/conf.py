@@ -6,7 +6,8 @@ Build (README, "Reference documentation")::
 
 The API pages are built from the package's numpydoc docstrings (autodoc + numpydoc);
 the markdown pages of ``docs/`` (conventions, equations, LTR, set points) are read by
-myst-parser; the examples are shown as pages with their code, and the figure each
+myst-nb (MyST markdown), which also renders the tutorial notebook, executed afresh at
+every build (an error in it fails the build); the examples are shown as pages with their code, and the figure each
 writes, produced by running them (a few seconds) when the build starts.
 
 ``nitpicky``: every cross-reference into the package must resolve (a broken one is a
@@ -31,8 +32,8 @@ author = "the lqgltr authors"
 copyright = "the lqgltr authors, MIT licence"
 release = version = lqgltr.__version__
 
-extensions = ["sphinx.ext.autodoc", "numpydoc", "myst_parser"]
-source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+extensions = ["sphinx.ext.autodoc", "numpydoc", "myst_nb"]
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 root_doc = "index"
 exclude_patterns = ["_build", "examples/_generated"]
 
@@ -42,6 +43,9 @@ numpydoc_show_class_members = False
 numpydoc_xref_param_type = False
 
 myst_heading_anchors = 3
+nb_execution_mode = "force"  # the notebook is stored without outputs; the build runs it
+nb_execution_timeout = 300
+nb_execution_raise_on_error = True
 
 html_theme = "alabaster"
 html_title = f"lqgltr {release}"
