@@ -24,6 +24,7 @@
 //! - [`state`]    versioned state of the controllers and the estimators, single- and multivariable:
 //!   the pickling blob and the flat `f64` state vector, both from one `serde` derive
 //! - `flat`       the `serde` serializer / deserializer of flat `f64` state vectors
+//! - `capi`       the C ABI of the adaptive controller (feature `capi`; `include/lqgltr.h`)
 //! - `py/`        the only place that knows Python (feature `python`)
 
 // Two lints this crate turns off, each for a reason:
@@ -35,6 +36,8 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adaptive;
+#[cfg(any(feature = "capi", test))]
+pub mod capi;
 pub mod error;
 pub mod estimate;
 mod flat;

@@ -1,0 +1,328 @@
+//! Tests of the C ABI: the error paths (NULL, invalid configuration, wrong state, NaN
+//! set point) return codes and messages, the ABI's numbers are those of the core
+//! controller, and a step allocates nothing after `lqgltr_controller_new` (a counting
+//! global allocator, per thread, over 10⁵ closed-loop samples) but in the rare samples
+//! in which a Riccati solve fails or, for `p > 1`, the LQ fallback is designed.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::ffi::CStr;
+
+use super::*;
+use crate::mimo::{MimoArmaxPlant, MimoPlant};
+use crate::plant::{ArmaxPlant, Plant};
+use crate::rng::Rng;
+
+/// The system allocator, counting the allocations of each thread (the tests run in
+/// parallel: a thread counts only its own).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: every call is forwarded to the system allocator unchanged
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller's contract, forwarded
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller's contract, forwarded
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        // SAFETY: the caller's contract, forwarded
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller's contract, forwarded
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+// the paper's plant, ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (benches/adaptive.rs)
+const A1: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+const B1: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
+// the quadruple-tank plant at Ts = 5 (benches/mimo.rs)
+const A2: [f64; 8] = [-1.7345138936739246, 0.0, 0.0, -1.7926032613260354, 0.7489875169353851, 0.0, 0.0, 0.8008712994753947];
+const B2: [f64; 8] = [
+    0.20004323804532795,
+    0.011380753328161531,
+    0.006044913620474506,
+    0.15276454274127071,
+    -0.1622666674209753,
+    0.010335507777214929,
+    0.005613661177008223,
+    -0.129307350205795,
+];
+
+fn config(form: i32, rho: f64, p: u32) -> lqgltr_config {
+    let mut c = lqgltr_config_default_for(form);
+    c.ts = if p == 1 { 0.5 } else { 5.0 };
+    c.rho = rho;
+    c.p = p;
+    c.has_u_max = 1;
+    c.u_max = 50.0;
+    c
+}
+
+fn last_error() -> String {
+    // SAFETY: lqgltr_last_error never returns NULL and its string is NUL-terminated
+    unsafe { CStr::from_ptr(lqgltr_last_error()) }.to_string_lossy().into_owned()
+}
+
+/// The allocations of a closed loop's steps.
+#[derive(Debug, Default)]
+struct Counts {
+    /// In all steps.
+    total: u64,
+    /// In the steps in which no Riccati solve failed (`riccati_failed`) and, for `p > 1`,
+    /// no non-minimum-phase fallback was designed (`unstable_zero`).
+    ordinary: u64,
+    /// The steps with such an event, and the most allocations of one step.
+    event_steps: u64,
+    max_per_step: u64,
+}
+
+/// Closed loop of `samples` steps through the C ABI, the allocations counted inside
+/// `lqgltr_controller_step` alone; and the last `u`.
+fn closed_loop(cfg: &lqgltr_config, samples: usize) -> (Counts, Vec<f64>) {
+    let p = cfg.p as usize;
+    // SAFETY: a valid configuration without theta0
+    let c = unsafe { lqgltr_controller_new(cfg) };
+    assert!(!c.is_null(), "{}", last_error());
+    let mut noise = Rng::new(7);
+    let (mut y, mut u, mut e) = (vec![0.0; p], vec![0.0; p], vec![0.0; p]);
+    let mut counts = Counts::default();
+    let mut plant1 = ArmaxPlant::new(&A1, &B1, &[]).unwrap();
+    let mut plant2 = MimoArmaxPlant::new(2, &A2, &B2, &[]).unwrap();
+    for _ in 0..samples {
+        if p == 1 {
+            y[0] = plant1.output(0.1 * noise.normal());
+        } else {
+            e.iter_mut().for_each(|v| *v = 0.05 * noise.normal());
+            plant2.output(&e, &mut y);
+        }
+        // SAFETY: a live controller
+        let sg = unsafe { (*c).inner.safeguards };
+        let before = allocations();
+        // SAFETY: a live controller, p doubles each
+        let rc = unsafe { lqgltr_controller_step(c, y.as_ptr(), std::ptr::null(), u.as_mut_ptr()) };
+        let n = allocations() - before;
+        assert_eq!(rc, LQGLTR_OK, "{}", last_error());
+        // SAFETY: a live controller
+        let now = unsafe { (*c).inner.safeguards };
+        let event = now.riccati_failed != sg.riccati_failed || (p > 1 && now.unstable_zero != sg.unstable_zero);
+        counts.total += n;
+        counts.max_per_step = counts.max_per_step.max(n);
+        if event {
+            counts.event_steps += 1;
+        } else {
+            counts.ordinary += n;
+        }
+        if p == 1 {
+            plant1.push_input(u[0]);
+        } else {
+            plant2.push_input(&u);
+        }
+    }
+    // SAFETY: a live controller, freed once
+    unsafe { lqgltr_controller_free(c) };
+    (counts, u)
+}
+
+const STEPS: usize = 100_000;
+
+/// One channel, shift and delta, cheap control and LQ: no step allocates, except one
+/// in which a Riccati solve fails (the core builds the failure's message,
+/// `Error::NoStabilizingSolution`); the counts are printed
+/// (`cargo test --lib capi -- --nocapture`).
+#[test]
+fn step_allocates_nothing_for_one_channel_shift_and_delta() {
+    for (name, form, rho) in [
+        ("shift cheap control", LQGLTR_SHIFT, 0.0),
+        ("delta cheap control", LQGLTR_DELTA, 0.0),
+        ("shift LQ", LQGLTR_SHIFT, 0.01),
+        ("delta LQ", LQGLTR_DELTA, 0.01),
+    ] {
+        let (counts, u) = closed_loop(&config(form, rho, 1), STEPS);
+        println!("p = 1, {name}: {counts:?} in {STEPS} steps");
+        assert!(u[0].is_finite(), "{name}: u = {u:?}");
+        assert_eq!(counts.ordinary, 0, "{name}: {counts:?}");
+    }
+}
+
+/// The continuous form of one channel: every step allocates twice, in the Routh test of
+/// the estimated zeros (`poly::hurwitz_stable` builds its rows as vectors), and nothing
+/// else; bounded so that more is seen.
+#[test]
+fn continuous_step_of_one_channel_allocates_only_in_the_zero_test() {
+    let (counts, u) = closed_loop(&config(LQGLTR_CONTINUOUS, 1e-3, 1), STEPS);
+    println!("p = 1, continuous: {counts:?} in {STEPS} steps");
+    assert!(u[0].is_finite(), "u = {u:?}");
+    assert!(counts.ordinary <= 2 * STEPS as u64, "{counts:?}");
+}
+
+/// What a real-time target needs of the continuous form, as of the shift and delta
+/// forms: no allocation in a step. Fails while the zero test allocates (above); run it
+/// with `cargo test --lib capi -- --ignored`.
+#[test]
+#[ignore = "the continuous form's zero test (poly::hurwitz_stable) allocates two vectors per step"]
+fn step_allocates_nothing_for_one_channel_continuous() {
+    let (counts, _) = closed_loop(&config(LQGLTR_CONTINUOUS, 1e-3, 1), STEPS);
+    assert_eq!(counts.ordinary, 0, "{counts:?}");
+}
+
+/// Two channels with cheap control: no step allocates, except one in which a Riccati
+/// solve fails or the non-minimum-phase fallback (an LQ design on dynamic matrices) is
+/// designed.
+#[test]
+fn step_allocates_nothing_for_two_channels_with_cheap_control() {
+    for (name, form) in [("shift", LQGLTR_SHIFT), ("delta", LQGLTR_DELTA)] {
+        let (counts, u) = closed_loop(&config(form, 0.0, 2), STEPS);
+        println!("p = 2, {name} cheap control: {counts:?} in {STEPS} steps");
+        assert!(u.iter().all(|v| v.is_finite()), "{name}: u = {u:?}");
+        assert_eq!(counts.ordinary, 0, "{name}: {counts:?}");
+    }
+}
+
+/// p = 2 with an LQ gain or the continuous form designs with dynamic matrices: the
+/// allocations per step, printed (`cargo test -- --nocapture`), bounded so that a
+/// change in them is seen.
+#[test]
+fn allocations_of_two_channel_lq_and_continuous_steps() {
+    for (name, form, rho) in [("shift LQ", LQGLTR_SHIFT, 0.01), ("continuous", LQGLTR_CONTINUOUS, 1e-2)] {
+        let steps = 10_000;
+        let (counts, u) = closed_loop(&config(form, rho, 2), steps);
+        assert!(u.iter().all(|v| v.is_finite()), "{name}: u = {u:?}");
+        let per_step = counts.total as f64 / steps as f64;
+        println!("p = 2, {name}: {per_step:.1} allocations per step ({counts:?} in {steps})");
+        assert!(per_step < 1000.0, "{name}: {per_step} allocations per step");
+    }
+}
+
+#[test]
+fn the_abi_steps_the_core_controller_bit_for_bit() {
+    for (form, p) in [(LQGLTR_SHIFT, 1u32), (LQGLTR_DELTA, 1), (LQGLTR_CONTINUOUS, 1), (LQGLTR_DELTA, 2)] {
+        let mut cfg = config(form, if form == LQGLTR_CONTINUOUS { 1e-3 } else { 0.0 }, p);
+        cfg.seed = 11;
+        // SAFETY: no theta0
+        let core_cfg = unsafe { cfg.core_config() }.unwrap();
+        let mut core = Controller::new(core_cfg, 11).unwrap();
+        // SAFETY: a valid configuration
+        let c = unsafe { lqgltr_controller_new(&cfg) };
+        assert!(!c.is_null(), "{}", last_error());
+        let mut rng = Rng::new(3);
+        let (mut y, mut u, mut uc) = (vec![0.0; p as usize], vec![0.0; p as usize], vec![0.0; p as usize]);
+        for _ in 0..300 {
+            y.iter_mut().for_each(|v| *v = rng.normal());
+            core.step(&y, &mut uc);
+            // SAFETY: a live controller, p doubles each
+            assert_eq!(unsafe { lqgltr_controller_step(c, y.as_ptr(), std::ptr::null(), u.as_mut_ptr()) }, LQGLTR_OK);
+            assert_eq!(u.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), uc.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        }
+        // SAFETY: a live controller
+        unsafe { lqgltr_controller_free(c) };
+    }
+}
+
+#[test]
+fn the_default_configuration_is_the_cores() {
+    let c = lqgltr_config_default();
+    // SAFETY: no theta0
+    let core = unsafe { c.core_config() }.unwrap();
+    assert_eq!(core, Config::default());
+    assert_eq!(c.seed, 0);
+    assert_eq!(c.form, LQGLTR_DELTA);
+    let cont = lqgltr_config_default_for(LQGLTR_CONTINUOUS);
+    // SAFETY: no theta0
+    assert_eq!(unsafe { cont.core_config() }.unwrap(), Config::new(Formulation::Continuous, 1.0, 2));
+    assert_eq!(cont.rho, 1e-3);
+}
+
+#[test]
+fn null_and_invalid_arguments_are_error_codes_with_messages() {
+    // SAFETY: every pointer is NULL or valid; the functions check for NULL
+    unsafe {
+        assert!(lqgltr_controller_new(std::ptr::null()).is_null());
+        assert_eq!(last_error(), "cfg is NULL");
+        let mut bad = lqgltr_config_default();
+        bad.ts = -1.0;
+        assert!(lqgltr_controller_new(&bad).is_null());
+        assert!(last_error().contains("Ts must be > 0"), "{}", last_error());
+        bad = lqgltr_config_default();
+        bad.form = 7;
+        assert!(lqgltr_controller_new(&bad).is_null());
+        assert!(last_error().contains("form = 7"), "{}", last_error());
+        bad = lqgltr_config_default();
+        let theta = [0.0; 3];
+        bad.theta0 = theta.as_ptr();
+        bad.theta0_len = theta.len();
+        assert!(lqgltr_controller_new(&bad).is_null());
+        assert!(last_error().contains("theta0 has 3 entries"), "{}", last_error());
+
+        let (y, mut u) = ([0.5], [123.0]);
+        assert_eq!(lqgltr_controller_step(std::ptr::null_mut(), y.as_ptr(), std::ptr::null(), u.as_mut_ptr()), LQGLTR_ERR_NULL);
+        assert_eq!(lqgltr_controller_state_size(std::ptr::null()), 0);
+        assert_eq!(lqgltr_controller_get_state(std::ptr::null(), u.as_mut_ptr()), LQGLTR_ERR_NULL);
+        assert_eq!(lqgltr_controller_set_state(std::ptr::null_mut(), y.as_ptr()), LQGLTR_ERR_NULL);
+        lqgltr_controller_free(std::ptr::null_mut());
+
+        let c = lqgltr_controller_new(&lqgltr_config_default());
+        assert!(!c.is_null());
+        assert_eq!(lqgltr_controller_channels(c), 1);
+        assert_eq!(lqgltr_controller_step(c, std::ptr::null(), std::ptr::null(), u.as_mut_ptr()), LQGLTR_ERR_NULL);
+        assert_eq!(last_error(), "y is NULL");
+        assert_eq!(lqgltr_controller_step(c, y.as_ptr(), std::ptr::null(), std::ptr::null_mut()), LQGLTR_ERR_NULL);
+        let r = [f64::NAN];
+        assert_eq!(lqgltr_controller_step(c, y.as_ptr(), r.as_ptr(), u.as_mut_ptr()), LQGLTR_ERR_NONFINITE);
+        assert_eq!(u[0], 123.0, "u is not written on error");
+
+        let n = lqgltr_controller_state_size(c);
+        assert!(n > 3);
+        let mut s = vec![0.0; n];
+        assert_eq!(lqgltr_controller_get_state(c, s.as_mut_ptr()), LQGLTR_OK);
+        s[0] = 1.0; // not the state vector's magic number
+        assert_eq!(lqgltr_controller_set_state(c, s.as_ptr()), LQGLTR_ERR_INVALID);
+        assert!(!last_error().is_empty());
+        lqgltr_controller_free(c);
+    }
+}
+
+#[test]
+fn a_state_saved_through_the_abi_continues_bit_for_bit() {
+    let cfg = config(LQGLTR_SHIFT, 0.0, 1);
+    // SAFETY: valid configurations, live controllers, buffers of the sizes asked for
+    unsafe {
+        let a = lqgltr_controller_new(&cfg);
+        let b = lqgltr_controller_new(&cfg);
+        let mut rng = Rng::new(5);
+        let (mut ua, mut ub) = ([0.0], [0.0]);
+        for _ in 0..50 {
+            let y = [rng.normal()];
+            assert_eq!(lqgltr_controller_step(a, y.as_ptr(), std::ptr::null(), ua.as_mut_ptr()), LQGLTR_OK);
+        }
+        let mut s = vec![0.0; lqgltr_controller_state_size(a)];
+        assert_eq!(lqgltr_controller_get_state(a, s.as_mut_ptr()), LQGLTR_OK);
+        assert_eq!(lqgltr_controller_set_state(b, s.as_ptr()), LQGLTR_OK);
+        for _ in 0..50 {
+            let y = [rng.normal()];
+            assert_eq!(lqgltr_controller_step(a, y.as_ptr(), std::ptr::null(), ua.as_mut_ptr()), LQGLTR_OK);
+            assert_eq!(lqgltr_controller_step(b, y.as_ptr(), std::ptr::null(), ub.as_mut_ptr()), LQGLTR_OK);
+            assert_eq!(ua[0].to_bits(), ub[0].to_bits());
+        }
+        lqgltr_controller_free(a);
+        lqgltr_controller_free(b);
+    }
+}
