@@ -326,3 +326,13 @@ fn a_state_saved_through_the_abi_continues_bit_for_bit() {
         lqgltr_controller_free(b);
     }
 }
+
+#[test]
+fn a_panic_inside_an_entry_point_is_an_error_code_with_its_message() {
+    let code = guarded(|| panic!("a broken invariant"));
+    assert_eq!(code, LQGLTR_ERR_PANIC);
+    assert_eq!(last_error(), "internal error (panic): a broken invariant");
+    let code = guarded(|| panic!("formatted {}", 7));
+    assert_eq!(code, LQGLTR_ERR_PANIC);
+    assert_eq!(last_error(), "internal error (panic): formatted 7");
+}
