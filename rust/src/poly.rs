@@ -250,32 +250,60 @@ pub fn delta_to_shift(alpha: &[f64], beta: &[f64], gamma: &[f64], ts: f64) -> (V
 }
 
 /// `true` when every root of `p[0] sⁿ + … + p[n]` has a strictly negative real
-/// part (Routh array; a zero in the first column counts as not stable).
+/// part (Routh array; a zero in the first column counts as not stable). Allocation-free
+/// up to degree 65 (the rows live on the stack; the continuous formulation's per-sample
+/// zero test).
 pub fn hurwitz_stable(p: &[f64]) -> bool {
     if p.iter().any(|v| !v.is_finite()) || p.is_empty() || p[0] == 0.0 {
         return false;
     }
-    let n = p.len() - 1;
-    if n == 0 {
+    if p.len() == 1 {
         return true;
     }
+    // three rows of at most ⌈(n+1)/2⌉ entries: the two of the array being reduced and the next
+    let cap = p.len().div_ceil(2);
+    let mut stack = [0.0; 3 * 33];
+    let mut heap = Vec::new();
+    let buf: &mut [f64] = if 3 * cap <= stack.len() {
+        &mut stack[..3 * cap]
+    } else {
+        heap.resize(3 * cap, 0.0);
+        &mut heap
+    };
+    routh_positive(p, buf, cap)
+}
+
+/// The Routh array of `p` (degree `n ≥ 1`, `p[0] ≠ 0`) in `buf` (three rows of `cap`):
+/// `true` when its first column is positive after normalising the sign of `p[0]`.
+fn routh_positive(p: &[f64], buf: &mut [f64], cap: usize) -> bool {
+    let n = p.len() - 1;
     let sign = p[0].signum();
-    let mut r0: Vec<f64> = p.iter().step_by(2).map(|v| v * sign).collect();
-    let mut r1: Vec<f64> = p.iter().skip(1).step_by(2).map(|v| v * sign).collect();
+    // row slots: r0 (the row above), r1, and the next row
+    let (mut r0, mut r1, mut next) = (0, cap, 2 * cap);
+    let (mut l0, mut l1) = (0, 0);
+    for (k, v) in p.iter().step_by(2).enumerate() {
+        buf[r0 + k] = v * sign;
+        l0 = k + 1;
+    }
+    for (k, v) in p.iter().skip(1).step_by(2).enumerate() {
+        buf[r1 + k] = v * sign;
+        l1 = k + 1;
+    }
     for _ in 0..n {
-        if !(r1.first().copied().unwrap_or(0.0) > 0.0) || !(r0[0] > 0.0) {
+        let lead = if l1 > 0 { buf[r1] } else { 0.0 };
+        if !(lead > 0.0) || !(buf[r0] > 0.0) {
             return false;
         }
-        let next: Vec<f64> = (0..r0.len().saturating_sub(1))
-            .map(|j| {
-                let b = r1.get(j + 1).copied().unwrap_or(0.0);
-                r0[j + 1] - r0[0] * b / r1[0]
-            })
-            .collect();
-        r0 = std::mem::replace(&mut r1, next);
-        if r1.is_empty() {
+        let ln = l0.saturating_sub(1);
+        for j in 0..ln {
+            let b = if j + 1 < l1 { buf[r1 + j + 1] } else { 0.0 };
+            buf[next + j] = buf[r0 + j + 1] - buf[r0] * b / buf[r1];
+        }
+        (r0, r1, next) = (r1, next, r0);
+        (l0, l1) = (l1, ln);
+        if l1 == 0 {
             // reached the last row (constant term): it was checked positive above
-            return r0[0] > 0.0;
+            return buf[r0] > 0.0;
         }
     }
     true
@@ -321,6 +349,54 @@ mod tests {
         assert!(!schur_stable(&[1.0, -2.2 * 1f64.cos(), 1.21]));
         assert!(schur_stable(&[3.0])); // constant: no roots
         assert!(!schur_stable(&[0.0, 1.0]));
+    }
+
+    /// The Routh test against the roots themselves: random real roots and complex pairs
+    /// (real parts at least 1e-2 from the imaginary axis), degrees 1 to 8, and 70 (beyond
+    /// the stack rows; stable), leading coefficients of either sign.
+    #[test]
+    fn hurwitz_agrees_with_the_roots() {
+        let mut s = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for trial in 0..3000 {
+            let deg = if trial % 100 == 99 { 70 } else { 1 + trial % 8 };
+            let mut p = vec![if rnd() < 0.5 { -1.0 } else { 1.0 }];
+            let mut stable = true;
+            let mut k = 0;
+            while k < deg {
+                // real parts mostly negative, a quarter of the roots on the right (degree 70:
+                // all on the left, whose Routh array stays well conditioned)
+                let right = deg < 70 && rnd() < 0.25;
+                let re = (0.01 + rnd()) * if right { 1.0 } else { -1.0 };
+                stable &= re < 0.0;
+                if k + 1 < deg && rnd() < 0.5 {
+                    let im = 0.1 + 2.0 * rnd(); // (s - re)² + im²
+                    let q = [1.0, -2.0 * re, re * re + im * im];
+                    let mut out = vec![0.0; p.len() + 2];
+                    for (i, a) in p.iter().enumerate() {
+                        for (j, b) in q.iter().enumerate() {
+                            out[i + j] += a * b;
+                        }
+                    }
+                    p = out;
+                    k += 2;
+                } else {
+                    let mut out = vec![0.0; p.len() + 1];
+                    for (i, c) in p.iter().enumerate() {
+                        out[i] += c;
+                        out[i + 1] -= c * re;
+                    }
+                    p = out;
+                    k += 1;
+                }
+            }
+            assert_eq!(hurwitz_stable(&p), stable, "trial {trial}, degree {deg}: {p:?}");
+        }
     }
 
     #[test]

@@ -163,24 +163,13 @@ fn step_allocates_nothing_for_one_channel_shift_and_delta() {
     }
 }
 
-/// The continuous form of one channel: every step allocates twice, in the Routh test of
-/// the estimated zeros (`poly::hurwitz_stable` builds its rows as vectors), and nothing
-/// else; bounded so that more is seen.
+/// The continuous form of one channel, as the shift and delta forms: no step allocates
+/// (the Routh test of the estimated zeros keeps its rows on the stack).
 #[test]
-fn continuous_step_of_one_channel_allocates_only_in_the_zero_test() {
+fn step_allocates_nothing_for_one_channel_continuous() {
     let (counts, u) = closed_loop(&config(LQGLTR_CONTINUOUS, 1e-3, 1), STEPS);
     println!("p = 1, continuous: {counts:?} in {STEPS} steps");
     assert!(u[0].is_finite(), "u = {u:?}");
-    assert!(counts.ordinary <= 2 * STEPS as u64, "{counts:?}");
-}
-
-/// What a real-time target needs of the continuous form, as of the shift and delta
-/// forms: no allocation in a step. Fails while the zero test allocates (above); run it
-/// with `cargo test --lib capi -- --ignored`.
-#[test]
-#[ignore = "the continuous form's zero test (poly::hurwitz_stable) allocates two vectors per step"]
-fn step_allocates_nothing_for_one_channel_continuous() {
-    let (counts, _) = closed_loop(&config(LQGLTR_CONTINUOUS, 1e-3, 1), STEPS);
     assert_eq!(counts.ordinary, 0, "{counts:?}");
 }
 
