@@ -35,6 +35,21 @@ pub struct Safeguards {
 }
 
 impl Safeguards {
+    /// Every count with its name (the names the Python layer and the studies use), in
+    /// one order.
+    pub fn named(&self) -> [(&'static str, u64); 8] {
+        [
+            ("small_hg", self.small_hg),
+            ("riccati_failed", self.riccati_failed),
+            ("nonfinite_estimate", self.nonfinite_estimate),
+            ("unstable_zero", self.unstable_zero),
+            ("saturated", self.saturated),
+            ("nonfinite_control", self.nonfinite_control),
+            ("unstable_loop", self.unstable_loop),
+            ("fallback", self.fallback),
+        ]
+    }
+
     pub fn add(&mut self, o: &Safeguards) {
         self.unstable_loop += o.unstable_loop;
         self.small_hg += o.small_hg;
@@ -429,14 +444,7 @@ impl Controller {
     #[cold]
     fn enter_tracking(&mut self) {
         self.tracking = true;
-        let p = self.p;
-        let delta_ts = self.cfg.form.delta_ts(self.cfg.ts);
-        let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
-        let d = &mut self.design;
-        d.steady_input_matrix(delta_ts, &mut m[..p * p]);
-        if !block::invert(&m[..p * p], p, &mut d.b1inv) {
-            d.b1inv.fill(0.0);
-        }
+        self.design.set_steady_input_inverse(self.cfg.form.delta_ts(self.cfg.ts));
     }
 
     /// `true` in set-point mode (the offset term, or after [`Self::step_reference`]).
@@ -634,6 +642,22 @@ struct Step<'a> {
     o: CDims,
 }
 
+impl Step<'_> {
+    /// Does the candidate's sampled compensator (`held`: the current design's) stabilise
+    /// the candidate's model? The test of the plant size's kernels.
+    #[inline(always)]
+    fn sampled_loop_stable(&mut self, held: bool) -> bool {
+        let c = &mut *self.c;
+        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
+        let comp = if held { &c.design } else { &c.candidate };
+        if self.o.p == 1 {
+            single::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.loop1)
+        } else {
+            block::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.spectrum)
+        }
+    }
+}
+
 impl Redesign for Step<'_> {
     #[inline(always)]
     fn config(&self) -> &Config {
@@ -826,13 +850,7 @@ impl Redesign for Step<'_> {
 
     #[inline(always)]
     fn loop_stable(&mut self) -> bool {
-        let c = &mut *self.c;
-        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
-        if self.o.p == 1 {
-            single::sampled_loop_stable(&c.candidate, &c.candidate, ts, imp, &mut c.tests.loop1)
-        } else {
-            block::sampled_loop_stable(&c.candidate, &c.candidate, ts, imp, &mut c.tests.spectrum)
-        }
+        self.sampled_loop_stable(false)
     }
 
     #[inline(always)]
@@ -841,13 +859,7 @@ impl Redesign for Step<'_> {
     }
 
     fn held_stable(&mut self) -> bool {
-        let c = &mut *self.c;
-        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
-        if self.o.p == 1 {
-            single::sampled_loop_stable(&c.candidate, &c.design, ts, imp, &mut c.tests.loop1)
-        } else {
-            block::sampled_loop_stable(&c.candidate, &c.design, ts, imp, &mut c.tests.spectrum)
-        }
+        self.sampled_loop_stable(true)
     }
 
     /// The fallback compensator of the candidate's model; towards a set point with the
@@ -863,12 +875,7 @@ impl Redesign for Step<'_> {
             return false;
         }
         if c.tracking {
-            let cand = &mut c.candidate;
-            let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
-            cand.steady_input_matrix(c.cfg.form.delta_ts(ts), &mut m[..p * p]);
-            if !block::invert(&m[..p * p], p, &mut cand.b1inv) {
-                cand.b1inv.fill(0.0);
-            }
+            c.candidate.set_steady_input_inverse(c.cfg.form.delta_ts(ts));
         }
         true
     }

@@ -173,14 +173,9 @@ fn check_config(config: &Bound<'_, PyAny>) -> PyResult<()> {
 
 pub(super) fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("small_hg", s.small_hg)?;
-    d.set_item("riccati_failed", s.riccati_failed)?;
-    d.set_item("nonfinite_estimate", s.nonfinite_estimate)?;
-    d.set_item("unstable_zero", s.unstable_zero)?;
-    d.set_item("saturated", s.saturated)?;
-    d.set_item("nonfinite_control", s.nonfinite_control)?;
-    d.set_item("unstable_loop", s.unstable_loop)?;
-    d.set_item("fallback", s.fallback)?;
+    for (name, count) in s.named() {
+        d.set_item(name, count)?;
+    }
     Ok(d)
 }
 
@@ -426,20 +421,9 @@ fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) ->
 
 /// [`seed_safeguards_dict`] from the per-seed counts.
 pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> PyResult<Bound<'py, PyDict>> {
-    type Field = fn(&Safeguards) -> u64;
-    let fields: [(&str, Field); 8] = [
-        ("small_hg", |s| s.small_hg),
-        ("riccati_failed", |s| s.riccati_failed),
-        ("nonfinite_estimate", |s| s.nonfinite_estimate),
-        ("unstable_zero", |s| s.unstable_zero),
-        ("saturated", |s| s.saturated),
-        ("nonfinite_control", |s| s.nonfinite_control),
-        ("unstable_loop", |s| s.unstable_loop),
-        ("fallback", |s| s.fallback),
-    ];
     let d = PyDict::new(py);
-    for (name, get) in fields {
-        d.set_item(name, PyArray1::from_vec(py, res.iter().map(get).collect()))?;
+    for (k, (name, _)) in Safeguards::default().named().iter().enumerate() {
+        d.set_item(*name, PyArray1::from_vec(py, res.iter().map(|s| s.named()[k].1).collect()))?;
     }
     Ok(d)
 }

@@ -100,6 +100,18 @@ impl Design {
         }
     }
 
+    /// [`Self::b1inv`] from this design's own model: the inverse of
+    /// [`Self::steady_input_matrix`], zeros when it is singular (`u_ss = 0`: the design
+    /// regulates without the set point's input, and the state stays finite).
+    pub(crate) fn set_steady_input_inverse(&mut self, delta_ts: Option<f64>) {
+        let p = self.p;
+        let mut m = [0.0; MAX_CHANNELS * MAX_CHANNELS];
+        self.steady_input_matrix(delta_ts, &mut m[..p * p]);
+        if !block::invert(&m[..p * p], p, &mut self.b1inv) {
+            self.b1inv.fill(0.0);
+        }
+    }
+
     /// The steady state of the model for the output `r` (`p` values;
     /// `docs/tracking.md`), the block form of the single-channel one: `x_ss` into `xss`
     /// (`nn`) and `u_ss` into `uss` (`p`), from `x = F x + G u + Eₙ d̂` (shift) or
