@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
+use lqgltr::adaptive::{simulate, Config, Formulation, Run};
 use lqgltr::montecarlo::{monte_carlo, Runs};
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 
@@ -39,16 +39,7 @@ fn per_sample(c: &mut Criterion) {
             b.iter(|| {
                 seed += 1;
                 let mut p = ArmaxPlant::new(&A, &B, &[]).unwrap();
-                let r = simulate(
-                    &mut p,
-                    &c,
-                    SAMPLES,
-                    Noise::Seeded { seed, sigma: 0.1f64.sqrt() },
-                    (SAMPLES / 3, SAMPLES),
-                    RecordSpec { trajectories: false, decimate: 1 },
-                    seed,
-                    &mut || Ok(()),
-                )
+                let r = simulate(&mut p, &c, &Run::seeded(SAMPLES, seed, &[0.1f64.sqrt()]).window((SAMPLES / 3, SAMPLES)), &mut || Ok(()))
                 .unwrap();
                 black_box(r.stats.var())
             })
@@ -67,7 +58,7 @@ fn monte_carlo_threads(c: &mut Criterion) {
         let c = cfg(form);
         for threads in [1usize, 2] {
             g.bench_function(BenchmarkId::new(name, threads), |b| {
-                b.iter(|| black_box(monte_carlo(&Runs::new(&plant, &c, 3000, 0.1f64.sqrt(), (1001, 3000)), &seeds, Some(threads), &cancel).unwrap()))
+                b.iter(|| black_box(monte_carlo(&Runs::new(&plant, &c, 3000, &[0.1f64.sqrt()], (1001, 3000)), &seeds, Some(threads), &cancel).unwrap()))
             });
         }
     }

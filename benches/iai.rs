@@ -17,7 +17,7 @@
 
 use std::hint::black_box;
 
-use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Noise, RecordSpec};
+use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Run};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use lqgltr::lanes::run_lane_block;
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
@@ -160,22 +160,21 @@ fn sample_setup(form: Formulation, rho: f64) -> (PlantSpec, Config) {
     (PlantSpec::Armax(ArmaxPlant::new(&A, &B, &[]).unwrap()), cfg)
 }
 
-// `simulate` on the paper's plant: plant, noise, estimator, redesign, filter, control
-// law and statistics, 1000 samples.
-fn full_sample_x1000(input: (PlantSpec, Config)) -> f64 {
+fn plant_setup(form: Formulation, rho: f64) -> (ArmaxPlant, Config) {
+    let mut cfg = Config::new(form, 0.5, 2);
+    cfg.rho = rho;
+    (ArmaxPlant::new(&A, &B, &[]).unwrap(), cfg)
+}
+
+// `simulate` on the paper's plant, as `simulate` and `monte_carlo` run a
+// single-channel plant (the loop compiled for it): plant, noise, estimator, redesign,
+// filter, control law and statistics, 1000 samples.
+fn full_sample_x1000(input: (ArmaxPlant, Config)) -> f64 {
     let (mut plant, cfg) = input;
-    let r = simulate(
-        &mut plant,
-        &cfg,
-        SAMPLES,
-        Noise::Seeded { seed: 3, sigma: 0.1f64.sqrt() },
-        (1, SAMPLES),
-        RecordSpec { trajectories: false, decimate: 1 },
-        3,
-        &mut || Ok(()),
-    )
-    .unwrap();
-    r.stats.var()
+    let sigma = [0.1f64.sqrt()];
+    let run = Run::seeded(SAMPLES, 3, &sigma).window((1, SAMPLES));
+    let r = simulate(&mut plant, &cfg, &run, &mut || Ok(())).unwrap();
+    r.stats.var()[0]
 }
 
 // One AVX2 block of the lane engine: 4 seeds × 1000 samples (4000 seed-samples).
@@ -184,7 +183,7 @@ fn lane_block_4x1000(input: (PlantSpec, Config)) -> f64 {
     let r = run_lane_block(4, &plant, &cfg, SAMPLES, 0.1f64.sqrt(), (1, SAMPLES), &[3, 4, 5, 6])
         .expect("this CPU (as Valgrind reports it) runs 4 lanes")
         .unwrap();
-    r.iter().map(|r| r.var).sum()
+    r.iter().map(|r| r.var[0]).sum()
 }
 
 // ------------------------------------------------------------------ the harness
@@ -231,10 +230,10 @@ const BENCHMARKS: &[Benchmark] = benchmarks![
         controller_step_fixed_theta_x1000(controller_setup(Formulation::Shift, 0.01)),
     "controller::controller_step_fixed_theta_x1000::continuous" =>
         controller_step_fixed_theta_x1000(controller_setup(Formulation::Continuous, 1e-3)),
-    "sample::full_sample_x1000::shift" => full_sample_x1000(sample_setup(Formulation::Shift, 0.0)),
-    "sample::full_sample_x1000::delta" => full_sample_x1000(sample_setup(Formulation::Delta, 0.0)),
-    "sample::full_sample_x1000::shift_lq" => full_sample_x1000(sample_setup(Formulation::Shift, 0.01)),
-    "sample::full_sample_x1000::continuous" => full_sample_x1000(sample_setup(Formulation::Continuous, 1e-3)),
+    "sample::full_sample_x1000::shift" => full_sample_x1000(plant_setup(Formulation::Shift, 0.0)),
+    "sample::full_sample_x1000::delta" => full_sample_x1000(plant_setup(Formulation::Delta, 0.0)),
+    "sample::full_sample_x1000::shift_lq" => full_sample_x1000(plant_setup(Formulation::Shift, 0.01)),
+    "sample::full_sample_x1000::continuous" => full_sample_x1000(plant_setup(Formulation::Continuous, 1e-3)),
     "sample::lane_block_4x1000::shift" => lane_block_4x1000(sample_setup(Formulation::Shift, 0.0)),
     "sample::lane_block_4x1000::delta" => lane_block_4x1000(sample_setup(Formulation::Delta, 0.0)),
 ];

@@ -10,9 +10,9 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use lqgltr::adaptive::{Config, Formulation, RecordSpec};
+use lqgltr::adaptive::{simulate, Config, Formulation, Run};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoExogenous, MimoNoise};
+use lqgltr::mimo::MimoArmaxPlant;
 use nalgebra::DMatrix;
 
 // lqgltr.quadtank.arx_plant("P-", Ts=5.0): A1, A2, B1, B2 (row-major), full precision
@@ -49,17 +49,7 @@ fn per_sample(c: &mut Criterion) {
             b.iter(|| {
                 seed += 1;
                 let mut p = MimoArmaxPlant::new(2, &A, &B, &[]).unwrap();
-                let r = simulate(
-                    &mut p,
-                    &cfg,
-                    SAMPLES,
-                    MimoNoise::Seeded { seed, chol: &L },
-                    MimoExogenous::NONE,
-                    (SAMPLES / 3, SAMPLES),
-                    RecordSpec { trajectories: false, decimate: 1 },
-                    seed,
-                    &mut || Ok(()),
-                )
+                let r = simulate(&mut p, &cfg, &Run::seeded(SAMPLES, seed, &L).window((SAMPLES / 3, SAMPLES)), &mut || Ok(()))
                 .unwrap();
                 black_box(r.stats.var())
             })
@@ -77,7 +67,7 @@ fn estimator(c: &mut Criterion) {
         ((seed >> 11) as f64) / ((1u64 << 53) as f64) - 0.5
     };
     let mut plant = MimoArmaxPlant::new(2, &A, &B, &[]).unwrap();
-    use lqgltr::mimo::MimoPlant;
+    use lqgltr::plant::Plant;
     let (mut y, mut u) = (vec![0.0; 2 * N], vec![0.0; 2 * N]);
     for t in 0..N {
         let e = [0.1 * rnd(), 0.1 * rnd()];

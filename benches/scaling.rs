@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
+use lqgltr::adaptive::{simulate, Config, Formulation, Run};
 use lqgltr::lanes::{cpu_width, Lanes};
 use lqgltr::montecarlo::{monte_carlo_lanes, Runs};
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
@@ -22,16 +22,7 @@ const SAMPLES: usize = 20_000;
 
 fn run(cfg: &Config, seed: u64) -> lqgltr::adaptive::SimResult {
     let mut p = ArmaxPlant::new(&A, &B, &[]).unwrap();
-    simulate(
-        &mut p,
-        cfg,
-        SAMPLES,
-        Noise::Seeded { seed, sigma: 0.1f64.sqrt() },
-        (SAMPLES / 3, SAMPLES),
-        RecordSpec { trajectories: false, decimate: 1 },
-        seed,
-        &mut || Ok(()),
-    )
+    simulate(&mut p, cfg, &Run::seeded(SAMPLES, seed, &[0.1f64.sqrt()]).window((SAMPLES / 3, SAMPLES)), &mut || Ok(()))
     .unwrap()
 }
 
@@ -68,7 +59,7 @@ fn monte_carlo_threads_lanes(c: &mut Criterion) {
                 }
                 let l = if lanes == 1 { Lanes::Scalar } else { Lanes::Width(lanes) };
                 g.bench_function(BenchmarkId::new(format!("{}_threads{threads}", form.name()), format!("lanes{lanes}")), |b| {
-                    b.iter(|| black_box(monte_carlo_lanes(&Runs::new(&plant, &cfg, 3000, 0.1f64.sqrt(), (1001, 3000)), &seeds, Some(threads), &cancel, l).unwrap()))
+                    b.iter(|| black_box(monte_carlo_lanes(&Runs::new(&plant, &cfg, 3000, &[0.1f64.sqrt()], (1001, 3000)), &seeds, Some(threads), &cancel, l).unwrap()))
                 });
             }
         }

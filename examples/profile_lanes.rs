@@ -25,7 +25,7 @@ fn main() {
     let seeds: Vec<u64> = (0..n_seeds).collect();
     let cancel = AtomicBool::new(false);
     let t0 = std::time::Instant::now();
-    let r = monte_carlo_lanes(&Runs::new(&plant, &cfg, n, 0.1f64.sqrt(), (n / 3 + 1, n)), &seeds, Some(threads), &cancel, lanes).unwrap();
+    let r = monte_carlo_lanes(&Runs::new(&plant, &cfg, n, &[0.1f64.sqrt()], (n / 3 + 1, n)), &seeds, Some(threads), &cancel, lanes).unwrap();
     let dt = t0.elapsed().as_secs_f64();
     let total = (n_seeds as usize * n) as f64;
     println!(
@@ -33,6 +33,6 @@ fn main() {
         lanes.width(),
         dt / total * 1e9,
         total / dt / 1e6,
-        r.iter().map(|r| r.var).sum::<f64>() / r.len() as f64
+        r.iter().map(|r| r.var[0]).sum::<f64>() / r.len() as f64
     );
 }

@@ -1,6 +1,6 @@
 //! Run one long adaptive simulation (for profilers): `cargo run --release --example profile_loop -- delta [rho] [n_samples]`
 //! (a short `n_samples`, run twice, gives callgrind's per-sample instruction count as a difference)
-use lqgltr::adaptive::{simulate, Config, Formulation, Noise, RecordSpec};
+use lqgltr::adaptive::{simulate, Config, Formulation, Run};
 use lqgltr::plant::ArmaxPlant;
 
 fn main() {
@@ -22,7 +22,6 @@ fn main() {
         .or_else(|| std::env::var("PROFILE_N").ok())
         .map_or(2_000_000, |n| n.parse().expect("n_samples must be an integer"));
     let t0 = std::time::Instant::now();
-    let r = simulate(&mut p, &cfg, n, Noise::Seeded { seed: 1, sigma: 0.1f64.sqrt() }, (n / 2, n),
-        RecordSpec { trajectories: false, decimate: 1 }, 1, &mut || Ok(())).unwrap();
-    println!("{:?}: {:.1} ns/sample, var {}", form, t0.elapsed().as_secs_f64() / n as f64 * 1e9, r.stats.var());
+    let r = simulate(&mut p, &cfg, &Run::seeded(n, 1, &[0.1f64.sqrt()]).window((n / 2, n)), &mut || Ok(())).unwrap();
+    println!("{:?}: {:.1} ns/sample, var {}", form, t0.elapsed().as_secs_f64() / n as f64 * 1e9, r.stats.var()[0]);
 }

@@ -3,8 +3,8 @@
 //! quadruple tank (P-, Ts = 5 s) with a 2nd-order 2 × 2 model (p = 2, n = 2; docs/mimo.md).
 //! Instructions per sample: run under `valgrind --tool=callgrind` with two sample counts
 //! and divide the difference of the totals by the difference of the counts.
-use lqgltr::adaptive::{Config, Formulation, RecordSpec};
-use lqgltr::mimo::{simulate, MimoArmaxPlant, MimoExogenous, MimoNoise};
+use lqgltr::adaptive::{simulate, Config, Formulation, Run};
+use lqgltr::mimo::MimoArmaxPlant;
 
 fn main() {
     let form = match std::env::args().nth(1).as_deref() {
@@ -27,8 +27,7 @@ fn main() {
     let cfg = base.with_channels(2);
     let chol = [0.1, 0.0, 0.02, 0.08];
     let t0 = std::time::Instant::now();
-    let r = simulate(&mut p, &cfg, n, MimoNoise::Seeded { seed: 1, chol: &chol }, MimoExogenous::NONE, (n / 2, n),
-        RecordSpec { trajectories: false, decimate: 1 }, 1, &mut || Ok(())).unwrap();
+    let r = simulate(&mut p, &cfg, &Run::seeded(n, 1, &chol).window((n / 2, n)), &mut || Ok(())).unwrap();
     println!("{:?}: {:.1} ns/sample, var {:?}, safeguards {:?}", form, t0.elapsed().as_secs_f64() / n as f64 * 1e9,
         r.stats.var(), r.safeguards);
 }

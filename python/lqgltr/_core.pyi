@@ -100,9 +100,6 @@ __all__ = [
     "_AdaptiveController",
     "MIMO_MAX_CHANNELS",
     "MIMO_DEFAULT_MAX_COND",
-    "mimo_check",
-    "mimo_simulate",
-    "mimo_monte_carlo",
     "mimo_shift_to_delta",
     "mimo_delta_to_shift",
     "mimo_monic_to_delta",
@@ -244,16 +241,18 @@ class _Trajectories(TypedDict):
     diverged_at: Optional[int]
 
 class _SimulationDict(_Trajectories):
-    var: float
-    ms: float
-    ms_u: float
-    window_mean: float
+    """Single-channel plant: numbers; p × p plant: (p,) arrays."""
+
+    var: Any
+    ms: Any
+    ms_u: Any
+    window_mean: Any
 
 def simulate(
     plant: dict[str, Any],
     config: _LoopConfigLike,
     n: int,
-    sigma: float,
+    sigma: Sequence[float],
     seed: int,
     noise: Optional[_F64],
     window: Tuple[int, int],
@@ -261,15 +260,18 @@ def simulate(
     decimate: int,
     r: Optional[_Signal] = None,
     load: Optional[_Signal] = None,
+    theta0: Optional[_F64] = None,
+    max_cond: Optional[float] = None,
 ) -> _SimulationDict:
-    """Closed loop on an ARMAX ({a, b, c}) or state-space ({F, G, H, K}) plant, with an
-    optional set point r and input load disturbance."""
+    """Closed loop on a single-channel ARMAX ({a, b, c}) or state-space ({F, G, H, K})
+    plant, or a p × p one ({p, a, b, c}, {n, p, F, G, H, K}); sigma is the noise
+    covariance (p² numbers), r and load an optional set point and input load."""
 
 def simulate_hybrid(
     plant: dict[str, Any],
     config: _LoopConfigLike,
     n: int,
-    sigma: float,
+    sigma: Sequence[float],
     seed: int,
     noise: Optional[_F64],
     window: Tuple[int, int],
@@ -289,23 +291,22 @@ class _MonteCarloDict(TypedDict):
     safeguards: _Safeguards
     seed_safeguards: dict[str, _U64Array]
 
-class _RunsOfAnyWidth(TypedDict):
-    """The fields _Runs and _MimoRuns share, with the same types."""
+class _Runs(TypedDict, total=False):
+    """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs);
+    theta0 and max_cond for p × p plants only."""
 
     plant: dict[str, Any]
     config: _LoopConfigLike
     n: int
     window: Tuple[int, int]
-
-class _Runs(_RunsOfAnyWidth):
-    """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs)."""
-
-    sigma: float
-    r: Optional[_Signal]
-    load: Optional[_Signal]
+    sigma: Sequence[float]
+    r: Optional[Any]
+    load: Optional[Any]
+    theta0: Optional[_F64]
+    max_cond: float
 
 def monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> _MonteCarloDict:
-    """One run per seed in parallel; per-seed statistics, safeguards summed."""
+    """One run per seed in parallel; per-seed statistics ((S,) or (S, p)), safeguards summed."""
 
 def check_monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
@@ -364,61 +365,6 @@ class _AdaptiveController:
 MIMO_MAX_CHANNELS: int
 #: Default bound on cond(HG) of the multivariable cheap-control design.
 MIMO_DEFAULT_MAX_COND: float
-
-class _MimoSimulationDict(_Trajectories):
-    """The statistics of every channel, (p,)."""
-
-    var: _F64
-    ms: _F64
-    ms_u: _F64
-    window_mean: _F64
-
-def mimo_check(
-    plant: dict[str, Any],
-    config: _LoopConfigLike,
-    p: int,
-    theta0: Optional[_F64],
-    max_cond: float,
-    n: int,
-    sigma: Sequence[float],
-    window: Tuple[int, int],
-    seeds: Optional[Sequence[int]] = None,
-    threads: Optional[int] = None,
-    r: Optional[_F64] = None,
-    load: Optional[_F64] = None,
-) -> None:
-    """Raise what a multivariable run would raise before it starts; run nothing."""
-
-def mimo_simulate(
-    plant: dict[str, Any],
-    config: _LoopConfigLike,
-    p: int,
-    theta0: Optional[_F64],
-    max_cond: float,
-    n: int,
-    sigma: Sequence[float],
-    seed: int,
-    noise: Optional[_F64],
-    window: Tuple[int, int],
-    trajectories: bool,
-    decimate: int,
-    r: Optional[_F64] = None,
-    load: Optional[_F64] = None,
-) -> _MimoSimulationDict:
-    """Multivariable closed loop on an ARMAX ({p, a, b, c}) or state-space ({n, p, F, G, H, K}) plant."""
-
-class _MimoRuns(_RunsOfAnyWidth):
-    """What every seed's run of a multivariable Monte Carlo study shares (mimo::MimoRuns)."""
-
-    p: int
-    theta0: Optional[_F64]
-    max_cond: float
-    sigma: Sequence[float]
-    r: Optional[_F64]
-    load: Optional[_F64]
-
-def mimo_monte_carlo(runs: _MimoRuns, seeds: Sequence[int], threads: Optional[int] = None) -> dict[str, Any]:
-    """One multivariable run per seed in parallel; (S, p) statistics, safeguards summed."""
 
 def mimo_shift_to_delta(
     a: Sequence[float], b: Sequence[float], c: Sequence[float], p: int, ts: float

@@ -112,15 +112,15 @@ MAX_SEEDS = _MAX_SEEDS
 MAX_THREADS = _core.MAX_THREADS
 
 
-def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, float]:
-    """(plant description for the core, noise standard deviation).
+def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, list[float]]:
+    """(plant description for the core, noise covariance ``[σ²]``).
 
     ARMAX plants carry their noise variance; for state-space plants it is the
     ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
     discretised by ZOH at ``Ts``.
     """
-    def _sigma(v: Optional[float], default: float) -> float:
-        return float(np.sqrt(_nonneg("sigma2", default if v is None else v)))
+    def _sigma(v: Optional[float], default: float) -> list[float]:
+        return [_nonneg("sigma2", default if v is None else v)]
 
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         if plant.ninputs != 1 or plant.noutputs != 1:
@@ -381,7 +381,7 @@ def simulate(
             )
         if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
             raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
-        sigma = float(np.sqrt(_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)))
+        sigma = [_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)]
         hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
                   C=[float(v) for v in np.asarray(plant.C).ravel()])
         out = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,

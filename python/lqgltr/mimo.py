@@ -201,8 +201,8 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
         if e.ndim != 2:
             raise ShapeError(f"noise must have shape (N, p) = ({N}, {p}), got {e.shape}")
     ref = _channels("r", r, N, p)
-    out = _core.mimo_simulate(pd, cfg, p, th0, mc, N, S, _index("seed", seed), e, win, bool(trajectories),
-                              _index("decimate", decimate), ref, _channels("load", load, N, p))
+    out = _core.simulate(pd, cfg, N, S, _index("seed", seed), e, win, bool(trajectories), _index("decimate", decimate),
+                         ref, _channels("load", load, N, p), th0, mc)
     t = np.asarray(out["t"], dtype=np.int64)
     result = SimulationResult(
         t=t, y=out["y"], u=out["u"], theta=out["theta"], var=out["var"],
@@ -239,9 +239,9 @@ def _monte_carlo(plant: Any, seeds: Iterable[int] = range(200), window: Optional
     seed_list = _seed_values(seeds)
     if threads is not None:
         threads = _index("threads", threads)
-    runs: _core._MimoRuns = {"plant": pd, "config": cfg, "p": p, "theta0": th0, "max_cond": mc, "n": N, "sigma": S,
-                             "window": win, "r": _channels("r", ref, N, p), "load": _channels("load", ld, N, p)}
-    r = _core.mimo_monte_carlo(runs, seed_list, threads)
+    runs: _core._Runs = {"plant": pd, "config": cfg, "theta0": th0, "max_cond": mc, "n": N, "sigma": S,
+                         "window": win, "r": _channels("r", ref, N, p), "load": _channels("load", ld, N, p)}
+    r = _core.monte_carlo(runs, seed_list, threads)
     da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (as lqgltr.monte_carlo)

@@ -8,31 +8,43 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use crate::adaptive::{simulate_with, Config, ContinuousImpl, Controller, Exogenous, Noise, RecordSpec, Safeguards, SimLoop};
+use crate::adaptive::{self, check_channels, Config, ContinuousImpl, Controller, Exogenous, Run, Runner, Safeguards};
 use crate::lanes::Lanes;
-use crate::plant::PlantSpec;
+use crate::plant::{with_plant, PlantSpec};
 use crate::{Error, Result};
 
 /// Most worker threads a Monte Carlo run may ask for.
 pub const MAX_THREADS: usize = 1024;
 
-/// Per-seed summary of one run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Per-seed summary of one run, per channel.
+#[derive(Clone, Debug, PartialEq)]
 pub struct SeedResult {
-    /// Variance of `y` over the window.
-    pub var: f64,
-    /// Mean square of `y` over the whole run.
-    pub ms: f64,
-    /// Mean square of `u` over the whole run.
-    pub ms_u: f64,
+    /// Variance of each `y_i` over the window.
+    pub var: Vec<f64>,
+    /// Mean square of each `y_i` over the whole run.
+    pub ms: Vec<f64>,
+    /// Mean square of each `u_i` over the whole run.
+    pub ms_u: Vec<f64>,
     pub safeguards: Safeguards,
     /// The run diverged (`|y|` beyond [`crate::adaptive::DIVERGED`]) at this sample;
     /// `var`, `ms` and `ms_u` are then `+inf`.
     pub diverged_at: Option<u64>,
 }
 
-/// One Monte Carlo study: what every seed's run shares — the plant, the configuration,
-/// the run's length, the noise standard deviation, the set point and load disturbance
+impl SeedResult {
+    /// The summary of a finished run (`+inf` where it diverged).
+    pub(crate) fn of(r: &adaptive::SimResult) -> Self {
+        if r.diverged_at.is_some() {
+            let inf = vec![f64::INFINITY; r.p];
+            return SeedResult { var: inf.clone(), ms: inf.clone(), ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at };
+        }
+        SeedResult { var: r.stats.var(), ms: r.stats.ms(), ms_u: r.stats.ms_u(), safeguards: r.safeguards, diverged_at: None }
+    }
+}
+
+/// One Monte Carlo study: what every seed's run shares — the plant (any `p`), the
+/// configuration, the run's length, the noise factor `L` (`Σe = L Lᵀ`, row-major
+/// `p × p`; `[σ]` for one channel), the set point and load disturbance
 /// ([`Exogenous`], `docs/tracking.md`) and the variance window. The run of seed `s` is
 /// this one with the plant noise and the probing input seeded by `s`.
 #[derive(Clone, Copy, Debug)]
@@ -40,8 +52,8 @@ pub struct Runs<'a> {
     pub plant: &'a PlantSpec,
     pub cfg: &'a Config,
     pub n_samples: usize,
-    /// Standard deviation of the plant noise.
-    pub sigma: f64,
+    /// Lower triangular factor of the noise covariance.
+    pub noise_factor: &'a [f64],
     pub exo: Exogenous<'a>,
     /// 1-based inclusive sample range of the variance.
     pub window: (usize, usize),
@@ -49,13 +61,18 @@ pub struct Runs<'a> {
 
 impl<'a> Runs<'a> {
     /// The runs of the paper's regulator (no set point, no load).
-    pub fn new(plant: &'a PlantSpec, cfg: &'a Config, n_samples: usize, sigma: f64, window: (usize, usize)) -> Self {
-        Runs { plant, cfg, n_samples, sigma, exo: Exogenous::NONE, window }
+    pub fn new(plant: &'a PlantSpec, cfg: &'a Config, n_samples: usize, noise_factor: &'a [f64], window: (usize, usize)) -> Self {
+        Runs { plant, cfg, n_samples, noise_factor, exo: Exogenous::NONE, window }
     }
 
     /// The same runs with the set point and load disturbance `exo` in every one.
     pub fn with_exogenous(self, exo: Exogenous<'a>) -> Self {
         Runs { exo, ..self }
+    }
+
+    /// The run of seed `seed`.
+    fn run(&self, seed: u64) -> Run<'a> {
+        Run::seeded(self.n_samples, seed, self.noise_factor).window(self.window).exogenous(self.exo)
     }
 }
 
@@ -69,9 +86,10 @@ pub fn check(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>) -> Result<(
             "monte_carlo runs the sampled designs; use the hybrid simulation (simulate(..., continuous_impl='hybrid')) per seed".into(),
         ));
     }
+    check_channels(runs.plant.p(), cfg)?;
+    Runner::new(cfg, &runs.run(0))?;
     Controller::new(cfg.clone(), 0)?;
-    SimLoop::new(cfg, runs.n_samples, Noise::Seeded { seed: 0, sigma: runs.sigma }, runs.window, RecordSpec { trajectories: false, decimate: 1 })?;
-    runs.exo.check(runs.n_samples)
+    Ok(())
 }
 
 /// Run `seeds` in parallel on `threads` threads (`None`: all cores). The configuration
@@ -97,15 +115,15 @@ pub fn monte_carlo_lanes(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>,
 
 fn run_engine(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool, lanes: Lanes) -> Result<Vec<SeedResult>> {
     check(runs, seeds, threads)?;
-    let exo = runs.exo;
-    let plain = exo.reference.is_zero() && exo.load.is_zero();
-    let width = if plain { lane_width(runs.cfg, lanes) } else { 1 };
+    let lanes_apply = runs.exo.is_none() && crate::lanes::supported_plant(runs.plant);
+    let width = if lanes_apply { lane_width(runs.cfg, lanes) } else { 1 };
     if width == 1 {
         return run_seeds(seeds, threads, |s: &u64| run_scalar(runs, *s, cancel));
     }
     let regulator = runs.with_exogenous(Exogenous::NONE);
     let scalar = |seed: u64| run_scalar(&regulator, seed, cancel);
-    let Runs { plant, cfg, n_samples, sigma, window, .. } = *runs;
+    let Runs { plant, cfg, n_samples, noise_factor, window, .. } = *runs;
+    let sigma = noise_factor[0]; // the lanes run one channel (crate::lanes::supported)
     let blocks: Result<Vec<Vec<SeedResult>>> = pool(threads)?.install(|| {
         seeds
             .par_chunks(width)
@@ -125,10 +143,8 @@ pub fn lane_width(cfg: &Config, lanes: Lanes) -> usize {
     }
 }
 
-/// One seed on the scalar engine.
+/// One seed on the scalar engine, the loop compiled for the plant's own type.
 pub(crate) fn run_scalar(runs: &Runs<'_>, seed: u64, cancel: &AtomicBool) -> Result<SeedResult> {
-    let Runs { plant, cfg, n_samples, sigma, exo, window } = *runs;
-    let mut p = plant.clone();
     let mut check = || {
         if cancel.load(Ordering::Relaxed) {
             Err(Error::Interrupted)
@@ -136,31 +152,12 @@ pub(crate) fn run_scalar(runs: &Runs<'_>, seed: u64, cancel: &AtomicBool) -> Res
             Ok(())
         }
     };
-    let r = simulate_with(
-        &mut p,
-        cfg,
-        n_samples,
-        Noise::Seeded { seed, sigma },
-        exo,
-        window,
-        RecordSpec { trajectories: false, decimate: 1 },
-        seed,
-        &mut check,
-    )?;
+    let run = runs.run(seed);
+    let r = with_plant!(runs.plant, |plant| adaptive::simulate(&mut plant, runs.cfg, &run, &mut check))?;
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Interrupted);
     }
-    if r.diverged_at.is_some() {
-        let inf = f64::INFINITY;
-        return Ok(SeedResult { var: inf, ms: inf, ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at });
-    }
-    Ok(SeedResult {
-        var: r.stats.var(),
-        ms: r.stats.ms(),
-        ms_u: r.stats.ms_u(),
-        safeguards: r.safeguards,
-        diverged_at: None,
-    })
+    Ok(SeedResult::of(&r))
 }
 
 /// The seeds are not empty and `threads` (if given) is between 1 and [`MAX_THREADS`].
@@ -188,7 +185,7 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
 }
 
 /// `run` for every seed on a pool of `threads` threads (`None`: all cores), results in
-/// the order of the seeds (also used by the multivariable loop's Monte Carlo).
+/// the order of the seeds.
 pub(crate) fn run_seeds<T, F>(seeds: &[u64], threads: Option<usize>, run: F) -> Result<Vec<T>>
 where
     T: Send,

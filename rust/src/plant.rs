@@ -1,5 +1,6 @@
-//! Plants that the adaptive loop drives: the discrete [`ArmaxPlant`] and
-//! [`StateSpacePlant`] (sampled loop, [`crate::adaptive::simulate`]) and the
+//! Plants that the adaptive loop drives: the discrete single-channel [`ArmaxPlant`]
+//! and [`StateSpacePlant`], their `p × p` counterparts [`MimoArmaxPlant`] and
+//! [`MimoStateSpacePlant`] (sampled loop, [`crate::adaptive::simulate`]), and the
 //! [`ContinuousPlant`] of the hybrid simulation ([`crate::adaptive::simulate_hybrid`]).
 //!
 //! The plants take the noise sample `e[t]` from outside (a seeded [`Rng`] or a
@@ -9,15 +10,21 @@
 
 use nalgebra::{DMatrix, DVector};
 
+pub use crate::mimo::model::{MimoArmaxPlant, MimoStateSpacePlant};
 use crate::{Error, Result};
 
-/// Anything the loop can drive: one output per sample from the past inputs and
-/// the current noise sample.
+/// Anything the loop can drive: `p` outputs per sample from the past inputs and the
+/// current noise vector (`p` inputs = `p` outputs; `p = 1` for the single-channel
+/// plants, whose [`Plant::p`] is the constant 1, so that the loop generic in the plant
+/// is compiled for one channel).
 pub trait Plant: Send {
-    /// Output `y[t]`, given the noise `e[t]`; the inputs up to `u[t-1]` were pushed before.
-    fn output(&mut self, e: f64) -> f64;
-    /// Record the input `u[t]` applied after `y[t]` was measured.
-    fn push_input(&mut self, u: f64);
+    /// The number of channels `p`.
+    fn p(&self) -> usize;
+    /// Output `y[t]` (length `p`), given the noise `e[t]` (length `p`); the inputs up to
+    /// `u[t-1]` were pushed before.
+    fn output(&mut self, e: &[f64], y: &mut [f64]);
+    /// Record the input `u[t]` (length `p`) applied after `y[t]` was measured.
+    fn push_input(&mut self, u: &[f64]);
 }
 
 fn check_finite(name: &str, v: &[f64]) -> Result<()> {
@@ -97,9 +104,10 @@ impl ArmaxPlant {
     }
 }
 
-impl Plant for ArmaxPlant {
+impl ArmaxPlant {
+    /// Output `y[t]`, given the noise `e[t]`; the inputs up to `u[t-1]` were pushed before.
     #[inline]
-    fn output(&mut self, e: f64) -> f64 {
+    pub fn output1(&mut self, e: f64) -> f64 {
         // eq. (37) solved for y[t]
         let mut y = e;
         for (ai, yi) in self.a.iter().zip(&self.ys) {
@@ -116,11 +124,34 @@ impl Plant for ArmaxPlant {
         y
     }
 
+    /// Record the input `u[t]` applied after `y[t]` was measured.
     #[inline]
-    fn push_input(&mut self, u: f64) {
+    pub fn push_input1(&mut self, u: f64) {
         push_front(&mut self.us, u);
     }
 }
+
+/// The single-channel plants as `p = 1` plants of the loop.
+macro_rules! one_channel {
+    ($t:ty) => {
+        impl Plant for $t {
+            #[inline(always)]
+            fn p(&self) -> usize {
+                1
+            }
+            #[inline(always)]
+            fn output(&mut self, e: &[f64], y: &mut [f64]) {
+                y[0] = self.output1(e[0]);
+            }
+            #[inline(always)]
+            fn push_input(&mut self, u: &[f64]) {
+                self.push_input1(u[0]);
+            }
+        }
+    };
+}
+one_channel!(ArmaxPlant);
+one_channel!(StateSpacePlant);
 
 /// Discrete state-space plant in innovation-like form,
 /// `x[t+1] = F x[t] + G u[t] + K e[t]`, `y[t] = H x[t] + e[t]` (SISO), e.g. the
@@ -177,15 +208,17 @@ impl StateSpacePlant {
     }
 }
 
-impl Plant for StateSpacePlant {
+impl StateSpacePlant {
+    /// Output `y[t]`, given the noise `e[t]`; the input up to `u[t-1]` was pushed before.
     #[inline]
-    fn output(&mut self, e: f64) -> f64 {
+    pub fn output1(&mut self, e: f64) -> f64 {
         self.e_prev = e;
         self.h.iter().zip(&self.x).map(|(h, x)| h * x).sum::<f64>() + e
     }
 
+    /// Record the input `u[t]` applied after `y[t]` was measured.
     #[inline]
-    fn push_input(&mut self, u: f64) {
+    pub fn push_input1(&mut self, u: f64) {
         let n = self.n;
         for i in 0..n {
             let row = &self.f[i * n..(i + 1) * n];
@@ -256,8 +289,8 @@ mod tests {
         let u: Vec<f64> = (0..50).map(|t| ((t * 104729) % 11) as f64 / 11.0 - 0.5).collect();
         let mut y = vec![0.0; 50];
         for t in 0..50 {
-            y[t] = p.output(e[t]);
-            p.push_input(u[t]);
+            y[t] = p.output1(e[t]);
+            p.push_input1(u[t]);
         }
         let at = |v: &Vec<f64>, i: isize| if i < 0 { 0.0 } else { v[i as usize] };
         for t in 0..50isize {
@@ -280,10 +313,10 @@ mod tests {
         for t in 0..100 {
             let e = ((t * 31) % 17) as f64 / 17.0 - 0.5;
             let u = ((t * 13) % 7) as f64 / 7.0 - 0.5;
-            let (y1, y2) = (ss.output(e), ar.output(e));
+            let (y1, y2) = (ss.output1(e), ar.output1(e));
             assert!((y1 - y2).abs() < 1e-12, "t={t}: {y1} vs {y2}");
-            ss.push_input(u);
-            ar.push_input(u);
+            ss.push_input1(u);
+            ar.push_input1(u);
         }
     }
 
@@ -297,26 +330,73 @@ mod tests {
     }
 }
 
-/// A plant description that can be cloned fresh for every run (Monte Carlo).
+/// A plant description that can be cloned fresh for every run (Monte Carlo), of any
+/// number of channels.
 #[derive(Clone, Debug)]
 pub enum PlantSpec {
     Armax(ArmaxPlant),
     StateSpace(StateSpacePlant),
+    MimoArmax(MimoArmaxPlant),
+    MimoStateSpace(MimoStateSpacePlant),
 }
 
-impl Plant for PlantSpec {
-    #[inline]
-    fn output(&mut self, e: f64) -> f64 {
+impl PlantSpec {
+    /// The number of channels `p`.
+    pub fn p(&self) -> usize {
         match self {
-            PlantSpec::Armax(p) => p.output(e),
-            PlantSpec::StateSpace(p) => p.output(e),
-        }
-    }
-    #[inline]
-    fn push_input(&mut self, u: f64) {
-        match self {
-            PlantSpec::Armax(p) => p.push_input(u),
-            PlantSpec::StateSpace(p) => p.push_input(u),
+            PlantSpec::Armax(_) | PlantSpec::StateSpace(_) => 1,
+            PlantSpec::MimoArmax(q) => q.p(),
+            PlantSpec::MimoStateSpace(q) => q.p(),
         }
     }
 }
+
+/// Dispatch per sample; the runs of the package bind the plant's own type instead
+/// (`with_plant!`, each kind of plant its own loop).
+impl Plant for PlantSpec {
+    fn p(&self) -> usize {
+        PlantSpec::p(self)
+    }
+    fn output(&mut self, e: &[f64], y: &mut [f64]) {
+        match self {
+            PlantSpec::Armax(q) => q.output(e, y),
+            PlantSpec::StateSpace(q) => q.output(e, y),
+            PlantSpec::MimoArmax(q) => q.output(e, y),
+            PlantSpec::MimoStateSpace(q) => q.output(e, y),
+        }
+    }
+    fn push_input(&mut self, u: &[f64]) {
+        match self {
+            PlantSpec::Armax(q) => q.push_input(u),
+            PlantSpec::StateSpace(q) => q.push_input(u),
+            PlantSpec::MimoArmax(q) => q.push_input(u),
+            PlantSpec::MimoStateSpace(q) => q.push_input(u),
+        }
+    }
+}
+
+/// `$body` with `$plant` bound to a fresh copy of the plant of `$spec`, as its own
+/// type: the loop compiled for each kind of plant (for one channel, at `p = 1`).
+macro_rules! with_plant {
+    ($spec:expr, |$plant:ident| $body:expr) => {
+        match $spec {
+            $crate::plant::PlantSpec::Armax(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+            $crate::plant::PlantSpec::StateSpace(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+            $crate::plant::PlantSpec::MimoArmax(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+            $crate::plant::PlantSpec::MimoStateSpace(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_plant;

@@ -88,8 +88,9 @@
 //!   [`Safeguards`], [`saturate`]; its stored state
 //!   ([`crate::state::Stateful`]: `state`, `set_state`, `to_state`, `restore_state`) in
 //!   `controller/state.rs`;
-//! - `simulate`: [`simulate()`], [`simulate_with`] (set point and load,
-//!   [`Exogenous`]), [`simulate_hybrid`] and their statistics.
+//! - `simulate`: [`simulate()`] (any plant of any `p`, with a set point and load,
+//!   [`Exogenous`]), [`simulate_hybrid`] and their statistics per channel; a run is
+//!   described by one [`Run`].
 
 
 pub mod config;
@@ -101,10 +102,8 @@ mod simulate;
 
 pub use config::{Config, ContinuousImpl, ControlLaw, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
-pub use simulate::{
-    simulate, simulate_hybrid, simulate_with, Exogenous, Noise, RecordSpec, Signal, SimResult, Stats, DIVERGED,
-};
-pub(crate) use simulate::{check_run, check_signal_values, record_too_big, SimLoop};
+pub use simulate::{simulate, simulate_hybrid, Exogenous, Noise, RecordSpec, Run, Signal, SimResult, Stats, DIVERGED};
+pub(crate) use simulate::{check_channels, Runner};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
 pub(crate) use design::{by_order, single::lq_row, Warm};
 

@@ -1,117 +1,153 @@
-//! Closed-loop runs: [`simulate`] (the loop at the sampling rate, any [`Plant`]) and
-//! [`simulate_hybrid`] (the continuous formulation with plant and compensator in
-//! continuous time), with streaming statistics and optional recording.
+//! Closed-loop runs of any number of channels: [`simulate`] (the loop at the sampling
+//! rate, any [`Plant`]) and [`simulate_hybrid`] (the continuous formulation with plant
+//! and compensator in continuous time), with streaming statistics per channel and
+//! optional recording.
+//!
+//! The noise of seed `s` is `e[t] = L w[t]` with `w[t]` the next `p` standard normals
+//! of [`Rng::new(s)`](Rng::new) and `Σe = L Lᵀ` (`L` lower triangular); for one
+//! channel `L = [σ]` and `e[t] = σ w[t]`.
 
 use nalgebra::DVector;
 
 use super::config::{Config, ContinuousImpl, Formulation};
 use super::controller::{saturate, Controller, Safeguards};
+use crate::mimo::model::{lower_times, MAX_CHANNELS};
 use crate::plant::{ContinuousPlant, Plant};
 use crate::rng::Rng;
 use crate::{Error, Result};
 
-/// Streaming statistics of a run: variance of `y` over a window of samples
-/// (Welford) and mean squares over the whole run. With a set point they are those of
-/// the tracking error `y - r`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Streaming statistics of a run, per channel: the variance of each `y_i` over a
+/// window of samples (Welford) and the mean squares of `y_i`, `u_i` over the whole
+/// run. With a set point they are those of the tracking error `y - r`.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stats {
+    p: usize,
     pub n: u64,
     pub window_n: u64,
-    pub window_mean: f64,
-    window_m2: f64,
-    pub sum_y2: f64,
-    pub sum_u2: f64,
+    window_mean: [f64; MAX_CHANNELS],
+    window_m2: [f64; MAX_CHANNELS],
+    sum_y2: [f64; MAX_CHANNELS],
+    sum_u2: [f64; MAX_CHANNELS],
 }
 
 impl Stats {
-    #[inline]
-    fn push(&mut self, y: f64, u: f64, in_window: bool) {
+    /// No samples yet, `p` channels.
+    pub fn new(p: usize) -> Self {
+        let z = [0.0; MAX_CHANNELS];
+        Stats { p, n: 0, window_n: 0, window_mean: z, window_m2: z, sum_y2: z, sum_u2: z }
+    }
+
+    /// One sample: `y` (or the tracking error) and `u`, `p` values each.
+    #[inline(always)]
+    fn push(&mut self, y: &[f64], u: &[f64], in_window: bool) {
         self.n += 1;
-        self.sum_y2 += y * y;
-        self.sum_u2 += u * u;
+        for (i, (yi, ui)) in y.iter().zip(u).enumerate() {
+            self.sum_y2[i] += yi * yi;
+            self.sum_u2[i] += ui * ui;
+        }
         if in_window {
             self.window_n += 1;
-            let d = y - self.window_mean;
-            self.window_mean += d / self.window_n as f64;
-            self.window_m2 += d * (y - self.window_mean);
+            let k = self.window_n as f64;
+            for (i, yi) in y.iter().enumerate() {
+                let d = yi - self.window_mean[i];
+                self.window_mean[i] += d / k;
+                self.window_m2[i] += d * (yi - self.window_mean[i]);
+            }
         }
     }
-    /// Variance of `y` over the window (divides by the number of samples; NaN if empty).
-    pub fn var(&self) -> f64 {
-        if self.window_n == 0 {
-            f64::NAN
-        } else {
-            self.window_m2 / self.window_n as f64
-        }
+
+    /// The number of channels.
+    pub fn p(&self) -> usize {
+        self.p
     }
-    /// Mean square of `y` over the whole run.
-    pub fn ms(&self) -> f64 {
-        self.sum_y2 / self.n as f64
+
+    /// Mean of each `y_i` over the window.
+    pub fn window_mean(&self) -> &[f64] {
+        &self.window_mean[..self.p]
     }
-    /// Mean square of `u` over the whole run.
-    pub fn ms_u(&self) -> f64 {
-        self.sum_u2 / self.n as f64
+
+    /// Variance of each `y_i` over the window (divides by the number of samples; NaN if
+    /// the window is empty).
+    pub fn var(&self) -> Vec<f64> {
+        let n = self.window_n;
+        self.window_m2[..self.p].iter().map(|m| if n == 0 { f64::NAN } else { m / n as f64 }).collect()
+    }
+
+    /// Mean square of each `y_i` over the whole run.
+    pub fn ms(&self) -> Vec<f64> {
+        self.sum_y2[..self.p].iter().map(|s| s / self.n as f64).collect()
+    }
+
+    /// Mean square of each `u_i` over the whole run.
+    pub fn ms_u(&self) -> Vec<f64> {
+        self.sum_u2[..self.p].iter().map(|s| s / self.n as f64).collect()
     }
 }
 
 /// Where the plant's noise comes from.
 #[derive(Clone, Copy, Debug)]
 pub enum Noise<'a> {
-    /// `e[t] = σ · N(0, 1)` from [`Rng::new(seed)`](Rng::new).
-    Seeded { seed: u64, sigma: f64 },
-    /// `e[t]` given sample by sample (length `N`).
+    /// `e[t] = L w[t]`, `w[t]` the next `p` normals of [`Rng::new(seed)`](Rng::new);
+    /// `factor` is `L`, row-major `p × p`, lower triangular (`[σ]` for one channel;
+    /// [`crate::mimo::model::noise_factor`] from a covariance).
+    Seeded { seed: u64, factor: &'a [f64] },
+    /// `e[t]` given sample by sample, row-major `N × p`.
     Given(&'a [f64]),
 }
 
-/// A signal of a run besides the noise: the set point `r[t]` or the load disturbance.
+/// A signal of a run besides the noise, `p` values per sample: the set point `r[t]` or
+/// the load disturbance.
 #[derive(Clone, Copy, Debug, Default)]
 pub enum Signal<'a> {
     /// Zero throughout (the paper's regulator, no disturbance).
     #[default]
     Zero,
-    /// The same value at every sample.
-    Constant(f64),
-    /// Sample by sample (length `N`).
+    /// The same `p` values at every sample.
+    Constant(&'a [f64]),
+    /// Sample by sample, row-major `N × p`.
     Given(&'a [f64]),
 }
 
-impl Signal<'_> {
+/// The zeros [`Signal::Zero`] reads.
+static ZEROS: [f64; MAX_CHANNELS] = [0.0; MAX_CHANNELS];
+
+impl<'a> Signal<'a> {
+    /// The `p` values at the 0-based sample `k`.
     #[inline(always)]
-    fn at(&self, k: usize) -> f64 {
-        match self {
-            Signal::Zero => 0.0,
-            Signal::Constant(v) => *v,
-            Signal::Given(v) => v[k],
+    fn at(&self, k: usize, p: usize) -> &'a [f64] {
+        match *self {
+            Signal::Zero => &ZEROS[..p],
+            Signal::Constant(v) => v,
+            Signal::Given(v) => &v[k * p..(k + 1) * p],
         }
     }
 
-    /// Zero throughout (a zero constant included).
+    /// Zero throughout (zero constants included).
     pub fn is_zero(&self) -> bool {
         match self {
             Signal::Zero => true,
-            Signal::Constant(v) => *v == 0.0,
+            Signal::Constant(v) => v.iter().all(|x| *x == 0.0),
             Signal::Given(_) => false,
         }
     }
 
-    fn check(&self, name: &str, n: usize) -> Result<()> {
-        match self {
-            Signal::Zero => Ok(()),
-            Signal::Constant(v) => check_signal_values(name, std::slice::from_ref(v)),
-            Signal::Given(v) => {
-                if v.len() != n {
-                    return Err(Error::Shape(format!("{name} has {} samples, N = {n}", v.len())));
-                }
-                check_signal_values(name, v)
-            }
+    fn check(&self, name: &str, n: usize, p: usize) -> Result<()> {
+        let (v, len, what) = match *self {
+            Signal::Zero => return Ok(()),
+            Signal::Constant(v) => (v, p, format!("p = {p} values")),
+            Signal::Given(v) => (v, n.saturating_mul(p), format!("N × p = {n} × {p} values")),
+        };
+        if v.len() != len {
+            return Err(Error::Shape(format!("{name} has {} values, expected {what}", v.len())));
         }
+        check_signal_values(name, v)
     }
 }
 
 /// The values of a set point or load (any number of channels): finite, and within the
 /// divergence bound — a set point beyond it could only be tracked by a diverged loop,
 /// and the squares of its tracking error leave float64.
-pub(crate) fn check_signal_values(name: &str, v: &[f64]) -> Result<()> {
+fn check_signal_values(name: &str, v: &[f64]) -> Result<()> {
     if !v.iter().all(|x| x.is_finite()) {
         return Err(Error::NonFinite(format!("{name} contains NaN or infinity")));
     }
@@ -138,10 +174,15 @@ impl Exogenous<'_> {
     /// No set point, no disturbance: the paper's regulator.
     pub const NONE: Exogenous<'static> = Exogenous { reference: Signal::Zero, load: Signal::Zero };
 
-    /// The signals fit a run of `n` samples and are finite.
-    pub fn check(&self, n: usize) -> Result<()> {
-        self.reference.check("the reference r", n)?;
-        self.load.check("the load disturbance", n)
+    /// The signals fit a run of `n` samples of `p` channels and are finite.
+    pub fn check(&self, n: usize, p: usize) -> Result<()> {
+        self.reference.check("the reference r", n, p)?;
+        self.load.check("the load disturbance", n, p)
+    }
+
+    /// Neither a set point nor a load.
+    pub fn is_none(&self) -> bool {
+        self.reference.is_zero() && self.load.is_zero()
     }
 }
 
@@ -153,9 +194,61 @@ pub struct RecordSpec {
     pub decimate: usize,
 }
 
-/// Output of [`simulate`].
-#[derive(Clone, Debug, Default)]
+impl RecordSpec {
+    /// Statistics only: constant memory.
+    pub const NONE: RecordSpec = RecordSpec { trajectories: false, decimate: 1 };
+}
+
+/// One closed-loop run, besides the plant and the configuration: its length, noise,
+/// set point and load, variance window, recording and the seed of the warm-up probing.
+#[derive(Clone, Copy, Debug)]
+pub struct Run<'a> {
+    pub n_samples: usize,
+    pub noise: Noise<'a>,
+    pub exo: Exogenous<'a>,
+    /// 1-based inclusive sample range of the variance.
+    pub window: (usize, usize),
+    pub record: RecordSpec,
+    /// Seed of the warm-up probing input.
+    pub probe_seed: u64,
+}
+
+impl<'a> Run<'a> {
+    /// `n_samples` samples of the paper's regulator: noise seeded by `seed` with factor
+    /// `factor` (`[σ]` for one channel), probing seeded by `seed` too, the variance over
+    /// the last two thirds (`(N/3 + 1, N)`), statistics only.
+    pub fn seeded(n_samples: usize, seed: u64, factor: &'a [f64]) -> Self {
+        Run {
+            n_samples,
+            noise: Noise::Seeded { seed, factor },
+            exo: Exogenous::NONE,
+            window: (n_samples / 3 + 1, n_samples),
+            record: RecordSpec::NONE,
+            probe_seed: seed,
+        }
+    }
+
+    /// The same run with the variance over `window`.
+    pub fn window(self, window: (usize, usize)) -> Self {
+        Run { window, ..self }
+    }
+
+    /// The same run recording every `decimate`-th sample.
+    pub fn recording(self, decimate: usize) -> Self {
+        Run { record: RecordSpec { trajectories: true, decimate }, ..self }
+    }
+
+    /// The same run with the set point and load `exo`.
+    pub fn exogenous(self, exo: Exogenous<'a>) -> Self {
+        Run { exo, ..self }
+    }
+}
+
+/// Output of [`simulate`]: statistics per channel and, if asked, trajectories
+/// (`y`, `u` row-major `K × p`, `θ̂` `K × n_params`).
+#[derive(Clone, Debug)]
 pub struct SimResult {
+    pub p: usize,
     pub stats: Stats,
     pub safeguards: Safeguards,
     /// Recorded samples (1-based `t` of each) and their `y`, `u`, `θ̂` (row-major).
@@ -164,6 +257,7 @@ pub struct SimResult {
     pub u: Vec<f64>,
     pub theta: Vec<f64>,
     pub final_theta: Vec<f64>,
+    /// `Kc` (`p × n`) and `Kf` (`n × p`), row-major.
     pub control_gain: Vec<f64>,
     pub filter_gain: Vec<f64>,
     /// The sample at which the loop diverged (`|y| > DIVERGED` or not finite); the run
@@ -176,120 +270,144 @@ pub struct SimResult {
 /// beyond `1e154` would make the mean square of `u` infinite).
 pub const DIVERGED: f64 = 1e100;
 
-/// The run's arguments: `N ≥ 1`, `1 ≤ start ≤ end ≤ N`, `decimate ≥ 1` (also the
-/// multivariable loop's, [`crate::mimo::simulate()`]).
-pub(crate) fn check_run(n_samples: usize, window: (usize, usize), record: RecordSpec) -> Result<()> {
-    if n_samples == 0 {
-        return Err(Error::InvalidValue("N must be at least 1".into()));
-    }
-    if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
-        return Err(Error::InvalidValue(format!(
-            "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
-            window.0, window.1, n_samples
-        )));
-    }
-    if record.decimate == 0 {
-        return Err(Error::InvalidValue("decimate must be at least 1".into()));
-    }
-    Ok(())
-}
-
 /// The error of a recording of `cap` samples of `what` that does not fit in memory.
-pub(crate) fn record_too_big(cap: usize, what: &str) -> Error {
+fn record_too_big(cap: usize, what: &str) -> Error {
     Error::InvalidValue(format!(
         "recording {cap} samples of {what} does not fit in memory: use trajectories=False \
          (statistics are streamed) or a larger decimate"
     ))
 }
 
-/// Noise source, statistics and recording shared by [`simulate`] and [`simulate_hybrid`].
-pub(crate) struct SimLoop<'a> {
+/// Noise source, statistics and recording of a run of `p` channels, shared by
+/// [`simulate`] and [`simulate_hybrid`].
+pub(crate) struct Runner<'a> {
+    p: usize,
     rng: Option<Rng>,
-    sigma: f64,
+    factor: &'a [f64],
     given: Option<&'a [f64]>,
     window: (usize, usize),
     record: RecordSpec,
     res: SimResult,
 }
 
-impl<'a> SimLoop<'a> {
-    /// Checks the run's arguments (`N ≥ 1`, the window, `decimate`, the noise) and
+impl<'a> Runner<'a> {
+    /// Checks the run's arguments for the configuration's `p` channels (`N ≥ 1`,
+    /// `1 ≤ start ≤ end ≤ N`, `decimate ≥ 1`, the noise, the set point and load) and
     /// reserves the recording.
-    pub(crate) fn new(
-        cfg: &Config,
-        n_samples: usize,
-        noise: Noise<'a>,
-        window: (usize, usize),
-        record: RecordSpec,
-    ) -> Result<Self> {
-        check_run(n_samples, window, record)?;
-        if cfg.p != 1 {
+    pub(crate) fn new(cfg: &Config, run: &Run<'a>) -> Result<Self> {
+        let (p, n_samples, window, record) = (cfg.p, run.n_samples, run.window, run.record);
+        if n_samples == 0 {
+            return Err(Error::InvalidValue("N must be at least 1".into()));
+        }
+        if window.0 < 1 || window.0 > window.1 || window.1 > n_samples {
             return Err(Error::InvalidValue(format!(
-                "this simulation runs a single-channel plant; the configuration has p = {} channels",
-                cfg.p
+                "window ({}, {}) must satisfy 1 <= start <= end <= N = {}",
+                window.0, window.1, n_samples
             )));
         }
-        let (rng, sigma, given) = match noise {
-            Noise::Seeded { seed, sigma } => {
-                if !(sigma.is_finite() && sigma >= 0.0) {
-                    return Err(Error::InvalidValue(format!("noise standard deviation must be >= 0, got {sigma}")));
+        if record.decimate == 0 {
+            return Err(Error::InvalidValue("decimate must be at least 1".into()));
+        }
+        let (rng, factor, given) = match run.noise {
+            Noise::Seeded { seed, factor } => {
+                if factor.len() != p * p {
+                    return Err(Error::Shape(format!(
+                        "the noise factor must be {p}×{p}, got {} numbers",
+                        factor.len()
+                    )));
                 }
-                (Some(Rng::new(seed)), sigma, None)
+                if factor.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite("the noise factor contains NaN or infinity".into()));
+                }
+                if p == 1 && factor[0] < 0.0 {
+                    return Err(Error::InvalidValue(format!(
+                        "noise standard deviation must be >= 0, got {}",
+                        factor[0]
+                    )));
+                }
+                (Some(Rng::new(seed)), factor, None)
             }
             Noise::Given(e) => {
-                if e.len() != n_samples {
-                    return Err(Error::Shape(format!("noise has {} samples, N = {}", e.len(), n_samples)));
+                if Some(e.len()) != n_samples.checked_mul(p) {
+                    return Err(Error::Shape(if p == 1 {
+                        format!("noise has {} samples, N = {n_samples}", e.len())
+                    } else {
+                        format!("noise has {} numbers, N × p = {n_samples} × {p}", e.len())
+                    }));
                 }
                 if e.iter().any(|v| !v.is_finite()) {
                     return Err(Error::NonFinite("noise contains NaN or infinity".into()));
                 }
-                (None, 0.0, Some(e))
+                (None, &[][..], Some(e))
             }
         };
-        let mut res = SimResult::default();
+        run.exo.check(n_samples, p)?;
+        let mut res = SimResult {
+            p,
+            stats: Stats::new(p),
+            safeguards: Safeguards::default(),
+            t: Vec::new(),
+            y: Vec::new(),
+            u: Vec::new(),
+            theta: Vec::new(),
+            final_theta: Vec::new(),
+            control_gain: Vec::new(),
+            filter_gain: Vec::new(),
+            diverged_at: None,
+        };
         if record.trajectories {
             // checked: N = 2⁶⁴ − 1 must not wrap to an empty reservation
             let cap = (n_samples / record.decimate).saturating_add(1);
             let too_big = |what: &str| record_too_big(cap, what);
+            let cp = cap.checked_mul(p).ok_or_else(|| too_big("y"))?;
             res.t.try_reserve_exact(cap).map_err(|_| too_big("t"))?;
-            res.y.try_reserve_exact(cap).map_err(|_| too_big("y"))?;
-            res.u.try_reserve_exact(cap).map_err(|_| too_big("u"))?;
+            res.y.try_reserve_exact(cp).map_err(|_| too_big("y"))?;
+            res.u.try_reserve_exact(cp).map_err(|_| too_big("u"))?;
             let n_theta = cap.checked_mul(cfg.n_params()).ok_or_else(|| too_big("theta"))?;
             res.theta.try_reserve_exact(n_theta).map_err(|_| too_big("theta"))?;
         }
-        Ok(SimLoop { rng, sigma, given, window, record, res })
+        Ok(Runner { p, rng, factor, given, window, record, res })
     }
 
-    #[inline]
-    fn noise(&mut self, k: usize) -> f64 {
+    /// The noise `e[k]` (`p` values).
+    #[inline(always)]
+    fn noise(&mut self, k: usize, e: &mut [f64]) {
+        let p = e.len();
         match (&mut self.rng, self.given) {
-            (Some(r), _) => self.sigma * r.normal(),
-            (None, Some(g)) => g[k],
-            _ => 0.0,
+            (Some(r), _) => {
+                let mut w = [0.0; MAX_CHANNELS];
+                for wi in w[..p].iter_mut() {
+                    *wi = r.normal();
+                }
+                lower_times(self.factor, &w[..p], e);
+            }
+            (None, Some(g)) => e.copy_from_slice(&g[k * p..(k + 1) * p]),
+            _ => e.fill(0.0),
         }
     }
 
-    /// Record sample `k`; `false` (and nothing recorded) when `y` diverged. The
-    /// statistics take `err = y - r` (`y` without a set point).
-    #[inline]
-    fn push(&mut self, k: usize, y: f64, err: f64, u: f64, theta: &[f64]) -> bool {
+    /// Record sample `k`; `false` (and nothing recorded) when `y` or `u` diverged. The
+    /// statistics take `err` (`y`, or `y - r` towards a set point).
+    #[inline(always)]
+    fn push(&mut self, k: usize, y: &[f64], err: &[f64], u: &[f64], theta: &[f64]) -> bool {
         let t = k + 1;
         // |u| too: u² of a control beyond 1e154 would make ms_u infinite
-        if !(y.abs() <= DIVERGED && u.abs() <= DIVERGED) {
+        if !(y.iter().all(|v| v.abs() <= DIVERGED) && u.iter().all(|v| v.abs() <= DIVERGED)) {
             self.res.diverged_at = Some(t as u64);
             return false;
         }
         self.res.stats.push(err, u, t >= self.window.0 && t <= self.window.1);
         if self.record.trajectories && k.is_multiple_of(self.record.decimate) {
             self.res.t.push(t as u64);
-            self.res.y.push(y);
-            self.res.u.push(u);
+            self.res.y.extend_from_slice(y);
+            self.res.u.extend_from_slice(u);
             self.res.theta.extend_from_slice(theta);
         }
         true
     }
 
     fn finish(mut self, ctl: &Controller) -> SimResult {
+        debug_assert_eq!(self.p, ctl.p());
         self.res.safeguards = ctl.safeguards;
         self.res.final_theta = ctl.theta().to_vec();
         self.res.control_gain = ctl.control_gain();
@@ -298,101 +416,78 @@ impl<'a> SimLoop<'a> {
     }
 }
 
-/// Run the closed loop for `n_samples` samples, `t = 1..=N`; the variance window is
-/// `window = (t0, t1)`, 1-based inclusive. `check` is called every 65 536 samples and
-/// may stop the run by returning an error (Ctrl-C). The continuous formulation's
-/// [`ContinuousImpl::Hybrid`] runs through [`simulate_hybrid`] instead.
-#[allow(clippy::too_many_arguments)]
+/// The plant has the configuration's number of channels.
+pub(crate) fn check_channels(plant_p: usize, cfg: &Config) -> Result<()> {
+    if plant_p != cfg.p {
+        return Err(Error::Shape(format!(
+            "the plant has {plant_p} channels, the controller is configured for p = {}",
+            cfg.p
+        )));
+    }
+    Ok(())
+}
+
+/// Run the closed loop for `t = 1 … N` ([`Run`]: the noise, the set point and load
+/// ([`Exogenous`], `docs/tracking.md`), the variance window, the recording). With a
+/// set point, or with the offset term ([`Config::offset`]), the controller steps
+/// through [`Controller::step_reference`] and the statistics are those of `y - r`;
+/// otherwise (a load alone included) it steps as the regulator. `check` is called
+/// every 65 536 samples and may stop the run by returning an error (Ctrl-C). The
+/// continuous formulation's [`ContinuousImpl::Hybrid`] runs through
+/// [`simulate_hybrid`] instead.
+///
+/// Generic in the plant: for a single-channel plant ([`Plant::p`] the constant 1)
+/// the loop is compiled for one channel.
 pub fn simulate<P: Plant + ?Sized>(
     plant: &mut P,
     cfg: &Config,
-    n_samples: usize,
-    noise: Noise<'_>,
-    window: (usize, usize),
-    record: RecordSpec,
-    probe_seed: u64,
+    run: &Run<'_>,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
-    if cfg.offset {
-        return simulate_with(plant, cfg, n_samples, noise, Exogenous::NONE, window, record, probe_seed, check);
-    }
     if cfg.continuous_impl == ContinuousImpl::Hybrid {
-        return Err(hybrid_refused());
+        return Err(Error::InvalidValue(
+            "continuous_impl='hybrid' simulates plant and compensator in continuous time: use the hybrid simulation"
+                .into(),
+        ));
     }
-    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
-    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
-    // the paper's regulator: this loop is the per-sample hot path
-    for k in 0..n_samples {
-        if k & 0xFFFF == 0xFFFF {
-            check()?;
-        }
-        let e = run.noise(k);
-        let y = plant.output(e);
-        let mut u = [0.0];
-        ctl.step(&[y], &mut u);
-        let u = u[0];
-        plant.push_input(u);
-        if !run.push(k, y, y, u, ctl.theta()) {
-            break;
-        }
-    }
-    Ok(run.finish(&ctl))
-}
-
-fn hybrid_refused() -> Error {
-    Error::InvalidValue(
-        "continuous_impl='hybrid' simulates plant and compensator in continuous time: use the hybrid simulation".into(),
-    )
-}
-
-/// [`simulate`] with a set point and a load disturbance ([`Exogenous`],
-/// `docs/tracking.md`). With a set point, or with the offset term
-/// ([`Config::offset`]), the controller steps through [`Controller::step_reference`]
-/// and the statistics are those of `y - r`; without them (a load alone included) it
-/// steps as the regulator, and with no signal and no offset term the run is
-/// [`simulate`]'s, bit for bit.
-#[allow(clippy::too_many_arguments)]
-pub fn simulate_with<P: Plant + ?Sized>(
-    plant: &mut P,
-    cfg: &Config,
-    n_samples: usize,
-    noise: Noise<'_>,
-    exo: Exogenous<'_>,
-    window: (usize, usize),
-    record: RecordSpec,
-    probe_seed: u64,
-    check: &mut dyn FnMut() -> Result<()>,
-) -> Result<SimResult> {
-    if exo.reference.is_zero() && exo.load.is_zero() && !cfg.offset {
-        return simulate(plant, cfg, n_samples, noise, window, record, probe_seed, check);
-    }
-    if cfg.continuous_impl == ContinuousImpl::Hybrid {
-        return Err(hybrid_refused());
-    }
-    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
-    exo.check(n_samples)?;
-    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    let p = plant.p();
+    check_channels(p, cfg)?;
+    let mut runner = Runner::new(cfg, run)?;
+    let mut ctl = Controller::new(cfg.clone(), run.probe_seed)?;
+    let exo = run.exo;
     let track = ctl.tracking() || !exo.reference.is_zero();
-    for k in 0..n_samples {
+    let with_load = !exo.load.is_zero();
+    let z = [0.0; MAX_CHANNELS];
+    let (mut e, mut y, mut u, mut err, mut plant_u) = (z, z, z, z, z);
+    let (e, y, u, err, plant_u) = (&mut e[..p], &mut y[..p], &mut u[..p], &mut err[..p], &mut plant_u[..p]);
+    for k in 0..run.n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
-        let e = run.noise(k);
-        let y = plant.output(e);
-        let r = exo.reference.at(k);
-        let mut u = [0.0];
+        runner.noise(k, e);
+        plant.output(e, y);
         if track {
-            ctl.step_reference(&[y], &[r], &mut u);
+            let r = exo.reference.at(k, p);
+            ctl.step_reference(y, r, u);
+            for ((ej, yj), rj) in err.iter_mut().zip(y.iter()).zip(r) {
+                *ej = yj - rj;
+            }
         } else {
-            ctl.step(&[y], &mut u);
+            ctl.step(y, u);
         }
-        let u = u[0];
-        plant.push_input(u + exo.load.at(k));
-        if !run.push(k, y, y - r, u, ctl.theta()) {
+        if with_load {
+            for ((pu, uj), vj) in plant_u.iter_mut().zip(u.iter()).zip(exo.load.at(k, p)) {
+                *pu = uj + vj;
+            }
+            plant.push_input(plant_u);
+        } else {
+            plant.push_input(u);
+        }
+        if !runner.push(k, y, if track { err } else { y }, u, ctl.theta()) {
             break;
         }
     }
-    Ok(run.finish(&ctl))
+    Ok(runner.finish(&ctl))
 }
 
 /// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
@@ -410,16 +505,11 @@ pub fn simulate_with<P: Plant + ?Sized>(
 /// [`ContinuousImpl::ZohDirect`]). The controller is driven through its public interface
 /// ([`Controller::update_design`], [`Controller::continuous_gains`],
 /// [`saturate`], [`Controller::record_input`]).
-#[allow(clippy::too_many_arguments)]
 pub fn simulate_hybrid(
     plant: &ContinuousPlant,
     cfg: &Config,
     substeps: usize,
-    n_samples: usize,
-    noise: Noise<'_>,
-    window: (usize, usize),
-    record: RecordSpec,
-    probe_seed: u64,
+    run: &Run<'_>,
     check: &mut dyn FnMut() -> Result<()>,
 ) -> Result<SimResult> {
     if cfg.form != Formulation::Continuous {
@@ -428,23 +518,26 @@ pub fn simulate_hybrid(
     if substeps == 0 {
         return Err(Error::InvalidValue("substeps must be at least 1".into()));
     }
-    if cfg.offset {
+    if cfg.offset || !run.exo.is_none() {
         return Err(Error::InvalidValue(
             "the hybrid simulation runs the regulator (31) of the paper: no offset term, no set point".into(),
         ));
     }
-    let mut ctl = Controller::new(cfg.clone(), probe_seed)?;
+    let mut ctl = Controller::new(cfg.clone(), run.probe_seed)?;
+    check_channels(1, cfg)?;
     let (np, n) = (plant.n(), cfg.order);
     let u_max = cfg.u_max;
     let h = cfg.ts / substeps as f64;
     let mut x = DVector::<f64>::zeros(np);
     let mut xh = DVector::<f64>::zeros(n);
-    let mut run = SimLoop::new(cfg, n_samples, noise, window, record)?;
-    for k in 0..n_samples {
+    let mut runner = Runner::new(cfg, run)?;
+    for k in 0..run.n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
-        let e = run.noise(k);
+        let mut e = [0.0];
+        runner.noise(k, &mut e);
+        let e = e[0];
         let y = plant.output(&x) + e;
         let mut probe = [0.0];
         let probing = ctl.update_design(&[y], &mut probe);
@@ -499,9 +592,9 @@ pub fn simulate_hybrid(
             xh.fill(0.0);
         }
         ctl.record_input(&[u0]);
-        if !run.push(k, y, y, u0, ctl.theta()) {
+        if !runner.push(k, &[y], &[y], &[u0], ctl.theta()) {
             break;
         }
     }
-    Ok(run.finish(&ctl))
+    Ok(runner.finish(&ctl))
 }

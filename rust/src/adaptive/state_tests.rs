@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::*;
 use crate::estimate::{Estimator, Form, Method, Orders};
-use crate::plant::{ArmaxPlant, Plant};
+use crate::plant::ArmaxPlant;
 use crate::rng::Rng;
 use crate::state::{self, Stateful};
 use crate::Error;
@@ -48,9 +48,9 @@ fn offset_regressor_equals_batch_least_squares_with_a_constant_column() {
     let mut plant = ArmaxPlant::new(&A, &B, &[]).unwrap();
     let (mut y, mut u) = (vec![0.0; n], vec![0.0; n]);
     for k in 0..n {
-        y[k] = plant.output(0.1 * rng.normal()) + 0.7; // a constant output offset
+        y[k] = plant.output1(0.1 * rng.normal()) + 0.7; // a constant output offset
         u[k] = rng.normal();
-        plant.push_input(u[k]);
+        plant.push_input1(u[k]);
     }
     let at = |v: &[f64], i: isize| if i < 0 { 0.0 } else { v[i as usize] };
     for form in [Form::Shift, Form::Delta { ts }] {
@@ -93,10 +93,10 @@ fn exogenous_signals_are_checked() {
     let cases = [
         (Exogenous { reference: Signal::Given(&short), load: Signal::Zero }, "shape"),
         (Exogenous { reference: Signal::Zero, load: Signal::Given(&nan) }, "nonfinite"),
-        (Exogenous { reference: Signal::Constant(f64::INFINITY), load: Signal::Zero }, "nonfinite"),
+        (Exogenous { reference: Signal::Constant(&[f64::INFINITY]), load: Signal::Zero }, "nonfinite"),
     ];
     for (exo, kind) in cases {
-        let r = simulate_with(&mut plant, &cfg, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, exo, (1, 10), rec, 0, &mut || Ok(()));
+        let r = simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)).exogenous(exo) }, &mut || Ok(()));
         match kind {
             "shape" => assert!(matches!(r, Err(Error::Shape(_)))),
             _ => assert!(matches!(r, Err(Error::NonFinite(_)))),
@@ -106,7 +106,7 @@ fn exogenous_signals_are_checked() {
     let mut c = Config::new(Formulation::Continuous, 0.5, 2);
     c.offset = true;
     let cp = crate::plant::ContinuousPlant::new(&[0.0, 1.0, -2.0, -3.0], &[0.0, 1.0], &[1.0, 0.0]).unwrap();
-    let r = simulate_hybrid(&cp, &c, 5, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut || Ok(()));
+    let r = simulate_hybrid(&cp, &c, 5, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut || Ok(()));
     assert!(matches!(r, Err(Error::InvalidValue(_))));
 }
 
@@ -117,11 +117,11 @@ fn zero_signals_are_the_regulator_bit_for_bit() {
     let rec = RecordSpec { trajectories: true, decimate: 1 };
     let run = |exo: Exogenous<'_>| {
         let mut plant = ArmaxPlant::new(&A, &B, &[]).unwrap();
-        simulate_with(&mut plant, &cfg, 300, Noise::Seeded { seed: 4, sigma: 0.3 }, exo, (101, 300), rec, 4, &mut || Ok(()))
+        simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(300, 4, &[0.3]).window((101, 300)).exogenous(exo) }, &mut || Ok(()))
             .unwrap()
     };
     let plain = run(Exogenous::NONE);
-    let zero = run(Exogenous { reference: Signal::Constant(0.0), load: Signal::Constant(0.0) });
+    let zero = run(Exogenous { reference: Signal::Constant(&[0.0]), load: Signal::Constant(&[0.0]) });
     assert_eq!(plain.y, zero.y);
     assert_eq!(plain.u, zero.u);
     assert_eq!(plain.theta, zero.theta);
@@ -166,9 +166,9 @@ fn drive(ctl: &mut Controller, plant: &mut ArmaxPlant, k0: usize, n: usize, seed
     }
     (k0..k0 + n)
         .map(|k| {
-            let y = plant.output(0.3 * rng.normal());
+            let y = plant.output1(0.3 * rng.normal());
             let u = if ctl.config().offset { ctl.step_reference1(y, if k > 60 { 1.0 } else { 0.0 }) } else { ctl.step1(y) };
-            plant.push_input(u);
+            plant.push_input1(u);
             u.to_bits()
         })
         .collect()
@@ -227,9 +227,9 @@ fn the_flat_length_is_fixed_for_a_configuration() {
                 ctl.inject_theta(&vec![f64::NAN; cfg.n_params()]).unwrap();
                 assert_eq!(ctl.state().len(), want, "{cfg:?}: a pending injection");
             }
-            let y = if k == 200 { 1e300 } else { plant.output(0.3 * rng.normal()) };
+            let y = if k == 200 { 1e300 } else { plant.output1(0.3 * rng.normal()) };
             let u = ctl.step1(y);
-            plant.push_input(u);
+            plant.push_input1(u);
             assert_eq!(ctl.state().len(), want, "{cfg:?} at sample {k}");
             assert_eq!(ctl.state_len(), want);
         }

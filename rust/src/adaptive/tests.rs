@@ -124,17 +124,7 @@ fn loop_equals_the_reference_loop_sample_for_sample() {
         let n = f.noise.len();
         let mut plant = ArmaxPlant::new(&f.a, &f.b, &[]).unwrap();
         let exo = Exogenous { reference: signal(&f.r), load: signal(&f.load) };
-        let r = simulate_with(
-            &mut plant,
-            &cfg,
-            n,
-            Noise::Given(&f.noise),
-            exo,
-            (1, n),
-            RecordSpec { trajectories: true, decimate: 1 },
-            0,
-            &mut no_check(),
-        )
+        let r = simulate(&mut plant, &cfg, &Run { n_samples: n, noise: Noise::Given(&f.noise), exo, window: (1, n), record: RecordSpec { trajectories: true, decimate: 1 }, probe_seed: 0 }, &mut no_check())
         .unwrap();
         assert_eq!((r.y.len(), r.u.len(), r.theta.len()), (n, n, f.theta.len()), "{}", f.name);
         assert!(amax(&f.u) > 0.0, "{}: the reference never controlled", f.name);
@@ -284,7 +274,7 @@ fn saturation_clips_what_plant_and_estimator_see() {
     cfg.u_max = Some(0.5);
     let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
     let rec = RecordSpec { trajectories: true, decimate: 1 };
-    let r = simulate(&mut plant, &cfg, 300, Noise::Seeded { seed: 0, sigma: 0.1f64.sqrt() }, (101, 300), rec, 0, &mut no_check())
+    let r = simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(300, 0, &[0.1f64.sqrt()]).window((101, 300)) }, &mut no_check())
         .unwrap();
     assert!(r.safeguards.saturated > 0);
     assert!(amax(&r.u) <= 0.5);
@@ -374,28 +364,19 @@ fn monte_carlo_is_thread_count_independent_and_equals_single_runs() {
     let cancel = AtomicBool::new(false);
     for form in [Formulation::Shift, Formulation::Delta, Formulation::Continuous] {
         let cfg = Config::new(form, 0.5, 2);
-        let r1 = monte_carlo(&Runs::new(&plant, &cfg, 300, sigma, (101, 300)), &seeds, Some(1), &cancel).unwrap();
-        let r2 = monte_carlo(&Runs::new(&plant, &cfg, 300, sigma, (101, 300)), &seeds, Some(2), &cancel).unwrap();
+        let r1 = monte_carlo(&Runs::new(&plant, &cfg, 300, &[sigma], (101, 300)), &seeds, Some(1), &cancel).unwrap();
+        let r2 = monte_carlo(&Runs::new(&plant, &cfg, 300, &[sigma], (101, 300)), &seeds, Some(2), &cancel).unwrap();
         assert_eq!(r1.len(), seeds.len());
         for (x, y) in r1.iter().zip(&r2) {
-            assert_eq!((x.var.to_bits(), x.ms.to_bits(), x.ms_u.to_bits()), (y.var.to_bits(), y.ms.to_bits(), y.ms_u.to_bits()));
+            assert_eq!((x.var[0].to_bits(), x.ms[0].to_bits(), x.ms_u[0].to_bits()), (y.var[0].to_bits(), y.ms[0].to_bits(), y.ms_u[0].to_bits()));
             assert_eq!((x.safeguards, x.diverged_at), (y.safeguards, y.diverged_at));
         }
         for &i in &[0usize, 4, 8] {
             let mut p = plant.clone();
-            let s = simulate(
-                &mut p,
-                &cfg,
-                300,
-                Noise::Seeded { seed: seeds[i], sigma },
-                (101, 300),
-                RecordSpec { trajectories: false, decimate: 1 },
-                seeds[i],
-                &mut no_check(),
-            )
+            let s = simulate(&mut p, &cfg, &Run::seeded(300, seeds[i], &[sigma]).window((101, 300)), &mut no_check())
             .unwrap();
-            assert_eq!(s.stats.var().to_bits(), r1[i].var.to_bits(), "{form:?} seed {i}");
-            assert_eq!(s.stats.ms().to_bits(), r1[i].ms.to_bits());
+            assert_eq!(s.stats.var()[0].to_bits(), r1[i].var[0].to_bits(), "{form:?} seed {i}");
+            assert_eq!(s.stats.ms()[0].to_bits(), r1[i].ms[0].to_bits());
             assert_eq!(s.safeguards, r1[i].safeguards);
         }
     }
@@ -406,7 +387,7 @@ fn monte_carlo_checks_its_arguments_before_starting() {
     let plant = PlantSpec::Armax(ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap());
     let cancel = AtomicBool::new(false);
     let cfg = Config::new(Formulation::Shift, 0.5, 1);
-    let run = |cfg: &Config, n, window, seeds: &[u64], threads| monte_carlo(&Runs::new(&plant, cfg, n, 0.3, window), seeds, threads, &cancel);
+    let run = |cfg: &Config, n, window, seeds: &[u64], threads| monte_carlo(&Runs::new(&plant, cfg, n, &[0.3], window), seeds, threads, &cancel);
     assert!(matches!(run(&cfg, 50, (1, 50), &[], None), Err(Error::InvalidValue(_))));
     assert!(matches!(run(&cfg, 50, (1, 60), &[1], None), Err(Error::InvalidValue(_))));
     assert!(matches!(run(&cfg, 50, (1, 50), &[1], Some(0)), Err(Error::InvalidValue(_))));
@@ -426,17 +407,7 @@ fn paper_continuous_plant() -> ContinuousPlant {
 }
 
 fn hybrid(substeps: usize, cfg: &Config, seed: u64) -> SimResult {
-    simulate_hybrid(
-        &paper_continuous_plant(),
-        cfg,
-        substeps,
-        300,
-        Noise::Seeded { seed, sigma: 0.1f64.sqrt() },
-        (101, 300),
-        RecordSpec { trajectories: true, decimate: 1 },
-        seed,
-        &mut no_check(),
-    )
+    simulate_hybrid(&paper_continuous_plant(), cfg, substeps, &Run::seeded(300, seed, &[0.1f64.sqrt()]).window((101, 300)).recording(1), &mut no_check())
     .unwrap()
 }
 
@@ -448,7 +419,7 @@ fn hybrid_simulation_runs_finite_and_converges_in_substeps() {
     let r40 = hybrid(40, &cfg, 3);
     assert!(r40.diverged_at.is_none());
     assert!(r40.y.iter().chain(&r40.u).chain(&r40.theta).all(|v| v.is_finite()));
-    assert!(r40.stats.var().is_finite() && r40.stats.var() < 1.0);
+    assert!(r40.stats.var()[0].is_finite() && r40.stats.var()[0] < 1.0);
     assert!(r40.control_gain.iter().all(|v| v.is_finite()) && r40.control_gain.iter().any(|v| *v != 0.0));
     // Runge–Kutta: 10 and 40 steps per sample agree closely
     for (x, y) in r10.y.iter().zip(&r40.y) {
@@ -461,9 +432,9 @@ fn hybrid_simulation_runs_finite_and_converges_in_substeps() {
     // the formulation is checked
     let shift = Config::new(Formulation::Shift, 0.5, 2);
     let rec = RecordSpec { trajectories: false, decimate: 1 };
-    let e = simulate_hybrid(&paper_continuous_plant(), &shift, 10, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    let e = simulate_hybrid(&paper_continuous_plant(), &shift, 10, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
     assert!(matches!(e, Err(Error::InvalidValue(_))));
-    let e = simulate_hybrid(&paper_continuous_plant(), &cfg, 0, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    let e = simulate_hybrid(&paper_continuous_plant(), &cfg, 0, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
     assert!(matches!(e, Err(Error::InvalidValue(_))));
 }
 
@@ -473,7 +444,7 @@ fn sampled_simulation_refuses_the_hybrid_option() {
     cfg.continuous_impl = ContinuousImpl::Hybrid;
     let mut plant = ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap();
     let rec = RecordSpec { trajectories: false, decimate: 1 };
-    let r = simulate(&mut plant, &cfg, 10, Noise::Seeded { seed: 0, sigma: 0.1 }, (1, 10), rec, 0, &mut no_check());
+    let r = simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
     assert!(matches!(r, Err(Error::InvalidValue(_))));
     // but a controller stepped at the sampling rate runs it as zoh-direct, sample for sample
     let mut direct = cfg.clone();
@@ -548,7 +519,7 @@ fn small_riccati_kernel_matches_generic_loop() {
     let run = |cfg: &Config, seed: u64, generic: bool| {
         design::single::GENERIC_ONLY.with(|c| c.set(generic));
         let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
-        let r = simulate(&mut plant, cfg, 1000, Noise::Seeded { seed, sigma: 0.1f64.sqrt() }, (101, 1000), rec, seed, &mut no_check())
+        let r = simulate(&mut plant, cfg, &Run { record: rec, ..Run::seeded(1000, seed, &[0.1f64.sqrt()]).window((101, 1000)) }, &mut no_check())
             .unwrap();
         design::single::GENERIC_ONLY.with(|c| c.set(false));
         r

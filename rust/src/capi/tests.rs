@@ -9,7 +9,7 @@ use std::cell::Cell;
 use std::ffi::CStr;
 
 use super::*;
-use crate::mimo::{MimoArmaxPlant, MimoPlant};
+use crate::mimo::MimoArmaxPlant;
 use crate::plant::{ArmaxPlant, Plant};
 use crate::rng::Rng;
 
@@ -109,7 +109,7 @@ fn closed_loop(cfg: &lqgltr_config, samples: usize) -> (Counts, Vec<f64>) {
     let mut plant2 = MimoArmaxPlant::new(2, &A2, &B2, &[]).unwrap();
     for _ in 0..samples {
         if p == 1 {
-            y[0] = plant1.output(0.1 * noise.normal());
+            y[0] = plant1.output1(0.1 * noise.normal());
         } else {
             e.iter_mut().for_each(|v| *v = 0.05 * noise.normal());
             plant2.output(&e, &mut y);
@@ -132,7 +132,7 @@ fn closed_loop(cfg: &lqgltr_config, samples: usize) -> (Counts, Vec<f64>) {
             counts.ordinary += n;
         }
         if p == 1 {
-            plant1.push_input(u[0]);
+            plant1.push_input1(u[0]);
         } else {
             plant2.push_input(&u);
         }

@@ -88,6 +88,9 @@ impl<const L: usize> LanePlant<L> {
                     e_prev: F::splat(e_prev),
                 }
             }
+            PlantSpec::MimoArmax(_) | PlantSpec::MimoStateSpace(_) => {
+                unreachable!("the lane engine runs single-channel plants (lanes::supported_plant)")
+            }
         }
     }
 
@@ -635,10 +638,10 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             if died.any() {
                 for l in 0..L {
                     if died.get(l) {
-                        let inf = f64::INFINITY;
+                        let inf = vec![f64::INFINITY];
                         self.out[l] = Some(LaneOut::Done(crate::montecarlo::SeedResult {
-                            var: inf,
-                            ms: inf,
+                            var: inf.clone(),
+                            ms: inf.clone(),
                             ms_u: inf,
                             safeguards: self.counts.lane(l),
                             diverged_at: Some(t as u64),
@@ -665,9 +668,9 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         for (l, o) in out.iter_mut().enumerate() {
             if o.is_none() {
                 *o = Some(LaneOut::Done(crate::montecarlo::SeedResult {
-                    var: self.window_m2.0[l] / wn,
-                    ms: self.sum_y2.0[l] / n,
-                    ms_u: self.sum_u2.0[l] / n,
+                    var: vec![self.window_m2.0[l] / wn],
+                    ms: vec![self.sum_y2.0[l] / n],
+                    ms_u: vec![self.sum_u2.0[l] / n],
                     safeguards: self.counts.lane(l),
                     diverged_at: None,
                 }));

@@ -126,6 +126,11 @@ pub fn supported(cfg: &Config) -> bool {
     canon == *cfg && canon.rho == 0.0 && canon.nc == 0 && canon.method == Method::Rls && canon.estimate
 }
 
+/// Does the lane engine run this plant: a single-channel one?
+pub fn supported_plant(plant: &PlantSpec) -> bool {
+    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
+}
+
 /// The constants of a run, as the scalar engine derives them from the configuration.
 pub(crate) struct Setup {
     n_samples: usize,
@@ -228,11 +233,12 @@ pub fn run_lane_block(
     window: (usize, usize),
     seeds: &[u64],
 ) -> Option<Result<Vec<SeedResult>>> {
-    if !(supported(cfg) && matches!(width, 4 | 8) && width <= cpu_width() && !seeds.is_empty() && seeds.len() <= width) {
+    if !(supported(cfg) && supported_plant(plant) && matches!(width, 4 | 8) && width <= cpu_width() && !seeds.is_empty() && seeds.len() <= width) {
         return None;
     }
     let cancel = AtomicBool::new(false);
-    let runs = crate::montecarlo::Runs::new(plant, cfg, n_samples, sigma, window);
+    let factor = [sigma];
+    let runs = crate::montecarlo::Runs::new(plant, cfg, n_samples, &factor, window);
     if let Err(e) = crate::montecarlo::check(&runs, seeds, Some(1)) {
         return Some(Err(e));
     }

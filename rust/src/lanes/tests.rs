@@ -27,9 +27,9 @@ fn widths() -> Vec<usize> {
 }
 
 fn same(a: &SeedResult, b: &SeedResult) -> bool {
-    a.var.to_bits() == b.var.to_bits()
-        && a.ms.to_bits() == b.ms.to_bits()
-        && a.ms_u.to_bits() == b.ms_u.to_bits()
+    a.var[0].to_bits() == b.var[0].to_bits()
+        && a.ms[0].to_bits() == b.ms[0].to_bits()
+        && a.ms_u[0].to_bits() == b.ms_u[0].to_bits()
         && a.safeguards == b.safeguards
         && a.diverged_at == b.diverged_at
 }
@@ -41,10 +41,10 @@ fn compare(name: &str, plant: &PlantSpec, cfg: &Config, n: usize, seeds: &[u64],
     let cancel = AtomicBool::new(false);
     let sigma = 0.1f64.sqrt();
     let window = (n / 3 + 1, n);
-    let reference = monte_carlo_lanes(&Runs::new(plant, cfg, n, sigma, window), seeds, Some(threads), &cancel, Lanes::Scalar).unwrap();
+    let reference = monte_carlo_lanes(&Runs::new(plant, cfg, n, &[sigma], window), seeds, Some(threads), &cancel, Lanes::Scalar).unwrap();
     let mut compared = 0;
     for w in widths() {
-        let got = monte_carlo_lanes(&Runs::new(plant, cfg, n, sigma, window), seeds, Some(threads), &cancel, Lanes::Width(w)).unwrap();
+        let got = monte_carlo_lanes(&Runs::new(plant, cfg, n, &[sigma], window), seeds, Some(threads), &cancel, Lanes::Width(w)).unwrap();
         assert_eq!(got.len(), reference.len());
         for (i, (g, r)) in got.iter().zip(&reference).enumerate() {
             assert!(same(g, r), "{name}, {w} lanes, seed {}: lanes {g:?} vs scalar {r:?}", seeds[i]);
@@ -119,7 +119,7 @@ fn lane_results_do_not_depend_on_the_thread_count() {
     let seeds: Vec<u64> = (0..37).collect();
     let cfg = Config::new(Formulation::Delta, 0.5, 2);
     let cancel = AtomicBool::new(false);
-    let run = |t| monte_carlo_lanes(&Runs::new(&plant, &cfg, 500, 0.3, (100, 500)), &seeds, Some(t), &cancel, Lanes::Auto).unwrap();
+    let run = |t| monte_carlo_lanes(&Runs::new(&plant, &cfg, 500, &[0.3], (100, 500)), &seeds, Some(t), &cancel, Lanes::Auto).unwrap();
     let (a, b, c) = (run(1), run(2), run(3));
     for ((x, y), z) in a.iter().zip(&b).zip(&c) {
         assert!(same(x, y) && same(x, z));

@@ -16,14 +16,13 @@
 //!   `σ_min` and the condition number of `B̂1`, the LQ gain with `R = ρI`, the CAREs
 //!   with matrix weights, the transmission-zero test, the spectrum test of the sampled
 //!   loop);
-//! - [`simulate`](mod@simulate): [`simulate()`] and [`monte_carlo`] with statistics per
-//!   channel; the noise of seed `s` is `L w` with the SISO loop's normal stream `w`.
+//! - the runs are [`crate::adaptive::simulate`] and [`crate::montecarlo::monte_carlo`]
+//!   with a `p × p` plant ([`crate::plant::PlantSpec`]); the noise of seed `s` is `L w`
+//!   with the single-channel loop's normal stream `w`.
 
 pub mod model;
-pub mod simulate;
 
-pub use model::{MimoArmaxPlant, MimoPlant, MimoPlantSpec, MimoStateSpacePlant, MAX_CHANNELS};
-pub use simulate::{monte_carlo, simulate, Channels, MimoExogenous, MimoNoise, MimoRuns, MimoSeedResult, MimoSimResult, MimoStats};
+pub use model::{MimoArmaxPlant, MimoStateSpacePlant, MAX_CHANNELS};
 
 #[cfg(test)]
 mod tests;

@@ -10,7 +10,7 @@
 //! # What is here
 //!
 //! - the ARMAX plant (37) with matrix coefficients, [`MimoArmaxPlant`], and a discrete
-//!   state-space plant [`MimoStateSpacePlant`], behind the [`MimoPlant`] trait;
+//!   state-space plant [`MimoStateSpacePlant`], driven through [`Plant`];
 //! - the block observer-canonical matrix of a monic matrix polynomial
 //!   ([`block_companion`]): `F` of the innovation form (38)-(39), whose eigenvalues are
 //!   the roots of `det(zᵏ I + M1 zᵏ⁻¹ + … + Mk)`;
@@ -24,6 +24,7 @@
 
 use nalgebra::DMatrix;
 
+use crate::plant::Plant;
 use crate::poly;
 use crate::{Error, Result};
 
@@ -112,17 +113,6 @@ pub(crate) fn lower_times(l: &[f64], w: &[f64], e: &mut [f64]) {
     }
 }
 
-/// Anything the multivariable loop can drive: `p` outputs per sample from the past
-/// inputs and the current noise vector.
-pub trait MimoPlant: Send {
-    /// The number of channels `p` (inputs = outputs).
-    fn p(&self) -> usize;
-    /// Output `y[t]` (length `p`), given the noise `e[t]`; the inputs up to `u[t-1]` were pushed before.
-    fn output(&mut self, e: &[f64], y: &mut [f64]);
-    /// Record the input `u[t]` (length `p`) applied after `y[t]` was measured.
-    fn push_input(&mut self, u: &[f64]);
-}
-
 /// `y += Σ_j M_j v_j` over the coefficients of `m` and the past vectors `v` (newest first).
 #[inline(always)]
 fn add_mat_poly(m: &[f64], past: &[f64], p: usize, sign: f64, y: &mut [f64]) {
@@ -202,7 +192,7 @@ impl MimoArmaxPlant {
     }
 }
 
-impl MimoPlant for MimoArmaxPlant {
+impl Plant for MimoArmaxPlant {
     fn p(&self) -> usize {
         self.p
     }
@@ -273,7 +263,7 @@ impl MimoStateSpacePlant {
     }
 }
 
-impl MimoPlant for MimoStateSpacePlant {
+impl Plant for MimoStateSpacePlant {
     fn p(&self) -> usize {
         self.p
     }
@@ -298,36 +288,6 @@ impl MimoPlant for MimoStateSpacePlant {
             self.xn[i] = s;
         }
         std::mem::swap(&mut self.x, &mut self.xn);
-    }
-}
-
-/// A multivariable plant description that is cloned fresh for every run (Monte Carlo).
-#[derive(Clone, Debug)]
-pub enum MimoPlantSpec {
-    Armax(MimoArmaxPlant),
-    StateSpace(MimoStateSpacePlant),
-}
-
-impl MimoPlant for MimoPlantSpec {
-    fn p(&self) -> usize {
-        match self {
-            MimoPlantSpec::Armax(q) => q.p(),
-            MimoPlantSpec::StateSpace(q) => q.p(),
-        }
-    }
-    #[inline]
-    fn output(&mut self, e: &[f64], y: &mut [f64]) {
-        match self {
-            MimoPlantSpec::Armax(q) => q.output(e, y),
-            MimoPlantSpec::StateSpace(q) => q.output(e, y),
-        }
-    }
-    #[inline]
-    fn push_input(&mut self, u: &[f64]) {
-        match self {
-            MimoPlantSpec::Armax(q) => q.push_input(u),
-            MimoPlantSpec::StateSpace(q) => q.push_input(u),
-        }
     }
 }
 
@@ -585,12 +545,12 @@ mod tests {
         for t in 0..20 {
             let e = [(t as f64 * 0.7).sin(), (t as f64 * 1.3).cos()];
             pl.output(&e, &mut y);
-            let (y1, y2) = (s1.output(e[0]), s2.output(e[1]));
+            let (y1, y2) = (s1.output1(e[0]), s2.output1(e[1]));
             assert!((y[0] - y1).abs() < 1e-14 && (y[1] - y2).abs() < 1e-14);
             let u = [(t as f64).cos(), 0.1 * t as f64];
             pl.push_input(&u);
-            s1.push_input(u[0]);
-            s2.push_input(u[1]);
+            s1.push_input1(u[0]);
+            s2.push_input1(u[1]);
         }
     }
 }

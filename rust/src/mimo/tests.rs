@@ -6,7 +6,9 @@
 use std::sync::atomic::AtomicBool;
 
 use super::*;
-use crate::adaptive::{self, Config, ContinuousImpl, Controller, Formulation, Noise, RecordSpec};
+use crate::adaptive::{simulate, Config, ContinuousImpl, Controller, Exogenous, Formulation, Noise, RecordSpec, Run, SimResult};
+use crate::montecarlo::{monte_carlo, Runs};
+use crate::plant::{Plant, PlantSpec};
 use crate::estimate::{Estimator, Method, Orders};
 use crate::plant::ArmaxPlant;
 use crate::rng::Rng;
@@ -45,9 +47,9 @@ fn rec(trajectories: bool) -> RecordSpec {
     RecordSpec { trajectories, decimate: 1 }
 }
 
-fn run2(cfg: &Config, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<MimoSimResult> {
+fn run2(cfg: &Config, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<SimResult> {
     let chol = [0.1, 0.0, 0.02, 0.08];
-    simulate(&mut plant2(b2), cfg, n, MimoNoise::Seeded { seed, chol: &chol }, MimoExogenous::NONE, (n / 3 + 1, n), rec(true), seed, &mut || Ok(()))
+    simulate(&mut plant2(b2), cfg, &Run { record: rec(true), ..Run::seeded(n, seed, &chol).window((n / 3 + 1, n)) }, &mut || Ok(()))
 }
 
 /// For p = 1 the multivariable simulation is the single-channel one bit for bit (the same
@@ -70,19 +72,20 @@ fn p1_loop_equals_the_siso_loop() {
         base.method = method;
         let n = 600;
         let mut sp = ArmaxPlant::new(&A3, &B3, &[]).unwrap();
-        let s = adaptive::simulate(&mut sp, &base, n, Noise::Seeded { seed: 3, sigma }, (201, n), rec(true), 3, &mut || Ok(()))
-            .unwrap();
+        let chol = [sigma];
+        let run = Run::seeded(n, 3, &chol).window((201, n)).recording(1);
+        // the single-channel plant: the loop compiled for p = 1
+        let s = simulate(&mut sp, &base, &run, &mut || Ok(())).unwrap();
+        // the p × p plant with p = 1: the loop for a p known at run time
         let mut mp = MimoArmaxPlant::new(1, &A3, &B3, &[]).unwrap();
         let cfg = base.clone().with_channels(1);
-        let chol = [sigma];
-        let m = simulate(&mut mp, &cfg, n, MimoNoise::Seeded { seed: 3, chol: &chol }, MimoExogenous::NONE, (201, n), rec(true), 3, &mut || Ok(()))
-            .unwrap();
+        let m = simulate(&mut mp, &cfg, &run, &mut || Ok(())).unwrap();
         for t in 0..n {
             assert_eq!(s.y[t].to_bits(), m.y[t].to_bits(), "{form:?} rho={rho} t={t}: y {} vs {}", s.y[t], m.y[t]);
             assert_eq!(s.u[t].to_bits(), m.u[t].to_bits(), "{form:?} rho={rho} t={t}: u {} vs {}", s.u[t], m.u[t]);
         }
         assert_eq!(s.safeguards, m.safeguards, "{form:?} rho={rho}");
-        assert_eq!(s.stats.var().to_bits(), m.stats.var()[0].to_bits());
+        assert_eq!(s.stats.var()[0].to_bits(), m.stats.var()[0].to_bits());
     }
 }
 
@@ -108,7 +111,7 @@ fn known_model_cheap_control_gives_white_output() {
         let n = 400;
         let mut rng = Rng::new(9);
         let e: Vec<f64> = (0..2 * n).map(|_| 0.1 * rng.normal()).collect();
-        let r = simulate(&mut plant2(B2), &cfg, n, MimoNoise::Given(&e), MimoExogenous::NONE, (1, n), rec(true), 0, &mut || Ok(())).unwrap();
+        let r = simulate(&mut plant2(B2), &cfg, &Run { n_samples: n, noise: Noise::Given(&e), exo: Exogenous::NONE, window: (1, n), record: rec(true), probe_seed: 0 }, &mut || Ok(())).unwrap();
         for t in 2..n {
             for i in 0..2 {
                 assert!((r.y[2 * t + i] - e[2 * t + i]).abs() < 1e-10, "{form:?} t={t}: {} vs {}", r.y[2 * t + i], e[2 * t + i]);
@@ -180,7 +183,7 @@ fn singular_b1_is_a_counted_safeguard() {
     let cfg = Config { theta0: Some(th), ..base.with_channels(2) };
     let mut pl = MimoArmaxPlant::new(2, &a, &b, &[]).unwrap();
     let chol = [0.1, 0.0, 0.0, 0.1];
-    let r = simulate(&mut pl, &cfg, 200, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (1, 200), rec(true), 0, &mut || Ok(())).unwrap();
+    let r = simulate(&mut pl, &cfg, &Run { record: rec(true), ..Run::seeded(200, 0, &chol).window((1, 200)) }, &mut || Ok(())).unwrap();
     assert_eq!(r.safeguards.small_hg, 200);
     assert!(r.y.iter().chain(&r.u).all(|v| v.is_finite()));
     assert!(r.u[2 * 20..].iter().all(|v| *v == 0.0)); // after the warm-up: no design, u = 0
@@ -247,10 +250,10 @@ fn bad_configurations_and_mismatched_p_are_typed_errors() {
     // a 2-channel plant with a 3-channel controller
     let r = run2(&base.clone().with_channels(3), B2, 10, 0);
     assert!(matches!(r, Err(Error::Shape(_))));
-    let r = simulate(&mut plant2(B2), &base.clone().with_channels(2), 10, MimoNoise::Given(&[0.0; 19]), MimoExogenous::NONE, (1, 10), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &base.clone().with_channels(2), &Run { n_samples: 10, noise: Noise::Given(&[0.0; 19]), exo: Exogenous::NONE, window: (1, 10), record: rec(false), probe_seed: 0 }, &mut || Ok(()));
     assert!(matches!(r, Err(Error::Shape(_))));
     let chol = [0.1, 0.0, 0.0, 0.1];
-    let r = simulate(&mut plant2(B2), &base.with_channels(2), 10, MimoNoise::Seeded { seed: 0, chol: &chol }, MimoExogenous::NONE, (5, 20), rec(false), 0, &mut || Ok(()));
+    let r = simulate(&mut plant2(B2), &base.with_channels(2), &Run { record: rec(false), ..Run::seeded(10, 0, &chol).window((5, 20)) }, &mut || Ok(()));
     assert!(matches!(r, Err(Error::InvalidValue(_))));
 }
 
@@ -258,11 +261,11 @@ fn bad_configurations_and_mismatched_p_are_typed_errors() {
 fn monte_carlo_is_thread_count_independent_and_equals_simulate() {
     let base = Config::new(Formulation::Delta, 0.2, 2);
     let cfg = base.with_channels(2);
-    let spec = MimoPlantSpec::Armax(plant2(B2));
+    let spec = PlantSpec::MimoArmax(plant2(B2));
     let chol = [0.1, 0.0, 0.02, 0.08];
     let seeds: Vec<u64> = (0..6).collect();
     let cancel = AtomicBool::new(false);
-    let runs = MimoRuns { plant: &spec, cfg: &cfg, n_samples: 300, chol: &chol, window: (101, 300), exo: MimoExogenous::NONE };
+    let runs = Runs::new(&spec, &cfg, 300, &chol, (101, 300));
     let r1 = monte_carlo(&runs, &seeds, Some(1), &cancel).unwrap();
     let r2 = monte_carlo(&runs, &seeds, Some(2), &cancel).unwrap();
     assert_eq!(r1, r2);

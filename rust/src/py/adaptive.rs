@@ -1,12 +1,5 @@
-//! Bindings of the adaptive loop: `simulate`, `monte_carlo`, `AdaptiveController`.
-//!
-//! Long runs release the GIL (`py.detach`) and come back for it every 65 536 samples
-//! to check for signals, so Ctrl-C raises `KeyboardInterrupt` promptly. The partial
-//! result of an interrupted run is discarded.
-
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
-use std::time::Duration;
+//! Bindings of the adaptive controller: the `LoopConfig` conversion, the core's
+//! defaults and checks, `AdaptiveController` (the runs: [`super::run`]).
 
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -14,14 +7,9 @@ use pyo3::types::{PyBytes, PyDict};
 
 use super::estimate::{channel_values, real_arg};
 use super::field_error;
-use crate::adaptive::{
-    self, Config, ContinuousImpl, ControlLaw, Controller, Exogenous, Formulation, Noise, RecordSpec, Safeguards, Signal,
-    MAX_ORDER,
-};
+use crate::adaptive::{Config, ContinuousImpl, ControlLaw, Controller, Formulation, Safeguards, MAX_ORDER};
 use crate::estimate::{self, Method};
 use crate::mimo::MAX_CHANNELS;
-use crate::montecarlo::{self, Runs};
-use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::state::{self, Stateful};
 use crate::Error;
 
@@ -86,55 +74,6 @@ pub(super) fn config_from(config: &Bound<'_, PyAny>) -> PyResult<Config> {
     Ok(c.into())
 }
 
-/// The discrete plants as the Python layer describes them (dicts of coefficient lists).
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct ArmaxArg {
-    a: Vec<f64>,
-    b: Vec<f64>,
-    c: Vec<f64>,
-}
-
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct StateSpaceArg {
-    #[pyo3(item("F"))]
-    f: Vec<f64>,
-    #[pyo3(item("G"))]
-    g: Vec<f64>,
-    #[pyo3(item("H"))]
-    h: Vec<f64>,
-    #[pyo3(item("K"))]
-    k: Vec<f64>,
-}
-
-#[derive(FromPyObject)]
-enum PlantArg {
-    Armax(ArmaxArg),
-    StateSpace(StateSpaceArg),
-}
-
-impl PlantArg {
-    fn build(&self) -> Result<PlantSpec, Error> {
-        match self {
-            PlantArg::Armax(p) => ArmaxPlant::new(&p.a, &p.b, &p.c).map(PlantSpec::Armax),
-            PlantArg::StateSpace(p) => StateSpacePlant::new(&p.f, &p.g, &p.h, &p.k).map(PlantSpec::StateSpace),
-        }
-    }
-}
-
-/// The continuous plant of the hybrid simulation (`A` row-major).
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct ContinuousPlantArg {
-    #[pyo3(item("A"))]
-    a: Vec<f64>,
-    #[pyo3(item("B"))]
-    b: Vec<f64>,
-    #[pyo3(item("C"))]
-    c: Vec<f64>,
-}
-
 /// loop_defaults(form=None) -> dict: the core's defaults ([`Config::new`]) for `form`
 /// (default: the default formulation), under the names of `lqgltr.LoopConfig`.
 #[pyfunction]
@@ -175,255 +114,6 @@ pub(super) fn safeguards_dict<'py>(py: Python<'py>, s: &Safeguards) -> PyResult<
     let d = PyDict::new(py);
     for (name, count) in s.named() {
         d.set_item(name, count)?;
-    }
-    Ok(d)
-}
-
-/// A set point or load disturbance as Python gives it: a float (the same at every
-/// sample) or a float64 array of length `N`.
-#[derive(FromPyObject)]
-enum SignalArg<'py> {
-    Constant(f64),
-    Given(PyReadonlyArray1<'py, f64>),
-}
-
-/// A signal copied out of numpy (so that the GIL can be released).
-enum OwnedSignal {
-    Constant(f64),
-    Given(Vec<f64>),
-}
-
-impl OwnedSignal {
-    fn new(s: SignalArg<'_>) -> Self {
-        match s {
-            SignalArg::Constant(v) => OwnedSignal::Constant(v),
-            SignalArg::Given(a) => OwnedSignal::Given(a.as_array().to_vec()),
-        }
-    }
-}
-
-fn signal_view(s: &Option<OwnedSignal>) -> Signal<'_> {
-    match s {
-        None => Signal::Zero,
-        Some(OwnedSignal::Constant(v)) => Signal::Constant(*v),
-        Some(OwnedSignal::Given(v)) => Signal::Given(v),
-    }
-}
-
-/// The set point and the load disturbance of a run, owned.
-struct ExoOwned {
-    reference: Option<OwnedSignal>,
-    load: Option<OwnedSignal>,
-}
-
-impl ExoOwned {
-    fn new(reference: Option<SignalArg<'_>>, load: Option<SignalArg<'_>>) -> Self {
-        ExoOwned { reference: reference.map(OwnedSignal::new), load: load.map(OwnedSignal::new) }
-    }
-
-    fn view(&self) -> Exogenous<'_> {
-        Exogenous { reference: signal_view(&self.reference), load: signal_view(&self.load) }
-    }
-}
-
-/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None) -> dict
-#[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None))]
-#[allow(clippy::too_many_arguments)]
-fn simulate<'py>(
-    py: Python<'py>,
-    plant: PlantArg,
-    config: &Bound<'py, PyAny>,
-    n: usize,
-    sigma: f64,
-    seed: u64,
-    noise: Option<PyReadonlyArray1<'py, f64>>,
-    window: (usize, usize),
-    trajectories: bool,
-    decimate: usize,
-    r: Option<SignalArg<'py>>,
-    load: Option<SignalArg<'py>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let mut p = plant.build()?;
-    let cfg = config_from(config)?;
-    let rec = RecordSpec { trajectories, decimate };
-    let exo = ExoOwned::new(r, load);
-    let res = run_detached(py, noise, seed, sigma, |nz, check| {
-        adaptive::simulate_with(&mut p, &cfg, n, nz, exo.view(), window, rec, seed, check)
-    })?;
-    result_dict(py, res, cfg.n_params())
-}
-
-/// Run one simulation with the GIL released: the noise given (copied out of numpy
-/// first) or seeded, and Ctrl-C polled through `check` (every 65 536 samples).
-fn run_detached<F>(py: Python<'_>, noise: Option<PyReadonlyArray1<'_, f64>>, seed: u64, sigma: f64, run: F) -> PyResult<adaptive::SimResult>
-where
-    F: FnOnce(Noise<'_>, &mut dyn FnMut() -> crate::Result<()>) -> crate::Result<adaptive::SimResult> + Send,
-{
-    let noise_vec = noise.map(|a| a.as_array().to_vec());
-    Ok(py.detach(|| {
-        let nz = match &noise_vec {
-            Some(v) => Noise::Given(v),
-            None => Noise::Seeded { seed, sigma },
-        };
-        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
-        run(nz, &mut check)
-    })?)
-}
-
-fn result_dict(py: Python<'_>, res: adaptive::SimResult, np: usize) -> PyResult<Bound<'_, PyDict>> {
-    let out = PyDict::new(py);
-    out.set_item("t", PyArray1::from_vec(py, res.t))?;
-    out.set_item("y", PyArray1::from_vec(py, res.y))?;
-    out.set_item("u", PyArray1::from_vec(py, res.u))?;
-    let rows = res.theta.len() / np.max(1);
-    let theta = PyArray1::from_vec(py, res.theta).reshape([rows, np])?;
-    out.set_item("theta", theta)?;
-    out.set_item("var", res.stats.var())?;
-    out.set_item("ms", res.stats.ms())?;
-    out.set_item("ms_u", res.stats.ms_u())?;
-    out.set_item("window_mean", res.stats.window_mean)?;
-    out.set_item("n", res.stats.n)?;
-    out.set_item("safeguards", safeguards_dict(py, &res.safeguards)?)?;
-    out.set_item("final_theta", PyArray1::from_vec(py, res.final_theta))?;
-    out.set_item("control_gain", PyArray1::from_vec(py, res.control_gain))?;
-    out.set_item("filter_gain", PyArray1::from_vec(py, res.filter_gain))?;
-    out.set_item("diverged_at", res.diverged_at)?;
-    Ok(out)
-}
-
-/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps) -> dict
-#[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps))]
-#[allow(clippy::too_many_arguments)]
-fn simulate_hybrid<'py>(
-    py: Python<'py>,
-    plant: ContinuousPlantArg,
-    config: &Bound<'py, PyAny>,
-    n: usize,
-    sigma: f64,
-    seed: u64,
-    noise: Option<PyReadonlyArray1<'py, f64>>,
-    window: (usize, usize),
-    trajectories: bool,
-    decimate: usize,
-    substeps: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let p = ContinuousPlant::new(&plant.a, &plant.b, &plant.c)?;
-    let cfg = config_from(config)?;
-    let rec = RecordSpec { trajectories, decimate };
-    let res = run_detached(py, noise, seed, sigma, |nz, check| {
-        adaptive::simulate_hybrid(&p, &cfg, substeps, n, nz, window, rec, seed, check)
-    })?;
-    result_dict(py, res, cfg.n_params())
-}
-
-/// The run description of `monte_carlo` and `check_monte_carlo`, a dict: what every
-/// seed's run shares ([`montecarlo::Runs`]): `plant`, `config`, `n`, `sigma`, `window`,
-/// and the set point `r` and load disturbance `load` (`None`: zero).
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct RunsArg<'py> {
-    plant: PlantArg,
-    config: Bound<'py, PyAny>,
-    n: usize,
-    sigma: f64,
-    window: (usize, usize),
-    r: Option<SignalArg<'py>>,
-    load: Option<SignalArg<'py>>,
-}
-
-impl RunsArg<'_> {
-    /// The plant, configuration and signals the [`Runs`] borrow.
-    fn build(self) -> PyResult<(PlantSpec, Config, ExoOwned)> {
-        Ok((self.plant.build()?, config_from(&self.config)?, ExoOwned::new(self.r, self.load)))
-    }
-}
-
-/// check_monte_carlo(runs, seeds, threads=None): raise what monte_carlo would raise
-/// before it starts, run nothing.
-#[pyfunction]
-#[pyo3(signature = (runs, seeds, threads=None))]
-fn check_monte_carlo(runs: RunsArg<'_>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<()> {
-    let (n, sigma, window) = (runs.n, runs.sigma, runs.window);
-    let (p, cfg, exo) = runs.build()?;
-    Ok(montecarlo::check(&Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view()), &seeds, threads)?)
-}
-
-/// lane_width(config) -> int: the SIMD lanes monte_carlo would run this configuration
-/// on (1: the scalar engine), after the `LQGLTR_LANES` override (for tests and benchmarks).
-#[pyfunction]
-fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
-    let cfg = config_from(config)?;
-    Ok(montecarlo::lane_width(&cfg, crate::lanes::Lanes::from_env()?))
-}
-
-/// monte_carlo(runs, seeds, threads=None) -> dict of arrays (`runs`: see [`RunsArg`])
-#[pyfunction]
-#[pyo3(signature = (runs, seeds, threads=None))]
-fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
-    let (n, sigma, window) = (runs.n, runs.sigma, runs.window);
-    let (p, cfg, exo) = runs.build()?;
-    let runs = Runs::new(&p, &cfg, n, sigma, window).with_exogenous(exo.view());
-    let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
-    let out = PyDict::new(py);
-    out.set_item("var", PyArray1::from_vec(py, res.iter().map(|r| r.var).collect()))?;
-    out.set_item("ms", PyArray1::from_vec(py, res.iter().map(|r| r.ms).collect()))?;
-    out.set_item("ms_u", PyArray1::from_vec(py, res.iter().map(|r| r.ms_u).collect()))?;
-    out.set_item("diverged_at", res.iter().map(|r| r.diverged_at.unwrap_or(0)).collect::<Vec<u64>>())?;
-    let mut total = Safeguards::default();
-    for r in &res {
-        total.add(&r.safeguards);
-    }
-    out.set_item("safeguards", safeguards_dict(py, &total)?)?;
-    out.set_item("seed_safeguards", seed_safeguards_dict(py, &res)?)?;
-    Ok(out)
-}
-
-/// Run `work` on a worker thread with the GIL released while this thread, the one
-/// Python delivers signals to, polls for Ctrl-C every 50 ms and sets the flag `work`
-/// is given (`monte_carlo` and the multivariable Monte Carlo).
-pub(super) fn detach_cancellable<T, F>(py: Python<'_>, work: F) -> crate::Result<T>
-where
-    T: Send,
-    F: FnOnce(&AtomicBool) -> crate::Result<T> + Send,
-{
-    let cancel = AtomicBool::new(false);
-    py.detach(|| {
-        std::thread::scope(|s| {
-            let (tx, rx) = mpsc::channel();
-            let cancel_ref = &cancel;
-            s.spawn(move || {
-                let _ = tx.send(work(cancel_ref));
-            });
-            loop {
-                match rx.recv_timeout(Duration::from_millis(50)) {
-                    Ok(r) => return r,
-                    Err(mpsc::RecvTimeoutError::Timeout) => {
-                        if Python::attach(|py| py.check_signals()).is_err() {
-                            cancel.store(true, Ordering::Relaxed);
-                        }
-                    }
-                    Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        return Err(Error::NotConverged("Monte Carlo worker stopped unexpectedly".into()))
-                    }
-                }
-            }
-        })
-    })
-}
-
-/// Per-seed safeguard counts: name -> `u64` array in the order of the seeds (same names
-/// as [`safeguards_dict`]), for studies that tabulate them per run.
-fn seed_safeguards_dict<'py>(py: Python<'py>, res: &[montecarlo::SeedResult]) -> PyResult<Bound<'py, PyDict>> {
-    seed_safeguards_of(py, &res.iter().map(|r| r.safeguards).collect::<Vec<_>>())
-}
-
-/// [`seed_safeguards_dict`] from the per-seed counts.
-pub(super) fn seed_safeguards_of<'py>(py: Python<'py>, res: &[Safeguards]) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    for (k, (name, _)) in Safeguards::default().named().iter().enumerate() {
-        d.set_item(*name, PyArray1::from_vec(py, res.iter().map(|s| s.named()[k].1).collect()))?;
     }
     Ok(d)
 }
@@ -593,14 +283,8 @@ impl PyController {
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LOOP_MAX_ORDER", MAX_ORDER)?;
     m.add("ESTIMATOR_MAX_ORDER", estimate::MAX_ORDER)?;
-    m.add("MAX_THREADS", montecarlo::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(loop_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(check_config, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
-    m.add_function(wrap_pyfunction!(check_monte_carlo, m)?)?;
-    m.add_function(wrap_pyfunction!(lane_width, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
     m.add_class::<PyController>()?;
     Ok(())
 }

@@ -13,6 +13,7 @@ mod convert;
 mod estimate;
 mod mimo;
 mod riccati;
+mod run;
 mod sampling;
 
 pub(crate) use convert::*;
@@ -24,6 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     estimate::register(m)?;
     adaptive::register(m)?;
     mimo::register(m)?;
+    run::register(m)?;
     sampling::register(m)?;
     Ok(())
 }

@@ -1,0 +1,499 @@
+//! Bindings of the closed-loop runs, for every number of channels: `simulate`,
+//! `simulate_hybrid`, `monte_carlo`, `check_monte_carlo`, `lane_width`.
+//!
+//! Long runs release the GIL (`py.detach`) and come back for it every 65 536 samples
+//! to check for signals, so Ctrl-C raises `KeyboardInterrupt` promptly; the Monte Carlo
+//! polls from the thread Python delivers signals to ([`detach_cancellable`]). The
+//! partial result of an interrupted run is discarded.
+//!
+//! A single-channel plant (`{a, b, c}`, `{F, G, H, K}`) gets the single-channel result
+//! shapes (numbers, 1-D `y`, `u`, `θ̂` rows of `n_params`); a `p × p` plant
+//! (`{p, a, b, c}`, `{n, p, F, G, H, K}`) gets arrays per channel (`(K, p)`, `θ̂`
+//! `(K, d, p)`), `p = 1` included.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::adaptive::{config_from, safeguards_dict};
+use super::mimo::theta_array;
+use crate::adaptive::{self, Config, Exogenous, Noise, RecordSpec, Run, Safeguards, Signal, SimResult};
+use crate::mimo::model::noise_factor;
+use crate::mimo::{MimoArmaxPlant, MimoStateSpacePlant};
+use crate::montecarlo::{self, Runs, SeedResult};
+use crate::plant::{with_plant, ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
+use crate::{Error, Result};
+
+/// The single-channel ARMAX plant (37), `{a, b, c}`.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ArmaxArg {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+/// The single-channel state-space plant, `{F, G, H, K}` (`F` row-major).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct StateSpaceArg {
+    #[pyo3(item("F"))]
+    f: Vec<f64>,
+    #[pyo3(item("G"))]
+    g: Vec<f64>,
+    #[pyo3(item("H"))]
+    h: Vec<f64>,
+    #[pyo3(item("K"))]
+    k: Vec<f64>,
+}
+
+/// The `p × p` ARMAX plant, `{p, a, b, c}` (coefficient matrices flattened, the
+/// storage of [`crate::mimo::model`]).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct MimoArmaxArg {
+    p: usize,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+/// The `p × p` state-space plant, `{n, p, F, G, H, K}` (row-major).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct MimoStateSpaceArg {
+    n: usize,
+    p: usize,
+    #[pyo3(item("F"))]
+    f: Vec<f64>,
+    #[pyo3(item("G"))]
+    g: Vec<f64>,
+    #[pyo3(item("H"))]
+    h: Vec<f64>,
+    #[pyo3(item("K"))]
+    k: Vec<f64>,
+}
+
+/// A discrete plant as the Python layer describes it; the `p × p` forms are tried
+/// first (their dicts carry `p`).
+#[derive(FromPyObject)]
+enum PlantArg {
+    MimoArmax(MimoArmaxArg),
+    MimoStateSpace(MimoStateSpaceArg),
+    Armax(ArmaxArg),
+    StateSpace(StateSpaceArg),
+}
+
+impl PlantArg {
+    fn build(&self) -> Result<PlantSpec> {
+        match self {
+            PlantArg::Armax(q) => ArmaxPlant::new(&q.a, &q.b, &q.c).map(PlantSpec::Armax),
+            PlantArg::StateSpace(q) => StateSpacePlant::new(&q.f, &q.g, &q.h, &q.k).map(PlantSpec::StateSpace),
+            PlantArg::MimoArmax(q) => MimoArmaxPlant::new(q.p, &q.a, &q.b, &q.c).map(PlantSpec::MimoArmax),
+            PlantArg::MimoStateSpace(q) => {
+                MimoStateSpacePlant::new(q.n, q.p, &q.f, &q.g, &q.h, &q.k).map(PlantSpec::MimoStateSpace)
+            }
+        }
+    }
+}
+
+/// A single-channel plant: the result takes the single-channel shapes.
+fn single(plant: &PlantSpec) -> bool {
+    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
+}
+
+/// The continuous plant of the hybrid simulation (`A` row-major).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ContinuousPlantArg {
+    #[pyo3(item("A"))]
+    a: Vec<f64>,
+    #[pyo3(item("B"))]
+    b: Vec<f64>,
+    #[pyo3(item("C"))]
+    c: Vec<f64>,
+}
+
+/// A set point or load disturbance as Python gives it: a number (every channel, every
+/// sample), a 1-D array (a single-channel plant: `N` samples; a `p × p` plant: `p`
+/// values, the same at every sample) or an `N × p` array.
+#[derive(FromPyObject)]
+enum SignalArg<'py> {
+    Number(f64),
+    Values(PyReadonlyArray1<'py, f64>),
+    Rows(PyReadonlyArray2<'py, f64>),
+}
+
+/// A signal copied out of numpy (the run goes on without the GIL): per sample or not,
+/// and its values row-major.
+struct OwnedSignal {
+    given: bool,
+    values: Vec<f64>,
+}
+
+impl OwnedSignal {
+    fn new(s: SignalArg<'_>, name: &str, p: usize, single: bool) -> Result<Self> {
+        Ok(match s {
+            SignalArg::Number(v) => OwnedSignal { given: false, values: vec![v; p] },
+            SignalArg::Values(a) => OwnedSignal { given: single, values: a.as_array().to_vec() },
+            SignalArg::Rows(a) => {
+                let v = a.as_array();
+                if v.shape()[1] != p {
+                    return Err(Error::Shape(format!("{name} must have p = {p} columns, got shape {:?}", v.shape())));
+                }
+                OwnedSignal { given: true, values: v.iter().copied().collect() }
+            }
+        })
+    }
+
+    fn view(s: &Option<OwnedSignal>) -> Signal<'_> {
+        match s {
+            None => Signal::Zero,
+            Some(OwnedSignal { given: false, values }) => Signal::Constant(values),
+            Some(OwnedSignal { given: true, values }) => Signal::Given(values),
+        }
+    }
+}
+
+/// The set point and the load disturbance of a run, owned.
+struct ExoOwned {
+    reference: Option<OwnedSignal>,
+    load: Option<OwnedSignal>,
+}
+
+impl ExoOwned {
+    /// The signals of a run on `plant`.
+    fn new(reference: Option<SignalArg<'_>>, load: Option<SignalArg<'_>>, plant: &PlantSpec) -> Result<Self> {
+        let (p, single) = (plant.p(), single(plant));
+        Ok(ExoOwned {
+            reference: reference.map(|s| OwnedSignal::new(s, "the reference r", p, single)).transpose()?,
+            load: load.map(|s| OwnedSignal::new(s, "the load disturbance", p, single)).transpose()?,
+        })
+    }
+
+    fn view(&self) -> Exogenous<'_> {
+        Exogenous { reference: OwnedSignal::view(&self.reference), load: OwnedSignal::view(&self.load) }
+    }
+}
+
+/// The core configuration of a run on a plant of `p` channels: the `LoopConfig`, the
+/// initial estimate `Θ0` given as its own `(d, p)` array (for `p > 1`; one channel may
+/// carry it in the config instead) and the bound `max_cond` (default
+/// [`Config::DEFAULT_MAX_COND`]).
+fn run_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<PyReadonlyArray2<'_, f64>>, max_cond: Option<f64>) -> PyResult<Config> {
+    let base = config_from(config)?;
+    let theta0 = match theta0 {
+        None => base.theta0.clone(),
+        Some(_) if base.theta0.is_some() => {
+            return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into())
+        }
+        // (d, p) → Θ column after column
+        Some(a) => Some(a.as_array().t().iter().copied().collect()),
+    };
+    Ok(Config { p, max_cond: max_cond.unwrap_or(Config::DEFAULT_MAX_COND), theta0, ..base })
+}
+
+/// `v` as `(rows, cols)` rows.
+fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, PyAny>> {
+    let r = v.len() / cols.max(1);
+    Ok(PyArray1::from_vec(py, v).reshape([r, cols])?.into_any())
+}
+
+/// The result of a run as a dict, in the single-channel shapes when `single`.
+fn result_dict<'py>(py: Python<'py>, res: SimResult, cfg: &Config, single: bool) -> PyResult<Bound<'py, PyDict>> {
+    let (p, np, d) = (res.p, cfg.n_params(), cfg.d());
+    let out = PyDict::new(py);
+    out.set_item("t", PyArray1::from_vec(py, res.t))?;
+    out.set_item("n", res.stats.n)?;
+    out.set_item("safeguards", safeguards_dict(py, &res.safeguards)?)?;
+    out.set_item("diverged_at", res.diverged_at)?;
+    let k = res.theta.len() / np.max(1);
+    if single {
+        out.set_item("y", PyArray1::from_vec(py, res.y))?;
+        out.set_item("u", PyArray1::from_vec(py, res.u))?;
+        out.set_item("theta", rows(py, res.theta, np)?)?;
+        out.set_item("var", res.stats.var()[0])?;
+        out.set_item("ms", res.stats.ms()[0])?;
+        out.set_item("ms_u", res.stats.ms_u()[0])?;
+        out.set_item("window_mean", res.stats.window_mean()[0])?;
+        out.set_item("final_theta", PyArray1::from_vec(py, res.final_theta))?;
+        out.set_item("control_gain", PyArray1::from_vec(py, res.control_gain))?;
+        out.set_item("filter_gain", PyArray1::from_vec(py, res.filter_gain))?;
+        return Ok(out);
+    }
+    let theta = Array3::from_shape_fn((k, d, p), |(t, kk, i)| res.theta[t * np + i * d + kk]).into_pyarray(py);
+    out.set_item("theta", theta)?;
+    out.set_item("y", rows(py, res.y, p)?)?;
+    out.set_item("u", rows(py, res.u, p)?)?;
+    out.set_item("var", PyArray1::from_vec(py, res.stats.var()))?;
+    out.set_item("ms", PyArray1::from_vec(py, res.stats.ms()))?;
+    out.set_item("ms_u", PyArray1::from_vec(py, res.stats.ms_u()))?;
+    out.set_item("window_mean", PyArray1::from_vec(py, res.stats.window_mean().to_vec()))?;
+    out.set_item("final_theta", theta_array(py, &res.final_theta, p))?;
+    let n = res.filter_gain.len() / p.max(1);
+    out.set_item("control_gain", rows(py, res.control_gain, n)?)?;
+    out.set_item("filter_gain", rows(py, res.filter_gain, p)?)?;
+    Ok(out)
+}
+
+/// Given noise as Python passes it: `N` samples for one channel, `N × p` otherwise.
+#[derive(FromPyObject)]
+enum NoiseArg<'py> {
+    Samples(PyReadonlyArray1<'py, f64>),
+    Rows(PyReadonlyArray2<'py, f64>),
+}
+
+impl NoiseArg<'_> {
+    /// The noise row-major, checked to have `p` columns.
+    fn values(&self, p: usize) -> Result<Vec<f64>> {
+        match self {
+            NoiseArg::Samples(a) if p == 1 => Ok(a.as_array().to_vec()),
+            NoiseArg::Samples(a) => Err(Error::Shape(format!("noise must be N × p = N × {p}, got shape {:?}", a.as_array().shape()))),
+            NoiseArg::Rows(a) => {
+                let v = a.as_array();
+                if v.shape()[1] != p {
+                    return Err(Error::Shape(format!("noise must be N × p = N × {p}, got {:?}", v.shape())));
+                }
+                Ok(v.iter().copied().collect())
+            }
+        }
+    }
+}
+
+/// Run one simulation with the GIL released: the noise given (copied out of numpy
+/// first) or seeded with the factor of `sigma`, and Ctrl-C polled through `check`
+/// (every 65 536 samples).
+#[allow(clippy::too_many_arguments)]
+fn run_detached<F>(
+    py: Python<'_>,
+    p: usize,
+    n: usize,
+    sigma: &[f64],
+    seed: u64,
+    noise: Option<NoiseArg<'_>>,
+    window: (usize, usize),
+    record: RecordSpec,
+    exo: &ExoOwned,
+    sim: F,
+) -> PyResult<SimResult>
+where
+    F: FnOnce(&Run<'_>, &mut dyn FnMut() -> Result<()>) -> Result<SimResult> + Send,
+{
+    let noise_vec = noise.map(|a| a.values(p)).transpose()?;
+    let l = noise_factor(sigma, p)?; // L of Σe = L Lᵀ
+    Ok(py.detach(|| {
+        let noise = match &noise_vec {
+            Some(v) => Noise::Given(v),
+            None => Noise::Seeded { seed, factor: &l },
+        };
+        let run = Run { n_samples: n, noise, exo: exo.view(), window, record, probe_seed: seed };
+        let mut check = || Python::attach(|py| py.check_signals()).map_err(|_| Error::Interrupted);
+        sim(&run, &mut check)
+    })?)
+}
+
+/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None) -> dict
+///
+/// `sigma`: the noise covariance `Σe`, `p²` numbers row-major (`[σ²]` for one channel).
+#[pyfunction]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    plant: PlantArg,
+    config: &Bound<'py, PyAny>,
+    n: usize,
+    sigma: Vec<f64>,
+    seed: u64,
+    noise: Option<NoiseArg<'py>>,
+    window: (usize, usize),
+    trajectories: bool,
+    decimate: usize,
+    r: Option<SignalArg<'py>>,
+    load: Option<SignalArg<'py>>,
+    theta0: Option<PyReadonlyArray2<'py, f64>>,
+    max_cond: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let spec = plant.build()?;
+    let p = spec.p();
+    let cfg = run_config(config, p, theta0, max_cond)?;
+    let exo = ExoOwned::new(r, load, &spec)?;
+    let record = RecordSpec { trajectories, decimate };
+    let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
+        with_plant!(&spec, |plant| adaptive::simulate(&mut plant, &cfg, run, check))
+    })?;
+    result_dict(py, res, &cfg, single(&spec))
+}
+
+/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps) -> dict
+#[pyfunction]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps))]
+#[allow(clippy::too_many_arguments)]
+fn simulate_hybrid<'py>(
+    py: Python<'py>,
+    plant: ContinuousPlantArg,
+    config: &Bound<'py, PyAny>,
+    n: usize,
+    sigma: Vec<f64>,
+    seed: u64,
+    noise: Option<NoiseArg<'py>>,
+    window: (usize, usize),
+    trajectories: bool,
+    decimate: usize,
+    substeps: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cp = ContinuousPlant::new(&plant.a, &plant.b, &plant.c)?;
+    let cfg = config_from(config)?;
+    let exo = ExoOwned { reference: None, load: None };
+    let record = RecordSpec { trajectories, decimate };
+    let res = run_detached(py, 1, n, &sigma, seed, noise, window, record, &exo, |run, check| {
+        adaptive::simulate_hybrid(&cp, &cfg, substeps, run, check)
+    })?;
+    result_dict(py, res, &cfg, true)
+}
+
+/// The run description of `monte_carlo` and `check_monte_carlo`, a dict: what every
+/// seed's run shares ([`montecarlo::Runs`]): `plant`, `config`, `n`, `sigma` (the noise
+/// covariance, `p²` numbers), `window`, the set point `r` and load `load` (`None`:
+/// zero), and for `p × p` plants `theta0` (`(d, p)`) and `max_cond`.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct RunsArg<'py> {
+    plant: PlantArg,
+    config: Bound<'py, PyAny>,
+    n: usize,
+    sigma: Vec<f64>,
+    window: (usize, usize),
+    r: Option<SignalArg<'py>>,
+    load: Option<SignalArg<'py>>,
+    #[pyo3(default)]
+    theta0: Option<PyReadonlyArray2<'py, f64>>,
+    #[pyo3(default)]
+    max_cond: Option<f64>,
+}
+
+/// What the [`Runs`] of a [`RunsArg`] borrow.
+struct OwnedRuns {
+    plant: PlantSpec,
+    cfg: Config,
+    n: usize,
+    factor: Vec<f64>,
+    window: (usize, usize),
+    exo: ExoOwned,
+}
+
+impl OwnedRuns {
+    fn new(a: RunsArg<'_>) -> PyResult<Self> {
+        let plant = a.plant.build()?;
+        let p = plant.p();
+        let cfg = run_config(&a.config, p, a.theta0, a.max_cond)?;
+        let factor = noise_factor(&a.sigma, p)?;
+        let exo = ExoOwned::new(a.r, a.load, &plant)?;
+        Ok(OwnedRuns { plant, cfg, n: a.n, factor, window: a.window, exo })
+    }
+
+    fn runs(&self) -> Runs<'_> {
+        Runs::new(&self.plant, &self.cfg, self.n, &self.factor, self.window).with_exogenous(self.exo.view())
+    }
+}
+
+/// check_monte_carlo(runs, seeds, threads=None): raise what monte_carlo would raise
+/// before it starts, run nothing.
+#[pyfunction]
+#[pyo3(signature = (runs, seeds, threads=None))]
+fn check_monte_carlo(runs: RunsArg<'_>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<()> {
+    let owned = OwnedRuns::new(runs)?;
+    Ok(montecarlo::check(&owned.runs(), &seeds, threads)?)
+}
+
+/// lane_width(config) -> int: the SIMD lanes monte_carlo would run this configuration
+/// on (1: the scalar engine), after the `LQGLTR_LANES` override (for tests and benchmarks).
+#[pyfunction]
+fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let cfg = config_from(config)?;
+    Ok(montecarlo::lane_width(&cfg, crate::lanes::Lanes::from_env()?))
+}
+
+/// monte_carlo(runs, seeds, threads=None) -> dict of arrays (`runs`: see [`RunsArg`]):
+/// `(S,)` statistics for a single-channel plant, `(S, p)` for a `p × p` one.
+#[pyfunction]
+#[pyo3(signature = (runs, seeds, threads=None))]
+fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let owned = OwnedRuns::new(runs)?;
+    let runs = owned.runs();
+    let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
+    let p = owned.plant.p();
+    let pick = |f: fn(&SeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
+    let stat = |v: Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
+        if single(&owned.plant) {
+            Ok(PyArray1::from_vec(py, v).into_any())
+        } else {
+            rows(py, v, p)
+        }
+    };
+    let out = PyDict::new(py);
+    out.set_item("var", stat(pick(|r| &r.var))?)?;
+    out.set_item("ms", stat(pick(|r| &r.ms))?)?;
+    out.set_item("ms_u", stat(pick(|r| &r.ms_u))?)?;
+    out.set_item("diverged_at", res.iter().map(|r| r.diverged_at.unwrap_or(0)).collect::<Vec<u64>>())?;
+    let per: Vec<Safeguards> = res.iter().map(|r| r.safeguards).collect();
+    let mut total = Safeguards::default();
+    for s in &per {
+        total.add(s);
+    }
+    out.set_item("safeguards", safeguards_dict(py, &total)?)?;
+    let d = PyDict::new(py);
+    for (k, (name, _)) in Safeguards::default().named().iter().enumerate() {
+        d.set_item(*name, PyArray1::from_vec(py, per.iter().map(|s| s.named()[k].1).collect()))?;
+    }
+    out.set_item("seed_safeguards", d)?;
+    Ok(out)
+}
+
+/// Run `work` on a worker thread with the GIL released while this thread, the one
+/// Python delivers signals to, polls for Ctrl-C every 50 ms and sets the flag `work`
+/// is given.
+pub(super) fn detach_cancellable<T, F>(py: Python<'_>, work: F) -> Result<T>
+where
+    T: Send,
+    F: FnOnce(&AtomicBool) -> Result<T> + Send,
+{
+    let cancel = AtomicBool::new(false);
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel();
+            let cancel_ref = &cancel;
+            s.spawn(move || {
+                let _ = tx.send(work(cancel_ref));
+            });
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(r) => return r,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {
+                        if Python::attach(|py| py.check_signals()).is_err() {
+                            cancel.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        return Err(Error::NotConverged("Monte Carlo worker stopped unexpectedly".into()))
+                    }
+                }
+            }
+        })
+    })
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("MAX_THREADS", montecarlo::MAX_THREADS)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
+    m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(check_monte_carlo, m)?)?;
+    m.add_function(wrap_pyfunction!(lane_width, m)?)?;
+    Ok(())
+}
