@@ -482,3 +482,86 @@ def test_one_channel_through_the_multivariable_path_is_the_single_channel_loop(f
     for name in ("var", "ms", "ms_u"):
         assert np.ravel(getattr(a, name))[0] == np.ravel(getattr(b, name))[0], name
     assert a.safeguards == b.safeguards
+
+
+# ---------------------------------------------------------------- the hybrid simulation, p × p
+
+def _hybrid_plant():
+    """A 2 × 2 continuous plant of 4 states, coupled through B (strictly proper)."""
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [-2.0, -3.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -1.0, -2.0]])
+    B = np.array([[0.0, 0.0], [1.0, 0.3], [0.0, 0.0], [0.2, 1.0]])
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    return lqgltr.StateSpace(A, B, C)
+
+
+def test_hybrid_simulation_of_a_2x2_loop_equals_the_exact_discretisation_of_the_coupled_loop():
+    # estimation off: plant and the block compensator (31) form one LTI system over each
+    # sample, z' = Mc z + Nc e[t]; its exact discretisation (SciPy expm) must match the
+    # engine's Runge-Kutta integration. The model's continuous realisation is the block
+    # observer-canonical form of the delta parameters: Am = [[-α1, I], [-α2, 0]],
+    # Bm = [β1; β2], Cm = [I 0]; Kc from the CARE (32)-(33), Kf from (35)-(36).
+    import scipy.linalg
+
+    from lqgltr import ltr
+
+    Ts, rho, p = 0.2, 1e-2, 2
+    plant = _hybrid_plant()
+    A, B, C = plant.A, plant.B, plant.C
+    alpha = np.array([[[2.5, 0.1], [0.0, 1.8]], [[1.5, 0.0], [0.1, 0.9]]])
+    beta = np.array([[[0.1, 0.0], [0.0, 0.1]], [[1.0, 0.3], [0.2, 1.0]]])  # zeros of det(β1 s + β2) at s < 0
+    I2, Z2 = np.eye(2), np.zeros((2, 2))
+    Am = np.block([[-alpha[0], I2], [-alpha[1], Z2]])
+    Bm = np.vstack([beta[0], beta[1]])
+    Cm = np.hstack([I2, Z2])
+    # γ − α: C = I is q² I in delta form, γ1 = 2/Ts I, γ2 = 1/Ts² I (the scalar map (42) entry by entry)
+    k = np.vstack([2 / Ts * I2 - alpha[0], I2 / Ts**2 - alpha[1]])
+    Kc = ltr.lq_gain(Am, Bm, Cm, rho, form="continuous").Kc
+    Kf = ltr.continuous_filter_gain(Am, Cm, k @ k.T, mu=1.0).Kf
+    n, nn = A.shape[0], Am.shape[0]
+    Mc = np.block([[A, B @ Kc], [Kf @ C, Am + Bm @ Kc - Kf @ Cm]])
+    Nc = np.vstack([np.zeros((n, p)), Kf])
+    m = n + nn
+    aug = np.zeros((m + p, m + p))
+    aug[:m, :m] = Mc * Ts
+    aug[:m, m:] = Nc * Ts
+    E = scipy.linalg.expm(aug)
+    Phi, Gam = E[:m, :m], E[:m, m:]
+    N = 120
+    e = np.random.default_rng(7).normal(0, 0.3, (N, p))
+    z = np.zeros(m)
+    y_ref, u_ref = np.zeros((N, p)), np.zeros((N, p))
+    for t in range(N):
+        y_ref[t] = C @ z[:n] + e[t]
+        u_ref[t] = Kc @ z[n:]
+        z = Phi @ z + Gam @ e[t]
+    theta0 = _mimo_model._join_theta(alpha, beta, NONE)
+    r = lqgltr.simulate(plant, Ts=Ts, form="continuous", continuous_impl="hybrid", substeps=50, N=N, noise=e,
+                        estimate=False, theta0=theta0, warmup=0, rho=rho)
+    assert r.y.shape == (N, p) and r.u.shape == (N, p)
+    assert not any(r.safeguards.values()), r.safeguards
+    np.testing.assert_allclose(r.control_gain, Kc, rtol=1e-7, atol=1e-9 * np.abs(Kc).max())
+    np.testing.assert_allclose(r.filter_gain, Kf, rtol=1e-7, atol=1e-9 * np.abs(Kf).max())
+    np.testing.assert_allclose(r.y, y_ref, atol=1e-8)
+    np.testing.assert_allclose(r.u, u_ref, atol=1e-7 * max(1, np.abs(u_ref).max()))
+    assert np.abs(u_ref).max() > 0.1  # the compensator acted
+
+
+def test_hybrid_adaptive_2x2_run_converges_in_substeps_and_refuses_bad_use():
+    plant = _hybrid_plant()
+    kw = dict(Ts=0.5, form="continuous", continuous_impl="hybrid", seed=3, N=200, rho=1e-2)
+    r10 = lqgltr.simulate(plant, substeps=10, **kw)
+    r40 = lqgltr.simulate(plant, substeps=40, **kw)
+    assert r40.y.shape == (200, 2) and np.all(np.isfinite(r40.y)) and np.all(np.isfinite(r40.theta))
+    np.testing.assert_allclose(r10.y, r40.y, atol=1e-4)
+    assert np.all(r40.var < 10.0)
+    # the sampled continuous loop and the hybrid one see the same plant: comparable variance
+    z = lqgltr.simulate(plant, Ts=0.5, form="continuous", seed=3, N=200, rho=1e-2)
+    assert np.all(r40.var < 10 * z.var + 0.1)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(plant, r=[1.0, 0.0], **kw)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(plant, substeps=0, **kw)
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.simulate(plant.to_discrete(0.5), **kw)  # a discrete plant
+    with pytest.raises(lqgltr.InvalidParameterError):
+        lqgltr.monte_carlo(plant, seeds=range(2), **{k: v for k, v in kw.items() if k != "seed"})

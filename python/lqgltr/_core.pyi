@@ -278,8 +278,11 @@ def simulate_hybrid(
     trajectories: bool,
     decimate: int,
     substeps: int,
+    theta0: Optional[_F64] = None,
+    max_cond: Optional[float] = None,
 ) -> _SimulationDict:
-    """Continuous formulation with plant ({A, B, C}) and compensator in continuous time."""
+    """Continuous formulation with plant ({A, B, C}, or {p, A, B, C} for p channels) and
+    compensator in continuous time."""
 
 _U64Array = npt.NDArray[np.uint64]
 

@@ -186,7 +186,6 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
               load: Any = None, **settings: Any) -> SimulationResult:
     """:func:`lqgltr.simulate` on a ``p × p`` plant (its arguments, read for ``p``
     channels; ``settings``: the :class:`LoopConfig` fields given)."""
-    del substeps  # the hybrid simulation is single-channel; continuous_impl='hybrid' is refused
     cfg = _config(config, settings, plant)
     pd, S, p = _plant_arg(plant, cfg.Ts, sigma2)
     th0 = _theta0(theta0, p, cfg)
@@ -201,8 +200,23 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
         if e.ndim != 2:
             raise ShapeError(f"noise must have shape (N, p) = ({N}, {p}), got {e.shape}")
     ref = _channels("r", r, N, p)
-    out = _core.simulate(pd, cfg, N, S, _index("seed", seed), e, win, bool(trajectories), _index("decimate", decimate),
-                         ref, _channels("load", load, N, p), th0, mc)
+    if cfg.continuous_impl == "hybrid":
+        if any(v is not None and np.any(v) for v in (ref, _channels("load", load, N, p))):
+            raise InvalidParameterError(
+                "the hybrid simulation runs the paper's regulator: no set point r, no load (use the sampled "
+                "continuous_impl='zoh-direct')"
+            )
+        if not isinstance(plant, StateSpace):
+            raise InvalidParameterError(
+                "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
+            )
+        hp = dict(p=p, A=np.asarray(plant.A, dtype=float).ravel().tolist(),
+                  B=np.asarray(plant.B, dtype=float).ravel().tolist(), C=np.asarray(plant.C, dtype=float).ravel().tolist())
+        out = _core.simulate_hybrid(hp, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
+                                    _index("decimate", decimate), _index("substeps", substeps), th0, mc)
+    else:
+        out = _core.simulate(pd, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
+                             _index("decimate", decimate), ref, _channels("load", load, N, p), th0, mc)
     t = np.asarray(out["t"], dtype=np.int64)
     result = SimulationResult(
         t=t, y=out["y"], u=out["u"], theta=out["theta"], var=out["var"],

@@ -229,21 +229,31 @@ impl StateSpacePlant {
     }
 }
 
-/// A continuous SISO plant `ẋ = A x + B u`, `y = C x` for the hybrid simulation.
+/// A continuous plant of `p` channels, `ẋ = A x + B u`, `y = C x` (`B` `n × p`, `C`
+/// `p × n`), for the hybrid simulation.
 #[derive(Clone, Debug)]
 pub struct ContinuousPlant {
     a: DMatrix<f64>,
-    b: DVector<f64>,
-    c: DVector<f64>,
+    /// The columns of `B`.
+    b: Vec<DVector<f64>>,
+    /// The rows of `C`.
+    c: Vec<DVector<f64>>,
 }
 
 impl ContinuousPlant {
-    /// `a` row-major `n×n`, `b` and `c` of length `n`.
+    /// A single-channel plant: `a` row-major `n×n`, `b` and `c` of length `n`.
     pub fn new(a: &[f64], b: &[f64], c: &[f64]) -> Result<Self> {
-        let n = b.len();
-        if n == 0 || a.len() != n * n || c.len() != n {
+        Self::with_channels(1, a, b, c)
+    }
+
+    /// A plant of `p` channels: `a` row-major `n×n`, `b` row-major `n×p`, `c` row-major
+    /// `p×n`.
+    pub fn with_channels(p: usize, a: &[f64], b: &[f64], c: &[f64]) -> Result<Self> {
+        crate::mimo::model::check_channels(p)?;
+        let n = b.len() / p;
+        if n == 0 || b.len() != n * p || a.len() != n * n || c.len() != p * n {
             return Err(Error::Shape(format!(
-                "continuous plant: A must be n×n and B, C of length n (got A with {} entries, B {}, C {})",
+                "continuous plant: A must be n×n, B n×p and C p×n (p = {p}; got A with {} entries, B {}, C {})",
                 a.len(),
                 b.len(),
                 c.len()
@@ -254,26 +264,37 @@ impl ContinuousPlant {
         }
         Ok(ContinuousPlant {
             a: DMatrix::from_row_slice(n, n, a),
-            b: DVector::from_column_slice(b),
-            c: DVector::from_column_slice(c),
+            b: (0..p).map(|j| DVector::from_iterator(n, (0..n).map(|i| b[i * p + j]))).collect(),
+            c: c.chunks_exact(n).map(DVector::from_column_slice).collect(),
         })
     }
 
     /// State dimension.
     pub fn n(&self) -> usize {
-        self.b.len()
+        self.a.nrows()
     }
 
-    /// `ẋ = A x + B u`.
-    #[inline]
-    pub fn derivative(&self, x: &DVector<f64>, u: f64) -> DVector<f64> {
-        &self.a * x + &self.b * u
+    /// The number of channels.
+    pub fn p(&self) -> usize {
+        self.c.len()
     }
 
-    /// `y = C x` (noise-free).
+    /// `ẋ = A x + B u` (`u`: `p` values), `B u` a column at a time.
     #[inline]
-    pub fn output(&self, x: &DVector<f64>) -> f64 {
-        self.c.dot(x)
+    pub fn derivative(&self, x: &DVector<f64>, u: &[f64]) -> DVector<f64> {
+        let mut dx = &self.a * x;
+        for (bj, uj) in self.b.iter().zip(u) {
+            dx += bj * *uj;
+        }
+        dx
+    }
+
+    /// `y = C x` (noise-free, `p` values).
+    #[inline]
+    pub fn output(&self, x: &DVector<f64>, y: &mut [f64]) {
+        for (yi, ci) in y.iter_mut().zip(&self.c) {
+            *yi = ci.dot(x);
+        }
     }
 }
 

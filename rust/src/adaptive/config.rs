@@ -330,11 +330,6 @@ impl Config {
                 self.order, self.p
             )));
         }
-        if self.p > 1 && self.continuous_impl == ContinuousImpl::Hybrid {
-            return Err(Error::InvalidValue(
-                "continuous_impl='hybrid' is not available for multivariable plants; use 'zoh-direct' or 'zoh'".into(),
-            ));
-        }
         finite("max_cond", self.max_cond)?;
         if !(self.max_cond >= 1.0) {
             return Err(Error::InvalidValue(format!("max_cond must be >= 1, got {}", self.max_cond)));

@@ -349,12 +349,13 @@ impl Controller {
         }
     }
 
-    /// The gains of the current continuous design of a single-channel controller
-    /// (`None` before the first design, for the shift and delta formulations and for
-    /// `p > 1`): what the hybrid simulation runs in continuous time.
+    /// The gains of the current continuous design (`None` before the first design and
+    /// for the shift and delta formulations): what the hybrid simulation runs in
+    /// continuous time. `fcol` is the first block column of `A` (`nn × p`), `g` is `B`
+    /// (`nn × p`), `kc` (33) `p × nn`, `kf` (36) `nn × p`, all row-major.
     pub fn continuous_gains(&self) -> Option<ContinuousGains<'_>> {
         match self.law {
-            Law::Compensator { .. } if self.have_design && self.p == 1 => {
+            Law::Compensator { .. } if self.have_design => {
                 let d = &self.design;
                 Some(ContinuousGains { fcol: &d.fcol, g: &d.g, kc: &d.kc, kf: &d.kf })
             }

@@ -491,10 +491,11 @@ pub fn simulate<P: Plant + ?Sized>(
 }
 
 /// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
-/// the plant `ẋ = A x + B u` and the compensator (31)
+/// the plant `ẋ = A x + B u` of `p` channels and the compensator (31)
 /// `x̂' = Am x̂ + Bm u + Kf (y(τ) - Cm x̂)`, `u(τ) = Kc x̂(τ)` evolve together in
 /// continuous time, integrated by classical Runge–Kutta with `substeps` steps per
-/// sampling period, while the estimator samples every `Ts`.
+/// sampling period, while the estimator samples every `Ts` (`docs/mimo.md` for
+/// `p > 1`: `Am` block observer-canonical, `Cm = [I 0 … 0]`).
 ///
 /// At sample `t` the measurement is `y[t] = C x(t Ts) + e[t]`; the compensator sees
 /// `y(τ) = C x(τ) + e[t]` over the following interval (the measurement noise is held).
@@ -524,52 +525,75 @@ pub fn simulate_hybrid(
         ));
     }
     let mut ctl = Controller::new(cfg.clone(), run.probe_seed)?;
-    check_channels(1, cfg)?;
-    let (np, n) = (plant.n(), cfg.order);
+    let p = plant.p();
+    check_channels(p, cfg)?;
+    let (np, nn) = (plant.n(), cfg.order * p);
     let u_max = cfg.u_max;
     let h = cfg.ts / substeps as f64;
     let mut x = DVector::<f64>::zeros(np);
-    let mut xh = DVector::<f64>::zeros(n);
+    let mut xh = DVector::<f64>::zeros(nn);
     let mut runner = Runner::new(cfg, run)?;
+    let z = [0.0; MAX_CHANNELS];
+    let (mut e, mut y, mut probe, mut u0) = (z, z, z, z);
+    let (e, y, probe, u0) = (&mut e[..p], &mut y[..p], &mut probe[..p], &mut u0[..p]);
     for k in 0..run.n_samples {
         if k & 0xFFFF == 0xFFFF {
             check()?;
         }
-        let mut e = [0.0];
-        runner.noise(k, &mut e);
-        let e = e[0];
-        let y = plant.output(&x) + e;
-        let mut probe = [0.0];
-        let probing = ctl.update_design(&[y], &mut probe);
-        let (u0, clipped) = {
+        runner.noise(k, e);
+        plant.output(&x, y);
+        for (yi, ei) in y.iter_mut().zip(e.iter()) {
+            *yi += *ei;
+        }
+        let probing = ctl.update_design(y, probe);
+        let clipped = {
             let gains = ctl.continuous_gains();
-            let raw = |xh: &DVector<f64>| -> f64 {
-                match &gains {
-                    _ if probing => probe[0],
-                    Some(gn) => gn.kc.iter().zip(xh.iter()).fold(0.0, |s, (a, b)| s + a * b), // u = Kc x̂
-                    None => 0.0,
+            // u = Kc x̂ (33), each channel saturated; the probing input while it lasts
+            let control = |xh: &DVector<f64>, u: &mut [f64]| -> bool {
+                let mut clipped = false;
+                for (i, ui) in u.iter_mut().enumerate() {
+                    let raw = match &gains {
+                        _ if probing => probe[i],
+                        Some(gn) => gn.kc[i * nn..(i + 1) * nn].iter().zip(xh.iter()).fold(0.0, |s, (a, b)| s + a * b),
+                        None => 0.0,
+                    };
+                    let (v, c) = saturate(raw, u_max);
+                    *ui = v;
+                    clipped |= c;
                 }
+                clipped
             };
-            let control = |xh: &DVector<f64>| saturate(raw(xh), u_max).0;
-            // ż = f(z): plant and compensator together
+            // ż = f(z): plant and compensator (31) together, x̂' = F x̂ + G u + Kf (y − H x̂)
+            // with F of the block observer-canonical form: its first block column, then
+            // the identity blocks above the diagonal
             let deriv = |x: &DVector<f64>, xh: &DVector<f64>| -> (DVector<f64>, DVector<f64>) {
-                let u = control(xh);
+                let mut u = [0.0; MAX_CHANNELS];
+                let u = &mut u[..p];
+                control(xh, u);
                 let dx = plant.derivative(x, u);
                 let dxh = match &gains {
                     Some(gn) => {
-                        let innov = plant.output(x) + e - xh[0];
-                        let mut v = DVector::zeros(n);
-                        for i in 0..n {
-                            let next = if i + 1 < n { xh[i + 1] } else { 0.0 };
-                            v[i] = gn.fcol[i] * xh[0] + next + gn.g[i] * u + gn.kf[i] * innov;
+                        let mut innov = [0.0; MAX_CHANNELS];
+                        let innov = &mut innov[..p];
+                        plant.output(x, innov);
+                        for (i, v) in innov.iter_mut().enumerate() {
+                            *v = *v + e[i] - xh[i];
+                        }
+                        let dot = |m: &[f64], v: &[f64]| m.iter().zip(v).skip(1).fold(m[0] * v[0], |s, (a, b)| s + a * b);
+                        let mut v = DVector::zeros(nn);
+                        for r in 0..nn {
+                            let next = if r + p < nn { xh[r + p] } else { 0.0 };
+                            let row = r * p..(r + 1) * p;
+                            let fx = dot(&gn.fcol[row.clone()], &xh.as_slice()[..p]);
+                            v[r] = fx + next + dot(&gn.g[row.clone()], u) + dot(&gn.kf[row], innov);
                         }
                         v
                     }
-                    None => DVector::zeros(n),
+                    None => DVector::zeros(nn),
                 };
                 (dx, dxh)
             };
-            let u0 = saturate(raw(&xh), u_max);
+            let clipped = control(&xh, u0);
             for j in 0..substeps {
                 // Ctrl-C also inside one sample: `substeps` may be huge
                 if j & 0xFFFF == 0xFFFF {
@@ -582,7 +606,7 @@ pub fn simulate_hybrid(
                 x += (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0);
                 xh += (k1h + k2h * 2.0 + k3h * 2.0 + k4h) * (h / 6.0);
             }
-            u0
+            clipped
         };
         if clipped {
             ctl.safeguards.saturated += 1;
@@ -591,8 +615,8 @@ pub fn simulate_hybrid(
             ctl.safeguards.nonfinite_control += 1;
             xh.fill(0.0);
         }
-        ctl.record_input(&[u0]);
-        if !runner.push(k, &[y], &[y], &[u0], ctl.theta()) {
+        ctl.record_input(u0);
+        if !runner.push(k, y, y, u0, ctl.theta()) {
             break;
         }
     }

@@ -241,7 +241,8 @@ fn bad_configurations_and_mismatched_p_are_typed_errors() {
     let mut b = base.clone();
     b.theta0 = Some(vec![0.0; 4]); // one channel's θ0, not Θ0 (d × p = 8 × 2)
     assert!(matches!(e(b.with_channels(2)), Error::Shape(_)));
-    let mut b = Config::new(Formulation::Continuous, 0.2, 2);
+    // the hybrid option is the continuous formulation's, for every p
+    let mut b = Config::new(Formulation::Delta, 0.2, 2);
     b.continuous_impl = ContinuousImpl::Hybrid;
     assert!(matches!(e(b.with_channels(2)), Error::InvalidValue(_)));
     let mut b = base.clone();

@@ -107,7 +107,8 @@ fn single(plant: &PlantSpec) -> bool {
     matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
 }
 
-/// The continuous plant of the hybrid simulation (`A` row-major).
+/// The continuous plant of the hybrid simulation, row-major: `{A, B, C}` (one channel)
+/// or `{p, A, B, C}` (`B` `n × p`, `C` `p × n`; the result in the `p × p` shapes).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 struct ContinuousPlantArg {
@@ -117,6 +118,8 @@ struct ContinuousPlantArg {
     b: Vec<f64>,
     #[pyo3(item("C"))]
     c: Vec<f64>,
+    #[pyo3(default)]
+    p: Option<usize>,
 }
 
 /// A set point or load disturbance as Python gives it: a number (every channel, every
@@ -330,9 +333,9 @@ fn simulate<'py>(
     result_dict(py, res, &cfg, single(&spec))
 }
 
-/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps) -> dict
+/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps, theta0=None, max_cond=None) -> dict
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps))]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps, theta0=None, max_cond=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate_hybrid<'py>(
     py: Python<'py>,
@@ -346,15 +349,18 @@ fn simulate_hybrid<'py>(
     trajectories: bool,
     decimate: usize,
     substeps: usize,
+    theta0: Option<PyReadonlyArray2<'py, f64>>,
+    max_cond: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let cp = ContinuousPlant::new(&plant.a, &plant.b, &plant.c)?;
-    let cfg = config_from(config)?;
+    let cp = ContinuousPlant::with_channels(plant.p.unwrap_or(1), &plant.a, &plant.b, &plant.c)?;
+    let p = cp.p();
+    let cfg = run_config(config, p, theta0, max_cond)?;
     let exo = ExoOwned { reference: None, load: None };
     let record = RecordSpec { trajectories, decimate };
-    let res = run_detached(py, 1, n, &sigma, seed, noise, window, record, &exo, |run, check| {
+    let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
         adaptive::simulate_hybrid(&cp, &cfg, substeps, run, check)
     })?;
-    result_dict(py, res, &cfg, true)
+    result_dict(py, res, &cfg, plant.p.is_none())
 }
 
 /// The run description of `monte_carlo` and `check_monte_carlo`, a dict: what every
