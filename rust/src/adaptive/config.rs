@@ -37,6 +37,7 @@ impl Formulation {
         }
     }
 
+    /// The name the API uses for this formulation (one of [`Formulation::NAMES`]).
     pub fn name(self) -> &'static str {
         match self {
             Formulation::Shift => "shift",
@@ -88,6 +89,8 @@ impl ContinuousImpl {
     /// The names the API uses (`"zoh-direct"`, `"zoh"`, `"hybrid"`).
     pub const NAMES: [&'static str; 3] = ["zoh-direct", "zoh", "hybrid"];
 
+    /// The implementation named `name` (one of [`ContinuousImpl::NAMES`]); `InvalidValue`
+    /// otherwise.
     pub fn parse(name: &str) -> Result<Self> {
         match name {
             "zoh-direct" => Ok(ContinuousImpl::ZohDirect),
@@ -99,6 +102,7 @@ impl ContinuousImpl {
         }
     }
 
+    /// The name the API uses for this implementation (one of [`ContinuousImpl::NAMES`]).
     pub fn name(self) -> &'static str {
         match self {
             ContinuousImpl::ZohDirect => "zoh-direct",
@@ -135,6 +139,7 @@ impl ControlLaw {
     /// The names the API uses (`"filter"`, `"predictor"`).
     pub const NAMES: [&'static str; 2] = ["filter", "predictor"];
 
+    /// The control law named `name` (one of [`ControlLaw::NAMES`]); `InvalidValue` otherwise.
     pub fn parse(name: &str) -> Result<Self> {
         match name {
             "filter" => Ok(ControlLaw::Filter),
@@ -145,6 +150,7 @@ impl ControlLaw {
         }
     }
 
+    /// The name the API uses for this control law (one of [`ControlLaw::NAMES`]).
     pub fn name(self) -> &'static str {
         match self {
             ControlLaw::Filter => "filter",
@@ -159,9 +165,35 @@ pub const MAX_ORDER: usize = 64;
 
 /// Everything that defines the controller, with the documented defaults in
 /// [`Config::new`].
+///
+/// Start from [`Config::new`] (or [`Config::default`]), change the fields that differ
+/// and hand it to [`super::Controller::new`], which checks it with [`Config::validate`]:
+///
+/// ```
+/// use lqgltr::adaptive::{Config, Formulation};
+/// use lqgltr::Error;
+///
+/// // the paper's loop (section 7): Ts = 0.5, a 2nd-order model, the delta form
+/// let mut cfg = Config::new(Formulation::Delta, 0.5, 2);
+/// assert_eq!((cfg.rho, cfg.p, cfg.n_params()), (0.0, 1, 4)); // cheap control (24), θ = (α1, α2, β1, β2)
+/// cfg.u_max = Some(10.0);
+/// cfg.validate()?;
+///
+/// // two channels: d = p (2n + nc) = 8 regressors, d p = 16 parameters
+/// let two = cfg.clone().with_channels(2);
+/// assert_eq!((two.d(), two.n_params()), (8, 16));
+///
+/// // the continuous design solves CARE (32) with R = ρ and needs ρ > 0
+/// let mut cont = Config::new(Formulation::Continuous, 0.5, 2);
+/// assert_eq!(cont.rho, 1e-3);
+/// cont.rho = 0.0;
+/// assert!(matches!(cont.validate(), Err(Error::InvalidValue(_))));
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Config {
+    /// The formulation: shift, delta or continuous (sections 3-5).
     pub form: Formulation,
     /// Sampling period `Ts > 0`.
     pub ts: f64,
@@ -169,12 +201,14 @@ pub struct Config {
     pub order: usize,
     /// Order of the noise polynomial `C` (0: ARX).
     pub nc: usize,
+    /// The recursive estimator (RLS for ARX, RPLR or RPEM for ARMAX, `nc > 0`).
     pub method: Method,
     /// Control weight `ρ` (`Q = HᵀH`, `R = ρ`). `0`: cheap control (12)/(24); the
     /// continuous formulation needs `ρ > 0`.
     pub rho: f64,
     /// Measurement-noise intensity `μ` of the continuous filter CARE (35).
     pub mu: f64,
+    /// Forgetting factor `λ` of the estimator, `0 < λ ≤ 1` (1: none).
     pub forgetting: f64,
     /// Initial covariance `P0 = p0 I`.
     pub p0: f64,
@@ -201,6 +235,7 @@ pub struct Config {
     /// Samples at the start during which a probing input `u ~ N(0, excitation²)` is
     /// applied instead of the controller (so that `b̂` can move away from `θ0`).
     pub warmup: usize,
+    /// Standard deviation of the warm-up probing input.
     pub excitation: f64,
     /// Continuous formulation only: how the compensator runs at the sampling rate.
     pub continuous_impl: ContinuousImpl,

@@ -22,12 +22,22 @@ mod state;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Safeguards {
+    /// Designs refused because `|h g|` (`σ_min(HG)`), or `|B̂(1)|` towards a set point,
+    /// was below `hg_min`.
     pub small_hg: u64,
+    /// Designs refused because a Riccati solve failed.
     pub riccati_failed: u64,
+    /// Samples whose estimate `θ̂` was not finite (the estimator reset to the last finite
+    /// estimate).
     pub nonfinite_estimate: u64,
+    /// Designs whose estimated zeros were outside the stability region.
     pub unstable_zero: u64,
+    /// Samples whose input was clipped to `|u| ≤ u_max`.
     pub saturated: u64,
+    /// Samples whose input or filter state came out non-finite (`u = 0`, the state reset).
     pub nonfinite_control: u64,
+    /// Continuous designs refused because their sampled compensator did not stabilise the
+    /// model they were designed from.
     pub unstable_loop: u64,
     /// Samples whose design became the fallback compensator (continuous formulation:
     /// the held design no longer stabilised the current model).
@@ -50,6 +60,7 @@ impl Safeguards {
         ]
     }
 
+    /// Add the counts of `o` to these (totals over several runs).
     pub fn add(&mut self, o: &Safeguards) {
         self.unstable_loop += o.unstable_loop;
         self.small_hg += o.small_hg;
@@ -77,9 +88,13 @@ pub fn saturate(u: f64, u_max: Option<f64>) -> (f64, bool) {
 /// `fcol`), `B = g`, and the compensator (31) gains `Kc` (33) and `Kf` (36).
 #[derive(Clone, Copy, Debug)]
 pub struct ContinuousGains<'a> {
+    /// First column of the delta model's companion matrix `A` (`n` values).
     pub fcol: &'a [f64],
+    /// The delta model's input vector `B = g` (`n` values).
     pub g: &'a [f64],
+    /// The control gain `Kc` of (33) (`n` values), `u = Kc x̂`.
     pub kc: &'a [f64],
+    /// The filter gain `Kf` of (36) (`n` values).
     pub kf: &'a [f64],
 }
 
@@ -157,6 +172,35 @@ impl TestWorkspaces {
 }
 
 /// The adaptive controller: `y[t]` (`p` values) in, `u[t]` out.
+///
+/// Build it from a [`Config`] with [`Controller::new`] and call [`Controller::step`]
+/// once per sample, after measuring `y[t]` and before applying `u[t]`; the controller
+/// keeps everything else (estimate, design, filter state, warm starts) itself. Its
+/// complete state is saved and restored through [`crate::state::Stateful`].
+///
+/// ```
+/// use lqgltr::adaptive::{Config, Controller, Formulation};
+/// use lqgltr::rng::Rng;
+///
+/// // plant y[t] = 0.9 y[t-1] + 0.5 u[t-1] + e[t], a 1st-order shift-form model
+/// let mut ctl = Controller::new(Config::new(Formulation::Shift, 1.0, 1), 1)?;
+/// let (mut noise, mut y, mut u) = (Rng::new(2), 0.0, [0.0]);
+/// let mut sum_sq = 0.0;
+/// for t in 0..2000 {
+///     y = 0.9 * y + 0.5 * u[0] + 0.1 * noise.normal();
+///     ctl.step(&[y], &mut u);
+///     if t >= 1000 {
+///         sum_sq += y * y;
+///     }
+/// }
+/// // θ̂ = [a1, b1] of y[t] + a1 y[t-1] = b1 u[t-1]
+/// let theta = ctl.theta();
+/// assert!((theta[0] + 0.9).abs() < 0.05 && (theta[1] - 0.5).abs() < 0.05, "{theta:?}");
+/// // the cheap-control loop is the minimum-variance one here: y[t] ≈ e[t], σe² = 0.01
+/// let var = sum_sq / 1000.0;
+/// assert!(var > 0.008 && var < 0.013, "{var}");
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 #[derive(Clone, Debug)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Controller {
@@ -204,6 +248,8 @@ pub struct Controller {
     u_prev: Vec<f64>,
     t: u64,
     probe: Rng,
+    /// How often each safeguard acted since the controller was built (module docs of
+    /// [`crate::adaptive`]).
     pub safeguards: Safeguards,
 }
 
@@ -267,6 +313,7 @@ impl Controller {
         })
     }
 
+    /// The configuration the controller was built with.
     pub fn config(&self) -> &Config {
         &self.cfg
     }
@@ -327,6 +374,7 @@ impl Controller {
         Ok(())
     }
 
+    /// `true` once a design has been accepted (before that the control law applies `u = 0`).
     pub fn has_design(&self) -> bool {
         self.have_design
     }
