@@ -59,6 +59,21 @@ fn check(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64
 /// Solves (5) `P = FPFᵀ + Σw − FPHᵀ(HPHᵀ + Σv)⁻¹HPFᵀ` as the dual DARE
 /// (`A = Fᵀ`, `B = Hᵀ`, `Q = Σw`, `R = Σv`), then `Kp` by (4) and `Kf` by (8).
 /// `Kf` never goes through `F⁻¹`, so singular `F` is fine.
+///
+/// ```
+/// use lqgltr::kalman::kalman_gains;
+/// use nalgebra::dmatrix;
+///
+/// // a random walk seen in noise, Σw = Σv = 1: P² = P + 1 (the golden ratio φ),
+/// // Kf = P / (P + 1) = 1/φ and Kp = F Kf
+/// let one = dmatrix![1.0];
+/// let k = kalman_gains(&one, &one, &one, &one)?;
+/// let phi = (1.0 + 5f64.sqrt()) / 2.0;
+/// assert!((k.p[(0, 0)] - phi).abs() < 1e-12);
+/// assert!((k.kf[(0, 0)] - 1.0 / phi).abs() < 1e-12);
+/// assert!((k.kp[(0, 0)] - k.kf[(0, 0)]).abs() < 1e-15);
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 pub fn kalman_gains(f: &DMatrix<f64>, h: &DMatrix<f64>, sw: &DMatrix<f64>, sv: &DMatrix<f64>) -> Result<KalmanGains> {
     check(f, h, sw, sv)?;
     let sol = riccati::dare(&f.transpose(), &h.transpose(), sw, sv, None)?;

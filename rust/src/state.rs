@@ -68,7 +68,9 @@ pub const FLAT_HEADER: usize = 3;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Kind {
+    /// An adaptive [`Controller`](crate::adaptive::Controller) (single- or multivariable).
     Controller = 1,
+    /// An [`Estimator`](crate::estimate::Estimator).
     Estimator = 2,
 }
 
@@ -84,7 +86,36 @@ impl Kind {
 
 /// An object whose complete state is stored: its `serde` derive is the field list of
 /// the blob and of the flat vector.
+///
+/// ```
+/// use lqgltr::adaptive::{Config, Controller, Formulation};
+/// use lqgltr::state::Stateful;
+///
+/// let cfg = Config::new(Formulation::Delta, 0.5, 2);
+/// let mut a = Controller::new(cfg.clone(), 1)?;
+/// let mut u = [0.0];
+/// for t in 0..50 {
+///     a.step(&[(t as f64 * 0.3).sin()], &mut u);
+/// }
+/// // the blob (what pickling stores) and the flat state vector, each restored into a
+/// // fresh controller of the same configuration
+/// let mut b = Controller::new(cfg.clone(), 2)?;
+/// b.restore_state(&a.to_state()?)?;
+/// let mut c = Controller::new(cfg, 3)?;
+/// c.set_state(&a.state())?;
+/// for t in 50..100 {
+///     let y = [(t as f64 * 0.3).sin()];
+///     let (mut ua, mut ub, mut uc) = ([0.0], [0.0], [0.0]);
+///     a.step(&y, &mut ua);
+///     b.step(&y, &mut ub);
+///     c.step(&y, &mut uc);
+///     assert_eq!(ua[0].to_bits(), ub[0].to_bits());
+///     assert_eq!(ua[0].to_bits(), uc[0].to_bits());
+/// }
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 pub trait Stateful: Serialize + DeserializeOwned {
+    /// What a blob of this type holds.
     const KIND: Kind;
 
     /// Why `restored` (a decoded state) cannot replace `self`: another configuration,

@@ -168,6 +168,7 @@ impl Method {
         }
     }
 
+    /// The name the API uses for this method (one of [`Method::NAMES`]).
     pub fn name(self) -> &'static str {
         match self {
             Method::Rls => "rls",
@@ -184,7 +185,10 @@ pub enum Form {
     /// Shift operator, θ = (a, b, c) of (37).
     Shift,
     /// Delta operator (42) with sampling period `ts`, θ = (α, β, γ).
-    Delta { ts: f64 },
+    Delta {
+        /// The sampling period `Ts > 0`.
+        ts: f64,
+    },
 }
 
 impl Form {
@@ -311,7 +315,9 @@ fn check_common(o: Orders, method: Method, form: Form, forgetting: f64, theta0: 
 /// The initial covariance: `p0 I`, or a full symmetric positive definite matrix.
 #[derive(Debug, Clone, Copy)]
 pub enum Prior<'a> {
+    /// `P0 = v I` with this `v > 0`.
     Scaled(f64),
+    /// `P0` given in full (`d × d`, symmetric positive definite).
     Matrix(&'a DMatrix<f64>),
 }
 
@@ -379,9 +385,13 @@ pub(crate) fn data_limit(d: usize, trace_bound: f64, inv_ts: f64, k: usize) -> f
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Orders {
+    /// The number of channels `p` (outputs = inputs).
     pub p: usize,
+    /// The order of `A`.
     pub na: usize,
+    /// The order of `B`.
     pub nb: usize,
+    /// The order of the noise polynomial `C` (0: ARX).
     pub nc: usize,
     /// A constant `d` per channel in the model (module docs, "Offset term").
     pub offset: bool,
@@ -424,6 +434,26 @@ impl Orders {
 
 /// An on-line estimator for `p ≥ 1` channels. Owns its past-data buffers and a
 /// preallocated workspace; an update does not allocate.
+///
+/// ```
+/// use lqgltr::estimate::{Estimator, Form, Method, Orders};
+/// use lqgltr::rng::Rng;
+/// use nalgebra::DMatrix;
+///
+/// // y[t] - 0.8 y[t-1] = 0.5 u[t-1] + e[t], a 1st-order ARX model by RLS: θ = (a1, b1)
+/// let orders = Orders::siso(1, 1, 0);
+/// let p0 = DMatrix::identity(2, 2) * 100.0;
+/// let mut est = Estimator::new(orders, Method::Rls, Form::Shift, 1.0, &p0, &[0.0, 0.0])?;
+/// let (mut rng, mut y, mut u) = (Rng::new(1), 0.0, 0.0);
+/// for _ in 0..2000 {
+///     y = 0.8 * y + 0.5 * u + 0.1 * rng.normal(); // y[t], from u[t-1]
+///     est.update(y, u);                            // the regressor of data before t
+///     u = rng.normal();                            // u[t], a white probing input
+/// }
+/// let theta = est.theta();
+/// assert!((theta[0] + 0.8).abs() < 0.02 && (theta[1] - 0.5).abs() < 0.02, "{theta:?}");
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct Estimator {
@@ -712,18 +742,22 @@ impl Estimator {
         self.orders.offset
     }
 
+    /// The recursion it runs.
     pub fn method(&self) -> Method {
         self.method
     }
 
+    /// Its parametrisation: shift (37) or delta (42).
     pub fn form(&self) -> Form {
         self.form
     }
 
+    /// The forgetting factor `λ`.
     pub fn forgetting(&self) -> f64 {
         self.lambda
     }
 
+    /// The bound on `tr P` (module docs, "Covariance update").
     pub fn max_trace(&self) -> f64 {
         self.max_trace
     }

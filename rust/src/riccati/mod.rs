@@ -163,6 +163,24 @@ pub fn care_general(
 /// Any nalgebra dimensions: `SMatrix` data are solved without allocating, `DMatrix`
 /// data with `n ≤ 4`, `m = 1` on fixed-size copies (same arithmetic). With `x0`, Newton
 /// runs from `x0` if it stabilises the data, else the cold solve (module docs).
+///
+/// ```
+/// use lqgltr::riccati::dare;
+/// use nalgebra::{dmatrix, Matrix1};
+///
+/// // scalar A = B = Q = R = 1: X² = X + 1, the stabilising root is the golden ratio
+/// let one = Matrix1::new(1.0);
+/// let sol = dare(&one, &one, &one, &one, None)?;
+/// assert!((sol.x[(0, 0)] - (1.0 + 5f64.sqrt()) / 2.0).abs() < 1e-12);
+///
+/// // the same call on run-time sized data, warm-started from a nearby solution
+/// let (a, b) = (dmatrix![1.0, 0.5; 0.0, 0.9], dmatrix![0.0; 1.0]);
+/// let (q, r) = (dmatrix![1.0, 0.0; 0.0, 0.0], dmatrix![0.1]);
+/// let cold = dare(&a, &b, &q, &r, None)?;
+/// let warm = dare(&(&a * 1.001), &b, &q, &r, Some(&cold.x))?;
+/// assert!(warm.residual < 1e-12);
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 #[inline]
 pub fn dare<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
@@ -184,6 +202,19 @@ where
 
 /// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`; dimensions and warm
 /// start (Newton–Kleinman from `x0`) as for [`dare`].
+///
+/// ```
+/// use lqgltr::riccati::care;
+/// use nalgebra::{Matrix1, Matrix2, Vector2};
+///
+/// // the double integrator, Q = I, R = 1: X = [[√3, 1], [1, √3]]
+/// let a = Matrix2::new(0.0, 1.0, 0.0, 0.0);
+/// let b = Vector2::new(0.0, 1.0);
+/// let sol = care(&a, &b, &Matrix2::identity(), &Matrix1::new(1.0), None)?;
+/// let s3 = 3f64.sqrt();
+/// assert!((sol.x - Matrix2::new(s3, 1.0, 1.0, s3)).norm() < 1e-12);
+/// # Ok::<(), lqgltr::Error>(())
+/// ```
 #[inline]
 pub fn care<D: Dim, M: Dim>(
     a: &OMatrix<f64, D, D>,
