@@ -26,6 +26,55 @@
 //! - `flat`       the `serde` serializer / deserializer of flat `f64` state vectors
 //! - `capi`       the C ABI of the adaptive controller (feature `capi`; `include/lqgltr.h`)
 //! - `py/`        the only place that knows Python (feature `python`)
+//!
+//! # Using the crate from Rust
+//!
+//! Without the `python` feature the crate is a plain Rust library. The adaptive loop is
+//! a [`adaptive::Config`] (the documented defaults in [`adaptive::Config::new`]) and an
+//! [`adaptive::Controller`] stepped once per sample: measure `y[t]`, call
+//! [`adaptive::Controller::step`], apply `u[t]`. The plant is the caller's. Here it is
+//! the paper's plant (41), the ZOH of `(s+5)/((s+1)(s+2)(s+3))` at `Ts = 0.5`, as its
+//! difference equation (37) with `σe² = 0.1`, under the 2nd-order delta-form design of
+//! section 7:
+//!
+//! ```
+//! use lqgltr::adaptive::{Config, Controller, Formulation};
+//! use lqgltr::rng::Rng;
+//!
+//! let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+//! let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
+//! let mut ctl = Controller::new(Config::new(Formulation::Delta, 0.5, 2), 1)?;
+//! let mut noise = Rng::new(7);
+//! let (mut ys, mut us) = ([0.0; 3], [0.0; 3]); // y[t-1..t-3], u[t-1..t-3]
+//! let mut sum_sq = 0.0;
+//! for t in 0..1000 {
+//!     // A(q⁻¹) y[t] = B(q⁻¹) u[t] + e[t], eq. (37)
+//!     let mut y = 0.1f64.sqrt() * noise.normal();
+//!     for k in 0..3 {
+//!         y += -a[k] * ys[k] + b[k] * us[k];
+//!     }
+//!     let mut u = [0.0];
+//!     ctl.step(&[y], &mut u); // u[t] from y[t]: estimate, redesign, filter, control law
+//!     ys = [y, ys[0], ys[1]];
+//!     us = [u[0], us[0], us[1]];
+//!     if t >= 200 {
+//!         sum_sq += y * y;
+//!     }
+//! }
+//! // near the minimum variance σe² = 0.1 after the transient; no safeguard diverted the loop
+//! let var = sum_sq / 800.0;
+//! assert!(var > 0.08 && var < 0.15, "{var}");
+//! assert_eq!((ctl.safeguards.nonfinite_control, ctl.safeguards.saturated), (0, 0));
+//! # Ok::<(), lqgltr::Error>(())
+//! ```
+//!
+//! The same loop with the safeguard counts, the estimate and gains, a state saved and
+//! restored into a second controller ([`state::Stateful`]) and a set point
+//! ([`adaptive::Controller::step_reference`]): `examples/paper_loop.rs`. The time one
+//! [`adaptive::Controller::step`] takes: `benches/latency.rs` (`BENCHMARKS.md`, "Controller
+//! step latency"). The building blocks are public too: [`riccati::dare`] and
+//! [`riccati::care`], [`kalman::kalman_gains`], the on-line [`estimate::Estimator`],
+//! [`sampling::zoh`], the polynomial tests of [`poly`].
 
 // Two lints this crate turns off, each for a reason:
 // - `!(x > 0.0)` is how the checks reject NaN together with the out-of-range values
