@@ -1,6 +1,6 @@
 //! The paper's adaptive loop (section 7) closed from Rust with the public API:
 //! `cargo run --release --example paper_loop -- [shift|delta|continuous]` (default delta);
-//! `cargo test --release --example paper_loop` checks all three formulations.
+//! its test (run by `cargo test`) checks all three formulations.
 //!
 //! The plant is eq. (41), the ZOH of `G(s) = (s+5)/((s+1)(s+2)(s+3))` at `Ts = 0.5`,
 //! written below as its difference equation (37) with white noise `σe² = 0.1`; the
@@ -116,7 +116,7 @@ fn run(form: Formulation) -> lqgltr::Result<(f64, bool, f64)> {
     Ok((var, same, mean))
 }
 
-// `cargo test --example paper_loop`: every formulation regulates near the minimum
+// `cargo test` (or `cargo test --example paper_loop`): every formulation regulates near the minimum
 // variance σe² = 0.1 (below 2.5 σe²), a restored controller continues bit for bit, and the set point is
 // reached
 #[test]
