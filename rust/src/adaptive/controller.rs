@@ -381,6 +381,28 @@ impl Controller {
 
     /// The current control gain (`p × N`, row-major): `Kc = L F` acting on `x̂[t|t]`
     /// (shift / delta), or `Kc` of (33) (continuous).
+    ///
+    /// With `ρ = 0` this is the cheap-control (LTR) gain (12), `Kc = -(HG)⁻¹ HF`, of the
+    /// innovation-form model (38)-(40); [`Controller::filter_gain`] is its predictor gain
+    /// `Kp = c - a`. For a fixed shift-form ARX estimate `θ = (a1, a2, b1, b2)`
+    /// (`F = [[-a1, 1], [-a2, 0]]`, `G = (b1, b2)`, `H = (1, 0)`):
+    ///
+    /// ```
+    /// use lqgltr::adaptive::{Config, Controller, Formulation};
+    ///
+    /// let (a1, a2, b1, b2) = (-1.2, 0.4, 0.1, 0.07);
+    /// let mut cfg = Config::new(Formulation::Shift, 0.5, 2);
+    /// cfg.theta0 = Some(vec![a1, a2, b1, b2]);
+    /// cfg.estimate = false; // keep θ̂ = θ0
+    /// let mut ctl = Controller::new(cfg, 1)?;
+    /// ctl.step(&[0.0], &mut [0.0]); // the first sample designs
+    /// assert!(ctl.has_design());
+    /// let (kc, kp) = (ctl.control_gain(), ctl.filter_gain());
+    /// let close = |x: &[f64], y: &[f64]| x.iter().zip(y).all(|(x, y)| (x - y).abs() < 1e-12);
+    /// assert!(close(&kc, &[a1 / b1, -1.0 / b1]), "{kc:?}"); // -(1/b1) (-a1, 1)
+    /// assert!(close(&kp, &[-a1, -a2]), "{kp:?}");
+    /// # Ok::<(), lqgltr::Error>(())
+    /// ```
     pub fn control_gain(&self) -> Vec<f64> {
         match self.law.discrete() {
             Some(delta_ts) => self.design.filter_control_gain(delta_ts),
