@@ -44,8 +44,8 @@ fn sample(plant: &mut Plant, ctl: &mut Controller, noise: &mut Rng, r: Option<f6
     let y = plant.output(SIGMA_E * noise.normal());
     let mut u = [0.0];
     match r {
-        None => ctl.step(&[y], &mut u),                   // regulator, u[t] = Kc x̂[t|t] (11)/(20)
-        Some(r) => ctl.step_reference(&[y], &[r], &mut u), // set point (docs/tracking.md)
+        None => ctl.step(&[y], &mut u), // regulator: u[t] = Kc x̂[t|t] (11)/(20), or the compensator (31)
+        Some(r) => ctl.step_reference(&[y], &[r], &mut u), // towards the set point (docs/tracking.md)
     }
     plant.apply(u[0]);
     (y, u[0])
@@ -66,7 +66,7 @@ fn run(form: Formulation) -> lqgltr::Result<(f64, bool, f64)> {
     // the documented defaults (RLS, P0 = 100 I, ρ = 0: the cheap-control gain (12)/(24),
     // ρ = 0.001 for the continuous design (32)-(36)), the paper's Ts and model order 2
     let cfg = Config::new(form, TS, 2);
-    let mut ctl = Controller::new(cfg.clone(), 1)?;
+    let mut ctl = Controller::new(cfg.clone(), 1)?; // 1: the seed of the warm-up probing input
     let (mut plant, mut noise) = (Plant::default(), Rng::new(7));
 
     // regulation: 3000 samples, the output variance over the last 2800 (after the transient)
@@ -81,7 +81,7 @@ fn run(form: Formulation) -> lqgltr::Result<(f64, bool, f64)> {
     }
     let m = (n - transient) as f64;
     let var = s2 / m - (s1 / m).powi(2);
-    println!("form {}: output variance over t = {transient} … {n}: {var:.4} (σe² = 0.1)", form.name());
+    println!("form {}: output variance over t = {transient} … {}: {var:.4} (σe² = 0.1)", form.name(), n - 1);
     println!("safeguards: {:?}", ctl.safeguards.named());
     let (a, b, _) = ctl.estimator().shift_polynomials();
     println!("estimate θ̂ ({} form): {:?}", cfg.form.name(), ctl.theta());
@@ -116,9 +116,9 @@ fn run(form: Formulation) -> lqgltr::Result<(f64, bool, f64)> {
     Ok((var, same, mean))
 }
 
-// `cargo test` (or `cargo test --example paper_loop`): every formulation regulates near the minimum
-// variance σe² = 0.1 (below 2.5 σe²), a restored controller continues bit for bit, and the set point is
-// reached
+// `cargo test` (or `cargo test --example paper_loop`): every formulation regulates near
+// the minimum variance σe² = 0.1 (below 2.5 σe²), a restored controller continues bit
+// for bit, and the output settles at the set point
 #[test]
 fn every_form_regulates_restores_and_tracks() {
     for form in [Formulation::Shift, Formulation::Delta, Formulation::Continuous] {
