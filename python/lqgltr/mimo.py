@@ -210,8 +210,7 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
             raise InvalidParameterError(
                 "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
             )
-        hp = dict(p=p, A=np.asarray(plant.A, dtype=float).ravel().tolist(),
-                  B=np.asarray(plant.B, dtype=float).ravel().tolist(), C=np.asarray(plant.C, dtype=float).ravel().tolist())
+        hp = {"p": p, **{k: np.asarray(getattr(plant, k), dtype=float).ravel().tolist() for k in "ABC"}}
         out = _core.simulate_hybrid(hp, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
                                     _index("decimate", decimate), _index("substeps", substeps), th0, mc)
     else:
