@@ -20,6 +20,7 @@ use std::hint::black_box;
 use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Run};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use lqgltr::lanes::run_lane_block;
+use lqgltr::montecarlo::Runs;
 use lqgltr::plant::{ArmaxPlant, PlantSpec};
 use lqgltr::riccati::{care, dare};
 use lqgltr::riccati::small::{care2_warm, dare2_warm, Sym2};
@@ -180,7 +181,8 @@ fn full_sample_x1000(input: (ArmaxPlant, Config)) -> f64 {
 // One AVX2 block of the lane engine: 4 seeds × 1000 samples (4000 seed-samples).
 fn lane_block_4x1000(input: (PlantSpec, Config)) -> f64 {
     let (plant, cfg) = input;
-    let r = run_lane_block(4, &plant, &cfg, SAMPLES, 0.1f64.sqrt(), (1, SAMPLES), &[3, 4, 5, 6])
+    let sigma = [0.1f64.sqrt()];
+    let r = run_lane_block(4, &Runs::new(&plant, &cfg, SAMPLES, &sigma, (1, SAMPLES)), &[3, 4, 5, 6])
         .expect("this CPU (as Valgrind reports it) runs 4 lanes")
         .unwrap();
     r.iter().map(|r| r.var[0]).sum()

@@ -231,6 +231,19 @@ impl<S: Sink> Compound<'_, S> {
     }
 }
 
+/// The `Serializer` methods of the integer types of at most 32 bits: the value as one
+/// flat entry (exact in `f64`).
+macro_rules! int_entries {
+    ($($name:ident: $t:ty),*) => {
+        $(
+            fn $name(self, v: $t) -> SResult<()> {
+                self.0.put(f64::from(v), What::Int);
+                Ok(())
+            }
+        )*
+    };
+}
+
 impl<'a, S: Sink> ser::Serializer for &'a mut Flattener<S> {
     type Ok = ();
     type Error = FlatError;
@@ -251,34 +264,11 @@ impl<'a, S: Sink> ser::Serializer for &'a mut Flattener<S> {
         Ok(())
     }
 
-    fn serialize_i8(self, v: i8) -> SResult<()> {
-        self.serialize_i32(i32::from(v))
-    }
-
-    fn serialize_i16(self, v: i16) -> SResult<()> {
-        self.serialize_i32(i32::from(v))
-    }
-
-    fn serialize_i32(self, v: i32) -> SResult<()> {
-        self.0.put(f64::from(v), What::Int);
-        Ok(())
-    }
+    // integers up to 32 bits: one entry, exact in f64; 64 bits: a word (`word`)
+    int_entries!(serialize_i8: i8, serialize_i16: i16, serialize_i32: i32, serialize_u8: u8, serialize_u16: u16, serialize_u32: u32);
 
     fn serialize_i64(self, v: i64) -> SResult<()> {
         self.word(v as u64);
-        Ok(())
-    }
-
-    fn serialize_u8(self, v: u8) -> SResult<()> {
-        self.serialize_u32(u32::from(v))
-    }
-
-    fn serialize_u16(self, v: u16) -> SResult<()> {
-        self.serialize_u32(u32::from(v))
-    }
-
-    fn serialize_u32(self, v: u32) -> SResult<()> {
-        self.0.put(f64::from(v), What::Int);
         Ok(())
     }
 
@@ -359,8 +349,8 @@ impl<'a, S: Sink> ser::Serializer for &'a mut Flattener<S> {
         Ok(Compound { f: self, i: 0 })
     }
 
-    fn serialize_tuple_struct(self, _name: &'static str, _len: usize) -> SResult<Compound<'a, S>> {
-        Ok(Compound { f: self, i: 0 })
+    fn serialize_tuple_struct(self, _name: &'static str, len: usize) -> SResult<Compound<'a, S>> {
+        self.serialize_tuple(len)
     }
 
     fn serialize_tuple_variant(
@@ -378,19 +368,18 @@ impl<'a, S: Sink> ser::Serializer for &'a mut Flattener<S> {
         self.serialize_seq(len)
     }
 
-    fn serialize_struct(self, _name: &'static str, _len: usize) -> SResult<Compound<'a, S>> {
-        Ok(Compound { f: self, i: 0 })
+    fn serialize_struct(self, _name: &'static str, len: usize) -> SResult<Compound<'a, S>> {
+        self.serialize_tuple(len)
     }
 
     fn serialize_struct_variant(
         self,
-        _name: &'static str,
+        name: &'static str,
         index: u32,
-        _variant: &'static str,
-        _len: usize,
+        variant: &'static str,
+        len: usize,
     ) -> SResult<Compound<'a, S>> {
-        self.0.put(f64::from(index), What::Variant);
-        Ok(Compound { f: self, i: 0 })
+        self.serialize_tuple_variant(name, index, variant, len) // the variant's index, then its fields
     }
 }
 

@@ -120,15 +120,9 @@ fn run_engine(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &A
     if width == 1 {
         return run_seeds(seeds, threads, |s: &u64| run_scalar(runs, *s, cancel));
     }
-    let regulator = runs.with_exogenous(Exogenous::NONE);
-    let scalar = |seed: u64| run_scalar(&regulator, seed, cancel);
-    let Runs { plant, cfg, n_samples, noise_factor, window, .. } = *runs;
-    let sigma = noise_factor[0]; // the lanes run one channel (crate::lanes::supported)
+    let scalar = |seed: u64| run_scalar(runs, seed, cancel);
     let blocks: Result<Vec<Vec<SeedResult>>> = pool(threads)?.install(|| {
-        seeds
-            .par_chunks(width)
-            .map(|block| crate::lanes::run_seeds(width, plant, cfg, n_samples, sigma, window, block, cancel, &scalar))
-            .collect()
+        seeds.par_chunks(width).map(|block| crate::lanes::run_seeds(width, runs, block, cancel, &scalar)).collect()
     });
     Ok(blocks?.into_iter().flatten().collect())
 }

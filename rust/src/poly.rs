@@ -2,6 +2,8 @@
 //! Routh; no root finding), affine substitution, and the shift ↔ delta map of
 //! eq. (42) (`docs/conventions.md`, "Delta parametrisation (42)").
 
+use crate::estimate::Real;
+
 /// `true` when every root of `p[0] zⁿ + p[1] zⁿ⁻¹ + … + p[n]` lies strictly inside
 /// the unit circle (Schur–Cohn recursion with reflection coefficients).
 /// A leading coefficient of zero, or non-finite input, gives `false`.
@@ -72,22 +74,29 @@ fn step_down(ws: &mut [f64], mut len: usize, normalised: bool) -> bool {
             if !(k.abs() < 1.0) {
                 return false;
             }
-            // q(z) - k q*(z) in place: entries i and n-i update together
-            let (mut lo, mut hi) = (0usize, n);
-            while lo < hi {
-                let (x, y) = (ws[lo], ws[hi]);
-                ws[lo] = x - k * y;
-                ws[hi] = y - k * x;
-                lo += 1;
-                hi -= 1;
-            }
-            if lo == hi {
-                ws[lo] *= 1.0 - k;
-            }
+            reflect(&mut ws[..=n], k);
         }
         len = n; // the constant term cancelled: the degree drops by one
     }
     true
+}
+
+/// One Schur–Cohn step on `q = ws` (degree `ws.len() - 1`) with the reflection
+/// coefficient `k`: `q(z) - k q*(z)` in place, entries `i` and `n - i` updated together
+/// (over any [`Real`]: the Monte Carlo lanes run this same step).
+#[inline(always)]
+pub(crate) fn reflect<S: Real>(ws: &mut [S], k: S) {
+    let (mut lo, mut hi) = (0usize, ws.len() - 1);
+    while lo < hi {
+        let (x, y) = (ws[lo], ws[hi]);
+        ws[lo] = x - k * y;
+        ws[hi] = y - k * x;
+        lo += 1;
+        hi -= 1;
+    }
+    if lo == hi {
+        ws[lo] = ws[lo] * (S::splat(1.0) - k);
+    }
 }
 
 /// Characteristic polynomial `det(zI - M) = z^k + c1 z^(k-1) + … + ck` of the row-major
@@ -190,18 +199,26 @@ pub fn charpoly_fixed<const K: usize>(m: &[f64], coef: &mut [f64]) {
 /// the partial result by `c0 + c1 x` and adds the next coefficient, every new
 /// coefficient summed from `+0.0` in the order `c1·r[k-1]`, `c0·r[k]`).
 pub fn compose_affine_into(p: &[f64], c0: f64, c1: f64, out: &mut [f64]) {
+    compose_affine_real(p, c0, c1, out)
+}
+
+/// [`compose_affine_into`] over any [`Real`] (`f64`, and the lanes of the Monte Carlo
+/// lane engine, which so compute each lane's zero test as the scalar loop does).
+#[inline(always)]
+pub(crate) fn compose_affine_real<S: Real>(p: &[S], c0: f64, c1: f64, out: &mut [S]) {
+    let zero = S::splat(0.0);
     let m = p.len();
     let out = &mut out[..m];
     // ascending work: out[k] is the coefficient of x^k of the partial result
     for (deg, &coef) in p.iter().enumerate() {
         if deg > 0 {
-            out[deg] = 0.0 + c1 * out[deg - 1];
+            out[deg] = zero + out[deg - 1] * c1;
             for k in (1..deg).rev() {
-                out[k] = (0.0 + c1 * out[k - 1]) + c0 * out[k];
+                out[k] = (zero + out[k - 1] * c1) + out[k] * c0;
             }
-            out[0] = (0.0 + c0 * out[0]) + coef;
+            out[0] = (zero + out[0] * c0) + coef;
         } else {
-            out[0] = 0.0 + coef;
+            out[0] = zero + coef;
         }
     }
     out.reverse();

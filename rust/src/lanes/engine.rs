@@ -172,17 +172,7 @@ fn schur_stable<const L: usize, const N: usize>(p: &[F<L>; N]) -> M<L> {
         let n = len - 1;
         let k = ws[n] / ws[0];
         ok = ok & k.abs().lt(F::splat(1.0));
-        let (mut lo, mut hi) = (0usize, n);
-        while lo < hi {
-            let (x, y) = (ws[lo], ws[hi]);
-            ws[lo] = x - k * y;
-            ws[hi] = y - k * x;
-            lo += 1;
-            hi -= 1;
-        }
-        if lo == hi {
-            ws[lo] = ws[lo] * (1.0 - k);
-        }
+        crate::poly::reflect(&mut ws[..=n], k); // the scalar test's own step
         len = n;
     }
     ok
@@ -197,21 +187,9 @@ fn zeros_stable<const L: usize, const N: usize, const DELTA: bool>(g: &[F<L>; N]
     if N == 2 {
         return (1.0 - ts * g[1] / g[0]).abs().lt(F::splat(1.0));
     }
-    // poly::compose_affine_into(g, -1/ts, 1/ts), then the Schur–Cohn test
-    let (c0, c1) = (-1.0 / ts, 1.0 / ts);
+    // the shift polynomial of the delta one (the scalar loop's own kernel), then the Schur–Cohn test
     let mut out = [F::zero(); N];
-    for (deg, &coef) in g.iter().enumerate() {
-        if deg > 0 {
-            out[deg] = 0.0 + c1 * out[deg - 1];
-            for k in (1..deg).rev() {
-                out[k] = (0.0 + c1 * out[k - 1]) + c0 * out[k];
-            }
-            out[0] = (0.0 + c0 * out[0]) + coef;
-        } else {
-            out[0] = 0.0 + coef;
-        }
-    }
-    out.reverse();
+    crate::poly::compose_affine_real(g, -1.0 / ts, 1.0 / ts, &mut out);
     schur_stable(&out)
 }
 
@@ -261,8 +239,10 @@ impl<const L: usize> Counts<L> {
     }
 }
 
-/// The estimator's state saved before an update that some lane may have to drop.
-struct EstSnapshot<const L: usize, const D: usize, const P: usize> {
+/// The estimator's state of every lane (RLS, U-D), a copy of which is kept before an
+/// update that some lane may have to drop.
+#[derive(Clone, Copy)]
+struct Est<const L: usize, const D: usize, const P: usize> {
     u: [F<L>; P],
     dg: [F<L>; D],
     theta: [F<L>; D],
@@ -273,13 +253,7 @@ struct EstSnapshot<const L: usize, const D: usize, const P: usize> {
 
 /// `L` runs of the loop.
 pub(crate) struct Block<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA: bool> {
-    // estimator (RLS, U-D)
-    u: [F<L>; P],
-    dg: [F<L>; D],
-    theta: [F<L>; D],
-    hist: [F<L>; D],
-    trace: F<L>,
-    nst: [u32; L],
+    est: Est<L, D, P>,
     // current design (fcol, g, kp, l) and the filter
     fcol: [F<L>; N],
     g: [F<L>; N],
@@ -310,12 +284,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             *t = F::splat(*v);
         }
         Block {
-            u: [F::zero(); P],
-            dg: [F::splat(s.p0); D],
-            theta,
-            hist: [F::zero(); D],
-            trace: F::splat(s.trace0),
-            nst: [0; L],
+            est: Est { u: [F::zero(); P], dg: [F::splat(s.p0); D], theta, hist: [F::zero(); D], trace: F::splat(s.trace0), nst: [0; L] },
             fcol: [F::zero(); N],
             g: [F::zero(); N],
             kp: [F::zero(); N],
@@ -337,26 +306,22 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         }
     }
 
-    fn snapshot(&self) -> EstSnapshot<L, D, P> {
-        EstSnapshot { u: self.u, dg: self.dg, theta: self.theta, hist: self.hist, trace: self.trace, nst: self.nst }
-    }
-
     /// Put the estimator of lane `l` back as it was in `s`.
-    fn restore(&mut self, s: &EstSnapshot<L, D, P>, l: usize) {
-        for (a, b) in self.u.iter_mut().zip(&s.u) {
+    fn restore(&mut self, s: &Est<L, D, P>, l: usize) {
+        for (a, b) in self.est.u.iter_mut().zip(&s.u) {
             a.0[l] = b.0[l];
         }
-        for (a, b) in self.dg.iter_mut().zip(&s.dg) {
+        for (a, b) in self.est.dg.iter_mut().zip(&s.dg) {
             a.0[l] = b.0[l];
         }
-        for (a, b) in self.theta.iter_mut().zip(&s.theta) {
+        for (a, b) in self.est.theta.iter_mut().zip(&s.theta) {
             a.0[l] = b.0[l];
         }
-        for (a, b) in self.hist.iter_mut().zip(&s.hist) {
+        for (a, b) in self.est.hist.iter_mut().zip(&s.hist) {
             a.0[l] = b.0[l];
         }
-        self.trace.0[l] = s.trace.0[l];
-        self.nst[l] = s.nst[l];
+        self.est.trace.0[l] = s.trace.0[l];
+        self.est.nst[l] = s.nst[l];
     }
 
     /// `Estimator::update(y, u_prev)` for RLS, `nc = 0`, `na = nb = N`, lane by lane.
@@ -366,29 +331,29 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         // regressor φ[t] and regressand z
         let mut phi = [F::zero(); D];
         let z = if !DELTA {
-            phi = self.hist;
+            phi = self.est.hist;
             phi[N] = up;
             y
         } else {
             let it = s.inv_ts;
             let mut w = [F::zero(); D];
             for i in 0..N {
-                w[i] = self.hist[N - 1 - i];
+                w[i] = self.est.hist[N - 1 - i];
             }
             w[N] = -y;
             let (py, pu) = phi.split_at_mut(N);
             let z = -diffs(&mut w[..N + 1], it, py);
             for i in 0..N - 1 {
-                w[i] = self.hist[N + 1 + (N - 2 - i)];
+                w[i] = self.est.hist[N + 1 + (N - 2 - i)];
             }
             w[N - 1] = up;
             diffs(&mut w[..N], it, pu);
             z
         };
-        let eps = z - dot(&phi, &self.theta);
+        let eps = z - dot(&phi, &self.est.theta);
         // 1/λ_eff (Estimator::inv_lam)
         let inv_lam = if s.lambda < 1.0 {
-            let inactive = self.trace.lt(F::splat(s.trace_thr));
+            let inactive = self.est.trace.lt(F::splat(s.trace_thr));
             if inactive.all() {
                 F::splat(s.inv_lambda)
             } else {
@@ -397,7 +362,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                     r[l] = if inactive.get(l) {
                         s.inv_lambda
                     } else {
-                        1.0 / (self.trace.0[l] / s.max_trace).clamp(s.lambda, 1.0)
+                        1.0 / (self.est.trace.0[l] / s.max_trace).clamp(s.lambda, 1.0)
                     };
                 }
                 F(r)
@@ -409,56 +374,56 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         // (past the finiteness test, which here masks lanes) the factors and the gain
         let h = &phi;
         let (mut f, mut alph, mut ralph, mut kb) = ([F::zero(); D], [F::zero(); D], [F::zero(); D], [F::zero(); D]);
-        let alpha = ud_gain(D, &self.u, &self.dg, &mut f, &mut alph, h, inv_lam);
+        let alpha = ud_gain(D, &self.est.u, &self.est.dg, &mut f, &mut alph, h, inv_lam);
         let ok = valid & eps.is_finite() & alpha.is_finite();
         let drop = !ok & self.alive;
-        let saved = drop.any().then(|| self.snapshot());
-        let ralpha = ud_factors(D, &mut self.u, &mut self.dg, &f, &mut kb, &alph, &mut ralph, inv_lam);
+        let saved = if drop.any() { Some(self.est) } else { None }; // copied only when a lane drops the update
+        let ralpha = ud_factors(D, &mut self.est.u, &mut self.est.dg, &f, &mut kb, &alph, &mut ralph, inv_lam);
         // tr P, carried (λ < 1), recomputed from the factors every 256 samples
         if s.lambda < 1.0 {
             let mut resync = false;
             for l in 0..L {
-                self.nst[l] += 1;
-                resync |= self.nst[l] >= 256;
+                self.est.nst[l] += 1;
+                resync |= self.est.nst[l] >= 256;
             }
-            let carried = self.trace * inv_lam - dot(&kb, &kb) * ralpha;
+            let carried = self.est.trace * inv_lam - dot(&kb, &kb) * ralpha;
             if resync {
-                let tr = trace_ud(D, &self.u, &self.dg);
+                let tr = trace_ud(D, &self.est.u, &self.est.dg);
                 for l in 0..L {
-                    if self.nst[l] >= 256 {
-                        self.nst[l] = 0;
-                        self.trace.0[l] = tr.0[l];
+                    if self.est.nst[l] >= 256 {
+                        self.est.nst[l] = 0;
+                        self.est.trace.0[l] = tr.0[l];
                     } else {
-                        self.trace.0[l] = carried.0[l];
+                        self.est.trace.0[l] = carried.0[l];
                     }
                 }
             } else {
-                self.trace = carried;
+                self.est.trace = carried;
             }
         }
         // θ̂[t] = θ̂[t-1] + K ε
         let step = eps / alpha;
-        let old = self.theta;
+        let old = self.est.theta;
         let mut finite = M::splat(true);
         for i in 0..D {
-            self.theta[i] = self.theta[i] + kb[i] * step;
-            finite = finite & self.theta[i].is_finite();
+            self.est.theta[i] = self.est.theta[i] + kb[i] * step;
+            finite = finite & self.est.theta[i].is_finite();
         }
         if (!finite & self.alive).any() {
             for i in 0..D {
-                self.theta[i] = finite.select(self.theta[i], old[i]);
+                self.est.theta[i] = finite.select(self.est.theta[i], old[i]);
             }
         }
         // history (estimate::push_history), ε̄ = 0 for ARX
         let mut nxt = [F::zero(); D];
         nxt[0] = -y;
-        nxt[1..N].copy_from_slice(&self.hist[..N - 1]);
+        nxt[1..N].copy_from_slice(&self.est.hist[..N - 1]);
         nxt[N] = F::zero();
         if N > 1 {
             nxt[N + 1] = up;
-            nxt[N + 2..D].copy_from_slice(&self.hist[N + 1..D - 1]);
+            nxt[N + 2..D].copy_from_slice(&self.est.hist[N + 1..D - 1]);
         }
-        self.hist = nxt;
+        self.est.hist = nxt;
         if let Some(sv) = saved {
             for l in 0..L {
                 if drop.get(l) {
@@ -472,7 +437,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
     #[inline(always)]
     fn redesign(&mut self, s: &Setup) {
         let mut finite = M::splat(true);
-        for t in &self.theta {
+        for t in &self.est.theta {
             finite = finite & t.is_finite();
         }
         let bad = !finite & self.alive;
@@ -490,9 +455,9 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         let mut g = [F::zero(); N];
         let mut kp = [F::zero(); N];
         for i in 0..N {
-            let a = self.theta[i];
+            let a = self.est.theta[i];
             fcol[i] = -a;
-            g[i] = self.theta[N + i];
+            g[i] = self.est.theta[N + i];
             kp[i] = s.c_model[i] - a; // k_p = c - a (38)
         }
         let hg = if DELTA { s.ts * g[0] } else { g[0] };

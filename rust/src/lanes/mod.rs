@@ -31,7 +31,7 @@ use nalgebra::DMatrix;
 
 use crate::adaptive::{Config, Formulation};
 use crate::estimate::{Estimator, Method, Orders};
-use crate::montecarlo::SeedResult;
+use crate::montecarlo::{Runs, SeedResult};
 use crate::plant::PlantSpec;
 use crate::{poly, Error, Result};
 
@@ -157,7 +157,9 @@ pub(crate) struct Setup {
 }
 
 impl Setup {
-    fn new(cfg: &Config, n_samples: usize, sigma: f64, window: (usize, usize)) -> Result<Self> {
+    fn new(runs: &Runs<'_>) -> Result<Self> {
+        let Runs { cfg, n_samples, window, .. } = *runs;
+        let sigma = runs.noise_factor[0]; // one channel (`supported`)
         let n = cfg.order;
         let np = cfg.n_params();
         let p0m = DMatrix::identity(np, np) * cfg.p0;
@@ -193,22 +195,14 @@ impl Setup {
     }
 }
 
-/// Run `seeds` (at most `width` of them) in one block of `width` lanes; `width` is 4
-/// or 8 and must be what [`Lanes::width`] allows on this CPU, `cfg` must be
-/// [`supported`]. Lanes beyond `seeds.len()` repeat the last seed and are dropped.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn run_block(
-    width: usize,
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: &[u64],
-    cancel: &AtomicBool,
-) -> Result<Vec<LaneOut>> {
-    assert!(!seeds.is_empty() && seeds.len() <= width && supported(cfg) && width <= cpu_width());
-    let s = Setup::new(cfg, n_samples, sigma, window)?;
+/// Run `seeds` (at most `width` of them) of `runs` in one block of `width` lanes;
+/// `width` is 4 or 8 and must be what [`Lanes::width`] allows on this CPU, the runs
+/// must be [`supported`] (configuration and plant). Lanes beyond `seeds.len()` repeat
+/// the last seed and are dropped.
+pub(crate) fn run_block(width: usize, runs: &Runs<'_>, seeds: &[u64], cancel: &AtomicBool) -> Result<Vec<LaneOut>> {
+    let (plant, cfg) = (runs.plant, runs.cfg);
+    assert!(!seeds.is_empty() && seeds.len() <= width && supported(cfg) && supported_plant(plant) && width <= cpu_width());
+    let s = Setup::new(runs)?;
     let delta = cfg.form == Formulation::Delta;
     let mut out = match width {
         4 => dispatch::run4(&s, plant, &pad::<4>(seeds), cfg.order, delta, cancel)?.into_iter().collect::<Vec<_>>(),
@@ -220,30 +214,21 @@ pub(crate) fn run_block(
 }
 
 /// One block of the lane engine on the calling thread (for instruction-count
-/// benchmarks and profiling): `seeds` (at most `width`) on `width` = 4 or 8 lanes.
-/// `None` when this CPU lacks the width or the lanes do not cover `cfg`; a seed the
-/// block hands back to the scalar engine is run there.
-#[allow(clippy::too_many_arguments)]
-pub fn run_lane_block(
-    width: usize,
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
-    seeds: &[u64],
-) -> Option<Result<Vec<SeedResult>>> {
-    if !(supported(cfg) && supported_plant(plant) && matches!(width, 4 | 8) && width <= cpu_width() && !seeds.is_empty() && seeds.len() <= width) {
+/// benchmarks and profiling): `seeds` (at most `width`) of `runs` on `width` = 4 or 8
+/// lanes. `None` when this CPU lacks the width or the lanes do not cover the runs (a
+/// set point or load included); a seed the block hands back to the scalar engine is
+/// run there.
+pub fn run_lane_block(width: usize, runs: &Runs<'_>, seeds: &[u64]) -> Option<Result<Vec<SeedResult>>> {
+    let covered = supported(runs.cfg) && supported_plant(runs.plant) && runs.exo.is_none();
+    if !(covered && matches!(width, 4 | 8) && width <= cpu_width() && !seeds.is_empty() && seeds.len() <= width) {
         return None;
     }
     let cancel = AtomicBool::new(false);
-    let factor = [sigma];
-    let runs = crate::montecarlo::Runs::new(plant, cfg, n_samples, &factor, window);
-    if let Err(e) = crate::montecarlo::check(&runs, seeds, Some(1)) {
+    if let Err(e) = crate::montecarlo::check(runs, seeds, Some(1)) {
         return Some(Err(e));
     }
-    let scalar = |s: u64| crate::montecarlo::run_scalar(&runs, s, &cancel);
-    Some(run_seeds(width, plant, cfg, n_samples, sigma, window, seeds, &cancel, &scalar))
+    let scalar = |s: u64| crate::montecarlo::run_scalar(runs, s, &cancel);
+    Some(run_seeds(width, runs, seeds, &cancel, &scalar))
 }
 
 fn pad<const L: usize>(seeds: &[u64]) -> [u64; L] {
@@ -301,19 +286,14 @@ mod dispatch {
 
 /// The seeds of a Monte Carlo run on `width` lanes, in blocks; seeds a block hands back
 /// are run by `scalar`.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn run_seeds(
     width: usize,
-    plant: &PlantSpec,
-    cfg: &Config,
-    n_samples: usize,
-    sigma: f64,
-    window: (usize, usize),
+    runs: &Runs<'_>,
     seeds: &[u64],
     cancel: &AtomicBool,
     scalar: &(dyn Fn(u64) -> Result<SeedResult> + Sync),
 ) -> Result<Vec<SeedResult>> {
-    let block = run_block(width, plant, cfg, n_samples, sigma, window, seeds, cancel)?;
+    let block = run_block(width, runs, seeds, cancel)?;
     block
         .into_iter()
         .zip(seeds)

@@ -29,19 +29,27 @@ use crate::montecarlo::{self, Runs, SeedResult};
 use crate::plant::{with_plant, ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
 use crate::{Error, Result};
 
-/// The single-channel ARMAX plant (37), `{a, b, c}`.
+/// The ARMAX plant (37): `{a, b, c}` (one channel) or `{p, a, b, c}` (`p × p`
+/// coefficient matrices flattened, the storage of [`crate::mimo::model`]).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 struct ArmaxArg {
+    #[pyo3(default)]
+    p: Option<usize>,
     a: Vec<f64>,
     b: Vec<f64>,
     c: Vec<f64>,
 }
 
-/// The single-channel state-space plant, `{F, G, H, K}` (`F` row-major).
+/// The discrete state-space plant, row-major: `{F, G, H, K}` (one channel) or
+/// `{n, p, F, G, H, K}` (`p` inputs and outputs).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
 struct StateSpaceArg {
+    #[pyo3(default)]
+    n: Option<usize>,
+    #[pyo3(default)]
+    p: Option<usize>,
     #[pyo3(item("F"))]
     f: Vec<f64>,
     #[pyo3(item("G"))]
@@ -52,39 +60,10 @@ struct StateSpaceArg {
     k: Vec<f64>,
 }
 
-/// The `p × p` ARMAX plant, `{p, a, b, c}` (coefficient matrices flattened, the
-/// storage of [`crate::mimo::model`]).
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct MimoArmaxArg {
-    p: usize,
-    a: Vec<f64>,
-    b: Vec<f64>,
-    c: Vec<f64>,
-}
-
-/// The `p × p` state-space plant, `{n, p, F, G, H, K}` (row-major).
-#[derive(FromPyObject)]
-#[pyo3(from_item_all)]
-struct MimoStateSpaceArg {
-    n: usize,
-    p: usize,
-    #[pyo3(item("F"))]
-    f: Vec<f64>,
-    #[pyo3(item("G"))]
-    g: Vec<f64>,
-    #[pyo3(item("H"))]
-    h: Vec<f64>,
-    #[pyo3(item("K"))]
-    k: Vec<f64>,
-}
-
-/// A discrete plant as the Python layer describes it; the `p × p` forms are tried
-/// first (their dicts carry `p`).
+/// A discrete plant as the Python layer describes it: with `p`, the `p × p` kind
+/// (its result in the `p × p` shapes, `p = 1` included).
 #[derive(FromPyObject)]
 enum PlantArg {
-    MimoArmax(MimoArmaxArg),
-    MimoStateSpace(MimoStateSpaceArg),
     Armax(ArmaxArg),
     StateSpace(StateSpaceArg),
 }
@@ -92,12 +71,17 @@ enum PlantArg {
 impl PlantArg {
     fn build(&self) -> Result<PlantSpec> {
         match self {
-            PlantArg::Armax(q) => ArmaxPlant::new(&q.a, &q.b, &q.c).map(PlantSpec::Armax),
-            PlantArg::StateSpace(q) => StateSpacePlant::new(&q.f, &q.g, &q.h, &q.k).map(PlantSpec::StateSpace),
-            PlantArg::MimoArmax(q) => MimoArmaxPlant::new(q.p, &q.a, &q.b, &q.c).map(PlantSpec::MimoArmax),
-            PlantArg::MimoStateSpace(q) => {
-                MimoStateSpacePlant::new(q.n, q.p, &q.f, &q.g, &q.h, &q.k).map(PlantSpec::MimoStateSpace)
-            }
+            PlantArg::Armax(q) => match q.p {
+                None => ArmaxPlant::new(&q.a, &q.b, &q.c).map(PlantSpec::Armax),
+                Some(p) => MimoArmaxPlant::new(p, &q.a, &q.b, &q.c).map(PlantSpec::MimoArmax),
+            },
+            PlantArg::StateSpace(q) => match q.p {
+                None => StateSpacePlant::new(&q.f, &q.g, &q.h, &q.k).map(PlantSpec::StateSpace),
+                Some(p) => {
+                    let n = q.n.unwrap_or(q.g.len() / p.max(1));
+                    MimoStateSpacePlant::new(n, p, &q.f, &q.g, &q.h, &q.k).map(PlantSpec::MimoStateSpace)
+                }
+            },
         }
     }
 }
