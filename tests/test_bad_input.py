@@ -886,7 +886,9 @@ ADAPTIVE = [
     ("sim-hybrid-delta", _sim + "continuous_impl='hybrid')", IP),
     ("sim-hybrid-armax", _sim + "form='continuous', continuous_impl='hybrid')", IP),
     ("sim-hybrid-substeps0", "simulate(StateSpace(A2, B2, C2), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid', substeps=0)", IP),
-    ("sim-hybrid-mimo", "simulate(StateSpace(A2, np.eye(2), np.eye(2)), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid')", IP),
+    ("sim-hybrid-mimo-setpoint", "simulate(StateSpace(A2, np.eye(2), np.eye(2)), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid', r=[1.0, 0.0])", IP),
+    ("sim-hybrid-mimo-discrete", "simulate(StateSpace(A2, np.eye(2), np.eye(2)).to_discrete(0.5), N=50, form='continuous', continuous_impl='hybrid')", IP),
+    ("sim-hybrid-mimo", "simulate(StateSpace(A2, np.eye(2), np.eye(2)), Ts=0.5, N=50, form='continuous', continuous_impl='hybrid')", TYPED, FIN),
     # legal but hostile plants: the result must be finite (or a typed error)
     ("sim-b-zero-shift", "simulate(ARMAX([-0.5], [0.0], Ts=0.5), form='shift', N=300, order=1)", TYPED, FIN),
     ("sim-b-zero-delta", "simulate(ARMAX([-0.5], [0.0], Ts=0.5), form='delta', N=300, order=1)", TYPED, FIN),
