@@ -94,7 +94,7 @@ from .config import (
     run_config,
 )
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from .lti import DiscreteStateSpace, StateSpace, _plant_ts
+from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 from .timebase import TimeBase
 
@@ -370,20 +370,11 @@ def simulate(
     seed = _index("seed", seed)
     e = None if noise is None else _real_array("noise", noise, ndim=1)
     if cfg.continuous_impl == "hybrid":
-        if not all(v is None or (isinstance(v, float) and v == 0.0) for v in (ref, ld)):
-            raise InvalidParameterError(
-                "the hybrid simulation runs the paper's regulator: no set point r, no load (use the sampled "
-                "continuous_impl='zoh-direct')"
-            )
-        if not isinstance(plant, StateSpace):
-            raise InvalidParameterError(
-                "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
-            )
+        set_point = not all(v is None or (isinstance(v, float) and v == 0.0) for v in (ref, ld))
+        hp = _hybrid_plant(plant, set_point)
         if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
             raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
         sigma = [_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)]
-        hp = dict(A=[float(v) for v in np.asarray(plant.A).ravel()], B=[float(v) for v in np.asarray(plant.B).ravel()],
-                  C=[float(v) for v in np.asarray(plant.C).ravel()])
         out = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
                                     _index("substeps", substeps))
     else:

@@ -680,6 +680,29 @@ def _plant_ts(plant: Any) -> Optional[float]:
     return getattr(plant, "Ts", None)
 
 
+def _hybrid_plant(plant: Any, set_point: bool) -> dict[str, list[float]]:
+    """The continuous plant ``{A, B, C}`` (row-major lists) of the hybrid simulation
+    (``continuous_impl='hybrid'``), which runs the paper's regulator on an
+    :class:`StateSpace` plant in continuous time; one channel or ``p``.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``set_point`` (a set point ``r`` or a load was given), or ``plant`` is not a
+        :class:`StateSpace`.
+    """
+    if set_point:
+        raise InvalidParameterError(
+            "the hybrid simulation runs the paper's regulator: no set point r, no load (use the sampled "
+            "continuous_impl='zoh-direct')"
+        )
+    if not isinstance(plant, StateSpace):
+        raise InvalidParameterError(
+            "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
+        )
+    return {k: np.asarray(getattr(plant, k), dtype=float).ravel().tolist() for k in "ABC"}
+
+
 def _companion(a: Any) -> np.ndarray:
     """Observer-canonical state matrix: first column ``-a``, ones on the superdiagonal
     (the ``F`` of (38))."""

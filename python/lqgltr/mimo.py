@@ -60,7 +60,7 @@ from ._validate import (
 )
 from .config import DEFAULTS, FIELDS, LoopConfig, controller_config, given, run_config
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from .lti import DiscreteStateSpace, StateSpace, _plant_ts
+from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 
@@ -201,16 +201,8 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
             raise ShapeError(f"noise must have shape (N, p) = ({N}, {p}), got {e.shape}")
     ref = _channels("r", r, N, p)
     if cfg.continuous_impl == "hybrid":
-        if any(v is not None and np.any(v) for v in (ref, _channels("load", load, N, p))):
-            raise InvalidParameterError(
-                "the hybrid simulation runs the paper's regulator: no set point r, no load (use the sampled "
-                "continuous_impl='zoh-direct')"
-            )
-        if not isinstance(plant, StateSpace):
-            raise InvalidParameterError(
-                "continuous_impl='hybrid' simulates the plant in continuous time: pass an lqgltr.StateSpace plant"
-            )
-        hp = {"p": p, **{k: np.asarray(getattr(plant, k), dtype=float).ravel().tolist() for k in "ABC"}}
+        set_point = any(v is not None and np.any(v) for v in (ref, _channels("load", load, N, p)))
+        hp = {"p": p, **_hybrid_plant(plant, set_point)}
         out = _core.simulate_hybrid(hp, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
                                     _index("decimate", decimate), _index("substeps", substeps), th0, mc)
     else:
