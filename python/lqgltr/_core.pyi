@@ -12,6 +12,8 @@ import numpy as np
 import numpy.typing as npt
 from typing_extensions import disjoint_base
 
+from .config import LoopConfig  # the core reads its fields by name
+
 _F64 = npt.NDArray[np.float64]
 _T = TypeVar("_T")
 
@@ -22,49 +24,6 @@ class _TimeBaseLike(Protocol):
     def Ts(self) -> Optional[float]: ...
 
 _Form = Union[str, _TimeBaseLike]
-
-class _LoopConfigLike(Protocol):
-    """What the core reads of a configuration: the fields of lqgltr.LoopConfig, read-only
-    (after its __post_init__ form is a name and Ts, rho are floats)."""
-
-    @property
-    def form(self) -> _Form: ...
-    @property
-    def Ts(self) -> Optional[float]: ...
-    @property
-    def order(self) -> int: ...
-    @property
-    def nc(self) -> int: ...
-    @property
-    def method(self) -> str: ...
-    @property
-    def rho(self) -> Optional[float]: ...
-    @property
-    def mu(self) -> float: ...
-    @property
-    def forgetting(self) -> float: ...
-    @property
-    def P0(self) -> float: ...
-    @property
-    def theta0(self) -> Optional[Sequence[float]]: ...
-    @property
-    def estimate(self) -> bool: ...
-    @property
-    def hg_min(self) -> float: ...
-    @property
-    def nmp_rho(self) -> float: ...
-    @property
-    def u_max(self) -> Optional[float]: ...
-    @property
-    def warmup(self) -> int: ...
-    @property
-    def excitation(self) -> float: ...
-    @property
-    def continuous_impl(self) -> str: ...
-    @property
-    def controller(self) -> str: ...
-    @property
-    def offset(self) -> bool: ...
 
 #: A set point or load disturbance: the same value at every sample, or N samples.
 _Signal = Union[float, _F64]
@@ -223,7 +182,7 @@ def observability_fraction(f: _F64, h: _F64) -> Optional[Tuple[_F64, float]]:
 def loop_defaults(form: Optional[_Form] = None) -> dict[str, Any]:
     """The core's default configuration (Config::new) for form, LoopConfig's names."""
 
-def check_config(config: _LoopConfigLike) -> None:
+def check_config(config: LoopConfig) -> None:
     """Validate a LoopConfig in the core (Config::validate); raises the typed error."""
 
 class _Trajectories(TypedDict):
@@ -250,7 +209,7 @@ class _SimulationDict(_Trajectories):
 
 def simulate(
     plant: dict[str, Any],
-    config: _LoopConfigLike,
+    config: LoopConfig,
     n: int,
     sigma: Sequence[float],
     seed: int,
@@ -269,7 +228,7 @@ def simulate(
 
 def simulate_hybrid(
     plant: dict[str, Any],
-    config: _LoopConfigLike,
+    config: LoopConfig,
     n: int,
     sigma: Sequence[float],
     seed: int,
@@ -299,7 +258,7 @@ class _Runs(TypedDict, total=False):
     theta0 and max_cond for p × p plants only."""
 
     plant: dict[str, Any]
-    config: _LoopConfigLike
+    config: LoopConfig
     n: int
     window: Tuple[int, int]
     sigma: Sequence[float]
@@ -314,14 +273,14 @@ def monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None
 def check_monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
 
-def lane_width(config: _LoopConfigLike) -> int:
+def lane_width(config: LoopConfig) -> int:
     """SIMD lanes monte_carlo runs this configuration on (1: the scalar engine), after LQGLTR_LANES."""
 
 @disjoint_base
 class _AdaptiveController:
     """The adaptive controller of p channels: step(y) -> u (numbers for one, arrays for p)."""
 
-    def __new__(cls: type[_T], config: _LoopConfigLike, seed: int = 0, p: int = 1,
+    def __new__(cls: type[_T], config: LoopConfig, seed: int = 0, p: int = 1,
                 theta0: Optional[Sequence[float]] = None, max_cond: float = ...) -> _T: ...
     def step(self, y: Any, r: Any = 0.0) -> Any:
         """One sample: y[t] and the set point r[t] in, u[t] out."""
