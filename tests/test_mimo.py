@@ -565,3 +565,15 @@ def test_hybrid_adaptive_2x2_run_converges_in_substeps_and_refuses_bad_use():
         lqgltr.simulate(plant.to_discrete(0.5), **kw)  # a discrete plant
     with pytest.raises(lqgltr.InvalidParameterError):
         lqgltr.monte_carlo(plant, seeds=range(2), **{k: v for k, v in kw.items() if k != "seed"})
+
+
+@pytest.mark.parametrize("channels", [1, 2])
+def test_hybrid_simulation_refuses_a_set_point_and_a_sampled_plant_in_the_same_words_for_one_channel_and_p(channels):
+    plant = lqgltr.StateSpace([[-1.0]], [[1.0]], [[1.0]]) if channels == 1 else _hybrid_plant()
+    kw = dict(Ts=0.5, form="continuous", continuous_impl="hybrid", N=20)
+    with pytest.raises(lqgltr.InvalidParameterError, match=r"^the hybrid simulation runs the paper's regulator: "
+                       r"no set point r, no load \(use the sampled continuous_impl='zoh-direct'\)$"):
+        lqgltr.simulate(plant, r=[1.0] * channels if channels > 1 else 1.0, **kw)
+    with pytest.raises(lqgltr.InvalidParameterError, match=r"^continuous_impl='hybrid' simulates the plant in "
+                       r"continuous time: pass an lqgltr.StateSpace plant$"):
+        lqgltr.simulate(plant.to_discrete(0.5), **kw)
