@@ -224,6 +224,9 @@ def _is_f64_matrix(x):
 
 
 def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
+    """The solver of :func:`dare` (``kind="dare"``) and :func:`care` (``kind="care"``)."""
+    if method != "native" and x0 is not None:
+        raise InvalidParameterError("x0 is only supported by method='native'")
     iterations: Optional[int]
     if method == "native":
         fn = _core.dare if kind == "dare" else _core.care
@@ -431,8 +434,6 @@ def dare(
     >>> bool(np.isclose(x[0, 0], 2 + np.sqrt(5)))
     True
     """
-    if method != "native" and x0 is not None:
-        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
@@ -572,8 +573,6 @@ def care(
     >>> bool(np.isclose(x[0, 0], 1 + np.sqrt(2)))
     True
     """
-    if method != "native" and x0 is not None:
-        raise InvalidParameterError("x0 is only supported by method='native'")
     return _solve("care", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
