@@ -55,7 +55,6 @@ __all__ = [
     "monte_carlo",
     "check_monte_carlo",
     "lane_width",
-    "simulate_hybrid",
     "_AdaptiveController",
     "MIMO_MAX_CHANNELS",
     "MIMO_DEFAULT_MAX_COND",
@@ -221,27 +220,13 @@ def simulate(
     load: Optional[_Signal] = None,
     theta0: Optional[_F64] = None,
     max_cond: Optional[float] = None,
+    substeps: Optional[int] = None,
 ) -> _SimulationDict:
     """Closed loop on a single-channel ARMAX ({a, b, c}) or state-space ({F, G, H, K})
     plant, or a p × p one ({p, a, b, c}, {n, p, F, G, H, K}); sigma is the noise
-    covariance (p² numbers), r and load an optional set point and input load."""
-
-def simulate_hybrid(
-    plant: dict[str, Any],
-    config: LoopConfig,
-    n: int,
-    sigma: Sequence[float],
-    seed: int,
-    noise: Optional[_F64],
-    window: Tuple[int, int],
-    trajectories: bool,
-    decimate: int,
-    substeps: int,
-    theta0: Optional[_F64] = None,
-    max_cond: Optional[float] = None,
-) -> _SimulationDict:
-    """Continuous formulation with plant ({A, B, C}, or {p, A, B, C} for p channels) and
-    compensator in continuous time."""
+    covariance (p² numbers), r and load an optional set point and input load. A
+    continuous plant ({A, B, C}, {p, A, B, C}) runs the hybrid simulation (substeps
+    Runge-Kutta steps per sample)."""
 
 _U64Array = npt.NDArray[np.uint64]
 

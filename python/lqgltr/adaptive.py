@@ -375,8 +375,8 @@ def simulate(
         if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
             raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
         sigma = [_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)]
-        out = _core.simulate_hybrid(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
-                                    _index("substeps", substeps))
+        out = _core.simulate(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
+                             substeps=_index("substeps", substeps))
     else:
         pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
         out = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)

@@ -1,5 +1,5 @@
-//! Bindings of the closed-loop runs, for every number of channels: `simulate`,
-//! `simulate_hybrid`, `monte_carlo`, `check_monte_carlo`, `lane_width`.
+//! Bindings of the closed-loop runs, for every number of channels: `simulate` (the
+//! hybrid simulation too), `monte_carlo`, `check_monte_carlo`, `lane_width`.
 //!
 //! Long runs release the GIL (`py.detach`) and come back for it every 65 536 samples
 //! to check for signals, so Ctrl-C raises `KeyboardInterrupt` promptly; the Monte Carlo
@@ -66,6 +66,14 @@ struct StateSpaceArg {
 enum PlantArg {
     Armax(ArmaxArg),
     StateSpace(StateSpaceArg),
+}
+
+/// The plant of `simulate`: a discrete one (the sampled loop) or a continuous one (the
+/// hybrid simulation).
+#[derive(FromPyObject)]
+enum AnyPlantArg {
+    Discrete(PlantArg),
+    Continuous(ContinuousPlantArg),
 }
 
 impl PlantArg {
@@ -284,15 +292,17 @@ where
     })?)
 }
 
-/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None) -> dict
+/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None) -> dict
 ///
 /// `sigma`: the noise covariance `Σe`, `p²` numbers row-major (`[σ²]` for one channel).
+/// A continuous plant (`{A, B, C}`, `{p, A, B, C}`) runs the hybrid simulation with
+/// `substeps` Runge–Kutta steps per sample.
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None))]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
-    plant: PlantArg,
+    plant: AnyPlantArg,
     config: &Bound<'py, PyAny>,
     n: usize,
     sigma: Vec<f64>,
@@ -305,46 +315,38 @@ fn simulate<'py>(
     load: Option<SignalArg<'py>>,
     theta0: Option<PyReadonlyArray2<'py, f64>>,
     max_cond: Option<f64>,
+    substeps: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let spec = plant.build()?;
-    let p = spec.p();
-    let cfg = run_config(config, p, theta0, max_cond)?;
-    let exo = ExoOwned::new(r, load, &spec)?;
     let record = RecordSpec { trajectories, decimate };
-    let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
-        with_plant!(&spec, |plant| adaptive::simulate(&mut plant, &cfg, run, check))
-    })?;
-    result_dict(py, res, &cfg, single(&spec))
-}
-
-/// simulate_hybrid(plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps, theta0=None, max_cond=None) -> dict
-#[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, substeps, theta0=None, max_cond=None))]
-#[allow(clippy::too_many_arguments)]
-fn simulate_hybrid<'py>(
-    py: Python<'py>,
-    plant: ContinuousPlantArg,
-    config: &Bound<'py, PyAny>,
-    n: usize,
-    sigma: Vec<f64>,
-    seed: u64,
-    noise: Option<NoiseArg<'py>>,
-    window: (usize, usize),
-    trajectories: bool,
-    decimate: usize,
-    substeps: usize,
-    theta0: Option<PyReadonlyArray2<'py, f64>>,
-    max_cond: Option<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let cp = ContinuousPlant::with_channels(plant.p.unwrap_or(1), &plant.a, &plant.b, &plant.c)?;
-    let p = cp.p();
-    let cfg = run_config(config, p, theta0, max_cond)?;
-    let exo = ExoOwned { reference: None, load: None };
-    let record = RecordSpec { trajectories, decimate };
-    let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
-        adaptive::simulate_hybrid(&cp, &cfg, substeps, run, check)
-    })?;
-    result_dict(py, res, &cfg, plant.p.is_none())
+    match plant {
+        AnyPlantArg::Discrete(plant) => {
+            let spec = plant.build()?;
+            let p = spec.p();
+            let cfg = run_config(config, p, theta0, max_cond)?;
+            let exo = ExoOwned::new(r, load, &spec)?;
+            let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
+                with_plant!(&spec, |plant| adaptive::simulate(&mut plant, &cfg, run, check))
+            })?;
+            result_dict(py, res, &cfg, single(&spec))
+        }
+        AnyPlantArg::Continuous(plant) => {
+            let cp = ContinuousPlant::with_channels(plant.p.unwrap_or(1), &plant.a, &plant.b, &plant.c)?;
+            let p = cp.p();
+            let cfg = run_config(config, p, theta0, max_cond)?;
+            if r.is_some() || load.is_some() {
+                return Err(Error::InvalidValue(
+                    "the hybrid simulation runs the regulator (31) of the paper: no set point, no load".into(),
+                )
+                .into());
+            }
+            let exo = ExoOwned { reference: None, load: None };
+            let substeps = substeps.ok_or_else(|| Error::InvalidValue("the hybrid simulation needs substeps".into()))?;
+            let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
+                adaptive::simulate_hybrid(&cp, &cfg, substeps, run, check)
+            })?;
+            result_dict(py, res, &cfg, plant.p.is_none())
+        }
+    }
 }
 
 /// The run description of `monte_carlo` and `check_monte_carlo`, a dict: what every
@@ -481,7 +483,6 @@ where
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_THREADS", montecarlo::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(simulate_hybrid, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(check_monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(lane_width, m)?)?;
