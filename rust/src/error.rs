@@ -59,4 +59,5 @@ impl RiccatiFailure {
     }
 }
 
+/// The core's result type.
 pub type Result<T> = std::result::Result<T, Error>;

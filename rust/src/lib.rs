@@ -83,6 +83,9 @@
 //   implement (`r[i] -= m[i * n + j] * x[j]`); iterator chains would hide the subscripts.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 #![allow(clippy::needless_range_loop)]
+// every public item of the library has a doc comment (`.ci/lint` makes a missing one an
+// error, with the rest of the warnings)
+#![warn(missing_docs)]
 
 pub mod adaptive;
 #[cfg(any(feature = "capi", test))]

@@ -25,6 +25,7 @@ pub struct SeedResult {
     pub ms: Vec<f64>,
     /// Mean square of each `u_i` over the whole run.
     pub ms_u: Vec<f64>,
+    /// How often each safeguard acted in the run.
     pub safeguards: Safeguards,
     /// The run diverged (`|y|` beyond [`crate::adaptive::DIVERGED`]) at this sample;
     /// `var`, `ms` and `ms_u` are then `+inf`.
@@ -49,11 +50,15 @@ impl SeedResult {
 /// this one with the plant noise and the probing input seeded by `s`.
 #[derive(Clone, Copy, Debug)]
 pub struct Runs<'a> {
+    /// The plant, cloned fresh for every run.
     pub plant: &'a PlantSpec,
+    /// The loop's configuration.
     pub cfg: &'a Config,
+    /// Samples per run.
     pub n_samples: usize,
     /// Lower triangular factor of the noise covariance.
     pub noise_factor: &'a [f64],
+    /// Set point and load of every run.
     pub exo: Exogenous<'a>,
     /// 1-based inclusive sample range of the variance.
     pub window: (usize, usize),

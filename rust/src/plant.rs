@@ -355,9 +355,13 @@ mod tests {
 /// number of channels.
 #[derive(Clone, Debug)]
 pub enum PlantSpec {
+    /// A single-channel ARMAX plant (37).
     Armax(ArmaxPlant),
+    /// A single-channel state-space plant.
     StateSpace(StateSpacePlant),
+    /// A `p × p` ARMAX plant.
     MimoArmax(MimoArmaxPlant),
+    /// A `p × p` state-space plant.
     MimoStateSpace(MimoStateSpacePlant),
 }
 

@@ -22,7 +22,9 @@ use crate::{Error, Result};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Stats {
     p: usize,
+    /// Samples pushed (the whole run).
     pub n: u64,
+    /// Samples in the variance window.
     pub window_n: u64,
     window_mean: [f64; MAX_CHANNELS],
     window_m2: [f64; MAX_CHANNELS],
@@ -90,7 +92,12 @@ pub enum Noise<'a> {
     /// `e[t] = L w[t]`, `w[t]` the next `p` normals of [`Rng::new(seed)`](Rng::new);
     /// `factor` is `L`, row-major `p × p`, lower triangular (`[σ]` for one channel;
     /// [`crate::mimo::model::noise_factor`] from a covariance).
-    Seeded { seed: u64, factor: &'a [f64] },
+    Seeded {
+        /// Seed of the noise stream.
+        seed: u64,
+        /// `L`, row-major `p × p`.
+        factor: &'a [f64],
+    },
     /// `e[t]` given sample by sample, row-major `N × p`.
     Given(&'a [f64]),
 }
@@ -166,7 +173,9 @@ fn check_signal_values(name: &str, v: &[f64]) -> Result<()> {
 /// statistics see `u[t]`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Exogenous<'a> {
+    /// The set point `r[t]`.
     pub reference: Signal<'a>,
+    /// The load disturbance `v[t]` at the plant input.
     pub load: Signal<'a>,
 }
 
@@ -189,6 +198,7 @@ impl Exogenous<'_> {
 /// What to record besides the statistics.
 #[derive(Clone, Copy, Debug)]
 pub struct RecordSpec {
+    /// Record `y`, `u`, `θ̂` (otherwise statistics only, in constant memory).
     pub trajectories: bool,
     /// Keep every `decimate`-th sample (1: all).
     pub decimate: usize,
@@ -203,11 +213,15 @@ impl RecordSpec {
 /// set point and load, variance window, recording and the seed of the warm-up probing.
 #[derive(Clone, Copy, Debug)]
 pub struct Run<'a> {
+    /// Samples `N`, `t = 1 … N`.
     pub n_samples: usize,
+    /// Where the plant noise comes from.
     pub noise: Noise<'a>,
+    /// Set point and load.
     pub exo: Exogenous<'a>,
     /// 1-based inclusive sample range of the variance.
     pub window: (usize, usize),
+    /// What to record besides the statistics.
     pub record: RecordSpec,
     /// Seed of the warm-up probing input.
     pub probe_seed: u64,
@@ -248,17 +262,25 @@ impl<'a> Run<'a> {
 /// (`y`, `u` row-major `K × p`, `θ̂` `K × n_params`).
 #[derive(Clone, Debug)]
 pub struct SimResult {
+    /// The number of channels.
     pub p: usize,
+    /// Streaming statistics per channel.
     pub stats: Stats,
+    /// How often each safeguard acted.
     pub safeguards: Safeguards,
-    /// Recorded samples (1-based `t` of each) and their `y`, `u`, `θ̂` (row-major).
+    /// Recorded samples: the 1-based `t` of each.
     pub t: Vec<u64>,
+    /// `y` at the recorded samples (`K × p`, row-major).
     pub y: Vec<f64>,
+    /// `u` at the recorded samples (`K × p`).
     pub u: Vec<f64>,
+    /// `θ̂` at the recorded samples (`K × n_params`).
     pub theta: Vec<f64>,
+    /// `θ̂` at the end of the run.
     pub final_theta: Vec<f64>,
-    /// `Kc` (`p × n`) and `Kf` (`n × p`), row-major.
+    /// The control gain of the last design (`p × n`, row-major).
     pub control_gain: Vec<f64>,
+    /// The filter gain of the last design (`n × p`, row-major).
     pub filter_gain: Vec<f64>,
     /// The sample at which the loop diverged (`|y| > DIVERGED` or not finite); the run
     /// stops there and the statistics cover the samples before it.

@@ -335,6 +335,8 @@ pub struct SpectrumWorkspace {
 }
 
 impl SpectrumWorkspace {
+    /// The workspace of [`spectrum_inside`] for `k × k` matrices (sized for `k ≤ 4`;
+    /// larger ones go through the real Schur form, which allocates).
     pub fn new(k: usize) -> Self {
         let k = k.min(4);
         SpectrumWorkspace { coef: vec![0.0; k + 1], ws: vec![0.0; k + 1] }
