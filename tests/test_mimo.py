@@ -484,6 +484,22 @@ def test_one_channel_through_the_multivariable_path_is_the_single_channel_loop(f
     assert a.safeguards == b.safeguards
 
 
+@pytest.mark.parametrize("lanes", ["1", "4", "auto"])
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_one_channel_monte_carlo_through_the_multivariable_path_is_the_single_channel_one(form, lanes, monkeypatch):
+    # the single-channel plant runs in SIMD lanes where the CPU has them, the 1 × 1
+    # multivariable plant on the scalar engine: the same numbers, seed by seed
+    monkeypatch.setenv("LQGLTR_LANES", lanes)
+    seeds = range(6)
+    a = lqgltr.monte_carlo(_ONE, seeds, N=400, form=form)
+    b = lqgltr.monte_carlo(_as_1x1(_ONE), seeds, N=400, form=form)
+    assert b.var.shape == (6, 1) and a.var.shape == (6,)
+    for name in ("var", "ms", "ms_u"):
+        assert np.array_equal(getattr(a, name), np.ravel(getattr(b, name))), name
+    assert a.safeguards == b.safeguards
+    assert np.array_equal(a.diverged_at, b.diverged_at)
+
+
 # ---------------------------------------------------------------- the hybrid simulation, p × p
 
 def _hybrid_plant():
