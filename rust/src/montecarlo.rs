@@ -107,6 +107,32 @@ pub fn check(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>) -> Result<(
 /// the widest the CPU has); the results are the same as the scalar engine's, bit for
 /// bit. [`monte_carlo_lanes`] chooses explicitly. Runs with a set point or a load run on
 /// the scalar engine.
+///
+/// # Example
+///
+/// A `2 × 2` ARX plant with cheap control: every seed settles near the minimum variance
+/// `Σe_ii` of each channel.
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+/// use lqgltr::adaptive::{Config, Formulation};
+/// use lqgltr::mimo::MimoArmaxPlant;
+/// use lqgltr::montecarlo::{monte_carlo, Runs};
+/// use lqgltr::plant::PlantSpec;
+///
+/// // A(q⁻¹) = I + A1 q⁻¹, B(q⁻¹) = B1 q⁻¹ + B2 q⁻², coefficient matrices row-major
+/// let a = [-0.9, 0.1, 0.05, -0.8];
+/// let b = [1.0, 0.2, 0.1, 0.8, 0.5, 0.1, 0.0, 0.3];
+/// let plant = PlantSpec::MimoArmax(MimoArmaxPlant::new(2, &a, &b, &[]).unwrap());
+/// let cfg = Config::new(Formulation::Shift, 1.0, 2).with_channels(2);
+/// let factor = [0.1, 0.0, 0.0, 0.1]; // Σe = 0.01 I
+/// let runs = Runs::new(&plant, &cfg, 2000, &factor, (1001, 2000));
+/// let res = monte_carlo(&runs, &[1, 2, 3], None, &AtomicBool::new(false)).unwrap();
+/// for r in &res {
+///     assert!(r.diverged_at.is_none());
+///     assert!(r.var.iter().all(|v| (v - 0.01).abs() < 0.005), "{:?}", r.var);
+/// }
+/// ```
 pub fn monte_carlo(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool) -> Result<Vec<SeedResult>> {
     run_engine(runs, seeds, threads, cancel, Lanes::from_env()?)
 }

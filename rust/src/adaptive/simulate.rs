@@ -460,6 +460,26 @@ pub(crate) fn check_channels(plant_p: usize, cfg: &Config) -> Result<()> {
 ///
 /// Generic in the plant: for a single-channel plant ([`Plant::p`] the constant 1)
 /// the loop is compiled for one channel.
+///
+/// # Example
+///
+/// The paper's plant (41) at `Ts = 0.5` under the delta-form loop with cheap control:
+/// the output variance settles at the minimum variance `σe² = 0.1`.
+///
+/// ```
+/// use lqgltr::adaptive::{simulate, Config, Formulation, Run};
+/// use lqgltr::plant::ArmaxPlant;
+///
+/// let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+/// let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
+/// let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
+/// let cfg = Config::new(Formulation::Delta, 0.5, 2);
+/// let sigma = [0.1f64.sqrt()]; // the noise factor L of Σe = L Lᵀ: [σ] for one channel
+/// let run = Run::seeded(3000, 7, &sigma); // the variance over t = 1001 … 3000
+/// let r = simulate(&mut plant, &cfg, &run, &mut || Ok(())).unwrap();
+/// assert!(r.diverged_at.is_none());
+/// assert!((r.stats.var()[0] - 0.1).abs() < 0.02, "{:?}", r.stats.var());
+/// ```
 pub fn simulate<P: Plant + ?Sized>(
     plant: &mut P,
     cfg: &Config,
