@@ -9,66 +9,35 @@ use crate::{kalman, riccati};
 
 type Arr<'py> = Bound<'py, PyArray2<f64>>;
 
-#[allow(clippy::type_complexity, clippy::too_many_arguments)]
-fn solve<'py>(
-    py: Python<'py>,
-    care: bool,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-    r: PyReadonlyArray2<'py, f64>,
-    x0: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    e: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<(Arr<'py>, f64, usize)> {
-    let (a, b, q, r) = (to_dmatrix(&a), to_dmatrix(&b), to_dmatrix(&q), to_dmatrix(&r));
-    let x0 = x0.map(|x| to_dmatrix(&x));
-    let s = s.map(|x| to_dmatrix(&x));
-    let e = e.map(|x| to_dmatrix(&x));
-    let res = py.detach(|| {
-        if care {
-            riccati::care_general(&a, &b, &q, &r, s.as_ref(), e.as_ref(), x0.as_ref())
-        } else {
-            riccati::dare_general(&a, &b, &q, &r, s.as_ref(), e.as_ref(), x0.as_ref())
+/// The binding of one Riccati solver of `riccati` (`dare_general` / `care_general`, which
+/// take the same arguments): SciPy's argument order, returns (X, relative residual,
+/// iterations).
+macro_rules! riccati_binding {
+    ($name:ident, $solver:path, $doc:literal) => {
+        #[doc = $doc]
+        #[pyfunction]
+        #[pyo3(signature = (a, b, q, r, x0=None, s=None, e=None))]
+        #[allow(clippy::too_many_arguments)]
+        fn $name<'py>(
+            py: Python<'py>,
+            a: PyReadonlyArray2<'py, f64>,
+            b: PyReadonlyArray2<'py, f64>,
+            q: PyReadonlyArray2<'py, f64>,
+            r: PyReadonlyArray2<'py, f64>,
+            x0: Option<PyReadonlyArray2<'py, f64>>,
+            s: Option<PyReadonlyArray2<'py, f64>>,
+            e: Option<PyReadonlyArray2<'py, f64>>,
+        ) -> PyResult<(Arr<'py>, f64, usize)> {
+            let (a, b, q, r) = (to_dmatrix(&a), to_dmatrix(&b), to_dmatrix(&q), to_dmatrix(&r));
+            let [x0, s, e] = [x0, s, e].map(|x| x.map(|x| to_dmatrix(&x)));
+            let sol = py.detach(|| $solver(&a, &b, &q, &r, s.as_ref(), e.as_ref(), x0.as_ref()))?;
+            Ok((to_pyarray(py, &sol.x), sol.residual, sol.iterations))
         }
-    });
-    let s = res?;
-    Ok((to_pyarray(py, &s.x), s.residual, s.iterations))
+    };
 }
 
-/// DARE: returns (X, relative residual, iterations).
-#[pyfunction]
-#[pyo3(signature = (a, b, q, r, x0=None, s=None, e=None))]
-#[allow(clippy::too_many_arguments)]
-fn dare<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-    r: PyReadonlyArray2<'py, f64>,
-    x0: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    e: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<(Arr<'py>, f64, usize)> {
-    solve(py, false, a, b, q, r, x0, s, e)
-}
-
-/// CARE: returns (X, relative residual, iterations).
-#[pyfunction]
-#[pyo3(signature = (a, b, q, r, x0=None, s=None, e=None))]
-#[allow(clippy::too_many_arguments)]
-fn care<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-    r: PyReadonlyArray2<'py, f64>,
-    x0: Option<PyReadonlyArray2<'py, f64>>,
-    s: Option<PyReadonlyArray2<'py, f64>>,
-    e: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<(Arr<'py>, f64, usize)> {
-    solve(py, true, a, b, q, r, x0, s, e)
-}
+riccati_binding!(dare, riccati::dare_general, "DARE: returns (X, relative residual, iterations).");
+riccati_binding!(care, riccati::care_general, "CARE: returns (X, relative residual, iterations).");
 
 /// Kalman gains: returns (Kp, Kf, P, S).
 #[pyfunction]

@@ -2,61 +2,41 @@
 //! single-input data, the general path (`general.rs`) when the doubling path's answer
 //! is not accurate enough or it finds none, and the validation of the general problem.
 
+use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix, SMatrix, U1};
 
 use super::general;
 use super::input::{check_care_r, check_finite, check_shapes, check_symmetric};
 use super::linalg::symmetrize;
 use super::solve::solve_core;
-use super::{Kind, RiccatiDims, Solution};
+use super::{Data, Kind, RiccatiDims, Solution, Square};
 use crate::{Error, Result};
 
 /// Solve run-time sized data of state dimension `N` (single input) on fixed-size
 /// copies: the same arithmetic as the dynamic path, no heap traffic inside the solver.
-fn on_fixed<const N: usize, D: Dim, M: Dim>(
-    kind: Kind,
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Solution<D>>
+fn on_fixed<const N: usize, D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    let fa = SMatrix::<f64, N, N>::from_iterator(a.iter().copied());
-    let fb = SMatrix::<f64, N, 1>::from_iterator(b.iter().copied());
-    let fq = SMatrix::<f64, N, N>::from_iterator(q.iter().copied());
-    let fr = SMatrix::<f64, 1, 1>::from_iterator(r.iter().copied());
-    let fx0 = x0.map(|x| SMatrix::<f64, N, N>::from_iterator(x.iter().copied()));
-    let (x, residual, iterations) = solve_core::<Const<N>, U1>(kind, &fa, &fb, &fq, &fr, fx0.as_ref())?;
-    let (d, _) = a.shape_generic();
-    Ok(Solution { x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, x.iter().copied()), residual, iterations })
+    let fa = SMatrix::<f64, N, N>::from_iterator(d.a.iter().copied());
+    let fb = SMatrix::<f64, N, 1>::from_iterator(d.b.iter().copied());
+    let fq = SMatrix::<f64, N, N>::from_iterator(d.q.iter().copied());
+    let fr = SMatrix::<f64, 1, 1>::from_iterator(d.r.iter().copied());
+    let fx0 = d.x0.map(|x| SMatrix::<f64, N, N>::from_iterator(x.iter().copied()));
+    let sol = solve_core::<Const<N>, U1>(kind, &Data::<Const<N>, U1> { a: &fa, b: &fb, q: &fq, r: &fr, x0: fx0.as_ref() })?;
+    Ok(recast(sol, d.a))
 }
 
-/// Run-time sized small single-input data (`n ≤ 4`, `m = 1`) go to the fixed-size code:
-/// `Some(result)`; `None` for everything else (always for compile-time sizes).
-#[inline]
-fn small_dynamic<D: Dim, M: Dim>(
-    kind: Kind,
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Option<Result<Solution<D>>>
+/// A solution in the dimension type of `like` (same shape, same entries).
+fn recast<D: Dim, E: Dim>(sol: Solution<E>, like: &Square<D>) -> Solution<D>
 where
-    DefaultAllocator: RiccatiDims<D, M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<E, E>,
 {
-    if D::try_to_usize().is_some() || b.ncols() != 1 {
-        return None;
-    }
-    match a.nrows() {
-        1 => Some(on_fixed::<1, D, M>(kind, a, b, q, r, x0)),
-        2 => Some(on_fixed::<2, D, M>(kind, a, b, q, r, x0)),
-        3 => Some(on_fixed::<3, D, M>(kind, a, b, q, r, x0)),
-        4 => Some(on_fixed::<4, D, M>(kind, a, b, q, r, x0)),
-        _ => None,
+    let (d, _) = like.shape_generic();
+    Solution {
+        x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, sol.x.iter().copied()),
+        residual: sol.residual,
+        iterations: sol.iterations,
     }
 }
 
@@ -65,29 +45,26 @@ where
 const FAST_ACCEPT: f64 = 1e-13;
 
 /// Run-time sized data: the doubling path first — the fixed-size code for small
-/// single-input data, [`dare_core`](super::solve::dare_core) /
-/// [`care_core`](super::solve::care_core) otherwise — whose answer is returned as is
+/// single-input data, [`solve_core`] otherwise — whose answer is returned as is
 /// when its residual is at most [`FAST_ACCEPT`] (so the loop's designs do not change);
 /// otherwise, or when it finds no solution, the general path ([`general`]),
 /// warm-started from the doubling answer if there is one.
-pub(super) fn on_general<D: Dim, M: Dim>(
-    kind: Kind,
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Solution<D>>
+pub(super) fn on_general<D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
+    let Data { a, b, q, r, x0 } = *d;
     let mut fast_err = None;
     let mut fast_x = None;
     let r_pd = if b.ncols() == 1 { r[(0, 0)] > 0.0 } else { nalgebra::Cholesky::new(r.clone()).is_some() };
     if r_pd {
-        let sol = match small_dynamic(kind, a, b, q, r, x0) {
-            Some(sol) => sol,
-            None => solve_core(kind, a, b, q, r, x0).map(|(x, residual, iterations)| Solution { x, residual, iterations }),
+        // small single-input data on fixed-size copies
+        let sol = match (a.nrows(), b.ncols()) {
+            (1, 1) => on_fixed::<1, D, M>(kind, d),
+            (2, 1) => on_fixed::<2, D, M>(kind, d),
+            (3, 1) => on_fixed::<3, D, M>(kind, d),
+            (4, 1) => on_fixed::<4, D, M>(kind, d),
+            _ => solve_core(kind, d),
         };
         match sol {
             Ok(s) if s.residual <= FAST_ACCEPT => return Ok(s),
@@ -100,33 +77,26 @@ where
     let (n, m) = (a.nrows(), b.ncols());
     let (da, db, dq, dr) = (dm(a.as_slice(), n, n), dm(b.as_slice(), n, m), dm(q.as_slice(), n, n), dm(r.as_slice(), m, m));
     let dx0 = fast_x.as_ref().or(x0).map(|x| dm(x.as_slice(), n, n));
+    let dd = Data::<Dyn, Dyn> { a: &da, b: &db, q: &dq, r: &dr, x0: dx0.as_ref() };
     // when both paths fail, the fast path's diagnosis is the one reported
-    let sol = solve_general(kind, &da, &db, &dq, &dr, None, None, dx0.as_ref()).map_err(|e| match (fast_err, e) {
+    let sol = solve_general(kind, &dd, None, None).map_err(|e| match (fast_err, e) {
         // an overflow diagnosis of the general path (after its scaling) is the more precise one
         (_, e @ Error::NoStabilizingSolution(cause, _)) if cause.is_overflow() => e,
         (Some(f), _) => f,
         (None, e) => e,
     })?;
-    let (d, _) = a.shape_generic();
-    Ok(Solution {
-        x: OMatrix::<f64, D, D>::from_iterator_generic(d, d, sol.x.iter().copied()),
-        residual: sol.residual,
-        iterations: sol.iterations,
-    })
+    Ok(recast(sol, a))
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The general path: `S`, `E` and the data validated, `Q`, `R` symmetrised.
 pub(super) fn solve_general(
     kind: Kind,
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
+    d: &Data<'_, Dyn, Dyn>,
     s: Option<&DMatrix<f64>>,
     e: Option<&DMatrix<f64>>,
-    x0: Option<&DMatrix<f64>>,
 ) -> Result<Solution<Dyn>> {
-    check_shapes(a, b, q, r, x0)?;
+    check_shapes(d)?;
+    let Data { a, b, q, r, x0 } = *d;
     let (n, m) = (a.nrows(), b.ncols());
     if let Some(s) = s {
         if s.shape() != (n, m) {

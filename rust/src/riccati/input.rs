@@ -8,7 +8,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix};
 
 use super::linalg::{all_finite, symmetrize};
-use super::RiccatiDims;
+use super::{Data, RiccatiDims};
 use crate::{Error, Result};
 use super::Square;
 
@@ -87,16 +87,11 @@ where
 
 /// Shapes of the data (argument names as in `scipy.linalg.solve_discrete_are`).
 #[inline]
-pub(super) fn check_shapes<D: Dim, M: Dim>(
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<()>
+pub(super) fn check_shapes<D: Dim, M: Dim>(d: &Data<'_, D, M>) -> Result<()>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
+    let Data { a, b, q, r, x0 } = *d;
     let n = a.nrows();
     if n == 0 || a.ncols() != n {
         return Err(Error::Shape(format!("a must be square and non-empty, got shape ({}, {})", a.nrows(), a.ncols())));

@@ -85,7 +85,7 @@ pub(crate) type Square<D> = OMatrix<f64, D, D>;
 
 use dispatch::{on_general, solve_general};
 use input::{check_care_r, check_shapes};
-use solve::{care_core, dare_core};
+use solve::solve_core;
 
 /// Solution of a Riccati equation, in the caller's matrix type (`DMatrix` by default,
 /// an `SMatrix` for fixed sizes).
@@ -112,6 +112,20 @@ impl<D: Dim, M: Dim, T> RiccatiDims<D, M> for T where
 {
 }
 
+/// The data of a standard DARE / CARE `(A, B, Q, R)` and the warm start `X0`, as the
+/// caller passed them.
+#[derive(Clone, Copy)]
+pub(crate) struct Data<'a, D: Dim, M: Dim>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    pub(crate) a: &'a Square<D>,
+    pub(crate) b: &'a OMatrix<f64, D, M>,
+    pub(crate) q: &'a Square<D>,
+    pub(crate) r: &'a OMatrix<f64, M, M>,
+    pub(crate) x0: Option<&'a Square<D>>,
+}
+
 /// Which equation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Kind {
@@ -134,10 +148,7 @@ pub fn dare_general(
     e: Option<&DMatrix<f64>>,
     x0: Option<&DMatrix<f64>>,
 ) -> Result<Solution<Dyn>> {
-    if s.is_none() && e.is_none() {
-        return dare(a, b, q, r, x0);
-    }
-    solve_general(Kind::Dare, a, b, q, r, s, e, x0)
+    general(Kind::Dare, &Data { a, b, q, r, x0 }, s, e)
 }
 
 /// Stabilising solution of the general CARE
@@ -152,10 +163,15 @@ pub fn care_general(
     e: Option<&DMatrix<f64>>,
     x0: Option<&DMatrix<f64>>,
 ) -> Result<Solution<Dyn>> {
+    general(Kind::Care, &Data { a, b, q, r, x0 }, s, e)
+}
+
+/// The general equation of `kind`: without `S` and `E` it is the standard one ([`solve`]).
+fn general(kind: Kind, d: &Data<'_, Dyn, Dyn>, s: Option<&DMatrix<f64>>, e: Option<&DMatrix<f64>>) -> Result<Solution<Dyn>> {
     if s.is_none() && e.is_none() {
-        return care(a, b, q, r, x0);
+        return solve(kind, d);
     }
-    solve_general(Kind::Care, a, b, q, r, s, e, x0)
+    solve_general(kind, d, s, e)
 }
 
 /// Stabilising solution of the DARE `AᵀXA − X − AᵀXB(R+BᵀXB)⁻¹BᵀXA + Q = 0`.
@@ -192,12 +208,7 @@ pub fn dare<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    check_shapes(a, b, q, r, x0)?;
-    if D::try_to_usize().is_none() {
-        return on_general(Kind::Dare, a, b, q, r, x0);
-    }
-    let (x, residual, iterations) = dare_core(a, b, q, r, x0)?;
-    Ok(Solution { x, residual, iterations })
+    solve(Kind::Dare, &Data { a, b, q, r, x0 })
 }
 
 /// Stabilising solution of the CARE `AᵀX + XA − XBR⁻¹BᵀX + Q = 0`; dimensions and warm
@@ -226,11 +237,22 @@ pub fn care<D: Dim, M: Dim>(
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
-    check_shapes(a, b, q, r, x0)?;
-    check_care_r(r)?;
-    if D::try_to_usize().is_none() {
-        return on_general(Kind::Care, a, b, q, r, x0);
+    solve(Kind::Care, &Data { a, b, q, r, x0 })
+}
+
+/// [`dare`] / [`care`]: the shapes (and a CARE's `R`) checked, then the doubling path
+/// for compile-time sizes, the dispatch of `dispatch.rs` for run-time sizes.
+#[inline]
+fn solve<D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
+where
+    DefaultAllocator: RiccatiDims<D, M>,
+{
+    check_shapes(d)?;
+    if kind == Kind::Care {
+        check_care_r(d.r)?;
     }
-    let (x, residual, iterations) = care_core(a, b, q, r, x0)?;
-    Ok(Solution { x, residual, iterations })
+    if D::try_to_usize().is_none() {
+        return on_general(kind, d);
+    }
+    solve_core(kind, d)
 }

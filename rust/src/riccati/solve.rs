@@ -25,32 +25,11 @@ use super::equation::{Care, Dare, Equation};
 use super::input::{check_finite, validate_and_g};
 use super::linalg::symmetrize;
 use super::newton::{refine, NewtonFail, ACCEPT, DOUBLING, MAX_WARM};
-use super::{Kind, RiccatiDims};
+use super::{Data, Kind, RiccatiDims, Solution};
 use crate::error::RiccatiFailure;
 use crate::{Error, Result};
 
 const SMITH_MAX_FALLBACK: usize = 53;
-
-/// DARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
-pub(super) fn dare_core<D: Dim, M: Dim>(
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<(OMatrix<f64, D, D>, f64, usize)>
-where
-    DefaultAllocator: RiccatiDims<D, M>,
-{
-    let (g, _) = validate_and_g(a, b, q, r)?;
-    let mut qs = q.clone();
-    symmetrize(&mut qs);
-    let eq = Dare { a, b, q: &qs, r };
-    if let Some(sol) = warm(&eq, x0)? {
-        return Ok(sol);
-    }
-    solve_cold(&eq, a.clone(), g.clone(), qs.clone(), || Some((a.clone(), g.clone(), delta_shift(&qs, &g))))
-}
 
 /// The warm start: Newton from `x0` (symmetrised) with the warm step budget; `None`
 /// without `x0` or when Newton does not converge from it (the cold solve follows).
@@ -100,47 +79,40 @@ where
     Err(Error::NoStabilizingSolution(first, format!("no stabilising solution: {}", describe(first))))
 }
 
-/// CARE driver (any `Dim`, shapes already checked). Returns (X, relative residual, iterations).
-pub(super) fn care_core<D: Dim, M: Dim>(
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<(OMatrix<f64, D, D>, f64, usize)>
+pub(super) type Raw<D> = (OMatrix<f64, D, D>, f64, usize);
+
+/// The doubling path for a DARE or a CARE (any `Dim`, shapes already checked): `Q`, `R`
+/// validated, `G = BR⁻¹Bᵀ`, the warm start, else the cold solve — SDA on the data
+/// (DARE) or on their Cayley transform (CARE).
+pub(super) fn solve_core<D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {
+    let Data { a, b, q, r, x0 } = *d;
     let (g, lbt) = validate_and_g(a, b, q, r)?;
     let mut qs = q.clone();
     symmetrize(&mut qs);
-    let eq = Care { a, lbt: &lbt, q: &qs };
-    if let Some(sol) = warm(&eq, x0)? {
-        return Ok(sol);
-    }
-    let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
-        let cause = RiccatiFailure::CayleySingular;
-        return Err(Error::NoStabilizingSolution(cause, describe(cause)));
+    let (x, residual, iterations) = match kind {
+        Kind::Dare => {
+            let eq = Dare { a, b, q: &qs, r };
+            match warm(&eq, x0)? {
+                Some(sol) => sol,
+                None => solve_cold(&eq, a.clone(), g.clone(), qs.clone(), || Some((a.clone(), g.clone(), delta_shift(&qs, &g))))?,
+            }
+        }
+        Kind::Care => {
+            let eq = Care { a, lbt: &lbt, q: &qs };
+            match warm(&eq, x0)? {
+                Some(sol) => sol,
+                None => {
+                    let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
+                        let cause = RiccatiFailure::CayleySingular;
+                        return Err(Error::NoStabilizingSolution(cause, describe(cause)));
+                    };
+                    solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))?
+                }
+            }
+        }
     };
-    solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))
+    Ok(Solution { x, residual, iterations })
 }
-
-pub(super) type Raw<D> = (OMatrix<f64, D, D>, f64, usize);
-
-pub(super) fn solve_core<D: Dim, M: Dim>(
-    kind: Kind,
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Raw<D>>
-where
-    DefaultAllocator: RiccatiDims<D, M>,
-{
-    match kind {
-        Kind::Dare => dare_core(a, b, q, r, x0),
-        Kind::Care => care_core(a, b, q, r, x0),
-    }
-}
-

@@ -186,11 +186,11 @@ fn small_dispatch_equals_dynamic_path() {
         let q = DMatrix::<f64>::identity(n, n);
         let r = dmatrix![0.1];
         let x1 = dare(&a, &b, &q, &r, None).unwrap();
-        let x2 = solve_core(Kind::Dare, &a, &b, &q, &r, None).map(|(x, residual, iterations)| Solution { x, residual, iterations }).unwrap();
+        let x2 = solve_core(Kind::Dare, &Data { a: &a, b: &b, q: &q, r: &r, x0: None }).unwrap();
         assert!((&x1.x - &x2.x).norm() <= 1e-12 * x1.x.norm());
         let ac = &a - DMatrix::identity(n, n) * 1.25;
         let y1 = care(&ac, &b, &q, &r, None).unwrap();
-        let y2 = solve_core(Kind::Care, &ac, &b, &q, &r, None).map(|(x, residual, iterations)| Solution { x, residual, iterations }).unwrap();
+        let y2 = solve_core(Kind::Care, &Data { a: &ac, b: &b, q: &q, r: &r, x0: None }).unwrap();
         assert!((&y1.x - &y2.x).norm() <= 1e-9 * y1.x.norm() && y1.residual <= 2.0 * y2.residual.max(1e-14), "n {n} {} {} {}", (&y1.x - &y2.x).norm() / y1.x.norm(), y1.residual, y2.residual);
         let w = care(&(&ac * 1.001), &b, &q, &r, Some(&y1.x)).unwrap();
         let c = care(&(&ac * 1.001), &b, &q, &r, None).unwrap();
