@@ -40,7 +40,9 @@ N = 300
 window = [101, 300]
 """
 
-# ~25 chunks of ~0.1 s: long enough to be interrupted after the first one
+# 10 chunks of 40 runs of N = 10 000 samples (about 1 s each on 2 cores): the first is
+# written well before the last, so SIGINT after it interrupts the sweep even when the
+# polling test is descheduled for a second on a loaded machine
 SLOW = """
 seeds = 100
 chunk = 40
@@ -55,7 +57,7 @@ rho = [0.001, 0.01]
 form = ["continuous"]
 
 [fixed]
-N = 2500
+N = 10000
 """
 
 
