@@ -28,7 +28,7 @@ def test_readme_starts_with_the_two_commands_ci_runs():
     test_cmd = blocks[1].strip()
     assert "cargo test" in test_cmd and "pytest" in test_cmd
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert test_cmd in [line.strip() for line in ci.splitlines()]  # a command of the script, as it stands
+    assert test_cmd in ci.splitlines()
 
 
 def test_readme_says_when_a_local_dask_cluster_pays_off():

@@ -204,7 +204,8 @@ def _simulate(plant: Any, *, config: Optional[LoopConfig] = None, N: int = 300, 
         set_point = any(v is not None and np.any(v) for v in (ref, _channels("load", load, N, p)))
         hp = {"p": p, **_hybrid_plant(plant, set_point)}
         out = _core.simulate(hp, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
-                             _index("decimate", decimate), theta0=th0, max_cond=mc, substeps=_index("substeps", substeps))
+                             _index("decimate", decimate), theta0=th0, max_cond=mc,
+                             substeps=_index("substeps", substeps))
     else:
         out = _core.simulate(pd, cfg, N, S, _index("seed", seed), e, win, bool(trajectories),
                              _index("decimate", decimate), ref, _channels("load", load, N, p), th0, mc)
