@@ -563,7 +563,7 @@ pub fn simulate_hybrid(
     }
     if cfg.offset || !run.exo.is_none() {
         return Err(Error::InvalidValue(
-            "the hybrid simulation runs the regulator (31) of the paper: no offset term, no set point".into(),
+            "the hybrid simulation runs the regulator (31) of the paper: no offset term, no set point, no load".into(),
         ));
     }
     let mut ctl = Controller::new(cfg.clone(), run.probe_seed)?;

@@ -68,6 +68,20 @@ impl From<LoopConfigArg> for Config {
     }
 }
 
+/// The core configuration of a `LoopConfig` for `p` channels: the initial estimate
+/// `theta0` (`Θ` column after column) given as its own argument or in the config, not
+/// both, and the bound `max_cond` (not yet validated).
+pub(super) fn config_for(config: &Bound<'_, PyAny>, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Config> {
+    let mut cfg = config_from(config)?;
+    if theta0.is_some() {
+        if cfg.theta0.is_some() {
+            return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into());
+        }
+        cfg.theta0 = theta0;
+    }
+    Ok(Config { p, max_cond, ..cfg })
+}
+
 /// The core configuration of a `LoopConfig` (not yet validated).
 pub(super) fn config_from(config: &Bound<'_, PyAny>) -> PyResult<Config> {
     let c: LoopConfigArg = config.extract().map_err(|e| field_error(config.py(), e))?;
@@ -135,14 +149,7 @@ impl PyController {
     #[new]
     #[pyo3(signature = (config, seed=0, p=1, theta0=None, max_cond=Config::DEFAULT_MAX_COND))]
     fn new(config: &Bound<'_, PyAny>, seed: u64, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Self> {
-        let mut cfg = config_from(config)?;
-        if theta0.is_some() {
-            if cfg.theta0.is_some() {
-                return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into());
-            }
-            cfg.theta0 = theta0;
-        }
-        let cfg = Config { p, max_cond, ..cfg };
+        let cfg = config_for(config, p, theta0, max_cond)?;
         Ok(PyController { inner: Controller::new(cfg, seed)?, u: vec![0.0; p] })
     }
 

@@ -20,7 +20,7 @@ use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyA
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::adaptive::{config_from, safeguards_dict};
+use super::adaptive::{config_for, config_from, safeguards_dict};
 use super::mimo::theta_array;
 use crate::adaptive::{self, Config, Exogenous, Noise, RecordSpec, Run, Safeguards, Signal, SimResult};
 use crate::mimo::model::noise_factor;
@@ -162,9 +162,9 @@ struct ExoOwned {
 }
 
 impl ExoOwned {
-    /// The signals of a run on `plant`.
-    fn new(reference: Option<SignalArg<'_>>, load: Option<SignalArg<'_>>, plant: &PlantSpec) -> Result<Self> {
-        let (p, single) = (plant.p(), single(plant));
+    /// The signals of a run on a plant of `p` channels (`single`: a single-channel
+    /// plant, whose 1-D signals are samples).
+    fn new(reference: Option<SignalArg<'_>>, load: Option<SignalArg<'_>>, p: usize, single: bool) -> Result<Self> {
         Ok(ExoOwned {
             reference: reference.map(|s| OwnedSignal::new(s, "the reference r", p, single)).transpose()?,
             load: load.map(|s| OwnedSignal::new(s, "the load disturbance", p, single)).transpose()?,
@@ -176,21 +176,14 @@ impl ExoOwned {
     }
 }
 
-/// The core configuration of a run on a plant of `p` channels: the `LoopConfig`, the
-/// initial estimate `Θ0` given as its own `(d, p)` array (for `p > 1`; one channel may
-/// carry it in the config instead) and the bound `max_cond` (default
+/// The core configuration of a run on a plant of `p` channels ([`config_for`]), with
+/// the initial estimate `Θ0` given as its own `(d, p)` array (for `p > 1`; one channel
+/// may carry it in the config instead) and `max_cond` (default
 /// [`Config::DEFAULT_MAX_COND`]).
 fn run_config(config: &Bound<'_, PyAny>, p: usize, theta0: Option<PyReadonlyArray2<'_, f64>>, max_cond: Option<f64>) -> PyResult<Config> {
-    let base = config_from(config)?;
-    let theta0 = match theta0 {
-        None => base.theta0.clone(),
-        Some(_) if base.theta0.is_some() => {
-            return Err(Error::InvalidValue("theta0 is given twice: as config.theta0 and as theta0".into()).into())
-        }
-        // (d, p) → Θ column after column
-        Some(a) => Some(a.as_array().t().iter().copied().collect()),
-    };
-    Ok(Config { p, max_cond: max_cond.unwrap_or(Config::DEFAULT_MAX_COND), theta0, ..base })
+    // (d, p) → Θ column after column
+    let theta0 = theta0.map(|a| a.as_array().t().iter().copied().collect());
+    config_for(config, p, theta0, max_cond.unwrap_or(Config::DEFAULT_MAX_COND))
 }
 
 /// `v` as `(rows, cols)` rows.
@@ -323,7 +316,7 @@ fn simulate<'py>(
             let spec = plant.build()?;
             let p = spec.p();
             let cfg = run_config(config, p, theta0, max_cond)?;
-            let exo = ExoOwned::new(r, load, &spec)?;
+            let exo = ExoOwned::new(r, load, p, single(&spec))?;
             let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
                 with_plant!(&spec, |plant| adaptive::simulate(&mut plant, &cfg, run, check))
             })?;
@@ -333,13 +326,8 @@ fn simulate<'py>(
             let cp = ContinuousPlant::with_channels(plant.p.unwrap_or(1), &plant.a, &plant.b, &plant.c)?;
             let p = cp.p();
             let cfg = run_config(config, p, theta0, max_cond)?;
-            if r.is_some() || load.is_some() {
-                return Err(Error::InvalidValue(
-                    "the hybrid simulation runs the regulator (31) of the paper: no set point, no load".into(),
-                )
-                .into());
-            }
-            let exo = ExoOwned { reference: None, load: None };
+            // the core refuses a set point or load here (the regulator (31))
+            let exo = ExoOwned::new(r, load, p, plant.p.is_none())?;
             let substeps = substeps.ok_or_else(|| Error::InvalidValue("the hybrid simulation needs substeps".into()))?;
             let res = run_detached(py, p, n, &sigma, seed, noise, window, record, &exo, |run, check| {
                 adaptive::simulate_hybrid(&cp, &cfg, substeps, run, check)
@@ -385,7 +373,7 @@ impl OwnedRuns {
         let p = plant.p();
         let cfg = run_config(&a.config, p, a.theta0, a.max_cond)?;
         let factor = noise_factor(&a.sigma, p)?;
-        let exo = ExoOwned::new(a.r, a.load, &plant)?;
+        let exo = ExoOwned::new(a.r, a.load, p, single(&plant))?;
         Ok(OwnedRuns { plant, cfg, n: a.n, factor, window: a.window, exo })
     }
 
