@@ -16,9 +16,10 @@ pub enum Error {
     InvalidValue(String),
     /// The Riccati equation has no stabilising solution (unit-circle /
     /// imaginary-axis eigenvalues of the pencil, unstabilisable or undetectable data):
-    /// the cause and the message.
+    /// the cause and the message (static where it can be, so that a solve that fails
+    /// inside the loop allocates nothing).
     #[error("{1}")]
-    NoStabilizingSolution(RiccatiFailure, String),
+    NoStabilizingSolution(RiccatiFailure, std::borrow::Cow<'static, str>),
     /// An iteration did not converge within its budget.
     #[error("{0}")]
     NotConverged(String),

@@ -105,20 +105,22 @@ where
 }
 
 /// The message of a cold start that failed for `cause` (SDA, or the Cayley transform
-/// before it).
-pub(super) fn describe(cause: RiccatiFailure) -> String {
+/// before it): static, so that a failed solve in the loop allocates nothing.
+pub(super) fn describe(cause: RiccatiFailure) -> &'static str {
+    // the budget in the message is SDA_MAX's
+    const _: () = assert!(SDA_MAX == 53);
     match cause {
-        RiccatiFailure::DoublingSingular => "I + G_k H_k became singular in the doubling iteration".into(),
-        RiccatiFailure::DoublingDiverged => "the doubling iteration diverged: unstabilisable or undetectable data, or a \
-                                             solution that overflows float64"
-            .into(),
-        RiccatiFailure::DoublingNoConvergence => format!(
-            "the doubling iteration did not converge in {SDA_MAX} steps: eigenvalues on or near \
-             the unit circle / imaginary axis, or the data are not stabilisable/detectable"
-        ),
-        RiccatiFailure::CayleySingular => "the Cayley transform is singular (eigenvalues on the imaginary axis?)".into(),
-        RiccatiFailure::NotStabilising => "the doubling iteration converged to a non-stabilising solution".into(),
-        RiccatiFailure::Overflow => "the data or the solution overflow float64".into(),
+        RiccatiFailure::DoublingSingular => "no stabilising solution: I + G_k H_k became singular in the doubling iteration",
+        RiccatiFailure::DoublingDiverged => "no stabilising solution: the doubling iteration diverged: unstabilisable or \
+                                             undetectable data, or a solution that overflows float64",
+        RiccatiFailure::DoublingNoConvergence => "no stabilising solution: the doubling iteration did not converge in 53 \
+                                                  steps: eigenvalues on or near the unit circle / imaginary axis, or the \
+                                                  data are not stabilisable/detectable",
+        RiccatiFailure::CayleySingular => "no stabilising solution: the Cayley transform is singular (eigenvalues on the \
+                                           imaginary axis?)",
+        RiccatiFailure::NotStabilising => "no stabilising solution: the doubling iteration converged to a non-stabilising \
+                                           solution",
+        RiccatiFailure::Overflow => "no stabilising solution: the data or the solution overflow float64",
     }
 }
 

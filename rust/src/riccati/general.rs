@@ -801,7 +801,7 @@ fn cold(pp: &Prepared<'_>) -> Result<(DMatrix<f64>, f64, usize)> {
         )));
     }
     Err(match first {
-        Some(cause) => Error::NoStabilizingSolution(cause, format!("no stabilising solution: {}", describe(cause))),
+        Some(cause) => Error::NoStabilizingSolution(cause, describe(cause).into()),
         None => Error::NoStabilizingSolution(RiccatiFailure::NotStabilising, "no stabilising solution: no start was stabilising".into()),
     })
 }
@@ -874,7 +874,7 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
                                 "the stabilising solution overflows float64 (it exists for the data scaled \
                                  by {c:e}, with entries up to {:.3e} there)",
                                 xs.amax()
-                            )));
+                            ).into()));
                         }
                     }
                 }
@@ -883,10 +883,10 @@ pub(super) fn solve(p: &Problem<'_>, x0: Option<&DMatrix<f64>>) -> Result<Soluti
     }
     let _ = tried;
     Err(match err {
-        Error::NoStabilizingSolution(_, msg) | Error::NotConverged(msg) => Error::NoStabilizingSolution(RiccatiFailure::Overflow, format!(
+        e @ (Error::NoStabilizingSolution(..) | Error::NotConverged(_)) => Error::NoStabilizingSolution(RiccatiFailure::Overflow, format!(
             "overflow: the stabilising solution or the solver's intermediate products overflow or underflow \
-             float64 (the data have entries of magnitude {small:.3e} to {big:.3e}); the unscaled solve said: {msg}"
-        )),
+             float64 (the data have entries of magnitude {small:.3e} to {big:.3e}); the unscaled solve said: {e}"
+        ).into()),
         e => e,
     })
 }

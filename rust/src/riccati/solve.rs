@@ -76,7 +76,7 @@ where
             }
         }
     }
-    Err(Error::NoStabilizingSolution(first, format!("no stabilising solution: {}", describe(first))))
+    Err(Error::NoStabilizingSolution(first, describe(first).into()))
 }
 
 pub(super) type Raw<D> = (OMatrix<f64, D, D>, f64, usize);
@@ -107,7 +107,7 @@ where
                 None => {
                     let Some((a0, g0, h0)) = cayley(a, &g, &qs) else {
                         let cause = RiccatiFailure::CayleySingular;
-                        return Err(Error::NoStabilizingSolution(cause, describe(cause)));
+                        return Err(Error::NoStabilizingSolution(cause, describe(cause).into()));
                     };
                     solve_cold(&eq, a0, g0, h0, || cayley(a, &g, &delta_shift(&qs, &g)))?
                 }
