@@ -237,10 +237,8 @@ lqgltr_controller *lqgltr_controller_new(const lqgltr_config *cfg);
  One sample: the measured outputs `y[0..p]` in, the control `u[0..p]` out, towards the
  set points `r[0..p]` (NULL: the regulator, `r = 0`). 0 on success; on error `u` is
  not written (`LQGLTR_ERR_NULL`, `LQGLTR_ERR_NONFINITE` for a NaN or infinite `r`).
- No heap allocation for one channel in any form, nor for `p > 1` with cheap control
- in the shift and delta forms, but in a sample whose Riccati solve fails or (`p > 1`)
- whose design falls back to LQ; the `p > 1` LQ and continuous designs allocate
- (docs/deploying.md).
+ No heap allocation in any form for one channel, `p = 2` (`n ≤ 3`) and `p = 3`
+ (`n ≤ 2`) (docs/deploying.md).
 
  # Safety
  `c` is NULL or a live controller; `y`, `u` and (when not NULL) `r` are NULL or point

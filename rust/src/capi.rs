@@ -7,9 +7,8 @@
 //! the outputs then. `lqgltr_controller_step` does what Python's
 //! `AdaptiveController.step` does with the same numbers — `step_reference` when the
 //! controller tracks or any `r` is nonzero, `step` otherwise — so that both give the
-//! same bits. For one channel a step allocates nothing, in every form, but in the rare
-//! samples of a failed Riccati solve; for `p > 1` see `docs/deploying.md`, "What a step
-//! costs".
+//! same bits. A step allocates nothing, in every form, for one channel and for `p = 2`
+//! (`n ≤ 3`) and `p = 3` (`n ≤ 2`) (`docs/deploying.md`, "What a step costs").
 
 // the C names of the header (`lqgltr_config`, `lqgltr_controller`), not Rust's
 #![allow(non_camel_case_types)]
@@ -311,10 +310,8 @@ pub unsafe extern "C" fn lqgltr_controller_new(cfg: *const lqgltr_config) -> *mu
 /// One sample: the measured outputs `y[0..p]` in, the control `u[0..p]` out, towards the
 /// set points `r[0..p]` (NULL: the regulator, `r = 0`). 0 on success; on error `u` is
 /// not written (`LQGLTR_ERR_NULL`, `LQGLTR_ERR_NONFINITE` for a NaN or infinite `r`).
-/// No heap allocation for one channel in any form, nor for `p > 1` with cheap control
-/// in the shift and delta forms, but in a sample whose Riccati solve fails or (`p > 1`)
-/// whose design falls back to LQ; the `p > 1` LQ and continuous designs allocate
-/// (docs/deploying.md).
+/// No heap allocation in any form for one channel, `p = 2` (`n ≤ 3`) and `p = 3`
+/// (`n ≤ 2`) (docs/deploying.md).
 ///
 /// # Safety
 /// `c` is NULL or a live controller; `y`, `u` and (when not NULL) `r` are NULL or point

@@ -1,8 +1,8 @@
 //! Tests of the C ABI: the error paths (NULL, invalid configuration, wrong state, NaN
 //! set point) return codes and messages, the ABI's numbers are those of the core
 //! controller, and a step allocates nothing after `lqgltr_controller_new` (a counting
-//! global allocator, per thread, over 10⁵ closed-loop samples) but in the rare samples
-//! in which a Riccati solve fails or, for `p > 1`, the LQ fallback is designed.
+//! global allocator, per thread, over 10⁵ closed-loop samples) in every form, for one
+//! and for two channels, the samples of a failed Riccati solve included.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -87,12 +87,11 @@ fn last_error() -> String {
 struct Counts {
     /// In all steps.
     total: u64,
-    /// In the steps in which no Riccati solve failed (`riccati_failed`) and, for `p > 1`,
-    /// no non-minimum-phase fallback was designed (`unstable_zero`).
-    ordinary: u64,
-    /// The steps with such an event, and the most allocations of one step.
-    event_steps: u64,
+    /// The most allocations of one step.
     max_per_step: u64,
+    /// The steps in which a Riccati solve failed (`riccati_failed`): the failure path
+    /// (the error and its message) is exercised too.
+    failed_solves: u64,
 }
 
 /// Closed loop of `samples` steps through the C ABI, the allocations counted inside
@@ -123,14 +122,9 @@ fn closed_loop(cfg: &lqgltr_config, samples: usize) -> (Counts, Vec<f64>) {
         assert_eq!(rc, LQGLTR_OK, "{}", last_error());
         // SAFETY: a live controller
         let now = unsafe { (*c).inner.safeguards };
-        let event = now.riccati_failed != sg.riccati_failed || (p > 1 && now.unstable_zero != sg.unstable_zero);
         counts.total += n;
         counts.max_per_step = counts.max_per_step.max(n);
-        if event {
-            counts.event_steps += 1;
-        } else {
-            counts.ordinary += n;
-        }
+        counts.failed_solves += now.riccati_failed - sg.riccati_failed;
         if p == 1 {
             plant1.push_input1(u[0]);
         } else {
@@ -144,61 +138,56 @@ fn closed_loop(cfg: &lqgltr_config, samples: usize) -> (Counts, Vec<f64>) {
 
 const STEPS: usize = 100_000;
 
-/// One channel, shift and delta, cheap control and LQ: no step allocates, except one
-/// in which a Riccati solve fails (the core builds the failure's message,
-/// `Error::NoStabilizingSolution`); the counts are printed
-/// (`cargo test --lib capi -- --nocapture`).
+/// One channel, every form, cheap control and LQ: no step allocates, not even one in
+/// which a Riccati solve fails (its error carries a static message); the counts are
+/// printed (`cargo test --lib capi -- --nocapture`).
 #[test]
-fn step_allocates_nothing_for_one_channel_shift_and_delta() {
+fn step_allocates_nothing_for_one_channel() {
+    let mut failed = 0;
     for (name, form, rho) in [
         ("shift cheap control", LQGLTR_SHIFT, 0.0),
         ("delta cheap control", LQGLTR_DELTA, 0.0),
         ("shift LQ", LQGLTR_SHIFT, 0.01),
         ("delta LQ", LQGLTR_DELTA, 0.01),
+        ("continuous", LQGLTR_CONTINUOUS, 1e-3),
     ] {
         let (counts, u) = closed_loop(&config(form, rho, 1), STEPS);
         println!("p = 1, {name}: {counts:?} in {STEPS} steps");
         assert!(u[0].is_finite(), "{name}: u = {u:?}");
-        assert_eq!(counts.ordinary, 0, "{name}: {counts:?}");
+        assert_eq!(counts.total, 0, "{name}: {counts:?}");
+        failed += counts.failed_solves;
     }
+    assert!(failed > 0, "no run exercised a failed Riccati solve");
 }
 
-/// The continuous form of one channel, as the shift and delta forms: no step allocates
-/// (the Routh test of the estimated zeros keeps its rows on the stack).
+/// Two channels, every form, the LQ and the continuous designs (DAREs and CAREs with
+/// matrix weights, the ZOH of the compensator, the sampled-loop test, the LQ fallback),
+/// at the plant's order (`N = 4` states) and one above it (`N = 6`): no step allocates
+/// (the designs on matrices of compile-time size, their Riccati equations on the
+/// doubling path), a failed solve included.
 #[test]
-fn step_allocates_nothing_for_one_channel_continuous() {
-    let (counts, u) = closed_loop(&config(LQGLTR_CONTINUOUS, 1e-3, 1), STEPS);
-    println!("p = 1, continuous: {counts:?} in {STEPS} steps");
-    assert!(u[0].is_finite(), "u = {u:?}");
-    assert_eq!(counts.ordinary, 0, "{counts:?}");
-}
-
-/// Two channels with cheap control: no step allocates, except one in which a Riccati
-/// solve fails or the non-minimum-phase fallback (an LQ design on dynamic matrices) is
-/// designed.
-#[test]
-fn step_allocates_nothing_for_two_channels_with_cheap_control() {
-    for (name, form) in [("shift", LQGLTR_SHIFT), ("delta", LQGLTR_DELTA)] {
-        let (counts, u) = closed_loop(&config(form, 0.0, 2), STEPS);
-        println!("p = 2, {name} cheap control: {counts:?} in {STEPS} steps");
+fn step_allocates_nothing_for_two_channels() {
+    let mut failed = 0;
+    for (name, form, rho, order, imp) in [
+        ("shift cheap control", LQGLTR_SHIFT, 0.0, 2, LQGLTR_ZOH_DIRECT),
+        ("delta cheap control", LQGLTR_DELTA, 0.0, 2, LQGLTR_ZOH_DIRECT),
+        ("shift LQ", LQGLTR_SHIFT, 0.01, 2, LQGLTR_ZOH_DIRECT),
+        ("delta LQ", LQGLTR_DELTA, 0.01, 2, LQGLTR_ZOH_DIRECT),
+        ("continuous", LQGLTR_CONTINUOUS, 1e-2, 2, LQGLTR_ZOH_DIRECT),
+        ("continuous, zoh", LQGLTR_CONTINUOUS, 1e-2, 2, LQGLTR_ZOH),
+        ("delta LQ, order 3", LQGLTR_DELTA, 0.01, 3, LQGLTR_ZOH_DIRECT),
+        ("continuous, order 3", LQGLTR_CONTINUOUS, 1e-2, 3, LQGLTR_ZOH_DIRECT),
+    ] {
+        let mut cfg = config(form, rho, 2);
+        cfg.order = order;
+        cfg.continuous_impl = imp;
+        let (counts, u) = closed_loop(&cfg, STEPS);
+        println!("p = 2, {name}: {counts:?} in {STEPS} steps");
         assert!(u.iter().all(|v| v.is_finite()), "{name}: u = {u:?}");
-        assert_eq!(counts.ordinary, 0, "{name}: {counts:?}");
+        assert_eq!(counts.total, 0, "{name}: {counts:?}");
+        failed += counts.failed_solves;
     }
-}
-
-/// p = 2 with an LQ gain or the continuous form designs with dynamic matrices: the
-/// allocations per step, printed (`cargo test -- --nocapture`), bounded so that a
-/// change in them is seen.
-#[test]
-fn allocations_of_two_channel_lq_and_continuous_steps() {
-    for (name, form, rho) in [("shift LQ", LQGLTR_SHIFT, 0.01), ("continuous", LQGLTR_CONTINUOUS, 1e-2)] {
-        let steps = 10_000;
-        let (counts, u) = closed_loop(&config(form, rho, 2), steps);
-        assert!(u.iter().all(|v| v.is_finite()), "{name}: u = {u:?}");
-        let per_step = counts.total as f64 / steps as f64;
-        println!("p = 2, {name}: {per_step:.1} allocations per step ({counts:?} in {steps})");
-        assert!(per_step < 1000.0, "{name}: {per_step} allocations per step");
-    }
+    assert!(failed > 0, "no run exercised a failed Riccati solve");
 }
 
 #[test]

@@ -22,7 +22,8 @@
 //! - [`spectrum_inside`]: are all eigenvalues of a small matrix inside a stability
 //!   region (the zero tests and the RPEM projection use it).
 
-use nalgebra::DMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, DimDiff, DimSub, OMatrix, SMatrix, U1};
 
 use crate::plant::Plant;
 use crate::poly;
@@ -386,7 +387,24 @@ pub fn spectrum_inside(m: &[f64], k: usize, region: Region, w: &mut SpectrumWork
 /// [`spectrum_inside`] for `k > 4`: the eigenvalues from the real Schur form.
 #[inline(never)]
 fn spectrum_inside_schur(m: &[f64], k: usize, region: Region) -> bool {
-    let mat = DMatrix::from_row_slice(k, k, m);
+    // the sizes of the p × p loop's sampled-loop test (2N for p = 2, n ≤ 3; p = 3,
+    // n ≤ 2) on the stack; the same Schur iteration at any size type
+    match k {
+        6 => schur_inside(SMatrix::<f64, 6, 6>::from_row_slice(m), region),
+        8 => schur_inside(SMatrix::<f64, 8, 8>::from_row_slice(m), region),
+        12 => schur_inside(SMatrix::<f64, 12, 12>::from_row_slice(m), region),
+        _ => schur_inside(DMatrix::from_row_slice(k, k, m), region),
+    }
+}
+
+/// Are the eigenvalues of `mat` inside `region`, by its real Schur form (`100 k`
+/// iterations at most; `false` if it does not converge)?
+fn schur_inside<D>(mat: OMatrix<f64, D, D>, region: Region) -> bool
+where
+    D: DimSub<U1>,
+    DefaultAllocator: Allocator<D, DimDiff<D, U1>> + Allocator<DimDiff<D, U1>> + Allocator<D, D> + Allocator<D>,
+{
+    let k = mat.nrows();
     match nalgebra::Schur::try_new(mat, f64::EPSILON, 100 * k) {
         None => false,
         Some(s) => s.complex_eigenvalues().iter().all(|l| match region {

@@ -5,7 +5,7 @@
 //! CARE's residual (`equation.rs`).
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix};
+use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix, SMatrix};
 
 use super::linalg::{all_finite, symmetrize};
 use super::{Data, RiccatiDims};
@@ -132,12 +132,11 @@ where
     if !(big > 0.0) {
         return Ok(()); // R = 0: the Cholesky check says so
     }
-    let d = DMatrix::from_iterator(m, m, r.iter().map(|v| v / big)); // scaled: no overflow
-    let norm1 = (0..m).map(|j| d.column(j).iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max);
-    let Some(svd) = d.try_svd(false, false, f64::EPSILON, 10_000) else {
+    let norm1 = (0..m).map(|j| r.column(j).iter().map(|v| (v / big).abs()).sum::<f64>()).fold(0.0, f64::max);
+    let smin = min_singular_value(m, r.iter().map(|v| v / big)); // scaled: no overflow
+    let Some(smin) = smin else {
         return Ok(());
     };
-    let smin = svd.singular_values.min();
     if smin < f64::EPSILON * norm1 {
         return Err(Error::InvalidValue(format!(
             "r is numerically singular (smallest singular value {:.3e} below ε‖R‖₁ = {:.3e}): a CARE needs R⁻¹",
@@ -148,3 +147,16 @@ where
     Ok(())
 }
 
+
+
+/// The smallest singular value of the `m × m` matrix of the column-major entries `v`,
+/// on the stack for `m ≤ 4`; `None` if the SVD does not converge.
+fn min_singular_value(m: usize, v: impl Iterator<Item = f64>) -> Option<f64> {
+    let (eps, its) = (f64::EPSILON, 10_000);
+    match m {
+        2 => SMatrix::<f64, 2, 2>::from_iterator(v).try_svd(false, false, eps, its).map(|s| s.singular_values.min()),
+        3 => SMatrix::<f64, 3, 3>::from_iterator(v).try_svd(false, false, eps, its).map(|s| s.singular_values.min()),
+        4 => SMatrix::<f64, 4, 4>::from_iterator(v).try_svd(false, false, eps, its).map(|s| s.singular_values.min()),
+        _ => DMatrix::from_iterator(m, m, v).try_svd(false, false, eps, its).map(|s| s.singular_values.min()),
+    }
+}

@@ -53,7 +53,7 @@ impl Stateful for Controller {
         }
         check_finite("last input", &self.u_prev)?;
         for w in [&self.warm_ctrl, &self.warm_filt] {
-            check_finite("warm start", w.get().map_or(&[][..], |m| m.as_slice()))?;
+            check_finite("warm start", if w.valid { w.x.as_slice() } else { &[] })?;
         }
         self.probe.check_state()?;
         self.est.check_values()

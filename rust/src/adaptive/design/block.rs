@@ -8,15 +8,19 @@
 //! With `N = n p` states the model is, in the formulation's coordinates,
 //! `F = [[-A1, I, 0, …], [-A2, 0, I, …], …, [-An, 0, …, 0]]` (`Fδ` with `-α_k`; read as
 //! the continuous `A`), `G = [B1; …; Bn]` (`β_k`), `Kp = [C1 - A1; …; Cn - An]` (delta:
-//! `Cδ_k - α_k`), `H = [I 0 … 0]`. Matrices here are row-major `Vec<f64>`; the
-//! Riccati solves go through nalgebra `DMatrix` ([`crate::riccati`]).
+//! `Cδ_k - α_k`), `H = [I 0 … 0]`. The design's matrices are row-major `Vec<f64>`; the
+//! kernels copy them into nalgebra matrices of compile-time size for the common plant
+//! sizes (`by_block!`) and of run-time size otherwise, with the same arithmetic, and
+//! solve their Riccati equations on the doubling path, as the single-channel designs
+//! do ([`crate::riccati`]).
 
-use nalgebra::DMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix};
 
 use super::{lq_compensator_matrices, zoh_integral, Design, Warm};
 use crate::adaptive::config::{ContinuousImpl, Formulation};
 use crate::mimo::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
-use crate::riccati;
+use crate::riccati::{self, RiccatiDims};
 
 /// Smallest and largest singular value of the row-major `p × p` matrix `m` (closed
 /// form for `p ≤ 2`, nalgebra's SVD otherwise); NaN for non-finite input.
@@ -142,7 +146,27 @@ pub(crate) fn zeros_stable(form: Formulation, g: &[f64], b1inv: &[f64], p: usize
     }
 }
 
-fn to_row_major(m: &DMatrix<f64>, out: &mut [f64]) {
+/// Call a kernel generic over the channel count `P` and the state dimension `N = n p`
+/// with `Const` dimensions `(P, N)` for the plant sizes met most (`p = 2` with `n ≤ 3`, `p = 3`
+/// with `n ≤ 2`: every matrix on the stack, no heap traffic per sample) and `Dyn`
+/// otherwise: one implementation for every size, the same arithmetic in each.
+macro_rules! by_block {
+    ($p:expr, $nn:expr, $f:path, ( $($arg:expr),* $(,)? )) => {
+        match ($p, $nn) {
+            (2, 2) => $f((Const::<2>, Const::<2>), $($arg),*),
+            (2, 4) => $f((Const::<2>, Const::<4>), $($arg),*),
+            (2, 6) => $f((Const::<2>, Const::<6>), $($arg),*),
+            (3, 3) => $f((Const::<3>, Const::<3>), $($arg),*),
+            (3, 6) => $f((Const::<3>, Const::<6>), $($arg),*),
+            (p, nn) => $f((Dyn(p), Dyn(nn)), $($arg),*),
+        }
+    };
+}
+
+fn to_row_major<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>, out: &mut [f64])
+where
+    DefaultAllocator: Allocator<R, C>,
+{
     let c = m.ncols();
     for i in 0..m.nrows() {
         for j in 0..c {
@@ -151,64 +175,106 @@ fn to_row_major(m: &DMatrix<f64>, out: &mut [f64]) {
     }
 }
 
-fn from_row_major(rows: usize, cols: usize, v: &[f64], scale: f64) -> DMatrix<f64> {
-    DMatrix::from_fn(rows, cols, |i, j| scale * v[i * cols + j])
+fn from_row_major<R: Dim, C: Dim>(rows: R, cols: C, v: &[f64], scale: f64) -> OMatrix<f64, R, C>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    let c = cols.value();
+    OMatrix::<f64, R, C>::from_fn_generic(rows, cols, |i, j| scale * v[i * c + j])
 }
 
 /// `Q = HᵀH` with `H = [I_p 0 …]`.
-fn output_weight(nn: usize, p: usize) -> DMatrix<f64> {
-    DMatrix::from_fn(nn, nn, |i, j| if i == j && i < p { 1.0 } else { 0.0 })
+fn output_weight<N: Dim>(nn: N, p: usize) -> OMatrix<f64, N, N>
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    OMatrix::<f64, N, N>::from_fn_generic(nn, nn, |i, j| if i == j && i < p { 1.0 } else { 0.0 })
+}
+
+/// `H = [I_p 0 …]` (`p × N`) or its transpose (`N × p`).
+fn selector<R: Dim, C: Dim>(rows: R, cols: C) -> OMatrix<f64, R, C>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    OMatrix::<f64, R, C>::from_fn_generic(rows, cols, |i, j| if i == j { 1.0 } else { 0.0 })
 }
 
 /// LQ matrix `L = -(ρI + GᵀXG)⁻¹GᵀX` with `X` the DARE solution for `Q = HᵀH`, `R = ρI`
 /// on the shift-unit model (delta: `F = I + Ts Fδ`, `G = Ts Gδ`), warm-started from
 /// `warm`; writes `cand.l`. `false` if the DARE fails.
 pub(crate) fn lq_gain(cand: &mut Design, delta_ts: Option<f64>, rho: f64, warm: &mut Warm) -> bool {
-    let (p, nn) = (cand.p, cand.nn);
-    let f = cand.shift_matrix(delta_ts);
-    let gm = from_row_major(nn, p, &cand.g, delta_ts.unwrap_or(1.0));
-    let q = output_weight(nn, p);
-    let r = DMatrix::identity(p, p) * rho;
-    let x = match riccati::dare(&f, &gm, &q, &r, warm.get()) {
-        Ok(sol) => sol.x,
-        Err(_) => {
-            warm.clear();
-            return false;
+    by_block!(cand.p, cand.nn, lq_gain_in, (cand, delta_ts, rho, warm))
+}
+
+fn lq_gain_in<P: Dim, N: Dim>((p, nn): (P, N), cand: &mut Design, delta_ts: Option<f64>, rho: f64, warm: &mut Warm) -> bool
+where
+    DefaultAllocator: RiccatiDims<N, P>,
+{
+    let x0 = warm.get(nn);
+    match lq_solve((p, nn), cand, delta_ts, rho, x0.as_ref()) {
+        Some(x) => {
+            warm.set(&x);
+            true
         }
-    };
+        None => {
+            warm.clear();
+            false
+        }
+    }
+}
+
+/// The DARE of [`lq_gain`] from `x0` and `cand.l` from its solution `X`, which is
+/// returned; `None` if the DARE fails or `L` is not finite.
+fn lq_solve<P: Dim, N: Dim>(
+    (p, nn): (P, N),
+    cand: &mut Design,
+    delta_ts: Option<f64>,
+    rho: f64,
+    x0: Option<&OMatrix<f64, N, N>>,
+) -> Option<OMatrix<f64, N, N>>
+where
+    DefaultAllocator: RiccatiDims<N, P>,
+{
+    let f = cand.shift_matrix_in(nn, delta_ts);
+    let gm = from_row_major(nn, p, &cand.g, delta_ts.unwrap_or(1.0));
+    let q = output_weight(nn, p.value());
+    let r = OMatrix::<f64, P, P>::identity_generic(p, p) * rho;
+    let x = riccati::dare_doubling(&f, &gm, &q, &r, x0).ok()?.x;
     let gtx = gm.transpose() * &x; // p × nn
     let s = &r + &gtx * &gm;
-    let Some(ch) = nalgebra::Cholesky::new(s) else {
-        warm.clear();
-        return false;
-    };
-    let l = -ch.solve(&gtx);
+    let l = -nalgebra::Cholesky::new(s)?.solve(&gtx);
     if l.iter().any(|v| !v.is_finite()) {
-        warm.clear();
-        return false;
+        return None;
     }
     to_row_major(&l, &mut cand.l);
-    warm.set(x);
-    true
+    Some(x)
 }
 
 /// Continuous-time LQG/LTR from the delta model (section 6, `docs/mimo.md`): CARE
 /// (32)-(33) for `Kc = -(1/ρ)BᵀP` (`Q = CᵀC`, `R = ρI`), the dual CARE (35)-(36) for
 /// `Kf = (1/μ)PCᵀ` (`LᵀL = k kᵀ`, `μI`), then the exact ZOH of the compensator (31),
 /// `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`: `Φ = e^{Acl Ts}`, `Γ = Ψ Kf`.
-pub(crate) fn continuous_design(
+pub(crate) fn continuous_design(cand: &mut Design, rho: f64, mu: f64, ts: f64, wc: &mut Warm, wf: &mut Warm) -> bool {
+    by_block!(cand.p, cand.nn, continuous_design_in, (cand, rho, mu, ts, wc, wf))
+}
+
+fn continuous_design_in<P: Dim, N: Dim>(
+    (p, nn): (P, N),
     cand: &mut Design,
     rho: f64,
     mu: f64,
     ts: f64,
     wc: &mut Warm,
     wf: &mut Warm,
-) -> bool {
-    let (p, nn) = (cand.p, cand.nn);
-    let a = cand.shift_matrix(None);
+) -> bool
+where
+    DefaultAllocator: RiccatiDims<N, P>,
+{
+    let a = cand.shift_matrix_in(nn, None);
     let b = from_row_major(nn, p, &cand.g, 1.0);
-    let cc = output_weight(nn, p);
-    let pc = match riccati::care(&a, &b, &cc, &(DMatrix::identity(p, p) * rho), wc.get()) {
+    let cc = output_weight(nn, p.value());
+    let rho_i = OMatrix::<f64, P, P>::identity_generic(p, p) * rho;
+    let pc = match riccati::care_doubling(&a, &b, &cc, &rho_i, wc.get(nn).as_ref()) {
         Ok(sol) => sol.x,
         Err(_) => {
             wc.clear();
@@ -217,8 +283,9 @@ pub(crate) fn continuous_design(
     };
     let k = from_row_major(nn, p, &cand.kp, 1.0);
     let llt = &k * k.transpose();
-    let ct = DMatrix::from_fn(nn, p, |i, j| if i == j { 1.0 } else { 0.0 });
-    let pf = match riccati::care(&a.transpose(), &ct, &llt, &(DMatrix::identity(p, p) * mu), wf.get()) {
+    let ct = selector(nn, p);
+    let mu_i = OMatrix::<f64, P, P>::identity_generic(p, p) * mu;
+    let pf = match riccati::care_doubling(&a.transpose(), &ct, &llt, &mu_i, wf.get(nn).as_ref()) {
         Ok(sol) => sol.x,
         Err(_) => {
             wf.clear();
@@ -228,7 +295,7 @@ pub(crate) fn continuous_design(
     let kc = b.transpose() * &pc * (-1.0 / rho); // (33)
     let kf = &pf * &ct / mu; // (36)
     let acl = &a + &b * &kc - &kf * ct.transpose();
-    let (phi, psi) = zoh_integral(nalgebra::Dyn(nn), &acl, ts);
+    let (phi, psi) = zoh_integral(nn, &acl, ts);
     let gam = psi * &kf;
     if phi.iter().chain(gam.iter()).chain(kc.iter()).any(|v| !v.is_finite()) {
         return false;
@@ -237,10 +304,14 @@ pub(crate) fn continuous_design(
     to_row_major(&kf, &mut cand.kf);
     to_row_major(&phi, &mut cand.phi);
     to_row_major(&gam, &mut cand.gam);
-    wc.set(pc);
-    wf.set(pf);
+    wc.set(&pc);
+    wf.set(&pf);
     true
 }
+
+/// The largest closed loop of [`sampled_loop_stable`] whose matrix is formed on the
+/// stack (`2N ≤ 12`).
+const STACK_LOOP: usize = 12;
 
 /// Does the sampled compensator of `d` stabilise the model of `model` (the same design for
 /// the candidate's own test; the held design against the current model for the policy of
@@ -249,24 +320,45 @@ pub(crate) fn continuous_design(
 /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` (zoh-direct) or `Kc x̂[t]` (zoh):
 /// the `2N × 2N` closed-loop matrix must have its spectrum in the unit disc.
 pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
-    let (p, nn) = (d.p, d.nn);
-    let f = model.shift_matrix(Some(ts));
+    let k = 2 * d.nn;
+    let mut stack = [0.0; STACK_LOOP * STACK_LOOP];
+    let mut heap = Vec::new();
+    let rm = if k <= STACK_LOOP {
+        &mut stack[..k * k]
+    } else {
+        heap.resize(k * k, 0.0);
+        &mut heap[..]
+    };
+    by_block!(d.p, d.nn, closed_loop_matrix, (model, d, ts, imp, &mut *rm));
+    spectrum_inside(rm, k, Region::Disc(1.0), spec)
+}
+
+/// The `2N × 2N` closed-loop matrix of [`sampled_loop_stable`], row-major, into `out`.
+fn closed_loop_matrix<P: Dim, N: Dim>((p, nn): (P, N), model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, out: &mut [f64])
+where
+    DefaultAllocator: RiccatiDims<N, P> + Allocator<P, P>,
+{
+    let f = model.shift_matrix_in(nn, Some(ts));
     let g = from_row_major(nn, p, &model.g, ts);
     let phi = from_row_major(nn, nn, &d.phi, 1.0);
     let gam = from_row_major(nn, p, &d.gam, 1.0);
     let kc = from_row_major(p, nn, &d.kc, 1.0);
-    let h = DMatrix::from_fn(p, nn, |i, j| if i == j { 1.0 } else { 0.0 });
+    let h = selector(p, nn);
     // u = Ux y + Uc x̂
-    let (ux, uc) = if imp.reads_after_update() { (&kc * &gam, &kc * &phi) } else { (DMatrix::zeros(p, p), kc.clone()) };
-    let k = 2 * nn;
-    let mut m = DMatrix::<f64>::zeros(k, k);
-    m.view_mut((0, 0), (nn, nn)).copy_from(&(&f + &g * &ux * &h));
-    m.view_mut((0, nn), (nn, nn)).copy_from(&(&g * &uc));
-    m.view_mut((nn, 0), (nn, nn)).copy_from(&(&gam * &h));
-    m.view_mut((nn, nn), (nn, nn)).copy_from(&phi);
-    let mut rm = vec![0.0; k * k];
-    to_row_major(&m, &mut rm);
-    spectrum_inside(&rm, k, Region::Disc(1.0), spec)
+    let (ux, uc) = if imp.reads_after_update() {
+        (&kc * &gam, &kc * &phi)
+    } else {
+        (OMatrix::<f64, P, P>::zeros_generic(p, p), kc.clone())
+    };
+    let blocks = [(0, 0, &f + &g * &ux * &h), (0, 1, &g * &uc), (1, 0, &gam * &h), (1, 1, phi)];
+    let (n, k) = (nn.value(), 2 * nn.value());
+    for (bi, bj, m) in &blocks {
+        for i in 0..n {
+            for j in 0..n {
+                out[(bi * n + i) * k + bj * n + j] = m[(i, j)];
+            }
+        }
+    }
 }
 
 /// The fallback compensator of the continuous formulation (`docs/mimo.md`, "Safeguards"):
@@ -275,11 +367,17 @@ pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: Cont
 /// (`Φ`, `Γ`, `Kc`) of [`lq_compensator_matrices`]; `Kf` reports `Kpδ`. `false` when the
 /// DARE fails or a gain is not finite.
 pub(crate) fn lq_compensator(cand: &mut Design, rho: f64, ts: f64, imp: ContinuousImpl) -> bool {
-    let (p, nn) = (cand.p, cand.nn);
-    if !lq_gain(cand, Some(ts), rho, &mut Warm::new(nn)) {
+    by_block!(cand.p, cand.nn, lq_compensator_in, (cand, rho, ts, imp))
+}
+
+fn lq_compensator_in<P: Dim, N: Dim>((p, nn): (P, N), cand: &mut Design, rho: f64, ts: f64, imp: ContinuousImpl) -> bool
+where
+    DefaultAllocator: RiccatiDims<N, P>,
+{
+    if lq_solve((p, nn), cand, Some(ts), rho, None).is_none() {
         return false;
     }
-    let f = cand.shift_matrix(Some(ts));
+    let f = cand.shift_matrix_in(nn, Some(ts));
     let g = from_row_major(nn, p, &cand.g, ts);
     let kp = from_row_major(nn, p, &cand.kp, ts);
     let Some((phi, kc)) = lq_compensator_matrices(&f, &g, &kp, &from_row_major(p, nn, &cand.l, 1.0), imp) else {
@@ -358,6 +456,84 @@ mod tests {
                 assert!(res.abs() < 1e-12, "row {i}, {delta_ts:?}: residual {res}");
             }
         }
+    }
+
+    /// A design of `p` channels, order `n`, from fixed pseudo-random entries: `B1` near
+    /// `I`, the rest small.
+    fn pseudo_random_design(p: usize, n: usize, seed: f64) -> Design {
+        let mut v = seed;
+        let mut next = || {
+            v = (v * 7.31 + 0.113).fract();
+            v - 0.5
+        };
+        let mut d = Design::zeros(p, n);
+        for x in d.fcol.iter_mut().chain(d.g.iter_mut()).chain(d.kp.iter_mut()) {
+            *x = 0.6 * next();
+        }
+        for i in 0..p {
+            d.g[i * p + i] += 1.0;
+        }
+        d
+    }
+
+    /// The kernels on stack matrices (`by_block!`) against the same kernels on heap
+    /// matrices (`Dyn`): bit for bit, but for `N = 4` states, where nalgebra sums the
+    /// dot products of fixed-size 4-vectors pairwise (`(a + c) + (b + d)`) and those of
+    /// run-time sized ones in order; there to rounding.
+    #[test]
+    fn stack_and_heap_kernels_agree() {
+        let imp = ContinuousImpl::ZohDirect;
+        for (p, n) in [(2, 1), (2, 2), (2, 3), (3, 1), (3, 2)] {
+            let nn = n * p;
+            for (trial, seed) in [0.37, 0.11, 0.73].into_iter().enumerate() {
+                let model = pseudo_random_design(p, n, seed);
+                let (mut stack, mut heap) = (model.clone(), model.clone());
+                let (mut w1, mut w2, mut w3, mut w4) = (Warm::new(nn), Warm::new(nn), Warm::new(nn), Warm::new(nn));
+                let ok_stack = [
+                    lq_gain(&mut stack, Some(0.5), 1e-2, &mut w1),
+                    continuous_design(&mut stack, 1e-2, 1e-3, 0.5, &mut w1, &mut w2),
+                ];
+                let ok_heap = [
+                    lq_gain_in((Dyn(p), Dyn(nn)), &mut heap, Some(0.5), 1e-2, &mut w3),
+                    continuous_design_in((Dyn(p), Dyn(nn)), &mut heap, 1e-2, 1e-3, 0.5, &mut w3, &mut w4),
+                ];
+                assert_eq!(ok_stack, ok_heap, "p = {p}, n = {n}, trial {trial}");
+                assert!(ok_stack.iter().all(|&ok| ok), "p = {p}, n = {n}, trial {trial}: a design failed");
+                let (mut loop_stack, mut loop_heap) = (vec![0.0; 4 * nn * nn], vec![0.0; 4 * nn * nn]);
+                closed_loop_matrix_stack(&model, &stack, imp, &mut loop_stack);
+                closed_loop_matrix((Dyn(p), Dyn(nn)), &model, &heap, 0.5, imp, &mut loop_heap);
+                let (mut fb_stack, mut fb_heap) = (model.clone(), model.clone());
+                assert!(lq_compensator(&mut fb_stack, 1e-2, 0.5, imp));
+                assert!(lq_compensator_in((Dyn(p), Dyn(nn)), &mut fb_heap, 1e-2, 0.5, imp));
+                let pairs: [(&[f64], &[f64]); 10] = [
+                    (&stack.l, &heap.l),
+                    (&stack.kc, &heap.kc),
+                    (&stack.kf, &heap.kf),
+                    (&stack.phi, &heap.phi),
+                    (&stack.gam, &heap.gam),
+                    (&loop_stack, &loop_heap),
+                    (&fb_stack.phi, &fb_heap.phi),
+                    (&fb_stack.kc, &fb_heap.kc),
+                    (w1.x.as_slice(), w3.x.as_slice()),
+                    (w2.x.as_slice(), w4.x.as_slice()),
+                ];
+                for (k, (a, b)) in pairs.into_iter().enumerate() {
+                    if nn == 4 {
+                        let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                        let diff = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                        assert!(diff <= 1e-12 * scale, "p = {p}, n = {n}, trial {trial}, pair {k}: {diff:e}");
+                    } else {
+                        let same = a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+                        assert!(same, "p = {p}, n = {n}, trial {trial}, pair {k}: {a:?} vs {b:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// [`closed_loop_matrix`] through `by_block!`, as [`sampled_loop_stable`] calls it.
+    fn closed_loop_matrix_stack(model: &Design, d: &Design, imp: ContinuousImpl, out: &mut [f64]) {
+        by_block!(d.p, d.nn, closed_loop_matrix, (model, d, 0.5, imp, &mut *out));
     }
 
     #[test]

@@ -199,12 +199,20 @@ impl Design {
         }
     }
 
-    /// The model's `F` in shift units (`nn × nn` row-major): the block companion matrix,
-    /// or `I + Ts Fδ` for a delta model.
+    /// The model's `F` in shift units (`nn × nn`): the block companion matrix, or
+    /// `I + Ts Fδ` for a delta model.
     pub(crate) fn shift_matrix(&self, delta_ts: Option<f64>) -> DMatrix<f64> {
-        let (p, nn) = (self.p, self.nn);
+        self.shift_matrix_in(nalgebra::Dyn(self.nn), delta_ts)
+    }
+
+    /// [`Design::shift_matrix`] in the dimension type of `nn`.
+    pub(crate) fn shift_matrix_in<N: Dim>(&self, nn: N, delta_ts: Option<f64>) -> OMatrix<f64, N, N>
+    where
+        DefaultAllocator: Allocator<N, N>,
+    {
+        let p = self.p;
         let s = delta_ts.unwrap_or(1.0);
-        DMatrix::from_fn(nn, nn, |i, j| {
+        OMatrix::<f64, N, N>::from_fn_generic(nn, nn, |i, j| {
             let mut v = if j < p { self.fcol[i * p + j] } else { 0.0 };
             if j == i + p {
                 v += 1.0;
@@ -263,13 +271,20 @@ impl Warm {
         Warm { x: DMatrix::zeros(nn, nn), valid: false }
     }
 
-    /// The solution to start from, if any.
-    pub(crate) fn get(&self) -> Option<&DMatrix<f64>> {
-        self.valid.then_some(&self.x)
+    /// The solution to start from, if any, in the dimension type of `nn`.
+    pub(crate) fn get<N: Dim>(&self, nn: N) -> Option<OMatrix<f64, N, N>>
+    where
+        DefaultAllocator: Allocator<N, N>,
+    {
+        self.valid.then(|| OMatrix::<f64, N, N>::from_column_slice_generic(nn, nn, self.x.as_slice()))
     }
 
-    pub(crate) fn set(&mut self, x: DMatrix<f64>) {
-        self.x = x;
+    /// Keep `x` (of the warm start's shape) for the next solve.
+    pub(crate) fn set<N: Dim>(&mut self, x: &OMatrix<f64, N, N>)
+    where
+        DefaultAllocator: Allocator<N, N>,
+    {
+        self.x.as_mut_slice().copy_from_slice(x.as_slice());
         self.valid = true;
     }
 
@@ -380,23 +395,25 @@ where
 ///
 /// `(Φ, Kc)`, or `None` when an entry is not finite. The one construction for the
 /// single-channel and the p × p fallback.
-pub(crate) fn lq_compensator_matrices(
-    f: &DMatrix<f64>,
-    g: &DMatrix<f64>,
-    kp: &DMatrix<f64>,
-    l: &DMatrix<f64>,
+pub(crate) fn lq_compensator_matrices<N: Dim, P: Dim>(
+    f: &OMatrix<f64, N, N>,
+    g: &OMatrix<f64, N, P>,
+    kp: &OMatrix<f64, N, P>,
+    l: &OMatrix<f64, P, N>,
     imp: ContinuousImpl,
-) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
-    let p = g.ncols();
+) -> Option<(crate::riccati::Square<N>, OMatrix<f64, P, N>)>
+where
+    DefaultAllocator: Allocator<N, N> + Allocator<N, P> + Allocator<P, N>,
+{
+    let (nd, pd) = g.shape_generic();
     let (phi, kc) = if imp.reads_after_update() {
         let mut fk = f.clone();
-        fk.columns_mut(0, p).sub_assign(kp); // F − Kp H
-        let n = f.nrows();
-        (fk * (DMatrix::identity(n, n) + g * l), l.clone())
+        fk.generic_view_mut((0, 0), (nd, pd)).sub_assign(kp); // F − Kp H
+        (fk * (OMatrix::<f64, N, N>::identity_generic(nd, nd) + g * l), l.clone())
     } else {
         let kc = l * f;
         let mut phi = f + g * &kc;
-        phi.columns_mut(0, p).sub_assign(kp);
+        phi.generic_view_mut((0, 0), (nd, pd)).sub_assign(kp);
         (phi, kc)
     };
     phi.iter().chain(kc.iter()).chain(kp.iter()).all(|v| v.is_finite()).then_some((phi, kc))
