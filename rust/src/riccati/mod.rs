@@ -20,7 +20,7 @@
 //!
 //! - Compile-time sized data (the single-channel loop's designs): the doubling path
 //!   (`solve.rs`), unchanged. The loop's `p × p` designs take that path too, for
-//!   matrices of either kind (`dare_doubling`, `care_doubling`).
+//!   matrices of either kind (`doubling`).
 //! - Run-time sized data (`DMatrix`): the doubling path first (small single-input data
 //!   on fixed-size copies); its answer is returned as is when its relative residual is
 //!   at most `1e-13`. Otherwise, when it fails, when `R` is not positive definite (a
@@ -129,7 +129,7 @@ where
 
 /// Which equation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kind {
+pub(crate) enum Kind {
     Dare,
     Care,
 }
@@ -241,40 +241,12 @@ where
     solve(Kind::Care, &Data { a, b, q, r, x0 })
 }
 
-/// [`dare`] on the doubling path alone, whatever the matrix type: run-time sized data
-/// as compile-time sized data are solved, without the general path's refinement or
-/// its second attempt. The adaptive loop's designs solve so for every `p`: one rule
-/// (a design the doubling path cannot certify is not made; the safeguards keep the
-/// last one), no heap traffic for compile-time sizes.
-pub(crate) fn dare_doubling<D: Dim, M: Dim>(
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Solution<D>>
-where
-    DefaultAllocator: RiccatiDims<D, M>,
-{
-    doubling(Kind::Dare, &Data { a, b, q, r, x0 })
-}
-
-/// [`care`] as [`dare_doubling`] solves the DARE.
-pub(crate) fn care_doubling<D: Dim, M: Dim>(
-    a: &OMatrix<f64, D, D>,
-    b: &OMatrix<f64, D, M>,
-    q: &OMatrix<f64, D, D>,
-    r: &OMatrix<f64, M, M>,
-    x0: Option<&OMatrix<f64, D, D>>,
-) -> Result<Solution<D>>
-where
-    DefaultAllocator: RiccatiDims<D, M>,
-{
-    doubling(Kind::Care, &Data { a, b, q, r, x0 })
-}
-
-/// The checks, then the doubling path.
-fn doubling<D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
+/// [`dare`] / [`care`] on the doubling path alone, whatever the matrix type: run-time
+/// sized data as compile-time sized data are solved, without the general path's
+/// refinement or its second attempt. The adaptive loop's designs solve so for every
+/// `p`: one rule (a design the doubling path cannot certify is not made; the
+/// safeguards keep the last one), no heap traffic for compile-time sizes.
+pub(crate) fn doubling<D: Dim, M: Dim>(kind: Kind, d: &Data<'_, D, M>) -> Result<Solution<D>>
 where
     DefaultAllocator: RiccatiDims<D, M>,
 {

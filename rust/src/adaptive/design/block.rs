@@ -20,7 +20,7 @@ use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix};
 use super::{lq_compensator_matrices, zoh_integral, Design, Warm};
 use crate::adaptive::config::{ContinuousImpl, Formulation};
 use crate::mimo::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
-use crate::riccati::{self, RiccatiDims};
+use crate::riccati::{self, Data, Kind, RiccatiDims};
 
 /// Smallest and largest singular value of the row-major `p × p` matrix `m` (closed
 /// form for `p ≤ 2`, nalgebra's SVD otherwise); NaN for non-finite input.
@@ -239,7 +239,7 @@ where
     let gm = from_row_major(nn, p, &cand.g, delta_ts.unwrap_or(1.0));
     let q = output_weight(nn, p.value());
     let r = OMatrix::<f64, P, P>::identity_generic(p, p) * rho;
-    let x = riccati::dare_doubling(&f, &gm, &q, &r, x0).ok()?.x;
+    let x = riccati::doubling(Kind::Dare, &Data { a: &f, b: &gm, q: &q, r: &r, x0 }).ok()?.x;
     let gtx = gm.transpose() * &x; // p × nn
     let s = &r + &gtx * &gm;
     let l = -nalgebra::Cholesky::new(s)?.solve(&gtx);
@@ -274,7 +274,7 @@ where
     let b = from_row_major(nn, p, &cand.g, 1.0);
     let cc = output_weight(nn, p.value());
     let rho_i = OMatrix::<f64, P, P>::identity_generic(p, p) * rho;
-    let pc = match riccati::care_doubling(&a, &b, &cc, &rho_i, wc.get(nn).as_ref()) {
+    let pc = match riccati::doubling(Kind::Care, &Data { a: &a, b: &b, q: &cc, r: &rho_i, x0: wc.get(nn).as_ref() }) {
         Ok(sol) => sol.x,
         Err(_) => {
             wc.clear();
@@ -285,7 +285,8 @@ where
     let llt = &k * k.transpose();
     let ct = selector(nn, p);
     let mu_i = OMatrix::<f64, P, P>::identity_generic(p, p) * mu;
-    let pf = match riccati::care_doubling(&a.transpose(), &ct, &llt, &mu_i, wf.get(nn).as_ref()) {
+    let at = a.transpose();
+    let pf = match riccati::doubling(Kind::Care, &Data { a: &at, b: &ct, q: &llt, r: &mu_i, x0: wf.get(nn).as_ref() }) {
         Ok(sol) => sol.x,
         Err(_) => {
             wf.clear();
