@@ -337,7 +337,7 @@ pub struct SpectrumWorkspace {
 
 impl SpectrumWorkspace {
     /// The workspace of [`spectrum_inside`] for `k × k` matrices (sized for `k ≤ 4`;
-    /// larger ones go through the real Schur form, which allocates).
+    /// larger ones go through the real Schur form, on the stack for `k` = 6, 8, 12).
     pub fn new(k: usize) -> Self {
         let k = k.min(4);
         SpectrumWorkspace { coef: vec![0.0; k + 1], ws: vec![0.0; k + 1] }
@@ -347,7 +347,8 @@ impl SpectrumWorkspace {
 /// Are all eigenvalues of the row-major `k × k` matrix `m` inside `region`? Small
 /// matrices (`k ≤ 4`) by the characteristic polynomial (Faddeev–LeVerrier,
 /// [`poly::charpoly_fixed`]) and Schur–Cohn / Routh, without allocating; larger ones by
-/// the real Schur form (nalgebra, iteration-limited). Non-finite input, or a Schur
+/// the real Schur form (nalgebra, iteration-limited; without allocating for the sizes
+/// of the 2 × 2 and 3 × 3 loops' sampled-loop test, `k` = 6, 8, 12). Non-finite input, or a Schur
 /// iteration that does not converge, gives `false`. `k = 0` gives `true`.
 #[inline(always)]
 pub fn spectrum_inside(m: &[f64], k: usize, region: Region, w: &mut SpectrumWorkspace) -> bool {
