@@ -147,8 +147,6 @@ where
     Ok(())
 }
 
-
-
 /// The smallest singular value of the `m × m` matrix of the column-major entries `v`,
 /// on the stack for `m ≤ 4`; `None` if the SVD does not converge.
 fn min_singular_value(m: usize, v: impl Iterator<Item = f64>) -> Option<f64> {
