@@ -414,17 +414,22 @@ mod tests {
         assert!(invert(&m3, 3, &mut [0.0; 9]));
     }
 
+    /// Fixed pseudo-random numbers in `[-0.5, 0.5)` from `seed` (a fractional-part map).
+    fn pseudo_random(seed: f64) -> impl FnMut() -> f64 {
+        let mut v = seed;
+        move || {
+            v = (v * 7.31 + 0.113).fract();
+            v - 0.5
+        }
+    }
+
     #[test]
     fn steady_state_solves_the_model_equations() {
         // p = 3, n = 2 from fixed pseudo-random entries: H x = r, and x = F x + G u + Eₙ d
         // (shift) or 0 = Fδ x + Gδ u + Eₙ d (delta), F built independently by shift_matrix
         let (p, n) = (3, 2);
         let nn = n * p;
-        let mut v = 0.37f64;
-        let mut next = || {
-            v = (v * 7.31 + 0.113).fract();
-            v - 0.5
-        };
+        let mut next = pseudo_random(0.37);
         let mut d = Design::zeros(p, n);
         for x in d.fcol.iter_mut().chain(d.g.iter_mut()).chain(d.dhat.iter_mut()) {
             *x = next();
@@ -462,11 +467,7 @@ mod tests {
     /// A design of `p` channels, order `n`, from fixed pseudo-random entries: `B1` near
     /// `I`, the rest small.
     fn pseudo_random_design(p: usize, n: usize, seed: f64) -> Design {
-        let mut v = seed;
-        let mut next = || {
-            v = (v * 7.31 + 0.113).fract();
-            v - 0.5
-        };
+        let mut next = pseudo_random(seed);
         let mut d = Design::zeros(p, n);
         for x in d.fcol.iter_mut().chain(d.g.iter_mut()).chain(d.kp.iter_mut()) {
             *x = 0.6 * next();
