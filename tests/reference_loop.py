@@ -7,9 +7,10 @@ formulations, cheap control (rho = 0) or LQ (rho > 0), no warm-up probing
 (``warmup = 0`` in the engine), the "hold last good design" safeguard for
 ``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region,
 and in the continuous formulation for the sampled loop not stabilising its model, with
-the held design checked against the current model and, when it fails, the discrete LQ
-compensator of the current model as the fallback (``docs/conventions.md``,
-"Safeguards"; the rule of ``reference_loop_mimo.py``); the filter-based (11)/(20) or
+the held design checked against the current model and, when it fails, a detuned design
+of the current model as the fallback (the LQ gain of ``max(rho, nmp_rho)`` in shift
+and delta form, the discrete LQ compensator in the continuous form), else the open loop
+(``docs/conventions.md``, "Safeguards"; the rule of ``reference_loop_mimo.py``); the filter-based (11)/(20) or
 the predictor-based (16) control law; a set point, a load disturbance at the plant
 input and the estimated offset term (``docs/tracking.md``), written here in absolute
 coordinates — the filter carries the constant as a known input and the law regulates
@@ -129,6 +130,52 @@ def sampled_loop_stable(A, be, comp, ts, continuous_impl):
     return bool(np.max(np.abs(np.linalg.eigvals(Mcl))) < 1)
 
 
+def law_loop_stable(fcol, be, law, form, ts, controller):
+    """The model (fcol, be, h = e1) in shift units with the shift or delta law
+    law = (fcol, g, kp, L, …) in feedback, as the law runs: m = F x̂[t|t] (filter) or
+    F x̂[t|t-1] (predictor), u = L m: is the closed loop Schur stable?"""
+    n = len(be)
+    s = 1.0 if form == "shift" else ts
+
+    def shift_matrix(fc):
+        Fc = np.zeros((n, n))
+        Fc[:, 0] = fc
+        Fc[: n - 1, 1:] += np.eye(n - 1)
+        return Fc if form == "shift" else np.eye(n) + ts * Fc
+
+    fcol_d, g_d, kp_d, L = law[:4]
+    H = np.eye(n)[:1]
+    Fm, Gm = shift_matrix(fcol), s * be.reshape(n, 1)
+    Fl, Gl, Kl = shift_matrix(fcol_d), s * g_d.reshape(n, 1), s * kp_d.reshape(n, 1)
+    L = np.asarray(L).reshape(1, n)
+    # m, and the law's own next state, on the closed loop's state (x, x̂[t|t-1])
+    innovation = np.hstack([Kl @ H, -Kl @ H])
+    if controller == "filter":
+        m = np.hstack([np.zeros((n, n)), Fl]) + innovation
+        xi_next = m + Gl @ L @ m
+    else:
+        m = np.hstack([np.zeros((n, n)), Fl])
+        xi_next = m + innovation + Gl @ L @ m
+    x_next = np.hstack([Fm, np.zeros((n, n))]) + Gm @ L @ m
+    Mcl = np.vstack([x_next, xi_next])
+    return bool(np.max(np.abs(np.linalg.eigvals(Mcl))) < 1)
+
+
+def lq_row(fcol, be, rho, form, ts):
+    """The LQ gain L on m = F x̂[t|t] of the model in shift units: the DARE with
+    Q = e1 e1ᵀ, R = ρ."""
+    n = len(be)
+    Fc = np.zeros((n, n))
+    Fc[:, 0] = fcol
+    Fc[: n - 1, 1:] += np.eye(n - 1)
+    Fs = Fc if form == "shift" else np.eye(n) + ts * Fc
+    Gs = (be if form == "shift" else ts * be).reshape(n, 1)
+    Q = np.zeros((n, n))
+    Q[0, 0] = 1
+    X = dare(Fs, Gs, Q, np.array([[rho]]))
+    return -(X @ Gs).ravel() / (rho + (Gs.T @ X @ Gs).item())
+
+
 def lq_compensator(A, be, kp, rho, ts, continuous_impl):
     """The fallback: the DARE gain of the shift-unit delta model (Q = hᵀh, R = ρ) with
     its predictor gain Ts kp as the compensator (Φ, Γ, Kc) — the filter (21)-(22), (24)
@@ -159,9 +206,11 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
         counts=None):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
     returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None. ``counts``:
-    a dict that gets ``"fallback"``, the samples in which the fallback took the design's place."""
+    a dict that gets ``"fallback"``, the samples in which the fallback took the design's
+    place, and ``"open_loop"``, those in which the loop was opened."""
     if counts is not None:
         counts["fallback"] = 0
+        counts["open_loop"] = 0
     N = len(noise)
     track = offset or r is not None
     r = np.zeros(N) if r is None else np.asarray(r, dtype=float)
@@ -223,12 +272,7 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 L = np.zeros(n)
                 L[0] = -1.0 / hg
             else:
-                Fs = F if form == "shift" else np.eye(n) + ts * F
-                Gs = (be if form == "shift" else ts * be).reshape(n, 1)
-                Q = np.zeros((n, n))
-                Q[0, 0] = 1
-                X = dare(Fs, Gs, Q, np.array([[rho_t]]))
-                L = -(X @ Gs).ravel() / (rho_t + (Gs.T @ X @ Gs).item())
+                L = lq_row(fcol, be, rho_t, form, ts)
             design = (fcol, be, kp, L, dhat)
             accepted = True
         elif ok:
@@ -256,16 +300,33 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 if sampled_loop_stable(A, be, (Phi_c, Gam_c, Kc), ts, continuous_impl):
                     design = ("continuous", Phi_c, Gam_c, Kc, A, be, Kf, dhat)
                     accepted = True
-        if form == "continuous" and not accepted and have:
-            # a held design must stabilise the current model; else the discrete LQ
-            # compensator of the current model, once its own sampled loop is stable
-            # (docs/conventions.md, "Safeguards")
-            if not sampled_loop_stable(F, be, design[1:4], ts, continuous_impl):
-                fb = lq_compensator(F, be, kp, rho, ts, continuous_impl)
-                if fb is not None and sampled_loop_stable(F, be, fb, ts, continuous_impl):
-                    design = ("lq",) + fb + (F, be, dhat)
-                    if counts is not None:
-                        counts["fallback"] += 1
+        if not accepted and have:
+            # a held design must stabilise the current model; else a detuned design of
+            # the current model (shift / delta: the LQ gain of max(ρ, nmp_rho); continuous:
+            # the discrete LQ compensator), once its own loop is stable; else the open
+            # loop (docs/conventions.md, "Safeguards")
+            fb = None
+            if form in ("shift", "delta"):
+                held_ok = law_loop_stable(fcol, be, design, form, ts, controller)
+                rho_fb = max(rho, nmp_rho)
+                if not held_ok and rho_fb > 0:
+                    cand = (fcol, be, kp, lq_row(fcol, be, rho_fb, form, ts), dhat)
+                    if law_loop_stable(fcol, be, cand, form, ts, controller):
+                        fb = cand
+            else:
+                held_ok = sampled_loop_stable(F, be, design[1:4], ts, continuous_impl)
+                comp = None if held_ok else lq_compensator(F, be, kp, rho, ts, continuous_impl)
+                if comp is not None and sampled_loop_stable(F, be, comp, ts, continuous_impl):
+                    fb = ("lq",) + comp + (F, be, dhat)
+            if fb is not None:
+                design = fb
+                if counts is not None:
+                    counts["fallback"] += 1
+            elif not held_ok:
+                have = False
+                x = np.zeros(n)
+                if counts is not None:
+                    counts["open_loop"] += 1
         if accepted:
             have = True
         # filter and control, in absolute coordinates: the offset enters the last state

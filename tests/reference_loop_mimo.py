@@ -8,7 +8,9 @@ LQ (rho > 0), the filter-based (11)/(20) or the predictor-based law (16), no war
 probing (``warmup = 0`` in the engine), and the "hold the last good design" safeguards:
 ``σ_min(HG) < hg_min`` or ``cond(HG) > max_cond``, estimated transmission zeros outside
 the stability region (LQ fallback with ``nmp_rho``), the sampled continuous loop not
-stabilising its model. Set point, load and the offset term (docs/tracking.md): the law
+stabilising its model; a held design checked against the current model, with a detuned
+design of that model (the LQ gain of ``max(rho, nmp_rho)``, the LQ compensator in the
+continuous form) or else the open loop when it fails. Set point, load and the offset term (docs/tracking.md): the law
 regulates the deviation from the model's steady state for ``y = r``, found here by one
 linear solve of the steady-state equations (the engine back-substitutes through the
 block companion structure).
@@ -85,6 +87,40 @@ def lq_compensator(A, B, Kpd, H, rho, ts, continuous_impl):
         Kc = L @ Fm  # the predictor law (16)
         return Fm + Gm @ Kc - Kp @ H, Kp, Kc
     return (Fm - Kp @ H) @ (np.eye(nn) + Gm @ L), Kp, L  # the filter (21)-(22), (24)
+
+
+def law_loop_stable(F, G, H, law, form, ts, controller):
+    """The model (F, G, H) in shift units (``I + Ts F``, ``Ts G`` in delta form) with the
+    shift or delta law ``law = (Fd, Gd, Kpd, L, …)`` in feedback, as the law runs:
+    ``m = F x̂[t|t]`` (filter) or ``F x̂[t|t-1]`` (predictor), ``u = L m``: is the closed
+    loop Schur stable?"""
+    nn = F.shape[0]
+    s = 1.0 if form == "shift" else ts
+    shift = (lambda M: M) if form == "shift" else (lambda M: np.eye(nn) + ts * M)
+    Fd, Gd, Kpd, L = law[:4]
+    Fm, Gm = shift(F), s * G
+    Fl, Gl, Kl = shift(Fd), s * Gd, s * Kpd
+    Z = np.zeros((nn, nn))
+    innovation = np.hstack([Kl @ H, -Kl @ H])  # Kp (y − H x̂[t|t-1]) with y = H x
+    if controller == "filter":
+        m = np.hstack([Z, Fl]) + innovation
+        xi_next = m + Gl @ L @ m
+    else:
+        m = np.hstack([Z, Fl])
+        xi_next = m + innovation + Gl @ L @ m
+    x_next = np.hstack([Fm, Z]) + Gm @ L @ m
+    return bool(np.max(np.abs(np.linalg.eigvals(np.vstack([x_next, xi_next])))) < 1)
+
+
+def lq_gain(F, G, H, rho, form, ts):
+    """The LQ gain ``L`` on ``m = F x̂[t|t]`` of the model in shift units (the DARE with
+    ``Q = HᵀH``, ``R = ρ I``)."""
+    nn, p = G.shape
+    Fs = F if form == "shift" else np.eye(nn) + ts * F
+    Gs = G if form == "shift" else ts * G
+    R = rho * np.eye(p)
+    X = sl.solve_discrete_are(Fs, Gs, H.T @ H, R)
+    return -np.linalg.solve(R + Gs.T @ X @ Gs, Gs.T @ X)
 
 
 def steady_state(F, G, dhat, r, form):
@@ -181,15 +217,9 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 ok = nmp_rho > 0
                 rho_t = nmp_rho
         if ok and form in ("shift", "delta"):
-            if rho_t == 0:
-                L = -np.linalg.solve(HG, H)
-            else:
-                Fs = F if form == "shift" else np.eye(nn) + ts * F
-                Gs = s * G
-                R = rho_t * np.eye(p)
-                X = sl.solve_discrete_are(Fs, Gs, H.T @ H, R)
-                L = -np.linalg.solve(R + Gs.T @ X @ Gs, Gs.T @ X)
+            L = -np.linalg.solve(HG, H) if rho_t == 0 else lq_gain(F, G, H, rho_t, form, ts)
             design = (F, G, Kp, L, model)
+            accepted = True
         elif ok:
             Ac, Bc, Cc = F, G, H
             try:
@@ -209,13 +239,29 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 if sampled_loop_stable(F, G, H, (Phi, Gam, Kc), ts, continuous_impl):
                     design = (Phi, Gam, Kc, model)
                     accepted = True
-        if form == "continuous" and not accepted and design is not None:
-            # a held design must stabilise the current model; else the LQ fallback, once
-            # its own sampled loop is stable (docs/conventions.md, "Safeguards")
-            if not sampled_loop_stable(F, G, H, design[:3], ts, continuous_impl):
-                fb = lq_compensator(F, G, Kp, H, rho_t, ts, continuous_impl)
-                if fb is not None and sampled_loop_stable(F, G, H, fb, ts, continuous_impl):
-                    design = (*fb, model)
+        if not accepted and design is not None:
+            # a held design must stabilise the current model; else a detuned design of it
+            # (shift / delta: the LQ gain of max(ρ, nmp_rho); continuous: the LQ
+            # compensator), once its own loop is stable; else the open loop
+            # (docs/conventions.md, "Safeguards")
+            fb = None
+            if form in ("shift", "delta"):
+                held_ok = law_loop_stable(F, G, H, design, form, ts, controller)
+                rho_fb = max(rho_t, nmp_rho)
+                if not held_ok and rho_fb > 0:
+                    cand = (F, G, Kp, lq_gain(F, G, H, rho_fb, form, ts), model)
+                    if law_loop_stable(F, G, H, cand, form, ts, controller):
+                        fb = cand
+            else:
+                held_ok = sampled_loop_stable(F, G, H, design[:3], ts, continuous_impl)
+                comp = None if held_ok else lq_compensator(F, G, Kp, H, rho_t, ts, continuous_impl)
+                if comp is not None and sampled_loop_stable(F, G, H, comp, ts, continuous_impl):
+                    fb = (*comp, model)
+            if fb is not None:
+                design = fb
+            elif not held_ok:
+                design = None
+                x = np.zeros(nn)
         # filter and control law, on the deviations from the steady state when tracking
         if design is None:
             ut = np.zeros(p)

@@ -79,8 +79,9 @@ def test_rows_columns_and_values_are_monte_carlos(reference):
 
 
 def test_diverged_runs_are_flagged_with_the_sample():
-    # cheap control of a non-minimum-phase plant with the zero safeguard off diverges
-    plant = lqgltr.ARMAX([-1.2, 0.35], [1.0, 2.0], sigma2=0.1, Ts=1.0)
+    # an unstable plant (a double pole at 2) with a non-minimum-phase zero and the zero
+    # safeguard off: the refused designs open the loop, and the plant diverges
+    plant = lqgltr.ARMAX([-4.0, 4.0], [1.0, 2.0], sigma2=0.1, Ts=1.0)
     df = lqgltr.sweep(plant, {"nmp_rho": [0.0]}, range(4), form="shift", N=400, progress=False)
     mc = lqgltr.monte_carlo(plant, seeds=range(4), form="shift", N=400, nmp_rho=0.0)
     assert mc.diverged.any()

@@ -37,6 +37,7 @@ class _Safeguards(TypedDict):
     nonfinite_control: int
     unstable_loop: int
     fallback: int
+    open_loop: int
 
 __all__ = [
     "__version__",

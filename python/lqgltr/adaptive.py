@@ -33,8 +33,9 @@ leaves open they are ``theta0 = 0``, ``P0 = 100 I``, forgetting factor 1 and
 switched on (without it ``b̂`` cannot leave ``θ0 = 0``); the variance window is
 ``t = N//3 + 1 … N`` (``101 … 300`` for the paper's ``N = 300``).
 
-Safeguards (counted in ``result.safeguards``; a refused design keeps the last good one,
-and ``u = 0`` is applied before any design exists):
+Safeguards (counted in ``result.safeguards``; a refused design keeps the last good one
+while it stabilises the current model, and ``u = 0`` is applied before any design
+exists):
 
 ``small_hg``
     ``|b̂1|`` (shift units; ``Ts |β̂1|`` in delta form) below ``hg_min``: the
@@ -59,16 +60,22 @@ and ``u = 0`` is applied before any design exists):
     stabilise the delta model it was designed from (closed-loop characteristic
     polynomial not Schur stable): the design is refused and the last good one held.
 ``fallback``
-    (continuous formulation) the samples in which the held design no longer stabilised
-    the current model and the discrete-time LQ compensator of that model took its
-    place (below). A run with ``fallback`` in most samples ran on that compensator,
-    not on the continuous LTR design.
+    the samples in which a design was refused, the held design no longer stabilised
+    the current model (the held law in feedback with it, as it runs at the sampling
+    rate) and a detuned design of the current model took its place (below). A run with
+    ``fallback`` in most samples ran on that design, not on the LTR design.
+``open_loop``
+    the samples in which, beyond that, no fallback design stabilised the current model
+    either: the design is dropped and ``u = 0`` applied (the filter state cleared) until
+    a design is accepted — a stable plant is left to its own dynamics rather than
+    driven by a law its current model says is destabilising.
 
 The single-channel and the multivariable loop run one safeguard policy
-(``docs/conventions.md``, "Safeguards"). In the continuous formulation a held design
-must still stabilise the current model (the same sampled-loop test); when it does not,
-the discrete-time LQ compensator of the current model (the DARE of its shift-unit form,
-its own predictor gain) takes its place, once its sampled loop is checked stable.
+(``docs/conventions.md``, "Safeguards"): a refused design is held only while it still
+stabilises the current model. The fallback is the LQ gain of ``max(rho, nmp_rho)`` in
+the held law (shift and delta forms) or, in the continuous formulation, the
+discrete-time LQ compensator of the current model (the DARE of its shift-unit form, its
+own predictor gain), accepted once its own loop with that model is checked stable.
 """
 
 from __future__ import annotations

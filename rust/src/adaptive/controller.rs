@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
 use super::design::{block, by_order, single, Design, Warm};
-use super::safeguard::{self, Redesign};
+use super::safeguard::{self, Redesign, Verdict};
 use crate::estimate::{split_theta, Estimator};
 use crate::mimo::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::poly;
@@ -39,15 +39,18 @@ pub struct Safeguards {
     /// Continuous designs refused because their sampled compensator did not stabilise the
     /// model they were designed from.
     pub unstable_loop: u64,
-    /// Samples whose design became the fallback compensator (continuous formulation:
-    /// the held design no longer stabilised the current model).
+    /// Samples whose design became the fallback design (a design was refused and the
+    /// held one no longer stabilised the current model).
     pub fallback: u64,
+    /// Samples in which the loop was opened (`u = 0`): a design was refused, the held one
+    /// no longer stabilised the current model, and no fallback design did.
+    pub open_loop: u64,
 }
 
 impl Safeguards {
     /// Every count with its name (the names the Python layer and the studies use), in
     /// one order.
-    pub fn named(&self) -> [(&'static str, u64); 8] {
+    pub fn named(&self) -> [(&'static str, u64); 9] {
         [
             ("small_hg", self.small_hg),
             ("riccati_failed", self.riccati_failed),
@@ -57,6 +60,7 @@ impl Safeguards {
             ("nonfinite_control", self.nonfinite_control),
             ("unstable_loop", self.unstable_loop),
             ("fallback", self.fallback),
+            ("open_loop", self.open_loop),
         ]
     }
 
@@ -70,6 +74,7 @@ impl Safeguards {
         self.saturated += o.saturated;
         self.nonfinite_control += o.nonfinite_control;
         self.fallback += o.fallback;
+        self.open_loop += o.open_loop;
     }
 }
 
@@ -433,12 +438,30 @@ impl Controller {
         }
     }
 
-    /// Build the candidate design from `Θ̂`; `true` when it replaces the current one (the
-    /// policy of [`safeguard`], the single-channel loop's). Allocation-free for ARX models
+    /// Build the candidate design from `Θ̂` and apply the policy of [`safeguard`]: the
+    /// candidate replaces the current design, the current one stays, or the loop opens
+    /// (no design; `u = 0` and the filter state cleared). Allocation-free for ARX models
     /// with `p ≤ 2` (the per-sample hot path) but for the continuous fallback.
     #[inline(always)]
-    fn redesign(&mut self, o: CDims) -> bool {
-        safeguard::decide(&mut Step { c: self, o }).replaces()
+    fn redesign(&mut self, o: CDims) {
+        match safeguard::decide(&mut Step { c: self, o }) {
+            Verdict::Accept | Verdict::Fallback => {
+                std::mem::swap(&mut self.design, &mut self.candidate);
+                self.have_design = true;
+            }
+            Verdict::Hold => {}
+            Verdict::OpenLoop => self.open_loop(),
+        }
+    }
+
+    /// Drop the current design: no design stabilises the current model.
+    #[cold]
+    #[inline(never)]
+    fn open_loop(&mut self) {
+        self.have_design = false;
+        self.x.fill(0.0);
+        self.warm_ctrl.clear();
+        self.warm_filt.clear();
     }
 
     /// Steps 2-3: the estimator update (the input recorded last is `u[t-1]`), then the
@@ -464,10 +487,7 @@ impl Controller {
                 self.est.update_channels(y, &self.u_prev, &mut self.eps);
             }
         }
-        if self.redesign(o) {
-            std::mem::swap(&mut self.design, &mut self.candidate);
-            self.have_design = true;
-        }
+        self.redesign(o);
         if (self.t as usize) <= self.cfg.warmup {
             for v in probe[..o.p].iter_mut() {
                 *v = self.cfg.excitation * self.probe.normal();
@@ -719,12 +739,21 @@ impl Step<'_> {
     #[inline(always)]
     fn sampled_loop_stable(&mut self, held: bool) -> bool {
         let c = &mut *self.c;
-        let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
+        let (ts, imp, p) = (c.cfg.ts, c.cfg.continuous_impl, self.o.p);
         let comp = if held { &c.design } else { &c.candidate };
-        if self.o.p == 1 {
-            single::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.loop1)
-        } else {
-            block::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.spectrum)
+        let model = (&c.candidate.fcol[..], &c.candidate.g[..]);
+        match c.law {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => {
+                let predictor = matches!(c.law, Law::Predictor { .. });
+                let law = comp.law_gains();
+                if p == 1 {
+                    single::law_loop_stable(model, &law, delta_ts, predictor, &mut c.tests.loop1)
+                } else {
+                    block::law_loop_stable(model, &law, p, delta_ts, predictor, &mut c.tests.spectrum)
+                }
+            }
+            Law::Compensator { .. } if p == 1 => single::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.loop1),
+            Law::Compensator { .. } => block::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.spectrum),
         }
     }
 }
@@ -933,10 +962,23 @@ impl Redesign for Step<'_> {
         self.sampled_loop_stable(true)
     }
 
-    /// The fallback compensator of the candidate's model; towards a set point with the
-    /// inverse of that model's `B̂(1)` (zeros when it is singular: `u_ss = 0`), so that
-    /// the steady state is the fallback model's own (`p = 1` divides by `B̂(1)` itself).
+    /// The fallback design of the candidate's model: shift / delta, the LQ gain of
+    /// `ρ = max(rho, nmp_rho)` (none when that is 0); continuous, the LQ compensator of
+    /// `rho`. Towards a set point with the inverse of that model's `B̂(1)` (zeros when it
+    /// is singular: `u_ss = 0`), so that the steady state is the fallback model's own
+    /// (`p = 1` divides by `B̂(1)` itself).
     fn fallback(&mut self, rho: f64) -> bool {
+        if self.c.law.discrete().is_some() {
+            let rho = rho.max(self.c.cfg.nmp_rho);
+            if !(rho > 0.0) || !self.gains(rho) {
+                return false;
+            }
+            let c = &mut *self.c;
+            if c.tracking && self.o.p > 1 {
+                c.candidate.set_steady_input_inverse(c.cfg.form.delta_ts(c.cfg.ts));
+            }
+            return true;
+        }
         let c = &mut *self.c;
         let (ts, imp, p) = (c.cfg.ts, c.cfg.continuous_impl, self.o.p);
         if p == 1 {

@@ -44,7 +44,8 @@
 //!
 //! Each is counted in [`Safeguards`]. One policy (`safeguard`) applies them, for every
 //! plant size and formulation. When a new design is refused the loop holds the last good
-//! design ("hold"); before any good design exists it applies `u = 0`.
+//! design ("hold") while it stabilises the current model, else a detuned fallback or the
+//! open loop (`safeguard`); before any good design exists it applies `u = 0`.
 //! - `small_hg`: `|h g|` (`|b̂1|`, or `Ts |β̂1|` in delta/continuous form) below
 //!   `hg_min` — the cheap-control gain would blow up; or, towards a set point,
 //!   `|B̂(1)|` below it — the steady state would. Hold.
@@ -105,7 +106,9 @@ pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Exogenous, Noise, RecordSpec, Run, Signal, SimResult, Stats, DIVERGED};
 pub(crate) use simulate::{check_channels, Runner};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
-pub(crate) use design::{by_order, single::lq_row, Warm};
+pub(crate) use design::single::{law_loop_stable, lq_row, LoopWorkspace};
+pub(crate) use design::{by_order, LawGains, Warm};
+pub(crate) use safeguard::Verdict;
 
 #[cfg(test)]
 mod tests;

@@ -17,20 +17,25 @@
 //! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
 //!    model it was designed from — refused.
 //!
-//! 6. `fallback` (continuous): counts the samples in which the fallback below replaced
-//!    the design.
+//! 6. `fallback`: counts the samples in which the fallback below replaced the design;
+//!    `open_loop`: the samples in which no design could be kept (`u = 0`).
 //!
 //! A refused design keeps the last design ("hold"; `u = 0` before the first) as long as
-//! that design still stabilises the current model. In the continuous formulation that is
-//! checked — the held compensator, sampled, in feedback with the current model — and
-//! when it fails, the design becomes the fallback: the discrete-time LQ compensator of
-//! the current model ([`super::design::lq_compensator`]), accepted once its own sampled
-//! loop is checked stable (else the hold stands). The continuous design can fail the
-//! sampled-loop test for the true model itself (the CARE design does not survive sampling
-//! at a long `Ts`), so refusals there can last the whole run, and without the check the
-//! loop would run on whatever design an early, badly determined estimate gave. The shift
-//! and delta designs are discrete-time designs of the model itself; their refusals are
-//! transient and they hold.
+//! that design still stabilises the current model — checked in every formulation: the
+//! held law (shift / delta: the Kalman filter or predictor with its gain; continuous:
+//! the sampled compensator) in feedback with the current model. When it does not, the
+//! design becomes the fallback: a detuned design of the current model — the LQ gain of
+//! `ρ = max(ρ, nmp_rho)` (shift / delta, in the held law), the discrete-time LQ
+//! compensator of `ρ` ([`super::design::lq_compensator`], continuous) — accepted once
+//! its own loop with that model is checked stable. When there is none (the DARE fails,
+//! the loop is not stable, or `ρ = nmp_rho = 0`), the controller opens the loop (`u = 0`,
+//! the filter state cleared) until a design is accepted: a stable plant is left to its
+//! own dynamics rather than driven by a law its current model says is destabilising.
+//! A shift or delta refusal is mostly transient (an early, badly determined estimate);
+//! it is not at a high sampling rate, where `HĜ` shrinks as `Ts^r` (relative degree `r`)
+//! and the held design can be the one of an estimate long gone. The continuous design
+//! can fail the sampled-loop test for the true model itself (the CARE design does not
+//! survive sampling at a long `Ts`), so refusals there can last the whole run.
 
 use super::config::{Config, Formulation};
 use super::controller::Safeguards;
@@ -42,17 +47,11 @@ pub(crate) enum Verdict {
     Accept,
     /// The current design stays.
     Hold,
-    /// The candidate holds the fallback compensator, checked stable with the current
-    /// model; it replaces the current design.
+    /// The candidate holds the fallback design, checked stable with the current model;
+    /// it replaces the current design.
     Fallback,
-}
-
-impl Verdict {
-    /// Does the candidate replace the current design?
-    #[inline(always)]
-    pub(crate) fn replaces(self) -> bool {
-        self != Verdict::Hold
-    }
+    /// No design stabilises the current model: the controller drops its design (`u = 0`).
+    OpenLoop,
 }
 
 /// The steps of one redesign, which [`decide`] runs in the policy's order.
@@ -75,15 +74,16 @@ pub(crate) trait Redesign {
     /// The candidate's gains for the control weight `rho`; `false` when a Riccati solve
     /// fails or a gain is not finite.
     fn gains(&mut self, rho: f64) -> bool;
-    /// Continuous: does the candidate's sampled compensator stabilise its model?
+    /// Does the candidate's law (continuous: its sampled compensator) stabilise its
+    /// model?
     fn loop_stable(&mut self) -> bool;
     /// Is there a current design (one was accepted)?
     fn has_design(&self) -> bool;
-    /// Continuous: does the current design's sampled compensator stabilise the
+    /// Does the current design's law (continuous: its sampled compensator) stabilise the
     /// candidate's model?
     fn held_stable(&mut self) -> bool;
-    /// Continuous: the fallback compensator of the candidate's model into the candidate;
-    /// `false` when it cannot be built.
+    /// The fallback design of the candidate's model for the refused design's `rho` into
+    /// the candidate; `false` when there is none.
     fn fallback(&mut self, rho: f64) -> bool;
 }
 
@@ -101,7 +101,7 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
     };
     if !r.build_model() {
         r.counts().small_hg += 1;
-        return refused(r, form, rho);
+        return refused(r, rho);
     }
     if !r.zeros_stable() {
         r.counts().unstable_zero += 1;
@@ -110,33 +110,33 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
             if nmp_rho > 0.0 {
                 rho = nmp_rho;
             } else {
-                return refused(r, form, rho);
+                return refused(r, rho);
             }
         }
     }
     if !r.gains(rho) {
         r.counts().riccati_failed += 1;
-        return refused(r, form, rho);
+        return refused(r, rho);
     }
     if form == Formulation::Continuous && !r.loop_stable() {
         r.counts().unstable_loop += 1;
-        return refused(r, form, rho);
+        return refused(r, rho);
     }
     Verdict::Accept
 }
 
-/// A refused candidate: hold the current design while it stabilises the current model
-/// (checked in the continuous formulation), else the fallback once its own sampled loop
-/// is checked stable.
+/// A refused candidate: hold the current design while it stabilises the current model,
+/// else the fallback once its own loop is checked stable, else the open loop.
 #[inline(never)]
-fn refused<R: Redesign>(r: &mut R, form: Formulation, rho: f64) -> Verdict {
-    if form != Formulation::Continuous || !r.has_design() || r.held_stable() {
+fn refused<R: Redesign>(r: &mut R, rho: f64) -> Verdict {
+    if !r.has_design() || r.held_stable() {
         return Verdict::Hold;
     }
     if r.fallback(rho) && r.loop_stable() {
         r.counts().fallback += 1;
         Verdict::Fallback
     } else {
-        Verdict::Hold
+        r.counts().open_loop += 1;
+        Verdict::OpenLoop
     }
 }

@@ -194,7 +194,7 @@ fn nonfinite_estimate_resets_the_estimator_and_holds() {
 }
 
 #[test]
-fn lq_row_that_overflows_is_refused_and_the_last_design_held() {
+fn lq_row_that_overflows_is_refused_and_the_loop_opened() {
     // outliers drive the estimate to ~1e68 (a) and ~1e85 (b), finite; at the last sample
     // X g and ρ + gᵀXg overflow and the LQ row would be inf / inf (a case proptest found)
     let ys = [
@@ -216,8 +216,10 @@ fn lq_row_that_overflows_is_refused_and_the_last_design_held() {
         design::single::GENERIC_ONLY.with(|c| c.set(false));
         assert!(ctl.theta().iter().all(|v| v.is_finite() && v.abs() > 1e60), "{:?}", ctl.theta());
         assert_eq!(ctl.safeguards.nonfinite_control, 0, "generic = {generic}");
-        assert!(last.is_finite() && last != 0.0, "the held design acts: u = {last}");
-        assert!(ctl.control_gain().iter().all(|v| v.is_finite()));
+        // the held design does not stabilise a model of that size, nor does a fallback
+        // exist (its DARE overflows too): the loop is open
+        assert!(ctl.safeguards.riccati_failed > 0 && ctl.safeguards.open_loop > 0, "{:?}", ctl.safeguards);
+        assert!(!ctl.has_design() && last == 0.0, "u = {last}");
     }
 }
 

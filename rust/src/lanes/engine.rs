@@ -15,6 +15,9 @@
 //!   control / filter-state resets, saturation;
 //! - *that lane's step by the scalar code*: the unstable-zero fallback to the LQ gain
 //!   (`nmp_rho`), a warm DARE per lane through the same `lq_row` the controller calls;
+//!   a refused design with one in place (the held design's loop with the current model
+//!   tested, the LQ fallback, the open loop: [`crate::adaptive::safeguard`]), through the
+//!   controller's `law_loop_stable` and `lq_row`;
 //! - *snapshot and restore* (rare): an estimator update that the scalar code drops
 //!   (non-finite prediction error or gain), a non-finite parameter step;
 //! - *uniform across lanes*: the probing warm-up and the variance window (they depend on
@@ -33,7 +36,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::simd::{F, M};
 use super::Setup;
-use crate::adaptive::{by_order, lq_row, Safeguards, Warm, DIVERGED};
+use crate::adaptive::{by_order, law_loop_stable, lq_row, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
 use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
 use crate::plant::PlantSpec;
 use crate::rng::Rng;
@@ -224,6 +227,8 @@ struct Counts<const L: usize> {
     unstable_zero: [u64; L],
     saturated: [u64; L],
     nonfinite_control: [u64; L],
+    fallback: [u64; L],
+    open_loop: [u64; L],
 }
 
 impl<const L: usize> Counts<L> {
@@ -234,6 +239,8 @@ impl<const L: usize> Counts<L> {
             unstable_zero: self.unstable_zero[l],
             saturated: self.saturated[l],
             nonfinite_control: self.nonfinite_control[l],
+            fallback: self.fallback[l],
+            open_loop: self.open_loop[l],
             ..Safeguards::default()
         }
     }
@@ -274,6 +281,8 @@ pub(crate) struct Block<const L: usize, const N: usize, const D: usize, const P:
     noise: Vec<Rng>,
     probe: Vec<Rng>,
     warm: Vec<Warm>,
+    /// The held-design test's workspace (`2N × 2N`), shared by the lanes.
+    loop_ws: LoopWorkspace,
 }
 
 impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA: bool> Block<L, N, D, P, DELTA> {
@@ -297,12 +306,21 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             window_m2: F::zero(),
             sum_y2: F::zero(),
             sum_u2: F::zero(),
-            counts: Counts { small_hg: [0; L], riccati_failed: [0; L], unstable_zero: [0; L], saturated: [0; L], nonfinite_control: [0; L] },
+            counts: Counts {
+                small_hg: [0; L],
+                riccati_failed: [0; L],
+                unstable_zero: [0; L],
+                saturated: [0; L],
+                nonfinite_control: [0; L],
+                fallback: [0; L],
+                open_loop: [0; L],
+            },
             alive: M::splat(true),
             out: [const { None }; L],
             noise: seeds.iter().map(|s| Rng::new(*s)).collect(),
             probe: seeds.iter().map(|s| Rng::new(s ^ crate::rng::PROBE_SEED_XOR)).collect(),
             warm: (0..L).map(|_| Warm::new(N)).collect(),
+            loop_ws: LoopWorkspace::new(2 * N),
         }
     }
 
@@ -497,6 +515,21 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                 }
             }
         }
+        // a refused design with one in place: the policy's hold, fallback or open loop,
+        // lane by lane with the scalar kernels
+        let refused = self.have & !accept & self.alive;
+        let mut open = M::splat(false);
+        if refused.any() {
+            for lane in 0..L {
+                if refused.get(lane) {
+                    match self.refuse_lane(s, lane, (&fcol, &g, &kp), &mut l) {
+                        Verdict::Fallback => accept.set(lane, true),
+                        Verdict::OpenLoop => open.set(lane, true),
+                        Verdict::Hold | Verdict::Accept => {}
+                    }
+                }
+            }
+        }
         if accept.all() {
             self.fcol = fcol;
             self.g = g;
@@ -510,7 +543,47 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                 self.l[i] = accept.select(l[i], self.l[i]);
             }
         }
-        self.have = self.have | accept;
+        self.have = (self.have | accept) & !open;
+        if open.any() {
+            for xi in self.x.iter_mut() {
+                *xi = open.select(F::zero(), *xi);
+            }
+        }
+    }
+
+    /// The refusal policy of [`crate::adaptive::safeguard`] for lane `lane`, whose
+    /// candidate (`fcol`, `g`, `kp`) was refused while a design is in place: hold the
+    /// design while it stabilises the candidate's model, else the fallback (the LQ gain
+    /// of `nmp_rho`, its row written into `l`) once its own loop is checked stable, else
+    /// the open loop (the lane's warm start cleared; the caller drops its design).
+    #[cold]
+    #[inline(never)]
+    fn refuse_lane(&mut self, s: &Setup, lane: usize, cand: (&[F<L>; N], &[F<L>; N], &[F<L>; N]), l: &mut [F<L>; N]) -> Verdict {
+        let at = |v: &[F<L>; N]| -> [f64; N] { std::array::from_fn(|i| v[i].0[lane]) };
+        let (fc, gg, ck) = (at(cand.0), at(cand.1), at(cand.2));
+        let (hf, hg, hk, hl) = (at(&self.fcol), at(&self.g), at(&self.kp), at(&self.l));
+        let held = LawGains { fcol: &hf, g: &hg, kp: &hk, cheap: false, linv: &[], l: &hl };
+        if law_loop_stable((&fc, &gg), &held, s.delta_ts, false, &mut self.loop_ws) {
+            return Verdict::Hold;
+        }
+        let mut row = [0.0; N];
+        let ok = s.nmp_rho > 0.0
+            && by_order!(N, lq_row, (&fc, &gg, s.delta_ts, s.nmp_rho, &mut self.warm[lane], &mut row))
+            && {
+                let fb = LawGains { fcol: &fc, g: &gg, kp: &ck, cheap: false, linv: &[], l: &row };
+                law_loop_stable((&fc, &gg), &fb, s.delta_ts, false, &mut self.loop_ws)
+            };
+        if ok {
+            self.counts.fallback[lane] += 1;
+            for i in 0..N {
+                l[i].0[lane] = row[i];
+            }
+            Verdict::Fallback
+        } else {
+            self.counts.open_loop[lane] += 1;
+            self.warm[lane].clear();
+            Verdict::OpenLoop
+        }
     }
 
     /// `Controller::step(y)` for all lanes; `probe` is the warm-up input when it applies.

@@ -18,6 +18,14 @@ fn paper() -> PlantSpec {
     PlantSpec::Armax(ArmaxPlant::new(&A, &B, &[]).unwrap())
 }
 
+/// `(s+5)/((s+1)(s+2)(s+3))` in controllable canonical form, ZOH at `ts`, with white
+/// measurement noise (`k = 0`).
+fn paper_state_space(ts: f64) -> PlantSpec {
+    let a = [0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -6.0, -11.0, -6.0];
+    let (f, g) = crate::sampling::zoh(&a, &[0.0, 0.0, 1.0], 3, 1, ts).unwrap();
+    PlantSpec::StateSpace(StateSpacePlant::new(&f, &g, &[5.0, 1.0, 0.0], &[0.0; 3]).unwrap())
+}
+
 fn widths() -> Vec<usize> {
     let w: Vec<usize> = [4, 8].into_iter().filter(|w| *w <= cpu_width()).collect();
     if w.is_empty() {
@@ -80,9 +88,10 @@ fn lanes_equal_the_scalar_engine_across_orders_plants_and_safeguards() {
     let ss = PlantSpec::StateSpace(
         StateSpacePlant::new(&[1.2, 1.0, -0.35, 0.0], &[0.1, 0.08], &[1.0, 0.0], &[0.5, -0.2]).unwrap(),
     );
-    let mut total = 0;
-    let mut diverged = 0;
-    let mut saturated = 0;
+    // a double pole at 2 and a zero at -2
+    let unstable_nmp = PlantSpec::Armax(ArmaxPlant::new(&[-4.0, 4.0], &[0.5, 1.0], &[0.3]).unwrap());
+    let fast = paper_state_space(0.005);
+    let (mut total, mut diverged, mut saturated, mut open_loop, mut fallback) = (0, 0, 0, 0, 0);
     for form in [Formulation::Shift, Formulation::Delta] {
         for order in 1..=MAX_LANE_ORDER {
             let cfg = Config::new(form, 0.5, order);
@@ -97,18 +106,28 @@ fn lanes_equal_the_scalar_engine_across_orders_plants_and_safeguards() {
         let (r, c) = compare(&format!("{form:?} forgetting"), &nmp, &cfg, 1500, &seeds, 2);
         total += c;
         saturated += r.iter().map(|r| r.safeguards.saturated).sum::<u64>();
-        // the fallback off: the unstable-zero holds let runs diverge
+        // the fallback off on an unstable plant with a non-minimum-phase zero: the
+        // unstable-zero refusals open the loop, and runs diverge
         let mut cfg = Config::new(form, 0.5, 2);
         cfg.nmp_rho = 0.0;
         cfg.warmup = 3;
         cfg.excitation = 3.0;
-        let (r, c) = compare(&format!("{form:?} nmp_rho = 0"), &nmp, &cfg, 400, &seeds, 1);
+        let (r, c) = compare(&format!("{form:?} nmp_rho = 0"), &unstable_nmp, &cfg, 400, &seeds, 1);
         total += c;
         diverged += r.iter().filter(|r| r.diverged_at.is_some()).count();
+        open_loop += r.iter().map(|r| r.safeguards.open_loop).sum::<u64>();
+        // the paper's plant sampled fast: |hg| refusals most samples, the held design
+        // tested against the current model, the LQ fallback taking its place
+        let cfg = Config::new(form, 0.005, 2);
+        let (r, c) = compare(&format!("{form:?} Ts = 0.005"), &fast, &cfg, 1500, &seeds[..64], 2);
+        total += c;
+        fallback += r.iter().map(|r| r.safeguards.fallback).sum::<u64>();
         let cfg = Config::new(form, 0.5, 3);
         total += compare(&format!("{form:?} state space"), &ss, &cfg, 300, &seeds, 2).1;
     }
     assert!(diverged > 0, "no run diverged: the divergence path was not exercised");
+    assert!(open_loop > 0, "the loop never opened");
+    assert!(fallback > 0, "the fallback never acted");
     assert!(saturated > 0, "saturation never acted");
     eprintln!("{total} seed results compared bit for bit ({diverged} diverged runs)");
 }

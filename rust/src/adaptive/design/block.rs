@@ -17,7 +17,8 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix};
 
-use super::{lq_compensator_matrices, zoh_integral, Design, Warm};
+use super::{lq_compensator_matrices, zoh_integral, Design, LawGains, Warm};
+use crate::mimo::MAX_CHANNELS;
 use crate::adaptive::config::{ContinuousImpl, Formulation};
 use crate::mimo::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
 use crate::riccati::{self, Data, Kind, RiccatiDims};
@@ -331,6 +332,32 @@ pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: Cont
         &mut heap[..]
     };
     by_block!(d.p, d.nn, closed_loop_matrix, (model, d, ts, imp, &mut *rm));
+    spectrum_inside(rm, k, Region::Disc(1.0), spec)
+}
+
+/// Does the shift / delta law `law` stabilise the `p`-channel model (`fcol`, `g`)? The
+/// closed-loop matrix of [`super::law_loop_matrix`] (`2N × 2N`, on the stack for
+/// `2N ≤ 12`) with its spectrum in the unit disc.
+pub(crate) fn law_loop_stable(
+    model: (&[f64], &[f64]),
+    law: &LawGains<'_>,
+    p: usize,
+    delta_ts: Option<f64>,
+    predictor: bool,
+    spec: &mut SpectrumWorkspace,
+) -> bool {
+    let k = 2 * model.0.len() / p;
+    let mut stack = [0.0; STACK_LOOP * STACK_LOOP];
+    let mut ustack = [0.0; STACK_LOOP * MAX_CHANNELS];
+    let (mut heap, mut uheap) = (Vec::new(), Vec::new());
+    let (rm, u) = if k <= STACK_LOOP {
+        (&mut stack[..k * k], &mut ustack[..p * k])
+    } else {
+        heap.resize(k * k, 0.0);
+        uheap.resize(p * k, 0.0);
+        (&mut heap[..], &mut uheap[..])
+    };
+    super::law_loop_matrix(model, law, p, delta_ts, predictor, rm, u);
     spectrum_inside(rm, k, Region::Disc(1.0), spec)
 }
 

@@ -418,3 +418,102 @@ where
     };
     phi.iter().chain(kc.iter()).chain(kp.iter()).all(|v| v.is_finite()).then_some((phi, kc))
 }
+
+/// The gains of a shift or delta law as the closed-loop test reads them: the law's
+/// model (`fcol`, `g`, `kp`, `nn × p`) and its control matrix — `-(HG)⁻¹` on the first
+/// block (`cheap`, `linv`, `p × p`) or `L` (`l`, `p × nn`), all row-major in the
+/// formulation's units.
+pub(crate) struct LawGains<'a> {
+    pub(crate) fcol: &'a [f64],
+    pub(crate) g: &'a [f64],
+    pub(crate) kp: &'a [f64],
+    pub(crate) cheap: bool,
+    pub(crate) linv: &'a [f64],
+    pub(crate) l: &'a [f64],
+}
+
+impl Design {
+    /// The shift / delta law of this design ([`LawGains`]).
+    pub(crate) fn law_gains(&self) -> LawGains<'_> {
+        LawGains { fcol: &self.fcol, g: &self.g, kp: &self.kp, cheap: self.cheap, linv: &self.linv, l: &self.l }
+    }
+}
+
+/// The `2N × 2N` closed-loop matrix (row-major, into `out`; `u` is `p × 2N` scratch) of
+/// the shift or delta law `law` in feedback with the model (`fcol`, `g`, `nn × p`) of
+/// `model`, both in shift units (`F = I + Ts Fδ`, `G = Ts Gδ`, `Kp = Ts Kpδ` for
+/// `delta_ts = Some(Ts)`), the noise left out. With the law's `m` and `ξ = x̂[t|t-1]`:
+/// - filter law (11)/(20): `m = F x̂[t|t] = F ξ + Kp (y − H ξ)` (4), (6), `u = L m`,
+///   `ξ⁺ = m + G u` (3), (22);
+/// - predictor law (16): `m = F ξ`, `u = L m`, `ξ⁺ = m + Kp (y − H ξ) + G u`;
+///
+/// and the model `x⁺ = F x + G u`, `y = H x`, `H = [I 0 …]`. On the state `(x, ξ)`,
+/// with `M = [Kp H, F − Kp H]` (the filter's `m`) and `U` the rows of `u`:
+/// `x⁺ = [F 0] (x, ξ) + G U`, `ξ⁺ = M (x, ξ) + G U`. The safeguards' test of a held
+/// shift / delta design against the current model (`docs/conventions.md`,
+/// "Safeguards"); for the law's own model the spectrum is the zeros of `B̂` (cheap
+/// control) or the LQ poles, and the observer's, the zeros of `Ĉ`.
+pub(crate) fn law_loop_matrix(
+    model: (&[f64], &[f64]),
+    law: &LawGains<'_>,
+    p: usize,
+    delta_ts: Option<f64>,
+    predictor: bool,
+    out: &mut [f64],
+    u: &mut [f64],
+) {
+    let (mf, mg) = model;
+    let nn = mf.len() / p;
+    let k = 2 * nn;
+    let s = delta_ts.unwrap_or(1.0);
+    // F in shift units: first block column `fcol`, identity blocks on the superdiagonal
+    let f = |fcol: &[f64], i: usize, j: usize| -> f64 {
+        let mut v = if j < p { fcol[i * p + j] } else { 0.0 };
+        if j == i + p {
+            v += 1.0;
+        }
+        v *= s;
+        if delta_ts.is_some() && i == j {
+            v += 1.0;
+        }
+        v
+    };
+    // M = [Kp H, F − Kp H] of the law, row i, column j of (x, ξ)
+    let mrow = |i: usize, j: usize| -> f64 {
+        if j < nn {
+            if j < p { s * law.kp[i * p + j] } else { 0.0 }
+        } else {
+            let jj = j - nn;
+            f(law.fcol, i, jj) - if jj < p { s * law.kp[i * p + jj] } else { 0.0 }
+        }
+    };
+    // the rows of u: L times M (filter) or L times [0 F] (predictor)
+    let lc = |a: usize, i: usize| -> f64 {
+        if law.cheap {
+            if i < p { law.linv[a * p + i] } else { 0.0 }
+        } else {
+            law.l[a * nn + i]
+        }
+    };
+    for a in 0..p {
+        for j in 0..k {
+            let mut v = 0.0;
+            for i in 0..nn {
+                let mij = if !predictor { mrow(i, j) } else if j >= nn { f(law.fcol, i, j - nn) } else { 0.0 };
+                v += lc(a, i) * mij;
+            }
+            u[a * k + j] = v;
+        }
+    }
+    for i in 0..nn {
+        for j in 0..k {
+            let (mut top, mut bottom) = (if j < nn { f(mf, i, j) } else { 0.0 }, mrow(i, j));
+            for a in 0..p {
+                top += s * mg[i * p + a] * u[a * k + j];
+                bottom += s * law.g[i * p + a] * u[a * k + j];
+            }
+            out[i * k + j] = top;
+            out[(nn + i) * k + j] = bottom;
+        }
+    }
+}

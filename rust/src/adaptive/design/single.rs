@@ -7,7 +7,7 @@
 
 use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix, U1};
 
-use super::{companion, lq_compensator_matrices, shift_matrix, zoh_pair, Design, Warm};
+use super::{companion, lq_compensator_matrices, shift_matrix, zoh_pair, Design, LawGains, Warm};
 use crate::adaptive::config::{ContinuousImpl, Formulation};
 use crate::poly;
 use crate::riccati::{self, RiccatiDims};
@@ -387,6 +387,30 @@ pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: Cont
         }
         m[(n + i) * k] = d.gam[i];
     }
+    loop_spectrum_stable(w)
+}
+
+/// Does the shift / delta law `law` stabilise the single-channel model (`fcol`, `g`)?
+/// The closed-loop matrix of [`super::law_loop_matrix`] (`2n × 2n`), its characteristic
+/// polynomial Schur stable, as [`sampled_loop_stable`] tests it. Allocation-free; the
+/// held-design test of the controller and of the SIMD lanes.
+pub(crate) fn law_loop_stable(
+    model: (&[f64], &[f64]),
+    law: &LawGains<'_>,
+    delta_ts: Option<f64>,
+    predictor: bool,
+    w: &mut LoopWorkspace,
+) -> bool {
+    let k = w.k;
+    debug_assert_eq!(k, 2 * model.0.len());
+    super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut w.m, &mut w.tmp);
+    loop_spectrum_stable(w)
+}
+
+/// Is the characteristic polynomial of the `k × k` matrix in `w.m` Schur stable?
+#[inline(always)]
+fn loop_spectrum_stable(w: &mut LoopWorkspace) -> bool {
+    let (k, m) = (w.k, &w.m);
     match k {
         2 => poly::charpoly_fixed::<2>(m, &mut w.coef),
         4 => poly::charpoly_fixed::<4>(m, &mut w.coef),

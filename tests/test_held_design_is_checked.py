@@ -1,0 +1,147 @@
+"""The refusal policy (``docs/conventions.md``, "Safeguards"): a refused design is held
+only while the held law still stabilises the current model; else a detuned design of
+the current model (the LQ gain of ``max(rho, nmp_rho)``) takes its place once its own
+loop is stable, else the loop opens (``u = 0``). Checked sample by sample with a fixed
+estimate swapped under the controller, the closed loops computed here with NumPy
+(``reference_loop.law_loop_stable``) and the fallback's gain with SciPy's DARE."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sl
+from reference_loop import law_loop_stable
+
+import lqgltr
+
+TS = 0.5
+# the design's estimate: a = (a1, a2), b = (b1, b2) of a 2nd-order shift model, zero at -0.7
+THETA_DESIGN = np.array([-1.2, 0.4, 0.1, 0.07])
+
+
+def _model(theta, form):
+    """(fcol, be, kp) of the innovation form of a shift or delta ARX estimate."""
+    al, be = theta[:2], theta[2:]
+    kp = -al if form == "shift" else np.array([2 / TS, 1 / TS**2]) - al
+    return -al, be, kp
+
+
+def _cheap_law(theta, form):
+    fcol, be, kp = _model(theta, form)
+    hg = be[0] if form == "shift" else TS * be[0]
+    return (fcol, be, kp, np.array([-1 / hg, 0.0]))
+
+
+def _lq_row(theta, form, rho):
+    """L on m = F x̂[t|t], from SciPy's DARE with Q = e1 e1ᵀ, R = ρ (shift units)."""
+    fcol, be, _ = _model(theta, form)
+    F = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    Fs, Gs = (F, be.reshape(2, 1)) if form == "shift" else (np.eye(2) + TS * F, TS * be.reshape(2, 1))
+    X = sl.solve_discrete_are(Fs, Gs, np.diag([1.0, 0.0]), np.array([[rho]]))
+    return -(X @ Gs).ravel() / (rho + (Gs.T @ X @ Gs).item())
+
+
+def _to_form(theta_shift, form):
+    """The delta-form estimate of the shift-form ARX (a, b) (same model)."""
+    if form == "shift":
+        return np.asarray(theta_shift, float)
+    alpha, beta, _ = lqgltr.ARMAX(theta_shift[:2], theta_shift[2:], Ts=TS).delta_parameters()
+    return np.concatenate([alpha, beta])
+
+
+def _controller(form, controller, theta, **kw):
+    ctl = lqgltr.AdaptiveController(form=form, Ts=TS, order=2, estimate=False, warmup=0,
+                                    theta0=list(theta), controller=controller, **kw)
+    ctl.step(0.3)  # the first sample designs on theta
+    assert ctl.has_design
+    return ctl
+
+
+# a refused estimate (|b̂1| far below hg_min) under which the held cheap design is unstable,
+# and one under which it stays stable
+REFUSED_UNSTABLE = np.array([-1.6, 0.9, 1e-9, 0.3])
+REFUSED_STABLE = np.array([-1.2, 0.4, 1e-9, 0.07])
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+@pytest.mark.parametrize("controller", ["filter", "predictor"])
+def test_a_held_design_that_destabilises_the_current_model_gives_way_to_the_lq_fallback(form, controller):
+    design, refused = _to_form(THETA_DESIGN, form), _to_form(REFUSED_UNSTABLE, form)
+    fcol, be, _ = _model(refused, form)
+    # the premise, computed here: the held cheap law does not stabilise the refused model
+    assert not law_loop_stable(fcol, be, _cheap_law(design, form), form, TS, controller)
+    ctl = _controller(form, controller, design)
+    ctl.set_theta(refused)
+    ctl.step(0.1)
+    sg = ctl.safeguards
+    assert sg["small_hg"] == 1 and sg["fallback"] == 1 and sg["open_loop"] == 0, sg
+    # the design is now the LQ design of the refused model for rho = nmp_rho (default 1e-4)
+    L = _lq_row(refused, form, 1e-4)
+    Fs = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    Fs = Fs if form == "shift" else np.eye(2) + TS * Fs
+    np.testing.assert_allclose(ctl.control_gain, L @ Fs, rtol=1e-9, atol=0)
+    # and its loop with that model is stable
+    law = (*_model(refused, form), L)
+    assert law_loop_stable(fcol, be, law, form, TS, controller)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_without_a_fallback_the_loop_opens_and_closes_again_on_the_next_design(form):
+    design, refused = _to_form(THETA_DESIGN, form), _to_form(REFUSED_UNSTABLE, form)
+    ctl = _controller(form, "filter", design, nmp_rho=0.0)
+    ctl.set_theta(refused)
+    u = ctl.step(0.1)
+    sg = ctl.safeguards
+    assert sg["open_loop"] == 1 and sg["fallback"] == 0, sg
+    assert u == 0.0 and not ctl.has_design
+    # u = 0 while the estimate stays refused (no design to hold, nothing counted)
+    assert ctl.step(-0.4) == 0.0 and ctl.safeguards["open_loop"] == 1
+    # a good estimate closes the loop again with its cheap-control design
+    ctl.set_theta(design)
+    assert ctl.step(0.2) != 0.0 and ctl.has_design
+    fcol, be, kp = _model(design, form)
+    F = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    Fs = F if form == "shift" else np.eye(2) + TS * F
+    np.testing.assert_allclose(ctl.control_gain, _cheap_law(design, form)[3] @ Fs, rtol=1e-12)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_a_held_design_that_still_stabilises_the_model_is_held(form):
+    design, refused = _to_form(THETA_DESIGN, form), _to_form(REFUSED_STABLE, form)
+    fcol, be, _ = _model(refused, form)
+    assert law_loop_stable(fcol, be, _cheap_law(design, form), form, TS, "filter")
+    ctl = _controller(form, "filter", design)
+    gain = ctl.control_gain
+    ctl.set_theta(refused)
+    ctl.step(0.1)
+    sg = ctl.safeguards
+    assert sg["small_hg"] == 1 and sg["fallback"] == 0 and sg["open_loop"] == 0, sg
+    assert np.array_equal(ctl.control_gain, gain)
+
+
+def test_two_channels_follow_the_same_rule():
+    # two decoupled copies of the single-channel case: the p x p controller must act as
+    # the single-channel one does on each
+    p, d = 2, 8
+
+    def block(theta):
+        th = np.zeros((d, p))
+        for j in range(p):
+            th[[j, 2 + j, 4 + j, 6 + j], j] = theta  # A1, A2, B1, B2 diagonal
+        return th
+
+    ctl = lqgltr.AdaptiveController(p=2, form="shift", Ts=TS, order=2, estimate=False, warmup=0,
+                                    theta0=block(THETA_DESIGN))
+    ctl.step([0.3, -0.2])
+    assert ctl.has_design
+    ctl.set_theta(block(REFUSED_UNSTABLE))
+    ctl.step([0.1, 0.1])
+    sg = ctl.safeguards
+    assert sg["small_hg"] == 1 and sg["fallback"] == 1, sg
+    L = _lq_row(REFUSED_UNSTABLE, "shift", 1e-4)
+    fcol = -REFUSED_UNSTABLE[:2]
+    kc1 = L @ np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    # the decoupled LQ design: each channel's gain on its own states (states ordered by
+    # block: [x1 ch1, x1 ch2, x2 ch1, x2 ch2])
+    kc = np.asarray(ctl.control_gain).reshape(p, 2 * p)
+    np.testing.assert_allclose(kc[0, [0, 2]], kc1, rtol=1e-8)
+    np.testing.assert_allclose(kc[1, [1, 3]], kc1, rtol=1e-8)
+    np.testing.assert_allclose(kc[0, [1, 3]], 0.0, atol=1e-8 * np.abs(kc1).max())

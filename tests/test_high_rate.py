@@ -1,0 +1,70 @@
+"""Fast sampling does not destabilise a stable plant: the paper's plant (41) and random
+stable minimum-phase plants sampled from Ts = 0.5 down to 1e-3, where `HĜ` shrinks as
+`Tsʳ` and the sampling zero of relative degree 2 tends to -1 (``docs/conventions.md``,
+"Safeguards"). No run diverges; on the paper's plant the shift and delta loops also do
+better than the plant left alone (the variance of `y = e / A` in open loop, computed here
+from its impulse response). Not bounded yet: the transient after the warm-up, when the
+first designs come from an estimate of a few samples — stable for that model, not for
+the plant — which on some of the random plants reaches up to 1e7 times the open-loop
+variance before the estimate settles."""
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+import lqgltr
+from lqgltr.paper import paper_plant
+
+RATES = [0.5, 0.1, 0.02, 0.005, 0.001]
+
+
+def open_loop_variance(plant):
+    """σ² Σ h_k² of the impulse response of 1/A (the slowest pole of A at 1e-3 decays in
+    about 10⁴ samples)."""
+    imp = np.zeros(200_000)
+    imp[0] = 1.0
+    h = lfilter([1.0], np.r_[1.0, plant.a], imp)
+    return plant.sigma2 * float(np.sum(h**2))
+
+
+@pytest.mark.parametrize("Ts", RATES)
+@pytest.mark.parametrize("form,rho", [("shift", 0.0), ("delta", 0.0), ("continuous", 1e-3)])
+def test_the_papers_plant_is_not_destabilised_at_any_sampling_rate(Ts, form, rho):
+    plant = paper_plant(Ts)
+    mc = lqgltr.monte_carlo(plant, seeds=range(8), form=form, rho=rho, N=3000)
+    assert not mc.diverged.any(), mc.diverged_at
+    assert np.all(np.isfinite(mc.var))
+    if form != "continuous":
+        # better than leaving the plant alone, at every rate (the continuous design of an
+        # early estimate can still set off a transient above that level at Ts ≤ 0.02)
+        assert np.max(mc.var) < open_loop_variance(plant)
+
+
+def _random_plant(rng):
+    """A stable minimum-phase G(s) of order 2 or 3, relative degree 1 or 2, unit-ish
+    static gain: real poles in [-4, -0.3] or a pair with damping 0.3-0.9."""
+    order = int(rng.integers(2, 4))
+    rel = int(rng.integers(1, 3)) if order == 3 else 1
+    poles = -rng.uniform(0.3, 4.0, order)
+    if rng.random() < 0.5:
+        w, z = rng.uniform(0.3, 3.0), rng.uniform(0.3, 0.9)
+        den = np.polymul([1.0, 2 * z * w, w * w], np.poly(poles[2:]))
+    else:
+        den = np.poly(poles)
+    num = np.poly(-rng.uniform(0.3, 8.0, order - rel))
+    num = num * rng.uniform(0.5, 3.0) * den[-1] / num[-1]
+    return num, den
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_random_stable_minimum_phase_plants_are_not_destabilised_at_any_rate(form):
+    rng = np.random.default_rng(2026)
+    for _ in range(8):
+        num, den = _random_plant(rng)
+        for Ts in RATES:
+            plant = lqgltr.ARMAX.from_continuous(num, den, Ts=Ts, sigma2=0.1)
+            mc = lqgltr.monte_carlo(plant, seeds=range(4), form=form, N=2000)
+            where = f"G(s) = {np.round(num, 3)} / {np.round(den, 3)}, Ts = {Ts}"
+            # an absolute |b̂1| threshold and an unchecked held design let these diverge
+            assert not mc.diverged.any(), where
+            assert np.all(np.isfinite(mc.var)), where
