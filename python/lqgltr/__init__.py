@@ -57,6 +57,7 @@ from .ltr import (
 )
 from .margins import LoopMargins, disk_variation, loop_margins
 from .mimo import MimoARMAX
+from .noise import NoisyPlant, van_loan
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .timebase import TimeBase
 
@@ -85,6 +86,8 @@ __all__ = [
     "ARMAX",
     "DiscreteStateSpace",
     "StateSpace",
+    "NoisyPlant",
+    "van_loan",
     "delta_to_shift",
     "shift_to_delta",
     "zoh",

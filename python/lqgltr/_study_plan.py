@@ -39,6 +39,7 @@ from .armax import ARMAX
 from .config import merged, shown
 from .errors import InputError, InvalidParameterError, SweepMismatchError, SweepSpecError
 from .lti import DiscreteStateSpace, StateSpace
+from .noise import NoisyPlant
 
 __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
 
@@ -86,6 +87,10 @@ def describe_plant(plant: Any) -> dict:
     if isinstance(plant, StateSpace):
         return {"kind": "StateSpace", "A": _floats(plant.A), "B": _floats(plant.B), "C": _floats(plant.C),
                 "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K)}
+    if isinstance(plant, NoisyPlant):
+        meas = ("V", plant.V) if plant.V is not None else ("measurement_variance", plant.measurement_covariance(1.0))
+        return {"kind": "NoisyPlant", "A": _floats(plant.A), "B": _floats(plant.B), "C": _floats(plant.C),
+                "E": _floats(plant.E), "W": _floats(plant.W), meas[0]: _floats(meas[1])}
     if isinstance(plant, DiscreteStateSpace):
         return {"kind": "DiscreteStateSpace", "F": _floats(plant.F), "G": _floats(plant.G),
                 "H": _floats(plant.H), "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K),
@@ -96,7 +101,7 @@ def describe_plant(plant: Any) -> dict:
         return {"kind": "ARMAX", "a": _floats(plant.a), "b": _floats(plant.b), "c": _floats(plant.c),
                 "sigma2": float(plant.sigma2), "Ts": None if plant.Ts is None else float(plant.Ts)}
     raise InvalidParameterError(
-        "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace, a function "
+        "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace, lqgltr.StateSpace or lqgltr.NoisyPlant, a function "
         f"Ts -> plant, or a dict name -> plant; got {type(plant).__name__}"
     )
 
@@ -110,6 +115,9 @@ def build_plant(d: Mapping) -> Any:
         return StateSpace(d["A"], d["B"], d["C"], d["D"], K=d["K"])
     if kind == "DiscreteStateSpace":
         return DiscreteStateSpace(d["F"], d["G"], d["H"], d["D"], Ts=d["Ts"], form=d["form"], K=d["K"])
+    if kind == "NoisyPlant":
+        return NoisyPlant(d["A"], d["B"], d["C"], E=d["E"], W=d["W"], V=d.get("V"),
+                          measurement_variance=d.get("measurement_variance"))
     raise InvalidParameterError(f"unknown plant kind {kind!r}")
 
 

@@ -102,6 +102,7 @@ from .config import (
 )
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
+from .noise import NoisyPlant
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 from .timebase import TimeBase
 
@@ -128,6 +129,10 @@ def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[d
     """
     def _sigma(v: Optional[float], default: float) -> list[float]:
         return [_nonneg("sigma2", default if v is None else v)]
+
+    if isinstance(plant, NoisyPlant):  # sampled exactly at Ts, in innovation form
+        plant, S = plant._sampled(Ts, sigma2)
+        sigma2 = float(S[0, 0])
 
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         if plant.ninputs != 1 or plant.noutputs != 1:
@@ -167,7 +172,7 @@ def _as_model(plant: Any) -> Any:
 
 def _check_plant(plant: Any) -> None:
     is_armax = all(hasattr(plant, k) for k in ("a", "b", "sigma2"))
-    if not (isinstance(plant, (StateSpace, DiscreteStateSpace)) or is_armax):
+    if not (isinstance(plant, (StateSpace, DiscreteStateSpace, NoisyPlant)) or is_armax):
         _plant_arg(plant, 1.0)  # raises the typed error
 
 

@@ -62,6 +62,7 @@ from .config import DEFAULTS, FIELDS, LoopConfig, controller_config, given, run_
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
 from .ltr import RecoveryResult, continuous_filter_gain, recovery
+from .noise import NoisyPlant
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 
 __all__ = [
@@ -83,7 +84,7 @@ def is_mimo(plant: Any) -> bool:
     space that is not ``1 × 1`` (a non-square one is refused there with a ShapeError)."""
     if isinstance(plant, MimoARMAX):
         return True
-    if isinstance(plant, (StateSpace, DiscreteStateSpace)):
+    if isinstance(plant, (StateSpace, DiscreteStateSpace, NoisyPlant)):
         return plant.shape != (1, 1)
     return False
 
@@ -93,6 +94,8 @@ def _plant_arg(plant: Any, Ts: Any, sigma2: Any) -> tuple[dict, Any, Any]:
     if isinstance(plant, MimoARMAX):
         S = plant.Sigma if sigma2 is None else _sigma("sigma2", sigma2, plant.p)
         return plant._core_plant(), S.ravel().tolist(), plant.p
+    if isinstance(plant, NoisyPlant):  # sampled exactly at Ts, in innovation form
+        plant, sigma2 = plant._sampled(Ts, sigma2)
     if isinstance(plant, (StateSpace, DiscreteStateSpace)):
         if plant.ninputs != plant.noutputs:
             raise ShapeError(
