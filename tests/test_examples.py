@@ -73,3 +73,14 @@ def test_mimo_quadruple_tank(tmp_path, capsys, monkeypatch):
         assert not mc.diverged.any() and np.all(np.isfinite(mc.var))
         assert mc.safeguards["unstable_zero"] > 0
         assert rec[("P+", form)].closed_loop_stable and rec[("P-", form)].closed_loop_stable
+
+
+def test_high_rate(tmp_path, capsys):
+    rows = _load("high_rate").main(["--out", str(tmp_path), "--seeds", "3", "--seconds", "150",
+                                    "--rates", "0.5,0.02"])
+    assert (tmp_path / "high_rate.png").stat().st_size > 10_000
+    assert "open-loop variance" in capsys.readouterr().out
+    assert len(rows) == 4 and all(r["diverged"] == 0 for r in rows)
+    for r in rows:
+        if r["Ts"] == 0.5:  # both forms near the least achievable variance at the paper's rate
+            assert 0.8 * r["S"] < r["median"] < 1.5 * r["S"], r
