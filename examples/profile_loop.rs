@@ -16,6 +16,10 @@ fn main() {
     if let Some(rho) = std::env::args().nth(2) {
         cfg.rho = rho.parse().expect("rho must be a number");
     }
+    // PROFILE_HG_MIN: a threshold that refuses the designs (the refusal path, held-design test)
+    if let Ok(h) = std::env::var("PROFILE_HG_MIN") {
+        cfg.hg_min = h.parse().expect("PROFILE_HG_MIN must be a number");
+    }
     // samples: the third argument, else PROFILE_N, else 2 000 000
     let n: usize = std::env::args()
         .nth(3)

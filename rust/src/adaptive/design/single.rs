@@ -390,10 +390,19 @@ pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: Cont
     loop_spectrum_stable(w)
 }
 
+/// The largest model order whose held-design test runs on the stack polynomials of
+/// [`law_loop_stable`] (above it: the `2n × 2n` matrix).
+const POLY_STACK: usize = 16;
+
 /// Does the shift / delta law `law` stabilise the single-channel model (`fcol`, `g`)?
-/// The closed-loop matrix of [`super::law_loop_matrix`] (`2n × 2n`), its characteristic
-/// polynomial Schur stable, as [`sampled_loop_stable`] tests it. Allocation-free; the
-/// held-design test of the controller and of the SIMD lanes.
+/// The closed loop of [`super::law_loop_matrix`] by its characteristic polynomial,
+/// formed from `n × n` pieces rather than the `2n × 2n` matrix:
+/// `A(z) D(z) − B(z) N(z)` with `B/A` the model (shift units: `z = 1 + Ts γ` for a delta
+/// model, whose `Bδ/Aδ` is taken at `γ = (z − 1)/Ts`) and `N/D` the law as the
+/// compensator `u = K(z) y` of [`super::lq_compensator_matrices`]:
+/// `D = det(zI − Φ)`, `N = z Kc adj(zI − Φ) Γ` (filter law, read after the update) or
+/// `Kc adj(zI − Φ) Γ` (predictor law), by Faddeev–LeVerrier on `Φ`. Schur stable:
+/// `true`. Allocation-free; the held-design test of the controller and of the SIMD lanes.
 pub(crate) fn law_loop_stable(
     model: (&[f64], &[f64]),
     law: &LawGains<'_>,
@@ -401,10 +410,149 @@ pub(crate) fn law_loop_stable(
     predictor: bool,
     w: &mut LoopWorkspace,
 ) -> bool {
-    let k = w.k;
-    debug_assert_eq!(k, 2 * model.0.len());
-    super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut w.m, &mut w.tmp);
-    loop_spectrum_stable(w)
+    let n = model.0.len();
+    debug_assert_eq!(w.k, 2 * n);
+    let args = (model, law, delta_ts, predictor);
+    match n {
+        // the orders of the specialised steps and the lanes: loops of known length
+        1 => law_poly_stable::<1, 3, true>(1, args, &mut w.schur),
+        2 => law_poly_stable::<2, 5, true>(2, args, &mut w.schur),
+        3 => law_poly_stable::<3, 7, true>(3, args, &mut w.schur),
+        4 => law_poly_stable::<4, 9, true>(4, args, &mut w.schur),
+        n if n <= POLY_STACK => law_poly_stable::<POLY_STACK, { 2 * POLY_STACK + 1 }, false>(n, args, &mut w.schur),
+        _ => {
+            super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut w.m, &mut w.tmp);
+            loop_spectrum_stable(w)
+        }
+    }
+}
+
+/// The arguments of [`law_loop_stable`] that its kernel takes.
+type LawArgs<'a> = ((&'a [f64], &'a [f64]), &'a LawGains<'a>, Option<f64>, bool);
+
+/// [`law_loop_stable`] for an order `n ≤ CAP` on stack arrays (`EXACT`: `n = CAP`, known
+/// at compile time; `PL = 2 CAP + 1`, the polynomials' room); `ws` is the Schur test's
+/// workspace (`≥ 2n + 1`).
+#[inline(never)]
+fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(n_run: usize, args: LawArgs<'_>, ws: &mut [f64]) -> bool {
+    let (model, law, delta_ts, predictor) = args;
+    let n = if EXACT { CAP } else { n_run };
+    let s = delta_ts.unwrap_or(1.0);
+    // Φ, the adjugate term B_k and a product; the polynomials A (n + 1), B (n), D (n + 1),
+    // N (n + 1), a buffer, and A D − B N (2n + 1)
+    let (mut phi, mut bk, mut prod) = ([[0.0f64; CAP]; CAP], [[0.0f64; CAP]; CAP], [[0.0f64; CAP]; CAP]);
+    let mut polys = [[0.0f64; PL]; 6];
+    let [pa, pb, pd, pn, tmp, coef] = &mut polys;
+    let (pa, pb, pd, pn) = (&mut pa[..n + 1], &mut pb[..n], &mut pd[..n + 1], &mut pn[..n + 1]);
+    let (tmp, coef) = (&mut tmp[..n + 1], &mut coef[..2 * n + 1]);
+    // the model's A and B, descending: zⁿ − Σ fcol_i z^(n-1-i) and Σ g_i z^(n-1-i)
+    pa[0] = 1.0;
+    for i in 0..n {
+        pa[i + 1] = -model.0[i];
+        pb[i] = model.1[i];
+    }
+    if let Some(ts) = delta_ts {
+        // Aδ, Bδ at γ = (z − 1)/Ts: the same roots, B/A the shift-unit transfer function
+        tmp.copy_from_slice(pa);
+        poly::compose_affine_into(tmp, -1.0 / ts, 1.0 / ts, pa);
+        tmp[..n].copy_from_slice(pb);
+        poly::compose_affine_into(&tmp[..n], -1.0 / ts, 1.0 / ts, pb);
+    }
+    // the law's F (shift units), then Φ and the row Kc
+    let f = |i: usize, j: usize| -> f64 {
+        let mut v = if j == 0 { law.fcol[i] } else { 0.0 };
+        if j == i + 1 {
+            v += 1.0;
+        }
+        v *= s;
+        if delta_ts.is_some() && i == j {
+            v += 1.0;
+        }
+        v
+    };
+    let l = |j: usize| -> f64 {
+        if law.cheap {
+            if j == 0 { law.linv[0] } else { 0.0 }
+        } else {
+            law.l[j]
+        }
+    };
+    let mut kc = [0.0f64; CAP];
+    if predictor {
+        // Kc = L F, Φ = F + G Kc − Kp e1ᵀ
+        for (j, k) in kc[..n].iter_mut().enumerate() {
+            *k = (0..n).fold(0.0, |acc, r| acc + l(r) * f(r, j));
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let mut v = f(i, j) + s * law.g[i] * kc[j];
+                if j == 0 {
+                    v -= s * law.kp[i];
+                }
+                phi[i][j] = v;
+            }
+        }
+    } else {
+        // Kc = L, Φ = (F − Kp e1ᵀ)(I + G L)
+        for (j, k) in kc[..n].iter_mut().enumerate() {
+            *k = l(j);
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let mut v = 0.0;
+                for r in 0..n {
+                    let fk = f(i, r) - if r == 0 { s * law.kp[i] } else { 0.0 };
+                    let ig = if r == j { 1.0 } else { 0.0 } + s * law.g[r] * kc[j];
+                    v += fk * ig;
+                }
+                phi[i][j] = v;
+            }
+        }
+    }
+    // Faddeev–LeVerrier: B_0 = I, c_k = −tr(Φ B_(k-1))/k, B_k = Φ B_(k-1) + c_k I;
+    // D = zⁿ + c_1 zⁿ⁻¹ + …, Kc adj(zI − Φ) Γ = Σ (Kc B_k Γ) z^(n-1-k), Γ = s Kp
+    let mut gam = [0.0f64; CAP];
+    for (g, k) in gam[..n].iter_mut().zip(law.kp) {
+        *g = s * k;
+    }
+    for (i, row) in bk[..n].iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    pd[0] = 1.0;
+    for k in 1..=n {
+        pn[k - 1] = (0..n).fold(0.0, |acc, i| acc + kc[i] * (0..n).fold(0.0, |a, j| a + bk[i][j] * gam[j]));
+        for i in 0..n {
+            for j in 0..n {
+                prod[i][j] = (0..n).fold(0.0, |a, r| a + phi[i][r] * bk[r][j]);
+            }
+        }
+        let c = -(0..n).map(|i| prod[i][i]).sum::<f64>() / k as f64;
+        pd[k] = c;
+        bk = prod;
+        for (i, row) in bk[..n].iter_mut().enumerate() {
+            row[i] += c;
+        }
+    }
+    // N: the filter law's extra z raises the numerator one power (pn[..n], then 0); the
+    // predictor's has degree n − 1 (shifted to the low end)
+    if predictor {
+        for k in (1..=n).rev() {
+            pn[k] = pn[k - 1];
+        }
+        pn[0] = 0.0;
+    }
+    // A D − B N, descending; B N has degree ≤ 2n − 1
+    for (i, a) in pa.iter().enumerate() {
+        for (j, d) in pd.iter().enumerate() {
+            coef[i + j] += a * d;
+        }
+    }
+    for (i, b) in pb.iter().enumerate() {
+        for (j, nv) in pn.iter().enumerate() {
+            coef[1 + i + j] -= b * nv;
+        }
+    }
+    poly::schur_stable_in(coef, ws)
 }
 
 /// Is the characteristic polynomial of the `k × k` matrix in `w.m` Schur stable?
@@ -454,3 +602,52 @@ pub(crate) fn lq_compensator(cand: &mut Design, rho: f64, ts: f64, imp: Continuo
     true
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// The spectral radius of the `2n × 2n` closed loop of [`super::super::law_loop_matrix`].
+    fn radius(model: (&[f64], &[f64]), law: &LawGains<'_>, delta_ts: Option<f64>, predictor: bool) -> f64 {
+        let n = model.0.len();
+        let k = 2 * n;
+        let (mut m, mut u) = (vec![0.0; k * k], vec![0.0; k]);
+        super::super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut m, &mut u);
+        DMatrix::from_row_slice(k, k, &m).complex_eigenvalues().iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn held_design_test_by_polynomials_agrees_with_the_closed_loop_matrix() {
+        // random held laws (cheap and LQ) against random models, every order the lanes
+        // and the specialised steps use and one beyond; both forms and both laws
+        let mut rng = Rng::new(11);
+        let (mut stable, mut unstable) = (0, 0);
+        for trial in 0..4000 {
+            let n = 1 + trial % 5;
+            let delta_ts = if trial % 2 == 0 { None } else { Some(0.05 + 0.5 * rng.uniform()) };
+            let predictor = trial % 4 >= 2;
+            let scale = delta_ts.map_or(1.0, |ts| 1.0 / ts);
+            let draw = |rng: &mut Rng, s: f64| -> Vec<f64> { (0..n).map(|_| s * rng.normal()).collect() };
+            let (mf, mg) = (draw(&mut rng, 0.5 * scale), draw(&mut rng, 0.5 * scale));
+            let (lf, lg, lk) = (draw(&mut rng, 0.5 * scale), draw(&mut rng, 0.5 * scale), draw(&mut rng, 0.3 * scale));
+            let cheap = trial % 3 == 0;
+            let linv = [-1.0 / (delta_ts.unwrap_or(1.0) * lg[0])];
+            let l = draw(&mut rng, 0.3);
+            let law = LawGains { fcol: &lf, g: &lg, kp: &lk, cheap, linv: &linv, l: &l };
+            let r = radius((&mf, &mg), &law, delta_ts, predictor);
+            if !r.is_finite() || (r - 1.0).abs() < 1e-6 {
+                continue; // on the boundary rounding decides
+            }
+            let mut w = LoopWorkspace::new(2 * n);
+            let got = law_loop_stable((&mf, &mg), &law, delta_ts, predictor, &mut w);
+            assert_eq!(got, r < 1.0, "trial {trial}: n = {n}, {delta_ts:?}, predictor {predictor}, radius {r}");
+            if r < 1.0 {
+                stable += 1;
+            } else {
+                unstable += 1;
+            }
+        }
+        assert!(stable > 300 && unstable > 300, "{stable} stable, {unstable} unstable");
+    }
+}
