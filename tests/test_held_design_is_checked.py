@@ -30,11 +30,17 @@ def _cheap_law(theta, form):
     return (fcol, be, kp, np.array([-1 / hg, 0.0]))
 
 
+def _shift_matrix(theta, form):
+    """The model's F in shift units (I + Ts Fδ for a delta estimate)."""
+    fcol = -np.asarray(theta[:2])
+    F = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    return F if form == "shift" else np.eye(2) + TS * F
+
+
 def _lq_row(theta, form, rho):
     """L on m = F x̂[t|t], from SciPy's DARE with Q = e1 e1ᵀ, R = ρ (shift units)."""
-    fcol, be, _ = _model(theta, form)
-    F = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
-    Fs, Gs = (F, be.reshape(2, 1)) if form == "shift" else (np.eye(2) + TS * F, TS * be.reshape(2, 1))
+    _, be, _ = _model(theta, form)
+    Fs, Gs = _shift_matrix(theta, form), (1.0 if form == "shift" else TS) * be.reshape(2, 1)
     X = sl.solve_discrete_are(Fs, Gs, np.diag([1.0, 0.0]), np.array([[rho]]))
     return -(X @ Gs).ravel() / (rho + (Gs.T @ X @ Gs).item())
 
@@ -75,9 +81,7 @@ def test_a_held_design_that_destabilises_the_current_model_gives_way_to_the_lq_f
     assert sg["small_hg"] == 1 and sg["fallback"] == 1 and sg["open_loop"] == 0, sg
     # the design is now the LQ design of the refused model for rho = nmp_rho (default 1e-4)
     L = _lq_row(refused, form, 1e-4)
-    Fs = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
-    Fs = Fs if form == "shift" else np.eye(2) + TS * Fs
-    np.testing.assert_allclose(ctl.control_gain, L @ Fs, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(ctl.control_gain, L @ _shift_matrix(refused, form), rtol=1e-9, atol=0)
     # and its loop with that model is stable
     law = (*_model(refused, form), L)
     assert law_loop_stable(fcol, be, law, form, TS, controller)
@@ -97,10 +101,8 @@ def test_without_a_fallback_the_loop_opens_and_closes_again_on_the_next_design(f
     # a good estimate closes the loop again with its cheap-control design
     ctl.set_theta(design)
     assert ctl.step(0.2) != 0.0 and ctl.has_design
-    fcol, be, kp = _model(design, form)
-    F = np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
-    Fs = F if form == "shift" else np.eye(2) + TS * F
-    np.testing.assert_allclose(ctl.control_gain, _cheap_law(design, form)[3] @ Fs, rtol=1e-12)
+    np.testing.assert_allclose(ctl.control_gain, _cheap_law(design, form)[3] @ _shift_matrix(design, form),
+                               rtol=1e-12)
 
 
 @pytest.mark.parametrize("form", ["shift", "delta"])
@@ -137,8 +139,7 @@ def test_two_channels_follow_the_same_rule():
     sg = ctl.safeguards
     assert sg["small_hg"] == 1 and sg["fallback"] == 1, sg
     L = _lq_row(REFUSED_UNSTABLE, "shift", 1e-4)
-    fcol = -REFUSED_UNSTABLE[:2]
-    kc1 = L @ np.array([[fcol[0], 1.0], [fcol[1], 0.0]])
+    kc1 = L @ _shift_matrix(REFUSED_UNSTABLE, "shift")
     # the decoupled LQ design: each channel's gain on its own states (states ordered by
     # block: [x1 ch1, x1 ch2, x2 ch1, x2 ch2])
     kc = np.asarray(ctl.control_gain).reshape(p, 2 * p)

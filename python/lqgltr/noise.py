@@ -35,8 +35,8 @@ import numpy as np
 import scipy.linalg as sl
 from numpy.typing import ArrayLike
 
-from ._validate import _positive_scalar, _real_array
-from .errors import InvalidParameterError, NonFiniteError, ShapeError
+from ._validate import _as_float_array, _positive_scalar
+from .errors import InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, zoh
 
 __all__ = ["NoisyPlant", "van_loan"]
@@ -59,9 +59,9 @@ def van_loan(A: ArrayLike, Q: ArrayLike, Ts: float) -> np.ndarray:
     -------
     (n, n) ndarray
     """
-    A = _finite("A", _real_array("A", A, ndim=2))
-    Q = _finite("Q", _real_array("Q", Q, ndim=2))
-    n = A.shape[0]
+    A = _as_float_array("A", A)
+    Q = _as_float_array("Q", Q)
+    n = A.shape[0] if A.ndim == 2 else -1
     if A.shape != (n, n) or Q.shape != (n, n):
         raise ShapeError(f"A and Q must be square of one size, got {A.shape} and {Q.shape}")
     Ts = _positive_scalar("Ts", Ts)
@@ -121,7 +121,7 @@ class NoisyPlant:
                  V: Optional[ArrayLike] = None, measurement_variance: Optional[ArrayLike] = None) -> None:
         ss = StateSpace(A, B, C)
         n, p = ss.nstates, ss.noutputs
-        Em = ss.B if E is None else _finite("E", _real_array("E", E))
+        Em = ss.B if E is None else _as_float_array("E", E)
         if Em.ndim == 1:
             Em = Em.reshape(-1, 1)
         if Em.ndim != 2 or Em.shape[0] != n:
@@ -237,15 +237,9 @@ class NoisyPlant:
         return self.sample(Ts)
 
 
-def _finite(name: str, a: np.ndarray) -> np.ndarray:
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} has non-finite entries")
-    return a
-
-
 def _square(name: str, v: Any, k: int) -> np.ndarray:
     """A scalar (``k = 1``, or ``v I``) or a ``(k, k)`` symmetric matrix."""
-    a = _finite(name, _real_array(name, v))
+    a = _as_float_array(name, v)
     if a.ndim == 0:
         return float(a) * np.eye(k)
     if a.shape != (k, k):

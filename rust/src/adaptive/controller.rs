@@ -968,29 +968,24 @@ impl Redesign for Step<'_> {
     /// is singular: `u_ss = 0`), so that the steady state is the fallback model's own
     /// (`p = 1` divides by `B̂(1)` itself).
     fn fallback(&mut self, rho: f64) -> bool {
-        if self.c.law.discrete().is_some() {
+        let p = self.o.p;
+        let built = if self.c.law.discrete().is_some() {
             let rho = rho.max(self.c.cfg.nmp_rho);
-            if !(rho > 0.0) || !self.gains(rho) {
-                return false;
-            }
+            rho > 0.0 && self.gains(rho)
+        } else {
             let c = &mut *self.c;
-            if c.tracking && self.o.p > 1 {
-                c.candidate.set_steady_input_inverse(c.cfg.form.delta_ts(c.cfg.ts));
+            let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
+            if p == 1 {
+                single::lq_compensator(&mut c.candidate, rho, ts, imp)
+            } else {
+                block::lq_compensator(&mut c.candidate, rho, ts, imp)
             }
-            return true;
-        }
+        };
         let c = &mut *self.c;
-        let (ts, imp, p) = (c.cfg.ts, c.cfg.continuous_impl, self.o.p);
-        if p == 1 {
-            return single::lq_compensator(&mut c.candidate, rho, ts, imp);
+        if built && c.tracking && p > 1 {
+            c.candidate.set_steady_input_inverse(c.cfg.form.delta_ts(c.cfg.ts));
         }
-        if !block::lq_compensator(&mut c.candidate, rho, ts, imp) {
-            return false;
-        }
-        if c.tracking {
-            c.candidate.set_steady_input_inverse(c.cfg.form.delta_ts(ts));
-        }
-        true
+        built
     }
 
 }

@@ -315,6 +315,17 @@ where
 /// stack (`2N ≤ 12`).
 const STACK_LOOP: usize = 12;
 
+/// The first `len` entries of `stack`, or of `heap` grown to `len` when they do not fit:
+/// the closed-loop tests' buffers, allocation-free for the common sizes.
+fn stack_or_heap<'a>(stack: &'a mut [f64], heap: &'a mut Vec<f64>, len: usize) -> &'a mut [f64] {
+    if len <= stack.len() {
+        &mut stack[..len]
+    } else {
+        heap.resize(len, 0.0);
+        &mut heap[..]
+    }
+}
+
 /// Does the sampled compensator of `d` stabilise the model of `model` (the same design for
 /// the candidate's own test; the held design against the current model for the policy of
 /// [`crate::adaptive::safeguard`])?
@@ -323,14 +334,8 @@ const STACK_LOOP: usize = 12;
 /// the `2N × 2N` closed-loop matrix must have its spectrum in the unit disc.
 pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
     let k = 2 * d.nn;
-    let mut stack = [0.0; STACK_LOOP * STACK_LOOP];
-    let mut heap = Vec::new();
-    let rm = if k <= STACK_LOOP {
-        &mut stack[..k * k]
-    } else {
-        heap.resize(k * k, 0.0);
-        &mut heap[..]
-    };
+    let (mut stack, mut heap) = ([0.0; STACK_LOOP * STACK_LOOP], Vec::new());
+    let rm = stack_or_heap(&mut stack, &mut heap, k * k);
     by_block!(d.p, d.nn, closed_loop_matrix, (model, d, ts, imp, &mut *rm));
     spectrum_inside(rm, k, Region::Disc(1.0), spec)
 }
@@ -347,16 +352,9 @@ pub(crate) fn law_loop_stable(
     spec: &mut SpectrumWorkspace,
 ) -> bool {
     let k = 2 * model.0.len() / p;
-    let mut stack = [0.0; STACK_LOOP * STACK_LOOP];
-    let mut ustack = [0.0; STACK_LOOP * MAX_CHANNELS];
-    let (mut heap, mut uheap) = (Vec::new(), Vec::new());
-    let (rm, u) = if k <= STACK_LOOP {
-        (&mut stack[..k * k], &mut ustack[..p * k])
-    } else {
-        heap.resize(k * k, 0.0);
-        uheap.resize(p * k, 0.0);
-        (&mut heap[..], &mut uheap[..])
-    };
+    let (mut stack, mut heap) = ([0.0; STACK_LOOP * STACK_LOOP], Vec::new());
+    let (mut ustack, mut uheap) = ([0.0; STACK_LOOP * MAX_CHANNELS], Vec::new());
+    let (rm, u) = (stack_or_heap(&mut stack, &mut heap, k * k), stack_or_heap(&mut ustack, &mut uheap, p * k));
     super::law_loop_matrix(model, law, p, delta_ts, predictor, rm, u);
     spectrum_inside(rm, k, Region::Disc(1.0), spec)
 }

@@ -210,19 +210,7 @@ impl Design {
     where
         DefaultAllocator: Allocator<N, N>,
     {
-        let p = self.p;
-        let s = delta_ts.unwrap_or(1.0);
-        OMatrix::<f64, N, N>::from_fn_generic(nn, nn, |i, j| {
-            let mut v = if j < p { self.fcol[i * p + j] } else { 0.0 };
-            if j == i + p {
-                v += 1.0;
-            }
-            v *= s;
-            if delta_ts.is_some() && i == j {
-                v += 1.0;
-            }
-            v
-        })
+        OMatrix::<f64, N, N>::from_fn_generic(nn, nn, |i, j| shift_entry(&self.fcol, self.p, delta_ts, i, j))
     }
 
     /// The control gain acting on `x̂[t|t]` (`p × nn`, row-major): `Kc = L F` for the
@@ -253,6 +241,22 @@ impl Design {
         }
         out
     }
+}
+
+/// Entry `(i, j)` of the block observer-canonical `F` in shift units: first block column
+/// `fcol` (`nn × p`, row-major), identity blocks on the block superdiagonal, or
+/// `I + Ts Fδ` for a delta model (`delta_ts = Some(Ts)`).
+#[inline(always)]
+pub(crate) fn shift_entry(fcol: &[f64], p: usize, delta_ts: Option<f64>, i: usize, j: usize) -> f64 {
+    let mut v = if j < p { fcol[i * p + j] } else { 0.0 };
+    if j == i + p {
+        v += 1.0;
+    }
+    v *= delta_ts.unwrap_or(1.0);
+    if delta_ts.is_some() && i == j {
+        v += 1.0;
+    }
+    v
 }
 
 /// A Riccati solution (`N × N`) kept for the next solve's warm start, with its
@@ -466,18 +470,7 @@ pub(crate) fn law_loop_matrix(
     let nn = mf.len() / p;
     let k = 2 * nn;
     let s = delta_ts.unwrap_or(1.0);
-    // F in shift units: first block column `fcol`, identity blocks on the superdiagonal
-    let f = |fcol: &[f64], i: usize, j: usize| -> f64 {
-        let mut v = if j < p { fcol[i * p + j] } else { 0.0 };
-        if j == i + p {
-            v += 1.0;
-        }
-        v *= s;
-        if delta_ts.is_some() && i == j {
-            v += 1.0;
-        }
-        v
-    };
+    let f = |fcol: &[f64], i: usize, j: usize| shift_entry(fcol, p, delta_ts, i, j);
     // M = [Kp H, F − Kp H] of the law, row i, column j of (x, ξ)
     let mrow = |i: usize, j: usize| -> f64 {
         if j < nn {

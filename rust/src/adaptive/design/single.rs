@@ -459,17 +459,7 @@ fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(n_run: 
         poly::compose_affine_into(&tmp[..n], -1.0 / ts, 1.0 / ts, pb);
     }
     // the law's F (shift units), then Φ and the row Kc
-    let f = |i: usize, j: usize| -> f64 {
-        let mut v = if j == 0 { law.fcol[i] } else { 0.0 };
-        if j == i + 1 {
-            v += 1.0;
-        }
-        v *= s;
-        if delta_ts.is_some() && i == j {
-            v += 1.0;
-        }
-        v
-    };
+    let f = |i: usize, j: usize| super::shift_entry(law.fcol, 1, delta_ts, i, j);
     let l = |j: usize| -> f64 {
         if law.cheap {
             if j == 0 { law.linv[0] } else { 0.0 }
