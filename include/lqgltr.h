@@ -171,6 +171,11 @@ typedef struct {
    */
   double nmp_rho;
   /*
+   Shift/delta: zeros cheap control may cancel lie inside the disc with diameter
+   `[-ringing_limit, 1]` (1: every stable zero).
+   */
+  double ringing_limit;
+  /*
    Nonzero: saturate every channel to `|u| ≤ u_max`.
    */
   int32_t has_u_max;

@@ -5,7 +5,8 @@ cross-check) and by ``benches/compare_loop.py`` (the speed baseline).
 Only what the cross-check needs: ARX plant, RLS, shift / delta / continuous
 formulations, cheap control (rho = 0) or LQ (rho > 0), no warm-up probing
 (``warmup = 0`` in the engine), the "hold last good design" safeguard for
-``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region,
+``|b1|`` below ``hg_min`` and for estimated zeros outside the stability region
+(or, shift and delta, outside the disc with diameter ``[-ringing_limit, 1]``),
 and in the continuous formulation for the sampled loop not stabilising its model, with
 the held design checked against the current model and, when it fails, a detuned design
 of the current model as the fallback (the LQ gain of ``max(rho, nmp_rho)`` in shift
@@ -203,7 +204,7 @@ def lq_compensator(A, be, kp, rho, ts, continuous_impl):
 
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
         continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None,
-        counts=None):
+        counts=None, ringing_limit=1.0):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
     returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None. ``counts``:
     a dict that gets ``"fallback"``, the samples in which the fallback took the design's
@@ -256,10 +257,12 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
         rho_t = rho
         if ok and rho == 0:
             zeros = np.roots(be)  # zeros of b1 z^(n-1) + ... (shift) or of β(γ)
-            if form == "shift":
-                inside = bool(np.all(np.abs(zeros) < 1))
-            else:
-                inside = bool(np.all(np.abs(1 + ts * zeros) < 1))
+            zz = zeros if form == "shift" else 1 + ts * zeros
+            inside = bool(np.all(np.abs(zz) < 1))
+            if form in ("shift", "delta"):
+                # cancel only inside the disc with diameter [-ringing_limit, 1]
+                centre, radius = (1 - ringing_limit) / 2, (1 + ringing_limit) / 2
+                inside = inside and bool(np.all(np.abs(zz - centre) < radius))
             if not inside:
                 ok = nmp_rho > 0
                 rho_t = nmp_rho  # fallback LQ design that does not cancel the zero

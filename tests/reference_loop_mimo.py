@@ -139,7 +139,8 @@ def steady_state(F, G, dhat, r, form):
 
 
 def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
-        nmp_rho=1e-4, continuous_impl="zoh-direct", controller="filter", offset=False, r=None, load=None):
+        nmp_rho=1e-4, continuous_impl="zoh-direct", controller="filter", offset=False, r=None, load=None,
+        ringing_limit=1.0):
     """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k (u[t-k] + v[t-k]) + e[t]``.
 
     ``A``, ``B``: (na, p, p), (nb, p, p); ``noise``, the set point ``r`` and the load
@@ -213,6 +214,11 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 inside = bool(np.all(np.abs(1 + ts * lam_z) < 1))
             else:
                 inside = bool(np.all(lam_z.real < 0))
+            if form in ("shift", "delta"):
+                # cancel only inside the disc with diameter [-ringing_limit, 1] of the z-plane
+                zz = lam_z if form == "shift" else 1 + ts * lam_z
+                centre, radius = (1 - ringing_limit) / 2, (1 + ringing_limit) / 2
+                inside = inside and bool(np.all(np.abs(zz - centre) < radius))
             if not inside and rho == 0:
                 ok = nmp_rho > 0
                 rho_t = nmp_rho

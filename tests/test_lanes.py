@@ -29,7 +29,8 @@ def _same(a, b):
 
 
 @pytest.mark.parametrize("form", ["shift", "delta"])
-@pytest.mark.parametrize("kw", [{}, {"forgetting": 0.98, "u_max": 0.8}, {"nmp_rho": 0.0, "order": 3}])
+@pytest.mark.parametrize("kw", [{}, {"forgetting": 0.98, "u_max": 0.8}, {"nmp_rho": 0.0, "order": 3},
+                                {"ringing_limit": 0.6, "order": 3}])
 def test_lanes_and_scalar_engine_return_the_same_arrays(monkeypatch, form, kw):
     scalar = _run(monkeypatch, "1", form=form, **kw)
     monkeypatch.setenv("LQGLTR_LANES", "auto")
@@ -40,6 +41,8 @@ def test_lanes_and_scalar_engine_return_the_same_arrays(monkeypatch, form, kw):
     # the statistics are those of real runs (the safeguards acted, values are finite)
     assert np.isfinite(scalar.var[~scalar.diverged]).all()
     assert scalar.safeguards["small_hg"] > 0
+    if "ringing_limit" in kw:
+        assert scalar.safeguards["ringing_zero"] > 0
 
 
 def test_lane_width_reports_the_engine(monkeypatch):

@@ -33,6 +33,7 @@ class _Safeguards(TypedDict):
     riccati_failed: int
     nonfinite_estimate: int
     unstable_zero: int
+    ringing_zero: int
     saturated: int
     nonfinite_control: int
     unstable_loop: int

@@ -51,6 +51,12 @@ exists):
     ``rho = nmp_rho`` instead (default ``1e-4``; stabilising, it does not cancel the
     zero); ``nmp_rho = 0`` refuses the design and holds the last good one. With
     ``rho > 0`` it is only counted.
+``ringing_zero``
+    Shift and delta: an estimated zero inside the stability region but outside the disc
+    with diameter ``[-ringing_limit, 1]`` of the z-plane — a poorly damped zero near
+    ``z = -1``, such as the sampling zero of a fast-sampled plant of relative degree 2.
+    Cancelling it makes ``u`` ring at the Nyquist frequency; it is handled as
+    ``unstable_zero`` is.
 ``saturated``
     ``|u| > u_max``: clipped; the plant and the estimator see the clipped value.
 ``nonfinite_control``
@@ -224,6 +230,7 @@ def simulate(
     estimate: bool = UNSET.estimate,
     continuous_impl: str = UNSET.continuous_impl,
     nmp_rho: float = UNSET.nmp_rho,
+    ringing_limit: float = UNSET.ringing_limit,
     sigma2: Optional[float] = None,
     substeps: int = 20,
     controller: str = UNSET.controller,
@@ -306,6 +313,10 @@ def simulate(
     nmp_rho : float
         Control weight of the fallback LQ design used (shift/delta, ``rho = 0``) when the
         estimated zeros are outside the stability region; ``0`` holds the last design.
+    ringing_limit : float
+        Shift and delta with ``rho = 0``: stable zeros outside the disc with diameter
+        ``[-ringing_limit, 1]`` (poorly damped, near ``z = -1``) are not cancelled
+        either; they take the ``nmp_rho`` design (:class:`LoopConfig`).
     sigma2 : float, optional
         Noise variance ``σe²``: overrides an ARMAX plant's own; for state-space plants
         the default is 0.1.
@@ -572,7 +583,7 @@ class AdaptiveController(_core._AdaptiveController):
         by it as well).
     warmup, excitation : int, float
         Samples of probing input ``N(0, excitation²)`` before the controller acts.
-    hg_min, continuous_impl, nmp_rho, controller, offset
+    hg_min, continuous_impl, nmp_rho, ringing_limit, controller, offset
         As in :func:`simulate` and :class:`LoopConfig`.
     config : LoopConfig, optional
         The settings; those given as keywords replace its fields.
@@ -638,6 +649,7 @@ class AdaptiveController(_core._AdaptiveController):
         excitation: float = UNSET.excitation,
         continuous_impl: str = UNSET.continuous_impl,
         nmp_rho: float = UNSET.nmp_rho,
+    ringing_limit: float = UNSET.ringing_limit,
         controller: str = UNSET.controller,
         offset: bool = UNSET.offset,
         seed: int = 0,

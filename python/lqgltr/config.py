@@ -78,6 +78,13 @@ class LoopConfig:
     nmp_rho : float
         Control weight ``≥ 0`` of the LQ fallback for estimated zeros outside the
         stability region (``0``: hold the last design).
+    ringing_limit : float
+        Shift and delta, ``0 ≤ ringing_limit ≤ 1``: cheap control cancels an estimated
+        zero only inside the disc whose diameter is ``[-ringing_limit, 1]`` on the real
+        axis of the z-plane (delta: of ``z = 1 + Ts γ``). A stable zero outside it —
+        poorly damped, near ``z = -1``, as the sampling zero of a fast-sampled plant —
+        is treated as an unstable one: the LQ gain of ``nmp_rho``, counted in
+        ``ringing_zero`` (``docs/noise.md``). ``1``: every stable zero is cancelled.
     u_max : float, optional
         Control saturation ``> 0``.
     warmup : int
@@ -123,6 +130,7 @@ class LoopConfig:
     estimate: bool = _CORE["estimate"]
     hg_min: float = _CORE["hg_min"]
     nmp_rho: float = _CORE["nmp_rho"]
+    ringing_limit: float = _CORE["ringing_limit"]
     u_max: Optional[float] = _CORE["u_max"]
     warmup: int = _CORE["warmup"]
     excitation: float = _CORE["excitation"]
@@ -150,7 +158,7 @@ class LoopConfig:
             put(name, _index(name, getattr(self, name)))
         # the form's own default (the core's, for this form): a bad form raises here
         put("rho", _core.loop_defaults(form)["rho"] if self.rho is None else _real("rho", self.rho))
-        for name in ("mu", "forgetting", "P0", "hg_min", "nmp_rho", "excitation"):
+        for name in ("mu", "forgetting", "P0", "hg_min", "nmp_rho", "ringing_limit", "excitation"):
             put(name, _real(name, getattr(self, name)))
         put("u_max", None if self.u_max is None else _real("u_max", self.u_max))
         if self.theta0 is not None:

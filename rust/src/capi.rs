@@ -101,6 +101,9 @@ pub struct lqgltr_config {
     pub max_cond: f64,
     /// `ρ` of the LQ fallback for non-minimum-phase estimates (0: hold the design).
     pub nmp_rho: f64,
+    /// Shift/delta: zeros cheap control may cancel lie inside the disc with diameter
+    /// `[-ringing_limit, 1]` (1: every stable zero).
+    pub ringing_limit: f64,
     /// Nonzero: saturate every channel to `|u| ≤ u_max`.
     pub has_u_max: i32,
     /// The saturation limit (read when `has_u_max` is nonzero).
@@ -199,6 +202,7 @@ impl lqgltr_config {
             hg_min: c.hg_min,
             max_cond: c.max_cond,
             nmp_rho: c.nmp_rho,
+            ringing_limit: c.ringing_limit,
             has_u_max: c.u_max.is_some() as i32,
             u_max: c.u_max.unwrap_or(0.0),
             warmup: c.warmup as u32,
@@ -244,6 +248,7 @@ impl lqgltr_config {
             hg_min: self.hg_min,
             max_cond: self.max_cond,
             nmp_rho: self.nmp_rho,
+            ringing_limit: self.ringing_limit,
             u_max: (self.has_u_max != 0).then_some(self.u_max),
             warmup: self.warmup as usize,
             excitation: self.excitation,

@@ -230,6 +230,14 @@ pub struct Config {
     /// them); `0` refuses the design and holds the last good one. Default `1e-4`: on
     /// the paper's plant holding lets 8-18 % of the runs diverge, the fallback none.
     pub nmp_rho: f64,
+    /// Shift/delta: the estimated zeros cheap control may cancel lie inside the disc
+    /// whose diameter is the segment `[-ringing_limit, 1]` of the z-plane (delta: of
+    /// `z = 1 + Ts γ`). A zero inside the unit circle but outside that disc — a poorly
+    /// damped zero near `z = -1` such as the sampling zero of a fast-sampled plant of
+    /// relative degree 2 — is not cancelled: the design takes the LQ gain of
+    /// `ρ = nmp_rho` as for an unstable zero (counted in `ringing_zero`). `1`: the unit
+    /// disc, every stable zero cancelled (the paper's law (12)/(24)).
+    pub ringing_limit: f64,
     /// Control saturation `|u| ≤ u_max`, if any.
     pub u_max: Option<f64>,
     /// Samples at the start during which a probing input `u ~ N(0, excitation²)` is
@@ -257,12 +265,14 @@ impl Config {
     pub const DEFAULT_TS: f64 = 1.0;
     /// The model order of [`Config::default`]: the paper's 2nd-order model (section 7).
     pub const DEFAULT_ORDER: usize = 2;
+    /// The `ringing_limit` of [`Config::new`].
+    pub const DEFAULT_RINGING_LIMIT: f64 = 1.0;
     /// The `max_cond` of [`Config::new`].
     pub const DEFAULT_MAX_COND: f64 = 1e4;
 
     /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
     /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
-    /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, no saturation, `warmup = 10` samples of
+    /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, `ringing_limit = 1`, no saturation, `warmup = 10` samples of
     /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`],
     /// the filter-based control law [`ControlLaw::Filter`], no offset term, one channel
     /// (`max_cond = 1e4` for more).
@@ -283,6 +293,7 @@ impl Config {
             hg_min: 1e-4,
             max_cond: Self::DEFAULT_MAX_COND,
             nmp_rho: 1e-4,
+            ringing_limit: Self::DEFAULT_RINGING_LIMIT,
             u_max: None,
             warmup: 10,
             excitation: 1.0,
@@ -343,6 +354,12 @@ impl Config {
         positive("P0", self.p0)?;
         non_negative("nmp_rho", self.nmp_rho)?;
         non_negative("hg_min", self.hg_min)?;
+        if !(0.0..=1.0).contains(&finite("ringing_limit", self.ringing_limit)?) {
+            return Err(Error::InvalidValue(format!(
+                "ringing_limit must be in [0, 1] (1: cancel every zero inside the unit circle), got {}",
+                self.ringing_limit
+            )));
+        }
         if let Some(m) = self.u_max {
             positive("u_max", m)?;
         }

@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
 use super::design::{block, by_order, single, Design, Warm};
-use super::safeguard::{self, Redesign, Verdict};
+use super::safeguard::{self, Redesign, Verdict, Zeros};
 use crate::estimate::{split_theta, Estimator};
 use crate::mimo::model::{self, SpectrumWorkspace, MAX_CHANNELS};
 use crate::poly;
@@ -32,6 +32,9 @@ pub struct Safeguards {
     pub nonfinite_estimate: u64,
     /// Designs whose estimated zeros were outside the stability region.
     pub unstable_zero: u64,
+    /// Designs whose estimated zeros were stable but poorly damped near `z = -1`
+    /// (outside the disc of `ringing_limit`), so that cheap control would ring.
+    pub ringing_zero: u64,
     /// Samples whose input was clipped to `|u| ≤ u_max`.
     pub saturated: u64,
     /// Samples whose input or filter state came out non-finite (`u = 0`, the state reset).
@@ -50,12 +53,13 @@ pub struct Safeguards {
 impl Safeguards {
     /// Every count with its name (the names the Python layer and the studies use), in
     /// one order.
-    pub fn named(&self) -> [(&'static str, u64); 9] {
+    pub fn named(&self) -> [(&'static str, u64); 10] {
         [
             ("small_hg", self.small_hg),
             ("riccati_failed", self.riccati_failed),
             ("nonfinite_estimate", self.nonfinite_estimate),
             ("unstable_zero", self.unstable_zero),
+            ("ringing_zero", self.ringing_zero),
             ("saturated", self.saturated),
             ("nonfinite_control", self.nonfinite_control),
             ("unstable_loop", self.unstable_loop),
@@ -71,6 +75,7 @@ impl Safeguards {
         self.riccati_failed += o.riccati_failed;
         self.nonfinite_estimate += o.nonfinite_estimate;
         self.unstable_zero += o.unstable_zero;
+        self.ringing_zero += o.ringing_zero;
         self.saturated += o.saturated;
         self.nonfinite_control += o.nonfinite_control;
         self.fallback += o.fallback;
@@ -890,11 +895,11 @@ impl Redesign for Step<'_> {
     }
 
     #[inline(always)]
-    fn zeros_stable(&mut self) -> bool {
+    fn zeros(&mut self) -> Zeros {
         let (c, CDims { p, n }) = (&mut *self.c, self.o);
-        let ts = c.cfg.ts;
+        let (ts, ringing) = (c.cfg.ts, c.cfg.ringing_limit);
         if p == 1 {
-            return c.cfg.form.zeros_stable(&c.candidate.g[..n], ts, &mut c.tests.zero1);
+            return c.cfg.form.zeros(&c.candidate.g[..n], ts, ringing, &mut c.tests.zero1);
         }
         let pp = p * p;
         let cand = &c.candidate;
@@ -909,7 +914,7 @@ impl Redesign for Step<'_> {
         } else {
             &cand.linv.iter().map(|v| s * v).collect::<Vec<_>>()
         };
-        block::zeros_stable(c.cfg.form, &cand.g, b1inv, p, n, ts, &mut c.tests.zero)
+        block::zeros(c.cfg.form, &cand.g, b1inv, p, n, ts, ringing, &mut c.tests.zero)
     }
 
     #[inline(always)]

@@ -58,6 +58,9 @@
 //!   the design switches to the LQ gain for `ρ = nmp_rho` (default `1e-4`), which does
 //!   not cancel them and stays stabilising; `nmp_rho = 0` refuses the design (hold).
 //!   With `ρ > 0` the LQ design is used as it is (counted only).
+//! - `ringing_zero` (shift and delta): the estimated zeros are stable but outside the
+//!   disc with diameter `[-ringing_limit, 1]` — poorly damped, near `z = -1`, where a
+//!   cancelled zero makes `u` ring at the Nyquist frequency. Handled as `unstable_zero`.
 //! - `saturated`: `|u| > u_max`; `u` is clipped and the clipped value is what the plant
 //!   and the estimator see.
 //! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
@@ -106,7 +109,7 @@ pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Exogenous, Noise, RecordSpec, Run, Signal, SimResult, Stats, DIVERGED};
 pub(crate) use simulate::{check_channels, Runner};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
-pub(crate) use design::single::{law_loop_stable, lq_row, LoopWorkspace};
+pub(crate) use design::single::{law_loop_stable, lq_row, ringing_disc, LoopWorkspace};
 pub(crate) use design::{by_order, LawGains, Warm};
 pub(crate) use safeguard::Verdict;
 

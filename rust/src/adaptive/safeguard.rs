@@ -12,7 +12,10 @@
 //!    set point's `B̂(1)`) — refused.
 //! 3. `unstable_zero`: estimated zeros outside the formulation's stability region —
 //!    cheap control (`ρ = 0`) takes the LQ gain of `ρ = nmp_rho` instead (refused when
-//!    `nmp_rho = 0`); with `ρ > 0` counted only.
+//!    `nmp_rho = 0`); with `ρ > 0` counted only. `ringing_zero`: the same for zeros
+//!    inside the stability region but outside the disc of `ringing_limit` (shift and
+//!    delta), the poorly damped zeros near `z = -1` whose cancellation makes `u` ring
+//!    at the Nyquist frequency.
 //! 4. `riccati_failed`: no stabilising Riccati solution (or a non-finite gain) — refused.
 //! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
 //!    model it was designed from — refused.
@@ -54,6 +57,17 @@ pub(crate) enum Verdict {
     OpenLoop,
 }
 
+/// Where the candidate model's zeros are, for the cheap-control law that cancels them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Zeros {
+    /// Inside the region of zeros the law may cancel (`ringing_limit`).
+    Cancellable,
+    /// Inside the stability region but poorly damped near `z = -1`.
+    Ringing,
+    /// Outside the stability region.
+    Unstable,
+}
+
 /// The steps of one redesign, which [`decide`] runs in the policy's order.
 /// Each builds into the controller's candidate design.
 pub(crate) trait Redesign {
@@ -69,8 +83,10 @@ pub(crate) trait Redesign {
     /// The candidate's model from `θ̂`; `false` when its `HĜ` (or `B̂(1)` towards a set
     /// point) is too small.
     fn build_model(&mut self) -> bool;
-    /// Are the candidate model's zeros inside the formulation's stability region?
-    fn zeros_stable(&mut self) -> bool;
+    /// Where are the candidate model's zeros: in the region cheap control may cancel
+    /// (`ringing_limit`), elsewhere inside the formulation's stability region, or
+    /// outside it?
+    fn zeros(&mut self) -> Zeros;
     /// The candidate's gains for the control weight `rho`; `false` when a Riccati solve
     /// fails or a gain is not finite.
     fn gains(&mut self, rho: f64) -> bool;
@@ -103,8 +119,13 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
         r.counts().small_hg += 1;
         return refused(r, rho);
     }
-    if !r.zeros_stable() {
-        r.counts().unstable_zero += 1;
+    let zeros = r.zeros();
+    if zeros != Zeros::Cancellable {
+        if zeros == Zeros::Unstable {
+            r.counts().unstable_zero += 1;
+        } else {
+            r.counts().ringing_zero += 1;
+        }
         // the cheap-control gain would cancel the zeros: the LQ gain of ρ_nmp does not
         if rho == 0.0 {
             if nmp_rho > 0.0 {

@@ -270,6 +270,32 @@ fn unstable_zero_falls_back_to_the_stabilising_lq_gain() {
 }
 
 #[test]
+fn ringing_zero_is_not_cancelled() {
+    // b = (1, 0.9): zero at z = -0.9, stable but beyond ringing_limit = 0.8
+    let theta = [-1.5, 0.7, 1.0, 0.9];
+    let mut cfg = fixed(Formulation::Shift, &theta);
+    cfg.nmp_rho = 1e-2;
+    cfg.ringing_limit = 0.8;
+    let mut ctl = Controller::new(cfg.clone(), 0).unwrap();
+    ctl.step1(0.1);
+    assert!(ctl.has_design());
+    assert_eq!((ctl.safeguards.ringing_zero, ctl.safeguards.unstable_zero), (1, 0));
+    let kc = ctl.control_gain();
+    let want = lq_gain(&theta, 1e-2);
+    for (x, w) in kc.iter().zip(&want) {
+        assert!((x - w).abs() <= 1e-10 * w.abs().max(1.0), "{kc:?} vs {want:?}");
+    }
+    // within the disc (limit 0.95) the zero is cancelled: the cheap-control gain (12)
+    cfg.ringing_limit = 0.95;
+    let mut ctl = Controller::new(cfg, 0).unwrap();
+    ctl.step1(0.1);
+    assert_eq!((ctl.safeguards.ringing_zero, ctl.safeguards.unstable_zero), (0, 0));
+    let kc = ctl.control_gain();
+    // Kc = -(HG)⁻¹ H F with H F = (1.5, 1), HG = 1
+    assert!((kc[0] + 1.5).abs() < 1e-15 && (kc[1] + 1.0).abs() < 1e-15, "{kc:?}");
+}
+
+#[test]
 fn saturation_clips_what_plant_and_estimator_see() {
     let (a, b) = ([-1.19754, 0.44055, -0.049787], [0.097714, 0.06925, -0.0059454]);
     let mut cfg = Config::new(Formulation::Shift, 0.5, 2);

@@ -36,7 +36,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::simd::{F, M};
 use super::Setup;
-use crate::adaptive::{by_order, law_loop_stable, lq_row, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
+use crate::adaptive::{by_order, law_loop_stable, lq_row, ringing_disc, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
 use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
 use crate::plant::PlantSpec;
 use crate::rng::Rng;
@@ -196,6 +196,22 @@ fn zeros_stable<const L: usize, const N: usize, const DELTA: bool>(g: &[F<L>; N]
     schur_stable(&out)
 }
 
+/// `Formulation::zeros_in_disc` (zeros inside `|z - c| < r`; delta `z = 1 + Ts γ`),
+/// lane by lane with the scalar test's kernels.
+#[inline(always)]
+fn zeros_in_disc<const L: usize, const N: usize, const DELTA: bool>(g: &[F<L>; N], ts: f64, c: f64, r: f64) -> M<L> {
+    let mut out = [F::zero(); N];
+    if DELTA {
+        if N == 2 {
+            return ((1.0 - ts * g[1] / g[0]) - c).abs().lt(F::splat(r));
+        }
+        crate::poly::compose_affine_real(g, (c - 1.0) / ts, r / ts, &mut out);
+    } else {
+        crate::poly::compose_affine_real(g, c, r, &mut out);
+    }
+    schur_stable(&out)
+}
+
 /// `nalgebra`'s `DVector::dot` in its order: eight accumulators over full chunks of
 /// eight, folded pairwise into a zero, then the tail one by one.
 #[inline(always)]
@@ -225,6 +241,7 @@ struct Counts<const L: usize> {
     small_hg: [u64; L],
     riccati_failed: [u64; L],
     unstable_zero: [u64; L],
+    ringing_zero: [u64; L],
     saturated: [u64; L],
     nonfinite_control: [u64; L],
     fallback: [u64; L],
@@ -237,6 +254,7 @@ impl<const L: usize> Counts<L> {
             small_hg: self.small_hg[l],
             riccati_failed: self.riccati_failed[l],
             unstable_zero: self.unstable_zero[l],
+            ringing_zero: self.ringing_zero[l],
             saturated: self.saturated[l],
             nonfinite_control: self.nonfinite_control[l],
             fallback: self.fallback[l],
@@ -310,6 +328,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                 small_hg: [0; L],
                 riccati_failed: [0; L],
                 unstable_zero: [0; L],
+                ringing_zero: [0; L],
                 saturated: [0; L],
                 nonfinite_control: [0; L],
                 fallback: [0; L],
@@ -480,20 +499,29 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
         }
         let hg = if DELTA { s.ts * g[0] } else { g[0] };
         let small = !hg.abs().ge(F::splat(s.hg_min)) | hg.eq(F::zero());
-        let zs = zeros_stable::<L, N, DELTA>(&g, s.ts);
-        let unstable = !small & !zs;
-        let mut accept = !small & zs;
+        // the scalar test's order: the disc of ringing_limit first, then the stability region
+        let (unstable, ringing) = if s.ringing_limit < 1.0 {
+            let (c, r) = ringing_disc(s.ringing_limit);
+            let outside = !small & !zeros_in_disc::<L, N, DELTA>(&g, s.ts, c, r);
+            let zs = zeros_stable::<L, N, DELTA>(&g, s.ts);
+            (outside & !zs, outside & zs)
+        } else {
+            (!small & !zeros_stable::<L, N, DELTA>(&g, s.ts), M::splat(false))
+        };
+        let not_cancellable = unstable | ringing;
+        let mut accept = !small & !not_cancellable;
         let mut l = [F::zero(); N];
         l[0] = -1.0 / hg;
         if small.any() {
             small.count_into(&mut self.counts.small_hg);
         }
-        if unstable.any() {
+        if not_cancellable.any() {
             unstable.count_into(&mut self.counts.unstable_zero);
+            ringing.count_into(&mut self.counts.ringing_zero);
             if s.nmp_rho > 0.0 {
                 // the LQ gain for ρ = nmp_rho, lane by lane (warm DARE)
                 for lane in 0..L {
-                    if !(unstable.get(lane) && self.alive.get(lane)) {
+                    if !(not_cancellable.get(lane) && self.alive.get(lane)) {
                         continue;
                     }
                     let mut fc = [0.0; N];

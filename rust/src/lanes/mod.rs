@@ -10,7 +10,7 @@
 //!
 //! What it covers ([`supported`]): the shift and delta formulations with cheap control
 //! (`ρ = 0`), RLS on an ARX model of order 1 to 4, estimation on, any forgetting factor,
-//! `P0`, `θ0`, `hg_min`, `nmp_rho` (the unstable-zero LQ fallback runs per lane),
+//! `P0`, `θ0`, `hg_min`, `nmp_rho`, `ringing_limit` (the zero fallback runs per lane),
 //! saturation and warm-up, on an ARMAX or state-space plant. Everything else — LQ
 //! (`ρ > 0`, a warm DARE per sample and lane, where lanes do not pay), the continuous
 //! formulation, ARMAX models (RPLR / RPEM), fixed estimates, orders above 4 — runs on
@@ -117,6 +117,7 @@ pub fn supported(cfg: &Config) -> bool {
     canon.theta0 = cfg.theta0.clone();
     canon.hg_min = cfg.hg_min;
     canon.nmp_rho = cfg.nmp_rho;
+    canon.ringing_limit = cfg.ringing_limit;
     canon.u_max = cfg.u_max;
     canon.warmup = cfg.warmup;
     canon.excitation = cfg.excitation;
@@ -151,6 +152,7 @@ pub(crate) struct Setup {
     c_model: Vec<f64>,
     hg_min: f64,
     nmp_rho: f64,
+    ringing_limit: f64,
     u_max: Option<f64>,
     warmup: usize,
     excitation: f64,
@@ -188,6 +190,7 @@ impl Setup {
             c_model,
             hg_min: cfg.hg_min,
             nmp_rho: cfg.nmp_rho,
+            ringing_limit: cfg.ringing_limit,
             u_max: cfg.u_max,
             warmup: cfg.warmup,
             excitation: cfg.excitation,

@@ -153,7 +153,10 @@ fn non_minimum_phase_plant_uses_the_lq_fallback() {
     let mut inv = [0.0; 4];
     assert!(crate::adaptive::design::block::invert(&B1, 2, &mut inv));
     let g: Vec<f64> = B1.iter().chain(&b2_nmp).copied().collect();
-    assert!(!crate::adaptive::design::block::zeros_stable(Formulation::Shift, &g, &inv, 2, 2, 1.0, &mut w));
+    assert_eq!(
+        crate::adaptive::design::block::zeros(Formulation::Shift, &g, &inv, 2, 2, 1.0, 1.0, &mut w),
+        crate::adaptive::safeguard::Zeros::Unstable
+    );
     for form in [Formulation::Shift, Formulation::Delta] {
         let base = Config::new(form, 0.2, 2);
         let r = run2(&base.with_channels(2), b2_nmp, 2000, 1).unwrap();

@@ -32,6 +32,7 @@ struct LoopConfigArg {
     estimate: bool,
     hg_min: f64,
     nmp_rho: f64,
+    ringing_limit: f64,
     u_max: Option<f64>,
     warmup: usize,
     excitation: f64,
@@ -56,6 +57,7 @@ impl From<LoopConfigArg> for Config {
             estimate: c.estimate,
             hg_min: c.hg_min,
             nmp_rho: c.nmp_rho,
+            ringing_limit: c.ringing_limit,
             u_max: c.u_max,
             warmup: c.warmup,
             excitation: c.excitation,
@@ -108,6 +110,7 @@ fn loop_defaults<'py>(py: Python<'py>, form: Option<Formulation>) -> PyResult<Bo
     d.set_item("estimate", c.estimate)?;
     d.set_item("hg_min", c.hg_min)?;
     d.set_item("nmp_rho", c.nmp_rho)?;
+    d.set_item("ringing_limit", c.ringing_limit)?;
     d.set_item("u_max", c.u_max)?;
     d.set_item("warmup", c.warmup)?;
     d.set_item("excitation", c.excitation)?;

@@ -17,7 +17,8 @@
 use nalgebra::allocator::Allocator;
 use nalgebra::{Const, DMatrix, DefaultAllocator, Dim, Dyn, OMatrix};
 
-use super::{lq_compensator_matrices, zoh_integral, Design, LawGains, Warm};
+use super::{lq_compensator_matrices, single, zoh_integral, Design, LawGains, Warm};
+use crate::adaptive::safeguard::Zeros;
 use crate::mimo::MAX_CHANNELS;
 use crate::adaptive::config::{ContinuousImpl, Formulation};
 use crate::mimo::model::{block_companion, spectrum_inside, Region, SpectrumWorkspace};
@@ -88,7 +89,7 @@ fn invert_lu(m: &[f64], p: usize, out: &mut [f64]) -> bool {
     }
 }
 
-/// Workspaces of [`zeros_stable`].
+/// Workspaces of [`zeros`].
 #[derive(Clone, Debug)]
 #[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct ZeroWorkspace {
@@ -104,17 +105,20 @@ impl ZeroWorkspace {
     }
 }
 
-/// Are the transmission zeros of the model inside the formulation's stability region?
-/// They are the roots of `det(B1 z^(n-1) + … + Bn)` (shift; delta and continuous: of
+/// Where the transmission zeros of the model are: inside the disc with diameter
+/// `[-ringing_limit, 1]` (the zeros cheap control may cancel; shift and delta),
+/// elsewhere inside the formulation's stability region, or outside it. They are the
+/// roots of `det(B1 z^(n-1) + … + Bn)` (shift; delta and continuous: of
 /// `det(β1 γ^(n-1) + … + βn)`), the invariant zeros of the observer-form realisation,
 /// which include any pole-zero cancellation of the estimate. With `b1inv = B1⁻¹`
 /// (`β1⁻¹`) they are the eigenvalues of the block companion matrix of
 /// `z^(n-1) I + B1⁻¹B2 z^(n-2) + …`. Shift `|z| < 1`; delta `|1 + Ts γ| < 1`;
 /// continuous `Re s < 0`.
 #[inline(always)]
-pub(crate) fn zeros_stable(form: Formulation, g: &[f64], b1inv: &[f64], p: usize, n: usize, ts: f64, w: &mut ZeroWorkspace) -> bool {
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn zeros(form: Formulation, g: &[f64], b1inv: &[f64], p: usize, n: usize, ts: f64, ringing_limit: f64, w: &mut ZeroWorkspace) -> Zeros {
     if n <= 1 {
-        return true; // det B1 ≠ 0: no finite zeros
+        return Zeros::Cancellable; // det B1 ≠ 0: no finite zeros
     }
     let pp = p * p;
     // M_k = B1⁻¹ B_(k+1), k = 1 … n-1 (g rows of block k+1 are B_(k+1))
@@ -130,7 +134,16 @@ pub(crate) fn zeros_stable(form: Formulation, g: &[f64], b1inv: &[f64], p: usize
         }
     }
     let kk = p * (n - 1);
-    match form {
+    if ringing_limit < 1.0 && form != Formulation::Continuous {
+        // w = (z - c)/r inside the unit circle; delta z = 1 + Ts γ
+        let (c, r) = single::ringing_disc(ringing_limit);
+        let (scale, shift) = if form == Formulation::Delta { (ts / r, (1.0 - c) / r) } else { (1.0 / r, -c / r) };
+        block_companion(&w.mk, p, scale, shift, &mut w.comp);
+        if spectrum_inside(&w.comp, kk, Region::Disc(1.0), &mut w.spec) {
+            return Zeros::Cancellable;
+        }
+    }
+    let stable = match form {
         Formulation::Shift => {
             block_companion(&w.mk, p, 1.0, 0.0, &mut w.comp);
             spectrum_inside(&w.comp, kk, Region::Disc(1.0), &mut w.spec)
@@ -144,6 +157,11 @@ pub(crate) fn zeros_stable(form: Formulation, g: &[f64], b1inv: &[f64], p: usize
             block_companion(&w.mk, p, 1.0, 0.0, &mut w.comp);
             spectrum_inside(&w.comp, kk, Region::LeftHalfPlane, &mut w.spec)
         }
+    };
+    match (stable, ringing_limit < 1.0 && form != Formulation::Continuous) {
+        (false, _) => Zeros::Unstable,
+        (true, true) => Zeros::Ringing,
+        (true, false) => Zeros::Cancellable,
     }
 }
 
@@ -574,17 +592,22 @@ mod tests {
         g[7] = -1.5;
         let eye = [1.0, 0.0, 0.0, 1.0];
         let mut w = ZeroWorkspace::new(p, n);
-        assert!(!zeros_stable(Formulation::Shift, &g, &eye, p, n, 1.0, &mut w));
-        g[7] = -0.9;
-        assert!(zeros_stable(Formulation::Shift, &g, &eye, p, n, 1.0, &mut w));
+        assert_eq!(zeros(Formulation::Shift, &g, &eye, p, n, 1.0, 1.0, &mut w), Zeros::Unstable);
+        g[7] = 0.9; // zeros 0.5 and -0.9: ringing beyond ringing_limit = 0.8
+        assert_eq!(zeros(Formulation::Shift, &g, &eye, p, n, 1.0, 1.0, &mut w), Zeros::Cancellable);
+        assert_eq!(zeros(Formulation::Shift, &g, &eye, p, n, 1.0, 0.8, &mut w), Zeros::Ringing);
+        assert_eq!(zeros(Formulation::Shift, &g, &eye, p, n, 1.0, 0.95, &mut w), Zeros::Cancellable);
         // delta: β1 γ + β2 with β2 = -0.5 β1 → γ = 0.5, z = 1 + Ts γ: stable for Ts = 1? |1.5| no
         let mut gd = vec![0.0; 8];
         gd[0] = 1.0;
         gd[3] = 1.0;
         gd[4] = 0.5;
         gd[7] = 0.5; // γ = -0.5: z = 1 - 0.5 Ts
-        assert!(zeros_stable(Formulation::Delta, &gd, &eye, p, n, 1.0, &mut w));
-        assert!(!zeros_stable(Formulation::Delta, &gd, &eye, p, n, 5.0, &mut w)); // z = -1.5
-        assert!(zeros_stable(Formulation::Continuous, &gd, &eye, p, n, 5.0, &mut w)); // s = -0.5
+        assert_eq!(zeros(Formulation::Delta, &gd, &eye, p, n, 1.0, 1.0, &mut w), Zeros::Cancellable);
+        assert_eq!(zeros(Formulation::Delta, &gd, &eye, p, n, 5.0, 1.0, &mut w), Zeros::Unstable); // z = -1.5
+        // Ts = 3.8: z = -0.9, stable but beyond ringing_limit = 0.8
+        assert_eq!(zeros(Formulation::Delta, &gd, &eye, p, n, 3.8, 0.8, &mut w), Zeros::Ringing);
+        assert_eq!(zeros(Formulation::Delta, &gd, &eye, p, n, 3.8, 0.95, &mut w), Zeros::Cancellable);
+        assert_eq!(zeros(Formulation::Continuous, &gd, &eye, p, n, 5.0, 0.5, &mut w), Zeros::Cancellable); // s = -0.5
     }
 }

@@ -9,6 +9,7 @@ use nalgebra::{DMatrix, DefaultAllocator, Dim, OMatrix, U1};
 
 use super::{companion, lq_compensator_matrices, shift_matrix, zoh_pair, Design, LawGains, Warm};
 use crate::adaptive::config::{ContinuousImpl, Formulation};
+use crate::adaptive::safeguard::Zeros;
 use crate::poly;
 use crate::riccati::{self, RiccatiDims};
 use crate::riccati::small::Sym2;
@@ -83,9 +84,30 @@ impl ZeroWorkspace {
 
 /// The formulation's model-level tests (what the redesign of step 3 asks of it).
 impl Formulation {
-    /// Are the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) inside the
-    /// formulation's stability region (`docs/conventions.md`, "Time bases")?
-    /// Shift `|z| < 1`; delta `|1 + Ts γ| < 1`; continuous `Re s < 0`.
+    /// Where the zeros of the estimated `B` (`g`: `b1 z^(n-1) + …` or `β(γ)`) are:
+    /// inside the disc with diameter `[-ringing_limit, 1]` of the z-plane (the zeros
+    /// cheap control may cancel), elsewhere inside the formulation's stability region,
+    /// or outside it (`docs/conventions.md`, "Safeguards"). The continuous formulation
+    /// tests the stability region only.
+    #[inline(always)]
+    pub(crate) fn zeros(self, g: &[f64], ts: f64, ringing_limit: f64, w: &mut ZeroWorkspace) -> Zeros {
+        if ringing_limit < 1.0 && self != Formulation::Continuous {
+            let (c, r) = ringing_disc(ringing_limit);
+            if self.zeros_in_disc(g, ts, c, r, w) {
+                return Zeros::Cancellable;
+            }
+            return if self.zeros_stable(g, ts, w) { Zeros::Ringing } else { Zeros::Unstable };
+        }
+        if self.zeros_stable(g, ts, w) {
+            Zeros::Cancellable
+        } else {
+            Zeros::Unstable
+        }
+    }
+
+    /// Are the zeros of the estimated `B` inside the formulation's stability region
+    /// (`docs/conventions.md`, "Time bases")? Shift `|z| < 1`; delta `|1 + Ts γ| < 1`;
+    /// continuous `Re s < 0`.
     pub(crate) fn zeros_stable(self, g: &[f64], ts: f64, w: &mut ZeroWorkspace) -> bool {
         let n = g.len();
         match self {
@@ -102,6 +124,29 @@ impl Formulation {
             Formulation::Continuous => poly::hurwitz_stable(g),
         }
     }
+
+    /// Shift and delta: are the zeros (in `z`; delta `z = 1 + Ts γ`) inside the disc
+    /// `|z - c| < r`? The polynomial of `w = (z - c)/r` is tested by Schur–Cohn.
+    fn zeros_in_disc(self, g: &[f64], ts: f64, c: f64, r: f64, w: &mut ZeroWorkspace) -> bool {
+        let n = g.len();
+        if self == Formulation::Delta {
+            if n == 2 {
+                return (1.0 - ts * g[1] / g[0] - c).abs() < r;
+            }
+            // γ = (z - 1)/Ts with z = c + r w
+            poly::compose_affine_into(g, (c - 1.0) / ts, r / ts, &mut w.ws2);
+        } else {
+            poly::compose_affine_into(g, c, r, &mut w.ws2);
+        }
+        poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
+    }
+}
+
+/// The disc of the zeros cheap control may cancel: the one with diameter
+/// `[-ringing_limit, 1]`, as its centre and radius.
+#[inline(always)]
+pub(crate) fn ringing_disc(ringing_limit: f64) -> (f64, f64) {
+    ((1.0 - ringing_limit) / 2.0, (1.0 + ringing_limit) / 2.0)
 }
 
 /// LQ row `L = -(ρ + gᵀXg)⁻¹ gᵀX` with `X` the DARE solution for `Q = hᵀh`, `R = ρ`
@@ -605,6 +650,68 @@ mod tests {
         let (mut m, mut u) = (vec![0.0; k * k], vec![0.0; k]);
         super::super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut m, &mut u);
         DMatrix::from_row_slice(k, k, &m).complex_eigenvalues().iter().map(|z| z.re.hypot(z.im)).fold(0.0, f64::max)
+    }
+
+    /// The roots of `g[0] x^(m-1) + … + g[m-1]` by the eigenvalues of its companion matrix.
+    fn roots(g: &[f64]) -> Vec<nalgebra::Complex<f64>> {
+        let k = g.len() - 1;
+        let mut c = DMatrix::zeros(k, k);
+        for j in 0..k {
+            c[(0, j)] = -g[j + 1] / g[0];
+            if j + 1 < k {
+                c[(j + 1, j)] = 1.0;
+            }
+        }
+        c.complex_eigenvalues().iter().copied().collect()
+    }
+
+    #[test]
+    fn zero_regions_agree_with_the_roots() {
+        // random B of orders 1-5 in shift and delta form: the Schur–Cohn tests of the
+        // disc [-ringing_limit, 1] and of the stability region against the roots
+        let mut rng = Rng::new(5);
+        let mut w = ZeroWorkspace::new(6);
+        let mut seen = [0usize; 3];
+        for trial in 0..6000 {
+            let m = 1 + trial % 5; // coefficients
+            let delta = trial % 2 == 1;
+            let ts = 0.05 + rng.uniform();
+            let limit = [0.0, 0.5, 0.9, 0.99, 1.0][trial % 5];
+            // random coefficients, or real roots spread over [-1.2, 1.2] in z
+            let zs: Vec<f64> = if trial % 3 == 0 {
+                (0..m).map(|_| rng.normal()).collect()
+            } else {
+                let mut q = vec![0.0; m];
+                q[0] = 0.5 + rng.uniform();
+                for j in 1..m {
+                    let z = 2.4 * rng.uniform() - 1.2;
+                    let root = if delta { (z - 1.0) / ts } else { z };
+                    for k in (1..=j).rev() {
+                        q[k] -= root * q[k - 1];
+                    }
+                }
+                q
+            };
+            let (c, r) = ringing_disc(limit);
+            // the z-plane roots (delta: z = 1 + Ts γ)
+            let z: Vec<_> = if m == 1 { vec![] } else { roots(&zs).into_iter().map(|g| if delta { 1.0 + ts * g } else { g }).collect() };
+            // skip roots on a boundary, where rounding may decide
+            if z.iter().any(|z| (z.norm_sqr().sqrt() - 1.0).abs() < 1e-6 || ((z - c).norm_sqr().sqrt() - r).abs() < 1e-6) {
+                continue;
+            }
+            let stable = z.iter().all(|z| z.norm_sqr() < 1.0);
+            let cancellable = z.iter().all(|z| (z - c).norm_sqr().sqrt() < r);
+            let want = match (stable, stable && cancellable) {
+                (false, _) => Zeros::Unstable,
+                (true, true) => Zeros::Cancellable,
+                (true, false) => Zeros::Ringing,
+            };
+            let form = if delta { Formulation::Delta } else { Formulation::Shift };
+            let got = form.zeros(&zs, ts, limit, &mut w);
+            assert_eq!(got, want, "trial {trial}: {zs:?}, Ts {ts}, limit {limit}, z {z:?}");
+            seen[got as usize] += 1;
+        }
+        assert!(seen.iter().all(|&k| k > 200), "{seen:?}");
     }
 
     #[test]
