@@ -38,11 +38,11 @@
 //! - `small_hg` in the first sample (`θ̂0 = 0`, so `b̂1 = 0`): no design, `u = 0` from
 //!   the law and the filter at rest until a design is accepted. In the limit.
 //! - `unstable_zero`: the estimated zero `-b̂2/b̂1` (delta: `1 - Ts β̂2/β̂1`) outside
-//!   the unit circle while `θ̂` is still far off. The library then designs with the LQ
-//!   gain of `ρ = nmp_rho = 1e-4` (a DARE). This happens in most runs, and not only
-//!   in the warm-up: over 200 seeds of 20 000 samples the last such sample was at
-//!   `t = 154` in either form, and only 36 (shift) and 38 (delta) of the 200 runs have
-//!   none after the warm-up. The limit has no Riccati solver. During the warm-up
+//!   the unit circle while `θ̂` is still far off, and `ringing_zero`: a stable zero
+//!   beyond the disc with diameter `[-0.9, 1]` (the default `ringing_limit`). The
+//!   library then designs with the LQ gain of `ρ = nmp_rho = 1e-4` (a DARE). This
+//!   happens in most runs, and not only in the warm-up (the seeds of the test are ones
+//!   without it after the warm-up, in both forms). The limit has no Riccati solver. During the warm-up
 //!   the LQ gain is never applied (the probing input is), and the model it belongs to
 //!   — `F`, `g`, `kp`, all that the filter uses — is the one the cheap design would
 //!   have, so the trajectories do not depend on it: the limit accepts the model and
@@ -75,6 +75,9 @@ pub const B: [f64; 3] = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.0
 /// Default `LoopConfig`: `P0 = 100 I`, `hg_min = 1e-4`, 10 samples of unit probing.
 pub const P0: f64 = 100.0;
 pub const HG_MIN: f64 = 1e-4;
+/// The library's default `ringing_limit`: cheap control cancels the estimated zero only
+/// inside the disc with diameter `[-0.9, 1]`, centre `(1 - 0.9)/2`, radius `(1 + 0.9)/2`.
+pub const RINGING_LIMIT: f64 = 0.9;
 pub const WARMUP: u64 = 10;
 /// The probing stream of a controller started with seed `s` is seeded `s ^ PROBE_XOR`.
 pub const PROBE_XOR: u64 = 0x05EE_D0F9_B0BE;
@@ -227,6 +230,7 @@ pub struct Controller<const DELTA: bool> {
     probe: Normal,
     pub small_hg: u64,
     pub unstable_zero: u64,
+    pub ringing_zero: u64,
     pub riccati_failed: u64,
     /// Samples after the warm-up whose control comes from a design with an unstable
     /// zero: the library applies its LQ gain there, which the limit does not compute
@@ -259,6 +263,7 @@ impl<const DELTA: bool> Controller<DELTA> {
             probe: Normal::new(seed ^ PROBE_XOR),
             small_hg: 0,
             unstable_zero: 0,
+            ringing_zero: 0,
             riccati_failed: 0,
             lq_needed: 0,
         }
@@ -350,10 +355,22 @@ impl<const DELTA: bool> Controller<DELTA> {
             self.small_hg += 1;
             return;
         }
-        // the zero of B̂: -b̂2/b̂1 inside |z| < 1 (delta: z = 1 + Ts γ, γ = -β̂2/β̂1)
-        let stable = if DELTA { (1.0 - TS * th[3] / th[2]).abs() < 1.0 } else { (th[3] / th[2]).abs() < 1.0 };
-        if !stable {
-            self.unstable_zero += 1;
+        // the zero of B̂, -b̂2/b̂1 (delta: z = 1 + Ts γ, γ = -β̂2/β̂1): cancelled inside the
+        // disc of ringing_limit; else, inside |z| < 1, a ringing zero, outside, an unstable one
+        let (c_disc, r_disc) = ((1.0 - RINGING_LIMIT) / 2.0, (1.0 + RINGING_LIMIT) / 2.0);
+        let cancellable = if DELTA {
+            (1.0 - TS * th[3] / th[2] - c_disc).abs() < r_disc
+        } else {
+            (-(th[3] / th[2]) - c_disc).abs() < r_disc
+        };
+        let stable = cancellable
+            || if DELTA { (1.0 - TS * th[3] / th[2]).abs() < 1.0 } else { (th[3] / th[2]).abs() < 1.0 };
+        if !cancellable {
+            if stable {
+                self.ringing_zero += 1;
+            } else {
+                self.unstable_zero += 1;
+            }
             // the LQ fallback's DARE has no stabilising solution for an uncontrollable
             // mode outside the open unit disc: refused, the last design held
             if !stabilisable(DELTA, th) {
@@ -361,7 +378,7 @@ impl<const DELTA: bool> Controller<DELTA> {
                 return;
             }
         }
-        self.lq = !stable;
+        self.lq = !cancellable;
         // the innovation form (38)-(39): F = [-a | I], g = b, kp = c - a
         self.fcol = [-th[0], -th[1]];
         self.g = [th[2], th[3]];

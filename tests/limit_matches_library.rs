@@ -58,6 +58,7 @@ struct LimitCounts {
     small_hg: u64,
     unstable_zero: u64,
     riccati_failed: u64,
+    ringing_zero: u64,
     lq_needed: u64,
     var: f64,
 }
@@ -69,6 +70,7 @@ fn limit_run_in<const DELTA: bool>(mut lim: Limit<DELTA>, n: usize) -> (Vec<f64>
         small_hg: c.small_hg,
         unstable_zero: c.unstable_zero,
         riccati_failed: c.riccati_failed,
+        ringing_zero: c.ringing_zero,
         lq_needed: c.lq_needed,
         var: lim.stats.var(),
     };
@@ -93,7 +95,7 @@ const N: usize = 5000;
 
 /// Seeds whose LQ fallback designs (unstable estimated zero) all fall in the warm-up,
 /// in both forms (module docs of `limit_loop`): 3 is the seed of the benchmarks.
-const SEEDS: [u64; 6] = [3, 9, 11, 13, 15, 16];
+const SEEDS: [u64; 6] = [3, 11, 13, 15, 16, 29];
 
 fn check_same_numbers(delta: bool) {
     for seed in SEEDS {
@@ -105,8 +107,9 @@ fn check_same_numbers(delta: bool) {
         // the safeguards the limit reproduces count the same, the others never act
         assert_eq!(lsg.small_hg, lim.small_hg, "{f:?} seed {seed}: small_hg");
         assert_eq!(lsg.unstable_zero, lim.unstable_zero, "{f:?} seed {seed}: unstable_zero");
+        assert_eq!(lsg.ringing_zero, lim.ringing_zero, "{f:?} seed {seed}: ringing_zero");
         assert_eq!(lsg.riccati_failed, lim.riccati_failed, "{f:?} seed {seed}: riccati_failed");
-        let rest = Safeguards { small_hg: 0, unstable_zero: 0, riccati_failed: 0, ..lsg };
+        let rest = Safeguards { small_hg: 0, unstable_zero: 0, ringing_zero: 0, riccati_failed: 0, ..lsg };
         assert_eq!(rest, Safeguards::default(), "{f:?} seed {seed}: a safeguard the limit leaves out acted");
         assert_eq!(lim.lq_needed, 0, "{f:?} seed {seed}: an LQ design applied after the warm-up");
         // a run that regulates: small_hg acts at the start (θ̂0 = 0) and the loop is stable
@@ -178,3 +181,4 @@ fn lq_fallback_ends_within_the_benchmark_preamble() {
         println!("{:?}: the last unstable-zero design of 200 runs at sample {last}", form(delta));
     }
 }
+

@@ -204,7 +204,7 @@ def lq_compensator(A, be, kp, rho, ts, continuous_impl):
 
 def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, mu=1.0,
         continuous_impl="zoh-direct", nmp_rho=1e-4, controller="filter", offset=False, r=None, load=None,
-        counts=None, ringing_limit=1.0):
+        counts=None, ringing_limit=0.9):
     """Closed loop on the ARX plant A(q⁻¹)y = B(q⁻¹)u + e (+ the load at its input);
     returns (y, u, theta_hist). ``r``, ``load``: arrays of N samples or None. ``counts``:
     a dict that gets ``"fallback"``, the samples in which the fallback took the design's

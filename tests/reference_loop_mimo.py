@@ -140,7 +140,7 @@ def steady_state(F, G, dhat, r, form):
 
 def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_min=1e-4, max_cond=1e4, mu=1.0,
         nmp_rho=1e-4, continuous_impl="zoh-direct", controller="filter", offset=False, r=None, load=None,
-        ringing_limit=1.0):
+        ringing_limit=0.9):
     """Closed loop on the ARX plant ``y[t] = -Σ A_k y[t-k] + Σ B_k (u[t-k] + v[t-k]) + e[t]``.
 
     ``A``, ``B``: (na, p, p), (nb, p, p); ``noise``, the set point ``r`` and the load

@@ -116,9 +116,11 @@ def test_the_adaptive_loop_runs_the_same_physical_plant_at_any_rate(Ts):
         # single seeds do not yet (the absolute hg_min refuses the true model there)
         assert np.median(mc.var) < plant.output_variance(Ts)[0, 0]
     if Ts >= 0.1:
-        # and comes near the innovation variance S, the least any controller achieves
+        # and comes within 2.5 times the innovation variance S, the least any controller
+        # achieves by cancelling every zero (the default keeps the sampling zero near -1
+        # uncancelled at Ts = 0.1: tests/test_ringing_zero.py)
         S = plant.sample(Ts)[1][0, 0]
-        assert 0.9 * S < np.median(mc.var) < 1.5 * S
+        assert 0.9 * S < np.median(mc.var) < 2.5 * S
 
 
 def test_a_sweep_samples_the_plant_at_each_grid_ts():

@@ -125,3 +125,21 @@ def test_a_ringing_limit_outside_0_1_is_refused(bad, error):
         lqgltr.LoopConfig(ringing_limit=bad)
     with pytest.raises(error, match="ringing_limit"):
         lqgltr.simulate(lqgltr.ARMAX([-0.5], [1.0], Ts=TS), N=10, ringing_limit=bad)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_keeping_the_sampling_zero_bounds_the_input_of_a_fast_sampled_plant(form):
+    # the paper's plant (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.1: its sampling zero (-0.966)
+    # is cancelled with ringing_limit = 1 and u rings at the Nyquist frequency
+    P = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
+    plant = lqgltr.NoisyPlant(P.A, P.B, P.C, W=1.0, measurement_variance=0.01)
+    Ts, N = 0.1, 6000
+    zeros = plant.sample(Ts)[0].zeros()
+    assert np.min(zeros.real) < -0.9 and np.all(np.abs(zeros) < 1)
+    kept = lqgltr.monte_carlo(plant, seeds=range(8), Ts=Ts, form=form, N=N)
+    cancelled = lqgltr.monte_carlo(plant, seeds=range(8), Ts=Ts, form=form, N=N, ringing_limit=1.0)
+    assert kept.safeguards["ringing_zero"] > 0 and cancelled.safeguards["ringing_zero"] == 0
+    assert np.median(cancelled.ms_u) > 50 * np.median(kept.ms_u)
+    # the price in output variance is bounded: within 2.5 times the innovation variance
+    S = plant.sample(Ts)[1][0, 0]
+    assert np.median(kept.var) < 2.5 * S

@@ -111,6 +111,9 @@ CASES = (
 #: the loop's own defaults (:class:`lqgltr.LoopConfig`), named here so the report can list them.
 DEFAULT_CHOICES = {k: getattr(DEFAULTS, k) for k in ("theta0", "P0", "warmup", "excitation", "continuous_impl",
                                                       "nmp_rho")}
+#: The paper's laws (12)/(24) cancel every stable zero of the estimate: the unit disc, not
+#: the loop's default ``ringing_limit`` (row "ringing zeros kept" of the sensitivity table).
+DEFAULT_CHOICES["ringing_limit"] = 1.0
 
 #: The sensitivity row of the predictor-based controller (16), summarised in full in
 #: ``results.json`` (``row["predictor"]``) and in the discussion.
@@ -129,6 +132,9 @@ SENSITIVITY: tuple[tuple[str, str, dict[str, Any], tuple[int, int]], ...] = (
     ("continuous: strict ZOH", "u[t] = Kc x̂[t] (one more sample of delay)", {"continuous_impl": "zoh"}, WINDOW),
     ("unstable zero: hold", "estimated zero outside the unit circle: hold the last design instead of "
      "the ρ = 1e-4 LQ fallback", {"nmp_rho": 0.0}, WINDOW),
+    ("ringing zeros kept", f"a stable estimated zero outside the disc with diameter "
+     f"[-{DEFAULTS.ringing_limit:g}, 1] is not cancelled (the loop's default ringing_limit; the ρ = 1e-4 LQ "
+     f"design instead)", {"ringing_limit": DEFAULTS.ringing_limit}, WINDOW),
     (PREDICTOR, "u[t] = Kc x̂[t|t-1], the predictor-based controller (16) instead of the filter-based "
      "(11)/(20); shift and delta only", {"controller": "predictor"}, WINDOW),
 )
@@ -612,7 +618,9 @@ def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_
       "- **Safeguards:** a design with `|b̂1| < 1e-4` is refused and the last good design held. When "
       "(for `ρ = 0`) the estimated zero is outside the stability region the cheap-control gain would "
       "cancel it, so that sample's design uses the LQ gain for `ρ = 1e-4` instead, which does not "
-      "(row \"unstable zero: hold\" shows what holding the last design does instead). A continuous design "
+      "(row \"unstable zero: hold\" shows what holding the last design does instead). Every stable "
+      "estimated zero is cancelled, as (12)/(24) do (`ringing_limit=1`; row \"ringing zeros kept\" keeps "
+      "the poorly damped ones near `z = -1`, the loop's default). A continuous design "
       "whose sampled compensator does not stabilise the delta model it was designed from is refused "
       "(`unstable_loop`). Counts are in `results.json`.\n")
     if sens:

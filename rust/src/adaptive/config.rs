@@ -266,13 +266,13 @@ impl Config {
     /// The model order of [`Config::default`]: the paper's 2nd-order model (section 7).
     pub const DEFAULT_ORDER: usize = 2;
     /// The `ringing_limit` of [`Config::new`].
-    pub const DEFAULT_RINGING_LIMIT: f64 = 1.0;
+    pub const DEFAULT_RINGING_LIMIT: f64 = 0.9;
     /// The `max_cond` of [`Config::new`].
     pub const DEFAULT_MAX_COND: f64 = 1e4;
 
     /// Defaults: ARX (`nc = 0`) with RLS, `λ = 1`, `P0 = 100 I`, `θ0 = 0`, estimation
     /// on, `ρ = 0` (cheap control; `0.001` for the continuous formulation), `μ = 1`,
-    /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, `ringing_limit = 1`, no saturation, `warmup = 10` samples of
+    /// `hg_min = 1e-4`, `nmp_rho = 1e-4`, `ringing_limit = 0.9`, no saturation, `warmup = 10` samples of
     /// unit-variance probing, continuous compensator [`ContinuousImpl::ZohDirect`],
     /// the filter-based control law [`ControlLaw::Filter`], no offset term, one channel
     /// (`max_cond = 1e4` for more).
