@@ -63,9 +63,9 @@ from .timebase import TimeBase
 
 __version__ = _core.__version__
 
-#: Submodules loaded on first use (``lqgltr.paper``, ``lqgltr.plots`` after ``import
+#: Submodules loaded on first use (``lqgltr.paper``, ``lqgltr.plots``, ``lqgltr.fast_sampling`` after ``import
 #: lqgltr``), so that importing the package does not import matplotlib or the study code.
-_LAZY_SUBMODULES = ("cli", "interop", "paper", "plots")
+_LAZY_SUBMODULES = ("cli", "fast_sampling", "interop", "paper", "plots")
 
 
 def __getattr__(name: str) -> ModuleType:

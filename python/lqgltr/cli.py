@@ -109,6 +109,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             threads=args.threads,
             dpi=args.dpi,
+            fast_sampling=not args.no_fast_sampling,
+            fast_sampling_seeds=args.fast_sampling_seeds,
         )
     except InputError as exc:
         return _usage_error(str(exc), "reproduce")
@@ -134,6 +136,10 @@ def _add_reproduce(subparsers: Any) -> None:
                    help="seeds per run of the sensitivity table (default: --seeds)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity table")
     p.add_argument("--no-ltr", action="store_true", help="skip the LTR pictures")
+    p.add_argument("--no-fast-sampling", action="store_true",
+                   help="skip the fast-sampling study (the plant at Ts = 0.5 ... 0.001, docs/fast_sampling.md)")
+    p.add_argument("--fast-sampling-seeds", type=_positive_int, default=8, metavar="N",
+                   help="seeds per rate and formulation of the fast-sampling study (default 8)")
     p.add_argument("--threads", type=_positive_int, default=None, help="Monte Carlo threads (default: all cores)")
     p.add_argument("--dpi", type=_dpi, default=110, help="resolution of the PNGs (default 110)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

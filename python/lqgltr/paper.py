@@ -147,10 +147,11 @@ def _summary(x: np.ndarray) -> tuple[float, float]:
 
 def _applies(overrides: dict, case: Case) -> bool:
     """Whether a sensitivity variation applies to a case: the continuous compensator's
-    options to the continuous formulation only, the predictor law to shift and delta."""
+    options to the continuous formulation only, the predictor law and the zeros cheap
+    control cancels (``ringing_limit``) to shift and delta."""
     if "continuous_impl" in overrides:
         return case.form == "continuous"
-    if "controller" in overrides:
+    if "controller" in overrides or "ringing_limit" in overrides:
         return case.form != "continuous"
     return True
 
@@ -398,6 +399,8 @@ def reproduce(
     dpi: float = 110,
     figure_workers: Optional[int] = None,
     echo: Callable[[str], None] = print,
+    fast_sampling: bool = True,
+    fast_sampling_seeds: int = 8,
 ) -> list[dict]:
     """Run the paper's study and write ``out/results.json``, ``out/report.md`` and figures.
 
@@ -428,6 +431,13 @@ def reproduce(
         The workers are spawned, so a script that calls :func:`reproduce` needs the usual
         ``if __name__ == "__main__":`` guard of ``multiprocessing`` (the command line
         and Jupyter need nothing); with ``0`` it does not.
+    fast_sampling : bool
+        Also run the fast-sampling study (:func:`lqgltr.fast_sampling.study`: the paper's
+        plant with a physical noise model at ``Ts = 0.5 … 0.001`` in the three
+        formulations) and write its section of the report, ``fast_sampling.csv`` and
+        ``fast_sampling.png``.
+    fast_sampling_seeds : int
+        Seeds per rate and formulation of that study.
 
     Returns
     -------
@@ -444,7 +454,9 @@ def reproduce(
     # threads beyond the core's, would otherwise fail after the first cases ran)
     seeds = _index("seeds", seeds)
     sensitivity_seeds = None if sensitivity_seeds is None else _index("sensitivity_seeds", sensitivity_seeds)
-    for name, v in (("seeds", seeds), ("sensitivity_seeds", sensitivity_seeds)):
+    fast_sampling_seeds = _index("fast_sampling_seeds", fast_sampling_seeds)
+    for name, v in (("seeds", seeds), ("sensitivity_seeds", sensitivity_seeds),
+                    ("fast_sampling_seeds", fast_sampling_seeds)):
         if v is not None and not 1 <= v <= _MAX_SEEDS:
             raise InvalidParameterError(f"{name} must be between 1 and {_MAX_SEEDS}, got {v}")
     if threads is not None:
@@ -468,6 +480,10 @@ def reproduce(
         n_runs += len(sens_seeds) * sum(_applies(overrides, case) for name, _, overrides, _ in SENSITIVITY
                                         if name != "default" for case in CASES)
         n_runs += len(sens_seeds) * len(CASES) * (len(sens_seeds) != seeds)
+    if fast_sampling:
+        from . import fast_sampling as fs
+
+        n_runs += fast_sampling_seeds * len(fs.RATES) * len(fs.FORMS)
     bar = tqdm(total=n_runs, desc="lqgltr reproduce", unit="run", unit_scale=True, disable=not progress)
 
     from . import plots
@@ -543,6 +559,15 @@ def reproduce(
                 bar.update(len(sens_seeds))
             sens.append(row)
 
+    fast_text = None
+    if fast_sampling:
+        bar.set_postfix_str("fast sampling")
+        fast = fs.study(seeds=fast_sampling_seeds, threads=threads, progress=False,
+                        on_run=lambda: bar.update(fast_sampling_seeds))
+        fast.to_csv(os.path.join(out, "fast_sampling.csv"), index=False)
+        drawer.submit(fs.write_figure, fast, os.path.join(out, "fast_sampling.png"), dpi)
+        fast_text = fs.report_section(fast, seeds=fast_sampling_seeds)
+
     # every run is done and counted; the bar, full, names the figures still being drawn
     bar.set_postfix_str("figures")
     drawer.submit(_plot_distributions, rows, {k: mc.var for k, mc in mcs.items()},
@@ -557,7 +582,7 @@ def reproduce(
         json.dump(rows, f, indent=2)
     table = format_table(rows)
     with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as f:
-        f.write(_report(rows, sens, eq41, ltr_files, seeds, len(sens_seeds), elapsed))
+        f.write(_report(rows, sens, eq41, ltr_files, seeds, len(sens_seeds), elapsed, fast_text))
     echo(table)
     echo(f"eq. (41) check at Ts = 0.5: {'matches' if eq41['ok'] else 'DOES NOT match'} the printed digits")
     echo(f"wrote {os.path.join(out, 'report.md')}, results.json and {len(figures) + 1 + len(ltr_files)} figures "
@@ -565,7 +590,8 @@ def reproduce(
     return rows
 
 
-def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any) -> str:
+def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any,
+            fast_sampling: Optional[str] = None) -> str:
     from . import __version__
 
     lines: list[str] = []
@@ -634,6 +660,13 @@ def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_
         w("")
     w("## Differences from the paper\n")
     w(_discussion(rows, sens))
+    if fast_sampling is not None:
+        w("## Fast sampling: the case for δ and the continuous design, measured\n")
+        w("The paper's study stops at `Ts = 0.2`; its argument for the δ operator and the continuous "
+          "design is fast sampling. Here the same plant runs from `Ts = 0.5` down to `1e-3` "
+          "(`lqgltr.fast_sampling`, docs/fast_sampling.md; `fast_sampling.csv`).\n")
+        w(fast_sampling)
+        w("![fast sampling](fast_sampling.png)\n")
     return "\n".join(lines) + "\n"
 
 
