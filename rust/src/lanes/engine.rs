@@ -207,6 +207,9 @@ fn zeros_in_disc<const L: usize, const N: usize, const DELTA: bool>(g: &[F<L>; N
         }
         crate::poly::compose_affine_real(g, (c - 1.0) / ts, r / ts, &mut out);
     } else {
+        if N == 2 {
+            return (-(g[1] / g[0]) - c).abs().lt(F::splat(r));
+        }
         crate::poly::compose_affine_real(g, c, r, &mut out);
     }
     schur_stable(&out)

@@ -136,6 +136,10 @@ impl Formulation {
             // γ = (z - 1)/Ts with z = c + r w
             poly::compose_affine_into(g, (c - 1.0) / ts, r / ts, &mut w.ws2);
         } else {
+            if n == 2 {
+                // one zero z = -b2/b1
+                return (-(g[1] / g[0]) - c).abs() < r;
+            }
             poly::compose_affine_into(g, c, r, &mut w.ws2);
         }
         poly::schur_stable_in(&w.ws2[..n], &mut w.ws)
