@@ -122,3 +122,18 @@ def test_the_study_summarises_its_monte_carlo_runs(tmp_path):
 def test_bad_study_arguments_are_refused_before_any_run(kw, match):
     with pytest.raises(InvalidParameterError, match=match):
         fs.study(progress=False, **kw)
+
+
+def test_the_loop_stays_within_a_stated_factor_of_the_least_variance():
+    # the study's own settings: 5 rates x 3 forms x 8 seeds, 300 s of plant each.
+    # Every form at Ts >= 0.1 within 3.5 S; delta and the continuous design within 15 S at
+    # every rate (shift is not: at Ts = 1e-3 its median is above the open loop's,
+    # docs/fast_sampling.md "What limits the loop at fast sampling")
+    df = fs.study(seeds=8, progress=False)
+    assert df["diverged"].sum() == 0
+    for r in df.itertuples():
+        assert r.var_over_S > 0.9, r
+        if r.Ts >= 0.1:
+            assert r.var_over_S < 3.5, r
+        if r.form != "shift":
+            assert r.var_over_S < 15, r

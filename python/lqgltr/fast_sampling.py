@@ -402,8 +402,9 @@ def report_section(df: Any, seeds: Optional[int] = None) -> str:
       f"{ps[0]:.1f} digits of the plant's poles at `Ts = {slow:g}` and {ps[-1]:.1f} at `Ts = {fast:g}`; of the "
       f"δ coefficients, {pd_[0]:.1f} and {pd_[-1]:.1f}. The shift coefficients crowd towards the binomial "
       "ones of `(z − 1)ⁿ` as `Ts → 0` and hold the dynamics in their last digits; the δ coefficients tend "
-      "to the continuous polynomial's (the paper's sections 1 and 5). This is the paper's numerical "
-      "argument, and it holds as stated.")
+      "to the continuous polynomial's (the paper's sections 1 and 5). "
+      + ("This is the paper's numerical argument, and it holds as stated." if ps[-1] > pd_[-1] + 2 else
+         "At these rates the difference is small."))
     cps = [first[t].cond_probing_shift for t in rates]
     cpd = [first[t].cond_probing_delta for t in rates]
     w(f"- **The estimator's information matrix.** On open-loop data (white probing input, the sensor's "
