@@ -34,6 +34,7 @@ class _Safeguards(TypedDict):
     nonfinite_estimate: int
     unstable_zero: int
     ringing_zero: int
+    unstable_noise_model: int
     saturated: int
     nonfinite_control: int
     unstable_loop: int

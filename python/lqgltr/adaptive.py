@@ -57,6 +57,10 @@ exists):
     ``z = -1``, such as the sampling zero of a fast-sampled plant of relative degree 2.
     Cancelling it makes ``u`` ring at the Nyquist frequency; it is handled as
     ``unstable_zero`` is.
+``unstable_noise_model``
+    ARMAX (``nc > 0``): the estimated noise polynomial ``Ĉ`` has zeros outside the unit
+    circle. The filter of the innovation form would then be unstable (its poles are
+    ``Ĉ``'s zeros), so the design's filter uses ``C = 1``, the ARX one, for that sample.
 ``saturated``
     ``|u| > u_max``: clipped; the plant and the estimator see the clipped value.
 ``nonfinite_control``

@@ -11,7 +11,7 @@ use super::config::{Config, ControlLaw, Formulation};
 use super::design::{block, by_order, single, Design, Warm};
 use super::safeguard::{self, Redesign, Verdict, Zeros};
 use crate::estimate::{split_theta, Estimator};
-use crate::mimo::model::{self, SpectrumWorkspace, MAX_CHANNELS};
+use crate::mimo::model::{self, block_companion, spectrum_inside, Region, SpectrumWorkspace, MAX_CHANNELS};
 use crate::poly;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -35,6 +35,9 @@ pub struct Safeguards {
     /// Designs whose estimated zeros were stable but poorly damped near `z = -1`
     /// (outside the disc of `ringing_limit`), so that cheap control would ring.
     pub ringing_zero: u64,
+    /// Samples whose estimated noise polynomial `Ĉ` (ARMAX) had zeros outside the unit
+    /// circle: the design's filter used `C = I` (the ARX one) instead.
+    pub unstable_noise_model: u64,
     /// Samples whose input was clipped to `|u| ≤ u_max`.
     pub saturated: u64,
     /// Samples whose input or filter state came out non-finite (`u = 0`, the state reset).
@@ -53,13 +56,14 @@ pub struct Safeguards {
 impl Safeguards {
     /// Every count with its name (the names the Python layer and the studies use), in
     /// one order.
-    pub fn named(&self) -> [(&'static str, u64); 10] {
+    pub fn named(&self) -> [(&'static str, u64); 11] {
         [
             ("small_hg", self.small_hg),
             ("riccati_failed", self.riccati_failed),
             ("nonfinite_estimate", self.nonfinite_estimate),
             ("unstable_zero", self.unstable_zero),
             ("ringing_zero", self.ringing_zero),
+            ("unstable_noise_model", self.unstable_noise_model),
             ("saturated", self.saturated),
             ("nonfinite_control", self.nonfinite_control),
             ("unstable_loop", self.unstable_loop),
@@ -76,6 +80,7 @@ impl Safeguards {
         self.nonfinite_estimate += o.nonfinite_estimate;
         self.unstable_zero += o.unstable_zero;
         self.ringing_zero += o.ringing_zero;
+        self.unstable_noise_model += o.unstable_noise_model;
         self.saturated += o.saturated;
         self.nonfinite_control += o.nonfinite_control;
         self.fallback += o.fallback;
@@ -167,16 +172,25 @@ struct TestWorkspaces {
     loop1: single::LoopWorkspace,
     zero: block::ZeroWorkspace,
     spectrum: SpectrumWorkspace,
+    /// The stability test of the estimated `Ĉ` (ARMAX): Schur–Cohn scratch (`p = 1`),
+    /// the block companion matrix and its spectrum (`p > 1`).
+    noise_ws: Vec<f64>,
+    noise_comp: Vec<f64>,
+    noise_spec: SpectrumWorkspace,
 }
 
 impl TestWorkspaces {
-    fn new(p: usize, n: usize) -> Self {
+    fn new(p: usize, n: usize, nc: usize) -> Self {
         let one = p == 1;
+        let k = if one || nc == 0 { 0 } else { p * nc };
         TestWorkspaces {
             zero1: single::ZeroWorkspace::new(if one { n } else { 0 }),
             loop1: single::LoopWorkspace::new(if one { 2 * n } else { 0 }),
             zero: if one { block::ZeroWorkspace::new(0, 0) } else { block::ZeroWorkspace::new(p, n) },
             spectrum: SpectrumWorkspace::new(if one { 0 } else { 2 * n * p }),
+            noise_ws: vec![0.0; if one && nc > 0 { nc + 1 } else { 0 }],
+            noise_comp: vec![0.0; k * k],
+            noise_spec: SpectrumWorkspace::new(k),
         }
     }
 }
@@ -309,7 +323,7 @@ impl Controller {
             warm_ctrl: Warm::new(nn),
             warm_filt: Warm::new(nn),
             theta_buf: vec![0.0; d * p],
-            tests: TestWorkspaces::new(p, n),
+            tests: TestWorkspaces::new(p, n, cfg.nc),
             c_model: if cfg.form.delta_ts(cfg.ts).is_some() { cdelta_arx } else { vec![0.0; n * p * p] },
             injected: None,
             tracking: cfg.offset,
@@ -824,16 +838,19 @@ impl Redesign for Step<'_> {
         let pp = p * p;
         // the noise polynomial in the model's coordinates (n blocks)
         // (ARX: constant, set in `new` — zero in shift form, the binomial Cδ of C = I in delta form)
+        let mut noise_stable = true;
         match delta_ts {
             _ if nc == 0 => {}
             None => {
                 let (_, _, cm) = split_theta(theta, orders);
+                noise_stable = noise_polynomial_stable(&cm, p, nc, &mut c.tests);
                 c.c_model[..nc * pp].copy_from_slice(&cm);
             }
             Some(_) if p == 1 => {
                 // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ) with C(q) = qⁿ + c1 qⁿ⁻¹ + … padded to n
                 let (al, be, ga) = split_theta(theta, orders);
                 let (_, _, mut cm) = poly::delta_to_shift(&al, &be, &ga, ts);
+                noise_stable = noise_polynomial_stable(&cm, p, nc, &mut c.tests);
                 cm.resize(n, 0.0);
                 let cd = poly::shift_to_delta(&cm, &[], &[], ts).0;
                 c.c_model.copy_from_slice(&cd);
@@ -842,10 +859,17 @@ impl Redesign for Step<'_> {
                 // C_δ(γ) = Ts⁻ⁿ C(1 + Ts γ), C padded to n (shift C from the estimate)
                 let (al, be, ga) = split_theta(theta, orders);
                 let (_, _, mut cm) = model::delta_to_shift(&al, &be, &ga, p, ts);
+                noise_stable = noise_polynomial_stable(&cm, p, nc, &mut c.tests);
                 cm.resize(n * pp, 0.0);
                 let cd = model::shift_to_delta_monic(&cm, p, ts, false);
                 c.c_model.copy_from_slice(&cd);
             }
+        }
+        if !noise_stable {
+            // the filter of an unstable Ĉ diverges (its poles are Ĉ's zeros): the
+            // design's filter is the ARX one, C = I (shift: zero; delta: the binomial Cδ)
+            c.safeguards.unstable_noise_model += 1;
+            arx_noise_model(&mut c.c_model, p, n, delta_ts);
         }
         let cand = &mut c.candidate;
         cand.set_model(theta, p, n, d, &c.c_model);
@@ -993,6 +1017,36 @@ impl Redesign for Step<'_> {
         built
     }
 
+}
+
+/// Are the zeros of `det Ĉ(z)` of the estimate (shift coefficients `cm`, `nc` blocks of
+/// `p × p`) inside the unit circle? The filter (4)-(6) of the innovation form (38)-(39)
+/// has them as its poles (`F - kp h` is the companion matrix of `Ĉ`).
+#[cold]
+fn noise_polynomial_stable(cm: &[f64], p: usize, nc: usize, w: &mut TestWorkspaces) -> bool {
+    if cm[..nc * p * p].iter().any(|v| !v.is_finite()) {
+        return false;
+    }
+    if p == 1 {
+        return poly::schur_stable_monic(&cm[..nc], 1.0, &mut w.noise_ws);
+    }
+    block_companion(&cm[..nc * p * p], p, 1.0, 0.0, &mut w.noise_comp);
+    spectrum_inside(&w.noise_comp, p * nc, Region::Disc(1.0), &mut w.noise_spec)
+}
+
+/// The noise polynomial `C = I` in the model's coordinates (`n` blocks): zero in shift
+/// form, the binomial `Cδ_k = binom(n, k) Ts⁻ᵏ I` in delta form.
+#[cold]
+fn arx_noise_model(c_model: &mut [f64], p: usize, n: usize, delta_ts: Option<f64>) {
+    c_model.iter_mut().for_each(|v| *v = 0.0);
+    if let Some(ts) = delta_ts {
+        let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], ts).0;
+        for (k, v) in cd.iter().enumerate() {
+            for i in 0..p {
+                c_model[k * p * p + i * p + i] = *v;
+            }
+        }
+    }
 }
 
 /// The rule a design's `p × p` input matrix (`HG`, and `B̂(1)` towards a set point) must

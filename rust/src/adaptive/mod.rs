@@ -61,6 +61,9 @@
 //! - `ringing_zero` (shift and delta): the estimated zeros are stable but outside the
 //!   disc with diameter `[-ringing_limit, 1]` — poorly damped, near `z = -1`, where a
 //!   cancelled zero makes `u` ring at the Nyquist frequency. Handled as `unstable_zero`.
+//! - `unstable_noise_model` (ARMAX): the estimated `Ĉ` has zeros outside the unit
+//!   circle, so the filter of (38)-(39), whose poles they are, would diverge. The design
+//!   uses the ARX filter (`C = I`) for that sample.
 //! - `saturated`: `|u| > u_max`; `u` is clipped and the clipped value is what the plant
 //!   and the estimator see.
 //! - `nonfinite_control`: `u` came out non-finite; `u = 0` is applied and the filter state
