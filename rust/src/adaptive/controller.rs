@@ -294,14 +294,9 @@ impl Controller {
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
         let p0 = DMatrix::identity(d, d) * cfg.p0;
         let est = Estimator::new(cfg.orders(), cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
-        // Cδ of C(q) = qⁿ I: the scalar binomial map on the diagonal
-        let cd = poly::shift_to_delta(&vec![0.0; n], &[], &[], cfg.ts).0;
-        let mut cdelta_arx = vec![0.0; n * p * p];
-        for (k, v) in cd.iter().enumerate() {
-            for i in 0..p {
-                cdelta_arx[k * p * p + i * p + i] = *v;
-            }
-        }
+        // the ARX noise polynomial C = I in the model's coordinates
+        let mut c_model = vec![0.0; n * p * p];
+        arx_noise_model(&mut c_model, p, n, cfg.form.delta_ts(cfg.ts));
         Ok(Controller {
             p,
             n,
@@ -324,7 +319,7 @@ impl Controller {
             warm_filt: Warm::new(nn),
             theta_buf: vec![0.0; d * p],
             tests: TestWorkspaces::new(p, n, cfg.nc),
-            c_model: if cfg.form.delta_ts(cfg.ts).is_some() { cdelta_arx } else { vec![0.0; n * p * p] },
+            c_model,
             injected: None,
             tracking: cfg.offset,
             xss: vec![0.0; nn],
@@ -1035,7 +1030,9 @@ fn noise_polynomial_stable(cm: &[f64], p: usize, nc: usize, w: &mut TestWorkspac
 }
 
 /// The noise polynomial `C = I` in the model's coordinates (`n` blocks): zero in shift
-/// form, the binomial `Cδ_k = binom(n, k) Ts⁻ᵏ I` in delta form.
+/// form, the binomial `Cδ_k = binom(n, k) Ts⁻ᵏ I` in delta form (the scalar map of
+/// `C(q) = qⁿ` on the diagonal). Set once for an ARX model; for ARMAX, in place of an
+/// unstable `Ĉ`.
 #[cold]
 fn arx_noise_model(c_model: &mut [f64], p: usize, n: usize, delta_ts: Option<f64>) {
     c_model.iter_mut().for_each(|v| *v = 0.0);
