@@ -21,7 +21,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
-from . import adaptive as _adaptive
+from ._run_args import _monte_carlo_args
 from ._study_store import (
     _RESULT_COLUMNS,
     FORMAT,
@@ -37,8 +37,9 @@ from ._validate import _positive_scalar, _range_len, _seed_count
 from .adaptive import monte_carlo, simulate
 from .armax import ARMAX
 from .config import merged, shown
-from .errors import InputError, InvalidParameterError, SweepMismatchError, SweepSpecError
+from .errors import InputError, InvalidParameterError, ShapeError, SweepMismatchError, SweepSpecError
 from .lti import DiscreteStateSpace, StateSpace
+from .mimo import is_mimo
 from .noise import NoisyPlant
 
 __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
@@ -132,12 +133,18 @@ def _check_point(plant: Any, kw: Mapping) -> None:
     The arguments are prepared by ``monte_carlo``'s own function (the configuration is
     a :class:`~lqgltr.LoopConfig`, validated by the core when it is built) and checked
     by the core's ``check_monte_carlo``, which makes every check ``monte_carlo`` makes
-    before it starts its threads.  Defaults are :func:`lqgltr.simulate`'s.
+    before it starts its threads.  Defaults are :func:`lqgltr.simulate`'s.  A ``p × p``
+    plant, which ``monte_carlo`` runs, is refused: the table holds one channel's
+    statistics.
     """
+    if is_mimo(plant):
+        raise ShapeError(f"a sweep runs single-channel plants; this one is {plant.shape[0]}x{plant.shape[1]} "
+                         "(lqgltr.monte_carlo runs a square p x p plant)")
     kw = dict(kw)
     N = kw.pop("N", _DEFAULTS["N"])
     window = kw.pop("window", None)
-    _core.check_monte_carlo(*_adaptive._monte_carlo_args(plant, [0], window, N, None, kw))
+    args = _monte_carlo_args(plant, [0], window, N, None, kw)
+    _core.check_monte_carlo(args.runs, args.seeds, args.threads)
 
 
 # ---------------------------------------------------------------------------------------

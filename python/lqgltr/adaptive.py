@@ -90,29 +90,16 @@ own predictor gain), accepted once its own loop with that model is checked stabl
 
 from __future__ import annotations
 
-import numbers
 from typing import Any, Callable, Iterable, Optional, Sequence, Union, cast
 
 import numpy as np
 import numpy.typing as npt
 
 from . import _control_system, _core
-from . import mimo as _mimo
-from ._validate import _MAX_SEEDS, _evaluated, _index, _real, _real_array, _seed_values, _window
-from ._validate import _nonneg_scalar as _nonneg
-from .config import (
-    FIELDS,
-    UNSET,
-    UNSET_CONTROLLER_TS,
-    LoopConfig,
-    controller_config,
-    given,
-    merged,
-    run_config,
-)
+from . import _run_args as _args
+from ._validate import _MAX_SEEDS, _index, _real_array, _window
+from .config import UNSET, UNSET_CONTROLLER_TS, LoopConfig, given, merged
 from .errors import DivergenceError, InvalidParameterError, ShapeError
-from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
-from .noise import NoisyPlant
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 from .timebase import TimeBase
 
@@ -130,81 +117,11 @@ MAX_SEEDS = _MAX_SEEDS
 MAX_THREADS = _core.MAX_THREADS
 
 
-def _plant_arg(plant: Any, Ts: float, sigma2: Optional[float] = None) -> tuple[dict, list[float]]:
-    """(plant description for the core, noise covariance ``[σ²]``).
-
-    ARMAX plants carry their noise variance; for state-space plants it is the
-    ``sigma2`` argument (default 0.1). A continuous :class:`~lqgltr.StateSpace` is
-    discretised by ZOH at ``Ts``.
-    """
-    def _sigma(v: Optional[float], default: float) -> list[float]:
-        return [_nonneg("sigma2", default if v is None else v)]
-
-    if isinstance(plant, NoisyPlant):  # sampled exactly at Ts, in innovation form
-        plant, S = plant._sampled(Ts, sigma2)
-        sigma2 = float(S[0, 0])
-
-    if isinstance(plant, (StateSpace, DiscreteStateSpace)):
-        if plant.ninputs != 1 or plant.noutputs != 1:
-            raise ShapeError(f"the adaptive loop drives SISO plants; this one is {plant.noutputs}x{plant.ninputs}")
-        if np.any(plant.D != 0):
-            raise InvalidParameterError("the plant must be strictly proper (D = 0): the loop measures y[t] before u[t]")
-        if isinstance(plant, StateSpace):
-            dss = plant.to_discrete(Ts, form="shift")  # ZOH; K has no ZOH counterpart
-            K = None
-        else:
-            dss = plant.to_shift()
-            K = dss.K
-        n = dss.nstates
-        k = np.zeros(n) if K is None else np.asarray(K, dtype=float).reshape(n)
-        d = dict(kind="statespace", F=[float(v) for v in np.asarray(dss.F).ravel()],
-                 G=[float(v) for v in np.asarray(dss.G).ravel()], H=[float(v) for v in np.asarray(dss.H).ravel()],
-                 K=[float(v) for v in k])
-        return d, _sigma(sigma2, 0.1)
-    if all(hasattr(plant, k) for k in ("a", "b", "sigma2")):
-        d = dict(kind="armax", a=_real_array("plant.a", plant.a, ndim=1).tolist(),
-                 b=_real_array("plant.b", plant.b, ndim=1).tolist(),
-                 c=_real_array("plant.c", getattr(plant, "c", ()), ndim=1).tolist())
-        return d, _sigma(sigma2, plant.sigma2)
-    raise InvalidParameterError(
-        "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.DiscreteStateSpace, "
-        "an lqgltr.StateSpace, or a python-control / scipy.signal system, "
-        f"got {type(plant).__module__}.{type(plant).__name__}"
-    )
-
-
 def _as_model(plant: Any) -> Any:
     """A python-control or scipy.signal system as its lqgltr model (``lqgltr.interop.as_model``)."""
     from .interop import as_model
 
     return as_model(plant)
-
-
-def _check_plant(plant: Any) -> None:
-    is_armax = all(hasattr(plant, k) for k in ("a", "b", "sigma2"))
-    if not (isinstance(plant, (StateSpace, DiscreteStateSpace, NoisyPlant)) or is_armax):
-        _plant_arg(plant, 1.0)  # raises the typed error
-
-
-def _mimo_keywords(kw: dict) -> dict:
-    """The keywords for the multivariable loop (``docs/mimo.md``): the loop settings not
-    given are left out (the multivariable loop has the same defaults); the set point and
-    load go as given (zero: none)."""
-    return {k: v for k, v in kw.items() if k not in FIELDS or k in given(kw)}
-
-
-def _signal(name: str, v: Any, N: int) -> Union[None, float, np.ndarray]:
-    """A set point or load disturbance for the core: ``None``, a float (the same at
-    every sample), or a float64 array of ``N`` samples — from a real number, an
-    array_like, or a callable of the 1-based sample index ``t`` evaluated at
-    ``t = 1 … N``. Lengths and NaN are checked by the core."""
-    if v is None:
-        return None
-    if callable(v):
-        return _real_array(f"{name}(t)", _evaluated(name, v, N), ndim=1)
-    if isinstance(v, np.ndarray) and v.ndim == 0 or isinstance(v, (numbers.Real, np.generic)):
-        return _real(name, v)
-    return _real_array(name, v, ndim=1)
 
 
 def simulate(
@@ -384,81 +301,47 @@ def simulate(
         Ctrl-C during the run (checked every 65 536 samples); the partial run is discarded.
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
-    if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
-        return _mimo._simulate(**_mimo_keywords(locals()))
-    _check_plant(plant)
-    if max_cond is not None:
-        raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; a single-channel plant has none")
-    cfg = run_config(config, given(locals()), _plant_ts(plant))
+    run = _args._run(plant, config, given(locals()), sigma2, max_cond, hybrid=True)
+    cfg, multi = run.config, run.multi
     N = _index("N", N)
-    ref, ld = _signal("r", r, N), _signal("load", load, N)
+    ref, ld = _args._signal("r", r, N, run), _args._signal("load", load, N, run)
     win = _window(window, N)
     decimate = _index("decimate", decimate)
     seed = _index("seed", seed)
-    e = None if noise is None else _real_array("noise", noise, ndim=1)
+    e = _args._noise(noise, N, run)
     if cfg.continuous_impl == "hybrid":
-        set_point = not all(v is None or (isinstance(v, float) and v == 0.0) for v in (ref, ld))
-        hp = _hybrid_plant(plant, set_point)
-        if plant.ninputs != 1 or plant.noutputs != 1 or np.any(plant.D != 0):
-            raise ShapeError("the hybrid simulation needs a strictly proper SISO plant")
-        sigma = [_nonneg("sigma2", 0.1 if sigma2 is None else sigma2)]
-        out = _core.simulate(hp, cfg, N, sigma, seed, e, win, bool(trajectories), decimate,
+        out = _core.simulate(_args._hybrid_arg(plant, run, ref, ld), cfg, N, run.sigma, seed, e, win,
+                             bool(trajectories), decimate, theta0=run.theta0, max_cond=run.max_cond,
                              substeps=_index("substeps", substeps))
     else:
-        pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
-        out = _core.simulate(pd, cfg, N, sigma, seed, e, win, bool(trajectories), decimate, ref, ld)
+        out = _core.simulate(cast(dict, run.plant), cfg, N, run.sigma, seed, e, win, bool(trajectories), decimate,
+                             ref, ld, run.theta0, run.max_cond)
+    # statistics: numbers for one channel, one per channel for p × p
+    stat: Callable[[Any], Any] = (lambda v: np.asarray(v, dtype=float)) if multi else float
     t = np.asarray(out["t"], dtype=np.int64)
     result = SimulationResult(
         t=t,
         y=out["y"],
         u=out["u"],
         theta=out["theta"],
-        var=float(out["var"]),
-        ms=float(out["ms"]),
-        ms_u=float(out["ms_u"]),
+        var=stat(out["var"]),
+        ms=stat(out["ms"]),
+        ms_u=stat(out["ms_u"]),
         safeguards=dict(out["safeguards"]),
         theta_final=out["final_theta"],
         control_gain=out["control_gain"],
         filter_gain=out["filter_gain"],
         window=win,
         N=N,
+        p=run.p,
+        max_cond=run.max_cond,
         config=cfg,
-        mean=float(out["window_mean"]),
-        r=_set_point_at(ref, t, constant_ndim=0),
+        mean=stat(out["window_mean"]),
+        r=_set_point_at(ref, t, constant_ndim=int(multi)),
     )
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result
-
-
-def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
-                      threads: Optional[int], kwargs: dict, config: Optional[LoopConfig] = None) -> tuple:
-    """The arguments of ``_core.monte_carlo`` from those of :func:`monte_carlo`:
-    ``(runs, seeds, threads)``, ``runs`` the description every seed's run shares
-    (``plant``, ``config``, ``n``, ``sigma``, ``window``, ``r``, ``load``), converted
-    and named here; their meaning is checked by the core (``_core.check_monte_carlo``)."""
-    kwargs = dict(kwargs)
-    for bad in ("noise", "trajectories", "decimate", "seed", "substeps"):
-        if bad in kwargs:
-            raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
-    sigma2 = kwargs.pop("sigma2", None)
-    r, load = kwargs.pop("r", None), kwargs.pop("load", None)
-    if kwargs.pop("max_cond", None) is not None:
-        raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; a single-channel plant has none")
-    unknown = set(kwargs) - set(FIELDS)
-    if unknown:
-        raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
-    _check_plant(plant)
-    cfg = run_config(config, given(kwargs), _plant_ts(plant))
-    pd, sigma = _plant_arg(plant, cast(float, cfg.Ts), sigma2)
-    N = _index("N", N)
-    win = _window(window, N)
-    ref, ld = _signal("r", r, N), _signal("load", load, N)
-    seed_list = _seed_values(seeds, MAX_SEEDS)
-    if threads is not None:
-        threads = _index("threads", threads)
-    runs: _core._Runs = {"plant": pd, "config": cfg, "n": N, "sigma": sigma, "window": win, "r": ref, "load": ld}
-    return runs, seed_list, threads
 
 
 def monte_carlo(
@@ -523,25 +406,23 @@ def monte_carlo(
     (``BENCHMARKS.md``, "Monte Carlo in SIMD lanes").
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
-    if _mimo.is_mimo(plant):  # a p × p plant: the multivariable loop (docs/mimo.md)
-        return _mimo._monte_carlo(plant, seeds, window, N=N, threads=threads, config=config,
-                                 **_mimo_keywords(kwargs))
-    runs, seed_list, threads = _monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
-    r = _core.monte_carlo(runs, seed_list, threads)
-    cfg, N, win = runs["config"], runs["n"], runs["window"]
+    args = _args._monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
+    r = _core.monte_carlo(args.runs, args.seeds, args.threads)
+    da = np.asarray(r["diverged_at"], dtype=np.int64)
     return MonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (the core's seeds are u64)
-        seeds=np.asarray(seed_list, dtype=np.int64 if max(seed_list, default=0) < 2**63 else np.uint64),
+        seeds=np.asarray(args.seeds, dtype=np.int64 if max(args.seeds, default=0) < 2**63 else np.uint64),
         var=r["var"],
         ms=r["ms"],
         ms_u=r["ms_u"],
         safeguards=dict(r["safeguards"]),
-        diverged=np.asarray(r["diverged_at"], dtype=np.int64) > 0,
-        diverged_at=np.asarray(r["diverged_at"], dtype=np.int64),
-        window=win,
-        N=N,
+        diverged=da > 0,
+        diverged_at=da,
+        window=args.runs["window"],
+        N=args.runs["n"],
+        p=args.run.p,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()},
-        config=cfg,
+        config=args.run.config,
     )
 
 
@@ -661,14 +542,12 @@ class AdaptiveController(_core._AdaptiveController):
         max_cond: Optional[float] = None,
     ) -> AdaptiveController:
         settings = given(locals())
-        if _index("p", p) == 1:
-            if max_cond is not None:
-                raise InvalidParameterError("max_cond bounds cond(HG) of a p x p design; one channel has none")
-            return cls.from_config(controller_config(config, settings), seed=seed)
-        # p channels (docs/mimo.md): the (d, p) initial estimate is its own argument
-        cfg = _mimo._config(config, settings)
-        return cls.from_config(cfg, seed=seed, p=p, theta0=_mimo._theta0(settings.get("theta0"), p, cfg),
-                               max_cond=_mimo._max_cond(max_cond))
+        multi = _index("p", p) != 1  # p channels (docs/mimo.md): theta0 is the (d, p) argument
+        mc = _args._max_cond(max_cond, multi)
+        cfg = _args._config(config, settings, multi=multi)
+        if not multi:
+            return cls.from_config(cfg, seed=seed)
+        return cls.from_config(cfg, seed=seed, p=p, theta0=_args._theta0(settings.get("theta0"), p, cfg), max_cond=mc)
 
     @classmethod
     def from_config(cls, config: LoopConfig, seed: int = 0, *, p: int = 1, theta0: Optional[npt.ArrayLike] = None,
@@ -684,9 +563,9 @@ class AdaptiveController(_core._AdaptiveController):
                 raise InvalidParameterError("one channel takes theta0 in its LoopConfig and has no max_cond")
             self = super().__new__(cls, config, seed)
         else:
-            config = _mimo._config(config, {})  # refuses config.theta0: p channels take (d, p)
-            th = _mimo._theta0(theta0, p, config)
-            mc = _mimo._max_cond(max_cond)
+            config = _args._config(config, {}, multi=True)  # refuses config.theta0: p channels take (d, p)
+            th = _args._theta0(theta0, p, config)
+            mc = cast(float, _args._max_cond(max_cond, True))
             flat = None if th is None else np.ascontiguousarray(th.T).ravel().tolist()  # column after column
             self = super().__new__(cls, config, seed, p, flat, mc)
             max_cond = mc
