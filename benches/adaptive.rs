@@ -1,17 +1,20 @@
 //! ns per full adaptive sample (plant step with seeded Gaussian noise, estimator
 //! update, certainty-equivalence redesign, filter, control law, streaming statistics)
 //! on the paper's 3rd-order plant at Ts = 0.5 with a 2nd-order ARX model and RLS;
-//! and Monte Carlo throughput on 1 and 2 threads.
+//! the same on a plant that switches half-way (a schedule); and Monte Carlo throughput
+//! on 1 and 2 threads.
 //!
 //! Run: `cargo bench --bench adaptive`
 
 use std::hint::black_box;
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use lqgltr::adaptive::{simulate, Config, Formulation, Run};
 use lqgltr::montecarlo::{monte_carlo, Runs};
-use lqgltr::plant::{ArmaxPlant, PlantSpec};
+use lqgltr::plant::{ArmaxPlant, PlantSpec, Scheduled};
+use lqgltr::schedule::{Interpolation, Schedule};
 
 // ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (full precision from lqgltr.ARMAX.from_continuous)
 const A: [f64; 3] = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
@@ -45,6 +48,22 @@ fn per_sample(c: &mut Criterion) {
             })
         });
     }
+    // the same shift-form loop on a plant that switches at the middle of the run
+    // (the paper's plant, then one with its poles and zero moved): the cost of a schedule
+    let other = ([-1.1, 0.35, -0.03], [0.12, 0.05, -0.004]);
+    let keys = [(A.to_vec(), B.to_vec(), vec![]), (other.0.to_vec(), other.1.to_vec(), vec![])];
+    let schedule = Arc::new(Schedule::new(1, vec![0, SAMPLES as u64 / 2], &keys, Interpolation::Step, None).unwrap());
+    let c = cfg(Formulation::Shift);
+    let mut seed = 0u64;
+    g.bench_function(BenchmarkId::new("shift_switched", SAMPLES), |b| {
+        b.iter(|| {
+            seed += 1;
+            let mut p = Scheduled::armax(schedule.clone()).unwrap();
+            let r = simulate(&mut p, &c, &Run::seeded(SAMPLES, seed, &[0.1f64.sqrt()]).window((SAMPLES / 3, SAMPLES)), &mut || Ok(()))
+                .unwrap();
+            black_box(r.stats.var())
+        })
+    });
     g.finish();
 }
 

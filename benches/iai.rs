@@ -21,7 +21,8 @@ use lqgltr::adaptive::{simulate, Config, Controller, Formulation, Run};
 use lqgltr::estimate::{Estimator, Form, Method, Orders};
 use lqgltr::lanes::run_lane_block;
 use lqgltr::montecarlo::Runs;
-use lqgltr::plant::{ArmaxPlant, PlantSpec};
+use lqgltr::plant::{ArmaxPlant, Plant, PlantSpec, Scheduled};
+use lqgltr::schedule::{Drift, Interpolation, Schedule};
 use lqgltr::riccati::{care, dare};
 use lqgltr::riccati::small::{care2_warm, dare2_warm, Sym2};
 use lqgltr::rng::Rng;
@@ -167,10 +168,20 @@ fn plant_setup(form: Formulation, rho: f64) -> (ArmaxPlant, Config) {
     (ArmaxPlant::new(&A, &B, &[]).unwrap(), cfg)
 }
 
+// The paper's plant switching at t = 500 to one with its poles and zero moved (a step
+// schedule; with `drift`, also a random walk of its coefficients).
+fn scheduled_setup(interpolation: Interpolation, drift: f64) -> (Scheduled<ArmaxPlant>, Config) {
+    let other = ([-1.1, 0.35, -0.03], [0.12, 0.05, -0.004]);
+    let keys = [(A.to_vec(), B.to_vec(), vec![]), (other.0.to_vec(), other.1.to_vec(), vec![])];
+    let drift = Drift { std: drift, seed: 1, keep_stable: true, keep_minimum_phase: true };
+    let schedule = Schedule::new(1, vec![0, 500], &keys, interpolation, Some(drift)).unwrap();
+    (Scheduled::armax(schedule.into()).unwrap(), Config::new(Formulation::Shift, 0.5, 2))
+}
+
 // `simulate` on the paper's plant, as `simulate` and `monte_carlo` run a
 // single-channel plant (the loop compiled for it): plant, noise, estimator, redesign,
 // filter, control law and statistics, 1000 samples.
-fn full_sample_x1000(input: (ArmaxPlant, Config)) -> f64 {
+fn full_sample_x1000<P: Plant>(input: (P, Config)) -> f64 {
     let (mut plant, cfg) = input;
     let sigma = [0.1f64.sqrt()];
     let run = Run::seeded(SAMPLES, 3, &sigma).window((1, SAMPLES));
@@ -236,6 +247,10 @@ const BENCHMARKS: &[Benchmark] = benchmarks![
     "sample::full_sample_x1000::delta" => full_sample_x1000(plant_setup(Formulation::Delta, 0.0)),
     "sample::full_sample_x1000::shift_lq" => full_sample_x1000(plant_setup(Formulation::Shift, 0.01)),
     "sample::full_sample_x1000::continuous" => full_sample_x1000(plant_setup(Formulation::Continuous, 1e-3)),
+    "sample::full_sample_x1000::shift_switched" => full_sample_x1000(scheduled_setup(Interpolation::Step, 0.0)),
+    "sample::full_sample_x1000::shift_interpolated" =>
+        full_sample_x1000(scheduled_setup(Interpolation::Linear, 0.0)),
+    "sample::full_sample_x1000::shift_drifting" => full_sample_x1000(scheduled_setup(Interpolation::Step, 1e-4)),
     "sample::lane_block_4x1000::shift" => lane_block_4x1000(sample_setup(Formulation::Shift, 0.0)),
     "sample::lane_block_4x1000::delta" => lane_block_4x1000(sample_setup(Formulation::Delta, 0.0)),
 ];

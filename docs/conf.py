@@ -79,7 +79,8 @@ def _run_examples(app):
     runs = {"tracking": ["--out", str(GENERATED)],
             "adaptive_own_plant": ["--out", str(GENERATED), "--seeds", "20"],
             "ltr_own_model": ["--out", str(GENERATED)],
-            "mimo_quadruple_tank": ["--out", str(GENERATED), "--seeds", "8"]}
+            "mimo_quadruple_tank": ["--out", str(GENERATED), "--seeds", "8"],
+            "time_varying": ["--out", str(GENERATED), "--seeds", "8"]}
     import matplotlib
 
     matplotlib.use("Agg")

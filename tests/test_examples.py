@@ -84,3 +84,14 @@ def test_high_rate(tmp_path, capsys):
     for r in rows:
         if r["Ts"] == 0.5:  # both forms near the least achievable variance at the paper's rate
             assert 0.8 * r["S"] < r["median"] < 1.5 * r["S"], r
+
+
+def test_time_varying(tmp_path, capsys):
+    table, runs = _load("time_varying").main(["--out", str(tmp_path), "--seeds", "8"])
+    assert (tmp_path / "time_varying.png").stat().st_size > 10_000
+    assert "minimum variance 0.1" in capsys.readouterr().out
+    for (name, lam), (before, _, settled) in table.items():
+        assert before < 0.13 and settled < 0.13, (name, lam)  # near σe² = 0.1 before and after
+    # forgetting shortens the burst after the switch to four times the gain
+    assert table["switch", 0.99][1] < table["switch", 1.0][1]
+    assert all(r.plant_theta.shape == (6000, 6) for r in runs[1.0])

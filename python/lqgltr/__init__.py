@@ -59,6 +59,7 @@ from .margins import LoopMargins, disk_variation, loop_margins
 from .mimo import MimoARMAX
 from .noise import NoisyPlant, van_loan
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
+from .schedule import PlantSchedule
 from .timebase import TimeBase
 
 __version__ = _core.__version__
@@ -87,6 +88,7 @@ __all__ = [
     "DiscreteStateSpace",
     "StateSpace",
     "NoisyPlant",
+    "PlantSchedule",
     "van_loan",
     "delta_to_shift",
     "shift_to_delta",

@@ -58,6 +58,7 @@ __all__ = [
     "monte_carlo",
     "check_monte_carlo",
     "lane_width",
+    "schedule_coefficients",
     "_AdaptiveController",
     "MIMO_MAX_CHANNELS",
     "MIMO_DEFAULT_MAX_COND",
@@ -260,6 +261,9 @@ def monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None
 
 def check_monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> None:
     """Raise what monte_carlo would raise before it starts; run nothing."""
+
+def schedule_coefficients(schedule: dict[str, Any], t: Sequence[int]) -> _F64:
+    """The coefficients [a | b | c] of a scheduled ARMAX plant at the 1-based samples t, (len(t), k)."""
 
 def lane_width(config: LoopConfig) -> int:
     """SIMD lanes monte_carlo runs this configuration on (1: the scalar engine), after LQGLTR_LANES."""

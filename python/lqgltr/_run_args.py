@@ -34,6 +34,7 @@ from .errors import InvalidParameterError, ShapeError
 from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
 from .mimo import is_mimo
 from .noise import NoisyPlant
+from .schedule import PlantSchedule
 
 _Signal = Union[None, float, np.ndarray]
 
@@ -59,12 +60,12 @@ class _Run(NamedTuple):
 def _check_plant(plant: Any) -> None:
     """Raise the typed error of an object that is no plant of the loop, before any other
     argument is read."""
-    if not (isinstance(plant, (MimoARMAX, StateSpace, DiscreteStateSpace, NoisyPlant))
+    if not (isinstance(plant, (MimoARMAX, StateSpace, DiscreteStateSpace, NoisyPlant, PlantSchedule))
             or all(hasattr(plant, k) for k in ("a", "b", "sigma2"))):
         raise InvalidParameterError(
             "plant must be an lqgltr.ARMAX (or have attributes a, b, c, sigma2), an lqgltr.MimoARMAX, an "
-            "lqgltr.DiscreteStateSpace, an lqgltr.StateSpace, an lqgltr.NoisyPlant, or a python-control / "
-            f"scipy.signal system, got {type(plant).__module__}.{type(plant).__name__}"
+            "lqgltr.DiscreteStateSpace, an lqgltr.StateSpace, an lqgltr.NoisyPlant, an lqgltr.PlantSchedule, or a "
+            f"python-control / scipy.signal system, got {type(plant).__module__}.{type(plant).__name__}"
         )
 
 
@@ -127,6 +128,8 @@ def _plant_arg(plant: Any, Ts: float, sigma2: Any, multi: bool) -> tuple[dict, l
     if isinstance(plant, MimoARMAX):
         S = plant.Sigma if sigma2 is None else _sigma("sigma2", sigma2, plant.p)
         return plant._core_plant(), S.ravel().tolist(), plant.p
+    if isinstance(plant, PlantSchedule):  # the keyframes' noise covariance
+        return plant._core_plant(), _noise_cov(plant.sigma2 if sigma2 is None else sigma2, plant.p, multi), plant.p
     if isinstance(plant, NoisyPlant):
         plant, S = plant._sampled(Ts, sigma2)
         sigma2 = S if multi else float(S[0, 0])

@@ -41,6 +41,7 @@ from .errors import InputError, InvalidParameterError, ShapeError, SweepMismatch
 from .lti import DiscreteStateSpace, StateSpace
 from .mimo import is_mimo
 from .noise import NoisyPlant
+from .schedule import PlantSchedule
 
 __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
 
@@ -85,6 +86,13 @@ def describe_plant(plant: Any) -> dict:
     from .interop import as_model
 
     plant = as_model(plant)  # a python-control / scipy.signal system, converted once
+    if isinstance(plant, PlantSchedule):
+        if plant.p != 1 or plant._is_mimo_schedule():
+            raise ShapeError(f"a sweep runs single-channel plants; this schedule has p = {plant.p} channels "
+                             "(lqgltr.monte_carlo runs it)")
+        return {"kind": "PlantSchedule", "keyframes": [[t, describe_plant(pl)] for t, pl in plant.keyframes],
+                "interpolation": plant.interpolation, "drift": plant.drift, "drift_seed": plant.drift_seed,
+                "keep_stable": plant.keep_stable, "keep_minimum_phase": plant.keep_minimum_phase}
     if isinstance(plant, StateSpace):
         return {"kind": "StateSpace", "A": _floats(plant.A), "B": _floats(plant.B), "C": _floats(plant.C),
                 "D": _floats(plant.D), "K": None if plant.K is None else _floats(plant.K)}
@@ -102,7 +110,8 @@ def describe_plant(plant: Any) -> dict:
         return {"kind": "ARMAX", "a": _floats(plant.a), "b": _floats(plant.b), "c": _floats(plant.c),
                 "sigma2": float(plant.sigma2), "Ts": None if plant.Ts is None else float(plant.Ts)}
     raise InvalidParameterError(
-        "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace, lqgltr.StateSpace or lqgltr.NoisyPlant, a function "
+        "plant must be an lqgltr.ARMAX, lqgltr.DiscreteStateSpace, lqgltr.StateSpace, lqgltr.NoisyPlant or "
+        "lqgltr.PlantSchedule, a function "
         f"Ts -> plant, or a dict name -> plant; got {type(plant).__name__}"
     )
 
@@ -116,6 +125,10 @@ def build_plant(d: Mapping) -> Any:
         return StateSpace(d["A"], d["B"], d["C"], d["D"], K=d["K"])
     if kind == "DiscreteStateSpace":
         return DiscreteStateSpace(d["F"], d["G"], d["H"], d["D"], Ts=d["Ts"], form=d["form"], K=d["K"])
+    if kind == "PlantSchedule":
+        return PlantSchedule([(t, build_plant(pl)) for t, pl in d["keyframes"]], interpolation=d["interpolation"],
+                             drift=d["drift"], drift_seed=d["drift_seed"], keep_stable=d["keep_stable"],
+                             keep_minimum_phase=d["keep_minimum_phase"])
     if kind == "NoisyPlant":
         return NoisyPlant(d["A"], d["B"], d["C"], E=d["E"], W=d["W"], V=d.get("V"),
                           measurement_variance=d.get("measurement_variance"))

@@ -101,6 +101,7 @@ from ._validate import _MAX_SEEDS, _index, _real_array, _window
 from .config import UNSET, UNSET_CONTROLLER_TS, LoopConfig, given, merged
 from .errors import DivergenceError, InvalidParameterError, ShapeError
 from .results import MonteCarloResult, SimulationResult, _set_point_at
+from .schedule import _plant_theta
 from .timebase import TimeBase
 
 __all__ = [
@@ -172,11 +173,14 @@ def simulate(
 
     Parameters
     ----------
-    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
+    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace, lqgltr.StateSpace or lqgltr.PlantSchedule
         The true system: an ARMAX model (37) (shift-form polynomials, its own noise
         variance); a discrete SISO state space ``x[t+1] = F x + G u + K e``,
-        ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); or a continuous
-        SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``.
+        ``y = H x + e`` (delta form is converted; ``K = 0`` when absent); a continuous
+        SISO state space, discretised by ZOH at ``Ts`` with white measurement noise ``e``;
+        or an ARMAX plant whose coefficients change with time (switching, interpolated
+        or drifting, :class:`~lqgltr.PlantSchedule`, ``docs/time_varying.md``; its true
+        coefficients are recorded in ``plant_theta``).
         A ``p × p`` plant (an :class:`lqgltr.mimo.MimoARMAX`, or a state space with
         ``p > 1`` inputs and outputs) runs the multivariable loop,
         ``docs/mimo.md``: the :class:`SimulationResult` then has ``y``, ``u`` of shape
@@ -338,6 +342,7 @@ def simulate(
         config=cfg,
         mean=stat(out["window_mean"]),
         r=_set_point_at(ref, t, constant_ndim=int(multi)),
+        plant_theta=_plant_theta(plant, t),
     )
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
@@ -366,7 +371,7 @@ def monte_carlo(
 
     Parameters
     ----------
-    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace or lqgltr.StateSpace
+    plant : lqgltr.ARMAX, lqgltr.DiscreteStateSpace, lqgltr.StateSpace or lqgltr.PlantSchedule
         As in :func:`simulate`; a ``p × p`` plant runs the multivariable loop (the
         :class:`MonteCarloResult` has ``var`` of shape ``(S, p)``; ``max_cond`` as in
         :func:`simulate`).

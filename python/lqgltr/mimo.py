@@ -67,10 +67,14 @@ __all__ = [
 def is_mimo(plant: Any) -> bool:
     """Does ``plant`` run the multivariable loop (the arguments of :func:`lqgltr.simulate`
     read for ``p`` channels, results of shape ``(N, p)``)?  A :class:`MimoARMAX`, of any
-    ``p``, or a state space that is not ``1 × 1`` (a non-square one is refused there with
-    a ShapeError)."""
+    ``p``, a :class:`~lqgltr.PlantSchedule` of them, or a state space that is not
+    ``1 × 1`` (a non-square one is refused there with a ShapeError)."""
+    from .schedule import PlantSchedule
+
     if isinstance(plant, MimoARMAX):
         return True
+    if isinstance(plant, PlantSchedule):
+        return plant._is_mimo_schedule()
     if isinstance(plant, (StateSpace, DiscreteStateSpace, NoisyPlant)):
         return plant.shape != (1, 1)
     return False

@@ -120,6 +120,10 @@ class SimulationResult:
         The number of channels.
     max_cond : float or None
         The bound on ``cond(HĜ)`` of a ``p × p`` run (``None`` for one channel).
+    plant_theta : (K, n_params) ndarray, or (K, d, p), or None
+        A :class:`~lqgltr.PlantSchedule` plant: its true coefficients at the recorded
+        samples, in the layout of a shift-form ``theta`` of the plant's orders
+        (:meth:`lqgltr.PlantSchedule.theta`); ``None`` for a fixed plant.
     """
 
     t: np.ndarray
@@ -140,6 +144,7 @@ class SimulationResult:
     p: int = 1
     max_cond: Optional[float] = None
     r: Optional[np.ndarray] = None
+    plant_theta: Optional[np.ndarray] = None
 
     def to_pandas(self) -> pd.DataFrame:
         """The recorded trajectories as a tidy :class:`pandas.DataFrame`, one row per

@@ -102,6 +102,7 @@ pub mod poly;
 pub mod riccati;
 pub mod rng;
 pub mod sampling;
+pub mod schedule;
 pub mod state;
 
 #[cfg(test)]

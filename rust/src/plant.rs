@@ -11,6 +11,7 @@
 use nalgebra::{DMatrix, DVector};
 
 pub use crate::mimo::model::{MimoArmaxPlant, MimoStateSpacePlant};
+pub use crate::schedule::Scheduled;
 use crate::{Error, Result};
 
 /// Anything the loop can drive: `p` outputs per sample from the past inputs and the
@@ -128,6 +129,12 @@ impl ArmaxPlant {
     #[inline]
     pub fn push_input1(&mut self, u: f64) {
         push_front(&mut self.us, u);
+    }
+}
+
+impl crate::schedule::Retune for ArmaxPlant {
+    fn coefficients_mut(&mut self) -> (&mut [f64], &mut [f64], &mut [f64]) {
+        (&mut self.a, &mut self.b, &mut self.c)
     }
 }
 
@@ -363,15 +370,20 @@ pub enum PlantSpec {
     MimoArmax(MimoArmaxPlant),
     /// A `p × p` state-space plant.
     MimoStateSpace(MimoStateSpacePlant),
+    /// A single-channel ARMAX plant whose coefficients follow a schedule.
+    ScheduledArmax(Scheduled<ArmaxPlant>),
+    /// A `p × p` ARMAX plant whose coefficients follow a schedule.
+    ScheduledMimoArmax(Scheduled<MimoArmaxPlant>),
 }
 
 impl PlantSpec {
     /// The number of channels `p`.
     pub fn p(&self) -> usize {
         match self {
-            PlantSpec::Armax(_) | PlantSpec::StateSpace(_) => 1,
+            PlantSpec::Armax(_) | PlantSpec::StateSpace(_) | PlantSpec::ScheduledArmax(_) => 1,
             PlantSpec::MimoArmax(q) => q.p(),
             PlantSpec::MimoStateSpace(q) => q.p(),
+            PlantSpec::ScheduledMimoArmax(q) => q.p(),
         }
     }
 }
@@ -388,6 +400,8 @@ impl Plant for PlantSpec {
             PlantSpec::StateSpace(q) => q.output(e, y),
             PlantSpec::MimoArmax(q) => q.output(e, y),
             PlantSpec::MimoStateSpace(q) => q.output(e, y),
+            PlantSpec::ScheduledArmax(q) => q.output(e, y),
+            PlantSpec::ScheduledMimoArmax(q) => q.output(e, y),
         }
     }
     fn push_input(&mut self, u: &[f64]) {
@@ -396,6 +410,8 @@ impl Plant for PlantSpec {
             PlantSpec::StateSpace(q) => q.push_input(u),
             PlantSpec::MimoArmax(q) => q.push_input(u),
             PlantSpec::MimoStateSpace(q) => q.push_input(u),
+            PlantSpec::ScheduledArmax(q) => q.push_input(u),
+            PlantSpec::ScheduledMimoArmax(q) => q.push_input(u),
         }
     }
 }
@@ -418,6 +434,14 @@ macro_rules! with_plant {
                 $body
             }
             $crate::plant::PlantSpec::MimoStateSpace(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+            $crate::plant::PlantSpec::ScheduledArmax(q) => {
+                let mut $plant = q.clone();
+                $body
+            }
+            $crate::plant::PlantSpec::ScheduledMimoArmax(q) => {
                 let mut $plant = q.clone();
                 $body
             }

@@ -91,8 +91,11 @@ impl<const L: usize> LanePlant<L> {
                     e_prev: F::splat(e_prev),
                 }
             }
-            PlantSpec::MimoArmax(_) | PlantSpec::MimoStateSpace(_) => {
-                unreachable!("the lane engine runs single-channel plants (lanes::supported_plant)")
+            PlantSpec::MimoArmax(_)
+            | PlantSpec::MimoStateSpace(_)
+            | PlantSpec::ScheduledArmax(_)
+            | PlantSpec::ScheduledMimoArmax(_) => {
+                unreachable!("the lane engine runs fixed single-channel plants (lanes::supported_plant)")
             }
         }
     }

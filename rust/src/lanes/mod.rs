@@ -127,7 +127,7 @@ pub fn supported(cfg: &Config) -> bool {
     canon == *cfg && canon.rho == 0.0 && canon.nc == 0 && canon.method == Method::Rls && canon.estimate
 }
 
-/// Does the lane engine run this plant: a single-channel one?
+/// Does the lane engine run this plant: a fixed single-channel one?
 pub fn supported_plant(plant: &PlantSpec) -> bool {
     matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
 }

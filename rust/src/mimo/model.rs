@@ -193,6 +193,12 @@ impl MimoArmaxPlant {
     }
 }
 
+impl crate::schedule::Retune for MimoArmaxPlant {
+    fn coefficients_mut(&mut self) -> (&mut [f64], &mut [f64], &mut [f64]) {
+        (&mut self.a, &mut self.b, &mut self.c)
+    }
+}
+
 impl Plant for MimoArmaxPlant {
     fn p(&self) -> usize {
         self.p

@@ -12,7 +12,7 @@
 //! `(K, d, p)`), `p = 1` included.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::Duration;
 
 use numpy::ndarray::Array3;
@@ -27,6 +27,7 @@ use crate::mimo::model::noise_factor;
 use crate::mimo::{MimoArmaxPlant, MimoStateSpacePlant};
 use crate::montecarlo::{self, Runs, SeedResult};
 use crate::plant::{with_plant, ArmaxPlant, ContinuousPlant, PlantSpec, StateSpacePlant};
+use crate::schedule::{Drift, Interpolation, Schedule, Scheduled, Walker};
 use crate::{Error, Result};
 
 /// The ARMAX plant (37): `{a, b, c}` (one channel) or `{p, a, b, c}` (`p × p`
@@ -60,10 +61,52 @@ struct StateSpaceArg {
     k: Vec<f64>,
 }
 
+/// An ARMAX plant whose coefficients follow a schedule ([`crate::schedule`]):
+/// `{times, a, b, c, interpolation, drift, drift_seed, keep_stable, keep_minimum_phase}`
+/// (one channel) or with `p` (`p × p`), `a`, `b`, `c` one list per keyframe.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ScheduleArg {
+    #[pyo3(default)]
+    p: Option<usize>,
+    times: Vec<u64>,
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    interpolation: String,
+    drift: f64,
+    drift_seed: u64,
+    keep_stable: bool,
+    keep_minimum_phase: bool,
+}
+
+impl ScheduleArg {
+    fn build(&self) -> Result<Arc<Schedule>> {
+        let interpolation = match self.interpolation.as_str() {
+            "step" => Interpolation::Step,
+            "linear" => Interpolation::Linear,
+            other => return Err(Error::InvalidValue(format!("interpolation must be 'step' or 'linear', got {other:?}"))),
+        };
+        if self.a.len() != self.b.len() || self.a.len() != self.c.len() {
+            return Err(Error::Shape("a, b and c need one coefficient list per keyframe".into()));
+        }
+        let keys: Vec<_> =
+            (0..self.a.len()).map(|k| (self.a[k].clone(), self.b[k].clone(), self.c[k].clone())).collect();
+        let drift = Drift {
+            std: self.drift,
+            seed: self.drift_seed,
+            keep_stable: self.keep_stable,
+            keep_minimum_phase: self.keep_minimum_phase,
+        };
+        Ok(Arc::new(Schedule::new(self.p.unwrap_or(1), self.times.clone(), &keys, interpolation, Some(drift))?))
+    }
+}
+
 /// A discrete plant as the Python layer describes it: with `p`, the `p × p` kind
 /// (its result in the `p × p` shapes, `p = 1` included).
 #[derive(FromPyObject)]
 enum PlantArg {
+    Scheduled(ScheduleArg),
     Armax(ArmaxArg),
     StateSpace(StateSpaceArg),
 }
@@ -79,6 +122,13 @@ enum AnyPlantArg {
 impl PlantArg {
     fn build(&self) -> Result<PlantSpec> {
         match self {
+            PlantArg::Scheduled(q) => {
+                let schedule = q.build()?;
+                match q.p {
+                    None => Scheduled::armax(schedule).map(PlantSpec::ScheduledArmax),
+                    Some(_) => Scheduled::mimo(schedule).map(PlantSpec::ScheduledMimoArmax),
+                }
+            }
             PlantArg::Armax(q) => match q.p {
                 None => ArmaxPlant::new(&q.a, &q.b, &q.c).map(PlantSpec::Armax),
                 Some(p) => MimoArmaxPlant::new(p, &q.a, &q.b, &q.c).map(PlantSpec::MimoArmax),
@@ -96,7 +146,7 @@ impl PlantArg {
 
 /// A single-channel plant: the result takes the single-channel shapes.
 fn single(plant: &PlantSpec) -> bool {
-    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
+    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_) | PlantSpec::ScheduledArmax(_))
 }
 
 /// The continuous plant of the hybrid simulation, row-major: `{A, B, C}` (one channel)
@@ -468,7 +518,31 @@ where
     })
 }
 
+/// schedule_coefficients(schedule, t) -> (len(t), k) array: the coefficients
+/// `[a | b | c]` of a scheduled plant at the 1-based samples `t` (increasing), the path
+/// the loop's plant follows.
+#[pyfunction]
+fn schedule_coefficients<'py>(py: Python<'py>, schedule: ScheduleArg, t: Vec<u64>) -> PyResult<Bound<'py, PyAny>> {
+    if t.first() == Some(&0) || t.windows(2).any(|w| w[1] < w[0]) {
+        return Err(Error::InvalidValue("the samples t must be 1-based and increasing".into()).into());
+    }
+    let mut walker = Walker::new(schedule.build()?);
+    let k = walker.coefficients().len();
+    let mut out = Vec::with_capacity(t.len() * k);
+    for (i, &ti) in t.iter().enumerate() {
+        while walker.t() < ti {
+            walker.advance();
+        }
+        out.extend_from_slice(walker.coefficients());
+        if i % 65_536 == 65_535 {
+            py.check_signals()?;
+        }
+    }
+    rows(py, out, k)
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(schedule_coefficients, m)?)?;
     m.add("MAX_THREADS", montecarlo::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo, m)?)?;
