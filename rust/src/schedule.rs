@@ -204,6 +204,11 @@ impl Walker {
         &self.theta
     }
 
+    /// [`Walker::coefficients`] as `(a, b, c)`.
+    pub fn split(&self) -> (&[f64], &[f64], &[f64]) {
+        split(&self.theta, self.schedule.lens)
+    }
+
     fn next_change(&self) -> u64 {
         let s = &*self.schedule;
         if s.drift.is_some() || (s.interpolation == Interpolation::Linear && self.k + 1 < s.times.len()) {
@@ -359,11 +364,23 @@ impl<P: Retune> Scheduled<P> {
 }
 
 fn write<P: Retune>(plant: &mut P, walker: &Walker) {
-    let (a, b, c) = split(walker.coefficients(), walker.schedule.lens);
+    let (a, b, c) = walker.split();
     let (pa, pb, pc) = plant.coefficients_mut();
     pa.copy_from_slice(a);
     pb.copy_from_slice(b);
     pc.copy_from_slice(c);
+}
+
+impl<P> Scheduled<P> {
+    /// The plant as it stands (its coefficients those of [`Scheduled::walker`]'s sample).
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+
+    /// The walker of its coefficients.
+    pub fn walker(&self) -> &Walker {
+        &self.walker
+    }
 }
 
 impl Scheduled<ArmaxPlant> {

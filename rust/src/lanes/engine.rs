@@ -39,6 +39,7 @@ use super::Setup;
 use crate::adaptive::{by_order, law_loop_stable, lq_row, ringing_disc, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
 use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
 use crate::plant::PlantSpec;
+use crate::schedule::Walker;
 use crate::rng::Rng;
 use crate::{Error, Result};
 
@@ -53,7 +54,9 @@ pub(crate) enum LaneOut {
 
 /// The plant, `L` copies of its state.
 enum LanePlant<const L: usize> {
-    Armax { a: Vec<f64>, b: Vec<f64>, c: Vec<f64>, ys: Vec<F<L>>, us: Vec<F<L>>, es: Vec<F<L>> },
+    /// With a walker, the coefficients of a schedule: the same for every lane, as they
+    /// depend on `t` alone.
+    Armax { a: Vec<f64>, b: Vec<f64>, c: Vec<f64>, ys: Vec<F<L>>, us: Vec<F<L>>, es: Vec<F<L>>, walker: Option<Walker> },
     StateSpace { n: usize, f: Vec<f64>, g: Vec<f64>, h: Vec<f64>, k: Vec<f64>, x: Vec<F<L>>, xn: Vec<F<L>>, e_prev: F<L> },
 }
 
@@ -75,7 +78,28 @@ impl<const L: usize> LanePlant<L> {
             PlantSpec::Armax(p) => {
                 let (a, b, c) = p.coefficients();
                 let (ys, us, es) = p.past();
-                LanePlant::Armax { a: a.to_vec(), b: b.to_vec(), c: c.to_vec(), ys: lanes(ys), us: lanes(us), es: lanes(es) }
+                LanePlant::Armax {
+                    a: a.to_vec(),
+                    b: b.to_vec(),
+                    c: c.to_vec(),
+                    ys: lanes(ys),
+                    us: lanes(us),
+                    es: lanes(es),
+                    walker: None,
+                }
+            }
+            PlantSpec::ScheduledArmax(q) => {
+                let (a, b, c) = q.plant().coefficients();
+                let (ys, us, es) = q.plant().past();
+                LanePlant::Armax {
+                    a: a.to_vec(),
+                    b: b.to_vec(),
+                    c: c.to_vec(),
+                    ys: lanes(ys),
+                    us: lanes(us),
+                    es: lanes(es),
+                    walker: Some(q.walker().clone()),
+                }
             }
             PlantSpec::StateSpace(p) => {
                 let (f, g, h, k) = p.matrices();
@@ -91,11 +115,8 @@ impl<const L: usize> LanePlant<L> {
                     e_prev: F::splat(e_prev),
                 }
             }
-            PlantSpec::MimoArmax(_)
-            | PlantSpec::MimoStateSpace(_)
-            | PlantSpec::ScheduledArmax(_)
-            | PlantSpec::ScheduledMimoArmax(_) => {
-                unreachable!("the lane engine runs fixed single-channel plants (lanes::supported_plant)")
+            PlantSpec::MimoArmax(_) | PlantSpec::MimoStateSpace(_) | PlantSpec::ScheduledMimoArmax(_) => {
+                unreachable!("the lane engine runs single-channel plants (lanes::supported_plant)")
             }
         }
     }
@@ -104,7 +125,16 @@ impl<const L: usize> LanePlant<L> {
     #[inline(always)]
     fn output(&mut self, e: F<L>) -> F<L> {
         match self {
-            LanePlant::Armax { a, b, c, ys, us, es } => {
+            LanePlant::Armax { a, b, c, ys, us, es, walker } => {
+                if let Some(w) = walker {
+                    // the schedule's coefficients for this sample, as `Scheduled::output` sets them
+                    if w.advance() {
+                        let (wa, wb, wc) = w.split();
+                        a.copy_from_slice(wa);
+                        b.copy_from_slice(wb);
+                        c.copy_from_slice(wc);
+                    }
+                }
                 let mut y = e;
                 for (ai, yi) in a.iter().zip(ys.iter()) {
                     y = y - *ai * *yi;

@@ -11,7 +11,8 @@
 //! What it covers ([`supported`]): the shift and delta formulations with cheap control
 //! (`ρ = 0`), RLS on an ARX model of order 1 to 4, estimation on, any forgetting factor,
 //! `P0`, `θ0`, `hg_min`, `nmp_rho`, `ringing_limit` (the zero fallback runs per lane),
-//! saturation and warm-up, on an ARMAX or state-space plant. Everything else — LQ
+//! saturation and warm-up, on an ARMAX or state-space plant, or an ARMAX plant that
+//! follows a schedule ([`crate::schedule`]). Everything else — LQ
 //! (`ρ > 0`, a warm DARE per sample and lane, where lanes do not pay), the continuous
 //! formulation, ARMAX models (RPLR / RPEM), fixed estimates, orders above 4 — runs on
 //! the scalar engine; [`crate::montecarlo::monte_carlo`] decides, and the results are
@@ -127,9 +128,9 @@ pub fn supported(cfg: &Config) -> bool {
     canon == *cfg && canon.rho == 0.0 && canon.nc == 0 && canon.method == Method::Rls && canon.estimate
 }
 
-/// Does the lane engine run this plant: a fixed single-channel one?
+/// Does the lane engine run this plant: a single-channel one?
 pub fn supported_plant(plant: &PlantSpec) -> bool {
-    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_))
+    matches!(plant, PlantSpec::Armax(_) | PlantSpec::StateSpace(_) | PlantSpec::ScheduledArmax(_))
 }
 
 /// The constants of a run, as the scalar engine derives them from the configuration.

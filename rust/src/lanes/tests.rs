@@ -165,3 +165,24 @@ fn what_the_lanes_cover() {
     assert!(Lanes::parse("3").is_err());
     assert!(Lanes::Width(8).width() <= cpu_width());
 }
+
+#[test]
+fn lanes_run_a_scheduled_plant_as_the_scalar_engine_does() {
+    use crate::plant::Scheduled;
+    use crate::schedule::{Drift, Interpolation, Schedule};
+    let other = (vec![-1.1, 0.35, -0.03], vec![0.12, 0.05, -0.004]);
+    let keys = [(A.to_vec(), B.to_vec(), vec![]), (other.0, other.1, vec![])];
+    let seeds: Vec<u64> = (0..64).collect();
+    let mut total = 0;
+    for (interpolation, std) in [(Interpolation::Step, 0.0), (Interpolation::Linear, 0.0), (Interpolation::Step, 1e-3)] {
+        let drift = Drift { std, seed: 4, keep_stable: true, keep_minimum_phase: true };
+        let schedule = Schedule::new(1, vec![0, 150], &keys, interpolation, Some(drift)).unwrap();
+        let plant = PlantSpec::ScheduledArmax(Scheduled::armax(schedule.into()).unwrap());
+        assert!(supported_plant(&plant));
+        for form in [Formulation::Shift, Formulation::Delta] {
+            let (_, c) = compare(&format!("{interpolation:?} {std} {}", form.name()), &plant, &Config::new(form, 0.5, 2), 400, &seeds, 2);
+            total += c;
+        }
+    }
+    eprintln!("{total} seed results of scheduled plants compared bit for bit");
+}
