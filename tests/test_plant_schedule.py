@@ -248,3 +248,42 @@ def test_a_sweep_over_switch_times_is_monte_carlo_per_schedule(tmp_path):
     with pytest.raises(lqgltr.errors.SweepSpecError):
         lqgltr.sweep(lqgltr.PlantSchedule(mimo.MimoARMAX([[[0.5]]], [[[1.0]]], Ts=1.0)), {}, seeds=1, N=50,
                      progress=False)
+
+
+@pytest.mark.parametrize("p", [1, 2])
+def test_the_stepper_around_a_controller_is_simulate(p):
+    if p == 1:
+        sched = switched(120, interpolation="linear", drift=1e-3, drift_seed=3)
+        kw = dict(form="delta")
+        ctl = lqgltr.AdaptiveController(form="delta", Ts=TS, seed=5)
+    else:
+        pa = mimo.MimoARMAX([[[-0.5, 0.1], [0.0, -0.4]]], [[[1.0, 0.2], [0.1, 1.0]]], Sigma=0.1, Ts=1.0)
+        pb = mimo.MimoARMAX([[[-0.7, 0.0], [0.2, -0.3]]], [[[0.8, -0.1], [0.0, 1.2]]], Sigma=0.1, Ts=1.0)
+        sched = lqgltr.PlantSchedule([(0, pa), (60, pb)], drift=1e-3)
+        kw = dict(form="shift", order=1)
+        ctl = lqgltr.AdaptiveController("shift", 1.0, 1, p=2, seed=5)
+    N = 3000  # more than one block of the path
+    e = np.random.default_rng(4).normal(0.0, np.sqrt(0.1), (N, p) if p > 1 else N)
+    sim = lqgltr.simulate(sched, N=N, noise=e, seed=5, **kw)
+    plant = sched.stepper()
+    y = np.array([0.0])
+    ys, us = [], []
+    for t in range(N):
+        y = plant.output(e[t])
+        u = ctl.step(y)
+        plant.push_input(u)
+        ys.append(y)
+        us.append(u)
+    assert plant.t == N
+    assert np.asarray(ys).tobytes() == sim.y.tobytes()
+    assert np.asarray(us).tobytes() == sim.u.tobytes()
+    plant.output(e[0])
+    with pytest.raises(lqgltr.InvalidParameterError, match="push_input"):
+        plant.output(e[0])
+    plant.push_input(np.zeros(p) if p > 1 else 0.0)
+    with pytest.raises(lqgltr.InvalidParameterError, match="output"):
+        plant.push_input(np.zeros(p) if p > 1 else 0.0)
+    if p > 1:
+        plant.output(e[0])
+        with pytest.raises(lqgltr.ShapeError):
+            plant.push_input(np.zeros(p + 1))

@@ -540,7 +540,7 @@ class AdaptiveController(_core._AdaptiveController):
         excitation: float = UNSET.excitation,
         continuous_impl: str = UNSET.continuous_impl,
         nmp_rho: float = UNSET.nmp_rho,
-    ringing_limit: float = UNSET.ringing_limit,
+        ringing_limit: float = UNSET.ringing_limit,
         controller: str = UNSET.controller,
         offset: bool = UNSET.offset,
         seed: int = 0,

@@ -17,7 +17,9 @@ one, with the change computed in the core (no Python per sample):
   (``keep_minimum_phase``) is not taken.
 
 The coefficients depend on ``t`` alone: :meth:`PlantSchedule.coefficients` and
-:meth:`PlantSchedule.plant_at` give the path the loop's plant follows, and
+:meth:`PlantSchedule.plant_at` give the path the loop's plant follows,
+:meth:`PlantSchedule.stepper` the plant to step by hand around an
+:class:`lqgltr.AdaptiveController`, and
 ``SimulationResult.plant_theta`` records it beside the estimate.
 ``docs/time_varying.md`` has a worked example.
 """
@@ -133,8 +135,8 @@ class PlantSchedule:
     >>> a, b = paper_plant(0.5), lqgltr.ARMAX([-1.2, 0.4], [0.5, 0.3], sigma2=0.1, Ts=0.5)
     >>> sched = lqgltr.PlantSchedule([(0, a), (200, b)])
     >>> res = lqgltr.simulate(sched, form="delta", N=400, forgetting=0.99)
-    >>> res.plant_theta.shape == (400, 5)  # a1 a2 a3 b1 b2 of the true plant at each t
-    True
+    >>> res.plant_theta.shape  # a1 a2 a3 b1 b2 b3 of the true plant at each t
+    (400, 6)
     """
 
     def __init__(self, keyframes: Union[Plant, Sequence[tuple[int, Plant]]], *, interpolation: str = "step",
@@ -263,6 +265,27 @@ class PlantSchedule:
         blocks = rows.reshape(K, -1, p, p)  # (K, lag blocks, i, j): the (i, j) entry of a block
         return np.ascontiguousarray(blocks.transpose(0, 1, 3, 2).reshape(K, -1, p))
 
+    def stepper(self) -> ScheduleStepper:
+        """The plant at rest, to step by hand around an :class:`lqgltr.AdaptiveController`:
+        ``y = plant.output(e)`` for the noise ``e[t]`` (a number, or ``p`` values), then
+        ``plant.push_input(u)``; ``plant.t`` is the sample of the last output. It follows
+        the path of :meth:`coefficients` and performs the core's floating-point
+        operations in their order, so a loop stepped with it is :func:`lqgltr.simulate`
+        on the same noise, bit for bit.
+
+        Examples
+        --------
+        >>> import numpy as np, lqgltr
+        >>> from lqgltr.paper import paper_plant
+        >>> sched = lqgltr.PlantSchedule([(0, paper_plant(0.5)), (100, paper_plant(0.5))])
+        >>> plant, ctl = sched.stepper(), lqgltr.AdaptiveController(form="delta", Ts=0.5)
+        >>> for e in np.random.default_rng(0).normal(0, 0.1 ** 0.5, 200):
+        ...     plant.push_input(ctl.step(plant.output(e)))
+        >>> plant.t
+        200
+        """
+        return ScheduleStepper(self)
+
     def plant_at(self, t: int) -> Plant:
         """The plant at the 1-based sample ``t`` (its coefficients for ``y[t]``), as an
         :class:`lqgltr.ARMAX` or :class:`lqgltr.mimo.MimoARMAX` of the padded orders."""
@@ -283,6 +306,100 @@ class PlantSchedule:
                 and bool(np.array_equal(np.asarray(self.sigma2), np.asarray(other.sigma2))))
 
     __hash__ = None  # type: ignore[assignment]
+
+
+class ScheduleStepper:
+    """A :class:`PlantSchedule`'s plant stepped by hand (:meth:`PlantSchedule.stepper`):
+    the difference equation (37) with the coefficients of each sample and the past
+    ``y``, ``u``, ``e`` carried across the changes."""
+
+    def __init__(self, schedule: PlantSchedule) -> None:
+        self._schedule = schedule
+        self._p = schedule.p
+        self._orders = schedule.orders
+        na, nb, nc = self._orders
+        shape = () if not schedule._is_mimo_schedule() else (schedule.p,)
+        self._ys, self._us, self._es = (np.zeros((k,) + shape) for k in (na, nb, nc))
+        self._t = 0
+        self._rows = np.empty((0, schedule.n_coefficients))
+        self._first = 1  # the sample of self._rows[0]
+        self._waiting = False  # an output was produced and its input not yet pushed
+
+    t = property(lambda self: self._t, doc="The sample of the last output (0 before the first).")
+
+    def _row(self, t: int) -> np.ndarray:
+        k = t - self._first
+        if k >= len(self._rows):  # the next block of the path, twice as long as the last
+            n = max(1024, 2 * len(self._rows))
+            self._first = t
+            self._rows = self._schedule.coefficients(np.arange(t, t + n))
+            k = 0
+        return self._rows[k]
+
+    def output(self, e: Any) -> Any:
+        """``y[t]`` for the noise ``e[t]``, the inputs up to ``u[t-1]`` pushed before."""
+        if self._waiting:
+            raise InvalidParameterError(f"push_input(u[{self._t}]) comes before the next output")
+        t = self._t + 1
+        row = self._row(t)
+        na, nb, nc = self._orders
+        p = self._p
+        if not self._schedule._is_mimo_schedule():
+            ev = _real_arg("e", e)
+            a, b, c = row[:na], row[na:na + nb], row[na + nb:]
+            y = ev  # (37) solved for y[t], in the core's order
+            for i in range(na):
+                y -= a[i] * self._ys[i]
+            for i in range(nb):
+                y += b[i] * self._us[i]
+            for i in range(nc):
+                y += c[i] * self._es[i]
+            out: Any = y
+        else:
+            ev = np.asarray(e, dtype=float)
+            if ev.shape != (p,):
+                raise ShapeError(f"e must have p = {p} values, got shape {ev.shape}")
+            m = row.reshape(-1, p, p)
+            yv = ev.copy()
+            for blocks, past, sign in ((m[:na], self._ys, -1.0), (m[na:na + nb], self._us, 1.0),
+                                       (m[na + nb:], self._es, 1.0)):
+                for k in range(len(blocks)):
+                    for r in range(p):  # the core's order: row r of the block times the past vector
+                        s = blocks[k][r, 0] * past[k][0]
+                        for j in range(1, p):
+                            s += blocks[k][r, j] * past[k][j]
+                        yv[r] += sign * s
+            out = yv
+        self._ys = np.roll(self._ys, 1, axis=0)
+        self._es = np.roll(self._es, 1, axis=0)
+        if na:
+            self._ys[0] = out
+        if nc:
+            self._es[0] = ev
+        self._t = t
+        self._waiting = True
+        return out
+
+    def push_input(self, u: Any) -> None:
+        """Record ``u[t]``, applied after ``y[t]`` was measured."""
+        if not self._waiting:
+            raise InvalidParameterError(f"output(e[{self._t + 1}]) comes before the next push_input")
+        if self._schedule._is_mimo_schedule():
+            uv: Any = np.asarray(u, dtype=float)
+            if uv.shape != (self._p,):
+                raise ShapeError(f"u must have p = {self._p} values, got shape {uv.shape}")
+        else:
+            uv = _real_arg("u", u)
+        self._us = np.roll(self._us, 1, axis=0)
+        if self._orders[1]:
+            self._us[0] = uv
+        self._waiting = False
+
+
+def _real_arg(name: str, v: Any) -> float:
+    from ._validate import _real
+
+    return _real(name, v)
 
 
 def _plant_theta(plant: Any, t: np.ndarray) -> Optional[np.ndarray]:

@@ -38,7 +38,7 @@ use super::simd::{F, M};
 use super::Setup;
 use crate::adaptive::{by_order, law_loop_stable, lq_row, ringing_disc, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
 use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
-use crate::plant::PlantSpec;
+use crate::plant::{ArmaxPlant, PlantSpec};
 use crate::schedule::Walker;
 use crate::rng::Rng;
 use crate::{Error, Result};
@@ -72,35 +72,19 @@ fn push_front<const L: usize>(buf: &mut [F<L>], v: F<L>) {
 }
 
 impl<const L: usize> LanePlant<L> {
+    /// The ARMAX plant `p` in every lane (its coefficients moved by `walker`, if any).
+    fn armax(p: &ArmaxPlant, walker: Option<Walker>) -> Self {
+        let lanes = |v: &[f64]| v.iter().map(|x| F::splat(*x)).collect::<Vec<_>>();
+        let (a, b, c) = p.coefficients();
+        let (ys, us, es) = p.past();
+        LanePlant::Armax { a: a.to_vec(), b: b.to_vec(), c: c.to_vec(), ys: lanes(ys), us: lanes(us), es: lanes(es), walker }
+    }
+
     fn new(p: &PlantSpec) -> Self {
         let lanes = |v: &[f64]| v.iter().map(|x| F::splat(*x)).collect::<Vec<_>>();
         match p {
-            PlantSpec::Armax(p) => {
-                let (a, b, c) = p.coefficients();
-                let (ys, us, es) = p.past();
-                LanePlant::Armax {
-                    a: a.to_vec(),
-                    b: b.to_vec(),
-                    c: c.to_vec(),
-                    ys: lanes(ys),
-                    us: lanes(us),
-                    es: lanes(es),
-                    walker: None,
-                }
-            }
-            PlantSpec::ScheduledArmax(q) => {
-                let (a, b, c) = q.plant().coefficients();
-                let (ys, us, es) = q.plant().past();
-                LanePlant::Armax {
-                    a: a.to_vec(),
-                    b: b.to_vec(),
-                    c: c.to_vec(),
-                    ys: lanes(ys),
-                    us: lanes(us),
-                    es: lanes(es),
-                    walker: Some(q.walker().clone()),
-                }
-            }
+            PlantSpec::Armax(p) => LanePlant::armax(p, None),
+            PlantSpec::ScheduledArmax(q) => LanePlant::armax(q.plant(), Some(q.walker().clone())),
             PlantSpec::StateSpace(p) => {
                 let (f, g, h, k) = p.matrices();
                 let (x, e_prev) = p.state();
