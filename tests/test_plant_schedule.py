@@ -187,6 +187,9 @@ def test_a_2x2_switched_plant_through_simulate_is_the_switch_stepped_by_hand():
     th = sim.plant_theta
     np.testing.assert_array_equal(th[0], np.vstack([A1[0].T, B1[0].T]))
     np.testing.assert_array_equal(th[-1], np.vstack([A2[0].T, B2[0].T]))
+    # without trajectories: no rows, in the same layout
+    quiet = lqgltr.simulate(sched, form="shift", order=1, N=N, noise=e, seed=7, trajectories=False)
+    assert quiet.plant_theta.shape == (0, 4, 2) and quiet.var.tobytes() == sim.var.tobytes()
 
 
 def test_a_schedule_pickles_and_states_itself():

@@ -179,7 +179,7 @@ class PlantSchedule:
         self._orders = tuple(max(c[i].shape[0] for c in coefs) for i in range(3))
         self._coefs = [tuple(_padded(np.asarray(c[i], dtype=float), self._orders[i]) for i in range(3))
                        for c in coefs]
-        self._core_plant()  # the core's checks, now rather than at the first run
+        _core.schedule_coefficients(self._core_plant(), [])  # the core's checks, now rather than at the first run
 
     @staticmethod
     def _noise(plant: Plant) -> np.ndarray:
@@ -262,8 +262,9 @@ class PlantSchedule:
             return rows
         p = self._p
         K = rows.shape[0]
-        blocks = rows.reshape(K, -1, p, p)  # (K, lag blocks, i, j): the (i, j) entry of a block
-        return np.ascontiguousarray(blocks.transpose(0, 1, 3, 2).reshape(K, -1, p))
+        lags = sum(self._orders)
+        blocks = rows.reshape(K, lags, p, p)  # (K, lag blocks, i, j): the (i, j) entry of a block
+        return np.ascontiguousarray(blocks.transpose(0, 1, 3, 2).reshape(K, lags * p, p))
 
     def stepper(self) -> ScheduleStepper:
         """The plant at rest, to step by hand around an :class:`lqgltr.AdaptiveController`:
