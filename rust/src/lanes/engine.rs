@@ -56,7 +56,7 @@ pub(crate) enum LaneOut {
 enum LanePlant<const L: usize> {
     /// With a walker, the coefficients of a schedule: the same for every lane, as they
     /// depend on `t` alone.
-    Armax { a: Vec<f64>, b: Vec<f64>, c: Vec<f64>, ys: Vec<F<L>>, us: Vec<F<L>>, es: Vec<F<L>>, walker: Option<Walker> },
+    Armax { a: Vec<f64>, b: Vec<f64>, c: Vec<f64>, ys: Vec<F<L>>, us: Vec<F<L>>, es: Vec<F<L>>, walker: Option<Box<Walker>> },
     StateSpace { n: usize, f: Vec<f64>, g: Vec<f64>, h: Vec<f64>, k: Vec<f64>, x: Vec<F<L>>, xn: Vec<F<L>>, e_prev: F<L> },
 }
 
@@ -73,7 +73,7 @@ fn push_front<const L: usize>(buf: &mut [F<L>], v: F<L>) {
 
 impl<const L: usize> LanePlant<L> {
     /// The ARMAX plant `p` in every lane (its coefficients moved by `walker`, if any).
-    fn armax(p: &ArmaxPlant, walker: Option<Walker>) -> Self {
+    fn armax(p: &ArmaxPlant, walker: Option<Box<Walker>>) -> Self {
         let lanes = |v: &[f64]| v.iter().map(|x| F::splat(*x)).collect::<Vec<_>>();
         let (a, b, c) = p.coefficients();
         let (ys, us, es) = p.past();
@@ -84,7 +84,7 @@ impl<const L: usize> LanePlant<L> {
         let lanes = |v: &[f64]| v.iter().map(|x| F::splat(*x)).collect::<Vec<_>>();
         match p {
             PlantSpec::Armax(p) => LanePlant::armax(p, None),
-            PlantSpec::ScheduledArmax(q) => LanePlant::armax(q.plant(), Some(q.walker().clone())),
+            PlantSpec::ScheduledArmax(q) => LanePlant::armax(q.plant(), Some(Box::new(q.walker().clone()))),
             PlantSpec::StateSpace(p) => {
                 let (f, g, h, k) = p.matrices();
                 let (x, e_prev) = p.state();
