@@ -134,9 +134,14 @@ typedef struct {
    */
   double mu;
   /*
-   Forgetting factor `λ` in (0, 1].
+   Forgetting factor `λ` in (0, 1]; the lower bound of the variable factor when
+   `variable_forgetting > 0`.
    */
   double forgetting;
+  /*
+   Information constant `Σ0 ≥ 0` of variable forgetting (0: the constant `λ`).
+   */
+  double variable_forgetting;
   /*
    Initial covariance `P0 = p0 I`.
    */

@@ -8,9 +8,10 @@
  * printed line holds the p inputs u[t] ("%.17g": the exact doubles).
  *
  * Keys: the settings of Python's LoopConfig under its names (form=shift|delta|continuous,
- * Ts, order, nc, method=rls|rplr|rpem, rho, mu, forgetting, P0, estimate=0|1, hg_min,
- * nmp_rho, ringing_limit, u_max, warmup, excitation, continuous_impl=zoh-direct|zoh,
- * controller=filter|predictor, offset=0|1, theta0=v1,v2,... column after column), p,
+ * Ts, order, nc, method=rls|rplr|rpem, rho, mu, forgetting, variable_forgetting, P0,
+ * estimate=0|1, hg_min, nmp_rho, ringing_limit, u_max, warmup, excitation,
+ * continuous_impl=zoh-direct|zoh, controller=filter|predictor, offset=0|1,
+ * theta0=v1,v2,... column after column), p,
  * max_cond and seed; and
  *   state_in=FILE   continue from a state (one double a line, as state_out writes it,
  *                   or Python's AdaptiveController.get_state()),
@@ -76,6 +77,7 @@ static int setting(lqgltr_config *cfg, const char *key, const char *v) {
     else if (!strcmp(key, "max_cond")) cfg->max_cond = number(key, v);
     else if (!strcmp(key, "nmp_rho")) cfg->nmp_rho = number(key, v);
     else if (!strcmp(key, "ringing_limit")) cfg->ringing_limit = number(key, v);
+    else if (!strcmp(key, "variable_forgetting")) cfg->variable_forgetting = number(key, v);
     else if (!strcmp(key, "u_max")) { cfg->has_u_max = 1; cfg->u_max = number(key, v); }
     else if (!strcmp(key, "warmup")) cfg->warmup = (uint32_t)number(key, v);
     else if (!strcmp(key, "excitation")) cfg->excitation = number(key, v);

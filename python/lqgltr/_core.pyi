@@ -113,6 +113,7 @@ class Estimator:
         theta0: Optional[_F64],
         max_trace: Optional[float] = None,
         p: int = 1,
+        variable_forgetting: float = 0.0,
     ) -> _T: ...
     def update(self, y: Any, u_prev: Any) -> Any:
         """One sample; returns the prediction error (p > 1: an array; NaN for a skipped sample)."""
@@ -158,6 +159,12 @@ class Estimator:
     @property
     def max_trace(self) -> float:
         """The bound on tr P against wind-up."""
+    @property
+    def variable_forgetting(self) -> float:
+        """The information constant of variable forgetting (0: the constant factor)."""
+    @property
+    def forgetting(self) -> float:
+        """The forgetting factor (with variable forgetting, its lower bound)."""
 
 def shift_to_delta(a: _F64, b: _F64, c: _F64, ts: float) -> Tuple[_F64, _F64, _F64]:
     """Eq. (42), each polynomial with its own order: (alpha, beta, gamma); ts > 0."""

@@ -142,6 +142,7 @@ def simulate(
     method: str = UNSET.method,
     nc: int = UNSET.nc,
     mu: float = UNSET.mu,
+    variable_forgetting: float = UNSET.variable_forgetting,
     window: Optional[tuple[int, int]] = None,
     trajectories: bool = True,
     decimate: int = 1,
@@ -216,7 +217,7 @@ def simulate(
     P0 : float
         Initial covariance ``P0 I``.
     forgetting : float
-        Forgetting factor ``λ ∈ (0, 1]``.
+        Forgetting factor ``λ ∈ (0, 1]`` (with ``variable_forgetting``, its lower bound).
     config : LoopConfig, optional
         The loop's settings; the settings given as keywords replace its fields. Its
         ``Ts`` must be the plant's, if the plant has one.
@@ -226,6 +227,10 @@ def simulate(
         Order of the estimated noise polynomial ``C``.
     mu : float
         Measurement-noise intensity in the continuous filter CARE (35).
+    variable_forgetting : float
+        ``Σ0 > 0``: variable forgetting (Fortescue, Kershenbaum and Ydstie),
+        ``λ(t) = max(forgetting, 1 − ε²/(Σ0 (1 + ψᵀPψ)))`` (:class:`LoopConfig`,
+        ``docs/time_varying.md``); ``0``: the constant ``forgetting``.
     window : (int, int), optional
         1-based inclusive sample range of the variance; default ``(N//3 + 1, N)``.
     trajectories : bool
@@ -467,7 +472,7 @@ class AdaptiveController(_core._AdaptiveController):
     Ts : float
         Sampling period in seconds; required unless the time base ``form`` or ``config``
         carries it (:class:`~lqgltr.InvalidParameterError` otherwise).
-    order, nc, method, rho, mu, forgetting, P0, theta0, estimate
+    order, nc, method, rho, mu, forgetting, variable_forgetting, P0, theta0, estimate
         As in :func:`simulate` and :class:`LoopConfig`.
     u_max : float, optional
         Control saturation, recommended for a real plant (the probing input is clipped
@@ -531,6 +536,7 @@ class AdaptiveController(_core._AdaptiveController):
         rho: Optional[float] = UNSET.rho,
         mu: float = UNSET.mu,
         forgetting: float = UNSET.forgetting,
+        variable_forgetting: float = UNSET.variable_forgetting,
         P0: float = UNSET.P0,
         theta0: Optional[Sequence[float]] = UNSET.theta0,
         estimate: bool = UNSET.estimate,

@@ -65,7 +65,17 @@ class LoopConfig:
     mu : float
         Measurement-noise intensity ``> 0`` of the continuous filter CARE (35).
     forgetting : float
-        Forgetting factor in ``(0, 1]``.
+        Forgetting factor in ``(0, 1]``; with ``variable_forgetting`` the lower bound of
+        the variable factor.
+    variable_forgetting : float
+        ``Σ0 ≥ 0``, the information constant of variable forgetting (Fortescue,
+        Kershenbaum and Ydstie): at each sample the estimator forgets by
+        ``λ(t) = max(forgetting, 1 − ‖ε‖²/(p Σ0 (1 + ψᵀPψ)))``, ``ε`` the prediction
+        error, so that it forgets what the data bring in: little while they carry
+        nothing new (no covariance wind-up in a quiet stretch), much when the plant
+        changes. ``Σ0 = σ0² N0`` keeps about ``N0`` samples' worth of a noise of variance
+        ``σ0²``. ``0`` (default): the constant ``forgetting``. Needs ``forgetting < 1``
+        (``docs/time_varying.md``).
     P0 : float
         Initial covariance ``P0 I``, ``P0 > 0``.
     theta0 : sequence of float, optional
@@ -125,6 +135,7 @@ class LoopConfig:
     rho: Optional[float] = None
     mu: float = _CORE["mu"]
     forgetting: float = _CORE["forgetting"]
+    variable_forgetting: float = _CORE["variable_forgetting"]
     P0: float = _CORE["P0"]
     theta0: Optional[Sequence[float]] = _CORE["theta0"]  # stored as a tuple
     estimate: bool = _CORE["estimate"]
@@ -158,7 +169,8 @@ class LoopConfig:
             put(name, _index(name, getattr(self, name)))
         # the form's own default (the core's, for this form): a bad form raises here
         put("rho", _core.loop_defaults(form)["rho"] if self.rho is None else _real("rho", self.rho))
-        for name in ("mu", "forgetting", "P0", "hg_min", "nmp_rho", "ringing_limit", "excitation"):
+        for name in ("mu", "forgetting", "variable_forgetting", "P0", "hg_min", "nmp_rho", "ringing_limit",
+                     "excitation"):
             put(name, _real(name, getattr(self, name)))
         put("u_max", None if self.u_max is None else _real("u_max", self.u_max))
         if self.theta0 is not None:

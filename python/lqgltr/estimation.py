@@ -145,6 +145,11 @@ class Estimator(_core.Estimator):
         Bound on ``tr P`` against wind-up (default ``1e4 tr P0``).
     p : int, optional
         Number of channels (outputs = inputs), 1 to 16.
+    variable_forgetting : float, optional
+        ``Σ0 > 0``: variable forgetting (Fortescue, Kershenbaum and Ydstie), the factor
+        ``λ(t) = max(forgetting, 1 − ‖ε‖²/(p Σ0 (1 + ψᵀPψ)))`` at each sample, with
+        ``forgetting < 1`` its lower bound (:class:`lqgltr.LoopConfig`); ``0``
+        (default): the constant ``forgetting``.
 
     Attributes
     ----------
@@ -204,15 +209,17 @@ class Estimator(_core.Estimator):
         theta0: Optional[ArrayLike] = None,
         max_trace: Optional[float] = None,
         p: int = 1,
+        variable_forgetting: float = 0.0,
     ) -> Estimator:
         p = _index("p", p)
         args = _prepare(na, nb, nc, method, form, Ts, forgetting, P0, theta0, max_trace, p)
-        return super().__new__(cls, *args, p=p)
+        return super().__new__(cls, *args, p=p, variable_forgetting=_real("variable_forgetting", variable_forgetting))
 
     def __reduce__(self) -> tuple:
         # pickling: a versioned blob of the complete Rust state (rust/src/state.rs); the
         # restored estimator continues bit for bit
-        return (_restore_estimator, (type(self), self._layout(), self._getstate()))
+        return (_restore_estimator, (type(self), self._layout(), self._getstate(), self.forgetting,
+                                     self.variable_forgetting))
 
     def set_theta(self, theta: ArrayLike) -> None:
         """Replace the estimate.
@@ -289,10 +296,13 @@ class Estimator(_core.Estimator):
         return MimoARMAX(a, b, c if c.shape[0] else None, Sigma=sigma2, Ts=Ts)
 
 
-def _restore_estimator(cls: type[Estimator], layout: tuple, blob: bytes) -> Estimator:
-    """Unpickle an :class:`Estimator`: one of the same layout, then its state."""
+def _restore_estimator(cls: type[Estimator], layout: tuple, blob: bytes, forgetting: float = 1.0,
+                       variable_forgetting: float = 0.0) -> Estimator:
+    """Unpickle an :class:`Estimator`: one of the same layout (variable forgetting runs on
+    the general path of the recursion), then its state."""
     p, na, nb, nc, method, form, ts = layout
-    obj = cls(na, nb, nc, method=method, form=form, Ts=ts, p=p)
+    obj = cls(na, nb, nc, method=method, form=form, Ts=ts, p=p, forgetting=forgetting,
+              variable_forgetting=variable_forgetting)
     obj._setstate(bytes(blob))
     return obj
 

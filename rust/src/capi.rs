@@ -82,8 +82,11 @@ pub struct lqgltr_config {
     pub rho: f64,
     /// Measurement-noise intensity `μ` of the continuous filter.
     pub mu: f64,
-    /// Forgetting factor `λ` in (0, 1].
+    /// Forgetting factor `λ` in (0, 1]; the lower bound of the variable factor when
+    /// `variable_forgetting > 0`.
     pub forgetting: f64,
+    /// Information constant `Σ0 ≥ 0` of variable forgetting (0: the constant `λ`).
+    pub variable_forgetting: f64,
     /// Initial covariance `P0 = p0 I`.
     pub p0: f64,
     /// Number of channels (inputs = outputs).
@@ -194,6 +197,7 @@ impl lqgltr_config {
             rho: c.rho,
             mu: c.mu,
             forgetting: c.forgetting,
+            variable_forgetting: c.variable_forgetting,
             p0: c.p0,
             p: c.p as u32,
             theta0: std::ptr::null(),
@@ -241,6 +245,7 @@ impl lqgltr_config {
             rho: self.rho,
             mu: self.mu,
             forgetting: self.forgetting,
+            variable_forgetting: self.variable_forgetting,
             p0: self.p0,
             p: self.p as usize,
             theta0,

@@ -49,9 +49,9 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (8: the configuration's `ringing_limit`, the
-/// `ringing_zero`, `unstable_noise_model` and `open_loop` counts and the ARX noise model's
-/// workspace; 7: the `fallback` count; 6: one controller for every number
+/// Format version of the blob and of the flat vector (8: the configuration's `ringing_limit` and
+/// `variable_forgetting`, the estimator's information constant, the `ringing_zero`,
+/// `unstable_noise_model` and `open_loop` counts and the ARX noise model's workspace; 7: the `fallback` count; 6: one controller for every number
 /// of channels, its configuration carrying `p` and `max_cond`; 5: the `p × p` controller carries
 /// the set point's steady state, the offset term and the predictor law; 4: one estimator
 /// for any number of channels, which carries its model structure; 3: the `postcard`

@@ -208,8 +208,12 @@ pub struct Config {
     pub rho: f64,
     /// Measurement-noise intensity `μ` of the continuous filter CARE (35).
     pub mu: f64,
-    /// Forgetting factor `λ` of the estimator, `0 < λ ≤ 1` (1: none).
+    /// Forgetting factor `λ` of the estimator, `0 < λ ≤ 1` (1: none); with
+    /// `variable_forgetting > 0` the lower bound of the variable factor.
     pub forgetting: f64,
+    /// The information constant `Σ0 ≥ 0` of variable forgetting
+    /// ([`crate::estimate::Estimator::set_variable_forgetting`]); 0: the constant `λ`.
+    pub variable_forgetting: f64,
     /// Initial covariance `P0 = p0 I`.
     pub p0: f64,
     /// The number of channels `p` (inputs = outputs; 1: the paper's single-channel loop).
@@ -286,6 +290,7 @@ impl Config {
             rho: if form == Formulation::Continuous { 1e-3 } else { 0.0 },
             mu: 1.0,
             forgetting: 1.0,
+            variable_forgetting: 0.0,
             p0: 100.0,
             p: 1,
             theta0: None,
@@ -351,6 +356,7 @@ impl Config {
         }
         positive("mu", self.mu)?;
         estimate::check_forgetting(self.forgetting)?;
+        estimate::check_variable_forgetting(self.variable_forgetting, self.forgetting)?;
         positive("P0", self.p0)?;
         non_negative("nmp_rho", self.nmp_rho)?;
         non_negative("hg_min", self.hg_min)?;

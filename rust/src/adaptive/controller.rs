@@ -293,7 +293,8 @@ impl Controller {
         };
         let theta0 = cfg.theta0.clone().unwrap_or_else(|| vec![0.0; d * p]);
         let p0 = DMatrix::identity(d, d) * cfg.p0;
-        let est = Estimator::new(cfg.orders(), cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        let mut est = Estimator::new(cfg.orders(), cfg.method, cfg.form.estimator_form(cfg.ts), cfg.forgetting, &p0, &theta0)?;
+        est.set_variable_forgetting(cfg.variable_forgetting)?;
         // the ARX noise polynomial C = I in the model's coordinates
         let mut c_model = vec![0.0; n * p * p];
         arx_noise_model(&mut c_model, p, n, cfg.form.delta_ts(cfg.ts));
@@ -813,8 +814,10 @@ impl Redesign for Step<'_> {
         if c.cfg.estimate {
             let b = &c.cfg;
             let form = b.form.estimator_form(b.ts);
-            if let Ok(e) = Estimator::new(c.cfg.orders(), b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
-                c.est = e;
+            if let Ok(mut e) = Estimator::new(c.cfg.orders(), b.method, form, b.forgetting, &c.p0, &c.last_finite_theta) {
+                if e.set_variable_forgetting(b.variable_forgetting).is_ok() {
+                    c.est = e;
+                }
             }
         } else {
             c.theta_fixed.copy_from_slice(&c.last_finite_theta);

@@ -67,6 +67,14 @@
 //! the recursion is the textbook one,
 //! `K = Pψ/(λ + ψᵀPψ)`, `Θ[:, i] += K ε_i`, `P = (P - K ψᵀ P)/λ`.
 //!
+//! With variable forgetting ([`Estimator::set_variable_forgetting`], Fortescue,
+//! Kershenbaum and Ydstie, Automatica 17, 1981) `λ` is replaced at each sample by
+//! `λ(t) = max(λ, 1 − ‖ε‖²/(p Σ0 (1 + ψᵀPψ)))` before the bound: the information
+//! discarded per sample is what the prediction error brings in, so that a quiet stretch
+//! (small `ε`, poor excitation) forgets nothing and `P` does not wind up, while a change of
+//! the plant (large `ε`) forgets at once. `ψᵀPψ = Σ_j f_j² D_j` with `f = Uᵀψ`, the first
+//! pass of the U-D update.
+//!
 //! # Methods
 //!
 //! - RLS: `ψ = φ`, `nc = 0`.
@@ -213,6 +221,23 @@ pub(crate) fn check_ts(ts: f64) -> Result<()> {
     }
     if ts <= 0.0 {
         return Err(Error::InvalidValue(format!("Ts must be > 0, got {ts}")));
+    }
+    Ok(())
+}
+
+/// The information constant of variable forgetting: `0` (off), or `> 0` with a
+/// forgetting factor (its lower bound) below 1 (`NonFinite` for NaN/infinity).
+pub fn check_variable_forgetting(info: f64, forgetting: f64) -> Result<()> {
+    if !info.is_finite() {
+        return Err(Error::NonFinite(format!("variable_forgetting must be finite, got {info}")));
+    }
+    if info < 0.0 {
+        return Err(Error::InvalidValue(format!("variable_forgetting must be >= 0 (0: constant forgetting), got {info}")));
+    }
+    if info > 0.0 && forgetting >= 1.0 {
+        return Err(Error::InvalidValue(
+            "variable_forgetting needs a forgetting factor below 1: it is the lower bound of the variable factor".into(),
+        ));
     }
     Ok(())
 }
@@ -464,6 +489,8 @@ pub struct Estimator {
     form: Form,
     inv_ts: f64,
     lambda: f64,
+    /// `Σ0` of variable forgetting (0: the constant `λ`)
+    info: f64,
     max_trace: f64,
     trace: f64,
     /// `1/λ`
@@ -580,6 +607,7 @@ impl Estimator {
             form,
             inv_ts,
             lambda: forgetting,
+            info: 0.0,
             max_trace: DEFAULT_MAX_TRACE_FACTOR * trace0,
             trace: trace0,
             inv_lambda: 1.0 / forgetting,
@@ -612,6 +640,27 @@ impl Estimator {
             )));
         }
         Ok(est)
+    }
+
+    /// Variable forgetting (Fortescue, Kershenbaum and Ydstie, 1981) with the information
+    /// constant `Σ0 = info > 0`: at each sample
+    /// `λ(t) = max(λ, 1 − ‖ε‖²/(p Σ0 (1 + ψᵀPψ)))`, with `ε` the prior prediction error and
+    /// the constant forgetting factor `λ` of [`Estimator::new`] its lower bound (module
+    /// docs); `info = 0` is the constant `λ`. `Σ0 = σ0² N0` keeps the information of about
+    /// `N0` samples of noise variance `σ0²`. Errors: `NonFinite`, `InvalidValue` for
+    /// `info < 0`, or `info > 0` with `λ = 1` (the bound leaves nothing to vary).
+    pub fn set_variable_forgetting(&mut self, info: f64) -> Result<()> {
+        check_variable_forgetting(info, self.lambda)?;
+        self.info = info;
+        // variable forgetting runs on the general path; the compiled kernels keep the
+        // constant factor's code
+        self.kernel = if info > 0.0 { Kernel::General } else { Kernel::select(self.orders) };
+        Ok(())
+    }
+
+    /// The information constant `Σ0` of variable forgetting (0: constant forgetting).
+    pub fn variable_forgetting(&self) -> f64 {
+        self.info
     }
 
     /// Set the covariance bound `max_trace` (> 0) against wind-up (default `1e4 · tr P0`).

@@ -5,7 +5,7 @@
 //! scratch held in registers, bounds checks folded), and the general path passes the
 //! run-time orders.
 
-use super::ud::{dot, trace_ud, ud_update, Real};
+use super::ud::{dot, trace_ud, ud_gain, ud_update, Real};
 use super::{Estimator, Form, Method, Orders, C_STABILITY_RADIUS, MAX_HALVINGS};
 use crate::mimo::model::{block_companion, spectrum_inside, Region};
 use crate::poly;
@@ -128,7 +128,7 @@ macro_rules! kernels {
                         let (mut wa, mut wk, mut pv) = ([0.0; 2 * (D + 1)], [0.0; W], [0.0; 3 * $p]);
                         let ws = WorkRef { phi: &mut phi, psi: &mut psi, f: &mut f, kb: &mut kb, wa: &mut wa, wk: &mut wk, pv: &mut pv };
                         let o = Orders { p: $p, na: $na, nb: $nb, nc: $nc, offset: false };
-                        self.step(o, y, u_prev, eps, ws)
+                        self.step(o, y, u_prev, eps, ws, false)
                     })*
                     Kernel::General => self.step_general(y, u_prev, eps),
                 }
@@ -216,7 +216,7 @@ impl Estimator {
         // taking the Vecs out and back does not allocate
         let mut w = std::mem::take(&mut self.work);
         let ws = WorkRef { phi: &mut w.phi, psi: &mut w.psi, f: &mut w.f, kb: &mut w.kb, wa: &mut w.wa, wk: &mut w.wk, pv: &mut w.pv };
-        let r = self.step(self.orders, y, u_prev, eps, ws);
+        let r = self.step(self.orders, y, u_prev, eps, ws, self.info > 0.0);
         self.work = w;
         r
     }
@@ -237,6 +237,18 @@ impl Estimator {
         } else {
             1.0
         }
+    }
+
+    /// `1/λ_eff` of variable forgetting: `λ(t) = max(λ, 1 − ‖ε‖²/(p Σ0 (1 + ψᵀPψ)))`, then
+    /// the trace bound as for the constant factor. `ψᵀPψ` from the first pass of the U-D
+    /// update (`f`, `alph` are its scratch, rewritten by the update itself).
+    #[inline(never)]
+    fn inv_lam_variable(&self, d: usize, f: &mut [f64], alph: &mut [f64], h: &[f64], ep: &[f64]) -> f64 {
+        let one_plus_q = ud_gain(d, &self.u, &self.dg, f, alph, h, 1.0);
+        let e2 = ep.iter().map(|e| e * e).sum::<f64>() / ep.len() as f64;
+        // in [λ, 1]; NaN (a non-finite ε, which the update then refuses) gives λ
+        let lam = (1.0 - e2 / (self.info * one_plus_q)).max(self.lambda);
+        1.0 / (self.trace / self.max_trace).clamp(lam, 1.0)
     }
 
     /// `Ĉ_j` in shift coefficients from `Θ̂` (delta: through the γ → c map, entry by
@@ -396,8 +408,10 @@ impl Estimator {
         self.overflowed += 1;
     }
 
+    /// One sample (`variable`: variable forgetting, which runs on the general path only,
+    /// so that the compiled kernels are those of the constant factor).
     #[inline(always)]
-    fn step(&mut self, o: Orders, y: &[f64], u_prev: &[f64], eps: &mut [f64], ws: WorkRef<'_>) -> bool {
+    fn step(&mut self, o: Orders, y: &[f64], u_prev: &[f64], eps: &mut [f64], ws: WorkRef<'_>, variable: bool) -> bool {
         let (p, d, nc) = (o.p, o.d(), o.nc);
         let WorkRef { phi, psi, f, kb, wa, wk, pv } = ws;
         let (z, rest) = pv.split_at_mut(p);
@@ -437,7 +451,7 @@ impl Estimator {
         let eps_check = if p == 1 { ep[0] } else { ep[..p].iter().map(|e| e * 0.0).sum::<f64>() + ep[0] };
         let h: &[f64] = if rpem { &psi[..d] } else { phi };
         // forgetting with the trace bound
-        let inv_lam = self.inv_lam();
+        let inv_lam = if variable { self.inv_lam_variable(d, f, wa, h, &ep[..p]) } else { self.inv_lam() };
         let Some((alpha, ralpha)) = ud_update(d, &mut self.u, &mut self.dg, f, kb, wa, h, inv_lam, eps_check) else {
             self.skipped += 1;
             self.overflowed += 1;

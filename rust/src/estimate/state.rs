@@ -6,9 +6,10 @@ use crate::state::{check_finite, Kind, Stateful};
 use crate::{Error, Result};
 
 impl Estimator {
-    /// What fixes the sizes and the indexing of the recursion.
+    /// What fixes the sizes and the indexing of the recursion (the kernel its orders
+    /// select; the general path, which variable forgetting takes, serves any orders).
     fn dims(&self) -> (Orders, usize, Method, Form, Kernel) {
-        (self.orders, self.d, self.method, self.form, self.kernel)
+        (self.orders, self.d, self.method, self.form, Kernel::select(self.orders))
     }
 }
 
@@ -35,6 +36,9 @@ impl Stateful for Estimator {
         ];
         for (what, v) in values {
             check_finite(&format!("estimator {what}"), v)?;
+        }
+        if self.kernel != Kernel::select(self.orders) && self.kernel != Kernel::General {
+            return Err(Error::InvalidValue("the estimator's kernel does not fit its orders".into()));
         }
         if self.orders.offset && self.hist[self.d - 1] != 1.0 {
             return Err(Error::InvalidValue("the offset term's regressor must be 1".into()));

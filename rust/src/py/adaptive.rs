@@ -26,6 +26,7 @@ struct LoopConfigArg {
     rho: f64,
     mu: f64,
     forgetting: f64,
+    variable_forgetting: f64,
     #[pyo3(attribute("P0"))]
     p0: f64,
     theta0: Option<Vec<f64>>,
@@ -52,6 +53,7 @@ impl From<LoopConfigArg> for Config {
             rho: c.rho,
             mu: c.mu,
             forgetting: c.forgetting,
+            variable_forgetting: c.variable_forgetting,
             p0: c.p0,
             theta0: c.theta0,
             estimate: c.estimate,
@@ -105,6 +107,7 @@ fn loop_defaults<'py>(py: Python<'py>, form: Option<Formulation>) -> PyResult<Bo
     d.set_item("rho", c.rho)?;
     d.set_item("mu", c.mu)?;
     d.set_item("forgetting", c.forgetting)?;
+    d.set_item("variable_forgetting", c.variable_forgetting)?;
     d.set_item("P0", c.p0)?;
     d.set_item("theta0", c.theta0)?;
     d.set_item("estimate", c.estimate)?;

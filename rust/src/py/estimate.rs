@@ -145,7 +145,7 @@ pub(crate) struct PyEstimator {
 #[pymethods]
 impl PyEstimator {
     #[new]
-    #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None, p=1))]
+    #[pyo3(signature = (na, nb, nc, method, form, ts, forgetting, p0, theta0, max_trace=None, p=1, variable_forgetting=0.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         na: usize,
@@ -159,9 +159,11 @@ impl PyEstimator {
         theta0: Option<PyReadonlyArray1<'_, f64>>,
         max_trace: Option<f64>,
         p: usize,
+        variable_forgetting: f64,
     ) -> PyResult<Self> {
         crate::mimo::model::check_channels(p)?;
-        let inner = build(Orders::channels(p, na, nb, nc), method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
+        let mut inner = build(Orders::channels(p, na, nb, nc), method, form, ts, forgetting, &p0, theta0.as_ref(), max_trace)?;
+        inner.set_variable_forgetting(variable_forgetting)?;
         Ok(PyEstimator { inner })
     }
 
@@ -301,6 +303,18 @@ impl PyEstimator {
     #[getter]
     fn max_trace(&self) -> f64 {
         self.inner.max_trace()
+    }
+
+    /// The information constant `Σ0` of variable forgetting (0: the constant factor).
+    #[getter]
+    fn variable_forgetting(&self) -> f64 {
+        self.inner.variable_forgetting()
+    }
+
+    /// The forgetting factor `λ` (with variable forgetting, its lower bound).
+    #[getter]
+    fn forgetting(&self) -> f64 {
+        self.inner.forgetting()
     }
 }
 
