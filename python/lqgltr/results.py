@@ -123,7 +123,7 @@ class SimulationResult:
     plant_theta : (K, n_params) ndarray, or (K, d, p), or None
         A :class:`~lqgltr.PlantSchedule` plant: its true coefficients at the recorded
         samples, in the layout of a shift-form ``theta`` of the plant's orders
-        (:meth:`lqgltr.PlantSchedule.theta`); ``None`` for a fixed plant.
+        (:meth:`lqgltr.PlantSchedule.theta_at`); ``None`` for a fixed plant.
     """
 
     t: np.ndarray

@@ -251,11 +251,11 @@ class PlantSchedule:
             raise InvalidParameterError("t must hold 1-based sample indices (>= 1), non-decreasing")
         return np.asarray(_core.schedule_coefficients(self._core_plant(), ts.astype(np.uint64).tolist()))
 
-    def theta(self, t: npt.ArrayLike) -> np.ndarray:
+    def theta_at(self, t: npt.ArrayLike) -> np.ndarray:
         """The true coefficients at the samples ``t`` in the layout of the shift-form
         estimate ``θ̂`` of :func:`lqgltr.simulate`: ``(K, na + nb + nc)`` for one channel,
         ``(K, d, p)`` (``Θ``, column ``i`` the model of output ``i``) for ``p > 1``.
-        For a shift-form run with the plant's orders, ``result.theta − theta(result.t)``
+        For a shift-form run with the plant's orders, ``result.theta − theta_at(result.t)``
         is the parameter error."""
         rows = self.coefficients(t)
         if not self._is_mimo_schedule():
@@ -408,4 +408,4 @@ def _plant_theta(plant: Any, t: np.ndarray) -> Optional[np.ndarray]:
     a fixed plant)."""
     if not isinstance(plant, PlantSchedule):
         return None
-    return plant.theta(t)
+    return plant.theta_at(t)
