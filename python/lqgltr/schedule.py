@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._validate import _index
+from ._validate import _index, _real
 from ._validate import _nonneg_scalar as _nonneg
 from .armax import ARMAX
 from .errors import InvalidParameterError, ShapeError
@@ -346,7 +346,7 @@ class ScheduleStepper:
         na, nb, nc = self._orders
         p = self._p
         if not self._schedule._is_mimo_schedule():
-            ev = _real_arg("e", e)
+            ev = _real("e", e)
             a, b, c = row[:na], row[na:na + nb], row[na + nb:]
             y = ev  # (37) solved for y[t], in the core's order
             for i in range(na):
@@ -390,17 +390,11 @@ class ScheduleStepper:
             if uv.shape != (self._p,):
                 raise ShapeError(f"u must have p = {self._p} values, got shape {uv.shape}")
         else:
-            uv = _real_arg("u", u)
+            uv = _real("u", u)
         self._us = np.roll(self._us, 1, axis=0)
         if self._orders[1]:
             self._us[0] = uv
         self._waiting = False
-
-
-def _real_arg(name: str, v: Any) -> float:
-    from ._validate import _real
-
-    return _real(name, v)
 
 
 def _plant_theta(plant: Any, t: np.ndarray) -> Optional[np.ndarray]:
