@@ -216,6 +216,9 @@ class _SimulationDict(_Trajectories):
     ms: Any
     ms_u: Any
     window_mean: Any
+    events: dict[str, Any]
+    events_dropped: int
+    telemetry: dict[str, Any]
 
 def simulate(
     plant: dict[str, Any],
@@ -232,12 +235,18 @@ def simulate(
     theta0: Optional[_F64] = None,
     max_cond: Optional[float] = None,
     substeps: Optional[int] = None,
+    events: int = 0,
+    telemetry: int = 0,
+    burst: float = 0.0,
+    windup: float = 0.0,
 ) -> _SimulationDict:
     """Closed loop on a single-channel ARMAX ({a, b, c}) or state-space ({F, G, H, K})
     plant, or a p × p one ({p, a, b, c}, {n, p, F, G, H, K}); sigma is the noise
     covariance (p² numbers), r and load an optional set point and input load. A
     continuous plant ({A, B, C}, {p, A, B, C}) runs the hybrid simulation (substeps
-    Runge-Kutta steps per sample)."""
+    Runge-Kutta steps per sample). events: keep up to this many safeguard events;
+    telemetry: a frozen-loop row every this many samples (0: off); burst, windup: the
+    alarms' thresholds (0: off)."""
 
 _U64Array = npt.NDArray[np.uint64]
 
@@ -315,6 +324,11 @@ class _AdaptiveController:
     @property
     def safeguards(self) -> _Safeguards:
         """How often each safeguard acted."""
+    @property
+    def _recent_events(self) -> dict[str, Any]:
+        """The last safeguard events: t (uint64), kind (names), value columns."""
+    def _frozen_loop(self) -> Optional[dict[str, _F64]]:
+        """F, G, A, B, C, D, Kp of the current design's frozen loop (shift units), or None."""
     def _getstate(self) -> bytes:
         """The complete state as a versioned blob (rust/src/state.rs)."""
     def _setstate(self, blob: bytes) -> None:

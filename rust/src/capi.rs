@@ -311,7 +311,9 @@ pub unsafe extern "C" fn lqgltr_controller_new(cfg: *const lqgltr_config) -> *mu
         // SAFETY: the caller's promise on theta0
         let made = unsafe { cfg.core_config() }.and_then(|c| Controller::new(c, cfg.seed));
         match made {
-            Ok(inner) => {
+            Ok(mut inner) => {
+                // the C API keeps the step allocation-free: no event log (the counts stay)
+                inner.events_mut().off();
                 out = Box::into_raw(Box::new(lqgltr_controller { inner }));
                 LQGLTR_OK
             }

@@ -10,6 +10,7 @@ use nalgebra::DMatrix;
 use super::config::{Config, ControlLaw, Formulation};
 use super::design::{block, by_order, single, Design, Warm};
 use super::safeguard::{self, Redesign, Verdict, Zeros};
+use super::telemetry::{largest_root, EventKind, EventLog, FrozenLaw, FrozenLoop};
 use crate::estimate::{split_theta, Estimator};
 use crate::mimo::model::{self, block_companion, spectrum_inside, Region, SpectrumWorkspace, MAX_CHANNELS};
 use crate::poly;
@@ -289,6 +290,13 @@ pub struct Controller {
     /// How often each safeguard acted since the controller was built (module docs of
     /// [`crate::adaptive`]).
     pub safeguards: Safeguards,
+    /// Every firing of a safeguard, with its sample and value: the last
+    /// [`EventLog::RECENT`], or all of a run that records them. Diagnostics, not state.
+    #[serde(skip)]
+    events: EventLog,
+    /// The value the refused candidate's `HĜ` test saw (scratch for the event).
+    #[serde(skip)]
+    trigger: f64,
 }
 
 impl Controller {
@@ -348,6 +356,8 @@ impl Controller {
             t: 0,
             probe: Rng::new(probe_seed ^ crate::rng::PROBE_SEED_XOR),
             safeguards: Safeguards::default(),
+            events: EventLog::default(),
+            trigger: f64::NAN,
             cfg,
         })
     }
@@ -416,6 +426,92 @@ impl Controller {
     /// `true` once a design has been accepted (before that the control law applies `u = 0`).
     pub fn has_design(&self) -> bool {
         self.have_design
+    }
+
+    /// The safeguard events kept ([`EventLog`]): by default the last
+    /// [`EventLog::RECENT`].
+    pub fn events(&self) -> &EventLog {
+        &self.events
+    }
+
+    /// The event log, to record every event of a run ([`EventLog::record_all`]), take
+    /// the events out or add an alarm's.
+    pub fn events_mut(&mut self) -> &mut EventLog {
+        &mut self.events
+    }
+
+    /// The samples stepped so far (the 1-based sample of the last step).
+    pub fn samples(&self) -> u64 {
+        self.t
+    }
+
+    /// The estimator's prediction error `ε[t]` of the last sample (`p` values; zeros
+    /// without estimation).
+    pub fn prediction_error(&self) -> &[f64] {
+        &self.eps
+    }
+
+    /// The frozen loop of the current design ([`FrozenLoop`]: its model and the linear
+    /// compensator `y → u` it applies, in shift units); `None` without a design.
+    pub fn frozen_loop(&self) -> Option<FrozenLoop> {
+        if !self.have_design {
+            return None;
+        }
+        let ts = self.cfg.ts;
+        Some(match self.law {
+            Law::Filter { delta_ts } => self.design.frozen_loop(FrozenLaw::Filter, delta_ts),
+            Law::Predictor { delta_ts } => self.design.frozen_loop(FrozenLaw::Predictor, delta_ts),
+            Law::Compensator { reads_after_update } => {
+                self.design.frozen_loop(FrozenLaw::Compensator { reads_after_update }, Some(ts))
+            }
+        })
+    }
+
+    /// Count a safeguard and log its event (`value`: what triggered it, NaN if nothing
+    /// single did).
+    #[cold]
+    #[inline(never)]
+    pub(crate) fn fire(&mut self, kind: EventKind, value: f64) {
+        let s = &mut self.safeguards;
+        let count = match kind {
+            EventKind::SmallHg => &mut s.small_hg,
+            EventKind::RiccatiFailed => &mut s.riccati_failed,
+            EventKind::NonfiniteEstimate => &mut s.nonfinite_estimate,
+            EventKind::UnstableZero => &mut s.unstable_zero,
+            EventKind::RingingZero => &mut s.ringing_zero,
+            EventKind::UnstableNoiseModel => &mut s.unstable_noise_model,
+            EventKind::Saturated => &mut s.saturated,
+            EventKind::NonfiniteControl => &mut s.nonfinite_control,
+            EventKind::UnstableLoop => &mut s.unstable_loop,
+            EventKind::Fallback => &mut s.fallback,
+            EventKind::OpenLoop => &mut s.open_loop,
+            // alarms are not safeguards: the run logs them itself
+            EventKind::Burst | EventKind::CovarianceWindup => {
+                self.events.push(self.t, kind, value);
+                return;
+            }
+        };
+        *count += 1;
+        self.events.push(self.t, kind, value);
+    }
+
+    /// The largest root of the candidate's delay-free `B̂` in the formulation's measure
+    /// (module docs of [`super::telemetry`]).
+    #[cold]
+    #[inline(never)]
+    fn zero_measure(&self) -> f64 {
+        let (p, n) = (self.p, self.cfg.order);
+        let blocks = if self.cfg.delay > 0 { &self.g_free[..n * p * p] } else { &self.candidate.g[..n * p * p] };
+        let ts = self.cfg.ts;
+        match self.cfg.form {
+            // |z| of a real root without hypot (the closed-form roots of one channel)
+            Formulation::Shift => largest_root(blocks, p, |z| if z.im == 0.0 { z.re.abs() } else { z.re.hypot(z.im) }),
+            Formulation::Delta => largest_root(blocks, p, |g| {
+                let re = 1.0 + ts * g.re;
+                if g.im == 0.0 { re.abs() } else { re.hypot(ts * g.im) }
+            }),
+            Formulation::Continuous => largest_root(blocks, p, |g| g.re),
+        }
     }
 
     /// The current control gain (`p × N`, row-major): `Kc = L F` acting on `x̂[t|t]`
@@ -690,18 +786,22 @@ impl Controller {
             }
         }
         if u.iter().any(|v| !v.is_finite()) {
-            self.safeguards.nonfinite_control += 1;
+            self.fire(EventKind::NonfiniteControl, f64::NAN);
             u.fill(0.0);
             self.x.fill(0.0);
         }
         let mut clipped = false;
+        let mut unclipped = 0.0f64;
         for v in u.iter_mut() {
             let (s, c) = saturate(*v, self.cfg.u_max);
+            if c {
+                unclipped = unclipped.max(v.abs());
+            }
             *v = s;
             clipped |= c;
         }
         if clipped {
-            self.safeguards.saturated += 1;
+            self.fire(EventKind::Saturated, unclipped);
         }
         if self.have_design {
             // the state update with the applied input (its deviation from u_ss when tracking)
@@ -747,7 +847,7 @@ impl Controller {
                 }
             }
             if self.x.iter().any(|v| !v.is_finite()) {
-                self.safeguards.nonfinite_control += 1;
+                self.fire(EventKind::NonfiniteControl, f64::NAN);
                 self.x.fill(0.0);
             }
         }
@@ -805,9 +905,16 @@ impl Redesign for Step<'_> {
         &self.c.cfg
     }
 
-    #[inline(always)]
-    fn counts(&mut self) -> &mut Safeguards {
-        &mut self.c.safeguards
+    fn fire(&mut self, kind: EventKind) {
+        let c = &mut *self.c;
+        let value = match kind {
+            _ if !c.events.keeps() => f64::NAN,
+            EventKind::SmallHg => c.trigger,
+            EventKind::UnstableZero | EventKind::RingingZero => c.zero_measure(),
+            _ => f64::NAN,
+        };
+        c.trigger = f64::NAN;
+        c.fire(kind, value);
     }
 
     #[inline(always)]
@@ -893,6 +1000,7 @@ impl Redesign for Step<'_> {
             // the filter of an unstable Ĉ diverges (its poles are Ĉ's zeros): the
             // design's filter is the ARX one, C = I (shift: zero; delta: the binomial Cδ)
             c.safeguards.unstable_noise_model += 1;
+            c.events.push(c.t, EventKind::UnstableNoiseModel, f64::NAN);
             arx_noise_model(&mut c.c_model, p, n, delta_ts);
         }
         let cand = &mut c.candidate;
@@ -928,18 +1036,21 @@ impl Redesign for Step<'_> {
             // |h ĝ| ≥ hg_min, and B̂(1) towards a set point (the steady state divides by it)
             let hg = c.hg[0];
             if !(hg.abs() >= hg_min) || hg == 0.0 {
+                c.trigger = hg.abs();
                 return false;
             }
             cand.linv[0] = 1.0 / hg;
             if c.tracking {
                 let b1 = single::static_input_gain(&cand.g[..n], delta_ts);
                 if !(b1.abs() >= hg_min) || b1 == 0.0 {
+                    c.trigger = b1.abs();
                     return false;
                 }
             }
             return true;
         }
         if !regular(&c.hg, p, hg_min, max_cond) || !block::invert(&c.hg, p, &mut cand.linv) {
+            c.trigger = block::sv_extremes(&c.hg, p).0;
             return false;
         }
         if c.tracking {
@@ -952,6 +1063,7 @@ impl Redesign for Step<'_> {
                 *o = s * v;
             }
             if !regular(&b1[..pp], p, hg_min, max_cond) || !block::invert(&c.hg, p, &mut cand.b1inv) {
+                c.trigger = block::sv_extremes(&b1[..pp], p).0;
                 return false;
             }
         }

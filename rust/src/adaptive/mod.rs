@@ -105,11 +105,13 @@ mod controller;
 pub(crate) mod design;
 pub(crate) mod safeguard;
 mod simulate;
+pub mod telemetry;
 
 
 pub use config::{Config, ContinuousImpl, ControlLaw, Formulation, MAX_ORDER};
 pub use controller::{saturate, ContinuousGains, Controller, Safeguards};
 pub use simulate::{simulate, simulate_hybrid, Exogenous, Noise, RecordSpec, Run, Signal, SimResult, Stats, DIVERGED};
+pub use telemetry::{Alarms, Event, EventKind, EventLog, FrozenLoop, Telemetry};
 pub(crate) use simulate::{check_channels, Runner};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
 pub(crate) use design::single::{law_loop_stable, lq_row, ringing_disc, LoopWorkspace};

@@ -3,7 +3,8 @@
 //! design held, or a fallback put in its place — for every number of channels and
 //! every formulation. The controller supplies the steps (building the candidate, its
 //! tests, its gains, with the kernels of its plant size) as a [`Redesign`]; [`decide`]
-//! orders them and keeps the counts ([`Safeguards`]).
+//! orders them; each firing is counted and logged as an event
+//! (`super::telemetry`).
 //!
 //! The rules, in the order they are applied:
 //! 1. `nonfinite_estimate`: `θ̂` not finite — the estimator restarts from the last finite
@@ -41,7 +42,7 @@
 //! survive sampling at a long `Ts`), so refusals there can last the whole run.
 
 use super::config::{Config, Formulation};
-use super::controller::Safeguards;
+use super::telemetry::EventKind;
 
 /// The policy's decision for one sample.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,8 +74,8 @@ pub(crate) enum Zeros {
 pub(crate) trait Redesign {
     /// The loop's configuration (formulation, `ρ`, `nmp_rho`).
     fn config(&self) -> &Config;
-    /// The counters of the controller.
-    fn counts(&mut self) -> &mut Safeguards;
+    /// Count the safeguard `kind` and log its event with the value that triggered it.
+    fn fire(&mut self, kind: EventKind);
     /// Take this sample's `θ̂` (or an injected one); `false` when it is not finite. A
     /// finite one becomes the last finite estimate.
     fn load_estimate(&mut self) -> bool;
@@ -107,7 +108,7 @@ pub(crate) trait Redesign {
 #[inline(always)]
 pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
     if !r.load_estimate() {
-        r.counts().nonfinite_estimate += 1;
+        r.fire(EventKind::NonfiniteEstimate);
         r.restore_last_finite();
         return Verdict::Hold;
     }
@@ -116,15 +117,15 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
         (c.form, c.rho, c.nmp_rho)
     };
     if !r.build_model() {
-        r.counts().small_hg += 1;
+        r.fire(EventKind::SmallHg);
         return refused(r, rho);
     }
     let zeros = r.zeros();
     if zeros != Zeros::Cancellable {
         if zeros == Zeros::Unstable {
-            r.counts().unstable_zero += 1;
+            r.fire(EventKind::UnstableZero);
         } else {
-            r.counts().ringing_zero += 1;
+            r.fire(EventKind::RingingZero);
         }
         // the cheap-control gain would cancel the zeros: the LQ gain of ρ_nmp does not
         if rho == 0.0 {
@@ -136,11 +137,11 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
         }
     }
     if !r.gains(rho) {
-        r.counts().riccati_failed += 1;
+        r.fire(EventKind::RiccatiFailed);
         return refused(r, rho);
     }
     if form == Formulation::Continuous && !r.loop_stable() {
-        r.counts().unstable_loop += 1;
+        r.fire(EventKind::UnstableLoop);
         return refused(r, rho);
     }
     Verdict::Accept
@@ -154,10 +155,10 @@ fn refused<R: Redesign>(r: &mut R, rho: f64) -> Verdict {
         return Verdict::Hold;
     }
     if r.fallback(rho) && r.loop_stable() {
-        r.counts().fallback += 1;
+        r.fire(EventKind::Fallback);
         Verdict::Fallback
     } else {
-        r.counts().open_loop += 1;
+        r.fire(EventKind::OpenLoop);
         Verdict::OpenLoop
     }
 }

@@ -11,6 +11,7 @@ use nalgebra::DVector;
 
 use super::config::{Config, ContinuousImpl, Formulation};
 use super::controller::{saturate, Controller, Safeguards};
+use super::telemetry::{AlarmState, Alarms, Event, EventKind, Telemetry};
 use crate::mimo::model::{lower_times, MAX_CHANNELS};
 use crate::plant::{ContinuousPlant, Plant};
 use crate::rng::Rng;
@@ -202,11 +203,23 @@ pub struct RecordSpec {
     pub trajectories: bool,
     /// Keep every `decimate`-th sample (1: all).
     pub decimate: usize,
+    /// Keep every safeguard event and alarm of the run, up to this many
+    /// ([`SimResult::events`]; the counts stay exact beyond it); 0: none.
+    pub events: usize,
+    /// A telemetry row every `telemetry` samples ([`SimResult::telemetry`]); 0: none.
+    pub telemetry: usize,
+    /// The alarms of the run (events `burst` and `covariance_windup`).
+    pub alarms: Alarms,
 }
 
 impl RecordSpec {
     /// Statistics only: constant memory.
-    pub const NONE: RecordSpec = RecordSpec { trajectories: false, decimate: 1 };
+    pub const NONE: RecordSpec = RecordSpec { trajectories: false, decimate: 1, events: 0, telemetry: 0, alarms: Alarms::NONE };
+
+    /// Trajectories of every `decimate`-th sample, nothing else.
+    pub const fn trajectories(decimate: usize) -> Self {
+        RecordSpec { trajectories: true, decimate, ..RecordSpec::NONE }
+    }
 }
 
 /// One closed-loop run, besides the plant and the configuration: its length, noise,
@@ -249,7 +262,7 @@ impl<'a> Run<'a> {
 
     /// The same run recording every `decimate`-th sample.
     pub fn recording(self, decimate: usize) -> Self {
-        Run { record: RecordSpec { trajectories: true, decimate }, ..self }
+        Run { record: RecordSpec { trajectories: true, decimate, ..self.record }, ..self }
     }
 
     /// The same run with the set point and load `exo`.
@@ -285,6 +298,13 @@ pub struct SimResult {
     /// The sample at which the loop diverged (`|y| > DIVERGED` or not finite); the run
     /// stops there and the statistics cover the samples before it.
     pub diverged_at: Option<u64>,
+    /// The safeguard events and alarms of a run that records them ([`RecordSpec::events`]),
+    /// in the order they happened.
+    pub events: Vec<Event>,
+    /// Events beyond [`RecordSpec::events`], counted only.
+    pub events_dropped: u64,
+    /// The telemetry rows of a run that asked for them ([`RecordSpec::telemetry`]).
+    pub telemetry: Option<Telemetry>,
 }
 
 /// `|y|` (or `|u|`) beyond this counts as divergence: the run stops (the plant output
@@ -310,6 +330,11 @@ pub(crate) struct Runner<'a> {
     window: (usize, usize),
     record: RecordSpec,
     res: SimResult,
+    /// Alarms or telemetry asked for: [`Runner::watch`] runs each sample.
+    pub(crate) watching: bool,
+    alarms: AlarmState,
+    warmup: usize,
+    memory: f64,
 }
 
 impl<'a> Runner<'a> {
@@ -376,6 +401,9 @@ impl<'a> Runner<'a> {
             control_gain: Vec::new(),
             filter_gain: Vec::new(),
             diverged_at: None,
+            events: Vec::new(),
+            events_dropped: 0,
+            telemetry: None,
         };
         if record.trajectories {
             // checked: N = 2⁶⁴ − 1 must not wrap to an empty reservation
@@ -388,7 +416,69 @@ impl<'a> Runner<'a> {
             let n_theta = cap.checked_mul(cfg.n_params()).ok_or_else(|| too_big("theta"))?;
             res.theta.try_reserve_exact(n_theta).map_err(|_| too_big("theta"))?;
         }
-        Ok(Runner { p, rng, factor, given, window, record, res })
+        if record.telemetry > 0 {
+            let mut tel = Telemetry::new(record.telemetry, cfg.design_order() * p, p);
+            if !tel.reserve(n_samples / record.telemetry) {
+                return Err(record_too_big(n_samples / record.telemetry, "telemetry"));
+            }
+            res.telemetry = Some(tel);
+        }
+        for (name, v) in [("burst", record.alarms.burst), ("windup", record.alarms.windup)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(Error::InvalidValue(format!("the {name} alarm's threshold must be finite and >= 0 (0: off), got {v}")));
+            }
+        }
+        if record.alarms.windup > 0.0 && record.alarms.windup <= 1.0 {
+            return Err(Error::InvalidValue(format!(
+                "the windup alarm's factor must be above 1, got {}",
+                record.alarms.windup
+            )));
+        }
+        let watching = record.telemetry > 0 || record.alarms.any();
+        // the estimator's memory: 1/(1 − λ) samples, all of them for λ = 1
+        let memory = if cfg.forgetting < 1.0 { 1.0 / (1.0 - cfg.forgetting) } else { f64::INFINITY };
+        Ok(Runner { p, rng, factor, given, window, record, res, watching, alarms: AlarmState::new(record.alarms, cfg.forgetting), warmup: cfg.warmup, memory })
+    }
+
+    /// Set the controller's event log for this run (every event, or the default ring).
+    pub(crate) fn attach(&self, ctl: &mut Controller) {
+        if self.record.events > 0 {
+            ctl.events_mut().record_all(self.record.events);
+        }
+    }
+
+    /// The alarms and the telemetry row of sample `k` (after the controller's step, before
+    /// the statistics take it); `yv` is what the statistics take (`y`, or `y − r`).
+    #[cold]
+    #[inline(never)]
+    pub(crate) fn watch(&mut self, k: usize, ctl: &mut Controller, yv: &[f64]) {
+        let t = (k + 1) as u64;
+        let settled = k + 1 > self.warmup;
+        if settled && self.alarms.spec.burst > 0.0 {
+            let st = &self.res.stats;
+            let dev = if st.window_n >= 30 {
+                let nw = st.window_n as f64;
+                yv.iter()
+                    .enumerate()
+                    .map(|(i, v)| (v - st.window_mean[i]).abs() / (st.window_m2[i] / nw).sqrt())
+                    .fold(0.0, f64::max)
+            } else {
+                f64::NAN
+            };
+            self.alarms.burst(t, dev, ctl.events_mut());
+        }
+        if settled && self.alarms.spec.windup > 0.0 && ctl.config().estimate {
+            let tr = ctl.estimator().trace_p();
+            self.alarms.windup(t, tr, ctl.events_mut());
+        }
+        let every = self.record.telemetry;
+        if every > 0 && (k + 1).is_multiple_of(every) {
+            let stats = estimator_telemetry(ctl, t, self.memory);
+            let frozen = ctl.frozen_loop();
+            if let Some(tel) = self.res.telemetry.as_mut() {
+                tel.push(t, frozen, stats);
+            }
+        }
     }
 
     /// The noise `e[k]` (`p` values).
@@ -428,14 +518,31 @@ impl<'a> Runner<'a> {
         true
     }
 
-    fn finish(mut self, ctl: &Controller) -> SimResult {
+    fn finish(mut self, ctl: &mut Controller) -> SimResult {
         debug_assert_eq!(self.p, ctl.p());
+        if self.record.events > 0 {
+            self.res.events_dropped = ctl.events().dropped();
+            self.res.events = ctl.events_mut().take();
+        }
         self.res.safeguards = ctl.safeguards;
         self.res.final_theta = ctl.theta().to_vec();
         self.res.control_gain = ctl.control_gain();
         self.res.filter_gain = ctl.filter_gain();
         self.res
     }
+}
+
+/// `[tr P, cond P, λmin(P⁻¹) / T, ‖ε‖₂]` of the controller's estimator at sample `t`
+/// ([`Telemetry`]; `memory` is `1/(1 − λ)`); NaN without estimation.
+fn estimator_telemetry(ctl: &Controller, t: u64, memory: f64) -> [f64; 4] {
+    if !ctl.config().estimate {
+        return [f64::NAN; 4];
+    }
+    let est = ctl.estimator();
+    let eig = nalgebra::SymmetricEigen::new(est.p()).eigenvalues;
+    let (lo, hi) = eig.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let eps = ctl.prediction_error().iter().map(|v| v * v).sum::<f64>().sqrt();
+    [est.trace_p(), hi / lo, 1.0 / hi / (t as f64).min(memory), eps]
 }
 
 /// The plant has the configuration's number of channels.
@@ -496,6 +603,7 @@ pub fn simulate<P: Plant + ?Sized>(
     check_channels(p, cfg)?;
     let mut runner = Runner::new(cfg, run)?;
     let mut ctl = Controller::new(cfg.clone(), run.probe_seed)?;
+    runner.attach(&mut ctl);
     let exo = run.exo;
     let track = ctl.tracking() || !exo.reference.is_zero();
     let with_load = !exo.load.is_zero();
@@ -525,11 +633,14 @@ pub fn simulate<P: Plant + ?Sized>(
         } else {
             plant.push_input(u);
         }
+        if runner.watching {
+            runner.watch(k, &mut ctl, if track { err } else { y });
+        }
         if !runner.push(k, y, if track { err } else { y }, u, ctl.theta()) {
             break;
         }
     }
-    Ok(runner.finish(&ctl))
+    Ok(runner.finish(&mut ctl))
 }
 
 /// The continuous formulation's second option (`docs/conventions.md`): a hybrid simulation in which
@@ -575,6 +686,7 @@ pub fn simulate_hybrid(
     let mut x = DVector::<f64>::zeros(np);
     let mut xh = DVector::<f64>::zeros(nn);
     let mut runner = Runner::new(cfg, run)?;
+    runner.attach(&mut ctl);
     let z = [0.0; MAX_CHANNELS];
     let (mut e, mut y, mut probe, mut u0) = (z, z, z, z);
     let (e, y, probe, u0) = (&mut e[..p], &mut y[..p], &mut probe[..p], &mut u0[..p]);
@@ -651,16 +763,19 @@ pub fn simulate_hybrid(
             clipped
         };
         if clipped {
-            ctl.safeguards.saturated += 1;
+            ctl.fire(EventKind::Saturated, f64::NAN);
         }
         if xh.iter().any(|v| !v.is_finite()) {
-            ctl.safeguards.nonfinite_control += 1;
+            ctl.fire(EventKind::NonfiniteControl, f64::NAN);
             xh.fill(0.0);
         }
         ctl.record_input(u0);
+        if runner.watching {
+            runner.watch(k, &mut ctl, y);
+        }
         if !runner.push(k, y, y, u0, ctl.theta()) {
             break;
         }
     }
-    Ok(runner.finish(&ctl))
+    Ok(runner.finish(&mut ctl))
 }

@@ -87,7 +87,7 @@ fn offset_regressor_equals_batch_least_squares_with_a_constant_column() {
 fn exogenous_signals_are_checked() {
     let cfg = Config::new(Formulation::Shift, 0.5, 2);
     let mut plant = ArmaxPlant::new(&A, &B, &[]).unwrap();
-    let rec = RecordSpec { trajectories: false, decimate: 1 };
+    let rec = RecordSpec::NONE;
     let short = [1.0; 5];
     let nan = [f64::NAN; 10];
     let cases = [
@@ -114,7 +114,7 @@ fn exogenous_signals_are_checked() {
 #[test]
 fn zero_signals_are_the_regulator_bit_for_bit() {
     let cfg = Config::new(Formulation::Delta, 0.5, 2);
-    let rec = RecordSpec { trajectories: true, decimate: 1 };
+    let rec = RecordSpec::trajectories(1);
     let run = |exo: Exogenous<'_>| {
         let mut plant = ArmaxPlant::new(&A, &B, &[]).unwrap();
         simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(300, 4, &[0.3]).window((101, 300)).exogenous(exo) }, &mut || Ok(()))

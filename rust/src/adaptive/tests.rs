@@ -124,7 +124,7 @@ fn loop_equals_the_reference_loop_sample_for_sample() {
         let n = f.noise.len();
         let mut plant = ArmaxPlant::new(&f.a, &f.b, &[]).unwrap();
         let exo = Exogenous { reference: signal(&f.r), load: signal(&f.load) };
-        let r = simulate(&mut plant, &cfg, &Run { n_samples: n, noise: Noise::Given(&f.noise), exo, window: (1, n), record: RecordSpec { trajectories: true, decimate: 1 }, probe_seed: 0 }, &mut no_check())
+        let r = simulate(&mut plant, &cfg, &Run { n_samples: n, noise: Noise::Given(&f.noise), exo, window: (1, n), record: RecordSpec::trajectories(1), probe_seed: 0 }, &mut no_check())
         .unwrap();
         assert_eq!((r.y.len(), r.u.len(), r.theta.len()), (n, n, f.theta.len()), "{}", f.name);
         assert!(amax(&f.u) > 0.0, "{}: the reference never controlled", f.name);
@@ -301,7 +301,7 @@ fn saturation_clips_what_plant_and_estimator_see() {
     let mut cfg = Config::new(Formulation::Shift, 0.5, 2);
     cfg.u_max = Some(0.5);
     let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();
-    let rec = RecordSpec { trajectories: true, decimate: 1 };
+    let rec = RecordSpec::trajectories(1);
     let r = simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(300, 0, &[0.1f64.sqrt()]).window((101, 300)) }, &mut no_check())
         .unwrap();
     assert!(r.safeguards.saturated > 0);
@@ -459,7 +459,7 @@ fn hybrid_simulation_runs_finite_and_converges_in_substeps() {
     assert!(r.safeguards.saturated > 0 && amax(&r.u) <= 0.2);
     // the formulation is checked
     let shift = Config::new(Formulation::Shift, 0.5, 2);
-    let rec = RecordSpec { trajectories: false, decimate: 1 };
+    let rec = RecordSpec::NONE;
     let e = simulate_hybrid(&paper_continuous_plant(), &shift, 10, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
     assert!(matches!(e, Err(Error::InvalidValue(_))));
     let e = simulate_hybrid(&paper_continuous_plant(), &cfg, 0, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
@@ -471,7 +471,7 @@ fn sampled_simulation_refuses_the_hybrid_option() {
     let mut cfg = Config::new(Formulation::Continuous, 0.5, 2);
     cfg.continuous_impl = ContinuousImpl::Hybrid;
     let mut plant = ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap();
-    let rec = RecordSpec { trajectories: false, decimate: 1 };
+    let rec = RecordSpec::NONE;
     let r = simulate(&mut plant, &cfg, &Run { record: rec, ..Run::seeded(10, 0, &[0.1]).window((1, 10)) }, &mut no_check());
     assert!(matches!(r, Err(Error::InvalidValue(_))));
     // but a controller stepped at the sampling rate runs it as zoh-direct, sample for sample
@@ -549,7 +549,7 @@ fn config_checks_meaning_with_typed_errors() {
 #[test]
 fn small_riccati_kernel_matches_generic_loop() {
     let (a, b) = ([-1.19754, 0.44055, -0.049787], [0.097714, 0.06925, -0.0059454]);
-    let rec = RecordSpec { trajectories: true, decimate: 1 };
+    let rec = RecordSpec::trajectories(1);
     let run = |cfg: &Config, seed: u64, generic: bool| {
         design::single::GENERIC_ONLY.with(|c| c.set(generic));
         let mut plant = ArmaxPlant::new(&a, &b, &[]).unwrap();

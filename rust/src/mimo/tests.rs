@@ -44,7 +44,7 @@ fn true_theta(b2: [f64; 4]) -> Vec<f64> {
 }
 
 fn rec(trajectories: bool) -> RecordSpec {
-    RecordSpec { trajectories, decimate: 1 }
+    RecordSpec { trajectories, ..RecordSpec::NONE }
 }
 
 fn run2(cfg: &Config, b2: [f64; 4], n: usize, seed: u64) -> crate::Result<SimResult> {

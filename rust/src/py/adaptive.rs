@@ -284,6 +284,24 @@ impl PyController {
         safeguards_dict(py, &self.inner.safeguards)
     }
 
+    /// The last safeguard events (`t`, `kind`, `value` columns; `lqgltr.adaptive`).
+    #[getter]
+    fn _recent_events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        super::run::events_dict(py, self.inner.events().events())
+    }
+
+    /// The frozen loop of the current design in shift units (`F`, `G`, `A`, `B`, `C`,
+    /// `D`, row-major 2-D arrays), or `None` without a design.
+    fn _frozen_loop<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(fl) = self.inner.frozen_loop() else { return Ok(None) };
+        let (n, p) = (fl.n, fl.p);
+        let out = PyDict::new(py);
+        for (name, v, r, c) in [("F", fl.f, n, n), ("G", fl.g, n, p), ("A", fl.a, n, n), ("B", fl.b, n, p), ("C", fl.c, p, n), ("D", fl.d, p, p), ("Kp", fl.kp, n, p)] {
+            out.set_item(name, PyArray1::from_vec(py, v).reshape([r, c])?)?;
+        }
+        Ok(Some(out))
+    }
+
     /// The controller's complete state as a versioned blob (`crate::state`).
     fn _getstate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
         Ok(PyBytes::new(py, &state::save(&self.inner)?))

@@ -22,7 +22,7 @@ use pyo3::types::PyDict;
 
 use super::adaptive::{config_for, config_from, safeguards_dict};
 use super::mimo::theta_array;
-use crate::adaptive::{self, Config, Exogenous, Noise, RecordSpec, Run, Safeguards, Signal, SimResult};
+use crate::adaptive::{self, Alarms, Config, Event, Exogenous, Noise, RecordSpec, Run, Safeguards, Signal, SimResult, Telemetry};
 use crate::mimo::model::noise_factor;
 use crate::mimo::{MimoArmaxPlant, MimoStateSpacePlant};
 use crate::montecarlo::{self, Runs, SeedResult};
@@ -242,11 +242,49 @@ fn rows<'py>(py: Python<'py>, v: Vec<f64>, cols: usize) -> PyResult<Bound<'py, P
     Ok(PyArray1::from_vec(py, v).reshape([r, cols])?.into_any())
 }
 
+/// Events as columns: `t` (uint64), `kind` (the names of [`EventKind::name`]), `value`.
+pub(super) fn events_dict<'py, 'a>(py: Python<'py>, events: impl ExactSizeIterator<Item = &'a Event>) -> PyResult<Bound<'py, PyDict>> {
+    let n = events.len();
+    let (mut t, mut kind, mut value) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    for e in events {
+        t.push(e.t);
+        kind.push(e.kind.name());
+        value.push(e.value);
+    }
+    let out = PyDict::new(py);
+    out.set_item("t", PyArray1::from_vec(py, t))?;
+    out.set_item("kind", kind)?;
+    out.set_item("value", PyArray1::from_vec(py, value))?;
+    Ok(out)
+}
+
+/// A run's telemetry as arrays: `t`, `has_design` and the scalar columns `(K,)`, the
+/// frozen loop's matrices `(K, rows, cols)`.
+fn telemetry_dict(py: Python<'_>, tel: Telemetry) -> PyResult<Bound<'_, PyDict>> {
+    let (n, p, k) = (tel.n, tel.p, tel.t.len());
+    let out = PyDict::new(py);
+    out.set_item("every", tel.every)?;
+    out.set_item("t", PyArray1::from_vec(py, tel.t))?;
+    out.set_item("has_design", PyArray1::from_vec(py, tel.has_design))?;
+    for (name, v, r, c) in [("F", tel.f, n, n), ("G", tel.g, n, p), ("A", tel.a, n, n), ("B", tel.b, n, p), ("C", tel.c, p, n), ("D", tel.d, p, p), ("Kp", tel.kp, n, p)] {
+        out.set_item(name, PyArray1::from_vec(py, v).reshape([k, r, c])?)?;
+    }
+    for (name, v) in [("trace_P", tel.trace_p), ("cond_P", tel.cond_p), ("excitation", tel.excitation), ("eps", tel.eps)] {
+        out.set_item(name, PyArray1::from_vec(py, v))?;
+    }
+    Ok(out)
+}
+
 /// The result of a run as a dict, in the single-channel shapes when `single`.
 fn result_dict<'py>(py: Python<'py>, res: SimResult, cfg: &Config, single: bool) -> PyResult<Bound<'py, PyDict>> {
     let (p, np, d) = (res.p, cfg.n_params(), cfg.d());
     let out = PyDict::new(py);
     out.set_item("t", PyArray1::from_vec(py, res.t))?;
+    out.set_item("events", events_dict(py, res.events.iter())?)?;
+    out.set_item("events_dropped", res.events_dropped)?;
+    if let Some(tel) = res.telemetry {
+        out.set_item("telemetry", telemetry_dict(py, tel)?)?;
+    }
     out.set_item("n", res.stats.n)?;
     out.set_item("safeguards", safeguards_dict(py, &res.safeguards)?)?;
     out.set_item("diverged_at", res.diverged_at)?;
@@ -335,13 +373,13 @@ where
     })?)
 }
 
-/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None) -> dict
+/// simulate(plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None, events=0, telemetry=0, burst=0.0, windup=0.0) -> dict
 ///
 /// `sigma`: the noise covariance `Σe`, `p²` numbers row-major (`[σ²]` for one channel).
 /// A continuous plant (`{A, B, C}`, `{p, A, B, C}`) runs the hybrid simulation with
 /// `substeps` Runge–Kutta steps per sample.
 #[pyfunction]
-#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None))]
+#[pyo3(signature = (plant, config, n, sigma, seed, noise, window, trajectories, decimate, r=None, load=None, theta0=None, max_cond=None, substeps=None, events=0, telemetry=0, burst=0.0, windup=0.0))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -359,8 +397,12 @@ fn simulate<'py>(
     theta0: Option<PyReadonlyArray2<'py, f64>>,
     max_cond: Option<f64>,
     substeps: Option<usize>,
+    events: usize,
+    telemetry: usize,
+    burst: f64,
+    windup: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let record = RecordSpec { trajectories, decimate };
+    let record = RecordSpec { trajectories, decimate, events, telemetry, alarms: Alarms { burst, windup } };
     match plant {
         AnyPlantArg::Discrete(plant) => {
             let spec = plant.build()?;
