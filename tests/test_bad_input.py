@@ -112,6 +112,8 @@ def _finite(r, path="result"):
         # never NaN; every other entry must be finite
         mask = getattr(r, "diverged", None)
         for f in dataclasses.fields(r):
+            if f.name == "_events":
+                continue  # an event's value is NaN where no single number triggered it (lqgltr.telemetry)
             v = getattr(r, f.name)
             if mask is not None and f.name in ("var", "ms", "ms_u"):
                 v = np.asarray(v)

@@ -97,6 +97,19 @@ def test_time_varying(tmp_path, capsys):
     assert all(r.plant_theta.shape == (6000, 6) for r in runs[1.0])
 
 
+def test_robustness(tmp_path, capsys):
+    rows, r = _load("robustness").main(["--out", str(tmp_path)])
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    out = capsys.readouterr().out
+    assert "events after the warm-up" in out
+    before, after, last = (part for _, part in rows)
+    # the design held at the switch has less margin with the new plant than before;
+    # the loop then recovers margins like those it had
+    assert after["disk_margin"].min() < 0.5 * before["disk_margin"].median()
+    assert last["disk_margin"].median() > 0.8 * before["disk_margin"].median()
+    assert r.event_counts.loc["burst", "after"] >= 1
+
+
 def test_dead_time(tmp_path, capsys):
     table, mv = _load("dead_time").main(["--out", str(tmp_path), "--seeds", "8"])
     assert (tmp_path / "dead_time.png").stat().st_size > 10_000

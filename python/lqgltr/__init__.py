@@ -12,6 +12,7 @@ Sign convention (``docs/conventions.md``, stated once for the whole package): th
 
 from __future__ import annotations
 
+import logging
 from types import ModuleType
 
 from . import _core
@@ -60,7 +61,11 @@ from .mimo import MimoARMAX
 from .noise import NoisyPlant, van_loan
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
 from .schedule import PlantSchedule
+from .telemetry import Alarms
 from .timebase import TimeBase
+
+# a library logs and lets the application decide: silent unless logging is configured
+logging.getLogger("lqgltr").addHandler(logging.NullHandler())
 
 __version__ = _core.__version__
 
@@ -134,6 +139,8 @@ __all__ = [
     "LoopMargins",
     "disk_variation",
     "loop_margins",
+    # what the adaptive loop reports besides its statistics, docs/robustness.md
+    "Alarms",
     "RecoveryReport",
     "LTRSweep",
     "ltr_sweep",

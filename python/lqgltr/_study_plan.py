@@ -48,10 +48,11 @@ __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
 _SIM_PARAMS = inspect.signature(simulate).parameters
 
 #: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
-#: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones and
-#: ``config``, which is an argument of :func:`sweep` itself).
+#: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones, what a
+#: single run records, and ``config``, which is an argument of :func:`sweep` itself).
 KEYWORDS = tuple(p for p in _SIM_PARAMS
-                 if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps", "config"))
+                 if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps", "config",
+                              "telemetry", "alarms", "max_events"))
 
 _DEFAULTS = {p: shown(_SIM_PARAMS[p].default) for p in KEYWORDS}
 

@@ -90,6 +90,7 @@ own predictor gain), accepted once its own loop with that model is checked stabl
 
 from __future__ import annotations
 
+import logging
 from typing import Any, Callable, Iterable, Optional, Sequence, Union, cast
 
 import numpy as np
@@ -100,8 +101,10 @@ from . import _run_args as _args
 from ._validate import _MAX_SEEDS, _index, _real_array, _window
 from .config import UNSET, UNSET_CONTROLLER_TS, LoopConfig, given, merged
 from .errors import DivergenceError, InvalidParameterError, ShapeError
+from .lti import DiscreteStateSpace
 from .results import MonteCarloResult, SimulationResult, _set_point_at
 from .schedule import _plant_theta
+from .telemetry import MAX_EVENTS, Alarms, _alarm_args, _period, log_events
 from .timebase import TimeBase
 
 __all__ = [
@@ -112,6 +115,8 @@ __all__ = [
     "monte_carlo",
     "simulate",
 ]
+
+_log = logging.getLogger("lqgltr")
 
 MAX_ORDER = _core.LOOP_MAX_ORDER
 MAX_SEEDS = _MAX_SEEDS
@@ -162,6 +167,9 @@ def simulate(
     r: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     load: Union[float, np.ndarray, Callable[[int], float], None] = 0.0,
     max_cond: Optional[float] = None,
+    telemetry: Optional[int] = None,
+    alarms: Union[bool, Alarms, None] = None,
+    max_events: int = MAX_EVENTS,
 ) -> SimulationResult:
     """Simulate the adaptive LQG/LTR loop on ``plant`` for ``t = 1 … N``.
 
@@ -301,6 +309,16 @@ def simulate(
     max_cond : float, optional
         ``p × p`` plants: the bound on ``cond(HĜ)`` of the cheap-control design and on
         ``cond(B̂(1))`` towards a set point (default ``1e4``); refused for one channel.
+    telemetry : int, optional
+        Record the frozen loop (the held design and its compensator) and the
+        estimator's covariance every ``telemetry`` samples; ``result.telemetry`` gives
+        the margins over time (``docs/robustness.md``). Off by default, and free when
+        off; not for the hybrid simulation.
+    alarms : bool or lqgltr.Alarms, optional
+        Report bursts and covariance wind-up as events (``True``: :class:`~lqgltr.telemetry.Alarms`'
+        defaults).
+    max_events : int
+        Events kept in ``result.events`` (the counts stay exact beyond it).
 
     Returns
     -------
@@ -325,13 +343,19 @@ def simulate(
     decimate = _index("decimate", decimate)
     seed = _index("seed", seed)
     e = _args._noise(noise, N, run)
+    every, cap = _period("telemetry", telemetry), _period("max_events", max_events)
+    burst, windup = _alarm_args(alarms)
     if cfg.continuous_impl == "hybrid":
+        if every:
+            raise InvalidParameterError(
+                "telemetry samples the compensator at Ts; the hybrid simulation runs it in continuous time "
+                "(use continuous_impl='zoh-direct' for the margins of the sampled loop)")
         out = _core.simulate(_args._hybrid_arg(plant, run, ref, ld), cfg, N, run.sigma, seed, e, win,
                              bool(trajectories), decimate, theta0=run.theta0, max_cond=run.max_cond,
-                             substeps=_index("substeps", substeps))
+                             substeps=_index("substeps", substeps), events=cap, burst=burst, windup=windup)
     else:
         out = _core.simulate(cast(dict, run.plant), cfg, N, run.sigma, seed, e, win, bool(trajectories), decimate,
-                             ref, ld, run.theta0, run.max_cond)
+                             ref, ld, run.theta0, run.max_cond, events=cap, telemetry=every, burst=burst, windup=windup)
     # statistics: numbers for one channel, one per channel for p × p
     stat: Callable[[Any], Any] = (lambda v: np.asarray(v, dtype=float)) if multi else float
     t = np.asarray(out["t"], dtype=np.int64)
@@ -355,7 +379,13 @@ def simulate(
         mean=stat(out["window_mean"]),
         r=_set_point_at(ref, t, constant_ndim=int(multi)),
         plant_theta=_plant_theta(plant, t),
+        events_dropped=int(out["events_dropped"]),
+        _events=out["events"],
+        _telemetry=out.get("telemetry"),
+        _plant=plant,
     )
+    if _log.isEnabledFor(logging.WARNING):
+        log_events(result.events, result.events_dropped)
     if out["diverged_at"] is not None:
         raise DivergenceError.of_run(int(out["diverged_at"]), N, result)
     return result
@@ -660,6 +690,39 @@ class AdaptiveController(_core._AdaptiveController):
         c = type(self).from_config(self._config, seed=self._seed, **self._layout())
         c.set_state(self.get_state())
         return c
+
+    @property
+    def events(self) -> Any:
+        """The last 64 safeguard events (``t``, ``time``, ``kind``, ``value``,
+        ``warmup`` columns, as ``SimulationResult.events``); a pandas DataFrame."""
+        from .telemetry import events_frame
+
+        return events_frame(self._recent_events, float(cast(float, self._config.Ts)), self._config.warmup)
+
+    def frozen_loop(self) -> Optional[tuple[DiscreteStateSpace, DiscreteStateSpace]]:
+        """The current design, frozen: ``(model, compensator)`` in shift form, the model
+        ``(F, G, H)`` it was designed from and the linear compensator ``u = -K y`` it
+        applies while neither changes (the set point's and offset's constants aside);
+        ``None`` before the first design or with the loop open.
+
+        ``lqgltr.loop_margins(plant, K)`` then gives the margins of the loop with a
+        plant, ``lqgltr.loop_margins(model, K)`` those the controller believes in
+        (``docs/robustness.md``).
+
+        Examples
+        --------
+        >>> import lqgltr
+        >>> ctl = lqgltr.AdaptiveController(form="shift", Ts=0.5, order=2, estimate=False,
+        ...                                 theta0=[-1.2, 0.4, 0.1, 0.07], warmup=0)
+        >>> _ = ctl.step(0.0)
+        >>> model, K = ctl.frozen_loop()
+        >>> round(float(lqgltr.loop_margins(model, K).disk_margin[0]), 4)
+        0.4762
+        """
+        from .telemetry import frozen_systems
+
+        fl = self._frozen_loop()
+        return None if fl is None else frozen_systems(fl, float(cast(float, self._config.Ts)))
 
     def to_control(self, name: Optional[str] = None) -> Any:
         """This controller as a python-control discrete-time system (``dt = Ts``).

@@ -483,7 +483,9 @@ def _as_lti(name: str, sys: Any) -> Union[StateSpace, DiscreteStateSpace]:
 
     if _external.foreign_kind(sys):
         sys = as_model(sys)
-    if isinstance(sys, ARMAX):
+    from ._mimo_model import MimoARMAX
+
+    if isinstance(sys, (ARMAX, MimoARMAX)):
         sys = sys.innovation_form()  # (38)-(39), u → y
     if not isinstance(sys, (StateSpace, DiscreteStateSpace)):
         raise InvalidParameterError(
@@ -498,7 +500,7 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
 
     Parameters
     ----------
-    plant : StateSpace, DiscreteStateSpace or ARMAX
+    plant : StateSpace, DiscreteStateSpace, ARMAX or lqgltr.mimo.MimoARMAX
         ``G`` (``p`` outputs, ``m`` inputs); an ARMAX model is taken in its innovation
         form (38)-(39), a python-control or scipy.signal system is converted first.
     compensator : StateSpace or DiscreteStateSpace, optional

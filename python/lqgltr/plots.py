@@ -55,6 +55,7 @@ __all__ = [
     "plot_sweep_median",
     "plot_sweep_heatmap",
     "sweep_figures",
+    "plot_telemetry",
     "AXIS_LABELS",
 ]
 
@@ -674,3 +675,68 @@ def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "va
         fig.savefig(path, dpi=dpi)
         paths.append(path)
     return paths
+
+
+# ---------------------------------------------------------------- the adaptive loop over time
+
+#: Marker colours of the event kinds in :func:`plot_telemetry` (the rest grey).
+_EVENT_COLOURS = {"unstable_zero": "tab:red", "ringing_zero": "tab:orange", "fallback": "tab:purple",
+                  "open_loop": "black", "saturated": "tab:brown", "burst": "tab:pink",
+                  "covariance_windup": "tab:olive", "small_hg": "tab:cyan"}
+
+
+def plot_telemetry(result: Any, axes: Any = None, title: Optional[str] = None, *, after_warmup: bool = True) -> Any:
+    """The margins of an adaptive run over time, with its safeguard events marked.
+
+    Top: the disk margin ``α`` of the current compensator with the true plant and with
+    the model it was designed from (what the controller believes), and the events as
+    ticks, one row per kind. Bottom: ``tr P`` and the excitation of the estimator
+    (log scale). ``result`` is a :class:`~lqgltr.SimulationResult` of a run with
+    ``telemetry=k`` (``docs/robustness.md``).
+
+    Parameters
+    ----------
+    result : SimulationResult
+    axes : sequence of two matplotlib Axes, optional
+        Where to draw (a new pyplot figure otherwise).
+    title : str, optional
+    after_warmup : bool
+        Leave out the warm-up's rows and events.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    tel = getattr(result, "telemetry", None)
+    if tel is None:
+        raise InvalidParameterError("plot_telemetry needs the result of a run with telemetry=k")
+    events = result.events
+    if after_warmup:
+        tel = tel[tel["t"] > result.config.warmup]
+        events = events[~events["warmup"]]
+    if axes is None:
+        fig, axes = _pyplot().subplots(2, 1, figsize=(8.0, 5.5), sharex=True, layout="constrained",
+                                       gridspec_kw={"height_ratios": [3, 2]})
+    ax, ax2 = axes
+    fig = ax.figure
+    ax.plot(tel["time"], tel["disk_margin"], lw=1.2, label="true plant")
+    ax.plot(tel["time"], tel["model_disk_margin"], lw=1.0, ls="--", label="estimated model")
+    ax.set_ylabel("disk margin α")
+    top = float(np.nanmax(np.r_[tel["disk_margin"], tel["model_disk_margin"], 0.1]))
+    kinds = [k for k in events["kind"].cat.categories if (events["kind"] == k).any()]
+    for i, kind in enumerate(kinds):
+        ev = events[events["kind"] == kind]
+        y = top * (1.08 + 0.06 * i)
+        ax.plot(ev["time"], np.full(len(ev), y), "|", ms=7, color=_EVENT_COLOURS.get(kind, "grey"),
+                label=f"{kind} ({len(ev)})")
+    ax.set_ylim(0.0, top * (1.15 + 0.06 * len(kinds)))
+    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    ax.grid(alpha=0.3)
+    ax2.semilogy(tel["time"], tel["trace_P"], lw=1.0, label="tr P")
+    ax2.semilogy(tel["time"], tel["excitation"], lw=1.0, label="excitation λmin(P⁻¹)/T")
+    ax2.set_xlabel("time (s)")
+    ax2.legend(loc="best", fontsize=8)
+    ax2.grid(alpha=0.3, which="both")
+    if title:
+        ax.set_title(title)
+    return fig

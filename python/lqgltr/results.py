@@ -9,6 +9,7 @@ estimates and statistics per channel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Optional, Union, cast
 
 import numpy as np
@@ -124,6 +125,14 @@ class SimulationResult:
         A :class:`~lqgltr.PlantSchedule` plant: its true coefficients at the recorded
         samples, in the layout of a shift-form ``theta`` of the plant's orders
         (:meth:`lqgltr.PlantSchedule.theta_at`); ``None`` for a fixed plant.
+    events : pandas.DataFrame
+        One row per safeguard firing and alarm (:mod:`lqgltr.telemetry`).
+    event_counts : pandas.DataFrame
+        Events per kind in the warm-up and after it.
+    events_dropped : int
+        Events beyond ``max_events``, counted in ``safeguards`` but not kept.
+    telemetry : pandas.DataFrame or None
+        The margins of the frozen loop over time, of a run with ``telemetry=k``.
     """
 
     t: np.ndarray
@@ -145,6 +154,64 @@ class SimulationResult:
     max_cond: Optional[float] = None
     r: Optional[np.ndarray] = None
     plant_theta: Optional[np.ndarray] = None
+    events_dropped: int = 0
+    # the core's event columns, telemetry arrays and the true plant (for the margins)
+    _events: Optional[dict] = field(default=None, repr=False, compare=False)
+    _telemetry: Optional[dict] = field(default=None, repr=False, compare=False)
+    _plant: Any = field(default=None, repr=False, compare=False)
+
+    @cached_property
+    def events(self) -> pd.DataFrame:
+        """Every safeguard firing and alarm of the run, in order (up to ``max_events``):
+        columns ``t`` (1-based sample), ``time`` (seconds), ``kind`` (the safeguard
+        count's name, or ``burst`` / ``covariance_windup``), ``value`` (what triggered
+        it, :mod:`lqgltr.telemetry`) and ``warmup`` (``t ≤ warmup``).
+
+        Examples
+        --------
+        >>> import lqgltr
+        >>> from lqgltr.paper import paper_plant
+        >>> r = lqgltr.simulate(paper_plant(0.5), form="shift", N=600, u_max=0.5)
+        >>> int((r.events["kind"] == "saturated").sum()) == r.safeguards["saturated"]
+        True
+        """
+        from .telemetry import events_frame
+
+        raw = self._events if self._events is not None else {"t": [], "kind": [], "value": []}
+        return events_frame(raw, float(cast(float, self.config.Ts)), self.config.warmup)
+
+    @property
+    def event_counts(self) -> pd.DataFrame:
+        """Events per kind (every kind, one row each): columns ``warmup``, ``after`` (the
+        warm-up's and the rest's) and ``total``; the safeguard rows' totals are
+        ``safeguards`` unless ``events_dropped > 0``."""
+        from .telemetry import event_counts
+
+        return event_counts(self.events)
+
+    @cached_property
+    def telemetry(self) -> Optional[pd.DataFrame]:
+        """The frozen loop every ``k`` samples of a run with ``telemetry=k`` (``None``
+        otherwise; computed on first access, a progress bar on a terminal).
+
+        Columns: ``t``, ``time``, ``has_design`` (without a design ``u = 0`` and the
+        margins are NaN); the margins of the current compensator with the true plant —
+        ``stable`` (the closed loop), ``gain_margin_db``, ``phase_margin`` (degrees; the
+        worst channel's for ``p > 1``), ``disk_margin`` (``α``; the multiloop ``α`` for
+        ``p > 1``) — and the same with the design's model (``model_…``, what the
+        controller believes); ``recovery_error``, ``max_ω σ̄(G·K − Φ)`` of the design's
+        model (NaN in the continuous formulation); ``trace_P``, ``cond_P`` of the
+        estimator's covariance; ``excitation``, ``λmin(P⁻¹)`` per sample of the
+        estimator's memory ``min(t, 1/(1 − λ))``; ``eps``, ``‖ε[t]‖``
+        (:mod:`lqgltr.telemetry`).
+        """
+        if self._telemetry is None:
+            return None
+        from .telemetry import telemetry_frame
+
+        form = self.config.form
+        kind = form if isinstance(form, str) else form.kind
+        return telemetry_frame(self._telemetry, self._plant, float(cast(float, self.config.Ts)), kind)
 
     def to_pandas(self) -> pd.DataFrame:
         """The recorded trajectories as a tidy :class:`pandas.DataFrame`, one row per
