@@ -243,5 +243,5 @@ def test_reproduce_passes_its_threads_to_the_monte_carlo_runs(monkeypatch, tmp_p
 
     monkeypatch.setattr(paper, "monte_carlo", spy)
     paper.reproduce(out=str(tmp_path / "r"), seeds=2, sensitivity=False, ltr_figures=False, progress=False,
-                    threads=1, fast_sampling_seeds=1)
+                    threads=1, fast_sampling_seeds=1, robustness=False)
     assert seen and set(seen) == {1}

@@ -277,7 +277,7 @@ def test_reproduce_draws_its_figures_in_worker_processes(tmp_path):
         from lqgltr import paper
         if __name__ == "__main__":
             paper.reproduce(out={str(tmp_path)!r}, seeds=2, sensitivity=False, progress=False, dpi=30,
-                            echo=lambda s: None, fast_sampling_seeds=1)
+                            echo=lambda s: None, fast_sampling_seeds=1, robustness_seeds=1)
             assert "matplotlib" not in sys.modules  # every figure was drawn by a worker
     """)
     script = tmp_path / "run.py"
@@ -286,12 +286,13 @@ def test_reproduce_draws_its_figures_in_worker_processes(tmp_path):
     assert r.returncode == 0, r.stderr
     names = {p.name for p in tmp_path.glob("*.png")}
     assert {f"case_{c.key}.png" for c in paper.CASES} <= names
-    assert {"variance_distribution.png", "ltr_nominal.png", "ltr_convergence.png", "fast_sampling.png"} <= names
+    assert {"variance_distribution.png", "ltr_nominal.png", "ltr_convergence.png", "fast_sampling.png",
+            "robustness.png"} <= names
 
 
 def test_reproduce_with_no_figure_workers_draws_here(tmp_path, written):
     paper.reproduce(out=str(tmp_path), seeds=2, sensitivity=False, ltr_figures=False, progress=False, dpi=30,
-                    figure_workers=0, echo=lambda s: None, fast_sampling=False)
+                    figure_workers=0, echo=lambda s: None, fast_sampling=False, robustness=False)
     assert len(written) == len(paper.CASES) + 1  # the cases and the distribution
 
 

@@ -67,7 +67,7 @@ def test_the_reproduce_bar_counts_runs_and_is_full_before_the_figures(bars, tmp_
     seeds, sens_seeds = 3, 2
     # figure_workers=0: the figures drawn in this process, where the recording stand-in is
     paper.reproduce(out=str(tmp_path), seeds=seeds, sensitivity_seeds=sens_seeds, ltr_figures=False, progress=True,
-                    figure_workers=0, fast_sampling_seeds=1)
+                    figure_workers=0, fast_sampling_seeds=1, robustness_seeds=1)
     # every Monte Carlo run: the 6 cases; each sensitivity variation on the cases it
     # applies to (the continuous compensator's options to the 2 continuous cases, the
     # predictor law and ringing_limit to the 4 others); the default row again on its own
@@ -75,6 +75,6 @@ def test_the_reproduce_bar_counts_runs_and_is_full_before_the_figures(bars, tmp_
     variations = [(name, overrides) for name, _, overrides, _ in paper.SENSITIVITY if name != "default"]
     per_variation = [2 if "continuous_impl" in o else 4 if ("controller" in o or "ringing_limit" in o) else 6
                      for _, o in variations]
-    expected = seeds * 6 + sens_seeds * sum(per_variation) + sens_seeds * 6 + 1 * 5 * 3
+    expected = seeds * 6 + sens_seeds * sum(per_variation) + sens_seeds * 6 + 1 * 5 * 3 + 1 * 6
     assert bars[0].total == expected and bars[0].unit == "run"
     assert seen_at_figures == [(expected, expected)]

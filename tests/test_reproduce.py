@@ -16,7 +16,8 @@ FIELDS = ("form", "Ts", "paper_variance", "var_median", "var_iqr", "ms_median", 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    rc = cli.main(["reproduce", "--out", str(out), "--seeds", "6", "--sensitivity-seeds", "3", "--quiet"])
+    rc = cli.main(["reproduce", "--out", str(out), "--seeds", "6", "--sensitivity-seeds", "3", "--quiet",
+                   "--robustness-seeds", "2"])
     assert rc == 0
     return out
 
@@ -53,7 +54,8 @@ def test_report_table_shows_the_papers_four_values(report):
 
 
 def test_table_printed_in_the_terminal(tmp_path, capsys):
-    cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--no-ltr", "--quiet"])
+    cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--no-ltr", "--quiet",
+              "--no-robustness"])
     out = capsys.readouterr().out
     assert "| case |" in out and "0.2956 (Fig. 3)" in out
 
@@ -92,3 +94,40 @@ def test_predictor_rows_in_the_sensitivity_table_and_the_discussion(report):
     discussion = text.split("## Differences from the paper", 1)[1]
     assert "**Predictor-based controller (16).**" in discussion
     assert f"{rows['delta_Ts0.5']['predictor']['var_median']:.3f}" in discussion
+
+
+def test_the_robustness_section_is_the_telemetry_of_the_cases(report):
+    import control
+
+    import lqgltr
+    from lqgltr import _paper_robustness as pr
+
+    rows = json.loads((report / "results.json").read_text())
+    text = (report / "report.md").read_text()
+    assert "## Robustness of the adaptive loop" in text and "robustness.png" in text
+    assert (report / "robustness.png").stat().st_size > 10_000
+    by = {r["key"]: r["robustness"] for r in rows}
+    for case in paper.CASES:
+        s = by[case.key]
+        assert s["seeds"] == 2
+        # the true plant's filter loop Φ = H (zI − F)⁻¹ Kp, Kp = −a: python-control's disk margin
+        a = np.asarray(paper.paper_plant(case.Ts).a)
+        phi = control.tf(np.r_[0.0, -a], np.r_[1.0, a], case.Ts)  # H(zI−F)⁻¹Kp of the companion form
+        dm = control.disk_margins(phi, np.linspace(1e-4, np.pi / case.Ts, 20000))[0]
+        assert s["alpha_true_filter_loop"] == pytest.approx(dm, rel=1e-3) and s["alpha_true_filter_loop"] <= dm
+        # the run's median after the warm-up, recomputed from simulate's telemetry of each seed
+        per_seed = []
+        for seed in range(2):
+            try:
+                r = lqgltr.simulate(paper.paper_plant(case.Ts), form=case.form, N=paper.N_SAMPLES, order=2,
+                                    rho=case.rho, seed=seed, window=paper.WINDOW, telemetry=10,
+                                    **paper.DEFAULT_CHOICES)
+            except lqgltr.DivergenceError as e:
+                r = e.result
+            tel = r.telemetry
+            per_seed.append(np.nanmedian(tel[tel["t"] >= 101]["disk_margin"]))
+        assert s["alpha"] == pytest.approx(np.median(per_seed), rel=1e-12)
+        if case.form != "continuous":
+            assert s["agree"] < 1e-9  # exact recovery: the model's loop is its filter loop
+        assert s["alpha"] > 0
+    assert pr.EVERY == 10

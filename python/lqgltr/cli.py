@@ -111,6 +111,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             dpi=args.dpi,
             fast_sampling=not args.no_fast_sampling,
             fast_sampling_seeds=args.fast_sampling_seeds,
+            robustness=not args.no_robustness,
+            robustness_seeds=args.robustness_seeds,
         )
     except InputError as exc:
         return _usage_error(str(exc), "reproduce")
@@ -140,6 +142,10 @@ def _add_reproduce(subparsers: Any) -> None:
                    help="skip the fast-sampling study (the plant at Ts = 0.5 ... 0.001, docs/fast_sampling.md)")
     p.add_argument("--fast-sampling-seeds", type=_positive_int, default=8, metavar="N",
                    help="seeds per rate and formulation of the fast-sampling study (default 8)")
+    p.add_argument("--no-robustness", action="store_true",
+                   help="skip the robustness section (disk margins of the frozen loop over time, docs/robustness.md)")
+    p.add_argument("--robustness-seeds", type=_positive_int, default=4, metavar="N",
+                   help="runs per case of the robustness section (default 4)")
     p.add_argument("--threads", type=_positive_int, default=None, help="Monte Carlo threads (default: all cores)")
     p.add_argument("--dpi", type=_dpi, default=110, help="resolution of the PNGs (default 110)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -401,6 +401,8 @@ def reproduce(
     echo: Callable[[str], None] = print,
     fast_sampling: bool = True,
     fast_sampling_seeds: int = 8,
+    robustness: bool = True,
+    robustness_seeds: int = 4,
 ) -> list[dict]:
     """Run the paper's study and write ``out/results.json``, ``out/report.md`` and figures.
 
@@ -438,6 +440,13 @@ def reproduce(
         ``fast_sampling.png``.
     fast_sampling_seeds : int
         Seeds per rate and formulation of that study.
+    robustness : bool
+        Also read the six cases for robustness: the disk margin of the frozen loop over
+        time with the true plant and with the model, beside the margins of the Kalman
+        filter loops LTR recovers (``docs/robustness.md``); a section of the report,
+        ``robustness.png`` and ``row["robustness"]`` in ``results.json``.
+    robustness_seeds : int
+        Runs per case of that section (each computes the margins of 30 frozen loops).
 
     Returns
     -------
@@ -455,8 +464,9 @@ def reproduce(
     seeds = _index("seeds", seeds)
     sensitivity_seeds = None if sensitivity_seeds is None else _index("sensitivity_seeds", sensitivity_seeds)
     fast_sampling_seeds = _index("fast_sampling_seeds", fast_sampling_seeds)
+    robustness_seeds = _index("robustness_seeds", robustness_seeds)
     for name, v in (("seeds", seeds), ("sensitivity_seeds", sensitivity_seeds),
-                    ("fast_sampling_seeds", fast_sampling_seeds)):
+                    ("fast_sampling_seeds", fast_sampling_seeds), ("robustness_seeds", robustness_seeds)):
         if v is not None and not 1 <= v <= _MAX_SEEDS:
             raise InvalidParameterError(f"{name} must be between 1 and {_MAX_SEEDS}, got {v}")
     if threads is not None:
@@ -484,6 +494,8 @@ def reproduce(
         from . import fast_sampling as fs
 
         n_runs += fast_sampling_seeds * len(fs.RATES) * len(fs.FORMS)
+    if robustness:
+        n_runs += robustness_seeds * len(CASES)
     bar = tqdm(total=n_runs, desc="lqgltr reproduce", unit="run", unit_scale=True, disable=not progress)
 
     from . import plots
@@ -568,6 +580,18 @@ def reproduce(
         drawer.submit(fs.write_figure, fast, os.path.join(out, "fast_sampling.png"), dpi)
         fast_text = fs.report_section(fast, seeds=fast_sampling_seeds)
 
+    robust_text = None
+    if robustness:
+        from . import _paper_robustness as pr
+
+        bar.set_postfix_str("robustness")
+        setup = pr.Setup(paper_plant, N_SAMPLES, WINDOW, DEFAULT_CHOICES)
+        robust, frames = pr.study(CASES, robustness_seeds, setup, on_run=lambda: bar.update(1))
+        for row, summ in zip(rows, robust):
+            row["robustness"] = summ
+        drawer.submit(pr.write_figure, frames, CASES, paper_plant, os.path.join(out, "robustness.png"), dpi)
+        robust_text = pr.report_section(robust)
+
     # every run is done and counted; the bar, full, names the figures still being drawn
     bar.set_postfix_str("figures")
     drawer.submit(_plot_distributions, rows, {k: mc.var for k, mc in mcs.items()},
@@ -582,7 +606,7 @@ def reproduce(
         json.dump(rows, f, indent=2)
     table = format_table(rows)
     with open(os.path.join(out, "report.md"), "w", encoding="utf-8") as f:
-        f.write(_report(rows, sens, eq41, ltr_files, seeds, len(sens_seeds), elapsed, fast_text))
+        f.write(_report(rows, sens, eq41, ltr_files, seeds, len(sens_seeds), elapsed, fast_text, robust_text))
     echo(table)
     echo(f"eq. (41) check at Ts = 0.5: {'matches' if eq41['ok'] else 'DOES NOT match'} the printed digits")
     echo(f"wrote {os.path.join(out, 'report.md')}, results.json and {len(figures) + 1 + len(ltr_files)} figures "
@@ -591,7 +615,7 @@ def reproduce(
 
 
 def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_seeds: Any, elapsed: Any,
-            fast_sampling: Optional[str] = None) -> str:
+            fast_sampling: Optional[str] = None, robustness: Optional[str] = None) -> str:
     from . import __version__
 
     lines: list[str] = []
@@ -667,6 +691,9 @@ def _report(rows: list, sens: list, eq41: Any, ltr_files: Any, seeds: Any, sens_
           "(`lqgltr.fast_sampling`, docs/fast_sampling.md; `fast_sampling.csv`).\n")
         w(fast_sampling)
         w("![fast sampling](fast_sampling.png)\n")
+    if robustness is not None:
+        w("## Robustness of the adaptive loop: the margins LTR is for\n")
+        w(robustness)
     return "\n".join(lines) + "\n"
 
 
