@@ -346,7 +346,7 @@ def test_late_safeguards_are_logged_once_per_kind_and_the_library_is_silent_by_d
 
 @pytest.mark.parametrize("kw", [
     dict(telemetry=0), dict(telemetry=-3), dict(telemetry=2.5), dict(telemetry=True),
-    dict(max_events=0), dict(max_events="many"), dict(alarms="yes"), dict(alarms=3),
+    dict(max_events=0), dict(max_events="many"), dict(max_events=None), dict(alarms="yes"), dict(alarms=3),
 ])
 def test_bad_telemetry_and_alarm_arguments_are_typed_errors(kw):
     with pytest.raises(lqgltr.InvalidParameterError):
@@ -369,3 +369,26 @@ def test_hybrid_telemetry_is_refused():
 def test_telemetry_that_does_not_fit_in_memory_is_refused():
     with pytest.raises(lqgltr.InvalidParameterError, match="telemetry"):
         lqgltr.simulate(paper_plant(TS), form="shift", N=2**62, telemetry=1, trajectories=False)
+
+
+def test_a_plant_without_ts_run_with_ts_has_telemetry():
+    plant = ARMAX([-1.2, 0.4], [0.1, 0.07], sigma2=0.1)  # no Ts: the run's
+    r = lqgltr.simulate(plant, form="delta", Ts=TS, N=400, telemetry=100)
+    with_ts = lqgltr.simulate(ARMAX([-1.2, 0.4], [0.1, 0.07], sigma2=0.1, Ts=TS), form="delta", N=400, telemetry=100)
+    np.testing.assert_array_equal(r.telemetry["disk_margin"], with_ts.telemetry["disk_margin"])
+
+
+def test_a_restored_controller_keeps_its_event_log():
+    plant = ARMAX([-1.2, 0.4], [0.1, -0.15], sigma2=0.1, Ts=TS)
+    r = lqgltr.simulate(plant, form="shift", N=300, seed=2)
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=2)
+    for y in r.y[:200]:
+        ctl.step(float(y))
+    before = ctl.events
+    other = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=2)
+    other.set_state(ctl.get_state())
+    assert len(other.events) == 0  # a state is the loop's, not its history
+    for y in r.y[200:]:
+        assert other.step(float(y)) == ctl.step(float(y))
+    assert list(other.events["t"]) == [t for t in ctl.events["t"] if t > 200]
+    assert len(before) > 0

@@ -45,7 +45,7 @@ def true_filter_loop_alpha(plant: Any) -> float:
 @dataclass(frozen=True)
 class Setup:
     """What the study's runs share: the plant of each ``Ts``, the run length, the
-    variance window (its start ends the warm-up here) and the loop's choices."""
+    variance window (the rows summarised are those from its start) and the loop's choices."""
 
     plant_of: Callable[[float], Any]
     n: int
@@ -67,9 +67,11 @@ def case_frame(case: Any, seed: int, setup: Setup) -> pd.DataFrame:
     """The telemetry of one run of ``case`` with the target column ``target_disk_margin``
     (the filter loop of the design's model; NaN for the continuous formulation, whose
     target is a continuous-time loop)."""
+    from .telemetry import telemetry_frame
+
     r = _run(case, seed, setup)
-    tel = r.telemetry
     raw = r._telemetry
+    tel = telemetry_frame(raw, r._plant, case.Ts, case.form, progress=False)  # the study's own bar counts runs
     target = [
         _filter_loop_alpha(raw["F"][k], raw["Kp"][k], case.Ts) if (has and case.form != "continuous") else np.nan
         for k, has in enumerate(raw["has_design"])
@@ -126,7 +128,7 @@ def report_section(summary: list[dict]) -> str:
         "3rd-order plant, and with the 2nd-order model the design came from. Beside them the margins of "
         "the Kalman filter loops `Φ = H(zI − F)⁻¹Kp` (14)/(19) that LTR recovers: the model's (the "
         "target of the design) and the true plant's (the target if the model were exact). Medians over "
-        f"seeds of the run's median after the warm-up (`t ≥ 101`); `min α` the median of each run's "
+        f"seeds of the run's median over the variance window (`t ≥ 101`); `min α` the median of each run's "
         f"smallest; `fragile` the share of rows with `α < {FRAGILE}` or an unstable loop with the true "
         "plant; `exact` the share of rows whose model loop recovers `Φ` to rounding (`σ̄(G·K − Φ) < 1e-8`, "
         "shift and delta), `max Δ` the largest recovery error.\n",

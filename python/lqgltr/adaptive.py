@@ -343,7 +343,7 @@ def simulate(
     decimate = _index("decimate", decimate)
     seed = _index("seed", seed)
     e = _args._noise(noise, N, run)
-    every, cap = _period("telemetry", telemetry), _period("max_events", max_events)
+    every, cap = _period("telemetry", telemetry), _period("max_events", max_events, allow_none=False)
     burst, windup = _alarm_args(alarms)
     if cfg.continuous_impl == "hybrid":
         if every:

@@ -5,7 +5,8 @@ margins of the frozen loop over time (``docs/robustness.md``).
   ``SimulationResult.safeguards``) is also an event: the 1-based sample
   ``t``, the ``kind`` (the count's name) and the value that triggered it —
   ``small_hg``: the number compared with ``hg_min`` (``|h ĝ|``, ``σ_min(HĜ)`` for
-  ``p > 1``, or ``|B̂(1)|`` towards a set point); ``unstable_zero`` / ``ringing_zero``:
+  ``p > 1``, or ``|B̂(1)|`` towards a set point; NaN when a model behind a dead time was
+  not finite); ``unstable_zero`` / ``ringing_zero``:
   the largest modulus of the estimated zeros in the ``z``-plane (continuous
   formulation: the largest real part of the zeros of ``β̂(γ)``); ``saturated``: the
   largest ``|u_i|`` before clipping (NaN in the hybrid simulation); NaN for the others.
@@ -104,12 +105,13 @@ def _alarm_args(alarms: Union[bool, Alarms, None]) -> tuple[float, float]:
     return float(alarms.burst), float(alarms.windup)
 
 
-def _period(name: str, v: Any) -> int:
-    """``telemetry`` / ``max_events``: 0 (off) or a positive int."""
-    if v is None:
+def _period(name: str, v: Any, *, allow_none: bool = True) -> int:
+    """``telemetry`` (``None``: off) or ``max_events``: a positive int."""
+    if v is None and allow_none:
         return 0
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < 1:
-        raise InvalidParameterError(f"{name} must be a positive int (or None: off), got {v!r}")
+        raise InvalidParameterError(f"{name} must be a positive int{' (or None: off)' if allow_none else ''}, "
+                                    f"got {v!r}")
     return int(v)
 
 
@@ -166,6 +168,11 @@ def _loop_plant(plant: Any, Ts: float, t: int) -> Any:
 
     if isinstance(plant, PlantSchedule):
         plant = plant.plant_at(t + 1)  # the plant the row's design drives: the one of y[t+1]
+    if isinstance(plant, ARMAX) and plant.Ts is None:  # run with Ts given: the plant's period is the run's
+        plant = ARMAX(plant.a, plant.b, plant.c, plant.sigma2, Ts=Ts, delay=plant.delay)
+    if isinstance(plant, MimoARMAX) and plant.Ts is None:
+        plant = MimoARMAX(plant.A, plant.B, plant.C if plant.nc else None, Sigma=plant.Sigma, Ts=Ts,
+                          delay=plant.delay)
     if isinstance(plant, (ARMAX, MimoARMAX)):
         return plant.innovation_form()
     if isinstance(plant, NoisyPlant):

@@ -131,6 +131,10 @@ pub trait Stateful: Serialize + DeserializeOwned {
     /// positive, a generator is not all zero. `NonFinite` or `InvalidValue`.
     fn check_values(&self) -> Result<()>;
 
+    /// Move into `restored` what belongs to the object rather than to its state (a
+    /// controller's event log), before `restored` replaces `self`. Nothing by default.
+    fn keep_across_restore(&mut self, _restored: &mut Self) {}
+
     /// The complete state as a flat vector ([`to_flat`]): everything the next samples
     /// depend on, [`Stateful::state_len`] floats.
     fn state(&self) -> Vec<f64> {
@@ -243,6 +247,8 @@ pub fn restore<T: Stateful>(target: &mut T, blob: &[u8]) -> Result<()> {
     if !layout_fits(&restored, target)? {
         return Err(bad(LAYOUT_MISFIT));
     }
+    let mut restored = restored;
+    target.keep_across_restore(&mut restored);
     *target = restored;
     Ok(())
 }
@@ -328,6 +334,8 @@ pub fn restore_flat<T: Stateful>(target: &mut T, state: &[f64]) -> Result<()> {
         return Err(not_ours(LAYOUT_MISFIT));
     }
     restored.check_values()?;
+    let mut restored = restored;
+    target.keep_across_restore(&mut restored);
     *target = restored;
     Ok(())
 }

@@ -73,6 +73,25 @@ impl Safeguards {
         ]
     }
 
+    /// The count of a safeguard's kind (`None` for an alarm, which is not counted).
+    #[inline(always)]
+    fn count_mut(&mut self, kind: EventKind) -> Option<&mut u64> {
+        Some(match kind {
+            EventKind::SmallHg => &mut self.small_hg,
+            EventKind::RiccatiFailed => &mut self.riccati_failed,
+            EventKind::NonfiniteEstimate => &mut self.nonfinite_estimate,
+            EventKind::UnstableZero => &mut self.unstable_zero,
+            EventKind::RingingZero => &mut self.ringing_zero,
+            EventKind::UnstableNoiseModel => &mut self.unstable_noise_model,
+            EventKind::Saturated => &mut self.saturated,
+            EventKind::NonfiniteControl => &mut self.nonfinite_control,
+            EventKind::UnstableLoop => &mut self.unstable_loop,
+            EventKind::Fallback => &mut self.fallback,
+            EventKind::OpenLoop => &mut self.open_loop,
+            EventKind::Burst | EventKind::CovarianceWindup => return None,
+        })
+    }
+
     /// Add the counts of `o` to these (totals over several runs).
     pub fn add(&mut self, o: &Safeguards) {
         self.unstable_loop += o.unstable_loop;
@@ -295,7 +314,7 @@ pub struct Controller {
     #[serde(skip)]
     events: EventLog,
     /// The value the refused candidate's `HĜ` test saw (scratch for the event).
-    #[serde(skip)]
+    #[serde(skip, default = "not_a_number")]
     trigger: f64,
 }
 
@@ -435,9 +454,15 @@ impl Controller {
     }
 
     /// The event log, to record every event of a run ([`EventLog::record_all`]), take
-    /// the events out or add an alarm's.
+    /// the events out or add an alarm's. A restored state keeps the controller's log (the
+    /// log is the controller's history, not part of its state).
     pub fn events_mut(&mut self) -> &mut EventLog {
         &mut self.events
+    }
+
+    /// Move the event log out (for a restore that keeps it).
+    pub(crate) fn take_events(&mut self) -> EventLog {
+        std::mem::take(&mut self.events)
     }
 
     /// The samples stepped so far (the 1-based sample of the last step).
@@ -468,30 +493,24 @@ impl Controller {
     }
 
     /// Count a safeguard and log its event (`value`: what triggered it, NaN if nothing
-    /// single did).
+    /// single did) if the log keeps events.
+    #[inline(always)]
+    pub(crate) fn fire(&mut self, kind: EventKind, value: f64) {
+        if self.events.keeps() {
+            self.fire_logged(kind, value);
+        } else if let Some(count) = self.safeguards.count_mut(kind) {
+            *count += 1;
+        }
+    }
+
+    /// [`Self::fire`] with the event logged.
     #[cold]
     #[inline(never)]
-    pub(crate) fn fire(&mut self, kind: EventKind, value: f64) {
-        let s = &mut self.safeguards;
-        let count = match kind {
-            EventKind::SmallHg => &mut s.small_hg,
-            EventKind::RiccatiFailed => &mut s.riccati_failed,
-            EventKind::NonfiniteEstimate => &mut s.nonfinite_estimate,
-            EventKind::UnstableZero => &mut s.unstable_zero,
-            EventKind::RingingZero => &mut s.ringing_zero,
-            EventKind::UnstableNoiseModel => &mut s.unstable_noise_model,
-            EventKind::Saturated => &mut s.saturated,
-            EventKind::NonfiniteControl => &mut s.nonfinite_control,
-            EventKind::UnstableLoop => &mut s.unstable_loop,
-            EventKind::Fallback => &mut s.fallback,
-            EventKind::OpenLoop => &mut s.open_loop,
-            // alarms are not safeguards: the run logs them itself
-            EventKind::Burst | EventKind::CovarianceWindup => {
-                self.events.push(self.t, kind, value);
-                return;
-            }
-        };
-        *count += 1;
+    fn fire_logged(&mut self, kind: EventKind, value: f64) {
+        // alarms are not safeguards: not counted, logged only
+        if let Some(count) = self.safeguards.count_mut(kind) {
+            *count += 1;
+        }
         self.events.push(self.t, kind, value);
     }
 
@@ -855,6 +874,11 @@ impl Controller {
     }
 }
 
+/// NaN: the default of a scratch value a stored state does not carry.
+fn not_a_number() -> f64 {
+    f64::NAN
+}
+
 /// Row `r` of the row-major `· × p` matrix `m` times `v` (`p` values), summed left to
 /// right from the first product.
 #[inline(always)]
@@ -905,16 +929,16 @@ impl Redesign for Step<'_> {
         &self.c.cfg
     }
 
+    #[inline(always)]
     fn fire(&mut self, kind: EventKind) {
         let c = &mut *self.c;
-        let value = match kind {
-            _ if !c.events.keeps() => f64::NAN,
-            EventKind::SmallHg => c.trigger,
-            EventKind::UnstableZero | EventKind::RingingZero => c.zero_measure(),
-            _ => f64::NAN,
-        };
-        c.trigger = f64::NAN;
-        c.fire(kind, value);
+        if !c.events.keeps() {
+            if let Some(count) = c.safeguards.count_mut(kind) {
+                *count += 1;
+            }
+            return;
+        }
+        step_event(c, kind);
     }
 
     #[inline(always)]
@@ -1178,6 +1202,20 @@ impl Redesign for Step<'_> {
         built
     }
 
+}
+
+/// A safeguard of the redesign fired and the log keeps events: count it and log it with
+/// the value that triggered it.
+#[cold]
+#[inline(never)]
+fn step_event(c: &mut Controller, kind: EventKind) {
+    let value = match kind {
+        EventKind::SmallHg => c.trigger,
+        EventKind::UnstableZero | EventKind::RingingZero => c.zero_measure(),
+        _ => f64::NAN,
+    };
+    c.trigger = f64::NAN;
+    c.fire_logged(kind, value);
 }
 
 /// [`Redesign::zeros`] behind a dead time: the zeros of the delay-free `B̂` (the

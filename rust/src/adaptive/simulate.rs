@@ -440,10 +440,13 @@ impl<'a> Runner<'a> {
         Ok(Runner { p, rng, factor, given, window, record, res, watching, alarms: AlarmState::new(record.alarms, cfg.forgetting), warmup: cfg.warmup, memory })
     }
 
-    /// Set the controller's event log for this run (every event, or the default ring).
+    /// Set the controller's event log for this run: every event up to the cap, or none
+    /// (the run's controller is its own: no one else could read them).
     pub(crate) fn attach(&self, ctl: &mut Controller) {
         if self.record.events > 0 {
             ctl.events_mut().record_all(self.record.events);
+        } else {
+            ctl.events_mut().off();
         }
     }
 
@@ -539,8 +542,17 @@ fn estimator_telemetry(ctl: &Controller, t: u64, memory: f64) -> [f64; 4] {
         return [f64::NAN; 4];
     }
     let est = ctl.estimator();
-    let eig = nalgebra::SymmetricEigen::new(est.p()).eigenvalues;
-    let (lo, hi) = eig.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let p = est.p();
+    // a bounded iteration (the unbounded one need not end), on finite entries only
+    let eig = if p.iter().all(|v| v.is_finite()) {
+        nalgebra::SymmetricEigen::try_new(p, f64::EPSILON, 1000).map(|e| e.eigenvalues)
+    } else {
+        None
+    };
+    let (lo, hi) = match &eig {
+        Some(e) => e.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v))),
+        None => (f64::NAN, f64::NAN),
+    };
     let eps = ctl.prediction_error().iter().map(|v| v * v).sum::<f64>().sqrt();
     [est.trace_p(), hi / lo, 1.0 / hi / (t as f64).min(memory), eps]
 }

@@ -101,8 +101,9 @@ pub struct Event {
 /// in a run that records them, every event up to a cap (those beyond it counted in
 /// [`EventLog::dropped`]). Not part of the controller's stored state.
 ///
-/// The values: `small_hg` the number compared with `hg_min` (`|h ĝ|`, `σ_min(HĜ)`, or
-/// `|B̂(1)|`); `unstable_zero` / `ringing_zero` the largest modulus of the estimated
+/// The values: `small_hg` the number compared with `hg_min` (`|h ĝ|`, `σ_min(HĜ)` — also
+/// when a `p × p` `HĜ` was refused for its condition number —, or `|B̂(1)|`; NaN when a
+/// model behind a dead time was not finite); `unstable_zero` / `ringing_zero` the largest modulus of the estimated
 /// zeros in the `z`-plane (continuous formulation: the largest real part of the
 /// zeros of `β̂(γ)`); `saturated` the largest `|u_i|` before clipping; `burst`
 /// `|y − ȳ| / σ`; `covariance_windup` `tr P` over its running geometric mean
@@ -138,12 +139,12 @@ impl EventLog {
         self.cap > 0
     }
 
-    /// Keep every event from now on, up to `cap` (then count them only).
+    /// Keep every event from now on, up to `cap` (then count them only in
+    /// [`EventLog::dropped`]); the events kept so far stay, up to `cap`.
     pub fn record_all(&mut self, cap: usize) {
-        let kept = self.take();
-        self.buf = kept;
-        self.cap = cap;
-        self.ring = false;
+        let mut kept = self.take();
+        kept.truncate(cap);
+        *self = EventLog { buf: kept, head: 0, cap, ring: false, dropped: 0 };
     }
 
     /// Add an event.
@@ -443,23 +444,8 @@ pub struct Telemetry {
     pub p: usize,
     /// The 1-based sample of each row.
     pub t: Vec<u64>,
-    /// Whether the controller had a design (otherwise `u = 0` and the matrices are
-    /// zeros).
-    pub has_design: Vec<bool>,
-    /// The [`FrozenLoop::f`] of each row, concatenated (so the five below).
-    pub f: Vec<f64>,
-    /// [`FrozenLoop::g`].
-    pub g: Vec<f64>,
-    /// [`FrozenLoop::a`].
-    pub a: Vec<f64>,
-    /// [`FrozenLoop::b`].
-    pub b: Vec<f64>,
-    /// [`FrozenLoop::c`].
-    pub c: Vec<f64>,
-    /// [`FrozenLoop::d`].
-    pub d: Vec<f64>,
-    /// [`FrozenLoop::kp`].
-    pub kp: Vec<f64>,
+    /// The frozen loop of each row; `None` without a design (`u = 0`).
+    pub loops: Vec<Option<FrozenLoop>>,
     /// `tr P` of the estimator's covariance (NaN without estimation).
     pub trace_p: Vec<f64>,
     /// `cond P = λmax / λmin`.
@@ -479,13 +465,7 @@ impl Telemetry {
 
     /// Reserve `rows` rows; `false` when that does not fit in memory.
     pub(crate) fn reserve(&mut self, rows: usize) -> bool {
-        let (n, p) = (self.n, self.p);
-        let per = |k: usize| rows.checked_mul(k);
-        let sizes = [per(n * n), per(n * p), per(n * n), per(n * p), per(p * n), per(p * p), per(n * p)];
-        let mut ok = self.t.try_reserve_exact(rows).is_ok() && self.has_design.try_reserve_exact(rows).is_ok();
-        for (v, s) in [&mut self.f, &mut self.g, &mut self.a, &mut self.b, &mut self.c, &mut self.d, &mut self.kp].into_iter().zip(sizes) {
-            ok = ok && s.is_some_and(|s| v.try_reserve_exact(s).is_ok());
-        }
+        let mut ok = self.t.try_reserve_exact(rows).is_ok() && self.loops.try_reserve_exact(rows).is_ok();
         for v in [&mut self.trace_p, &mut self.cond_p, &mut self.excitation, &mut self.eps] {
             ok = ok && v.try_reserve_exact(rows).is_ok();
         }
@@ -494,21 +474,8 @@ impl Telemetry {
 
     /// Append a row.
     pub(crate) fn push(&mut self, t: u64, frozen: Option<FrozenLoop>, stats: [f64; 4]) {
-        let (n, p) = (self.n, self.p);
         self.t.push(t);
-        self.has_design.push(frozen.is_some());
-        match frozen {
-            Some(fl) => {
-                for (v, m) in [(&mut self.f, fl.f), (&mut self.g, fl.g), (&mut self.a, fl.a), (&mut self.b, fl.b), (&mut self.c, fl.c), (&mut self.d, fl.d), (&mut self.kp, fl.kp)] {
-                    v.extend_from_slice(&m);
-                }
-            }
-            None => {
-                for (v, k) in [(&mut self.f, n * n), (&mut self.g, n * p), (&mut self.a, n * n), (&mut self.b, n * p), (&mut self.c, p * n), (&mut self.d, p * p), (&mut self.kp, n * p)] {
-                    v.extend(std::iter::repeat_n(0.0, k));
-                }
-            }
-        }
+        self.loops.push(frozen);
         self.trace_p.push(stats[0]);
         self.cond_p.push(stats[1]);
         self.excitation.push(stats[2]);
@@ -633,6 +600,37 @@ mod tests {
         // diag(z − 0.5, z + 3): det zeros 0.5 and −3
         let blocks = [1.0, 0.0, 0.0, 1.0, -0.5, 0.0, 0.0, 3.0];
         assert!((largest_root(&blocks, 2, |z| z.re.hypot(z.im)) - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_restored_state_keeps_the_controllers_event_log() {
+        use crate::state::Stateful;
+        let cfg = Config::new(Formulation::Shift, 0.5, 2);
+        let mut src = Controller::new(cfg.clone(), 1).unwrap();
+        let mut rng = Rng::new(2);
+        for _ in 0..50 {
+            src.step(&[rng.normal()], &mut [0.0]);
+        }
+        assert!(src.events().events().len() > 0);
+        let mut off = Controller::new(cfg, 1).unwrap();
+        off.events_mut().off();
+        off.set_state(&src.state()).unwrap();
+        assert!(!off.events().keeps() && off.events().events().len() == 0, "the log stays off");
+        off.restore_state(&src.to_state().unwrap()).unwrap();
+        assert!(!off.events().keeps());
+    }
+
+    #[test]
+    fn recording_after_a_ring_keeps_at_most_the_cap() {
+        let mut log = EventLog::default();
+        for t in 0..100 {
+            log.push(t, EventKind::Fallback, f64::NAN);
+        }
+        log.record_all(10);
+        assert_eq!((log.events().len(), log.dropped()), (10, 0));
+        assert_eq!(log.events().next().unwrap().t, 100 - EventLog::RECENT as u64);
+        log.push(200, EventKind::OpenLoop, f64::NAN);
+        assert_eq!((log.events().len(), log.dropped()), (10, 1));
     }
 
     #[test]

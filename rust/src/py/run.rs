@@ -22,7 +22,7 @@ use pyo3::types::PyDict;
 
 use super::adaptive::{config_for, config_from, safeguards_dict};
 use super::mimo::theta_array;
-use crate::adaptive::{self, Alarms, Config, Event, Exogenous, Noise, RecordSpec, Run, Safeguards, Signal, SimResult, Telemetry};
+use crate::adaptive::{self, Alarms, Config, Event, Exogenous, FrozenLoop, Noise, RecordSpec, Run, Safeguards, Signal, SimResult, Telemetry};
 use crate::mimo::model::noise_factor;
 use crate::mimo::{MimoArmaxPlant, MimoStateSpacePlant};
 use crate::montecarlo::{self, Runs, SeedResult};
@@ -258,6 +258,9 @@ pub(super) fn events_dict<'py, 'a>(py: Python<'py>, events: impl ExactSizeIterat
     Ok(out)
 }
 
+/// One matrix of a frozen loop.
+type Matrix = fn(&FrozenLoop) -> &Vec<f64>;
+
 /// A run's telemetry as arrays: `t`, `has_design` and the scalar columns `(K,)`, the
 /// frozen loop's matrices `(K, rows, cols)`.
 fn telemetry_dict(py: Python<'_>, tel: Telemetry) -> PyResult<Bound<'_, PyDict>> {
@@ -265,9 +268,29 @@ fn telemetry_dict(py: Python<'_>, tel: Telemetry) -> PyResult<Bound<'_, PyDict>>
     let out = PyDict::new(py);
     out.set_item("every", tel.every)?;
     out.set_item("t", PyArray1::from_vec(py, tel.t))?;
-    out.set_item("has_design", PyArray1::from_vec(py, tel.has_design))?;
-    for (name, v, r, c) in [("F", tel.f, n, n), ("G", tel.g, n, p), ("A", tel.a, n, n), ("B", tel.b, n, p), ("C", tel.c, p, n), ("D", tel.d, p, p), ("Kp", tel.kp, n, p)] {
-        out.set_item(name, PyArray1::from_vec(py, v).reshape([k, r, c])?)?;
+    out.set_item("has_design", PyArray1::from_vec(py, tel.loops.iter().map(Option::is_some).collect::<Vec<_>>()))?;
+    // each matrix of every row, concatenated (zeros for a row without a design)
+    let column = |get: fn(&FrozenLoop) -> &Vec<f64>, size: usize| -> Vec<f64> {
+        let mut v = Vec::with_capacity(k * size);
+        for l in &tel.loops {
+            match l {
+                Some(l) => v.extend_from_slice(get(l)),
+                None => v.extend(std::iter::repeat_n(0.0, size)),
+            }
+        }
+        v
+    };
+    let mats: [(&str, Matrix, usize, usize); 7] = [
+        ("F", |l| &l.f, n, n),
+        ("G", |l| &l.g, n, p),
+        ("A", |l| &l.a, n, n),
+        ("B", |l| &l.b, n, p),
+        ("C", |l| &l.c, p, n),
+        ("D", |l| &l.d, p, p),
+        ("Kp", |l| &l.kp, n, p),
+    ];
+    for (name, get, r, c) in mats {
+        out.set_item(name, PyArray1::from_vec(py, column(get, r * c)).reshape([k, r, c])?)?;
     }
     for (name, v) in [("trace_P", tel.trace_p), ("cond_P", tel.cond_p), ("excitation", tel.excitation), ("eps", tel.eps)] {
         out.set_item(name, PyArray1::from_vec(py, v))?;

@@ -12,6 +12,12 @@ use crate::Result;
 impl Stateful for Controller {
     const KIND: Kind = Kind::Controller;
 
+    /// The event log is the controller's history, not its state: it stays (with its
+    /// mode, so that the C controller's stays off).
+    fn keep_across_restore(&mut self, restored: &mut Self) {
+        *restored.events_mut() = self.take_events();
+    }
+
     /// Another configuration; or dimensions or a control law that are not those of this
     /// configuration's controller.
     fn misfit(&self, r: &Self) -> Option<String> {
