@@ -3,7 +3,9 @@
 One run, side by side on the paper's plant (41), delta form, cheap control: the core's
 per-sample time with telemetry off, every 100 samples and every sample (the frozen loop,
 the eigenvalues of P); and the time per row of ``result.telemetry`` (two margin
-computations and the recovery error, in Python). Best of ``--repeat`` runs each.
+computations and the recovery error, in Python); ``lqgltr.disk_margin`` against
+``lqgltr.loop_margins`` on the same frozen loops; and ``monte_carlo`` with and without
+``telemetry=20`` (the per-seed disk-margin summary). Best of ``--repeat`` runs each.
 
 Run:  python benches/telemetry_cost.py [--n 200000] [--repeat 5]
 """
@@ -44,6 +46,28 @@ def main(argv=None):
     rows = len(r.telemetry)
     per_row = (time.perf_counter() - t0) / rows
     print(f"result.telemetry        {per_row * 1e3:8.1f} ms per row ({rows} rows)")
+
+    from lqgltr.telemetry import _loop_plant, frozen_systems
+
+    raw = r._telemetry
+    loops = [frozen_systems({m: raw[m][k] for m in ("F", "G", "A", "B", "C", "D", "Kp")}, 0.5)[1]
+             for k in range(len(raw["t"])) if raw["has_design"][k]]
+    true = _loop_plant(plant, 0.5, 0)
+    full = best(lambda: [lqgltr.loop_margins(true, K) for K in loops], a.repeat) / len(loops)
+    disk = best(lambda: [lqgltr.disk_margin(true, K) for K in loops], a.repeat) / len(loops)
+    print(f"loop_margins            {full * 1e3:8.2f} ms per loop")
+    print(f"disk_margin             {disk * 1e3:8.2f} ms per loop  ({disk / full:.2f}x loop_margins)")
+
+    seeds, n_mc = 64, 2000
+
+    def mc(every):
+        return lqgltr.monte_carlo(plant, seeds=seeds, N=n_mc, form="delta", telemetry=every, progress=False)
+
+    plain = best(lambda: mc(None), a.repeat)
+    tele = best(lambda: mc(20), a.repeat)
+    rows_mc = seeds * (n_mc // 20)
+    print(f"monte_carlo {seeds} seeds x {n_mc}: off {plain:.3f} s, telemetry=20 {tele:.2f} s "
+          f"({rows_mc} rows, {(tele - plain) / rows_mc * 1e3:.2f} ms per row)")
 
 
 if __name__ == "__main__":

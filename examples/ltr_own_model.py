@@ -1,4 +1,5 @@
-"""Loop transfer recovery analysis of a model of your own, with the σ-plot.
+"""Loop transfer recovery analysis of a model of your own, with the σ-plot, and the
+recovery report of one LQG design (its margins beside the target's, as a figure too).
 
 Copy this file and change A, B, C (continuous model) and TS. Run:  python examples/ltr_own_model.py [--out DIR]
 """
@@ -22,7 +23,7 @@ V = np.array([[1e-3]])  # measurement-noise intensity
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", default=".", help="where to write ltr_own_model.png")
+    ap.add_argument("--out", default=".", help="where to write ltr_own_model.png and ltr_own_model_report.png")
     args = ap.parse_args(argv)
 
     sys_c = lqgltr.StateSpace(A, B, C)
@@ -57,6 +58,14 @@ def main(argv=None):
     fig.tight_layout()
     path = os.path.join(args.out, "ltr_own_model.png")
     fig.savefig(path, dpi=100)
+    print("wrote", path)
+
+    # one design, ρ = 1e-3: how far G·K is from Φ and what that does to the margins
+    report = lqgltr.LQGProblem(sys_d, rho=1e-3, Sw=TS * W, Sv=V / TS).recovery_report()
+    print(report)
+    ax = lqgltr.plots.plot_recovery_report(report, title=f"recovery report, shift, Ts = {TS} s, ρ = 1e-3")
+    path = os.path.join(args.out, "ltr_own_model_report.png")
+    ax.figure.savefig(path, dpi=100, bbox_inches="tight")
     print("wrote", path)
     return res_f, res_p, res_c
 

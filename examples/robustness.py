@@ -10,7 +10,12 @@ with the estimated model (the LTR target's, since cheap control recovers the Kal
 filter loop of its own model) before the switch, just after it and at the end, and the
 events after the warm-up; writes ``robustness.png`` (:func:`lqgltr.plots.plot_telemetry`).
 
-Run:  python examples/robustness.py [--out DIR] [--seed 1]
+Then the same loop on the paper's plant over ``--seeds`` seeds (``monte_carlo(...,
+telemetry=20)``): each run's smallest disk margin after the warm-up and its share of
+rows below α = 0.5, summarised, and their distribution over the seeds in
+``robustness_seeds.png`` (:func:`lqgltr.plots.plot_disk_margins`).
+
+Run:  python examples/robustness.py [--out DIR] [--seed 1] [--seeds 16]
 """
 
 import argparse
@@ -37,6 +42,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=".", help="directory of robustness.png")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seeds", type=int, default=16, help="seeds of the Monte Carlo part")
     args = ap.parse_args(argv)
     r = lqgltr.simulate(switched_plant(), form="delta", N=N, seed=args.seed, forgetting=0.99,
                         telemetry=10, alarms=True, trajectories=False)
@@ -58,7 +64,18 @@ def main(argv=None):
     path = os.path.join(args.out, "robustness.png")
     fig.savefig(path, dpi=110)
     print("wrote", path)
-    return rows, r
+
+    mc = lqgltr.monte_carlo(paper_plant(TS), seeds=args.seeds, form="delta", N=600, forgetting=0.99,
+                            telemetry=20, margin_threshold=0.5)
+    lo = mc.min_disk_margin
+    print(f"{args.seeds} seeds: min disk margin after the warm-up median {np.nanmedian(lo):.3f} "
+          f"(quartiles {np.nanpercentile(lo, 25):.3f} … {np.nanpercentile(lo, 75):.3f}); "
+          f"rows below α = 0.5: {100 * np.nanmean(mc.share_below_margin):.0f} % on average")
+    ax = lqgltr.plots.plot_disk_margins(mc, title=f"paper plant (41), delta form, {args.seeds} seeds")
+    path = os.path.join(args.out, "robustness_seeds.png")
+    ax.figure.savefig(path, dpi=110, bbox_inches="tight")
+    print("wrote", path)
+    return rows, r, mc
 
 
 if __name__ == "__main__":

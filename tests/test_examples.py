@@ -28,6 +28,7 @@ def test_adaptive_own_plant(tmp_path, capsys):
 def test_ltr_own_model(tmp_path):
     res_f, res_p, res_c = _load("ltr_own_model").main(["--out", str(tmp_path)])
     assert (tmp_path / "ltr_own_model.png").stat().st_size > 10_000
+    assert (tmp_path / "ltr_own_model_report.png").stat().st_size > 10_000
     assert res_f.max_ratio < 1e-9        # perfect recovery with (12), minimum-phase model
     assert res_p.max_ratio > 1e-2        # the predictor-based controller does not recover
     assert res_c.max_ratio < 0.2         # continuous: recovery improves as rho -> 0
@@ -98,8 +99,12 @@ def test_time_varying(tmp_path, capsys):
 
 
 def test_robustness(tmp_path, capsys):
-    rows, r = _load("robustness").main(["--out", str(tmp_path)])
+    rows, r, mc = _load("robustness").main(["--out", str(tmp_path), "--seeds", "8"])
     assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    assert (tmp_path / "robustness_seeds.png").stat().st_size > 10_000
+    # the per-seed minimum after the warm-up is at most what the seed's rows share below 0.5 allows
+    assert mc.min_disk_margin.shape == (8,) and np.all((mc.min_disk_margin >= 0) & (mc.share_below_margin <= 1))
+    assert np.all((mc.share_below_margin > 0) == (mc.min_disk_margin < 0.5))
     out = capsys.readouterr().out
     assert "events after the warm-up" in out
     before, after, last = (part for _, part in rows)

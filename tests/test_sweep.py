@@ -242,8 +242,10 @@ def test_the_point_check_agrees_with_monte_carlo(kw):
 
 
 def test_study_keywords_are_monte_carlos():
-    params = set(__import__("inspect").signature(lqgltr.simulate).parameters)
-    assert set(_study.KEYWORDS) <= params
+    sig = __import__("inspect").signature
+    # monte_carlo's own keywords and those of simulate it passes on
+    params = set(sig(lqgltr.simulate).parameters) | set(sig(lqgltr.monte_carlo).parameters)
+    assert set(_study.KEYWORDS) <= params and {"telemetry", "margin_threshold"} <= set(_study.KEYWORDS)
     lqgltr.monte_carlo(paper_plant(0.5), seeds=[0], **{k: _study_plan._DEFAULTS[k] for k in _study.KEYWORDS
                                                        if k not in ("Ts", "N")}, N=20)
 

@@ -56,7 +56,7 @@ from .ltr import (
     recovery,
     recovery_for,
 )
-from .margins import LoopMargins, disk_variation, loop_margins
+from .margins import LoopMargins, disk_margin, disk_variation, loop_margins
 from .mimo import MimoARMAX
 from .noise import NoisyPlant, van_loan
 from .riccati import KalmanGains, RiccatiInfo, care, dare, kalman_gains, kalman_gains_continuous
@@ -139,6 +139,7 @@ __all__ = [
     "LoopMargins",
     "disk_variation",
     "loop_margins",
+    "disk_margin",
     # what the adaptive loop reports besides its statistics, docs/robustness.md
     "Alarms",
     "RecoveryReport",

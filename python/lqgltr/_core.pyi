@@ -10,7 +10,7 @@ from typing import Any, Optional, Protocol, Sequence, Tuple, TypedDict, TypeVar,
 
 import numpy as np
 import numpy.typing as npt
-from typing_extensions import disjoint_base
+from typing_extensions import NotRequired, disjoint_base
 
 from .config import LoopConfig  # the core reads its fields by name
 
@@ -257,6 +257,7 @@ class _MonteCarloDict(TypedDict):
     diverged_at: list[int]
     safeguards: _Safeguards
     seed_safeguards: dict[str, _U64Array]
+    telemetry: NotRequired[list[dict[str, Any]]]
 
 class _Runs(TypedDict, total=False):
     """What every seed's run of a Monte Carlo study shares (the core's montecarlo::Runs);
@@ -271,6 +272,7 @@ class _Runs(TypedDict, total=False):
     load: Optional[Any]
     theta0: Optional[_F64]
     max_cond: float
+    telemetry: int  # a telemetry row every this many samples in every run (0: off)
 
 def monte_carlo(runs: _Runs, seeds: Sequence[int], threads: Optional[int] = None) -> _MonteCarloDict:
     """One run per seed in parallel; per-seed statistics ((S,) or (S, p)), safeguards summed."""

@@ -5,8 +5,8 @@ costs in stability margins, and what blocks exact recovery.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Optional
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -15,6 +15,9 @@ from ._validate import _omega
 from .errors import ShapeError
 from .lti import DiscreteStateSpace, StateSpace
 from .margins import LoopMargins, _base_grid, _fmt, loop_margins
+
+if TYPE_CHECKING:
+    from ._ltr_recovery import RecoveryResult
 
 __all__ = ["RecoveryReport", "recovery_report", "default_omega"]
 
@@ -54,6 +57,10 @@ class RecoveryReport:
         Internal stability of the plant with the compensator.
     message : str
         One sentence on whether recovery is exact, approximate or blocked.
+    recovery : RecoveryResult
+        The frequency responses behind the numbers (``omega``, ``sv_phi``, ``sv_loop``,
+        ``sv_delta``); :func:`lqgltr.plots.plot_recovery_report` draws them with the
+        margins.
     """
 
     form: str
@@ -70,6 +77,7 @@ class RecoveryReport:
     unstable_zeros: np.ndarray
     closed_loop_stable: bool
     message: str
+    recovery: RecoveryResult = field(repr=False)
 
     @property
     def recovery_is_possible(self) -> bool:
@@ -168,5 +176,5 @@ def recovery_report(prob: Any, omega: Optional[ArrayLike] = None, controller: st
         max_error=float(err[k]), max_error_frequency=float(w[k]),
         max_relative_error=float(rec.ratio[kr]), max_relative_error_frequency=float(w[kr]),
         target_margins=target, achieved_margins=achieved, cond_HG=cond, unstable_zeros=np.asarray(bad),
-        closed_loop_stable=bool(rec.closed_loop_stable), message=message,
+        closed_loop_stable=bool(rec.closed_loop_stable), message=message, recovery=rec,
     )

@@ -36,6 +36,7 @@ from .lti import DiscreteStateSpace, StateSpace, _hybrid_plant, _plant_ts
 from .mimo import is_mimo
 from .noise import NoisyPlant
 from .schedule import PlantSchedule
+from .telemetry import MARGIN_THRESHOLD, MAX_MARGIN_ROWS, _period, _threshold
 
 _Signal = Union[None, float, np.ndarray]
 
@@ -264,6 +265,8 @@ class _MonteCarloArgs(NamedTuple):
     seeds: list
     threads: Optional[int]
     run: _Run
+    telemetry: int  # samples between telemetry rows (0: off)
+    margin_threshold: float  # the disk margin of the share column (NaN without telemetry)
 
 
 def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[int, int]], N: int,
@@ -279,6 +282,7 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
             raise InvalidParameterError(f"monte_carlo does not take {bad!r}")
     sigma2, mc = kwargs.pop("sigma2", None), kwargs.pop("max_cond", None)
     ref, load = kwargs.pop("r", None), kwargs.pop("load", None)
+    every, threshold = _margin_args(kwargs.pop("telemetry", None), kwargs.pop("margin_threshold", None))
     unknown = set(kwargs) - set(FIELDS)
     if unknown:
         raise TypeError(f"monte_carlo() got unexpected keyword arguments {sorted(unknown)}")
@@ -290,6 +294,29 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
     if r.multi:
         runs["theta0"], runs["max_cond"] = r.theta0, cast(float, r.max_cond)
     seed_list = _seed_values(seeds, _MAX_SEEDS)
+    if every:
+        if r.config.continuous_impl == "hybrid":
+            raise InvalidParameterError("telemetry samples the compensator at Ts; monte_carlo runs the sampled "
+                                        "designs (use continuous_impl='zoh-direct')")
+        if len(seed_list) * (N // every) > MAX_MARGIN_ROWS:
+            raise InvalidParameterError(
+                f"telemetry={every} records {len(seed_list)} x {N // every} rows, more than {MAX_MARGIN_ROWS} "
+                "(each row's disk margin takes milliseconds): take a larger telemetry period, or fewer seeds "
+                "per call (lqgltr.sweep runs a study in chunks)")
+        runs["telemetry"] = every
     if threads is not None:
         threads = _index("threads", threads)
-    return _MonteCarloArgs(runs, seed_list, threads, r)
+    return _MonteCarloArgs(runs, seed_list, threads, r, every, threshold)
+
+
+def _margin_args(telemetry: Any, margin_threshold: Any) -> tuple[int, float]:
+    """``(every, threshold)`` of monte_carlo's ``telemetry`` (``None``: off) and
+    ``margin_threshold`` (default :data:`lqgltr.telemetry.MARGIN_THRESHOLD`; only with
+    telemetry)."""
+    every = _period("telemetry", telemetry)
+    if margin_threshold is None:
+        return every, MARGIN_THRESHOLD if every else float("nan")
+    if not every:
+        raise InvalidParameterError("margin_threshold needs telemetry=k: the disk margins are those of the "
+                                    "telemetry rows")
+    return every, _threshold(margin_threshold)

@@ -177,7 +177,10 @@ def sweep(
         (mean squares of ``y`` and ``u``; all three ``+inf`` for a diverged run),
         ``diverged`` (bool), ``diverged_at`` (Int64, the sample at which ``|y|`` left
         1e100, missing otherwise) and one int64 column per safeguard counter
-        (``lqgltr._study.SAFEGUARDS``, explained in :mod:`lqgltr.adaptive`).
+        (``lqgltr._study.SAFEGUARDS``, explained in :mod:`lqgltr.adaptive`). A study with
+        ``telemetry=k`` (fixed, or on some of the points) adds ``min_disk_margin`` and
+        ``share_below_margin`` (float64; NaN at the points without telemetry), each
+        run's robustness summary of :func:`lqgltr.monte_carlo`.
 
     Raises
     ------

@@ -46,19 +46,29 @@ from .schedule import PlantSchedule
 __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
 
 _SIM_PARAMS = inspect.signature(simulate).parameters
+_MC_PARAMS = inspect.signature(monte_carlo).parameters
 
 #: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
 #: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones, what a
-#: single run records, and ``config``, which is an argument of :func:`sweep` itself).
+#: single run records, and ``config``, which is an argument of :func:`sweep` itself),
+#: and its ``telemetry`` and ``margin_threshold``, which add the columns
+#: ``min_disk_margin`` and ``share_below_margin``.
 KEYWORDS = tuple(p for p in _SIM_PARAMS
                  if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps", "config",
-                              "telemetry", "alarms", "max_events"))
+                              "alarms", "max_events")) + ("margin_threshold",)
 
-_DEFAULTS = {p: shown(_SIM_PARAMS[p].default) for p in KEYWORDS}
+_DEFAULTS = {p: shown((_SIM_PARAMS[p] if p in _SIM_PARAMS else _MC_PARAMS[p]).default) for p in KEYWORDS}
+
+#: The table's columns of a study whose runs record telemetry.
+MARGIN_COLUMNS = {"min_disk_margin": "float64", "share_below_margin": "float64"}
 
 #: Estimated cost of one sample, single core, in seconds (the adaptive loop on the
 #: paper's plant, BENCHMARKS.md "Adaptive loop"); only used to cut default chunks.
 _COST = {"cheap": 80e-9, "lq": 400e-9, "continuous": 1000e-9}
+
+#: Estimated cost of one telemetry row's disk margin, in seconds (BENCHMARKS.md,
+#: "Telemetry and events").
+_MARGIN_ROW_SECONDS = 8e-3
 
 #: Estimated single-core work of a default chunk, in seconds, at most ...
 CHUNK_SECONDS = 1.0
@@ -286,7 +296,9 @@ def _cost(kw: Mapping) -> float:
     else:
         c = _COST["cheap"]
     order = kw.get("order", _DEFAULTS["order"])
-    return float(N) * c * max(1.0, float(order) / 2.0) ** 2
+    every = kw.get("telemetry")
+    margins = float(N // every) * _MARGIN_ROW_SECONDS if isinstance(every, int) and every > 0 else 0.0
+    return float(N) * c * max(1.0, float(order) / 2.0) ** 2 + margins
 
 
 @dataclass(frozen=True)
@@ -489,6 +501,8 @@ class _Study:
         cols = {a: ("str" if a == "plant" else self.kinds[a]) for a in self.axes}
         cols.update(_RESULT_COLUMNS)
         cols.update({s: "int64" for s in SAFEGUARDS})
+        if any(kw.get("telemetry") is not None for kw in self.kwargs):
+            cols.update(MARGIN_COLUMNS)
         return cols
 
     def study_document(self) -> dict:
@@ -579,9 +593,13 @@ class _Study:
         cols["diverged_at"] = pa.array(dat, mask=dat == 0)
         for s in SAFEGUARDS:
             cols[s] = np.asarray(result["safeguards"][s], dtype=np.int64)
+        schema = self.columns()
+        for name in MARGIN_COLUMNS:
+            if name in schema:
+                cols[name] = np.asarray(result[name], dtype=np.float64)
         if any(len(v) != n for v in cols.values()):
             raise RuntimeError("a chunk returned the wrong number of runs")  # pragma: no cover
-        return pa.table(cols, schema=_arrow_schema(self.columns()))
+        return pa.table(cols, schema=_arrow_schema(schema))
 
     def digest(self) -> str:
         """What ties a part to this study (:func:`_study_digest` of its spec), computed once."""
@@ -632,8 +650,10 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
     Returns
     -------
     dict
-        ``var``, ``ms``, ``ms_u``, ``diverged_at`` (0 where the run did not diverge) and
-        ``safeguards`` (name → int64 array), one entry per run in row order.
+        ``var``, ``ms``, ``ms_u``, ``diverged_at`` (0 where the run did not diverge),
+        ``safeguards`` (name → int64 array), ``min_disk_margin`` and
+        ``share_below_margin`` (NaN for a point without telemetry), one entry per run in
+        row order.
 
     Raises
     ------
@@ -652,7 +672,7 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
     parts = []
     for seg in task["segments"]:
         plant = build_plant(seg["plant"])
-        mc = monte_carlo(plant, seeds=_expand(seg["seeds"]), threads=task["threads"], **seg["kwargs"])
+        mc = monte_carlo(plant, seeds=_expand(seg["seeds"]), threads=task["threads"], progress=False, **seg["kwargs"])
         parts.append(mc)
     return {
         "var": np.concatenate([m.var for m in parts]),
@@ -661,4 +681,7 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
         "diverged_at": np.concatenate([m.diverged_at for m in parts]),
         "safeguards": {s: np.concatenate([np.asarray(m.seed_safeguards[s], dtype=np.int64) for m in parts])
                        for s in SAFEGUARDS},
+        **{name: np.concatenate([np.full(len(m.seeds), np.nan) if getattr(m, name) is None
+                                 else np.asarray(getattr(m, name), dtype=np.float64) for m in parts])
+           for name in MARGIN_COLUMNS},
     }

@@ -17,6 +17,9 @@ if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays ligh
 
 __all__ = ["summarize"]
 
+#: Columns of a study with telemetry that are NaN where a run has no value.
+_OPTIONAL = ("min_disk_margin", "share_below_margin")
+
 
 def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:
     """Linear-interpolation quantiles where diverged runs count as +inf (between two
@@ -45,7 +48,10 @@ def summarize(
     quantiles : sequence of float
         Quantiles in ``[0, 1]`` reported besides the quartiles, as columns ``q10`` etc.
     value : str
-        The column summarised: ``"var"`` (default), ``"ms"`` or ``"ms_u"``.
+        The column summarised: ``"var"`` (default), ``"ms"`` or ``"ms_u"``; in a study
+        with telemetry also ``"min_disk_margin"`` or ``"share_below_margin"``, whose
+        quantiles leave out the runs without a value (NaN: a point without telemetry, or
+        no design after the warm-up).
 
     Returns
     -------
@@ -70,7 +76,8 @@ def summarize(
     if "diverged" not in df.columns:
         raise InvalidParameterError("the table has no 'diverged' column: not a table from sweep or load_sweep")
     x_all = pd.to_numeric(df[value], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
-    if np.isnan(x_all).any():
+    optional = value in _OPTIONAL
+    if np.isnan(x_all).any() and not optional:
         raise InvalidParameterError(
             f"{value} holds NaN or non-numbers in {int(np.isnan(x_all).sum())} row(s): a sweep's table has none "
             "(a diverged run is +inf); the table is damaged or not from sweep")
@@ -102,8 +109,8 @@ def summarize(
     groups = df.groupby(by, sort=False, dropna=False) if by else [((), df)]
     for key, g in groups:
         key = key if isinstance(key, tuple) else (key,)
-        x = g[value].to_numpy(dtype=np.float64)
-        v = _quantiles(x, allq)
+        x = pd.to_numeric(g[value], errors="coerce").to_numpy(dtype=np.float64, na_value=np.nan)
+        v = _quantiles(x[~np.isnan(x)] if optional else x, allq)
         row = dict(zip(by, key))
         row.update(n=len(g), diverged=float(g["diverged"].mean()) if "diverged" in g and len(g) else np.nan,
                    median=v[0], q25=v[1], q75=v[2], iqr=v[2] - v[1] if np.isfinite(v[1]) else np.inf)

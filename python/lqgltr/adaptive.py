@@ -399,6 +399,9 @@ def monte_carlo(
     N: int = 300,
     threads: Optional[int] = None,
     config: Optional[LoopConfig] = None,
+    telemetry: Optional[int] = None,
+    margin_threshold: Optional[float] = None,
+    progress: Optional[bool] = None,
     **kwargs: Any,
 ) -> MonteCarloResult:
     """Run :func:`simulate` for every seed, in parallel over all cores.
@@ -430,6 +433,22 @@ def monte_carlo(
         Worker threads (default: all cores).
     config : LoopConfig, optional
         The loop's settings, as in :func:`simulate`.
+    telemetry : int, optional
+        Record the frozen loop every ``telemetry`` samples of every run, as
+        :func:`simulate` does, and summarise each run's robustness: the result's
+        ``min_disk_margin`` is the smallest disk margin ``α`` of the true plant with the
+        controller's compensator over the rows after the warm-up
+        (:func:`lqgltr.disk_margin`; the multiloop ``α`` for ``p > 1``; 0 for a row
+        whose closed loop is unstable) and ``share_below_margin`` the share of those
+        rows with ``α < margin_threshold`` (``docs/robustness.md``). The runs then take
+        the scalar engine, and the margins cost a few milliseconds of Python per row
+        (``BENCHMARKS.md``, "Telemetry and events"), with a progress bar on a terminal.
+    margin_threshold : float, optional
+        The disk margin of ``share_below_margin`` (default
+        :data:`lqgltr.telemetry.MARGIN_THRESHOLD`, 0.5: ± 4.4 dB, ± 28°); only with
+        ``telemetry``.
+    progress : bool, optional
+        Show the progress bar of the margins (default: on a terminal).
     **kwargs
         The other keywords of :func:`simulate`, above.
 
@@ -454,9 +473,18 @@ def monte_carlo(
     (``BENCHMARKS.md``, "Monte Carlo in SIMD lanes").
     """
     plant = _as_model(plant)  # python-control / scipy.signal systems, converted once
-    args = _args._monte_carlo_args(plant, seeds, window, N, threads, kwargs, config)
+    args = _args._monte_carlo_args(plant, seeds, window, N, threads,
+                                   dict(kwargs, telemetry=telemetry, margin_threshold=margin_threshold), config)
     r = _core.monte_carlo(args.runs, args.seeds, args.threads)
     da = np.asarray(r["diverged_at"], dtype=np.int64)
+    margins: dict[str, Any] = {}
+    if args.telemetry:
+        from .telemetry import margin_summaries
+
+        cfg = args.run.config
+        lo, share = margin_summaries(r["telemetry"], plant, float(cast(float, cfg.Ts)), int(cfg.warmup),
+                                     args.margin_threshold, progress)
+        margins = {"min_disk_margin": lo, "share_below_margin": share, "margin_threshold": args.margin_threshold}
     return MonteCarloResult(
         # int64, or uint64 when a seed is 2**63 or above (the core's seeds are u64)
         seeds=np.asarray(args.seeds, dtype=np.int64 if max(args.seeds, default=0) < 2**63 else np.uint64),
@@ -471,6 +499,7 @@ def monte_carlo(
         p=args.run.p,
         seed_safeguards={k: np.asarray(v, dtype=np.uint64) for k, v in r["seed_safeguards"].items()},
         config=args.run.config,
+        **margins,
     )
 
 

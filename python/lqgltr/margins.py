@@ -66,7 +66,7 @@ from .errors import InvalidParameterError, ShapeError, SingularMatrixError
 from .lti import DiscreteStateSpace, StateSpace, _evaluate
 from .timebase import TimeBase
 
-__all__ = ["LoopMargins", "loop_margins", "disk_variation"]
+__all__ = ["LoopMargins", "loop_margins", "disk_margin", "disk_variation"]
 
 _AT = ("input", "output")
 
@@ -541,6 +541,12 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
     >>> bool(abs(m.disk_margin[0] - 2.0) < 1e-12), float(m.gain_margin[0])
     (True, inf)
     """
+    return _margins(*_frozen(plant, compensator, at))
+
+
+def _frozen(plant: Any, compensator: Any, at: str) -> tuple[_Loop, np.ndarray, np.ndarray, bool, str]:
+    """The loop of :func:`loop_margins` (its checks), its open- and closed-loop poles,
+    whether it is stable and where it is broken."""
     if not isinstance(at, str) or at not in _AT:
         raise InvalidParameterError(f"at must be 'input' or 'output', got {at!r}")
     plant = _as_lti("plant", plant)
@@ -562,14 +568,72 @@ def loop_margins(plant: Any, compensator: Any = None, *, at: str = "input") -> L
             compensator = compensator.to_form(plant.timebase)
         AL, BL, CL, DL = _series(plant, compensator, at)
         Acl = _matrices(cl)[0]
-    stable = bool(np.all(tb.inside(np.linalg.eigvals(Acl))))
-    return _margins(_Loop(AL, BL, CL, DL, tb), np.linalg.eigvals(AL), np.linalg.eigvals(Acl), stable, at)
+    closed = np.linalg.eigvals(Acl)
+    stable = bool(np.all(tb.inside(closed)))
+    return _Loop(AL, BL, CL, DL, tb), np.linalg.eigvals(AL), closed, stable, at
+
+
+def disk_margin(plant: Any, compensator: Any = None, *, at: str = "input") -> float:
+    """The disk margin ``α`` of :func:`loop_margins` alone, without the crossovers:
+    ``disk_margin[0]`` for one channel, ``multiloop_disk_margin`` for ``p > 1``
+    (0 for an unstable closed loop).  The same numbers, in about half the time.
+
+    Parameters
+    ----------
+    plant, compensator, at
+        As in :func:`loop_margins`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import lqgltr
+    >>> G = lqgltr.StateSpace([[0.0]], [[1.0]], [[1.0]])                # 1/s
+    >>> K = lqgltr.StateSpace([[-1.0]], [[0.0]], [[0.0]], [[2.0]])      # K = 2
+    >>> bool(abs(lqgltr.disk_margin(G, K) - 2.0) < 1e-12)
+    True
+    """
+    loop, open_poles, closed_poles, stable, _ = _frozen(plant, compensator, at)
+    if not stable:
+        return 0.0
+    w, wmax = _loop_grid(loop, open_poles, closed_poles)
+    alpha, _, ml, _, _ = _disk(loop, w, wmax)
+    return float(alpha[0] if loop.p == 1 else ml)
+
+
+def _loop_grid(loop: _Loop, open_poles: np.ndarray, closed_poles: np.ndarray) -> tuple[np.ndarray, float]:
+    """The frequencies of a loop's margins: :func:`_base_grid` of its poles, :func:`_extend`-ed."""
+    w, wmax = _base_grid(loop.tb, np.concatenate([open_poles, closed_poles]))
+    return _extend(loop, w, loop.tb), wmax
+
+
+def _disk(loop: _Loop, w: np.ndarray, wmax: float) -> tuple[np.ndarray, np.ndarray, float, float, float]:
+    """Disk margins of a stable loop: ``(α, ω_α)`` per channel from the peaks of
+    ``|S_ii − 1/2|`` over ``[0, ω_max]`` (``ω = ∞`` for continuous loops) and the multiloop
+    ``(α from the μ upper bound, α from the lower bound, ω)``."""
+    p = loop.p
+    wd = np.concatenate([[0.0], w, [wmax]])
+    Sd = loop.S(wd)
+    alpha = np.empty(p)
+    walpha = np.empty(p)
+    for i in range(p):
+        vi = np.abs(Sd[:, i, i] - 0.5)
+
+        def fs(x: float, i: int = i) -> float:
+            return float(abs(loop.S(np.array([x]))[0, i, i] - 0.5))
+
+        peak, wpk = _peak(wd, vi, fs)
+        alpha[i] = 1.0 / peak if peak > 0 else math.inf
+        walpha[i] = wpk
+    ml, mu, wml = _multiloop(loop, wd, Sd) if p > 1 else (alpha[0], alpha[0], walpha[0])
+    return alpha, walpha, ml, mu, wml
 
 
 def _margins(loop: _Loop, open_poles: np.ndarray, closed_poles: np.ndarray, stable: bool, at: str) -> LoopMargins:
     tb, p = loop.tb, loop.p
-    w, wmax = _base_grid(tb, np.concatenate([open_poles, closed_poles]))
-    w = _extend(loop, w, tb)
+    w, wmax = _loop_grid(loop, open_poles, closed_poles)
     li = loop.channels(w)  # (N, p)
 
     gm = np.empty(p)
@@ -580,21 +644,7 @@ def _margins(loop: _Loop, open_poles: np.ndarray, closed_poles: np.ndarray, stab
         gm[i], wpc[i], pm[i], wgc[i] = _crossings(loop, i, w, li[:, i], wmax)
 
     if stable:
-        # disk margins: peaks of |S_ii − 1/2| over [0, ω_max] (ω = ∞ for continuous loops)
-        wd = np.concatenate([[0.0], w, [wmax]])
-        Sd = loop.S(wd)
-        alpha = np.empty(p)
-        walpha = np.empty(p)
-        for i in range(p):
-            vi = np.abs(Sd[:, i, i] - 0.5)
-
-            def fs(x: float, i: int = i) -> float:
-                return float(abs(loop.S(np.array([x]))[0, i, i] - 0.5))
-
-            peak, wpk = _peak(wd, vi, fs)
-            alpha[i] = 1.0 / peak if peak > 0 else math.inf
-            walpha[i] = wpk
-        ml, mu, wml = _multiloop(loop, wd, Sd) if p > 1 else (alpha[0], alpha[0], walpha[0])
+        alpha, walpha, ml, mu, wml = _disk(loop, w, wmax)
     else:  # no margins (module documentation); the crossover frequencies are still reported
         gm[:] = math.nan
         pm[:] = math.nan

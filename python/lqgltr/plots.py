@@ -56,6 +56,8 @@ __all__ = [
     "plot_sweep_heatmap",
     "sweep_figures",
     "plot_telemetry",
+    "plot_disk_margins",
+    "plot_recovery_report",
     "AXIS_LABELS",
 ]
 
@@ -740,3 +742,130 @@ def plot_telemetry(result: Any, axes: Any = None, title: Optional[str] = None, *
     if title:
         ax.set_title(title)
     return fig
+
+
+def _margin_groups(data: Any, by: Optional[Union[str, Sequence[str]]]) -> tuple[list, Optional[float]]:
+    """``[(label, min α per run)]`` and the threshold of a :class:`~lqgltr.MonteCarloResult`
+    or a sweep table with a ``min_disk_margin`` column."""
+    from .results import MonteCarloResult
+
+    if isinstance(data, MonteCarloResult):
+        if data.min_disk_margin is None:
+            raise InvalidParameterError("plot_disk_margins needs a monte_carlo result of a run with telemetry=k")
+        if by is not None:
+            raise InvalidParameterError("by groups the rows of a sweep's table; a MonteCarloResult is one group")
+        return [("", np.asarray(data.min_disk_margin, dtype=float))], data.margin_threshold
+    cols = getattr(data, "columns", None)
+    if cols is None or "min_disk_margin" not in cols:
+        raise InvalidParameterError(
+            "plot_disk_margins needs a MonteCarloResult or a sweep table of a study with telemetry=k "
+            "(a min_disk_margin column)")
+    if by is None:
+        by = []
+    by = [by] if isinstance(by, str) else list(by)
+    missing = [b for b in by if b not in cols]
+    if missing:
+        raise InvalidParameterError(f"by: {missing} are not columns of the table")
+    groups = []
+    for key, g in _group(data, by):
+        groups.append((_label(by, key), g["min_disk_margin"].to_numpy(dtype=float, na_value=np.nan)))
+    return groups, None
+
+
+def plot_disk_margins(data: Any, ax: Any = None, title: Optional[str] = None, *,
+                      by: Optional[Union[str, Sequence[str]]] = None, threshold: Optional[float] = None) -> Any:
+    """The distribution over seeds of each run's minimum disk margin after the warm-up.
+
+    One empirical distribution function per group: the share of runs whose smallest
+    disk margin ``α`` (the true plant with the controller's compensator, at the telemetry
+    rows after the warm-up) is at most the abscissa; a run whose frozen loop was
+    unstable at some row has ``α = 0``. A dashed line marks ``threshold``; the legend
+    gives each group's median and its share of runs that went below it.
+
+    Parameters
+    ----------
+    data : MonteCarloResult or pandas.DataFrame
+        :func:`lqgltr.monte_carlo` with ``telemetry=k``, or the table of
+        :func:`lqgltr.sweep` of a study with ``telemetry`` (its ``min_disk_margin``
+        column; runs without one, NaN, are left out).
+    ax : matplotlib Axes, optional
+    title : str, optional
+    by : str or list of str, optional
+        Columns of a sweep's table: one curve per group (default: one for all rows).
+    threshold : float, optional
+        The disk margin marked (default: the result's ``margin_threshold``, or
+        :data:`lqgltr.telemetry.MARGIN_THRESHOLD`).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from .telemetry import MARGIN_THRESHOLD, _threshold
+
+    groups, own = _margin_groups(data, by)
+    thr = _threshold(threshold if threshold is not None else own if own is not None else MARGIN_THRESHOLD)
+    ax = _axes(ax, (7.0, 4.2))
+    top = thr
+    for i, (label, x) in enumerate(groups):
+        x = np.sort(x[np.isfinite(x)])
+        if x.size == 0:
+            continue
+        top = max(top, float(x[-1]))
+        share = np.arange(1, x.size + 1) / x.size
+        below = float(np.mean(x < thr))
+        name = f"{label}: " if label else ""
+        ax.step(np.r_[0.0, x], np.r_[0.0, share], where="post", color=f"C{i % 10}", lw=1.4,
+                label=f"{name}median {np.median(x):.3g}, {100 * below:.0f} % below {thr:g} (n = {x.size})")
+    ax.axvline(thr, color="0.3", ls="--", lw=1.0)
+    ax.set_xlim(0.0, 1.05 * top)
+    ax.set_ylim(0.0, 1.02)
+    ax.set_xlabel("minimum disk margin α after the warm-up")
+    ax.set_ylabel("share of runs ≤ α")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def plot_recovery_report(report: Any, ax: Any = None, title: Optional[str] = None) -> Any:
+    """A design's recovery report as a figure: the singular values of the target loop
+    ``Φ`` and of the achieved loop ``G·K`` (:func:`plot_recovery` of the report's
+    ``recovery``), with the margins of both printed beside them and the report's
+    verdict below.
+
+    Parameters
+    ----------
+    report : RecoveryReport
+        :meth:`lqgltr.LQGProblem.recovery_report`.
+    ax : matplotlib Axes, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from .margins import _fmt
+
+    rec = getattr(report, "recovery", None)
+    if rec is None or not hasattr(report, "target_margins"):
+        raise InvalidParameterError(
+            f"plot_recovery_report needs an lqgltr.RecoveryReport, got {type(report).__name__}")
+    ax = plot_recovery(rec, ax, title, legend=False)
+    t, a = report.target_margins, report.achieved_margins
+    rows = [("GM [dB]", t.gain_margin_db, a.gain_margin_db), ("PM [°]", t.phase_margin, a.phase_margin),
+            ("disk α", t.disk_margin, a.disk_margin)]
+    if t.nchannels > 1:
+        rows.append(("multiloop α", np.array([t.multiloop_disk_margin]), np.array([a.multiloop_disk_margin])))
+    lines = [f"{'':<12}{'Φ':>9}{'G·K':>9}"]
+    for name, x, y in rows:
+        for i in range(x.size):
+            lab = name if x.size == 1 else f"{name} {i + 1}"
+            lines.append(f"{lab:<12}{_fmt(x[i]):>9}{_fmt(y[i]):>9}")
+    lines.append(f"{'cond(HG)':<12}{_fmt(report.cond_HG):>18}")
+    ax.text(1.02, 1.0, "\n".join(lines), transform=ax.transAxes, va="top", ha="left", family="monospace",
+            fontsize=8)
+    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(1.02, 0.0), borderaxespad=0.0)
+    ax.annotate(report.message, xy=(0.0, -0.16), xycoords="axes fraction", va="top", ha="left", fontsize=8,
+                wrap=True)
+    return ax

@@ -328,6 +328,16 @@ class MonteCarloResult:
         The configuration of every run (``None`` only for a result built by hand).
     p : int
         The number of channels.
+    min_disk_margin : (S,) ndarray, optional
+        With ``monte_carlo(..., telemetry=k)``: each run's smallest disk margin ``α`` of
+        the true plant with the controller's compensator after the warm-up (the
+        multiloop ``α`` for ``p > 1``; NaN for a run without a design after the
+        warm-up); ``None`` otherwise.
+    share_below_margin : (S,) ndarray, optional
+        The share of each run's telemetry rows after the warm-up with
+        ``α < margin_threshold``.
+    margin_threshold : float, optional
+        The threshold of ``share_below_margin``.
     """
 
     seeds: np.ndarray
@@ -342,6 +352,9 @@ class MonteCarloResult:
     seed_safeguards: dict = field(default_factory=dict)
     config: Optional[LoopConfig] = field(default=None, repr=False)
     p: int = 1
+    min_disk_margin: Optional[np.ndarray] = field(default=None, repr=False)
+    share_below_margin: Optional[np.ndarray] = field(default=None, repr=False)
+    margin_threshold: Optional[float] = None
 
     def to_pandas(self) -> pd.DataFrame:
         """The runs as a tidy :class:`pandas.DataFrame`, one row per seed (per seed and
@@ -349,7 +362,8 @@ class MonteCarloResult:
         ``channel`` (``p > 1`` only: ``0 … p-1``, the column of ``var``), ``var``, ``ms``,
         ``ms_u``, ``diverged`` (bool), ``diverged_at`` (Int64: the sample at which the
         run diverged, missing otherwise), then one int64 column per safeguard counter
-        (``seed_safeguards``; counted per run, the same on every row of a run).
+        (``seed_safeguards``; counted per run, the same on every row of a run), and
+        with telemetry ``min_disk_margin`` and ``share_below_margin``.
 
         Examples
         --------
@@ -374,13 +388,26 @@ class MonteCarloResult:
         cols["diverged_at"] = pd.arrays.IntegerArray(at, at == 0)
         for name, counts in self.seed_safeguards.items():
             cols[name] = per_run(np.asarray(counts, dtype=np.int64))
+        for name in ("min_disk_margin", "share_below_margin"):
+            v = getattr(self, name)
+            if v is not None:
+                cols[name] = per_run(np.asarray(v, dtype=float))
         return pd.DataFrame(cols)
 
     def __repr__(self) -> str:
         head, tail = _head("MonteCarloResult", self.p, self.safeguards)
         return (f"{head}{len(self.seeds)} seeds, N={self.N}, {_timebase(self.config)}window={tuple(self.window)}, "
                 f"var median {_shown(self.var_median)} (IQR {_shown(self.var_iqr)}), "
-                f"{int(np.count_nonzero(self.diverged))} diverged, {tail}")
+                f"{int(np.count_nonzero(self.diverged))} diverged, {self._margins_repr()}{tail}")
+
+    def _margins_repr(self) -> str:
+        if self.min_disk_margin is None or self.share_below_margin is None:
+            return ""
+        lo = np.asarray(self.min_disk_margin, dtype=float)
+        if not np.isfinite(lo).any():
+            return "no disk margins after the warm-up, "
+        return (f"min disk margin median {np.nanmedian(lo):.3g}, "
+                f"share below {self.margin_threshold:g} mean {np.nanmean(self.share_below_margin):.3g}, ")
 
     @staticmethod
     def _percentile(xs: np.ndarray, p: float) -> float:

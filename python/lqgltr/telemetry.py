@@ -37,7 +37,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Optional, Union
+from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
@@ -47,7 +47,7 @@ from .lti import DiscreteStateSpace
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["Alarms", "EVENT_KINDS"]
+__all__ = ["Alarms", "EVENT_KINDS", "MARGIN_THRESHOLD"]
 
 log = logging.getLogger("lqgltr")
 
@@ -58,6 +58,14 @@ EVENT_KINDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zer
 
 #: Default cap on the events a run keeps (the counts stay exact beyond it).
 MAX_EVENTS = 100_000
+
+#: ``margin_threshold`` of :func:`lqgltr.monte_carlo` when it is not given: a disk
+#: margin ``α = 0.5`` guarantees gains in ``[0.6, 1.67]`` (± 4.4 dB) and ± 28° of phase.
+MARGIN_THRESHOLD = 0.5
+
+#: Most telemetry rows (seeds × rows per run) one :func:`lqgltr.monte_carlo` call may
+#: record: each row's disk margin costs a few milliseconds of Python.
+MAX_MARGIN_ROWS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -157,6 +165,61 @@ def log_events(events: pd.DataFrame, dropped: int) -> None:
         log.warning("%d more events were counted but not kept (max_events)", dropped)
 
 
+def _threshold(v: Any) -> float:
+    """``margin_threshold``: a positive finite number."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
+            math.isfinite(float(v)) and float(v) > 0.0):
+        raise InvalidParameterError(f"margin_threshold must be a positive finite disk margin, got {v!r}")
+    return float(v)
+
+
+def _plant_rows(plant: Any, Ts: float) -> Callable[[int], Any]:
+    """``t ↦`` :func:`_loop_plant` ``(plant, Ts, t)``, converted once unless the plant
+    changes with ``t`` (a :class:`~lqgltr.PlantSchedule`)."""
+    from .schedule import PlantSchedule
+
+    if isinstance(plant, PlantSchedule):
+        return lambda t: _loop_plant(plant, Ts, t)
+    fixed = _loop_plant(plant, Ts, 0)
+    return lambda t: fixed
+
+
+def margin_summary(raw: dict, plant: Any, Ts: float, warmup: int, threshold: float) -> tuple[float, float]:
+    """``(min α, share of α < threshold)`` of one run's telemetry: the disk margin
+    (:func:`lqgltr.disk_margin`, the ``disk_margin`` column of
+    ``SimulationResult.telemetry``) of the true plant with each row's compensator, over
+    the rows after the warm-up (``t > warmup``) that hold a design; ``(NaN, NaN)``
+    when there is none."""
+    from .margins import disk_margin
+
+    t = np.asarray(raw["t"], dtype=np.int64)
+    rows = np.flatnonzero(np.asarray(raw["has_design"], dtype=bool) & (t > warmup))
+    if rows.size == 0:
+        return math.nan, math.nan
+    true_plant = _plant_rows(plant, Ts)
+    alpha = np.empty(rows.size)
+    for j, k in enumerate(rows):
+        fl = {name: raw[name][k] for name in ("F", "G", "A", "B", "C", "D", "Kp")}
+        alpha[j] = disk_margin(true_plant(int(t[k])), frozen_systems(fl, Ts)[1])
+    return float(alpha.min()), float(np.mean(alpha < threshold))
+
+
+def margin_summaries(rows: list, plant: Any, Ts: float, warmup: int, threshold: float,
+                     progress: Optional[bool] = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`margin_summary` of every seed's telemetry ``rows``, with a progress bar
+    (``None``: on a terminal)."""
+    from tqdm.auto import tqdm
+
+    out = np.empty((len(rows), 2))
+    total = int(sum(np.count_nonzero(r["has_design"]) for r in rows))
+    with tqdm(total=total, desc="disk margins", unit="row", leave=False,
+              disable=(not progress) if progress is not None else None) as bar:
+        for i, raw in enumerate(rows):
+            out[i] = margin_summary(raw, plant, Ts, warmup, threshold)
+            bar.update(int(np.count_nonzero(raw["has_design"])))
+    return out[:, 0], out[:, 1]
+
+
 def _loop_plant(plant: Any, Ts: float, t: int) -> Any:
     """The true plant's ``u → y`` that the design of sample ``t`` drives, as a
     shift-form state space."""
@@ -228,6 +291,7 @@ def telemetry_frame(raw: dict, plant: Any, Ts: float, form: str, progress: Optio
     t = np.asarray(raw["t"], dtype=np.int64)
     K = t.size
     nan = float("nan")
+    true_plant = _plant_rows(plant, Ts)
     cols: dict[str, list] = {k: [] for k in (
         "stable", "gain_margin_db", "phase_margin", "disk_margin",
         "model_stable", "model_gain_margin_db", "model_phase_margin", "model_disk_margin", "recovery_error")}
@@ -241,7 +305,7 @@ def telemetry_frame(raw: dict, plant: Any, Ts: float, form: str, progress: Optio
             continue
         fl = {name: raw[name][k] for name in ("F", "G", "A", "B", "C", "D", "Kp")}
         model, comp = frozen_systems(fl, Ts)
-        true = _margin_columns(loop_margins(_loop_plant(plant, Ts, int(t[k])), comp))
+        true = _margin_columns(loop_margins(true_plant(int(t[k])), comp))
         est = _margin_columns(loop_margins(model, comp))
         for name, v in zip(("stable", "gain_margin_db", "phase_margin", "disk_margin"), true):
             cols[name].append(v)

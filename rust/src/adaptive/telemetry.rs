@@ -434,7 +434,7 @@ pub(crate) fn largest_root(blocks: &[f64], p: usize, map: impl Fn(nalgebra::Comp
 }
 
 /// The telemetry of a run: a row every [`Telemetry::every`] samples, in columns.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Telemetry {
     /// Samples between rows (the rows are at `t = k, 2k, …`).
     pub every: usize,

@@ -411,6 +411,32 @@ fn monte_carlo_is_thread_count_independent_and_equals_single_runs() {
 }
 
 #[test]
+fn monte_carlo_with_telemetry_returns_each_runs_rows_and_the_same_statistics() {
+    let a = [-1.197_540_259_411_958_6, 0.440_550_437_558_718_3, -0.049_787_068_367_863_95];
+    let b = [0.097_714_456_620_087_57, 0.069_250_243_542_869_3, -0.005_945_432_405_580_457];
+    let plant = PlantSpec::Armax(ArmaxPlant::new(&a, &b, &[]).unwrap());
+    let seeds: Vec<u64> = (0..6).collect();
+    let sigma = [0.1f64.sqrt()];
+    let cancel = AtomicBool::new(false);
+    let cfg = Config::new(Formulation::Delta, 0.5, 2);
+    let runs = Runs::new(&plant, &cfg, 300, &sigma, (101, 300));
+    let plain = monte_carlo(&runs, &seeds, Some(2), &cancel).unwrap();
+    let watched = monte_carlo(&runs.with_telemetry(25), &seeds, Some(2), &cancel).unwrap();
+    for (i, (x, y)) in plain.iter().zip(&watched).enumerate() {
+        assert!(x.telemetry.is_none());
+        // telemetry takes the scalar engine; the statistics are the lanes' bit for bit
+        assert_eq!((x.var[0].to_bits(), x.ms_u[0].to_bits(), x.safeguards), (y.var[0].to_bits(), y.ms_u[0].to_bits(), y.safeguards));
+        let tel = y.telemetry.as_deref().expect("rows");
+        assert_eq!(tel.t, (1..=12).map(|k| 25 * k).collect::<Vec<u64>>());
+        let mut p = plant.clone();
+        let mut run = Run::seeded(300, seeds[i], &sigma).window((101, 300));
+        run.record.telemetry = 25;
+        let s = simulate(&mut p, &cfg, &run, &mut no_check()).unwrap();
+        assert_eq!(s.telemetry.as_ref(), Some(tel), "seed {i}");
+    }
+}
+
+#[test]
 fn monte_carlo_checks_its_arguments_before_starting() {
     let plant = PlantSpec::Armax(ArmaxPlant::new(&[-0.5], &[1.0], &[]).unwrap());
     let cancel = AtomicBool::new(false);

@@ -18,7 +18,7 @@ use std::time::Duration;
 use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use super::adaptive::{config_for, config_from, safeguards_dict};
 use super::mimo::theta_array;
@@ -470,6 +470,8 @@ struct RunsArg<'py> {
     theta0: Option<PyReadonlyArray2<'py, f64>>,
     #[pyo3(default)]
     max_cond: Option<f64>,
+    #[pyo3(default)]
+    telemetry: usize,
 }
 
 /// What the [`Runs`] of a [`RunsArg`] borrow.
@@ -480,6 +482,7 @@ struct OwnedRuns {
     factor: Vec<f64>,
     window: (usize, usize),
     exo: ExoOwned,
+    telemetry: usize,
 }
 
 impl OwnedRuns {
@@ -489,11 +492,13 @@ impl OwnedRuns {
         let cfg = run_config(&a.config, p, a.theta0, a.max_cond)?;
         let factor = noise_factor(&a.sigma, p)?;
         let exo = ExoOwned::new(a.r, a.load, p, single(&plant))?;
-        Ok(OwnedRuns { plant, cfg, n: a.n, factor, window: a.window, exo })
+        Ok(OwnedRuns { plant, cfg, n: a.n, factor, window: a.window, exo, telemetry: a.telemetry })
     }
 
     fn runs(&self) -> Runs<'_> {
-        Runs::new(&self.plant, &self.cfg, self.n, &self.factor, self.window).with_exogenous(self.exo.view())
+        Runs::new(&self.plant, &self.cfg, self.n, &self.factor, self.window)
+            .with_exogenous(self.exo.view())
+            .with_telemetry(self.telemetry)
     }
 }
 
@@ -521,8 +526,9 @@ fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
 fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
     let owned = OwnedRuns::new(runs)?;
     let runs = owned.runs();
-    let res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
+    let mut res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
     let p = owned.plant.p();
+    let telemetry: Vec<Telemetry> = res.iter_mut().filter_map(|r| r.telemetry.take()).map(|t| *t).collect();
     let pick = |f: fn(&SeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
     let stat = |v: Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
         if single(&owned.plant) {
@@ -547,6 +553,13 @@ fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, thread
         d.set_item(*name, PyArray1::from_vec(py, per.iter().map(|s| s.named()[k].1).collect()))?;
     }
     out.set_item("seed_safeguards", d)?;
+    if owned.telemetry > 0 {
+        let rows = PyList::empty(py);
+        for tel in telemetry {
+            rows.append(telemetry_dict(py, tel)?)?;
+        }
+        out.set_item("telemetry", rows)?;
+    }
     Ok(out)
 }
 
