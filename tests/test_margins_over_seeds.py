@@ -1,6 +1,6 @@
 """Robustness over seeds: the disk margin alone (lqgltr.disk_margin), the per-seed margin
-summary of monte_carlo and sweep, their figures, and the recovery report as a
-figure.
+summary of monte_carlo and sweep, their figures, the recovery report as a figure, and
+the warnings of AdaptiveController.step.
 
 The references: lqgltr.loop_margins (the full margins), the telemetry rows of
 lqgltr.simulate for the same seed, and python-control's closed-loop poles and
@@ -8,7 +8,9 @@ disk_margins of the recorded compensator with the plant's transfer function writ
 out by hand.
 """
 
+import logging
 import math
+import re
 
 import control
 import matplotlib
@@ -276,3 +278,88 @@ def test_the_recovery_report_figure_draws_the_reports_own_curves():
     assert f"{report.target_margins.disk_margin[0]:.4g}" in text
     with pytest.raises(lqgltr.InvalidParameterError, match="RecoveryReport"):
         lqgltr.plots.plot_recovery_report(rec)
+
+
+# ---------------------------------------------------------------- the controller's warnings
+
+WARN_EVERY = 1000
+LINE = re.compile(r"safeguard (\w+) fired after the warm-up at t = (\d+) \(value [^)]*\)"
+                  r"(?:; (\d+) firings since its last warning)?")
+
+
+def _drive(ctl, plant, n, seed):
+    """Run ``ctl`` against an ARX plant for ``n`` samples; the firings per kind and sample
+    from the change of the safeguard counts after each step."""
+    rng = np.random.default_rng(seed)
+    a, b = np.asarray(plant.a), np.asarray(plant.b)
+    ys, us = np.zeros(a.size), np.zeros(b.size)
+    y = 0.0
+    before = dict(ctl.safeguards)
+    firings = []
+    for t in range(1, n + 1):
+        u = ctl.step(y)
+        now = ctl.safeguards
+        for k, v in now.items():
+            firings.extend([(k, t)] * (v - before[k]))
+        before = dict(now)
+        us = np.r_[u, us[:-1]]
+        y = float(-a @ ys + b @ us + rng.normal(0.0, math.sqrt(plant.sigma2)))
+        ys = np.r_[y, ys[:-1]]
+    return firings
+
+
+def _expected_lines(firings, warmup):
+    """The rate limit written out: the first late firing of a kind, then the first one at
+    least WARN_EVERY samples after the kind's last line, with the firings in between."""
+    last, since, lines = {}, {}, []
+    for kind, t in firings:
+        if t <= warmup:
+            continue
+        since[kind] = since.get(kind, 0) + 1
+        if kind not in last or t >= last[kind] + WARN_EVERY:
+            lines.append((kind, t, since[kind]))
+            last[kind], since[kind] = t, 0
+    return lines
+
+
+@pytest.mark.parametrize("form, seed", [("shift", 0), ("delta", 1), ("shift", 5)])
+def test_step_warns_of_late_safeguards_at_the_rate_limit(caplog, form, seed):
+    plant = paper_plant(TS)
+    ctl = lqgltr.AdaptiveController(form=form, Ts=TS, order=2, seed=seed, forgetting=0.98)
+    with caplog.at_level(logging.WARNING, logger="lqgltr"):
+        firings = _drive(ctl, plant, 4000, seed)
+    got = []
+    for rec in caplog.records:
+        assert rec.name == "lqgltr" and rec.levelno == logging.WARNING
+        m = LINE.fullmatch(rec.getMessage())
+        assert m, rec.getMessage()
+        got.append((m.group(1), int(m.group(2)), int(m.group(3) or 1)))
+    expected = _expected_lines(firings, ctl.config.warmup)
+    assert got == expected
+    assert expected  # the loop did fire after the warm-up
+
+
+def test_step_is_silent_without_late_firings_and_by_default(caplog, capsys):
+    plant = paper_plant(TS)
+    th = list(plant.a) + list(plant.b)
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=3, estimate=False, theta0=th, warmup=0)
+    with caplog.at_level(logging.WARNING, logger="lqgltr"):
+        firings = _drive(ctl, plant, 500, 0)
+    assert not firings and not caplog.records
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=0)
+    _drive(ctl, plant, 300, 0)  # fires, but no handler is configured: nothing printed
+    assert capsys.readouterr().err == ""
+
+
+def test_a_restored_state_starts_the_rate_limit_afresh(caplog):
+    plant = paper_plant(TS)
+    ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=0)
+    with caplog.at_level(logging.WARNING, logger="lqgltr"):
+        _drive(ctl, plant, 300, 0)
+        first = len(caplog.records)
+        fresh = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=0)
+        state = fresh.get_state()
+        ctl.set_state(state)  # back to t = 0: the next late firings are warned of again
+        caplog.clear()
+        _drive(ctl, plant, 300, 0)
+    assert first > 0 and len(caplog.records) == first

@@ -528,6 +528,11 @@ class AdaptiveController(_core._AdaptiveController):
     :meth:`to_control` wraps the controller as a python-control system whose state is
     that vector. Pickling stores the same fields as a versioned blob.
 
+    A safeguard that fires after the warm-up is a warning on the ``lqgltr`` logger:
+    at its first firing, then at most once per kind every 1 000 samples, with the
+    number of firings in between (:attr:`~lqgltr.AdaptiveController.events` has the last 64; nothing is printed
+    unless the application configures logging, ``docs/robustness.md``).
+
     The settings are one :class:`LoopConfig`, ``config``; each of them given as a
     keyword as well replaces the config's, as in :func:`simulate`
     (``AdaptiveController(config=cfg)`` is ``AdaptiveController.from_config(cfg)``).

@@ -28,8 +28,10 @@ margins of the frozen loop over time (``docs/robustness.md``).
 
 The ``lqgltr`` logger (``logging.getLogger``) gets one warning per safeguard kind
 that fired after the warm-up of a :func:`~lqgltr.simulate` run (rate-limited to one
-line per kind and run); the package adds only a ``logging.NullHandler``, so
-nothing is printed unless the application configures logging.
+line per kind and run), and from ``AdaptiveController.step`` a warning at the first firing of a kind after the
+warm-up, then at most one per kind every 1 000 samples with the number of firings in
+between; the package adds only a ``logging.NullHandler``, so nothing is printed
+unless the application configures logging.
 """
 
 from __future__ import annotations

@@ -174,6 +174,11 @@ impl EventLog {
         self.dropped
     }
 
+    /// Events added so far, kept or not (since the log was last cleared or switched).
+    pub fn pushed(&self) -> u64 {
+        self.buf.len() as u64 + self.dropped
+    }
+
     /// Move the events out, oldest first (the log keeps its mode, empty).
     pub fn take(&mut self) -> Vec<Event> {
         let mut v = std::mem::take(&mut self.buf);

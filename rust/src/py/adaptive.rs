@@ -7,7 +7,7 @@ use pyo3::types::{PyBytes, PyDict};
 
 use super::estimate::{channel_values, real_arg};
 use super::field_error;
-use crate::adaptive::{Config, ContinuousImpl, ControlLaw, Controller, Formulation, Safeguards, MAX_ORDER};
+use crate::adaptive::{Config, ContinuousImpl, ControlLaw, Controller, EventKind, Formulation, Safeguards, MAX_ORDER};
 use crate::estimate::{self, Method};
 use crate::mimo::MAX_CHANNELS;
 use crate::state::{self, Stateful};
@@ -148,6 +148,62 @@ struct PyController {
     inner: Controller,
     /// `u[t]` (scratch).
     u: Vec<f64>,
+    /// What the `lqgltr` logger has been told of the events.
+    log: EventWarnings,
+}
+
+/// Samples between two warnings of one kind from a controller's `step`.
+const WARN_EVERY: u64 = 1000;
+
+/// The rate limit of the `lqgltr` logger's warnings from `step`: a safeguard that
+/// fires after the warm-up is reported at once, then at most once per
+/// [`WARN_EVERY`] samples per kind, with the number of firings in between.
+#[derive(Default)]
+struct EventWarnings {
+    /// [`EventLog::pushed`] when the log was last read.
+    seen: u64,
+    /// The sample of each kind's last warning (0: none yet).
+    warned_at: [u64; EventKind::ALL.len()],
+    /// Firings of each kind since its last warning.
+    since: [u64; EventKind::ALL.len()],
+}
+
+impl EventWarnings {
+    /// Warn of the events `ctl` logged since the last call (at most the ring's).
+    #[cold]
+    #[inline(never)]
+    fn report(&mut self, py: Python<'_>, ctl: &Controller) -> PyResult<()> {
+        let log = ctl.events();
+        let fresh = log.pushed().saturating_sub(self.seen) as usize;
+        self.seen = log.pushed();
+        let warmup = ctl.config().warmup as u64;
+        let events = log.events();
+        let skip = events.len().saturating_sub(fresh);
+        let mut lines = Vec::new();
+        for e in events.skip(skip).filter(|e| e.t > warmup) {
+            let k = e.kind as usize;
+            self.since[k] += 1;
+            if self.warned_at[k] == 0 || e.t >= self.warned_at[k] + WARN_EVERY {
+                let n = self.since[k];
+                let more = if n > 1 { format!("; {n} firings since its last warning") } else { String::new() };
+                lines.push(format!("safeguard {} fired after the warm-up at t = {} (value {}){more}", e.kind.name(), e.t, e.value));
+                self.warned_at[k] = e.t;
+                self.since[k] = 0;
+            }
+        }
+        if !lines.is_empty() {
+            let logger = py.import("logging")?.call_method1("getLogger", ("lqgltr",))?;
+            for line in lines {
+                logger.call_method1("warning", (line,))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Start afresh from the log as it is (after a restored state).
+    fn reset(&mut self, ctl: &Controller) {
+        *self = EventWarnings { seen: ctl.events().pushed(), ..EventWarnings::default() };
+    }
 }
 
 #[pymethods]
@@ -159,7 +215,7 @@ impl PyController {
     #[pyo3(signature = (config, seed=0, p=1, theta0=None, max_cond=Config::DEFAULT_MAX_COND))]
     fn new(config: &Bound<'_, PyAny>, seed: u64, p: usize, theta0: Option<Vec<f64>>, max_cond: f64) -> PyResult<Self> {
         let cfg = config_for(config, p, theta0, max_cond)?;
-        Ok(PyController { inner: Controller::new(cfg, seed)?, u: vec![0.0; p] })
+        Ok(PyController { inner: Controller::new(cfg, seed)?, u: vec![0.0; p], log: EventWarnings::default() })
     }
 
     /// One sample: measured `y[t]` in, control `u[t]` out, towards the set point `r`.
@@ -198,6 +254,9 @@ impl PyController {
         } else {
             c.step(&yb[..p], &mut self.u);
         }
+        if c.events().pushed() != self.log.seen {
+            self.log.report(py, c)?;
+        }
         Ok(if p == 1 {
             pyo3::types::PyFloat::new(py, self.u[0]).into_any()
         } else {
@@ -213,7 +272,9 @@ impl PyController {
 
     /// Continue from a state `get_state` returned (typed errors for anything else).
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        Ok(self.inner.set_state(state.as_slice()?)?)
+        self.inner.set_state(state.as_slice()?)?;
+        self.log.reset(&self.inner);
+        Ok(())
     }
 
     /// The length of `get_state()`.
