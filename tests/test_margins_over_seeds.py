@@ -177,6 +177,14 @@ def test_the_summary_does_not_depend_on_the_threads():
     assert "min disk margin median" in repr(one) and "min disk margin" not in repr(plain)
 
 
+def test_a_result_built_by_hand_shows_its_margins_only_with_a_threshold():
+    mc = lqgltr.monte_carlo(paper_plant(TS), seeds=2, N=300, telemetry=30, progress=False)
+    import dataclasses
+
+    assert "min disk margin" not in repr(dataclasses.replace(mc, margin_threshold=None))
+    assert "min disk margin" in repr(mc)
+
+
 def test_a_run_without_a_design_after_the_warm_up_has_no_summary():
     plant = paper_plant(TS)
     mc = lqgltr.monte_carlo(plant, seeds=2, N=300, warmup=295, telemetry=7, progress=False)  # rows up to t = 294
@@ -201,7 +209,7 @@ def test_too_many_telemetry_rows_are_refused_before_anything_runs():
 
 def test_hybrid_monte_carlo_telemetry_is_refused():
     sys = lqgltr.StateSpace([[-1.0]], [[1.0]], [[1.0]])
-    with pytest.raises(lqgltr.InvalidParameterError, match="telemetry samples the compensator"):
+    with pytest.raises(lqgltr.InvalidParameterError, match="monte_carlo runs the sampled designs"):
         lqgltr.monte_carlo(sys, seeds=2, N=100, Ts=0.1, form="continuous", rho=1e-2, continuous_impl="hybrid",
                            telemetry=10)
 
@@ -226,6 +234,14 @@ def test_a_sweep_with_telemetry_has_the_summary_columns(tmp_path):
     assert s["median"].iloc[0] == np.median(df["min_disk_margin"].iloc[:3])
     plain = lqgltr.sweep(paper_plant(TS), {"form": ["shift"]}, seeds=2, N=300, progress=False)
     assert "min_disk_margin" not in plain.columns
+    # a fixed threshold applies where there is telemetry; the other points have no margins
+    mixed = lqgltr.sweep(paper_plant(TS), {"telemetry": [None, 25]}, seeds=2, N=300, margin_threshold=0.3,
+                         progress=False)
+    assert mixed["min_disk_margin"].iloc[:2].isna().all()
+    mc = lqgltr.monte_carlo(paper_plant(TS), seeds=2, N=300, telemetry=25, margin_threshold=0.3, progress=False)
+    assert (mixed["share_below_margin"].iloc[2:].to_numpy() == mc.share_below_margin).all()
+    s = lqgltr.summarize(mixed, value="min_disk_margin")
+    assert np.isnan(s["median"].iloc[0]) and np.isnan(s["iqr"].iloc[0]) and np.isfinite(s["median"].iloc[1])
 
 
 def test_a_sweep_refuses_bad_telemetry_before_it_runs():
@@ -278,13 +294,19 @@ def test_the_recovery_report_figure_draws_the_reports_own_curves():
     assert f"{report.target_margins.disk_margin[0]:.4g}" in text
     with pytest.raises(lqgltr.InvalidParameterError, match="RecoveryReport"):
         lqgltr.plots.plot_recovery_report(rec)
+    import dataclasses
+
+    bare = dataclasses.replace(report, recovery=None)  # a report built by hand
+    assert "LTR recovery report" in str(bare)
+    with pytest.raises(lqgltr.InvalidParameterError, match="recovery=None"):
+        lqgltr.plots.plot_recovery_report(bare)
 
 
 # ---------------------------------------------------------------- the controller's warnings
 
 WARN_EVERY = 1000
 LINE = re.compile(r"safeguard (\w+) fired after the warm-up at t = (\d+) \(value [^)]*\)"
-                  r"(?:; (\d+) firings since its last warning)?")
+                  r"(?:; (\d+) more since its last warning)?")
 
 
 def _drive(ctl, plant, n, seed):
@@ -333,22 +355,62 @@ def test_step_warns_of_late_safeguards_at_the_rate_limit(caplog, form, seed):
         assert rec.name == "lqgltr" and rec.levelno == logging.WARNING
         m = LINE.fullmatch(rec.getMessage())
         assert m, rec.getMessage()
-        got.append((m.group(1), int(m.group(2)), int(m.group(3) or 1)))
+        got.append((m.group(1), int(m.group(2)), 1 + int(m.group(3) or 0)))
     expected = _expected_lines(firings, ctl.config.warmup)
     assert got == expected
-    assert expected  # the loop did fire after the warm-up
+    late = [f for f in firings if f[1] > ctl.config.warmup]
+    assert expected and len(got) < len(late)  # it fired after the warm-up, and some firings were held back
 
 
-def test_step_is_silent_without_late_firings_and_by_default(caplog, capsys):
+def test_a_state_restored_before_every_step_keeps_the_rate_limit(caplog):
+    """python-control's wrapper (to_control) restores the state before each step: the
+    warnings are those of the plain loop."""
+    plant = paper_plant(TS)
+    lines = []
+    for restore in (False, True):
+        ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=0, forgetting=0.98)
+        if restore:
+            step = ctl.step
+
+            def restoring(y, step=step, ctl=ctl):
+                ctl.set_state(ctl.get_state())
+                return step(y)
+
+            ctl.step = restoring
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="lqgltr"):
+            _drive(ctl, plant, 3000, 0)
+        lines.append([r.getMessage() for r in caplog.records])
+    assert lines[0] == lines[1] and len(lines[0]) >= 2
+
+
+def test_step_is_silent_without_late_firings(caplog):
     plant = paper_plant(TS)
     th = list(plant.a) + list(plant.b)
     ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=3, estimate=False, theta0=th, warmup=0)
     with caplog.at_level(logging.WARNING, logger="lqgltr"):
         firings = _drive(ctl, plant, 500, 0)
     assert not firings and not caplog.records
-    ctl = lqgltr.AdaptiveController(form="shift", Ts=TS, order=2, seed=0)
-    _drive(ctl, plant, 300, 0)  # fires, but no handler is configured: nothing printed
-    assert capsys.readouterr().err == ""
+
+
+def test_the_warnings_print_nothing_unless_logging_is_configured():
+    """In a fresh interpreter (no pytest log capture): the loop fires after the warm-up,
+    and nothing reaches stderr, as the package adds only a NullHandler."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, lqgltr\n"
+            "from lqgltr.paper import paper_plant\n"
+            "P = paper_plant(0.5); a, b = np.asarray(P.a), np.asarray(P.b)\n"
+            "ctl = lqgltr.AdaptiveController(form='shift', Ts=0.5, order=2, seed=0, forgetting=0.98)\n"
+            "rng = np.random.default_rng(0); ys = np.zeros(3); us = np.zeros(3); y = 0.0\n"
+            "for t in range(2000):\n"
+            "    us = np.r_[ctl.step(y), us[:-1]]\n"
+            "    y = float(-a @ ys + b @ us + rng.normal(0, 0.3)); ys = np.r_[y, ys[:-1]]\n"
+            "print(int((ctl.events['warmup'] == False).sum()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout.strip()) > 0 and out.stderr == ""
 
 
 def test_a_restored_state_starts_the_rate_limit_afresh(caplog):

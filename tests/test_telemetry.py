@@ -132,7 +132,15 @@ def test_telemetry_margins_equal_python_controls_of_the_recorded_loop(form):
         assert tel["model_phase_margin"][k] == pytest.approx(control.stability_margins(Lm)[1], rel=2e-3, abs=1e-2)
     assert tel["stable"].all()
     if form == "continuous":
-        assert tel["recovery_error"].isna().all()
+        # the continuous design's recovery error against ltr.recovery of the recorded model
+        # and filter gain, whose LQ gain (32)-(33) scipy's CARE computes afresh
+        omega = np.pi / TS * np.logspace(-3, 0, 128)
+        rho = r.config.rho
+        for k in range(len(tel)):
+            Fc, Gc, Kf = (raw[m][k] for m in ("Fc", "Gc", "Kf"))
+            rec = ltr.recovery(Fc, Gc, np.eye(1, Fc.shape[0]), Kf, omega, form="continuous", rho=rho)
+            assert tel["recovery_error"][k] == pytest.approx(float(np.max(rec.sv_delta[:, 0])), rel=1e-6)
+            assert 0 < tel["recovery_error"][k]
     else:
         # cheap control recovers the filter loop of its own model exactly (15)/(25)
         assert (tel["recovery_error"] < 1e-8).all()
@@ -143,6 +151,21 @@ def test_lq_designs_do_not_recover_exactly_and_the_error_shrinks_with_rho():
     errs = [lqgltr.simulate(plant, form="shift", N=1500, seed=1, rho=rho, telemetry=500).telemetry["recovery_error"]
             for rho in (1.0, 1e-2, 1e-4)]
     assert (errs[0] > errs[1]).all() and (errs[1] > errs[2]).all() and (errs[2] > 0).all()
+
+
+def test_the_continuous_designs_recovery_error_shrinks_with_rho():
+    # Doyle–Stein: G·K → Φ = H (sI − Fc)⁻¹ Kf as ρ → 0 (33); one held model, so the
+    # rows differ only in ρ
+    a, b = [-1.2, 0.4], [0.1, 0.07]
+    th = list(np.concatenate(lqgltr.shift_to_delta(a, b, (), TS)[:2]))
+    errs = []
+    for rho in (1.0, 1e-2, 1e-4, 1e-6):
+        r = lqgltr.simulate(paper_plant(TS), form="continuous", N=200, rho=rho, estimate=False, theta0=th,
+                            warmup=0, telemetry=100)
+        e = r.telemetry["recovery_error"].to_numpy()
+        assert e[0] == pytest.approx(e[1], rel=1e-9)  # the same design in both rows (redone each sample)
+        errs.append(e[0])
+    assert errs[0] > errs[1] > errs[2] > errs[3] > 0 and errs[3] < 0.05 * errs[0]
 
 
 def rls(y, u, n, lam=1.0, P0=100.0):
@@ -360,10 +383,58 @@ def test_bad_alarm_thresholds_are_typed_errors(kw):
         lqgltr.Alarms(**kw)
 
 
-def test_hybrid_telemetry_is_refused():
-    plant = lqgltr.StateSpace([[-1.0]], [[1.0]], [[1.0]])
-    with pytest.raises(lqgltr.InvalidParameterError, match="hybrid"):
-        lqgltr.simulate(plant, form="continuous", Ts=TS, N=50, continuous_impl="hybrid", telemetry=5)
+def test_hybrid_telemetry_is_the_continuous_loop_it_runs():
+    """The hybrid simulation runs the continuous compensator on the continuous plant:
+    its telemetry's margins are python-control's of that loop, built here from the
+    recorded design (ẋ̂ = (Fc + Gc Kc − Kf H) x̂ + Kf y, u = Kc x̂), and its recovery
+    error is ltr.recovery's of the recorded model."""
+    plant = lqgltr.StateSpace.from_transfer_function([1, 5], [1, 6, 11, 6])
+    r = lqgltr.simulate(plant, form="continuous", Ts=TS, N=600, seed=3, continuous_impl="hybrid", substeps=8,
+                        telemetry=100)
+    tel, raw = r.telemetry, r._telemetry
+    # the last row (t = N) holds the gains the run ends with, those the hybrid integrates
+    assert tel["t"].iloc[-1] == 600 and not raw["fallback"][-1]
+    np.testing.assert_array_equal(raw["Kc"][-1].ravel(), np.asarray(r.control_gain).ravel())
+    np.testing.assert_array_equal(raw["Kf"][-1].ravel(), np.asarray(r.filter_gain).ravel())
+    G = control.ss(plant.A, plant.B, plant.C, plant.D)
+    omega = np.logspace(-3, 3, 4000)
+    stable_rows = 0
+    for k in np.flatnonzero(raw["has_design"]):
+        Fc, Gc, Kc, Kf = (raw[m][k] for m in ("Fc", "Gc", "Kc", "Kf"))
+        H = np.eye(1, Fc.shape[0])
+        comp = control.ss(Fc + Gc @ Kc - Kf @ H, Kf, Kc, 0)  # u = comp · y
+        L = -comp * G
+        cl = control.feedback(G, comp, sign=+1)
+        stable = bool(np.all(cl.poles().real < 0))
+        assert bool(tel["stable"][k]) == stable
+        if stable:
+            stable_rows += 1
+            dm = control.disk_margins(L, omega)[0]
+            assert tel["disk_margin"][k] <= dm * (1 + 1e-9) and tel["disk_margin"][k] == pytest.approx(dm, rel=1e-3)
+            assert tel["phase_margin"][k] == pytest.approx(control.stability_margins(L)[1], rel=2e-3, abs=1e-2)
+        Lm = -comp * control.ss(Fc, Gc, H, 0)  # the loop with the design's own model
+        assert tel["model_phase_margin"][k] == pytest.approx(control.stability_margins(Lm)[1], rel=2e-3, abs=1e-2)
+        rec = ltr.recovery(Fc, Gc, H, Kf, np.pi / TS * np.logspace(-3, 0, 128), form="continuous", rho=r.config.rho)
+        assert tel["recovery_error"][k] == pytest.approx(float(np.max(rec.sv_delta[:, 0])), rel=1e-6)
+    assert tel["has_design"].sum() >= 5 and stable_rows >= 3
+
+
+def test_a_row_holding_the_continuous_fallback_has_no_continuous_recovery_error():
+    """The fallback that replaces a refused continuous design is the discrete LQ
+    compensator: its rows are marked, and their recovery error is NaN."""
+    plant = paper_plant(TS)
+    seen = 0
+    for seed in range(4):
+        r = lqgltr.simulate(plant, form="continuous", N=40, seed=seed, telemetry=1)
+        raw, tel = r._telemetry, r.telemetry
+        fb = np.asarray(raw["fallback"], dtype=bool)
+        assert np.isnan(tel["recovery_error"][fb]).all()
+        assert np.isfinite(tel["recovery_error"][~fb & raw["has_design"]]).all()
+        seen += int(fb.sum())
+        fired = r.events[r.events["kind"] == "fallback"]["t"].to_numpy()
+        if fired.size:  # the first fallback's own row is marked
+            assert fb[fired[0] - 1]
+    assert seen > 0
 
 
 def test_telemetry_that_does_not_fit_in_memory_is_refused():

@@ -77,7 +77,7 @@ class RecoveryReport:
     unstable_zeros: np.ndarray
     closed_loop_stable: bool
     message: str
-    recovery: RecoveryResult = field(repr=False)
+    recovery: Optional[RecoveryResult] = field(default=None, repr=False, compare=False)
 
     @property
     def recovery_is_possible(self) -> bool:

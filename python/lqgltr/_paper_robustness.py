@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional
 import numpy as np
 
 from .errors import DivergenceError
-from .lti import DiscreteStateSpace
+from .lti import DiscreteStateSpace, StateSpace
 from .margins import loop_margins
 
 if TYPE_CHECKING:
@@ -33,6 +33,12 @@ def _filter_loop_alpha(F: np.ndarray, Kp: np.ndarray, Ts: float) -> float:
     n, p = Kp.shape
     phi = DiscreteStateSpace(F, Kp, np.eye(p, n), Ts=Ts, form="shift")
     return float(loop_margins(phi).disk_margin[0])
+
+
+def _continuous_filter_loop_alpha(Fc: np.ndarray, Kf: np.ndarray) -> float:
+    """``α`` of the continuous design's filter loop ``Φ = H (sI − Fc)⁻¹ Kf`` (36)."""
+    n, p = Kf.shape
+    return float(loop_margins(StateSpace(Fc, Kf, np.eye(p, n))).disk_margin[0])
 
 
 def true_filter_loop_alpha(plant: Any) -> float:
@@ -65,18 +71,22 @@ def _run(case: Any, seed: int, setup: Setup) -> Any:
 
 def case_frame(case: Any, seed: int, setup: Setup) -> pd.DataFrame:
     """The telemetry of one run of ``case`` with the target column ``target_disk_margin``
-    (the filter loop of the design's model; NaN for the continuous formulation, whose
-    target is a continuous-time loop)."""
+    (the filter loop of the design's model; for the continuous formulation the
+    continuous design's ``H (sI − Fc)⁻¹ Kf`` (36))."""
     from .telemetry import telemetry_frame
 
     r = _run(case, seed, setup)
     raw = r._telemetry
-    tel = telemetry_frame(raw, r._plant, case.Ts, case.form, progress=False)  # the study's own bar counts runs
-    target = [
-        _filter_loop_alpha(raw["F"][k], raw["Kp"][k], case.Ts) if (has and case.form != "continuous") else np.nan
-        for k, has in enumerate(raw["has_design"])
-    ]
-    return tel.assign(target_disk_margin=np.asarray(target, dtype=float))
+    tel = telemetry_frame(raw, r._plant, case.Ts, progress=False)  # the study's own bar counts runs
+
+    def target(k: int) -> float:
+        if not raw["has_design"][k]:
+            return np.nan
+        if case.form == "continuous":  # NaN for the fallback design, which has no continuous Φ
+            return np.nan if raw["fallback"][k] else _continuous_filter_loop_alpha(raw["Fc"][k], raw["Kf"][k])
+        return _filter_loop_alpha(raw["F"][k], raw["Kp"][k], case.Ts)
+
+    return tel.assign(target_disk_margin=np.asarray([target(k) for k in range(len(raw["t"]))], dtype=float))
 
 
 def study(cases: Any, seeds: int, setup: Setup,
@@ -126,7 +136,8 @@ def report_section(summary: list[dict]) -> str:
         f"Every {EVERY} samples of each run the design the loop holds is frozen and its disk margin `α` "
         "computed (`simulate(..., telemetry=10)`, `result.telemetry`, docs/robustness.md): with the true "
         "3rd-order plant, and with the 2nd-order model the design came from. Beside them the margins of "
-        "the Kalman filter loops `Φ = H(zI − F)⁻¹Kp` (14)/(19) that LTR recovers: the model's (the "
+        "the Kalman filter loops `Φ = H(zI − F)⁻¹Kp` (14)/(19) that LTR recovers (for the continuous "
+        "design its continuous `Φ = H(sI − Fc)⁻¹Kf` (36)): the model's (the "
         "target of the design) and the true plant's (the target if the model were exact). Medians over "
         f"seeds of the run's median over the variance window (`t ≥ 101`); `min α` the median of each run's "
         f"smallest; `fragile` the share of rows with `α < {FRAGILE}` or an unstable loop with the true "
@@ -171,8 +182,12 @@ def _discussion(summary: list[dict]) -> str:
     if cont:
         c = ", ".join(f"Ts = {s['Ts']}: {_fmt(s['alpha'])} (min {_fmt(s['alpha_min'])}, fragile "
                       f"{_fmt(s['fragile'], 2)})" for s in cont)
+        t = ", ".join(f"Ts = {s['Ts']}: {_fmt(s['alpha_target'])} (max Δ {_fmt(s['recovery'], 2)})" for s in cont)
         out.append(f"- **The continuous design** (ρ = 0.001, its compensator sampled by ZOH) keeps `α` {c} "
-                   "with the true plant; its target is a continuous-time loop, so no `Φ` column.")
+                   f"with the true plant. Its target is the continuous filter loop `H(sI − Fc)⁻¹Kf` (36) of "
+                   f"the model read in `s`, with `α` {t}; `max Δ` is the largest `max σ̄(G·K − Φ)` at "
+                   "`s = jω` up to `π/Ts`. The LQ design approaches `Φ` only as `ρ → 0` (33): the larger "
+                   "`max Δ`, the less the loop's margins are `Φ`'s.")
     return "\n".join(out) + "\n"
 
 
@@ -187,8 +202,7 @@ def write_figure(frames: dict, cases: Any, plant_of: Callable[[float], Any], pat
         f = frames[case.key]
         ax.plot(f["time"], f["disk_margin"], lw=1.2, label="true plant")
         ax.plot(f["time"], f["model_disk_margin"], lw=1.0, ls="--", label="model")
-        if case.form != "continuous":
-            ax.plot(f["time"], f["target_disk_margin"], lw=1.0, ls=":", label="Φ of the model")
+        ax.plot(f["time"], f["target_disk_margin"], lw=1.0, ls=":", label="Φ of the model")
         ax.axhline(true_filter_loop_alpha(plant_of(case.Ts)), color="grey", lw=0.8, label="Φ of the true plant")
         ax.set_title(f"{case.key}", fontsize=9)
         ax.set_xlabel("time (s)")

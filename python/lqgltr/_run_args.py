@@ -295,9 +295,6 @@ def _monte_carlo_args(plant: Any, seeds: Iterable[int], window: Optional[tuple[i
         runs["theta0"], runs["max_cond"] = r.theta0, cast(float, r.max_cond)
     seed_list = _seed_values(seeds, _MAX_SEEDS)
     if every:
-        if r.config.continuous_impl == "hybrid":
-            raise InvalidParameterError("telemetry samples the compensator at Ts; monte_carlo runs the sampled "
-                                        "designs (use continuous_impl='zoh-direct')")
         if len(seed_list) * (N // every) > MAX_MARGIN_ROWS:
             raise InvalidParameterError(
                 f"telemetry={every} records {len(seed_list)} x {N // every} rows, more than {MAX_MARGIN_ROWS} "

@@ -340,6 +340,10 @@ class _Study:
         self.functions: dict = {}  # plant name -> name of the function Ts -> plant (informative)
         self.resolved = self._resolve(plants)  # plant name -> description (per Ts for functions)
         self.kwargs = [self._kwargs(p) for p in self.points]
+        if ("margin_threshold" in self.fixed or any("margin_threshold" in p for p in self.points)) and not any(
+                kw.get("telemetry") is not None for kw in self.kwargs):
+            raise SweepSpecError("margin_threshold needs telemetry=k at some point: the disk margins are those of "
+                                 "the telemetry rows")
         for i, (p, kw) in enumerate(zip(self.points, self.kwargs)):
             self._validate(i, p, kw)
         self.n_rows = len(self.points) * len(self.seeds)
@@ -439,6 +443,8 @@ class _Study:
     def _kwargs(self, p: Mapping) -> dict:
         kw = dict(self.fixed)
         kw.update({k: v for k, v in p.items() if k != "plant"})
+        if kw.get("telemetry") is None:  # a point without telemetry has no margins to threshold
+            kw.pop("margin_threshold", None)
         return kw
 
     def _resolve(self, plants: dict) -> dict:

@@ -51,7 +51,9 @@ def summarize(
         The column summarised: ``"var"`` (default), ``"ms"`` or ``"ms_u"``; in a study
         with telemetry also ``"min_disk_margin"`` or ``"share_below_margin"``, whose
         quantiles leave out the runs without a value (NaN: a point without telemetry, or
-        no design after the warm-up).
+        no design after the warm-up; ``n`` still counts every run, and a group with no
+        value has NaN statistics). A diverged run has the margins of its rows up to the
+        divergence.
 
     Returns
     -------
@@ -113,7 +115,8 @@ def summarize(
         v = _quantiles(x[~np.isnan(x)] if optional else x, allq)
         row = dict(zip(by, key))
         row.update(n=len(g), diverged=float(g["diverged"].mean()) if "diverged" in g and len(g) else np.nan,
-                   median=v[0], q25=v[1], q75=v[2], iqr=v[2] - v[1] if np.isfinite(v[1]) else np.inf)
+                   median=v[0], q25=v[1], q75=v[2],
+                   iqr=np.nan if np.isnan(v[1]) else v[2] - v[1] if np.isfinite(v[1]) else np.inf)
         row.update(zip(names, v[3:]))
         rows.append(row)
     res = pd.DataFrame(rows, columns=by + ["n", "diverged", "median", "q25", "q75", "iqr"] + names)

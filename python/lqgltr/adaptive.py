@@ -312,8 +312,9 @@ def simulate(
     telemetry : int, optional
         Record the frozen loop (the held design and its compensator) and the
         estimator's covariance every ``telemetry`` samples; ``result.telemetry`` gives
-        the margins over time (``docs/robustness.md``). Off by default, and free when
-        off; not for the hybrid simulation.
+        the margins over time (``docs/robustness.md``; in the hybrid simulation those of
+        the continuous plant with the continuous compensator it runs). Off by default,
+        and free when off.
     alarms : bool or lqgltr.Alarms, optional
         Report bursts and covariance wind-up as events (``True``: :class:`~lqgltr.telemetry.Alarms`'
         defaults).
@@ -346,13 +347,10 @@ def simulate(
     every, cap = _period("telemetry", telemetry), _period("max_events", max_events, allow_none=False)
     burst, windup = _alarm_args(alarms)
     if cfg.continuous_impl == "hybrid":
-        if every:
-            raise InvalidParameterError(
-                "telemetry samples the compensator at Ts; the hybrid simulation runs it in continuous time "
-                "(use continuous_impl='zoh-direct' for the margins of the sampled loop)")
         out = _core.simulate(_args._hybrid_arg(plant, run, ref, ld), cfg, N, run.sigma, seed, e, win,
                              bool(trajectories), decimate, theta0=run.theta0, max_cond=run.max_cond,
-                             substeps=_index("substeps", substeps), events=cap, burst=burst, windup=windup)
+                             substeps=_index("substeps", substeps), events=cap, telemetry=every, burst=burst,
+                             windup=windup)
     else:
         out = _core.simulate(cast(dict, run.plant), cfg, N, run.sigma, seed, e, win, bool(trajectories), decimate,
                              ref, ld, run.theta0, run.max_cond, events=cap, telemetry=every, burst=burst, windup=windup)

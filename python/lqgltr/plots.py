@@ -845,12 +845,16 @@ def plot_recovery_report(report: Any, ax: Any = None, title: Optional[str] = Non
     -------
     matplotlib.axes.Axes
     """
+    from ._ltr_report import RecoveryReport
     from .margins import _fmt
 
-    rec = getattr(report, "recovery", None)
-    if rec is None or not hasattr(report, "target_margins"):
+    if not isinstance(report, RecoveryReport):
         raise InvalidParameterError(
             f"plot_recovery_report needs an lqgltr.RecoveryReport, got {type(report).__name__}")
+    rec = report.recovery
+    if rec is None:
+        raise InvalidParameterError("this RecoveryReport has no frequency responses (recovery=None): "
+                                    "LQGProblem.recovery_report() gives them")
     ax = plot_recovery(rec, ax, title, legend=False)
     t, a = report.target_margins, report.achieved_margins
     rows = [("GM [dB]", t.gain_margin_db, a.gain_margin_db), ("PM [°]", t.phase_margin, a.phase_margin),

@@ -200,18 +200,19 @@ class SimulationResult:
         worst channel's for ``p > 1``), ``disk_margin`` (``α``; the multiloop ``α`` for
         ``p > 1``) — and the same with the design's model (``model_…``, what the
         controller believes); ``recovery_error``, ``max_ω σ̄(G·K − Φ)`` of the design's
-        model (NaN in the continuous formulation); ``trace_P``, ``cond_P`` of the
+        model against its filter loop (the continuous design's own, in ``s``, in the
+        continuous formulation); ``trace_P``, ``cond_P`` of the
         estimator's covariance; ``excitation``, ``λmin(P⁻¹)`` per sample of the
         estimator's memory ``min(t, 1/(1 − λ))``; ``eps``, ``‖ε[t]‖``
-        (:mod:`lqgltr.telemetry`).
+        (:mod:`lqgltr.telemetry`). A run of the hybrid simulation has the margins of the
+        continuous loop it runs: the continuous plant with the continuous compensator.
         """
         if self._telemetry is None:
             return None
         from .telemetry import telemetry_frame
 
-        form = self.config.form
-        kind = form if isinstance(form, str) else form.kind
-        return telemetry_frame(self._telemetry, self._plant, float(cast(float, self.config.Ts)), kind)
+        return telemetry_frame(self._telemetry, self._plant, float(cast(float, self.config.Ts)),
+                               hybrid=self.config.continuous_impl == "hybrid")
 
     def to_pandas(self) -> pd.DataFrame:
         """The recorded trajectories as a tidy :class:`pandas.DataFrame`, one row per
@@ -401,7 +402,7 @@ class MonteCarloResult:
                 f"{int(np.count_nonzero(self.diverged))} diverged, {self._margins_repr()}{tail}")
 
     def _margins_repr(self) -> str:
-        if self.min_disk_margin is None or self.share_below_margin is None:
+        if self.min_disk_margin is None or self.share_below_margin is None or self.margin_threshold is None:
             return ""
         lo = np.asarray(self.min_disk_margin, dtype=float)
         if not np.isfinite(lo).any():

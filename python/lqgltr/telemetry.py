@@ -23,8 +23,9 @@ margins of the frozen loop over time (``docs/robustness.md``).
   ``SimulationResult.telemetry`` computes the
   margins with the *true* plant and with the *estimated* model
   (:func:`lqgltr.loop_margins`), the recovery error ``max_ω σ̄(G·K − Φ)`` of the
-  design's own model against its Kalman filter loop ``Φ = H (zI − F)⁻¹ Kp`` (14)/(19),
-  ``tr P``, ``cond P``, the excitation and ``‖ε‖``.
+  design's own model against its Kalman filter loop ``Φ = H (zI − F)⁻¹ Kp`` (14)/(19)
+  (the continuous formulation: ``Φ = H (sI − Fc)⁻¹ Kf`` (36) of its continuous
+  design, :func:`recovery_error`), ``tr P``, ``cond P``, the excitation and ``‖ε‖``.
 
 The ``lqgltr`` logger (``logging.getLogger``) gets one warning per safeguard kind
 that fired after the warm-up of a :func:`~lqgltr.simulate` run (rate-limited to one
@@ -58,6 +59,10 @@ EVENT_KINDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zer
                "unstable_noise_model", "saturated", "nonfinite_control", "unstable_loop", "fallback",
                "open_loop", "burst", "covariance_windup")
 
+#: The matrices of a frozen loop's telemetry row (the last four for the continuous
+#: formulation only).
+_FROZEN = ("F", "G", "A", "B", "C", "D", "Kp", "Fc", "Gc", "Kc", "Kf", "fallback")
+
 #: Default cap on the events a run keeps (the counts stay exact beyond it).
 MAX_EVENTS = 100_000
 
@@ -67,7 +72,7 @@ MARGIN_THRESHOLD = 0.5
 
 #: Most telemetry rows (seeds × rows per run) one :func:`lqgltr.monte_carlo` call may
 #: record: each row's disk margin costs a few milliseconds of Python.
-MAX_MARGIN_ROWS = 1_000_000
+MAX_MARGIN_ROWS = 250_000
 
 
 @dataclass(frozen=True)
@@ -201,7 +206,7 @@ def margin_summary(raw: dict, plant: Any, Ts: float, warmup: int, threshold: flo
     true_plant = _plant_rows(plant, Ts)
     alpha = np.empty(rows.size)
     for j, k in enumerate(rows):
-        fl = {name: raw[name][k] for name in ("F", "G", "A", "B", "C", "D", "Kp")}
+        fl = {name: raw[name][k] for name in _FROZEN if name in raw}
         alpha[j] = disk_margin(true_plant(int(t[k])), frozen_systems(fl, Ts)[1])
     return float(alpha.min()), float(np.mean(alpha < threshold))
 
@@ -249,8 +254,21 @@ def _loop_plant(plant: Any, Ts: float, t: int) -> Any:
     raise InvalidParameterError(f"no margins for a plant of type {type(plant).__name__}")
 
 
-def frozen_systems(fl: dict, Ts: float) -> tuple[DiscreteStateSpace, DiscreteStateSpace]:
-    """``(model, compensator)`` of a frozen loop's matrices (shift form, ``u = -K y``)."""
+def frozen_systems(fl: dict, Ts: float, *, continuous: bool = False) -> tuple[Any, Any]:
+    """``(model, compensator)`` of a frozen loop's matrices (``u = -K y``): shift-form
+    :class:`~lqgltr.DiscreteStateSpace` systems, or with ``continuous`` (a row of the
+    continuous formulation, with ``Fc, Gc, Kc, Kf``) the continuous design and its
+    compensator ``x̂' = (Fc + Gc Kc − Kf H) x̂ + Kf y``, ``u = Kc x̂`` (31)-(33) as
+    :class:`~lqgltr.StateSpace` systems — the loop the hybrid simulation runs."""
+    from .lti import StateSpace
+
+    if continuous:
+        if "Kf" not in fl:
+            raise InvalidParameterError("a frozen loop of the shift or delta law has no continuous design")
+        F, G, Kc, Kf = (np.asarray(fl[k], dtype=float) for k in ("Fc", "Gc", "Kc", "Kf"))
+        n, p = G.shape
+        H = np.eye(p, n)
+        return StateSpace(F, G, H), StateSpace(F + G @ Kc - Kf @ H, Kf, -Kc, np.zeros((p, p)))
     F, G = np.asarray(fl["F"], dtype=float), np.asarray(fl["G"], dtype=float)
     n, p = G.shape
     model = DiscreteStateSpace(F, G, np.eye(p, n), Ts=Ts, form="shift")
@@ -262,15 +280,30 @@ def frozen_systems(fl: dict, Ts: float) -> tuple[DiscreteStateSpace, DiscreteSta
 def recovery_error(fl: dict, Ts: float, n_freq: int = 128) -> float:
     """``max_ω σ̄(G·K − Φ)`` on ``n_freq`` frequencies up to Nyquist (log-spaced from
     ``π/Ts · 1e-3``): the loop of the design's own model broken at its output against
-    the Kalman filter loop ``Φ = H (zI − F)⁻¹ Kp`` (14)/(19)."""
-    F, G, Kp = (np.asarray(fl[k], dtype=float) for k in ("F", "G", "Kp"))
-    A, B, C, D = (np.asarray(fl[k], dtype=float) for k in ("A", "B", "C", "D"))
-    n, p = G.shape
-    H = np.eye(p, n)
+    its Kalman filter loop — ``Φ = H (zI − F)⁻¹ Kp`` (14)/(19) with the shift-form
+    compensator, or, for the continuous formulation (``fl`` with ``Fc, Gc, Kc, Kf``),
+    ``Φ = H (sI − Fc)⁻¹ Kf`` (36) with the continuous compensator
+    ``x̂' = (Fc + Gc Kc − Kf H) x̂ + Kf y``, ``u = Kc x̂`` (31), (33), (36) at ``s = jω``;
+    NaN for a row holding the continuous formulation's fallback design (the discrete LQ
+    compensator, which has no continuous ``Φ``)."""
     w = np.pi / Ts * np.logspace(-3, 0, n_freq)
+    if "Kf" in fl and fl.get("fallback"):
+        return math.nan
+    if "Kf" in fl:
+        F, G, Kf, Kc = (np.asarray(fl[k], dtype=float) for k in ("Fc", "Gc", "Kf", "Kc"))
+        n, p = G.shape
+        H = np.eye(p, n)
+        A, B, C, D = F + G @ Kc - Kf @ H, Kf, Kc, np.zeros((p, p))
+        points = 1j * w
+    else:
+        F, G, Kf = (np.asarray(fl[k], dtype=float) for k in ("F", "G", "Kp"))
+        A, B, C, D = (np.asarray(fl[k], dtype=float) for k in ("A", "B", "C", "D"))
+        n, p = G.shape
+        H = np.eye(p, n)
+        points = np.exp(1j * w * Ts)
     worst = 0.0
-    for z in np.exp(1j * w * Ts):
-        R = np.linalg.solve(z * np.eye(n) - F, np.hstack([G, Kp]))
+    for z in points:
+        R = np.linalg.solve(z * np.eye(n) - F, np.hstack([G, Kf]))
         Gz, Phi = H @ R[:, :p], H @ R[:, p:]
         Kz = -(C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B) + D)  # u = -K y
         worst = max(worst, float(np.linalg.norm(Gz @ Kz - Phi, 2)))
@@ -283,8 +316,11 @@ def _margin_columns(m: Any) -> tuple[bool, float, float, float]:
     return bool(m.stable), float(np.min(m.gain_margin_db)), float(np.min(m.phase_margin)), alpha
 
 
-def telemetry_frame(raw: dict, plant: Any, Ts: float, form: str, progress: Optional[bool] = None) -> pd.DataFrame:
-    """The telemetry DataFrame of a run (module docs; ``SimulationResult.telemetry`` documents the columns)."""
+def telemetry_frame(raw: dict, plant: Any, Ts: float, *, progress: Optional[bool] = None,
+                    hybrid: bool = False) -> pd.DataFrame:
+    """The telemetry DataFrame of a run (module docs; ``SimulationResult.telemetry`` documents the columns);
+    ``hybrid``: a run of the hybrid simulation, whose loop is the continuous plant with
+    the continuous compensator (:func:`frozen_systems` with ``continuous``)."""
     import pandas as pd
     from tqdm.auto import tqdm
 
@@ -293,7 +329,7 @@ def telemetry_frame(raw: dict, plant: Any, Ts: float, form: str, progress: Optio
     t = np.asarray(raw["t"], dtype=np.int64)
     K = t.size
     nan = float("nan")
-    true_plant = _plant_rows(plant, Ts)
+    true_plant = (lambda t: plant) if hybrid else _plant_rows(plant, Ts)
     cols: dict[str, list] = {k: [] for k in (
         "stable", "gain_margin_db", "phase_margin", "disk_margin",
         "model_stable", "model_gain_margin_db", "model_phase_margin", "model_disk_margin", "recovery_error")}
@@ -305,15 +341,15 @@ def telemetry_frame(raw: dict, plant: Any, Ts: float, form: str, progress: Optio
                 c.append(nan)
             bar.update()
             continue
-        fl = {name: raw[name][k] for name in ("F", "G", "A", "B", "C", "D", "Kp")}
-        model, comp = frozen_systems(fl, Ts)
+        fl = {name: raw[name][k] for name in _FROZEN if name in raw}
+        model, comp = frozen_systems(fl, Ts, continuous=hybrid)
         true = _margin_columns(loop_margins(true_plant(int(t[k])), comp))
         est = _margin_columns(loop_margins(model, comp))
         for name, v in zip(("stable", "gain_margin_db", "phase_margin", "disk_margin"), true):
             cols[name].append(v)
         for name, v in zip(("model_stable", "model_gain_margin_db", "model_phase_margin", "model_disk_margin"), est):
             cols[name].append(v)
-        cols["recovery_error"].append(nan if form == "continuous" else recovery_error(fl, Ts))
+        cols["recovery_error"].append(recovery_error(fl, Ts))
         bar.update()
     bar.close()
     out = pd.DataFrame({"t": t, "time": t * float(Ts), "has_design": np.asarray(raw["has_design"], dtype=bool)})

@@ -30,20 +30,16 @@ pub struct SeedResult {
     /// The run diverged (`|y|` beyond [`crate::adaptive::DIVERGED`]) at this sample;
     /// `var`, `ms` and `ms_u` are then `+inf`.
     pub diverged_at: Option<u64>,
-    /// The run's telemetry rows when the study asked for them ([`Runs::with_telemetry`];
-    /// rows up to the divergence for a run that diverged).
-    pub telemetry: Option<Box<Telemetry>>,
 }
 
 impl SeedResult {
     /// The summary of a finished run (`+inf` where it diverged).
-    pub(crate) fn of(r: adaptive::SimResult) -> Self {
-        let telemetry = r.telemetry.map(Box::new);
+    pub(crate) fn of(r: &adaptive::SimResult) -> Self {
         if r.diverged_at.is_some() {
             let inf = vec![f64::INFINITY; r.p];
-            return SeedResult { var: inf.clone(), ms: inf.clone(), ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at, telemetry };
+            return SeedResult { var: inf.clone(), ms: inf.clone(), ms_u: inf, safeguards: r.safeguards, diverged_at: r.diverged_at };
         }
-        SeedResult { var: r.stats.var(), ms: r.stats.ms(), ms_u: r.stats.ms_u(), safeguards: r.safeguards, diverged_at: None, telemetry }
+        SeedResult { var: r.stats.var(), ms: r.stats.ms(), ms_u: r.stats.ms_u(), safeguards: r.safeguards, diverged_at: None }
     }
 }
 
@@ -66,14 +62,12 @@ pub struct Runs<'a> {
     pub exo: Exogenous<'a>,
     /// 1-based inclusive sample range of the variance.
     pub window: (usize, usize),
-    /// Samples between telemetry rows of every run (0: none, the default).
-    pub telemetry: usize,
 }
 
 impl<'a> Runs<'a> {
     /// The runs of the paper's regulator (no set point, no load).
     pub fn new(plant: &'a PlantSpec, cfg: &'a Config, n_samples: usize, noise_factor: &'a [f64], window: (usize, usize)) -> Self {
-        Runs { plant, cfg, n_samples, noise_factor, exo: Exogenous::NONE, window, telemetry: 0 }
+        Runs { plant, cfg, n_samples, noise_factor, exo: Exogenous::NONE, window }
     }
 
     /// The same runs with the set point and load disturbance `exo` in every one.
@@ -81,18 +75,9 @@ impl<'a> Runs<'a> {
         Runs { exo, ..self }
     }
 
-    /// The same runs recording a telemetry row every `every` samples in each
-    /// ([`crate::adaptive::RecordSpec::telemetry`]; 0: none). They run on the scalar
-    /// engine, one seed at a time per thread.
-    pub fn with_telemetry(self, every: usize) -> Self {
-        Runs { telemetry: every, ..self }
-    }
-
     /// The run of seed `seed`.
     fn run(&self, seed: u64) -> Run<'a> {
-        let mut run = Run::seeded(self.n_samples, seed, self.noise_factor).window(self.window).exogenous(self.exo);
-        run.record.telemetry = self.telemetry;
-        run
+        Run::seeded(self.n_samples, seed, self.noise_factor).window(self.window).exogenous(self.exo)
     }
 }
 
@@ -120,8 +105,8 @@ pub fn check(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>) -> Result<(
 /// Configurations the lane engine covers ([`crate::lanes::supported`]) run several seeds
 /// per thread in SIMD lanes, chosen by [`Lanes::from_env`] (`LQGLTR_LANES`, default
 /// the widest the CPU has); the results are the same as the scalar engine's, bit for
-/// bit. [`monte_carlo_lanes`] chooses explicitly. Runs with a set point, a load or
-/// telemetry run on the scalar engine.
+/// bit. [`monte_carlo_lanes`] chooses explicitly. Runs with a set point or a load run on
+/// the scalar engine.
 ///
 /// # Example
 ///
@@ -161,7 +146,7 @@ pub fn monte_carlo_lanes(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>,
 
 fn run_engine(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &AtomicBool, lanes: Lanes) -> Result<Vec<SeedResult>> {
     check(runs, seeds, threads)?;
-    let lanes_apply = runs.exo.is_none() && runs.telemetry == 0 && crate::lanes::supported_plant(runs.plant);
+    let lanes_apply = runs.exo.is_none() && crate::lanes::supported_plant(runs.plant);
     let width = if lanes_apply { lane_width(runs.cfg, lanes) } else { 1 };
     if width == 1 {
         return run_seeds(seeds, threads, |s: &u64| run_scalar(runs, *s, cancel));
@@ -171,6 +156,31 @@ fn run_engine(runs: &Runs<'_>, seeds: &[u64], threads: Option<usize>, cancel: &A
         seeds.par_chunks(width).map(|block| crate::lanes::run_seeds(width, runs, block, cancel, &scalar)).collect()
     });
     Ok(blocks?.into_iter().flatten().collect())
+}
+
+/// [`monte_carlo`] recording a telemetry row every `every` samples of each run
+/// ([`crate::adaptive::RecordSpec::telemetry`]: the frozen loop and the estimator's
+/// covariance), returned beside each seed's summary (the rows up to the divergence for a
+/// run that diverged). One seed at a time per thread, on the scalar engine; the
+/// summaries are [`monte_carlo`]'s, bit for bit.
+pub fn monte_carlo_telemetry(
+    runs: &Runs<'_>,
+    seeds: &[u64],
+    threads: Option<usize>,
+    every: usize,
+    cancel: &AtomicBool,
+) -> Result<Vec<(SeedResult, Telemetry)>> {
+    if every == 0 {
+        return Err(Error::InvalidValue("telemetry needs a row every 1 sample or more".into()));
+    }
+    check(runs, seeds, threads)?;
+    run_seeds(seeds, threads, |s: &u64| {
+        let mut run = runs.run(*s);
+        run.record.telemetry = every;
+        let mut r = run_one(runs, &run, cancel)?;
+        let telemetry = r.telemetry.take().unwrap_or_default();
+        Ok((SeedResult::of(&r), telemetry))
+    })
 }
 
 /// The seeds per block the engine runs `cfg` with under `lanes`: 1 (the scalar engine)
@@ -185,6 +195,11 @@ pub fn lane_width(cfg: &Config, lanes: Lanes) -> usize {
 
 /// One seed on the scalar engine, the loop compiled for the plant's own type.
 pub(crate) fn run_scalar(runs: &Runs<'_>, seed: u64, cancel: &AtomicBool) -> Result<SeedResult> {
+    Ok(SeedResult::of(&run_one(runs, &runs.run(seed), cancel)?))
+}
+
+/// `run`, one of `runs`, on the scalar engine, the loop compiled for the plant's own type.
+fn run_one(runs: &Runs<'_>, run: &Run<'_>, cancel: &AtomicBool) -> Result<adaptive::SimResult> {
     let mut check = || {
         if cancel.load(Ordering::Relaxed) {
             Err(Error::Interrupted)
@@ -192,12 +207,11 @@ pub(crate) fn run_scalar(runs: &Runs<'_>, seed: u64, cancel: &AtomicBool) -> Res
             Ok(())
         }
     };
-    let run = runs.run(seed);
-    let r = with_plant!(runs.plant, |plant| adaptive::simulate(&mut plant, runs.cfg, &run, &mut check))?;
+    let r = with_plant!(runs.plant, |plant| adaptive::simulate(&mut plant, runs.cfg, run, &mut check))?;
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Interrupted);
     }
-    Ok(SeedResult::of(r))
+    Ok(r)
 }
 
 /// The seeds are not empty and `threads` (if given) is between 1 and [`MAX_THREADS`].

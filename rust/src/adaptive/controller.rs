@@ -1152,6 +1152,7 @@ impl Redesign for Step<'_> {
             }
             Law::Compensator { .. } => {
                 cand.cheap = false;
+                cand.fallback = false;
                 let (wc, wf) = (&mut c.warm_ctrl, &mut c.warm_filt);
                 if p == 1 {
                     by_order!(n, single::continuous_design, (&mut **cand, rho, c.cfg.mu, c.cfg.ts, wc, wf))
@@ -1189,11 +1190,13 @@ impl Redesign for Step<'_> {
         } else {
             let c = &mut *self.c;
             let (ts, imp) = (c.cfg.ts, c.cfg.continuous_impl);
-            if p == 1 {
+            let built = if p == 1 {
                 single::lq_compensator(&mut c.candidate, rho, ts, imp)
             } else {
                 block::lq_compensator(&mut c.candidate, rho, ts, imp)
-            }
+            };
+            c.candidate.fallback = built;
+            built
         };
         let c = &mut *self.c;
         if built && c.tracking && p > 1 {

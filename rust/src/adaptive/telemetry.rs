@@ -302,6 +302,21 @@ pub struct FrozenLoop {
     /// whose Kalman filter loop `H (zI − F)⁻¹ Kp` (14)/(19) is the loop that LTR
     /// recovers; zeros for the continuous compensator.
     pub kp: Vec<f64>,
+    /// The continuous formulation's design (section 6) in its own units, `ẋ = Fc x +
+    /// Gc u`, `y = H x`: `Fc` (`n × n`), `Gc` (`n × p`), `Kc` (33) (`p × n`) and `Kf`
+    /// (36) (`n × p`), whose filter loop `H (sI − Fc)⁻¹ Kf` is the target of the
+    /// continuous compensator (31); empty for the shift and delta laws.
+    pub fc: Vec<f64>,
+    /// `Gc` (`n × p`), see [`FrozenLoop::fc`].
+    pub gc: Vec<f64>,
+    /// `Kc` (`p × n`), see [`FrozenLoop::fc`].
+    pub kc: Vec<f64>,
+    /// `Kf` (`n × p`), see [`FrozenLoop::fc`].
+    pub kf: Vec<f64>,
+    /// The continuous formulation holds its fallback design (`docs/conventions.md`,
+    /// "Safeguards"): the discrete LQ compensator, whose `Kc` and `Kf` (what the hybrid
+    /// simulation integrates) are not those of (33) and (36).
+    pub fallback: bool,
 }
 
 /// The law of a frozen loop: the filter law, the predictor law, or the continuous
@@ -336,6 +351,7 @@ impl Design {
             h[(i, i)] = 1.0;
         }
         let mut kp_shift = vec![0.0; nn * p];
+        let mut continuous = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
         let (a, b, c, d) = match law {
             FrozenLaw::Filter | FrozenLaw::Predictor => {
                 let kp = DMatrix::from_row_slice(nn, p, &self.kp) * s;
@@ -360,6 +376,7 @@ impl Design {
                 let phi = DMatrix::from_row_slice(nn, nn, &self.phi);
                 let gam = DMatrix::from_row_slice(nn, p, &self.gam);
                 let kc = DMatrix::from_row_slice(p, nn, &self.kc);
+                continuous = [row_major(&self.shift_matrix(None)), self.g[..nn * p].to_vec(), self.kc[..p * nn].to_vec(), self.kf[..nn * p].to_vec()];
                 if reads_after_update {
                     let (c, d) = (&kc * &phi, &kc * &gam);
                     (phi, gam, c, d)
@@ -378,6 +395,11 @@ impl Design {
             c: row_major(&c),
             d: row_major(&d),
             kp: kp_shift,
+            fc: std::mem::take(&mut continuous[0]),
+            gc: std::mem::take(&mut continuous[1]),
+            kc: std::mem::take(&mut continuous[2]),
+            kf: std::mem::take(&mut continuous[3]),
+            fallback: self.fallback && matches!(law, FrozenLaw::Compensator { .. }),
         }
     }
 }

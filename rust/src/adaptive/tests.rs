@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 use nalgebra::DMatrix;
 
 use super::*;
-use crate::montecarlo::{monte_carlo, Runs};
+use crate::montecarlo::{monte_carlo, monte_carlo_telemetry, Runs};
 use crate::plant::{ArmaxPlant, ContinuousPlant, PlantSpec};
 use crate::{poly, riccati, Error};
 
@@ -421,12 +421,11 @@ fn monte_carlo_with_telemetry_returns_each_runs_rows_and_the_same_statistics() {
     let cfg = Config::new(Formulation::Delta, 0.5, 2);
     let runs = Runs::new(&plant, &cfg, 300, &sigma, (101, 300));
     let plain = monte_carlo(&runs, &seeds, Some(2), &cancel).unwrap();
-    let watched = monte_carlo(&runs.with_telemetry(25), &seeds, Some(2), &cancel).unwrap();
-    for (i, (x, y)) in plain.iter().zip(&watched).enumerate() {
-        assert!(x.telemetry.is_none());
+    let watched = monte_carlo_telemetry(&runs, &seeds, Some(2), 25, &cancel).unwrap();
+    assert!(monte_carlo_telemetry(&runs, &seeds, Some(2), 0, &cancel).is_err());
+    for (i, (x, (y, tel))) in plain.iter().zip(&watched).enumerate() {
         // telemetry takes the scalar engine; the statistics are the lanes' bit for bit
         assert_eq!((x.var[0].to_bits(), x.ms_u[0].to_bits(), x.safeguards), (y.var[0].to_bits(), y.ms_u[0].to_bits(), y.safeguards));
-        let tel = y.telemetry.as_deref().expect("rows");
         assert_eq!(tel.t, (1..=12).map(|k| 25 * k).collect::<Vec<u64>>());
         let mut p = plant.clone();
         let mut run = Run::seeded(300, seeds[i], &sigma).window((101, 300));

@@ -731,7 +731,6 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                             ms_u: inf,
                             safeguards: self.counts.lane(l),
                             diverged_at: Some(t as u64),
-                            telemetry: None,
                         }));
                     }
                 }
@@ -760,7 +759,6 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                     ms_u: vec![self.sum_u2.0[l] / n],
                     safeguards: self.counts.lane(l),
                     diverged_at: None,
-                    telemetry: None,
                 }));
             }
         }

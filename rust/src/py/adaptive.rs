@@ -152,6 +152,16 @@ struct PyController {
     log: EventWarnings,
 }
 
+/// `v` with four significant digits, for a log line.
+fn short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-3..1e5).contains(&v.abs()) {
+        let digits = if v == 0.0 || !v.is_finite() { 0 } else { (3 - v.abs().log10().floor() as i32).max(0) as usize };
+        format!("{v:.digits$}")
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 /// Samples between two warnings of one kind from a controller's `step`.
 const WARN_EVERY: u64 = 1000;
 
@@ -185,8 +195,8 @@ impl EventWarnings {
             self.since[k] += 1;
             if self.warned_at[k] == 0 || e.t >= self.warned_at[k] + WARN_EVERY {
                 let n = self.since[k];
-                let more = if n > 1 { format!("; {n} firings since its last warning") } else { String::new() };
-                lines.push(format!("safeguard {} fired after the warm-up at t = {} (value {}){more}", e.kind.name(), e.t, e.value));
+                let more = if n > 1 { format!("; {} more since its last warning", n - 1) } else { String::new() };
+                lines.push(format!("safeguard {} fired after the warm-up at t = {} (value {}){more}", e.kind.name(), e.t, short(e.value)));
                 self.warned_at[k] = e.t;
                 self.since[k] = 0;
             }
@@ -200,9 +210,17 @@ impl EventWarnings {
         Ok(())
     }
 
-    /// Start afresh from the log as it is (after a restored state).
-    fn reset(&mut self, ctl: &Controller) {
-        *self = EventWarnings { seen: ctl.events().pushed(), ..EventWarnings::default() };
+    /// After a restored state: read the log from where it is now, and forget the
+    /// warnings of the samples the restore went back before (a state taken later, as
+    /// python-control's wrapper restores before every step, keeps the rate limit).
+    fn restored(&mut self, ctl: &Controller) {
+        self.seen = ctl.events().pushed();
+        let t = ctl.samples();
+        for (at, since) in self.warned_at.iter_mut().zip(self.since.iter_mut()) {
+            if t < *at {
+                (*at, *since) = (0, 0);
+            }
+        }
     }
 }
 
@@ -273,7 +291,7 @@ impl PyController {
     /// Continue from a state `get_state` returned (typed errors for anything else).
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
         self.inner.set_state(state.as_slice()?)?;
-        self.log.reset(&self.inner);
+        self.log.restored(&self.inner);
         Ok(())
     }
 
@@ -357,8 +375,15 @@ impl PyController {
         let Some(fl) = self.inner.frozen_loop() else { return Ok(None) };
         let (n, p) = (fl.n, fl.p);
         let out = PyDict::new(py);
+        let continuous = !fl.fc.is_empty();
         for (name, v, r, c) in [("F", fl.f, n, n), ("G", fl.g, n, p), ("A", fl.a, n, n), ("B", fl.b, n, p), ("C", fl.c, p, n), ("D", fl.d, p, p), ("Kp", fl.kp, n, p)] {
             out.set_item(name, PyArray1::from_vec(py, v).reshape([r, c])?)?;
+        }
+        if continuous {
+            for (name, v, r, c) in [("Fc", fl.fc, n, n), ("Gc", fl.gc, n, p), ("Kc", fl.kc, p, n), ("Kf", fl.kf, n, p)] {
+                out.set_item(name, PyArray1::from_vec(py, v).reshape([r, c])?)?;
+            }
+            out.set_item("fallback", fl.fallback)?;
         }
         Ok(Some(out))
     }

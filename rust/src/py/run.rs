@@ -269,6 +269,7 @@ fn telemetry_dict(py: Python<'_>, tel: Telemetry) -> PyResult<Bound<'_, PyDict>>
     out.set_item("every", tel.every)?;
     out.set_item("t", PyArray1::from_vec(py, tel.t))?;
     out.set_item("has_design", PyArray1::from_vec(py, tel.loops.iter().map(Option::is_some).collect::<Vec<_>>()))?;
+    out.set_item("fallback", PyArray1::from_vec(py, tel.loops.iter().map(|l| l.as_ref().is_some_and(|l| l.fallback)).collect::<Vec<_>>()))?;
     // each matrix of every row, concatenated (zeros for a row without a design)
     let column = |get: fn(&FrozenLoop) -> &Vec<f64>, size: usize| -> Vec<f64> {
         let mut v = Vec::with_capacity(k * size);
@@ -291,6 +292,14 @@ fn telemetry_dict(py: Python<'_>, tel: Telemetry) -> PyResult<Bound<'_, PyDict>>
     ];
     for (name, get, r, c) in mats {
         out.set_item(name, PyArray1::from_vec(py, column(get, r * c)).reshape([k, r, c])?)?;
+    }
+    // the continuous formulation's own design, when the rows have it
+    if tel.loops.iter().flatten().any(|l| !l.fc.is_empty()) {
+        let continuous: [(&str, Matrix, usize, usize); 4] =
+            [("Fc", |l| &l.fc, n, n), ("Gc", |l| &l.gc, n, p), ("Kc", |l| &l.kc, p, n), ("Kf", |l| &l.kf, n, p)];
+        for (name, get, r, c) in continuous {
+            out.set_item(name, PyArray1::from_vec(py, column(get, r * c)).reshape([k, r, c])?)?;
+        }
     }
     for (name, v) in [("trace_P", tel.trace_p), ("cond_P", tel.cond_p), ("excitation", tel.excitation), ("eps", tel.eps)] {
         out.set_item(name, PyArray1::from_vec(py, v))?;
@@ -496,9 +505,7 @@ impl OwnedRuns {
     }
 
     fn runs(&self) -> Runs<'_> {
-        Runs::new(&self.plant, &self.cfg, self.n, &self.factor, self.window)
-            .with_exogenous(self.exo.view())
-            .with_telemetry(self.telemetry)
+        Runs::new(&self.plant, &self.cfg, self.n, &self.factor, self.window).with_exogenous(self.exo.view())
     }
 }
 
@@ -526,9 +533,14 @@ fn lane_width(config: &Bound<'_, PyAny>) -> PyResult<usize> {
 fn monte_carlo<'py>(py: Python<'py>, runs: RunsArg<'py>, seeds: Vec<u64>, threads: Option<usize>) -> PyResult<Bound<'py, PyDict>> {
     let owned = OwnedRuns::new(runs)?;
     let runs = owned.runs();
-    let mut res = detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?;
+    let (res, telemetry): (Vec<SeedResult>, Vec<Telemetry>) = if owned.telemetry > 0 {
+        detach_cancellable(py, |cancel| montecarlo::monte_carlo_telemetry(&runs, &seeds, threads, owned.telemetry, cancel))?
+            .into_iter()
+            .unzip()
+    } else {
+        (detach_cancellable(py, |cancel| montecarlo::monte_carlo(&runs, &seeds, threads, cancel))?, Vec::new())
+    };
     let p = owned.plant.p();
-    let telemetry: Vec<Telemetry> = res.iter_mut().filter_map(|r| r.telemetry.take()).map(|t| *t).collect();
     let pick = |f: fn(&SeedResult) -> &Vec<f64>| -> Vec<f64> { res.iter().flat_map(|r| f(r).iter().copied()).collect() };
     let stat = |v: Vec<f64>| -> PyResult<Bound<'py, PyAny>> {
         if single(&owned.plant) {

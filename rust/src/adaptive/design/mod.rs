@@ -59,6 +59,12 @@ pub(crate) struct Design {
     /// The inverse of the steady state's input matrix (set-point mode only): `(Σ B̂_k)⁻¹`
     /// (shift), `β̂_n⁻¹` (delta and continuous).
     pub(crate) b1inv: Vec<f64>,
+    /// The continuous formulation's fallback design (the discrete LQ compensator of
+    /// [`single::lq_compensator`]) rather than its continuous design: `kc` and `kf` are
+    /// then not (33) and (36). Telemetry only, not part of the stored state (a restored
+    /// design counts as continuous until the next redesign).
+    #[serde(skip)]
+    pub(crate) fallback: bool,
 }
 
 impl Design {
@@ -79,6 +85,7 @@ impl Design {
             kf: vec![0.0; nn * p],
             dhat: vec![0.0; p],
             b1inv: vec![0.0; p * p],
+            fallback: false,
         }
     }
 
