@@ -109,8 +109,8 @@ def test_a_diverged_run_has_an_infinite_peak_and_no_recovery():
     with pytest.raises(lqgltr.DivergenceError) as err:
         lqgltr.simulate(plant, seed=0, **kw)
     assert_same(mc, 0, lqgltr.switch_measures(err.value.result))  # the run up to the divergence
-    row = mc.to_pandas().iloc[0]
-    assert row["peak_after_switch"] == np.inf and np.isnan(row["recovery_time"])
+    row = mc.to_pandas().iloc[0]  # a diverged run ranks last in every measure, as its var does
+    assert row["peak_after_switch"] == row["recovery_time"] == row["b1_error"] == np.inf
 
 
 @pytest.mark.parametrize("plant, kw, match", [
@@ -177,3 +177,72 @@ def test_a_switch_to_a_plant_without_b1_is_refused():
     for level in (0.0, -1.0, float("nan")):
         with pytest.raises((lqgltr.InvalidParameterError, lqgltr.NonFiniteError)):
             lqgltr.switch_measures(r, level=level)
+
+
+# --- the measures as columns of a sweep's table
+
+
+def test_a_sweep_over_switch_times_has_the_measures_of_monte_carlo(tmp_path):
+    plants = {f"t={t}": switched((t,)) for t in (800, 1600)}
+    grid = {"forgetting": [1.0, 0.99]}
+    df = lqgltr.sweep(plants, grid, seeds=3, N=2400, form="delta", switch_measures=True, progress=False,
+                      out=tmp_path / "s")
+    assert lqgltr.load_sweep(tmp_path / "s").equals(df)  # through the Parquet parts unchanged
+    cols = ["peak_after_switch", "recovery_time", "b1_error"]
+    assert all(df[c].dtype == np.float64 for c in cols)
+    for name, plant in plants.items():
+        for lam in grid["forgetting"]:
+            mc = lqgltr.monte_carlo(plant, seeds=3, N=2400, form="delta", forgetting=lam, switch_measures=True)
+            rows = df[(df["plant"] == name) & (df["forgetting"] == lam)]
+            np.testing.assert_array_equal(rows[cols].to_numpy(), mc.to_pandas()[cols].to_numpy())
+            # the summary of a run from its (S, K) arrays, recomputed here
+            np.testing.assert_array_equal(rows["peak_after_switch"], mc.peak_after_switch.max(axis=1))
+            np.testing.assert_array_equal(rows["b1_error"], mc.b1_error[:, -1])
+
+
+def test_a_sweep_with_measures_at_some_points_has_nan_at_the_others():
+    plant = switched((1000,))
+    grid = [{"switch_measures": {"band": 0.5, "window": 200}}, {},
+            {"switch_measures": lqgltr.SwitchMeasures(band=2.0, window=50)}, {"switch_measures": False}]
+    df = lqgltr.sweep(plant, grid, seeds=2, N=2000, progress=False)
+    got = df["recovery_time"].to_numpy().reshape(4, 2)
+    assert np.isnan(got[1]).all() and np.isnan(got[3]).all() and np.isfinite(got[[0, 2]]).all()
+    for i, sm in ((0, lqgltr.SwitchMeasures(0.5, 200)), (2, lqgltr.SwitchMeasures(2.0, 50))):
+        mc = lqgltr.monte_carlo(plant, seeds=2, N=2000, switch_measures=sm)
+        np.testing.assert_array_equal(got[i], mc.recovery_time.max(axis=1))
+    # the runs without the measures are the same runs: var is unchanged by measuring
+    np.testing.assert_array_equal(df["var"].to_numpy().reshape(4, 2)[0], df["var"].to_numpy().reshape(4, 2)[1])
+    s = lqgltr.summarize(df, value="recovery_time")
+    assert len(s) == 4 and np.isnan(s["median"][1]) and s["median"][0] == np.median(got[0])
+
+
+def test_a_diverged_run_ranks_last_in_the_sweeps_measures():
+    big = lqgltr.ARMAX.from_continuous([40, 80], np.polymul([1, 1.5], [1, 2.0, 2.0]), Ts=TS, sigma2=0.1)
+    plant = lqgltr.PlantSchedule([(0, paper_plant(TS)), (800, big), (1500, paper_plant(TS))])
+    est = lqgltr.simulate(paper_plant(TS), N=2000, form="shift", seed=0).theta_final
+    df = lqgltr.sweep(plant, {"estimate": [False, True]}, seeds=[0], N=2000, form="shift", theta0=list(est),
+                      switch_measures=True, progress=False)
+    frozen = df[~df["estimate"]].iloc[0]
+    assert frozen["diverged"] and frozen["peak_after_switch"] == frozen["recovery_time"] == np.inf
+    s = lqgltr.summarize(df, by="estimate", value="peak_after_switch")
+    assert s.set_index("estimate")["median"][False] == np.inf
+
+
+@pytest.mark.parametrize("value, match", [
+    ("yes", "switch_measures must be"), (1, "switch_measures must be"),
+    ({"band": 1.0, "width": 10}, "'band' and 'window'"), ({"band": -1.0}, "band"), ({"window": 0}, "window"),
+])
+def test_bad_switch_measures_of_a_sweep_are_spec_errors(value, match):
+    with pytest.raises(lqgltr.errors.SweepSpecError, match=match):
+        lqgltr.sweep(switched(), {}, seeds=1, N=2000, switch_measures=value, progress=False)
+    with pytest.raises(lqgltr.errors.SweepSpecError, match=match):
+        lqgltr.sweep(switched(), {"switch_measures": [True, value]}, seeds=1, N=2000, progress=False)
+
+
+def test_switch_measures_on_a_plant_that_does_not_switch_name_the_point():
+    plants = {"switches": switched(), "fixed": paper_plant(TS)}
+    with pytest.raises(lqgltr.errors.SweepSpecError, match="grid point 1 .*PlantSchedule") as err:
+        lqgltr.sweep(plants, {}, seeds=1, N=2000, switch_measures=True, progress=False)
+    assert err.value.index == 1
+    with pytest.raises(lqgltr.errors.SweepSpecError, match="within the run's samples"):
+        lqgltr.sweep(switched((1500,)), {}, seeds=1, N=1000, switch_measures=True, progress=False)

@@ -180,7 +180,13 @@ def sweep(
         (``lqgltr._study.SAFEGUARDS``, explained in :mod:`lqgltr.adaptive`). A study with
         ``telemetry=k`` (fixed, or on some of the points) adds ``min_disk_margin`` and
         ``share_below_margin`` (float64; NaN at the points without telemetry), each
-        run's robustness summary of :func:`lqgltr.monte_carlo`.
+        run's robustness summary of :func:`lqgltr.monte_carlo`. A study with
+        ``switch_measures`` (``True``, an :class:`lqgltr.SwitchMeasures` or a dict
+        ``{"band": ..., "window": ...}``, fixed or per point, on a
+        :class:`~lqgltr.PlantSchedule` that switches) adds ``peak_after_switch``,
+        ``recovery_time`` and ``b1_error`` (float64; NaN at the points without them):
+        each run's largest peak, longest recovery and last ``b1_error``, as in
+        :meth:`lqgltr.MonteCarloResult.to_pandas`.
 
     Raises
     ------

@@ -42,6 +42,7 @@ from .lti import DiscreteStateSpace, StateSpace
 from .mimo import is_mimo
 from .noise import NoisyPlant
 from .schedule import PlantSchedule
+from .switches import SwitchMeasures
 
 __all__ = ["run_chunk", "describe_plant", "build_plant", "KEYWORDS"]
 
@@ -51,16 +52,21 @@ _MC_PARAMS = inspect.signature(monte_carlo).parameters
 #: Keywords a grid point (or ``fixed``) may set: those :func:`lqgltr.monte_carlo` passes
 #: to the loop (the keywords of :func:`lqgltr.simulate` except the per-run ones, what a
 #: single run records, and ``config``, which is an argument of :func:`sweep` itself),
-#: and its ``telemetry`` and ``margin_threshold``, which add the columns
-#: ``min_disk_margin`` and ``share_below_margin``.
+#: its ``telemetry`` and ``margin_threshold``, which add the columns ``min_disk_margin``
+#: and ``share_below_margin``, and its ``switch_measures``, which adds
+#: ``peak_after_switch``, ``recovery_time`` and ``b1_error``.
 KEYWORDS = tuple(p for p in _SIM_PARAMS
                  if p not in ("plant", "seed", "noise", "trajectories", "decimate", "substeps", "config",
-                              "alarms", "max_events")) + ("margin_threshold",)
+                              "alarms", "max_events")) + ("margin_threshold", "switch_measures")
 
 _DEFAULTS = {p: shown((_SIM_PARAMS[p] if p in _SIM_PARAMS else _MC_PARAMS[p]).default) for p in KEYWORDS}
 
 #: The table's columns of a study whose runs record telemetry.
 MARGIN_COLUMNS = {"min_disk_margin": "float64", "share_below_margin": "float64"}
+
+#: The table's columns of a study whose runs measure the plant's switches
+#: (:meth:`lqgltr.MonteCarloResult.to_pandas`' summary of each run).
+SWITCH_COLUMNS = {"peak_after_switch": "float64", "recovery_time": "float64", "b1_error": "float64"}
 
 #: Estimated cost of one sample, single core, in seconds (the adaptive loop on the
 #: paper's plant, BENCHMARKS.md "Adaptive loop"); only used to cut default chunks.
@@ -167,11 +173,44 @@ def _check_point(plant: Any, kw: Mapping) -> None:
     if is_mimo(plant):
         raise ShapeError(f"a sweep runs single-channel plants; this one is {plant.shape[0]}x{plant.shape[1]} "
                          "(lqgltr.monte_carlo runs a square p x p plant)")
-    kw = dict(kw)
+    kw = _monte_carlo_kwargs(kw)
     N = kw.pop("N", _DEFAULTS["N"])
     window = kw.pop("window", None)
     args = _monte_carlo_args(plant, [0], window, N, None, kw)
     _core.check_monte_carlo(args.runs, args.seeds, args.threads)
+
+
+def _monte_carlo_kwargs(kw: Mapping) -> dict:
+    """A point's keywords as :func:`lqgltr.monte_carlo` takes them: the JSON form of the
+    switch measures' settings (see :func:`_switch_value`) as a :class:`~lqgltr.SwitchMeasures`."""
+    kw = dict(kw)
+    if isinstance(kw.get("switch_measures"), Mapping):
+        kw["switch_measures"] = SwitchMeasures(**kw["switch_measures"])
+    return kw
+
+
+def _switch_value(where: str, v: Any) -> Any:
+    """``switch_measures`` as a study holds it: ``True``, ``False``, ``None`` or the JSON
+    dict ``{"band": float, "window": int}`` of an :class:`~lqgltr.SwitchMeasures` (given
+    as one or as that dict)."""
+    if v is None or isinstance(v, (bool, np.bool_)):
+        return None if v is None else bool(v)
+    if isinstance(v, Mapping):
+        if not set(v) <= {"band", "window"}:
+            raise SweepSpecError(f"{where}: switch_measures takes the keys 'band' and 'window', got {sorted(v)}")
+        try:
+            v = SwitchMeasures(**v)
+        except InputError as exc:
+            raise SweepSpecError(f"{where}: switch_measures: {exc}") from exc
+    if isinstance(v, SwitchMeasures):
+        return {"band": float(v.band), "window": int(v.window)}
+    raise SweepSpecError(f"{where}: switch_measures must be True, False, an lqgltr.SwitchMeasures or a dict "
+                         f"{{'band': ..., 'window': ...}}, got {type(v).__name__}")
+
+
+def _value(k: str, where: str, v: Any) -> Any:
+    """A grid or fixed value of keyword ``k`` as the study holds it."""
+    return _switch_value(where, v) if k == "switch_measures" else _canonical(where, v)
 
 
 # ---------------------------------------------------------------------------------------
@@ -366,7 +405,7 @@ class _Study:
             if k not in KEYWORDS:
                 raise SweepSpecError(f"unknown keyword {k!r}: a study sets keywords of lqgltr.monte_carlo, "
                                      f"one of {', '.join(KEYWORDS)}" + _hint(k))
-            out[k] = _canonical(k, v)
+            out[k] = _value(k, k, v)
         return out
 
     def _with_config(self, config: Any, points: list) -> tuple[list, dict]:
@@ -418,7 +457,7 @@ class _Study:
                 if isinstance(vals, (str, bytes, Mapping)) or not isinstance(vals, Iterable):
                     raise SweepSpecError(f"grid[{k!r}] must be a list of values, got {vals!r} (a single value "
                                          "belongs in the fixed keywords)")
-                vals = [_canonical(f"grid[{k!r}]", v) for v in vals]
+                vals = [_value(k, f"grid[{k!r}]", v) for v in vals]
                 if not vals:
                     raise SweepSpecError(f"grid[{k!r}] is empty: an axis needs at least one value")
                 axes[k] = vals
@@ -435,7 +474,7 @@ class _Study:
                 raise SweepSpecError(f"grid point {i}: expected a dict of keywords, got {p!r}", index=i)
             for k in p:
                 check_key(k, f"grid point {i}")
-            points.append({k: _canonical(f"grid point {i}: {k}", v) for k, v in p.items()})
+            points.append({k: _value(k, f"grid point {i}: {k}", v) for k, v in p.items()})
         if not points:
             raise SweepSpecError("grid is an empty list: a study needs at least one point")
         return points
@@ -445,6 +484,8 @@ class _Study:
         kw.update({k: v for k, v in p.items() if k != "plant"})
         if kw.get("telemetry") is None:  # a point without telemetry has no margins to threshold
             kw.pop("margin_threshold", None)
+        if not kw.get("switch_measures"):  # False or None: the point runs without the measures
+            kw.pop("switch_measures", None)
         return kw
 
     def _resolve(self, plants: dict) -> dict:
@@ -509,6 +550,8 @@ class _Study:
         cols.update({s: "int64" for s in SAFEGUARDS})
         if any(kw.get("telemetry") is not None for kw in self.kwargs):
             cols.update(MARGIN_COLUMNS)
+        if any("switch_measures" in kw for kw in self.kwargs):
+            cols.update(SWITCH_COLUMNS)
         return cols
 
     def study_document(self) -> dict:
@@ -600,7 +643,7 @@ class _Study:
         for s in SAFEGUARDS:
             cols[s] = np.asarray(result["safeguards"][s], dtype=np.int64)
         schema = self.columns()
-        for name in MARGIN_COLUMNS:
+        for name in (*MARGIN_COLUMNS, *SWITCH_COLUMNS):
             if name in schema:
                 cols[name] = np.asarray(result[name], dtype=np.float64)
         if any(len(v) != n for v in cols.values()):
@@ -658,8 +701,9 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
     dict
         ``var``, ``ms``, ``ms_u``, ``diverged_at`` (0 where the run did not diverge),
         ``safeguards`` (name → int64 array), ``min_disk_margin`` and
-        ``share_below_margin`` (NaN for a point without telemetry), one entry per run in
-        row order.
+        ``share_below_margin`` (NaN for a point without telemetry), ``peak_after_switch``,
+        ``recovery_time`` and ``b1_error`` (NaN for a point without switch measures), one
+        entry per run in row order.
 
     Raises
     ------
@@ -678,8 +722,10 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
     parts = []
     for seg in task["segments"]:
         plant = build_plant(seg["plant"])
-        mc = monte_carlo(plant, seeds=_expand(seg["seeds"]), threads=task["threads"], progress=False, **seg["kwargs"])
+        mc = monte_carlo(plant, seeds=_expand(seg["seeds"]), threads=task["threads"], progress=False,
+                         **_monte_carlo_kwargs(seg["kwargs"]))
         parts.append(mc)
+    switches = [m._switch_summary() for m in parts]
     return {
         "var": np.concatenate([m.var for m in parts]),
         "ms": np.concatenate([m.ms for m in parts]),
@@ -690,4 +736,6 @@ def run_chunk(task: Union[str, Mapping]) -> dict:
         **{name: np.concatenate([np.full(len(m.seeds), np.nan) if getattr(m, name) is None
                                  else np.asarray(getattr(m, name), dtype=np.float64) for m in parts])
            for name in MARGIN_COLUMNS},
+        **{name: np.concatenate([sw.get(name, np.full(len(m.seeds), np.nan)) for m, sw in zip(parts, switches)])
+           for name in SWITCH_COLUMNS},
     }

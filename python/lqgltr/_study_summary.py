@@ -17,8 +17,9 @@ if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays ligh
 
 __all__ = ["summarize"]
 
-#: Columns of a study with telemetry that are NaN where a run has no value.
-_OPTIONAL = ("min_disk_margin", "share_below_margin")
+#: Columns of a study with telemetry or switch measures that are NaN where a run has no
+#: value.
+_OPTIONAL = ("min_disk_margin", "share_below_margin", "peak_after_switch", "recovery_time", "b1_error")
 
 
 def _quantiles(x: np.ndarray, qs: Sequence[float]) -> np.ndarray:
@@ -53,7 +54,9 @@ def summarize(
         quantiles leave out the runs without a value (NaN: a point without telemetry, or
         no design after the warm-up; ``n`` still counts every run, and a group with no
         value has NaN statistics). A diverged run has the margins of its rows up to the
-        divergence.
+        divergence. In a study with switch measures also ``"peak_after_switch"``,
+        ``"recovery_time"`` or ``"b1_error"``, NaN at the points without them; a run
+        that never recovered, and every measure of a diverged run, enter as ``+inf``.
 
     Returns
     -------

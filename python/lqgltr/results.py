@@ -380,8 +380,8 @@ class MonteCarloResult:
         (``seed_safeguards``; counted per run, the same on every row of a run),
         with telemetry ``min_disk_margin`` and ``share_below_margin``, and with the
         switch measures ``peak_after_switch`` (the largest over the switches),
-        ``recovery_time`` (the longest; NaN if a switch never recovered) and
-        ``b1_error`` (at the end of the run).
+        ``recovery_time`` (the longest; ``+inf`` if a switch never recovered) and
+        ``b1_error`` (at the end of the run), each ``+inf`` for a diverged run.
 
         Examples
         --------
@@ -410,15 +410,25 @@ class MonteCarloResult:
             v = getattr(self, name)
             if v is not None:
                 cols[name] = per_run(np.asarray(v, dtype=float))
-        if self.peak_after_switch is not None and self.recovery_time is not None and self.b1_error is not None:
-            rec = np.asarray(self.recovery_time, dtype=float)
-            # NaN after a divergence; a run that diverged before the first switch has none
-            pk = np.asarray(self.peak_after_switch, dtype=float)
-            peak = np.max(np.nan_to_num(pk, nan=-np.inf, posinf=np.inf), axis=1)
-            cols["peak_after_switch"] = per_run(np.where(peak == -np.inf, np.nan, peak))
-            cols["recovery_time"] = per_run(np.where(np.isnan(rec).any(axis=1), np.nan, np.max(rec, axis=1)))
-            cols["b1_error"] = per_run(np.asarray(self.b1_error, dtype=float)[:, -1])
+        cols.update({name: per_run(v) for name, v in self._switch_summary().items()})
         return pd.DataFrame(cols)
+
+    def _switch_summary(self) -> dict[str, np.ndarray]:
+        """Each run's switch measures in one number each (``{}`` without them): the
+        largest peak, the longest recovery (``+inf`` if a switch never recovered) and
+        the last ``b1_error``; all three ``+inf`` for a run that diverged, as its ``var``
+        is. The columns of :meth:`to_pandas` and :func:`lqgltr.sweep`."""
+        if self.peak_after_switch is None or self.recovery_time is None or self.b1_error is None:
+            return {}
+        diverged = np.asarray(self.diverged, dtype=bool)
+        rec = np.asarray(self.recovery_time, dtype=float)
+        with np.errstate(invalid="ignore"):  # a row of NaN: the run diverged before the first switch
+            peak = np.max(np.nan_to_num(np.asarray(self.peak_after_switch, dtype=float), nan=-np.inf), axis=1)
+        longest = np.where(np.isnan(rec).any(axis=1), np.inf, np.max(rec, axis=1))
+        last_b1 = np.asarray(self.b1_error, dtype=float)[:, -1]
+        return {"peak_after_switch": np.where(diverged, np.inf, peak),
+                "recovery_time": np.where(diverged, np.inf, longest),
+                "b1_error": np.where(diverged, np.inf, last_b1)}
 
     def __repr__(self) -> str:
         head, tail = _head("MonteCarloResult", self.p, self.safeguards)
