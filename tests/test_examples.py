@@ -99,8 +99,9 @@ def test_time_varying(tmp_path, capsys):
 
 
 def test_forgetting_schemes(tmp_path, capsys):
-    table = _load("forgetting_schemes").main(["--out", str(tmp_path), "--seeds", "8"])
+    table, drift = _load("forgetting_schemes").main(["--out", str(tmp_path), "--seeds", "8"])
     assert (tmp_path / "forgetting_schemes.png").stat().st_size > 10_000
+    assert (tmp_path / "forgetting_schemes_drift.png").stat().st_size > 10_000
     assert "minimum variance 0.1" in capsys.readouterr().out
     peak = {name: row[0] for name, row in table.items()}
     # directional forgetting has the lowest burst after the switch, the constant λ = 0.99
@@ -110,6 +111,12 @@ def test_forgetting_schemes(tmp_path, capsys):
     # after the quiet stretch, the constant factor bursts and directional forgetting does not
     after = {name: row[4] for name, row in table.items()}
     assert after["directional, λ = 0.95"] < 2.5 < after["λ = 0.99"]
+    # on the drifting plant the constant factors stay bounded and near the minimum variance
+    # before the quiet stretch; forgetting tracks b1 better than λ = 1 by the run's end
+    for name in ("λ = 1", "λ = 0.99", "directional, λ = 0.95"):
+        nd, v0, v1 = drift[name][:3]
+        assert nd == 0 and v0 < 0.13 and v1 < 0.13, name
+    assert drift["λ = 0.99"][-1] < drift["λ = 1"][-1]
 
 
 def test_robustness(tmp_path, capsys):
