@@ -317,9 +317,9 @@ def test_the_loop_stays_bounded_over_a_million_samples_of_poor_excitation(form):
     # the paper's plant in closed loop, noise off for t = 5001 … 995 000: the loop settles
     # at rest and nothing excites the estimator; then the noise resumes. A constant factor
     # winds P up in the quiet stretch and the loop bursts when the noise comes back;
-    # directional forgetting and resetting do not wind up, and the last 5000 samples are
-    # at the minimum variance σe² = 0.1 again (variable forgetting is held to boundedness
-    # only: its largest |y| is 4.5 / 5.4 on this record).
+    # with directional forgetting and resetting the last 5000 samples are at the minimum
+    # variance σe² = 0.1 again (variable forgetting is held to boundedness only: its
+    # largest |y| is 4.5 / 5.4 on this record).
     N = 10**6
     e = np.random.default_rng(11).normal(0.0, np.sqrt(0.1), N)
     e[5000:N - 5000] = 0.0
@@ -335,6 +335,30 @@ def test_the_loop_stays_bounded_over_a_million_samples_of_poor_excitation(form):
         if name in ("directional", "reset"):
             assert r.var < 0.12 and peaks[name] < 2.0, (name, r.var, peaks[name])
     assert peaks["constant"] > 2 * peaks["directional"]
+
+
+def test_in_a_loop_at_rest_tr_p_stays_finite_and_within_the_bound():
+    # noise off from t = 1001: the regressor fades to zero along one direction. Directional
+    # forgetting winds P up along it (what it forgets does not shrink with ψ) until the
+    # trace bound holds it, with finite factors throughout (the rank-one step's c reaches
+    # ~1e300 there); variable forgetting and resetting keep tr P where it was.
+    N = 8000
+    e = np.random.default_rng(3).normal(0.0, np.sqrt(0.1), N)
+    e[1000:] = 0.0
+    plant = paper_plant(TS)
+    for name, scheme in {"directional": dict(forgetting=0.99, directional_forgetting=True),
+                         "directional 0.9": dict(forgetting=0.9, directional_forgetting=True),
+                         "variable": dict(forgetting=0.95, variable_forgetting=10.0),
+                         "reset": dict(covariance_reset=0.1)}.items():
+        r = lqgltr.simulate(plant, form="delta", N=N, noise=e, seed=3, telemetry=100, **scheme)
+        tr = r.telemetry["trace_P"].to_numpy()
+        bound = r.config.max_trace if r.config.max_trace is not None else 1e4 * 4 * 100.0
+        assert np.all(np.isfinite(tr)) and np.all(tr <= bound * (1 + 1e-9)), (name, tr)
+        at_rest = tr[20:]  # from t = 2000 on
+        if name.startswith("directional"):
+            assert at_rest.max() > 1e3 * tr[9], (name, tr[9], at_rest.max())  # the wind-up
+        else:
+            assert at_rest.max() < 10 * max(tr[9], 1.0), (name, tr[9], at_rest.max())
 
 
 def test_the_configuration_and_the_estimator_agree_on_tr_p0():

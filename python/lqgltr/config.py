@@ -124,8 +124,10 @@ class LoopConfig:
         Directional forgetting (Kulhavý): ``forgetting`` applies to the information
         along the regressor ``ψ`` only, ``P⁻¹ ← P⁻¹ − (1 − λ) ψψᵀ/(ψᵀPψ)`` before each
         update, so that directions the data do not excite keep their information and
-        ``P`` does not wind up in a quiet stretch. Needs ``forgetting < 1``; excludes
-        ``variable_forgetting`` (``docs/time_varying.md``).
+        ``P`` does not wind up under excitation in few directions. A regressor that fades
+        to zero (a loop at rest without noise) still winds ``P`` up along its direction,
+        up to ``max_trace``. Needs ``forgetting < 1``; excludes ``variable_forgetting``
+        (``docs/time_varying.md``).
     covariance_reset : float
         Covariance resetting: ``P`` is reset to ``P0 I`` after an update that leaves
         ``tr P`` below this value, so that the gain stays alive without forgetting;

@@ -81,7 +81,9 @@
 //! `c = (1−λ)/(λ ψᵀPψ)` (cut so that `tr P ≤ max_trace`), an Agee–Turner rank-one update
 //! of the factors in which every `D_j` grows; then Bierman's update with `λ_eff = 1`.
 //! Directions the data do not renew keep their information, so `P` does not wind up
-//! under excitation in few directions.
+//! under excitation in few directions; a regressor that fades to zero still winds it up
+//! along its own direction, up to the trace bound (what is forgotten does not shrink with
+//! `ψ`, what the sample brings does).
 //!
 //! With covariance resetting ([`Estimator::set_covariance_reset`], Goodwin and Sin, 1984)
 //! the factors are set back to those of `P0` after an update that leaves `tr P` below the

@@ -391,6 +391,26 @@ fn rank_one_update_and_product_of_the_factors_are_the_dense_ones() {
     }
 }
 
+/// The rank-one update with the extreme `c` and tiny `a` of a regressor fading to zero
+/// (`c a aᵀ` of order 1, `c D_j` past the largest float): finite, the dense result.
+#[test]
+fn rank_one_update_with_a_huge_factor_and_a_tiny_vector_stays_finite() {
+    let mut s = 5u64;
+    for d in 1..7 {
+        let l = DMatrix::from_fn(d, d, |_, _| lcg(&mut s));
+        let p0 = &l * l.transpose() + DMatrix::identity(d, d) * 1e6;
+        let (mut u, mut dg) = ud_factor(&p0).unwrap();
+        let mut a: Vec<f64> = (0..d).map(|_| 1e-152 * lcg(&mut s)).collect();
+        let av = nalgebra::DVector::from_column_slice(&a);
+        let c = 1e304;
+        let want = &p0 + (&av * 1e152) * (&av * 1e152).transpose();
+        ud::ud_rank_one(d, &mut u, &mut dg, &mut a, c);
+        let got = ud_matrix(d, &u, &dg);
+        assert!(got.iter().all(|v| v.is_finite()), "d = {d}");
+        assert!((&got - &want).amax() <= 1e-12 * want.amax(), "d = {d}");
+    }
+}
+
 /// Directional forgetting and covariance resetting: refusals, and the state they keep.
 #[test]
 fn directional_forgetting_and_resetting_settings() {

@@ -177,10 +177,19 @@ pub(crate) fn ud_apply(d: usize, u: &[f64], dg: &[f64], f: &mut [f64], a: &mut [
 /// column `j` from the last, `D̃_j = D_j + c a_j²`, the part of `a` above `j` left over
 /// `w = a - a_j u_j`, `ũ_j = u_j + (c a_j / D̃_j) w`, `c ← c D_j / D̃_j`, `a ← w`. Every new
 /// `D_j` is at least the old one, so the factors stay positive. `a` is overwritten.
+///
+/// It runs on `√c a` and `c = 1`: the same update, in which `c` then only shrinks. A
+/// huge `c` with a tiny `a` (directional forgetting along a regressor that fades to
+/// zero: `c ∝ 1/ψᵀPψ`) would otherwise overflow `c D_j` to `inf` and the next column's
+/// `c a_j²` to `inf ⋅ 0 = NaN`.
 #[inline(always)]
 pub(crate) fn ud_rank_one(d: usize, u: &mut [f64], dg: &mut [f64], a: &mut [f64], c: f64) {
     let (u, dg, a) = (&mut u[..packed_len(d)], &mut dg[..d], &mut a[..d]);
-    let mut c = c;
+    let s = c.sqrt();
+    for v in a.iter_mut() {
+        *v *= s;
+    }
+    let mut c = 1.0;
     for j in (0..d).rev() {
         let (aj, dj) = (a[j], dg[j]);
         let dt = dj + c * aj * aj;
