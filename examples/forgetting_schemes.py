@@ -74,21 +74,29 @@ def windowed_variance(y, width=100):
 
 
 def quiet_runs(plant, seeds, kw):
-    """The whole record with the quiet stretch, run by run (simulate takes the noise); a
-    run that diverges is kept up to its divergence, NaN after it."""
-    out = []
-    for s in seeds:
+    """The whole record with the quiet stretch, run by run (simulate takes the noise): y
+    and the model's b1 per run, a run that diverges kept up to its divergence and NaN
+    after it, and which runs diverged."""
+    ys, b1s, diverged = np.full((len(seeds), N), np.nan), np.full((len(seeds), N), np.nan), []
+    for i, s in enumerate(seeds):
         try:
             r = lqgltr.simulate(plant, N=N, noise=noise(s), seed=s, form="delta", **kw)
-            y, b1 = r.y, TS * r.theta[:, 2]
         except lqgltr.DivergenceError as err:
             r = err.result  # the run up to the divergence
-            y, b1 = np.full(N, np.nan), np.full(N, np.nan)
-            n = len(r.y)
-            y[:n], b1[:n] = r.y, TS * r.theta[:n, 2]
+        n = len(r.y)
+        diverged.append(n < N)
         # θ̂ = (α1, α2, β1, β2); by (42) the shift model's b1 is Ts β1
-        out.append((y, b1))
-    return np.array([y for y, _ in out]), np.array([b1 for _, b1 in out])
+        ys[i, :n], b1s[i, :n] = r.y, TS * r.theta[:n, 2]
+    return ys, b1s, np.array(diverged)
+
+
+def quartiles(x):
+    """25th, 50th and 75th percentiles over the runs (axis 0), a diverged run (NaN) as
+    +inf: between two infinite order statistics a quantile is +inf, not NaN."""
+    x = np.nan_to_num(x, nan=np.inf)
+    with np.errstate(invalid="ignore"):  # inf - inf between two diverged runs
+        q = np.percentile(x, [25, 50, 75], axis=0)
+    return np.where(np.isnan(q), np.inf, q)
 
 
 def figure(runs, true_b1, title, path, switch=None, ylim=(1e-2, 1e7)):
@@ -102,13 +110,11 @@ def figure(runs, true_b1, title, path, switch=None, ylim=(1e-2, 1e7)):
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 7))
     tw = (np.arange(N // 100) + 0.5) * 100 * TS
     t = np.arange(1, N + 1) * TS
-    for c, (name, (y, b1)) in zip(("C0", "C1", "C2", "C3", "C4"), runs.items()):
-        v = np.nan_to_num(windowed_variance(y), nan=np.inf)
-        q1, med, q3 = np.percentile(v, [25, 50, 75], axis=0)
+    for c, (name, (y, b1, _)) in zip(("C0", "C1", "C2", "C3", "C4"), runs.items()):
+        q1, med, q3 = quartiles(windowed_variance(y))
         ax1.fill_between(tw, q1, q3, color=c, alpha=0.15, lw=0)
         ax1.plot(tw, med, color=c, lw=1.1, label=name)
-        err = np.nan_to_num(np.abs(b1 - true_b1) / np.abs(true_b1), nan=np.inf)
-        e1, em, e3 = np.percentile(err, [25, 50, 75], axis=0)
+        e1, em, e3 = quartiles(np.abs(b1 - true_b1) / np.abs(true_b1))
         ax2.fill_between(t, e1, e3, color=c, alpha=0.15, lw=0)
         ax2.plot(t, em, color=c, lw=1.0, label=name)
     for ax in (ax1, ax2):
@@ -141,8 +147,8 @@ def main(argv=None):
     for name, kw in SCHEMES.items():
         # the switch alone, in the core: the measures per seed
         mc = lqgltr.monte_carlo(plant, seeds=seeds, N=QUIET[0], form="delta", switch_measures=True, **kw)
-        runs[name] = quiet_runs(plant, seeds, kw)
-        after = np.nanmax(np.abs(runs[name][0][:, QUIET[1]:]), axis=1)
+        y, _, diverged = runs[name] = quiet_runs(plant, seeds, kw)
+        after = np.where(diverged, np.inf, np.abs(y[:, QUIET[1]:]).max(axis=1))  # a diverged run ranks last
         table[name] = (float(np.median(mc.peak_after_switch)), float(np.nanmedian(mc.recovery_time)),
                        int(np.isnan(mc.recovery_time).sum()), float(np.median(mc.b1_error)), float(np.median(after)))
     print(f"switch: medians over {args.seeds} seeds (minimum variance {MV}):")
@@ -159,8 +165,7 @@ def main(argv=None):
     true_b1 = plant.coefficients(np.arange(1, N + 1))[:, 3]
     drift_table, runs = {}, {}
     for name, kw in SCHEMES.items():
-        y, b1 = runs[name] = quiet_runs(plant, seeds, kw)
-        diverged = np.isnan(y[:, -1])
+        y, b1, diverged = runs[name] = quiet_runs(plant, seeds, kw)
         per_run = [y[:, 1000:QUIET[0]].var(axis=1), y[:, QUIET[1] + 500:].var(axis=1),
                    np.abs(y[:, QUIET[1]:]).max(axis=1)]
         err = np.nan_to_num(np.abs(b1 - true_b1) / np.abs(true_b1), nan=np.inf)

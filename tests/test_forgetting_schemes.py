@@ -340,8 +340,9 @@ def test_the_loop_stays_bounded_over_a_million_samples_of_poor_excitation(form):
 def test_in_a_loop_at_rest_tr_p_stays_finite_and_within_the_bound():
     # noise off from t = 1001: the regressor fades to zero along one direction. Directional
     # forgetting winds P up along it (what it forgets does not shrink with ψ) until the
-    # trace bound holds it, with finite factors throughout (the rank-one step's c reaches
-    # ~1e300 there); variable forgetting and resetting keep tr P where it was.
+    # trace bound holds it or the regressor underflows to 0 (ψᵀPψ = 0: nothing is
+    # forgotten), with finite factors throughout (the rank-one step's c reaches ~1e300
+    # there); variable forgetting and resetting keep tr P where it was.
     N = 8000
     e = np.random.default_rng(3).normal(0.0, np.sqrt(0.1), N)
     e[1000:] = 0.0

@@ -121,6 +121,9 @@ def test_a_diverged_run_has_an_infinite_peak_and_no_recovery():
     (lqgltr.PlantSchedule([(0, paper_plant(TS)), (5000, second_plant())]), {}, "N = 1000"),
     (switched(), dict(switch_measures="yes"), "switch_measures"),
     (switched(), dict(switch_measures=1), "switch_measures"),
+    # a segment shorter than the window could not show a recovery: refused, not "never"
+    (switched((600,)), dict(switch_measures=lqgltr.SwitchMeasures(window=500)), "from t = 600 .401 samples"),
+    (switched((300, 900)), dict(switch_measures=lqgltr.SwitchMeasures(window=200)), "from t = 900 .101 samples"),
 ])
 def test_bad_switch_measures_are_typed_errors(plant, kw, match):
     kw = dict(dict(switch_measures=True), **kw)
@@ -148,6 +151,8 @@ def test_switch_measures_of_a_run_need_every_sample():
         lqgltr.switch_measures(r)
     with pytest.raises(lqgltr.InvalidParameterError, match="PlantSchedule"):
         lqgltr.switch_measures(lqgltr.simulate(paper_plant(TS), N=200))
+    with pytest.raises(lqgltr.InvalidParameterError, match="longer than the segment from t = 1500"):
+        lqgltr.switch_measures(lqgltr.simulate(switched(), N=2000, form="delta"), window=502)
 
 
 def test_a_run_that_diverges_at_a_switch_has_an_infinite_peak_there():
@@ -159,12 +164,13 @@ def test_a_run_that_diverges_at_a_switch_has_an_infinite_peak_there():
     assert 800 < at < 2000
     # a "switch" to the same plant at the diverging sample changes nothing in the run
     plant = lqgltr.PlantSchedule([(0, paper_plant(TS)), (800, big), (at, big)])
-    mc = lqgltr.monte_carlo(plant, seeds=[0], switch_measures=True, **kw)
+    window = min(50, at - 800)  # a window the segment before the divergence holds
+    mc = lqgltr.monte_carlo(plant, seeds=[0], switch_measures=lqgltr.SwitchMeasures(window=window), **kw)
     assert int(mc.diverged_at[0]) == at
     assert mc.peak_after_switch[0, 1] == np.inf and np.isnan(mc.recovery_time[0, 1])
     with pytest.raises(lqgltr.DivergenceError) as err:
         lqgltr.simulate(plant, seed=0, **kw)
-    assert_same(mc, 0, lqgltr.switch_measures(err.value.result))
+    assert_same(mc, 0, lqgltr.switch_measures(err.value.result, window=window))
 
 
 def test_a_switch_to_a_plant_without_b1_is_refused():

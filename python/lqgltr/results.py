@@ -346,7 +346,9 @@ class MonteCarloResult:
         until the loop stays within the band of the minimum variance (the end of the
         last window out of it; NaN: the segment ends out of it) and the
         relative error of the estimated ``B1`` at the end of its segment
-        (:mod:`lqgltr.switches`); ``None`` otherwise.
+        (:mod:`lqgltr.switches`); ``None`` otherwise. A run that diverges has
+        ``peak_after_switch = inf`` in the segment of the divergence and NaN for the
+        rest of it and for every later segment.
     switch_measures : lqgltr.SwitchMeasures, optional
         Their settings.
     """
@@ -422,8 +424,7 @@ class MonteCarloResult:
             return {}
         diverged = np.asarray(self.diverged, dtype=bool)
         rec = np.asarray(self.recovery_time, dtype=float)
-        with np.errstate(invalid="ignore"):  # a row of NaN: the run diverged before the first switch
-            peak = np.max(np.nan_to_num(np.asarray(self.peak_after_switch, dtype=float), nan=-np.inf), axis=1)
+        peak = np.max(np.nan_to_num(np.asarray(self.peak_after_switch, dtype=float), nan=-np.inf), axis=1)
         longest = np.where(np.isnan(rec).any(axis=1), np.inf, np.max(rec, axis=1))
         last_b1 = np.asarray(self.b1_error, dtype=float)[:, -1]
         return {"peak_after_switch": np.where(diverged, np.inf, peak),

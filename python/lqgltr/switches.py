@@ -12,8 +12,8 @@ the keyframe times ``t_1 < … < t_K``, segment ``k`` is the samples
   window of ``window`` samples inside segment ``k`` whose mean of ``m`` exceeds
   ``(1 + band)`` times the minimum variance of the segment's plant (for these delay-free
   plants, the mean of the noise variances ``σe²``), so that from then on every window is
-  within the band; 0 when none exceeds it, NaN when the segment ends out of the band (or
-  is shorter than ``window``). The defaults, ``band = 1`` (twice the minimum variance)
+  within the band; 0 when none exceeds it, NaN when the segment ends out of the band (a
+  segment shorter than ``window`` is refused). The defaults, ``band = 1`` (twice the minimum variance)
   over ``window = 100`` samples, sit seven standard deviations of a 100-sample mean
   square above a loop at the minimum variance, so noise alone does not count as a
   departure; a narrower band needs a longer window;
@@ -111,15 +111,27 @@ def _segments(plant: Any) -> tuple[list[int], list[np.ndarray]]:
     return times, b1
 
 
+def _check_segments(times: list[int], N: int, window: int) -> None:
+    """Every switch within the run, and every segment at least one window long (else its
+    recovery could not be measured, and would read as never)."""
+    if times[0] < 2 or times[-1] > N:
+        raise InvalidParameterError(f"switch measures need every switch within the run's samples 2 … N = {N}, "
+                                    f"got switches at {times}")
+    lengths = np.diff(times + [N + 1])
+    k = int(np.argmin(lengths))
+    if lengths[k] < window:
+        raise InvalidParameterError(
+            f"the switch measures' window ({window} samples) is longer than the segment from t = {times[k]} "
+            f"({int(lengths[k])} samples): choose a shorter window, or a longer run")
+
+
 def _core_spec(plant: Any, measures: SwitchMeasures, sigma: Any, N: int) -> dict:
     """The core's description of the measures of runs of ``N`` samples with the noise
     covariance ``sigma`` (``p²`` numbers)."""
     times, b1 = _segments(plant)
     p = b1[0].shape[0]
     level = float(np.mean(np.diag(np.asarray(sigma, dtype=float).reshape(p, p))))
-    if times[0] < 2 or times[-1] > N:
-        raise InvalidParameterError(f"switch measures need every switch within the run's samples 2 … N = {N}, "
-                                    f"got switches at {times}")
+    _check_segments(times, N, measures.window)
     return {"starts": times, "levels": [level] * len(times), "b1": np.concatenate([b.ravel() for b in b1]).tolist(),
             "band": measures.band, "width": measures.window}
 
@@ -157,6 +169,7 @@ def switch_measures(result: Any, *, band: float = 1.0, window: int = 100,
     m = SwitchMeasures(band, window)
     times, b1 = _segments(result._plant)
     p, N = result.p, result.N
+    _check_segments(times, N, m.window)
     t = np.asarray(result.t)
     if t.size == 0 or not np.array_equal(t, np.arange(1, t.size + 1)):
         raise InvalidParameterError("switch measures need a run that recorded every sample "
