@@ -48,6 +48,17 @@ def test_rplr_on_the_papers_plant_does_not_diverge(form):
     assert np.median(mc.var) < 0.11  # the minimum-variance level is 0.1
 
 
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_rpem_on_the_papers_plant_does_not_diverge(form):
+    # RPEM keeps Ĉ stable itself (its projection). A loop made unstable by an early
+    # estimate gives a Ĉ step outside the region at every sample; dropping the whole
+    # step froze Â and B̂ there and the loop diverged (seed 55 in delta form, at t = 60).
+    # Ĉ now keeps its value and Â, B̂ take the step.
+    mc = lqgltr.monte_carlo(paper_plant(1.0), seeds=range(200), N=3000, form=form, order=2, nc=2, method="rpem")
+    assert not mc.diverged.any(), np.flatnonzero(mc.diverged)
+    assert np.max(mc.var) < 0.5 and np.median(mc.var) < 0.105  # the minimum-variance level is 0.1
+
+
 def test_two_channels_test_det_c():
     # Ĉ(q) = I + C1 q⁻¹ with det zeros 1.5 and 0.2 against C1 = 0, the same A and B
     from lqgltr import _mimo_model

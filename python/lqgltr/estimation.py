@@ -35,8 +35,9 @@ zero.  The covariance is kept as Bierman's U-D factorisation ``P = U D U^T`` (sy
 and positive definite by construction); forgetting uses
 ``lambda_eff = min(1, max(lambda, tr P / max_trace))`` so that ``tr P`` never grows past
 ``max_trace`` (default ``1e4 tr P0``): no covariance wind-up without excitation.
-RPEM filters the gradient by ``1/C(q^-1)`` and halves a step (up to 10 times, then drops
-it) that would put a zero of ``C`` outside ``|z| < 0.99``.
+RPEM filters the gradient by ``1/C(q^-1)`` and halves a step that would put a zero of
+``C`` outside ``|z| < 0.99``, up to 10 times; if that is not enough, ``C`` keeps its value
+and the other parameters take the full step.
 
 Two parametrisations in delta form
 ----------------------------------

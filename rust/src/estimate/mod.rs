@@ -103,9 +103,12 @@
 //!   — exact when `Ĉ(q) = c(q) I` and for `p = 1`. After the step, if
 //!   `det(z^nc I + Ĉ1 z^(nc-1) + … + Ĉ_nc)` has a zero outside `|z| < C_STABILITY_RADIUS`
 //!   (Schur–Cohn for one channel, the eigenvalues of the block companion matrix
-//!   otherwise) the step is halved (up to `MAX_HALVINGS` times), else the parameter step
-//!   is dropped (P keeps its update); each such event is counted in
-//!   [`Estimator::n_projected`]. The offset term with RPEM is for one channel only.
+//!   otherwise) the step is halved (up to `MAX_HALVINGS` times); when no halving keeps
+//!   `Ĉ` stable, the other parameters take the full step and `Ĉ` keeps its value (P
+//!   keeps its update). Each such event is counted in [`Estimator::n_projected`].
+//!   Dropping the whole step instead would freeze `Â`, `B̂` exactly when the data are
+//!   most informative: in a loop that a wrong early estimate has made unstable, the
+//!   exploding output gives a `Ĉ` step outside the region at every sample. The offset term with RPEM is for one channel only.
 //!
 //! # Cost
 //!
@@ -157,7 +160,8 @@ use ud::{packed_len, ud_factor, ud_matrix};
 pub const DEFAULT_MAX_TRACE_FACTOR: f64 = 1e4;
 /// RPEM keeps the zeros of `Ĉ(z)` inside this radius.
 pub const C_STABILITY_RADIUS: f64 = 0.99;
-/// RPEM halves an offending step at most this many times before dropping it.
+/// RPEM halves an offending step at most this many times before it keeps `Ĉ` and takes
+/// the full step for the other parameters.
 pub const MAX_HALVINGS: u32 = 10;
 
 /// Largest order `na`, `nb` or `nc` an estimator accepts: the covariance alone has

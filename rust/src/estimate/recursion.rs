@@ -555,7 +555,17 @@ impl Estimator {
                     }
                 }
                 if !ok {
-                    self.theta.copy_from_slice(&self.theta_old);
+                    // no stable Ĉ along the step: the full step for the other
+                    // parameters, Ĉ kept where it was
+                    let off = p * (o.na + o.nb);
+                    for i in 0..p {
+                        let s = ep[i] / alpha;
+                        let col = &mut self.theta[i * d..(i + 1) * d];
+                        let old = &self.theta_old[i * d..(i + 1) * d];
+                        for (j, ((t, o), k)) in col.iter_mut().zip(old).zip(kb).enumerate() {
+                            *t = if j >= off && j < off + nc * p { *o } else { o + k * s };
+                        }
+                    }
                     self.refresh_c();
                 }
             }

@@ -110,6 +110,29 @@ fn rpem_projection_keeps_c_stable() {
     }
 }
 
+#[test]
+fn rpem_step_that_no_halving_keeps_stable_still_moves_a_and_b() {
+    // θ = (a1, b1, c1) of (1 + a1 q⁻¹) y = b1 q⁻¹ u + (1 + c1 q⁻¹) e, Ĉ = 0.98 near the
+    // radius. Sample 1 has φ = 0 (no step); sample 2 has φ = ψ = (-y1, u1, ē1) = (-1, 0, 1)
+    // and P = P0, so its step is K ε with K = P0 φ / (1 + P0 |φ|²). The c1 part of it
+    // (≈ ε / 2) is far outside the radius even after every halving: a1 and b1 take the
+    // full step and c1 stays where it was.
+    let p0v = 1e4;
+    let p0 = DMatrix::identity(3, 3) * p0v;
+    let mut est = Estimator::new(Orders::siso(1, 1, 1), Method::Rpem, Form::Shift, 1.0, &p0, &[0.0, 0.0, 0.98]).unwrap();
+    est.update(1.0, 0.0);
+    assert_eq!(est.theta()[..], [0.0, 0.0, 0.98]);
+    let y2 = 1e4;
+    let eps = y2 - 0.98; // y2 - φᵀθ
+    est.update(y2, 0.0);
+    assert_eq!(est.n_projected(), 1);
+    let k_a = p0v * -1.0 / (1.0 + 2.0 * p0v);
+    let th = est.theta();
+    assert!((th[0] - k_a * eps).abs() <= 1e-12 * (k_a * eps).abs(), "{th:?}");
+    assert_eq!(th[1], 0.0);
+    assert_eq!(th[2], 0.98);
+}
+
 /// The fixed-order kernels and the general path run the same recursion: forcing the
 /// general path must give bit-identical θ and P for every kernel, method and form,
 /// with the trace bound active part of the time.
