@@ -162,6 +162,13 @@ def law_loop_stable(fcol, be, law, form, ts, controller):
     return bool(np.max(np.abs(np.linalg.eigvals(Mcl))) < 1)
 
 
+def keeps_gain_margin(fcol, be, law, form, ts, controller, margin=1.02):
+    """Is the loop of ``law_loop_stable`` stable with the model's input gain ``be``
+    scaled by ``1/margin`` and by ``margin``? (The gain margin the detuned designs must
+    keep, ``docs/conventions.md``, "Safeguards".)"""
+    return all(law_loop_stable(fcol, s * be, law, form, ts, controller) for s in (1 / margin, margin))
+
+
 def lq_row(fcol, be, rho, form, ts):
     """The LQ gain L on m = F x̂[t|t] of the model in shift units: the DARE with
     Q = e1 e1ᵀ, R = ρ."""
@@ -212,6 +219,7 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
     if counts is not None:
         counts["fallback"] = 0
         counts["open_loop"] = 0
+        counts["fragile_design"] = 0
     N = len(noise)
     track = offset or r is not None
     r = np.zeros(N) if r is None else np.asarray(r, dtype=float)
@@ -255,6 +263,7 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             B1 = np.sum(be) if form == "shift" else ts**n * be[-1]  # B(1) in shift units
             ok = abs(B1) >= hg_min
         rho_t = rho
+        detuned = False
         if ok and rho == 0:
             zeros = np.roots(be)  # zeros of b1 z^(n-1) + ... (shift) or of β(γ)
             zz = zeros if form == "shift" else 1 + ts * zeros
@@ -266,6 +275,7 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             if not inside:
                 ok = nmp_rho > 0
                 rho_t = nmp_rho  # fallback LQ design that does not cancel the zero
+                detuned = True
         F = np.zeros((n, n))
         F[:, 0] = fcol
         F[: n - 1, 1:] += np.eye(n - 1)
@@ -276,8 +286,14 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 L[0] = -1.0 / hg
             else:
                 L = lq_row(fcol, be, rho_t, form, ts)
-            design = (fcol, be, kp, L, dhat)
-            accepted = True
+            cand = (fcol, be, kp, L, dhat)
+            # the LQ gain in place of cheap control must keep a gain margin on its model
+            if detuned and not keeps_gain_margin(fcol, be, cand, form, ts, controller):
+                if counts is not None:
+                    counts["fragile_design"] += 1
+            else:
+                design = cand
+                accepted = True
         elif ok:
             A = F
             B = be.reshape(n, 1)
@@ -314,7 +330,8 @@ def run(a, b, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 rho_fb = max(rho, nmp_rho)
                 if not held_ok and rho_fb > 0:
                     cand = (fcol, be, kp, lq_row(fcol, be, rho_fb, form, ts), dhat)
-                    if law_loop_stable(fcol, be, cand, form, ts, controller):
+                    if law_loop_stable(fcol, be, cand, form, ts, controller) and keeps_gain_margin(
+                            fcol, be, cand, form, ts, controller):
                         fb = cand
             else:
                 held_ok = sampled_loop_stable(F, be, design[1:4], ts, continuous_impl)

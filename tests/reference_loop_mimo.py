@@ -112,6 +112,13 @@ def law_loop_stable(F, G, H, law, form, ts, controller):
     return bool(np.max(np.abs(np.linalg.eigvals(np.vstack([x_next, xi_next])))) < 1)
 
 
+def keeps_gain_margin(F, G, H, law, form, ts, controller, margin=1.02):
+    """Is the loop of ``law_loop_stable`` stable with the model's input gain ``G``
+    scaled by ``1/margin`` and by ``margin``? (The gain margin the detuned designs must
+    keep, ``docs/conventions.md``, "Safeguards".)"""
+    return all(law_loop_stable(F, s * G, H, law, form, ts, controller) for s in (1 / margin, margin))
+
+
 def lq_gain(F, G, H, rho, form, ts):
     """The LQ gain ``L`` on ``m = F x̂[t|t]`` of the model in shift units (the DARE with
     ``Q = HᵀH``, ``R = ρ I``)."""
@@ -204,6 +211,7 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             ok = regular(Bh.sum(axis=0) if form == "shift" else ts**n * Bh[-1])
         accepted = False
         rho_t = rho
+        detuned = False
         if ok:
             # zeros of det(B1 z^(n-1) + … + Bn): eigenvalues of the companion of B1⁻¹B_k
             M = np.array([np.linalg.solve(Bh[0], Bh[k]) for k in range(1, n)]).reshape(n - 1, p, p)
@@ -222,10 +230,14 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             if not inside and rho == 0:
                 ok = nmp_rho > 0
                 rho_t = nmp_rho
+                detuned = True
         if ok and form in ("shift", "delta"):
             L = -np.linalg.solve(HG, H) if rho_t == 0 else lq_gain(F, G, H, rho_t, form, ts)
-            design = (F, G, Kp, L, model)
-            accepted = True
+            cand = (F, G, Kp, L, model)
+            # the LQ gain in place of cheap control must keep a gain margin on its model
+            if not (detuned and not keeps_gain_margin(F, G, H, cand, form, ts, controller)):
+                design = cand
+                accepted = True
         elif ok:
             Ac, Bc, Cc = F, G, H
             try:
@@ -256,7 +268,8 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
                 rho_fb = max(rho_t, nmp_rho)
                 if not held_ok and rho_fb > 0:
                     cand = (F, G, Kp, lq_gain(F, G, H, rho_fb, form, ts), model)
-                    if law_loop_stable(F, G, H, cand, form, ts, controller):
+                    if law_loop_stable(F, G, H, cand, form, ts, controller) and keeps_gain_margin(
+                            F, G, H, cand, form, ts, controller):
                         fb = cand
             else:
                 held_ok = sampled_loop_stable(F, G, H, design[:3], ts, continuous_impl)

@@ -135,7 +135,7 @@ def test_altered_state_is_a_typed_error_naming_what():
     before = ctl.get_state()
     bad = s.copy()
     bad[1] = 2.0  # the format version
-    with pytest.raises(lqgltr.InvalidParameterError, match="version 2, this lqgltr reads version 10"):
+    with pytest.raises(lqgltr.InvalidParameterError, match="version 2, this lqgltr reads version 11"):
         ctl.set_state(bad)
     bad = s.copy()
     bad[0] = 0.0

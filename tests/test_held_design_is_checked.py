@@ -1,7 +1,8 @@
 """The refusal policy (``docs/conventions.md``, "Safeguards"): a refused design is held
 only while the held law still stabilises the current model; else a detuned design of
 the current model (the LQ gain of ``max(rho, nmp_rho)``) takes its place once its own
-loop is stable, else the loop opens (``u = 0``). Checked sample by sample with a fixed
+loop is stable (and, shift and delta, keeps a gain margin on that model: ``fragile_design``),
+else the loop opens (``u = 0``). Checked sample by sample with a fixed
 estimate swapped under the controller, the closed loops computed here with NumPy
 (``reference_loop.law_loop_stable``) and the fallback's gain with SciPy's DARE."""
 
@@ -146,3 +147,63 @@ def test_two_channels_follow_the_same_rule():
     np.testing.assert_allclose(kc[0, [0, 2]], kc1, rtol=1e-8)
     np.testing.assert_allclose(kc[1, [1, 3]], kc1, rtol=1e-8)
     np.testing.assert_allclose(kc[0, [1, 3]], 0.0, atol=1e-8 * np.abs(kc1).max())
+
+
+# an estimate of the kind a transient leaves behind: an unstable pole (1.170) and an
+# unstable zero (1.175) that nearly cancel, a second pole at 1.012; and one with stable
+# poles and an unstable zero (-1.5) whose LQ design is robust
+FRAGILE = np.array([-2.18, 1.183, 0.02179, -0.0256])
+ROBUST = np.array([-1.2, 0.4, 0.1, 0.15])
+
+
+def _margins(theta, form, controller, rho=1e-4):
+    """Is the LQ law of theta stable with the model's b scaled by 1/1.02, 1 and 1.02?"""
+    fcol, be, kp = _model(theta, form)
+    law = (fcol, be, kp, _lq_row(theta, form, rho))
+    return [law_loop_stable(fcol, s * be, law, form, TS, controller) for s in (1 / 1.02, 1.0, 1.02)]
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+@pytest.mark.parametrize("controller", ["filter", "predictor"])
+def test_a_detuned_design_without_a_gain_margin_is_refused(form, controller):
+    theta = _to_form(FRAGILE, form)
+    # the premise, computed here: the LQ law of nmp_rho stabilises its model, but only
+    # conditionally (lost with b scaled by 1/1.02 or 1.02)
+    lo, nominal, hi = _margins(theta, form, controller)
+    assert nominal and not (lo and hi)
+    ctl = lqgltr.AdaptiveController(form=form, Ts=TS, order=2, estimate=False, warmup=0, theta0=list(theta),
+                                    controller=controller)
+    u = [ctl.step(y) for y in (0.3, -0.1, 0.2)]
+    sg = ctl.safeguards
+    assert sg["unstable_zero"] == 3 and sg["fragile_design"] == 3, sg
+    # no design to hold and the fallback (the same LQ design) is refused too: u = 0
+    assert not ctl.has_design and u == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_a_detuned_design_with_a_gain_margin_is_accepted(form):
+    theta = _to_form(ROBUST, form)
+    assert all(_margins(theta, form, "filter"))
+    ctl = _controller(form, "filter", theta)
+    sg = ctl.safeguards
+    assert sg["unstable_zero"] == 1 and sg["fragile_design"] == 0, sg
+    np.testing.assert_allclose(ctl.control_gain, _lq_row(theta, form, 1e-4) @ _shift_matrix(theta, form),
+                               rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_the_lanes_refuse_the_same_fragile_designs(form, monkeypatch):
+    # a random stable minimum-phase plant (tests/test_high_rate.py) on which early
+    # transients leave such estimates behind; each seed bit for bit the scalar engine's
+    from test_high_rate import _random_plant
+
+    rng = np.random.default_rng(2026)
+    num, den = [_random_plant(rng) for _ in range(7)][6]
+    plant = lqgltr.ARMAX.from_continuous(num, den, Ts=0.02, sigma2=0.1)
+    runs = {}
+    for lanes in ("1", "auto"):
+        monkeypatch.setenv("LQGLTR_LANES", lanes)
+        runs[lanes] = lqgltr.monte_carlo(plant, seeds=range(8), form=form, N=1500)
+    assert runs["1"].safeguards["fragile_design"] > 0
+    assert runs["1"].safeguards == runs["auto"].safeguards
+    assert np.array_equal(runs["1"].var, runs["auto"].var)

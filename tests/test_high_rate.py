@@ -3,10 +3,13 @@ stable minimum-phase plants sampled from Ts = 0.5 down to 1e-3, where `HĜ` shri
 `Tsʳ` and the sampling zero of relative degree 2 tends to -1 (``docs/conventions.md``,
 "Safeguards"). No run diverges; on the paper's plant the shift and delta loops also do
 better than the plant left alone (the variance of `y = e / A` in open loop, computed here
-from its impulse response). Not bounded yet: the transient after the warm-up, when the
-first designs come from an estimate of a few samples — stable for that model, not for
-the plant — which on some of the random plants reaches up to 1e7 times the open-loop
-variance before the estimate settles."""
+from its impulse response). On the random plants the shift and delta loops stay within
+20 times the open-loop variance for Ts ≥ 0.005 and within 1000 times at Ts = 0.001 (the
+first designs come from an estimate of a few samples: stable for that model, not for the
+plant); without the gain-margin rule for detuned designs (`fragile_design`) a wrong
+estimate kept a conditionally stable LQ loop for hundreds of samples and the ratio
+reached 2.6e10 at Ts = 0.02. The continuous design is not bounded yet: on these plants
+at Ts ≤ 0.005 early transients reach 1e31 times the open-loop variance."""
 
 import numpy as np
 import pytest
@@ -68,3 +71,5 @@ def test_random_stable_minimum_phase_plants_are_not_destabilised_at_any_rate(for
             # an absolute |b̂1| threshold and an unchecked held design let these diverge
             assert not mc.diverged.any(), where
             assert np.all(np.isfinite(mc.var)), where
+            ratio = np.max(mc.var) / open_loop_variance(plant)
+            assert ratio < (20 if Ts >= 0.005 else 1000), (where, ratio)

@@ -149,7 +149,7 @@ def _framed(version: int, kind: int, payload: bytes) -> bytes:
     return head + struct.pack("<Q", _fnv1a(head))
 
 
-@pytest.mark.parametrize("version", [1, 2, 3, 4, 5, 6, 7, 8, 9])
+@pytest.mark.parametrize("version", [1, 2, 3, 4, 5, 6, 7, 8, 9, 10])
 def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
 
     objects = [lqgltr.AdaptiveController(form="shift", Ts=1.0, order=2), lqgltr.Estimator(2, 2),
@@ -157,9 +157,9 @@ def test_blob_of_an_earlier_format_version_is_refused_naming_it(version):
     # kinds: controller 1 and estimator 2, for any number of channels
     for kind, obj in zip([1, 2, 1, 2], objects):
         blob = obj._getstate()
-        assert blob[8:11] == struct.pack("<HB", 10, kind) and _framed(10, kind, blob[19:-8]) == blob
+        assert blob[8:11] == struct.pack("<HB", 11, kind) and _framed(11, kind, blob[19:-8]) == blob
         old = _framed(version, kind, blob[19:-8])  # a well-formed frame of the earlier version
-        with pytest.raises(InvalidParameterError, match=rf"version {version}, this lqgltr reads version 10"):
+        with pytest.raises(InvalidParameterError, match=rf"version {version}, this lqgltr reads version 11"):
             obj._setstate(old)
         assert obj._getstate() == blob
 

@@ -20,7 +20,8 @@ from lqgltr.paper import paper_plant
 
 TS = 0.5
 SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "ringing_zero",
-              "unstable_noise_model", "saturated", "nonfinite_control", "unstable_loop", "fallback", "open_loop")
+              "unstable_noise_model", "saturated", "nonfinite_control", "unstable_loop", "fallback", "open_loop",
+              "fragile_design")
 
 
 def random_plant(rng, n=2, Ts=TS):

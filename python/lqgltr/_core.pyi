@@ -40,6 +40,7 @@ class _Safeguards(TypedDict):
     unstable_loop: int
     fallback: int
     open_loop: int
+    fragile_design: int
 
 __all__ = [
     "__version__",

@@ -217,7 +217,7 @@ def sweep(
     >>> df = lqgltr.sweep(paper_plant, {"Ts": [0.5, 0.2], "form": ["shift", "delta"]}, seeds=20,
     ...                   progress=False)
     >>> df.shape
-    (80, 19)
+    (80, 20)
     """
     study = _Study(plant, grid, seeds, fixed, chunk, config)
     if threads is not None:

@@ -48,7 +48,7 @@ MANIFEST_KEY = b"lqgltr.part"
 #: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`).
 SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "ringing_zero",
               "unstable_noise_model", "saturated",
-              "nonfinite_control", "unstable_loop", "fallback", "open_loop")
+              "nonfinite_control", "unstable_loop", "fallback", "open_loop", "fragile_design")
 
 #: The most rows (grid points × seeds) a study has: one float64 column of the table is
 #: then at most 1 GiB. Counted before anything of that size is built.

@@ -74,6 +74,12 @@ exists):
     the current model (the held law in feedback with it, as it runs at the sampling
     rate) and a detuned design of the current model took its place (below). A run with
     ``fallback`` in most samples ran on that design, not on the LTR design.
+``fragile_design``
+    shift and delta: the LQ gain of ``nmp_rho`` that took cheap control's place for an
+    ``unstable_zero`` or ``ringing_zero`` stabilised its model but lost that with the
+    model's ``B̂`` scaled by ``1/1.02`` or ``1.02``: refused, as the fallback below is when
+    it does. Such conditionally stable loops of a wrong estimate drove stable plants to
+    ``10¹⁰`` times their open-loop variance (``docs/conventions.md``, "Safeguards").
 ``open_loop``
     the samples in which, beyond that, no fallback design stabilised the current model
     either: the design is dropped and ``u = 0`` applied (the filter state cleared) until

@@ -683,7 +683,7 @@ def sweep_figures(df: Any, out_dir: Union[str, os.PathLike], *, value: str = "va
 
 #: Marker colours of the event kinds in :func:`plot_telemetry` (the rest grey).
 _EVENT_COLOURS = {"unstable_zero": "tab:red", "ringing_zero": "tab:orange", "fallback": "tab:purple",
-                  "open_loop": "black", "saturated": "tab:brown", "burst": "tab:pink",
+                  "open_loop": "black", "fragile_design": "tab:green", "saturated": "tab:brown", "burst": "tab:pink",
                   "covariance_windup": "tab:olive", "small_hg": "tab:cyan"}
 
 

@@ -391,7 +391,7 @@ class MonteCarloResult:
         >>> from lqgltr.paper import paper_plant
         >>> df = lqgltr.monte_carlo(paper_plant(0.5), seeds=20, N=300).to_pandas()
         >>> df.shape, list(df.columns[:6])
-        ((20, 17), ['seed', 'var', 'ms', 'ms_u', 'diverged', 'diverged_at'])
+        ((20, 18), ['seed', 'var', 'ms', 'ms_u', 'diverged', 'diverged_at'])
         """
         import pandas as pd
 

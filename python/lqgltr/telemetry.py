@@ -57,7 +57,7 @@ log = logging.getLogger("lqgltr")
 #: The event kinds: the safeguard counts' names, then the alarms'.
 EVENT_KINDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "ringing_zero",
                "unstable_noise_model", "saturated", "nonfinite_control", "unstable_loop", "fallback",
-               "open_loop", "burst", "covariance_windup")
+               "open_loop", "fragile_design", "burst", "covariance_windup")
 
 #: The matrices of a frozen loop's telemetry row (the last four for the continuous
 #: formulation only).

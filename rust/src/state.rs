@@ -49,7 +49,7 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (10: the configuration's
+/// Format version of the blob and of the flat vector (11: the `fragile_design` count; 10: the configuration's
 /// `directional_forgetting`, `covariance_reset` and `max_trace`, the estimator's
 /// directional flag, reset threshold, count and `P0` factors; 9: the configuration's `delay`, the
 /// controller's delayed-input line and padded design model; 8: the configuration's `ringing_limit` and
@@ -60,7 +60,7 @@ use crate::{Error, Result};
 /// for any number of channels, which carries its model structure; 3: the `postcard`
 /// payload and the flat vector from the same derive; 2: the estimators carry their data
 /// limit).
-pub const VERSION: u16 = 10;
+pub const VERSION: u16 = 11;
 const MAGIC: &[u8; 8] = b"LQGLTRS\0";
 const HEADER: usize = 8 + 2 + 1 + 8;
 

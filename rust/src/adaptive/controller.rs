@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
-use super::design::{block, by_order, single, Design, Warm};
+use super::design::{block, by_order, keeps_gain_margin, single, Design, Warm};
 use super::safeguard::{self, Redesign, Verdict, Zeros};
 use super::telemetry::{largest_root, EventKind, EventLog, FrozenLaw, FrozenLoop};
 use crate::estimate::{split_theta, Estimator};
@@ -52,12 +52,16 @@ pub struct Safeguards {
     /// Samples in which the loop was opened (`u = 0`): a design was refused, the held one
     /// no longer stabilised the current model, and no fallback design did.
     pub open_loop: u64,
+    /// Detuned designs (the LQ gain of `nmp_rho` in place of cheap control) refused
+    /// because their loop with their own model was not stable with `B̂` scaled by
+    /// `1/1.02` or `1.02` (`docs/conventions.md`, "Safeguards").
+    pub fragile_design: u64,
 }
 
 impl Safeguards {
     /// Every count with its name (the names the Python layer and the studies use), in
     /// one order.
-    pub fn named(&self) -> [(&'static str, u64); 11] {
+    pub fn named(&self) -> [(&'static str, u64); 12] {
         [
             ("small_hg", self.small_hg),
             ("riccati_failed", self.riccati_failed),
@@ -70,6 +74,7 @@ impl Safeguards {
             ("unstable_loop", self.unstable_loop),
             ("fallback", self.fallback),
             ("open_loop", self.open_loop),
+            ("fragile_design", self.fragile_design),
         ]
     }
 
@@ -88,6 +93,7 @@ impl Safeguards {
             EventKind::UnstableLoop => &mut self.unstable_loop,
             EventKind::Fallback => &mut self.fallback,
             EventKind::OpenLoop => &mut self.open_loop,
+            EventKind::FragileDesign => &mut self.fragile_design,
             EventKind::Burst | EventKind::CovarianceWindup => return None,
         })
     }
@@ -105,6 +111,7 @@ impl Safeguards {
         self.nonfinite_control += o.nonfinite_control;
         self.fallback += o.fallback;
         self.open_loop += o.open_loop;
+        self.fragile_design += o.fragile_design;
     }
 }
 
@@ -199,6 +206,9 @@ struct TestWorkspaces {
     noise_ws: Vec<f64>,
     noise_comp: Vec<f64>,
     noise_spec: SpectrumWorkspace,
+    /// The model's input gain scaled for the gain-margin test of `p > 1` (`n p × p`,
+    /// scratch).
+    g_scaled: Vec<f64>,
 }
 
 impl TestWorkspaces {
@@ -215,6 +225,7 @@ impl TestWorkspaces {
             noise_ws: vec![0.0; if one && nc > 0 { nc + 1 } else { 0 }],
             noise_comp: vec![0.0; k * k],
             noise_spec: SpectrumWorkspace::new(k),
+            g_scaled: vec![0.0; if one { 0 } else { n * p * p }],
         }
     }
 }
@@ -1161,6 +1172,24 @@ impl Redesign for Step<'_> {
     #[inline(always)]
     fn loop_stable(&mut self) -> bool {
         self.sampled_loop_stable(false)
+    }
+
+    #[inline(never)]
+    fn loop_robust(&mut self) -> bool {
+        let c = &mut *self.c;
+        let p = self.o.p;
+        let delta_ts = match c.law {
+            Law::Filter { delta_ts } | Law::Predictor { delta_ts } => delta_ts,
+            Law::Compensator { .. } => return true,
+        };
+        let predictor = matches!(c.law, Law::Predictor { .. });
+        let cand = &c.candidate;
+        let law = cand.law_gains();
+        if p == 1 {
+            return single::law_loop_robust((&cand.fcol, &cand.g), &law, delta_ts, predictor, &mut c.tests.loop1);
+        }
+        let TestWorkspaces { g_scaled, spectrum, .. } = &mut c.tests;
+        keeps_gain_margin(&cand.g, g_scaled, |g| block::law_loop_stable((&cand.fcol, g), &law, p, delta_ts, predictor, spectrum))
     }
 
     #[inline(always)]

@@ -114,7 +114,7 @@ pub use simulate::{simulate, simulate_hybrid, Exogenous, Noise, RecordSpec, Run,
 pub use telemetry::{Alarms, Event, EventKind, EventLog, FrozenLoop, Telemetry};
 pub(crate) use simulate::{check_channels, Runner};
 // for the Monte Carlo lane engine (`crate::lanes`): the per-lane LQ fallback
-pub(crate) use design::single::{law_loop_stable, lq_row, ringing_disc, LoopWorkspace};
+pub(crate) use design::single::{law_loop_robust, law_loop_stable, lq_row, ringing_disc, LoopWorkspace};
 pub(crate) use design::{by_order, LawGains, Warm};
 pub(crate) use safeguard::Verdict;
 

@@ -20,8 +20,15 @@
 //! 4. `riccati_failed`: no stabilising Riccati solution (or a non-finite gain) — refused.
 //! 5. `unstable_loop` (continuous): the sampled compensator does not stabilise the
 //!    model it was designed from — refused.
+//! 6. `fragile_design` (shift / delta): the LQ gain of `ρ = nmp_rho` that replaced
+//!    cheap control (rule 3) stabilises its model, but not with the model's input gain
+//!    scaled by `1/1.02` or `1.02` (`DETUNED_GAIN_MARGIN`) — refused. Such
+//!    a conditionally stable loop is what a wrong estimate with a near-cancelling
+//!    unstable pole and zero gives: high gain of the wrong sign, a disk margin of 1e-3,
+//!    and data that do not correct the model; on random stable plants it let the output
+//!    variance reach 1e10 times the open loop's before a burst re-identified the plant.
 //!
-//! 6. `fallback`: counts the samples in which the fallback below replaced the design;
+//! 7. `fallback`: counts the samples in which the fallback below replaced the design;
 //!    `open_loop`: the samples in which no design could be kept (`u = 0`).
 //!
 //! A refused design keeps the last design ("hold"; `u = 0` before the first) as long as
@@ -31,7 +38,8 @@
 //! design becomes the fallback: a detuned design of the current model — the LQ gain of
 //! `ρ = max(ρ, nmp_rho)` (shift / delta, in the held law), the discrete-time LQ
 //! compensator of `ρ` ([`super::design::lq_compensator`], continuous) — accepted once
-//! its own loop with that model is checked stable. When there is none (the DARE fails,
+//! its own loop with that model is checked stable (shift / delta: with the gain margin
+//! of rule 6 too). When there is none (the DARE fails,
 //! the loop is not stable, or `ρ = nmp_rho = 0`), the controller opens the loop (`u = 0`,
 //! the filter state cleared) until a design is accepted: a stable plant is left to its
 //! own dynamics rather than driven by a law its current model says is destabilising.
@@ -94,6 +102,10 @@ pub(crate) trait Redesign {
     /// Does the candidate's law (continuous: its sampled compensator) stabilise its
     /// model?
     fn loop_stable(&mut self) -> bool;
+    /// Shift / delta: does the candidate's law also stabilise its model with the input
+    /// gain scaled by `1 / g` and by `g` ([`super::design::DETUNED_GAIN_MARGIN`])?
+    /// `true` for the continuous compensator.
+    fn loop_robust(&mut self) -> bool;
     /// Is there a current design (one was accepted)?
     fn has_design(&self) -> bool;
     /// Does the current design's law (continuous: its sampled compensator) stabilise the
@@ -121,6 +133,7 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
         return refused(r, rho);
     }
     let zeros = r.zeros();
+    let mut detuned = false;
     if zeros != Zeros::Cancellable {
         if zeros == Zeros::Unstable {
             r.fire(EventKind::UnstableZero);
@@ -131,6 +144,7 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
         if rho == 0.0 {
             if nmp_rho > 0.0 {
                 rho = nmp_rho;
+                detuned = true;
             } else {
                 return refused(r, rho);
             }
@@ -138,6 +152,10 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
     }
     if !r.gains(rho) {
         r.fire(EventKind::RiccatiFailed);
+        return refused(r, rho);
+    }
+    if detuned && !r.loop_robust() {
+        r.fire(EventKind::FragileDesign);
         return refused(r, rho);
     }
     if form == Formulation::Continuous && !r.loop_stable() {
@@ -148,13 +166,14 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
 }
 
 /// A refused candidate: hold the current design while it stabilises the current model,
-/// else the fallback once its own loop is checked stable, else the open loop.
+/// else the fallback once its own loop is checked stable (and, shift / delta, keeps the
+/// gain margin of [`super::design::DETUNED_GAIN_MARGIN`]), else the open loop.
 #[inline(never)]
 fn refused<R: Redesign>(r: &mut R, rho: f64) -> Verdict {
     if !r.has_design() || r.held_stable() {
         return Verdict::Hold;
     }
-    if r.fallback(rho) && r.loop_stable() {
+    if r.fallback(rho) && r.loop_stable() && r.loop_robust() {
         r.fire(EventKind::Fallback);
         Verdict::Fallback
     } else {

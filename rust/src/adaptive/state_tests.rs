@@ -441,7 +441,7 @@ fn a_blob_of_an_earlier_version_is_refused_naming_it() {
             other => panic!("{other:?}"),
         }
     }
-    assert_eq!(state::VERSION, 10);
+    assert_eq!(state::VERSION, 11);
 }
 
 /// The single-channel estimator's flat vector and blob: restored mid-record it continues

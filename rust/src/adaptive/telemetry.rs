@@ -40,6 +40,8 @@ pub enum EventKind {
     Fallback,
     /// No design stabilises the current model: the loop was opened.
     OpenLoop,
+    /// A detuned design stabilised its model only without gain margin.
+    FragileDesign,
     /// Alarm: `|y − ȳ|` above `k σ` after the warm-up (the start of a burst).
     Burst,
     /// Alarm: `tr P` grew by the wind-up factor over its running geometric mean (the
@@ -49,7 +51,7 @@ pub enum EventKind {
 
 impl EventKind {
     /// Every kind, in the order of [`EventKind::name`]'s codes.
-    pub const ALL: [EventKind; 13] = [
+    pub const ALL: [EventKind; 14] = [
         EventKind::SmallHg,
         EventKind::RiccatiFailed,
         EventKind::NonfiniteEstimate,
@@ -61,6 +63,7 @@ impl EventKind {
         EventKind::UnstableLoop,
         EventKind::Fallback,
         EventKind::OpenLoop,
+        EventKind::FragileDesign,
         EventKind::Burst,
         EventKind::CovarianceWindup,
     ];
@@ -79,6 +82,7 @@ impl EventKind {
             EventKind::UnstableLoop => "unstable_loop",
             EventKind::Fallback => "fallback",
             EventKind::OpenLoop => "open_loop",
+            EventKind::FragileDesign => "fragile_design",
             EventKind::Burst => "burst",
             EventKind::CovarianceWindup => "covariance_windup",
         }

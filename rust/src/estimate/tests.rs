@@ -126,7 +126,7 @@ fn rpem_step_that_no_halving_keeps_stable_still_moves_a_and_b() {
     let eps = y2 - 0.98; // y2 - φᵀθ
     est.update(y2, 0.0);
     assert_eq!(est.n_projected(), 1);
-    let k_a = p0v * -1.0 / (1.0 + 2.0 * p0v);
+    let k_a = -p0v / (1.0 + 2.0 * p0v);
     let th = est.theta();
     assert!((th[0] - k_a * eps).abs() <= 1e-12 * (k_a * eps).abs(), "{th:?}");
     assert_eq!(th[1], 0.0);

@@ -36,7 +36,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::simd::{F, M};
 use super::Setup;
-use crate::adaptive::{by_order, law_loop_stable, lq_row, ringing_disc, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
+use crate::adaptive::{by_order, law_loop_robust, law_loop_stable, lq_row, ringing_disc, LawGains, LoopWorkspace, Safeguards, Verdict, Warm, DIVERGED};
 use crate::estimate::{diffs_strided, dot, trace_ud, ud_factors, ud_gain};
 use crate::plant::{ArmaxPlant, PlantSpec};
 use crate::schedule::Walker;
@@ -266,6 +266,7 @@ struct Counts<const L: usize> {
     nonfinite_control: [u64; L],
     fallback: [u64; L],
     open_loop: [u64; L],
+    fragile_design: [u64; L],
 }
 
 impl<const L: usize> Counts<L> {
@@ -279,6 +280,7 @@ impl<const L: usize> Counts<L> {
             nonfinite_control: self.nonfinite_control[l],
             fallback: self.fallback[l],
             open_loop: self.open_loop[l],
+            fragile_design: self.fragile_design[l],
             ..Safeguards::default()
         }
     }
@@ -353,6 +355,7 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                 nonfinite_control: [0; L],
                 fallback: [0; L],
                 open_loop: [0; L],
+                fragile_design: [0; L],
             },
             alive: M::splat(true),
             out: [const { None }; L],
@@ -546,19 +549,23 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
                     }
                     let mut fc = [0.0; N];
                     let mut gg = [0.0; N];
+                    let mut ck = [0.0; N];
                     let mut row = [0.0; N];
                     for i in 0..N {
                         fc[i] = fcol[i].0[lane];
                         gg[i] = g[i].0[lane];
+                        ck[i] = kp[i].0[lane];
                     }
                     let ok = by_order!(N, lq_row, (&fc, &gg, s.delta_ts, s.nmp_rho, &mut self.warm[lane], &mut row));
-                    if ok {
+                    if !ok {
+                        self.counts.riccati_failed[lane] += 1;
+                    } else if !self.robust(s, (&fc, &gg, &ck), &row) {
+                        self.counts.fragile_design[lane] += 1;
+                    } else {
                         accept.set(lane, true);
                         for i in 0..N {
                             l[i].0[lane] = row[i];
                         }
-                    } else {
-                        self.counts.riccati_failed[lane] += 1;
                     }
                 }
             }
@@ -620,7 +627,8 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             && {
                 let fb = LawGains { fcol: &fc, g: &gg, kp: &ck, cheap: false, linv: &[], l: &row };
                 law_loop_stable((&fc, &gg), &fb, s.delta_ts, false, &mut self.loop_ws)
-            };
+            }
+            && self.robust(s, (&fc, &gg, &ck), &row);
         if ok {
             self.counts.fallback[lane] += 1;
             for i in 0..N {
@@ -632,6 +640,16 @@ impl<const L: usize, const N: usize, const D: usize, const P: usize, const DELTA
             self.warm[lane].clear();
             Verdict::OpenLoop
         }
+    }
+
+    /// Does one lane's LQ law `row` of the model (`fcol`, `g`, `kp`) keep the gain margin
+    /// of the scalar engine's detuned designs ([`law_loop_robust`])?
+    #[cold]
+    #[inline(never)]
+    fn robust(&mut self, s: &Setup, cand: (&[f64; N], &[f64; N], &[f64; N]), row: &[f64; N]) -> bool {
+        let (fc, gg, ck) = cand;
+        let law = LawGains { fcol: fc, g: gg, kp: ck, cheap: false, linv: &[], l: row };
+        law_loop_robust((fc, gg), &law, s.delta_ts, false, &mut self.loop_ws)
     }
 
     /// `Controller::step(y)` for all lanes; `probe` is the warm-up input when it applies.

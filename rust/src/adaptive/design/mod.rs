@@ -581,6 +581,33 @@ where
     phi.iter().chain(kc.iter()).chain(kp.iter()).all(|v| v.is_finite()).then_some((phi, kc))
 }
 
+/// The gain margin a detuned design must keep on the model it was designed from: its
+/// loop stays stable with the model's input gain `B̂` scaled by `1 / DETUNED_GAIN_MARGIN`
+/// and by `DETUNED_GAIN_MARGIN` (±0.17 dB). The LQ gain of a model with an unstable zero
+/// can stabilise that model conditionally, lost at a 0.2 % smaller gain: such a loop is
+/// as fragile as the model is wrong, and the data it produces do not correct the model
+/// (`docs/conventions.md`, "Safeguards"). A wider margin refuses, more often than it
+/// helps, the LQ designs that a non-minimum-phase plant needs (the quadruple tank's P+)
+/// and those of RPEM's early estimates.
+pub(crate) const DETUNED_GAIN_MARGIN: f64 = 1.02;
+
+/// Does a loop keep the gain margin [`DETUNED_GAIN_MARGIN`] on its model? `stable`
+/// tests the loop with the model's input gain replaced by its argument, which is `g`
+/// scaled (into `scaled`, of `g`'s length) by `1 / DETUNED_GAIN_MARGIN`, then by
+/// `DETUNED_GAIN_MARGIN`. The test of the controller and of the SIMD lanes.
+#[inline(never)]
+pub(crate) fn keeps_gain_margin(g: &[f64], scaled: &mut [f64], mut stable: impl FnMut(&[f64]) -> bool) -> bool {
+    for s in [1.0 / DETUNED_GAIN_MARGIN, DETUNED_GAIN_MARGIN] {
+        for (b, v) in scaled.iter_mut().zip(g) {
+            *b = s * v;
+        }
+        if !stable(scaled) {
+            return false;
+        }
+    }
+    true
+}
+
 /// The gains of a shift or delta law as the closed-loop test reads them: the law's
 /// model (`fcol`, `g`, `kp`, `nn × p`) and its control matrix — `-(HG)⁻¹` on the first
 /// block (`cheap`, `linv`, `p × p`) or `L` (`l`, `p × nn`), all row-major in the

@@ -459,17 +459,50 @@ pub(crate) fn law_loop_stable(
     predictor: bool,
     w: &mut LoopWorkspace,
 ) -> bool {
+    law_loop_stable_at(model, law, delta_ts, predictor, &[1.0], w)
+}
+
+/// Does the law of [`law_loop_stable`] keep the gain margin of the detuned designs
+/// ([`super::DETUNED_GAIN_MARGIN`]): is its loop stable with the model's `B` scaled by
+/// `1 / margin` and by `margin`? The polynomials `A D` and `B N` are formed once.
+pub(crate) fn law_loop_robust(
+    model: (&[f64], &[f64]),
+    law: &LawGains<'_>,
+    delta_ts: Option<f64>,
+    predictor: bool,
+    w: &mut LoopWorkspace,
+) -> bool {
+    let m = super::DETUNED_GAIN_MARGIN;
+    if model.0.len() > POLY_STACK {
+        let mut scaled = vec![0.0; model.1.len()];
+        return super::keeps_gain_margin(model.1, &mut scaled, |g| law_loop_stable((model.0, g), law, delta_ts, predictor, w));
+    }
+    law_loop_stable_at(model, law, delta_ts, predictor, &[1.0 / m, m], w)
+}
+
+/// [`law_loop_stable`] for the model's `B` scaled by each of `scales` in turn (`[1.0]`:
+/// the model itself; more than one only for orders up to `POLY_STACK`).
+#[inline(always)]
+fn law_loop_stable_at(
+    model: (&[f64], &[f64]),
+    law: &LawGains<'_>,
+    delta_ts: Option<f64>,
+    predictor: bool,
+    scales: &[f64],
+    w: &mut LoopWorkspace,
+) -> bool {
     let n = model.0.len();
     debug_assert_eq!(w.k, 2 * n);
     let args = (model, law, delta_ts, predictor);
     match n {
         // the orders of the specialised steps and the lanes: loops of known length
-        1 => law_poly_stable::<1, 3, true>(1, args, &mut w.schur),
-        2 => law_poly_stable::<2, 5, true>(2, args, &mut w.schur),
-        3 => law_poly_stable::<3, 7, true>(3, args, &mut w.schur),
-        4 => law_poly_stable::<4, 9, true>(4, args, &mut w.schur),
-        n if n <= POLY_STACK => law_poly_stable::<POLY_STACK, { 2 * POLY_STACK + 1 }, false>(n, args, &mut w.schur),
+        1 => law_poly_stable::<1, 3, true>(1, args, scales, &mut w.schur),
+        2 => law_poly_stable::<2, 5, true>(2, args, scales, &mut w.schur),
+        3 => law_poly_stable::<3, 7, true>(3, args, scales, &mut w.schur),
+        4 => law_poly_stable::<4, 9, true>(4, args, scales, &mut w.schur),
+        n if n <= POLY_STACK => law_poly_stable::<POLY_STACK, { 2 * POLY_STACK + 1 }, false>(n, args, scales, &mut w.schur),
         _ => {
+            debug_assert_eq!(scales, &[1.0]);
             super::law_loop_matrix(model, law, 1, delta_ts, predictor, &mut w.m, &mut w.tmp);
             loop_spectrum_stable(w)
         }
@@ -480,20 +513,25 @@ pub(crate) fn law_loop_stable(
 type LawArgs<'a> = ((&'a [f64], &'a [f64]), &'a LawGains<'a>, Option<f64>, bool);
 
 /// [`law_loop_stable`] for an order `n ≤ CAP` on stack arrays (`EXACT`: `n = CAP`, known
-/// at compile time; `PL = 2 CAP + 1`, the polynomials' room); `ws` is the Schur test's
-/// workspace (`≥ 2n + 1`).
+/// at compile time; `PL = 2 CAP + 1`, the polynomials' room), stable for the model's `B`
+/// scaled by every one of `scales`; `ws` is the Schur test's workspace (`≥ 2n + 1`).
 #[inline(never)]
-fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(n_run: usize, args: LawArgs<'_>, ws: &mut [f64]) -> bool {
+fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(
+    n_run: usize,
+    args: LawArgs<'_>,
+    scales: &[f64],
+    ws: &mut [f64],
+) -> bool {
     let (model, law, delta_ts, predictor) = args;
     let n = if EXACT { CAP } else { n_run };
     let s = delta_ts.unwrap_or(1.0);
     // Φ, the adjugate term B_k and a product; the polynomials A (n + 1), B (n), D (n + 1),
     // N (n + 1), a buffer, and A D − B N (2n + 1)
     let (mut phi, mut bk, mut prod) = ([[0.0f64; CAP]; CAP], [[0.0f64; CAP]; CAP], [[0.0f64; CAP]; CAP]);
-    let mut polys = [[0.0f64; PL]; 6];
-    let [pa, pb, pd, pn, tmp, coef] = &mut polys;
+    let mut polys = [[0.0f64; PL]; 7];
+    let [pa, pb, pd, pn, tmp, coef, ad] = &mut polys;
     let (pa, pb, pd, pn) = (&mut pa[..n + 1], &mut pb[..n], &mut pd[..n + 1], &mut pn[..n + 1]);
-    let (tmp, coef) = (&mut tmp[..n + 1], &mut coef[..2 * n + 1]);
+    let (tmp, coef, ad) = (&mut tmp[..n + 1], &mut coef[..2 * n + 1], &mut ad[..2 * n + 1]);
     // the model's A and B, descending: zⁿ − Σ fcol_i z^(n-1-i) and Σ g_i z^(n-1-i)
     pa[0] = 1.0;
     for i in 0..n {
@@ -580,18 +618,25 @@ fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(n_run: 
         }
         pn[0] = 0.0;
     }
-    // A D − B N, descending; B N has degree ≤ 2n − 1
+    // A D − s B N, descending; B N has degree ≤ 2n − 1
     for (i, a) in pa.iter().enumerate() {
         for (j, d) in pd.iter().enumerate() {
-            coef[i + j] += a * d;
+            ad[i + j] += a * d;
         }
     }
-    for (i, b) in pb.iter().enumerate() {
-        for (j, nv) in pn.iter().enumerate() {
-            coef[1 + i + j] -= b * nv;
+    for &s in scales {
+        coef.copy_from_slice(ad);
+        for (i, b) in pb.iter().enumerate() {
+            let b = s * b;
+            for (j, nv) in pn.iter().enumerate() {
+                coef[1 + i + j] -= b * nv;
+            }
+        }
+        if !poly::schur_stable_in(coef, ws) {
+            return false;
         }
     }
-    poly::schur_stable_in(coef, ws)
+    true
 }
 
 /// Is the characteristic polynomial of the `k × k` matrix in `w.m` Schur stable?
