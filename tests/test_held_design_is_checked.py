@@ -12,6 +12,8 @@ import scipy.linalg as sl
 from reference_loop import law_loop_stable
 
 import lqgltr
+from lqgltr import _core
+from lqgltr.config import LoopConfig
 
 TS = 0.5
 # the design's estimate: a = (a1, a2), b = (b1, b2) of a 2nd-order shift model, zero at -0.7
@@ -176,8 +178,37 @@ def test_a_detuned_design_without_a_gain_margin_is_refused(form, controller):
     u = [ctl.step(y) for y in (0.3, -0.1, 0.2)]
     sg = ctl.safeguards
     assert sg["unstable_zero"] == 3 and sg["fragile_design"] == 3, sg
-    # no design to hold and the fallback (the same LQ design) is refused too: u = 0
+    # no design was ever accepted, so there is none to hold: u = 0
     assert not ctl.has_design and u == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_a_fallback_without_a_gain_margin_opens_the_loop(form):
+    # a held cheap design that does not stabilise the fragile model gives way to the
+    # fallback, the LQ law of that model, which lacks the margin: the loop opens
+    design, fragile = _to_form(THETA_DESIGN, form), _to_form(FRAGILE, form)
+    fcol, be, _ = _model(fragile, form)
+    assert not law_loop_stable(fcol, be, _cheap_law(design, form), form, TS, "filter")
+    ctl = _controller(form, "filter", design)
+    ctl.set_theta(fragile)
+    u = ctl.step(0.1)
+    sg = ctl.safeguards
+    # the candidate's LQ law and then the fallback (the same law) are both refused
+    assert sg["fragile_design"] == 1 and sg["fallback"] == 0 and sg["open_loop"] == 1, sg
+    assert u == 0.0 and not ctl.has_design
+
+
+@pytest.mark.parametrize("form", ["shift", "delta"])
+def test_two_channels_refuse_a_fragile_design_too(form):
+    # two decoupled copies of the fragile estimate: Θ = (A1, A2, B1, B2) with diagonal blocks
+    theta = _to_form(FRAGILE, form)
+    blocks = [np.diag([v, v]) for v in theta]  # A1, A2, B1, B2
+    theta0 = np.concatenate([np.vstack([blk[:, j] for blk in blocks]) for j in range(2)]).reshape(2, -1).T
+    ctl = lqgltr.AdaptiveController(form=form, Ts=TS, order=2, estimate=False, warmup=0, theta0=theta0, p=2)
+    us = [ctl.step([y, -y]) for y in (0.3, -0.1, 0.2)]
+    sg = ctl.safeguards
+    assert sg["unstable_zero"] == 3 and sg["fragile_design"] == 3, sg
+    assert not ctl.has_design and all(np.array_equal(u, [0.0, 0.0]) for u in us)
 
 
 @pytest.mark.parametrize("form", ["shift", "delta"])
@@ -200,10 +231,16 @@ def test_the_lanes_refuse_the_same_fragile_designs(form, monkeypatch):
     rng = np.random.default_rng(2026)
     num, den = [_random_plant(rng) for _ in range(7)][6]
     plant = lqgltr.ARMAX.from_continuous(num, den, Ts=0.02, sigma2=0.1)
+    monkeypatch.setenv("LQGLTR_LANES", "auto")
+    if _core.lane_width(LoopConfig(form=form, Ts=0.02)) == 1:
+        pytest.skip("this CPU has no SIMD lanes")
     runs = {}
     for lanes in ("1", "auto"):
         monkeypatch.setenv("LQGLTR_LANES", lanes)
         runs[lanes] = lqgltr.monte_carlo(plant, seeds=range(8), form=form, N=1500)
-    assert runs["1"].safeguards["fragile_design"] > 0
-    assert runs["1"].safeguards == runs["auto"].safeguards
-    assert np.array_equal(runs["1"].var, runs["auto"].var)
+    a, b = runs["1"], runs["auto"]
+    assert a.safeguards["fragile_design"] > 0
+    assert a.safeguards == b.safeguards
+    for name in ("var", "ms", "ms_u", "diverged_at"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    assert all(np.array_equal(a.seed_safeguards[k], b.seed_safeguards[k]) for k in a.safeguards)

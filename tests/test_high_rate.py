@@ -3,8 +3,9 @@ stable minimum-phase plants sampled from Ts = 0.5 down to 1e-3, where `HĜ` shri
 `Tsʳ` and the sampling zero of relative degree 2 tends to -1 (``docs/conventions.md``,
 "Safeguards"). No run diverges; on the paper's plant the shift and delta loops also do
 better than the plant left alone (the variance of `y = e / A` in open loop, computed here
-from its impulse response). On the random plants the shift and delta loops stay within
-20 times the open-loop variance for Ts ≥ 0.005 and within 1000 times at Ts = 0.001 (the
+from its impulse response). On the random plants, for these 4 seeds, the shift and delta
+loops stay within 20 times the open-loop variance for Ts ≥ 0.005 and within 1000 times at
+Ts = 0.001 (over 16 seeds the delta loop reaches 1e4 there, docs/conventions.md; the
 first designs come from an estimate of a few samples: stable for that model, not for the
 plant); without the gain-margin rule for detuned designs (`fragile_design`) a wrong
 estimate kept a conditionally stable LQ loop for hundreds of samples and the ratio

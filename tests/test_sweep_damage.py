@@ -251,10 +251,12 @@ def test_an_undamaged_directory_reads_back_bit_for_bit(done, reference):
 
 
 def test_a_store_of_an_earlier_format_is_refused_naming_it(done):
-    # a study written before the `fallback` count joined the safeguard columns
-    _edit_spec(done, lambda s: s.__setitem__("format", "lqgltr.sweep/2"), keep_digest=True)
-    with pytest.raises(SweepMismatchError, match=r"format lqgltr.sweep/2; this one reads lqgltr.sweep/3"):
-        lqgltr.load_sweep(done)
+    # studies written before the `fallback` and the `fragile_design` counts joined the
+    # safeguard columns
+    for old in ("lqgltr.sweep/2", "lqgltr.sweep/3"):
+        _edit_spec(done, lambda s: s.__setitem__("format", old), keep_digest=True)
+        with pytest.raises(SweepMismatchError, match=rf"format {old}; this one reads lqgltr.sweep/4"):
+            lqgltr.load_sweep(done)
 
 
 def test_the_table_has_one_column_per_safeguard(done):

@@ -158,7 +158,7 @@ class Estimator:
         """(p, na, nb, nc, method, form, Ts)."""
     @property
     def n_projected(self) -> int:
-        """RPEM steps shrunk or dropped to keep C stable."""
+        """RPEM steps halved, or taken without their C part, to keep C stable."""
     @property
     def max_trace(self) -> float:
         """The bound on tr P against wind-up."""

@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # pandas is imported on first use: `import lqgltr` stays ligh
 
 __all__ = ["load_sweep", "SAFEGUARDS", "MAX_ROWS"]
 
-FORMAT = "lqgltr.sweep/3"
+FORMAT = "lqgltr.sweep/4"
 
 SPEC_FILE = "spec.json"
 

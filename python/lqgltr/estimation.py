@@ -182,7 +182,7 @@ class Estimator(_core.Estimator):
         default ``P0``). Without it, one outlier would be taken, stay in the data
         history and make every later update overflow and be dropped.
     n_projected : int
-        RPEM steps shrunk or dropped to keep ``C`` stable.
+        RPEM steps halved, or taken without their ``C`` part, to keep ``C`` stable.
     n_resets : int
         Covariance resets (``covariance_reset``).
 

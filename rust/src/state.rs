@@ -49,7 +49,7 @@ use serde::Serialize;
 use crate::flat::{self, Why};
 use crate::{Error, Result};
 
-/// Format version of the blob and of the flat vector (11: the `fragile_design` count; 10: the configuration's
+/// Format version of the blob and of the flat vector (11: the `fragile_design` count and the scratch of the `p > 1` gain-margin test; 10: the configuration's
 /// `directional_forgetting`, `covariance_reset` and `max_trace`, the estimator's
 /// directional flag, reset threshold, count and `P0` factors; 9: the configuration's `delay`, the
 /// controller's delayed-input line and padded design model; 8: the configuration's `ringing_limit` and

@@ -39,8 +39,8 @@
 //! `ρ = max(ρ, nmp_rho)` (shift / delta, in the held law), the discrete-time LQ
 //! compensator of `ρ` ([`super::design::lq_compensator`], continuous) — accepted once
 //! its own loop with that model is checked stable (shift / delta: with the gain margin
-//! of rule 6 too). When there is none (the DARE fails,
-//! the loop is not stable, or `ρ = nmp_rho = 0`), the controller opens the loop (`u = 0`,
+//! of rule 6 too). When there is none (the DARE fails, the loop is not stable or lacks
+//! that margin, or `ρ = nmp_rho = 0`), the controller opens the loop (`u = 0`,
 //! the filter state cleared) until a design is accepted: a stable plant is left to its
 //! own dynamics rather than driven by a law its current model says is destabilising.
 //! A shift or delta refusal is mostly transient (an early, badly determined estimate);

@@ -108,7 +108,8 @@
 //!   keeps its update). Each such event is counted in [`Estimator::n_projected`].
 //!   Dropping the whole step instead would freeze `Â`, `B̂` exactly when the data are
 //!   most informative: in a loop that a wrong early estimate has made unstable, the
-//!   exploding output gives a `Ĉ` step outside the region at every sample. The offset term with RPEM is for one channel only.
+//!   exploding output gives a `Ĉ` step outside the region at every sample. The offset
+//!   term with RPEM is for one channel only.
 //!
 //! # Cost
 //!
@@ -891,7 +892,8 @@ impl Estimator {
         self.overflowed
     }
 
-    /// RPEM steps that had to be shrunk or dropped to keep `Ĉ` stable.
+    /// RPEM steps that had to be halved, or whose `Ĉ` part was left out, to keep `Ĉ`
+    /// stable.
     pub fn n_projected(&self) -> u64 {
         self.projected
     }

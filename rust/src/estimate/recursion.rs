@@ -562,8 +562,8 @@ impl Estimator {
                         let s = ep[i] / alpha;
                         let col = &mut self.theta[i * d..(i + 1) * d];
                         let old = &self.theta_old[i * d..(i + 1) * d];
-                        for (j, ((t, o), k)) in col.iter_mut().zip(old).zip(kb).enumerate() {
-                            *t = if j >= off && j < off + nc * p { *o } else { o + k * s };
+                        for (j, ((t, prev), k)) in col.iter_mut().zip(old).zip(kb).enumerate() {
+                            *t = if j >= off && j < off + nc * p { *prev } else { prev + k * s };
                         }
                     }
                     self.refresh_c();

@@ -597,6 +597,7 @@ pub(crate) const DETUNED_GAIN_MARGIN: f64 = 1.02;
 /// `DETUNED_GAIN_MARGIN`. The test of the controller and of the SIMD lanes.
 #[inline(never)]
 pub(crate) fn keeps_gain_margin(g: &[f64], scaled: &mut [f64], mut stable: impl FnMut(&[f64]) -> bool) -> bool {
+    debug_assert_eq!(scaled.len(), g.len());
     for s in [1.0 / DETUNED_GAIN_MARGIN, DETUNED_GAIN_MARGIN] {
         for (b, v) in scaled.iter_mut().zip(g) {
             *b = s * v;

@@ -624,10 +624,10 @@ fn law_poly_stable<const CAP: usize, const PL: usize, const EXACT: bool>(
             ad[i + j] += a * d;
         }
     }
-    for &s in scales {
+    for &k in scales {
         coef.copy_from_slice(ad);
         for (i, b) in pb.iter().enumerate() {
-            let b = s * b;
+            let b = k * b;
             for (j, nv) in pn.iter().enumerate() {
                 coef[1 + i + j] -= b * nv;
             }
