@@ -254,7 +254,7 @@ def test_a_store_of_an_earlier_format_is_refused_naming_it(done):
     # studies written before the `fallback` and the `fragile_design` counts joined the
     # safeguard columns
     for old in ("lqgltr.sweep/2", "lqgltr.sweep/3"):
-        _edit_spec(done, lambda s: s.__setitem__("format", old), keep_digest=True)
+        _edit_spec(done, lambda s, old=old: s.__setitem__("format", old), keep_digest=True)
         with pytest.raises(SweepMismatchError, match=rf"format {old}; this one reads lqgltr.sweep/4"):
             lqgltr.load_sweep(done)
 
