@@ -169,7 +169,7 @@ def test_reproduce_writes_its_figures_at_dpi(tmp_path):
     from lqgltr import cli
 
     rc = cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--quiet",
-                   "--dpi", "40"])
+                   "--no-fast-sampling", "--no-robustness", "--dpi", "40"])
     assert rc == 0
     # the LTR pictures get the resolution too: 13 x 8 inches, the convergence 11 x 5.5 inches
     assert _png_size(tmp_path / "ltr_nominal.png") == (520, 320)

@@ -17,7 +17,7 @@ FIELDS = ("form", "Ts", "paper_variance", "var_median", "var_iqr", "ms_median", 
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     rc = cli.main(["reproduce", "--out", str(out), "--seeds", "6", "--sensitivity-seeds", "3", "--quiet",
-                   "--robustness-seeds", "2"])
+                   "--robustness-seeds", "2", "--fast-sampling-seeds", "1"])
     assert rc == 0
     return out
 
@@ -28,6 +28,8 @@ def test_writes_every_file(report):
     for case in paper.CASES:
         assert f"case_{case.key}.png" in names
     assert any(n.startswith("ltr_") for n in names)
+    assert {"fast_sampling.png", "robustness.png"} <= names
+    assert "## Fast sampling: the case for δ and the continuous design, measured" in (report / "report.md").read_text()
     for p in report.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
 
@@ -55,7 +57,7 @@ def test_report_table_shows_the_papers_four_values(report):
 
 def test_table_printed_in_the_terminal(tmp_path, capsys):
     cli.main(["reproduce", "--out", str(tmp_path), "--seeds", "2", "--no-sensitivity", "--no-ltr", "--quiet",
-              "--no-robustness"])
+              "--no-robustness", "--no-fast-sampling"])
     out = capsys.readouterr().out
     assert "| case |" in out and "0.2956 (Fig. 3)" in out
 
