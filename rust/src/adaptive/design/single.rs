@@ -270,6 +270,39 @@ fn row_finite(l: &[f64]) -> bool {
     l.iter().sum::<f64>().is_finite()
 }
 
+/// The stabilising solution of the single-input CARE `AᵀX + XA − XBρ⁻¹BᵀX + Q = 0`
+/// warm-started from `w`: for `n = 2` from a valid warm start the closed-form kernel
+/// [`riccati::small::care2_warm`] on `small` (`A`, `B`, packed `Q` as 2 × 2 arrays),
+/// the generic solve from the same start when it declines or otherwise. `None` (and the
+/// warm start invalidated) when the generic solve fails.
+fn care_warm<D: Dim>(
+    d: D,
+    small: Option<([[f64; 2]; 2], [f64; 2], Sym2)>,
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, U1>,
+    q: &OMatrix<f64, D, D>,
+    rho: f64,
+    w: &mut Warm,
+) -> Option<OMatrix<f64, D, D>>
+where
+    DefaultAllocator: RiccatiDims<D, U1>,
+{
+    let x2 = small.filter(|_| w.valid).and_then(|(a2, b2, q2)| riccati::small::care2_warm(&a2, &b2, &q2, rho, &sym2(w.x.as_slice())));
+    if let Some((x, _)) = x2 {
+        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
+        unsym2(&x, m.as_mut_slice());
+        return Some(m);
+    }
+    let x0 = w.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, w.x.as_slice()));
+    match riccati::care(a, b, q, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
+        Ok(sol) => Some(sol.x),
+        Err(_) => {
+            w.valid = false;
+            None
+        }
+    }
+}
+
 /// Continuous-time LQG/LTR from the delta model (section 6, `docs/conventions.md`): CARE (32)-(33) for `Kc`
 /// (`Q = CᵀC`, `R = ρ`), the dual CARE (35)-(36) for `Kf` (`LᵀL = k kᵀ`, `μ`), then the
 /// exact ZOH of the compensator (31), `x̂' = (A + B Kc - Kf C) x̂ + Kf y`, `u = Kc x̂`.
@@ -290,26 +323,11 @@ where
     let b = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.g[i]);
     let mut cc = OMatrix::<f64, D, D>::zeros_generic(d, d);
     cc[(0, 0)] = 1.0; // CᵀC with C = e1ᵀ
-    // n = 2 from a valid warm start: the closed-form kernel (riccati::small), the generic
-    // solve from the same start when it declines
+    // the CARE (32): A, B, Q = CᵀC, R = ρ
     let small = small_kernel(n);
     let a2 = [[cand.fcol[0], 1.0], [cand.fcol.get(1).copied().unwrap_or(0.0), 0.0]];
-    let pc2 = (small && wc.valid)
-        .then(|| riccati::small::care2_warm(&a2, &[b[0], b[n - 1]], &[1.0, 0.0, 0.0], rho, &sym2(wc.x.as_slice())))
-        .flatten();
-    let pc = if let Some((x, _)) = pc2 {
-        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
-        unsym2(&x, m.as_mut_slice());
-        m
-    } else {
-        let x0 = wc.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, wc.x.as_slice()));
-        match riccati::care(&a, &b, &cc, &OMatrix::<f64, U1, U1>::from_element(rho), x0.as_ref()) {
-            Ok(sol) => sol.x,
-            Err(_) => {
-                wc.valid = false;
-                return false;
-            }
-        }
+    let Some(pc) = care_warm(d, small.then(|| (a2, [b[0], b[n - 1]], [1.0, 0.0, 0.0])), &a, &b, &cc, rho, wc) else {
+        return false;
     };
     let k = OMatrix::<f64, D, U1>::from_fn_generic(d, U1, |i, _| cand.kp[i]);
     let llt = &k * k.transpose();
@@ -317,26 +335,10 @@ where
     ct[(0, 0)] = 1.0;
     let at = a.transpose();
     // the dual CARE (35): Aᵀ, Cᵀ = e1, Q = k kᵀ
-    let pf2 = (small && wf.valid)
-        .then(|| {
-            let at2 = [[a2[0][0], a2[1][0]], [a2[0][1], a2[1][1]]];
-            let q2 = [llt[0], llt[1], llt[n * n - 1]];
-            riccati::small::care2_warm(&at2, &[1.0, 0.0], &q2, mu, &sym2(wf.x.as_slice()))
-        })
-        .flatten();
-    let pf = if let Some((x, _)) = pf2 {
-        let mut m = OMatrix::<f64, D, D>::zeros_generic(d, d);
-        unsym2(&x, m.as_mut_slice());
-        m
-    } else {
-        let x0 = wf.valid.then(|| OMatrix::<f64, D, D>::from_column_slice_generic(d, d, wf.x.as_slice()));
-        match riccati::care(&at, &ct, &llt, &OMatrix::<f64, U1, U1>::from_element(mu), x0.as_ref()) {
-            Ok(sol) => sol.x,
-            Err(_) => {
-                wf.valid = false;
-                return false;
-            }
-        }
+    let at2 = [[a2[0][0], a2[1][0]], [a2[0][1], a2[1][1]]];
+    let small_f = small.then(|| (at2, [1.0, 0.0], [llt[0], llt[1], llt[n * n - 1]]));
+    let Some(pf) = care_warm(d, small_f, &at, &ct, &llt, mu, wf) else {
+        return false;
     };
     // (33): Kc = -(1/ρ) Bᵀ P;  (36): Kf = (1/μ) P Cᵀ
     let kc = pc.transpose() * &b * (-1.0 / rho); // (Bᵀ P)ᵀ = P B (P symmetric)
