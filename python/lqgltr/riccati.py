@@ -9,7 +9,7 @@ as the reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Optional, Protocol, Union, cast, overload
+from typing import Literal, Optional, Union, overload
 
 import numpy as np
 import scipy.linalg
@@ -46,35 +46,6 @@ class RiccatiInfo:
     residual: float
     iterations: Optional[int]
     method: str
-
-
-class _RiccatiSolver(Protocol):
-    """The call of :func:`dare` and :func:`care` as the type checker sees it: the
-    solution, with ``return_info=True`` the solution and its :class:`RiccatiInfo`."""
-
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: Literal[False] = ...,
-    ) -> np.ndarray: ...
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: Literal[True],
-    ) -> tuple[np.ndarray, RiccatiInfo]: ...
-    @overload
-    def __call__(
-        self, a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
-        s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
-        return_info: bool = ...,
-    ) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
-
-
-def _solver(f: Callable[..., Any]) -> _RiccatiSolver:
-    """:func:`dare` / :func:`care` themselves, typed by :class:`_RiccatiSolver`."""
-    return cast(_RiccatiSolver, f)
 
 
 # Products of up to four data entries appear in the Riccati recursions (aᵀXa with
@@ -298,7 +269,24 @@ def _solve(kind, a, b, q, r, method, x0, return_info, s=None, e=None):
     return x
 
 
-@_solver
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def dare(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
 def dare(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
@@ -449,7 +437,24 @@ def dare(
     return _solve("dare", a, b, q, r, method, x0, return_info, s=s, e=e)
 
 
-@_solver
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: Literal[True],
+) -> tuple[np.ndarray, RiccatiInfo]: ...
+@overload
+def care(
+    a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = ..., *,
+    s: Optional[ArrayLike] = ..., e: Optional[ArrayLike] = ..., x0: Optional[ArrayLike] = ...,
+    return_info: bool = ...,
+) -> Union[np.ndarray, tuple[np.ndarray, RiccatiInfo]]: ...
 def care(
     a: ArrayLike, b: ArrayLike, q: ArrayLike, r: ArrayLike, method: str = "native", *,
     s: Optional[ArrayLike] = None, e: Optional[ArrayLike] = None, x0: Optional[ArrayLike] = None,
