@@ -272,9 +272,10 @@ fn row_finite(l: &[f64]) -> bool {
 
 /// The stabilising solution of the single-input CARE `AᵀX + XA − XBρ⁻¹BᵀX + Q = 0`
 /// warm-started from `w`: for `n = 2` from a valid warm start the closed-form kernel
-/// [`riccati::small::care2_warm`] on `small` (`A`, `B`, packed `Q` as 2 × 2 arrays),
+/// [`riccati::small::care2_warm`] on `small` (`A` 2 × 2, `B` a 2-vector, `Q` packed),
 /// the generic solve from the same start when it declines or otherwise. `None` (and the
 /// warm start invalidated) when the generic solve fails.
+#[inline(always)]
 fn care_warm<D: Dim>(
     d: D,
     small: Option<([[f64; 2]; 2], [f64; 2], Sym2)>,
