@@ -25,7 +25,11 @@ import lqgltr
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CC = shutil.which("cc")
 
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler: `cc` is not on PATH")
+# the module fixture builds the C library with cargo: under pytest-xdist
+# ("-n auto --dist loadgroup", as CI runs) one worker runs the whole module, so that
+# happens once
+pytestmark = [pytest.mark.skipif(CC is None, reason="no C compiler: `cc` is not on PATH"),
+              pytest.mark.xdist_group("capi")]
 
 # the paper's plant, ZOH of (s+5)/((s+1)(s+2)(s+3)) at Ts = 0.5, eq. (41) (benches/adaptive.rs)
 A1 = [-1.1975402594119586, 0.4405504375587183, -0.04978706836786395]

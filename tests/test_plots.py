@@ -25,6 +25,11 @@ import lqgltr  # noqa: E402
 from lqgltr import paper, plots  # noqa: E402
 from lqgltr.paper import paper_plant  # noqa: E402
 
+# the module fixtures run a sweep and the recovery analyses: under pytest-xdist
+# ("-n auto --dist loadgroup", as CI runs) one worker runs the whole module, so that
+# happens once
+pytestmark = pytest.mark.xdist_group("plots")
+
 # against Ts: one line per form, one panel per ρ; against ρ: one line per Ts, one panel per form
 GRID = {"Ts": [0.5, 0.2], "form": ["shift", "delta", "continuous"], "rho": [1e-3, 1e-2, 1e-1]}
 

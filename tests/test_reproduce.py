@@ -9,6 +9,11 @@ import pytest
 
 from lqgltr import cli, paper
 
+# the module fixture runs the paper's study: under pytest-xdist
+# ("-n auto --dist loadgroup", as CI runs) one worker runs the whole module, so that
+# happens once
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 FIELDS = ("form", "Ts", "paper_variance", "var_median", "var_iqr", "ms_median", "ms_iqr",
           "realisation_var", "seeds")
 

@@ -23,6 +23,11 @@ from lqgltr import _study, _study_plan, _study_store
 from lqgltr.errors import InputError, SweepIncompleteError, SweepMismatchError, SweepSpecError
 from lqgltr.paper import paper_plant
 
+# the module fixtures run reference sweeps and start a Dask cluster: under pytest-xdist
+# ("-n auto --dist loadgroup", as CI runs) one worker runs the whole module, so that
+# happens once
+pytestmark = pytest.mark.xdist_group("sweep")
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 # a small study: 12 points x 30 seeds, about 0.1 s

@@ -34,6 +34,11 @@ from lqgltr.errors import (
 )
 from lqgltr.paper import paper_plant
 
+# the module fixture runs a reference sweep: under pytest-xdist
+# ("-n auto --dist loadgroup", as CI runs) one worker runs the whole module, so that
+# happens once
+pytestmark = pytest.mark.xdist_group("sweep_damage")
+
 GRID = {"Ts": [0.5], "form": ["shift", "delta"]}
 SEEDS = range(6)
 KW = dict(N=60, chunk=3, progress=False)
