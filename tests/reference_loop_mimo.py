@@ -274,7 +274,9 @@ def run(A, B, noise, form, ts, n=2, rho=0.0, theta0=None, P0=100.0, lam=1.0, hg_
             else:
                 held_ok = sampled_loop_stable(F, G, H, design[:3], ts, continuous_impl)
                 comp = None if held_ok else lq_compensator(F, G, Kp, H, rho_t, ts, continuous_impl)
-                if comp is not None and sampled_loop_stable(F, G, H, comp, ts, continuous_impl):
+                # ... whose loop keeps the gain margin of the detuned designs too
+                if comp is not None and all(sampled_loop_stable(F, s * G, H, comp, ts, continuous_impl)
+                                            for s in (1.0, 1 / 1.02, 1.02)):
                     fb = (*comp, model)
             if fb is not None:
                 design = fb

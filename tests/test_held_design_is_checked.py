@@ -1,15 +1,16 @@
 """The refusal policy (``docs/conventions.md``, "Safeguards"): a refused design is held
 only while the held law still stabilises the current model; else a detuned design of
-the current model (the LQ gain of ``max(rho, nmp_rho)``) takes its place once its own
-loop is stable (and, shift and delta, keeps a gain margin on that model: ``fragile_design``),
-else the loop opens (``u = 0``). Checked sample by sample with a fixed
-estimate swapped under the controller, the closed loops computed here with NumPy
-(``reference_loop.law_loop_stable``) and the fallback's gain with SciPy's DARE."""
+the current model (the LQ gain of ``max(rho, nmp_rho)``, the LQ compensator in the
+continuous formulation) takes its place once its own loop is stable and keeps a gain
+margin on that model (the margin of ``fragile_design``), else the loop opens
+(``u = 0``). Checked sample by sample with a fixed estimate swapped under the
+controller, the closed loops computed here with NumPy (``reference_loop``) and the
+fallback's gain with SciPy's DARE and CARE."""
 
 import numpy as np
 import pytest
 import scipy.linalg as sl
-from reference_loop import law_loop_stable
+from reference_loop import care, law_loop_stable, lq_compensator, sampled_loop_stable
 
 import lqgltr
 from lqgltr import _core
@@ -244,3 +245,60 @@ def test_the_lanes_refuse_the_same_fragile_designs(form, monkeypatch):
     for name in ("var", "ms", "ms_u", "diverged_at"):
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
     assert all(np.array_equal(a.seed_safeguards[k], b.seed_safeguards[k]) for k in a.safeguards)
+
+
+# the continuous formulation (delta models, rho = 1e-3): refused estimates (|Ts β̂1| far
+# below hg_min) under which the held continuous design is unstable; the LQ compensator
+# of the first, the fallback, stabilises it only conditionally (not with β scaled by
+# 1/1.02 or 1.02), that of the second with a margin of ±10 %
+CONTINUOUS_FRAGILE = np.array([-7.74, 5.01, 2e-9, 2.48])
+CONTINUOUS_ROBUST = np.array([-1.92, -7.79, 2e-9, 1.97])
+RHO_C = 1e-3
+
+
+def _continuous_design(theta):
+    """The compensator (Φ, Γ, Kc) of CARE (32)-(36) for the delta estimate theta, sampled
+    with the ZOH as the loop runs it (zoh-direct), from SciPy's CAREs."""
+    A, be, kp = _delta_model(theta)
+    n = 2
+    B, C, k = be.reshape(n, 1), np.eye(n)[:1], kp.reshape(n, 1)
+    Pc = care(A, B, C.T @ C, np.array([[RHO_C]]))
+    Pf = care(A.T, C.T, k @ k.T, np.array([[1.0]]))
+    Kc, Kf = -(B.T @ Pc).ravel() / RHO_C, (Pf @ C.T).ravel()
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n] = (A + np.outer(be, Kc) - np.outer(Kf, C[0])) * TS, Kf * TS
+    E = sl.expm(aug)
+    return E[:n, :n], E[:n, n], Kc
+
+
+def _delta_model(theta):
+    """(A, β, kp) of the delta estimate theta in observer canonical form."""
+    al, be = np.asarray(theta[:2]), np.asarray(theta[2:])
+    return np.array([[-al[0], 1.0], [-al[1], 0.0]]), be, np.array([2 / TS, 1 / TS**2]) - al
+
+
+@pytest.mark.parametrize("refused,margin", [(CONTINUOUS_FRAGILE, False), (CONTINUOUS_ROBUST, True)],
+                         ids=["fragile", "robust"])
+def test_the_continuous_fallback_must_keep_a_gain_margin_too(refused, margin):
+    design = _to_form(THETA_DESIGN, "delta")
+    A, be, kp = _delta_model(refused)
+    # the premise, computed here: the held design does not stabilise the refused model;
+    # the fallback does, with or without the margin
+    stable = lambda comp, s=1.0: sampled_loop_stable(A, s * be, comp, TS, "zoh-direct")  # noqa: E731
+    assert not stable(_continuous_design(design))
+    comp = lq_compensator(A, be, kp, RHO_C, TS, "zoh-direct")
+    assert stable(comp) and (stable(comp, 1 / 1.02) and stable(comp, 1.02)) == margin
+    ctl = lqgltr.AdaptiveController(form="continuous", Ts=TS, order=2, estimate=False, warmup=0,
+                                    theta0=list(design), rho=RHO_C)
+    ctl.step(0.3)
+    assert ctl.has_design
+    ctl.set_theta(refused)
+    u = ctl.step(0.1)
+    sg = ctl.safeguards
+    assert sg["small_hg"] == 1, sg
+    if margin:
+        assert sg["fallback"] == 1 and sg["open_loop"] == 0 and ctl.has_design, sg
+        np.testing.assert_allclose(ctl.control_gain, comp[2], rtol=1e-8)
+    else:
+        assert sg["fallback"] == 0 and sg["open_loop"] == 1, sg
+        assert u == 0.0 and not ctl.has_design

@@ -91,7 +91,11 @@ The single-channel and the multivariable loop run one safeguard policy
 stabilises the current model. The fallback is the LQ gain of ``max(rho, nmp_rho)`` in
 the held law (shift and delta forms) or, in the continuous formulation, the
 discrete-time LQ compensator of the current model (the DARE of its shift-unit form, its
-own predictor gain), accepted once its own loop with that model is checked stable.
+own predictor gain), accepted once its own loop with that model is checked stable,
+with the model's ``B̂`` scaled by ``1/1.02`` and ``1.02`` as well (the margin of
+``fragile_design``; in the continuous formulation without it, early fallbacks of wrong
+estimates drove stable plants sampled at ``Ts ≤ 0.005`` to ``10¹⁶``–``10³¹`` times their
+open-loop variance).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
-use super::design::{block, by_order, keeps_gain_margin, single, Design, Warm};
+use super::design::{block, by_order, keeps_gain_margin, single, Design, Warm, DETUNED_GAIN_MARGIN};
 use super::safeguard::{self, Redesign, Verdict, Zeros};
 use super::telemetry::{largest_root, EventKind, EventLog, FrozenLaw, FrozenLoop};
 use crate::estimate::{split_theta, Estimator};
@@ -927,8 +927,8 @@ impl Step<'_> {
                     block::law_loop_stable(model, &law, p, delta_ts, predictor, &mut c.tests.spectrum)
                 }
             }
-            Law::Compensator { .. } if p == 1 => single::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.loop1),
-            Law::Compensator { .. } => block::sampled_loop_stable(&c.candidate, comp, ts, imp, &mut c.tests.spectrum),
+            Law::Compensator { .. } if p == 1 => single::sampled_loop_stable(&c.candidate, comp, ts, 1.0, imp, &mut c.tests.loop1),
+            Law::Compensator { .. } => block::sampled_loop_stable(&c.candidate, comp, ts, 1.0, imp, &mut c.tests.spectrum),
         }
     }
 }
@@ -1180,7 +1180,18 @@ impl Redesign for Step<'_> {
         let p = self.o.p;
         let delta_ts = match c.law {
             Law::Filter { delta_ts } | Law::Predictor { delta_ts } => delta_ts,
-            Law::Compensator { .. } => return true,
+            Law::Compensator { .. } => {
+                // the compensator's loop with the model's input gain scaled by 1/g and g
+                let (ts, imp, cand) = (c.cfg.ts, c.cfg.continuous_impl, &c.candidate);
+                let m = DETUNED_GAIN_MARGIN;
+                return [1.0 / m, m].into_iter().all(|s| {
+                    if p == 1 {
+                        single::sampled_loop_stable(cand, cand, ts, s, imp, &mut c.tests.loop1)
+                    } else {
+                        block::sampled_loop_stable(cand, cand, ts, s, imp, &mut c.tests.spectrum)
+                    }
+                });
+            }
         };
         let predictor = matches!(c.law, Law::Predictor { .. });
         let cand = &c.candidate;

@@ -38,8 +38,9 @@
 //! design becomes the fallback: a detuned design of the current model — the LQ gain of
 //! `ρ = max(ρ, nmp_rho)` (shift / delta, in the held law), the discrete-time LQ
 //! compensator of `ρ` ([`super::design::lq_compensator`], continuous) — accepted once
-//! its own loop with that model is checked stable (shift / delta: with the gain margin
-//! of rule 6 too). When there is none (the DARE fails, the loop is not stable or lacks
+//! its own loop with that model is checked stable with the gain margin of rule 6 (in
+//! every formulation: the continuous fallback on the model's sampled loop). When there
+//! is none (the DARE fails, the loop is not stable or lacks
 //! that margin, or `ρ = nmp_rho = 0`), the controller opens the loop (`u = 0`,
 //! the filter state cleared) until a design is accepted: a stable plant is left to its
 //! own dynamics rather than driven by a law its current model says is destabilising.
@@ -102,9 +103,10 @@ pub(crate) trait Redesign {
     /// Does the candidate's law (continuous: its sampled compensator) stabilise its
     /// model?
     fn loop_stable(&mut self) -> bool;
-    /// Shift / delta: does the candidate's law also stabilise its model with the input
-    /// gain scaled by `1 / g` and by `g` ([`super::design::DETUNED_GAIN_MARGIN`])?
-    /// `true` for the continuous compensator.
+    /// Does the candidate's law (continuous: its sampled compensator) also stabilise its
+    /// model with the input gain scaled by `1 / g` and by `g`
+    /// ([`super::design::DETUNED_GAIN_MARGIN`])? Asked of the shift / delta detuned
+    /// designs and of every fallback.
     fn loop_robust(&mut self) -> bool;
     /// Is there a current design (one was accepted)?
     fn has_design(&self) -> bool;
@@ -166,8 +168,8 @@ pub(crate) fn decide<R: Redesign>(r: &mut R) -> Verdict {
 }
 
 /// A refused candidate: hold the current design while it stabilises the current model,
-/// else the fallback once its own loop is checked stable (and, shift / delta, keeps the
-/// gain margin of [`super::design::DETUNED_GAIN_MARGIN`]), else the open loop.
+/// else the fallback once its own loop is checked stable and keeps the gain margin of
+/// [`super::design::DETUNED_GAIN_MARGIN`], else the open loop.
 #[inline(never)]
 fn refused<R: Redesign>(r: &mut R, rho: f64) -> Verdict {
     if !r.has_design() || r.held_stable() {

@@ -344,17 +344,19 @@ fn stack_or_heap<'a>(stack: &'a mut [f64], heap: &'a mut Vec<f64>, len: usize) -
     }
 }
 
-/// Does the sampled compensator of `d` stabilise the model of `model` (the same design for
-/// the candidate's own test; the held design against the current model for the policy of
-/// [`crate::adaptive::safeguard`])?
+/// Does the sampled compensator of `d` stabilise the model of `model`, its input gain
+/// `B` scaled by `gain` (`1.0`: the model itself; the gain-margin test of
+/// [`super::DETUNED_GAIN_MARGIN`] otherwise)? (`model` and `d` are the same design for
+/// the candidate's own test; the held design against the current model for the policy
+/// of [`crate::adaptive::safeguard`].)
 /// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H`) in feedback with
 /// `x̂[t+1] = Φ x̂[t] + Γ y[t]`, `u[t] = Kc x̂[t+1]` (zoh-direct) or `Kc x̂[t]` (zoh):
 /// the `2N × 2N` closed-loop matrix must have its spectrum in the unit disc.
-pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
+pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, gain: f64, imp: ContinuousImpl, spec: &mut SpectrumWorkspace) -> bool {
     let k = 2 * d.nn;
     let (mut stack, mut heap) = ([0.0; STACK_LOOP * STACK_LOOP], Vec::new());
     let rm = stack_or_heap(&mut stack, &mut heap, k * k);
-    by_block!(d.p, d.nn, closed_loop_matrix, (model, d, ts, imp, &mut *rm));
+    by_block!(d.p, d.nn, closed_loop_matrix, (model, d, ts, gain, imp, &mut *rm));
     spectrum_inside(rm, k, Region::Disc(1.0), spec)
 }
 
@@ -378,12 +380,20 @@ pub(crate) fn law_loop_stable(
 }
 
 /// The `2N × 2N` closed-loop matrix of [`sampled_loop_stable`], row-major, into `out`.
-fn closed_loop_matrix<P: Dim, N: Dim>((p, nn): (P, N), model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, out: &mut [f64])
+fn closed_loop_matrix<P: Dim, N: Dim>(
+    (p, nn): (P, N),
+    model: &Design,
+    d: &Design,
+    ts: f64,
+    gain: f64,
+    imp: ContinuousImpl,
+    out: &mut [f64],
+)
 where
     DefaultAllocator: RiccatiDims<N, P> + Allocator<P, P>,
 {
     let f = model.shift_matrix_in(nn, Some(ts));
-    let g = from_row_major(nn, p, &model.g, ts);
+    let g = from_row_major(nn, p, &model.g, gain * ts);
     let phi = from_row_major(nn, nn, &d.phi, 1.0);
     let gam = from_row_major(nn, p, &d.gam, 1.0);
     let kc = from_row_major(p, nn, &d.kc, 1.0);
@@ -546,7 +556,7 @@ mod tests {
                 assert!(ok_stack.iter().all(|&ok| ok), "p = {p}, n = {n}, trial {trial}: a design failed");
                 let (mut loop_stack, mut loop_heap) = (vec![0.0; 4 * nn * nn], vec![0.0; 4 * nn * nn]);
                 closed_loop_matrix_stack(&model, &stack, imp, &mut loop_stack);
-                closed_loop_matrix((Dyn(p), Dyn(nn)), &model, &heap, 0.5, imp, &mut loop_heap);
+                closed_loop_matrix((Dyn(p), Dyn(nn)), &model, &heap, 0.5, 1.0, imp, &mut loop_heap);
                 let (mut fb_stack, mut fb_heap) = (model.clone(), model.clone());
                 assert!(lq_compensator(&mut fb_stack, 1e-2, 0.5, imp));
                 assert!(lq_compensator_in((Dyn(p), Dyn(nn)), &mut fb_heap, 1e-2, 0.5, imp));
@@ -578,7 +588,7 @@ mod tests {
 
     /// [`closed_loop_matrix`] through `by_block!`, as [`sampled_loop_stable`] calls it.
     fn closed_loop_matrix_stack(model: &Design, d: &Design, imp: ContinuousImpl, out: &mut [f64]) {
-        by_block!(d.p, d.nn, closed_loop_matrix, (model, d, 0.5, imp, &mut *out));
+        by_block!(d.p, d.nn, closed_loop_matrix, (model, d, 0.5, 1.0, imp, &mut *out));
     }
 
     #[test]

@@ -401,15 +401,17 @@ impl LoopWorkspace {
     }
 }
 
-/// Does the sampled compensator of `d` stabilise the model of `model`? (`model` and `d`
-/// are the same design for the candidate's own test; the held design against the current
-/// model for the policy of [`super::safeguard`].)
+/// Does the sampled compensator of `d` stabilise the model of `model`, its input gain
+/// `B` scaled by `gain` (`1.0`: the model itself; the gain-margin test of
+/// [`super::DETUNED_GAIN_MARGIN`] otherwise)? (`model` and `d` are the same design for
+/// the candidate's own test; the held design against the current model for the policy
+/// of [`super::safeguard`].)
 /// The model in shift units (`F = I + Ts A`, `G = Ts B`, `H = e1ᵀ`, the delta model's
 /// exact shift form) in feedback with the compensator as it runs
 /// (`x̂[t+1] = Φ x̂[t] + Γ y[t]`; `u[t] = Kc x̂[t+1]` or `Kc x̂[t]`): the `2n×2n`
 /// closed-loop matrix's characteristic polynomial (Faddeev–LeVerrier) must be Schur
 /// stable. Allocation-free.
-pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
+pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, gain: f64, imp: ContinuousImpl, w: &mut LoopWorkspace) -> bool {
     let n = d.fcol.len();
     let k = w.k;
     let m = &mut w.m; // row-major k×k: [[F + G u_x H, G u_c], [Γ H, Φ]]
@@ -431,7 +433,7 @@ pub(crate) fn sampled_loop_stable(model: &Design, d: &Design, ts: f64, imp: Cont
         if i + 1 < n {
             m[i * k + i + 1] += ts;
         }
-        let gi = ts * model.g[i];
+        let gi = gain * ts * model.g[i];
         m[i * k] += gi * ux; // G ux H, H = e1ᵀ
         for j in 0..n {
             m[i * k + n + j] = gi * uc(j);
