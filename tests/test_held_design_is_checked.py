@@ -302,3 +302,36 @@ def test_the_continuous_fallback_must_keep_a_gain_margin_too(refused, margin):
     else:
         assert sg["fallback"] == 0 and sg["open_loop"] == 1, sg
         assert u == 0.0 and not ctl.has_design
+
+
+@pytest.mark.parametrize("refused,margin", [(CONTINUOUS_FRAGILE, False), (CONTINUOUS_ROBUST, True)],
+                         ids=["fragile", "robust"])
+@pytest.mark.parametrize("p", [1, 2])
+@pytest.mark.parametrize("impl", ["zoh-direct", "zoh"])
+def test_every_plant_size_and_compensator_form_apply_the_continuous_margin(refused, margin, p, impl):
+    # p = 2: two decoupled copies of the single-channel estimates, whose LQ compensator is
+    # the single-channel one on each channel (the p x p kernels, the same rule)
+    design = _to_form(THETA_DESIGN, "delta")
+    A, be, kp = _delta_model(refused)
+    assert not sampled_loop_stable(A, be, _continuous_design(design), TS, impl)
+    comp = lq_compensator(A, be, kp, RHO_C, TS, impl)
+    stable = lambda s: sampled_loop_stable(A, s * be, comp, TS, impl)  # noqa: E731
+    assert stable(1.0) and (stable(1 / 1.02) and stable(1.02)) == margin
+
+    def theta0(theta):
+        if p == 1:
+            return list(theta)
+        th = np.zeros((8, 2))
+        for j in range(2):
+            th[[j, 2 + j, 4 + j, 6 + j], j] = theta  # A1, A2, B1, B2 diagonal
+        return th
+
+    ctl = lqgltr.AdaptiveController(p=p, form="continuous", Ts=TS, order=2, estimate=False, warmup=0,
+                                    theta0=theta0(design), rho=RHO_C, continuous_impl=impl)
+    ctl.step(0.3 if p == 1 else [0.3, -0.2])
+    assert ctl.has_design
+    ctl.set_theta(theta0(refused))
+    ctl.step(0.1 if p == 1 else [0.1, 0.1])
+    sg = ctl.safeguards
+    assert sg["small_hg"] == 1 and sg["fragile_design"] == 0, sg
+    assert (sg["fallback"], sg["open_loop"], ctl.has_design) == ((1, 0, True) if margin else (0, 1, False)), sg

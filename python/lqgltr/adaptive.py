@@ -82,9 +82,10 @@ exists):
     ``10¹⁰`` times their open-loop variance (``docs/conventions.md``, "Safeguards").
 ``open_loop``
     the samples in which, beyond that, no fallback design stabilised the current model
-    either: the design is dropped and ``u = 0`` applied (the filter state cleared) until
-    a design is accepted — a stable plant is left to its own dynamics rather than
-    driven by a law its current model says is destabilising.
+    with the gain margin of ``fragile_design`` either: the design is dropped and
+    ``u = 0`` applied (the filter state cleared) until a design is accepted — a stable
+    plant is left to its own dynamics rather than driven by a law its current model
+    says is destabilising.
 
 The single-channel and the multivariable loop run one safeguard policy
 (``docs/conventions.md``, "Safeguards"): a refused design is held only while it still
