@@ -464,3 +464,22 @@ def test_a_restored_controller_keeps_its_event_log():
         assert other.step(float(y)) == ctl.step(float(y))
     assert list(other.events["t"]) == [t for t in ctl.events["t"] if t > 200]
     assert len(before) > 0
+
+
+def test_the_core_names_the_safeguards_and_event_kinds_the_package_uses():
+    # one list in the core; the sweep columns, the events' categories and the typing stub
+    # follow it, and every run reports exactly those counters
+    import pathlib
+    import re
+
+    from lqgltr import _core, _study_store, telemetry
+
+    assert _core.SAFEGUARDS == SAFEGUARDS
+    assert _core.EVENT_KINDS == SAFEGUARDS + ("burst", "covariance_windup")
+    assert _study_store.SAFEGUARDS == _core.SAFEGUARDS and telemetry.EVENT_KINDS == _core.EVENT_KINDS
+    r = lqgltr.simulate(paper_plant(TS), N=50, seed=1)
+    assert tuple(r.safeguards) == _core.SAFEGUARDS
+    stub = (pathlib.Path(lqgltr.__file__).parent / "_core.pyi").read_text()
+    typed = re.search(r"class _Safeguards\(TypedDict\):\n((?:    .*\n)+)", stub).group(1)
+    assert tuple(re.findall(r"^    (\w+): int$", typed, re.M)) == _core.SAFEGUARDS
+    assert list(r.events["kind"].cat.categories) == list(_core.EVENT_KINDS)

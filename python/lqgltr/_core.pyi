@@ -52,6 +52,8 @@ __all__ = [
     "delta_to_shift",
     "LOOP_MAX_ORDER",
     "ESTIMATOR_MAX_ORDER",
+    "SAFEGUARDS",
+    "EVENT_KINDS",
     "MAX_THREADS",
     "loop_defaults",
     "check_config",
@@ -77,6 +79,11 @@ __version__: str
 LOOP_MAX_ORDER: int
 #: Largest order ``na``, ``nb`` or ``nc`` of an estimator (``estimate::MAX_ORDER``).
 ESTIMATOR_MAX_ORDER: int
+#: The safeguard counters' names, in the order of ``adaptive::Safeguards::named`` (the
+#: keys of ``_Safeguards``).
+SAFEGUARDS: tuple[str, ...]
+#: The event kinds' names (``adaptive::EventKind::ALL``): the safeguards', then the alarms'.
+EVENT_KINDS: tuple[str, ...]
 #: Most Monte Carlo worker threads (``montecarlo::MAX_THREADS``).
 MAX_THREADS: int
 

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Union
 
 import numpy as np
 
+from . import _core
 from .errors import (
     InvalidParameterError,
     SweepCorruptError,
@@ -45,10 +46,9 @@ LOCK_FILE = ".lock"
 #: Key of a part file's manifest in its Parquet schema metadata.
 MANIFEST_KEY = b"lqgltr.part"
 
-#: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`).
-SAFEGUARDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "ringing_zero",
-              "unstable_noise_model", "saturated",
-              "nonfinite_control", "unstable_loop", "fallback", "open_loop", "fragile_design")
+#: Safeguard counters, one integer column each (see :mod:`lqgltr.adaptive`), in the
+#: core's order. A new counter is a new column: :data:`FORMAT` changes with it.
+SAFEGUARDS: tuple[str, ...] = tuple(_core.SAFEGUARDS)
 
 #: The most rows (grid points × seeds) a study has: one float64 column of the table is
 #: then at most 1 GiB. Counted before anything of that size is built.

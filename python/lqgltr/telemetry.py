@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any, Callable, Optional, Union
 
 import numpy as np
 
+from . import _core
 from .errors import InvalidParameterError
 from .lti import DiscreteStateSpace
 
@@ -54,10 +55,8 @@ __all__ = ["Alarms", "EVENT_KINDS", "MARGIN_THRESHOLD"]
 
 log = logging.getLogger("lqgltr")
 
-#: The event kinds: the safeguard counts' names, then the alarms'.
-EVENT_KINDS = ("small_hg", "riccati_failed", "nonfinite_estimate", "unstable_zero", "ringing_zero",
-               "unstable_noise_model", "saturated", "nonfinite_control", "unstable_loop", "fallback",
-               "open_loop", "fragile_design", "burst", "covariance_windup")
+#: The event kinds: the safeguard counts' names, then the alarms' (the core's list).
+EVENT_KINDS: tuple[str, ...] = tuple(_core.EVENT_KINDS)
 
 #: The matrices of a frozen loop's telemetry row (the last four for the continuous
 #: formulation only).

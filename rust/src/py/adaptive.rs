@@ -412,6 +412,11 @@ impl PyController {
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LOOP_MAX_ORDER", MAX_ORDER)?;
     m.add("ESTIMATOR_MAX_ORDER", estimate::MAX_ORDER)?;
+    // the one list of names the Python side counts and plots by
+    let safeguards: Vec<&str> = Safeguards::default().named().iter().map(|(name, _)| *name).collect();
+    m.add("SAFEGUARDS", pyo3::types::PyTuple::new(m.py(), safeguards)?)?;
+    let kinds: Vec<&str> = EventKind::ALL.iter().map(|k| k.name()).collect();
+    m.add("EVENT_KINDS", pyo3::types::PyTuple::new(m.py(), kinds)?)?;
     m.add_function(wrap_pyfunction!(loop_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(check_config, m)?)?;
     m.add_class::<PyController>()?;
