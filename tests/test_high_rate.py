@@ -78,3 +78,30 @@ def test_random_stable_minimum_phase_plants_are_not_destabilised_at_any_rate(for
             assert np.all(np.isfinite(mc.var)), where
             ratio = np.max(mc.var) / open_loop_variance(plant)
             assert ratio < (20 if Ts >= 0.005 else fastest), (where, ratio)
+
+
+@pytest.mark.parametrize("form,rho,factor", [("shift", 0.0, 20), ("delta", 0.0, 20), ("continuous", 1e-3, 300)])
+def test_random_plants_with_physical_noise_keep_their_median_near_the_least_variance(form, rho, factor):
+    # the random plants as continuous plants with their noise (lqgltr.NoisyPlant: unit
+    # process-noise intensity at the input, a sensor of per-sample variance 0.01), run
+    # for the same 120 s of plant time at every rate; S is the innovation variance of the
+    # plant sampled at Ts, the least any controller reaches. The median of each plant's
+    # 8 seeds was at most 8.8 S (shift), 8.1 S (delta), 142 S (continuous, rho = 1e-3,
+    # at Ts = 1e-3) in the run that set the factors. Single seeds are not bounded yet:
+    # over 16 seeds they reach 8e5 S (shift, Ts = 0.005), docs/fast_sampling.md
+    from lqgltr.lti import StateSpace
+    from lqgltr.noise import NoisyPlant
+
+    rng = np.random.default_rng(2026)
+    for _ in range(8):
+        num, den = _random_plant(rng)
+        P = StateSpace.from_transfer_function(num, den)
+        plant = NoisyPlant(P.A, P.B, P.C, W=1.0, measurement_variance=0.01)
+        for Ts in RATES:
+            N = max(300, int(round(120.0 / Ts)))
+            S = float(plant.sample(Ts)[1][0, 0])
+            mc = lqgltr.monte_carlo(plant, Ts=Ts, seeds=range(8), form=form, rho=rho, N=N, window=(N // 3 + 1, N))
+            where = f"G(s) = {np.round(num, 3)} / {np.round(den, 3)}, Ts = {Ts}"
+            assert not mc.diverged.any(), where
+            median = float(np.median(mc.var)) / S
+            assert 0.9 < median < factor, (where, median)
