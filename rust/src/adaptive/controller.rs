@@ -8,7 +8,7 @@
 use nalgebra::DMatrix;
 
 use super::config::{Config, ControlLaw, Formulation};
-use super::design::{block, by_order, keeps_gain_margin, single, Design, Warm, DETUNED_GAIN_MARGIN};
+use super::design::{block, by_order, keeps_gain_margin, single, Design, Warm, MARGIN_SCALES};
 use super::safeguard::{self, Redesign, Verdict, Zeros};
 use super::telemetry::{largest_root, EventKind, EventLog, FrozenLaw, FrozenLoop};
 use crate::estimate::{split_theta, Estimator};
@@ -1183,8 +1183,7 @@ impl Redesign for Step<'_> {
             Law::Compensator { .. } => {
                 // the compensator's loop with the model's input gain scaled by 1/g and g
                 let (ts, imp, cand) = (c.cfg.ts, c.cfg.continuous_impl, &c.candidate);
-                let m = DETUNED_GAIN_MARGIN;
-                return [1.0 / m, m].into_iter().all(|s| {
+                return MARGIN_SCALES.into_iter().all(|s| {
                     if p == 1 {
                         single::sampled_loop_stable(cand, cand, ts, s, imp, &mut c.tests.loop1)
                     } else {

@@ -591,6 +591,10 @@ where
 /// and those of RPEM's early estimates.
 pub(crate) const DETUNED_GAIN_MARGIN: f64 = 1.02;
 
+/// The input-gain scales of the gain-margin test, in the order they are tried:
+/// `1 / DETUNED_GAIN_MARGIN`, then `DETUNED_GAIN_MARGIN`.
+pub(crate) const MARGIN_SCALES: [f64; 2] = [1.0 / DETUNED_GAIN_MARGIN, DETUNED_GAIN_MARGIN];
+
 /// Does a loop keep the gain margin [`DETUNED_GAIN_MARGIN`] on its model? `stable`
 /// tests the loop with the model's input gain replaced by its argument, which is `g`
 /// scaled (into `scaled`, of `g`'s length) by `1 / DETUNED_GAIN_MARGIN`, then by
@@ -598,7 +602,7 @@ pub(crate) const DETUNED_GAIN_MARGIN: f64 = 1.02;
 #[inline(never)]
 pub(crate) fn keeps_gain_margin(g: &[f64], scaled: &mut [f64], mut stable: impl FnMut(&[f64]) -> bool) -> bool {
     debug_assert_eq!(scaled.len(), g.len());
-    for s in [1.0 / DETUNED_GAIN_MARGIN, DETUNED_GAIN_MARGIN] {
+    for s in MARGIN_SCALES {
         for (b, v) in scaled.iter_mut().zip(g) {
             *b = s * v;
         }

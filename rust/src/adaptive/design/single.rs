@@ -477,12 +477,11 @@ pub(crate) fn law_loop_robust(
     predictor: bool,
     w: &mut LoopWorkspace,
 ) -> bool {
-    let m = super::DETUNED_GAIN_MARGIN;
     if model.0.len() > POLY_STACK {
         let mut scaled = vec![0.0; model.1.len()];
         return super::keeps_gain_margin(model.1, &mut scaled, |g| law_loop_stable((model.0, g), law, delta_ts, predictor, w));
     }
-    law_loop_stable_at(model, law, delta_ts, predictor, &[1.0 / m, m], w)
+    law_loop_stable_at(model, law, delta_ts, predictor, &super::MARGIN_SCALES, w)
 }
 
 /// [`law_loop_stable`] for the model's `B` scaled by each of `scales` in turn (`[1.0]`:
