@@ -279,38 +279,13 @@ def _delta_model(theta):
 
 @pytest.mark.parametrize("refused,margin", [(CONTINUOUS_FRAGILE, False), (CONTINUOUS_ROBUST, True)],
                          ids=["fragile", "robust"])
-def test_the_continuous_fallback_must_keep_a_gain_margin_too(refused, margin):
-    design = _to_form(THETA_DESIGN, "delta")
-    A, be, kp = _delta_model(refused)
-    # the premise, computed here: the held design does not stabilise the refused model;
-    # the fallback does, with or without the margin
-    stable = lambda comp, s=1.0: sampled_loop_stable(A, s * be, comp, TS, "zoh-direct")  # noqa: E731
-    assert not stable(_continuous_design(design))
-    comp = lq_compensator(A, be, kp, RHO_C, TS, "zoh-direct")
-    assert stable(comp) and (stable(comp, 1 / 1.02) and stable(comp, 1.02)) == margin
-    ctl = lqgltr.AdaptiveController(form="continuous", Ts=TS, order=2, estimate=False, warmup=0,
-                                    theta0=list(design), rho=RHO_C)
-    ctl.step(0.3)
-    assert ctl.has_design
-    ctl.set_theta(refused)
-    u = ctl.step(0.1)
-    sg = ctl.safeguards
-    assert sg["small_hg"] == 1, sg
-    if margin:
-        assert sg["fallback"] == 1 and sg["open_loop"] == 0 and ctl.has_design, sg
-        np.testing.assert_allclose(ctl.control_gain, comp[2], rtol=1e-8)
-    else:
-        assert sg["fallback"] == 0 and sg["open_loop"] == 1, sg
-        assert u == 0.0 and not ctl.has_design
-
-
-@pytest.mark.parametrize("refused,margin", [(CONTINUOUS_FRAGILE, False), (CONTINUOUS_ROBUST, True)],
-                         ids=["fragile", "robust"])
 @pytest.mark.parametrize("p", [1, 2])
 @pytest.mark.parametrize("impl", ["zoh-direct", "zoh"])
-def test_every_plant_size_and_compensator_form_apply_the_continuous_margin(refused, margin, p, impl):
+def test_the_continuous_fallback_must_keep_a_gain_margin_too(refused, margin, p, impl):
     # p = 2: two decoupled copies of the single-channel estimates, whose LQ compensator is
-    # the single-channel one on each channel (the p x p kernels, the same rule)
+    # the single-channel one on each channel (the p x p kernels, the same rule).
+    # The premise, computed here: the held design does not stabilise the refused model;
+    # the fallback does, with or without the margin
     design = _to_form(THETA_DESIGN, "delta")
     A, be, kp = _delta_model(refused)
     assert not sampled_loop_stable(A, be, _continuous_design(design), TS, impl)
@@ -331,7 +306,12 @@ def test_every_plant_size_and_compensator_form_apply_the_continuous_margin(refus
     ctl.step(0.3 if p == 1 else [0.3, -0.2])
     assert ctl.has_design
     ctl.set_theta(theta0(refused))
-    ctl.step(0.1 if p == 1 else [0.1, 0.1])
+    u = ctl.step(0.1 if p == 1 else [0.1, 0.1])
     sg = ctl.safeguards
     assert sg["small_hg"] == 1 and sg["fragile_design"] == 0, sg
     assert (sg["fallback"], sg["open_loop"], ctl.has_design) == ((1, 0, True) if margin else (0, 1, False)), sg
+    if not margin:
+        assert np.all(np.asarray(u) == 0.0)
+    elif p == 1 and impl == "zoh-direct":
+        # the fallback's gain is SciPy's
+        np.testing.assert_allclose(ctl.control_gain, comp[2], rtol=1e-8)
